@@ -1,0 +1,37 @@
+# Two commands: `make run` (the server with the simulated AC-ROV) and `make test` (every test).
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+
+.PHONY: run test bench install install-test browser clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@ $(VENV)/.installed
+
+install: $(VENV)/.installed
+install-test: $(VENV)/.installed-test
+
+run: install
+	$(BIN)/acrov serve
+
+# Debian's Chromium for the browser tests (a test tool's own browser download fails here).
+browser:
+	@bash scripts/ensure-chromium.sh
+
+test: install-test browser
+	$(BIN)/python -m pytest
+
+bench: install
+	$(BIN)/acrov bench
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,136 @@
+"""Scenarios as data: the schema of ``scenarios/*.toml`` and their loading.
+
+A scenario fixes the physics (overrides of the parameter models), the trajectory, the
+events and the duration. A bad file gets an error naming the file, the field and what is
+allowed, as a :class:`~acrov_core.errors.UserError`.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
+from .errors import UserError, format_validation_error
+from .sensors import SensorParams
+from .simulation import SimConfig
+from .thrusters import ThrusterParams
+from .trajectories import DamScanParams, Trajectory, TrajectoryPoint, dam_scan, thesis_profile
+from .vehicle import VehicleParams
+
+__all__ = ["TrajectorySpec", "Scenario", "scenario_dir", "scenario_names", "load_scenario"]
+
+
+class TrajectorySpec(BaseModel):
+    """Where a scenario's references come from: the thesis profile, points, a file or a dam scan."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: Literal["thesis", "points", "file", "dam_scan"] = Field(
+        "thesis", description="'thesis' (ch. 8.2), inline 'points', a JSON/CSV 'file', or a 'dam_scan'"
+    )
+    points: list[TrajectoryPoint] | None = Field(None, description="With kind = 'points'")
+    file: str | None = Field(None, description="With kind = 'file': path relative to the scenario file")
+    dam_scan: DamScanParams | None = Field(None, description="With kind = 'dam_scan'")
+
+    @model_validator(mode="after")
+    def _matching_fields(self) -> "TrajectorySpec":
+        needed = {"points": self.points, "file": self.file, "dam_scan": self.dam_scan}
+        if self.kind in needed and needed[self.kind] is None:
+            raise ValueError(f"kind = '{self.kind}' needs the field '{self.kind}'")
+        return self
+
+
+class Scenario(BaseModel):
+    """One experiment: physics, trajectory, events and duration."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(min_length=1, max_length=64, description="Short name (the file's stem)")
+    description: str = Field("", max_length=2000)
+    duration_s: float = Field(180.0, gt=0, le=7200, allow_inf_nan=False, description="Run length [s]")
+    seed: int = Field(1, ge=0, description="Sensor-noise seed")
+    trajectory: TrajectorySpec = TrajectorySpec()
+    vehicle: VehicleParams = VehicleParams()
+    thrusters: ThrusterParams = ThrusterParams()
+    sensors: SensorParams = SensorParams()
+    environment: EnvironmentParams = EnvironmentParams()
+    impacts: list[Impact] = Field(default_factory=list, description="Force pulses (earth frame)")
+    buoyancy_changes: list[BuoyancyChange] = Field(default_factory=list)
+    base_dir: str | None = Field(None, exclude=True, description="Folder of the file (for relative paths)")
+
+    def config(self) -> SimConfig:
+        return SimConfig(vehicle=self.vehicle, thrusters=self.thrusters, sensors=self.sensors,
+                         environment=self.environment)
+
+    def events(self) -> EventSchedule:
+        """A fresh event schedule (events are consumed by a run)."""
+        return EventSchedule(list(self.impacts), list(self.buoyancy_changes))
+
+    def build_trajectory(self) -> Trajectory:
+        spec = self.trajectory
+        if spec.kind == "thesis":
+            return thesis_profile()
+        if spec.kind == "points":
+            return Trajectory(name=self.name, points=spec.points)
+        if spec.kind == "dam_scan":
+            return dam_scan(spec.dam_scan)
+        return _load_trajectory_file(Path(self.base_dir or ".") / spec.file)
+
+
+def _load_trajectory_file(path: Path) -> Trajectory:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read trajectory file ({exc.strerror})") from None
+    try:
+        if path.suffix.lower() == ".csv":
+            return Trajectory.from_csv(text, name=path.stem)
+        return Trajectory.model_validate_json(text)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, source=str(path))) from None
+    except ValueError as exc:
+        raise UserError(f"{path}: {exc}") from None
+
+
+def scenario_dir() -> Path:
+    """The folder of the shipped scenarios (``ACROV_SCENARIOS`` overrides it)."""
+    env = os.environ.get("ACROV_SCENARIOS")
+    return Path(env) if env else Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def scenario_names() -> list[str]:
+    return sorted(p.stem for p in scenario_dir().glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario by name (``scenarios/NAME.toml``) or path.
+
+    Raises
+    ------
+    UserError
+        Unknown name, unreadable or malformed TOML, or a field that fails validation; the
+        message names the file, the field and what is allowed.
+    """
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = scenario_dir() / f"{name_or_path}.toml"
+        if not path.exists():
+            raise UserError(f"unknown scenario {str(name_or_path)!r}: choose one of {', '.join(scenario_names())}"
+                            " or give a path to a .toml file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: not valid TOML: {exc}") from None
+    data.setdefault("name", path.stem)
+    data["base_dir"] = str(path.parent)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, source=str(path))) from None

@@ -1,0 +1,368 @@
+"""The simulation engine: one step-able :class:`Simulation` serves real time and batch runs.
+
+A fixed-step RK4 plant integrator (100 Hz by default: see ``docs/simulator.md`` for the
+measured error that chose it) with the controller at its own period (100 ms) and a
+zero-order hold on its output. Deterministic for a given seed. The operator server steps
+the very same object by one control period at a time; :func:`run_scenario` loops it as
+fast as it can.
+
+Data flow of one control period: sensor packet -> controller -> allocation and saturation
+-> thrusters (dead zone, hysteresis, lag) -> plant for one period -> next packet.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from . import hydrostatics
+from .controllers.base import Controller, ControllerContext
+from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
+from .sensors import SensorParams, SensorSuite
+from .signals import Reference, SensorSample, Wrench
+from .thrusters import Allocation, ThrusterBank, ThrusterParams, allocate
+from .timeseries import ImpactRecord, TimeSeries
+from .vehicle import DynamicsConstants, VehicleParams, state_derivative
+
+__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation"]
+
+_C45 = math.cos(math.pi / 4)
+
+
+class SimConfig(BaseModel):
+    """Everything physical about a simulated run."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    vehicle: VehicleParams = VehicleParams()
+    thrusters: ThrusterParams = ThrusterParams()
+    sensors: SensorParams = SensorParams()
+    environment: EnvironmentParams = EnvironmentParams()
+    plant_dt_s: float = Field(0.01, gt=0, le=0.02, allow_inf_nan=False, description="RK4 plant step [s]")
+
+    @property
+    def control_period_s(self) -> float:
+        """The controller runs at the sensors' packet period [s]."""
+        return self.sensors.period_s
+
+    def controller_context(self) -> ControllerContext:
+        return ControllerContext(vehicle=self.vehicle, thrusters=self.thrusters, period_s=self.control_period_s)
+
+
+@dataclass(frozen=True, slots=True)
+class TrueState:
+    """The simulator's true state (for telemetry and metrics; a controller never sees it)."""
+
+    t_s: float
+    eta: tuple[float, ...]
+    nu: tuple[float, ...]
+    depth_m: float
+    depth_rate_mps: float
+    pitch_rate_radps: float
+
+    @property
+    def pitch_rad(self) -> float:
+        return self.eta[4]
+
+    @property
+    def roll_rad(self) -> float:
+        return self.eta[3]
+
+    @property
+    def yaw_rad(self) -> float:
+        return self.eta[5]
+
+
+def _rk4(state: list[float], tau: list[float], force: tuple[float, float, float], c: DynamicsConstants,
+         dt: float) -> list[float]:
+    k1 = state_derivative(state, tau, force, c)
+    s2 = [x + 0.5 * dt * k for x, k in zip(state, k1)]
+    k2 = state_derivative(s2, tau, force, c)
+    s3 = [x + 0.5 * dt * k for x, k in zip(state, k2)]
+    k3 = state_derivative(s3, tau, force, c)
+    s4 = [x + dt * k for x, k in zip(state, k3)]
+    k4 = state_derivative(s4, tau, force, c)
+    h = dt / 6.0
+    return [x + h * (a + 2.0 * b + 2.0 * cc + d) for x, a, b, cc, d in zip(state, k1, k2, k3, k4)]
+
+
+class Plant:
+    """The simulated AC-ROV in its pool: dynamics, thrusters, sensors and events.
+
+    Starts floating at rest, level, with the freeboard its buoyancy gives.
+    """
+
+    def __init__(self, config: SimConfig, *, seed: int = 0, events: EventSchedule | None = None,
+                 initial_depth_m: float | None = None) -> None:
+        self.config = config
+        self.events = events or EventSchedule()
+        v = config.vehicle
+        self.constants = DynamicsConstants.build(
+            v,
+            pool_depth_m=config.environment.pool_depth_m,
+            bottom_stiffness_npm=config.environment.bottom_stiffness_npm,
+            bottom_damping_nspm=config.environment.bottom_damping_nspm,
+            current_earth_mps=config.environment.current_mps,
+        )
+        depth0 = hydrostatics.floating_depth(v.weight_n, v.buoyancy_n, v.hull_height_m) \
+            if initial_depth_m is None else initial_depth_m
+        self.state: list[float] = [0.0] * 12
+        self.state[2] = hydrostatics.cb_depth(depth0, v.hull_height_m)
+        self.t_s = 0.0
+        self._steps = 0
+        self.thrusters = ThrusterBank(config.thrusters)
+        self.sensors = SensorSuite(config.sensors, seed=seed)
+        delay = int(round(config.sensors.latency_s / config.plant_dt_s))
+        self._history: deque[tuple[float, ...]] = deque(maxlen=delay + 1)
+        self._history.append(self._measurable())
+        self.thrust_n: list[float] = [0.0] * 6
+        self.immersion: list[float] = self._propeller_immersion()
+
+    # --- state views -----------------------------------------------------------------
+    def _measurable(self) -> tuple[float, ...]:
+        x, y, z, phi, theta, psi, u, v, w, p, q, r = self.state
+        cphi, sphi = math.cos(phi), math.sin(phi)
+        cth = math.cos(theta)
+        tth = math.tan(theta)
+        depth = hydrostatics.top_depth(z, self.config.vehicle.hull_height_m)
+        return (depth, phi, theta, psi, p + sphi * tth * q + cphi * tth * r, cphi * q - sphi * r,
+                (sphi * q + cphi * r) / cth, x, y)
+
+    def truth(self) -> TrueState:
+        """The true state now."""
+        s = self.state
+        phi, theta = s[3], s[4]
+        cphi, sphi, cth, sth = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        zdot = -sth * s[6] + cth * sphi * s[7] + cth * cphi * s[8]
+        return TrueState(
+            t_s=self.t_s, eta=tuple(s[:6]), nu=tuple(s[6:]),
+            depth_m=hydrostatics.top_depth(s[2], self.config.vehicle.hull_height_m),
+            depth_rate_mps=zdot, pitch_rate_radps=cphi * s[10] - sphi * s[11],
+        )
+
+    def sample(self) -> SensorSample:
+        """The sensor packet delivered now (built from the state ``latency_s`` ago)."""
+        d, phi, theta, psi, dphi, dtheta, dpsi, x, y = self._history[0]
+        return self.sensors.measure(self.t_s, d, (phi, theta, psi), (dphi, dtheta, dpsi), (x, y))
+
+    # --- events ----------------------------------------------------------------------
+    def add_impact(self, impact: Impact) -> None:
+        self.events.add_impact(impact)
+
+    def add_buoyancy_change(self, change: BuoyancyChange) -> None:
+        self.events.add_buoyancy_change(change)
+
+    # --- integration -----------------------------------------------------------------
+    def _propeller_immersion(self) -> list[float]:
+        p = self.config.thrusters
+        z, phi, theta = self.state[2], self.state[3], self.state[4]
+        cth, sth, cphi = math.cos(theta), math.sin(theta), math.cos(phi)
+        d = p.propeller_diameter_m
+        horizontal = hydrostatics.immersion_fraction(z + cth * cphi * p.horizontal_mount_z_m, d)
+        front = hydrostatics.immersion_fraction(z - sth * p.l1_m + cth * cphi * p.vertical_mount_z_m, d)
+        rear = hydrostatics.immersion_fraction(z + sth * p.l1_m + cth * cphi * p.vertical_mount_z_m, d)
+        return [horizontal] * 4 + [front, rear]
+
+    def _body_wrench(self, forces: list[float]) -> list[float]:
+        f1, f2, f3, f4, f5, f6 = (f * k for f, k in zip(forces, self.immersion))
+        p = self.config.thrusters
+        s = _C45
+        return [s * (f1 - f2 - f3 + f4), s * (f1 + f2 + f3 + f4), f5 + f6, 0.0,
+                p.l1_m * (f6 - f5), p.l2_m * s * (f1 - f2 + f3 - f4)]
+
+    def advance(self, duration_s: float, thrust_command_n: np.ndarray | list[float]) -> None:
+        """Integrate for ``duration_s`` with the (saturated) thruster command held."""
+        dt = self.config.plant_dt_s
+        n = max(1, int(round(duration_s / dt)))
+        command = [float(c) for c in thrust_command_n]
+        c = self.constants
+        for _ in range(n):
+            added = self.events.buoyancy_due(self.t_s)
+            if added:
+                c.buoyancy += added
+            forces = self.thrusters.step(command, dt)
+            self.immersion = self._propeller_immersion()
+            tau = self._body_wrench(forces)
+            self.state = _rk4(self.state, tau, self.events.force(self.t_s + 0.5 * dt), c, dt)
+            self._steps += 1
+            self.t_s = self._steps * dt
+            self._history.append(self._measurable())
+        self.thrust_n = list(self.thrusters.force_n)
+
+    @property
+    def effective_thrust_n(self) -> list[float]:
+        """Actual forces scaled by the propellers' immersion [N]."""
+        return [f * k for f, k in zip(self.thrust_n, self.immersion)]
+
+
+@dataclass(slots=True)
+class Frame:
+    """What happened in one control period (the source of telemetry and recordings)."""
+
+    t_s: float
+    sample: SensorSample
+    truth: TrueState
+    reference: Reference
+    wrench: Wrench
+    applied: Wrench
+    allocation: Allocation
+    thrust_n: list[float]
+    internals: dict[str, float] = field(default_factory=dict)
+
+
+class _Recorder:
+    """Collects frames into a :class:`TimeSeries` (rows of plain floats, arrays at the end)."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, ...]] = []
+        self.thrust: list[list[float]] = []
+        self.cmd: list[np.ndarray] = []
+        self.sat: list[np.ndarray] = []
+        self.internals: dict[str, list[float]] = {}
+
+    def add(self, f: Frame) -> None:
+        t = f.truth
+        self.rows.append((f.t_s, t.depth_m, t.eta[4], t.eta[3], t.eta[5], t.eta[0], t.eta[1], f.sample.depth_m,
+                          f.sample.pitch_rad, f.sample.depth_rate_mps, f.reference.depth_m, f.reference.pitch_rad,
+                          f.wrench.tau_z_n, f.wrench.tau_theta_nm))
+        self.thrust.append(f.thrust_n)
+        self.cmd.append(f.allocation.thrust_n)
+        self.sat.append(f.allocation.saturated)
+        n = len(self.rows) - 1
+        for key, value in f.internals.items():
+            column = self.internals.setdefault(key, [math.nan] * n)
+            column.append(value)
+        for key, column in self.internals.items():
+            if len(column) < n + 1:
+                column.append(math.nan)
+
+    def timeseries(self, impacts: list[ImpactRecord], limit_n: float) -> TimeSeries:
+        cols = np.array(self.rows, dtype=float).reshape(-1, 14).T
+        return TimeSeries(
+            *cols,
+            thrust_n=np.array(self.thrust, dtype=float).reshape(-1, 6),
+            thrust_cmd_n=np.array(self.cmd, dtype=float).reshape(-1, 6),
+            saturated=np.array(self.sat, dtype=bool).reshape(-1, 6),
+            internals={k: np.array(v, dtype=float) for k, v in self.internals.items()},
+            impacts=impacts,
+            thrust_limit_n=limit_n,
+        )
+
+
+ReferenceSource = Callable[[float], Reference]
+
+
+class Simulation:
+    """A vehicle, its controller and a reference source, stepped one control period at a time.
+
+    Parameters
+    ----------
+    config : SimConfig
+        The physics.
+    controller : Controller or None
+        The depth-pitch controller; None flies on ``manual`` wrenches only.
+    reference : callable or None
+        ``t_s -> Reference`` (e.g. ``Trajectory.reference``); None holds the start.
+    seed : int
+        Seeds the sensor noise: the same seed gives the same run.
+    events : EventSchedule or None
+        Impacts and buoyancy changes.
+    record : bool
+        Keep every frame for :meth:`timeseries`.
+    """
+
+    def __init__(self, config: SimConfig | None = None, controller: Controller | None = None, *,
+                 reference: ReferenceSource | None = None, seed: int = 0, events: EventSchedule | None = None,
+                 record: bool = True) -> None:
+        self.config = config or SimConfig()
+        self.plant = Plant(self.config, seed=seed, events=events)
+        self.controller = controller
+        self.reference_source = reference
+        self.seed = seed
+        self._recorder = _Recorder() if record else None
+        self._applied = Wrench(0.0, 0.0)
+        self._last_sample: SensorSample | None = None
+        self.last_frame: Frame | None = None
+
+    @property
+    def t_s(self) -> float:
+        return self.plant.t_s
+
+    @property
+    def period_s(self) -> float:
+        return self.config.control_period_s
+
+    @property
+    def applied(self) -> Wrench:
+        """The wrench the thrusters were last commanded (after saturation)."""
+        return self._applied
+
+    def set_controller(self, controller: Controller | None, *, reference: Reference | None = None) -> None:
+        """Switch controllers bumplessly: the new one starts from the thrust now applied."""
+        if controller is not None and self._last_sample is not None:
+            controller.engage(self._last_sample, self._applied, reference)
+        self.controller = controller
+
+    def _reference(self, t_s: float, sample: SensorSample) -> Reference:
+        if self.reference_source is not None:
+            return self.reference_source(t_s)
+        return Reference.hold(0.0, 0.0) if self.last_frame is None else self.last_frame.reference
+
+    def step(self, *, reference: Reference | None = None, manual: Wrench | None = None,
+             horizontal: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Frame:
+        """One control period: sample, control (or ``manual``), allocate, advance.
+
+        Parameters
+        ----------
+        reference : Reference or None
+            Overrides the reference source for this period.
+        manual : Wrench or None
+            Apply this wrench instead of the controller's (manual flight, e-stop = zero).
+        horizontal : tuple of float
+            Pilot's surge force [N], sway force [N] and yaw moment [N m].
+        """
+        sample = self.plant.sample()
+        self._last_sample = sample
+        t = self.plant.t_s
+        ref = reference if reference is not None else self._reference(t, sample)
+        if manual is not None or self.controller is None:
+            wrench = manual or Wrench(0.0, 0.0)
+        else:
+            wrench = self.controller.step(sample, ref)
+        alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, self.config.thrusters)
+        f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
+        applied = Wrench(f5 + f6, self.config.thrusters.l1_m * (f6 - f5))
+        saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
+                     abs(applied.tau_theta_nm - wrench.tau_theta_nm) > 1e-9)
+        internals: dict[str, float] = {}
+        if self.controller is not None:
+            if manual is None:
+                self.controller.feedback(applied, saturated)
+            internals = self.controller.internal_state()
+        self._applied = applied
+        frame = Frame(t_s=t, sample=sample, truth=self.plant.truth(), reference=ref, wrench=wrench,
+                      applied=applied, allocation=alloc, thrust_n=list(self.plant.thrust_n), internals=internals)
+        if self._recorder is not None:
+            self._recorder.add(frame)
+        self.last_frame = frame
+        self.plant.advance(self.period_s, alloc.thrust_n)
+        return frame
+
+    def run(self, duration_s: float) -> TimeSeries:
+        """Step until ``duration_s`` of vehicle time and return the recorded series."""
+        n = int(round(duration_s / self.period_s))
+        for _ in range(n):
+            self.step()
+        return self.timeseries()
+
+    def timeseries(self) -> TimeSeries:
+        """The frames recorded so far."""
+        if self._recorder is None:
+            raise RuntimeError("this Simulation was created with record=False")
+        impacts = [ImpactRecord(i.t_s, i.force_n, i.duration_s, i.direction) for i in self.plant.events.impacts]
+        return self._recorder.timeseries(impacts, self.config.thrusters.limit_n)

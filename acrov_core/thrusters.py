@@ -1,0 +1,188 @@
+"""The AC-ROV's six thrusters: allocation (eq. 7.1-7.4), limits and their characteristic.
+
+Sign convention. ``thrust_n[i]`` is the force of thruster i+1 along its own axis [N], with
+the force coefficient K folded in (controllers output forces, the thruster layer maps them).
+For the vertical thrusters 5 (front, x = +L1) and 6 (rear, x = -L1) positive means pushing
+the vehicle *down*; from eq. 7.4 with the blade pitches Bp = [1, 1, -1, -1, -1, 1] of eq. 7.2,
+tau_z = F5 + F6 and tau_theta = L1 (F6 - F5), and the motor commands are u5 = F5 / K and
+u6 = -F6 / K. Thrusters 1-4 (horizontal, at 45 deg, distance L2) keep eq. 7.4's columns:
+
+    tau_x = c (F1 - F2 - F3 + F4),  tau_y = s (F1 + F2 + F3 + F4),
+    tau_psi = L2 s (F1 - F2 + F3 - F4),  with c = cos(pi/4), s = sin(pi/4).
+
+The real thrusters (Fig. 7.4) have a dead zone, strong hysteresis and a slow response; each
+effect is modelled and configurable, and each can be turned off (set it to 0).
+"""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+from typing import Annotated
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = [
+    "ThrusterParams",
+    "SaturationPriority",
+    "allocation_matrix",
+    "allocate",
+    "Allocation",
+    "ThrusterBank",
+    "VERTICAL",
+]
+
+#: Indices of the vertical thrusters 5 and 6 in the 6-vectors.
+VERTICAL = (4, 5)
+
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class SaturationPriority(str, Enum):
+    """How the vertical pair saturates: clip each thruster (the thesis), or keep depth first."""
+
+    clip = "clip"
+    depth = "depth"
+
+
+class ThrusterParams(BaseModel):
+    """Thruster geometry, limits and characteristic (ch. 7.3, Fig. 7.4; defaults are ours)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    limit_n: float = Field(1.1, gt=0, le=20, allow_inf_nan=False, description="Per-thruster force limit [N] (ch. 8.2)")
+    l1_m: float = Field(0.06, gt=0, le=1, allow_inf_nan=False,
+                        description="Lever arm L1 of thrusters 5 and 6 [m] (not given: our assumption)")
+    l2_m: float = Field(0.06, gt=0, le=1, allow_inf_nan=False,
+                        description="Lever arm L2 of thrusters 1-4 [m] (not given: our assumption)")
+    dead_zone_n: NonNegative = Field(0.02, description="Commands below this magnitude give no thrust [N]")
+    hysteresis_n: NonNegative = Field(0.02, description="Backlash width of the force characteristic [N]")
+    time_constant_s: NonNegative = Field(0.05, description="First-order response time constant [s] (0: instant)")
+    vertical_mount_z_m: float = Field(
+        -0.06, ge=-0.5, le=0.5, allow_inf_nan=False,
+        description="Body z of the vertical propellers' centre [m] (negative: towards the top of the hull)",
+    )
+    horizontal_mount_z_m: float = Field(0.0, ge=-0.5, le=0.5, allow_inf_nan=False,
+                                        description="Body z of the horizontal propellers' centre [m]")
+    propeller_diameter_m: float = Field(0.04, gt=0, le=0.5, allow_inf_nan=False,
+                                        description="Propeller diameter [m], for partial immersion")
+    priority: SaturationPriority = Field(SaturationPriority.clip,
+                                         description="Vertical saturation: 'clip' each thruster or keep 'depth' first")
+
+
+_C = math.cos(math.pi / 4)
+_S = math.sin(math.pi / 4)
+
+
+def allocation_matrix(params: ThrusterParams) -> np.ndarray:
+    """The 6x6 matrix B with tau = B thrust_n (eq. 7.4 with K folded in, vertical sign flipped)."""
+    l1, l2 = params.l1_m, params.l2_m
+    return np.array(
+        [
+            [_C, -_C, -_C, _C, 0.0, 0.0],
+            [_S, _S, _S, _S, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0, 1.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, -l1, l1],
+            [l2 * _S, -l2 * _S, l2 * _S, -l2 * _S, 0.0, 0.0],
+        ]
+    )
+
+
+class Allocation(BaseModel):
+    """Result of :func:`allocate`: per-thruster forces after saturation, and what saturated."""
+
+    model_config = ConfigDict(arbitrary_types_allowed=True)
+
+    thrust_n: np.ndarray
+    requested_n: np.ndarray
+    saturated: np.ndarray
+
+
+def _vertical_pair(tau_z: float, tau_theta: float, l1: float, limit: float,
+                   priority: SaturationPriority) -> tuple[float, float]:
+    common = 0.5 * tau_z
+    diff = 0.5 * tau_theta / l1
+    if priority is SaturationPriority.depth:
+        common = max(-limit, min(limit, common))
+        room = limit - abs(common)
+        diff = max(-room, min(room, diff))
+    return common - diff, common + diff
+
+
+def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: float,
+             params: ThrusterParams) -> Allocation:
+    """Map the wrench to the six thrusters and saturate them (eq. 7.1-7.4).
+
+    Parameters
+    ----------
+    tau_z, tau_theta : float
+        Heave force [N] (positive down) and pitch moment [N m] (positive nose-up).
+    surge, sway, yaw : float
+        Surge and sway forces [N] and yaw moment [N m] from the pilot.
+    params : ThrusterParams
+
+    Returns
+    -------
+    Allocation
+        ``requested_n`` before and ``thrust_n`` after saturation; ``saturated`` per thruster.
+    """
+    limit = params.limit_n
+    f5, f6 = _vertical_pair(tau_z, tau_theta, params.l1_m, limit, params.priority)
+    # Pseudo-inverse of the horizontal 3x4 block of eq. 7.4: rows are orthogonal.
+    a = surge / (4 * _C)
+    b = sway / (4 * _S)
+    c = yaw / (4 * params.l2_m * _S)
+    requested = np.array([a + b + c, -a + b - c, -a + b + c, a + b - c, f5, f6])
+    requested[~np.isfinite(requested)] = 0.0
+    thrust = np.clip(requested, -limit, limit)
+    saturated = np.abs(requested) >= limit * (1.0 - 1e-9)
+    if params.priority is SaturationPriority.depth:
+        v5, v6 = _vertical_pair(tau_z, tau_theta, params.l1_m, math.inf, SaturationPriority.clip)
+        saturated[4] = abs(v5) > limit * (1.0 + 1e-9) or saturated[4]
+        saturated[5] = abs(v6) > limit * (1.0 + 1e-9) or saturated[5]
+    return Allocation(thrust_n=thrust, requested_n=requested, saturated=saturated)
+
+
+class ThrusterBank:
+    """The thrusters' characteristic and response: dead zone, hysteresis, first-order lag.
+
+    A handle with state (the backlash position and the actual forces); step it once per
+    plant step with the saturated command.
+    """
+
+    def __init__(self, params: ThrusterParams) -> None:
+        self.params = params
+        self._backlash = [0.0] * 6
+        self.force_n = [0.0] * 6
+
+    def reset(self, force_n: list[float] | None = None) -> None:
+        """Set the actual forces (and the characteristic's memory) [N]."""
+        f = list(force_n) if force_n is not None else [0.0] * 6
+        self.force_n = f
+        self._backlash = list(f)
+
+    def characteristic(self, command_n: float, i: int) -> float:
+        """Dead zone then backlash (hysteresis) of thruster i for one command [N]."""
+        p = self.params
+        half = 0.5 * p.hysteresis_n
+        pos = self._backlash[i]
+        if command_n > pos + half:
+            pos = command_n - half
+        elif command_n < pos - half:
+            pos = command_n + half
+        self._backlash[i] = pos
+        if abs(pos) < p.dead_zone_n:
+            return 0.0
+        return pos
+
+    def step(self, command_n: np.ndarray | list[float], dt_s: float) -> list[float]:
+        """Advance the response by ``dt_s`` towards the (saturated) command; returns forces [N]."""
+        tc = self.params.time_constant_s
+        alpha = 1.0 if tc <= 0.0 else 1.0 - math.exp(-dt_s / tc)
+        forces = self.force_n
+        for i in range(6):
+            target = self.characteristic(float(command_n[i]), i)
+            forces[i] += alpha * (target - forces[i])
+        return forces

@@ -1,0 +1,1 @@
+"""acrov_server: the operator server (orchestration only; the physics and control live in acrov_core)."""
