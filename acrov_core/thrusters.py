@@ -178,11 +178,20 @@ class ThrusterBank:
         return pos
 
     def step(self, command_n: np.ndarray | list[float], dt_s: float) -> list[float]:
-        """Advance the response by ``dt_s`` towards the (saturated) command; returns forces [N]."""
+        """Advance the response by ``dt_s`` towards the (saturated) command.
+
+        Returns the *mean* force of each thruster over the step [N]: the exact integral of
+        the first-order response, so a plant step that holds it gets the right impulse
+        (holding the end value instead makes the integrator first-order accurate).
+        """
         tc = self.params.time_constant_s
-        alpha = 1.0 if tc <= 0.0 else 1.0 - math.exp(-dt_s / tc)
+        decay = 0.0 if tc <= 0.0 else math.exp(-dt_s / tc)
+        mean_gain = 0.0 if tc <= 0.0 else tc / dt_s * (1.0 - decay)
         forces = self.force_n
+        mean = [0.0] * 6
         for i in range(6):
             target = self.characteristic(float(command_n[i]), i)
-            forces[i] += alpha * (target - forces[i])
-        return forces
+            gap = forces[i] - target
+            mean[i] = target + gap * mean_gain
+            forces[i] = target + gap * decay
+        return mean

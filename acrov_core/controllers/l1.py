@@ -1,0 +1,665 @@
+"""L1 adaptive control (thesis ch. 5, eq. 5.20-5.31; App. C), and its reusable pieces.
+
+The plant in the earth frame (eq. 5.28-5.30), state X = [z, theta, z_dot, theta_dot]:
+
+    X_dot = Am X + Bm (omega u_a + theta ||X||_inf + sigma),   u = u_m + u_a,  u_m = -k_m X
+    A = [[0, I], [0, -D/M]],  Bm = [[0], [M^-1]],  Am = A - Bm k_m                          (5.22, 5.30)
+
+with the constant body-frame M and D (Remark 2), theta the damping uncertainties and sigma
+the lumped gravity, buoyancy and disturbances. The L1 controller is
+
+- the state predictor (eq. 5.23)  X_hat_dot = Am X_hat + Bm (omega u_a + theta_hat ||X|| + sigma_hat);
+- the adaptation (eq. 5.24) of theta_hat and sigma_hat with the projection operator (App. D.3);
+- the control law with the low-pass filter (eq. 5.25)
+  u_a(s) = -k D(s) (eta_hat(s) - k_g r(s)),  D(s) = 1/s,  eta_hat = omega u_a + theta_hat ||X|| + sigma_hat,
+  k_g = -(C Am^-1 Bm)^-1, i.e. C(s) = omega k / (s + omega k) per axis;
+- the mapping of the earth-frame command to the body frame, tau = J^T (u_m + u_a) (ch. 5.5).
+
+Discretisation at the 100 ms control period (see ``docs/l1-discretisation.md`` for the study
+that chose it): the predictor and the filter are discretised exactly (zero-order hold,
+matrix exponential), and the default adaptation is Hovakimyan & Cao's piecewise-constant
+law (2010, sec. 3.3), whose estimate cancels the predictor's error over one period and is
+stable at any sample rate; the thesis' gradient law (eq. 5.24) is available with
+projection-bounded, semi-implicit sub-steps. The predictor's input is what the thrusters
+really applied (reported by :meth:`~acrov_core.controllers.base.Controller.feedback`), so a
+saturated period does not teach the estimates a wrong lesson.
+
+The building blocks (:class:`StatePredictor`, :class:`GradientAdaptation`,
+:class:`PiecewiseConstantAdaptation`, :class:`FilteredControlLaw`, :class:`L1Law`) take plain
+matrices, so :mod:`acrov_core.book_example` runs the book's single-input L1 on them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+from scipy.linalg import expm, null_space, solve_continuous_lyapunov
+
+from ..signals import Reference, SensorSample, Wrench
+from .base import Controller
+from .projection import DEFAULT_BOUND, DEFAULT_EPSILON, clip_to_ball, projected_step
+
+__all__ = [
+    "zoh",
+    "lyapunov_p",
+    "feedforward_gain",
+    "StatePredictor",
+    "GradientAdaptation",
+    "PiecewiseConstantAdaptation",
+    "FilteredControlLaw",
+    "L1Law",
+    "VehicleDesign",
+    "L1Gains",
+    "L1Controller",
+    "measured_state",
+]
+
+AdaptationLaw = Literal["piecewise", "gradient"]
+
+
+# --------------------------------------------------------------------------------------
+# Linear-algebra helpers
+# --------------------------------------------------------------------------------------
+def zoh(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: x+ = Ad x + Bd v for x_dot = a x + b v, v held.
+
+    Returns (Ad, Bd) with Ad = e^{a dt} and Bd = int_0^dt e^{a s} ds b (one matrix exponential
+    of the augmented matrix, valid for singular ``a``).
+    """
+    n, m = a.shape[0], b.shape[1]
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a
+    aug[:n, n:] = b
+    e = expm(aug * dt_s)
+    return e[:n, :n], e[:n, n:]
+
+
+def lyapunov_p(am: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
+    """P = P^T > 0 solving Am^T P + P Am = -Q (eq. 5.24's P; Q = I unless given)."""
+    q = np.eye(am.shape[0]) if q is None else q
+    p = solve_continuous_lyapunov(am.T, -q)
+    return 0.5 * (p + p.T)
+
+
+def feedforward_gain(am: np.ndarray, bm: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The prefilter k_g = -(C Am^-1 Bm)^-1 (eq. 5.25): unit DC gain from r to y."""
+    return -np.linalg.inv(c @ np.linalg.solve(am, bm))
+
+
+# --------------------------------------------------------------------------------------
+# The three L1 blocks
+# --------------------------------------------------------------------------------------
+class StatePredictor:
+    """X_hat_dot = Am X_hat + Bm v with v held over each step (eq. 5.13, 5.23).
+
+    ``exact`` uses the zero-order-hold matrices; otherwise forward Euler (for the study).
+    """
+
+    def __init__(self, am: np.ndarray, bm: np.ndarray, dt_s: float, *, exact: bool = True) -> None:
+        self.am, self.bm, self.dt_s = am, bm, dt_s
+        if exact:
+            self.ad, self.bd = zoh(am, bm, dt_s)
+        else:
+            self.ad, self.bd = np.eye(am.shape[0]) + dt_s * am, dt_s * bm
+        self.x_hat = np.zeros(am.shape[0])
+
+    def reset(self, x0: np.ndarray) -> None:
+        self.x_hat = np.array(x0, dtype=float)
+
+    def propagate(self, v: np.ndarray) -> np.ndarray:
+        """Advance one step with the input v = omega u_a + eta_hat (matched channels)."""
+        new = self.ad @ self.x_hat + self.bd @ v
+        if np.all(np.isfinite(new)):
+            self.x_hat = new
+        return self.x_hat
+
+
+class GradientAdaptation:
+    """The gradient law of eq. 5.14 / 5.24 with projection, for any linear regressor.
+
+    Estimates W (p x m): eta_hat = W^T phi, with phi the regressor (p,) and m matched
+    channels. For the vehicle phi = [||X||_inf, 1], so row 0 is theta_hat and row 1
+    sigma_hat; for the book phi = x and W = theta_hat. Update:
+
+        W_dot = Gamma Proj(W, -phi (x_tilde^T P Bm))
+
+    integrated with forward Euler steps kept inside the bounds by :func:`projected_step`.
+    """
+
+    def __init__(self, p: np.ndarray, bm: np.ndarray, n_regressors: int, gamma: np.ndarray | float,
+                 bound: np.ndarray | float = DEFAULT_BOUND, epsilon: float = DEFAULT_EPSILON,
+                 *, elementwise: bool = True) -> None:
+        self.pb = p @ bm                                   # (n, m)
+        m = bm.shape[1]
+        self.gamma = np.broadcast_to(np.asarray(gamma, dtype=float), (n_regressors, m)).copy()
+        self.bound = np.broadcast_to(np.asarray(bound, dtype=float), (n_regressors, m)).copy()
+        self.epsilon = epsilon
+        self.elementwise = elementwise
+        self.w = np.zeros((n_regressors, m))
+
+    def reset(self, w0: np.ndarray | None = None) -> None:
+        self.w = np.zeros_like(self.w) if w0 is None else clip_to_ball(np.asarray(w0, float), self.bound,
+                                                                       elementwise=True)
+
+    def direction(self, x_tilde: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """-phi (x_tilde^T P Bm): the unprojected update direction (p, m)."""
+        return -np.outer(phi, x_tilde @ self.pb)
+
+    def step(self, x_tilde: np.ndarray, phi: np.ndarray, dt_s: float) -> np.ndarray:
+        y = self.direction(x_tilde, phi)
+        if self.elementwise:
+            self.w = projected_step(self.w, y, self.gamma, dt_s, self.bound, self.epsilon, elementwise=True)
+        else:  # one Euclidean ball per channel (the book's theta in R^n)
+            cols = [projected_step(self.w[:, j], y[:, j], self.gamma[:, j], dt_s, float(self.bound[0, j]),
+                                   self.epsilon, elementwise=False) for j in range(self.w.shape[1])]
+            self.w = np.stack(cols, axis=1)
+        return self.w
+
+    def eta(self, phi: np.ndarray) -> np.ndarray:
+        """eta_hat = W^T phi (m,)."""
+        return self.w.T @ phi
+
+
+class PiecewiseConstantAdaptation:
+    """Hovakimyan & Cao's piecewise-constant adaptation law (2010, sec. 3.3).
+
+    With B_bar = [Bm, Bum] (Bum spans the complement of Bm: here the kinematic rows
+    z_dot = w, theta_dot = q), the estimate held over the next period is the one that
+    cancels the predictor error propagated from this sample:
+
+        [sigma_hat_1; sigma_hat_2]_k = -(Phi(T) B_bar)^-1 e^{Am T} x_tilde_k,
+        Phi(T) = int_0^T e^{Am s} ds,
+
+    so the predictor becomes the one-period prediction from the last measurement with the
+    known input only (x_hat_k = e^{Am T} x_{k-1} + Phi(T) B_bar v_{k-1}) and x_tilde is driven
+    back in one period at any sample rate. That estimate, held in the predictor, is biased as
+    an estimate of the uncertainty itself: in steady state it equals
+    (Phi B_bar)^-1 e^{Am T} (Phi B_bar) sigma, about (1 - T (D + k_d) / (2 M)) sigma on the matched
+    channel, 20 % low for the AC-ROV's depth at T = 0.1 s (measured: the vehicle settled 9 cm
+    shallow). So the control law uses the unbiased one-period estimate
+
+        sigma_bar_k = -(Phi(T) B_bar)^-1 x_tilde_k,
+
+    the exact zero-order-hold disturbance that explains what the last period did, while the
+    predictor keeps the H&C estimate. sigma_bar_1 (matched, m) is clipped to the projection
+    bound. The unmatched part (here the disagreement between the measured depth and the
+    *estimated* depth rate) only keeps the predictor consistent; the control law does not
+    compensate it (that would feed the estimator's noise to the thrusters). Without it the
+    predictor's position error is unobservable from the matched channels and the matched
+    estimate absorbs it with the wrong sign (the vehicle then never dives): both failures
+    are recorded in ``docs/l1-discretisation.md``.
+    """
+
+    def __init__(self, am: np.ndarray, bm: np.ndarray, dt_s: float, bound: np.ndarray | float = DEFAULT_BOUND,
+                 unmatched_bound: float = 10.0) -> None:
+        m = bm.shape[1]
+        self.bum = null_space(bm.T)
+        self.bbar = np.hstack([bm, self.bum])
+        ad, bd = zoh(am, self.bbar, dt_s)
+        self.bd = bd
+        self.bd_inv = np.linalg.inv(bd)
+        self.gain = -self.bd_inv @ ad                           # (n, n), H&C's law
+        self.bound = np.concatenate([np.broadcast_to(np.asarray(bound, dtype=float), (m,)),
+                                     np.full(self.bum.shape[1], unmatched_bound)])
+        self.m = m
+        self.estimate = np.zeros(self.bbar.shape[1])            # held in the predictor
+        self.uncertainty = np.zeros(self.bbar.shape[1])         # unbiased, for the control law
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """The matched uncertainty estimate sigma_bar_1 (m,) the control law cancels."""
+        return self.uncertainty[: self.m]
+
+    @property
+    def unmatched(self) -> np.ndarray:
+        """The unmatched estimate (n - m,)."""
+        return self.uncertainty[self.m:]
+
+    def reset(self, sigma0: np.ndarray | None = None) -> None:
+        self.estimate = np.zeros_like(self.estimate)
+        self.uncertainty = np.zeros_like(self.uncertainty)
+        if sigma0 is not None:
+            self.uncertainty[: self.m] = np.clip(sigma0, -self.bound[: self.m], self.bound[: self.m])
+
+    def error_for(self, uncertainty: np.ndarray) -> np.ndarray:
+        """The predictor error x_tilde whose update gives ``uncertainty`` (for bumpless engage)."""
+        return -self.bd @ uncertainty
+
+    def update(self, x_tilde: np.ndarray) -> np.ndarray:
+        est = self.gain @ x_tilde
+        unc = -self.bd_inv @ x_tilde
+        if np.all(np.isfinite(est)) and np.all(np.isfinite(unc)):
+            self.estimate = np.clip(est, -self.bound, self.bound)
+            self.uncertainty = np.clip(unc, -self.bound, self.bound)
+        return self.sigma
+
+
+class FilteredControlLaw:
+    """u_a(s) = -k D(s) (eta_hat(s) - k_g r(s)) with D(s) = 1/s (eq. 5.25, App. C eq. C.3).
+
+    Per channel u_a_dot = -k (omega u_a + eta_hat - k_g r): a first-order filter of bandwidth
+    omega k, C(s) = omega k / (s + omega k). Discretised exactly for inputs held over a step;
+    :meth:`update` returns the state at the end of the step (the command for this period).
+    """
+
+    def __init__(self, k: np.ndarray | float, omega: np.ndarray | float, dt_s: float, m: int) -> None:
+        self.k = np.broadcast_to(np.asarray(k, dtype=float), (m,)).copy()
+        self.omega = np.broadcast_to(np.asarray(omega, dtype=float), (m,)).copy()
+        self.decay = np.exp(-self.k * self.omega * dt_s)
+        self.u = np.zeros(m)
+
+    def reset(self, u0: np.ndarray | None = None) -> None:
+        self.u = np.zeros_like(self.u) if u0 is None else np.array(u0, dtype=float)
+
+    def target(self, eta_hat: np.ndarray, kg_r: np.ndarray) -> np.ndarray:
+        """The filter's equilibrium (k_g r - eta_hat) / omega."""
+        return (kg_r - eta_hat) / self.omega
+
+    def update(self, eta_hat: np.ndarray, kg_r: np.ndarray) -> np.ndarray:
+        new = self.decay * self.u + (1.0 - self.decay) * self.target(eta_hat, kg_r)
+        if np.all(np.isfinite(new)):
+            self.u = new
+        return self.u
+
+
+@dataclass
+class L1Law:
+    """Predictor + adaptation + filter wired together (the dashed box of Fig. 5.6 / 6.2).
+
+    ``regressor(x) -> phi`` gives the gradient law's regressor; the piecewise law ignores it.
+    Call order per sample: :meth:`observe` (error, adaptation), :meth:`command` (u_a), then
+    :meth:`propagate` with the input actually applied (in the matched channels, minus u_m).
+    """
+
+    am: np.ndarray
+    bm: np.ndarray
+    c: np.ndarray
+    dt_s: float
+    k: np.ndarray
+    omega: np.ndarray
+    law: AdaptationLaw = "piecewise"
+    gamma: np.ndarray | float = 0.0
+    bound: np.ndarray | float = DEFAULT_BOUND
+    epsilon: float = DEFAULT_EPSILON
+    n_regressors: int = 2
+    substeps: int = 1
+    exact_predictor: bool = True
+    elementwise: bool = True
+    q: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        m = self.bm.shape[1]
+        self.p = lyapunov_p(self.am, self.q)
+        self.kg = feedforward_gain(self.am, self.bm, self.c)
+        self.filter = FilteredControlLaw(self.k, self.omega, self.dt_s, m)
+        if self.law == "piecewise":
+            self.piecewise = PiecewiseConstantAdaptation(self.am, self.bm, self.dt_s,
+                                                         np.max(np.broadcast_to(self.bound, (self.n_regressors, m)),
+                                                                axis=0))
+            self.predictor = StatePredictor(self.am, self.piecewise.bbar, self.dt_s, exact=self.exact_predictor)
+            self.gradient = None
+        else:
+            self.predictor = StatePredictor(self.am, self.bm, self.dt_s / self.substeps, exact=self.exact_predictor)
+            self.piecewise = None
+            self.gradient = GradientAdaptation(self.p, self.bm, self.n_regressors, self.gamma, self.bound,
+                                               self.epsilon, elementwise=self.elementwise)
+        self.eta_hat = np.zeros(m)
+        self._x_prev: np.ndarray | None = None
+        self._phi = np.zeros(self.n_regressors)
+
+    # --- state ---------------------------------------------------------------------------
+    def reset(self, x0: np.ndarray) -> None:
+        self.predictor.reset(x0)
+        self.filter.reset()
+        if self.piecewise is not None:
+            self.piecewise.reset()
+        if self.gradient is not None:
+            self.gradient.reset()
+        self.eta_hat = np.zeros(self.bm.shape[1])
+        self._x_prev = np.array(x0, dtype=float)
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        """Rows of W but the last (the gradient law's theta_hat); zeros for the piecewise law."""
+        if self.gradient is None:
+            return np.zeros((self.n_regressors - 1, self.bm.shape[1]))
+        return self.gradient.w[:-1]
+
+    @property
+    def sigma_hat(self) -> np.ndarray:
+        """sigma_hat (m,): the gradient law's last row, or the piecewise law's lumped estimate."""
+        if self.gradient is None:
+            return self.piecewise.sigma
+        return self.gradient.w[-1]
+
+    # --- one sample ----------------------------------------------------------------------
+    def observe(self, x: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """Measured state x and regressor phi at this sample: adapt, return eta_hat."""
+        if self.piecewise is not None:
+            self.eta_hat = self.piecewise.update(self.predictor.x_hat - x)
+        else:
+            # Gradient: the sub-steps of the last period ran in propagate(); one more
+            # semi-implicit step at the sample itself (estimate first, then predictor).
+            self.gradient.step(self.predictor.x_hat - x, phi, self.dt_s / self.substeps)
+            self.eta_hat = self.gradient.eta(phi)
+        self._phi = phi
+        self._x_prev = np.array(x, dtype=float)
+        return self.eta_hat
+
+    def command(self, r: np.ndarray) -> np.ndarray:
+        """u_a for this period from eta_hat and the reference r (m,)."""
+        return self.filter.update(self.eta_hat, self.kg @ r)
+
+    def propagate(self, u_known: np.ndarray, x_next: np.ndarray | None = None,
+                  phi_next: np.ndarray | None = None) -> None:
+        """Advance the predictor over the period with the known matched input ``u_known``.
+
+        ``u_known`` is omega u_a (+ the augmentation) as actually applied. With the gradient
+        law and ``substeps > 1`` the estimates are updated at each sub-step against the
+        measured state interpolated between this sample and ``x_next`` (semi-implicit:
+        estimate first, then predictor); the first of those sub-steps happened in
+        :meth:`observe`.
+        """
+        n = self.substeps
+        if self.piecewise is not None:
+            self.predictor.propagate(np.concatenate([u_known, np.zeros(self.piecewise.bum.shape[1])])
+                                   + self.piecewise.estimate)
+            return
+        if n == 1 or x_next is None or self._x_prev is None:
+            self.predictor.propagate(u_known + self.eta_hat)
+            return
+        phi_next = self._phi if phi_next is None else phi_next
+        x0 = self._x_prev
+        for i in range(n):
+            if i > 0:
+                a = i / n
+                x_i = (1.0 - a) * x0 + a * x_next
+                phi_i = (1.0 - a) * self._phi + a * phi_next
+                self.gradient.step(self.predictor.x_hat - x_i, phi_i, self.dt_s / n)
+                self.eta_hat = self.gradient.eta(phi_i)
+            self.predictor.propagate(u_known + self.eta_hat)
+
+
+# --------------------------------------------------------------------------------------
+# The vehicle's L1 controller
+# --------------------------------------------------------------------------------------
+Positive = Annotated[float, Field(gt=0, le=1e9, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, le=1e9, allow_inf_nan=False)]
+
+
+class L1Gains(BaseModel):
+    """L1 design parameters (SI; the mapping to Table 8.2 / App. C is in docs/thesis-comparison.md)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    depth_km_p: NonNeg = Field(4.5, description="u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)")
+    depth_km_d: NonNeg = Field(0.0, description="u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)")
+    pitch_km_p: NonNeg = Field(0.3, description="u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)")
+    pitch_km_d: NonNeg = Field(0.0, description="u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)")
+    depth_k: Positive = Field(2.0, description="Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)")
+    pitch_k: Positive = Field(4.0, description="Filter gain k_theta [rad/s] (Table 8.2: 0.15)")
+    omega: Positive = Field(1.0, description="Known input gain omega (SI forces: 1; App. C: 100/156.6)")
+    adaptation: AdaptationLaw = Field("piecewise", description="'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)")
+    depth_gamma: NonNeg = Field(1e3, description="Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)")
+    pitch_gamma: NonNeg = Field(1e2, description="Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)")
+    substeps: int = Field(20, ge=1, le=1000, description="Gradient law: adaptation sub-steps per period")
+    depth_bound_n: Positive = Field(2.0, description="Projection bound on depth theta_hat, sigma_hat [N] "
+                                                     "(ch. 8.6.2: 200 in App. C's scaling = 2 N)")
+    pitch_bound_nm: Positive = Field(0.3, description="Projection bound on pitch theta_hat, sigma_hat [N m]")
+    epsilon: Positive = Field(DEFAULT_EPSILON, le=10, description="Projection tolerance eps (eq. D.5)")
+    mz_kg: Positive = Field(3.0, description="Mz in Am, Bm [kg] (Remark 2: constant body-frame value)")
+    dz_nspm: NonNeg = Field(12.0, description="Dz in A [N s/m] (App. E)")
+    mtheta_kgm2: Positive = Field(0.0117, description="Mtheta in Am, Bm [kg m^2] (App. E: Iy)")
+    dtheta_nmsprad: NonNeg = Field(0.17, description="Dtheta in A [N m s/rad] (App. E)")
+    depth_priority: bool = Field(True, description="Shape the wrench so the vertical pair never clips, heave "
+                                                   "first (ours; the thesis' allocation clips each thruster)")
+
+
+def measured_state(sample: SensorSample) -> np.ndarray:
+    """X = [z, theta, z_dot, theta_dot] from a sensor packet (depth of the top of the hull)."""
+    return np.array([sample.depth_m, sample.pitch_rad, sample.depth_rate_mps, sample.pitch_rate_radps])
+
+
+def sample_is_usable(sample: SensorSample) -> bool:
+    """A valid packet with finite values (else the controller holds its output)."""
+    return sample.valid and all(math.isfinite(v) for v in (sample.depth_m, sample.pitch_rad, sample.roll_rad,
+                                                           sample.depth_rate_mps, sample.pitch_rate_radps))
+
+
+def reference_is_usable(r: Reference) -> bool:
+    return all(math.isfinite(v) for v in (r.depth_m, r.pitch_rad, r.depth_rate_mps, r.pitch_rate_radps,
+                                          r.depth_acc_mps2, r.pitch_acc_radps2))
+
+
+@dataclass(frozen=True)
+class VehicleDesign:
+    """The continuous-time matrices of eq. 5.29-5.31 for given gains."""
+
+    a: np.ndarray
+    bm: np.ndarray
+    km: np.ndarray
+    am: np.ndarray
+    c: np.ndarray
+
+    @classmethod
+    def from_gains(cls, g: L1Gains) -> "VehicleDesign":
+        m = np.array([g.mz_kg, g.mtheta_kgm2])
+        d = np.array([g.dz_nspm, g.dtheta_nmsprad])
+        a = np.zeros((4, 4))
+        a[0, 2] = a[1, 3] = 1.0
+        a[2, 2], a[3, 3] = -d / m
+        bm = np.zeros((4, 2))
+        bm[2, 0], bm[3, 1] = 1.0 / m
+        km = np.array([[g.depth_km_p, 0.0, g.depth_km_d, 0.0], [0.0, g.pitch_km_p, 0.0, g.pitch_km_d]])
+        c = np.zeros((2, 4))
+        c[0, 0] = c[1, 1] = 1.0
+        return cls(a=a, bm=bm, km=km, am=a - bm @ km, c=c)
+
+
+def earth_to_body(u_earth: np.ndarray, roll: float, pitch: float) -> tuple[float, float]:
+    """tau = J^T u for the reduced depth-pitch rows: (cos(phi)cos(theta) u_z, cos(phi) u_theta)."""
+    cphi = math.cos(roll)
+    return cphi * math.cos(pitch) * float(u_earth[0]), cphi * float(u_earth[1])
+
+
+def body_to_earth(tau: Wrench, roll: float, pitch: float) -> np.ndarray:
+    """Inverse of :func:`earth_to_body` (the applied wrench back in the earth frame)."""
+    cphi = max(math.cos(roll), 1e-3)
+    cc = max(cphi * math.cos(pitch), 1e-3)
+    return np.array([tau.tau_z_n / cc, tau.tau_theta_nm / cphi])
+
+
+class L1Controller(Controller):
+    """The thesis' L1 adaptive depth-pitch controller (ch. 5.5), zero initial estimates (Table 8.2).
+
+    Subclasses add an augmentation u_p outside the filter (:mod:`.l1_extended`) by
+    overriding :meth:`augmentation`.
+    """
+
+    name = "l1"
+    Gains = L1Gains
+    description = "L1 adaptive (eq. 5.20-5.31): predictor, projection, low-pass D(s) = 1/s"
+
+    # --- construction ------------------------------------------------------------------
+    def _build(self) -> None:
+        g = self.gains
+        self.design = VehicleDesign.from_gains(g)
+        bound = np.array([[g.depth_bound_n, g.pitch_bound_nm]] * 2)
+        self.law = L1Law(
+            am=self.design.am, bm=self.design.bm, c=self.design.c, dt_s=self.context.period_s,
+            k=np.array([g.depth_k, g.pitch_k]), omega=np.array([g.omega, g.omega]), law=g.adaptation,
+            gamma=np.array([[g.depth_gamma, g.pitch_gamma]] * 2), bound=bound, epsilon=g.epsilon,
+            n_regressors=2, substeps=g.substeps if g.adaptation == "gradient" else 1,
+        )
+
+    def reset(self) -> None:
+        self._build()
+        self.output = Wrench(0.0, 0.0)
+        self.u_m = np.zeros(2)
+        self.u_a = np.zeros(2)
+        self.u_p = np.zeros(2)
+        self._x: np.ndarray | None = None
+        self._attitude = (0.0, 0.0)
+        self._pending: np.ndarray | None = None   # earth-frame known input of the last period
+        self._shaped = (False, False)
+        self.reset_augmentation()
+
+    # --- augmentation hooks (plain L1: none) -------------------------------------------
+    def reset_augmentation(self) -> None:
+        """Forget the augmentation's state."""
+
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
+        """u_p in the earth frame [N, N m]; ``u_l1`` is u_m + u_a. Plain L1: zero."""
+        return np.zeros(2)
+
+    def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
+        """Prepare the augmentation for a bumpless start; returns its first output."""
+        return np.zeros(2)
+
+    def augmentation_state(self) -> dict[str, float]:
+        return {}
+
+    # --- the loop ------------------------------------------------------------------------
+    @staticmethod
+    def _phi(x: np.ndarray) -> np.ndarray:
+        return np.array([float(np.max(np.abs(x))), 1.0])
+
+    def _catch_up(self, x: np.ndarray) -> None:
+        """Propagate the predictor over the period that just ended (input known since feedback)."""
+        if self._x is None:
+            self.law.reset(x)
+            return
+        if self._pending is not None:
+            self.law.propagate(self._pending, x_next=x, phi_next=self._phi(x))
+        self._pending = None
+
+    def step(self, sample: SensorSample, reference: Reference) -> Wrench:
+        if not (sample_is_usable(sample) and reference_is_usable(reference)):
+            # Hold the output; the predictor keeps running open loop on the held input.
+            if self._x is not None and self._pending is not None:
+                self.law.propagate(self._pending)
+            return self.output
+        x = measured_state(sample)
+        self._catch_up(x)
+        self._x = x
+        self._last_reference = reference
+        self._attitude = (sample.roll_rad, sample.pitch_rad)
+        self.law.observe(x, self._phi(x))
+        r = np.array([reference.depth_m, reference.pitch_rad])
+        self.u_a = self.law.command(r)
+        self.u_m = -self.design.km @ x
+        u_l1 = self.u_m + self.u_a
+        self.u_p = self.augmentation(sample, reference, u_l1)
+        u = u_l1 + self.u_p
+        tau_z, tau_t = earth_to_body(u, sample.roll_rad, sample.pitch_rad)
+        if not (math.isfinite(tau_z) and math.isfinite(tau_t)):
+            return self.output
+        if self.gains.depth_priority:
+            tau_z, tau_t = self._depth_first(tau_z, tau_t)
+        self.output = Wrench(tau_z, tau_t)
+        self._pending = self._known_input(self.output)
+        return self.output
+
+    def _depth_first(self, tau_z: float, tau_t: float) -> tuple[float, float]:
+        """Fit the wrench inside the vertical pair's reach, heave first (as SaturationPriority.depth).
+
+        Depth precision is the assistant's job (a dam scan at constant depth); when the pair
+        cannot give both, the pitch moment yields. Records which axis was shaped.
+        """
+        th = self.context.thrusters
+        common = 0.5 * tau_z
+        c = max(-th.limit_n, min(th.limit_n, common))
+        room = th.limit_n - abs(c)
+        diff = 0.5 * tau_t / th.l1_m
+        d = max(-room, min(room, diff))
+        self._shaped = (c != common, d != diff)
+        return 2.0 * c, 2.0 * d * th.l1_m
+
+    @property
+    def axis_limited(self) -> tuple[bool, bool]:
+        """(depth, pitch): the last command was shaped here or clipped by the allocation."""
+        return (self._shaped[0] or self._saturated[0], self._shaped[1] or self._saturated[1])
+
+    def _known_input(self, applied: Wrench) -> np.ndarray:
+        """The matched known input of the predictor: omega (u - u_m) with u in the earth frame."""
+        u_earth = body_to_earth(applied, *self._attitude)
+        return self.gains.omega * (u_earth - self.u_m)
+
+    def feedback(self, applied: Wrench, saturated: tuple[bool, bool]) -> None:
+        super().feedback(applied, saturated)
+        if self._x is not None:
+            self._pending = self._known_input(applied)
+
+    def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
+        """Bumpless take-over: X_hat = X, and the filter and sigma_hat at the equilibrium that
+        reproduces ``current_output`` (so the next output equals it)."""
+        self.reset()
+        ref = reference or Reference.hold(sample.depth_m, sample.pitch_rad)
+        self.output = current_output
+        if not (sample_is_usable(sample) and reference_is_usable(ref)):
+            return
+        x = measured_state(sample)
+        self.law.reset(x)
+        self._x = x
+        self._attitude = (sample.roll_rad, sample.pitch_rad)
+        u_p0 = self.engage_augmentation(sample, ref)
+        u_earth = body_to_earth(current_output, sample.roll_rad, sample.pitch_rad)
+        u_m = -self.design.km @ x
+        u_a = u_earth - u_m - u_p0
+        omega = self.law.filter.omega
+        kg_r = self.law.kg @ np.array([ref.depth_m, ref.pitch_rad])
+        sigma = kg_r - omega * u_a          # filter equilibrium: omega u_a = k_g r - eta_hat
+        self.law.filter.reset(u_a)
+        if self.law.piecewise is not None:
+            # The piecewise law recomputes sigma from x_tilde: shift the predictor so that its
+            # error at the next sample yields this sigma (x_tilde = gain^+ sigma).
+            self.law.piecewise.reset(sigma)
+            self.law.predictor.reset(x + self.law.piecewise.error_for(self.law.piecewise.uncertainty))
+        else:
+            w0 = np.zeros_like(self.law.gradient.w)
+            w0[-1] = sigma
+            self.law.gradient.reset(w0)
+            self.law.eta_hat = self.law.gradient.eta(self._phi(x))
+        self._pending = None
+        self._engaged_x = x
+
+    def _on_gains_changed(self, old: BaseModel, new: BaseModel) -> None:
+        # The matrices depend on the gains: rebuild, then re-engage on the last state so the
+        # output stays continuous.
+        if self._x is None:
+            self._gains = new
+            self._build()
+            return
+        output, x, att = self.output, self._x, self._attitude
+        self._gains = new
+        sample = SensorSample(t_s=0.0, depth_m=float(x[0]), roll_rad=att[0], pitch_rad=float(x[1]), yaw_rad=0.0,
+                              depth_rate_mps=float(x[2]), roll_rate_radps=0.0, pitch_rate_radps=float(x[3]),
+                              yaw_rate_radps=0.0)
+        self.engage(sample, output, self._last_reference)
+
+    _last_reference: Reference | None = None
+
+    def internal_state(self) -> dict[str, float]:
+        th = self.law.theta_hat
+        sg = self.law.sigma_hat
+        x_hat = self.law.predictor.x_hat
+        out = {
+            "l1_theta_hat_depth_n": float(th[0, 0]) if th.size else 0.0,
+            "l1_theta_hat_pitch_nm": float(th[0, 1]) if th.size else 0.0,
+            "l1_sigma_hat_depth_n": float(sg[0]),
+            "l1_sigma_hat_pitch_nm": float(sg[1]),
+            "l1_eta_hat_depth_n": float(self.law.eta_hat[0]),
+            "l1_eta_hat_pitch_nm": float(self.law.eta_hat[1]),
+            "l1_u_a_depth_n": float(self.u_a[0]),
+            "l1_u_a_pitch_nm": float(self.u_a[1]),
+            "l1_u_m_depth_n": float(self.u_m[0]),
+            "l1_u_m_pitch_nm": float(self.u_m[1]),
+            "l1_predicted_depth_m": float(x_hat[0]),
+            "l1_predicted_pitch_rad": float(x_hat[1]),
+        }
+        out.update(self.augmentation_state())
+        return out

@@ -1,0 +1,337 @@
+"""Extended L1 adaptive control (thesis ch. 6, eq. 6.2-6.3; ch. 6.5): L1 plus an augmentation.
+
+The augmentation u_p is added to the L1 command *outside* the low-pass filter (Fig. 6.2),
+u = J^T (u_m + u_a + u_p) (ch. 6.5). The predictor sees the input really applied, u_p
+included, so the estimates keep describing the plant rather than learning to cancel u_p.
+Three variants, selectable by name:
+
+``l1_ext_pid``
+    The thesis' experimental controller: a PID on e = y - r (eq. 6.2),
+    u_p = -KP e - KI int(e) - KD e_dot, with no anti-windup (the thesis' plain PID).
+``l1_ext_np``
+    The nonlinear proportional of eq. 6.3, u_p = -g(e), g = a1 |e|^alpha sgn(e) for |e| > delta,
+    a2 e / delta^(1 - alpha) otherwise, with delta = delta_frac |r(t)| floored at ``delta_min``
+    (where r crosses zero the linear zone would vanish and its slope a2 / delta^(1-alpha)
+    would grow without bound; the floor caps it).
+``l1_ext_sat``
+    Ours, for the thesis' future work (ch. 8.7-8.8: a "saturated PID" that neither drives
+    the thrusters into saturation nor surfaces the vehicle under large impacts). The same PID
+    as ``l1_ext_pid`` for tracking, plus:
+
+    1. *Bounded authority*: |u_p| <= ``authority`` per axis, and the proportional term sees
+       the error saturated at ``error_band`` (beyond it, an impact, the L1 loop alone rejects
+       the disturbance, which it does well).
+    2. *Saturation-aware room*: u_p is clipped to the thrust the L1 command leaves free on
+       the vertical pair (from the thruster limit, the lever arm and the pitch demand), and
+       never in the direction that would deepen a saturation.
+    3. *Anti-windup*: the integrator is frozen while the error is outside ``error_band``
+       or the output was clipped or the axis saturated (conditional integration), and
+       bleeds back towards what was applied (back-calculation, time constant ``tracking_s``).
+
+    Inside the band and away from saturation it is exactly ``l1_ext_pid``, so nominal
+    tracking is the same.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated
+
+import numpy as np
+from pydantic import ConfigDict, Field
+
+from ..signals import Reference, SensorSample
+from .l1 import L1Controller, L1Gains
+
+__all__ = [
+    "nonlinear_p",
+    "np_delta",
+    "PIDAugmentation",
+    "L1ExtPIDGains",
+    "L1ExtNPGains",
+    "L1ExtSatGains",
+    "L1ExtPIDController",
+    "L1ExtNPController",
+    "L1ExtSatController",
+    "vertical_heave_room",
+]
+
+Gain = Annotated[float, Field(ge=0, le=1e5, allow_inf_nan=False)]
+
+
+# --------------------------------------------------------------------------------------
+# The augmentation laws
+# --------------------------------------------------------------------------------------
+def np_delta(r: float, frac: float, minimum: float) -> float:
+    """delta = frac |r|, floored at ``minimum`` (eq. 6.4's delta = 0.1 r with our floor)."""
+    return max(frac * abs(r), minimum)
+
+
+def nonlinear_p(e: float, a1: float, a2: float, alpha: float, delta: float) -> float:
+    """g(e, alpha, delta) of eq. 6.3 (the augmentation is u_p = -g).
+
+    Parameters
+    ----------
+    e : float
+        Tracking error y - r.
+    a1, a2 : float
+        Gains of the outer (|e| > delta) and inner zones.
+    alpha : float
+        Exponent, 0 < alpha <= 1.
+    delta : float
+        Threshold between the zones, > 0.
+    """
+    if not math.isfinite(e):
+        return 0.0
+    if abs(e) > delta:
+        return a1 * abs(e) ** alpha * math.copysign(1.0, e)
+    return a2 * e / delta ** (1.0 - alpha)
+
+
+class PIDAugmentation:
+    """One axis of u_p = -KP e - KI int(e) - KD e_dot (eq. 6.2), with optional bounds.
+
+    The integral is stored as its term [N or N m], so gain edits never jump the output.
+    """
+
+    __slots__ = ("integral", "derivative", "output")
+
+    def __init__(self) -> None:
+        self.integral = 0.0
+        self.derivative = 0.0
+        self.output = 0.0
+
+    def update(self, e: float, e_dot: float, *, kp: float, ki: float, kd: float, dt: float, filter_s: float,
+               integral_limit: float, integrate: bool = True) -> float:
+        alpha = 1.0 if filter_s <= 0.0 else dt / (filter_s + dt)
+        self.derivative += alpha * (kd * e_dot - self.derivative)
+        if integrate:
+            self.integral = max(-integral_limit, min(integral_limit, self.integral + ki * e * dt))
+        self.output = -(kp * e + self.integral + self.derivative)
+        return self.output
+
+    def zero_next(self, e: float, e_dot: float, *, kp: float, ki: float, kd: float, dt: float,
+                  integral_limit: float) -> None:
+        """Set the state so that the next :meth:`update` with (e, e_dot) returns 0 (bumpless)."""
+        self.derivative = kd * e_dot
+        self.integral = max(-integral_limit, min(integral_limit, -kp * e - self.derivative - ki * e * dt))
+        self.output = 0.0
+
+
+def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:
+    """Largest |tau_z| the vertical pair can give while producing ``tau_theta_nm`` [N].
+
+    F5,6 = tau_z / 2 -+ tau_theta / (2 L1), each within +-limit (thrusters.allocate).
+    """
+    return max(0.0, 2.0 * limit_n - abs(tau_theta_nm) / l1_m)
+
+
+# --------------------------------------------------------------------------------------
+# Gains
+# --------------------------------------------------------------------------------------
+class L1ExtPIDGains(L1Gains):
+    """L1 plus the PID augmentation (eq. 6.2). Thesis (scaled units x 0.01): depth 15/2/5, pitch 0.05/0.001/0.035."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    aug_depth_kp: Gain = Field(15.0, description="Augmentation KP depth [N/m] (thesis 1500 x 0.01)")
+    aug_depth_ki: Gain = Field(2.0, description="Augmentation KI depth [N/(m s)] (thesis 200 x 0.01)")
+    aug_depth_kd: Gain = Field(5.0, description="Augmentation KD depth [N s/m] (thesis 500 x 0.01)")
+    aug_pitch_kp: Gain = Field(0.3, description="Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)")
+    aug_pitch_ki: Gain = Field(0.1, description="Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)")
+    aug_pitch_kd: Gain = Field(0.035, description="Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)")
+    aug_derivative_filter_s: float = Field(0.1, ge=0, le=5, allow_inf_nan=False,
+                                           description="Time constant of the derivative filter [s]")
+    aug_depth_integral_limit_n: float = Field(5.0, gt=0, le=50, allow_inf_nan=False,
+                                              description="Bound on the depth integral term [N] (a safety bound)")
+    aug_pitch_integral_limit_nm: float = Field(0.5, gt=0, le=10, allow_inf_nan=False,
+                                               description="Bound on the pitch integral term [N m]")
+
+
+class L1ExtNPGains(L1Gains):
+    """L1 plus the nonlinear proportional augmentation (eq. 6.3), per axis."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    np_depth_a1: Gain = Field(1.2, description="a1 depth [N/m^alpha]")
+    np_depth_a2: Gain = Field(1.2, description="a2 depth [N/m^alpha] (a1 = a2: continuous g)")
+    np_pitch_a1: Gain = Field(0.08, description="a1 pitch [N m/rad^alpha]")
+    np_pitch_a2: Gain = Field(0.08, description="a2 pitch [N m/rad^alpha]")
+    np_alpha: float = Field(0.5, gt=0, le=1, allow_inf_nan=False, description="Exponent alpha (0 < alpha <= 1)")
+    np_delta_frac: float = Field(0.1, ge=0, le=10, allow_inf_nan=False, description="delta = frac |r(t)| (eq. 6.4)")
+    np_depth_delta_min_m: float = Field(0.02, gt=0, le=1, allow_inf_nan=False,
+                                        description="Floor of delta, depth [m] (the 2 cm settling band)")
+    np_pitch_delta_min_rad: float = Field(0.0175, gt=0, le=1, allow_inf_nan=False,
+                                          description="Floor of delta, pitch [rad] (the 1 deg band)")
+
+
+class L1ExtSatGains(L1ExtPIDGains):
+    """l1_ext_pid's gains plus the bounds of the saturation-aware augmentation."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    depth_authority_n: float = Field(1.0, gt=0, le=20, allow_inf_nan=False,
+                                     description="Largest |u_p| on depth [N]")
+    pitch_authority_nm: float = Field(0.05, gt=0, le=2, allow_inf_nan=False,
+                                      description="Largest |u_p| on pitch [N m]")
+    depth_error_band_m: float = Field(0.05, gt=0, le=2, allow_inf_nan=False,
+                                      description="Depth error beyond which P saturates and I freezes [m]")
+    pitch_error_band_rad: float = Field(0.07, gt=0, le=2, allow_inf_nan=False,
+                                        description="Pitch error beyond which P saturates and I freezes [rad]")
+    tracking_s: float = Field(2.0, gt=0, le=100, allow_inf_nan=False,
+                              description="Back-calculation time constant of the integrator [s]")
+
+
+# --------------------------------------------------------------------------------------
+# Controllers
+# --------------------------------------------------------------------------------------
+def _errors(sample: SensorSample, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
+    e = np.array([sample.depth_m - ref.depth_m, sample.pitch_rad - ref.pitch_rad])
+    e_dot = np.array([sample.depth_rate_mps - ref.depth_rate_mps, sample.pitch_rate_radps - ref.pitch_rate_radps])
+    return e, e_dot
+
+
+class L1ExtPIDController(L1Controller):
+    """Extended L1 with the PID augmentation (eq. 6.2): the thesis' experimental controller."""
+
+    name = "l1_ext_pid"
+    Gains = L1ExtPIDGains
+    description = "Extended L1 (eq. 6.2): L1 + PID augmentation outside the filter"
+
+    def reset_augmentation(self) -> None:
+        self.aug = (PIDAugmentation(), PIDAugmentation())
+
+    def _axis_gains(self, i: int) -> dict[str, float]:
+        g = self.gains
+        if i == 0:
+            return dict(kp=g.aug_depth_kp, ki=g.aug_depth_ki, kd=g.aug_depth_kd,
+                        integral_limit=g.aug_depth_integral_limit_n)
+        return dict(kp=g.aug_pitch_kp, ki=g.aug_pitch_ki, kd=g.aug_pitch_kd,
+                    integral_limit=g.aug_pitch_integral_limit_nm)
+
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
+        e, e_dot = _errors(sample, reference)
+        dt, tf = self.context.period_s, self.gains.aug_derivative_filter_s
+        return np.array([self.aug[i].update(float(e[i]), float(e_dot[i]), dt=dt, filter_s=tf, **self._axis_gains(i))
+                         for i in range(2)])
+
+    def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
+        e, e_dot = _errors(sample, reference)
+        for i in range(2):
+            g = self._axis_gains(i)
+            self.aug[i].zero_next(float(e[i]), float(e_dot[i]), kp=g["kp"], ki=g["ki"], kd=g["kd"],
+                                  dt=self.context.period_s, integral_limit=g["integral_limit"])
+        return np.zeros(2)
+
+    def augmentation_state(self) -> dict[str, float]:
+        return {
+            "aug_u_p_depth_n": float(self.u_p[0]),
+            "aug_u_p_pitch_nm": float(self.u_p[1]),
+            "aug_depth_integral_n": self.aug[0].integral,
+            "aug_pitch_integral_nm": self.aug[1].integral,
+        }
+
+
+class L1ExtNPController(L1Controller):
+    """Extended L1 with the nonlinear proportional augmentation (eq. 6.3)."""
+
+    name = "l1_ext_np"
+    Gains = L1ExtNPGains
+    description = "Extended L1 (eq. 6.3): L1 + nonlinear proportional, delta = 0.1 |r| floored"
+
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
+        g = self.gains
+        e, _ = _errors(sample, reference)
+        dz = np_delta(reference.depth_m, g.np_delta_frac, g.np_depth_delta_min_m)
+        dt = np_delta(reference.pitch_rad, g.np_delta_frac, g.np_pitch_delta_min_rad)
+        self._delta = (dz, dt)
+        return np.array([-nonlinear_p(float(e[0]), g.np_depth_a1, g.np_depth_a2, g.np_alpha, dz),
+                         -nonlinear_p(float(e[1]), g.np_pitch_a1, g.np_pitch_a2, g.np_alpha, dt)])
+
+    def reset_augmentation(self) -> None:
+        self._delta = (0.0, 0.0)
+
+    def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
+        # Memoryless: its first output is whatever g gives now; the L1 filter takes the rest.
+        return self.augmentation(sample, reference, np.zeros(2))
+
+    def augmentation_state(self) -> dict[str, float]:
+        return {
+            "aug_u_p_depth_n": float(self.u_p[0]),
+            "aug_u_p_pitch_nm": float(self.u_p[1]),
+            "aug_delta_depth_m": float(self._delta[0]),
+            "aug_delta_pitch_rad": float(self._delta[1]),
+        }
+
+
+class L1ExtSatController(L1ExtPIDController):
+    """Extended L1 with a bounded, saturation-aware PID augmentation (ours; see module docstring)."""
+
+    name = "l1_ext_sat"
+    Gains = L1ExtSatGains
+    description = "Extended L1, ours: PID augmentation with bounded authority, thrust room and anti-windup"
+
+    def reset_augmentation(self) -> None:
+        super().reset_augmentation()
+        self._clipped = (False, False)
+        self._unclipped = np.zeros(2)
+
+    def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[np.ndarray, np.ndarray]:
+        """Interval of u_p per axis that keeps the total command within the thrusters' reach."""
+        th = self.context.thrusters
+        g = self.gains
+        # Pitch first (the allocation shares the pair): the heave room left by the pitch demand.
+        pitch_total = float(u_l1[1])
+        heave = vertical_heave_room(pitch_total, th.limit_n, th.l1_m)
+        pitch_room = 2.0 * th.limit_n * th.l1_m
+        lo = np.array([-heave - u_l1[0], -pitch_room - u_l1[1]])
+        hi = np.array([heave - u_l1[0], pitch_room - u_l1[1]])
+        auth = np.array([g.depth_authority_n, g.pitch_authority_nm])
+        # Never deepen a saturation: 0 stays allowed; and never beyond the authority.
+        lo = np.clip(np.minimum(lo, 0.0), -auth, 0.0)
+        hi = np.clip(np.maximum(hi, 0.0), 0.0, auth)
+        return lo, hi
+
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
+        g = self.gains
+        e, e_dot = _errors(sample, reference)
+        band = np.array([g.depth_error_band_m, g.pitch_error_band_rad])
+        e_p = np.clip(e, -band, band)
+        dt, tf = self.context.period_s, g.aug_derivative_filter_s
+        lo, hi = self._room(u_l1, sample)
+        out = np.zeros(2)
+        for i in range(2):
+            a = self.aug[i]
+            kw = self._axis_gains(i)
+            inside = abs(float(e[i])) <= band[i]
+            integrate = inside and not self._clipped[i] and not self.axis_limited[i]
+            raw = a.update(float(e_p[i]), float(e_dot[i]), dt=dt, filter_s=tf, integrate=integrate, **kw)
+            out[i] = min(hi[i], max(lo[i], raw))
+            if out[i] != raw:
+                # Back-calculation: bleed the integral towards the achievable command.
+                a.integral += (raw - out[i]) * min(1.0, dt / g.tracking_s)
+                lim = kw["integral_limit"]
+                a.integral = max(-lim, min(lim, a.integral))
+        self._unclipped = np.array([self.aug[0].output, self.aug[1].output])
+        self._clipped = (bool(out[0] != self._unclipped[0]), bool(out[1] != self._unclipped[1]))
+        return out
+
+    def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
+        g = self.gains
+        e, e_dot = _errors(sample, reference)
+        band = np.array([g.depth_error_band_m, g.pitch_error_band_rad])
+        e_p = np.clip(e, -band, band)
+        for i in range(2):
+            kw = self._axis_gains(i)
+            inside = abs(float(e[i])) <= band[i]
+            self.aug[i].zero_next(float(e_p[i]), float(e_dot[i]), kp=kw["kp"], ki=kw["ki"] if inside else 0.0,
+                                  kd=kw["kd"], dt=self.context.period_s, integral_limit=kw["integral_limit"])
+        return np.zeros(2)
+
+    def augmentation_state(self) -> dict[str, float]:
+        out = super().augmentation_state()
+        out["aug_u_p_unclipped_depth_n"] = float(self._unclipped[0])
+        out["aug_u_p_unclipped_pitch_nm"] = float(self._unclipped[1])
+        out["aug_clipped_depth"] = float(self._clipped[0])
+        out["aug_clipped_pitch"] = float(self._clipped[1])
+        return out

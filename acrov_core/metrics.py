@@ -1,0 +1,529 @@
+"""The thesis' comparison metrics (ch. 8.7, Table 8.3) computed from a run's time series.
+
+Definitions
+-----------
+Reference section 5, implemented exactly; ``docs/metrics.md`` holds the same text.
+
+- Depth is the depth of the top of the hull, where the pressure sensor is taken to be: 0 at
+  the surface, positive down. Errors are the true value minus the reference.
+- Reference changes are read from the reference columns: the reference is changing between
+  two consecutive samples that differ by more than 1e-9 (m or rad). The first reference
+  change of an axis starts at the last sample before its reference first changes (t = 0 s
+  for the thesis' depth, t = 20 s for its pitch); the first level is the value at which the
+  reference next stays constant, reached at the first sample of that constant stretch; the
+  next reference change starts at the last sample of that stretch (or the end of the run).
+  A run whose reference never changes is all first level, from its first sample.
+- Settling time, per DOF, of the first level: from the start of the first reference change to
+  the first time after which the error stays within the band (depth 2 cm, pitch 1 deg) until
+  the next reference change; null if never. Our clarification: the settling instant cannot
+  precede the moment the reference reaches the first level (a controller that tracks the
+  ramp perfectly settles at the end of the ramp).
+- Steady-state maximum error and RMSE: over [settling instant, end of run], ramps included,
+  impact windows of that DOF (from each impact to its recovery, or to the end of the run if
+  it never recovers) excluded. If the DOF never settles they are computed from the moment
+  the reference reaches the first level instead; null if it never reaches it.
+- RMS force: sqrt(mean((F5 + F6)^2)) over the whole run, with F5, F6 the actual forces of the
+  vertical thrusters (positive down).
+- Input noise: the largest |F_i - F_i,smooth| over both vertical thrusters after the depth
+  settling instant (the same fallback as the steady-state metrics), with F_i,smooth a centred
+  1 s moving average (the samples within 0.5 s either side, fewer at the ends of the run).
+- Saturation fraction: per vertical thruster, the fraction of control periods at its limit
+  (its command was saturated).
+- Per impact: recovery time from the impact's start until the depth error is back within
+  2 cm and stays there for 2 s (pitch: 1 deg); the 2 s must lie inside the run, else null.
+  Maximum overshoot: the largest |error| from the impact's start to its recovery (to the end
+  of the run if it never recovers).
+- Surfaced: depth < 0 at any time after the first depth level has first been reached, i.e.
+  after the vehicle's depth first comes within 2 cm of the first level or passes it.
+- Depth error at 15 s: depth minus reference at t = 15 s (linear between samples); null if
+  the run is shorter.
+- Non-finite samples (a diverged run) count as outside every band and are left out of every
+  maximum and mean; a metric with no finite sample to use is null.
+
+Times are in seconds, depths in metres, angles in radians, forces in newtons.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .timeseries import ImpactRecord, TimeSeries
+
+__all__ = [
+    "DEPTH_BAND_M",
+    "PITCH_BAND_RAD",
+    "RECOVERY_HOLD_S",
+    "SMOOTHING_WINDOW_S",
+    "ERROR_AT_S",
+    "FirstLevel",
+    "first_level",
+    "settling_index",
+    "recovery_index",
+    "moving_average",
+    "DepthMetrics",
+    "PitchMetrics",
+    "ImpactMetrics",
+    "RunMetrics",
+    "compute_metrics",
+    "ThesisEntry",
+    "THESIS_TABLE_8_3",
+    "format_metrics",
+]
+
+#: Settling and recovery band of the depth error [m].
+DEPTH_BAND_M = 0.02
+#: Settling and recovery band of the pitch error [rad].
+PITCH_BAND_RAD = math.radians(1.0)
+#: How long the error must stay in its band after an impact [s].
+RECOVERY_HOLD_S = 2.0
+#: Span of the centred moving average of the input noise [s].
+SMOOTHING_WINDOW_S = 1.0
+#: Time of the depth error the thesis' first level is programmed for [s] (ch. 8.7).
+ERROR_AT_S = 15.0
+_REF_TOL = 1e-9
+_TIME_TOL = 1e-6
+
+
+# --- building blocks -------------------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class FirstLevel:
+    """The first level of one axis's reference (indices into the run's samples).
+
+    ``start`` is the last sample before the first change, ``reached`` the first sample at the
+    first level (None if the run ends first), ``next_change`` the last sample before the next
+    change (the last sample of the run if none).
+    """
+
+    start: int
+    reached: int | None
+    next_change: int
+    level: float
+
+
+def first_level(ref: np.ndarray) -> FirstLevel | None:
+    """The first reference change of one axis and its level; None for an empty run.
+
+    Parameters
+    ----------
+    ref : ndarray
+        Reference column [m or rad], one value per control period.
+    """
+    n = len(ref)
+    if n == 0:
+        return None
+    moving = np.abs(np.diff(ref)) > _REF_TOL  # interval k joins samples k and k+1
+    changes = np.flatnonzero(moving)
+    if changes.size == 0:
+        return FirstLevel(start=0, reached=0, next_change=n - 1, level=float(ref[0]))
+    start = int(changes[0])
+    steady = np.flatnonzero(~moving[start:]) + start
+    if steady.size == 0:
+        return FirstLevel(start=start, reached=None, next_change=n - 1, level=float(ref[-1]))
+    reached = int(steady[0])
+    later = changes[changes > reached]
+    next_change = int(later[0]) if later.size else n - 1
+    return FirstLevel(start=start, reached=reached, next_change=next_change, level=float(ref[reached]))
+
+
+def settling_index(error: np.ndarray, band: float, begin: int, end: int) -> int | None:
+    """First index i in [begin, end] after which |error| <= band up to ``end``; None if never.
+
+    Non-finite errors count as outside the band.
+    """
+    if begin > end:
+        return None
+    inside = np.abs(error[begin:end + 1]) <= band
+    outside = np.flatnonzero(~inside)
+    if outside.size == 0:
+        return begin
+    last = int(outside[-1]) + begin
+    return None if last == end else last + 1
+
+
+def recovery_index(t: np.ndarray, error: np.ndarray, band: float, begin: int,
+                   hold_s: float = RECOVERY_HOLD_S) -> int | None:
+    """First index i >= begin from which |error| <= band for ``hold_s`` inside the run; None if never."""
+    n = len(t)
+    if begin >= n:
+        return None
+    inside = np.abs(error) <= band
+    bad = np.flatnonzero(~inside)
+    for i in range(begin, n):
+        if not inside[i]:
+            continue
+        k = np.searchsorted(bad, i)
+        if k < bad.size:
+            if t[bad[k]] - t[i] > hold_s + _TIME_TOL:
+                return i
+        elif t[-1] - t[i] >= hold_s - _TIME_TOL:
+            return i
+        else:
+            return None
+    return None
+
+
+def moving_average(t: np.ndarray, x: np.ndarray, window_s: float = SMOOTHING_WINDOW_S) -> np.ndarray:
+    """Centred moving average: the mean of the samples within ``window_s / 2`` of each time.
+
+    Non-finite samples are left out of the means (NaN where a window has none).
+    """
+    finite = np.isfinite(x)
+    csum = np.concatenate([[0.0], np.cumsum(np.where(finite, x, 0.0))])
+    ccount = np.concatenate([[0], np.cumsum(finite)])
+    lo = np.searchsorted(t, t - 0.5 * window_s - _TIME_TOL, side="left")
+    hi = np.searchsorted(t, t + 0.5 * window_s + _TIME_TOL, side="right")
+    count = ccount[hi] - ccount[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, (csum[hi] - csum[lo]) / np.maximum(count, 1), np.nan)
+
+
+def _finite(x: float | np.floating | None) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _max_abs(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.max(np.abs(x))) if x.size else None
+
+
+def _rms(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(math.sqrt(np.mean(x * x))) if x.size else None
+
+
+# --- result models -------------------------------------------------------------------------
+
+class DepthMetrics(BaseModel):
+    """Depth metrics of a run [s, m]; None when not reached (module docstring)."""
+
+    model_config = ConfigDict(frozen=True)
+
+    settling_time_s: float | None
+    ss_max_error_m: float | None
+    ss_rmse_m: float | None
+    error_at_15s_m: float | None
+
+
+class PitchMetrics(BaseModel):
+    """Pitch metrics of a run [s, rad]; None when not reached."""
+
+    model_config = ConfigDict(frozen=True)
+
+    settling_time_s: float | None
+    ss_max_error_rad: float | None
+    ss_rmse_rad: float | None
+
+
+class ImpactMetrics(BaseModel):
+    """Recovery from one impact [s, N s, m, rad]; None when never recovered or not in the run."""
+
+    model_config = ConfigDict(frozen=True)
+
+    t_s: float
+    impulse_ns: float
+    recovery_time_s: float | None
+    max_overshoot_m: float | None
+    pitch_recovery_time_s: float | None
+    pitch_max_overshoot_rad: float | None
+
+
+class RunMetrics(BaseModel):
+    """All the metrics of a run: the JSON of ``acrov run --json`` minus the run's identity."""
+
+    model_config = ConfigDict(frozen=True)
+
+    depth: DepthMetrics
+    pitch: PitchMetrics
+    rms_force_n: float | None
+    input_noise_n: float | None
+    saturation_fraction: tuple[float, float] = Field(description="Thrusters 5 and 6")
+    surfaced: bool
+    impacts: list[ImpactMetrics]
+
+
+# --- computation ---------------------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class _Axis:
+    """One DOF's settling analysis."""
+
+    level: FirstLevel | None
+    settle: int | None
+    settling_time_s: float | None
+
+    @property
+    def steady_from(self) -> int | None:
+        """Where the steady-state window starts: settling, else the first level's reach."""
+        if self.settle is not None:
+            return self.settle
+        return self.level.reached if self.level is not None else None
+
+
+def _axis(t: np.ndarray, ref: np.ndarray, error: np.ndarray, band: float) -> _Axis:
+    level = first_level(ref)
+    if level is None or level.reached is None:
+        return _Axis(level, None, None)
+    settle = settling_index(error, band, level.reached, level.next_change)
+    return _Axis(level, settle, None if settle is None else float(t[settle] - t[level.start]))
+
+
+def _impact_window(t: np.ndarray, error: np.ndarray, band: float, impact: ImpactRecord,
+                   hold_s: float) -> tuple[int, int, int | None]:
+    """(first index, end index exclusive of the window, recovery index or None)."""
+    begin = int(np.searchsorted(t, impact.t_s - _TIME_TOL, side="left"))
+    rec = recovery_index(t, error, band, begin, hold_s)
+    return begin, (len(t) if rec is None else rec), rec
+
+
+def _steady_stats(error: np.ndarray, begin: int | None, windows: list[tuple[int, int]]) -> tuple[float | None, float | None]:
+    if begin is None:
+        return None, None
+    mask = np.zeros(len(error), dtype=bool)
+    mask[begin:] = True
+    for a, b in windows:
+        mask[a:b] = False
+    e = error[mask]
+    return _max_abs(e), _rms(e)
+
+
+def _surfaced(depth: np.ndarray, level: FirstLevel | None, band: float) -> bool:
+    if level is None or depth.size == 0:
+        return False
+    direction = 1.0 if level.level >= depth[0] or not math.isfinite(depth[0]) else -1.0
+    reached = np.flatnonzero((np.abs(depth - level.level) <= band) | (direction * (depth - level.level) >= 0.0))
+    if reached.size == 0:
+        return False
+    return bool(np.any(depth[reached[0]:] < 0.0))
+
+
+def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch_band_rad: float = PITCH_BAND_RAD,
+                    hold_s: float = RECOVERY_HOLD_S, smoothing_window_s: float = SMOOTHING_WINDOW_S) -> RunMetrics:
+    """The metrics of one run (definitions in the module docstring and ``docs/metrics.md``).
+
+    Parameters
+    ----------
+    ts : TimeSeries
+        The run: true depth (top of the hull) and pitch, their references, the actual thrust
+        ``thrust_n[:, 4:6]`` of thrusters 5 and 6 (positive down), ``saturated[:, 4:6]`` and
+        the impacts.
+    depth_band_m, pitch_band_rad : float
+        Settling and recovery bands [m, rad] (2 cm, 1 deg).
+    hold_s : float
+        Time the error must stay in band to count as recovered [s] (2 s).
+    smoothing_window_s : float
+        Span of the centred moving average of the input noise [s] (1 s).
+    """
+    t = np.asarray(ts.t_s, dtype=float)
+    n = len(t)
+    depth = np.asarray(ts.depth_m, dtype=float)
+    e_z = depth - np.asarray(ts.ref_depth_m, dtype=float)
+    e_th = np.asarray(ts.pitch_rad, dtype=float) - np.asarray(ts.ref_pitch_rad, dtype=float)
+    f = np.asarray(ts.thrust_n, dtype=float).reshape(n, -1)[:, 4:6]
+    sat = np.asarray(ts.saturated, dtype=bool).reshape(n, -1)[:, 4:6]
+
+    z_axis = _axis(t, np.asarray(ts.ref_depth_m, dtype=float), e_z, depth_band_m)
+    th_axis = _axis(t, np.asarray(ts.ref_pitch_rad, dtype=float), e_th, pitch_band_rad)
+
+    impacts, z_windows, th_windows = [], [], []
+    for imp in ts.impacts:
+        zb, ze, zr = _impact_window(t, e_z, depth_band_m, imp, hold_s)
+        tb, te, tr = _impact_window(t, e_th, pitch_band_rad, imp, hold_s)
+        z_windows.append((zb, ze))
+        th_windows.append((tb, te))
+        impacts.append(ImpactMetrics(
+            t_s=float(imp.t_s),
+            impulse_ns=float(imp.impulse_ns),
+            recovery_time_s=None if zr is None else float(t[zr] - imp.t_s),
+            max_overshoot_m=_max_abs(e_z[zb:ze + 1]),  # the window includes its recovery sample
+            pitch_recovery_time_s=None if tr is None else float(t[tr] - imp.t_s),
+            pitch_max_overshoot_rad=_max_abs(e_th[tb:te + 1]),
+        ))
+
+    z_max, z_rmse = _steady_stats(e_z, z_axis.steady_from, z_windows)
+    th_max, th_rmse = _steady_stats(e_th, th_axis.steady_from, th_windows)
+
+    noise = None
+    start = z_axis.steady_from
+    if start is not None and n:
+        residual = [f[start:, i] - moving_average(t, f[:, i], smoothing_window_s)[start:] for i in range(2)]
+        noise = _max_abs(np.concatenate(residual))
+
+    error_15 = None
+    if n and t[0] - _TIME_TOL <= ERROR_AT_S <= t[-1] + _TIME_TOL:
+        error_15 = _finite(np.interp(ERROR_AT_S, t, e_z))
+
+    return RunMetrics(
+        depth=DepthMetrics(settling_time_s=z_axis.settling_time_s, ss_max_error_m=z_max, ss_rmse_m=z_rmse,
+                           error_at_15s_m=error_15),
+        pitch=PitchMetrics(settling_time_s=th_axis.settling_time_s, ss_max_error_rad=th_max, ss_rmse_rad=th_rmse),
+        rms_force_n=_rms(f[:, 0] + f[:, 1]) if n else None,
+        input_noise_n=noise,
+        saturation_fraction=(float(sat[:, 0].mean()), float(sat[:, 1].mean())) if n else (0.0, 0.0),
+        surfaced=_surfaced(depth, z_axis.level, depth_band_m),
+        impacts=impacts,
+    )
+
+
+# --- the thesis' Table 8.3 --------------------------------------------------------------------
+
+class ThesisEntry(BaseModel):
+    """One controller in one scenario of the thesis' Table 8.3, in SI units; None where blank.
+
+    Recovery times are as printed (small impact first, then the large one); ``surfaced``
+    is True where the table says "surfaces" instead of a depth overshoot.
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    depth_settling_time_s: float | None = None
+    pitch_settling_time_s: float | None = None
+    depth_ss_max_error_m: float | None = None
+    pitch_ss_max_error_rad: float | None = None
+    depth_ss_rmse_m: float | None = None
+    pitch_ss_rmse_rad: float | None = None
+    rms_force_n: float | None = None
+    input_noise_n: float | None = None
+    depth_recovery_s: tuple[float, ...] = ()
+    pitch_recovery_s: tuple[float, ...] = ()
+    depth_max_overshoot_m: float | None = None
+    pitch_max_overshoot_rad: float | None = None
+    surfaced: bool | None = None
+
+
+def _entry(settle: tuple[float, float], max_err: tuple[float, float], rmse: tuple[float, float], rms_force: float,
+           noise: float | None = None) -> ThesisEntry:
+    """A nominal or buoyancy entry from the table's units (s, cm / deg, N)."""
+    return ThesisEntry(
+        depth_settling_time_s=settle[0], pitch_settling_time_s=settle[1],
+        depth_ss_max_error_m=max_err[0] / 100.0, pitch_ss_max_error_rad=math.radians(max_err[1]),
+        depth_ss_rmse_m=rmse[0] / 100.0, pitch_ss_rmse_rad=math.radians(rmse[1]),
+        rms_force_n=rms_force, input_noise_n=noise,
+    )
+
+
+def _impact_entry(depth_rec: tuple[float, ...], pitch_rec: tuple[float, ...], overshoot_cm: float | None,
+                  pitch_overshoot_deg: float) -> ThesisEntry:
+    return ThesisEntry(
+        depth_recovery_s=depth_rec, pitch_recovery_s=pitch_rec,
+        depth_max_overshoot_m=None if overshoot_cm is None else overshoot_cm / 100.0,
+        pitch_max_overshoot_rad=math.radians(pitch_overshoot_deg), surfaced=overshoot_cm is None,
+    )
+
+
+#: The thesis' Table 8.3 (reference section 5): scenario -> controller -> entry.
+THESIS_TABLE_8_3: dict[str, dict[str, ThesisEntry]] = {
+    "nominal": {
+        "pid": _entry((30, 5), (3.36, 2), (0.9, 0.4), 1.28, 0.4),
+        "nasf": _entry((25, 7), (4.2, 3), (1.22, 0.81), 1.26, 0.1),
+        "l1": _entry((28, 5), (9.2, 2.7), (2.7, 1), 1.24, 0.05),
+        "l1_ext_pid": _entry((23, 5), (3.8, 3.8), (1.1, 1), 1.22, 0.2),
+    },
+    "buoyancy": {
+        "pid": _entry((35, 5), (2.3, 2.8), (1.1, 0.57), 1.61),
+        "nasf": _entry((35, 7), (6, 2.7), (1.54, 0.62), 1.45),
+        "l1": _entry((35, 5), (9.2, 2.8), (2.8, 1.1), 1.51),
+        "l1_ext_pid": _entry((23, 5), (3.9, 3.2), (1.2, 1.1), 1.5),
+    },
+    "impacts": {
+        "pid": _impact_entry((10, 40), (5, 10), None, 40),
+        "nasf": _impact_entry((8, 10), (4,), 15, 15),
+        "l1": _impact_entry((4, 10), (4,), 12, 15),
+        "l1_ext_pid": _impact_entry((5, 15), (5, 10), None, 35),
+    },
+}
+
+
+# --- the CLI table ----------------------------------------------------------------------------
+
+def _num(value: float | None, scale: float, unit: str, digits: int) -> str:
+    return "-" if value is None else f"{value * scale:.{digits}f} {unit}"
+
+
+def _times(values: list[float | None] | tuple[float, ...]) -> str:
+    if not values:
+        return ""
+    return "/".join("never" if v is None else f"{v:.0f}" if float(v).is_integer() else f"{v:.1f}"
+                    for v in values) + " s"
+
+
+def _rows_run(m: RunMetrics) -> dict[str, tuple[str, str]]:
+    cm, deg = 100.0, 180.0 / math.pi
+    overshoots = [i.max_overshoot_m for i in m.impacts if i.max_overshoot_m is not None]
+    p_overshoots = [i.pitch_max_overshoot_rad for i in m.impacts if i.pitch_max_overshoot_rad is not None]
+    overshoot = _num(max(overshoots), cm, "cm", 1) if overshoots else ("-" if m.impacts else "")
+    if m.surfaced and m.impacts:
+        overshoot = f"surfaces ({overshoot})"
+    return {
+        "settling": (_num(m.depth.settling_time_s, 1, "s", 1), _num(m.pitch.settling_time_s, 1, "s", 1)),
+        "ss max err": (_num(m.depth.ss_max_error_m, cm, "cm", 2), _num(m.pitch.ss_max_error_rad, deg, "deg", 2)),
+        "ss RMSE": (_num(m.depth.ss_rmse_m, cm, "cm", 2), _num(m.pitch.ss_rmse_rad, deg, "deg", 2)),
+        "error at 15 s": (_num(m.depth.error_at_15s_m, cm, "cm", 1), ""),
+        "RMS force": (_num(m.rms_force_n, 1, "N", 2), ""),
+        "input noise": (_num(m.input_noise_n, 1, "N", 2), ""),
+        "saturation 5/6": (f"{100 * m.saturation_fraction[0]:.0f} % / {100 * m.saturation_fraction[1]:.0f} %", ""),
+        "surfaced": ("yes" if m.surfaced else "no", ""),
+        "recovery": (_times([i.recovery_time_s for i in m.impacts]),
+                     _times([i.pitch_recovery_time_s for i in m.impacts])),
+        "max overshoot": (overshoot, _num(max(p_overshoots), deg, "deg", 1) if p_overshoots else ""),
+    }
+
+
+def _rows_thesis(e: ThesisEntry) -> dict[str, tuple[str, str]]:
+    cm, deg = 100.0, 180.0 / math.pi
+
+    def opt(v: float | None, scale: float, unit: str, digits: int) -> str:
+        return "" if v is None else _num(v, scale, unit, digits)
+
+    return {
+        "settling": (opt(e.depth_settling_time_s, 1, "s", 0), opt(e.pitch_settling_time_s, 1, "s", 0)),
+        "ss max err": (opt(e.depth_ss_max_error_m, cm, "cm", 2), opt(e.pitch_ss_max_error_rad, deg, "deg", 2)),
+        "ss RMSE": (opt(e.depth_ss_rmse_m, cm, "cm", 2), opt(e.pitch_ss_rmse_rad, deg, "deg", 2)),
+        "RMS force": (opt(e.rms_force_n, 1, "N", 2), ""),
+        "input noise": (opt(e.input_noise_n, 1, "N", 2), ""),
+        "recovery": (_times(e.depth_recovery_s), _times(e.pitch_recovery_s)),
+        "max overshoot": ("surfaces" if e.surfaced else opt(e.depth_max_overshoot_m, cm, "cm", 0),
+                          opt(e.pitch_max_overshoot_rad, deg, "deg", 0)),
+    }
+
+
+_ROW_ORDER = ("settling", "ss max err", "ss RMSE", "error at 15 s", "RMS force", "input noise", "saturation 5/6",
+              "surfaced", "recovery", "max overshoot")
+
+
+def format_metrics(metrics: RunMetrics | Mapping[str, RunMetrics], *,
+                   thesis: ThesisEntry | Mapping[str, ThesisEntry] | None = None) -> str:
+    """A plain-text table of one or more runs, optionally beside Table 8.3 entries.
+
+    Depths are shown in cm and angles in degrees (the UI's units). Each run or thesis entry
+    gives two columns, z and th. Impact rows appear only when some column has impacts.
+
+    Parameters
+    ----------
+    metrics : RunMetrics or mapping of label -> RunMetrics
+        A single run is labelled "sim".
+    thesis : ThesisEntry or mapping of label -> ThesisEntry, optional
+        e.g. ``THESIS_TABLE_8_3["nominal"]["pid"]`` (labelled "thesis").
+    """
+    runs = {"sim": metrics} if isinstance(metrics, RunMetrics) else dict(metrics)
+    theses = {} if thesis is None else ({"thesis": thesis} if isinstance(thesis, ThesisEntry) else dict(thesis))
+    columns: list[tuple[str, dict[str, tuple[str, str]]]] = [(k, _rows_run(v)) for k, v in runs.items()]
+    columns += [(k, _rows_thesis(v)) for k, v in theses.items()]
+    with_impacts = any(m.impacts for m in runs.values()) or any(e.depth_recovery_s for e in theses.values())
+    order = [r for r in _ROW_ORDER if with_impacts or r not in ("recovery", "max overshoot")]
+    header = [""] + [f"{label} {axis}" for label, _ in columns for axis in ("z", "th")]
+    table = [header]
+    for row in order:
+        cells = [row]
+        for _, rows in columns:
+            cells += list(rows.get(row, ("", "")))
+        table.append(cells)
+    widths = [max(len(r[i]) for r in table) for i in range(len(header))]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip()
+             for r in table]
+    return "\n".join(lines)

@@ -1,0 +1,116 @@
+// Alerts: the server's active alerts (in every frame) and the console's own (connection, lease),
+// with a history of when each was raised and cleared.
+
+const HISTORY_MAX = 300;
+
+function clock(date = new Date()) {
+  return date.toLocaleTimeString([], { hour12: false });
+}
+
+function severityClass(severity) {
+  const s = String(severity ?? "warning").toLowerCase();
+  if (s.startsWith("crit") || s === "error" || s === "alarm") return "critical";
+  if (s.startsWith("info")) return "info";
+  return "warning";
+}
+
+export class AlertCenter {
+  constructor({ activeEl, historyEl, countEl, onChange }) {
+    this.activeEl = activeEl;
+    this.historyEl = historyEl;
+    this.countEl = countEl;
+    this.onChange = onChange;
+    this.server = new Map(); // code -> alert, as in the latest frame
+    this.local = new Map(); // code -> alert raised by the console itself
+    this.history = [];
+    this.render();
+  }
+
+  // The frame's list is the whole truth about server alerts now (a dropped frame loses none).
+  updateServer(alerts = []) {
+    const seen = new Map();
+    for (const a of alerts) if (a && a.code) seen.set(String(a.code), a);
+    let changed = false;
+    for (const [code, a] of seen) {
+      if (!this.server.has(code)) {
+        this.log("raised", code, a.message ?? code, a.severity);
+        changed = true;
+      }
+    }
+    for (const [code, a] of this.server) {
+      if (!seen.has(code)) {
+        this.log("cleared", code, a.message ?? code, a.severity);
+        changed = true;
+      }
+    }
+    this.server = seen;
+    if (changed) this.render();
+  }
+
+  raise(code, message, severity = "critical") {
+    const prev = this.local.get(code);
+    if (prev && prev.message === message) return;
+    this.local.set(code, { code, message, severity, since: Date.now() / 1000 });
+    this.log("raised", code, message, severity);
+    this.render();
+  }
+
+  clear(code) {
+    const a = this.local.get(code);
+    if (!a) return;
+    this.local.delete(code);
+    this.log("cleared", code, a.message, a.severity);
+    this.render();
+  }
+
+  // Seed the history with the server's own (GET /api/alerts), oldest first.
+  seedHistory(list) {
+    const items = Array.isArray(list) ? list : list?.alerts ?? list?.history ?? [];
+    for (const a of items.slice(-100)) {
+      const when = Number.isFinite(a.since) ? new Date(a.since * 1000) : new Date();
+      this.history.push({ when: clock(when), kind: a.cleared ? "cleared" : "raised", code: a.code,
+                          message: a.message ?? a.code, severity: severityClass(a.severity) });
+    }
+    this.render();
+  }
+
+  log(kind, code, message, severity) {
+    this.history.push({ when: clock(), kind, code, message, severity: severityClass(severity) });
+    if (this.history.length > HISTORY_MAX) this.history.splice(0, this.history.length - HISTORY_MAX);
+    this.onChange?.();
+  }
+
+  active() {
+    return [...this.local.values(), ...this.server.values()];
+  }
+
+  render() {
+    const active = this.active();
+    this.countEl.textContent = active.length ? String(active.length) : "";
+    this.countEl.classList.toggle("hidden", !active.length);
+    this.activeEl.replaceChildren(
+      ...(active.length
+        ? active.map((a) => {
+            const li = document.createElement("li");
+            li.className = `alert ${severityClass(a.severity)}`;
+            li.dataset.code = a.code;
+            li.innerHTML = `<b></b><span></span>`;
+            li.querySelector("b").textContent = a.code;
+            li.querySelector("span").textContent = a.message ?? "";
+            return li;
+          })
+        : [Object.assign(document.createElement("li"), { className: "alert none", textContent: "No active alerts" })]),
+    );
+    this.historyEl.replaceChildren(
+      ...this.history
+        .slice()
+        .reverse()
+        .map((h) => {
+          const li = document.createElement("li");
+          li.className = `history ${h.severity} ${h.kind}`;
+          li.textContent = `${h.when}  ${h.kind === "cleared" ? "✓" : "▲"} ${h.code}: ${h.message}`;
+          return li;
+        }),
+    );
+  }
+}

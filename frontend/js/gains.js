@@ -1,0 +1,270 @@
+// Controller selector and gain panel: a form built from the gains' JSON Schema; every edit is
+// checked by the server's validator (dry run) and its verdict shown before Apply is allowed.
+
+import { ApiError } from "./api.js";
+
+const VALIDATE_DEBOUNCE_MS = 300;
+
+// GET /api/controllers -> {active, list: [{name, description, schema, defaults, values}]}, whatever
+// the exact envelope (a list, or {controllers: list|dict, active}).
+export function normalizeControllers(body) {
+  let raw = Array.isArray(body) ? body : body?.controllers ?? body?.items ?? [];
+  if (!Array.isArray(raw)) raw = Object.entries(raw).map(([name, c]) => ({ name, ...c }));
+  const list = raw.map((c) => ({
+    name: c.name,
+    description: c.description ?? c.title ?? "",
+    schema: c.schema ?? c.gains_schema ?? c.json_schema ?? {},
+    defaults: c.defaults ?? c.default_gains ?? {},
+    values: c.current ?? c.gains ?? c.values ?? c.defaults ?? {},
+    active: Boolean(c.active),
+  }));
+  const active = body?.active ?? body?.current ?? list.find((c) => c.active)?.name ?? list[0]?.name ?? null;
+  return { active: typeof active === "object" && active ? active.name : active, list };
+}
+
+function resolve(schema, root) {
+  let s = schema ?? {};
+  for (let i = 0; i < 8 && s.$ref; i++) {
+    const path = s.$ref.replace(/^#\//, "").split("/");
+    s = path.reduce((o, k) => o?.[k], root) ?? {};
+  }
+  if (s.allOf?.length === 1) return { ...resolve(s.allOf[0], root), ...s, allOf: undefined };
+  if (s.anyOf) {
+    const notNull = s.anyOf.filter((x) => x.type !== "null");
+    if (notNull.length === 1) return { ...resolve(notNull[0], root), ...s, anyOf: undefined };
+  }
+  return s;
+}
+
+// Flatten a schema to editable leaves: [{path: ["depth", "kp"], kind, schema}].
+export function leaves(schema, root = schema, path = []) {
+  const s = resolve(schema, root);
+  if (s.type === "object" || s.properties) {
+    return Object.entries(s.properties ?? {}).flatMap(([k, sub]) => leaves(sub, root, [...path, k]));
+  }
+  if (s.type === "array" && (s.prefixItems || s.items)) {
+    const n = s.prefixItems?.length ?? s.minItems ?? 0;
+    return Array.from({ length: n }, (_, i) => leaves(s.prefixItems?.[i] ?? s.items, root, [...path, i])).flat();
+  }
+  const kind = s.type === "boolean" ? "boolean" : s.type === "integer" ? "integer" : s.type === "string" ? "string" : "number";
+  return [{ path, kind, schema: s }];
+}
+
+const getPath = (obj, path) => path.reduce((o, k) => (o == null ? undefined : o[k]), obj);
+
+// Set a leaf in a partial change, copying arrays whole (a PATCH merges objects, not array items).
+function setPath(change, values, path, value) {
+  let dst = change;
+  let src = values;
+  for (let i = 0; i < path.length - 1; i++) {
+    const k = path[i];
+    const nextIsIndex = typeof path[i + 1] === "number";
+    src = src?.[k];
+    if (dst[k] === undefined) dst[k] = nextIsIndex ? [...(src ?? [])] : {};
+    dst = dst[k];
+  }
+  dst[path[path.length - 1]] = value;
+}
+
+function verdictLists(body) {
+  const warnings = [...(body?.warnings ?? [])].map((w) => (typeof w === "string" ? w : w.message ?? JSON.stringify(w)));
+  const errors = [...(body?.errors ?? body?.reasons ?? [])].map((w) => (typeof w === "string" ? w : w.message ?? JSON.stringify(w)));
+  const refused = body?.ok === false || body?.safe === false || body?.accepted === false || errors.length > 0;
+  return { warnings, errors, refused };
+}
+
+export class GainPanel {
+  constructor(root, api, { onMessage }) {
+    this.root = root;
+    this.api = api;
+    this.onMessage = onMessage;
+    this.select = root.querySelector("#controller-select");
+    this.form = root.querySelector("#gain-form");
+    this.verdict = root.querySelector("#gain-verdict");
+    this.buttons = {
+      switch: root.querySelector("#controller-switch"),
+      validate: root.querySelector("#gains-validate"),
+      apply: root.querySelector("#gains-apply"),
+      revert: root.querySelector("#gains-revert"),
+      save: root.querySelector("#gains-save"),
+      reset: root.querySelector("#gains-reset"),
+    };
+    this.state = { active: null, list: [] };
+    this.inputs = [];
+    this.validated = null; // JSON of the change the last successful validation covered
+    this.timer = null;
+    this.buttons.switch.onclick = () => this.switchController();
+    this.buttons.validate.onclick = () => this.validate();
+    this.buttons.apply.onclick = () => this.apply();
+    this.buttons.revert.onclick = () => this.run("revert", () => this.api.revertGains(), "Reverted to the last gains that held");
+    this.buttons.save.onclick = () => this.run("save", () => this.api.saveGains(), "Saved as the vehicle's profile");
+    this.buttons.reset.onclick = () => this.renderForm();
+    this.select.onchange = () => this.renderForm(this.select.value);
+  }
+
+  get controller() {
+    return this.state.list.find((c) => c.name === (this.shown ?? this.state.active));
+  }
+
+  async load() {
+    try {
+      this.state = normalizeControllers(await this.api.controllers());
+    } catch (err) {
+      this.showVerdict("error", [`cannot read the controllers: ${err.message}`]);
+      return;
+    }
+    this.select.replaceChildren(
+      ...this.state.list.map((c) => new Option(c.name === this.state.active ? `${c.name} (active)` : c.name, c.name)),
+    );
+    this.select.value = this.state.active ?? "";
+    this.renderForm(this.state.active);
+  }
+
+  // The frame names the running controller: reload when it changes under us (another client).
+  noteActive(name) {
+    if (name && this.state.active && name !== this.state.active && !this.loading) {
+      this.loading = true;
+      this.load().finally(() => (this.loading = false));
+    }
+  }
+
+  renderForm(name = this.shown ?? this.state.active) {
+    this.shown = name;
+    const c = this.controller;
+    this.form.replaceChildren();
+    this.inputs = [];
+    this.validated = null;
+    this.updateButtons();
+    if (!c) return;
+    const editingActive = c.name === this.state.active;
+    for (const leaf of leaves(c.schema)) {
+      const value = getPath(editingActive ? c.values : c.defaults, leaf.path);
+      this.form.append(this.field(leaf, value, getPath(c.defaults, leaf.path)));
+    }
+    this.showVerdict("info", [editingActive ? "Edit a gain: the validator checks it before you can apply it."
+                                            : `Showing ${c.name}'s defaults: press Switch to fly it.`]);
+  }
+
+  field(leaf, value, def) {
+    const s = leaf.schema;
+    const id = `gain-${leaf.path.join("-")}`;
+    const row = document.createElement("label");
+    row.className = "gain-row";
+    row.title = s.description ?? "";
+    const input = document.createElement("input");
+    input.id = id;
+    input.dataset.path = JSON.stringify(leaf.path);
+    input.dataset.testid = `gain-${leaf.path.join(".")}`;
+    if (leaf.kind === "boolean") {
+      input.type = "checkbox";
+      input.checked = Boolean(value);
+    } else {
+      input.type = leaf.kind === "string" ? "text" : "number";
+      input.step = leaf.kind === "integer" ? "1" : "any";
+      if (s.minimum !== undefined) input.min = s.minimum;
+      if (s.maximum !== undefined) input.max = s.maximum;
+      input.value = value ?? "";
+    }
+    input.dataset.initial = leaf.kind === "boolean" ? String(Boolean(value)) : String(value ?? "");
+    input.disabled = !this.api.canWrite || this.shown !== this.state.active;
+    input.addEventListener("input", () => this.edited(input));
+    const name = document.createElement("span");
+    name.className = "gain-name";
+    name.textContent = s.title && leaf.path.length === 1 ? s.title : leaf.path.join(".");
+    const hint = document.createElement("span");
+    hint.className = "gain-hint";
+    hint.textContent = def !== undefined ? `default ${def}` : "";
+    row.append(name, input, hint);
+    this.inputs.push({ input, leaf });
+    return row;
+  }
+
+  change() {
+    const values = this.controller?.values ?? {};
+    const change = {};
+    let any = false;
+    for (const { input, leaf } of this.inputs) {
+      const now = leaf.kind === "boolean" ? String(input.checked) : input.value;
+      if (now === input.dataset.initial) continue;
+      any = true;
+      const v = leaf.kind === "boolean" ? input.checked : leaf.kind === "string" ? now : Number(now);
+      setPath(change, values, leaf.path, v);
+    }
+    return any ? change : null;
+  }
+
+  edited(input) {
+    input.classList.toggle("changed", (input.type === "checkbox" ? String(input.checked) : input.value) !== input.dataset.initial);
+    this.validated = null;
+    this.updateButtons();
+    clearTimeout(this.timer);
+    this.timer = setTimeout(() => this.validate(), VALIDATE_DEBOUNCE_MS);
+  }
+
+  updateButtons() {
+    const change = this.change();
+    const canWrite = this.api.canWrite;
+    const onActive = this.shown === this.state.active;
+    this.buttons.validate.disabled = !canWrite || !change;
+    this.buttons.apply.disabled = !canWrite || !change || this.validated !== JSON.stringify(change);
+    this.buttons.revert.disabled = !canWrite || !onActive;
+    this.buttons.save.disabled = !canWrite || !onActive;
+    this.buttons.switch.disabled = !canWrite || onActive;
+    this.buttons.reset.disabled = !change;
+  }
+
+  showVerdict(kind, lines) {
+    this.verdict.className = `verdict ${kind}`;
+    this.verdict.dataset.kind = kind;
+    this.verdict.replaceChildren(...lines.map((l) => Object.assign(document.createElement("div"), { textContent: l })));
+  }
+
+  async validate() {
+    const change = this.change();
+    if (!change || !this.api.canWrite) return;
+    const key = JSON.stringify(change);
+    try {
+      const { warnings, errors, refused } = verdictLists(await this.api.validateGains(change));
+      if (key !== JSON.stringify(this.change())) return; // edited again meanwhile
+      if (refused) {
+        this.showVerdict("error", ["Refused by the validator:", ...errors, ...warnings]);
+      } else {
+        this.validated = key;
+        this.showVerdict(warnings.length ? "warning" : "ok",
+                         warnings.length ? ["Safe, with warnings:", ...warnings] : ["Validator: no warnings. Apply when ready."]);
+      }
+    } catch (err) {
+      this.showVerdict("error", [err instanceof ApiError && err.status === 422 ? `Refused: ${err.message}` : `Validation failed: ${err.message}`]);
+    }
+    this.updateButtons();
+  }
+
+  async apply() {
+    const change = this.change();
+    if (!change) return;
+    try {
+      const { warnings } = verdictLists(await this.api.applyGains(change));
+      await this.load();
+      this.showVerdict(warnings.length ? "warning" : "ok", ["Applied.", ...warnings]);
+      this.onMessage?.("Gains applied");
+    } catch (err) {
+      this.showVerdict("error", [`Not applied: ${err.message}`]);
+    }
+  }
+
+  async run(what, call, okText) {
+    try {
+      await call();
+      await this.load();
+      this.showVerdict("ok", [okText]);
+      this.onMessage?.(okText);
+    } catch (err) {
+      this.showVerdict("error", [`${what} failed: ${err.message}`]);
+    }
+  }
+
+  async switchController() {
+    const name = this.select.value;
+    await this.run("switch", () => this.api.switchController(name), `Switched to ${name} (bumpless)`);
+  }
+}

@@ -1,0 +1,139 @@
+// Manual piloting by keyboard and gamepad, sent at 25 Hz to POST /api/manual.
+// Deadman: releasing every key and centring the sticks is neutral, and so is losing focus;
+// neutral is sent for half a second after the last input, then sending stops (the server
+// also goes neutral on its own when input is older than 0.5 s).
+
+import { clamp } from "./units.js";
+
+export const AXES = ["heave", "pitch", "surge", "sway", "yaw"];
+const PERIOD_MS = 40; // 25 Hz
+const NEUTRAL_TAIL_MS = 500;
+const STICK_DEADZONE = 0.12;
+
+// Physical keys (KeyboardEvent.code, layout independent) -> [axis, direction].
+// Heave is positive down (NED), pitch positive nose-up, sway positive starboard, yaw positive right.
+export const KEYMAP = {
+  KeyW: ["surge", +1], KeyS: ["surge", -1],
+  KeyA: ["sway", -1], KeyD: ["sway", +1],
+  KeyQ: ["yaw", -1], KeyE: ["yaw", +1],
+  KeyR: ["heave", -1], KeyF: ["heave", +1],
+  KeyT: ["pitch", +1], KeyG: ["pitch", -1],
+};
+
+const neutral = () => Object.fromEntries(AXES.map((a) => [a, 0]));
+
+function deadzone(v) {
+  if (!Number.isFinite(v) || Math.abs(v) < STICK_DEADZONE) return 0;
+  return Math.sign(v) * (Math.abs(v) - STICK_DEADZONE) / (1 - STICK_DEADZONE);
+}
+
+function isTyping(target) {
+  const tag = target?.tagName;
+  return tag === "INPUT" || tag === "TEXTAREA" || tag === "SELECT" || target?.isContentEditable;
+}
+
+// Standard-mapping gamepad: left stick = yaw (x) and heave (y, up = ascend), right stick = sway (x)
+// and surge (y, up = forward), triggers = pitch (right trigger nose-up, left nose-down).
+export function gamepadAxes(pad) {
+  const a = pad.axes ?? [];
+  const b = pad.buttons ?? [];
+  const trig = (i) => (b[i] ? b[i].value ?? (b[i].pressed ? 1 : 0) : 0);
+  return {
+    yaw: deadzone(a[0]),
+    heave: deadzone(a[1]),
+    sway: deadzone(a[2]),
+    surge: -deadzone(a[3]),
+    pitch: deadzone(trig(7) - trig(6)),
+  };
+}
+
+export class Pilot {
+  constructor(api, { onCommand, onRefused, scaleInput }) {
+    this.api = api;
+    this.onCommand = onCommand;
+    this.onRefused = onRefused;
+    this.scaleInput = scaleInput; // a range input: keyboard deflection 10-100 %
+    this.keys = new Set();
+    this.enabled = false;
+    this.lastActive = 0;
+    this.inFlight = false;
+    this.gamepadName = null;
+    this.command = neutral();
+    this.refusedUntil = 0;
+    addEventListener("keydown", (e) => this.keyDown(e));
+    addEventListener("keyup", (e) => this.keyUp(e));
+    addEventListener("blur", () => this.deadman("focus lost"));
+    document.addEventListener("visibilitychange", () => document.hidden && this.deadman("page hidden"));
+    addEventListener("gamepaddisconnected", () => this.deadman("gamepad disconnected"));
+    this.timer = setInterval(() => this.tick(), PERIOD_MS);
+  }
+
+  setEnabled(on) {
+    this.enabled = on;
+    if (!on) this.deadman("disabled");
+  }
+
+  keyDown(e) {
+    if (!(e.code in KEYMAP) || isTyping(e.target) || e.ctrlKey || e.metaKey || e.altKey) return;
+    e.preventDefault();
+    this.keys.add(e.code);
+  }
+
+  keyUp(e) {
+    this.keys.delete(e.code);
+  }
+
+  deadman(reason) {
+    this.keys.clear();
+    this.command = neutral();
+    this.reason = reason;
+    this.onCommand?.(this.command, this.gamepadName);
+    if (this.enabled && performance.now() - this.lastActive < 5000) this.send(this.command, true);
+  }
+
+  keyboardAxes() {
+    const out = neutral();
+    const scale = this.scaleInput ? Number(this.scaleInput.value) / 100 : 1;
+    for (const code of this.keys) {
+      const [axis, dir] = KEYMAP[code];
+      out[axis] += dir * scale;
+    }
+    return out;
+  }
+
+  readGamepad() {
+    const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+    const pad = pads.find((p) => p.connected && p.mapping === "standard") ?? pads.find((p) => p.connected);
+    this.gamepadName = pad ? pad.id : null;
+    return pad ? gamepadAxes(pad) : neutral();
+  }
+
+  tick() {
+    const kb = this.keyboardAxes();
+    const pad = document.hasFocus() ? this.readGamepad() : neutral();
+    const cmd = Object.fromEntries(AXES.map((a) => [a, clamp(kb[a] + pad[a], -1, 1)]));
+    this.command = cmd;
+    this.onCommand?.(cmd, this.gamepadName);
+    if (!this.enabled) return;
+    const active = AXES.some((a) => cmd[a] !== 0);
+    const now = performance.now();
+    if (active) this.lastActive = now;
+    if (active || now - this.lastActive < NEUTRAL_TAIL_MS) this.send(cmd, false);
+  }
+
+  async send(cmd, force) {
+    if (this.inFlight && !force) return; // never queue up: the next tick carries the newest input
+    if (!force && performance.now() < this.refusedUntil) return;
+    this.inFlight = true;
+    try {
+      await this.api.manual(cmd);
+    } catch (err) {
+      if (err.status === 401 || err.status === 409) {
+        this.onRefused?.(err);
+        this.refusedUntil = performance.now() + 2000; // refused: do not hammer the server at 25 Hz
+      }
+    } finally {
+      this.inFlight = false;
+    }
+  }
+}

@@ -1,0 +1,68 @@
+"""What the control loop needs of a vehicle, simulated or real.
+
+One :meth:`Backend.step` is one control period: sensor packet -> controller (or a manual
+wrench) -> allocation and saturation -> thrusters. The hardware backend (later) does the
+same with the serial link in place of the plant.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+from acrov_core.controllers.base import Controller
+from acrov_core.environment import BuoyancyChange, Impact
+from acrov_core.signals import Reference, Wrench
+from acrov_core.simulation import Frame, SimConfig
+
+__all__ = ["Backend", "NotSupported"]
+
+
+class NotSupported(Exception):
+    """The backend cannot do this (e.g. inject an impact on the real vehicle): HTTP 409."""
+
+
+class Backend(ABC):
+    name: str
+    simulated: bool = False
+
+    @property
+    @abstractmethod
+    def config(self) -> SimConfig:
+        """Vehicle, thruster and sensor parameters (limits, geometry, period)."""
+
+    @property
+    def period_s(self) -> float:
+        return self.config.control_period_s
+
+    @property
+    @abstractmethod
+    def t_s(self) -> float:
+        """Vehicle time [s]."""
+
+    @property
+    @abstractmethod
+    def applied(self) -> Wrench:
+        """The wrench last commanded after saturation."""
+
+    @property
+    @abstractmethod
+    def last_frame(self) -> Frame | None:
+        ...
+
+    @abstractmethod
+    def step(self, *, reference: Reference | None, manual: Wrench | None,
+             horizontal: tuple[float, float, float]) -> Frame:
+        """One control period."""
+
+    @abstractmethod
+    def set_controller(self, controller: Controller, *, reference: Reference | None) -> None:
+        """Switch controllers bumplessly (``engage`` with the applied wrench)."""
+
+    def add_impact(self, impact: Impact) -> None:
+        raise NotSupported(f"the {self.name} backend cannot inject impacts")
+
+    def add_buoyancy_change(self, change: BuoyancyChange) -> None:
+        raise NotSupported(f"the {self.name} backend cannot change buoyancy")
+
+    def reset(self, *, seed: int, controller: Controller) -> None:
+        raise NotSupported(f"the {self.name} backend cannot be reset")

@@ -1,0 +1,69 @@
+"""The simulated AC-ROV: the very :class:`~acrov_core.simulation.Simulation` that ``acrov run`` steps."""
+
+from __future__ import annotations
+
+from acrov_core.controllers.base import Controller
+from acrov_core.environment import BuoyancyChange, Impact
+from acrov_core.scenarios import Scenario
+from acrov_core.signals import Reference, Wrench
+from acrov_core.simulation import Frame, SimConfig, Simulation
+
+from .base import Backend
+
+__all__ = ["SimBackend"]
+
+
+class SimBackend(Backend):
+    """A scenario's physics and events; the server supplies references and manual wrenches per period."""
+
+    name = "sim"
+    simulated = True
+
+    def __init__(self, scenario: Scenario, config: SimConfig, controller: Controller, *, seed: int) -> None:
+        self.scenario = scenario
+        self._config = config
+        self.seed = seed
+        self.sim = self._build(controller, seed)
+
+    def _build(self, controller: Controller, seed: int) -> Simulation:
+        # record=False: the server records to disk itself, so a long session does not grow memory.
+        return Simulation(self._config, controller, reference=None, seed=seed, events=self.scenario.events(),
+                          record=False)
+
+    @property
+    def config(self) -> SimConfig:
+        return self._config
+
+    @property
+    def t_s(self) -> float:
+        return self.sim.t_s
+
+    @property
+    def applied(self) -> Wrench:
+        return self.sim.applied
+
+    @property
+    def last_frame(self) -> Frame | None:
+        return self.sim.last_frame
+
+    @property
+    def impacts(self) -> list[Impact]:
+        return list(self.sim.plant.events.impacts)
+
+    def step(self, *, reference: Reference | None, manual: Wrench | None,
+             horizontal: tuple[float, float, float]) -> Frame:
+        return self.sim.step(reference=reference, manual=manual, horizontal=horizontal)
+
+    def set_controller(self, controller: Controller, *, reference: Reference | None) -> None:
+        self.sim.set_controller(controller, reference=reference)
+
+    def add_impact(self, impact: Impact) -> None:
+        self.sim.plant.add_impact(impact)
+
+    def add_buoyancy_change(self, change: BuoyancyChange) -> None:
+        self.sim.plant.add_buoyancy_change(change)
+
+    def reset(self, *, seed: int, controller: Controller) -> None:
+        """A fresh vehicle at t = 0, floating, with the scenario's events: as ``acrov run`` starts."""
+        self.seed = seed
+        self.sim = self._build(controller, seed)

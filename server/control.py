@@ -1,0 +1,193 @@
+"""Controllers on the server: the per-axis mixer, gain edits and their validation, good gains, profiles."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from pydantic import BaseModel, ValidationError
+
+from acrov_core.controllers.base import Controller, ControllerContext
+from acrov_core.controllers.registry import CONTROLLERS, make_controller
+from acrov_core.signals import Reference, SensorSample, Wrench
+
+__all__ = ["AxisMixer", "Verdict", "validate_gain_change", "ControllerBank", "describe_errors"]
+
+log = logging.getLogger("acrov.server")
+
+_VALIDATOR_MODULE = "acrov_core.analysis.validation"
+
+
+class AxisMixer:
+    """Wraps the active controller so one axis can stay manual while the other is auto.
+
+    ``override`` is (heave force [N], pitch moment [N m]); None keeps the controller's output on
+    that axis. An overridden axis is reported saturated to ``feedback`` (its output was not
+    applied), so anti-windup freezes its integrator. With no override it is transparent: the
+    seeded run through the server matches ``acrov run``.
+    """
+
+    def __init__(self, inner: Controller) -> None:
+        self.inner = inner
+        self.override: tuple[float | None, float | None] = (None, None)
+
+    @property
+    def name(self) -> str:
+        return self.inner.name
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
+        self.inner.engage(sample, current_output, reference)
+
+    def step(self, sample: SensorSample, reference: Reference) -> Wrench:
+        out = self.inner.step(sample, reference)
+        oz, ot = self.override
+        if oz is None and ot is None:
+            return out
+        return Wrench(out.tau_z_n if oz is None else oz, out.tau_theta_nm if ot is None else ot)
+
+    def feedback(self, applied: Wrench, saturated: tuple[bool, bool]) -> None:
+        oz, ot = self.override
+        self.inner.feedback(applied, (saturated[0] or oz is not None, saturated[1] or ot is not None))
+
+    def internal_state(self) -> dict[str, float]:
+        return self.inner.internal_state()
+
+
+@dataclass
+class Verdict:
+    """A gain change's check: refused when ``ok`` is False; ``gains`` is what would be applied."""
+
+    ok: bool
+    errors: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    gains: dict[str, Any] = field(default_factory=dict)
+    validator: str = "ranges"
+
+
+def describe_errors(exc: ValidationError, prefix: str = "") -> list[str]:
+    """'field: rule' per problem (the input is never echoed: it may be NaN)."""
+    out = []
+    for err in exc.errors():
+        loc = ".".join(str(x) for x in err.get("loc", ())) or "(root)"
+        out.append(f"{prefix}{loc}: {str(err.get('msg', 'invalid')).removeprefix('Value error, ')}")
+    return out
+
+
+def _stability_validator() -> Callable[[Controller, dict[str, Any]], Any] | None:
+    """The core's gain validator once it exists (stability conditions, margins); else None."""
+    if importlib.util.find_spec(_VALIDATOR_MODULE) is None:
+        return None
+    return getattr(importlib.import_module(_VALIDATOR_MODULE), "validate_gain_change", None)
+
+
+def validate_gain_change(controller: Controller, changes: Mapping[str, Any]) -> Verdict:
+    """Range checks (the gains' pydantic model), then the stability validator when available."""
+    try:
+        proposed = controller.proposed_gains(dict(changes))
+    except ValidationError as exc:
+        return Verdict(ok=False, errors=describe_errors(exc, "gains."))
+    gains = proposed.model_dump(mode="json")
+    validator = _stability_validator()
+    if validator is None:
+        return Verdict(ok=True, gains=gains, warnings=["only range checks: the stability validator "
+                                                       f"({_VALIDATOR_MODULE}) is not installed"])
+    try:
+        verdict = validator(controller, dict(changes))
+    except ValidationError as exc:
+        return Verdict(ok=False, errors=describe_errors(exc, "gains."), validator=_VALIDATOR_MODULE)
+    return Verdict(ok=bool(verdict.ok), errors=list(verdict.errors), warnings=list(verdict.warnings), gains=gains,
+                   validator=_VALIDATOR_MODULE)
+
+
+class ControllerBank:
+    """The controllers' gains (one set per controller), the good gains and the saved profile.
+
+    Gains "held" when they flew ``hold_s`` of vehicle time without a flight alert; revert goes
+    back to the last such set of the active controller.
+    """
+
+    def __init__(self, context: ControllerContext, *, hold_s: float, profile_path: Path | None) -> None:
+        self.context = context
+        self.hold_s = hold_s
+        self.profile_path = profile_path
+        self.gains: dict[str, dict[str, Any]] = {}
+        self.good: dict[str, dict[str, Any]] = {}
+        self._since_t_s = 0.0
+        self.profile_controller: str | None = None
+        self.profile_warnings: list[str] = []
+        self._load_profile()
+
+    # --- creation --------------------------------------------------------------------
+    def make(self, name: str, gains: Mapping[str, Any] | None = None, *, defaults: bool = False) -> Controller:
+        """A new controller with this bank's gains for ``name`` (or the defaults) and ``gains`` over them."""
+        base = {} if defaults else self.gains.get(name, {})
+        controller = make_controller(name, {**base, **dict(gains or {})}, context=self.context)
+        return controller
+
+    def adopt(self, controller: Controller, t_s: float) -> None:
+        """``controller`` is now active with its gains."""
+        current = controller.gains.model_dump(mode="json")
+        self.gains[controller.name] = current
+        self.good.setdefault(controller.name, current)
+        self._since_t_s = t_s
+
+    def gains_changed(self, controller: Controller, t_s: float) -> None:
+        self.gains[controller.name] = controller.gains.model_dump(mode="json")
+        self._since_t_s = t_s
+
+    def tick(self, controller: Controller, t_s: float, flight_alert: bool) -> None:
+        """Once per period: restart the clock on an alert; promote gains that held long enough."""
+        if flight_alert:
+            self._since_t_s = t_s
+        elif t_s - self._since_t_s >= self.hold_s:
+            self.good[controller.name] = self.gains.get(controller.name) or controller.gains.model_dump(mode="json")
+
+    def last_good(self, name: str) -> dict[str, Any] | None:
+        return self.good.get(name)
+
+    # --- profile ---------------------------------------------------------------------
+    def save_profile(self, active: str) -> Path:
+        if self.profile_path is None:
+            raise OSError("no profile folder configured")
+        self.profile_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.profile_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"controller": active, "gains": self.gains}, indent=2, allow_nan=False) + "\n")
+        tmp.replace(self.profile_path)  # atomic: a crash never leaves half a profile
+        return self.profile_path
+
+    def _load_profile(self) -> None:
+        path = self.profile_path
+        if path is None or not path.exists():
+            return
+        try:
+            data = json.loads(path.read_text())
+            gains = data.get("gains", {})
+            controller = data.get("controller")
+        except (OSError, ValueError, AttributeError) as exc:
+            self.profile_warnings.append(f"{path}: ignored, not a readable profile ({exc})")
+            return
+        for name, values in gains.items() if isinstance(gains, dict) else []:
+            if name not in CONTROLLERS:
+                self.profile_warnings.append(f"{path}: unknown controller {name!r} ignored")
+                continue
+            try:
+                self.gains[name] = CONTROLLERS[name].Gains.model_validate(values).model_dump(mode="json")
+            except ValidationError as exc:
+                self.profile_warnings.append(f"{path}: gains of {name!r} ignored: {'; '.join(describe_errors(exc))}")
+        if isinstance(controller, str) and controller in CONTROLLERS:
+            self.profile_controller = controller
+        for warning in self.profile_warnings:
+            log.warning(warning)
+
+
+def schema_of(cls: type[Controller]) -> dict[str, Any]:
+    gains: type[BaseModel] = cls.Gains
+    return gains.model_json_schema()

@@ -1,0 +1,148 @@
+"""The vehicle's modes as one state machine (issue 5's table), free of I/O so it is unit-tested alone.
+
+=========== ===================================== ============================ ==========================
+state       what drives depth / pitch             entered by                   left by
+=========== ===================================== ============================ ==========================
+manual      pilot heave and pitch                 start, PUT /api/mode         any engage
+auto        auto_depth / auto_pitch per axis      PUT /api/mode, setpoint      disengage, trajectory,
+                                                                               surface, e-stop
+trajectory  the uploaded plan (both axes)         POST .../start               stop, surface, e-stop
+surface     controlled ascent, then thrust off    POST /api/surface            PUT /api/mode
+estop       all thrusters zero, latched           POST /api/estop (any state)  PUT {"active": "manual"}
+=========== ===================================== ============================ ==========================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+__all__ = ["Active", "Mode", "ModeConflict", "ModeRequestError", "ModeMachine"]
+
+
+class Active(str, Enum):
+    manual = "manual"
+    auto = "auto"
+    trajectory = "trajectory"
+    surface = "surface"
+    estop = "estop"
+
+
+@dataclass(frozen=True, slots=True)
+class Mode:
+    active: Active = Active.manual
+    auto_depth: bool = False
+    auto_pitch: bool = False
+
+    def as_dict(self) -> dict[str, object]:
+        return {"auto_depth": self.auto_depth, "auto_pitch": self.auto_pitch, "active": self.active.value}
+
+
+MANUAL = Mode()
+ESTOP = Mode(Active.estop)
+BOTH = (True, True)
+
+
+class ModeConflict(Exception):
+    """The request is valid but not in this state (HTTP 409); the message says the way out."""
+
+
+class ModeRequestError(ValueError):
+    """The request contradicts itself (HTTP 422)."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+_LATCHED = 'e-stop is latched: re-arm first with PUT /api/mode {"active": "manual"}'
+_RUNNING = "a trajectory is running: POST /api/trajectories/stop first (or POST /api/surface, POST /api/estop)"
+_SURFACING = "surfacing: leave the surface mode first with PUT /api/mode"
+_ENTERED_BY = {
+    Active.trajectory: "'trajectory' is entered by POST /api/trajectories/{id}/start",
+    Active.surface: "'surface' is entered by POST /api/surface",
+    Active.estop: "'estop' is entered by POST /api/estop",
+}
+
+
+class ModeMachine:
+    """Holds the mode; each method is one transition and returns the new mode or raises."""
+
+    def __init__(self) -> None:
+        self.mode: Mode = MANUAL
+
+    def put(self, *, active: Active | None = None, auto_depth: bool | None = None,
+            auto_pitch: bool | None = None) -> Mode:
+        """PUT /api/mode with any subset of the fields."""
+        cur = self.mode
+        if active in _ENTERED_BY:
+            raise ModeRequestError("active", _ENTERED_BY[active])  # type: ignore[index]
+        if active is None and auto_depth is None and auto_pitch is None:
+            return cur
+        if active is Active.manual and (auto_depth or auto_pitch):
+            raise ModeRequestError("active", "'manual' disengages both axes: do not also set auto_depth/auto_pitch true")
+        if cur.active is Active.estop:
+            if active is not Active.manual:
+                raise ModeConflict(_LATCHED)
+            return self._set(MANUAL)
+        if cur.active is Active.trajectory:
+            raise ModeConflict(_RUNNING)
+        if active is Active.manual:
+            return self._set(MANUAL)
+        held = cur.active is Active.auto
+        depth = cur.auto_depth if held else False
+        pitch = cur.auto_pitch if held else False
+        depth = depth if auto_depth is None else auto_depth
+        pitch = pitch if auto_pitch is None else auto_pitch
+        if active is Active.auto and auto_depth is None and auto_pitch is None and not (depth or pitch):
+            depth = pitch = True  # "auto" alone engages both axes
+        if active is Active.auto and not (depth or pitch):
+            raise ModeRequestError("active", "'auto' needs at least one of auto_depth, auto_pitch true")
+        return self._set(Mode(Active.auto, depth, pitch) if depth or pitch else MANUAL)
+
+    def setpoint(self, *, depth: bool, pitch: bool) -> Mode:
+        """PUT /api/setpoint engages the axes it names (and keeps the others as they are)."""
+        cur = self.mode
+        self._refuse_in(cur, surface=True)
+        held = cur.active is Active.auto
+        return self._set(Mode(Active.auto, depth or (held and cur.auto_depth), pitch or (held and cur.auto_pitch)))
+
+    def start_trajectory(self) -> Mode:
+        if self.mode.active is Active.estop:
+            raise ModeConflict(_LATCHED)
+        return self._set(Mode(Active.trajectory, *BOTH))
+
+    def stop_trajectory(self) -> Mode:
+        """Stop the plan and hold where it is (both axes auto)."""
+        if self.mode.active is not Active.trajectory:
+            raise ModeConflict(f"no trajectory is running (mode is '{self.mode.active.value}')")
+        return self._set(Mode(Active.auto, *BOTH))
+
+    def surface(self) -> Mode:
+        if self.mode.active is Active.estop:
+            raise ModeConflict(_LATCHED)
+        return self._set(Mode(Active.surface, *BOTH))
+
+    def estop(self) -> Mode:
+        return self._set(ESTOP)
+
+    def _refuse_in(self, cur: Mode, *, surface: bool) -> None:
+        if cur.active is Active.estop:
+            raise ModeConflict(_LATCHED)
+        if cur.active is Active.trajectory:
+            raise ModeConflict(_RUNNING)
+        if surface and cur.active is Active.surface:
+            raise ModeConflict(_SURFACING)
+
+    def _set(self, mode: Mode) -> Mode:
+        self.mode = mode
+        return mode
+
+
+def axes_driven(mode: Mode) -> tuple[bool, bool]:
+    """Which axes (depth, pitch) the controller drives in ``mode``."""
+    if mode.active in (Active.trajectory, Active.surface):
+        return BOTH
+    if mode.active is Active.auto:
+        return mode.auto_depth, mode.auto_pitch
+    return False, False
