@@ -211,6 +211,7 @@ def l1_norm(
     step_s: float | None = None,
     rtol: float = 1e-4,
     include_feedthrough: bool = False,
+    refine: bool = True,
 ) -> L1Norm:
     """L1 norm of the stable system ``(A, B, C, D)`` (App. D.2, eq. D.3).
 
@@ -228,6 +229,9 @@ def l1_norm(
         Relative change of the norm below which the converged quadrature stops refining.
     include_feedthrough : bool
         Count ``|D|`` (the Dirac at t = 0). MATLAB's ``impulse`` does not.
+    refine : bool
+        ``False``: evaluate the converged quadrature's rule once on the starting grid (for
+        convergence studies); ``rel_change`` is then None.
 
     Returns
     -------
@@ -256,6 +260,9 @@ def l1_norm(
     horizon = max(THESIS_HORIZON_S, 12.0 / slow) if horizon_s is None else horizon_s
     step = min(THESIS_STEP_S, 0.2 / fast) if step_s is None else step_s
     value, entries = evaluate(horizon, step)
+    if not refine:
+        return L1Norm(value=value, entries=entries.tolist(), quadrature=quadrature, horizon_s=horizon,
+                      step_s=step, include_feedthrough=include_feedthrough)
     change, converged = math.inf, True
     # Tail first (double the horizon), then quadrature (halve the step): the tail error does
     # not depend on the step and the quadrature error hardly on the horizon.

@@ -280,10 +280,14 @@ class L1ExtSatController(L1ExtPIDController):
         """Interval of u_p per axis that keeps the total command within the thrusters' reach."""
         th = self.context.thrusters
         g = self.gains
-        # Pitch first (the allocation shares the pair): the heave room left by the pitch demand.
-        pitch_total = float(u_l1[1])
-        heave = vertical_heave_room(pitch_total, th.limit_n, th.l1_m)
-        pitch_room = 2.0 * th.limit_n * th.l1_m
+        # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
+        # fully and the pitch gets what is left; otherwise the pitch demand comes first.
+        if g.depth_priority:
+            heave = 2.0 * th.limit_n
+        else:
+            heave = vertical_heave_room(float(u_l1[1]), th.limit_n, th.l1_m)
+        common = min(th.limit_n, 0.5 * abs(float(u_l1[0])))
+        pitch_room = 2.0 * th.l1_m * (th.limit_n - common)
         lo = np.array([-heave - u_l1[0], -pitch_room - u_l1[1]])
         hi = np.array([heave - u_l1[0], pitch_room - u_l1[1]])
         auth = np.array([g.depth_authority_n, g.pitch_authority_nm])

@@ -60,7 +60,8 @@ def test_converged_quadrature_is_lower_and_satisfied(converged_result, thesis_re
     r = converged_result
     assert r.converged and r.satisfied
     assert r.rel_change is not None and r.rel_change < 1e-4
-    assert_allclose([r.g_l1_norm, r.rho_in], [0.01641, 0.20105], atol=[3e-5, 1e-4])
+    assert_allclose(r.g_l1_norm, 0.01641, atol=3e-5)
+    assert_allclose(r.rho_in, 0.20105, atol=1e-4)
     # The rectangle rule over-counts the t = 0 sample; the 15 s horizon cuts the slow
     # depth pole's tail (-0.127 /s): ||H C k_g|| goes from 0.99987 to 1 (a unit DC gain).
     assert r.g_l1_norm < thesis_result.g_l1_norm
@@ -105,8 +106,10 @@ def test_converged_norm_matches_closed_form(sigma, omega):
 
 
 def test_first_order_norm_is_dc_gain():
-    # 2 / (s + 4): positive impulse response, L1 norm = DC gain = 0.5
-    assert_allclose(l1_norm([[-4.0]], [[1.0]], [[2.0]]).value, 0.5, rtol=1e-5)
+    # 2 / (s + 4): positive impulse response, L1 norm = DC gain = 0.5. The stopping rule is a
+    # relative change below rtol; with second-order convergence the error is about a third of it.
+    assert_allclose(l1_norm([[-4.0]], [[1.0]], [[2.0]], rtol=1e-4).value, 0.5, rtol=1e-4)
+    assert_allclose(l1_norm([[-4.0]], [[1.0]], [[2.0]], rtol=1e-6).value, 0.5, rtol=1e-6)
 
 
 def test_row_sum_definition():
@@ -118,9 +121,8 @@ def test_row_sum_definition():
 
 def test_trapezoid_converges_at_second_order_in_the_step():
     sys, exact = damped_sine(0.5, 3.0), damped_sine_l1(0.5, 3.0)
-    errors = [abs(l1_norm(*sys, quadrature="converged", horizon_s=60.0, step_s=dt, rtol=1.0).value - exact)
+    errors = [abs(l1_norm(*sys, horizon_s=60.0, step_s=dt, refine=False).value - exact)
               for dt in (0.04, 0.02, 0.01)]
-    # rtol = 1 stops after one refinement of each kind, so the step is dt / 2: compare ratios.
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(3.0 < r < 5.0 for r in ratios), ratios
 
@@ -131,9 +133,9 @@ def test_norm_converges_with_horizon_and_step_for_appendix_c():
 
     g = _systems(design)["g"]
     reference = l1_condition(design).g_l1_norm
-    by_horizon = [l1_norm(*g, quadrature="converged", horizon_s=h, step_s=0.0025, rtol=1.0).value
+    by_horizon = [l1_norm(*g, horizon_s=h, step_s=0.0025, refine=False).value
                   for h in (7.5, 15.0, 30.0)]
-    by_step = [l1_norm(*g, quadrature="converged", horizon_s=120.0, step_s=dt, rtol=1.0).value
+    by_step = [l1_norm(*g, horizon_s=120.0, step_s=dt, refine=False).value
                for dt in (0.02, 0.01, 0.005)]
     gaps_h = [abs(v - reference) for v in by_horizon]
     gaps_dt = [abs(v - reference) for v in by_step]
@@ -211,11 +213,9 @@ def test_python_control_agrees_on_g_frequency_response():
 
     design = appendix_c_design()
     g = ct.ss(*_systems(design)["g"])
-    s = ct.tf("s")
     wk = design.omega_matrix[0, 0] * design.k_matrix[0, 0]
     h = ct.ss(design.am, design.bm, np.eye(4), np.zeros((4, 2)))
     for w in (0.05, 1.0, 20.0):
         resp_g = g(1j * w)
         expected = h(1j * w) * (1.0 - wk / (1j * w + wk))
         assert_allclose(resp_g, expected, rtol=1e-9, atol=1e-14)
-    assert s is not None
