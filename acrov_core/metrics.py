@@ -26,7 +26,8 @@ Reference section 5, implemented exactly; ``docs/metrics.md`` holds the same tex
   vertical thrusters (positive down).
 - Input noise: the largest |F_i - F_i,smooth| over both vertical thrusters after the depth
   settling instant (the same fallback as the steady-state metrics), with F_i,smooth a centred
-  1 s moving average (the samples within 0.5 s either side, fewer at the ends of the run).
+  1 s moving average (the mean of the samples within 0.5 s either side); samples within
+  0.5 s of either end of the run, whose window is cut short, are left out.
 - Saturation fraction: per vertical thruster, the fraction of control periods at its limit
   (its command was saturated).
 - Per impact: recovery time from the impact's start until the depth error is back within
@@ -87,6 +88,8 @@ SMOOTHING_WINDOW_S = 1.0
 ERROR_AT_S = 15.0
 _REF_TOL = 1e-9
 _TIME_TOL = 1e-6
+# An error of exactly the band is inside it, whatever the rounding of depth - reference.
+_BAND_TOL = 1e-12
 
 
 # --- building blocks -------------------------------------------------------------------------
@@ -138,7 +141,7 @@ def settling_index(error: np.ndarray, band: float, begin: int, end: int) -> int 
     """
     if begin > end:
         return None
-    inside = np.abs(error[begin:end + 1]) <= band
+    inside = np.abs(error[begin:end + 1]) <= band + _BAND_TOL
     outside = np.flatnonzero(~inside)
     if outside.size == 0:
         return begin
@@ -152,7 +155,7 @@ def recovery_index(t: np.ndarray, error: np.ndarray, band: float, begin: int,
     n = len(t)
     if begin >= n:
         return None
-    inside = np.abs(error) <= band
+    inside = np.abs(error) <= band + _BAND_TOL
     bad = np.flatnonzero(~inside)
     for i in range(begin, n):
         if not inside[i]:
@@ -281,7 +284,9 @@ def _impact_window(t: np.ndarray, error: np.ndarray, band: float, impact: Impact
     return begin, (len(t) if rec is None else rec), rec
 
 
-def _steady_stats(error: np.ndarray, begin: int | None, windows: list[tuple[int, int]]) -> tuple[float | None, float | None]:
+def _steady_stats(error: np.ndarray, begin: int | None,
+                  windows: list[tuple[int, int]]) -> tuple[float | None, float | None]:
+    """(max |error|, RMSE) from ``begin`` to the end, impact windows [a, b) left out."""
     if begin is None:
         return None, None
     mask = np.zeros(len(error), dtype=bool)
@@ -296,7 +301,8 @@ def _surfaced(depth: np.ndarray, level: FirstLevel | None, band: float) -> bool:
     if level is None or depth.size == 0:
         return False
     direction = 1.0 if level.level >= depth[0] or not math.isfinite(depth[0]) else -1.0
-    reached = np.flatnonzero((np.abs(depth - level.level) <= band) | (direction * (depth - level.level) >= 0.0))
+    offset = depth - level.level
+    reached = np.flatnonzero((np.abs(offset) <= band + _BAND_TOL) | (direction * offset >= 0.0))
     if reached.size == 0:
         return False
     return bool(np.any(depth[reached[0]:] < 0.0))
@@ -324,8 +330,8 @@ def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch
     depth = np.asarray(ts.depth_m, dtype=float)
     e_z = depth - np.asarray(ts.ref_depth_m, dtype=float)
     e_th = np.asarray(ts.pitch_rad, dtype=float) - np.asarray(ts.ref_pitch_rad, dtype=float)
-    f = np.asarray(ts.thrust_n, dtype=float).reshape(n, -1)[:, 4:6]
-    sat = np.asarray(ts.saturated, dtype=bool).reshape(n, -1)[:, 4:6]
+    f = np.asarray(ts.thrust_n, dtype=float).reshape(n, 6)[:, 4:6]
+    sat = np.asarray(ts.saturated, dtype=bool).reshape(n, 6)[:, 4:6]
 
     z_axis = _axis(t, np.asarray(ts.ref_depth_m, dtype=float), e_z, depth_band_m)
     th_axis = _axis(t, np.asarray(ts.ref_pitch_rad, dtype=float), e_th, pitch_band_rad)
@@ -351,7 +357,10 @@ def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch
     noise = None
     start = z_axis.steady_from
     if start is not None and n:
-        residual = [f[start:, i] - moving_average(t, f[:, i], smoothing_window_s)[start:] for i in range(2)]
+        # A cut window is not centred: its mean is biased by the last samples' own noise.
+        full = (t >= t[0] + 0.5 * smoothing_window_s - _TIME_TOL) & (t <= t[-1] - 0.5 * smoothing_window_s + _TIME_TOL)
+        full[:start] = False
+        residual = [(f[:, i] - moving_average(t, f[:, i], smoothing_window_s))[full] for i in range(2)]
         noise = _max_abs(np.concatenate(residual))
 
     error_15 = None

@@ -181,11 +181,12 @@ class Plant:
         n = max(1, int(round(duration_s / dt)))
         command = [float(c) for c in thrust_command_n]
         c = self.constants
+        self.thrusters.command(command)
         for _ in range(n):
             added = self.events.buoyancy_due(self.t_s)
             if added:
                 c.buoyancy += added
-            forces = self.thrusters.step(command, dt)
+            forces = self.thrusters.step(dt)
             self.immersion = self._propeller_immersion()
             tau = self._body_wrench(forces)
             self.state = _rk4(self.state, tau, self.events.force(self.t_s + 0.5 * dt), c, dt)

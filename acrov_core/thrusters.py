@@ -155,6 +155,7 @@ class ThrusterBank:
     def __init__(self, params: ThrusterParams) -> None:
         self.params = params
         self._backlash = [0.0] * 6
+        self._target = [0.0] * 6
         self.force_n = [0.0] * 6
 
     def reset(self, force_n: list[float] | None = None) -> None:
@@ -162,6 +163,7 @@ class ThrusterBank:
         f = list(force_n) if force_n is not None else [0.0] * 6
         self.force_n = f
         self._backlash = list(f)
+        self._target = list(f)
 
     def characteristic(self, command_n: float, i: int) -> float:
         """Dead zone then backlash (hysteresis) of thruster i for one command [N]."""
@@ -177,8 +179,16 @@ class ThrusterBank:
             return 0.0
         return pos
 
-    def step(self, command_n: np.ndarray | list[float], dt_s: float) -> list[float]:
-        """Advance the response by ``dt_s`` towards the (saturated) command.
+    def command(self, command_n: np.ndarray | list[float]) -> None:
+        """Take a new (saturated) command through the dead zone and backlash.
+
+        The command is held for a whole control period, so the characteristic runs once per
+        period, not once per plant step.
+        """
+        self._target = [self.characteristic(float(command_n[i]), i) for i in range(6)]
+
+    def step(self, dt_s: float) -> list[float]:
+        """Advance the response by ``dt_s`` towards the commanded forces.
 
         Returns the *mean* force of each thruster over the step [N]: the exact integral of
         the first-order response, so a plant step that holds it gets the right impulse
@@ -189,8 +199,7 @@ class ThrusterBank:
         mean_gain = 0.0 if tc <= 0.0 else tc / dt_s * (1.0 - decay)
         forces = self.force_n
         mean = [0.0] * 6
-        for i in range(6):
-            target = self.characteristic(float(command_n[i]), i)
+        for i, target in enumerate(self._target):
             gap = forces[i] - target
             mean[i] = target + gap * mean_gain
             forces[i] = target + gap * decay

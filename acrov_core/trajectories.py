@@ -17,7 +17,7 @@ Interpolation (the ``interpolation`` field)
     overshoot, C2, zero rate and acceleration at every breakpoint; the peak rate is 15/8 of
     the straight piece's slope. So in the thesis profile the depth ramp 45..60 s is one
     smoothed ramp although the pitch ramp adds a point at 55 s; the curve does not pass
-    exactly through such through-points (it lags or leads the straight line by up to 14 %
+    exactly through such through-points (it lags or leads the straight line by up to 15 %
     of the piece's change). This smoothing of the thesis' plain ramps is our decision.
 ``"pchip"``
     Monotone piecewise-cubic Hermite interpolation (Fritsch-Carlson slopes, scipy) through
@@ -43,7 +43,7 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Iterator, Literal
+from typing import Annotated, Iterator, Literal, Protocol
 
 import numpy as np
 from pydantic import (
@@ -233,6 +233,16 @@ def _breakpoints(t: np.ndarray, v: np.ndarray, tol: float) -> list[int]:
     return keep
 
 
+class _AxisInterpolator(Protocol):
+    """One axis's interpolation: scalar and vectorised (value, rate, acceleration)."""
+
+    def at(self, x: float) -> tuple[float, float, float]: ...
+
+    def sample(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def breakpoints_t(self) -> list[float]: ...
+
+
 class _SmoothstepAxis:
     """Quintic smoothstep between consecutive breakpoints of one axis."""
 
@@ -293,7 +303,10 @@ class _PchipAxis:
         self._c: list[tuple[float, float, float, float]] = []
         if len(t) < 2:
             return
-        slopes = PchipInterpolator(t, v).derivative()(t)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            slopes = PchipInterpolator(t, v).derivative()(t)
+        # A zero slope never breaks monotonicity: the safe value for degenerate (tiny) steps.
+        slopes[~np.isfinite(slopes)] = 0.0
         # Zero end slopes keep the Fritsch-Carlson monotonicity (alpha = 0 is in its region)
         # and make the hold outside the points continuous in rate.
         slopes[0] = slopes[-1] = 0.0
@@ -347,7 +360,7 @@ class Trajectory(BaseModel):
     interpolation: Interpolation = Field(Interpolation.smoothstep,
                                          description="'smoothstep' (default) or 'pchip' for dense point sets")
 
-    _axes: tuple[object, object] | None = PrivateAttr(default=None)
+    _axes: tuple[_AxisInterpolator, _AxisInterpolator] | None = PrivateAttr(default=None)
 
     @field_validator("name")
     @classmethod
@@ -438,23 +451,24 @@ class Trajectory(BaseModel):
         a = np.array([(p.t_s, p.depth_m, p.pitch_rad) for p in self.points], dtype=float).reshape(-1, 3)
         return a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy()
 
-    def _interpolators(self) -> tuple[object, object]:
+    def _interpolators(self) -> tuple[_AxisInterpolator, _AxisInterpolator]:
         if self._axes is None:
             t, depth, pitch = self.arrays()
-            kind = _SmoothstepAxis if self.interpolation is Interpolation.smoothstep else _PchipAxis
+            kind: type[_SmoothstepAxis] | type[_PchipAxis] = (
+                _SmoothstepAxis if self.interpolation is Interpolation.smoothstep else _PchipAxis)
             self._axes = (kind(t, depth), kind(t, pitch))
         return self._axes
 
     def breakpoints_s(self, axis: Literal["depth", "pitch"]) -> list[float]:
         """Times [s] the axis passes exactly through a point with zero rate (smoothstep) or all points (pchip)."""
         depth, pitch = self._interpolators()
-        return (depth if axis == "depth" else pitch).breakpoints_t()  # type: ignore[attr-defined]
+        return (depth if axis == "depth" else pitch).breakpoints_t()
 
     def reference(self, t_s: float) -> Reference:
         """The reference at ``t_s`` [s] with rates and accelerations (fast scalar path)."""
         depth, pitch = self._interpolators()
-        z, zd, zdd = depth.at(t_s)  # type: ignore[attr-defined]
-        th, thd, thdd = pitch.at(t_s)  # type: ignore[attr-defined]
+        z, zd, zdd = depth.at(t_s)
+        th, thd, thdd = pitch.at(t_s)
         return Reference(depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
                          depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
 
@@ -462,8 +476,8 @@ class Trajectory(BaseModel):
         """The references at every time of ``t_s`` [s] (vectorised)."""
         x = np.asarray(t_s, dtype=float)
         depth, pitch = self._interpolators()
-        z, zd, zdd = depth.sample(x)  # type: ignore[attr-defined]
-        th, thd, thdd = pitch.sample(x)  # type: ignore[attr-defined]
+        z, zd, zdd = depth.sample(x)
+        th, thd, thdd = pitch.sample(x)
         return ReferenceArrays(t_s=x, depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
                                depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
 
@@ -748,11 +762,16 @@ class _Worst:
                 self.first_over_s = float(t[over[0]])
 
 
+def _signed(x: float, digits: int) -> str:
+    """``x`` with a sign and ``digits`` decimals, without "-0.000"."""
+    return f"{round(x, digits) + 0.0:+.{digits}f}"
+
+
 def _state(ref: Reference) -> str:
     """The plan's state at one time, in the units an operator reads."""
-    return (f"depth {ref.depth_m:.3f} m, depth rate {ref.depth_rate_mps:+.3f} m/s, depth acceleration "
-            f"{ref.depth_acc_mps2:+.4f} m/s^2, pitch {math.degrees(ref.pitch_rad):+.1f} deg, pitch rate "
-            f"{math.degrees(ref.pitch_rate_radps):+.2f} deg/s")
+    return (f"depth {ref.depth_m:.3f} m, depth rate {_signed(ref.depth_rate_mps, 3)} m/s, depth acceleration "
+            f"{_signed(ref.depth_acc_mps2, 4)} m/s^2, pitch {_signed(math.degrees(ref.pitch_rad), 1)} deg, "
+            f"pitch rate {_signed(math.degrees(ref.pitch_rate_radps), 2)} deg/s")
 
 
 def check_feasibility(trajectory: Trajectory, *, vehicle: VehicleParams | None = None,

@@ -42,8 +42,11 @@ ARROW_MIN_N = 0.01
 #: Past track kept in the trail [s of vehicle time] and its sampling [s].
 TRAIL_S = 120.0
 TRAIL_STEP_S = 0.2
-#: Width of the trajectory board [m] along x, over the trajectory's whole duration.
+#: Width of the trajectory board [m], over the trajectory's whole duration; it stands east of
+#: the pool's centre (y = BOARD_Y_M) with time running south (-x), i.e. left to right for the
+#: initial camera, which looks east at the vehicle's side (pitch seen in profile).
 BOARD_WIDTH_M = 2.0
+BOARD_Y_M = 0.7
 #: Pool: a hexagon 4 m wide across its corners (reference section 2).
 POOL_RADIUS_M = 2.0
 
@@ -140,8 +143,8 @@ class SceneHandle:
         self._trail: deque[tuple[float, float, float, float]] = deque()
         self._trail_dirty = False
         self._last_trail_push = 0.0
-        self._board_x0 = -0.5 * BOARD_WIDTH_M
-        self._board_y = 1.2
+        self._board_x0 = 0.5 * BOARD_WIDTH_M
+        self._board_y = BOARD_Y_M
         self._plan_t0, self._plan_duration = 0.0, 1.0
         self._plan_times = np.zeros(0)
         self._plan_depths = np.zeros(0)
@@ -207,23 +210,27 @@ class SceneHandle:
         faces = np.array([[0, i, i + 1] for i in range(1, 5)], dtype=np.uint32)
         scene.add_mesh_simple("/pool/surface", surface.astype(np.float32), faces, color=(40, 120, 200),
                               opacity=0.18, side="double", cast_shadow=False, receive_shadow=False)
-        scene.add_mesh_simple("/pool/bottom", floor.astype(np.float32), faces, color=(120, 110, 90),
+        scene.add_mesh_simple("/pool/bottom", floor.astype(np.float32), faces, color=(52, 60, 70),
                               side="double", cast_shadow=False)
-        scene.add_grid("/pool/bottom_grid", width=2 * POOL_RADIUS_M, height=2 * POOL_RADIUS_M, plane="xy",
-                       cell_size=0.1, section_size=0.5, cell_color=(150, 140, 120), section_color=(190, 180, 160),
-                       position=(0.0, 0.0, bottom - 0.002))
+        # A 10 cm grid on the bottom (inside the hexagon) to judge distances.
+        scene.add_grid("/pool/bottom_grid", width=2.4, height=2.4, plane="xy", cell_size=0.1, section_size=0.5,
+                       cell_color=(85, 95, 110), section_color=(130, 140, 155), position=(0.0, 0.0, bottom - 0.003))
         ring = np.concatenate([surface, surface[:1]])
         ring_floor = np.concatenate([floor, floor[:1]])
         edges = np.concatenate([_polyline_segments(ring), _polyline_segments(ring_floor),
                                 np.stack([surface, floor], axis=1).astype(np.float32)])
         scene.add_line_segments("/pool/walls", edges, (90, 160, 220), thickness=0.006)
-        scene.add_label("/pool/surface_label", "surface (depth 0)", position=(POOL_RADIUS_M, 0.0, 0.0))
-        scene.add_label("/pool/bottom_label", f"bottom {bottom:.2f} m", position=(POOL_RADIUS_M, 0.0, bottom))
+        end_x = self._board_x0 - BOARD_WIDTH_M
+        scene.add_label("/pool/surface_label", "water surface", position=(end_x, self._board_y, 0.0),
+                        anchor="bottom-left", font_screen_scale=0.8)
+        scene.add_label("/pool/bottom_label", f"pool bottom {bottom * 100:.0f} cm", position=(end_x, self._board_y, bottom),
+                        anchor="bottom-left", font_screen_scale=0.8)
         self._build_board(bottom)
         cam = self.server.initial_camera
         cam.up = (0.0, 0.0, -1.0)
-        cam.position = (-1.3, -1.6, -0.5)
-        cam.look_at = (0.0, 0.3, 0.4)
+        # A diver's view from under the surface, west of the vehicle, looking east at its port side.
+        cam.position = (0.3, -0.85, 0.28)
+        cam.look_at = (0.0, 0.25, 0.45)
 
     def _build_board(self, bottom: float) -> None:
         """Depth ticks every 10 cm on the trajectory board (labels every 20 cm)."""
@@ -231,13 +238,13 @@ class SceneHandle:
         ticks = []
         for k in range(int(round(bottom * 10)) + 1):
             z = 0.1 * k
-            ticks.append(((x0, y, z), (x0 + BOARD_WIDTH_M, y, z)))
+            ticks.append(((x0, y, z), (x0 - BOARD_WIDTH_M, y, z)))
             if k % 2 == 0:
-                self.server.scene.add_label(f"/board/tick_{k}", f"{z * 100:.0f} cm", position=(x0 - 0.02, y, z),
+                self.server.scene.add_label(f"/board/tick_{k}", f"{z * 100:.0f} cm", position=(x0 + 0.02, y, z),
                                             anchor="center-right", font_screen_scale=0.8)
         self.server.scene.add_line_segments("/board/grid", np.array(ticks, dtype=np.float32), (70, 80, 95),
                                              thickness=0.002)
-        self.server.scene.add_label("/board/title", "planned depth profile (time ->)",
+        self.server.scene.add_label("/board/title", "planned depth vs time →",
                                     position=(x0, y, -0.08), font_screen_scale=0.8)
 
     def _build_dynamic(self) -> None:
@@ -245,8 +252,8 @@ class SceneHandle:
         v = self.config.vehicle
         dims = (v.hull_length_m, v.hull_width_m, v.hull_height_m)
         z0 = 0.5 * v.hull_height_m
-        self._vehicle = scene.add_frame("/vehicle", axes_length=0.14, axes_radius=0.004, position=(0.0, 0.0, z0))
-        scene.add_box("/vehicle/hull", _HULL_COLOR, dims, opacity=0.55, cast_shadow=False)
+        self._vehicle = scene.add_frame("/vehicle", axes_length=0.11, axes_radius=0.0025, position=(0.0, 0.0, z0))
+        scene.add_box("/vehicle/hull", _HULL_COLOR, dims, opacity=0.4, cast_shadow=False)
         scene.add_box("/vehicle/hull_edges", (30, 30, 30), dims, wireframe=True)
         # The ghost's frame is the reference: same x, y and yaw as the vehicle, reference depth and pitch.
         self._ghost = scene.add_frame("/ghost", axes_length=0.08, axes_radius=0.002, position=(0.0, 0.0, z0))
@@ -261,9 +268,7 @@ class SceneHandle:
             limits.append((p - reach, p + reach))
             self._arrows.append(scene.add_arrows(
                 f"/vehicle/thrust_{i + 1}", np.array([[p, p + 0.05 * d]], dtype=np.float32), _THRUST_COLOR,
-                shaft_radius=0.004, head_radius=0.01, head_length=0.02, visible=False))
-            scene.add_label(f"/vehicle/thrust_{i + 1}_label", f"T{i + 1}", position=tuple(p - 0.02 * d),
-                            font_screen_scale=0.7)
+                shaft_radius=0.005, head_radius=0.012, head_length=0.022, visible=False))
         scene.add_line_segments("/vehicle/thrust_limits", np.array(limits, dtype=np.float32), _LIMIT_COLOR,
                                 thickness=0.0015)
         self._trail_handle = scene.add_line_segments(
@@ -326,7 +331,9 @@ class SceneHandle:
                 arrow.visible = False
                 continue
             p, d = np.array(th.position), np.array(th.direction)
-            arrow.points = np.array([[p, p + d * force * ARROW_M_PER_N]], dtype=np.float32)
+            # Drawn as a push: the tip on the thruster, the tail out along -force, so the usual
+            # downward thrust of the floating vehicle shows above the hull rather than inside it.
+            arrow.points = np.array([[p - d * force * ARROW_M_PER_N, p]], dtype=np.float32)
             red = i < len(saturated) and bool(saturated[i])
             arrow.colors = np.array(_SATURATED_COLOR if red else _THRUST_COLOR, dtype=np.uint8)
             arrow.visible = True
@@ -350,7 +357,7 @@ class SceneHandle:
             self._last_trail_push = now
 
     def _board_point(self, t_s: float, depth_m: float, duration_s: float) -> tuple[float, float, float]:
-        return (self._board_x0 + BOARD_WIDTH_M * t_s / duration_s, self._board_y, depth_m)
+        return (self._board_x0 - BOARD_WIDTH_M * t_s / duration_s, self._board_y, depth_m)
 
     def _draw_plan(self, points: list[Mapping[str, Any]] | None) -> None:
         if not points or len(points) < 2:

@@ -39,10 +39,13 @@ diagonal entries of ``Q`` above ``beta``; Barbalat's lemma then gives ``e, e_dot
 (and ``c0, c1 > 0``, ``K_i >= 0``). With ``K_i = 0`` the integral state drops out and these
 are exactly App. B's printed (i)-(iii) and Fossen's PD conditions: the text kept the PD case
 although eq. 4.9 has an integral term, which adds ``- c1 K_i`` to (ii) and the determinant
-condition (i'). They are the strict positive realness of ``C (sI - A)^-1 B``:
-``Re = w^2 [(c0 K_p - c1 K_i) + (c1 K_d - c0) w^2] / |.|^2``. Together they imply that the
-error dynamics ``s^3 + K_d s^2 + K_p s + K_i`` is Hurwitz (``K_d K_p > K_i``, Routh), which
-is reported as its own line because it is the first thing to fail for a bad PID.
+condition (i'). (ii) and (iii) are the positive realness of ``C (sI - A)^-1 B``,
+``Re = w^2 [(c0 K_p - c1 K_i) + (c1 K_d - c0) w^2] / |.|^2``. Together (i)-(iii) imply, by
+LaSalle, that the error dynamics ``s^3 + K_d s^2 + K_p s + K_i`` is Hurwitz
+(``K_d K_p > K_i``, Routh); conversely, by Lyapunov's theorem (``Q >= 0`` and ``e, e_dot``
+observe the whole state when ``K_i > 0``), (ii), (iii) and a Hurwitz error dynamics give
+``P > 0``. So the set is equivalent to {(ii), (iii), Hurwitz}: (i) and (i') are kept because
+App. B states (i), and the Hurwitz line is reported because it names the usual culprit.
 
 What this says about Table 8.1
 ------------------------------

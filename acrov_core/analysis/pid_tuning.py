@@ -126,12 +126,14 @@ def _line_fit(t: NDArray, y: NDArray) -> tuple[float, float]:
 
 
 def fit_ipdt(t: ArrayLike, y: ArrayLike, *, step_time_s: float = 0.0, step_amplitude: float = 1.0,
-             slope_tolerance: float = 0.02, smooth_samples: int = 5) -> IPDTModel:
+             tail_fraction: float = 0.5, deviation_tolerance: float = 1e-4) -> IPDTModel:
     """Fit ``K exp(-s L) / s`` to a step response by the tangent of Fig. 4.2.
 
-    The tangent is the least-squares line through the samples after the step whose smoothed
-    slope is within ``slope_tolerance`` of the steepest one: the straight asymptote of an
-    integrating response, robust to noise.
+    The tangent is the straight asymptote of the integrating response: a least-squares line
+    first through the last ``tail_fraction`` of the samples after the step, then through the
+    longest final stretch that stays within ``max(4 sigma, deviation_tolerance * range)`` of
+    it (sigma: the tail's residual noise). No differentiation, so noise does not pick the
+    tangent.
 
     Parameters
     ----------
@@ -141,10 +143,10 @@ def fit_ipdt(t: ArrayLike, y: ArrayLike, *, step_time_s: float = 0.0, step_ampli
         Time of the input step [s].
     step_amplitude : float
         Input step size u0 (non-zero).
-    slope_tolerance : float
-        Relative slope band defining the asymptote.
-    smooth_samples : int
-        Width of the moving average applied before differentiating.
+    tail_fraction : float
+        Share of the post-step samples taken as surely on the asymptote.
+    deviation_tolerance : float
+        Distance from the line, relative to the response's range, still counted as on it.
 
     Returns
     -------
@@ -158,16 +160,19 @@ def fit_ipdt(t: ArrayLike, y: ArrayLike, *, step_time_s: float = 0.0, step_ampli
     t, y = _arrays(t, y)
     if step_amplitude == 0:
         raise ValueError("step_amplitude must be non-zero")
+    if not 0.0 < tail_fraction <= 1.0:
+        raise ValueError("tail_fraction must be in (0, 1]")
     y0 = _initial_value(t, y, step_time_s)
-    after = t > step_time_s
-    direction = np.sign(y[-1] - y0)
-    if direction == 0:
-        raise ValueError("the response does not move: no IPDT model")
-    slope = direction * _smoothed_slope(t, y, smooth_samples)
-    slope[~after] = -np.inf
-    steepest = slope.max()
-    band = after & (slope >= (1.0 - slope_tolerance) * steepest)
-    m, q = _line_fit(t[band], y[band])
+    after = np.flatnonzero(t > step_time_s)
+    span = float(np.ptp(y[after])) if after.size else 0.0
+    if after.size < 4 or span == 0.0:
+        raise ValueError("the response does not move after the step: no IPDT model")
+    tail = after[-max(3, int(tail_fraction * after.size)):]
+    m, q = _line_fit(t[tail], y[tail])
+    sigma = float(np.std(y[tail] - (m * t[tail] + q)))
+    off_line = np.abs(y[after] - (m * t[after] + q)) > max(4.0 * sigma, deviation_tolerance * span)
+    first = after[np.flatnonzero(off_line)[-1] + 1] if off_line.any() else after[0]
+    m, q = _line_fit(t[first:], y[first:])
     dead_time = (y0 - q) / m - step_time_s  # where the tangent meets the initial value
     if not dead_time > 0:
         raise ValueError(f"the tangent gives no positive dead time (L = {dead_time:.3g} s): not an IPDT response")

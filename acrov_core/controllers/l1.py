@@ -113,7 +113,7 @@ class StatePredictor:
     def propagate(self, v: np.ndarray) -> np.ndarray:
         """Advance one step with the input v = omega u_a + eta_hat (matched channels)."""
         new = self.ad @ self.x_hat + self.bd @ v
-        if np.all(np.isfinite(new)):
+        if np.isfinite(new).all():
             self.x_hat = new
         return self.x_hat
 
@@ -153,7 +153,10 @@ class GradientAdaptation:
         y = self.direction(x_tilde, phi)
         if self.elementwise:
             self.w = projected_step(self.w, y, self.gamma, dt_s, self.bound, self.epsilon, elementwise=True)
-        else:  # one Euclidean ball per channel (the book's theta in R^n)
+        elif self.w.shape[1] == 1:  # one Euclidean ball (the book's theta in R^n)
+            self.w[:, 0] = projected_step(self.w[:, 0], y[:, 0], self.gamma[:, 0], dt_s, float(self.bound[0, 0]),
+                                          self.epsilon, elementwise=False)
+        else:  # one Euclidean ball per channel
             cols = [projected_step(self.w[:, j], y[:, j], self.gamma[:, j], dt_s, float(self.bound[0, j]),
                                    self.epsilon, elementwise=False) for j in range(self.w.shape[1])]
             self.w = np.stack(cols, axis=1)
@@ -260,8 +263,8 @@ class FilteredControlLaw:
         return (kg_r - eta_hat) / self.omega
 
     def update(self, eta_hat: np.ndarray, kg_r: np.ndarray) -> np.ndarray:
-        new = self.decay * self.u + (1.0 - self.decay) * self.target(eta_hat, kg_r)
-        if np.all(np.isfinite(new)):
+        new = self.decay * self.u + (1.0 - self.decay) * (kg_r - eta_hat) / self.omega
+        if np.isfinite(new).all():
             self.u = new
         return self.u
 

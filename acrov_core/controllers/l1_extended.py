@@ -135,7 +135,7 @@ class L1ExtPIDGains(L1Gains):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     aug_depth_kp: Gain = Field(15.0, description="Augmentation KP depth [N/m] (thesis 1500 x 0.01)")
-    aug_depth_ki: Gain = Field(2.0, description="Augmentation KI depth [N/(m s)] (thesis 200 x 0.01)")
+    aug_depth_ki: Gain = Field(1.0, description="Augmentation KI depth [N/(m s)] (thesis 200 x 0.01 = 2, halved: tuned on nominal)")
     aug_depth_kd: Gain = Field(5.0, description="Augmentation KD depth [N s/m] (thesis 500 x 0.01)")
     aug_pitch_kp: Gain = Field(0.3, description="Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)")
     aug_pitch_ki: Gain = Field(0.1, description="Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)")

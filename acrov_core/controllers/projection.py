@@ -27,6 +27,8 @@ theta and sigma per axis, whose scales differ).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -81,12 +83,15 @@ def proj(theta: np.ndarray, y: np.ndarray, bound: float = DEFAULT_BOUND,
     """
     t = np.asarray(theta, dtype=float)
     yy = np.asarray(y, dtype=float)
-    f = convex_f(t, bound, epsilon)
-    grad = 2.0 * (epsilon + 1.0) * t / (epsilon * bound * bound)
-    outward = float(grad @ yy)
-    if f <= 0.0 or outward <= 0.0:
+    tt = float(t @ t)
+    f = ((epsilon + 1.0) * tt - bound * bound) / (epsilon * bound * bound)
+    if f <= 0.0:
         return yy.copy()
-    return yy - grad * (outward * f / float(grad @ grad))
+    # grad_f is parallel to theta: the outward component of y is along theta.
+    outward = float(t @ yy)
+    if outward <= 0.0:
+        return yy.copy()
+    return yy - t * (outward * f / tt)
 
 
 def proj_elementwise(theta: np.ndarray, y: np.ndarray, bound: float | np.ndarray = DEFAULT_BOUND,
@@ -113,7 +118,7 @@ def clip_to_ball(theta: np.ndarray, bound: float | np.ndarray, *, elementwise: b
     if elementwise:
         b = np.broadcast_to(np.asarray(bound, dtype=float), t.shape)
         return np.clip(t, -b, b)
-    norm = float(np.linalg.norm(t))
+    norm = math.sqrt(float(t @ t))
     b = float(bound)
     return t * (b / norm) if norm > b else t.copy()
 
@@ -140,11 +145,14 @@ def projected_step(theta: np.ndarray, y: np.ndarray, gain: float | np.ndarray, d
         One ball per element (True) or one ball for the whole vector (False).
     """
     t = np.asarray(theta, dtype=float)
-    yy = np.where(np.isfinite(y), y, 0.0)
+    yy = np.asarray(y, dtype=float)
+    if not np.isfinite(yy).all():
+        yy = np.where(np.isfinite(yy), yy, 0.0)
     if elementwise:
         direction = proj_elementwise(t, yy, bound, epsilon)
     else:
         direction = proj(t, yy, float(bound), epsilon)
     new = t + dt_s * np.asarray(gain, dtype=float) * direction
-    new = np.where(np.isfinite(new), new, t)
+    if not np.isfinite(new).all():
+        new = np.where(np.isfinite(new), new, t)
     return clip_to_ball(new, bound, elementwise=elementwise)

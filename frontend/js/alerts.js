@@ -67,8 +67,9 @@ export class AlertCenter {
   seedHistory(list) {
     const items = Array.isArray(list) ? list : list?.alerts ?? list?.history ?? [];
     for (const a of items.slice(-100)) {
-      const when = Number.isFinite(a.since) ? new Date(a.since * 1000) : new Date();
-      this.history.push({ when: clock(when), kind: a.cleared ? "cleared" : "raised", code: a.code,
+      const stamp = Number.isFinite(a.wall) ? a.wall : a.since;
+      const when = Number.isFinite(stamp) ? new Date(stamp * 1000) : new Date();
+      this.history.push({ when: clock(when), kind: a.event ?? (a.cleared ? "cleared" : "raised"), code: a.code,
                           message: a.message ?? a.code, severity: severityClass(a.severity) });
     }
     this.render();

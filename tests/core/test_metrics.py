@@ -148,7 +148,8 @@ class TestForces:
         n = len(np.arange(0, 180.01, DT))
         f5 = np.where(np.arange(n) % 2 == 0, 0.9, 0.3)
         m = compute_metrics(thesis_run(f5=f5, f6=0.6))
-        assert m.rms_force_n == pytest.approx(math.sqrt(0.5 * (1.5 ** 2 + 0.9 ** 2)))
+        assert m.rms_force_n == pytest.approx(math.sqrt(np.mean((f5 + 0.6) ** 2)))
+        assert m.rms_force_n == pytest.approx(math.sqrt(0.5 * (1.5 ** 2 + 0.9 ** 2)), rel=1e-3)
 
     def test_input_noise_after_settling(self):
         t = np.round(np.arange(0, 180.01, DT), 10)

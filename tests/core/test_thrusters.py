@@ -52,15 +52,19 @@ def test_depth_priority_keeps_heave_when_pitch_saturates():
 
 def test_dead_zone_hysteresis_and_lag():
     bank = ThrusterBank(ThrusterParams(dead_zone_n=0.05, hysteresis_n=0.02, time_constant_s=0.05))
-    cmd = [0.03] * 6
+    bank.command([0.03] * 6)
     for _ in range(50):
-        bank.step(cmd, 0.01)
+        bank.step(0.01)
     assert bank.force_n[0] == 0.0  # in the dead zone
+    bank.command([0.5] * 6)
     for _ in range(100):
-        bank.step([0.5] * 6, 0.01)
+        bank.step(0.01)
     assert bank.force_n[0] == pytest.approx(0.49, abs=1e-4)  # backlash lags by half the width
-    bank.step([0.495] * 6, 0.01)
+    bank.command([0.495] * 6)
+    bank.step(0.01)
     assert bank.force_n[0] == pytest.approx(0.49, abs=1e-4)  # inside the backlash: no change
     fresh = ThrusterBank(ThrusterParams(dead_zone_n=0, hysteresis_n=0, time_constant_s=0.05))
-    fresh.step([1.0] * 6, 0.05)
+    fresh.command([1.0] * 6)
+    mean = fresh.step(0.05)
     assert fresh.force_n[0] == pytest.approx(1 - np.exp(-1), rel=1e-9)  # first-order response
+    assert mean[0] == pytest.approx(np.exp(-1), rel=1e-9)  # its mean over the step: 1 - (1 - e^-1)

@@ -20,7 +20,6 @@ from acrov_core.trajectories import (
     Interpolation,
     Trajectory,
     TrajectoryError,
-    TrajectoryPoint,
     check_feasibility,
     dam_scan,
     envelope,
@@ -76,7 +75,8 @@ class TestSchema:
     def test_many_problems_are_capped(self):
         rows = pts(*[(i, float("nan"), 0) for i in range(50)])
         msg = problems_of({"name": "x", "points": rows})
-        assert "points[9].depth_m" in msg and "points[10].depth_m" not in msg and "and 40 more problems" in msg and "after validation" not in msg
+        assert "points[9].depth_m" in msg and "points[10].depth_m" not in msg
+        assert "and 40 more problems" in msg and "after validation" not in msg
 
     def test_negative_time_rejected(self):
         msg = problems_of({"name": "x", "points": pts((0, 0, 0), (-1, 0, 0))})

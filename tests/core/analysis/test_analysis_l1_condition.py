@@ -137,7 +137,9 @@ def test_norm_converges_with_horizon_and_step_for_appendix_c():
                   for h in (7.5, 15.0, 30.0)]
     by_step = [l1_norm(*g, horizon_s=120.0, step_s=dt, refine=False).value
                for dt in (0.02, 0.01, 0.005)]
-    gaps_h = [abs(v - reference) for v in by_horizon]
+    # The horizon's effect alone: against the same step on a horizon long enough for the tail.
+    same_step = l1_norm(*g, horizon_s=240.0, step_s=0.0025, refine=False).value
+    gaps_h = [abs(v - same_step) for v in by_horizon]
     gaps_dt = [abs(v - reference) for v in by_step]
     assert gaps_h[0] > gaps_h[1] > gaps_h[2]
     assert gaps_dt[0] > gaps_dt[1] > gaps_dt[2]

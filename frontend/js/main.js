@@ -1,0 +1,345 @@
+// The pilot console: wires telemetry, charts, readouts and the command panels together.
+
+import { Api, telemetryUrl } from "./api.js";
+import { AlertCenter } from "./alerts.js";
+import { RollingChart } from "./charts.js";
+import { GainPanel } from "./gains.js";
+import { Lease } from "./lease.js";
+import { ModePanel, normalizeMode } from "./modes.js";
+import { AXES, Pilot } from "./pilot.js";
+import { Telemetry } from "./telemetry.js";
+import { ThrustBars } from "./thrust.js";
+import { TrajectoryPanel } from "./trajectories.js";
+import { cm, deg, fmt, num } from "./units.js";
+
+const $ = (sel) => document.querySelector(sel);
+const REDRAW_MS = 100; // charts at 10 Hz: smooth enough, cheap on a van's laptop
+const SATURATION_ALERT_S = 0.5;
+const PALETTE = ["#ff7edb", "#7dffb0", "#ffb347", "#9d8cff", "#5ce1e6", "#ff6b6b", "#c3e88d", "#f78c6c"];
+
+// The token comes in the URL (?token=..., like Jupyter). Keep it for this tab and take it out of
+// the address bar, so that it does not end up in screenshots or shared links.
+function takeToken() {
+  const url = new URL(location.href);
+  const fromUrl = url.searchParams.get("token");
+  if (fromUrl) {
+    sessionStorage.setItem("acrov-token", fromUrl);
+    url.searchParams.delete("token");
+    history.replaceState(null, "", url.pathname + (url.search || "") + url.hash);
+  }
+  return fromUrl || sessionStorage.getItem("acrov-token");
+}
+
+let messageTimer = null;
+function showMessage(text, kind = "ok") {
+  const el = $("#message");
+  el.textContent = text;
+  el.className = `message ${kind}`;
+  el.hidden = false;
+  clearTimeout(messageTimer);
+  messageTimer = setTimeout(() => (el.hidden = true), kind === "error" ? 10000 : 4000);
+}
+
+function setPill(el, state, text) {
+  el.dataset.state = state;
+  el.textContent = text;
+}
+
+class Console {
+  constructor() {
+    this.api = new Api({ token: takeToken() });
+    this.config = {};
+    this.frame = null;
+    this.dirty = false;
+    this.saturatedSince = null;
+    this.limitN = 1.1;
+    this.alerts = new AlertCenter({ activeEl: $("#alerts-active"), historyEl: $("#alerts-history"), countEl: $("#alert-count") });
+    this.lease = new Lease(this.api, {
+      onStatus: (s, detail) => this.leaseStatus(s, detail),
+      onLost: (reason) => this.alerts.raise("lease_lost", `Pilot lease lost (${reason}). Take control again to fly.`),
+    });
+    this.buildCharts();
+    this.thrust = new ThrustBars($("#thrust-bars"), { limitN: this.limitN });
+    const say = (t) => showMessage(t);
+    const fail = (t, err) => this.failed(t, err);
+    this.trajectories = new TrajectoryPanel($("#trajectory-panel"), this.api, { onMessage: say });
+    this.modes = new ModePanel($("#mode-panel"), this.api, {
+      trajectories: this.trajectories, onMessage: say, onError: fail, estopButton: $("#estop"),
+    });
+    this.gains = new GainPanel($("#gain-panel"), this.api, { onMessage: say });
+    this.pilot = new Pilot(this.api, {
+      scaleInput: $("#pilot-scale"),
+      onCommand: (cmd, pad) => this.showPilot(cmd, pad),
+      onRefused: (err) => this.failed(`Manual input refused: ${err.message}`, err),
+    });
+    this.setupPilotPanel();
+    this.setupReadOnly();
+    $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
+    $("#take-control").onclick = () => this.toggleControl();
+  }
+
+  buildCharts() {
+    const win = Number($("#time-window").value);
+    this.depthChart = new RollingChart($("#chart-depth"), [
+      { label: "depth", color: "#ffd23f", width: 2.5 },
+      { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
+    ], { unit: "cm", invert: true, windowS: win, minSpan: 6 });
+    this.pitchChart = new RollingChart($("#chart-pitch"), [
+      { label: "pitch", color: "#ffd23f", width: 2.5 },
+      { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
+    ], { unit: "deg", windowS: win, minSpan: 3 });
+    this.thrustChart = new RollingChart($("#chart-thrust"), [
+      { label: "T5 front", color: "#7dffb0", width: 2, digits: 2 },
+      { label: "T6 rear", color: "#ff7edb", width: 2, digits: 2 },
+      { label: "+limit", color: "#ff3b3b", width: 1.5, dash: [4, 4], digits: 2 },
+      { label: "−limit", color: "#ff3b3b", width: 1.5, dash: [4, 4], digits: 2 },
+    ], { unit: "N", windowS: win, minSpan: 2.6, height: 150 });
+    this.charts = [this.depthChart, this.pitchChart, this.thrustChart];
+    this.estimatesChart = null;
+    this.estimateKeys = "";
+  }
+
+  // Estimates depend on the controller (PID has none): rebuild the chart when their names change.
+  ensureEstimatesChart(estimates) {
+    const keys = Object.keys(estimates).filter((k) => typeof estimates[k] === "number");
+    const sig = keys.join(",");
+    if (sig === this.estimateKeys) return keys;
+    this.estimateKeys = sig;
+    this.estimatesChart?.plot.destroy();
+    this.estimatesChart?.resizer.disconnect();
+    this.charts = this.charts.filter((c) => c !== this.estimatesChart);
+    $("#chart-estimates").replaceChildren();
+    this.estimatesChart = null;
+    $("#estimates-note").textContent = keys.length ? "click a legend entry to hide it" : "none for this controller";
+    if (keys.length) {
+      this.estimatesChart = new RollingChart($("#chart-estimates"),
+        keys.map((k, i) => ({ label: k, color: PALETTE[i % PALETTE.length], width: 1.8, digits: 3 })),
+        { unit: "estimate", windowS: Number($("#time-window").value), minSpan: 0.1, height: 150 });
+      this.charts.push(this.estimatesChart);
+    }
+    return keys;
+  }
+
+  setupReadOnly() {
+    if (this.api.canWrite) return;
+    $("#readonly-banner").hidden = false;
+    $("#estop").classList.add("readonly");
+    $("#estop").title = "E-STOP needs the pilot token: open the URL printed by `acrov serve` (…?token=…)";
+    $("#take-control").disabled = true;
+    $("#take-control").title = "Needs the pilot token";
+    $("#pilot-enable").checked = false;
+    $("#pilot-enable").disabled = true;
+    this.leaseStatus("readonly");
+  }
+
+  setupPilotPanel() {
+    const axes = $("#pilot-axes");
+    this.axisFills = {};
+    for (const a of AXES) {
+      const d = document.createElement("div");
+      d.className = "axis";
+      d.innerHTML = `${a}<div class="axis-track"><div class="axis-fill"></div></div>`;
+      axes.append(d);
+      this.axisFills[a] = d.querySelector(".axis-fill");
+    }
+    const scale = $("#pilot-scale");
+    scale.oninput = () => ($("#pilot-scale-value").textContent = `${scale.value} %`);
+    $("#pilot-enable").onchange = (e) => this.pilot.setEnabled(e.target.checked && this.api.canWrite);
+    this.pilot.setEnabled(this.api.canWrite && $("#pilot-enable").checked);
+  }
+
+  showPilot(cmd, pad) {
+    for (const a of AXES) {
+      const v = cmd[a];
+      const w = Math.abs(v) * 50;
+      this.axisFills[a].style.width = `${w}%`;
+      this.axisFills[a].style.left = v >= 0 ? "50%" : `${50 - w}%`;
+    }
+    const text = pad ? `Gamepad: ${pad}` : "No gamepad (press a button on it to connect). Releasing every control, or leaving the window, sends neutral.";
+    if ($("#gamepad-status").textContent !== text) $("#gamepad-status").textContent = text;
+  }
+
+  failed(text, err) {
+    if (err?.status === 409) this.lease.noteConflict(err.message);
+    if (err?.status === 401) text += " (the pilot token was rejected)";
+    showMessage(text, "error");
+  }
+
+  async toggleControl() {
+    try {
+      if (this.lease.held) await this.lease.release();
+      else {
+        await this.lease.take();
+        this.alerts.clear("lease_lost");
+      }
+    } catch (err) {
+      this.failed(`Take control failed: ${err.message}`, err);
+    }
+  }
+
+  leaseStatus(status, detail = "") {
+    const pill = $("#lease-status");
+    const text = {
+      readonly: "read-only (no token)",
+      none: "no lease",
+      held: "YOU HAVE CONTROL",
+      other: "another client has control",
+      lost: "LEASE LOST",
+    }[status] ?? status;
+    setPill(pill, status, text);
+    pill.title = detail;
+    $("#take-control").textContent = status === "held" ? "Release control" : "Take control";
+  }
+
+  connectionStatus(status) {
+    const text = { connecting: "connecting…", connected: "connected", stale: "NO TELEMETRY", lost: "CONNECTION LOST" }[status];
+    setPill($("#connection-status"), status, text);
+    if (status === "lost") this.alerts.raise("connection_lost", "Connection to the server lost: reconnecting. The vehicle keeps its last mode.");
+    else if (status === "stale") this.alerts.raise("connection_lost", "No telemetry for more than 1.5 s.");
+    else if (status === "connected") {
+      const wasLost = this.alerts.local.has("connection_lost");
+      this.alerts.clear("connection_lost");
+      if (wasLost) this.reload(); // the server may have restarted: refresh what it knows
+    }
+  }
+
+  async reload() {
+    try {
+      this.config = (await this.api.config()) ?? {};
+    } catch {
+      this.config = {};
+    }
+    this.applyConfig();
+    this.gains.load();
+    this.trajectories.refreshList();
+    this.api.alerts().then((h) => this.alerts.seedHistory(h)).catch(() => {});
+  }
+
+  applyConfig() {
+    const c = this.config;
+    const limit = Number(c.thrust_limit_n ?? c.thrusters?.limit_n);
+    if (Number.isFinite(limit) && limit > 0 && limit !== this.limitN) {
+      this.limitN = limit;
+      this.thrust.setLimit(limit);
+    }
+    const depthMax = Number(c.depth_max_m ?? c.depth_limits_m?.[1]);
+    if (Number.isFinite(depthMax)) $("#sp-depth").max = String(Math.floor(depthMax * 100));
+    const url = c.viser_url ?? c.scene_url ?? c.scene?.url ??
+      (c.viser_port === 0 ? null : `${location.protocol}//${location.hostname}:${c.viser_port ?? 8080}`);
+    const link = $("#scene-link");
+    if (url) {
+      link.href = url;
+      link.textContent = "open in a new tab ↗";
+    } else {
+      link.removeAttribute("href");
+      link.textContent = "3D scene not running";
+    }
+    this.sceneUrl = url;
+  }
+
+  toggleScene() {
+    const wrap = $("#scene-frame-wrap");
+    if (!wrap.hidden) {
+      wrap.hidden = true;
+      wrap.replaceChildren(); // unload: WebGL is not free
+      $("#scene-toggle").textContent = "Show here";
+      return;
+    }
+    if (!this.sceneUrl) return;
+    const frame = document.createElement("iframe");
+    frame.src = this.sceneUrl;
+    frame.title = "3D scene";
+    wrap.replaceChildren(frame);
+    wrap.hidden = false;
+    $("#scene-toggle").textContent = "Hide";
+  }
+
+  onFrame(f) {
+    this.frame = f;
+    const s = f.state ?? f.truth ?? {};
+    const ref = f.reference ?? {};
+    const t = Number(f.t);
+    if (Number.isFinite(t)) {
+      this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m"))]);
+      this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad"))]);
+      const th = f.thrust_n ?? [];
+      this.thrustChart.push(t, [Number(th[4]), Number(th[5]), this.limitN, -this.limitN]);
+      const est = f.estimates && typeof f.estimates === "object" ? f.estimates : {};
+      const keys = this.ensureEstimatesChart(est);
+      if (this.estimatesChart) this.estimatesChart.push(t, keys.map((k) => est[k]));
+    }
+    this.alerts.updateServer(f.alerts ?? []);
+    this.watchSaturation(f);
+    this.dirty = true;
+  }
+
+  // The server alerts on saturation; if its alert list has none, the console raises its own.
+  watchSaturation(f) {
+    const sat = (f.saturated ?? []).some(Boolean);
+    const t = Number(f.t);
+    if (!sat) {
+      this.saturatedSince = null;
+      this.alerts.clear("saturation");
+      return;
+    }
+    this.saturatedSince ??= t;
+    const serverSays = (f.alerts ?? []).some((a) => /satur/i.test(String(a.code)));
+    if (!serverSays && t - this.saturatedSince >= SATURATION_ALERT_S) {
+      const which = (f.saturated ?? []).map((v, i) => (v ? `T${i + 1}` : null)).filter(Boolean).join(", ");
+      this.alerts.raise("saturation", `Thruster saturation: ${which} at the ${this.limitN.toFixed(2)} N limit`, "warning");
+    }
+  }
+
+  render() {
+    if (!this.dirty || !this.frame) return;
+    this.dirty = false;
+    const f = this.frame;
+    const s = f.state ?? f.truth ?? {};
+    const ref = f.reference ?? {};
+    $("#depth-value").textContent = fmt(cm(num(s, "depth_m")), 1);
+    $("#pitch-value").textContent = fmt(deg(num(s, "pitch_rad")), 1);
+    $("#depth-ref").textContent = fmt(cm(num(ref, "depth_m")), 1);
+    $("#pitch-ref").textContent = fmt(deg(num(ref, "pitch_rad")), 1);
+    $("#depth-rate").textContent = fmt(cm(num(s, "depth_rate_mps")), 1);
+    $("#roll-value").textContent = fmt(deg(num(s, "roll_rad")), 1);
+    $("#clock").textContent = `t ${fmt(Number(f.t), 1)} s`;
+    const mode = normalizeMode(f.mode);
+    const pill = $("#mode-pill");
+    pill.dataset.active = mode.active;
+    const axes = [mode.autoDepth && "depth", mode.autoPitch && "pitch"].filter(Boolean).join("+");
+    pill.textContent = mode.active === "estop" ? "E-STOP LATCHED" : `${mode.active}${axes && mode.active !== "trajectory" ? ` (auto ${axes})` : ""}`;
+    const ctrl = typeof f.controller === "object" ? f.controller?.name : f.controller;
+    $("#controller-pill").textContent = `ctrl ${ctrl ?? "–"}`;
+    this.gains.noteActive(ctrl);
+    this.modes.update(f.mode);
+    this.thrust.update(f.thrust_n, f.saturated);
+    this.trajectories.updateProgress(f.trajectory);
+    this.renderEstimates(f.estimates);
+    this.charts.forEach((c) => c.redraw());
+  }
+
+  renderEstimates(est) {
+    const el = $("#estimates-table");
+    const entries = Object.entries(est ?? {}).filter(([, v]) => typeof v === "number");
+    el.replaceChildren(...entries.map(([k, v]) => {
+      const span = document.createElement("span");
+      span.innerHTML = `${k} <b></b>`;
+      span.querySelector("b").textContent = Number(v).toPrecision(4);
+      return span;
+    }));
+  }
+
+  async start() {
+    $("#scene-toggle").onclick = () => this.toggleScene();
+    await this.reload();
+    this.telemetry = new Telemetry(telemetryUrl(20, this.api.token), {
+      onFrame: (f) => this.onFrame(f),
+      onStatus: (s) => this.connectionStatus(s),
+    }).start();
+    setInterval(() => this.render(), REDRAW_MS);
+  }
+}
+
+const app = new Console();
+window.acrovConsole = app; // for debugging from the browser's devtools (and the browser tests)
+app.start();

@@ -1,0 +1,153 @@
+"""``acrov serve`` (the operator server), ``acrov recording metrics`` and ``acrov bench-server``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from acrov_core.errors import UserError
+
+__all__ = ["add_subparsers", "console_urls"]
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port in 0..65535, got {value}")
+    return value
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {value}")
+    return value
+
+
+def console_urls(host: str, port: int, token: str) -> tuple[str, str]:
+    shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
+    shown = f"[{shown}]" if ":" in shown else shown
+    return f"http://{shown}:{port}/?token={token}", f"http://{shown}:{port}/docs"
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from .app import create_app
+    from .settings import Settings
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    settings = Settings.load(host=args.host, port=args.port, viser_port=args.viser_port, backend=args.backend,
+                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, seed=args.seed,
+                             controller=args.controller, runs_dir=args.runs)
+    app = create_app(settings)
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets")
+    server = uvicorn.Server(config)
+
+    original_startup = server.startup
+
+    async def startup(sockets: list | None = None) -> None:  # print the URLs once the port is bound
+        await original_startup(sockets=sockets)
+        port = settings.port
+        for s in getattr(server, "servers", []):
+            for sock in s.sockets:
+                port = sock.getsockname()[1]
+                break
+        console, docs = console_urls(settings.host, port, settings.token)
+        runtime = app.state.runtime
+        print(f"AC-ROV operator server: {runtime.backend.name} backend, scenario {runtime.scenario.name}, "
+              f"{1 / runtime.backend.period_s:g} Hz, time scale {settings.time_scale:g}", flush=True)
+        print(f"  console:  {console}", flush=True)
+        print(f"  API docs: {docs}", flush=True)
+        if runtime.viser_url:
+            print(f"  3D scene: {runtime.viser_url}", flush=True)
+        if settings.token_generated:
+            print("  (token generated for this session; set ACROV_TOKEN to choose it)", flush=True)
+        if runtime.vehicle.recorder is not None:
+            print(f"  recording: {runtime.vehicle.recorder.path}", flush=True)
+
+    server.startup = startup  # type: ignore[method-assign]
+    server.run()
+    return 0
+
+
+def _cmd_metrics(args: argparse.Namespace) -> int:
+    from .recording import recording_metrics
+
+    metrics = recording_metrics(Path(args.path), since_s=args.since, until_s=args.until)
+    if args.json:
+        sys.stdout.write(json.dumps(metrics, allow_nan=False) + "\n")
+        return 0
+    try:
+        from acrov_core.metrics import RunMetrics, format_metrics
+
+        print(format_metrics(RunMetrics.model_validate(metrics)))
+    except (ImportError, ValueError):
+        print(json.dumps(metrics, indent=2))
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1] / "benchmarks" / "server_bench.py"
+    if not root.exists():
+        raise UserError(f"{root} is missing (run from a source checkout)")
+    spec = importlib.util.spec_from_file_location("acrov_server_bench", root)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return int(module.main(["--clients", str(args.clients), "--rate", str(args.rate), "--seconds", str(args.seconds),
+                            *(["--json"] if args.json else [])]))
+
+
+def add_subparsers(sub: argparse._SubParsersAction) -> None:
+    serve = sub.add_parser("serve", help="run the operator server (REST, WebSocket, console, 3D scene)")
+    serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
+    serve.add_argument("--port", type=_port, default=None, help="HTTP port (default 8000; 0: any free port)")
+    serve.add_argument("--viser-port", type=_port, default=None, help="3D scene port (default 8080; 0: none)")
+    serve.add_argument("--backend", choices=["sim"], default=None, help="vehicle backend (default sim)")
+    serve.add_argument("--rate", type=_positive, default=None, help="control and sensor rate [Hz] (default 10)")
+    serve.add_argument("--time-scale", type=_positive, default=None,
+                       help="vehicle seconds per wall second (default 1)")
+    serve.add_argument("--scenario", default=None, help="scenario for the simulated vehicle (default nominal)")
+    serve.add_argument("--seed", type=_seed, default=None, help="sensor-noise seed (default: the scenario's)")
+    serve.add_argument("--controller", default=None, help="controller at start (default pid)")
+    serve.add_argument("--runs", type=Path, default=None, help="folder of recordings and profiles (default runs/)")
+    serve.set_defaults(func=_cmd_serve)
+
+    rec = sub.add_parser("recording", help="recordings of the operator server")
+    rec_sub = rec.add_subparsers(dest="recording_command", required=True)
+    metrics = rec_sub.add_parser("metrics", help="the Table 8.3 metrics of a recording")
+    metrics.add_argument("path", help="a recording folder (runs/recordings/ID), its telemetry.csv, or a "
+                                      "timeseries.csv of acrov run")
+    metrics.add_argument("--since", type=float, default=None, help="window start, vehicle time [s]")
+    metrics.add_argument("--until", type=float, default=None, help="window end, vehicle time [s]")
+    metrics.add_argument("--json", action="store_true")
+    metrics.set_defaults(func=_cmd_metrics)
+
+    bench = sub.add_parser("bench-server", help="loop jitter and command-to-telemetry latency on loopback")
+    bench.add_argument("--clients", type=int, default=20, choices=range(1, 101), metavar="N")
+    bench.add_argument("--rate", type=_positive, default=100.0)
+    bench.add_argument("--seconds", type=_positive, default=10.0)
+    bench.add_argument("--json", action="store_true")
+    bench.set_defaults(func=_cmd_bench)
