@@ -135,13 +135,14 @@ def book_metrics(run: BookRun, *, from_s: float = METRICS_FROM_S, max_lag_s: flo
     e = y - r
     dt = float(np.median(np.diff(t)))
     k_max = int(round(max_lag_s / dt))
-    yc, rc = y - y.mean(), r - r.mean()
     best_k, best = 0, -math.inf
     for k in range(-k_max, k_max + 1):
-        if k >= 0:
-            c = float(yc[k:] @ rc[: len(rc) - k]) / max(1, len(rc) - k)
-        else:
-            c = float(yc[:k] @ rc[-k:]) / max(1, len(rc) + k)
+        # y(t) against r(t - tau): Pearson's coefficient over the overlap (the window is
+        # shorter than a period, so a raw product would favour the larger overlap).
+        a, b = (y[k:], r[: len(r) - k]) if k >= 0 else (y[:k], r[-k:])
+        if len(a) < 3:
+            continue
+        c = float(np.corrcoef(a, b)[0, 1])
         if c > best:
             best, best_k = c, k
     return {

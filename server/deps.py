@@ -17,18 +17,18 @@ __all__ = ["RuntimeDep", "VehicleDep", "SettingsDep", "TokenDep", "PilotDep", "R
 _bearer = HTTPBearer(auto_error=False, description="The pilot token that `acrov serve` prints (ACROV_TOKEN)")
 
 
-def get_runtime(request: Request) -> Runtime:
+async def get_runtime(request: Request) -> Runtime:
     return request.app.state.runtime
 
 
 RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
 
 
-def get_vehicle(runtime: RuntimeDep) -> Vehicle:
+async def get_vehicle(runtime: RuntimeDep) -> Vehicle:
     return runtime.vehicle
 
 
-def get_settings(runtime: RuntimeDep) -> Settings:
+async def get_settings(runtime: RuntimeDep) -> Settings:
     return runtime.settings
 
 
@@ -37,7 +37,7 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 LeaseHeader = Annotated[str | None, Header(alias="X-Lease", description="The pilot lease, while one is held")]
 
 
-def require_token(settings: SettingsDep,
+async def require_token(settings: SettingsDep,
                   credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
     header = f"Bearer {credentials.credentials}" if credentials is not None else None
     if not token_matches(header, settings.token):
@@ -48,7 +48,7 @@ def require_token(settings: SettingsDep,
 TokenDep = Annotated[None, Depends(require_token)]
 
 
-def require_pilot(_: TokenDep, vehicle: VehicleDep, x_lease: LeaseHeader = None) -> None:
+async def require_pilot(_: TokenDep, vehicle: VehicleDep, x_lease: LeaseHeader = None) -> None:
     """Token, and the lease when one is held (its use counts as a heartbeat)."""
     vehicle.leases.check(x_lease)
 
@@ -56,10 +56,10 @@ def require_pilot(_: TokenDep, vehicle: VehicleDep, x_lease: LeaseHeader = None)
 PilotDep = Annotated[None, Depends(require_pilot)]
 
 
-def require_reader(settings: SettingsDep,
+async def require_reader(settings: SettingsDep,
                    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
     if settings.reads_need_token:
-        require_token(settings, credentials)
+        await require_token(settings, credentials)
 
 
 ReaderDep = Annotated[None, Depends(require_reader)]

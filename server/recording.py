@@ -72,6 +72,7 @@ class Recorder:
         self._flush_interval = flush_interval_s
         self._last_flush = time.monotonic()
         self.closed = False
+        self.flushed_bytes = 0
         self._write_meta()
 
     def row(self, f: Frame, mode: str, controller: str) -> None:
@@ -102,6 +103,7 @@ class Recorder:
             return
         self._csv_file.flush()
         self._events.flush()
+        self.flushed_bytes = self._csv_file.tell()  # readers stop here: the rest may be half a row
         self._last_flush = time.monotonic() if now is None else now
 
     def close(self) -> None:
@@ -144,14 +146,17 @@ def _resolve(path: Path) -> tuple[Path, dict[str, Any]]:
     return path, meta
 
 
-def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float | None = None) -> TimeSeries:
+def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float | None = None,
+                    max_bytes: int | None = None) -> TimeSeries:
     """A recording (or ``acrov run``'s timeseries.csv) as a TimeSeries, optionally a window of it.
 
     A window [since_s, until_s) is re-based to start at t = 0 (metrics count from the start).
+    ``max_bytes`` reads only the flushed part of a recording still being written.
     """
     csv_path, meta = _resolve(Path(path))
     try:
-        text = csv_path.read_text()
+        with csv_path.open("rb") as fh:
+            text = fh.read(-1 if max_bytes is None else max_bytes).decode()
     except OSError as exc:
         raise UserError(f"{csv_path}: cannot read ({exc.strerror})") from None
     reader = csv.reader(io.StringIO(text))
@@ -218,9 +223,10 @@ def _internals(rows: list[list[str]], index: dict[str, int]) -> dict[str, np.nda
     return {k: np.array(v, dtype=float) for k, v in out.items()}
 
 
-def recording_metrics(path: Path, *, since_s: float | None = None, until_s: float | None = None) -> dict[str, Any]:
+def recording_metrics(path: Path, *, since_s: float | None = None, until_s: float | None = None,
+                      max_bytes: int | None = None) -> dict[str, Any]:
     """The Table 8.3 metrics of a recording (the JSON of ``acrov run --json``'s metrics part)."""
     from acrov_core.metrics import compute_metrics
 
-    ts = load_timeseries(path, since_s=since_s, until_s=until_s)
+    ts = load_timeseries(path, since_s=since_s, until_s=until_s, max_bytes=max_bytes)
     return compute_metrics(ts).model_dump(mode="json")

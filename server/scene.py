@@ -214,7 +214,7 @@ class SceneHandle:
                               side="double", cast_shadow=False)
         # A 10 cm grid on the bottom (inside the hexagon) to judge distances.
         scene.add_grid("/pool/bottom_grid", width=2.4, height=2.4, plane="xy", cell_size=0.1, section_size=0.5,
-                       cell_color=(85, 95, 110), section_color=(130, 140, 155), position=(0.0, 0.0, bottom - 0.003))
+                       cell_color=(75, 85, 100), section_color=(105, 115, 130), position=(0.0, 0.0, bottom - 0.003))
         ring = np.concatenate([surface, surface[:1]])
         ring_floor = np.concatenate([floor, floor[:1]])
         edges = np.concatenate([_polyline_segments(ring), _polyline_segments(ring_floor),
@@ -229,8 +229,8 @@ class SceneHandle:
         cam = self.server.initial_camera
         cam.up = (0.0, 0.0, -1.0)
         # A diver's view from under the surface, west of the vehicle, looking east at its port side.
-        cam.position = (0.3, -0.85, 0.28)
-        cam.look_at = (0.0, 0.25, 0.45)
+        cam.position = (0.3, -0.9, 0.36)
+        cam.look_at = (0.0, 0.25, 0.47)
 
     def _build_board(self, bottom: float) -> None:
         """Depth ticks every 10 cm on the trajectory board (labels every 20 cm)."""

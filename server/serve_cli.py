@@ -60,7 +60,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
                              rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, seed=args.seed,
                              controller=args.controller, runs_dir=args.runs)
     app = create_app(settings)
-    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets")
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets-sansio")
     server = uvicorn.Server(config)
 
     original_startup = server.startup

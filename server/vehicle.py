@@ -44,6 +44,7 @@ _C45 = math.cos(math.pi / 4)
 _SURFACED_BAND_M = 0.02  # the ascent is over when the top of the hull is this close to the surface
 _SATURATION_CLEAR_S = 1.0  # vehicle time without saturation before its alert clears
 _PITCH_INPUT_RATE_RADPS = 0.1  # full pitch input moves an auto-pitch setpoint this fast
+_SUBMERGED_M = 0.05  # deeper than this under auto depth, the vehicle counts as submerged
 
 
 @dataclass(slots=True)
@@ -114,6 +115,7 @@ class Vehicle:
         self.on_trajectory: Callable[[Trajectory | None], None] | None = None
         self.recorder: Recorder | None = None
         self._last_saturation_t_s = -math.inf
+        self._submerged = False
         self._overrun_wall = -math.inf
         self.overruns = 0
         bank.adopt(controller, backend.t_s)
@@ -338,7 +340,7 @@ class Vehicle:
         self.machine.mode = Mode(Active.trajectory, True, True) if item else Mode()
         for code in ("estop", "surfaced", "saturation"):
             self.alerts.clear(code)
-        self.surfaced, self.pilot = False, NEUTRAL
+        self.surfaced, self.pilot, self._submerged = False, NEUTRAL, False
         self._last_saturation_t_s = -math.inf
         # A plan started on the fresh vehicle runs from t = 0 with no transition: the very
         # sequence ``acrov run`` computes for this scenario, controller and seed.
@@ -467,8 +469,8 @@ class Vehicle:
         """The loop missed a deadline by ``late_s`` of wall time."""
         self.overruns += 1
         self._overrun_wall = time.monotonic()
-        self.alerts.raise_("overrun", Severity.warning, f"control loop overran its period ({self.overruns} so far)",
-                           t_s=self.t_s)
+        self.alerts.raise_("overrun", Severity.warning, "the control loop overran its period (see GET "
+                           "/api/health for the count)", t_s=self.t_s)
 
     def lease_acquired(self) -> None:
         self.alerts.clear("lease_expired")
@@ -488,16 +490,21 @@ class Vehicle:
             if not self.surfaced and depth <= self.depth_min_m + _SURFACED_BAND_M:
                 self.surfaced = True
                 self.alerts.raise_("surfaced", Severity.info, "at the surface: thrusters off", t_s=t)
-        elif axes_driven(mode)[0] and depth < 0.0 and frame.reference.depth_m > 0.05:
-            self.alerts.raise_("surfaced", Severity.warning, "the vehicle broke the surface", t_s=t)
-        elif self.alerts.is_active("surfaced") and depth > 0.01:
-            self.alerts.clear("surfaced")
+        elif depth > _SUBMERGED_M and axes_driven(mode)[0]:
+            self._submerged = True
+            if self.alerts.is_active("surfaced"):
+                self.alerts.clear("surfaced")
+        elif self._submerged and depth < 0.0 and axes_driven(mode)[0]:
+            # Once under, coming back through the surface in auto depth is a failure (Table 8.3's "surfaces").
+            self._submerged = False
+            self.alerts.raise_("surfaced", Severity.warning, "the vehicle broke the surface under auto depth", t_s=t)
         self.bank.tick(self.controller, t, self.alerts.any_active(FLIGHT_ALERTS))
 
     def _alert_changed(self, kind: str, alert: Alert) -> None:
         self.record("alert", event=kind, **alert.as_dict())
-        log.log(logging.WARNING if alert.severity is not Severity.info else logging.INFO,
-                "alert %s %s: %s", kind, alert.code, alert.message)
+        if kind != "updated":
+            log.log(logging.WARNING if alert.severity is not Severity.info else logging.INFO,
+                    "alert %s %s: %s", kind, alert.code, alert.message)
 
     def _telemetry(self, f: Frame, mode: Mode) -> dict[str, Any]:
         s, tr, r = f.sample, f.truth, f.reference

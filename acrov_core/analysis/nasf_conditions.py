@@ -1,4 +1,4 @@
-r"""Gain conditions of the NASF controller (App. B), recovered from Fossen's Lyapunov argument.
+"""Gain conditions of the NASF controller (App. B), recovered from Fossen's Lyapunov argument.
 
 Derivation
 ----------
@@ -6,9 +6,10 @@ With the commanded acceleration ``a_n = eta_dd_des - K_p e - K_i int(e) - K_d e_
 (eq. 4.9/4.15, ``e = eta - eta_des``) and the certainty-equivalence law ``tau = Phi theta_hat``
 (eq. 4.7), the error obeys, per axis (all gains diagonal, so each axis is scalar),
 
-    e_ddd + K_d e_dd + K_p e_d + K_i e = M^-1 Phi theta_tilde       (differentiated once)
+    e_dd + K_d e_d + K_p e + K_i int(e) = w,
 
-i.e. ``x' = A x + B w`` with ``x = [int(e), e, e_dot]``, ``w = M^-1 Phi theta_tilde``,
+``w`` the parameter error seen through the regressor (``M^-1 Phi theta_tilde`` mapped to the
+earth frame), i.e. ``x' = A x + B w`` with ``x = [int(e), e, e_dot]``,
 
     A = [[0, 1, 0], [0, 0, 1], [-K_i, -K_p, -K_d]],   B = [0, 0, 1]^T,
 
@@ -17,8 +18,8 @@ and the adaptation uses the combined error ``y_A = c0 e + c1 e_dot = C x``,
 
     V = x^T P x + theta_tilde^T Gamma^-1 theta_tilde,
 
-has ``V' = -x^T Q x + 2 (x^T P B - y_A) w`` once ``theta_hat' = -Gamma Phi^T M^-1 y_A``
-(eq. 4.10, the ``J^-1`` of the thesis mapping the earth-frame error). The cross term vanishes
+has ``V' = -x^T Q x + 2 (x^T P B - y_A) w`` once the update law (eq. 4.10, gradient of
+``y_A`` through the regressor) has cancelled the parameter terms. The cross term vanishes
 for every regressor only if ``P B = C^T``, so the last column of ``P`` is ``[0, c0, c1]``.
 Writing ``Q = -(A^T P + P A)``, ``Q_11 = 2 K_i P_13 = 0`` because ``P_13 = C_1 = 0``, so
 ``Q >= 0`` forces the rest of its first row to vanish (``P_11 = c0 K_i``, ``P_12 = c1 K_i``);
@@ -84,8 +85,7 @@ class NasfInequality(BaseModel):
 
     model_config = ConfigDict(frozen=True)
 
-    name: str = Field(description="'i', "
-                                  "'i_det', 'ii', 'iii' (App. B numbering, i_det recovered) or 'hurwitz'")
+    name: str = Field(description="'i', 'i_det', 'ii', 'iii' (App. B numbering, i_det recovered) or 'hurwitz'")
     expression: str
     lhs: float
     rhs: float

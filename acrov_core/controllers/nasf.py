@@ -87,10 +87,10 @@ class NASFGains(BaseModel):
         (False, False, True, False, False, True),
         description="Which of [Mz, Dz, W-B, Mtheta, Dtheta, zGW] adapt (thesis: W-B and zGW)",
     )
-    depth_integral_limit_m_s: float = Field(5.0, gt=0, le=100, allow_inf_nan=False,
-                                            description="Bound on int(e_z) [m s]")
-    pitch_integral_limit_rad_s: float = Field(1.0, gt=0, le=100, allow_inf_nan=False,
-                                              description="Bound on int(e_theta) [rad s]")
+    depth_integral_limit_m_s: float = Field(40.0, gt=0, le=1000, allow_inf_nan=False,
+                                            description="Bound on int(e_z) [m s] (Ki Mz x 40 = 5 N, beyond the thrusters)")
+    pitch_integral_limit_rad_s: float = Field(2.0, gt=0, le=100, allow_inf_nan=False,
+                                              description="Bound on int(e_theta) [rad s] (Ki Mtheta x 2 = 0.4 N m)")
 
     def initial_estimates(self) -> np.ndarray:
         return np.array([self.mz0_kg, self.dz0_nspm, self.wmb0_n, self.mtheta0_kgm2, self.dtheta0_nmsprad,

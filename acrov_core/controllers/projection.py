@@ -107,7 +107,7 @@ def proj_elementwise(theta: np.ndarray, y: np.ndarray, bound: float | np.ndarray
     if np.any(~(b > 0.0)) or not (epsilon > 0.0):
         raise ValueError("projection bounds and tolerance must be positive")
     f = ((epsilon + 1.0) * t * t - b * b) / (epsilon * b * b)
-    outward = (t * yy) > 0.0
+    outward = (np.sign(t) * np.sign(yy)) > 0.0
     scale = np.where((f > 0.0) & outward, 1.0 - f, 1.0)
     return yy * scale
 
@@ -148,11 +148,13 @@ def projected_step(theta: np.ndarray, y: np.ndarray, gain: float | np.ndarray, d
     yy = np.asarray(y, dtype=float)
     if not np.isfinite(yy).all():
         yy = np.where(np.isfinite(yy), yy, 0.0)
-    if elementwise:
-        direction = proj_elementwise(t, yy, bound, epsilon)
-    else:
-        direction = proj(t, yy, float(bound), epsilon)
-    new = t + dt_s * np.asarray(gain, dtype=float) * direction
-    if not np.isfinite(new).all():
+    with np.errstate(over="ignore", invalid="ignore"):
+        if elementwise:
+            direction = proj_elementwise(t, yy, bound, epsilon)
+        else:
+            direction = proj(t, yy, float(bound), epsilon)
+    with np.errstate(over="ignore", invalid="ignore"):
+        new = t + dt_s * np.asarray(gain, dtype=float) * direction
+    if not np.isfinite(new).all():  # an overflowing step keeps the old estimate
         new = np.where(np.isfinite(new), new, t)
     return clip_to_ball(new, bound, elementwise=elementwise)

@@ -104,7 +104,7 @@ export class Api {
   startTrajectory(id) { return this.post(`/api/trajectories/${encodeURIComponent(id)}/start`, {}); }
   stopTrajectory() { return this.post("/api/trajectories/stop", {}); }
 
-  acquireLease(client) { return this.post("/api/lease", { client }); }
+  acquireLease(client, force = false) { return this.post("/api/lease", force ? { client, force } : { client }); }
   heartbeat() { return this.post("/api/lease/heartbeat", {}); }
   releaseLease() { return this.del("/api/lease"); }
 }

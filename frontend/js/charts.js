@@ -29,7 +29,7 @@ export class RollingChart {
     const opts = {
       width: Math.max(200, el.clientWidth || 600),
       height,
-      legend: { live: true },
+      legend: { live: false }, // labels only: the readouts carry the numbers
       cursor: { drag: { x: false, y: false } },
       scales: {
         x: { time: false },

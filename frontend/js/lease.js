@@ -24,13 +24,15 @@ export class Lease {
     this.onStatus?.(status, detail);
   }
 
-  async take() {
-    const res = await this.api.acquireLease(this.clientName);
+  async take({ force = false } = {}) {
+    const res = await this.api.acquireLease(this.clientName, force);
     this.api.leaseId = res?.lease_id ?? res?.id ?? null;
     if (!this.api.leaseId) throw new Error("the server gave no lease_id");
     this.failures = 0;
     clearInterval(this.timer);
-    this.timer = setInterval(() => this.beat(), HEARTBEAT_MS);
+    // Beat every second, and at least as often as the server asks.
+    const period = Math.min(HEARTBEAT_MS, 1000 * (Number(res?.heartbeat_s) || Infinity));
+    this.timer = setInterval(() => this.beat(), period);
     this.setStatus("held", res?.expires_s ? `expires ${Number(res.expires_s).toFixed(0)} s after the last beat` : "");
   }
 

@@ -83,10 +83,12 @@ class Console {
     this.depthChart = new RollingChart($("#chart-depth"), [
       { label: "depth", color: "#ffd23f", width: 2.5 },
       { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
+      { label: "setpoint", color: "#8aa4c0", width: 1, dash: [2, 4] },
     ], { unit: "cm", invert: true, windowS: win, minSpan: 6 });
     this.pitchChart = new RollingChart($("#chart-pitch"), [
       { label: "pitch", color: "#ffd23f", width: 2.5 },
       { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
+      { label: "setpoint", color: "#8aa4c0", width: 1, dash: [2, 4] },
     ], { unit: "deg", windowS: win, minSpan: 3 });
     this.thrustChart = new RollingChart($("#chart-thrust"), [
       { label: "T5 front", color: "#7dffb0", width: 2, digits: 2 },
@@ -101,7 +103,8 @@ class Console {
 
   // Estimates depend on the controller (PID has none): rebuild the chart when their names change.
   ensureEstimatesChart(estimates) {
-    const keys = Object.keys(estimates).filter((k) => typeof estimates[k] === "number");
+    // null is a value too (an estimate not defined yet): only the set of names matters here.
+    const keys = Object.keys(estimates).filter((k) => estimates[k] === null || typeof estimates[k] === "number");
     const sig = keys.join(",");
     if (sig === this.estimateKeys) return keys;
     this.estimateKeys = sig;
@@ -169,11 +172,21 @@ class Console {
     try {
       if (this.lease.held) await this.lease.release();
       else {
-        await this.lease.take();
+        await this.takeLease();
         this.alerts.clear("lease_lost");
       }
     } catch (err) {
       this.failed(`Take control failed: ${err.message}`, err);
+    }
+  }
+
+  // Someone else holds the lease (409): the pilot may take it over, knowingly.
+  async takeLease() {
+    try {
+      await this.lease.take();
+    } catch (err) {
+      if (err.status !== 409 || !confirm(`${err.message}\n\nTake control from that client?`)) throw err;
+      await this.lease.take({ force: true });
     }
   }
 
@@ -217,7 +230,7 @@ class Console {
 
   applyConfig() {
     const c = this.config;
-    const limit = Number(c.thrust_limit_n ?? c.thrusters?.limit_n);
+    const limit = Number(c.thruster_limit_n ?? c.thrust_limit_n);
     if (Number.isFinite(limit) && limit > 0 && limit !== this.limitN) {
       this.limitN = limit;
       this.thrust.setLimit(limit);
@@ -260,13 +273,14 @@ class Console {
     const ref = f.reference ?? {};
     const t = Number(f.t);
     if (Number.isFinite(t)) {
-      this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m"))]);
-      this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad"))]);
+      // target = the shaped reference the controller tracks; setpoint = where a held axis is heading.
+      this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
+      this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
       const th = f.thrust_n ?? [];
       this.thrustChart.push(t, [Number(th[4]), Number(th[5]), this.limitN, -this.limitN]);
       const est = f.estimates && typeof f.estimates === "object" ? f.estimates : {};
       const keys = this.ensureEstimatesChart(est);
-      if (this.estimatesChart) this.estimatesChart.push(t, keys.map((k) => est[k]));
+      if (this.estimatesChart) this.estimatesChart.push(t, keys.map((k) => (est[k] === null ? NaN : est[k])));
     }
     this.alerts.updateServer(f.alerts ?? []);
     this.watchSaturation(f);

@@ -69,6 +69,11 @@ export class TrajectoryPanel {
       this.list.replaceChildren(new Option("— stored plans —", ""),
         ...items.map((t) => new Option(`${t.name}${Number.isFinite(t.duration) ? ` (${t.duration.toFixed(0)} s)` : ""}`, t.id)));
       if (selectId) this.list.value = selectId;
+      else if (!this.selected && items.length) {
+        // Preselect the scenario's own plan (the thesis profile for `nominal`): one click to fly it.
+        this.list.value = items[0].id;
+        await this.listChosen();
+      }
     } catch {
       /* the list is a convenience: uploads and scans still work */
     }

@@ -25,7 +25,7 @@ def _verdict(vehicle: Any, v: Verdict) -> GainsVerdictOut:
 
 
 @router.get("/controllers", response_model=ControllersOut)
-def controllers(vehicle: VehicleDep, _: ReaderDep) -> ControllersOut:
+async def controllers(vehicle: VehicleDep, _: ReaderDep) -> ControllersOut:
     """Each controller with its gains' JSON Schema, defaults, current values and last good values."""
     active = vehicle.controller.name
     infos = []
@@ -40,31 +40,31 @@ def controllers(vehicle: VehicleDep, _: ReaderDep) -> ControllersOut:
 
 
 @router.put("/controller", response_model=GainsVerdictOut, responses=_REFUSED)
-def switch(body: ControllerSwitchIn, vehicle: VehicleDep, _: PilotDep) -> GainsVerdictOut:
+async def switch(body: ControllerSwitchIn, vehicle: VehicleDep, _: PilotDep) -> GainsVerdictOut:
     """Switch controllers bumplessly (the new one starts from the thrust applied now)."""
     return _verdict(vehicle, vehicle.switch_controller(body.name, body.gains))
 
 
 @router.patch("/controller/gains", response_model=GainsVerdictOut, responses=_REFUSED)
-def patch_gains(changes: GainChanges, vehicle: VehicleDep, _: PilotDep) -> GainsVerdictOut:
+async def patch_gains(changes: GainChanges, vehicle: VehicleDep, _: PilotDep) -> GainsVerdictOut:
     """Validate then apply a partial change atomically; the answer lists the validator's warnings."""
     return _verdict(vehicle, vehicle.patch_gains(changes))
 
 
 @router.post("/controller/gains/validate", response_model=GainsVerdictOut)
-def validate(changes: GainChanges, vehicle: VehicleDep, _: ReaderDep) -> GainsVerdictOut:
+async def validate(changes: GainChanges, vehicle: VehicleDep, _: ReaderDep) -> GainsVerdictOut:
     """The same check as PATCH, as a dry run (``ok`` False lists the reasons; nothing changes)."""
     return _verdict(vehicle, vehicle.validate_gains(changes))
 
 
 @router.post("/controller/gains/revert", response_model=GainsOut, responses={409: {"description": "None held yet"}})
-def revert(vehicle: VehicleDep, _: PilotDep) -> GainsOut:
+async def revert(vehicle: VehicleDep, _: PilotDep) -> GainsOut:
     """Back to the last gains that held for 10 s (vehicle time) without a flight alert."""
     return GainsOut(controller=vehicle.controller.name, gains=vehicle.revert_gains())
 
 
 @router.post("/controller/gains/save", response_model=GainsOut)
-def save(vehicle: VehicleDep, _: PilotDep) -> GainsOut:
+async def save(vehicle: VehicleDep, _: PilotDep) -> GainsOut:
     """Store the current gains as the vehicle's profile, loaded at the next start."""
     path = vehicle.save_gains()
     return GainsOut(controller=vehicle.controller.name, gains=vehicle.controller.gains.model_dump(mode="json"),

@@ -14,7 +14,7 @@ _SIM_ONLY = {409: {"description": "Not the simulated backend"}}
 
 
 @router.post("/events", response_model=SimEventOut, responses=_SIM_ONLY)
-def add_event(event: SimEvent, vehicle: VehicleDep, _: PilotDep) -> SimEventOut:
+async def add_event(event: SimEvent, vehicle: VehicleDep, _: PilotDep) -> SimEventOut:
     """An impact (a force pulse, earth frame) or a buoyancy change, from the next period (or after ``delay_s``)."""
     t_s = vehicle.t_s + event.delay_s
     if isinstance(event, ImpactEvent):
@@ -26,7 +26,7 @@ def add_event(event: SimEvent, vehicle: VehicleDep, _: PilotDep) -> SimEventOut:
 
 
 @router.post("/reset", response_model=SimResetOut, responses=_SIM_ONLY)
-def reset(body: SimResetIn, runtime: RuntimeDep, _: PilotDep) -> SimResetOut:
+async def reset(body: SimResetIn, runtime: RuntimeDep, _: PilotDep) -> SimResetOut:
     """A fresh vehicle at t = 0 with the scenario's events and a new recording.
 
     With ``trajectory_id`` (``"scenario"`` is the scenario's own plan) the plan flies from

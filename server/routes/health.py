@@ -16,7 +16,7 @@ router = APIRouter(tags=["status"])
 
 
 @router.get("/health", response_model=HealthOut)
-def health(runtime: RuntimeDep, _: ReaderDep) -> HealthOut:
+async def health(runtime: RuntimeDep, _: ReaderDep) -> HealthOut:
     loop, vehicle = runtime.loop, runtime.vehicle
     p50, p99 = loop.stats.jitter_ms(loop.period_wall_s)
     durations = [d * 1e3 for d in loop.stats.durations]
@@ -32,7 +32,7 @@ def health(runtime: RuntimeDep, _: ReaderDep) -> HealthOut:
 
 
 @router.get("/state", response_model=TelemetryFrame, responses={503: {"description": "No period has run yet"}})
-def state(vehicle: VehicleDep, _: ReaderDep) -> Response:
+async def state(vehicle: VehicleDep, _: ReaderDep) -> Response:
     """The latest telemetry frame (as on the WebSocket, without ``dropped``)."""
     if vehicle.latest is None:
         return JSONResponse(status_code=503, content={"detail": "the control loop has not run a period yet"})
@@ -41,18 +41,18 @@ def state(vehicle: VehicleDep, _: ReaderDep) -> Response:
 
 
 @router.get("/alerts", response_model=list[AlertRecord])
-def alerts(vehicle: VehicleDep, _: ReaderDep) -> list[dict[str, object]]:
+async def alerts(vehicle: VehicleDep, _: ReaderDep) -> list[dict[str, object]]:
     """The alert history (raised, updated, cleared), oldest first."""
     return vehicle.alerts.history()
 
 
 @router.get("/alerts/active", response_model=list[AlertOut])
-def active_alerts(vehicle: VehicleDep, _: ReaderDep) -> list[dict[str, object]]:
+async def active_alerts(vehicle: VehicleDep, _: ReaderDep) -> list[dict[str, object]]:
     return vehicle.alerts.active()
 
 
 @router.get("/config", response_model=ConfigOut)
-def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
+async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
     s, cfg, v = runtime.settings, runtime.config, runtime.vehicle
     return ConfigOut(
         backend=runtime.backend.name, scenario=runtime.scenario.name, rate_hz=1.0 / cfg.control_period_s,

@@ -19,7 +19,7 @@ def _out(vehicle: VehicleDep, settings: SettingsDep) -> LeaseOut:
 
 
 @router.post("", response_model=LeaseOut, status_code=status.HTTP_201_CREATED, responses=_HELD)
-def acquire(body: LeaseIn, vehicle: VehicleDep, settings: SettingsDep, _: TokenDep) -> LeaseOut:
+async def acquire(body: LeaseIn, vehicle: VehicleDep, settings: SettingsDep, _: TokenDep) -> LeaseOut:
     """Take the pilot lease; heartbeat at least every ``heartbeat_s``, it expires after ``expires_s`` without."""
     vehicle.leases.acquire(body.client, force=body.force)
     vehicle.lease_acquired()
@@ -28,13 +28,13 @@ def acquire(body: LeaseIn, vehicle: VehicleDep, settings: SettingsDep, _: TokenD
 
 
 @router.post("/heartbeat", response_model=LeaseOut, responses=_HELD)
-def heartbeat(vehicle: VehicleDep, settings: SettingsDep, _: TokenDep, x_lease: LeaseHeader = None) -> LeaseOut:
+async def heartbeat(vehicle: VehicleDep, settings: SettingsDep, _: TokenDep, x_lease: LeaseHeader = None) -> LeaseOut:
     vehicle.leases.heartbeat(x_lease)
     return _out(vehicle, settings)
 
 
 @router.delete("", response_model=Ok, responses=_HELD)
-def release(vehicle: VehicleDep, _: TokenDep, x_lease: LeaseHeader = None) -> Ok:
+async def release(vehicle: VehicleDep, _: TokenDep, x_lease: LeaseHeader = None) -> Ok:
     vehicle.leases.release(x_lease)
     vehicle.record("lease_release")
     return Ok(message="lease released")

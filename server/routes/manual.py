@@ -12,7 +12,7 @@ router = APIRouter(tags=["manual"])
 
 
 @router.post("/manual", response_model=ManualOut)
-def manual(body: ManualIn, vehicle: VehicleDep, settings: SettingsDep, _: PilotDep) -> ManualOut:
+async def manual(body: ManualIn, vehicle: VehicleDep, settings: SettingsDep, _: PilotDep) -> ManualOut:
     """Heave, pitch (manual axes; in auto, heave/pitch move the held setpoint) and surge, sway, yaw, in [-1, 1]."""
     applied = vehicle.manual(PilotCommand(body.heave, body.pitch, body.surge, body.sway, body.yaw))
     return ManualOut(applied=applied, stale_after_s=settings.stale_input_s)

@@ -27,17 +27,20 @@ def _active_id(runtime: Runtime) -> str | None:
     return rec.run_id if rec is not None and not rec.closed else None
 
 
-def _run_dir(runtime: Runtime, run_id: str) -> Path:
+def _run_dir(runtime: Runtime, run_id: str) -> tuple[Path, int | None]:
+    """The run's folder and, for the run being recorded, how many CSV bytes are whole rows."""
     path = runtime.settings.recordings_path / run_id
     if not RUN_ID.match(run_id) or not (path / "telemetry.csv").exists():
         raise NotFound(f"no run {run_id!r}: GET /api/runs lists them")
-    if run_id == _active_id(runtime):
-        runtime.vehicle.recorder.flush()  # type: ignore[union-attr]
-    return path
+    recorder = runtime.vehicle.recorder
+    if recorder is not None and run_id == _active_id(runtime):
+        recorder.flush()
+        return path, recorder.flushed_bytes
+    return path, None
 
 
 @router.get("", response_model=list[RunSummary])
-def runs(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, Any]]:
+async def runs(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, Any]]:
     active = _active_id(runtime)
     return [{**m, "active": m.get("id") == active} for m in list_runs(runtime.settings.recordings_path)]
 
@@ -46,16 +49,17 @@ def runs(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, Any]]:
 async def run(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS = None,
               until_s: WindowS = None) -> dict[str, Any]:
     """Metadata and the Table 8.3 metrics of a run (so far, if it is the current one)."""
-    path = _run_dir(runtime, run_id)
+    path, size = _run_dir(runtime, run_id)
     meta: dict[str, Any] = {**read_meta(path), "active": run_id == _active_id(runtime)}
     try:  # in a thread: a long run's metrics must not hold up the control loop
-        meta["metrics"] = await asyncio.to_thread(recording_metrics, path, since_s=since_s, until_s=until_s)
+        meta["metrics"] = await asyncio.to_thread(recording_metrics, path, since_s=since_s, until_s=until_s,
+                                                  max_bytes=size)
     except (UserError, ValueError) as exc:
         meta["metrics_error"] = str(exc)
     return meta
 
 
 @router.get("/{run_id}/telemetry.csv", response_class=FileResponse, responses={404: {"description": "Unknown run"}})
-def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> FileResponse:
-    path = _run_dir(runtime, run_id)
+async def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> FileResponse:
+    path, _size = _run_dir(runtime, run_id)
     return FileResponse(path / "telemetry.csv", media_type="text/csv", filename=f"{run_id}.csv")

@@ -11,7 +11,7 @@ router = APIRouter(tags=["mode"])
 
 
 @router.put("/setpoint", response_model=SetpointOut, responses={409: {"description": "Not in this state"}})
-def put_setpoint(body: SetpointIn, vehicle: VehicleDep, _: PilotDep) -> SetpointOut:
+async def put_setpoint(body: SetpointIn, vehicle: VehicleDep, _: PilotDep) -> SetpointOut:
     """Set the held depth and/or pitch, reached at bounded rate; engages the axes named."""
     mode = vehicle.set_setpoint(depth_m=body.depth_m, pitch_rad=body.pitch_rad)
     return SetpointOut(target_depth_m=vehicle.depth.target if mode.auto_depth else None,

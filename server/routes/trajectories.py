@@ -104,12 +104,12 @@ async def create_dam_scan(params: DamScanParams, vehicle: VehicleDep, _: PilotDe
 
 
 @router.get("", response_model=list[TrajectorySummary])
-def list_trajectories(vehicle: VehicleDep, _: ReaderDep) -> list[dict[str, object]]:
+async def list_trajectories(vehicle: VehicleDep, _: ReaderDep) -> list[dict[str, object]]:
     return [item.summary() for item in vehicle.store.all()]
 
 
 @router.get("/{id}", response_model=TrajectoryDetail, responses={404: {"description": "Unknown id"}})
-def get_trajectory(id: str, vehicle: VehicleDep, _: ReaderDep) -> dict[str, object]:
+async def get_trajectory(id: str, vehicle: VehicleDep, _: ReaderDep) -> dict[str, object]:
     item = vehicle.store.get(id)
     if item is None:
         raise NotFound(f"no trajectory {id!r}")
@@ -117,7 +117,7 @@ def get_trajectory(id: str, vehicle: VehicleDep, _: ReaderDep) -> dict[str, obje
 
 
 @router.post("/stop", response_model=ModeOut, responses={409: {"description": "No trajectory running"}})
-def stop(vehicle: VehicleDep, _: PilotDep) -> ModeOut:
+async def stop(vehicle: VehicleDep, _: PilotDep) -> ModeOut:
     """Stop the plan and hold where the reference is (both axes auto)."""
     mode = vehicle.stop_trajectory()
     return ModeOut(auto_depth=mode.auto_depth, auto_pitch=mode.auto_pitch, active=mode.active)
@@ -125,7 +125,7 @@ def stop(vehicle: VehicleDep, _: PilotDep) -> ModeOut:
 
 @router.post("/{id}/start", response_model=TrajectoryStarted,
              responses={404: {"description": "Unknown id"}, 409: {"description": "E-stop latched"}})
-def start(id: str, vehicle: VehicleDep, _: PilotDep) -> TrajectoryStarted:
+async def start(id: str, vehicle: VehicleDep, _: PilotDep) -> TrajectoryStarted:
     """Fly the plan: a bounded-rate transition to its first point, then the plan; at its end, hold its last point."""
     run = vehicle.start_trajectory(id)
     mode = vehicle.mode

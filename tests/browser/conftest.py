@@ -1,0 +1,172 @@
+"""Fixtures of the browser tests: the real server (``acrov serve`` in a subprocess) and Debian's Chromium.
+
+Chromium must be Debian's (``/usr/bin/chromium``): Playwright's own browser download fails
+here, so ``playwright install`` is never called. Without it these tests are skipped, saying
+how to enable them.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import httpx
+import pytest
+
+CHROMIUM = Path(os.environ.get("ACROV_CHROMIUM", "/usr/bin/chromium"))
+CHROMIUM_ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = REPO / "test-artifacts"
+DOCS_IMG = REPO / "docs" / "img"
+TOKEN = "browser-test-token"
+TIME_SCALE = 5.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class ServerProcess:
+    """A running ``acrov serve``: its URLs, its token and its log."""
+
+    proc: subprocess.Popen[str]
+    port: int
+    viser_port: int
+    log_path: Path
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def console_url(self) -> str:
+        return f"{self.url}/?token={TOKEN}"
+
+    @property
+    def scene_url(self) -> str:
+        return f"http://127.0.0.1:{self.viser_port}"
+
+    def api(self) -> httpx.Client:
+        return httpx.Client(base_url=self.url, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=10.0)
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+
+
+def start_server(tmp: Path) -> ServerProcess:
+    """``acrov serve`` on free ports, scaled time, a known token; waits until the loop runs."""
+    port, viser_port = free_port(), free_port()
+    log_path = tmp / "serve.log"
+    env = {**os.environ, "ACROV_TOKEN": TOKEN, "PYTHONUNBUFFERED": "1"}
+    cmd = [sys.executable, "-m", "acrov_server.cli", "serve", "--port", str(port), "--viser-port", str(viser_port),
+           "--time-scale", str(TIME_SCALE), "--runs", str(tmp / "runs")]
+    log = log_path.open("w")
+    proc = subprocess.Popen(cmd, cwd=tmp, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    server = ServerProcess(proc, port, viser_port, log_path)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"acrov serve exited with {proc.returncode}:\n{server.log()}")
+        try:
+            if httpx.get(f"{server.url}/api/state", timeout=1.0).status_code == 200:
+                return server
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.2)
+    server.stop()
+    raise RuntimeError(f"acrov serve did not answer within 30 s:\n{server.log()}")
+
+
+@pytest.fixture(scope="session")
+def chromium_path() -> Path:
+    if not CHROMIUM.exists():
+        pytest.skip(f"Debian's Chromium is missing ({CHROMIUM}): install it with `sudo apt-get install chromium` "
+                    "(or `make browser`) to run the browser tests")
+    return CHROMIUM
+
+
+@pytest.fixture(scope="session")
+def browser(chromium_path: Path) -> Iterator[object]:
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("playwright is not installed: `pip install -e '.[test]'` to run the browser tests")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(chromium_path), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+    s = start_server(tmp_path_factory.mktemp("acrov-serve"))
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def fresh(server: ServerProcess) -> ServerProcess:
+    """The shared server with a fresh simulated vehicle (t = 0, manual, default gains, no lease)."""
+    with server.api() as api:
+        # Take the lease from whoever holds it (a previous test's console), then drop it.
+        lease = api.post("/api/lease", json={"client": "test-reset", "force": True}).json()["lease_id"]
+        api.delete("/api/lease", headers={"X-Lease": lease}).raise_for_status()
+        api.post("/api/sim/reset", json={"default_gains": True}).raise_for_status()
+    return server
+
+
+class PageErrors(list):
+    """Uncaught errors of the page: a test fails if any happened."""
+
+
+@pytest.fixture
+def page(browser: object, request: pytest.FixtureRequest) -> Iterator[object]:
+    context = browser.new_context(viewport={"width": 1600, "height": 1000})  # type: ignore[attr-defined]
+    pg = context.new_page()
+    errors = PageErrors()
+    pg.on("pageerror", lambda exc: errors.append(str(exc)))
+    pg.errors = errors  # type: ignore[attr-defined]
+    yield pg
+    ARTIFACTS.mkdir(exist_ok=True)
+    if request.node.rep_call.failed if hasattr(request.node, "rep_call") else False:
+        pg.screenshot(path=str(ARTIFACTS / f"failed-{request.node.name}.png"), full_page=True)
+    context.close()
+    assert not errors, f"uncaught errors in the console page: {errors}"
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, f"rep_{rep.when}", rep)
+
+
+def screenshot(page: object, name: str, *, docs: bool = False, full_page: bool = False) -> Path:
+    """Save a screenshot to test-artifacts/ (and docs/img/ for the README)."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path), full_page=full_page)  # type: ignore[attr-defined]
+    if docs:
+        DOCS_IMG.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, DOCS_IMG / f"{name}.png")
+    return path

@@ -1,0 +1,208 @@
+"""The pilot console in Debian's Chromium against the real server (``acrov serve``, time x5)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from .conftest import ServerProcess, screenshot, start_server
+
+pytestmark = pytest.mark.browser
+
+WAIT_MS = 60_000
+
+
+def value(page, testid: str) -> float:
+    return float(page.get_by_test_id(testid).inner_text())
+
+
+def wait_until(page, js: str, arg: object = None, timeout: float = WAIT_MS) -> None:
+    page.wait_for_function(js, arg=arg, timeout=timeout)
+
+
+def open_console(page, server: ServerProcess, *, token: bool = True) -> None:
+    page.goto(server.console_url if token else server.url + "/")
+    page.get_by_test_id("connection-status").filter(has_text="connected").wait_for(timeout=15_000)
+    wait_until(page, "() => Number.isFinite(parseFloat(document.querySelector('[data-testid=depth-value]').textContent))")
+
+
+def mode_active(server: ServerProcess) -> str:
+    with server.api() as api:
+        return api.get("/api/mode").json()["active"]
+
+
+def latest_frame(server: ServerProcess) -> dict:
+    with server.api() as api:
+        return api.get("/api/state").json()
+
+
+def test_readonly_without_token(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh, token=False)
+    assert page.get_by_test_id("readonly-banner").is_visible()
+    assert page.get_by_test_id("take-control").is_disabled()
+    assert page.get_by_test_id("mode-auto-depth").is_disabled()
+    page.get_by_test_id("estop").click()
+    message = page.get_by_test_id("message")
+    message.wait_for(state="visible")
+    assert "token" in message.inner_text()
+    assert mode_active(fresh) == "manual"  # a read-only console sends nothing
+
+
+def test_token_is_taken_out_of_the_address_bar(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    assert "token=" not in page.url
+    assert not page.get_by_test_id("readonly-banner").is_visible()
+
+
+def test_auto_depth_converges_to_setpoint(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    page.get_by_test_id("mode-auto-depth").click()
+    wait_until(page, "() => document.querySelector('[data-testid=mode-auto-depth]').classList.contains('on')")
+    page.get_by_test_id("setpoint-depth").fill("30")
+    page.get_by_test_id("setpoint-apply").click()
+    # The target (reference) reaches 30 cm at a bounded rate, and the depth follows it.
+    wait_until(page, "() => Math.abs(parseFloat(document.querySelector('[data-testid=depth-ref]').textContent) - 30) < 0.5")
+    wait_until(page, "() => Math.abs(parseFloat(document.querySelector('[data-testid=depth-value]').textContent) - 30) < 2")
+    assert abs(latest_frame(fresh)["state"]["depth_m"] - 0.30) < 0.03
+    # The chart holds both: the last samples of actual and target are near 30 cm.
+    last = page.evaluate("() => { const c = window.acrovConsole.depthChart; return [c.latest(0), c.latest(1), c.columns[0].length]; }")
+    assert abs(last[0] - 30) < 3 and abs(last[1] - 30) < 0.5 and last[2] > 50
+    screenshot(page, "console-auto-depth")
+
+
+def test_gain_edit_validate_apply_revert(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    panel = page.get_by_test_id("gain-panel")
+    kp = panel.get_by_test_id("gain-depth_kp")
+    kp.wait_for()
+    assert float(kp.input_value()) == pytest.approx(4.89)
+    # An unsafe value: the validator refuses it and Apply stays disabled.
+    kp.fill("-1")
+    verdict = panel.get_by_test_id("gain-verdict")
+    wait_until(page, "() => document.querySelector('[data-testid=gain-verdict]').dataset.kind === 'error'")
+    assert "depth_kp" in verdict.inner_text()
+    assert panel.get_by_test_id("gains-apply").is_disabled()
+    # A safe value: the verdict is shown first, then Apply is allowed.
+    kp.fill("6")
+    wait_until(page, "() => ['ok', 'warning'].includes(document.querySelector('[data-testid=gain-verdict]').dataset.kind)")
+    panel.get_by_test_id("gains-apply").click()
+    wait_until(page, "() => document.querySelector('[data-testid=gain-verdict]').textContent.includes('Applied')")
+    with fresh.api() as api:
+        current = next(c for c in api.get("/api/controllers").json()["controllers"] if c["active"])["current"]
+    assert current["depth_kp"] == pytest.approx(6.0)
+    assert float(panel.get_by_test_id("gain-depth_kp").input_value()) == pytest.approx(6.0)
+    screenshot(page, "console-gains")
+    panel.get_by_test_id("gains-revert").click()
+    wait_until(page, "() => document.querySelector('[data-testid=gain-verdict]').textContent.includes('Reverted')")
+    with fresh.api() as api:
+        current = next(c for c in api.get("/api/controllers").json()["controllers"] if c["active"])["current"]
+    assert current["depth_kp"] == pytest.approx(4.89)
+    assert float(panel.get_by_test_id("gain-depth_kp").input_value()) == pytest.approx(4.89)
+
+
+def test_trajectory_upload_start_and_scene(page, fresh: ServerProcess, browser, tmp_path: Path) -> None:
+    plan = tmp_path / "dive-30cm.csv"
+    plan.write_text("t_s,depth_m,pitch_rad\n0,0,0\n20,0.3,0\n40,0.3,0.05\n80,0.3,0.05\n")
+    open_console(page, fresh)
+    page.get_by_test_id("trajectory-upload").set_input_files(str(plan))
+    status = page.get_by_test_id("trajectory-status")
+    wait_until(page, "() => document.querySelector('[data-testid=trajectory-status]').textContent.includes('Uploaded')")
+    assert "4 points" in status.inner_text()
+    assert page.get_by_test_id("trajectory-preview").locator("canvas").count() >= 1
+    page.get_by_test_id("trajectory-start").click()
+    wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.startsWith('trajectory')")
+    assert mode_active(fresh) == "trajectory"
+    wait_until(page, "() => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > 20")
+    screenshot(page, "console", docs=True)
+    scene_screenshot(browser, fresh)
+    # The dam-scan planner: the server generates the plan, the console previews it before any start.
+    page.locator("#damscan summary").click()
+    page.get_by_test_id("damscan-preview").click()
+    wait_until(page, "() => document.querySelector('[data-testid=trajectory-status]').textContent.includes('Dam scan planned')")
+    assert mode_active(fresh) == "trajectory"  # planning did not start anything
+    assert "dam scan" in page.get_by_test_id("trajectory-list").inner_text()
+
+
+def scene_screenshot(browser, server: ServerProcess) -> None:
+    """The viser scene while the vehicle flies (WebGL in software: give it time to draw)."""
+    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    try:
+        pg = context.new_page()
+        pg.goto(server.scene_url)
+        pg.wait_for_selector("canvas", timeout=30_000)
+        time.sleep(6)
+        for close in pg.locator("button.mantine-Notification-closeButton, .mantine-Notification-root button").all():
+            try:
+                close.click(timeout=1000)
+            except Exception:  # noqa: BLE001 - the notification may have gone by itself
+                pass
+        time.sleep(1)
+        screenshot(pg, "scene", docs=True)
+    finally:
+        context.close()
+
+
+def test_estop_latches_and_rearms(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    page.get_by_test_id("mode-auto-depth").click()
+    page.get_by_test_id("setpoint-depth").fill("25")
+    page.get_by_test_id("setpoint-apply").click()
+    wait_until(page, "() => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > 5")
+    page.get_by_test_id("estop").click()
+    wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.includes('E-STOP')")
+    assert mode_active(fresh) == "estop"
+    assert all(f == 0.0 for f in latest_frame(fresh)["thrust_n"])
+    screenshot(page, "console-estop")
+    page.get_by_test_id("mode-manual").click()
+    wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.startsWith('manual')")
+    assert mode_active(fresh) == "manual"
+
+
+def test_keyboard_piloting_with_deadman(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    start = value(page, "depth-value")
+    page.locator("body").click(position={"x": 5, "y": 300})
+    page.keyboard.down("KeyF")  # dive
+    wait_until(page, "(d0) => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > d0 + 5", start)
+    assert latest_frame(fresh)["thrust_n"][4] > 0.1  # the vertical thrusters push down
+    # Deadman on focus loss: the key is still down, yet the console sends neutral.
+    page.evaluate("() => window.dispatchEvent(new Event('blur'))")
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and abs(latest_frame(fresh)["thrust_n"][4]) > 1e-6:
+        time.sleep(0.1)
+    assert abs(latest_frame(fresh)["thrust_n"][4]) < 1e-6
+    page.keyboard.up("KeyF")
+
+
+def test_take_control_keeps_the_lease_and_alerts_when_lost(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    page.get_by_test_id("take-control").click()
+    lease = page.get_by_test_id("lease-status")
+    lease.filter(has_text="YOU HAVE CONTROL").wait_for(timeout=10_000)
+    with fresh.api() as api:
+        assert api.put("/api/mode", json={"auto_depth": True}).status_code == 409  # others are locked out
+    time.sleep(6.5)  # longer than the 5 s heartbeat timeout: the heartbeat keeps the lease
+    assert "YOU HAVE CONTROL" in lease.inner_text()
+    assert not [a for a in latest_frame(fresh)["alerts"] if "heartbeat" in a["code"] or "lease" in a["code"]]
+    page.get_by_test_id("mode-auto-depth").click()  # our writes carry X-Lease
+    wait_until(page, "() => document.querySelector('[data-testid=mode-auto-depth]').classList.contains('on')")
+    with fresh.api() as api:  # another client takes the lease over
+        api.post("/api/lease", json={"client": "intruder", "force": True}).raise_for_status()
+    lease.filter(has_text="LEASE LOST").wait_for(timeout=10_000)
+    assert "lease_lost" in page.get_by_test_id("alerts").inner_text()
+
+
+def test_connection_lost_alert(page, tmp_path: Path) -> None:
+    own = start_server(tmp_path)  # its own server: this test kills it
+    try:
+        open_console(page, own)
+        own.stop()
+        page.get_by_test_id("connection-status").filter(has_text="CONNECTION LOST").wait_for(timeout=15_000)
+        alerts = page.get_by_test_id("alerts")
+        assert "connection_lost" in alerts.inner_text()
+        assert "connection_lost" in page.get_by_test_id("alerts-history").inner_text()
+        screenshot(page, "console-connection-lost")
+    finally:
+        own.stop()

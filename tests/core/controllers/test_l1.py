@@ -1,0 +1,114 @@
+"""L1 blocks (eq. 5.20-5.31) against hand-computed values."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from acrov_core.controllers.l1 import (
+    FilteredControlLaw, GradientAdaptation, L1Controller, L1Law, PiecewiseConstantAdaptation, VehicleDesign,
+    feedforward_gain, lyapunov_p, zoh,
+)
+from acrov_core.signals import Reference, SensorSample, Wrench
+
+
+def test_zoh_of_a_double_integrator():
+    a = np.array([[0.0, 1.0], [0.0, 0.0]])
+    b = np.array([[0.0], [1.0]])
+    ad, bd = zoh(a, b, 0.1)
+    assert ad == pytest.approx(np.array([[1.0, 0.1], [0.0, 1.0]]))
+    assert bd[:, 0] == pytest.approx([0.005, 0.1])
+
+
+def test_lyapunov_solution():
+    am = np.array([[0.0, 1.0], [-1.0, -1.4]])
+    p = lyapunov_p(am)
+    assert am.T @ p + p @ am == pytest.approx(-np.eye(2))
+    assert p == pytest.approx(np.array([[0.7 + 1 / 1.4, 0.5], [0.5, 1 / 1.4]]))   # solved by hand
+
+
+def test_feedforward_gain_is_the_position_gain():
+    d = VehicleDesign.from_gains(L1Controller().gains)
+    kg = feedforward_gain(d.am, d.bm, d.c)
+    assert kg == pytest.approx(np.diag([4.5, 0.3]))
+
+
+def test_filter_first_step_by_hand():
+    f = FilteredControlLaw(k=2.0, omega=1.0, dt_s=0.1, m=1)
+    u = f.update(np.array([0.0]), np.array([1.0]))
+    assert u[0] == pytest.approx(1.0 - math.exp(-0.2))
+
+
+def test_gradient_step_by_hand():
+    p = np.eye(2)
+    bm = np.array([[0.0], [2.0]])
+    g = GradientAdaptation(p, bm, n_regressors=2, gamma=10.0, bound=100.0)
+    g.step(np.array([0.0, 0.5]), np.array([3.0, 1.0]), 0.01)
+    # y = -phi (x_tilde^T P b) = -[3, 1] * 1.0; W += 0.01 * 10 * y
+    assert g.w[:, 0] == pytest.approx([-0.3, -0.1])
+
+
+def _matched_plant_run(law_name, sigma_true, steps=30, **kw):
+    am = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    bm = np.array([[0.0], [0.5]])
+    c = np.array([[1.0, 0.0]])
+    law = L1Law(am=am, bm=bm, c=c, dt_s=0.1, k=np.array([5.0]), omega=np.array([1.0]), law=law_name, **kw)
+    ad, bd = zoh(am, bm, 0.1)
+    x = np.zeros(2)
+    law.reset(x)
+    for _ in range(steps):
+        law.observe(x, np.array([np.max(np.abs(x)), 1.0]))
+        u = law.command(np.array([0.0]))
+        law.propagate(u)
+        x = ad @ x + bd @ (u + sigma_true)
+    return law, x
+
+
+def test_piecewise_law_recovers_a_constant_matched_disturbance_exactly():
+    law, x = _matched_plant_run("piecewise", np.array([0.8]), bound=5.0, steps=150)
+    assert law.sigma_hat[0] == pytest.approx(0.8, abs=1e-9)
+    assert x[0] == pytest.approx(0.0, abs=1e-3)          # the filter has cancelled it
+
+
+def test_piecewise_law_is_bounded_by_the_projection_bound():
+    law, _ = _matched_plant_run("piecewise", np.array([50.0]), bound=2.0, steps=5)
+    assert abs(law.sigma_hat[0]) <= 2.0
+
+
+def test_piecewise_estimate_is_dead_beat_on_the_predictor():
+    am = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    bm = np.array([[0.0], [0.5]])
+    pc = PiecewiseConstantAdaptation(am, bm, 0.1, bound=10.0)
+    x_tilde = np.array([0.02, -0.1])
+    est = pc.gain @ x_tilde
+    ad, bd = zoh(am, pc.bbar, 0.1)
+    assert ad @ x_tilde + bd @ est == pytest.approx(np.zeros(2), abs=1e-12)
+
+
+def test_gradient_law_with_substeps_stays_stable_at_100_ms():
+    law, x = _matched_plant_run("gradient", np.array([0.8]), steps=400, gamma=200.0, bound=5.0, substeps=20)
+    assert np.all(np.isfinite(x)) and abs(x[0]) < 0.05
+    assert law.sigma_hat[0] == pytest.approx(0.8, abs=0.1)
+
+
+def test_vehicle_l1_starts_from_zero_estimates():
+    s = L1Controller().internal_state()
+    assert s["l1_sigma_hat_depth_n"] == 0.0 and s["l1_theta_hat_depth_n"] == 0.0
+
+
+def test_depth_first_shaping_keeps_heave():
+    ctrl = L1Controller()
+    tz, tt = ctrl._depth_first(2.0, 0.2)            # 1.0 N each, 0.1 N of room -> 0.012 N m
+    assert tz == pytest.approx(2.0) and tt == pytest.approx(2 * 0.1 * 0.06)
+    assert ctrl.axis_limited == (False, True)
+
+
+def test_predictor_sees_the_applied_input():
+    ctrl = L1Controller()
+    s = SensorSample(t_s=0.0, depth_m=0.4, roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0, depth_rate_mps=0.0,
+                     roll_rate_radps=0.0, pitch_rate_radps=0.0, yaw_rate_radps=0.0)
+    ctrl.step(s, Reference.hold(0.4, 0.0))
+    ctrl.feedback(Wrench(0.5, 0.0), (True, False))
+    assert ctrl._pending[0] == pytest.approx(0.5 - ctrl.u_m[0])

@@ -1,0 +1,76 @@
+"""Extended L1 augmentations (eq. 6.2-6.4) and our saturation-aware one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acrov_core.controllers.l1_extended import (
+    L1ExtPIDController, L1ExtSatController, PIDAugmentation, nonlinear_p, np_delta, vertical_heave_room,
+)
+from acrov_core.signals import Reference, SensorSample
+
+
+def sample(depth, zdot=0.0, pitch=0.0):
+    return SensorSample(t_s=0.0, depth_m=depth, roll_rad=0.0, pitch_rad=pitch, yaw_rad=0.0, depth_rate_mps=zdot,
+                        roll_rate_radps=0.0, pitch_rate_radps=0.0, yaw_rate_radps=0.0)
+
+
+def test_nonlinear_p_outer_and_inner_zones():
+    assert nonlinear_p(0.5, 25.0, 100.0, 0.1, 0.1) == pytest.approx(25 * 0.5 ** 0.1)
+    assert nonlinear_p(-0.5, 25.0, 100.0, 0.1, 0.1) == pytest.approx(-25 * 0.5 ** 0.1)
+    assert nonlinear_p(0.05, 25.0, 100.0, 0.1, 0.1) == pytest.approx(100 * 0.05 / 0.1 ** 0.9)
+    assert nonlinear_p(float("nan"), 1, 1, 0.5, 1) == 0.0
+
+
+def test_nonlinear_p_is_continuous_when_a1_equals_a2():
+    d = 0.2
+    assert nonlinear_p(d, 3.0, 3.0, 0.5, d) == pytest.approx(nonlinear_p(d * (1 + 1e-9), 3.0, 3.0, 0.5, d), rel=1e-6)
+
+
+def test_delta_is_floored_where_r_crosses_zero():
+    assert np_delta(100.0, 0.1, 1.0) == pytest.approx(10.0)
+    assert np_delta(-3.0, 0.1, 1.0) == pytest.approx(1.0)
+
+
+def test_pid_augmentation_step_by_hand():
+    a = PIDAugmentation()
+    out = a.update(0.1, 0.2, kp=15.0, ki=1.0, kd=5.0, dt=0.1, filter_s=0.0, integral_limit=5.0)
+    assert out == pytest.approx(-(1.5 + 0.01 + 1.0))
+
+
+def test_heave_room():
+    assert vertical_heave_room(0.0, 1.1, 0.06) == pytest.approx(2.2)
+    assert vertical_heave_room(0.06, 1.1, 0.06) == pytest.approx(1.2)
+    assert vertical_heave_room(1.0, 1.1, 0.06) == 0.0
+
+
+def test_l1_ext_pid_adds_the_pid_outside_the_filter():
+    ctrl = L1ExtPIDController({"aug_derivative_filter_s": 0.0})
+    ctrl.step(sample(0.3), Reference.hold(0.4, 0.0))
+    up = ctrl.internal_state()["aug_u_p_depth_n"]
+    assert up == pytest.approx(-(15.0 * -0.1 + 1.0 * -0.1 * 0.1))
+
+
+def test_sat_augmentation_is_bounded_and_does_not_integrate_an_impact():
+    ctrl = L1ExtSatController()
+    ref = Reference.hold(0.5, 0.0)
+    for _ in range(50):                               # pushed 30 cm deep, rising
+        ctrl.step(sample(0.8, zdot=-0.2), ref)
+    s = ctrl.internal_state()
+    assert abs(s["aug_u_p_depth_n"]) <= ctrl.gains.depth_authority_n + 1e-12
+    # Frozen outside the error band (only the back-calculation moves it): l1_ext_pid winds up.
+    pid = L1ExtPIDController()
+    for _ in range(50):
+        pid.step(sample(0.8, zdot=-0.2), ref)
+    assert abs(s["aug_depth_integral_n"]) < 0.05 < abs(pid.internal_state()["aug_depth_integral_n"])
+
+
+def test_sat_equals_pid_inside_the_band():
+    a, b = L1ExtPIDController(), L1ExtSatController()
+    ref = Reference.hold(0.4, 0.0)
+    for d in np.linspace(0.38, 0.41, 20):
+        wa, wb = a.step(sample(d), ref), b.step(sample(d), ref)
+        a.feedback(wa, (False, False))
+        b.feedback(wb, (False, False))
+        assert wb.tau_z_n == pytest.approx(wa.tau_z_n)
