@@ -45,9 +45,11 @@ class LoopStats:
         self.lateness: deque[float] = deque(maxlen=keep)
         self.durations: deque[float] = deque(maxlen=keep)
 
-    def jitter_ms(self, period_s: float) -> tuple[float, float]:
-        """p50 and p99 of |actual period - nominal period| [ms]."""
+    def jitter_ms(self, period_s: float, window_s: float | None = None) -> tuple[float, float]:
+        """p50 and p99 of |actual period - nominal period| [ms], over the last ``window_s`` of wall time."""
         starts = list(self.starts)
+        if window_s is not None and starts:
+            starts = [t for t in starts if t >= starts[-1] - window_s]
         dev = [abs(b - a - period_s) * 1e3 for a, b in zip(starts, starts[1:])]
         return percentile(dev, 50), percentile(dev, 99)
 

@@ -85,8 +85,8 @@ class Recorder:
             *(int(bool(x)) for x in f.allocation.saturated), mode, controller, internals))
         self.meta["rows"] += 1
 
-    def event(self, kind: str, t_s: float, **data: Any) -> None:
-        record = {"wall": time.time(), "t_s": t_s, "kind": kind, **data}
+    def event(self, kind: str, t_s: float, /, **data: Any) -> None:
+        record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
         self._events.write(json.dumps(_json_safe(record), allow_nan=False, default=str) + "\n")
 
     def update_meta(self, **changes: Any) -> None:

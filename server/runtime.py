@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import importlib.util
 import logging
 import time
@@ -140,6 +141,10 @@ class Runtime:
     # --- lifecycle ----------------------------------------------------------------------
     async def start(self) -> None:
         self._start_scene()
+        # Everything built so far lives as long as the server: keep it out of the collector's
+        # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
+        gc.collect()
+        gc.freeze()
         self.loop.start()
 
     async def stop(self) -> None:

@@ -141,6 +141,9 @@ class SceneHandle:
         self._trajectory: list[Mapping[str, Any]] | None = None
         self._trajectory_dirty = False
         self._trail: deque[tuple[float, float, float, float]] = deque()
+        # Every frame goes through here for the trail, so coalescing the drawing loses no track.
+        # deque.append/popleft are atomic: the only hand-off between the two threads.
+        self._inbox: deque[Mapping[str, Any]] = deque(maxlen=4096)
         self._trail_dirty = False
         self._last_trail_push = 0.0
         self._board_x0 = 0.5 * BOARD_WIDTH_M
@@ -176,6 +179,7 @@ class SceneHandle:
     def update(self, frame: Mapping[str, Any]) -> None:
         """Keep ``frame`` as the latest telemetry frame; the scene thread draws it (never blocks)."""
         self._latest = frame
+        self._inbox.append(frame)
         self._latest_seq += 1
 
     def set_trajectory(self, points: Sequence[Mapping[str, Any]] | None) -> None:
@@ -299,6 +303,7 @@ class SceneHandle:
         if self._trajectory_dirty:
             self._trajectory_dirty = False
             self._draw_plan(self._trajectory)
+        self._drain_inbox()
         seq = self._latest_seq
         frame = self._latest
         if frame is None or seq == self._pushed_seq:
@@ -320,7 +325,7 @@ class SceneHandle:
         self._ghost.position = (x, y, _num(ref, "depth_m", z - half_h) + half_h)
         self._ghost.wxyz = quaternion_wxyz(0.0, _num(ref, "pitch_rad"), yaw)
         self._draw_thrust(frame.get("thrust_n") or [], frame.get("saturated") or [])
-        self._add_trail(_num(frame, "t"), x, y, z)
+        self._push_trail()
         self._draw_marker(frame.get("trajectory"))
         self._draw_hud(frame, truth, ref)
 
@@ -338,6 +343,13 @@ class SceneHandle:
             arrow.colors = np.array(_SATURATED_COLOR if red else _THRUST_COLOR, dtype=np.uint8)
             arrow.visible = True
 
+    def _drain_inbox(self) -> None:
+        half_h = 0.5 * self.config.vehicle.hull_height_m
+        while self._inbox:
+            frame = self._inbox.popleft()
+            truth = frame.get("truth") or frame.get("state") or {}
+            self._add_trail(_num(frame, "t"), _num(truth, "x_m"), _num(truth, "y_m"), _num(truth, "depth_m") + half_h)
+
     def _add_trail(self, t: float, x: float, y: float, z: float) -> None:
         trail = self._trail
         if trail and t < trail[-1][0] - 1e-6:  # vehicle time went back: a new run
@@ -347,7 +359,10 @@ class SceneHandle:
             self._trail_dirty = True
         while trail and trail[0][0] < t - TRAIL_S:
             trail.popleft()
+
+    def _push_trail(self) -> None:
         # The trail is the heaviest message and the least urgent: at most 4 Hz.
+        trail = self._trail
         now = time.monotonic()
         if self._trail_dirty and len(trail) >= 2 and now - self._last_trail_push >= 0.25:
             pts = np.array([p[1:] for p in trail], dtype=np.float32)

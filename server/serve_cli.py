@@ -53,6 +53,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from .app import create_app
+    from .net import bind_socket
     from .settings import Settings
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -86,7 +87,15 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             print(f"  recording: {runtime.vehicle.recorder.path}", flush=True)
 
     server.startup = startup  # type: ignore[method-assign]
-    server.run()
+    try:
+        sock = bind_socket(settings.host, settings.port, sndbuf_bytes=settings.socket_sndbuf_bytes)
+    except OSError as exc:
+        raise UserError(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror} (try another --port)") \
+            from None
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
     return 0
 
 

@@ -63,6 +63,8 @@ class Settings(BaseSettings):
     # Telemetry.
     telemetry_default_hz: float = Field(20.0, gt=0, le=1000, description="WebSocket rate when ?rate= is absent")
     telemetry_queue: int = Field(16, ge=1, le=10_000, description="Frames queued per client before dropping")
+    socket_sndbuf_bytes: int = Field(65536, ge=0, le=1 << 26,
+                                     description="Send buffer of each connection (0: the OS autotunes it)")
     scene_hz: float = Field(30.0, ge=1, le=30, description="3D scene feed rate [Hz]")
     max_trajectories: int = Field(64, ge=1, le=10_000, description="Uploaded trajectories kept")
 

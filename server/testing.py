@@ -13,6 +13,7 @@ from types import TracebackType
 import uvicorn
 
 from .app import create_app
+from .net import bind_socket
 from .settings import Settings
 
 __all__ = ["LiveServer"]
@@ -26,7 +27,9 @@ class LiveServer:
                                 ws="websockets-sansio", lifespan="on")
         self.server = uvicorn.Server(config)
         self.server.install_signal_handlers = lambda: None  # type: ignore[method-assign]  (not the main thread)
-        self.thread = threading.Thread(target=self.server.run, name="acrov-live-server", daemon=True)
+        self.socket = bind_socket(settings.host, settings.port, sndbuf_bytes=settings.socket_sndbuf_bytes)
+        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.socket]},
+                                       name="acrov-live-server", daemon=True)
         self.timeout = startup_timeout_s
         self.port = 0
 
@@ -51,6 +54,7 @@ class LiveServer:
     def stop(self) -> None:
         self.server.should_exit = True
         self.thread.join(timeout=15.0)
+        self.socket.close()
         if self.thread.is_alive():
             raise RuntimeError("the live server did not stop within 15 s")
 

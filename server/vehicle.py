@@ -311,11 +311,13 @@ class Vehicle:
     def add_impact(self, impact: Impact) -> None:
         self.backend.add_impact(impact)
         self._note_impacts()
-        self.record("impact", **impact.model_dump(mode="json"))
+        data = impact.model_dump(mode="json")
+        self.record("impact", at_s=data.pop("t_s"), **data)
 
     def add_buoyancy_change(self, change: BuoyancyChange) -> None:
         self.backend.add_buoyancy_change(change)
-        self.record("buoyancy", **change.model_dump(mode="json"))
+        data = change.model_dump(mode="json")
+        self.record("buoyancy", at_s=data.pop("t_s"), **data)
 
     def _note_impacts(self) -> None:
         impacts = getattr(self.backend, "impacts", None)

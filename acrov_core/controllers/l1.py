@@ -56,6 +56,10 @@ __all__ = [
     "L1Gains",
     "L1Controller",
     "measured_state",
+    "sample_is_usable",
+    "reference_is_usable",
+    "earth_to_body",
+    "body_to_earth",
 ]
 
 AdaptationLaw = Literal["piecewise", "gradient"]
@@ -273,8 +277,8 @@ class FilteredControlLaw:
 class L1Law:
     """Predictor + adaptation + filter wired together (the dashed box of Fig. 5.6 / 6.2).
 
-    ``regressor(x) -> phi`` gives the gradient law's regressor; the piecewise law ignores it.
-    Call order per sample: :meth:`observe` (error, adaptation), :meth:`command` (u_a), then
+    The caller passes the gradient law's regressor phi with each sample (the piecewise law
+    ignores it). Call order per sample: :meth:`observe` (error, adaptation), :meth:`command` (u_a), then
     :meth:`propagate` with the input actually applied (in the matched channels, minus u_m).
     """
 
@@ -628,7 +632,6 @@ class L1Controller(Controller):
             self.law.gradient.reset(w0)
             self.law.eta_hat = self.law.gradient.eta(self._phi(x))
         self._pending = None
-        self._engaged_x = x
 
     def _on_gains_changed(self, old: BaseModel, new: BaseModel) -> None:
         # The matrices depend on the gains: rebuild, then re-engage on the last state so the

@@ -25,8 +25,10 @@ export function parsePlan(text, filename) {
   return { kind: "json", name: obj.name ?? filename, points: obj.points, body: obj };
 }
 
+// GET /api/trajectories/{id}: the summary (where "points" is a count) plus the plan under "trajectory".
 function pointsOf(body) {
-  return body?.points ?? body?.trajectory?.points ?? [];
+  for (const list of [body?.trajectory?.points, body?.points]) if (Array.isArray(list)) return list;
+  return [];
 }
 
 function listOf(body) {

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated
+
+from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response
 
 from acrov_core.controllers.registry import CONTROLLERS
@@ -16,9 +18,13 @@ router = APIRouter(tags=["status"])
 
 
 @router.get("/health", response_model=HealthOut)
-async def health(runtime: RuntimeDep, _: ReaderDep) -> HealthOut:
+async def health(runtime: RuntimeDep, _: ReaderDep,
+                 window_s: Annotated[float | None, Query(gt=0, le=1e5, allow_inf_nan=False,
+                                                         description="Jitter over the last window [s]")] = None
+                 ) -> HealthOut:
+    """Loop figures: steps, overruns, period jitter p50/p99 (|actual - nominal period|, wall clock)."""
     loop, vehicle = runtime.loop, runtime.vehicle
-    p50, p99 = loop.stats.jitter_ms(loop.period_wall_s)
+    p50, p99 = loop.stats.jitter_ms(loop.period_wall_s, window_s)
     durations = [d * 1e3 for d in loop.stats.durations]
 
     def finite(x: float) -> float | None:

@@ -20,14 +20,16 @@ async def telemetry(ws: WebSocket, rate: float | None = None, token: str | None 
     runtime: Runtime = ws.app.state.runtime
     settings = runtime.settings
     hz = settings.telemetry_default_hz if rate is None else rate
+    problem = None
     if not (math.isfinite(hz) and 0.0 < hz <= 1000.0):
-        await ws.close(code=_POLICY_VIOLATION, reason="rate: must be in (0, 1000] Hz")
-        return
-    if settings.reads_need_token and not (token_matches(f"Bearer {token}", settings.token) if token else
-                                          token_matches(ws.headers.get("authorization"), settings.token)):
-        await ws.close(code=_POLICY_VIOLATION, reason="telemetry needs the token (?token= or Authorization)")
-        return
+        problem = "rate: must be in (0, 1000] Hz"
+    elif settings.reads_need_token and not (token_matches(f"Bearer {token}", settings.token) if token else
+                                            token_matches(ws.headers.get("authorization"), settings.token)):
+        problem = "telemetry needs the token (?token= or Authorization: Bearer)"
     await ws.accept()
+    if problem is not None:  # accepted first so that the client can read the reason
+        await ws.close(code=_POLICY_VIOLATION, reason=problem)
+        return
     hub = runtime.hub
     sub = hub.subscribe(hz)
 

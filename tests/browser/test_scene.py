@@ -96,7 +96,7 @@ def test_scene_draws_frames_coalesced_and_stop_releases_port() -> None:
         assert tuple(scene._arrows[4].colors.tolist()) != (255, 40, 40)
         assert not scene._arrows[2].visible  # no force, no arrow
         assert scene._plan_handle.visible and scene._plan_marker.visible
-        assert scene._trail_handle.visible and len(scene._trail) >= 2
+        assert scene._trail_handle.visible and len(scene._trail) >= 140  # every frame fed the trail
         # At least 20 pushes a second while frames keep coming at 30 Hz.
         before = scene.pushes
         for k in range(30):

@@ -1,0 +1,196 @@
+"""What the stability tools need, built from a controller's gains.
+
+Two mappings from the gains of :mod:`acrov_core.controllers.l1` and
+:mod:`acrov_core.controllers.l1_extended` to the analyses of this package:
+
+L1 design (eq. 5.22-5.27)
+    :func:`l1_design_from_gains` builds the :class:`~acrov_core.analysis.l1_condition.L1Design`
+    the controller runs: ``A_m = A - B_m k_m`` with ``A = [[0, I], [0, -D/M]]``,
+    ``B_m = [0; M^-1]`` from the gains' ``mz_kg``, ``mtheta_kgm2``, ``dz_nspm``,
+    ``dtheta_nmsprad`` and ``k_m = [[depth_km_p, 0, depth_km_d, 0], [0, pitch_km_p, 0,
+    pitch_km_d]]``; ``omega``; ``k = diag(depth_k, pitch_k)`` with ``D(s) = I/s``, i.e.
+    ``C(s) = omega k / (s + omega k)`` per axis (the controller's :class:`FilteredControlLaw`).
+    The bounds of eq. 5.27 are not gains: :class:`L1Bounds` holds them. Its defaults are App.
+    C's numbers in SI: the listing's input unit is 0.01 N (``B_m`` times 0.01), so its
+    ``B = 25`` and ``d_gx = 25`` are 0.25 N and 0.25 N per unit of state; ``rho_0 = 0.1``,
+    ``gamma_1 = 0.1``, ``||r||_inf = 1`` (m and rad). The condition is invariant to a
+    consistent input scaling (``||G||`` scales as 1/s, the bound as s), so App. C's design
+    gives the same verdict in either unit. Note the vehicle's real floatability (1.2 N) is
+    far above B = 0.25 N: an honest B would make the condition harder still.
+
+Fixed-gain loop of the extended L1 (ch. 6.4 idea, vehicle axis)
+    The adaptive part is nonlinear (projection, ``||X||`` regressor); what is linear is the
+    fixed-gain feedback ``u_m + u_p`` the plant sees when the adaptation is frozen, e.g.
+    held at its projection bound during an impact (ch. 8.6.2). :func:`fixed_gain_loop`
+    builds that loop at the control period, broken at the plant input, exactly like
+    :func:`acrov_core.analysis.margins.pid_loop` (ZOH plant, one-period computational
+    delay, derivative filter ``alpha z / (z - (1 - alpha))`` on the augmentation's rate
+    term; ``u_m``'s rate term is unfiltered, as in ``L1Controller.step``). The augmentation
+    is linear for ``l1_ext_pid``, for ``l1_ext_sat`` inside its error band and away from
+    saturation (where it equals ``l1_ext_pid``), and for ``l1_ext_np`` in sector form:
+    ``g(e)/e <= max(a1, a2) / delta_min^(1 - alpha)`` (eq. 6.3 with delta at its floor), so
+    the loop is evaluated at that largest gain (a worst linear case, not a circle-criterion
+    proof).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import control as ct
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat
+
+from .l1_condition import L1Design
+from .margins import axis_plant
+
+__all__ = [
+    "L1Bounds",
+    "L1_FAMILY",
+    "reference_model",
+    "l1_design_from_gains",
+    "current_l1_design",
+    "AxisFeedback",
+    "fixed_gain_feedback",
+    "fixed_gain_loop",
+]
+
+Axis = Literal["depth", "pitch"]
+
+L1_FAMILY = ("l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
+"""Controller names whose gains derive from :class:`acrov_core.controllers.l1.L1Gains`."""
+
+
+class L1Bounds(BaseModel):
+    """The assumptions of eq. 5.27 that are not gains (defaults: App. C in SI, see module docstring)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    rho_0: PositiveFloat = Field(0.1, description="Bound on ||x_0||_inf [m, rad, m/s, rad/s]")
+    g_bound: PositiveFloat = Field(0.25, description="B >= ||g(t, 0)||_inf [N, N m] (App. C: 25 x 0.01 N)")
+    d_gx: PositiveFloat = Field(0.25, description="Bound on ||dg/dx||_inf [N per unit state] (App. C: 25 x 0.01)")
+    gamma_1: PositiveFloat = Field(0.1, description="gamma_1 in rho_bar_r = rho_r + gamma_1")
+    r_linf: float = Field(1.0, ge=0.0, description="||r||_Linf [m, rad] (App. C: 1)")
+    rho_r_margin: PositiveFloat = Field(3.0, description="rho_r - rho_in (App. C: 3)")
+
+
+def reference_model(gains) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A_m, B_m, C) of eq. 5.29-5.31 for L1 gains (the controller's own ``VehicleDesign``)."""
+    from ..controllers.l1 import VehicleDesign
+
+    design = VehicleDesign.from_gains(gains)
+    return design.am, design.bm, design.c
+
+
+def l1_design_from_gains(gains, *, bounds: L1Bounds | None = None, name: str = "current") -> L1Design:
+    """The L1 design (eq. 5.22-5.25) that a controller with these gains runs.
+
+    Parameters
+    ----------
+    gains : acrov_core.controllers.l1.L1Gains
+        Gains of ``l1`` or any extended variant (extra fields are ignored).
+    bounds : L1Bounds, optional
+        Assumptions of eq. 5.27; App. C's in SI by default.
+    name : str
+        Label of the design.
+
+    Returns
+    -------
+    L1Design
+
+    Raises
+    ------
+    ValueError
+        If ``A_m`` is not Hurwitz, or ``C A_m^-1 B_m`` is singular (L1Design's checks).
+    """
+    bounds = bounds or L1Bounds()
+    am, bm, c = reference_model(gains)
+    return L1Design(
+        name=name, a_m=am, b_m=bm, c_out=c, omega=float(gains.omega),
+        k=[[float(gains.depth_k), 0.0], [0.0, float(gains.pitch_k)]],
+        **bounds.model_dump(),
+    )
+
+
+def current_l1_design() -> L1Design:
+    """The default design of our ``l1`` controller (``acrov analyze l1-condition --design current``)."""
+    from ..controllers.l1 import L1Gains
+
+    return l1_design_from_gains(L1Gains(), name="current")
+
+
+class AxisFeedback(BaseModel):
+    """Linear fixed-gain feedback on one axis: ``u = -(kp e + ki int e) - kd_filtered e_dot - kd_raw e_dot``."""
+
+    model_config = ConfigDict(frozen=True)
+
+    axis: Axis
+    kp: float = Field(description="Position gain, u_m + augmentation [N/m or N m/rad]")
+    ki: float = Field(description="Integral gain of the augmentation [N/(m s) or N m/(rad s)]")
+    kd_filtered: float = Field(description="Augmentation rate gain, through the derivative filter")
+    kd_raw: float = Field(description="u_m rate gain, unfiltered")
+    derivative_filter_s: float = Field(description="Augmentation derivative filter time constant [s]")
+    augmentation: str = Field(description="How the augmentation was linearised")
+
+
+def fixed_gain_feedback(controller_name: str, gains, axis: Axis) -> AxisFeedback | None:
+    """The linear feedback ``u_m + u_p`` of an L1-family controller on one axis.
+
+    Parameters
+    ----------
+    controller_name : str
+        One of :data:`L1_FAMILY`.
+    gains : L1Gains or a subclass
+    axis : {"depth", "pitch"}
+
+    Returns
+    -------
+    AxisFeedback or None
+        None for a name outside the family.
+    """
+    if controller_name not in L1_FAMILY:
+        return None
+    km_p = float(getattr(gains, f"{axis}_km_p"))
+    km_d = float(getattr(gains, f"{axis}_km_d"))
+    kp = ki = kd = 0.0
+    filter_s = float(getattr(gains, "aug_derivative_filter_s", 0.0))
+    how = "none (u_m only)"
+    if controller_name in ("l1_ext_pid", "l1_ext_sat"):
+        kp, ki, kd = (float(getattr(gains, f"aug_{axis}_{g}")) for g in ("kp", "ki", "kd"))
+        how = "PID (eq. 6.2)" + (" inside the error band, unsaturated" if controller_name == "l1_ext_sat" else "")
+    elif controller_name == "l1_ext_np":
+        a1, a2 = float(getattr(gains, f"np_{axis}_a1")), float(getattr(gains, f"np_{axis}_a2"))
+        delta_min = float(gains.np_depth_delta_min_m if axis == "depth" else gains.np_pitch_delta_min_rad)
+        kp = max(a1, a2) / delta_min ** (1.0 - float(gains.np_alpha))
+        how = f"nonlinear P (eq. 6.3) at its sector bound {kp:.4g}"
+    return AxisFeedback(axis=axis, kp=km_p + kp, ki=ki, kd_filtered=kd, kd_raw=km_d,
+                        derivative_filter_s=filter_s, augmentation=how)
+
+
+def fixed_gain_loop(feedback: AxisFeedback, *, period_s: float = 0.1, vehicle=None) -> ct.TransferFunction:
+    """Discrete loop transfer function of a fixed-gain feedback, broken at the plant input.
+
+    ``L(z) = z^-1 [(K_p + K_i T z / (z - 1)) P_y(z) + (K_d alpha z / (z - (1 - alpha)) + K_d,raw) P_v(z)]``,
+    ``alpha = T / (T_f + T)``, ``P_y`` and ``P_v`` the exact ZOH models of the axis plant's
+    position and rate (as :func:`acrov_core.analysis.margins.pid_loop`).
+
+    Parameters
+    ----------
+    feedback : AxisFeedback
+    period_s : float
+        Control period T [s].
+    vehicle : acrov_core.vehicle.VehicleParams, optional
+
+    Returns
+    -------
+    control.TransferFunction
+    """
+    plant = axis_plant(feedback.axis, vehicle=vehicle)
+    s = ct.tf("s")
+    position = ct.c2d(plant, period_s, "zoh")
+    rate = ct.c2d(ct.minreal(s * plant, verbose=False), period_s, "zoh")
+    z = ct.tf([1.0, 0.0], [1.0], period_s)
+    alpha = period_s / (feedback.derivative_filter_s + period_s)
+    law = ((feedback.kp + feedback.ki * period_s * z / (z - 1)) * position
+           + (feedback.kd_filtered * alpha * z / (z - (1 - alpha)) + feedback.kd_raw) * rate)
+    return ct.minreal(law / z, verbose=False)

@@ -1,0 +1,523 @@
+"""End to end: uvicorn on loopback (free port), the headless client, vehicle time at 20x."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import os
+import struct
+import math
+import socket
+import threading
+import time
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import httpx
+import pytest
+from websockets.sync.client import connect
+
+from acrov_client import AcrovClient, ApiError
+from acrov_core.controllers.registry import CONTROLLERS
+from acrov_core.runner import run_scenario
+from acrov_server.cli import main as cli_main
+
+from .conftest import TOKEN, port_is_free, wait_for
+
+pytestmark = pytest.mark.e2e
+
+
+def hold_at(c: AcrovClient, depth_m: float = 0.4) -> dict:
+    """Auto depth and pitch at ``depth_m``, settled (within 1.5 cm for 3 s of vehicle time)."""
+    c.set_mode(active="auto")
+    c.setpoint(depth_m=depth_m, pitch_rad=0.0)
+    since: list[float] = []
+
+    def settled(f: dict) -> bool:
+        if abs(f["state"]["depth_m"] - depth_m) > 0.015 or f["reference"]["depth_m"] != depth_m:
+            since.clear()
+            return False
+        since.append(f["t"])
+        return since[-1] - since[0] >= 3.0
+
+    return wait_for(c, settled, timeout_s=30)
+
+
+# --- auto depth, trajectories -------------------------------------------------------------
+def test_auto_depth_holds_a_setpoint(client: AcrovClient) -> None:
+    out = client.setpoint(depth_m=0.3)
+    assert out.mode.auto_depth and not out.mode.auto_pitch and out.target_depth_m == 0.3
+    frame = hold_at(client, 0.3)
+    assert frame["mode"] == {"auto_depth": True, "auto_pitch": True, "active": "auto"}
+    assert frame["truth"]["depth_m"] == pytest.approx(0.3, abs=0.02)
+    # the reference moved at bounded rate: it never jumped
+    assert frame["reference"]["target_depth_m"] == 0.3
+
+
+def test_setpoint_reference_is_rate_limited(client: AcrovClient) -> None:
+    client.setpoint(depth_m=0.6)
+    frames = []
+    for f in client.telemetry(rate=1000):
+        frames.append(f)
+        if len(frames) > 30:
+            break
+    steps = [abs(b["reference"]["depth_m"] - a["reference"]["depth_m"]) for a, b in zip(frames, frames[1:])
+             if b["seq"] == a["seq"] + 1]
+    assert steps and max(steps) <= 0.1 * 0.1 + 1e-9  # 0.1 m/s at 10 Hz
+
+
+def test_upload_start_follow_and_stop_a_trajectory(client: AcrovClient) -> None:
+    csv = "t_s,depth_m,pitch_rad\n0,0.2,0\n10,0.3,0\n40,0.3,0\n"
+    created = client.upload_trajectory_csv(csv, name="short")
+    assert created.points == 3 and created.duration_s == 40
+    assert any(t.id == created.id for t in client.trajectories())
+    assert client.trajectory(created.id).trajectory.points[1].depth_m == 0.3
+    started = client.start_trajectory(created.id)
+    assert started.phase == "transition" and started.mode.active == "trajectory"
+    running = wait_for(client, lambda f: (f["trajectory"] or {}).get("phase") == "running")
+    assert running["reference"]["depth_m"] == pytest.approx(0.2, abs=1e-3)
+    mid = wait_for(client, lambda f: f["trajectory"]["elapsed_s"] >= 20.0)
+    assert mid["reference"]["depth_m"] == pytest.approx(0.3, abs=1e-9)
+    assert mid["state"]["depth_m"] == pytest.approx(0.3, abs=0.05)
+    mode = client.stop_trajectory()
+    assert mode.active == "auto" and mode.auto_depth and mode.auto_pitch
+    held = wait_for(client, lambda f: f["trajectory"] is None)
+    assert held["reference"]["depth_m"] == pytest.approx(mid["reference"]["depth_m"], abs=1e-6)
+    with pytest.raises(ApiError) as err:
+        client.stop_trajectory()
+    assert err.value.status == 409
+
+
+def test_a_trajectory_ends_holding_its_last_point(client: AcrovClient) -> None:
+    created = client.upload_trajectory({"name": "tiny", "points": [{"t_s": 0, "depth_m": 0.1, "pitch_rad": 0},
+                                                                   {"t_s": 5, "depth_m": 0.15, "pitch_rad": 0}]})
+    client.start_trajectory(created.id)
+    done = wait_for(client, lambda f: (f["trajectory"] or {}).get("phase") == "finished")
+    assert done["mode"]["active"] == "trajectory"
+    assert done["reference"]["depth_m"] == pytest.approx(0.15)
+    assert done["trajectory"]["elapsed_s"] == pytest.approx(5.0)
+
+
+def test_dam_scan_is_generated_with_warnings_listed(client: AcrovClient) -> None:
+    created = client.dam_scan(top_m=0.2, bottom_m=0.5, step_m=0.15, dwell_s=2.0)
+    assert created.duration_s > 0 and isinstance(created.warnings, list)
+    assert client.trajectory(created.id).name == "dam scan"
+
+
+# --- gains and controllers ------------------------------------------------------------------
+def test_edit_validate_revert_and_save_gains(client: AcrovClient, shared) -> None:
+    hold_at(client, 0.3)
+    before = client.controllers()
+    pid = next(c for c in before.controllers if c.name == "pid")
+    assert pid.gains_schema["properties"]["depth_kp"]["type"] == "number" and pid.defaults["depth_kp"] == 4.89
+    verdict = client.validate_gains({"depth_kp": 6.0})
+    assert verdict.ok and verdict.gains["depth_kp"] == 6.0
+    assert client.controllers().controllers[0].current["depth_kp"] == pid.current["depth_kp"]  # dry run
+    refused = client.validate_gains({"depth_kp": -1.0})
+    assert not refused.ok and any("depth_kp" in e for e in refused.errors)
+    applied = client.patch_gains({"depth_kp": 6.0})
+    assert applied.ok and isinstance(applied.warnings, list)
+    assert client.controllers().controllers[0].current["depth_kp"] == 6.0
+    reverted = client.revert_gains()
+    assert reverted.gains["depth_kp"] == pid.current["depth_kp"]
+    client.patch_gains({"depth_ki": 0.5})
+    saved = client.save_gains()
+    profile = json.loads(Path(saved.path).read_text())
+    assert profile["controller"] == "pid" and profile["gains"]["pid"]["depth_ki"] == 0.5
+    client.patch_gains({"depth_ki": pid.defaults["depth_ki"]})
+    Path(saved.path).unlink()  # the shared server's other tests start from the defaults
+
+
+def test_saved_profile_is_loaded_at_the_next_start(make_server) -> None:
+    first = make_server()
+    with AcrovClient(first.url, token=TOKEN) as c:
+        c.patch_gains({"depth_kd": 12.5})
+        c.save_gains()
+    second = make_server()
+    with AcrovClient(second.url, token=TOKEN) as c:
+        assert c.controllers().controllers[0].current["depth_kd"] == 12.5
+
+
+def test_gains_that_held_become_the_revert_point(client: AcrovClient) -> None:
+    client.patch_gains({"pitch_kp": 0.12})
+    t0 = client.state()["t"]
+    wait_for(client, lambda f: f["t"] > t0 + 12.0 and not any(a["code"] == "saturation" for a in f["alerts"]))
+    wait_for(client, lambda f: f["t"] > t0 + 25.0)
+    client.patch_gains({"pitch_kp": 0.2})
+    assert client.revert_gains().gains["pitch_kp"] == pytest.approx(0.12)
+    client.patch_gains({"pitch_kp": 0.1})
+
+
+def test_switch_controllers_at_depth_without_a_jump(client: AcrovClient) -> None:
+    hold_at(client, 0.4)
+    other = next((n for n in CONTROLLERS if n != "pid"), "pid")
+    before = [f for f, _ in zip(client.telemetry(rate=1000), range(5))]
+    client.switch_controller(other)
+    after = []
+    for f in client.telemetry(rate=1000):
+        if f["controller"] == other:
+            after.append(f)
+        if len(after) >= 5:
+            break
+    heave_before = before[-1]["applied"]["tau_z_n"]
+    assert abs(after[0]["applied"]["tau_z_n"] - heave_before) < 0.15
+    assert abs(after[0]["applied"]["tau_theta_nm"] - before[-1]["applied"]["tau_theta_nm"]) < 0.02
+    assert all(abs(f["state"]["depth_m"] - 0.4) < 0.03 for f in after)
+    client.switch_controller("pid")
+
+
+# --- events, e-stop, surface, manual --------------------------------------------------------
+def test_inject_an_impact(client: AcrovClient, shared) -> None:
+    hold_at(client, 0.4)
+    depth0 = client.state()["truth"]["depth_m"]
+    event = client.impact(6.0, duration_s=0.3)
+    peak = 0.0
+    for f in client.telemetry(rate=1000):
+        peak = max(peak, f["truth"]["depth_m"] - depth0)
+        if f["t"] > event.t_s + 3.0:
+            break
+    assert peak > 0.04  # a 1.8 N s kick moves it about 15 cm open loop
+    meta = json.loads((shared.runtime.vehicle.recorder.path / "meta.json").read_text())
+    assert meta["impacts"] and meta["impacts"][-1]["force_n"] == 6.0
+    client.buoyancy_change(0.2)
+
+
+def test_estop_zeroes_all_thrusters_at_once_and_needs_a_rearm(client: AcrovClient) -> None:
+    hold_at(client, 0.3)
+    client.manual(surge=0.5)
+    mode = client.estop()
+    assert mode.active == "estop"
+    frame = wait_for(client, lambda f: f["mode"]["active"] == "estop")
+    assert frame["thrust_n"] == [0.0] * 6
+    assert any(a["code"] == "estop" and a["severity"] == "critical" for a in frame["alerts"])
+    for call in (lambda: client.set_mode(auto_depth=True), lambda: client.setpoint(depth_m=0.2),
+                 lambda: client.surface()):
+        with pytest.raises(ApiError) as err:
+            call()
+        assert err.value.status == 409 and "re-arm" in err.value.messages()
+    assert client.rearm().active == "manual"
+    frame = wait_for(client, lambda f: f["mode"]["active"] == "manual")
+    assert not any(a["code"] == "estop" for a in frame["alerts"])
+
+
+def test_surface_ascends_then_turns_the_thrusters_off(client: AcrovClient) -> None:
+    hold_at(client, 0.25)
+    assert client.surface().active == "surface"
+    frame = wait_for(client, lambda f: any(a["code"] == "surfaced" for a in f["alerts"]), timeout_s=30)
+    assert frame["state"]["depth_m"] <= 0.02
+    later = wait_for(client, lambda f: f["seq"] > frame["seq"] + 2)
+    assert later["thrust_n"][4:] == [0.0, 0.0]
+    assert client.set_mode(active="manual").active == "manual"
+
+
+def test_manual_input_maps_to_thrust_and_goes_neutral_when_stale(client: AcrovClient) -> None:
+    client.manual(heave=0.5, surge=0.4)
+    frame = wait_for(client, lambda f: f["thrust_n"][4] > 0)
+    assert frame["thrust_n"][4] == pytest.approx(0.55) and frame["thrust_n"][5] == pytest.approx(0.55)
+    assert frame["thrust_n"][0] > 0
+    time.sleep(0.6)  # wall clock: older than 0.5 s
+    frame = wait_for(client, lambda f: f["thrust_n"] == [0.0] * 6)
+    assert any(a["code"] == "input_stale" for a in frame["alerts"])
+
+
+def test_heave_input_moves_the_held_depth(client: AcrovClient) -> None:
+    client.setpoint(depth_m=0.3)
+    target0 = client.state()["reference"]["target_depth_m"]
+    t0 = client.state()["t"]
+    for _ in range(5):
+        client.manual(heave=1.0)
+        time.sleep(0.05)
+    frame = client.state()
+    moved = frame["reference"]["target_depth_m"] - target0
+    assert 0 < moved <= 0.1 * (frame["t"] - t0) + 1e-6
+
+
+# --- security ---------------------------------------------------------------------------------
+WRITES = [("PUT", "/api/mode", {"auto_depth": True}), ("PUT", "/api/setpoint", {"depth_m": 0.2}),
+          ("POST", "/api/manual", {}), ("POST", "/api/estop", None), ("POST", "/api/surface", None),
+          ("PUT", "/api/controller", {"name": "pid"}), ("PATCH", "/api/controller/gains", {"depth_kp": 5}),
+          ("POST", "/api/controller/gains/revert", None), ("POST", "/api/controller/gains/save", None),
+          ("POST", "/api/trajectories", {"name": "x", "points": [{"t_s": 0, "depth_m": 0.1, "pitch_rad": 0}]}),
+          ("POST", "/api/trajectories/dam-scan", {}), ("POST", "/api/trajectories/scenario/start", None),
+          ("POST", "/api/trajectories/stop", None), ("POST", "/api/sim/events", {"kind": "impact", "force_n": 1}),
+          ("POST", "/api/sim/reset", {}), ("POST", "/api/lease", {"client": "x"}),
+          ("POST", "/api/lease/heartbeat", None), ("DELETE", "/api/lease", None)]
+
+
+def test_writes_need_the_token_reads_do_not(shared) -> None:
+    mode_before = httpx.get(f"{shared.url}/api/mode").json()
+    with httpx.Client(base_url=shared.url) as http:
+        for method, path, body in WRITES:
+            for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": TOKEN}):
+                r = http.request(method, path, json=body, headers=headers)
+                assert r.status_code == 401, (method, path, headers, r.text)
+        for path in ("/api/health", "/api/state", "/api/alerts", "/api/mode", "/api/controllers",
+                     "/api/trajectories", "/api/runs", "/api/config", "/openapi.json", "/docs"):
+            assert http.get(path).status_code == 200, path
+    assert httpx.get(f"{shared.url}/api/mode").json() == mode_before
+
+
+def test_lease_and_heartbeat_rules(make_server) -> None:
+    server = make_server(heartbeat_timeout_s=0.6, lease_expiry_s=2.0)
+    with AcrovClient(server.url, token=TOKEN) as pilot, AcrovClient(server.url, token=TOKEN) as other:
+        lease = pilot.acquire_lease("console")
+        assert lease.expires_s == pytest.approx(2.0, abs=0.1) and lease.heartbeat_s == 10.0
+        with pytest.raises(ApiError) as err:
+            other.setpoint(depth_m=0.2)
+        assert err.value.status == 409 and "console" in err.value.messages()
+        with pytest.raises(ApiError) as err:
+            other.acquire_lease("script")
+        assert err.value.status == 409
+        pilot.setpoint(depth_m=0.2)
+        # heartbeat lost: manual axes neutral, auto axes keep holding, alert
+        pilot.set_mode(auto_depth=False, auto_pitch=True)
+        pilot.manual(heave=1.0)
+        wait_for(pilot, lambda f: f["thrust_n"][4] > 0.3)
+        with pilot.keep_lease(0.2):  # input kept fresh, heartbeat alive
+            for _ in range(8):
+                pilot.manual(heave=1.0)
+                time.sleep(0.1)
+        stale = time.monotonic()
+        frame = wait_for(pilot, lambda f: any(a["code"] == "heartbeat_lost" for a in f["alerts"]), timeout_s=5)
+        assert time.monotonic() - stale >= 0.5
+        assert frame["mode"]["auto_pitch"] and frame["reference"]["target_pitch_rad"] is not None
+        # e-stop never needs the lease
+        assert other.estop().active == "estop"
+        # expiry frees the vehicle for others
+        wait_for(other, lambda f: any(a["code"] == "lease_expired" for a in f["alerts"]), timeout_s=5)
+        assert other.rearm().active == "manual"
+        taken = other.acquire_lease("script")
+        with pytest.raises(ApiError):
+            pilot.heartbeat()
+        pilot.lease_id = None
+        forced = pilot.acquire_lease("console", force=True)
+        assert forced.lease_id != taken.lease_id
+        pilot.release_lease()
+        other.lease_id = None
+        other.setpoint(depth_m=0.2)
+
+
+# --- bad input -------------------------------------------------------------------------------
+def raw(c: AcrovClient, method: str, path: str, text: str, content_type: str = "application/json") -> httpx.Response:
+    return c.http.request(method, path, content=text.encode(), headers={"Content-Type": content_type})
+
+
+BAD = [
+    ("PUT", "/api/setpoint", '{"depth_m": NaN}', "depth_m"),
+    ("PUT", "/api/setpoint", '{"pitch_rad": Infinity}', "pitch_rad"),
+    ("PUT", "/api/setpoint", '{"depth_m": 5.0}', "depth limits"),
+    ("PUT", "/api/setpoint", '{"depth_m": -0.1}', "depth limits"),
+    ("PUT", "/api/setpoint", '{"pitch_rad": 0.5}', "envelope"),
+    ("PUT", "/api/setpoint", '{}', "depth_m"),
+    ("PUT", "/api/setpoint", '{"depth": 0.2}', "depth"),
+    ("PUT", "/api/setpoint", "not json", "JSON"),
+    ("PUT", "/api/mode", '{"active": "flying"}', "active"),
+    ("PUT", "/api/mode", '{"active": "estop"}', "POST /api/estop"),
+    ("POST", "/api/manual", '{"heave": 1.5}', "heave"),
+    ("POST", "/api/manual", '{"yaw": NaN}', "yaw"),
+    ("PATCH", "/api/controller/gains", '{"depth_kp": -1}', "depth_kp"),
+    ("PATCH", "/api/controller/gains", '{"depth_kp": NaN}', "depth_kp"),
+    ("PATCH", "/api/controller/gains", '{"depth_kp": 1e9}', "depth_kp"),
+    ("PATCH", "/api/controller/gains", '{"no_such_gain": 1}', "no_such_gain"),
+    ("PATCH", "/api/controller/gains", '[1, 2]', "body"),
+    ("PUT", "/api/controller", '{"name": "nope"}', "unknown controller"),
+    ("PUT", "/api/controller", '{"name": "pid", "gains": {"pitch_kd": -3}}', "pitch_kd"),
+    ("POST", "/api/trajectories",
+     '{"name": "x", "points": [{"t_s": 0, "depth_m": 0.1, "pitch_rad": 0}, {"t_s": 0, "depth_m": 0.2, "pitch_rad": 0}]}',
+     "strictly increasing"),
+    ("POST", "/api/trajectories", '{"name": "x", "points": [{"t_s": 0, "depth_m": NaN, "pitch_rad": 0}]}', "depth_m"),
+    ("POST", "/api/trajectories", '{"name": "x", "points": [{"t_s": 0, "depth_m": 2.0, "pitch_rad": 0}]}', "depth"),
+    ("POST", "/api/trajectories",
+     '{"name": "x", "points": [{"t_s": 0, "depth_m": 0.3, "pitch_rad": 0}, {"t_s": 30, "depth_m": 0.3, "pitch_rad": 0.5}]}',
+     "pitch"),
+    ("POST", "/api/trajectories",
+     '{"name": "x", "points": [{"t_s": 0, "depth_m": 0.0, "pitch_rad": 0}, {"t_s": 1, "depth_m": 0.9, "pitch_rad": 0}]}',
+     "thruster"),
+    ("POST", "/api/trajectories", "{", "JSON"),
+    ("POST", "/api/sim/events", '{"kind": "impact", "force_n": NaN}', "force_n"),
+    ("POST", "/api/sim/events", '{"kind": "meteor"}', "kind"),
+    ("POST", "/api/sim/reset", '{"controller": "nope"}', "unknown controller"),
+    ("POST", "/api/trajectories/dam-scan", '{"top_m": 0.8, "bottom_m": 0.2}', "bottom"),
+    ("POST", "/api/lease", '{"client": ""}', "client"),
+]
+
+
+def test_bad_input_is_422_naming_the_field_and_changes_nothing(client: AcrovClient) -> None:
+    client.setpoint(depth_m=0.2)
+    before = (client.mode(), client.controllers().controllers[0].current, len(client.trajectories()),
+              client.state()["reference"]["target_depth_m"])
+    for method, path, body, expected in BAD:
+        r = raw(client, method, path, body)
+        assert r.status_code == 422, (path, body, r.status_code, r.text)
+        detail = r.json()["detail"]
+        text = json.dumps(detail)
+        assert expected.lower() in text.lower(), (path, body, text)
+    csv_cases = [("t_s,depth_m\n0,0\n", "header"), ("t_s,depth_m,pitch_rad\n0,0.1,zero\n", "line"),
+                 ("t_s,depth_m,pitch_rad\n0,0.1,0\n5,0.2,0\n3,0.2,0\n", "increasing")]
+    for text, expected in csv_cases:
+        r = raw(client, "POST", "/api/trajectories?name=x", text, "text/csv")
+        assert r.status_code == 422 and expected in r.text.lower(), r.text
+    many = "t_s,depth_m,pitch_rad\n" + "".join(f"{i},0.1,0\n" for i in range(100_001))
+    r = raw(client, "POST", "/api/trajectories?name=x", many, "text/csv")
+    assert r.status_code == 422 and "100000" in r.text
+    points = json.dumps({"name": "x", "points": [{"t_s": i, "depth_m": 0.1, "pitch_rad": 0} for i in range(100_001)]})
+    r = raw(client, "POST", "/api/trajectories", points)
+    assert r.status_code == 422 and "100000" in r.text
+    assert client.http.get("/api/trajectories/nope").status_code == 404
+    assert client.http.get("/api/runs/..%2Fetc").status_code == 404
+    after = (client.mode(), client.controllers().controllers[0].current, len(client.trajectories()),
+             client.state()["reference"]["target_depth_m"])
+    assert after == before
+
+
+def test_bad_telemetry_rate_is_refused(shared) -> None:
+    url = shared.url.replace("http", "ws") + "/ws/telemetry?rate=0"
+    with connect(url) as ws:
+        with pytest.raises(Exception):
+            ws.recv(timeout=2)
+    assert ws.close_code == 1008
+
+
+# --- telemetry ------------------------------------------------------------------------------
+def test_frames_carry_every_field(client: AcrovClient) -> None:
+    from acrov_server.schemas import TelemetryFrame
+
+    frames = [f for f, _ in zip(client.telemetry(rate=1000), range(10))]
+    for f in frames:
+        TelemetryFrame.model_validate(f)
+    seqs = [f["seq"] for f in frames]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
+    assert set(frames[0]["state"]) == {"depth_m", "pitch_rad", "roll_rad", "yaw_rad", "x_m", "y_m", "depth_rate_mps",
+                                       "pitch_rate_radps"}
+    assert len(frames[0]["thrust_n"]) == 6 and len(frames[0]["saturated"]) == 6 and frames[0]["dropped"] == 0
+
+
+def test_telemetry_rate_is_in_wall_clock(client: AcrovClient) -> None:
+    t0 = time.monotonic()
+    n = 0
+    for _ in client.telemetry(rate=10):
+        n += 1
+        if time.monotonic() - t0 > 1.0:
+            break
+    assert 8 <= n <= 13  # the loop makes 200 frames per wall second at 20x
+
+
+class RawWebSocket:
+    """A WebSocket client that reads only when told (the websockets client reads ahead in a thread)."""
+
+    def __init__(self, port: int, path: str) -> None:
+        self.sock = socket.socket()
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        self.sock.connect(("127.0.0.1", port))
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall((f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                           f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n")
+                          .encode())
+        self.buf = b""
+        while b"\r\n\r\n" not in self.buf:
+            self.buf += self.sock.recv(4096)
+        head, self.buf = self.buf.split(b"\r\n\r\n", 1)
+        assert head.startswith(b"HTTP/1.1 101"), head
+
+    def _need(self, n: int) -> bytes:
+        while len(self.buf) < n:
+            chunk = self.sock.recv(1 << 16)
+            if not chunk:
+                raise ConnectionError("closed")
+            self.buf += chunk
+        out, self.buf = self.buf[:n], self.buf[n:]
+        return out
+
+    def recv(self) -> dict:
+        b0, b1 = self._need(2)
+        n = b1 & 0x7F
+        if n == 126:
+            n = struct.unpack("!H", self._need(2))[0]
+        elif n == 127:
+            n = struct.unpack("!Q", self._need(8))[0]
+        payload = self._need(n)
+        assert b0 & 0x0F == 1, "text frame"
+        return json.loads(payload)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def test_a_slow_client_loses_its_oldest_frames_and_slows_nobody(make_server) -> None:
+    server = make_server(telemetry_queue=4, time_scale=20.0)
+    slow = RawWebSocket(server.port, "/ws/telemetry?rate=1000")
+    try:
+        with AcrovClient(server.url, token=TOKEN) as c:
+            steps0 = c.health().steps
+            fast = []
+            t0 = time.monotonic()
+            for f in c.telemetry(rate=100):
+                fast.append(f)
+                if time.monotonic() - t0 > 3.0:
+                    break
+            health = c.health()
+            wall = time.monotonic() - t0
+            assert health.steps - steps0 > 0.9 * wall * 200  # the loop kept its 200 Hz (10 Hz at 20x)
+            assert fast[-1]["dropped"] == 0 and len(fast) > 0.9 * 100 * 3.0
+        # Now read: after what the socket buffers held, the newest frames and the count of lost ones.
+        slow.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        deadline = time.monotonic() + 10.0
+        last = slow.recv()
+        while last["dropped"] == 0 and time.monotonic() < deadline:
+            last = slow.recv()
+        assert last["dropped"] > 100
+    finally:
+        slow.close()
+
+
+# --- recording, reproduction, lifecycle ------------------------------------------------------
+def test_the_recording_after_a_run(client: AcrovClient, shared) -> None:
+    run_id = client.reset_sim(seed=4).run_id
+    client.setpoint(depth_m=0.3)
+    client.impact(2.0)
+    wait_for(client, lambda f: f["t"] >= 20.0)
+    runs = client.runs()
+    current = next(r for r in runs if r.id == run_id)
+    assert current.active and current.scenario == "nominal" and current.seed == 4
+    detail = client.run(run_id)
+    assert detail.metrics is not None and detail.metrics["rms_force_n"] > 0
+    assert detail.metrics_error is None
+    csv_text = client.run_csv(run_id)
+    assert csv_text.startswith("t_s,depth_m,pitch_rad") and csv_text.count("\n") >= 200
+    path = shared.runtime.settings.recordings_path / run_id
+    events = [json.loads(x)["kind"] for x in (path / "events.jsonl").read_text().splitlines()]
+    assert {"reset", "setpoint", "mode", "impact"} <= set(events)
+    out = io.StringIO()
+    with redirect_stdout(out):
+        assert cli_main(["recording", "metrics", str(path), "--json", "--until", "20"]) == 0
+    assert json.loads(out.getvalue())["rms_force_n"] > 0
+
+
+def test_a_seeded_nominal_run_through_the_server_gives_acrov_runs_metrics(make_server) -> None:
+    server = make_server(time_scale=200.0)
+    expected = run_scenario("nominal", "pid", seed=7).summary()
+    with AcrovClient(server.url, token=TOKEN) as c:
+        reset = c.reset_sim(seed=7, controller="pid", default_gains=True, trajectory_id="scenario")
+        assert reset.mode.active == "trajectory"
+        wait_for(c, lambda f: f["t"] >= 180.0, timeout_s=60, rate=5)
+        got = c.run(reset.run_id, until_s=180.0).metrics
+    assert got == {k: v for k, v in expected.items() if k not in ("scenario", "controller", "seed", "duration_s")}
+
+
+def test_ports_and_threads_are_released(make_server, tmp_path) -> None:
+    from acrov_server.testing import LiveServer
+
+    from .conftest import settings_for
+
+    before = threading.active_count()
+    server = LiveServer(settings_for(tmp_path)).start()
+    port = server.port
+    assert not port_is_free(port)
+    server.stop()
+    assert not server.thread.is_alive() and port_is_free(port)
+    deadline = time.monotonic() + 5
+    while threading.active_count() > before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert threading.active_count() <= before
+    assert math.isfinite(port)
