@@ -22,7 +22,7 @@ __all__ = ["ControlLoop", "LoopStats", "percentile"]
 
 log = logging.getLogger("acrov.server")
 
-# asyncio's epoll timeout has 1 ms resolution and rounds up; wake this early and yield
+# asyncio's epoll timeout has 1 ms resolution and rounds up; wake this early and spin
 # until the deadline so that the jitter stays well under a millisecond.
 _EARLY_S = 0.0015
 
@@ -87,10 +87,14 @@ class ControlLoop:
 
     async def _wait_until(self, deadline: float) -> None:
         delay = deadline - self.clock() - _EARLY_S
-        if delay > 0:
-            await asyncio.sleep(delay)
-        while self.clock() < deadline:
-            await asyncio.sleep(0)  # let the other tasks run while we wait the last moment
+        # Always yield once, even when late or when the period is shorter than the spin
+        # (high time scales): the loop must never starve the server's other tasks.
+        await asyncio.sleep(max(0.0, delay))
+        # The last moment is a blocking spin, not a yield: a request handler that started now
+        # would make the period late by its whole duration. It costs at most _EARLY_S a period.
+        clock = self.clock
+        while clock() < deadline:
+            pass
 
     async def run(self) -> None:
         clock = self.clock

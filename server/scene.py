@@ -54,7 +54,7 @@ _HULL_COLOR = (250, 200, 40)
 _GHOST_COLOR = (60, 220, 255)
 _THRUST_COLOR = (60, 230, 120)
 _SATURATED_COLOR = (255, 40, 40)
-_LIMIT_COLOR = (150, 150, 150)
+_LIMIT_COLOR = (95, 105, 120)
 _TRAIL_COLOR = (255, 140, 40)
 _PLAN_COLOR = (60, 220, 255)
 
@@ -233,7 +233,7 @@ class SceneHandle:
         cam = self.server.initial_camera
         cam.up = (0.0, 0.0, -1.0)
         # A diver's view from under the surface, west of the vehicle, looking east at its port side.
-        cam.position = (0.3, -0.9, 0.36)
+        cam.position = (0.25, -0.7, 0.38)
         cam.look_at = (0.0, 0.25, 0.47)
 
     def _build_board(self, bottom: float) -> None:
@@ -257,11 +257,11 @@ class SceneHandle:
         dims = (v.hull_length_m, v.hull_width_m, v.hull_height_m)
         z0 = 0.5 * v.hull_height_m
         self._vehicle = scene.add_frame("/vehicle", axes_length=0.11, axes_radius=0.0025, position=(0.0, 0.0, z0))
-        scene.add_box("/vehicle/hull", _HULL_COLOR, dims, opacity=0.4, cast_shadow=False)
+        scene.add_box("/vehicle/hull", _HULL_COLOR, dims, opacity=0.5, cast_shadow=False)
         scene.add_box("/vehicle/hull_edges", (30, 30, 30), dims, wireframe=True)
         # The ghost's frame is the reference: same x, y and yaw as the vehicle, reference depth and pitch.
         self._ghost = scene.add_frame("/ghost", axes_length=0.08, axes_radius=0.002, position=(0.0, 0.0, z0))
-        scene.add_box("/ghost/hull", _GHOST_COLOR, dims, opacity=0.22, cast_shadow=False, receive_shadow=False)
+        scene.add_box("/ghost/hull", _GHOST_COLOR, dims, opacity=0.12, cast_shadow=False, receive_shadow=False)
         scene.add_box("/ghost/edges", _GHOST_COLOR, dims, wireframe=True)
         limit = self.config.thrusters.limit_n
         limits = []
@@ -274,7 +274,7 @@ class SceneHandle:
                 f"/vehicle/thrust_{i + 1}", np.array([[p, p + 0.05 * d]], dtype=np.float32), _THRUST_COLOR,
                 shaft_radius=0.005, head_radius=0.012, head_length=0.022, visible=False))
         scene.add_line_segments("/vehicle/thrust_limits", np.array(limits, dtype=np.float32), _LIMIT_COLOR,
-                                thickness=0.0015)
+                                thickness=0.001)
         self._trail_handle = scene.add_line_segments(
             "/trail", np.zeros((1, 2, 3), dtype=np.float32), _TRAIL_COLOR, thickness=0.004, visible=False)
         self._plan_handle = scene.add_line_segments(
@@ -354,7 +354,7 @@ class SceneHandle:
         trail = self._trail
         if trail and t < trail[-1][0] - 1e-6:  # vehicle time went back: a new run
             trail.clear()
-        if not trail or t - trail[-1][0] >= TRAIL_STEP_S:
+        if not trail or t - trail[-1][0] >= TRAIL_STEP_S - 1e-6:  # tolerance: times are sums of floats
             trail.append((t, x, y, z))
             self._trail_dirty = True
         while trail and trail[0][0] < t - TRAIL_S:

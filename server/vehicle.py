@@ -504,9 +504,11 @@ class Vehicle:
 
     def _alert_changed(self, kind: str, alert: Alert) -> None:
         self.record("alert", event=kind, **alert.as_dict())
-        if kind != "updated":
-            log.log(logging.WARNING if alert.severity is not Severity.info else logging.INFO,
-                    "alert %s %s: %s", kind, alert.code, alert.message)
+        if kind != "updated":  # saturation comes and goes in normal flight: keep it out of the log
+            level = {Severity.critical: logging.WARNING, Severity.warning: logging.INFO}.get(alert.severity,
+                                                                                            logging.DEBUG)
+            log.log(logging.DEBUG if alert.code == "saturation" else level, "alert %s %s: %s", kind, alert.code,
+                    alert.message)
 
     def _telemetry(self, f: Frame, mode: Mode) -> dict[str, Any]:
         s, tr, r = f.sample, f.truth, f.reference

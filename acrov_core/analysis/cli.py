@@ -4,13 +4,16 @@
 
 - ``l1-condition``: the L1 sufficient condition (eq. 5.27) of a named design,
 - ``margins``: gain and phase margins of the extended L1 example (ch. 6.4),
-- ``nasf-conditions``: the recovered NASF gain conditions (App. B).
+- ``nasf-conditions``: the recovered NASF gain conditions (App. B),
+- ``gains``: a dry run of :func:`acrov_core.analysis.validation.validate_gain_change`, the
+  check the operator server runs on every gain edit.
 
 Each handler prints a short table, or with ``--json`` exactly one JSON object. Exit codes:
 0 when the checked property holds (condition satisfied, closed loop stable), 1 when it does
 not; user mistakes raise :class:`acrov_core.errors.UserError` (the top-level CLI exits 2).
-Designs for ``l1-condition`` come from :data:`L1_DESIGNS`; :func:`register_l1_design` adds one
-(the lead's ``current`` design), and :func:`run_l1_condition` takes a design object directly.
+Designs for ``l1-condition`` come from :data:`L1_DESIGNS` (``appendix-c``, and ``current``: the
+default design of our ``l1`` controller, :func:`acrov_core.analysis.controller_designs.current_l1_design`);
+:func:`register_l1_design` adds one, and :func:`run_l1_condition` takes a design object directly.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from ..errors import UserError
 from .l1_condition import L1Design, appendix_c_design, l1_condition
@@ -34,10 +37,18 @@ __all__ = [
     "l1_condition_command",
     "margins_command",
     "nasf_conditions_command",
+    "gains_command",
+    "parse_assignment",
 ]
 
 L1_DESIGNS: dict[str, Callable[[], L1Design]] = {"appendix-c": appendix_c_design}
 """Named designs for ``--design``: name -> factory returning an :class:`L1Design`."""
+
+
+def _current_design() -> L1Design:
+    from .controller_designs import current_l1_design  # imports the controller only when asked
+
+    return current_l1_design()
 
 _QUADRATURES = ("thesis", "converged")
 
@@ -45,6 +56,9 @@ _QUADRATURES = ("thesis", "converged")
 def register_l1_design(name: str, factory: Callable[[], L1Design]) -> None:
     """Make ``acrov analyze l1-condition --design NAME`` evaluate ``factory()``."""
     L1_DESIGNS[name] = factory
+
+
+register_l1_design("current", _current_design)
 
 
 def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -88,6 +102,13 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--beta", type=float, default=DEFAULT_BETA, help=f"beta > 0 of App. B (default {DEFAULT_BETA:g})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=nasf_conditions_command)
+
+    p = commands.add_parser("gains", help="dry run of the server's gain-edit check (validate_gain_change)")
+    p.add_argument("--controller", default="pid", help="controller name (default pid)")
+    p.add_argument("--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[],
+                   help="proposed gain, repeatable (values: numbers, nan, inf, true/false, JSON)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=gains_command)
     return analyze
 
 
@@ -214,3 +235,53 @@ def nasf_conditions_command(args: argparse.Namespace) -> int:
                 status = "ok  " if q.satisfied else "FAIL"
                 print(f"  {status} ({q.name}) {q.expression}: {q.lhs:.4g} vs {q.rhs:.4g}, margin {q.margin:+.4g}")
     return 0 if result.satisfied else 1
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` -> (key, value): a number (``nan``, ``inf`` included), true/false, JSON, else the text."""
+    key, sep, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not sep or not key:
+        raise UserError(f"--set: expected KEY=VALUE, got {text!r}")
+    lowered = raw.lower()
+    if lowered in ("true", "false"):
+        return key, lowered == "true"
+    for number in (int, float):  # float() reads nan and inf: the dry run must show their errors
+        try:
+            return key, number(raw)
+        except ValueError:
+            pass
+    try:
+        return key, json.loads(raw)
+    except json.JSONDecodeError:
+        return key, raw
+
+
+def gains_command(args: argparse.Namespace) -> int:
+    """Handler of ``acrov analyze gains``: 0 if the change would be accepted, 1 if refused."""
+    from ..controllers.registry import make_controller
+    from .validation import validate_gain_change
+
+    changes = dict(parse_assignment(a) for a in args.assignments)
+    controller = make_controller(args.controller)  # UserError for an unknown name
+    verdict = validate_gain_change(controller, changes)
+    if args.json:
+        print(json.dumps(verdict.model_dump(mode="json"), allow_nan=False))
+    else:
+        shown = ", ".join(f"{k} = {v!r}" for k, v in changes.items()) or "no change (the defaults)"
+        print(f"Gain change for {controller.name}: {shown}: {'ACCEPTED' if verdict.ok else 'REFUSED'}")
+        for e in verdict.errors:
+            print(f"  error:   {e}")
+        for w in verdict.warnings:
+            print(f"  warning: {w}")
+        for key in ("depth_margins", "pitch_margins", "depth_fixed_gain_margins", "pitch_fixed_gain_margins"):
+            m = verdict.details.get(key)
+            if m is not None:
+                print(f"  {key.replace('_', ' ')}: GM {_fmt(m['gain_margin_db'], 'dB')}, "
+                      f"PM {_fmt(m['phase_margin_deg'], 'deg')}, "
+                      f"{'stable' if m['closed_loop_stable'] else 'UNSTABLE'}")
+        l1 = verdict.details.get("l1_condition")
+        if l1 is not None:
+            print(f"  L1 condition: ||G||_L1 {l1['g_l1_norm']:.4g} vs bound {l1['bound']:.4g}, "
+                  f"{'satisfied' if l1['satisfied'] else 'violated'}")
+    return 0 if verdict.ok else 1

@@ -49,8 +49,9 @@ the defaults were in, or go further from it, are refused.
 
 Speed: every analysis is cached on the numbers it depends on (``functools.lru_cache``), so
 an edit that leaves them unchanged costs microseconds, and the baselines of the defaults
-are computed once per process. Measured: 15-60 ms for a new PID or NASF change, about
-0.1 s for a new L1 design (the L1 norms at rtol 1e-3), on this machine.
+are computed once per process. Measured on this 2-core machine (median of 5 new changes):
+PID 6 ms (60 ms for the first call of a process), NASF under 1 ms, a new L1 design 16 ms
+(the L1 norms at rtol 1e-3), an extended-L1 augmentation edit 6 ms; cached: under 0.2 ms.
 """
 
 from __future__ import annotations
@@ -174,19 +175,19 @@ def _value_errors(controller, changes: Mapping[str, Any]) -> tuple[list[str], Ba
     known = set(controller.Gains.model_fields)
     errors = [f"{key}: unknown gain for controller {controller.name!r} (known: {', '.join(sorted(known))})"
               for key in changes if key not in known]
-    for key, value in changes.items():
-        if isinstance(value, float) and not math.isfinite(value) and key in known:
-            errors.append(f"{key}: must be a finite number, got {value}")
-    if errors:
-        return errors, None
+    # Non-finite numbers get one plain message (some fields may accept them by their model).
+    bad = {key for key, value in changes.items()
+           if key in known and isinstance(value, float) and not math.isfinite(value)}
+    errors += [f"{key}: must be a finite number, got {changes[key]}" for key in sorted(bad)]
+    rest = {key: value for key, value in changes.items() if key in known and key not in bad}
     try:
-        return [], controller.proposed_gains(changes)
+        gains = controller.proposed_gains(rest)
     except ValidationError as exc:
-        out = []
+        gains = None
         for err in exc.errors():
             loc = ".".join(str(x) for x in err.get("loc", ())) or "(gains)"
-            out.append(f"{loc}: {_rule(err)}, got {err.get('input')!r}")
-        return out, None
+            errors.append(f"{loc}: {_rule(err)}, got {err.get('input')!r}")
+    return errors, (gains if not errors else None)
 
 
 # --------------------------------------------------------------------------------------

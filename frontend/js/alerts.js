@@ -2,6 +2,7 @@
 // with a history of when each was raised and cleared.
 
 const HISTORY_MAX = 300;
+const FOLD_MS = 60_000;
 
 function clock(date = new Date()) {
   return date.toLocaleTimeString([], { hour12: false });
@@ -23,6 +24,7 @@ export class AlertCenter {
     this.server = new Map(); // code -> alert, as in the latest frame
     this.local = new Map(); // code -> alert raised by the console itself
     this.history = [];
+    this.stale = false; // no telemetry: the server's alerts shown are the last known ones
     this.render();
   }
 
@@ -76,9 +78,39 @@ export class AlertCenter {
   }
 
   log(kind, code, message, severity) {
-    this.history.push({ when: clock(), kind, code, message, severity: severityClass(severity) });
+    if (this.foldFlapping(kind, code)) return;
+    this.history.push({ when: clock(), at: Date.now(), kind, code, message, severity: severityClass(severity), count: 1 });
     if (this.history.length > HISTORY_MAX) this.history.splice(0, this.history.length - HISTORY_MAX);
     this.onChange?.();
+  }
+
+  // An alert that clears and comes back within a minute is one line with a count, so that a
+  // flapping alert (e.g. loop overruns under load) does not push the others out of sight.
+  foldFlapping(kind, code) {
+    const now = Date.now();
+    const i = this.history.findLastIndex((h) => h.code === code);
+    const last = this.history[i];
+    if (!last || now - last.at > FOLD_MS) return false;
+    const bump = (entry) => {
+      entry.count += 1;
+      entry.at = now;
+      entry.when = clock();
+      return true;
+    };
+    if (kind === "cleared") return last.kind === "raised" && last.count > 1; // a folded line logs no clears
+    if (kind !== "raised") return false;
+    if (last.kind === "raised" && last.count > 1) return bump(last);
+    if (last.kind !== "cleared") return false;
+    const j = this.history.findLastIndex((h, k) => k < i && h.code === code && h.kind === "raised");
+    if (j < 0 || now - this.history[j].at > FOLD_MS) return false;
+    this.history.splice(i, 1);
+    return bump(this.history[j]);
+  }
+
+  setStale(stale) {
+    if (stale === this.stale) return;
+    this.stale = stale;
+    this.render();
   }
 
   active() {
@@ -93,11 +125,12 @@ export class AlertCenter {
       ...(active.length
         ? active.map((a) => {
             const li = document.createElement("li");
-            li.className = `alert ${severityClass(a.severity)}`;
+            const stale = this.stale && !this.local.has(a.code);
+            li.className = `alert ${severityClass(a.severity)}${stale ? " stale" : ""}`;
             li.dataset.code = a.code;
             li.innerHTML = `<b></b><span></span>`;
             li.querySelector("b").textContent = a.code;
-            li.querySelector("span").textContent = a.message ?? "";
+            li.querySelector("span").textContent = (stale ? "(last known) " : "") + (a.message ?? "");
             return li;
           })
         : [Object.assign(document.createElement("li"), { className: "alert none", textContent: "No active alerts" })]),
@@ -109,7 +142,8 @@ export class AlertCenter {
         .map((h) => {
           const li = document.createElement("li");
           li.className = `history ${h.severity} ${h.kind}`;
-          li.textContent = `${h.when}  ${h.kind === "cleared" ? "✓" : "▲"} ${h.code}: ${h.message}`;
+          const times = h.count > 1 ? ` (×${h.count} in the last minute)` : "";
+          li.textContent = `${h.when}  ${h.kind === "cleared" ? "✓" : "▲"} ${h.code}${times}: ${h.message}`;
           return li;
         }),
     );

@@ -207,6 +207,9 @@ class Console {
   connectionStatus(status) {
     const text = { connecting: "connecting…", connected: "connected", stale: "NO TELEMETRY", lost: "CONNECTION LOST" }[status];
     setPill($("#connection-status"), status, text);
+    // Without telemetry every number on screen is old: dim them so nobody flies on them.
+    document.body.classList.toggle("no-telemetry", status !== "connected");
+    this.alerts.setStale(status !== "connected");
     if (status === "lost") this.alerts.raise("connection_lost", "Connection to the server lost: reconnecting. The vehicle keeps its last mode.");
     else if (status === "stale") this.alerts.raise("connection_lost", "No telemetry for more than 1.5 s.");
     else if (status === "connected") {

@@ -120,9 +120,9 @@ export class TrajectoryPanel {
       const res = plan.kind === "csv" ? await this.api.uploadTrajectoryCsv(text, plan.name)
                                       : await this.api.uploadTrajectoryJson(plan.body);
       this.show({ id: res.id, name: plan.name, points: plan.points });
+      await this.refreshList(res.id);
       this.say(warningsOf(res).length ? "warning" : "ok", [`Uploaded "${plan.name}": ${plan.points.length} points, ` +
         `${fmt(plan.points.at(-1).t_s, 0)} s. Check the preview, then Start.`, ...warningsOf(res)]);
-      this.refreshList(res.id);
     } catch (err) {
       this.say("error", [`Upload refused: ${err.message}`]);
       this.show({ id: null, name: plan.name, points: plan.points });
@@ -165,9 +165,9 @@ export class TrajectoryPanel {
       const body = await this.api.trajectory(res.id);
       const points = pointsOf(body);
       this.show({ id: res.id, name: body.name ?? "dam scan", points });
+      await this.refreshList(res.id);
       this.say(warningsOf(res).length ? "warning" : "ok", [`Dam scan planned: ${points.length} points, ` +
         `${fmt(points.at(-1)?.t_s, 0)} s. Check the preview, then Start.`, ...warningsOf(res)]);
-      this.refreshList(res.id);
     } catch (err) {
       this.say("error", [`Dam scan refused: ${err.message}`]);
     }

@@ -70,6 +70,9 @@ def test_auto_depth_converges_to_setpoint(page, fresh: ServerProcess) -> None:
     last = page.evaluate("() => { const c = window.acrovConsole.depthChart; return [c.latest(0), c.latest(1), c.columns[0].length]; }")
     assert abs(last[0] - 30) < 3 and abs(last[1] - 30) < 0.5 and last[2] > 50
     screenshot(page, "console-auto-depth")
+    # The pilot's time window: 30 s of vehicle time across the chart.
+    page.get_by_test_id("time-window").select_option("30")
+    wait_until(page, "() => { const x = window.acrovConsole.depthChart.plot.scales.x; return Math.abs(x.max - x.min - 30) < 0.5; }")
 
 
 def test_gain_edit_validate_apply_revert(page, fresh: ServerProcess) -> None:
@@ -104,18 +107,20 @@ def test_gain_edit_validate_apply_revert(page, fresh: ServerProcess) -> None:
 
 def test_trajectory_upload_start_and_scene(page, fresh: ServerProcess, browser, tmp_path: Path) -> None:
     plan = tmp_path / "dive-30cm.csv"
-    plan.write_text("t_s,depth_m,pitch_rad\n0,0,0\n20,0.3,0\n40,0.3,0.05\n80,0.3,0.05\n")
+    plan.write_text("t_s,depth_m,pitch_rad\n0,0,0\n20,0.3,0\n40,0.3,0.05\n90,0.5,0.05\n130,0.5,0\n160,0.3,0\n")
     open_console(page, fresh)
     page.get_by_test_id("trajectory-upload").set_input_files(str(plan))
     status = page.get_by_test_id("trajectory-status")
     wait_until(page, "() => document.querySelector('[data-testid=trajectory-status]').textContent.includes('Uploaded')")
-    assert "4 points" in status.inner_text()
+    assert "6 points" in status.inner_text()
     assert page.get_by_test_id("trajectory-preview").locator("canvas").count() >= 1
     page.get_by_test_id("trajectory-start").click()
     wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.startsWith('trajectory')")
     assert mode_active(fresh) == "trajectory"
     wait_until(page, "() => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > 20")
-    screenshot(page, "console", docs=True)
+    page.evaluate("() => window.scrollTo(0, 0)")
+    time.sleep(0.5)  # one more chart redraw
+    screenshot(page, "console", docs=True, full_page=True)
     scene_screenshot(browser, fresh)
     # The dam-scan planner: the server generates the plan, the console previews it before any start.
     page.locator("#damscan summary").click()
@@ -132,13 +137,9 @@ def scene_screenshot(browser, server: ServerProcess) -> None:
         pg = context.new_page()
         pg.goto(server.scene_url)
         pg.wait_for_selector("canvas", timeout=30_000)
+        # Headless Chromium renders WebGL in software and viser says so in a toast: hide it.
+        pg.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
         time.sleep(6)
-        for close in pg.locator("button.mantine-Notification-closeButton, .mantine-Notification-root button").all():
-            try:
-                close.click(timeout=1000)
-            except Exception:  # noqa: BLE001 - the notification may have gone by itself
-                pass
-        time.sleep(1)
         screenshot(pg, "scene", docs=True)
     finally:
         context.close()
@@ -164,9 +165,12 @@ def test_keyboard_piloting_with_deadman(page, fresh: ServerProcess) -> None:
     open_console(page, fresh)
     start = value(page, "depth-value")
     page.locator("body").click(position={"x": 5, "y": 300})
-    page.keyboard.down("KeyF")  # dive
+    page.keyboard.down("KeyF")  # dive, full deflection: both vertical thrusters at their limit
     wait_until(page, "(d0) => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > d0 + 5", start)
     assert latest_frame(fresh)["thrust_n"][4] > 0.1  # the vertical thrusters push down
+    # At the limit: the bars turn red and the server's saturation alert shows.
+    wait_until(page, "() => document.querySelector('[data-testid=thrust-5]').classList.contains('saturated')")
+    page.get_by_test_id("alerts-active").filter(has_text="saturation").wait_for(timeout=10_000)
     # Deadman on focus loss: the key is still down, yet the console sends neutral.
     page.evaluate("() => window.dispatchEvent(new Event('blur'))")
     deadline = time.monotonic() + 5
@@ -174,6 +178,43 @@ def test_keyboard_piloting_with_deadman(page, fresh: ServerProcess) -> None:
         time.sleep(0.1)
     assert abs(latest_frame(fresh)["thrust_n"][4]) < 1e-6
     page.keyboard.up("KeyF")
+
+
+FAKE_GAMEPAD = """
+(() => {
+  const buttons = Array.from({ length: 17 }, () => ({ pressed: false, touched: false, value: 0 }));
+  window.__pad = { id: "test pad (STANDARD GAMEPAD)", index: 0, connected: true, mapping: "standard",
+                   axes: [0, 0, 0, 0], buttons, timestamp: 0 };
+  navigator.getGamepads = () => [window.__pad, null, null, null];
+})();
+"""
+
+
+def test_gamepad_piloting(browser, fresh: ServerProcess) -> None:
+    # Headless Chromium has no gamepad: stand one in for the Gamepad API before the page loads.
+    context = browser.new_context(viewport={"width": 1600, "height": 1000})
+    try:
+        pg = context.new_page()
+        pg.add_init_script(FAKE_GAMEPAD)
+        open_console(pg, fresh)
+        pg.locator("#gamepad-status").filter(has_text="test pad").wait_for(timeout=5000)
+        start = value(pg, "depth-value")
+        pg.evaluate("() => { window.__pad.axes[1] = 1.0; }")  # left stick down: dive
+        wait_until(pg, "(d0) => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > d0 + 5", start)
+        pg.evaluate("() => { window.__pad.axes[1] = 0.05; }")  # back inside the dead zone: neutral
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and abs(latest_frame(fresh)["thrust_n"][4]) > 1e-6:
+            time.sleep(0.1)
+        assert abs(latest_frame(fresh)["thrust_n"][4]) < 1e-6
+    finally:
+        context.close()
+
+
+def test_scene_link_and_embed(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    assert page.get_by_test_id("scene-link").get_attribute("href").rstrip("/") == fresh.scene_url
+    page.locator("#scene-toggle").click()
+    assert page.locator("#scene-frame-wrap iframe").get_attribute("src").rstrip("/") == fresh.scene_url
 
 
 def test_take_control_keeps_the_lease_and_alerts_when_lost(page, fresh: ServerProcess) -> None:

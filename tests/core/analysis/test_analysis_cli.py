@@ -95,7 +95,7 @@ def test_nasf_conditions_human_pass(capsys):
 
 
 @pytest.mark.parametrize(("argv", "option"), [
-    (["analyze", "l1-condition", "--design", "current"], "--design"),
+    (["analyze", "l1-condition", "--design", "no-such-design"], "--design"),
     (["analyze", "l1-condition", "--quadrature", "simpson"], "--quadrature"),
     (["analyze", "l1-condition", "--rtol", "0"], "--rtol"),
     (["analyze", "margins", "--gamma", "-1"], "--gamma"),

@@ -1,0 +1,292 @@
+"""validate_gain_change: the server's check on every gain edit, and its CLI dry run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from typing import ClassVar
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from pydantic import BaseModel, ConfigDict, Field
+
+from acrov_core.analysis import cli
+from acrov_core.analysis.controller_designs import (
+    AxisFeedback,
+    L1Bounds,
+    current_l1_design,
+    fixed_gain_feedback,
+    fixed_gain_loop,
+    l1_design_from_gains,
+)
+from acrov_core.analysis.l1_condition import appendix_c_design, l1_condition
+from acrov_core.analysis.margins import Margins, pid_loop
+from acrov_core.analysis.validation import (
+    GainVerdict,
+    margin_findings,
+    meets_floors,
+    validate_gain_change,
+)
+from acrov_core.controllers.base import Controller
+from acrov_core.controllers.registry import make_controller
+from acrov_core.signals import Wrench
+
+NAN, INF = float("nan"), float("inf")
+
+# (controller, change, accepted, substring that must appear in an error (refused) or a warning (accepted); None: silent)
+CASES = [
+    ("pid", {}, True, None),
+    ("pid", {"depth_kp": 5.0, "pitch_ki": 0.25}, True, None),
+    ("pid", {"depth_kd": NAN}, False, "depth_kd: must be a finite number"),
+    ("pid", {"pitch_kp": INF}, False, "pitch_kp: must be a finite number"),
+    ("pid", {"depth_ki": -0.1}, False, "depth_ki: input should be greater than or equal to 0"),
+    ("pid", {"derivative_filter_s": -1.0}, False, "derivative_filter_s: input should be greater than or equal to 0"),
+    ("pid", {"depth_integral_limit_n": 0.0}, False, "depth_integral_limit_n: input should be greater than 0"),
+    ("pid", {"depth_kpp": 1.0}, False, "depth_kpp: unknown gain for controller 'pid'"),
+    ("pid", {"depth_kd": 5000.0}, False, "depth loop is unstable"),
+    ("pid", {"pitch_kd": 0.2}, True, "pitch gain margin 5.1 dB is 0.9 dB below the 6 dB floor"),
+    ("pid", {"depth_kp": 52.0, "depth_ki": 91.0, "depth_kd": 7.9}, False, "depth phase margin 14.4 deg is 0.6 deg "
+                                                                         "below the 15 deg hard floor"),
+    ("nasf", {}, True, "NASF pitch: App. B conditions not met, no worse than with the default gains"),
+    ("nasf", {"c0": 0.1, "c1": 0.3}, False, "NASF pitch (ii) fails"),
+    ("nasf", {"pitch_ki": 3.0}, False, "NASF pitch Hurwitz error dynamics fails"),
+    ("nasf", {"pitch_kp": 0.5}, True, "Hurwitz error dynamics by 1.7"),
+    ("nasf", {"depth_kp": 0.01}, False, "NASF depth (ii) fails: 2 (c0 Kp - c1 Ki) > beta by 0.0034 "
+                                        "(the default gains satisfy it)"),
+    ("nasf", {"depth_kd": NAN}, False, "depth_kd: must be a finite number"),
+    ("l1", {}, True, "the default design exceeds it too (x9.18)"),
+    ("l1", {"depth_k": 20.0, "pitch_k": 40.0}, False, "L1 condition (eq. 5.27) violated: ||G||_L1 = 2.718"),
+    ("l1", {"depth_km_p": 0.0}, False, "A_m = A - B_m k_m is not Hurwitz"),
+    ("l1", {"omega": -1.0}, False, "omega: input should be greater than 0"),
+    ("l1_ext_pid", {}, True, "default design exceeds it too"),
+    ("l1_ext_pid", {"aug_depth_kd": 300.0}, False, "depth fixed-gain loop (u_m + u_p, adaptation frozen) is unstable"),
+    ("l1_ext_sat", {"aug_depth_kd": 300.0}, False, "depth fixed-gain loop"),
+    ("l1_ext_np", {}, True, "pitch fixed-gain loop (u_m + u_p, adaptation frozen) gain margin 5.1 dB"),
+    ("l1_ext_np", {"np_alpha": 0.0}, False, "np_alpha: input should be greater than 0"),
+]
+
+
+@pytest.mark.parametrize(("name", "change", "accepted", "needle"), CASES,
+                         ids=[f"{c[0]}-{'-'.join(c[1]) or 'defaults'}" for c in CASES])
+def test_gain_change_table(name, change, accepted, needle):
+    controller = make_controller(name)
+    verdict = validate_gain_change(controller, change)
+    assert verdict.ok is accepted, (verdict.errors, verdict.warnings)
+    messages = verdict.errors if not accepted else verdict.warnings
+    if needle is None:
+        assert verdict.warnings == [] and verdict.errors == []
+    else:
+        assert any(needle in m for m in messages), messages
+    if accepted:
+        assert verdict.errors == []
+        expected = {**controller.gains.model_dump(mode="json"), **change}
+        assert verdict.gains == expected
+    else:
+        assert verdict.gains is None
+    assert controller.gains == make_controller(name).gains  # validation never changes the controller
+
+
+def test_every_value_error_is_reported_at_once():
+    verdict = validate_gain_change(make_controller("pid"), {"depth_kd": NAN, "pitch_kp": -1.0, "foo": 2.0})
+    assert not verdict.ok and len(verdict.errors) == 3
+    assert [e.split(":")[0] for e in verdict.errors] == ["foo", "depth_kd", "pitch_kp"]
+    assert verdict.details == {}  # no stability analysis on invalid values
+
+
+def test_pid_defaults_margins_in_details():
+    verdict = validate_gain_change(make_controller("pid"), {})
+    depth, pitch = verdict.details["depth_margins"], verdict.details["pitch_margins"]
+    # docs/stability-analysis.md, thesis gains with the 0.1 s derivative filter
+    assert_allclose([depth["gain_margin_db"], depth["phase_margin_deg"]], [10.26, 108.8], atol=0.05)
+    assert_allclose([pitch["gain_margin_db"], pitch["phase_margin_deg"]], [15.28, 89.0], atol=0.05)
+
+
+def test_nasf_defaults_warn_on_both_axes_and_never_refuse():
+    verdict = validate_gain_change(make_controller("nasf"), {})
+    assert verdict.ok and len(verdict.warnings) == 2
+    depth, pitch = verdict.warnings
+    assert depth.startswith("NASF depth") and "(iii) by 0.401" in depth and "Hurwitz" not in depth
+    assert pitch.startswith("NASF pitch") and "Hurwitz error dynamics by 1.76" in pitch
+
+
+def test_nasf_improving_a_failing_axis_is_a_warning_worsening_an_error():
+    nasf = make_controller("nasf")
+    better = validate_gain_change(nasf, {"pitch_kd": 0.9})   # Kd Kp - Ki: -1.76 -> -1.64
+    worse = validate_gain_change(nasf, {"pitch_kd": 0.5})    # -> -1.8
+    assert better.ok and not worse.ok
+    assert any("worse than the default gains (1.76)" in e for e in worse.errors)
+
+
+def test_nasf_swapped_weights_satisfy_depth():
+    verdict = validate_gain_change(make_controller("nasf"), {"c0": 0.1, "c1": 0.3, "pitch_kp": 0.4})
+    depth = next(a for a in verdict.details["nasf_conditions"]["axes"] if a["axis"] == "depth")
+    assert depth["satisfied"] is True
+
+
+def test_validation_against_the_active_gains_not_the_defaults():
+    pid = make_controller("pid", {"pitch_kd": 0.2})
+    verdict = validate_gain_change(pid, {"depth_kp": 5.0})
+    assert verdict.ok and verdict.gains["pitch_kd"] == 0.2
+    assert any("pitch gain margin" in w for w in verdict.warnings)
+
+
+class _ToyGains(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    gain: float = Field(1.0, gt=0, allow_inf_nan=False)
+
+
+class _Toy(Controller):
+    name: ClassVar[str] = "toy"
+    Gains = _ToyGains
+
+    def reset(self) -> None:
+        pass
+
+    def engage(self, sample, current_output, reference=None) -> None:
+        pass
+
+    def step(self, sample, reference) -> Wrench:
+        return Wrench(0.0, 0.0)
+
+
+def test_unknown_controller_values_only_with_a_warning():
+    ok = validate_gain_change(_Toy(), {"gain": 2.0})
+    assert ok.ok and ok.gains == {"gain": 2.0}
+    assert ok.warnings == ["no stability check exists for controller 'toy': only the values were validated"]
+    bad = validate_gain_change(_Toy(), {"gain": -2.0})
+    assert not bad.ok and bad.errors[0].startswith("gain: input should be greater than 0")
+
+
+def test_margin_messages_and_floors():
+    low = Margins(gain_margin_db=5.0, phase_margin_deg=12.0, closed_loop_stable=True)
+    errors, warnings = margin_findings("pitch", low)
+    assert errors == ["pitch phase margin 12.0 deg is 3.0 deg below the 15 deg hard floor"]
+    assert warnings == ["pitch gain margin 5.0 dB is 1.0 dB below the 6 dB floor"]
+    soft = Margins(gain_margin_db=7.0, phase_margin_deg=20.0, closed_loop_stable=True)
+    assert margin_findings("pitch", soft)[1] == ["pitch phase margin 20.0 deg is 10.0 deg below the 30 deg floor"]
+    infinite = Margins(gain_margin_db=None, phase_margin_deg=None, closed_loop_stable=True)
+    assert meets_floors(infinite) and not meets_floors(low)
+    unstable = Margins(gain_margin_db=10.0, phase_margin_deg=60.0, closed_loop_stable=False)
+    assert margin_findings("depth", unstable)[0] == ["depth loop is unstable (closed-loop pole outside the unit circle)"]
+
+
+def test_fast_enough_for_every_edit():
+    pid, l1 = make_controller("pid"), make_controller("l1_ext_pid")
+    validate_gain_change(pid, {})
+    validate_gain_change(l1, {})  # baselines of the defaults: once per process
+    walls = []
+    for k in range(5):  # new numbers each time: nothing cached
+        start = time.perf_counter()
+        validate_gain_change(pid, {"depth_kp": 4.0 + 0.1 * k, "pitch_kd": 0.05 + 0.001 * k})
+        walls.append(time.perf_counter() - start)
+    assert min(walls) < 0.2
+    walls = []
+    for k in range(3):  # a new L1 design each time: the norms at rtol 1e-3
+        start = time.perf_counter()
+        validate_gain_change(l1, {"depth_k": 2.5 + 0.1 * k, "aug_depth_kp": 12.0})
+        walls.append(time.perf_counter() - start)
+    assert min(walls) < 0.3  # (about 0.1 s on an idle machine; other jobs share the 2 cores)
+    start = time.perf_counter()
+    for _ in range(20):
+        validate_gain_change(l1, {"depth_k": 2.5, "aug_depth_kp": 12.0})
+    assert (time.perf_counter() - start) / 20 < 0.01  # cached
+
+
+def test_verdict_is_json_serialisable():
+    verdict = validate_gain_change(make_controller("l1_ext_sat"), {"aug_pitch_kp": 0.2})
+    again = GainVerdict.model_validate_json(verdict.model_dump_json())
+    assert again.ok == verdict.ok and again.warnings == verdict.warnings
+
+
+# --------------------------------------------------------------------------------------
+# The designs the checks are built on
+# --------------------------------------------------------------------------------------
+def test_current_design_is_the_controllers_own():
+    controller = make_controller("l1")
+    design = current_l1_design()
+    assert_allclose(design.am, controller.design.am)
+    assert_allclose(design.bm, controller.design.bm)
+    assert_allclose(design.k_matrix, np.diag([controller.gains.depth_k, controller.gains.pitch_k]))
+    assert design.omega == controller.gains.omega
+
+
+def test_l1_condition_is_invariant_to_appendix_c_input_scaling():
+    # App. C in SI: the listing's input unit is 0.01 N (B_m x 0.01), so k_m x 0.01 and B, d_gx = 25 x 0.01.
+    iy = 3.0 * (0.154 ** 2 + 0.152 ** 2) / 12.0
+    gains = make_controller("l1", {
+        "mz_kg": 3.0, "dz_nspm": 12.0, "mtheta_kgm2": 4 * iy, "dtheta_nmsprad": 0.17 / 4,
+        "depth_km_p": 1.5, "depth_km_d": 0.2, "pitch_km_p": 0.1, "pitch_km_d": 0.15,
+        "omega": 100 / 156.6, "depth_k": 30.0, "pitch_k": 30.0}).gains
+    si = l1_condition(l1_design_from_gains(gains, bounds=L1Bounds()))
+    thesis = l1_condition(appendix_c_design())
+    assert si.satisfied and thesis.satisfied
+    assert_allclose([si.g_l1_norm, si.bound], [100 * thesis.g_l1_norm, 100 * thesis.bound], rtol=1e-3)
+    assert_allclose(si.rho_in, thesis.rho_in, rtol=1e-3)
+
+
+def test_fixed_gain_loop_reduces_to_the_pid_loop():
+    feedback = AxisFeedback(axis="depth", kp=4.89, ki=0.46, kd_filtered=13.92, kd_raw=0.0,
+                            derivative_filter_s=0.1, augmentation="test")
+    z = np.exp(1j * np.array([0.05, 0.3, 2.0, 20.0]) * 0.1)
+    assert_allclose(fixed_gain_loop(feedback)(z), pid_loop(4.89, 0.46, 13.92)(z), rtol=1e-9)
+
+
+def test_fixed_gain_feedback_per_variant():
+    pid = fixed_gain_feedback("l1_ext_pid", make_controller("l1_ext_pid").gains, "depth")
+    assert (pid.kp, pid.ki, pid.kd_filtered) == (4.5 + 15.0, 1.0, 5.0)
+    g = make_controller("l1_ext_np").gains
+    npl = fixed_gain_feedback("l1_ext_np", g, "pitch")
+    assert_allclose(npl.kp, g.pitch_km_p + 0.08 / 0.0175 ** 0.5)  # sector bound a / delta_min^(1 - alpha)
+    assert fixed_gain_feedback("pid", g, "depth") is None
+
+
+# --------------------------------------------------------------------------------------
+# CLI: analyze gains, l1-condition --design current
+# --------------------------------------------------------------------------------------
+def run(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="acrov")
+    cli.add_subparsers(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_analyze_gains_json(capsys):
+    code = run(["analyze", "gains", "--controller", "pid", "--set", "depth_kd=nan", "--set", "pitch_kp=0.2",
+                "--json"])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 1 and payload["ok"] is False and payload["gains"] is None
+    assert payload["errors"] == ["depth_kd: must be a finite number, got nan"]
+
+
+def test_analyze_gains_human(capsys):
+    start = time.perf_counter()
+    assert run(["analyze", "gains", "--controller", "nasf"]) == 0
+    assert time.perf_counter() - start < 10.0
+    out = capsys.readouterr().out
+    assert "ACCEPTED" in out and "warning: NASF pitch" in out
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("depth_kp=4", ("depth_kp", 4)), ("x=1e3", ("x", 1000.0)), ("x=-0.5", ("x", -0.5)),
+    ("anti_windup=false", ("anti_windup", False)), ("adaptation=gradient", ("adaptation", "gradient")),
+    ("adapt=[true,false]", ("adapt", [True, False])),
+])
+def test_parse_assignment(text, expected):
+    assert cli.parse_assignment(text) == expected
+
+
+def test_parse_assignment_non_finite_and_malformed():
+    assert math.isnan(cli.parse_assignment("k=nan")[1]) and cli.parse_assignment("k=inf")[1] == INF
+    with pytest.raises(cli.UserError, match="KEY=VALUE"):
+        cli.parse_assignment("depth_kp")
+
+
+def test_l1_condition_current_design(capsys):
+    code = run(["analyze", "l1-condition", "--design", "current", "--json"])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 1 and payload["design"] == "current" and payload["satisfied"] is False
+    assert payload["g_l1_norm"] > payload["bound"] > 0
