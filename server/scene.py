@@ -169,6 +169,7 @@ class SceneHandle:
     def url(self) -> str:
         host = self.server.get_host()
         host = "127.0.0.1" if host in ("0.0.0.0", "") else host
+        host = f"[{host}]" if ":" in host else host  # an IPv6 literal
         return f"http://{host}:{self.port}"
 
     @property

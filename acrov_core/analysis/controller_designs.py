@@ -112,11 +112,18 @@ def l1_design_from_gains(gains, *, bounds: L1Bounds | None = None, name: str = "
     )
 
 
-def current_l1_design() -> L1Design:
-    """The default design of our ``l1`` controller (``acrov analyze l1-condition --design current``)."""
+def current_l1_design(gains=None, *, bounds: L1Bounds | None = None) -> L1Design:
+    """The design of our ``l1`` controller (``acrov analyze l1-condition --design current``).
+
+    Parameters
+    ----------
+    gains : L1Gains, optional
+        Default: the controller's default gains.
+    bounds : L1Bounds, optional
+    """
     from ..controllers.l1 import L1Gains
 
-    return l1_design_from_gains(L1Gains(), name="current")
+    return l1_design_from_gains(gains if gains is not None else L1Gains(), bounds=bounds, name="current")
 
 
 class AxisFeedback(BaseModel):

@@ -15,12 +15,16 @@ Checks, in order
    ``pid``
        Discrete-time margins of the depth and pitch loops at the control period
        (:func:`~acrov_core.analysis.margins.pid_loop_margins`: ZOH plant, one-period delay,
-       derivative filter).
+       derivative filter). Depth with neither P nor I is an error (the heave axis integrates:
+       a zero loop has "infinite" margins), depth without I a warning with the steady error
+       the floatability leaves.
    ``nasf``
        The recovered App. B conditions (i), (i'), (ii), (iii) and the Hurwitz condition of
        the error dynamics, per axis (:func:`~acrov_core.analysis.nasf_conditions.nasf_conditions`).
    ``l1``, ``l1_ext_pid``, ``l1_ext_np``, ``l1_ext_sat``
-       ``A_m`` Hurwitz; the L1 sufficient condition eq. 5.27 for the design the gains imply
+       ``A_m`` Hurwitz, and its poles and the filter's within what the controller can run at
+       its period (none beyond the Nyquist frequency pi/T, no time constant over 20 s: both
+       errors); the L1 sufficient condition eq. 5.27 for the design the gains imply
        (:func:`~acrov_core.analysis.controller_designs.l1_design_from_gains`); for the
        extended variants, the margins of the fixed-gain loop ``u_m + u_p`` (adaptation
        frozen) per axis (:func:`~acrov_core.analysis.controller_designs.fixed_gain_loop`).
@@ -51,7 +55,8 @@ Speed: every analysis is cached on the numbers it depends on (``functools.lru_ca
 an edit that leaves them unchanged costs microseconds, and the baselines of the defaults
 are computed once per process. Measured on this 2-core machine (median of 5 new changes):
 PID 6 ms (60 ms for the first call of a process), NASF under 1 ms, a new L1 design 16 ms
-(the L1 norms at rtol 1e-3), an extended-L1 augmentation edit 6 ms; cached: under 0.2 ms.
+(the L1 norms at rtol 1e-3; up to 0.25 s for the slowest designs accepted), an
+extended-L1 augmentation edit 6 ms; cached: under 0.2 ms.
 """
 
 from __future__ import annotations
@@ -81,6 +86,7 @@ __all__ = [
     "MarginFloors",
     "DEFAULT_FLOORS",
     "L1_VALIDATION_RTOL",
+    "SLOWEST_TIME_CONSTANT_S",
     "validate_gain_change",
     "margin_findings",
     "meets_floors",
@@ -201,6 +207,16 @@ def _pid_margins(kp: float, ki: float, kd: float, axis: str, period_s: float, fi
 
 def _check_pid(controller, gains, report: _Report) -> None:
     ctx = controller.context
+    # The depth plant integrates: with neither P nor I nothing holds the depth, and the loop
+    # transfer function is zero, so its "infinite margins" would read as safe.
+    if gains.depth_kp == 0 and gains.depth_ki == 0:
+        report.errors.append("depth_kp and depth_ki are both 0: nothing holds the depth (the heave axis "
+                             "integrates the floatability)")
+        return
+    if gains.depth_ki == 0:
+        offset = abs(ctx.vehicle.floatability_n) / gains.depth_kp
+        report.warnings.append(f"depth_ki = 0: the floatability ({abs(ctx.vehicle.floatability_n):g} N) leaves a "
+                               f"steady depth error of {100 * offset:.3g} cm")
     for axis in AXES:
         m = _pid_margins(*(float(getattr(gains, f"{axis}_{g}")) for g in ("kp", "ki", "kd")), axis,
                          float(ctx.period_s), float(gains.derivative_filter_s), ctx.vehicle)
@@ -281,6 +297,10 @@ def _check_l1(controller, gains, report: _Report) -> None:
                              f"{', '.join(f'{p.real:.3g}' for p in sorted(poles, key=lambda p: p.real))}; "
                              "km_p > 0 on each axis is needed")
         return
+    problem = _l1_out_of_range(poles, gains, float(controller.context.period_s))
+    if problem:
+        report.errors.append(problem)
+        return
     try:
         ratio, result = _l1_ratio(gains)
     except ValueError as exc:  # singular k_g, unstable filter
@@ -289,8 +309,12 @@ def _check_l1(controller, gains, report: _Report) -> None:
     report.details["l1_condition"] = result.model_dump(mode="json")
     if not result.satisfied:
         default = _l1_default_ratio(type(gains))
-        text = (f"L1 condition (eq. 5.27) violated: ||G||_L1 = {result.g_l1_norm:.4g} exceeds the bound "
-                f"{result.bound:.4g} (x{ratio:.3g})")
+        if result.bound > 0:
+            text = (f"L1 condition (eq. 5.27) violated: ||G||_L1 = {result.g_l1_norm:.4g} exceeds the bound "
+                    f"{result.bound:.4g} (x{ratio:.3g})")
+        else:
+            text = (f"L1 condition (eq. 5.27) violated: its bound is not positive (||H C k_g||_L1 ||r|| = "
+                    f"{result.kg_c_h_l1_norm * L1Bounds().r_linf:.4g} >= rho_r - rho_in), no ||G||_L1 satisfies it")
         if default < 1.0:
             report.errors.append(f"{text}; the default design satisfies it")
         elif ratio > default * (1.0 + 1e-6):
@@ -307,6 +331,33 @@ def _check_l1(controller, gains, report: _Report) -> None:
         report.details[f"{axis}_fixed_gain_margins"] = {**m.model_dump(mode="json"),
                                                         "augmentation": feedback.augmentation}
         report.add(*margin_findings(f"{axis} fixed-gain loop (u_m + u_p, adaptation frozen)", m))
+
+
+SLOWEST_TIME_CONSTANT_S = 20.0
+"""Slowest L1 reference-model or filter time constant the check accepts [s] (see _l1_out_of_range)."""
+
+
+def _l1_out_of_range(am_poles: np.ndarray, gains, period_s: float) -> str | None:
+    """Why an L1 design is outside what the controller can run and the check can evaluate, or None.
+
+    Poles beyond the Nyquist frequency pi/T cannot be realised at the control period (a
+    filter that fast is C(z) = 1, no filter at all), and a time constant over 20 s is no
+    reference model for a loop that must settle a depth level within 45 s (the default
+    design's slowest is 2.4 s, App. C's 7.9 s). Both also bound the L1 norms' impulse
+    responses (horizon 12 time constants, step 0.2 / fastest pole), which keeps a new
+    design's check near 0.1-0.25 s at worst on this machine.
+    """
+    nyquist = math.pi / period_s
+    filter_poles = -float(gains.omega) * np.array([float(gains.depth_k), float(gains.pitch_k)])
+    for label, poles in (("reference model A_m", am_poles), ("filter C(s) = omega k / (s + omega k)", filter_poles)):
+        fast, slow = float(np.max(np.abs(poles))), float(np.min(-np.real(poles)))
+        if fast > nyquist:
+            return (f"L1 {label} has a pole at {fast:.4g} rad/s, beyond the Nyquist frequency pi/T = "
+                    f"{nyquist:.3g} rad/s of the {period_s:g} s control period")
+        if slow * SLOWEST_TIME_CONSTANT_S < 1.0:
+            return (f"L1 {label} has a time constant of {1.0 / slow:.3g} s, over the "
+                    f"{SLOWEST_TIME_CONSTANT_S:g} s this check accepts")
+    return None
 
 
 class _Report:

@@ -43,10 +43,10 @@ export class ModePanel {
     this.$("#setpoint-apply").disabled = !api.canWrite;
   }
 
-  async act(what, call) {
+  async act(what, call, done = `${what}: done`) {
     try {
       await call();
-      this.onMessage?.(`${what}: done`);
+      this.onMessage?.(done);
     } catch (err) {
       this.onError?.(`${what} refused: ${err.message}`, err);
     }
@@ -59,7 +59,7 @@ export class ModePanel {
       return;
     }
     // No lease needed for e-stop (issue 5): send it at once, tell the pilot only if it failed.
-    await this.act("E-STOP", () => this.api.estop());
+    await this.act("E-STOP", () => this.api.estop(), "E-STOP: all thrusters off, latched. Press Manual to re-arm.");
   }
 
   async hold() {

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
+from urllib.parse import urlparse
 
 import httpx
 import pytest
@@ -142,6 +143,17 @@ class PageErrors(list):
 @pytest.fixture
 def page(browser: object, request: pytest.FixtureRequest) -> Iterator[object]:
     context = browser.new_context(viewport={"width": 1600, "height": 1000})  # type: ignore[attr-defined]
+    external: list[str] = []
+
+    def offline_only(route: object) -> None:  # the console must work offline: no CDN, no fonts
+        url = route.request.url  # type: ignore[attr-defined]
+        if urlparse(url).hostname in ("127.0.0.1", "localhost") or url.startswith("data:"):
+            route.continue_()  # type: ignore[attr-defined]
+        else:
+            external.append(url)
+            route.abort()  # type: ignore[attr-defined]
+
+    context.route("**/*", offline_only)
     pg = context.new_page()
     errors = PageErrors()
     pg.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -152,6 +164,7 @@ def page(browser: object, request: pytest.FixtureRequest) -> Iterator[object]:
         pg.screenshot(path=str(ARTIFACTS / f"failed-{request.node.name}.png"), full_page=True)
     context.close()
     assert not errors, f"uncaught errors in the console page: {errors}"
+    assert not external, f"the console fetched from outside the server: {external}"
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)

@@ -48,6 +48,7 @@ def test_readonly_without_token(page, fresh: ServerProcess) -> None:
     message.wait_for(state="visible")
     assert "token" in message.inner_text()
     assert mode_active(fresh) == "manual"  # a read-only console sends nothing
+    screenshot(page, "console-readonly")
 
 
 def test_token_is_taken_out_of_the_address_bar(page, fresh: ServerProcess) -> None:

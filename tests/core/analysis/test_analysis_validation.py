@@ -50,6 +50,9 @@ CASES = [
     ("pid", {"pitch_kd": 0.2}, True, "pitch gain margin 5.1 dB is 0.9 dB below the 6 dB floor"),
     ("pid", {"depth_kp": 52.0, "depth_ki": 91.0, "depth_kd": 7.9}, False, "depth phase margin 14.4 deg is 0.6 deg "
                                                                          "below the 15 deg hard floor"),
+    ("pid", {"depth_kp": 0.0, "depth_ki": 0.0}, False, "nothing holds the depth"),
+    ("pid", {"depth_ki": 0.0}, True, "depth_ki = 0: the floatability (1.2 N) leaves a steady depth error of 24.5 cm"),
+    ("pid", {"pitch_kp": 0.0, "pitch_ki": 0.0, "pitch_kd": 0.0}, True, None),  # pitch rights itself (W z_G)
     ("nasf", {}, True, "NASF pitch: App. B conditions not met, no worse than with the default gains"),
     ("nasf", {"c0": 0.1, "c1": 0.3}, False, "NASF pitch (ii) fails"),
     ("nasf", {"pitch_ki": 3.0}, False, "NASF pitch Hurwitz error dynamics fails"),
@@ -58,9 +61,17 @@ CASES = [
                                         "(the default gains satisfy it)"),
     ("nasf", {"depth_kd": NAN}, False, "depth_kd: must be a finite number"),
     ("l1", {}, True, "the default design exceeds it too (x9.18)"),
-    ("l1", {"depth_k": 20.0, "pitch_k": 40.0}, False, "L1 condition (eq. 5.27) violated: ||G||_L1 = 2.718"),
+    ("l1", {"pitch_k": 20.0}, False, "L1 condition (eq. 5.27) violated: ||G||_L1 = 4.244 exceeds the bound 0.2162 "
+                                     "(x19.6), worse than the default design (x9.18)"),
+    ("l1", {"pitch_k": 1.0}, True, "||G||_L1 = 10.28 exceeds the bound 1.774 (x5.79); the default design exceeds it"),
     ("l1", {"depth_km_p": 0.0}, False, "A_m = A - B_m k_m is not Hurwitz"),
     ("l1", {"omega": -1.0}, False, "omega: input should be greater than 0"),
+    ("l1", {"depth_k": 1e3}, False, "filter C(s) = omega k / (s + omega k) has a pole at 1000 rad/s, beyond the "
+                                    "Nyquist frequency pi/T = 31.4 rad/s"),
+    ("l1", {"mtheta_kgm2": 1e-6}, False, "reference model A_m has a pole at 1.7e+05 rad/s"),
+    ("l1", {"depth_km_p": 1e-3}, False, "reference model A_m has a time constant of 1.2e+04 s"),
+    ("l1", {"pitch_km_p": 3.0}, False, "its bound is not positive"),
+    ("l1", {"pitch_km_d": 0.5}, False, "reference model A_m has a pole at 56.81 rad/s, beyond the Nyquist"),
     ("l1_ext_pid", {}, True, "default design exceeds it too"),
     ("l1_ext_pid", {"aug_depth_kd": 300.0}, False, "depth fixed-gain loop (u_m + u_p, adaptation frozen) is unstable"),
     ("l1_ext_sat", {"aug_depth_kd": 300.0}, False, "depth fixed-gain loop"),
