@@ -117,18 +117,12 @@ def _add_core(sub: argparse._SubParsersAction) -> None:
     scen.set_defaults(func=_cmd_scenarios)
 
 
-_COMMAND_MODULES = ("acrov_core.analysis.cli", "acrov_core.cli_adaptive", "acrov_core.tuning_cli")
-
-
 def _core_registrars() -> list[Registrar]:
-    import importlib
-    import importlib.util
+    from .analysis.cli import add_subparsers as add_analysis
+    from .cli_adaptive import add_subparsers as add_adaptive
+    from .tuning_cli import add_subparsers as add_tuning
 
-    registrars: list[Registrar] = [_add_core]
-    for name in _COMMAND_MODULES:
-        if importlib.util.find_spec(name) is not None:  # TODO(lead): explicit once all land
-            registrars.append(importlib.import_module(name).add_subparsers)
-    return registrars
+    return [_add_core, add_analysis, add_adaptive, add_tuning]
 
 
 def build_parser(extra: Sequence[Registrar] = ()) -> argparse.ArgumentParser:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import json
 import logging
 from dataclasses import dataclass, field
@@ -12,6 +10,7 @@ from typing import Any, Callable, Mapping
 
 from pydantic import BaseModel, ValidationError
 
+from acrov_core.analysis.validation import validate_gain_change as stability_check
 from acrov_core.controllers.base import Controller, ControllerContext
 from acrov_core.controllers.registry import CONTROLLERS, make_controller
 from acrov_core.signals import Reference, SensorSample, Wrench
@@ -20,7 +19,7 @@ __all__ = ["AxisMixer", "Verdict", "validate_gain_change", "ControllerBank", "de
 
 log = logging.getLogger("acrov.server")
 
-_VALIDATOR_MODULE = "acrov_core.analysis.validation"
+_VALIDATOR = "acrov_core.analysis.validation"
 
 
 class AxisMixer:
@@ -81,30 +80,19 @@ def describe_errors(exc: ValidationError, prefix: str = "") -> list[str]:
     return out
 
 
-def _stability_validator() -> Callable[[Controller, dict[str, Any]], Any] | None:
-    """The core's gain validator once it exists (stability conditions, margins); else None."""
-    if importlib.util.find_spec(_VALIDATOR_MODULE) is None:
-        return None
-    return getattr(importlib.import_module(_VALIDATOR_MODULE), "validate_gain_change", None)
-
-
 def validate_gain_change(controller: Controller, changes: Mapping[str, Any]) -> Verdict:
-    """Range checks (the gains' pydantic model), then the stability validator when available."""
+    """Range checks (the gains' pydantic model), then the core's stability validator."""
     try:
         proposed = controller.proposed_gains(dict(changes))
     except ValidationError as exc:
         return Verdict(ok=False, errors=describe_errors(exc, "gains."))
     gains = proposed.model_dump(mode="json")
-    validator = _stability_validator()
-    if validator is None:
-        return Verdict(ok=True, gains=gains, warnings=["only range checks: the stability validator "
-                                                       f"({_VALIDATOR_MODULE}) is not installed"])
     try:
-        verdict = validator(controller, dict(changes))
+        verdict = stability_check(controller, dict(changes))
     except ValidationError as exc:
-        return Verdict(ok=False, errors=describe_errors(exc, "gains."), validator=_VALIDATOR_MODULE)
+        return Verdict(ok=False, errors=describe_errors(exc, "gains."), validator=_VALIDATOR)
     return Verdict(ok=bool(verdict.ok), errors=list(verdict.errors), warnings=list(verdict.warnings), gains=gains,
-                   validator=_VALIDATOR_MODULE)
+                   validator=_VALIDATOR)
 
 
 class ControllerBank:

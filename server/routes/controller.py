@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+import asyncio
+from typing import Annotated, Any, Callable
 
 from fastapi import APIRouter, Body
 
 from acrov_core.controllers.registry import CONTROLLERS
 
-from ..control import Verdict, schema_of
+from ..control import Verdict, schema_of, validate_gain_change
 from ..deps import PilotDep, ReaderDep, VehicleDep
 from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, GainsOut, GainsVerdictOut
 
@@ -17,6 +18,19 @@ router = APIRouter(tags=["controller"])
 GainChanges = Annotated[dict[str, Any], Body(description="A partial change of the active controller's gains",
                                              examples=[{"depth_kp": 5.0}])]
 _REFUSED = {422: {"description": "Out of range or unsafe: the reasons, nothing changed"}}
+
+
+async def _analyse_off_loop(check: Callable[[], object]) -> None:
+    """Run a stability analysis in a worker thread first (an L1 design can take 0.25 s).
+
+    The validator caches on the numbers it checks, so the authoritative call that follows on
+    the loop's thread is a cache hit and the control loop never waits on the analysis.
+    Errors are left to that call, which turns them into the 422 answer.
+    """
+    try:
+        await asyncio.to_thread(check)
+    except Exception:  # noqa: BLE001 - reported by the call on the loop thread
+        pass
 
 
 def _verdict(vehicle: Any, v: Verdict) -> GainsVerdictOut:
@@ -42,18 +56,21 @@ async def controllers(vehicle: VehicleDep, _: ReaderDep) -> ControllersOut:
 @router.put("/controller", response_model=GainsVerdictOut, responses=_REFUSED)
 async def switch(body: ControllerSwitchIn, vehicle: VehicleDep, _: PilotDep) -> GainsVerdictOut:
     """Switch controllers bumplessly (the new one starts from the thrust applied now)."""
+    await _analyse_off_loop(lambda: validate_gain_change(vehicle.bank.make(body.name, body.gains), body.gains or {}))
     return _verdict(vehicle, vehicle.switch_controller(body.name, body.gains))
 
 
 @router.patch("/controller/gains", response_model=GainsVerdictOut, responses=_REFUSED)
 async def patch_gains(changes: GainChanges, vehicle: VehicleDep, _: PilotDep) -> GainsVerdictOut:
     """Validate then apply a partial change atomically; the answer lists the validator's warnings."""
+    await _analyse_off_loop(lambda: vehicle.validate_gains(changes))
     return _verdict(vehicle, vehicle.patch_gains(changes))
 
 
 @router.post("/controller/gains/validate", response_model=GainsVerdictOut)
 async def validate(changes: GainChanges, vehicle: VehicleDep, _: ReaderDep) -> GainsVerdictOut:
     """The same check as PATCH, as a dry run (``ok`` False lists the reasons; nothing changes)."""
+    await _analyse_off_loop(lambda: vehicle.validate_gains(changes))
     return _verdict(vehicle, vehicle.validate_gains(changes))
 
 
