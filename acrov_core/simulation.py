@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -238,7 +238,7 @@ class _Recorder:
         for key, value in f.internals.items():
             column = self.internals.setdefault(key, [math.nan] * n)
             column.append(value)
-        for key, column in self.internals.items():
+        for column in self.internals.values():
             if len(column) < n + 1:
                 column.append(math.nan)
 

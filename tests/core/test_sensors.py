@@ -3,7 +3,7 @@ import pytest
 
 from acrov_core.sensors import DepthRateEstimator, SensorParams, alpha_beta_gains
 from acrov_core.simulation import Simulation, SimConfig
-from acrov_core.signals import Reference, Wrench
+from acrov_core.signals import Wrench
 
 
 def test_samples_every_100_ms():
