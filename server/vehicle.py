@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable, Literal
 
@@ -45,6 +46,8 @@ _SURFACED_BAND_M = 0.02  # the ascent is over when the top of the hull is this c
 _SATURATION_CLEAR_S = 1.0  # vehicle time without saturation before its alert clears
 _PITCH_INPUT_RATE_RADPS = 0.1  # full pitch input moves an auto-pitch setpoint this fast
 _SUBMERGED_M = 0.05  # deeper than this under auto depth, the vehicle counts as submerged
+_OVERRUN_WINDOW_S = 10.0  # wall clock: overruns within it make a pattern worth an alert
+_OVERRUN_ALERT_COUNT = 3
 
 
 @dataclass(slots=True)
@@ -117,6 +120,7 @@ class Vehicle:
         self._last_saturation_t_s = -math.inf
         self._submerged = False
         self._overrun_wall = -math.inf
+        self._recent_overruns: deque[float] = deque()
         self.overruns = 0
         bank.adopt(controller, backend.t_s)
         for warning in bank.profile_warnings:
@@ -464,15 +468,29 @@ class Vehicle:
                                "manual axes neutral, auto axes holding", t_s=self.t_s)
         else:
             self.alerts.clear("heartbeat_lost")
-        if self.alerts.is_active("overrun") and time.monotonic() - self._overrun_wall > 2.0:
+        if self.alerts.is_active("overrun") and time.monotonic() - self._overrun_wall > _OVERRUN_WINDOW_S:
             self.alerts.clear("overrun")
 
     def note_overrun(self, late_s: float) -> None:
-        """The loop missed a deadline by ``late_s`` of wall time."""
+        """The loop missed a deadline by ``late_s`` of wall time.
+
+        Every overrun is counted; the alert rises on a pattern, not on one scheduling hiccup of a
+        busy machine: several within the window, or one longer than a whole period (a stall).
+        It clears after a window without any.
+        """
+        now = time.monotonic()
         self.overruns += 1
-        self._overrun_wall = time.monotonic()
-        self.alerts.raise_("overrun", Severity.warning, "the control loop overran its period (see GET "
-                           "/api/health for the count)", t_s=self.t_s)
+        self._overrun_wall = now
+        recent = self._recent_overruns
+        recent.append(now)
+        while recent and now - recent[0] > _OVERRUN_WINDOW_S:
+            recent.popleft()
+        period_wall_s = self.backend.period_s / max(self.settings.time_scale, 1e-9)
+        if len(recent) >= _OVERRUN_ALERT_COUNT or late_s > period_wall_s:
+            self.alerts.raise_("overrun", Severity.warning,
+                               f"the control loop overran its period {len(recent)} times in "
+                               f"{_OVERRUN_WINDOW_S:g} s (last by {late_s * 1e3:.1f} ms; count in GET /api/health)",
+                               t_s=self.t_s)
 
     def lease_acquired(self) -> None:
         self.alerts.clear("lease_expired")
