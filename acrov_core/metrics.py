@@ -35,7 +35,9 @@ Reference section 5, implemented exactly; ``docs/metrics.md`` holds the same tex
   Maximum overshoot: the largest |error| from the impact's start to its recovery (to the end
   of the run if it never recovers).
 - Surfaced: depth < 0 at any time after the first depth level has first been reached, i.e.
-  after the vehicle's depth first comes within 2 cm of the first level or passes it.
+  after the vehicle's depth first comes within 2 cm of the first level or passes it, while
+  the reference is deeper than the 2 cm band (a plan that ends at the surface, as a dam
+  scan's return does, reaches it without "surfacing").
 - Depth error at 15 s: depth minus reference at t = 15 s (linear between samples); null if
   the run is shorter.
 - Non-finite samples (a diverged run) count as outside every band and are left out of every
@@ -297,7 +299,7 @@ def _steady_stats(error: np.ndarray, begin: int | None,
     return _max_abs(e), _rms(e)
 
 
-def _surfaced(depth: np.ndarray, level: FirstLevel | None, band: float) -> bool:
+def _surfaced(depth: np.ndarray, reference: np.ndarray, level: FirstLevel | None, band: float) -> bool:
     if level is None or depth.size == 0:
         return False
     direction = 1.0 if level.level >= depth[0] or not math.isfinite(depth[0]) else -1.0
@@ -305,7 +307,8 @@ def _surfaced(depth: np.ndarray, level: FirstLevel | None, band: float) -> bool:
     reached = np.flatnonzero((np.abs(offset) <= band + _BAND_TOL) | (direction * offset >= 0.0))
     if reached.size == 0:
         return False
-    return bool(np.any(depth[reached[0]:] < 0.0))
+    after = slice(reached[0], None)
+    return bool(np.any((depth[after] < 0.0) & (reference[after] > band + _BAND_TOL)))
 
 
 def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch_band_rad: float = PITCH_BAND_RAD,
@@ -374,7 +377,7 @@ def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch
         rms_force_n=_rms(f[:, 0] + f[:, 1]) if n else None,
         input_noise_n=noise,
         saturation_fraction=(float(sat[:, 0].mean()), float(sat[:, 1].mean())) if n else (0.0, 0.0),
-        surfaced=_surfaced(depth, z_axis.level, depth_band_m),
+        surfaced=_surfaced(depth, ts.ref_depth_m, z_axis.level, depth_band_m),
         impacts=impacts,
     )
 

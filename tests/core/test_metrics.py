@@ -246,6 +246,14 @@ class TestSurfaced:
         m = compute_metrics(thesis_run(duration_s=12.0))
         assert m.surfaced is False
 
+    def test_a_plan_that_ends_at_the_surface_is_not_surfacing(self):
+        ts = thesis_run()
+        ts.ref_depth_m[1500:] = 0.0  # the plan returns to the surface at 150 s ...
+        ts.depth_m[1500:] = -0.004  # ... and the vehicle floats there
+        assert compute_metrics(ts).surfaced is False
+        ts.ref_depth_m[1500:] = 0.3  # the same depths against a deep reference do surface
+        assert compute_metrics(ts).surfaced is True
+
 
 class TestRobustness:
     @pytest.mark.parametrize("n", [0, 1, 2])
