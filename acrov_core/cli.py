@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
+from .cli_types import finite_float, seed
 from .errors import UserError
 
 __all__ = ["build_parser", "main", "Registrar"]
@@ -25,26 +25,6 @@ class _OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {value}")
-    return value
 
 
 def _print_json(obj: object) -> None:
@@ -102,8 +82,8 @@ def _add_core(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="run a scenario and print its metrics")
     run.add_argument("scenario", help="scenario name (see `acrov scenarios`), a .toml path, or book-example")
     run.add_argument("--controller", default="pid", help=f"one of {', '.join(controller_names())}")
-    run.add_argument("--seed", type=_seed, default=None, help="sensor-noise seed (default: the scenario's)")
-    run.add_argument("--duration", type=_finite, default=None, help="run length [s] (default: the scenario's)")
+    run.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
+    run.add_argument("--duration", type=finite_float, default=None, help="run length [s] (default: the scenario's)")
     run.add_argument("--out", default="runs", help="folder for the CSV, figure and metrics (default: runs/)")
     run.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     run.set_defaults(func=_cmd_run)

@@ -13,6 +13,8 @@ import json
 import sys
 from pathlib import Path
 
+from .cli_types import seed, whole_number
+
 __all__ = ["add_subparsers"]
 
 
@@ -54,26 +56,6 @@ def _cmd_book_example(args: argparse.Namespace) -> int:
     return 0
 
 
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1 worker, got {value}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {value}")
-    return value
-
-
 def add_subparsers(subparsers: argparse._SubParsersAction) -> None:
     """Register ``compare`` and ``book-example`` on the ``acrov`` parser."""
     from .compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
@@ -83,8 +65,8 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> None:
                       help=f"scenarios (default: {' '.join(DEFAULT_SCENARIOS)})")
     cmp_.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS), metavar="NAME",
                       help=f"controllers (default: {' '.join(DEFAULT_CONTROLLERS)})")
-    cmp_.add_argument("--seed", type=_seed, default=None, help="sensor-noise seed (default: each scenario's)")
-    cmp_.add_argument("--workers", type=_workers, default=None, help="processes (default: the cores)")
+    cmp_.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: each scenario's)")
+    cmp_.add_argument("--workers", type=whole_number(1, what='workers'), default=None, help="processes (default: the cores)")
     cmp_.add_argument("--out", default="runs/compare", help="folder for the figures and comparison.json")
     cmp_.add_argument("--json", action="store_true", help="print one JSON array of per-run objects, nothing else")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

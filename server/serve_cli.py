@@ -8,39 +8,10 @@ import logging
 import sys
 from pathlib import Path
 
+from acrov_core.cli_types import port, positive_float, seed
 from acrov_core.errors import UserError
 
 __all__ = ["add_subparsers", "console_urls"]
-
-
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port in 0..65535, got {value}")
-    return value
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {value}")
-    return value
 
 
 def console_urls(host: str, port: int, token: str) -> tuple[str, str]:
@@ -132,14 +103,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve = sub.add_parser("serve", help="run the operator server (REST, WebSocket, console, 3D scene)")
     serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
-    serve.add_argument("--port", type=_port, default=None, help="HTTP port (default 8000; 0: any free port)")
-    serve.add_argument("--viser-port", type=_port, default=None, help="3D scene port (default 8080; 0: none)")
+    serve.add_argument("--port", type=port, default=None, help="HTTP port (default 8000; 0: any free port)")
+    serve.add_argument("--viser-port", type=port, default=None, help="3D scene port (default 8080; 0: none)")
     serve.add_argument("--backend", choices=["sim"], default=None, help="vehicle backend (default sim)")
-    serve.add_argument("--rate", type=_positive, default=None, help="control and sensor rate [Hz] (default 10)")
-    serve.add_argument("--time-scale", type=_positive, default=None,
+    serve.add_argument("--rate", type=positive_float, default=None, help="control and sensor rate [Hz] (default 10)")
+    serve.add_argument("--time-scale", type=positive_float, default=None,
                        help="vehicle seconds per wall second (default 1)")
     serve.add_argument("--scenario", default=None, help="scenario for the simulated vehicle (default nominal)")
-    serve.add_argument("--seed", type=_seed, default=None, help="sensor-noise seed (default: the scenario's)")
+    serve.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
     serve.add_argument("--controller", default=None, help="controller at start (default pid)")
     serve.add_argument("--runs", type=Path, default=None, help="folder of recordings and profiles (default runs/)")
     serve.set_defaults(func=_cmd_serve)
@@ -156,7 +127,7 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
 
     bench = sub.add_parser("bench-server", help="loop jitter and command-to-telemetry latency on loopback")
     bench.add_argument("--clients", type=int, default=20, choices=range(1, 101), metavar="N")
-    bench.add_argument("--rate", type=_positive, default=100.0)
-    bench.add_argument("--seconds", type=_positive, default=10.0)
+    bench.add_argument("--rate", type=positive_float, default=100.0)
+    bench.add_argument("--seconds", type=positive_float, default=10.0)
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_cmd_bench)
