@@ -63,7 +63,7 @@ def test_l1_ext_sat_never_surfaces_and_tracks_like_l1_ext_pid(grid):
     assert grid["nominal", "l1_ext_sat"].depth.ss_rmse_m <= 1.1 * grid["nominal", "l1_ext_pid"].depth.ss_rmse_m
 
 
-@pytest.mark.xfail(strict=True, reason="scenarios/impacts.toml is too soft for the simulator: no controller "
-                                       "surfaces (reported to the lead, who owns the scenario)")
+@pytest.mark.xfail(strict=True, reason="no controller surfaces under the impacts: App. E's plant is far more "
+                                       "damped than the pool's (docs/thesis-comparison.md, issue 3)")
 def test_pid_and_l1_ext_pid_surface_under_the_very_large_impact(grid):
     assert grid["impacts", "pid"].surfaced and grid["impacts", "l1_ext_pid"].surfaced
