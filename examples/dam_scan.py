@@ -12,14 +12,11 @@ or self-contained, with a server started in-process 20 times faster than real ti
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 import sys
-import tempfile
-from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
-from acrov_client import AcrovClient, ApiError
+from _common import add_server_arguments, print_metrics, run  # same folder
+from acrov_client import AcrovClient
 
 
 def progress(frame: dict[str, Any], width: int = 30) -> str:
@@ -29,43 +26,6 @@ def progress(frame: dict[str, Any], width: int = 30) -> str:
     bar = "#" * int(done * width) + "-" * (width - int(done * width))
     return (f"\r[{bar}] {100 * done:5.1f} % {traj.get('phase', ''):10s} depth {100 * frame['state']['depth_m']:6.1f} cm"
             f" (ref {100 * frame['reference']['depth_m']:6.1f})")
-
-
-@contextlib.contextmanager
-def server(args: argparse.Namespace) -> Iterator[tuple[str, str]]:
-    """(url, token) of the server to use: the given one, or one started here."""
-    if not args.spawn:
-        token = args.token or os.environ.get("ACROV_TOKEN")
-        if not token:
-            sys.exit("give the pilot token (--token or ACROV_TOKEN): it is in the URL `acrov serve` printed")
-        yield args.url, token
-        return
-    import logging
-
-    from acrov_server.settings import Settings
-    from acrov_server.testing import LiveServer
-
-    logging.getLogger("acrov.server").setLevel(logging.ERROR)
-
-    with tempfile.TemporaryDirectory() as tmp:
-        settings = Settings(port=0, viser_port=0, time_scale=args.time_scale, runs_dir=Path(tmp), token="example",
-                            scenario=args.scenario)
-        with LiveServer(settings) as live:
-            yield live.url, "example"
-
-
-def print_metrics(metrics: dict[str, Any] | None, error: str | None) -> None:
-    if metrics is None:
-        print(f"no metrics: {error}")
-        return
-    try:
-        from acrov_core.metrics import RunMetrics, format_metrics
-
-        print(format_metrics(RunMetrics.model_validate(metrics)))
-    except (ImportError, ValueError):
-        import json
-
-        print(json.dumps(metrics, indent=2))
 
 
 def fly(c: AcrovClient, args: argparse.Namespace) -> int:
@@ -97,25 +57,12 @@ def fly(c: AcrovClient, args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--url", default="http://127.0.0.1:8000")
-    p.add_argument("--token", default=None, help="pilot token (default: ACROV_TOKEN)")
-    p.add_argument("--spawn", action="store_true", help="start a server in-process instead")
-    p.add_argument("--time-scale", type=float, default=20.0, help="with --spawn: vehicle seconds per wall second")
-    p.add_argument("--scenario", default="nominal", help="with --spawn: the scenario's physics")
+    add_server_arguments(p, scenario_help="with --spawn: the scenario's physics")
     p.add_argument("--top", type=float, default=0.2, help="first level [m]")
     p.add_argument("--bottom", type=float, default=0.8, help="last level [m]")
     p.add_argument("--step", type=float, default=0.15, help="between levels [m]")
     p.add_argument("--dwell", type=float, default=10.0, help="hold at each level [s]")
-    args = p.parse_args(argv)
-    try:
-        with server(args) as (url, token), AcrovClient(url, token=token) as c:
-            return fly(c, args)
-    except ApiError as exc:
-        print(f"\nserver refused: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"\ncannot reach the server at {args.url}: {exc} (is `make run` running?)", file=sys.stderr)
-        return 2
+    return run(p.parse_args(argv), fly)
 
 
 if __name__ == "__main__":

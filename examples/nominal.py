@@ -14,9 +14,8 @@ import argparse
 import sys
 from typing import Any
 
-from acrov_client import AcrovClient, ApiError
-
-from dam_scan import print_metrics, server  # same folder
+from _common import add_server_arguments, print_metrics, run  # same folder
+from acrov_client import AcrovClient
 
 DURATION_S = 180.0
 
@@ -55,24 +54,11 @@ def fly(c: AcrovClient, args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--url", default="http://127.0.0.1:8000")
-    p.add_argument("--token", default=None, help="pilot token (default: ACROV_TOKEN)")
-    p.add_argument("--spawn", action="store_true", help="start a server in-process instead")
-    p.add_argument("--time-scale", type=float, default=20.0, help="with --spawn: vehicle seconds per wall second")
-    p.add_argument("--scenario", default="nominal", help="the server's scenario (for --spawn and --compare)")
+    add_server_arguments(p, scenario_help="the server's scenario (for --spawn and --compare)")
     p.add_argument("--controller", default="pid")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--compare", action="store_true", help="check against acrov run (same scenario and seed)")
-    args = p.parse_args(argv)
-    try:
-        with server(args) as (url, token), AcrovClient(url, token=token) as c:
-            return fly(c, args)
-    except ApiError as exc:
-        print(f"\nserver refused: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"\ncannot reach the server at {args.url}: {exc} (is `make run` running?)", file=sys.stderr)
-        return 2
+    return run(p.parse_args(argv), fly)
 
 
 if __name__ == "__main__":

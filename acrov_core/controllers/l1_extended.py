@@ -42,6 +42,7 @@ from pydantic import ConfigDict, Field
 
 from ..signals import Reference, SensorSample
 from .l1 import L1Controller, L1Gains
+from .pid import PIDAxis
 
 __all__ = [
     "nonlinear_p",
@@ -88,34 +89,24 @@ def nonlinear_p(e: float, a1: float, a2: float, alpha: float, delta: float) -> f
     return a2 * e / delta ** (1.0 - alpha)
 
 
-class PIDAugmentation:
-    """One axis of u_p = -KP e - KI int(e) - KD e_dot (eq. 6.2), with optional bounds.
+class PIDAugmentation(PIDAxis):
+    """One axis of u_p = -KP e - KI int(e) - KD e_dot (eq. 6.2) with e = y - r.
 
-    The integral is stored as its term [N or N m], so gain edits never jump the output.
+    The PID autopilot's channel fed with -e: the same filtered derivative, integral stored
+    as its term (gain edits never jump the output), bounds and NaN guard.
     """
 
-    __slots__ = ("integral", "derivative", "output")
+    __slots__ = ()
 
-    def __init__(self) -> None:
-        self.integral = 0.0
-        self.derivative = 0.0
-        self.output = 0.0
-
-    def update(self, e: float, e_dot: float, *, kp: float, ki: float, kd: float, dt: float, filter_s: float,
-               integral_limit: float, integrate: bool = True) -> float:
-        alpha = 1.0 if filter_s <= 0.0 else dt / (filter_s + dt)
-        self.derivative += alpha * (kd * e_dot - self.derivative)
-        if integrate:
-            self.integral = max(-integral_limit, min(integral_limit, self.integral + ki * e * dt))
-        self.output = -(kp * e + self.integral + self.derivative)
-        return self.output
+    def update(self, e: float, e_dot: float, *, kp: float, ki: float, kd: float, dt: float,  # type: ignore[override]
+               filter_s: float, integral_limit: float, integrate: bool = True) -> float:
+        return super().update(-e, -e_dot, kp=kp, ki=ki, kd=kd, dt=dt, filter_s=filter_s,
+                              integral_limit=integral_limit, integrate=integrate)
 
     def zero_next(self, e: float, e_dot: float, *, kp: float, ki: float, kd: float, dt: float,
                   integral_limit: float) -> None:
         """Set the state so that the next :meth:`update` with (e, e_dot) returns 0 (bumpless)."""
-        self.derivative = kd * e_dot
-        self.integral = max(-integral_limit, min(integral_limit, -kp * e - self.derivative - ki * e * dt))
-        self.output = 0.0
+        self.prime(0.0, -e, -e_dot, kp=kp, ki=ki, kd=kd, dt=dt, integral_limit=integral_limit)
 
 
 def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:

@@ -48,7 +48,10 @@ class PIDGains(BaseModel):
 
 
 class PIDAxis:
-    """One PID channel with its integral term and filtered derivative term (plain floats)."""
+    """One PID channel with its integral term and filtered derivative term (plain floats).
+
+    Shared by the PID autopilot and the extended L1's PID augmentation (eq. 6.2).
+    """
 
     __slots__ = ("integral", "derivative", "output")
 
@@ -58,14 +61,19 @@ class PIDAxis:
         self.output = 0.0
 
     def update(self, error: float, error_rate: float, *, kp: float, ki: float, kd: float, dt: float,
-               filter_s: float, integral_limit: float, saturated: bool, anti_windup: bool) -> float:
+               filter_s: float, integral_limit: float, saturated: bool = False, anti_windup: bool = False,
+               integrate: bool = True) -> float:
+        """One period; ``integrate=False`` freezes the integrator (conditional integration).
+
+        With ``anti_windup`` the integrator may only shrink while ``saturated`` (AC_PID).
+        """
         if not (math.isfinite(error) and math.isfinite(error_rate)):
             return self.output
         alpha = 1.0 if filter_s <= 0.0 else dt / (filter_s + dt)
         self.derivative += alpha * (kd * error_rate - self.derivative)
         increment = ki * error * dt
         grows = increment * self.integral > 0.0 or self.integral == 0.0
-        if not (anti_windup and saturated and grows):
+        if integrate and not (anti_windup and saturated and grows):
             self.integral = max(-integral_limit, min(integral_limit, self.integral + increment))
         self.output = kp * error + self.integral + self.derivative
         return self.output
@@ -76,6 +84,12 @@ class PIDAxis:
         self.derivative = kd * error_rate
         self.integral = max(-integral_limit, min(integral_limit, output - kp * error - self.derivative))
         self.output = kp * error + self.integral + self.derivative
+
+    def prime(self, output: float, error: float, error_rate: float, *, kp: float, ki: float, kd: float, dt: float,
+              integral_limit: float) -> None:
+        """Choose the state so that the *next* :meth:`update` with these errors returns ``output``."""
+        self.engage(output - ki * error * dt, error, error_rate, kp=kp, kd=kd, integral_limit=integral_limit)
+        self.output = output
 
 
 class PIDController(Controller):
