@@ -175,11 +175,14 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
 
 
 def screenshot(page: object, name: str, *, docs: bool = False, full_page: bool = False) -> Path:
-    """Save a screenshot to test-artifacts/ (and docs/img/ for the README)."""
+    """Save a screenshot to test-artifacts/; with ACROV_UPDATE_DOC_IMAGES=1 also to docs/img/ for the README.
+
+    Opt-in, so that a test run never leaves the committed README images modified.
+    """
     ARTIFACTS.mkdir(exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
     page.screenshot(path=str(path), full_page=full_page)  # type: ignore[attr-defined]
-    if docs:
+    if docs and os.environ.get("ACROV_UPDATE_DOC_IMAGES") == "1":
         DOCS_IMG.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, DOCS_IMG / f"{name}.png")
     return path
