@@ -26,7 +26,8 @@ Three variants, selectable by name:
        never in the direction that would deepen a saturation.
     3. *Anti-windup*: the integrator is frozen while the error is outside ``error_band``
        or the output was clipped or the axis saturated (conditional integration), and
-       bleeds back towards what was applied (back-calculation, time constant ``tracking_s``).
+       while clipped it may only shrink towards zero (back-calculation with time constant
+       ``tracking_s``, limited by :func:`bleed_integral`).
 
     Inside the band and away from saturation it is exactly ``l1_ext_pid``, so nominal
     tracking is the same.
@@ -55,6 +56,7 @@ __all__ = [
     "L1ExtNPController",
     "L1ExtSatController",
     "vertical_heave_room",
+    "bleed_integral",
 ]
 
 Gain = Annotated[float, Field(ge=0, le=1e5, allow_inf_nan=False)]
@@ -107,6 +109,28 @@ class PIDAugmentation(PIDAxis):
                   integral_limit: float) -> None:
         """Set the state so that the next :meth:`update` with (e, e_dot) returns 0 (bumpless)."""
         self.prime(0.0, -e, -e_dot, kp=kp, ki=ki, kd=kd, dt=dt, integral_limit=integral_limit)
+
+
+def bleed_integral(integral: float, excess: float, fraction: float) -> float:
+    """Back-calculation that may only shrink the integral term (AC_PID's rule).
+
+    Parameters
+    ----------
+    integral : float
+        The integral term [N or N m].
+    excess : float
+        Unclipped minus applied augmentation [N or N m].
+    fraction : float
+        Share of the excess removed this period, dt / tracking time, in [0, 1].
+
+    Only when the integral pushes the same way as the excess does it move, towards zero and
+    never past it. Steering it to cancel the whole excess would also wind it up against
+    clips caused by the P and D terms or by a saturation the L1 loop makes, and the integral
+    would then hold the vehicle off the reference long after the cause has gone.
+    """
+    if excess * integral <= 0.0:
+        return integral
+    return integral - math.copysign(min(abs(excess) * fraction, abs(integral)), integral)
 
 
 def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:
@@ -302,11 +326,7 @@ class L1ExtSatController(L1ExtPIDController):
             integrate = inside and not self._clipped[i] and not self.axis_limited[i]
             raw = a.update(float(e_p[i]), float(e_dot[i]), dt=dt, filter_s=tf, integrate=integrate, **kw)
             out[i] = min(hi[i], max(lo[i], raw))
-            if out[i] != raw:
-                # Back-calculation: bleed the integral towards the achievable command.
-                a.integral += (raw - out[i]) * min(1.0, dt / g.tracking_s)
-                lim = kw["integral_limit"]
-                a.integral = max(-lim, min(lim, a.integral))
+            a.integral = bleed_integral(a.integral, raw - out[i], min(1.0, dt / g.tracking_s))
         self._unclipped = np.array([self.aug[0].output, self.aug[1].output])
         self._clipped = (bool(out[0] != self._unclipped[0]), bool(out[1] != self._unclipped[1]))
         return out

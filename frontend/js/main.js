@@ -71,6 +71,7 @@ class Console {
       scaleInput: $("#pilot-scale"),
       onCommand: (cmd, pad) => this.showPilot(cmd, pad),
       onRefused: (err) => this.failed(`Manual input refused: ${err.message}`, err),
+      onEstop: () => this.modes.estop(),
     });
     this.setupPilotPanel();
     this.setupReadOnly();

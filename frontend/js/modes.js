@@ -35,6 +35,11 @@ export class ModePanel {
     this.buttons.hold.onclick = () => this.hold();
     this.buttons.surface.onclick = () => this.act("surface", () => api.surface());
     estopButton.onclick = () => this.estop();
+    // Escape is E-STOP from anywhere on the page, even while typing in a field: stopping must
+    // never depend on where the focus is.
+    addEventListener("keydown", (e) => {
+      if (e.code === "Escape" && !e.repeat) this.estop();
+    });
     this.$("#setpoint-form").onsubmit = (e) => {
       e.preventDefault();
       this.setpoint();

@@ -33,7 +33,9 @@ function isTyping(target) {
 }
 
 // Standard-mapping gamepad: left stick = yaw (x) and heave (y, up = ascend), right stick = sway (x)
-// and surge (y, up = forward), triggers = pitch (right trigger nose-up, left nose-down).
+// and surge (y, up = forward), triggers = pitch (right trigger nose-up, left nose-down),
+// Back / Select (button 8) = E-STOP.
+export const ESTOP_BUTTON = 8;
 export function gamepadAxes(pad) {
   const a = pad.axes ?? [];
   const b = pad.buttons ?? [];
@@ -48,10 +50,12 @@ export function gamepadAxes(pad) {
 }
 
 export class Pilot {
-  constructor(api, { onCommand, onRefused, scaleInput }) {
+  constructor(api, { onCommand, onRefused, onEstop, scaleInput }) {
     this.api = api;
     this.onCommand = onCommand;
     this.onRefused = onRefused;
+    this.onEstop = onEstop;
+    this.estopHeld = false;
     this.scaleInput = scaleInput; // a range input: keyboard deflection 10-100 %
     this.keys = new Set();
     this.enabled = false;
@@ -105,6 +109,10 @@ export class Pilot {
     const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
     const pad = pads.find((p) => p.connected && p.mapping === "standard") ?? pads.find((p) => p.connected);
     this.gamepadName = pad ? pad.id : null;
+    // E-STOP on the press, not while held: a held button must not fight the re-arm.
+    const estop = Boolean(pad?.buttons?.[ESTOP_BUTTON]?.pressed);
+    if (estop && !this.estopHeld) this.onEstop?.();
+    this.estopHeld = estop;
     return pad ? gamepadAxes(pad) : neutral();
   }
 

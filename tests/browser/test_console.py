@@ -162,6 +162,18 @@ def test_estop_latches_and_rearms(page, fresh: ServerProcess) -> None:
     assert mode_active(fresh) == "manual"
 
 
+def test_escape_is_estop_even_while_typing(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    page.get_by_test_id("mode-auto-depth").click()
+    wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.includes('auto')")
+    field = page.get_by_test_id("setpoint-depth")
+    field.click()
+    field.fill("3")
+    page.keyboard.press("Escape")
+    wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.includes('E-STOP')")
+    assert mode_active(fresh) == "estop"
+
+
 def test_keyboard_piloting_with_deadman(page, fresh: ServerProcess) -> None:
     open_console(page, fresh)
     start = value(page, "depth-value")
@@ -207,6 +219,20 @@ def test_gamepad_piloting(browser, fresh: ServerProcess) -> None:
         while time.monotonic() < deadline and abs(latest_frame(fresh)["thrust_n"][4]) > 1e-6:
             time.sleep(0.1)
         assert abs(latest_frame(fresh)["thrust_n"][4]) < 1e-6
+    finally:
+        context.close()
+
+
+def test_gamepad_back_button_is_estop(browser, fresh: ServerProcess) -> None:
+    context = browser.new_context(viewport={"width": 1600, "height": 1000})
+    try:
+        pg = context.new_page()
+        pg.add_init_script(FAKE_GAMEPAD)
+        open_console(pg, fresh)
+        pg.locator("#gamepad-status").filter(has_text="test pad").wait_for(timeout=5000)
+        pg.evaluate("() => { window.__pad.buttons[8].pressed = true; window.__pad.buttons[8].value = 1; }")
+        wait_until(pg, "() => document.querySelector('[data-testid=mode]').textContent.includes('E-STOP')")
+        assert mode_active(fresh) == "estop"
     finally:
         context.close()
 

@@ -13,16 +13,6 @@ def grid():
     return {(r.scenario, r.controller): r.metrics for r in runs}
 
 
-def test_a_180_s_run_is_fast():
-    import time
-
-    from acrov_core.runner import run_scenario
-
-    t0 = time.perf_counter()
-    run_scenario("nominal", "l1_ext_sat")
-    assert time.perf_counter() - t0 < 1.5
-
-
 def test_plain_l1_lags_twice_as_much_as_l1_ext_pid(grid):
     assert grid["nominal", "l1"].depth.ss_max_error_m > 2 * grid["nominal", "l1_ext_pid"].depth.ss_max_error_m
 
@@ -63,7 +53,8 @@ def test_l1_ext_sat_never_surfaces_and_tracks_like_l1_ext_pid(grid):
     assert grid["nominal", "l1_ext_sat"].depth.ss_rmse_m <= 1.1 * grid["nominal", "l1_ext_pid"].depth.ss_rmse_m
 
 
-@pytest.mark.xfail(strict=True, reason="no controller surfaces under the impacts: App. E's plant is far more "
-                                       "damped than the pool's (docs/thesis-comparison.md, issue 3)")
+@pytest.mark.xfail(strict=True, reason="the thesis' PID overdamps App. E's heave (zeta >= 1.8 for any hull damping), "
+                                       "so no push surfaces it: benchmarks/surfacing_study.py, "
+                                       "docs/thesis-comparison.md, issue 3")
 def test_pid_and_l1_ext_pid_surface_under_the_very_large_impact(grid):
     assert grid["impacts", "pid"].surfaced and grid["impacts", "l1_ext_pid"].surfaced

@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hypothesis import given
+from hypothesis import strategies as st
+
 from acrov_core.controllers.l1_extended import (
-    L1ExtPIDController, L1ExtSatController, PIDAugmentation, nonlinear_p, np_delta, vertical_heave_room,
+    L1ExtPIDController, L1ExtSatController, PIDAugmentation, bleed_integral, nonlinear_p, np_delta,
+    vertical_heave_room,
 )
 from acrov_core.signals import Reference, SensorSample
 
@@ -74,3 +78,33 @@ def test_sat_equals_pid_inside_the_band():
         a.feedback(wa, (False, False))
         b.feedback(wb, (False, False))
         assert wb.tau_z_n == pytest.approx(wa.tau_z_n)
+
+
+@pytest.mark.parametrize(("integral", "excess", "fraction", "expected"), [
+    (-5.0, -3.25, 0.05, -5.0 + 0.1625),   # pushing beyond the clip the same way: shrinks
+    (0.4, -1.12, 0.05, 0.4),             # a clip against P or D: the integral is left alone
+    (0.1, 4.0, 0.5, 0.0),                # shrinks to zero, never past it
+    (0.0, 2.0, 1.0, 0.0),
+])
+def test_bleed_integral_by_hand(integral, excess, fraction, expected):
+    assert bleed_integral(integral, excess, fraction) == pytest.approx(expected)
+
+
+finite = st.floats(-50, 50, allow_nan=False)
+
+
+@given(finite, finite, st.floats(0, 1))
+def test_bleed_integral_only_ever_shrinks(integral, excess, fraction):
+    out = bleed_integral(integral, excess, fraction)
+    assert abs(out) <= abs(integral)
+    assert out * integral >= 0.0
+
+
+def test_sat_integral_does_not_wind_against_a_saturated_push():
+    """Held 30 cm deep with the thrusters saturated upwards: nothing may build up for later."""
+    ctrl = L1ExtSatController()
+    ref = Reference.hold(0.5, 0.0)
+    for _ in range(100):
+        w = ctrl.step(sample(0.8), ref)
+        ctrl.feedback(w, (True, False))
+    assert abs(ctrl.internal_state()["aug_depth_integral_n"]) < 0.05
