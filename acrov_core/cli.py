@@ -71,8 +71,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenarios import load_scenario, scenario_names
 
-    for name in scenario_names():
-        print(f"{name:12s} {load_scenario(name).description}")
+    names = scenario_names()
+    width = max((len(n) for n in names), default=0)
+    for name in names:
+        print(f"{name:{width}s}  {load_scenario(name).description}")
     return 0
 
 

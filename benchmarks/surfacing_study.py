@@ -10,7 +10,8 @@ the last push [m] (the reference is 0.5 m; below 0 means the vehicle surfaced).
 Part 1 is the linear argument: the damping ratio of the PID heave loop, m s^2 + (D + Kd) s + Kp,
 for the App. E plant and for much less damped ones. Part 2 replaces the 150 s impact of
 ``scenarios/impacts.toml`` by longer and stronger pushes. Part 3 changes the plant (heave and
-pitch damping, the righting moment W zG) under the shipped schedule.
+pitch damping, the righting moment W zG, thrusters and sensors like the pool's) under the
+shipped schedule.
 """
 
 from __future__ import annotations
@@ -27,12 +28,16 @@ from acrov_core.vehicle import VehicleParams
 CONTROLLERS = ("pid", "l1_ext_pid", "l1", "l1_ext_sat")
 LAST_PUSH_S = 150.0
 PUSHES = ((8.0, 0.3), (20.0, 0.3), (8.0, 3.0), (4.0, 8.0), (3.0, 10.0))  # (force N, duration s)
-PLANTS = (  # (heave damping N s/m, pitch damping N m s/rad, righting moment N m)
-    (12.0, 0.17, 0.6),   # App. E
-    (2.0, 0.17, 0.6),
-    (0.5, 0.17, 0.6),    # near Table 8.1's Dz = 0.2 "from free diving trials"
-    (0.5, 0.03, 0.1),    # and a pitch as weakly damped and righted as the pool's
-)
+POOL_THRUSTERS = {"dead_zone_n": 0.3, "hysteresis_n": 0.3, "time_constant_s": 0.3}  # Fig. 7.4-like
+PLANTS = {  # label: (vehicle, thruster and sensor overrides)
+    "App. E": ({}, {}, {}),
+    "D33 2": ({"damping_heave_nspm": 2.0}, {}, {}),
+    "D33 0.5": ({"damping_heave_nspm": 0.5}, {}, {}),  # near Table 8.1's Dz = 0.2 "from free diving trials"
+    "D33 0.5, D55 0.03, WzG 0.1": (  # and a pitch as weakly damped and righted as the pool's
+        {"damping_heave_nspm": 0.5, "damping_pitch_nmsprad": 0.03, "righting_moment_nm": 0.1}, {}, {}),
+    "pool thrusters": ({}, POOL_THRUSTERS, {"latency_s": 0.2}),
+    "pool thrusters, D33 2": ({"damping_heave_nspm": 2.0}, POOL_THRUSTERS, {"latency_s": 0.2}),
+}
 
 
 def heave_damping_ratio(mass_kg: float, damping_nspm: float, kp: float, kd: float) -> float:
@@ -49,10 +54,12 @@ def shallowest_after_last_push(case: tuple) -> tuple:
         pushes.append(Impact(t_s=LAST_PUSH_S, force_n=force, duration_s=duration))
         scenario = scenario.model_copy(update={"impacts": pushes})
     else:
-        heave, pitch, righting = knob
-        vehicle = scenario.vehicle.with_changes(damping_heave_nspm=heave, damping_pitch_nmsprad=pitch,
-                                                righting_moment_nm=righting)
-        scenario = scenario.model_copy(update={"vehicle": vehicle})
+        vehicle, thrusters, sensors = PLANTS[knob]
+        scenario = scenario.model_copy(update={
+            "vehicle": scenario.vehicle.with_changes(**vehicle),
+            "thrusters": scenario.thrusters.model_copy(update=thrusters),
+            "sensors": scenario.sensors.model_copy(update=sensors),
+        })
     ts = run_scenario(scenario, controller).timeseries
     return kind, knob, controller, float(ts.depth_m[ts.t_s >= LAST_PUSH_S].min())
 
@@ -75,9 +82,9 @@ def print_linear_argument() -> None:
 
 def print_table(title: str, rows: dict, knobs: tuple, label) -> None:
     print(title)
-    print("   " + f"{'':22s}" + "".join(f"{c:>12s}" for c in CONTROLLERS))
+    print("   " + f"{'':28s}" + "".join(f"{c:>12s}" for c in CONTROLLERS))
     for knob in knobs:
-        print("   " + f"{label(knob):22s}" + "".join(f"{rows[knob, c]:12.2f}" for c in CONTROLLERS))
+        print("   " + f"{label(knob):28s}" + "".join(f"{rows[knob, c]:12.2f}" for c in CONTROLLERS))
 
 
 def main() -> None:
@@ -90,8 +97,9 @@ def main() -> None:
     plants = {(k, c): d for kind, k, c, d in results if kind == "plant"}
     print_table("2. shallowest depth after the 150 s push [m], App. E plant", pushes, PUSHES,
                 lambda p: f"{p[0]:g} N x {p[1]:g} s")
-    print_table("3. shallowest depth after 150 s [m], the shipped pushes, other plants", plants, PLANTS,
-                lambda p: f"D33 {p[0]:g}, D55 {p[1]:g}, WzG {p[2]:g}")
+    print_table("3. shallowest depth after 150 s [m], the shipped pushes, other plants", plants, tuple(PLANTS), str)
+    print("   (D33 heave damping N s/m, D55 pitch damping N m s/rad, WzG righting moment N m; pool thrusters:\n"
+          "    dead zone and backlash 0.3 N, lag 0.3 s, sensor latency 0.2 s. Controllers keep their defaults.)")
 
 
 if __name__ == "__main__":

@@ -29,8 +29,9 @@ Three variants, selectable by name:
        while clipped it may only shrink towards zero (back-calculation with time constant
        ``tracking_s``, limited by :func:`bleed_integral`).
 
-    Inside the band and away from saturation it is exactly ``l1_ext_pid``, so nominal
-    tracking is the same.
+    Inside the band and away from saturation it is exactly ``l1_ext_pid``'s law. Its depth
+    defaults are its own (:class:`L1ExtSatGains`): a conservative design model and a gentler
+    augmentation that keep the tracking when the hull is far less damped than App. E's.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ import numpy as np
 from pydantic import ConfigDict, Field
 
 from ..signals import Reference, SensorSample
-from .l1 import L1Controller, L1Gains
+from .l1 import L1Controller, L1Gains, NonNeg, Positive
 from .pid import PIDAxis
 
 __all__ = [
@@ -181,15 +182,30 @@ class L1ExtNPGains(L1Gains):
 
 
 class L1ExtSatGains(L1ExtPIDGains):
-    """l1_ext_pid's gains plus the bounds of the saturation-aware augmentation."""
+    """l1_ext_pid's gains plus the bounds of the saturation-aware augmentation.
+
+    The depth defaults differ from l1_ext_pid's: the design model assumes a sixth of App. E's
+    heave damping, u_m adds a real rate feedback and the augmentation is gentler. Tuned on the
+    nominal scenario like the others, but required to hold on ``light-damping`` as well: with
+    l1_ext_pid's depth gains the loop limit-cycles when the hull is less damped than App. E's
+    estimate (docs/thesis-comparison.md, "Robustness to the heave damping").
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
+    dz_nspm: NonNeg = Field(2.0, description="Dz in A [N s/m]: a sixth of App. E's 12, so a better damped "
+                                             "hull is the benign side of the uncertainty (Table 8.1: 0.2)")
+    depth_km_d: NonNeg = Field(4.0, description="u_m depth rate gain [N s/m]: the damping the design model lacks")
+    depth_km_p: NonNeg = Field(3.0, description="u_m depth position gain k_m [N/m]")
+    depth_k: Positive = Field(3.0, description="Filter gain k_z; C(s) bandwidth omega k [rad/s]")
+    aug_depth_kp: Gain = Field(6.0, description="Augmentation KP depth [N/m]")
+    aug_depth_ki: Gain = Field(0.5, description="Augmentation KI depth [N/(m s)]")
+    aug_depth_kd: Gain = Field(1.0, description="Augmentation KD depth [N s/m]")
     depth_authority_n: float = Field(1.0, gt=0, le=20, allow_inf_nan=False,
                                      description="Largest |u_p| on depth [N]")
     pitch_authority_nm: float = Field(0.05, gt=0, le=2, allow_inf_nan=False,
                                       description="Largest |u_p| on pitch [N m]")
-    depth_error_band_m: float = Field(0.05, gt=0, le=2, allow_inf_nan=False,
+    depth_error_band_m: float = Field(0.03, gt=0, le=2, allow_inf_nan=False,
                                       description="Depth error beyond which P saturates and I freezes [m]")
     pitch_error_band_rad: float = Field(0.07, gt=0, le=2, allow_inf_nan=False,
                                         description="Pitch error beyond which P saturates and I freezes [rad]")

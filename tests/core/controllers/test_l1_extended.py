@@ -71,7 +71,9 @@ def test_sat_augmentation_is_bounded_and_does_not_integrate_an_impact():
 
 
 def test_sat_equals_pid_inside_the_band():
-    a, b = L1ExtPIDController(), L1ExtSatController()
+    b = L1ExtSatController()
+    shared = L1ExtPIDController.Gains.model_fields
+    a = L1ExtPIDController({k: v for k, v in b.gains.model_dump().items() if k in shared})
     ref = Reference.hold(0.4, 0.0)
     for d in np.linspace(0.38, 0.41, 20):
         wa, wb = a.step(sample(d), ref), b.step(sample(d), ref)

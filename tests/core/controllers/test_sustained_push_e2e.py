@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import pytest
 
+from acrov_core.controllers.l1 import L1Gains
+from acrov_core.controllers.l1_extended import L1ExtSatGains
 from acrov_core.environment import Impact
 from acrov_core.runner import run_scenario
 from acrov_core.scenarios import load_scenario
@@ -23,7 +25,11 @@ def runs():
         "name": "sustained-push", "duration_s": 45.0,
         "impacts": [Impact(t_s=RELEASE_S - 8.0, force_n=4.0, duration_s=8.0)],
     })
-    return {name: run_scenario(scenario, name) for name in ("l1", "l1_ext_pid", "l1_ext_sat")}
+    runs = {name: run_scenario(scenario, name) for name in ("l1", "l1_ext_pid", "l1_ext_sat")}
+    # Plain L1 with l1_ext_sat's own L1 design: what l1_ext_sat would do without its augmentation.
+    sat_l1 = {k: v for k, v in L1ExtSatGains().model_dump().items() if k in L1Gains.model_fields}
+    runs["l1 (l1_ext_sat's design)"] = run_scenario(scenario, "l1", gains=sat_l1)
+    return runs
 
 
 def _rise_above_reference_m(run) -> float:
@@ -37,10 +43,14 @@ def test_the_push_reaches_the_bottom(runs):
     assert ts.depth_m.max() > 0.9
 
 
-def test_l1_ext_sat_does_not_overshoot_more_than_plain_l1(runs):
-    assert _rise_above_reference_m(runs["l1_ext_sat"]) <= _rise_above_reference_m(runs["l1"]) + 0.01
+def test_l1_ext_sat_stays_within_the_band_above_the_level(runs):
+    assert _rise_above_reference_m(runs["l1_ext_sat"]) < 0.02  # the 2 cm settling band
     # l1_ext_pid's integrator winds up on the bottom and throws the vehicle 10 cm above the level.
     assert _rise_above_reference_m(runs["l1_ext_pid"]) > 0.1
+
+
+def test_the_augmentation_adds_no_overshoot_to_its_l1_loop(runs):
+    assert _rise_above_reference_m(runs["l1_ext_sat"]) <= _rise_above_reference_m(runs["l1 (l1_ext_sat's design)"])
 
 
 def test_l1_ext_sat_comes_back_to_the_level(runs):
