@@ -18,7 +18,7 @@ class Severity(str, Enum):
 
 
 #: Alerts that say the vehicle flew badly (they disqualify gains from being "good").
-FLIGHT_ALERTS = frozenset({"saturation", "surfaced", "estop", "loop_error"})
+FLIGHT_ALERTS = frozenset({"saturation", "surfaced", "estop", "loop_error", "oscillation"})
 
 
 @dataclass(slots=True)

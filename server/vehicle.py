@@ -20,6 +20,7 @@ from pydantic import ValidationError
 from acrov_core.controllers.base import Controller
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.environment import BuoyancyChange, Impact
+from acrov_core.oscillation import OscillationDetector
 from acrov_core.signals import Reference, Wrench
 from acrov_core.simulation import Frame
 from acrov_core.trajectories import Trajectory, envelope
@@ -46,6 +47,8 @@ _SURFACED_BAND_M = 0.02  # the ascent is over when the top of the hull is this c
 _SATURATION_CLEAR_S = 1.0  # vehicle time without saturation before its alert clears
 _PITCH_INPUT_RATE_RADPS = 0.1  # full pitch input moves an auto-pitch setpoint this fast
 _SUBMERGED_M = 0.05  # deeper than this under auto depth, the vehicle counts as submerged
+_OSCILLATION_DEPTH_M = 0.015  # a limit cycle swings the depth error across +-1.5 cm...
+_OSCILLATION_PITCH_RAD = math.radians(1.5)  # ...or the pitch error across +-1.5 deg
 _OVERRUN_WINDOW_S = 10.0  # wall clock: overruns within it make a pattern worth an alert
 _OVERRUN_ALERT_COUNT = 3
 
@@ -119,6 +122,7 @@ class Vehicle:
         self.recorder: Recorder | None = None
         self._last_saturation_t_s = -math.inf
         self._submerged = False
+        self._oscillation = (OscillationDetector(_OSCILLATION_DEPTH_M), OscillationDetector(_OSCILLATION_PITCH_RAD))
         self._overrun_wall = -math.inf
         self._recent_overruns: deque[float] = deque()
         self.overruns = 0
@@ -281,6 +285,7 @@ class Vehicle:
         if any(axes_driven(self.mode)):
             self.backend.set_controller(self.mixer, reference=Reference.hold(*self._reference_now()))  # type: ignore[arg-type]
         self.bank.adopt(new, self.t_s)
+        self._forget_oscillation()
         self.record("controller", name=name, gains=new.gains.model_dump(mode="json"))
         return verdict
 
@@ -293,6 +298,7 @@ class Vehicle:
             raise GainRefused(verdict.errors, verdict.warnings)
         self.controller.set_gains(changes)
         self.bank.gains_changed(self.controller, self.t_s)
+        self._forget_oscillation()
         self.record("gains", controller=self.controller.name, changes=changes,
                     gains=self.controller.gains.model_dump(mode="json"), warnings=verdict.warnings)
         return verdict
@@ -346,6 +352,7 @@ class Vehicle:
         self.machine.mode = Mode(Active.trajectory, True, True) if item else Mode()
         for code in ("estop", "surfaced", "saturation"):
             self.alerts.clear(code)
+        self._forget_oscillation()
         self.surfaced, self.pilot, self._submerged = False, NEUTRAL, False
         self._last_saturation_t_s = -math.inf
         # A plan started on the fresh vehicle runs from t = 0 with no transition: the very
@@ -518,7 +525,33 @@ class Vehicle:
             # Once under, coming back through the surface in auto depth is a failure (Table 8.3's "surfaces").
             self._submerged = False
             self.alerts.raise_("surfaced", Severity.warning, "the vehicle broke the surface under auto depth", t_s=t)
+        self._watch_oscillation(frame, mode)
         self.bank.tick(self.controller, t, self.alerts.any_active(FLIGHT_ALERTS))
+
+    def _watch_oscillation(self, frame: Frame, mode: Mode) -> None:
+        """Raise ``oscillation`` while a driven axis limit-cycles around its reference."""
+        s, r = frame.sample, frame.reference
+        errors = (s.depth_m - r.depth_m, s.pitch_rad - r.pitch_rad)
+        for detector, driven, error in zip(self._oscillation, axes_driven(mode), errors):
+            if driven:
+                detector.update(frame.t_s, error)
+            else:
+                detector.reset()
+        depth, pitch = self._oscillation
+        if not (depth.oscillating or pitch.oscillating):
+            self.alerts.clear("oscillation")
+            return
+        # A fixed message per cause: a changing one would log an "updated" alert every period.
+        what = " and ".join(name for name, d in (("depth", depth), ("pitch", pitch)) if d.oscillating)
+        self.alerts.raise_("oscillation", Severity.warning,
+                           f"{what} keeps swinging across the target (3 cycles in 20 s) under "
+                           f"{self.controller.name}: its gains may not suit this vehicle; try pid or l1_ext_sat, "
+                           "or lower the gains", t_s=frame.t_s)
+
+    def _forget_oscillation(self) -> None:
+        for detector in self._oscillation:
+            detector.reset()
+        self.alerts.clear("oscillation")
 
     def _alert_changed(self, kind: str, alert: Alert) -> None:
         self.record("alert", event=kind, **alert.as_dict())
