@@ -16,7 +16,7 @@ Three variants, selectable by name:
 ``l1_ext_sat``
     Ours, for the thesis' future work (ch. 8.7-8.8: a "saturated PID" that neither drives
     the thrusters into saturation nor surfaces the vehicle under large impacts). The same PID
-    as ``l1_ext_pid`` for tracking, plus:
+    law as ``l1_ext_pid`` for tracking (with gains of its own), plus:
 
     1. *Bounded authority*: |u_p| <= ``authority`` per axis, and the proportional term sees
        the error saturated at ``error_band`` (beyond it, an impact, the L1 loop alone rejects

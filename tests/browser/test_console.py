@@ -203,38 +203,36 @@ FAKE_GAMEPAD = """
 """
 
 
-def test_gamepad_piloting(browser, fresh: ServerProcess) -> None:
-    # Headless Chromium has no gamepad: stand one in for the Gamepad API before the page loads.
+@pytest.fixture
+def pad_page(browser, fresh: ServerProcess):
+    """A console page with a stand-in gamepad (headless Chromium has none), installed before load."""
     context = browser.new_context(viewport={"width": 1600, "height": 1000})
     try:
         pg = context.new_page()
         pg.add_init_script(FAKE_GAMEPAD)
         open_console(pg, fresh)
         pg.locator("#gamepad-status").filter(has_text="test pad").wait_for(timeout=5000)
-        start = value(pg, "depth-value")
-        pg.evaluate("() => { window.__pad.axes[1] = 1.0; }")  # left stick down: dive
-        wait_until(pg, "(d0) => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > d0 + 5", start)
-        pg.evaluate("() => { window.__pad.axes[1] = 0.05; }")  # back inside the dead zone: neutral
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline and abs(latest_frame(fresh)["thrust_n"][4]) > 1e-6:
-            time.sleep(0.1)
-        assert abs(latest_frame(fresh)["thrust_n"][4]) < 1e-6
+        yield pg
     finally:
         context.close()
 
 
-def test_gamepad_back_button_is_estop(browser, fresh: ServerProcess) -> None:
-    context = browser.new_context(viewport={"width": 1600, "height": 1000})
-    try:
-        pg = context.new_page()
-        pg.add_init_script(FAKE_GAMEPAD)
-        open_console(pg, fresh)
-        pg.locator("#gamepad-status").filter(has_text="test pad").wait_for(timeout=5000)
-        pg.evaluate("() => { window.__pad.buttons[8].pressed = true; window.__pad.buttons[8].value = 1; }")
-        wait_until(pg, "() => document.querySelector('[data-testid=mode]').textContent.includes('E-STOP')")
-        assert mode_active(fresh) == "estop"
-    finally:
-        context.close()
+def test_gamepad_piloting(pad_page, fresh: ServerProcess) -> None:
+    start = value(pad_page, "depth-value")
+    pad_page.evaluate("() => { window.__pad.axes[1] = 1.0; }")  # left stick down: dive
+    wait_until(pad_page, "(d0) => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > d0 + 5",
+               start)
+    pad_page.evaluate("() => { window.__pad.axes[1] = 0.05; }")  # back inside the dead zone: neutral
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and abs(latest_frame(fresh)["thrust_n"][4]) > 1e-6:
+        time.sleep(0.1)
+    assert abs(latest_frame(fresh)["thrust_n"][4]) < 1e-6
+
+
+def test_gamepad_back_button_is_estop(pad_page, fresh: ServerProcess) -> None:
+    pad_page.evaluate("() => { window.__pad.buttons[8].pressed = true; window.__pad.buttons[8].value = 1; }")
+    wait_until(pad_page, "() => document.querySelector('[data-testid=mode]').textContent.includes('E-STOP')")
+    assert mode_active(fresh) == "estop"
 
 
 def test_scene_link_and_embed(page, fresh: ServerProcess) -> None:
