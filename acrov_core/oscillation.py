@@ -1,6 +1,6 @@
 """Limit-cycle detection on a tracking error: the sign that a controller's gains do not suit the vehicle.
 
-A loop tuned on one hull can oscillate on another (``benchmarks/damping_robustness.py``: the
+A loop tuned on one hull can oscillate on another (``benchmarks/robustness.py``: the
 thesis' extended L1 limit-cycles at +-4 cm when the heave damping is halved). Lag behind a
 ramp or one overshoot after an impact keep the error on one side or cross once; a limit cycle
 swings it from one side of a band to the other again and again. The detector counts those

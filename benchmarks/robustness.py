@@ -1,0 +1,75 @@
+"""How each controller's tracking holds when the real vehicle differs from the simulated AC-ROV.
+
+Every controller keeps its defaults, tuned on the nominal scenario. The thesis profile
+(``scenarios/nominal.toml``) is flown on perturbed plants and the steady-state depth RMSE [cm]
+is printed (``*``: never settled within 2 cm of the first level; ``S``: surfaced).
+
+1. Heave damping from App. E's 12 N s/m ("a rough estimate" from the maximal speed) down to
+   1 N s/m (Table 8.1 gives 0.2 N s/m "from free diving trials").
+2. Other plausible differences, one at a time: added mass (every inertia +50 %, same net
+   buoyancy), slower thrusters, older sensor packets, 0.4 N more floatability, and the pool-like
+   thruster characteristic of Fig. 7.4 (dead zone and backlash 0.3 N).
+
+    .venv/bin/python benchmarks/robustness.py           # about 20 s on 2 cores
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from acrov_core.compare import DEFAULT_CONTROLLERS
+from acrov_core.runner import run_scenario
+from acrov_core.scenarios import load_scenario
+
+HEAVE_DAMPING_NSPM = (12.0, 6.0, 4.0, 2.0, 1.0)
+#: label -> (vehicle, thruster, sensor) overrides
+PERTURBATIONS: dict[str, tuple[dict[str, Any], dict[str, Any], dict[str, Any]]] = {
+    "App. E": ({}, {}, {}),
+    "inertia +50 %": ({"mass_kg": 4.5}, {}, {}),
+    "thruster lag 0.2 s": ({}, {"time_constant_s": 0.2}, {}),
+    "latency 0.15 s": ({}, {}, {"latency_s": 0.15}),
+    "W-B -1.6 N": ({"floatability_n": -1.6}, {}, {}),
+    "dead zone 0.3 N": ({}, {"dead_zone_n": 0.3, "hysteresis_n": 0.3}, {}),
+}
+
+
+def run_case(case: tuple[str, str, Any]) -> tuple[str, str, Any, str]:
+    kind, controller, key = case
+    vehicle, thrusters, sensors = ({"damping_heave_nspm": key}, {}, {}) if kind == "damping" else PERTURBATIONS[key]
+    scenario = load_scenario("nominal")
+    scenario = scenario.model_copy(update={
+        "vehicle": scenario.vehicle.with_changes(**vehicle),
+        "thrusters": scenario.thrusters.model_copy(update=thrusters),
+        "sensors": scenario.sensors.model_copy(update=sensors),
+    })
+    metrics = run_scenario(scenario, controller).metrics
+    depth = metrics.depth
+    cell = "-" if depth.ss_rmse_m is None else f"{100.0 * depth.ss_rmse_m:.2f}"
+    cell += ("" if depth.settling_time_s is not None else "*") + ("S" if metrics.surfaced else "")
+    return kind, controller, key, cell
+
+
+def print_table(title: str, columns: list, cells: dict, label) -> None:
+    width = max(8, *(len(label(c)) + 2 for c in columns))
+    print(title)
+    print(f"{'':12s}" + "".join(f"{label(c):>{width}s}" for c in columns))
+    for controller in DEFAULT_CONTROLLERS:
+        print(f"{controller:12s}" + "".join(f"{cells[controller, c]:>{width}s}" for c in columns))
+
+
+def main() -> None:
+    cases = [("damping", c, d) for c in DEFAULT_CONTROLLERS for d in HEAVE_DAMPING_NSPM]
+    cases += [("other", c, p) for c in DEFAULT_CONTROLLERS for p in PERTURBATIONS]
+    with ProcessPoolExecutor(2) as pool:
+        results = list(pool.map(run_case, cases))
+    damping = {(c, k): cell for kind, c, k, cell in results if kind == "damping"}
+    other = {(c, k): cell for kind, c, k, cell in results if kind == "other"}
+    print_table("1. depth ss RMSE [cm], heave damping D33 [N s/m] across", list(HEAVE_DAMPING_NSPM), damping,
+                lambda d: f"{d:g}")
+    print_table("2. depth ss RMSE [cm], one difference at a time", list(PERTURBATIONS), other, str)
+    print("(* never settled within 2 cm of the first level; S surfaced)")
+
+
+if __name__ == "__main__":
+    main()
