@@ -295,7 +295,8 @@ def _check_l1(controller, gains, report: _Report) -> None:
     if np.any(poles.real >= 0.0):
         report.errors.append("L1 reference model A_m = A - B_m k_m is not Hurwitz (eq. 5.22): eigenvalues "
                              f"{', '.join(f'{p.real:.3g}' for p in sorted(poles, key=lambda p: p.real))}; "
-                             "km_p > 0 on each axis is needed")
+                             "each axis needs km_p > 0 and some damping, dz_nspm + depth_km_d > 0 "
+                             "(dtheta_nmsprad + pitch_km_d > 0 for pitch)")
         return
     problem = _l1_out_of_range(poles, gains, float(controller.context.period_s))
     if problem:

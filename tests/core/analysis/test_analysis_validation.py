@@ -65,6 +65,8 @@ CASES = [
                                      "(x19.6), worse than the default design (x9.18)"),
     ("l1", {"pitch_k": 1.0}, True, "||G||_L1 = 10.28 exceeds the bound 1.774 (x5.79); the default design exceeds it"),
     ("l1", {"depth_km_p": 0.0}, False, "A_m = A - B_m k_m is not Hurwitz"),
+    ("l1_ext_sat", {"dz_nspm": 0.0, "depth_km_d": 0.0}, False,
+     "eigenvalues -12.5, -2.06, 0, 0; each axis needs km_p > 0 and some damping, dz_nspm + depth_km_d > 0"),
     ("l1", {"omega": -1.0}, False, "omega: input should be greater than 0"),
     ("l1", {"depth_k": 1e3}, False, "filter C(s) = omega k / (s + omega k) has a pole at 1000 rad/s, beyond the "
                                     "Nyquist frequency pi/T = 31.4 rad/s"),
