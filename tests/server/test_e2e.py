@@ -152,18 +152,24 @@ def test_gains_that_held_become_the_revert_point(client: AcrovClient) -> None:
 def test_switch_controllers_at_depth_without_a_jump(client: AcrovClient) -> None:
     hold_at(client, 0.4)
     other = next((n for n in CONTROLLERS if n != "pid"), "pid")
-    before = [f for f, _ in zip(client.telemetry(rate=1000), range(5))]
+    # Subscribe first: the stream then holds the last period under the old controller and the
+    # first under the new one, whatever the wall-clock timing of the switch.
+    stream = client.telemetry(rate=1000)
+    next(stream)
     client.switch_controller(other)
-    after = []
-    for f in client.telemetry(rate=1000):
-        if f["controller"] == other:
-            after.append(f)
-        if len(after) >= 5:
+    frames: list[dict] = []
+    for f in stream:
+        frames.append(f)
+        if sum(x["controller"] == other for x in frames) >= 5:
             break
-    heave_before = before[-1]["applied"]["tau_z_n"]
-    assert abs(after[0]["applied"]["tau_z_n"] - heave_before) < 0.15
-    assert abs(after[0]["applied"]["tau_theta_nm"] - before[-1]["applied"]["tau_theta_nm"]) < 0.02
-    assert all(abs(f["state"]["depth_m"] - 0.4) < 0.03 for f in after)
+    i = next(k for k, f in enumerate(frames) if f["controller"] == other)
+    last_old, first_new = frames[i - 1], frames[i]
+    # Adjacent periods, unless the hub dropped a frame for a slow reader.
+    assert last_old["controller"] == "pid" and 1 <= first_new["seq"] - last_old["seq"] <= 3
+    assert abs(first_new["applied"]["tau_z_n"] - last_old["applied"]["tau_z_n"]) < 0.15
+    assert abs(first_new["applied"]["tau_theta_nm"] - last_old["applied"]["tau_theta_nm"]) < 0.02
+    assert all(abs(f["state"]["depth_m"] - 0.4) < 0.03 for f in frames[i:])
+    stream.close()
     client.switch_controller("pid")
 
 
