@@ -150,26 +150,35 @@ def test_gains_that_held_become_the_revert_point(client: AcrovClient) -> None:
 
 
 def test_switch_controllers_at_depth_without_a_jump(client: AcrovClient) -> None:
+    client.switch_controller("pid")  # the shared server keeps what earlier tests flew
     hold_at(client, 0.4)
     other = next((n for n in CONTROLLERS if n != "pid"), "pid")
-    # Subscribe first: the stream then holds the last period under the old controller and the
-    # first under the new one, whatever the wall-clock timing of the switch.
-    stream = client.telemetry(rate=1000)
-    next(stream)
-    client.switch_controller(other)
+    # A reader thread drains the stream while the switch happens, so it holds the last period
+    # under the old controller and the first under the new one, whatever the wall-clock timing.
     frames: list[dict] = []
-    for f in stream:
-        frames.append(f)
-        if sum(x["controller"] == other for x in frames) >= 5:
-            break
+    done = threading.Event()
+
+    def read() -> None:
+        for f in client.telemetry(rate=1000):
+            frames.append(f)
+            if sum(x["controller"] == other for x in frames) >= 5 or done.is_set():
+                return
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 10
+    while not frames and time.monotonic() < deadline:
+        time.sleep(0.01)
+    client.switch_controller(other)
+    reader.join(timeout=20)
+    done.set()
     i = next(k for k, f in enumerate(frames) if f["controller"] == other)
+    assert i >= 1
     last_old, first_new = frames[i - 1], frames[i]
-    # Adjacent periods, unless the hub dropped a frame for a slow reader.
-    assert last_old["controller"] == "pid" and 1 <= first_new["seq"] - last_old["seq"] <= 3
+    assert last_old["controller"] == "pid" and first_new["seq"] == last_old["seq"] + 1
     assert abs(first_new["applied"]["tau_z_n"] - last_old["applied"]["tau_z_n"]) < 0.15
     assert abs(first_new["applied"]["tau_theta_nm"] - last_old["applied"]["tau_theta_nm"]) < 0.02
     assert all(abs(f["state"]["depth_m"] - 0.4) < 0.03 for f in frames[i:])
-    stream.close()
     client.switch_controller("pid")
 
 
