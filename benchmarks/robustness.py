@@ -21,10 +21,11 @@ from typing import Any
 from acrov_core.compare import DEFAULT_CONTROLLERS
 from acrov_core.runner import run_scenario
 from acrov_core.scenarios import load_scenario
+from _plants import Plant, on_plant, print_grid
 
 HEAVE_DAMPING_NSPM = (12.0, 6.0, 4.0, 2.0, 1.0)
 #: label -> (vehicle, thruster, sensor) overrides
-PERTURBATIONS: dict[str, tuple[dict[str, Any], dict[str, Any], dict[str, Any]]] = {
+PERTURBATIONS: dict[str, Plant] = {
     "App. E": ({}, {}, {}),
     "inertia +50 %": ({"mass_kg": 4.5}, {}, {}),
     "thruster lag 0.2 s": ({}, {"time_constant_s": 0.2}, {}),
@@ -36,26 +37,12 @@ PERTURBATIONS: dict[str, tuple[dict[str, Any], dict[str, Any], dict[str, Any]]] 
 
 def run_case(case: tuple[str, str, Any]) -> tuple[str, str, Any, str]:
     kind, controller, key = case
-    vehicle, thrusters, sensors = ({"damping_heave_nspm": key}, {}, {}) if kind == "damping" else PERTURBATIONS[key]
-    scenario = load_scenario("nominal")
-    scenario = scenario.model_copy(update={
-        "vehicle": scenario.vehicle.with_changes(**vehicle),
-        "thrusters": scenario.thrusters.model_copy(update=thrusters),
-        "sensors": scenario.sensors.model_copy(update=sensors),
-    })
-    metrics = run_scenario(scenario, controller).metrics
+    plant = ({"damping_heave_nspm": key}, {}, {}) if kind == "damping" else PERTURBATIONS[key]
+    metrics = run_scenario(on_plant(load_scenario("nominal"), plant), controller).metrics
     depth = metrics.depth
     cell = "-" if depth.ss_rmse_m is None else f"{100.0 * depth.ss_rmse_m:.2f}"
     cell += ("" if depth.settling_time_s is not None else "*") + ("S" if metrics.surfaced else "")
     return kind, controller, key, cell
-
-
-def print_table(title: str, columns: list, cells: dict, label) -> None:
-    width = max(8, *(len(label(c)) + 2 for c in columns))
-    print(title)
-    print(f"{'':12s}" + "".join(f"{label(c):>{width}s}" for c in columns))
-    for controller in DEFAULT_CONTROLLERS:
-        print(f"{controller:12s}" + "".join(f"{cells[controller, c]:>{width}s}" for c in columns))
 
 
 def main() -> None:
@@ -65,9 +52,10 @@ def main() -> None:
         results = list(pool.map(run_case, cases))
     damping = {(c, k): cell for kind, c, k, cell in results if kind == "damping"}
     other = {(c, k): cell for kind, c, k, cell in results if kind == "other"}
-    print_table("1. depth ss RMSE [cm], heave damping D33 [N s/m] across", list(HEAVE_DAMPING_NSPM), damping,
-                lambda d: f"{d:g}")
-    print_table("2. depth ss RMSE [cm], one difference at a time", list(PERTURBATIONS), other, str)
+    print_grid("1. depth ss RMSE [cm], heave damping D33 [N s/m] across", DEFAULT_CONTROLLERS, HEAVE_DAMPING_NSPM,
+               lambda c, d: damping[c, d], column_label=lambda d: f"{d:g}")
+    print_grid("2. depth ss RMSE [cm], one difference at a time", DEFAULT_CONTROLLERS, list(PERTURBATIONS),
+               lambda c, p: other[c, p])
     print("(* never settled within 2 cm of the first level; S surfaced)")
 
 

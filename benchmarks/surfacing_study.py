@@ -24,12 +24,13 @@ from acrov_core.environment import Impact
 from acrov_core.runner import run_scenario
 from acrov_core.scenarios import load_scenario
 from acrov_core.vehicle import VehicleParams
+from _plants import Plant, on_plant, print_grid
 
 CONTROLLERS = ("pid", "l1_ext_pid", "l1", "l1_ext_sat")
 LAST_PUSH_S = 150.0
 PUSHES = ((8.0, 0.3), (20.0, 0.3), (8.0, 3.0), (4.0, 8.0), (3.0, 10.0))  # (force N, duration s)
 POOL_THRUSTERS = {"dead_zone_n": 0.3, "hysteresis_n": 0.3, "time_constant_s": 0.3}  # Fig. 7.4-like
-PLANTS = {  # label: (vehicle, thruster and sensor overrides)
+PLANTS: dict[str, Plant] = {  # label: (vehicle, thruster and sensor overrides)
     "App. E": ({}, {}, {}),
     "D33 2": ({"damping_heave_nspm": 2.0}, {}, {}),
     "D33 0.5": ({"damping_heave_nspm": 0.5}, {}, {}),  # near Table 8.1's Dz = 0.2 "from free diving trials"
@@ -54,12 +55,7 @@ def shallowest_after_last_push(case: tuple) -> tuple:
         pushes.append(Impact(t_s=LAST_PUSH_S, force_n=force, duration_s=duration))
         scenario = scenario.model_copy(update={"impacts": pushes})
     else:
-        vehicle, thrusters, sensors = PLANTS[knob]
-        scenario = scenario.model_copy(update={
-            "vehicle": scenario.vehicle.with_changes(**vehicle),
-            "thrusters": scenario.thrusters.model_copy(update=thrusters),
-            "sensors": scenario.sensors.model_copy(update=sensors),
-        })
+        scenario = on_plant(scenario, PLANTS[knob])
     ts = run_scenario(scenario, controller).timeseries
     return kind, knob, controller, float(ts.depth_m[ts.t_s >= LAST_PUSH_S].min())
 
@@ -80,24 +76,18 @@ def print_linear_argument() -> None:
           f"   an error integral of {drop / g.depth_ki:.1f} m s; a 15 cm push recovered in 5 s gives about 0.15 m x 5 s / 2 = 0.4 m s")
 
 
-def print_table(title: str, rows: dict, knobs: tuple, label) -> None:
-    print(title)
-    print("   " + f"{'':28s}" + "".join(f"{c:>12s}" for c in CONTROLLERS))
-    for knob in knobs:
-        print("   " + f"{label(knob):28s}" + "".join(f"{rows[knob, c]:12.2f}" for c in CONTROLLERS))
-
-
 def main() -> None:
     print_linear_argument()
     cases = [("push", p, c) for p in PUSHES for c in CONTROLLERS]
     cases += [("plant", p, c) for p in PLANTS for c in CONTROLLERS]
     with ProcessPoolExecutor(2) as pool:
         results = list(pool.map(shallowest_after_last_push, cases))
-    pushes = {(k, c): d for kind, k, c, d in results if kind == "push"}
-    plants = {(k, c): d for kind, k, c, d in results if kind == "plant"}
-    print_table("2. shallowest depth after the 150 s push [m], App. E plant", pushes, PUSHES,
-                lambda p: f"{p[0]:g} N x {p[1]:g} s")
-    print_table("3. shallowest depth after 150 s [m], the shipped pushes, other plants", plants, tuple(PLANTS), str)
+    depth = {(k, c): d for _, k, c, d in results}
+    push_label = {f"{f:g} N x {d:g} s": (f, d) for f, d in PUSHES}
+    print_grid("2. shallowest depth after the 150 s push [m], App. E plant", list(push_label), CONTROLLERS,
+               lambda row, c: f"{depth[push_label[row], c]:.2f}")
+    print_grid("3. shallowest depth after 150 s [m], the shipped pushes, other plants", list(PLANTS), CONTROLLERS,
+               lambda row, c: f"{depth[row, c]:.2f}")
     print("   (D33 heave damping N s/m, D55 pitch damping N m s/rad, WzG righting moment N m; pool thrusters:\n"
           "    dead zone and backlash 0.3 N, lag 0.3 s, sensor latency 0.2 s. Controllers keep their defaults.)")
 

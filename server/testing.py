@@ -6,6 +6,7 @@ and the scene, and joins the thread, so the port and the thread are released.
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 from types import TracebackType
@@ -16,7 +17,7 @@ from .app import create_app
 from .net import bind_socket
 from .settings import Settings
 
-__all__ = ["LiveServer"]
+__all__ = ["LiveServer", "port_is_free"]
 
 
 class LiveServer:
@@ -64,3 +65,13 @@ class LiveServer:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.stop()
+
+
+def port_is_free(port: int, host: str = "127.0.0.1") -> bool:
+    """Whether ``port`` can be bound on ``host`` now (tests check that a stopped server released it)."""
+    with socket.socket() as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True

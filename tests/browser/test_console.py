@@ -33,6 +33,11 @@ def mode_active(server: ServerProcess) -> str:
         return api.get("/api/mode").json()["active"]
 
 
+def active_gains(server: ServerProcess) -> dict:
+    with server.api() as api:
+        return next(c for c in api.get("/api/controllers").json()["controllers"] if c["active"])["current"]
+
+
 def latest_frame(server: ServerProcess) -> dict:
     with server.api() as api:
         return api.get("/api/state").json()
@@ -93,15 +98,13 @@ def test_gain_edit_validate_apply_revert(page, fresh: ServerProcess) -> None:
     wait_until(page, "() => ['ok', 'warning'].includes(document.querySelector('[data-testid=gain-verdict]').dataset.kind)")
     panel.get_by_test_id("gains-apply").click()
     wait_until(page, "() => document.querySelector('[data-testid=gain-verdict]').textContent.includes('Applied')")
-    with fresh.api() as api:
-        current = next(c for c in api.get("/api/controllers").json()["controllers"] if c["active"])["current"]
+    current = active_gains(fresh)
     assert current["depth_kp"] == pytest.approx(6.0)
     assert float(panel.get_by_test_id("gain-depth_kp").input_value()) == pytest.approx(6.0)
     screenshot(page, "console-gains")
     panel.get_by_test_id("gains-revert").click()
     wait_until(page, "() => document.querySelector('[data-testid=gain-verdict]').textContent.includes('Reverted')")
-    with fresh.api() as api:
-        current = next(c for c in api.get("/api/controllers").json()["controllers"] if c["active"])["current"]
+    current = active_gains(fresh)
     assert current["depth_kp"] == pytest.approx(4.89)
     assert float(panel.get_by_test_id("gain-depth_kp").input_value()) == pytest.approx(4.89)
 

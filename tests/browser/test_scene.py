@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import socket
 import threading
 import time
 
@@ -15,6 +14,7 @@ from acrov_core.kinematics import R
 from acrov_core.simulation import SimConfig
 from acrov_core.thrusters import ThrusterParams, allocation_matrix
 from acrov_server.scene import ARROW_M_PER_N, quaternion_wxyz, start_scene, thruster_layout
+from acrov_server.testing import port_is_free
 
 from .conftest import free_port
 
@@ -30,15 +30,6 @@ def frame(t: float, *, depth: float = 0.3, pitch: float = 0.05, thrust: list[flo
         "saturated": saturated or [False] * 5 + [True],
         "trajectory": {"id": "x", "elapsed_s": t, "duration_s": 60.0},
     }
-
-
-def port_is_free(port: int) -> bool:
-    with socket.socket() as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-        return True
 
 
 @pytest.mark.parametrize("angles", [(0.0, 0.0, 0.0), (0.1, 0.2, 0.3), (-0.5, 0.3, 2.0), (0.0, -1.2, -2.5)])

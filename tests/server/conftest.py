@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import socket
 import threading
 import time
 from pathlib import Path
@@ -67,15 +66,6 @@ def wait_for(client: AcrovClient, predicate: Callable[[dict[str, Any]], bool], *
         if time.monotonic() > deadline:
             break
     raise AssertionError(f"no frame satisfied the condition within {timeout_s} s")
-
-
-def port_is_free(port: int) -> bool:
-    with socket.socket() as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
 
 
 def live_threads() -> set[str]:

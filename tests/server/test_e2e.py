@@ -22,8 +22,9 @@ from acrov_client import AcrovClient, ApiError
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.runner import run_scenario
 from acrov_server.cli import main as cli_main
+from acrov_server.testing import port_is_free
 
-from .conftest import TOKEN, port_is_free, wait_for
+from .conftest import TOKEN, wait_for
 
 pytestmark = pytest.mark.e2e
 

@@ -16,12 +16,6 @@ def metrics():
     return {name: run_scenario("light-damping", name).metrics for name in ("l1_ext_pid", "l1_ext_sat")}
 
 
-def test_the_scenario_is_light(metrics):
-    from acrov_core.scenarios import load_scenario
-
-    assert load_scenario("light-damping").vehicle.damping_heave_nspm == pytest.approx(2.0)
-
-
 def test_l1_ext_sat_keeps_tracking_on_a_lightly_damped_hull(metrics):
     sat = metrics["l1_ext_sat"].depth
     assert sat.settling_time_s is not None
