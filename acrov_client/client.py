@@ -33,6 +33,7 @@ from acrov_server.schemas import (
     SetpointOut,
     SimEventOut,
     SimResetOut,
+    TelemetryFrame,
     TrajectoryCreated,
     TrajectoryDetail,
     TrajectoryStarted,
@@ -46,12 +47,13 @@ Active = Literal["manual", "auto", "trajectory", "surface", "estop"]
 
 
 class ApiError(Exception):
-    """A non-2xx answer: ``status`` and the server's ``detail`` (for 422, a list of {loc, msg, type})."""
+    """A non-2xx answer: ``status``, the server's ``detail`` (for 422, a list of {loc, msg, type}) and its ``code``."""
 
     def __init__(self, status: int, detail: Any, body: Mapping[str, Any] | None = None) -> None:
         self.status = status
         self.detail = detail
         self.body = dict(body or {})
+        self.code: str | None = self.body.get("code")
         super().__init__(f"HTTP {status}: {self.messages()}")
 
     def messages(self) -> str:
@@ -144,7 +146,14 @@ class AcrovClient:
         return self._send(ModeOut, "POST", "/api/estop")
 
     def rearm(self) -> ModeOut:
+        """Leave a latched e-stop: manual, armed, the stick's input discarded."""
         return self.set_mode(active="manual")
+
+    def arm(self) -> ModeOut:
+        return self._send(ModeOut, "POST", "/api/arm")
+
+    def disarm(self) -> ModeOut:
+        return self._send(ModeOut, "POST", "/api/disarm")
 
     def surface(self) -> ModeOut:
         return self._send(ModeOut, "POST", "/api/surface")
@@ -215,6 +224,7 @@ class AcrovClient:
 
     # --- lease --------------------------------------------------------------------------
     def acquire_lease(self, client: str, *, force: bool = False) -> LeaseOut:
+        """Take the lease (or resume the one this client holds: its id goes in X-Lease)."""
         lease = self._send(LeaseOut, "POST", "/api/lease", {"client": client, "force": force})
         self.lease_id = lease.lease_id
         return lease
@@ -242,15 +252,26 @@ class AcrovClient:
         return self.request("GET", f"/api/runs/{run_id}/telemetry.csv").text
 
     # --- telemetry ----------------------------------------------------------------------
+    def frame(self) -> TelemetryFrame:
+        """The latest telemetry frame, typed."""
+        return TelemetryFrame.model_validate(self.state())
+
+    def frames(self, *, rate: float | None = None, timeout_s: float = 10.0) -> Iterator[TelemetryFrame]:
+        """Frames from /ws/telemetry, typed (the server's own model)."""
+        for data in self.telemetry(rate=rate, timeout_s=timeout_s):
+            yield TelemetryFrame.model_validate(data)
+
     def telemetry(self, *, rate: float | None = None, timeout_s: float = 10.0) -> Iterator[dict[str, Any]]:
-        """Frames from /ws/telemetry as dicts, until the caller stops iterating or the server closes."""
+        """Frames from /ws/telemetry as dicts, until the caller stops iterating or the server closes.
+
+        The token goes in the ``Authorization`` header (never in the URL).
+        """
         url = self.base_url.replace("http", "ws", 1) + "/ws/telemetry"
-        params = [f"rate={rate:g}"] if rate is not None else []
-        if self.token:
-            params.append(f"token={self.token}")
-        if params:
-            url += "?" + "&".join(params)
-        with connect(url, open_timeout=timeout_s, close_timeout=2.0, max_size=2**22) as ws:
+        if rate is not None:
+            url += f"?rate={rate:g}"
+        headers = {"Authorization": f"Bearer {self.token}"} if self.token else None
+        with connect(url, open_timeout=timeout_s, close_timeout=2.0, max_size=2**22, additional_headers=headers,
+                     proxy=None) as ws:
             while True:
                 try:
                     message = ws.recv(timeout=timeout_s)

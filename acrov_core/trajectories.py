@@ -75,6 +75,7 @@ __all__ = [
     "Interpolation",
     "TrajectoryPoint",
     "Trajectory",
+    "PlanReference",
     "TrajectoryError",
     "ReferenceArrays",
     "describe_validation_error",
@@ -338,6 +339,40 @@ class _PchipAxis:
         return list(self.t)
 
 
+class PlanReference:
+    """A plan's references from its point arrays alone: value, rate and acceleration per axis.
+
+    What :class:`Trajectory` evaluates, built without point objects, so that a server can keep
+    plans as arrays (t_s [s], depth_m [m], pitch_rad [rad]) and build this only for the one
+    it flies. Building it is O(n) (about 0.1 s for 100 000 points): do it off any control loop.
+    """
+
+    __slots__ = ("depth", "pitch", "duration_s")
+
+    def __init__(self, t_s: np.ndarray, depth_m: np.ndarray, pitch_rad: np.ndarray,
+                 interpolation: "Interpolation") -> None:
+        kind: type[_SmoothstepAxis] | type[_PchipAxis] = (
+            _SmoothstepAxis if interpolation is Interpolation.smoothstep else _PchipAxis)
+        self.depth: _AxisInterpolator = kind(t_s, depth_m)
+        self.pitch: _AxisInterpolator = kind(t_s, pitch_rad)
+        self.duration_s = float(t_s[-1])
+
+    def reference(self, t_s: float) -> Reference:
+        """The reference at ``t_s`` [s] with rates and accelerations (fast scalar path)."""
+        z, zd, zdd = self.depth.at(t_s)
+        th, thd, thdd = self.pitch.at(t_s)
+        return Reference(depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
+                         depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
+
+    def sample(self, t_s: np.ndarray | list[float] | float) -> ReferenceArrays:
+        """The references at every time of ``t_s`` [s] (vectorised)."""
+        x = np.asarray(t_s, dtype=float)
+        z, zd, zdd = self.depth.sample(x)
+        th, thd, thdd = self.pitch.sample(x)
+        return ReferenceArrays(t_s=x, depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
+                               depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
+
+
 # --- the schema -------------------------------------------------------------------------
 
 class Trajectory(BaseModel):
@@ -360,7 +395,7 @@ class Trajectory(BaseModel):
     interpolation: Interpolation = Field(Interpolation.smoothstep,
                                          description="'smoothstep' (default) or 'pchip' for dense point sets")
 
-    _axes: tuple[_AxisInterpolator, _AxisInterpolator] | None = PrivateAttr(default=None)
+    _plan: PlanReference | None = PrivateAttr(default=None)
 
     @field_validator("name")
     @classmethod
@@ -451,35 +486,24 @@ class Trajectory(BaseModel):
         a = np.array([(p.t_s, p.depth_m, p.pitch_rad) for p in self.points], dtype=float).reshape(-1, 3)
         return a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy()
 
-    def _interpolators(self) -> tuple[_AxisInterpolator, _AxisInterpolator]:
-        if self._axes is None:
-            t, depth, pitch = self.arrays()
-            kind: type[_SmoothstepAxis] | type[_PchipAxis] = (
-                _SmoothstepAxis if self.interpolation is Interpolation.smoothstep else _PchipAxis)
-            self._axes = (kind(t, depth), kind(t, pitch))
-        return self._axes
+    def plan_reference(self) -> PlanReference:
+        """The interpolation of the points (built once, on first use)."""
+        if self._plan is None:
+            self._plan = PlanReference(*self.arrays(), self.interpolation)
+        return self._plan
 
     def breakpoints_s(self, axis: Literal["depth", "pitch"]) -> list[float]:
         """Times [s] the axis passes exactly through a point with zero rate (smoothstep) or all points (pchip)."""
-        depth, pitch = self._interpolators()
-        return (depth if axis == "depth" else pitch).breakpoints_t()
+        plan = self.plan_reference()
+        return (plan.depth if axis == "depth" else plan.pitch).breakpoints_t()
 
     def reference(self, t_s: float) -> Reference:
         """The reference at ``t_s`` [s] with rates and accelerations (fast scalar path)."""
-        depth, pitch = self._interpolators()
-        z, zd, zdd = depth.at(t_s)
-        th, thd, thdd = pitch.at(t_s)
-        return Reference(depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
-                         depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
+        return self.plan_reference().reference(t_s)
 
     def sample(self, t_s: np.ndarray | list[float] | float) -> ReferenceArrays:
         """The references at every time of ``t_s`` [s] (vectorised)."""
-        x = np.asarray(t_s, dtype=float)
-        depth, pitch = self._interpolators()
-        z, zd, zdd = depth.sample(x)
-        th, thd, thdd = pitch.sample(x)
-        return ReferenceArrays(t_s=x, depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
-                               depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
+        return self.plan_reference().sample(t_s)
 
 
 def _parse_csv(text: str, *, source: str | None) -> tuple[list[tuple[float, float, float]], list[int]]:

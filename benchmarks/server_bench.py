@@ -30,7 +30,7 @@ from typing import Any
 import httpx
 import websockets
 
-TOKEN = "bench-token"
+TOKEN = "server-bench-token-0123"
 
 
 def _percentile(values: list[float], q: float) -> float:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import secrets
 import sys
 import tempfile
 from pathlib import Path
@@ -39,11 +40,12 @@ def server(args: argparse.Namespace) -> Iterator[tuple[str, str]]:
 
     logging.getLogger("acrov.server").setLevel(logging.ERROR)
 
+    token = secrets.token_urlsafe(18)
     with tempfile.TemporaryDirectory() as tmp:
-        settings = Settings(port=0, viser_port=0, time_scale=args.time_scale, runs_dir=Path(tmp), token="example",
+        settings = Settings(port=0, viser_port=0, time_scale=args.time_scale, runs_dir=Path(tmp), token=token,
                             scenario=args.scenario)
         with LiveServer(settings) as live:
-            yield live.url, "example"
+            yield live.url, token
 
 
 def print_metrics(metrics: dict[str, Any] | None, error: str | None) -> None:

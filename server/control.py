@@ -1,26 +1,25 @@
-"""Controllers on the server: the per-axis mixer, gain edits and their validation, good gains, profiles."""
+"""Controllers on the server: the per-axis mixer, the gains per controller, good gains, profiles.
+
+Gain edits are validated in a worker process (:func:`acrov_server.work.check_gains`), never on
+the control loop.
+"""
 
 from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 from pydantic import BaseModel, ValidationError
 
-from acrov_core.analysis.validation import validate_gain_change as stability_check
 from acrov_core.controllers.base import Controller, ControllerContext
 from acrov_core.controllers.registry import CONTROLLERS, make_controller
 from acrov_core.signals import Reference, SensorSample, Wrench
 
-__all__ = ["AxisMixer", "Verdict", "validate_gain_change", "ControllerBank", "describe_errors"]
+__all__ = ["AxisMixer", "ControllerBank", "describe_errors", "schema_of"]
 
 log = logging.getLogger("acrov.server")
-
-_VALIDATOR = "acrov_core.analysis.validation"
-
 
 class AxisMixer:
     """Wraps the active controller so one axis can stay manual while the other is auto.
@@ -60,17 +59,6 @@ class AxisMixer:
         return self.inner.internal_state()
 
 
-@dataclass
-class Verdict:
-    """A gain change's check: refused when ``ok`` is False; ``gains`` is what would be applied."""
-
-    ok: bool
-    errors: list[str] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
-    gains: dict[str, Any] = field(default_factory=dict)
-    validator: str = "ranges"
-
-
 def describe_errors(exc: ValidationError, prefix: str = "") -> list[str]:
     """'field: rule' per problem (the input is never echoed: it may be NaN)."""
     out = []
@@ -78,21 +66,6 @@ def describe_errors(exc: ValidationError, prefix: str = "") -> list[str]:
         loc = ".".join(str(x) for x in err.get("loc", ())) or "(root)"
         out.append(f"{prefix}{loc}: {str(err.get('msg', 'invalid')).removeprefix('Value error, ')}")
     return out
-
-
-def validate_gain_change(controller: Controller, changes: Mapping[str, Any]) -> Verdict:
-    """Range checks (the gains' pydantic model), then the core's stability validator."""
-    try:
-        proposed = controller.proposed_gains(dict(changes))
-    except ValidationError as exc:
-        return Verdict(ok=False, errors=describe_errors(exc, "gains."))
-    gains = proposed.model_dump(mode="json")
-    try:
-        verdict = stability_check(controller, dict(changes))
-    except ValidationError as exc:
-        return Verdict(ok=False, errors=describe_errors(exc, "gains."), validator=_VALIDATOR)
-    return Verdict(ok=bool(verdict.ok), errors=list(verdict.errors), warnings=list(verdict.warnings), gains=gains,
-                   validator=_VALIDATOR)
 
 
 class ControllerBank:
@@ -142,12 +115,13 @@ class ControllerBank:
         return self.good.get(name)
 
     # --- profile ---------------------------------------------------------------------
-    def save_profile(self, active: str) -> Path:
+    def save_profile(self, active: str, gains: Mapping[str, Mapping[str, Any]]) -> Path:
+        """Write ``gains`` (per controller) with ``active`` as the profile loaded at the next start."""
         if self.profile_path is None:
             raise OSError("no profile folder configured")
         self.profile_path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.profile_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"controller": active, "gains": self.gains}, indent=2, allow_nan=False) + "\n")
+        tmp.write_text(json.dumps({"controller": active, "gains": dict(gains)}, indent=2, allow_nan=False) + "\n")
         tmp.replace(self.profile_path)  # atomic: a crash never leaves half a profile
         return self.profile_path
 

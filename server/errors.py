@@ -1,18 +1,22 @@
-"""User mistakes as HTTP answers: 422 naming the field and the rule, 409 for the wrong state; never a 500.
+"""User mistakes as HTTP answers with a stable ``code``: never a 500, never a traceback.
 
-FastAPI's default validation handler echoes the input, which fails to serialise when it is
-NaN; ours never echoes it.
+Every error body is ``{"detail": ..., "code": "..."}``: ``detail`` is the message (for 422 a
+list of ``{loc, msg, type}``, each message naming the field and the rule), ``code`` one of
+:data:`CODES`, stable across releases so that clients can act on it. FastAPI's default
+validation handler echoes the input, which fails to serialise when it is NaN; ours never
+echoes it.
 """
 
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Any, Mapping
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import ValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from acrov_core.errors import UserError
 
@@ -20,25 +24,66 @@ from .auth import LeaseConflict
 from .backends import NotSupported
 from .modes import ModeConflict, ModeRequestError
 
-__all__ = ["InputError", "Conflict", "NotFound", "GainRefused", "install_handlers", "problem"]
+__all__ = ["ApiError", "InputError", "Conflict", "NotFound", "Busy", "GainRefused", "install_handlers", "problem",
+           "error_body", "CODES"]
 
 log = logging.getLogger("acrov.server")
 
+#: Every ``code`` an error body may carry, with its HTTP status.
+CODES: dict[str, int] = {
+    "invalid_input": 422, "gains_refused": 422, "infeasible": 422,
+    "unauthorized": 401, "host_not_allowed": 400, "not_found": 404, "method_not_allowed": 405,
+    "request_timeout": 408, "body_too_large": 413, "busy": 503,
+    "conflict": 409, "estop_latched": 409, "not_armed": 409, "input_not_neutral": 409, "trajectory_running": 409,
+    "surfacing": 409, "no_trajectory": 409, "lease_required": 409, "lease_mismatch": 409, "lease_held": 409,
+    "no_lease": 409, "gains_changed": 409, "no_good_gains": 409, "not_supported": 409,
+}
 
-class InputError(ValueError):
-    """HTTP 422 about one field."""
 
-    def __init__(self, loc: tuple[str | int, ...], message: str) -> None:
+def error_body(code: str, detail: Any, **extra: Any) -> dict[str, Any]:
+    return {"detail": detail, "code": code, **extra}
+
+
+class ApiError(Exception):
+    """An answer other than 2xx: ``code`` (one of :data:`CODES`) sets the status."""
+
+    code = "conflict"
+
+    def __init__(self, message: str, *, code: str | None = None, headers: Mapping[str, str] | None = None) -> None:
         super().__init__(message)
-        self.loc = loc
+        if code is not None:
+            self.code = code
+        self.headers = dict(headers or {})
+
+    @property
+    def status(self) -> int:
+        return CODES[self.code]
 
 
-class Conflict(Exception):
+class Conflict(ApiError):
     """HTTP 409: valid, but not now."""
 
 
-class NotFound(Exception):
-    """HTTP 404."""
+class NotFound(ApiError):
+    code = "not_found"
+
+
+class Busy(ApiError):
+    """HTTP 503: the server is at its bound for this kind of work; try again after ``Retry-After``."""
+
+    code = "busy"
+
+    def __init__(self, message: str, *, retry_after_s: int = 1) -> None:
+        super().__init__(message, headers={"Retry-After": str(retry_after_s)})
+
+
+class InputError(ValueError):
+    """HTTP 422 about one field (``problems``: one message each, when there are several)."""
+
+    def __init__(self, loc: tuple[str | int, ...], message: str, *, problems: list[str] | None = None) -> None:
+        super().__init__(message)
+        self.loc = loc
+        self.problems = problems or [message]
 
 
 class GainRefused(Exception):
@@ -54,7 +99,7 @@ def problem(loc: tuple[str | int, ...], msg: str, kind: str = "value_error") -> 
     return {"loc": list(loc), "msg": msg, "type": kind}
 
 
-def _clean(err: dict[str, Any]) -> dict[str, Any]:
+def _clean(err: Mapping[str, Any]) -> dict[str, Any]:
     """A pydantic error without its input and context (they may hold NaN or bytes)."""
     loc = [x if isinstance(x, (str, int)) else str(x) for x in err.get("loc", ())]
     field = ".".join(str(x) for x in loc[1:] if x != "body") or ".".join(str(x) for x in loc) or "(root)"
@@ -62,8 +107,12 @@ def _clean(err: dict[str, Any]) -> dict[str, Any]:
     return {"loc": loc, "msg": f"{field}: {msg}", "type": str(err.get("type", "value_error"))}
 
 
-def _unprocessable(details: list[dict[str, Any]], **extra: Any) -> JSONResponse:
-    return JSONResponse(status_code=422, content={"detail": details, **extra})
+def _unprocessable(details: list[dict[str, Any]], code: str = "invalid_input", **extra: Any) -> JSONResponse:
+    return JSONResponse(status_code=422, content=error_body(code, details, **extra))
+
+
+_HTTP_CODES = {401: "unauthorized", 404: "not_found", 405: "method_not_allowed", 413: "body_too_large",
+               408: "request_timeout", 503: "busy", 400: "invalid_input"}
 
 
 def install_handlers(app: FastAPI) -> None:
@@ -77,7 +126,7 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(InputError)
     async def _input(_: Request, exc: InputError) -> JSONResponse:
-        return _unprocessable([problem(("body", *exc.loc), str(exc))])
+        return _unprocessable([problem(("body", *exc.loc), p) for p in exc.problems])
 
     @app.exception_handler(ModeRequestError)
     async def _mode_request(_: Request, exc: ModeRequestError) -> JSONResponse:
@@ -85,19 +134,26 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(GainRefused)
     async def _gains(_: Request, exc: GainRefused) -> JSONResponse:
-        return _unprocessable([problem(("body", "gains"), e) for e in exc.errors], warnings=exc.warnings)
+        return _unprocessable([problem(("body", "gains"), e) for e in exc.errors], "gains_refused",
+                              warnings=exc.warnings)
 
     @app.exception_handler(UserError)
     async def _user(_: Request, exc: UserError) -> JSONResponse:
         problems = getattr(exc, "problems", None) or [str(exc)]
-        return _unprocessable([problem(("body",), p) for p in problems])
+        return _unprocessable([problem(("body",), p) for p in problems], "infeasible")
 
-    async def _conflict(_: Request, exc: Exception) -> JSONResponse:
-        return JSONResponse(status_code=409, content={"detail": str(exc)})
+    @app.exception_handler(ApiError)
+    async def _api(_: Request, exc: ApiError) -> JSONResponse:
+        return JSONResponse(status_code=exc.status, content=error_body(exc.code, str(exc)), headers=exc.headers)
 
-    for cls in (Conflict, ModeConflict, LeaseConflict, NotSupported):
-        app.add_exception_handler(cls, _conflict)
+    async def _coded_conflict(_: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse(status_code=409, content=error_body(getattr(exc, "code", "conflict"), str(exc)))
 
-    @app.exception_handler(NotFound)
-    async def _not_found(_: Request, exc: NotFound) -> JSONResponse:
-        return JSONResponse(status_code=404, content={"detail": str(exc)})
+    for cls in (ModeConflict, LeaseConflict, NotSupported):
+        app.add_exception_handler(cls, _coded_conflict)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        code = _HTTP_CODES.get(exc.status_code, "invalid_input" if exc.status_code < 500 else "busy")
+        return JSONResponse(status_code=exc.status_code, content=error_body(code, exc.detail),
+                            headers=getattr(exc, "headers", None))

@@ -1,30 +1,45 @@
-"""The control loop: one asyncio task per vehicle, one :meth:`Vehicle.tick` per fixed period.
+"""The control loop: an asyncio task on an event loop of its own, in a thread of its own.
+
+No request handler runs on this event loop, so nothing the web side does (parsing, encoding,
+waiting on a client) is scheduled in front of a period; what it could still take is the
+interpreter lock, which is why big inputs are parsed in worker processes (see
+:mod:`acrov_server.offload` and docs/server.md, "Threads and processes").
 
 The period is in vehicle time (the backend's control period); the wall-clock period is that
 divided by the time scale. Deadlines are absolute (no drift); a tick that ends past the next
 deadline is an overrun: counted, alerted, and the schedule restarts from now rather than
 bursting to catch up. The vehicle is stepped by exactly one period per tick whatever the
 wall clock did, so the run is the same as ``acrov run``'s for the same inputs.
+
+Each period: pending E-STOP, then the commands that arrived (in order, an E-STOP received
+before a command applied before it), then one :meth:`Supervisor.tick`, then the frame and
+the state snapshot are published (``publish`` must not wait).
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import os
+import threading
 import time
 from collections import deque
 from typing import Callable
 
 from .alerts import Severity
-from .vehicle import Vehicle
+from .handoff import CommandQueue, EstopFlag
+from .supervisor import StateSnapshot, Supervisor
+from .telemetry_frame import TelemetryFrame
 
-__all__ = ["ControlLoop", "LoopStats", "percentile"]
+__all__ = ["ControlLoop", "LoopStats", "percentile", "LOOP_NICE"]
 
 log = logging.getLogger("acrov.server")
 
 # asyncio's epoll timeout has 1 ms resolution and rounds up; wake this early and spin
 # until the deadline so that the jitter stays well under a millisecond.
 _EARLY_S = 0.0015
+#: Niceness asked for the loop's thread (needs CAP_SYS_NICE; without it the loop runs at the default).
+LOOP_NICE = -10
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -36,7 +51,7 @@ def percentile(values: list[float], q: float) -> float:
 
 
 class LoopStats:
-    """Recent tick start times and durations (wall clock), for jitter and load figures."""
+    """Recent tick start times and durations (wall clock), for jitter, gap and load figures."""
 
     def __init__(self, keep: int = 20_000) -> None:
         self.steps = 0
@@ -45,53 +60,70 @@ class LoopStats:
         self.lateness: deque[float] = deque(maxlen=keep)
         self.durations: deque[float] = deque(maxlen=keep)
 
-    def jitter_ms(self, period_s: float, window_s: float | None = None) -> tuple[float, float]:
-        """p50 and p99 of |actual period - nominal period| [ms], over the last ``window_s`` of wall time."""
+    def _recent_starts(self, window_s: float | None) -> list[float]:
         starts = list(self.starts)
         if window_s is not None and starts:
             starts = [t for t in starts if t >= starts[-1] - window_s]
-        dev = [abs(b - a - period_s) * 1e3 for a, b in zip(starts, starts[1:])]
-        return percentile(dev, 50), percentile(dev, 99)
+        return starts
 
-    def reset(self) -> None:
-        self.starts.clear()
-        self.lateness.clear()
-        self.durations.clear()
+    def gaps_ms(self, window_s: float | None = None) -> list[float]:
+        """Time between consecutive tick starts [ms] over the last ``window_s`` of wall time."""
+        starts = self._recent_starts(window_s)
+        return [(b - a) * 1e3 for a, b in zip(starts, starts[1:])]
+
+    def jitter_ms(self, period_s: float, window_s: float | None = None) -> tuple[float, float]:
+        """p50 and p99 of |actual period - nominal period| [ms], over the last ``window_s`` of wall time."""
+        dev = [abs(g - period_s * 1e3) for g in self.gaps_ms(window_s)]
+        return percentile(dev, 50), percentile(dev, 99)
 
 
 class ControlLoop:
-    def __init__(self, vehicle: Vehicle, *, time_scale: float, clock: Callable[[], float] = time.perf_counter) -> None:
-        self.vehicle = vehicle
+    """Runs ``supervisor`` every period in the thread ``acrov-control-loop`` (:meth:`start`, :meth:`stop`)."""
+
+    def __init__(self, supervisor: Supervisor, *, time_scale: float, commands: CommandQueue[Supervisor],
+                 estop: EstopFlag, publish: Callable[[TelemetryFrame, StateSnapshot], None],
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        self.supervisor = supervisor
         self.time_scale = time_scale
+        self.commands = commands
+        self.estop = estop
+        self.publish = publish
         self.clock = clock
         self.stats = LoopStats()
-        self._task: asyncio.Task[None] | None = None
-        self._stopping = False
+        self.niceness: int | None = None
+        self._stopping = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._started = threading.Event()
 
     @property
     def period_wall_s(self) -> float:
-        return self.vehicle.backend.period_s / self.time_scale
+        return self.supervisor.backend.period_s / self.time_scale
 
-    def start(self) -> asyncio.Task[None]:
-        self._task = asyncio.get_running_loop().create_task(self.run(), name="acrov-control-loop")
-        return self._task
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
 
-    async def stop(self) -> None:
-        self._stopping = True
-        if self._task is not None:
-            self._task.cancel()
-            try:
-                await self._task
-            except asyncio.CancelledError:
-                pass
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._main, name="acrov-control-loop", daemon=True)
+        self._thread.start()
+        self._started.wait(timeout=10.0)
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        self._stopping.set()
+        if self._thread is not None:
+            self._thread.join(timeout=timeout_s)
+            if self._thread.is_alive():
+                log.error("the control loop did not stop within %g s", timeout_s)
+
+    def _main(self) -> None:
+        self.niceness = _raise_priority()
+        asyncio.run(self.run())
 
     async def _wait_until(self, deadline: float) -> None:
         delay = deadline - self.clock() - _EARLY_S
-        # Always yield once, even when late or when the period is shorter than the spin
-        # (high time scales): the loop must never starve the server's other tasks.
-        await asyncio.sleep(max(0.0, delay))
-        # The last moment is a blocking spin, not a yield: a request handler that started now
-        # would make the period late by its whole duration. It costs at most _EARLY_S a period.
+        if delay > 0:
+            await asyncio.sleep(delay)
+        # The last moment is a spin, not a sleep: waking from epoll costs up to a millisecond.
         clock = self.clock
         while clock() < deadline:
             pass
@@ -99,27 +131,61 @@ class ControlLoop:
     async def run(self) -> None:
         clock = self.clock
         deadline = clock()
-        while not self._stopping:
+        self._started.set()
+        while not self._stopping.is_set():
             await self._wait_until(deadline)
             start = clock()
             self.stats.starts.append(start)
             self.stats.lateness.append(start - deadline)
-            self._tick()
+            self._period()
             end = clock()
             self.stats.durations.append(end - start)
             self.stats.steps += 1
             deadline += self.period_wall_s
             if end > deadline:
                 self.stats.overruns += 1
-                self.vehicle.note_overrun(end - deadline)
+                self.supervisor.note_overrun(end - deadline)
                 deadline = end  # restart the schedule: no burst of catch-up steps
 
-    def _tick(self) -> None:
+    def _period(self) -> None:
+        sup = self.supervisor
         try:
-            self.vehicle.tick()
+            self._take_estop()
+            self.commands.run_pending(sup, self.estop, self._apply_estop)
+            self._take_estop()
+            frame = sup.tick()
         except Exception as exc:  # a bug must not leave the thrusters running unattended
-            log.exception("control tick failed")
-            self.vehicle.alerts.raise_("loop_error", Severity.critical, f"control step failed: {exc!r}; e-stopped",
-                                       t_s=self.vehicle.t_s)
-            if self.vehicle.mode.active.value != "estop":
-                self.vehicle.estop()
+            log.exception("control period failed")
+            self._fail_safe(exc)
+            return
+        try:
+            self.publish(frame, sup.snapshot())
+        except Exception:  # a consumer's bug must never stop the vehicle
+            log.exception("publishing the frame failed")
+
+    def _take_estop(self) -> None:
+        received = self.estop.take()
+        if received is not None:
+            self._apply_estop(received)
+
+    def _apply_estop(self, received_at: float) -> None:
+        self.supervisor.estop(received_at=received_at)
+
+    def _fail_safe(self, exc: Exception) -> None:
+        sup = self.supervisor
+        sup.alerts.raise_("loop_error", Severity.critical, f"control step failed: {exc!r}; e-stopped", t_s=sup.t_s)
+        try:
+            if sup.mode.active.value != "estop":
+                sup.estop()
+        except Exception:
+            log.exception("e-stop after a failed period failed")
+
+
+def _raise_priority() -> int | None:
+    """Ask the OS to schedule the loop's thread before the web's (a nice value per thread, Linux)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOOP_NICE)
+    except (OSError, AttributeError):
+        log.info("control loop at the default priority (raising it needs CAP_SYS_NICE)")
+        return None
+    return LOOP_NICE

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["Active", "Mode", "ModeConflict", "ModeRequestError", "ModeMachine"]
+__all__ = ["Active", "Mode", "ModeConflict", "ModeRequestError", "ModeMachine", "axes_driven", "latched"]
 
 
 class Active(str, Enum):
@@ -44,7 +44,11 @@ BOTH = (True, True)
 
 
 class ModeConflict(Exception):
-    """The request is valid but not in this state (HTTP 409); the message says the way out."""
+    """The request is valid but not in this state (HTTP 409); the message says the way out, ``code`` why."""
+
+    def __init__(self, message: str, code: str = "conflict") -> None:
+        super().__init__(message)
+        self.code = code
 
 
 class ModeRequestError(ValueError):
@@ -58,6 +62,10 @@ class ModeRequestError(ValueError):
 _LATCHED = 'e-stop is latched: re-arm first with PUT /api/mode {"active": "manual"}'
 _RUNNING = "a trajectory is running: POST /api/trajectories/stop first (or POST /api/surface, POST /api/estop)"
 _SURFACING = "surfacing: leave the surface mode first with PUT /api/mode"
+
+
+def latched() -> ModeConflict:
+    return ModeConflict(_LATCHED, "estop_latched")
 _ENTERED_BY = {
     Active.trajectory: "'trajectory' is entered by POST /api/trajectories/{id}/start",
     Active.surface: "'surface' is entered by POST /api/surface",
@@ -83,10 +91,10 @@ class ModeMachine:
             raise ModeRequestError("active", "'manual' disengages both axes: do not also set auto_depth/auto_pitch true")
         if cur.active is Active.estop:
             if active is not Active.manual:
-                raise ModeConflict(_LATCHED)
+                raise latched()
             return self._set(MANUAL)
         if cur.active is Active.trajectory:
-            raise ModeConflict(_RUNNING)
+            raise ModeConflict(_RUNNING, "trajectory_running")
         if active is Active.manual:
             return self._set(MANUAL)
         held = cur.active is Active.auto
@@ -109,18 +117,18 @@ class ModeMachine:
 
     def start_trajectory(self) -> Mode:
         if self.mode.active is Active.estop:
-            raise ModeConflict(_LATCHED)
+            raise latched()
         return self._set(Mode(Active.trajectory, *BOTH))
 
     def stop_trajectory(self) -> Mode:
         """Stop the plan and hold where it is (both axes auto)."""
         if self.mode.active is not Active.trajectory:
-            raise ModeConflict(f"no trajectory is running (mode is '{self.mode.active.value}')")
+            raise ModeConflict(f"no trajectory is running (mode is '{self.mode.active.value}')", "no_trajectory")
         return self._set(Mode(Active.auto, *BOTH))
 
     def surface(self) -> Mode:
         if self.mode.active is Active.estop:
-            raise ModeConflict(_LATCHED)
+            raise latched()
         return self._set(Mode(Active.surface, *BOTH))
 
     def estop(self) -> Mode:
@@ -128,11 +136,11 @@ class ModeMachine:
 
     def _refuse_in(self, cur: Mode, *, surface: bool) -> None:
         if cur.active is Active.estop:
-            raise ModeConflict(_LATCHED)
+            raise latched()
         if cur.active is Active.trajectory:
-            raise ModeConflict(_RUNNING)
+            raise ModeConflict(_RUNNING, "trajectory_running")
         if surface and cur.active is Active.surface:
-            raise ModeConflict(_SURFACING)
+            raise ModeConflict(_SURFACING, "surfacing")
 
     def _set(self, mode: Mode) -> Mode:
         self.mode = mode

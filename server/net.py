@@ -1,4 +1,4 @@
-"""The listening socket, bound by us so that accepted connections inherit a bounded send buffer.
+"""The listening socket (bound by us, so that accepted connections inherit a bounded send buffer) and uvicorn's settings.
 
 Linux autotunes a socket's send buffer up to megabytes: for a stalled telemetry client that is
 many seconds of stale frames queued in the kernel. Bounding it makes a stalled client show as
@@ -8,8 +8,14 @@ frames dropped (and counted) by its own queue after a fraction of a second inste
 from __future__ import annotations
 
 import socket
+from typing import TYPE_CHECKING
 
-__all__ = ["bind_socket"]
+if TYPE_CHECKING:
+    import uvicorn
+
+    from .settings import Settings
+
+__all__ = ["bind_socket", "uvicorn_config", "MAX_CONNECTIONS"]
 
 
 def bind_socket(host: str, port: int, *, sndbuf_bytes: int) -> socket.socket:
@@ -25,3 +31,19 @@ def bind_socket(host: str, port: int, *, sndbuf_bytes: int) -> socket.socket:
         raise
     sock.set_inheritable(True)
     return sock
+
+
+#: Connections at once before uvicorn answers 503 (each telemetry client is one).
+MAX_CONNECTIONS = 512
+
+
+def uvicorn_config(app: object, settings: "Settings") -> "uvicorn.Config":
+    """uvicorn's settings for the operator server: h11 with header deadlines, bounded connections."""
+    import uvicorn
+
+    from .protocol import guarded_protocol
+
+    protocol = guarded_protocol(idle_timeout_s=settings.idle_timeout_s, request_timeout_s=settings.request_timeout_s)
+    return uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets-sansio",
+                          http=protocol, lifespan="on", limit_concurrency=MAX_CONNECTIONS, timeout_keep_alive=5,
+                          ws_max_size=64 * 1024)

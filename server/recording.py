@@ -6,10 +6,21 @@ A recording is a folder ``<recordings>/<run id>/`` with
   ``timeseries.csv`` (floats written with ``repr``, so they read back bit-exact) plus
   ``mode``, ``controller`` and ``internals`` (the controller's internal state as JSON);
 - ``events.jsonl``: commands, mode changes, gain edits, events and alerts, one JSON per line;
-- ``meta.json``: scenario, seed, controller, period, thruster limit and the impacts.
+- ``meta.json``: scenario, seed, controller, period, thruster limit and the impacts, and
+  ``rows`` and ``last_t_s`` (the vehicle time of the last row), rewritten (atomically) at
+  least every ``meta_interval_s`` (10 s) of wall clock while the run goes on, so they count
+  rows that are in ``telemetry.csv``; ``finished`` is set by :meth:`Recorder.close`.
+
+A run that did not close (the server was killed) keeps ``finished: null``;
+:func:`mark_unfinished`, called when the server starts, marks such runs ``interrupted``
+with ``rows`` and ``last_t_s`` recounted from the whole rows of their ``telemetry.csv``. A
+recorder holds an exclusive ``flock`` on its ``telemetry.csv`` while it writes, which is how
+a run still being written (by this process or another) is told apart from a dead one.
 
 :func:`load_timeseries` turns a recording back into a :class:`~acrov_core.timeseries.TimeSeries`
 and :func:`recording_metrics` computes its Table 8.3 metrics, exactly as ``acrov run`` does.
+A last line without its newline (a row cut by a kill) is left out, as :func:`mark_unfinished`
+leaves it out of ``rows``.
 """
 
 from __future__ import annotations
@@ -17,12 +28,19 @@ from __future__ import annotations
 import csv
 import io
 import json
+import logging
 import math
 import re
+import threading
 import time
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Callable, Iterable, TextIO
+
+try:  # POSIX: the live-writer lock of a recording
+    import fcntl
+except ImportError:  # pragma: no cover (not POSIX: runs being written are told by ``exclude`` only)
+    fcntl = None  # type: ignore[assignment]
 
 import numpy as np
 
@@ -30,7 +48,10 @@ from acrov_core.errors import UserError
 from acrov_core.simulation import Frame
 from acrov_core.timeseries import ImpactRecord, TimeSeries
 
-__all__ = ["Recorder", "COLUMNS", "load_timeseries", "recording_metrics", "list_runs", "read_meta", "RUN_ID"]
+__all__ = ["Recorder", "COLUMNS", "load_timeseries", "recording_metrics", "list_runs", "read_meta", "RUN_ID",
+           "mark_unfinished"]
+
+log = logging.getLogger("acrov.server")
 
 _SCALARS = TimeSeries._SCALARS
 COLUMNS = (*_SCALARS, *(f"thrust{i}_n" for i in range(1, 7)), *(f"thrust{i}_cmd_n" for i in range(1, 7)),
@@ -50,9 +71,30 @@ def _json_safe(value: Any) -> Any:
 
 
 class Recorder:
-    """Writes one run; ``row`` per period, ``event`` for anything else; ``maybe_flush`` each period."""
+    """Writes one run; ``row`` per period, ``event`` for anything else; ``maybe_flush`` each period.
 
-    def __init__(self, root: Path, meta: dict[str, Any], *, flush_interval_s: float = 1.0) -> None:
+    Parameters
+    ----------
+    root : Path
+        The recordings folder; the run gets a new folder in it.
+    meta : dict
+        What ``meta.json`` records besides ``id``, ``started``, ``finished``, ``rows`` and
+        ``last_t_s``.
+    flush_interval_s : float
+        Wall-clock period of the CSV and events flush [s].
+    meta_interval_s : float
+        Wall-clock period of the ``meta.json`` update (rows, last t) [s].
+    clock : callable
+        The wall clock of ``maybe_flush`` and ``flush`` without ``now`` (monotonic seconds).
+
+    Once running, nothing here raises into the control loop on a failing disk: an
+    ``OSError`` of a flush or of a ``meta.json`` write is logged once (per kind), counted in
+    :attr:`write_errors`, and recording goes on (retried at the next interval). Creating the
+    recorder does raise: a recording that cannot start must say so.
+    """
+
+    def __init__(self, root: Path, meta: dict[str, Any], *, flush_interval_s: float = 1.0,
+                 meta_interval_s: float = 10.0, clock: Callable[[], float] = time.monotonic) -> None:
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         root.mkdir(parents=True, exist_ok=True)
         base = f"{stamp}-{meta.get('scenario', 'run')}"
@@ -64,16 +106,22 @@ class Recorder:
         self.path = root / self.run_id
         self.path.mkdir()
         self.meta = {"id": self.run_id, "started": datetime.now(timezone.utc).isoformat(), "finished": None,
-                     "rows": 0, **meta}
+                     "rows": 0, "last_t_s": None, **meta}
         self._csv_file: TextIO = (self.path / "telemetry.csv").open("w", newline="")
+        _hold_writer_lock(self._csv_file)
         self._events: TextIO = (self.path / "events.jsonl").open("w")
         self._writer = csv.writer(self._csv_file, lineterminator="\n")
         self._writer.writerow(COLUMNS)
         self._flush_interval = flush_interval_s
-        self._last_flush = time.monotonic()
+        self._meta_interval = meta_interval_s
+        self._clock = clock
+        self._meta_lock = threading.Lock()  # the loop and a request handler may both flush
+        self._logged: set[str] = set()
+        self.write_errors = 0
         self.closed = False
         self.flushed_bytes = 0
         self._write_meta()
+        self._last_flush = self._last_meta = clock()
 
     def row(self, f: Frame, mode: str, controller: str) -> None:
         t = f.truth
@@ -84,55 +132,220 @@ class Recorder:
             f.wrench.tau_theta_nm, *f.thrust_n, *(float(x) for x in f.allocation.thrust_n),
             *(int(bool(x)) for x in f.allocation.saturated), mode, controller, internals))
         self.meta["rows"] += 1
+        self.meta["last_t_s"] = f.t_s
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
         record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
         self._events.write(json.dumps(_json_safe(record), allow_nan=False, default=str) + "\n")
 
     def update_meta(self, **changes: Any) -> None:
+        """Change ``meta.json`` now (its rows are flushed first, so they are in the CSV)."""
         self.meta.update(changes)
-        self._write_meta()
+        if not self.closed:
+            self._flush_files()
+        self._refresh_meta(self._clock(), wait=True)
 
     def maybe_flush(self, now: float | None = None) -> None:
-        now = time.monotonic() if now is None else now
-        if now - self._last_flush >= self._flush_interval:
+        """Flush if ``flush_interval_s`` has passed, and update ``meta.json`` if ``meta_interval_s`` has.
+
+        ``now`` is the caller's wall clock (the recorder's ``clock`` by default). A ``now`` earlier than
+        the last flush (another clock, or one that stepped back) restarts the intervals from
+        it rather than stalling them.
+        """
+        now = self._clock() if now is None else now
+        self._last_flush = min(self._last_flush, now)
+        self._last_meta = min(self._last_meta, now)
+        if now - self._last_flush >= self._flush_interval or now - self._last_meta >= self._meta_interval:
             self.flush(now)
 
     def flush(self, now: float | None = None) -> None:
+        """Flush the CSV and the events; then ``meta.json`` too if ``meta_interval_s`` has passed."""
         if self.closed:
             return
-        self._csv_file.flush()
-        self._events.flush()
-        self.flushed_bytes = self._csv_file.tell()  # readers stop here: the rest may be half a row
-        self._last_flush = time.monotonic() if now is None else now
+        now = self._clock() if now is None else now
+        self._last_flush = now
+        if self._flush_files() and now - self._last_meta >= self._meta_interval:
+            self._refresh_meta(now, wait=False)
 
     def close(self) -> None:
+        """Flush, set ``finished`` in ``meta.json`` and close the files (never raises OSError)."""
         if self.closed:
             return
-        self.flush()
+        self._flush_files()
         self.meta["finished"] = datetime.now(timezone.utc).isoformat()
-        self._write_meta()
-        self._csv_file.close()
-        self._events.close()
+        self._refresh_meta(self._clock(), wait=True)
+        for fh in (self._csv_file, self._events):
+            try:
+                fh.close()  # closing telemetry.csv releases the writer lock
+            except OSError as exc:
+                self._failed(f"close {Path(fh.name).name}", exc)
         self.closed = True
 
+    # --- writing, never raising into the loop ---------------------------------------------
+    def _failed(self, what: str, exc: OSError) -> None:
+        self.write_errors += 1
+        if what not in self._logged:
+            self._logged.add(what)
+            log.warning("recording %s: cannot %s (%s); recording goes on (logged once)", self.run_id, what, exc)
+
+    def _flush_files(self) -> bool:
+        """Flush the CSV and the events; False (logged) if the disk refused."""
+        try:
+            self._csv_file.flush()
+            self._events.flush()
+            self.flushed_bytes = self._csv_file.tell()  # readers stop here: the rest may be half a row
+        except OSError as exc:
+            self._failed("flush telemetry.csv or events.jsonl", exc)
+            return False
+        return True
+
+    def _refresh_meta(self, now: float, *, wait: bool) -> None:
+        """Rewrite ``meta.json``; with ``wait=False`` skip it if another thread is writing it."""
+        if not self._meta_lock.acquire(blocking=wait):
+            return
+        try:
+            self._last_meta = now  # a failed write is retried at the next interval, not every period
+            self._write_meta()
+        except OSError as exc:
+            self._failed("write meta.json", exc)
+        finally:
+            self._meta_lock.release()
+
     def _write_meta(self) -> None:
-        tmp = self.path / "meta.json.tmp"
-        tmp.write_text(json.dumps(_json_safe(self.meta), indent=2, allow_nan=False, default=str) + "\n")
-        tmp.replace(self.path / "meta.json")
+        _write_json_atomically(self.path / "meta.json", self.meta)
+
+
+def _write_json_atomically(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_json_safe(data), indent=2, allow_nan=False, default=str) + "\n")
+    tmp.replace(path)
+
+
+def _hold_writer_lock(fh: TextIO) -> None:
+    """Take the exclusive lock a live recording holds on its telemetry.csv (released on close or kill)."""
+    if fcntl is None:
+        return
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # a file system without flock: runs being written are told by ``exclude`` only
+        pass
+
+
+def _being_written(fh: Any) -> bool:
+    """Whether a live recorder holds the writer lock of this telemetry.csv (open for reading)."""
+    if fcntl is None:
+        return False
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    return False
+
+
+_TAIL_BYTES = 1 << 16  # far more than a row (about 1 kB with the internals)
+
+
+def _whole_rows(csv_path: Path) -> tuple[int, float | None] | None:
+    """(rows, t of the last row) counting whole rows only; None if a recorder is writing it.
+
+    A row is whole when its newline was written: a last line without one (cut by a kill)
+    is left out. Reads the file in 1 MB chunks, so a long run costs no more memory than that.
+    """
+    newlines = 0
+    head = tail = b""
+    with csv_path.open("rb") as fh:
+        if _being_written(fh):
+            return None
+        while chunk := fh.read(1 << 20):
+            newlines += chunk.count(b"\n")
+            if len(head) < _TAIL_BYTES:
+                head += chunk[:_TAIL_BYTES]
+            tail = (tail + chunk)[-_TAIL_BYTES:]
+    rows = max(newlines - 1, 0)  # the header is the first whole line
+    if rows == 0:
+        return 0, None
+    header = next(csv.reader([head.split(b"\n", 1)[0].decode(errors="replace")]), [])
+    whole = tail[: tail.rfind(b"\n")]
+    last = whole[whole.rfind(b"\n") + 1:].decode(errors="replace")
+    try:
+        row = next(csv.reader([last]))
+        return rows, float(row[header.index("t_s") if "t_s" in header else 0])
+    except (StopIteration, ValueError, IndexError):
+        return rows, None
+
+
+def mark_unfinished(root: Path, *, exclude: Iterable[str] = ()) -> list[str]:
+    """Mark the recordings under ``root`` that never finished as interrupted; their ids.
+
+    A recording whose ``meta.json`` has ``finished: null`` (or has no ``meta.json``) and that
+    no recorder is writing (none holds its ``telemetry.csv`` lock, and its id is not in
+    ``exclude``) keeps ``finished: null`` and gets ``"interrupted": true``, with ``rows`` and
+    ``last_t_s`` recounted from the whole rows of its ``telemetry.csv``. Runs already marked,
+    and folders whose ``meta.json`` cannot be read, are left as they are. Call it when the
+    server starts (before its first recorder, or with that recorder's id in ``exclude`` where
+    ``flock`` is unavailable).
+
+    Parameters
+    ----------
+    root : Path
+        The recordings folder.
+    exclude : iterable of str
+        Run ids to leave alone.
+
+    Returns
+    -------
+    list of str
+        The ids marked now, sorted.
+    """
+    if not root.is_dir():
+        return []
+    skip = set(exclude)
+    marked = []
+    for path in sorted(root.iterdir()):
+        csv_path = path / "telemetry.csv"
+        if path.name in skip or not csv_path.is_file():
+            continue
+        meta_path = path / "meta.json"
+        try:
+            meta = json.loads(meta_path.read_text()) if meta_path.exists() else {"id": path.name, "finished": None}
+            if not isinstance(meta, dict) or meta.get("finished") is not None or meta.get("interrupted"):
+                continue
+            counted = _whole_rows(csv_path)
+            if counted is None:
+                continue
+            meta.setdefault("id", path.name)
+            meta.update(finished=None, interrupted=True, rows=counted[0], last_t_s=counted[1])
+            _write_json_atomically(meta_path, meta)
+        except (OSError, ValueError) as exc:
+            log.warning("recording %s: cannot mark it interrupted (%s)", path.name, exc)
+            continue
+        marked.append(path.name)
+    return marked
 
 
 def read_meta(path: Path) -> dict[str, Any]:
+    """A recording's ``meta.json``; ``{"id": folder name}`` if it is missing or unreadable.
+
+    Always a dict with an ``id``; an interrupted run's ``interrupted`` and ``last_t_s`` come
+    through as they are.
+    """
     try:
-        return json.loads((path / "meta.json").read_text())
+        meta = json.loads((path / "meta.json").read_text())
     except (OSError, ValueError):
         return {"id": path.name}
+    if not isinstance(meta, dict):
+        return {"id": path.name}
+    meta.setdefault("id", path.name)
+    return meta
 
 
 def list_runs(root: Path) -> list[dict[str, Any]]:
+    """The metadata of every recording under ``root``, newest first (folders with a telemetry.csv)."""
     if not root.is_dir():
         return []
-    return [read_meta(p) for p in sorted(root.iterdir(), reverse=True) if (p / "telemetry.csv").exists()]
+    return [read_meta(p) for p in sorted(root.iterdir(), reverse=True) if (p / "telemetry.csv").is_file()]
 
 
 def _resolve(path: Path) -> tuple[Path, dict[str, Any]]:
@@ -159,6 +372,8 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
             text = fh.read(-1 if max_bytes is None else max_bytes).decode()
     except OSError as exc:
         raise UserError(f"{csv_path}: cannot read ({exc.strerror})") from None
+    if not text.endswith("\n"):  # a row cut by a kill (or by max_bytes): only whole rows count
+        text = text[: text.rfind("\n") + 1]
     reader = csv.reader(io.StringIO(text))
     try:
         header = next(reader)

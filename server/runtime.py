@@ -1,4 +1,15 @@
-"""The running server's parts, built from the settings: scenario, backend, vehicle, loop, telemetry, scene."""
+"""The running server's parts, built from the settings, and the bridge between the web and the loop.
+
+Two sides (docs/server.md, "Threads and processes"):
+
+- the **control loop** (:mod:`.loop`), its own thread and event loop, owns the
+  :class:`~.supervisor.Supervisor` (modes, arming, controllers, the vehicle backend, the
+  recorder) and touches nothing else;
+- the **web side** (uvicorn's event loop) owns the routes, the telemetry fan-out, the
+  trajectory store, the worker processes (:mod:`.offload`) and the 3D scene. It reads only
+  what the loop publishes after each period (an immutable frame and state snapshot) and
+  changes the vehicle only through :meth:`Runtime.command` (and :meth:`Runtime.estop`).
+"""
 
 from __future__ import annotations
 
@@ -6,29 +17,47 @@ import asyncio
 import gc
 import importlib.util
 import logging
+import secrets
+import sys
 import time
-from typing import Any
+from typing import Any, Callable, TypeVar
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.errors import UserError
 from acrov_core.scenarios import Scenario, load_scenario
 from acrov_core.simulation import SimConfig
+from acrov_core.trajectories import check_feasibility
 
+from .auth import LeaseManager
 from .backends import SimBackend
 from .control import ControllerBank
+from .errors import Busy
+from .handoff import CommandQueue, EstopFlag
 from .loop import ControlLoop
-from .recording import Recorder
+from .offload import Offload
+from .recording import Recorder, mark_unfinished
 from .settings import Settings
-from .store import TrajectoryStore
+from .store import FlyingPlan, TrajectoryStore, plan_from_trajectory
+from .supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
-from .vehicle import Vehicle
+from .telemetry_frame import TelemetryFrame
+from .work import Limits
 
-__all__ = ["Runtime", "sim_config"]
+__all__ = ["Runtime", "sim_config", "SCENARIO_TRAJECTORY_ID", "SWITCH_INTERVAL_S"]
 
 log = logging.getLogger("acrov.server")
 
+T = TypeVar("T")
+
 #: Id of the scenario's own trajectory in the store (e.g. the thesis profile for ``nominal``).
 SCENARIO_TRAJECTORY_ID = "scenario"
+#: The interpreter's thread switch interval while the server runs (Python's default is 5 ms): a
+#: thread that wants the interpreter lock gets it within about this long, so the loop's thread
+#: waits at most ~1 ms behind pure-Python work of the web's (C calls that hold the lock longer,
+#: such as big JSON parses, run in worker processes).
+SWITCH_INTERVAL_S = 0.001
+#: How long a command may wait for the loop before the answer is 503 (a stalled loop) [s].
+_COMMAND_TIMEOUT_S = 5.0
 
 
 def sim_config(scenario: Scenario, rate_hz: float | None) -> SimConfig:
@@ -57,9 +86,11 @@ class Runtime:
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
+        self.instance_id = secrets.token_hex(8)
         self.scenario = load_scenario(settings.scenario)
         self.config = sim_config(self.scenario, settings.rate_hz)
         seed = self.scenario.seed if settings.seed is None else settings.seed
+        self.leases = LeaseManager(expiry_s=settings.lease_expiry_s, heartbeat_timeout_s=settings.heartbeat_timeout_s)
         self.bank = ControllerBank(self.config.controller_context(), hold_s=settings.gain_hold_s,
                                    profile_path=settings.profiles_path / f"{settings.backend}.json")
         name = self.bank.profile_controller or settings.controller
@@ -67,38 +98,94 @@ class Runtime:
             raise UserError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLERS)}")
         controller = self.bank.make(name)
         self.backend = SimBackend(self.scenario, self.config, controller, seed=seed)
-        self.store = TrajectoryStore(settings.max_trajectories)
-        self.vehicle = Vehicle(settings, self.backend, self.bank, controller, scenario=self.scenario.name,
-                               store=self.store)
+        self.supervisor = Supervisor(settings, self.backend, self.bank, controller, scenario=self.scenario.name,
+                                     leases=self.leases, instance_id=self.instance_id,
+                                     period_wall_s=self.backend.period_s / settings.time_scale)
+        sup = self.supervisor
+        self.limits = Limits(self.config.vehicle, self.config.thrusters, sup.depth_min_m, sup.depth_max_m)
+        self.store = TrajectoryStore(settings.max_trajectories, budget_bytes=settings.trajectory_budget_bytes)
         self._add_scenario_trajectory()
-        self.hub = TelemetryHub(queue_len=settings.telemetry_queue)
-        self.vehicle.sinks.append(self.hub.publish)
-        self.loop = ControlLoop(self.vehicle, time_scale=settings.time_scale)
+        self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
+        self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
+        self.estop_flag = EstopFlag()
+        self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
+                                publish=self._publish)
+        self.offload = Offload(workers=settings.offload_workers, max_pending=settings.offload_queue)
+        self.latest: TelemetryFrame | None = None
+        self.snapshot: StateSnapshot = sup.snapshot()
         self.stopping = asyncio.Event()
         self.scene: Any = None
         self.viser_url: str | None = None
-        self.vehicle.on_trajectory = self._show_trajectory
+        self.interrupted_runs: list[str] = []
+        self.access_refused: dict[int, int] = {}  # requests refused from their headers, by status
+        self._web_loop: asyncio.AbstractEventLoop | None = None
+        self._scene_last = 0.0
+        sup.on_plan = self._show_plan
         if settings.record:
-            self.vehicle.recorder = self.new_recorder(self.vehicle)
-            self.vehicle._note_impacts()
+            self.interrupted_runs = mark_unfinished(settings.recordings_path)
+            sup.recorder = self.new_recorder(sup)
+            sup.note_impacts()
 
     def _add_scenario_trajectory(self) -> None:
-        from acrov_core.trajectories import check_feasibility
-
         trajectory = self.scenario.build_trajectory()
+        sup = self.supervisor
         verdict = check_feasibility(trajectory, vehicle=self.config.vehicle, thrusters=self.config.thrusters,
-                                    depth_min_m=self.vehicle.depth_min_m, depth_max_m=self.vehicle.depth_max_m)
-        self.store.add(trajectory, [*verdict.errors, *verdict.warnings], id=SCENARIO_TRAJECTORY_ID)
+                                    depth_min_m=sup.depth_min_m, depth_max_m=sup.depth_max_m)
+        self.store.add(plan_from_trajectory(trajectory, [*verdict.errors, *verdict.warnings],
+                                            id=SCENARIO_TRAJECTORY_ID))
 
-    def new_recorder(self, vehicle: Vehicle) -> Recorder | None:
+    def new_recorder(self, sup: Supervisor) -> Recorder | None:
         if not self.settings.record:
             return None
         meta = {"scenario": self.scenario.name, "seed": getattr(self.backend, "seed", None),
-                "controller": vehicle.controller.name, "gains": vehicle.controller.gains.model_dump(mode="json"),
+                "controller": sup.controller.name, "gains": sup.controller.gains.model_dump(mode="json"),
                 "backend": self.backend.name, "period_s": self.backend.period_s,
                 "time_scale": self.settings.time_scale, "thrust_limit_n": self.config.thrusters.limit_n,
-                "impacts": []}
+                "instance_id": self.instance_id, "impacts": []}
         return Recorder(self.settings.recordings_path, meta, flush_interval_s=self.settings.flush_interval_s)
+
+    def pinned_plans(self) -> frozenset[str]:
+        """Plans the store may not evict: the scenario's and the one flying."""
+        flying = self.snapshot.flying_plan
+        return frozenset({SCENARIO_TRAJECTORY_ID, *([flying] if flying else [])})
+
+    # --- the bridge ---------------------------------------------------------------------
+    async def command(self, apply: Callable[[Supervisor], T]) -> T:
+        """Run ``apply(supervisor)`` at the start of the next period; its result, or its exception."""
+        if not self.loop.alive:
+            raise Busy("the control loop is not running")
+        future = self.commands.submit(apply)
+        try:
+            return await asyncio.wait_for(future, timeout=_COMMAND_TIMEOUT_S)
+        except asyncio.TimeoutError:
+            raise Busy("the control loop did not take the command in time") from None
+
+    def estop(self, received_at: float) -> None:
+        """E-STOP from the next period on: sets a flag, waits on nothing."""
+        self.estop_flag.request(received_at)
+
+    async def prepare(self, plan_id: str) -> FlyingPlan | None:
+        """A stored plan ready to fly (its interpolation is built in a thread, off the loop)."""
+        item = self.store.get(plan_id)
+        if item is None:
+            return None
+        return await asyncio.to_thread(item.prepare)
+
+    def _publish(self, frame: TelemetryFrame, snapshot: StateSnapshot) -> None:
+        """Called by the loop's thread after every period: store, and hand the frame to the web side."""
+        self.latest = frame
+        self.snapshot = snapshot
+        web = self._web_loop
+        if web is not None and not web.is_closed():
+            web.call_soon_threadsafe(self._fan_out, frame)
+
+    def _fan_out(self, frame: TelemetryFrame) -> None:
+        self.hub.publish(frame)
+        if self.scene is not None:
+            now = time.monotonic()
+            if now - self._scene_last >= 1.0 / self.settings.scene_hz:  # update() only stores the frame
+                self._scene_last = now
+                self.scene.update(frame.model_dump(mode="json"))
 
     # --- scene ------------------------------------------------------------------------
     def _start_scene(self) -> None:
@@ -108,31 +195,31 @@ class Runtime:
         if importlib.util.find_spec("acrov_server.scene") is None:
             log.warning("no 3D scene: acrov_server.scene is not installed")
             return
+        host = self.settings.host if not self.settings.reads_need_token else "127.0.0.1"
         try:
             from .scene import start_scene
 
-            self.scene = start_scene(host=self.settings.host, port=port, config=self.config)
+            self.scene = start_scene(host=host, port=port, config=self.config)
         except Exception as exc:  # the console works without the scene: say so and go on
             log.warning("no 3D scene: could not start viser on port %d (%s)", port, exc)
             return
-        self.viser_url = getattr(self.scene, "url", f"http://{self.settings.host}:{port}")
-        min_interval = 1.0 / self.settings.scene_hz
-        last = [0.0]
+        self.viser_url = getattr(self.scene, "url", f"http://{host}:{port}")
+        flying = self.snapshot.flying_plan
+        if flying is not None:
+            self._show_stored(flying)
 
-        def feed(frame: dict[str, Any]) -> None:
-            now = time.monotonic()
-            if now - last[0] >= min_interval:  # <= scene_hz; update() only stores the frame
-                last[0] = now
-                self.scene.update(frame)
+    def _show_plan(self, plan: FlyingPlan | None) -> None:
+        """The loop started or ended a plan: draw it (on the web side: the scene is not the loop's)."""
+        web = self._web_loop
+        if web is not None and not web.is_closed():
+            web.call_soon_threadsafe(self._show_stored, None if plan is None else plan.id)
 
-        self.vehicle.sinks.append(feed)
-        if self.vehicle.traj is not None:
-            self._show_trajectory(self.vehicle.traj.trajectory)
-
-    def _show_trajectory(self, trajectory: Any) -> None:
+    def _show_stored(self, plan_id: str | None) -> None:
         if self.scene is None:
             return
-        points = None if trajectory is None else [p.model_dump() for p in trajectory.points]
+        item = None if plan_id is None else self.store.get(plan_id)
+        points = None if item is None else [{"t_s": t, "depth_m": d} for t, d in
+                                            zip(item.t_s.tolist(), item.depth_m.tolist())]
         try:
             self.scene.set_trajectory(points)
         except Exception:
@@ -140,7 +227,10 @@ class Runtime:
 
     # --- lifecycle ----------------------------------------------------------------------
     async def start(self) -> None:
+        self._web_loop = asyncio.get_running_loop()
         self._start_scene()
+        await self.offload.start()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         # Everything built so far lives as long as the server: keep it out of the collector's
         # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
         gc.collect()
@@ -149,13 +239,15 @@ class Runtime:
 
     async def stop(self) -> None:
         self.stopping.set()
-        for sub in list(self.hub.subscribers):
-            sub.event.set()
-        await self.loop.stop()
-        if self.vehicle.recorder is not None:
-            self.vehicle.recorder.close()
+        self.hub.close_all()
+        await asyncio.to_thread(self.loop.stop)
+        self.commands.fail_all(Busy("the server is stopping"))
+        recorder = self.supervisor.recorder
+        if recorder is not None:
+            recorder.close()
         if self.scene is not None:
             try:
                 self.scene.stop()
             except Exception:
                 log.exception("3D scene: stop failed")
+        await asyncio.to_thread(self.offload.stop)

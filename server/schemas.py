@@ -4,18 +4,18 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from acrov_core.trajectories import DamScanParams, Trajectory
 
-from .modes import Active
+from .telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
 
 __all__ = [
     "ModeOut", "ModeIn", "SetpointIn", "SetpointOut", "ManualIn", "ManualOut", "ControllerInfo", "ControllersOut",
     "ControllerSwitchIn", "GainsVerdictOut", "GainsOut", "TrajectoryCreated", "TrajectorySummary",
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SimEvent", "SimEventOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail",
-    "ConfigOut", "TelemetryFrame", "Ok", "DamScanParams", "Trajectory",
+    "ConfigOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
 ]
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -23,7 +23,16 @@ Unit = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
 
 
 class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """A request body: strict JSON (a bool or a string is no number, a number no bool), no unknown field."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+class ErrorOut(BaseModel):
+    """Every error answer: the message(s) and a stable code (docs/server.md, "Errors")."""
+
+    detail: str | list[dict[str, Any]]
+    code: str
 
 
 class Ok(BaseModel):
@@ -32,10 +41,8 @@ class Ok(BaseModel):
 
 
 # --- mode, setpoint, manual ----------------------------------------------------------------
-class ModeOut(BaseModel):
-    auto_depth: bool
-    auto_pitch: bool
-    active: Active
+_ENTERED_BY = {"trajectory": "'trajectory' is entered by POST /api/trajectories/{id}/start",
+               "surface": "'surface' is entered by POST /api/surface", "estop": "'estop' is entered by POST /api/estop"}
 
 
 class ModeIn(_In):
@@ -43,14 +50,35 @@ class ModeIn(_In):
 
     auto_depth: bool | None = None
     auto_pitch: bool | None = None
-    active: Active | None = Field(None, description="'manual' or 'auto' here; the other states have their endpoint")
+    active: Literal["manual", "auto"] | None = Field(None, description="The other states have their own endpoint")
+
+    @field_validator("active", mode="before")
+    @classmethod
+    def _own_endpoint(cls, value: object) -> object:
+        if isinstance(value, str) and value in _ENTERED_BY:
+            raise ValueError(_ENTERED_BY[value])
+        return value
 
 
 class SetpointIn(_In):
-    """Held references, reached at bounded rate; each one given engages its axis."""
+    """Held references, reached at bounded rate; each one given engages its axis (give one or both).
+
+    The bounds in the published schema are this vehicle's (``GET /api/config``).
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={"minProperties": 1})
 
     depth_m: Finite | None = Field(None, description="Depth of the top of the hull [m], positive down")
     pitch_rad: Finite | None = Field(None, description="Pitch [rad], positive nose-up")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _numbers_given(cls, data: object) -> object:
+        if isinstance(data, dict):
+            for name in ("depth_m", "pitch_rad"):
+                if name in data and data[name] is None:
+                    raise ValueError(f"{name}: must be a number (leave it out to keep that axis as it is)")
+        return data
 
 
 class SetpointOut(BaseModel):
@@ -70,7 +98,10 @@ class ManualIn(_In):
 
 
 class ManualOut(BaseModel):
-    applied: bool = Field(description="False when the input has no effect (e-stop latched)")
+    applied: bool = Field(description="False when the input has no effect (then it is not kept)")
+    ignored_because: Literal["estop_latched", "not_armed", "waiting_for_neutral"] | None = Field(
+        None, description="Why it has no effect: the e-stop is latched, the vehicle is disarmed, or the stick must "
+                          "return to neutral first after an arm or a re-arm")
     stale_after_s: float
 
 
@@ -92,7 +123,8 @@ class ControllersOut(BaseModel):
 
 class ControllerSwitchIn(_In):
     name: str = Field(min_length=1, max_length=64)
-    gains: dict[str, Any] | None = Field(None, description="Partial gains over the controller's current ones")
+    gains: dict[str, Any] | None = Field(None, description="Partial gains over the controller's current ones "
+                                                          "(strict JSON: a bool or a string is no number)")
 
 
 class GainsVerdictOut(BaseModel):
@@ -111,12 +143,19 @@ class GainsOut(BaseModel):
 
 
 # --- trajectories --------------------------------------------------------------------------
+class DamScanIn(DamScanParams):
+    """The dam-scan generator's parameters (strict JSON)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
 class TrajectoryCreated(BaseModel):
     id: str
     warnings: list[str]
     name: str
     duration_s: float
     points: int
+    evicted: list[str] = Field([], description="Plans removed to make room (least recently used first)")
 
 
 class TrajectorySummary(BaseModel):
@@ -144,7 +183,8 @@ class ImpactEvent(_In):
     kind: Literal["impact"]
     force_n: float = Field(gt=0, le=100, allow_inf_nan=False, description="Force [N]")
     duration_s: float = Field(0.3, gt=0, le=10, allow_inf_nan=False, description="Pulse length [s]")
-    direction: tuple[Finite, Finite, Finite] = Field((0.0, 0.0, 1.0), description="Earth frame; down = +z")
+    direction: list[Finite] = Field([0.0, 0.0, 1.0], min_length=3, max_length=3,
+                                    description="Earth frame; down = +z (x, y, z)")
     delay_s: float = Field(0.0, ge=0, le=3600, allow_inf_nan=False, description="From now, vehicle time [s]")
 
 
@@ -180,6 +220,8 @@ class SimResetOut(BaseModel):
 
 # --- lease ------------------------------------------------------------------------------------
 class LeaseIn(_In):
+    """Take the lease; send ``X-Lease`` with the id you held to resume it (e.g. after a reload)."""
+
     client: str = Field(min_length=1, max_length=64, pattern=r"^[\w .:@-]+$")
     force: bool = Field(False, description="Take the lease from its holder")
 
@@ -189,12 +231,15 @@ class LeaseOut(BaseModel):
     client: str
     expires_s: float = Field(description="Seconds until expiry without a heartbeat")
     heartbeat_s: float = Field(description="Send a heartbeat at least this often [s]")
+    resumed: bool = Field(False, description="The lease presented in X-Lease was resumed")
 
 
 # --- reads ------------------------------------------------------------------------------------
 class HealthOut(BaseModel):
-    status: Literal["ok"]
+    status: Literal["ok", "stalled"] = Field(description="'stalled': the control loop is not running")
+    instance_id: str = Field(description="New at each server start")
     backend: str
+    armed: bool
     t_s: float
     steps: int
     overruns: int
@@ -202,16 +247,19 @@ class HealthOut(BaseModel):
     time_scale: float
     jitter_p50_ms: float | None
     jitter_p99_ms: float | None
+    gap_p99_ms: float | None = Field(description="p99 of the time between period starts over the window [ms]")
+    gap_max_ms: float | None = Field(description="Longest time between period starts over the window [ms]")
     tick_p99_ms: float | None
+    estop_latency_ms: float | None = Field(description="Last E-STOP: request received to the first period with "
+                                                       "zero thrust [ms]")
+    estops: int
+    loop_niceness: int | None = Field(description="The loop thread's nice value, null when it could not be raised")
     clients: int
+    commands_waiting: int
+    offload_pending: int
+    refused: dict[str, int] = Field(description="Requests refused before their body was read, by HTTP status")
+    trajectory_bytes: int = Field(description="Memory the stored plans use [bytes]")
     run_id: str | None
-
-
-class AlertOut(BaseModel):
-    code: str
-    severity: Literal["info", "warning", "critical"]
-    message: str
-    since: float
 
 
 class AlertRecord(AlertOut):
@@ -264,61 +312,5 @@ class ConfigOut(BaseModel):
     lease_expiry_s: float
     lease_heartbeat_s: float
     reads_need_token: bool
-
-
-class _State(BaseModel):
-    depth_m: float
-    pitch_rad: float
-    roll_rad: float
-    yaw_rad: float
-    x_m: float
-    y_m: float
-    depth_rate_mps: float
-    pitch_rate_radps: float
-
-
-class _Truth(_State):
-    thrust_n: list[float] = Field(description="Actual force of each thruster [N] (lagged)")
-
-
-class _Reference(BaseModel):
-    depth_m: float
-    pitch_rad: float
-    depth_rate_mps: float
-    pitch_rate_radps: float
-    target_depth_m: float | None = Field(description="Where the held depth is heading (null: axis manual)")
-    target_pitch_rad: float | None
-
-
-class _Applied(BaseModel):
-    tau_z_n: float
-    tau_theta_nm: float
-
-
-class _TrajectoryProgress(BaseModel):
-    id: str
-    name: str
-    phase: Literal["transition", "running", "finished"]
-    elapsed_s: float
-    duration_s: float
-    started_t_s: float | None
-
-
-class TelemetryFrame(BaseModel):
-    """One control period, as sent on /ws/telemetry and by GET /api/state (``dropped`` on the WebSocket only)."""
-
-    t: float = Field(description="Vehicle time [s]")
-    wall: float = Field(description="Wall clock (Unix seconds)")
-    seq: int
-    mode: ModeOut
-    controller: str
-    state: _State = Field(description="What the controller sees (sensor packet)")
-    truth: _Truth | None = Field(description="The simulator's true state (sim backend only)")
-    reference: _Reference
-    thrust_n: list[float] = Field(description="Commanded force of thrusters 1-6 after saturation [N]; 5, 6 down")
-    saturated: list[bool]
-    applied: _Applied
-    estimates: dict[str, float | None] = Field(description="The controller's internal state")
-    trajectory: _TrajectoryProgress | None
-    alerts: list[AlertOut] = Field(description="Alerts active now")
-    dropped: int | None = Field(None, description="Frames this WebSocket client lost (its queue was full)")
+    armed: bool
+    trajectory_budget_bytes: int

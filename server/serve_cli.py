@@ -8,10 +8,15 @@ import logging
 import sys
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from acrov_core.cli_types import port, positive_float, seed
 from acrov_core.errors import UserError
 
-__all__ = ["add_subparsers", "console_urls"]
+if TYPE_CHECKING:
+    from .settings import Settings
+
+__all__ = ["add_subparsers", "console_urls", "exposure_warnings"]
 
 
 def console_urls(host: str, port: int, token: str) -> tuple[str, str]:
@@ -20,20 +25,51 @@ def console_urls(host: str, port: int, token: str) -> tuple[str, str]:
     return f"http://{shown}:{port}/?token={token}", f"http://{shown}:{port}/docs"
 
 
+def _settings(args: argparse.Namespace) -> "Settings":
+    from pydantic import ValidationError
+
+    from .settings import Settings
+
+    try:
+        return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port, backend=args.backend,
+                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, seed=args.seed,
+                             controller=args.controller, runs_dir=args.runs,
+                             start_disarmed=True if args.start_disarmed else None,
+                             public_reads=True if args.public_reads else None,
+                             allowed_hosts=tuple(args.allowed_host) if args.allowed_host else None)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(x) for x in err.get("loc", ())) or "settings"
+        name = "ACROV_TOKEN" if field == "token" else field
+        raise UserError(f"{name}: {str(err.get('msg', 'invalid')).removeprefix('Value error, ')}") from None
+
+
+def exposure_warnings(settings: "Settings") -> list[str]:
+    """What ``acrov serve`` says about who can reach it (printed at start)."""
+    if settings.loopback_only:
+        return []
+    out = [f"listening on {settings.host}: other machines can reach this server; writes need the token"]
+    if settings.public_reads:
+        out.append("--public-reads: reads, telemetry and the 3D scene are open to anyone on the network")
+    else:
+        out.append("reads and telemetry need the token too, and the 3D scene stays on 127.0.0.1 "
+                   "(--public-reads opens them)")
+    names = sorted(settings.allowed_hosts)
+    out.append(f"Host names accepted besides loop-back: {', '.join(names) if names else 'none'} "
+               "(--allowed-host NAME adds one: the name or address clients use to reach this machine)")
+    return out
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from .app import create_app
-    from .net import bind_socket
-    from .settings import Settings
+    from .net import bind_socket, uvicorn_config
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    settings = Settings.load(host=args.host, port=args.port, viser_port=args.viser_port, backend=args.backend,
-                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, seed=args.seed,
-                             controller=args.controller, runs_dir=args.runs)
+    settings = _settings(args)
     app = create_app(settings)
-    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets-sansio")
-    server = uvicorn.Server(config)
+    server = uvicorn.Server(uvicorn_config(app, settings))
 
     original_startup = server.startup
 
@@ -54,8 +90,14 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             print(f"  3D scene: {runtime.viser_url}", flush=True)
         if settings.token_generated:
             print("  (token generated for this session; set ACROV_TOKEN to choose it)", flush=True)
-        if runtime.vehicle.recorder is not None:
-            print(f"  recording: {runtime.vehicle.recorder.path}", flush=True)
+        if runtime.snapshot.mode.armed is False:
+            print("  DISARMED: POST /api/arm (or Arm in the console) before the thrusters can run", flush=True)
+        for warning in exposure_warnings(settings):
+            print(f"  WARNING: {warning}", flush=True)
+        if runtime.interrupted_runs:
+            print(f"  marked interrupted: {', '.join(runtime.interrupted_runs)}", flush=True)
+        if runtime.supervisor.recorder is not None:
+            print(f"  recording: {runtime.supervisor.recorder.path}", flush=True)
 
     server.startup = startup  # type: ignore[method-assign]
     try:
@@ -113,6 +155,13 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
     serve.add_argument("--controller", default=None, help="controller at start (default pid)")
     serve.add_argument("--runs", type=Path, default=None, help="folder of recordings and profiles (default runs/)")
+    serve.add_argument("--start-disarmed", action="store_true",
+                       help="start disarmed: thrusters zero until POST /api/arm (the hardware backend always does)")
+    serve.add_argument("--public-reads", action="store_true",
+                       help="on a non-loopback --host, leave reads, telemetry and the 3D scene open to the network")
+    serve.add_argument("--allowed-host", action="append", default=[], metavar="NAME",
+                       help="a Host name (or address) clients may use to reach this server (repeatable; loop-back "
+                            "names are always allowed)")
     serve.set_defaults(func=_cmd_serve)
 
     rec = sub.add_parser("recording", help="recordings of the operator server")

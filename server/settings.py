@@ -6,10 +6,21 @@ import secrets
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "FRONTEND_DIR"]
+__all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH", "LOOPBACK_NAMES", "is_loopback"]
+
+#: Shortest pilot token accepted: 16 characters (about 96 bits for a urlsafe token).
+MIN_TOKEN_LENGTH = 16
+#: Host names that are always this machine (``Host`` header and WebSocket ``Origin`` checks).
+LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1", "[::1]"})
+
+
+def is_loopback(host: str) -> bool:
+    """Whether a bind address or host name is this machine only (127.0.0.0/8, ::1, localhost)."""
+    host = host.strip("[]").lower()
+    return host in LOOPBACK_NAMES or host.startswith("127.") or host == "localhost.localdomain"
 
 #: The console's static files, next to the package folder (``server/`` -> repo root).
 FRONTEND_DIR = Path(__file__).resolve().parents[1] / "frontend"
@@ -24,6 +35,7 @@ class Settings(BaseSettings):
     port: int = Field(8000, ge=0, le=65535, description="HTTP port (0: any free port)")
     viser_port: int = Field(8080, ge=0, le=65535, description="3D scene port (0: no scene)")
     backend: Literal["sim"] = Field("sim", description="Vehicle backend (only the simulated AC-ROV for now)")
+    start_disarmed: bool = Field(False, description="Start disarmed (the hardware backend always does)")
     rate_hz: float | None = Field(None, gt=0, le=1000, allow_inf_nan=False,
                                   description="Control and sensor rate [Hz] (default: the scenario's, 10 Hz)")
     time_scale: float = Field(1.0, gt=0, le=1000, allow_inf_nan=False,
@@ -34,7 +46,10 @@ class Settings(BaseSettings):
     token: str = Field(default_factory=lambda: secrets.token_urlsafe(18),
                        description="Pilot token for every write (ACROV_TOKEN); generated when unset")
     token_generated: bool = Field(False, exclude=True)
-    reads_need_token: bool = Field(False, description="Also require the token on reads and telemetry")
+    public_reads: bool = Field(False, description="On a non-loopback bind, leave reads, telemetry and the 3D scene "
+                                                   "open to the network")
+    allowed_hosts: tuple[str, ...] = Field((), description="Host names (besides loopback and the bind address) "
+                                                           "that the Host header and WebSocket Origin may carry")
 
     # Where things go.
     runs_dir: Path = Field(Path("runs"), description="Root of the recordings and profiles")
@@ -67,6 +82,48 @@ class Settings(BaseSettings):
                                      description="Send buffer of each connection (0: the OS autotunes it)")
     scene_hz: float = Field(30.0, ge=1, le=30, description="3D scene feed rate [Hz]")
     max_trajectories: int = Field(64, ge=1, le=10_000, description="Uploaded trajectories kept")
+    trajectory_budget_bytes: int = Field(64 * 1024 * 1024, ge=1024, le=1 << 34,
+                                         description="Memory for stored trajectories; the least recently used plan "
+                                                     "that is not flying is evicted past it [bytes]")
+    max_frame_age_s: float = Field(1.0, gt=0, le=10, description="A telemetry frame older than this is skipped, "
+                                                                 "never sent to a client that stalled [s]")
+
+    # Isolation of the control loop from the web (docs/server.md, "Threads and processes").
+    idle_timeout_s: float = Field(10.0, gt=0, le=3600, description="A connection that sends nothing for this long "
+                                                                   "while a request is incomplete is closed [s]")
+    request_timeout_s: float = Field(30.0, gt=0, le=3600, description="Longest time for one request's headers and "
+                                                                      "body [s]")
+    offload_workers: int = Field(1, ge=1, le=8, description="Worker processes for big inputs (parsing, validation, "
+                                                            "big answers)")
+    offload_queue: int = Field(4, ge=1, le=64, description="Big jobs admitted at once; past it 503 with Retry-After")
+    command_queue: int = Field(256, ge=8, le=10_000, description="Commands waiting for the next control period; "
+                                                                 "past it 503")
+
+    @field_validator("token")
+    @classmethod
+    def _token_long_enough(cls, token: str) -> str:
+        if len(token) < MIN_TOKEN_LENGTH:
+            raise ValueError(f"the pilot token must have at least {MIN_TOKEN_LENGTH} characters (it has "
+                             f"{len(token)}); unset ACROV_TOKEN to have one generated")
+        return token
+
+    @property
+    def loopback_only(self) -> bool:
+        """The server listens on this machine only."""
+        return is_loopback(self.host)
+
+    @property
+    def reads_need_token(self) -> bool:
+        """Reads, telemetry and the scene need the token: on a network bind, unless ``public_reads``."""
+        return not self.loopback_only and not self.public_reads
+
+    @property
+    def host_names(self) -> frozenset[str]:
+        """What the ``Host`` header (without port) and a WebSocket ``Origin`` may name."""
+        names = set(LOOPBACK_NAMES) | {h.lower() for h in self.allowed_hosts}
+        if self.host not in ("0.0.0.0", "::", ""):
+            names.add(self.host.lower())
+        return frozenset(names)
 
     @property
     def recordings_path(self) -> Path:

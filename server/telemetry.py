@@ -1,41 +1,25 @@
-"""WebSocket fan-out: each client has a bounded queue; a slow one loses its oldest frames, counted.
+"""WebSocket fan-out: each client has a bounded queue; a slow one skips frames, and they are counted.
 
-The loop calls :meth:`TelemetryHub.publish` once per period and never waits: the frame is
-encoded once, and each client's ``dropped`` count is spliced in when it is sent.
+The control loop hands each frame over with ``call_soon_threadsafe(hub.publish, frame)`` and
+never waits; the web side encodes it once and offers it to every client that is due. A client
+loses its oldest frame when its queue is full, and a frame older than ``max_age_s`` when it
+gets to send it is skipped: a client that stalled never receives stale frames, and its
+``dropped`` says how many it skipped.
 """
 
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
-import math
 import time
 from collections import deque
-from typing import Any, Awaitable, Callable
+from typing import Awaitable, Callable
 
-__all__ = ["Subscriber", "TelemetryHub", "encode_frame"]
+from .telemetry_frame import TelemetryFrame, encode_frame
+
+__all__ = ["Subscriber", "TelemetryHub"]
 
 log = logging.getLogger("acrov.server")
-
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    return value
-
-
-def encode_frame(frame: dict[str, Any]) -> str:
-    """Strict JSON without the closing brace (``dropped`` is appended per client)."""
-    try:
-        text = json.dumps(frame, allow_nan=False, separators=(",", ":"))
-    except ValueError:  # a NaN slipped in (e.g. an estimate not yet initialised): send null
-        text = json.dumps(_finite(frame), allow_nan=False, separators=(",", ":"))
-    return text[:-1]
 
 
 class Subscriber:
@@ -43,7 +27,7 @@ class Subscriber:
 
     def __init__(self, rate_hz: float, maxlen: int, clock: Callable[[], float] = time.monotonic) -> None:
         self.interval = 1.0 / rate_hz
-        self.queue: deque[str] = deque(maxlen=maxlen)
+        self.queue: deque[tuple[float, str]] = deque(maxlen=maxlen)
         self.event = asyncio.Event()
         self.dropped = 0
         self.sent = 0
@@ -57,23 +41,33 @@ class Subscriber:
         self._next_due = max(self._next_due + self.interval, now - self.interval)
         return True
 
-    def offer(self, encoded: str) -> None:
+    def offer(self, encoded: str, stamp: float) -> None:
         if len(self.queue) == self.queue.maxlen:
             self.dropped += 1  # deque(maxlen) drops the oldest on append
-        self.queue.append(encoded)
+        self.queue.append((stamp, encoded))
         self.event.set()
+
+    def next_fresh(self, now: float, max_age_s: float) -> str | None:
+        """The oldest queued frame that is not too old (older ones are skipped and counted)."""
+        while self.queue:
+            stamp, encoded = self.queue.popleft()
+            if now - stamp <= max_age_s:
+                return encoded
+            self.dropped += 1
+        return None
 
     def message(self, encoded: str) -> str:
         return f'{encoded},"dropped":{self.dropped}}}'
 
 
 class TelemetryHub:
-    def __init__(self, *, queue_len: int, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, *, queue_len: int, max_age_s: float, clock: Callable[[], float] = time.monotonic) -> None:
         self.queue_len = queue_len
+        self.max_age_s = max_age_s
         self.subscribers: set[Subscriber] = set()
         self._clock = clock
 
-    def publish(self, frame: dict[str, Any]) -> None:
+    def publish(self, frame: TelemetryFrame) -> None:
         if not self.subscribers:
             return
         now = self._clock()
@@ -82,7 +76,7 @@ class TelemetryHub:
             if sub.due(now):
                 if encoded is None:
                     encoded = encode_frame(frame)
-                sub.offer(encoded)
+                sub.offer(encoded, now)
 
     def subscribe(self, rate_hz: float) -> Subscriber:
         sub = Subscriber(rate_hz, self.queue_len, self._clock)
@@ -98,6 +92,13 @@ class TelemetryHub:
         while not stopping.is_set():
             await sub.event.wait()
             sub.event.clear()
-            while sub.queue:
-                await send(sub.message(sub.queue.popleft()))
+            while True:
+                encoded = sub.next_fresh(self._clock(), self.max_age_s)
+                if encoded is None:
+                    break
+                await send(sub.message(encoded))
                 sub.sent += 1
+
+    def close_all(self) -> None:
+        for sub in list(self.subscribers):
+            sub.event.set()

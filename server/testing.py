@@ -14,7 +14,7 @@ from types import TracebackType
 import uvicorn
 
 from .app import create_app
-from .net import bind_socket
+from .net import bind_socket, uvicorn_config
 from .settings import Settings
 
 __all__ = ["LiveServer", "port_is_free"]
@@ -24,9 +24,7 @@ class LiveServer:
     def __init__(self, settings: Settings, *, startup_timeout_s: float = 20.0) -> None:
         self.settings = settings
         self.app = create_app(settings)
-        config = uvicorn.Config(self.app, host=settings.host, port=settings.port, log_level="warning",
-                                ws="websockets-sansio", lifespan="on")
-        self.server = uvicorn.Server(config)
+        self.server = uvicorn.Server(uvicorn_config(self.app, settings))
         self.server.install_signal_handlers = lambda: None  # type: ignore[method-assign]  (not the main thread)
         self.socket = bind_socket(settings.host, settings.port, sndbuf_bytes=settings.socket_sndbuf_bytes)
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.socket]},

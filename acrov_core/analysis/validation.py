@@ -30,6 +30,17 @@ Checks, in order
        frozen) per axis (:func:`~acrov_core.analysis.controller_designs.fixed_gain_loop`).
    anything else
        Values only, and a warning that no stability check exists for it.
+3. Depth authority, for every controller with a depth loop (``pid``, ``nasf`` and the L1
+   family), on changes the checks above accept: the steady heave thrust the depth loop
+   commands for a sustained 10 cm depth error (:func:`depth_authority`, defined per
+   controller there) against the magnitude of the vehicle's floatability W - B
+   (``controller.context.vehicle``). Below it, a **warning**: the vehicle cannot hold depth
+   against its own buoyancy (it floats up, or sinks), naming the figure, the floatability
+   and the gains to raise. Integral and adaptive actions count what they build within
+   :data:`AUTHORITY_HORIZON_S` (30 s). The defaults clear it (PID 1.87 N, NASF 1.58 N,
+   ``l1`` 2.45 N, ``l1_ext_pid`` 6.95 N, ``l1_ext_np`` 2.83 N, ``l1_ext_sat`` 2.48 N against
+   the nominal 1.2 N); the issue's ``depth_kp = 1e-4, depth_ki = 1e-300, depth_kd = 0``
+   commands 1e-5 N and warns.
 
 Severity policy
 ---------------
@@ -51,6 +62,11 @@ so. A condition that holds is silent. So the defaults, and every change at least
 covered by the proofs, are accepted with warnings; changes that leave the proven region
 the defaults were in, or go further from it, are refused.
 
+Depth authority is only ever a warning: too little of it is a loop that drifts, not one that
+diverges (the stability checks above say that), the figure is a static estimate over a
+chosen horizon, and a pilot may mean it (the NASF model term ``wmb0_n`` can hold a
+well-known vehicle on its own).
+
 Speed: every analysis is cached on the numbers it depends on (``functools.lru_cache``), so
 an edit that leaves them unchanged costs microseconds, and the baselines of the defaults
 are computed once per process. Measured on this 2-core machine (median of 5 new changes):
@@ -63,7 +79,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -81,12 +97,20 @@ from .l1_condition import l1_condition
 from .margins import Margins, loop_margins, pid_loop_margins
 from .nasf_conditions import DEFAULT_BETA, nasf_conditions
 
+if TYPE_CHECKING:
+    from ..vehicle import VehicleParams
+
 __all__ = [
     "GainVerdict",
     "MarginFloors",
     "DEFAULT_FLOORS",
     "L1_VALIDATION_RTOL",
     "SLOWEST_TIME_CONSTANT_S",
+    "AUTHORITY_ERROR_M",
+    "AUTHORITY_HORIZON_S",
+    "DepthAuthority",
+    "depth_authority",
+    "authority_warning",
     "validate_gain_change",
     "margin_findings",
     "meets_floors",
@@ -361,6 +385,236 @@ def _l1_out_of_range(am_poles: np.ndarray, gains, period_s: float) -> str | None
     return None
 
 
+# --------------------------------------------------------------------------------------
+# Step 3: depth authority (every controller with a depth loop)
+# --------------------------------------------------------------------------------------
+AUTHORITY_ERROR_M = 0.1
+"""The sustained depth error of the authority check [m]: 10 cm, five times the 2 cm settling band."""
+
+AUTHORITY_HORIZON_S = 30.0
+"""How long integral and adaptive actions may build thrust in the authority check [s].
+
+An integrator's command for a constant error grows without bound in theory, so the check
+counts what it builds within this horizon: 30 s is how long the thesis' profile holds its
+first depth level (15-45 s, ch. 8.2). A loop that needs longer to supply the floatability
+at 10 cm of error has not held that level at all. (The defaults need 15.5 s, PID, and
+21 s, NASF, the slowest.)
+"""
+
+
+class DepthAuthority(BaseModel):
+    """What a depth loop commands for a sustained error, term by term (see :func:`depth_authority`)."""
+
+    model_config = ConfigDict(frozen=True)
+
+    thrust_n: float = Field(description="Steady heave thrust for the sustained error [N] (sum of the terms)")
+    floatability_n: float = Field(description="The vehicle's W - B [N]; negative floats")
+    error_m: float = Field(description="The sustained depth error [m]")
+    horizon_s: float = Field(description="What integral and adaptive actions build within [s]")
+    terms: dict[str, float] = Field(description="Thrust of each part of the law [N]")
+    raise_gains: list[str] = Field(description="The fields that raise the thrust")
+    note: str = Field("", description="What the figure leaves out, if the pilot should know")
+
+    @property
+    def sufficient(self) -> bool:
+        """The thrust reaches the magnitude of the floatability."""
+        return self.thrust_n >= abs(self.floatability_n)
+
+
+# One part of a depth law: (label for the message, thrust [N], fields that raise it).
+_Term = tuple[str, float, tuple[str, ...]]
+
+
+def _integral_term(label: str, ki: float, error_m: float, horizon_s: float, limit: float, ki_name: str,
+                   limit_name: str) -> _Term:
+    """An integrator's build-up ``ki e T`` within the horizon, capped at its bound."""
+    built = ki * error_m * horizon_s
+    if built >= limit:
+        return f"{label} at its {limit:g} N bound", limit, (limit_name,)
+    return f"{label} over {horizon_s:g} s", built, (ki_name,)
+
+
+def _pid_authority(gains, error_m: float, horizon_s: float) -> tuple[list[_Term], str]:
+    """PID: ``Kp e + min(Ki e T, depth_integral_limit_n)``; the derivative of a constant error is 0."""
+    return [("P", gains.depth_kp * error_m, ("depth_kp",)),
+            _integral_term("I", gains.depth_ki, error_m, horizon_s, gains.depth_integral_limit_n, "depth_ki",
+                           "depth_integral_limit_n")], ""
+
+
+def _nasf_authority(gains, error_m: float, horizon_s: float, *, floats_up: bool) -> tuple[list[_Term], str]:
+    """NASF, level: ``Mz0 (Kp e + Ki min(e T, limit))`` plus the W - B adaptation ``Gamma c0 e T``.
+
+    ``tau_z = Mz_hat a_bz + Dz_hat w - (W - B)_hat`` with ``a_n = -Kp e - Ki int(e)`` (eq.
+    4.15); at a constant error ``w = 0`` and ``(W - B)_hat`` moves at ``Gamma c0 e`` (eq. 4.17,
+    y_A = c0 e), within its safety range (towards its lower end when the vehicle floats up).
+    ``Mz0`` is a lower bound (an adapting Mz_hat only grows for a constant error). The initial
+    estimate ``wmb0_n`` is a model term, not authority: it is not counted (a wrong estimate, or
+    a change of buoyancy, is what the loop must correct).
+    """
+    from ..controllers.nasf import SAFETY_BOUNDS
+
+    mz = gains.mz0_kg
+    terms: list[_Term] = [("P", mz * gains.depth_kp * error_m, ("depth_kp",))]
+    built = min(error_m * horizon_s, gains.depth_integral_limit_m_s)
+    capped = error_m * horizon_s > gains.depth_integral_limit_m_s
+    terms.append((f"I {'at its bound' if capped else f'over {horizon_s:g} s'}", mz * gains.depth_ki * built,
+                  ("depth_integral_limit_m_s",) if capped else ("depth_ki",)))
+    if gains.adapt[2]:
+        lo, hi = SAFETY_BOUNDS[2]
+        room = gains.wmb0_n - lo if floats_up else hi - gains.wmb0_n
+        terms.append((f"W - B adaptation over {horizon_s:g} s", min(gains.gamma * gains.c0 * error_m * horizon_s,
+                                                                     room), ("gamma",)))
+    else:
+        terms.append(("W - B adaptation (off)", 0.0, ("adapt (W - B)",)))
+    return terms, f"only the model term wmb0_n = {gains.wmb0_n:g} N, not counted as authority, may offset it"
+
+
+def _gradient_fraction(gains, horizon_s: float) -> float:
+    """Share of its bound the gradient law's depth sigma_hat reaches within the horizon.
+
+    Quasi-static (an adaptation slower than A_m): x_tilde = -A_m^-1 B_m (sigma_hat - sigma), so
+    eq. 5.24 gives sigma_hat_dot = -Gamma_z b (sigma_hat - sigma) with
+    b = -[(A_m^-1 B_m)^T P B_m]_zz = 1 / (2 km_p^2): time constant 2 km_p^2 / Gamma_z. theta_hat
+    (regressor ||X||) is left out.
+    """
+    from ..controllers.l1 import lyapunov_p
+
+    am, bm, _ = reference_model(gains)
+    try:
+        b = -float((np.linalg.solve(am, bm).T @ lyapunov_p(am) @ bm)[0, 0])
+    except np.linalg.LinAlgError:
+        return 0.0
+    return -math.expm1(-max(b, 0.0) * float(gains.depth_gamma) * horizon_s)
+
+
+def _augmentation_terms(name: str, gains, error_m: float, horizon_s: float) -> list[_Term]:
+    """The extended L1's u_p for a constant error e (eq. 6.2, 6.3, l1_ext_sat's bounds)."""
+    from ..controllers.l1_extended import nonlinear_p
+
+    if name == "l1_ext_np":
+        delta = float(gains.np_depth_delta_min_m)
+        outer = error_m > delta
+        return [(f"u_p nonlinear P (delta {delta:g} m)",
+                 nonlinear_p(error_m, gains.np_depth_a1, gains.np_depth_a2, gains.np_alpha, delta),
+                 ("np_depth_a1",) if outer else ("np_depth_a2",))]
+    if name not in ("l1_ext_pid", "l1_ext_sat"):
+        return []
+    band = float(getattr(gains, "depth_error_band_m", math.inf))
+    p_error = min(error_m, band)
+    clipped = p_error < error_m
+    p: _Term = (f"u_p P (error clipped to {band:g} m)" if clipped else "u_p P", gains.aug_depth_kp * p_error,
+                ("aug_depth_kp", "depth_error_band_m") if clipped else ("aug_depth_kp",))
+    if error_m > band:  # l1_ext_sat freezes its integrator outside the band
+        i: _Term = ("u_p I (frozen outside the band)", 0.0, ("depth_error_band_m",))
+    else:
+        i = _integral_term("u_p I", gains.aug_depth_ki, error_m, horizon_s, gains.aug_depth_integral_limit_n,
+                           "aug_depth_ki", "aug_depth_integral_limit_n")
+    authority = float(getattr(gains, "depth_authority_n", math.inf))
+    if p[1] + i[1] > authority:
+        return [(f"u_p at its {authority:g} N authority", authority, ("depth_authority_n",))]
+    return [p, i]
+
+
+def _l1_authority(name: str, gains, error_m: float, horizon_s: float) -> tuple[list[_Term], str]:
+    """L1 family: ``km_p e`` (u_m with k_g r) + u_p + the adaptation at its bound, ``depth_bound_n / omega``.
+
+    ``u = u_m + u_a + u_p`` with ``omega u_a = k_g r - sigma_hat`` at the filter's equilibrium and
+    ``k_g = km_p`` on depth, so a constant error e gets ``km_p e - sigma_hat / omega + u_p``. The
+    adaptation estimates the uncertainty (the floatability first), not the error: what it can
+    supply is its projection bound, which the piecewise law reaches within one period (it
+    explains the last period exactly); the gradient law's share within the horizon is
+    :func:`_gradient_fraction`.
+    """
+    terms: list[_Term] = [("u_m", gains.depth_km_p * error_m, ("depth_km_p",))]
+    terms += _augmentation_terms(name, gains, error_m, horizon_s)
+    reach = gains.depth_bound_n / gains.omega
+    if gains.adaptation == "gradient":
+        fraction = _gradient_fraction(gains, horizon_s)
+        terms.append((f"sigma_hat (gradient, {100 * fraction:.3g} % of its bound in {horizon_s:g} s)",
+                      reach * fraction, ("depth_bound_n", "depth_gamma")))
+    else:
+        terms.append(("sigma_hat at its bound", reach, ("depth_bound_n",)))
+    return terms, ""
+
+
+def depth_authority(name: str, gains, vehicle: VehicleParams, *, error_m: float = AUTHORITY_ERROR_M,
+                    horizon_s: float = AUTHORITY_HORIZON_S) -> DepthAuthority | None:
+    """The steady heave thrust a depth loop commands for a sustained depth error.
+
+    Parameters
+    ----------
+    name : str
+        Controller name: ``pid``, ``nasf`` or one of :data:`L1_FAMILY`.
+    gains : pydantic.BaseModel
+        That controller's (validated) gains.
+    vehicle : acrov_core.vehicle.VehicleParams
+        Its floatability W - B is what the thrust is compared with; its sign gives the
+        direction (negative: the vehicle floats up, the loop must push down).
+    error_m : float
+        The sustained error [m] (:data:`AUTHORITY_ERROR_M`).
+    horizon_s : float
+        What integral and adaptive actions build within [s] (:data:`AUTHORITY_HORIZON_S`).
+
+    Returns
+    -------
+    DepthAuthority or None
+        None for a controller without a known depth law. Per controller, at a level attitude:
+
+        ``pid``
+            ``Kp e + min(Ki e T, depth_integral_limit_n)``.
+        ``nasf``
+            ``Mz0 (Kp e + Ki min(e T, depth_integral_limit_m_s)) + min(Gamma c0 e T, room)``,
+            the last term the W - B adaptation (if it adapts) within its safety range; the
+            initial estimate ``wmb0_n`` is not counted.
+        ``l1`` and the extended variants
+            ``depth_km_p e + u_p(e) + depth_bound_n / omega`` with the adaptation at its
+            projection bound (piecewise law; the gradient law's share within T, quasi-static),
+            ``u_p`` the augmentation for a constant error: ``l1_ext_pid`` ``KP e + min(KI e T,
+            limit)``; ``l1_ext_np`` ``g(e)`` at delta's floor (references shallower than
+            ``delta_min / frac``; deeper, the linear zone widens and g shrinks);
+            ``l1_ext_sat`` the same PID with P on the error clipped to its band, I frozen
+            outside it, the sum clipped to its authority.
+    """
+    if name == "pid":
+        terms, note = _pid_authority(gains, error_m, horizon_s)
+    elif name == "nasf":
+        terms, note = _nasf_authority(gains, error_m, horizon_s, floats_up=vehicle.floatability_n <= 0.0)
+    elif name in L1_FAMILY:
+        terms, note = _l1_authority(name, gains, error_m, horizon_s)
+    else:
+        return None
+    raise_gains = list(dict.fromkeys(field for _, _, fields in terms for field in fields))
+    return DepthAuthority(thrust_n=float(sum(value for _, value, _ in terms)),
+                          floatability_n=float(vehicle.floatability_n), error_m=error_m, horizon_s=horizon_s,
+                          terms={label: float(value) for label, value, _ in terms}, raise_gains=raise_gains,
+                          note=note)
+
+
+def authority_warning(authority: DepthAuthority) -> str | None:
+    """The pilot's warning when the depth loop cannot hold against the floatability, else None."""
+    if authority.sufficient:
+        return None
+    drift = "floats up" if authority.floatability_n < 0 else "sinks"
+    parts = ", ".join(f"{label} {value:.3g} N" for label, value in authority.terms.items())
+    note = f" ({authority.note})" if authority.note else ""
+    *first, last = authority.raise_gains
+    fields = f"{', '.join(first)} or {last}" if first else last
+    return (f"depth loop authority: a sustained {100 * authority.error_m:g} cm depth error commands "
+            f"{authority.thrust_n:.3g} N of heave thrust ({parts}), below the vehicle's "
+            f"{abs(authority.floatability_n):g} N floatability: the vehicle cannot hold depth against its own "
+            f"buoyancy, it {drift}{note}; raise {fields}")
+
+
+def _check_depth_authority(controller, gains, report: _Report) -> None:
+    authority = depth_authority(controller.name, gains, controller.context.vehicle)
+    if authority is None:
+        return
+    report.details["depth_authority"] = authority.model_dump(mode="json")
+    warning = authority_warning(authority)
+    if warning:
+        report.warnings.append(warning)
+
+
 class _Report:
     __slots__ = ("errors", "warnings", "details")
 
@@ -403,6 +657,8 @@ def validate_gain_change(controller, changes: Mapping[str, Any]) -> GainVerdict:
                                "only the values were validated")
     else:
         check(controller, gains, report)
+        if not report.errors:
+            _check_depth_authority(controller, gains, report)
     ok = not report.errors
     return GainVerdict(ok=ok, errors=report.errors, warnings=report.warnings,
                        gains=gains.model_dump(mode="json") if ok else None, details=report.details)

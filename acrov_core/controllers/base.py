@@ -13,6 +13,8 @@ leaves the controller exactly as it was.
 
 from __future__ import annotations
 
+import json
+
 import math
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar, Mapping
@@ -24,6 +26,13 @@ from ..thrusters import ThrusterParams
 from ..vehicle import VehicleParams
 
 __all__ = ["Controller", "ControllerContext", "finite_or"]
+
+
+def _json_number(value: Any) -> Any:
+    """numpy scalars from Python callers, as the JSON numbers they are."""
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not a JSON value")
 
 
 def finite_or(value: float, fallback: float) -> float:
@@ -74,8 +83,13 @@ class Controller(ABC):
         return self.Gains.model_validate(dict(gains))
 
     def proposed_gains(self, changes: Mapping[str, Any]) -> BaseModel:
-        """The gains that a partial change would give, validated; raises ``ValidationError``."""
-        return self.Gains.model_validate({**self._gains.model_dump(), **dict(changes)})
+        """The gains that a partial change would give, validated; raises ``ValidationError``.
+
+        The change is read as strict JSON (what a pilot's edit arrives as): a bool or a
+        string is no number, so ``{"depth_kp": "5"}`` or ``{"depth_kp": true}`` is refused.
+        """
+        merged = {**self._gains.model_dump(mode="json"), **dict(changes)}
+        return self.Gains.model_validate_json(json.dumps(merged, default=_json_number), strict=True)
 
     def set_gains(self, changes: BaseModel | Mapping[str, Any]) -> None:
         """Merge and validate a (partial) change of gains, then apply it atomically.

@@ -20,6 +20,8 @@ __all__ = ["Backend", "NotSupported"]
 class NotSupported(Exception):
     """The backend cannot do this (e.g. inject an impact on the real vehicle): HTTP 409."""
 
+    code = "not_supported"
+
 
 class Backend(ABC):
     name: str

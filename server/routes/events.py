@@ -2,41 +2,65 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from fastapi import APIRouter
 
+from acrov_core.controllers.registry import CONTROLLERS, make_controller
 from acrov_core.environment import BuoyancyChange, Impact
 
-from ..deps import PilotDep, RuntimeDep, VehicleDep
-from ..schemas import ImpactEvent, ModeOut, SimEvent, SimEventOut, SimResetIn, SimResetOut
+from ..access import GuardedRoute
+from ..deps import PilotDep, RuntimeDep
+from ..errors import InputError, NotFound
+from ..schemas import ErrorOut, ImpactEvent, SimEvent, SimEventOut, SimResetIn, SimResetOut
+from ..supervisor import Supervisor
 
-router = APIRouter(prefix="/sim", tags=["simulation"])
-_SIM_ONLY = {409: {"description": "Not the simulated backend"}}
+router = APIRouter(prefix="/sim", tags=["simulation"], route_class=GuardedRoute)
+_SIM_ONLY = {409: {"model": ErrorOut, "description": "Not the simulated backend, or the e-stop is latched"}}
+
+
+def _add(s: Supervisor, event: ImpactEvent | object) -> float:
+    t_s = s.t_s + event.delay_s  # type: ignore[attr-defined]
+    if isinstance(event, ImpactEvent):
+        s.add_impact(Impact(t_s=t_s, force_n=event.force_n, duration_s=event.duration_s,
+                            direction=tuple(event.direction)))  # type: ignore[arg-type]
+    else:
+        s.add_buoyancy_change(BuoyancyChange(t_s=t_s, delta_n=event.delta_n))  # type: ignore[attr-defined]
+    return t_s
 
 
 @router.post("/events", response_model=SimEventOut, responses=_SIM_ONLY)
-async def add_event(event: SimEvent, vehicle: VehicleDep, _: PilotDep) -> SimEventOut:
+async def add_event(event: SimEvent, runtime: RuntimeDep, _: PilotDep) -> SimEventOut:
     """An impact (a force pulse, earth frame) or a buoyancy change, from the next period (or after ``delay_s``)."""
-    t_s = vehicle.t_s + event.delay_s
-    if isinstance(event, ImpactEvent):
-        vehicle.add_impact(Impact(t_s=t_s, force_n=event.force_n, duration_s=event.duration_s,
-                                  direction=event.direction))
-    else:
-        vehicle.add_buoyancy_change(BuoyancyChange(t_s=t_s, delta_n=event.delta_n))
+    t_s = await runtime.command(lambda s: _add(s, event))
     return SimEventOut(kind=event.kind, t_s=t_s)
 
 
 @router.post("/reset", response_model=SimResetOut, responses=_SIM_ONLY)
 async def reset(body: SimResetIn, runtime: RuntimeDep, _: PilotDep) -> SimResetOut:
-    """A fresh vehicle at t = 0 with the scenario's events and a new recording.
+    """A fresh vehicle at t = 0 with the scenario's events and a new recording (refused while e-stopped).
 
     With ``trajectory_id`` (``"scenario"`` is the scenario's own plan) the plan flies from
     t = 0 with no transition: with ``default_gains`` and the same seed this is exactly the
     run ``acrov run SCENARIO --controller NAME --seed N`` computes.
     """
-    vehicle = runtime.vehicle
-    vehicle.reset(seed=body.seed, controller=body.controller, default_gains=body.default_gains,
-                  trajectory_id=body.trajectory_id, recorder_factory=runtime.new_recorder)
-    mode = vehicle.mode
-    return SimResetOut(run_id=vehicle.recorder.run_id if vehicle.recorder else None,
-                       seed=getattr(runtime.backend, "seed", 0), controller=vehicle.controller.name,
-                       mode=ModeOut(auto_depth=mode.auto_depth, auto_pitch=mode.auto_pitch, active=mode.active))
+    snap = runtime.snapshot
+    name = body.controller or snap.controller
+    if name not in CONTROLLERS:
+        raise InputError(("controller",), f"controller: unknown controller {name!r}: choose one of "
+                                          f"{', '.join(CONTROLLERS)}")
+    plan = None
+    if body.trajectory_id is not None:
+        plan = await runtime.prepare(body.trajectory_id)
+        if plan is None:
+            raise NotFound(f"no trajectory {body.trajectory_id!r}: GET /api/trajectories lists them")
+    gains = None if body.default_gains else (snap.gains if name == snap.controller else snap.bank_gains.get(name))
+    controller = await asyncio.to_thread(make_controller, name, gains, context=runtime.config.controller_context())
+
+    def apply(s: Supervisor) -> SimResetOut:
+        s.reset(seed=body.seed, controller=controller, plan=plan, default_gains=body.default_gains,
+                recorder_factory=runtime.new_recorder)
+        return SimResetOut(run_id=s.recorder.run_id if s.recorder else None, seed=getattr(s.backend, "seed", 0),
+                           controller=s.controller.name, mode=s.mode_out())
+
+    return await runtime.command(apply)

@@ -4,37 +4,52 @@ from __future__ import annotations
 
 from fastapi import APIRouter, status
 
-from ..deps import LeaseHeader, SettingsDep, TokenDep, VehicleDep
-from ..schemas import LeaseIn, LeaseOut, Ok
+from ..access import GuardedRoute
+from ..deps import LeaseHeader, ReaderDep, RuntimeDep, TokenDep
+from ..errors import NotFound
+from ..runtime import Runtime
+from ..schemas import ErrorOut, LeaseIn, LeaseOut, LeaseState, Ok
 
-router = APIRouter(prefix="/lease", tags=["lease"])
-_HELD = {409: {"description": "Held by another client / not the current lease"}}
+router = APIRouter(prefix="/lease", tags=["lease"], route_class=GuardedRoute)
+_HELD = {409: {"model": ErrorOut, "description": "Held by another client / not the current lease"}}
 
 
-def _out(vehicle: VehicleDep, settings: SettingsDep) -> LeaseOut:
-    lease = vehicle.leases.lease
-    assert lease is not None
-    return LeaseOut(lease_id=lease.lease_id, client=lease.client, expires_s=vehicle.leases.expires_in_s(),
-                    heartbeat_s=settings.lease_heartbeat_s)
+def _out(runtime: Runtime, *, resumed: bool = False) -> LeaseOut:
+    lease = runtime.leases.lease
+    if lease is None:
+        raise NotFound("no lease is held (it may have just expired)", code="not_found")
+    return LeaseOut(lease_id=lease.lease_id, client=lease.client, expires_s=runtime.leases.expires_in_s(),
+                    heartbeat_s=runtime.settings.lease_heartbeat_s, resumed=resumed)
+
+
+@router.get("", response_model=LeaseState | None)
+async def who(runtime: RuntimeDep, _: ReaderDep) -> LeaseState | None:
+    """Who holds the lease (never its id), or null."""
+    view = runtime.leases.view()
+    return None if view is None else LeaseState(client=view.client, since_s=view.since_s, expires_s=view.expires_s)
 
 
 @router.post("", response_model=LeaseOut, status_code=status.HTTP_201_CREATED, responses=_HELD)
-async def acquire(body: LeaseIn, vehicle: VehicleDep, settings: SettingsDep, _: TokenDep) -> LeaseOut:
-    """Take the pilot lease; heartbeat at least every ``heartbeat_s``, it expires after ``expires_s`` without."""
-    vehicle.leases.acquire(body.client, force=body.force)
-    vehicle.lease_acquired()
-    vehicle.record("lease", client=body.client, force=body.force)
-    return _out(vehicle, settings)
+async def acquire(body: LeaseIn, runtime: RuntimeDep, _: TokenDep, x_lease: LeaseHeader = None) -> LeaseOut:
+    """Take the pilot lease; heartbeat at least every ``heartbeat_s``, it expires after ``expires_s`` without.
+
+    Presenting the held lease's id in ``X-Lease`` resumes it (e.g. a reloaded console); anyone
+    else, the same client name included, needs ``force`` while it is held.
+    """
+    _lease, resumed = runtime.leases.acquire(body.client, force=body.force, lease_id=x_lease)
+    await runtime.command(lambda s: (s.alerts.clear("lease_expired"),
+                                     s.record("lease", client=body.client, force=body.force, resumed=resumed)))
+    return _out(runtime, resumed=resumed)
 
 
 @router.post("/heartbeat", response_model=LeaseOut, responses=_HELD)
-async def heartbeat(vehicle: VehicleDep, settings: SettingsDep, _: TokenDep, x_lease: LeaseHeader = None) -> LeaseOut:
-    vehicle.leases.heartbeat(x_lease)
-    return _out(vehicle, settings)
+async def heartbeat(runtime: RuntimeDep, _: TokenDep, x_lease: LeaseHeader = None) -> LeaseOut:
+    runtime.leases.heartbeat(x_lease)
+    return _out(runtime)
 
 
 @router.delete("", response_model=Ok, responses=_HELD)
-async def release(vehicle: VehicleDep, _: TokenDep, x_lease: LeaseHeader = None) -> Ok:
-    vehicle.leases.release(x_lease)
-    vehicle.record("lease_release")
+async def release(runtime: RuntimeDep, _: TokenDep, x_lease: LeaseHeader = None) -> Ok:
+    runtime.leases.release(x_lease)
+    await runtime.command(lambda s: s.record("lease_release"))
     return Ok(message="lease released")

@@ -2,17 +2,26 @@
 
 from __future__ import annotations
 
+import time
+
 from fastapi import APIRouter
 
-from ..deps import PilotDep, SettingsDep, VehicleDep
+from ..access import GuardedRoute
+from ..deps import PilotDep, RuntimeDep
+from ..pilot_input import PilotCommand
 from ..schemas import ManualIn, ManualOut
-from ..vehicle import PilotCommand
 
-router = APIRouter(tags=["manual"])
+router = APIRouter(tags=["manual"], route_class=GuardedRoute)
 
 
 @router.post("/manual", response_model=ManualOut)
-async def manual(body: ManualIn, vehicle: VehicleDep, settings: SettingsDep, _: PilotDep) -> ManualOut:
-    """Heave, pitch (manual axes; in auto, heave/pitch move the held setpoint) and surge, sway, yaw, in [-1, 1]."""
-    applied = vehicle.manual(PilotCommand(body.heave, body.pitch, body.surge, body.sway, body.yaw))
-    return ManualOut(applied=applied, stale_after_s=settings.stale_input_s)
+async def manual(body: ManualIn, runtime: RuntimeDep, _: PilotDep) -> ManualOut:
+    """Heave, pitch (manual axes; in auto, heave/pitch move the held setpoint) and surge, sway, yaw, in [-1, 1].
+
+    Ignored (``applied`` false, and not kept) while the e-stop is latched or the vehicle is
+    disarmed, and after an arm or re-arm until the stick has been neutral once.
+    """
+    cmd = PilotCommand(body.heave, body.pitch, body.surge, body.sway, body.yaw, stamp=time.monotonic())
+    ignored = await runtime.command(lambda s: s.manual(cmd))
+    return ManualOut(applied=ignored is None, ignored_because=None if ignored is None else ignored.value,
+                     stale_after_s=runtime.settings.stale_input_s)

@@ -2,41 +2,48 @@
 
 from __future__ import annotations
 
-import asyncio
 from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query
 from fastapi.responses import FileResponse
 
-from acrov_core.errors import UserError
-
+from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep
 from ..errors import NotFound
-from ..recording import RUN_ID, list_runs, read_meta, recording_metrics
+from ..recording import RUN_ID, list_runs, read_meta
 from ..runtime import Runtime
 from ..schemas import RunDetail, RunSummary
+from ..supervisor import Supervisor
+from ..work import Refused, run_metrics
 
-router = APIRouter(prefix="/runs", tags=["runs"])
+router = APIRouter(prefix="/runs", tags=["runs"], route_class=GuardedRoute)
 WindowS = Annotated[float | None, Query(ge=0, le=1e7, allow_inf_nan=False,
                                         description="Vehicle time [s]; the window is re-based to start at 0")]
 
 
 def _active_id(runtime: Runtime) -> str | None:
-    rec = runtime.vehicle.recorder
-    return rec.run_id if rec is not None and not rec.closed else None
+    snap = runtime.snapshot
+    return snap.run_id if snap.recording else None
 
 
-def _run_dir(runtime: Runtime, run_id: str) -> tuple[Path, int | None]:
+def _flushed(s: Supervisor, run_id: str) -> int | None:
+    """On the loop's thread (the recorder is the loop's): flush, and how many CSV bytes are whole rows."""
+    recorder = s.recorder
+    if recorder is None or recorder.closed or recorder.run_id != run_id:
+        return None
+    recorder.flush()
+    return recorder.flushed_bytes
+
+
+async def _run_dir(runtime: Runtime, run_id: str) -> tuple[Path, int | None]:
     """The run's folder and, for the run being recorded, how many CSV bytes are whole rows."""
     path = runtime.settings.recordings_path / run_id
     if not RUN_ID.match(run_id) or not (path / "telemetry.csv").exists():
         raise NotFound(f"no run {run_id!r}: GET /api/runs lists them")
-    recorder = runtime.vehicle.recorder
-    if recorder is not None and run_id == _active_id(runtime):
-        recorder.flush()
-        return path, recorder.flushed_bytes
-    return path, None
+    if run_id != _active_id(runtime):
+        return path, None
+    return path, await runtime.command(lambda s: _flushed(s, run_id))
 
 
 @router.get("", response_model=list[RunSummary])
@@ -49,17 +56,18 @@ async def runs(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, Any]]:
 async def run(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS = None,
               until_s: WindowS = None) -> dict[str, Any]:
     """Metadata and the Table 8.3 metrics of a run (so far, if it is the current one)."""
-    path, size = _run_dir(runtime, run_id)
+    path, size = await _run_dir(runtime, run_id)
     meta: dict[str, Any] = {**read_meta(path), "active": run_id == _active_id(runtime)}
-    try:  # in a thread: a long run's metrics must not hold up the control loop
-        meta["metrics"] = await asyncio.to_thread(recording_metrics, path, since_s=since_s, until_s=until_s,
-                                                  max_bytes=size)
-    except (UserError, ValueError) as exc:
-        meta["metrics_error"] = str(exc)
+    # In a worker process: parsing a long run's CSV must not hold the loop's interpreter lock.
+    result = await runtime.offload.run(run_metrics, path, since_s, until_s, size)
+    if isinstance(result, Refused):
+        meta["metrics_error"] = "; ".join(result.problems)
+    else:
+        meta["metrics"] = result
     return meta
 
 
 @router.get("/{run_id}/telemetry.csv", response_class=FileResponse, responses={404: {"description": "Unknown run"}})
 async def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> FileResponse:
-    path, _size = _run_dir(runtime, run_id)
+    path, _size = await _run_dir(runtime, run_id)
     return FileResponse(path / "telemetry.csv", media_type="text/csv", filename=f"{run_id}.csv")

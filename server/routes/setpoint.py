@@ -4,16 +4,22 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from ..deps import PilotDep, VehicleDep
-from ..schemas import ModeOut, SetpointIn, SetpointOut
+from ..access import GuardedRoute
+from ..deps import PilotDep, RuntimeDep
+from ..schemas import ErrorOut, SetpointIn, SetpointOut
+from ..supervisor import Supervisor
 
-router = APIRouter(tags=["mode"])
+router = APIRouter(tags=["mode"], route_class=GuardedRoute)
 
 
-@router.put("/setpoint", response_model=SetpointOut, responses={409: {"description": "Not in this state"}})
-async def put_setpoint(body: SetpointIn, vehicle: VehicleDep, _: PilotDep) -> SetpointOut:
+def _apply(s: Supervisor, body: SetpointIn) -> SetpointOut:
+    mode = s.set_setpoint(depth_m=body.depth_m, pitch_rad=body.pitch_rad)
+    return SetpointOut(target_depth_m=s.refs.depth.target if mode.auto_depth else None,
+                       target_pitch_rad=s.refs.pitch.target if mode.auto_pitch else None, mode=mode)
+
+
+@router.put("/setpoint", response_model=SetpointOut,
+            responses={409: {"model": ErrorOut, "description": "Not in this state"}})
+async def put_setpoint(body: SetpointIn, runtime: RuntimeDep, _: PilotDep) -> SetpointOut:
     """Set the held depth and/or pitch, reached at bounded rate; engages the axes named."""
-    mode = vehicle.set_setpoint(depth_m=body.depth_m, pitch_rad=body.pitch_rad)
-    return SetpointOut(target_depth_m=vehicle.depth.target if mode.auto_depth else None,
-                       target_pitch_rad=vehicle.pitch.target if mode.auto_pitch else None,
-                       mode=ModeOut(auto_depth=mode.auto_depth, auto_pitch=mode.auto_pitch, active=mode.active))
+    return await runtime.command(lambda s: _apply(s, body))

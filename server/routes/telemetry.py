@@ -1,35 +1,62 @@
-"""WebSocket /ws/telemetry: one JSON frame per control period, at most ``?rate=`` per wall-clock second."""
+"""WebSocket /ws/telemetry: one JSON frame per control period, at most ``?rate=`` per wall-clock second.
+
+When reads need the token (a network bind), the client authenticates with an
+``Authorization: Bearer`` header (scripts) or with its first message ``{"token": "..."}``
+within 5 s (the console: a token in a URL ends up in logs and histories). Its messages are
+otherwise ignored. ``Host`` and ``Origin`` are checked before this runs (the access middleware).
+"""
 
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
+from ..access import WS_POLICY_VIOLATION
 from ..auth import token_matches
 from ..runtime import Runtime
 
 router = APIRouter(tags=["telemetry"])
 
-_POLICY_VIOLATION = 1008
+_AUTH_TIMEOUT_S = 5.0
+
+
+async def _first_message_token(ws: WebSocket) -> str | None:
+    try:
+        text = await asyncio.wait_for(ws.receive_text(), timeout=_AUTH_TIMEOUT_S)
+        data = json.loads(text)
+    except (asyncio.TimeoutError, ValueError, KeyError, WebSocketDisconnect, RuntimeError):
+        return None
+    token = data.get("token") if isinstance(data, dict) else None
+    return token if isinstance(token, str) else None
+
+
+async def _authorised(ws: WebSocket, runtime: Runtime) -> bool:
+    settings = runtime.settings
+    if not settings.reads_need_token or token_matches(ws.headers.get("authorization"), settings.token):
+        return True
+    token = await _first_message_token(ws)
+    return token is not None and token_matches(f"Bearer {token}", settings.token)
 
 
 @router.websocket("/ws/telemetry")
-async def telemetry(ws: WebSocket, rate: float | None = None, token: str | None = None) -> None:
+async def telemetry(ws: WebSocket, rate: float | None = None) -> None:
     runtime: Runtime = ws.app.state.runtime
-    settings = runtime.settings
-    hz = settings.telemetry_default_hz if rate is None else rate
-    problem = None
+    hz = runtime.settings.telemetry_default_hz if rate is None else rate
+    await ws.accept()  # accepted first so that the client can read the reason of a refusal
     if not (math.isfinite(hz) and 0.0 < hz <= 1000.0):
-        problem = "rate: must be in (0, 1000] Hz"
-    elif settings.reads_need_token and not (token_matches(f"Bearer {token}", settings.token) if token else
-                                            token_matches(ws.headers.get("authorization"), settings.token)):
-        problem = "telemetry needs the token (?token= or Authorization: Bearer)"
-    await ws.accept()
-    if problem is not None:  # accepted first so that the client can read the reason
-        await ws.close(code=_POLICY_VIOLATION, reason=problem)
+        await ws.close(code=WS_POLICY_VIOLATION, reason="rate: must be in (0, 1000] Hz")
         return
+    if not await _authorised(ws, runtime):
+        await ws.close(code=WS_POLICY_VIOLATION, reason='telemetry needs the token: send {"token": "..."} first '
+                                                        "(or Authorization: Bearer)")
+        return
+    await _stream(ws, runtime, hz)
+
+
+async def _stream(ws: WebSocket, runtime: Runtime, hz: float) -> None:
     hub = runtime.hub
     sub = hub.subscribe(hz)
 
@@ -48,9 +75,7 @@ async def telemetry(ws: WebSocket, rate: float | None = None, token: str | None 
         for task in (pump, reader):
             try:
                 await task
-            except (asyncio.CancelledError, WebSocketDisconnect, RuntimeError, OSError):
-                pass
-            except Exception:  # the connection died mid-send: nothing to tell anyone
+            except BaseException:  # noqa: BLE001 - the connection died mid-send: nothing to tell anyone
                 pass
         if runtime.stopping.is_set():
             try:

@@ -27,7 +27,7 @@ CHROMIUM_ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-q
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts"
 DOCS_IMG = REPO / "docs" / "img"
-TOKEN = "browser-test-token"
+TOKEN = "browser-test-token-0123"
 TIME_SCALE = 5.0
 
 

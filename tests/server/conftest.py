@@ -14,7 +14,7 @@ from acrov_client import AcrovClient
 from acrov_server.settings import Settings
 from acrov_server.testing import LiveServer
 
-TOKEN = "test-token"
+TOKEN = "test-token-0123456789"
 
 
 def settings_for(root: Path, **overrides: Any) -> Settings:

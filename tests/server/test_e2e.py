@@ -50,7 +50,7 @@ def test_auto_depth_holds_a_setpoint(client: AcrovClient) -> None:
     out = client.setpoint(depth_m=0.3)
     assert out.mode.auto_depth and not out.mode.auto_pitch and out.target_depth_m == 0.3
     frame = hold_at(client, 0.3)
-    assert frame["mode"] == {"auto_depth": True, "auto_pitch": True, "active": "auto"}
+    assert frame["mode"] == {"auto_depth": True, "auto_pitch": True, "active": "auto", "armed": True}
     assert frame["truth"]["depth_m"] == pytest.approx(0.3, abs=0.02)
     # the reference moved at bounded rate: it never jumped
     assert frame["reference"]["target_depth_m"] == 0.3
@@ -194,7 +194,7 @@ def test_inject_an_impact(client: AcrovClient, shared) -> None:
         if f["t"] > event.t_s + 3.0:
             break
     assert peak > 0.04  # a 1.8 N s kick moves it about 15 cm open loop
-    meta = json.loads((shared.runtime.vehicle.recorder.path / "meta.json").read_text())
+    meta = json.loads((shared.runtime.supervisor.recorder.path / "meta.json").read_text())
     assert meta["impacts"] and meta["impacts"][-1]["force_n"] == 6.0
     client.buoyancy_change(0.2)
 
@@ -228,7 +228,8 @@ def test_surface_ascends_then_turns_the_thrusters_off(client: AcrovClient) -> No
 
 
 def test_manual_input_maps_to_thrust_and_goes_neutral_when_stale(client: AcrovClient) -> None:
-    client.manual(heave=0.5, surge=0.4)
+    client.manual()  # neutral first: after an arm or a re-arm the stick must pass through neutral
+    assert client.manual(heave=0.5, surge=0.4).applied
     frame = wait_for(client, lambda f: f["thrust_n"][4] > 0)
     assert frame["thrust_n"][4] == pytest.approx(0.55) and frame["thrust_n"][5] == pytest.approx(0.55)
     assert frame["thrust_n"][0] > 0
@@ -241,6 +242,7 @@ def test_heave_input_moves_the_held_depth(client: AcrovClient) -> None:
     client.setpoint(depth_m=0.3)
     target0 = client.state()["reference"]["target_depth_m"]
     t0 = client.state()["t"]
+    client.manual()  # neutral first (the stick's rule after a re-arm)
     for _ in range(5):
         client.manual(heave=1.0)
         time.sleep(0.05)

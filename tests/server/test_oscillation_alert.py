@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+from acrov_core.controllers.registry import make_controller
 from acrov_server.runtime import Runtime
 
 from .conftest import settings_for
@@ -18,9 +19,11 @@ def fly(vehicle, seconds: float) -> set[str]:
 
 
 def start(tmp_path: Path, scenario: str, controller: str):
-    vehicle = Runtime(settings_for(tmp_path, record=False, scenario=scenario)).vehicle
-    vehicle.reset(seed=1, controller=controller, default_gains=True, trajectory_id="scenario",
-                  recorder_factory=lambda v: None)
+    runtime = Runtime(settings_for(tmp_path, record=False, scenario=scenario))
+    vehicle = runtime.supervisor
+    plan = runtime.store.get("scenario").prepare()
+    vehicle.reset(seed=1, controller=make_controller(controller, context=runtime.config.controller_context()),
+                  plan=plan, default_gains=True, recorder_factory=lambda v: None)
     return vehicle
 
 
@@ -29,7 +32,7 @@ def test_a_limit_cycle_raises_the_alert_and_a_switch_clears_it(tmp_path: Path):
     assert "oscillation" in fly(vehicle, 40.0)
     alert = vehicle.alerts.get("oscillation")
     assert alert is not None and "l1_ext_pid" in alert.message and "depth" in alert.message
-    vehicle.switch_controller("pid", None)
+    vehicle.switch_controller(make_controller("pid", context=vehicle.bank.context))
     assert not vehicle.alerts.is_active("oscillation")
     assert "oscillation" not in fly(vehicle, 40.0)
 

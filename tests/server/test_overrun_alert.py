@@ -12,13 +12,13 @@ def active_codes(vehicle) -> set[str]:
 
 
 def test_one_hiccup_is_counted_not_alerted_a_pattern_or_a_stall_is(tmp_path: Path):
-    vehicle = Runtime(settings_for(tmp_path, record=False, time_scale=1.0)).vehicle
+    vehicle = Runtime(settings_for(tmp_path, record=False, time_scale=1.0)).supervisor
     vehicle.note_overrun(0.002)
-    assert vehicle.overruns == 1
+    assert vehicle.monitor.overruns == 1
     assert "overrun" not in active_codes(vehicle)
     vehicle.note_overrun(0.002)
     vehicle.note_overrun(0.002)
     assert "overrun" in active_codes(vehicle)
-    stalled = Runtime(settings_for(tmp_path / "b", record=False, time_scale=1.0)).vehicle
+    stalled = Runtime(settings_for(tmp_path / "b", record=False, time_scale=1.0)).supervisor
     stalled.note_overrun(0.25)  # longer than the 100 ms period
     assert "overrun" in active_codes(stalled)

@@ -1,20 +1,61 @@
-"""Recordings read back bit-exact: their metrics are those of the in-memory time series."""
+"""Recordings read back bit-exact: their metrics are those of the in-memory time series.
 
+meta.json follows the run (rows, last t) and a run that never closed is marked interrupted.
+Time here is a fake wall clock: the tests count rows, they never wait.
+"""
+
+import errno
 import json
+import logging
 
 import numpy as np
+import pytest
 
 from acrov_core.metrics import compute_metrics
 from acrov_core.runner import build_simulation
-from acrov_server.recording import Recorder, load_timeseries, recording_metrics
+from acrov_server import recording
+from acrov_server.recording import Recorder, list_runs, load_timeseries, mark_unfinished, read_meta, recording_metrics
 
 
-def _record(tmp_path, seconds=30.0):
+class FakeClock:
+    """A wall clock the test moves: ``t0 + ticks / 10`` (exact at whole seconds)."""
+
+    def __init__(self) -> None:
+        self.ticks = 0
+
+    def __call__(self) -> float:
+        return 1000.0 + self.ticks / 10
+
+    def advance(self, seconds: float) -> None:
+        self.ticks += round(10 * seconds)
+
+
+def _record(tmp_path, seconds=30.0, **kwargs):
     sim, _ = build_simulation("nominal", "pid", seed=2)
-    rec = Recorder(tmp_path, {"scenario": "nominal", "thrust_limit_n": 1.1, "impacts": []}, flush_interval_s=1.0)
+    rec = Recorder(tmp_path, {"scenario": "nominal", "thrust_limit_n": 1.1, "impacts": []}, flush_interval_s=1.0,
+                   **kwargs)
+    _rows(sim, rec, seconds)
+    return sim, rec
+
+
+def _rows(sim, rec, seconds):
     for _ in range(int(round(seconds / sim.period_s))):
         rec.row(sim.step(), "trajectory", "pid")
-    return sim, rec
+
+
+def _meta(rec):
+    return json.loads((rec.path / "meta.json").read_text())
+
+
+def _csv_rows(rec):
+    """Whole data rows in telemetry.csv (header left out)."""
+    return (rec.path / "telemetry.csv").read_bytes().count(b"\n") - 1
+
+
+def _kill(rec):
+    """What a killed server leaves: the OS closes its files (releasing the writer lock), close() never runs."""
+    rec._csv_file.close()
+    rec._events.close()
 
 
 def test_round_trip_is_exact(tmp_path):
@@ -52,3 +93,147 @@ def test_window_is_rebased(tmp_path):
     rec.close()
     ts = load_timeseries(rec.path, since_s=2.0, until_s=5.0)
     assert len(ts) == 30 and ts.t_s[0] == 0.0
+
+
+# --------------------------------------------------------------------------------------
+# meta.json while running
+# --------------------------------------------------------------------------------------
+def test_meta_counts_the_rows_in_the_csv_after_each_update(tmp_path):
+    clock = FakeClock()
+    sim, rec = _record(tmp_path, seconds=5.0, clock=clock)  # 50 rows
+    assert _meta(rec)["rows"] == 0 and _meta(rec)["last_t_s"] is None
+    clock.advance(9.9)
+    rec.maybe_flush()  # the CSV is flushed (1 s), meta.json not yet (10 s)
+    assert rec.flushed_bytes > 0 and _meta(rec)["rows"] == 0
+    clock.advance(0.1)
+    rec.maybe_flush()
+    meta = _meta(rec)
+    assert meta["rows"] == 50 == _csv_rows(rec)
+    assert meta["last_t_s"] == sim.timeseries().t_s[-1] == load_timeseries(rec.path).t_s[-1]
+    assert meta["finished"] is None and "interrupted" not in meta
+    rec.close()
+    assert _meta(rec)["rows"] == 50 and _meta(rec)["finished"]
+
+
+def test_meta_is_never_staler_than_the_interval_in_the_loop(tmp_path):
+    clock = FakeClock()
+    sim, rec = _record(tmp_path, seconds=0.0, clock=clock)
+    seen = []
+    for k in range(1, 251):  # 25 s of a 10 Hz loop: row, then maybe_flush with the loop's clock
+        rec.row(sim.step(), "trajectory", "pid")
+        clock.advance(0.1)
+        rec.maybe_flush(clock())
+        meta = _meta(rec)
+        assert k - meta["rows"] < 100  # within 10 s of wall clock at 10 rows per second
+        seen.append(meta["rows"])
+    assert sorted(set(seen)) == [0, 100, 200]  # an update every 10 s, each counting every row so far
+    assert _meta(rec)["last_t_s"] == sim.timeseries().t_s[199]
+    rec.close()
+
+
+def test_meta_interval_is_a_setting(tmp_path):
+    clock = FakeClock()
+    _, rec = _record(tmp_path, seconds=3.0, clock=clock, meta_interval_s=2.0)
+    clock.advance(2.0)
+    rec.maybe_flush()
+    assert _meta(rec)["rows"] == 30
+    rec.close()
+
+
+def test_a_failing_meta_write_is_logged_once_and_recording_goes_on(tmp_path, monkeypatch, caplog):
+    clock = FakeClock()
+    sim, rec = _record(tmp_path, seconds=1.0, clock=clock)
+    real = recording._write_json_atomically
+
+    def full_disk(path, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(recording, "_write_json_atomically", full_disk)
+    with caplog.at_level(logging.WARNING, logger="acrov.server"):
+        for _ in range(3):
+            _rows(sim, rec, 10.0)
+            clock.advance(10.0)
+            rec.maybe_flush()  # never raises into the loop
+    assert rec.write_errors == 3
+    assert [r.getMessage() for r in caplog.records].count(
+        f"recording {rec.run_id}: cannot write meta.json ([Errno 28] No space left on device); "
+        "recording goes on (logged once)") == 1
+    assert _meta(rec)["rows"] == 0 and _csv_rows(rec) == 310  # the rows kept coming
+    monkeypatch.setattr(recording, "_write_json_atomically", real)
+    clock.advance(10.0)
+    rec.maybe_flush()
+    assert _meta(rec)["rows"] == 310
+    rec.close()
+    assert _meta(rec)["finished"]
+
+
+# --------------------------------------------------------------------------------------
+# Runs that never finished
+# --------------------------------------------------------------------------------------
+def test_a_killed_run_is_marked_interrupted_with_its_whole_rows(tmp_path):
+    clock = FakeClock()
+    sim, rec = _record(tmp_path, seconds=5.0, clock=clock)
+    clock.advance(10.0)
+    rec.maybe_flush()  # meta.json: 50 rows
+    _rows(sim, rec, 3.0)  # 30 more, never counted in meta.json
+    _kill(rec)
+    with (rec.path / "telemetry.csv").open("a") as fh:
+        fh.write("8.1,0.4012,0.0")  # a row cut by the kill
+    assert _meta(rec)["rows"] == 50 and _meta(rec)["finished"] is None
+
+    assert mark_unfinished(tmp_path) == [rec.run_id]
+    meta = _meta(rec)
+    assert meta["interrupted"] is True and meta["finished"] is None
+    assert meta["rows"] == 80 and meta["last_t_s"] == sim.timeseries().t_s[79]
+    assert meta["scenario"] == "nominal" and meta["id"] == rec.run_id  # the rest is kept
+    assert len(load_timeseries(rec.path)) == 80  # the cut row is left out there too
+    [listed] = list_runs(tmp_path)
+    assert listed["interrupted"] is True and listed["rows"] == 80 and listed["id"] == rec.run_id
+    assert mark_unfinished(tmp_path) == []  # marked once
+
+
+def test_runs_being_written_finished_or_excluded_are_left_alone(tmp_path):
+    clock = FakeClock()
+    _, live = _record(tmp_path / "a", seconds=2.0, clock=clock)
+    _, done = _record(tmp_path / "a", seconds=2.0, clock=clock)
+    done.close()
+    _, dead = _record(tmp_path / "a", seconds=2.0, clock=clock)
+    _kill(dead)
+    before = {r.run_id: _meta(r) for r in (live, done, dead)}
+    assert mark_unfinished(tmp_path / "a", exclude=[dead.run_id]) == []
+    assert {r.run_id: _meta(r) for r in (live, done, dead)} == before
+    assert mark_unfinished(tmp_path / "a") == [dead.run_id]
+    assert _meta(live) == before[live.run_id]  # this process is writing it: its lock says so
+    live.close()
+    assert mark_unfinished(tmp_path / "missing") == []
+
+
+def test_list_runs_and_mark_unfinished_survive_odd_folders(tmp_path):
+    header = ",".join(recording.COLUMNS) + "\n"
+    no_meta = tmp_path / "20240101T000000Z-no-meta"
+    no_meta.mkdir()
+    (no_meta / "telemetry.csv").write_text(header + "0.1," + "0," * 10 + "\n" + "0.2,0")
+    for name, text in (("20240102T000000Z-corrupt", '{"rows": 3, "finis'), ("20240103T000000Z-list", "[1, 2]")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "telemetry.csv").write_text(header)
+        (tmp_path / name / "meta.json").write_text(text)
+    (tmp_path / "meta.json.tmp").write_text("{}")  # stray files and folders without telemetry are not runs
+    (tmp_path / "empty").mkdir()
+
+    assert mark_unfinished(tmp_path) == [no_meta.name]
+    assert read_meta(no_meta) == {"id": no_meta.name, "finished": None, "interrupted": True, "rows": 1,
+                                  "last_t_s": 0.1}
+    assert (tmp_path / "20240102T000000Z-corrupt" / "meta.json").read_text() == '{"rows": 3, "finis'  # untouched
+    assert [m["id"] for m in list_runs(tmp_path)] == ["20240103T000000Z-list", "20240102T000000Z-corrupt",
+                                                     no_meta.name]
+    assert read_meta(tmp_path / "20240103T000000Z-list") == {"id": "20240103T000000Z-list"}
+
+
+@pytest.mark.parametrize("tail", ["", "0.3,0.1"])
+def test_mark_unfinished_counts_an_empty_run(tmp_path, tail):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "telemetry.csv").write_text(",".join(recording.COLUMNS) + "\n" + tail)
+    (run / "meta.json").write_text(json.dumps({"id": "run", "finished": None, "rows": 7}))
+    assert mark_unfinished(tmp_path) == ["run"]
+    assert read_meta(run)["rows"] == 0 and read_meta(run)["last_t_s"] is None

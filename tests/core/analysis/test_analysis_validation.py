@@ -25,14 +25,17 @@ from acrov_core.analysis.controller_designs import (
 from acrov_core.analysis.l1_condition import appendix_c_design, l1_condition
 from acrov_core.analysis.margins import Margins, pid_loop
 from acrov_core.analysis.validation import (
+    AUTHORITY_HORIZON_S,
     GainVerdict,
+    depth_authority,
     margin_findings,
     meets_floors,
     validate_gain_change,
 )
-from acrov_core.controllers.base import Controller
+from acrov_core.controllers.base import Controller, ControllerContext
 from acrov_core.controllers.registry import make_controller
 from acrov_core.signals import Wrench
+from acrov_core.vehicle import VehicleParams
 
 NAN, INF = float("nan"), float("inf")
 
@@ -213,6 +216,107 @@ def test_verdict_is_json_serialisable():
     verdict = validate_gain_change(make_controller("l1_ext_sat"), {"aug_pitch_kp": 0.2})
     again = GainVerdict.model_validate_json(verdict.model_dump_json())
     assert again.ok == verdict.ok and again.warnings == verdict.warnings
+
+
+# --------------------------------------------------------------------------------------
+# Depth authority: the steady thrust for a sustained 10 cm error against the floatability
+# --------------------------------------------------------------------------------------
+ISSUE_EXAMPLE = {"depth_kp": 0.0001, "depth_ki": 1e-300, "depth_kd": 0}
+FLOATABILITY_N = abs(VehicleParams().floatability_n)  # 1.2 N, the nominal vehicle floats
+
+
+def _authority_warnings(verdict: GainVerdict) -> list[str]:
+    return [w for w in verdict.warnings if w.startswith("depth loop authority")]
+
+
+def test_issue_example_warns_that_the_depth_loop_cannot_hold():
+    verdict = validate_gain_change(make_controller("pid"), ISSUE_EXAMPLE)
+    assert verdict.ok and verdict.errors == []
+    [warning] = _authority_warnings(verdict)
+    assert "a sustained 10 cm depth error commands 1e-05 N of heave thrust" in warning
+    assert "below the vehicle's 1.2 N floatability" in warning
+    assert "cannot hold depth against its own buoyancy, it floats up" in warning
+    assert warning.endswith("raise depth_kp or depth_ki")
+    authority = verdict.details["depth_authority"]
+    assert_allclose(authority["thrust_n"], 0.0001 * 0.1 + 1e-300 * 0.1 * AUTHORITY_HORIZON_S, rtol=1e-12)
+    assert authority["floatability_n"] == -1.2 and authority["raise_gains"] == ["depth_kp", "depth_ki"]
+
+
+# By hand from each law (e = 0.1 m, T = 30 s, defaults): see depth_authority's docstring.
+DEFAULT_AUTHORITY_N = {
+    "pid": 4.89 * 0.1 + 0.46 * 0.1 * 30,                            # Kp e + Ki e T
+    "nasf": 3.0 * (1.0 * 0.1 + 0.042 * 0.1 * 30) + 1.0 * 0.3 * 0.1 * 30,  # Mz0 (Kp e + Ki e T) + Gamma c0 e T
+    "l1": 4.5 * 0.1 + 2.0,                                          # km_p e + depth_bound_n / omega
+    "l1_ext_pid": 4.5 * 0.1 + 15.0 * 0.1 + 1.0 * 0.1 * 30 + 2.0,    # + KP e + KI e T
+    "l1_ext_np": 4.5 * 0.1 + 1.2 * 0.1 ** 0.5 + 2.0,                # + a1 |e|^alpha
+    "l1_ext_sat": 3.0 * 0.1 + 6.0 * 0.03 + 2.0,                     # + KP band (I frozen outside the band)
+}
+
+
+@pytest.mark.parametrize("name", list(DEFAULT_AUTHORITY_N))
+def test_defaults_have_the_authority_and_stay_silent(name):
+    verdict = validate_gain_change(make_controller(name), {})
+    assert verdict.ok and _authority_warnings(verdict) == []
+    authority = verdict.details["depth_authority"]
+    assert_allclose(authority["thrust_n"], DEFAULT_AUTHORITY_N[name], rtol=1e-12)
+    assert_allclose(sum(authority["terms"].values()), authority["thrust_n"], rtol=1e-12)
+    assert authority["thrust_n"] > FLOATABILITY_N
+
+
+# (controller, the gains that put the figure exactly at 1.2 N, the field moved by +-1 %, the fields to raise)
+THRESHOLDS = [
+    ("pid", {"depth_kp": 6.0, "depth_ki": 0.2}, "depth_kp", "raise depth_kp or depth_ki"),  # 0.6 + 0.6
+    ("nasf", {"gamma": 0.58}, "gamma", "raise depth_kp, depth_ki or gamma"),  # 0.678 + 0.9 gamma
+    ("l1", {"depth_bound_n": 0.75}, "depth_bound_n", "raise depth_km_p or depth_bound_n"),  # 0.45 + bound
+    ("l1_ext_np", {"depth_bound_n": 1.2 - 0.45 - 1.2 * 0.1 ** 0.5}, "depth_bound_n",
+     "raise depth_km_p, np_depth_a1 or depth_bound_n"),
+    ("l1_ext_sat", {"depth_bound_n": 0.72}, "depth_bound_n",
+     "raise depth_km_p, aug_depth_kp, depth_error_band_m or depth_bound_n"),  # 0.3 + 0.18 + bound
+]
+
+
+@pytest.mark.parametrize(("name", "at", "field", "fields"), THRESHOLDS, ids=[t[0] for t in THRESHOLDS])
+@pytest.mark.parametrize("factor", [0.99, 1.01], ids=["below", "above"])
+def test_authority_threshold(name, at, field, fields, factor):
+    change = {**at, field: at[field] * factor}
+    verdict = validate_gain_change(make_controller(name), change)
+    assert verdict.ok, verdict.errors
+    thrust = verdict.details["depth_authority"]["thrust_n"]
+    assert_allclose(thrust, FLOATABILITY_N, rtol=0.02)
+    if factor < 1:
+        assert thrust < FLOATABILITY_N
+        [warning] = _authority_warnings(verdict)
+        assert f"commands {thrust:.3g} N" in warning and "1.2 N floatability" in warning
+        assert "floats up" in warning and warning.split("; ")[-1] == fields
+    else:
+        assert thrust > FLOATABILITY_N and _authority_warnings(verdict) == []
+
+
+@pytest.mark.parametrize(("gamma", "warns"), [(1.0, False), (0.1, True)])
+def test_l1_gradient_law_counts_what_it_adapts_within_the_horizon(gamma, warns):
+    # Quasi-static gradient law: sigma_hat reaches 1 - exp(-T Gamma / (2 km_p^2)) of its bound in T.
+    change = {"adaptation": "gradient", "depth_gamma": gamma}
+    verdict = validate_gain_change(make_controller("l1"), change)
+    share = 1.0 - math.exp(-AUTHORITY_HORIZON_S * gamma / (2 * 4.5 ** 2))
+    assert_allclose(verdict.details["depth_authority"]["thrust_n"], 4.5 * 0.1 + 2.0 * share, rtol=1e-9)
+    assert bool(_authority_warnings(verdict)) is warns
+
+
+def test_authority_is_against_the_controllers_own_vehicle():
+    heavy = ControllerContext(vehicle=VehicleParams().with_changes(floatability_n=2.0))
+    verdict = validate_gain_change(make_controller("pid", context=heavy), {})
+    [warning] = _authority_warnings(verdict)  # the default 1.87 N no longer holds 2 N
+    assert "below the vehicle's 2 N floatability" in warning and "it sinks" in warning
+    assert_allclose(verdict.details["depth_authority"]["floatability_n"], 2.0)
+
+
+def test_authority_names_a_binding_bound_and_skips_refused_changes():
+    capped = validate_gain_change(make_controller("pid"), {"depth_integral_limit_n": 0.1})
+    [warning] = _authority_warnings(capped)  # 0.489 + 0.1 N: the bound, not depth_ki, is what to raise
+    assert "I at its 0.1 N bound 0.1 N" in warning and warning.endswith("raise depth_kp or depth_integral_limit_n")
+    refused = validate_gain_change(make_controller("pid"), {"depth_kp": 0.0, "depth_ki": 0.0})
+    assert not refused.ok and refused.warnings == [] and "depth_authority" not in refused.details
+    assert depth_authority("toy", _ToyGains(), VehicleParams()) is None
 
 
 # --------------------------------------------------------------------------------------
