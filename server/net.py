@@ -38,12 +38,13 @@ MAX_CONNECTIONS = 512
 
 
 def uvicorn_config(app: object, settings: "Settings") -> "uvicorn.Config":
-    """uvicorn's settings for the operator server: h11 with header deadlines, bounded connections."""
+    """uvicorn's settings for the operator server: h11 with header deadlines, shallow WebSocket buffers,
+    bounded connections."""
     import uvicorn
 
-    from .protocol import guarded_protocol
+    from .protocol import ShallowWebSocketProtocol, guarded_protocol
 
     protocol = guarded_protocol(idle_timeout_s=settings.idle_timeout_s, request_timeout_s=settings.request_timeout_s)
-    return uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets-sansio",
+    return uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws=ShallowWebSocketProtocol,
                           http=protocol, lifespan="on", limit_concurrency=MAX_CONNECTIONS, timeout_keep_alive=5,
                           ws_max_size=64 * 1024)

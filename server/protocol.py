@@ -13,15 +13,24 @@ from __future__ import annotations
 import asyncio
 import time
 
-from uvicorn.protocols.http.h11_impl import H11Protocol
+import socket
 
-__all__ = ["guarded_protocol", "GuardedH11Protocol"]
+from uvicorn.protocols.http.h11_impl import H11Protocol
+from uvicorn.protocols.websockets.websockets_sansio_impl import WebSocketsSansIOProtocol
+
+__all__ = ["guarded_protocol", "GuardedH11Protocol", "ShallowWebSocketProtocol", "WS_BUFFER_BYTES"]
+
+#: What a WebSocket may have waiting in our process, and the kernel's send buffer (Linux doubles
+#: it) [bytes]: with ~1.3 kB frames about 18 in all, under a second at 20 Hz, so that a client
+#: that stalls receives at most that many old frames when it reads again (the others are
+#: skipped, and counted, by its queue).
+WS_BUFFER_BYTES = 8 * 1024
 
 
 class GuardedH11Protocol(H11Protocol):
     idle_timeout_s = 10.0
     request_timeout_s = 30.0
-    closed_slow = 0  # connections closed for it (all instances of this class)
+    closed_slow = 0  # connections closed for it, in this process
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
@@ -60,8 +69,27 @@ class GuardedH11Protocol(H11Protocol):
     def _expire(self) -> None:
         self._guard = None
         if self._awaiting_headers() and not self.transport.is_closing():
-            type(self).closed_slow += 1
+            GuardedH11Protocol.closed_slow += 1
             self.transport.close()
+
+
+class ShallowWebSocketProtocol(WebSocketsSansIOProtocol):
+    """uvicorn's WebSocket protocol with shallow send buffers (see :data:`WS_BUFFER_BYTES`).
+
+    By default a stalled client's frames would pile up in 64 kB of transport buffer plus the
+    kernel's send buffer: seconds of frames that reach it stale when it reads again.
+    """
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        super().connection_made(transport)
+        if isinstance(transport, asyncio.WriteTransport):
+            transport.set_write_buffer_limits(high=WS_BUFFER_BYTES)
+        sock = transport.get_extra_info("socket")
+        if sock is not None:
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, WS_BUFFER_BYTES)
+            except OSError:
+                pass
 
 
 def guarded_protocol(*, idle_timeout_s: float, request_timeout_s: float) -> type[GuardedH11Protocol]:

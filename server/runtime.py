@@ -195,7 +195,7 @@ class Runtime:
         if importlib.util.find_spec("acrov_server.scene") is None:
             log.warning("no 3D scene: acrov_server.scene is not installed")
             return
-        host = self.settings.host if not self.settings.reads_need_token else "127.0.0.1"
+        host = self.settings.scene_host
         try:
             from .scene import start_scene
 

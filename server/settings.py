@@ -118,6 +118,11 @@ class Settings(BaseSettings):
         return not self.loopback_only and not self.public_reads
 
     @property
+    def scene_host(self) -> str:
+        """Where the 3D scene listens: the server's address, or loop-back while reads need the token."""
+        return "127.0.0.1" if self.reads_need_token else self.host
+
+    @property
     def host_names(self) -> frozenset[str]:
         """What the ``Host`` header (without port) and a WebSocket ``Origin`` may name."""
         names = set(LOOPBACK_NAMES) | {h.lower() for h in self.allowed_hosts}

@@ -226,10 +226,15 @@ class Supervisor:
                                              "deg the thrusters can hold at depth)")
 
     def manual(self, cmd: PilotCommand) -> Ignored | None:
-        """Take the pilot's input; the reason it has no effect, if it has none (then it is not kept)."""
+        """Take the pilot's input; the reason it has no effect, if it has none.
+
+        During an e-stop the input is not kept at all; while disarmed it is kept only as the
+        stick's position, which arming checks (a deflected stick may not arm).
+        """
         if self.mode.active is Active.estop:
             return Ignored.estop_latched
         if not self.armed:
+            self.pilot.latest = cmd
             return Ignored.not_armed
         self.alerts.clear("input_stale")
         return self.pilot.accept(cmd)

@@ -1,11 +1,16 @@
 // The operator server's REST API (issue 5): SI units and radians on the wire.
 // Every write carries the pilot token (Bearer) and, while we hold it, the pilot lease (X-Lease).
+// Error bodies are {"detail": <string or [{loc, msg, type}]>, "code": "<stable code>"}: the
+// console acts on `code` and tells the pilot what to do in words, not the API's text.
 
 export class ApiError extends Error {
-  constructor(status, message, detail) {
+  constructor(status, message, detail, { code = null, raw = message, retryAfterS = null } = {}) {
     super(message);
     this.status = status;
-    this.detail = detail;
+    this.detail = detail; // the whole error body, as the server sent it
+    this.code = code; // the server's stable code (null if the body had none)
+    this.raw = raw; // the server's own text, for tooltips and logs
+    this.retryAfterS = retryAfterS;
   }
 }
 
@@ -18,7 +23,8 @@ export function describeError(body, status) {
         if (typeof d !== "object" || d === null) return String(d);
         const where = Array.isArray(d.loc) ? d.loc.filter((p) => p !== "body").join(".") : d.field ?? "";
         const msg = d.msg ?? d.message ?? JSON.stringify(d);
-        return where ? `${where}: ${msg}` : msg;
+        // The server's messages already start with the field's name: do not say it twice.
+        return where && !String(msg).startsWith(`${where}:`) ? `${where}: ${msg}` : msg;
       })
       .join("; ");
   }
@@ -30,11 +36,44 @@ export function describeError(body, status) {
   return detail ? String(detail) : `HTTP ${status}`;
 }
 
+// The lease holder named in a lease refusal ("... held by 'console-ab12' ..."), if any.
+function quotedClient(text) {
+  const m = /'([^']{1,64})'/.exec(String(text ?? ""));
+  return m ? m[1] : null;
+}
+
+// What the pilot should read for a refusal with a known code (null: show the server's text).
+// `holder` is who holds the pilot lease now, as the latest telemetry frame says.
+export function pilotText(code, raw, { holder = null, retryAfterS = null } = {}) {
+  const who = holder ?? quotedClient(raw) ?? "Another client";
+  switch (code) {
+    case "input_not_neutral": return "Centre the stick before arming";
+    case "estop_latched": return "E-STOP is latched: press Manual to re-arm";
+    case "not_armed": return "Arm the vehicle first";
+    case "lease_required":
+    case "lease_held": return `${who} has control`;
+    case "lease_mismatch": return `${who} has control: this console's lease was taken over`;
+    case "no_lease": return "This console no longer holds the lease (it expired or the server restarted): take control again";
+    case "trajectory_running": return "A trajectory is running: press Hold (or Stop) first";
+    case "surfacing": return "Surfacing: choose Manual or Auto depth to leave the ascent first";
+    case "no_trajectory": return "No trajectory is running";
+    case "gains_changed": return "The gains changed while this edit was being checked: check it again, then Apply";
+    case "no_good_gains": return "No gains have held yet for this controller: nothing to revert to";
+    case "unauthorized": return "The pilot token was rejected: open the console with the URL printed by acrov serve";
+    case "busy": return `The server is busy: try again${retryAfterS ? ` in ${retryAfterS} s` : " in a moment"}`;
+    case "request_timeout": return "The request did not reach the server in time: try again";
+    case "body_too_large": return `Too large for the server: ${raw}`;
+    case "host_not_allowed": return "The server does not answer to this address: open the URL printed by acrov serve";
+    default: return null; // invalid_input, gains_refused, infeasible, not_found...: the reasons are the message
+  }
+}
+
 export class Api {
   constructor({ base = "", token = null } = {}) {
     this.base = base;
     this.token = token;
     this.leaseId = null;
+    this.leaseHolder = null; // who holds the lease, from the latest frame (for "<client> has control")
   }
 
   get canWrite() {
@@ -48,8 +87,8 @@ export class Api {
     return h;
   }
 
-  async request(method, path, { json, text, contentType, signal } = {}) {
-    const init = { method, headers: this.headers(), signal };
+  async request(method, path, { json, text, contentType, signal, headers } = {}) {
+    const init = { method, headers: { ...this.headers(), ...headers }, signal };
     if (json !== undefined) {
       init.headers["Content-Type"] = "application/json";
       init.body = JSON.stringify(json);
@@ -65,7 +104,13 @@ export class Api {
     } catch {
       /* not JSON: keep the text */
     }
-    if (!res.ok) throw new ApiError(res.status, describeError(body, res.status), body);
+    if (!res.ok) {
+      const raw = describeError(body, res.status);
+      const code = body && typeof body === "object" && typeof body.code === "string" ? body.code : null;
+      const retryAfterS = Number(res.headers.get("Retry-After")) || null;
+      const text = pilotText(code, raw, { holder: this.leaseHolder, retryAfterS }) ?? raw;
+      throw new ApiError(res.status, text, body, { code, raw, retryAfterS });
+    }
     return body;
   }
 
@@ -83,6 +128,8 @@ export class Api {
   setMode(change) { return this.put("/api/mode", change); }
   setSetpoint(sp) { return this.put("/api/setpoint", sp); }
   estop() { return this.post("/api/estop", {}); }
+  arm() { return this.post("/api/arm", {}); }
+  disarm() { return this.post("/api/disarm", {}); }
   surface() { return this.post("/api/surface", {}); }
   manual(axes) { return this.post("/api/manual", axes); }
 
@@ -104,15 +151,19 @@ export class Api {
   startTrajectory(id) { return this.post(`/api/trajectories/${encodeURIComponent(id)}/start`, {}); }
   stopTrajectory() { return this.post("/api/trajectories/stop", {}); }
 
-  acquireLease(client, force = false) { return this.post("/api/lease", force ? { client, force } : { client }); }
+  // With `resumeId` (the lease this tab held before a reload) the server resumes that lease.
+  acquireLease(client, { force = false, resumeId = null } = {}) {
+    return this.request("POST", "/api/lease", { json: { client, force }, headers: resumeId ? { "X-Lease": resumeId } : {} });
+  }
+  lease() { return this.get("/api/lease"); }
   heartbeat() { return this.post("/api/lease/heartbeat", {}); }
   releaseLease() { return this.del("/api/lease"); }
 }
 
-// The WebSocket URL of the telemetry stream, relative to the page.
-export function telemetryUrl(rateHz = 20, token = null) {
+// The WebSocket URL of the telemetry stream, relative to the page. Never with the token in it
+// (URLs end up in logs and histories): the socket sends it as its first message instead.
+export function telemetryUrl(rateHz = 20) {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
   const q = new URLSearchParams({ rate: String(rateHz) });
-  if (token) q.set("token", token); // only needed when the server also guards reads
   return `${proto}//${location.host}/ws/telemetry?${q}`;
 }

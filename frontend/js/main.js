@@ -15,6 +15,13 @@ import { cm, deg, fmt, num } from "./units.js";
 const $ = (sel) => document.querySelector(sel);
 const REDRAW_MS = 100; // charts at 10 Hz: smooth enough, cheap on a van's laptop
 const SATURATION_ALERT_S = 0.5;
+const LEASE_CODES = new Set(["lease_required", "lease_held", "lease_mismatch"]);
+// Why the pilot's input has no effect (POST /api/manual's ignored_because), in the pilot's words.
+const IGNORED_TEXT = {
+  waiting_for_neutral: "Centre the stick to take control",
+  not_armed: "Arm the vehicle first",
+  estop_latched: "E-STOP is latched: press Manual to re-arm",
+};
 const PALETTE = ["#ff7edb", "#7dffb0", "#ffb347", "#9d8cff", "#5ce1e6", "#ff6b6b", "#c3e88d", "#f78c6c"];
 
 // The token comes in the URL (?token=..., like Jupyter). Keep it for this tab and take it out of
@@ -35,9 +42,10 @@ function showMessage(text, kind = "ok") {
   const el = $("#message");
   el.textContent = text;
   el.className = `message ${kind}`;
+  el.dataset.kind = kind;
   el.hidden = false;
   clearTimeout(messageTimer);
-  messageTimer = setTimeout(() => (el.hidden = true), kind === "error" ? 10000 : 4000);
+  messageTimer = setTimeout(() => (el.hidden = true), kind === "ok" ? 4000 : 10000);
 }
 
 function setPill(el, state, text) {
@@ -54,8 +62,9 @@ class Console {
     this.saturatedSince = null;
     this.limitN = 1.1;
     this.alerts = new AlertCenter({ activeEl: $("#alerts-active"), historyEl: $("#alerts-history"), countEl: $("#alert-count") });
+    this.instanceId = null;
     this.lease = new Lease(this.api, {
-      onStatus: (s, detail) => this.leaseStatus(s, detail),
+      onStatus: (s, detail, holder) => this.leaseStatus(s, detail, holder),
       onLost: (reason) => this.alerts.raise("lease_lost", `Pilot lease lost (${reason}). Take control again to fly.`),
     });
     this.buildCharts();
@@ -65,12 +74,15 @@ class Console {
     this.trajectories = new TrajectoryPanel($("#trajectory-panel"), this.api, { onMessage: say });
     this.modes = new ModePanel($("#mode-panel"), this.api, {
       trajectories: this.trajectories, onMessage: say, onError: fail, estopButton: $("#estop"),
+      onArmed: () => this.pilot.armed(),
+      onModeAnswer: (m) => this.showMode(m),
     });
     this.gains = new GainPanel($("#gain-panel"), this.api, { onMessage: say });
     this.pilot = new Pilot(this.api, {
       scaleInput: $("#pilot-scale"),
       onCommand: (cmd, pad) => this.showPilot(cmd, pad),
       onRefused: (err) => this.failed(`Manual input refused: ${err.message}`, err),
+      onIgnored: (reason) => this.pilotIgnored(reason),
       onEstop: () => this.modes.estop(),
     });
     this.setupPilotPanel();
@@ -133,6 +145,7 @@ class Console {
     $("#take-control").title = "Needs the pilot token";
     $("#pilot-enable").checked = false;
     $("#pilot-enable").disabled = true;
+    this.lease.setReadOnly();
     this.leaseStatus("readonly");
   }
 
@@ -164,55 +177,76 @@ class Console {
   }
 
   failed(text, err) {
-    if (err?.status === 409) this.lease.noteConflict(err.message);
-    if (err?.status === 401) text += " (the pilot token was rejected)";
+    if (LEASE_CODES.has(err?.code)) this.lease.noteConflict(err.message);
+    const el = $("#message");
     showMessage(text, "error");
+    el.title = err?.raw && err.raw !== err.message ? `server: ${err.raw}` : "";
+  }
+
+  // The pilot's input has no effect (reason), or acts again (null): one message when it starts,
+  // and a hint in the piloting panel for as long as it lasts.
+  pilotIgnored(reason) {
+    const hint = $("#pilot-hint");
+    const text = reason ? IGNORED_TEXT[reason] ?? `Input ignored by the server (${reason})` : "";
+    hint.textContent = text;
+    hint.dataset.reason = reason ?? "";
+    hint.hidden = !reason;
+    if (reason) showMessage(text, "warn");
   }
 
   async toggleControl() {
     try {
-      if (this.lease.held) await this.lease.release();
-      else {
-        await this.takeLease();
+      if (this.lease.held) {
+        await this.lease.release();
+        showMessage("Control released");
+      } else {
+        const res = await this.takeLease();
         this.alerts.clear("lease_lost");
+        showMessage(res?.resumed ? "You have control again (the same lease, resumed)" : "You have control");
       }
     } catch (err) {
       this.failed(`Take control failed: ${err.message}`, err);
     }
   }
 
-  // Someone else holds the lease (409): the pilot may take it over, knowingly.
+  // Someone else holds the lease (409 lease_held): the pilot may take it over, knowingly.
   async takeLease() {
     try {
-      await this.lease.take();
+      return await this.lease.take();
     } catch (err) {
-      if (err.status !== 409 || !confirm(`${err.message}\n\nTake control from that client?`)) throw err;
-      await this.lease.take({ force: true });
+      if (err.code !== "lease_held" && !(err.status === 409 && !err.code)) throw err;
+      const who = this.lease.holder ?? this.api.leaseHolder;
+      if (!confirm(`${err.message}.\n\nTake control from ${who ?? "that client"}?`)) throw err;
+      return await this.lease.take({ force: true });
     }
   }
 
-  leaseStatus(status, detail = "") {
+  leaseStatus(status, detail = "", holder = null) {
     const pill = $("#lease-status");
     const text = {
       readonly: "read-only (no token)",
       none: "no lease",
       held: "YOU HAVE CONTROL",
-      other: "another client has control",
-      lost: "LEASE LOST",
+      other: `${holder ?? "another client"} has control`,
+      resumable: "your lease (before the reload)",
+      lost: holder ? `LEASE LOST: ${holder} has control` : "LEASE LOST",
     }[status] ?? status;
     setPill(pill, status, text);
     pill.title = detail;
-    $("#take-control").textContent = status === "held" ? "Release control" : "Take control";
+    $("#take-control").textContent = status === "held" ? "Release control" : status === "resumable" ? "Resume control" : "Take control";
   }
 
-  connectionStatus(status) {
-    const text = { connecting: "connecting…", connected: "connected", stale: "NO TELEMETRY", lost: "CONNECTION LOST" }[status];
+  connectionStatus(status, detail = "") {
+    const text = { connecting: "connecting…", connected: "connected", stale: "NO TELEMETRY", lost: "CONNECTION LOST",
+                   refused: "TELEMETRY REFUSED" }[status];
     setPill($("#connection-status"), status, text);
+    $("#connection-status").title = detail;
     // Without telemetry every number on screen is old: dim them so nobody flies on them.
     document.body.classList.toggle("no-telemetry", status !== "connected");
     this.alerts.setStale(status !== "connected");
     if (status === "lost") this.alerts.raise("connection_lost", "Connection to the server lost: reconnecting. The vehicle keeps its last mode.");
     else if (status === "stale") this.alerts.raise("connection_lost", "No telemetry for more than 1.5 s.");
+    else if (status === "refused") this.alerts.raise("connection_lost", `The server refused the telemetry: ${detail}`);
     else if (status === "connected") {
       const wasLost = this.alerts.local.has("connection_lost");
       this.alerts.clear("connection_lost");
@@ -239,6 +273,7 @@ class Console {
       this.limitN = limit;
       this.thrust.setLimit(limit);
     }
+    if (!this.frame && typeof c.armed === "boolean") this.showArmed(c.armed, null);
     const depthMax = Number(c.depth_max_m ?? c.depth_limits_m?.[1]);
     if (Number.isFinite(depthMax)) $("#sp-depth").max = String(Math.floor(depthMax * 100));
     const url = c.viser_url ?? c.scene_url ?? c.scene?.url ??
@@ -273,6 +308,15 @@ class Console {
 
   onFrame(f) {
     this.frame = f;
+    if (f.instance_id) {
+      // A new instance id: the server restarted, and whatever it knew of us is gone.
+      if (this.instanceId && f.instance_id !== this.instanceId) {
+        this.lease.serverRestarted();
+        this.reload();
+      }
+      this.instanceId = f.instance_id;
+    }
+    this.lease.noteHolder(f.lease ?? null);
     const s = f.state ?? f.truth ?? {};
     const ref = f.reference ?? {};
     const t = Number(f.t);
@@ -321,19 +365,42 @@ class Console {
     $("#depth-rate").textContent = fmt(cm(num(s, "depth_rate_mps")), 1);
     $("#roll-value").textContent = fmt(deg(num(s, "roll_rad")), 1);
     $("#clock").textContent = `t ${fmt(Number(f.t), 1)} s`;
-    const mode = normalizeMode(f.mode);
-    const pill = $("#mode-pill");
-    pill.dataset.active = mode.active;
-    const axes = [mode.autoDepth && "depth", mode.autoPitch && "pitch"].filter(Boolean).join("+");
-    pill.textContent = mode.active === "estop" ? "E-STOP LATCHED" : `${mode.active}${axes && mode.active !== "trajectory" ? ` (auto ${axes})` : ""}`;
+    this.showMode(f.mode, f.armed);
     const ctrl = typeof f.controller === "object" ? f.controller?.name : f.controller;
     $("#controller-pill").textContent = `ctrl ${ctrl ?? "–"}`;
     this.gains.noteActive(ctrl);
-    this.modes.update(f.mode);
     this.thrust.update(f.thrust_n, f.saturated);
     this.trajectories.updateProgress(f.trajectory);
     this.renderEstimates(f.estimates);
     this.charts.forEach((c) => c.redraw());
+  }
+
+  // The mode pill, the armed pill and the mode buttons, from a frame or a command's answer.
+  showMode(modeObj, armedTop) {
+    const mode = normalizeMode(modeObj, armedTop);
+    const pill = $("#mode-pill");
+    pill.dataset.active = mode.active;
+    const axes = [mode.autoDepth && "depth", mode.autoPitch && "pitch"].filter(Boolean).join("+");
+    pill.textContent = mode.active === "estop" ? "E-STOP LATCHED" : `${mode.active}${axes && mode.active !== "trajectory" ? ` (auto ${axes})` : ""}`;
+    this.showArmed(mode.armed, mode.active);
+    this.modes.update(modeObj, armedTop);
+    // A hint that no longer holds goes (the next input that is ignored will say why again).
+    const ignored = this.pilot.ignored;
+    if ((ignored === "not_armed" && mode.armed) || (ignored === "estop_latched" && mode.active !== "estop")) {
+      this.pilot.noteAnswer(null);
+    }
+  }
+
+  showArmed(armed, active) {
+    const pill = $("#armed-status");
+    const state = armed === true ? "armed" : armed === false ? "disarmed" : "unknown";
+    if (pill.dataset.state === state && pill.dataset.active === String(active)) return;
+    pill.dataset.state = state;
+    pill.dataset.active = String(active);
+    pill.textContent = { armed: "ARMED", disarmed: "DISARMED", unknown: "armed –" }[state];
+    pill.title = armed === true ? "Armed: the thrusters follow the mode"
+      : active === "estop" ? "Disarmed by the E-STOP: press Manual to re-arm"
+      : armed === false ? "Disarmed: thrusters at zero whatever the mode. Press Arm to fly" : "Armed state not known yet";
   }
 
   renderEstimates(est) {
@@ -350,9 +417,10 @@ class Console {
   async start() {
     $("#scene-toggle").onclick = () => this.toggleScene();
     await this.reload();
-    this.telemetry = new Telemetry(telemetryUrl(20, this.api.token), {
+    this.telemetry = new Telemetry(telemetryUrl(20), {
+      token: this.api.token,
       onFrame: (f) => this.onFrame(f),
-      onStatus: (s) => this.connectionStatus(s),
+      onStatus: (s, detail) => this.connectionStatus(s, detail),
     }).start();
     setInterval(() => this.render(), REDRAW_MS);
   }

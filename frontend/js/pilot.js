@@ -2,6 +2,9 @@
 // Deadman: releasing every key and centring the sticks is neutral, and so is losing focus;
 // neutral is sent for half a second after the last input, then sending stops (the server
 // also goes neutral on its own when input is older than 0.5 s).
+// The server answers whether the input acted: not while the vehicle is disarmed or e-stopped,
+// nor after an arm or a re-arm until the stick has been neutral once (`waiting_for_neutral`).
+// The console reports each such reason once, when it starts, not at 25 Hz.
 
 import { clamp } from "./units.js";
 
@@ -50,10 +53,12 @@ export function gamepadAxes(pad) {
 }
 
 export class Pilot {
-  constructor(api, { onCommand, onRefused, onEstop, scaleInput }) {
+  constructor(api, { onCommand, onRefused, onIgnored, onEstop, scaleInput }) {
     this.api = api;
     this.onCommand = onCommand;
     this.onRefused = onRefused;
+    this.onIgnored = onIgnored; // (reason | null): why the input has no effect; null once it acts again
+    this.ignored = null;
     this.onEstop = onEstop;
     this.estopHeld = false;
     this.scaleInput = scaleInput; // a range input: keyboard deflection 10-100 %
@@ -129,12 +134,29 @@ export class Pilot {
     if (active || now - this.lastActive < NEUTRAL_TAIL_MS) this.send(cmd, false);
   }
 
+  get neutral() {
+    return AXES.every((a) => this.command[a] === 0);
+  }
+
+  // Just armed or re-armed: the server waits for a neutral stick before the stick acts. If the
+  // controls are centred right now, say so at once, so that the first deflection flies.
+  armed() {
+    if (this.enabled && this.neutral) this.send(neutral(), true);
+  }
+
+  noteAnswer(res) {
+    const reason = res && res.applied === false ? String(res.ignored_because ?? "ignored") : null;
+    if (reason === this.ignored) return;
+    this.ignored = reason;
+    this.onIgnored?.(reason);
+  }
+
   async send(cmd, force) {
     if (this.inFlight && !force) return; // never queue up: the next tick carries the newest input
     if (!force && performance.now() < this.refusedUntil) return;
     this.inFlight = true;
     try {
-      await this.api.manual(cmd);
+      this.noteAnswer(await this.api.manual(cmd));
     } catch (err) {
       if (err.status === 401 || err.status === 409) {
         this.onRefused?.(err);

@@ -1,11 +1,18 @@
 // The telemetry WebSocket: one JSON frame per control period, reconnecting with backoff.
-// Connection states: "connecting", "connected", "stale" (open but silent), "lost".
+// Connection states: "connecting", "connected", "stale" (open but silent), "lost", "refused"
+// (the server closed it with 1008: a wrong token, or a page from another site).
+// The token never goes in the URL: when we have one it is the socket's first message,
+// {"token": "..."}, which a server that guards its reads requires within 5 s (and one that
+// does not ignores).
 
 const STALE_AFTER_MS = 1500; // several frame periods without data: the link or the loop is stuck
+const POLICY_VIOLATION = 1008; // the close code of a refused socket (token, Origin, rate)
 
 export class Telemetry {
-  constructor(url, { onFrame, onStatus }) {
+  constructor(url, { token = null, onFrame, onStatus }) {
     this.url = url;
+    this.token = token;
+    this.refusal = ""; // the server's reason for the last 1008 close
     this.onFrame = onFrame;
     this.onStatus = onStatus;
     this.status = null;
@@ -22,15 +29,15 @@ export class Telemetry {
     return this;
   }
 
-  setStatus(status) {
+  setStatus(status, detail = "") {
     if (status === this.status) return;
     this.status = status;
-    this.onStatus?.(status);
+    this.onStatus?.(status, detail);
   }
 
   connect() {
     if (this.closed) return;
-    this.setStatus(this.frames ? "lost" : "connecting");
+    if (this.status !== "refused") this.setStatus(this.frames ? "lost" : "connecting");
     let ws;
     try {
       ws = new WebSocket(this.url);
@@ -39,11 +46,20 @@ export class Telemetry {
       return;
     }
     this.ws = ws;
+    ws.onopen = () => {
+      if (this.token) ws.send(JSON.stringify({ token: this.token }));
+    };
     ws.onmessage = (ev) => this.receive(ev.data);
-    ws.onclose = () => {
+    ws.onclose = (ev) => {
       if (this.ws !== ws) return;
       this.ws = null;
-      this.setStatus(this.frames ? "lost" : "connecting");
+      if (ev.code === POLICY_VIOLATION) {
+        this.refusal = ev.reason || "refused by the server";
+        this.retryMs = Math.max(this.retryMs, 5000); // it will not change by itself: do not hammer
+        this.setStatus("refused", this.refusal);
+      } else {
+        this.setStatus(this.frames ? "lost" : "connecting");
+      }
       this.scheduleRetry();
     };
     ws.onerror = () => ws.close();
