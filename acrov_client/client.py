@@ -75,7 +75,10 @@ class AcrovClient:
         self.token = token
         self.lease_id: str | None = None
         headers = {"Authorization": f"Bearer {token}"} if token else {}
-        self.http = httpx.Client(base_url=self.base_url, headers=headers, timeout=timeout_s)
+        # Idle connections are dropped before the server's 5 s keep-alive closes them, so that a
+        # request never goes out on a connection the server is closing at that moment.
+        self.http = httpx.Client(base_url=self.base_url, headers=headers, timeout=timeout_s,
+                                 limits=httpx.Limits(keepalive_expiry=2.0))
 
     # --- plumbing -----------------------------------------------------------------------
     def close(self) -> None:

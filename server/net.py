@@ -8,7 +8,7 @@ frames dropped (and counted) by its own queue after a fraction of a second inste
 from __future__ import annotations
 
 import socket
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import uvicorn
@@ -37,7 +37,7 @@ def bind_socket(host: str, port: int, *, sndbuf_bytes: int) -> socket.socket:
 MAX_CONNECTIONS = 512
 
 
-def uvicorn_config(app: object, settings: "Settings") -> "uvicorn.Config":
+def uvicorn_config(app: Any, settings: "Settings") -> "uvicorn.Config":
     """uvicorn's settings for the operator server: h11 with header deadlines, shallow WebSocket buffers,
     bounded connections."""
     import uvicorn

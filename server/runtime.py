@@ -137,7 +137,7 @@ class Runtime:
     def new_recorder(self, sup: Supervisor) -> Recorder | None:
         if not self.settings.record:
             return None
-        meta = {"scenario": self.scenario.name, "seed": getattr(self.backend, "seed", None),
+        meta: dict[str, Any] = {"scenario": self.scenario.name, "seed": getattr(self.backend, "seed", None),
                 "controller": sup.controller.name, "gains": sup.controller.gains.model_dump(mode="json"),
                 "backend": self.backend.name, "period_s": self.backend.period_s,
                 "time_scale": self.settings.time_scale, "thrust_limit_n": self.config.thrusters.limit_n,

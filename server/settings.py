@@ -143,7 +143,7 @@ class Settings(BaseSettings):
         """Settings from the environment with ``overrides`` (CLI flags) on top; notes a generated token."""
         import os
 
-        settings = cls(**{k: v for k, v in overrides.items() if v is not None})
+        settings = cls(**{k: v for k, v in overrides.items() if v is not None})  # type: ignore[arg-type]
         if "token" not in overrides and not os.environ.get("ACROV_TOKEN"):
             settings = settings.model_copy(update={"token_generated": True})
         return settings

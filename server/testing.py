@@ -25,7 +25,6 @@ class LiveServer:
         self.settings = settings
         self.app = create_app(settings)
         self.server = uvicorn.Server(uvicorn_config(self.app, settings))
-        self.server.install_signal_handlers = lambda: None  # type: ignore[method-assign]  (not the main thread)
         self.socket = bind_socket(settings.host, settings.port, sndbuf_bytes=settings.socket_sndbuf_bytes)
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.socket]},
                                        name="acrov-live-server", daemon=True)

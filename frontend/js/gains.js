@@ -219,7 +219,8 @@ export class GainPanel {
     this.verdict.replaceChildren(...lines.map((l) => Object.assign(document.createElement("div"), { textContent: l })));
   }
 
-  async validate() {
+  // `first`: lines said before the verdict (why it was checked again).
+  async validate(first = []) {
     const change = this.change();
     if (!change || !this.api.canWrite) return;
     const key = JSON.stringify(change);
@@ -227,11 +228,12 @@ export class GainPanel {
       const { warnings, errors, refused } = verdictLists(await this.api.validateGains(change));
       if (key !== JSON.stringify(this.change())) return; // edited again meanwhile
       if (refused) {
-        this.showVerdict("error", ["Refused by the validator:", ...errors, ...warnings]);
+        this.showVerdict("error", [...first, "Refused by the validator:", ...errors, ...warnings]);
       } else {
         this.validated = key;
-        this.showVerdict(warnings.length ? "warning" : "ok",
-                         warnings.length ? ["Safe, with warnings:", ...warnings] : ["Validator: no warnings. Apply when ready."]);
+        this.showVerdict(warnings.length || first.length ? "warning" : "ok",
+                         [...first, ...(warnings.length ? ["Safe, with warnings:", ...warnings]
+                                                        : ["Validator: no warnings. Apply when ready."])]);
       }
     } catch (err) {
       this.showVerdict("error", [err instanceof ApiError && err.status === 422 ? `Refused: ${err.message}` : `Validation failed: ${err.message}`]);
@@ -248,6 +250,15 @@ export class GainPanel {
       this.showVerdict(warnings.length ? "warning" : "ok", ["Applied.", ...warnings]);
       this.onMessage?.("Gains applied");
     } catch (err) {
+      if (err.code === "gains_changed") {
+        // Someone changed the gains while the server checked ours: nothing was applied. Check
+        // the edit again against the gains flying now; the pilot applies it again, knowingly.
+        this.validated = null;
+        this.updateButtons();
+        await this.validate(["Not applied: the gains changed while this edit was being checked. " +
+                             "Checked again against the current gains: press Apply again."]);
+        return;
+      }
       this.showVerdict("error", [`Not applied: ${err.message}`]);
     }
   }

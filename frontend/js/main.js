@@ -75,7 +75,6 @@ class Console {
     this.modes = new ModePanel($("#mode-panel"), this.api, {
       trajectories: this.trajectories, onMessage: say, onError: fail, estopButton: $("#estop"),
       onArmed: () => this.pilot.armed(),
-      onModeAnswer: (m) => this.showMode(m),
     });
     this.gains = new GainPanel($("#gain-panel"), this.api, { onMessage: say });
     this.pilot = new Pilot(this.api, {
@@ -375,7 +374,8 @@ class Console {
     this.charts.forEach((c) => c.redraw());
   }
 
-  // The mode pill, the armed pill and the mode buttons, from a frame or a command's answer.
+  // The mode pill, the armed pill and the mode buttons, from a frame (the frames are the truth:
+  // a command's answer would be overtaken by a frame already on its way, and flicker).
   showMode(modeObj, armedTop) {
     const mode = normalizeMode(modeObj, armedTop);
     const pill = $("#mode-pill");

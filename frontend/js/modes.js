@@ -22,13 +22,12 @@ export function normalizeMode(mode, armed = undefined) {
 }
 
 export class ModePanel {
-  constructor(root, api, { trajectories, onMessage, onError, onArmed, onModeAnswer, estopButton }) {
+  constructor(root, api, { trajectories, onMessage, onError, onArmed, estopButton }) {
     this.api = api;
     this.trajectories = trajectories;
     this.onMessage = onMessage;
     this.onError = onError;
     this.onArmed = onArmed; // armed or re-armed: the stick must be centred once before it acts
-    this.onModeAnswer = onModeAnswer; // a mode-changing answer: the new {active, ..., armed} at once
     this.mode = normalizeMode(null);
     this.$ = (sel) => root.querySelector(sel);
     this.buttons = {
@@ -65,11 +64,10 @@ export class ModePanel {
     if (!api.canWrite) this.armButton.title = this.disarmButton.title = "Needs the pilot token";
   }
 
-  // One command; a mode answer ({active, auto_depth, auto_pitch, armed}) is shown at once.
+  // One command; its answer (for a mode change {active, auto_depth, auto_pitch, armed}) or null.
   async act(what, call, done = `${what}: done`) {
     try {
       const res = await call();
-      if (res && typeof res === "object" && "active" in res) this.onModeAnswer?.(res);
       this.onMessage?.(typeof done === "function" ? done(res) : done);
       return res;
     } catch (err) {

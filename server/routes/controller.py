@@ -31,7 +31,7 @@ GAINS_BODY_LIMIT = 64 * 1024
 GainChanges = Annotated[dict[str, Any], Body(description="A partial change of the active controller's gains "
                                                          "(strict JSON: a bool or a string is no number)",
                                              examples=[{"depth_kp": 5.0}])]
-_REFUSED = {422: {"model": ErrorOut, "description": "Out of range or unsafe: the reasons, nothing changed"}}
+_REFUSED: dict[int | str, dict[str, Any]] = {422: {"model": ErrorOut, "description": "Out of range or unsafe: the reasons, nothing changed"}}
 
 
 @lru_cache(maxsize=None)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import asyncio
 
 from fastapi import APIRouter
@@ -12,20 +14,20 @@ from acrov_core.environment import BuoyancyChange, Impact
 from ..access import GuardedRoute
 from ..deps import PilotDep, RuntimeDep
 from ..errors import InputError, NotFound
-from ..schemas import ErrorOut, ImpactEvent, SimEvent, SimEventOut, SimResetIn, SimResetOut
+from ..schemas import BuoyancyEvent, ErrorOut, ImpactEvent, SimEvent, SimEventOut, SimResetIn, SimResetOut
 from ..supervisor import Supervisor
 
 router = APIRouter(prefix="/sim", tags=["simulation"], route_class=GuardedRoute)
-_SIM_ONLY = {409: {"model": ErrorOut, "description": "Not the simulated backend, or the e-stop is latched"}}
+_SIM_ONLY: dict[int | str, dict[str, Any]] = {409: {"model": ErrorOut, "description": "Not the simulated backend, or the e-stop is latched"}}
 
 
-def _add(s: Supervisor, event: ImpactEvent | object) -> float:
-    t_s = s.t_s + event.delay_s  # type: ignore[attr-defined]
+def _add(s: Supervisor, event: ImpactEvent | BuoyancyEvent) -> float:
+    t_s = s.t_s + event.delay_s
     if isinstance(event, ImpactEvent):
-        s.add_impact(Impact(t_s=t_s, force_n=event.force_n, duration_s=event.duration_s,
-                            direction=tuple(event.direction)))  # type: ignore[arg-type]
+        x, y, z = event.direction
+        s.add_impact(Impact(t_s=t_s, force_n=event.force_n, duration_s=event.duration_s, direction=(x, y, z)))
     else:
-        s.add_buoyancy_change(BuoyancyChange(t_s=t_s, delta_n=event.delta_n))  # type: ignore[attr-defined]
+        s.add_buoyancy_change(BuoyancyChange(t_s=t_s, delta_n=event.delta_n))
     return t_s
 
 

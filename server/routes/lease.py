@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import APIRouter, status
 
 from ..access import GuardedRoute
@@ -9,9 +11,10 @@ from ..deps import LeaseHeader, ReaderDep, RuntimeDep, TokenDep
 from ..errors import NotFound
 from ..runtime import Runtime
 from ..schemas import ErrorOut, LeaseIn, LeaseOut, LeaseState, Ok
+from ..supervisor import Supervisor
 
 router = APIRouter(prefix="/lease", tags=["lease"], route_class=GuardedRoute)
-_HELD = {409: {"model": ErrorOut, "description": "Held by another client / not the current lease"}}
+_HELD: dict[int | str, dict[str, Any]] = {409: {"model": ErrorOut, "description": "Held by another client / not the current lease"}}
 
 
 def _out(runtime: Runtime, *, resumed: bool = False) -> LeaseOut:
@@ -37,8 +40,11 @@ async def acquire(body: LeaseIn, runtime: RuntimeDep, _: TokenDep, x_lease: Leas
     else, the same client name included, needs ``force`` while it is held.
     """
     _lease, resumed = runtime.leases.acquire(body.client, force=body.force, lease_id=x_lease)
-    await runtime.command(lambda s: (s.alerts.clear("lease_expired"),
-                                     s.record("lease", client=body.client, force=body.force, resumed=resumed)))
+    def note(s: Supervisor) -> None:
+        s.alerts.clear("lease_expired")
+        s.record("lease", client=body.client, force=body.force, resumed=resumed)
+
+    await runtime.command(note)
     return _out(runtime, resumed=resumed)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import time
 
 from fastapi import APIRouter, Request
@@ -12,7 +14,7 @@ from ..modes import Active
 from ..schemas import ErrorOut, ModeIn, ModeOut
 
 router = APIRouter(tags=["mode"], route_class=GuardedRoute)
-_CONFLICT = {409: {"model": ErrorOut, "description": "Not in this state (code says why)"}}
+_CONFLICT: dict[int | str, dict[str, Any]] = {409: {"model": ErrorOut, "description": "Not in this state (code says why)"}}
 
 
 @router.get("/mode", response_model=ModeOut)

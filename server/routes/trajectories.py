@@ -7,6 +7,8 @@ of the server's process. Plans are stored as arrays under a memory budget.
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import APIRouter, Request, status
 from fastapi.responses import Response
 
@@ -31,7 +33,7 @@ _UPLOAD_BODY = {
         "text/csv": {"schema": {"type": "string", "example": "t_s,depth_m,pitch_rad\n0,0,0\n20,0.4,0\n"}},
     },
 }
-_REFUSED = {422: {"model": ErrorOut, "description": "Malformed, infeasible or outside the depth limits"},
+_REFUSED: dict[int | str, dict[str, Any]] = {422: {"model": ErrorOut, "description": "Malformed, infeasible or outside the depth limits"},
             413: {"model": ErrorOut, "description": "Over the body limit, or larger than the store's budget"},
             503: {"model": ErrorOut, "description": "Too many big requests at once: retry after Retry-After"}}
 

@@ -74,13 +74,17 @@ class ServerProcess:
                 self.proc.wait(timeout=5)
 
 
-def start_server(tmp: Path) -> ServerProcess:
-    """``acrov serve`` on free ports, scaled time, a known token; waits until the loop runs."""
+def start_server(tmp: Path, *extra_args: str) -> ServerProcess:
+    """``acrov serve`` on free ports, scaled time, a known token; waits until the loop runs.
+
+    ``extra_args`` go to ``acrov serve`` as they are (e.g. ``--host 0.0.0.0``: then reads need
+    the token too); the tests always reach the server at 127.0.0.1.
+    """
     port, viser_port = free_port(), free_port()
     log_path = tmp / "serve.log"
     env = {**os.environ, "ACROV_TOKEN": TOKEN, "PYTHONUNBUFFERED": "1"}
     cmd = [sys.executable, "-m", "acrov_server.cli", "serve", "--port", str(port), "--viser-port", str(viser_port),
-           "--time-scale", str(TIME_SCALE), "--runs", str(tmp / "runs")]
+           "--time-scale", str(TIME_SCALE), "--runs", str(tmp / "runs"), *extra_args]
     log = log_path.open("w")
     proc = subprocess.Popen(cmd, cwd=tmp, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
     server = ServerProcess(proc, port, viser_port, log_path)
@@ -89,7 +93,8 @@ def start_server(tmp: Path) -> ServerProcess:
         if proc.poll() is not None:
             raise RuntimeError(f"acrov serve exited with {proc.returncode}:\n{server.log()}")
         try:
-            if httpx.get(f"{server.url}/api/state", timeout=1.0).status_code == 200:
+            if httpx.get(f"{server.url}/api/state", headers={"Authorization": f"Bearer {TOKEN}"},
+                         timeout=1.0).status_code == 200:
                 return server
         except httpx.HTTPError:
             pass
@@ -125,14 +130,30 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     s.stop()
 
 
-@pytest.fixture
-def fresh(server: ServerProcess) -> ServerProcess:
-    """The shared server with a fresh simulated vehicle (t = 0, manual, default gains, no lease)."""
+def make_ready(server: ServerProcess) -> None:
+    """A fresh simulated vehicle: t = 0, manual, armed, default gains, no lease, the stick free to act."""
     with server.api() as api:
         # Take the lease from whoever holds it (a previous test's console), then drop it.
         lease = api.post("/api/lease", json={"client": "test-reset", "force": True}).json()["lease_id"]
         api.delete("/api/lease", headers={"X-Lease": lease}).raise_for_status()
+        # A reset is refused while the e-stop is latched: re-arm first (or arm a disarmed vehicle).
+        mode = api.get("/api/mode").json()
+        if mode["active"] == "estop":
+            api.put("/api/mode", json={"active": "manual"}).raise_for_status()
+        elif not mode["armed"]:
+            api.post("/api/arm").raise_for_status()
         api.post("/api/sim/reset", json={"default_gains": True}).raise_for_status()
+        # An arm or a re-arm makes the stick pass through neutral before it acts: pass it now, so
+        # that a test's first key press flies.
+        assert api.post("/api/manual", json={}).json()["applied"] is True
+        mode = api.get("/api/mode").json()
+        assert mode["active"] == "manual" and mode["armed"] is True, mode
+
+
+@pytest.fixture
+def fresh(server: ServerProcess) -> ServerProcess:
+    """The shared server with a fresh simulated vehicle (t = 0, manual, armed, default gains, no lease)."""
+    make_ready(server)
     return server
 
 

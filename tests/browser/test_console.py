@@ -48,6 +48,8 @@ def test_readonly_without_token(page, fresh: ServerProcess) -> None:
     assert page.get_by_test_id("readonly-banner").is_visible()
     assert page.get_by_test_id("take-control").is_disabled()
     assert page.get_by_test_id("mode-auto-depth").is_disabled()
+    assert page.get_by_test_id("arm").is_disabled() and page.get_by_test_id("disarm").is_disabled()
+    assert page.get_by_test_id("armed-status").inner_text() == "ARMED"  # a watcher sees the armed state too
     page.get_by_test_id("estop").click()
     message = page.get_by_test_id("message")
     message.wait_for(state="visible")
@@ -159,10 +161,12 @@ def test_estop_latches_and_rearms(page, fresh: ServerProcess) -> None:
     wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.includes('E-STOP')")
     assert mode_active(fresh) == "estop"
     assert all(f == 0.0 for f in latest_frame(fresh)["thrust_n"])
+    assert page.get_by_test_id("armed-status").inner_text() == "DISARMED"
     screenshot(page, "console-estop")
     page.get_by_test_id("mode-manual").click()
     wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent.startsWith('manual')")
     assert mode_active(fresh) == "manual"
+    wait_until(page, "() => document.querySelector('[data-testid=armed-status]').textContent === 'ARMED'")
 
 
 def test_escape_is_estop_even_while_typing(page, fresh: ServerProcess) -> None:
@@ -261,6 +265,11 @@ def test_take_control_keeps_the_lease_and_alerts_when_lost(page, fresh: ServerPr
         api.post("/api/lease", json={"client": "intruder", "force": True}).raise_for_status()
     lease.filter(has_text="LEASE LOST").wait_for(timeout=10_000)
     assert "lease_lost" in page.get_by_test_id("alerts").inner_text()
+    lease.filter(has_text="intruder has control").wait_for(timeout=10_000)  # and who took it
+    # Our commands are now refused, in the pilot's words (code lease_required), not the API's.
+    page.get_by_test_id("mode-hold").click()
+    wait_until(page, "() => document.querySelector('[data-testid=message]').textContent.includes('intruder has control')")
+    assert "LEASE LOST" in lease.inner_text()  # the loss stays on screen until the pilot acts
 
 
 def test_connection_lost_alert(page, tmp_path: Path) -> None:
