@@ -44,6 +44,7 @@ except ImportError:  # pragma: no cover (not POSIX: runs being written are told 
 
 import numpy as np
 
+from acrov_core.compare import finite_json
 from acrov_core.errors import UserError
 from acrov_core.simulation import Frame
 from acrov_core.timeseries import ImpactRecord, TimeSeries
@@ -57,17 +58,6 @@ _SCALARS = TimeSeries._SCALARS
 COLUMNS = (*_SCALARS, *(f"thrust{i}_n" for i in range(1, 7)), *(f"thrust{i}_cmd_n" for i in range(1, 7)),
            *(f"saturated{i}" for i in range(1, 7)), "mode", "controller", "internals")
 RUN_ID = re.compile(r"^[A-Za-z0-9_.-]{1,100}$")
-
-
-def _json_safe(value: Any) -> Any:
-    """NaN and infinities become None (strict JSON)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 class Recorder:
@@ -125,7 +115,7 @@ class Recorder:
 
     def row(self, f: Frame, mode: str, controller: str) -> None:
         t = f.truth
-        internals = json.dumps(_json_safe(f.internals), allow_nan=False) if f.internals else ""
+        internals = json.dumps(finite_json(f.internals), allow_nan=False) if f.internals else ""
         self._writer.writerow((
             f.t_s, t.depth_m, t.eta[4], t.eta[3], t.eta[5], t.eta[0], t.eta[1], f.sample.depth_m, f.sample.pitch_rad,
             f.sample.depth_rate_mps, f.reference.depth_m, f.reference.pitch_rad, f.wrench.tau_z_n,
@@ -136,7 +126,7 @@ class Recorder:
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
         record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
-        self._events.write(json.dumps(_json_safe(record), allow_nan=False, default=str) + "\n")
+        self._events.write(json.dumps(finite_json(record), allow_nan=False, default=str) + "\n")
 
     def update_meta(self, **changes: Any) -> None:
         """Change ``meta.json`` now (its rows are flushed first, so they are in the CSV)."""
@@ -217,7 +207,7 @@ class Recorder:
 
 def _write_json_atomically(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_json_safe(data), indent=2, allow_nan=False, default=str) + "\n")
+    tmp.write_text(json.dumps(finite_json(data), indent=2, allow_nan=False, default=str) + "\n")
     tmp.replace(path)
 
 

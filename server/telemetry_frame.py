@@ -9,11 +9,11 @@ tens of microseconds; it is immutable once published.
 from __future__ import annotations
 
 import json
-import math
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from acrov_core.compare import finite_json
 from acrov_core.signals import Reference
 from acrov_core.simulation import Frame
 
@@ -144,16 +144,6 @@ def _reference(r: Reference, targets: tuple[float | None, float | None]) -> Refe
                                         target_pitch_rad=targets[1])
 
 
-def _finite(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    return value
-
-
 def encode_frame(frame: TelemetryFrame) -> str:
     """Strict JSON of the frame without ``dropped`` and without the closing brace (each client appends its own).
 
@@ -163,5 +153,5 @@ def encode_frame(frame: TelemetryFrame) -> str:
     try:
         text = json.dumps(data, allow_nan=False, separators=(",", ":"))
     except ValueError:
-        text = json.dumps(_finite(data), allow_nan=False, separators=(",", ":"))
+        text = json.dumps(finite_json(data), allow_nan=False, separators=(",", ":"))
     return text[:-1]

@@ -194,3 +194,21 @@ def test_a_full_hand_off_refuses_at_once_and_a_refusal_reaches_its_caller() -> N
             await second
 
     asyncio.run(run())
+
+
+def test_a_server_start_marks_the_run_a_killed_server_left_unfinished(tmp_path: Path) -> None:
+    from acrov_server.recording import read_meta
+
+    first = Runtime(settings_for(tmp_path))
+    recorder = first.supervisor.recorder
+    assert recorder is not None
+    first.supervisor.clock = Clock()
+    fly(first.supervisor, 30)
+    recorder.flush()
+    recorder._events.close()  # killed: the files are closed by the OS, close() never runs
+    recorder._csv_file.close()
+    second = Runtime(settings_for(tmp_path))
+    assert second.interrupted_runs == [recorder.run_id]
+    meta = read_meta(recorder.path)
+    assert meta["interrupted"] is True and meta["rows"] == 30 and meta["finished"] is None
+    assert second.supervisor.recorder is not None and second.supervisor.recorder.run_id != recorder.run_id
