@@ -56,11 +56,11 @@ def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
     """The OpenAPI document, with this vehicle's setpoint limits in ``SetpointIn`` (as its validation has them)."""
     if app.openapi_schema is None:
         schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
-        sup = runtime.supervisor
+        env = runtime.envelope
         props = schema["components"]["schemas"]["SetpointIn"]["properties"]
-        props["depth_m"] = {"type": "number", "minimum": sup.depth_min_m, "maximum": sup.depth_max_m,
+        props["depth_m"] = {"type": "number", "minimum": env.depth_min_m, "maximum": env.depth_max_m,
                             "description": props["depth_m"].get("description", "")}
-        pitch = sup.envelope.max_pitch_rad
+        pitch = env.max_pitch_rad
         props["pitch_rad"] = {"type": "number", "minimum": -pitch, "maximum": pitch,
                               "description": props["pitch_rad"].get("description", "")}
         app.openapi_schema = schema

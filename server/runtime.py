@@ -102,6 +102,7 @@ class Runtime:
                                      leases=self.leases, instance_id=self.instance_id,
                                      period_wall_s=self.backend.period_s / settings.time_scale)
         sup = self.supervisor
+        self.envelope = sup.envelope  # immutable: the web side may read it
         self.limits = Limits(self.config.vehicle, self.config.thrusters, sup.depth_min_m, sup.depth_max_m)
         self.store = TrajectoryStore(settings.max_trajectories, budget_bytes=settings.trajectory_budget_bytes)
         self._add_scenario_trajectory()

@@ -146,6 +146,15 @@ class Supervisor:
     def depth_max_m(self) -> float:
         return self.envelope.depth_max_m
 
+    @property
+    def run_id(self) -> str | None:
+        return None if self.recorder is None else self.recorder.run_id
+
+    def held_targets(self) -> tuple[float | None, float | None]:
+        """Where the held axes are heading (None for an axis that is not held)."""
+        m = self.mode
+        return (self.refs.depth.target if m.auto_depth else None, self.refs.pitch.target if m.auto_pitch else None)
+
     def mode_out(self) -> ModeOut:
         m = self.mode
         return ModeOut(auto_depth=m.auto_depth, auto_pitch=m.auto_pitch, active=m.active, armed=self.armed)

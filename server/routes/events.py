@@ -62,7 +62,7 @@ async def reset(body: SimResetIn, runtime: RuntimeDep, _: PilotDep) -> SimResetO
     def apply(s: Supervisor) -> SimResetOut:
         s.reset(seed=body.seed, controller=controller, plan=plan, default_gains=body.default_gains,
                 recorder_factory=runtime.new_recorder)
-        return SimResetOut(run_id=s.recorder.run_id if s.recorder else None, seed=getattr(s.backend, "seed", 0),
+        return SimResetOut(run_id=s.run_id, seed=getattr(s.backend, "seed", 0),
                            controller=s.controller.name, mode=s.mode_out())
 
     return await runtime.command(apply)

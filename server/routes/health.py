@@ -71,14 +71,14 @@ async def active_alerts(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, obj
 
 @router.get("/config", response_model=ConfigOut)
 async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
-    s, cfg, sup, snap = runtime.settings, runtime.config, runtime.supervisor, runtime.snapshot
+    s, cfg, env, snap = runtime.settings, runtime.config, runtime.envelope, runtime.snapshot
     return ConfigOut(
         backend=runtime.backend.name, scenario=runtime.scenario.name, rate_hz=1.0 / cfg.control_period_s,
         period_s=cfg.control_period_s, time_scale=s.time_scale, thruster_limit_n=cfg.thrusters.limit_n,
         l1_m=cfg.thrusters.l1_m, l2_m=cfg.thrusters.l2_m,
         hull_m=(cfg.vehicle.hull_length_m, cfg.vehicle.hull_width_m, cfg.vehicle.hull_height_m),
-        pool_depth_m=cfg.environment.pool_depth_m, depth_min_m=sup.depth_min_m, depth_max_m=sup.depth_max_m,
-        pitch_max_rad=sup.envelope.max_pitch_rad, depth_rate_limit_mps=s.depth_rate_limit_mps,
+        pool_depth_m=cfg.environment.pool_depth_m, depth_min_m=env.depth_min_m, depth_max_m=env.depth_max_m,
+        pitch_max_rad=env.max_pitch_rad, depth_rate_limit_mps=s.depth_rate_limit_mps,
         pitch_rate_limit_radps=s.pitch_rate_limit_radps, controllers=list(CONTROLLERS), controller=snap.controller,
         viser_url=runtime.viser_url, telemetry_default_hz=s.telemetry_default_hz, stale_input_s=s.stale_input_s,
         heartbeat_timeout_s=s.heartbeat_timeout_s, lease_expiry_s=s.lease_expiry_s,

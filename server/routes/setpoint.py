@@ -14,8 +14,8 @@ router = APIRouter(tags=["mode"], route_class=GuardedRoute)
 
 def _apply(s: Supervisor, body: SetpointIn) -> SetpointOut:
     mode = s.set_setpoint(depth_m=body.depth_m, pitch_rad=body.pitch_rad)
-    return SetpointOut(target_depth_m=s.refs.depth.target if mode.auto_depth else None,
-                       target_pitch_rad=s.refs.pitch.target if mode.auto_pitch else None, mode=mode)
+    depth, pitch = s.held_targets()
+    return SetpointOut(target_depth_m=depth, target_pitch_rad=pitch, mode=mode)
 
 
 @router.put("/setpoint", response_model=SetpointOut,

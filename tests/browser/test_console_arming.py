@@ -143,6 +143,7 @@ def test_a_stick_held_over_the_rearm_must_be_centred(page, fresh: ServerProcess)
     hints = page.evaluate("() => window.acrovConsole.hints")
     assert hints.count("waiting_for_neutral") == 1, hints  # once, however many answers said it
     assert hint.is_visible()
+    page.locator("#pilot-panel").screenshot(path=str(ARTIFACTS / "pilot-hint.png"))
     frame = latest_frame(fresh)
     assert frame["armed"] is True and frame["mode"]["active"] == "manual"
     assert frame["thrust_n"][4] == 0.0  # the held key does not drive the thrusters
@@ -155,6 +156,42 @@ def test_a_stick_held_over_the_rearm_must_be_centred(page, fresh: ServerProcess)
     assert latest_frame(fresh)["thrust_n"][4] > 0.1
     page.keyboard.up("KeyF")
     assert page.evaluate("() => window.acrovConsole.hints").count("waiting_for_neutral") == 1
+
+
+MANUAL_SPY = """() => {
+  const c = window.acrovConsole;
+  c.manualDone = [];
+  const manual = c.api.manual.bind(c.api);
+  c.api.manual = async (cmd) => {
+    const res = await manual(cmd);
+    c.manualDone.push({ ...cmd, ignored: res?.ignored_because ?? null });
+    return res;
+  };
+}"""
+LAST_SENT_NEUTRAL = "() => { const d = window.acrovConsole.manualDone; const l = d[d.length - 1]; " \
+                    "return l !== undefined && l.heave === 0; }"
+
+
+def test_a_deflected_stick_does_not_arm(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    page.get_by_test_id("disarm").click()
+    wait_armed(page, False)
+    page.evaluate(MANUAL_SPY)
+    page.locator("body").click(position={"x": 5, "y": 300})
+    page.keyboard.down("KeyF")  # disarmed: the input does nothing, and the console says why
+    wait_text(page, "pilot-hint", "Arm the vehicle first")
+    wait_until(page, "() => window.acrovConsole.manualDone.some((m) => m.heave > 0 && m.ignored === 'not_armed')")
+    page.get_by_test_id("arm").click()
+    wait_text(page, "message", "Centre the stick before arming")  # code input_not_neutral, in words
+    assert server_mode(fresh)["armed"] is False
+    wait_armed(page, False)
+    # Centred (the console sends neutral when the key is released): now it arms.
+    page.keyboard.up("KeyF")
+    wait_until(page, LAST_SENT_NEUTRAL)
+    page.get_by_test_id("arm").click()
+    wait_armed(page, True)
+    assert server_mode(fresh)["armed"] is True
+    page.get_by_test_id("pilot-hint").wait_for(state="hidden")  # "arm first" no longer holds
 
 
 def test_refusals_are_in_the_pilots_words(page, fresh: ServerProcess) -> None:
