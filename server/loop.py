@@ -31,15 +31,18 @@ from .handoff import CommandQueue, EstopFlag
 from .supervisor import StateSnapshot, Supervisor
 from .telemetry_frame import TelemetryFrame
 
-__all__ = ["ControlLoop", "LoopStats", "percentile", "LOOP_NICE"]
+__all__ = ["ControlLoop", "LoopStats", "percentile", "LOOP_NICE", "LOOP_RT_PRIORITY"]
 
 log = logging.getLogger("acrov.server")
 
 # asyncio's epoll timeout has 1 ms resolution and rounds up; wake this early and spin
 # until the deadline so that the jitter stays well under a millisecond.
 _EARLY_S = 0.0015
-#: Niceness asked for the loop's thread (needs CAP_SYS_NICE; without it the loop runs at the default).
+#: Real-time priority asked for the loop's thread (SCHED_RR, 1-99), else this niceness; both
+#: need CAP_SYS_NICE, without it the loop runs at the default priority.
+LOOP_RT_PRIORITY = 10
 LOOP_NICE = -10
+_REALTIME_MIN_PERIOD_S = 0.005
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -90,7 +93,7 @@ class ControlLoop:
         self.publish = publish
         self.clock = clock
         self.stats = LoopStats()
-        self.niceness: int | None = None
+        self.priority: str | None = None  # what the OS granted the loop thread
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         self._started = threading.Event()
@@ -116,7 +119,9 @@ class ControlLoop:
                 log.error("the control loop did not stop within %g s", timeout_s)
 
     def _main(self) -> None:
-        self.niceness = _raise_priority()
+        # Real-time only when the loop sleeps most of each period: a loop run flat out (high
+        # time scales) at real-time priority would keep a core from everything else.
+        self.priority = _raise_priority(realtime=self.period_wall_s >= _REALTIME_MIN_PERIOD_S)
         asyncio.run(self.run())
 
     async def _wait_until(self, deadline: float) -> None:
@@ -181,11 +186,22 @@ class ControlLoop:
             log.exception("e-stop after a failed period failed")
 
 
-def _raise_priority() -> int | None:
-    """Ask the OS to schedule the loop's thread before the web's (a nice value per thread, Linux)."""
+def _raise_priority(*, realtime: bool) -> str | None:
+    """Ask the OS to run the loop's thread before any other (Linux, per thread; needs CAP_SYS_NICE).
+
+    First real-time round-robin scheduling (the thread sleeps most of each period, so it
+    cannot starve the machine), else a nice value of -10; without the capability, neither.
+    """
+    tid = threading.get_native_id()
+    if realtime:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(LOOP_RT_PRIORITY))
+            return f"SCHED_RR {LOOP_RT_PRIORITY}"
+        except (OSError, AttributeError):
+            pass
     try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOOP_NICE)
+        os.setpriority(os.PRIO_PROCESS, tid, LOOP_NICE)
     except (OSError, AttributeError):
         log.info("control loop at the default priority (raising it needs CAP_SYS_NICE)")
         return None
-    return LOOP_NICE
+    return f"nice {LOOP_NICE}"

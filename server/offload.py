@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import multiprocessing
+import os
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, TypeVar
@@ -51,7 +52,7 @@ class Offload:
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
-                                             max_tasks_per_child=self.tasks_per_worker)
+                                             max_tasks_per_child=self.tasks_per_worker, initializer=_background)
         return self._pool
 
     async def start(self) -> None:
@@ -83,6 +84,17 @@ class Offload:
         pool, self._pool = self._pool, None
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+#: Workers run at this niceness: big parsing is background work, the server's threads come first.
+WORKER_NICE = 10
+
+
+def _background() -> None:
+    try:
+        os.nice(WORKER_NICE)
+    except OSError:
+        pass
 
 
 def _warm_up() -> bool:

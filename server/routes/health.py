@@ -42,7 +42,7 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
         jitter_p99_ms=_finite(p99), gap_p99_ms=_finite(percentile(gaps, 99)),
         gap_max_ms=max(gaps) if gaps else None, tick_p99_ms=_finite(percentile(durations, 99)),
         estop_latency_ms=None if latency is None else latency * 1e3, estops=snap.estops,
-        loop_niceness=loop.niceness, clients=len(runtime.hub.subscribers), commands_waiting=len(runtime.commands),
+        loop_priority=loop.priority, clients=len(runtime.hub.subscribers), commands_waiting=len(runtime.commands),
         offload_pending=runtime.offload.pending, refused={str(k): v for k, v in refused.items()},
         trajectory_bytes=runtime.store.used_bytes, run_id=snap.run_id)
 
@@ -76,7 +76,7 @@ async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
         backend=runtime.backend.name, scenario=runtime.scenario.name, rate_hz=1.0 / cfg.control_period_s,
         period_s=cfg.control_period_s, time_scale=s.time_scale, thruster_limit_n=cfg.thrusters.limit_n,
         l1_m=cfg.thrusters.l1_m, l2_m=cfg.thrusters.l2_m,
-        hull_m=(cfg.vehicle.hull_length_m, cfg.vehicle.hull_width_m, cfg.vehicle.hull_height_m),
+        hull_m=[cfg.vehicle.hull_length_m, cfg.vehicle.hull_width_m, cfg.vehicle.hull_height_m],
         pool_depth_m=cfg.environment.pool_depth_m, depth_min_m=env.depth_min_m, depth_max_m=env.depth_max_m,
         pitch_max_rad=env.max_pitch_rad, depth_rate_limit_mps=s.depth_rate_limit_mps,
         pitch_rate_limit_radps=s.pitch_rate_limit_radps, controllers=list(CONTROLLERS), controller=snap.controller,
