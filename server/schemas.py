@@ -6,6 +6,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.trajectories import DamScanParams, Trajectory
 
 from .telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
@@ -16,10 +17,14 @@ __all__ = [
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SimEvent", "SimEventOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail",
     "ConfigOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
+    "Responses", "refusals",
 ]
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Unit = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
+#: A controller's name: the published schema lists them (as the routes' check refuses the others, with
+#: a message that names them).
+ControllerName = Annotated[str, Field(min_length=1, max_length=64, json_schema_extra={"enum": list(CONTROLLERS)})]
 
 
 class _In(BaseModel):
@@ -38,6 +43,33 @@ class ErrorOut(BaseModel):
 class Ok(BaseModel):
     ok: bool = True
     message: str = ""
+
+
+Responses = dict[int | str, dict[str, Any]]
+
+
+def refusals(*, token: bool = False, lease: bool = False, body: bool = False, conflict: str | None = None,
+             not_found: str | None = None) -> Responses:
+    """A route's documented refusals (its ``responses=``), besides the 422 of its validation.
+
+    ``token``: a write (401 without the token); ``lease``: a command (also 409 while another
+    client holds the pilot lease); ``body``: a JSON body (400 when it is not text at all, 413 over
+    the body limit); ``conflict``: the route's own 409; ``not_found``: its 404.
+    """
+    out: Responses = {}
+    if body:
+        out[400] = {"model": ErrorOut, "description": "The body could not be read as JSON text (not UTF-8)"}
+    if token or lease:
+        out[401] = {"model": ErrorOut, "description": "No Authorization: Bearer <pilot token>, or another token"}
+    if not_found:
+        out[404] = {"model": ErrorOut, "description": not_found}
+    if conflict or lease:
+        held = "another client holds the pilot lease"
+        text = f"{conflict}; or {held} (the code says which)" if conflict and lease else conflict or held.capitalize()
+        out[409] = {"model": ErrorOut, "description": text}
+    if body:
+        out[413] = {"model": ErrorOut, "description": "Over this endpoint's body limit (x-body-limit-bytes)"}
+    return out
 
 
 # --- mode, setpoint, manual ----------------------------------------------------------------
@@ -122,7 +154,7 @@ class ControllersOut(BaseModel):
 
 
 class ControllerSwitchIn(_In):
-    name: str = Field(min_length=1, max_length=64)
+    name: ControllerName
     gains: dict[str, Any] | None = Field(None, description="Partial gains over the controller's current ones "
                                                           "(strict JSON: a bool or a string is no number)")
 
@@ -206,7 +238,7 @@ class SimResetIn(_In):
     """A fresh simulated vehicle at t = 0; with ``trajectory_id`` it flies that plan from t = 0 (``acrov run``)."""
 
     seed: int | None = Field(None, ge=0, description="Sensor-noise seed (default: the current one)")
-    controller: str | None = Field(None, min_length=1, max_length=64)
+    controller: ControllerName | None = None
     default_gains: bool = Field(False, description="Use the controller's default gains (as acrov run does)")
     trajectory_id: str | None = None
 
@@ -253,7 +285,8 @@ class HealthOut(BaseModel):
     estop_latency_ms: float | None = Field(description="Last E-STOP: request received to the first period with "
                                                        "zero thrust [ms]")
     estops: int
-    loop_niceness: int | None = Field(description="The loop thread's nice value, null when it could not be raised")
+    loop_priority: str | None = Field(description="What the OS granted the loop's thread ('SCHED_RR 10', "
+                                                  "'nice -10'), null when it could not be raised")
     clients: int
     commands_waiting: int
     offload_pending: int
@@ -296,7 +329,8 @@ class ConfigOut(BaseModel):
     thruster_limit_n: float
     l1_m: float
     l2_m: float
-    hull_m: tuple[float, float, float] = Field(description="Length, width, height [m]")
+    # A list, not a tuple: a tuple's ``prefixItems`` is more than schemathesis 4 and most client generators read.
+    hull_m: list[float] = Field(min_length=3, max_length=3, description="Length, width, height [m]")
     pool_depth_m: float
     depth_min_m: float
     depth_max_m: float

@@ -64,7 +64,7 @@ export class Pilot {
     this.scaleInput = scaleInput; // a range input: keyboard deflection 10-100 %
     this.keys = new Set();
     this.enabled = false;
-    this.lastActive = 0;
+    this.lastActive = -Infinity; // no input yet: the deadman has nothing to neutralise
     this.inFlight = false;
     this.gamepadName = null;
     this.command = neutral();

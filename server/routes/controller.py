@@ -20,7 +20,8 @@ from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep
 from ..errors import GainRefused, InputError
 from ..runtime import Runtime
-from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, ErrorOut, GainsOut, GainsVerdictOut
+from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, ErrorOut, GainsOut, GainsVerdictOut, \
+    refusals
 from ..supervisor import GainsStamp
 from ..work import GainCheck, check_gains
 
@@ -65,7 +66,7 @@ async def controllers(runtime: RuntimeDep, _: ReaderDep) -> ControllersOut:
     return ControllersOut(active=snap.controller, controllers=infos)
 
 
-@router.put("/controller", response_model=GainsVerdictOut, responses=_REFUSED,
+@router.put("/controller", response_model=GainsVerdictOut, responses={**refusals(lease=True, body=True), **_REFUSED},
             openapi_extra=body_limit(GAINS_BODY_LIMIT))
 async def switch(body: ControllerSwitchIn, runtime: RuntimeDep, _: PilotDep) -> GainsVerdictOut:
     """Switch controllers bumplessly (the new one starts from the thrust applied now)."""
@@ -81,7 +82,9 @@ async def switch(body: ControllerSwitchIn, runtime: RuntimeDep, _: PilotDep) -> 
     return _verdict(body.name, verdict)
 
 
-@router.patch("/controller/gains", response_model=GainsVerdictOut, responses=_REFUSED,
+@router.patch("/controller/gains", response_model=GainsVerdictOut,
+              responses={**refusals(lease=True, body=True, conflict="The gains changed while the edit was being "
+                                                                    "checked"), **_REFUSED},
               openapi_extra=body_limit(GAINS_BODY_LIMIT))
 async def patch_gains(changes: GainChanges, runtime: RuntimeDep, _: PilotDep) -> GainsVerdictOut:
     """Validate then apply a partial change atomically; the answer lists the validator's warnings.
@@ -97,7 +100,7 @@ async def patch_gains(changes: GainChanges, runtime: RuntimeDep, _: PilotDep) ->
     return _verdict(snap.controller, verdict)
 
 
-@router.post("/controller/gains/validate", response_model=GainsVerdictOut,
+@router.post("/controller/gains/validate", response_model=GainsVerdictOut, responses=refusals(body=True),
              openapi_extra=body_limit(GAINS_BODY_LIMIT))
 async def validate(changes: GainChanges, runtime: RuntimeDep, _: ReaderDep) -> GainsVerdictOut:
     """The same check as PATCH, as a dry run (``ok`` False lists the reasons; nothing changes)."""
@@ -106,14 +109,14 @@ async def validate(changes: GainChanges, runtime: RuntimeDep, _: ReaderDep) -> G
 
 
 @router.post("/controller/gains/revert", response_model=GainsOut,
-             responses={409: {"model": ErrorOut, "description": "None held yet"}})
+             responses=refusals(lease=True, conflict="None held yet"))
 async def revert(runtime: RuntimeDep, _: PilotDep) -> GainsOut:
     """Back to the last gains that held for 10 s (vehicle time) without a flight alert."""
     good = await runtime.command(lambda s: s.revert_gains())
     return GainsOut(controller=runtime.snapshot.controller, gains=good)
 
 
-@router.post("/controller/gains/save", response_model=GainsOut)
+@router.post("/controller/gains/save", response_model=GainsOut, responses=refusals(lease=True))
 async def save(runtime: RuntimeDep, _: PilotDep) -> GainsOut:
     """Store the current gains as the vehicle's profile, loaded at the next start."""
     snap = runtime.snapshot

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import asyncio
 
 from fastapi import APIRouter
@@ -14,11 +12,11 @@ from acrov_core.environment import BuoyancyChange, Impact
 from ..access import GuardedRoute
 from ..deps import PilotDep, RuntimeDep
 from ..errors import InputError, NotFound
-from ..schemas import BuoyancyEvent, ErrorOut, ImpactEvent, SimEvent, SimEventOut, SimResetIn, SimResetOut
+from ..schemas import BuoyancyEvent, ImpactEvent, SimEvent, SimEventOut, SimResetIn, SimResetOut, refusals
 from ..supervisor import Supervisor
 
 router = APIRouter(prefix="/sim", tags=["simulation"], route_class=GuardedRoute)
-_SIM_ONLY: dict[int | str, dict[str, Any]] = {409: {"model": ErrorOut, "description": "Not the simulated backend, or the e-stop is latched"}}
+_SIM_ONLY = "Not the simulated backend, or the e-stop is latched"
 
 
 def _add(s: Supervisor, event: ImpactEvent | BuoyancyEvent) -> float:
@@ -31,14 +29,16 @@ def _add(s: Supervisor, event: ImpactEvent | BuoyancyEvent) -> float:
     return t_s
 
 
-@router.post("/events", response_model=SimEventOut, responses=_SIM_ONLY)
+@router.post("/events", response_model=SimEventOut, responses=refusals(lease=True, body=True, conflict=_SIM_ONLY))
 async def add_event(event: SimEvent, runtime: RuntimeDep, _: PilotDep) -> SimEventOut:
     """An impact (a force pulse, earth frame) or a buoyancy change, from the next period (or after ``delay_s``)."""
     t_s = await runtime.command(lambda s: _add(s, event))
     return SimEventOut(kind=event.kind, t_s=t_s)
 
 
-@router.post("/reset", response_model=SimResetOut, responses=_SIM_ONLY)
+@router.post("/reset", response_model=SimResetOut,
+             responses=refusals(lease=True, body=True, not_found="No such trajectory_id",
+                                conflict=f"{_SIM_ONLY}, or (flying a plan) not armed"))
 async def reset(body: SimResetIn, runtime: RuntimeDep, _: PilotDep) -> SimResetOut:
     """A fresh vehicle at t = 0 with the scenario's events and a new recording (refused while e-stopped).
 

@@ -10,7 +10,7 @@ from ..access import GuardedRoute
 from ..deps import LeaseHeader, ReaderDep, RuntimeDep, TokenDep
 from ..errors import NotFound
 from ..runtime import Runtime
-from ..schemas import ErrorOut, LeaseIn, LeaseOut, LeaseState, Ok
+from ..schemas import ErrorOut, LeaseIn, LeaseOut, LeaseState, Ok, refusals
 from ..supervisor import Supervisor
 
 router = APIRouter(prefix="/lease", tags=["lease"], route_class=GuardedRoute)
@@ -32,7 +32,8 @@ async def who(runtime: RuntimeDep, _: ReaderDep) -> LeaseState | None:
     return None if view is None else LeaseState(client=view.client, since_s=view.since_s, expires_s=view.expires_s)
 
 
-@router.post("", response_model=LeaseOut, status_code=status.HTTP_201_CREATED, responses=_HELD)
+@router.post("", response_model=LeaseOut, status_code=status.HTTP_201_CREATED,
+             responses={**refusals(token=True, body=True), **_HELD})
 async def acquire(body: LeaseIn, runtime: RuntimeDep, _: TokenDep, x_lease: LeaseHeader = None) -> LeaseOut:
     """Take the pilot lease; heartbeat at least every ``heartbeat_s``, it expires after ``expires_s`` without.
 
@@ -48,13 +49,14 @@ async def acquire(body: LeaseIn, runtime: RuntimeDep, _: TokenDep, x_lease: Leas
     return _out(runtime, resumed=resumed)
 
 
-@router.post("/heartbeat", response_model=LeaseOut, responses=_HELD)
+@router.post("/heartbeat", response_model=LeaseOut,
+             responses={**refusals(token=True, not_found="No lease is held (it has just expired)"), **_HELD})
 async def heartbeat(runtime: RuntimeDep, _: TokenDep, x_lease: LeaseHeader = None) -> LeaseOut:
     runtime.leases.heartbeat(x_lease)
     return _out(runtime)
 
 
-@router.delete("", response_model=Ok, responses=_HELD)
+@router.delete("", response_model=Ok, responses={**refusals(token=True), **_HELD})
 async def release(runtime: RuntimeDep, _: TokenDep, x_lease: LeaseHeader = None) -> Ok:
     runtime.leases.release(x_lease)
     await runtime.command(lambda s: s.record("lease_release"))

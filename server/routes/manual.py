@@ -9,12 +9,12 @@ from fastapi import APIRouter
 from ..access import GuardedRoute
 from ..deps import PilotDep, RuntimeDep
 from ..pilot_input import PilotCommand
-from ..schemas import ManualIn, ManualOut
+from ..schemas import ManualIn, ManualOut, refusals
 
 router = APIRouter(tags=["manual"], route_class=GuardedRoute)
 
 
-@router.post("/manual", response_model=ManualOut)
+@router.post("/manual", response_model=ManualOut, responses=refusals(lease=True, body=True))
 async def manual(body: ManualIn, runtime: RuntimeDep, _: PilotDep) -> ManualOut:
     """Heave, pitch (manual axes; in auto, heave/pitch move the held setpoint) and surge, sway, yaw, in [-1, 1].
 

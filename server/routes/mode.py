@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import time
 
 from fastapi import APIRouter, Request
@@ -11,10 +9,10 @@ from fastapi import APIRouter, Request
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep, TokenDep, received_at
 from ..modes import Active
-from ..schemas import ErrorOut, ModeIn, ModeOut
+from ..schemas import ModeIn, ModeOut, refusals
 
 router = APIRouter(tags=["mode"], route_class=GuardedRoute)
-_CONFLICT: dict[int | str, dict[str, Any]] = {409: {"model": ErrorOut, "description": "Not in this state (code says why)"}}
+_NOT_NOW = "Not in this state"
 
 
 @router.get("/mode", response_model=ModeOut)
@@ -22,7 +20,7 @@ async def get_mode(runtime: RuntimeDep, _: ReaderDep) -> ModeOut:
     return runtime.snapshot.mode
 
 
-@router.put("/mode", response_model=ModeOut, responses=_CONFLICT)
+@router.put("/mode", response_model=ModeOut, responses=refusals(lease=True, body=True, conflict=_NOT_NOW))
 async def put_mode(body: ModeIn, runtime: RuntimeDep, _: PilotDep) -> ModeOut:
     """Engage or disengage auto depth / pitch, go manual, or re-arm after an e-stop with ``{"active": "manual"}``.
 
@@ -34,7 +32,7 @@ async def put_mode(body: ModeIn, runtime: RuntimeDep, _: PilotDep) -> ModeOut:
                                                       auto_pitch=body.auto_pitch))
 
 
-@router.post("/estop", response_model=ModeOut)
+@router.post("/estop", response_model=ModeOut, responses=refusals(token=True))
 async def estop(request: Request, runtime: RuntimeDep, _: TokenDep) -> ModeOut:
     """All thrusters zero from the next period on, latched, disarmed. Needs the token, never the lease.
 
@@ -45,20 +43,20 @@ async def estop(request: Request, runtime: RuntimeDep, _: TokenDep) -> ModeOut:
     return ModeOut(auto_depth=False, auto_pitch=False, active=Active.estop, armed=False)
 
 
-@router.post("/arm", response_model=ModeOut, responses=_CONFLICT)
+@router.post("/arm", response_model=ModeOut, responses=refusals(lease=True, conflict=_NOT_NOW))
 async def arm(runtime: RuntimeDep, _: PilotDep) -> ModeOut:
     """Let the thrusters run (in the current mode). Refused while the e-stop is latched (re-arm with
     ``PUT /api/mode {"active": "manual"}``) or while the pilot's stick is not neutral."""
     return await runtime.command(lambda s: s.arm())
 
 
-@router.post("/disarm", response_model=ModeOut)
+@router.post("/disarm", response_model=ModeOut, responses=refusals(lease=True))
 async def disarm(runtime: RuntimeDep, _: PilotDep) -> ModeOut:
     """Thrusters zero whatever the mode, from the next period on; a plan in flight ends (holding)."""
     return await runtime.command(lambda s: s.disarm())
 
 
-@router.post("/surface", response_model=ModeOut, responses=_CONFLICT)
+@router.post("/surface", response_model=ModeOut, responses=refusals(lease=True, conflict=_NOT_NOW))
 async def surface(runtime: RuntimeDep, _: PilotDep) -> ModeOut:
     """Controlled ascent to the surface, then thrusters off."""
     return await runtime.command(lambda s: s.surface())

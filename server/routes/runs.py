@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, AsyncIterator
 
+import anyio
 from fastapi import APIRouter, Query
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, Response, StreamingResponse
 
 from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep
 from ..errors import NotFound
 from ..recording import RUN_ID, list_runs, read_meta
 from ..runtime import Runtime
-from ..schemas import RunDetail, RunSummary
+from ..schemas import ErrorOut, RunDetail, RunSummary
 from ..supervisor import Supervisor
 from ..work import Refused, run_metrics
 
@@ -52,7 +53,7 @@ async def runs(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, Any]]:
     return [{**m, "active": m.get("id") == active} for m in list_runs(runtime.settings.recordings_path)]
 
 
-@router.get("/{run_id}", response_model=RunDetail, responses={404: {"description": "Unknown run"}})
+@router.get("/{run_id}", response_model=RunDetail, responses={404: {"model": ErrorOut, "description": "Unknown run"}})
 async def run(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS = None,
               until_s: WindowS = None) -> dict[str, Any]:
     """Metadata and the Table 8.3 metrics of a run (so far, if it is the current one)."""
@@ -67,7 +68,28 @@ async def run(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS =
     return meta
 
 
-@router.get("/{run_id}/telemetry.csv", response_class=FileResponse, responses={404: {"description": "Unknown run"}})
-async def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> FileResponse:
-    path, _size = await _run_dir(runtime, run_id)
-    return FileResponse(path / "telemetry.csv", media_type="text/csv", filename=f"{run_id}.csv")
+async def _whole_rows(path: Path, size: int) -> AsyncIterator[bytes]:
+    """The first ``size`` bytes of a CSV that is still being written (its whole rows so far)."""
+    async with await anyio.open_file(path, "rb") as fh:
+        left = size
+        while left > 0:
+            chunk = await fh.read(min(64 * 1024, left))
+            if not chunk:
+                return
+            left -= len(chunk)
+            yield chunk
+
+
+@router.get("/{run_id}/telemetry.csv", response_class=FileResponse,
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
+                             "description": "The run's rows (of the run being recorded: its whole rows so far)"},
+                       404: {"model": ErrorOut, "description": "Unknown run"}})
+async def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> Response:
+    path, size = await _run_dir(runtime, run_id)
+    if size is None:  # a finished run: the file no longer changes
+        return FileResponse(path / "telemetry.csv", media_type="text/csv", filename=f"{run_id}.csv")
+    # The run being recorded grows while it is sent: a FileResponse would announce the size it had
+    # when it started and then read on into the rows written since, which breaks the answer.
+    return StreamingResponse(_whole_rows(path / "telemetry.csv", size), media_type="text/csv",
+                             headers={"Content-Length": str(size),
+                                      "Content-Disposition": f'attachment; filename="{run_id}.csv"'})

@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from ..access import GuardedRoute
 from ..deps import PilotDep, RuntimeDep
-from ..schemas import ErrorOut, SetpointIn, SetpointOut
+from ..schemas import SetpointIn, SetpointOut, refusals
 from ..supervisor import Supervisor
 
 router = APIRouter(tags=["mode"], route_class=GuardedRoute)
@@ -19,7 +19,7 @@ def _apply(s: Supervisor, body: SetpointIn) -> SetpointOut:
 
 
 @router.put("/setpoint", response_model=SetpointOut,
-            responses={409: {"model": ErrorOut, "description": "Not in this state"}})
+            responses=refusals(lease=True, body=True, conflict="Not in this state"))
 async def put_setpoint(body: SetpointIn, runtime: RuntimeDep, _: PilotDep) -> SetpointOut:
     """Set the held depth and/or pitch, reached at bounded rate; engages the axes named."""
     return await runtime.command(lambda s: _apply(s, body))

@@ -18,7 +18,7 @@ from ..deps import PilotDep, ReaderDep, RuntimeDep
 from ..errors import ApiError, InputError, NotFound
 from ..runtime import Runtime
 from ..schemas import DamScanIn, ErrorOut, ModeOut, TrajectoryCreated, TrajectoryDetail, TrajectoryStarted, \
-    TrajectorySummary
+    TrajectorySummary, refusals
 from ..store import PlanTooLarge, StoredPlan
 from ..work import PlanArrays, Refused, encode_plan, parse_plan, scan_plan
 
@@ -67,7 +67,8 @@ async def _record_upload(runtime: Runtime, created: TrajectoryCreated) -> None:
                                              points=created.points, evicted=created.evicted))
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=TrajectoryCreated, responses=_REFUSED,
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=TrajectoryCreated,
+             responses={**refusals(lease=True), **_REFUSED},
              openapi_extra={"requestBody": _UPLOAD_BODY, **body_limit(UPLOAD_BODY_LIMIT)})
 async def upload(request: Request, runtime: RuntimeDep, _: PilotDep, name: str = "uploaded") -> TrajectoryCreated:
     """Upload a plan as the core's JSON schema, or as CSV ``t_s,depth_m,pitch_rad`` (``?name=`` names it).
@@ -82,7 +83,8 @@ async def upload(request: Request, runtime: RuntimeDep, _: PilotDep, name: str =
     return created
 
 
-@router.post("/dam-scan", status_code=status.HTTP_201_CREATED, response_model=TrajectoryCreated, responses=_REFUSED)
+@router.post("/dam-scan", status_code=status.HTTP_201_CREATED, response_model=TrajectoryCreated,
+             responses={**refusals(lease=True, body=True), **_REFUSED})
 async def create_dam_scan(params: DamScanIn, runtime: RuntimeDep, _: PilotDep) -> TrajectoryCreated:
     """Generate a vertical scan of a dam wall (levels at constant intervals, a dwell at each)."""
     created = _stored(runtime, await runtime.offload.run(scan_plan, params, runtime.limits))
@@ -106,15 +108,14 @@ async def get_trajectory(id: str, runtime: RuntimeDep, _: ReaderDep) -> Response
     return Response(content=body, media_type="application/json")
 
 
-@router.post("/stop", response_model=ModeOut, responses={409: {"model": ErrorOut, "description": "None running"}})
+@router.post("/stop", response_model=ModeOut, responses=refusals(lease=True, conflict="None running"))
 async def stop(runtime: RuntimeDep, _: PilotDep) -> ModeOut:
     """Stop the plan and hold where the reference is (both axes auto)."""
     return await runtime.command(lambda s: s.stop_trajectory())
 
 
 @router.post("/{id}/start", response_model=TrajectoryStarted,
-             responses={404: {"model": ErrorOut}, 409: {"model": ErrorOut, "description": "E-stop latched, "
-                                                                                          "not armed"}})
+             responses=refusals(lease=True, not_found="No such plan", conflict="E-stop latched, not armed"))
 async def start(id: str, runtime: RuntimeDep, _: PilotDep) -> TrajectoryStarted:
     """Fly the plan: a bounded-rate transition to its first point, then the plan; at its end, hold its last point."""
     plan = await runtime.prepare(id)

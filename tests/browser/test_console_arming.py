@@ -334,7 +334,8 @@ def test_a_duplicated_tab_does_not_share_the_lease(page, fresh: ServerProcess) -
         page.evaluate("() => window.acrovConsole.lease.clientName")
     copy.get_by_test_id("lease-status").filter(has_text="has control").wait_for(timeout=10_000)
     copy.get_by_test_id("take-control").click()
-    wait_until(copy, "() => document.querySelector('[data-testid=message]').textContent.includes('has control')")
+    wait_until(copy, "() => document.querySelector('[data-testid=message]').textContent.startsWith('Take control failed')")
+    assert "has control" in copy.get_by_test_id("message").inner_text()
     assert len(dialogs) == 1  # asked to force, and the pilot said no
     assert "YOU HAVE CONTROL" in page.get_by_test_id("lease-status").inner_text()
     assert page.evaluate("() => window.acrovConsole.api.leaseId") == lease_id

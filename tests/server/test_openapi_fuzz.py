@@ -1,0 +1,73 @@
+"""Schemathesis over the whole OpenAPI document (GET /openapi.json) of a live server on loopback.
+
+``st run`` (schemathesis' CLI, the settings in ``openapi_fuzz.toml``, the hooks and the custom
+check in ``openapi_fuzz_hooks.py``) sends seeded, derandomised cases to every operation with
+the pilot token and checks: no 5xx, answers that conform to the schema (status code, content
+type, body), and that every refused request (4xx) leaves the state snapshot unchanged. Any
+schemathesis warning fails it too (``warnings.fail-on``): a schema looser than the validation,
+an unresolvable reference, missing test data. The WebSocket is not in the document.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import logging
+import os
+import re
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+
+from acrov_server.testing import LiveServer
+
+from .conftest import TOKEN, settings_for
+
+pytestmark = pytest.mark.e2e
+
+HERE = Path(__file__).parent
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    logging.getLogger("acrov.server").setLevel(logging.ERROR)
+    with LiveServer(settings_for(tmp_path_factory.mktemp("fuzz"), time_scale=20.0)) as live:
+        yield live
+
+
+def test_openapi_fuzz(server: LiveServer, tmp_path: Path) -> None:
+    with urllib.request.urlopen(f"{server.url}/openapi.json") as answer:
+        document = json.load(answer)
+    operations = {f"{m.upper()} {p}" for p, ops in document["paths"].items() for m in ops}
+    assert not any(p.startswith("/ws") for p in document["paths"])  # the WebSocket is not fuzzed
+
+    log = tmp_path / "cases.log"
+    env = {**os.environ, "SCHEMATHESIS_HOOKS": str(HERE / "openapi_fuzz_hooks.py"), "ACROV_FUZZ_URL": server.url,
+           "ACROV_FUZZ_TOKEN": TOKEN, "ACROV_FUZZ_LOG": str(log), "NO_COLOR": "1"}
+    run = subprocess.run(
+        [sys.executable, "-m", "schemathesis.cli", "--config-file", str(HERE / "openapi_fuzz.toml"), "run",
+         f"{server.url}/openapi.json", "--no-color"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    output = run.stdout + run.stderr
+    assert run.returncode == 0, output[-20000:]
+    assert "WARNINGS" not in output and "Warnings:" not in output, output[-20000:]
+
+    lines = log.read_text().splitlines()
+    cases = [line.split()[:4] for line in lines if line != "refusal-checked"]
+    statuses = collections.Counter(int(status) for _method, _path, status, _free in cases)
+    tested = {f"{method} {path}" for method, path, _status, _free in cases}
+    print(f"\n{len(cases)} cases: " + ", ".join(f"{code}: {n}" for code, n in sorted(statuses.items())))
+    print(re.findall(r"^.*(?:generated|passed|failed).*$", output, re.M)[-1:])
+    assert operations <= tested, operations - tested
+    assert not [code for code in statuses if code >= 500]
+    accepted = sum(n for code, n in statuses.items() if 200 <= code < 300)
+    refused = sum(n for code, n in statuses.items() if 400 <= code < 500)
+    assert len(cases) >= 20 * len(operations)
+    assert accepted >= 0.25 * len(cases), statuses  # the run is not only refusals
+    assert lines.count("refusal-checked") == refused > 0  # the custom check compared every refusal
+    free = sum(int(f) for *_rest, f in cases)
+    assert free >= 0.6 * len(cases)  # most cases were sent armed, not latched, with no lease held
