@@ -20,7 +20,10 @@ __all__ = ["bind_socket", "uvicorn_config", "MAX_CONNECTIONS"]
 
 def bind_socket(host: str, port: int, *, sndbuf_bytes: int) -> socket.socket:
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
+    # IPPROTO_TCP explicitly: asyncio sets TCP_NODELAY on accepted sockets only when the listening
+    # socket says it is TCP; without it each small answer on a kept-alive connection waits ~40 ms
+    # for Nagle's algorithm and the peer's delayed ACK.
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     if sndbuf_bytes:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, sndbuf_bytes)  # inherited by accepted sockets

@@ -421,7 +421,10 @@ def _internals(rows: list[list[str]], index: dict[str, int]) -> dict[str, np.nda
     for n, r in enumerate(rows):
         values = json.loads(r[i]) if r[i] else {}
         for key, value in values.items():
-            out.setdefault(key, [math.nan] * n).append(math.nan if value is None else float(value))
+            column = out.get(key)
+            if column is None:  # a key first seen in row n: NaN before it (created once, not per row)
+                column = out[key] = [math.nan] * n
+            column.append(math.nan if value is None else float(value))
         for column in out.values():
             if len(column) < n + 1:
                 column.append(math.nan)

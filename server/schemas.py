@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validator, model_validator
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.trajectories import DamScanParams, Trajectory
@@ -17,7 +17,7 @@ __all__ = [
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SimEvent", "SimEventOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail",
     "ConfigOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
-    "Responses", "refusals",
+    "Responses", "refusals", "ControllerName", "GainsDict",
 ]
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -25,6 +25,18 @@ Unit = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
 #: A controller's name: the published schema lists them (as the routes' check refuses the others, with
 #: a message that names them).
 ControllerName = Annotated[str, Field(min_length=1, max_length=64, json_schema_extra={"enum": list(CONTROLLERS)})]
+
+
+def _partial_gains(name: str) -> dict[str, Any]:
+    schema = CONTROLLERS[name].Gains.model_json_schema()
+    schema.pop("required", None)
+    return {**schema, "title": f"{name} gains"}
+
+
+#: Gain changes: a dict, validated by the controller's own gains model (then checked for stability).
+#: The published schema is any one controller's gains, each field optional; which one applies is the
+#: controller's (the active one for a gain edit), and GET /api/controllers gives each ``gains_schema``.
+GainsDict = Annotated[dict[str, Any], WithJsonSchema({"anyOf": [_partial_gains(n) for n in CONTROLLERS]})]
 
 
 class _In(BaseModel):
@@ -155,7 +167,7 @@ class ControllersOut(BaseModel):
 
 class ControllerSwitchIn(_In):
     name: ControllerName
-    gains: dict[str, Any] | None = Field(None, description="Partial gains over the controller's current ones "
+    gains: GainsDict | None = Field(None, description="Partial gains over the controller's current ones "
                                                           "(strict JSON: a bool or a string is no number)")
 
 

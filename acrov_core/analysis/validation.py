@@ -315,6 +315,10 @@ def _fixed_margins(feedback, period_s: float, vehicle) -> Margins:
 
 def _check_l1(controller, gains, report: _Report) -> None:
     am = reference_model(gains)[0]
+    if not np.all(np.isfinite(am)):  # e.g. a design mass of 5e-324 kg: no model to check
+        report.errors.append("L1 reference model A_m is not finite: the design's masses and inertias "
+                             "(mz_kg, mtheta_kgm2) are too small for the damping and gains they divide")
+        return
     poles = np.linalg.eigvals(am)
     if np.any(poles.real >= 0.0):
         report.errors.append("L1 reference model A_m = A - B_m k_m is not Hurwitz (eq. 5.22): eigenvalues "

@@ -20,8 +20,8 @@ from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep
 from ..errors import GainRefused, InputError
 from ..runtime import Runtime
-from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, ErrorOut, GainsOut, GainsVerdictOut, \
-    refusals
+from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, ErrorOut, GainsDict, GainsOut, \
+    GainsVerdictOut, refusals
 from ..supervisor import GainsStamp
 from ..work import GainCheck, check_gains
 
@@ -29,7 +29,7 @@ router = APIRouter(tags=["controller"], route_class=GuardedRoute)
 
 #: Gain edits and their validation: a body of at most this many bytes.
 GAINS_BODY_LIMIT = 64 * 1024
-GainChanges = Annotated[dict[str, Any], Body(description="A partial change of the active controller's gains "
+GainChanges = Annotated[GainsDict, Body(description="A partial change of the active controller's gains "
                                                          "(strict JSON: a bool or a string is no number)",
                                              examples=[{"depth_kp": 5.0}])]
 _REFUSED: dict[int | str, dict[str, Any]] = {422: {"model": ErrorOut, "description": "Out of range or unsafe: the reasons, nothing changed"}}

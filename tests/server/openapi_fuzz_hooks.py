@@ -5,20 +5,22 @@ snapshot** (the mode and armed state, the held targets, the active controller an
 controller's current gains, the stored plans' ids, who holds the lease), and the custom check
 ``refusal_changes_nothing`` fails a refused case (4xx) whose snapshot after its answer differs
 from the one before it. The vehicle's own time-varying values (depth, ``t``, ``seq``) are not
-in it, nor is what moves by design: a plan's reference while it runs, the surface target.
+in it, nor is what moves by design: the targets of a plan in flight (its first point, then its
+reference as it runs) and of the surface mode (the surface until it is reached, then none).
 
 Between cases the hooks keep the run meaningful. A case may leave the vehicle e-stopped,
-disarmed, surfacing, flying a plan, or a lease held (then every command is 409
+disarmed, surfacing or flying a plan, or a lease held (then every command is 409
 ``lease_required``): it stays so for ``RESTORE_AFTER`` cases, so that refusals in those states
 are fuzzed too, then the hooks undo it (release the lease, stop the plan, re-arm with
 ``PUT /api/mode {"active": "manual"}``, arm), so that most of the run happens armed, not
 latched and without a lease, where commands can be accepted. An accepted stick input is
-followed by a neutral one (in auto the stick moves the held setpoint).
+followed at once by a neutral one (in auto the stick moves the held setpoint).
 
-Each case appends ``METHOD PATH STATUS FREE PHASE MODE MS`` to ``ACROV_FUZZ_LOG`` (FREE: 1 when
-it was sent armed, not latched, not flying, not surfacing and with no lease held; MODE: positive
-or negative; MS: its wall time with the hooks' reads), and each refusal the check compared
-appends ``refusal-checked``.
+Environment: ACROV_FUZZ_URL and ACROV_FUZZ_TOKEN (the server), ACROV_FUZZ_LOG (optional): each
+case appends ``METHOD PATH STATUS FREE PHASE MODE MS`` to it (FREE: 1 when it was sent armed,
+not latched, not flying, not surfacing and with no lease held; MODE: positive or negative; MS:
+its wall time with the hooks' reads) and each refusal the check compared ``refusal-checked``;
+ACROV_FUZZ_DEBUG=1 adds each case's body.
 """
 
 from __future__ import annotations
@@ -30,29 +32,41 @@ from typing import Any
 import requests
 import schemathesis
 
-URL = os.environ["ACROV_FUZZ_URL"].rstrip("/")
-TOKEN = os.environ["ACROV_FUZZ_TOKEN"]
-LOG = os.environ.get("ACROV_FUZZ_LOG")
 #: Cases a state that refuses most commands is kept before the hooks undo it.
 RESTORE_AFTER = 3
-#: Sent on every case. ``Connection: close``: the server's keep-alive answers wait ~40 ms for the
-#: client's delayed ACK (its listening socket has no TCP_NODELAY), a new connection does not.
-HEADERS = {"Authorization": f"Bearer {TOKEN}", "Connection": "close"}
+LOG = os.environ.get("ACROV_FUZZ_LOG")
+DEBUG = bool(os.environ.get("ACROV_FUZZ_DEBUG"))
 
+_server: dict[str, str] = {}
 _http = requests.Session()
-_http.headers.update(HEADERS)
 _snapshots: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {}  # case id -> (before, after)
-_run: dict[str, Any] = {"last": None, "lease_taken": False, "stick_moved": False, "odd_cases": 0}
+_run: dict[str, Any] = {"last": None, "odd_cases": 0, "started": 0.0}
+
+
+def configure(url: str, token: str) -> None:
+    """The server to snapshot, and the headers of every case.
+
+    ``Connection: close``: on a kept-alive connection the server's answers wait ~40 ms for the
+    client's delayed ACK (its listening socket gets no TCP_NODELAY); on a new one they do not.
+    """
+    _server["url"] = url.rstrip("/")
+    _server["auth"] = f"Bearer {token}"
+    _http.headers.update(headers())
+
+
+def headers() -> dict[str, str]:
+    return {"Authorization": _server["auth"], "Connection": "close"}
 
 
 def _get(path: str) -> Any:
-    r = _http.get(URL + path, timeout=30)
+    r = _http.get(_server["url"] + path, timeout=30)
     r.raise_for_status()
     return r.json()
 
 
 def _send(method: str, path: str, body: Any = None, lease: str | None = None) -> requests.Response:
-    return _http.request(method, URL + path, json=body, headers={"X-Lease": lease} if lease else None, timeout=30)
+    return _http.request(method, _server["url"] + path, json=body, headers={"X-Lease": lease} if lease else None,
+                         timeout=30)
 
 
 def _settled_frame() -> dict[str, Any]:
@@ -78,10 +92,10 @@ def snapshot() -> dict[str, Any]:
     trajectories = _get("/api/trajectories")
     ref, progress = frame["reference"], frame["trajectory"]
     targets: Any = [ref["target_depth_m"], ref["target_pitch_rad"]]
-    if mode["active"] == "trajectory" and progress is not None and progress["phase"] != "transition":
-        targets = ["the plan's reference", progress["id"]]  # moves with the plan, by design
+    if mode["active"] == "trajectory":  # the plan's
+        targets = ["the plan's", None if progress is None else progress["id"]]
     elif mode["active"] == "surface":
-        targets = "surfacing"  # the surface until it is reached, then none
+        targets = "the surface's"
     return {
         "mode": {k: mode[k] for k in ("active", "auto_depth", "auto_pitch", "armed")},
         "targets": targets,
@@ -93,12 +107,18 @@ def snapshot() -> dict[str, Any]:
     }
 
 
-def _free(snap: dict[str, Any]) -> bool:
+def changes(before: dict[str, Any], after: dict[str, Any]) -> dict[str, tuple[Any, Any]]:
+    """What differs between two snapshots."""
+    return {k: (before[k], after[k]) for k in before if before[k] != after[k]}
+
+
+def free(snap: dict[str, Any]) -> bool:
+    """Armed, not latched, not flying, not surfacing, no lease held: where commands can be accepted."""
     mode = snap["mode"]
     return mode["armed"] and mode["active"] not in ("estop", "trajectory", "surface") and not snap["lease"]
 
 
-def _restore(snap: dict[str, Any]) -> None:
+def restore(snap: dict[str, Any]) -> None:
     """Back to armed, not latched, not flying, not surfacing and no lease."""
     if snap["lease"]:
         held = _send("POST", "/api/lease", {"client": "fuzz-hooks", "force": True})
@@ -117,32 +137,38 @@ def _restore(snap: dict[str, Any]) -> None:
         assert r.status_code == 200, r.text
 
 
-def _before(case: schemathesis.Case) -> dict[str, Any]:
-    """The snapshot before ``case``: the last one taken, unless the hooks act on the vehicle first."""
+def _before() -> dict[str, Any]:
+    """The snapshot before the next case: the last one taken, unless the hooks act on the vehicle first."""
     snap = _run["last"] or snapshot()
     acted = False
-    if _run["stick_moved"] and _free(snap):
-        _send("POST", "/api/manual", {})
-        acted = True
-    _run["stick_moved"] = False
-    if _free(snap):
+    if free(snap):
         _run["odd_cases"] = 0
     else:
         _run["odd_cases"] += 1
         if _run["odd_cases"] > RESTORE_AFTER:
-            _restore(snap)
+            restore(snap)
             _run["odd_cases"] = 0
             acted = True
     return snapshot() if acted else snap
+
+
+def _log(line: str) -> None:
+    if LOG:
+        with open(LOG, "a") as fh:
+            fh.write(line + "\n")
+
+
+if os.environ.get("ACROV_FUZZ_URL"):
+    configure(os.environ["ACROV_FUZZ_URL"], os.environ["ACROV_FUZZ_TOKEN"])
 
 
 @schemathesis.hook
 def before_call(context: Any, case: schemathesis.Case, kwargs: dict[str, Any]) -> None:
     if case.headers is None:
         case.headers = {}
-    case.headers.update(HEADERS)
+    case.headers.update(headers())
     _run["started"] = time.perf_counter()
-    before = _before(case)
+    before = _before()
     _snapshots[case.id] = (before, before)
     _run["last"] = None  # until this case's answer is in
 
@@ -153,21 +179,15 @@ def after_call(context: Any, case: schemathesis.Case, response: Any) -> None:
     after = _run["last"] = snapshot()
     _snapshots[case.id] = (before, after)
     if case.operation.path == "/api/manual" and response.status_code == 200:
-        _run["stick_moved"] = True
-    if LOG:
-        meta = case.meta
-        phase, mode = (meta.phase.name.value, meta.generation.mode.value) if meta is not None else ("-", "-")
-        elapsed_ms = (time.perf_counter() - _run["started"]) * 1e3
-        with open(LOG, "a") as fh:
-            fh.write(f"{case.method.upper()} {case.operation.path} {response.status_code} {int(_free(before))} "
-                     f"{phase} {mode} {elapsed_ms:.0f}\n")
-            if os.environ.get("ACROV_FUZZ_DEBUG"):
-                fh.write(f"    body={case.body!r} query={case.query!r} -> {response.text[:300]}\n")
-
-
-def changes(before: dict[str, Any], after: dict[str, Any]) -> dict[str, tuple[Any, Any]]:
-    """What differs between two snapshots."""
-    return {k: (before[k], after[k]) for k in before if before[k] != after[k]}
+        _send("POST", "/api/manual", {})  # at once: in auto the stick moves the held setpoint
+        _run["last"] = None
+    meta = case.meta
+    phase, mode = (meta.phase.name.value, meta.generation.mode.value) if meta is not None else ("-", "-")
+    elapsed_ms = (time.perf_counter() - _run["started"]) * 1e3
+    _log(f"{case.method.upper()} {case.operation.path} {response.status_code} {int(free(before))} {phase} {mode} "
+         f"{elapsed_ms:.0f}")
+    if DEBUG:
+        _log(f"    {case.path_parameters!r} {case.query!r} {case.body!r}"[:2000] + f" -> {response.text[:300]}")
 
 
 @schemathesis.check
@@ -177,9 +197,7 @@ def refusal_changes_nothing(ctx: Any, response: Any, case: schemathesis.Case) ->
     if not 400 <= response.status_code < 500 or pair is None:
         return None
     changed = changes(*pair)
-    if LOG:
-        with open(LOG, "a") as fh:
-            fh.write("refusal-checked\n")
+    _log("refusal-checked")
     if changed:
         raise AssertionError(f"refused with {response.status_code}, but the state changed: "
                              + "; ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in changed.items()))

@@ -150,3 +150,11 @@ def test_a_plan_larger_than_the_budget_is_413_and_the_oldest_plan_is_evicted_for
         ids = {t.id for t in c.trajectories()}
         assert ids == {"scenario", second.id, third.id}
         assert c.health().trajectory_bytes <= 120_000
+
+
+def test_accepted_connections_do_not_wait_for_nagle(make_server) -> None:
+    server = make_server()
+    with socket.create_connection(("127.0.0.1", server.port), timeout=5.0):
+        pass
+    sock = server.socket
+    assert sock.proto == socket.IPPROTO_TCP  # asyncio then sets TCP_NODELAY on every accepted socket

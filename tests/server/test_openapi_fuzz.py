@@ -57,17 +57,44 @@ def test_openapi_fuzz(server: LiveServer, tmp_path: Path) -> None:
     assert "WARNINGS" not in output and "Warnings:" not in output, output[-20000:]
 
     lines = log.read_text().splitlines()
-    cases = [line.split()[:4] for line in lines if line != "refusal-checked"]
+    cases = [line.split()[:4] for line in lines if line[:1] != " " and line != "refusal-checked"]
     statuses = collections.Counter(int(status) for _method, _path, status, _free in cases)
     tested = {f"{method} {path}" for method, path, _status, _free in cases}
-    print(f"\n{len(cases)} cases: " + ", ".join(f"{code}: {n}" for code, n in sorted(statuses.items())))
-    print(re.findall(r"^.*(?:generated|passed|failed).*$", output, re.M)[-1:])
+    summary = re.findall(r"^ *(\d+ generated.*)$", output, re.M)
+    print(f"\n{len(cases)} cases ({', '.join(summary)}): "
+          + ", ".join(f"{code}: {n}" for code, n in sorted(statuses.items())))
     assert operations <= tested, operations - tested
     assert not [code for code in statuses if code >= 500]
     accepted = sum(n for code, n in statuses.items() if 200 <= code < 300)
     refused = sum(n for code, n in statuses.items() if 400 <= code < 500)
     assert len(cases) >= 20 * len(operations)
     assert accepted >= 0.25 * len(cases), statuses  # the run is not only refusals
-    assert lines.count("refusal-checked") == refused > 0  # the custom check compared every refusal
+    assert lines.count("refusal-checked") >= refused > 0  # the custom check compared every refusal
     free = sum(int(f) for *_rest, f in cases)
     assert free >= 0.6 * len(cases)  # most cases were sent armed, not latched, with no lease held
+
+
+def test_the_snapshot_sees_what_commands_change(server: LiveServer) -> None:
+    """The custom check is not vacuous: each part of the snapshot changes with the command that changes it,
+    and none with a refusal."""
+    from . import openapi_fuzz_hooks as hooks
+
+    hooks.configure(server.url, TOKEN)
+    hooks.restore(hooks.snapshot())  # whatever the fuzzing left
+    reset = hooks._send("POST", "/api/sim/reset", {"controller": "pid", "default_gains": True})
+    assert reset.status_code == 200, reset.text
+    steps = [("PUT", "/api/setpoint", {"depth_m": 9.0}, 422, set()),
+             ("PUT", "/api/setpoint", {"depth_m": 0.3}, 200, {"mode", "targets"}),
+             ("PATCH", "/api/controller/gains", {"depth_kp": 5.0}, 200, {"gains"}),
+             ("PUT", "/api/controller", {"name": "nasf"}, 200, {"controller", "active_controller"}),
+             ("POST", "/api/trajectories/dam-scan", {"top_m": 0.2, "bottom_m": 0.6}, 201, {"trajectories"}),
+             ("POST", "/api/lease", {"client": "snapshot-test"}, 201, {"lease"}),
+             ("POST", "/api/estop", None, 200, {"mode"})]
+    for method, path, body, status, parts in steps:
+        before = hooks.snapshot()
+        answer = hooks._send(method, path, body)
+        assert answer.status_code == status, answer.text
+        changed = set(hooks.changes(before, hooks.snapshot()))
+        assert parts <= changed and (parts or not changed), (method, path, changed)
+    hooks.restore(hooks.snapshot())
+    assert hooks.free(hooks.snapshot())

@@ -407,3 +407,11 @@ def test_l1_condition_current_design(capsys):
     payload = json.loads(capsys.readouterr().out)
     assert code == 1 and payload["design"] == "current" and payload["satisfied"] is False
     assert payload["g_l1_norm"] > payload["bound"] > 0
+
+
+def test_a_vanishing_design_mass_is_refused_not_a_crash():
+    from acrov_core.analysis.validation import validate_gain_change
+    from acrov_core.controllers.registry import make_controller
+
+    verdict = validate_gain_change(make_controller("l1"), {"mz_kg": 5e-324})
+    assert not verdict.ok and any("not finite" in e for e in verdict.errors)
