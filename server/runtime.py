@@ -121,6 +121,7 @@ class Runtime:
         self.access_refused: dict[int, int] = {}  # requests refused from their headers, by status
         self._web_loop: asyncio.AbstractEventLoop | None = None
         self._scene_last = 0.0
+        self._warm_up: asyncio.Task[None] | None = None
         sup.on_plan = self._show_plan
         if settings.record:
             self.interrupted_runs = mark_unfinished(settings.recordings_path)
@@ -230,7 +231,9 @@ class Runtime:
     async def start(self) -> None:
         self._web_loop = asyncio.get_running_loop()
         self._start_scene()
-        await self.offload.start()
+        # The workers start in the background: the first big request waits for them if it comes
+        # within the second or two they take, nothing else does.
+        self._warm_up = asyncio.create_task(self.offload.start())
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         # Everything built so far lives as long as the server: keep it out of the collector's
         # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
@@ -251,4 +254,9 @@ class Runtime:
                 self.scene.stop()
             except Exception:
                 log.exception("3D scene: stop failed")
+        try:
+            if self._warm_up is not None:
+                await self._warm_up
+        except Exception:  # noqa: BLE001 - a pool that did not start has nothing to stop
+            log.exception("the worker processes did not start")
         await asyncio.to_thread(self.offload.stop)

@@ -94,12 +94,15 @@ def test_a_network_bind_prints_what_is_exposed(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("token", ["", "short-token"])
-def test_a_short_or_empty_token_is_refused(token: str, tmp_path: Path) -> None:
+def test_a_short_or_empty_token_is_refused(token: str) -> None:
     with pytest.raises(ValidationError, match="at least 16 characters"):
         Settings(token=token)
+
+
+def test_acrov_serve_with_an_empty_token_says_so_in_one_line_and_exits_2(tmp_path: Path) -> None:
     exe = Path(sys.executable).with_name("acrov")
     run = subprocess.run([str(exe), "serve", "--port", "0", "--viser-port", "0", "--runs", str(tmp_path)],
-                         env={**os.environ, "ACROV_TOKEN": token}, capture_output=True, text=True, timeout=60)
+                         env={**os.environ, "ACROV_TOKEN": ""}, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "ACROV_TOKEN" in lines[0] and "16" in lines[0], run.stderr
