@@ -35,7 +35,7 @@ import threading
 import time
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, Iterable, TextIO
+from typing import TYPE_CHECKING, Any, Callable, Iterable, TextIO
 
 try:  # POSIX: the live-writer lock of a recording
     import fcntl
@@ -46,8 +46,10 @@ import numpy as np
 
 from acrov_core.compare import finite_json
 from acrov_core.errors import UserError
-from acrov_core.simulation import Frame
 from acrov_core.timeseries import ImpactRecord, TimeSeries
+
+if TYPE_CHECKING:
+    from .telemetry_frame import TelemetryFrame
 
 __all__ = ["Recorder", "COLUMNS", "load_timeseries", "recording_metrics", "list_runs", "read_meta", "RUN_ID",
            "mark_unfinished"]
@@ -113,16 +115,19 @@ class Recorder:
         self._write_meta()
         self._last_flush = self._last_meta = clock()
 
-    def row(self, f: Frame, mode: str, controller: str) -> None:
-        t = f.truth
-        internals = json.dumps(finite_json(f.internals), allow_nan=False) if f.internals else ""
+    def row(self, frame: "TelemetryFrame") -> None:
+        """One period's row, from the telemetry frame (the truth columns are the sensors' on real hardware)."""
+        s, r = frame.state, frame.reference
+        truth = frame.truth or s
+        actual = frame.truth.thrust_n if frame.truth is not None else frame.thrust_n
+        internals = json.dumps(finite_json(frame.estimates), allow_nan=False) if frame.estimates else ""
         self._writer.writerow((
-            f.t_s, t.depth_m, t.eta[4], t.eta[3], t.eta[5], t.eta[0], t.eta[1], f.sample.depth_m, f.sample.pitch_rad,
-            f.sample.depth_rate_mps, f.reference.depth_m, f.reference.pitch_rad, f.wrench.tau_z_n,
-            f.wrench.tau_theta_nm, *f.thrust_n, *(float(x) for x in f.allocation.thrust_n),
-            *(int(bool(x)) for x in f.allocation.saturated), mode, controller, internals))
+            frame.t, truth.depth_m, truth.pitch_rad, truth.roll_rad, truth.yaw_rad, truth.x_m, truth.y_m, s.depth_m,
+            s.pitch_rad, s.depth_rate_mps, r.depth_m, r.pitch_rad, frame.commanded.tau_z_n,
+            frame.commanded.tau_theta_nm, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated),
+            frame.mode.active.value, frame.controller, internals))
         self.meta["rows"] += 1
-        self.meta["last_t_s"] = f.t_s
+        self.meta["last_t_s"] = frame.t
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
         record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}

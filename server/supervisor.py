@@ -426,10 +426,11 @@ class Supervisor:
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
+        out = self._frame(frame, mode)
         if self.recorder is not None:
-            self.recorder.row(frame, mode.active.value, self.controller.name)
+            self.recorder.row(out)
             self.recorder.maybe_flush(now)
-        return self._frame(frame, mode)
+        return out
 
     def _step(self, mode: Mode, cmd: PilotCommand) -> Frame:
         active = mode.active

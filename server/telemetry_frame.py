@@ -100,6 +100,8 @@ class TelemetryFrame(_Frozen):
     reference: ReferenceOut
     thrust_n: list[float] = Field(description="Commanded force of thrusters 1-6 after saturation [N]; 5, 6 down")
     saturated: list[bool]
+    commanded: WrenchOut = Field(description="The controller's (or the stick's) wrench before allocation and "
+                                             "saturation")
     applied: WrenchOut
     estimates: dict[str, float | None] = Field(description="The controller's internal state")
     trajectory: TrajectoryProgress | None
@@ -124,6 +126,7 @@ def build_frame(f: Frame, *, wall: float, seq: int, instance_id: str, mode: Mode
         truth=_truth(f) if simulated else None,
         reference=_reference(r, targets),
         thrust_n=f.allocation.thrust_n.tolist(), saturated=f.allocation.saturated.tolist(),
+        commanded=WrenchOut.model_construct(tau_z_n=f.wrench.tau_z_n, tau_theta_nm=f.wrench.tau_theta_nm),
         applied=WrenchOut.model_construct(tau_z_n=f.applied.tau_z_n, tau_theta_nm=f.applied.tau_theta_nm),
         estimates=dict(f.internals),
         trajectory=None if trajectory is None else TrajectoryProgress.model_construct(**trajectory),

@@ -14,6 +14,8 @@ import pytest
 from acrov_core.metrics import compute_metrics
 from acrov_core.runner import build_simulation
 from acrov_server import recording
+from acrov_server.modes import Active, Mode
+from acrov_server.telemetry_frame import build_frame
 from acrov_server.recording import Recorder, list_runs, load_timeseries, mark_unfinished, read_meta, recording_metrics
 
 
@@ -38,9 +40,16 @@ def _record(tmp_path, seconds=30.0, **kwargs):
     return sim, rec
 
 
+def telemetry(frame, seq=0):
+    """The server's telemetry frame of one of the core's periods (what the recorder writes from)."""
+    return build_frame(frame, wall=0.0, seq=seq, instance_id="test", mode=Mode(Active.trajectory, True, True),
+                       armed=True, lease=None, controller="pid", simulated=True, targets=(None, None),
+                       trajectory=None, alerts=[])
+
+
 def _rows(sim, rec, seconds):
     for _ in range(int(round(seconds / sim.period_s))):
-        rec.row(sim.step(), "trajectory", "pid")
+        rec.row(telemetry(sim.step()))
 
 
 def _meta(rec):
@@ -120,7 +129,7 @@ def test_meta_is_never_staler_than_the_interval_in_the_loop(tmp_path):
     sim, rec = _record(tmp_path, seconds=0.0, clock=clock)
     seen = []
     for k in range(1, 251):  # 25 s of a 10 Hz loop: row, then maybe_flush with the loop's clock
-        rec.row(sim.step(), "trajectory", "pid")
+        rec.row(telemetry(sim.step()))
         clock.advance(0.1)
         rec.maybe_flush(clock())
         meta = _meta(rec)

@@ -18,7 +18,8 @@ def frame(seq: int, estimates: dict | None = None) -> TelemetryFrame:
         "lease": None, "controller": "pid", "state": _STATE, "truth": None,
         "reference": {"depth_m": 0.3, "pitch_rad": 0.0, "depth_rate_mps": 0.0, "pitch_rate_radps": 0.0,
                       "target_depth_m": None, "target_pitch_rad": None},
-        "thrust_n": [0.0] * 6, "saturated": [False] * 6, "applied": {"tau_z_n": 0.0, "tau_theta_nm": 0.0},
+        "thrust_n": [0.0] * 6, "saturated": [False] * 6, "commanded": {"tau_z_n": 0.0, "tau_theta_nm": 0.0},
+        "applied": {"tau_z_n": 0.0, "tau_theta_nm": 0.0},
         "estimates": estimates or {}, "trajectory": None, "alerts": []})
 
 
