@@ -409,6 +409,7 @@ def test_l1_condition_current_design(capsys):
     assert payload["g_l1_norm"] > payload["bound"] > 0
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the overflow is the point: 1 / 5e-324
 def test_a_vanishing_design_mass_is_refused_not_a_crash():
     from acrov_core.analysis.validation import validate_gain_change
     from acrov_core.controllers.registry import make_controller
