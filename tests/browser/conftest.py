@@ -123,8 +123,9 @@ def browser(chromium_path: Path) -> Iterator[object]:
         b.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+    """One server for every browser test (``fresh`` resets its vehicle): a start costs seconds."""
     s = start_server(tmp_path_factory.mktemp("acrov-serve"))
     yield s
     s.stop()
