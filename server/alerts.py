@@ -41,6 +41,7 @@ class AlertBoard:
         self._active: dict[str, Alert] = {}
         self._history: deque[dict[str, Any]] = deque(maxlen=history)
         self._cached: list[dict[str, Any]] = []
+        self._history_view: tuple[dict[str, Any], ...] = ()
         self._on_change = on_change
         self._clock = clock
 
@@ -74,11 +75,13 @@ class AlertBoard:
         """The active alerts as telemetry dicts (cached: the loop calls this every period)."""
         return self._cached
 
-    def history(self) -> list[dict[str, Any]]:
-        return list(self._history)
+    def history(self) -> tuple[dict[str, Any], ...]:
+        """The history, oldest first (cached: the loop publishes it every period)."""
+        return self._history_view
 
     def _changed(self, kind: str, alert: Alert) -> None:
         self._cached = [a.as_dict() for a in self._active.values()]
         self._history.append({**alert.as_dict(), "event": kind, "wall": self._clock(), "t_s": alert.t_s})
+        self._history_view = tuple(self._history)
         if self._on_change is not None:
             self._on_change(kind, alert)

@@ -121,6 +121,7 @@ class Supervisor:
         self.estops = 0
         self.estop_latency_s: float | None = None
         self._estop_received: float | None = None
+        self._targets: tuple[float | None, float | None] = (None, None)
         bank.adopt(controller, backend.t_s)
         for warning in bank.profile_warnings:
             self.alerts.raise_("profile", Severity.warning, warning, t_s=0.0)
@@ -468,31 +469,29 @@ class Supervisor:
     def _frame(self, f: Frame, mode: Mode) -> TelemetryFrame:
         lease = self.leases.view()
         run = self.refs.run
-        driven = axes_driven(mode)
+        self._targets = self.refs.targets(f.reference, axes_driven(mode), surfaced=self.surfaced)
         return build_frame(
             f, wall=self.wall(), seq=self.seq, instance_id=self.instance_id, mode=mode, armed=self.armed,
             lease=None if lease is None else LeaseState.model_construct(client=lease.client, since_s=lease.since_s,
                                                                         expires_s=lease.expires_s),
             controller=self.controller.name, simulated=self.backend.simulated,
-            targets=self.refs.targets(f.reference, driven, surfaced=self.surfaced),
-            trajectory=None if run is None else run.progress(f.t_s), alerts=self.alerts.active())
+            targets=self._targets, trajectory=None if run is None else run.progress(f.t_s),
+            alerts=self.alerts.active())
 
     def note_overrun(self, late_s: float) -> None:
         self.monitor.note_overrun(late_s, self.t_s)
 
     def snapshot(self) -> StateSnapshot:
+        """What the web side may read after this period (the targets are the period's frame's)."""
         run = self.refs.run
-        mode = self.mode
-        frame = self.backend.last_frame
-        ref = frame.reference if frame is not None else Reference.hold(*self._measured())
         return StateSnapshot(
             t_s=self.t_s, seq=self.seq, mode=self.mode_out(), controller=self.controller.name,
             gains=self.controller.gains.model_dump(mode="json"), bank_gains=dict(self.bank.gains),
             last_good=dict(self.bank.good), flying_plan=None if run is None else run.plan.id,
-            targets=self.refs.targets(ref, axes_driven(mode), surfaced=self.surfaced),
+            targets=self._targets,
             run_id=None if self.recorder is None else self.recorder.run_id,
             recording=self.recorder is not None and not self.recorder.closed,
-            alerts_active=self.alerts.active(), alerts_history=tuple(self.alerts.history()),
+            alerts_active=self.alerts.active(), alerts_history=self.alerts.history(),
             overruns=self.monitor.overruns, estop_latency_s=self.estop_latency_s, estops=self.estops)
 
     def _alert_changed(self, kind: str, alert: Alert) -> None:

@@ -133,7 +133,7 @@ def test_meta_is_never_staler_than_the_interval_in_the_loop(tmp_path):
         clock.advance(0.1)
         rec.maybe_flush(clock())
         meta = _meta(rec)
-        assert k - meta["rows"] < 100  # within 10 s of wall clock at 10 rows per second
+        assert k - meta["rows"] < 100  # a count: at most the 10 s interval's 100 rows behind (fake clock)
         seen.append(meta["rows"])
     assert sorted(set(seen)) == [0, 100, 200]  # an update every 10 s, each counting every row so far
     assert _meta(rec)["last_t_s"] == sim.timeseries().t_s[199]
