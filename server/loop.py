@@ -35,8 +35,9 @@ __all__ = ["ControlLoop", "LoopStats", "percentile", "LOOP_NICE", "LOOP_RT_PRIOR
 
 log = logging.getLogger("acrov.server")
 
-# asyncio's epoll timeout has 1 ms resolution and rounds up; wake this early and spin
-# until the deadline so that the jitter stays well under a millisecond.
+# asyncio's epoll timeout has 1 ms resolution and rounds up: wake this early, then sleep the
+# rest in time.sleep (clock_nanosleep: tens of microseconds late, the interpreter lock released).
+# Not a spin: at a test's 200 periods per second a 1.5 ms spin was 30 % of a core, holding the lock.
 _EARLY_S = 0.0015
 #: Real-time priority asked for the loop's thread (SCHED_RR, 1-99), else this niceness; both
 #: need CAP_SYS_NICE, without it the loop runs at the default priority.
@@ -128,10 +129,9 @@ class ControlLoop:
         delay = deadline - self.clock() - _EARLY_S
         if delay > 0:
             await asyncio.sleep(delay)
-        # The last moment is a spin, not a sleep: waking from epoll costs up to a millisecond.
-        clock = self.clock
-        while clock() < deadline:
-            pass
+        rest = deadline - self.clock()
+        if rest > 0:
+            time.sleep(rest)  # blocks only this thread's own event loop, which has nothing else to do
 
     async def run(self) -> None:
         clock = self.clock

@@ -66,7 +66,10 @@ class Offload:
                        "try again shortly")
         self.pending += 1
         try:
-            return await asyncio.wrap_future(self._executor().submit(fn, *args))
+            # submit() may start a worker, which waits for the fork server's imports (a second or
+            # two at start-up): never on the web's event loop.
+            future = await asyncio.to_thread(self._executor().submit, fn, *args)
+            return await asyncio.wrap_future(future)
         except BrokenProcessPool:  # a worker died (e.g. out of memory): start afresh, refuse this one
             log.warning("a worker process died; restarting the pool")
             self._discard_pool()

@@ -46,9 +46,9 @@ export class Telemetry {
       return;
     }
     this.ws = ws;
-    ws.onopen = () => {
-      if (this.token) ws.send(JSON.stringify({ token: this.token }));
-    };
+    // Sent even without a token ({"token": null}): a server that guards its reads then refuses
+    // at once instead of waiting out its 5 s, and one that does not ignores it.
+    ws.onopen = () => ws.send(JSON.stringify({ token: this.token || null }));
     ws.onmessage = (ev) => this.receive(ev.data);
     ws.onclose = (ev) => {
       if (this.ws !== ws) return;

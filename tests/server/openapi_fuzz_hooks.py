@@ -34,6 +34,8 @@ import schemathesis
 
 #: Cases a state that refuses most commands is kept before the hooks undo it.
 RESTORE_AFTER = 3
+#: Between reads of the latest frame while waiting for the next one (the fuzzed server's period: 5 ms).
+_POLL_S = 0.003
 LOG = os.environ.get("ACROV_FUZZ_LOG")
 DEBUG = bool(os.environ.get("ACROV_FUZZ_DEBUG"))
 
@@ -78,7 +80,7 @@ def _settled_frame() -> dict[str, Any]:
     seq = _get("/api/state")["seq"]
     deadline = time.monotonic() + 10.0
     while True:
-        time.sleep(0.002)
+        time.sleep(_POLL_S)
         frame = _get("/api/state")
         if frame["seq"] > seq or time.monotonic() > deadline:
             return frame
@@ -87,7 +89,7 @@ def _settled_frame() -> dict[str, Any]:
 def snapshot() -> dict[str, Any]:
     """What a refused request must leave as it is."""
     frame = _settled_frame()
-    mode = _get("/api/mode")
+    mode = frame["mode"]  # as /api/mode says it (a test checks they agree)
     controllers = _get("/api/controllers")
     trajectories = _get("/api/trajectories")
     ref, progress = frame["reference"], frame["trajectory"]

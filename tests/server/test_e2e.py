@@ -300,7 +300,8 @@ def test_lease_and_heartbeat_rules(make_server) -> None:
                 time.sleep(0.1)
         stale = time.monotonic()
         frame = wait_for(pilot, lambda f: any(a["code"] == "heartbeat_lost" for a in f["alerts"]), timeout_s=5)
-        assert time.monotonic() - stale >= 0.5
+        # Not before the 0.6 s timeout: the last heartbeat went at most one keeper period (0.2 s) before `stale`.
+        assert time.monotonic() - stale >= 0.6 - 0.2 - 0.05
         assert frame["mode"]["auto_pitch"] and frame["reference"]["target_pitch_rad"] is not None
         # e-stop never needs the lease
         assert other.estop().active == "estop"

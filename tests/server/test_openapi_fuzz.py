@@ -81,6 +81,8 @@ def test_the_snapshot_sees_what_commands_change(server: LiveServer) -> None:
 
     hooks.configure(server.url, TOKEN)
     hooks.restore(hooks.snapshot())  # whatever the fuzzing left
+    # The snapshot takes the mode from the frame: it is the one /api/mode answers.
+    assert hooks._get("/api/state")["mode"] == hooks._get("/api/mode")
     reset = hooks._send("POST", "/api/sim/reset", {"controller": "pid", "default_gains": True})
     assert reset.status_code == 200, reset.text
     steps = [("PUT", "/api/setpoint", {"depth_m": 9.0}, 422, set()),
