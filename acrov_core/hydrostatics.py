@@ -11,7 +11,7 @@ with the immersed fraction of the hull's height (tilt neglected: the vehicle sta
 about 10 deg), and the vehicle floats with the freeboard where W = B f. Propellers that are
 out of the water give no thrust and partly immersed ones give proportionally less.
 
-Depth convention (reference section 5): the reported depth is that of the top of the hull,
+Depth convention: the reported depth is that of the top of the hull,
 0 at the surface and positive down; the model's z (CB, hull centre) is depth + h/2.
 """
 

@@ -72,7 +72,7 @@ ESTOP_EVERY_S = 5.0
 BIG_POINTS = 100_000
 MB = 1024 * 1024
 
-# Targets (the issue's): the loop keeps its period whatever the web does.
+# Targets: the loop keeps its period whatever the web does.
 TARGET_PERIODS_PCT = 99.0
 TARGET_GAP_P99_MS = 20.0
 TARGET_GAP_MAX_MS = 100.0

@@ -1,4 +1,4 @@
-"""The vehicle's modes as one state machine (issue 5's table), free of I/O so it is unit-tested alone.
+"""The vehicle's modes as one state machine (the table below), free of I/O so it is unit-tested alone.
 
 =========== ===================================== ============================ ==========================
 state       what drives depth / pitch             entered by                   left by

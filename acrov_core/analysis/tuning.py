@@ -29,7 +29,7 @@
 
    ``adjust=False`` reports the rule's gains as they are.
 5. **Nominal run** (``run_scenario("nominal", "pid")``, 180 s) with the tuned axis and the
-   other axis at its default gains, checked against the PID bounds of the core issue.
+   other axis at its default gains, checked against :data:`NOMINAL_PID_BOUNDS`.
 
 Measured on the simulated vehicle (seed 0): depth ``K = 0.0835 m/(N s)``, ``L = 0.31 s``
 (the model's lag sum is 0.33 s: 0.25 s of M/D, 0.05 s of thruster lag, 0.03 s of sensor
@@ -80,7 +80,7 @@ CRITERIA = ("ise", "itse", "istse", "zn")
 DEFAULT_CRITERION = {"depth": "istse", "pitch": "zn"}
 
 NOMINAL_PID_BOUNDS = {
-    # The core issue's "done when" for `acrov run nominal --controller pid`.
+    # What `acrov run nominal --controller pid` must achieve with the shipped PID gains.
     "depth_settling_time_s_max": 45.0,
     "depth_ss_rmse_m_max": 0.05,
     "pitch_ss_rmse_deg_max": 1.5,
@@ -120,7 +120,7 @@ class TuningResult(BaseModel):
     safe: bool = Field(description="The final gains meet the margin floors")
     gains: dict[str, float] = Field(description="Final gains as PIDGains fields of this axis")
     nominal: dict[str, Any] | None = Field(None, description="Summary of the nominal run with the final gains")
-    nominal_checks: dict[str, bool] | None = Field(None, description="Each core-issue bound: met?")
+    nominal_checks: dict[str, bool] | None = Field(None, description="Each bound of NOMINAL_PID_BOUNDS: met?")
     figure_png: str | None = None
 
     @property
@@ -258,7 +258,7 @@ def safe_gains(model: IPDTModel | SShapedModel, criterion: str, dof: Dof, *, per
 # Nominal run
 # --------------------------------------------------------------------------------------
 def nominal_bounds_check(summary: dict[str, Any]) -> dict[str, bool]:
-    """Each PID bound of the core issue (:data:`NOMINAL_PID_BOUNDS`) on a run summary: met?"""
+    """Each bound of :data:`NOMINAL_PID_BOUNDS` on a run summary: met?"""
     b = NOMINAL_PID_BOUNDS
     settle = summary["depth"]["settling_time_s"]
     pitch_deg = math.degrees(summary["pitch"]["ss_rmse_rad"])

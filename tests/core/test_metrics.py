@@ -1,4 +1,4 @@
-"""Metrics (reference section 5) on synthetic time series with known answers."""
+"""Metrics (docs/metrics.md) on synthetic time series with known answers."""
 
 from __future__ import annotations
 

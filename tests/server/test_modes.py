@@ -1,4 +1,4 @@
-"""The mode state machine, transition by transition (issue 5's table)."""
+"""The mode state machine, transition by transition (the table in acrov_server.modes)."""
 
 import pytest
 

@@ -55,6 +55,6 @@ def test_l1_ext_sat_never_surfaces_and_tracks_like_l1_ext_pid(grid):
 
 @pytest.mark.xfail(strict=True, reason="the thesis' PID overdamps App. E's heave (zeta >= 1.8 for any hull damping), "
                                        "so no push surfaces it: benchmarks/surfacing_study.py, "
-                                       "docs/thesis-comparison.md, issue 3")
+                                       "docs/thesis-comparison.md")
 def test_pid_and_l1_ext_pid_surface_under_the_very_large_impact(grid):
     assert grid["impacts", "pid"].surfaced and grid["impacts", "l1_ext_pid"].surfaced
