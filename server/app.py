@@ -47,7 +47,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(api_router)
     app.include_router(ws_router)
     _mount_console(app, settings)
-    app.add_middleware(AccessMiddleware, settings=settings, refused=runtime.access_refused)  # type: ignore[arg-type]
+    app.add_middleware(AccessMiddleware, settings=settings, refused=runtime.access_refused)
     app.openapi = lambda: _openapi(app, runtime)  # type: ignore[method-assign]
     return app
 

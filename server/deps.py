@@ -27,7 +27,8 @@ LeaseHeader = Annotated[str | None, Header(alias="X-Lease", description="The pil
 
 
 async def get_runtime(request: Request) -> Runtime:
-    return request.app.state.runtime  # type: ignore[no-any-return]
+    runtime: Runtime = request.app.state.runtime
+    return runtime
 
 
 RuntimeDep = Annotated[Runtime, Depends(get_runtime)]

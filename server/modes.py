@@ -84,7 +84,7 @@ class ModeMachine:
         """PUT /api/mode with any subset of the fields."""
         cur = self.mode
         if active in _ENTERED_BY:
-            raise ModeRequestError("active", _ENTERED_BY[active])  # type: ignore[index]
+            raise ModeRequestError("active", _ENTERED_BY[active])
         if active is None and auto_depth is None and auto_pitch is None:
             return cur
         if active is Active.manual and (auto_depth or auto_pitch):

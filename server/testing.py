@@ -15,6 +15,7 @@ import uvicorn
 
 from .app import create_app
 from .net import bind_socket, uvicorn_config
+from .runtime import Runtime
 from .settings import Settings
 
 __all__ = ["LiveServer", "port_is_free"]
@@ -32,8 +33,9 @@ class LiveServer:
         self.port = 0
 
     @property
-    def runtime(self):  # noqa: ANN201  (acrov_server.runtime.Runtime)
-        return self.app.state.runtime
+    def runtime(self) -> Runtime:
+        runtime: Runtime = self.app.state.runtime
+        return runtime
 
     @property
     def url(self) -> str:
