@@ -57,10 +57,10 @@ from pydantic import (
 )
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
-from .errors import UserError
-from .signals import Reference
-from .thrusters import ThrusterParams
-from .vehicle import VehicleParams
+from ..errors import UserError
+from ..signals import Reference
+from ..thrusters import ThrusterParams
+from ..vehicle import VehicleParams
 
 __all__ = [
     "MAX_POINTS",
