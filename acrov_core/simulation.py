@@ -28,6 +28,7 @@ from .signals import Reference, SensorSample, Wrench
 from .thrusters import Allocation, ThrusterBank, ThrusterParams, allocate
 from .timeseries import ImpactRecord, TimeSeries
 from .vehicle import DynamicsConstants, VehicleParams, state_derivative
+from .vertical_pair import VerticalPair
 
 __all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation"]
 
@@ -116,6 +117,7 @@ class Plant:
         self.t_s = 0.0
         self._steps = 0
         self.thrusters = ThrusterBank(config.thrusters)
+        self._vertical_pair = VerticalPair.from_thrusters(config.thrusters)  # built once: read every plant step
         self.sensors = SensorSuite(config.sensors, seed=seed)
         delay = int(round(config.sensors.latency_s / config.plant_dt_s))
         self._history: deque[tuple[float, ...]] = deque(maxlen=delay + 1)
@@ -172,8 +174,9 @@ class Plant:
         f1, f2, f3, f4, f5, f6 = (f * k for f, k in zip(forces, self.immersion))
         p = self.config.thrusters
         s = _C45
-        return [s * (f1 - f2 - f3 + f4), s * (f1 + f2 + f3 + f4), f5 + f6, 0.0,
-                p.l1_m * (f6 - f5), p.l2_m * s * (f1 - f2 + f3 - f4)]
+        tau_z, tau_theta = self._vertical_pair.combine(f5, f6)
+        return [s * (f1 - f2 - f3 + f4), s * (f1 + f2 + f3 + f4), tau_z, 0.0,
+                tau_theta, p.l2_m * s * (f1 - f2 + f3 - f4)]
 
     def advance(self, duration_s: float, thrust_command_n: np.ndarray | list[float]) -> None:
         """Integrate for ``duration_s`` with the (saturated) thruster command held."""
@@ -337,7 +340,7 @@ class Simulation:
             wrench = self.controller.step(sample, ref)
         alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, self.config.thrusters)
         f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
-        applied = Wrench(f5 + f6, self.config.thrusters.l1_m * (f6 - f5))
+        applied = Wrench(*VerticalPair.from_thrusters(self.config.thrusters).combine(f5, f6))
         saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
                      abs(applied.tau_theta_nm - wrench.tau_theta_nm) > 1e-9)
         internals: dict[str, float] = {}

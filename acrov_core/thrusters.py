@@ -5,7 +5,8 @@ the force coefficient K folded in (controllers output forces, the thruster layer
 For the vertical thrusters 5 (front, x = +L1) and 6 (rear, x = -L1) positive means pushing
 the vehicle *down*; from eq. 7.4 with the blade pitches Bp = [1, 1, -1, -1, -1, 1] of eq. 7.2,
 tau_z = F5 + F6 and tau_theta = L1 (F6 - F5), and the motor commands are u5 = F5 / K and
-u6 = -F6 / K. Thrusters 1-4 (horizontal, at 45 deg, distance L2) keep eq. 7.4's columns:
+u6 = -F6 / K; :class:`~acrov_core.vertical_pair.VerticalPair` holds that split and its
+saturation. Thrusters 1-4 (horizontal, at 45 deg, distance L2) keep eq. 7.4's columns:
 
     tau_x = c (F1 - F2 - F3 + F4),  tau_y = s (F1 + F2 + F3 + F4),
     tau_psi = L2 s (F1 - F2 + F3 - F4),  with c = cos(pi/4), s = sin(pi/4).
@@ -22,6 +23,8 @@ from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
+
+from .vertical_pair import VerticalPair
 
 __all__ = [
     "ThrusterParams",
@@ -100,17 +103,6 @@ class Allocation(BaseModel):
     saturated: np.ndarray
 
 
-def _vertical_pair(tau_z: float, tau_theta: float, l1: float, limit: float,
-                   priority: SaturationPriority) -> tuple[float, float]:
-    common = 0.5 * tau_z
-    diff = 0.5 * tau_theta / l1
-    if priority is SaturationPriority.depth:
-        common = max(-limit, min(limit, common))
-        room = limit - abs(common)
-        diff = max(-room, min(room, diff))
-    return common - diff, common + diff
-
-
 def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: float,
              params: ThrusterParams) -> Allocation:
     """Map the wrench to the six thrusters and saturate them (eq. 7.1-7.4).
@@ -129,7 +121,13 @@ def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: flo
         ``requested_n`` before and ``thrust_n`` after saturation; ``saturated`` per thruster.
     """
     limit = params.limit_n
-    f5, f6 = _vertical_pair(tau_z, tau_theta, params.l1_m, limit, params.priority)
+    pair = VerticalPair.from_thrusters(params)
+    depth_first = params.priority is SaturationPriority.depth
+    if depth_first:
+        fit = pair.fit_depth_first(tau_z, tau_theta)
+        f5, f6 = fit.f_front_n, fit.f_rear_n
+    else:
+        f5, f6 = pair.split(tau_z, tau_theta)
     # Pseudo-inverse of the horizontal 3x4 block of eq. 7.4: rows are orthogonal.
     a = surge / (4 * _C)
     b = sway / (4 * _S)
@@ -138,8 +136,9 @@ def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: flo
     requested[~np.isfinite(requested)] = 0.0
     thrust = np.clip(requested, -limit, limit)
     saturated = np.abs(requested) >= limit * (1.0 - 1e-9)
-    if params.priority is SaturationPriority.depth:
-        v5, v6 = _vertical_pair(tau_z, tau_theta, params.l1_m, math.inf, SaturationPriority.clip)
+    if depth_first:
+        # The fit never exceeds the limit: a thruster counts as saturated if the plain split would.
+        v5, v6 = pair.split(tau_z, tau_theta)
         saturated[4] = abs(v5) > limit * (1.0 + 1e-9) or saturated[4]
         saturated[5] = abs(v6) > limit * (1.0 + 1e-9) or saturated[5]
     return Allocation(thrust_n=thrust, requested_n=requested, saturated=saturated)

@@ -103,7 +103,8 @@ class Runtime:
                                      period_wall_s=self.backend.period_s / settings.time_scale)
         sup = self.supervisor
         self.envelope = sup.envelope  # immutable: the web side may read it
-        self.limits = Limits(self.config.vehicle, self.config.thrusters, sup.depth_min_m, sup.depth_max_m)
+        self.limits = Limits(self.config.vehicle, self.config.thrusters, sup.depth_min_m, sup.depth_max_m,
+                             self.config.environment)
         self.store = TrajectoryStore(settings.max_trajectories, budget_bytes=settings.trajectory_budget_bytes)
         self._add_scenario_trajectory()
         self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
@@ -132,7 +133,8 @@ class Runtime:
         trajectory = self.scenario.build_trajectory()
         sup = self.supervisor
         verdict = check_feasibility(trajectory, vehicle=self.config.vehicle, thrusters=self.config.thrusters,
-                                    depth_min_m=sup.depth_min_m, depth_max_m=sup.depth_max_m)
+                                    environment=self.config.environment, depth_min_m=sup.depth_min_m,
+                                    depth_max_m=sup.depth_max_m)
         self.store.add(plan_from_trajectory(trajectory, [*verdict.errors, *verdict.warnings],
                                             id=SCENARIO_TRAJECTORY_ID))
 

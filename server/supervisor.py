@@ -26,6 +26,7 @@ from acrov_core.environment import BuoyancyChange, Impact
 from acrov_core.signals import Reference, Wrench
 from acrov_core.simulation import Frame
 from acrov_core.trajectories import envelope
+from acrov_core.vertical_pair import VerticalPair
 
 from .alerts import FLIGHT_ALERTS, Alert, AlertBoard, Severity
 from .auth import LeaseManager
@@ -101,8 +102,8 @@ class Supervisor:
         self.armed = backend.simulated and not settings.start_disarmed
         self.alerts = AlertBoard(on_change=self._alert_changed)
         cfg = backend.config
-        self.envelope = envelope(cfg.vehicle, cfg.thrusters, depth_min_m=settings.depth_min_m,
-                                 depth_max_m=settings.depth_max_m)
+        self.envelope = envelope(cfg.vehicle, cfg.thrusters, environment=cfg.environment,
+                                 depth_min_m=settings.depth_min_m, depth_max_m=settings.depth_max_m)
         self.refs = ReferenceSource(settings, self.envelope, period_s=backend.period_s, record=self.record)
         self.monitor = FlightMonitor(self.alerts, leases, thrust_limit_n=cfg.thrusters.limit_n,
                                      period_wall_s=period_wall_s, lease_expiry_s=settings.lease_expiry_s,
@@ -110,8 +111,7 @@ class Supervisor:
         self.pilot = PilotInput(stale_s=settings.stale_input_s)
         limit, t = cfg.thrusters.limit_n, cfg.thrusters
         # Full pilot input = what the thrusters give on that axis alone.
-        self.full_heave_n = 2.0 * limit
-        self.full_pitch_nm = 2.0 * limit * t.l1_m
+        self.full_heave_n, self.full_pitch_nm = VerticalPair.from_thrusters(t).reach
         self.full_surge_n = 4.0 * limit * _C45
         self.full_yaw_nm = 4.0 * limit * t.l2_m * _C45
         self.surfaced = False

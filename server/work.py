@@ -20,6 +20,7 @@ from pydantic import ValidationError
 
 from acrov_core.controllers.base import ControllerContext
 from acrov_core.controllers.registry import make_controller
+from acrov_core.environment import EnvironmentParams
 from acrov_core.errors import UserError
 from acrov_core.thrusters import ThrusterParams
 from acrov_core.trajectories import (MAX_POINTS, DamScanParams, Interpolation, Trajectory, TrajectoryError,
@@ -41,12 +42,13 @@ class Refused:
 
 @dataclass(frozen=True, slots=True)
 class Limits:
-    """What a plan must fit: the vehicle, its thrusters and the depth limits."""
+    """What a plan must fit: the vehicle, its thrusters, the depth limits and the pool they come from."""
 
     vehicle: VehicleParams
     thrusters: ThrusterParams
     depth_min_m: float
     depth_max_m: float
+    environment: EnvironmentParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,7 +80,8 @@ def warm_up() -> bool:
 # --- plans -----------------------------------------------------------------------------------
 def _checked(trajectory: Trajectory, limits: Limits) -> PlanArrays | Refused:
     verdict = check_feasibility(trajectory, vehicle=limits.vehicle, thrusters=limits.thrusters,
-                                depth_min_m=limits.depth_min_m, depth_max_m=limits.depth_max_m)
+                                environment=limits.environment, depth_min_m=limits.depth_min_m,
+                                depth_max_m=limits.depth_max_m)
     if not verdict.ok:
         return Refused(list(verdict.errors))
     t, depth, pitch = trajectory.arrays()

@@ -54,6 +54,8 @@ import control as ct
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..reduced_model import ReducedModel
+
 __all__ = [
     "Margins",
     "ExtendedL1Margins",
@@ -276,7 +278,8 @@ def axis_plant(axis: Axis, *, vehicle=None) -> ct.TransferFunction:
     """Continuous linearised plant of one axis, from force/torque to depth/pitch.
 
     depth: ``1 / (M_z s^2 + D_z s)``; pitch: ``1 / (I_y s^2 + D_theta s + W z_G)``
-    (eq. 3.10-3.13 at theta = 0, body and earth frames agree).
+    (eq. 3.10-3.13 at theta = 0, body and earth frames agree), from
+    :class:`~acrov_core.reduced_model.ReducedModel`.
 
     Parameters
     ----------
@@ -293,11 +296,11 @@ def axis_plant(axis: Axis, *, vehicle=None) -> ct.TransferFunction:
         from ..vehicle import VehicleParams
 
         vehicle = VehicleParams()
+    model = ReducedModel.from_vehicle(vehicle)
     if axis == "depth":
-        return ct.tf([1.0], [vehicle.mass_kg, vehicle.damping_heave_nspm, 0.0])
+        return ct.tf([1.0], list(model.heave_denominator))
     if axis == "pitch":
-        iy = vehicle.inertia_kgm2[1]
-        return ct.tf([1.0], [iy, vehicle.damping_pitch_nmsprad, vehicle.righting_moment_nm])
+        return ct.tf([1.0], list(model.pitch_denominator))
     raise ValueError(f"axis must be 'depth' or 'pitch', not {axis!r}")
 
 

@@ -40,6 +40,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from scipy.linalg import expm, null_space, solve_continuous_lyapunov
 
 from ..signals import Reference, SensorSample, Wrench
+from ..vertical_pair import VerticalPair
 from .base import Controller
 from .projection import DEFAULT_BOUND, DEFAULT_EPSILON, clip_to_ball, projected_step
 
@@ -577,14 +578,9 @@ class L1Controller(Controller):
         Depth precision is the assistant's job (a dam scan at constant depth); when the pair
         cannot give both, the pitch moment yields. Records which axis was shaped.
         """
-        th = self.context.thrusters
-        common = 0.5 * tau_z
-        c = max(-th.limit_n, min(th.limit_n, common))
-        room = th.limit_n - abs(c)
-        diff = 0.5 * tau_t / th.l1_m
-        d = max(-room, min(room, diff))
-        self._shaped = (c != common, d != diff)
-        return 2.0 * c, 2.0 * d * th.l1_m
+        fit = VerticalPair.from_thrusters(self.context.thrusters).fit_depth_first(tau_z, tau_t)
+        self._shaped = (fit.heave_limited, fit.pitch_limited)
+        return fit.tau_z_n, fit.tau_theta_nm
 
     @property
     def axis_limited(self) -> tuple[bool, bool]:

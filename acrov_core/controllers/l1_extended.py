@@ -43,6 +43,7 @@ import numpy as np
 from pydantic import ConfigDict, Field
 
 from ..signals import Reference, SensorSample
+from ..vertical_pair import VerticalPair
 from .l1 import L1Controller, L1Gains, NonNeg, Positive
 from .pid import PIDAxis
 
@@ -137,9 +138,10 @@ def bleed_integral(integral: float, excess: float, fraction: float) -> float:
 def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:
     """Largest |tau_z| the vertical pair can give while producing ``tau_theta_nm`` [N].
 
-    F5,6 = tau_z / 2 -+ tau_theta / (2 L1), each within +-limit (thrusters.allocate).
+    F5,6 = tau_z / 2 -+ tau_theta / (2 L1), each within +-limit (eq. 7.4;
+    :meth:`acrov_core.vertical_pair.VerticalPair.heave_room_n`).
     """
-    return max(0.0, 2.0 * limit_n - abs(tau_theta_nm) / l1_m)
+    return VerticalPair(l1_m=l1_m, limit_n=limit_n).heave_room_n(tau_theta_nm)
 
 
 # --------------------------------------------------------------------------------------
@@ -309,16 +311,12 @@ class L1ExtSatController(L1ExtPIDController):
 
     def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[np.ndarray, np.ndarray]:
         """Interval of u_p per axis that keeps the total command within the thrusters' reach."""
-        th = self.context.thrusters
+        pair = VerticalPair.from_thrusters(self.context.thrusters)
         g = self.gains
         # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
         # fully and the pitch gets what is left; otherwise the pitch demand comes first.
-        if g.depth_priority:
-            heave = 2.0 * th.limit_n
-        else:
-            heave = vertical_heave_room(float(u_l1[1]), th.limit_n, th.l1_m)
-        common = min(th.limit_n, 0.5 * abs(float(u_l1[0])))
-        pitch_room = 2.0 * th.l1_m * (th.limit_n - common)
+        heave = pair.reach.heave_n if g.depth_priority else pair.heave_room_n(float(u_l1[1]))
+        pitch_room = pair.pitch_room_nm(float(u_l1[0]))
         lo = np.array([-heave - u_l1[0], -pitch_room - u_l1[1]])
         hi = np.array([heave - u_l1[0], pitch_room - u_l1[1]])
         auth = np.array([g.depth_authority_n, g.pitch_authority_nm])
