@@ -7,7 +7,6 @@ adaptive estimates).
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import time
@@ -18,8 +17,11 @@ from typing import Any, Sequence, TextIO
 
 import numpy as np
 
+from .cli.metrics_table import format_metrics
 from .errors import UserError
-from .metrics import THESIS_TABLE_8_3, RunMetrics, format_metrics
+from .jsonable import jsonable
+from .metrics import RunMetrics
+from .thesis_data import THESIS_TABLE_8_3
 from .timeseries import TimeSeries
 
 __all__ = [
@@ -246,13 +248,6 @@ def summaries(runs: Sequence[GridRun]) -> list[dict[str, Any]]:
     return [r.summary for r in runs]
 
 
-def finite_json(obj: Any) -> Any:
-    """Replace non-finite floats by None (JSON has no NaN)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: finite_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite_json(v) for v in obj]
-    return obj
+#: :func:`acrov_core.jsonable.jsonable` under its former name, which the server's recorder imports.
+finite_json = jsonable
 

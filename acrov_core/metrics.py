@@ -2,7 +2,7 @@
 
 Definitions
 -----------
-Reference section 5, implemented exactly; ``docs/metrics.md`` holds the same text.
+The project's definitions, implemented exactly; ``docs/metrics.md`` holds the same text.
 
 - Depth is the depth of the top of the hull, where the pressure sensor is taken to be: 0 at
   the surface, positive down. Errors are the true value minus the reference.
@@ -50,11 +50,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from .jsonable import finite_or_none
+from .thesis_data import THESIS_TABLE_8_3, ThesisEntry
 from .timeseries import ImpactRecord, TimeSeries
 
 __all__ = [
@@ -77,6 +79,19 @@ __all__ = [
     "THESIS_TABLE_8_3",
     "format_metrics",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """``format_metrics``, documented as this module's, lives with the CLI's tables.
+
+    It is imported on first use: the CLI's module imports this one, so an import at the top
+    would be circular.
+    """
+    if name == "format_metrics":
+        from .cli.metrics_table import format_metrics
+
+        return format_metrics
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 #: Settling and recovery band of the depth error [m].
 DEPTH_BAND_M = 0.02
@@ -186,10 +201,6 @@ def moving_average(t: np.ndarray, x: np.ndarray, window_s: float = SMOOTHING_WIN
     count = ccount[hi] - ccount[lo]
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(count > 0, (csum[hi] - csum[lo]) / np.maximum(count, 1), np.nan)
-
-
-def _finite(x: float | np.floating | None) -> float | None:
-    return float(x) if x is not None and math.isfinite(x) else None
 
 
 def _max_abs(x: np.ndarray) -> float | None:
@@ -368,7 +379,7 @@ def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch
 
     error_15 = None
     if n and t[0] - _TIME_TOL <= ERROR_AT_S <= t[-1] + _TIME_TOL:
-        error_15 = _finite(np.interp(ERROR_AT_S, t, e_z))
+        error_15 = finite_or_none(np.interp(ERROR_AT_S, t, e_z))
 
     return RunMetrics(
         depth=DepthMetrics(settling_time_s=z_axis.settling_time_s, ss_max_error_m=z_max, ss_rmse_m=z_rmse,
@@ -380,162 +391,3 @@ def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch
         surfaced=_surfaced(depth, ts.ref_depth_m, z_axis.level, depth_band_m),
         impacts=impacts,
     )
-
-
-# --- the thesis' Table 8.3 --------------------------------------------------------------------
-
-class ThesisEntry(BaseModel):
-    """One controller in one scenario of the thesis' Table 8.3, in SI units; None where blank.
-
-    Recovery times are as printed (small impact first, then the large one); ``surfaced``
-    is True where the table says "surfaces" instead of a depth overshoot.
-    """
-
-    model_config = ConfigDict(frozen=True)
-
-    depth_settling_time_s: float | None = None
-    pitch_settling_time_s: float | None = None
-    depth_ss_max_error_m: float | None = None
-    pitch_ss_max_error_rad: float | None = None
-    depth_ss_rmse_m: float | None = None
-    pitch_ss_rmse_rad: float | None = None
-    rms_force_n: float | None = None
-    input_noise_n: float | None = None
-    depth_recovery_s: tuple[float, ...] = ()
-    pitch_recovery_s: tuple[float, ...] = ()
-    depth_max_overshoot_m: float | None = None
-    pitch_max_overshoot_rad: float | None = None
-    surfaced: bool | None = None
-
-
-def _entry(settle: tuple[float, float], max_err: tuple[float, float], rmse: tuple[float, float], rms_force: float,
-           noise: float | None = None) -> ThesisEntry:
-    """A nominal or buoyancy entry from the table's units (s, cm / deg, N)."""
-    return ThesisEntry(
-        depth_settling_time_s=settle[0], pitch_settling_time_s=settle[1],
-        depth_ss_max_error_m=max_err[0] / 100.0, pitch_ss_max_error_rad=math.radians(max_err[1]),
-        depth_ss_rmse_m=rmse[0] / 100.0, pitch_ss_rmse_rad=math.radians(rmse[1]),
-        rms_force_n=rms_force, input_noise_n=noise,
-    )
-
-
-def _impact_entry(depth_rec: tuple[float, ...], pitch_rec: tuple[float, ...], overshoot_cm: float | None,
-                  pitch_overshoot_deg: float) -> ThesisEntry:
-    return ThesisEntry(
-        depth_recovery_s=depth_rec, pitch_recovery_s=pitch_rec,
-        depth_max_overshoot_m=None if overshoot_cm is None else overshoot_cm / 100.0,
-        pitch_max_overshoot_rad=math.radians(pitch_overshoot_deg), surfaced=overshoot_cm is None,
-    )
-
-
-#: The thesis' Table 8.3 (reference section 5): scenario -> controller -> entry.
-THESIS_TABLE_8_3: dict[str, dict[str, ThesisEntry]] = {
-    "nominal": {
-        "pid": _entry((30, 5), (3.36, 2), (0.9, 0.4), 1.28, 0.4),
-        "nasf": _entry((25, 7), (4.2, 3), (1.22, 0.81), 1.26, 0.1),
-        "l1": _entry((28, 5), (9.2, 2.7), (2.7, 1), 1.24, 0.05),
-        "l1_ext_pid": _entry((23, 5), (3.8, 3.8), (1.1, 1), 1.22, 0.2),
-    },
-    "buoyancy": {
-        "pid": _entry((35, 5), (2.3, 2.8), (1.1, 0.57), 1.61),
-        "nasf": _entry((35, 7), (6, 2.7), (1.54, 0.62), 1.45),
-        "l1": _entry((35, 5), (9.2, 2.8), (2.8, 1.1), 1.51),
-        "l1_ext_pid": _entry((23, 5), (3.9, 3.2), (1.2, 1.1), 1.5),
-    },
-    "impacts": {
-        "pid": _impact_entry((10, 40), (5, 10), None, 40),
-        "nasf": _impact_entry((8, 10), (4,), 15, 15),
-        "l1": _impact_entry((4, 10), (4,), 12, 15),
-        "l1_ext_pid": _impact_entry((5, 15), (5, 10), None, 35),
-    },
-}
-
-
-# --- the CLI table ----------------------------------------------------------------------------
-
-def _num(value: float | None, scale: float, unit: str, digits: int) -> str:
-    return "-" if value is None else f"{value * scale:.{digits}f} {unit}"
-
-
-def _times(values: list[float | None] | tuple[float, ...]) -> str:
-    if not values:
-        return ""
-    return "/".join("never" if v is None else f"{v:.0f}" if float(v).is_integer() else f"{v:.1f}"
-                    for v in values) + " s"
-
-
-def _rows_run(m: RunMetrics) -> dict[str, tuple[str, str]]:
-    cm, deg = 100.0, 180.0 / math.pi
-    overshoots = [i.max_overshoot_m for i in m.impacts if i.max_overshoot_m is not None]
-    p_overshoots = [i.pitch_max_overshoot_rad for i in m.impacts if i.pitch_max_overshoot_rad is not None]
-    overshoot = _num(max(overshoots), cm, "cm", 1) if overshoots else ("-" if m.impacts else "")
-    if m.surfaced and m.impacts:
-        overshoot = f"surfaces ({overshoot})"
-    return {
-        "settling": (_num(m.depth.settling_time_s, 1, "s", 1), _num(m.pitch.settling_time_s, 1, "s", 1)),
-        "ss max err": (_num(m.depth.ss_max_error_m, cm, "cm", 2), _num(m.pitch.ss_max_error_rad, deg, "deg", 2)),
-        "ss RMSE": (_num(m.depth.ss_rmse_m, cm, "cm", 2), _num(m.pitch.ss_rmse_rad, deg, "deg", 2)),
-        "error at 15 s": (_num(m.depth.error_at_15s_m, cm, "cm", 1), ""),
-        "RMS force": (_num(m.rms_force_n, 1, "N", 2), ""),
-        "input noise": (_num(m.input_noise_n, 1, "N", 2), ""),
-        "saturation 5/6": (f"{100 * m.saturation_fraction[0]:.0f} % / {100 * m.saturation_fraction[1]:.0f} %", ""),
-        "surfaced": ("yes" if m.surfaced else "no", ""),
-        "recovery": (_times([i.recovery_time_s for i in m.impacts]),
-                     _times([i.pitch_recovery_time_s for i in m.impacts])),
-        "max overshoot": (overshoot, _num(max(p_overshoots), deg, "deg", 1) if p_overshoots else ""),
-    }
-
-
-def _rows_thesis(e: ThesisEntry) -> dict[str, tuple[str, str]]:
-    cm, deg = 100.0, 180.0 / math.pi
-
-    def opt(v: float | None, scale: float, unit: str, digits: int) -> str:
-        return "" if v is None else _num(v, scale, unit, digits)
-
-    return {
-        "settling": (opt(e.depth_settling_time_s, 1, "s", 0), opt(e.pitch_settling_time_s, 1, "s", 0)),
-        "ss max err": (opt(e.depth_ss_max_error_m, cm, "cm", 2), opt(e.pitch_ss_max_error_rad, deg, "deg", 2)),
-        "ss RMSE": (opt(e.depth_ss_rmse_m, cm, "cm", 2), opt(e.pitch_ss_rmse_rad, deg, "deg", 2)),
-        "RMS force": (opt(e.rms_force_n, 1, "N", 2), ""),
-        "input noise": (opt(e.input_noise_n, 1, "N", 2), ""),
-        "recovery": (_times(e.depth_recovery_s), _times(e.pitch_recovery_s)),
-        "max overshoot": ("surfaces" if e.surfaced else opt(e.depth_max_overshoot_m, cm, "cm", 0),
-                          opt(e.pitch_max_overshoot_rad, deg, "deg", 0)),
-    }
-
-
-_ROW_ORDER = ("settling", "ss max err", "ss RMSE", "error at 15 s", "RMS force", "input noise", "saturation 5/6",
-              "surfaced", "recovery", "max overshoot")
-
-
-def format_metrics(metrics: RunMetrics | Mapping[str, RunMetrics], *,
-                   thesis: ThesisEntry | Mapping[str, ThesisEntry] | None = None) -> str:
-    """A plain-text table of one or more runs, optionally beside Table 8.3 entries.
-
-    Depths are shown in cm and angles in degrees (the UI's units). Each run or thesis entry
-    gives two columns, z and th. Impact rows appear only when some column has impacts.
-
-    Parameters
-    ----------
-    metrics : RunMetrics or mapping of label -> RunMetrics
-        A single run is labelled "sim".
-    thesis : ThesisEntry or mapping of label -> ThesisEntry, optional
-        e.g. ``THESIS_TABLE_8_3["nominal"]["pid"]`` (labelled "thesis").
-    """
-    runs = {"sim": metrics} if isinstance(metrics, RunMetrics) else dict(metrics)
-    theses = {} if thesis is None else ({"thesis": thesis} if isinstance(thesis, ThesisEntry) else dict(thesis))
-    columns: list[tuple[str, dict[str, tuple[str, str]]]] = [(k, _rows_run(v)) for k, v in runs.items()]
-    columns += [(k, _rows_thesis(v)) for k, v in theses.items()]
-    with_impacts = any(m.impacts for m in runs.values()) or any(e.depth_recovery_s for e in theses.values())
-    order = [r for r in _ROW_ORDER if with_impacts or r not in ("recovery", "max overshoot")]
-    header = [""] + [f"{label} {axis}" for label, _ in columns for axis in ("z", "th")]
-    table = [header]
-    for row in order:
-        cells = [row]
-        for _, rows in columns:
-            cells += list(rows.get(row, ("", "")))
-        table.append(cells)
-    widths = [max(len(r[i]) for r in table) for i in range(len(header))]
-    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip()
-             for r in table]
-    return "\n".join(lines)

@@ -63,6 +63,8 @@ import httpx
 import websockets
 from websockets.asyncio.client import connect as ws_connect
 
+from acrov_core.jsonable import jsonable
+
 HOST = "127.0.0.1"  # loop-back only: nothing here ever talks to another address
 TOKEN = "hostile-load-bench-token-0123"  # at least 16 characters
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -72,7 +74,7 @@ ESTOP_EVERY_S = 5.0
 BIG_POINTS = 100_000
 MB = 1024 * 1024
 
-# Targets (the issue's): the loop keeps its period whatever the web does.
+# Targets: the loop keeps its period whatever the web does.
 TARGET_PERIODS_PCT = 99.0
 TARGET_GAP_P99_MS = 20.0
 TARGET_GAP_MAX_MS = 100.0
@@ -1101,16 +1103,6 @@ def report(f: dict[str, Any]) -> str:
     return "\n".join(lines + _attack_lines(f["attacks"]))
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def run(seconds: float, rate: float) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="acrov-hostile-") as tmp:
         server = start_server(rate, Path(tmp))
@@ -1146,7 +1138,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hostile_load: interrupted (the server and the attackers were stopped)", file=sys.stderr)
         return 130
-    print(json.dumps(_json_safe(f)) if args.json else report(f))
+    print(json.dumps(jsonable(f)) if args.json else report(f))
     return 0
 
 

@@ -15,9 +15,10 @@ from pydantic import BaseModel, ValidationError
 
 from acrov_core.controllers.base import Controller, ControllerContext
 from acrov_core.controllers.registry import CONTROLLERS, make_controller
+from acrov_core.errors import describe_errors
 from acrov_core.signals import Reference, SensorSample, Wrench
 
-__all__ = ["AxisMixer", "ControllerBank", "describe_errors", "schema_of"]
+__all__ = ["AxisMixer", "ControllerBank", "schema_of"]
 
 log = logging.getLogger("acrov.server")
 
@@ -57,15 +58,6 @@ class AxisMixer:
 
     def internal_state(self) -> dict[str, float]:
         return self.inner.internal_state()
-
-
-def describe_errors(exc: ValidationError, prefix: str = "") -> list[str]:
-    """'field: rule' per problem (the input is never echoed: it may be NaN)."""
-    out = []
-    for err in exc.errors():
-        loc = ".".join(str(x) for x in err.get("loc", ())) or "(root)"
-        out.append(f"{prefix}{loc}: {str(err.get('msg', 'invalid')).removeprefix('Value error, ')}")
-    return out
 
 
 class ControllerBank:

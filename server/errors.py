@@ -18,7 +18,7 @@ from fastapi.responses import JSONResponse
 from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from acrov_core.errors import UserError
+from acrov_core.errors import UserError, error_location, error_message
 
 from .auth import LeaseConflict
 from .backends import NotSupported
@@ -102,9 +102,9 @@ def problem(loc: tuple[str | int, ...], msg: str, kind: str = "value_error") -> 
 def _clean(err: Mapping[str, Any]) -> dict[str, Any]:
     """A pydantic error without its input and context (they may hold NaN or bytes)."""
     loc = [x if isinstance(x, (str, int)) else str(x) for x in err.get("loc", ())]
-    field = ".".join(str(x) for x in loc[1:] if x != "body") or ".".join(str(x) for x in loc) or "(root)"
-    msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
-    return {"loc": loc, "msg": f"{field}: {msg}", "type": str(err.get("type", "value_error"))}
+    # The field without where it came from ("body", "query"), unless that is all there is.
+    field = error_location([x for x in loc[1:] if x != "body"], default=error_location(loc))
+    return {"loc": loc, "msg": f"{field}: {error_message(err)}", "type": str(err.get("type", "value_error"))}
 
 
 def _unprocessable(details: list[dict[str, Any]], code: str = "invalid_input", **extra: Any) -> JSONResponse:

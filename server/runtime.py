@@ -23,7 +23,7 @@ import time
 from typing import Any, Callable, TypeVar
 
 from acrov_core.controllers.registry import CONTROLLERS
-from acrov_core.errors import UserError
+from acrov_core.errors import UserError, error_message
 from acrov_core.scenarios import Scenario, load_scenario
 from acrov_core.simulation import SimConfig
 from acrov_core.trajectories import check_feasibility
@@ -77,7 +77,7 @@ def sim_config(scenario: Scenario, rate_hz: float | None) -> SimConfig:
     try:
         sensors = SensorParams.model_validate({**config.sensors.model_dump(), "period_s": period})
     except ValidationError as exc:
-        raise UserError(f"--rate {rate_hz:g}: {exc.errors()[0]['msg']}") from None
+        raise UserError(f"--rate {rate_hz:g}: {error_message(exc.errors()[0])}") from None
     return config.model_copy(update={"sensors": sensors})
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 from typing import TYPE_CHECKING
 
-from acrov_core.cli_types import port, positive_float, seed
-from acrov_core.errors import UserError
+from acrov_core.cli.arg_types import port, positive_float, seed
+from acrov_core.errors import UserError, error_location, error_message
 
 if TYPE_CHECKING:
     from .settings import Settings
@@ -39,9 +39,9 @@ def _settings(args: argparse.Namespace) -> "Settings":
                              allowed_hosts=tuple(args.allowed_host) if args.allowed_host else None)
     except ValidationError as exc:
         err = exc.errors()[0]
-        field = ".".join(str(x) for x in err.get("loc", ())) or "settings"
-        name = "ACROV_TOKEN" if field == "token" else field
-        raise UserError(f"{name}: {str(err.get('msg', 'invalid')).removeprefix('Value error, ')}") from None
+        field = error_location(err.get("loc", ()), default="settings")
+        name = "ACROV_TOKEN" if field == "token" else field  # the token comes from the environment only
+        raise UserError(f"{name}: {error_message(err)}") from None
 
 
 def exposure_warnings(settings: "Settings") -> list[str]:
@@ -120,7 +120,8 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
         sys.stdout.write(json.dumps(metrics, allow_nan=False) + "\n")
         return 0
     try:
-        from acrov_core.metrics import RunMetrics, format_metrics
+        from acrov_core.cli.metrics_table import format_metrics
+        from acrov_core.metrics import RunMetrics
 
         print(format_metrics(RunMetrics.model_validate(metrics)))
     except (ImportError, ValueError):

@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from acrov_core.compare import finite_json
+from acrov_core.jsonable import jsonable
 from acrov_core.signals import Reference
 from acrov_core.simulation import Frame
 
@@ -156,5 +156,5 @@ def encode_frame(frame: TelemetryFrame) -> str:
     try:
         text = json.dumps(data, allow_nan=False, separators=(",", ":"))
     except ValueError:
-        text = json.dumps(finite_json(data), allow_nan=False, separators=(",", ":"))
+        text = json.dumps(jsonable(data), allow_nan=False, separators=(",", ":"))
     return text[:-1]

@@ -20,7 +20,7 @@ from pydantic import ValidationError
 
 from acrov_core.controllers.base import ControllerContext
 from acrov_core.controllers.registry import make_controller
-from acrov_core.errors import UserError
+from acrov_core.errors import UserError, describe_errors
 from acrov_core.thrusters import ThrusterParams
 from acrov_core.trajectories import (MAX_POINTS, DamScanParams, Interpolation, Trajectory, TrajectoryError,
                                      check_feasibility, dam_scan)
@@ -135,9 +135,7 @@ def encode_plan(summary: dict[str, Any], interpolation: str, t_s: np.ndarray, de
 
 # --- gains -----------------------------------------------------------------------------------
 def _describe(exc: ValidationError) -> list[str]:
-    from .control import describe_errors
-
-    return describe_errors(exc, "gains.")
+    return describe_errors(exc, prefix="gains.")
 
 
 def check_gains(name: str, base: dict[str, Any], changes: dict[str, Any], context: ControllerContext) -> GainCheck:

@@ -84,7 +84,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ..errors import format_validation_error
+from ..errors import error_location, error_message, format_validation_error
 from .controller_designs import (
     L1_FAMILY,
     L1Bounds,
@@ -196,11 +196,6 @@ def meets_floors(margins: Margins, floors: MarginFloors = DEFAULT_FLOORS) -> boo
 # --------------------------------------------------------------------------------------
 # Step 1: values
 # --------------------------------------------------------------------------------------
-def _rule(error: Mapping[str, Any]) -> str:
-    msg = str(error.get("msg", "invalid"))
-    return msg[0].lower() + msg[1:] if msg else "invalid"
-
-
 def _value_errors(controller, changes: Mapping[str, Any]) -> tuple[list[str], BaseModel | None]:
     known = set(controller.Gains.model_fields)
     errors = [f"{key}: unknown gain for controller {controller.name!r} (known: {', '.join(sorted(known))})"
@@ -215,8 +210,8 @@ def _value_errors(controller, changes: Mapping[str, Any]) -> tuple[list[str], Ba
     except ValidationError as exc:
         gains = None
         for err in exc.errors():
-            loc = ".".join(str(x) for x in err.get("loc", ())) or "(gains)"
-            errors.append(f"{loc}: {_rule(err)}, got {err.get('input')!r}")
+            where = error_location(err.get("loc", ()), default="(gains)")
+            errors.append(f"{where}: {error_message(err, lowercase=True)}, got {err.get('input')!r}")
     return errors, (gains if not errors else None)
 
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from typing import Annotated
 
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response
 
 from acrov_core.controllers.registry import CONTROLLERS
+from acrov_core.jsonable import finite_or_none
 
 from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep
@@ -17,10 +17,6 @@ from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, HealthOut, Tel
 from ..telemetry_frame import encode_frame
 
 router = APIRouter(tags=["status"], route_class=GuardedRoute)
-
-
-def _finite(x: float) -> float | None:
-    return x if math.isfinite(x) else None
 
 
 @router.get("/health", response_model=HealthOut)
@@ -38,9 +34,9 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
     return HealthOut(
         status="ok" if loop.alive else "stalled", instance_id=runtime.instance_id, backend=runtime.backend.name,
         armed=snap.mode.armed, t_s=snap.t_s, steps=loop.stats.steps, overruns=loop.stats.overruns,
-        period_s=runtime.backend.period_s, time_scale=runtime.settings.time_scale, jitter_p50_ms=_finite(p50),
-        jitter_p99_ms=_finite(p99), gap_p99_ms=_finite(percentile(gaps, 99)),
-        gap_max_ms=max(gaps) if gaps else None, tick_p99_ms=_finite(percentile(durations, 99)),
+        period_s=runtime.backend.period_s, time_scale=runtime.settings.time_scale, jitter_p50_ms=finite_or_none(p50),
+        jitter_p99_ms=finite_or_none(p99), gap_p99_ms=finite_or_none(percentile(gaps, 99)),
+        gap_max_ms=max(gaps) if gaps else None, tick_p99_ms=finite_or_none(percentile(durations, 99)),
         estop_latency_ms=None if latency is None else latency * 1e3, estops=snap.estops,
         loop_priority=loop.priority, clients=len(runtime.hub.subscribers), commands_waiting=len(runtime.commands),
         offload_pending=runtime.offload.pending, refused={str(k): v for k, v in refused.items()},

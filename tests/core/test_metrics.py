@@ -1,4 +1,4 @@
-"""Metrics (reference section 5) on synthetic time series with known answers."""
+"""Metrics (docs/metrics.md) on synthetic time series with known answers."""
 
 from __future__ import annotations
 
@@ -9,16 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from acrov_core import compare
 from acrov_core import metrics as M
+from acrov_core.cli.metrics_table import format_metrics
 from acrov_core.metrics import (
-    THESIS_TABLE_8_3,
     RunMetrics,
     compute_metrics,
     first_level,
-    format_metrics,
     moving_average,
     recovery_index,
 )
+from acrov_core.thesis_data import THESIS_TABLE_8_3
 from acrov_core.timeseries import ImpactRecord, TimeSeries
 from acrov_core.trajectories import thesis_profile
 
@@ -295,6 +296,15 @@ class TestTableAndDocs:
         block = " ".join(doc.split("\n", 2)[2].split())
         text = (Path(__file__).resolve().parents[2] / "docs" / "metrics.md").read_text()
         assert block in " ".join(text.split())
+
+    def test_documented_names_stay_importable_from_metrics(self):
+        from acrov_core.metrics import THESIS_TABLE_8_3 as table
+        from acrov_core.metrics import format_metrics as fmt
+
+        assert table is THESIS_TABLE_8_3 and fmt is format_metrics
+        assert compare.THESIS_TABLE_8_3 is THESIS_TABLE_8_3  # acrov compare prints the same table
+        with pytest.raises(AttributeError, match="no_such_name"):
+            M.no_such_name  # noqa: B018
 
     def test_thesis_table(self):
         pid = THESIS_TABLE_8_3["nominal"]["pid"]

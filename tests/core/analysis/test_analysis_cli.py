@@ -8,9 +8,14 @@ import time
 
 import pytest
 
-from acrov_core.analysis import cli
 from acrov_core.analysis.l1_condition import L1Design, appendix_c_design
+from acrov_core.cli import analyze as cli
 from acrov_core.errors import UserError
+from acrov_core.thesis_data import (
+    THESIS_APPENDIX_C_L1_CONDITION,
+    THESIS_EXTENDED_L1_MARGINS,
+    THESIS_TABLE_6_1_NOMINAL,
+)
 
 
 def run(argv: list[str]) -> int:
@@ -29,8 +34,8 @@ def run_json(argv: list[str], capsys) -> tuple[int, dict]:
 def test_l1_condition_thesis_json(capsys):
     code, payload = run_json(["analyze", "l1-condition", "--design", "appendix-c", "--quadrature", "thesis"], capsys)
     assert code == 0 and payload["satisfied"] is True
-    assert round(payload["g_l1_norm"], 4) == 0.0175 and round(payload["bound"], 4) == 0.0186
-    assert round(payload["rho_in"], 4) == 0.2042 and round(payload["L_rho_r"], 4) == 25.7802
+    for field in ("g_l1_norm", "bound", "rho_in", "L_rho_r"):
+        assert round(payload[field], 4) == THESIS_APPENDIX_C_L1_CONDITION[field], field
 
 
 def test_l1_condition_converged_human(capsys):
@@ -69,9 +74,12 @@ def test_margins_json_table_6_1(capsys, tmp_path):
                               "--ki", "0.5", "--kd", "0.2", "--nyquist", str(png)], capsys)
     assert time.perf_counter() - start < 10.0
     assert code == 0
-    assert abs(payload["gain_margin_db"] - 7.9) < 0.1 and abs(payload["phase_margin_deg"] - 99.8) < 0.5
-    assert abs(payload["nominal"]["gain_margin_db"] - 6.0) < 0.1
-    assert abs(payload["nominal"]["phase_margin_deg"] - 90.0) < 0.5
+    table_6_1 = next(c for c in THESIS_EXTENDED_L1_MARGINS if c.source == "Table 6.1")
+    nominal_gm_db, nominal_pm_deg = THESIS_TABLE_6_1_NOMINAL
+    assert abs(payload["gain_margin_db"] - table_6_1.gain_margin_db) < 0.1
+    assert abs(payload["phase_margin_deg"] - table_6_1.phase_margin_deg) < 0.5
+    assert abs(payload["nominal"]["gain_margin_db"] - nominal_gm_db) < 0.1
+    assert abs(payload["nominal"]["phase_margin_deg"] - nominal_pm_deg) < 0.5
     assert payload["nyquist_png"] == str(png) and png.stat().st_size > 10_000
 
 

@@ -19,15 +19,10 @@ from acrov_core.analysis.l1_condition import (
     l1_condition,
     l1_norm,
 )
+from acrov_core.thesis_data import THESIS_APPENDIX_C_L1_CONDITION
 
-# App. C as printed: value and the half unit of its last printed digit.
-APPENDIX_C_THESIS = [
-    ("g_l1_norm", 0.0175, 5e-5),
-    ("bound", 0.0186, 5e-5),
-    ("rho_in", 0.2042, 5e-5),
-    ("rho_r", 3.2042, 5e-5),
-    ("L_rho_r", 25.7802, 5e-5),
-]
+# App. C as printed (four decimals): half a unit of the last printed digit.
+HALF_LAST_DIGIT = 5e-5
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +35,9 @@ def converged_result():
     return l1_condition(appendix_c_design(), quadrature="converged")
 
 
-@pytest.mark.parametrize(("field", "printed", "half_digit"), APPENDIX_C_THESIS)
-def test_thesis_quadrature_reproduces_appendix_c(thesis_result, field, printed, half_digit):
-    assert_allclose(getattr(thesis_result, field), printed, rtol=0, atol=half_digit)
+@pytest.mark.parametrize(("field", "printed"), THESIS_APPENDIX_C_L1_CONDITION.items())
+def test_thesis_quadrature_reproduces_appendix_c(thesis_result, field, printed):
+    assert_allclose(getattr(thesis_result, field), printed, rtol=0, atol=HALF_LAST_DIGIT)
 
 
 def test_thesis_quadrature_is_the_listing_grid(thesis_result):

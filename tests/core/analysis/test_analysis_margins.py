@@ -20,24 +20,7 @@ from acrov_core.analysis.margins import (
     pid_loop,
     pid_loop_margins,
 )
-
-# Every published case of ch. 6.4: (source, Gamma, a, KP, KI, KD, GM [dB], PM [deg]).
-# Tables 6.2-6.4 print PM to the degree and GM to 0.1 dB; Table 6.1 prints 99.8 deg.
-PUBLISHED = [
-    ("Table 6.1", 1e5, 1.0, 3.0, 0.5, 0.2, 7.9, 99.8),
-    ("Table 6.2 KP 3", 1e5, 1.0, 3.0, 0.5, 0.2, 7.9, 100.0),
-    ("Table 6.2 KP 15", 1e5, 1.0, 15.0, 0.5, 0.2, 8.0, 101.0),
-    ("Table 6.2 KP 30", 1e5, 1.0, 30.0, 0.5, 0.2, 8.1, 101.0),
-    ("Table 6.3 KI 0.5", 1e5, 1.0, 3.0, 0.5, 0.2, 7.9, 100.0),
-    ("Table 6.3 KI 2.5", 1e5, 1.0, 3.0, 2.5, 0.2, 7.9, 92.0),
-    ("Table 6.3 KI 5", 1e5, 1.0, 3.0, 5.0, 0.2, 7.9, 84.0),
-    ("Table 6.4 KD 0.1", 1e5, 1.0, 3.0, 0.5, 0.1, 6.9, 94.0),
-    ("Table 6.4 KD 0.2", 1e5, 1.0, 3.0, 0.5, 0.2, 7.9, 100.0),
-    ("Table 6.4 KD 0.3", 1e5, 1.0, 3.0, 0.5, 0.3, 9.1, 106.0),
-    ("Table 6.5 Gamma 5000", 5000.0, 1.0, 15.0, 2.5, 0.2, 8.9, 101.0),
-    ("Table 6.5 Gamma 10000", 1e4, 1.0, 15.0, 2.5, 0.2, 8.4, 101.0),
-    ("Table 6.5 Gamma 100000", 1e5, 1.0, 15.0, 2.5, 0.2, 8.0, 101.0),
-]
+from acrov_core.thesis_data import THESIS_EXTENDED_L1_MARGINS, THESIS_TABLE_6_1_NOMINAL, PublishedMargins
 
 
 def _tolerances(pm_printed: float) -> tuple[float, float]:
@@ -47,20 +30,20 @@ def _tolerances(pm_printed: float) -> tuple[float, float]:
     return 0.1, (0.5 if pm_printed != round(pm_printed) else 0.6)
 
 
-@pytest.mark.parametrize(("source", "gamma", "a", "kp", "ki", "kd", "gm_db", "pm_deg"), PUBLISHED,
-                         ids=[p[0] for p in PUBLISHED])
-def test_published_extended_margins(source, gamma, a, kp, ki, kd, gm_db, pm_deg):
-    result = extended_l1_margins(gamma, a, kp, ki, kd)
-    gm_tol, pm_tol = _tolerances(pm_deg)
-    assert_allclose(result.gain_margin_db, gm_db, atol=gm_tol)
-    assert_allclose(result.phase_margin_deg, pm_deg, atol=pm_tol)
+@pytest.mark.parametrize("case", THESIS_EXTENDED_L1_MARGINS, ids=[p.source for p in THESIS_EXTENDED_L1_MARGINS])
+def test_published_extended_margins(case: PublishedMargins):
+    result = extended_l1_margins(case.gamma, case.filter_pole_rad_s, case.kp, case.ki, case.kd)
+    gm_tol, pm_tol = _tolerances(case.phase_margin_deg)
+    assert_allclose(result.gain_margin_db, case.gain_margin_db, atol=gm_tol)
+    assert_allclose(result.phase_margin_deg, case.phase_margin_deg, atol=pm_tol)
     assert result.closed_loop_stable
 
 
 def test_table_6_1_nominal():
     nominal = extended_l1_margins(1e5, 1.0, 3.0, 0.5, 0.2).nominal
-    assert_allclose(nominal.gain_margin_db, 6.0, atol=0.1)
-    assert_allclose(nominal.phase_margin_deg, 90.0, atol=0.5)
+    gm_db, pm_deg = THESIS_TABLE_6_1_NOMINAL
+    assert_allclose(nominal.gain_margin_db, gm_db, atol=0.1)
+    assert_allclose(nominal.phase_margin_deg, pm_deg, atol=0.5)
 
 
 @pytest.mark.parametrize("gamma", [1e3, 1e4, 1e5, 1e6])

@@ -13,8 +13,7 @@ from acrov_core.analysis.nasf_conditions import (
     nasf_axis_conditions,
     nasf_conditions,
 )
-
-TABLE_8_1 = {"c0": 0.3, "c1": 0.1, "kp": [1.0, 0.4], "ki": [0.042, 2.0], "kd": [1.0, 0.6]}
+from acrov_core.thesis_data import THESIS_TABLE_8_1_NASF_GAINS
 
 positive = st.floats(min_value=0.01, max_value=10.0, allow_nan=False)
 non_negative = st.one_of(st.just(0.0), positive)
@@ -92,7 +91,7 @@ TABLE_8_1_LITERAL = [
 
 @pytest.mark.parametrize(("axis", "failed", "margins"), TABLE_8_1_LITERAL)
 def test_table_8_1_as_printed_fails(axis, failed, margins):
-    result = nasf_conditions(**TABLE_8_1)
+    result = nasf_conditions(**THESIS_TABLE_8_1_NASF_GAINS)
     conditions = {a.axis: a for a in result.axes}[axis]
     assert conditions.failed == failed
     by_name = {x.name: x for x in conditions.inequalities}

@@ -13,7 +13,6 @@ import pytest
 from numpy.testing import assert_allclose
 from pydantic import BaseModel, ConfigDict, Field
 
-from acrov_core.analysis import cli
 from acrov_core.analysis.controller_designs import (
     AxisFeedback,
     L1Bounds,
@@ -32,6 +31,7 @@ from acrov_core.analysis.validation import (
     meets_floors,
     validate_gain_change,
 )
+from acrov_core.cli import analyze as cli
 from acrov_core.controllers.base import Controller, ControllerContext
 from acrov_core.controllers.registry import make_controller
 from acrov_core.signals import Wrench

@@ -1,7 +1,8 @@
 """``acrov tune pid``: the PID tuning assistant (parsing and printing only).
 
 The logic is :func:`acrov_core.analysis.tuning.tune_pid`. Exit code 0 when the final gains
-meet the margin floors (and, with the nominal run, every core-issue bound), 1 when not;
+meet the margin floors (and, with the nominal run, every bound of
+:data:`~acrov_core.analysis.tuning.NOMINAL_PID_BOUNDS`), 1 when not;
 user mistakes raise :class:`~acrov_core.errors.UserError` (exit 2).
 """
 
@@ -12,14 +13,14 @@ import json
 import math
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 __all__ = ["add_subparsers", "tune_pid_command", "format_tuning"]
 
 
 def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``tune pid`` on the top-level sub-commands."""
-    from .analysis.tuning import CRITERIA
+    from ..analysis.tuning import CRITERIA
 
     tune = subparsers.add_parser("tune", help="tuning assistant: PID gains from an open-loop step test (ch. 4.2.2)")
     commands = tune.add_subparsers(dest="tune_command", metavar="COMMAND", required=True)
@@ -87,7 +88,7 @@ def format_tuning(result) -> str:
 
 def tune_pid_command(args: argparse.Namespace) -> int:
     """Handler of ``acrov tune pid``."""
-    from .analysis.tuning import tune_pid
+    from ..analysis.tuning import tune_pid
 
     if args.seed < 0:
         raise UserError(f"--seed: must be >= 0, got {args.seed}")

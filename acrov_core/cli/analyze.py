@@ -22,12 +22,12 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
+from ..analysis.l1_condition import L1Design, Quadrature, appendix_c_design, l1_condition
+from ..analysis.margins import extended_l1_margins, extended_l1_nyquist
+from ..analysis.nasf_conditions import DEFAULT_BETA, nasf_conditions
 from ..errors import UserError
-from .l1_condition import L1Design, appendix_c_design, l1_condition
-from .margins import extended_l1_margins, extended_l1_nyquist
-from .nasf_conditions import DEFAULT_BETA, nasf_conditions
 
 __all__ = [
     "L1_DESIGNS",
@@ -46,7 +46,7 @@ L1_DESIGNS: dict[str, Callable[[], L1Design]] = {"appendix-c": appendix_c_design
 
 
 def _current_design() -> L1Design:
-    from .controller_designs import current_l1_design  # imports the controller only when asked
+    from ..analysis.controller_designs import current_l1_design  # imports the controller only when asked
 
     return current_l1_design()
 
@@ -141,7 +141,8 @@ def run_l1_condition(design: L1Design, *, quadrature: str = "converged", include
         raise UserError(f"--quadrature: must be one of {', '.join(_QUADRATURES)}, got {quadrature!r}")
     if not (math.isfinite(rtol) and 0 < rtol < 0.1):
         raise UserError(f"--rtol: must be in (0, 0.1), got {rtol:g}")
-    result = l1_condition(design, quadrature=quadrature, include_feedthrough=include_feedthrough, rtol=rtol)
+    result = l1_condition(design, quadrature=cast(Quadrature, quadrature),  # checked above
+                          include_feedthrough=include_feedthrough, rtol=rtol)
     if as_json:
         print(result.model_dump_json())
     else:
@@ -259,8 +260,8 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 def gains_command(args: argparse.Namespace) -> int:
     """Handler of ``acrov analyze gains``: 0 if the change would be accepted, 1 if refused."""
+    from ..analysis.validation import validate_gain_change
     from ..controllers.registry import make_controller
-    from .validation import validate_gain_change
 
     changes = dict(parse_assignment(a) for a in args.assignments)
     controller = make_controller(args.controller)  # UserError for an unknown name

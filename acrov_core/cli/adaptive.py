@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from .cli_types import seed, whole_number
+from .arg_types import seed, whole_number
 
 __all__ = ["add_subparsers"]
 
@@ -23,14 +23,15 @@ def _names(text: str) -> list[str]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .compare import finite_json, format_comparison, plot_comparison, run_grid, summaries
+    from ..compare import format_comparison, plot_comparison, run_grid, summaries
+    from ..jsonable import jsonable
 
     scenarios = [n for group in args.scenarios for n in _names(group)]
     controllers = [n for group in args.controllers for n in _names(group)]
     runs = run_grid(scenarios, controllers, seed=args.seed, workers=args.workers, progress=not args.no_progress)
     out = Path(args.out)
     paths = plot_comparison(runs, out)
-    objs = finite_json(summaries(runs))
+    objs = jsonable(summaries(runs))
     (out / "comparison.json").write_text(json.dumps(objs, indent=2, allow_nan=False) + "\n")
     if args.json:
         sys.stdout.write(json.dumps(objs, allow_nan=False) + "\n")
@@ -41,7 +42,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_book_example(args: argparse.Namespace) -> int:
-    from .book_example import BOOK_CONTROLLERS, book_metrics, plot_book_example, simulate_book_example
+    from ..book_example import BOOK_CONTROLLERS, book_metrics, plot_book_example, simulate_book_example
 
     runs = [simulate_book_example(c) for c in BOOK_CONTROLLERS]
     metrics = [book_metrics(r) for r in runs]
@@ -58,7 +59,7 @@ def _cmd_book_example(args: argparse.Namespace) -> int:
 
 def add_subparsers(subparsers: argparse._SubParsersAction) -> None:
     """Register ``compare`` and ``book-example`` on the ``acrov`` parser."""
-    from .compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
+    from ..compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
 
     cmp_ = subparsers.add_parser("compare", help="every controller on every scenario, beside the thesis' Table 8.3")
     cmp_.add_argument("--scenarios", nargs="+", default=list(DEFAULT_SCENARIOS), metavar="NAME",

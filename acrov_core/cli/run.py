@@ -1,7 +1,6 @@
-"""The core's command-line subcommands: parsing and printing only.
+"""``acrov run``, ``acrov bench`` and ``acrov scenarios``: one simulated run, its timing, the scenarios.
 
-The single ``acrov`` entry point (``acrov_server.cli``) builds this parser and adds
-``serve``, so nothing in ``acrov_core`` imports the server.
+Parsing and printing only: the work is in :mod:`acrov_core.runner`.
 """
 
 from __future__ import annotations
@@ -10,21 +9,10 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Callable, Sequence
 
-from .cli_types import finite_float, seed
-from .errors import UserError
+from .arg_types import finite_float, seed
 
-__all__ = ["build_parser", "main", "Registrar"]
-
-Registrar = Callable[[argparse._SubParsersAction], None]
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    """argparse that reports a usage mistake on one line (exit 2), never a traceback."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+__all__ = ["add_subparsers"]
 
 
 def _print_json(obj: object) -> None:
@@ -33,12 +21,12 @@ def _print_json(obj: object) -> None:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.scenario == "book-example":
-        from .book_example import run_book_example_cli
+        from ..book_example import run_book_example_cli
 
         return run_book_example_cli(args.controller, json_out=args.json, out_dir=args.out)
-    from .figures import plot_run
-    from .metrics import format_metrics
-    from .runner import run_scenario
+    from ..figures import plot_run
+    from ..runner import run_scenario
+    from .metrics_table import format_metrics
 
     result = run_scenario(args.scenario, args.controller, seed=args.seed, duration_s=args.duration)
     out = Path(args.out) / f"{result.scenario}-{result.controller}-seed{result.seed}"
@@ -57,7 +45,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .runner import benchmark
+    from ..runner import benchmark
 
     figures = benchmark(repeats=args.repeats)
     if args.json:
@@ -69,7 +57,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from .scenarios import load_scenario, scenario_names
+    from ..scenarios import load_scenario, scenario_names
 
     names = scenario_names()
     width = max((len(n) for n in names), default=0)
@@ -78,8 +66,9 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_core(sub: argparse._SubParsersAction) -> None:
-    from .controllers.registry import controller_names
+def add_subparsers(sub: argparse._SubParsersAction) -> None:
+    """Register ``run``, ``bench`` and ``scenarios`` on the ``acrov`` parser."""
+    from ..controllers.registry import controller_names
 
     run = sub.add_parser("run", help="run a scenario and print its metrics")
     run.add_argument("scenario", help="scenario name (see `acrov scenarios`), a .toml path, or book-example")
@@ -97,37 +86,3 @@ def _add_core(sub: argparse._SubParsersAction) -> None:
 
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(func=_cmd_scenarios)
-
-
-def _core_registrars() -> list[Registrar]:
-    from .analysis.cli import add_subparsers as add_analysis
-    from .cli_adaptive import add_subparsers as add_adaptive
-    from .tuning_cli import add_subparsers as add_tuning
-
-    return [_add_core, add_analysis, add_adaptive, add_tuning]
-
-
-def build_parser(extra: Sequence[Registrar] = ()) -> argparse.ArgumentParser:
-    """The ``acrov`` parser with the core's subcommands and any ``extra`` ones."""
-    parser = _OneLineParser(prog="acrov", description="AC-ROV operator assistant")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
-    for register in [*_core_registrars(), *extra]:
-        register(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None, *, extra: Sequence[Registrar] = ()) -> int:
-    """Run the CLI; user mistakes print one line and return 2."""
-    parser = build_parser(extra)
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except UserError as exc:
-        sys.stderr.write(f"acrov: error: {exc}\n")
-        return 2
-    except KeyboardInterrupt:
-        return 130
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
