@@ -63,6 +63,8 @@ import httpx
 import websockets
 from websockets.asyncio.client import connect as ws_connect
 
+from acrov_core.jsonable import jsonable
+
 HOST = "127.0.0.1"  # loop-back only: nothing here ever talks to another address
 TOKEN = "hostile-load-bench-token-0123"  # at least 16 characters
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -1101,16 +1103,6 @@ def report(f: dict[str, Any]) -> str:
     return "\n".join(lines + _attack_lines(f["attacks"]))
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def run(seconds: float, rate: float) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="acrov-hostile-") as tmp:
         server = start_server(rate, Path(tmp))
@@ -1146,7 +1138,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hostile_load: interrupted (the server and the attackers were stopped)", file=sys.stderr)
         return 130
-    print(json.dumps(_json_safe(f)) if args.json else report(f))
+    print(json.dumps(jsonable(f)) if args.json else report(f))
     return 0
 
 
