@@ -7,6 +7,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from ..errors import error_message
 from .schema import (CSV_HEADER, MAX_NAME_LENGTH, MAX_POINTS, Trajectory, TrajectoryError, _capped, _loc_text,
                      _relevant)
 
@@ -59,7 +60,7 @@ def _csv_problems(exc: ValidationError, lines: list[int]) -> list[str]:
     problems = []
     for err in _relevant(exc):
         loc = tuple(err.get("loc", ()))
-        msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
+        msg = error_message(err)
         if len(loc) >= 2 and loc[0] == "points" and isinstance(loc[1], int) and loc[1] < len(lines):
             problems.append(f"line {lines[loc[1]]} ({_loc_text(loc)}): {msg}")
         elif loc == ("points",) and msg.startswith("points["):

@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
 from pydantic_core import ErrorDetails
 
-from ..errors import UserError
+from ..errors import UserError, error_location, error_message
 from ..signals import Reference
 from .interpolation import Interpolation, PlanReference, ReferenceArrays
 
@@ -60,13 +60,7 @@ class TrajectoryError(UserError, ValueError):
 
 def _loc_text(loc: tuple[object, ...]) -> str:
     """('points', 3, 't_s') -> 'points[3].t_s'."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out or "(root)"
+    return error_location(loc, indexed=True)
 
 
 #: Most problems listed in one error message (the rest are counted).
@@ -93,8 +87,7 @@ def describe_validation_error(exc: ValidationError) -> list[str]:
     """
     problems = []
     for err in _relevant(exc):
-        msg = str(err.get("msg", "invalid"))
-        msg = msg.removeprefix("Value error, ")
+        msg = error_message(err)
         loc = tuple(err.get("loc", ()))
         # Our list validators already name the point (points[i].t_s) in the message.
         if loc == ("points",) and msg.startswith("points["):
