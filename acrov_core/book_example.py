@@ -97,6 +97,8 @@ def simulate_book_example(controller: str = "l1", *, duration_s: float = 50.0, d
     ad, bd = zoh(plant_a, BOOK_B, dt_s)
     x = np.zeros(2)
     law.reset(x)
+    gradient = law.gradient
+    assert gradient is not None  # law="gradient" above
     n = int(round(duration_s / dt_s))
     every = max(1, int(round(record_dt_s / dt_s)))
     rows: list[tuple[float, ...]] = []
@@ -112,7 +114,7 @@ def simulate_book_example(controller: str = "l1", *, duration_s: float = 50.0, d
             u_p = -nonlinear_p(e, 25.0, 100.0, 0.1, np_delta(r, 0.1, DELTA_MIN))
         u = u_a + u_p
         if i % every == 0:
-            w = law.gradient.w[:, 0]
+            w = gradient.w[:, 0]
             rows.append((t, float(x[0]), r, u, u_p, float(w[0]), float(w[1])))
         if i == n:
             break

@@ -75,11 +75,12 @@ class Scenario(BaseModel):
         spec = self.trajectory
         if spec.kind == "thesis":
             return thesis_profile()
+        # TrajectorySpec's validator guarantees the field of its kind: the `or` never applies.
         if spec.kind == "points":
-            return Trajectory(name=self.name, points=spec.points)
+            return Trajectory(name=self.name, points=tuple(spec.points or ()))
         if spec.kind == "dam_scan":
             return dam_scan(spec.dam_scan)
-        return _load_trajectory_file(Path(self.base_dir or ".") / spec.file)
+        return _load_trajectory_file(Path(self.base_dir or ".") / (spec.file or ""))
 
 
 def _load_trajectory_file(path: Path) -> Trajectory:

@@ -40,7 +40,7 @@ entry. Off by default, as the thesis computed it; on, ``rho_in`` is the bound th
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -266,10 +266,10 @@ def l1_norm(
     change, converged = math.inf, True
     # Tail first (double the horizon), then quadrature (halve the step): the tail error does
     # not depend on the step and the quadrature error hardly on the horizon.
-    for refine in ("horizon", "step"):
+    for axis in ("horizon", "step"):
         change = math.inf
         while change > rtol:
-            new_h, new_dt = (2.0 * horizon, step) if refine == "horizon" else (horizon, 0.5 * step)
+            new_h, new_dt = (2.0 * horizon, step) if axis == "horizon" else (horizon, 0.5 * step)
             if new_h / new_dt > _MAX_SAMPLES:
                 converged = False
                 break
@@ -312,7 +312,7 @@ class L1Design(BaseModel):
 
     @field_validator("a_m", "b_m", "c_out", "omega", "k", "d_a", "d_b", "d_c", mode="before")
     @classmethod
-    def _arrays_to_lists(cls, value):
+    def _arrays_to_lists(cls, value: Any) -> Any:
         return value.tolist() if isinstance(value, np.ndarray) else value
 
     @model_validator(mode="after")
@@ -384,6 +384,8 @@ def filter_realisation(design: L1Design) -> tuple[NDArray, NDArray, NDArray, NDA
     m = design.bm.shape[1]
     if design.d_a is None:
         ad, bd, cd = np.zeros((m, m)), np.eye(m), np.eye(m)
+    elif design.d_b is None or design.d_c is None:
+        raise ValueError("a D(s) realisation needs all of d_a, d_b and d_c")
     else:
         ad, bd, cd = _as2d(design.d_a), _as2d(design.d_b), _as2d(design.d_c)
         if bd.shape != (ad.shape[0], m) or cd.shape != (m, ad.shape[0]):
@@ -494,7 +496,7 @@ def appendix_c_design() -> L1Design:
     k_m = np.array([[150, 0, 20, 0], [0, 10, 0, 15]], dtype=float)
     return L1Design(
         name="appendix-c",
-        a_m=a - b_m @ k_m, b_m=b_m, c_out=[[1, 0, 0, 0], [0, 1, 0, 0]],
+        a_m=(a - b_m @ k_m).tolist(), b_m=b_m.tolist(), c_out=[[1, 0, 0, 0], [0, 1, 0, 0]],
         omega=100 / 156.6, k=30.0,
         rho_0=0.1, g_bound=25.0, d_gx=25.0, gamma_1=0.1, r_linf=1.0, rho_r_margin=3.0,
     )

@@ -48,13 +48,16 @@ from __future__ import annotations
 import math
 import warnings
 from pathlib import Path
-from typing import Literal, Mapping
+from typing import TYPE_CHECKING, Callable, Literal, Mapping
 
 import control as ct
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..reduced_model import ReducedModel
+
+if TYPE_CHECKING:
+    from ..vehicle import VehicleParams
 
 __all__ = [
     "Margins",
@@ -137,7 +140,7 @@ def nominal_l1_loop(gamma: float, filter_pole: float) -> ct.TransferFunction:
     return extended_l1_loop(gamma, filter_pole)
 
 
-def _finite_or_none(value: float, convert) -> float | None:
+def _finite_or_none(value: float, convert: Callable[[float], float]) -> float | None:
     return float(convert(value)) if math.isfinite(value) and value > 0 else None
 
 
@@ -274,7 +277,7 @@ def extended_l1_nyquist(gamma: float, filter_pole: float, kp: float, ki: float, 
 # --------------------------------------------------------------------------------------
 # Vehicle PID loops
 # --------------------------------------------------------------------------------------
-def axis_plant(axis: Axis, *, vehicle=None) -> ct.TransferFunction:
+def axis_plant(axis: Axis, *, vehicle: VehicleParams | None = None) -> ct.TransferFunction:
     """Continuous linearised plant of one axis, from force/torque to depth/pitch.
 
     depth: ``1 / (M_z s^2 + D_z s)``; pitch: ``1 / (I_y s^2 + D_theta s + W z_G)``
@@ -305,7 +308,7 @@ def axis_plant(axis: Axis, *, vehicle=None) -> ct.TransferFunction:
 
 
 def pid_loop(kp: float, ki: float, kd: float, *, axis: Axis = "depth", period_s: float = 0.1,
-             derivative_filter_s: float = 0.1, vehicle=None) -> ct.TransferFunction:
+             derivative_filter_s: float = 0.1, vehicle: VehicleParams | None = None) -> ct.TransferFunction:
     """Discrete loop transfer function of the vehicle PID, broken at the plant input.
 
     ``L(z) = z^-1 [(K_p + K_i T z / (z - 1)) P_y(z) + K_d alpha z / (z - (1 - alpha)) P_v(z)]``
@@ -343,7 +346,7 @@ def pid_loop(kp: float, ki: float, kd: float, *, axis: Axis = "depth", period_s:
 
 
 def pid_loop_margins(kp: float, ki: float, kd: float, *, axis: Axis = "depth", period_s: float = 0.1,
-                     derivative_filter_s: float = 0.1, vehicle=None) -> Margins:
+                     derivative_filter_s: float = 0.1, vehicle: VehicleParams | None = None) -> Margins:
     """Margins of the discrete vehicle PID loop (see :func:`pid_loop`).
 
     Parameters

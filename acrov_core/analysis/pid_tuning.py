@@ -23,7 +23,7 @@ Times in seconds; gains in the units of output per input (e.g. N/m for depth fro
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -288,7 +288,7 @@ def ipdt_pd_gains(model: IPDTModel, criterion: Criterion = "ISTSE") -> PIDGainSe
     return _gain_set(f"IPDT PD {criterion}", a1 / (model.gain_per_s * big_l), None, a2 * big_l)
 
 
-def _coefficients(table: dict, criterion: str):
+def _coefficients(table: Mapping[str, tuple[float, ...]], criterion: str) -> tuple[float, ...]:
     try:
         return table[criterion]
     except KeyError:

@@ -42,13 +42,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .margins import Margins, pid_loop_margins
 from .pid_tuning import (
+    Criterion,
     IPDTModel,
     PIDGainSet,
     SShapedModel,
@@ -59,6 +60,10 @@ from .pid_tuning import (
 )
 from .step_test import StepResponse, open_loop_step
 from .validation import DEFAULT_FLOORS, MarginFloors, margin_findings, meets_floors
+
+if TYPE_CHECKING:
+    from ..simulation import SimConfig
+    from ..vehicle import VehicleParams
 
 __all__ = [
     "CRITERIA",
@@ -183,7 +188,7 @@ def rule_gains(model: IPDTModel | SShapedModel, criterion: str, *, extra_delay_s
             # Reaction-curve form for an integrating response: T_a / K of Fig. 4.3 is 1 / slope.
             return ziegler_nichols_open_loop(1.0 / model.gain_per_s, big_l)
         shifted = IPDTModel(gain_per_s=model.gain_per_s, dead_time_s=big_l)
-        return ipdt_pid_gains(shifted, criterion.upper())
+        return ipdt_pid_gains(shifted, cast(Criterion, criterion.upper()))  # checked against the table there
     if criterion != "zn":
         raise ValueError(f"criterion {criterion!r} is an IPDT rule (Table 4.1); an S-shaped response takes 'zn'")
     return ziegler_nichols_open_loop(model.rise_time_s, model.delay_time_s + extra_delay_s,
@@ -193,7 +198,8 @@ def rule_gains(model: IPDTModel | SShapedModel, criterion: str, *, extra_delay_s
 # --------------------------------------------------------------------------------------
 # Safety
 # --------------------------------------------------------------------------------------
-def _stage(name: str, note: str, gains: PIDGainSet, dof: Dof, period_s: float, filter_s: float, vehicle,
+def _stage(name: str, note: str, gains: PIDGainSet, dof: Dof, period_s: float, filter_s: float,
+           vehicle: VehicleParams | None,
            floors: MarginFloors) -> TuningStage:
     margins = pid_loop_margins(gains.kp, gains.ki, gains.kd, axis=dof, period_s=period_s,
                                derivative_filter_s=filter_s, vehicle=vehicle)
@@ -208,7 +214,8 @@ def _scaled(gains: PIDGainSet, factor: float, db: float) -> PIDGainSet:
 
 
 def safe_gains(model: IPDTModel | SShapedModel, criterion: str, dof: Dof, *, period_s: float = 0.1,
-               derivative_filter_s: float = 0.1, vehicle=None, floors: MarginFloors = DEFAULT_FLOORS,
+               derivative_filter_s: float = 0.1, vehicle: VehicleParams | None = None,
+               floors: MarginFloors = DEFAULT_FLOORS,
                adjust: bool = True) -> list[TuningStage]:
     """The rule's gains, then the safety adjustments they need (module docstring, step 4).
 
@@ -278,7 +285,8 @@ def _axis_fields(dof: Dof, gains: PIDGainSet) -> dict[str, float]:
 # --------------------------------------------------------------------------------------
 # The assistant
 # --------------------------------------------------------------------------------------
-def tune_pid(dof: Dof, criterion: str | None = None, *, config=None, seed: int = 0, adjust: bool = True,
+def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None = None, seed: int = 0,
+             adjust: bool = True,
              nominal_run: bool = True, figure: str | Path | None = None,
              floors: MarginFloors = DEFAULT_FLOORS) -> TuningResult:
     """Tune the PID of one axis from an open-loop step test (module docstring).
@@ -316,12 +324,14 @@ def tune_pid(dof: Dof, criterion: str | None = None, *, config=None, seed: int =
         raise ValueError(f"criterion {criterion!r} is an IPDT rule (Table 4.1, depth); pitch is S-shaped: use zn")
     config = config or SimConfig()
     step = open_loop_step(dof, config=config, seed=seed)
+    model: IPDTModel | SShapedModel
     if dof == "depth":
         model, drift = identify_ipdt(step)
         model_numbers = {"K_per_s": model.gain_per_s, "L_s": model.dead_time_s, "a": model.a}
     else:
-        model, drift = identify_s_shaped(step), 0.0
-        model_numbers = {"Tu_s": model.delay_time_s, "Ta_s": model.rise_time_s, "K": model.static_gain}
+        shaped = identify_s_shaped(step)
+        model, drift = shaped, 0.0
+        model_numbers = {"Tu_s": shaped.delay_time_s, "Ta_s": shaped.rise_time_s, "K": shaped.static_gain}
     stages = safe_gains(model, criterion, dof, period_s=config.control_period_s,
                         derivative_filter_s=PIDGains().derivative_filter_s, vehicle=config.vehicle,
                         floors=floors, adjust=adjust)

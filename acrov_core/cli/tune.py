@@ -12,8 +12,12 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import UserError
+
+if TYPE_CHECKING:  # imported when the command runs: `acrov --help` stays fast
+    from ..analysis.tuning import TuningResult
 
 __all__ = ["add_subparsers", "tune_pid_command", "format_tuning"]
 
@@ -44,7 +48,7 @@ def _fmt(value: float | None, unit: str, digits: int = 3) -> str:
     return "inf" if value is None else f"{value:.{digits}g} {unit}"
 
 
-def format_tuning(result) -> str:
+def format_tuning(result: TuningResult) -> str:
     """The human-readable report of a :class:`~acrov_core.analysis.tuning.TuningResult`."""
     m = result.model
     lines = []
