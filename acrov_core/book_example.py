@@ -22,13 +22,14 @@ from __future__ import annotations
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .controllers.l1 import L1Law, zoh
-from .controllers.l1_extended import nonlinear_p, np_delta
+from .controllers.l1 import L1Controller, L1Law, zoh
+from .controllers.l1_extended import L1ExtNPController, nonlinear_p, np_delta
 from .errors import UserError
 
 __all__ = [
@@ -56,9 +57,25 @@ BOOK_FILTER_RAD_S = 160.0
 BOOK_BOUND = 10.0
 #: Floor of delta = 0.1 |r| (ours): 1 % of the reference amplitude.
 DELTA_MIN = 1.0
-BOOK_CONTROLLERS = ("l1", "l1_ext_np")
 #: The metrics skip the initial transient (the first 10 s).
 METRICS_FROM_S = 10.0
+
+
+@dataclass(frozen=True)
+class _BookVariant:
+    """One of the book's two designs: whether it adds eq. 6.4's u_p, and its line in Figs. 6.1 / 6.3."""
+
+    augmented: bool
+    colour: str
+    label: str
+
+
+#: The book's designs, under the names of the vehicle controllers they are the single-input form of.
+_VARIANTS = {
+    L1Controller.name: _BookVariant(augmented=False, colour="tab:blue", label="Classical L1 controller"),
+    L1ExtNPController.name: _BookVariant(augmented=True, colour="black", label="Extended L1 controller"),
+}
+BOOK_CONTROLLERS = tuple(_VARIANTS)
 
 
 class BookRun:
@@ -100,7 +117,7 @@ def simulate_book_example(controller: str = "l1", *, duration_s: float = 50.0, d
     n = int(round(duration_s / dt_s))
     every = max(1, int(round(record_dt_s / dt_s)))
     rows: list[tuple[float, ...]] = []
-    extended = controller == "l1_ext_np"
+    extended = _VARIANTS[controller].augmented
     for i in range(n + 1):
         t = i * dt_s
         r = _reference(t)
@@ -165,12 +182,12 @@ def plot_book_example(runs: list[BookRun], path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    styles = {"l1": ("tab:blue", "Classical L1 controller"), "l1_ext_np": ("black", "Extended L1 controller")}
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.plot(runs[0].t, runs[0].r, "--", color="tab:red", label="Reference trajectory")
     for run in runs:
-        color, label = styles.get(run.controller, (None, run.controller))
-        ax.plot(run.t, run.y, color=color, label=label)
+        variant = _VARIANTS.get(run.controller)
+        ax.plot(run.t, run.y, color=variant.colour if variant else None,
+                label=variant.label if variant else run.controller)
     ax.set_xlabel("Time (s)")
     ax.set_ylabel("y(t)")
     ax.set_ylim(-150, 150)

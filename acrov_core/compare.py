@@ -2,7 +2,8 @@
 
 Every controller runs on every scenario, in parallel over the cores; the results print beside
 Table 8.3 and draw figures like Figs. 8.23 (positions), 8.24 (thruster forces) and 8.25 (the
-adaptive estimates).
+adaptive estimates). By default every registered controller runs, in registry order; each
+one's colour and plotted estimates are what its class declares (``colour``, ``estimates``).
 """
 
 from __future__ import annotations
@@ -14,10 +15,12 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence, TextIO
+from typing import Any, Sequence, TextIO, overload
 
 import numpy as np
 
+from .controllers.base import Estimate
+from .controllers.registry import controller_class, controller_names
 from .errors import UserError
 from .metrics import THESIS_TABLE_8_3, RunMetrics, format_metrics
 from .timeseries import TimeSeries
@@ -30,23 +33,40 @@ __all__ = [
     "run_grid",
     "format_comparison",
     "plot_comparison",
+    "estimate_panels",
     "ProgressBar",
     "summaries",
     "finite_json",
 ]
 
 DEFAULT_SCENARIOS = ("nominal", "buoyancy", "impacts")
-DEFAULT_CONTROLLERS = ("pid", "nasf", "l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
 
-#: Colours of the comparison figures, one per controller (stable across figures).
-_COLOURS = {"pid": "tab:orange", "nasf": "tab:green", "l1": "tab:blue", "l1_ext_pid": "black",
-            "l1_ext_np": "tab:purple", "l1_ext_sat": "tab:red"}
 
-#: The estimates of Fig. 8.25 per controller: (internal-state key, label, scale, unit).
-_ESTIMATES: dict[str, tuple[tuple[str, str, float, str], ...]] = {
-    "nasf": (("nasf_wmb_n", "NASF W-B", 1.0, "N"), ("nasf_zgw_nm", "NASF zG W", 1.0, "N m")),
-    "l1": (("l1_sigma_hat_depth_n", "sigma_hat z", 1.0, "N"), ("l1_sigma_hat_pitch_nm", "sigma_hat theta", 1.0, "N m")),
-}
+class _RegisteredControllers(Sequence[str]):
+    """The registered controllers' names in registry order, read at each use.
+
+    A sequence rather than a tuple taken at import, so that a controller registered after
+    this module was imported is among the defaults too.
+    """
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[str]: ...
+
+    def __getitem__(self, index: int | slice) -> str | Sequence[str]:
+        return tuple(controller_names())[index]
+
+    def __len__(self) -> int:
+        return len(controller_names())
+
+    def __repr__(self) -> str:
+        return repr(tuple(controller_names()))
+
+
+#: Every registered controller, in registry order (the comparison's default).
+DEFAULT_CONTROLLERS: Sequence[str] = _RegisteredControllers()
 
 
 @dataclass
@@ -63,7 +83,6 @@ class GridRun:
 
 def validate_grid(scenarios: Sequence[str], controllers: Sequence[str]) -> None:
     """Raise UserError for an unknown scenario or controller (before any process starts)."""
-    from .controllers.registry import controller_class
     from .scenarios import load_scenario
 
     if not scenarios:
@@ -115,6 +134,7 @@ def run_grid(scenarios: Sequence[str] = DEFAULT_SCENARIOS, controllers: Sequence
 
     Returns the runs in grid order (scenario-major, controllers in the given order).
     """
+    controllers = tuple(controllers)  # the registry as it is now, if the default
     validate_grid(scenarios, controllers)
     jobs = [(s, c) for s in scenarios for c in controllers]
     n = workers or os.cpu_count() or 1
@@ -173,7 +193,7 @@ def _plot_positions(runs: Sequence[GridRun], scenario: str, path: Path) -> Path:
     ax_t.plot(ref.t_s, np.degrees(ref.ref_pitch_rad), "k--", lw=1, label="reference")
     for r in runs:
         ts = r.timeseries
-        col = _COLOURS.get(r.controller)
+        col = controller_class(r.controller).colour
         ax_z.plot(ts.t_s, 100 * ts.depth_m, color=col, lw=1, label=r.controller)
         ax_t.plot(ts.t_s, np.degrees(ts.pitch_rad), color=col, lw=1, label=r.controller)
     for imp in ref.impacts:
@@ -203,24 +223,20 @@ def _plot_thrusters(runs: Sequence[GridRun], scenario: str, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _estimate_keys(controller: str) -> tuple[tuple[str, str, float, str], ...]:
-    if controller in _ESTIMATES:
-        return _ESTIMATES[controller]
-    if controller.startswith("l1"):
-        return _ESTIMATES["l1"] + (("aug_u_p_depth_n", "u_p z", 1.0, "N"),)
-    return ()
+def estimate_panels(runs: Sequence[GridRun]) -> list[tuple[GridRun, Estimate]]:
+    """The estimates figure's panels: each run's declared estimates that its time series recorded."""
+    return [(r, e) for r in runs for e in controller_class(r.controller).estimates if e.key in r.timeseries.internals]
 
 
 def _plot_estimates(runs: Sequence[GridRun], scenario: str, path: Path) -> Path | None:
-    panels = [(r, key, label, scale, unit) for r in runs for key, label, scale, unit in _estimate_keys(r.controller)
-              if key in r.timeseries.internals]
+    panels = estimate_panels(runs)
     if not panels:
         return None
     fig, axes = _figure(len(panels), 1.5)
-    for ax, (r, key, label, scale, unit) in zip(axes, panels):
+    for ax, (r, e) in zip(axes, panels):
         ts = r.timeseries
-        ax.plot(ts.t_s, scale * ts.internals[key], color=_COLOURS.get(r.controller), lw=0.8)
-        ax.set_ylabel(f"{r.controller}\n{label} [{unit}]", fontsize=7)
+        ax.plot(ts.t_s, e.scale * ts.internals[e.key], color=controller_class(r.controller).colour, lw=0.8)
+        ax.set_ylabel(f"{r.controller}\n{e.label} [{e.unit}]", fontsize=7)
     axes[0].set_title(f"{scenario}: adaptive estimates and augmentation (cf. thesis Fig. 8.25)")
     axes[-1].set_xlabel("time [s]")
     return _save(fig, path)

@@ -24,6 +24,7 @@ import math
 from pathlib import Path
 from typing import Any, Callable
 
+from ..controllers.registry import controller_names
 from ..errors import UserError
 from .l1_condition import L1Design, appendix_c_design, l1_condition
 from .margins import extended_l1_margins, extended_l1_nyquist
@@ -104,7 +105,7 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.set_defaults(func=nasf_conditions_command)
 
     p = commands.add_parser("gains", help="dry run of the server's gain-edit check (validate_gain_change)")
-    p.add_argument("--controller", default="pid", help="controller name (default pid)")
+    p.add_argument("--controller", default="pid", help=f"one of {', '.join(controller_names())} (default pid)")
     p.add_argument("--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[],
                    help="proposed gain, repeatable (values: numbers, nan, inf, true/false, JSON)")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -1,7 +1,8 @@
 """What the stability tools need, built from a controller's gains.
 
-Two mappings from the gains of :mod:`acrov_core.controllers.l1` and
-:mod:`acrov_core.controllers.l1_extended` to the analyses of this package:
+Two mappings from an L1-family controller's gains (any controller whose
+:meth:`~acrov_core.controllers.base.Controller.linearisation` is an
+:class:`~acrov_core.controllers.l1.L1Linearisation`) to the analyses of this package:
 
 L1 design (eq. 5.22-5.27)
     :func:`l1_design_from_gains` builds the :class:`~acrov_core.analysis.l1_condition.L1Design`
@@ -25,28 +26,30 @@ Fixed-gain loop of the extended L1 (ch. 6.4 idea, vehicle axis)
     builds that loop at the control period, broken at the plant input, exactly like
     :func:`acrov_core.analysis.margins.pid_loop` (ZOH plant, one-period computational
     delay, derivative filter ``alpha z / (z - (1 - alpha))`` on the augmentation's rate
-    term; ``u_m``'s rate term is unfiltered, as in ``L1Controller.step``). The augmentation
-    is linear for ``l1_ext_pid``, for ``l1_ext_sat`` inside its error band and away from
-    saturation (where it equals ``l1_ext_pid``), and for ``l1_ext_np`` in sector form:
-    ``g(e)/e <= max(a1, a2) / delta_min^(1 - alpha)`` (eq. 6.3 with delta at its floor), so
-    the loop is evaluated at that largest gain (a worst linear case, not a circle-criterion
-    proof).
+    term; ``u_m``'s rate term is unfiltered, as in ``L1Family.step``). Each controller class
+    linearises its own augmentation (``augmentation_feedback``): ``l1_ext_pid``'s is linear,
+    ``l1_ext_sat``'s inside its error band and away from saturation (where it equals
+    ``l1_ext_pid``), and ``l1_ext_np``'s in sector form, ``g(e)/e <= max(a1, a2) /
+    delta_min^(1 - alpha)`` (eq. 6.3 with delta at its floor), evaluated at that largest gain
+    (a worst linear case, not a circle-criterion proof).
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any
 
 import control as ct
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat
 
+from ..controllers.base import Axis, Controller
+from ..controllers.l1 import AxisFeedback, L1Gains, L1Linearisation, VehicleDesign
+from ..vehicle import VehicleParams
 from .l1_condition import L1Design
 from .margins import axis_plant
 
 __all__ = [
     "L1Bounds",
-    "L1_FAMILY",
     "reference_model",
     "l1_design_from_gains",
     "current_l1_design",
@@ -54,11 +57,6 @@ __all__ = [
     "fixed_gain_feedback",
     "fixed_gain_loop",
 ]
-
-Axis = Literal["depth", "pitch"]
-
-L1_FAMILY = ("l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
-"""Controller names whose gains derive from :class:`acrov_core.controllers.l1.L1Gains`."""
 
 
 class L1Bounds(BaseModel):
@@ -74,15 +72,13 @@ class L1Bounds(BaseModel):
     rho_r_margin: PositiveFloat = Field(3.0, description="rho_r - rho_in (App. C: 3)")
 
 
-def reference_model(gains) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def reference_model(gains: L1Gains) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A_m, B_m, C) of eq. 5.29-5.31 for L1 gains (the controller's own ``VehicleDesign``)."""
-    from ..controllers.l1 import VehicleDesign
-
     design = VehicleDesign.from_gains(gains)
     return design.am, design.bm, design.c
 
 
-def l1_design_from_gains(gains, *, bounds: L1Bounds | None = None, name: str = "current") -> L1Design:
+def l1_design_from_gains(gains: L1Gains, *, bounds: L1Bounds | None = None, name: str = "current") -> L1Design:
     """The L1 design (eq. 5.22-5.25) that a controller with these gains runs.
 
     Parameters
@@ -112,7 +108,7 @@ def l1_design_from_gains(gains, *, bounds: L1Bounds | None = None, name: str = "
     )
 
 
-def current_l1_design(gains=None, *, bounds: L1Bounds | None = None) -> L1Design:
+def current_l1_design(gains: L1Gains | None = None, *, bounds: L1Bounds | None = None) -> L1Design:
     """The design of our ``l1`` controller (``acrov analyze l1-condition --design current``).
 
     Parameters
@@ -121,60 +117,33 @@ def current_l1_design(gains=None, *, bounds: L1Bounds | None = None) -> L1Design
         Default: the controller's default gains.
     bounds : L1Bounds, optional
     """
-    from ..controllers.l1 import L1Gains
-
     return l1_design_from_gains(gains if gains is not None else L1Gains(), bounds=bounds, name="current")
 
 
-class AxisFeedback(BaseModel):
-    """Linear fixed-gain feedback on one axis: ``u = -(kp e + ki int e) - kd_filtered e_dot - kd_raw e_dot``."""
-
-    model_config = ConfigDict(frozen=True)
-
-    axis: Axis
-    kp: float = Field(description="Position gain, u_m + augmentation [N/m or N m/rad]")
-    ki: float = Field(description="Integral gain of the augmentation [N/(m s) or N m/(rad s)]")
-    kd_filtered: float = Field(description="Augmentation rate gain, through the derivative filter")
-    kd_raw: float = Field(description="u_m rate gain, unfiltered")
-    derivative_filter_s: float = Field(description="Augmentation derivative filter time constant [s]")
-    augmentation: str = Field(description="How the augmentation was linearised")
-
-
-def fixed_gain_feedback(controller_name: str, gains, axis: Axis) -> AxisFeedback | None:
+def fixed_gain_feedback(controller: type[Controller[Any]], gains: BaseModel, axis: Axis) -> AxisFeedback | None:
     """The linear feedback ``u_m + u_p`` of an L1-family controller on one axis.
 
     Parameters
     ----------
-    controller_name : str
-        One of :data:`L1_FAMILY`.
-    gains : L1Gains or a subclass
+    controller : type of Controller
+        The controller class (e.g. ``controller_class("l1_ext_pid")``).
+    gains : pydantic.BaseModel
+        Its gains.
     axis : {"depth", "pitch"}
 
     Returns
     -------
     AxisFeedback or None
-        None for a name outside the family.
+        None for a controller whose linearisation is no L1 design.
     """
-    if controller_name not in L1_FAMILY:
+    linearisation = controller.linearisation(gains)
+    if not isinstance(linearisation, L1Linearisation):
         return None
-    km_p = float(getattr(gains, f"{axis}_km_p"))
-    km_d = float(getattr(gains, f"{axis}_km_d"))
-    kp = ki = kd = 0.0
-    filter_s = float(getattr(gains, "aug_derivative_filter_s", 0.0))
-    how = "none (u_m only)"
-    if controller_name in ("l1_ext_pid", "l1_ext_sat"):
-        kp, ki, kd = (float(getattr(gains, f"aug_{axis}_{g}")) for g in ("kp", "ki", "kd"))
-        how = "PID (eq. 6.2)" + (" inside the error band, unsaturated" if controller_name == "l1_ext_sat" else "")
-    elif controller_name == "l1_ext_np":
-        a1, a2 = float(getattr(gains, f"np_{axis}_a1")), float(getattr(gains, f"np_{axis}_a2"))
-        delta_min = float(gains.np_depth_delta_min_m if axis == "depth" else gains.np_pitch_delta_min_rad)
-        kp = max(a1, a2) / delta_min ** (1.0 - float(gains.np_alpha))
-        how = f"nonlinear P (eq. 6.3) at its sector bound {kp:.4g}"
-    return AxisFeedback(axis=axis, kp=km_p + kp, ki=ki, kd_filtered=kd, kd_raw=km_d,
-                        derivative_filter_s=filter_s, augmentation=how)
+    return linearisation.feedback(axis)
 
 
-def fixed_gain_loop(feedback: AxisFeedback, *, period_s: float = 0.1, vehicle=None) -> ct.TransferFunction:
+def fixed_gain_loop(feedback: AxisFeedback, *, period_s: float = 0.1,
+                    vehicle: VehicleParams | None = None) -> ct.TransferFunction:
     """Discrete loop transfer function of a fixed-gain feedback, broken at the plant input.
 
     ``L(z) = z^-1 [(K_p + K_i T z / (z - 1)) P_y(z) + (K_d alpha z / (z - (1 - alpha)) + K_d,raw) P_v(z)]``,

@@ -10,36 +10,40 @@ Checks, in order
 1. Values: unknown field names, non-finite numbers (NaN, inf) and every rule of the
    controller's pydantic ``Gains`` model (sign, range). Each error names the field and the
    rule. Nothing else runs if one fails.
-2. Per controller:
+2. Stability, by what the controller class says its gains linearise to
+   (:meth:`~acrov_core.controllers.base.Controller.linearisation`), one check per kind:
 
-   ``pid``
+   :class:`~acrov_core.controllers.pid.PIDLinearisation` (``pid``)
        Discrete-time margins of the depth and pitch loops at the control period
        (:func:`~acrov_core.analysis.margins.pid_loop_margins`: ZOH plant, one-period delay,
        derivative filter). Depth with neither P nor I is an error (the heave axis integrates:
        a zero loop has "infinite" margins), depth without I a warning with the steady error
        the floatability leaves.
-   ``nasf``
+   :class:`~acrov_core.controllers.nasf.NASFLinearisation` (``nasf``)
        The recovered App. B conditions (i), (i'), (ii), (iii) and the Hurwitz condition of
        the error dynamics, per axis (:func:`~acrov_core.analysis.nasf_conditions.nasf_conditions`).
-   ``l1``, ``l1_ext_pid``, ``l1_ext_np``, ``l1_ext_sat``
+   :class:`~acrov_core.controllers.l1.L1Linearisation` (``l1``, ``l1_ext_pid``, ``l1_ext_np``, ``l1_ext_sat``)
        ``A_m`` Hurwitz, and its poles and the filter's within what the controller can run at
        its period (none beyond the Nyquist frequency pi/T, no time constant over 20 s: both
        errors); the L1 sufficient condition eq. 5.27 for the design the gains imply
        (:func:`~acrov_core.analysis.controller_designs.l1_design_from_gains`); for the
-       extended variants, the margins of the fixed-gain loop ``u_m + u_p`` (adaptation
+       augmented variants, the margins of the fixed-gain loop ``u_m + u_p`` (adaptation
        frozen) per axis (:func:`~acrov_core.analysis.controller_designs.fixed_gain_loop`).
-   anything else
-       Values only, and a warning that no stability check exists for it.
-3. Depth authority, for every controller with a depth loop (``pid``, ``nasf`` and the L1
-   family), on changes the checks above accept: the steady heave thrust the depth loop
-   commands for a sustained 10 cm depth error (:func:`depth_authority`, defined per
-   controller there) against the magnitude of the vehicle's floatability W - B
+   no linearisation (``None``)
+       Values only, and on every edit the warning that no stability check exists for the
+       controller: its gains are not checked against the margins. The edit is accepted (a
+       controller may be flown without a model of its law), but never silently.
+3. Depth authority, for every controller whose class gives its depth law
+   (:meth:`~acrov_core.controllers.base.Controller.depth_authority_terms`: ``pid``, ``nasf``
+   and the L1 family), on changes the checks above accept: the steady heave thrust the depth
+   loop commands for a sustained 10 cm depth error (:func:`depth_authority`) against the
+   magnitude of the vehicle's floatability W - B
    (``controller.context.vehicle``). Below it, a **warning**: the vehicle cannot hold depth
    against its own buoyancy (it floats up, or sinks), naming the figure, the floatability
    and the gains to raise. Integral and adaptive actions count what they build within
    :data:`AUTHORITY_HORIZON_S` (30 s). The defaults clear it (PID 1.87 N, NASF 1.58 N,
    ``l1`` 2.45 N, ``l1_ext_pid`` 6.95 N, ``l1_ext_np`` 2.83 N, ``l1_ext_sat`` 2.48 N against
-   the nominal 1.2 N); the issue's ``depth_kp = 1e-4, depth_ki = 1e-300, depth_kd = 0``
+   the nominal 1.2 N); an edit to ``depth_kp = 1e-4, depth_ki = 1e-300, depth_kd = 0``
    commands 1e-5 N and warns.
 
 Severity policy
@@ -78,27 +82,22 @@ extended-L1 augmentation edit 6 ms; cached: under 0.2 ms.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
-from typing import TYPE_CHECKING, Any, Mapping
+from functools import lru_cache, singledispatch
+from typing import Any, Mapping
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ..controllers.base import AXES, Axis, Controller, Linearisation
+from ..controllers.l1 import AxisFeedback, L1Gains, L1Linearisation
+from ..controllers.nasf import NASFLinearisation
+from ..controllers.pid import PIDLinearisation
 from ..errors import format_validation_error
-from .controller_designs import (
-    L1_FAMILY,
-    L1Bounds,
-    reference_model,
-    fixed_gain_feedback,
-    fixed_gain_loop,
-    l1_design_from_gains,
-)
-from .l1_condition import l1_condition
+from ..vehicle import VehicleParams
+from .controller_designs import L1Bounds, fixed_gain_loop, l1_design_from_gains, reference_model
+from .l1_condition import L1ConditionResult, l1_condition
 from .margins import Margins, loop_margins, pid_loop_margins
-from .nasf_conditions import DEFAULT_BETA, nasf_conditions
-
-if TYPE_CHECKING:
-    from ..vehicle import VehicleParams
+from .nasf_conditions import DEFAULT_BETA, NasfConditions, nasf_conditions
 
 __all__ = [
     "GainVerdict",
@@ -112,11 +111,11 @@ __all__ = [
     "depth_authority",
     "authority_warning",
     "validate_gain_change",
+    "no_check_warning",
     "margin_findings",
     "meets_floors",
 ]
 
-AXES = ("depth", "pitch")
 L1_VALIDATION_RTOL = 1e-3
 """Relative tolerance of the L1 norms in validation (the verdicts move at the 1e-3 level only near the bound)."""
 
@@ -201,7 +200,7 @@ def _rule(error: Mapping[str, Any]) -> str:
     return msg[0].lower() + msg[1:] if msg else "invalid"
 
 
-def _value_errors(controller, changes: Mapping[str, Any]) -> tuple[list[str], BaseModel | None]:
+def _value_errors(controller: Controller[Any], changes: Mapping[str, Any]) -> tuple[list[str], BaseModel | None]:
     known = set(controller.Gains.model_fields)
     errors = [f"{key}: unknown gain for controller {controller.name!r} (known: {', '.join(sorted(known))})"
               for key in changes if key not in known]
@@ -210,6 +209,7 @@ def _value_errors(controller, changes: Mapping[str, Any]) -> tuple[list[str], Ba
            if key in known and isinstance(value, float) and not math.isfinite(value)}
     errors += [f"{key}: must be a finite number, got {changes[key]}" for key in sorted(bad)]
     rest = {key: value for key, value in changes.items() if key in known and key not in bad}
+    gains: BaseModel | None
     try:
         gains = controller.proposed_gains(rest)
     except ValidationError as exc:
@@ -221,41 +221,78 @@ def _value_errors(controller, changes: Mapping[str, Any]) -> tuple[list[str], Ba
 
 
 # --------------------------------------------------------------------------------------
-# Step 2: per controller (cached on the numbers each analysis depends on)
+# Step 2: stability, one check per kind of linearisation (cached on the numbers each
+# analysis depends on)
 # --------------------------------------------------------------------------------------
+class _Report:
+    __slots__ = ("errors", "warnings", "details")
+
+    def __init__(self) -> None:
+        self.errors: list[str] = []
+        self.warnings: list[str] = []
+        self.details: dict[str, Any] = {}
+
+    def add(self, errors: list[str], warnings: list[str]) -> None:
+        self.errors += errors
+        self.warnings += warnings
+
+
+def no_check_warning(name: str) -> str:
+    """The warning every edit of a controller without a linearisation gets."""
+    return f"no stability check exists for controller {name!r}: its gains are not checked against the margins"
+
+
+@lru_cache(maxsize=16)
+def _default_linearisation(controller: type[Controller[Any]]) -> Linearisation | None:
+    """The linearisation of a controller's default gains: the baseline of the severity policy."""
+    return controller.linearisation(controller.Gains())
+
+
+@singledispatch
+def _check(linearisation: Linearisation, controller: Controller[Any], report: _Report) -> None:
+    """Check one kind of linearisation; a kind without a check is a programming error, never a pass."""
+    raise TypeError(f"no stability check for {type(linearisation).__name__} (controller {controller.name!r})")
+
+
 # Frozen pydantic models (VehicleParams, AxisFeedback) hash by value: they are cache keys as they are.
 @lru_cache(maxsize=512)
-def _pid_margins(kp: float, ki: float, kd: float, axis: str, period_s: float, filter_s: float, vehicle) -> Margins:
+def _pid_margins(kp: float, ki: float, kd: float, axis: Axis, period_s: float, filter_s: float,
+                 vehicle: VehicleParams) -> Margins:
     return pid_loop_margins(kp, ki, kd, axis=axis, period_s=period_s, derivative_filter_s=filter_s, vehicle=vehicle)
 
 
-def _check_pid(controller, gains, report: _Report) -> None:
+@_check.register
+def _check_pid(linearisation: PIDLinearisation, controller: Controller[Any], report: _Report) -> None:
     ctx = controller.context
+    depth = linearisation.depth
+    kp_name, ki_name, _ = depth.names
     # The depth plant integrates: with neither P nor I nothing holds the depth, and the loop
     # transfer function is zero, so its "infinite margins" would read as safe.
-    if gains.depth_kp == 0 and gains.depth_ki == 0:
-        report.errors.append("depth_kp and depth_ki are both 0: nothing holds the depth (the heave axis "
+    if depth.kp == 0 and depth.ki == 0:
+        report.errors.append(f"{kp_name} and {ki_name} are both 0: nothing holds the depth (the heave axis "
                              "integrates the floatability)")
         return
-    if gains.depth_ki == 0:
-        offset = abs(ctx.vehicle.floatability_n) / gains.depth_kp
-        report.warnings.append(f"depth_ki = 0: the floatability ({abs(ctx.vehicle.floatability_n):g} N) leaves a "
+    if depth.ki == 0:
+        offset = abs(ctx.vehicle.floatability_n) / depth.kp
+        report.warnings.append(f"{ki_name} = 0: the floatability ({abs(ctx.vehicle.floatability_n):g} N) leaves a "
                                f"steady depth error of {100 * offset:.3g} cm")
     for axis in AXES:
-        m = _pid_margins(*(float(getattr(gains, f"{axis}_{g}")) for g in ("kp", "ki", "kd")), axis,
-                         float(ctx.period_s), float(gains.derivative_filter_s), ctx.vehicle)
+        loop = linearisation.loop(axis)
+        m = _pid_margins(loop.kp, loop.ki, loop.kd, axis, float(ctx.period_s), loop.derivative_filter_s, ctx.vehicle)
         report.details[f"{axis}_margins"] = m.model_dump(mode="json")
         report.add(*margin_findings(axis, m))
 
 
-def _nasf_result(gains):
-    return nasf_conditions(gains.c0, gains.c1, [gains.depth_kp, gains.pitch_kp], [gains.depth_ki, gains.pitch_ki],
-                           [gains.depth_kd, gains.pitch_kd], beta=DEFAULT_BETA)
+def _nasf_result(lin: NASFLinearisation) -> NasfConditions:
+    return nasf_conditions(lin.c0, lin.c1, list(lin.kp), list(lin.ki), list(lin.kd), beta=DEFAULT_BETA)
 
 
 @lru_cache(maxsize=4)
-def _nasf_default_margins(gains_cls) -> dict[tuple[str, str], float]:
-    result = _nasf_result(gains_cls())
+def _nasf_default_margins(controller: type[Controller[Any]]) -> dict[tuple[str, str], float]:
+    default = _default_linearisation(controller)
+    if not isinstance(default, NASFLinearisation):
+        return {}
+    result = _nasf_result(default)
     return {(a.axis, q.name): q.margin for a in result.axes for q in a.inequalities}
 
 
@@ -263,14 +300,15 @@ def _nasf_label(name: str) -> str:
     return "Hurwitz error dynamics" if name == "hurwitz" else f"({name})"
 
 
-def _check_nasf(controller, gains, report: _Report) -> None:
-    c0, c1 = float(gains.c0), float(gains.c1)
+@_check.register
+def _check_nasf(linearisation: NASFLinearisation, controller: Controller[Any], report: _Report) -> None:
+    c0, c1 = float(linearisation.c0), float(linearisation.c1)
     if c0 <= 0 or c1 <= 0:
         report.errors.append(f"c0 and c1 must be positive for the App. B conditions (y_A = c0 e + c1 e_dot), "
                              f"got c0 = {c0:g}, c1 = {c1:g}")
         return
-    result = _nasf_result(gains)
-    baseline = _nasf_default_margins(type(gains))
+    result = _nasf_result(linearisation)
+    baseline = _nasf_default_margins(type(controller))
     report.details["nasf_conditions"] = result.model_dump(mode="json")
     for axis in result.axes:
         tolerated = []
@@ -292,28 +330,33 @@ def _check_nasf(controller, gains, report: _Report) -> None:
 
 
 @lru_cache(maxsize=128)
-def _l1_condition_cached(design_json: str):
+def _l1_condition_cached(design_json: str) -> L1ConditionResult:
     from .l1_condition import L1Design
 
     return l1_condition(L1Design.model_validate_json(design_json), rtol=L1_VALIDATION_RTOL)
 
 
-def _l1_ratio(gains) -> tuple[float, Any]:
+def _l1_ratio(gains: L1Gains) -> tuple[float, L1ConditionResult]:
     result = _l1_condition_cached(l1_design_from_gains(gains, bounds=L1Bounds()).model_dump_json())
     return result.g_l1_norm / result.bound if result.bound > 0 else math.inf, result
 
 
 @lru_cache(maxsize=8)
-def _l1_default_ratio(gains_cls) -> float:
-    return _l1_ratio(gains_cls())[0]
+def _l1_default_ratio(controller: type[Controller[Any]]) -> float:
+    default = _default_linearisation(controller)
+    if not isinstance(default, L1Linearisation):
+        return math.inf
+    return _l1_ratio(default.gains)[0]
 
 
 @lru_cache(maxsize=512)
-def _fixed_margins(feedback, period_s: float, vehicle) -> Margins:
+def _fixed_margins(feedback: AxisFeedback, period_s: float, vehicle: VehicleParams) -> Margins:
     return loop_margins(fixed_gain_loop(feedback, period_s=period_s, vehicle=vehicle))
 
 
-def _check_l1(controller, gains, report: _Report) -> None:
+@_check.register
+def _check_l1(linearisation: L1Linearisation, controller: Controller[Any], report: _Report) -> None:
+    gains = linearisation.gains
     am = reference_model(gains)[0]
     if not np.all(np.isfinite(am)):  # e.g. a design mass of 5e-324 kg: no model to check
         report.errors.append("L1 reference model A_m is not finite: the design's masses and inertias "
@@ -337,7 +380,7 @@ def _check_l1(controller, gains, report: _Report) -> None:
         return
     report.details["l1_condition"] = result.model_dump(mode="json")
     if not result.satisfied:
-        default = _l1_default_ratio(type(gains))
+        default = _l1_default_ratio(type(controller))
         if result.bound > 0:
             text = (f"L1 condition (eq. 5.27) violated: ||G||_L1 = {result.g_l1_norm:.4g} exceeds the bound "
                     f"{result.bound:.4g} (x{ratio:.3g})")
@@ -351,11 +394,11 @@ def _check_l1(controller, gains, report: _Report) -> None:
         else:
             report.warnings.append(f"{text}; the default design exceeds it too (x{default:.3g}): "
                                    "the sufficient condition does not prove this design stable")
-    if controller.name == "l1":
+    if not linearisation.augmented:
         return
     ctx = controller.context
     for axis in AXES:
-        feedback = fixed_gain_feedback(controller.name, gains, axis)
+        feedback = linearisation.feedback(axis)
         m = _fixed_margins(feedback, float(ctx.period_s), ctx.vehicle)
         report.details[f"{axis}_fixed_gain_margins"] = {**m.model_dump(mode="json"),
                                                         "augmentation": feedback.augmentation}
@@ -366,7 +409,7 @@ SLOWEST_TIME_CONSTANT_S = 20.0
 """Slowest L1 reference-model or filter time constant the check accepts [s] (see _l1_out_of_range)."""
 
 
-def _l1_out_of_range(am_poles: np.ndarray, gains, period_s: float) -> str | None:
+def _l1_out_of_range(am_poles: np.ndarray, gains: L1Gains, period_s: float) -> str | None:
     """Why an L1 design is outside what the controller can run and the check can evaluate, or None.
 
     Poles beyond the Nyquist frequency pi/T cannot be realised at the control period (a
@@ -425,130 +468,16 @@ class DepthAuthority(BaseModel):
         return self.thrust_n >= abs(self.floatability_n)
 
 
-# One part of a depth law: (label for the message, thrust [N], fields that raise it).
-_Term = tuple[str, float, tuple[str, ...]]
-
-
-def _integral_term(label: str, ki: float, error_m: float, horizon_s: float, limit: float, ki_name: str,
-                   limit_name: str) -> _Term:
-    """An integrator's build-up ``ki e T`` within the horizon, capped at its bound."""
-    built = ki * error_m * horizon_s
-    if built >= limit:
-        return f"{label} at its {limit:g} N bound", limit, (limit_name,)
-    return f"{label} over {horizon_s:g} s", built, (ki_name,)
-
-
-def _pid_authority(gains, error_m: float, horizon_s: float) -> tuple[list[_Term], str]:
-    """PID: ``Kp e + min(Ki e T, depth_integral_limit_n)``; the derivative of a constant error is 0."""
-    return [("P", gains.depth_kp * error_m, ("depth_kp",)),
-            _integral_term("I", gains.depth_ki, error_m, horizon_s, gains.depth_integral_limit_n, "depth_ki",
-                           "depth_integral_limit_n")], ""
-
-
-def _nasf_authority(gains, error_m: float, horizon_s: float, *, floats_up: bool) -> tuple[list[_Term], str]:
-    """NASF, level: ``Mz0 (Kp e + Ki min(e T, limit))`` plus the W - B adaptation ``Gamma c0 e T``.
-
-    ``tau_z = Mz_hat a_bz + Dz_hat w - (W - B)_hat`` with ``a_n = -Kp e - Ki int(e)`` (eq.
-    4.15); at a constant error ``w = 0`` and ``(W - B)_hat`` moves at ``Gamma c0 e`` (eq. 4.17,
-    y_A = c0 e), within its safety range (towards its lower end when the vehicle floats up).
-    ``Mz0`` is a lower bound (an adapting Mz_hat only grows for a constant error). The initial
-    estimate ``wmb0_n`` is a model term, not authority: it is not counted (a wrong estimate, or
-    a change of buoyancy, is what the loop must correct).
-    """
-    from ..controllers.nasf import SAFETY_BOUNDS
-
-    mz = gains.mz0_kg
-    terms: list[_Term] = [("P", mz * gains.depth_kp * error_m, ("depth_kp",))]
-    built = min(error_m * horizon_s, gains.depth_integral_limit_m_s)
-    capped = error_m * horizon_s > gains.depth_integral_limit_m_s
-    terms.append((f"I {'at its bound' if capped else f'over {horizon_s:g} s'}", mz * gains.depth_ki * built,
-                  ("depth_integral_limit_m_s",) if capped else ("depth_ki",)))
-    if gains.adapt[2]:
-        lo, hi = SAFETY_BOUNDS[2]
-        room = gains.wmb0_n - lo if floats_up else hi - gains.wmb0_n
-        terms.append((f"W - B adaptation over {horizon_s:g} s", min(gains.gamma * gains.c0 * error_m * horizon_s,
-                                                                     room), ("gamma",)))
-    else:
-        terms.append(("W - B adaptation (off)", 0.0, ("adapt (W - B)",)))
-    return terms, f"only the model term wmb0_n = {gains.wmb0_n:g} N, not counted as authority, may offset it"
-
-
-def _gradient_fraction(gains, horizon_s: float) -> float:
-    """Share of its bound the gradient law's depth sigma_hat reaches within the horizon.
-
-    Quasi-static (an adaptation slower than A_m): x_tilde = -A_m^-1 B_m (sigma_hat - sigma), so
-    eq. 5.24 gives sigma_hat_dot = -Gamma_z b (sigma_hat - sigma) with
-    b = -[(A_m^-1 B_m)^T P B_m]_zz = 1 / (2 km_p^2): time constant 2 km_p^2 / Gamma_z. theta_hat
-    (regressor ||X||) is left out.
-    """
-    from ..controllers.l1 import lyapunov_p
-
-    am, bm, _ = reference_model(gains)
-    try:
-        b = -float((np.linalg.solve(am, bm).T @ lyapunov_p(am) @ bm)[0, 0])
-    except np.linalg.LinAlgError:
-        return 0.0
-    return -math.expm1(-max(b, 0.0) * float(gains.depth_gamma) * horizon_s)
-
-
-def _augmentation_terms(name: str, gains, error_m: float, horizon_s: float) -> list[_Term]:
-    """The extended L1's u_p for a constant error e (eq. 6.2, 6.3, l1_ext_sat's bounds)."""
-    from ..controllers.l1_extended import nonlinear_p
-
-    if name == "l1_ext_np":
-        delta = float(gains.np_depth_delta_min_m)
-        outer = error_m > delta
-        return [(f"u_p nonlinear P (delta {delta:g} m)",
-                 nonlinear_p(error_m, gains.np_depth_a1, gains.np_depth_a2, gains.np_alpha, delta),
-                 ("np_depth_a1",) if outer else ("np_depth_a2",))]
-    if name not in ("l1_ext_pid", "l1_ext_sat"):
-        return []
-    band = float(getattr(gains, "depth_error_band_m", math.inf))
-    p_error = min(error_m, band)
-    clipped = p_error < error_m
-    p: _Term = (f"u_p P (error clipped to {band:g} m)" if clipped else "u_p P", gains.aug_depth_kp * p_error,
-                ("aug_depth_kp", "depth_error_band_m") if clipped else ("aug_depth_kp",))
-    if error_m > band:  # l1_ext_sat freezes its integrator outside the band
-        i: _Term = ("u_p I (frozen outside the band)", 0.0, ("depth_error_band_m",))
-    else:
-        i = _integral_term("u_p I", gains.aug_depth_ki, error_m, horizon_s, gains.aug_depth_integral_limit_n,
-                           "aug_depth_ki", "aug_depth_integral_limit_n")
-    authority = float(getattr(gains, "depth_authority_n", math.inf))
-    if p[1] + i[1] > authority:
-        return [(f"u_p at its {authority:g} N authority", authority, ("depth_authority_n",))]
-    return [p, i]
-
-
-def _l1_authority(name: str, gains, error_m: float, horizon_s: float) -> tuple[list[_Term], str]:
-    """L1 family: ``km_p e`` (u_m with k_g r) + u_p + the adaptation at its bound, ``depth_bound_n / omega``.
-
-    ``u = u_m + u_a + u_p`` with ``omega u_a = k_g r - sigma_hat`` at the filter's equilibrium and
-    ``k_g = km_p`` on depth, so a constant error e gets ``km_p e - sigma_hat / omega + u_p``. The
-    adaptation estimates the uncertainty (the floatability first), not the error: what it can
-    supply is its projection bound, which the piecewise law reaches within one period (it
-    explains the last period exactly); the gradient law's share within the horizon is
-    :func:`_gradient_fraction`.
-    """
-    terms: list[_Term] = [("u_m", gains.depth_km_p * error_m, ("depth_km_p",))]
-    terms += _augmentation_terms(name, gains, error_m, horizon_s)
-    reach = gains.depth_bound_n / gains.omega
-    if gains.adaptation == "gradient":
-        fraction = _gradient_fraction(gains, horizon_s)
-        terms.append((f"sigma_hat (gradient, {100 * fraction:.3g} % of its bound in {horizon_s:g} s)",
-                      reach * fraction, ("depth_bound_n", "depth_gamma")))
-    else:
-        terms.append(("sigma_hat at its bound", reach, ("depth_bound_n",)))
-    return terms, ""
-
-
-def depth_authority(name: str, gains, vehicle: VehicleParams, *, error_m: float = AUTHORITY_ERROR_M,
+def depth_authority(controller: type[Controller[Any]], gains: BaseModel, vehicle: VehicleParams, *,
+                    error_m: float = AUTHORITY_ERROR_M,
                     horizon_s: float = AUTHORITY_HORIZON_S) -> DepthAuthority | None:
     """The steady heave thrust a depth loop commands for a sustained depth error.
 
     Parameters
     ----------
-    name : str
-        Controller name: ``pid``, ``nasf`` or one of :data:`L1_FAMILY`.
+    controller : type of Controller
+        The controller class; its
+        :meth:`~acrov_core.controllers.base.Controller.depth_authority_terms` gives the terms.
     gains : pydantic.BaseModel
         That controller's (validated) gains.
     vehicle : acrov_core.vehicle.VehicleParams
@@ -579,19 +508,15 @@ def depth_authority(name: str, gains, vehicle: VehicleParams, *, error_m: float 
             ``l1_ext_sat`` the same PID with P on the error clipped to its band, I frozen
             outside it, the sum clipped to its authority.
     """
-    if name == "pid":
-        terms, note = _pid_authority(gains, error_m, horizon_s)
-    elif name == "nasf":
-        terms, note = _nasf_authority(gains, error_m, horizon_s, floats_up=vehicle.floatability_n <= 0.0)
-    elif name in L1_FAMILY:
-        terms, note = _l1_authority(name, gains, error_m, horizon_s)
-    else:
+    law = controller.depth_authority_terms(gains, error_m=error_m, horizon_s=horizon_s,
+                                           floats_up=vehicle.floatability_n <= 0.0)
+    if law is None:
         return None
-    raise_gains = list(dict.fromkeys(field for _, _, fields in terms for field in fields))
-    return DepthAuthority(thrust_n=float(sum(value for _, value, _ in terms)),
+    raise_gains = list(dict.fromkeys(field for term in law.terms for field in term.raise_gains))
+    return DepthAuthority(thrust_n=float(sum(term.thrust_n for term in law.terms)),
                           floatability_n=float(vehicle.floatability_n), error_m=error_m, horizon_s=horizon_s,
-                          terms={label: float(value) for label, value, _ in terms}, raise_gains=raise_gains,
-                          note=note)
+                          terms={term.label: float(term.thrust_n) for term in law.terms}, raise_gains=raise_gains,
+                          note=law.note)
 
 
 def authority_warning(authority: DepthAuthority) -> str | None:
@@ -609,8 +534,8 @@ def authority_warning(authority: DepthAuthority) -> str | None:
             f"buoyancy, it {drift}{note}; raise {fields}")
 
 
-def _check_depth_authority(controller, gains, report: _Report) -> None:
-    authority = depth_authority(controller.name, gains, controller.context.vehicle)
+def _check_depth_authority(controller: Controller[Any], gains: BaseModel, report: _Report) -> None:
+    authority = depth_authority(type(controller), gains, controller.context.vehicle)
     if authority is None:
         return
     report.details["depth_authority"] = authority.model_dump(mode="json")
@@ -619,29 +544,14 @@ def _check_depth_authority(controller, gains, report: _Report) -> None:
         report.warnings.append(warning)
 
 
-class _Report:
-    __slots__ = ("errors", "warnings", "details")
-
-    def __init__(self) -> None:
-        self.errors: list[str] = []
-        self.warnings: list[str] = []
-        self.details: dict[str, Any] = {}
-
-    def add(self, errors: list[str], warnings: list[str]) -> None:
-        self.errors += errors
-        self.warnings += warnings
-
-
-_CHECKS = {"pid": _check_pid, "nasf": _check_nasf, **{name: _check_l1 for name in L1_FAMILY}}
-
-
-def validate_gain_change(controller, changes: Mapping[str, Any]) -> GainVerdict:
+def validate_gain_change(controller: Controller[Any], changes: Mapping[str, Any]) -> GainVerdict:
     """Check a proposed (partial) change of the active controller's gains.
 
     Parameters
     ----------
     controller : acrov_core.controllers.base.Controller
-        The active controller (``.name``, ``.gains``, ``.proposed_gains``, ``.context``).
+        The active controller (``.name``, ``.gains``, ``.proposed_gains``, ``.context``, and
+        its class' ``linearisation`` and ``depth_authority_terms``).
     changes : mapping of str to value
         Field name to new value; the other gains keep their active values.
 
@@ -649,20 +559,20 @@ def validate_gain_change(controller, changes: Mapping[str, Any]) -> GainVerdict:
     -------
     GainVerdict
         ``ok`` False with ``errors`` if the change must not be applied; see the module
-        docstring for the checks and the severity policy.
+        docstring for the checks and the severity policy. A controller without a
+        linearisation gets :func:`no_check_warning` on every accepted edit.
     """
     report = _Report()
     value_errors, gains = _value_errors(controller, changes)
     if gains is None:
         return GainVerdict(ok=False, errors=value_errors)
-    check = _CHECKS.get(controller.name)
-    if check is None:
-        report.warnings.append(f"no stability check exists for controller {controller.name!r}: "
-                               "only the values were validated")
+    linearisation = type(controller).linearisation(gains)
+    if linearisation is None:
+        report.warnings.append(no_check_warning(controller.name))
     else:
-        check(controller, gains, report)
-        if not report.errors:
-            _check_depth_authority(controller, gains, report)
+        _check(linearisation, controller, report)
+    if not report.errors:
+        _check_depth_authority(controller, gains, report)
     ok = not report.errors
     return GainVerdict(ok=ok, errors=report.errors, warnings=report.warnings,
                        gains=gains.model_dump(mode="json") if ok else None, details=report.details)

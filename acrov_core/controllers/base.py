@@ -9,15 +9,29 @@ saturated), which is what anti-windup and the L1 predictor need.
 Gains are pydantic models (SI units in the field descriptions). :meth:`Controller.set_gains`
 validates a full or partial change first and only then swaps it in, so a rejected edit
 leaves the controller exactly as it was.
+
+A controller class also describes itself to the tools, on the class, so that adding one is
+adding a class to :mod:`~acrov_core.controllers.registry` and nothing else:
+
+``name``, ``description``, ``Gains``
+    How the CLI, the server and the console name it, and its gains model.
+``colour``, ``estimates``
+    Its line colour in ``acrov compare``'s figures and the :class:`Estimate` entries of its
+    :meth:`~Controller.internal_state` worth plotting there.
+:meth:`~Controller.linearisation`
+    What its gains look like to the gain-edit stability check
+    (:mod:`acrov_core.analysis.validation` has one check per :class:`Linearisation` kind).
+:meth:`~Controller.depth_authority_terms`
+    The heave thrust its depth law commands for a sustained depth error, term by term.
 """
 
 from __future__ import annotations
 
 import json
-
 import math
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, Generic, Literal, Mapping, NamedTuple, TypeVar
 
 from pydantic import BaseModel
 
@@ -25,7 +39,24 @@ from ..signals import Reference, SensorSample, Wrench
 from ..thrusters import ThrusterParams
 from ..vehicle import VehicleParams
 
-__all__ = ["Controller", "ControllerContext", "finite_or"]
+__all__ = [
+    "Axis",
+    "AXES",
+    "G",
+    "Controller",
+    "ControllerContext",
+    "Estimate",
+    "Linearisation",
+    "AuthorityTerm",
+    "DepthLaw",
+    "finite_or",
+]
+
+Axis = Literal["depth", "pitch"]
+AXES: tuple[Axis, Axis] = ("depth", "pitch")
+
+G = TypeVar("G", bound=BaseModel)
+"""A controller's gains model."""
 
 
 def _json_number(value: Any) -> Any:
@@ -50,16 +81,79 @@ class ControllerContext(BaseModel):
     period_s: float = 0.1
 
 
-class Controller(ABC):
-    """Base class of every depth-pitch controller.
+@dataclass(frozen=True, slots=True)
+class Estimate:
+    """One :meth:`Controller.internal_state` entry worth plotting (``acrov compare``'s estimates figure).
 
-    Subclasses set ``name`` and ``Gains`` and implement :meth:`reset`, :meth:`engage`,
-    :meth:`step` and :meth:`internal_state`.
+    Parameters
+    ----------
+    key : str
+        The internal-state key.
+    label : str
+        Short label of the panel, e.g. ``"sigma_hat z"``.
+    unit : str
+        Unit of the plotted value, e.g. ``"N"``.
+    scale : float
+        Factor from the internal-state value to the plotted one.
+    """
+
+    key: str
+    label: str
+    unit: str
+    scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """Base of what a controller's gains look like to the gain-edit stability check.
+
+    One frozen dataclass per kind of law: :class:`~acrov_core.controllers.pid.PIDLinearisation`
+    (discrete PID loops, checked by their margins),
+    :class:`~acrov_core.controllers.nasf.NASFLinearisation` (the NASF error dynamics, checked by
+    App. B's conditions) and :class:`~acrov_core.controllers.l1.L1Linearisation` (an L1 design and
+    its fixed-gain loop). :mod:`acrov_core.analysis.validation` checks each kind; a controller
+    whose law reduces to one of them returns it from :meth:`Controller.linearisation`.
+    """
+
+
+class AuthorityTerm(NamedTuple):
+    """One part of a depth law's thrust for a sustained depth error."""
+
+    label: str
+    """How the message names it, e.g. ``"I over 30 s"``."""
+    thrust_n: float
+    """Its steady heave thrust [N]."""
+    raise_gains: tuple[str, ...]
+    """The gain fields that raise it."""
+
+
+@dataclass(frozen=True)
+class DepthLaw:
+    """What a depth law commands for a sustained depth error (:meth:`Controller.depth_authority_terms`)."""
+
+    terms: tuple[AuthorityTerm, ...]
+    note: str = ""
+    """What the figure leaves out, if the pilot should know."""
+
+
+class Controller(ABC, Generic[G]):
+    """Base class of every depth-pitch controller, generic in its gains model ``G``.
+
+    Subclasses set ``name``, ``Gains`` and ``description`` (and ``colour``, ``estimates`` if
+    they have them), implement :meth:`reset`, :meth:`engage`, :meth:`step` and
+    :meth:`internal_state`, and describe their law to the gain check by overriding
+    :meth:`linearisation` and :meth:`depth_authority_terms`.
     """
 
     name: ClassVar[str]
-    Gains: ClassVar[type[BaseModel]]
+    # The gains model, assigned on the class. Not a ClassVar: mypy allows no type variable
+    # there, and this way ``controller.gains`` is typed as the subclass' own model.
+    Gains: type[G]
     description: ClassVar[str] = ""
+    colour: ClassVar[str | None] = None
+    """Line colour in ``acrov compare``'s figures (a matplotlib colour; None: the next default)."""
+    estimates: ClassVar[tuple[Estimate, ...]] = ()
+    """The internal-state entries ``acrov compare`` plots beside the others' (Fig. 8.25)."""
 
     def __init__(self, gains: BaseModel | Mapping[str, Any] | None = None, *,
                  context: ControllerContext | None = None) -> None:
@@ -71,18 +165,18 @@ class Controller(ABC):
 
     # --- gains -----------------------------------------------------------------------
     @property
-    def gains(self) -> BaseModel:
+    def gains(self) -> G:
         """The active gains (a frozen pydantic model)."""
         return self._gains
 
-    def _validated(self, gains: BaseModel | Mapping[str, Any]) -> BaseModel:
+    def _validated(self, gains: BaseModel | Mapping[str, Any]) -> G:
         if isinstance(gains, self.Gains):
             return gains
         if isinstance(gains, BaseModel):
             gains = gains.model_dump()
         return self.Gains.model_validate(dict(gains))
 
-    def proposed_gains(self, changes: Mapping[str, Any]) -> BaseModel:
+    def proposed_gains(self, changes: Mapping[str, Any]) -> G:
         """The gains that a partial change would give, validated; raises ``ValidationError``.
 
         The change is read as strict JSON (what a pilot's edit arrives as): a bool or a
@@ -100,8 +194,50 @@ class Controller(ABC):
         self._on_gains_changed(self._gains, new)
         self._gains = new
 
-    def _on_gains_changed(self, old: BaseModel, new: BaseModel) -> None:
+    def _on_gains_changed(self, old: G, new: G) -> None:
         """Hook for controllers whose state depends on the gains (keep the output continuous)."""
+
+    # --- what the tools read ------------------------------------------------------------
+    @classmethod
+    def linearisation(cls, gains: G) -> Linearisation | None:
+        """What these gains look like to the gain-edit stability check.
+
+        Parameters
+        ----------
+        gains : G
+            Validated gains of this controller.
+
+        Returns
+        -------
+        Linearisation or None
+            None (the default): no stability check exists for this controller. The gain
+            validator then accepts a valid edit with an explicit warning on every edit that
+            its gains are not checked against the margins, never silently.
+        """
+        return None
+
+    @classmethod
+    def depth_authority_terms(cls, gains: G, *, error_m: float, horizon_s: float,
+                              floats_up: bool) -> DepthLaw | None:
+        """The steady heave thrust the depth law commands for a sustained depth error, by term.
+
+        Parameters
+        ----------
+        gains : G
+            Validated gains of this controller.
+        error_m : float
+            The sustained depth error [m] (positive).
+        horizon_s : float
+            What integral and adaptive actions may build within [s].
+        floats_up : bool
+            The vehicle floats up (W - B <= 0): the thrust must push down.
+
+        Returns
+        -------
+        DepthLaw or None
+            None (the default) for a controller without a known depth law: no authority check.
+        """
+        return None
 
     # --- loop ------------------------------------------------------------------------
     @abstractmethod

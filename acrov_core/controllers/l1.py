@@ -33,14 +33,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal, NamedTuple, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.linalg import expm, null_space, solve_continuous_lyapunov
 
 from ..signals import Reference, SensorSample, Wrench
-from .base import Controller
+from .base import Axis, AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
 from .projection import DEFAULT_BOUND, DEFAULT_EPSILON, clip_to_ball, projected_step
 
 __all__ = [
@@ -54,6 +54,11 @@ __all__ = [
     "L1Law",
     "VehicleDesign",
     "L1Gains",
+    "AxisFeedback",
+    "LinearAugmentation",
+    "L1Linearisation",
+    "gradient_depth_fraction",
+    "L1Family",
     "L1Controller",
     "measured_state",
     "sample_is_usable",
@@ -480,16 +485,145 @@ def body_to_earth(tau: Wrench, roll: float, pitch: float) -> np.ndarray:
     return np.array([tau.tau_z_n / cc, tau.tau_theta_nm / cphi])
 
 
-class L1Controller(Controller):
-    """The thesis' L1 adaptive depth-pitch controller (ch. 5.5), zero initial estimates (Table 8.2).
+# --------------------------------------------------------------------------------------
+# What the gain check reads: the L1 design and its fixed-gain loop
+# --------------------------------------------------------------------------------------
+class AxisFeedback(BaseModel):
+    """Linear fixed-gain feedback on one axis: ``u = -(kp e + ki int e) - kd_filtered e_dot - kd_raw e_dot``."""
 
-    Subclasses add an augmentation u_p outside the filter (:mod:`.l1_extended`) by
-    overriding :meth:`augmentation`.
+    model_config = ConfigDict(frozen=True)
+
+    axis: Axis
+    kp: float = Field(description="Position gain, u_m + augmentation [N/m or N m/rad]")
+    ki: float = Field(description="Integral gain of the augmentation [N/(m s) or N m/(rad s)]")
+    kd_filtered: float = Field(description="Augmentation rate gain, through the derivative filter")
+    kd_raw: float = Field(description="u_m rate gain, unfiltered")
+    derivative_filter_s: float = Field(description="Augmentation derivative filter time constant [s]")
+    augmentation: str = Field(description="How the augmentation was linearised")
+
+
+class LinearAugmentation(NamedTuple):
+    """An augmentation u_p linearised on one axis (:meth:`L1Family.augmentation_feedback`)."""
+
+    kp: float
+    """Position gain [N/m or N m/rad]."""
+    ki: float
+    """Integral gain [N/(m s) or N m/(rad s)]."""
+    kd: float
+    """Rate gain through the derivative filter [N s/m or N m s/rad]."""
+    derivative_filter_s: float
+    """Time constant of that filter [s]."""
+    how: str
+    """How it was linearised, for the pilot."""
+
+
+@dataclass(frozen=True)
+class L1Linearisation(Linearisation):
+    """An L1 design (eq. 5.22-5.25) and its fixed-gain loop ``u_m + u_p`` with the adaptation frozen.
+
+    Parameters
+    ----------
+    gains : L1Gains
+        The gains that set the design: ``A_m``, ``B_m``, ``C`` (:meth:`VehicleDesign.from_gains`),
+        ``omega`` and the filter gains ``k`` (any subclass of :class:`L1Gains`).
+    depth, pitch : AxisFeedback
+        The fixed-gain feedback per axis.
+    augmented : bool
+        The controller adds an augmentation u_p outside the filter, so its fixed-gain loops
+        are checked (plain L1's are ``u_m`` alone and are not).
     """
 
-    name = "l1"
-    Gains = L1Gains
-    description = "L1 adaptive (eq. 5.20-5.31): predictor, projection, low-pass D(s) = 1/s"
+    gains: L1Gains
+    depth: AxisFeedback
+    pitch: AxisFeedback
+    augmented: bool
+
+    def feedback(self, axis: Axis) -> AxisFeedback:
+        """The fixed-gain feedback on ``axis``."""
+        return self.depth if axis == "depth" else self.pitch
+
+
+def gradient_depth_fraction(gains: L1Gains, horizon_s: float) -> float:
+    """Share of its bound the gradient law's depth sigma_hat reaches within ``horizon_s`` [s].
+
+    Quasi-static (an adaptation slower than A_m): x_tilde = -A_m^-1 B_m (sigma_hat - sigma), so
+    eq. 5.24 gives sigma_hat_dot = -Gamma_z b (sigma_hat - sigma) with
+    b = -[(A_m^-1 B_m)^T P B_m]_zz = 1 / (2 km_p^2): time constant 2 km_p^2 / Gamma_z. theta_hat
+    (regressor ||X||) is left out.
+    """
+    design = VehicleDesign.from_gains(gains)
+    try:
+        b = -float((np.linalg.solve(design.am, design.bm).T @ lyapunov_p(design.am) @ design.bm)[0, 0])
+    except np.linalg.LinAlgError:
+        return 0.0
+    return -math.expm1(-max(b, 0.0) * float(gains.depth_gamma) * horizon_s)
+
+
+L1G = TypeVar("L1G", bound=L1Gains)
+
+
+class L1Family(Controller[L1G]):
+    """The L1 adaptive depth-pitch loop (ch. 5.5) for any gains model derived from :class:`L1Gains`.
+
+    :class:`L1Controller` runs it with :class:`L1Gains`; the extended variants
+    (:mod:`.l1_extended`) add an augmentation u_p outside the filter by overriding
+    :meth:`augmentation` (and describe it to the gain check through
+    :meth:`augmentation_feedback` and :meth:`augmentation_authority`).
+    """
+
+    estimates: ClassVar[tuple[Estimate, ...]] = (Estimate("l1_sigma_hat_depth_n", "sigma_hat z", "N"),
+                                                 Estimate("l1_sigma_hat_pitch_nm", "sigma_hat theta", "N m"))
+
+    # --- what the tools read -------------------------------------------------------------
+    @classmethod
+    def augmentation_feedback(cls, gains: L1G, axis: Axis) -> LinearAugmentation | None:
+        """The augmentation linearised on one axis for the fixed-gain loop; None (plain L1): no u_p."""
+        return None
+
+    @classmethod
+    def fixed_gain_feedback(cls, gains: L1G, axis: Axis) -> AxisFeedback:
+        """``u_m + u_p`` on one axis with the adaptation frozen (u_m's rate term unfiltered, as in :meth:`step`)."""
+        depth = axis == "depth"
+        km_p = float(gains.depth_km_p if depth else gains.pitch_km_p)
+        km_d = float(gains.depth_km_d if depth else gains.pitch_km_d)
+        aug = cls.augmentation_feedback(gains, axis) or LinearAugmentation(0.0, 0.0, 0.0, 0.0, "none (u_m only)")
+        return AxisFeedback(axis=axis, kp=km_p + aug.kp, ki=aug.ki, kd_filtered=aug.kd, kd_raw=km_d,
+                            derivative_filter_s=aug.derivative_filter_s, augmentation=aug.how)
+
+    @classmethod
+    def linearisation(cls, gains: L1G) -> L1Linearisation:
+        """The design these gains set and its fixed-gain loops (checked when there is an augmentation)."""
+        return L1Linearisation(gains=gains, depth=cls.fixed_gain_feedback(gains, "depth"),
+                               pitch=cls.fixed_gain_feedback(gains, "pitch"),
+                               augmented=cls.augmentation_feedback(gains, "depth") is not None)
+
+    @classmethod
+    def augmentation_authority(cls, gains: L1G, error_m: float, horizon_s: float) -> tuple[AuthorityTerm, ...]:
+        """The augmentation's thrust for a constant depth error ``error_m`` [m]; plain L1: none."""
+        return ()
+
+    @classmethod
+    def depth_authority_terms(cls, gains: L1G, *, error_m: float, horizon_s: float,
+                              floats_up: bool) -> DepthLaw:
+        """``depth_km_p e`` (u_m with k_g r) + u_p + the adaptation at its bound, ``depth_bound_n / omega``.
+
+        ``u = u_m + u_a + u_p`` with ``omega u_a = k_g r - sigma_hat`` at the filter's equilibrium and
+        ``k_g = km_p`` on depth, so a constant error e gets ``km_p e - sigma_hat / omega + u_p``. The
+        adaptation estimates the uncertainty (the floatability first), not the error: what it can
+        supply is its projection bound, which the piecewise law reaches within one period (it
+        explains the last period exactly); the gradient law's share within the horizon is
+        :func:`gradient_depth_fraction`.
+        """
+        terms = [AuthorityTerm("u_m", gains.depth_km_p * error_m, ("depth_km_p",)),
+                 *cls.augmentation_authority(gains, error_m, horizon_s)]
+        reach = gains.depth_bound_n / gains.omega
+        if gains.adaptation == "gradient":
+            fraction = gradient_depth_fraction(gains, horizon_s)
+            terms.append(AuthorityTerm(f"sigma_hat (gradient, {100 * fraction:.3g} % of its bound in {horizon_s:g} s)",
+                                       reach * fraction, ("depth_bound_n", "depth_gamma")))
+        else:
+            terms.append(AuthorityTerm("sigma_hat at its bound", reach, ("depth_bound_n",)))
+        return DepthLaw(tuple(terms))
 
     # --- construction ------------------------------------------------------------------
     def _build(self) -> None:
@@ -633,7 +767,7 @@ class L1Controller(Controller):
             self.law.eta_hat = self.law.gradient.eta(self._phi(x))
         self._pending = None
 
-    def _on_gains_changed(self, old: BaseModel, new: BaseModel) -> None:
+    def _on_gains_changed(self, old: L1G, new: L1G) -> None:
         # The matrices depend on the gains: rebuild, then re-engage on the last state so the
         # output stays continuous.
         if self._x is None:
@@ -669,3 +803,12 @@ class L1Controller(Controller):
         }
         out.update(self.augmentation_state())
         return out
+
+
+class L1Controller(L1Family[L1Gains]):
+    """The thesis' L1 adaptive depth-pitch controller (ch. 5.5), zero initial estimates (Table 8.2)."""
+
+    name = "l1"
+    Gains = L1Gains
+    description = "L1 adaptive (eq. 5.20-5.31): predictor, projection, low-pass D(s) = 1/s"
+    colour = "tab:blue"

@@ -37,14 +37,15 @@ Three variants, selectable by name:
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, ClassVar, TypedDict, TypeVar
 
 import numpy as np
 from pydantic import ConfigDict, Field
 
 from ..signals import Reference, SensorSample
-from .l1 import L1Controller, L1Gains, NonNeg, Positive
-from .pid import PIDAxis
+from .base import Axis, AuthorityTerm, Estimate
+from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
+from .pid import PIDAxis, integral_authority
 
 __all__ = [
     "nonlinear_p",
@@ -53,6 +54,7 @@ __all__ = [
     "L1ExtPIDGains",
     "L1ExtNPGains",
     "L1ExtSatGains",
+    "PIDAugmentedL1",
     "L1ExtPIDController",
     "L1ExtNPController",
     "L1ExtSatController",
@@ -222,23 +224,62 @@ def _errors(sample: SensorSample, ref: Reference) -> tuple[np.ndarray, np.ndarra
     return e, e_dot
 
 
-class L1ExtPIDController(L1Controller):
-    """Extended L1 with the PID augmentation (eq. 6.2): the thesis' experimental controller."""
+#: The extended variants plot the L1 estimates and the depth augmentation.
+_EXTENDED_ESTIMATES = L1Family.estimates + (Estimate("aug_u_p_depth_n", "u_p z", "N"),)
 
-    name = "l1_ext_pid"
-    Gains = L1ExtPIDGains
-    description = "Extended L1 (eq. 6.2): L1 + PID augmentation outside the filter"
 
+class _AxisGains(TypedDict):
+    """One axis' PID augmentation gains, as :meth:`PIDAugmentation.update` takes them."""
+
+    kp: float
+    ki: float
+    kd: float
+    integral_limit: float
+
+
+PG = TypeVar("PG", bound=L1ExtPIDGains)
+
+
+class PIDAugmentedL1(L1Family[PG]):
+    """L1 plus the PID augmentation u_p = -KP e - KI int(e) - KD e_dot (eq. 6.2).
+
+    For any gains derived from :class:`L1ExtPIDGains`: :class:`L1ExtPIDController` runs it as
+    the thesis did, :class:`L1ExtSatController` bounded and saturation-aware.
+    """
+
+    estimates = _EXTENDED_ESTIMATES
+    linear_zone: ClassVar[str] = ""
+    """Where u_p is that linear PID, for the gain check's message (empty: everywhere)."""
+
+    # --- what the tools read -------------------------------------------------------------
+    @classmethod
+    def augmentation_feedback(cls, gains: PG, axis: Axis) -> LinearAugmentation:
+        """The PID of eq. 6.2 on ``axis`` through the augmentation's derivative filter."""
+        if axis == "depth":
+            kp, ki, kd = gains.aug_depth_kp, gains.aug_depth_ki, gains.aug_depth_kd
+        else:
+            kp, ki, kd = gains.aug_pitch_kp, gains.aug_pitch_ki, gains.aug_pitch_kd
+        return LinearAugmentation(float(kp), float(ki), float(kd), float(gains.aug_derivative_filter_s),
+                                  "PID (eq. 6.2)" + cls.linear_zone)
+
+    @classmethod
+    def augmentation_authority(cls, gains: PG, error_m: float, horizon_s: float) -> tuple[AuthorityTerm, ...]:
+        """``KP e + min(KI e T, aug_depth_integral_limit_n)`` for a constant depth error e."""
+        return (AuthorityTerm("u_p P", gains.aug_depth_kp * error_m, ("aug_depth_kp",)),
+                integral_authority("u_p I", gains.aug_depth_ki, error_m, horizon_s, gains.aug_depth_integral_limit_n,
+                                   "aug_depth_ki", "aug_depth_integral_limit_n"))
+
+    # --- the loop ------------------------------------------------------------------------
     def reset_augmentation(self) -> None:
         self.aug = (PIDAugmentation(), PIDAugmentation())
 
-    def _axis_gains(self, i: int) -> dict[str, float]:
+    def _axis_gains(self, i: int) -> _AxisGains:
         g = self.gains
         if i == 0:
-            return dict(kp=g.aug_depth_kp, ki=g.aug_depth_ki, kd=g.aug_depth_kd,
-                        integral_limit=g.aug_depth_integral_limit_n)
-        return dict(kp=g.aug_pitch_kp, ki=g.aug_pitch_ki, kd=g.aug_pitch_kd,
-                    integral_limit=g.aug_pitch_integral_limit_nm)
+            return _AxisGains(kp=g.aug_depth_kp, ki=g.aug_depth_ki, kd=g.aug_depth_kd,
+                              integral_limit=g.aug_depth_integral_limit_n)
+        return _AxisGains(kp=g.aug_pitch_kp, ki=g.aug_pitch_ki, kd=g.aug_pitch_kd,
+                          integral_limit=g.aug_pitch_integral_limit_nm)
 
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
         e, e_dot = _errors(sample, reference)
@@ -263,12 +304,48 @@ class L1ExtPIDController(L1Controller):
         }
 
 
-class L1ExtNPController(L1Controller):
+class L1ExtPIDController(PIDAugmentedL1[L1ExtPIDGains]):
+    """Extended L1 with the PID augmentation (eq. 6.2): the thesis' experimental controller."""
+
+    name = "l1_ext_pid"
+    Gains = L1ExtPIDGains
+    description = "Extended L1 (eq. 6.2): L1 + PID augmentation outside the filter"
+    colour = "black"
+
+
+class L1ExtNPController(L1Family[L1ExtNPGains]):
     """Extended L1 with the nonlinear proportional augmentation (eq. 6.3)."""
 
     name = "l1_ext_np"
     Gains = L1ExtNPGains
     description = "Extended L1 (eq. 6.3): L1 + nonlinear proportional, delta = 0.1 |r| floored"
+    colour = "tab:purple"
+    estimates = _EXTENDED_ESTIMATES
+
+    @classmethod
+    def augmentation_feedback(cls, gains: L1ExtNPGains, axis: Axis) -> LinearAugmentation:
+        """g in sector form: ``g(e)/e <= max(a1, a2) / delta_min^(1 - alpha)`` (eq. 6.3, delta at its floor).
+
+        The fixed-gain loop is evaluated at that largest gain: a worst linear case, not a
+        circle-criterion proof.
+        """
+        if axis == "depth":
+            a1, a2, delta_min = gains.np_depth_a1, gains.np_depth_a2, gains.np_depth_delta_min_m
+        else:
+            a1, a2, delta_min = gains.np_pitch_a1, gains.np_pitch_a2, gains.np_pitch_delta_min_rad
+        kp = max(float(a1), float(a2)) / float(delta_min) ** (1.0 - float(gains.np_alpha))
+        return LinearAugmentation(kp, 0.0, 0.0, 0.0, f"nonlinear P (eq. 6.3) at its sector bound {kp:.4g}")
+
+    @classmethod
+    def augmentation_authority(cls, gains: L1ExtNPGains, error_m: float,
+                               horizon_s: float) -> tuple[AuthorityTerm, ...]:
+        """``g(e)`` at delta's floor (references shallower than ``delta_min / frac``; deeper, the
+        linear zone widens and g shrinks)."""
+        delta = float(gains.np_depth_delta_min_m)
+        outer = error_m > delta
+        return (AuthorityTerm(f"u_p nonlinear P (delta {delta:g} m)",
+                              nonlinear_p(error_m, gains.np_depth_a1, gains.np_depth_a2, gains.np_alpha, delta),
+                              ("np_depth_a1",) if outer else ("np_depth_a2",)),)
 
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
         g = self.gains
@@ -295,12 +372,35 @@ class L1ExtNPController(L1Controller):
         }
 
 
-class L1ExtSatController(L1ExtPIDController):
+class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     """Extended L1 with a bounded, saturation-aware PID augmentation (ours; see module docstring)."""
 
     name = "l1_ext_sat"
     Gains = L1ExtSatGains
     description = "Extended L1, ours: PID augmentation with bounded authority, thrust room and anti-windup"
+    colour = "tab:red"
+    linear_zone = " inside the error band, unsaturated"
+
+    @classmethod
+    def augmentation_authority(cls, gains: L1ExtSatGains, error_m: float,
+                               horizon_s: float) -> tuple[AuthorityTerm, ...]:
+        """l1_ext_pid's PID, with P on the error clipped to its band, I frozen outside it, the sum
+        clipped to its authority."""
+        band = float(gains.depth_error_band_m)
+        p_error = min(error_m, band)
+        clipped = p_error < error_m
+        p = AuthorityTerm(f"u_p P (error clipped to {band:g} m)" if clipped else "u_p P",
+                          gains.aug_depth_kp * p_error,
+                          ("aug_depth_kp", "depth_error_band_m") if clipped else ("aug_depth_kp",))
+        if error_m > band:
+            i = AuthorityTerm("u_p I (frozen outside the band)", 0.0, ("depth_error_band_m",))
+        else:
+            i = integral_authority("u_p I", gains.aug_depth_ki, error_m, horizon_s, gains.aug_depth_integral_limit_n,
+                                   "aug_depth_ki", "aug_depth_integral_limit_n")
+        authority = float(gains.depth_authority_n)
+        if p.thrust_n + i.thrust_n > authority:
+            return (AuthorityTerm(f"u_p at its {authority:g} N authority", authority, ("depth_authority_n",)),)
+        return (p, i)
 
     def reset_augmentation(self) -> None:
         super().reset_augmentation()

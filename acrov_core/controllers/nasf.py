@@ -36,15 +36,16 @@ producing an infinite command), the integrator stops growing while its axis satu
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..signals import Reference, SensorSample, Wrench
-from .base import Controller
+from .base import AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
 
-__all__ = ["NASFGains", "NASFController", "PARAMETER_NAMES", "SAFETY_BOUNDS", "regressor",
+__all__ = ["NASFGains", "NASFController", "NASFLinearisation", "PARAMETER_NAMES", "SAFETY_BOUNDS", "regressor",
            "body_acceleration", "combined_error"]
 
 #: Order of theta_hat (eq. 4.13) and the telemetry names (units in the names).
@@ -143,12 +144,63 @@ def _finite_reference(r: Reference) -> bool:
                                           r.depth_acc_mps2, r.pitch_acc_radps2))
 
 
-class NASFController(Controller):
+@dataclass(frozen=True)
+class NASFLinearisation(Linearisation):
+    """The NASF error dynamics: a_n's PID (eq. 4.15) and the combined error y_A = c0 e + c1 e_dot (eq. 4.11).
+
+    What App. B's gain conditions are about (checked per axis, depth then pitch). Gains per
+    axis as (depth, pitch): ``kp`` [1/s^2], ``ki`` [1/s^3], ``kd`` [1/s]; ``c0`` [1/s], ``c1`` [-].
+    """
+
+    c0: float
+    c1: float
+    kp: tuple[float, float]
+    ki: tuple[float, float]
+    kd: tuple[float, float]
+
+
+class NASFController(Controller[NASFGains]):
     """Fossen's nonlinear adaptive state feedback on depth and pitch (see module docstring)."""
 
     name = "nasf"
     Gains = NASFGains
     description = "NASF (eq. 4.6-4.18): Fossen's adaptive state feedback, Table 8.1 gains"
+    colour = "tab:green"
+    estimates = (Estimate("nasf_wmb_n", "NASF W-B", "N"), Estimate("nasf_zgw_nm", "NASF zG W", "N m"))
+
+    @classmethod
+    def linearisation(cls, gains: NASFGains) -> NASFLinearisation:
+        return NASFLinearisation(c0=gains.c0, c1=gains.c1, kp=(gains.depth_kp, gains.pitch_kp),
+                                 ki=(gains.depth_ki, gains.pitch_ki), kd=(gains.depth_kd, gains.pitch_kd))
+
+    @classmethod
+    def depth_authority_terms(cls, gains: NASFGains, *, error_m: float, horizon_s: float,
+                              floats_up: bool) -> DepthLaw:
+        """Level: ``Mz0 (Kp e + Ki min(e T, limit))`` plus the W - B adaptation ``Gamma c0 e T``.
+
+        ``tau_z = Mz_hat a_bz + Dz_hat w - (W - B)_hat`` with ``a_n = -Kp e - Ki int(e)`` (eq.
+        4.15); at a constant error ``w = 0`` and ``(W - B)_hat`` moves at ``Gamma c0 e`` (eq. 4.17,
+        y_A = c0 e), within its safety range (towards its lower end when the vehicle floats up).
+        ``Mz0`` is a lower bound (an adapting Mz_hat only grows for a constant error). The initial
+        estimate ``wmb0_n`` is a model term, not authority: it is not counted (a wrong estimate, or
+        a change of buoyancy, is what the loop must correct).
+        """
+        mz = gains.mz0_kg
+        built = min(error_m * horizon_s, gains.depth_integral_limit_m_s)
+        capped = error_m * horizon_s > gains.depth_integral_limit_m_s
+        terms = [AuthorityTerm("P", mz * gains.depth_kp * error_m, ("depth_kp",)),
+                 AuthorityTerm(f"I {'at its bound' if capped else f'over {horizon_s:g} s'}",
+                               mz * gains.depth_ki * built,
+                               ("depth_integral_limit_m_s",) if capped else ("depth_ki",))]
+        if gains.adapt[2]:
+            lo, hi = SAFETY_BOUNDS[2]
+            room = gains.wmb0_n - lo if floats_up else hi - gains.wmb0_n
+            terms.append(AuthorityTerm(f"W - B adaptation over {horizon_s:g} s",
+                                       min(gains.gamma * gains.c0 * error_m * horizon_s, room), ("gamma",)))
+        else:
+            terms.append(AuthorityTerm("W - B adaptation (off)", 0.0, ("adapt (W - B)",)))
+        return DepthLaw(tuple(terms),
+                        f"only the model term wmb0_n = {gains.wmb0_n:g} N, not counted as authority, may offset it")
 
     def reset(self) -> None:
         g = self.gains
@@ -241,7 +293,7 @@ class NASFController(Controller):
         self.integral = np.clip(wanted, -limits, limits)
         self.output = current_output
 
-    def _on_gains_changed(self, old: BaseModel, new: BaseModel) -> None:
+    def _on_gains_changed(self, old: NASFGains, new: NASFGains) -> None:
         # Keep the estimates and integrator (a gain edit must not reset what was learnt);
         # restart from the new initial estimates only for the parameters that stop adapting.
         mask = np.asarray(new.adapt)

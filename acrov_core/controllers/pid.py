@@ -15,14 +15,15 @@ additions, in the manner of ArduPilot's AC_PID:
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..signals import Reference, SensorSample, Wrench
-from .base import Controller
+from .base import AuthorityTerm, Axis, Controller, DepthLaw, Linearisation
 
-__all__ = ["PIDGains", "PIDController", "PIDAxis"]
+__all__ = ["PIDGains", "PIDController", "PIDAxis", "PIDLoop", "PIDLinearisation", "integral_authority"]
 
 Gain = Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)]
 
@@ -92,12 +93,75 @@ class PIDAxis:
         self.output = output
 
 
-class PIDController(Controller):
+@dataclass(frozen=True)
+class PIDLoop:
+    """One axis' law as the margin check sees it: u = kp e + ki int(e) + kd e_dot, derivative filtered.
+
+    Parameters
+    ----------
+    kp, ki, kd : float
+        Proportional [N/m or N m/rad], integral [N/(m s) or N m/(rad s)] and derivative
+        [N s/m or N m s/rad] gains.
+    derivative_filter_s : float
+        Time constant of the first-order derivative filter [s] (0: none).
+    names : tuple of str
+        The gain fields behind kp, ki and kd, for the messages.
+    """
+
+    kp: float
+    ki: float
+    kd: float
+    derivative_filter_s: float
+    names: tuple[str, str, str]
+
+
+@dataclass(frozen=True)
+class PIDLinearisation(Linearisation):
+    """A depth and a pitch PID loop at the control period: checked by their discrete margins."""
+
+    depth: PIDLoop
+    pitch: PIDLoop
+
+    def loop(self, axis: Axis) -> PIDLoop:
+        """The loop on ``axis``."""
+        return self.depth if axis == "depth" else self.pitch
+
+
+def integral_authority(label: str, ki: float, error_m: float, horizon_s: float, limit: float, ki_name: str,
+                       limit_name: str) -> AuthorityTerm:
+    """An integrator's build-up ``ki e T`` [N] within the horizon T, capped at its bound ``limit`` [N]."""
+    built = ki * error_m * horizon_s
+    if built >= limit:
+        return AuthorityTerm(f"{label} at its {limit:g} N bound", limit, (limit_name,))
+    return AuthorityTerm(f"{label} over {horizon_s:g} s", built, (ki_name,))
+
+
+class PIDController(Controller[PIDGains]):
     """The thesis' PID on depth and pitch, with AC_PID-style guards (see module docstring)."""
 
     name = "pid"
     Gains = PIDGains
     description = "PID (eq. 4.1-4.5): ISTSE-tuned depth, Ziegler-Nichols pitch"
+    colour = "tab:orange"
+
+    @classmethod
+    def linearisation(cls, gains: PIDGains) -> PIDLinearisation:
+        """Both axes' PID with the shared derivative filter (the integral bounds and anti-windup are
+        inactive in the small-signal loop)."""
+        def loop(kp: float, ki: float, kd: float, axis: str) -> PIDLoop:
+            return PIDLoop(float(kp), float(ki), float(kd), float(gains.derivative_filter_s),
+                           (f"{axis}_kp", f"{axis}_ki", f"{axis}_kd"))
+
+        return PIDLinearisation(depth=loop(gains.depth_kp, gains.depth_ki, gains.depth_kd, "depth"),
+                                pitch=loop(gains.pitch_kp, gains.pitch_ki, gains.pitch_kd, "pitch"))
+
+    @classmethod
+    def depth_authority_terms(cls, gains: PIDGains, *, error_m: float, horizon_s: float,
+                              floats_up: bool) -> DepthLaw:
+        """``Kp e + min(Ki e T, depth_integral_limit_n)``; the derivative of a constant error is 0."""
+        return DepthLaw((AuthorityTerm("P", gains.depth_kp * error_m, ("depth_kp",)),
+                         integral_authority("I", gains.depth_ki, error_m, horizon_s, gains.depth_integral_limit_n,
+                                            "depth_ki", "depth_integral_limit_n")))
 
     def reset(self) -> None:
         self.depth = PIDAxis()

@@ -33,7 +33,7 @@ from acrov_core.analysis.validation import (
     validate_gain_change,
 )
 from acrov_core.controllers.base import Controller, ControllerContext
-from acrov_core.controllers.registry import make_controller
+from acrov_core.controllers.registry import controller_class, make_controller
 from acrov_core.signals import Wrench
 from acrov_core.vehicle import VehicleParams
 
@@ -155,7 +155,7 @@ class _ToyGains(BaseModel):
     gain: float = Field(1.0, gt=0, allow_inf_nan=False)
 
 
-class _Toy(Controller):
+class _Toy(Controller[_ToyGains]):
     name: ClassVar[str] = "toy"
     Gains = _ToyGains
 
@@ -172,7 +172,8 @@ class _Toy(Controller):
 def test_unknown_controller_values_only_with_a_warning():
     ok = validate_gain_change(_Toy(), {"gain": 2.0})
     assert ok.ok and ok.gains == {"gain": 2.0}
-    assert ok.warnings == ["no stability check exists for controller 'toy': only the values were validated"]
+    assert ok.warnings == ["no stability check exists for controller 'toy': its gains are not checked against "
+                           "the margins"]
     bad = validate_gain_change(_Toy(), {"gain": -2.0})
     assert not bad.ok and bad.errors[0].startswith("gain: input should be greater than 0")
 
@@ -316,7 +317,7 @@ def test_authority_names_a_binding_bound_and_skips_refused_changes():
     assert "I at its 0.1 N bound 0.1 N" in warning and warning.endswith("raise depth_kp or depth_integral_limit_n")
     refused = validate_gain_change(make_controller("pid"), {"depth_kp": 0.0, "depth_ki": 0.0})
     assert not refused.ok and refused.warnings == [] and "depth_authority" not in refused.details
-    assert depth_authority("toy", _ToyGains(), VehicleParams()) is None
+    assert depth_authority(_Toy, _ToyGains(), VehicleParams()) is None
 
 
 # --------------------------------------------------------------------------------------
@@ -353,12 +354,14 @@ def test_fixed_gain_loop_reduces_to_the_pid_loop():
 
 
 def test_fixed_gain_feedback_per_variant():
-    pid = fixed_gain_feedback("l1_ext_pid", make_controller("l1_ext_pid").gains, "depth")
+    pid = fixed_gain_feedback(controller_class("l1_ext_pid"), make_controller("l1_ext_pid").gains, "depth")
     assert (pid.kp, pid.ki, pid.kd_filtered) == (4.5 + 15.0, 1.0, 5.0)
     g = make_controller("l1_ext_np").gains
-    npl = fixed_gain_feedback("l1_ext_np", g, "pitch")
+    npl = fixed_gain_feedback(controller_class("l1_ext_np"), g, "pitch")
     assert_allclose(npl.kp, g.pitch_km_p + 0.08 / 0.0175 ** 0.5)  # sector bound a / delta_min^(1 - alpha)
-    assert fixed_gain_feedback("pid", g, "depth") is None
+    plain = fixed_gain_feedback(controller_class("l1"), make_controller("l1").gains, "depth")
+    assert (plain.kp, plain.ki, plain.kd_filtered, plain.augmentation) == (4.5, 0.0, 0.0, "none (u_m only)")
+    assert fixed_gain_feedback(controller_class("pid"), make_controller("pid").gains, "depth") is None
 
 
 # --------------------------------------------------------------------------------------

@@ -112,3 +112,44 @@ def test_predictor_sees_the_applied_input():
     ctrl.step(s, Reference.hold(0.4, 0.0))
     ctrl.feedback(Wrench(0.5, 0.0), (True, False))
     assert ctrl._pending[0] == pytest.approx(0.5 - ctrl.u_m[0])
+
+
+# --------------------------------------------------------------------------------------
+# Saturation and NaN rules: no integrator to wind up, estimates within their projection bound
+# --------------------------------------------------------------------------------------
+def _sample(depth, valid=True):
+    return SensorSample(t_s=0.0, depth_m=depth, roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0, depth_rate_mps=0.0,
+                        roll_rate_radps=0.0, pitch_rate_radps=0.0, yaw_rate_radps=0.0, valid=valid)
+
+
+def _saturated_run(ctrl, steps, depth, ref, limit=2.2):
+    """Held at ``depth`` while the heave command is clipped at ``limit`` [N], and reported so."""
+    for _ in range(steps):
+        w = ctrl.step(_sample(depth), ref)
+        applied = Wrench(max(-limit, min(limit, w.tau_z_n)), w.tau_theta_nm)
+        ctrl.feedback(applied, (applied != w, False))
+
+
+def test_saturation_does_not_wind_up_the_l1_command():
+    """u_a is a low-pass filter of bounded estimates, not an integrator: under a lasting
+    saturation it settles, and sigma_hat stays inside its projection bound."""
+    ctrl = L1Controller()
+    ref = Reference.hold(0.4, 0.0)
+    _saturated_run(ctrl, 300, 1.5, ref)                       # 1.1 m too deep, thrust clipped
+    settled = ctrl.u_a.copy()
+    _saturated_run(ctrl, 300, 1.5, ref)
+    assert abs(ctrl.internal_state()["l1_sigma_hat_depth_n"]) <= ctrl.gains.depth_bound_n
+    assert ctrl.u_a == pytest.approx(settled, abs=1e-9)
+
+
+@pytest.mark.parametrize("depth", [float("nan"), math.inf])
+def test_non_finite_sample_holds_the_output_and_the_estimates(depth):
+    ctrl = L1Controller()
+    ref = Reference.hold(0.4, 0.0)
+    for _ in range(5):
+        out = ctrl.step(_sample(0.3), ref)
+        ctrl.feedback(out, (False, False))
+    sigma = ctrl.internal_state()["l1_sigma_hat_depth_n"]
+    assert ctrl.step(_sample(depth), ref) == out
+    assert ctrl.internal_state()["l1_sigma_hat_depth_n"] == sigma
+    assert np.isfinite(ctrl.law.predictor.x_hat).all()      # open loop on the held input

@@ -110,3 +110,36 @@ def test_sat_integral_does_not_wind_against_a_saturated_push():
         w = ctrl.step(sample(0.8), ref)
         ctrl.feedback(w, (True, False))
     assert abs(ctrl.internal_state()["aug_depth_integral_n"]) < 0.05
+
+
+# --------------------------------------------------------------------------------------
+# Saturation rules of the augmentations' integrators
+# --------------------------------------------------------------------------------------
+def _run(ctrl, steps, s, ref, saturated):
+    for _ in range(steps):
+        ctrl.feedback(ctrl.output, saturated)
+        ctrl.step(s, ref)
+
+
+def test_ext_pid_integrator_has_no_anti_windup_only_its_bound():
+    """The thesis' plain PID (eq. 6.2): it integrates through a saturation, up to its bound."""
+    ctrl = L1ExtPIDController()
+    _run(ctrl, 600, sample(0.3), Reference.hold(0.4, 0.0), (True, False))
+    assert ctrl.internal_state()["aug_depth_integral_n"] == pytest.approx(ctrl.gains.aug_depth_integral_limit_n)
+
+
+def test_sat_integrator_is_frozen_while_the_axis_saturates_inside_the_band():
+    ref = Reference.hold(0.4, 0.0)
+    free = L1ExtSatController()
+    _run(free, 20, sample(0.39), ref, (False, False))         # 1 cm: inside the 3 cm band
+    assert free.internal_state()["aug_depth_integral_n"] > 0.0
+    held = L1ExtSatController()
+    _run(held, 20, sample(0.39), ref, (True, False))
+    assert held.internal_state()["aug_depth_integral_n"] == 0.0
+
+
+def test_augmentations_hold_on_a_non_finite_error():
+    a = PIDAugmentation()
+    kw = dict(kp=15.0, ki=1.0, kd=5.0, dt=0.1, filter_s=0.1, integral_limit=5.0)
+    first = a.update(0.1, 0.0, **kw)
+    assert a.update(float("nan"), 0.0, **kw) == first and a.integral == pytest.approx(-0.01)

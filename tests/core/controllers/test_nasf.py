@@ -71,3 +71,64 @@ def test_estimates_stay_in_their_safety_ranges():
         ctrl.step(sample(depth=2.0, zdot=1.0), Reference(0.0, 0.0, 0.0, 0.0, 5.0, 0.0))
     s = ctrl.internal_state()
     assert 0.3 <= s["nasf_mz_kg"] <= 30 and -10 <= s["nasf_wmb_n"] <= 10
+
+
+# --------------------------------------------------------------------------------------
+# Saturation and NaN rules (conditional integration; an unusable sample holds everything)
+# --------------------------------------------------------------------------------------
+def run(ctrl, steps, s, ref, saturated=(False, False)):
+    """``steps`` periods on a constant sample; each step sees ``saturated`` as the last period's report."""
+    for _ in range(steps):
+        ctrl.feedback(ctrl.output, saturated)
+        ctrl.step(s, ref)
+
+
+def test_integrator_does_not_grow_while_the_axis_saturates():
+    ctrl = NASFController()
+    ref = Reference.hold(0.4, 0.0)
+    run(ctrl, 10, sample(depth=0.3), ref)                    # e = y - r = -0.1 m
+    assert ctrl.integral[0] == pytest.approx(-0.1 * 0.1 * 10)
+    built = ctrl.integral.copy()
+    run(ctrl, 30, sample(depth=0.3), ref, saturated=(True, False))
+    assert ctrl.integral[0] == built[0]
+
+
+def test_integrator_does_not_start_while_saturated():
+    ctrl = NASFController()
+    run(ctrl, 20, sample(depth=0.3, pitch=0.1), Reference.hold(0.4, 0.0), saturated=(True, True))
+    assert list(ctrl.integral) == [0.0, 0.0]
+
+
+def test_integrator_unwinds_while_saturated():
+    ctrl = NASFController()
+    run(ctrl, 10, sample(depth=0.3), Reference.hold(0.4, 0.0))
+    built = float(ctrl.integral[0])
+    run(ctrl, 3, sample(depth=0.5), Reference.hold(0.4, 0.0), saturated=(True, False))
+    assert ctrl.integral[0] == pytest.approx(built + 3 * 0.1 * 0.1)
+
+
+def test_adaptation_goes_on_while_saturated_within_its_safety_ranges():
+    """Only int(e) is conditional: the estimates keep adapting (bounded by SAFETY_BOUNDS)."""
+    ctrl = NASFController({"gamma": 1e3})
+    run(ctrl, 200, sample(depth=0.3), Reference.hold(0.4, 0.0), saturated=(True, False))
+    assert ctrl.internal_state()["nasf_wmb_n"] == -10.0       # the lower end of W - B's range
+
+
+@pytest.mark.parametrize("bad", [
+    sample(depth=float("nan")), sample(zdot=math.inf), sample(pitch=float("nan")), sample(roll=float("nan")),
+    sample(qdot=-math.inf), SensorSample(0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, valid=False),
+])
+def test_unusable_sample_holds_the_output_and_freezes_the_state(bad):
+    ctrl = NASFController()
+    ref = Reference.hold(0.4, 0.0)
+    run(ctrl, 5, sample(depth=0.3), ref)
+    held, theta, integral = ctrl.output, ctrl.theta_hat.copy(), ctrl.integral.copy()
+    assert ctrl.step(bad, ref) == held
+    assert np.array_equal(ctrl.theta_hat, theta) and np.array_equal(ctrl.integral, integral)
+
+
+def test_nan_reference_holds_the_output():
+    ctrl = NASFController()
+    run(ctrl, 3, sample(depth=0.3), Reference.hold(0.4, 0.0))
+    held = ctrl.output
+    assert ctrl.step(sample(depth=0.3), Reference(float("nan"), 0.0, 0.0, 0.0, 0.0, 0.0)) == held
