@@ -27,6 +27,7 @@ from typing import Any, Callable, cast
 from ..analysis.l1_condition import L1Design, Quadrature, appendix_c_design, l1_condition
 from ..analysis.margins import extended_l1_margins, extended_l1_nyquist
 from ..analysis.nasf_conditions import DEFAULT_BETA, nasf_conditions
+from ..controllers.registry import controller_names
 from ..errors import UserError
 
 __all__ = [
@@ -104,7 +105,7 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.set_defaults(func=nasf_conditions_command)
 
     p = commands.add_parser("gains", help="dry run of the server's gain-edit check (validate_gain_change)")
-    p.add_argument("--controller", default="pid", help="controller name (default pid)")
+    p.add_argument("--controller", default="pid", help=f"one of {', '.join(controller_names())} (default pid)")
     p.add_argument("--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[],
                    help="proposed gain, repeatable (values: numbers, nan, inf, true/false, JSON)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
