@@ -16,7 +16,7 @@ from typing import ClassVar, Iterator
 import pytest
 from pydantic import BaseModel, ConfigDict, Field
 
-from acrov_core.analysis import cli
+from acrov_core.cli import analyze as cli
 from acrov_core.analysis.validation import no_check_warning, validate_gain_change
 from acrov_core.compare import DEFAULT_CONTROLLERS, estimate_panels, plot_comparison, run_grid
 from acrov_core.controllers.base import Controller, Estimate
