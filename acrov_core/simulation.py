@@ -23,6 +23,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from . import hydrostatics
 from .controllers.base import Controller, ControllerContext
 from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
+from .kinematics import J_entries, euler_rates
+from .recorded_row import COLUMNS, row_from
 from .sensors import SensorParams, SensorSuite
 from .signals import Reference, SensorSample, Wrench
 from .thrusters import Allocation, ThrusterBank, ThrusterParams, allocate
@@ -77,6 +79,16 @@ class TrueState:
     def yaw_rad(self) -> float:
         return self.eta[5]
 
+    @property
+    def x_m(self) -> float:
+        """North position [m]."""
+        return self.eta[0]
+
+    @property
+    def y_m(self) -> float:
+        """East position [m]."""
+        return self.eta[1]
+
 
 def _rk4(state: list[float], tau: list[float], force: tuple[float, float, float], c: DynamicsConstants,
          dt: float) -> list[float]:
@@ -126,23 +138,17 @@ class Plant:
     # --- state views -----------------------------------------------------------------
     def _measurable(self) -> tuple[float, ...]:
         x, y, z, phi, theta, psi, u, v, w, p, q, r = self.state
-        cphi, sphi = math.cos(phi), math.sin(phi)
-        cth = math.cos(theta)
-        tth = math.tan(theta)
-        depth = hydrostatics.top_depth(z, self.config.vehicle.hull_height_m)
-        return (depth, phi, theta, psi, p + sphi * tth * q + cphi * tth * r, cphi * q - sphi * r,
-                (sphi * q + cphi * r) / cth, x, y)
+        dphi, dtheta, dpsi = euler_rates(phi, theta, p, q, r)
+        return (hydrostatics.top_depth(z, self.config.vehicle.hull_height_m), phi, theta, psi, dphi, dtheta, dpsi, x, y)
 
     def truth(self) -> TrueState:
         """The true state now."""
         s = self.state
-        phi, theta = s[3], s[4]
-        cphi, sphi, cth, sth = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-        zdot = -sth * s[6] + cth * sphi * s[7] + cth * cphi * s[8]
+        r31, r32, r33, _, _, t22, t23 = J_entries(s[3], s[4], s[5])[6:13]  # R's third row, T_Theta's second
         return TrueState(
             t_s=self.t_s, eta=tuple(s[:6]), nu=tuple(s[6:]),
             depth_m=hydrostatics.top_depth(s[2], self.config.vehicle.hull_height_m),
-            depth_rate_mps=zdot, pitch_rate_radps=cphi * s[10] - sphi * s[11],
+            depth_rate_mps=r31 * s[6] + r32 * s[7] + r33 * s[8], pitch_rate_radps=t22 * s[10] + t23 * s[11],
         )
 
     def sample(self) -> SensorSample:
@@ -217,7 +223,10 @@ class Frame:
 
 
 class _Recorder:
-    """Collects frames into a :class:`TimeSeries` (rows of plain floats, arrays at the end)."""
+    """Collects frames into a :class:`TimeSeries` (rows of plain floats, arrays at the end).
+
+    The scalar row is :func:`~acrov_core.recorded_row.row_from`'s, the one the server records too.
+    """
 
     def __init__(self) -> None:
         self.rows: list[tuple[float, ...]] = []
@@ -227,10 +236,7 @@ class _Recorder:
         self.internals: dict[str, list[float]] = {}
 
     def add(self, f: Frame) -> None:
-        t = f.truth
-        self.rows.append((f.t_s, t.depth_m, t.eta[4], t.eta[3], t.eta[5], t.eta[0], t.eta[1], f.sample.depth_m,
-                          f.sample.pitch_rad, f.sample.depth_rate_mps, f.reference.depth_m, f.reference.pitch_rad,
-                          f.wrench.tau_z_n, f.wrench.tau_theta_nm))
+        self.rows.append(row_from(f.t_s, truth=f.truth, measured=f.sample, reference=f.reference, commanded=f.wrench))
         self.thrust.append(f.thrust_n)
         self.cmd.append(f.allocation.thrust_n)
         self.sat.append(f.allocation.saturated)
@@ -243,9 +249,9 @@ class _Recorder:
                 column.append(math.nan)
 
     def timeseries(self, impacts: list[ImpactRecord], limit_n: float) -> TimeSeries:
-        cols = np.array(self.rows, dtype=float).reshape(-1, 14).T
-        return TimeSeries(
-            *cols,
+        cols = np.array(self.rows, dtype=float).reshape(-1, len(COLUMNS)).T
+        return TimeSeries.from_scalars(
+            list(cols),
             thrust_n=np.array(self.thrust, dtype=float).reshape(-1, 6),
             thrust_cmd_n=np.array(self.cmd, dtype=float).reshape(-1, 6),
             saturated=np.array(self.sat, dtype=bool).reshape(-1, 6),

@@ -1,4 +1,7 @@
-"""The time series of a run: one row per control period, as recorded by the simulation."""
+"""The time series of a run: one row per control period, as recorded by the simulation.
+
+Its scalar columns and their CSV names are :mod:`acrov_core.recorded_row`'s.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +9,11 @@ import csv
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
+
+from .recorded_row import COLUMNS, THRUSTER_COLUMNS, RecordedRow
 
 __all__ = ["TimeSeries", "ImpactRecord"]
 
@@ -27,29 +33,16 @@ class ImpactRecord:
 
 
 @dataclass
-class TimeSeries:
+class TimeSeries(RecordedRow[np.ndarray]):
     """Samples at each control period (the controller's rate).
 
-    ``depth_m`` etc. are the simulator's true values (depth = top of the hull); the
-    ``*_meas`` columns are what the controller saw. ``thrust_n`` is the actual force of
+    The scalar columns (``t_s``, ``depth_m``, ...) are those of :class:`RecordedRow`, one
+    array each: ``depth_m`` etc. are the simulator's true values (depth = top of the hull),
+    the ``*_meas`` columns what the controller saw. ``thrust_n`` is the actual force of
     each thruster [N] (vertical ones positive down), ``thrust_cmd_n`` the saturated
     command, ``saturated`` whether each command hit its limit.
     """
 
-    t_s: np.ndarray
-    depth_m: np.ndarray
-    pitch_rad: np.ndarray
-    roll_rad: np.ndarray
-    yaw_rad: np.ndarray
-    x_m: np.ndarray
-    y_m: np.ndarray
-    depth_meas_m: np.ndarray
-    pitch_meas_rad: np.ndarray
-    depth_rate_est_mps: np.ndarray
-    ref_depth_m: np.ndarray
-    ref_pitch_rad: np.ndarray
-    tau_z_n: np.ndarray
-    tau_theta_nm: np.ndarray
     thrust_n: np.ndarray
     thrust_cmd_n: np.ndarray
     saturated: np.ndarray
@@ -57,10 +50,24 @@ class TimeSeries:
     impacts: list[ImpactRecord] = field(default_factory=list)
     thrust_limit_n: float = 1.1
 
-    _SCALARS = (
-        "t_s", "depth_m", "pitch_rad", "roll_rad", "yaw_rad", "x_m", "y_m", "depth_meas_m",
-        "pitch_meas_rad", "depth_rate_est_mps", "ref_depth_m", "ref_pitch_rad", "tau_z_n", "tau_theta_nm",
-    )
+    @classmethod
+    def from_scalars(cls, scalars: Sequence[np.ndarray], *, thrust_n: np.ndarray, thrust_cmd_n: np.ndarray,
+                     saturated: np.ndarray, internals: dict[str, np.ndarray] | None = None,
+                     impacts: list[ImpactRecord] | None = None, thrust_limit_n: float = 1.1) -> "TimeSeries":
+        """A series from its scalar columns in :data:`~acrov_core.recorded_row.COLUMNS` order, then the rest.
+
+        Raises
+        ------
+        ValueError
+            If ``scalars`` does not hold one array per column.
+        """
+        if len(scalars) != len(COLUMNS):
+            raise ValueError(f"{len(scalars)} scalar columns, expected {len(COLUMNS)} ({', '.join(COLUMNS)})")
+        # Any: typed as arrays, mypy would hold them against every keyword (impacts, thrust_limit_n, ...).
+        named: dict[str, Any] = dict(zip(COLUMNS, scalars))
+        return cls(**named, thrust_n=thrust_n, thrust_cmd_n=thrust_cmd_n, saturated=saturated,
+                   internals={} if internals is None else internals, impacts=[] if impacts is None else impacts,
+                   thrust_limit_n=thrust_limit_n)
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
@@ -77,13 +84,11 @@ class TimeSeries:
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every column by its CSV name (units in the names)."""
-        cols: dict[str, np.ndarray] = {name: getattr(self, name) for name in self._SCALARS}
-        for i in range(6):
-            cols[f"thrust{i + 1}_n"] = self.thrust_n[:, i]
-        for i in range(6):
-            cols[f"thrust{i + 1}_cmd_n"] = self.thrust_cmd_n[:, i]
-        for i in range(6):
-            cols[f"saturated{i + 1}"] = self.saturated[:, i].astype(int)
+        cols: dict[str, np.ndarray] = {name: getattr(self, name) for name in COLUMNS}
+        for attribute, names in THRUSTER_COLUMNS.items():
+            block = getattr(self, attribute)
+            for i, name in enumerate(names):
+                cols[name] = block[:, i].astype(int) if attribute == "saturated" else block[:, i]  # 0/1 in CSV
         for key, values in self.internals.items():
             cols[key] = values
         return cols

@@ -12,13 +12,13 @@ restoring forces of :mod:`acrov_core.hydrostatics` with the free surface.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, computed_field
 
 from . import hydrostatics
+from .kinematics import J_entries
 
 __all__ = ["VehicleParams", "DynamicsConstants", "STATE_SIZE", "state_derivative"]
 
@@ -130,6 +130,7 @@ class DynamicsConstants:
         bottom_damping_nspm: float,
         current_earth_mps: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> "DynamicsConstants":
+        cx, cy, cz = current_earth_mps  # a fresh tuple of three, whatever sequence the caller gave
         return cls(
             mass=vehicle.mass_diag,
             damping=vehicle.damping_diag,
@@ -141,7 +142,7 @@ class DynamicsConstants:
             pool_depth=pool_depth_m,
             bottom_stiffness=bottom_stiffness_npm,
             bottom_damping=bottom_damping_nspm,
-            current_earth=tuple(current_earth_mps),
+            current_earth=(cx, cy, cz),
         )
 
 
@@ -166,14 +167,8 @@ def state_derivative(
         Plain-float constants of the vehicle and its environment.
     """
     _, _, z, phi, theta, psi, u, v, w, p, q, r = state
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    theta = max(-1.5533430342749532, min(1.5533430342749532, theta))  # 89 deg guard
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
-    # Rotation body -> earth (eq. 3.3)
-    r11, r12, r13 = cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth
-    r21, r22, r23 = spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi
-    r31, r32, r33 = -sth, cth * sphi, cth * cphi
+    # J(Theta) as plain floats (eq. 3.2-3.5), pitch guarded: R body -> earth, T_Theta for the Euler rates.
+    r11, r12, r13, r21, r22, r23, r31, r32, r33, th12, th13, th22, th23, th32, th33 = J_entries(phi, theta, psi)
     fx, fy, fz = force_earth
     fz += hydrostatics.bottom_contact_force(
         z + 0.5 * params.hull_height, r31 * u + r32 * v + r33 * w, params.pool_depth, params.bottom_stiffness, params.bottom_damping
@@ -186,14 +181,15 @@ def state_derivative(
     ur = u - (r11 * cx + r21 * cy + r31 * cz)
     vr = v - (r12 * cx + r22 * cy + r32 * cz)
     wr = w - (r13 * cx + r23 * cy + r33 * cz)
-    # Restoring forces with the free surface (hydrostatics.restoring).
+    # Restoring forces with the free surface (hydrostatics.restoring): the net weight acts along
+    # the earth's z, so its body components are R's third row (sin(theta) = -r31, cos(theta) sin(phi) = r32, ...).
     wmb = params.weight - params.buoyancy * hydrostatics.hull_immersion(z, params.hull_height)
     wzg = params.righting_moment
-    g1 = wmb * sth
-    g2 = -wmb * cth * sphi
-    g3 = -wmb * cth * cphi
-    g4 = wzg * cth * sphi
-    g5 = wzg * sth
+    g1 = -wmb * r31
+    g2 = -wmb * r32
+    g3 = -wmb * r33
+    g4 = wzg * r32
+    g5 = -wzg * r31
     m1, m2, m3, m4, m5, m6 = params.mass
     d1, d2, d3, d4, d5, d6 = params.damping
     t1, t2, t3, t4, t5, t6 = tau_body
@@ -204,14 +200,13 @@ def state_derivative(
         c4, c5, c6 = (iz - iy) * q * r, (ix - iz) * r * p, (iy - ix) * p * q
     else:
         c1 = c2 = c3 = c4 = c5 = c6 = 0.0
-    tth = sth / cth
     return [
         r11 * u + r12 * v + r13 * w,
         r21 * u + r22 * v + r23 * w,
         r31 * u + r32 * v + r33 * w,
-        p + sphi * tth * q + cphi * tth * r,
-        cphi * q - sphi * r,
-        (sphi * q + cphi * r) / cth,
+        p + th12 * q + th13 * r,
+        th22 * q + th23 * r,
+        th32 * q + th33 * r,
         (t1 + fbx - c1 - d1 * ur - g1) / m1,
         (t2 + fby - c2 - d2 * vr - g2) / m2,
         (t3 + fbz - c3 - d3 * wr - g3) / m3,

@@ -46,6 +46,8 @@ import numpy as np
 
 from acrov_core.compare import finite_json
 from acrov_core.errors import UserError
+from acrov_core.recorded_row import COLUMNS as SCALAR_COLUMNS
+from acrov_core.recorded_row import THRUSTER_COLUMNS, row_from
 from acrov_core.timeseries import ImpactRecord, TimeSeries
 
 if TYPE_CHECKING:
@@ -56,9 +58,9 @@ __all__ = ["Recorder", "COLUMNS", "load_timeseries", "recording_metrics", "list_
 
 log = logging.getLogger("acrov.server")
 
-_SCALARS = TimeSeries._SCALARS
-COLUMNS = (*_SCALARS, *(f"thrust{i}_n" for i in range(1, 7)), *(f"thrust{i}_cmd_n" for i in range(1, 7)),
-           *(f"saturated{i}" for i in range(1, 7)), "mode", "controller", "internals")
+#: telemetry.csv's header: the core's recorded row, the thrusters' columns, then the server's own.
+COLUMNS = (*SCALAR_COLUMNS, *(name for names in THRUSTER_COLUMNS.values() for name in names), "mode", "controller",
+           "internals")
 RUN_ID = re.compile(r"^[A-Za-z0-9_.-]{1,100}$")
 
 
@@ -117,15 +119,13 @@ class Recorder:
 
     def row(self, frame: "TelemetryFrame") -> None:
         """One period's row, from the telemetry frame (the truth columns are the sensors' on real hardware)."""
-        s, r = frame.state, frame.reference
-        truth = frame.truth or s
+        s = frame.state
+        scalars = row_from(frame.t, truth=frame.truth or s, measured=s, reference=frame.reference,
+                           commanded=frame.commanded)
         actual = frame.truth.thrust_n if frame.truth is not None else frame.thrust_n
         internals = json.dumps(finite_json(frame.estimates), allow_nan=False) if frame.estimates else ""
-        self._writer.writerow((
-            frame.t, truth.depth_m, truth.pitch_rad, truth.roll_rad, truth.yaw_rad, truth.x_m, truth.y_m, s.depth_m,
-            s.pitch_rad, s.depth_rate_mps, r.depth_m, r.pitch_rad, frame.commanded.tau_z_n,
-            frame.commanded.tau_theta_nm, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated),
-            frame.mode.active.value, frame.controller, internals))
+        self._writer.writerow((*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated),
+                               frame.mode.active.value, frame.controller, internals))
         self.meta["rows"] += 1
         self.meta["last_t_s"] = frame.t
 
@@ -374,7 +374,7 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
         header = next(reader)
     except StopIteration:
         raise UserError(f"{csv_path}: empty file") from None
-    missing = [c for c in (*_SCALARS, "thrust1_n") if c not in header]
+    missing = [c for c in (*SCALAR_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]) if c not in header]
     if missing:
         raise UserError(f"{csv_path}: not a recording (missing columns {', '.join(missing)})")
     index = {name: i for i, name in enumerate(header)}
@@ -396,22 +396,23 @@ def _to_timeseries(rows: list[list[str]], index: dict[str, int], meta: dict[str,
         i = index[name]
         return np.array([float(r[i]) for r in rows], dtype=float)
 
-    def block(fmt: str, kind: type = float) -> np.ndarray:
-        cols = [index.get(fmt.format(k)) for k in range(1, 7)]
+    def block(attribute: str, kind: type = float) -> np.ndarray:
+        cols = [index.get(name) for name in THRUSTER_COLUMNS[attribute]]
         if any(c is None for c in cols):
             return np.zeros((len(rows), 6), dtype=kind)
         return np.array([[kind(float(r[c])) for c in cols] for r in rows], dtype=kind)  # type: ignore[index]
 
-    scalars = [column(name) for name in _SCALARS]
+    scalars = {name: column(name) for name in SCALAR_COLUMNS}
     if t0:
-        scalars[0] = scalars[0] - t0
+        scalars["t_s"] = scalars["t_s"] - t0
     internals = _internals(rows, index)
     impacts = [ImpactRecord(float(i["t_s"]) - t0, float(i["force_n"]), float(i["duration_s"]),
                             tuple(i.get("direction", (0.0, 0.0, 1.0))))  # type: ignore[arg-type]
-               for i in meta.get("impacts", []) if t0 <= float(i["t_s"]) <= t0 + scalars[0][-1] + 1e-9]
-    return TimeSeries(*scalars, thrust_n=block("thrust{}_n"), thrust_cmd_n=block("thrust{}_cmd_n"),
-                      saturated=block("saturated{}", bool), internals=internals, impacts=impacts,
-                      thrust_limit_n=float(meta.get("thrust_limit_n", 1.1)))
+               for i in meta.get("impacts", []) if t0 <= float(i["t_s"]) <= t0 + scalars["t_s"][-1] + 1e-9]
+    return TimeSeries.from_scalars(list(scalars.values()), thrust_n=block("thrust_n"),
+                                   thrust_cmd_n=block("thrust_cmd_n"), saturated=block("saturated", bool),
+                                   internals=internals, impacts=impacts,
+                                   thrust_limit_n=float(meta.get("thrust_limit_n", 1.1)))
 
 
 def _internals(rows: list[list[str]], index: dict[str, int]) -> dict[str, np.ndarray]:

@@ -6,7 +6,8 @@ set to -z, so nothing is converted (a z-up remap is where sign errors hide). The
 node sits at the centre of the hull (the model's centre of buoyancy) at
 ``z = depth_m + h / 2`` (telemetry depth is the top of the hull, 0 at the surface) and
 carries the body frame (x forward, y starboard, z down) rotated by Fossen's zyx Euler
-angles, R = Rz(yaw) Ry(pitch) Rx(roll). viser takes quaternions scalar-first (``wxyz``).
+angles, R = Rz(yaw) Ry(pitch) Rx(roll). viser takes quaternions scalar-first (``wxyz``):
+:func:`acrov_core.kinematics.quaternion_wxyz` (re-exported here).
 
 Content: the hull as a box of the AC-ROV's size with its body axes, a translucent ghost at
 the reference depth and pitch, one arrow per thruster (length proportional to its force,
@@ -31,6 +32,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import viser
 
+from acrov_core.kinematics import quaternion_wxyz
 from acrov_core.simulation import SimConfig
 
 __all__ = ["SceneHandle", "start_scene", "quaternion_wxyz", "thruster_layout", "ThrusterGeometry"]
@@ -57,19 +59,6 @@ _SATURATED_COLOR = (255, 40, 40)
 _LIMIT_COLOR = (95, 105, 120)
 _TRAIL_COLOR = (255, 140, 40)
 _PLAN_COLOR = (60, 220, 255)
-
-
-def quaternion_wxyz(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """Scalar-first unit quaternion of R = Rz(yaw) Ry(pitch) Rx(roll) (Fossen's zyx, body -> earth)."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
 
 
 @dataclass(frozen=True, slots=True)

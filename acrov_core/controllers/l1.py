@@ -39,6 +39,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.linalg import expm, null_space, solve_continuous_lyapunov
 
+from ..kinematics import reduced_J_inv
 from ..signals import Reference, SensorSample, Wrench
 from .base import Controller
 from .projection import DEFAULT_BOUND, DEFAULT_EPSILON, clip_to_ball, projected_step
@@ -469,15 +470,14 @@ class VehicleDesign:
 
 def earth_to_body(u_earth: np.ndarray, roll: float, pitch: float) -> tuple[float, float]:
     """tau = J^T u for the reduced depth-pitch rows: (cos(phi)cos(theta) u_z, cos(phi) u_theta)."""
-    cphi = math.cos(roll)
-    return cphi * math.cos(pitch) * float(u_earth[0]), cphi * float(u_earth[1])
+    j_z, j_theta = reduced_J_inv(roll, pitch)
+    return j_z * float(u_earth[0]), j_theta * float(u_earth[1])
 
 
 def body_to_earth(tau: Wrench, roll: float, pitch: float) -> np.ndarray:
     """Inverse of :func:`earth_to_body` (the applied wrench back in the earth frame)."""
-    cphi = max(math.cos(roll), 1e-3)
-    cc = max(cphi * math.cos(pitch), 1e-3)
-    return np.array([tau.tau_z_n / cc, tau.tau_theta_nm / cphi])
+    j_z, j_theta = reduced_J_inv(roll, pitch)
+    return np.array([tau.tau_z_n / max(j_z, 1e-3), tau.tau_theta_nm / max(j_theta, 1e-3)])
 
 
 class L1Controller(Controller):

@@ -2,9 +2,16 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from acrov_core.kinematics import PITCH_GUARD_RAD, J, J_inv, R, T_Theta
+from acrov_core.kinematics import (PITCH_GUARD_RAD, J, J_entries, J_inv, R, T_Theta, euler_rates, quaternion_wxyz,
+                                   reduced_J_inv)
+
+ANGLE = st.floats(-math.pi, math.pi)
+#: Pitch within the guard, where J is exact.
+PITCH = st.floats(-PITCH_GUARD_RAD, PITCH_GUARD_RAD)
 
 
 @pytest.mark.parametrize("angles", [(0.0, 0.0, 0.0), (0.1, -0.2, 0.3), (1.0, 0.5, -2.0), (-0.4, 1.2, 3.0)])
@@ -55,3 +62,46 @@ def test_singularity_guard_keeps_J_finite(theta):
     assert np.all(np.isfinite(j))
     # The guard clamps to 89 deg: same as asking for it directly.
     assert_allclose(T_Theta(0.1, theta), T_Theta(0.1, math.copysign(PITCH_GUARD_RAD, theta)))
+
+
+def _J_from_entries(entries: tuple[float, ...]) -> np.ndarray:
+    r11, r12, r13, r21, r22, r23, r31, r32, r33, t12, t13, t22, t23, t32, t33 = entries
+    out = np.zeros((6, 6))
+    out[:3, :3] = [[r11, r12, r13], [r21, r22, r23], [r31, r32, r33]]
+    out[3:, 3:] = [[1.0, t12, t13], [0.0, t22, t23], [0.0, t32, t33]]
+    return out
+
+
+@given(ANGLE, PITCH, ANGLE)
+def test_J_entries_are_J(phi, theta, psi):
+    assert_allclose(_J_from_entries(J_entries(phi, theta, psi)), J(phi, theta, psi), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("theta", [math.pi / 2, -math.pi / 2, 10.0])
+def test_J_entries_guard_pitch_in_both_blocks(theta):
+    assert J_entries(0.1, theta, 0.2) == J_entries(0.1, math.copysign(PITCH_GUARD_RAD, theta), 0.2)
+
+
+@given(ANGLE, st.floats(-2.0, 2.0), st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3))
+def test_euler_rates_are_T_Theta_omega(phi, theta, omega):
+    """Whatever the pitch: beyond the guard both use the guarded one."""
+    assert_allclose(euler_rates(phi, theta, *omega), T_Theta(phi, theta) @ np.array(omega), rtol=1e-9, atol=1e-12)
+
+
+@given(ANGLE, PITCH)
+def test_reduced_J_inv_is_the_depth_and_pitch_diagonal_of_J_inv(phi, theta):
+    j_inv = J_inv(phi, theta, 0.0)
+    assert_allclose(reduced_J_inv(phi, theta), (j_inv[2, 2], j_inv[4, 4]), rtol=1e-12, atol=1e-12)
+
+
+@given(ANGLE, ANGLE, ANGLE)
+def test_quaternion_wxyz_is_R(phi, theta, psi):
+    w, x, y, z = quaternion_wxyz(phi, theta, psi)
+    assert_allclose(w * w + x * x + y * y + z * z, 1.0, rtol=1e-12)
+    # The rotation matrix of a unit quaternion (scalar first).
+    rot = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+    assert_allclose(rot, R(phi, theta, psi), atol=1e-12)

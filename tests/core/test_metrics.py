@@ -19,6 +19,7 @@ from acrov_core.metrics import (
     moving_average,
     recovery_index,
 )
+from acrov_core.recorded_row import COLUMNS
 from acrov_core.timeseries import ImpactRecord, TimeSeries
 from acrov_core.trajectories import thesis_profile
 
@@ -43,12 +44,11 @@ def make_ts(t, depth, ref_depth, pitch=None, ref_pitch=None, f5=None, f6=None, s
         sat[:, 4] = sat5
     if sat6 is not None:
         sat[:, 5] = sat6
-    return TimeSeries(
-        t_s=t, depth_m=col(depth), pitch_rad=col(pitch), roll_rad=z, yaw_rad=z, x_m=z, y_m=z,
-        depth_meas_m=col(depth), pitch_meas_rad=col(pitch), depth_rate_est_mps=z, ref_depth_m=col(ref_depth),
-        ref_pitch_rad=col(ref_pitch), tau_z_n=z, tau_theta_nm=z, thrust_n=thrust, thrust_cmd_n=thrust.copy(),
-        saturated=sat, impacts=list(impacts),
-    )
+    scalars = dict.fromkeys(COLUMNS, z)  # zero unless given: a new recorded column needs nothing here
+    scalars.update(t_s=t, depth_m=col(depth), pitch_rad=col(pitch), depth_meas_m=col(depth),
+                   pitch_meas_rad=col(pitch), ref_depth_m=col(ref_depth), ref_pitch_rad=col(ref_pitch))
+    return TimeSeries.from_scalars(list(scalars.values()), thrust_n=thrust, thrust_cmd_n=thrust.copy(), saturated=sat,
+                                   impacts=list(impacts))
 
 
 def thesis_run(duration_s=180.0, depth_error=None, pitch_error=None, **kw) -> TimeSeries:

@@ -3,12 +3,15 @@
 import math
 
 import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from acrov_core import hydrostatics
+from acrov_core.kinematics import PITCH_GUARD_RAD, J
 from acrov_core.simulation import Plant, SimConfig
 from acrov_core.thrusters import ThrusterParams
-from acrov_core.vehicle import VehicleParams
+from acrov_core.vehicle import VehicleParams, state_derivative
 
 # No thruster characteristic: the statics are about the hull, not the motors.
 IDEAL = ThrusterParams(dead_zone_n=0.0, hysteresis_n=0.0, time_constant_s=0.0)
@@ -17,6 +20,31 @@ IDEAL = ThrusterParams(dead_zone_n=0.0, hysteresis_n=0.0, time_constant_s=0.0)
 def settle(plant: Plant, thrust, seconds: float) -> None:
     for _ in range(int(seconds * 10)):
         plant.advance(0.1, thrust)
+
+
+ANGLE = st.floats(-math.pi, math.pi)
+PITCH = st.floats(-PITCH_GUARD_RAD, PITCH_GUARD_RAD)  # within the guard, where J is exact
+RATE = st.floats(-2.0, 2.0)
+#: The default vehicle's plain-float constants (the plant's derivative reads them).
+CONSTANTS = Plant(SimConfig()).constants
+
+
+@given(ANGLE, PITCH, ANGLE, st.lists(RATE, min_size=6, max_size=6))
+def test_plant_eta_dot_is_J_nu(phi, theta, psi, nu):
+    """The plant's kinematics are Fossen's eta_dot = J(Theta) nu (eq. 3.2-3.5)."""
+    state = [0.3, -0.2, 0.5, phi, theta, psi, *nu]
+    eta_dot = state_derivative(state, [0.0] * 6, (0.0, 0.0, 0.0), CONSTANTS)[:6]
+    assert_allclose(eta_dot, J(phi, theta, psi) @ np.array(nu), rtol=1e-9, atol=1e-12)
+
+
+@given(ANGLE, PITCH, st.floats(-0.2, 1.0))
+def test_plant_restoring_is_hydrostatics_restoring(phi, theta, z):
+    """At rest with no thrust, M nu_dot = -g(eta) (eq. 3.6), the free surface included."""
+    c = CONSTANTS
+    nu_dot = state_derivative([0.0, 0.0, z, phi, theta, 0.4] + [0.0] * 6, [0.0] * 6, (0.0, 0.0, 0.0), c)[6:]
+    g = hydrostatics.restoring(np.array([0.0, 0.0, z, phi, theta, 0.4]), weight_n=c.weight, buoyancy_n=c.buoyancy,
+                               righting_moment_nm=c.righting_moment, hull_height_m=c.hull_height)
+    assert_allclose(np.array(c.mass) * nu_dot, -g, rtol=1e-9, atol=1e-12)
 
 
 def test_app_e_inertia():

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from acrov_core.metrics import compute_metrics
+from acrov_core.recorded_row import COLUMNS
 from acrov_core.runner import build_simulation
 from acrov_server import recording
 from acrov_server.modes import Active, Mode
@@ -72,8 +73,8 @@ def test_round_trip_is_exact(tmp_path):
     rec.close()
     expected = sim.timeseries()
     got = load_timeseries(rec.path)
-    for name in ("t_s", "depth_m", "pitch_rad", "ref_depth_m", "tau_z_n"):
-        np.testing.assert_array_equal(getattr(got, name), getattr(expected, name))
+    for name in COLUMNS:  # every scalar column of the core's schema, as the server wrote it
+        np.testing.assert_array_equal(getattr(got, name), getattr(expected, name), err_msg=name)
     np.testing.assert_array_equal(got.thrust_n, expected.thrust_n)
     np.testing.assert_array_equal(got.saturated, expected.saturated)
     assert set(got.internals) == set(expected.internals)
