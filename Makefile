@@ -3,7 +3,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test bench install install-test browser clean
+.PHONY: run test typecheck bench install install-test browser clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,11 +27,15 @@ run: install
 browser:
 	@bash scripts/ensure-chromium.sh
 
-test: install-test browser
+# Types first (mypy, configured in pyproject.toml: the three packages), then every test.
+typecheck: install-test
+	$(BIN)/mypy
+
+test: typecheck browser
 	$(BIN)/python -m pytest
 
 bench: install
 	$(BIN)/acrov bench
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache

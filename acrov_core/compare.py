@@ -38,7 +38,6 @@ __all__ = [
     "estimate_panels",
     "ProgressBar",
     "summaries",
-    "finite_json",
 ]
 
 DEFAULT_SCENARIOS = ("nominal", "buoyancy", "impacts")
@@ -262,8 +261,3 @@ def plot_comparison(runs: Sequence[GridRun], out_dir: str | Path) -> list[Path]:
 def summaries(runs: Sequence[GridRun]) -> list[dict[str, Any]]:
     """The per-run objects of ``acrov run --json``, in grid order."""
     return [r.summary for r in runs]
-
-
-#: :func:`acrov_core.jsonable.jsonable` under its former name, which the server's recorder imports.
-finite_json = jsonable
-

@@ -44,7 +44,7 @@ except ImportError:  # pragma: no cover (not POSIX: runs being written are told 
 
 import numpy as np
 
-from acrov_core.compare import finite_json
+from acrov_core.jsonable import jsonable
 from acrov_core.errors import UserError
 from acrov_core.recorded_row import COLUMNS as SCALAR_COLUMNS
 from acrov_core.recorded_row import THRUSTER_COLUMNS, row_from
@@ -123,7 +123,7 @@ class Recorder:
         scalars = row_from(frame.t, truth=frame.truth or s, measured=s, reference=frame.reference,
                            commanded=frame.commanded)
         actual = frame.truth.thrust_n if frame.truth is not None else frame.thrust_n
-        internals = json.dumps(finite_json(frame.estimates), allow_nan=False) if frame.estimates else ""
+        internals = json.dumps(jsonable(frame.estimates), allow_nan=False) if frame.estimates else ""
         self._writer.writerow((*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated),
                                frame.mode.active.value, frame.controller, internals))
         self.meta["rows"] += 1
@@ -131,7 +131,7 @@ class Recorder:
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
         record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
-        self._events.write(json.dumps(finite_json(record), allow_nan=False, default=str) + "\n")
+        self._events.write(json.dumps(jsonable(record), allow_nan=False, default=str) + "\n")
 
     def update_meta(self, **changes: Any) -> None:
         """Change ``meta.json`` now (its rows are flushed first, so they are in the CSV)."""
@@ -212,7 +212,7 @@ class Recorder:
 
 def _write_json_atomically(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(finite_json(data), indent=2, allow_nan=False, default=str) + "\n")
+    tmp.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False, default=str) + "\n")
     tmp.replace(path)
 
 
@@ -407,7 +407,7 @@ def _to_timeseries(rows: list[list[str]], index: dict[str, int], meta: dict[str,
         scalars["t_s"] = scalars["t_s"] - t0
     internals = _internals(rows, index)
     impacts = [ImpactRecord(float(i["t_s"]) - t0, float(i["force_n"]), float(i["duration_s"]),
-                            tuple(i.get("direction", (0.0, 0.0, 1.0))))  # type: ignore[arg-type]
+                            tuple(i.get("direction", (0.0, 0.0, 1.0))))
                for i in meta.get("impacts", []) if t0 <= float(i["t_s"]) <= t0 + scalars["t_s"][-1] + 1e-9]
     return TimeSeries.from_scalars(list(scalars.values()), thrust_n=block("thrust_n"),
                                    thrust_cmd_n=block("thrust_cmd_n"), saturated=block("saturated", bool),

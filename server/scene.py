@@ -49,7 +49,7 @@ TRAIL_STEP_S = 0.2
 #: initial camera, which looks east at the vehicle's side (pitch seen in profile).
 BOARD_WIDTH_M = 2.0
 BOARD_Y_M = 0.7
-#: Pool: a hexagon 4 m wide across its corners (reference section 2).
+#: Pool: a hexagon 4 m wide across its corners.
 POOL_RADIUS_M = 2.0
 
 _HULL_COLOR = (250, 200, 40)

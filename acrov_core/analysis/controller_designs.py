@@ -102,7 +102,7 @@ def l1_design_from_gains(gains: L1Gains, *, bounds: L1Bounds | None = None, name
     bounds = bounds or L1Bounds()
     am, bm, c = reference_model(gains)
     return L1Design(
-        name=name, a_m=am, b_m=bm, c_out=c, omega=float(gains.omega),
+        name=name, a_m=am.tolist(), b_m=bm.tolist(), c_out=c.tolist(), omega=float(gains.omega),
         k=[[float(gains.depth_k), 0.0], [0.0, float(gains.pitch_k)]],
         **bounds.model_dump(),
     )

@@ -83,8 +83,8 @@ def format_tuning(result: TuningResult) -> str:
                      f"settling {_fmt(settle, 's')}, ss depth RMSE {100 * n['depth']['ss_rmse_m']:.2f} cm, "
                      f"pitch RMSE {math.degrees(n['pitch']['ss_rmse_rad']):.2f} deg, RMS force "
                      f"{n['rms_force_n']:.2f} N, surfaced {'yes' if n['surfaced'] else 'no'}")
-        failed = [k for k, ok in result.nominal_checks.items() if not ok]
-        lines.append("PID bounds of the core issue: " + ("all met" if not failed else "NOT met: " + ", ".join(failed)))
+        failed = [k for k, ok in (result.nominal_checks or {}).items() if not ok]
+        lines.append("PID bounds of a nominal run: " + ("all met" if not failed else "NOT met: " + ", ".join(failed)))
     if result.figure_png:
         lines.append(f"Figure: {result.figure_png}")
     return "\n".join(lines)

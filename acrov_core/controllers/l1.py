@@ -310,6 +310,8 @@ class L1Law:
         self.p = lyapunov_p(self.am, self.q)
         self.kg = feedforward_gain(self.am, self.bm, self.c)
         self.filter = FilteredControlLaw(self.k, self.omega, self.dt_s, m)
+        self.piecewise: PiecewiseConstantAdaptation | None
+        self.gradient: GradientAdaptation | None
         if self.law == "piecewise":
             self.piecewise = PiecewiseConstantAdaptation(self.am, self.bm, self.dt_s,
                                                          np.max(np.broadcast_to(self.bound, (self.n_regressors, m)),
@@ -346,9 +348,15 @@ class L1Law:
     @property
     def sigma_hat(self) -> np.ndarray:
         """sigma_hat (m,): the gradient law's last row, or the piecewise law's lumped estimate."""
-        if self.gradient is None:
+        if self.piecewise is not None:
             return self.piecewise.sigma
-        return self.gradient.w[-1]
+        return self.gradient_law().w[-1]
+
+    def gradient_law(self) -> GradientAdaptation:
+        """The gradient law; only with ``law="gradient"`` (exactly one of the two laws is built)."""
+        if self.gradient is None:
+            raise RuntimeError("this L1 law adapts piecewise-constantly: it has no gradient law")
+        return self.gradient
 
     # --- one sample ----------------------------------------------------------------------
     def observe(self, x: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -358,8 +366,9 @@ class L1Law:
         else:
             # Gradient: the sub-steps of the last period ran in propagate(); one more
             # semi-implicit step at the sample itself (estimate first, then predictor).
-            self.gradient.step(self.predictor.x_hat - x, phi, self.dt_s / self.substeps)
-            self.eta_hat = self.gradient.eta(phi)
+            gradient = self.gradient_law()
+            gradient.step(self.predictor.x_hat - x, phi, self.dt_s / self.substeps)
+            self.eta_hat = gradient.eta(phi)
         self._phi = phi
         self._x_prev = np.array(x, dtype=float)
         return self.eta_hat
@@ -388,13 +397,14 @@ class L1Law:
             return
         phi_next = self._phi if phi_next is None else phi_next
         x0 = self._x_prev
+        gradient = self.gradient_law()
         for i in range(n):
             if i > 0:
                 a = i / n
                 x_i = (1.0 - a) * x0 + a * x_next
                 phi_i = (1.0 - a) * self._phi + a * phi_next
-                self.gradient.step(self.predictor.x_hat - x_i, phi_i, self.dt_s / n)
-                self.eta_hat = self.gradient.eta(phi_i)
+                gradient.step(self.predictor.x_hat - x_i, phi_i, self.dt_s / n)
+                self.eta_hat = gradient.eta(phi_i)
             self.predictor.propagate(u_known + self.eta_hat)
 
 
@@ -757,10 +767,11 @@ class L1Family(Controller[L1G]):
             self.law.piecewise.reset(sigma)
             self.law.predictor.reset(x + self.law.piecewise.error_for(self.law.piecewise.uncertainty))
         else:
-            w0 = np.zeros_like(self.law.gradient.w)
+            gradient = self.law.gradient_law()
+            w0 = np.zeros_like(gradient.w)
             w0[-1] = sigma
-            self.law.gradient.reset(w0)
-            self.law.eta_hat = self.law.gradient.eta(self._phi(x))
+            gradient.reset(w0)
+            self.law.eta_hat = gradient.eta(self._phi(x))
         self._pending = None
 
     def _on_gains_changed(self, old: L1G, new: L1G) -> None:

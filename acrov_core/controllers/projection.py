@@ -119,8 +119,8 @@ def clip_to_ball(theta: np.ndarray, bound: float | np.ndarray, *, elementwise: b
         b = np.broadcast_to(np.asarray(bound, dtype=float), t.shape)
         return np.clip(t, -b, b)
     norm = math.sqrt(float(t @ t))
-    b = float(bound)
-    return t * (b / norm) if norm > b else t.copy()
+    radius = float(bound)
+    return t * (radius / norm) if norm > radius else t.copy()
 
 
 def projected_step(theta: np.ndarray, y: np.ndarray, gain: float | np.ndarray, dt_s: float,

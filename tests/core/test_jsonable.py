@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from acrov_core.compare import finite_json
 from acrov_core.jsonable import finite_or_none, jsonable
 
 NAN, INF = float("nan"), float("inf")
@@ -48,10 +47,6 @@ def test_numpy_scalars_and_arrays_become_python_values():
 ])
 def test_output_is_byte_identical_to_the_former_cleaner(data):
     assert json.dumps(jsonable(data), allow_nan=False) == json.dumps(_former_finite_json(data), allow_nan=False)
-
-
-def test_compare_keeps_its_former_name():
-    assert finite_json is jsonable
 
 
 @pytest.mark.parametrize(("value", "expected"), [

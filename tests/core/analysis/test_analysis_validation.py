@@ -191,26 +191,35 @@ def test_margin_messages_and_floors():
     assert margin_findings("depth", unstable)[0] == ["depth loop is unstable (closed-loop pole outside the unit circle)"]
 
 
-def test_fast_enough_for_every_edit():
+def test_each_analysis_runs_once_per_set_of_numbers(monkeypatch):
+    """The cache: an edit with new numbers analyses them, the same edit again analyses nothing.
+
+    (Its speed is a benchmark's business: ``benchmarks/gain_check_bench.py``.)
+    """
+    import acrov_core.analysis.validation as validation
+
+    calls = {"margins": 0, "l1": 0}
+
+    def counting(name, fn):
+        def wrapped(*args, **kwargs):
+            calls[name] += 1
+            return fn(*args, **kwargs)
+        return wrapped
+
+    monkeypatch.setattr(validation, "pid_loop_margins", counting("margins", validation.pid_loop_margins))
+    monkeypatch.setattr(validation, "l1_condition", counting("l1", validation.l1_condition))
     pid, l1 = make_controller("pid"), make_controller("l1_ext_pid")
-    validate_gain_change(pid, {})
-    validate_gain_change(l1, {})  # baselines of the defaults: once per process
-    walls = []
-    for k in range(5):  # new numbers each time: nothing cached
-        start = time.perf_counter()
-        validate_gain_change(pid, {"depth_kp": 4.0 + 0.1 * k, "pitch_kd": 0.05 + 0.001 * k})
-        walls.append(time.perf_counter() - start)
-    assert min(walls) < 0.2
-    walls = []
-    for k in range(3):  # a new L1 design each time: the norms at rtol 1e-3
-        start = time.perf_counter()
-        validate_gain_change(l1, {"depth_k": 2.5 + 0.1 * k, "aug_depth_kp": 12.0})
-        walls.append(time.perf_counter() - start)
-    assert min(walls) < 0.3  # (about 0.1 s on an idle machine; other jobs share the 2 cores)
-    start = time.perf_counter()
-    for _ in range(20):
-        validate_gain_change(l1, {"depth_k": 2.5, "aug_depth_kp": 12.0})
-    assert (time.perf_counter() - start) / 20 < 0.01  # cached
+    validate_gain_change(pid, {"depth_kp": 4.321, "pitch_kd": 0.0567})
+    first = calls["margins"]
+    assert first >= 1
+    validate_gain_change(pid, {"depth_kp": 4.321, "pitch_kd": 0.0567})
+    assert calls["margins"] == first  # the same numbers: from the cache
+    validate_gain_change(l1, {"depth_k": 2.567, "aug_depth_kp": 12.0})
+    norms = calls["l1"]
+    assert norms >= 1
+    for _ in range(5):
+        validate_gain_change(l1, {"depth_k": 2.567, "aug_depth_kp": 12.0})
+    assert calls["l1"] == norms
 
 
 def test_verdict_is_json_serialisable():
