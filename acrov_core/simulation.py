@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from . import hydrostatics
-from .controllers.base import Controller, ControllerContext
+from .controllers.base import ControlLaw, ControllerContext
 from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
 from .kinematics import J_entries, euler_rates
 from .recorded_row import COLUMNS, row_from
@@ -274,7 +274,7 @@ class Simulation:
     ----------
     config : SimConfig
         The physics.
-    controller : Controller or None
+    controller : ControlLaw or None
         The depth-pitch controller; None flies on ``manual`` wrenches only.
     reference : callable or None
         ``t_s -> Reference`` (e.g. ``Trajectory.reference``); None holds the start.
@@ -286,7 +286,7 @@ class Simulation:
         Keep every frame for :meth:`timeseries`.
     """
 
-    def __init__(self, config: SimConfig | None = None, controller: Controller | None = None, *,
+    def __init__(self, config: SimConfig | None = None, controller: ControlLaw | None = None, *,
                  reference: ReferenceSource | None = None, seed: int = 0, events: EventSchedule | None = None,
                  record: bool = True) -> None:
         self.config = config or SimConfig()
@@ -312,7 +312,7 @@ class Simulation:
         """The wrench the thrusters were last commanded (after saturation)."""
         return self._applied
 
-    def set_controller(self, controller: Controller | None, *, reference: Reference | None = None) -> None:
+    def set_controller(self, controller: ControlLaw | None, *, reference: Reference | None = None) -> None:
         """Switch controllers bumplessly: the new one starts from the thrust now applied."""
         if controller is not None and self._last_sample is not None:
             controller.engage(self._last_sample, self._applied, reference)

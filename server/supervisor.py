@@ -97,7 +97,7 @@ class Supervisor:
         self.clock = clock
         self.wall = wall
         self.mixer = AxisMixer(controller)
-        backend.set_controller(self.mixer, reference=None)  # type: ignore[arg-type]
+        backend.set_controller(self.mixer, reference=None)
         self.machine = ModeMachine()
         self.armed = backend.simulated and not settings.start_disarmed
         self.alerts = AlertBoard(on_change=self._alert_changed)
@@ -204,7 +204,7 @@ class Supervisor:
             self.refs.pitch.reset(measured[1])
         ref = Reference.hold(self.refs.depth.pos if driven[0] else measured[0],
                              self.refs.pitch.pos if driven[1] else measured[1])
-        self.backend.set_controller(self.mixer, reference=ref)  # type: ignore[arg-type]
+        self.backend.set_controller(self.mixer, reference=ref)
 
     def set_mode(self, *, active: Active | None, auto_depth: bool | None, auto_pitch: bool | None) -> ModeOut:
         prev = self.mode
@@ -334,7 +334,7 @@ class Supervisor:
         """Fly ``new`` from the next period, bumplessly (it starts from the thrust applied now)."""
         self.mixer.inner = new
         if any(axes_driven(self.mode)):
-            self.backend.set_controller(self.mixer, reference=Reference.hold(*self._reference_now()))  # type: ignore[arg-type]
+            self.backend.set_controller(self.mixer, reference=Reference.hold(*self._reference_now()))
         self.bank.adopt(new, self.t_s)
         self.monitor.forget_oscillation()
         self.record("controller", name=new.name, gains=new.gains.model_dump(mode="json"))
@@ -389,7 +389,7 @@ class Supervisor:
             raise Conflict("flying a trajectory needs thrust: arm first (POST /api/arm)", code="not_armed")
         self.mixer = AxisMixer(controller)
         seed = getattr(self.backend, "seed", 0) if seed is None else seed
-        self.backend.reset(seed=seed, controller=self.mixer)  # type: ignore[arg-type]
+        self.backend.reset(seed=seed, controller=self.mixer)
         self.bank.adopt(controller, 0.0)
         self.machine.mode = Mode(Active.trajectory, True, True) if plan else Mode()
         self.monitor.reset()

@@ -31,7 +31,7 @@ import json
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, ClassVar, Generic, Literal, Mapping, NamedTuple, TypeVar
+from typing import Any, ClassVar, Generic, Literal, Mapping, NamedTuple, Protocol, TypeVar
 
 from pydantic import BaseModel
 
@@ -44,6 +44,7 @@ __all__ = [
     "AXES",
     "G",
     "Controller",
+    "ControlLaw",
     "ControllerContext",
     "Estimate",
     "Linearisation",
@@ -134,6 +135,23 @@ class DepthLaw:
     terms: tuple[AuthorityTerm, ...]
     note: str = ""
     """What the figure leaves out, if the pilot should know."""
+
+
+class ControlLaw(Protocol):
+    """What the simulation steps: a :class:`Controller`, or a wrapper of one (the server's axis mixer)."""
+
+    @property
+    def name(self) -> str: ...
+
+    def reset(self) -> None: ...
+
+    def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None: ...
+
+    def step(self, sample: SensorSample, reference: Reference) -> Wrench: ...
+
+    def feedback(self, applied: Wrench, saturated: tuple[bool, bool]) -> None: ...
+
+    def internal_state(self) -> dict[str, float]: ...
 
 
 class Controller(ABC, Generic[G]):

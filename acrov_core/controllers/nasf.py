@@ -42,6 +42,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..kinematics import reduced_J_inv
 from ..signals import Reference, SensorSample, Wrench
 from .base import AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
 
@@ -225,14 +226,14 @@ class NASFController(Controller[NASFGains]):
         a_n = np.array([r.depth_acc_mps2, r.pitch_acc_radps2]) - kp * e - ki * self.integral - kd * e_dot
         a_b = body_acceleration(a_n, s.roll_rad, s.pitch_rad, s.roll_rate_radps, s.pitch_rate_radps,
                                 s.depth_rate_mps)
-        cphi, cth = math.cos(s.roll_rad), math.cos(s.pitch_rad)
-        w = cphi * cth * s.depth_rate_mps
-        q = cphi * s.pitch_rate_radps
+        to_w, to_q = reduced_J_inv(s.roll_rad, s.pitch_rad)
+        w = to_w * s.depth_rate_mps
+        q = to_q * s.pitch_rate_radps
         return regressor(a_b, w, q, s.roll_rad, s.pitch_rad)
 
     def _adapt(self, phi: np.ndarray, s: SensorSample, y_a: np.ndarray) -> None:
         g = self.gains
-        j_inv = np.array([math.cos(s.roll_rad) * math.cos(s.pitch_rad), math.cos(s.roll_rad)])
+        j_inv = np.array(reduced_J_inv(s.roll_rad, s.pitch_rad))
         rate = -g.gamma * (phi.T @ (j_inv * y_a))        # eq. 4.17
         rate = np.where(np.asarray(g.adapt), rate, 0.0)
         new = self.theta_hat + self.context.period_s * rate
@@ -282,8 +283,8 @@ class NASFController(Controller[NASFGains]):
         self.integral = np.zeros(2)
         tau0 = self._regressor(sample, ref, e, e_dot) @ self.theta_hat
         # d tau / d int(e): a_b depends on int(e) through -Ki cos(.) and tau through M_hat.
-        cphi, cth = math.cos(sample.roll_rad), math.cos(sample.pitch_rad)
-        slope = np.array([-g.depth_ki * cphi * cth * self.theta_hat[0], -g.pitch_ki * cphi * self.theta_hat[3]])
+        to_w, to_q = reduced_J_inv(sample.roll_rad, sample.pitch_rad)
+        slope = np.array([-g.depth_ki * to_w * self.theta_hat[0], -g.pitch_ki * to_q * self.theta_hat[3]])
         target = np.array([current_output.tau_z_n, current_output.tau_theta_nm])
         limits = np.array([g.depth_integral_limit_m_s, g.pitch_integral_limit_rad_s])
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
-from acrov_core.controllers.base import Controller
+from acrov_core.controllers.base import ControlLaw
 from acrov_core.environment import BuoyancyChange, Impact
 from acrov_core.signals import Reference, Wrench
 from acrov_core.simulation import Frame, SimConfig
@@ -57,7 +57,7 @@ class Backend(ABC):
         """One control period."""
 
     @abstractmethod
-    def set_controller(self, controller: Controller, *, reference: Reference | None) -> None:
+    def set_controller(self, controller: ControlLaw, *, reference: Reference | None) -> None:
         """Switch controllers bumplessly (``engage`` with the applied wrench)."""
 
     def add_impact(self, impact: Impact) -> None:
@@ -66,5 +66,5 @@ class Backend(ABC):
     def add_buoyancy_change(self, change: BuoyancyChange) -> None:
         raise NotSupported(f"the {self.name} backend cannot change buoyancy")
 
-    def reset(self, *, seed: int, controller: Controller) -> None:
+    def reset(self, *, seed: int, controller: ControlLaw) -> None:
         raise NotSupported(f"the {self.name} backend cannot be reset")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from acrov_core.controllers.base import Controller
+from acrov_core.controllers.base import ControlLaw
 from acrov_core.environment import BuoyancyChange, Impact
 from acrov_core.scenarios import Scenario
 from acrov_core.signals import Reference, Wrench
@@ -19,13 +19,13 @@ class SimBackend(Backend):
     name = "sim"
     simulated = True
 
-    def __init__(self, scenario: Scenario, config: SimConfig, controller: Controller, *, seed: int) -> None:
+    def __init__(self, scenario: Scenario, config: SimConfig, controller: ControlLaw, *, seed: int) -> None:
         self.scenario = scenario
         self._config = config
         self.seed = seed
         self.sim = self._build(controller, seed)
 
-    def _build(self, controller: Controller, seed: int) -> Simulation:
+    def _build(self, controller: ControlLaw, seed: int) -> Simulation:
         # record=False: the server records to disk itself, so a long session does not grow memory.
         return Simulation(self._config, controller, reference=None, seed=seed, events=self.scenario.events(),
                           record=False)
@@ -54,7 +54,7 @@ class SimBackend(Backend):
              horizontal: tuple[float, float, float]) -> Frame:
         return self.sim.step(reference=reference, manual=manual, horizontal=horizontal)
 
-    def set_controller(self, controller: Controller, *, reference: Reference | None) -> None:
+    def set_controller(self, controller: ControlLaw, *, reference: Reference | None) -> None:
         self.sim.set_controller(controller, reference=reference)
 
     def add_impact(self, impact: Impact) -> None:
@@ -63,7 +63,7 @@ class SimBackend(Backend):
     def add_buoyancy_change(self, change: BuoyancyChange) -> None:
         self.sim.plant.add_buoyancy_change(change)
 
-    def reset(self, *, seed: int, controller: Controller) -> None:
+    def reset(self, *, seed: int, controller: ControlLaw) -> None:
         """A fresh vehicle at t = 0, floating, with the scenario's events: as ``acrov run`` starts."""
         self.seed = seed
         self.sim = self._build(controller, seed)
