@@ -129,7 +129,7 @@ class Plant:
         self.t_s = 0.0
         self._steps = 0
         self.thrusters = ThrusterBank(config.thrusters)
-        self._vertical_pair = VerticalPair.from_thrusters(config.thrusters)  # built once: read every plant step
+        self.vertical_pair = VerticalPair.from_thrusters(config.thrusters)  # built once: read every plant step
         self.sensors = SensorSuite(config.sensors, seed=seed)
         delay = int(round(config.sensors.latency_s / config.plant_dt_s))
         self._history: deque[tuple[float, ...]] = deque(maxlen=delay + 1)
@@ -180,7 +180,7 @@ class Plant:
         f1, f2, f3, f4, f5, f6 = (f * k for f, k in zip(forces, self.immersion))
         p = self.config.thrusters
         s = _C45
-        tau_z, tau_theta = self._vertical_pair.combine(f5, f6)
+        tau_z, tau_theta = self.vertical_pair.combine(f5, f6)
         return [s * (f1 - f2 - f3 + f4), s * (f1 + f2 + f3 + f4), tau_z, 0.0,
                 tau_theta, p.l2_m * s * (f1 - f2 + f3 - f4)]
 
@@ -346,7 +346,7 @@ class Simulation:
             wrench = self.controller.step(sample, ref)
         alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, self.config.thrusters)
         f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
-        applied = Wrench(*VerticalPair.from_thrusters(self.config.thrusters).combine(f5, f6))
+        applied = Wrench(*self.plant.vertical_pair.combine(f5, f6))
         saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
                      abs(applied.tau_theta_nm - wrench.tau_theta_nm) > 1e-9)
         internals: dict[str, float] = {}

@@ -298,10 +298,10 @@ def test_lease_and_heartbeat_rules(make_server) -> None:
             for _ in range(8):
                 pilot.manual(heave=1.0)
                 time.sleep(0.1)
-        stale = time.monotonic()
         frame = wait_for(pilot, lambda f: any(a["code"] == "heartbeat_lost" for a in f["alerts"]), timeout_s=5)
-        # Not before the 0.6 s timeout: the last heartbeat went at most one keeper period (0.2 s) before `stale`.
-        assert time.monotonic() - stale >= 0.6 - 0.2 - 0.05
+        # Not before the 0.6 s timeout: the server's own age of the last heartbeat says so
+        # (the lease expires 2 s after it, and the frame says how long is left).
+        assert frame["lease"] is not None and 2.0 - frame["lease"]["expires_s"] >= 0.6
         assert frame["mode"]["auto_pitch"] and frame["reference"]["target_pitch_rad"] is not None
         # e-stop never needs the lease
         assert other.estop().active == "estop"
