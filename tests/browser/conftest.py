@@ -196,6 +196,11 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
     setattr(item, f"rep_{rep.when}", rep)
 
 
+def updating_doc_images() -> bool:
+    """``ACROV_UPDATE_DOC_IMAGES=1``: the tests refresh the README's pictures in docs/img/."""
+    return os.environ.get("ACROV_UPDATE_DOC_IMAGES") == "1"
+
+
 def screenshot(page: object, name: str, *, docs: bool = False, full_page: bool = False) -> Path:
     """Save a screenshot to test-artifacts/; with ACROV_UPDATE_DOC_IMAGES=1 also to docs/img/ for the README.
 
@@ -204,7 +209,7 @@ def screenshot(page: object, name: str, *, docs: bool = False, full_page: bool =
     ARTIFACTS.mkdir(exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
     page.screenshot(path=str(path), full_page=full_page)  # type: ignore[attr-defined]
-    if docs and os.environ.get("ACROV_UPDATE_DOC_IMAGES") == "1":
+    if docs and updating_doc_images():
         DOCS_IMG.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, DOCS_IMG / f"{name}.png")
     return path

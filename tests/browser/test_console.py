@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import ServerProcess, screenshot, start_server
+from .conftest import ServerProcess, screenshot, start_server, updating_doc_images
 
 pytestmark = pytest.mark.browser
 
@@ -137,12 +137,18 @@ def test_trajectory_upload_start_and_scene(page, fresh: ServerProcess, browser, 
 
 
 def scene_screenshot(browser, server: ServerProcess) -> None:
-    """The viser scene while the vehicle flies (WebGL in software: give it time to draw)."""
+    """The viser scene opens while the vehicle flies; its picture is taken for the README only.
+
+    WebGL renders in software here: a picture needs seconds of drawing and about 15 s in all,
+    for nothing a test asserts (tests/browser/test_scene.py checks what the scene is sent).
+    """
     context = browser.new_context(viewport={"width": 1400, "height": 900})
     try:
         pg = context.new_page()
         pg.goto(server.scene_url)
         pg.wait_for_selector("canvas", timeout=30_000)
+        if not updating_doc_images():
+            return
         # Headless Chromium renders WebGL in software and viser says so in a toast: hide it.
         pg.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
         time.sleep(6)
