@@ -30,8 +30,10 @@ from acrov_server.schemas import (
     Ok,
     RunDetail,
     RunSummary,
+    SensorFaultOut,
     SetpointOut,
     SimEventOut,
+    SimFaultsCleared,
     SimResetOut,
     TelemetryFrame,
     TrajectoryCreated,
@@ -218,6 +220,18 @@ class AcrovClient:
     def buoyancy_change(self, delta_n: float, *, delay_s: float = 0.0) -> SimEventOut:
         return self._send(SimEventOut, "POST", "/api/sim/events",
                           {"kind": "buoyancy", "delta_n": delta_n, "delay_s": delay_s})
+
+    def sensor_fault(self, kind: str, *, duration_s: float | None = None, delay_s: float = 0.0) -> SimEventOut:
+        """Inject a sensor fault (``sensor_stuck``, ``sensor_nan``, ``sensor_range``, ``depth_fault``, ``leak``,
+        ``link_cut``) to meet its failsafe (docs/failsafes.md); no duration: until :meth:`clear_sensor_faults`."""
+        return self._send(SimEventOut, "POST", "/api/sim/events",
+                          _drop_none(kind=kind, duration_s=duration_s, delay_s=delay_s))
+
+    def sensor_faults(self) -> list[SensorFaultOut]:
+        return [SensorFaultOut.model_validate(f) for f in self.request("GET", "/api/sim/faults").json()]
+
+    def clear_sensor_faults(self) -> int:
+        return self._send(SimFaultsCleared, "DELETE", "/api/sim/faults").cleared
 
     def reset_sim(self, *, seed: int | None = None, controller: str | None = None, default_gains: bool = False,
                   trajectory_id: str | None = None) -> SimResetOut:

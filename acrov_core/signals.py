@@ -14,6 +14,8 @@ class SensorSample:
     Angles are Fossen's zyx Euler angles; the rates are Euler-angle rates derived from the
     gyro (T_Theta applied), and ``depth_rate_mps`` is *estimated* (the AC-ROV does not measure
     it). ``valid`` is False for a dropped packet, whose values repeat the last good ones.
+    ``depth_fault`` and ``leak`` are the packet's status flags (the sensor board's own
+    diagnosis of its pressure sensor, and its leak detector).
     """
 
     t_s: float
@@ -28,6 +30,8 @@ class SensorSample:
     x_m: float = 0.0
     y_m: float = 0.0
     valid: bool = True
+    depth_fault: bool = False
+    leak: bool = False
 
 
 @dataclass(frozen=True, slots=True)

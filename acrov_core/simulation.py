@@ -265,6 +265,7 @@ class _Recorder:
 
 
 ReferenceSource = Callable[[float], Reference]
+SensorStage = Callable[[SensorSample, float], SensorSample]
 
 
 class Simulation:
@@ -284,17 +285,21 @@ class Simulation:
         Impacts and buoyancy changes.
     record : bool
         Keep every frame for :meth:`timeseries`.
+    sensor_stage : callable or None
+        ``(packet, t_s) -> packet``: what stands between the sensors and the controller (the
+        server's injected faults and packet check); None: the packet as measured.
     """
 
     def __init__(self, config: SimConfig | None = None, controller: ControlLaw | None = None, *,
                  reference: ReferenceSource | None = None, seed: int = 0, events: EventSchedule | None = None,
-                 record: bool = True) -> None:
+                 record: bool = True, sensor_stage: SensorStage | None = None) -> None:
         self.config = config or SimConfig()
         self.plant = Plant(self.config, seed=seed, events=events)
         self.controller = controller
         self.reference_source = reference
         self.seed = seed
         self._recorder = _Recorder() if record else None
+        self.sensor_stage = sensor_stage
         self._applied = Wrench(0.0, 0.0)
         self._last_sample: SensorSample | None = None
         self.last_frame: Frame | None = None
@@ -337,8 +342,10 @@ class Simulation:
             Pilot's surge force [N], sway force [N] and yaw moment [N m].
         """
         sample = self.plant.sample()
-        self._last_sample = sample
         t = self.plant.t_s
+        if self.sensor_stage is not None:
+            sample = self.sensor_stage(sample, t)
+        self._last_sample = sample
         ref = reference if reference is not None else self._reference(t, sample)
         if manual is not None or self.controller is None:
             wrench = manual or Wrench(0.0, 0.0)

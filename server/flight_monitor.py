@@ -25,11 +25,16 @@ _OSCILLATION_DEPTH_M = 0.015  # a limit cycle swings the depth error across +-1.
 _OSCILLATION_PITCH_RAD = math.radians(1.5)  # ...or the pitch error across +-1.5 deg
 OVERRUN_WINDOW_S = 10.0  # wall clock: overruns within it make a pattern worth an alert
 OVERRUN_ALERT_COUNT = 3
+_HEARTBEAT_ACTIONS = {  # what the ground-station failsafe does, by FS_GCS_ENABLE
+    "hold": "the stick is neutral and the vehicle holds its depth and pitch",
+    "surface": "the stick is neutral and the vehicle surfaces",
+    "disarm": "thrusters off, disarmed",
+}
 
 
 class FlightMonitor:
     def __init__(self, alerts: AlertBoard, leases: LeaseManager, *, thrust_limit_n: float, period_wall_s: float,
-                 lease_expiry_s: float, heartbeat_timeout_s: float,
+                 lease_expiry_s: float, heartbeat_timeout_s: float, heartbeat_action: str = "warn",
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.alerts = alerts
         self.leases = leases
@@ -37,6 +42,7 @@ class FlightMonitor:
         self.period_wall_s = period_wall_s
         self.lease_expiry_s = lease_expiry_s
         self.heartbeat_timeout_s = heartbeat_timeout_s
+        self._heartbeat_text = _HEARTBEAT_ACTIONS.get(heartbeat_action, "the stick is neutral")
         self.clock = clock
         self.overruns = 0
         self._recent_overruns: deque[float] = deque()
@@ -63,7 +69,7 @@ class FlightMonitor:
         if self.leases.heartbeat_lost():
             self.alerts.raise_("heartbeat_lost", Severity.warning,
                                f"no heartbeat from the pilot's console for {self.heartbeat_timeout_s:g} s: "
-                               "manual axes neutral, auto axes holding", t_s=t_s)
+                               f"{self._heartbeat_text} (FS_GCS_ENABLE)", t_s=t_s)
         else:
             self.alerts.clear("heartbeat_lost")
         if self.alerts.is_active("overrun") and self.clock() - self._overrun_wall > OVERRUN_WINDOW_S:

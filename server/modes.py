@@ -134,6 +134,12 @@ class ModeMachine:
     def estop(self) -> Mode:
         return self._set(ESTOP)
 
+    def failsafe(self, *, depth: bool, pitch: bool) -> Mode:
+        """A failsafe's forced change (from any state but e-stop): these axes auto, the others manual."""
+        if self.mode.active is Active.estop:
+            return self.mode
+        return self._set(Mode(Active.auto, depth, pitch) if depth or pitch else MANUAL)
+
     def _refuse_in(self, cur: Mode, *, surface: bool) -> None:
         if cur.active is Active.estop:
             raise latched()

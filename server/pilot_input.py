@@ -7,6 +7,7 @@ vehicle is armed again.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 
@@ -47,9 +48,11 @@ class PilotInput:
         self.stale_s = stale_s
         self.latest = NEUTRAL
         self.needs_neutral = False
+        self.last_stamp = -math.inf  # the last input received, neutral or not (wall clock)
 
     def accept(self, cmd: PilotCommand) -> Ignored | None:
         """Store ``cmd``; the reason it does not act, if it does not."""
+        self.last_stamp = max(self.last_stamp, cmd.stamp)
         if self.needs_neutral:
             if not cmd.neutral:
                 return Ignored.waiting_for_neutral

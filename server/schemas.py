@@ -14,7 +14,7 @@ from .telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
 __all__ = [
     "ModeOut", "ModeIn", "SetpointIn", "SetpointOut", "ManualIn", "ManualOut", "ControllerInfo", "ControllersOut",
     "ControllerSwitchIn", "GainsVerdictOut", "GainsOut", "TrajectoryCreated", "TrajectorySummary",
-    "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SimEvent", "SimEventOut", "SimResetIn",
+    "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SensorFaultEvent", "SimEvent", "SimEventOut", "SimFaultsCleared", "SensorFaultOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail",
     "ConfigOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
     "Responses", "refusals", "ControllerName", "GainsDict",
@@ -238,7 +238,26 @@ class BuoyancyEvent(_In):
     delay_s: float = Field(0.0, ge=0, le=3600, allow_inf_nan=False)
 
 
-SimEvent = Annotated[Union[ImpactEvent, BuoyancyEvent], Field(discriminator="kind")]
+class SensorFaultEvent(_In):
+    """A sensor fault, as the vehicle emulator injects them (docs/failsafes.md: which failsafe each meets)."""
+
+    kind: Literal["sensor_stuck", "sensor_nan", "sensor_range", "depth_fault", "leak", "link_cut"]
+    duration_s: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False,
+                                     description="Vehicle time [s]; null: until DELETE /api/sim/faults or a reset")
+    delay_s: float = Field(0.0, ge=0, le=3600, allow_inf_nan=False, description="From now, vehicle time [s]")
+
+
+SimEvent = Annotated[Union[ImpactEvent, BuoyancyEvent, SensorFaultEvent], Field(discriminator="kind")]
+
+
+class SensorFaultOut(BaseModel):
+    kind: str
+    start_t_s: float = Field(description="Vehicle time it starts [s]")
+    duration_s: float | None = Field(description="Vehicle time [s]; null: until cleared")
+
+
+class SimFaultsCleared(BaseModel):
+    cleared: int = Field(description="Sensor faults that were scheduled or active")
 
 
 class SimEventOut(BaseModel):
@@ -332,6 +351,21 @@ class RunDetail(RunSummary):
     metrics_error: str | None = None
 
 
+class FailsafesOut(BaseModel):
+    """The failsafe matrix's settings (docs/failsafes.md); ArduSub's parameter names where it has them."""
+
+    fs_pilot_input: str = Field(description="FS_PILOT_INPUT: disabled, warn, hold or disarm")
+    fs_pilot_timeout_s: float = Field(description="FS_PILOT_TIMEOUT [s]")
+    fs_gcs_enable: str = Field(description="FS_GCS_ENABLE: disabled, warn, hold, surface or disarm")
+    fs_gcs_timeout_s: float = Field(description="FS_GCS_TIMEOUT [s] (the lease heartbeat's timeout)")
+    fs_sensor_timeout_s: float = Field(description="No valid sensor packet this long: disarm [s]")
+    fs_depth_enable: str = Field(description="warn or manual (auto depth off)")
+    fs_depth_stuck_s: float
+    fs_leak_enable: str = Field(description="FS_LEAK_ENABLE: disabled, warn or surface")
+    fs_lockup_s: float
+    fs_saturation_s: float
+
+
 class ConfigOut(BaseModel):
     backend: str
     scenario: str
@@ -360,3 +394,4 @@ class ConfigOut(BaseModel):
     reads_need_token: bool
     armed: bool
     trajectory_budget_bytes: int
+    failsafes: FailsafesOut

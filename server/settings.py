@@ -75,6 +75,23 @@ class Settings(BaseSettings):
     gain_hold_s: float = Field(10.0, gt=0, description="Gains count as good after this long without alert "
                                                        "(vehicle time) [s]")
 
+    # Failsafes (docs/failsafes.md: ArduSub's names where it has the failsafe; ours where it has none).
+    fs_pilot_input: Literal["disabled", "warn", "hold", "disarm"] = Field(
+        "hold", description="FS_PILOT_INPUT: after a deflected stick went stale, no input for fs_pilot_timeout_s")
+    fs_pilot_timeout_s: float = Field(3.0, gt=0, le=60, description="FS_PILOT_TIMEOUT [s], wall clock")
+    fs_gcs_enable: Literal["disabled", "warn", "hold", "surface", "disarm"] = Field(
+        "hold", description="FS_GCS_ENABLE: the lease holder's heartbeat lost for heartbeat_timeout_s (FS_GCS_TIMEOUT)")
+    fs_sensor_timeout_s: float = Field(0.5, gt=0, le=10, description="No valid sensor packet this long: thrusters "
+                                                                     "off and disarm [s], vehicle time")
+    fs_depth_enable: Literal["warn", "manual"] = Field(
+        "manual", description="A failed depth sensor (flag, NaN, out of range, stuck, jump): auto depth off, or warn")
+    fs_depth_stuck_s: float = Field(2.0, gt=0, le=60, description="A depth repeated exactly this long is stuck [s]")
+    fs_leak_enable: Literal["disabled", "warn", "surface"] = Field("surface", description="FS_LEAK_ENABLE")
+    fs_lockup_s: float = Field(2.0, gt=0, le=60, description="A loop stall this long raises loop_lockup on "
+                                                             "recovery; the thrust packets' time-to-live [s]")
+    fs_saturation_s: float = Field(5.0, gt=0, le=600, description="A vertical thruster at its limit this long: "
+                                                                 "alert with what to do [s], vehicle time")
+
     # Telemetry.
     telemetry_default_hz: float = Field(20.0, gt=0, le=1000, description="WebSocket rate when ?rate= is absent")
     telemetry_queue: int = Field(16, ge=1, le=10_000, description="Frames queued per client before dropping")

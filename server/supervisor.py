@@ -23,6 +23,7 @@ from typing import Any, Callable, Mapping
 
 from acrov_core.controllers.base import Controller
 from acrov_core.environment import BuoyancyChange, Impact
+from acrov_core.sensor_faults import SensorFault
 from acrov_core.signals import Reference, Wrench
 from acrov_core.simulation import Frame
 from acrov_core.trajectories import envelope
@@ -33,6 +34,7 @@ from .auth import LeaseManager
 from .backends import Backend, NotSupported
 from .control import AxisMixer, ControllerBank
 from .errors import Conflict, InputError
+from .failsafes import Action, Failsafes, FailsafeTrigger
 from .flight_monitor import FlightMonitor
 from .modes import Active, Mode, ModeMachine, axes_driven, latched
 from .pilot_input import NEUTRAL, Ignored, PilotCommand, PilotInput
@@ -80,6 +82,7 @@ class StateSnapshot:
     overruns: int
     estop_latency_s: float | None
     estops: int
+    sensor_faults: tuple[SensorFault, ...] = ()
 
 
 class Supervisor:
@@ -107,8 +110,10 @@ class Supervisor:
         self.refs = ReferenceSource(settings, self.envelope, period_s=backend.period_s, record=self.record)
         self.monitor = FlightMonitor(self.alerts, leases, thrust_limit_n=cfg.thrusters.limit_n,
                                      period_wall_s=period_wall_s, lease_expiry_s=settings.lease_expiry_s,
-                                     heartbeat_timeout_s=settings.heartbeat_timeout_s, clock=clock)
+                                     heartbeat_timeout_s=settings.heartbeat_timeout_s,
+                                     heartbeat_action=settings.fs_gcs_enable, clock=clock)
         self.pilot = PilotInput(stale_s=settings.stale_input_s)
+        self.failsafes = Failsafes(settings, self.alerts, record=self.record)
         limit, t = cfg.thrusters.limit_n, cfg.thrusters
         # Full pilot input = what the thrusters give on that axis alone.
         self.full_heave_n, self.full_pitch_nm = VerticalPair.from_thrusters(t).reach
@@ -208,6 +213,10 @@ class Supervisor:
 
     def set_mode(self, *, active: Active | None, auto_depth: bool | None, auto_pitch: bool | None) -> ModeOut:
         prev = self.mode
+        if prev.active is Active.estop and active is Active.manual:
+            self._require_sensor_link("re-arming")
+        if auto_depth or (active is Active.auto and auto_depth is None and not prev.auto_depth and not auto_pitch):
+            self._require_depth_sensor("auto depth")
         new = self.machine.put(active=active, auto_depth=auto_depth, auto_pitch=auto_pitch)
         self._transition(prev, new)
         if prev.active is Active.estop and new.active is Active.manual:
@@ -218,6 +227,8 @@ class Supervisor:
         if depth_m is None and pitch_rad is None:
             raise InputError(("depth_m",), "give depth_m, pitch_rad or both")
         self._check_setpoint(depth_m, pitch_rad)
+        if depth_m is not None:
+            self._require_depth_sensor("a depth setpoint")
         prev = self.mode
         new = self.machine.setpoint(depth=depth_m is not None, pitch=pitch_rad is not None)
         self._transition(prev, new)
@@ -267,6 +278,7 @@ class Supervisor:
             raise latched()
         if self.armed:
             return self.mode_out()
+        self._require_sensor_link("arming")
         if not self.pilot.is_neutral(self.clock()):
             raise Conflict("the pilot's stick is not neutral: centre it (or stop sending input) before arming",
                            code="input_not_neutral")
@@ -296,20 +308,29 @@ class Supervisor:
         if not self.armed:
             raise Conflict(f"{what} needs thrust: arm first (POST /api/arm)", code="not_armed")
 
+    def _require_sensor_link(self, what: str) -> None:
+        if self.failsafes.link_lost:
+            raise Conflict(f"{what} waits for the sensor link: no valid sensor packet is arriving",
+                           code="sensor_link_lost")
+
+    def _require_depth_sensor(self, what: str) -> None:
+        if self.failsafes.depth_bad:
+            raise Conflict(f"{what} needs the depth sensor, which has failed: fly the heave by hand (or disarm to "
+                           "float up)", code="depth_sensor_failed")
+
     def surface(self) -> ModeOut:
         prev = self.mode
         if prev.active is Active.surface:
             return self.mode_out()
         self._require_armed("surfacing")
-        new = self.machine.surface()
-        self._transition(prev, new, hold_reference=prev.active is Active.trajectory)
-        self.refs.set_targets(self.depth_min_m, 0.0)
-        self.surfaced = False
+        self._require_depth_sensor("the controlled ascent")
+        self._force_surface()
         return self.mode_out()
 
     # --- trajectories ------------------------------------------------------------------
     def start_trajectory(self, plan: FlyingPlan) -> ModeOut:
         self._require_armed("flying a trajectory")
+        self._require_depth_sensor("flying a trajectory")
         prev = self.mode
         new = self.machine.start_trajectory()
         self._transition(prev, new, hold_reference=prev.active is Active.trajectory)
@@ -368,6 +389,17 @@ class Supervisor:
         data = impact.model_dump(mode="json")
         self.record("impact", at_s=data.pop("t_s"), **data)
 
+    def add_sensor_fault(self, fault: SensorFault) -> None:
+        self.backend.add_sensor_fault(fault)
+        self.record("sensor_fault", fault=fault.kind.value, at_s=fault.start_t_s, duration_s=fault.duration_s)
+
+    def clear_sensor_faults(self) -> int:
+        """End every injected sensor fault; how many there were."""
+        count = len(self.backend.sensor_faults)
+        self.backend.clear_sensor_faults()
+        self.record("sensor_faults_cleared", count=count)
+        return count
+
     def add_buoyancy_change(self, change: BuoyancyChange) -> None:
         self.backend.add_buoyancy_change(change)
         data = change.model_dump(mode="json")
@@ -393,6 +425,7 @@ class Supervisor:
         self.bank.adopt(controller, 0.0)
         self.machine.mode = Mode(Active.trajectory, True, True) if plan else Mode()
         self.monitor.reset()
+        self.failsafes.reset()
         self.surfaced = False
         self.pilot.latest = NEUTRAL
         # A plan started on the fresh vehicle runs from t = 0 with no transition: the very
@@ -420,12 +453,17 @@ class Supervisor:
                                f"{self.settings.stale_input_s:g} s: neutral", t_s=self.t_s)
         if self.monitor.heartbeat_lost:
             cmd = NEUTRAL
+        self._act(self.failsafes.before_step(now=now, t_s=self.t_s, armed=self.armed, went_stale=went_stale,
+                                             last_input=self.pilot.last_stamp,
+                                             heartbeat_lost=self.monitor.heartbeat_lost))
+        mode = self.mode
         frame = self._step(mode, cmd)
         if self._estop_received is not None:  # the first period with zero thrust since the e-stop
             self.estop_latency_s, self._estop_received = now - self._estop_received, None
         self.seq += 1
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
+        self._act(self.failsafes.after_step(self.backend.sensor_status, frame))
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         if self.recorder is not None:
@@ -480,6 +518,39 @@ class Supervisor:
 
     def note_overrun(self, late_s: float) -> None:
         self.monitor.note_overrun(late_s, self.t_s)
+        self.failsafes.note_stall(late_s, self.t_s, self.clock())
+
+    # --- failsafes ---------------------------------------------------------------------
+    def _act(self, triggers: list[FailsafeTrigger]) -> None:
+        """Do what the failsafes ask (from the next period on: this period's frame is already built)."""
+        for trigger in triggers:
+            action = trigger.action
+            if action is Action.disarm and self.armed:
+                self.disarm()
+            elif action is Action.surface and self.armed and self.mode.active is not Active.surface:
+                if self.failsafes.depth_bad:  # no controlled ascent without a depth: float up
+                    self.disarm()
+                else:
+                    self._force_surface()
+            elif action is Action.hold and self.armed:
+                self._force_axes(depth=not self.failsafes.depth_bad, pitch=True)
+            elif action is Action.manual_depth and axes_driven(self.mode)[0]:
+                self._force_axes(depth=False, pitch=axes_driven(self.mode)[1])
+
+    def _force_surface(self) -> None:
+        prev = self.mode
+        if prev.active is Active.estop:
+            raise latched()
+        self._transition(prev, self.machine.surface(), hold_reference=prev.active is Active.trajectory)
+        self.refs.set_targets(self.depth_min_m, 0.0)
+        self.surfaced = False
+
+    def _force_axes(self, *, depth: bool, pitch: bool) -> None:
+        prev = self.mode
+        if prev.active is Active.estop:
+            return
+        new = self.machine.failsafe(depth=depth, pitch=pitch)
+        self._transition(prev, new, hold_reference=prev.active in (Active.trajectory, Active.surface))
 
     def snapshot(self) -> StateSnapshot:
         """What the web side may read after this period (the targets are the period's frame's)."""
@@ -492,7 +563,8 @@ class Supervisor:
             run_id=None if self.recorder is None else self.recorder.run_id,
             recording=self.recorder is not None and not self.recorder.closed,
             alerts_active=self.alerts.active(), alerts_history=self.alerts.history(),
-            overruns=self.monitor.overruns, estop_latency_s=self.estop_latency_s, estops=self.estops)
+            overruns=self.monitor.overruns, estop_latency_s=self.estop_latency_s, estops=self.estops,
+            sensor_faults=self.backend.sensor_faults)
 
     def _alert_changed(self, kind: str, alert: Alert) -> None:
         self.record("alert", event=kind, **alert.as_dict())

@@ -59,6 +59,8 @@ export function pilotText(code, raw, { holder = null, retryAfterS = null } = {})
     case "no_trajectory": return "No trajectory is running";
     case "gains_changed": return "The gains changed while this edit was being checked: check it again, then Apply";
     case "no_good_gains": return "No gains have held yet for this controller: nothing to revert to";
+    case "sensor_link_lost": return "No sensor data is arriving: arm again once the link is back";
+    case "depth_sensor_failed": return "The depth sensor has failed: fly the heave by hand, or disarm to float up";
     case "unauthorized": return "The pilot token was rejected: open the console with the URL printed by acrov serve";
     case "busy": return `The server is busy: try again${retryAfterS ? ` in ${retryAfterS} s` : " in a moment"}`;
     case "request_timeout": return "The request did not reach the server in time: try again";

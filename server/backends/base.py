@@ -11,6 +11,8 @@ from abc import ABC, abstractmethod
 
 from acrov_core.controllers.base import ControlLaw
 from acrov_core.environment import BuoyancyChange, Impact
+from acrov_core.sample_check import SensorStatus
+from acrov_core.sensor_faults import SensorFault
 from acrov_core.signals import Reference, Wrench
 from acrov_core.simulation import Frame, SimConfig
 
@@ -59,6 +61,22 @@ class Backend(ABC):
     @abstractmethod
     def set_controller(self, controller: ControlLaw, *, reference: Reference | None) -> None:
         """Switch controllers bumplessly (``engage`` with the applied wrench)."""
+
+    @property
+    @abstractmethod
+    def sensor_status(self) -> SensorStatus:
+        """The verdict on the last period's sensor packet (the failsafes read it)."""
+
+    @property
+    def sensor_faults(self) -> tuple[SensorFault, ...]:
+        """The injected sensor faults, scheduled or active (none on a real vehicle)."""
+        return ()
+
+    def add_sensor_fault(self, fault: SensorFault) -> None:
+        raise NotSupported(f"the {self.name} backend cannot inject sensor faults (the emulator can)")
+
+    def clear_sensor_faults(self) -> None:
+        raise NotSupported(f"the {self.name} backend cannot inject sensor faults (the emulator can)")
 
     def add_impact(self, impact: Impact) -> None:
         raise NotSupported(f"the {self.name} backend cannot inject impacts")

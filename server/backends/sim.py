@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from acrov_core.controllers.base import ControlLaw
 from acrov_core.environment import BuoyancyChange, Impact
+from acrov_core.sample_check import SampleCheck, SensorStatus
 from acrov_core.scenarios import Scenario
-from acrov_core.signals import Reference, Wrench
+from acrov_core.sensor_faults import SensorFault, SensorFaults
+from acrov_core.signals import Reference, SensorSample, Wrench
 from acrov_core.simulation import Frame, SimConfig, Simulation
 
 from .base import Backend
@@ -19,16 +21,39 @@ class SimBackend(Backend):
     name = "sim"
     simulated = True
 
-    def __init__(self, scenario: Scenario, config: SimConfig, controller: ControlLaw, *, seed: int) -> None:
+    def __init__(self, scenario: Scenario, config: SimConfig, controller: ControlLaw, *, seed: int,
+                 stuck_s: float = 2.0) -> None:
         self.scenario = scenario
         self._config = config
         self.seed = seed
+        # A noise-free sensor repeats its depth whenever the vehicle rests: no frozen-sensor check then.
+        self._stuck_s = stuck_s if config.sensors.depth_noise_m > 0 else None
         self.sim = self._build(controller, seed)
 
     def _build(self, controller: ControlLaw, seed: int) -> Simulation:
+        self.faults = SensorFaults()
+        self.check = SampleCheck(depth_limits_m=(-0.5, self._config.environment.pool_depth_m + 0.5),
+                                 stuck_s=self._stuck_s)
         # record=False: the server records to disk itself, so a long session does not grow memory.
         return Simulation(self._config, controller, reference=None, seed=seed, events=self.scenario.events(),
-                          record=False)
+                          record=False, sensor_stage=self._sense)
+
+    def _sense(self, sample: SensorSample, t_s: float) -> SensorSample:
+        return self.check.admit(self.faults.apply(sample), t_s)
+
+    @property
+    def sensor_status(self) -> SensorStatus:
+        return self.check.status
+
+    @property
+    def sensor_faults(self) -> tuple[SensorFault, ...]:
+        return self.faults.faults
+
+    def add_sensor_fault(self, fault: SensorFault) -> None:
+        self.faults.add(fault)
+
+    def clear_sensor_faults(self) -> None:
+        self.faults.clear()
 
     @property
     def config(self) -> SimConfig:

@@ -8,20 +8,25 @@ from fastapi import APIRouter
 
 from acrov_core.controllers.registry import CONTROLLERS, make_controller
 from acrov_core.environment import BuoyancyChange, Impact
+from acrov_core.sensor_faults import SensorFault, SensorFaultKind
 
 from ..access import GuardedRoute
-from ..deps import PilotDep, RuntimeDep
+from ..deps import PilotDep, ReaderDep, RuntimeDep
 from ..errors import InputError, NotFound
-from ..schemas import BuoyancyEvent, ImpactEvent, SimEvent, SimEventOut, SimResetIn, SimResetOut, refusals
+from ..schemas import (BuoyancyEvent, ImpactEvent, SensorFaultEvent, SensorFaultOut, SimEvent, SimEventOut,
+                       SimFaultsCleared,
+                       SimResetIn, SimResetOut, refusals)
 from ..supervisor import Supervisor
 
 router = APIRouter(prefix="/sim", tags=["simulation"], route_class=GuardedRoute)
 _SIM_ONLY = "Not the simulated backend, or the e-stop is latched"
 
 
-def _add(s: Supervisor, event: ImpactEvent | BuoyancyEvent) -> float:
+def _add(s: Supervisor, event: ImpactEvent | BuoyancyEvent | SensorFaultEvent) -> float:
     t_s = s.t_s + event.delay_s
-    if isinstance(event, ImpactEvent):
+    if isinstance(event, SensorFaultEvent):
+        s.add_sensor_fault(SensorFault(SensorFaultKind(event.kind), t_s, event.duration_s))
+    elif isinstance(event, ImpactEvent):
         x, y, z = event.direction
         s.add_impact(Impact(t_s=t_s, force_n=event.force_n, duration_s=event.duration_s, direction=(x, y, z)))
     else:
@@ -31,9 +36,23 @@ def _add(s: Supervisor, event: ImpactEvent | BuoyancyEvent) -> float:
 
 @router.post("/events", response_model=SimEventOut, responses=refusals(lease=True, body=True, conflict=_SIM_ONLY))
 async def add_event(event: SimEvent, runtime: RuntimeDep, _: PilotDep) -> SimEventOut:
-    """An impact (a force pulse, earth frame) or a buoyancy change, from the next period (or after ``delay_s``)."""
+    """An impact (a force pulse, earth frame), a buoyancy change or a sensor fault, from the next period (or
+    after ``delay_s``)."""
     t_s = await runtime.command(lambda s: _add(s, event))
     return SimEventOut(kind=event.kind, t_s=t_s)
+
+
+@router.get("/faults", response_model=list[SensorFaultOut])
+async def list_faults(runtime: RuntimeDep, _: ReaderDep) -> list[SensorFaultOut]:
+    """The injected sensor faults, scheduled or active (vehicle times)."""
+    return [SensorFaultOut(kind=f.kind.value, start_t_s=f.start_t_s, duration_s=f.duration_s)
+            for f in runtime.snapshot.sensor_faults]
+
+
+@router.delete("/faults", response_model=SimFaultsCleared, responses=refusals(lease=True, conflict=_SIM_ONLY))
+async def clear_faults(runtime: RuntimeDep, _: PilotDep) -> SimFaultsCleared:
+    """End every injected sensor fault from the next period (the failsafes then clear as their conditions do)."""
+    return await runtime.command(lambda s: SimFaultsCleared(cleared=s.clear_sensor_faults()))
 
 
 @router.post("/reset", response_model=SimResetOut,

@@ -13,7 +13,8 @@ from acrov_core.jsonable import finite_or_none
 from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep
 from ..loop import percentile
-from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, HealthOut, TelemetryFrame
+from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, TelemetryFrame
+from ..settings import Settings
 from ..telemetry_frame import encode_frame
 
 router = APIRouter(tags=["status"], route_class=GuardedRoute)
@@ -79,4 +80,12 @@ async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
         viser_url=runtime.viser_url, telemetry_default_hz=s.telemetry_default_hz, stale_input_s=s.stale_input_s,
         heartbeat_timeout_s=s.heartbeat_timeout_s, lease_expiry_s=s.lease_expiry_s,
         lease_heartbeat_s=s.lease_heartbeat_s, reads_need_token=s.reads_need_token, armed=snap.mode.armed,
-        trajectory_budget_bytes=s.trajectory_budget_bytes)
+        trajectory_budget_bytes=s.trajectory_budget_bytes, failsafes=_failsafes(s))
+
+
+def _failsafes(s: Settings) -> FailsafesOut:
+    return FailsafesOut(
+        fs_pilot_input=s.fs_pilot_input, fs_pilot_timeout_s=s.fs_pilot_timeout_s, fs_gcs_enable=s.fs_gcs_enable,
+        fs_gcs_timeout_s=s.heartbeat_timeout_s, fs_sensor_timeout_s=s.fs_sensor_timeout_s,
+        fs_depth_enable=s.fs_depth_enable, fs_depth_stuck_s=s.fs_depth_stuck_s, fs_leak_enable=s.fs_leak_enable,
+        fs_lockup_s=s.fs_lockup_s, fs_saturation_s=s.fs_saturation_s)

@@ -2,7 +2,7 @@
 
 Every case is sent with the pilot token. Around each case the hooks take the **state
 snapshot** (the mode and armed state, the held targets, the active controller and every
-controller's current gains, the stored plans' ids, who holds the lease), and the custom check
+controller's current gains, the stored plans' ids, who holds the lease, the injected sensor faults), and the custom check
 ``refusal_changes_nothing`` fails a refused case (4xx) whose snapshot after its answer differs
 from the one before it. The vehicle's own time-varying values (depth, ``t``, ``seq``) are not
 in it, nor is what moves by design: the targets of a plan in flight (its first point, then its
@@ -10,11 +10,13 @@ reference as it runs) and of the surface mode (the surface until it is reached, 
 
 Between cases the hooks keep the run meaningful. A case may leave the vehicle e-stopped,
 disarmed, surfacing or flying a plan, or a lease held (then every command is 409
-``lease_required``): it stays so for ``RESTORE_AFTER`` cases, so that refusals in those states
-are fuzzed too, then the hooks undo it (release the lease, stop the plan, re-arm with
+``lease_required``) or a sensor fault injected: it stays so for ``RESTORE_AFTER`` cases, so that
+refusals in those states are fuzzed too, then the hooks undo it (clear the faults, release the
+lease, stop the plan, re-arm with
 ``PUT /api/mode {"active": "manual"}``, arm), so that most of the run happens armed, not
 latched and without a lease, where commands can be accepted. An accepted stick input is
-followed at once by a neutral one (in auto the stick moves the held setpoint).
+followed at once by a neutral one (in auto the stick moves the held setpoint), and an accepted
+sensor fault is cleared at once (scheduled for later, it would change the state by itself).
 
 Environment: ACROV_FUZZ_URL and ACROV_FUZZ_TOKEN (the server), ACROV_FUZZ_LOG (optional): each
 case appends ``METHOD PATH STATUS FREE PHASE MODE MS`` to it (FREE: 1 when it was sent armed,
@@ -106,6 +108,7 @@ def snapshot() -> dict[str, Any]:
         "gains": {c["name"]: c["current"] for c in controllers["controllers"]},
         "trajectories": sorted(t["id"] for t in trajectories),
         "lease": None if frame["lease"] is None else frame["lease"]["client"],
+        "sensor_faults": sorted(f["kind"] for f in _get("/api/sim/faults")),
     }
 
 
@@ -115,9 +118,11 @@ def changes(before: dict[str, Any], after: dict[str, Any]) -> dict[str, tuple[An
 
 
 def free(snap: dict[str, Any]) -> bool:
-    """Armed, not latched, not flying, not surfacing, no lease held: where commands can be accepted."""
+    """Armed, not latched, not flying, not surfacing, no lease held, no sensor fault: where commands can be
+    accepted."""
     mode = snap["mode"]
-    return mode["armed"] and mode["active"] not in ("estop", "trajectory", "surface") and not snap["lease"]
+    return mode["armed"] and mode["active"] not in ("estop", "trajectory", "surface") and not snap["lease"] \
+        and not snap["sensor_faults"]
 
 
 def restore(snap: dict[str, Any]) -> None:
@@ -127,6 +132,10 @@ def restore(snap: dict[str, Any]) -> None:
         assert held.status_code == 201, held.text
         released = _send("DELETE", "/api/lease", lease=held.json()["lease_id"])
         assert released.status_code == 200, released.text
+    if snap["sensor_faults"]:  # a cut link or a failed depth sensor refuses arming and auto depth
+        r = _send("DELETE", "/api/sim/faults")
+        assert r.status_code == 200, r.text
+        _settled_until_link_is_back()
     active = snap["mode"]["active"]
     if active == "trajectory":
         _send("POST", "/api/trajectories/stop")
@@ -137,6 +146,16 @@ def restore(snap: dict[str, Any]) -> None:
         _send("POST", "/api/manual", {})
         r = _send("POST", "/api/arm")
         assert r.status_code == 200, r.text
+
+
+def _settled_until_link_is_back() -> None:
+    """After the faults end, the failsafes clear at the next good packet (a sensor period, 100 ms)."""
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        codes = {a["code"] for a in _settled_frame()["alerts"]}
+        if not codes & {"sensor_link_lost", "depth_sensor"}:
+            return
+    raise AssertionError("the sensor failsafes did not clear after the faults ended")
 
 
 def _before() -> dict[str, Any]:
@@ -182,6 +201,12 @@ def after_call(context: Any, case: schemathesis.Case, response: Any) -> None:
     _snapshots[case.id] = (before, after)
     if case.operation.path == "/api/manual" and response.status_code == 200:
         _send("POST", "/api/manual", {})  # at once: in auto the stick moves the held setpoint
+        _run["last"] = None
+    if after["sensor_faults"]:
+        # At once too: a fault scheduled for later would change the state by itself (its failsafe)
+        # while a later case is checked. Its failsafe is tested in test_failsafes.py.
+        _send("DELETE", "/api/sim/faults")
+        _settled_until_link_is_back()
         _run["last"] = None
     meta = case.meta
     phase, mode = (meta.phase.name.value, meta.generation.mode.value) if meta is not None else ("-", "-")

@@ -552,3 +552,31 @@ def test_ports_and_threads_are_released(make_server, tmp_path) -> None:
         time.sleep(0.05)
     assert threading.active_count() <= before
     assert math.isfinite(port)
+
+
+# --- sensor faults and their failsafes, through the API -------------------------------------
+def test_a_cut_link_disarms_and_the_vehicle_rearms_once_it_is_back(client: AcrovClient) -> None:
+    hold_at(client, 0.3)
+    event = client.sensor_fault("link_cut", duration_s=1.5)
+    assert [f.kind for f in client.sensor_faults()] == ["link_cut"]
+    lost = wait_for(client, lambda f: not f["armed"] and any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
+    assert lost["t"] >= event.t_s + 0.5 and all(t == 0.0 for t in lost["thrust_n"])
+    with pytest.raises(ApiError) as refused:
+        client.arm()
+    assert refused.value.status == 409 and refused.value.code == "sensor_link_lost"
+    wait_for(client, lambda f: f["t"] > event.t_s + 1.6 and not any(a["code"] == "sensor_link_lost"
+                                                                     for a in f["alerts"]))
+    assert client.sensor_faults() == []
+    client.manual()
+    assert client.arm().armed
+
+
+def test_a_bad_sensor_fault_is_422_naming_the_field_and_nothing_is_injected(client: AcrovClient) -> None:
+    for body, field in (({"kind": "sensor_nan", "duration_s": -1}, "duration_s"),
+                        ({"kind": "sensor_melted"}, "kind")):
+        with pytest.raises(ApiError) as refused:
+            client.request("POST", "/api/sim/events", json=body)
+        assert refused.value.status == 422 and field in str(refused.value), refused.value
+    assert client.sensor_faults() == []
+    client.sensor_fault("depth_fault", delay_s=600)
+    assert client.clear_sensor_faults() == 1 and client.sensor_faults() == []

@@ -90,6 +90,8 @@ def test_the_snapshot_sees_what_commands_change(server: LiveServer) -> None:
              ("PATCH", "/api/controller/gains", {"depth_kp": 5.0}, 200, {"gains"}),
              ("PUT", "/api/controller", {"name": "nasf"}, 200, {"controller", "active_controller"}),
              ("POST", "/api/trajectories/dam-scan", {"top_m": 0.2, "bottom_m": 0.6}, 201, {"trajectories"}),
+             ("POST", "/api/sim/events", {"kind": "depth_fault", "delay_s": 600}, 200, {"sensor_faults"}),
+             ("DELETE", "/api/sim/faults", None, 200, {"sensor_faults"}),
              ("POST", "/api/lease", {"client": "snapshot-test"}, 201, {"lease"}),
              ("POST", "/api/estop", None, 200, {"mode"})]
     for method, path, body, status, parts in steps:
