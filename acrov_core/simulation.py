@@ -32,7 +32,7 @@ from .timeseries import ImpactRecord, TimeSeries
 from .vehicle import DynamicsConstants, VehicleParams, state_derivative
 from .vertical_pair import VerticalPair
 
-__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation"]
+__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOutput", "control_period"]
 
 _C45 = math.cos(math.pi / 4)
 
@@ -267,6 +267,62 @@ class _Recorder:
 ReferenceSource = Callable[[float], Reference]
 
 
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """What one control period decides, before the thrusters run it."""
+
+    wrench: Wrench
+    allocation: Allocation
+    applied: Wrench
+    internals: dict[str, float]
+
+
+def control_period(controller: ControlLaw | None, sample: SensorSample, reference: Reference, *,
+                   manual: Wrench | None, horizontal: tuple[float, float, float], thrusters: ThrusterParams,
+                   pair: VerticalPair) -> ControlOutput:
+    """One period's decision: the controller (or ``manual``), allocation and saturation, the controller's feedback.
+
+    The simulator and the hardware backend both call this, so the real vehicle is flown by
+    exactly the arithmetic that ``acrov run`` checks.
+
+    Parameters
+    ----------
+    controller : ControlLaw or None
+        The depth-pitch controller; None flies on ``manual`` only.
+    sample : SensorSample
+        What the sensors delivered for this period.
+    reference : Reference
+        The period's reference.
+    manual : Wrench or None
+        Apply this wrench instead of the controller's (manual flight, disarmed = zero).
+    horizontal : tuple of float
+        Surge force [N], sway force [N] and yaw moment [N m].
+    thrusters : ThrusterParams
+        Geometry and limits of the allocation.
+    pair : VerticalPair
+        The vertical thrusters' wrench map (the applied wrench after saturation).
+
+    Returns
+    -------
+    ControlOutput
+    """
+    if manual is not None or controller is None:
+        wrench = manual or Wrench(0.0, 0.0)
+    else:
+        wrench = controller.step(sample, reference)
+    alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, thrusters)
+    f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
+    applied = Wrench(*pair.combine(f5, f6))
+    saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
+                 abs(applied.tau_theta_nm - wrench.tau_theta_nm) > 1e-9)
+    internals: dict[str, float] = {}
+    if controller is not None:
+        if manual is None:
+            controller.feedback(applied, saturated)
+        internals = controller.internal_state()
+    return ControlOutput(wrench=wrench, allocation=alloc, applied=applied, internals=internals)
+
+
 class Simulation:
     """A vehicle, its controller and a reference source, stepped one control period at a time.
 
@@ -340,20 +396,9 @@ class Simulation:
         self._last_sample = sample
         t = self.plant.t_s
         ref = reference if reference is not None else self._reference(t, sample)
-        if manual is not None or self.controller is None:
-            wrench = manual or Wrench(0.0, 0.0)
-        else:
-            wrench = self.controller.step(sample, ref)
-        alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, self.config.thrusters)
-        f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
-        applied = Wrench(*self.plant.vertical_pair.combine(f5, f6))
-        saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
-                     abs(applied.tau_theta_nm - wrench.tau_theta_nm) > 1e-9)
-        internals: dict[str, float] = {}
-        if self.controller is not None:
-            if manual is None:
-                self.controller.feedback(applied, saturated)
-            internals = self.controller.internal_state()
+        out = control_period(self.controller, sample, ref, manual=manual, horizontal=horizontal,
+                             thrusters=self.config.thrusters, pair=self.plant.vertical_pair)
+        wrench, alloc, applied, internals = out.wrench, out.allocation, out.applied, out.internals
         self._applied = applied
         frame = Frame(t_s=t, sample=sample, truth=self.plant.truth(), reference=ref, wrench=wrench,
                       applied=applied, allocation=alloc, thrust_n=list(self.plant.thrust_n), internals=internals)
