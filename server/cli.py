@@ -18,6 +18,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
     else:
         extra.append(add_serve)
+        from .emulator.cli import add_subparsers as add_emulate  # the vehicle side of the hardware link
+
+        extra.append(add_emulate)
     return core_main(argv, extra=extra)
 
 
