@@ -326,10 +326,15 @@ def decode_thrust(data: bytes) -> ThrustPacket:
     """A thrust packet from one datagram; raises :class:`LinkDecodeError`."""
     _check_packet(data, THRUST_PACKET_BYTES, KIND_THRUST, "thrust")
     _, _, seq, sensor_seq, ttl_ms, *forces, flags = _THRUST.unpack_from(data)
-    thrust = tuple(0.0 if f == _I16_MIN else f * THRUST_LSB_N for f in forces)
-    return ThrustPacket(seq=seq, sensor_seq=sensor_seq, ttl_s=ttl_ms * TIME_LSB_S,
-                        thrust_n=thrust,  # type: ignore[arg-type]  # six, by the struct
+    # The sentinel is never sent (thrust has no "no value"): a receiver treats it as zero.
+    thrust = _six([0.0 if f == _I16_MIN else f * THRUST_LSB_N for f in forces])
+    return ThrustPacket(seq=seq, sensor_seq=sensor_seq, ttl_s=ttl_ms * TIME_LSB_S, thrust_n=thrust,
                         flags=ThrustFlags(flags & 0x0003))
+
+
+def _six(values: list[float]) -> tuple[float, float, float, float, float, float]:
+    a, b, c, d, e, f = values
+    return (a, b, c, d, e, f)
 
 
 @dataclass(frozen=True, slots=True)
@@ -359,7 +364,7 @@ def decode_status(data: bytes) -> StatusPacket:
     _check_packet(data, STATUS_PACKET_BYTES, KIND_STATUS, "status")
     _, _, seq, thrust_seq, *applied, flags, rx_errors = _STATUS.unpack_from(data)
     return StatusPacket(seq=seq, thrust_seq=thrust_seq,
-                        applied_n=tuple(a * THRUST_LSB_N for a in applied),  # type: ignore[arg-type]
+                        applied_n=_six([a * THRUST_LSB_N for a in applied]),
                         flags=StatusFlags(flags & 0x0003), rx_errors=rx_errors)
 
 

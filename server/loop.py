@@ -11,6 +11,13 @@ deadline is an overrun: counted, alerted, and the schedule restarts from now rat
 bursting to catch up. The vehicle is stepped by exactly one period per tick whatever the
 wall clock did, so the run is the same as ``acrov run``'s for the same inputs.
 
+A backend whose sensor packets set the pace (``Backend.paced``: the hardware link) is ticked
+when its packet arrives: no sooner than half a period after the previous tick (a burst of
+late packets cannot run the vehicle's clock ahead) and no later than 1.25 periods after it
+(a lost packet costs a quarter period, then the period runs on the last sample). Without
+this, a packet would wait up to a whole period for the next tick (the thesis' testbed
+computes each command on its packet's arrival too).
+
 Each period: pending E-STOP, then the commands that arrived (in order, an E-STOP received
 before a command applied before it), then one :meth:`Supervisor.tick`, then the frame and
 the state snapshot are published (``publish`` must not wait).
@@ -44,6 +51,9 @@ _EARLY_S = 0.0015
 LOOP_RT_PRIORITY = 10
 LOOP_NICE = -10
 _REALTIME_MIN_PERIOD_S = 0.005
+#: A paced backend's tick window, in periods after the previous tick (see the module docstring).
+_PACED_EARLIEST = 0.5
+_PACED_LATEST = 1.25
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -133,20 +143,34 @@ class ControlLoop:
         if rest > 0:
             time.sleep(rest)  # blocks only this thread's own event loop, which has nothing else to do
 
+    async def _wait_for_packet(self, previous_start: float) -> None:
+        """A paced backend's window: from half a period after the last tick, up to 1.25 periods after it."""
+        period = self.period_wall_s
+        await self._wait_until(previous_start + _PACED_EARLIEST * period)
+        rest = previous_start + _PACED_LATEST * period - self.clock()
+        if rest > 0:  # blocks only this thread's own event loop, with the interpreter lock released
+            self.supervisor.backend.wait_for_sample(rest)
+
     async def run(self) -> None:
         clock = self.clock
         deadline = clock()
+        previous = deadline - self.period_wall_s
+        paced = self.supervisor.backend.paced
         self._started.set()
         while not self._stopping.is_set():
-            await self._wait_until(deadline)
-            start = clock()
+            if paced:
+                await self._wait_for_packet(previous)
+                deadline = previous + self.period_wall_s
+            else:
+                await self._wait_until(deadline)
+            start = previous = clock()
             self.stats.starts.append(start)
             self.stats.lateness.append(start - deadline)
             self._period()
             end = clock()
             self.stats.durations.append(end - start)
             self.stats.steps += 1
-            deadline += self.period_wall_s
+            deadline = (start if paced else deadline) + self.period_wall_s
             if end > deadline:
                 self.stats.overruns += 1
                 self.supervisor.note_overrun(end - deadline)

@@ -22,6 +22,7 @@ import sys
 import time
 from typing import Any, Callable, TypeVar
 
+from acrov_core.controllers.base import Controller
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.errors import UserError, error_message
 from acrov_core.scenarios import Scenario, load_scenario
@@ -29,7 +30,7 @@ from acrov_core.simulation import SimConfig
 from acrov_core.trajectories import check_feasibility
 
 from .auth import LeaseManager
-from .backends import SimBackend
+from .backends import Backend, HardwareBackend, LinkLimits, SimBackend
 from .control import ControllerBank
 from .errors import Busy
 from .handoff import CommandQueue, EstopFlag
@@ -97,7 +98,7 @@ class Runtime:
         if name not in CONTROLLERS:
             raise UserError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLERS)}")
         controller = self.bank.make(name)
-        self.backend = SimBackend(self.scenario, self.config, controller, seed=seed)
+        self.backend = self._backend(controller, seed)
         self.supervisor = Supervisor(settings, self.backend, self.bank, controller, scenario=self.scenario.name,
                                      leases=self.leases, instance_id=self.instance_id,
                                      period_wall_s=self.backend.period_s / settings.time_scale)
@@ -128,6 +129,16 @@ class Runtime:
             self.interrupted_runs = mark_unfinished(settings.recordings_path)
             sup.recorder = self.new_recorder(sup)
             sup.note_impacts()
+
+    def _backend(self, controller: Controller, seed: int) -> Backend:
+        s = self.settings
+        if s.backend != "hardware":
+            return SimBackend(self.scenario, self.config, controller, seed=seed)
+        if not s.serial_device or not s.thrusters_url:
+            raise UserError("the hardware backend needs a serial device and udp://HOST:PORT for the thrusters")
+        limits = LinkLimits(stuck_s=s.link_stuck_s, depth_max_m=max(100.0, 2.0 * self.config.environment.pool_depth_m))
+        return HardwareBackend.open(self.config, controller, serial_device=s.serial_device, baud=s.serial_baud,
+                                    thrusters_url=s.thrusters_url, ttl_s=s.thrust_ttl_s, limits=limits)
 
     def _add_scenario_trajectory(self) -> None:
         trajectory = self.scenario.build_trajectory()
@@ -247,6 +258,7 @@ class Runtime:
         self.stopping.set()
         self.hub.close_all()
         await asyncio.to_thread(self.loop.stop)
+        await asyncio.to_thread(self.backend.close)  # after the loop: no period may use a closed line
         self.commands.fail_all(Busy("the server is stopping"))
         recorder = self.supervisor.recorder
         if recorder is not None:

@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validat
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.trajectories import DamScanParams, Trajectory
 
+from .backends.link import LinkStats
 from .telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
 
 __all__ = [
@@ -305,6 +306,8 @@ class HealthOut(BaseModel):
     refused: dict[str, int] = Field(description="Requests refused before their body was read, by HTTP status")
     trajectory_bytes: int = Field(description="Memory the stored plans use [bytes]")
     run_id: str | None
+    link: LinkStats | None = Field(None, description="The hardware link's statistics after the last period (null "
+                                                     "on the sim backend)")
 
 
 class AlertRecord(AlertOut):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from typing import TYPE_CHECKING
 
-from acrov_core.cli.arg_types import port, positive_float, seed
+from acrov_core.cli.arg_types import port, positive_float, seed, whole_number
 from acrov_core.errors import UserError, error_location, error_message
 
 if TYPE_CHECKING:
@@ -32,6 +32,7 @@ def _settings(args: argparse.Namespace) -> "Settings":
 
     try:
         return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port, backend=args.backend,
+                             serial_device=args.serial, serial_baud=args.baud, thrusters_url=args.thrusters,
                              rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, seed=args.seed,
                              controller=args.controller, runs_dir=args.runs,
                              start_disarmed=True if args.start_disarmed else None,
@@ -42,6 +43,17 @@ def _settings(args: argparse.Namespace) -> "Settings":
         field = error_location(err.get("loc", ()), default="settings")
         name = "ACROV_TOKEN" if field == "token" else field  # the token comes from the environment only
         raise UserError(f"{name}: {error_message(err)}") from None
+
+
+def _check_backend(settings: "Settings") -> None:
+    """The hardware backend's flags, on one line each (exit 2); the device and URL are checked when opened."""
+    if settings.backend == "hardware":
+        missing = [flag for flag, value in (("--serial DEV", settings.serial_device),
+                                            ("--thrusters udp://HOST:PORT", settings.thrusters_url)) if not value]
+        if missing:
+            raise UserError(f"--backend hardware needs {' and '.join(missing)} (the sensor line and the power stage)")
+    elif settings.serial_device or settings.thrusters_url:
+        raise UserError("--serial and --thrusters are for --backend hardware")
 
 
 def exposure_warnings(settings: "Settings") -> list[str]:
@@ -68,6 +80,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     settings = _settings(args)
+    _check_backend(settings)
     app = create_app(settings)
     server = uvicorn.Server(uvicorn_config(app, settings))
 
@@ -148,7 +161,14 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
     serve.add_argument("--port", type=port, default=None, help="HTTP port (default 8000; 0: any free port)")
     serve.add_argument("--viser-port", type=port, default=None, help="3D scene port (default 8080; 0: none)")
-    serve.add_argument("--backend", choices=["sim"], default=None, help="vehicle backend (default sim)")
+    serve.add_argument("--backend", choices=["sim", "hardware"], default=None,
+                       help="vehicle backend (default sim; hardware: the real vehicle, docs/hardware-link.md)")
+    serve.add_argument("--serial", default=None, metavar="DEV",
+                       help="hardware backend: the sensor line's serial device (e.g. /dev/ttyUSB0)")
+    serve.add_argument("--baud", type=whole_number(300, 4_000_000, what="a baud rate"), default=None,
+                       help="hardware backend: the sensor line's baud rate (default 115200)")
+    serve.add_argument("--thrusters", default=None, metavar="udp://HOST:PORT",
+                       help="hardware backend: the power stage's address")
     serve.add_argument("--rate", type=positive_float, default=None, help="control and sensor rate [Hz] (default 10)")
     serve.add_argument("--time-scale", type=positive_float, default=None,
                        help="vehicle seconds per wall second (default 1)")

@@ -34,7 +34,17 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Bind address (loopback by default)")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port (0: any free port)")
     viser_port: int = Field(8080, ge=0, le=65535, description="3D scene port (0: no scene)")
-    backend: Literal["sim"] = Field("sim", description="Vehicle backend (only the simulated AC-ROV for now)")
+    backend: Literal["sim", "hardware"] = Field("sim", description="Vehicle backend: the simulated AC-ROV, or the "
+                                                                   "real one on the hardware link")
+    serial_device: str | None = Field(None, description="Hardware backend: the sensor line's serial device")
+    serial_baud: int = Field(115200, ge=300, le=4_000_000, description="Hardware backend: the sensor line's baud rate")
+    thrusters_url: str | None = Field(None, description="Hardware backend: the power stage, udp://HOST:PORT")
+    thrust_ttl_s: float = Field(0.5, gt=0, le=10, allow_inf_nan=False,
+                                description="Hardware backend: each thrust packet's time to live, vehicle time; the "
+                                            "power stage zeroes its outputs when it runs out [s]")
+    link_stuck_s: float = Field(2.0, gt=0, le=60, allow_inf_nan=False,
+                                description="Hardware backend: a sensor whose values do not change this long "
+                                            "(vehicle time) is stuck [s]")
     start_disarmed: bool = Field(False, description="Start disarmed (the hardware backend always does)")
     rate_hz: float | None = Field(None, gt=0, le=1000, allow_inf_nan=False,
                                   description="Control and sensor rate [Hz] (default: the scenario's, 10 Hz)")

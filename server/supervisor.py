@@ -30,7 +30,7 @@ from acrov_core.vertical_pair import VerticalPair
 
 from .alerts import FLIGHT_ALERTS, Alert, AlertBoard, Severity
 from .auth import LeaseManager
-from .backends import Backend, NotSupported
+from .backends import Backend, LinkStats, NotSupported
 from .control import AxisMixer, ControllerBank
 from .errors import Conflict, InputError
 from .flight_monitor import FlightMonitor
@@ -80,6 +80,7 @@ class StateSnapshot:
     overruns: int
     estop_latency_s: float | None
     estops: int
+    link: LinkStats | None = None
 
 
 class Supervisor:
@@ -435,6 +436,7 @@ class Supervisor:
 
     def _step(self, mode: Mode, cmd: PilotCommand) -> Frame:
         active = mode.active
+        self.backend.set_output(armed=self.armed, estop=active is Active.estop)
         if active is Active.estop or not self.armed:
             return self.backend.step(reference=None, manual=ZERO, horizontal=NO_HORIZONTAL)
         horizontal = self._horizontal(cmd)
@@ -476,7 +478,7 @@ class Supervisor:
                                                                         expires_s=lease.expires_s),
             controller=self.controller.name, simulated=self.backend.simulated,
             targets=self._targets, trajectory=None if run is None else run.progress(f.t_s),
-            alerts=self.alerts.active())
+            alerts=self.alerts.active(), link=self.backend.link_stats())
 
     def note_overrun(self, late_s: float) -> None:
         self.monitor.note_overrun(late_s, self.t_s)
@@ -492,7 +494,8 @@ class Supervisor:
             run_id=None if self.recorder is None else self.recorder.run_id,
             recording=self.recorder is not None and not self.recorder.closed,
             alerts_active=self.alerts.active(), alerts_history=self.alerts.history(),
-            overruns=self.monitor.overruns, estop_latency_s=self.estop_latency_s, estops=self.estops)
+            overruns=self.monitor.overruns, estop_latency_s=self.estop_latency_s, estops=self.estops,
+            link=self.backend.link_stats())
 
     def _alert_changed(self, kind: str, alert: Alert) -> None:
         self.record("alert", event=kind, **alert.as_dict())

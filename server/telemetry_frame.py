@@ -17,6 +17,7 @@ from acrov_core.jsonable import jsonable
 from acrov_core.signals import Reference
 from acrov_core.simulation import Frame
 
+from .backends.link import LinkStats
 from .modes import Active, Mode
 
 __all__ = ["TelemetryFrame", "ModeOut", "LeaseState", "AlertOut", "build_frame", "encode_frame"]
@@ -106,13 +107,15 @@ class TelemetryFrame(_Frozen):
     estimates: dict[str, float | None] = Field(description="The controller's internal state")
     trajectory: TrajectoryProgress | None
     alerts: list[AlertOut] = Field(description="Alerts active now")
+    link: LinkStats | None = Field(None, description="The hardware link's statistics (null on the sim backend)")
     dropped: int | None = Field(None, description="Frames this WebSocket client skipped (queue full or older "
                                                   "than the age limit)")
 
 
 def build_frame(f: Frame, *, wall: float, seq: int, instance_id: str, mode: Mode, armed: bool,
                 lease: LeaseState | None, controller: str, simulated: bool, targets: tuple[float | None, float | None],
-                trajectory: dict[str, Any] | None, alerts: list[dict[str, Any]]) -> TelemetryFrame:
+                trajectory: dict[str, Any] | None, alerts: list[dict[str, Any]],
+                link: LinkStats | None = None) -> TelemetryFrame:
     """The frame of one period from the core's :class:`~acrov_core.simulation.Frame` and the supervisor's state."""
     s, r = f.sample, f.reference
     return TelemetryFrame.model_construct(
@@ -130,7 +133,7 @@ def build_frame(f: Frame, *, wall: float, seq: int, instance_id: str, mode: Mode
         applied=WrenchOut.model_construct(tau_z_n=f.applied.tau_z_n, tau_theta_nm=f.applied.tau_theta_nm),
         estimates=dict(f.internals),
         trajectory=None if trajectory is None else TrajectoryProgress.model_construct(**trajectory),
-        alerts=[AlertOut.model_construct(**a) for a in alerts], dropped=None)
+        alerts=[AlertOut.model_construct(**a) for a in alerts], link=link, dropped=None)
 
 
 def _truth(f: Frame) -> TruthOut:

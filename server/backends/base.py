@@ -1,8 +1,8 @@
 """What the control loop needs of a vehicle, simulated or real.
 
 One :meth:`Backend.step` is one control period: sensor packet -> controller (or a manual
-wrench) -> allocation and saturation -> thrusters. The hardware backend (later) does the
-same with the serial link in place of the plant.
+wrench) -> allocation and saturation -> thrusters. The hardware backend does the same with
+the serial link in place of the plant (:mod:`.hardware`).
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ from acrov_core.controllers.base import ControlLaw
 from acrov_core.environment import BuoyancyChange, Impact
 from acrov_core.signals import Reference, Wrench
 from acrov_core.simulation import Frame, SimConfig
+
+from .link import LinkStats
 
 __all__ = ["Backend", "NotSupported"]
 
@@ -26,6 +28,9 @@ class NotSupported(Exception):
 class Backend(ABC):
     name: str
     simulated: bool = False
+    #: The vehicle's sensor packets set the pace: the loop ticks when one arrives (within its
+    #: period's window, :meth:`wait_for_sample`) rather than on its own clock alone.
+    paced: bool = False
 
     @property
     @abstractmethod
@@ -59,6 +64,20 @@ class Backend(ABC):
     @abstractmethod
     def set_controller(self, controller: ControlLaw, *, reference: Reference | None) -> None:
         """Switch controllers bumplessly (``engage`` with the applied wrench)."""
+
+    def link_stats(self) -> LinkStats | None:
+        """The hardware link's statistics after the last step (None: no link, the simulator)."""
+        return None
+
+    def set_output(self, *, armed: bool, estop: bool) -> None:
+        """The supervisor's armed and e-stop state, for a backend that tells the power stage (every period)."""
+
+    def wait_for_sample(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for the next sensor packet (paced backends only); True if one came."""
+        return False
+
+    def close(self) -> None:
+        """Release the backend's devices, sockets and threads (the server is stopping)."""
 
     def add_impact(self, impact: Impact) -> None:
         raise NotSupported(f"the {self.name} backend cannot inject impacts")

@@ -40,7 +40,7 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
         estop_latency_ms=None if latency is None else latency * 1e3, estops=snap.estops,
         loop_priority=loop.priority, clients=len(runtime.hub.subscribers), commands_waiting=len(runtime.commands),
         offload_pending=runtime.offload.pending, refused={str(k): v for k, v in refused.items()},
-        trajectory_bytes=runtime.store.used_bytes, run_id=snap.run_id)
+        trajectory_bytes=runtime.store.used_bytes, run_id=snap.run_id, link=snap.link)
 
 
 @router.get("/state", response_model=TelemetryFrame,
