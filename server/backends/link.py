@@ -361,7 +361,8 @@ class SensorLink:
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=2.0)
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
         port, self._port = self._port, None
         if port is not None:
             try:
