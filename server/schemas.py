@@ -308,6 +308,11 @@ class HealthOut(BaseModel):
     run_id: str | None
     link: LinkStats | None = Field(None, description="The hardware link's statistics after the last period (null "
                                                      "on the sim backend)")
+    link_latency_p50_ms: float | None = Field(None, description="Hardware backend: sensor packet's arrival to the "
+                                                                "thrust datagram computed from it, p50 over the window "
+                                                                "[ms]")
+    link_latency_p99_ms: float | None = Field(None, description="The same, p99 [ms]")
+    link_latency_max_ms: float | None = Field(None, description="The same, the longest [ms]")
 
 
 class AlertRecord(AlertOut):

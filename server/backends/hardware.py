@@ -195,8 +195,8 @@ class HardwareBackend(Backend):
         self.sample_age_s: float | None = None
         self.period_results: tuple[SensorPacketResult, ...] = ()
         self.link: LinkStats = LinkStats()
-        #: Wall time from a packet's arrival to the datagram computed from it [s] (benchmarks).
-        self.latencies_s: deque[float] = deque(maxlen=20_000)
+        #: (when sent, wall time from a packet's arrival to the datagram computed from it) [s], recent ones.
+        self.latencies_s: deque[tuple[float, float]] = deque(maxlen=20_000)
         sensors.start()
 
     @classmethod
@@ -232,6 +232,16 @@ class HardwareBackend(Backend):
 
     def link_stats(self) -> LinkStats | None:
         return self.link
+
+    def latencies_ms(self, window_s: float | None = None) -> list[float]:
+        """Packet arrival to thrust datagram sent [ms], over the last ``window_s`` of wall time (all kept: None).
+
+        Read by the web side: a copy of a deque the loop appends to (no lock needed in CPython).
+        """
+        recent = list(self.latencies_s)
+        if window_s is not None and recent:
+            recent = [x for x in recent if x[0] >= recent[-1][0] - window_s]
+        return [lat * 1e3 for _, lat in recent]
 
     def set_output(self, *, armed: bool, estop: bool) -> None:
         self._output = (armed, estop)
@@ -307,7 +317,8 @@ class HardwareBackend(Backend):
                                  ttl_s=self.ttl_s, thrust_n=(forces[0], forces[1], forces[2], forces[3], forces[4],
                                                              forces[5]), flags=flags)
         if self.thrusters.send(packet) and result is not None and self.thrusters.sent_at is not None:
-            self.latencies_s.append(self.thrusters.sent_at - result.arrival_s)
+            sent = self.thrusters.sent_at
+            self.latencies_s.append((sent, sent - result.arrival_s))
 
     def _actual_thrust(self, commanded: list[float]) -> list[float]:
         """What the power stage says it drives, when it said so within the TTL; else the command."""

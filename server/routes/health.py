@@ -11,6 +11,7 @@ from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.jsonable import finite_or_none
 
 from ..access import GuardedRoute
+from ..backends import HardwareBackend
 from ..deps import ReaderDep, RuntimeDep
 from ..loop import percentile
 from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, HealthOut, TelemetryFrame
@@ -31,6 +32,8 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
     durations = [d * 1e3 for d in list(loop.stats.durations)]
     latency = snap.estop_latency_s
     refused = runtime.access_refused
+    backend = runtime.backend
+    latencies = backend.latencies_ms(window_s) if isinstance(backend, HardwareBackend) else []
     return HealthOut(
         status="ok" if loop.alive else "stalled", instance_id=runtime.instance_id, backend=runtime.backend.name,
         armed=snap.mode.armed, t_s=snap.t_s, steps=loop.stats.steps, overruns=loop.stats.overruns,
@@ -40,7 +43,10 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
         estop_latency_ms=None if latency is None else latency * 1e3, estops=snap.estops,
         loop_priority=loop.priority, clients=len(runtime.hub.subscribers), commands_waiting=len(runtime.commands),
         offload_pending=runtime.offload.pending, refused={str(k): v for k, v in refused.items()},
-        trajectory_bytes=runtime.store.used_bytes, run_id=snap.run_id, link=snap.link)
+        trajectory_bytes=runtime.store.used_bytes, run_id=snap.run_id, link=snap.link,
+        link_latency_p50_ms=finite_or_none(percentile(latencies, 50)),
+        link_latency_p99_ms=finite_or_none(percentile(latencies, 99)),
+        link_latency_max_ms=max(latencies) if latencies else None)
 
 
 @router.get("/state", response_model=TelemetryFrame,

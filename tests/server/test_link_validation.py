@@ -133,7 +133,7 @@ def test_one_period_on_the_backend_sends_one_datagram_from_the_newest_sample() -
         assert (first.seq, second.seq, second.sensor_seq, second.ttl_s) == (0, 1, 6, 0.5)
         assert second.flags == lc.ThrustFlags.ARMED
         assert second.thrust_n == pytest.approx(frame.allocation.thrust_n.tolist(), abs=1e-3)
-        assert backend.link.superseded == 1 and backend.link.fresh and len(backend.latencies_s) == 1
+        assert backend.link.superseded == 1 and backend.link.fresh and len(backend.latencies_ms()) == 1
         backend.set_output(armed=False, estop=True)
         backend.step(reference=None, manual=Wrench(0.0, 0.0), horizontal=(0.0, 0.0, 0.0))
         off = lc.decode_thrust(power_stage.recv(64))
