@@ -196,7 +196,7 @@ class HardwareBackend(Backend):
         self.period_results: tuple[SensorPacketResult, ...] = ()
         self.link: LinkStats = LinkStats()
         #: (when sent, wall time from a packet's arrival to the datagram computed from it) [s], recent ones.
-        self.latencies_s: deque[tuple[float, float]] = deque(maxlen=20_000)
+        self.latencies_s: deque[tuple[float, float]] = deque(maxlen=4_000)  # 400 s at 10 Hz: a health read sorts them
         sensors.start()
 
     @classmethod

@@ -180,10 +180,15 @@ def test_a_delay_leaves_periods_without_a_new_sample(link: Pair) -> None:
 
 def test_garbage_on_the_line_resynchronises(link: Pair) -> None:
     before = link.link()
-    for _ in range(3):
-        assert link.control.post("/serial/garbage", json={"length": 200, "zeros": True}).status_code == 200
-    after = link.link_until(lambda s: s["resyncs"] >= before["resyncs"] + 1 and s["accepted"] > before["accepted"] + 5)
-    assert after["crc_errors"] + after["framing_errors"] > before["crc_errors"] + before["framing_errors"]
+    # A short run is a refused frame (COBS, length or CRC); a long one (no zero in it, as random
+    # bytes mostly are) swallows the next packet's start and is dropped as too long.
+    for length in (10, 200, 10):
+        now = link.link()["accepted"]
+        link.link_until(lambda s: s["accepted"] > now)  # a packet in between: separate runs of garbage
+        assert link.control.post("/serial/garbage", json={"length": length}).status_code == 200
+    after = link.link_until(lambda s: s["resyncs"] >= before["resyncs"] + 2 and s["accepted"] > before["accepted"] + 5)
+    refused = lambda s: s["crc_errors"] + s["framing_errors"]  # noqa: E731
+    assert refused(after) > refused(before) and after["bytes_discarded"] > before["bytes_discarded"]
 
 
 def test_a_stuck_sensor_is_detected(link: Pair) -> None:
