@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validat
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.trajectories import DamScanParams, Trajectory
 
+from .backends.link import LinkStats
 from .telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
 
 __all__ = [
@@ -324,6 +325,13 @@ class HealthOut(BaseModel):
     refused: dict[str, int] = Field(description="Requests refused before their body was read, by HTTP status")
     trajectory_bytes: int = Field(description="Memory the stored plans use [bytes]")
     run_id: str | None
+    link: LinkStats | None = Field(None, description="The hardware link's statistics after the last period (null "
+                                                     "on the sim backend)")
+    link_latency_p50_ms: float | None = Field(None, description="Hardware backend: sensor packet's arrival to the "
+                                                                "thrust datagram computed from it, p50 over the window "
+                                                                "[ms]")
+    link_latency_p99_ms: float | None = Field(None, description="The same, p99 [ms]")
+    link_latency_max_ms: float | None = Field(None, description="The same, the longest [ms]")
 
 
 class AlertRecord(AlertOut):
