@@ -59,12 +59,14 @@ class Failsafes:
         self._leak = False
         self._saturated_since: float | None = None
         self._stall_at = -math.inf  # wall clock of the last stall
+        self._last_good_wall: float | None = None  # the last usable sensor packet
 
     def reset(self) -> None:
         """A fresh vehicle: every row back to watching."""
         self._pilot_lost_stamp, self._pilot_acted = None, False
         self._gcs_lost = self._link_lost = self._depth_bad = self._leak = False
         self._saturated_since = None
+        self._last_good_wall = None
         for code in ("fs_pilot_input", "sensor_link_lost", "depth_sensor", "leak", "saturation_sustained"):
             self.alerts.clear(code)
 
@@ -119,16 +121,22 @@ class Failsafes:
         self._gcs_lost = lost
 
     # --- after the period: the sensors and the thrusters --------------------------------------
-    def after_step(self, status: SensorStatus, frame: Frame) -> list[FailsafeTrigger]:
+    def after_step(self, status: SensorStatus, frame: Frame, *, now: float) -> list[FailsafeTrigger]:
         out: list[FailsafeTrigger] = []
-        self._link(out, status)
+        self._link(out, status, now)
         self._depth(out, status)
         self._leak_row(out, status)
         self._saturation(frame)
         return out
 
-    def _link(self, out: list[FailsafeTrigger], status: SensorStatus) -> None:
-        lost = status.since_good_s >= self.settings.fs_sensor_timeout_s
+    def _link(self, out: list[FailsafeTrigger], status: SensorStatus, now: float) -> None:
+        # Wall clock, like the pilot's timeouts: at a test's time scale a vehicle-time timeout would be
+        # a few wall milliseconds, which any scheduling hiccup of a loaded machine exceeds.
+        if status.received and status.attitude_ok:
+            self._last_good_wall = now
+        elif self._last_good_wall is None:
+            self._last_good_wall = now  # nothing yet: the timeout runs from the first period
+        lost = now - self._last_good_wall >= self.settings.fs_sensor_timeout_s
         if lost and not self._link_lost:
             self._trigger(out, "sensor_link_lost", Severity.critical, Action.disarm, status.t_s,
                           f"no valid sensor packet for {self.settings.fs_sensor_timeout_s:g} s "

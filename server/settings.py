@@ -92,7 +92,7 @@ class Settings(BaseSettings):
     fs_gcs_enable: Literal["disabled", "warn", "hold", "surface", "disarm"] = Field(
         "hold", description="FS_GCS_ENABLE: the lease holder's heartbeat lost for heartbeat_timeout_s (FS_GCS_TIMEOUT)")
     fs_sensor_timeout_s: float = Field(0.5, gt=0, le=10, description="No valid sensor packet this long: thrusters "
-                                                                     "off and disarm [s], vehicle time")
+                                                                     "off and disarm [s], wall clock")
     fs_depth_enable: Literal["warn", "manual"] = Field(
         "manual", description="A failed depth sensor (flag, NaN, out of range, stuck, jump): auto depth off, or warn")
     fs_depth_stuck_s: float = Field(2.0, gt=0, le=60, description="A depth repeated exactly this long is stuck [s]")

@@ -464,7 +464,7 @@ class Supervisor:
         self.seq += 1
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
-        self._act(self.failsafes.after_step(self.backend.sensor_status, frame))
+        self._act(self.failsafes.after_step(self.backend.sensor_status, frame, now=now))
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         if self.recorder is not None:

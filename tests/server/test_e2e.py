@@ -557,14 +557,15 @@ def test_ports_and_threads_are_released(make_server, tmp_path) -> None:
 # --- sensor faults and their failsafes, through the API -------------------------------------
 def test_a_cut_link_disarms_and_the_vehicle_rearms_once_it_is_back(client: AcrovClient) -> None:
     hold_at(client, 0.3)
-    event = client.sensor_fault("link_cut", duration_s=1.5)
+    # 16 s of vehicle time is 0.8 s of wall time at 20x: past the 0.5 s (wall clock) timeout.
+    event = client.sensor_fault("link_cut", duration_s=16.0)
     assert [f.kind for f in client.sensor_faults()] == ["link_cut"]
     lost = wait_for(client, lambda f: not f["armed"] and any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
-    assert lost["t"] >= event.t_s + 0.5 and all(t == 0.0 for t in lost["thrust_n"])
+    assert lost["t"] > event.t_s and all(t == 0.0 for t in lost["thrust_n"])
     with pytest.raises(ApiError) as refused:
         client.arm()
     assert refused.value.status == 409 and refused.value.code == "sensor_link_lost"
-    wait_for(client, lambda f: f["t"] > event.t_s + 1.6 and not any(a["code"] == "sensor_link_lost"
+    wait_for(client, lambda f: f["t"] > event.t_s + 16.1 and not any(a["code"] == "sensor_link_lost"
                                                                      for a in f["alerts"]))
     assert client.sensor_faults() == []
     client.manual()

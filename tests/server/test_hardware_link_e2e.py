@@ -248,7 +248,16 @@ def test_a_3_s_link_cut_and_its_recovery(link: Pair) -> None:
     link.faults_over()
     after = link.link_until(lambda s: s["last_accepted_age_s"] < 0.1 and s["accepted"] > during["accepted"] + 3)
     assert after["lost"] - before["lost"] >= 20  # about 30 sensor packets were sent into the cut
-    recovered = link.until(link.truth, lambda t: not t["power_stage"]["watchdog_tripped"])
+    # The sensor-link failsafe disarmed the vehicle during the cut; once the link is back the
+    # alert clears and the pilot re-arms (docs/failsafes.md).
+    events = [a for a in link.api.get("/api/alerts").json() if a["code"] == "sensor_link_lost"]
+    assert events and events[-1]["event"] in ("raised", "cleared"), events
+    state = link.until(lambda: link.api.get("/api/state").json(),
+                       lambda f: not any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
+    assert state["armed"] is False
+    link.api.post("/api/manual", json={}).raise_for_status()
+    link.api.post("/api/arm").raise_for_status()
+    recovered = link.until(link.truth, lambda t: not t["power_stage"]["watchdog_tripped"] and t["power_stage"]["armed"])
     assert recovered["power_stage"]["armed"]
 
 
@@ -267,6 +276,15 @@ def test_bad_faults_are_422_naming_the_field(link: Pair) -> None:
 # --- last: the server dies, the power stage's watchdog zeroes the thrusters --------------------------
 def test_sigkill_of_the_server_trips_the_power_stage_watchdog(link: Pair) -> None:
     link.link_until(lambda s: s["status_received"] > 0)
+    # The fault tests above met their failsafes (the leak surfaced, a failed depth handed the heave
+    # back): armed, hold 0.4 m again.
+    if not link.api.get("/api/mode").json()["armed"]:
+        link.api.post("/api/manual", json={}).raise_for_status()
+        link.api.post("/api/arm").raise_for_status()
+    link.api.put("/api/mode", json={"active": "auto", "auto_depth": True, "auto_pitch": True}).raise_for_status()
+    link.api.put("/api/setpoint", json={"depth_m": 0.4}).raise_for_status()
+    link.until(link.truth, lambda t: t["power_stage"]["armed"] and any(abs(f) > 0.05
+                                                                       for f in t["power_stage"]["output_n"]))
     before = link.truth()
     assert before["power_stage"]["armed"] and not before["power_stage"]["watchdog_tripped"]
     assert any(abs(f) > 0.05 for f in before["power_stage"]["output_n"])  # holding 0.4 m takes thrust
