@@ -447,7 +447,6 @@ class Supervisor:
     def tick(self) -> TelemetryFrame:
         now = self.clock()
         self.monitor.housekeeping(self.t_s)
-        mode = self.mode
         cmd, went_stale = self.pilot.now(now)
         if went_stale:
             self.alerts.raise_("input_stale", Severity.info, "pilot input older than "
@@ -464,12 +463,15 @@ class Supervisor:
         self.seq += 1
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
-        self._act(self.failsafes.after_step(self.backend.sensor_status, frame, now=now))
+        triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now)
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         if self.recorder is not None:
             self.recorder.row(out)
             self.recorder.maybe_flush(now)
+        # After the frame, so that it tells this period as it ran (its alert already up); the
+        # action shows from the next one, when it takes effect.
+        self._act(triggered)
         return out
 
     def _step(self, mode: Mode, cmd: PilotCommand) -> Frame:
