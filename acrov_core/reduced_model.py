@@ -69,14 +69,16 @@ class ReducedModel:
     @classmethod
     def from_vehicle(cls, vehicle: VehicleParams, *, added_mass_kg: float = 0.0,
                      added_inertia_kgm2: float = 0.0) -> "ReducedModel":
-        """The model of a vehicle: Mz = m, Mtheta = Iy, Dz = D33, Dtheta = D55 (App. E).
+        """The model of a vehicle: Mz = m + A33, Mtheta = Iy + A55, Dz = D33, Dtheta = D55 (App. E).
 
-        App. E neglects the added mass; ``added_mass_kg`` and ``added_inertia_kgm2`` add it
-        (a box of the AC-ROV's size has about 2 kg in heave).
+        App. E neglects the added mass (its A33 = A55 = 0); the vehicle's own added mass is
+        included, and ``added_mass_kg`` and ``added_inertia_kgm2`` add more (a box of the
+        AC-ROV's size has about 2 kg in heave). The quadratic damping D_n is not in this
+        linear model: it is the plant's, not the linear design's.
         """
         return cls(
-            mass_kg=vehicle.mass_kg + added_mass_kg,
-            inertia_kgm2=vehicle.inertia_kgm2[1] + added_inertia_kgm2,
+            mass_kg=vehicle.mass_kg + vehicle.added_mass_heave_kg + added_mass_kg,
+            inertia_kgm2=vehicle.inertia_kgm2[1] + vehicle.added_inertia_pitch_kgm2 + added_inertia_kgm2,
             damping_heave_nspm=vehicle.damping_heave_nspm,
             damping_pitch_nmsprad=vehicle.damping_pitch_nmsprad,
             floatability_n=vehicle.floatability_n,
