@@ -11,8 +11,21 @@ saturation. Thrusters 1-4 (horizontal, at 45 deg, distance L2) keep eq. 7.4's co
     tau_x = c (F1 - F2 - F3 + F4),  tau_y = s (F1 + F2 + F3 + F4),
     tau_psi = L2 s (F1 - F2 + F3 - F4),  with c = cos(pi/4), s = sin(pi/4).
 
-The real thrusters (Fig. 7.4) have a dead zone, strong hysteresis and a slow response; each
-effect is modelled and configurable, and each can be turned off (set it to 0).
+The real thrusters (Fig. 7.4, ch. 7.3.2) have a dead zone, a strong hysteresis, a response
+that differs from motor to motor and a slow response; each effect is modelled and
+configurable, and each can be turned off (set it to 0, or the gains to 1). Per thruster, the
+command goes through:
+
+1. hysteresis: a backlash (play) of width ``hysteresis_n``, a state: the output depends on
+   the direction the command came from;
+2. the dead zone (eq. 3.24): ``cut`` (today's: |F| < d gives 0, larger commands pass as
+   they are, the offset removed in software as in ch. 7.3.2) or ``shift`` (Bessa's
+   continuous dead zone, F - d sign(F) outside the zone);
+3. the asymmetry: ``forward_gain[i]`` for a positive output, ``reverse_gain[i]`` for a
+   negative one (Fig. 7.4: the non-linear zone differs for each motor);
+4. the propeller's response, per thruster (``propeller_model``): ``lag``, a first-order
+   lag of ``time_constant_s`` (0: today's static map), or ``yoerger``, the one-state shaft
+   model of eq. 3.14 (:mod:`acrov_core.propellers`).
 """
 
 from __future__ import annotations
@@ -24,11 +37,14 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from .propellers import YoergerParams, YoergerPropeller
 from .vertical_pair import VerticalPair
 
 __all__ = [
     "ThrusterParams",
     "SaturationPriority",
+    "DeadZoneMode",
+    "PropellerModel",
     "allocation_matrix",
     "allocate",
     "Allocation",
@@ -40,6 +56,9 @@ __all__ = [
 VERTICAL = (4, 5)
 
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+#: A thruster's gain on one side of its characteristic (dimensionless).
+SideGain = Annotated[float, Field(gt=0, le=5, allow_inf_nan=False)]
+PerThrusterGain = tuple[SideGain, SideGain, SideGain, SideGain, SideGain, SideGain]
 
 
 class SaturationPriority(str, Enum):
@@ -47,6 +66,24 @@ class SaturationPriority(str, Enum):
 
     clip = "clip"
     depth = "depth"
+
+
+class DeadZoneMode(str, Enum):
+    """How commands outside the dead zone pass: unchanged (``cut``) or shifted by it (``shift``, eq. 3.24)."""
+
+    cut = "cut"
+    shift = "shift"
+
+
+class PropellerModel(str, Enum):
+    """A thruster's response: first-order ``lag`` (static map at 0 s) or Yoerger's one-state model (eq. 3.14)."""
+
+    lag = "lag"
+    yoerger = "yoerger"
+
+
+PerThrusterModel = tuple[PropellerModel, PropellerModel, PropellerModel, PropellerModel, PropellerModel,
+                         PropellerModel]
 
 
 class ThrusterParams(BaseModel):
@@ -60,8 +97,16 @@ class ThrusterParams(BaseModel):
     l2_m: float = Field(0.06, gt=0, le=1, allow_inf_nan=False,
                         description="Lever arm L2 of thrusters 1-4 [m] (not given: our assumption)")
     dead_zone_n: NonNegative = Field(0.02, description="Commands below this magnitude give no thrust [N]")
+    dead_zone_mode: DeadZoneMode = Field(DeadZoneMode.cut,
+                                         description="'cut': larger commands pass unchanged; 'shift': reduced by the "
+                                                     "dead zone (eq. 3.24)")
     hysteresis_n: NonNegative = Field(0.02, description="Backlash width of the force characteristic [N]")
+    forward_gain: PerThrusterGain = Field((1.0,) * 6, description="Per thruster, gain on positive thrust (Fig. 7.4)")
+    reverse_gain: PerThrusterGain = Field((1.0,) * 6, description="Per thruster, gain on negative thrust (Fig. 7.4)")
     time_constant_s: NonNegative = Field(0.05, description="First-order response time constant [s] (0: instant)")
+    propeller_model: PerThrusterModel = Field(
+        (PropellerModel.lag,) * 6, description="Per thruster: 'lag' (first order, time_constant_s) or 'yoerger' (eq. 3.14)")
+    yoerger: YoergerParams = Field(YoergerParams(), description="Yoerger's model of the thrusters that use it")
     vertical_mount_z_m: float = Field(
         -0.06, ge=-0.5, le=0.5, allow_inf_nan=False,
         description="Body z of the vertical propellers' centre [m] (negative: towards the top of the hull)",
@@ -145,10 +190,10 @@ def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: flo
 
 
 class ThrusterBank:
-    """The thrusters' characteristic and response: dead zone, hysteresis, first-order lag.
+    """The thrusters' characteristic and response (see the module docstring for the chain).
 
-    A handle with state (the backlash position and the actual forces); step it once per
-    plant step with the saturated command.
+    A handle with state (the backlash position, the actual forces, the Yoerger shaft speeds);
+    step it once per plant step with the saturated command.
     """
 
     def __init__(self, params: ThrusterParams) -> None:
@@ -156,6 +201,13 @@ class ThrusterBank:
         self._backlash = [0.0] * 6
         self._target = [0.0] * 6
         self.force_n = [0.0] * 6
+        self._shift = params.dead_zone_mode is DeadZoneMode.shift
+        self._asymmetric = any(g != 1.0 for g in (*params.forward_gain, *params.reverse_gain))
+        # Only the thrusters on Yoerger's model cost anything beyond the lag (App. E: none).
+        self.propellers: dict[int, YoergerPropeller] = {
+            i: YoergerPropeller(params.yoerger) for i, m in enumerate(params.propeller_model)
+            if m is PropellerModel.yoerger
+        }
 
     def reset(self, force_n: list[float] | None = None) -> None:
         """Set the actual forces (and the characteristic's memory) [N]."""
@@ -163,9 +215,11 @@ class ThrusterBank:
         self.force_n = f
         self._backlash = list(f)
         self._target = list(f)
+        for i, prop in self.propellers.items():
+            prop.set_thrust(f[i])
 
     def characteristic(self, command_n: float, i: int) -> float:
-        """Dead zone then backlash (hysteresis) of thruster i for one command [N]."""
+        """Hysteresis (backlash), dead zone and side gain of thruster i for one command [N]."""
         p = self.params
         half = 0.5 * p.hysteresis_n
         pos = self._backlash[i]
@@ -174,9 +228,13 @@ class ThrusterBank:
         elif command_n < pos - half:
             pos = command_n + half
         self._backlash[i] = pos
-        if abs(pos) < p.dead_zone_n:
+        d = p.dead_zone_n
+        if abs(pos) < d:
             return 0.0
-        return pos
+        out = (pos - d if pos > 0.0 else pos + d) if self._shift else pos
+        if self._asymmetric:
+            out *= p.forward_gain[i] if out > 0.0 else p.reverse_gain[i]
+        return out
 
     def command(self, command_n: np.ndarray | list[float]) -> None:
         """Take a new (saturated) command through the dead zone and backlash.
@@ -191,7 +249,8 @@ class ThrusterBank:
 
         Returns the *mean* force of each thruster over the step [N]: the exact integral of
         the first-order response, so a plant step that holds it gets the right impulse
-        (holding the end value instead makes the integrator first-order accurate).
+        (holding the end value instead makes the integrator first-order accurate); on
+        Yoerger's model, Simpson's rule on its exact shaft speed.
         """
         tc = self.params.time_constant_s
         decay = 0.0 if tc <= 0.0 else math.exp(-dt_s / tc)
@@ -202,4 +261,7 @@ class ThrusterBank:
             gap = forces[i] - target
             mean[i] = target + gap * mean_gain
             forces[i] = target + gap * decay
+        for i, prop in self.propellers.items():
+            mean[i] = prop.advance(prop.torque_for_thrust(self._target[i]), dt_s)
+            forces[i] = prop.thrust_n
         return mean

@@ -68,3 +68,54 @@ def test_dead_zone_hysteresis_and_lag():
     mean = fresh.step(0.05)
     assert fresh.force_n[0] == pytest.approx(1 - np.exp(-1), rel=1e-9)  # first-order response
     assert mean[0] == pytest.approx(np.exp(-1), rel=1e-9)  # its mean over the step: 1 - (1 - e^-1)
+
+
+# --------------------------------------------------------------------------------------
+# Fig. 7.4's characteristic: hysteresis (a state), dead zone modes, per-thruster asymmetry
+# --------------------------------------------------------------------------------------
+def test_hysteresis_output_depends_on_the_direction_of_approach():
+    params = ThrusterParams(dead_zone_n=0.0, hysteresis_n=0.2, time_constant_s=0.0)
+    rising, falling = ThrusterBank(params), ThrusterBank(params)
+    for c in (0.0, 0.15, 0.3):
+        rising.command([c] * 6)
+    for c in (0.6, 0.45, 0.3):
+        falling.command([c] * 6)
+    rising.step(0.01)
+    falling.step(0.01)
+    assert_allclose([rising.force_n[4], falling.force_n[4]], [0.2, 0.4], rtol=1e-12)  # 0.3 -+ half the width
+    # A loop: up to 1 and back down to 0 comes back at +0.1, not 0 (the backlash remembers).
+    loop = ThrusterBank(params)
+    outputs = []
+    for c in [*np.linspace(0, 1, 11), *np.linspace(1, 0, 11)]:
+        loop.command([c] * 6)
+        outputs.append(loop.step(0.01)[0])
+    assert_allclose(outputs[-1], 0.1, atol=1e-12)
+    assert_allclose(outputs[10], 0.9, atol=1e-12)
+
+
+def test_dead_zone_cut_and_shift():
+    cut = ThrusterBank(ThrusterParams(dead_zone_n=0.2, hysteresis_n=0.0, time_constant_s=0.0))
+    shift = ThrusterBank(ThrusterParams(dead_zone_n=0.2, hysteresis_n=0.0, time_constant_s=0.0,
+                                        dead_zone_mode="shift"))
+    for bank in (cut, shift):
+        bank.command([0.1, -0.1, 0.5, -0.5, 0.0, 0.2])
+        bank.step(0.01)
+    assert_allclose(cut.force_n, [0.0, 0.0, 0.5, -0.5, 0.0, 0.2], atol=1e-12)
+    assert_allclose(shift.force_n, [0.0, 0.0, 0.3, -0.3, 0.0, 0.0], atol=1e-12)  # eq. 3.24: continuous
+
+
+def test_forward_and_reverse_gains_per_thruster():
+    params = ThrusterParams(dead_zone_n=0.0, hysteresis_n=0.0, time_constant_s=0.0,
+                            forward_gain=[1, 1, 1, 1, 0.9, 1.1], reverse_gain=[1, 1, 1, 1, 0.6, 0.7])
+    bank = ThrusterBank(params)
+    bank.command([0, 0, 0, 0, 0.5, 0.5])
+    bank.step(0.01)
+    assert_allclose(bank.force_n[4:], [0.45, 0.55], rtol=1e-12)
+    bank.command([0, 0, 0, 0, -0.5, -0.5])
+    bank.step(0.01)
+    assert_allclose(bank.force_n[4:], [-0.3, -0.35], rtol=1e-12)
+
+
+def test_app_e_characteristic_is_unchanged():
+    bank = ThrusterBank(ThrusterParams())
+    assert not bank.propellers and not bank._asymmetric and not bank._shift
