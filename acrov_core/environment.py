@@ -1,7 +1,10 @@
 """The pool and what happens in it: bottom, current, buoyancy changes and impacts (ch. 8.7).
 
 An impact is a force pulse in the earth frame (default downward, as the thesis' impacts
-applied by hand); a buoyancy change adds to B at a given time (scenario 2: +0.2 N).
+applied by hand) of a given duration, applied at a point of the hull: its lever arm r from
+the centre of buoyancy, in the body frame, adds the moment r x R^T F (a push on the bow
+pitches the nose down). The default arm 0 is a push at the centre of buoyancy, with no
+moment. A buoyancy change adds to B at a given time (scenario 2: +0.2 N).
 """
 
 from __future__ import annotations
@@ -11,9 +14,13 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from .vehicle import PointLoad
+
 __all__ = ["EnvironmentParams", "Impact", "BuoyancyChange", "EventSchedule"]
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+#: A lever-arm component [m]: within the hull's reach (the AC-ROV is about 0.2 m long).
+Arm = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
 
 
 class EnvironmentParams(BaseModel):
@@ -30,7 +37,8 @@ class EnvironmentParams(BaseModel):
 
 
 class Impact(BaseModel):
-    """A force pulse: ``force_n`` for ``duration_s`` from ``t_s``, along ``direction`` (earth frame)."""
+    """A force pulse: ``force_n`` for ``duration_s`` from ``t_s``, along ``direction`` (earth frame),
+    applied at ``lever_arm_m`` (body frame, from the centre of buoyancy)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -38,6 +46,9 @@ class Impact(BaseModel):
     force_n: float = Field(gt=0, le=100, allow_inf_nan=False, description="Force magnitude [N]")
     duration_s: float = Field(0.3, gt=0, le=10, allow_inf_nan=False, description="Pulse length [s]")
     direction: tuple[Finite, Finite, Finite] = Field((0.0, 0.0, 1.0), description="Earth-frame direction (down = +z)")
+    lever_arm_m: tuple[Arm, Arm, Arm] = Field(
+        (0.0, 0.0, 0.0), description="Point of application in the body frame from the centre of buoyancy [m] "
+                                     "(x forward, y starboard, z down); its moment r x F is applied")
 
     @field_validator("direction")
     @classmethod
@@ -50,6 +61,11 @@ class Impact(BaseModel):
     @property
     def impulse_ns(self) -> float:
         return self.force_n * self.duration_s
+
+    @property
+    def has_moment(self) -> bool:
+        """Whether the point of application is off the centre of buoyancy."""
+        return any(c != 0.0 for c in self.lever_arm_m)
 
 
 class BuoyancyChange(BaseModel):
@@ -79,16 +95,26 @@ class EventSchedule:
 
     def force(self, t_s: float) -> tuple[float, float, float]:
         """Sum of the impact forces active at ``t_s`` (earth frame) [N]."""
+        return self.load(t_s)[0]
+
+    def load(self, t_s: float) -> tuple[tuple[float, float, float], tuple[PointLoad, ...]]:
+        """The impacts active at ``t_s``: their summed earth-frame force [N], and the point loads
+        (force [N], body lever arm [m]) of those off the centre of buoyancy, whose moments the
+        plant adds (:func:`~acrov_core.vehicle.state_derivative`)."""
         fx = fy = fz = 0.0
+        loads: tuple[PointLoad, ...] = ()
         for imp in self.impacts:
             if imp.t_s > t_s:
                 break
             if t_s < imp.t_s + imp.duration_s:
                 dx, dy, dz = imp.direction
-                fx += imp.force_n * dx
-                fy += imp.force_n * dy
-                fz += imp.force_n * dz
-        return fx, fy, fz
+                f = imp.force_n
+                fx += f * dx
+                fy += f * dy
+                fz += f * dz
+                if imp.has_moment:
+                    loads += (((f * dx, f * dy, f * dz), imp.lever_arm_m),)
+        return (fx, fy, fz), loads
 
     def buoyancy_due(self, t_s: float) -> float:
         """Buoyancy added by the changes that became due at or before ``t_s`` since the last call [N]."""

@@ -29,7 +29,7 @@ from .sensors import SensorParams, SensorSuite
 from .signals import Reference, SensorSample, Wrench
 from .thrusters import Allocation, ThrusterBank, ThrusterParams, allocate
 from .timeseries import ImpactRecord, TimeSeries
-from .vehicle import DynamicsConstants, VehicleParams, state_derivative
+from .vehicle import DynamicsConstants, PointLoad, VehicleParams, state_derivative
 from .vertical_pair import VerticalPair
 
 __all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation"]
@@ -92,14 +92,14 @@ class TrueState:
 
 
 def _rk4(state: list[float], tau: list[float], force: tuple[float, float, float], c: DynamicsConstants,
-         dt: float) -> list[float]:
-    k1 = state_derivative(state, tau, force, c)
+         dt: float, loads: tuple[PointLoad, ...] = ()) -> list[float]:
+    k1 = state_derivative(state, tau, force, c, loads)
     s2 = [x + 0.5 * dt * k for x, k in zip(state, k1)]
-    k2 = state_derivative(s2, tau, force, c)
+    k2 = state_derivative(s2, tau, force, c, loads)
     s3 = [x + 0.5 * dt * k for x, k in zip(state, k2)]
-    k3 = state_derivative(s3, tau, force, c)
+    k3 = state_derivative(s3, tau, force, c, loads)
     s4 = [x + dt * k for x, k in zip(state, k3)]
-    k4 = state_derivative(s4, tau, force, c)
+    k4 = state_derivative(s4, tau, force, c, loads)
     h = dt / 6.0
     return [x + h * (a + 2.0 * b + 2.0 * cc + d) for x, a, b, cc, d in zip(state, k1, k2, k3, k4)]
 
@@ -198,7 +198,8 @@ class Plant:
             forces = self.thrusters.step(dt)
             self.immersion = self._propeller_immersion()
             tau = self._body_wrench(forces)
-            self.state = _rk4(self.state, tau, self.events.force(self.t_s + 0.5 * dt), c, dt)
+            force, loads = self.events.load(self.t_s + 0.5 * dt)
+            self.state = _rk4(self.state, tau, force, c, dt, loads)
             self._steps += 1
             self.t_s = self._steps * dt
             self._history.append(self._measurable())
