@@ -82,8 +82,8 @@ class GridRun:
     wall_s: float
 
 
-def validate_grid(scenarios: Sequence[str], controllers: Sequence[str]) -> None:
-    """Raise UserError for an unknown scenario or controller (before any process starts)."""
+def validate_grid(scenarios: Sequence[str], controllers: Sequence[str], *, plant: str | None = None) -> None:
+    """Raise UserError for an unknown scenario, controller or plant (before any process starts)."""
     from .scenarios import load_scenario
 
     if not scenarios:
@@ -93,15 +93,16 @@ def validate_grid(scenarios: Sequence[str], controllers: Sequence[str]) -> None:
     for c in controllers:
         controller_class(c)
     for s in scenarios:
-        load_scenario(s)
+        load_scenario(s, plant=plant)
 
 
-def _run_one(scenario: str, controller: str, seed: int | None) -> GridRun:
-    """Worker: one scenario x controller (top level, so it pickles)."""
+def _run_one(scenario: str, controller: str, seed: int | None, plant: str | None = None) -> GridRun:
+    """Worker: one scenario x controller (top level, so it pickles), on ``plant`` if given."""
     from .runner import run_scenario
+    from .scenarios import load_scenario
 
     t0 = time.perf_counter()
-    result = run_scenario(scenario, controller, seed=seed)
+    result = run_scenario(load_scenario(scenario, plant=plant), controller, seed=seed)
     return GridRun(scenario=result.scenario, controller=controller, summary=result.summary(),
                    metrics=result.metrics, timeseries=result.timeseries, wall_s=time.perf_counter() - t0)
 
@@ -130,13 +131,14 @@ class ProgressBar:
 
 def run_grid(scenarios: Sequence[str] = DEFAULT_SCENARIOS, controllers: Sequence[str] = DEFAULT_CONTROLLERS, *,
              seed: int | None = None, workers: int | None = None, progress: bool = True,
-             stream: TextIO | None = None) -> list[GridRun]:
+             stream: TextIO | None = None, plant: str | None = None) -> list[GridRun]:
     """Run every controller on every scenario over ``workers`` processes (default: the cores).
 
+    ``plant`` (a plant name or file) replaces every scenario's plant (``--plant``).
     Returns the runs in grid order (scenario-major, controllers in the given order).
     """
     controllers = tuple(controllers)  # the registry as it is now, if the default
-    validate_grid(scenarios, controllers)
+    validate_grid(scenarios, controllers, plant=plant)
     jobs = [(s, c) for s in scenarios for c in controllers]
     n = workers or os.cpu_count() or 1
     n = max(1, min(n, len(jobs)))
@@ -144,11 +146,11 @@ def run_grid(scenarios: Sequence[str] = DEFAULT_SCENARIOS, controllers: Sequence
     done: dict[tuple[str, str], GridRun] = {}
     if n == 1:
         for s, c in jobs:
-            done[(s, c)] = _run_one(s, c, seed)
+            done[(s, c)] = _run_one(s, c, seed, plant)
             bar.advance(f"{s}/{c}")
     else:
         with ProcessPoolExecutor(max_workers=n) as pool:
-            futures = {pool.submit(_run_one, s, c, seed): (s, c) for s, c in jobs}
+            futures = {pool.submit(_run_one, s, c, seed, plant): (s, c) for s, c in jobs}
             for fut in as_completed(futures):
                 s, c = futures[fut]
                 done[(s, c)] = fut.result()

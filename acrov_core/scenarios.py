@@ -1,8 +1,13 @@
 """Scenarios as data: the schema of ``scenarios/*.toml`` and their loading.
 
-A scenario fixes the physics (overrides of the parameter models), the trajectory, the
-events and the duration. A bad file gets an error naming the file, the field and what is
-allowed, as a :class:`~acrov_core.errors.UserError`.
+A scenario fixes the physics, the trajectory, the events and the duration. The physics is
+a plant (``plant = "pool"``, a name of ``scenarios/plants/`` or a path to a plant file, see
+:mod:`acrov_core.plant_files`; without the key, App. E's defaults, the ``appendix-e`` plant)
+with the scenario's own ``[vehicle]``, ``[thrusters]``, ``[sensors]`` and ``[environment]``
+keys over it (buoyancy's ``floatability_n = -1.4``). The command line's ``--plant`` replaces
+the scenario's plant (:func:`load_scenario`'s ``plant``); the overrides still apply. A bad
+file gets an error naming the file, the field and what is allowed, as a
+:class:`~acrov_core.errors.UserError`.
 """
 
 from __future__ import annotations
@@ -10,12 +15,13 @@ from __future__ import annotations
 import os
 import tomllib
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
 from .errors import UserError, format_validation_error
+from .plant_files import DEFAULT_PLANT, SECTIONS, load_plant, merge_physics
 from .sensors import SensorParams
 from .simulation import SimConfig
 from .thrusters import ThrusterParams
@@ -54,6 +60,9 @@ class Scenario(BaseModel):
     description: str = Field("", max_length=2000)
     duration_s: float = Field(180.0, gt=0, le=7200, allow_inf_nan=False, description="Run length [s]")
     seed: int = Field(1, ge=0, description="Sensor-noise seed")
+    plant: str = Field(DEFAULT_PLANT, min_length=1, max_length=1000,
+                       description="The plant: a name of scenarios/plants/ or a path to a plant file (relative to "
+                                   "the scenario's folder); the sections below override its parameters")
     trajectory: TrajectorySpec = TrajectorySpec()
     vehicle: VehicleParams = VehicleParams()
     thrusters: ThrusterParams = ThrusterParams()
@@ -62,6 +71,21 @@ class Scenario(BaseModel):
     impacts: list[Impact] = Field(default_factory=list, description="Force pulses (earth frame)")
     buoyancy_changes: list[BuoyancyChange] = Field(default_factory=list)
     base_dir: str | None = Field(None, exclude=True, description="Folder of the file (for relative paths)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _on_plant(cls, data: Any) -> Any:
+        """The sections are the named plant's parameters with the scenario's over them.
+
+        Without a ``plant`` key the models' defaults are App. E's, which is the
+        ``appendix-e`` plant (a test keeps the two equal), so nothing is read.
+        """
+        if not isinstance(data, dict) or not isinstance(data.get("plant"), str):
+            return data
+        physics = load_plant(data["plant"], base_dir=data.get("base_dir")).physics()
+        merged = {section: merge_physics(physics[section], data.get(section) or {}) for section in SECTIONS
+                  if isinstance(data.get(section) or {}, dict)}
+        return {**data, **merged}
 
     def config(self) -> SimConfig:
         return SimConfig(vehicle=self.vehicle, thrusters=self.thrusters, sensors=self.sensors,
@@ -108,14 +132,24 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in scenario_dir().glob("*.toml"))
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
+def load_scenario(name_or_path: str | Path, *, plant: str | Path | None = None) -> Scenario:
     """Load and validate a scenario by name (``scenarios/NAME.toml``) or path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A scenario name (see :func:`scenario_names`) or a path to a ``.toml`` file.
+    plant : str or Path, optional
+        A plant name or plant file (relative to the working directory) that replaces the
+        scenario's ``plant`` (the command line's ``--plant``); the scenario's own parameter
+        overrides still apply over it.
 
     Raises
     ------
     UserError
         Unknown name, unreadable or malformed TOML, or a field that fails validation; the
-        message names the file, the field and what is allowed.
+        message names the file, the field and what is allowed. A bad plant: the plant
+        file's message (see :func:`~acrov_core.plant_files.load_plant`).
     """
     path = Path(name_or_path)
     if path.suffix != ".toml":
@@ -131,7 +165,17 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
     data.setdefault("name", path.stem)
     data["base_dir"] = str(path.parent)
+    if plant is not None:
+        data["plant"] = _plant_argument(plant)
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, source=str(path))) from None
+
+
+def _plant_argument(plant: str | Path) -> str:
+    """A ``--plant`` value: a name as it is, a path made absolute (it is relative to the working directory)."""
+    text = str(plant)
+    if text.endswith(".toml") or "/" in text or os.sep in text:
+        return str(Path(text).resolve())
+    return text

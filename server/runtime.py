@@ -87,7 +87,7 @@ class Runtime:
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.instance_id = secrets.token_hex(8)
-        self.scenario = load_scenario(settings.scenario)
+        self.scenario = load_scenario(settings.scenario, plant=settings.plant)
         self.config = sim_config(self.scenario, settings.rate_hz)
         seed = self.scenario.seed if settings.seed is None else settings.seed
         self.leases = LeaseManager(expiry_s=settings.lease_expiry_s, heartbeat_timeout_s=settings.heartbeat_timeout_s)
@@ -141,7 +141,8 @@ class Runtime:
     def new_recorder(self, sup: Supervisor) -> Recorder | None:
         if not self.settings.record:
             return None
-        meta: dict[str, Any] = {"scenario": self.scenario.name, "seed": getattr(self.backend, "seed", None),
+        meta: dict[str, Any] = {"scenario": self.scenario.name, "plant": self.scenario.plant,
+                "seed": getattr(self.backend, "seed", None),
                 "controller": sup.controller.name, "gains": sup.controller.gains.model_dump(mode="json"),
                 "backend": self.backend.name, "period_s": self.backend.period_s,
                 "time_scale": self.settings.time_scale, "thrust_limit_n": self.config.thrusters.limit_n,

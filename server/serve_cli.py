@@ -32,7 +32,8 @@ def _settings(args: argparse.Namespace) -> "Settings":
 
     try:
         return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port, backend=args.backend,
-                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, seed=args.seed,
+                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, plant=args.plant,
+                             seed=args.seed,
                              controller=args.controller, runs_dir=args.runs,
                              start_disarmed=True if args.start_disarmed else None,
                              public_reads=True if args.public_reads else None,
@@ -153,6 +154,8 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--time-scale", type=positive_float, default=None,
                        help="vehicle seconds per wall second (default 1)")
     serve.add_argument("--scenario", default=None, help="scenario for the simulated vehicle (default nominal)")
+    serve.add_argument("--plant", default=None, metavar="NAME|FILE",
+                       help="plant (scenarios/plants/NAME.toml or a plant file) replacing the scenario's")
     serve.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
     serve.add_argument("--controller", default=None, help="controller at start (default pid)")
     serve.add_argument("--runs", type=Path, default=None, help="folder of recordings and profiles (default runs/)")

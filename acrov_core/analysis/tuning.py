@@ -285,8 +285,8 @@ def _axis_fields(dof: Dof, gains: PIDGainSet) -> dict[str, float]:
 # --------------------------------------------------------------------------------------
 # The assistant
 # --------------------------------------------------------------------------------------
-def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None = None, seed: int = 0,
-             adjust: bool = True,
+def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None = None,
+             plant: str | None = None, seed: int = 0, adjust: bool = True,
              nominal_run: bool = True, figure: str | Path | None = None,
              floors: MarginFloors = DEFAULT_FLOORS) -> TuningResult:
     """Tune the PID of one axis from an open-loop step test (module docstring).
@@ -297,7 +297,10 @@ def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None
     criterion : {"ise", "itse", "istse", "zn"}, optional
         Default: ISTSE for depth, ZN for pitch (the thesis' choices).
     config : SimConfig, optional
-        The simulated vehicle (default the AC-ROV).
+        The simulated vehicle (default: ``plant``'s, else App. E's AC-ROV).
+    plant : str, optional
+        A plant name or plant file (``--plant``): the step test's vehicle when ``config`` is
+        not given, and the nominal run's plant.
     seed : int
         Sensor-noise seed of the step test.
     adjust : bool
@@ -322,7 +325,10 @@ def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None
         raise ValueError(f"criterion must be one of {', '.join(CRITERIA)}, not {criterion!r}")
     if dof == "pitch" and criterion != "zn":
         raise ValueError(f"criterion {criterion!r} is an IPDT rule (Table 4.1, depth); pitch is S-shaped: use zn")
-    config = config or SimConfig()
+    if config is None:
+        from ..plant_files import load_plant
+
+        config = load_plant(plant).config() if plant is not None else SimConfig()
     step = open_loop_step(dof, config=config, seed=seed)
     model: IPDTModel | SShapedModel
     if dof == "depth":
@@ -340,8 +346,9 @@ def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None
     nominal = checks = None
     if nominal_run:
         from ..runner import run_scenario
+        from ..scenarios import load_scenario
 
-        nominal = run_scenario("nominal", "pid", gains=gains).summary()
+        nominal = run_scenario(load_scenario("nominal", plant=plant), "pid", gains=gains).summary()
         checks = nominal_bounds_check(nominal)
     png = None
     if figure is not None:

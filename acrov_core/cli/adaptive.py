@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from .arg_types import seed, whole_number
+from .arg_types import PLANT_HELP, seed, whole_number
 
 __all__ = ["add_subparsers"]
 
@@ -28,7 +28,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     scenarios = [n for group in args.scenarios for n in _names(group)]
     controllers = [n for group in args.controllers for n in _names(group)]
-    runs = run_grid(scenarios, controllers, seed=args.seed, workers=args.workers, progress=not args.no_progress)
+    runs = run_grid(scenarios, controllers, seed=args.seed, workers=args.workers, progress=not args.no_progress,
+                    plant=args.plant)
     out = Path(args.out)
     paths = plot_comparison(runs, out)
     objs = jsonable(summaries(runs))
@@ -67,6 +68,7 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS), metavar="NAME",
                       help=f"controllers (default: {' '.join(DEFAULT_CONTROLLERS)})")
     cmp_.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: each scenario's)")
+    cmp_.add_argument("--plant", default=None, metavar="NAME|FILE", help=PLANT_HELP)
     cmp_.add_argument("--workers", type=whole_number(1, what='workers'), default=None, help="processes (default: the cores)")
     cmp_.add_argument("--out", default="runs/compare", help="folder for the figures and comparison.json")
     cmp_.add_argument("--json", action="store_true", help="print one JSON array of per-run objects, nothing else")

@@ -108,6 +108,8 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--controller", default="pid", help=f"one of {', '.join(controller_names())} (default pid)")
     p.add_argument("--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[],
                    help="proposed gain, repeatable (values: numbers, nan, inf, true/false, JSON)")
+    p.add_argument("--plant", default=None, metavar="NAME|FILE",
+                   help="the vehicle the check assumes: a name of scenarios/plants/ or a plant file (default appendix-e)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=gains_command)
     return analyze
@@ -265,7 +267,12 @@ def gains_command(args: argparse.Namespace) -> int:
     from ..controllers.registry import make_controller
 
     changes = dict(parse_assignment(a) for a in args.assignments)
-    controller = make_controller(args.controller)  # UserError for an unknown name
+    context = None
+    if args.plant is not None:
+        from ..plant_files import load_plant
+
+        context = load_plant(args.plant).config().controller_context()
+    controller = make_controller(args.controller, context=context)  # UserError for an unknown name
     verdict = validate_gain_change(controller, changes)
     if args.json:
         print(json.dumps(verdict.model_dump(mode="json"), allow_nan=False))

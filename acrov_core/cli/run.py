@@ -10,7 +10,8 @@ import json
 import sys
 from pathlib import Path
 
-from .arg_types import finite_float, seed
+from ..errors import UserError
+from .arg_types import PLANT_HELP, finite_float, seed
 
 __all__ = ["add_subparsers"]
 
@@ -23,12 +24,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.scenario == "book-example":
         from ..book_example import run_book_example_cli
 
+        if args.plant is not None:
+            raise UserError("--plant: the book example is its own first-order plant (ch. 6.2), not the AC-ROV")
         return run_book_example_cli(args.controller, json_out=args.json, out_dir=args.out)
     from ..figures import plot_run
     from ..runner import run_scenario
+    from ..scenarios import load_scenario
     from .metrics_table import format_metrics
 
-    result = run_scenario(args.scenario, args.controller, seed=args.seed, duration_s=args.duration)
+    scenario = load_scenario(args.scenario, plant=args.plant)
+    result = run_scenario(scenario, args.controller, seed=args.seed, duration_s=args.duration)
     out = Path(args.out) / f"{result.scenario}-{result.controller}-seed{result.seed}"
     out.mkdir(parents=True, exist_ok=True)
     result.timeseries.to_csv(out / "timeseries.csv")
@@ -73,6 +78,7 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="run a scenario and print its metrics")
     run.add_argument("scenario", help="scenario name (see `acrov scenarios`), a .toml path, or book-example")
     run.add_argument("--controller", default="pid", help=f"one of {', '.join(controller_names())}")
+    run.add_argument("--plant", default=None, metavar="NAME|FILE", help=PLANT_HELP)
     run.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
     run.add_argument("--duration", type=finite_float, default=None, help="run length [s] (default: the scenario's)")
     run.add_argument("--out", default="runs", help="folder for the CSV, figure and metrics (default: runs/)")

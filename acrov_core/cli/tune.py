@@ -34,6 +34,9 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--criterion", choices=CRITERIA, default=None,
                    help="ise, itse, istse (Table 4.1, depth) or zn (open-loop Ziegler-Nichols); "
                         "default istse for depth, zn for pitch")
+    p.add_argument("--plant", default=None, metavar="NAME|FILE",
+                   help="plant of the step test and the nominal run: a name of scenarios/plants/ or a plant file "
+                        "(default appendix-e)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed of the step test (default 0)")
     p.add_argument("--no-adjust", action="store_true",
                    help="report the rule's gains as they are, without the safety adjustments")
@@ -108,7 +111,7 @@ def tune_pid_command(args: argparse.Namespace) -> int:
     name = criterion or ("istse" if args.dof == "depth" else "zn")
     figure = out / f"tune-pid-{args.dof}-{name}.png"
     try:
-        result = tune_pid(args.dof, criterion, seed=args.seed, adjust=not args.no_adjust,
+        result = tune_pid(args.dof, criterion, plant=args.plant, seed=args.seed, adjust=not args.no_adjust,
                           nominal_run=not args.no_run, figure=figure)
     except ValueError as exc:  # the step response gave no model (e.g. a broken sensor)
         raise UserError(f"tuning failed: {exc}") from None
