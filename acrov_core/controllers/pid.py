@@ -6,7 +6,9 @@ additions, in the manner of ArduPilot's AC_PID:
 
 - NaN guards: a dropped or non-finite sample holds the last output and freezes the state.
 - The derivative uses the estimated depth rate and the gyro's pitch rate (no raw
-  differentiation of 10 Hz samples) and goes through a first-order filter.
+  differentiation of 10 Hz samples) and goes through a first-order filter. The thesis
+  differentiated the measured depth: ``depth_derivative = "difference"`` does that (the
+  backward difference of the depth samples over their time step, then the same filter).
 - The integrator stores its *term* [N or N m] so gain edits never jump the output, is
   bounded, and, with anti-windup on, may only shrink while the axis saturates (turn it off
   to show the thesis' plain PID).
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -46,6 +48,9 @@ class PIDGains(BaseModel):
     pitch_integral_limit_nm: float = Field(0.2, gt=0, le=10, allow_inf_nan=False,
                                            description="Bound on the pitch integral term [N m]")
     anti_windup: bool = Field(True, description="Integrator may only shrink while the axis saturates")
+    depth_derivative: Literal["observer", "difference"] = Field(
+        "observer", description="Depth rate of the derivative: the depth-rate observer's ('observer'), or the "
+                                "backward difference of the measured depth ('difference', the thesis')")
 
 
 class PIDAxis:
@@ -166,12 +171,21 @@ class PIDController(Controller[PIDGains]):
     def reset(self) -> None:
         self.depth = PIDAxis()
         self.pitch = PIDAxis()
+        self._last_depth: tuple[float, float] | None = None  # (t_s, depth_m) of the last valid sample
 
-    @staticmethod
-    def _errors(sample: SensorSample, ref: Reference) -> tuple[float, float, float, float]:
+    def _depth_rate(self, sample: SensorSample) -> float:
+        """The depth rate the derivative uses [m/s] (see ``PIDGains.depth_derivative``)."""
+        if self.gains.depth_derivative == "observer":
+            return sample.depth_rate_mps
+        last, self._last_depth = self._last_depth, (sample.t_s, sample.depth_m)
+        if last is None or not sample.t_s > last[0]:
+            return 0.0  # no previous sample yet: no kick on the first period
+        return (sample.depth_m - last[1]) / (sample.t_s - last[0])
+
+    def _errors(self, sample: SensorSample, ref: Reference) -> tuple[float, float, float, float]:
         return (
             ref.depth_m - sample.depth_m,
-            ref.depth_rate_mps - sample.depth_rate_mps,
+            ref.depth_rate_mps - self._depth_rate(sample),
             ref.pitch_rad - sample.pitch_rad,
             ref.pitch_rate_radps - sample.pitch_rate_radps,
         )

@@ -161,3 +161,22 @@ def test_engage_is_bumpless():
     s, ref = sample(0.42, pitch=0.02, zdot=0.01), Reference.hold(0.4, 0.0)
     ctrl.engage(s, Wrench(1.2, 0.01), ref)
     assert ctrl.depth.output == pytest.approx(1.2) and ctrl.pitch.output == pytest.approx(0.01)
+
+
+# --------------------------------------------------------------------------------------
+# The derivative's depth rate: the observer's (ours) or the measured depth differenced (the thesis')
+# --------------------------------------------------------------------------------------
+def test_difference_derivative_differentiates_the_measured_depth():
+    ctrl = PIDController({"depth_derivative": "difference", "derivative_filter_s": 0.0, "depth_kp": 0.0,
+                          "depth_ki": 0.0, "depth_kd": 10.0})
+    ref = Reference.hold(0.3, 0.0)
+
+    def at(t, depth):  # the observer's rate is a decoy: the difference must not read it
+        return SensorSample(t_s=t, depth_m=depth, roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0, depth_rate_mps=5.0,
+                            roll_rate_radps=0.0, pitch_rate_radps=0.0, yaw_rate_radps=0.0)
+
+    assert ctrl.step(at(0.0, 0.30), ref).tau_z_n == 0.0  # no previous sample: no kick
+    assert ctrl.step(at(0.1, 0.31), ref).tau_z_n == pytest.approx(-10.0 * 0.1)  # kd (0 - 0.01 / 0.1)
+    assert ctrl.step(at(0.3, 0.33), ref).tau_z_n == pytest.approx(-10.0 * 0.1)  # over the samples' own step
+    observer = PIDController({"derivative_filter_s": 0.0, "depth_kp": 0.0, "depth_ki": 0.0, "depth_kd": 10.0})
+    assert observer.step(at(0.0, 0.30), ref).tau_z_n == pytest.approx(-50.0)  # the default reads the observer
