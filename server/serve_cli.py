@@ -83,7 +83,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
                 break
         console, docs = console_urls(settings.host, port, settings.token)
         runtime = app.state.runtime
-        print(f"AC-ROV operator server: {runtime.backend.name} backend, scenario {runtime.scenario.name}, "
+        print(f"AC-ROV operator server: {runtime.backend.name} backend, scenario {runtime.scenario.name} "
+              f"(plant {runtime.scenario.plant}), "
               f"{1 / runtime.backend.period_s:g} Hz, time scale {settings.time_scale:g}", flush=True)
         print(f"  console:  {console}", flush=True)
         print(f"  API docs: {docs}", flush=True)
