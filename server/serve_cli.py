@@ -33,7 +33,8 @@ def _settings(args: argparse.Namespace) -> "Settings":
     try:
         return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port, backend=args.backend,
                              serial_device=args.serial, serial_baud=args.baud, thrusters_url=args.thrusters,
-                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, seed=args.seed,
+                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, plant=args.plant,
+                             seed=args.seed,
                              controller=args.controller, runs_dir=args.runs,
                              start_disarmed=True if args.start_disarmed else None,
                              public_reads=True if args.public_reads else None,
@@ -95,7 +96,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
                 break
         console, docs = console_urls(settings.host, port, settings.token)
         runtime = app.state.runtime
-        print(f"AC-ROV operator server: {runtime.backend.name} backend, scenario {runtime.scenario.name}, "
+        print(f"AC-ROV operator server: {runtime.backend.name} backend, scenario {runtime.scenario.name} "
+              f"(plant {runtime.scenario.plant}), "
               f"{1 / runtime.backend.period_s:g} Hz, time scale {settings.time_scale:g}", flush=True)
         print(f"  console:  {console}", flush=True)
         print(f"  API docs: {docs}", flush=True)
@@ -173,6 +175,8 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--time-scale", type=positive_float, default=None,
                        help="vehicle seconds per wall second (default 1)")
     serve.add_argument("--scenario", default=None, help="scenario for the simulated vehicle (default nominal)")
+    serve.add_argument("--plant", default=None, metavar="NAME|FILE",
+                       help="plant (scenarios/plants/NAME.toml or a plant file) replacing the scenario's")
     serve.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
     serve.add_argument("--controller", default=None, help="controller at start (default pid)")
     serve.add_argument("--runs", type=Path, default=None, help="folder of recordings and profiles (default runs/)")

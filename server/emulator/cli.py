@@ -8,7 +8,7 @@ import logging
 import signal
 from typing import Any
 
-from acrov_core.cli.arg_types import port, positive_float, seed
+from acrov_core.cli.arg_types import PLANT_HELP, port, positive_float, seed
 from acrov_core.environment import EventSchedule
 from acrov_core.errors import UserError
 from acrov_core.simulation import SimConfig
@@ -16,18 +16,18 @@ from acrov_core.simulation import SimConfig
 __all__ = ["add_subparsers", "emulator_physics"]
 
 
-def emulator_physics(scenario: str, rate_hz: float | None) -> tuple[SimConfig, EventSchedule, int]:
-    """The emulated vehicle's physics, events and default seed: the scenario's.
+def emulator_physics(scenario: str, rate_hz: float | None, plant: str | None = None
+                     ) -> tuple[SimConfig, EventSchedule, int]:
+    """The emulated vehicle's physics, events and default seed: the scenario's, on ``plant`` if given.
 
-    The one place where the emulator's plant is chosen: plant files (being added to the
-    scenario schema) come in here, so ``acrov emulate --scenario pool`` will run the pool's
-    plant once the scenario names it.
+    The one place where the emulator's plant is chosen, as ``acrov run`` and ``acrov serve``
+    choose it: the scenario's plant file (``plant = "pool"``), which ``--plant`` overrides.
     """
     from acrov_core.scenarios import load_scenario
 
     from ..runtime import sim_config
 
-    sc = load_scenario(scenario)
+    sc = load_scenario(scenario, plant=plant)
     return sim_config(sc, rate_hz), sc.events(), sc.seed
 
 
@@ -39,7 +39,7 @@ def _cmd_emulate(args: argparse.Namespace) -> int:
     from .vehicle import EmulatedVehicle
 
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    config, events, default_seed = emulator_physics(args.scenario, args.rate)
+    config, events, default_seed = emulator_physics(args.scenario, args.rate, args.plant)
     try:
         control = bind_socket("127.0.0.1", args.control_port or 0, sndbuf_bytes=0)
     except OSError as exc:
@@ -88,6 +88,7 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     emulate = sub.add_parser("emulate", help="a vehicle emulator speaking the hardware link (pty + UDP), with faults")
     emulate.add_argument("--scenario", default="nominal", help="physics and events of the emulated vehicle "
                                                                "(default nominal)")
+    emulate.add_argument("--plant", default=None, metavar="NAME|FILE", help=PLANT_HELP)
     emulate.add_argument("--seed", type=seed, default=None, help="sensor-noise and fault seed (default: the "
                                                                  "scenario's)")
     emulate.add_argument("--rate", type=positive_float, default=None, help="sensor packets per vehicle second "
