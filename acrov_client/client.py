@@ -212,10 +212,10 @@ class AcrovClient:
 
     # --- simulation ---------------------------------------------------------------------
     def impact(self, force_n: float, *, duration_s: float = 0.3, direction: tuple[float, float, float] = (0, 0, 1),
-               delay_s: float = 0.0) -> SimEventOut:
+               lever_arm_m: tuple[float, float, float] = (0, 0, 0), delay_s: float = 0.0) -> SimEventOut:
         return self._send(SimEventOut, "POST", "/api/sim/events",
                           {"kind": "impact", "force_n": force_n, "duration_s": duration_s,
-                           "direction": list(direction), "delay_s": delay_s})
+                           "direction": list(direction), "lever_arm_m": list(lever_arm_m), "delay_s": delay_s})
 
     def buoyancy_change(self, delta_n: float, *, delay_s: float = 0.0) -> SimEventOut:
         return self._send(SimEventOut, "POST", "/api/sim/events",

@@ -16,10 +16,11 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from .vehicle import PointLoad
 
-__all__ = ["EnvironmentParams", "Impact", "BuoyancyChange", "EventSchedule"]
+__all__ = ["EnvironmentParams", "Impact", "BuoyancyChange", "EventSchedule", "Arm"]
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 #: A lever-arm component [m]: within the hull's reach (the AC-ROV is about 0.2 m long).
+#: A lever arm's component: a point on (or near) the hull from its centre of buoyancy [m].
 Arm = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
 
 

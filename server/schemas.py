@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validator, model_validator
 
 from acrov_core.controllers.registry import CONTROLLERS
+from acrov_core.environment import Arm
 from acrov_core.trajectories import DamScanParams, Trajectory
 
 from .backends.link import LinkStats
@@ -230,6 +231,10 @@ class ImpactEvent(_In):
     duration_s: float = Field(0.3, gt=0, le=10, allow_inf_nan=False, description="Pulse length [s]")
     direction: list[Finite] = Field([0.0, 0.0, 1.0], min_length=3, max_length=3,
                                     description="Earth frame; down = +z (x, y, z)")
+    lever_arm_m: list[Arm] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                        description="Point of application, body frame from the centre of buoyancy "
+                                                    "(x forward, y starboard, z down) [m]: its moment r x F is applied "
+                                                    "(a hand pushing the hull's top: about [0.03, 0, -0.076])")
     delay_s: float = Field(0.0, ge=0, le=3600, allow_inf_nan=False, description="From now, vehicle time [s]")
 
 

@@ -28,7 +28,9 @@ def _add(s: Supervisor, event: ImpactEvent | BuoyancyEvent | SensorFaultEvent) -
         s.add_sensor_fault(SensorFault(SensorFaultKind(event.kind), t_s, event.duration_s))
     elif isinstance(event, ImpactEvent):
         x, y, z = event.direction
-        s.add_impact(Impact(t_s=t_s, force_n=event.force_n, duration_s=event.duration_s, direction=(x, y, z)))
+        rx, ry, rz = event.lever_arm_m
+        s.add_impact(Impact(t_s=t_s, force_n=event.force_n, duration_s=event.duration_s, direction=(x, y, z),
+                            lever_arm_m=(rx, ry, rz)))
     else:
         s.add_buoyancy_change(BuoyancyChange(t_s=t_s, delta_n=event.delta_n))
     return t_s

@@ -200,6 +200,21 @@ def test_inject_an_impact(client: AcrovClient, shared) -> None:
     client.buoyancy_change(0.2)
 
 
+def test_an_impact_off_centre_pitches_the_vehicle(client: AcrovClient, shared) -> None:
+    """A push on the top of the hull ahead of its centre (a hand, ch. 8.2) gives a moment as well."""
+    hold_at(client, 0.4)
+    pitch0 = client.state()["truth"]["pitch_rad"]
+    event = client.impact(6.0, duration_s=0.3, lever_arm_m=(0.03, 0.0, -0.076))
+    swing = 0.0
+    for f in client.telemetry(rate=1000):
+        swing = max(swing, abs(f["truth"]["pitch_rad"] - pitch0))
+        if f["t"] > event.t_s + 3.0:
+            break
+    assert swing > 0.02  # more than a degree
+    meta = json.loads((shared.runtime.supervisor.recorder.path / "meta.json").read_text())
+    assert meta["impacts"][-1]["lever_arm_m"] == [0.03, 0.0, -0.076]
+
+
 def test_estop_zeroes_all_thrusters_at_once_and_needs_a_rearm(client: AcrovClient) -> None:
     hold_at(client, 0.3)
     client.manual(surge=0.5)
