@@ -3,7 +3,8 @@
 :class:`CommandQueue` is bounded: a command waits at most one period in it, and when it is
 full the web side answers 503 at once rather than letting work pile up in front of the loop.
 The loop applies the waiting commands at the start of a period, in the order they arrived,
-and resolves each one's future on the web's event loop (``call_soon_threadsafe`` never waits).
+and resolves each one's future on the web's event loop (``call_soon_threadsafe`` never waits)
+once the period that followed them is published, so that the answer comes with the state.
 
 :class:`EstopFlag` is not a queue: the web side bumps a counter (one writer, the web's
 thread), the loop compares it with the count it has seen at the start of every period and
@@ -75,6 +76,7 @@ class CommandQueue(Generic[Target]):
         self.maxsize = maxsize
         self._clock = clock
         self._queue: deque[Command[Target]] = deque()
+        self._answers: list[tuple[Command[Target], bool, Any]] = []
         self.applied = 0
         self.refused_busy = 0
 
@@ -92,7 +94,12 @@ class CommandQueue(Generic[Target]):
         return future
 
     def run_pending(self, target: Target, estop: EstopFlag, on_estop: Callable[[float], None]) -> None:
-        """Apply every waiting command (loop side); an e-stop received before a command goes first."""
+        """Apply every waiting command (loop side); an e-stop received before a command goes first.
+
+        The answers wait for :meth:`answer`, which the loop calls once the period that followed
+        the commands is published: a client that reads the state after its answer then reads
+        the state its command made (read your writes).
+        """
         for _ in range(len(self._queue)):
             cmd = self._queue.popleft()
             received = estop.take(before=cmd.submitted)
@@ -101,12 +108,19 @@ class CommandQueue(Generic[Target]):
             try:
                 result = cmd.apply(target)
             except Exception as exc:  # a refusal (422, 409...): the web side turns it into the answer
-                cmd.resolve(False, exc)
+                self._answers.append((cmd, False, exc))
             else:
-                cmd.resolve(True, result)
+                self._answers.append((cmd, True, result))
             self.applied += 1
 
+    def answer(self) -> None:
+        """Send the answers of the commands applied since the last call (loop side, never waits)."""
+        answers, self._answers = self._answers, []
+        for cmd, ok, value in answers:
+            cmd.resolve(ok, value)
+
     def fail_all(self, exc: Exception) -> None:
-        """The loop is gone: every waiting command fails with ``exc``."""
+        """The loop is gone: every waiting command fails with ``exc`` (applied ones get their answers)."""
+        self.answer()
         while self._queue:
             self._queue.popleft().resolve(False, exc)

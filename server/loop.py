@@ -177,6 +177,12 @@ class ControlLoop:
                 deadline = end  # restart the schedule: no burst of catch-up steps
 
     def _period(self) -> None:
+        try:
+            self._run_period()
+        finally:
+            self.commands.answer()  # after the publication: an answer comes with the state it made
+
+    def _run_period(self) -> None:
         sup = self.supervisor
         try:
             self._take_estop()

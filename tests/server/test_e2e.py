@@ -596,3 +596,17 @@ def test_a_bad_sensor_fault_is_422_naming_the_field_and_nothing_is_injected(clie
     assert client.sensor_faults() == []
     client.sensor_fault("depth_fault", delay_s=600)
     assert client.clear_sensor_faults() == 1 and client.sensor_faults() == []
+
+
+def test_an_answer_comes_with_the_state_its_command_made(client: AcrovClient) -> None:
+    """Through the API: the state read right after an accepted command's answer is the one it made."""
+    for i in range(20):
+        depth = 0.2 + 0.01 * i
+        client.setpoint(depth_m=depth)
+        state = client.state()
+        assert state["mode"]["auto_depth"] and state["reference"]["target_depth_m"] == pytest.approx(depth)
+        client.set_mode(active="manual")
+        assert client.mode().active == "manual" and client.state()["mode"]["active"] == "manual"
+    client.sensor_fault("depth_fault", delay_s=600)
+    assert [f.kind for f in client.sensor_faults()] == ["depth_fault"]
+    assert client.clear_sensor_faults() == 1 and client.sensor_faults() == []

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from acrov_server.errors import Busy, Conflict
-from acrov_server.handoff import CommandQueue, EstopFlag
+from acrov_server.handoff import Command, CommandQueue, EstopFlag
 from acrov_server.modes import Active, ModeConflict
 from acrov_server.pilot_input import Ignored, PilotCommand
 from acrov_server.runtime import Runtime
@@ -174,10 +174,41 @@ def test_an_estop_overtakes_the_commands_sent_after_it_and_none_sent_before() ->
         clock.t += 0.01
         after = queue.submit(lambda t: t.log.append("re-arm"))
         queue.run_pending(target, flag, lambda received: target.log.append("estop"))
+        assert not before.done()  # the answers wait for the period's publication
+        queue.answer()
         await asyncio.gather(before, after)
         return target.log
 
     assert asyncio.run(run()) == ["before", "estop", "re-arm"]
+
+
+def test_a_command_is_answered_after_the_period_that_followed_it_is_published(tmp_path: Path,
+                                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """Read your writes: the answer is delivered only once the state it made is published."""
+    from acrov_server.loop import ControlLoop
+
+    order: list[str] = []
+    resolve = Command.resolve
+
+    def resolve_and_note(self: Command, ok: bool, value: object) -> None:  # when the loop hands the answer over
+        order.append("answered")
+        resolve(self, ok, value)
+
+    async def run() -> None:
+        sup = Runtime(settings_for(tmp_path, record=False)).supervisor
+        queue: CommandQueue[Supervisor] = CommandQueue(8)
+
+        def publish(frame, snapshot) -> None:  # noqa: ANN001 - the loop's callback
+            order.append(f"published auto_depth={snapshot.mode.auto_depth}")
+
+        loop = ControlLoop(sup, time_scale=1.0, commands=queue, estop=EstopFlag(), publish=publish)
+        answer = queue.submit(lambda s: s.set_mode(active=Active.auto, auto_depth=True, auto_pitch=None))
+        loop._period()
+        assert (await answer).auto_depth
+
+    monkeypatch.setattr(Command, "resolve", resolve_and_note)
+    asyncio.run(run())
+    assert order == ["published auto_depth=True", "answered"]
 
 
 def test_a_full_hand_off_refuses_at_once_and_a_refusal_reaches_its_caller() -> None:
@@ -189,6 +220,7 @@ def test_a_full_hand_off_refuses_at_once_and_a_refusal_reaches_its_caller() -> N
             queue.submit(lambda t: 3)
         assert queue.refused_busy == 1
         queue.run_pending(Target(), EstopFlag(), lambda received: None)
+        queue.answer()
         assert await first == 1
         with pytest.raises(Conflict):
             await second
