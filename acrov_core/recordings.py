@@ -1,0 +1,146 @@
+"""Reading recordings back: a server recording folder or an ``acrov run --out`` folder as a TimeSeries.
+
+A server recording (``runs/recordings/ID/``) holds ``telemetry.csv`` (the columns of
+:data:`~acrov_core.recorded_row.COLUMNS`, the per-thruster columns of
+:data:`~acrov_core.recorded_row.THRUSTER_COLUMNS`, then :data:`SERVER_COLUMNS`) and
+``meta.json``; an ``acrov run --out`` folder holds ``timeseries.csv`` (the same columns, the
+controller's internals as plain columns) and ``metrics.json``. The writer of the first is
+the server's (``acrov_server.recording``, which re-exports these readers); both are read
+here, so the core's tools (``acrov identify``) read recordings without the server.
+A last line without its newline (a row cut by a kill) is left out.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import UserError
+from .recorded_row import COLUMNS as SCALAR_COLUMNS
+from .recorded_row import THRUSTER_COLUMNS
+from .timeseries import ImpactRecord, TimeSeries
+
+__all__ = ["SERVER_COLUMNS", "RECORDING_COLUMNS", "read_meta", "load_timeseries"]
+
+#: The columns a server recording adds after the thrusters': the mode, the controller, its internals (JSON).
+SERVER_COLUMNS: tuple[str, ...] = ("mode", "controller", "internals")
+
+#: ``telemetry.csv``'s header: the recorded row, the thrusters' columns, then the server's own.
+RECORDING_COLUMNS: tuple[str, ...] = (*SCALAR_COLUMNS, *(name for names in THRUSTER_COLUMNS.values() for name in names),
+                                      *SERVER_COLUMNS)
+
+
+def read_meta(path: Path) -> dict[str, Any]:
+    """A recording's ``meta.json``; ``{"id": folder name}`` if it is missing or unreadable.
+
+    Always a dict with an ``id``; an interrupted run's ``interrupted`` and ``last_t_s`` come
+    through as they are.
+    """
+    try:
+        meta = json.loads((path / "meta.json").read_text())
+    except (OSError, ValueError):
+        return {"id": path.name}
+    if not isinstance(meta, dict):
+        return {"id": path.name}
+    meta.setdefault("id", path.name)
+    return meta
+
+
+def _resolve(path: Path) -> tuple[Path, dict[str, Any]]:
+    """A recording folder, its telemetry.csv, or an ``acrov run`` timeseries.csv -> (csv, meta)."""
+    if path.is_dir():
+        csv_path = path / "telemetry.csv"
+        if not csv_path.exists():
+            csv_path = path / "timeseries.csv"
+        return csv_path, read_meta(path)
+    meta = read_meta(path.parent) if (path.parent / "meta.json").exists() else {}
+    return path, meta
+
+
+def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float | None = None,
+                    max_bytes: int | None = None) -> TimeSeries:
+    """A recording (or ``acrov run``'s timeseries.csv) as a TimeSeries, optionally a window of it.
+
+    A window [since_s, until_s) is re-based to start at t = 0 (metrics count from the start).
+    ``max_bytes`` reads only the flushed part of a recording still being written.
+    """
+    csv_path, meta = _resolve(Path(path))
+    try:
+        with csv_path.open("rb") as fh:
+            text = fh.read(-1 if max_bytes is None else max_bytes).decode()
+    except OSError as exc:
+        raise UserError(f"{csv_path}: cannot read ({exc.strerror})") from None
+    if not text.endswith("\n"):  # a row cut by a kill (or by max_bytes): only whole rows count
+        text = text[: text.rfind("\n") + 1]
+    reader = csv.reader(io.StringIO(text))
+    try:
+        header = next(reader)
+    except StopIteration:
+        raise UserError(f"{csv_path}: empty file") from None
+    missing = [c for c in (*SCALAR_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]) if c not in header]
+    if missing:
+        raise UserError(f"{csv_path}: not a recording (missing columns {', '.join(missing)})")
+    index = {name: i for i, name in enumerate(header)}
+    rows = [r for r in reader if r]
+    t_col = index["t_s"]
+    t0 = since_s or 0.0
+    keep = [r for r in rows if r and (since_s is None or float(r[t_col]) >= since_s - 1e-9)
+            and (until_s is None or float(r[t_col]) < until_s - 1e-9)]
+    if not keep:
+        raise UserError(f"{csv_path}: no rows in the requested window")
+    try:
+        return _to_timeseries(keep, index, meta, t0)
+    except (ValueError, IndexError) as exc:
+        raise UserError(f"{csv_path}: malformed row ({exc})") from None
+
+
+def _to_timeseries(rows: list[list[str]], index: dict[str, int], meta: dict[str, Any], t0: float) -> TimeSeries:
+    def column(name: str) -> np.ndarray:
+        i = index[name]
+        return np.array([float(r[i]) for r in rows], dtype=float)
+
+    def block(attribute: str, kind: type = float) -> np.ndarray:
+        cols = [index.get(name) for name in THRUSTER_COLUMNS[attribute]]
+        if any(c is None for c in cols):
+            return np.zeros((len(rows), 6), dtype=kind)
+        return np.array([[kind(float(r[c])) for c in cols] for r in rows], dtype=kind)  # type: ignore[index]
+
+    scalars = {name: column(name) for name in SCALAR_COLUMNS}
+    if t0:
+        scalars["t_s"] = scalars["t_s"] - t0
+    internals = _internals(rows, index)
+    impacts = [ImpactRecord(float(i["t_s"]) - t0, float(i["force_n"]), float(i["duration_s"]),
+                            tuple(i.get("direction", (0.0, 0.0, 1.0))))
+               for i in meta.get("impacts", []) if t0 <= float(i["t_s"]) <= t0 + scalars["t_s"][-1] + 1e-9]
+    return TimeSeries.from_scalars(list(scalars.values()), thrust_n=block("thrust_n"),
+                                   thrust_cmd_n=block("thrust_cmd_n"), saturated=block("saturated", bool),
+                                   internals=internals, impacts=impacts,
+                                   thrust_limit_n=float(meta.get("thrust_limit_n", 1.1)))
+
+
+def _internals(rows: list[list[str]], index: dict[str, int]) -> dict[str, np.ndarray]:
+    i = index.get("internals")
+    out: dict[str, list[float]] = {}
+    if i is None:  # an ``acrov run`` CSV: the internals are plain columns after saturated6
+        known = set(RECORDING_COLUMNS)
+        for name, j in index.items():
+            if name not in known:
+                out[name] = [float(r[j]) if r[j] != "" else math.nan for r in rows]
+        return {k: np.array(v) for k, v in out.items()}
+    for n, r in enumerate(rows):
+        values = json.loads(r[i]) if r[i] else {}
+        for key, value in values.items():
+            column = out.get(key)
+            if column is None:  # a key first seen in row n: NaN before it (created once, not per row)
+                column = out[key] = [math.nan] * n
+            column.append(math.nan if value is None else float(value))
+        for column in out.values():
+            if len(column) < n + 1:
+                column.append(math.nan)
+    return {k: np.array(v, dtype=float) for k, v in out.items()}
