@@ -1,4 +1,4 @@
-"""Report figures (matplotlib, no display needed): a run like the thesis' Fig. 8.2."""
+"""Report figures (matplotlib, no display needed): a run like the thesis' Fig. 8.2, an identified segment."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from .timeseries import TimeSeries  # noqa: E402
 
-__all__ = ["plot_run"]
+__all__ = ["plot_run", "plot_segment_fit"]
 
 
 def plot_run(ts: TimeSeries, path: str | Path, *, title: str = "") -> Path:
@@ -48,5 +48,36 @@ def plot_run(ts: TimeSeries, path: str | Path, *, title: str = "") -> Path:
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_segment_fit(t_s: np.ndarray, measured: np.ndarray, model: np.ndarray, path: str | Path, *,
+                     axis: str, title: str = "") -> Path:
+    """A fitted segment of ``acrov identify``: measured and model output above, the residual below.
+
+    Depth in cm and pitch in degrees (``axis`` "heave" or "pitch"); the inputs in m or rad.
+    """
+    scale, unit, name = (100.0, "cm", "depth") if axis == "heave" else (float(np.degrees(1.0)), "deg", "pitch")
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    ax = axes[0]
+    ax.plot(t_s, scale * measured, "k.", ms=3, label=f"measured {name}")
+    ax.plot(t_s, scale * model, "b", lw=1.2, label="model")
+    if axis == "heave":
+        ax.invert_yaxis()
+    ax.set_ylabel(f"{name} [{unit}]")
+    ax.legend(loc="best")
+    ax = axes[1]
+    ax.plot(t_s, scale * (measured - model), "r.", ms=3)
+    ax.axhline(0.0, color="gray", lw=1)
+    ax.set_ylabel(f"residual [{unit}]")
+    ax.set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
