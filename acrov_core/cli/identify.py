@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
-from ..errors import UserError, format_validation_error
+from ..errors import UserError, describe_error, error_message
 
 if TYPE_CHECKING:
     from ..identification import Axis, IdentificationResult
@@ -101,7 +101,8 @@ def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, 
                                f"(acrov identify)"[:4000]}
         new = PlantSpec.model_validate(data)
     except ValidationError as exc:
-        raise UserError(format_validation_error(exc, source=f"--out {out}: the identified plant")) from None
+        problems = "; ".join(describe_error(e) if e.get("loc") else error_message(e) for e in exc.errors())
+        raise UserError(f"--out {out}: the identified plant is refused: {problems} (not written)") from None
     try:
         out.write_text(new.to_toml())
     except OSError as exc:
