@@ -306,7 +306,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def _still_tail(y: np.ndarray, t: np.ndarray, a: int, b: int, still: float) -> int:
+def _still_tail(y: np.ndarray, a: int, b: int, still: float) -> int:
     """First row of the longest tail of [a, b] whose output stays within ``still``."""
     lo = hi = y[b]
     k = b
@@ -329,7 +329,7 @@ def _classify(u: np.ndarray, y: np.ndarray, t: np.ndarray, a: int, b: int, after
     if np.all(np.abs(u[a:b + 1]) <= zero) and float(np.ptp(y[a:b + 1])) >= moving:
         return [(a, b, "free_decay")]
     out = []
-    k = _still_tail(y, t, a, b, still)
+    k = _still_tail(y, a, b, still)
     if t[b] - t[k] >= rules.hold_min_duration_s:
         out.append((k, b, "hold"))
         b = k - 1
@@ -604,7 +604,7 @@ def identify(ts: TimeSeries, plant: PlantSpec, segments: Sequence[Segment], *, a
     sigma = {"heave": prior.depth_sigma_m, "pitch": prior.angle_sigma_rad}
     base = dict(prior.values)
     scale = np.array([max(abs(base[n]), PARAMETERS[n].scale) for n in free]
-                     + [s for d in datas for s in ((0.01, 0.05) if d.segment.axis == "heave" else (0.01, 0.05))])
+                     + [0.01, 0.05] * len(datas))  # initial output [m or rad] and rate [m/s or rad/s]
     low = np.array([PARAMETERS[n].low for n in free] + [-np.inf] * (2 * len(datas)))
     high = np.array([PARAMETERS[n].high for n in free] + [np.inf] * (2 * len(datas)))
     x0 = np.array([base[n] for n in free] + [v for d in datas for v in _initial_state(d)])

@@ -18,7 +18,8 @@ recorder holds an exclusive ``flock`` on its ``telemetry.csv`` while it writes, 
 a run still being written (by this process or another) is told apart from a dead one.
 
 :func:`load_timeseries` and :func:`read_meta` (:mod:`acrov_core.recordings`, re-exported here)
-turn a recording back into a :class:`~acrov_core.timeseries.TimeSeries`, and :func:`recording_metrics` computes its Table 8.3 metrics, exactly as ``acrov run`` does.
+turn a recording back into a :class:`~acrov_core.timeseries.TimeSeries`, and
+:func:`recording_metrics` computes its Table 8.3 metrics, exactly as ``acrov run`` does.
 A last line without its newline (a row cut by a kill) is left out, as :func:`mark_unfinished`
 leaves it out of ``rows``.
 """
