@@ -12,8 +12,16 @@ derives from it:
 - :class:`~acrov_core.timeseries.TimeSeries`, a ``RecordedRow[numpy.ndarray]``: one whole
   column per attribute, written to and read from CSV by :data:`COLUMNS`.
 
-Adding a column is one field here. The per-thruster columns that follow the scalars in
-both recordings are named by :data:`THRUSTER_COLUMNS`.
+Adding a column is one field here, after the others (a recording's header only grows); a
+column added after the first recordings is marked ``since`` (the version of the schema
+that added it) and reading a recording that lacks it fills it with NaN
+(:data:`REQUIRED_COLUMNS` are the ones every recording has). The per-thruster columns that
+follow the scalars in both recordings are named by :data:`THRUSTER_COLUMNS`.
+
+Schema 2 added the rest of the sensor packet the controller saw (roll, yaw, the three
+Euler-angle rates, and whether the packet was valid) and the reference's rates and
+accelerations (the feed-forward), so that a recording can be fed through a controller again
+offline (:mod:`acrov_core.rerun`).
 """
 
 from __future__ import annotations
@@ -25,6 +33,8 @@ __all__ = [
     "RecordedRow",
     "COLUMNS",
     "THRUSTER_COLUMNS",
+    "REQUIRED_COLUMNS",
+    "ADDED_COLUMNS",
     "row_from",
 ]
 
@@ -38,9 +48,13 @@ _COMMANDED = "commanded"  # the controller's (or the stick's) wrench before allo
 T = TypeVar("T")
 
 
-def _from(source: str, attribute: str | None = None) -> dict[str, Any]:
-    """A column's metadata: its value is ``source.attribute`` (the source itself if None)."""
-    return {"source": source, "attribute": attribute}
+def _from(source: str, attribute: str | None = None, *, since: int = 1, flag: bool = False) -> dict[str, Any]:
+    """A column's metadata: its value is ``source.attribute`` (the source itself if None).
+
+    ``since`` is the schema version that added the column (1: every recording has it);
+    ``flag`` writes a bool as 1.0 / 0.0, so that every scalar column reads back as a float.
+    """
+    return {"source": source, "attribute": attribute, "since": since, "flag": flag}
 
 
 @dataclass
@@ -67,10 +81,27 @@ class RecordedRow(Generic[T]):
     ref_pitch_rad: T = field(metadata=_from(_REFERENCE, "pitch_rad"))
     tau_z_n: T = field(metadata=_from(_COMMANDED, "tau_z_n"))
     tau_theta_nm: T = field(metadata=_from(_COMMANDED, "tau_theta_nm"))
+    # Schema 2: the rest of the packet the controller saw, and the reference's feed-forward.
+    roll_meas_rad: T = field(metadata=_from(_MEASURED, "roll_rad", since=2))
+    yaw_meas_rad: T = field(metadata=_from(_MEASURED, "yaw_rad", since=2))
+    roll_rate_meas_radps: T = field(metadata=_from(_MEASURED, "roll_rate_radps", since=2))
+    pitch_rate_meas_radps: T = field(metadata=_from(_MEASURED, "pitch_rate_radps", since=2))
+    yaw_rate_meas_radps: T = field(metadata=_from(_MEASURED, "yaw_rate_radps", since=2))
+    valid_meas: T = field(metadata=_from(_MEASURED, "valid", since=2, flag=True))
+    ref_depth_rate_mps: T = field(metadata=_from(_REFERENCE, "depth_rate_mps", since=2))
+    ref_pitch_rate_radps: T = field(metadata=_from(_REFERENCE, "pitch_rate_radps", since=2))
+    ref_depth_acc_mps2: T = field(metadata=_from(_REFERENCE, "depth_acc_mps2", since=2))
+    ref_pitch_acc_radps2: T = field(metadata=_from(_REFERENCE, "pitch_acc_radps2", since=2))
 
 
 #: The scalar columns' names, the recordings' first CSV headers (units in the names).
 COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(RecordedRow))
+
+#: The columns every recording has had since the first (a recording without one of them is not one).
+REQUIRED_COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(RecordedRow) if f.metadata["since"] == 1)
+
+#: The columns added later (read as NaN from a recording made before them).
+ADDED_COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(RecordedRow) if f.metadata["since"] > 1)
 
 #: The per-thruster columns after the scalars: TimeSeries attribute -> CSV names of thrusters 1-6
 #: (actual force [N], saturated command [N], whether the command hit its limit [0/1]).
@@ -80,8 +111,8 @@ THRUSTER_COLUMNS: dict[str, tuple[str, ...]] = {
     "saturated": tuple(f"saturated{i}" for i in range(1, 7)),
 }
 
-_GETTERS: tuple[tuple[str, str | None], ...] = tuple(
-    (f.metadata["source"], f.metadata["attribute"]) for f in fields(RecordedRow)
+_GETTERS: tuple[tuple[str, str | None, bool], ...] = tuple(
+    (f.metadata["source"], f.metadata["attribute"], f.metadata["flag"]) for f in fields(RecordedRow)
 )
 
 
@@ -99,11 +130,18 @@ def row_from(t_s: float, *, truth: object, measured: object, reference: object, 
     truth : object
         The true state: ``depth_m``, ``pitch_rad``, ``roll_rad``, ``yaw_rad``, ``x_m``, ``y_m``.
     measured : object
-        The sensor packet: ``depth_m``, ``pitch_rad``, ``depth_rate_mps``.
+        The sensor packet: ``depth_m``, ``roll_rad``, ``pitch_rad``, ``yaw_rad``,
+        ``depth_rate_mps``, ``roll_rate_radps``, ``pitch_rate_radps``, ``yaw_rate_radps``,
+        ``valid`` (written 1.0 / 0.0).
     reference : object
-        ``depth_m``, ``pitch_rad``.
+        ``depth_m``, ``pitch_rad``, ``depth_rate_mps``, ``pitch_rate_radps``,
+        ``depth_acc_mps2``, ``pitch_acc_radps2``.
     commanded : object
         The wrench before allocation: ``tau_z_n``, ``tau_theta_nm``.
     """
     sources = {_TIME: t_s, _TRUTH: truth, _MEASURED: measured, _REFERENCE: reference, _COMMANDED: commanded}
-    return tuple(sources[s] if a is None else getattr(sources[s], a) for s, a in _GETTERS)
+    return tuple(_value(sources[s] if a is None else getattr(sources[s], a), flag) for s, a, flag in _GETTERS)
+
+
+def _value(value: Any, flag: bool) -> Any:
+    return (1.0 if value else 0.0) if flag else value

@@ -3,9 +3,16 @@
 A recording is a folder ``<recordings>/<run id>/`` with
 
 - ``telemetry.csv``: one row per control period, the columns of ``acrov run``'s
-  ``timeseries.csv`` (floats written with ``repr``, so they read back bit-exact) plus
-  ``mode``, ``controller`` and ``internals`` (the controller's internal state as JSON);
+  ``timeseries.csv`` (floats written with ``repr``, so they read back bit-exact) plus the
+  server's :data:`SERVER_COLUMNS`: ``mode``, ``controller``, which axes the controller
+  drove (``driven_depth``, ``driven_pitch``), the sensor packet behind the period
+  (``packet_fresh``: a new packet arrived; ``packet_seq``, ``packet_time_s``: its sequence
+  number and the vehicle's timestamp, hardware backend only), the link's counts
+  (``link_*``, hardware backend only; empty on the simulator) and ``internals`` (the
+  controller's internal state as JSON);
 - ``events.jsonl``: commands, mode changes, gain edits, events and alerts, one JSON per line;
+  a ``gap`` (periods without a new sensor packet: ``start_t_s``, ``end_t_s``, ``periods``,
+  ``lost``) when packets come again;
 - ``meta.json``: scenario, seed, controller, period, thruster limit and the impacts, and
   ``rows`` and ``last_t_s`` (the vehicle time of the last row), rewritten (atomically) at
   least every ``meta_interval_s`` (10 s) of wall clock while the run goes on, so they count
@@ -47,20 +54,26 @@ import numpy as np
 from acrov_core.jsonable import jsonable
 from acrov_core.errors import UserError
 from acrov_core.recorded_row import COLUMNS as SCALAR_COLUMNS
-from acrov_core.recorded_row import THRUSTER_COLUMNS, row_from
+from acrov_core.recorded_row import REQUIRED_COLUMNS, THRUSTER_COLUMNS, row_from
 from acrov_core.timeseries import ImpactRecord, TimeSeries
 
 if TYPE_CHECKING:
     from .telemetry_frame import TelemetryFrame
 
-__all__ = ["Recorder", "COLUMNS", "load_timeseries", "recording_metrics", "list_runs", "read_meta", "RUN_ID",
-           "mark_unfinished"]
+__all__ = ["Recorder", "COLUMNS", "SERVER_COLUMNS", "LINK_COLUMNS", "load_timeseries", "recording_metrics",
+           "list_runs", "read_meta", "RUN_ID", "mark_unfinished"]
 
 log = logging.getLogger("acrov.server")
 
+#: The link's counts recorded in every row: CSV column -> LinkStats field (empty on the simulator).
+LINK_COLUMNS: dict[str, str] = {"link_accepted": "accepted", "link_lost": "lost", "link_crc_errors": "crc_errors",
+                                "link_duplicates": "duplicates", "link_reordered": "reordered",
+                                "link_last_good_age_s": "last_good_age_s"}
+#: The server's own columns after the thrusters' (``internals`` last: it is the long one).
+SERVER_COLUMNS = ("mode", "controller", "driven_depth", "driven_pitch", "packet_fresh", "packet_seq", "packet_time_s",
+                  *LINK_COLUMNS, "internals")
 #: telemetry.csv's header: the core's recorded row, the thrusters' columns, then the server's own.
-COLUMNS = (*SCALAR_COLUMNS, *(name for names in THRUSTER_COLUMNS.values() for name in names), "mode", "controller",
-           "internals")
+COLUMNS = (*SCALAR_COLUMNS, *(name for names in THRUSTER_COLUMNS.values() for name in names), *SERVER_COLUMNS)
 RUN_ID = re.compile(r"^[A-Za-z0-9_.-]{1,100}$")
 
 
@@ -114,20 +127,62 @@ class Recorder:
         self.write_errors = 0
         self.closed = False
         self.flushed_bytes = 0
+        self._gap: dict[str, Any] | None = None  # the periods without a new packet so far, while they last
+        self._lost: int | None = None  # the link's lost count after the last row
         self._write_meta()
         self._last_flush = self._last_meta = clock()
 
-    def row(self, frame: "TelemetryFrame") -> None:
-        """One period's row, from the telemetry frame (the truth columns are the sensors' on real hardware)."""
+    def row(self, frame: "TelemetryFrame", *, driven: tuple[bool, bool] | None = None,
+            fresh: bool | None = None) -> None:
+        """One period's row, from the telemetry frame (the truth columns are the sensors' on real hardware).
+
+        Parameters
+        ----------
+        frame : TelemetryFrame
+            The period.
+        driven : (bool, bool) or None
+            Whether the controller's output drove depth and pitch this period (None: as the
+            frame's mode says, when armed).
+        fresh : bool or None
+            A new sensor packet arrived for this period (None: the link's ``fresh``, else True).
+        """
         s = frame.state
         scalars = row_from(frame.t, truth=frame.truth or s, measured=s, reference=frame.reference,
                            commanded=frame.commanded)
         actual = frame.truth.thrust_n if frame.truth is not None else frame.thrust_n
         internals = json.dumps(jsonable(frame.estimates), allow_nan=False) if frame.estimates else ""
+        link = frame.link
+        if driven is None:
+            driven = _driven_by_mode(frame)
+        if fresh is None:
+            fresh = link.fresh if link is not None else True
+        packet = (None, None) if link is None else (link.sample_seq, link.sample_time_s)
+        counts = (None,) * len(LINK_COLUMNS) if link is None else tuple(getattr(link, f) for f in LINK_COLUMNS.values())
         self._writer.writerow((*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated),
-                               frame.mode.active.value, frame.controller, internals))
+                               frame.mode.active.value, frame.controller, int(driven[0]), int(driven[1]), int(fresh),
+                               *packet, *counts, internals))
+        self._track_gap(frame.t, fresh, None if link is None else link.lost)
         self.meta["rows"] += 1
         self.meta["last_t_s"] = frame.t
+
+    def _track_gap(self, t_s: float, fresh: bool, lost: int | None) -> None:
+        """A run of periods without a new packet becomes one ``gap`` event when packets come again."""
+        if not fresh:
+            if self._gap is None:
+                self._gap = {"start_t_s": t_s, "periods": 0, "lost_before": self._lost}
+            self._gap["periods"] += 1
+        elif self._gap is not None:
+            self._end_gap(t_s, lost)
+        self._lost = lost
+
+    def _end_gap(self, end_t_s: float | None, lost: int | None) -> None:
+        gap, self._gap = self._gap, None
+        if gap is None:
+            return
+        before = gap.pop("lost_before")
+        # The sequence numbers skipped across the gap (hardware link); None on the simulator.
+        gap["lost"] = None if lost is None else lost - (before or 0)
+        self.event("gap", self.meta["last_t_s"] if end_t_s is None else end_t_s, end_t_s=end_t_s, **gap)
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
         record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
@@ -166,6 +221,8 @@ class Recorder:
         """Flush, set ``finished`` in ``meta.json`` and close the files (never raises OSError)."""
         if self.closed:
             return
+        if self._gap is not None:  # still without packets: the gap is open (end_t_s null)
+            self._end_gap(None, self._lost)
         self._flush_files()
         self.meta["finished"] = datetime.now(timezone.utc).isoformat()
         self._refresh_meta(self._clock(), wait=True)
@@ -208,6 +265,16 @@ class Recorder:
 
     def _write_meta(self) -> None:
         _write_json_atomically(self.path / "meta.json", self.meta)
+
+
+def _driven_by_mode(frame: "TelemetryFrame") -> tuple[bool, bool]:
+    """The axes the frame's mode gives the controller (the supervisor passes the exact ones)."""
+    from .modes import Active, Mode, axes_driven
+
+    m = frame.mode
+    if not frame.armed or m.active is Active.estop:
+        return False, False
+    return axes_driven(Mode(m.active, m.auto_depth, m.auto_pitch))
 
 
 def _write_json_atomically(path: Path, data: dict[str, Any]) -> None:
@@ -358,7 +425,8 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
                     max_bytes: int | None = None) -> TimeSeries:
     """A recording (or ``acrov run``'s timeseries.csv) as a TimeSeries, optionally a window of it.
 
-    A window [since_s, until_s) is re-based to start at t = 0 (metrics count from the start).
+    A recording made before a column was added (:data:`~acrov_core.recorded_row.ADDED_COLUMNS`)
+    reads it as NaN. A window [since_s, until_s) is re-based to start at t = 0 (metrics count from the start).
     ``max_bytes`` reads only the flushed part of a recording still being written.
     """
     csv_path, meta = _resolve(Path(path))
@@ -374,7 +442,8 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
         header = next(reader)
     except StopIteration:
         raise UserError(f"{csv_path}: empty file") from None
-    missing = [c for c in (*SCALAR_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]) if c not in header]
+    # Columns added since the first recordings may be missing (read as NaN): old recordings still load.
+    missing = [c for c in (*REQUIRED_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]) if c not in header]
     if missing:
         raise UserError(f"{csv_path}: not a recording (missing columns {', '.join(missing)})")
     index = {name: i for i, name in enumerate(header)}
@@ -393,7 +462,9 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
 
 def _to_timeseries(rows: list[list[str]], index: dict[str, int], meta: dict[str, Any], t0: float) -> TimeSeries:
     def column(name: str) -> np.ndarray:
-        i = index[name]
+        i = index.get(name)
+        if i is None:  # a column added after this recording was made
+            return np.full(len(rows), math.nan)
         return np.array([float(r[i]) for r in rows], dtype=float)
 
     def block(attribute: str, kind: type = float) -> np.ndarray:

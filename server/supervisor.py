@@ -128,6 +128,7 @@ class Supervisor:
         self.estop_latency_s: float | None = None
         self._estop_received: float | None = None
         self._targets: tuple[float | None, float | None] = (None, None)
+        self._driven = (False, False)
         bank.adopt(controller, backend.t_s)
         for warning in bank.profile_warnings:
             self.alerts.raise_("profile", Severity.warning, warning, t_s=0.0)
@@ -468,13 +469,14 @@ class Supervisor:
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         if self.recorder is not None:
-            self.recorder.row(out)
+            self.recorder.row(out, driven=self._driven, fresh=self.backend.sensor_status.received)
             self.recorder.maybe_flush(now)
         return out
 
     def _step(self, mode: Mode, cmd: PilotCommand) -> Frame:
         active = mode.active
         self.backend.set_output(armed=self.armed, estop=active is Active.estop)
+        self._driven = (False, False)  # recorded: which axes the controller's output drove this period
         if active is Active.estop or not self.armed:
             return self.backend.step(reference=None, manual=ZERO, horizontal=NO_HORIZONTAL)
         horizontal = self._horizontal(cmd)
@@ -484,6 +486,7 @@ class Supervisor:
                                                                   cmd.pitch * self.full_pitch_nm)
             return self.backend.step(reference=Reference.hold(*measured), manual=manual, horizontal=horizontal)
         self.mixer.override = (None, None)
+        self._driven = axes_driven(mode)
         if active is Active.auto:
             ref = self.refs.auto(mode, cmd, measured)
             self.mixer.override = (None if mode.auto_depth else cmd.heave * self.full_heave_n,

@@ -47,7 +47,7 @@ class AlertOut(_Frozen):
     since: float
 
 
-class StateOut(_Frozen):
+class _Kinematics(_Frozen):
     depth_m: float
     pitch_rad: float
     roll_rad: float
@@ -58,7 +58,15 @@ class StateOut(_Frozen):
     pitch_rate_radps: float
 
 
-class TruthOut(StateOut):
+class StateOut(_Kinematics):
+    """The sensor packet the controller saw this period (recorded whole: ``acrov recording rerun`` replays it)."""
+
+    roll_rate_radps: float = Field(description="Roll's Euler-angle rate [rad/s]")
+    yaw_rate_radps: float = Field(description="Yaw's Euler-angle rate [rad/s]")
+    valid: bool = Field(description="False: no usable packet this period, the values repeat the last good ones")
+
+
+class TruthOut(_Kinematics):
     thrust_n: list[float] = Field(description="Actual force of each thruster [N] (lagged)")
 
 
@@ -67,6 +75,8 @@ class ReferenceOut(_Frozen):
     pitch_rad: float
     depth_rate_mps: float
     pitch_rate_radps: float
+    depth_acc_mps2: float = Field(description="The reference's depth acceleration (feed-forward) [m/s^2]")
+    pitch_acc_radps2: float = Field(description="The reference's pitch acceleration (feed-forward) [rad/s^2]")
     target_depth_m: float | None = Field(description="Where the held depth is heading (null: axis manual)")
     target_pitch_rad: float | None
 
@@ -125,7 +135,8 @@ def build_frame(f: Frame, *, wall: float, seq: int, instance_id: str, mode: Mode
         armed=armed, lease=lease, controller=controller,
         state=StateOut.model_construct(depth_m=s.depth_m, pitch_rad=s.pitch_rad, roll_rad=s.roll_rad,
                                        yaw_rad=s.yaw_rad, x_m=s.x_m, y_m=s.y_m, depth_rate_mps=s.depth_rate_mps,
-                                       pitch_rate_radps=s.pitch_rate_radps),
+                                       pitch_rate_radps=s.pitch_rate_radps, roll_rate_radps=s.roll_rate_radps,
+                                       yaw_rate_radps=s.yaw_rate_radps, valid=s.valid),
         truth=_truth(f) if simulated else None,
         reference=_reference(r, targets),
         thrust_n=f.allocation.thrust_n.tolist(), saturated=f.allocation.saturated.tolist(),
@@ -146,7 +157,8 @@ def _truth(f: Frame) -> TruthOut:
 
 def _reference(r: Reference, targets: tuple[float | None, float | None]) -> ReferenceOut:
     return ReferenceOut.model_construct(depth_m=r.depth_m, pitch_rad=r.pitch_rad, depth_rate_mps=r.depth_rate_mps,
-                                        pitch_rate_radps=r.pitch_rate_radps, target_depth_m=targets[0],
+                                        pitch_rate_radps=r.pitch_rate_radps, depth_acc_mps2=r.depth_acc_mps2,
+                                        pitch_acc_radps2=r.pitch_acc_radps2, target_depth_m=targets[0],
                                         target_pitch_rad=targets[1])
 
 

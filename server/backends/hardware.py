@@ -358,5 +358,8 @@ class HardwareBackend(Backend):
 
     def _stats(self) -> LinkStats:
         now = self.clock()
+        used = self._used.packet if self._used is not None else None
         return LinkStats(**self.sensors.stats(now), **self.thrusters.stats(now), sample_age_s=self.sample_age_s,
-                         fresh=self.fresh, stale_periods=self.stale_periods)
+                         fresh=self.fresh, stale_periods=self.stale_periods,
+                         sample_seq=None if used is None else used.seq,
+                         sample_time_s=None if used is None else used.vehicle_time_s)

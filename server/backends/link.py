@@ -163,6 +163,10 @@ class LinkStats:
     """Age of the sample the last control period used, arrival to that period [s]"""
     fresh: bool = False
     """The last control period had a new sample (else it held the previous one)"""
+    sample_seq: int | None = None
+    """Sequence number of the packet behind the last control period's sample (None: none yet)"""
+    sample_time_s: float | None = None
+    """The vehicle's timestamp of that packet [s] (the board's clock, wraps after 49.7 days)"""
     stale_periods: int = 0
     """Control periods without a new sample"""
     superseded: int = 0

@@ -8,7 +8,8 @@ from acrov_server.telemetry import Subscriber, TelemetryHub
 from acrov_server.telemetry_frame import TelemetryFrame, encode_frame
 
 _STATE = {"depth_m": 0.3, "pitch_rad": 0.0, "roll_rad": 0.0, "yaw_rad": 0.0, "x_m": 0.0, "y_m": 0.0,
-          "depth_rate_mps": 0.0, "pitch_rate_radps": 0.0}
+          "depth_rate_mps": 0.0, "pitch_rate_radps": 0.0, "roll_rate_radps": 0.0, "yaw_rate_radps": 0.0,
+          "valid": True}
 
 
 def frame(seq: int, estimates: dict | None = None) -> TelemetryFrame:
@@ -17,7 +18,7 @@ def frame(seq: int, estimates: dict | None = None) -> TelemetryFrame:
         "mode": {"auto_depth": False, "auto_pitch": False, "active": "manual", "armed": True}, "armed": True,
         "lease": None, "controller": "pid", "state": _STATE, "truth": None,
         "reference": {"depth_m": 0.3, "pitch_rad": 0.0, "depth_rate_mps": 0.0, "pitch_rate_radps": 0.0,
-                      "target_depth_m": None, "target_pitch_rad": None},
+                      "depth_acc_mps2": 0.0, "pitch_acc_radps2": 0.0, "target_depth_m": None, "target_pitch_rad": None},
         "thrust_n": [0.0] * 6, "saturated": [False] * 6, "commanded": {"tau_z_n": 0.0, "tau_theta_nm": 0.0},
         "applied": {"tau_z_n": 0.0, "tau_theta_nm": 0.0},
         "estimates": estimates or {}, "trajectory": None, "alerts": []})
