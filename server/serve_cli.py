@@ -1,4 +1,4 @@
-"""``acrov serve`` (the operator server), ``acrov recording metrics`` and ``acrov bench-server``."""
+"""``acrov serve`` (the operator server), ``acrov recording metrics`` / ``rerun`` and ``acrov bench-server``."""
 
 from __future__ import annotations
 
@@ -142,6 +142,30 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_rerun(args: argparse.Namespace) -> int:
+    from acrov_core.rerun import parse_gains, read_stream, rerun
+
+    gains = parse_gains(args.gains)
+    result = rerun(read_stream(Path(args.path)), args.controller, gains=gains)
+    summary = result.summary()
+    if args.json:
+        sys.stdout.write(json.dumps(summary, allow_nan=False) + "\n")
+        return 0
+    print(f"{summary['path']}: {summary['periods']} periods, recorded with {summary['recorded_controller']}, "
+          f"re-run with {result.controller} ({summary['gain_changes_replayed']} recorded gain edits replayed)")
+    for axis, unit in (("depth", "n"), ("pitch", "nm")):
+        d = summary[axis]
+        if not d["periods"]:
+            print(f"  {axis}: no period driven by a controller")
+            continue
+        shown = unit.upper() if unit == "n" else "N m"
+        print(f"  {axis}: {d['periods']} periods, RMS difference {d[f'rms_diff_{unit}']:.3g} {shown} "
+              f"(recorded RMS {d[f'rms_recorded_{unit}']:.3g}), max {d[f'max_diff_{unit}']:.3g} {shown} "
+              f"at t = {d['max_diff_t_s']:.1f} s")
+    print(f"  driven stretches: {len(summary['segments'])}")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     import importlib.util
 
@@ -194,6 +218,17 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     metrics.add_argument("--until", type=float, default=None, help="window end, vehicle time [s]")
     metrics.add_argument("--json", action="store_true")
     metrics.set_defaults(func=_cmd_metrics)
+
+    again = rec_sub.add_parser("rerun", help="feed a recording's sensor stream through a controller offline and "
+                                             "compare its commands with the recorded ones")
+    again.add_argument("path", help="a recording folder (runs/recordings/ID), its telemetry.csv, or an acrov run "
+                                    "folder or timeseries.csv")
+    again.add_argument("--controller", required=True, help="the controller to fly (one of acrov's controllers)")
+    again.add_argument("--gains", default=None, metavar="JSON",
+                       help="partial gains as a JSON object: over the recorded gains for the recorded controller, "
+                            "over the defaults for another (default: the recorded gains and their edits)")
+    again.add_argument("--json", action="store_true", help="print one JSON object")
+    again.set_defaults(func=_cmd_rerun)
 
     bench = sub.add_parser("bench-server", help="loop jitter and command-to-telemetry latency on loopback")
     bench.add_argument("--clients", type=int, default=20, choices=range(1, 101), metavar="N")
