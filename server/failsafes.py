@@ -17,6 +17,7 @@ from acrov_core.sample_check import SensorStatus
 from acrov_core.simulation import Frame
 
 from .alerts import AlertBoard, Severity
+from .backends.link import LinkStats
 from .settings import Settings
 
 __all__ = ["Action", "Failsafes", "FailsafeTrigger"]
@@ -59,15 +60,17 @@ class Failsafes:
         self._leak = False
         self._saturated_since: float | None = None
         self._stall_at = -math.inf  # wall clock of the last stall
+        self._power_stage_silent = False
         self._last_good_wall: float | None = None  # the last usable sensor packet
 
     def reset(self) -> None:
         """A fresh vehicle: every row back to watching."""
         self._pilot_lost_stamp, self._pilot_acted = None, False
-        self._gcs_lost = self._link_lost = self._depth_bad = self._leak = False
+        self._gcs_lost = self._link_lost = self._depth_bad = self._leak = self._power_stage_silent = False
         self._saturated_since = None
         self._last_good_wall = None
-        for code in ("fs_pilot_input", "sensor_link_lost", "depth_sensor", "leak", "saturation_sustained"):
+        for code in ("fs_pilot_input", "sensor_link_lost", "depth_sensor", "leak", "saturation_sustained",
+                     "power_stage"):
             self.alerts.clear(code)
 
     @property
@@ -121,13 +124,35 @@ class Failsafes:
         self._gcs_lost = lost
 
     # --- after the period: the sensors and the thrusters --------------------------------------
-    def after_step(self, status: SensorStatus, frame: Frame, *, now: float) -> list[FailsafeTrigger]:
+    def after_step(self, status: SensorStatus, frame: Frame, *, now: float,
+                   link: LinkStats | None = None) -> list[FailsafeTrigger]:
         out: list[FailsafeTrigger] = []
         self._link(out, status, now)
         self._depth(out, status)
         self._leak_row(out, status)
         self._saturation(frame)
+        if link is not None:
+            self._power_stage(out, link, status.t_s)
         return out
+
+    def _power_stage(self, out: list[FailsafeTrigger], link: LinkStats, t_s: float) -> None:
+        """Thrust packets go out, and a power stage that answered before stopped answering: it may hold its outputs.
+
+        Nothing the server sends reaches a hung power stage (its own watchdog may be hung too),
+        so the action is the alert: the pilot cuts its power at the vehicle. A power stage that
+        never sends status packets (none received yet) is not watched.
+        """
+        age = link.status_age_s
+        silent = age is not None and age >= self.settings.fs_power_stage_timeout_s and link.thrust_sent > 0 \
+            and not self._link_lost  # a cut tether is the sensor link's row (nothing comes up it at all)
+        if silent and not self._power_stage_silent:
+            self._trigger(out, "power_stage", Severity.critical, Action.warn, t_s,
+                          f"the power stage has confirmed no thrust packet for {age:.1f} s while they go out: it "
+                          "may be holding its last outputs; cut its power at the vehicle if it does not answer again")
+        elif not silent and self._power_stage_silent:
+            self.alerts.clear("power_stage")
+            self.record("failsafe_clear", code="power_stage")
+        self._power_stage_silent = silent
 
     def _link(self, out: list[FailsafeTrigger], status: SensorStatus, now: float) -> None:
         # Wall clock, like the pilot's timeouts: at a test's time scale a vehicle-time timeout would be

@@ -372,6 +372,7 @@ class FailsafesOut(BaseModel):
     fs_leak_enable: str = Field(description="FS_LEAK_ENABLE: disabled, warn or surface")
     fs_lockup_s: float
     fs_saturation_s: float
+    fs_power_stage_timeout_s: float = Field(description="The power stage silent this long: alert [s]")
 
 
 class ConfigOut(BaseModel):

@@ -101,6 +101,9 @@ class Settings(BaseSettings):
                                                              "recovery; the thrust packets' time-to-live [s]")
     fs_saturation_s: float = Field(5.0, gt=0, le=600, description="A vertical thruster at its limit this long: "
                                                                  "alert with what to do [s], vehicle time")
+    fs_power_stage_timeout_s: float = Field(0.5, gt=0, le=10, description="Thrust packets go out but the power stage "
+                                            "has confirmed none for this long (it answered before): alert [s], "
+                                            "wall clock")
 
     # Telemetry.
     telemetry_default_hz: float = Field(20.0, gt=0, le=1000, description="WebSocket rate when ?rate= is absent")

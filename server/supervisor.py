@@ -465,7 +465,8 @@ class Supervisor:
         self.seq += 1
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
-        self._act(self.failsafes.after_step(self.backend.sensor_status, frame, now=now))
+        self._act(self.failsafes.after_step(self.backend.sensor_status, frame, now=now,
+                                            link=self.backend.link_stats()))
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         if self.recorder is not None:

@@ -88,8 +88,13 @@ def udp_port_is_free(port: int, host: str = "127.0.0.1") -> bool:
 
 
 def port_is_free(port: int, host: str = "127.0.0.1") -> bool:
-    """Whether ``port`` can be bound on ``host`` now (tests check that a stopped server released it)."""
+    """Whether ``port`` can be bound on ``host`` now (tests check that a stopped server released it).
+
+    With ``SO_REUSEADDR``, as a server binds: a connection the server closed (its keep-alive
+    timeout) leaves the port in TIME_WAIT for a minute, which is no listener holding it.
+    """
     with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError:
@@ -172,15 +177,18 @@ def spawn_emulator(folder: Path, *args: str, timeout_s: float = 60.0) -> Emulato
 
 
 def spawn_hardware_server(folder: Path, emulator: EmulatorProcess, *args: str, token: str,
-                          timeout_s: float = 60.0) -> HardwareServer:
-    """``acrov serve --backend hardware`` on ``emulator``'s link (free port, no 3D scene); returns once it answers."""
+                          timeout_s: float = 60.0, env: dict[str, str] | None = None) -> HardwareServer:
+    """``acrov serve --backend hardware`` on ``emulator``'s link (free port, no 3D scene); returns once it answers.
+
+    ``env`` adds settings (``ACROV_...``) to the server's environment.
+    """
     log_path = folder / "serve.log"
     cmd = [*_acrov_command(), "serve", "--backend", "hardware", "--serial", emulator.serial, "--thrusters",
            f"udp://127.0.0.1:{emulator.thrust_udp}", "--port", "0", "--viser-port", "0", "--runs",
            str(folder / "runs"), *args]
     with log_path.open("wb") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                env={**os.environ, "ACROV_TOKEN": token, "PYTHONUNBUFFERED": "1"})
+                                env={**os.environ, **(env or {}), "ACROV_TOKEN": token, "PYTHONUNBUFFERED": "1"})
     server = HardwareServer(proc, log_path)
     server.url = _wait_for_line(server, r"console:\s+(http://[^/]+)/", timeout_s, "acrov serve").group(1)
     return server

@@ -94,4 +94,5 @@ def _failsafes(s: Settings) -> FailsafesOut:
         fs_pilot_input=s.fs_pilot_input, fs_pilot_timeout_s=s.fs_pilot_timeout_s, fs_gcs_enable=s.fs_gcs_enable,
         fs_gcs_timeout_s=s.heartbeat_timeout_s, fs_sensor_timeout_s=s.fs_sensor_timeout_s,
         fs_depth_enable=s.fs_depth_enable, fs_depth_stuck_s=s.fs_depth_stuck_s, fs_leak_enable=s.fs_leak_enable,
-        fs_lockup_s=s.fs_lockup_s, fs_saturation_s=s.fs_saturation_s)
+        fs_lockup_s=s.fs_lockup_s, fs_saturation_s=s.fs_saturation_s,
+        fs_power_stage_timeout_s=s.fs_power_stage_timeout_s)

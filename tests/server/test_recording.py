@@ -4,6 +4,7 @@ meta.json follows the run (rows, last t) and a run that never closed is marked i
 Time here is a fake wall clock: the tests count rows, they never wait.
 """
 
+import csv
 import errno
 import json
 import logging
@@ -247,3 +248,67 @@ def test_mark_unfinished_counts_an_empty_run(tmp_path, tail):
     (run / "meta.json").write_text(json.dumps({"id": "run", "finished": None, "rows": 7}))
     assert mark_unfinished(tmp_path) == ["run"]
     assert read_meta(run)["rows"] == 0 and read_meta(run)["last_t_s"] is None
+
+
+# --------------------------------------------------------------------------------------
+# nothing lost across faults: the whole packet, the driven axes, the packet's freshness, gaps
+# --------------------------------------------------------------------------------------
+def _events(rec, kind):
+    return [e for e in map(json.loads, (rec.path / "events.jsonl").read_text().splitlines()) if e["kind"] == kind]
+
+
+def test_the_whole_packet_and_the_feed_forward_are_recorded(tmp_path):
+    sim, _ = build_simulation("nominal", "pid", seed=2)
+    rec = Recorder(tmp_path, {"scenario": "nominal", "thrust_limit_n": 1.1, "impacts": []})
+    for _ in range(300):  # 30 s: the plan's ramps (reference rates and accelerations) have begun
+        rec.row(telemetry(sim.step(horizontal=(0.3, 0.2, 0.02))))
+    rec.close()
+    got, expected = load_timeseries(rec.path), sim.timeseries()
+    for name in ("roll_meas_rad", "yaw_meas_rad", "roll_rate_meas_radps", "pitch_rate_meas_radps",
+                 "yaw_rate_meas_radps", "valid_meas", "ref_depth_rate_mps", "ref_depth_acc_mps2"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(expected, name), err_msg=name)
+        assert np.any(getattr(got, name) != 0), name
+    with (rec.path / "telemetry.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["driven_depth"] + r["driven_pitch"] + r["packet_fresh"] for r in rows} == {"111"}
+    # the simulator has no link: no packet stamp, no link counts
+    assert all(r[c] == "" for r in rows for c in ("packet_seq", "packet_time_s", *recording.LINK_COLUMNS))
+
+
+def test_periods_without_a_packet_are_marked_and_each_gap_is_an_event(tmp_path):
+    sim, _ = build_simulation("nominal", "pid", seed=2)
+    rec = Recorder(tmp_path, {"scenario": "nominal", "thrust_limit_n": 1.1, "impacts": []})
+    fresh = [True] * 5 + [False] * 3 + [True] * 4 + [False] * 2  # a gap, then one still open at the end
+    frames = [telemetry(sim.step()) for _ in fresh]
+    for frame, ok in zip(frames, fresh):
+        rec.row(frame, fresh=ok, driven=(True, False))
+    rec.close()
+    gaps = _events(rec, "gap")
+    assert [(g["start_t_s"], g["end_t_s"], g["periods"], g["lost"]) for g in gaps] == [
+        (frames[5].t, frames[8].t, 3, None), (frames[12].t, None, 2, None)]
+    with (rec.path / "telemetry.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["packet_fresh"] for r in rows] == [str(int(x)) for x in fresh]
+    assert {(r["driven_depth"], r["driven_pitch"]) for r in rows} == {("1", "0")}
+
+
+def test_a_recording_made_before_the_newer_columns_still_loads(tmp_path, capsys):
+    from acrov_core.recorded_row import ADDED_COLUMNS
+    from acrov_server.cli import main as cli_main
+
+    _, rec = _record(tmp_path, seconds=20.0)
+    rec.close()
+    new = set(ADDED_COLUMNS) | set(recording.SERVER_COLUMNS) - {"mode", "controller", "internals"}
+    with (rec.path / "telemetry.csv").open() as fh:
+        table = list(csv.reader(fh))
+    keep = [i for i, name in enumerate(table[0]) if name not in new]
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "meta.json").write_text((rec.path / "meta.json").read_text())
+    with (old / "telemetry.csv").open("w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows([[row[i] for i in keep] for row in table])
+    ts = load_timeseries(old)
+    assert len(ts) == 200 and all(np.isnan(getattr(ts, name)).all() for name in ADDED_COLUMNS)
+    assert recording_metrics(old) == recording_metrics(rec.path)
+    assert cli_main(["recording", "metrics", str(old), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == recording_metrics(rec.path)
