@@ -258,7 +258,7 @@ def read_stream(path: Path) -> RecordedStream:
                                   for c in ("driven_depth", "driven_pitch")])
     except (ValueError, IndexError) as exc:
         raise UserError(f"{csv_path}: malformed row ({exc})") from None
-    samples = [SensorSample(t_s=float(t[i]), **{f: float(v[i]) for f, v in packet.items()}, valid=bool(valid[i] > 0.5))
+    samples = [_sample(float(t[i]), {f: float(v[i]) for f, v in packet.items()}, bool(valid[i] > 0.5))
                for i in range(len(rows))]
     references = [Reference(**{f: float(v[i]) for f, v in ref.items()}) for i in range(len(rows))]
     ci = index.get("controller")
@@ -271,13 +271,19 @@ def read_stream(path: Path) -> RecordedStream:
                           period_s=float(period))
 
 
+def _sample(t_s: float, values: dict[str, float], valid: bool) -> SensorSample:
+    # Any: the packet's fields by name (mypy would hold the floats against the bool fields).
+    fields: dict[str, Any] = {**values, "t_s": t_s, "valid": valid}
+    return SensorSample(**fields)
+
+
 def parse_gains(text: str | None) -> dict[str, Any] | None:
     """``--gains`` as a JSON object (None: not given); :class:`UserError` if it is not one."""
     if text is None:
         return None
     try:
         gains = json.loads(text)
-    except ValueError as exc:
+    except json.JSONDecodeError as exc:
         raise UserError(f"--gains: not JSON ({exc.msg} at character {exc.pos})") from None
     if not isinstance(gains, dict):
         raise UserError("--gains: expected a JSON object of gains, e.g. '{\"depth_kp\": 6}'")
@@ -379,4 +385,4 @@ def rerun(stream: RecordedStream, controller: str, *, gains: Mapping[str, Any] |
                        recorded_controller=stream.controller, gain_changes_replayed=replayed, t_s=t, commands_n=out,
                        depth=_compare(t, out[:, 0], stream.commanded_n[:, 0], stream.driven[:, 0]),
                        pitch=_compare(t, out[:, 1], stream.commanded_n[:, 1], stream.driven[:, 1]),
-                       segments=_segments(t, stream.driven.any(axis=1)))
+                       segments=_segments(t, np.asarray(stream.driven.any(axis=1))))
