@@ -410,7 +410,7 @@ def test_frames_carry_every_field(client: AcrovClient) -> None:
     seqs = [f["seq"] for f in frames]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     assert set(frames[0]["state"]) == {"depth_m", "pitch_rad", "roll_rad", "yaw_rad", "x_m", "y_m", "depth_rate_mps",
-                                       "pitch_rate_radps"}
+                                       "pitch_rate_radps", "roll_rate_radps", "yaw_rate_radps", "valid"}
     assert len(frames[0]["thrust_n"]) == 6 and len(frames[0]["saturated"]) == 6 and frames[0]["dropped"] == 0
 
 
