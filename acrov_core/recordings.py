@@ -23,13 +23,18 @@ import numpy as np
 
 from .errors import UserError
 from .recorded_row import COLUMNS as SCALAR_COLUMNS
-from .recorded_row import THRUSTER_COLUMNS
+from .recorded_row import REQUIRED_COLUMNS, THRUSTER_COLUMNS
 from .timeseries import ImpactRecord, TimeSeries
 
-__all__ = ["SERVER_COLUMNS", "RECORDING_COLUMNS", "read_meta", "load_timeseries"]
+__all__ = ["SERVER_COLUMNS", "LINK_COLUMNS", "RECORDING_COLUMNS", "read_meta", "load_timeseries"]
 
-#: The columns a server recording adds after the thrusters': the mode, the controller, its internals (JSON).
-SERVER_COLUMNS: tuple[str, ...] = ("mode", "controller", "internals")
+#: The link's counts a server recording has in every row: CSV column -> LinkStats field (empty on the simulator).
+LINK_COLUMNS: dict[str, str] = {"link_accepted": "accepted", "link_lost": "lost", "link_crc_errors": "crc_errors",
+                                "link_duplicates": "duplicates", "link_reordered": "reordered",
+                                "link_last_good_age_s": "last_good_age_s"}
+#: The columns a server recording adds after the thrusters' (``internals``, JSON, last: it is the long one).
+SERVER_COLUMNS: tuple[str, ...] = ("mode", "controller", "driven_depth", "driven_pitch", "packet_fresh", "packet_seq",
+                                   "packet_time_s", *LINK_COLUMNS, "internals")
 
 #: ``telemetry.csv``'s header: the recorded row, the thrusters' columns, then the server's own.
 RECORDING_COLUMNS: tuple[str, ...] = (*SCALAR_COLUMNS, *(name for names in THRUSTER_COLUMNS.values() for name in names),
@@ -67,7 +72,8 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
                     max_bytes: int | None = None) -> TimeSeries:
     """A recording (or ``acrov run``'s timeseries.csv) as a TimeSeries, optionally a window of it.
 
-    A window [since_s, until_s) is re-based to start at t = 0 (metrics count from the start).
+    A recording made before a column was added (:data:`~acrov_core.recorded_row.ADDED_COLUMNS`)
+    reads it as NaN. A window [since_s, until_s) is re-based to start at t = 0 (metrics count from the start).
     ``max_bytes`` reads only the flushed part of a recording still being written.
     """
     csv_path, meta = _resolve(Path(path))
@@ -83,7 +89,8 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
         header = next(reader)
     except StopIteration:
         raise UserError(f"{csv_path}: empty file") from None
-    missing = [c for c in (*SCALAR_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]) if c not in header]
+    # Columns added since the first recordings may be missing (read as NaN): old recordings still load.
+    missing = [c for c in (*REQUIRED_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]) if c not in header]
     if missing:
         raise UserError(f"{csv_path}: not a recording (missing columns {', '.join(missing)})")
     index = {name: i for i, name in enumerate(header)}
@@ -102,7 +109,9 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
 
 def _to_timeseries(rows: list[list[str]], index: dict[str, int], meta: dict[str, Any], t0: float) -> TimeSeries:
     def column(name: str) -> np.ndarray:
-        i = index[name]
+        i = index.get(name)
+        if i is None:  # a column added after this recording was made
+            return np.full(len(rows), math.nan)
         return np.array([float(r[i]) for r in rows], dtype=float)
 
     def block(attribute: str, kind: type = float) -> np.ndarray:

@@ -3,9 +3,16 @@
 A recording is a folder ``<recordings>/<run id>/`` with
 
 - ``telemetry.csv``: one row per control period, the columns of ``acrov run``'s
-  ``timeseries.csv`` (floats written with ``repr``, so they read back bit-exact) plus
-  ``mode``, ``controller`` and ``internals`` (the controller's internal state as JSON);
+  ``timeseries.csv`` (floats written with ``repr``, so they read back bit-exact) plus the
+  server's :data:`SERVER_COLUMNS`: ``mode``, ``controller``, which axes the controller
+  drove (``driven_depth``, ``driven_pitch``), the sensor packet behind the period
+  (``packet_fresh``: a new packet arrived; ``packet_seq``, ``packet_time_s``: its sequence
+  number and the vehicle's timestamp, hardware backend only), the link's counts
+  (``link_*``, hardware backend only; empty on the simulator) and ``internals`` (the
+  controller's internal state as JSON);
 - ``events.jsonl``: commands, mode changes, gain edits, events and alerts, one JSON per line;
+  a ``gap`` (periods without a new sensor packet: ``start_t_s``, ``end_t_s``, ``periods``,
+  ``lost``) when packets come again;
 - ``meta.json``: scenario, seed, controller, period, thruster limit and the impacts, and
   ``rows`` and ``last_t_s`` (the vehicle time of the last row), rewritten (atomically) at
   least every ``meta_interval_s`` (10 s) of wall clock while the run goes on, so they count
@@ -43,13 +50,13 @@ except ImportError:  # pragma: no cover (not POSIX: runs being written are told 
 
 from acrov_core.jsonable import jsonable
 from acrov_core.recorded_row import row_from
-from acrov_core.recordings import RECORDING_COLUMNS, load_timeseries, read_meta
+from acrov_core.recordings import LINK_COLUMNS, RECORDING_COLUMNS, SERVER_COLUMNS, load_timeseries, read_meta
 
 if TYPE_CHECKING:
     from .telemetry_frame import TelemetryFrame
 
-__all__ = ["Recorder", "COLUMNS", "load_timeseries", "recording_metrics", "list_runs", "read_meta", "RUN_ID",
-           "mark_unfinished"]
+__all__ = ["Recorder", "COLUMNS", "SERVER_COLUMNS", "LINK_COLUMNS", "load_timeseries", "recording_metrics",
+           "list_runs", "read_meta", "RUN_ID", "mark_unfinished"]
 
 log = logging.getLogger("acrov.server")
 
@@ -108,20 +115,62 @@ class Recorder:
         self.write_errors = 0
         self.closed = False
         self.flushed_bytes = 0
+        self._gap: dict[str, Any] | None = None  # the periods without a new packet so far, while they last
+        self._lost: int | None = None  # the link's lost count after the last row
         self._write_meta()
         self._last_flush = self._last_meta = clock()
 
-    def row(self, frame: "TelemetryFrame") -> None:
-        """One period's row, from the telemetry frame (the truth columns are the sensors' on real hardware)."""
+    def row(self, frame: "TelemetryFrame", *, driven: tuple[bool, bool] | None = None,
+            fresh: bool | None = None) -> None:
+        """One period's row, from the telemetry frame (the truth columns are the sensors' on real hardware).
+
+        Parameters
+        ----------
+        frame : TelemetryFrame
+            The period.
+        driven : (bool, bool) or None
+            Whether the controller's output drove depth and pitch this period (None: as the
+            frame's mode says, when armed).
+        fresh : bool or None
+            A new sensor packet arrived for this period (None: the link's ``fresh``, else True).
+        """
         s = frame.state
         scalars = row_from(frame.t, truth=frame.truth or s, measured=s, reference=frame.reference,
                            commanded=frame.commanded)
         actual = frame.truth.thrust_n if frame.truth is not None else frame.thrust_n
         internals = json.dumps(jsonable(frame.estimates), allow_nan=False) if frame.estimates else ""
+        link = frame.link
+        if driven is None:
+            driven = _driven_by_mode(frame)
+        if fresh is None:
+            fresh = link.fresh if link is not None else True
+        packet = (None, None) if link is None else (link.sample_seq, link.sample_time_s)
+        counts = (None,) * len(LINK_COLUMNS) if link is None else tuple(getattr(link, f) for f in LINK_COLUMNS.values())
         self._writer.writerow((*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated),
-                               frame.mode.active.value, frame.controller, internals))
+                               frame.mode.active.value, frame.controller, int(driven[0]), int(driven[1]), int(fresh),
+                               *packet, *counts, internals))
+        self._track_gap(frame.t, fresh, None if link is None else link.lost)
         self.meta["rows"] += 1
         self.meta["last_t_s"] = frame.t
+
+    def _track_gap(self, t_s: float, fresh: bool, lost: int | None) -> None:
+        """A run of periods without a new packet becomes one ``gap`` event when packets come again."""
+        if not fresh:
+            if self._gap is None:
+                self._gap = {"start_t_s": t_s, "periods": 0, "lost_before": self._lost}
+            self._gap["periods"] += 1
+        elif self._gap is not None:
+            self._end_gap(t_s, lost)
+        self._lost = lost
+
+    def _end_gap(self, end_t_s: float | None, lost: int | None) -> None:
+        gap, self._gap = self._gap, None
+        if gap is None:
+            return
+        before = gap.pop("lost_before")
+        # The sequence numbers skipped across the gap (hardware link); None on the simulator.
+        gap["lost"] = None if lost is None else lost - (before or 0)
+        self.event("gap", self.meta["last_t_s"] if end_t_s is None else end_t_s, end_t_s=end_t_s, **gap)
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
         record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
@@ -160,6 +209,8 @@ class Recorder:
         """Flush, set ``finished`` in ``meta.json`` and close the files (never raises OSError)."""
         if self.closed:
             return
+        if self._gap is not None:  # still without packets: the gap is open (end_t_s null)
+            self._end_gap(None, self._lost)
         self._flush_files()
         self.meta["finished"] = datetime.now(timezone.utc).isoformat()
         self._refresh_meta(self._clock(), wait=True)
@@ -202,6 +253,16 @@ class Recorder:
 
     def _write_meta(self) -> None:
         _write_json_atomically(self.path / "meta.json", self.meta)
+
+
+def _driven_by_mode(frame: "TelemetryFrame") -> tuple[bool, bool]:
+    """The axes the frame's mode gives the controller (the supervisor passes the exact ones)."""
+    from .modes import Active, Mode, axes_driven
+
+    m = frame.mode
+    if not frame.armed or m.active is Active.estop:
+        return False, False
+    return axes_driven(Mode(m.active, m.auto_depth, m.auto_pitch))
 
 
 def _write_json_atomically(path: Path, data: dict[str, Any]) -> None:

@@ -128,6 +128,7 @@ class Supervisor:
         self.estop_latency_s: float | None = None
         self._estop_received: float | None = None
         self._targets: tuple[float | None, float | None] = (None, None)
+        self._driven = (False, False)
         bank.adopt(controller, backend.t_s)
         for warning in bank.profile_warnings:
             self.alerts.raise_("profile", Severity.warning, warning, t_s=0.0)
@@ -463,11 +464,12 @@ class Supervisor:
         self.seq += 1
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
-        triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now)
+        triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now,
+                                              link=self.backend.link_stats())
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         if self.recorder is not None:
-            self.recorder.row(out)
+            self.recorder.row(out, driven=self._driven, fresh=self.backend.sensor_status.received)
             self.recorder.maybe_flush(now)
         # After the frame, so that it tells this period as it ran (its alert already up); the
         # action shows from the next one, when it takes effect.
@@ -477,6 +479,7 @@ class Supervisor:
     def _step(self, mode: Mode, cmd: PilotCommand) -> Frame:
         active = mode.active
         self.backend.set_output(armed=self.armed, estop=active is Active.estop)
+        self._driven = (False, False)  # recorded: which axes the controller's output drove this period
         if active is Active.estop or not self.armed:
             return self.backend.step(reference=None, manual=ZERO, horizontal=NO_HORIZONTAL)
         horizontal = self._horizontal(cmd)
@@ -486,6 +489,7 @@ class Supervisor:
                                                                   cmd.pitch * self.full_pitch_nm)
             return self.backend.step(reference=Reference.hold(*measured), manual=manual, horizontal=horizontal)
         self.mixer.override = (None, None)
+        self._driven = axes_driven(mode)
         if active is Active.auto:
             ref = self.refs.auto(mode, cmd, measured)
             self.mixer.override = (None if mode.auto_depth else cmd.heave * self.full_heave_n,
