@@ -1,7 +1,7 @@
 """Sensor faults injected between the simulated sensors and the controller (failsafe training).
 
-The kinds are the vehicle emulator's sensor faults (``acrov emulate``), so that a pilot can
-meet each failsafe in simulation first: a frozen sensor board, a pressure sensor that returns
+The kinds are the vehicle emulator's sensor faults (``acrov emulate``), with the same meanings,
+so that a pilot can meet each failsafe in simulation first as it would come over the link: a frozen sensor board, a pressure sensor that returns
 NaN or an impossible value, the board's own fault flag, the leak detector, and a cut link.
 """
 
@@ -14,16 +14,18 @@ from enum import Enum
 
 from .signals import SensorSample
 
-__all__ = ["SensorFaultKind", "SensorFault", "SensorFaults", "OUT_OF_RANGE_DEPTH_M"]
+__all__ = ["SensorFaultKind", "SensorFault", "SensorFaults", "RANGE_DEPTH_M", "RANGE_PITCH_RAD"]
 
-#: What ``sensor_range`` makes the pressure sensor read [m]: far below any pool (a saturated ADC).
-OUT_OF_RANGE_DEPTH_M = 250.0
+#: The implausible values of ``sensor_range`` (here and in the emulator): representable on the
+#: wire, impossible in a pool.
+RANGE_DEPTH_M = 150.0
+RANGE_PITCH_RAD = 2.5
 
 
 class SensorFaultKind(str, Enum):
     sensor_stuck = "sensor_stuck"  # every value repeats the packet from the fault's start
-    sensor_nan = "sensor_nan"  # the depth reads NaN
-    sensor_range = "sensor_range"  # the depth reads OUT_OF_RANGE_DEPTH_M
+    sensor_nan = "sensor_nan"  # every measurement is missing (NaN)
+    sensor_range = "sensor_range"  # the depth and the pitch read RANGE_DEPTH_M and RANGE_PITCH_RAD
     depth_fault = "depth_fault"  # the board flags its pressure sensor as faulty
     leak = "leak"  # the leak detector is wet
     link_cut = "link_cut"  # no packet arrives at all
@@ -83,9 +85,11 @@ class SensorFaults:
             frozen = self._frozen.setdefault(fault, sample)
             return dataclasses.replace(frozen, t_s=sample.t_s)
         if kind is SensorFaultKind.sensor_nan:
-            return dataclasses.replace(out, depth_m=math.nan)
+            nan = math.nan
+            return dataclasses.replace(out, depth_m=nan, roll_rad=nan, pitch_rad=nan, yaw_rad=nan, depth_rate_mps=nan,
+                                       roll_rate_radps=nan, pitch_rate_radps=nan, yaw_rate_radps=nan)
         if kind is SensorFaultKind.sensor_range:
-            return dataclasses.replace(out, depth_m=OUT_OF_RANGE_DEPTH_M)
+            return dataclasses.replace(out, depth_m=RANGE_DEPTH_M, pitch_rad=RANGE_PITCH_RAD)
         if kind is SensorFaultKind.depth_fault:
             return dataclasses.replace(out, depth_fault=True)
         return dataclasses.replace(out, leak=True)

@@ -31,6 +31,7 @@ from typing import Any
 
 from acrov_core import link_codec as lc
 from acrov_core.environment import EventSchedule
+from acrov_core.sensor_faults import RANGE_DEPTH_M, RANGE_PITCH_RAD
 from acrov_core.simulation import Plant, SimConfig
 
 from .faults import FaultBoard, FaultKind, FaultyLine
@@ -39,9 +40,6 @@ __all__ = ["EmulatedVehicle", "PowerStage", "flip_random_bit"]
 
 log = logging.getLogger("acrov.emulator")
 
-#: The implausible values of ``sensor_range``: representable on the wire, impossible in a pool.
-RANGE_DEPTH_M = 150.0
-RANGE_PITCH_RAD = 2.5
 #: The physics falls this far behind the wall clock (vehicle seconds) before it gives up catching up.
 _MAX_BEHIND_S = 0.5
 

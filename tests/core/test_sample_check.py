@@ -8,7 +8,7 @@ import math
 import pytest
 
 from acrov_core.sample_check import SampleCheck, SampleReason
-from acrov_core.sensor_faults import OUT_OF_RANGE_DEPTH_M, SensorFault, SensorFaultKind, SensorFaults
+from acrov_core.sensor_faults import RANGE_DEPTH_M, RANGE_PITCH_RAD, SensorFault, SensorFaultKind, SensorFaults
 from acrov_core.signals import SensorSample
 
 PERIOD_S = 0.1
@@ -37,7 +37,7 @@ def test_good_packets_pass_unchanged() -> None:
 
 @pytest.mark.parametrize(("bad", "reason"), [
     (dict(depth_m=math.nan), SampleReason.depth_nonfinite),
-    (dict(depth_m=OUT_OF_RANGE_DEPTH_M), SampleReason.depth_out_of_range),
+    (dict(depth_m=RANGE_DEPTH_M), SampleReason.depth_out_of_range),
     (dict(depth_m=1.5), SampleReason.depth_jump),  # 1.2 m in 0.1 s
     (dict(depth_fault=True), SampleReason.depth_fault),
 ])
@@ -113,12 +113,13 @@ def test_each_fault_does_what_its_name_says_for_its_duration_only(kind: SensorFa
     else:
         assert out is not None
         expected = {
-            SensorFaultKind.sensor_range: dataclasses.replace(during, depth_m=OUT_OF_RANGE_DEPTH_M),
+            SensorFaultKind.sensor_range: dataclasses.replace(during, depth_m=RANGE_DEPTH_M, pitch_rad=RANGE_PITCH_RAD),
             SensorFaultKind.depth_fault: dataclasses.replace(during, depth_fault=True),
             SensorFaultKind.leak: dataclasses.replace(during, leak=True),
         }.get(kind)
         if kind is SensorFaultKind.sensor_nan:
-            assert math.isnan(out.depth_m) and out.pitch_rad == during.pitch_rad
+            assert all(math.isnan(v) for v in (out.depth_m, out.roll_rad, out.pitch_rad, out.yaw_rad,
+                                                out.roll_rate_radps, out.pitch_rate_radps, out.yaw_rate_radps))
         elif kind is SensorFaultKind.sensor_stuck:
             # The packet at the fault's start repeats (its stamp advances).
             assert out.pitch_rad == during.pitch_rad and out.t_s == during.t_s

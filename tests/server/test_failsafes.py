@@ -65,31 +65,43 @@ def PilotNeutral(s: Supervisor):  # noqa: N802 - reads as a value
     return PilotCommand(stamp=s.clock())
 
 
-@pytest.mark.parametrize(("kind", "reason"), [("sensor_nan", "depth_nonfinite"),
-                                              ("sensor_range", "depth_out_of_range"),
-                                              ("depth_fault", "depth_fault")])
-def test_a_failed_depth_sensor_hands_the_heave_back_and_keeps_auto_pitch(sup: Supervisor, kind: str,
-                                                                         reason: str) -> None:
+def test_a_failed_depth_sensor_hands_the_heave_back_and_keeps_auto_pitch(sup: Supervisor) -> None:
     sup.set_mode(active=Active.auto, auto_depth=True, auto_pitch=True)
     at_depth(sup)
-    fault(sup, kind)
+    fault(sup, "depth_fault")
     frames = fly(sup, 3)
     assert sup.mode.active is Active.auto and not sup.mode.auto_depth and sup.mode.auto_pitch
-    assert all(math.isfinite(f.state.depth_m) and f.state.depth_m < 1.0 for f in frames)  # never the bad value
+    assert all(math.isfinite(f.state.depth_m) and f.state.depth_m < 1.0 for f in frames)
     alert = next(a for a in sup.alerts.active() if a["code"] == "depth_sensor")
-    assert reason in alert["message"] and alert["severity"] == "critical"
+    assert "depth_fault" in alert["message"] and alert["severity"] == "critical"
     for refused in (lambda: sup.set_setpoint(depth_m=0.4, pitch_rad=None),
                     lambda: sup.set_mode(active=None, auto_depth=True, auto_pitch=None),
                     lambda: sup.surface()):
         with pytest.raises(Conflict) as err:
             refused()
         assert err.value.code == "depth_sensor_failed"
-    assert sup.armed  # the vehicle is still flyable by hand
+    fly(sup, 20)
+    assert sup.armed and "sensor_link_lost" not in codes(sup)  # the attitude still comes: flyable by hand
     sup.clear_sensor_faults()
     fly(sup, 2)
     assert "depth_sensor" not in codes(sup)
     sup.set_setpoint(depth_m=0.4, pitch_rad=None)  # auto depth may engage again
     assert sup.mode.auto_depth
+
+
+@pytest.mark.parametrize(("kind", "reason"), [("sensor_nan", "depth_nonfinite"),
+                                              ("sensor_range", "depth_out_of_range")])
+def test_a_board_that_sends_nonsense_fails_the_depth_at_once_then_the_link(sup: Supervisor, kind: str,
+                                                                          reason: str) -> None:
+    """As over the link (the emulator's faults): NaN or impossible values on every channel."""
+    at_depth(sup)
+    fault(sup, kind)
+    frames = fly(sup, 2)
+    assert not sup.mode.auto_depth and "depth_sensor" in codes(sup)
+    assert reason in next(a for a in sup.alerts.active() if a["code"] == "depth_sensor")["message"]
+    assert all(math.isfinite(f.state.depth_m) and abs(f.state.pitch_rad) < 1.0 for f in frames)  # held, not sent on
+    fly(sup, 5)
+    assert not sup.armed and "sensor_link_lost" in codes(sup)  # no usable attitude for 0.5 s either
 
 
 def test_a_stuck_depth_disengages_after_two_seconds(sup: Supervisor) -> None:
