@@ -15,6 +15,7 @@ import csv
 import json
 import logging
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -465,6 +466,23 @@ def test_a_3_s_link_cut_and_its_recovery(link: Pair) -> None:
     link.event(t0, kind="failsafe_clear", code="sensor_link_lost")
     gap = max(link.events(t0, kind="gap"), key=lambda g: g["periods"])
     assert gap["end_t_s"] - gap["start_t_s"] >= 1.5 and gap["lost"] >= 20, gap
+
+
+def test_a_stalled_loop_is_cut_off_by_the_ttl_and_raises_loop_lockup_on_recovery(link: Pair) -> None:
+    """The loop-lockup row: the server stopped (SIGSTOP) for 2.5 s of wall time, past fs_lockup_s = 2 s."""
+    t0 = link.hold_depth()
+    trips = link.truth()["power_stage"]["watchdog_trips"]
+    link.server.proc.send_signal(signal.SIGSTOP)
+    try:
+        cut = link.until(link.truth, lambda t: t["power_stage"]["watchdog_trips"] > trips, timeout_s=2.0,
+                         message="the power stage's TTL zeroed the thrust of a stalled server")
+        assert cut["power_stage"]["output_n"] == [0.0] * 6
+        time.sleep(max(0.0, 2.5 - 0.1))
+    finally:
+        link.server.proc.send_signal(signal.SIGCONT)
+    frame = link.until(link.frame, lambda f: _alerted(f, "loop_lockup"), message="loop_lockup after the stall")
+    assert next(a for a in frame["alerts"] if a["code"] == "loop_lockup")["severity"] == "critical"
+    link.event(t0, kind="failsafe", code="loop_lockup", action="warn")
 
 
 def test_bad_faults_are_422_naming_the_field(link: Pair) -> None:
