@@ -24,7 +24,7 @@ from .cli.metrics_table import format_metrics
 from .errors import UserError
 from .jsonable import jsonable
 from .metrics import RunMetrics
-from .thesis_data import THESIS_TABLE_8_3
+from .thesis_data import THESIS_TABLE_8_3, thesis_scenario
 from .timeseries import TimeSeries
 
 __all__ = [
@@ -163,7 +163,8 @@ def format_comparison(runs: Sequence[GridRun]) -> str:
     blocks = []
     for scenario in dict.fromkeys(r.scenario for r in runs):
         mine = {r.controller: r.metrics for r in runs if r.scenario == scenario}
-        thesis_all = THESIS_TABLE_8_3.get(scenario, {})
+        key = thesis_scenario(scenario)
+        thesis_all = THESIS_TABLE_8_3[key] if key is not None else {}
         thesis = {f"thesis {c}": e for c, e in thesis_all.items() if c in mine}
         table = format_metrics(mine, thesis=thesis or None)
         blocks.append(f"== {scenario} ==\n{table}")

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict
 __all__ = [
     "ThesisEntry",
     "THESIS_TABLE_8_3",
+    "thesis_scenario",
     "PublishedMargins",
     "THESIS_EXTENDED_L1_MARGINS",
     "THESIS_TABLE_6_1_NOMINAL",
@@ -99,6 +100,20 @@ THESIS_TABLE_8_3: dict[str, dict[str, ThesisEntry]] = {
         "l1_ext_pid": _impact_entry((5, 15), (5, 10), None, 35),
     },
 }
+
+
+def thesis_scenario(scenario: str) -> str | None:
+    """The Table 8.3 scenario a scenario flies: its own name, or the part after a plant prefix.
+
+    ``nominal`` -> ``nominal``; ``pool-nominal`` -> ``nominal`` (the thesis' experiment on the
+    ``pool`` plant); a scenario the table does not have (``dam-scan``) -> None.
+    """
+    if scenario in THESIS_TABLE_8_3:
+        return scenario
+    for key in THESIS_TABLE_8_3:
+        if scenario.endswith("-" + key):
+            return key
+    return None
 
 
 # --- ch. 6.4: margins of the extended L1 example -----------------------------------------------
