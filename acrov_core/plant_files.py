@@ -47,6 +47,7 @@ __all__ = [
     "PlantSpec",
     "plant_dirs",
     "plant_names",
+    "plant_path",
     "load_plant",
     "merge_physics",
 ]
@@ -316,6 +317,17 @@ def _plant_path(name_or_path: str | Path, base_dir: str | Path | None) -> Path:
         if candidate.exists():
             return candidate
     raise UserError(f"unknown plant {text!r}: choose one of {', '.join(plant_names())} or give a path to a .toml file")
+
+
+def plant_path(name_or_path: str | Path, base_dir: str | Path | None = None) -> Path:
+    """The file a plant name or path refers to (what :func:`load_plant` reads).
+
+    Raises
+    ------
+    UserError
+        An unknown plant name.
+    """
+    return _plant_path(name_or_path, base_dir)
 
 
 def _one_line(exc: ValidationError) -> str:

@@ -6,7 +6,7 @@ subcommands and only parses and prints; the work is in the rest of ``acrov_core`
 
 - :mod:`.run`: ``run``, ``bench``, ``scenarios``;
 - :mod:`.analyze`: ``analyze ...``; :mod:`.adaptive`: ``compare``, ``book-example``;
-  :mod:`.tune`: ``tune pid``;
+  :mod:`.tune`: ``tune pid``; :mod:`.calibrate`: ``calibrate``;
 - :mod:`.arg_types`: the argparse value types; :mod:`.metrics_table`: the metrics table.
 """
 
@@ -37,10 +37,11 @@ def _core_registrars() -> list[Registrar]:
     # this package for its tables, and a run's worker processes need no parser.
     from .adaptive import add_subparsers as add_adaptive
     from .analyze import add_subparsers as add_analysis
+    from .calibrate import add_subparsers as add_calibration
     from .run import add_subparsers as add_run
     from .tune import add_subparsers as add_tuning
 
-    return [add_run, add_analysis, add_adaptive, add_tuning]
+    return [add_run, add_analysis, add_adaptive, add_tuning, add_calibration]
 
 
 def build_parser(extra: Sequence[Registrar] = ()) -> argparse.ArgumentParser:

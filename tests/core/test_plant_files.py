@@ -29,7 +29,7 @@ def test_pool_values_are_inside_their_documented_ranges():
         assert all(rng.low <= v <= rng.high for v in (value if isinstance(value, tuple) else (value,))), key
     # the estimates the issue names
     v, t = pool.vehicle, pool.thrusters
-    assert v.damping_heave_nspm == 0.2 and 5.7 <= v.quadratic_damping_heave_ns2pm2 <= 17.2
+    assert 0.05 <= v.damping_heave_nspm <= 3.0 and 5.7 <= v.quadratic_damping_heave_ns2pm2 <= 17.2
     assert 1.2 <= v.added_mass_heave_kg <= 3.7 and 0.0 <= t.dead_zone_n <= 0.5 and 0.0 <= t.hysteresis_n <= 0.5
 
 
@@ -50,7 +50,10 @@ def test_pool_scenarios_fly_the_thesis_experiments_on_pool():
     assert nominal.config() == pool.config() and nominal.plant == "pool"
     assert buoyancy.vehicle.floatability_n == pytest.approx(pool.vehicle.floatability_n - 0.2)
     assert buoyancy.vehicle.damping_heave_nspm == pool.vehicle.damping_heave_nspm  # the rest is the pool's
-    assert [i.impulse_ns for i in impacts.impacts] == pytest.approx([i.impulse_ns for i in load_scenario("impacts").impacts])
+    # impacts.toml's schedule; the pushes sized by `acrov calibrate` (small, large, medium, very large)
+    assert [i.t_s for i in impacts.impacts] == [i.t_s for i in load_scenario("impacts").impacts]
+    j = [i.impulse_ns for i in impacts.impacts]
+    assert j[0] < j[2] < j[1] < j[3]
     assert all(i.has_moment for i in impacts.impacts)
 
 
@@ -62,7 +65,8 @@ def test_scenario_overrides_apply_over_the_plant_and_a_relative_plant_path(tmp_p
     s = load_scenario(tmp_path / "s.toml")
     assert (s.vehicle.damping_heave_nspm, s.vehicle.floatability_n) == (1.5, -1.0)
     assert (s.thrusters.yoerger.shaft_inertia_kgm2, s.thrusters.yoerger.shaft_damping_nms2prad2) == (3e-6, 1e-7)
-    assert load_scenario(tmp_path / "s.toml", plant="pool").vehicle.damping_heave_nspm == 0.2
+    assert load_scenario(tmp_path / "s.toml", plant="pool").vehicle.damping_heave_nspm == \
+        load_plant("pool").vehicle.damping_heave_nspm
 
 
 @pytest.mark.parametrize(("body", "pattern"), [
