@@ -151,7 +151,7 @@ class VerticalPair:
         return abs(tau_z_held) / 2.0 + abs(tau_theta) / (2.0 * self.l1_m)
 
     # --- saturation -------------------------------------------------------------------
-    def fit_depth_first(self, tau_z: float, tau_theta: float) -> DepthFirstFit:
+    def fit_depth_first(self, tau_z: float, tau_theta: float, pitch_reserve_nm: float = 0.0) -> DepthFirstFit:
         """Fit a wrench inside the pair's reach, keeping the heave force first.
 
         Depth precision comes first (a dam scan at constant depth): the common push is
@@ -165,6 +165,10 @@ class VerticalPair:
             Requested heave force [N], positive down.
         tau_theta : float
             Requested pitch moment [N m], positive nose-up.
+        pitch_reserve_nm : float
+            Pitch moment [N m] kept for the pitch before the heave takes the rest: the common
+            push is clipped to ``limit - min(|tau_theta|, reserve) / (2 L1)``. 0 (the default)
+            is heave first without reserve.
 
         Returns
         -------
@@ -173,7 +177,8 @@ class VerticalPair:
         """
         limit = self.limit_n
         common = 0.5 * tau_z
-        c = _clip(common, limit)
+        kept = min(abs(tau_theta), max(0.0, pitch_reserve_nm)) / (2.0 * self.l1_m)
+        c = _clip(common, max(0.0, limit - kept))
         room = limit - abs(c)
         diff = 0.5 * tau_theta / self.l1_m
         d = _clip(diff, room)

@@ -722,9 +722,15 @@ class L1Family(Controller[L1G]):
         Depth precision is the assistant's job (a dam scan at constant depth); when the pair
         cannot give both, the pitch moment yields. Records which axis was shaped.
         """
-        fit = VerticalPair.from_thrusters(self.context.thrusters).fit_depth_first(tau_z, tau_t)
+        fit = VerticalPair.from_thrusters(self.context.thrusters).fit_depth_first(tau_z, tau_t,
+                                                                                   self.pitch_reserve_nm)
         self._shaped = (fit.heave_limited, fit.pitch_limited)
         return fit.tau_z_n, fit.tau_theta_nm
+
+    @property
+    def pitch_reserve_nm(self) -> float:
+        """Pitch moment [N m] the depth-first shaping keeps for the pitch (0: heave first, no reserve)."""
+        return 0.0
 
     @property
     def axis_limited(self) -> tuple[bool, bool]:

@@ -215,6 +215,11 @@ class L1ExtSatGains(L1ExtPIDGains):
                                         description="Pitch error beyond which P saturates and I freezes [rad]")
     tracking_s: float = Field(2.0, gt=0, le=100, allow_inf_nan=False,
                               description="Back-calculation time constant of the integrator [s]")
+    pitch_reserve_nm: float = Field(0.0, ge=0, le=1, allow_inf_nan=False,
+                                    description="Pitch moment the depth-first shaping keeps for the pitch before the "
+                                                "heave takes the rest [N m] (0: heave first; 0.043 holds 5 deg within "
+                                                "1 deg in App. E's pitched dive but costs depth under buoyancy, "
+                                                "docs/thesis-comparison.md)")
 
 
 # --------------------------------------------------------------------------------------
@@ -404,6 +409,11 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
             return (AuthorityTerm(f"u_p at its {authority:g} N authority", authority, ("depth_authority_n",)),)
         return (p, i)
 
+    @property
+    def pitch_reserve_nm(self) -> float:
+        """The gains' ``pitch_reserve_nm``: the pitch keeps up to that much moment before the heave takes the rest."""
+        return float(self.gains.pitch_reserve_nm)
+
     def reset_augmentation(self) -> None:
         super().reset_augmentation()
         self._clipped = (False, False)
@@ -415,7 +425,11 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         g = self.gains
         # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
         # fully and the pitch gets what is left; otherwise the pitch demand comes first.
-        heave = pair.reach.heave_n if g.depth_priority else pair.heave_room_n(float(u_l1[1]))
+        if g.depth_priority:
+            kept = min(abs(float(u_l1[1])), self.pitch_reserve_nm)
+            heave = pair.reach.heave_n - kept / pair.l1_m
+        else:
+            heave = pair.heave_room_n(float(u_l1[1]))
         pitch_room = pair.pitch_room_nm(float(u_l1[0]))
         lo = np.array([-heave - u_l1[0], -pitch_room - u_l1[1]])
         hi = np.array([heave - u_l1[0], pitch_room - u_l1[1]])

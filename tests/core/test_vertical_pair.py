@@ -91,3 +91,15 @@ def test_allocation_uses_the_pair(tau_z, tau_theta):
     assert tuple(allocate(tau_z, tau_theta, 0, 0, 0, depth).thrust_n[4:]) == (fit.f_front_n, fit.f_rear_n)
     clipped = np.clip(PAIR.split(tau_z, tau_theta), -PAIR.limit_n, PAIR.limit_n)
     assert tuple(allocate(tau_z, tau_theta, 0, 0, 0, ThrusterParams()).thrust_n[4:]) == tuple(clipped)
+
+
+def test_a_pitch_reserve_keeps_pitch_moment_from_the_heave():
+    from acrov_core.thrusters import ThrusterParams
+    from acrov_core.vertical_pair import VerticalPair
+
+    pair = VerticalPair.from_thrusters(ThrusterParams())
+    plain = pair.fit_depth_first(2.2, 0.05)
+    kept = pair.fit_depth_first(2.2, 0.05, pitch_reserve_nm=0.03)
+    assert plain.tau_theta_nm == 0.0 and plain.tau_z_n == 2.2  # heave first takes everything
+    assert kept.tau_theta_nm == pytest.approx(0.03) and kept.tau_z_n == pytest.approx(2.2 - 0.03 / pair.l1_m)
+    assert pair.fit_depth_first(1.0, 0.01, pitch_reserve_nm=0.03) == pair.fit_depth_first(1.0, 0.01)  # within reach
