@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from acrov_core.plant_files import load_plant
 from acrov_server.cli import main as cli_main
 from acrov_server.runtime import Runtime
 
@@ -12,7 +13,7 @@ from .conftest import settings_for
 
 def test_the_server_flies_the_scenario_on_the_plant_given(tmp_path: Path):
     runtime = Runtime(settings_for(tmp_path, record=False, plant="pool"))
-    assert runtime.scenario.plant == "pool" and runtime.config.vehicle.damping_heave_nspm == 0.2
+    assert runtime.scenario.plant == "pool" and runtime.config.vehicle == load_plant("pool").vehicle
     assert Runtime(settings_for(tmp_path, record=False)).config.vehicle.damping_heave_nspm == 12.0
 
 
