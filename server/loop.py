@@ -166,6 +166,11 @@ class ControlLoop:
             start = previous = clock()
             self.stats.starts.append(start)
             self.stats.lateness.append(start - deadline)
+            if paced and start - deadline > self.period_wall_s * _PACED_LATEST:
+                # A paced tick may start up to a quarter period late by design; a whole period more
+                # is a stall of the loop (its end is measured from its own start below).
+                self.stats.overruns += 1
+                self.supervisor.note_overrun(start - deadline)
             self._period()
             end = clock()
             self.stats.durations.append(end - start)

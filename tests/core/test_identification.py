@@ -23,6 +23,10 @@ from acrov_core.simulation import Simulation
 from acrov_core.timeseries import TimeSeries
 
 VERTICAL_GAIN = 0.85
+#: The plant the test recordings are simulated on (with TRUE's values): the pool's physical
+#: estimates (0.2 s thruster lag, 0.2 N dead zone and backlash), not its calibrated values, which
+#: the calibration may move (it set the lag and backlash to 0): the tests' truths stay fixed.
+BASE_PLANT = "pool-estimates"
 TRUE = {"vehicle.damping_heave_nspm": 2.5, "vehicle.quadratic_damping_heave_ns2pm2": 6.0,
         "vehicle.floatability_n": -1.0, "thrusters.time_constant_s": 0.3,
         "thrusters.forward_gain": (1.0, 1.0, 1.0, 1.0, VERTICAL_GAIN, VERTICAL_GAIN),
@@ -51,12 +55,12 @@ def fly(plant: PlantSpec, profile: list[tuple[float, float, float]], seed: int =
 
 @pytest.fixture(scope="module")
 def truth() -> PlantSpec:
-    return load_plant("pool").with_values(TRUE)
+    return load_plant(BASE_PLANT).with_values(TRUE)
 
 
 @pytest.fixture(scope="module")
 def pool() -> PlantSpec:
-    return load_plant("pool")
+    return load_plant(BASE_PLANT)
 
 
 def _segments(ts: TimeSeries, plant: PlantSpec, kinds: set[str], axes: tuple[idn.Axis, ...] = ("heave",)) -> list:
@@ -132,7 +136,7 @@ def test_segments_are_found_by_kind_and_fully_submerged(truth: PlantSpec, pool: 
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """An ``acrov run --out``-style folder (timeseries.csv, metrics.json naming a pool scenario)."""
-    plant = load_plant("pool").with_values({"vehicle.damping_heave_nspm": 1.0, "vehicle.floatability_n": -1.0,
+    plant = load_plant(BASE_PLANT).with_values({"vehicle.damping_heave_nspm": 1.0, "vehicle.floatability_n": -1.0,
                                             "vehicle.quadratic_damping_heave_ns2pm2": 10.0})
     out = tmp_path_factory.mktemp("identify") / "pool-nominal-manual-seed1"
     out.mkdir()
@@ -152,7 +156,9 @@ def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
 
 def test_cli_json_schema_and_out_plant_file(run_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out_file = tmp_path / "identified.toml"
-    code, out, err = _cli(["identify", str(run_folder), "--json", "--out", str(out_file)], capsys)
+    # --plant: the recording's scenario flies the calibrated pool, the recording was made on BASE_PLANT.
+    code, out, err = _cli(["identify", str(run_folder), "--plant", BASE_PLANT, "--json", "--out", str(out_file)],
+                          capsys)
     assert code == 0, err
     payload = json.loads(out)
     assert {"params", "segments", "residual_rms", "fixed", "anchor"} <= set(payload)
@@ -168,8 +174,8 @@ def test_cli_json_schema_and_out_plant_file(run_folder: Path, tmp_path: Path, ca
     for key, p in payload["params"].items():
         if p["identifiable"] and key.startswith("vehicle."):
             assert_allclose(written.value(key), p["value"], rtol=1e-12)
-    assert written.ranges == load_plant("pool").ranges
-    assert written.value("vehicle.hull_height_m") == load_plant("pool").value("vehicle.hull_height_m")
+    assert written.ranges == load_plant(BASE_PLANT).ranges
+    assert written.value("vehicle.hull_height_m") == load_plant(BASE_PLANT).value("vehicle.hull_height_m")
 
 
 def test_cli_report_and_a_server_recording_folder(run_folder: Path, tmp_path: Path,
@@ -179,7 +185,7 @@ def test_cli_report_and_a_server_recording_folder(run_folder: Path, tmp_path: Pa
     rec.mkdir(parents=True)
     rec.joinpath("telemetry.csv").write_text(run_folder.joinpath("timeseries.csv").read_text())
     plant_file = tmp_path / "mine.toml"
-    plant_file.write_text(load_plant("pool").to_toml().replace('name = "pool"', 'name = "mine"'))
+    plant_file.write_text(load_plant(BASE_PLANT).to_toml().replace(f'name = "{BASE_PLANT}"', 'name = "mine"'))
     rec.joinpath("meta.json").write_text(json.dumps({"plant": str(plant_file)}))
     assert len(load_timeseries(rec)) == len(load_timeseries(run_folder))
     plots = tmp_path / "plots"
