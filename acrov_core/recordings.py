@@ -26,7 +26,8 @@ from .recorded_row import COLUMNS as SCALAR_COLUMNS
 from .recorded_row import REQUIRED_COLUMNS, THRUSTER_COLUMNS
 from .timeseries import ImpactRecord, TimeSeries
 
-__all__ = ["SERVER_COLUMNS", "LINK_COLUMNS", "RECORDING_COLUMNS", "read_meta", "load_timeseries"]
+__all__ = ["SERVER_COLUMNS", "LINK_COLUMNS", "RECORDING_COLUMNS", "read_meta", "load_timeseries", "recording_csv",
+           "read_rows"]
 
 #: The link's counts a server recording has in every row: CSV column -> LinkStats field (empty on the simulator).
 LINK_COLUMNS: dict[str, str] = {"link_accepted": "accepted", "link_lost": "lost", "link_crc_errors": "crc_errors",
@@ -57,15 +58,41 @@ def read_meta(path: Path) -> dict[str, Any]:
     return meta
 
 
-def _resolve(path: Path) -> tuple[Path, dict[str, Any]]:
-    """A recording folder, its telemetry.csv, or an ``acrov run`` timeseries.csv -> (csv, meta)."""
+def recording_csv(path: Path) -> Path:
+    """The CSV of a recording folder (``telemetry.csv``, else ``timeseries.csv``), or ``path`` itself.
+
+    Raises :class:`UserError` (one line) when there is none.
+    """
     if path.is_dir():
-        csv_path = path / "telemetry.csv"
-        if not csv_path.exists():
-            csv_path = path / "timeseries.csv"
-        return csv_path, read_meta(path)
-    meta = read_meta(path.parent) if (path.parent / "meta.json").exists() else {}
-    return path, meta
+        for name in ("telemetry.csv", "timeseries.csv"):
+            if (path / name).is_file():
+                return path / name
+        raise UserError(f"{path}: no telemetry.csv or timeseries.csv in it (not a recording)")
+    if path.is_file():
+        return path
+    raise UserError(f"{path}: no such recording")
+
+
+def read_rows(csv_path: Path, *, needed: tuple[str, ...], max_bytes: int | None = None
+              ) -> tuple[dict[str, int], list[list[str]]]:
+    """A recording CSV's header (column -> index) and its whole rows; :class:`UserError` if a ``needed`` column
+    is missing. A row cut by a kill (or by ``max_bytes``: the flushed part of a recording being written) is left out.
+    """
+    try:
+        with csv_path.open("rb") as fh:
+            text = fh.read(-1 if max_bytes is None else max_bytes).decode(errors="replace")
+    except OSError as exc:
+        raise UserError(f"{csv_path}: cannot read ({exc.strerror})") from None
+    text = text[: text.rfind("\n") + 1]
+    reader = csv.reader(io.StringIO(text))
+    header = next(reader, None)
+    if not header:
+        raise UserError(f"{csv_path}: empty file")
+    index = {name: i for i, name in enumerate(header)}
+    missing = [c for c in needed if c not in index]
+    if missing:
+        raise UserError(f"{csv_path}: not a recording (missing columns {', '.join(missing)})")
+    return index, [r for r in reader if r]
 
 
 def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float | None = None,
@@ -76,25 +103,11 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
     reads it as NaN. A window [since_s, until_s) is re-based to start at t = 0 (metrics count from the start).
     ``max_bytes`` reads only the flushed part of a recording still being written.
     """
-    csv_path, meta = _resolve(Path(path))
-    try:
-        with csv_path.open("rb") as fh:
-            text = fh.read(-1 if max_bytes is None else max_bytes).decode()
-    except OSError as exc:
-        raise UserError(f"{csv_path}: cannot read ({exc.strerror})") from None
-    if not text.endswith("\n"):  # a row cut by a kill (or by max_bytes): only whole rows count
-        text = text[: text.rfind("\n") + 1]
-    reader = csv.reader(io.StringIO(text))
-    try:
-        header = next(reader)
-    except StopIteration:
-        raise UserError(f"{csv_path}: empty file") from None
+    path = Path(path)
+    csv_path = recording_csv(path)
+    meta = read_meta(path) if path.is_dir() else read_meta(path.parent) if (path.parent / "meta.json").exists() else {}
     # Columns added since the first recordings may be missing (read as NaN): old recordings still load.
-    missing = [c for c in (*REQUIRED_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]) if c not in header]
-    if missing:
-        raise UserError(f"{csv_path}: not a recording (missing columns {', '.join(missing)})")
-    index = {name: i for i, name in enumerate(header)}
-    rows = [r for r in reader if r]
+    index, rows = read_rows(csv_path, needed=(*REQUIRED_COLUMNS, THRUSTER_COLUMNS["thrust_n"][0]), max_bytes=max_bytes)
     t_col = index["t_s"]
     t0 = since_s or 0.0
     keep = [r for r in rows if r and (since_s is None or float(r[t_col]) >= since_s - 1e-9)

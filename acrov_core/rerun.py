@@ -34,8 +34,6 @@ one controller throughout.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -48,6 +46,7 @@ from .axis_mixer import AxisMixer
 from .controllers.base import Controller
 from .controllers.registry import controller_class, make_controller
 from .errors import UserError, describe_errors
+from .recordings import read_rows, recording_csv
 from .scenarios import load_scenario
 from .sensors import SensorParams
 from .signals import Reference, SensorSample, Wrench
@@ -172,18 +171,6 @@ class RerunResult:
 
 
 # --- reading ------------------------------------------------------------------------------------
-def _locate(path: Path) -> tuple[Path, Path]:
-    """(the CSV, its folder) of a recording folder, its telemetry.csv, or an ``acrov run`` timeseries.csv."""
-    if path.is_dir():
-        for name in ("telemetry.csv", "timeseries.csv"):
-            if (path / name).is_file():
-                return path / name, path
-        raise UserError(f"{path}: no telemetry.csv or timeseries.csv in it (not a recording)")
-    if path.is_file():
-        return path, path.parent
-    raise UserError(f"{path}: no such recording")
-
-
 def _json_file(path: Path) -> dict[str, Any]:
     try:
         data = json.loads(path.read_text())
@@ -194,20 +181,11 @@ def _json_file(path: Path) -> dict[str, Any]:
 
 def _rows(csv_path: Path) -> tuple[dict[str, int], list[list[str]]]:
     try:
-        text = csv_path.read_bytes().decode(errors="replace")
-    except OSError as exc:
-        raise UserError(f"{csv_path}: cannot read ({exc.strerror})") from None
-    text = text[: text.rfind("\n") + 1]  # a row cut by a kill is left out
-    reader = csv.reader(io.StringIO(text))
-    header = next(reader, None)
-    if not header:
-        raise UserError(f"{csv_path}: empty file")
-    index = {name: i for i, name in enumerate(header)}
-    missing = [c for c in _NEEDED if c not in index]
-    if missing:
-        raise UserError(f"{csv_path}: cannot rerun it, missing columns {', '.join(missing)} (recorded before "
-                        "the whole sensor packet was)")
-    rows = [r for r in reader if r]
+        index, rows = read_rows(csv_path, needed=_NEEDED)
+    except UserError as exc:
+        if "missing columns" not in str(exc):
+            raise
+        raise UserError(f"{exc} to rerun it (recorded before the whole sensor packet was)") from None
     if not rows:
         raise UserError(f"{csv_path}: no rows")
     return index, rows
@@ -239,7 +217,8 @@ def read_stream(path: Path) -> RecordedStream:
         A recording folder (``runs/recordings/ID``), its ``telemetry.csv``, or an ``acrov run``
         folder or ``timeseries.csv``.
     """
-    csv_path, folder = _locate(Path(path))
+    csv_path = recording_csv(Path(path))
+    folder = csv_path.parent
     index, rows = _rows(csv_path)
     meta = _json_file(folder / "meta.json") or _json_file(folder / "metrics.json")  # server, else acrov run
 
