@@ -59,6 +59,11 @@ class EstopFlag:
         self._received_at = received_at
         self._requested += 1  # after the time: the loop reads the count first
 
+    @property
+    def pending(self) -> bool:
+        """An E-STOP was requested that the loop has not taken yet (reads only: the loop's wait checks it)."""
+        return self._requested != self._seen
+
     def take(self, *, before: float | None = None) -> float | None:
         """The receipt time of an unseen request (made before ``before``, if given), and it is seen."""
         requested = self._requested

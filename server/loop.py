@@ -54,6 +54,7 @@ _REALTIME_MIN_PERIOD_S = 0.005
 #: A paced backend's tick window, in periods after the previous tick (see the module docstring).
 _PACED_EARLIEST = 0.5
 _PACED_LATEST = 1.25
+_ESTOP_SLICE_S = 0.005  # a paced wait looks at the E-STOP flag this often
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -147,9 +148,14 @@ class ControlLoop:
         """A paced backend's window: from half a period after the last tick, up to 1.25 periods after it."""
         period = self.period_wall_s
         await self._wait_until(previous_start + _PACED_EARLIEST * period)
-        rest = previous_start + _PACED_LATEST * period - self.clock()
-        if rest > 0:  # blocks only this thread's own event loop, with the interpreter lock released
-            self.supervisor.backend.wait_for_sample(rest)
+        end = previous_start + _PACED_LATEST * period
+        # In slices, so that an E-STOP never waits for a packet that may not come (a cut link):
+        # it is taken at the next slice, within _ESTOP_SLICE_S. Blocks only this thread's own
+        # event loop, with the interpreter lock released.
+        while not self.estop.pending:
+            rest = end - self.clock()
+            if rest <= 0 or self.supervisor.backend.wait_for_sample(min(rest, _ESTOP_SLICE_S)):
+                return
 
     async def run(self) -> None:
         clock = self.clock

@@ -244,3 +244,28 @@ def test_a_server_start_marks_the_run_a_killed_server_left_unfinished(tmp_path: 
     meta = read_meta(recorder.path)
     assert meta["interrupted"] is True and meta["rows"] == 30 and meta["finished"] is None
     assert second.supervisor.recorder is not None and second.supervisor.recorder.run_id != recorder.run_id
+
+
+def test_an_estop_does_not_wait_for_a_packet_that_does_not_come() -> None:
+    """On a paced backend (the hardware link) the loop waits for the next packet; an E-STOP ends that wait
+    at the next slice, so a cut link cannot hold it up for the rest of the window."""
+    from types import SimpleNamespace
+
+    from acrov_server.loop import ControlLoop
+
+    estop = EstopFlag()
+    calls: list[float] = []
+
+    def wait_for_sample(timeout_s: float) -> bool:  # a cut link: nothing ever comes
+        calls.append(timeout_s)
+        if len(calls) == 3:
+            estop.request(0.0)  # the pilot presses E-STOP while the loop waits
+        return False
+
+    backend = SimpleNamespace(period_s=100.0, paced=True, wait_for_sample=wait_for_sample)
+    loop = ControlLoop(SimpleNamespace(backend=backend), time_scale=1.0,  # type: ignore[arg-type]
+                       commands=CommandQueue(8), estop=estop, publish=lambda frame, snapshot: None)
+    previous = loop.clock() - 60.0  # past the earliest tick (50 s): inside the 125 s window
+    asyncio.run(loop._wait_for_packet(previous))
+    assert len(calls) == 3 and max(calls) <= 0.005  # returned at the slice after the E-STOP, not at 125 s
+    assert estop.pending  # left for the period to take
