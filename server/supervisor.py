@@ -217,9 +217,10 @@ class Supervisor:
         prev = self.mode
         if prev.active is Active.estop and active is Active.manual:
             self._require_sensor_link("re-arming")
-        if auto_depth or (active is Active.auto and auto_depth is None and not prev.auto_depth and not auto_pitch):
-            self._require_depth_sensor("auto depth")
         new = self.machine.put(active=active, auto_depth=auto_depth, auto_pitch=auto_pitch)
+        if axes_driven(new)[0] and not axes_driven(prev)[0] and self.failsafes.depth_bad:
+            self.machine.mode = prev  # refused: nothing changes
+            self._require_depth_sensor("auto depth")
         self._transition(prev, new)
         if prev.active is Active.estop and new.active is Active.manual:
             self._arm(reason="re-arm")

@@ -80,6 +80,9 @@ def test_a_failed_depth_sensor_hands_the_heave_back_and_keeps_auto_pitch(sup: Su
         with pytest.raises(Conflict) as err:
             refused()
         assert err.value.code == "depth_sensor_failed"
+    assert sup.mode.active is Active.auto and not sup.mode.auto_depth  # the refusals changed nothing
+    sup.set_mode(active=Active.auto, auto_depth=None, auto_pitch=None)  # engages no depth: accepted
+    assert sup.mode.auto_pitch and not sup.mode.auto_depth
     fly(sup, 20)
     assert sup.armed and "sensor_link_lost" not in codes(sup)  # the attitude still comes: flyable by hand
     sup.clear_sensor_faults()
