@@ -17,6 +17,8 @@ import asyncio
 import logging
 import multiprocessing
 import os
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, TypeVar
@@ -52,7 +54,8 @@ class Offload:
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
-                                             max_tasks_per_child=self.tasks_per_worker, initializer=_background)
+                                             max_tasks_per_child=self.tasks_per_worker, initializer=_background,
+                                             initargs=(os.getpid(),))
         return self._pool
 
     async def start(self) -> None:
@@ -93,11 +96,29 @@ class Offload:
 WORKER_NICE = 10
 
 
-def _background() -> None:
+#: How often a worker looks whether the server that started it is still alive [s].
+_ORPHAN_CHECK_S = 1.0
+
+
+def _background(server_pid: int) -> None:
     try:
         os.nice(WORKER_NICE)
     except OSError:
         pass
+    threading.Thread(target=_exit_when_orphaned, args=(server_pid,), name="acrov-orphan-watch", daemon=True).start()
+
+
+def _exit_when_orphaned(server_pid: int) -> None:
+    """A server killed outright (SIGKILL, a crash) leaves its workers waiting forever on a queue whose
+    pipe they hold both ends of, and with them the forkserver (they hold its liveness pipe): exit then."""
+    while True:
+        time.sleep(_ORPHAN_CHECK_S)
+        try:
+            os.kill(server_pid, 0)
+        except ProcessLookupError:
+            os._exit(0)
+        except PermissionError:  # alive, someone else's (cannot be ours, but never kill ourselves for it)
+            pass
 
 
 def _warm_up() -> bool:

@@ -174,6 +174,29 @@ def pair(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pair]:
     assert not os.path.exists(emulator.serial) or not _pty_in_use(emulator.serial)
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc's children lists)."""
+    out: list[int] = []
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        for task in os.listdir(f"/proc/{p}/task") if os.path.exists(f"/proc/{p}/task") else ():
+            try:
+                kids = [int(k) for k in open(f"/proc/{p}/task/{task}/children").read().split()]
+            except OSError:
+                continue
+            out.extend(kids)
+            todo.extend(kids)
+    return out
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return False
+
+
 def _pty_in_use(path: str) -> bool:
     try:
         fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
@@ -512,8 +535,13 @@ def test_sigkill_of_the_server_trips_the_power_stage_watchdog(link: Pair) -> Non
     before = link.truth()
     assert before["power_stage"]["armed"] and not before["power_stage"]["watchdog_tripped"]
     assert any(abs(f) > 0.05 for f in before["power_stage"]["output_n"])  # holding 0.4 m takes thrust
+    children = _descendants(link.server.proc.pid)
+    assert children  # its worker processes (and their fork server)
     link.server.kill()
     tripped = link.until(link.truth, lambda t: t["power_stage"]["watchdog_tripped"], timeout_s=5.0)
     assert tripped["power_stage"]["output_n"] == [0.0] * 6
     # the thrusters spin down to zero (their lag) within a vehicle second
     link.until(link.truth, lambda t: all(abs(f) < 1e-3 for f in t["thrust_n"]), timeout_s=5.0)
+    # Nothing of the killed server lingers: its workers see it gone and exit, and so does their fork server.
+    link.until(lambda: [p for p in children if os.path.exists(f"/proc/{p}") and not _zombie(p)], lambda left: not left,
+               timeout_s=10.0, message="the killed server's worker processes exited")
