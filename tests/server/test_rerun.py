@@ -25,9 +25,13 @@ pytestmark = pytest.mark.e2e
 
 
 def _until(server: LiveServer, t_s: float) -> None:
-    deadline = time.monotonic() + 30.0
+    """Wait for vehicle time ``t_s``; fails only if the loop stops running periods (no new one for 5 s)."""
+    seq, changed = server.runtime.snapshot.seq, time.monotonic()
     while server.runtime.snapshot.t_s < t_s:
-        assert time.monotonic() < deadline, f"vehicle time {t_s} s not reached"
+        snap = server.runtime.snapshot
+        if snap.seq != seq:
+            seq, changed = snap.seq, time.monotonic()
+        assert time.monotonic() - changed < 5.0, f"the loop stopped at period {seq}, before vehicle time {t_s} s"
         time.sleep(0.02)
 
 
