@@ -507,7 +507,8 @@ def test_a_stalled_client_skips_frames_never_gets_stale_ones_and_slows_nobody(ma
         assert skipped
         buffered = skipped[0]
         # What sat in the shallow send buffers when it stalled: ours (transport, kernel doubled) and its own.
-        frame_bytes = len(json.dumps(received[-1][1], separators=(",", ":")))
+        # Counted with the smallest of those frames (their size varies: alerts come and go).
+        frame_bytes = min(len(json.dumps(f, separators=(",", ":"))) for _, f in received[:buffered + 1])
         assert buffered <= (3 * WS_BUFFER_BYTES + 2 * 4096) / frame_bytes + 2
         ages = [now - f["wall"] for now, f in received[buffered:]]
         assert max(ages) < 1.0 + 0.5  # the age limit, and this test's own reading
