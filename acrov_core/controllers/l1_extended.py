@@ -49,6 +49,8 @@ from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
 from .pid import PIDAxis, integral_authority
 
 __all__ = [
+    "scheduled_reserve",
+    "PITCH_FIRST_DIVES",
     "nonlinear_p",
     "np_delta",
     "PIDAugmentation",
@@ -137,6 +139,31 @@ def bleed_integral(integral: float, excess: float, fraction: float) -> float:
     return integral - math.copysign(min(abs(excess) * fraction, abs(integral)), integral)
 
 
+def scheduled_reserve(ref_pitch_rad: float, ref_depth_rate_mps: float, depth_error_m: float, *,
+                      righting_moment_nm: float, margin_rad: float, full_rate_mps: float,
+                      depth_lag_m: float) -> float:
+    """Pitch moment [N m] the depth-first shaping keeps for the pitch during a depth change.
+
+    ``righting_moment_nm sin(|ref_pitch_rad| - margin_rad)`` (0 within the margin): the moment
+    that holds the hull within ``margin_rad`` of its target pitch against the metacentric
+    restoring moment W zG sin(theta) (the pitch row of g(eta), App. E). Scaled by the depth reference's rate:
+    0 while the depth target holds, all of it from ``full_rate_mps`` up, linear in between (the
+    thesis' ramps are smoothed, so the reserve fades in and out without a thrust step). At a
+    constant depth the heave comes first (a dam scan's rows); while the target itself moves,
+    the attitude keeps its moment and the depth lags a little, as the thesis' PID does.
+    ``full_rate_mps = 0`` turns the reserve off (heave first at all times). And the depth may
+    only lag so far: the reserve fades from all of it at a depth error of ``depth_lag_m`` to
+    none at twice that, so a hull the pair cannot both pitch and drive (more floatability than
+    nominal) falls back to depth first instead of falling ever further behind.
+    """
+    if full_rate_mps <= 0.0:
+        return 0.0
+    held = righting_moment_nm * math.sin(min(0.5 * math.pi, max(0.0, abs(ref_pitch_rad) - margin_rad)))
+    moving = min(1.0, abs(ref_depth_rate_mps) / full_rate_mps)
+    on_track = min(1.0, max(0.0, 2.0 - abs(depth_error_m) / depth_lag_m))
+    return held * moving * on_track
+
+
 def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:
     """Largest |tau_z| the vertical pair can give while producing ``tau_theta_nm`` [N].
 
@@ -215,11 +242,24 @@ class L1ExtSatGains(L1ExtPIDGains):
                                         description="Pitch error beyond which P saturates and I freezes [rad]")
     tracking_s: float = Field(2.0, gt=0, le=100, allow_inf_nan=False,
                               description="Back-calculation time constant of the integrator [s]")
-    pitch_reserve_nm: float = Field(0.0, ge=0, le=1, allow_inf_nan=False,
-                                    description="Pitch moment the depth-first shaping keeps for the pitch before the "
-                                                "heave takes the rest [N m] (0: heave first; 0.043 holds 5 deg within "
-                                                "1 deg in App. E's pitched dive but costs depth under buoyancy, "
-                                                "docs/thesis-comparison.md)")
+    pitch_reserve_margin_rad: float = Field(
+        0.0157, ge=0, le=0.5, allow_inf_nan=False,
+        description="During a depth change the shaping keeps the moment that holds the pitch within this margin of "
+                    "its target [rad] (0.9 deg: inside the 1 deg settling band; scheduled_reserve)")
+    pitch_reserve_full_rate_mps: float = Field(
+        0.0, ge=0, le=1, allow_inf_nan=False,
+        description="Depth-reference rate from which the whole pitch reserve applies, none at a constant depth "
+                    "[m/s] (0, the default: no reserve, heave first at all times; PITCH_FIRST_DIVES holds the "
+                    "pitch in the thesis' pitched dive, docs/thesis-comparison.md)")
+
+
+#: l1_ext_sat gains that keep the pitch within its 1 deg band through the thesis' pitched dive
+#: on both plants and noise seeds 1-5 (the reserve on, a quieter L1 design, a firmer depth
+#: augmentation); not the defaults: the quieter design lets the hull rise 6.4 cm above its
+#: level after an 8 s push to the bottom, against 1.2 cm (docs/thesis-comparison.md).
+PITCH_FIRST_DIVES: dict[str, float] = {
+    "pitch_reserve_full_rate_mps": 0.02, "depth_k": 2.0, "depth_km_d": 2.0, "aug_depth_kp": 10.0, "aug_depth_kd": 1.5,
+}
 
 
 # --------------------------------------------------------------------------------------
@@ -411,13 +451,17 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
 
     @property
     def pitch_reserve_nm(self) -> float:
-        """The gains' ``pitch_reserve_nm``: the pitch keeps up to that much moment before the heave takes the rest."""
-        return float(self.gains.pitch_reserve_nm)
+        """Pitch moment [N m] the depth-first shaping keeps for the pitch this period.
+
+        Set each period by :func:`scheduled_reserve` from the reference (0 at a constant depth).
+        """
+        return self._reserve_nm
 
     def reset_augmentation(self) -> None:
         super().reset_augmentation()
         self._clipped = (False, False)
         self._unclipped = np.zeros(2)
+        self._reserve_nm = 0.0
 
     def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[np.ndarray, np.ndarray]:
         """Interval of u_p per axis that keeps the total command within the thrusters' reach."""
@@ -442,6 +486,11 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
         g = self.gains
         e, e_dot = _errors(sample, reference)
+        self._reserve_nm = scheduled_reserve(reference.pitch_rad, reference.depth_rate_mps, float(e[0]),
+                                             righting_moment_nm=self.context.vehicle.righting_moment_nm,
+                                             margin_rad=g.pitch_reserve_margin_rad,
+                                             full_rate_mps=g.pitch_reserve_full_rate_mps,
+                                             depth_lag_m=g.depth_error_band_m)
         band = np.array([g.depth_error_band_m, g.pitch_error_band_rad])
         e_p = np.clip(e, -band, band)
         dt, tf = self.context.period_s, g.aug_derivative_filter_s

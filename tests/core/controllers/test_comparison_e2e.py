@@ -64,11 +64,12 @@ def test_on_appendix_e_nobody_surfaces_under_the_very_large_impact(grid):
     assert not grid["impacts", "pid"].surfaced and not grid["impacts", "l1_ext_pid"].surfaced
 
 
-@pytest.mark.xfail(strict=True, reason="measured: l1_ext_sat's pitch settles in 34.9 s against PID's 6.0 s on App. E's "
-                                       "plant: its depth-first shaping lets the pitch leave its 1 deg band in the "
-                                       "pitched dive (45-55 s, thruster 6 at its limit); a pitch reserve of 0.043 N m "
-                                       "settles it in 5.0 s but lifts the buoyancy depth RMSE to 2.6 cm (5.5x "
-                                       "nominal): docs/thesis-comparison.md")
+@pytest.mark.xfail(strict=True, reason="measured: with its default gains l1_ext_sat's pitch settles in 34.9 s against "
+                                       "PID's 6.0 s on App. E's plant: its depth-first shaping lets the pitch leave "
+                                       "its 1 deg band in the pitched dive (45-55 s, thruster 6 at its limit). "
+                                       "PITCH_FIRST_DIVES settles it in 5.0 s (test below) but is not the default: "
+                                       "it lets the hull rise 6.4 cm above its level after a sustained push "
+                                       "(test_sustained_push_e2e): docs/thesis-comparison.md")
 def test_l1_ext_sat_pitch_settles_as_fast_as_pid(grid):
     assert grid["nominal", "l1_ext_sat"].pitch.settling_time_s <= grid["nominal", "pid"].pitch.settling_time_s
 
@@ -98,9 +99,10 @@ def test_pool_l1_ext_sat_never_surfaces_and_tracks_like_l1_ext_pid(pool):
     assert pool["nominal", "l1_ext_sat"].depth.ss_rmse_m <= 1.1 * pool["nominal", "l1_ext_pid"].depth.ss_rmse_m
 
 
-@pytest.mark.xfail(strict=True, reason="measured: l1_ext_sat's pitch settles in 30.7 s against PID's 6.0 s on the "
-                                       "pool plant, as on App. E's (depth-first shaping in the pitched dive); with a "
-                                       "0.043 N m pitch reserve 5.0 s: docs/thesis-comparison.md")
+@pytest.mark.xfail(strict=True, reason="measured: with its default gains l1_ext_sat's pitch settles in 30.7 s against "
+                                       "PID's 6.0 s on the pool plant, as on App. E's (depth-first shaping in the "
+                                       "pitched dive); PITCH_FIRST_DIVES: 5.0 s (test below): "
+                                       "docs/thesis-comparison.md")
 def test_pool_l1_ext_sat_pitch_settles_as_fast_as_pid(pool):
     assert pool["nominal", "l1_ext_sat"].pitch.settling_time_s <= pool["nominal", "pid"].pitch.settling_time_s
 
