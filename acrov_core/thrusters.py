@@ -31,6 +31,7 @@ command goes through:
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from enum import Enum
 from typing import Annotated
 
@@ -50,6 +51,9 @@ __all__ = [
     "Allocation",
     "ThrusterBank",
     "VERTICAL",
+    "ThrusterGeometry",
+    "thruster_layout",
+    "ARROW_M_PER_N",
 ]
 
 #: Indices of the vertical thrusters 5 and 6 in the 6-vectors.
@@ -121,6 +125,39 @@ class ThrusterParams(BaseModel):
 
 _C = math.cos(math.pi / 4)
 _S = math.sin(math.pi / 4)
+
+#: Arrow length per newton of thrust when a 3D view draws the thrusters [m/N]: the 1.1 N
+#: limit is about 1.5 hull lengths (the viser scene and the recordings' ``/scene``).
+ARROW_M_PER_N = 0.2
+
+
+@dataclass(frozen=True, slots=True)
+class ThrusterGeometry:
+    """Where thruster i acts in the body frame [m] and which way its positive force pushes (unit vector)."""
+
+    position: tuple[float, float, float]
+    direction: tuple[float, float, float]
+
+
+def thruster_layout(params: ThrusterParams) -> list[ThrusterGeometry]:
+    """Body-frame (x forward, y starboard, z down) mounts and force directions of thrusters 1-6.
+
+    Vertical 5 (front, x = +L1) and 6 (rear) push down (+z) for a positive force. The
+    horizontal ones reproduce eq. 7.4's columns, tau_x = c (F1 - F2 - F3 + F4),
+    tau_y = s (F1 + F2 + F3 + F4), tau_psi = L2 s (F1 - F2 + F3 - F4): directions
+    (c, s), (-c, s), (-c, s), (c, s) at the corners (+-L2/2, +-L2/2) (any point on the line
+    of action gives the same wrench; the corners are the drawable choice).
+    """
+    c = s = _C
+    h, zh, zv = 0.5 * params.l2_m, params.horizontal_mount_z_m, params.vertical_mount_z_m
+    return [
+        ThrusterGeometry((h, -h, zh), (c, s, 0.0)),
+        ThrusterGeometry((-h, -h, zh), (-c, s, 0.0)),
+        ThrusterGeometry((h, h, zh), (-c, s, 0.0)),
+        ThrusterGeometry((-h, h, zh), (c, s, 0.0)),
+        ThrusterGeometry((params.l1_m, 0.0, zv), (0.0, 0.0, 1.0)),
+        ThrusterGeometry((-params.l1_m, 0.0, zv), (0.0, 0.0, 1.0)),
+    ]
 
 
 def allocation_matrix(params: ThrusterParams) -> np.ndarray:

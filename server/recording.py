@@ -13,6 +13,9 @@ A recording is a folder ``<recordings>/<run id>/`` with
 - ``events.jsonl``: commands, mode changes, gain edits, events and alerts, one JSON per line;
   a ``gap`` (periods without a new sensor packet: ``start_t_s``, ``end_t_s``, ``periods``,
   ``lost``) when packets come again;
+- ``run.mcap``: the same rows and events as MCAP topics for Foxglove and PlotJuggler
+  (docs/recordings.md), written by a thread of its own from the very tuples the CSV gets,
+  a chunk finished at least every ``flush_interval_s``;
 - ``meta.json``: scenario, seed, controller, period, thruster limit and the impacts, and
   ``rows`` and ``last_t_s`` (the vehicle time of the last row), rewritten (atomically) at
   least every ``meta_interval_s`` (10 s) of wall clock while the run goes on, so they count
@@ -50,13 +53,17 @@ except ImportError:  # pragma: no cover (not POSIX: runs being written are told 
 
 from acrov_core.jsonable import jsonable
 from acrov_core.recorded_row import row_from
+from acrov_core.mcap_file import MCAP_NAME
 from acrov_core.recordings import LINK_COLUMNS, RECORDING_COLUMNS, SERVER_COLUMNS, load_timeseries, read_meta
+from acrov_core.topics import SceneGeometry
+
+from .topic_feed import McapSink
 
 if TYPE_CHECKING:
     from .telemetry_frame import TelemetryFrame
 
 __all__ = ["Recorder", "COLUMNS", "SERVER_COLUMNS", "LINK_COLUMNS", "load_timeseries", "recording_metrics",
-           "list_runs", "read_meta", "RUN_ID", "mark_unfinished"]
+           "list_runs", "read_meta", "RUN_ID", "mark_unfinished", "recording_row", "event_record"]
 
 log = logging.getLogger("acrov.server")
 
@@ -89,7 +96,8 @@ class Recorder:
     """
 
     def __init__(self, root: Path, meta: dict[str, Any], *, flush_interval_s: float = 1.0,
-                 meta_interval_s: float = 10.0, clock: Callable[[], float] = time.monotonic) -> None:
+                 meta_interval_s: float = 10.0, clock: Callable[[], float] = time.monotonic,
+                 geometry: SceneGeometry | None = None, mcap: bool = True) -> None:
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         root.mkdir(parents=True, exist_ok=True)
         base = f"{stamp}-{meta.get('scenario', 'run')}"
@@ -119,9 +127,14 @@ class Recorder:
         self._lost: int | None = None  # the link's lost count after the last row
         self._write_meta()
         self._last_flush = self._last_meta = clock()
+        #: ``run.mcap``'s writer (its own thread), None without it.
+        self.mcap: McapSink | None = None
+        if mcap:
+            self.mcap = McapSink(self.path / MCAP_NAME, meta=self.meta, geometry=geometry or SceneGeometry.default(),
+                                 flush_interval_s=flush_interval_s)
 
     def row(self, frame: "TelemetryFrame", *, driven: tuple[bool, bool] | None = None,
-            fresh: bool | None = None) -> None:
+            fresh: bool | None = None) -> tuple[Any, ...]:
         """One period's row, from the telemetry frame (the truth columns are the sensors' on real hardware).
 
         Parameters
@@ -133,25 +146,21 @@ class Recorder:
             frame's mode says, when armed).
         fresh : bool or None
             A new sensor packet arrived for this period (None: the link's ``fresh``, else True).
+
+        Returns
+        -------
+        tuple
+            The row written, in :data:`COLUMNS` order (the MCAP writer gets the same tuple).
         """
-        s = frame.state
-        scalars = row_from(frame.t, truth=frame.truth or s, measured=s, reference=frame.reference,
-                           commanded=frame.commanded)
-        actual = frame.truth.thrust_n if frame.truth is not None else frame.thrust_n
-        internals = json.dumps(jsonable(frame.estimates), allow_nan=False) if frame.estimates else ""
+        values = recording_row(frame, driven=driven, fresh=fresh)
+        self._writer.writerow(values)
+        if self.mcap is not None:
+            self.mcap.row(values)
         link = frame.link
-        if driven is None:
-            driven = _driven_by_mode(frame)
-        if fresh is None:
-            fresh = link.fresh if link is not None else True
-        packet = (None, None) if link is None else (link.sample_seq, link.sample_time_s)
-        counts = (None,) * len(LINK_COLUMNS) if link is None else tuple(getattr(link, f) for f in LINK_COLUMNS.values())
-        self._writer.writerow((*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated),
-                               frame.mode.active.value, frame.controller, int(driven[0]), int(driven[1]), int(fresh),
-                               *packet, *counts, internals))
-        self._track_gap(frame.t, fresh, None if link is None else link.lost)
+        self._track_gap(frame.t, bool(values[_FRESH]), None if link is None else link.lost)
         self.meta["rows"] += 1
         self.meta["last_t_s"] = frame.t
+        return values
 
     def _track_gap(self, t_s: float, fresh: bool, lost: int | None) -> None:
         """A run of periods without a new packet becomes one ``gap`` event when packets come again."""
@@ -173,14 +182,18 @@ class Recorder:
         self.event("gap", self.meta["last_t_s"] if end_t_s is None else end_t_s, end_t_s=end_t_s, **gap)
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
-        record = {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
+        record = event_record(kind, t_s, data)
         self._events.write(json.dumps(jsonable(record), allow_nan=False, default=str) + "\n")
+        if self.mcap is not None:
+            self.mcap.event(record)
 
     def update_meta(self, **changes: Any) -> None:
         """Change ``meta.json`` now (its rows are flushed first, so they are in the CSV)."""
         self.meta.update(changes)
         if not self.closed:
             self._flush_files()
+            if self.mcap is not None:
+                self.mcap.meta(self.meta)
         self._refresh_meta(self._clock(), wait=True)
 
     def maybe_flush(self, now: float | None = None) -> None:
@@ -205,8 +218,12 @@ class Recorder:
         if self._flush_files() and now - self._last_meta >= self._meta_interval:
             self._refresh_meta(now, wait=False)
 
-    def close(self) -> None:
-        """Flush, set ``finished`` in ``meta.json`` and close the files (never raises OSError)."""
+    def close(self, *, wait: bool = True) -> None:
+        """Flush, set ``finished`` in ``meta.json`` and close the files (never raises OSError).
+
+        ``run.mcap`` is finished by its writer's thread after what it has queued; ``wait=False``
+        (the loop's reset) does not wait for it.
+        """
         if self.closed:
             return
         if self._gap is not None:  # still without packets: the gap is open (end_t_s null)
@@ -219,6 +236,9 @@ class Recorder:
                 fh.close()  # closing telemetry.csv releases the writer lock
             except OSError as exc:
                 self._failed(f"close {Path(fh.name).name}", exc)
+        if self.mcap is not None:
+            self.mcap.meta(self.meta)
+            self.mcap.close(wait=wait)
         self.closed = True
 
     # --- writing, never raising into the loop ---------------------------------------------
@@ -253,6 +273,33 @@ class Recorder:
 
     def _write_meta(self) -> None:
         _write_json_atomically(self.path / "meta.json", self.meta)
+
+
+_FRESH = COLUMNS.index("packet_fresh")
+
+
+def event_record(kind: str, t_s: float, data: dict[str, Any]) -> dict[str, Any]:
+    """One line of ``events.jsonl``: the event's data, the wall clock, the vehicle time and its kind."""
+    return {**data, "wall": time.time(), "t_s": t_s, "kind": kind}
+
+
+def recording_row(frame: "TelemetryFrame", *, driven: tuple[bool, bool] | None = None,
+                  fresh: bool | None = None) -> tuple[Any, ...]:
+    """One period's recorded row in :data:`COLUMNS` order (see :meth:`Recorder.row`)."""
+    s = frame.state
+    scalars = row_from(frame.t, truth=frame.truth or s, measured=s, reference=frame.reference,
+                       commanded=frame.commanded)
+    actual = frame.truth.thrust_n if frame.truth is not None else frame.thrust_n
+    internals = json.dumps(jsonable(frame.estimates), allow_nan=False) if frame.estimates else ""
+    link = frame.link
+    if driven is None:
+        driven = _driven_by_mode(frame)
+    if fresh is None:
+        fresh = link.fresh if link is not None else True
+    packet = (None, None) if link is None else (link.sample_seq, link.sample_time_s)
+    counts = (None,) * len(LINK_COLUMNS) if link is None else tuple(getattr(link, f) for f in LINK_COLUMNS.values())
+    return (*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated), frame.mode.active.value,
+            frame.controller, int(driven[0]), int(driven[1]), int(fresh), *packet, *counts, internals)
 
 
 def _driven_by_mode(frame: "TelemetryFrame") -> tuple[bool, bool]:

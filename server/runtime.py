@@ -27,6 +27,7 @@ from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.errors import UserError, error_message
 from acrov_core.scenarios import Scenario, load_scenario
 from acrov_core.simulation import SimConfig
+from acrov_core.topics import SceneGeometry
 from acrov_core.trajectories import check_feasibility
 
 from .auth import LeaseManager
@@ -120,6 +121,8 @@ class Runtime:
         self.scene: Any = None
         self.viser_url: str | None = None
         self.interrupted_runs: list[str] = []
+        self.geometry = SceneGeometry.of(self.config.vehicle, self.config.thrusters)
+        self.foxglove_url: str | None = None
         self.access_refused: dict[int, int] = {}  # requests refused from their headers, by status
         self._web_loop: asyncio.AbstractEventLoop | None = None
         self._scene_last = 0.0
@@ -157,8 +160,10 @@ class Runtime:
                 "controller": sup.controller.name, "gains": sup.controller.gains.model_dump(mode="json"),
                 "backend": self.backend.name, "period_s": self.backend.period_s,
                 "time_scale": self.settings.time_scale, "thrust_limit_n": self.config.thrusters.limit_n,
-                "instance_id": self.instance_id, "impacts": []}
-        return Recorder(self.settings.recordings_path, meta, flush_interval_s=self.settings.flush_interval_s)
+                "instance_id": self.instance_id, "impacts": [],
+                "mode": sup.mode.as_dict(), "armed": sup.armed}
+        return Recorder(self.settings.recordings_path, meta, flush_interval_s=self.settings.flush_interval_s,
+                        geometry=self.geometry)
 
     def pinned_plans(self) -> frozenset[str]:
         """Plans the store may not evict: the scenario's and the one flying."""
@@ -242,9 +247,26 @@ class Runtime:
             log.exception("3D scene: set_trajectory failed")
 
     # --- lifecycle ----------------------------------------------------------------------
+    def _start_foxglove(self) -> None:
+        port = self.settings.foxglove_port
+        if port is None:
+            return
+        from .topic_feed import start_foxglove
+
+        sup = self.supervisor
+        try:
+            feed = start_foxglove(host=self.settings.host, port=port, geometry=self.geometry,
+                                  mode={**sup.mode.as_dict(), "armed": sup.armed})
+        except Exception as exc:  # the console works without it: say so and go on (as the 3D scene)
+            log.warning("no Foxglove server: could not listen on %s:%d (%s)", self.settings.host, port, exc)
+            return
+        self.foxglove_url = feed.url
+        sup.live = feed  # before the loop starts: from then on only the loop touches it
+
     async def start(self) -> None:
         self._web_loop = asyncio.get_running_loop()
         self._start_scene()
+        self._start_foxglove()
         # The workers start in the background: the first big request waits for them if it comes
         # within the second or two they take, nothing else does.
         self._warm_up = asyncio.create_task(self.offload.start())
@@ -263,7 +285,10 @@ class Runtime:
         self.commands.fail_all(Busy("the server is stopping"))
         recorder = self.supervisor.recorder
         if recorder is not None:
-            recorder.close()
+            await asyncio.to_thread(recorder.close)  # waits for run.mcap's writer to finish the file
+        live = self.supervisor.live
+        if live is not None:
+            await asyncio.to_thread(live.close)
         if self.scene is not None:
             try:
                 self.scene.stop()

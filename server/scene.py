@@ -26,7 +26,6 @@ import math
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -34,11 +33,11 @@ import viser
 
 from acrov_core.kinematics import quaternion_wxyz
 from acrov_core.simulation import SimConfig
+from acrov_core.thrusters import ARROW_M_PER_N, ThrusterGeometry
+from acrov_core.thrusters import thruster_layout as _core_layout
 
-__all__ = ["SceneHandle", "start_scene", "quaternion_wxyz", "thruster_layout", "ThrusterGeometry"]
+__all__ = ["SceneHandle", "start_scene", "quaternion_wxyz", "thruster_layout", "ThrusterGeometry", "ARROW_M_PER_N"]
 
-#: Arrow length per newton of thrust [m/N]: the 1.1 N limit is about 1.5 hull lengths.
-ARROW_M_PER_N = 0.2
 #: Forces below this are not drawn [N] (the thrusters' dead zone is 0.02 N).
 ARROW_MIN_N = 0.01
 #: Past track kept in the trail [s of vehicle time] and its sampling [s].
@@ -61,34 +60,9 @@ _TRAIL_COLOR = (255, 140, 40)
 _PLAN_COLOR = (60, 220, 255)
 
 
-@dataclass(frozen=True, slots=True)
-class ThrusterGeometry:
-    """Where thruster i acts in the body frame and which way its positive force pushes."""
-
-    position: tuple[float, float, float]
-    direction: tuple[float, float, float]
-
-
 def thruster_layout(config: SimConfig) -> list[ThrusterGeometry]:
-    """Body-frame mounts and force directions of thrusters 1-6 (``acrov_core.thrusters``).
-
-    Vertical 5 (front, x = +L1) and 6 (rear) push down (+z) for a positive force. The
-    horizontal ones reproduce eq. 7.4's columns, tau_x = c (F1 - F2 - F3 + F4),
-    tau_y = s (F1 + F2 + F3 + F4), tau_psi = L2 s (F1 - F2 + F3 - F4): directions
-    (c, s), (-c, s), (-c, s), (c, s) at the corners (+-L2/2, +-L2/2) (any point on the line
-    of action gives the same wrench; the corners are the drawable choice).
-    """
-    p = config.thrusters
-    c = s = math.sqrt(0.5)
-    h, zh, zv = 0.5 * p.l2_m, p.horizontal_mount_z_m, p.vertical_mount_z_m
-    return [
-        ThrusterGeometry((h, -h, zh), (c, s, 0.0)),
-        ThrusterGeometry((-h, -h, zh), (-c, s, 0.0)),
-        ThrusterGeometry((h, h, zh), (-c, s, 0.0)),
-        ThrusterGeometry((-h, h, zh), (c, s, 0.0)),
-        ThrusterGeometry((p.l1_m, 0.0, zv), (0.0, 0.0, 1.0)),
-        ThrusterGeometry((-p.l1_m, 0.0, zv), (0.0, 0.0, 1.0)),
-    ]
+    """Body-frame mounts and force directions of thrusters 1-6 (:func:`acrov_core.thrusters.thruster_layout`)."""
+    return _core_layout(config.thrusters)
 
 
 def _num(mapping: Mapping[str, Any] | None, key: str, default: float = 0.0) -> float:

@@ -31,7 +31,8 @@ def _settings(args: argparse.Namespace) -> "Settings":
     from .settings import Settings
 
     try:
-        return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port, backend=args.backend,
+        return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port,
+                             foxglove_port=args.foxglove_port, backend=args.backend,
                              serial_device=args.serial, serial_baud=args.baud, thrusters_url=args.thrusters,
                              rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, plant=args.plant,
                              seed=args.seed,
@@ -64,6 +65,8 @@ def exposure_warnings(settings: "Settings") -> list[str]:
     out = [f"listening on {settings.host}: other machines can reach this server; writes need the token"]
     if settings.public_reads:
         out.append("--public-reads: reads, telemetry and the 3D scene are open to anyone on the network")
+        if settings.foxglove_port is not None:
+            out.append("--foxglove-port: the live Foxglove topics are open to anyone on the network")
     else:
         out.append("reads and telemetry need the token too, and the 3D scene stays on 127.0.0.1 "
                    "(--public-reads opens them)")
@@ -103,6 +106,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         print(f"  API docs: {docs}", flush=True)
         if runtime.viser_url:
             print(f"  3D scene: {runtime.viser_url}", flush=True)
+        if runtime.foxglove_url:
+            print(f"  Foxglove: {runtime.foxglove_url} (open connection, Foxglove WebSocket)", flush=True)
         if settings.token_generated:
             print("  (token generated for this session; set ACROV_TOKEN to choose it)", flush=True)
         if runtime.snapshot.mode.armed is False:
@@ -141,6 +146,15 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
         print(format_metrics(RunMetrics.model_validate(metrics)))
     except (ImportError, ValueError):
         print(json.dumps(metrics, indent=2))
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from acrov_core.mcap_file import export_recording
+
+    out, counts = export_recording(Path(args.path), None if args.out is None else Path(args.out))
+    print(f"wrote {out}: {sum(counts.values())} messages on {len(counts)} topics "
+          f"({counts.get('/vehicle/state', 0)} periods)")
     return 0
 
 
@@ -187,6 +201,9 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
     serve.add_argument("--port", type=port, default=None, help="HTTP port (default 8000; 0: any free port)")
     serve.add_argument("--viser-port", type=port, default=None, help="3D scene port (default 8080; 0: none)")
+    serve.add_argument("--foxglove-port", type=port, default=None, metavar="N",
+                       help="serve the recording's topics live to Foxglove on ws://HOST:N (default: off; 0: any free "
+                            "port; a non-loopback --host needs --public-reads)")
     serve.add_argument("--backend", choices=["sim", "hardware"], default=None,
                        help="vehicle backend (default sim; hardware: the real vehicle, docs/hardware-link.md)")
     serve.add_argument("--serial", default=None, metavar="DEV",
@@ -216,12 +233,17 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     rec = sub.add_parser("recording", help="recordings of the operator server")
     rec_sub = rec.add_subparsers(dest="recording_command", required=True)
     metrics = rec_sub.add_parser("metrics", help="the Table 8.3 metrics of a recording")
-    metrics.add_argument("path", help="a recording folder (runs/recordings/ID), its telemetry.csv, or a "
-                                      "timeseries.csv of acrov run")
+    metrics.add_argument("path", help="a recording folder (runs/recordings/ID), its telemetry.csv or run.mcap, or "
+                                      "the timeseries.csv or run.mcap of acrov run")
     metrics.add_argument("--since", type=float, default=None, help="window start, vehicle time [s]")
     metrics.add_argument("--until", type=float, default=None, help="window end, vehicle time [s]")
     metrics.add_argument("--json", action="store_true")
     metrics.set_defaults(func=_cmd_metrics)
+
+    export = rec_sub.add_parser("export", help="write the MCAP (Foxglove, PlotJuggler) of a recording folder")
+    export.add_argument("path", help="a recording folder (runs/recordings/ID) or an acrov run --out folder")
+    export.add_argument("--out", default=None, metavar="FILE", help="the file to write (default: PATH/run.mcap)")
+    export.set_defaults(func=_cmd_export)
 
     again = rec_sub.add_parser("rerun", help="feed a recording's sensor stream through a controller offline and "
                                              "compare its commands with the recorded ones")

@@ -6,7 +6,7 @@ import secrets
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 __all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH", "LOOPBACK_NAMES", "is_loopback"]
@@ -34,6 +34,9 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Bind address (loopback by default)")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port (0: any free port)")
     viser_port: int = Field(8080, ge=0, le=65535, description="3D scene port (0: no scene)")
+    foxglove_port: int | None = Field(None, ge=0, le=65535,
+                                      description="Live Foxglove WebSocket server's port (unset: none; 0: any free "
+                                                  "port); on HOST, which must be loop-back unless public_reads")
     backend: Literal["sim", "hardware"] = Field("sim", description="Vehicle backend: the simulated AC-ROV, or the "
                                                                    "real one on the hardware link")
     serial_device: str | None = Field(None, description="Hardware backend: the sensor line's serial device")
@@ -138,6 +141,14 @@ class Settings(BaseSettings):
             raise ValueError(f"the pilot token must have at least {MIN_TOKEN_LENGTH} characters (it has "
                              f"{len(token)}); unset ACROV_TOKEN to have one generated")
         return token
+
+    @model_validator(mode="after")
+    def _foxglove_needs_public_reads(self) -> "Settings":
+        # The Foxglove app cannot send our token: its server is open to whoever reaches it.
+        if self.foxglove_port is not None and not self.loopback_only and not self.public_reads:
+            raise ValueError(f"--foxglove-port on the non-loopback host {self.host} needs --public-reads (the "
+                             "Foxglove app cannot send the pilot token, so its topics are open to the network)")
+        return self
 
     @property
     def loopback_only(self) -> bool:

@@ -38,7 +38,8 @@ from .failsafes import Action, Failsafes, FailsafeTrigger
 from .flight_monitor import FlightMonitor
 from .modes import Active, Mode, ModeMachine, axes_driven, latched
 from .pilot_input import NEUTRAL, Ignored, PilotCommand, PilotInput
-from .recording import Recorder
+from .recording import Recorder, event_record, recording_row
+from .topic_feed import TopicFeed
 from .reference_source import ReferenceSource
 from .settings import Settings
 from .store import FlyingPlan
@@ -123,6 +124,8 @@ class Supervisor:
         self.surfaced = False
         self.seq = 0
         self.recorder: Recorder | None = None
+        #: The live Foxglove server's feed (``acrov serve --foxglove-port``), None without it.
+        self.live: TopicFeed | None = None
         self.on_plan: Callable[[FlyingPlan | None], None] | None = None
         self.estops = 0
         self.estop_latency_s: float | None = None
@@ -178,6 +181,8 @@ class Supervisor:
     def record(self, kind: str, **data: Any) -> None:
         if self.recorder is not None:
             self.recorder.event(kind, self.t_s, **data)
+        if self.live is not None:
+            self.live.event(event_record(kind, self.t_s, data))
 
     # --- mode transitions --------------------------------------------------------------
     def _transition(self, prev: Mode, new: Mode, *, hold_reference: bool = False) -> None:
@@ -439,7 +444,7 @@ class Supervisor:
             self.refs.stop()
         self._announce(plan)
         if self.recorder is not None:
-            self.recorder.close()
+            self.recorder.close(wait=False)  # its MCAP writer finishes the file on its own thread
         self.recorder = recorder_factory(self)
         self.note_impacts()
         self.record("reset", seed=seed, controller=controller.name, default_gains=default_gains,
@@ -469,9 +474,13 @@ class Supervisor:
                                               link=self.backend.link_stats())
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
+        values = None
         if self.recorder is not None:
-            self.recorder.row(out, driven=self._driven, fresh=self.backend.sensor_status.received)
+            values = self.recorder.row(out, driven=self._driven, fresh=self.backend.sensor_status.received)
             self.recorder.maybe_flush(now)
+        if self.live is not None:  # the same row, to the live view's thread (one queue put)
+            self.live.row(values if values is not None else
+                          recording_row(out, driven=self._driven, fresh=self.backend.sensor_status.received))
         # After the frame, so that it tells this period as it ran (its alert already up); the
         # action shows from the next one, when it takes effect.
         self._act(triggered)

@@ -29,7 +29,7 @@ from .runtime import Runtime
 from .settings import Settings
 
 __all__ = ["LiveServer", "port_is_free", "udp_port_is_free", "Spawned", "EmulatorProcess", "HardwareServer",
-           "spawn_emulator", "spawn_hardware_server"]
+           "spawn_emulator", "spawn_hardware_server", "spawn_server"]
 
 
 class LiveServer:
@@ -189,6 +189,19 @@ def spawn_hardware_server(folder: Path, emulator: EmulatorProcess, *args: str, t
     with log_path.open("wb") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                 env={**os.environ, **(env or {}), "ACROV_TOKEN": token, "PYTHONUNBUFFERED": "1"})
+    server = HardwareServer(proc, log_path)
+    server.url = _wait_for_line(server, r"console:\s+(http://[^/]+)/", timeout_s, "acrov serve").group(1)
+    return server
+
+
+def spawn_server(folder: Path, *args: str, token: str, timeout_s: float = 60.0) -> HardwareServer:
+    """``acrov serve ARGS`` (the simulator by default) in a subprocess on a free port, no 3D scene, recordings
+    under ``folder/runs``; returns once its console line is printed (it answers)."""
+    log_path = folder / "serve.log"
+    cmd = [*_acrov_command(), "serve", "--port", "0", "--viser-port", "0", "--runs", str(folder / "runs"), *args]
+    with log_path.open("wb") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                env={**os.environ, "ACROV_TOKEN": token, "PYTHONUNBUFFERED": "1"})
     server = HardwareServer(proc, log_path)
     server.url = _wait_for_line(server, r"console:\s+(http://[^/]+)/", timeout_s, "acrov serve").group(1)
     return server

@@ -9,9 +9,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import UserError
+from ..mcap_file import MCAP_NAME
 from .arg_types import PLANT_HELP, finite_float, seed
+
+if TYPE_CHECKING:
+    from ..runner import RunResult
+    from ..scenarios import Scenario
 
 __all__ = ["add_subparsers"]
 
@@ -37,6 +43,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) / f"{result.scenario}-{result.controller}-seed{result.seed}"
     out.mkdir(parents=True, exist_ok=True)
     result.timeseries.to_csv(out / "timeseries.csv")
+    _write_mcap(out / MCAP_NAME, result, scenario)
     (out / "metrics.json").write_text(json.dumps(result.summary(), indent=2, allow_nan=False) + "\n")
     plot_run(result.timeseries, out / "figure.png", title=f"{result.scenario} / {result.controller}")
     if args.json:
@@ -45,8 +52,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"scenario {result.scenario}, controller {result.controller}, seed {result.seed}, "
               f"{result.duration_s:g} s")
         print(format_metrics(result.metrics))
-        print(f"wrote {out / 'timeseries.csv'}, {out / 'figure.png'}, {out / 'metrics.json'}")
+        print(f"wrote {out / 'timeseries.csv'}, {out / MCAP_NAME}, {out / 'figure.png'}, {out / 'metrics.json'}")
     return 0
+
+
+def _write_mcap(path: Path, result: "RunResult", scenario: "Scenario") -> None:
+    """The run as MCAP for Foxglove and PlotJuggler (docs/recordings.md)."""
+    from ..mcap_file import write_timeseries
+    from ..topics import SceneGeometry
+
+    config = scenario.config()
+    ts = result.timeseries
+    meta = {"id": path.parent.name, "scenario": result.scenario, "plant": scenario.plant,
+            "controller": result.controller, "seed": result.seed, "duration_s": result.duration_s,
+            "period_s": config.control_period_s, "thrust_limit_n": ts.thrust_limit_n,
+            "impacts": [{"t_s": i.t_s, "force_n": i.force_n, "duration_s": i.duration_s,
+                         "direction": list(i.direction)} for i in ts.impacts],
+            "mode": {"active": "trajectory", "auto_depth": True, "auto_pitch": True}, "armed": True}
+    write_timeseries(path, ts, meta=meta, geometry=SceneGeometry.of(config.vehicle, config.thrusters))
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -81,7 +104,8 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--plant", default=None, metavar="NAME|FILE", help=PLANT_HELP)
     run.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
     run.add_argument("--duration", type=finite_float, default=None, help="run length [s] (default: the scenario's)")
-    run.add_argument("--out", default="runs", help="folder for the CSV, figure and metrics (default: runs/)")
+    run.add_argument("--out", default="runs",
+                     help="folder for the CSV, the MCAP, the figure and metrics (default: runs/)")
     run.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     run.set_defaults(func=_cmd_run)
 
