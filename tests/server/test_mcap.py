@@ -349,3 +349,17 @@ def test_a_killed_server_leaves_an_mcap_the_stream_reader_reads_to_its_last_seco
     # (itself flushed every second) by about a second, at most two with the writer's thread late on a busy machine.
     assert states[-1]["t_s"] >= float(rows[-1]["t_s"]) - 2.0
     assert len(read_mcap(folder / "run.mcap").rows) == len(states)
+
+
+def test_the_foxglove_layout_plots_fields_that_exist() -> None:
+    layout = json.loads((Path(__file__).resolve().parents[2] / "docs" / "foxglove-layout.json").read_text())
+    panels = layout["configById"]
+    paths = [p["value"] for cfg in panels.values() for p in cfg.get("paths", [])]
+    assert len(paths) >= 11
+    for value in paths:
+        topic, field = value.split(".", 1)
+        assert field in TOPICS[topic].columns, value
+    shown = {cfg.get("topicToRender") or cfg.get("topicPath") for cfg in panels.values()} - {None}
+    assert shown <= set(TOPICS) and {"/alerts", "/mode", "/gains"} <= shown
+    three_d = next(cfg for key, cfg in panels.items() if key.startswith("3D!"))
+    assert three_d["followTf"] == "base_link" and three_d["topics"]["/scene"]["visible"]
