@@ -28,7 +28,13 @@ from .thrusters import ThrusterParams
 from .trajectories import DamScanParams, Trajectory, TrajectoryPoint, dam_scan, thesis_profile
 from .vehicle import VehicleParams
 
-__all__ = ["TrajectorySpec", "Scenario", "scenario_dir", "scenario_names", "load_scenario"]
+__all__ = ["TrajectorySpec", "Scenario", "scenario_dir", "scenario_names", "scenario_system", "load_scenario",
+           "ACROV_SYSTEM", "ROLL_DISK_SYSTEM"]
+
+#: The system of a scenario file without a ``system`` key: the AC-ROV, this module's :class:`Scenario`.
+ACROV_SYSTEM = "ac-rov"
+#: ``system = "roll-disk"``: App. A's four-thruster vehicle (:mod:`acrov_core.roll_disk`), not loaded here.
+ROLL_DISK_SYSTEM = "roll-disk"
 
 
 class TrajectorySpec(BaseModel):
@@ -128,8 +134,27 @@ def scenario_dir() -> Path:
     return Path(env) if env else Path(__file__).resolve().parent.parent / "scenarios"
 
 
-def scenario_names() -> list[str]:
-    return sorted(p.stem for p in scenario_dir().glob("*.toml"))
+def scenario_system(path: Path) -> str | None:
+    """The ``system`` a scenario file declares (:data:`ACROV_SYSTEM` without the key); None if unreadable."""
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+    system = data.get("system", ACROV_SYSTEM)
+    return system if isinstance(system, str) else None
+
+
+def scenario_names(*, system: str = ACROV_SYSTEM) -> list[str]:
+    """The shipped scenarios of one ``system`` (default: the AC-ROV's).
+
+    A file that cannot be read counts as the AC-ROV's, so that loading it says what is wrong.
+    """
+    names = []
+    for p in scenario_dir().glob("*.toml"):
+        found = scenario_system(p)
+        if found == system or (found is None and system == ACROV_SYSTEM):
+            names.append(p.stem)
+    return sorted(names)
 
 
 def load_scenario(name_or_path: str | Path, *, plant: str | Path | None = None) -> Scenario:
@@ -163,6 +188,9 @@ def load_scenario(name_or_path: str | Path, *, plant: str | Path | None = None) 
         raise UserError(f"{path}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
+    if data.get("system", ACROV_SYSTEM) != ACROV_SYSTEM:
+        raise UserError(f"{path}: a {data['system']!r} scenario is not the AC-ROV's (no depth-pitch plant or "
+                        f"controller): run it with `acrov run {path.stem}`")
     data.setdefault("name", path.stem)
     data["base_dir"] = str(path.parent)
     if plant is not None:

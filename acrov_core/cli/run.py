@@ -24,9 +24,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.scenario == "book-example":
         from ..book_example import run_book_example_cli
 
+        args.controller = args.controller or "pid"
         if args.plant is not None:
             raise UserError("--plant: the book example is its own first-order plant (ch. 6.2), not the AC-ROV")
         return run_book_example_cli(args.controller, json_out=args.json, out_dir=args.out)
+    from ..roll_disk.scenario import is_roll_disk_scenario
+
+    if is_roll_disk_scenario(args.scenario):
+        from ..roll_disk.cli import run_roll_disk_cli
+
+        return run_roll_disk_cli(args.scenario, json_out=args.json, out_dir=args.out, duration_s=args.duration,
+                                 controller=args.controller, plant=args.plant, seed=args.seed)
+    _known_or_path(args.scenario)
+    args.controller = args.controller or "pid"
     from ..figures import plot_run
     from ..runner import run_scenario
     from ..scenarios import load_scenario
@@ -49,6 +59,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _known_or_path(name: str) -> None:
+    """An unknown scenario name gets the names of both vehicles' scenarios."""
+    from ..roll_disk.scenario import roll_disk_scenario_names
+    from ..scenarios import scenario_dir, scenario_names
+
+    if name == "book-example" or name.endswith(".toml") or (scenario_dir() / f"{name}.toml").exists():
+        return
+    raise UserError(f"unknown scenario {name!r}: choose one of {', '.join(scenario_names())}, the roll-disk vehicle's "
+                    f"{', '.join(roll_disk_scenario_names())}, book-example, or give a path to a .toml file")
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from ..runner import benchmark
 
@@ -64,10 +85,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     from ..scenarios import load_scenario, scenario_names
 
-    names = scenario_names()
-    width = max((len(n) for n in names), default=0)
+    from ..roll_disk.scenario import load_roll_disk_scenario, roll_disk_scenario_names
+
+    names, roll_disk = scenario_names(), roll_disk_scenario_names()
+    width = max((len(n) for n in [*names, *roll_disk]), default=0)
     for name in names:
         print(f"{name:{width}s}  {load_scenario(name).description}")
+    if roll_disk:
+        print("\nApp. A's roll-disk vehicle (its own controller: `acrov run NAME`):")
+        for name in roll_disk:
+            print(f"{name:{width}s}  {load_roll_disk_scenario(name).description}")
     return 0
 
 
@@ -77,7 +104,8 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
 
     run = sub.add_parser("run", help="run a scenario and print its metrics")
     run.add_argument("scenario", help="scenario name (see `acrov scenarios`), a .toml path, or book-example")
-    run.add_argument("--controller", default="pid", help=f"one of {', '.join(controller_names())}")
+    run.add_argument("--controller", default=None,
+                     help=f"one of {', '.join(controller_names())} (default pid; a roll-disk scenario has its own)")
     run.add_argument("--plant", default=None, metavar="NAME|FILE", help=PLANT_HELP)
     run.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
     run.add_argument("--duration", type=finite_float, default=None, help="run length [s] (default: the scenario's)")
