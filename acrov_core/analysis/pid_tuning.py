@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = [
     "Criterion",
+    "CRITERIA",
     "IPDT_PID_COEFFICIENTS",
     "IPDT_PD_COEFFICIENTS",
     "IPDTModel",
@@ -45,6 +46,9 @@ __all__ = [
 ]
 
 Criterion = Literal["ISE", "ITSE", "ISTSE"]
+
+#: The tuning assistant's criteria: Table 4.1's three (lower case) or "zn", open-loop Ziegler-Nichols.
+CRITERIA = ("ise", "itse", "istse", "zn")
 
 IPDT_PID_COEFFICIENTS: dict[str, tuple[float, float, float]] = {
     # Table 4.1 (Visioli 2001), PID columns (a3, a4, a5)

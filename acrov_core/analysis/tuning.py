@@ -49,6 +49,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .margins import Margins, pid_loop_margins
 from .pid_tuning import (
+    CRITERIA,
     Criterion,
     IPDTModel,
     PIDGainSet,
@@ -81,7 +82,6 @@ __all__ = [
 ]
 
 Dof = Literal["depth", "pitch"]
-CRITERIA = ("ise", "itse", "istse", "zn")
 DEFAULT_CRITERION = {"depth": "istse", "pitch": "zn"}
 
 NOMINAL_PID_BOUNDS = {

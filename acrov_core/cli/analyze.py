@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any, Callable, cast
 
 from ..analysis.l1_condition import L1Design, Quadrature, appendix_c_design, l1_condition
-from ..analysis.margins import extended_l1_margins, extended_l1_nyquist
 from ..analysis.nasf_conditions import DEFAULT_BETA, nasf_conditions
 from ..controllers.registry import controller_names
 from ..errors import UserError
@@ -190,6 +189,9 @@ def margins_command(args: argparse.Namespace) -> int:
     pole = _finite(args.filter_pole, "--filter-pole", positive=True)
     kp, ki, kd = (_finite(getattr(args, g), f"--{g}", non_negative=True) for g in ("kp", "ki", "kd"))
     png = _png_path(args.nyquist) if args.nyquist else None
+    # python-control pulls in matplotlib.pyplot (about 1 s): only this command pays for it.
+    from ..analysis.margins import extended_l1_margins, extended_l1_nyquist
+
     result = extended_l1_margins(gamma, pole, kp, ki, kd)
     if png is not None:
         extended_l1_nyquist(gamma, pole, kp, ki, kd, png)

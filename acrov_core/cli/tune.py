@@ -24,7 +24,7 @@ __all__ = ["add_subparsers", "tune_pid_command", "format_tuning"]
 
 def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``tune pid`` on the top-level sub-commands."""
-    from ..analysis.tuning import CRITERIA
+    from ..analysis.pid_tuning import CRITERIA  # not ..tuning: it imports python-control
 
     tune = subparsers.add_parser("tune", help="tuning assistant: PID gains from an open-loop step test (ch. 4.2.2)")
     commands = tune.add_subparsers(dest="tune_command", metavar="COMMAND", required=True)

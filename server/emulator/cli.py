@@ -6,12 +6,14 @@ import argparse
 import json
 import logging
 import signal
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from acrov_core.cli.arg_types import PLANT_HELP, port, positive_float, seed
-from acrov_core.environment import EventSchedule
 from acrov_core.errors import UserError
-from acrov_core.simulation import SimConfig
+
+if TYPE_CHECKING:
+    from acrov_core.environment import EventSchedule
+    from acrov_core.simulation import SimConfig
 
 __all__ = ["add_subparsers", "emulator_physics"]
 
