@@ -67,8 +67,10 @@ class FlightMonitor:
                                f"the pilot lease of {expired.client!r} expired (no heartbeat for "
                                f"{self.lease_expiry_s:g} s)", t_s=t_s)
         if self.leases.heartbeat_lost():
+            holder = self.leases.view()
+            who = "the pilot's console" if holder is None else repr(holder.client)  # a console or a ground station
             self.alerts.raise_("heartbeat_lost", Severity.warning,
-                               f"no heartbeat from the pilot's console for {self.heartbeat_timeout_s:g} s: "
+                               f"no heartbeat from {who} for {self.heartbeat_timeout_s:g} s: "
                                f"{self._heartbeat_text} (FS_GCS_ENABLE)", t_s=t_s)
         else:
             self.alerts.clear("heartbeat_lost")

@@ -20,7 +20,7 @@ import logging
 import secrets
 import sys
 import time
-from typing import Any, Callable, TypeVar
+from typing import TYPE_CHECKING, Any, Callable, TypeVar
 
 from acrov_core.controllers.base import Controller
 from acrov_core.controllers.registry import CONTROLLERS
@@ -43,6 +43,9 @@ from .supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
 from .telemetry_frame import TelemetryFrame
 from .work import Limits
+
+if TYPE_CHECKING:
+    from .mavlink import MavlinkService
 
 __all__ = ["Runtime", "sim_config", "SCENARIO_TRAJECTORY_ID", "SWITCH_INTERVAL_S"]
 
@@ -125,6 +128,13 @@ class Runtime:
         self._scene_last = 0.0
         self._warm_up: asyncio.Task[None] | None = None
         sup.on_plan = self._show_plan
+        self.mavlink: MavlinkService | None = None  # with --mavlink (docs/mavlink.md)
+        if settings.mavlink:
+            from .mavlink import MavlinkService
+
+            self.mavlink = MavlinkService(self, settings.mavlink, system_id=settings.mavlink_system_id,
+                                          component_id=settings.mavlink_component_id,
+                                          public_reads=settings.public_reads)
         if settings.record:
             self.interrupted_runs = mark_unfinished(settings.recordings_path)
             sup.recorder = self.new_recorder(sup)
@@ -254,10 +264,14 @@ class Runtime:
         gc.collect()
         gc.freeze()
         self.loop.start()
+        if self.mavlink is not None:
+            self.mavlink.start()  # after the loop: its first frame is what the ground stations see
 
     async def stop(self) -> None:
         self.stopping.set()
         self.hub.close_all()
+        if self.mavlink is not None:
+            await asyncio.to_thread(self.mavlink.stop)  # its leases released, its sockets closed
         await asyncio.to_thread(self.loop.stop)
         await asyncio.to_thread(self.backend.close)  # after the loop: no period may use a closed line
         self.commands.fail_all(Busy("the server is stopping"))

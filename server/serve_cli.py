@@ -16,7 +16,7 @@ from acrov_core.errors import UserError, error_location, error_message
 if TYPE_CHECKING:
     from .settings import Settings
 
-__all__ = ["add_subparsers", "console_urls", "exposure_warnings"]
+__all__ = ["add_subparsers", "console_urls", "exposure_warnings", "mavlink_lines"]
 
 
 def console_urls(host: str, port: int, token: str) -> tuple[str, str]:
@@ -38,11 +38,13 @@ def _settings(args: argparse.Namespace) -> "Settings":
                              controller=args.controller, runs_dir=args.runs,
                              start_disarmed=True if args.start_disarmed else None,
                              public_reads=True if args.public_reads else None,
-                             allowed_hosts=tuple(args.allowed_host) if args.allowed_host else None)
+                             allowed_hosts=tuple(args.allowed_host) if args.allowed_host else None,
+                             mavlink=tuple(args.mavlink) if args.mavlink else None)
     except ValidationError as exc:
         err = exc.errors()[0]
         field = error_location(err.get("loc", ()), default="settings")
         name = "ACROV_TOKEN" if field == "token" else field  # the token comes from the environment only
+        name = "--mavlink" if name == "mavlink" or name.startswith("mavlink.") else name
         raise UserError(f"{name}: {error_message(err)}") from None
 
 
@@ -70,6 +72,23 @@ def exposure_warnings(settings: "Settings") -> list[str]:
     names = sorted(settings.allowed_hosts)
     out.append(f"Host names accepted besides loop-back: {', '.join(names) if names else 'none'} "
                "(--allowed-host NAME adds one: the name or address clients use to reach this machine)")
+    return out
+
+
+def mavlink_lines(settings: "Settings", endpoints: list[tuple[str, str]]) -> list[str]:
+    """What ``acrov serve`` says about its MAVLink endpoints: (url, local address) each, and who may read."""
+    from .mavlink.address import parse_endpoint
+
+    out = []
+    for url, local in endpoints:
+        parsed = parse_endpoint(url)
+        where = f" (bound {local})" if parsed.listening else ""
+        reads = ""
+        if parsed.listening and not parsed.loopback:
+            reads = "; WARNING: other machines can reach it: " + (
+                "--public-reads: its streams go to anyone" if settings.public_reads
+                else "streams go only to ground stations that sign")
+        out.append(f"{url}{where}{reads}")
     return out
 
 
@@ -107,6 +126,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             print("  (token generated for this session; set ACROV_TOKEN to choose it)", flush=True)
         if runtime.snapshot.mode.armed is False:
             print("  DISARMED: POST /api/arm (or Arm in the console) before the thrusters can run", flush=True)
+        if runtime.mavlink is not None:
+            print(f"  MAVLink:  system {settings.mavlink_system_id}, component {settings.mavlink_component_id}; "
+                  "commands need signing with SHA-256 of the pilot token (MAVProxy: signing key TOKEN)",
+                  flush=True)
+            status = runtime.mavlink.status()
+            for line in mavlink_lines(settings, [(s["url"], s["local"]) for s in status]):
+                print(f"    {line}", flush=True)
         for warning in exposure_warnings(settings):
             print(f"  WARNING: {warning}", flush=True)
         if runtime.interrupted_runs:
@@ -211,6 +237,10 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--allowed-host", action="append", default=[], metavar="NAME",
                        help="a Host name (or address) clients may use to reach this server (repeatable; loop-back "
                             "names are always allowed)")
+    serve.add_argument("--mavlink", action="append", default=[], metavar="URL",
+                       help="a MAVLink 2 endpoint (repeatable): udpout:HOST:PORT sends to a ground station "
+                            "listening there (QGroundControl: udpout:127.0.0.1:14550), udpin:HOST:PORT or "
+                            "tcpin:HOST:PORT listen; docs/mavlink.md")
     serve.set_defaults(func=_cmd_serve)
 
     rec = sub.add_parser("recording", help="recordings of the operator server")

@@ -131,6 +131,21 @@ class Settings(BaseSettings):
     command_queue: int = Field(256, ge=8, le=10_000, description="Commands waiting for the next control period; "
                                                                  "past it 503")
 
+    # MAVLink (docs/mavlink.md): off unless an endpoint is given.
+    mavlink: tuple[str, ...] = Field((), description="MAVLink 2 endpoints in pymavlink's syntax: udpout:HOST:PORT "
+                                                     "(a ground station listening there), udpin:HOST:PORT, "
+                                                     "tcpin:HOST:PORT (listen)")
+    mavlink_system_id: int = Field(1, ge=1, le=255, description="The vehicle's MAVLink system id")
+    mavlink_component_id: int = Field(1, ge=1, le=255, description="The vehicle's MAVLink component id "
+                                                                   "(1: MAV_COMP_ID_AUTOPILOT1)")
+
+    @field_validator("mavlink")
+    @classmethod
+    def _mavlink_urls(cls, urls: tuple[str, ...]) -> tuple[str, ...]:
+        from .mavlink.address import parse_endpoint
+
+        return tuple(str(parse_endpoint(url)) for url in urls)
+
     @field_validator("token")
     @classmethod
     def _token_long_enough(cls, token: str) -> str:

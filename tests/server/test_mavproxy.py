@@ -1,0 +1,136 @@
+"""MAVProxy, a ground station we did not write, scripted headless against the server's MAVLink endpoint.
+
+It connects, is given the signing key (the pilot token), switches to ALT_HOLD and sets a gain,
+and its own output shows the mode, the depth held and the validator's verdict. MAVProxy is
+pinned in the test extras (pyproject.toml): this test never skips.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+
+from acrov_client import AcrovClient
+from acrov_server.testing import LiveServer
+
+from .conftest import TOKEN, settings_for
+
+pytestmark = pytest.mark.e2e
+
+MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
+
+
+class MavProxy:
+    """``mavproxy.py`` in a subprocess: commands on its standard input, its console read line by line."""
+
+    def __init__(self, master: str, folder: Path) -> None:
+        assert MAVPROXY.exists(), f"{MAVPROXY} is missing: `make install-test` installs MAVProxy (test extras)"
+        self.proc = subprocess.Popen(
+            [sys.executable, str(MAVPROXY), f"--master={master}", "--source-system=254", "--no-state",
+             "--state-basedir", str(folder), "--default-modules=signing,param,mode,arm,cmdlong"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=folder,
+            env={**os.environ, "HOME": str(folder)})
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.put(line.rstrip("\n"))
+
+    def send(self, command: str) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+
+    def expect(self, pattern: str, timeout_s: float = 15.0) -> re.Match[str]:
+        """The first console line (from now) matching ``pattern``; fails with the console after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                line = self.lines.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self.seen.append(line)
+            match = re.search(pattern, line)
+            if match:
+                return match
+        raise AssertionError(f"MAVProxy never printed {pattern!r}; its console:\n" + "\n".join(self.seen[-40:]))
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                assert self.proc.stdin is not None
+                self.proc.stdin.close()  # EOF: MAVProxy's input loop ends it
+                self.proc.wait(timeout=10)
+            except (subprocess.TimeoutExpired, BrokenPipeError):
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self._reader.join(timeout=5)
+
+
+@pytest.fixture
+def served(tmp_path: Path) -> Iterator[LiveServer]:
+    live = LiveServer(settings_for(tmp_path, record=False, mavlink=("udpin:127.0.0.1:0",))).start()
+    yield live
+    live.stop()
+
+
+def test_mavproxy_signs_switches_to_alt_hold_holds_the_depth_and_gets_the_validators_verdict(
+        served: LiveServer, tmp_path: Path) -> None:
+    mav = served.runtime.mavlink
+    assert mav is not None
+    port = mav.endpoints[0].local_address[1]
+    with AcrovClient(served.url, token=TOKEN) as rest:
+        rest.setpoint(depth_m=0.5)  # dive first (no lease yet: the REST client may)
+        deadline = time.monotonic() + 20.0
+        while rest.state()["state"]["depth_m"] < 0.45 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        proxy = MavProxy(f"udpout:127.0.0.1:{port}", tmp_path)
+        try:
+            proxy.expect(r"Detected vehicle 1:1")
+            proxy.expect(r"Received \d+ parameters")
+            proxy.send(f"signing key {TOKEN}")
+            proxy.expect(r"Setup signing key")
+            proxy.send("mode MANUAL")
+            proxy.expect(r"DO_SET_MODE: ACCEPTED")
+            proxy.send("mode ALT_HOLD")
+            proxy.expect(r"DO_SET_MODE: ACCEPTED")
+            time.sleep(1.1)  # a heartbeat later
+            proxy.send("status HEARTBEAT")
+            assert int(proxy.expect(r"HEARTBEAT \{.*custom_mode : (\d+)").group(1)) == 2  # ALT_HOLD
+            mode = rest.mode()
+            assert (mode.active, mode.auto_depth, mode.auto_pitch) == ("auto", True, True)
+            target = rest.state()["reference"]["target_depth_m"]
+            assert target > 0.3  # held where it was
+            time.sleep(1.0)
+            proxy.send("status VFR_HUD")
+            alt = float(proxy.expect(r"VFR_HUD \{.*alt : (-?[\d.]+)").group(1))
+            assert abs(alt + target) < 0.05  # MAVProxy sees the depth held (alt = minus the depth)
+            proxy.send("param set PID_DEPTH_KP 5.5")
+            deadline = time.monotonic() + 10.0  # the validator runs in a worker process first
+            while rest.controllers().controllers[0].current["depth_kp"] != 5.5 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert rest.controllers().controllers[0].current["depth_kp"] == 5.5
+            time.sleep(0.2)  # the PARAM_VALUE that answered it reaches MAVProxy
+            proxy.send("param show PID_DEPTH_KP")
+            assert abs(float(proxy.expect(r"PID_DEPTH_KP\s+([\d.]+)").group(1)) - 5.5) < 1e-6
+            proxy.send("param set PID_DEPTH_KP 5000")
+            proxy.expect(r"PID_DEPTH_KP refused: depth loop is unstable")
+            proxy.expect(r"Failed to set PID_DEPTH_KP to 5000")  # MAVProxy's own verdict: the unchanged 5.5 came back
+            assert rest.controllers().controllers[0].current["depth_kp"] == 5.5
+            assert "mavlink" in rest.state()["lease"]["client"]
+        finally:
+            proxy.stop()
+    assert proxy.proc.returncode is not None
