@@ -153,7 +153,9 @@ _UNITS = {"n", "nm", "m", "s", "rad", "kg", "kgm2", "nspm", "nmsprad"}
 
 def short_name(key: str) -> str:
     """An estimate's NAMED_VALUE_FLOAT name (at most 10 characters; docs/mavlink.md lists them)."""
-    words = [w for w in key.split("_") if w not in _UNITS]
+    words = key.split("_")
+    while len(words) > 1 and words[-1] in _UNITS:  # the unit suffix only: "u_m" is a name
+        words.pop()
     return "".join(_SHORT.get(w, w).upper() for w in words)[:10] or key[:10].upper()
 
 
