@@ -125,6 +125,7 @@ class MavlinkService:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         for endpoint in self.endpoints:
+            endpoint.on_forget = self._forgotten
             await endpoint.start(self._loop, self._deliver)
         self._started.set()
         try:
@@ -200,8 +201,13 @@ class MavlinkService:
                 continue
             for peer in [p for p in endpoint.peers.values() if now - p.last_heard > PEER_IDLE_S]:
                 endpoint.forget(peer)
-                self._queues.pop(peer, None)
-                self._manual.pop(peer, None)
+
+    def _forgotten(self, peer: Peer) -> None:
+        """A peer is gone: its queue, its pending input and its tasks go with it."""
+        self._queues.pop(peer, None)
+        self._manual.pop(peer, None)
+        for task in list(peer.tasks):
+            task.cancel()
 
     def _text(self, peer: Peer, severity: int, text: str) -> None:
         peer.chunk_id = (peer.chunk_id + 1) & 0xFFFF or 1

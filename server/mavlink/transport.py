@@ -135,6 +135,7 @@ class Endpoint:
         self.peers: dict[Any, Peer] = {}
         self._deliver: Deliver | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
+        self.on_forget: Callable[[Peer], None] | None = None
 
     @property
     def reads_need_signing(self) -> bool:
@@ -172,7 +173,11 @@ class Endpoint:
         raise NotImplementedError
 
     def forget(self, peer: Peer) -> None:
+        """Drop ``peer`` (idle, evicted or disconnected); its lease, if any, expires on its own (the
+        ground-station failsafe must still see the silence)."""
         self.peers.pop(peer.address, None)
+        if self.on_forget is not None:
+            self.on_forget(peer)
 
     def close(self) -> None:
         raise NotImplementedError

@@ -174,6 +174,13 @@ def test_udpout_streams_to_a_listening_ground_station_and_tcpin_serves_a_connect
     finally:
         tcp.close()
         _free_lease(server)
+    mav = server.runtime.mavlink
+    assert mav is not None
+    endpoint = next(e for e in mav.endpoints if e.url.kind == "tcpin")
+    deadline = time.monotonic() + 5.0
+    while endpoint.peers and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert not endpoint.peers  # the closed connection's peer is gone, with its tasks
 
 
 # --- signing ------------------------------------------------------------------------------------------
