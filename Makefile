@@ -15,6 +15,10 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	# MAVProxy, the ground station tests/server/test_mavproxy.py scripts: without its declared
+	# dependencies (OpenCV and VTK, 850 MB, for its map and camera modules); headless it needs
+	# only pymavlink, pyserial and numpy, which are ours already.
+	$(BIN)/python -m pip install --quiet --no-deps 'MAVProxy==1.8.75'
 	touch $@ $(VENV)/.installed
 
 install: $(VENV)/.installed

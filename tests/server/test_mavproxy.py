@@ -33,7 +33,7 @@ class MavProxy:
     """``mavproxy.py`` in a subprocess: commands on its standard input, its console read line by line."""
 
     def __init__(self, master: str, folder: Path) -> None:
-        assert MAVPROXY.exists(), f"{MAVPROXY} is missing: `make install-test` installs MAVProxy (test extras)"
+        assert MAVPROXY.exists(), f"{MAVPROXY} is missing: `make install-test` installs MAVProxy (the Makefile, without its GUI dependencies)"
         self.proc = subprocess.Popen(
             [sys.executable, str(MAVPROXY), f"--master={master}", "--source-system=254", "--no-state",
              "--state-basedir", str(folder), "--default-modules=signing,param,mode,arm,cmdlong"],
