@@ -33,10 +33,11 @@ MAX_NAME = 16
 
 #: Each controller's name prefix.
 PREFIXES = {"pid": "PID", "nasf": "NASF", "l1": "L1", "l1_ext_pid": "L1P", "l1_ext_np": "L1N", "l1_ext_sat": "L1S"}
-_UNITS = {"n", "nm", "s", "m", "rad", "kg", "kgm2", "nspm", "nmsprad"}
+_UNITS = {"n", "nm", "s", "m", "rad", "kg", "kgm2", "nspm", "nmsprad", "mps"}
 #: Words abbreviated in names that are still too long without their unit.
 WORDS = {"depth": "D", "pitch": "P", "integral": "I", "limit": "LIM", "derivative": "DER", "filter": "FLT",
-         "delta": "DL", "frac": "FR", "priority": "PRI", "adaptation": "ADAPT", "substeps": "SUBST"}
+         "delta": "DL", "frac": "FR", "priority": "PRI", "adaptation": "ADAPT", "substeps": "SUBST",
+         "reserve": "RSV", "margin": "MRG", "full": "FL", "rate": "RT"}
 
 
 class ParamError(ValueError):
