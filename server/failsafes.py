@@ -125,12 +125,13 @@ class Failsafes:
 
     # --- after the period: the sensors and the thrusters --------------------------------------
     def after_step(self, status: SensorStatus, frame: Frame, *, now: float,
-                   link: LinkStats | None = None) -> list[FailsafeTrigger]:
+                   link: LinkStats | None = None, controlled: bool = True) -> list[FailsafeTrigger]:
+        """``controlled``: a controller drives an axis (else a thruster at its limit is the pilot's full stick)."""
         out: list[FailsafeTrigger] = []
         self._link(out, status, now)
         self._depth(out, status)
         self._leak_row(out, status)
-        self._saturation(frame)
+        self._saturation(frame, controlled)
         if link is not None:
             self._power_stage(out, link, status.t_s)
         return out
@@ -197,9 +198,9 @@ class Failsafes:
             self.alerts.clear("leak")
         self._leak = status.leak
 
-    def _saturation(self, frame: Frame) -> None:
+    def _saturation(self, frame: Frame, controlled: bool) -> None:
         sat = frame.allocation.saturated
-        if not (sat[4] or sat[5]):
+        if not (controlled and (sat[4] or sat[5])):  # the pilot's own full stick is what was asked for
             self._saturated_since = None
             self.alerts.clear("saturation_sustained")
             return

@@ -101,13 +101,16 @@ class FlightMonitor:
 
     # --- after each period ---------------------------------------------------------------
     def after_step(self, frame: Frame, mode: Mode, controller: str) -> None:
-        self._watch_saturation(frame)
+        self._watch_saturation(frame, mode)
         self._watch_surface(frame, mode)
         self._watch_oscillation(frame, mode, controller)
 
-    def _watch_saturation(self, frame: Frame) -> None:
+    def _watch_saturation(self, frame: Frame, mode: Mode) -> None:
         t, sat = frame.t_s, frame.allocation.saturated
-        if sat[4] or sat[5]:
+        # Fully manual, a thruster at its limit is the pilot's own full stick: what was asked
+        # for, not news (the thrust bars still show it). The alert is for a controller asking
+        # more than the thrusters give.
+        if (sat[4] or sat[5]) and any(axes_driven(mode)):
             which = " and ".join(str(i + 5) for i in (0, 1) if sat[4 + i])
             self.alerts.raise_("saturation", Severity.warning, f"thruster {which} at its "
                                f"{self.thrust_limit_n:g} N limit", t_s=t)

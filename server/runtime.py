@@ -34,6 +34,7 @@ from .backends import Backend, HardwareBackend, LinkLimits, SimBackend
 from .control import ControllerBank
 from .errors import Busy
 from .handoff import CommandQueue, EstopFlag
+from .history import FlightHistory
 from .loop import ControlLoop
 from .offload import Offload
 from .recording import Recorder, mark_unfinished
@@ -109,6 +110,7 @@ class Runtime:
         self.store = TrajectoryStore(settings.max_trajectories, budget_bytes=settings.trajectory_budget_bytes)
         self._add_scenario_trajectory()
         self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
+        self.history = FlightHistory(self.backend.period_s)  # web side only: filled in _fan_out
         self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
         self.estop_flag = EstopFlag()
         self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
@@ -197,6 +199,7 @@ class Runtime:
 
     def _fan_out(self, frame: TelemetryFrame) -> None:
         self.hub.publish(frame)
+        self.history.append(frame)
         if self.scene is not None:
             now = time.monotonic()
             if now - self._scene_last >= 1.0 / self.settings.scene_hz:  # update() only stores the frame

@@ -8,7 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validat
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.environment import Arm
-from acrov_core.trajectories import DamScanParams, Trajectory
+from acrov_core.trajectories import DamScanParams, Envelope, Trajectory
 
 from .backends.link import LinkStats
 from .telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
@@ -18,7 +18,7 @@ __all__ = [
     "ControllerSwitchIn", "GainsVerdictOut", "GainsOut", "TrajectoryCreated", "TrajectorySummary",
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SensorFaultEvent", "SimEvent", "SimEventOut", "SimFaultsCleared", "SensorFaultOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail",
-    "ConfigOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
+    "ConfigOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
     "Responses", "refusals", "ControllerName", "GainsDict",
 ]
 
@@ -409,3 +409,21 @@ class ConfigOut(BaseModel):
     armed: bool
     trajectory_budget_bytes: int
     failsafes: FailsafesOut
+    envelope: Envelope = Field(description="What the vertical thrusters allow (steady rates, pitch) and the depth "
+                                           "limits: the bounds of the console's forms")
+    history_s: float = Field(description="Vehicle time GET /api/history keeps [s]")
+
+
+class HistoryOut(BaseModel):
+    """The recent flight, oldest first, one entry per kept period in each column (null: axis manual)."""
+
+    instance_id: str = Field(description="The server instance these samples belong to")
+    t_s: list[float] = Field(description="Vehicle time [s]")
+    depth_m: list[float]
+    reference_depth_m: list[float]
+    target_depth_m: list[float | None]
+    pitch_rad: list[float]
+    reference_pitch_rad: list[float]
+    target_pitch_rad: list[float | None]
+    thrust5_n: list[float] = Field(description="Commanded force of thruster 5 (front vertical) [N]")
+    thrust6_n: list[float] = Field(description="Commanded force of thruster 6 (rear vertical) [N]")

@@ -466,7 +466,7 @@ class Supervisor:
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
         triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now,
-                                              link=self.backend.link_stats())
+                                              link=self.backend.link_stats(), controlled=any(axes_driven(mode)))
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         if self.recorder is not None:

@@ -16,8 +16,9 @@ function severityClass(severity) {
 }
 
 export class AlertCenter {
-  constructor({ activeEl, historyEl, countEl, onChange }) {
+  constructor({ activeEl, historyEl, countEl, indicatorEl, onChange }) {
     this.activeEl = activeEl;
+    this.indicatorEl = indicatorEl; // the top bar's count: the alerts are seen without scrolling
     this.historyEl = historyEl;
     this.countEl = countEl;
     this.onChange = onChange;
@@ -29,19 +30,19 @@ export class AlertCenter {
   }
 
   // The frame's list is the whole truth about server alerts now (a dropped frame loses none).
-  updateServer(alerts = []) {
+  updateServer(alerts) {
     const seen = new Map();
-    for (const a of alerts) if (a && a.code) seen.set(String(a.code), a);
+    for (const a of alerts) seen.set(a.code, a);
     let changed = false;
     for (const [code, a] of seen) {
       if (!this.server.has(code)) {
-        this.log("raised", code, a.message ?? code, a.severity);
+        this.log("raised", code, a.message, a.severity);
         changed = true;
       }
     }
     for (const [code, a] of this.server) {
       if (!seen.has(code)) {
-        this.log("cleared", code, a.message ?? code, a.severity);
+        this.log("cleared", code, a.message, a.severity);
         changed = true;
       }
     }
@@ -67,12 +68,9 @@ export class AlertCenter {
 
   // Seed the history with the server's own (GET /api/alerts), oldest first.
   seedHistory(list) {
-    const items = Array.isArray(list) ? list : list?.alerts ?? list?.history ?? [];
-    for (const a of items.slice(-100)) {
-      const stamp = Number.isFinite(a.wall) ? a.wall : a.since;
-      const when = Number.isFinite(stamp) ? new Date(stamp * 1000) : new Date();
-      this.history.push({ when: clock(when), kind: a.event ?? (a.cleared ? "cleared" : "raised"), code: a.code,
-                          message: a.message ?? a.code, severity: severityClass(a.severity) });
+    for (const a of list.slice(-100)) {
+      this.history.push({ when: clock(new Date(a.wall * 1000)), kind: a.event, code: a.code,
+                          message: a.message, severity: severityClass(a.severity) });
     }
     this.render();
   }
@@ -121,6 +119,14 @@ export class AlertCenter {
     const active = this.active();
     this.countEl.textContent = active.length ? String(active.length) : "";
     this.countEl.classList.toggle("hidden", !active.length);
+    if (this.indicatorEl) {
+      const worst = active.some((a) => severityClass(a.severity) === "critical") ? "critical"
+        : active.some((a) => severityClass(a.severity) === "warning") ? "warning" : active.length ? "info" : "none";
+      this.indicatorEl.dataset.severity = worst;
+      this.indicatorEl.dataset.count = String(active.length);
+      this.indicatorEl.textContent = active.length ? `▲ ${active.length} ALERT${active.length > 1 ? "S" : ""}` : "no alerts";
+      this.indicatorEl.title = active.length ? active.map((a) => `${a.code}: ${a.message}`).join("\n") : "No active alerts";
+    }
     this.activeEl.replaceChildren(
       ...(active.length
         ? active.map((a) => {

@@ -11,28 +11,15 @@ export class ApiError extends Error {
     this.code = code; // the server's stable code (null if the body had none)
     this.raw = raw; // the server's own text, for tooltips and logs
     this.retryAfterS = retryAfterS;
+    this.action = pilotAction(code); // {id, label}: the button that resolves it, or null
   }
 }
 
-// FastAPI answers {"detail": "..."} or {"detail": [{"loc": [...], "msg": "..."}]}; make one readable line.
+// Every error body is ErrorOut: {"detail": "...", "code": "..."}, or for 422 {"detail": [{"loc", "msg", "type"}]}
+// whose messages already start with the field's name. One readable line.
 export function describeError(body, status) {
-  const detail = body && typeof body === "object" ? body.detail ?? body.message ?? body.error : body;
-  if (Array.isArray(detail)) {
-    return detail
-      .map((d) => {
-        if (typeof d !== "object" || d === null) return String(d);
-        const where = Array.isArray(d.loc) ? d.loc.filter((p) => p !== "body").join(".") : d.field ?? "";
-        const msg = d.msg ?? d.message ?? JSON.stringify(d);
-        // The server's messages already start with the field's name: do not say it twice.
-        return where && !String(msg).startsWith(`${where}:`) ? `${where}: ${msg}` : msg;
-      })
-      .join("; ");
-  }
-  if (detail && typeof detail === "object") {
-    if (Array.isArray(detail.reasons)) return detail.reasons.join("; ");
-    if (Array.isArray(detail.errors)) return detail.errors.map((e) => e.message ?? e.msg ?? String(e)).join("; ");
-    return detail.message ?? JSON.stringify(detail);
-  }
+  const detail = body && typeof body === "object" ? body.detail : body;
+  if (Array.isArray(detail)) return detail.map((d) => String(d.msg)).join("; ");
   return detail ? String(detail) : `HTTP ${status}`;
 }
 
@@ -40,6 +27,15 @@ export function describeError(body, status) {
 function quotedClient(text) {
   const m = /'([^']{1,64})'/.exec(String(text ?? ""));
   return m ? m[1] : null;
+}
+
+// Metres and m/s in a server message, in the console's units (the forms are in cm and cm/s).
+export function inFormUnits(text) {
+  const cmOf = (v) => `${+(Number(v) * 100).toFixed(1)}`;
+  return String(text)
+    .replace(/\[(-?\d+(?:\.\d+)?), (-?\d+(?:\.\d+)?)\] m\b(?!\/)/g, (_, a, b) => `[${cmOf(a)}, ${cmOf(b)}] cm`)
+    .replace(/([+-]?\d+(?:\.\d+)?) m\/s\b(?!\^)/g, (_, v) => `${cmOf(v)} cm/s`)
+    .replace(/([+-]?\d+(?:\.\d+)?) m\b(?![/^])/g, (_, v) => `${cmOf(v)} cm`);
 }
 
 // What the pilot should read for a refusal with a known code (null: show the server's text).
@@ -55,7 +51,7 @@ export function pilotText(code, raw, { holder = null, retryAfterS = null } = {})
     case "lease_mismatch": return `${who} has control: this console's lease was taken over`;
     case "no_lease": return "This console no longer holds the lease (it expired or the server restarted): take control again";
     case "trajectory_running": return "A trajectory is running: press Hold (or Stop) first";
-    case "surfacing": return "Surfacing: choose Manual or Auto depth to leave the ascent first";
+    case "surfacing": return "Surfacing: leave the surface mode first (Manual, or Auto depth)";
     case "no_trajectory": return "No trajectory is running";
     case "gains_changed": return "The gains changed while this edit was being checked: check it again, then Apply";
     case "no_good_gains": return "No gains have held yet for this controller: nothing to revert to";
@@ -66,8 +62,50 @@ export function pilotText(code, raw, { holder = null, retryAfterS = null } = {})
     case "request_timeout": return "The request did not reach the server in time: try again";
     case "body_too_large": return `Too large for the server: ${raw}`;
     case "host_not_allowed": return "The server does not answer to this address: open the URL printed by acrov serve";
-    default: return null; // invalid_input, gains_refused, infeasible, not_found...: the reasons are the message
+    case "not_supported": return "This vehicle's backend cannot do that";
+    case "invalid_input":
+    case "infeasible":
+    case "gains_refused": return inFormUnits(raw); // the reasons are the message, in the form's units
+    default: return null; // not_found, conflict...: the server's text
   }
+}
+
+// The action that resolves a refusal, as a button next to its message: {id, label} or null.
+export function pilotAction(code) {
+  switch (code) {
+    case "estop_latched": return { id: "rearm", label: "Re-arm (Manual)" };
+    case "not_armed": return { id: "arm", label: "Arm" };
+    case "lease_required":
+    case "lease_held":
+    case "lease_mismatch":
+    case "no_lease": return { id: "take-control", label: "Take control" };
+    case "surfacing": return { id: "leave-surface", label: "Leave surface mode" };
+    case "trajectory_running": return { id: "hold", label: "Hold" };
+    default: return null;
+  }
+}
+
+// The contract check (tests/browser): when the page defines `__acrovReads` (a Set), every field
+// the console reads of a server answer is recorded as "<where>: a.b[].c", to be compared with
+// /openapi.json. Otherwise the body is returned as it is.
+const NOT_FIELDS = new Set(["then", "toJSON", "constructor", "length", "valueOf", "toString"]);
+export function watched(value, where, path = "") {
+  const reads = globalThis.__acrovReads;
+  if (!reads || value === null || typeof value !== "object") return value;
+  const isArray = Array.isArray(value);
+  return new Proxy(value, {
+    get(target, key, receiver) {
+      const v = Reflect.get(target, key, receiver);
+      if (typeof key === "symbol" || NOT_FIELDS.has(key)) return v;
+      if (isArray) {
+        if (!/^\d+$/.test(key)) return v; // map, slice, ...: not a field
+        key = "[]";
+      }
+      const sub = path ? (isArray ? `${path}${key}` : `${path}.${key}`) : key;
+      reads.add(`${where}: ${sub}`);
+      return watched(v, where, sub);
+    },
+  });
 }
 
 export class Api {
@@ -106,14 +144,16 @@ export class Api {
     } catch {
       /* not JSON: keep the text */
     }
+    const route = `${method} ${path.split("?")[0]}`;
     if (!res.ok) {
+      body = watched(body, `error ${route}`);
       const raw = describeError(body, res.status);
       const code = body && typeof body === "object" && typeof body.code === "string" ? body.code : null;
       const retryAfterS = Number(res.headers.get("Retry-After")) || null;
       const text = pilotText(code, raw, { holder: this.leaseHolder, retryAfterS }) ?? raw;
       throw new ApiError(res.status, text, body, { code, raw, retryAfterS });
     }
-    return body;
+    return watched(body, route);
   }
 
   get(path) { return this.request("GET", path); }
@@ -124,6 +164,8 @@ export class Api {
 
   // --- typed helpers, one per endpoint the console uses ---
   config() { return this.get("/api/config"); }
+  checkToken() { return this.get("/api/token"); }
+  history(seconds) { return this.get(`/api/history?seconds=${encodeURIComponent(seconds)}`); }
   state() { return this.get("/api/state"); }
   alerts() { return this.get("/api/alerts"); }
   mode() { return this.get("/api/mode"); }

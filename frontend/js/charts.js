@@ -2,6 +2,7 @@
 
 import uPlot from "../vendor/uplot/uPlot.esm.js";
 
+const REWIND_S = 1.0; // a frame up to this much older than the newest point is a duplicate, not a new session
 const MAX_POINTS = 24000; // 20 minutes at 20 Hz: more than the longest window
 const AXIS = { stroke: "#c9d4e3", grid: { stroke: "#27313d", width: 1 }, ticks: { stroke: "#3a4655", width: 1 } };
 
@@ -72,13 +73,25 @@ export class RollingChart {
 
   push(t, values) {
     const xs = this.columns[0];
-    if (xs.length && t < xs[xs.length - 1]) this.clear(); // vehicle time went back: a new session
+    const last = xs.length ? xs[xs.length - 1] : -Infinity;
+    if (t <= last) {
+      // A frame the history already holds (sent while it was read) is skipped; time that went
+      // back further is a new session (a reset, another server).
+      if (last - t < REWIND_S) return;
+      this.clear();
+    }
     xs.push(t);
     values.forEach((v, i) => this.columns[i + 1].push(Number.isFinite(v) ? v : null));
     if (xs.length > MAX_POINTS * 1.1) {
       const cut = xs.length - MAX_POINTS;
       this.columns.forEach((c) => c.splice(0, cut));
     }
+    this.dirty = true;
+  }
+
+  // Replace everything with a recorded stretch (GET /api/history): t and one array per series.
+  load(t, series) {
+    this.columns = [Array.from(t), ...series.map((v) => Array.from(v, (x) => (Number.isFinite(x) ? x : null)))];
     this.dirty = true;
   }
 

@@ -5,21 +5,17 @@ import { ApiError } from "./api.js";
 
 const VALIDATE_DEBOUNCE_MS = 300;
 
-// GET /api/controllers -> {active, list: [{name, description, schema, defaults, values}]}, whatever
-// the exact envelope (a list, or {controllers: list|dict, active}).
+// GET /api/controllers (ControllersOut) -> {active, list: [{name, description, schema, defaults, values}]}.
 export function normalizeControllers(body) {
-  let raw = Array.isArray(body) ? body : body?.controllers ?? body?.items ?? [];
-  if (!Array.isArray(raw)) raw = Object.entries(raw).map(([name, c]) => ({ name, ...c }));
-  const list = raw.map((c) => ({
+  const list = body.controllers.map((c) => ({
     name: c.name,
-    description: c.description ?? c.title ?? "",
-    schema: c.schema ?? c.gains_schema ?? c.json_schema ?? {},
-    defaults: c.defaults ?? c.default_gains ?? {},
-    values: c.current ?? c.gains ?? c.values ?? c.defaults ?? {},
-    active: Boolean(c.active),
+    description: c.description,
+    schema: c.gains_schema,
+    defaults: c.defaults,
+    values: c.current,
+    active: c.active,
   }));
-  const active = body?.active ?? body?.current ?? list.find((c) => c.active)?.name ?? list[0]?.name ?? null;
-  return { active: typeof active === "object" && active ? active.name : active, list };
+  return { active: body.active, list };
 }
 
 function resolve(schema, root) {
@@ -66,11 +62,9 @@ function setPath(change, values, path, value) {
   dst[path[path.length - 1]] = value;
 }
 
+// GainsVerdictOut {ok, errors, warnings} (the gain routes' answer).
 function verdictLists(body) {
-  const warnings = [...(body?.warnings ?? [])].map((w) => (typeof w === "string" ? w : w.message ?? JSON.stringify(w)));
-  const errors = [...(body?.errors ?? body?.reasons ?? [])].map((w) => (typeof w === "string" ? w : w.message ?? JSON.stringify(w)));
-  const refused = body?.ok === false || body?.safe === false || body?.accepted === false || errors.length > 0;
-  return { warnings, errors, refused };
+  return { warnings: [...body.warnings], errors: [...body.errors], refused: !body.ok };
 }
 
 export class GainPanel {
@@ -91,6 +85,7 @@ export class GainPanel {
     };
     this.state = { active: null, list: [] };
     this.inputs = [];
+    this.problems = []; // fields that hold no number (empty, or not a number)
     this.validated = null; // JSON of the change the last successful validation covered
     this.timer = null;
     this.buttons.switch.onclick = () => this.switchController();
@@ -179,18 +174,29 @@ export class GainPanel {
     return row;
   }
 
+  // The edited fields as a partial change (null: nothing edited). An empty or non-numeric
+  // number field is no change of 0: it is a problem, listed in `this.problems`, and no change
+  // is sent while there is one.
   change() {
     const values = this.controller?.values ?? {};
     const change = {};
     let any = false;
+    this.problems = [];
     for (const { input, leaf } of this.inputs) {
       const now = leaf.kind === "boolean" ? String(input.checked) : input.value;
+      const numeric = leaf.kind === "number" || leaf.kind === "integer";
+      const bad = numeric && (input.validity.badInput || now.trim() === "" || !Number.isFinite(Number(now)));
+      input.classList.toggle("invalid", bad);
+      if (bad) {
+        this.problems.push(`${leaf.path.join(".")}: a number is needed (the field is empty or not a number)`);
+        continue;
+      }
       if (now === input.dataset.initial) continue;
       any = true;
       const v = leaf.kind === "boolean" ? input.checked : leaf.kind === "string" ? now : Number(now);
       setPath(change, values, leaf.path, v);
     }
-    return any ? change : null;
+    return any && !this.problems.length ? change : null;
   }
 
   edited(input) {
@@ -198,6 +204,10 @@ export class GainPanel {
     this.validated = null;
     this.updateButtons();
     clearTimeout(this.timer);
+    if (this.problems.length) {
+      this.showVerdict("error", ["Not checked: fix these first.", ...this.problems]);
+      return;
+    }
     this.timer = setTimeout(() => this.validate(), VALIDATE_DEBOUNCE_MS);
   }
 
@@ -210,7 +220,7 @@ export class GainPanel {
     this.buttons.revert.disabled = !canWrite || !onActive;
     this.buttons.save.disabled = !canWrite || !onActive;
     this.buttons.switch.disabled = !canWrite || onActive;
-    this.buttons.reset.disabled = !change;
+    this.buttons.reset.disabled = !change && !this.problems.length;
   }
 
   showVerdict(kind, lines) {

@@ -34,6 +34,7 @@ export class Lease {
     this.failures = 0;
     this.status = "none"; // none | held | other | resumable | lost
     this.holder = null; // who holds the lease (from telemetry), when it is not us
+    this.current = null; // the frame's lease as it is: {client, since_s} or null (nobody)
     this.store = storage();
     this.clientName = this.store?.getItem(CLIENT_KEY) || newClientName();
     this.store?.setItem(CLIENT_KEY, this.clientName);
@@ -93,17 +94,16 @@ export class Lease {
       if (err.status === 409 && resumeId) this.remember(null);
       throw err;
     }
-    this.api.leaseId = res?.lease_id ?? res?.id ?? null;
-    if (!this.api.leaseId) throw new Error("the server gave no lease_id");
+    this.api.leaseId = res.lease_id;
     this.remember(this.api.leaseId);
     this.holder = null;
     this.failures = 0;
     clearInterval(this.timer);
     // Beat every second, and at least as often as the server asks.
-    const period = Math.min(HEARTBEAT_MS, 1000 * (Number(res?.heartbeat_s) || Infinity));
+    const period = Math.min(HEARTBEAT_MS, 1000 * res.heartbeat_s);
     this.timer = setInterval(() => this.beat(), period);
-    const expiry = res?.expires_s ? `expires ${Number(res.expires_s).toFixed(0)} s after the last beat` : "";
-    this.setStatus("held", [res?.resumed ? "resumed after a reload" : "", expiry].filter(Boolean).join("; "));
+    const expiry = `expires ${Number(res.expires_s).toFixed(0)} s after the last beat`;
+    this.setStatus("held", [res.resumed ? "resumed after a reload" : "", expiry].filter(Boolean).join("; "));
     return res;
   }
 
@@ -143,7 +143,8 @@ export class Lease {
   // Every frame says who holds the lease (never its id): while we do not hold it, show who does.
   // LEASE LOST stays until the pilot takes control again (it is news, not a state to flicker).
   noteHolder(lease) {
-    const client = lease && typeof lease === "object" && lease.client ? String(lease.client) : null;
+    const client = lease ? String(lease.client) : null;
+    this.current = lease ? { client, since_s: Number(lease.since_s) } : null;
     this.api.leaseHolder = client && !(this.held && client === this.clientName) ? client : null;
     if (this.held || this.status === "readonly") return;
     const mine = client !== null && client === this.stored?.client;
@@ -160,11 +161,6 @@ export class Lease {
 
   setReadOnly() {
     this.status = "readonly";
-  }
-
-  // A write answered 409 for the lease: someone else holds it.
-  noteConflict(message) {
-    if (!this.held && !["readonly", "lost"].includes(this.status)) this.setStatus("other", message);
   }
 
   // The server restarted (new instance_id): whatever lease we held died with it.

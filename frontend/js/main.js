@@ -7,15 +7,14 @@ import { GainPanel } from "./gains.js";
 import { Lease } from "./lease.js";
 import { ModePanel, normalizeMode } from "./modes.js";
 import { AXES, Pilot } from "./pilot.js";
-import { Telemetry } from "./telemetry.js";
+import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
 import { ThrustBars } from "./thrust.js";
 import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, num } from "./units.js";
 
 const $ = (sel) => document.querySelector(sel);
 const REDRAW_MS = 100; // charts at 10 Hz: smooth enough, cheap on a van's laptop
-const SATURATION_ALERT_S = 0.5;
-const LEASE_CODES = new Set(["lease_required", "lease_held", "lease_mismatch"]);
+const HISTORY_S = 600; // the charts' longest window: filled from GET /api/history on load
 // Why the pilot's input has no effect (POST /api/manual's ignored_because), in the pilot's words.
 const IGNORED_TEXT = {
   waiting_for_neutral: "Centre the stick to take control",
@@ -37,15 +36,34 @@ function takeToken() {
   return fromUrl || sessionStorage.getItem("acrov-token");
 }
 
+// The message bar: "ok" goes after 4 s, "warn" and "error" after 10 s; "critical" (the E-STOP)
+// stays until what it says no longer holds. `action` ({id, label, run}) is a button beside it.
 let messageTimer = null;
-function showMessage(text, kind = "ok") {
+function showMessage(text, kind = "ok", action = null) {
   const el = $("#message");
-  el.textContent = text;
+  $("#message-text").textContent = text;
   el.className = `message ${kind}`;
   el.dataset.kind = kind;
   el.hidden = false;
+  const btn = $("#message-action");
+  btn.hidden = !action;
+  btn.dataset.action = action?.id ?? "";
+  btn.textContent = action?.label ?? "";
+  btn.onclick = action ? () => { hideMessage(); action.run(); } : null;
   clearTimeout(messageTimer);
-  messageTimer = setTimeout(() => (el.hidden = true), kind === "ok" ? 4000 : 10000);
+  if (kind !== "critical") messageTimer = setTimeout(hideMessage, kind === "ok" ? 4000 : 10000);
+}
+
+function hideMessage() {
+  clearTimeout(messageTimer);
+  $("#message").hidden = true;
+  $("#message").dataset.kind = "";
+}
+
+// How long ago, for a lease held this long [s].
+function held(seconds) {
+  if (!Number.isFinite(seconds)) return "";
+  return seconds < 90 ? `${Math.round(seconds)} s` : `${Math.round(seconds / 60)} min`;
 }
 
 function setPill(el, state, text) {
@@ -54,27 +72,31 @@ function setPill(el, state, text) {
 }
 
 class Console {
-  constructor() {
-    this.api = new Api({ token: takeToken() });
-    this.config = {};
+  // `readonlyReason`: why a console opened with a token is read-only (the server rejected it).
+  constructor({ token, readonlyReason = null }) {
+    this.api = new Api({ token });
+    this.readonlyReason = readonlyReason;
+    this.config = null;
     this.frame = null;
     this.dirty = false;
-    this.saturatedSince = null;
     this.limitN = 1.1;
-    this.alerts = new AlertCenter({ activeEl: $("#alerts-active"), historyEl: $("#alerts-history"), countEl: $("#alert-count") });
+    this.alerts = new AlertCenter({ activeEl: $("#alerts-active"), historyEl: $("#alerts-history"),
+                                    countEl: $("#alert-count"), indicatorEl: $("#alert-indicator") });
     this.instanceId = null;
+    this.lastOfInstance = null; // the previous server's last frame, to say what a restart changed
     this.lease = new Lease(this.api, {
       onStatus: (s, detail, holder) => this.leaseStatus(s, detail, holder),
       onLost: (reason) => this.alerts.raise("lease_lost", `Pilot lease lost (${reason}). Take control again to fly.`),
     });
     this.buildCharts();
     this.thrust = new ThrustBars($("#thrust-bars"), { limitN: this.limitN });
-    const say = (t) => showMessage(t);
+    const say = (t, kind) => showMessage(t, kind);
     const fail = (t, err) => this.failed(t, err);
-    this.trajectories = new TrajectoryPanel($("#trajectory-panel"), this.api, { onMessage: say });
+    this.trajectories = new TrajectoryPanel($("#trajectory-panel"), this.api, { onMessage: say, onError: fail });
     this.modes = new ModePanel($("#mode-panel"), this.api, {
       trajectories: this.trajectories, onMessage: say, onError: fail, estopButton: $("#estop"),
       onArmed: () => this.pilot.armed(),
+      onEstop: () => showMessage("E-STOP: all thrusters off, latched.", "critical", this.action({ id: "rearm", label: "Re-arm (Manual)" })),
     });
     this.gains = new GainPanel($("#gain-panel"), this.api, { onMessage: say });
     this.pilot = new Pilot(this.api, {
@@ -88,6 +110,21 @@ class Console {
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
     $("#take-control").onclick = () => this.toggleControl();
+    $("#alert-indicator").onclick = () => $("#alerts-panel").scrollIntoView({ behavior: "smooth", block: "center" });
+    $("#restart-dismiss").onclick = () => ($("#restart-notice").hidden = true);
+  }
+
+  // The button that resolves a refusal ({id, label} from pilotAction) with what it does.
+  action(spec) {
+    if (!spec || !this.api.canWrite) return null;
+    const run = {
+      "rearm": () => this.modes.manual(),
+      "arm": () => this.modes.arm(),
+      "take-control": () => this.toggleControl(),
+      "leave-surface": () => this.modes.manual(),
+      "hold": () => this.modes.hold(),
+    }[spec.id];
+    return run ? { ...spec, run } : null;
   }
 
   buildCharts() {
@@ -138,6 +175,8 @@ class Console {
   setupReadOnly() {
     if (this.api.canWrite) return;
     $("#readonly-banner").hidden = false;
+    $("#readonly-banner").dataset.reason = this.readonlyReason ? "rejected" : "no-token";
+    if (this.readonlyReason) $("#readonly-reason").textContent = this.readonlyReason;
     $("#estop").classList.add("readonly");
     $("#estop").title = "E-STOP needs the pilot token: open the URL printed by `acrov serve` (…?token=…)";
     $("#take-control").disabled = true;
@@ -176,9 +215,8 @@ class Console {
   }
 
   failed(text, err) {
-    if (LEASE_CODES.has(err?.code)) this.lease.noteConflict(err.message);
     const el = $("#message");
-    showMessage(text, "error");
+    showMessage(text, "error", this.action(err?.action));
     el.title = err?.raw && err.raw !== err.message ? `server: ${err.raw}` : "";
   }
 
@@ -220,19 +258,37 @@ class Console {
     }
   }
 
-  leaseStatus(status, detail = "", holder = null) {
+  // The lease pill: who holds the lease now (every console, from every frame), for how long,
+  // and whether it is this console.
+  leaseStatus(status = this.lease.status, detail = this.leaseDetail ?? "") {
+    this.leaseDetail = detail;
     const pill = $("#lease-status");
+    const cur = this.lease.current;
+    const who = cur ? `${cur.client} has control` : "nobody has control";
+    const since = cur ? ` · ${held(cur.since_s)}` : "";
     const text = {
-      readonly: "read-only (no token)",
-      none: "no lease",
-      held: "YOU HAVE CONTROL",
-      other: `${holder ?? "another client"} has control`,
-      resumable: "your lease (before the reload)",
-      lost: holder ? `LEASE LOST: ${holder} has control` : "LEASE LOST",
+      readonly: `read-only · ${who}${since}`,
+      none: cur ? `${who}${since}` : "no lease: nobody has control",
+      held: `YOU HAVE CONTROL${since}`,
+      other: `${who}${since}`,
+      resumable: `your lease (before the reload)${since}`,
+      lost: `LEASE LOST · ${who}`,
     }[status] ?? status;
-    setPill(pill, status, text);
-    pill.title = detail;
+    if (pill.textContent !== text || pill.dataset.state !== status) setPill(pill, status, text);
+    pill.dataset.holder = cur?.client ?? "";
+    pill.dataset.mine = String(status === "held");
+    pill.title = [cur ? `${cur.client} has held the pilot lease for ${held(cur.since_s)}` +
+      (status === "held" ? " (this console)" : "") : "Nobody holds the pilot lease", detail].filter(Boolean).join(". ");
     $("#take-control").textContent = status === "held" ? "Release control" : status === "resumable" ? "Resume control" : "Take control";
+  }
+
+  // Telemetry older than STALE_AFTER_MS: the readouts dim (body.no-telemetry) and say how old.
+  showTelemetryAge() {
+    const el = $("#telemetry-age");
+    const age = this.telemetry?.ageMs() ?? Infinity;
+    const old = this.frame !== null && age > STALE_AFTER_MS;
+    el.hidden = !old;
+    if (old) el.textContent = `TELEMETRY ${Number.isFinite(age) ? (age / 1000).toFixed(1) : "–"} s OLD: do not fly on these numbers`;
   }
 
   connectionStatus(status, detail = "") {
@@ -244,7 +300,7 @@ class Console {
     document.body.classList.toggle("no-telemetry", status !== "connected");
     this.alerts.setStale(status !== "connected");
     if (status === "lost") this.alerts.raise("connection_lost", "Connection to the server lost: reconnecting. The vehicle keeps its last mode.");
-    else if (status === "stale") this.alerts.raise("connection_lost", "No telemetry for more than 1.5 s.");
+    else if (status === "stale") this.alerts.raise("connection_lost", `No telemetry for more than ${STALE_AFTER_MS / 1000} s.`);
     else if (status === "refused") this.alerts.raise("connection_lost", `The server refused the telemetry: ${detail}`);
     else if (status === "connected") {
       const wasLost = this.alerts.local.has("connection_lost");
@@ -255,28 +311,44 @@ class Console {
 
   async reload() {
     try {
-      this.config = (await this.api.config()) ?? {};
+      this.config = await this.api.config();
     } catch {
-      this.config = {};
+      this.config = null; // the forms keep their last limits; the next reconnection reads it again
     }
-    this.applyConfig();
+    if (this.config) this.applyConfig();
     this.gains.load();
     this.trajectories.refreshList();
     this.api.alerts().then((h) => this.alerts.seedHistory(h)).catch(() => {});
+    await this.fillHistory();
+  }
+
+  // The charts start with the recent flight (GET /api/history), not empty.
+  async fillHistory() {
+    let h;
+    try {
+      h = await this.api.history(HISTORY_S);
+    } catch {
+      return; // the charts fill from the frames
+    }
+    const t = h.t_s;
+    const c = (xs, f) => xs.map((v) => (v === null ? NaN : f(v)));
+    this.depthChart.load(t, [c(h.depth_m, cm), c(h.reference_depth_m, cm), c(h.target_depth_m, cm)]);
+    this.pitchChart.load(t, [c(h.pitch_rad, deg), c(h.reference_pitch_rad, deg), c(h.target_pitch_rad, deg)]);
+    this.thrustChart.load(t, [c(h.thrust5_n, Number), c(h.thrust6_n, Number), t.map(() => this.limitN), t.map(() => -this.limitN)]);
+    this.charts.forEach((ch) => ch.redraw());
   }
 
   applyConfig() {
     const c = this.config;
-    const limit = Number(c.thruster_limit_n ?? c.thrust_limit_n);
-    if (Number.isFinite(limit) && limit > 0 && limit !== this.limitN) {
+    const limit = c.thruster_limit_n;
+    if (limit !== this.limitN) {
       this.limitN = limit;
       this.thrust.setLimit(limit);
     }
-    if (!this.frame && typeof c.armed === "boolean") this.showArmed(c.armed, null);
-    const depthMax = Number(c.depth_max_m ?? c.depth_limits_m?.[1]);
-    if (Number.isFinite(depthMax)) $("#sp-depth").max = String(Math.floor(depthMax * 100));
-    const url = c.viser_url ?? c.scene_url ?? c.scene?.url ??
-      (c.viser_port === 0 ? null : `${location.protocol}//${location.hostname}:${c.viser_port ?? 8080}`);
+    if (!this.frame) this.showArmed(c.armed, null);
+    this.modes.setLimits(c.envelope);
+    this.trajectories.setLimits(c.envelope);
+    const url = c.viser_url;
     const link = $("#scene-link");
     if (url) {
       link.href = url;
@@ -306,82 +378,98 @@ class Console {
   }
 
   onFrame(f) {
+    // A new instance id: the server restarted, and whatever it knew of us is gone. (A reset
+    // renews the run, not the instance: it is no restart.)
+    if (this.instanceId && f.instance_id !== this.instanceId) {
+      this.restarted(this.frame, f);
+      this.lease.serverRestarted();
+      this.reload();
+    }
+    this.instanceId = f.instance_id;
     this.frame = f;
-    if (f.instance_id) {
-      // A new instance id: the server restarted, and whatever it knew of us is gone.
-      if (this.instanceId && f.instance_id !== this.instanceId) {
-        this.lease.serverRestarted();
-        this.reload();
-      }
-      this.instanceId = f.instance_id;
-    }
-    this.lease.noteHolder(f.lease ?? null);
-    const s = f.state ?? f.truth ?? {};
-    const ref = f.reference ?? {};
-    const t = Number(f.t);
-    if (Number.isFinite(t)) {
-      // target = the shaped reference the controller tracks; setpoint = where a held axis is heading.
-      this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
-      this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
-      const th = f.thrust_n ?? [];
-      this.thrustChart.push(t, [Number(th[4]), Number(th[5]), this.limitN, -this.limitN]);
-      const est = f.estimates && typeof f.estimates === "object" ? f.estimates : {};
-      const keys = this.ensureEstimatesChart(est);
-      if (this.estimatesChart) this.estimatesChart.push(t, keys.map((k) => (est[k] === null ? NaN : est[k])));
-    }
-    this.alerts.updateServer(f.alerts ?? []);
-    this.watchSaturation(f);
+    this.lease.noteHolder(f.lease);
+    const s = f.state;
+    const ref = f.reference;
+    const t = f.t;
+    // target = the shaped reference the controller tracks; setpoint = where a held axis is heading.
+    this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
+    this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
+    const th = f.thrust_n;
+    this.thrustChart.push(t, [th[4], th[5], this.limitN, -this.limitN]);
+    const est = f.estimates;
+    const keys = this.ensureEstimatesChart(est);
+    if (this.estimatesChart) this.estimatesChart.push(t, keys.map((k) => (est[k] === null ? NaN : est[k])));
+    this.alerts.updateServer(f.alerts);
     this.dirty = true;
   }
 
-  // The server alerts on saturation; if its alert list has none, the console raises its own.
-  watchSaturation(f) {
-    const sat = (f.saturated ?? []).some(Boolean);
-    const t = Number(f.t);
-    if (!sat) {
-      this.saturatedSince = null;
-      this.alerts.clear("saturation");
-      return;
+  // The full-width notice of a server restart: what the vehicle's state was and is now.
+  restarted(before, after) {
+    const modeText = (f) => {
+      const m = normalizeMode(f.mode, f.armed);
+      const axes = [m.autoDepth && "depth", m.autoPitch && "pitch"].filter(Boolean).join("+");
+      return m.active === "auto" ? `auto ${axes}` : m.active;
+    };
+    const target = (v, f) => (v === null ? "none (manual)" : f(v));
+    const items = [];
+    const diff = (what, a, b) => items.push(a === b ? `${what}: ${b} (unchanged)` : `${what}: ${a} → ${b}`);
+    if (before) {
+      diff("mode", modeText(before), modeText(after));
+      diff("armed", before.armed ? "armed" : "disarmed", after.armed ? "armed" : "disarmed");
+      diff("target depth", target(before.reference.target_depth_m, (v) => `${fmt(cm(v), 1)} cm`),
+           target(after.reference.target_depth_m, (v) => `${fmt(cm(v), 1)} cm`));
+      diff("target pitch", target(before.reference.target_pitch_rad, (v) => `${fmt(deg(v), 1)} deg`),
+           target(after.reference.target_pitch_rad, (v) => `${fmt(deg(v), 1)} deg`));
+      diff("controller", before.controller, after.controller);
+      diff("vehicle time", `${fmt(before.t, 1)} s`, `${fmt(after.t, 1)} s`);
+      if (this.lease.held) items.push("pilot lease: this console's lease is gone: take control again");
     }
-    this.saturatedSince ??= t;
-    const serverSays = (f.alerts ?? []).some((a) => /satur/i.test(String(a.code)));
-    if (!serverSays && t - this.saturatedSince >= SATURATION_ALERT_S) {
-      const which = (f.saturated ?? []).map((v, i) => (v ? `T${i + 1}` : null)).filter(Boolean).join(", ");
-      this.alerts.raise("saturation", `Thruster saturation: ${which} at the ${this.limitN.toFixed(2)} N limit`, "warning");
-    }
+    $("#restart-summary").textContent = "The vehicle's state is the new server's: check it before flying on.";
+    $("#restart-changes").replaceChildren(...items.map((t) => Object.assign(document.createElement("li"), { textContent: t })));
+    $("#restart-notice").hidden = false;
   }
 
   render() {
+    this.showTelemetryAge();
+    this.leaseStatus();
     if (!this.dirty || !this.frame) return;
     this.dirty = false;
     const f = this.frame;
-    const s = f.state ?? f.truth ?? {};
-    const ref = f.reference ?? {};
+    const s = f.state;
+    const ref = f.reference;
     $("#depth-value").textContent = fmt(cm(num(s, "depth_m")), 1);
     $("#pitch-value").textContent = fmt(deg(num(s, "pitch_rad")), 1);
     $("#depth-ref").textContent = fmt(cm(num(ref, "depth_m")), 1);
     $("#pitch-ref").textContent = fmt(deg(num(ref, "pitch_rad")), 1);
     $("#depth-rate").textContent = fmt(cm(num(s, "depth_rate_mps")), 1);
     $("#roll-value").textContent = fmt(deg(num(s, "roll_rad")), 1);
-    $("#clock").textContent = `t ${fmt(Number(f.t), 1)} s`;
-    this.showMode(f.mode, f.armed);
-    const ctrl = typeof f.controller === "object" ? f.controller?.name : f.controller;
-    $("#controller-pill").textContent = `ctrl ${ctrl ?? "–"}`;
-    this.gains.noteActive(ctrl);
+    $("#clock").textContent = `t ${fmt(f.t, 1)} s`;
+    this.showMode(f.mode, f.armed, f.alerts);
+    $("#controller-pill").textContent = `ctrl ${f.controller}`;
+    this.gains.noteActive(f.controller);
     this.thrust.update(f.thrust_n, f.saturated);
-    this.trajectories.updateProgress(f.trajectory);
+    this.trajectories.updateProgress(f.trajectory, normalizeMode(f.mode, f.armed));
     this.renderEstimates(f.estimates);
     this.charts.forEach((c) => c.redraw());
   }
 
   // The mode pill, the armed pill and the mode buttons, from a frame (the frames are the truth:
   // a command's answer would be overtaken by a frame already on its way, and flicker).
-  showMode(modeObj, armedTop) {
+  showMode(modeObj, armedTop, alerts) {
     const mode = normalizeMode(modeObj, armedTop);
     const pill = $("#mode-pill");
     pill.dataset.active = mode.active;
     const axes = [mode.autoDepth && "depth", mode.autoPitch && "pitch"].filter(Boolean).join("+");
-    pill.textContent = mode.active === "estop" ? "E-STOP LATCHED" : `${mode.active}${axes && mode.active !== "trajectory" ? ` (auto ${axes})` : ""}`;
+    // Surface mode: a controlled ascent, then the thrusters off (the server's "surfaced" alert).
+    const surfaced = alerts.some((a) => a.code === "surfaced");
+    pill.textContent = mode.active === "estop" ? "E-STOP LATCHED"
+      : mode.active === "surface" ? (surfaced ? "SURFACED: thrusters off" : "SURFACE: ascending")
+      : mode.active === "trajectory" ? "trajectory"
+      : `${mode.active}${axes ? ` (auto ${axes})` : ""}`;
+    // The E-STOP's message stays while the latch does, and goes with it (on the frame that shows
+    // the latch released: a frame sent before the E-STOP arrived must not take it away).
+    if (this.shownActive === "estop" && mode.active !== "estop" && $("#message").dataset.kind === "critical") hideMessage();
+    this.shownActive = mode.active;
     this.showArmed(mode.armed, mode.active);
     this.modes.update(modeObj, armedTop);
     // A hint that no longer holds goes (the next input that is ignored will say why again).
@@ -416,7 +504,7 @@ class Console {
 
   async start() {
     $("#scene-toggle").onclick = () => this.toggleScene();
-    await this.reload();
+    await this.reload();  // config, plans, alerts and the charts' history before the first frame
     this.telemetry = new Telemetry(telemetryUrl(20), {
       token: this.api.token,
       onFrame: (f) => this.onFrame(f),
@@ -426,6 +514,22 @@ class Console {
   }
 }
 
-const app = new Console();
+// The token is checked before anything is drawn: a rejected one gives a read-only console that
+// says why, not one that looks armed and is refused at the first command.
+async function checkedToken() {
+  const token = takeToken();
+  if (!token) return { token: null };
+  try {
+    await new Api({ token }).checkToken();
+    return { token };
+  } catch (err) {
+    if (err.status !== 401) return { token }; // the server is not up yet: the commands will tell
+    sessionStorage.removeItem("acrov-token");
+    return { token: null, readonlyReason: "the pilot token in this console's URL was rejected by the server " +
+                                          "(mistyped, or from an earlier run of acrov serve)." };
+  }
+}
+
+const app = new Console(await checkedToken());
 window.acrovConsole = app; // for debugging from the browser's devtools (and the browser tests)
 app.start();

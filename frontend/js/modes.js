@@ -4,26 +4,38 @@
 // latches and disarms; Manual is the re-arm after an E-STOP (it clears the latch and arms in
 // manual). After an arm or a re-arm the stick must be centred once before it acts.
 
-import { fromCm, fromDeg } from "./units.js";
+import { cm, deg, fromCm, fromDeg } from "./units.js";
 
 const ARM_WHILE_LATCHED = "E-STOP is latched: press Manual to re-arm";
 
-// frame.mode is GET /api/mode's object {auto_depth, auto_pitch, active, armed}; accept a bare
-// string too. `armed` is null when nobody said (an old frame).
-export function normalizeMode(mode, armed = undefined) {
-  const said = armed ?? (mode && typeof mode === "object" ? mode.armed : undefined);
-  const arm = typeof said === "boolean" ? said : null;
-  if (mode && typeof mode === "object") {
-    return { active: String(mode.active ?? "manual"), autoDepth: Boolean(mode.auto_depth),
-             autoPitch: Boolean(mode.auto_pitch), armed: mode.active === "estop" ? false : arm };
-  }
-  const active = String(mode ?? "manual");
-  return { active, autoDepth: active === "auto", autoPitch: active === "auto", armed: active === "estop" ? false : arm };
+// frame.mode is ModeOut {auto_depth, auto_pitch, active, armed}; null before the first frame
+// (then the armed state is not known).
+export function normalizeMode(mode, armed = mode?.armed) {
+  if (!mode) return { active: "manual", autoDepth: false, autoPitch: false, armed: null };
+  return { active: mode.active, autoDepth: mode.auto_depth, autoPitch: mode.auto_pitch,
+           armed: mode.active === "estop" ? false : armed };
+}
+
+// A number typed in a form, checked against [lo, hi] (in the form's units): {value} or {error}.
+// Empty and non-numeric fields are errors, never 0.
+export function checkedNumber(input, label, lo, hi, unit, { required = true, loOpen = false, why = "" } = {}) {
+  const raw = input.value.trim();
+  if (input.validity?.badInput || (raw === "" && required)) return { error: `${label}: a number is needed` };
+  if (raw === "") return { value: null };
+  const v = Number(raw);
+  if (!Number.isFinite(v)) return { error: `${label}: a number is needed` };
+  const r = (x) => +x.toFixed(1);
+  if (loOpen ? v <= lo : v < lo) return { error: `${label}: ${v} ${unit} is below the ${loOpen ? "exclusive " : ""}minimum ${r(lo)} ${unit}` };
+  if (v > hi) return { error: `${label}: ${v} ${unit} is above the limit ${r(hi)} ${unit}${why ? ` (${why})` : ""}` };
+  return { value: v };
 }
 
 export class ModePanel {
-  constructor(root, api, { trajectories, onMessage, onError, onArmed, estopButton }) {
+  constructor(root, api, { trajectories, onMessage, onError, onArmed, onEstop, estopButton }) {
     this.api = api;
+    this.onEstop = onEstop;
+    // The setpoint's bounds [cm, deg] until GET /api/config gives this vehicle's.
+    this.limits = { depthMinCm: 0, depthMaxCm: 104.8, pitchMaxDeg: 5.7 };
     this.trajectories = trajectories;
     this.onMessage = onMessage;
     this.onError = onError;
@@ -59,6 +71,7 @@ export class ModePanel {
       e.preventDefault();
       this.setpoint();
     };
+    for (const id of ["#sp-depth", "#sp-pitch"]) this.$(id).addEventListener("input", () => this.checkSetpoint());
     for (const b of [...Object.values(this.buttons), this.armButton, this.disarmButton]) b.disabled = !api.canWrite;
     this.$("#setpoint-apply").disabled = !api.canWrite;
     if (!api.canWrite) this.armButton.title = this.disarmButton.title = "Needs the pilot token";
@@ -103,8 +116,14 @@ export class ModePanel {
                      "(it ends with ?token=...). Read-only consoles cannot stop the vehicle.");
       return;
     }
-    // No lease needed for e-stop (issue 5): send it at once, tell the pilot only if it failed.
-    await this.act("E-STOP", () => this.api.estop(), "E-STOP: all thrusters off, latched. Press Manual to re-arm.");
+    // No lease needed for e-stop (issue 5): send it at once. Its confirmation is no green
+    // "done": it is a red banner that stays as long as the latch (onEstop).
+    try {
+      await this.api.estop();
+      this.onEstop?.();
+    } catch (err) {
+      this.onError?.(`E-STOP refused: ${err.message}`, err);
+    }
   }
 
   async hold() {
@@ -122,14 +141,38 @@ export class ModePanel {
     await this.trajectories.start();
   }
 
-  async setpoint() {
+  // This vehicle's envelope (GET /api/config's `envelope`): the setpoint form's bounds.
+  setLimits(env) {
+    this.limits = { depthMinCm: cm(env.depth_min_m), depthMaxCm: cm(env.depth_max_m), pitchMaxDeg: deg(env.max_pitch_rad) };
+    const l = this.limits;
+    Object.assign(this.$("#sp-depth"), { min: String(l.depthMinCm), max: l.depthMaxCm.toFixed(1) });
+    Object.assign(this.$("#sp-pitch"), { min: (-l.pitchMaxDeg).toFixed(1), max: l.pitchMaxDeg.toFixed(1) });
+    this.checkSetpoint();
+  }
+
+  // Checked as the pilot types: the body to send, or null (and the errors shown, Set target disabled).
+  checkSetpoint() {
+    const l = this.limits;
+    const depth = checkedNumber(this.$("#sp-depth"), "Depth", l.depthMinCm, l.depthMaxCm, "cm", { required: false });
+    const pitch = checkedNumber(this.$("#sp-pitch"), "Pitch", -l.pitchMaxDeg, l.pitchMaxDeg, "deg", { required: false });
+    const errors = [depth.error, pitch.error].filter(Boolean);
+    this.$("#sp-depth").classList.toggle("invalid", Boolean(depth.error));
+    this.$("#sp-pitch").classList.toggle("invalid", Boolean(pitch.error));
+    const el = this.$("#setpoint-error");
+    el.textContent = errors.join("; ");
+    el.hidden = !errors.length;
+    this.$("#setpoint-apply").disabled = !this.api.canWrite || errors.length > 0;
+    if (errors.length) return null;
     const body = {};
-    const d = this.$("#sp-depth").value;
-    const p = this.$("#sp-pitch").value;
-    if (d !== "") body.depth_m = fromCm(Number(d));
-    if (p !== "") body.pitch_rad = fromDeg(Number(p));
-    if (!Object.keys(body).length) return;
-    await this.act("setpoint", () => this.api.setSetpoint(body));
+    if (depth.value !== null) body.depth_m = fromCm(depth.value);
+    if (pitch.value !== null) body.pitch_rad = fromDeg(pitch.value);
+    return body;
+  }
+
+  async setpoint() {
+    const body = this.checkSetpoint();
+    if (!body || !Object.keys(body).length) return;
+    await this.act("Set target", () => this.api.setSetpoint(body), "Target set");
   }
 
   update(mode, armed) {
@@ -156,5 +199,6 @@ export class ModePanel {
     this.estopButton.classList.toggle("latched", active === "estop");
     b.autoDepth.setAttribute("aria-pressed", String(autoDepth));
     b.autoPitch.setAttribute("aria-pressed", String(autoPitch));
+    this.trajectories.noteState(this.mode);
   }
 }

@@ -5,7 +5,9 @@
 // {"token": "..."}, which a server that guards its reads requires within 5 s (and one that
 // does not ignores).
 
-const STALE_AFTER_MS = 1500; // several frame periods without data: the link or the loop is stuck
+import { watched } from "./api.js";
+
+export const STALE_AFTER_MS = 1000; // telemetry older than this is not flown on: the readouts dim and say so
 const POLICY_VIOLATION = 1008; // the close code of a refused socket (token, Origin, rate)
 
 export class Telemetry {
@@ -76,7 +78,12 @@ export class Telemetry {
     this.lastFrameAt = performance.now();
     this.retryMs = 500;
     this.setStatus("connected");
-    this.onFrame?.(frame);
+    this.onFrame?.(watched(frame, "ws /ws/telemetry"));
+  }
+
+  // How old the newest frame is [ms] (Infinity before the first).
+  ageMs() {
+    return this.frames ? performance.now() - this.lastFrameAt : Infinity;
   }
 
   scheduleRetry() {

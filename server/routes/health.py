@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
+import json
+import math
+
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response
 
@@ -12,9 +15,11 @@ from acrov_core.jsonable import finite_or_none
 
 from ..access import GuardedRoute
 from ..backends import HardwareBackend
-from ..deps import ReaderDep, RuntimeDep
+from ..deps import ReaderDep, RuntimeDep, TokenDep
+from ..history import COLUMNS, HISTORY_S
 from ..loop import percentile
-from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, TelemetryFrame
+from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, HistoryOut, Ok, TelemetryFrame, \
+    refusals
 from ..settings import Settings
 from ..telemetry_frame import encode_frame
 
@@ -86,7 +91,29 @@ async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
         viser_url=runtime.viser_url, telemetry_default_hz=s.telemetry_default_hz, stale_input_s=s.stale_input_s,
         heartbeat_timeout_s=s.heartbeat_timeout_s, lease_expiry_s=s.lease_expiry_s,
         lease_heartbeat_s=s.lease_heartbeat_s, reads_need_token=s.reads_need_token, armed=snap.mode.armed,
-        trajectory_budget_bytes=s.trajectory_budget_bytes, failsafes=_failsafes(s))
+        trajectory_budget_bytes=s.trajectory_budget_bytes, failsafes=_failsafes(s), envelope=env, history_s=HISTORY_S)
+
+
+@router.get("/history", response_model=HistoryOut)
+async def history(runtime: RuntimeDep, _: ReaderDep,
+                  seconds: Annotated[float, Query(gt=0, le=HISTORY_S, allow_inf_nan=False,
+                                                  description="The last this many seconds of vehicle time")] = 60.0
+                  ) -> Response:
+    """The recent flight for the console's charts (at most 2000 samples, evenly thinned; kept on the web side)."""
+    rows = runtime.history.window(seconds)
+    # One small json.dumps per column, not one big one: each C call holds the interpreter lock
+    # for a fraction of a millisecond, so the control loop's thread is never kept waiting long.
+    parts = [f'"instance_id":{json.dumps(runtime.instance_id)}']
+    for i, name in enumerate(COLUMNS):
+        values = [None if math.isnan(v) else v for v in rows[:, i].tolist()]
+        parts.append(f'"{name}":{json.dumps(values)}')
+    return Response(content="{" + ",".join(parts) + "}", media_type="application/json")
+
+
+@router.get("/token", response_model=Ok, responses=refusals(token=True))
+async def token(_: TokenDep) -> Ok:
+    """Whether the request carries the pilot token (200), or not (401 ``unauthorized``): a console checks it at load."""
+    return Ok(message="the pilot token is valid")
 
 
 def _failsafes(s: Settings) -> FailsafesOut:

@@ -8,6 +8,7 @@ how to enable them.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -15,7 +16,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 from urllib.parse import urlparse
 
 import httpx
@@ -64,6 +65,12 @@ class ServerProcess:
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
 
+    def kill(self) -> None:
+        """SIGKILL: a crash (its worker processes exit by themselves once it is gone)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(timeout=5)
+
     def stop(self) -> None:
         if self.proc.poll() is None:
             self.proc.terminate()
@@ -74,18 +81,18 @@ class ServerProcess:
                 self.proc.wait(timeout=5)
 
 
-def start_server(tmp: Path, *extra_args: str) -> ServerProcess:
-    """``acrov serve`` on free ports, scaled time, a known token; waits until the loop runs.
+def start_server(tmp: Path, *extra_args: str, port: int | None = None, viser_port: int | None = None) -> ServerProcess:
+    """``acrov serve`` on free ports (or the given ones: a restart), scaled time, a known token; waits until the loop runs.
 
     ``extra_args`` go to ``acrov serve`` as they are (e.g. ``--host 0.0.0.0``: then reads need
     the token too); the tests always reach the server at 127.0.0.1.
     """
-    port, viser_port = free_port(), free_port()
+    port, viser_port = port or free_port(), viser_port or free_port()
     log_path = tmp / "serve.log"
     env = {**os.environ, "ACROV_TOKEN": TOKEN, "PYTHONUNBUFFERED": "1"}
     cmd = [sys.executable, "-m", "acrov_server.cli", "serve", "--port", str(port), "--viser-port", str(viser_port),
            "--time-scale", str(TIME_SCALE), "--runs", str(tmp / "runs"), *extra_args]
-    log = log_path.open("w")
+    log = log_path.open("a")
     proc = subprocess.Popen(cmd, cwd=tmp, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
     server = ServerProcess(proc, port, viser_port, log_path)
     deadline = time.monotonic() + 30
@@ -162,9 +169,92 @@ class PageErrors(list):
     """Uncaught errors of the page: a test fails if any happened."""
 
 
+@pytest.fixture(scope="session")
+def openapi(server: ServerProcess) -> dict[str, Any]:
+    with server.api() as api:
+        return api.get("/openapi.json").json()
+
+
+def _resolve(schema: dict[str, Any], spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """The alternatives a schema stands for ($ref followed, anyOf/oneOf/allOf flattened)."""
+    if "$ref" in schema:
+        return _resolve(spec["components"]["schemas"][schema["$ref"].split("/")[-1]], spec)
+    for key in ("anyOf", "oneOf"):
+        if key in schema:
+            return [alt for sub in schema[key] for alt in _resolve(sub, spec)]
+    if "allOf" in schema:
+        merged: dict[str, Any] = {"properties": {}}
+        for sub in schema["allOf"]:
+            for alt in _resolve(sub, spec):
+                merged["properties"].update(alt.get("properties", {}))
+        return [merged]
+    return [schema]
+
+
+def _child(schema: dict[str, Any], key: str, spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """The schemas of ``key`` ("[]": an item) below ``schema``: empty when no alternative has it."""
+    out: list[dict[str, Any]] = []
+    for alt in _resolve(schema, spec):
+        if key == "[]":
+            if "items" in alt:
+                out.append(alt["items"] if isinstance(alt["items"], dict) else {})
+            out.extend(alt.get("prefixItems", []))
+        elif key in alt.get("properties", {}):
+            out.append(alt["properties"][key])
+        elif isinstance(alt.get("additionalProperties"), dict):
+            out.append(alt["additionalProperties"])
+        elif alt.get("additionalProperties") is True or (alt.get("type") == "object" and "properties" not in alt):
+            out.append({})  # a free-form mapping (gains, a JSON Schema): any key
+        elif not alt:
+            out.append({})  # any value
+    return out
+
+
+def _response_schema(where: str, spec: dict[str, Any]) -> dict[str, Any] | None:
+    """The documented schema of what the console records as ``where`` ("GET /api/x", "error POST /api/y", "ws ...")."""
+    if where.startswith("ws "):
+        frame = spec["components"]["schemas"]["TelemetryFrame"]
+        return {"properties": {**frame["properties"], "dropped": {"type": "integer"}}}
+    if where.startswith("error "):
+        return {"$ref": "#/components/schemas/ErrorOut"}
+    method, path = where.split(" ", 1)
+    for template, ops in spec["paths"].items():
+        pattern = "".join("[^/]+" if part.startswith("{") else re.escape(part)
+                          for part in re.split(r"(\{[^/]+\})", template))
+        if re.fullmatch(pattern, path) and method.lower() in ops:
+            responses = ops[method.lower()]["responses"]
+            ok = next((r for code, r in responses.items() if code.startswith("2")), None)
+            return None if ok is None else ok["content"]["application/json"]["schema"]
+    return None
+
+
+def contract_violations(reads: list[str], spec: dict[str, Any]) -> list[str]:
+    """Every recorded read ("<where>: a.b[].c") that the OpenAPI document does not have."""
+    bad = []
+    for read in reads:
+        where, path = read.split(": ", 1)
+        schema = _response_schema(where, spec)
+        if schema is None:
+            bad.append(f"{read} (no documented answer for {where})")
+            continue
+        nodes = [schema]
+        for key in re.findall(r"\[\]|[^.\[\]]+", path):
+            nodes = [c for n in nodes for c in _child(n, key, spec)]
+            if not nodes:
+                bad.append(read)
+                break
+    return bad
+
+
+#: Installed before the console's scripts: it then records every field it reads of the server's answers.
+RECORD_READS = "window.__acrovReads = new Set();"
+
+
 @pytest.fixture
-def page(browser: object, request: pytest.FixtureRequest) -> Iterator[object]:
+def page(browser: object, request: pytest.FixtureRequest, openapi: dict[str, Any]) -> Iterator[object]:
+    """A console page (1600x1000) whose reads of the server's answers are checked against /openapi.json."""
     context = browser.new_context(viewport={"width": 1600, "height": 1000})  # type: ignore[attr-defined]
+    context.add_init_script(RECORD_READS)
     external: list[str] = []
 
     def offline_only(route: object) -> None:  # the console must work offline: no CDN, no fonts
@@ -184,7 +274,10 @@ def page(browser: object, request: pytest.FixtureRequest) -> Iterator[object]:
     ARTIFACTS.mkdir(exist_ok=True)
     if request.node.rep_call.failed if hasattr(request.node, "rep_call") else False:
         pg.screenshot(path=str(ARTIFACTS / f"failed-{request.node.name}.png"), full_page=True)
+    reads = [] if pg.is_closed() else pg.evaluate("() => [...(window.__acrovReads ?? [])]")  # type: ignore[attr-defined]
     context.close()
+    violations = contract_violations(reads, openapi)
+    assert not violations, f"the console read fields the API does not document: {violations}"
     assert not errors, f"uncaught errors in the console page: {errors}"
     assert not external, f"the console fetched from outside the server: {external}"
 

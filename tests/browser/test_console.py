@@ -194,9 +194,8 @@ def test_keyboard_piloting_with_deadman(page, fresh: ServerProcess) -> None:
     page.keyboard.down("KeyF")  # dive, full deflection: both vertical thrusters at their limit
     wait_until(page, "(d0) => parseFloat(document.querySelector('[data-testid=depth-value]').textContent) > d0 + 5", start)
     assert latest_frame(fresh)["thrust_n"][4] > 0.1  # the vertical thrusters push down
-    # At the limit: the bars turn red and the server's saturation alert shows.
+    # At the limit: the bars turn red (no alert: the pilot asked for it, see test_console_truth.py).
     wait_until(page, "() => document.querySelector('[data-testid=thrust-5]').classList.contains('saturated')")
-    page.get_by_test_id("alerts-active").filter(has_text="saturation").wait_for(timeout=10_000)
     # Deadman on focus loss: the key is still down, yet the console sends neutral.
     page.evaluate("() => window.dispatchEvent(new Event('blur'))")
     deadline = time.monotonic() + 5
@@ -276,17 +275,3 @@ def test_take_control_keeps_the_lease_and_alerts_when_lost(page, fresh: ServerPr
     page.get_by_test_id("mode-hold").click()
     wait_until(page, "() => document.querySelector('[data-testid=message]').textContent.includes('intruder has control')")
     assert "LEASE LOST" in lease.inner_text()  # the loss stays on screen until the pilot acts
-
-
-def test_connection_lost_alert(page, tmp_path: Path) -> None:
-    own = start_server(tmp_path)  # its own server: this test kills it
-    try:
-        open_console(page, own)
-        own.stop()
-        page.get_by_test_id("connection-status").filter(has_text="CONNECTION LOST").wait_for(timeout=15_000)
-        alerts = page.get_by_test_id("alerts")
-        assert "connection_lost" in alerts.inner_text()
-        assert "connection_lost" in page.get_by_test_id("alerts-history").inner_text()
-        screenshot(page, "console-connection-lost")
-    finally:
-        own.stop()

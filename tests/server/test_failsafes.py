@@ -179,7 +179,15 @@ def test_a_lost_ground_station_heartbeat_does_what_fs_gcs_enable_says(tmp_path: 
     assert s.mode.active is active and s.armed is armed
 
 
+def test_full_manual_input_at_the_limit_is_what_the_pilot_asked_for(sup: Supervisor) -> None:
+    for _ in range(60):
+        stick(sup, heave=1.0)
+        fly(sup, 1)
+    assert "saturation" not in codes(sup) and "saturation_sustained" not in codes(sup)
+
+
 def test_a_thruster_at_its_limit_for_five_seconds_says_what_to_do(sup: Supervisor) -> None:
+    sup.set_mode(active=None, auto_depth=None, auto_pitch=True)  # a controller drives the pitch
     for _ in range(45):
         stick(sup, heave=1.0)
         fly(sup, 1)

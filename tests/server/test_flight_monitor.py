@@ -71,8 +71,17 @@ def test_saturation_names_the_thruster_and_clears_after_a_second_without(frame: 
 
 def test_both_vertical_thrusters_saturated_are_named_together(frame: Frame) -> None:
     mon, alerts, _ = monitor()
-    mon.after_step(at(frame, 1.0, saturated=(4, 5)), MANUAL, "pid")
+    mon.after_step(at(frame, 1.0, saturated=(4, 5)), AUTO_DEPTH, "pid")
     assert "thruster 5 and 6" in alerts.active()[0]["message"]
+
+
+def test_full_manual_input_at_the_limit_is_no_saturation_alert(frame: Frame) -> None:
+    """The pilot asked for it (both axes manual); with one axis under a controller it is an alert."""
+    mon, alerts, _ = monitor()
+    mon.after_step(at(frame, 1.0, saturated=(4, 5)), MANUAL, "pid")
+    assert "saturation" not in codes(alerts)
+    mon.after_step(at(frame, 1.1, saturated=(4, 5)), Mode(active=Active.auto, auto_pitch=True), "pid")
+    assert "saturation" in codes(alerts)
 
 
 def test_a_horizontal_thruster_at_its_limit_is_no_saturation_alert(frame: Frame) -> None:
