@@ -107,6 +107,7 @@ def test_old_telemetry_dims_the_readouts_and_says_how_old(page, fresh: ServerPro
 
 def test_the_pilots_controls_fit_the_first_viewport(page, fresh: ServerProcess) -> None:
     open_console(page, fresh)
+    wait_text(page, "trajectory-status", "selected: ")  # the thesis profile, ready to Start
     for width, height in VIEWPORTS:
         page.set_viewport_size({"width": width, "height": height})
         page.evaluate("() => window.scrollTo(0, 0)")
@@ -127,7 +128,7 @@ def test_refusals_speak_to_pilots_with_the_action_as_a_button(page, fresh: Serve
     wait_until(page, f"() => {text_of('mode')}.includes('E-STOP')")
     message = page.get_by_test_id("message")
     assert message.get_attribute("data-kind") == "critical"  # red, not a green "done"
-    wait_text(page, "trajectory-status", "selected")
+    wait_text(page, "trajectory-status", "selected: ")
     page.get_by_test_id("trajectory-start").click()
     wait_text(page, "trajectory-status", "Start refused: E-STOP is latched: press Manual to re-arm")
     action = page.get_by_test_id("message-action")
@@ -173,7 +174,7 @@ def test_an_empty_gain_is_an_error_not_a_zero(page, fresh: ServerProcess) -> Non
 
 def test_the_status_follows_the_vehicle(page, fresh: ServerProcess) -> None:
     open_console(page, fresh)
-    wait_text(page, "trajectory-status", "selected")
+    wait_text(page, "trajectory-status", "selected: ")
     page.get_by_test_id("trajectory-start").click()
     wait_until(page, f"() => {text_of('mode')}.startsWith('trajectory')")
     page.locator("#trajectory-progress").wait_for(state="visible")

@@ -73,12 +73,15 @@ def test_the_route_serves_the_frames_and_validates_its_window(shared: LiveServer
         client.reset_sim(seed=1)
         last = wait_for(client, lambda f: f["t"] > 3.0)
     with httpx.Client(base_url=shared.url, timeout=10.0) as http:
-        body = http.get("/api/history", params={"seconds": 2.0}).json()
+        # The whole flight since the reset (a few hundred periods: not thinned), the frame in it.
+        body = http.get("/api/history", params={"seconds": 600}).json()
         assert set(body) == {"instance_id", *COLUMNS}
         assert body["instance_id"] == last["instance_id"]
         t = body["t_s"]
         assert len(t) == len(body["depth_m"]) == len(body["thrust6_n"]) and t == sorted(t)
-        assert t[0] <= last["t"] <= t[-1] and t[-1] - t[0] <= 2.0 + 1e-9
+        assert t[0] < 1.0 and last["t"] <= t[-1], (t[0], t[-1])  # the reset started it afresh
+        short = http.get("/api/history", params={"seconds": 2.0}).json()["t_s"]
+        assert short and short[-1] - short[0] <= 2.0 + 1e-9
         i = t.index(last["t"])  # the very frame the socket sent, stored whole
         assert body["depth_m"][i] == last["state"]["depth_m"]
         assert body["thrust5_n"][i] == last["thrust_n"][4]
