@@ -4,6 +4,7 @@ against the real server (``acrov serve``, time x5)."""
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -264,6 +265,7 @@ def test_full_manual_input_is_no_saturation_alert(page, fresh: ServerProcess) ->
     assert "saturation" not in page.get_by_test_id("alerts").inner_text()  # active nor history
 
 
+PLAN_ID = re.compile(r"/api/trajectories/(?!dam-scan|stop)[^/:]+(/|:)")
 CONTRACT_READS = ["GET /api/config: envelope.max_descent_rate_mps", "GET /api/controllers: controllers[].gains_schema",
                   "ws /ws/telemetry: lease", "ws /ws/telemetry: instance_id", "GET /api/history: t_s",
                   "GET /api/trajectories/{id}: trajectory.points", "error POST /api/trajectories/{id}/start: code"]
@@ -278,9 +280,18 @@ def test_the_console_reads_only_documented_fields(page, fresh: ServerProcess, op
     wait_text(page, "trajectory-status", "Arm the vehicle first")
     page.get_by_test_id("take-control").click()
     page.get_by_test_id("lease-status").filter(has_text="YOU HAVE CONTROL").wait_for(timeout=10_000)
-    reads = page.evaluate("() => [...window.__acrovReads]")
-    plan_id = "scenario"
-    normalised = {r.replace(f"/{plan_id}/", "/{id}/").replace(f"/{plan_id}:", "/{id}:") for r in reads}
+    def normalised_reads() -> tuple[list[str], set[str]]:
+        # The preselected plan is the scenario's or one an earlier test stored on the shared server.
+        reads = page.evaluate("() => [...window.__acrovReads]")
+        return reads, {PLAN_ID.sub(r"/api/trajectories/{id}\1", r) for r in reads}
+
+    # Some reads come from fetches the page makes on its own (the plan's preview): wait for them,
+    # with a deadline only as a guard against a hung page.
+    deadline = time.monotonic() + 20.0
+    reads, normalised = normalised_reads()
+    while not set(CONTRACT_READS) <= normalised and time.monotonic() < deadline:
+        page.wait_for_timeout(200)
+        reads, normalised = normalised_reads()
     for read in CONTRACT_READS:
         assert read in normalised, (read, sorted(normalised))
     assert len(reads) > 60
