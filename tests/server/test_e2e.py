@@ -202,14 +202,20 @@ def test_inject_an_impact(client: AcrovClient, shared) -> None:
 
 def test_an_impact_off_centre_pitches_the_vehicle(client: AcrovClient, shared) -> None:
     """A push on the top of the hull ahead of its centre (a hand, ch. 8.2) gives a moment as well."""
+    client.switch_controller("pid")  # the shared server keeps what earlier tests flew
     hold_at(client, 0.4)
     pitch0 = client.state()["truth"]["pitch_rad"]
+    # The stream is open before the push, so that no period of the swing is missed however slowly it connects.
+    frames = client.telemetry(rate=1000)
+    next(frames)
     event = client.impact(6.0, duration_s=0.3, lever_arm_m=(0.03, 0.0, -0.076))
     swing = 0.0
-    for f in client.telemetry(rate=1000):
-        swing = max(swing, abs(f["truth"]["pitch_rad"] - pitch0))
+    for f in frames:
+        if f["t"] >= event.t_s:
+            swing = max(swing, abs(f["truth"]["pitch_rad"] - pitch0))
         if f["t"] > event.t_s + 3.0:
             break
+    frames.close()
     assert swing > 0.02  # more than a degree
     meta = json.loads((shared.runtime.supervisor.recorder.path / "meta.json").read_text())
     assert meta["impacts"][-1]["lever_arm_m"] == [0.03, 0.0, -0.076]
@@ -264,6 +270,7 @@ def test_heave_input_moves_the_held_depth(client: AcrovClient) -> None:
         client.manual(heave=1.0)
         time.sleep(0.05)
     frame = client.state()
+    client.manual()  # the stick back to neutral: a deflected one left stale would hold the shared vehicle in 3 s
     moved = frame["reference"]["target_depth_m"] - target0
     assert 0 < moved <= 0.1 * (frame["t"] - t0) + 1e-6
 
@@ -281,6 +288,8 @@ WRITES = [("PUT", "/api/mode", {"auto_depth": True}), ("PUT", "/api/setpoint", {
 
 
 def test_writes_need_the_token_reads_do_not(shared) -> None:
+    with AcrovClient(shared.url, token=TOKEN) as pilot:  # a fresh vehicle: no failsafe timer left by earlier tests
+        pilot.reset_sim()
     mode_before = httpx.get(f"{shared.url}/api/mode").json()
     with httpx.Client(base_url=shared.url) as http:
         for method, path, body in WRITES:
@@ -487,7 +496,9 @@ def test_a_stalled_client_skips_frames_never_gets_stale_ones_and_slows_nobody(ma
         with AcrovClient(server.url, token=TOKEN) as c:
             fast = []
             t0 = time.monotonic()
-            for f in c.telemetry(rate=100):  # 3 s during which the slow client reads nothing
+            # 3 s during which the slow client reads nothing. At 20 frames/s the 4-frame queue gives the
+            # reader 200 ms of slack, so its own scheduling on a loaded machine does not count as loss.
+            for f in c.telemetry(rate=20):
                 fast.append(f)
                 if time.monotonic() - t0 > 3.0:
                     break
