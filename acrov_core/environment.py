@@ -117,6 +117,14 @@ class EventSchedule:
                     loads += (((f * dx, f * dy, f * dz), imp.lever_arm_m),)
         return (fx, fy, fz), loads
 
+    def pending_buoyancy(self) -> list[tuple[float, float]]:
+        """The buoyancy changes not yet due, in order: (t_s [s], delta_n [N]) each."""
+        return [(c.t_s, c.delta_n) for c in self._buoyancy[self._next_buoyancy:]]
+
+    def consume_buoyancy(self, count: int) -> None:
+        """Mark the next ``count`` pending changes as applied (the compiled plant applied them)."""
+        self._next_buoyancy = min(len(self._buoyancy), self._next_buoyancy + count)
+
     def buoyancy_due(self, t_s: float) -> float:
         """Buoyancy added by the changes that became due at or before ``t_s`` since the last call [N]."""
         total = 0.0

@@ -11,7 +11,7 @@ from .controllers.registry import make_controller
 from .errors import UserError
 from .metrics import RunMetrics, compute_metrics
 from .scenarios import Scenario, load_scenario
-from .simulation import Simulation
+from .simulation import Engine, Simulation
 from .timeseries import TimeSeries
 from .trajectories import Trajectory
 
@@ -41,7 +41,8 @@ def _scenario(scenario: Scenario | str) -> Scenario:
 
 
 def build_simulation(scenario: Scenario | str, controller: str | Controller = "pid", *, seed: int | None = None,
-                     gains: Mapping[str, Any] | None = None, record: bool = True) -> tuple[Simulation, Trajectory]:
+                     gains: Mapping[str, Any] | None = None, record: bool = True,
+                     engine: Engine = "auto") -> tuple[Simulation, Trajectory]:
     """The :class:`Simulation` a scenario describes, ready to step (also used by the server)."""
     sc = _scenario(scenario)
     config = sc.config()
@@ -49,12 +50,13 @@ def build_simulation(scenario: Scenario | str, controller: str | Controller = "p
         controller, gains, context=config.controller_context())
     trajectory = sc.build_trajectory()
     sim = Simulation(config, ctrl, reference=trajectory.reference, seed=sc.seed if seed is None else seed,
-                     events=sc.events(), record=record)
+                     events=sc.events(), record=record, engine=engine)
     return sim, trajectory
 
 
 def run_scenario(scenario: Scenario | str, controller: str | Controller = "pid", *, seed: int | None = None,
-                 duration_s: float | None = None, gains: Mapping[str, Any] | None = None) -> RunResult:
+                 duration_s: float | None = None, gains: Mapping[str, Any] | None = None,
+                 engine: Engine = "auto") -> RunResult:
     """Run a scenario as fast as possible and compute its metrics.
 
     Parameters
@@ -69,12 +71,14 @@ def run_scenario(scenario: Scenario | str, controller: str | Controller = "pid",
         Run length [s]; defaults to the scenario's.
     gains : mapping, optional
         Partial gains over the controller's defaults.
+    engine : {"auto", "compiled", "python"}
+        The plant's integration (the same results; ``"python"`` is the reference).
     """
     sc = _scenario(scenario)
     duration = sc.duration_s if duration_s is None else duration_s
     if not duration > 0:
         raise UserError(f"--duration must be a positive number of seconds, got {duration}")
-    sim, trajectory = build_simulation(sc, controller, seed=seed, gains=gains)
+    sim, trajectory = build_simulation(sc, controller, seed=seed, gains=gains, engine=engine)
     ts = sim.run(duration)
     name = controller if isinstance(controller, str) else controller.name
     return RunResult(scenario=sc.name, controller=name, seed=sim.seed, duration_s=duration, timeseries=ts,

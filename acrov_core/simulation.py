@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -32,7 +32,13 @@ from .timeseries import ImpactRecord, TimeSeries
 from .vehicle import DynamicsConstants, PointLoad, VehicleParams, state_derivative
 from .vertical_pair import VerticalPair
 
-__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOutput", "control_period"]
+__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOutput", "control_period", "Engine",
+           "ENGINES"]
+
+#: How the plant is integrated: ``"compiled"`` (numba, :mod:`acrov_core.compiled_plant`),
+#: ``"python"`` (the reference), or ``"auto"``: compiled where the kernel covers the plant.
+Engine = Literal["auto", "compiled", "python"]
+ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
 
 _C45 = math.cos(math.pi / 4)
 
@@ -107,11 +113,13 @@ def _rk4(state: list[float], tau: list[float], force: tuple[float, float, float]
 class Plant:
     """The simulated AC-ROV in its pool: dynamics, thrusters, sensors and events.
 
-    Starts floating at rest, level, with the freeboard its buoyancy gives.
+    Starts floating at rest, level, with the freeboard its buoyancy gives. ``engine`` chooses
+    the integration of :meth:`advance` (:data:`Engine`); both give the same floats, the
+    pure-Python one is the reference the compiled one is tested against.
     """
 
     def __init__(self, config: SimConfig, *, seed: int = 0, events: EventSchedule | None = None,
-                 initial_depth_m: float | None = None) -> None:
+                 initial_depth_m: float | None = None, engine: Engine = "auto") -> None:
         self.config = config
         self.events = events or EventSchedule()
         v = config.vehicle
@@ -136,6 +144,21 @@ class Plant:
         self._history.append(self._measurable())
         self.thrust_n: list[float] = [0.0] * 6
         self.immersion: list[float] = self._propeller_immersion()
+        self.engine: Literal["compiled", "python"] = self._choose_engine(engine)
+        self._params: np.ndarray | None = None
+
+    def _choose_engine(self, engine: Engine) -> Literal["compiled", "python"]:
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        if engine == "python":
+            return "python"
+        from . import compiled_plant
+
+        if compiled_plant.supports(self):
+            return "compiled"
+        if engine == "compiled":
+            raise ValueError("the compiled engine does not cover Yoerger's propeller model: use engine='python'")
+        return "python"
 
     # --- state views -----------------------------------------------------------------
     def _measurable(self) -> tuple[float, ...]:
@@ -191,6 +214,9 @@ class Plant:
         command = [float(c) for c in thrust_command_n]
         c = self.constants
         self.thrusters.command(command)
+        if self.engine == "compiled":
+            self._advance_compiled(n, dt)
+            return
         for _ in range(n):
             added = self.events.buoyancy_due(self.t_s)
             if added:
@@ -203,6 +229,37 @@ class Plant:
             self._steps += 1
             self.t_s = self._steps * dt
             self._history.append(self._measurable())
+        self.thrust_n = list(self.thrusters.force_n)
+
+    def _advance_compiled(self, n: int, dt: float) -> None:
+        """:meth:`advance`'s loop as one call of :func:`~acrov_core.compiled_plant.advance_kernel`.
+
+        The Python state (lists, the schedule, the history) is read before and written back
+        after, so everything that reads or sets it (the server, the step test) sees one plant.
+        """
+        from .compiled_plant import advance_kernel, pack_impacts, pack_params
+
+        if self._params is None:
+            self._params = pack_params(self)
+        state = np.array(self.state, dtype=np.float64)
+        force = np.array(self.thrusters.force_n, dtype=np.float64)
+        target = np.array(self.thrusters.target_n, dtype=np.float64)
+        immersion = np.empty(6)
+        pending = self.events.pending_buoyancy()
+        buoy = np.array(pending, dtype=np.float64).reshape(-1)
+        io = np.array([self.constants.buoyancy, 0.0])
+        impacts = pack_impacts(self, self.t_s, self.t_s + n * dt)
+        history = np.empty((n, 9))
+        self.t_s = advance_kernel(state, self._params, n, dt, self._steps, io, force, target, immersion, buoy,
+                                  len(pending), impacts, history)
+        self._steps += n
+        self.state = state.tolist()
+        self.constants.buoyancy = float(io[0])
+        self.events.consume_buoyancy(int(io[1]))
+        self.thrusters.force_n = force.tolist()
+        self.immersion = immersion.tolist()
+        keep = self._history.maxlen or n
+        self._history.extend(tuple(row) for row in history[-keep:].tolist())
         self.thrust_n = list(self.thrusters.force_n)
 
     @property
@@ -345,13 +402,15 @@ class Simulation:
     sensor_stage : callable or None
         ``(packet, t_s) -> packet``: what stands between the sensors and the controller (the
         server's injected faults and packet check); None: the packet as measured.
+    engine : {"auto", "compiled", "python"}
+        The plant's integration (:class:`Plant`): the same floats either way.
     """
 
     def __init__(self, config: SimConfig | None = None, controller: ControlLaw | None = None, *,
                  reference: ReferenceSource | None = None, seed: int = 0, events: EventSchedule | None = None,
-                 record: bool = True, sensor_stage: SensorStage | None = None) -> None:
+                 record: bool = True, sensor_stage: SensorStage | None = None, engine: Engine = "auto") -> None:
         self.config = config or SimConfig()
-        self.plant = Plant(self.config, seed=seed, events=events)
+        self.plant = Plant(self.config, seed=seed, events=events, engine=engine)
         self.controller = controller
         self.reference_source = reference
         self.seed = seed

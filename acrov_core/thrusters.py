@@ -236,6 +236,11 @@ class ThrusterBank:
             out *= p.forward_gain[i] if out > 0.0 else p.reverse_gain[i]
         return out
 
+    @property
+    def target_n(self) -> list[float]:
+        """The forces the response is heading for: the last command through the characteristic [N]."""
+        return self._target
+
     def command(self, command_n: np.ndarray | list[float]) -> None:
         """Take a new (saturated) command through the dead zone and backlash.
 

@@ -1,0 +1,350 @@
+"""The plant's inner loop compiled with numba: :meth:`Plant.advance <acrov_core.simulation.Plant.advance>`, same arithmetic.
+
+One control period of the plant is ten RK4 steps at 100 Hz, each with four evaluations of
+:func:`~acrov_core.vehicle.state_derivative`, the thrusters' first-order response, the
+propellers' immersion and the events; in pure Python that was two thirds of a 180 s PID
+flight (``docs/simulator.md``, the profile). This module runs that loop as one compiled
+call per control period. The reference stays the pure-Python path of
+:mod:`acrov_core.simulation` and :mod:`acrov_core.vehicle`: the kernel repeats its operations
+in the same order, without fast-math (no reassociation, no fused multiply-add), so a run
+gives the same floats (``tests/core/test_compiled_plant.py`` checks whole runs bit for bit
+and ``acrov compare --json`` for every controller on both plants).
+
+What the kernel covers (:func:`supports`): every plant of the plant files except the thrusters
+on Yoerger's shaft model (eq. 3.14), whose closed-form branches stay in Python; a plant with
+one of those steps on the reference path.
+
+The kernels are compiled with explicit signatures when this module is imported (numba's
+``cache=True`` keeps the machine code in ``__pycache__``, so only the first import on a
+machine compiles): a first control period never waits for a compiler.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+if TYPE_CHECKING:
+    from .simulation import Plant
+
+__all__ = ["PARAM_SIZE", "IMPACT_SIZE", "pack_params", "pack_impacts", "supports", "advance_kernel",
+           "derivative_kernel"]
+
+_C45 = math.cos(math.pi / 4)
+_PITCH_GUARD = math.radians(89.0)  # kinematics.PITCH_GUARD_RAD (the same expression)
+
+# Layout of the constants vector (float64): indices into it.
+_MASS, _DAMP, _QUAD = 0, 6, 12
+_WEIGHT, _RIGHTING, _HULL_H, _POOL, _STIFF, _BDAMP = 18, 19, 20, 21, 22, 23
+_CURRENT = 24
+_FLAG_QUAD, _FLAG_ADDED, _FLAG_CORIOLIS = 27, 28, 29
+_H_MOUNT, _V_MOUNT, _L1, _L2, _PROP_D, _TC = 30, 31, 32, 33, 34, 35
+#: Constants in the vector :func:`pack_params` builds; 4 work slots follow them (the force at
+#: the origin, then the buoyancy, written by :func:`advance_kernel` at each step).
+PARAM_SIZE = 36
+_WORK = 4
+#: Columns of one impact row: t, duration, force, direction (3), has moment, lever arm (3).
+IMPACT_SIZE = 10
+
+
+def pack_params(plant: "Plant") -> np.ndarray:
+    """The plant's constants as the kernel's float vector (buoyancy apart: events change it).
+
+    Parameters
+    ----------
+    plant : Plant
+        Its ``constants`` (the vehicle and the pool) and ``config.thrusters`` (geometry, lag).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(PARAM_SIZE + 4,)`` float64, the work slots zero.
+    """
+    c = plant.constants
+    t = plant.config.thrusters
+    out = np.zeros(PARAM_SIZE + _WORK)
+    out[_MASS:_MASS + 6] = c.mass
+    out[_DAMP:_DAMP + 6] = c.damping
+    out[_QUAD:_QUAD + 6] = c.quadratic_damping
+    out[_WEIGHT], out[_RIGHTING], out[_HULL_H] = c.weight, c.righting_moment, c.hull_height
+    out[_POOL], out[_STIFF], out[_BDAMP] = c.pool_depth, c.bottom_stiffness, c.bottom_damping
+    out[_CURRENT:_CURRENT + 3] = c.current_earth
+    out[_FLAG_QUAD], out[_FLAG_ADDED], out[_FLAG_CORIOLIS] = float(c.quadratic), float(c.added_mass), float(c.coriolis)
+    out[_H_MOUNT], out[_V_MOUNT] = t.horizontal_mount_z_m, t.vertical_mount_z_m
+    out[_L1], out[_L2], out[_PROP_D] = plant.vertical_pair.l1_m, t.l2_m, t.propeller_diameter_m
+    out[_TC] = t.time_constant_s
+    return out
+
+
+def pack_impacts(plant: "Plant", t0_s: float, t1_s: float) -> np.ndarray:
+    """The impacts that may act within ``[t0_s, t1_s]``, in the schedule's order, one row each.
+
+    The kernel tests each row's window exactly as :meth:`EventSchedule.load
+    <acrov_core.environment.EventSchedule.load>` does; this only leaves out the rows that
+    cannot act (and keeps the schedule's order, so the forces add up in the same order).
+    """
+    rows = []
+    for imp in plant.events.impacts:
+        if imp.t_s > t1_s:
+            break
+        if t0_s < imp.t_s + imp.duration_s:
+            dx, dy, dz = imp.direction
+            ax, ay, az = imp.lever_arm_m
+            rows.append((imp.t_s, imp.duration_s, imp.force_n, dx, dy, dz, float(imp.has_moment), ax, ay, az))
+    return np.array(rows, dtype=np.float64).reshape(-1, IMPACT_SIZE)
+
+
+def supports(plant: "Plant") -> bool:
+    """Whether the kernel runs this plant (everything but Yoerger's propellers, which stay in Python)."""
+    return not plant.thrusters.propellers
+
+
+@njit(cache=True, nogil=True)
+def _clamp01(f: float) -> float:
+    return 0.0 if f <= 0.0 else (1.0 if f >= 1.0 else f)
+
+
+@njit("void(float64[::1], float64[::1], float64, float64, float64, float64, float64, float64,"
+      " float64[:, ::1], int64, float64[::1])", cache=True, nogil=True)
+def derivative_kernel(s: np.ndarray, p: np.ndarray, t1: float, t2: float, t3: float, t4: float, t5: float,
+                      t6: float, loads: np.ndarray, n_loads: int, out: np.ndarray) -> None:
+    """:func:`~acrov_core.vehicle.state_derivative` into ``out`` (12,), operation for operation.
+
+    ``s`` the state (12,); ``p`` :func:`pack_params`' vector whose work slots hold the earth-frame
+    force at the origin [N] and the buoyancy [N]; ``t1..t6`` the body wrench [N, N m]; the first
+    ``n_loads`` rows of ``loads`` the point loads, (earth force [N] 3, body lever arm [m] 3).
+    """
+    z, phi, theta, psi = s[2], s[3], s[4], s[5]
+    u, v, w, pp, q, r = s[6], s[7], s[8], s[9], s[10], s[11]
+    # kinematics.J_entries
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
+        theta = max(-_PITCH_GUARD, min(_PITCH_GUARD, theta))
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    tth = sth / cth
+    r11 = cpsi * cth
+    r12 = -spsi * cphi + cpsi * sth * sphi
+    r13 = spsi * sphi + cpsi * cphi * sth
+    r21 = spsi * cth
+    r22 = cpsi * cphi + sphi * sth * spsi
+    r23 = -cpsi * sphi + sth * spsi * cphi
+    r31 = -sth
+    r32 = cth * sphi
+    r33 = cth * cphi
+    th12 = sphi * tth
+    th13 = cphi * tth
+    th22 = cphi
+    th23 = -sphi
+    th32 = sphi / cth
+    th33 = cphi / cth
+    fx, fy, fz = p[PARAM_SIZE], p[PARAM_SIZE + 1], p[PARAM_SIZE + 2]
+    # hydrostatics.bottom_contact_force
+    hull_h = p[_HULL_H]
+    penetration = (z + 0.5 * hull_h) - p[_POOL]
+    contact = 0.0
+    if penetration > 0.0:
+        push = p[_STIFF] * penetration + p[_BDAMP] * (r31 * u + r32 * v + r33 * w)
+        contact = -push if push > 0.0 else 0.0
+    fz += contact
+    fbx = r11 * fx + r21 * fy + r31 * fz
+    fby = r12 * fx + r22 * fy + r32 * fz
+    fbz = r13 * fx + r23 * fy + r33 * fz
+    cx, cy, cz = p[_CURRENT], p[_CURRENT + 1], p[_CURRENT + 2]
+    ur = u - (r11 * cx + r21 * cy + r31 * cz)
+    vr = v - (r12 * cx + r22 * cy + r32 * cz)
+    wr = w - (r13 * cx + r23 * cy + r33 * cz)
+    wmb = p[_WEIGHT] - p[PARAM_SIZE + 3] * _clamp01((z + 0.5 * hull_h) / hull_h)
+    wzg = p[_RIGHTING]
+    g1 = -wmb * r31
+    g2 = -wmb * r32
+    g3 = -wmb * r33
+    g4 = wzg * r32
+    g5 = -wzg * r31
+    m1, m2, m3, m4, m5, m6 = p[0], p[1], p[2], p[3], p[4], p[5]
+    d1, d2, d3, d4, d5, d6 = p[6], p[7], p[8], p[9], p[10], p[11]
+    if p[_FLAG_QUAD] != 0.0:
+        d1, d2, d3 = d1 + p[12] * abs(ur), d2 + p[13] * abs(vr), d3 + p[14] * abs(wr)
+        d4, d5, d6 = d4 + p[15] * abs(pp), d5 + p[16] * abs(q), d6 + p[17] * abs(r)
+    for i in range(n_loads):
+        px, py, pz = loads[i, 0], loads[i, 1], loads[i, 2]
+        ax, ay, az = loads[i, 3], loads[i, 4], loads[i, 5]
+        bx = r11 * px + r21 * py + r31 * pz
+        by = r12 * px + r22 * py + r32 * pz
+        bz = r13 * px + r23 * py + r33 * pz
+        t4 += ay * bz - az * by
+        t5 += az * bx - ax * bz
+        t6 += ax * by - ay * bx
+    c1 = c2 = c3 = c4 = c5 = c6 = 0.0
+    if p[_FLAG_CORIOLIS] != 0.0:  # vehicle._coriolis
+        if p[_FLAG_ADDED] == 0.0:
+            m = m1
+            ix, iy, iz = m4, m5, m6
+            c1, c2, c3 = m * (q * w - r * v), m * (r * u - pp * w), m * (pp * v - q * u)
+            c4, c5, c6 = (iz - iy) * q * r, (ix - iz) * r * pp, (iy - ix) * pp * q
+        else:
+            c1, c2, c3 = m3 * w * q - m2 * v * r, m1 * u * r - m3 * w * pp, m2 * v * pp - m1 * u * q
+            c4 = (m3 - m2) * v * w + (m6 - m5) * q * r
+            c5 = (m1 - m3) * u * w + (m4 - m6) * r * pp
+            c6 = (m2 - m1) * u * v + (m5 - m4) * pp * q
+    out[0] = r11 * u + r12 * v + r13 * w
+    out[1] = r21 * u + r22 * v + r23 * w
+    out[2] = r31 * u + r32 * v + r33 * w
+    out[3] = pp + th12 * q + th13 * r
+    out[4] = th22 * q + th23 * r
+    out[5] = th32 * q + th33 * r
+    out[6] = (t1 + fbx - c1 - d1 * ur - g1) / m1
+    out[7] = (t2 + fby - c2 - d2 * vr - g2) / m2
+    out[8] = (t3 + fbz - c3 - d3 * wr - g3) / m3
+    out[9] = (t4 - c4 - d4 * pp - g4) / m4
+    out[10] = (t5 - c5 - d5 * q - g5) / m5
+    out[11] = (t6 - c6 - d6 * r) / m6
+
+
+@njit("void(float64[::1], float64[::1], float64, float64[::1])", cache=True, nogil=True)
+def _immersion(s: np.ndarray, p: np.ndarray, d: float, out: np.ndarray) -> None:
+    """Plant._propeller_immersion into ``out`` (6,)."""
+    z, phi, theta = s[2], s[3], s[4]
+    cth, sth, cphi = math.cos(theta), math.sin(theta), math.cos(phi)
+    l1 = p[_L1]
+    horizontal = _clamp01((z + cth * cphi * p[_H_MOUNT] + 0.5 * d) / d)
+    front = _clamp01(((z - sth * l1 + cth * cphi * p[_V_MOUNT]) + 0.5 * d) / d)
+    rear = _clamp01(((z + sth * l1 + cth * cphi * p[_V_MOUNT]) + 0.5 * d) / d)
+    for i in range(4):
+        out[i] = horizontal
+    out[4] = front
+    out[5] = rear
+
+
+@njit("float64(float64[::1], float64[::1], int64, float64, int64, float64[::1], float64[::1], float64[::1],"
+      " float64[::1], float64[::1], int64, float64[:, ::1], float64[:, ::1])", cache=True, nogil=True)
+def advance_kernel(state: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: int, buoyancy_io: np.ndarray,
+                   force: np.ndarray, target: np.ndarray, immersion: np.ndarray, buoy_events: np.ndarray,
+                   n_buoy: int, impacts: np.ndarray, history: np.ndarray) -> float:
+    """``n`` plant steps of :meth:`Plant.advance <acrov_core.simulation.Plant.advance>`, in place.
+
+    Parameters
+    ----------
+    state : ndarray (12,)
+        eta and nu, advanced in place.
+    p : ndarray (PARAM_SIZE + 4,)
+        :func:`pack_params`' vector followed by 4 work slots (force at the origin, buoyancy).
+    n, dt, steps0 : int, float, int
+        Plant steps, their length [s] and the step counter at the start (t = steps dt).
+    buoyancy_io : ndarray (2,)
+        [buoyancy B [N], index of the next buoyancy change], updated.
+    force, target : ndarray (6,)
+        The thrusters' actual forces (updated) and their target after the characteristic [N].
+    immersion : ndarray (6,)
+        The propellers' immersion, updated at each step.
+    buoy_events : ndarray (2 k,)
+        The schedule's buoyancy changes, (t_s, delta_n) flattened; ``n_buoy`` = k.
+    impacts : ndarray (m, IMPACT_SIZE)
+        :func:`pack_impacts`' rows.
+    history : ndarray (n, 9)
+        Receives :meth:`Plant._measurable` after each step.
+
+    Returns
+    -------
+    float
+        The simulated time at the end [s].
+    """
+    tc = p[_TC]
+    d = p[_PROP_D]
+    h_hull = p[_HULL_H]
+    m_imp = impacts.shape[0]
+    loads = np.zeros((max(m_imp, 1), 6))
+    mean = np.zeros(6)
+    k1 = np.zeros(12)
+    k2 = np.zeros(12)
+    k3 = np.zeros(12)
+    k4 = np.zeros(12)
+    tmp = np.zeros(12)
+    buoyancy = buoyancy_io[0]
+    nxt = int(buoyancy_io[1])
+    steps = steps0
+    t = steps * dt
+    for _ in range(n):
+        # EventSchedule.buoyancy_due
+        total = 0.0
+        due = False
+        while nxt < n_buoy and buoy_events[2 * nxt] <= t:
+            total += buoy_events[2 * nxt + 1]
+            nxt += 1
+            due = True
+        if due and total != 0.0:
+            buoyancy += total
+        # ThrusterBank.step (first-order lag)
+        decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
+        mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
+        for i in range(6):
+            gap = force[i] - target[i]
+            mean[i] = target[i] + gap * mean_gain
+            force[i] = target[i] + gap * decay
+        _immersion(state, p, d, immersion)
+        # Plant._body_wrench
+        f1, f2, f3 = mean[0] * immersion[0], mean[1] * immersion[1], mean[2] * immersion[2]
+        f4, f5, f6 = mean[3] * immersion[3], mean[4] * immersion[4], mean[5] * immersion[5]
+        s = _C45
+        t1 = s * (f1 - f2 - f3 + f4)
+        t2 = s * (f1 + f2 + f3 + f4)
+        t3 = f5 + f6
+        t5 = p[_L1] * (f6 - f5)
+        t6 = p[_L2] * s * (f1 - f2 + f3 - f4)
+        # EventSchedule.load at mid-step
+        tm = t + 0.5 * dt
+        fx = fy = fz = 0.0
+        n_loads = 0
+        for j in range(m_imp):
+            if impacts[j, 0] > tm:
+                break
+            if tm < impacts[j, 0] + impacts[j, 1]:
+                f = impacts[j, 2]
+                dx, dy, dz = impacts[j, 3], impacts[j, 4], impacts[j, 5]
+                fx += f * dx
+                fy += f * dy
+                fz += f * dz
+                if impacts[j, 6] != 0.0:
+                    loads[n_loads, 0], loads[n_loads, 1], loads[n_loads, 2] = f * dx, f * dy, f * dz
+                    loads[n_loads, 3], loads[n_loads, 4], loads[n_loads, 5] = impacts[j, 7], impacts[j, 8], impacts[j, 9]
+                    n_loads += 1
+        p[PARAM_SIZE], p[PARAM_SIZE + 1], p[PARAM_SIZE + 2], p[PARAM_SIZE + 3] = fx, fy, fz, buoyancy
+        # simulation._rk4
+        derivative_kernel(state, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k1)
+        for i in range(12):
+            tmp[i] = state[i] + 0.5 * dt * k1[i]
+        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k2)
+        for i in range(12):
+            tmp[i] = state[i] + 0.5 * dt * k2[i]
+        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k3)
+        for i in range(12):
+            tmp[i] = state[i] + dt * k3[i]
+        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k4)
+        hh = dt / 6.0
+        for i in range(12):
+            state[i] = state[i] + hh * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        steps += 1
+        t = steps * dt
+        # Plant._measurable (kinematics.euler_rates, hydrostatics.top_depth)
+        phi, theta = state[3], state[4]
+        cphi, sphi = math.cos(phi), math.sin(phi)
+        if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
+            theta = max(-_PITCH_GUARD, min(_PITCH_GUARD, theta))
+        tth = math.tan(theta)
+        pp, q, r = state[9], state[10], state[11]
+        row = steps - steps0 - 1
+        history[row, 0] = state[2] - 0.5 * h_hull
+        history[row, 1] = state[3]
+        history[row, 2] = state[4]
+        history[row, 3] = state[5]
+        history[row, 4] = pp + sphi * tth * q + cphi * tth * r
+        history[row, 5] = cphi * q - sphi * r
+        history[row, 6] = (sphi * q + cphi * r) / math.cos(theta)
+        history[row, 7] = state[0]
+        history[row, 8] = state[1]
+    buoyancy_io[0] = buoyancy
+    buoyancy_io[1] = nxt
+    return t
