@@ -30,8 +30,8 @@ from numba import njit
 if TYPE_CHECKING:
     from .simulation import Plant
 
-__all__ = ["PARAM_SIZE", "IMPACT_SIZE", "pack_params", "pack_impacts", "supports", "advance_kernel",
-           "derivative_kernel"]
+__all__ = ["PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "pack_params", "pack_impacts", "supports", "advance_kernel",
+           "derivative_kernel", "CompiledPlant"]
 
 _C45 = math.cos(math.pi / 4)
 _PITCH_GUARD = math.radians(89.0)  # kinematics.PITCH_GUARD_RAD (the same expression)
@@ -219,29 +219,32 @@ def _immersion(s: np.ndarray, p: np.ndarray, d: float, out: np.ndarray) -> None:
     out[5] = rear
 
 
-@njit("float64(float64[::1], float64[::1], int64, float64, int64, float64[::1], float64[::1], float64[::1],"
-      " float64[::1], float64[::1], int64, float64[:, ::1], float64[:, ::1])", cache=True, nogil=True)
-def advance_kernel(state: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: int, buoyancy_io: np.ndarray,
-                   force: np.ndarray, target: np.ndarray, immersion: np.ndarray, buoy_events: np.ndarray,
-                   n_buoy: int, impacts: np.ndarray, history: np.ndarray) -> float:
+#: Layout of the kernel's work vector: the state (12), the thrusters' actual forces (6), their
+#: targets after the characteristic (6), the propellers' immersion (6), the buoyancy B [N]
+#: and the count of buoyancy changes applied.
+WORK_STATE, WORK_FORCE, WORK_TARGET, WORK_IMMERSION, WORK_BUOYANCY, WORK_APPLIED = 0, 12, 18, 24, 30, 31
+WORK_SIZE = 32
+
+
+@njit("float64(float64[::1], float64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1])",
+      cache=True, nogil=True)
+def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: int, buoy_events: np.ndarray,
+                   impacts: np.ndarray, history: np.ndarray) -> float:
     """``n`` plant steps of :meth:`Plant.advance <acrov_core.simulation.Plant.advance>`, in place.
+
+    Few arguments on purpose: numba's dispatcher checks the type of each one at every call,
+    which costs more than the ten plant steps' arithmetic.
 
     Parameters
     ----------
-    state : ndarray (12,)
-        eta and nu, advanced in place.
+    work : ndarray (WORK_SIZE,)
+        The state, thrusters, immersion and buoyancy (see ``WORK_*``), updated in place.
     p : ndarray (PARAM_SIZE + 4,)
-        :func:`pack_params`' vector followed by 4 work slots (force at the origin, buoyancy).
+        :func:`pack_params`' vector (its work slots are overwritten).
     n, dt, steps0 : int, float, int
         Plant steps, their length [s] and the step counter at the start (t = steps dt).
-    buoyancy_io : ndarray (2,)
-        [buoyancy B [N], index of the next buoyancy change], updated.
-    force, target : ndarray (6,)
-        The thrusters' actual forces (updated) and their target after the characteristic [N].
-    immersion : ndarray (6,)
-        The propellers' immersion, updated at each step.
     buoy_events : ndarray (2 k,)
-        The schedule's buoyancy changes, (t_s, delta_n) flattened; ``n_buoy`` = k.
+        The schedule's pending buoyancy changes, (t_s, delta_n) flattened.
     impacts : ndarray (m, IMPACT_SIZE)
         :func:`pack_impacts`' rows.
     history : ndarray (n, 9)
@@ -252,6 +255,11 @@ def advance_kernel(state: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: 
     float
         The simulated time at the end [s].
     """
+    state = work[WORK_STATE:WORK_STATE + 12].copy()  # contiguous copies for the helpers' signatures
+    force = work[WORK_FORCE:WORK_FORCE + 6].copy()
+    target = work[WORK_TARGET:WORK_TARGET + 6].copy()
+    immersion = work[WORK_IMMERSION:WORK_IMMERSION + 6].copy()
+    n_buoy = buoy_events.shape[0] // 2
     tc = p[_TC]
     d = p[_PROP_D]
     h_hull = p[_HULL_H]
@@ -263,8 +271,8 @@ def advance_kernel(state: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: 
     k3 = np.zeros(12)
     k4 = np.zeros(12)
     tmp = np.zeros(12)
-    buoyancy = buoyancy_io[0]
-    nxt = int(buoyancy_io[1])
+    buoyancy = work[WORK_BUOYANCY]
+    nxt = 0
     steps = steps0
     t = steps * dt
     for _ in range(n):
@@ -345,6 +353,57 @@ def advance_kernel(state: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: 
         history[row, 6] = (sphi * q + cphi * r) / math.cos(theta)
         history[row, 7] = state[0]
         history[row, 8] = state[1]
-    buoyancy_io[0] = buoyancy
-    buoyancy_io[1] = nxt
+    work[WORK_STATE:WORK_STATE + 12] = state
+    work[WORK_FORCE:WORK_FORCE + 6] = force
+    work[WORK_IMMERSION:WORK_IMMERSION + 6] = immersion
+    work[WORK_BUOYANCY] = buoyancy
+    work[WORK_APPLIED] = nxt
     return t
+
+
+_NO_EVENTS = np.zeros(0)
+
+
+class CompiledPlant:
+    """The glue between a :class:`~acrov_core.simulation.Plant` and :func:`advance_kernel`.
+
+    Holds the packed constants and the packed impacts (re-packed when the schedule's list
+    changes), and moves the plant's Python state in and out around each call.
+    """
+
+    def __init__(self, plant: "Plant") -> None:
+        self.plant = plant
+        self.params = pack_params(plant)
+        self._impacts_key: tuple[int, ...] | None = None
+        self._impacts = np.zeros((0, IMPACT_SIZE))
+        self._history: dict[int, np.ndarray] = {}
+
+    def _packed_impacts(self) -> np.ndarray:
+        impacts = self.plant.events.impacts
+        key = tuple(map(id, impacts))
+        if key != self._impacts_key:
+            self._impacts = pack_impacts(self.plant, -math.inf, math.inf)
+            self._impacts_key = key
+        return self._impacts
+
+    def advance(self, n: int, dt: float) -> None:
+        """``n`` plant steps of ``dt`` [s] with the thrusters' targets already commanded."""
+        pl = self.plant
+        bank = pl.thrusters
+        work = np.array([*pl.state, *bank.force_n, *bank.target_n, *pl.immersion, pl.constants.buoyancy, 0.0])
+        pending = pl.events.pending_buoyancy()
+        buoy = np.array(pending, dtype=np.float64).reshape(-1) if pending else _NO_EVENTS
+        history = self._history.get(n)
+        if history is None:
+            history = self._history[n] = np.empty((n, 9))
+        pl.t_s = advance_kernel(work, self.params, n, dt, pl._steps, buoy, self._packed_impacts(), history)
+        pl._steps += n
+        out = work.tolist()
+        pl.state = out[WORK_STATE:WORK_STATE + 12]
+        bank.force_n = out[WORK_FORCE:WORK_FORCE + 6]
+        pl.immersion = out[WORK_IMMERSION:WORK_IMMERSION + 6]
+        if pending:
+            pl.constants.buoyancy = out[WORK_BUOYANCY]
+            pl.events.consume_buoyancy(int(out[WORK_APPLIED]))
+        keep = min(n, pl._history.maxlen or n)
+        pl._history.extend(map(tuple, history[n - keep:].tolist()))

@@ -139,9 +139,22 @@ def row_from(t_s: float, *, truth: object, measured: object, reference: object, 
     commanded : object
         The wrench before allocation: ``tau_z_n``, ``tau_theta_nm``.
     """
-    sources = {_TIME: t_s, _TRUTH: truth, _MEASURED: measured, _REFERENCE: reference, _COMMANDED: commanded}
-    return tuple(_value(sources[s] if a is None else getattr(sources[s], a), flag) for s, a, flag in _GETTERS)
+    return _ROW(t_s, truth, measured, reference, commanded)
 
 
-def _value(value: Any, flag: bool) -> Any:
-    return (1.0 if value else 0.0) if flag else value
+def _row_function() -> Any:
+    """:func:`row_from`'s body written out from :data:`_GETTERS` once: one attribute read per
+    column in a single expression (a loop of getattr calls cost a sixth of a simulated
+    control period). The names are the dataclass' own, so the text is the package's."""
+    terms = []
+    for source, attribute, flag in _GETTERS:
+        term = source if attribute is None else f"{source}.{attribute}"
+        terms.append(f"(1.0 if {term} else 0.0)" if flag else term)
+    text = (f"def row({_TIME}, {_TRUTH}, {_MEASURED}, {_REFERENCE}, {_COMMANDED}):\n"
+            f"    return ({', '.join(terms)},)\n")
+    namespace: dict[str, Any] = {}
+    exec(compile(text, "<recorded_row>", "exec"), namespace)  # noqa: S102 - the package's own field names
+    return namespace["row"]
+
+
+_ROW = _row_function()

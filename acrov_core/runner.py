@@ -15,7 +15,7 @@ from .simulation import Engine, Simulation
 from .timeseries import TimeSeries
 from .trajectories import Trajectory
 
-__all__ = ["RunResult", "run_scenario", "build_simulation", "benchmark"]
+__all__ = ["RunResult", "run_scenario", "build_simulation", "benchmark", "compile_times"]
 
 
 @dataclass
@@ -49,7 +49,9 @@ def build_simulation(scenario: Scenario | str, controller: str | Controller = "p
     ctrl = controller if isinstance(controller, Controller) else make_controller(
         controller, gains, context=config.controller_context())
     trajectory = sc.build_trajectory()
-    sim = Simulation(config, ctrl, reference=trajectory.reference, seed=sc.seed if seed is None else seed,
+    # The plan's own scalar path: Trajectory.reference looks the plan up in pydantic's private
+    # attributes at every call; the values are the same.
+    sim = Simulation(config, ctrl, reference=trajectory.plan_reference().reference, seed=sc.seed if seed is None else seed,
                      events=sc.events(), record=record, engine=engine)
     return sim, trajectory
 
@@ -85,14 +87,70 @@ def run_scenario(scenario: Scenario | str, controller: str | Controller = "pid",
                      metrics=compute_metrics(ts), trajectory=trajectory)
 
 
-def benchmark(*, repeats: int = 5, duration_s: float = 180.0) -> dict[str, float]:
-    """Median wall time of a nominal PID run (no metrics, no files)."""
-    walls = []
+def benchmark(*, repeats: int = 5, duration_s: float = 180.0, controller: str = "pid", plant: str = "appendix-e",
+              engine: Engine = "auto") -> dict[str, Any]:
+    """Median wall and process-CPU time of a nominal run (no metrics, no files).
+
+    The machine may be shared: the wall time then counts the other processes' share of the
+    cores, the process CPU time (``time.process_time``) does not, so both are returned. The
+    first run (building the controller's matrices, loading the compiled plant) is not timed.
+
+    Parameters
+    ----------
+    repeats : int
+        Timed runs; the medians are returned.
+    duration_s : float
+        Simulated time of each run [s].
+    controller : str
+        A registered controller.
+    plant : str
+        A plant name or file under the nominal scenario.
+    engine : {"auto", "compiled", "python"}
+        The plant's integration.
+
+    Returns
+    -------
+    dict
+        ``controller``, ``plant``, ``engine`` (the one used), ``sim_seconds``, ``wall_seconds``,
+        ``cpu_seconds``, ``realtime_factor`` (wall) and ``cpu_realtime_factor``.
+    """
+    from .scenarios import load_scenario
+
+    scenario = load_scenario("nominal", plant=plant)
+    sim, _ = build_simulation(scenario, controller, engine=engine)
+    sim.run(min(duration_s, 1.0))  # warm-up, untimed
+    walls, cpus = [], []
     for _ in range(repeats):
-        sim, _ = build_simulation("nominal", "pid")
-        t0 = time.perf_counter()
+        sim, _ = build_simulation(scenario, controller, engine=engine)
+        t0, c0 = time.perf_counter(), time.process_time()
         sim.run(duration_s)
         walls.append(time.perf_counter() - t0)
-    walls.sort()
-    wall = walls[len(walls) // 2]
-    return {"sim_seconds": duration_s, "wall_seconds": wall, "realtime_factor": duration_s / wall}
+        cpus.append(time.process_time() - c0)
+    wall, cpu = sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
+    return {"controller": controller, "plant": plant, "engine": sim.plant.engine, "sim_seconds": duration_s,
+            "wall_seconds": wall, "cpu_seconds": cpu, "realtime_factor": duration_s / wall,
+            "cpu_realtime_factor": duration_s / max(cpu, 1e-9)}
+
+
+def compile_times() -> dict[str, float]:
+    """Seconds to make the compiled plant ready in a fresh process: cold (empty cache) and warm.
+
+    Each figure is a new interpreter's import of :mod:`acrov_core.compiled_plant` (numba's
+    import included): first with an empty numba cache directory (the kernels compile), then
+    with the cache that run left (they load).
+    """
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    code = ("import time; t0 = time.perf_counter(); import acrov_core.compiled_plant; "
+            "print(time.perf_counter() - t0)")
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory(prefix="acrov-numba-") as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for label in ("cold_seconds", "warm_seconds"):
+            done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                                  timeout=600)
+            out[label] = float(done.stdout.strip().splitlines()[-1])
+    return out

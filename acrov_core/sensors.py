@@ -91,6 +91,10 @@ class DepthRateEstimator:
         return self.rate_mps
 
 
+#: Packets' noise drawn per call of the generator when there are no dropouts.
+_NOISE_BLOCK = 256
+
+
 def _quantise(value: float, quantum: float) -> float:
     return round(value / quantum) * quantum if quantum > 0.0 else value
 
@@ -104,12 +108,26 @@ class SensorSuite:
         alpha, beta = alpha_beta_gains(params.depth_rate_accel_std_mps2, params.depth_noise_m, params.period_s)
         self.estimator = DepthRateEstimator(alpha, beta, params.period_s)
         self._last: SensorSample | None = None
+        # Without dropouts the generator draws nothing but the packets' noise, 7 normals each,
+        # so drawing them in blocks gives the same numbers (numpy fills a block in the order
+        # of successive draws) for one call every _NOISE_BLOCK packets.
+        self._block = params.dropout_probability == 0.0
+        self._noise: list[float] = []
+        self._next = 0
 
     def measure(self, t_s: float, depth_m: float, euler: tuple[float, float, float],
                 euler_rates: tuple[float, float, float], xy_m: tuple[float, float]) -> SensorSample:
         """One packet at ``t_s`` from the (already delayed) true values."""
         p = self.params
-        noise = self._rng.standard_normal(7)
+        if self._block:
+            if self._next + 7 > len(self._noise):
+                self._noise = self._rng.standard_normal(7 * _NOISE_BLOCK).tolist()
+                self._next = 0
+            k = self._next
+            noise = self._noise[k:k + 7]
+            self._next = k + 7
+        else:
+            noise = self._rng.standard_normal(7).tolist()
         dropped = p.dropout_probability > 0.0 and self._rng.random() < p.dropout_probability
         if dropped and self._last is not None:
             self.estimator.update(None)
@@ -122,8 +140,13 @@ class SensorSuite:
             )
             return sample
         depth = _quantise(depth_m + p.depth_noise_m * noise[0], p.depth_quantum_m)
-        angles = [_quantise(a + p.angle_noise_rad * n, p.angle_quantum_rad) for a, n in zip(euler, noise[1:4])]
-        rates = [_quantise(r + p.rate_noise_radps * n, p.rate_quantum_radps) for r, n in zip(euler_rates, noise[4:7])]
+        # _quantise inline (a call per value costs more than the arithmetic), same operations.
+        sa, qa = p.angle_noise_rad, p.angle_quantum_rad
+        angles = [round((a + sa * n) / qa) * qa for a, n in zip(euler, noise[1:4])] if qa > 0.0 else \
+            [a + sa * n for a, n in zip(euler, noise[1:4])]
+        sr, qr = p.rate_noise_radps, p.rate_quantum_radps
+        rates = [round((r + sr * n) / qr) * qr for r, n in zip(euler_rates, noise[4:7])] if qr > 0.0 else \
+            [r + sr * n for r, n in zip(euler_rates, noise[4:7])]
         rate = self.estimator.update(depth)
         sample = SensorSample(
             t_s=t_s, depth_m=depth, roll_rad=angles[0], pitch_rad=angles[1], yaw_rad=angles[2],

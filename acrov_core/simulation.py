@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable, Literal
+from typing import TYPE_CHECKING, Callable, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from . import hydrostatics
 from .controllers.base import ControlLaw, ControllerContext
 from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
-from .kinematics import J_entries, euler_rates
+from .kinematics import PITCH_GUARD_RAD, euler_rates, guarded_pitch
 from .recorded_row import COLUMNS, row_from
 from .sensors import SensorParams, SensorSuite
 from .signals import Reference, SensorSample, Wrench
@@ -31,6 +31,9 @@ from .thrusters import Allocation, ThrusterBank, ThrusterParams, allocate
 from .timeseries import ImpactRecord, TimeSeries
 from .vehicle import DynamicsConstants, PointLoad, VehicleParams, state_derivative
 from .vertical_pair import VerticalPair
+
+if TYPE_CHECKING:
+    from .compiled_plant import CompiledPlant
 
 __all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOutput", "control_period", "Engine",
            "ENGINES"]
@@ -145,7 +148,7 @@ class Plant:
         self.thrust_n: list[float] = [0.0] * 6
         self.immersion: list[float] = self._propeller_immersion()
         self.engine: Literal["compiled", "python"] = self._choose_engine(engine)
-        self._params: np.ndarray | None = None
+        self._compiled: CompiledPlant | None = None
 
     def _choose_engine(self, engine: Engine) -> Literal["compiled", "python"]:
         if engine not in ENGINES:
@@ -169,7 +172,13 @@ class Plant:
     def truth(self) -> TrueState:
         """The true state now."""
         s = self.state
-        r31, r32, r33, _, _, t22, t23 = J_entries(s[3], s[4], s[5])[6:13]  # R's third row, T_Theta's second
+        # R's third row and T_Theta's second, as J_entries computes them (the same guard and
+        # operations), without its twelve other entries: this runs every control period.
+        phi, theta = s[3], s[4]
+        if not -PITCH_GUARD_RAD <= theta <= PITCH_GUARD_RAD:
+            theta = guarded_pitch(theta)
+        cphi, sphi, cth = math.cos(phi), math.sin(phi), math.cos(theta)
+        r31, r32, r33, t22, t23 = -math.sin(theta), cth * sphi, cth * cphi, cphi, -sphi
         return TrueState(
             t_s=self.t_s, eta=tuple(s[:6]), nu=tuple(s[6:]),
             depth_m=hydrostatics.top_depth(s[2], self.config.vehicle.hull_height_m),
@@ -232,34 +241,12 @@ class Plant:
         self.thrust_n = list(self.thrusters.force_n)
 
     def _advance_compiled(self, n: int, dt: float) -> None:
-        """:meth:`advance`'s loop as one call of :func:`~acrov_core.compiled_plant.advance_kernel`.
+        """:meth:`advance`'s loop in one compiled call (:class:`~acrov_core.compiled_plant.CompiledPlant`)."""
+        if self._compiled is None:
+            from .compiled_plant import CompiledPlant
 
-        The Python state (lists, the schedule, the history) is read before and written back
-        after, so everything that reads or sets it (the server, the step test) sees one plant.
-        """
-        from .compiled_plant import advance_kernel, pack_impacts, pack_params
-
-        if self._params is None:
-            self._params = pack_params(self)
-        state = np.array(self.state, dtype=np.float64)
-        force = np.array(self.thrusters.force_n, dtype=np.float64)
-        target = np.array(self.thrusters.target_n, dtype=np.float64)
-        immersion = np.empty(6)
-        pending = self.events.pending_buoyancy()
-        buoy = np.array(pending, dtype=np.float64).reshape(-1)
-        io = np.array([self.constants.buoyancy, 0.0])
-        impacts = pack_impacts(self, self.t_s, self.t_s + n * dt)
-        history = np.empty((n, 9))
-        self.t_s = advance_kernel(state, self._params, n, dt, self._steps, io, force, target, immersion, buoy,
-                                  len(pending), impacts, history)
-        self._steps += n
-        self.state = state.tolist()
-        self.constants.buoyancy = float(io[0])
-        self.events.consume_buoyancy(int(io[1]))
-        self.thrusters.force_n = force.tolist()
-        self.immersion = immersion.tolist()
-        keep = self._history.maxlen or n
-        self._history.extend(tuple(row) for row in history[-keep:].tolist())
+            self._compiled = CompiledPlant(self)
+        self._compiled.advance(n, dt)
         self.thrust_n = list(self.thrusters.force_n)
 
     @property
@@ -301,6 +288,11 @@ class _Recorder:
         self.thrust.append(f.thrust_n)
         self.cmd.append(f.allocation.thrust_n)
         self.sat.append(f.allocation.saturated)
+        internals, columns = f.internals, self.internals
+        if internals.keys() == columns.keys():  # the usual period: the same estimates as the last
+            for key, value in internals.items():
+                columns[key].append(value)
+            return
         n = len(self.rows) - 1
         for key, value in f.internals.items():
             column = self.internals.setdefault(key, [math.nan] * n)
@@ -369,7 +361,7 @@ def control_period(controller: ControlLaw | None, sample: SensorSample, referenc
         wrench = manual or Wrench(0.0, 0.0)
     else:
         wrench = controller.step(sample, reference)
-    alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, thrusters)
+    alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, thrusters, pair=pair)
     f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
     applied = Wrench(*pair.combine(f5, f6))
     saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,

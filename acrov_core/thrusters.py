@@ -149,7 +149,7 @@ class Allocation(BaseModel):
 
 
 def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: float,
-             params: ThrusterParams) -> Allocation:
+             params: ThrusterParams, *, pair: VerticalPair | None = None) -> Allocation:
     """Map the wrench to the six thrusters and saturate them (eq. 7.1-7.4).
 
     Parameters
@@ -159,6 +159,8 @@ def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: flo
     surge, sway, yaw : float
         Surge and sway forces [N] and yaw moment [N m] from the pilot.
     params : ThrusterParams
+    pair : VerticalPair, optional
+        ``VerticalPair.from_thrusters(params)``, if the caller holds it (the simulator does).
 
     Returns
     -------
@@ -166,7 +168,8 @@ def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: flo
         ``requested_n`` before and ``thrust_n`` after saturation; ``saturated`` per thruster.
     """
     limit = params.limit_n
-    pair = VerticalPair.from_thrusters(params)
+    if pair is None:
+        pair = VerticalPair.from_thrusters(params)
     depth_first = params.priority is SaturationPriority.depth
     if depth_first:
         fit = pair.fit_depth_first(tau_z, tau_theta)
@@ -177,16 +180,20 @@ def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: flo
     a = surge / (4 * _C)
     b = sway / (4 * _S)
     c = yaw / (4 * params.l2_m * _S)
-    requested = np.array([a + b + c, -a + b - c, -a + b + c, a + b - c, f5, f6])
-    requested[~np.isfinite(requested)] = 0.0
-    thrust = np.clip(requested, -limit, limit)
-    saturated = np.abs(requested) >= limit * (1.0 - 1e-9)
+    # Six plain floats, not small arrays: this runs every control period, and numpy's per-call
+    # cost on six elements is many times the arithmetic (the same operations as np.clip).
+    requested = [r if math.isfinite(r) else 0.0 for r in (a + b + c, -a + b - c, -a + b + c, a + b - c, f5, f6)]
+    low = -limit
+    thrust = [low if r < low else (limit if r > limit else r) for r in requested]
+    edge = limit * (1.0 - 1e-9)
+    saturated = [abs(r) >= edge for r in requested]
     if depth_first:
         # The fit never exceeds the limit: a thruster counts as saturated if the plain split would.
         v5, v6 = pair.split(tau_z, tau_theta)
         saturated[4] = abs(v5) > limit * (1.0 + 1e-9) or saturated[4]
         saturated[5] = abs(v6) > limit * (1.0 + 1e-9) or saturated[5]
-    return Allocation(thrust_n=thrust, requested_n=requested, saturated=saturated)
+    return Allocation(thrust_n=np.array(thrust), requested_n=np.array(requested),
+                      saturated=np.array(saturated, dtype=bool))
 
 
 class ThrusterBank:
@@ -247,7 +254,27 @@ class ThrusterBank:
         The command is held for a whole control period, so the characteristic runs once per
         period, not once per plant step.
         """
-        self._target = [self.characteristic(float(command_n[i]), i) for i in range(6)]
+        # characteristic() for the six thrusters in one loop (the same operations, its
+        # attribute reads hoisted: this runs every control period).
+        p = self.params
+        half, d, shift, asym = 0.5 * p.hysteresis_n, p.dead_zone_n, self._shift, self._asymmetric
+        backlash = self._backlash
+        target = [0.0] * 6
+        for i in range(6):
+            c = float(command_n[i])
+            pos = backlash[i]
+            if c > pos + half:
+                pos = c - half
+            elif c < pos - half:
+                pos = c + half
+            backlash[i] = pos
+            if abs(pos) < d:
+                continue
+            out = (pos - d if pos > 0.0 else pos + d) if shift else pos
+            if asym:
+                out *= p.forward_gain[i] if out > 0.0 else p.reverse_gain[i]
+            target[i] = out
+        self._target = target
 
     def step(self, dt_s: float) -> list[float]:
         """Advance the response by ``dt_s`` towards the commanded forces.

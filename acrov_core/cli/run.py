@@ -50,14 +50,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from ..runner import benchmark
+    from ..controllers.registry import controller_class, controller_names
+    from ..runner import benchmark, compile_times
 
-    figures = benchmark(repeats=args.repeats)
+    controllers = controller_names() if args.controller == "all" else [args.controller]
+    for name in controllers:
+        controller_class(name)  # an unknown name: one line, exit 2
+    plants = ["appendix-e", "pool"] if args.plant == "all" else [args.plant]
+    rows = [benchmark(repeats=args.repeats, controller=c, plant=p, engine=args.engine)
+            for p in plants for c in controllers]
+    compile = compile_times() if args.compile_time else None
     if args.json:
-        _print_json(figures)
-    else:
-        print(f"180 s nominal PID run: median {figures['wall_seconds'] * 1000:.0f} ms wall over {args.repeats} runs, "
-              f"{figures['realtime_factor']:.0f}x real time")
+        _print_json({"runs": rows, "compile": compile} if len(rows) > 1 or compile else rows[0])
+        return 0
+    print(f"180 s nominal run, median of {args.repeats}: wall time (the machine's load included) and "
+          "process CPU time (this process only)")
+    for r in rows:
+        print(f"  {r['plant']:10s} {r['controller']:11s} {r['engine']:8s} wall {r['wall_seconds'] * 1000:6.1f} ms "
+              f"{r['realtime_factor']:6.0f}x   cpu {r['cpu_seconds'] * 1000:6.1f} ms {r['cpu_realtime_factor']:6.0f}x")
+    if compile:
+        print(f"compiled plant ready in a new process: cold (empty numba cache) {compile['cold_seconds']:.2f} s, "
+              f"warm (cached) {compile['warm_seconds']:.2f} s")
     return 0
 
 
@@ -85,8 +98,15 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     run.set_defaults(func=_cmd_run)
 
-    bench = sub.add_parser("bench", help="time a 180 s nominal PID run")
+    bench = sub.add_parser("bench", help="time a 180 s nominal run (wall and CPU time)")
     bench.add_argument("--repeats", type=int, default=5, choices=range(1, 51), metavar="N")
+    bench.add_argument("--controller", default="pid", help=f"one of {', '.join(controller_names())}, or all")
+    bench.add_argument("--plant", default="appendix-e", metavar="NAME|FILE|all",
+                       help="plant of the nominal scenario (default: appendix-e; all: appendix-e and pool)")
+    bench.add_argument("--engine", default="auto", choices=("auto", "compiled", "python"),
+                       help="plant integration (default: auto, compiled where it covers the plant)")
+    bench.add_argument("--compile-time", action="store_true",
+                       help="also time the compiled plant's start in new processes, cold and warm cache")
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_cmd_bench)
 

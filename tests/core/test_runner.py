@@ -86,3 +86,5 @@ def test_bench_json(capsys):
     figures = json.loads(capsys.readouterr().out)
     assert figures["sim_seconds"] == 180
     assert figures["realtime_factor"] == pytest.approx(180 / figures["wall_seconds"])
+    assert figures["cpu_realtime_factor"] == pytest.approx(180 / figures["cpu_seconds"])
+    assert (figures["controller"], figures["plant"], figures["engine"]) == ("pid", "appendix-e", "compiled")

@@ -1,0 +1,112 @@
+"""The compiled plant against the pure-Python reference: the same floats, run for run.
+
+The reference is ``engine="python"`` (:meth:`Plant.advance` in Python, ``vehicle.state_derivative``);
+the compiled engine must reproduce it exactly, not within a tolerance: every metric that
+``acrov compare --json`` prints is compared as the JSON values themselves.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from acrov_core.cli import main
+from acrov_core.controllers.registry import controller_names
+from acrov_core.environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
+from acrov_core.jsonable import jsonable
+from acrov_core.propellers import YoergerParams
+from acrov_core.runner import run_scenario
+from acrov_core.scenarios import load_scenario
+from acrov_core.simulation import Plant, SimConfig, Simulation
+from acrov_core.thrusters import PropellerModel, ThrusterParams
+from acrov_core.vehicle import VehicleParams
+
+#: One scenario per plant, with both kinds of event: impacts on App. E's, a buoyancy change on the pool's.
+CASES = [("impacts", None), ("buoyancy", "pool")]
+
+
+@pytest.mark.parametrize("controller", controller_names())
+@pytest.mark.parametrize("scenario,plant", CASES)
+def test_compare_json_metrics_equal_between_engines(scenario, plant, controller):
+    sc = load_scenario(scenario, plant=plant)
+    reference = run_scenario(sc, controller, engine="python")
+    compiled = run_scenario(sc, controller, engine="compiled")
+    # What `acrov compare --json` prints for the run, value for value.
+    assert json.dumps(jsonable(compiled.summary())) == json.dumps(jsonable(reference.summary()))
+    for name in ("depth_m", "pitch_rad", "thrust_n", "thrust_cmd_n"):
+        assert np.array_equal(getattr(compiled.timeseries, name), getattr(reference.timeseries, name))
+
+
+def _rich_config() -> SimConfig:
+    """A plant that uses every term of the derivative the shipped scenarios leave at zero."""
+    vehicle = VehicleParams(coriolis=True, added_mass_heave_kg=2.0, added_inertia_pitch_kgm2=0.01,
+                            quadratic_damping_heave_ns2pm2=8.0, quadratic_damping_pitch_nms2prad2=0.004,
+                            floatability_n=0.8)
+    thrusters = ThrusterParams(forward_gain=(1.0, 1.1, 0.9, 1.0, 1.2, 0.8), reverse_gain=(0.7,) * 6,
+                               dead_zone_mode="shift", hysteresis_n=0.05, time_constant_s=0.12)
+    environment = EnvironmentParams(pool_depth_m=0.6, current_mps=(0.05, -0.02, 0.01))
+    return SimConfig(vehicle=vehicle, thrusters=thrusters, environment=environment)
+
+
+def _events() -> EventSchedule:
+    return EventSchedule([Impact(t_s=1.0, force_n=3.0, duration_s=0.4, lever_arm_m=(0.07, 0.01, -0.05)),
+                          Impact(t_s=1.2, force_n=1.5, direction=(1.0, 0.5, -0.2)),
+                          Impact(t_s=6.0, force_n=4.0, duration_s=1.0, lever_arm_m=(-0.06, 0.0, 0.0))],
+                         [BuoyancyChange(t_s=3.0, delta_n=0.3), BuoyancyChange(t_s=3.0, delta_n=-0.1)])
+
+
+def _fly(engine: str) -> list[tuple[list[float], list[float], float]]:
+    """12 s of open-loop commands: diving onto the bottom, pitching, surging, with every event."""
+    plant = Plant(_rich_config(), seed=3, events=_events(), engine=engine)
+    out = []
+    for k in range(120):
+        t = 0.1 * k
+        cmd = [0.3 * math.sin(t), -0.2, 0.1 * math.cos(2 * t), 0.05, 1.0 + 0.1 * math.sin(3 * t), 0.9 - 0.2 * (k % 7)]
+        if k == 80:
+            plant.add_impact(Impact(t_s=plant.t_s + 0.05, force_n=2.0, lever_arm_m=(0.0, 0.05, 0.0)))
+            plant.add_buoyancy_change(BuoyancyChange(t_s=plant.t_s + 0.02, delta_n=-0.5))
+        plant.advance(0.1, cmd)
+        out.append((list(plant.state), list(plant.thrust_n), plant.sample().depth_m))
+    assert plant.engine == engine
+    return out
+
+
+def test_every_term_of_the_plant_bit_for_bit():
+    assert _fly("compiled") == _fly("python")
+
+
+def test_a_state_set_from_outside_is_the_one_integrated():
+    """The step test sets the depth on the state list: the compiled engine reads it too."""
+    plants = [Plant(SimConfig(), engine=e) for e in ("python", "compiled")]
+    for p in plants:
+        p.state[2] = 0.5
+        p.advance(0.5, [0.0] * 6)
+    assert plants[0].state == plants[1].state and plants[0].truth() == plants[1].truth()
+
+
+def test_yoerger_propellers_stay_on_the_reference_path():
+    thrusters = ThrusterParams(propeller_model=(PropellerModel.yoerger,) * 6, yoerger=YoergerParams())
+    config = SimConfig(thrusters=thrusters)
+    assert Plant(config).engine == "python"
+    assert Plant(SimConfig()).engine == "compiled"
+    with pytest.raises(ValueError, match="Yoerger"):
+        Plant(config, engine="compiled")
+    with pytest.raises(ValueError, match="engine must be one of"):
+        Simulation(SimConfig(), engine="fast")  # type: ignore[arg-type]
+
+
+def test_bench_reports_wall_and_cpu_time_per_controller_and_plant(capsys):
+    assert main(["bench", "--repeats", "1", "--controller", "all", "--plant", "all", "--json"]) == 0
+    runs = json.loads(capsys.readouterr().out)["runs"]
+    assert [(r["plant"], r["controller"]) for r in runs] == [
+        (p, c) for p in ("appendix-e", "pool") for c in controller_names()]
+    for r in runs:
+        assert r["engine"] == "compiled" and r["sim_seconds"] == 180
+        assert r["cpu_realtime_factor"] == pytest.approx(180 / r["cpu_seconds"])
+
+
+def test_bench_unknown_controller_is_one_line(capsys):
+    assert main(["bench", "--controller", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown controller 'nope'" in err and len(err.strip().splitlines()) == 1
