@@ -102,7 +102,8 @@ def _run_one(scenario: str, controller: str, seed: int | None, plant: str | None
     from .scenarios import load_scenario
 
     t0 = time.perf_counter()
-    result = run_scenario(load_scenario(scenario, plant=plant), controller, seed=seed)
+    # A batch: the compiled plant's import pays for itself over a worker's runs.
+    result = run_scenario(load_scenario(scenario, plant=plant), controller, seed=seed, engine="auto")
     return GridRun(scenario=result.scenario, controller=controller, summary=result.summary(),
                    metrics=result.metrics, timeseries=result.timeseries, wall_s=time.perf_counter() - t0)
 

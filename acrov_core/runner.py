@@ -42,7 +42,7 @@ def _scenario(scenario: Scenario | str) -> Scenario:
 
 def build_simulation(scenario: Scenario | str, controller: str | Controller = "pid", *, seed: int | None = None,
                      gains: Mapping[str, Any] | None = None, record: bool = True,
-                     engine: Engine = "auto") -> tuple[Simulation, Trajectory]:
+                     engine: Engine = "python") -> tuple[Simulation, Trajectory]:
     """The :class:`Simulation` a scenario describes, ready to step (also used by the server)."""
     sc = _scenario(scenario)
     config = sc.config()
@@ -58,7 +58,7 @@ def build_simulation(scenario: Scenario | str, controller: str | Controller = "p
 
 def run_scenario(scenario: Scenario | str, controller: str | Controller = "pid", *, seed: int | None = None,
                  duration_s: float | None = None, gains: Mapping[str, Any] | None = None,
-                 engine: Engine = "auto") -> RunResult:
+                 engine: Engine = "python") -> RunResult:
     """Run a scenario as fast as possible and compute its metrics.
 
     Parameters
@@ -74,7 +74,8 @@ def run_scenario(scenario: Scenario | str, controller: str | Controller = "pid",
     gains : mapping, optional
         Partial gains over the controller's defaults.
     engine : {"auto", "compiled", "python"}
-        The plant's integration (the same results; ``"python"`` is the reference).
+        The plant's integration (the same results; ``"python"``, the default, is the reference
+        and imports no numba; batches pass ``"auto"``).
     """
     sc = _scenario(scenario)
     duration = sc.duration_s if duration_s is None else duration_s

@@ -40,6 +40,9 @@ __all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOut
 
 #: How the plant is integrated: ``"compiled"`` (numba, :mod:`acrov_core.compiled_plant`),
 #: ``"python"`` (the reference), or ``"auto"``: compiled where the kernel covers the plant.
+#: ``"python"`` is the default: numba is imported (about 1 s of CPU with a warm cache, far
+#: more cold) only by a plant that asks for the compiled engine, which pays only for batches
+#: (``acrov compare``, ``acrov bench``, campaigns); the server and one ``acrov run`` do not.
 Engine = Literal["auto", "compiled", "python"]
 ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
 
@@ -122,7 +125,7 @@ class Plant:
     """
 
     def __init__(self, config: SimConfig, *, seed: int = 0, events: EventSchedule | None = None,
-                 initial_depth_m: float | None = None, engine: Engine = "auto") -> None:
+                 initial_depth_m: float | None = None, engine: Engine = "python") -> None:
         self.config = config
         self.events = events or EventSchedule()
         v = config.vehicle
@@ -395,12 +398,13 @@ class Simulation:
         ``(packet, t_s) -> packet``: what stands between the sensors and the controller (the
         server's injected faults and packet check); None: the packet as measured.
     engine : {"auto", "compiled", "python"}
-        The plant's integration (:class:`Plant`): the same floats either way.
+        The plant's integration (:class:`Plant`, default ``"python"``, :data:`Engine`): the
+        same floats either way.
     """
 
     def __init__(self, config: SimConfig | None = None, controller: ControlLaw | None = None, *,
                  reference: ReferenceSource | None = None, seed: int = 0, events: EventSchedule | None = None,
-                 record: bool = True, sensor_stage: SensorStage | None = None, engine: Engine = "auto") -> None:
+                 record: bool = True, sensor_stage: SensorStage | None = None, engine: Engine = "python") -> None:
         self.config = config or SimConfig()
         self.plant = Plant(self.config, seed=seed, events=events, engine=engine)
         self.controller = controller

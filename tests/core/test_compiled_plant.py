@@ -7,6 +7,8 @@ the compiled engine must reproduce it exactly, not within a tolerance: every met
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -88,12 +90,24 @@ def test_a_state_set_from_outside_is_the_one_integrated():
 def test_yoerger_propellers_stay_on_the_reference_path():
     thrusters = ThrusterParams(propeller_model=(PropellerModel.yoerger,) * 6, yoerger=YoergerParams())
     config = SimConfig(thrusters=thrusters)
-    assert Plant(config).engine == "python"
-    assert Plant(SimConfig()).engine == "compiled"
+    assert Plant(config, engine="auto").engine == "python"
+    assert Plant(SimConfig(), engine="auto").engine == "compiled"
+    assert Plant(SimConfig()).engine == "python"  # the default: no numba for one run or the server
     with pytest.raises(ValueError, match="Yoerger"):
         Plant(config, engine="compiled")
     with pytest.raises(ValueError, match="engine must be one of"):
         Simulation(SimConfig(), engine="fast")  # type: ignore[arg-type]
+
+
+def test_the_server_and_one_run_never_import_numba():
+    """numba's import (about 1 s of CPU warm) is paid only where the compiled engine is asked for."""
+    code = ("import sys, server.app; from acrov_core.runner import run_scenario; "
+            "r = run_scenario('nominal', duration_s=1.0); "
+            "before = 'numba' in sys.modules; "
+            "from acrov_core.compare import _run_one; _run_one('nominal', 'pid', None); "
+            "print(before, 'numba' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert done.stdout.split() == ["False", "True"]
 
 
 def test_bench_reports_wall_and_cpu_time_per_controller_and_plant(capsys):
