@@ -108,8 +108,15 @@ def _run_one(scenario: str, controller: str, seed: int | None, plant: str | None
                    metrics=result.metrics, timeseries=result.timeseries, wall_s=time.perf_counter() - t0)
 
 
+def _clock(seconds: float) -> str:
+    """``m:ss`` (or ``h:mm:ss``) of a duration [s]."""
+    m, sec = divmod(int(round(seconds)), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
+
+
 class ProgressBar:
-    """A one-line text progress bar on a stream (stderr), redrawn in place."""
+    """A one-line text progress bar on a stream (stderr), redrawn in place: done, rate, time left."""
 
     def __init__(self, total: int, stream: TextIO | None = None, width: int = 30, enabled: bool = True) -> None:
         self.total, self.done, self.width = total, 0, width
@@ -124,7 +131,10 @@ class ProgressBar:
         filled = int(round(self.width * self.done / max(1, self.total)))
         bar = "#" * filled + "-" * (self.width - filled)
         elapsed = time.perf_counter() - self.t0
-        self.stream.write(f"\r[{bar}] {self.done}/{self.total} {elapsed:5.1f} s {label:28s}")
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else 0.0
+        self.stream.write(f"\r[{bar}] {self.done}/{self.total} {elapsed:5.1f} s, {rate:5.2f}/s, "
+                          f"{_clock(left)} left {label:28s}")
         if self.done >= self.total:
             self.stream.write("\n")
         self.stream.flush()

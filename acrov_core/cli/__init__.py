@@ -7,6 +7,7 @@ subcommands and only parses and prints; the work is in the rest of ``acrov_core`
 - :mod:`.run`: ``run``, ``bench``, ``scenarios``;
 - :mod:`.analyze`: ``analyze ...``; :mod:`.adaptive`: ``compare``, ``book-example``;
   :mod:`.tune`: ``tune pid``; :mod:`.identify`: ``identify``; :mod:`.calibrate`: ``calibrate``;
+  :mod:`.campaign`: ``campaign run``, ``campaign report``;
 - :mod:`.arg_types`: the argparse value types; :mod:`.metrics_table`: the metrics table.
 """
 
@@ -38,11 +39,12 @@ def _core_registrars() -> list[Registrar]:
     from .adaptive import add_subparsers as add_adaptive
     from .analyze import add_subparsers as add_analysis
     from .calibrate import add_subparsers as add_calibration
+    from .campaign import add_subparsers as add_campaign
     from .identify import add_subparsers as add_identify
     from .run import add_subparsers as add_run
     from .tune import add_subparsers as add_tuning
 
-    return [add_run, add_analysis, add_adaptive, add_tuning, add_identify, add_calibration]
+    return [add_run, add_analysis, add_adaptive, add_tuning, add_identify, add_calibration, add_campaign]
 
 
 def build_parser(extra: Sequence[Registrar] = ()) -> argparse.ArgumentParser:

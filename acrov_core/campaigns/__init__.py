@@ -1,0 +1,17 @@
+"""Robustness campaigns: Monte Carlo over the plant's uncertainty, on local processes or a Dask cluster.
+
+- :mod:`.spec`: the spec file (controllers, base scenario, uncertain parameters, sampling, metrics);
+- :mod:`.sampling`: the seeded design (scipy.stats.qmc) and each distribution's inverse CDF;
+- :mod:`.results`: ``results.csv``, appended one run at a time, and resuming;
+- :mod:`.executor`: running the runs not yet done (local processes or ``dask.distributed``);
+- :mod:`.report`: the HTML report and its figures.
+
+``docs/campaigns.md`` describes the spec and the report.
+"""
+
+from .executor import CampaignSummary, RunTask, run_campaign, run_task
+from .sampling import design
+from .spec import CampaignSpec, Parameter, apply_values, load_spec
+
+__all__ = ["CampaignSpec", "Parameter", "load_spec", "apply_values", "design", "RunTask", "run_task",
+           "run_campaign", "CampaignSummary"]

@@ -1,0 +1,149 @@
+"""Running a campaign: every (sample, controller) run not yet in the results, on local processes or Dask.
+
+A run is a pure function of its task (:func:`run_task`): the base scenario with the sample's
+parameters applied, flown with the sample's seed on the compiled engine where it covers the
+plant (a batch pays numba's import once per worker). The coordinator (this process) writes
+each row as it arrives, so the results file only ever holds finished runs.
+
+- Local (default): a :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` processes.
+- Dask: ``dask.distributed.Client(address)``; the scenario is scattered once, each run is a
+  task with a key of its own, and a worker that dies has its tasks rerun elsewhere by the
+  scheduler (up to its ``allowed-failures``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Mapping, TextIO
+
+from ..errors import UserError
+from ..scenarios import Scenario
+from .results import ResultsFile, columns, metric_row
+from .sampling import design
+from .spec import CampaignSpec, apply_values, base_scenario
+
+__all__ = ["RunTask", "run_task", "plan", "run_campaign", "CampaignSummary"]
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run of a campaign: a sample's parameter values, a controller and a seed."""
+
+    sample_id: int
+    controller: str
+    seed: int
+    values: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    """What :func:`run_campaign` did: runs in the campaign, found done, run now; wall and CPU time [s]."""
+
+    total: int
+    already_done: int
+    ran: int
+    wall_s: float
+    results: Path
+
+
+def run_task(scenario: Scenario, task: RunTask, kept: tuple[str, ...]) -> dict[str, Any]:
+    """Fly one run and return its row (top level: it pickles to a process or a Dask worker)."""
+    from ..runner import run_scenario
+
+    result = run_scenario(apply_values(scenario, task.values), task.controller, seed=task.seed, engine="auto")
+    return {"sample_id": task.sample_id, "controller": task.controller, "seed": task.seed, **task.values,
+            **metric_row(result.metrics, kept)}
+
+
+def plan(spec: CampaignSpec, scenario: Scenario) -> list[RunTask]:
+    """Every run of the campaign, sample-major (all controllers of sample 0 first)."""
+    base_seed = spec.sampling.seed
+    return [RunTask(i, c, scenario.seed + base_seed + i, values)
+            for i, values in enumerate(design(spec)) for c in spec.controller_names()]
+
+
+def _local(scenario: Scenario, tasks: list[RunTask], kept: tuple[str, ...], workers: int) -> Iterator[dict[str, Any]]:
+    if workers == 1:
+        for t in tasks:
+            yield run_task(scenario, t, kept)
+        return
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
+        pending: set[Future[dict[str, Any]]] = {pool.submit(run_task, scenario, t, kept) for t in tasks}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                yield fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(scenario: Scenario, tasks: list[RunTask], kept: tuple[str, ...], address: str,
+          prefix: str) -> Iterator[dict[str, Any]]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - a dependency of the package
+        raise UserError("--dask needs dask.distributed: pip install 'dask[distributed]'") from None
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise UserError(f"--dask {address}: cannot reach the scheduler ({exc})") from None
+    try:
+        shared = client.scatter(scenario, broadcast=True)
+        futures = [client.submit(run_task, shared, t, kept, key=f"acrov-{prefix}-{t.sample_id}-{t.controller}",
+                                 retries=2) for t in tasks]
+        for fut in as_completed(futures):
+            yield fut.result()
+            fut.release()
+    finally:
+        client.close()
+
+
+def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, workers: int | None = None, dask: str | None = None,
+                 progress: bool = True, stream: TextIO | None = None) -> CampaignSummary:
+    """Run every run of ``spec`` not yet in ``out_dir/results.csv``, appending a row per run.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (:func:`~acrov_core.campaigns.spec.load_spec`).
+    out_dir : path
+        The results folder; a rerun resumes where the last one stopped.
+    workers : int, optional
+        Local processes (default: the cores); ignored with ``dask``.
+    dask : str, optional
+        A Dask scheduler's address (``tcp://HOST:PORT``): run there instead.
+    progress : bool
+        Draw a progress bar (rate, time left) on ``stream`` (stderr).
+
+    Returns
+    -------
+    CampaignSummary
+    """
+    from ..compare import ProgressBar
+
+    scenario = base_scenario(spec)
+    kept = tuple(spec.metrics)
+    results = ResultsFile(out_dir, spec, columns(spec, len(scenario.impacts)))
+    tasks = plan(spec, scenario)
+    todo = [t for t in tasks if (t.sample_id, t.controller) not in results.done]
+    already = len(tasks) - len(todo)
+    t0 = time.perf_counter()
+    bar = ProgressBar(len(todo), stream=stream, enabled=progress and bool(todo))
+    n = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    rows: Iterable[dict[str, Any]] = (_dask(scenario, todo, kept, dask, spec.fingerprint()) if dask
+                                      else _local(scenario, todo, kept, n))
+    ran = 0
+    try:
+        for row in rows:
+            results.append(row)
+            ran += 1
+            bar.advance(f"sample {row['sample_id']} {row['controller']}")
+    finally:
+        results.close()
+    return CampaignSummary(total=len(tasks), already_done=already, ran=ran, wall_s=time.perf_counter() - t0,
+                           results=results.path)

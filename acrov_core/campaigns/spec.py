@@ -1,0 +1,254 @@
+"""A campaign's spec file: controllers, base scenario, uncertain parameters, sampling, metrics.
+
+A spec is TOML (``docs/campaigns.md`` has a sample, ``campaigns/`` ships one)::
+
+    name = "heave-damping"
+    scenario = "nominal"            # a scenario name or .toml path
+    plant = "pool"                  # optional: replaces the scenario's plant
+    controllers = ["pid", "l1"]     # optional: every registered controller
+    duration_s = 60.0               # optional: the scenario's
+
+    [sampling]
+    method = "lhs"                  # or "sobol" (scipy.stats.qmc, scrambled)
+    samples = 100
+    seed = 1
+
+    [parameters]
+    vehicle.damping_heave_nspm = { distribution = "uniform", low = 0.05, high = 3.0, source = "Table 8.1" }
+    vehicle.floatability_n = { distribution = "normal", mean = -1.2, std = 0.15, low = -1.5, high = -0.9, source = "ch. 7.3.2" }
+
+A parameter is a plant-file key (``section.field``, ``thrusters.yoerger.field``); a number
+given to a per-thruster list (``thrusters.forward_gain``) sets all six. Each sample of the
+design is checked against the parameter models when the spec loads (its bounds, or the
+distribution's 1e-9 quantiles, about 6 standard deviations, where unbounded), so a campaign never fails mid-way
+on a value the model refuses. A bad spec raises :class:`~acrov_core.errors.UserError`: one
+line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from pathlib import Path
+from typing import Any, Literal, Mapping
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..errors import UserError, format_validation_error
+from ..plant_files import SECTIONS
+from ..scenarios import Scenario, load_scenario
+
+__all__ = ["Parameter", "Sampling", "CampaignSpec", "load_spec", "apply_values", "METRIC_NAMES", "base_scenario"]
+
+#: The Table 8.3 metrics a row can keep, by their names in ``acrov run --json`` (dotted).
+#: Each impact of the base scenario adds ``impact<i>.<field>`` columns (:func:`metric_columns`).
+METRIC_NAMES: tuple[str, ...] = (
+    "depth.settling_time_s", "depth.ss_max_error_m", "depth.ss_rmse_m", "depth.error_at_15s_m",
+    "pitch.settling_time_s", "pitch.ss_max_error_rad", "pitch.ss_rmse_rad", "rms_force_n", "input_noise_n",
+)
+#: Per impact: the recovery metrics of Table 8.3.
+IMPACT_FIELDS: tuple[str, ...] = ("recovery_time_s", "max_overshoot_m", "pitch_recovery_time_s",
+                                  "pitch_max_overshoot_rad")
+
+
+class Parameter(BaseModel):
+    """One uncertain parameter: its distribution, bounds and the source of its range.
+
+    ``uniform``: ``low``, ``high``. ``normal``: ``mean``, ``std`` (truncated to ``low``/``high``
+    when given). ``log-normal``: ``median`` and ``sigma`` (the standard deviation of the
+    logarithm), truncated likewise. ``choice``: ``values``, equally likely.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    distribution: Literal["uniform", "normal", "log-normal", "choice"]
+    low: float | None = Field(None, allow_inf_nan=False, description="Lower bound (the parameter's unit)")
+    high: float | None = Field(None, allow_inf_nan=False, description="Upper bound (the parameter's unit)")
+    mean: float | None = Field(None, allow_inf_nan=False)
+    std: float | None = Field(None, gt=0, allow_inf_nan=False)
+    median: float | None = Field(None, gt=0, allow_inf_nan=False)
+    sigma: float | None = Field(None, gt=0, allow_inf_nan=False, description="Std of ln(value)")
+    values: list[float] | None = Field(None, min_length=1)
+    source: str = Field(min_length=1, max_length=500, description="Where the range comes from")
+
+    @model_validator(mode="after")
+    def _fields_of_distribution(self) -> "Parameter":
+        needs = {"uniform": ("low", "high"), "normal": ("mean", "std"), "log-normal": ("median", "sigma"),
+                 "choice": ("values",)}[self.distribution]
+        missing = [n for n in needs if getattr(self, n) is None]
+        if missing:
+            raise ValueError(f"a {self.distribution} distribution needs {' and '.join(missing)}")
+        allowed = set(needs) | ({"low", "high"} if self.distribution in ("normal", "log-normal") else set())
+        extra = [n for n in ("low", "high", "mean", "std", "median", "sigma", "values")
+                 if getattr(self, n) is not None and n not in allowed]
+        if extra:
+            raise ValueError(f"{', '.join(extra)} not used by a {self.distribution} distribution "
+                             f"(it takes {', '.join(sorted(allowed))})")
+        if self.low is not None and self.high is not None and not self.low < self.high:
+            raise ValueError(f"low ({self.low:g}) must be below high ({self.high:g})")
+        if self.distribution == "log-normal" and self.low is not None and self.low < 0:
+            raise ValueError("a log-normal parameter's low must be >= 0")
+        return self
+
+
+class Sampling(BaseModel):
+    """The design: scipy.stats.qmc's Latin hypercube or scrambled Sobol, seeded."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    method: Literal["lhs", "sobol"] = "lhs"
+    samples: int = Field(ge=1, le=1_000_000)
+    seed: int = Field(0, ge=0, description="Seeds the design; sample i's sensor noise has seed + i")
+
+
+class CampaignSpec(BaseModel):
+    """A validated campaign spec (module docstring)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(min_length=1, max_length=64)
+    description: str = Field("", max_length=4000)
+    scenario: str = Field(min_length=1, max_length=1000, description="Base scenario: a name or a .toml path")
+    plant: str | None = Field(None, min_length=1, max_length=1000, description="Replaces the scenario's plant")
+    controllers: list[str] | None = Field(None, min_length=1)
+    duration_s: float | None = Field(None, gt=0, le=7200, allow_inf_nan=False)
+    sampling: Sampling
+    parameters: dict[str, Parameter] = Field(min_length=1)
+    metrics: list[str] = Field(default_factory=lambda: list(METRIC_NAMES), min_length=1,
+                               description="Table 8.3 metrics to keep (surfaced and saturation always are)")
+    base_dir: str | None = Field(None, exclude=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _flatten_parameters(cls, data: Any) -> Any:
+        if isinstance(data, Mapping) and isinstance(data.get("parameters"), Mapping):
+            return {**data, "parameters": _flatten(data["parameters"])}
+        return data
+
+    @model_validator(mode="after")
+    def _known_metrics(self) -> "CampaignSpec":
+        unknown = [m for m in self.metrics if m not in METRIC_NAMES]
+        if unknown:
+            raise ValueError(f"metrics: unknown {', '.join(map(repr, unknown))}: choose from {', '.join(METRIC_NAMES)}")
+        return self
+
+    def controller_names(self) -> list[str]:
+        from ..controllers.registry import controller_names
+
+        return list(self.controllers) if self.controllers is not None else list(controller_names())
+
+    def fingerprint(self) -> str:
+        """A digest of everything that decides the rows (a results folder belongs to one campaign)."""
+        data = self.model_dump(mode="json", exclude={"description"})
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested TOML tables into dotted keys; a leaf is a table with a ``distribution``."""
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and "distribution" not in value:
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def base_scenario(spec: CampaignSpec) -> Scenario:
+    """The scenario every run starts from (the spec's plant and duration applied)."""
+    path = spec.scenario
+    if path.endswith(".toml") and spec.base_dir and not Path(path).is_absolute():
+        path = str(Path(spec.base_dir) / path)
+    plant = spec.plant
+    if plant is not None and plant.endswith(".toml") and spec.base_dir and not Path(plant).is_absolute():
+        plant = str(Path(spec.base_dir) / plant)
+    sc = load_scenario(path, plant=plant)
+    return sc if spec.duration_s is None else sc.model_copy(update={"duration_s": spec.duration_s})
+
+
+def apply_values(scenario: Scenario, values: Mapping[str, float]) -> Scenario:
+    """``scenario`` with plant parameters set by dotted name (validated by their models).
+
+    Raises
+    ------
+    KeyError
+        An unknown name (the message says what is allowed).
+    pydantic.ValidationError
+        A value its model refuses.
+    """
+    data: dict[str, dict[str, Any]] = {}
+    for key, value in values.items():
+        section, *path = key.split(".")
+        if section not in SECTIONS:
+            raise KeyError(f"unknown section {section!r}: one of {', '.join(SECTIONS)}")
+        if not path:
+            raise KeyError(f"{key} is a table, not a parameter")
+        model = getattr(scenario, section)
+        # Fields only: the computed ones (weight_n, ...) are not inputs.
+        node: dict[str, Any] = data.setdefault(section, model.model_dump(exclude=set(type(model).model_computed_fields)))
+        for part in path[:-1]:
+            if not isinstance(node.get(part), dict):
+                raise KeyError(f"no table {part!r} in [{section}]")
+            node = node[part]
+        leaf = path[-1]
+        if leaf not in node or isinstance(node[leaf], dict):
+            raise KeyError(f"no parameter {leaf!r} in [{'.'.join([section, *path[:-1]])}]")
+        old = node[leaf]
+        if isinstance(old, bool) or not isinstance(old, (int, float, tuple, list)):
+            raise KeyError(f"{key} is not a number")
+        node[leaf] = [value] * len(old) if isinstance(old, (tuple, list)) else value
+    update = {section: SECTIONS[section].model_validate(d) for section, d in data.items()}
+    return scenario.model_copy(update=update)
+
+
+def _check_parameters(spec: CampaignSpec, scenario: Scenario, source: str) -> None:
+    """Each parameter's extreme values against the base scenario's models (one line on failure)."""
+    from .sampling import extremes
+
+    for key, param in spec.parameters.items():
+        for value in extremes(param):
+            try:
+                apply_values(scenario, {key: value})
+            except KeyError as exc:
+                raise UserError(f"{source}: parameters.{key}: {exc.args[0]}") from None
+            except ValidationError as exc:
+                raise UserError(f"{source}: parameters.{key} = {value:g}: "
+                                f"{format_validation_error(exc)} (narrow its bounds)") from None
+
+
+def load_spec(path: str | Path) -> CampaignSpec:
+    """Load and check a campaign spec: the fields, the controllers, the scenario, every parameter.
+
+    Raises
+    ------
+    UserError
+        One line naming the file and the field that is wrong, and what is allowed.
+    """
+    from ..controllers.registry import controller_class
+
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except OSError as exc:
+        raise UserError(f"{p}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{p}: not valid TOML: {exc}") from None
+    data.setdefault("name", p.stem)
+    data["base_dir"] = str(p.parent)
+    try:
+        spec = CampaignSpec.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, source=str(p))) from None
+    for c in spec.controller_names():
+        try:
+            controller_class(c)
+        except UserError as exc:
+            raise UserError(f"{p}: controllers: {exc}") from None
+    try:
+        scenario = base_scenario(spec)
+    except UserError as exc:
+        raise UserError(f"{p}: scenario: {exc}") from None
+    _check_parameters(spec, scenario, str(p))
+    return spec
