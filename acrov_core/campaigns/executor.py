@@ -41,7 +41,7 @@ class RunTask:
 
 @dataclass(frozen=True)
 class CampaignSummary:
-    """What :func:`run_campaign` did: runs in the campaign, found done, run now; wall and CPU time [s]."""
+    """What :func:`run_campaign` did: runs in the campaign, found done, run now; wall time [s]; the rows."""
 
     total: int
     already_done: int
@@ -82,25 +82,28 @@ def _local(scenario: Scenario, tasks: list[RunTask], kept: tuple[str, ...], work
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(scenario: Scenario, tasks: list[RunTask], kept: tuple[str, ...], address: str,
-          prefix: str) -> Iterator[dict[str, Any]]:
+def _connect(address: str) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address`` (UserError when unreachable)."""
     try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - a dependency of the package
-        raise UserError("--dask needs dask.distributed: pip install 'dask[distributed]'") from None
+        from distributed import Client
+    except ImportError:  # pragma: no cover - installed with the package's [dask] extra
+        raise UserError("--dask needs dask.distributed: pip install -e '.[dask]'") from None
     try:
-        client = Client(address, timeout="10s")
+        return Client(address, timeout="10s")
     except (OSError, TimeoutError) as exc:
         raise UserError(f"--dask {address}: cannot reach the scheduler ({exc})") from None
-    try:
-        shared = client.scatter(scenario, broadcast=True)
-        futures = [client.submit(run_task, shared, t, kept, key=f"acrov-{prefix}-{t.sample_id}-{t.controller}",
-                                 retries=2) for t in tasks]
-        for fut in as_completed(futures):
-            yield fut.result()
-            fut.release()
-    finally:
-        client.close()
+
+
+def _dask(scenario: Scenario, tasks: list[RunTask], kept: tuple[str, ...], client: Any,
+          prefix: str) -> Iterator[dict[str, Any]]:
+    from distributed import as_completed
+
+    shared = client.scatter(scenario, broadcast=True)
+    futures = [client.submit(run_task, shared, t, kept, key=f"acrov-{prefix}-{t.sample_id}-{t.controller}",
+                             retries=2) for t in tasks]
+    for fut in as_completed(futures):
+        yield fut.result()
+        fut.release()
 
 
 def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, workers: int | None = None, dask: str | None = None,
@@ -124,9 +127,19 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, workers: int | None
     -------
     CampaignSummary
     """
+    scenario = base_scenario(spec)
+    client = _connect(dask) if dask else None  # before the folder: an unreachable scheduler changes nothing
+    try:
+        return _run(spec, scenario, out_dir, client, workers=workers, progress=progress, stream=stream)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(spec: CampaignSpec, scenario: Scenario, out_dir: str | Path, client: Any, *, workers: int | None,
+         progress: bool, stream: TextIO | None) -> CampaignSummary:
     from ..compare import ProgressBar
 
-    scenario = base_scenario(spec)
     kept = tuple(spec.metrics)
     results = ResultsFile(out_dir, spec, columns(spec, len(scenario.impacts)))
     tasks = plan(spec, scenario)
@@ -135,7 +148,7 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, workers: int | None
     t0 = time.perf_counter()
     bar = ProgressBar(len(todo), stream=stream, enabled=progress and bool(todo))
     n = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    rows: Iterable[dict[str, Any]] = (_dask(scenario, todo, kept, dask, spec.fingerprint()) if dask
+    rows: Iterable[dict[str, Any]] = (_dask(scenario, todo, kept, client, spec.fingerprint()) if client is not None
                                       else _local(scenario, todo, kept, n))
     ran = 0
     try:
