@@ -40,7 +40,7 @@ __all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOut
 
 #: How the plant is integrated: ``"compiled"`` (numba, :mod:`acrov_core.compiled_plant`),
 #: ``"python"`` (the reference), or ``"auto"``: compiled where the kernel covers the plant.
-#: ``"python"`` is the default: numba is imported (about 1 s of CPU with a warm cache, far
+#: ``"python"`` is the default: numba is imported (0.5-0.75 s of CPU with a warm cache, far
 #: more cold) only by a plant that asks for the compiled engine, which pays only for batches
 #: (``acrov compare``, ``acrov bench``, campaigns); the server and one ``acrov run`` do not.
 Engine = Literal["auto", "compiled", "python"]
