@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from . import hydrostatics
 from .controllers.base import ControlLaw, ControllerContext
 from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
-from .kinematics import J_entries, euler_rates
+from .kinematics import PITCH_GUARD_RAD, euler_rates, guarded_pitch
 from .recorded_row import COLUMNS, row_from
 from .sensors import SensorParams, SensorSuite
 from .signals import Reference, SensorSample, Wrench
@@ -32,7 +32,19 @@ from .timeseries import ImpactRecord, TimeSeries
 from .vehicle import DynamicsConstants, PointLoad, VehicleParams, state_derivative
 from .vertical_pair import VerticalPair
 
-__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOutput", "control_period"]
+if TYPE_CHECKING:
+    from .compiled_plant import CompiledPlant
+
+__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOutput", "control_period", "Engine",
+           "ENGINES"]
+
+#: How the plant is integrated: ``"compiled"`` (numba, :mod:`acrov_core.compiled_plant`),
+#: ``"python"`` (the reference), or ``"auto"``: compiled where the kernel covers the plant.
+#: ``"python"`` is the default: numba is imported (0.5-0.75 s of CPU with a warm cache, far
+#: more cold) only by a plant that asks for the compiled engine, which pays only for batches
+#: (``acrov compare``, ``acrov bench``, campaigns); the server and one ``acrov run`` do not.
+Engine = Literal["auto", "compiled", "python"]
+ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
 
 _C45 = math.cos(math.pi / 4)
 
@@ -107,11 +119,13 @@ def _rk4(state: list[float], tau: list[float], force: tuple[float, float, float]
 class Plant:
     """The simulated AC-ROV in its pool: dynamics, thrusters, sensors and events.
 
-    Starts floating at rest, level, with the freeboard its buoyancy gives.
+    Starts floating at rest, level, with the freeboard its buoyancy gives. ``engine`` chooses
+    the integration of :meth:`advance` (:data:`Engine`); both give the same floats, the
+    pure-Python one is the reference the compiled one is tested against.
     """
 
     def __init__(self, config: SimConfig, *, seed: int = 0, events: EventSchedule | None = None,
-                 initial_depth_m: float | None = None) -> None:
+                 initial_depth_m: float | None = None, engine: Engine = "python") -> None:
         self.config = config
         self.events = events or EventSchedule()
         v = config.vehicle
@@ -136,6 +150,21 @@ class Plant:
         self._history.append(self._measurable())
         self.thrust_n: list[float] = [0.0] * 6
         self.immersion: list[float] = self._propeller_immersion()
+        self.engine: Literal["compiled", "python"] = self._choose_engine(engine)
+        self._compiled: CompiledPlant | None = None
+
+    def _choose_engine(self, engine: Engine) -> Literal["compiled", "python"]:
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        if engine == "python":
+            return "python"
+        from . import compiled_plant
+
+        if compiled_plant.supports(self):
+            return "compiled"
+        if engine == "compiled":
+            raise ValueError("the compiled engine does not cover Yoerger's propeller model: use engine='python'")
+        return "python"
 
     # --- state views -----------------------------------------------------------------
     def _measurable(self) -> tuple[float, ...]:
@@ -146,7 +175,13 @@ class Plant:
     def truth(self) -> TrueState:
         """The true state now."""
         s = self.state
-        r31, r32, r33, _, _, t22, t23 = J_entries(s[3], s[4], s[5])[6:13]  # R's third row, T_Theta's second
+        # R's third row and T_Theta's second, as J_entries computes them (the same guard and
+        # operations), without its twelve other entries: this runs every control period.
+        phi, theta = s[3], s[4]
+        if not -PITCH_GUARD_RAD <= theta <= PITCH_GUARD_RAD:
+            theta = guarded_pitch(theta)
+        cphi, sphi, cth = math.cos(phi), math.sin(phi), math.cos(theta)
+        r31, r32, r33, t22, t23 = -math.sin(theta), cth * sphi, cth * cphi, cphi, -sphi
         return TrueState(
             t_s=self.t_s, eta=tuple(s[:6]), nu=tuple(s[6:]),
             depth_m=hydrostatics.top_depth(s[2], self.config.vehicle.hull_height_m),
@@ -191,6 +226,9 @@ class Plant:
         command = [float(c) for c in thrust_command_n]
         c = self.constants
         self.thrusters.command(command)
+        if self.engine == "compiled":
+            self._advance_compiled(n, dt)
+            return
         for _ in range(n):
             added = self.events.buoyancy_due(self.t_s)
             if added:
@@ -203,6 +241,15 @@ class Plant:
             self._steps += 1
             self.t_s = self._steps * dt
             self._history.append(self._measurable())
+        self.thrust_n = list(self.thrusters.force_n)
+
+    def _advance_compiled(self, n: int, dt: float) -> None:
+        """:meth:`advance`'s loop in one compiled call (:class:`~acrov_core.compiled_plant.CompiledPlant`)."""
+        if self._compiled is None:
+            from .compiled_plant import CompiledPlant
+
+            self._compiled = CompiledPlant(self)
+        self._compiled.advance(n, dt)
         self.thrust_n = list(self.thrusters.force_n)
 
     @property
@@ -244,6 +291,11 @@ class _Recorder:
         self.thrust.append(f.thrust_n)
         self.cmd.append(f.allocation.thrust_n)
         self.sat.append(f.allocation.saturated)
+        internals, columns = f.internals, self.internals
+        if internals.keys() == columns.keys():  # the usual period: the same estimates as the last
+            for key, value in internals.items():
+                columns[key].append(value)
+            return
         n = len(self.rows) - 1
         for key, value in f.internals.items():
             column = self.internals.setdefault(key, [math.nan] * n)
@@ -312,7 +364,7 @@ def control_period(controller: ControlLaw | None, sample: SensorSample, referenc
         wrench = manual or Wrench(0.0, 0.0)
     else:
         wrench = controller.step(sample, reference)
-    alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, thrusters)
+    alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, thrusters, pair=pair)
     f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
     applied = Wrench(*pair.combine(f5, f6))
     saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
@@ -345,13 +397,16 @@ class Simulation:
     sensor_stage : callable or None
         ``(packet, t_s) -> packet``: what stands between the sensors and the controller (the
         server's injected faults and packet check); None: the packet as measured.
+    engine : {"auto", "compiled", "python"}
+        The plant's integration (:class:`Plant`, default ``"python"``, :data:`Engine`): the
+        same floats either way.
     """
 
     def __init__(self, config: SimConfig | None = None, controller: ControlLaw | None = None, *,
                  reference: ReferenceSource | None = None, seed: int = 0, events: EventSchedule | None = None,
-                 record: bool = True, sensor_stage: SensorStage | None = None) -> None:
+                 record: bool = True, sensor_stage: SensorStage | None = None, engine: Engine = "python") -> None:
         self.config = config or SimConfig()
-        self.plant = Plant(self.config, seed=seed, events=events)
+        self.plant = Plant(self.config, seed=seed, events=events, engine=engine)
         self.controller = controller
         self.reference_source = reference
         self.seed = seed
