@@ -129,6 +129,7 @@ class Runtime:
         self.geometry = SceneGeometry.of(self.config.vehicle, self.config.thrusters)
         self.foxglove_url: str | None = None
         self.access_refused: dict[int, int] = {}  # requests refused from their headers, by status
+        self.pilot_inputs = 0  # POST /api/manual received (web side): GET /api/health's input rate
         self._web_loop: asyncio.AbstractEventLoop | None = None
         self._scene_last = 0.0
         self._warm_up: asyncio.Task[None] | None = None

@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validat
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.environment import Arm
+from acrov_core.metrics import RunMetrics
 from acrov_core.trajectories import DamScanParams, Envelope, Trajectory
 
 from .backends.link import LinkStats
@@ -17,7 +18,7 @@ __all__ = [
     "ModeOut", "ModeIn", "SetpointIn", "SetpointOut", "ManualIn", "ManualOut", "ControllerInfo", "ControllersOut",
     "ControllerSwitchIn", "GainsVerdictOut", "GainsOut", "TrajectoryCreated", "TrajectorySummary",
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SensorFaultEvent", "SimEvent", "SimEventOut", "SimFaultsCleared", "SensorFaultOut", "SimResetIn",
-    "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail",
+    "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail", "RunSeriesOut",
     "ConfigOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
     "Responses", "refusals", "ControllerName", "GainsDict",
 ]
@@ -330,6 +331,8 @@ class HealthOut(BaseModel):
     refused: dict[str, int] = Field(description="Requests refused before their body was read, by HTTP status")
     trajectory_bytes: int = Field(description="Memory the stored plans use [bytes]")
     run_id: str | None
+    pilot_inputs: int = Field(description="Pilot inputs (POST /api/manual) received since the start, from every "
+                                          "client: its change over time is the input rate")
     link: LinkStats | None = Field(None, description="The hardware link's statistics after the last period (null "
                                                      "on the sim backend)")
     link_latency_p50_ms: float | None = Field(None, description="Hardware backend: sensor packet's arrival to the "
@@ -360,8 +363,26 @@ class RunSummary(BaseModel):
 
 
 class RunDetail(RunSummary):
-    metrics: dict[str, Any] | None = None
+    metrics: RunMetrics | None = Field(None, description="The Table 8.3 metrics (docs/metrics.md)")
     metrics_error: str | None = None
+
+
+class RunSeriesOut(BaseModel):
+    """A recorded run's time series for the console's replay, oldest first, evenly thinned (null: not recorded)."""
+
+    id: str
+    rows: int = Field(description="Rows of the run in the window, before thinning")
+    t_s: list[float] = Field(description="Vehicle time [s], as recorded")
+    depth_m: list[float | None] = Field(description="Depth the controller saw [m]")
+    reference_depth_m: list[float | None]
+    pitch_rad: list[float | None] = Field(description="Pitch the controller saw [rad]")
+    reference_pitch_rad: list[float | None]
+    roll_rad: list[float | None] = Field(description="Roll the controller saw [rad] (null in old recordings)")
+    yaw_rad: list[float | None] = Field(description="Yaw the controller saw [rad] (null in old recordings)")
+    thrust5_n: list[float | None] = Field(description="Commanded force of thruster 5 (front vertical) [N]")
+    thrust6_n: list[float | None] = Field(description="Commanded force of thruster 6 (rear vertical) [N]")
+    saturated5: list[bool]
+    saturated6: list[bool]
 
 
 class FailsafesOut(BaseModel):
@@ -400,6 +421,8 @@ class ConfigOut(BaseModel):
     controllers: list[str]
     controller: str
     viser_url: str | None
+    camera_url: str | None = Field(description="The camera's MJPEG stream the console shows under its HUD "
+                                               "(null: none configured)")
     telemetry_default_hz: float
     stale_input_s: float
     heartbeat_timeout_s: float

@@ -32,7 +32,7 @@ def _settings(args: argparse.Namespace) -> "Settings":
 
     try:
         return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port,
-                             foxglove_port=args.foxglove_port, backend=args.backend,
+                             foxglove_port=args.foxglove_port, camera_url=args.camera_url, backend=args.backend,
                              serial_device=args.serial, serial_baud=args.baud, thrusters_url=args.thrusters,
                              rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, plant=args.plant,
                              seed=args.seed,
@@ -230,6 +230,8 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--foxglove-port", type=port, default=None, metavar="N",
                        help="serve the recording's topics live to Foxglove on ws://HOST:N (default: off; 0: any free "
                             "port; a non-loopback --host needs --public-reads)")
+    serve.add_argument("--camera-url", default=None, metavar="URL",
+                       help="the vehicle camera's MJPEG stream (http://...), shown under the console's HUD")
     serve.add_argument("--backend", choices=["sim", "hardware"], default=None,
                        help="vehicle backend (default sim; hardware: the real vehicle, docs/hardware-link.md)")
     serve.add_argument("--serial", default=None, metavar="DEV",

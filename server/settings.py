@@ -34,6 +34,9 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Bind address (loopback by default)")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port (0: any free port)")
     viser_port: int = Field(8080, ge=0, le=65535, description="3D scene port (0: no scene)")
+    camera_url: str | None = Field(None, max_length=2000,
+                                   description="The vehicle camera's MJPEG stream (http:// or https://), shown "
+                                               "under the console's HUD (default: none, a neutral background)")
     foxglove_port: int | None = Field(None, ge=0, le=65535,
                                       description="Live Foxglove WebSocket server's port (unset: none; 0: any free "
                                                   "port); on HOST, which must be loop-back unless public_reads")
@@ -148,6 +151,19 @@ class Settings(BaseSettings):
         from .mavlink.address import parse_endpoint
 
         return tuple(str(parse_endpoint(url)) for url in urls)
+
+    @field_validator("camera_url")
+    @classmethod
+    def _camera_url_is_http(cls, url: str | None) -> str | None:
+        if url is None or url == "":
+            return None
+        from urllib.parse import urlsplit
+
+        parts = urlsplit(url)
+        if parts.scheme not in ("http", "https") or not parts.hostname:
+            raise ValueError(f"{url!r} is not an http:// or https:// URL with a host (an MJPEG stream, e.g. "
+                             "http://192.168.2.2:8080/stream)")
+        return url
 
     @field_validator("token")
     @classmethod

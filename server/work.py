@@ -28,7 +28,11 @@ from acrov_core.trajectories import (MAX_POINTS, DamScanParams, Interpolation, T
 from acrov_core.vehicle import VehicleParams
 
 __all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "parse_plan", "scan_plan", "check_gains",
-           "encode_plan", "run_metrics", "warm_up"]
+           "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
+
+#: The most samples ``GET /api/runs/{id}/series`` sends (a chart is a few hundred pixels wide; a
+#: replay at 10 Hz of a 10-minute run is 6000 rows).
+SERIES_MAX_SAMPLES = 20_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +166,52 @@ def check_gains(name: str, base: dict[str, Any], changes: dict[str, Any], contex
 
 
 # --- recordings ------------------------------------------------------------------------------
+def run_series(path: Path, since_s: float | None, until_s: float | None, max_samples: int,
+               max_bytes: int | None) -> dict[str, Any] | Refused:
+    """A recording's replay series (the fields of :class:`~acrov_server.schemas.RunSeriesOut`), times as recorded.
+
+    Parameters
+    ----------
+    path : Path
+        The run's folder.
+    since_s, until_s : float or None
+        The window [since_s, until_s) of vehicle time [s] (None: from the start, to the end).
+    max_samples : int
+        At most this many rows, evenly thinned, the last one kept.
+    max_bytes : int or None
+        Read only this much of ``telemetry.csv`` (the whole rows of a run still being written).
+    """
+    from .recording import load_timeseries
+
+    try:
+        ts = load_timeseries(path, max_bytes=max_bytes)
+    except (UserError, ValueError) as exc:
+        return Refused([str(exc)])
+    t = ts.t_s
+    keep = np.ones(t.shape, dtype=bool)
+    if since_s is not None:
+        keep &= t >= since_s - 1e-9
+    if until_s is not None:
+        keep &= t < until_s - 1e-9
+    index = np.flatnonzero(keep)
+    if not index.size:
+        return Refused([f"no rows in the window [{since_s}, {until_s}) s: the run spans "
+                        f"[{t[0]:g}, {t[-1]:g}] s"], loc=("query",))
+    stride = max(1, -(-index.size // max_samples))
+    picked = index[::-1][::stride][::-1]  # thinned from the newest back: the last row is the run's last
+
+    def col(x: np.ndarray) -> list[float | None]:
+        return [None if not np.isfinite(v) else float(v) for v in x[picked]]
+
+    return {"id": path.name, "rows": int(index.size), "t_s": [float(v) for v in t[picked]],
+            "depth_m": col(ts.depth_meas_m), "reference_depth_m": col(ts.ref_depth_m),
+            "pitch_rad": col(ts.pitch_meas_rad), "reference_pitch_rad": col(ts.ref_pitch_rad),
+            "roll_rad": col(ts.roll_meas_rad), "yaw_rad": col(ts.yaw_meas_rad),
+            "thrust5_n": col(ts.thrust_cmd_n[:, 4]), "thrust6_n": col(ts.thrust_cmd_n[:, 5]),
+            "saturated5": [bool(v) for v in ts.saturated[picked, 4]],
+            "saturated6": [bool(v) for v in ts.saturated[picked, 5]]}
+
+
 def run_metrics(path: Path, since_s: float | None, until_s: float | None,
                 max_bytes: int | None) -> dict[str, Any] | Refused:
     """The Table 8.3 metrics of a recording (a long one is seconds of parsing)."""

@@ -49,7 +49,8 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
         estop_latency_ms=None if latency is None else latency * 1e3, estops=snap.estops,
         loop_priority=loop.priority, clients=len(runtime.hub.subscribers), commands_waiting=len(runtime.commands),
         offload_pending=runtime.offload.pending, refused={str(k): v for k, v in refused.items()},
-        trajectory_bytes=runtime.store.used_bytes, run_id=snap.run_id, link=snap.link,
+        trajectory_bytes=runtime.store.used_bytes, run_id=snap.run_id, pilot_inputs=runtime.pilot_inputs,
+        link=snap.link,
         link_latency_p50_ms=finite_or_none(percentile(latencies, 50)),
         link_latency_p99_ms=finite_or_none(percentile(latencies, 99)),
         link_latency_max_ms=max(latencies) if latencies else None)
@@ -88,7 +89,7 @@ async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
         pool_depth_m=cfg.environment.pool_depth_m, depth_min_m=env.depth_min_m, depth_max_m=env.depth_max_m,
         pitch_max_rad=env.max_pitch_rad, depth_rate_limit_mps=s.depth_rate_limit_mps,
         pitch_rate_limit_radps=s.pitch_rate_limit_radps, controllers=list(CONTROLLERS), controller=snap.controller,
-        viser_url=runtime.viser_url, telemetry_default_hz=s.telemetry_default_hz, stale_input_s=s.stale_input_s,
+        viser_url=runtime.viser_url, camera_url=s.camera_url, telemetry_default_hz=s.telemetry_default_hz, stale_input_s=s.stale_input_s,
         heartbeat_timeout_s=s.heartbeat_timeout_s, lease_expiry_s=s.lease_expiry_s,
         lease_heartbeat_s=s.lease_heartbeat_s, reads_need_token=s.reads_need_token, armed=snap.mode.armed,
         trajectory_budget_bytes=s.trajectory_budget_bytes, failsafes=_failsafes(s), envelope=env, history_s=HISTORY_S)

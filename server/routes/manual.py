@@ -21,6 +21,7 @@ async def manual(body: ManualIn, runtime: RuntimeDep, _: PilotDep) -> ManualOut:
     Ignored (``applied`` false, and not kept) while the e-stop is latched or the vehicle is
     disarmed, and after an arm or re-arm until the stick has been neutral once.
     """
+    runtime.pilot_inputs += 1  # counted on the web side: the loop does no work for it
     cmd = PilotCommand(body.heave, body.pitch, body.surge, body.sway, body.yaw, stamp=time.monotonic())
     ignored = await runtime.command(lambda s: s.manual(cmd))
     return ManualOut(applied=ignored is None, ignored_because=None if ignored is None else ignored.value,

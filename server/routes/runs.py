@@ -1,4 +1,4 @@
-"""Recorded runs: metadata, Table 8.3 metrics (optionally over a window) and the telemetry CSV."""
+"""Recorded runs: metadata, Table 8.3 metrics (optionally over a window), the replay series and the telemetry CSV."""
 
 from __future__ import annotations
 
@@ -11,12 +11,12 @@ from fastapi.responses import FileResponse, Response, StreamingResponse
 
 from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep
-from ..errors import NotFound
+from ..errors import InputError, NotFound
 from ..recording import RUN_ID, list_runs, read_meta
 from ..runtime import Runtime
-from ..schemas import ErrorOut, RunDetail, RunSummary
+from ..schemas import ErrorOut, RunDetail, RunSeriesOut, RunSummary
 from ..supervisor import Supervisor
-from ..work import Refused, run_metrics
+from ..work import SERIES_MAX_SAMPLES, Refused, run_metrics, run_series
 
 router = APIRouter(prefix="/runs", tags=["runs"], route_class=GuardedRoute)
 WindowS = Annotated[float | None, Query(ge=0, le=1e7, allow_inf_nan=False,
@@ -66,6 +66,26 @@ async def run(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS =
     else:
         meta["metrics"] = result
     return meta
+
+
+@router.get("/{run_id}/series", response_model=RunSeriesOut,
+            responses={404: {"model": ErrorOut, "description": "Unknown run"},
+                       422: {"model": ErrorOut, "description": "No rows in the window"}})
+async def series(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS = None, until_s: WindowS = None,
+                 max_samples: Annotated[int, Query(ge=10, le=SERIES_MAX_SAMPLES,
+                                                   description="At most this many rows (evenly thinned)")] = 6000
+                 ) -> dict[str, Any]:
+    """A run's recorded depth, pitch, roll, yaw, references and vertical thrust, for the console's replay.
+
+    Times are the recording's own (not re-based); read in a worker process, off the control loop.
+    """
+    if since_s is not None and until_s is not None and until_s <= since_s:
+        raise InputError(("query", "until_s"), f"until_s: {until_s:g} s must be after since_s ({since_s:g} s)")
+    path, size = await _run_dir(runtime, run_id)
+    result = await runtime.offload.run(run_series, path, since_s, until_s, max_samples, size)
+    if isinstance(result, Refused):
+        raise InputError(("query",), "; ".join(result.problems), problems=result.problems)
+    return result
 
 
 async def _whole_rows(path: Path, size: int) -> AsyncIterator[bytes]:
