@@ -16,7 +16,9 @@ function severityClass(severity) {
 }
 
 export class AlertCenter {
-  constructor({ activeEl, historyEl, countEl, indicatorEl, onChange }) {
+  // onRaised(alert, severity): a server or console alert has just been raised (the voice says it).
+  constructor({ activeEl, historyEl, countEl, indicatorEl, onChange, onRaised }) {
+    this.onRaised = onRaised;
     this.activeEl = activeEl;
     this.indicatorEl = indicatorEl; // the top bar's count: the alerts are seen without scrolling
     this.historyEl = historyEl;
@@ -37,6 +39,7 @@ export class AlertCenter {
     for (const [code, a] of seen) {
       if (!this.server.has(code)) {
         this.log("raised", code, a.message, a.severity);
+        this.onRaised?.(a, severityClass(a.severity));
         changed = true;
       }
     }
@@ -55,6 +58,7 @@ export class AlertCenter {
     if (prev && prev.message === message) return;
     this.local.set(code, { code, message, severity, since: Date.now() / 1000 });
     this.log("raised", code, message, severity);
+    if (!prev) this.onRaised?.(this.local.get(code), severityClass(severity));
     this.render();
   }
 

@@ -167,6 +167,10 @@ export class Api {
   checkToken() { return this.get("/api/token"); }
   history(seconds) { return this.get(`/api/history?seconds=${encodeURIComponent(seconds)}`); }
   state() { return this.get("/api/state"); }
+  health(windowS) { return this.get(`/api/health?window_s=${encodeURIComponent(windowS)}`); }
+  runs() { return this.get("/api/runs"); }
+  run(id) { return this.get(`/api/runs/${encodeURIComponent(id)}`); }
+  runSeries(id, maxSamples = 6000) { return this.get(`/api/runs/${encodeURIComponent(id)}/series?max_samples=${maxSamples}`); }
   alerts() { return this.get("/api/alerts"); }
   mode() { return this.get("/api/mode"); }
   setMode(change) { return this.put("/api/mode", change); }

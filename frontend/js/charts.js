@@ -26,6 +26,7 @@ export class RollingChart {
     this.windowS = windowS;
     this.minSpan = minSpan;
     this.columns = [[], ...series.map(() => [])];
+    this.until = null; // a replay's time: the window ends there instead of at the newest sample
     this.dirty = true;
     const opts = {
       width: Math.max(200, el.clientWidth || 600),
@@ -100,6 +101,12 @@ export class RollingChart {
     this.dirty = true;
   }
 
+  // Draw the window ending at vehicle time t (a replay), or at the newest sample (null).
+  setEnd(t) {
+    this.until = t;
+    this.dirty = true;
+  }
+
   setWindow(seconds) {
     this.windowS = seconds;
     this.dirty = true;
@@ -119,10 +126,11 @@ export class RollingChart {
       this.plot.setData(this.columns);
       return;
     }
-    const tEnd = xs[xs.length - 1];
+    const tEnd = this.until ?? xs[xs.length - 1];
     const tStart = tEnd - this.windowS;
     const from = Math.max(0, lowerBound(xs, tStart) - 1);
-    const data = this.columns.map((c) => c.slice(from));
+    const to = this.until === null ? xs.length : lowerBound(xs, this.until + 1e-9);
+    const data = this.columns.map((c) => c.slice(from, Math.max(from, to)));
     this.plot.batch(() => {
       this.plot.setData(data, false);
       this.plot.setScale("x", { min: Math.max(tStart, xs[0]), max: Math.max(tEnd, xs[0] + 1) });

@@ -4,17 +4,28 @@ import { Api, telemetryUrl } from "./api.js";
 import { AlertCenter } from "./alerts.js";
 import { RollingChart } from "./charts.js";
 import { GainPanel } from "./gains.js";
+import { GamepadPanel } from "./gamepad.js";
+import { VehicleHealth } from "./health.js";
+import { Hud } from "./hud.js";
 import { Lease } from "./lease.js";
 import { ModePanel, normalizeMode } from "./modes.js";
 import { AXES, Pilot } from "./pilot.js";
 import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
 import { ThrustBars } from "./thrust.js";
+import { RecordingsPanel, ReplayControl } from "./replay.js";
 import { TrajectoryPanel } from "./trajectories.js";
-import { cm, deg, fmt, num } from "./units.js";
+import { cm, deg, fmt, fromDeg, num } from "./units.js";
+import { AlertVoice } from "./voice.js";
 
 const $ = (sel) => document.querySelector(sel);
 const REDRAW_MS = 100; // charts at 10 Hz: smooth enough, cheap on a van's laptop
 const HISTORY_S = 600; // the charts' longest window: filled from GET /api/history on load
+const TELEMETRY_HZ = 20; // asked of the WebSocket
+const DEPTH_TRIM_M = 0.01; // a gamepad trim press moves a held target this much
+const PITCH_TRIM_RAD = fromDeg(0.5);
+// Gamepad functions that are the console's own buttons (pressing the pad's is clicking them).
+const PAD_BUTTONS = { arm: "#arm", disarm: "#disarm", manual: "#mode-manual", auto_depth: "#mode-auto-depth",
+                      auto_pitch: "#mode-auto-pitch", hold: "#mode-hold", surface: "#mode-surface" };
 // Why the pilot's input has no effect (POST /api/manual's ignored_because), in the pilot's words.
 const IGNORED_TEXT = {
   waiting_for_neutral: "Centre the stick to take control",
@@ -80,8 +91,11 @@ class Console {
     this.frame = null;
     this.dirty = false;
     this.limitN = 1.1;
+    this.voice = new AlertVoice($("#audio-toggle"));
     this.alerts = new AlertCenter({ activeEl: $("#alerts-active"), historyEl: $("#alerts-history"),
-                                    countEl: $("#alert-count"), indicatorEl: $("#alert-indicator") });
+                                    countEl: $("#alert-count"), indicatorEl: $("#alert-indicator"),
+                                    onRaised: (a, severity) => this.voice.raised(a, severity) });
+    this.hud = new Hud($("#video-pane"));
     this.instanceId = null;
     this.lastOfInstance = null; // the previous server's last frame, to say what a restart changed
     this.lease = new Lease(this.api, {
@@ -105,7 +119,19 @@ class Console {
       onRefused: (err) => this.failed(`Manual input refused: ${err.message}`, err),
       onIgnored: (reason) => this.pilotIgnored(reason),
       onEstop: () => this.modes.estop(),
+      onButton: (action) => this.padAction(action),
+      onPad: (pad) => this.gamepadPanel?.show(pad),
     });
+    this.gamepadPanel = new GamepadPanel($("#gamepad-panel"), this.pilot.gamepadMap);
+    addEventListener("gamepadconnected", (e) => showMessage(`Gamepad connected: ${e.gamepad?.id ?? "a gamepad"}`));
+    this.health = new VehicleHealth($("#health"), this.api, {
+      expectedHz: () => Math.min(TELEMETRY_HZ, this.config ? this.config.rate_hz * this.config.time_scale : TELEMETRY_HZ),
+      sending: () => this.pilot.sending,
+    });
+    this.recordings = new RecordingsPanel($("#runs-panel"), this.api, {
+      onReplay: (series, run) => this.startReplay(series, run), onError: fail });
+    this.replay = new ReplayControl($("#replay-bar"), {
+      onShow: (t, i) => this.showReplay(t, i), onExit: () => this.endReplay() });
     this.setupPilotPanel();
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
@@ -319,7 +345,70 @@ class Console {
     this.gains.load();
     this.trajectories.refreshList();
     this.api.alerts().then((h) => this.alerts.seedHistory(h)).catch(() => {});
-    await this.fillHistory();
+    this.recordings.refresh();
+    if (!this.replay.active) await this.fillHistory();
+  }
+
+  // A mapped gamepad button (E-STOP aside: the pilot sends it at once): the console's own button
+  // for arm and the modes, a step of the held target for the trims.
+  padAction(action) {
+    if (action in PAD_BUTTONS) {
+      $(PAD_BUTTONS[action]).click();
+      return;
+    }
+    const trims = { depth_trim_up: ["depth", -DEPTH_TRIM_M], depth_trim_down: ["depth", DEPTH_TRIM_M],
+                    pitch_trim_up: ["pitch", PITCH_TRIM_RAD], pitch_trim_down: ["pitch", -PITCH_TRIM_RAD] };
+    if (action in trims) this.trim(...trims[action]);
+  }
+
+  // A trim moves the held target by a step, within the envelope; an axis not held has none to move.
+  async trim(axis, step) {
+    const ref = this.frame?.reference;
+    const target = axis === "depth" ? ref?.target_depth_m : ref?.target_pitch_rad;
+    if (target === null || target === undefined) {
+      showMessage(`${axis === "depth" ? "Depth" : "Pitch"} trim: the ${axis} is not held (press Auto ${axis} first)`, "warn");
+      return;
+    }
+    const env = this.config?.envelope;
+    let next = target + step;
+    if (env && axis === "depth") next = Math.max(env.depth_min_m, Math.min(env.depth_max_m, next));
+    if (env && axis === "pitch") next = Math.max(-env.max_pitch_rad, Math.min(env.max_pitch_rad, next));
+    try {
+      await this.api.setSetpoint(axis === "depth" ? { depth_m: next } : { pitch_rad: next });
+      showMessage(axis === "depth" ? `Depth target ${fmt(cm(next), 1)} cm` : `Pitch target ${fmt(deg(next), 1)} deg`);
+    } catch (err) {
+      this.failed(`Trim refused: ${err.message}`, err);
+    }
+  }
+
+  // Replay of a recorded run on the charts and the HUD (the readouts stay live: they are the vehicle now).
+  startReplay(series, run) {
+    const t = series.t_s;
+    const c = (xs, f) => xs.map((v) => (v === null ? NaN : f(v)));
+    const none = t.map(() => NaN);
+    this.depthChart.load(t, [c(series.depth_m, cm), c(series.reference_depth_m, cm), none]);
+    this.pitchChart.load(t, [c(series.pitch_rad, deg), c(series.reference_pitch_rad, deg), none]);
+    this.thrustChart.load(t, [c(series.thrust5_n, Number), c(series.thrust6_n, Number), t.map(() => this.limitN),
+                              t.map(() => -this.limitN)]);
+    this.estimatesChart?.clear();
+    document.body.classList.add("replaying");
+    this.replay.open(series, run);
+  }
+
+  showReplay(t, i) {
+    const s = this.replay.series;
+    for (const ch of this.charts) ch.setEnd(t);
+    this.charts.forEach((ch) => ch.redraw());
+    this.hud.update({ depth_m: s.depth_m[i], pitch_rad: s.pitch_rad[i], roll_rad: s.roll_rad[i], yaw_rad: s.yaw_rad[i],
+                      reference_depth_m: s.reference_depth_m[i], target_depth_m: null, mode: "",
+                      replay: `REPLAY · t ${fmt(s.t_s[i], 1)} s` });
+  }
+
+  endReplay() {
+    document.body.classList.remove("replaying");
+    for (const ch of this.charts) ch.setEnd(null);
+    this.dirty = true;
+    this.fillHistory();
   }
 
   // The charts start with the recent flight (GET /api/history), not empty.
@@ -347,6 +436,8 @@ class Console {
     }
     if (!this.frame) this.showArmed(c.armed, null);
     this.modes.setLimits(c.envelope);
+    this.hud.setLimits(c.envelope);
+    this.showCamera(c.camera_url);
     this.trajectories.setLimits(c.envelope);
     const url = c.viser_url;
     const link = $("#scene-link");
@@ -358,6 +449,28 @@ class Console {
       link.textContent = "3D scene not running";
     }
     this.sceneUrl = url;
+  }
+
+  // The camera's MJPEG stream under the HUD, or the neutral background without one.
+  showCamera(url) {
+    const pane = $("#video-pane");
+    const img = $("#video");
+    if (!url) {
+      img.hidden = true;
+      img.removeAttribute("src");
+      pane.dataset.camera = "none";
+      $("#video-caption").textContent = "No camera configured (acrov serve --camera-url URL)";
+      return;
+    }
+    if (img.getAttribute("src") === url) return;
+    img.onload = () => (pane.dataset.camera = "on");
+    img.onerror = () => {
+      pane.dataset.camera = "error";
+      img.hidden = true;
+      $("#video-caption").textContent = `Camera not reachable: ${url}`;
+    };
+    img.hidden = false;
+    img.src = url;
   }
 
   toggleScene() {
@@ -391,6 +504,10 @@ class Console {
     const s = f.state;
     const ref = f.reference;
     const t = f.t;
+    this.health.onFrame(f);
+    this.alerts.updateServer(f.alerts);
+    this.dirty = true;
+    if (this.replay.active) return; // the charts show the recording; the readouts stay live
     // target = the shaped reference the controller tracks; setpoint = where a held axis is heading.
     this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
     this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
@@ -399,8 +516,6 @@ class Console {
     const est = f.estimates;
     const keys = this.ensureEstimatesChart(est);
     if (this.estimatesChart) this.estimatesChart.push(t, keys.map((k) => (est[k] === null ? NaN : est[k])));
-    this.alerts.updateServer(f.alerts);
-    this.dirty = true;
   }
 
   // The full-width notice of a server restart: what the vehicle's state was and is now.
@@ -432,6 +547,7 @@ class Console {
   render() {
     this.showTelemetryAge();
     this.leaseStatus();
+    this.health.render(this.telemetry?.ageMs() ?? Infinity, this.telemetry?.status === "connected");
     if (!this.dirty || !this.frame) return;
     this.dirty = false;
     const f = this.frame;
@@ -450,7 +566,12 @@ class Console {
     this.thrust.update(f.thrust_n, f.saturated);
     this.trajectories.updateProgress(f.trajectory, normalizeMode(f.mode, f.armed));
     this.renderEstimates(f.estimates);
-    this.charts.forEach((c) => c.redraw());
+    if (!this.replay.active) {
+      this.hud.update({ depth_m: num(s, "depth_m"), pitch_rad: num(s, "pitch_rad"), roll_rad: num(s, "roll_rad"),
+                        yaw_rad: num(s, "yaw_rad"), reference_depth_m: num(ref, "depth_m"),
+                        target_depth_m: ref.target_depth_m, mode: $("#mode-pill").textContent, replay: null });
+      this.charts.forEach((c) => c.redraw());
+    }
   }
 
   // The mode pill, the armed pill and the mode buttons, from a frame (the frames are the truth:
@@ -505,7 +626,7 @@ class Console {
   async start() {
     $("#scene-toggle").onclick = () => this.toggleScene();
     await this.reload();  // config, plans, alerts and the charts' history before the first frame
-    this.telemetry = new Telemetry(telemetryUrl(20), {
+    this.telemetry = new Telemetry(telemetryUrl(TELEMETRY_HZ), {
       token: this.api.token,
       onFrame: (f) => this.onFrame(f),
       onStatus: (s, detail) => this.connectionStatus(s, detail),

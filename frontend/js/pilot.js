@@ -6,12 +6,12 @@
 // nor after an arm or a re-arm until the stick has been neutral once (`waiting_for_neutral`).
 // The console reports each such reason once, when it starts, not at 25 Hz.
 
+import { GamepadMap } from "./gamepad.js";
 import { clamp } from "./units.js";
 
 export const AXES = ["heave", "pitch", "surge", "sway", "yaw"];
 const PERIOD_MS = 40; // 25 Hz
 const NEUTRAL_TAIL_MS = 500;
-const STICK_DEADZONE = 0.12;
 
 // Physical keys (KeyboardEvent.code, layout independent) -> [axis, direction].
 // Heave is positive down (NED), pitch positive nose-up, sway positive starboard, yaw positive right.
@@ -25,42 +25,28 @@ export const KEYMAP = {
 
 const neutral = () => Object.fromEntries(AXES.map((a) => [a, 0]));
 
-function deadzone(v) {
-  if (!Number.isFinite(v) || Math.abs(v) < STICK_DEADZONE) return 0;
-  return Math.sign(v) * (Math.abs(v) - STICK_DEADZONE) / (1 - STICK_DEADZONE);
-}
-
 function isTyping(target) {
   const tag = target?.tagName;
   return tag === "INPUT" || tag === "TEXTAREA" || tag === "SELECT" || target?.isContentEditable;
 }
 
-// Standard-mapping gamepad: left stick = yaw (x) and heave (y, up = ascend), right stick = sway (x)
-// and surge (y, up = forward), triggers = pitch (right trigger nose-up, left nose-down),
-// Back / Select (button 8) = E-STOP.
-export const ESTOP_BUTTON = 8;
-export function gamepadAxes(pad) {
-  const a = pad.axes ?? [];
-  const b = pad.buttons ?? [];
-  const trig = (i) => (b[i] ? b[i].value ?? (b[i].pressed ? 1 : 0) : 0);
-  return {
-    yaw: deadzone(a[0]),
-    heave: deadzone(a[1]),
-    sway: deadzone(a[2]),
-    surge: -deadzone(a[3]),
-    pitch: deadzone(trig(7) - trig(6)),
-  };
-}
-
+// The gamepad goes through its mapping (gamepad.js: assignable, kept in the browser). By default:
+// left stick = yaw (x) and heave (y, up = ascend), right stick = sway (x) and surge (y, up =
+// forward), triggers = pitch (right nose-up, left nose-down), Back / Select (button 8) = E-STOP.
 export class Pilot {
-  constructor(api, { onCommand, onRefused, onIgnored, onEstop, scaleInput }) {
+  // onButton(action): a mapped gamepad button other than E-STOP was pressed (arm, a mode, a trim);
+  // onPad(pad | null): the pad read this tick, for the live view.
+  constructor(api, { onCommand, onRefused, onIgnored, onEstop, onButton, onPad, scaleInput }) {
     this.api = api;
+    this.gamepadMap = new GamepadMap();
+    this.onButton = onButton;
+    this.onPad = onPad;
+    this.lastSent = -Infinity; // when input last went out (the health strip's "sending")
     this.onCommand = onCommand;
     this.onRefused = onRefused;
     this.onIgnored = onIgnored; // (reason | null): why the input has no effect; null once it acts again
     this.ignored = null;
     this.onEstop = onEstop;
-    this.estopHeld = false;
     this.scaleInput = scaleInput; // a range input: keyboard deflection 10-100 %
     this.keys = new Set();
     this.enabled = false;
@@ -114,11 +100,14 @@ export class Pilot {
     const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
     const pad = pads.find((p) => p.connected && p.mapping === "standard") ?? pads.find((p) => p.connected);
     this.gamepadName = pad ? pad.id : null;
-    // E-STOP on the press, not while held: a held button must not fight the re-arm.
-    const estop = Boolean(pad?.buttons?.[ESTOP_BUTTON]?.pressed);
-    if (estop && !this.estopHeld) this.onEstop?.();
-    this.estopHeld = estop;
-    return pad ? gamepadAxes(pad) : neutral();
+    this.onPad?.(pad ?? null);
+    // Actions on the press, not while held: a held E-STOP must not fight the re-arm. E-STOP
+    // works even with piloting unticked; the other buttons only when it is ticked.
+    for (const action of this.gamepadMap.pressed(pad)) {
+      if (action === "estop") this.onEstop?.();
+      else if (this.enabled) this.onButton?.(action);
+    }
+    return pad ? this.gamepadMap.axes(pad) : neutral();
   }
 
   tick() {
@@ -132,6 +121,11 @@ export class Pilot {
     const now = performance.now();
     if (active) this.lastActive = now;
     if (active || now - this.lastActive < NEUTRAL_TAIL_MS) this.send(cmd, false);
+  }
+
+  // Input went out within the last second (the health strip rates the server's reception then).
+  get sending() {
+    return performance.now() - this.lastSent < 1000;
   }
 
   get neutral() {
@@ -155,6 +149,7 @@ export class Pilot {
     if (this.inFlight && !force) return; // never queue up: the next tick carries the newest input
     if (!force && performance.now() < this.refusedUntil) return;
     this.inFlight = true;
+    this.lastSent = performance.now();
     try {
       this.noteAnswer(await this.api.manual(cmd));
     } catch (err) {

@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import os
 import re
+import io
 import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any, Iterator
 from urllib.parse import urlparse
@@ -130,10 +133,110 @@ def browser(chromium_path: Path) -> Iterator[object]:
         b.close()
 
 
+def camera_frames(count: int = 6) -> list[bytes]:
+    """A few JPEG frames of a made-up underwater view (a dam wall drifting by), drawn with matplotlib."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    frames = []
+    for k in range(count):
+        fig = Figure(figsize=(6.4, 3.6), dpi=50)
+        FigureCanvasAgg(fig)
+        ax = fig.add_axes((0, 0, 1, 1))
+        ax.set_axis_off()
+        ax.set_xlim(0, 16)
+        ax.set_ylim(0, 9)
+        ax.imshow([[0.0], [1.0]], extent=(0, 16, 0, 9), cmap="ocean", vmin=-0.4, vmax=1.6, aspect="auto")
+        for row in range(4):  # the wall's blocks, drifting left a little each frame
+            for col in range(-1, 6):
+                x = col * 3.2 + (row % 2) * 1.6 - k * 0.25
+                ax.add_patch(_block(x, 0.4 + row * 1.3))
+        ax.text(15.6, 0.3, f"CAM test frame {k}", ha="right", color="white", fontsize=9)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="jpeg")
+        frames.append(buf.getvalue())
+    return frames
+
+
+def _block(x: float, y: float) -> object:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x, y), 3.0, 1.1, facecolor="#4f6f6a", edgecolor="#1d2f2c", linewidth=2, alpha=0.85)
+
+
+@dataclass
+class MjpegCamera:
+    """An MJPEG stream on loop-back (multipart/x-mixed-replace, a few JPEG frames in a loop, 5 a second)."""
+
+    httpd: ThreadingHTTPServer
+    thread: threading.Thread
+    frames: list[bytes]
+    stop: threading.Event = field(default_factory=threading.Event)
+    served: int = 0  # frames sent, over all clients
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.httpd.server_address[1]}/stream.mjpg"
+
+    def close(self) -> None:
+        self.stop.set()
+        self.httpd.shutdown()
+        self.httpd.server_close()
+        self.thread.join(timeout=5)
+        assert not self.thread.is_alive()
+
+
+def start_camera() -> MjpegCamera:
+    frames = camera_frames()
+
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, *args: object) -> None:  # quiet
+            pass
+
+        def do_GET(self) -> None:
+            if self.path != "/stream.mjpg":
+                self.send_error(404)
+                return
+            self.send_response(200)
+            self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=acrovframe")
+            self.send_header("Cache-Control", "no-store")
+            self.end_headers()
+            k = 0
+            try:
+                while not camera.stop.is_set():
+                    jpeg = frames[k % len(frames)]
+                    self.wfile.write(b"--acrovframe\r\nContent-Type: image/jpeg\r\n"
+                                     + f"Content-Length: {len(jpeg)}\r\n\r\n".encode() + jpeg + b"\r\n")
+                    self.wfile.flush()
+                    camera.served += 1
+                    k += 1
+                    camera.stop.wait(0.2)
+            except (BrokenPipeError, ConnectionResetError):
+                pass  # the page went away
+
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    httpd.daemon_threads = True
+    thread = threading.Thread(target=httpd.serve_forever, name="mjpeg-camera", daemon=True)
+    camera = MjpegCamera(httpd, thread, frames)
+    thread.start()
+    return camera
+
+
 @pytest.fixture(scope="session")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
-    """One server for every browser test (``fresh`` resets its vehicle): a start costs seconds."""
-    s = start_server(tmp_path_factory.mktemp("acrov-serve"))
+def camera() -> Iterator[MjpegCamera]:
+    """The shared server's camera: an MJPEG stream a test fixture makes on loop-back."""
+    cam = start_camera()
+    yield cam
+    cam.close()
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory: pytest.TempPathFactory, camera: MjpegCamera) -> Iterator[ServerProcess]:
+    """One server for every browser test (``fresh`` resets its vehicle): a start costs seconds.
+
+    Its camera is the ``camera`` fixture's MJPEG stream (shown under the console's HUD).
+    """
+    s = start_server(tmp_path_factory.mktemp("acrov-serve"), "--camera-url", camera.url)
     yield s
     s.stop()
 
