@@ -50,7 +50,7 @@ export class AlertVoice {
   show() {
     this.button.dataset.muted = String(this.muted);
     this.button.setAttribute("aria-pressed", String(this.muted));
-    this.button.textContent = this.muted ? "🔇 muted" : "🔊 sound";
+    this.button.textContent = this.muted ? "sound muted" : "sound on";
     this.button.title = this.muted ? "Alerts are silent: click to hear them" : "Critical and warning alerts are spoken: click to mute";
   }
 

@@ -294,6 +294,8 @@ def test_recordings_list_their_metrics_and_replay_on_the_charts_and_hud(page, fr
                           "c.columns[0][0], c.plot.data[0][c.plot.data[0].length - 1]]; }")
     assert chart[1] == len(series["t_s"]) and chart[2] == series["t_s"][0]
     assert chart[0] == pytest.approx(float(bar.get_attribute("data-t"))) and chart[3] <= chart[0] + 1e-9
+    page.evaluate("() => window.scrollTo(0, 0)")
+    page.wait_for_timeout(200)
     screenshot(page, "console-replay", docs=True)
     # Play at 10x: the time moves on, ten vehicle seconds a second.
     page.get_by_test_id("replay-speed").select_option("10")
