@@ -150,7 +150,10 @@ def test_alerts_are_spoken_and_can_be_muted(page, fresh: ServerProcess) -> None:
     # A warning too (the pilot-input failsafe, 3 s after input stopped while deflected); the info before it
     # (input_stale) is not spoken.
     with fresh.api() as api:
-        api.post("/api/manual", json={"heave": 0.4}).raise_for_status()
+        api.post("/api/manual", json={}).raise_for_status()  # neutral first: a re-armed stick ignores deflection
+        r = api.post("/api/manual", json={"heave": 0.4})
+        r.raise_for_status()
+        assert r.json()["applied"], r.json()
     wait_until(page, "() => window.__said.includes('Warning. Pilot input failsafe.')", timeout=20_000)
     assert not [t for t in said(page) if "input stale" in t.lower()], said(page)
     assert "fs_pilot_input" in page.get_by_test_id("alerts-history").inner_text()
@@ -277,9 +280,12 @@ def test_recordings_list_their_metrics_and_replay_on_the_charts_and_hud(page, fr
     assert "Depth" in text and "Pitch" in text and "RMS" in text
     assert (f"RMSE {rmse * 100:.2f} cm" if rmse is not None else "RMSE –") in text, text
     assert page.locator("[data-testid=run]").first.inner_text().find("recording now") >= 0  # the live run first
+    # The list loads the other runs' metrics one by one in the server's worker: let it finish first.
+    wait_until(page, "() => ![...document.querySelectorAll('[data-testid=run-metrics]')]"
+                     ".some((d) => d.textContent.includes('metrics…'))", timeout=60_000)
     run.get_by_test_id("run-replay").click()
     bar = page.get_by_test_id("replay-bar")
-    bar.wait_for(state="visible")
+    bar.wait_for(state="visible", timeout=60_000)  # its series waits in the server's worker behind the list's metrics
     assert dive in bar.inner_text()
     # Seek to the middle: the HUD and the charts show the recording there; the readouts stay live.
     k = len(series["t_s"]) // 2

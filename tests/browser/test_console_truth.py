@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 import time
+import uuid
 from pathlib import Path
 
 import pytest
@@ -230,16 +231,17 @@ def test_forms_are_bounded_by_the_servers_limits(page, fresh: ServerProcess, tmp
     one.write_text("t_s,depth_m,pitch_rad\n0,0.2,0\n")
     page.get_by_test_id("trajectory-upload").set_input_files(str(one))
     wait_text(page, "trajectory-status", "a plan needs at least 2 points (this one has 1)")
-    dive = tmp_path / "dive.csv"
+    name = f"dive-{uuid.uuid4().hex[:6]}"  # the shared server keeps the plans earlier tests stored
+    dive = tmp_path / f"{name}.csv"
     dive.write_text("t_s,depth_m,pitch_rad\n0,0,0\n30,0.2,0\n")
     page.get_by_test_id("trajectory-upload").set_input_files(str(dive))
-    wait_text(page, "trajectory-status", 'Uploaded "dive"')
+    wait_text(page, "trajectory-status", f'Uploaded "{name}"')
     page.get_by_test_id("trajectory-upload").set_input_files([])
     page.get_by_test_id("trajectory-upload").set_input_files(str(dive))
-    wait_text(page, "trajectory-status", 'A plan named "dive" is already stored: this one is stored as "dive (2)"')
+    wait_text(page, "trajectory-status", f'A plan named "{name}" is already stored: this one is stored as "{name} (2)"')
     with fresh.api() as api:
         names = [t["name"] for t in api.get("/api/trajectories").json()]
-    assert names.count("dive") == 1 and "dive (2)" in names
+    assert names.count(name) == 1 and f"{name} (2)" in names
 
 
 def test_the_charts_start_with_the_recent_flight(page, fresh: ServerProcess) -> None:
