@@ -48,7 +48,8 @@ def server(args: argparse.Namespace) -> Iterator[tuple[str, str]]:
             yield live.url, token
 
 
-def print_metrics(metrics: dict[str, Any] | None, error: str | None) -> None:
+def print_metrics(metrics: Any, error: str | None) -> None:
+    """A run's metrics (the client's RunMetrics, or its JSON), as `acrov run` prints them."""
     if metrics is None:
         print(f"no metrics: {error}")
         return

@@ -106,7 +106,7 @@ export class TrajectoryPanel {
     if (selectId) this.list.value = selectId;
     else if (!this.selected && items.length) {
       // Preselect the scenario's own plan (the thesis profile for `nominal`): one click to fly it.
-      this.list.value = items[0].id;
+      this.list.value = (items.find((t) => t.id === "scenario") ?? items[0]).id;
       await this.listChosen();
     }
   }

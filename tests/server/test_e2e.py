@@ -539,7 +539,7 @@ def test_the_recording_after_a_run(client: AcrovClient, shared) -> None:
     current = next(r for r in runs if r.id == run_id)
     assert current.active and current.scenario == "nominal" and current.seed == 4
     detail = client.run(run_id)
-    assert detail.metrics is not None and detail.metrics["rms_force_n"] > 0
+    assert detail.metrics is not None and detail.metrics.rms_force_n > 0
     assert detail.metrics_error is None
     csv_text = client.run_csv(run_id)
     assert csv_text.startswith("t_s,depth_m,pitch_rad") and csv_text.count("\n") >= 200
@@ -560,7 +560,8 @@ def test_a_seeded_nominal_run_through_the_server_gives_acrov_runs_metrics(make_s
         assert reset.mode.active == "trajectory"
         wait_for(c, lambda f: f["t"] >= 180.0, timeout_s=60, rate=5)
         got = c.run(reset.run_id, until_s=180.0).metrics
-    assert got == {k: v for k, v in expected.items() if k not in ("scenario", "controller", "seed", "duration_s")}
+    assert got is not None
+    assert got.model_dump(mode="json") == {k: v for k, v in expected.items() if k not in ("scenario", "controller", "seed", "duration_s")}
 
 
 def test_ports_and_threads_are_released(make_server, tmp_path) -> None:
