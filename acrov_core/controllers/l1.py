@@ -31,6 +31,7 @@ matrices, so :mod:`acrov_core.book_example` runs the book's single-input L1 on t
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Annotated, ClassVar, Literal, NamedTuple, TypeVar
@@ -67,6 +68,7 @@ __all__ = [
     "reference_is_usable",
     "earth_to_body",
     "body_to_earth",
+    "body_to_earth_floats",
 ]
 
 AdaptationLaw = Literal["piecewise", "gradient"]
@@ -79,8 +81,21 @@ def zoh(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarr
     """Exact zero-order-hold discretisation: x+ = Ad x + Bd v for x_dot = a x + b v, v held.
 
     Returns (Ad, Bd) with Ad = e^{a dt} and Bd = int_0^dt e^{a s} ds b (one matrix exponential
-    of the augmented matrix, valid for singular ``a``).
+    of the augmented matrix, valid for singular ``a``). Remembered per (a, b, dt): a campaign
+    builds the same design for every run, and scipy's ``expm`` wakes its BLAS threads, which
+    then spin on the other core for some 0.1 s (docs/simulator.md, "Cheaper controller steps").
     """
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    ad, bd = _zoh_of(a.tobytes(), a.shape, b.tobytes(), b.shape, float(dt_s))
+    return ad.copy(), bd.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _zoh_of(a_bytes: bytes, a_shape: tuple[int, ...], b_bytes: bytes, b_shape: tuple[int, ...],
+            dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    a = np.frombuffer(a_bytes).reshape(a_shape)
+    b = np.frombuffer(b_bytes).reshape(b_shape)
     n, m = a.shape[0], b.shape[1]
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = a
@@ -101,6 +116,68 @@ def feedforward_gain(am: np.ndarray, bm: np.ndarray, c: np.ndarray) -> np.ndarra
     return -np.linalg.inv(c @ np.linalg.solve(am, bm))
 
 
+class MatrixProduct:
+    """y = A x for a constant matrix A, on lists of floats (the per-period products of the L1 law).
+
+    The vehicle's matrices (eq. 5.29-5.31, their exponentials and inverses) act on decoupled
+    axes: every row has at most two nonzero entries, and is summed here as ``a x_i + b x_j``.
+    numpy's product (OpenBLAS: one rounded product per vector lane, then a tree of additions)
+    gives the same numbers for such rows whatever its order, and costs some 1.3 us a call on a
+    4 x 4 matrix against 0.1 us per row here (docs/simulator.md, "Cheaper controller steps").
+    A matrix with a denser row (the book example's) goes through numpy unchanged.
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The matrix (n, m).
+    """
+
+    __slots__ = ("matrix", "_rows")
+
+    def __init__(self, a: np.ndarray) -> None:
+        self.matrix = np.array(a, dtype=float)
+        rows: list[tuple[int, float, int, float]] | None = []
+        # Beyond four columns a vector lane would hold two products of a row (fused adds).
+        for row in self.matrix.tolist() if self.matrix.shape[1] <= 4 else []:
+            nonzero = [(j, v) for j, v in enumerate(row) if v != 0.0] + [(0, 0.0), (0, 0.0)]
+            if rows is None or len(nonzero) > 4:
+                rows = None
+                break
+            (i, a_i), (j, a_j) = nonzero[:2]
+            rows.append((i, a_i, j, a_j))
+        self._rows = rows if self.matrix.shape[1] <= 4 else None
+
+    @property
+    def sparse(self) -> bool:
+        """Every row has at most two nonzero entries (the products run on floats)."""
+        return self._rows is not None
+
+    def __call__(self, x: list[float]) -> list[float]:
+        """A x for x given as a list of m floats; a list of n floats."""
+        if self._rows is None:
+            return (self.matrix @ np.array(x, dtype=float)).tolist()
+        return [a_i * x[i] + a_j * x[j] for i, a_i, j, a_j in self._rows]
+
+
+def _floats(v: np.ndarray | list[float]) -> list[float]:
+    """A vector as a list of floats."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(e) for e in v]
+
+
+def _all_finite(values: list[float]) -> bool:
+    """Every entry finite (a list of floats: cheaper than numpy's isfinite on a 2-4 vector)."""
+    return all(map(math.isfinite, values))
+
+
+def _clip_symmetric(values: list[float], bounds: list[float]) -> list[float]:
+    """``np.clip(values, -bounds, bounds)`` on floats, the same numbers for finite values.
+
+    The per-period estimates are 2-4 entries long, where numpy's per-call overhead is
+    most of the cost (docs/simulator.md, "Cheaper controller steps").
+    """
+    return [min(max(v, -b), b) for v, b in zip(values, bounds)]
+
+
 # --------------------------------------------------------------------------------------
 # The three L1 blocks
 # --------------------------------------------------------------------------------------
@@ -116,17 +193,28 @@ class StatePredictor:
             self.ad, self.bd = zoh(am, bm, dt_s)
         else:
             self.ad, self.bd = np.eye(am.shape[0]) + dt_s * am, dt_s * bm
-        self.x_hat = np.zeros(am.shape[0])
+        self._ad, self._bd = MatrixProduct(self.ad), MatrixProduct(self.bd)
+        self.state = [0.0] * am.shape[0]
+        """X_hat as floats (what the per-period arithmetic reads)."""
 
-    def reset(self, x0: np.ndarray) -> None:
-        self.x_hat = np.array(x0, dtype=float)
+    @property
+    def x_hat(self) -> np.ndarray:
+        """The predicted state X_hat (n,)."""
+        return np.array(self.state)
 
-    def propagate(self, v: np.ndarray) -> np.ndarray:
+    def reset(self, x0: np.ndarray | list[float]) -> None:
+        self.state = _floats(x0)
+
+    def propagate(self, v: np.ndarray | list[float]) -> np.ndarray:
         """Advance one step with the input v = omega u_a + eta_hat (matched channels)."""
-        new = self.ad @ self.x_hat + self.bd @ v
-        if np.isfinite(new).all():
-            self.x_hat = new
+        self.propagate_floats(_floats(v))
         return self.x_hat
+
+    def propagate_floats(self, v: list[float]) -> None:
+        """:meth:`propagate` on floats: X_hat+ = Ad X_hat + Bd v (kept unless it is not finite)."""
+        new = [p + q for p, q in zip(self._ad(self.state), self._bd(v))]
+        if _all_finite(new):
+            self.state = new
 
 
 class GradientAdaptation:
@@ -217,39 +305,60 @@ class PiecewiseConstantAdaptation:
         self.bd = bd
         self.bd_inv = np.linalg.inv(bd)
         self.gain = -self.bd_inv @ ad                           # (n, n), H&C's law
+        self._gain = MatrixProduct(self.gain)
+        self._unbiased = MatrixProduct(-self.bd_inv)            # sigma_bar = -Bd^-1 x_tilde
         self.bound = np.concatenate([np.broadcast_to(np.asarray(bound, dtype=float), (m,)),
                                      np.full(self.bum.shape[1], unmatched_bound)])
+        self._bounds = self.bound.tolist()
         self.m = m
-        self.estimate = np.zeros(self.bbar.shape[1])            # held in the predictor
-        self.uncertainty = np.zeros(self.bbar.shape[1])         # unbiased, for the control law
+        n = self.bbar.shape[1]
+        self.held = [0.0] * n          # H&C's estimate, held in the predictor (floats)
+        self.unbiased = [0.0] * n      # the unbiased one, for the control law (floats)
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """H&C's estimate (n,), held in the predictor."""
+        return np.array(self.held)
+
+    @property
+    def uncertainty(self) -> np.ndarray:
+        """The unbiased one-period estimate sigma_bar (n,)."""
+        return np.array(self.unbiased)
 
     @property
     def sigma(self) -> np.ndarray:
         """The matched uncertainty estimate sigma_bar_1 (m,) the control law cancels."""
-        return self.uncertainty[: self.m]
+        return np.array(self.unbiased[: self.m])
 
     @property
     def unmatched(self) -> np.ndarray:
         """The unmatched estimate (n - m,)."""
-        return self.uncertainty[self.m:]
+        return np.array(self.unbiased[self.m:])
 
     def reset(self, sigma0: np.ndarray | None = None) -> None:
-        self.estimate = np.zeros_like(self.estimate)
-        self.uncertainty = np.zeros_like(self.uncertainty)
+        n = len(self.held)
+        self.held = [0.0] * n
+        self.unbiased = [0.0] * n
         if sigma0 is not None:
-            self.uncertainty[: self.m] = np.clip(sigma0, -self.bound[: self.m], self.bound[: self.m])
+            self.unbiased[: self.m] = np.clip(sigma0, -self.bound[: self.m], self.bound[: self.m]).tolist()
 
     def error_for(self, uncertainty: np.ndarray) -> np.ndarray:
         """The predictor error x_tilde whose update gives ``uncertainty`` (for bumpless engage)."""
         return -self.bd @ uncertainty
 
-    def update(self, x_tilde: np.ndarray) -> np.ndarray:
-        est = self.gain @ x_tilde
-        unc = -self.bd_inv @ x_tilde
-        if np.all(np.isfinite(est)) and np.all(np.isfinite(unc)):
-            self.estimate = np.clip(est, -self.bound, self.bound)
-            self.uncertainty = np.clip(unc, -self.bound, self.bound)
+    def update(self, x_tilde: np.ndarray | list[float]) -> np.ndarray:
+        """Both estimates from the predictor error x_tilde (n,); returns :attr:`sigma`."""
+        self.update_floats(_floats(x_tilde))
         return self.sigma
+
+    def update_floats(self, x_tilde: list[float]) -> list[float]:
+        """:meth:`update` on floats; returns sigma_bar_1 as a list."""
+        est = self._gain(x_tilde)
+        unc = self._unbiased(x_tilde)
+        if _all_finite(est) and _all_finite(unc):
+            self.held = _clip_symmetric(est, self._bounds)
+            self.unbiased = _clip_symmetric(unc, self._bounds)
+        return self.unbiased[: self.m]
 
 
 class FilteredControlLaw:
@@ -264,20 +373,34 @@ class FilteredControlLaw:
         self.k = np.broadcast_to(np.asarray(k, dtype=float), (m,)).copy()
         self.omega = np.broadcast_to(np.asarray(omega, dtype=float), (m,)).copy()
         self.decay = np.exp(-self.k * self.omega * dt_s)
-        self.u = np.zeros(m)
+        # The update on floats, term by term as numpy would (same numbers, no per-call overhead).
+        self._terms = list(zip(self.decay.tolist(), (1.0 - self.decay).tolist(), self.omega.tolist()))
+        self.state = [0.0] * m
+        """u_a as floats."""
+
+    @property
+    def u(self) -> np.ndarray:
+        """The filter's output u_a (m,)."""
+        return np.array(self.state)
 
     def reset(self, u0: np.ndarray | None = None) -> None:
-        self.u = np.zeros_like(self.u) if u0 is None else np.array(u0, dtype=float)
+        self.state = [0.0] * len(self.state) if u0 is None else _floats(u0)
 
     def target(self, eta_hat: np.ndarray, kg_r: np.ndarray) -> np.ndarray:
         """The filter's equilibrium (k_g r - eta_hat) / omega."""
         return (kg_r - eta_hat) / self.omega
 
-    def update(self, eta_hat: np.ndarray, kg_r: np.ndarray) -> np.ndarray:
-        new = self.decay * self.u + (1.0 - self.decay) * (kg_r - eta_hat) / self.omega
-        if np.isfinite(new).all():
-            self.u = new
-        return self.u
+    def update(self, eta_hat: np.ndarray | list[float], kg_r: np.ndarray | list[float]) -> np.ndarray:
+        """u+ = decay u + (1 - decay) (k_g r - eta_hat) / omega per channel (exact ZOH, decay = e^{-k omega T})."""
+        return np.array(self.update_floats(_floats(eta_hat), _floats(kg_r)))
+
+    def update_floats(self, eta_hat: list[float], kg_r: list[float]) -> list[float]:
+        """:meth:`update` on floats (the numbers numpy gives, term by term)."""
+        new = [decay * u + rest * (target - eta) / omega
+               for (decay, rest, omega), u, target, eta in zip(self._terms, self.state, kg_r, eta_hat)]
+        if _all_finite(new):
+            self.state = new
+        return self.state
 
 
 @dataclass
@@ -318,24 +441,36 @@ class L1Law:
                                                                 axis=0))
             self.predictor = StatePredictor(self.am, self.piecewise.bbar, self.dt_s, exact=self.exact_predictor)
             self.gradient = None
+            self._unmatched_zeros = [0.0] * self.piecewise.bum.shape[1]
         else:
             self.predictor = StatePredictor(self.am, self.bm, self.dt_s / self.substeps, exact=self.exact_predictor)
             self.piecewise = None
             self.gradient = GradientAdaptation(self.p, self.bm, self.n_regressors, self.gamma, self.bound,
                                                self.epsilon, elementwise=self.elementwise)
-        self.eta_hat = np.zeros(m)
+        self._kg = MatrixProduct(self.kg)
+        self.eta = [0.0] * m
+        """eta_hat as floats."""
         self._x_prev: np.ndarray | None = None
         self._phi = np.zeros(self.n_regressors)
 
+    @property
+    def eta_hat(self) -> np.ndarray:
+        """The uncertainty estimate the filter cancels, eta_hat (m,)."""
+        return np.array(self.eta)
+
+    @eta_hat.setter
+    def eta_hat(self, value: np.ndarray) -> None:
+        self.eta = _floats(value)
+
     # --- state ---------------------------------------------------------------------------
-    def reset(self, x0: np.ndarray) -> None:
+    def reset(self, x0: np.ndarray | list[float]) -> None:
         self.predictor.reset(x0)
         self.filter.reset()
         if self.piecewise is not None:
             self.piecewise.reset()
         if self.gradient is not None:
             self.gradient.reset()
-        self.eta_hat = np.zeros(self.bm.shape[1])
+        self.eta = [0.0] * self.bm.shape[1]
         self._x_prev = np.array(x0, dtype=float)
 
     @property
@@ -359,25 +494,33 @@ class L1Law:
         return self.gradient
 
     # --- one sample ----------------------------------------------------------------------
-    def observe(self, x: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    def observe(self, x: np.ndarray | list[float], phi: np.ndarray) -> np.ndarray:
         """Measured state x and regressor phi at this sample: adapt, return eta_hat."""
+        self.observe_floats(x, phi)
+        return self.eta_hat
+
+    def observe_floats(self, x: np.ndarray | list[float], phi: np.ndarray) -> None:
+        """:meth:`observe` without building the returned array."""
         if self.piecewise is not None:
-            self.eta_hat = self.piecewise.update(self.predictor.x_hat - x)
+            self.eta = self.piecewise.update_floats([h - m for h, m in zip(self.predictor.state, _floats(x))])
         else:
             # Gradient: the sub-steps of the last period ran in propagate(); one more
             # semi-implicit step at the sample itself (estimate first, then predictor).
             gradient = self.gradient_law()
             gradient.step(self.predictor.x_hat - x, phi, self.dt_s / self.substeps)
             self.eta_hat = gradient.eta(phi)
+            self._x_prev = np.array(x, dtype=float)     # the sub-steps interpolate from it
         self._phi = phi
-        self._x_prev = np.array(x, dtype=float)
-        return self.eta_hat
 
     def command(self, r: np.ndarray) -> np.ndarray:
         """u_a for this period from eta_hat and the reference r (m,)."""
-        return self.filter.update(self.eta_hat, self.kg @ r)
+        return np.array(self.command_floats(_floats(r)))
 
-    def propagate(self, u_known: np.ndarray, x_next: np.ndarray | None = None,
+    def command_floats(self, r: list[float]) -> list[float]:
+        """:meth:`command` on floats."""
+        return self.filter.update_floats(self.eta, self._kg(r))
+
+    def propagate(self, u_known: np.ndarray, x_next: np.ndarray | list[float] | None = None,
                   phi_next: np.ndarray | None = None) -> None:
         """Advance the predictor over the period with the known matched input ``u_known``.
 
@@ -389,14 +532,15 @@ class L1Law:
         """
         n = self.substeps
         if self.piecewise is not None:
-            self.predictor.propagate(np.concatenate([u_known, np.zeros(self.piecewise.bum.shape[1])])
-                                   + self.piecewise.estimate)
+            # [u_known, 0] + estimate: the unmatched channels have no known input.
+            known = _floats(u_known) + self._unmatched_zeros
+            self.predictor.propagate_floats([u + e for u, e in zip(known, self.piecewise.held)])
             return
         if n == 1 or x_next is None or self._x_prev is None:
             self.predictor.propagate(u_known + self.eta_hat)
             return
         phi_next = self._phi if phi_next is None else phi_next
-        x0 = self._x_prev
+        x0, x_next = self._x_prev, np.asarray(x_next, dtype=float)
         gradient = self.gradient_law()
         for i in range(n):
             if i > 0:
@@ -450,13 +594,16 @@ def measured_state(sample: SensorSample) -> np.ndarray:
 
 def sample_is_usable(sample: SensorSample) -> bool:
     """A valid packet with finite values (else the controller holds its output)."""
-    return sample.valid and all(math.isfinite(v) for v in (sample.depth_m, sample.pitch_rad, sample.roll_rad,
-                                                           sample.depth_rate_mps, sample.pitch_rate_radps))
+    isfinite = math.isfinite   # checked every period: a chain of calls, not a generator
+    return (sample.valid and isfinite(sample.depth_m) and isfinite(sample.pitch_rad) and isfinite(sample.roll_rad)
+            and isfinite(sample.depth_rate_mps) and isfinite(sample.pitch_rate_radps))
 
 
 def reference_is_usable(r: Reference) -> bool:
-    return all(math.isfinite(v) for v in (r.depth_m, r.pitch_rad, r.depth_rate_mps, r.pitch_rate_radps,
-                                          r.depth_acc_mps2, r.pitch_acc_radps2))
+    """Every value of the reference finite."""
+    isfinite = math.isfinite
+    return (isfinite(r.depth_m) and isfinite(r.pitch_rad) and isfinite(r.depth_rate_mps)
+            and isfinite(r.pitch_rate_radps) and isfinite(r.depth_acc_mps2) and isfinite(r.pitch_acc_radps2))
 
 
 @dataclass(frozen=True)
@@ -484,7 +631,7 @@ class VehicleDesign:
         return cls(a=a, bm=bm, km=km, am=a - bm @ km, c=c)
 
 
-def earth_to_body(u_earth: np.ndarray, roll: float, pitch: float) -> tuple[float, float]:
+def earth_to_body(u_earth: np.ndarray | list[float], roll: float, pitch: float) -> tuple[float, float]:
     """tau = J^T u for the reduced depth-pitch rows: (cos(phi)cos(theta) u_z, cos(phi) u_theta)."""
     j_z, j_theta = reduced_J_inv(roll, pitch)
     return j_z * float(u_earth[0]), j_theta * float(u_earth[1])
@@ -492,8 +639,13 @@ def earth_to_body(u_earth: np.ndarray, roll: float, pitch: float) -> tuple[float
 
 def body_to_earth(tau: Wrench, roll: float, pitch: float) -> np.ndarray:
     """Inverse of :func:`earth_to_body` (the applied wrench back in the earth frame)."""
+    return np.array(body_to_earth_floats(tau, roll, pitch))
+
+
+def body_to_earth_floats(tau: Wrench, roll: float, pitch: float) -> tuple[float, float]:
+    """:func:`body_to_earth` as two floats (u_z [N], u_theta [N m])."""
     j_z, j_theta = reduced_J_inv(roll, pitch)
-    return np.array([tau.tau_z_n / max(j_z, 1e-3), tau.tau_theta_nm / max(j_theta, 1e-3)])
+    return tau.tau_z_n / max(j_z, 1e-3), tau.tau_theta_nm / max(j_theta, 1e-3)
 
 
 # --------------------------------------------------------------------------------------
@@ -572,6 +724,10 @@ def gradient_depth_fraction(gains: L1Gains, horizon_s: float) -> float:
 
 L1G = TypeVar("L1G", bound=L1Gains)
 
+#: What the piecewise law gets for the regressor it ignores.
+_NO_REGRESSOR = np.array([0.0, 1.0])
+_NO_REGRESSOR.flags.writeable = False
+
 
 class L1Family(Controller[L1G]):
     """The L1 adaptive depth-pitch loop (ch. 5.5) for any gains model derived from :class:`L1Gains`.
@@ -647,6 +803,8 @@ class L1Family(Controller[L1G]):
             gamma=np.array([[g.depth_gamma, g.pitch_gamma]] * 2), bound=bound, epsilon=g.epsilon,
             n_regressors=2, substeps=g.substeps if g.adaptation == "gradient" else 1,
         )
+        self._u_m = MatrixProduct(-self.design.km)          # u_m = -k_m X
+        self.pair = VerticalPair.from_thrusters(self.context.thrusters)
 
     def reset(self) -> None:
         self._build()
@@ -654,7 +812,7 @@ class L1Family(Controller[L1G]):
         self.u_m = np.zeros(2)
         self.u_a = np.zeros(2)
         self.u_p = np.zeros(2)
-        self._x: np.ndarray | None = None
+        self._x: list[float] | None = None        # the last usable X
         self._attitude = (0.0, 0.0)
         self._pending: np.ndarray | None = None   # earth-frame known input of the last period
         self._shaped = (False, False)
@@ -677,16 +835,21 @@ class L1Family(Controller[L1G]):
 
     # --- the loop ------------------------------------------------------------------------
     @staticmethod
-    def _phi(x: np.ndarray) -> np.ndarray:
-        return np.array([float(np.max(np.abs(x))), 1.0])
+    def _phi(x: np.ndarray | list[float]) -> np.ndarray:
+        """The gradient law's regressor [||X||_inf, 1] (eq. 5.24)."""
+        return np.array([max(map(abs, _floats(x))), 1.0])
 
-    def _catch_up(self, x: np.ndarray) -> None:
+    def _regressor(self, x: list[float]) -> np.ndarray:
+        """:meth:`_phi` for the gradient law; the piecewise law ignores it (not computed)."""
+        return self._phi(x) if self.law.gradient is not None else _NO_REGRESSOR
+
+    def _catch_up(self, x: list[float]) -> None:
         """Propagate the predictor over the period that just ended (input known since feedback)."""
         if self._x is None:
             self.law.reset(x)
             return
         if self._pending is not None:
-            self.law.propagate(self._pending, x_next=x, phi_next=self._phi(x))
+            self.law.propagate(self._pending, x_next=x, phi_next=self._regressor(x))
         self._pending = None
 
     def step(self, sample: SensorSample, reference: Reference) -> Wrench:
@@ -695,18 +858,19 @@ class L1Family(Controller[L1G]):
             if self._x is not None and self._pending is not None:
                 self.law.propagate(self._pending)
             return self.output
-        x = measured_state(sample)
+        # X as floats (measured_state's order): the law's per-period arithmetic runs on floats.
+        x = [sample.depth_m, sample.pitch_rad, sample.depth_rate_mps, sample.pitch_rate_radps]
         self._catch_up(x)
         self._x = x
         self._last_reference = reference
         self._attitude = (sample.roll_rad, sample.pitch_rad)
-        self.law.observe(x, self._phi(x))
-        r = np.array([reference.depth_m, reference.pitch_rad])
-        self.u_a = self.law.command(r)
-        self.u_m = -self.design.km @ x
-        u_l1 = self.u_m + self.u_a
-        self.u_p = self.augmentation(sample, reference, u_l1)
-        u = u_l1 + self.u_p
+        self.law.observe_floats(x, self._regressor(x))
+        u_a = self.law.command_floats([reference.depth_m, reference.pitch_rad])
+        u_m = self._u_m(x)
+        self.u_a, self.u_m = np.array(u_a), np.array(u_m)
+        u_l1 = [m + a for m, a in zip(u_m, u_a)]
+        self.u_p = self.augmentation(sample, reference, np.array(u_l1))
+        u = [a + b for a, b in zip(u_l1, self.u_p.tolist())]
         tau_z, tau_t = earth_to_body(u, sample.roll_rad, sample.pitch_rad)
         if not (math.isfinite(tau_z) and math.isfinite(tau_t)):
             return self.output
@@ -722,8 +886,7 @@ class L1Family(Controller[L1G]):
         Depth precision is the assistant's job (a dam scan at constant depth); when the pair
         cannot give both, the pitch moment yields. Records which axis was shaped.
         """
-        fit = VerticalPair.from_thrusters(self.context.thrusters).fit_depth_first(tau_z, tau_t,
-                                                                                   self.pitch_reserve_nm)
+        fit = self.pair.fit_depth_first(tau_z, tau_t, self.pitch_reserve_nm)
         self._shaped = (fit.heave_limited, fit.pitch_limited)
         return fit.tau_z_n, fit.tau_theta_nm
 
@@ -739,8 +902,10 @@ class L1Family(Controller[L1G]):
 
     def _known_input(self, applied: Wrench) -> np.ndarray:
         """The matched known input of the predictor: omega (u - u_m) with u in the earth frame."""
-        u_earth = body_to_earth(applied, *self._attitude)
-        return self.gains.omega * (u_earth - self.u_m)
+        u_z, u_theta = body_to_earth_floats(applied, *self._attitude)
+        u_m = self.u_m.tolist()
+        omega = self.gains.omega
+        return np.array([omega * (u_z - u_m[0]), omega * (u_theta - u_m[1])])
 
     def feedback(self, applied: Wrench, saturated: tuple[bool, bool]) -> None:
         super().feedback(applied, saturated)
@@ -757,7 +922,7 @@ class L1Family(Controller[L1G]):
             return
         x = measured_state(sample)
         self.law.reset(x)
-        self._x = x
+        self._x = x.tolist()
         self._attitude = (sample.roll_rad, sample.pitch_rad)
         u_p0 = self.engage_augmentation(sample, ref)
         u_earth = body_to_earth(current_output, sample.roll_rad, sample.pitch_rad)
@@ -797,22 +962,25 @@ class L1Family(Controller[L1G]):
     _last_reference: Reference | None = None
 
     def internal_state(self) -> dict[str, float]:
-        th = self.law.theta_hat
-        sg = self.law.sigma_hat
-        x_hat = self.law.predictor.x_hat
+        # Read every period by the recorder: plain floats through tolist().
+        th = self.law.theta_hat[0].tolist() if self.law.gradient is not None else [0.0, 0.0]
+        sg = self.law.sigma_hat.tolist()
+        eta = self.law.eta_hat.tolist()
+        u_a, u_m = self.u_a.tolist(), self.u_m.tolist()
+        x_hat = self.law.predictor.x_hat.tolist()
         out = {
-            "l1_theta_hat_depth_n": float(th[0, 0]) if th.size else 0.0,
-            "l1_theta_hat_pitch_nm": float(th[0, 1]) if th.size else 0.0,
-            "l1_sigma_hat_depth_n": float(sg[0]),
-            "l1_sigma_hat_pitch_nm": float(sg[1]),
-            "l1_eta_hat_depth_n": float(self.law.eta_hat[0]),
-            "l1_eta_hat_pitch_nm": float(self.law.eta_hat[1]),
-            "l1_u_a_depth_n": float(self.u_a[0]),
-            "l1_u_a_pitch_nm": float(self.u_a[1]),
-            "l1_u_m_depth_n": float(self.u_m[0]),
-            "l1_u_m_pitch_nm": float(self.u_m[1]),
-            "l1_predicted_depth_m": float(x_hat[0]),
-            "l1_predicted_pitch_rad": float(x_hat[1]),
+            "l1_theta_hat_depth_n": th[0],
+            "l1_theta_hat_pitch_nm": th[1],
+            "l1_sigma_hat_depth_n": sg[0],
+            "l1_sigma_hat_pitch_nm": sg[1],
+            "l1_eta_hat_depth_n": eta[0],
+            "l1_eta_hat_pitch_nm": eta[1],
+            "l1_u_a_depth_n": u_a[0],
+            "l1_u_a_pitch_nm": u_a[1],
+            "l1_u_m_depth_n": u_m[0],
+            "l1_u_m_pitch_nm": u_m[1],
+            "l1_predicted_depth_m": x_hat[0],
+            "l1_predicted_pitch_rad": x_hat[1],
         }
         out.update(self.augmentation_state())
         return out

@@ -265,9 +265,10 @@ PITCH_FIRST_DIVES: dict[str, float] = {
 # --------------------------------------------------------------------------------------
 # Controllers
 # --------------------------------------------------------------------------------------
-def _errors(sample: SensorSample, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
-    e = np.array([sample.depth_m - ref.depth_m, sample.pitch_rad - ref.pitch_rad])
-    e_dot = np.array([sample.depth_rate_mps - ref.depth_rate_mps, sample.pitch_rate_radps - ref.pitch_rate_radps])
+def _errors(sample: SensorSample, ref: Reference) -> tuple[tuple[float, float], tuple[float, float]]:
+    """e = y - r and e_dot per axis (depth, pitch), as floats."""
+    e = (sample.depth_m - ref.depth_m, sample.pitch_rad - ref.pitch_rad)
+    e_dot = (sample.depth_rate_mps - ref.depth_rate_mps, sample.pitch_rate_radps - ref.pitch_rate_radps)
     return e, e_dot
 
 
@@ -322,23 +323,28 @@ class PIDAugmentedL1(L1Family[PG]):
 
     def _axis_gains(self, i: int) -> _AxisGains:
         g = self.gains
-        if i == 0:
-            return _AxisGains(kp=g.aug_depth_kp, ki=g.aug_depth_ki, kd=g.aug_depth_kd,
-                              integral_limit=g.aug_depth_integral_limit_n)
-        return _AxisGains(kp=g.aug_pitch_kp, ki=g.aug_pitch_ki, kd=g.aug_pitch_kd,
-                          integral_limit=g.aug_pitch_integral_limit_nm)
+        cached = self._axis_gains_of
+        if cached is None or cached[0] is not g:   # gains are frozen: one pair per gains object
+            cached = self._axis_gains_of = (g, (
+                _AxisGains(kp=g.aug_depth_kp, ki=g.aug_depth_ki, kd=g.aug_depth_kd,
+                           integral_limit=g.aug_depth_integral_limit_n),
+                _AxisGains(kp=g.aug_pitch_kp, ki=g.aug_pitch_ki, kd=g.aug_pitch_kd,
+                           integral_limit=g.aug_pitch_integral_limit_nm)))
+        return cached[1][i]
+
+    _axis_gains_of: tuple[PG, tuple[_AxisGains, _AxisGains]] | None = None
 
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
         e, e_dot = _errors(sample, reference)
         dt, tf = self.context.period_s, self.gains.aug_derivative_filter_s
-        return np.array([self.aug[i].update(float(e[i]), float(e_dot[i]), dt=dt, filter_s=tf, **self._axis_gains(i))
+        return np.array([self.aug[i].update(e[i], e_dot[i], dt=dt, filter_s=tf, **self._axis_gains(i))
                          for i in range(2)])
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         e, e_dot = _errors(sample, reference)
         for i in range(2):
             g = self._axis_gains(i)
-            self.aug[i].zero_next(float(e[i]), float(e_dot[i]), kp=g["kp"], ki=g["ki"], kd=g["kd"],
+            self.aug[i].zero_next(e[i], e_dot[i], kp=g["kp"], ki=g["ki"], kd=g["kd"],
                                   dt=self.context.period_s, integral_limit=g["integral_limit"])
         return np.zeros(2)
 
@@ -400,8 +406,8 @@ class L1ExtNPController(L1Family[L1ExtNPGains]):
         dz = np_delta(reference.depth_m, g.np_delta_frac, g.np_depth_delta_min_m)
         dt = np_delta(reference.pitch_rad, g.np_delta_frac, g.np_pitch_delta_min_rad)
         self._delta = (dz, dt)
-        return np.array([-nonlinear_p(float(e[0]), g.np_depth_a1, g.np_depth_a2, g.np_alpha, dz),
-                         -nonlinear_p(float(e[1]), g.np_pitch_a1, g.np_pitch_a2, g.np_alpha, dt)])
+        return np.array([-nonlinear_p(e[0], g.np_depth_a1, g.np_depth_a2, g.np_alpha, dz),
+                         -nonlinear_p(e[1], g.np_pitch_a1, g.np_pitch_a2, g.np_alpha, dt)])
 
     def reset_augmentation(self) -> None:
         self._delta = (0.0, 0.0)
@@ -460,27 +466,26 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     def reset_augmentation(self) -> None:
         super().reset_augmentation()
         self._clipped = (False, False)
-        self._unclipped = np.zeros(2)
+        self._unclipped = (0.0, 0.0)
         self._reserve_nm = 0.0
 
-    def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[np.ndarray, np.ndarray]:
-        """Interval of u_p per axis that keeps the total command within the thrusters' reach."""
-        pair = VerticalPair.from_thrusters(self.context.thrusters)
+    def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[list[float], list[float]]:
+        """Interval of u_p per axis (lows, highs) that keeps the total command within the thrusters' reach."""
+        pair = self.pair
         g = self.gains
+        u_z, u_theta = u_l1.tolist()
         # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
         # fully and the pitch gets what is left; otherwise the pitch demand comes first.
         if g.depth_priority:
-            kept = min(abs(float(u_l1[1])), self.pitch_reserve_nm)
+            kept = min(abs(u_theta), self.pitch_reserve_nm)
             heave = pair.reach.heave_n - kept / pair.l1_m
         else:
-            heave = pair.heave_room_n(float(u_l1[1]))
-        pitch_room = pair.pitch_room_nm(float(u_l1[0]))
-        lo = np.array([-heave - u_l1[0], -pitch_room - u_l1[1]])
-        hi = np.array([heave - u_l1[0], pitch_room - u_l1[1]])
-        auth = np.array([g.depth_authority_n, g.pitch_authority_nm])
+            heave = pair.heave_room_n(u_theta)
+        pitch_room = pair.pitch_room_nm(u_z)
         # Never deepen a saturation: 0 stays allowed; and never beyond the authority.
-        lo = np.clip(np.minimum(lo, 0.0), -auth, 0.0)
-        hi = np.clip(np.maximum(hi, 0.0), 0.0, auth)
+        auth_z, auth_theta = g.depth_authority_n, g.pitch_authority_nm
+        lo = [max(min(-heave - u_z, 0.0), -auth_z), max(min(-pitch_room - u_theta, 0.0), -auth_theta)]
+        hi = [min(max(heave - u_z, 0.0), auth_z), min(max(pitch_room - u_theta, 0.0), auth_theta)]
         return lo, hi
 
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
@@ -491,32 +496,33 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
                                              margin_rad=g.pitch_reserve_margin_rad,
                                              full_rate_mps=g.pitch_reserve_full_rate_mps,
                                              depth_lag_m=g.depth_error_band_m)
-        band = np.array([g.depth_error_band_m, g.pitch_error_band_rad])
-        e_p = np.clip(e, -band, band)
+        band = (g.depth_error_band_m, g.pitch_error_band_rad)
         dt, tf = self.context.period_s, g.aug_derivative_filter_s
         lo, hi = self._room(u_l1, sample)
-        out = np.zeros(2)
+        limited = self.axis_limited
+        out = [0.0, 0.0]
         for i in range(2):
             a = self.aug[i]
             kw = self._axis_gains(i)
-            inside = abs(float(e[i])) <= band[i]
-            integrate = inside and not self._clipped[i] and not self.axis_limited[i]
-            raw = a.update(float(e_p[i]), float(e_dot[i]), dt=dt, filter_s=tf, integrate=integrate, **kw)
+            inside = abs(e[i]) <= band[i]
+            integrate = inside and not self._clipped[i] and not limited[i]
+            e_p = min(max(e[i], -band[i]), band[i])     # P sees the error saturated at the band
+            raw = a.update(e_p, e_dot[i], dt=dt, filter_s=tf, integrate=integrate, **kw)
             out[i] = min(hi[i], max(lo[i], raw))
             a.integral = bleed_integral(a.integral, raw - out[i], min(1.0, dt / g.tracking_s))
-        self._unclipped = np.array([self.aug[0].output, self.aug[1].output])
-        self._clipped = (bool(out[0] != self._unclipped[0]), bool(out[1] != self._unclipped[1]))
-        return out
+        self._unclipped = unclipped = (self.aug[0].output, self.aug[1].output)
+        self._clipped = (out[0] != unclipped[0], out[1] != unclipped[1])
+        return np.array(out)
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         g = self.gains
         e, e_dot = _errors(sample, reference)
-        band = np.array([g.depth_error_band_m, g.pitch_error_band_rad])
-        e_p = np.clip(e, -band, band)
+        band = (g.depth_error_band_m, g.pitch_error_band_rad)
         for i in range(2):
             kw = self._axis_gains(i)
-            inside = abs(float(e[i])) <= band[i]
-            self.aug[i].zero_next(float(e_p[i]), float(e_dot[i]), kp=kw["kp"], ki=kw["ki"] if inside else 0.0,
+            inside = abs(e[i]) <= band[i]
+            e_p = min(max(e[i], -band[i]), band[i])
+            self.aug[i].zero_next(e_p, e_dot[i], kp=kw["kp"], ki=kw["ki"] if inside else 0.0,
                                   kd=kw["kd"], dt=self.context.period_s, integral_limit=kw["integral_limit"])
         return np.zeros(2)
 

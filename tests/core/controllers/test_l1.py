@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from acrov_core.controllers.l1 import (
-    FilteredControlLaw, GradientAdaptation, L1Controller, L1Law, PiecewiseConstantAdaptation, VehicleDesign,
-    feedforward_gain, lyapunov_p, zoh,
+    FilteredControlLaw, GradientAdaptation, L1Controller, L1Law, MatrixProduct, PiecewiseConstantAdaptation,
+    VehicleDesign, feedforward_gain, lyapunov_p, zoh,
 )
+from acrov_core.controllers.registry import make_controller
 from acrov_core.signals import Reference, SensorSample, Wrench
 
 
@@ -20,6 +21,40 @@ def test_zoh_of_a_double_integrator():
     ad, bd = zoh(a, b, 0.1)
     assert ad == pytest.approx(np.array([[1.0, 0.1], [0.0, 1.0]]))
     assert bd[:, 0] == pytest.approx([0.005, 0.1])
+
+
+def test_zoh_returns_its_own_arrays():
+    a = np.array([[0.0, 1.0], [-2.0, -0.5]])
+    b = np.array([[0.0], [1.0]])
+    ad, bd = zoh(a, b, 0.1)
+    ad[0, 0] = 99.0                                   # the remembered result is not touched
+    again, _ = zoh(a, b, 0.1)
+    assert again[0, 0] != 99.0 and np.array_equal(zoh(a, b, 0.1)[1], bd)
+
+
+@pytest.mark.parametrize("name", ["l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat"])
+def test_float_products_equal_numpys_for_the_vehicle_matrices(name):
+    """The per-period products on floats give numpy's numbers bit for bit (rows of <= 2 nonzeros)."""
+    ctrl = make_controller(name)
+    law = ctrl.law
+    matrices = [law.predictor.ad, law.predictor.bd, law.piecewise.gain, -law.piecewise.bd_inv, law.kg,
+                -ctrl.design.km]
+    rng = np.random.default_rng(7)
+    for a in matrices:
+        product = MatrixProduct(a)
+        assert product.sparse
+        for scale in (1e-4, 1e-2, 1.0, 10.0):
+            for _ in range(200):
+                x = rng.normal(size=a.shape[1]) * scale
+                assert product(x.tolist()) == (a @ x).tolist()
+
+
+def test_a_dense_matrix_goes_through_numpy():
+    a = np.array([[1.0, 2.0, 3.0], [0.5, -1.0, 0.25]])
+    product = MatrixProduct(a)
+    assert not product.sparse
+    x = [0.1, 0.2, 0.3]
+    assert product(x) == (a @ np.array(x)).tolist()
 
 
 def test_lyapunov_solution():
