@@ -26,7 +26,6 @@ from __future__ import annotations
 import difflib
 import math
 import os
-import tomllib
 from enum import Enum
 from pathlib import Path
 from typing import Any, Mapping
@@ -35,6 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .environment import EnvironmentParams
 from .errors import UserError, describe_error, error_message
+from .toml_files import read_toml
 from .sensors import SensorParams
 from .simulation import SimConfig
 from .thrusters import ThrusterParams
@@ -369,12 +369,7 @@ def load_plant(name_or_path: str | Path, *, base_dir: str | Path | None = None) 
         refuses or outside its range: one line naming the file, the key and what is allowed.
     """
     path = _plant_path(name_or_path, base_dir)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read plant file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path, what="plant file")
     data.setdefault("name", path.stem)
     try:
         return PlantSpec.model_validate(data)

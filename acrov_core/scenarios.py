@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
 from .errors import UserError, format_validation_error
+from .toml_files import read_toml
 from .plant_files import DEFAULT_PLANT, SECTIONS, load_plant, merge_physics
 from .sensors import SensorParams
 from .simulation import SimConfig
@@ -182,12 +183,7 @@ def load_scenario(name_or_path: str | Path, *, plant: str | Path | None = None) 
         if not path.exists():
             raise UserError(f"unknown scenario {str(name_or_path)!r}: choose one of {', '.join(scenario_names())}"
                             " or give a path to a .toml file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path)
     if data.get("system", ACROV_SYSTEM) != ACROV_SYSTEM:
         raise UserError(f"{path}: a {data['system']!r} scenario is not the AC-ROV's (no depth-pitch plant or "
                         f"controller): run it with `acrov run {path.stem}`")

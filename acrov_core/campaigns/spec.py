@@ -29,13 +29,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import tomllib
 from pathlib import Path
 from typing import Any, Literal, Mapping
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import UserError, format_validation_error
+from ..toml_files import read_toml
 from ..plant_files import SECTIONS
 from ..scenarios import Scenario, load_scenario
 
@@ -229,12 +229,7 @@ def load_spec(path: str | Path) -> CampaignSpec:
     from ..controllers.registry import controller_class
 
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except OSError as exc:
-        raise UserError(f"{p}: cannot read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{p}: not valid TOML: {exc}") from None
+    data = read_toml(p)
     data.setdefault("name", p.stem)
     data["base_dir"] = str(p.parent)
     try:

@@ -10,13 +10,13 @@ a bad file gets one sentence naming the file, the field and what is allowed.
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..errors import UserError, format_validation_error
+from ..toml_files import read_toml
 from ..scenarios import ROLL_DISK_SYSTEM, scenario_dir, scenario_names, scenario_system
 from .config import DISK_INERTIAS_KGM2, DiskSize, RollDiskParams
 from .controller import AttitudeReference, RollDiskControl
@@ -111,12 +111,7 @@ def load_roll_disk_scenario(name_or_path: str | Path) -> RollDiskScenario:
     if not path.exists():
         raise UserError(f"unknown roll-disk scenario {str(name_or_path)!r}: choose one of "
                         f"{', '.join(roll_disk_scenario_names())} or give a path to a .toml file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path)
     data.setdefault("name", path.stem)
     try:
         scenario = RollDiskScenario.model_validate(data)
