@@ -175,10 +175,13 @@ def allocation_matrix(params: ThrusterParams) -> np.ndarray:
     )
 
 
-class Allocation(BaseModel):
-    """Result of :func:`allocate`: per-thruster forces after saturation, and what saturated."""
+@dataclass(frozen=True, slots=True)
+class Allocation:
+    """Result of :func:`allocate`: per-thruster forces after saturation, and what saturated.
 
-    model_config = ConfigDict(arbitrary_types_allowed=True)
+    A plain record (not a pydantic model): one is made every control period, and it only
+    carries what :func:`allocate` computed.
+    """
 
     thrust_n: np.ndarray
     requested_n: np.ndarray

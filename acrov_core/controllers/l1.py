@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Annotated, ClassVar, Literal, NamedTuple, TypeVar
 
@@ -175,7 +176,8 @@ def _clip_symmetric(values: list[float], bounds: list[float]) -> list[float]:
     The per-period estimates are 2-4 entries long, where numpy's per-call overhead is
     most of the cost (docs/simulator.md, "Cheaper controller steps").
     """
-    return [min(max(v, -b), b) for v, b in zip(values, bounds)]
+    # min(max(v, -b), b) as conditionals: the same result (NaN passes through, -0.0 kept).
+    return [-b if v < -b else (b if v > b else v) for v, b in zip(values, bounds)]
 
 
 # --------------------------------------------------------------------------------------
@@ -502,7 +504,8 @@ class L1Law:
     def observe_floats(self, x: np.ndarray | list[float], phi: np.ndarray) -> None:
         """:meth:`observe` without building the returned array."""
         if self.piecewise is not None:
-            self.eta = self.piecewise.update_floats([h - m for h, m in zip(self.predictor.state, _floats(x))])
+            measured = x if isinstance(x, list) else _floats(x)
+            self.eta = self.piecewise.update_floats([h - m for h, m in zip(self.predictor.state, measured)])
         else:
             # Gradient: the sub-steps of the last period ran in propagate(); one more
             # semi-implicit step at the sample itself (estimate first, then predictor).
@@ -520,7 +523,7 @@ class L1Law:
         """:meth:`command` on floats."""
         return self.filter.update_floats(self.eta, self._kg(r))
 
-    def propagate(self, u_known: np.ndarray, x_next: np.ndarray | list[float] | None = None,
+    def propagate(self, u_known: np.ndarray | list[float], x_next: np.ndarray | list[float] | None = None,
                   phi_next: np.ndarray | None = None) -> None:
         """Advance the predictor over the period with the known matched input ``u_known``.
 
@@ -536,6 +539,7 @@ class L1Law:
             known = _floats(u_known) + self._unmatched_zeros
             self.predictor.propagate_floats([u + e for u, e in zip(known, self.piecewise.held)])
             return
+        u_known = np.asarray(u_known, dtype=float)
         if n == 1 or x_next is None or self._x_prev is None:
             self.predictor.propagate(u_known + self.eta_hat)
             return
@@ -631,7 +635,7 @@ class VehicleDesign:
         return cls(a=a, bm=bm, km=km, am=a - bm @ km, c=c)
 
 
-def earth_to_body(u_earth: np.ndarray | list[float], roll: float, pitch: float) -> tuple[float, float]:
+def earth_to_body(u_earth: np.ndarray | Sequence[float], roll: float, pitch: float) -> tuple[float, float]:
     """tau = J^T u for the reduced depth-pitch rows: (cos(phi)cos(theta) u_z, cos(phi) u_theta)."""
     j_z, j_theta = reduced_J_inv(roll, pitch)
     return j_z * float(u_earth[0]), j_theta * float(u_earth[1])
@@ -803,18 +807,21 @@ class L1Family(Controller[L1G]):
             gamma=np.array([[g.depth_gamma, g.pitch_gamma]] * 2), bound=bound, epsilon=g.epsilon,
             n_regressors=2, substeps=g.substeps if g.adaptation == "gradient" else 1,
         )
-        self._u_m = MatrixProduct(-self.design.km)          # u_m = -k_m X
+        self._km = MatrixProduct(-self.design.km)          # u_m = -k_m X
         self.pair = VerticalPair.from_thrusters(self.context.thrusters)
 
     def reset(self) -> None:
         self._build()
         self.output = Wrench(0.0, 0.0)
-        self.u_m = np.zeros(2)
-        self.u_a = np.zeros(2)
-        self.u_p = np.zeros(2)
+        # This period's terms as floats (the per-period arithmetic); the arrays are properties.
+        self._u_m = [0.0, 0.0]
+        self._u_a = [0.0, 0.0]
+        self._u_p = [0.0, 0.0]
         self._x: list[float] | None = None        # the last usable X
         self._attitude = (0.0, 0.0)
-        self._pending: np.ndarray | None = None   # earth-frame known input of the last period
+        # The wrench applied over the last period; its known input (:meth:`_known_input`) is
+        # computed when the predictor propagates, once, with that period's attitude and u_m.
+        self._pending: Wrench | None = None
         self._shaped = (False, False)
         self.reset_augmentation()
 
@@ -822,9 +829,9 @@ class L1Family(Controller[L1G]):
     def reset_augmentation(self) -> None:
         """Forget the augmentation's state."""
 
-    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
-        """u_p in the earth frame [N, N m]; ``u_l1`` is u_m + u_a. Plain L1: zero."""
-        return np.zeros(2)
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
+        """u_p in the earth frame [N, N m] as two floats; ``u_l1`` is u_m + u_a (floats). Plain L1: zero."""
+        return [0.0, 0.0]
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         """Prepare the augmentation for a bumpless start; returns its first output."""
@@ -832,6 +839,26 @@ class L1Family(Controller[L1G]):
 
     def augmentation_state(self) -> dict[str, float]:
         return {}
+
+    @property
+    def u_m(self) -> np.ndarray:
+        """This period's u_m = -k_m X, earth frame (2,) [N, N m]."""
+        return np.array(self._u_m)
+
+    @property
+    def u_a(self) -> np.ndarray:
+        """This period's adaptive term u_a, the filter's output (2,) [N, N m]."""
+        return np.array(self._u_a)
+
+    @property
+    def u_p(self) -> np.ndarray:
+        """This period's augmentation u_p (2,) [N, N m] (zero for plain L1)."""
+        return np.array(self._u_p)
+
+    @property
+    def known_input(self) -> np.ndarray | None:
+        """The matched known input the predictor takes over the period now running (None before one)."""
+        return None if self._pending is None else np.array(self._known_input(self._pending))
 
     # --- the loop ------------------------------------------------------------------------
     @staticmethod
@@ -849,14 +876,14 @@ class L1Family(Controller[L1G]):
             self.law.reset(x)
             return
         if self._pending is not None:
-            self.law.propagate(self._pending, x_next=x, phi_next=self._regressor(x))
+            self.law.propagate(self._known_input(self._pending), x_next=x, phi_next=self._regressor(x))
         self._pending = None
 
     def step(self, sample: SensorSample, reference: Reference) -> Wrench:
         if not (sample_is_usable(sample) and reference_is_usable(reference)):
             # Hold the output; the predictor keeps running open loop on the held input.
             if self._x is not None and self._pending is not None:
-                self.law.propagate(self._pending)
+                self.law.propagate(self._known_input(self._pending))
             return self.output
         # X as floats (measured_state's order): the law's per-period arithmetic runs on floats.
         x = [sample.depth_m, sample.pitch_rad, sample.depth_rate_mps, sample.pitch_rate_radps]
@@ -865,19 +892,17 @@ class L1Family(Controller[L1G]):
         self._last_reference = reference
         self._attitude = (sample.roll_rad, sample.pitch_rad)
         self.law.observe_floats(x, self._regressor(x))
-        u_a = self.law.command_floats([reference.depth_m, reference.pitch_rad])
-        u_m = self._u_m(x)
-        self.u_a, self.u_m = np.array(u_a), np.array(u_m)
-        u_l1 = [m + a for m, a in zip(u_m, u_a)]
-        self.u_p = self.augmentation(sample, reference, np.array(u_l1))
-        u = [a + b for a, b in zip(u_l1, self.u_p.tolist())]
-        tau_z, tau_t = earth_to_body(u, sample.roll_rad, sample.pitch_rad)
+        self._u_a = u_a = self.law.command_floats([reference.depth_m, reference.pitch_rad])
+        self._u_m = u_m = self._km(x)
+        u_l1 = [u_m[0] + u_a[0], u_m[1] + u_a[1]]
+        self._u_p = u_p = self.augmentation(sample, reference, u_l1)
+        tau_z, tau_t = earth_to_body((u_l1[0] + u_p[0], u_l1[1] + u_p[1]), sample.roll_rad, sample.pitch_rad)
         if not (math.isfinite(tau_z) and math.isfinite(tau_t)):
             return self.output
         if self.gains.depth_priority:
             tau_z, tau_t = self._depth_first(tau_z, tau_t)
         self.output = Wrench(tau_z, tau_t)
-        self._pending = self._known_input(self.output)
+        self._pending = self.output
         return self.output
 
     def _depth_first(self, tau_z: float, tau_t: float) -> tuple[float, float]:
@@ -900,17 +925,21 @@ class L1Family(Controller[L1G]):
         """(depth, pitch): the last command was shaped here or clipped by the allocation."""
         return (self._shaped[0] or self._saturated[0], self._shaped[1] or self._saturated[1])
 
-    def _known_input(self, applied: Wrench) -> np.ndarray:
-        """The matched known input of the predictor: omega (u - u_m) with u in the earth frame."""
+    def _known_input(self, applied: Wrench) -> list[float]:
+        """The matched known input of the predictor: omega (u - u_m) with u in the earth frame.
+
+        With the attitude and u_m of the period ``applied`` was computed in (they change at the
+        next usable sample, after the predictor has propagated).
+        """
         u_z, u_theta = body_to_earth_floats(applied, *self._attitude)
-        u_m = self.u_m.tolist()
+        u_m = self._u_m
         omega = self.gains.omega
-        return np.array([omega * (u_z - u_m[0]), omega * (u_theta - u_m[1])])
+        return [omega * (u_z - u_m[0]), omega * (u_theta - u_m[1])]
 
     def feedback(self, applied: Wrench, saturated: tuple[bool, bool]) -> None:
         super().feedback(applied, saturated)
         if self._x is not None:
-            self._pending = self._known_input(applied)
+            self._pending = applied
 
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
         """Bumpless take-over: X_hat = X, and the filter and sigma_hat at the equilibrium that
@@ -962,12 +991,11 @@ class L1Family(Controller[L1G]):
     _last_reference: Reference | None = None
 
     def internal_state(self) -> dict[str, float]:
-        # Read every period by the recorder: plain floats through tolist().
-        th = self.law.theta_hat[0].tolist() if self.law.gradient is not None else [0.0, 0.0]
-        sg = self.law.sigma_hat.tolist()
-        eta = self.law.eta_hat.tolist()
-        u_a, u_m = self.u_a.tolist(), self.u_m.tolist()
-        x_hat = self.law.predictor.x_hat.tolist()
+        # Read every period by the recorder: the law's own floats, no arrays built.
+        law = self.law
+        th = law.theta_hat[0].tolist() if law.gradient is not None else [0.0, 0.0]
+        sg = law.piecewise.unbiased if law.piecewise is not None else law.sigma_hat.tolist()
+        eta, u_a, u_m, x_hat = law.eta, self._u_a, self._u_m, law.predictor.state
         out = {
             "l1_theta_hat_depth_n": th[0],
             "l1_theta_hat_pitch_nm": th[1],

@@ -334,11 +334,10 @@ class PIDAugmentedL1(L1Family[PG]):
 
     _axis_gains_of: tuple[PG, tuple[_AxisGains, _AxisGains]] | None = None
 
-    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
         e, e_dot = _errors(sample, reference)
         dt, tf = self.context.period_s, self.gains.aug_derivative_filter_s
-        return np.array([self.aug[i].update(e[i], e_dot[i], dt=dt, filter_s=tf, **self._axis_gains(i))
-                         for i in range(2)])
+        return [self.aug[i].update(e[i], e_dot[i], dt=dt, filter_s=tf, **self._axis_gains(i)) for i in range(2)]
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         e, e_dot = _errors(sample, reference)
@@ -350,8 +349,8 @@ class PIDAugmentedL1(L1Family[PG]):
 
     def augmentation_state(self) -> dict[str, float]:
         return {
-            "aug_u_p_depth_n": float(self.u_p[0]),
-            "aug_u_p_pitch_nm": float(self.u_p[1]),
+            "aug_u_p_depth_n": float(self._u_p[0]),
+            "aug_u_p_pitch_nm": float(self._u_p[1]),
             "aug_depth_integral_n": self.aug[0].integral,
             "aug_pitch_integral_nm": self.aug[1].integral,
         }
@@ -400,26 +399,26 @@ class L1ExtNPController(L1Family[L1ExtNPGains]):
                               nonlinear_p(error_m, gains.np_depth_a1, gains.np_depth_a2, gains.np_alpha, delta),
                               ("np_depth_a1",) if outer else ("np_depth_a2",)),)
 
-    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
         g = self.gains
         e, _ = _errors(sample, reference)
         dz = np_delta(reference.depth_m, g.np_delta_frac, g.np_depth_delta_min_m)
         dt = np_delta(reference.pitch_rad, g.np_delta_frac, g.np_pitch_delta_min_rad)
         self._delta = (dz, dt)
-        return np.array([-nonlinear_p(e[0], g.np_depth_a1, g.np_depth_a2, g.np_alpha, dz),
-                         -nonlinear_p(e[1], g.np_pitch_a1, g.np_pitch_a2, g.np_alpha, dt)])
+        return [-nonlinear_p(e[0], g.np_depth_a1, g.np_depth_a2, g.np_alpha, dz),
+                -nonlinear_p(e[1], g.np_pitch_a1, g.np_pitch_a2, g.np_alpha, dt)]
 
     def reset_augmentation(self) -> None:
         self._delta = (0.0, 0.0)
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         # Memoryless: its first output is whatever g gives now; the L1 filter takes the rest.
-        return self.augmentation(sample, reference, np.zeros(2))
+        return np.array(self.augmentation(sample, reference, [0.0, 0.0]))
 
     def augmentation_state(self) -> dict[str, float]:
         return {
-            "aug_u_p_depth_n": float(self.u_p[0]),
-            "aug_u_p_pitch_nm": float(self.u_p[1]),
+            "aug_u_p_depth_n": float(self._u_p[0]),
+            "aug_u_p_pitch_nm": float(self._u_p[1]),
             "aug_delta_depth_m": float(self._delta[0]),
             "aug_delta_pitch_rad": float(self._delta[1]),
         }
@@ -469,11 +468,11 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         self._unclipped = (0.0, 0.0)
         self._reserve_nm = 0.0
 
-    def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[list[float], list[float]]:
+    def _room(self, u_l1: list[float], sample: SensorSample) -> tuple[list[float], list[float]]:
         """Interval of u_p per axis (lows, highs) that keeps the total command within the thrusters' reach."""
         pair = self.pair
         g = self.gains
-        u_z, u_theta = u_l1.tolist()
+        u_z, u_theta = u_l1
         # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
         # fully and the pitch gets what is left; otherwise the pitch demand comes first.
         if g.depth_priority:
@@ -488,7 +487,7 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         hi = [min(max(heave - u_z, 0.0), auth_z), min(max(pitch_room - u_theta, 0.0), auth_theta)]
         return lo, hi
 
-    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
         g = self.gains
         e, e_dot = _errors(sample, reference)
         self._reserve_nm = scheduled_reserve(reference.pitch_rad, reference.depth_rate_mps, float(e[0]),
@@ -512,7 +511,7 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
             a.integral = bleed_integral(a.integral, raw - out[i], min(1.0, dt / g.tracking_s))
         self._unclipped = unclipped = (self.aug[0].output, self.aug[1].output)
         self._clipped = (out[0] != unclipped[0], out[1] != unclipped[1])
-        return np.array(out)
+        return out
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         g = self.gains

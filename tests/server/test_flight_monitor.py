@@ -40,7 +40,7 @@ def at(frame: Frame, t_s: float, *, depth_m: float = 0.3, saturated: tuple[int, 
     """``frame`` at time ``t_s``, measured at ``depth_m``, with the listed thrusters (0-based) saturated."""
     sat = np.zeros(6, dtype=bool)
     sat[list(saturated)] = True
-    allocation = frame.allocation.model_copy(update={"saturated": sat})
+    allocation = dataclasses.replace(frame.allocation, saturated=sat)
     sample = dataclasses.replace(frame.sample, t_s=t_s, depth_m=depth_m)
     return dataclasses.replace(frame, t_s=t_s, sample=sample, allocation=allocation)
 

@@ -146,7 +146,7 @@ def test_predictor_sees_the_applied_input():
                      roll_rate_radps=0.0, pitch_rate_radps=0.0, yaw_rate_radps=0.0)
     ctrl.step(s, Reference.hold(0.4, 0.0))
     ctrl.feedback(Wrench(0.5, 0.0), (True, False))
-    assert ctrl._pending[0] == pytest.approx(0.5 - ctrl.u_m[0])
+    assert ctrl.known_input[0] == pytest.approx(0.5 - ctrl.u_m[0])
 
 
 # --------------------------------------------------------------------------------------
