@@ -140,17 +140,21 @@ class SensorSuite:
             )
             return sample
         depth = _quantise(depth_m + p.depth_noise_m * noise[0], p.depth_quantum_m)
-        # _quantise inline (a call per value costs more than the arithmetic), same operations.
+        # _quantise inline and unrolled (a call or a comprehension per value costs more than
+        # the arithmetic), the same operations.
         sa, qa = p.angle_noise_rad, p.angle_quantum_rad
-        angles = [round((a + sa * n) / qa) * qa for a, n in zip(euler, noise[1:4])] if qa > 0.0 else \
-            [a + sa * n for a, n in zip(euler, noise[1:4])]
+        roll, pitch, yaw = euler[0] + sa * noise[1], euler[1] + sa * noise[2], euler[2] + sa * noise[3]
+        if qa > 0.0:
+            roll, pitch, yaw = round(roll / qa) * qa, round(pitch / qa) * qa, round(yaw / qa) * qa
         sr, qr = p.rate_noise_radps, p.rate_quantum_radps
-        rates = [round((r + sr * n) / qr) * qr for r, n in zip(euler_rates, noise[4:7])] if qr > 0.0 else \
-            [r + sr * n for r, n in zip(euler_rates, noise[4:7])]
+        dphi, dtheta, dpsi = (euler_rates[0] + sr * noise[4], euler_rates[1] + sr * noise[5],
+                              euler_rates[2] + sr * noise[6])
+        if qr > 0.0:
+            dphi, dtheta, dpsi = round(dphi / qr) * qr, round(dtheta / qr) * qr, round(dpsi / qr) * qr
         rate = self.estimator.update(depth)
         sample = SensorSample(
-            t_s=t_s, depth_m=depth, roll_rad=angles[0], pitch_rad=angles[1], yaw_rad=angles[2],
-            depth_rate_mps=rate, roll_rate_radps=rates[0], pitch_rate_radps=rates[1], yaw_rate_radps=rates[2],
+            t_s=t_s, depth_m=depth, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
+            depth_rate_mps=rate, roll_rate_radps=dphi, pitch_rate_radps=dtheta, yaw_rate_radps=dpsi,
             x_m=xy_m[0], y_m=xy_m[1], valid=True,
         )
         self._last = sample

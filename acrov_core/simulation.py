@@ -223,7 +223,8 @@ class Plant:
         """Integrate for ``duration_s`` with the (saturated) thruster command held."""
         dt = self.config.plant_dt_s
         n = max(1, int(round(duration_s / dt)))
-        command = [float(c) for c in thrust_command_n]
+        command = (thrust_command_n.tolist() if isinstance(thrust_command_n, np.ndarray)
+                   else [float(c) for c in thrust_command_n])
         c = self.constants
         self.thrusters.command(command)
         if self.engine == "compiled":

@@ -51,6 +51,7 @@ __all__ = ["NASFGains", "NASFController", "NASFLinearisation", "PARAMETER_NAMES"
 
 #: Order of theta_hat (eq. 4.13) and the telemetry names (units in the names).
 PARAMETER_NAMES = ("mz_kg", "dz_nspm", "wmb_n", "mtheta_kgm2", "dtheta_nmsprad", "zgw_nm")
+_STATE_KEYS = tuple(f"nasf_{name}" for name in PARAMETER_NAMES)
 
 #: Safety ranges of the estimates (ours; physical orders of magnitude, wide).
 SAFETY_BOUNDS = (
@@ -257,13 +258,13 @@ class NASFController(Controller[NASFGains]):
         e, e_dot = self._errors(sample, reference)
         self._integrate(e)
         phi = self._regressor(sample, reference, e, e_dot)
-        tau = phi @ self.theta_hat                         # eq. 4.12
-        if not np.all(np.isfinite(tau)):
+        tau_z, tau_theta = (phi @ self.theta_hat).tolist()   # eq. 4.12
+        if not (math.isfinite(tau_z) and math.isfinite(tau_theta)):
             return self.output
         y_a = combined_error(e, e_dot, self.gains.c0, self.gains.c1)
         self._last_ya = y_a
         self._adapt(phi, sample, y_a)
-        self.output = Wrench(float(tau[0]), float(tau[1]))
+        self.output = Wrench(tau_z, tau_theta)
         return self.output
 
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
@@ -301,9 +302,8 @@ class NASFController(Controller[NASFGains]):
         self.theta_hat = np.where(mask, self.theta_hat, new.initial_estimates())
 
     def internal_state(self) -> dict[str, float]:
-        out = {f"nasf_{name}": float(v) for name, v in zip(PARAMETER_NAMES, self.theta_hat)}
-        out["nasf_depth_integral_m_s"] = float(self.integral[0])
-        out["nasf_pitch_integral_rad_s"] = float(self.integral[1])
-        out["nasf_ya_depth_m"] = float(self._last_ya[0])
-        out["nasf_ya_pitch_rad"] = float(self._last_ya[1])
+        # Every period, for the recorder: tolist() once, not a numpy scalar per entry.
+        out = dict(zip(_STATE_KEYS, self.theta_hat.tolist()))
+        out["nasf_depth_integral_m_s"], out["nasf_pitch_integral_rad_s"] = self.integral.tolist()
+        out["nasf_ya_depth_m"], out["nasf_ya_pitch_rad"] = self._last_ya.tolist()
         return out
