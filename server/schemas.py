@@ -305,6 +305,31 @@ class LeaseOut(BaseModel):
 
 
 # --- reads ------------------------------------------------------------------------------------
+class MavlinkPeerOut(BaseModel):
+    name: str = Field(description="The ground station's address")
+    signed: bool = Field(description="It has sent a message signed with the pilot token's key")
+    lease: bool = Field(description="It holds the pilot lease")
+
+
+class MavlinkEndpointOut(BaseModel):
+    """One ``--mavlink`` endpoint: where it listens or sends, its ground stations and what it dropped."""
+
+    url: str
+    local: str = Field(description="The local address of its socket, host:port")
+    peers: list[MavlinkPeerOut]
+    bytes_in: int
+    bytes_parsed: int
+    messages_in: int
+    bad_data: int = Field(description="Inputs that did not start with MAVLink (skipped to the next start byte)")
+    dropped_over_budget: int = Field(description="Inputs dropped or held back: a peer or the endpoint over its "
+                                                 "byte budget")
+    dropped_peers: int = Field(description="Peers refused or evicted: not the udpout target, or more than the "
+                                           "endpoint admits")
+    dropped_out: int = Field(description="Outgoing messages dropped (send buffer full or the send failed)")
+    unsigned_writes: int = Field(description="Commands ignored because they were not signed")
+    bad_signatures: int = Field(description="Messages whose signature did not verify")
+
+
 class HealthOut(BaseModel):
     status: Literal["ok", "stalled"] = Field(description="'stalled': the control loop is not running")
     instance_id: str = Field(description="New at each server start")
@@ -340,6 +365,8 @@ class HealthOut(BaseModel):
                                                                 "[ms]")
     link_latency_p99_ms: float | None = Field(None, description="The same, p99 [ms]")
     link_latency_max_ms: float | None = Field(None, description="The same, the longest [ms]")
+    mavlink: list[MavlinkEndpointOut] = Field(default_factory=list, description="The MAVLink endpoints "
+                                                                                  "(empty without --mavlink)")
 
 
 class AlertRecord(AlertOut):

@@ -412,6 +412,11 @@ def test_garbage_floods_and_unsigned_floods_are_bounded_and_the_link_still_works
     assert _mode(rest)["armed"] is True  # none of the unsigned commands acted
     time.sleep(1.0)  # the signed station's own budget was never touched; the endpoint's refills
     assert signed.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == ACCEPTED
+    # GET /api/health shows the endpoint: its counters (at least what was seen here) and the signed station.
+    shown = next(e for e in rest.health().mavlink if e.local.endswith(f":{port}"))
+    assert shown.url == str(endpoint.url)
+    assert shown.dropped_over_budget >= c["dropped_over_budget"] and shown.unsigned_writes >= c["unsigned_writes"] > 0
+    assert [p.signed for p in shown.peers].count(True) >= 1
 
 
 def test_a_listening_endpoint_on_the_network_streams_to_signed_peers_only(tmp_path: Path) -> None:
