@@ -15,6 +15,7 @@ that arrived before.
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -48,16 +49,23 @@ class Command(Generic[Target]):
 
 
 class EstopFlag:
-    """Set by the web side without waiting on anything; taken by the loop every period."""
+    """Set by any requester without waiting on the loop; taken by the loop every period.
+
+    Requests come from more than one thread (the web's event loop, the MAVLink endpoint's):
+    they serialise on a lock of their own, held for two stores, so no increment is lost. The
+    loop never takes that lock: it reads the count, then the time.
+    """
 
     def __init__(self) -> None:
         self._requested = 0
         self._seen = 0
         self._received_at = 0.0
+        self._writers = threading.Lock()
 
     def request(self, received_at: float) -> None:
-        self._received_at = received_at
-        self._requested += 1  # after the time: the loop reads the count first
+        with self._writers:
+            self._received_at = received_at
+            self._requested += 1  # after the time: the loop reads the count first
 
     @property
     def pending(self) -> bool:
