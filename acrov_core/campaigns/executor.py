@@ -60,9 +60,16 @@ def run_task(scenario: Scenario, task: RunTask, kept: tuple[str, ...]) -> dict[s
 
 
 def plan(spec: CampaignSpec, scenario: Scenario) -> list[RunTask]:
-    """Every run of the campaign, sample-major (all controllers of sample 0 first)."""
-    base_seed = spec.sampling.seed
-    return [RunTask(i, c, scenario.seed + base_seed + i, values)
+    """Every run of the campaign, sample-major (all controllers of sample 0 first).
+
+    Sample i flies the sensor-noise seed scenario seed + sampling seed + i; on Saltelli's
+    design every sample flies the same one (scenario seed + sampling seed), so that a run is a
+    deterministic function of its parameters and the Sobol' indices apportion the parameters'
+    variance, not the noise's.
+    """
+    base_seed = scenario.seed + spec.sampling.seed
+    step = 0 if spec.sampling.method == "saltelli" else 1
+    return [RunTask(i, c, base_seed + step * i, values)
             for i, values in enumerate(design(spec)) for c in spec.controller_names()]
 
 

@@ -2,8 +2,11 @@
 
 A Latin hypercube (``lhs``) stratifies every parameter's marginal; a scrambled Sobol
 sequence (``sobol``) fills the cube more evenly for a power of two of samples (any other
-count takes the sequence's first ``n`` points). Both are seeded: the same spec gives the same
-samples on any machine, which is what lets a campaign resume.
+count takes the sequence's first ``n`` points). ``saltelli`` is Saltelli's design for Sobol'
+indices (:func:`saltelli_unit_design`): the matrices A, B and the d matrices AB_i stacked, N (d + 2)
+points for N base samples, the same points ``scipy.stats.sobol_indices`` would draw for the same
+seed. All are seeded: the same spec gives the same samples on any machine, which is what lets a
+campaign resume.
 """
 
 from __future__ import annotations
@@ -17,11 +20,40 @@ from scipy.stats import qmc
 
 from .spec import CampaignSpec, Parameter
 
-__all__ = ["unit_design", "transform", "design", "extremes"]
+__all__ = ["unit_design", "saltelli_unit_design", "transform", "design", "extremes"]
+
+
+def saltelli_unit_design(n: int, d: int, seed: int) -> np.ndarray:
+    """Saltelli's design in [0, 1)^d: ``(n (d + 2), d)`` points, blocks of ``n`` rows A, B, AB_1 .. AB_d.
+
+    A and B are the two halves of one scrambled Sobol sequence in 2d dimensions (Saltelli et al.
+    2010, sec. 5); AB_i is A with its column i taken from B. This is scipy.stats.sobol_indices'
+    own draw (``qmc.Sobol(2 d, bits=64)`` seeded alike), so for the same seed the two designs are
+    the same points.
+
+    Parameters
+    ----------
+    n : int
+        Base samples, a power of two.
+    d : int
+        Parameters.
+    seed : int
+        Seeds the scrambling.
+    """
+    ab = np.asarray(qmc.Sobol(d=2 * d, rng=np.random.default_rng(seed), bits=64).random(n))
+    a, b = ab[:, :d], ab[:, d:]
+    blocks = [a, b]
+    for i in range(d):
+        mixed = a.copy()
+        mixed[:, i] = b[:, i]
+        blocks.append(mixed)
+    return np.vstack(blocks)
 
 
 def unit_design(method: str, n: int, d: int, seed: int) -> np.ndarray:
-    """``(n, d)`` points in [0, 1), Latin hypercube or scrambled Sobol, seeded."""
+    """Points in [0, 1)^d: ``n`` of a Latin hypercube or scrambled Sobol, or Saltelli's ``n (d + 2)``; seeded."""
+    if method == "saltelli":
+        return saltelli_unit_design(n, d, seed)
     if method == "lhs":
         return np.asarray(qmc.LatinHypercube(d=d, seed=seed).random(n))
     sobol = qmc.Sobol(d=d, scramble=True, seed=seed)
@@ -56,12 +88,15 @@ def transform(param: Parameter, u: np.ndarray) -> np.ndarray:
 
 
 def design(spec: CampaignSpec) -> list[dict[str, float]]:
-    """Every sample's parameter values, in sample-id order (deterministic for the spec)."""
+    """Every sample's parameter values, in sample-id order (deterministic for the spec).
+
+    ``samples`` of them, or ``samples (d + 2)`` for Saltelli's design (A, then B, then each AB_i).
+    """
     keys = list(spec.parameters)
     s = spec.sampling
     u = unit_design(s.method, s.samples, len(keys), s.seed)
     columns = [transform(spec.parameters[k], u[:, j]) for j, k in enumerate(keys)]
-    return [{k: float(columns[j][i]) for j, k in enumerate(keys)} for i in range(s.samples)]
+    return [{k: float(columns[j][i]) for j, k in enumerate(keys)} for i in range(len(u))]
 
 
 def extremes(param: Parameter) -> list[float]:

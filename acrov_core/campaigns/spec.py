@@ -9,16 +9,21 @@ A spec is TOML (``docs/campaigns.md`` has a sample, ``campaigns/`` ships one)::
     duration_s = 60.0               # optional: the scenario's
 
     [sampling]
-    method = "lhs"                  # or "sobol" (scipy.stats.qmc, scrambled)
-    samples = 100
+    method = "lhs"                  # or "sobol" (scipy.stats.qmc, scrambled), or "saltelli"
+    samples = 100                   # saltelli: N base samples (a power of two), N (d + 2) design points
     seed = 1
 
     [parameters]
     vehicle.damping_heave_nspm = { distribution = "uniform", low = 0.05, high = 3.0, source = "Table 8.1" }
     vehicle.floatability_n = { distribution = "normal", mean = -1.2, std = 0.15, low = -1.5, high = -0.9, source = "ch. 7.3.2" }
+    impacts.force_scale = { distribution = "uniform", low = 0.5, high = 1.5, source = "ch. 8.2" }
 
 A parameter is a plant-file key (``section.field``, ``thrusters.yoerger.field``); a number
-given to a per-thruster list (``thrusters.forward_gain``) sets all six. Each sample of the
+given to a per-thruster list (``thrusters.forward_gain``) sets all six. The base scenario's
+impacts have keys of their own (:data:`IMPACT_KEYS`), each applied to every impact of the
+scenario: ``impacts.force_scale`` multiplies each force, ``impacts.duration_s`` sets each
+pulse's length (the force kept, so the impulse changes with it), ``impacts.lever_arm_x_m``
+sets the forward component of each point of application. Each sample of the
 design is checked against the parameter models when the spec loads (its bounds, or the
 distribution's 1e-9 quantiles, about 6 standard deviations, where unbounded), so a campaign never fails mid-way
 on a value the model refuses. A bad spec raises :class:`~acrov_core.errors.UserError`: one
@@ -34,12 +39,14 @@ from typing import Any, Literal, Mapping
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from ..environment import Impact
 from ..errors import UserError, format_validation_error
 from ..toml_files import read_toml
 from ..plant_files import SECTIONS
 from ..scenarios import Scenario, load_scenario
 
-__all__ = ["Parameter", "Sampling", "CampaignSpec", "load_spec", "apply_values", "METRIC_NAMES", "base_scenario"]
+__all__ = ["Parameter", "Sampling", "CampaignSpec", "load_spec", "apply_values", "METRIC_NAMES", "IMPACT_KEYS",
+           "base_scenario"]
 
 #: The Table 8.3 metrics a row can keep, by their names in ``acrov run --json`` (dotted).
 #: Each impact of the base scenario adds ``impact<i>.<field>`` columns (:func:`metric_columns`).
@@ -50,6 +57,12 @@ METRIC_NAMES: tuple[str, ...] = (
 #: Per impact: the recovery metrics of Table 8.3.
 IMPACT_FIELDS: tuple[str, ...] = ("recovery_time_s", "max_overshoot_m", "pitch_recovery_time_s",
                                   "pitch_max_overshoot_rad")
+#: The keys of the scenario's impacts (``impacts.<key>``), each applied to every impact; what each does.
+IMPACT_KEYS: dict[str, str] = {
+    "force_scale": "multiplies every impact's force_n (dimensionless)",
+    "duration_s": "sets every impact's duration_s [s] (the force kept: the impulse scales with it)",
+    "lever_arm_x_m": "sets the forward (x, body frame) component of every impact's lever_arm_m [m]",
+}
 
 
 class Parameter(BaseModel):
@@ -93,13 +106,27 @@ class Parameter(BaseModel):
 
 
 class Sampling(BaseModel):
-    """The design: scipy.stats.qmc's Latin hypercube or scrambled Sobol, seeded."""
+    """The design: scipy.stats.qmc's Latin hypercube or scrambled Sobol, or Saltelli's, seeded.
+
+    ``saltelli`` draws Saltelli's design for Sobol' indices (:func:`~.sampling.saltelli_unit_design`):
+    ``samples`` is its number N of base samples, a power of two (scipy.stats.sobol_indices needs
+    one), and the campaign flies N (d + 2) design points per controller for d parameters.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    method: Literal["lhs", "sobol"] = "lhs"
+    method: Literal["lhs", "sobol", "saltelli"] = "lhs"
     samples: int = Field(ge=1, le=1_000_000)
     seed: int = Field(0, ge=0, description="Seeds the design; sample i's sensor noise has seed + i")
+
+    @model_validator(mode="after")
+    def _saltelli_power_of_two(self) -> "Sampling":
+        n = self.samples
+        if self.method == "saltelli" and (n < 2 or n & (n - 1)):
+            below = 1 << max(1, n.bit_length() - 1)
+            raise ValueError(f"saltelli needs a power of two of base samples (at least 2), got {n}: "
+                             f"try {below} or {2 * below if below < n else 4}")
+        return self
 
 
 class CampaignSpec(BaseModel):
@@ -168,8 +195,27 @@ def base_scenario(spec: CampaignSpec) -> Scenario:
     return sc if spec.duration_s is None else sc.model_copy(update={"duration_s": spec.duration_s})
 
 
+def _apply_impacts(scenario: Scenario, values: Mapping[str, float]) -> list[Impact]:
+    """The scenario's impacts with the ``impacts.*`` keys of ``values`` applied (each to every impact)."""
+    if not scenario.impacts:
+        raise KeyError(f"the scenario has no impacts for {', '.join(values)} to vary")
+    impacts = [imp.model_dump() for imp in scenario.impacts]
+    for key, value in values.items():
+        name = key.split(".", 1)[1] if "." in key else ""
+        if name not in IMPACT_KEYS:
+            raise KeyError(f"no impact key {name!r}: one of {', '.join('impacts.' + k for k in IMPACT_KEYS)}")
+        for imp in impacts:
+            if name == "force_scale":
+                imp["force_n"] = imp["force_n"] * value
+            elif name == "duration_s":
+                imp["duration_s"] = value
+            else:
+                imp["lever_arm_m"] = (value, *imp["lever_arm_m"][1:])
+    return [Impact.model_validate(imp) for imp in impacts]
+
+
 def apply_values(scenario: Scenario, values: Mapping[str, float]) -> Scenario:
-    """``scenario`` with plant parameters set by dotted name (validated by their models).
+    """``scenario`` with plant parameters and impact keys set by dotted name (validated by their models).
 
     Raises
     ------
@@ -179,10 +225,13 @@ def apply_values(scenario: Scenario, values: Mapping[str, float]) -> Scenario:
         A value its model refuses.
     """
     data: dict[str, dict[str, Any]] = {}
+    impact_values = {k: v for k, v in values.items() if k.split(".", 1)[0] == "impacts"}
     for key, value in values.items():
         section, *path = key.split(".")
+        if section == "impacts":
+            continue
         if section not in SECTIONS:
-            raise KeyError(f"unknown section {section!r}: one of {', '.join(SECTIONS)}")
+            raise KeyError(f"unknown section {section!r}: one of {', '.join(SECTIONS)}, or impacts")
         if not path:
             raise KeyError(f"{key} is a table, not a parameter")
         model = getattr(scenario, section)
@@ -199,7 +248,9 @@ def apply_values(scenario: Scenario, values: Mapping[str, float]) -> Scenario:
         if isinstance(old, bool) or not isinstance(old, (int, float, tuple, list)):
             raise KeyError(f"{key} is not a number")
         node[leaf] = [value] * len(old) if isinstance(old, (tuple, list)) else value
-    update = {section: SECTIONS[section].model_validate(d) for section, d in data.items()}
+    update: dict[str, Any] = {section: SECTIONS[section].model_validate(d) for section, d in data.items()}
+    if impact_values:
+        update["impacts"] = _apply_impacts(scenario, impact_values)
     return scenario.model_copy(update=update)
 
 

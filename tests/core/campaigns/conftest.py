@@ -1,4 +1,7 @@
-"""A small campaign shared by the campaign tests: 6 samples x 2 controllers of 35 s (impacts.toml, its first push)."""
+"""A small campaign shared by the campaign tests: 6 samples x 2 controllers of 35 s (impacts.toml, its first push).
+
+Four plant keys and two impact keys (the push's force and its point of application).
+"""
 
 from pathlib import Path
 
@@ -24,6 +27,8 @@ vehicle.damping_heave_nspm = {{ distribution = "uniform", low = 4.0, high = 20.0
 vehicle.floatability_n = {{ distribution = "normal", mean = -1.2, std = 0.2, low = -1.6, high = -0.8, source = "t" }}
 thrusters.forward_gain = {{ distribution = "log-normal", median = 1.0, sigma = 0.1, source = "test" }}
 thrusters.dead_zone_n = {{ distribution = "choice", values = [0.0, 0.02, 0.1], source = "test" }}
+impacts.force_scale = {{ distribution = "uniform", low = 0.5, high = 1.5, source = "test" }}
+impacts.lever_arm_x_m = {{ distribution = "uniform", low = 0.0, high = 0.05, source = "test" }}
 """
 
 

@@ -27,8 +27,9 @@ def test_one_row_per_sample_and_controller(small_campaign):
     assert sorted(rows) == sorted((str(i), c) for i in range(6) for c in ("pid", "l1_ext_sat"))
     header = results.read_text().splitlines()[0].split(",")
     assert header == columns(spec, 4)  # impacts.toml's four pushes (those after 35 s: empty cells)
-    assert header[:7] == ["sample_id", "controller", "seed", "vehicle.damping_heave_nspm", "vehicle.floatability_n",
-                          "thrusters.forward_gain", "thrusters.dead_zone_n"]
+    assert header[:9] == ["sample_id", "controller", "seed", "vehicle.damping_heave_nspm", "vehicle.floatability_n",
+                          "thrusters.forward_gain", "thrusters.dead_zone_n", "impacts.force_scale",
+                          "impacts.lever_arm_x_m"]
     assert header[-3:] == ["surfaced", "saturation_fraction_5", "saturation_fraction_6"]
     assert "impact4.recovery_time_s" in header and "impact5.recovery_time_s" not in header
     assert all(r["impact2.recovery_time_s"] == "" for r in rows.values())  # the push at 75 s is after the run
@@ -52,6 +53,9 @@ def test_rows_equal_single_runs_on_the_reference_engine(small_campaign):
         assert {k: float(row[k]) for k in values} == values
         scenario = apply_values(base, values)
         assert scenario.thrusters.forward_gain == (values["thrusters.forward_gain"],) * 6
+        scale, arm_x = values["impacts.force_scale"], values["impacts.lever_arm_x_m"]
+        assert [i.force_n for i in scenario.impacts] == [i.force_n * scale for i in base.impacts]
+        assert [i.lever_arm_m for i in scenario.impacts] == [(arm_x, 0.0, 0.0)] * 4
         single = run_scenario(scenario, controller, seed=int(row["seed"]), engine="python")
         expected = {k: format_value(v) for k, v in metric_row(single.metrics, spec.metrics).items()}
         assert {k: row[k] for k in expected} == expected
