@@ -1,6 +1,8 @@
-"""A small campaign shared by the campaign tests: 6 samples x 2 controllers of 35 s (impacts.toml, its first push).
+"""The small campaigns shared by the campaign tests (impacts.toml cut to 35 s: its first push).
 
-Four plant keys and two impact keys (the push's force and its point of application).
+- ``small_campaign``: 6 Latin-hypercube samples x 2 controllers; four plant keys and two impact keys (the
+  push's force and its point of application);
+- ``tiny_saltelli``: Saltelli's design, 16 runs of PID.
 """
 
 from pathlib import Path
@@ -32,6 +34,25 @@ impacts.lever_arm_x_m = {{ distribution = "uniform", low = 0.0, high = 0.05, sou
 """
 
 
+#: Saltelli's design, 4 base samples x (2 parameters + 2) = 16 runs of PID (35 s: the first push, scaled).
+SALTELLI_SPEC = """
+name = "tiny-saltelli"
+scenario = "impacts"
+controllers = ["pid"]
+duration_s = 35.0
+metrics = ["depth.settling_time_s", "depth.ss_rmse_m", "rms_force_n"]
+
+[sampling]
+method = "saltelli"
+samples = 4
+seed = 2
+
+[parameters]
+vehicle.damping_heave_nspm = { distribution = "uniform", low = 4.0, high = 20.0, source = "test" }
+impacts.force_scale = { distribution = "uniform", low = 0.5, high = 2.0, source = "test" }
+"""
+
+
 def write_spec(folder: Path, samples: int = 6) -> Path:
     path = folder / "small.toml"
     path.write_text(SPEC.format(samples=samples))
@@ -52,4 +73,15 @@ def small_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path
     spec = write_spec(folder)
     summary = run_campaign(load_spec(spec), folder / "out", workers=2, progress=False)
     assert (summary.total, summary.ran) == (12, 12)
+    return spec, summary.results
+
+
+@pytest.fixture(scope="session")
+def tiny_saltelli(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """(the spec file, the results.csv of the whole Saltelli campaign run in this process)."""
+    folder = tmp_path_factory.mktemp("saltelli")
+    spec = folder / "tiny.toml"
+    spec.write_text(SALTELLI_SPEC)
+    summary = run_campaign(load_spec(spec), folder / "out", workers=1, progress=False)
+    assert (summary.total, summary.ran) == (16, 16)
     return spec, summary.results

@@ -1,7 +1,8 @@
 """A campaign through a real Dask cluster on loop-back: a scheduler and two workers as subprocesses.
 
 One worker is killed (SIGKILL) while the campaign runs; the scheduler reruns its tasks on the
-other and the results hold every run once, equal to the local campaign's rows.
+other and the results hold every run once, equal to the local campaign's rows. The surviving
+worker then flies a Saltelli campaign, equal to the local one too.
 """
 
 import json
@@ -13,6 +14,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from acrov_core.campaigns import load_spec, run_campaign
 
 from .conftest import rows_by_run, write_spec
 
@@ -58,7 +61,7 @@ def cluster(tmp_path):
             _stop(p)
 
 
-def test_a_campaign_on_dask_survives_a_killed_worker(cluster, small_campaign, tmp_path):
+def test_a_campaign_on_dask_survives_a_killed_worker(cluster, small_campaign, tiny_saltelli, tmp_path):
     from distributed import Client
 
     address, workers = cluster
@@ -86,3 +89,8 @@ def test_a_campaign_on_dask_survives_a_killed_worker(cluster, small_campaign, tm
     assert sorted(rows) == sorted((str(i), c) for i in range(6) for c in ("pid", "l1_ext_sat"))
     assert rows == rows_by_run(reference)
     assert "ran 12" in stdout and "dask" in stdout
+
+    saltelli_spec, saltelli_reference = tiny_saltelli
+    summary = run_campaign(load_spec(saltelli_spec), tmp_path / "saltelli", dask=address, progress=False)
+    assert (summary.total, summary.ran) == (16, 16)
+    assert rows_by_run(summary.results) == rows_by_run(saltelli_reference)

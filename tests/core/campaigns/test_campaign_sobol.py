@@ -8,6 +8,7 @@ values. Then a small real campaign: its rows, a resume, and the report's table a
 
 import math
 import random
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy import stats
 
-from acrov_core.campaigns import CampaignSpec, load_spec, run_campaign
+from acrov_core.campaigns import CampaignSpec, apply_values, load_spec, run_campaign
 from acrov_core.campaigns.executor import plan
 from acrov_core.campaigns.report import analyse
 from acrov_core.campaigns.sampling import design
@@ -23,7 +24,7 @@ from acrov_core.campaigns.sensitivity import sobol_indices, split_saltelli
 from acrov_core.campaigns.spec import base_scenario
 from acrov_core.cli import main
 
-from .conftest import rows_by_run
+from .conftest import SALTELLI_SPEC, rows_by_run
 
 # Ishigami (a = 7, b = 0.1) on U(-pi, pi)^3: Saltelli et al., Global Sensitivity Analysis. The Primer (2008),
 # and scipy's docs: S1 = (0.3139, 0.4424, 0), ST = (0.5576, 0.4424, 0.2437).
@@ -96,39 +97,14 @@ def test_sobol_indices_of_ishigami_through_the_report():
     assert_allclose(again.first_ci[:, 0], sob.first_ci[:, 0], rtol=0, atol=0)  # seeded: a report is the same twice
 
 
-SALTELLI = """
-name = "tiny-saltelli"
-scenario = "impacts"
-controllers = ["pid"]
-duration_s = 35.0
-metrics = ["depth.settling_time_s", "depth.ss_rmse_m", "rms_force_n"]
-
-[sampling]
-method = "saltelli"
-samples = 4
-seed = 2
-
-[parameters]
-vehicle.damping_heave_nspm = { distribution = "uniform", low = 4.0, high = 20.0, source = "test" }
-impacts.force_scale = { distribution = "uniform", low = 0.5, high = 2.0, source = "test" }
-"""
-
-
-@pytest.fixture(scope="module")
-def tiny_saltelli(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("saltelli")
-    spec = folder / "tiny.toml"
-    spec.write_text(SALTELLI)
-    return spec
-
-
 def test_a_saltelli_campaign_resumes_and_reports_its_indices(tiny_saltelli, tmp_path, capsys):
-    out = tmp_path / "out"
-    spec = load_spec(tiny_saltelli)
-    first = run_campaign(spec, out, workers=1, progress=False)
-    assert (first.total, first.ran) == (16, 16)
-    rows = rows_by_run(out / "results.csv")
+    spec_path, results = tiny_saltelli
+    spec = load_spec(spec_path)
+    rows = rows_by_run(results)
+    assert sorted(rows) == sorted((str(i), "pid") for i in range(16))
     assert {r["seed"] for r in rows.values()} == {"3"}  # impacts.toml's seed 1 + 2, every sample
+    out = tmp_path / "out"
+    shutil.copytree(results.parent, out)
     lines = (out / "results.csv").read_text().splitlines(keepends=True)
     (out / "results.csv").write_text("".join(lines[:7]))  # a campaign stopped after 6 runs
     assert main(["campaign", "report", str(out)]) == 0
@@ -150,7 +126,6 @@ def test_a_saltelli_campaign_resumes_and_reports_its_indices(tiny_saltelli, tmp_
     assert_allclose(rep.sobol.total_order[k], expected.total_order[0], rtol=0, atol=0)
     for j, p in enumerate(spec.parameters):
         assert f"ST {rep.sobol.total_order[k, j]:.2f} [" in page and f"<td>{p}</td>" in page
-    capsys.readouterr()
 
 
 @pytest.mark.parametrize("change,message", [
@@ -168,8 +143,8 @@ def test_a_saltelli_campaign_resumes_and_reports_its_indices(tiny_saltelli, tmp_
 ])
 def test_bad_saltelli_and_impact_keys_are_one_line(tmp_path, capsys, change, message):
     path = tmp_path / "s.toml"
-    path.write_text(SALTELLI.replace(*change, 1))
-    assert path.read_text() != SALTELLI
+    path.write_text(SALTELLI_SPEC.replace(*change, 1))
+    assert path.read_text() != SALTELLI_SPEC
     assert main(["campaign", "run", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1, err
@@ -177,9 +152,7 @@ def test_bad_saltelli_and_impact_keys_are_one_line(tmp_path, capsys, change, mes
 
 
 def test_impact_keys_apply_to_every_impact(tiny_saltelli):
-    from acrov_core.campaigns import apply_values
-
-    base = base_scenario(load_spec(tiny_saltelli))
+    base = base_scenario(load_spec(tiny_saltelli[0]))
     sc = apply_values(base, {"impacts.force_scale": 0.5, "impacts.duration_s": 0.2, "impacts.lever_arm_x_m": 0.03})
     assert [i.force_n for i in sc.impacts] == [1.0, 3.0, 2.0, 4.0]  # impacts.toml's 2, 6, 4, 8 N halved
     assert {i.duration_s for i in sc.impacts} == {0.2} and {i.lever_arm_m for i in sc.impacts} == {(0.03, 0.0, 0.0)}
