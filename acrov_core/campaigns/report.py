@@ -82,7 +82,8 @@ def _sobol(rows: list[dict[str, str]], parameters: list[str], outputs: dict[str,
             left_out.append(f"{name} (the same in every run)")
         else:
             kept[name] = v
-    note = ("Sobol' indices need a value in every run: left out " + ", ".join(left_out)) if left_out else ""
+    # An index needs the output in every run (a settling never reached has none: failure covers it) and a variance.
+    note = ("no Sobol' indices for " + ", ".join(left_out)) if left_out else ""
     if not kept:
         return None, note
     return sobol_indices(kept, parameters, n), note

@@ -61,8 +61,19 @@ def test_saltelli_design_is_a_b_and_each_ab_i():
     assert split["f_AB"][2, 0, 0] == 32.0
 
 
+CAMPAIGNS = Path(__file__).parents[3] / "campaigns"
+
+
+@pytest.mark.parametrize("name,runs", [("thesis-uncertainty", 1002), ("thesis-sobol", 768)])
+def test_the_shipped_specs_load(name, runs):
+    """Every range of the shipped campaigns passes the models' checks (nothing is flown)."""
+    spec = load_spec(CAMPAIGNS / f"{name}.toml")
+    assert len(plan(spec, base_scenario(spec))) == runs
+    assert all(p.source for p in spec.parameters.values())
+
+
 def test_every_saltelli_sample_flies_the_same_noise():
-    spec = load_spec(Path(__file__).parent / "../../../campaigns/thesis-sobol.toml")
+    spec = load_spec(CAMPAIGNS / "thesis-sobol.toml")
     tasks = plan(spec, base_scenario(spec))
     assert len(tasks) == spec.sampling.samples * (len(spec.parameters) + 2) * len(spec.controller_names())
     assert {t.seed for t in tasks} == {base_scenario(spec).seed + spec.sampling.seed}
