@@ -107,6 +107,11 @@ def test_old_telemetry_dims_the_readouts_and_says_how_old(page, fresh: ServerPro
     assert page.evaluate("() => document.body.classList.contains('no-telemetry')")
 
 
+#: The health cells' labels that do not fit their cell (cut with an ellipsis).
+TRUNCATED_HEALTH_LABELS = """() => [...document.querySelectorAll('.health-cell span')]
+  .filter((s) => s.scrollWidth > s.clientWidth).map((s) => s.textContent)"""
+
+
 def test_the_pilots_controls_fit_the_first_viewport(page, fresh: ServerProcess) -> None:
     open_console(page, fresh)
     wait_text(page, "trajectory-status", "selected: ")  # the thesis profile, ready to Start
@@ -119,6 +124,7 @@ def test_the_pilots_controls_fit_the_first_viewport(page, fresh: ServerProcess) 
             assert box is not None, (width, height, testid)
             assert box["y"] >= 0 and box["y"] + box["height"] <= height, (width, height, testid, box)
             assert box["x"] >= 0 and box["x"] + box["width"] <= width, (width, height, testid, box)
+        assert page.evaluate(TRUNCATED_HEALTH_LABELS) == [], (width, height)
         if width == 1024:
             screenshot(page, "console-tablet", docs=True)
     page.set_viewport_size({"width": 1600, "height": 1000})
