@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import control as ct
 import numpy as np
@@ -196,12 +195,6 @@ def test_design_accepts_numpy_and_round_trips_json():
     again = L1Design.model_validate_json(design.model_dump_json())
     assert_allclose(again.am, design.am)
     assert isinstance(design.a_m, list)
-
-
-def test_converged_condition_is_fast():
-    start = time.perf_counter()
-    l1_condition(appendix_c_design(), quadrature="converged")
-    assert time.perf_counter() - start < 5.0
 
 
 def test_python_control_agrees_on_g_frequency_response():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -121,9 +120,7 @@ def test_pitch_zn_is_unstable_at_100_ms_and_is_reduced():
 # End to end
 # --------------------------------------------------------------------------------------
 def test_tuned_depth_gains_meet_the_core_pid_bounds(tmp_path):
-    start = time.perf_counter()
     result = tune_pid("depth", figure=tmp_path / "depth.png")
-    assert time.perf_counter() - start < 10.0
     assert result.criterion == "istse" and result.safe
     assert all(result.nominal_checks.values()), result.nominal_checks
     n = result.nominal

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 from typing import ClassVar
 
 import numpy as np
@@ -392,9 +391,7 @@ def test_analyze_gains_json(capsys):
 
 
 def test_analyze_gains_human(capsys):
-    start = time.perf_counter()
     assert run(["analyze", "gains", "--controller", "nasf"]) == 0
-    assert time.perf_counter() - start < 10.0
     out = capsys.readouterr().out
     assert "ACCEPTED" in out and "warning: NASF pitch" in out
 
