@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Callable
 
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
 from .conftest import ServerProcess, screenshot, start_server, updating_doc_images
 
@@ -18,8 +20,15 @@ def value(page, testid: str) -> float:
     return float(page.get_by_test_id(testid).inner_text())
 
 
-def wait_until(page, js: str, arg: object = None, timeout: float = WAIT_MS) -> None:
-    page.wait_for_function(js, arg=arg, timeout=timeout)
+def wait_until(page, js: str, arg: object = None, timeout: float = WAIT_MS, *,
+               explain: Callable[[], object] | None = None) -> None:
+    """Wait for ``js`` to be true; on a timeout, ``explain()`` (what the page or server shows) joins the error."""
+    try:
+        page.wait_for_function(js, arg=arg, timeout=timeout)
+    except PlaywrightTimeoutError as exc:
+        if explain is None:
+            raise
+        raise AssertionError(f"{js} not true within {timeout / 1e3:g} s; {explain()}") from exc
 
 
 def open_console(page, server: ServerProcess, *, token: bool = True) -> None:
@@ -36,6 +45,11 @@ def mode_active(server: ServerProcess) -> str:
 def active_gains(server: ServerProcess) -> dict:
     with server.api() as api:
         return next(c for c in api.get("/api/controllers").json()["controllers"] if c["active"])["current"]
+
+
+def fresh_health(server: ServerProcess) -> dict:
+    with server.api() as api:
+        return api.get("/api/health").json()
 
 
 def latest_frame(server: ServerProcess) -> dict:
@@ -97,7 +111,9 @@ def test_gain_edit_validate_apply_revert(page, fresh: ServerProcess) -> None:
     assert panel.get_by_test_id("gains-apply").is_disabled()
     # A safe value: the verdict is shown first, then Apply is allowed.
     kp.fill("6")
-    wait_until(page, "() => ['ok', 'warning'].includes(document.querySelector('[data-testid=gain-verdict]').dataset.kind)")
+    wait_until(page, "() => ['ok', 'warning'].includes(document.querySelector('[data-testid=gain-verdict]').dataset.kind)",
+               explain=lambda: f"verdict {verdict.get_attribute('data-kind')!r}: {verdict.inner_text()!r}; "
+                               f"offload pending {fresh_health(fresh).get('offload_pending')}")
     panel.get_by_test_id("gains-apply").click()
     wait_until(page, "() => document.querySelector('[data-testid=gain-verdict]').textContent.includes('Applied')")
     current = active_gains(fresh)
