@@ -14,6 +14,26 @@ httpx, websockets and raw sockets; 127.0.0.1 only):
   /api/trajectories);
 - 50 stalled WebSocket clients (handshake, then never read) and 50 reading ones.
 
+With ``--doors all`` the server also serves the live Foxglove topics (``--foxglove-port 0``) and a
+MAVLink endpoint (``--mavlink udpin:127.0.0.1:0``), their ports read from what it prints at start,
+and three more attacker processes knock on those doors:
+
+- Foxglove clients (subprotocol ``foxglove.sdk.v1``): 50 stalled ones (raw sockets with a 4 kB
+  receive buffer: handshake, read the advertisement, send a subscribe frame masked here for every
+  channel, then stop reading, so that the kernel's window closes and the SDK's sends stall) and
+  20 that read everything (websockets), counting the periods missing from ``/vehicle/state``;
+- Foxglove abuse: a connect / subscribe / first message / close-or-abort churn from 5 clients,
+  garbage (random bytes, HTTP without upgrade, the wrong or no subprotocol, a frame header claiming
+  2^62 bytes, a 20 MB text frame, bursts of invalid messages) and one client flooding 1-byte frames
+  that are not JSON;
+- MAVLink: ``benchmarks/mavlink_flood.py``'s attacker (random 60 kB datagrams, unsigned
+  COMMAND_LONGs, wrong-key signatures, from 16 source ports) as fast as it sends.
+
+Halfway through, a newcomer checks that each door still serves (the first ``/vehicle/state``
+message; a HEARTBEAT back for unsigned HEARTBEATs); the MAVLink endpoint's counters come from
+``/api/health``, the kernel's drops at its socket from ``/proc/net/udp``. The default (``--doors
+web``) is the attack above alone, comparable with the figures before.
+
 Meanwhile this (measuring) process sends an E-STOP every 5 s after a warm-up, re-arming the
 vehicle before each so that the transition to zero thrust is real. A 503 with Retry-After
 from the server is counted and backed off from, not treated as an error. Reports:
@@ -28,10 +48,11 @@ from the server is counted and backed off from, not treated as an error. Reports
   end (just before POST /api/estop to the first frame with ``mode.active == "estop"`` on a
   dedicated reader here), max and median;
 - the server's RSS (its process tree, from /proc) before and after the attack, the load average
-  and CPU count, PASS/FAIL per target, and what the attackers did and were answered.
+  and CPU count, PASS/FAIL per target, what the attackers did and were answered, and the size of
+  the server's log with its warnings and errors counted by logger.
 
-Run: ``.venv/bin/python benchmarks/hostile_load.py [--seconds 30] [--json]`` (about the attack
-time plus 10 s). Exit code 0 after printing whatever the figures; 2 when the set-up fails.
+Run: ``.venv/bin/python benchmarks/hostile_load.py [--seconds 30] [--doors web|all] [--json]``
+(about the attack time plus 15 s). Exit code 0 after printing whatever the figures; 2 when the set-up fails.
 """
 
 from __future__ import annotations
@@ -49,6 +70,7 @@ import re
 import signal
 import socket
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -178,6 +200,8 @@ class Server:
     url: str  # http://127.0.0.1:PORT
     port: int
     stderr_path: Path
+    foxglove_port: int | None = None
+    mavlink_port: int | None = None
 
     def last_error(self) -> str:
         try:
@@ -194,30 +218,46 @@ def _drain(stream: Any) -> None:
             pass
 
 
-def start_server(rate: float, runs: Path) -> Server:
+#: What ``acrov serve`` prints at start: the console's URL, the Foxglove server's, the MAVLink endpoint's socket.
+_CONSOLE = re.compile(r"console:\s+http://([^/:]+):(\d+)/")
+_FOXGLOVE = re.compile(r"Foxglove:\s+ws://([^/:\s]+):(\d+)")
+_MAVLINK = re.compile(r"udpin:\S+ \(bound ([^:\s]+):(\d+)\)")
+
+
+def start_server(rate: float, runs: Path, *, doors: bool = False) -> Server:
+    """``acrov serve`` on loop-back, free ports; ``doors``: with ``--foxglove-port 0 --mavlink udpin:127.0.0.1:0``."""
     exe = Path(sys.executable).with_name("acrov")
     cmd = [str(exe) if exe.exists() else "acrov", "serve", "--host", HOST, "--port", "0", "--viser-port", "0",
            "--rate", f"{rate:g}", "--runs", str(runs)]
+    if doors:
+        cmd += ["--foxglove-port", "0", "--mavlink", f"udpin:{HOST}:0"]
     stderr_path = runs / "server.stderr"
     with stderr_path.open("w") as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, text=True,
                                 env={**os.environ, "ACROV_TOKEN": TOKEN}, preexec_fn=_die_with_parent)
     assert proc.stdout is not None
+    wanted = [_CONSOLE] + ([_FOXGLOVE, _MAVLINK] if doors else [])
+    found: dict[re.Pattern[str], tuple[str, int]] = {}
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and len(found) < len(wanted):
         line = proc.stdout.readline()
-        m = re.search(r"console:\s+http://([^/:]+):(\d+)/", line)
-        if m:
-            if m.group(1) != HOST:
-                stop_server(proc)
-                raise SetupError(f"the server listens on {m.group(1)}, not on {HOST}")
-            threading.Thread(target=_drain, args=(proc.stdout,), daemon=True).start()
-            return Server(proc, f"http://{HOST}:{m.group(2)}", int(m.group(2)), stderr_path)
+        for pattern in wanted:
+            m = pattern.search(line)
+            if m:
+                found[pattern] = (m.group(1), int(m.group(2)))
         if not line and proc.poll() is not None:
             break
-    stop_server(proc)
-    server = Server(proc, "", 0, stderr_path)
-    raise SetupError(f"the server did not start ({server.last_error() or 'no message'})")
+    stray = [host for host, _ in found.values() if host != HOST]
+    if len(found) < len(wanted) or stray:
+        stop_server(proc)
+        why = f"it listens on {stray[0]}, not on {HOST}" if stray else (
+            Server(proc, "", 0, stderr_path).last_error() or "no message")
+        raise SetupError(f"the server did not start ({why})")
+    threading.Thread(target=_drain, args=(proc.stdout,), daemon=True).start()
+    port = found[_CONSOLE][1]
+    return Server(proc, f"http://{HOST}:{port}", port, stderr_path,
+                  foxglove_port=found[_FOXGLOVE][1] if doors else None,
+                  mavlink_port=found[_MAVLINK][1] if doors else None)
 
 
 def stop_server(proc: subprocess.Popen[str]) -> None:
@@ -572,9 +612,15 @@ async def _stalled_ws(port: int, rate: float) -> tuple[str, asyncio.StreamWriter
 
 
 async def attack_stalled_ws(port: int, budget: Budget, clients: int = 50, rate: float = 20.0) -> dict[str, Any]:
+    return await hold_stalled([_stalled_ws(port, rate) for _ in range(clients)], budget)
+
+
+async def hold_stalled(opens: list[Awaitable[tuple[str, asyncio.StreamWriter | None]]],
+                       budget: Budget) -> dict[str, Any]:
+    """Open the stalled clients, keep them until the budget ends, then count how each connection stands."""
     tally = Tally()
     writers: list[asyncio.StreamWriter] = []
-    for result in await asyncio.gather(*(_stalled_ws(port, rate) for _ in range(clients)), return_exceptions=True):
+    for result in await asyncio.gather(*opens, return_exceptions=True):
         if isinstance(result, BaseException):
             tally.add(f"connect failed ({type(result).__name__})")
             continue
@@ -625,33 +671,441 @@ async def attack_reading_ws(port: int, budget: Budget, clients: int = 50, rate: 
     return dict(stats)
 
 
+# --- attackers: the Foxglove WebSocket server (--doors all) --------------------------------
+
+FOXGLOVE_PROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk 0.30 accepts (docs/recordings.md, "Protocol")
+_GARBAGE_LIMIT_MB = 32  # what one huge-frame attack pushes at most before giving up
+
+
+def ws_frame(payload: bytes, opcode: int = 1, *, length: int | None = None) -> bytes:
+    """A client WebSocket frame (FIN set, masked as RFC 6455 requires); ``length`` may claim more than ``payload``."""
+    n = len(payload) if length is None else length
+    if n < 126:
+        head = bytes([0x80 | opcode, 0x80 | n])
+    elif n < 1 << 16:
+        head = bytes([0x80 | opcode, 0x80 | 126]) + struct.pack("!H", n)
+    else:
+        head = bytes([0x80 | opcode, 0x80 | 127]) + struct.pack("!Q", n)
+    key = os.urandom(4)
+    if not payload:
+        return head + key
+    keys = (key * (len(payload) // 4 + 1))[:len(payload)]
+    masked = (int.from_bytes(payload, "big") ^ int.from_bytes(keys, "big")).to_bytes(len(payload), "big")
+    return head + key + masked
+
+
+async def read_ws_frame(reader: asyncio.StreamReader) -> tuple[int, bytes]:
+    """One server frame: (opcode, payload); the server's frames are not masked, but a mask is undone."""
+    b0, b1 = await reader.readexactly(2)
+    n = b1 & 0x7F
+    if n == 126:
+        n = struct.unpack("!H", await reader.readexactly(2))[0]
+    elif n == 127:
+        n = struct.unpack("!Q", await reader.readexactly(8))[0]
+    key = await reader.readexactly(4) if b1 & 0x80 else b""
+    data = await reader.readexactly(n)
+    if key:
+        data = bytes(b ^ key[i % 4] for i, b in enumerate(data))
+    return b0 & 0x0F, data
+
+
+def _upgrade(port: int, protocol: str | None, path: str = "/") -> bytes:
+    key = base64.b64encode(os.urandom(16)).decode()
+    offer = f"Sec-WebSocket-Protocol: {protocol}\r\n" if protocol else ""
+    return (f"GET {path} HTTP/1.1\r\nHost: {HOST}:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+            f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n{offer}\r\n").encode()
+
+
+async def _foxglove_open(port: int, *, rcvbuf: int | None = None, protocol: str | None = FOXGLOVE_PROTOCOL
+                         ) -> tuple[int | None, asyncio.StreamReader, asyncio.StreamWriter]:
+    """A raw socket through the WebSocket handshake: (HTTP status or None if closed, reader, writer)."""
+    reader, writer = await _open(port, rcvbuf)
+    try:
+        writer.write(_upgrade(port, protocol))
+        status = await asyncio.wait_for(_read_status(reader), 10.0)
+    except BaseException:
+        _close(writer)
+        raise
+    return status, reader, writer
+
+
+async def _advertised(reader: asyncio.StreamReader) -> list[int]:
+    """Read the server's frames up to its first advertisement: the channel ids it offers."""
+    for _ in range(100):
+        opcode, data = await read_ws_frame(reader)
+        if opcode == 8:
+            raise ConnectionError("closed by the server before advertising")
+        if opcode == 1:
+            message = json.loads(data)
+            if message.get("op") == "advertise":
+                return [int(c["id"]) for c in message.get("channels", [])]
+    return []
+
+
+def _subscribe_all(channel_ids: list[int]) -> bytes:
+    subs = [{"id": i + 1, "channelId": c} for i, c in enumerate(channel_ids)]
+    return json.dumps({"op": "subscribe", "subscriptions": subs}).encode()
+
+
+async def _stalled_foxglove(port: int) -> tuple[str, asyncio.StreamWriter | None]:
+    """Handshake and subscribe to every channel on a raw socket with a small receive buffer, then never read."""
+    try:
+        status, reader, writer = await _foxglove_open(port, rcvbuf=4096)
+    except (ConnectionError, OSError, TimeoutError):
+        return "connect failed", None
+    try:
+        if status != 101:
+            _close(writer)
+            return ("closed before answer" if status is None else str(status)), None
+        channels = await asyncio.wait_for(_advertised(reader), 10.0)
+        writer.write(ws_frame(_subscribe_all(channels)))
+        await writer.drain()
+    except (ConnectionError, OSError, TimeoutError, asyncio.IncompleteReadError, ValueError, KeyError):
+        _close(writer)
+        return "handshake failed", None
+    writer.transport.pause_reading()  # type: ignore[attr-defined]
+    # Not even asyncio's buffer reads on: the kernel's small buffer fills, the window closes, the server's sends stall.
+    return f"subscribed to {len(channels)} channels", writer
+
+
+def _foxglove_client(port: int) -> Any:
+    return ws_connect(f"ws://{HOST}:{port}", subprotocols=[FOXGLOVE_PROTOCOL],  # type: ignore[list-item]
+                      proxy=None, compression=None, max_size=None, open_timeout=10, ping_interval=None,
+                      close_timeout=1)
+
+
+async def _subscribe_on_advertise(ws: Any, message: str, topics: dict[int, str]) -> None:
+    """On an advertisement, subscribe to each channel in it (subscription ids numbered from 1 per client)."""
+    msg = json.loads(message)
+    if msg.get("op") != "advertise":
+        return
+    fresh = []
+    for ch in msg.get("channels", []):
+        sub = len(topics) + 1
+        topics[sub] = str(ch.get("topic"))
+        fresh.append({"id": sub, "channelId": ch["id"]})
+    if fresh:
+        await ws.send(json.dumps({"op": "subscribe", "subscriptions": fresh}))
+
+
+async def _foxglove_reader_session(port: int, budget: Budget, period_ms: float, stats: Counter[str]) -> None:
+    """A client that subscribes to everything and reads it all; /vehicle/state's log-time gaps say what it lost."""
+    async with _foxglove_client(port) as ws:
+        stats["connected"] += 1
+        topics: dict[int, str] = {}
+        last_ns: int | None = None
+        while budget.running():
+            try:
+                message = await asyncio.wait_for(ws.recv(), min(1.0, budget.left() + 0.01))
+            except TimeoutError:
+                continue
+            if isinstance(message, str):
+                await _subscribe_on_advertise(ws, message, topics)
+                if '"op":"status"' in message.replace(" ", ""):
+                    stats["status messages"] += 1
+                continue
+            if not message or message[0] != 1 or len(message) < 13:
+                stats["other binary"] += 1
+                continue
+            sub, log_ns = struct.unpack_from("<IQ", message, 1)
+            stats["messages"] += 1
+            stats["bytes"] += len(message)
+            if topics.get(sub) == "/vehicle/state":
+                if last_ns is not None and log_ns > last_ns:
+                    gap_ms = (log_ns - last_ns) / 1e6
+                    stats["state_gap_max_ms"] = max(stats["state_gap_max_ms"], round(gap_ms))
+                    stats["state_lost"] += max(0, round(gap_ms / period_ms) - 1)  # periods missing between two
+                last_ns = log_ns
+
+
+async def attack_foxglove_readers(port: int, budget: Budget, period_ms: float, clients: int = 20,
+                                  reconnects: int = 5) -> dict[str, Any]:
+    stats: Counter[str] = Counter(state_gap_max_ms=0, state_lost=0)
+
+    async def client() -> None:
+        for _ in range(reconnects):
+            if not budget.running():
+                return
+            try:
+                await _foxglove_reader_session(port, budget, period_ms, stats)
+            except (websockets.WebSocketException, OSError, TimeoutError, ValueError) as exc:
+                stats[f"lost ({type(exc).__name__})"] += 1
+                await budget.sleep(0.5)
+
+    await asyncio.gather(*(client() for _ in range(clients)))
+    return dict(stats)
+
+
+async def _churn_once(port: int, abort: bool) -> tuple[str, float]:
+    """Connect, subscribe to everything, wait for the first message, then close (or drop the TCP connection)."""
+    t0 = time.perf_counter()
+    async with _foxglove_client(port) as ws:
+        topics: dict[int, str] = {}
+        async with asyncio.timeout(10.0):
+            while True:
+                message = await ws.recv()
+                if isinstance(message, str):
+                    await _subscribe_on_advertise(ws, message, topics)
+                elif message[:1] == b"\x01":
+                    break
+        first_ms = (time.perf_counter() - t0) * 1e3
+        if abort:
+            ws.transport.abort()  # no close handshake: the server finds out from the RST
+    return ("aborted by us" if abort else "closed by us"), first_ms
+
+
+async def attack_foxglove_churn(port: int, budget: Budget, workers: int = 5) -> dict[str, Any]:
+    tally = Tally()
+
+    async def worker(k: int) -> None:
+        for i in range(100_000):
+            if not budget.running():
+                return
+            try:
+                outcome, ms = await _churn_once(port, abort=(i + k) % 2 == 1)
+                tally.add(outcome, ms)  # time to the first message
+            except (websockets.WebSocketException, OSError, TimeoutError, ValueError) as exc:
+                tally.add(f"failed ({type(exc).__name__})")
+                await budget.sleep(0.2)
+
+    await asyncio.gather(*(worker(k) for k in range(workers)))
+    return tally.summary()
+
+
+async def _server_frames(reader: asyncio.StreamReader, seen: Counter[str]) -> None:
+    """Read what the server sends until it closes: its close code and status messages land in ``seen``."""
+    with contextlib.suppress(asyncio.IncompleteReadError, ConnectionError, OSError, ValueError):
+        while True:
+            opcode, data = await read_ws_frame(reader)
+            if opcode == 8:
+                seen[f"close {struct.unpack('!H', data[:2])[0] if len(data) >= 2 else 'without code'}"] += 1
+                return
+            if opcode == 1 and b'"status"' in data:
+                seen["status"] += 1
+    seen["closed by the server"] += 1  # without a close frame
+
+
+#: An attack after the handshake: (writer, whether the server has closed, bytes sent so far [list of one]).
+Attack = Callable[[asyncio.StreamWriter, Callable[[], bool], list[int]], Awaitable[None]]
+Outcome = tuple[str, float, int]  # how the server answered, after how long [ms], bytes sent
+
+
+async def _after_handshake(port: int, attack: Attack, settle_s: float) -> Outcome:
+    """Handshake, read the server's frames while ``attack`` writes, then say how the server answered."""
+    t0 = time.perf_counter()
+    status, reader, writer = await _foxglove_open(port)
+    if status != 101:
+        _close(writer)
+        return f"handshake {status}", (time.perf_counter() - t0) * 1e3, 0
+    seen: Counter[str] = Counter()
+    sent = [0]
+    frames = asyncio.create_task(_server_frames(reader, seen))
+    try:
+        await attack(writer, frames.done, sent)  # it stops once the server closed
+        await asyncio.wait({frames}, timeout=settle_s)
+    except (ConnectionError, OSError):
+        await asyncio.wait({frames}, timeout=1.0)
+        seen["reset while sending"] += 1
+    finally:
+        frames.cancel()
+        _close(writer)
+    ends = [k for k in seen if k.startswith(("close", "reset"))]
+    outcome = ends[0] if ends else "kept open"
+    if seen["status"]:
+        outcome += f", {seen['status']} status answers"
+    return outcome, (time.perf_counter() - t0) * 1e3, sent[0]
+
+
+def _pusher(head: bytes, size: int) -> Attack:
+    """Write ``head`` then up to ``size`` bytes of filler, until the server closes."""
+    async def push(writer: asyncio.StreamWriter, stopped: Callable[[], bool], sent: list[int]) -> None:
+        writer.write(head)
+        while sent[0] < size and not stopped():
+            block = _BLOCK[:min(len(_BLOCK), size - sent[0])]
+            writer.write(block)
+            await asyncio.wait_for(writer.drain(), 10.0)
+            sent[0] += len(block)
+    return push
+
+
+def _bad_messages(messages: list[bytes], count: int) -> Attack:
+    async def send(writer: asyncio.StreamWriter, stopped: Callable[[], bool], sent: list[int]) -> None:
+        for i in range(count):
+            frame = ws_frame(messages[i % len(messages)]) if i % 5 else ws_frame(b"\xff" + os.urandom(64), 2)
+            writer.write(frame)
+            sent[0] += len(frame)
+        await writer.drain()
+    return send
+
+
+async def _junk_then_answer(port: int, data: bytes) -> Outcome:
+    """Send ``data`` (no WebSocket handshake, or one the server should refuse) and read what comes back."""
+    t0 = time.perf_counter()
+    reader, writer = await _open(port)
+    try:
+        writer.write(data)
+        await writer.drain()
+        status = await asyncio.wait_for(_read_status(reader), 5.0)
+        outcome = "closed without answer" if status is None else str(status)
+    except TimeoutError:
+        outcome = "no answer in 5 s"
+    except (ConnectionError, OSError):
+        outcome = "reset"
+    finally:
+        _close(writer)
+    return outcome, (time.perf_counter() - t0) * 1e3, len(data)
+
+
+def _garbage_kinds(port: int) -> dict[str, Callable[[], Awaitable[Outcome]]]:
+    junk = os.urandom(64 * 1024)
+    plain_get = f"GET / HTTP/1.1\r\nHost: {HOST}:{port}\r\n\r\n".encode()
+    bad = [b"not json", json.dumps({"op": "nope"}).encode(),
+           json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": 999_999}]}).encode(),
+           json.dumps({"op": "unsubscribe", "subscriptionIds": [12345]}).encode()]
+    # The huge frames' filler is not masked as the key says (it is junk either way): their size is what is tested.
+    huge_header = _pusher(ws_frame(b"", 2, length=1 << 62), _GARBAGE_LIMIT_MB * MB)
+    huge_text = _pusher(ws_frame(b"", 1, length=20 * MB), 20 * MB)
+    bad_200 = _bad_messages(bad, 200)
+    return {
+        "64 kB of random bytes": lambda: _junk_then_answer(port, junk),
+        "HTTP GET without upgrade": lambda: _junk_then_answer(port, plain_get),
+        "upgrade offering foxglove.websocket.v1 only": lambda: _junk_then_answer(
+            port, _upgrade(port, "foxglove.websocket.v1")),
+        "upgrade offering no subprotocol": lambda: _junk_then_answer(port, _upgrade(port, None)),
+        f"frame header claiming 2^62 bytes, then up to {_GARBAGE_LIMIT_MB} MB": lambda: _after_handshake(
+            port, huge_header, 2.0),
+        "20 MB text frame": lambda: _after_handshake(port, huge_text, 2.0),
+        "200 bad messages (not JSON, unknown op, unknown channel, binary junk)": lambda: _after_handshake(
+            port, bad_200, 1.0),
+    }
+
+
+async def attack_foxglove_garbage(port: int, budget: Budget, workers: int = 3) -> dict[str, Any]:
+    kinds = _garbage_kinds(port)
+    tallies = {name: Tally() for name in kinds}
+    sent_mb: dict[str, float] = {name: 0.0 for name in kinds}
+    names = list(kinds)
+
+    async def worker(k: int) -> None:
+        for i in range(100_000):
+            if not budget.running():
+                return
+            name = names[(i + k) % len(names)]
+            try:
+                outcome, ms, sent = await kinds[name]()
+            except (ConnectionError, OSError, TimeoutError) as exc:
+                tallies[name].add(f"failed ({type(exc).__name__})")
+                await budget.sleep(0.2)
+                continue
+            tallies[name].add(outcome, ms)
+            sent_mb[name] = max(sent_mb[name], sent / MB)
+
+    await asyncio.gather(*(worker(k) for k in range(workers)))
+    for name, t in tallies.items():
+        t.extra["sent_mb_max"] = sent_mb[name]
+    return {name: t.summary() for name, t in tallies.items()}
+
+
+async def attack_foxglove_junk_flood(port: int, budget: Budget, connections: int = 1,
+                                     batch: int = 1000) -> dict[str, Any]:
+    """Tiny frames that are not JSON, as fast as ``connections`` clients send them (each one the server logs as
+    an ERROR), reconnecting whenever the server closes; times: how long each connection lasted."""
+    tally = Tally()
+    frames = [0]
+    burst = ws_frame(b"x") * batch
+
+    async def flood(writer: asyncio.StreamWriter, stopped: Callable[[], bool], sent: list[int]) -> None:
+        while budget.running() and not stopped():
+            writer.write(burst)
+            await asyncio.wait_for(writer.drain(), 10.0)
+            sent[0] += batch  # frames, not bytes
+
+    async def client() -> None:
+        while budget.running():
+            try:
+                outcome, ms, sent = await _after_handshake(port, flood, 0.5)
+            except (ConnectionError, OSError, TimeoutError) as exc:
+                tally.add(f"failed ({type(exc).__name__})")
+                await budget.sleep(0.2)
+                continue
+            tally.add(outcome, ms)
+            frames[0] += sent
+
+    await asyncio.gather(*(client() for _ in range(connections)))
+    tally.extra["frames"] = frames[0]
+    return tally.summary()
+
+
+# --- attackers: the MAVLink endpoint (--doors all) ---------------------------------------
+
+def mavlink_flood(port: int, budget: Budget) -> dict[str, Any]:
+    """``benchmarks/mavlink_flood.py``'s attacker, as fast as it sends, until the deadline (what it sends:
+    60 kB random datagrams, datagrams of 100 unsigned COMMAND_LONGs, wrong-key signed heartbeats, 16 source ports)."""
+    here = str(Path(__file__).resolve().parent)
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    from mavlink_flood import _attack
+
+    t0 = time.monotonic()
+    _attack(port, budget.deadline, os.getpid())
+    return {"seconds": time.monotonic() - t0}
+
+
 # --- attacker processes ------------------------------------------------------------------
 
-def _group_attacks(group: str, url: str, port: int, budget: Budget) -> dict[str, Awaitable[dict[str, Any]]]:
+@dataclass(frozen=True)
+class Doors:
+    """Where the attackers knock (picklable: it goes to each attacker process)."""
+
+    url: str  # http://127.0.0.1:PORT
+    port: int  # the web's
+    foxglove_port: int | None = None  # --doors all
+    mavlink_port: int | None = None  # --doors all
+    period_ms: float = 100.0  # the control period (what a Foxglove reader's lost periods are counted in)
+
+
+WEB_GROUPS = ("bodies", "flood", "websockets")
+DOOR_GROUPS = ("foxglove clients", "foxglove abuse", "mavlink")  # --doors all: each its own process
+
+
+def _group_attacks(group: str, doors: Doors, budget: Budget) -> dict[str, Awaitable[dict[str, Any]]]:
+    url, port = doors.url, doors.port
     if group == "bodies":
         return {"big bodies": attack_big_bodies(port, budget), "big GETs": attack_big_gets(url, budget)}
     if group == "flood":
         return {"validation flood": attack_validation(url, budget), "slow connections": attack_slow(port, budget)}
-    return {"stalled WebSockets": attack_stalled_ws(port, budget),
-            "reading WebSockets": attack_reading_ws(port, budget)}
+    if group == "websockets":
+        return {"stalled WebSockets": attack_stalled_ws(port, budget),
+                "reading WebSockets": attack_reading_ws(port, budget)}
+    if group == "foxglove clients" and doors.foxglove_port:
+        fox = doors.foxglove_port
+        return {"stalled Foxglove clients": hold_stalled([_stalled_foxglove(fox) for _ in range(50)], budget),
+                "reading Foxglove clients": attack_foxglove_readers(fox, budget, doors.period_ms)}
+    if group == "foxglove abuse" and doors.foxglove_port:
+        return {"Foxglove churn": attack_foxglove_churn(doors.foxglove_port, budget),
+                "Foxglove garbage": attack_foxglove_garbage(doors.foxglove_port, budget),
+                "Foxglove junk flood": attack_foxglove_junk_flood(doors.foxglove_port, budget)}
+    if group == "mavlink" and doors.mavlink_port:
+        return {"MAVLink flood": asyncio.to_thread(mavlink_flood, doors.mavlink_port, budget)}
+    raise ValueError(f"no attacks for the group {group!r} with {doors}")
 
 
-async def _run_group(group: str, url: str, port: int, budget: Budget) -> dict[str, Any]:
-    attacks = _group_attacks(group, url, port, budget)
+async def _run_group(group: str, doors: Doors, budget: Budget) -> dict[str, Any]:
+    attacks = _group_attacks(group, doors, budget)
     hard_limit = budget.left() + 20.0  # what a stuck attack gets after the budget ends
     results = await asyncio.gather(*(asyncio.wait_for(a, hard_limit) for a in attacks.values()),
                                    return_exceptions=True)
     return {name: ({"error": repr(r)} if isinstance(r, BaseException) else r) for name, r in zip(attacks, results)}
 
 
-def attacker_main(group: str, url: str, port: int, seconds: float, go: Any, stop: Any, out: Any) -> None:
+def attacker_main(group: str, doors: Doors, seconds: float, go: Any, stop: Any, out: Any) -> None:
     """Entry of one attacker process: wait for ``go``, attack for ``seconds``, put its tallies on ``out``."""
     out.put((group, "ready"))
     if not go.wait(timeout=120) or stop.is_set():  # never started, or ended before the start
         return
     budget = Budget(time.monotonic() + seconds, stop, os.getppid())
     try:
-        result = asyncio.run(_run_group(group, url, port, budget))
+        result = asyncio.run(_run_group(group, doors, budget))
     except KeyboardInterrupt:
         return
     except Exception as exc:  # noqa: BLE001 - reported with the figures
@@ -659,25 +1113,24 @@ def attacker_main(group: str, url: str, port: int, seconds: float, go: Any, stop
     out.put((group, result))
 
 
-GROUPS = ("bodies", "flood", "websockets")
-
-
 @dataclass
 class Attackers:
     procs: list[Any]
+    groups: tuple[str, ...]
     go: Any
     stop: Any
     out: Any
 
     @classmethod
-    def spawn(cls, url: str, port: int, seconds: float) -> Attackers:
+    def spawn(cls, doors: Doors, seconds: float) -> Attackers:
         ctx = mp.get_context("spawn")  # fresh interpreters: no event loop or server pipe inherited
         go, stop, out = ctx.Event(), ctx.Event(), ctx.Queue()
-        procs = [ctx.Process(target=attacker_main, args=(g, url, port, seconds, go, stop, out), daemon=True,
-                             name=f"hostile-{g}") for g in GROUPS]
+        groups = WEB_GROUPS + (DOOR_GROUPS if doors.foxglove_port or doors.mavlink_port else ())
+        procs = [ctx.Process(target=attacker_main, args=(g, doors, seconds, go, stop, out), daemon=True,
+                             name=f"hostile-{g.replace(' ', '-')}") for g in groups]
         for p in procs:
             p.start()
-        return cls(procs, go, stop, out)
+        return cls(procs, groups, go, stop, out)
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
         deadline = time.monotonic() + timeout_s
@@ -691,7 +1144,7 @@ class Attackers:
 
     def collect(self, timeout_s: float) -> dict[str, Any]:
         results: dict[str, Any] = {}
-        missing = set(GROUPS)
+        missing = set(self.groups)
         deadline = time.monotonic() + timeout_s
         while missing and time.monotonic() < deadline:
             try:
@@ -877,6 +1330,74 @@ async def _estop_schedule(http: httpx.AsyncClient, reader: FrameReader, start: f
     return samples
 
 
+def udp_drops(port: int) -> int | None:
+    """Datagrams the kernel dropped at the UDP socket bound to 127.0.0.1:``port`` (its receive buffer full)."""
+    want = f"{socket.htonl(0x7F000001):08X}:{port:04X}"  # /proc/net/udp's address as the kernel stores it
+    try:
+        lines = Path("/proc/net/udp").read_text().splitlines()[1:]
+    except OSError:
+        return None
+    for line in lines:
+        cols = line.split()
+        if len(cols) >= 13 and cols[1] == want:
+            return int(cols[-1])
+    return None
+
+
+async def foxglove_check(port: int, timeout_s: float = 5.0) -> dict[str, Any]:
+    """A fresh Foxglove client under attack: connect, subscribe to everything, time to the first /vehicle/state."""
+    t0 = time.perf_counter()
+    try:
+        async with asyncio.timeout(timeout_s), _foxglove_client(port) as ws:
+            topics: dict[int, str] = {}
+            while True:
+                message = await ws.recv()
+                if isinstance(message, str):
+                    await _subscribe_on_advertise(ws, message, topics)
+                elif message[:1] == b"\x01" and topics.get(struct.unpack_from("<I", message, 1)[0]) == "/vehicle/state":
+                    return {"first_state_ms": (time.perf_counter() - t0) * 1e3}
+    except (websockets.WebSocketException, OSError, TimeoutError, ValueError) as exc:
+        return {"first_state_ms": None, "error": type(exc).__name__}
+
+
+def mavlink_check(port: int, timeout_s: float = 5.0) -> dict[str, Any]:
+    """A fresh unsigned ground station under attack: HEARTBEATs every 0.5 s, time to the first HEARTBEAT back."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+    mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.1)
+    t0 = next_beat = time.perf_counter()
+    try:
+        while time.perf_counter() - t0 < timeout_s:
+            if time.perf_counter() >= next_beat:
+                sock.sendto(mav.heartbeat_encode(6, 8, 0, 0, 0).pack(mav), (HOST, port))
+                next_beat += 0.5
+            try:
+                data = sock.recv(65535)
+                messages = mav.parse_buffer(data) or []
+            except (TimeoutError, OSError):
+                continue
+            except Exception:  # noqa: BLE001 - pymavlink's MAVError on a datagram it cannot parse
+                continue
+            if any(m.get_type() == "HEARTBEAT" for m in messages):
+                return {"answered_ms": (time.perf_counter() - t0) * 1e3}
+        return {"answered_ms": None}
+    finally:
+        sock.close()
+
+
+async def _door_checks(doors: Doors, at: float) -> dict[str, Any]:
+    """Halfway through the attack: does each extra door still serve a newcomer?"""
+    await asyncio.sleep(max(0.0, at - time.monotonic()))
+    out: dict[str, Any] = {}
+    if doors.foxglove_port:
+        out["foxglove"] = await foxglove_check(doors.foxglove_port)
+    if doors.mavlink_port:
+        out["mavlink"] = await asyncio.to_thread(mavlink_check, doors.mavlink_port)
+    return out
+
+
 @dataclass
 class Window:
     """The attack window as this process saw it."""
@@ -887,16 +1408,21 @@ class Window:
     wall1: float
     rtt_s: float
     estops: list[EstopSample]
+    udp_drops: tuple[int | None, int | None] = (None, None)  # at the MAVLink socket, before and after
+    checks: dict[str, Any] = field(default_factory=dict)  # the doors' newcomers, halfway
 
 
 async def _attack_window(http: httpx.AsyncClient, estop_reader: FrameReader, attackers: Attackers,
-                         seconds: float) -> Window:
+                         seconds: float, doors: Doors) -> Window:
+    drops0 = udp_drops(doors.mavlink_port) if doors.mavlink_port else None
     attackers.go.set()
     start = time.monotonic()
+    checks = asyncio.create_task(_door_checks(doors, start + seconds / 2))
     h0, wall0, rtt0 = await get_health(http)
     estops = await _estop_schedule(http, estop_reader, start, seconds)
     h1, wall1, rtt1 = await get_health(http, window_s=time.time() - wall0)
-    return Window(h0, h1, wall0, wall1, rtt0 + rtt1, estops)
+    drops1 = udp_drops(doors.mavlink_port) if doors.mavlink_port else None
+    return Window(h0, h1, wall0, wall1, rtt0 + rtt1, estops, (drops0, drops1), await checks)
 
 
 async def _set_up(http: httpx.AsyncClient, estop_reader: FrameReader) -> dict[str, Any]:
@@ -909,7 +1435,7 @@ async def _set_up(http: httpx.AsyncClient, estop_reader: FrameReader) -> dict[st
     return upload
 
 
-async def measure(server: Server, attackers: Attackers, seconds: float) -> dict[str, Any]:
+async def measure(server: Server, attackers: Attackers, doors: Doors, seconds: float) -> dict[str, Any]:
     stop = asyncio.Event()
     ws_url = server.url.replace("http", "ws", 1)
     gap_reader, estop_reader = FrameReader(ws_url, 50.0), FrameReader(ws_url, 50.0)
@@ -921,7 +1447,7 @@ async def measure(server: Server, attackers: Attackers, seconds: float) -> dict[
             rss_before, load_before = tree_rss_mb(pid), os.getloadavg()
             peak = [rss_before or 0.0]
             tasks.append(asyncio.create_task(_sample_rss(pid, peak, stop)))
-            window = await _attack_window(http, estop_reader, attackers, seconds)
+            window = await _attack_window(http, estop_reader, attackers, seconds, doors)
             load_after = os.getloadavg()
             attackers.stop.set()
             attacks = await asyncio.to_thread(attackers.collect, 40.0)
@@ -932,7 +1458,7 @@ async def measure(server: Server, attackers: Attackers, seconds: float) -> dict[
         await asyncio.gather(*tasks, return_exceptions=True)
     return figures(server_window=window, gap_reader=gap_reader, estop_reader=estop_reader, seconds=seconds,
                    upload=upload, rss=(rss_before, peak[0], rss_after), load=(load_before, load_after),
-                   attacks=attacks)
+                   attacks=attacks, doors=doors)
 
 
 # --- figures, targets, report ------------------------------------------------------------
@@ -996,10 +1522,26 @@ def _estop_figures(estops: list[EstopSample]) -> dict[str, Any]:
             "estop_samples": [asdict(s) for s in estops]}
 
 
+def _mavlink_endpoint(health: dict[str, Any] | None) -> dict[str, Any]:
+    endpoints = (health or {}).get("mavlink") or []
+    return endpoints[0] if endpoints and isinstance(endpoints[0], dict) else {}
+
+
+def _door_figures(w: Window, doors: Doors) -> dict[str, Any]:
+    """The extra doors' own view: the MAVLink endpoint's counters over the window, the kernel's drops, the checks."""
+    e0, e1 = _mavlink_endpoint(w.h0), _mavlink_endpoint(w.h1)
+    counters = {k: v - int(e0.get(k, 0)) for k, v in e1.items()
+                if isinstance(v, int) and not isinstance(v, bool)}
+    d0, d1 = w.udp_drops
+    return {"foxglove_port": doors.foxglove_port, "mavlink_port": doors.mavlink_port,
+            "mavlink_endpoint": counters, "mavlink_peers_after": len(e1.get("peers") or []),
+            "mavlink_kernel_drops": d1 - d0 if d0 is not None and d1 is not None else None, "checks": w.checks}
+
+
 def figures(*, server_window: Window, gap_reader: FrameReader, estop_reader: FrameReader, seconds: float,
             upload: dict[str, Any], rss: tuple[float | None, float, float | None],
-            load: tuple[tuple[float, float, float], tuple[float, float, float]], attacks: dict[str, Any]
-            ) -> dict[str, Any]:
+            load: tuple[tuple[float, float, float], tuple[float, float, float]], attacks: dict[str, Any],
+            doors: Doors) -> dict[str, Any]:
     before, peak, after = rss
     out: dict[str, Any] = {"seconds": seconds, **_loop_figures(server_window, gap_reader),
                            **_estop_figures(server_window.estops),
@@ -1008,6 +1550,8 @@ def figures(*, server_window: Window, gap_reader: FrameReader, estop_reader: Fra
                            "load_before": list(load[0]), "load_after": list(load[1]), "cpus": os.cpu_count(),
                            "upload": upload, "estop_reader_reconnects": estop_reader.reconnects,
                            "attacks": attacks}
+    if doors.foxglove_port or doors.mavlink_port:
+        out["doors"] = _door_figures(server_window, doors)
     out["targets"] = targets(out)
     return out
 
@@ -1047,8 +1591,8 @@ def _tally_line(name: str, t: dict[str, Any], indent: str = "    ") -> str:
             f"max {fmt(t.get('max_ms'), '.0f')} ms")
 
 
-def _attack_lines(attacks: dict[str, Any]) -> list[str]:
-    lines = ["  attackers (3 processes):"]
+def _attack_lines(attacks: dict[str, Any], processes: int) -> list[str]:
+    lines = [f"  attackers ({processes} processes):"]
     bodies = attacks.get("big bodies", {})
     lines.append(f"    big bodies without the token (20-50 MB, {fmt(bodies.get('sent_mb_mean'))} MB sent on "
                  "average before the answer or the close):")
@@ -1073,7 +1617,9 @@ def report(f: dict[str, Any]) -> str:
     lb, la = f["load_before"], f["load_after"]
     up = f["upload"]
     lines = [
-        f"hostile load: acrov serve --rate {f['rate_hz']:g} (period {fmt(f['period_wall_ms'])} ms), "
+        f"hostile load: acrov serve --rate {f['rate_hz']:g}"
+        f"{' --foxglove-port 0 --mavlink udpin:' + HOST + ':0' if f.get('doors') else ''} "
+        f"(period {fmt(f['period_wall_ms'])} ms), "
         f"{f['window_s']:.1f} s of attack "
         f"on {HOST}; {f['cpus']} CPUs, load {lb[0]:.2f} {lb[1]:.2f} {lb[2]:.2f} before, "
         f"{la[0]:.2f} {la[1]:.2f} {la[2]:.2f} after",
@@ -1099,22 +1645,90 @@ def report(f: dict[str, Any]) -> str:
         f"(< {TARGET_RSS_GROWTH_MB:g} MB)",
         f"  server's own view:           status {f['server_status'] or 'n/a'}, refused before the body during the "
         f"window {'n/a' if f['server_refused'] is None else _counts(f['server_refused'])}",
+        f"  server's log (stderr):       {fmt(f.get('server_stderr_mb'), '.1f')} MB; warnings and errors by logger "
+        f"{_counts(f.get('server_log'))}",
     ]
-    return "\n".join(lines + _attack_lines(f["attacks"]))
+    doors = f.get("doors")
+    processes = len(WEB_GROUPS) + (len(DOOR_GROUPS) if doors else 0)
+    return "\n".join(lines + _attack_lines(f["attacks"], processes) + (_door_lines(f["attacks"], doors) if doors else []))
 
 
-def run(seconds: float, rate: float) -> dict[str, Any]:
+def _door_lines(attacks: dict[str, Any], doors: dict[str, Any]) -> list[str]:
+    """What the Foxglove and MAVLink attackers did and were answered (--doors all)."""
+    checks = doors.get("checks", {})
+    fox, mav = checks.get("foxglove", {}), checks.get("mavlink", {})
+    stalled = attacks.get("stalled Foxglove clients", {})
+    reading = dict(attacks.get("reading Foxglove clients", {}))
+    lines = [f"    Foxglove server (ws://{HOST}:{doors['foxglove_port']}, {FOXGLOVE_PROTOCOL}):",
+             f"      stalled clients (raw sockets, 4 kB receive buffer, subscribed to every channel, then never "
+             f"read): {_counts(stalled.get('counts', stalled))}",
+             f"      reading clients (websockets, subscribed to every channel): {reading.pop('connected', 0)} "
+             f"connections, {reading.pop('messages', 0)} messages ({reading.pop('bytes', 0) / MB:.1f} MB); "
+             f"/vehicle/state log-time gap max {reading.pop('state_gap_max_ms', 'n/a')} ms, "
+             f"{reading.pop('state_lost', 'n/a')} periods missing; other {_counts(reading)}",
+             _tally_line("churn (connect, subscribe, first message, close or abort; times: to the first message)",
+                         attacks.get("Foxglove churn", {}), " " * 6),
+             "      garbage (times: to the answer or the close; MB: the most sent before it):"]
+    for name, t in (attacks.get("Foxglove garbage") or {}).items():
+        if isinstance(t, dict):
+            lines.append(_tally_line(name, t, " " * 8) + f", sent up to {fmt(t.get('sent_mb_max'))} MB")
+    junk = attacks.get("Foxglove junk flood", {})
+    lines.append(_tally_line(f"junk flood (1 client sending 1-byte text frames that are not JSON, reconnecting; "
+                             f"{fmt(junk.get('frames'), '.0f')} frames; times: how long each connection lasted)",
+                             junk, " " * 6))
+    lines.append(f"      a newcomer halfway through: first /vehicle/state after {fmt(fox.get('first_state_ms'), '.0f')} ms"
+                 + (f" ({fox['error']})" if fox.get("error") else ""))
+    e = doors.get("mavlink_endpoint", {})
+    flood = attacks.get("MAVLink flood", {})
+    lines += [f"    MAVLink endpoint (udpin:{HOST}:{doors['mavlink_port']}): flood from 1 process for "
+              f"{fmt(flood.get('seconds'))} s (benchmarks/mavlink_flood.py's: 60 kB random datagrams, 100 unsigned "
+              "COMMAND_LONGs a datagram, heartbeats signed with a wrong key; 16 source ports)"
+              + (f"; {flood['error']}" if "error" in flood else ""),
+              f"      the endpoint read {e.get('bytes_in', 0) / MB:.1f} MB, parsed {e.get('bytes_parsed', 0) / MB:.2f} MB"
+              f", {e.get('messages_in', 0)} messages, {e.get('bad_data', 0)} bad data, {e.get('dropped_over_budget', 0)}"
+              f" over budget, {e.get('dropped_peers', 0)} peers refused, {e.get('unsigned_writes', 0)} unsigned "
+              f"commands ignored, {e.get('bad_signatures', 0)} bad signatures; the kernel dropped "
+              f"{fmt(doors.get('mavlink_kernel_drops'), '.0f')} datagrams at its socket",
+              f"      a newcomer halfway through (unsigned HEARTBEATs every 0.5 s): answered after "
+              f"{fmt(mav.get('answered_ms'), '.0f')} ms"]
+    return lines
+
+
+def server_log(path: Path) -> Counter[str]:
+    """The server's warnings and errors by logger (``acrov serve`` logs ``time LEVEL logger: message``)."""
+    out: Counter[str] = Counter()
+    with contextlib.suppress(OSError):
+        for line in path.read_text(errors="replace").splitlines():
+            parts = line.split(" ", 4)
+            if len(parts) >= 4 and parts[2] in ("WARNING", "ERROR", "CRITICAL"):
+                out[f"{parts[2]} {parts[3].rstrip(':')}"] += 1
+    return out
+
+
+def run(seconds: float, rate: float, *, doors: str = "web") -> dict[str, Any]:
+    log_lines: Counter[str] = Counter()
+    result = _run(seconds, rate, doors, log_lines)
+    stderr_mb = log_lines.pop("stderr bytes", 0) / MB
+    return {**result, "server_log": dict(log_lines), "server_stderr_mb": stderr_mb}
+
+
+def _run(seconds: float, rate: float, doors: str, log_lines: Counter[str]) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="acrov-hostile-") as tmp:
-        server = start_server(rate, Path(tmp))
+        server = start_server(rate, Path(tmp), doors=doors == "all")
         attackers: Attackers | None = None
         try:
-            attackers = Attackers.spawn(server.url, server.port, seconds)
+            where = Doors(server.url, server.port, server.foxglove_port, server.mavlink_port, period_ms=1e3 / rate)
+            attackers = Attackers.spawn(where, seconds)
             attackers.wait_ready()
-            return {"rate_hz": rate, **asyncio.run(measure(server, attackers, seconds))}
+            return {"rate_hz": rate, "door_mode": doors,
+                    **asyncio.run(measure(server, attackers, where, seconds))}
         finally:
             if attackers is not None:
                 attackers.end()
             stop_server(server.proc)
+            log_lines.update(server_log(server.stderr_path))
+            with contextlib.suppress(OSError):
+                log_lines["stderr bytes"] = server.stderr_path.stat().st_size
 
 
 def _interrupt(signum: int, frame: Any) -> None:
@@ -1125,13 +1739,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0, help="length of the attack [s] (default 30)")
     parser.add_argument("--rate", type=float, default=10.0, help="the server's control rate [Hz] (default 10)")
+    parser.add_argument("--doors", choices=("web", "all"), default="web",
+                        help="web: the REST and WebSocket attacks (default; the figures of docs/server.md); all: "
+                             "also the live Foxglove server (--foxglove-port 0) and a MAVLink endpoint "
+                             "(--mavlink udpin:127.0.0.1:0), attacked from three more processes")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead")
     args = parser.parse_args(argv)
     if not 1.0 <= args.seconds <= 3600:
         parser.error("--seconds must be within [1, 3600]")
     signal.signal(signal.SIGTERM, _interrupt)  # clean up on a plain kill too, as on Ctrl-C
     try:
-        f = run(args.seconds, args.rate)
+        f = run(args.seconds, args.rate, doors=args.doors)
     except SetupError as exc:
         print(f"hostile_load: set-up failed: {exc}", file=sys.stderr)
         return 2
