@@ -203,6 +203,12 @@ class FoxgloveSink(TopicFeed):
                  backlog: int = 256) -> None:
         import foxglove
 
+        # The SDK logs every invalid client message at ERROR through Python's logging, from its
+        # own threads: an unauthenticated client could have the server write 400 000 lines in
+        # 30 s, holding the interpreter lock the control loop needs (benchmarks/hostile_load.py
+        # --doors all). Silenced; the SDK answers the client with a status message either way.
+        # (Only the first call in a process counts: it must come before any Foxglove sink.)
+        foxglove.set_log_level("CRITICAL")
         self._foxglove = foxglove
         self._context = foxglove.Context()
         self._server = foxglove.start_server(name="AC-ROV", host=host, port=port, context=self._context,

@@ -104,7 +104,13 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             c.acquire_lease("mcap-test")
             c.set_mode(active="auto")
             c.patch_gains({"depth_kp": 6.0})
-            got = asyncio.run(_foxglove_client(url))
+            sdk_log = _Records()
+            logging.getLogger("foxglove").addHandler(sdk_log)
+            try:
+                got = asyncio.run(_foxglove_client(url))
+            finally:
+                logging.getLogger("foxglove").removeHandler(sdk_log)
+            got["sdk_log"] = sdk_log.records
             c.estop()
             c.rearm()
             c.disarm()
@@ -117,15 +123,32 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     return {"folder": folder, "foxglove": got, "port": port, "live": runtime.supervisor.live}
 
 
+class _Records(logging.Handler):
+    """The log records it was given (level and logger name)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.records: list[tuple[str, str]] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append((record.levelname, record.name))
+
+
+#: Invalid messages the Foxglove client sends first (each is answered with a status message).
+JUNK_MESSAGES = 50
+
+
 async def _foxglove_client(url: str, *, wanted: int = 20, timeout_s: float = 20.0) -> dict[str, Any]:
     """A Foxglove WebSocket client: the server's info, its advertisements, then ``wanted`` messages per topic
-    subscribed (``/vehicle/state``, ``/tf``, ``/scene``)."""
+    subscribed (``/vehicle/state``, ``/tf``, ``/scene``); it first sends :data:`JUNK_MESSAGES` invalid ones."""
     import websockets
 
     # foxglove-sdk 0.30 names the protocol foxglove.sdk.v1 (foxglove.websocket.v1 under its new name,
     # the same messages); Foxglove's app offers both.
     async with websockets.connect(url, subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"]) as ws:
-        out: dict[str, Any] = {"subprotocol": ws.subprotocol, "channels": {}, "messages": {}}
+        out: dict[str, Any] = {"subprotocol": ws.subprotocol, "channels": {}, "messages": {}, "status": 0}
+        for _ in range(JUNK_MESSAGES):
+            await ws.send("not json")
         channels: dict[int, dict[str, Any]] = {}
         subscribed: dict[int, str] = {}
 
@@ -136,6 +159,8 @@ async def _foxglove_client(url: str, *, wanted: int = 20, timeout_s: float = 20.
                     msg = json.loads(raw)
                     if msg["op"] == "serverInfo":
                         out["server"] = msg
+                    elif msg["op"] == "status":
+                        out["status"] += 1
                     elif msg["op"] == "advertise":
                         fresh = []
                         for ch in msg["channels"]:
@@ -245,6 +270,13 @@ def test_a_foxglove_client_gets_the_advertisements_and_the_messages(recorded: di
     assert got["messages"]["/tf"][-1][1]["child_frame_id"] == "base_link"
     assert [e["id"] for e in got["messages"]["/scene"][-1][1]["entities"]] == ["hull", "thrusters", "reference",
                                                                                "surface"]
+
+
+def test_invalid_foxglove_messages_are_answered_and_not_logged(recorded: dict[str, Any]) -> None:
+    # Each logged line would cost the server's interpreter lock (docs/recordings.md, "Attacked").
+    got = recorded["foxglove"]
+    assert got["status"] >= JUNK_MESSAGES  # the SDK saw them and answered each
+    assert got["sdk_log"] == []
 
 
 def test_the_foxglove_server_and_writer_threads_are_gone_after_stop(recorded: dict[str, Any]) -> None:
