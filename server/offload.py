@@ -102,7 +102,8 @@ _ORPHAN_CHECK_S = 1.0
 
 def _background(server_pid: int) -> None:
     try:
-        os.nice(WORKER_NICE)
+        # Absolute, not an increment: the server's own threads may run at a negative niceness.
+        os.setpriority(os.PRIO_PROCESS, 0, WORKER_NICE)
     except OSError:
         pass
     threading.Thread(target=_exit_when_orphaned, args=(server_pid,), name="acrov-orphan-watch", daemon=True).start()

@@ -99,11 +99,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from .app import create_app
+    from .loop import raise_server_priority
     from .net import bind_socket, uvicorn_config
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     settings = _settings(args)
     _check_backend(settings)
+    raise_server_priority()  # before any thread starts: they inherit it
     app = create_app(settings)
     server = uvicorn.Server(uvicorn_config(app, settings))
 
