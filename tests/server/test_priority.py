@@ -1,5 +1,5 @@
 """``acrov serve``'s scheduling: the loop real-time, every other server thread above other processes, the
-offload workers below (docs/server.md, "The other doors", finding 4).
+Foxglove SDK's own threads and the offload workers not (docs/server.md, "The other doors", finding 4).
 
 A real ``acrov serve`` process, its threads read from /proc (Linux). Raising priorities needs
 CAP_SYS_NICE: without it the server says so (``loop_priority`` null) and the test is skipped.
@@ -74,7 +74,8 @@ def served(tmp_path_factory: pytest.TempPathFactory):
     port = _free_port()
     exe = Path(sys.executable).with_name("acrov")
     proc = subprocess.Popen([str(exe), "serve", "--port", str(port), "--viser-port", str(_free_port()),
-                             "--runs", str(tmp / "runs")], env={**os.environ, "ACROV_TOKEN": TOKEN},
+                             "--foxglove-port", "0", "--runs", str(tmp / "runs")],
+                            env={**os.environ, "ACROV_TOKEN": TOKEN},
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     try:
@@ -121,3 +122,14 @@ def test_the_offload_workers_run_below_everything(served) -> None:
     # The fork server (a child at the server's niceness) and its workers, set absolutely to WORKER_NICE.
     nices = {_nice_of(w) for w in workers} - {None}
     assert WORKER_NICE in nices and 0 not in nices, nices
+
+
+def test_the_foxglove_sdk_threads_run_at_the_default_priority(served) -> None:
+    # They never take the interpreter lock; raised, a client flood on them took the CPU from the threads
+    # that hold it (the loop's periods up to 123 ms late under benchmarks/hostile_load.py --doors all).
+    pid, health = served
+    if health["loop_priority"] is None:
+        pytest.skip("no CAP_SYS_NICE here: the server runs at the default priority")
+    tasks = [t for t in Path(f"/proc/{pid}/task").iterdir() if (t / "comm").read_text().startswith("tokio")]
+    assert tasks  # the SDK's runtime is there (its threads are named by tokio)
+    assert {_nice(t / "stat") for t in tasks} == {0}
