@@ -28,8 +28,16 @@ Three variants, selectable by name:
        or the output was clipped or the axis saturated (conditional integration), and
        while clipped it may only shrink towards zero (back-calculation with time constant
        ``tracking_s``, limited by :func:`bleed_integral`).
+    4. Optional, off by default (:data:`PITCH_FIRST` turns both on): *a pitch reserve*, with
+       a pitched target the depth-first shaping keeps the moment that holds the pitch within
+       ``pitch_reserve_margin_rad`` (:func:`scheduled_reserve`), and *a model-following
+       feedforward*, M r_ddot + (Dz + km_d) r_dot added to u_p so that the design model
+       follows the depth reference without a ramp's lag (:mod:`acrov_core.controllers.feedforward`).
+       Together they keep the pitch in its band through the thesis' pitched dive
+       (docs/thesis-comparison.md).
 
-    Inside the band and away from saturation it is exactly ``l1_ext_pid``'s law. Its depth
+    Inside the band, away from saturation (and, with the feedforward, at a constant
+    reference), u_p is exactly ``l1_ext_pid``'s law. Its depth
     defaults are its own (:class:`L1ExtSatGains`): a conservative design model and a gentler
     augmentation that keep the tracking when the hull is far less damped than App. E's.
 """
@@ -45,12 +53,13 @@ from pydantic import ConfigDict, Field
 from ..signals import Reference, SensorSample
 from ..vertical_pair import VerticalPair
 from .base import Axis, AuthorityTerm, Estimate
+from .feedforward import model_following_force_n
 from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
 from .pid import PIDAxis, integral_authority
 
 __all__ = [
     "scheduled_reserve",
-    "PITCH_FIRST_DIVES",
+    "PITCH_FIRST",
     "nonlinear_p",
     "np_delta",
     "PIDAugmentation",
@@ -139,29 +148,28 @@ def bleed_integral(integral: float, excess: float, fraction: float) -> float:
     return integral - math.copysign(min(abs(excess) * fraction, abs(integral)), integral)
 
 
-def scheduled_reserve(ref_pitch_rad: float, ref_depth_rate_mps: float, depth_error_m: float, *,
-                      righting_moment_nm: float, margin_rad: float, full_rate_mps: float,
-                      depth_lag_m: float) -> float:
-    """Pitch moment [N m] the depth-first shaping keeps for the pitch during a depth change.
+def scheduled_reserve(ref_pitch_rad: float, depth_error_m: float, *, righting_moment_nm: float,
+                      margin_rad: float, depth_lag_m: float) -> float:
+    """Pitch moment [N m] the depth-first shaping keeps for the pitch.
 
     ``righting_moment_nm sin(|ref_pitch_rad| - margin_rad)`` (0 within the margin): the moment
     that holds the hull within ``margin_rad`` of its target pitch against the metacentric
-    restoring moment W zG sin(theta) (the pitch row of g(eta), App. E). Scaled by the depth reference's rate:
-    0 while the depth target holds, all of it from ``full_rate_mps`` up, linear in between (the
-    thesis' ramps are smoothed, so the reserve fades in and out without a thrust step). At a
-    constant depth the heave comes first (a dam scan's rows); while the target itself moves,
-    the attitude keeps its moment and the depth lags a little, as the thesis' PID does.
-    ``full_rate_mps = 0`` turns the reserve off (heave first at all times). And the depth may
-    only lag so far: the reserve fades from all of it at a depth error of ``depth_lag_m`` to
-    none at twice that, so a hull the pair cannot both pitch and drive (more floatability than
-    nominal) falls back to depth first instead of falling ever further behind.
+    restoring moment W zG sin(theta) (the pitch row of g(eta), App. E). With a pitched target the
+    rear (or front) thruster works close to its limit: at the thesis' 5 deg the pair needs
+    F6 - F5 = 0.87 N for the moment beside F5 + F6 = 1.2 N for the floatability. Heave first
+    without a reserve, every peak of the heave command's noise (0.3 N) and every dive then takes
+    its thrust from the pitch moment, and the pitch leaves its 1 deg band; with the reserve the
+    heave is capped a little below the pair's reach instead (1.48 N at 5 deg, more than the
+    hold needs), so the heave loses noise peaks, the pitch its margin at most, and a dive lags
+    in depth (as the thesis' PID lets it lag). A level target (|pitch| within the margin, a dam
+    scan's rows) keeps no reserve: heave first, as before. And the depth may only lag so far:
+    the reserve fades from all of it at a depth error of ``depth_lag_m`` to none at twice that,
+    so an impact, or a hull the pair cannot both pitch and drive (more floatability than
+    nominal), gets the whole heave back instead of falling ever further behind.
     """
-    if full_rate_mps <= 0.0:
-        return 0.0
     held = righting_moment_nm * math.sin(min(0.5 * math.pi, max(0.0, abs(ref_pitch_rad) - margin_rad)))
-    moving = min(1.0, abs(ref_depth_rate_mps) / full_rate_mps)
     on_track = min(1.0, max(0.0, 2.0 - abs(depth_error_m) / depth_lag_m))
-    return held * moving * on_track
+    return held * on_track
 
 
 def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:
@@ -242,24 +250,25 @@ class L1ExtSatGains(L1ExtPIDGains):
                                         description="Pitch error beyond which P saturates and I freezes [rad]")
     tracking_s: float = Field(2.0, gt=0, le=100, allow_inf_nan=False,
                               description="Back-calculation time constant of the integrator [s]")
+    pitch_reserve: bool = Field(False, description="Keep the pitch moment of a pitched target from the heave in the "
+                                                   "depth-first shaping (scheduled_reserve); False, the default: heave "
+                                                   "first always (PITCH_FIRST)")
     pitch_reserve_margin_rad: float = Field(
         0.0157, ge=0, le=0.5, allow_inf_nan=False,
-        description="During a depth change the shaping keeps the moment that holds the pitch within this margin of "
-                    "its target [rad] (0.9 deg: inside the 1 deg settling band; scheduled_reserve)")
-    pitch_reserve_full_rate_mps: float = Field(
-        0.0, ge=0, le=1, allow_inf_nan=False,
-        description="Depth-reference rate from which the whole pitch reserve applies, none at a constant depth "
-                    "[m/s] (0, the default: no reserve, heave first at all times; PITCH_FIRST_DIVES holds the "
-                    "pitch in the thesis' pitched dive, docs/thesis-comparison.md)")
+        description="The reserve holds the pitch within this margin of its target [rad] (0.9 deg: inside the 1 deg "
+                    "settling band; scheduled_reserve)")
+    depth_feedforward: bool = Field(False, description="Add M r_ddot + (Dz + km_d) r_dot so the design model follows "
+                                                       "the depth reference without lag (controllers.feedforward; "
+                                                       "PITCH_FIRST)")
 
 
-#: l1_ext_sat gains that keep the pitch within its 1 deg band through the thesis' pitched dive
-#: on both plants and noise seeds 1-5 (the reserve on, a quieter L1 design, a firmer depth
-#: augmentation); not the defaults: the quieter design lets the hull rise 6.4 cm above its
-#: level after an 8 s push to the bottom, against 1.2 cm (docs/thesis-comparison.md).
-PITCH_FIRST_DIVES: dict[str, float] = {
-    "pitch_reserve_full_rate_mps": 0.02, "depth_k": 2.0, "depth_km_d": 2.0, "aug_depth_kp": 10.0, "aug_depth_kd": 1.5,
-}
+#: l1_ext_sat gains that keep the pitch within its 1 deg band through the thesis' pitched dive on
+#: both plants and noise seeds 1-5: the pitch reserve and the model-following feedforward, each
+#: needed (tests/core/controllers/test_l1_extended_reserve.py). Not the defaults: a hull 0.2 N more
+#: buoyant (the thesis' scenario 2) cannot both hold 5 deg and follow the dive, and the reserve
+#: makes its depth pay (App. E buoyancy depth RMSE 0.42 -> 0.86 cm, 2.5x the nominal's;
+#: docs/thesis-comparison.md, benchmarks/pitch_settle_study.py).
+PITCH_FIRST: dict[str, bool] = {"pitch_reserve": True, "depth_feedforward": True}
 
 
 # --------------------------------------------------------------------------------------
@@ -459,7 +468,8 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     def pitch_reserve_nm(self) -> float:
         """Pitch moment [N m] the depth-first shaping keeps for the pitch this period.
 
-        Set each period by :func:`scheduled_reserve` from the reference (0 at a constant depth).
+        Set each period by :func:`scheduled_reserve` from the pitch target and the depth error
+        (0 for a level target or with ``pitch_reserve`` off).
         """
         return self._reserve_nm
 
@@ -468,6 +478,7 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         self._clipped = (False, False)
         self._unclipped = (0.0, 0.0)
         self._reserve_nm = 0.0
+        self._feedforward_n = 0.0
 
     def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[list[float], list[float]]:
         """Interval of u_p per axis (lows, highs) that keeps the total command within the thrusters' reach."""
@@ -491,11 +502,9 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
         g = self.gains
         e, e_dot = _errors(sample, reference)
-        self._reserve_nm = scheduled_reserve(reference.pitch_rad, reference.depth_rate_mps, float(e[0]),
-                                             righting_moment_nm=self.context.vehicle.righting_moment_nm,
-                                             margin_rad=g.pitch_reserve_margin_rad,
-                                             full_rate_mps=g.pitch_reserve_full_rate_mps,
-                                             depth_lag_m=g.depth_error_band_m)
+        self._reserve_nm = scheduled_reserve(
+            reference.pitch_rad, float(e[0]), righting_moment_nm=self.context.vehicle.righting_moment_nm,
+            margin_rad=g.pitch_reserve_margin_rad, depth_lag_m=g.depth_error_band_m) if g.pitch_reserve else 0.0
         band = (g.depth_error_band_m, g.pitch_error_band_rad)
         dt, tf = self.context.period_s, g.aug_derivative_filter_s
         lo, hi = self._room(u_l1, sample)
@@ -512,7 +521,19 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
             a.integral = bleed_integral(a.integral, raw - out[i], min(1.0, dt / g.tracking_s))
         self._unclipped = unclipped = (self.aug[0].output, self.aug[1].output)
         self._clipped = (out[0] != unclipped[0], out[1] != unclipped[1])
+        # The feedforward is the reference's, not the error's: outside the PID's bounds and room
+        # (the depth-first shaping fits the total), and no part of its anti-windup.
+        self._feedforward_n = self._model_following(reference)
+        out[0] += self._feedforward_n
         return np.array(out)
+
+    def _model_following(self, reference: Reference) -> float:
+        """The depth feedforward [N] (:func:`~.feedforward.model_following_force_n`; 0 when off)."""
+        g = self.gains
+        if not g.depth_feedforward:
+            return 0.0
+        return model_following_force_n(reference.depth_rate_mps, reference.depth_acc_mps2, mass_kg=g.mz_kg,
+                                       damping_nspm=g.dz_nspm + g.depth_km_d)
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         g = self.gains
@@ -524,7 +545,10 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
             e_p = min(max(e[i], -band[i]), band[i])
             self.aug[i].zero_next(e_p, e_dot[i], kp=kw["kp"], ki=kw["ki"] if inside else 0.0,
                                   kd=kw["kd"], dt=self.context.period_s, integral_limit=kw["integral_limit"])
-        return np.zeros(2)
+        # The PID starts at 0; the feedforward is part of the first output, which the L1 filter
+        # takes up (L1Family.engage: u_a = u - u_m - u_p), so the take-over stays bumpless.
+        self._feedforward_n = self._model_following(reference)
+        return np.array([self._feedforward_n, 0.0])
 
     def augmentation_state(self) -> dict[str, float]:
         out = super().augmentation_state()
@@ -532,4 +556,5 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         out["aug_u_p_unclipped_pitch_nm"] = float(self._unclipped[1])
         out["aug_clipped_depth"] = float(self._clipped[0])
         out["aug_clipped_pitch"] = float(self._clipped[1])
+        out["aug_feedforward_depth_n"] = self._feedforward_n
         return out

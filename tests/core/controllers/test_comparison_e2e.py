@@ -67,9 +67,10 @@ def test_on_appendix_e_nobody_surfaces_under_the_very_large_impact(grid):
 @pytest.mark.xfail(strict=True, reason="measured: with its default gains l1_ext_sat's pitch settles in 34.9 s against "
                                        "PID's 6.0 s on App. E's plant: its depth-first shaping lets the pitch leave "
                                        "its 1 deg band in the pitched dive (45-55 s, thruster 6 at its limit). "
-                                       "PITCH_FIRST_DIVES settles it in 5.0 s (test below) but is not the default: "
-                                       "it lets the hull rise 6.4 cm above its level after a sustained push "
-                                       "(test_sustained_push_e2e): docs/thesis-comparison.md")
+                                       "PITCH_FIRST (pitch reserve + feedforward) settles it in 5.0 s on seeds 1-5 "
+                                       "(test_l1_extended_reserve) but is not the default: on the buoyancy hull the "
+                                       "reserve costs depth (RMSE 2.5x the nominal's, this file asks < 1.5x): "
+                                       "docs/thesis-comparison.md, benchmarks/pitch_settle_study.py")
 def test_l1_ext_sat_pitch_settles_as_fast_as_pid(grid):
     assert grid["nominal", "l1_ext_sat"].pitch.settling_time_s <= grid["nominal", "pid"].pitch.settling_time_s
 
@@ -101,7 +102,7 @@ def test_pool_l1_ext_sat_never_surfaces_and_tracks_like_l1_ext_pid(pool):
 
 @pytest.mark.xfail(strict=True, reason="measured: with its default gains l1_ext_sat's pitch settles in 30.7 s against "
                                        "PID's 6.0 s on the pool plant, as on App. E's (depth-first shaping in the "
-                                       "pitched dive); PITCH_FIRST_DIVES: 5.0 s (test below): "
+                                       "pitched dive and the 5 deg hold); PITCH_FIRST: 5.0 s (test_l1_extended_reserve): "
                                        "docs/thesis-comparison.md")
 def test_pool_l1_ext_sat_pitch_settles_as_fast_as_pid(pool):
     assert pool["nominal", "l1_ext_sat"].pitch.settling_time_s <= pool["nominal", "pid"].pitch.settling_time_s
