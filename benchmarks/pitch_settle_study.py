@@ -22,7 +22,6 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from acrov_core.controllers.l1_extended import PITCH_FIRST
 from acrov_core.environment import Impact
 from acrov_core.runner import run_scenario
 from acrov_core.scenarios import Scenario, load_scenario
@@ -32,14 +31,14 @@ from acrov_core.scenarios import Scenario, load_scenario
 #: feedforward (``depth_feedforward``, controllers/feedforward.py); "quiet design" is the L1
 #: design of the former preset PITCH_FIRST_DIVES (k_z 2, km_d 2, KP 10, KD 1.5).
 QUIET = {"depth_k": 2.0, "depth_km_d": 2.0, "aug_depth_kp": 10.0, "aug_depth_kd": 1.5}
+OFF = {"pitch_reserve": False, "depth_feedforward": False}
 CANDIDATES: dict[str, dict[str, Any]] = {
-    "neither (the defaults)": {},
-    "feedforward only": {"depth_feedforward": True},
-    "reserve only": {"pitch_reserve": True},
-    "reserve, quiet design": {"pitch_reserve": True, **QUIET},
-    "PITCH_FIRST (reserve + feedforward)": dict(PITCH_FIRST),
-    "PITCH_FIRST, Dz 4 km_d 2": {**PITCH_FIRST, "dz_nspm": 4.0, "depth_km_d": 2.0},
-    "PITCH_FIRST, quiet design": {**PITCH_FIRST, **QUIET},
+    "neither (the defaults before)": OFF,
+    "feedforward only": {"pitch_reserve": False},
+    "reserve only": {"depth_feedforward": False},
+    "reserve, quiet design": {"depth_feedforward": False, **QUIET},
+    "reserve + feedforward (the defaults)": {},
+    "reserve + feedforward, Dz 4 km_d 2": {"dz_nspm": 4.0, "depth_km_d": 2.0},
 }
 
 PLANTS = {"App. E": "nominal", "pool": "pool-nominal"}

@@ -28,18 +28,19 @@ Three variants, selectable by name:
        or the output was clipped or the axis saturated (conditional integration), and
        while clipped it may only shrink towards zero (back-calculation with time constant
        ``tracking_s``, limited by :func:`bleed_integral`).
-    4. Optional, off by default (:data:`PITCH_FIRST` turns both on): *a pitch reserve*, with
-       a pitched target the depth-first shaping keeps the moment that holds the pitch within
-       ``pitch_reserve_margin_rad`` (:func:`scheduled_reserve`), and *a model-following
-       feedforward*, M r_ddot + (Dz + km_d) r_dot added to u_p so that the design model
-       follows the depth reference without a ramp's lag (:mod:`acrov_core.controllers.feedforward`).
-       Together they keep the pitch in its band through the thesis' pitched dive
-       (docs/thesis-comparison.md).
+    4. *A pitch reserve*: with a pitched target the depth-first shaping keeps the moment
+       that holds the pitch within ``pitch_reserve_margin_rad``, as long as the hull's predicted
+       heave need fits beside it and the depth does not lag beyond the error band
+       (:func:`scheduled_reserve`).
+    5. *A model-following feedforward*: M r_ddot + (Dz + km_d) r_dot added to u_p, so that the
+       design model follows the depth reference without a ramp's lag
+       (:mod:`acrov_core.controllers.feedforward`).
 
-    Inside the band, away from saturation (and, with the feedforward, at a constant
-    reference), u_p is exactly ``l1_ext_pid``'s law. Its depth
-    defaults are its own (:class:`L1ExtSatGains`): a conservative design model and a gentler
-    augmentation that keep the tracking when the hull is far less damped than App. E's.
+    4 and 5 together keep the pitch in its band through the thesis' pitched dive, each is
+    needed (docs/thesis-comparison.md). Inside the band, away from saturation and at a constant
+    reference, u_p is exactly ``l1_ext_pid``'s law. Its depth defaults are its own
+    (:class:`L1ExtSatGains`): a conservative design model and a gentler augmentation that keep
+    the tracking when the hull is far less damped than App. E's.
 """
 
 from __future__ import annotations
@@ -58,8 +59,8 @@ from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
 from .pid import PIDAxis, integral_authority
 
 __all__ = [
+    "pitch_hold_moment_nm",
     "scheduled_reserve",
-    "PITCH_FIRST",
     "nonlinear_p",
     "np_delta",
     "PIDAugmentation",
@@ -148,28 +149,45 @@ def bleed_integral(integral: float, excess: float, fraction: float) -> float:
     return integral - math.copysign(min(abs(excess) * fraction, abs(integral)), integral)
 
 
-def scheduled_reserve(ref_pitch_rad: float, depth_error_m: float, *, righting_moment_nm: float,
-                      margin_rad: float, depth_lag_m: float) -> float:
-    """Pitch moment [N m] the depth-first shaping keeps for the pitch.
+def pitch_hold_moment_nm(ref_pitch_rad: float, *, righting_moment_nm: float, margin_rad: float) -> float:
+    """``righting_moment_nm sin(|ref_pitch_rad| - margin_rad)`` [N m], 0 within the margin.
 
-    ``righting_moment_nm sin(|ref_pitch_rad| - margin_rad)`` (0 within the margin): the moment
-    that holds the hull within ``margin_rad`` of its target pitch against the metacentric
-    restoring moment W zG sin(theta) (the pitch row of g(eta), App. E). With a pitched target the
-    rear (or front) thruster works close to its limit: at the thesis' 5 deg the pair needs
-    F6 - F5 = 0.87 N for the moment beside F5 + F6 = 1.2 N for the floatability. Heave first
-    without a reserve, every peak of the heave command's noise (0.3 N) and every dive then takes
-    its thrust from the pitch moment, and the pitch leaves its 1 deg band; with the reserve the
-    heave is capped a little below the pair's reach instead (1.48 N at 5 deg, more than the
-    hold needs), so the heave loses noise peaks, the pitch its margin at most, and a dive lags
-    in depth (as the thesis' PID lets it lag). A level target (|pitch| within the margin, a dam
-    scan's rows) keeps no reserve: heave first, as before. And the depth may only lag so far:
-    the reserve fades from all of it at a depth error of ``depth_lag_m`` to none at twice that,
-    so an impact, or a hull the pair cannot both pitch and drive (more floatability than
-    nominal), gets the whole heave back instead of falling ever further behind.
+    The moment that holds the hull within ``margin_rad`` of its target pitch against the
+    metacentric restoring moment W zG sin(theta) (the pitch row of g(eta), App. E).
     """
-    held = righting_moment_nm * math.sin(min(0.5 * math.pi, max(0.0, abs(ref_pitch_rad) - margin_rad)))
+    return righting_moment_nm * math.sin(min(0.5 * math.pi, max(0.0, abs(ref_pitch_rad) - margin_rad)))
+
+
+def scheduled_reserve(hold_moment_nm: float, depth_error_m: float, heave_need_n: float, *, depth_lag_m: float,
+                      heave_reach_n: float, l1_m: float, tolerance_n: float) -> float:
+    """Pitch moment [N m] the depth-first shaping keeps for the pitch (of ``hold_moment_nm``).
+
+    With a pitched target the rear (or front) thruster works close to its limit: at the thesis'
+    5 deg the pair needs F6 - F5 = 0.87 N for the moment beside F5 + F6 = 1.2 N for the
+    floatability. Heave first without a reserve, every peak of the heave command's noise (0.3 N)
+    and every dive takes its thrust from the pitch moment, and the pitch leaves its 1 deg band.
+    Keeping ``hold_moment_nm`` (:func:`pitch_hold_moment_nm`) caps the heave at
+    ``heave_reach_n - hold_moment_nm / l1_m`` instead (1.48 N at 5 deg): the heave loses noise
+    peaks, the pitch at most its margin, and a dive lags a little in depth (as the thesis' PID
+    lets it lag). A level target keeps nothing (heave first, a dam scan's rows).
+
+    Two fades, so that the depth is not sacrificed to a pitch the pair cannot afford:
+
+    - *the heave need*: ``heave_need_n`` [N] is what the hull is predicted to need to follow the
+      reference (the controller's estimate at the last constant-depth hold, plus the feedforward
+      of the reference's motion). All of the reserve while the need fits under the cap by
+      ``tolerance_n``, none when it exceeds it by ``tolerance_n``, linear between. A hull more
+      buoyant than nominal (scenario 2: 0.2 N) then dives depth first, where the nominal hull keeps
+      its pitch (its need stays 0.13 N under the cap);
+    - *the depth lag*: all of it up to a depth error of ``depth_lag_m``, none at twice that, so an
+      impact gets the whole heave back.
+    """
+    if hold_moment_nm <= 0.0:
+        return 0.0
+    cap = heave_reach_n - hold_moment_nm / l1_m
+    fits = min(1.0, max(0.0, 0.5 + (cap - heave_need_n) / (2.0 * tolerance_n)))
     on_track = min(1.0, max(0.0, 2.0 - abs(depth_error_m) / depth_lag_m))
-    return held * on_track
+    return hold_moment_nm * fits * on_track
 
 
 def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:
@@ -250,25 +268,21 @@ class L1ExtSatGains(L1ExtPIDGains):
                                         description="Pitch error beyond which P saturates and I freezes [rad]")
     tracking_s: float = Field(2.0, gt=0, le=100, allow_inf_nan=False,
                               description="Back-calculation time constant of the integrator [s]")
-    pitch_reserve: bool = Field(False, description="Keep the pitch moment of a pitched target from the heave in the "
-                                                   "depth-first shaping (scheduled_reserve); False, the default: heave "
-                                                   "first always (PITCH_FIRST)")
+    pitch_reserve: bool = Field(True, description="Keep the pitch moment of a pitched target from the heave in the "
+                                                  "depth-first shaping (scheduled_reserve); False: heave first always")
     pitch_reserve_margin_rad: float = Field(
         0.0157, ge=0, le=0.5, allow_inf_nan=False,
         description="The reserve holds the pitch within this margin of its target [rad] (0.9 deg: inside the 1 deg "
                     "settling band; scheduled_reserve)")
-    depth_feedforward: bool = Field(False, description="Add M r_ddot + (Dz + km_d) r_dot so the design model follows "
-                                                       "the depth reference without lag (controllers.feedforward; "
-                                                       "PITCH_FIRST)")
-
-
-#: l1_ext_sat gains that keep the pitch within its 1 deg band through the thesis' pitched dive on
-#: both plants and noise seeds 1-5: the pitch reserve and the model-following feedforward, each
-#: needed (tests/core/controllers/test_l1_extended_reserve.py). Not the defaults: a hull 0.2 N more
-#: buoyant (the thesis' scenario 2) cannot both hold 5 deg and follow the dive, and the reserve
-#: makes its depth pay (App. E buoyancy depth RMSE 0.42 -> 0.86 cm, 2.5x the nominal's;
-#: docs/thesis-comparison.md, benchmarks/pitch_settle_study.py).
-PITCH_FIRST: dict[str, bool] = {"pitch_reserve": True, "depth_feedforward": True}
+    pitch_reserve_tolerance_n: float = Field(
+        0.05, gt=0, le=1, allow_inf_nan=False,
+        description="The reserve fades out as the predicted heave need goes from this much under the heave it "
+                    "leaves to this much over it [N] (scheduled_reserve)")
+    pitch_reserve_estimate_s: float = Field(
+        1.0, gt=0, le=60, allow_inf_nan=False,
+        description="Time constant of the heave the hull needs, estimated at constant-depth holds [s]")
+    depth_feedforward: bool = Field(True, description="Add M r_ddot + (Dz + km_d) r_dot so the design model follows "
+                                                      "the depth reference without lag (controllers.feedforward)")
 
 
 # --------------------------------------------------------------------------------------
@@ -479,6 +493,7 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         self._unclipped = (0.0, 0.0)
         self._reserve_nm = 0.0
         self._feedforward_n = 0.0
+        self._hold_heave_n: float | None = None
 
     def _room(self, u_l1: np.ndarray, sample: SensorSample) -> tuple[list[float], list[float]]:
         """Interval of u_p per axis (lows, highs) that keeps the total command within the thrusters' reach."""
@@ -502,9 +517,8 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: np.ndarray) -> np.ndarray:
         g = self.gains
         e, e_dot = _errors(sample, reference)
-        self._reserve_nm = scheduled_reserve(
-            reference.pitch_rad, float(e[0]), righting_moment_nm=self.context.vehicle.righting_moment_nm,
-            margin_rad=g.pitch_reserve_margin_rad, depth_lag_m=g.depth_error_band_m) if g.pitch_reserve else 0.0
+        self._feedforward_n = self._model_following(reference)
+        self._reserve_nm = self._pitch_reserve(reference, float(e[0])) if g.pitch_reserve else 0.0
         band = (g.depth_error_band_m, g.pitch_error_band_rad)
         dt, tf = self.context.period_s, g.aug_derivative_filter_s
         lo, hi = self._room(u_l1, sample)
@@ -523,9 +537,27 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         self._clipped = (out[0] != unclipped[0], out[1] != unclipped[1])
         # The feedforward is the reference's, not the error's: outside the PID's bounds and room
         # (the depth-first shaping fits the total), and no part of its anti-windup.
-        self._feedforward_n = self._model_following(reference)
         out[0] += self._feedforward_n
         return np.array(out)
+
+    def _pitch_reserve(self, reference: Reference, depth_error_m: float) -> float:
+        """:func:`scheduled_reserve` for this period, its heave need estimated at the last hold."""
+        g = self.gains
+        # At a constant reference the L1 filter's equilibrium is omega u_a = k_g r - sigma_hat, and
+        # u_a - km_p r (u_m at the reference) is the heave that holds the hull there: its
+        # floatability, as the L1 loop sees it. While the reference moves it also holds the
+        # plant's damping of the motion, so it is only followed at holds.
+        hold = float(self.u_a[0]) - g.depth_km_p * reference.depth_m
+        if self._hold_heave_n is None:
+            self._hold_heave_n = hold
+        elif reference.depth_rate_mps == 0.0 and reference.depth_acc_mps2 == 0.0:
+            self._hold_heave_n += min(1.0, self.context.period_s / g.pitch_reserve_estimate_s) * (
+                hold - self._hold_heave_n)
+        moment = pitch_hold_moment_nm(reference.pitch_rad, righting_moment_nm=self.context.vehicle.righting_moment_nm,
+                                      margin_rad=g.pitch_reserve_margin_rad)
+        return scheduled_reserve(moment, depth_error_m, self._hold_heave_n + self._feedforward_n,
+                                 depth_lag_m=g.depth_error_band_m, heave_reach_n=self.pair.reach.heave_n,
+                                 l1_m=self.pair.l1_m, tolerance_n=g.pitch_reserve_tolerance_n)
 
     def _model_following(self, reference: Reference) -> float:
         """The depth feedforward [N] (:func:`~.feedforward.model_following_force_n`; 0 when off)."""
@@ -557,4 +589,5 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         out["aug_clipped_depth"] = float(self._clipped[0])
         out["aug_clipped_pitch"] = float(self._clipped[1])
         out["aug_feedforward_depth_n"] = self._feedforward_n
+        out["aug_pitch_reserve_nm"] = self._reserve_nm
         return out

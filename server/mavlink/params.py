@@ -37,7 +37,8 @@ _UNITS = {"n", "nm", "s", "m", "rad", "kg", "kgm2", "nspm", "nmsprad", "mps"}
 #: Words abbreviated in names that are still too long without their unit.
 WORDS = {"depth": "D", "pitch": "P", "integral": "I", "limit": "LIM", "derivative": "DER", "filter": "FLT",
          "delta": "DL", "frac": "FR", "priority": "PRI", "adaptation": "ADAPT", "substeps": "SUBST",
-         "reserve": "RSV", "margin": "MRG", "full": "FL", "rate": "RT", "feedforward": "FF"}
+         "reserve": "RSV", "margin": "MRG", "full": "FL", "rate": "RT", "feedforward": "FF",
+         "tolerance": "TOL", "estimate": "EST"}
 
 
 class ParamError(ValueError):

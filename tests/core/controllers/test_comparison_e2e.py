@@ -64,15 +64,11 @@ def test_on_appendix_e_nobody_surfaces_under_the_very_large_impact(grid):
     assert not grid["impacts", "pid"].surfaced and not grid["impacts", "l1_ext_pid"].surfaced
 
 
-@pytest.mark.xfail(strict=True, reason="measured: with its default gains l1_ext_sat's pitch settles in 34.9 s against "
-                                       "PID's 6.0 s on App. E's plant: its depth-first shaping lets the pitch leave "
-                                       "its 1 deg band in the pitched dive (45-55 s, thruster 6 at its limit). "
-                                       "PITCH_FIRST (pitch reserve + feedforward) settles it in 5.0 s on seeds 1-5 "
-                                       "(test_l1_extended_reserve) but is not the default: on the buoyancy hull the "
-                                       "reserve costs depth (RMSE 2.5x the nominal's, this file asks < 1.5x): "
-                                       "docs/thesis-comparison.md, benchmarks/pitch_settle_study.py")
+# The pitch reserve and the model-following feedforward keep the pitch in its band through the pitched dive
+# (each is needed: test_l1_extended_reserve; seeds 1-5: benchmarks/pitch_settle_study.py).
 def test_l1_ext_sat_pitch_settles_as_fast_as_pid(grid):
-    assert grid["nominal", "l1_ext_sat"].pitch.settling_time_s <= grid["nominal", "pid"].pitch.settling_time_s
+    settling = grid["nominal", "l1_ext_sat"].pitch.settling_time_s
+    assert settling is not None and settling <= grid["nominal", "pid"].pitch.settling_time_s
 
 
 # --- the calibrated pool plant (docs/pool-plant.md): Table 8.3's nominal and buoyancy cells were fitted,
@@ -100,12 +96,9 @@ def test_pool_l1_ext_sat_never_surfaces_and_tracks_like_l1_ext_pid(pool):
     assert pool["nominal", "l1_ext_sat"].depth.ss_rmse_m <= 1.1 * pool["nominal", "l1_ext_pid"].depth.ss_rmse_m
 
 
-@pytest.mark.xfail(strict=True, reason="measured: with its default gains l1_ext_sat's pitch settles in 30.7 s against "
-                                       "PID's 6.0 s on the pool plant, as on App. E's (depth-first shaping in the "
-                                       "pitched dive and the 5 deg hold); PITCH_FIRST: 5.0 s (test_l1_extended_reserve): "
-                                       "docs/thesis-comparison.md")
 def test_pool_l1_ext_sat_pitch_settles_as_fast_as_pid(pool):
-    assert pool["nominal", "l1_ext_sat"].pitch.settling_time_s <= pool["nominal", "pid"].pitch.settling_time_s
+    settling = pool["nominal", "l1_ext_sat"].pitch.settling_time_s
+    assert settling is not None and settling <= pool["nominal", "pid"].pitch.settling_time_s
 
 
 def test_pool_pid_has_the_smallest_steady_state_depth_errors(pool):

@@ -15,7 +15,6 @@ def sample(depth: float, zdot: float = 0.0) -> SensorSample:
 
 
 DIVING = Reference(0.5, 0.0, 0.023, 0.0, 0.01, 0.0)
-ON = {"depth_feedforward": True}
 
 
 def test_it_is_the_input_that_makes_the_design_model_follow_the_reference():
@@ -24,7 +23,7 @@ def test_it_is_the_input_that_makes_the_design_model_follow_the_reference():
 
 
 def test_the_controller_adds_it_from_its_design_model_while_the_reference_moves():
-    ctrl = L1ExtSatController(ON)
+    ctrl = L1ExtSatController()
     g = ctrl.gains
     ctrl.step(sample(0.5, 0.023), DIVING)
     expected = g.mz_kg * 0.01 + (g.dz_nspm + g.depth_km_d) * 0.023
@@ -34,7 +33,7 @@ def test_the_controller_adds_it_from_its_design_model_while_the_reference_moves(
 
 
 def test_it_is_outside_the_pid_so_the_pid_matches_without_it():
-    on, off = L1ExtSatController(ON), L1ExtSatController()    # off by default
+    on, off = L1ExtSatController(), L1ExtSatController({"depth_feedforward": False})
     for ctrl in (on, off):
         ctrl.step(sample(0.49, 0.02), DIVING)
     s_on, s_off = on.internal_state(), off.internal_state()
@@ -45,7 +44,7 @@ def test_it_is_outside_the_pid_so_the_pid_matches_without_it():
 
 @pytest.mark.parametrize("current", [Wrench(1.2, 0.0), Wrench(1.6, 0.03)])
 def test_engaging_on_a_moving_reference_is_bumpless(current):
-    ctrl = L1ExtSatController(ON)
+    ctrl = L1ExtSatController()
     s = sample(0.49, 0.02)
     ctrl.engage(s, current, DIVING)
     out = ctrl.step(s, DIVING)
@@ -57,7 +56,7 @@ def test_engaging_on_a_moving_reference_is_bumpless(current):
 def test_its_output_follows_the_smoothed_reference_without_a_jump():
     # The thesis' dive start: the reference's rate and acceleration are continuous, so is u_ff.
     from acrov_core.runner import run_scenario
-    ts = run_scenario("nominal", "l1_ext_sat", duration_s=60.0, gains=ON).timeseries
+    ts = run_scenario("nominal", "l1_ext_sat", duration_s=60.0).timeseries
     ff = ts.internals["aug_feedforward_depth_n"]
     assert ff.max() > 0.1
     assert abs(ff[1:] - ff[:-1]).max() < 0.01   # N per 0.1 s period
