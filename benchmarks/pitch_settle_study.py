@@ -11,7 +11,7 @@ buoyancy, impacts, light-damping, dam-scan, pool-nominal, pool-buoyancy, pool-im
 on every seed). A benchmark, not a test: docs/thesis-comparison.md quotes its table.
 
 Run: ``.venv/bin/python benchmarks/pitch_settle_study.py [--seeds 1 2 3 4 5] [--only NAME ...]``
-(about 20 s per candidate with five seeds here).
+(about 50 s per candidate with five seeds here, 5 minutes for the six).
 """
 
 from __future__ import annotations
