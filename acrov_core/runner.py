@@ -15,7 +15,7 @@ from .simulation import Engine, Simulation
 from .timeseries import TimeSeries
 from .trajectories import Trajectory
 
-__all__ = ["RunResult", "run_scenario", "build_simulation", "benchmark", "compile_times"]
+__all__ = ["RunResult", "run_scenario", "build_simulation", "benchmark", "benchmarks", "compile_times"]
 
 
 @dataclass
@@ -115,22 +115,41 @@ def benchmark(*, repeats: int = 5, duration_s: float = 180.0, controller: str = 
         ``controller``, ``plant``, ``engine`` (the one used), ``sim_seconds``, ``wall_seconds``,
         ``cpu_seconds``, ``realtime_factor`` (wall) and ``cpu_realtime_factor``.
     """
+    return benchmarks([(controller, plant)], repeats=repeats, duration_s=duration_s, engine=engine)[0]
+
+
+def benchmarks(cases: list[tuple[str, str]], *, repeats: int = 5, duration_s: float = 180.0,
+               engine: Engine = "auto") -> list[dict[str, Any]]:
+    """:func:`benchmark` of several (controller, plant) cases, their runs interleaved.
+
+    Round ``k`` times run ``k`` of every case, so a slow spell of a shared machine (another
+    job, the host) lands on one run of each case, not on all the runs of one: the medians stay
+    comparable between cases. Returns one dict per case, in order.
+    """
     from .scenarios import load_scenario
 
-    scenario = load_scenario("nominal", plant=plant)
-    sim, _ = build_simulation(scenario, controller, engine=engine)
-    sim.run(min(duration_s, 1.0))  # warm-up, untimed
-    walls, cpus = [], []
-    for _ in range(repeats):
+    scenarios = [load_scenario("nominal", plant=plant) for _, plant in cases]
+    engines: list[str] = []
+    for (controller, _), scenario in zip(cases, scenarios):
         sim, _ = build_simulation(scenario, controller, engine=engine)
-        t0, c0 = time.perf_counter(), time.process_time()
-        sim.run(duration_s)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-    wall, cpu = sorted(walls)[len(walls) // 2], sorted(cpus)[len(cpus) // 2]
-    return {"controller": controller, "plant": plant, "engine": sim.plant.engine, "sim_seconds": duration_s,
-            "wall_seconds": wall, "cpu_seconds": cpu, "realtime_factor": duration_s / wall,
-            "cpu_realtime_factor": duration_s / max(cpu, 1e-9)}
+        sim.run(min(duration_s, 1.0))  # warm-up, untimed
+        engines.append(sim.plant.engine)
+    walls: list[list[float]] = [[] for _ in cases]
+    cpus: list[list[float]] = [[] for _ in cases]
+    for _ in range(repeats):
+        for i, ((controller, _), scenario) in enumerate(zip(cases, scenarios)):
+            sim, _ = build_simulation(scenario, controller, engine=engine)
+            t0, c0 = time.perf_counter(), time.process_time()
+            sim.run(duration_s)
+            walls[i].append(time.perf_counter() - t0)
+            cpus[i].append(time.process_time() - c0)
+    out = []
+    for (controller, plant), used, w, c in zip(cases, engines, walls, cpus):
+        wall, cpu = sorted(w)[len(w) // 2], sorted(c)[len(c) // 2]
+        out.append({"controller": controller, "plant": plant, "engine": used, "sim_seconds": duration_s,
+                    "wall_seconds": wall, "cpu_seconds": cpu, "realtime_factor": duration_s / wall,
+                    "cpu_realtime_factor": duration_s / max(cpu, 1e-9)})
+    return out
 
 
 def compile_times() -> dict[str, float]:

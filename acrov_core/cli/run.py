@@ -95,20 +95,19 @@ def _known_or_path(name: str) -> None:
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from ..controllers.registry import controller_class, controller_names
-    from ..runner import benchmark, compile_times
+    from ..runner import benchmarks, compile_times
 
     controllers = controller_names() if args.controller == "all" else [args.controller]
     for name in controllers:
         controller_class(name)  # an unknown name: one line, exit 2
     plants = ["appendix-e", "pool"] if args.plant == "all" else [args.plant]
-    rows = [benchmark(repeats=args.repeats, controller=c, plant=p, engine=args.engine)
-            for p in plants for c in controllers]
+    rows = benchmarks([(c, p) for p in plants for c in controllers], repeats=args.repeats, engine=args.engine)
     compile = compile_times() if args.compile_time else None
     if args.json:
         _print_json({"runs": rows, "compile": compile} if len(rows) > 1 or compile else rows[0])
         return 0
-    print(f"180 s nominal run, median of {args.repeats}: wall time (the machine's load included) and "
-          "process CPU time (this process only)")
+    print(f"180 s nominal run, median of {args.repeats} (the cases' runs interleaved): wall time (the machine's "
+          "load included) and process CPU time (this process only)")
     for r in rows:
         print(f"  {r['plant']:10s} {r['controller']:11s} {r['engine']:8s} wall {r['wall_seconds'] * 1000:6.1f} ms "
               f"{r['realtime_factor']:6.0f}x   cpu {r['cpu_seconds'] * 1000:6.1f} ms {r['cpu_realtime_factor']:6.0f}x")
