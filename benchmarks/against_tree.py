@@ -8,8 +8,9 @@ Python (``PYTHONPATH`` puts each tree first), one subprocess at a time:
 - ``--floats``: every recorded array (truth, measurements, commands, thrusts, saturation flags,
   every internal estimate) of the six controllers on ``nominal``, ``buoyancy``, ``impacts`` and
   ``light-damping`` on both plants, plus gain variants that reach other code paths (the
-  gradient law, its sub-steps, the pitch reserve, no depth priority, PITCH_FIRST_DIVES), on the
-  Python reference engine; prints how many arrays differ (``np.array_equal``, NaN equal NaN).
+  gradient law, its sub-steps, l1_ext_sat without its reserve or feedforward, no depth
+  priority, other reserve gains), on the Python reference engine; prints how many arrays
+  differ (``np.array_equal``, NaN equal NaN).
 - ``--speed``: ``time.process_time()`` of a 180 s nominal run on the compiled plant (as
   ``acrov bench`` flies it), the smallest of ``--runs`` per round, the trees alternating for
   ``--rounds`` rounds; prints the smallest per tree, controller and plant, and after / before.
@@ -38,10 +39,10 @@ PLANTS = ("appendix-e", "pool")
 VARIANTS: list[tuple[str, str, str, dict[str, object]]] = [
     ("nominal", "appendix-e", "l1", {"adaptation": "gradient"}),
     ("impacts", "pool", "l1_ext_pid", {"adaptation": "gradient", "substeps": 5}),
-    ("nominal", "appendix-e", "l1_ext_sat", {"pitch_reserve_full_rate_mps": 0.02}),
+    ("nominal", "appendix-e", "l1_ext_sat", {"pitch_reserve": False}),
+    ("nominal", "pool", "l1_ext_sat", {"depth_feedforward": False}),
     ("impacts", "appendix-e", "l1_ext_sat", {"depth_priority": False}),
-    ("nominal", "pool", "l1_ext_sat", {"depth_k": 2.0, "depth_km_d": 2.0, "aug_depth_kp": 10.0,
-                                       "aug_depth_kd": 1.5, "pitch_reserve_full_rate_mps": 0.02}),
+    ("buoyancy", "pool", "l1_ext_sat", {"pitch_reserve_tolerance_n": 0.2, "pitch_reserve_margin_rad": 0.03}),
 ]
 
 # Run inside each tree (its acrov_core first on the path): writes every array of every case to an npz.

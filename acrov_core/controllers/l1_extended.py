@@ -493,6 +493,10 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         self._reserve_nm = 0.0
         self._feedforward_n = 0.0
         self._hold_heave_n: float | None = None
+        # Read every period: the pair's heave reach, and the hold moment of the last pitch target
+        # (a target holds for seconds; the moment is a sine).
+        self._heave_reach_n = self.pair.reach.heave_n
+        self._hold_moment: tuple[float, float] | None = None
 
     def _room(self, u_l1: list[float], sample: SensorSample) -> tuple[list[float], list[float]]:
         """Interval of u_p per axis (lows, highs) that keeps the total command within the thrusters' reach."""
@@ -502,8 +506,8 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
         # fully and the pitch gets what is left; otherwise the pitch demand comes first.
         if g.depth_priority:
-            kept = min(abs(u_theta), self.pitch_reserve_nm)
-            heave = pair.reach.heave_n - kept / pair.l1_m
+            kept = min(abs(u_theta), self._reserve_nm)
+            heave = self._heave_reach_n - kept / pair.l1_m
         else:
             heave = pair.heave_room_n(u_theta)
         pitch_room = pair.pitch_room_nm(u_z)
@@ -552,10 +556,13 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         elif reference.depth_rate_mps == 0.0 and reference.depth_acc_mps2 == 0.0:
             self._hold_heave_n += min(1.0, self.context.period_s / g.pitch_reserve_estimate_s) * (
                 hold - self._hold_heave_n)
-        moment = pitch_hold_moment_nm(reference.pitch_rad, righting_moment_nm=self.context.vehicle.righting_moment_nm,
-                                      margin_rad=g.pitch_reserve_margin_rad)
-        return scheduled_reserve(moment, depth_error_m, self._hold_heave_n + self._feedforward_n,
-                                 depth_lag_m=g.depth_error_band_m, heave_reach_n=self.pair.reach.heave_n,
+        held = self._hold_moment
+        if held is None or held[0] != reference.pitch_rad:
+            held = self._hold_moment = (reference.pitch_rad, pitch_hold_moment_nm(
+                reference.pitch_rad, righting_moment_nm=self.context.vehicle.righting_moment_nm,
+                margin_rad=g.pitch_reserve_margin_rad))
+        return scheduled_reserve(held[1], depth_error_m, self._hold_heave_n + self._feedforward_n,
+                                 depth_lag_m=g.depth_error_band_m, heave_reach_n=self._heave_reach_n,
                                  l1_m=self.pair.l1_m, tolerance_n=g.pitch_reserve_tolerance_n)
 
     def _model_following(self, reference: Reference) -> float:
