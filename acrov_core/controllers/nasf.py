@@ -209,8 +209,6 @@ class NASFController(Controller[NASFGains]):
         self.theta_hat = g.initial_estimates()
         self.integral = np.zeros(2)   # int(e) [m s, rad s]
         self.output = Wrench(0.0, 0.0)
-        self._lo = np.array([b[0] for b in SAFETY_BOUNDS])
-        self._hi = np.array([b[1] for b in SAFETY_BOUNDS])
         self._last_ya = np.zeros(2)
 
     # --- the law ---------------------------------------------------------------------
@@ -235,22 +233,29 @@ class NASFController(Controller[NASFGains]):
     def _adapt(self, phi: np.ndarray, s: SensorSample, y_a: np.ndarray) -> None:
         g = self.gains
         j_inv = np.array(reduced_J_inv(s.roll_rad, s.pitch_rad))
-        rate = -g.gamma * (phi.T @ (j_inv * y_a))        # eq. 4.17
-        rate = np.where(np.asarray(g.adapt), rate, 0.0)
-        new = self.theta_hat + self.context.period_s * rate
-        if np.all(np.isfinite(new)):
-            self.theta_hat = np.clip(new, self._lo, self._hi)
+        rate = (-g.gamma * (phi.T @ (j_inv * y_a))).tolist()        # eq. 4.17
+        # The rest on six floats, numpy's operations one by one (np.where, +, np.clip: the same
+        # numbers; numpy's per-call cost on six elements was a tenth of a period).
+        dt = self.context.period_s
+        new = [t + dt * (r if adapt else 0.0) for t, r, adapt in zip(self.theta_hat.tolist(), rate, g.adapt)]
+        if all(map(math.isfinite, new)):
+            self.theta_hat = np.array([lo if v < lo else (hi if v > hi else v)
+                                       for v, (lo, hi) in zip(new, SAFETY_BOUNDS)])
 
     def _integrate(self, e: np.ndarray) -> None:
         g = self.gains
-        limits = np.array([g.depth_integral_limit_m_s, g.pitch_integral_limit_rad_s])
-        step = e * self.context.period_s
-        # Conditional integration: a saturated axis may only unwind (e > 0 asks for upward/nose-down
-        # force, which is the sign of -int(e) in a_n).
-        sat = np.array(self._saturated, dtype=bool)
-        grows = step * self.integral >= 0.0
-        step = np.where(sat & grows, 0.0, step)
-        self.integral = np.clip(self.integral + step, -limits, limits)
+        dt = self.context.period_s
+        out = []
+        for error, held, saturated, limit in zip(e.tolist(), self.integral.tolist(), self._saturated,
+                                                 (g.depth_integral_limit_m_s, g.pitch_integral_limit_rad_s)):
+            step = error * dt
+            # Conditional integration: a saturated axis may only unwind (e > 0 asks for upward/nose-down
+            # force, which is the sign of -int(e) in a_n).
+            if saturated and step * held >= 0.0:
+                step = 0.0
+            v = held + step
+            out.append(-limit if v < -limit else (limit if v > limit else v))
+        self.integral = np.array(out)
 
     def step(self, sample: SensorSample, reference: Reference) -> Wrench:
         if not (_finite_sample(sample) and _finite_reference(reference)):
