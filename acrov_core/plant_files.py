@@ -34,7 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .environment import EnvironmentParams
 from .errors import UserError, describe_error, error_message
-from .toml_files import read_toml
+from .toml_files import dotted_keys, read_toml
 from .sensors import SensorParams
 from .simulation import SimConfig
 from .thrusters import ThrusterParams
@@ -92,16 +92,9 @@ class ParameterRange(BaseModel):
         return self.low <= value <= self.high
 
 
-def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested range tables into dotted keys; a leaf is a list or a table with ``low``."""
-    out: dict[str, Any] = {}
-    for key, value in table.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping) and "low" not in value and "high" not in value:
-            out.update(_flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
+def _is_range(table: Mapping[str, Any]) -> bool:
+    """A range's own table (``low`` / ``high``), not a section of ranges."""
+    return "low" in table or "high" in table
 
 
 class PlantSpec(BaseModel):
@@ -122,7 +115,7 @@ class PlantSpec(BaseModel):
     @classmethod
     def _flatten_ranges(cls, data: Any) -> Any:
         if isinstance(data, Mapping) and isinstance(data.get("ranges"), Mapping):
-            return {**data, "ranges": _flatten(data["ranges"])}
+            return {**data, "ranges": dotted_keys(data["ranges"], is_leaf=_is_range)}
         return data
 
     @model_validator(mode="after")

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 from .errors import UserError
 
-__all__ = ["read_toml"]
+__all__ = ["read_toml", "dotted_keys"]
 
 
 def read_toml(path: Path, *, what: str = "") -> dict[str, Any]:
@@ -27,3 +28,20 @@ def read_toml(path: Path, *, what: str = "") -> dict[str, Any]:
         raise UserError(f"{path}: cannot read{' ' + what if what else ''} ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
+
+
+def dotted_keys(table: Mapping[str, Any], *, is_leaf: Callable[[Mapping[str, Any]], bool],
+                prefix: str = "") -> dict[str, Any]:
+    """Nested TOML tables as one table of dotted keys (``vehicle.damping_heave_nspm``).
+
+    A value that is not a table is a leaf; a table is one when ``is_leaf(table)`` says so
+    (a parameter's own table, e.g. ``{low = ..., high = ...}``), else it is descended into.
+    """
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and not is_leaf(value):
+            out.update(dotted_keys(value, is_leaf=is_leaf, prefix=name + "."))
+        else:
+            out[name] = value
+    return out

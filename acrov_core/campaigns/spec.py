@@ -41,9 +41,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ..environment import Impact
 from ..errors import UserError, format_validation_error
-from ..toml_files import read_toml
 from ..plant_files import SECTIONS
 from ..scenarios import Scenario, load_scenario
+from ..toml_files import dotted_keys, read_toml
 
 __all__ = ["Parameter", "Sampling", "CampaignSpec", "load_spec", "apply_values", "METRIC_NAMES", "IMPACT_KEYS",
            "base_scenario"]
@@ -150,7 +150,7 @@ class CampaignSpec(BaseModel):
     @classmethod
     def _flatten_parameters(cls, data: Any) -> Any:
         if isinstance(data, Mapping) and isinstance(data.get("parameters"), Mapping):
-            return {**data, "parameters": _flatten(data["parameters"])}
+            return {**data, "parameters": dotted_keys(data["parameters"], is_leaf=_is_parameter)}
         return data
 
     @model_validator(mode="after")
@@ -171,16 +171,9 @@ class CampaignSpec(BaseModel):
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested TOML tables into dotted keys; a leaf is a table with a ``distribution``."""
-    out: dict[str, Any] = {}
-    for key, value in table.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping) and "distribution" not in value:
-            out.update(_flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
+def _is_parameter(table: Mapping[str, Any]) -> bool:
+    """A parameter's own table (it names its ``distribution``), not a section of parameters."""
+    return "distribution" in table
 
 
 def base_scenario(spec: CampaignSpec) -> Scenario:
