@@ -50,8 +50,6 @@ _EARLY_S = 0.0015
 #: need CAP_SYS_NICE, without it the loop runs at the default priority.
 LOOP_RT_PRIORITY = 10
 LOOP_NICE = -10
-#: Niceness of every other thread of ``acrov serve`` (:func:`raise_server_priority`).
-SERVER_NICE = -10
 _REALTIME_MIN_PERIOD_S = 0.005
 #: A paced backend's tick window, in periods after the previous tick (see the module docstring).
 _PACED_EARLIEST = 0.5
@@ -227,25 +225,6 @@ class ControlLoop:
                 sup.estop()
         except Exception:
             log.exception("e-stop after a failed period failed")
-
-
-def raise_server_priority() -> int | None:
-    """Run the calling thread, and every thread it starts from now on, at :data:`SERVER_NICE`.
-
-    The loop's thread needs the interpreter lock each period. A thread that holds it at the
-    default priority is preempted by any busy process on the machine, and the loop, real-time
-    or not, then waits until that thread is scheduled again (measured on 2 cores: one process
-    spinning delayed the loop's period by up to 68 ms; with the server's threads at -10, by
-    under 8 ms: docs/server.md, "The other doors", finding 4). Linux threads inherit the
-    niceness of the thread that starts them, so ``acrov serve`` calls this before it starts any.
-    Needs CAP_SYS_NICE; without it the threads keep the default. Returns the niceness set, or None.
-    """
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), SERVER_NICE)
-    except (OSError, AttributeError):
-        log.info("server threads at the default priority (raising it needs CAP_SYS_NICE)")
-        return None
-    return SERVER_NICE
 
 
 def _raise_priority(*, realtime: bool) -> str | None:

@@ -20,7 +20,6 @@ A feed behind by more than ``max_queue`` items drops the new ones and counts the
 from __future__ import annotations
 
 import logging
-import os
 import queue
 import threading
 import time
@@ -30,6 +29,8 @@ from typing import Any, Callable, Mapping, Sequence
 from acrov_core.mcap_file import McapRun
 from acrov_core.recordings import RECORDING_COLUMNS
 from acrov_core.topics import TOPICS, MessageMaker, SceneGeometry, encode
+
+from .priority import at_default_priority
 
 __all__ = ["TopicFeed", "McapSink", "FoxgloveSink", "start_foxglove"]
 
@@ -212,7 +213,7 @@ class FoxgloveSink(TopicFeed):
         foxglove.set_log_level("CRITICAL")
         self._foxglove = foxglove
         self._context = foxglove.Context()
-        self._server = _at_default_priority(lambda: foxglove.start_server(
+        self._server = at_default_priority(lambda: foxglove.start_server(
             name="AC-ROV", host=host, port=port, context=self._context, message_backlog_size=backlog))
         self.host = host
         self.port = int(self._server.port)
@@ -250,34 +251,6 @@ class FoxgloveSink(TopicFeed):
 
     def on_close(self) -> None:
         self._server.stop()
-
-
-def _at_default_priority(start: Callable[[], Any]) -> Any:
-    """``start()`` on a thread at niceness 0, so that the threads it spawns inherit 0.
-
-    The SDK serves its clients on threads of its own, which never take the interpreter lock: a
-    client flood keeps them busy, and at the server's raised priority they would take the CPU
-    from the threads that hold the lock the control loop waits for.
-    """
-    out: list[Any] = []
-    failed: list[BaseException] = []
-
-    def run() -> None:
-        try:
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 0)
-        except (OSError, AttributeError):
-            pass
-        try:
-            out.append(start())
-        except BaseException as exc:  # noqa: BLE001 - raised again in the caller's thread
-            failed.append(exc)
-
-    thread = threading.Thread(target=run, name="acrov-foxglove-start")
-    thread.start()
-    thread.join()
-    if failed:
-        raise failed[0]
-    return out[0]
 
 
 def start_foxglove(*, host: str, port: int, geometry: SceneGeometry,

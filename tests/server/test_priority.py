@@ -17,7 +17,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from acrov_server.loop import SERVER_NICE
+from acrov_server.priority import SERVER_NICE
 from acrov_server.offload import WORKER_NICE
 
 TOKEN = "priority-test-token-0123456789"
