@@ -216,7 +216,7 @@ def test_keyboard_piloting_with_deadman(page, fresh: ServerProcess) -> None:
     page.evaluate("() => window.dispatchEvent(new Event('blur'))")
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline and abs(latest_frame(fresh)["thrust_n"][4]) > 1e-6:
-        time.sleep(0.1)
+        page.wait_for_timeout(100)
     assert abs(latest_frame(fresh)["thrust_n"][4]) < 1e-6
     page.keyboard.up("KeyF")
 
@@ -277,9 +277,13 @@ def test_take_control_keeps_the_lease_and_alerts_when_lost(page, fresh: ServerPr
     lease.filter(has_text="YOU HAVE CONTROL").wait_for(timeout=10_000)
     with fresh.api() as api:
         assert api.put("/api/mode", json={"auto_depth": True}).status_code == 409  # others are locked out
-    time.sleep(6.5)  # longer than the 5 s heartbeat timeout: the heartbeat keeps the lease
+    losses_before = fresh.log().count("alert raised heartbeat_lost")
+    # Longer than the 5 s heartbeat timeout: the heartbeat keeps the lease. Not time.sleep: every
+    # request of the page passes this test's route handler, which runs only inside Playwright calls.
+    page.wait_for_timeout(6500)
     assert "YOU HAVE CONTROL" in lease.inner_text()
     assert not [a for a in latest_frame(fresh)["alerts"] if "heartbeat" in a["code"] or "lease" in a["code"]]
+    assert fresh.log().count("alert raised heartbeat_lost") == losses_before  # not even for a moment
     page.get_by_test_id("mode-auto-depth").click()  # our writes carry X-Lease
     wait_until(page, "() => document.querySelector('[data-testid=mode-auto-depth]').classList.contains('on')")
     with fresh.api() as api:  # another client takes the lease over

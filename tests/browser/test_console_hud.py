@@ -210,11 +210,11 @@ RECORD_SENT = """() => { const api = window.acrovConsole.api; window.__sent = []
 LAST_SENT = "() => window.__sent.length ? window.__sent[window.__sent.length - 1] : null"
 
 
-def wait_server(predicate, what: str, timeout_s: float = 15.0) -> None:
+def wait_server(page, predicate, what: str, timeout_s: float = 15.0) -> None:
     deadline = time.monotonic() + timeout_s  # a guard against a hung test, not the thing tested
     while not predicate():
         assert time.monotonic() < deadline, what
-        time.sleep(0.1)
+        page.wait_for_timeout(100)  # not time.sleep: the page's requests pass our route handler
 
 
 def test_the_gamepad_mapping_is_assignable_live_and_kept(page, fresh: ServerProcess) -> None:
@@ -228,7 +228,7 @@ def test_the_gamepad_mapping_is_assignable_live_and_kept(page, fresh: ServerProc
     wait_until(page, "() => document.querySelector('[data-testid=pad-axis-1]')?.dataset.value === '0.80'")
     assert "Back: E-STOP" in page.get_by_test_id("pad-button-8").inner_text()
     # The default: left stick Y is heave (down = dive): the stick's input goes to the server, as the keys'.
-    wait_server(lambda: commanded_heave(fresh) > 0.3, "the default heave axis dives")
+    wait_server(page, lambda: commanded_heave(fresh) > 0.3, "the default heave axis dives")
     # Heave on the right stick's Y instead: what the console sends follows (the server then does what it
     # does with any input: at the surface or the envelope's bottom it cuts more of the same).
     page.evaluate(RECORD_SENT)
@@ -238,7 +238,7 @@ def test_the_gamepad_mapping_is_assignable_live_and_kept(page, fresh: ServerProc
     wait_until(page, "() => document.querySelector('[data-testid=pad-axis-3]').dataset.value === '0.80'")
     wait_until(page, f"() => {{ const s = ({LAST_SENT})(); return s && s.heave > 0.7 && s.surge < -0.7; }}")
     page.evaluate("() => { window.__pad.axes[3] = 0; }")
-    wait_server(lambda: abs(commanded_heave(fresh)) < 1e-6, "released: neutral")
+    wait_server(page, lambda: abs(commanded_heave(fresh)) < 1e-6, "released: neutral")
     # Mode buttons and trims: X (2) is Auto depth, D-pad down (13) a 1 cm deeper target.
     tap(page, 2)
     wait_until(page, "() => document.querySelector('[data-testid=mode-auto-depth]').classList.contains('on')")
@@ -248,7 +248,7 @@ def test_the_gamepad_mapping_is_assignable_live_and_kept(page, fresh: ServerProc
     wait_until(page, "() => document.querySelector('[data-testid=pad-button-13]').dataset.pressed === 'true'")
     assert "Depth trim: deeper" in pad.inner_text()
     press(page, 13, False)
-    wait_server(lambda: abs(latest_frame(fresh)["reference"]["target_depth_m"] - (target + 0.01)) < 1e-9,
+    wait_server(page, lambda: abs(latest_frame(fresh)["reference"]["target_depth_m"] - (target + 0.01)) < 1e-9,
                 "the depth trim moved the held target 1 cm deeper")
     # E-STOP on A (0) instead of Back (8): Back no longer stops, A does.
     page.get_by_test_id("gamepad-button-map-estop").select_option("0")
