@@ -27,11 +27,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
+from .signals import Wrench
+from .thrusters import Allocation, DeadZoneMode, SaturationPriority
+
+from .simulation import Drive, TrueState  # simulation imports this module only when a plant asks for it
+
 if TYPE_CHECKING:
     from .simulation import Plant
 
-__all__ = ["PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "pack_params", "pack_impacts", "supports", "advance_kernel",
-           "derivative_kernel", "CompiledPlant"]
+__all__ = ["PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
+           "advance_kernel", "period_kernel", "derivative_kernel", "CompiledPlant"]
 
 _C45 = math.cos(math.pi / 4)
 _PITCH_GUARD = math.radians(89.0)  # kinematics.PITCH_GUARD_RAD (the same expression)
@@ -42,9 +47,12 @@ _WEIGHT, _RIGHTING, _HULL_H, _POOL, _STIFF, _BDAMP = 18, 19, 20, 21, 22, 23
 _CURRENT = 24
 _FLAG_QUAD, _FLAG_ADDED, _FLAG_CORIOLIS = 27, 28, 29
 _H_MOUNT, _V_MOUNT, _L1, _L2, _PROP_D, _TC = 30, 31, 32, 33, 34, 35
+# The allocation (thrusters.allocate) and the thrusters' characteristic (ThrusterBank.command).
+_LIMIT, _PAIR_LIMIT, _DEPTH_FIRST = 36, 37, 38
+_HYSTERESIS, _DEAD_ZONE, _SHIFT, _ASYMMETRIC, _FORWARD, _REVERSE = 39, 40, 41, 42, 43, 49
 #: Constants in the vector :func:`pack_params` builds; 4 work slots follow them (the force at
 #: the origin, then the buoyancy, written by :func:`advance_kernel` at each step).
-PARAM_SIZE = 36
+PARAM_SIZE = 55
 _WORK = 4
 #: Columns of one impact row: t, duration, force, direction (3), has moment, lever arm (3).
 IMPACT_SIZE = 10
@@ -76,6 +84,13 @@ def pack_params(plant: "Plant") -> np.ndarray:
     out[_H_MOUNT], out[_V_MOUNT] = t.horizontal_mount_z_m, t.vertical_mount_z_m
     out[_L1], out[_L2], out[_PROP_D] = plant.vertical_pair.l1_m, t.l2_m, t.propeller_diameter_m
     out[_TC] = t.time_constant_s
+    bank = plant.thrusters.params
+    out[_LIMIT], out[_PAIR_LIMIT] = t.limit_n, plant.vertical_pair.limit_n
+    out[_DEPTH_FIRST] = float(t.priority is SaturationPriority.depth)
+    out[_HYSTERESIS], out[_DEAD_ZONE] = bank.hysteresis_n, bank.dead_zone_n
+    out[_SHIFT] = float(bank.dead_zone_mode is DeadZoneMode.shift)
+    out[_ASYMMETRIC] = float(any(g != 1.0 for g in (*bank.forward_gain, *bank.reverse_gain)))
+    out[_FORWARD:_FORWARD + 6], out[_REVERSE:_REVERSE + 6] = bank.forward_gain, bank.reverse_gain
     return out
 
 
@@ -223,7 +238,8 @@ def _immersion(s: np.ndarray, p: np.ndarray, d: float, out: np.ndarray) -> None:
 #: targets after the characteristic (6), the propellers' immersion (6), the buoyancy B [N]
 #: and the count of buoyancy changes applied.
 WORK_STATE, WORK_FORCE, WORK_TARGET, WORK_IMMERSION, WORK_BUOYANCY, WORK_APPLIED = 0, 12, 18, 24, 30, 31
-WORK_SIZE = 32
+WORK_BACKLASH = 32  # the characteristic's memory (ThrusterBank._backlash), for period_kernel
+WORK_SIZE = 38
 
 
 @njit("float64(float64[::1], float64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1])",
@@ -361,6 +377,144 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
     return t
 
 
+# period_kernel's in-out vector: the wrench and the pilot's horizontal inputs in, the
+# allocation, the applied wrench, its cut axes and the true state's derived values out.
+IO_WRENCH, IO_HORIZONTAL, IO_THRUST, IO_REQUESTED, IO_SATURATED = 0, 2, 5, 11, 17
+IO_APPLIED, IO_CUT, IO_TRUTH = 23, 25, 27
+IO_SIZE = 30
+_SIN45 = math.sin(math.pi / 4)  # thrusters._S: one ulp from _C45, so kept apart
+
+
+@njit(cache=True, nogil=True)
+def _py_min(a: float, b: float) -> float:
+    """Python's ``min(a, b)`` (the first unless the second is smaller: NaN included)."""
+    return b if b < a else a
+
+
+@njit(cache=True, nogil=True)
+def _py_max(a: float, b: float) -> float:
+    """Python's ``max(a, b)``."""
+    return b if b > a else a
+
+
+@njit(cache=True, nogil=True)
+def _allocate(p: np.ndarray, io: np.ndarray) -> None:
+    """:func:`~acrov_core.thrusters.allocate` and the applied wrench of ``control_period``, into ``io``."""
+    tau_z, tau_theta = io[IO_WRENCH], io[IO_WRENCH + 1]
+    limit, l1 = p[_LIMIT], p[_L1]
+    depth_first = p[_DEPTH_FIRST] != 0.0
+    if depth_first:  # VerticalPair.fit_depth_first, no reserve
+        pair_limit = p[_PAIR_LIMIT]
+        common = 0.5 * tau_z
+        kept = _py_min(abs(tau_theta), _py_max(0.0, 0.0)) / (2.0 * l1)
+        bound = _py_max(0.0, pair_limit - kept)
+        c = _py_max(-bound, _py_min(bound, common))
+        room = pair_limit - abs(c)
+        diff = 0.5 * tau_theta / l1
+        d = _py_max(-room, _py_min(room, diff))
+        f5, f6 = c - d, c + d
+    else:  # VerticalPair.split
+        common = 0.5 * tau_z
+        diff = 0.5 * tau_theta / l1
+        f5, f6 = common - diff, common + diff
+    a = io[IO_HORIZONTAL] / (4 * _C45)
+    b = io[IO_HORIZONTAL + 1] / (4 * _SIN45)
+    cy = io[IO_HORIZONTAL + 2] / (4 * p[_L2] * _SIN45)
+    io[IO_REQUESTED], io[IO_REQUESTED + 1] = a + b + cy, -a + b - cy
+    io[IO_REQUESTED + 2], io[IO_REQUESTED + 3] = -a + b + cy, a + b - cy
+    io[IO_REQUESTED + 4], io[IO_REQUESTED + 5] = f5, f6
+    low = -limit
+    edge = limit * (1.0 - 1e-9)
+    for i in range(6):
+        r = io[IO_REQUESTED + i]
+        if not math.isfinite(r):
+            r = 0.0
+            io[IO_REQUESTED + i] = r
+        io[IO_THRUST + i] = low if r < low else (limit if r > limit else r)
+        io[IO_SATURATED + i] = 1.0 if abs(r) >= edge else 0.0
+    if depth_first:  # a thruster counts as saturated if the plain split would
+        common = 0.5 * tau_z
+        diff = 0.5 * tau_theta / l1
+        if abs(common - diff) > limit * (1.0 + 1e-9):
+            io[IO_SATURATED + 4] = 1.0
+        if abs(common + diff) > limit * (1.0 + 1e-9):
+            io[IO_SATURATED + 5] = 1.0
+    g5, g6 = io[IO_THRUST + 4], io[IO_THRUST + 5]
+    applied_z, applied_theta = g5 + g6, l1 * (g6 - g5)  # VerticalPair.combine
+    io[IO_APPLIED], io[IO_APPLIED + 1] = applied_z, applied_theta
+    io[IO_CUT] = 1.0 if abs(applied_z - tau_z) > 1e-9 else 0.0
+    io[IO_CUT + 1] = 1.0 if abs(applied_theta - tau_theta) > 1e-9 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def _characteristic(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
+    """:meth:`ThrusterBank.command <acrov_core.thrusters.ThrusterBank.command>` of the saturated thrusts."""
+    half, d = 0.5 * p[_HYSTERESIS], p[_DEAD_ZONE]
+    shift, asymmetric = p[_SHIFT] != 0.0, p[_ASYMMETRIC] != 0.0
+    for i in range(6):
+        c = io[IO_THRUST + i]
+        pos = work[WORK_BACKLASH + i]
+        if c > pos + half:
+            pos = c - half
+        elif c < pos - half:
+            pos = c + half
+        work[WORK_BACKLASH + i] = pos
+        work[WORK_TARGET + i] = 0.0
+        if abs(pos) < d:
+            continue
+        out = (pos - d if pos > 0.0 else pos + d) if shift else pos
+        if asymmetric:
+            out *= p[_FORWARD + i] if out > 0.0 else p[_REVERSE + i]
+        work[WORK_TARGET + i] = out
+
+
+@njit(cache=True, nogil=True)
+def _truth(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
+    """:meth:`Plant.truth <acrov_core.simulation.Plant.truth>`'s depth and rates, into ``io``."""
+    s = work
+    phi, theta = s[3], s[4]
+    if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
+        theta = _py_max(-_PITCH_GUARD, _py_min(_PITCH_GUARD, theta))  # kinematics.guarded_pitch
+    cphi, sphi, cth = math.cos(phi), math.sin(phi), math.cos(theta)
+    r31, r32, r33, t22, t23 = -math.sin(theta), cth * sphi, cth * cphi, cphi, -sphi
+    io[IO_TRUTH] = s[2] - 0.5 * p[_HULL_H]
+    io[IO_TRUTH + 1] = r31 * s[6] + r32 * s[7] + r33 * s[8]
+    io[IO_TRUTH + 2] = t22 * s[10] + t23 * s[11]
+
+
+@njit("float64(float64[::1], float64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1],"
+      " float64[::1])", cache=True, nogil=True)
+def period_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: int, buoy_events: np.ndarray,
+                  impacts: np.ndarray, history: np.ndarray, io: np.ndarray) -> float:
+    """One control period of ``Simulation.step`` after the controller, in one call.
+
+    The allocation of the wrench in ``io`` (:func:`~acrov_core.thrusters.allocate`, with
+    ``control_period``'s applied wrench and cut axes), the true state before the period
+    (:meth:`Plant.truth <acrov_core.simulation.Plant.truth>`'s derived values), the thrusters'
+    characteristic (:meth:`ThrusterBank.command <acrov_core.thrusters.ThrusterBank.command>`)
+    and :func:`advance_kernel`'s ``n`` steps; each the same operations as its Python original.
+
+    Parameters
+    ----------
+    work, p, n, dt, steps0, buoy_events, impacts, history
+        As :func:`advance_kernel`; ``work`` also holds the characteristic's memory at ``WORK_BACKLASH``.
+    io : ndarray (IO_SIZE,)
+        In: the wrench (``IO_WRENCH``: heave [N], pitch [N m]) and the horizontal inputs
+        (``IO_HORIZONTAL``: surge [N], sway [N], yaw [N m]). Out: the thrusts, requested
+        thrusts and saturation flags (1.0 / 0.0) per thruster, the applied wrench, whether each
+        axis was cut, and the true depth [m], depth rate [m/s] and pitch rate [rad/s] before the period.
+
+    Returns
+    -------
+    float
+        The simulated time at the end [s].
+    """
+    _allocate(p, io)
+    _truth(work, p, io)
+    _characteristic(work, p, io)
+    return advance_kernel(work, p, n, dt, steps0, buoy_events, impacts, history)
+
+
 _NO_EVENTS = np.zeros(0)
 
 
@@ -377,6 +531,7 @@ class CompiledPlant:
         self._impacts_key: tuple[int, ...] | None = None
         self._impacts = np.zeros((0, IMPACT_SIZE))
         self._history: dict[int, np.ndarray] = {}
+        self._io = np.zeros(IO_SIZE)
 
     def _packed_impacts(self) -> np.ndarray:
         impacts = self.plant.events.impacts
@@ -388,19 +543,55 @@ class CompiledPlant:
 
     def advance(self, n: int, dt: float) -> None:
         """``n`` plant steps of ``dt`` [s] with the thrusters' targets already commanded."""
+        work, pending, buoy, history = self._load(n)
+        self.plant.t_s = advance_kernel(work, self.params, n, dt, self.plant._steps, buoy, self._packed_impacts(),
+                                        history)
+        self._store(work, n, pending, history)
+
+    def drive(self, wrench: Wrench, horizontal: tuple[float, float, float], duration_s: float) -> Drive:
+        """:meth:`Plant.drive <acrov_core.simulation.Plant.drive>` in one :func:`period_kernel` call."""
+        pl = self.plant
+        dt = pl.config.plant_dt_s
+        n = max(1, int(round(duration_s / dt)))
+        state, t_s = pl.state, pl.t_s  # _store puts a new list in its place
+        work, pending, buoy, history = self._load(n)
+        io = self._io
+        io[IO_WRENCH], io[IO_WRENCH + 1] = wrench.tau_z_n, wrench.tau_theta_nm
+        io[IO_HORIZONTAL], io[IO_HORIZONTAL + 1], io[IO_HORIZONTAL + 2] = horizontal
+        pl.t_s = period_kernel(work, self.params, n, dt, pl._steps, buoy, self._packed_impacts(), history, io)
+        bank = pl.thrusters
+        bank.set_commanded(work[WORK_TARGET:WORK_TARGET + 6].tolist(), work[WORK_BACKLASH:WORK_BACKLASH + 6].tolist())
+        self._store(work, n, pending, history)
+        pl.thrust_n = list(bank.force_n)
+        out = io.tolist()
+        kept = io.copy()  # the allocation's arrays are views of one copy
+        alloc = Allocation(thrust_n=kept[IO_THRUST:IO_THRUST + 6], requested_n=kept[IO_REQUESTED:IO_REQUESTED + 6],
+                           saturated=kept[IO_SATURATED:IO_SATURATED + 6] != 0.0)
+        truth = TrueState(t_s=t_s, eta=tuple(state[:6]), nu=tuple(state[6:]), depth_m=out[IO_TRUTH],
+                          depth_rate_mps=out[IO_TRUTH + 1], pitch_rate_radps=out[IO_TRUTH + 2])
+        return Drive(allocation=alloc, applied=Wrench(out[IO_APPLIED], out[IO_APPLIED + 1]),
+                     saturated=(out[IO_CUT] != 0.0, out[IO_CUT + 1] != 0.0), truth=truth)
+
+    def _load(self, n: int) -> tuple[np.ndarray, list[tuple[float, float]], np.ndarray, np.ndarray]:
+        """The plant's Python state as the kernels' work vector, its pending buoyancy changes, the history rows."""
         pl = self.plant
         bank = pl.thrusters
-        work = np.array([*pl.state, *bank.force_n, *bank.target_n, *pl.immersion, pl.constants.buoyancy, 0.0])
+        work = np.array([*pl.state, *bank.force_n, *bank.target_n, *pl.immersion, pl.constants.buoyancy, 0.0,
+                         *bank.backlash_n])
         pending = pl.events.pending_buoyancy()
         buoy = np.array(pending, dtype=np.float64).reshape(-1) if pending else _NO_EVENTS
         history = self._history.get(n)
         if history is None:
             history = self._history[n] = np.empty((n, 9))
-        pl.t_s = advance_kernel(work, self.params, n, dt, pl._steps, buoy, self._packed_impacts(), history)
+        return work, pending, buoy, history
+
+    def _store(self, work: np.ndarray, n: int, pending: list[tuple[float, float]], history: np.ndarray) -> None:
+        """The work vector and the history rows back into the plant's Python state."""
+        pl = self.plant
         pl._steps += n
         out = work.tolist()
         pl.state = out[WORK_STATE:WORK_STATE + 12]
-        bank.force_n = out[WORK_FORCE:WORK_FORCE + 6]
+        pl.thrusters.force_n = out[WORK_FORCE:WORK_FORCE + 6]
         pl.immersion = out[WORK_IMMERSION:WORK_IMMERSION + 6]
         if pending:
             pl.constants.buoyancy = out[WORK_BUOYANCY]

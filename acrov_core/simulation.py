@@ -35,8 +35,8 @@ from .vertical_pair import VerticalPair
 if TYPE_CHECKING:
     from .compiled_plant import CompiledPlant
 
-__all__ = ["SimConfig", "TrueState", "Plant", "Frame", "Simulation", "ControlOutput", "control_period", "Engine",
-           "ENGINES"]
+__all__ = ["SimConfig", "TrueState", "Plant", "Drive", "Frame", "Simulation", "ControlOutput", "control_period",
+           "period_wrench", "allocate_wrench", "report_saturation", "Engine", "ENGINES"]
 
 #: How the plant is integrated: ``"compiled"`` (numba, :mod:`acrov_core.compiled_plant`),
 #: ``"python"`` (the reference), or ``"auto"``: compiled where the kernel covers the plant.
@@ -244,6 +244,37 @@ class Plant:
             self._history.append(self._measurable())
         self.thrust_n = list(self.thrusters.force_n)
 
+    def drive(self, wrench: Wrench, horizontal: tuple[float, float, float], duration_s: float) -> Drive:
+        """Allocate ``wrench`` to the thrusters and :meth:`advance` for ``duration_s`` with it.
+
+        Parameters
+        ----------
+        wrench : Wrench
+            Heave force [N] and pitch moment [N m] asked of the vertical pair.
+        horizontal : tuple of float
+            Surge force [N], sway force [N] and yaw moment [N m].
+        duration_s : float
+            How long the thrusts are held [s] (a control period).
+
+        Returns
+        -------
+        Drive
+            :func:`allocate_wrench`'s allocation, applied wrench and cut axes, and the
+            :meth:`truth` before the period. The compiled engine computes all of it in one
+            call (:func:`~acrov_core.compiled_plant.period_kernel`), the same floats.
+        """
+        if self.engine == "compiled":
+            if self._compiled is None:
+                from .compiled_plant import CompiledPlant
+
+                self._compiled = CompiledPlant(self)
+            return self._compiled.drive(wrench, horizontal, duration_s)
+        alloc, applied, saturated = allocate_wrench(wrench, horizontal, thrusters=self.config.thrusters,
+                                                    pair=self.vertical_pair)
+        truth = self.truth()
+        self.advance(duration_s, alloc.thrust_n)
+        return Drive(allocation=alloc, applied=applied, saturated=saturated, truth=truth)
+
     def _advance_compiled(self, n: int, dt: float) -> None:
         """:meth:`advance`'s loop in one compiled call (:class:`~acrov_core.compiled_plant.CompiledPlant`)."""
         if self._compiled is None:
@@ -323,6 +354,16 @@ SensorStage = Callable[[SensorSample, float], SensorSample]
 
 
 @dataclass(frozen=True, slots=True)
+class Drive:
+    """What :meth:`Plant.drive` did with a period's wrench."""
+
+    allocation: Allocation
+    applied: Wrench
+    saturated: tuple[bool, bool]
+    truth: TrueState
+
+
+@dataclass(frozen=True, slots=True)
 class ControlOutput:
     """What one control period decides, before the thrusters run it."""
 
@@ -361,21 +402,49 @@ def control_period(controller: ControlLaw | None, sample: SensorSample, referenc
     -------
     ControlOutput
     """
+    wrench = period_wrench(controller, sample, reference, manual=manual)
+    alloc, applied, saturated = allocate_wrench(wrench, horizontal, thrusters=thrusters, pair=pair)
+    internals = report_saturation(controller, applied, saturated, manual=manual)
+    return ControlOutput(wrench=wrench, allocation=alloc, applied=applied, internals=internals)
+
+
+def period_wrench(controller: ControlLaw | None, sample: SensorSample, reference: Reference, *,
+                  manual: Wrench | None) -> Wrench:
+    """:func:`control_period`'s first stage: the controller's wrench, or ``manual`` (zero without either)."""
     if manual is not None or controller is None:
-        wrench = manual or Wrench(0.0, 0.0)
-    else:
-        wrench = controller.step(sample, reference)
+        return manual or Wrench(0.0, 0.0)
+    return controller.step(sample, reference)
+
+
+def allocate_wrench(wrench: Wrench, horizontal: tuple[float, float, float], *, thrusters: ThrusterParams,
+                    pair: VerticalPair) -> tuple[Allocation, Wrench, tuple[bool, bool]]:
+    """:func:`control_period`'s second stage: the allocation, the wrench it applies, and which axes it cut.
+
+    Returns
+    -------
+    (Allocation, Wrench, (bool, bool))
+        The thrusts (:func:`~acrov_core.thrusters.allocate`), the vertical pair's wrench after
+        saturation, and whether heave and pitch were cut (by more than 1e-9).
+    """
     alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, thrusters, pair=pair)
     f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
     applied = Wrench(*pair.combine(f5, f6))
     saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
                  abs(applied.tau_theta_nm - wrench.tau_theta_nm) > 1e-9)
-    internals: dict[str, float] = {}
-    if controller is not None:
-        if manual is None:
-            controller.feedback(applied, saturated)
-        internals = controller.internal_state()
-    return ControlOutput(wrench=wrench, allocation=alloc, applied=applied, internals=internals)
+    return alloc, applied, saturated
+
+
+def report_saturation(controller: ControlLaw | None, applied: Wrench, saturated: tuple[bool, bool], *,
+                      manual: Wrench | None) -> dict[str, float]:
+    """:func:`control_period`'s last stage: the controller learns what was applied; its internals.
+
+    A controller that did not fly this period (``manual``) is not told: it did not ask for that wrench.
+    """
+    if controller is None:
+        return {}
+    if manual is None:
+        controller.feedback(applied, saturated)
+    return controller.internal_state()
 
 
 class Simulation:
@@ -454,22 +523,26 @@ class Simulation:
         horizontal : tuple of float
             Pilot's surge force [N], sway force [N] and yaw moment [N m].
         """
-        sample = self.plant.sample()
-        t = self.plant.t_s
+        plant = self.plant
+        sample = plant.sample()
+        t = plant.t_s
         if self.sensor_stage is not None:
             sample = self.sensor_stage(sample, t)
         self._last_sample = sample
         ref = reference if reference is not None else self._reference(t, sample)
-        out = control_period(self.controller, sample, ref, manual=manual, horizontal=horizontal,
-                             thrusters=self.config.thrusters, pair=self.plant.vertical_pair)
-        wrench, alloc, applied, internals = out.wrench, out.allocation, out.applied, out.internals
-        self._applied = applied
-        frame = Frame(t_s=t, sample=sample, truth=self.plant.truth(), reference=ref, wrench=wrench,
-                      applied=applied, allocation=alloc, thrust_n=list(self.plant.thrust_n), internals=internals)
+        # control_period's stages, the plant driven between the wrench and the controller's
+        # feedback (the feedback only concerns the next period): on the compiled engine the
+        # allocation, the truth and the plant steps are one call.
+        wrench = period_wrench(self.controller, sample, ref, manual=manual)
+        thrust_n = list(plant.thrust_n)
+        drive = plant.drive(wrench, horizontal, self.period_s)
+        internals = report_saturation(self.controller, drive.applied, drive.saturated, manual=manual)
+        self._applied = drive.applied
+        frame = Frame(t_s=t, sample=sample, truth=drive.truth, reference=ref, wrench=wrench, applied=drive.applied,
+                      allocation=drive.allocation, thrust_n=thrust_n, internals=internals)
         if self._recorder is not None:
             self._recorder.add(frame)
         self.last_frame = frame
-        self.plant.advance(self.period_s, alloc.thrust_n)
         return frame
 
     def run(self, duration_s: float) -> TimeSeries:

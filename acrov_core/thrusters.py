@@ -288,6 +288,16 @@ class ThrusterBank:
         """The forces the response is heading for: the last command through the characteristic [N]."""
         return self._target
 
+    @property
+    def backlash_n(self) -> list[float]:
+        """The characteristic's memory: each thruster's position in its backlash [N]."""
+        return self._backlash
+
+    def set_commanded(self, target_n: list[float], backlash_n: list[float]) -> None:
+        """What :meth:`command` leaves, computed elsewhere (the compiled plant runs the same characteristic)."""
+        self._target = list(target_n)
+        self._backlash = list(backlash_n)
+
     def command(self, command_n: np.ndarray | list[float]) -> None:
         """Take a new (saturated) command through the dead zone and backlash.
 

@@ -20,6 +20,7 @@ from acrov_core.jsonable import jsonable
 from acrov_core.propellers import YoergerParams
 from acrov_core.runner import run_scenario
 from acrov_core.scenarios import load_scenario
+from acrov_core.signals import Wrench
 from acrov_core.simulation import Plant, SimConfig, Simulation
 from acrov_core.thrusters import PropellerModel, ThrusterParams
 from acrov_core.vehicle import VehicleParams
@@ -76,6 +77,34 @@ def _fly(engine: str) -> list[tuple[list[float], list[float], float]]:
 
 def test_every_term_of_the_plant_bit_for_bit():
     assert _fly("compiled") == _fly("python")
+
+
+def _drive(engine: str, priority: str) -> list[object]:
+    """12 s of wrenches through Plant.drive: inside reach, saturating, NaN, with horizontal inputs and events."""
+    config = _rich_config()
+    config = config.model_copy(update={"thrusters": config.thrusters.model_copy(update={"priority": priority})})
+    plant = Plant(config, seed=3, events=_events(), engine=engine)
+    out: list[object] = []
+    for k in range(120):
+        t = 0.1 * k
+        wrench = Wrench(math.nan if k == 50 else 3.0 * math.sin(0.7 * t), 0.4 * math.cos(1.3 * t) - 0.1 * (k % 5))
+        horizontal = (0.5 * math.sin(t), -0.3, 0.02 * (k % 3)) if k % 4 else (0.0, 0.0, 0.0)
+        d = plant.drive(wrench, horizontal, 0.1)
+        alloc = d.allocation
+        out.append((alloc.thrust_n.tolist(), alloc.requested_n.tolist(), alloc.saturated.tolist(), d.applied,
+                    d.saturated, d.truth, list(plant.state), list(plant.thrust_n), list(plant.thrusters.target_n),
+                    list(plant.thrusters.backlash_n), plant.sample()))
+    assert plant.engine == engine
+    return out
+
+
+@pytest.mark.parametrize("priority", ["clip", "depth"])
+def test_drive_allocates_and_advances_bit_for_bit(priority):
+    """Plant.drive: on the compiled engine one call (allocation, truth, characteristic, plant steps)."""
+    compiled, reference = _drive("compiled", priority), _drive("python", priority)
+    assert repr(compiled) == repr(reference)  # repr: NaN equals NaN, -0.0 differs from 0.0
+    assert any(any(step[2]) for step in reference)  # some thrusters saturated
+    assert any(step[4][0] for step in reference) and any(step[4][1] for step in reference)  # both axes cut
 
 
 def test_a_state_set_from_outside_is_the_one_integrated():
