@@ -113,7 +113,10 @@ def benchmark(*, repeats: int = 5, duration_s: float = 180.0, controller: str = 
     -------
     dict
         ``controller``, ``plant``, ``engine`` (the one used), ``sim_seconds``, ``wall_seconds``,
-        ``cpu_seconds``, ``realtime_factor`` (wall) and ``cpu_realtime_factor``.
+        ``cpu_seconds``, ``realtime_factor`` (wall) and ``cpu_realtime_factor`` (medians), and
+        ``cpu_best_seconds`` / ``cpu_best_realtime_factor``: the fastest run's, the run's own
+        cost with the least of the host's interference (a virtual machine's CPU time still
+        grows when its neighbours load the host: the same run took 70-106 ms a minute apart).
     """
     return benchmarks([(controller, plant)], repeats=repeats, duration_s=duration_s, engine=engine)[0]
 
@@ -148,7 +151,8 @@ def benchmarks(cases: list[tuple[str, str]], *, repeats: int = 5, duration_s: fl
         wall, cpu = sorted(w)[len(w) // 2], sorted(c)[len(c) // 2]
         out.append({"controller": controller, "plant": plant, "engine": used, "sim_seconds": duration_s,
                     "wall_seconds": wall, "cpu_seconds": cpu, "realtime_factor": duration_s / wall,
-                    "cpu_realtime_factor": duration_s / max(cpu, 1e-9)})
+                    "cpu_realtime_factor": duration_s / max(cpu, 1e-9), "cpu_best_seconds": min(c),
+                    "cpu_best_realtime_factor": duration_s / max(min(c), 1e-9)})
     return out
 
 

@@ -82,9 +82,11 @@ def test_user_mistakes_exit_2_with_one_line(argv, message, tmp_path):
 
 
 def test_bench_json(capsys):
-    assert main(["bench", "--repeats", "1", "--json"]) == 0
+    assert main(["bench", "--repeats", "3", "--json"]) == 0
     figures = json.loads(capsys.readouterr().out)
     assert figures["sim_seconds"] == 180
     assert figures["realtime_factor"] == pytest.approx(180 / figures["wall_seconds"])
     assert figures["cpu_realtime_factor"] == pytest.approx(180 / figures["cpu_seconds"])
+    assert figures["cpu_best_seconds"] <= figures["cpu_seconds"]  # the fastest of the 3, the median beside it
+    assert figures["cpu_best_realtime_factor"] == pytest.approx(180 / figures["cpu_best_seconds"])
     assert (figures["controller"], figures["plant"], figures["engine"]) == ("pid", "appendix-e", "compiled")
