@@ -1,0 +1,111 @@
+"""MAVSDK, a second MAVLink stack we did not write (its C++ core, cmavsdk), against the server's endpoint.
+
+MAVProxy (test_mavproxy.py) is pymavlink underneath, as our endpoint is; MAVSDK parses and
+interprets every message with its own C++ code, as the apps built on it would. It has no
+MAVLink 2 signing, so it is what an unsigned ground station on the tether's network sees: the
+vehicle (a submarine on ArduPilot's dialect), its attitude, depth and parameters, read-only;
+its commands are refused and change nothing. MAVSDK is pinned in the test extras (pyproject.toml).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import pytest
+
+from acrov_client import AcrovClient
+from acrov_server.testing import LiveServer
+
+from .conftest import TOKEN, settings_for
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture
+def served(tmp_path: Path) -> Iterator[LiveServer]:
+    live = LiveServer(settings_for(tmp_path, record=False, mavlink=("udpin:127.0.0.1:0",))).start()
+    yield live
+    live.stop()
+
+
+@dataclass
+class Seen:
+    """What MAVSDK made of the vehicle."""
+
+    vehicle: str
+    autopilot: str
+    system_id: int
+    armed: bool
+    pitch_deg: float
+    roll_deg: float
+    relative_altitude_m: float
+    depth_kp: float
+    disarm_refused: str
+
+
+async def _first(stream: Any, timeout_s: float = 10.0) -> Any:
+    """The first value of one of MAVSDK's subscriptions."""
+    async def first() -> Any:
+        async for value in stream:
+            return value
+    return await asyncio.wait_for(first(), timeout_s)
+
+
+async def _look(port: int) -> Seen:
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.param import ParamAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    async with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as mavsdk:
+        await mavsdk.add_any_connection(f"udpout://127.0.0.1:{port}")
+        system = await mavsdk.first_autopilot(timeout_s=10.0)
+        assert system is not None, "MAVSDK found no autopilot on the endpoint within 10 s"
+        telemetry = TelemetryAsync(system)
+        attitude = await _first(telemetry.subscribe_attitude_euler())
+        position = await _first(telemetry.subscribe_position())
+        try:
+            await ActionAsync(system).disarm()
+            refused = ""
+        except Exception as exc:  # noqa: BLE001 - MAVSDK's ActionError: what it reports is the finding
+            refused = f"{type(exc).__name__}: {exc}"
+        return Seen(vehicle=(await system.vehicle_type()).name, autopilot=(await system.autopilot_type()).name,
+                    system_id=await system.get_system_id(), armed=await _first(telemetry.subscribe_armed()),
+                    pitch_deg=attitude.pitch_deg, roll_deg=attitude.roll_deg,
+                    relative_altitude_m=position.relative_altitude_m,
+                    depth_kp=await ParamAsync(system).get_param_float("PID_DEPTH_KP"), disarm_refused=refused)
+
+
+def test_mavsdk_sees_the_submarine_its_attitude_depth_and_gains_and_cannot_command_it_unsigned(
+        served: LiveServer) -> None:
+    mav = served.runtime.mavlink
+    assert mav is not None
+    port = mav.endpoints[0].local_address[1]
+    with AcrovClient(served.url, token=TOKEN) as rest:
+        rest.setpoint(depth_m=0.4, pitch_rad=0.08)
+        deadline = time.monotonic() + 30.0
+        state = rest.state()["state"]
+        while not (abs(state["depth_m"] - 0.4) < 0.02 and abs(state["pitch_rad"] - 0.08) < 0.02):
+            assert time.monotonic() < deadline, f"the vehicle did not reach 0.4 m / 0.08 rad: {state}"
+            time.sleep(0.1)
+            state = rest.state()["state"]
+        mode_before = rest.mode()
+        seen = asyncio.run(asyncio.wait_for(_look(port), 60.0))
+        state = rest.state()["state"]
+        mode_after = rest.mode()
+        kp = rest.controllers().controllers[0].current["depth_kp"]
+    assert (seen.vehicle, seen.autopilot, seen.system_id) == ("SUBMARINE", "ARDUPILOT", 1)
+    assert seen.armed is mode_before.armed is True
+    # Its units and signs are ours: degrees nose-up, and ArduSub's altitude, minus the depth.
+    assert abs(seen.pitch_deg - math.degrees(state["pitch_rad"])) < 1.0, (seen, state)
+    assert abs(seen.roll_deg - math.degrees(state["roll_rad"])) < 1.0, (seen, state)
+    assert abs(seen.relative_altitude_m + state["depth_m"]) < 0.03, (seen, state)
+    assert seen.depth_kp == pytest.approx(kp, rel=1e-6)  # PARAM_VALUE is float32
+    # Unsigned, its disarm of a flying vehicle is refused and changes nothing.
+    assert seen.disarm_refused, "MAVSDK's unsigned disarm was accepted"
+    assert (mode_after.armed, mode_after.active) == (True, mode_before.active)
