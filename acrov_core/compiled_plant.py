@@ -28,9 +28,10 @@ import numpy as np
 from numba import njit
 
 from .signals import Wrench
+# simulation imports this module only when a plant asks for the compiled engine, so no cycle; and
+# not inside CompiledPlant.drive: an import statement there cost some 9 us a control period.
+from .simulation import Drive, TrueState
 from .thrusters import Allocation, DeadZoneMode, SaturationPriority
-
-from .simulation import Drive, TrueState  # simulation imports this module only when a plant asks for it
 
 if TYPE_CHECKING:
     from .simulation import Plant
@@ -406,7 +407,8 @@ def _allocate(p: np.ndarray, io: np.ndarray) -> None:
     if depth_first:  # VerticalPair.fit_depth_first, no reserve
         pair_limit = p[_PAIR_LIMIT]
         common = 0.5 * tau_z
-        kept = _py_min(abs(tau_theta), _py_max(0.0, 0.0)) / (2.0 * l1)
+        reserve = 0.0  # allocate() asks for no pitch reserve
+        kept = _py_min(abs(tau_theta), _py_max(0.0, reserve)) / (2.0 * l1)
         bound = _py_max(0.0, pair_limit - kept)
         c = _py_max(-bound, _py_min(bound, common))
         room = pair_limit - abs(c)
