@@ -11,6 +11,7 @@ custom constructors do not always survive pickling).
 from __future__ import annotations
 
 import json
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,8 +19,8 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from acrov_core.controllers.base import ControllerContext
-from acrov_core.controllers.registry import make_controller
+from acrov_core.controllers.base import Controller, ControllerContext
+from acrov_core.controllers.registry import controller_class
 from acrov_core.environment import EnvironmentParams
 from acrov_core.errors import UserError, describe_errors
 from acrov_core.thrusters import ThrusterParams
@@ -27,7 +28,8 @@ from acrov_core.trajectories import (MAX_POINTS, DamScanParams, Interpolation, T
                                      check_feasibility, dam_scan)
 from acrov_core.vehicle import VehicleParams
 
-__all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "parse_plan", "scan_plan", "check_gains",
+__all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "parse_plan", "scan_plan", "sendable_controller",
+           "check_gains",
            "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
 
 #: The most samples ``GET /api/runs/{id}/series`` sends (a chart is a few hundred pixels wide; a
@@ -145,15 +147,33 @@ def _describe(exc: ValidationError) -> list[str]:
     return describe_errors(exc, prefix="gains.")
 
 
-def check_gains(name: str, base: dict[str, Any], changes: dict[str, Any], context: ControllerContext) -> GainCheck:
+def sendable_controller(name: str) -> type[Controller[Any]]:
+    """Controller ``name``'s class, as :func:`check_gains` takes it in a worker process.
+
+    The class itself is sent, by reference (its module and name), so that a controller
+    registered in code after the workers started (``registry.register``) is checked there
+    too. One the workers could not import is refused here with the reason.
+    """
+    cls = controller_class(name)
+    try:
+        pickle.dumps(cls)
+    except (pickle.PicklingError, AttributeError, TypeError) as exc:
+        raise UserError(f"controller {name!r}: its class {cls.__qualname__} cannot reach the gain-check worker "
+                        f"processes ({exc}): define it at the top level of an importable module") from None
+    return cls
+
+
+def check_gains(cls: type[Controller[Any]], base: dict[str, Any], changes: dict[str, Any],
+                context: ControllerContext) -> GainCheck:
     """Range checks (the gains' pydantic model, strict), then the core's stability validator.
 
-    ``base`` are the controller's gains now; ``changes`` the partial edit over them.
+    ``cls`` is the controller's class (:func:`sendable_controller`); ``base`` its gains now;
+    ``changes`` the partial edit over them.
     """
     from acrov_core.analysis.validation import validate_gain_change
 
     try:
-        controller = make_controller(name, base, context=context)
+        controller = cls(base, context=context)
         proposed = controller.proposed_gains(changes)
     except ValidationError as exc:
         return GainCheck(ok=False, errors=_describe(exc))

@@ -262,9 +262,9 @@ class VehicleCommands:
         runtime = self.runtime
         snap = runtime.snapshot
         checked = GainsStamp(snap.controller, snap.gains)
-        from ..work import check_gains
+        from ..work import check_gains, sendable_controller
 
-        verdict = await runtime.offload.run(check_gains, snap.controller, snap.gains, changes,
+        verdict = await runtime.offload.run(check_gains, sendable_controller(snap.controller), snap.gains, changes,
                                             runtime.config.controller_context())
         if not verdict.ok:
             raise GainRefused(verdict.errors, verdict.warnings)

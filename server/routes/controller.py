@@ -23,7 +23,7 @@ from ..runtime import Runtime
 from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, ErrorOut, GainsDict, GainsOut, \
     GainsVerdictOut, refusals
 from ..supervisor import GainsStamp
-from ..work import GainCheck, check_gains
+from ..work import GainCheck, check_gains, sendable_controller
 
 router = APIRouter(tags=["controller"], route_class=GuardedRoute)
 
@@ -51,7 +51,8 @@ def _verdict(controller: str, v: GainCheck) -> GainsVerdictOut:
 
 
 async def _check(runtime: Runtime, name: str, base: dict[str, Any], changes: dict[str, Any]) -> GainCheck:
-    return await runtime.offload.run(check_gains, name, base, changes, runtime.config.controller_context())
+    return await runtime.offload.run(check_gains, sendable_controller(name), base, changes,
+                                     runtime.config.controller_context())
 
 
 @router.get("/controllers", response_model=ControllersOut)
