@@ -127,7 +127,9 @@ def benchmarks(cases: list[tuple[str, str]], *, repeats: int = 5, duration_s: fl
 
     Round ``k`` times run ``k`` of every case, so a slow spell of a shared machine (another
     job, the host) lands on one run of each case, not on all the runs of one: the medians stay
-    comparable between cases. Returns one dict per case, in order.
+    comparable between cases. Each round starts one case further on, so that no case always
+    runs first (PID on App. E did, and its median read below PID on pool's in five of seven
+    benches; whether for its place is not known). Returns one dict per case, in the order given.
     """
     from .scenarios import load_scenario
 
@@ -139,8 +141,10 @@ def benchmarks(cases: list[tuple[str, str]], *, repeats: int = 5, duration_s: fl
         engines.append(sim.plant.engine)
     walls: list[list[float]] = [[] for _ in cases]
     cpus: list[list[float]] = [[] for _ in cases]
-    for _ in range(repeats):
-        for i, ((controller, _), scenario) in enumerate(zip(cases, scenarios)):
+    for k in range(repeats):
+        for j in range(len(cases)):
+            i = (k + j) % len(cases)
+            controller, scenario = cases[i][0], scenarios[i]
             sim, _ = build_simulation(scenario, controller, engine=engine)
             t0, c0 = time.perf_counter(), time.process_time()
             sim.run(duration_s)

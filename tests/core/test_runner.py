@@ -90,3 +90,22 @@ def test_bench_json(capsys):
     assert figures["cpu_best_seconds"] <= figures["cpu_seconds"]  # the fastest of the 3, the median beside it
     assert figures["cpu_best_realtime_factor"] == pytest.approx(180 / figures["cpu_best_seconds"])
     assert (figures["controller"], figures["plant"], figures["engine"]) == ("pid", "appendix-e", "compiled")
+
+
+def test_bench_interleaves_the_cases_and_each_round_starts_one_further(monkeypatch):
+    import types
+
+    from acrov_core import runner
+
+    flown: list[str] = []
+
+    def fake_build(scenario, controller, *, engine):
+        sim = types.SimpleNamespace(plant=types.SimpleNamespace(engine="compiled"),
+                                    run=lambda duration_s: flown.append(controller))
+        return sim, None
+
+    monkeypatch.setattr(runner, "build_simulation", fake_build)
+    rows = runner.benchmarks([("pid", "appendix-e"), ("nasf", "appendix-e"), ("l1", "pool")], repeats=3)
+    assert flown == ["pid", "nasf", "l1",            # the untimed warm-ups
+                     "pid", "nasf", "l1", "nasf", "l1", "pid", "l1", "pid", "nasf"]
+    assert [(r["controller"], r["plant"]) for r in rows] == [("pid", "appendix-e"), ("nasf", "appendix-e"), ("l1", "pool")]
