@@ -36,7 +36,7 @@ import schemathesis
 
 #: Cases a state that refuses most commands is kept before the hooks undo it.
 RESTORE_AFTER = 3
-#: Between reads of the latest frame while waiting for the next one (the fuzzed server's period: 5 ms).
+#: Between reads of the latest frame while waiting for the next one (the fuzzed server's period: 20 ms).
 _POLL_S = 0.003
 LOG = os.environ.get("ACROV_FUZZ_LOG")
 DEBUG = bool(os.environ.get("ACROV_FUZZ_DEBUG"))

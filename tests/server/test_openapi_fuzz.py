@@ -35,7 +35,10 @@ HERE = Path(__file__).parent
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
     logging.getLogger("acrov.server").setLevel(logging.ERROR)
-    with LiveServer(settings_for(tmp_path_factory.mktemp("fuzz"), time_scale=20.0)) as live:
+    # Time 5x faster, not the suite's usual 20x: at 20x the server records four times the frames
+    # a second, so its recordings (which GET /api/runs/... parse) grow as fast and every case
+    # waited on a busier server (919 cases: 99 s at 20x, 74 s at 5x).
+    with LiveServer(settings_for(tmp_path_factory.mktemp("fuzz"), time_scale=5.0)) as live:
         yield live
 
 
