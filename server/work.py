@@ -29,8 +29,7 @@ from acrov_core.trajectories import (MAX_POINTS, DamScanParams, Interpolation, T
 from acrov_core.vehicle import VehicleParams
 
 __all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "parse_plan", "scan_plan", "sendable_controller",
-           "check_gains",
-           "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
+           "check_gains", "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
 
 #: The most samples ``GET /api/runs/{id}/series`` sends (a chart is a few hundred pixels wide; a
 #: replay at 10 Hz of a 10-minute run is 6000 rows).

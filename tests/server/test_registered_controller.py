@@ -32,6 +32,8 @@ def test_a_registered_controller_is_listed_flown_and_its_gain_edits_checked(serv
     with AcrovClient(served.url, token=TOKEN) as rest:
         assert "toy_p" in [c.name for c in rest.controllers().controllers]
         rest.request("PUT", "/api/controller", json={"name": "toy_p"})
+        frame = rest.state()
+        assert frame["controller"] == "toy_p" and "toy_depth_error_m" in frame["estimates"], frame  # it flies
         ok = rest.request("POST", "/api/controller/gains/validate", json={"depth_kp": 9.0}).json()
         assert ok["ok"] is True and ok["validator"] == "acrov_core.analysis.validation", ok  # its linearisation
         out_of_range = rest.http.post("/api/controller/gains/validate", json={"depth_kp": -1.0})
