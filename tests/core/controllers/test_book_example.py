@@ -15,8 +15,10 @@ from acrov_core.errors import UserError
 
 @pytest.fixture(scope="module")
 def runs():
-    # 2e-4 s keeps the test short; the default 1e-4 s gives the same metrics to 0.1 %.
-    return {c: simulate_book_example(c, duration_s=30.0, dt_s=2e-4) for c in ("l1", "l1_ext_np")}
+    # 4e-4 s keeps the test short (4.9 s against 10.7 s at 2e-4 s, which gives the same metrics to
+    # 0.15 %: plain L1's RMSE 20.68 against 20.71, the lags 1.45 s and 0.06 s both; the default
+    # 1e-4 s is within 0.1 % of 2e-4 s).
+    return {c: simulate_book_example(c, duration_s=30.0, dt_s=4e-4) for c in ("l1", "l1_ext_np")}
 
 
 def test_plain_l1_rmse_is_ten_times_the_extension(runs):
