@@ -550,11 +550,11 @@ class CompiledPlant:
                                         history)
         self._store(work, n, pending, history)
 
-    def drive(self, wrench: Wrench, horizontal: tuple[float, float, float], duration_s: float) -> Drive:
-        """:meth:`Plant.drive <acrov_core.simulation.Plant.drive>` in one :func:`period_kernel` call."""
+    def drive(self, wrench: Wrench, horizontal: tuple[float, float, float], n: int) -> Drive:
+        """:meth:`Plant.drive <acrov_core.simulation.Plant.drive>` over ``n`` plant steps, in one
+        :func:`period_kernel` call."""
         pl = self.plant
         dt = pl.config.plant_dt_s
-        n = max(1, int(round(duration_s / dt)))
         state, t_s = pl.state, pl.t_s  # _store puts a new list in its place
         work, pending, buoy, history = self._load(n)
         io = self._io

@@ -222,7 +222,7 @@ class Plant:
     def advance(self, duration_s: float, thrust_command_n: np.ndarray | list[float]) -> None:
         """Integrate for ``duration_s`` with the (saturated) thruster command held."""
         dt = self.config.plant_dt_s
-        n = max(1, int(round(duration_s / dt)))
+        n = self.plant_steps(duration_s)
         command = (thrust_command_n.tolist() if isinstance(thrust_command_n, np.ndarray)
                    else [float(c) for c in thrust_command_n])
         c = self.constants
@@ -264,24 +264,28 @@ class Plant:
             call (:func:`~acrov_core.compiled_plant.period_kernel`), the same floats.
         """
         if self.engine == "compiled":
-            if self._compiled is None:
-                from .compiled_plant import CompiledPlant
-
-                self._compiled = CompiledPlant(self)
-            return self._compiled.drive(wrench, horizontal, duration_s)
+            return self._compiled_plant().drive(wrench, horizontal, self.plant_steps(duration_s))
         alloc, applied, saturated = allocate_wrench(wrench, horizontal, thrusters=self.config.thrusters,
                                                     pair=self.vertical_pair)
         truth = self.truth()
         self.advance(duration_s, alloc.thrust_n)
         return Drive(allocation=alloc, applied=applied, saturated=saturated, truth=truth)
 
-    def _advance_compiled(self, n: int, dt: float) -> None:
-        """:meth:`advance`'s loop in one compiled call (:class:`~acrov_core.compiled_plant.CompiledPlant`)."""
+    def plant_steps(self, duration_s: float) -> int:
+        """RK4 steps of ``plant_dt_s`` in ``duration_s`` [s] (at least one)."""
+        return max(1, int(round(duration_s / self.config.plant_dt_s)))
+
+    def _compiled_plant(self) -> CompiledPlant:
+        """The compiled engine's glue, made at the first compiled call (numba is imported then)."""
         if self._compiled is None:
             from .compiled_plant import CompiledPlant
 
             self._compiled = CompiledPlant(self)
-        self._compiled.advance(n, dt)
+        return self._compiled
+
+    def _advance_compiled(self, n: int, dt: float) -> None:
+        """:meth:`advance`'s loop in one compiled call (:class:`~acrov_core.compiled_plant.CompiledPlant`)."""
+        self._compiled_plant().advance(n, dt)
         self.thrust_n = list(self.thrusters.force_n)
 
     @property

@@ -88,12 +88,14 @@ def test_mavsdk_sees_the_submarine_its_attitude_depth_and_gains_and_cannot_comma
     port = mav.endpoints[0].local_address[1]
     with AcrovClient(served.url, token=TOKEN) as rest:
         rest.setpoint(depth_m=0.4, pitch_rad=0.08)
-        deadline = time.monotonic() + 30.0
-        state = rest.state()["state"]
+        frame = rest.state()
+        t0, state = frame["t"], frame["state"]
         while not (abs(state["depth_m"] - 0.4) < 0.02 and abs(state["pitch_rad"] - 0.08) < 0.02):
-            assert time.monotonic() < deadline, f"the vehicle did not reach 0.4 m / 0.08 rad: {state}"
-            time.sleep(0.1)
-            state = rest.state()["state"]
+            # Vehicle time, not the wall clock: the dive takes some 10 s of it (PID settles in 6 s).
+            assert frame["t"] < t0 + 60.0, f"60 s of flight and not at 0.4 m / 0.08 rad: {state}"
+            time.sleep(0.05)
+            frame = rest.state()
+            state = frame["state"]
         mode_before = rest.mode()
         seen = asyncio.run(asyncio.wait_for(_look(port), 60.0))
         state = rest.state()["state"]
