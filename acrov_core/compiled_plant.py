@@ -534,6 +534,10 @@ class CompiledPlant:
         self._impacts = np.zeros((0, IMPACT_SIZE))
         self._history: dict[int, np.ndarray] = {}
         self._io = np.zeros(IO_SIZE)
+        # The work vector of the last call and copies of the Python state it gave the plant:
+        # the next call reuses the vector while the plant's values still equal those.
+        self._work: np.ndarray | None = None
+        self._given: tuple[list[float], list[float], list[float], list[float], list[float], float] | None = None
 
     def _packed_impacts(self) -> np.ndarray:
         impacts = self.plant.events.impacts
@@ -561,25 +565,35 @@ class CompiledPlant:
         io[IO_WRENCH], io[IO_WRENCH + 1] = wrench.tau_z_n, wrench.tau_theta_nm
         io[IO_HORIZONTAL], io[IO_HORIZONTAL + 1], io[IO_HORIZONTAL + 2] = horizontal
         pl.t_s = period_kernel(work, self.params, n, dt, pl._steps, buoy, self._packed_impacts(), history, io)
-        bank = pl.thrusters
-        bank.set_commanded(work[WORK_TARGET:WORK_TARGET + 6].tolist(), work[WORK_BACKLASH:WORK_BACKLASH + 6].tolist())
-        self._store(work, n, pending, history)
-        pl.thrust_n = list(bank.force_n)
+        self._store(work, n, pending, history, characteristic=True)
+        pl.thrust_n = list(pl.thrusters.force_n)
         out = io.tolist()
         kept = io.copy()  # the allocation's arrays are views of one copy
         alloc = Allocation(thrust_n=kept[IO_THRUST:IO_THRUST + 6], requested_n=kept[IO_REQUESTED:IO_REQUESTED + 6],
-                           saturated=kept[IO_SATURATED:IO_SATURATED + 6] != 0.0)
+                           saturated=kept[IO_SATURATED:IO_SATURATED + 6].astype(bool))  # the kernel writes 1.0 / 0.0
         truth = TrueState(t_s=t_s, eta=tuple(state[:6]), nu=tuple(state[6:]), depth_m=out[IO_TRUTH],
                           depth_rate_mps=out[IO_TRUTH + 1], pitch_rate_radps=out[IO_TRUTH + 2])
         return Drive(allocation=alloc, applied=Wrench(out[IO_APPLIED], out[IO_APPLIED + 1]),
                      saturated=(out[IO_CUT] != 0.0, out[IO_CUT + 1] != 0.0), truth=truth)
 
     def _load(self, n: int) -> tuple[np.ndarray, list[tuple[float, float]], np.ndarray, np.ndarray]:
-        """The plant's Python state as the kernels' work vector, its pending buoyancy changes, the history rows."""
+        """The plant's Python state as the kernels' work vector, its pending buoyancy changes, the history rows.
+
+        The last call's vector is reused while the plant's state, thruster forces, targets and
+        backlash, immersion and buoyancy still equal what :meth:`_store` gave it (no one set them
+        since: building the vector anew cost a tenth of a PID period). Equal is ``==``: a zero
+        written over a zero of the other sign is not seen.
+        """
         pl = self.plant
         bank = pl.thrusters
-        work = np.array([*pl.state, *bank.force_n, *bank.target_n, *pl.immersion, pl.constants.buoyancy, 0.0,
-                         *bank.backlash_n])
+        work, given = self._work, self._given
+        if work is not None and given is not None and pl.state == given[0] and bank.force_n == given[1] \
+                and bank.target_n == given[2] and pl.immersion == given[3] and bank.backlash_n == given[4] \
+                and pl.constants.buoyancy == given[5]:
+            work[WORK_APPLIED] = 0.0
+        else:
+            work = np.array([*pl.state, *bank.force_n, *bank.target_n, *pl.immersion, pl.constants.buoyancy, 0.0,
+                             *bank.backlash_n])
         pending = pl.events.pending_buoyancy()
         buoy = np.array(pending, dtype=np.float64).reshape(-1) if pending else _NO_EVENTS
         history = self._history.get(n)
@@ -587,16 +601,27 @@ class CompiledPlant:
             history = self._history[n] = np.empty((n, 9))
         return work, pending, buoy, history
 
-    def _store(self, work: np.ndarray, n: int, pending: list[tuple[float, float]], history: np.ndarray) -> None:
-        """The work vector and the history rows back into the plant's Python state."""
+    def _store(self, work: np.ndarray, n: int, pending: list[tuple[float, float]], history: np.ndarray, *,
+               characteristic: bool = False) -> None:
+        """The work vector and the history rows back into the plant's Python state.
+
+        ``characteristic``: the call also ran the thrusters' characteristic (:func:`period_kernel`),
+        so their targets and backlash come back too.
+        """
         pl = self.plant
+        bank = pl.thrusters
         pl._steps += n
         out = work.tolist()
+        if characteristic:
+            bank.set_commanded(out[WORK_TARGET:WORK_TARGET + 6], out[WORK_BACKLASH:WORK_BACKLASH + 6])
         pl.state = out[WORK_STATE:WORK_STATE + 12]
-        pl.thrusters.force_n = out[WORK_FORCE:WORK_FORCE + 6]
+        bank.force_n = out[WORK_FORCE:WORK_FORCE + 6]
         pl.immersion = out[WORK_IMMERSION:WORK_IMMERSION + 6]
         if pending:
             pl.constants.buoyancy = out[WORK_BUOYANCY]
             pl.events.consume_buoyancy(int(out[WORK_APPLIED]))
         keep = min(n, pl._history.maxlen or n)
         pl._history.extend(map(tuple, history[n - keep:].tolist()))
+        self._work = work
+        self._given = (out[WORK_STATE:WORK_STATE + 12], out[WORK_FORCE:WORK_FORCE + 6], list(bank.target_n),
+                       out[WORK_IMMERSION:WORK_IMMERSION + 6], list(bank.backlash_n), pl.constants.buoyancy)

@@ -152,6 +152,7 @@ class Plant:
         self.immersion: list[float] = self._propeller_immersion()
         self.engine: Literal["compiled", "python"] = self._choose_engine(engine)
         self._compiled: CompiledPlant | None = None
+        self._steps_in: dict[float, int] = {}
 
     def _choose_engine(self, engine: Engine) -> Literal["compiled", "python"]:
         if engine not in ENGINES:
@@ -273,7 +274,10 @@ class Plant:
 
     def plant_steps(self, duration_s: float) -> int:
         """RK4 steps of ``plant_dt_s`` in ``duration_s`` [s] (at least one)."""
-        return max(1, int(round(duration_s / self.config.plant_dt_s)))
+        steps = self._steps_in.get(duration_s)
+        if steps is None:  # one duration, every control period: computed once
+            steps = self._steps_in[duration_s] = max(1, int(round(duration_s / self.config.plant_dt_s)))
+        return steps
 
     def _compiled_plant(self) -> CompiledPlant:
         """The compiled engine's glue, made at the first compiled call (numba is imported then)."""

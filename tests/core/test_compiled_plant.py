@@ -116,6 +116,32 @@ def test_a_state_set_from_outside_is_the_one_integrated():
     assert plants[0].state == plants[1].state and plants[0].truth() == plants[1].truth()
 
 
+def test_what_is_set_between_periods_is_the_one_integrated():
+    """The compiled glue reuses its work vector between periods: every write from outside is seen."""
+    writes = [
+        lambda p: p.state.__setitem__(8, 0.2),                   # in place: a heave velocity
+        lambda p: setattr(p, "state", [*p.state[:4], 0.05, *p.state[5:]]),  # a new list: a pitch
+        lambda p: setattr(p.thrusters, "force_n", [0.3] * 6),    # the thrusters' actual forces
+        # the characteristic's memory, moved to inside its band around the command: it holds there
+        lambda p: p.thrusters.set_commanded(list(p.thrusters.target_n), [b - 0.02 for b in p.thrusters.backlash_n]),
+        lambda p: setattr(p.constants, "buoyancy", p.constants.buoyancy + 0.3),
+        lambda p: p.advance(0.1, [0.5] * 6),                     # the thrusters' targets set in Python
+        lambda p: p.immersion.__setitem__(4, 0.5),               # derived each step: no effect on either
+    ]
+    runs = []
+    for engine in ("python", "compiled"):
+        plant = Plant(_rich_config(), engine=engine)  # its hysteresis makes the backlash count
+        out = []
+        for write in [None, *writes]:
+            if write is not None:
+                write(plant)
+            for _ in range(2):
+                d = plant.drive(Wrench(-1.0, 0.05), (0.1, 0.0, 0.0), 0.1)
+                out.append((d.truth, list(plant.state), list(plant.thrust_n), plant.sample()))
+        runs.append(repr(out))
+    assert runs[0] == runs[1]
+
+
 def test_yoerger_propellers_stay_on_the_reference_path():
     thrusters = ThrusterParams(propeller_model=(PropellerModel.yoerger,) * 6, yoerger=YoergerParams())
     config = SimConfig(thrusters=thrusters)
