@@ -107,7 +107,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         _print_json({"runs": rows, "compile": compile} if len(rows) > 1 or compile else rows[0])
         return 0
     print(f"180 s nominal run, median of {args.repeats} (the cases' runs interleaved): wall time (the machine's "
-          "load included), process CPU time (this process only), and the fastest run's CPU time")
+          "load included), process CPU time (this process only), and the fastest run's CPU time (best: the code's "
+          "own cost, the figure the speed targets are judged on; docs/simulator.md)")
     for r in rows:
         print(f"  {r['plant']:10s} {r['controller']:11s} {r['engine']:8s} wall {r['wall_seconds'] * 1000:6.1f} ms "
               f"{r['realtime_factor']:6.0f}x   cpu {r['cpu_seconds'] * 1000:6.1f} ms {r['cpu_realtime_factor']:6.0f}x"
