@@ -142,6 +142,18 @@ def test_what_is_set_between_periods_is_the_one_integrated():
     assert runs[0] == runs[1]
 
 
+def test_the_work_vector_is_reused_until_something_is_written():
+    plant = Plant(SimConfig(), engine="compiled")
+    glue = plant._compiled_plant()
+    plant.drive(Wrench(-1.0, 0.0), (0.0, 0.0, 0.0), 0.1)
+    work = glue._work
+    plant.drive(Wrench(-1.0, 0.0), (0.0, 0.0, 0.0), 0.1)
+    assert glue._work is work  # nothing written: the same vector
+    plant.state[8] = 0.1
+    plant.drive(Wrench(-1.0, 0.0), (0.0, 0.0, 0.0), 0.1)
+    assert glue._work is not work
+
+
 def test_yoerger_propellers_stay_on_the_reference_path():
     thrusters = ThrusterParams(propeller_model=(PropellerModel.yoerger,) * 6, yoerger=YoergerParams())
     config = SimConfig(thrusters=thrusters)
