@@ -16,7 +16,7 @@ import httpx
 from pydantic import BaseModel, TypeAdapter
 from websockets.sync.client import connect
 
-from acrov_server.schemas import (
+from acrov_server.web.schemas import (
     AlertOut,
     AlertRecord,
     ConfigOut,

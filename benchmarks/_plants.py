@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
-from acrov_core.scenarios import Scenario
+from acrov_core.experiments.scenarios import Scenario
 
 #: (vehicle, thruster, sensor) overrides of a scenario's physics
 Plant = tuple[dict[str, Any], dict[str, Any], dict[str, Any]]

@@ -15,8 +15,8 @@ import cProfile
 import io
 import pstats
 
-from acrov_core.runner import build_simulation
-from acrov_core.scenarios import load_scenario
+from acrov_core.experiments.runner import build_simulation
+from acrov_core.experiments.scenarios import load_scenario
 
 
 def main() -> None:

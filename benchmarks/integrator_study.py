@@ -15,10 +15,10 @@ import time
 import numpy as np
 
 from acrov_core.controllers.pid import PIDController
-from acrov_core.environment import EventSchedule, Impact
-from acrov_core.sensors import SensorParams
+from acrov_core.plant.environment import EventSchedule, Impact
+from acrov_core.sensing.sensors import SensorParams
 from acrov_core.signals import Reference
-from acrov_core.simulation import SimConfig, Simulation
+from acrov_core.closed_loop.simulation import SimConfig, Simulation
 
 
 def smooth(t: float, t0: float, t1: float, a: float, b: float) -> float:

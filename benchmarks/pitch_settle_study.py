@@ -22,9 +22,9 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from acrov_core.environment import Impact
-from acrov_core.runner import run_scenario
-from acrov_core.scenarios import Scenario, load_scenario
+from acrov_core.plant.environment import Impact
+from acrov_core.experiments.runner import run_scenario
+from acrov_core.experiments.scenarios import Scenario, load_scenario
 
 #: name -> partial l1_ext_sat gains over its defaults (``{}``: the defaults). The mechanisms:
 #: the pitch reserve (``pitch_reserve``, l1_extended.scheduled_reserve) and the model-following

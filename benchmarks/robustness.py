@@ -18,9 +18,9 @@ from __future__ import annotations
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-from acrov_core.compare import DEFAULT_CONTROLLERS
-from acrov_core.runner import run_scenario
-from acrov_core.scenarios import load_scenario
+from acrov_core.experiments.compare import DEFAULT_CONTROLLERS
+from acrov_core.experiments.runner import run_scenario
+from acrov_core.experiments.scenarios import load_scenario
 from _plants import Plant, on_plant, print_grid
 
 HEAVE_DAMPING_NSPM = (12.0, 6.0, 4.0, 2.0, 1.0)

@@ -20,10 +20,10 @@ import math
 from concurrent.futures import ProcessPoolExecutor
 
 from acrov_core.controllers.pid import PIDGains
-from acrov_core.environment import Impact
-from acrov_core.runner import run_scenario
-from acrov_core.scenarios import load_scenario
-from acrov_core.vehicle import VehicleParams
+from acrov_core.plant.environment import Impact
+from acrov_core.experiments.runner import run_scenario
+from acrov_core.experiments.scenarios import load_scenario
+from acrov_core.plant.vehicle import VehicleParams
 from _plants import Plant, on_plant, print_grid
 
 CONTROLLERS = ("pid", "l1_ext_pid", "l1", "l1_ext_sat")

@@ -18,10 +18,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from acrov_core.calibration import CALIBRATION_CONTROLLERS, CELL_SPECS, table_cells, count_within
-from acrov_core.compare import run_grid
-from acrov_core.metrics import RunMetrics
-from acrov_core.thesis_data import THESIS_TABLE_8_3, thesis_scenario
+from acrov_core.identification.calibrate import CALIBRATION_CONTROLLERS, CELL_SPECS, table_cells, count_within
+from acrov_core.experiments.compare import run_grid
+from acrov_core.experiments.metrics import RunMetrics
+from acrov_core.experiments.thesis_data import THESIS_TABLE_8_3, thesis_scenario
 
 PLANTS = {"appendix-e": ("nominal", "buoyancy", "impacts"), "pool": ("pool-nominal", "pool-buoyancy", "pool-impacts")}
 CONTROLLERS = (*CALIBRATION_CONTROLLERS, "l1_ext_sat")

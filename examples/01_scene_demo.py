@@ -14,8 +14,8 @@ import argparse
 import time
 from typing import Any
 
-from acrov_core.runner import build_simulation
-from acrov_core.simulation import Frame
+from acrov_core.experiments.runner import build_simulation
+from acrov_core.closed_loop.simulation import Frame
 from acrov_server.scene import start_scene
 
 

@@ -54,8 +54,8 @@ def print_metrics(metrics: Any, error: str | None) -> None:
         print(f"no metrics: {error}")
         return
     try:
-        from acrov_core.cli.metrics_table import format_metrics
-        from acrov_core.metrics import RunMetrics
+        from acrov_core.experiments.metrics_table import format_metrics
+        from acrov_core.experiments.metrics import RunMetrics
 
         print(format_metrics(RunMetrics.model_validate(metrics)))
     except (ImportError, ValueError):

@@ -42,7 +42,7 @@ def fly(c: AcrovClient, args: argparse.Namespace) -> int:
     detail = c.run(reset.run_id, until_s=DURATION_S)
     print_metrics(detail.metrics, detail.metrics_error)
     if args.compare:
-        from acrov_core.runner import run_scenario
+        from acrov_core.experiments.runner import run_scenario
 
         expected = run_scenario(args.scenario, reset.controller, seed=reset.seed).metrics.model_dump(mode="json")
         same = expected == detail.metrics

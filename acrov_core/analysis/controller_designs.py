@@ -44,7 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat
 
 from ..controllers.base import Axis, Controller
 from ..controllers.l1 import AxisFeedback, L1Gains, L1Linearisation, VehicleDesign
-from ..vehicle import VehicleParams
+from acrov_core.plant.vehicle import VehicleParams
 from .l1_condition import L1Design
 from .margins import axis_plant
 
@@ -155,7 +155,7 @@ def fixed_gain_loop(feedback: AxisFeedback, *, period_s: float = 0.1,
     feedback : AxisFeedback
     period_s : float
         Control period T [s].
-    vehicle : acrov_core.vehicle.VehicleParams, optional
+    vehicle : acrov_core.plant.vehicle.VehicleParams, optional
 
     Returns
     -------

@@ -54,10 +54,10 @@ import control as ct
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..reduced_model import ReducedModel
+from acrov_core.plant.reduced_model import ReducedModel
 
 if TYPE_CHECKING:
-    from ..vehicle import VehicleParams
+    from acrov_core.plant.vehicle import VehicleParams
 
 __all__ = [
     "Margins",
@@ -282,12 +282,12 @@ def axis_plant(axis: Axis, *, vehicle: VehicleParams | None = None) -> ct.Transf
 
     depth: ``1 / (M_z s^2 + D_z s)``; pitch: ``1 / (I_y s^2 + D_theta s + W z_G)``
     (eq. 3.10-3.13 at theta = 0, body and earth frames agree), from
-    :class:`~acrov_core.reduced_model.ReducedModel`.
+    :class:`~acrov_core.plant.reduced_model.ReducedModel`.
 
     Parameters
     ----------
     axis : {"depth", "pitch"}
-    vehicle : acrov_core.vehicle.VehicleParams, optional
+    vehicle : acrov_core.plant.vehicle.VehicleParams, optional
         Defaults to the AC-ROV of App. E (3 kg, D_z 12 N s/m, I_y 0.0117 kg m^2,
         D_theta 0.17 N m s/rad, W z_G 0.6 N m).
 
@@ -296,7 +296,7 @@ def axis_plant(axis: Axis, *, vehicle: VehicleParams | None = None) -> ct.Transf
     control.TransferFunction
     """
     if vehicle is None:
-        from ..vehicle import VehicleParams
+        from acrov_core.plant.vehicle import VehicleParams
 
         vehicle = VehicleParams()
     model = ReducedModel.from_vehicle(vehicle)
@@ -326,7 +326,7 @@ def pid_loop(kp: float, ki: float, kd: float, *, axis: Axis = "depth", period_s:
     derivative_filter_s : float
         Time constant T_f of the derivative's first-order filter [s] (0: none); the
         controller's default is 0.1 s.
-    vehicle : acrov_core.vehicle.VehicleParams, optional
+    vehicle : acrov_core.plant.vehicle.VehicleParams, optional
 
     Returns
     -------
@@ -358,7 +358,7 @@ def pid_loop_margins(kp: float, ki: float, kd: float, *, axis: Axis = "depth", p
         Control period [s].
     derivative_filter_s : float
         Derivative filter time constant [s].
-    vehicle : acrov_core.vehicle.VehicleParams, optional
+    vehicle : acrov_core.plant.vehicle.VehicleParams, optional
 
     Returns
     -------

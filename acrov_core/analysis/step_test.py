@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 
 from ..signals import Wrench
-from ..simulation import SimConfig, Simulation
+from acrov_core.closed_loop.simulation import SimConfig, Simulation
 
 __all__ = ["StepResponse", "open_loop_step", "DEFAULT_STEP", "DEFAULT_DURATION_S"]
 

@@ -63,8 +63,8 @@ from .step_test import StepResponse, open_loop_step
 from .validation import DEFAULT_FLOORS, MarginFloors, margin_findings, meets_floors
 
 if TYPE_CHECKING:
-    from ..simulation import SimConfig
-    from ..vehicle import VehicleParams
+    from acrov_core.closed_loop.simulation import SimConfig
+    from acrov_core.plant.vehicle import VehicleParams
 
 __all__ = [
     "CRITERIA",
@@ -316,7 +316,7 @@ def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None
     TuningResult
     """
     from ..controllers.pid import PIDGains
-    from ..simulation import SimConfig
+    from acrov_core.closed_loop.simulation import SimConfig
 
     if dof not in ("depth", "pitch"):
         raise ValueError(f"dof must be 'depth' or 'pitch', not {dof!r}")
@@ -326,7 +326,7 @@ def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None
     if dof == "pitch" and criterion != "zn":
         raise ValueError(f"criterion {criterion!r} is an IPDT rule (Table 4.1, depth); pitch is S-shaped: use zn")
     if config is None:
-        from ..plant_files import load_plant
+        from acrov_core.experiments.plant_files import load_plant
 
         config = load_plant(plant).config() if plant is not None else SimConfig()
     step = open_loop_step(dof, config=config, seed=seed)
@@ -345,8 +345,8 @@ def tune_pid(dof: Dof, criterion: str | None = None, *, config: SimConfig | None
     gains = _axis_fields(dof, final.gains)
     nominal = checks = None
     if nominal_run:
-        from ..runner import run_scenario
-        from ..scenarios import load_scenario
+        from acrov_core.experiments.runner import run_scenario
+        from acrov_core.experiments.scenarios import load_scenario
 
         nominal = run_scenario(load_scenario("nominal", plant=plant), "pid", gains=gains).summary()
         checks = nominal_bounds_check(nominal)

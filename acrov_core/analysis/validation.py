@@ -93,7 +93,7 @@ from ..controllers.l1 import AxisFeedback, L1Gains, L1Linearisation
 from ..controllers.nasf import NASFLinearisation
 from ..controllers.pid import PIDLinearisation
 from ..errors import error_location, error_message, format_validation_error
-from ..vehicle import VehicleParams
+from acrov_core.plant.vehicle import VehicleParams
 from .controller_designs import L1Bounds, fixed_gain_loop, l1_design_from_gains, reference_model
 from .l1_condition import L1ConditionResult, l1_condition
 from .margins import Margins, loop_margins, pid_loop_margins
@@ -475,7 +475,7 @@ def depth_authority(controller: type[Controller[Any]], gains: BaseModel, vehicle
         :meth:`~acrov_core.controllers.base.Controller.depth_authority_terms` gives the terms.
     gains : pydantic.BaseModel
         That controller's (validated) gains.
-    vehicle : acrov_core.vehicle.VehicleParams
+    vehicle : acrov_core.plant.vehicle.VehicleParams
         Its floatability W - B is what the thrust is compared with; its sign gives the
         direction (negative: the vehicle floats up, the loop must push down).
     error_m : float

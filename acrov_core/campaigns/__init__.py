@@ -13,7 +13,8 @@
 
 from .executor import CampaignSummary, RunTask, run_campaign, run_task
 from .sampling import design
-from .spec import CampaignSpec, Parameter, apply_values, load_spec
+from .parameters import Parameter, Sampling
+from .spec import CampaignSpec, apply_values, load_spec
 
-__all__ = ["CampaignSpec", "Parameter", "load_spec", "apply_values", "design", "RunTask", "run_task",
+__all__ = ["CampaignSpec", "Parameter", "Sampling", "load_spec", "apply_values", "design", "RunTask", "run_task",
            "run_campaign", "CampaignSummary"]

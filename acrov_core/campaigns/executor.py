@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping, TextIO
 
 from ..errors import UserError
-from ..scenarios import Scenario
+from acrov_core.experiments.scenarios import Scenario
 from .results import ResultsFile, columns, metric_row
 from .sampling import design
 from .spec import CampaignSpec, apply_values, base_scenario
@@ -52,7 +52,7 @@ class CampaignSummary:
 
 def run_task(scenario: Scenario, task: RunTask, kept: tuple[str, ...]) -> dict[str, Any]:
     """Fly one run and return its row (top level: it pickles to a process or a Dask worker)."""
-    from ..runner import run_scenario
+    from acrov_core.experiments.runner import run_scenario
 
     result = run_scenario(apply_values(scenario, task.values), task.controller, seed=task.seed, engine="auto")
     return {"sample_id": task.sample_id, "controller": task.controller, "seed": task.seed, **task.values,
@@ -70,7 +70,7 @@ def plan(spec: CampaignSpec, scenario: Scenario) -> list[RunTask]:
     base_seed = scenario.seed + spec.sampling.seed
     step = 0 if spec.sampling.method == "saltelli" else 1
     return [RunTask(i, c, base_seed + step * i, values)
-            for i, values in enumerate(design(spec)) for c in spec.controller_names()]
+            for i, values in enumerate(design(spec.parameters, spec.sampling)) for c in spec.controller_names()]
 
 
 def _local(scenario: Scenario, tasks: list[RunTask], kept: tuple[str, ...], workers: int) -> Iterator[dict[str, Any]]:
@@ -145,7 +145,7 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, workers: int | None
 
 def _run(spec: CampaignSpec, scenario: Scenario, out_dir: str | Path, client: Any, *, workers: int | None,
          progress: bool, stream: TextIO | None) -> CampaignSummary:
-    from ..compare import ProgressBar
+    from acrov_core.experiments.compare import ProgressBar
 
     kept = tuple(spec.metrics)
     results = ResultsFile(out_dir, spec, columns(spec, len(scenario.impacts)))

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence, TextIO
 
 from ..errors import UserError
-from ..metrics import RunMetrics
+from acrov_core.experiments.metrics import RunMetrics
 from .spec import IMPACT_FIELDS, CampaignSpec
 
 __all__ = ["RESULTS", "columns", "metric_row", "format_value", "ResultsFile", "read_results"]

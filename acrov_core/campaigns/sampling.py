@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 import warnings
 
+from typing import Mapping
+
 import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from .spec import CampaignSpec, Parameter
+from .parameters import Parameter, Sampling
 
 __all__ = ["unit_design", "saltelli_unit_design", "transform", "design", "extremes"]
 
@@ -87,15 +89,15 @@ def transform(param: Parameter, u: np.ndarray) -> np.ndarray:
     return np.asarray(param.values, dtype=float)[idx]
 
 
-def design(spec: CampaignSpec) -> list[dict[str, float]]:
-    """Every sample's parameter values, in sample-id order (deterministic for the spec).
+def design(parameters: Mapping[str, Parameter], sampling: Sampling) -> list[dict[str, float]]:
+    """Every sample's parameter values, in sample-id order (deterministic for the spec's tables).
 
     ``samples`` of them, or ``samples (d + 2)`` for Saltelli's design (A, then B, then each AB_i).
     """
-    keys = list(spec.parameters)
-    s = spec.sampling
+    keys = list(parameters)
+    s = sampling
     u = unit_design(s.method, s.samples, len(keys), s.seed)
-    columns = [transform(spec.parameters[k], u[:, j]) for j, k in enumerate(keys)]
+    columns = [transform(parameters[k], u[:, j]) for j, k in enumerate(keys)]
     return [{k: float(columns[j][i]) for j, k in enumerate(keys)} for i in range(len(u))]
 
 

@@ -1,9 +1,9 @@
 """The adaptive controllers' subcommands: ``acrov compare`` and ``acrov book-example``.
 
 ``acrov run book-example --controller l1|l1_ext_np`` is dispatched by the core's ``run`` to
-:func:`acrov_core.book_example.run_book_example_cli`; ``acrov book-example`` runs both
+:func:`acrov_core.experiments.book_example.run_book_example_cli`; ``acrov book-example`` runs both
 controllers and draws them together (Fig. 6.3). Parsing and printing only: the work is in
-:mod:`acrov_core.compare` and :mod:`acrov_core.book_example`.
+:mod:`acrov_core.experiments.compare` and :mod:`acrov_core.experiments.book_example`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def _names(text: str) -> list[str]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from ..compare import format_comparison, plot_comparison, run_grid, summaries
+    from acrov_core.experiments.compare import format_comparison, plot_comparison, run_grid, summaries
     from ..jsonable import jsonable
 
     scenarios = [n for group in args.scenarios for n in _names(group)]
@@ -43,7 +43,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_book_example(args: argparse.Namespace) -> int:
-    from ..book_example import BOOK_CONTROLLERS, book_metrics, plot_book_example, simulate_book_example
+    from acrov_core.experiments.book_example import (
+        BOOK_CONTROLLERS,
+        book_metrics,
+        plot_book_example,
+        simulate_book_example,
+    )
 
     runs = [simulate_book_example(c) for c in BOOK_CONTROLLERS]
     metrics = [book_metrics(r) for r in runs]
@@ -60,7 +65,7 @@ def _cmd_book_example(args: argparse.Namespace) -> int:
 
 def add_subparsers(subparsers: argparse._SubParsersAction) -> None:
     """Register ``compare`` and ``book-example`` on the ``acrov`` parser."""
-    from ..compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
+    from acrov_core.experiments.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
 
     cmp_ = subparsers.add_parser("compare", help="every controller on every scenario, beside the thesis' Table 8.3")
     cmp_.add_argument("--scenarios", nargs="+", default=list(DEFAULT_SCENARIOS), metavar="NAME",

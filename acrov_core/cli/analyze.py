@@ -271,7 +271,7 @@ def gains_command(args: argparse.Namespace) -> int:
     changes = dict(parse_assignment(a) for a in args.assignments)
     context = None
     if args.plant is not None:
-        from ..plant_files import load_plant
+        from acrov_core.experiments.plant_files import load_plant
 
         context = load_plant(args.plant).config().controller_context()
     controller = make_controller(args.controller, context=context)  # UserError for an unknown name

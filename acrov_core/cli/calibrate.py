@@ -1,6 +1,6 @@
 """``acrov calibrate``: fit the pool plant to Table 8.3's nominal and buoyancy cells, size the pushes.
 
-Parsing and printing only: the work is in :mod:`acrov_core.calibration`.
+Parsing and printing only: the work is in :mod:`acrov_core.identification.calibrate`.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ __all__ = ["add_subparsers", "impacts_toml"]
 
 
 def impacts_toml(sizing: "object", times_s: list[float]) -> str:
-    """The ``[[impacts]]`` tables of a sizing (an :class:`~acrov_core.calibration.ImpactSizing`)."""
-    from ..calibration import ImpactSizing
+    """The ``[[impacts]]`` tables of a sizing (an :class:`~acrov_core.identification.calibrate.ImpactSizing`)."""
+    from acrov_core.identification.calibrate import ImpactSizing
 
     assert isinstance(sizing, ImpactSizing)
     arm = ", ".join(repr(float(a)) for a in sizing.lever_arm_m)
@@ -29,7 +29,7 @@ def impacts_toml(sizing: "object", times_s: list[float]) -> str:
 
 def _write_impacts(path: Path, sizing: "object") -> None:
     """Replace the ``[[impacts]]`` tables of the scenario file at ``path`` (its header is kept)."""
-    from ..scenarios import load_scenario
+    from acrov_core.experiments.scenarios import load_scenario
 
     text = path.read_text()
     head = text.split("[[impacts]]", 1)[0].rstrip() + "\n\n"
@@ -41,8 +41,8 @@ def _write_plant(out: Path, result: "object") -> None:
     """The fitted values at ``out``: an existing plant file's values patched in place (its name,
     comments and layout kept, e.g. ``scenarios/plants/pool.toml``), else the whole fitted plant
     (:meth:`PlantSpec.to_toml`)."""
-    from ..calibration import CalibrationResult, update_plant_text
-    from ..plant_files import load_plant
+    from acrov_core.identification.calibrate import CalibrationResult, update_plant_text
+    from acrov_core.experiments.plant_files import load_plant
 
     assert isinstance(result, CalibrationResult)
     if out.exists():
@@ -62,7 +62,7 @@ def _progress(evals: int, cost: float, best: float) -> None:
 
 
 def _print_result(result: "object") -> None:
-    from ..calibration import CalibrationResult
+    from acrov_core.identification.calibrate import CalibrationResult
 
     assert isinstance(result, CalibrationResult)
     print(f"plant {result.plant.name}: {result.within_2x}/{len(result.cells)} cells within 2x "
@@ -84,8 +84,8 @@ def _print_result(result: "object") -> None:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from ..calibration import calibrate, size_impacts
-    from ..plant_files import load_plant
+    from acrov_core.identification.calibrate import calibrate, size_impacts
+    from acrov_core.experiments.plant_files import load_plant
 
     base = load_plant(args.plant)  # a bad plant: one line, exit 2, before any run
     result = calibrate(base, max_evals=args.max_evals, workers=args.workers, seed=args.seed, method=args.method,

@@ -1,6 +1,6 @@
 """``acrov identify``: heave and pitch parameters from a recording (parsing, files and printing only).
 
-The work is :mod:`acrov_core.identification`. PATH is a server recording folder
+The work is :mod:`acrov_core.identification.identify`. PATH is a server recording folder
 (``runs/recordings/ID/``: ``telemetry.csv`` and ``meta.json``) or an ``acrov run --out``
 folder (``timeseries.csv``, ``metrics.json``). The plant (starting values, the anchor, the
 thrusters' characteristic, the sensors) is ``--plant``, else the one the recording names
@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING, Sequence
 from ..errors import UserError, describe_error, error_message
 
 if TYPE_CHECKING:
-    from ..identification import Axis, IdentificationResult
-    from ..plant_files import PlantSpec
+    from acrov_core.identification.identify import Axis, IdentificationResult
+    from acrov_core.experiments.plant_files import PlantSpec
 
 __all__ = ["add_subparsers", "identify_command", "format_identification", "segment_span"]
 
@@ -42,7 +42,7 @@ def segment_span(text: str) -> tuple[float, float]:
 
 def add_subparsers(sub: argparse._SubParsersAction) -> None:
     """Register ``identify`` on the ``acrov`` parser."""
-    from ..identification import ANCHORS, PARAMETERS
+    from acrov_core.identification.identify import ANCHORS, PARAMETERS
 
     p = sub.add_parser("identify", help="estimate heave and pitch parameters from a recording (least squares)")
     p.add_argument("path", help="a server recording folder (runs/recordings/ID) or an acrov run --out folder")
@@ -66,9 +66,9 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
 
 def _recording_plant(path: Path) -> str:
     """The plant a recording names: meta.json's, or the plant of metrics.json's scenario, else appendix-e."""
-    from ..plant_files import DEFAULT_PLANT
-    from ..recordings import read_meta
-    from ..scenarios import load_scenario
+    from acrov_core.experiments.plant_files import DEFAULT_PLANT
+    from acrov_core.recording.recordings import read_meta
+    from acrov_core.experiments.scenarios import load_scenario
 
     folder = path if path.is_dir() else path.parent
     plant = read_meta(folder).get("plant")
@@ -90,8 +90,8 @@ def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, 
     """The plant with the identifiable estimates replaced, range-checked, written to ``out``."""
     from pydantic import ValidationError
 
-    from ..identification import plant_values
-    from ..plant_files import PlantSpec
+    from acrov_core.identification.identify import plant_values
+    from acrov_core.experiments.plant_files import PlantSpec
 
     values = plant_values(result, plant)
     try:
@@ -110,7 +110,7 @@ def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, 
 
 
 def _plots(result: "IdentificationResult", folder: Path) -> list[Path]:
-    from ..figures import plot_segment_fit
+    from acrov_core.experiments.figures import plot_segment_fit
 
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -156,10 +156,16 @@ def format_identification(result: "IdentificationResult", *, source: str, plant:
 
 def identify_command(args: argparse.Namespace) -> int:
     """Handler of ``acrov identify``."""
-    from ..identification import IdentificationError, check_segments, find_segments, identify, Prior, \
-        vertical_characteristic
-    from ..plant_files import load_plant
-    from ..recordings import load_timeseries
+    from acrov_core.identification.identify import (
+        IdentificationError,
+        check_segments,
+        find_segments,
+        identify,
+        Prior,
+        vertical_characteristic,
+    )
+    from acrov_core.experiments.plant_files import load_plant
+    from acrov_core.recording.recordings import load_timeseries
 
     path = Path(args.path)
     if not path.exists():

@@ -1,6 +1,6 @@
 """``acrov run``, ``acrov bench`` and ``acrov scenarios``: one simulated run, its timing, the scenarios.
 
-Parsing and printing only: the work is in :mod:`acrov_core.runner`.
+Parsing and printing only: the work is in :mod:`acrov_core.experiments.runner`.
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import UserError
-from ..mcap_file import MCAP_NAME
+from acrov_core.recording.mcap_file import MCAP_NAME
 from .arg_types import PLANT_HELP, finite_float, seed
 
 if TYPE_CHECKING:
-    from ..runner import RunResult
-    from ..scenarios import Scenario
+    from acrov_core.experiments.runner import RunResult
+    from acrov_core.experiments.scenarios import Scenario
 
 __all__ = ["add_subparsers"]
 
@@ -28,7 +28,7 @@ def _print_json(obj: object) -> None:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.scenario == "book-example":
-        from ..book_example import run_book_example_cli
+        from acrov_core.experiments.book_example import run_book_example_cli
 
         args.controller = args.controller or "pid"
         if args.plant is not None:
@@ -43,10 +43,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                  controller=args.controller, plant=args.plant, seed=args.seed)
     _known_or_path(args.scenario)
     args.controller = args.controller or "pid"
-    from ..figures import plot_run
-    from ..runner import run_scenario
-    from ..scenarios import load_scenario
-    from .metrics_table import format_metrics
+    from acrov_core.experiments.figures import plot_run
+    from acrov_core.experiments.runner import run_scenario
+    from acrov_core.experiments.scenarios import load_scenario
+    from acrov_core.experiments.metrics_table import format_metrics
 
     scenario = load_scenario(args.scenario, plant=args.plant)
     result = run_scenario(scenario, args.controller, seed=args.seed, duration_s=args.duration)
@@ -68,8 +68,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _write_mcap(path: Path, result: "RunResult", scenario: "Scenario") -> None:
     """The run as MCAP for Foxglove and PlotJuggler (docs/recordings.md)."""
-    from ..mcap_file import write_timeseries
-    from ..topics import SceneGeometry
+    from acrov_core.recording.mcap_file import write_timeseries
+    from acrov_core.recording.topics import SceneGeometry
 
     config = scenario.config()
     ts = result.timeseries
@@ -85,7 +85,8 @@ def _write_mcap(path: Path, result: "RunResult", scenario: "Scenario") -> None:
 def _known_or_path(name: str) -> None:
     """An unknown scenario name gets the names of both vehicles' scenarios."""
     from ..roll_disk.scenario import roll_disk_scenario_names
-    from ..scenarios import scenario_dir, scenario_names
+    from acrov_core.experiments.data_folders import scenario_dir
+    from acrov_core.experiments.scenarios import scenario_names
 
     if name == "book-example" or name.endswith(".toml") or (scenario_dir() / f"{name}.toml").exists():
         return
@@ -95,7 +96,7 @@ def _known_or_path(name: str) -> None:
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from ..controllers.registry import controller_class, controller_names
-    from ..runner import benchmarks, compile_times
+    from acrov_core.experiments.runner import benchmarks, compile_times
 
     controllers = controller_names() if args.controller == "all" else [args.controller]
     for name in controllers:
@@ -120,7 +121,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from ..scenarios import load_scenario, scenario_names
+    from acrov_core.experiments.scenarios import load_scenario, scenario_names
 
     from ..roll_disk.scenario import load_roll_disk_scenario, roll_disk_scenario_names
 

@@ -36,8 +36,8 @@ from typing import Any, ClassVar, Generic, Literal, Mapping, NamedTuple, Protoco
 from pydantic import BaseModel
 
 from ..signals import Reference, SensorSample, Wrench
-from ..thrusters import ThrusterParams
-from ..vehicle import VehicleParams
+from acrov_core.plant.thrusters import ThrusterParams
+from acrov_core.plant.vehicle import VehicleParams
 
 __all__ = [
     "Axis",

@@ -26,7 +26,7 @@ saturated period does not teach the estimates a wrong lesson.
 
 The building blocks (:class:`StatePredictor`, :class:`GradientAdaptation`,
 :class:`PiecewiseConstantAdaptation`, :class:`FilteredControlLaw`, :class:`L1Law`) take plain
-matrices, so :mod:`acrov_core.book_example` runs the book's single-input L1 on them.
+matrices, so :mod:`acrov_core.experiments.book_example` runs the book's single-input L1 on them.
 """
 
 from __future__ import annotations
@@ -41,9 +41,9 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.linalg import expm, null_space, solve_continuous_lyapunov
 
-from ..kinematics import reduced_J_inv
+from acrov_core.plant.kinematics import reduced_J_inv
 from ..signals import Reference, SensorSample, Wrench
-from ..vertical_pair import VerticalPair
+from acrov_core.plant.vertical_pair import VerticalPair
 from .base import Axis, AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
 from .projection import DEFAULT_BOUND, DEFAULT_EPSILON, clip_to_ball, projected_step
 

@@ -52,7 +52,7 @@ import numpy as np
 from pydantic import ConfigDict, Field
 
 from ..signals import Reference, SensorSample
-from ..vertical_pair import VerticalPair
+from acrov_core.plant.vertical_pair import VerticalPair
 from .base import Axis, AuthorityTerm, Estimate
 from .feedforward import model_following_force_n
 from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
@@ -194,7 +194,7 @@ def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> flo
     """Largest |tau_z| the vertical pair can give while producing ``tau_theta_nm`` [N].
 
     F5,6 = tau_z / 2 -+ tau_theta / (2 L1), each within +-limit (eq. 7.4;
-    :meth:`acrov_core.vertical_pair.VerticalPair.heave_room_n`).
+    :meth:`acrov_core.plant.vertical_pair.VerticalPair.heave_room_n`).
     """
     return VerticalPair(l1_m=l1_m, limit_n=limit_n).heave_room_n(tau_theta_nm)
 

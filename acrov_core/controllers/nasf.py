@@ -42,7 +42,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..kinematics import reduced_J_inv
+from acrov_core.plant.kinematics import reduced_J_inv
 from ..signals import Reference, SensorSample, Wrench
 from .base import AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
 

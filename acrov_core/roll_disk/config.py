@@ -1,6 +1,6 @@
 """The roll-disk vehicle of thesis App. A.2: parameters, and the geometry of its five rotors.
 
-The AC-ROV hull (App. E's box, inertia and damping, :class:`~acrov_core.vehicle.VehicleParams`)
+The AC-ROV hull (App. E's box, inertia and damping, :class:`~acrov_core.plant.vehicle.VehicleParams`)
 with four thrusters and an internal disk instead of the AC-ROV's six thrusters:
 
 - thrusters 1 and 2 (yaw): horizontal, thrust along e = (cos 45, sin 45, 0), at
@@ -31,8 +31,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..propellers import YoergerParams
-from ..vehicle import VehicleParams
+from acrov_core.plant.propellers import YoergerParams
+from acrov_core.plant.vehicle import VehicleParams
 
 __all__ = [
     "DISK_INERTIAS_KGM2",

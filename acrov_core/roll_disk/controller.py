@@ -31,7 +31,7 @@ from typing import Sequence
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..kinematics import euler_rates
+from acrov_core.plant.kinematics import euler_rates
 from .config import DISK, RollDiskParams, Rotor, Vec3, rotors
 from .dynamics import clip_motor_torque, counter_torque, load_torque
 

@@ -1,8 +1,8 @@
 """The roll-disk vehicle's dynamics: App. A.3.2's disturbance torques and the plant that feels them.
 
-The hull is the project's 6-DOF plant (:func:`~acrov_core.vehicle.state_derivative`, Fossen's
+The hull is the project's 6-DOF plant (:func:`~acrov_core.plant.vehicle.state_derivative`, Fossen's
 eq. 3.6-3.9); the five motors add one state each, their speed w relative to the hull, with
-Yoerger's one-state model (eq. 3.14, :func:`~acrov_core.propellers.yoerger_speed`, exact for
+Yoerger's one-state model (eq. 3.14, :func:`~acrov_core.plant.propellers.yoerger_speed`, exact for
 the torque held over a step). Each rotor's angular momentum is H w (:class:`~.config.Rotor`),
 so the hull's equation gains, as App. A.3.2's w_d = -tau_ct - Q - tau_gyro,
 
@@ -24,8 +24,8 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from ..propellers import yoerger_speed
-from ..vehicle import DynamicsConstants, state_derivative
+from acrov_core.plant.propellers import yoerger_speed
+from acrov_core.plant.vehicle import DynamicsConstants, state_derivative
 from .config import DISK, RollDiskParams, Rotor, Vec3, rotors
 
 __all__ = [
@@ -150,7 +150,7 @@ class RollDiskPlant:
 
     def angular_momentum(self) -> Vec3:
         """I nu + sum H_i w_i in the earth frame [N m s] (constant without external torques)."""
-        from ..kinematics import R
+        from acrov_core.plant.kinematics import R
 
         ix, iy, iz = self.constants.mass[3:6]
         p, q, r = self.state[9:12]

@@ -3,7 +3,7 @@
 A file names its system, its disk, which parts of the controller run, the gyroscopic
 settings to run it with (scenario 4: both), the yaw oscillation and the duration; optional
 ``[vehicle]`` keys override :class:`~.config.RollDiskParams` (``[vehicle.hull]`` the hull's).
-The AC-ROV's scenario list and loader leave these files out (:func:`~acrov_core.scenarios.scenario_names`);
+The AC-ROV's scenario list and loader leave these files out (:func:`~acrov_core.experiments.scenarios.scenario_names`);
 a bad file gets one sentence naming the file, the field and what is allowed.
 """
 
@@ -16,8 +16,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..errors import UserError, format_validation_error
-from ..toml_files import read_toml
-from ..scenarios import ROLL_DISK_SYSTEM, scenario_dir, scenario_names, scenario_system
+from acrov_core.experiments.toml_files import read_toml
+from acrov_core.experiments.data_folders import scenario_dir
+from acrov_core.experiments.scenarios import ROLL_DISK_SYSTEM, scenario_names, scenario_system
 from .config import DISK_INERTIAS_KGM2, DiskSize, RollDiskParams
 from .controller import AttitudeReference, RollDiskControl
 

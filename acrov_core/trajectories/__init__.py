@@ -22,7 +22,7 @@ from .interpolation import (
     PlanReference,
     ReferenceArrays,
 )
-from .io import load_trajectory
+from .io import load_trajectory, trajectory_from_csv
 from .planners import MAX_SCAN_LEVELS, DamScanParams, dam_scan, thesis_profile
 from .schema import (
     CSV_HEADER,
@@ -53,6 +53,7 @@ __all__ = [
     "ReferenceArrays",
     "describe_validation_error",
     "load_trajectory",
+    "trajectory_from_csv",
     "thesis_profile",
     "DamScanParams",
     "dam_scan",

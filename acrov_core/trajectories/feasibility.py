@@ -1,11 +1,11 @@
 """Feasibility of a plan: can the vertical thrusters fly it?
 
 :func:`check_feasibility` samples the plan and computes, at each sample, the wrench the
-reduced earth-frame model needs (eq. 3.13, roll 0; :class:`~acrov_core.reduced_model.ReducedModel`),
+reduced earth-frame model needs (eq. 3.13, roll 0; :class:`~acrov_core.plant.reduced_model.ReducedModel`),
 
     tau_z = Mz z_dd + Dz z_d - (W - B),   tau_theta = Mtheta theta_dd + Dtheta theta_d + W zG sin(theta),
 
-then the thrusts of the vertical pair (eq. 7.4 inverted; :class:`~acrov_core.vertical_pair.VerticalPair`),
+then the thrusts of the vertical pair (eq. 7.4 inverted; :class:`~acrov_core.plant.vertical_pair.VerticalPair`),
 F5 = (tau_z - tau_theta / L1) / 2 and F6 = (tau_z + tau_theta / L1) / 2 (positive down).
 :func:`envelope` gives the steady rates and pitch the pair allows, and the depth limits:
 the surface and the scenario's pool bottom (``EnvironmentParams.pool_depth_m``) minus the
@@ -21,12 +21,12 @@ from typing import Iterator
 import numpy as np
 from pydantic import BaseModel, Field
 
-from ..environment import EnvironmentParams
-from ..reduced_model import ReducedModel
+from acrov_core.plant.environment import EnvironmentParams
+from acrov_core.plant.reduced_model import ReducedModel
 from ..signals import Reference
-from ..thrusters import ThrusterParams
-from ..vehicle import VehicleParams
-from ..vertical_pair import VerticalPair
+from acrov_core.plant.thrusters import ThrusterParams
+from acrov_core.plant.vehicle import VehicleParams
+from acrov_core.plant.vertical_pair import VerticalPair
 from .schema import Trajectory
 
 __all__ = ["Envelope", "Feasibility", "envelope", "check_feasibility"]

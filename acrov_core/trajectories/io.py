@@ -8,10 +8,11 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from ..errors import error_message
-from .schema import (CSV_HEADER, MAX_NAME_LENGTH, MAX_POINTS, Trajectory, TrajectoryError, _capped, _loc_text,
-                     _relevant)
+from .interpolation import Interpolation
+from .schema import (CSV_HEADER, MAX_NAME_LENGTH, MAX_POINTS, Trajectory, TrajectoryError, capped, loc_text,
+                     relevant_errors)
 
-__all__ = ["load_trajectory"]
+__all__ = ["load_trajectory", "trajectory_from_csv"]
 
 
 def _parse_csv(text: str, *, source: str | None) -> tuple[list[tuple[float, float, float]], list[int]]:
@@ -58,17 +59,33 @@ def _parse_csv(text: str, *, source: str | None) -> tuple[list[tuple[float, floa
 def _csv_problems(exc: ValidationError, lines: list[int]) -> list[str]:
     """Validation problems with the CSV line of the point they concern."""
     problems = []
-    for err in _relevant(exc):
+    for err in relevant_errors(exc):
         loc = tuple(err.get("loc", ()))
         msg = error_message(err)
         if len(loc) >= 2 and loc[0] == "points" and isinstance(loc[1], int) and loc[1] < len(lines):
-            problems.append(f"line {lines[loc[1]]} ({_loc_text(loc)}): {msg}")
+            problems.append(f"line {lines[loc[1]]} ({loc_text(loc)}): {msg}")
         elif loc == ("points",) and msg.startswith("points["):
             index = int(msg[len("points["):msg.index("]")])
             problems.append(f"line {lines[index]}: {msg}" if index < len(lines) else msg)
         else:
-            problems.append(f"{_loc_text(loc)}: {msg}")
-    return _capped(problems)
+            problems.append(f"{loc_text(loc)}: {msg}")
+    return capped(problems)
+
+
+def trajectory_from_csv(text: str, *, name: str, interpolation: Interpolation | str = Interpolation.smoothstep,
+                        source: str | None = None) -> Trajectory:
+    """Parse CSV with the header exactly ``t_s,depth_m,pitch_rad`` (SI units, one point per line).
+
+    Blank lines are skipped; spaces around values are allowed. Raises
+    :class:`TrajectoryError` naming the line and what is wrong.
+    """
+    rows, lines = _parse_csv(text, source=source)
+    data = {"name": name, "interpolation": interpolation,
+            "points": [{"t_s": r[0], "depth_m": r[1], "pitch_rad": r[2]} for r in rows]}
+    try:
+        return Trajectory.model_validate(data)
+    except ValidationError as exc:
+        raise TrajectoryError(_csv_problems(exc, lines), source=source) from None
 
 
 def load_trajectory(path: str | Path) -> Trajectory:
@@ -86,5 +103,5 @@ def load_trajectory(path: str | Path) -> Trajectory:
         raise TrajectoryError([f"cannot read the file ({getattr(exc, 'strerror', None) or exc})"],
                               source=str(path)) from None
     if path.suffix.lower() == ".csv":
-        return Trajectory.from_csv(text, name=path.stem[:MAX_NAME_LENGTH] or "trajectory", source=str(path))
+        return trajectory_from_csv(text, name=path.stem[:MAX_NAME_LENGTH] or "trajectory", source=str(path))
     return Trajectory.from_json(text, source=str(path))

@@ -58,7 +58,7 @@ class TrajectoryError(UserError, ValueError):
         super().__init__(prefix + "; ".join(self.problems))
 
 
-def _loc_text(loc: tuple[object, ...]) -> str:
+def loc_text(loc: tuple[object, ...]) -> str:
     """('points', 3, 't_s') -> 'points[3].t_s'."""
     return error_location(loc, indexed=True)
 
@@ -67,13 +67,13 @@ def _loc_text(loc: tuple[object, ...]) -> str:
 MAX_PROBLEMS = 10
 
 
-def _capped(problems: list[str]) -> list[str]:
+def capped(problems: list[str]) -> list[str]:
     if len(problems) <= MAX_PROBLEMS:
         return problems
     return problems[:MAX_PROBLEMS] + [f"and {len(problems) - MAX_PROBLEMS} more problems"]
 
 
-def _relevant(exc: ValidationError) -> list[ErrorDetails]:
+def relevant_errors(exc: ValidationError) -> list[ErrorDetails]:
     """The errors without pydantic's echo "at least 1 item after validation, not 0" of failed items."""
     errors = exc.errors()
     item_locs = {tuple(e["loc"][:1]) for e in errors if len(e["loc"]) > 1}
@@ -86,15 +86,15 @@ def describe_validation_error(exc: ValidationError) -> list[str]:
     At most :data:`MAX_PROBLEMS` are listed, then a count of the others.
     """
     problems = []
-    for err in _relevant(exc):
+    for err in relevant_errors(exc):
         msg = error_message(err)
         loc = tuple(err.get("loc", ()))
         # Our list validators already name the point (points[i].t_s) in the message.
         if loc == ("points",) and msg.startswith("points["):
             problems.append(msg)
         else:
-            problems.append(f"{_loc_text(loc)}: {msg}")
-    return _capped(problems)
+            problems.append(f"{loc_text(loc)}: {msg}")
+    return capped(problems)
 
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -174,31 +174,6 @@ class Trajectory(BaseModel):
             raise TrajectoryError([f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"],
                                   source=source) from None
         return cls.validated(data, source=source)
-
-    @classmethod
-    def from_csv(cls, text: str, *, name: str, interpolation: Interpolation | str = Interpolation.smoothstep,
-                 source: str | None = None) -> "Trajectory":
-        """Parse CSV with the header exactly ``t_s,depth_m,pitch_rad`` (SI units, one point per line).
-
-        Blank lines are skipped; spaces around values are allowed. Raises
-        :class:`TrajectoryError` naming the line and what is wrong.
-        """
-        from .io import _csv_problems, _parse_csv  # io reads files into this class: imported late
-
-        rows, lines = _parse_csv(text, source=source)
-        data = {"name": name, "interpolation": interpolation,
-                "points": [{"t_s": r[0], "depth_m": r[1], "pitch_rad": r[2]} for r in rows]}
-        try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            raise TrajectoryError(_csv_problems(exc, lines), source=source) from None
-
-    @classmethod
-    def from_file(cls, path: str | Path) -> "Trajectory":
-        """Load a ``.csv`` (name = the file's stem) or ``.json`` file; raises :class:`TrajectoryError`."""
-        from .io import load_trajectory  # io reads files into this class: imported late
-
-        return load_trajectory(path)
 
     def to_csv(self) -> str:
         """The points as CSV (header ``t_s,depth_m,pitch_rad``; values round-trip exactly)."""

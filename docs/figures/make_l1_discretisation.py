@@ -20,9 +20,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from acrov_core.controllers.l1 import L1Controller, StatePredictor  # noqa: E402
-from acrov_core.runner import build_simulation  # noqa: E402
-from acrov_core.scenarios import load_scenario  # noqa: E402
-from acrov_core.metrics import compute_metrics  # noqa: E402
+from acrov_core.experiments.runner import build_simulation  # noqa: E402
+from acrov_core.experiments.scenarios import load_scenario  # noqa: E402
+from acrov_core.experiments.metrics import compute_metrics  # noqa: E402
 
 OUT = Path(__file__).resolve().parent
 

@@ -1,4 +1,4 @@
-"""server/scene.py without a browser: frames and geometry, the coalescing thread, and stop()."""
+"""acrov_server/scene.py without a browser: frames and geometry, the coalescing thread, and stop()."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from viser import transforms as tf
 
-from acrov_core.kinematics import R
-from acrov_core.simulation import SimConfig
-from acrov_core.thrusters import ThrusterParams, allocation_matrix
+from acrov_core.plant.kinematics import R
+from acrov_core.closed_loop.simulation import SimConfig
+from acrov_core.plant.thrusters import ThrusterParams, allocation_matrix
 from acrov_server.scene import ARROW_M_PER_N, quaternion_wxyz, start_scene, thruster_layout
 from acrov_server.testing import port_is_free
 

@@ -7,13 +7,7 @@ from typing import Any
 import pytest
 from pydantic import BaseModel, Field, ValidationError, field_validator
 
-from acrov_core.errors import (
-    describe_error,
-    describe_errors,
-    error_location,
-    error_message,
-    format_validation_error,
-)
+from acrov_core.errors import describe_error, describe_errors, error_location, error_message, format_validation_error
 
 
 class _Point(BaseModel):

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from acrov_core.errors import UserError
-from acrov_core.thrusters import ThrusterParams
+from acrov_core.plant.thrusters import ThrusterParams
 from acrov_core.trajectories import (
     MAX_POINTS,
     SMOOTHSTEP_PEAK_RATE_FACTOR,
@@ -25,8 +25,9 @@ from acrov_core.trajectories import (
     envelope,
     load_trajectory,
     thesis_profile,
+    trajectory_from_csv,
 )
-from acrov_core.vehicle import VehicleParams
+from acrov_core.plant.vehicle import VehicleParams
 
 D5 = math.radians(5.0)
 
@@ -138,18 +139,18 @@ class TestSchema:
 class TestCsv:
     def test_parse(self):
         text = "\ufefft_s,depth_m,pitch_rad\r\n0, 0.0 ,0\r\n\r\n10,0.4,0.05\r\n"
-        tr = Trajectory.from_csv(text, name="dive")
+        tr = trajectory_from_csv(text, name="dive")
         assert tr.name == "dive"
         assert [(p.t_s, p.depth_m, p.pitch_rad) for p in tr.points] == [(0, 0, 0), (10, 0.4, 0.05)]
 
     def test_round_trip_exact(self):
         tr = thesis_profile()
-        again = Trajectory.from_csv(tr.to_csv(), name=tr.name)
+        again = trajectory_from_csv(tr.to_csv(), name=tr.name)
         assert again.points == tr.points
         assert tr.to_csv().splitlines()[0] == "t_s,depth_m,pitch_rad"
 
     def test_interpolation_option(self):
-        tr = Trajectory.from_csv("t_s,depth_m,pitch_rad\n0,0,0\n1,1,0\n", name="x", interpolation="pchip")
+        tr = trajectory_from_csv("t_s,depth_m,pitch_rad\n0,0,0\n1,1,0\n", name="x", interpolation="pchip")
         assert tr.interpolation is Interpolation.pchip
 
     @pytest.mark.parametrize("text, needle", [
@@ -168,13 +169,13 @@ class TestCsv:
     ])
     def test_malformed(self, text, needle):
         with pytest.raises(TrajectoryError) as info:
-            Trajectory.from_csv(text, name="x")
+            trajectory_from_csv(text, name="x")
         assert needle in str(info.value)
 
     def test_too_many_rows_stops_early(self):
         text = "t_s,depth_m,pitch_rad\n" + "".join(f"{i},0,0\n" for i in range(MAX_POINTS + 2))
         with pytest.raises(TrajectoryError, match=f"more than {MAX_POINTS} points"):
-            Trajectory.from_csv(text, name="x")
+            trajectory_from_csv(text, name="x")
 
     def test_load_files(self, tmp_path):
         tr = thesis_profile()
@@ -182,7 +183,7 @@ class TestCsv:
         tr.save(tmp_path / "plan.json")
         assert load_trajectory(tmp_path / "plan.csv").name == "plan"
         assert load_trajectory(tmp_path / "plan.csv").points == tr.points
-        assert Trajectory.from_file(tmp_path / "plan.json") == tr
+        assert load_trajectory(tmp_path / "plan.json") == tr
         with pytest.raises(TrajectoryError, match="missing.csv: cannot read"):
             load_trajectory(tmp_path / "missing.csv")
         (tmp_path / "bad.csv").write_text("t_s,depth_m,pitch_rad\n0,0,x\n")

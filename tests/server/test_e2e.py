@@ -20,9 +20,9 @@ from websockets.sync.client import connect
 
 from acrov_client import AcrovClient, ApiError
 from acrov_core.controllers.registry import CONTROLLERS
-from acrov_core.runner import run_scenario
+from acrov_core.experiments.runner import run_scenario
 from acrov_server.cli import main as cli_main
-from acrov_server.protocol import WS_BUFFER_BYTES
+from acrov_server.web.protocol import WS_BUFFER_BYTES
 from acrov_server.testing import port_is_free
 
 from .conftest import TOKEN, wait_for
@@ -426,7 +426,7 @@ def test_bad_telemetry_rate_is_refused(shared) -> None:
 
 # --- telemetry ------------------------------------------------------------------------------
 def test_frames_carry_every_field(client: AcrovClient) -> None:
-    from acrov_server.schemas import TelemetryFrame
+    from acrov_server.web.schemas import TelemetryFrame
 
     frames = [f for f, _ in zip(client.telemetry(rate=1000), range(10))]
     for f in frames:

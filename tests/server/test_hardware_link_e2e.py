@@ -23,9 +23,16 @@ from typing import Any, Callable, Iterator
 import httpx
 import pytest
 
-from acrov_server.recording import load_timeseries, recording_metrics
-from acrov_server.testing import (EmulatorProcess, HardwareServer, LiveServer, port_is_free, spawn_emulator,
-                                  spawn_hardware_server, udp_port_is_free)
+from acrov_server.control.recording import load_timeseries, recording_metrics
+from acrov_server.testing import (
+    EmulatorProcess,
+    HardwareServer,
+    LiveServer,
+    port_is_free,
+    spawn_emulator,
+    spawn_hardware_server,
+    udp_port_is_free,
+)
 
 pytestmark = pytest.mark.e2e
 

@@ -100,7 +100,7 @@ def test_a_body_that_stops_arriving_is_408_and_the_connection_closed(make_server
 
 
 def test_a_connection_that_never_completes_its_headers_is_closed(make_server) -> None:
-    from acrov_server.protocol import GuardedH11Protocol
+    from acrov_server.web.protocol import GuardedH11Protocol
 
     closed_before = GuardedH11Protocol.closed_slow
     server = make_server(idle_timeout_s=0.5, request_timeout_s=1.5)

@@ -9,10 +9,10 @@ from dataclasses import replace
 
 import pytest
 
-from acrov_core import link_codec as lc
+from acrov_core.sensing import link_codec as lc
 from acrov_core.controllers.registry import make_controller
-from acrov_core.link_codec import SensorFlags, SensorPacket
-from acrov_core.scenarios import load_scenario
+from acrov_core.sensing.link_codec import SensorFlags, SensorPacket
+from acrov_core.experiments.scenarios import load_scenario
 from acrov_core.signals import Reference, Wrench
 from acrov_server.backends.hardware import HardwareBackend, ThrustLink, parse_udp_url
 from acrov_server.backends.link import Fault, LinkLimits, Reject, SensorLink, SensorValidator

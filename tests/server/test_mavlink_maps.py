@@ -11,14 +11,21 @@ import pytest
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_server.mavlink.address import parse_endpoint
-from acrov_server.mavlink.commands import (ATTITUDE_RULE, LOCAL_IGNORE_REQUIRED, Refusal, depth_from_global,
-                                           depth_from_local, pilot_command, pitch_from_attitude)
+from acrov_server.mavlink.commands import (
+    ATTITUDE_RULE,
+    LOCAL_IGNORE_REQUIRED,
+    Refusal,
+    depth_from_global,
+    depth_from_local,
+    pilot_command,
+    pitch_from_attitude,
+)
 from acrov_server.mavlink.mode_map import SubMode, custom_mode_of, request_for
 from acrov_server.mavlink.params import ParamError, failsafe_specs, gain_specs, markdown_table
 from acrov_server.mavlink.signing import SignedStreams, SigningParser, signing_key
 from acrov_server.mavlink.streams import pwm_of, short_name, statustexts
 from acrov_server.mavlink.transport import ByteBudget
-from acrov_server.modes import Active, Mode
+from acrov_server.control.modes import Active, Mode
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "mavlink.md"

@@ -23,12 +23,13 @@ from mcap.exceptions import EndOfFile
 from mcap.records import Message
 
 from acrov_client import AcrovClient
-from acrov_core.mcap_file import McapRun, export_recording
-from acrov_core.recordings import load_timeseries, read_mcap
-from acrov_core.runner import build_simulation
-from acrov_core.topics import COLUMN_TOPIC, ROW_TOPICS, TOPICS, SceneGeometry
+from acrov_core.experiments.recording_export import export_with_geometry as export_recording
+from acrov_core.recording.mcap_file import McapRun
+from acrov_core.recording.recordings import load_timeseries, read_mcap
+from acrov_core.experiments.runner import build_simulation
+from acrov_core.recording.topics import COLUMN_TOPIC, ROW_TOPICS, TOPICS, SceneGeometry
 from acrov_server.cli import main as cli_main
-from acrov_server.recording import RECORDING_COLUMNS, Recorder, recording_row
+from acrov_server.control.recording import RECORDING_COLUMNS, Recorder, recording_row
 from acrov_server.settings import Settings
 from acrov_server.testing import LiveServer, port_is_free, spawn_server
 

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from acrov_server.runtime import Runtime
+from acrov_server.web.runtime import Runtime
 
 from .conftest import settings_for
 

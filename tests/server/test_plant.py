@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from acrov_core.plant_files import load_plant
+from acrov_core.experiments.plant_files import load_plant
 from acrov_server.cli import main as cli_main
-from acrov_server.runtime import Runtime
+from acrov_server.web.runtime import Runtime
 
 from .conftest import settings_for
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from acrov_server.runtime import Runtime
-from acrov_server.work import PlanArrays, Refused, parse_plan
+from acrov_server.web.runtime import Runtime
+from acrov_server.jobs.work import PlanArrays, Refused, parse_plan
 
 from .conftest import settings_for
 

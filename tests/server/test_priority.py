@@ -18,7 +18,7 @@ import httpx
 import pytest
 
 from acrov_server.priority import SERVER_NICE
-from acrov_server.offload import WORKER_NICE
+from acrov_server.jobs.offload import WORKER_NICE
 
 TOKEN = "priority-test-token-0123456789"
 

@@ -11,7 +11,7 @@ from acrov_client import AcrovClient
 from acrov_core.controllers.registry import register, unregister
 from acrov_core.errors import UserError
 from acrov_server.testing import LiveServer
-from acrov_server.work import sendable_controller
+from acrov_server.jobs.work import sendable_controller
 
 from ..core.controllers.test_toy_controller import ToyP
 from .conftest import TOKEN, settings_for

@@ -15,7 +15,7 @@ from typing import Iterator
 import pytest
 
 from acrov_client import AcrovClient
-from acrov_core.rerun import read_stream, rerun
+from acrov_core.identification.rerun import read_stream, rerun
 from acrov_server.cli import main as cli_main
 from acrov_server.testing import LiveServer
 

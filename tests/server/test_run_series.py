@@ -10,7 +10,7 @@ import pytest
 from pydantic import ValidationError
 
 from acrov_client import AcrovClient
-from acrov_server.recording import load_timeseries
+from acrov_server.control.recording import load_timeseries
 from acrov_server.settings import Settings
 from acrov_server.testing import LiveServer
 

@@ -10,7 +10,7 @@ import pytest
 from acrov_core.analysis.l1_condition import L1Design, appendix_c_design
 from acrov_core.cli import analyze as cli
 from acrov_core.errors import UserError
-from acrov_core.thesis_data import (
+from acrov_core.experiments.thesis_data import (
     THESIS_APPENDIX_C_L1_CONDITION,
     THESIS_EXTENDED_L1_MARGINS,
     THESIS_TABLE_6_1_NOMINAL,

@@ -18,7 +18,7 @@ from acrov_core.analysis.l1_condition import (
     l1_condition,
     l1_norm,
 )
-from acrov_core.thesis_data import THESIS_APPENDIX_C_L1_CONDITION
+from acrov_core.experiments.thesis_data import THESIS_APPENDIX_C_L1_CONDITION
 
 # App. C as printed (four decimals): half a unit of the last printed digit.
 HALF_LAST_DIGIT = 5e-5

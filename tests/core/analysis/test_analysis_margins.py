@@ -20,7 +20,7 @@ from acrov_core.analysis.margins import (
     pid_loop,
     pid_loop_margins,
 )
-from acrov_core.thesis_data import THESIS_EXTENDED_L1_MARGINS, THESIS_TABLE_6_1_NOMINAL, PublishedMargins
+from acrov_core.experiments.thesis_data import THESIS_EXTENDED_L1_MARGINS, THESIS_TABLE_6_1_NOMINAL, PublishedMargins
 
 
 def _tolerances(pm_printed: float) -> tuple[float, float]:

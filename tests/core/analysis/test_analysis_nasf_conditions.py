@@ -8,12 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from acrov_core.analysis.nasf_conditions import (
-    lyapunov_matrices,
-    nasf_axis_conditions,
-    nasf_conditions,
-)
-from acrov_core.thesis_data import THESIS_TABLE_8_1_NASF_GAINS
+from acrov_core.analysis.nasf_conditions import lyapunov_matrices, nasf_axis_conditions, nasf_conditions
+from acrov_core.experiments.thesis_data import THESIS_TABLE_8_1_NASF_GAINS
 
 positive = st.floats(min_value=0.01, max_value=10.0, allow_nan=False)
 non_negative = st.one_of(st.just(0.0), positive)

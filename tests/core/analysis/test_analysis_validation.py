@@ -34,7 +34,7 @@ from acrov_core.cli import analyze as cli
 from acrov_core.controllers.base import Controller, ControllerContext
 from acrov_core.controllers.registry import controller_class, make_controller
 from acrov_core.signals import Wrench
-from acrov_core.vehicle import VehicleParams
+from acrov_core.plant.vehicle import VehicleParams
 
 NAN, INF = float("nan"), float("inf")
 

@@ -15,7 +15,7 @@ from acrov_core.campaigns.results import columns, format_value, metric_row
 from acrov_core.campaigns.sampling import design, unit_design
 from acrov_core.campaigns.spec import base_scenario
 from acrov_core.cli import main
-from acrov_core.runner import run_scenario
+from acrov_core.experiments.runner import run_scenario
 
 from .conftest import rows_by_run, write_spec
 
@@ -45,7 +45,7 @@ def test_rows_equal_single_runs_on_the_reference_engine(small_campaign):
     spec_path, results = small_campaign
     spec = load_spec(spec_path)
     base = base_scenario(spec)
-    samples = design(spec)
+    samples = design(spec.parameters, spec.sampling)
     checked = [(k, row) for k, row in rows_by_run(results).items() if int(k[0]) < 3]
     assert len(checked) == 6
     for (sid, controller), row in checked:
@@ -63,7 +63,7 @@ def test_rows_equal_single_runs_on_the_reference_engine(small_campaign):
 
 def test_designs_are_seeded_stratified_and_inside_their_bounds(tmp_path):
     spec = load_spec(write_spec(tmp_path, samples=50))
-    first, again = design(spec), design(spec)
+    first, again = design(spec.parameters, spec.sampling), design(spec.parameters, spec.sampling)
     assert first == again
     u = unit_design("lhs", 50, 4, seed=4)
     for j in range(4):  # a Latin hypercube: one point in each of the n strata of every dimension

@@ -45,8 +45,8 @@ def _spec(n: int, seed: int = 3, **extra) -> CampaignSpec:
 
 def test_saltelli_design_is_a_b_and_each_ab_i():
     spec = _spec(8)
-    points = design(spec)
-    assert len(points) == 8 * (3 + 2) and design(spec) == points
+    points = design(spec.parameters, spec.sampling)
+    assert len(points) == 8 * (3 + 2) and design(spec.parameters, spec.sampling) == points
     x = np.array([[p[k] for k in ("x1", "x2", "x3")] for p in points])
     a, b = x[:8], x[8:16]
     assert not np.isin(a, b).any()
@@ -83,7 +83,7 @@ def test_sobol_indices_of_ishigami_through_the_report():
     """The report's code path on rows of a known function: scipy's own estimate, the literature's values."""
     n = 4096
     spec = _spec(n)
-    points = design(spec)
+    points = design(spec.parameters, spec.sampling)
     y = _ishigami(np.array([[p[k] for p in points] for k in ("x1", "x2", "x3")]))
     rows = [{"sample_id": str(i), "controller": "f", **{k: repr(v) for k, v in p.items()},
              "depth.ss_rmse_m": repr(float(y[i])), "surfaced": "false"} for i, p in enumerate(points)]

@@ -7,8 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from acrov_core.book_example import (
-    book_metrics, plot_book_example, run_book_example_cli, simulate_book_example,
+from acrov_core.experiments.book_example import (
+    book_metrics,
+    plot_book_example,
+    run_book_example_cli,
+    simulate_book_example,
 )
 from acrov_core.errors import UserError
 
@@ -42,7 +45,7 @@ def test_estimates_stay_in_the_ball(runs):
 def test_figure_and_cli(tmp_path, runs, capsys, monkeypatch):
     path = plot_book_example(list(runs.values()), tmp_path / "fig.png")
     assert path.stat().st_size > 1000
-    import acrov_core.book_example as be
+    import acrov_core.experiments.book_example as be
 
     monkeypatch.setattr(be, "simulate_book_example", lambda c: runs[c])
     assert run_book_example_cli("l1", json_out=True, out_dir=tmp_path) == 0

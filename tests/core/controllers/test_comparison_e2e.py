@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from acrov_core.calibration import count_within, table_cells
-from acrov_core.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, run_grid
-from acrov_core.thesis_data import thesis_scenario
+from acrov_core.identification.calibrate import count_within, table_cells
+from acrov_core.experiments.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, run_grid
+from acrov_core.experiments.thesis_data import thesis_scenario
 
 #: Measured on the committed pool plant (docs/pool-plant.md; the issue's target is 48).
 POOL_CELLS_WITHIN_2X = 49

@@ -55,7 +55,7 @@ def test_engaging_on_a_moving_reference_is_bumpless(current):
 
 def test_its_output_follows_the_smoothed_reference_without_a_jump():
     # The thesis' dive start: the reference's rate and acceleration are continuous, so is u_ff.
-    from acrov_core.runner import run_scenario
+    from acrov_core.experiments.runner import run_scenario
     ts = run_scenario("nominal", "l1_ext_sat", duration_s=60.0).timeseries
     ff = ts.internals["aug_feedforward_depth_n"]
     assert ff.max() > 0.1

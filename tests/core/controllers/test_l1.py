@@ -8,8 +8,16 @@ import numpy as np
 import pytest
 
 from acrov_core.controllers.l1 import (
-    FilteredControlLaw, GradientAdaptation, L1Controller, L1Law, MatrixProduct, PiecewiseConstantAdaptation,
-    VehicleDesign, feedforward_gain, lyapunov_p, zoh,
+    FilteredControlLaw,
+    GradientAdaptation,
+    L1Controller,
+    L1Law,
+    MatrixProduct,
+    PiecewiseConstantAdaptation,
+    VehicleDesign,
+    feedforward_gain,
+    lyapunov_p,
+    zoh,
 )
 from acrov_core.controllers.registry import make_controller
 from acrov_core.signals import Reference, SensorSample, Wrench

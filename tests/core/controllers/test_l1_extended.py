@@ -9,7 +9,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from acrov_core.controllers.l1_extended import (
-    L1ExtPIDController, L1ExtSatController, PIDAugmentation, bleed_integral, nonlinear_p, np_delta,
+    L1ExtPIDController,
+    L1ExtSatController,
+    PIDAugmentation,
+    bleed_integral,
+    nonlinear_p,
+    np_delta,
     vertical_heave_room,
 )
 from acrov_core.signals import Reference, SensorSample

@@ -6,7 +6,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from acrov_core.controllers.l1_extended import (
-    L1ExtSatController, L1ExtSatGains, pitch_hold_moment_nm, scheduled_reserve,
+    L1ExtSatController,
+    L1ExtSatGains,
+    pitch_hold_moment_nm,
+    scheduled_reserve,
 )
 from acrov_core.signals import Reference, SensorSample
 
@@ -80,7 +83,7 @@ def test_the_controller_keeps_it_only_for_a_pitched_target_and_when_on():
 
 @pytest.fixture(scope="module")
 def ablated():
-    from acrov_core.runner import run_scenario
+    from acrov_core.experiments.runner import run_scenario
     return {off: run_scenario("nominal", "l1_ext_sat", gains={off: False}).metrics
             for off in ("pitch_reserve", "depth_feedforward")}
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from acrov_core.runner import run_scenario
+from acrov_core.experiments.runner import run_scenario
 
 
 @pytest.fixture(scope="module")

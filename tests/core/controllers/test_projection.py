@@ -10,7 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from acrov_core.controllers.projection import (
-    DEFAULT_BOUND, DEFAULT_EPSILON, convex_f, proj, proj_elementwise, projected_step,
+    DEFAULT_BOUND,
+    DEFAULT_EPSILON,
+    convex_f,
+    proj,
+    proj_elementwise,
+    projected_step,
 )
 
 finite = st.floats(min_value=-1e9, max_value=1e9, allow_nan=False, allow_infinity=False)

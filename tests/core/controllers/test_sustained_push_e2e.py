@@ -11,9 +11,9 @@ import pytest
 
 from acrov_core.controllers.l1 import L1Gains
 from acrov_core.controllers.l1_extended import L1ExtSatGains
-from acrov_core.environment import Impact
-from acrov_core.runner import run_scenario
-from acrov_core.scenarios import load_scenario
+from acrov_core.plant.environment import Impact
+from acrov_core.experiments.runner import run_scenario
+from acrov_core.experiments.scenarios import load_scenario
 
 RELEASE_S = 34.0
 

@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from acrov_core.cli import analyze as cli
 from acrov_core.analysis.validation import no_check_warning, validate_gain_change
-from acrov_core.compare import DEFAULT_CONTROLLERS, estimate_panels, plot_comparison, run_grid
+from acrov_core.experiments.compare import DEFAULT_CONTROLLERS, estimate_panels, plot_comparison, run_grid
 from acrov_core.controllers.base import Controller, Estimate
 from acrov_core.controllers.pid import PIDController, PIDLinearisation, PIDLoop
 from acrov_core.controllers.registry import (

@@ -7,7 +7,7 @@ import pytest
 from acrov_core.cli import main
 from acrov_core.errors import UserError
 from acrov_core.roll_disk import roll_disk_scenario_names
-from acrov_core.scenarios import load_scenario, scenario_names
+from acrov_core.experiments.scenarios import load_scenario, scenario_names
 
 SCENARIOS = {"roll-disk-1", "roll-disk-2", "roll-disk-3", "roll-disk-4-small", "roll-disk-4-medium",
              "roll-disk-4-big"}

@@ -7,9 +7,14 @@ import pytest
 
 from acrov_core.roll_disk.config import DISK, RollDiskParams, rotors, stall_torque_for
 from acrov_core.roll_disk.controller import AttitudeReference, RollDiskControl, RollDiskController
-from acrov_core.roll_disk.dynamics import (RollDiskPlant, counter_torque, load_torque, motor_torque_limit,
-                                           thrust_wrench)
-from acrov_core.vehicle import VehicleParams
+from acrov_core.roll_disk.dynamics import (
+    RollDiskPlant,
+    counter_torque,
+    load_torque,
+    motor_torque_limit,
+    thrust_wrench,
+)
+from acrov_core.plant.vehicle import VehicleParams
 
 
 def _free_vehicle(*, gyroscopic: bool) -> RollDiskParams:

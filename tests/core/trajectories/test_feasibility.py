@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from acrov_core.environment import EnvironmentParams
-from acrov_core.scenarios import Scenario
-from acrov_core.thrusters import ThrusterParams
+from acrov_core.plant.environment import EnvironmentParams
+from acrov_core.experiments.scenarios import Scenario
+from acrov_core.plant.thrusters import ThrusterParams
 from acrov_core.trajectories import Trajectory, check_feasibility, envelope
-from acrov_core.vehicle import VehicleParams
+from acrov_core.plant.vehicle import VehicleParams
 
 HULL_M = VehicleParams().hull_height_m
 

@@ -1,0 +1,1 @@
+"""From recordings to plants: identification, calibration on the thesis' tables, and reruns of a recording."""

@@ -1,0 +1,1 @@
+"""The vehicle itself: kinematics, rigid-body dynamics (App. E), hydrostatics, thrusters and their allocation, propellers, the environment."""

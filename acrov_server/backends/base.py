@@ -1,0 +1,107 @@
+"""What the control loop needs of a vehicle, simulated or real.
+
+One :meth:`Backend.step` is one control period: sensor packet -> controller (or a manual
+wrench) -> allocation and saturation -> thrusters. The hardware backend does the same with
+the serial link in place of the plant (:mod:`.hardware`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+from acrov_core.controllers.base import ControlLaw
+from acrov_core.plant.environment import BuoyancyChange, Impact
+from acrov_core.sensing.sample_check import SensorStatus
+from acrov_core.sensing.sensor_faults import SensorFault
+from acrov_core.signals import Reference, Wrench
+from acrov_core.closed_loop.simulation import Frame, SimConfig
+
+from .link import LinkStats
+
+__all__ = ["Backend", "NotSupported"]
+
+
+class NotSupported(Exception):
+    """The backend cannot do this (e.g. inject an impact on the real vehicle): HTTP 409."""
+
+    code = "not_supported"
+
+
+class Backend(ABC):
+    name: str
+    simulated: bool = False
+    #: The vehicle's sensor packets set the pace: the loop ticks when one arrives (within its
+    #: period's window, :meth:`wait_for_sample`) rather than on its own clock alone.
+    paced: bool = False
+
+    @property
+    @abstractmethod
+    def config(self) -> SimConfig:
+        """Vehicle, thruster and sensor parameters (limits, geometry, period)."""
+
+    @property
+    def period_s(self) -> float:
+        return self.config.control_period_s
+
+    @property
+    @abstractmethod
+    def t_s(self) -> float:
+        """Vehicle time [s]."""
+
+    @property
+    @abstractmethod
+    def applied(self) -> Wrench:
+        """The wrench last commanded after saturation."""
+
+    @property
+    @abstractmethod
+    def last_frame(self) -> Frame | None:
+        ...
+
+    @abstractmethod
+    def step(self, *, reference: Reference | None, manual: Wrench | None,
+             horizontal: tuple[float, float, float]) -> Frame:
+        """One control period."""
+
+    @abstractmethod
+    def set_controller(self, controller: ControlLaw, *, reference: Reference | None) -> None:
+        """Switch controllers bumplessly (``engage`` with the applied wrench)."""
+
+    @property
+    @abstractmethod
+    def sensor_status(self) -> SensorStatus:
+        """The verdict on the last period's sensor packet (the failsafes read it)."""
+
+    @property
+    def sensor_faults(self) -> tuple[SensorFault, ...]:
+        """The injected sensor faults, scheduled or active (none on a real vehicle)."""
+        return ()
+
+    def add_sensor_fault(self, fault: SensorFault) -> None:
+        raise NotSupported(f"the {self.name} backend cannot inject sensor faults (the emulator can)")
+
+    def clear_sensor_faults(self) -> None:
+        raise NotSupported(f"the {self.name} backend cannot inject sensor faults (the emulator can)")
+
+    def link_stats(self) -> LinkStats | None:
+        """The hardware link's statistics after the last step (None: no link, the simulator)."""
+        return None
+
+    def set_output(self, *, armed: bool, estop: bool) -> None:
+        """The supervisor's armed and e-stop state, for a backend that tells the power stage (every period)."""
+
+    def wait_for_sample(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for the next sensor packet (paced backends only); True if one came."""
+        return False
+
+    def close(self) -> None:
+        """Release the backend's devices, sockets and threads (the server is stopping)."""
+
+    def add_impact(self, impact: Impact) -> None:
+        raise NotSupported(f"the {self.name} backend cannot inject impacts")
+
+    def add_buoyancy_change(self, change: BuoyancyChange) -> None:
+        raise NotSupported(f"the {self.name} backend cannot change buoyancy")
+
+    def reset(self, *, seed: int, controller: ControlLaw) -> None:
+        raise NotSupported(f"the {self.name} backend cannot be reset")

@@ -1,0 +1,198 @@
+"""What the vehicle sends: the telemetry frame as ArduSub's messages, and the rate of each.
+
+Pure functions of the published :class:`~acrov_server.control.telemetry_frame.TelemetryFrame` (never
+a second builder of it): each returns pymavlink message objects, packed per peer by the
+endpoint. Units follow each MAVLink field (docs/mavlink.md has the table).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from acrov_server.control.alerts import Severity
+from acrov_server.control.modes import Mode
+from acrov_server.control.telemetry_frame import TelemetryFrame
+from .mode_map import custom_mode_of
+
+__all__ = ["StreamRates", "VehicleInfo", "heartbeat", "sys_status", "attitude", "depth_messages", "servo_output",
+           "named_values", "statustexts", "alert_texts", "pwm_of", "short_name", "SEVERITY", "PWM_NEUTRAL_US", "PWM_SPAN_US",
+           "FLUID_DENSITY_KGPM3", "SURFACE_PRESSURE_PA"]
+
+_M = mavlink2.MAVLink(None)  # a message factory only: messages are packed by each peer's own parser
+
+#: Alert severity -> MAV_SEVERITY.
+SEVERITY = {Severity.critical.value: mavlink2.MAV_SEVERITY_CRITICAL, Severity.warning.value:
+            mavlink2.MAV_SEVERITY_WARNING, Severity.info.value: mavlink2.MAV_SEVERITY_INFO}
+#: Thruster force -> PWM: 1500 µs is zero, +-400 µs is the thruster's force limit (1100-1900 µs, Blue Robotics' ESCs).
+PWM_NEUTRAL_US = 1500
+PWM_SPAN_US = 400
+#: Pressure as ArduSub computes depth from it (fresh water: a pool; ArduSub's default is salt 1025).
+FLUID_DENSITY_KGPM3 = 1000.0
+SURFACE_PRESSURE_PA = 101_325.0
+_G = 9.80665
+_TEXT_LEN = 50  # STATUSTEXT's text field
+_MAX_CHUNKS = 4
+
+
+@dataclass(frozen=True, slots=True)
+class StreamRates:
+    """Messages per second to each peer (ATTITUDE follows the frames, up to its rate)."""
+
+    heartbeat_hz: float = 1.0
+    sys_status_hz: float = 1.0
+    attitude_hz: float = 25.0
+    depth_hz: float = 5.0
+    servo_hz: float = 5.0
+    named_hz: float = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleInfo:
+    """What the streams need beside the frame."""
+
+    thrust_limit_n: float
+    boot_monotonic: float
+
+
+def _ms(info: VehicleInfo, now: float) -> int:
+    return int((now - info.boot_monotonic) * 1000) & 0xFFFFFFFF
+
+
+def heartbeat(frame: TelemetryFrame | None, *, guided: bool) -> Any:
+    """HEARTBEAT of an ArduSub submarine: custom mode, armed flag, MAV_STATE (emergency during an e-stop)."""
+    base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if frame is None:
+        return _M.heartbeat_encode(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, base, 19,
+                                   mavlink2.MAV_STATE_BOOT)
+    mode = frame.mode
+    if frame.armed:
+        base |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    custom = custom_mode_of(Mode(mode.active, mode.auto_depth, mode.auto_pitch), guided=guided)
+    if mode.active.value == "estop":
+        state = mavlink2.MAV_STATE_EMERGENCY
+    elif any(a.severity == "critical" for a in frame.alerts):
+        state = mavlink2.MAV_STATE_CRITICAL
+    else:
+        state = mavlink2.MAV_STATE_ACTIVE if frame.armed else mavlink2.MAV_STATE_STANDBY
+    return _M.heartbeat_encode(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(custom),
+                               state)
+
+
+_SENSORS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink2.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+            | mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
+
+
+def sys_status(frame: TelemetryFrame) -> Any:
+    """SYS_STATUS: the depth sensor, attitude and thrusters, unhealthy while their failsafe's alert is up."""
+    codes = {a.code for a in frame.alerts}
+    health = _SENSORS
+    if "depth_sensor" in codes:
+        health &= ~mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    if "sensor_link_lost" in codes:
+        health &= ~(mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO)
+    if "power_stage" in codes or "estop" in codes:
+        health &= ~mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    enabled = _SENSORS if frame.armed else _SENSORS & ~mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    # No battery is measured: voltage UINT16_MAX, current and remaining -1 ("unknown" in MAVLink).
+    return _M.sys_status_encode(_SENSORS, enabled, health, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)
+
+
+def attitude(frame: TelemetryFrame, info: VehicleInfo, now: float) -> Any:
+    """ATTITUDE [rad, rad/s]; the rates are the Euler-angle rates the sensor packet carries."""
+    s = frame.state
+    return _M.attitude_encode(_ms(info, now), s.roll_rad, s.pitch_rad, s.yaw_rad, s.roll_rate_radps,
+                              s.pitch_rate_radps, s.yaw_rate_radps)
+
+
+def depth_messages(frame: TelemetryFrame, info: VehicleInfo, now: float) -> list[Any]:
+    """Depth as ArduSub reports it: VFR_HUD.alt and GLOBAL_POSITION_INT.relative_alt are minus the depth."""
+    s = frame.state
+    depth, rate = s.depth_m, s.depth_rate_mps
+    heading = int(round(math.degrees(s.yaw_rad))) % 360
+    ms = _ms(info, now)
+    gauge_pa = FLUID_DENSITY_KGPM3 * _G * depth
+    return [
+        _M.vfr_hud_encode(0.0, 0.0, heading, _throttle_pct(frame, info), -depth, -rate),
+        # No position fix: lat = lon = 0; the surface is altitude 0 (AMSL and relative alike).
+        _M.global_position_int_encode(ms, 0, 0, int(round(-depth * 1000)), int(round(-depth * 1000)), 0, 0,
+                                      int(round(rate * 100)), (heading * 100) % 36000),
+        # Temperature is not measured: 0.
+        _M.scaled_pressure2_encode(ms, (SURFACE_PRESSURE_PA + gauge_pa) / 100.0, gauge_pa / 100.0, 0),
+    ]
+
+
+def _throttle_pct(frame: TelemetryFrame, info: VehicleInfo) -> int:
+    vertical = frame.thrust_n[4:6] if len(frame.thrust_n) >= 6 else [0.0]
+    return int(round(100 * min(1.0, max(abs(t) for t in vertical) / info.thrust_limit_n)))
+
+
+def pwm_of(thrust_n: float, limit_n: float) -> int:
+    """The PWM [µs] that stands for ``thrust_n``: 1500 + 400 * thrust / limit, within 1100-1900."""
+    if not math.isfinite(thrust_n) or limit_n <= 0:
+        return PWM_NEUTRAL_US
+    ratio = max(-1.0, min(1.0, thrust_n / limit_n))
+    return int(round(PWM_NEUTRAL_US + PWM_SPAN_US * ratio))
+
+
+def servo_output(frame: TelemetryFrame, info: VehicleInfo, now: float) -> Any:
+    """SERVO_OUTPUT_RAW: thrusters 1-6 on servos 1-6 (commanded force after saturation as PWM)."""
+    pwm = [pwm_of(t, info.thrust_limit_n) for t in frame.thrust_n[:6]] + [0] * max(0, 6 - len(frame.thrust_n))
+    return _M.servo_output_raw_encode(int((now - info.boot_monotonic) * 1e6) & 0xFFFFFFFF, 0, *pwm, 0, 0)
+
+
+_SHORT = {"depth": "D", "pitch": "P", "integral": "I", "derivative": "DR", "theta": "TH", "sigma": "SG",
+          "eta": "ET", "hat": "", "predicted": "PR", "unclipped": "UC", "clipped": "CL", "delta": "DL",
+          "aug": "A", "nasf": "N", "pid": "", "l1": "L"}
+_UNITS = {"n", "nm", "m", "s", "rad", "kg", "kgm2", "nspm", "nmsprad"}
+
+
+def short_name(key: str) -> str:
+    """An estimate's NAMED_VALUE_FLOAT name (at most 10 characters; docs/mavlink.md lists them)."""
+    words = key.split("_")
+    while len(words) > 1 and words[-1] in _UNITS:  # the unit suffix only: "u_m" is a name
+        words.pop()
+    return "".join(_SHORT.get(w, w).upper() for w in words)[:10] or key[:10].upper()
+
+
+def named_values(frame: TelemetryFrame, info: VehicleInfo, now: float) -> list[Any]:
+    """NAMED_VALUE_FLOAT: the held targets (TGT_DEPTH [m], TGT_PITCH [rad]) and the controller's estimates."""
+    ms = _ms(info, now)
+    out = []
+    r = frame.reference
+    for name, value in (("TGT_DEPTH", r.target_depth_m), ("TGT_PITCH", r.target_pitch_rad),
+                        ("REF_DEPTH", r.depth_m), ("REF_PITCH", r.pitch_rad)):
+        out.append(_M.named_value_float_encode(ms, name.encode(), math.nan if value is None else float(value)))
+    for key, value in frame.estimates.items():
+        out.append(_M.named_value_float_encode(ms, short_name(key).encode(),
+                                               math.nan if value is None else float(value)))
+    return out
+
+
+def statustexts(severity: int, text: str, *, chunk_id: int) -> list[Any]:
+    """STATUSTEXT of ``text``: one message, or MAVLink 2 chunks (``chunk_id``) of 50 characters, at most 4."""
+    data = text.encode("ascii", "replace")
+    if len(data) <= _TEXT_LEN:
+        return [_M.statustext_encode(severity, data)]
+    limit = _TEXT_LEN * _MAX_CHUNKS
+    if len(data) > limit:
+        data = data[: limit - 3] + b"..."
+    chunks = [data[i:i + _TEXT_LEN] for i in range(0, len(data), _TEXT_LEN)]
+    return [_M.statustext_encode(severity, chunk, chunk_id & 0xFFFF or 1, seq) for seq, chunk in enumerate(chunks)]
+
+
+def alert_texts(previous: dict[str, str], frame: TelemetryFrame) -> Iterable[tuple[int, str, str, bool]]:
+    """(severity, text, code, raised) for every alert raised or changed since ``previous`` (code -> message),
+    and every one cleared (``raised`` False for a change of message and for a clearing)."""
+    now = {a.code: a.message for a in frame.alerts}
+    for alert in frame.alerts:
+        if previous.get(alert.code) != alert.message:
+            yield (SEVERITY.get(alert.severity, mavlink2.MAV_SEVERITY_INFO), f"{alert.code}: {alert.message}",
+                   alert.code, alert.code not in previous)
+    for code in previous:
+        if code not in now:
+            yield mavlink2.MAV_SEVERITY_INFO, f"{code} cleared", code, False

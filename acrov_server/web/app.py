@@ -1,0 +1,78 @@
+"""The FastAPI app factory: routers, access rules, error handlers, the console's files, the lifespan."""
+
+from __future__ import annotations
+
+from contextlib import asynccontextmanager
+from typing import Any, AsyncIterator
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import HTMLResponse
+from fastapi.staticfiles import StaticFiles
+
+from .access import AccessMiddleware
+from .errors import install_handlers
+from .routes import api_router, ws_router
+from .runtime import Runtime
+from acrov_server.settings import Settings
+
+__all__ = ["create_app"]
+
+_NO_CONSOLE = """<!doctype html><title>AC-ROV</title><p>The console's files are not installed here
+(looked in {path}). The API is at <a href="/docs">/docs</a>.</p>"""
+
+_DESCRIPTION = ("Modes, setpoints, trajectories and live gains of the AC-ROV over REST; telemetry on the WebSocket "
+                "/ws/telemetry. SI units. Writes need `Authorization: Bearer <token>`; while a pilot lease is held, "
+                "also its `X-Lease` (e-stop never does). Every error body is `{detail, code}` with a stable code. "
+                "Bodies are strict JSON with a size limit per endpoint (`x-body-limit-bytes`).")
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The operator server for one vehicle; the control loop runs while the app is up."""
+    settings = settings or Settings.load()
+    runtime = Runtime(settings)  # built here so a bad scenario/controller fails before the socket opens
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await runtime.start()
+        try:
+            yield
+        finally:
+            await runtime.stop()
+
+    app = FastAPI(title="AC-ROV operator server", version="0.2.0", lifespan=lifespan, description=_DESCRIPTION)
+    app.state.runtime = runtime
+    app.state.settings = settings
+    install_handlers(app)
+    app.include_router(api_router)
+    app.include_router(ws_router)
+    _mount_console(app, settings)
+    app.add_middleware(AccessMiddleware, settings=settings, refused=runtime.access_refused)
+    app.openapi = lambda: _openapi(app, runtime)  # type: ignore[method-assign]
+    return app
+
+
+def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
+    """The OpenAPI document, with this vehicle's setpoint limits in ``SetpointIn`` (as its validation has them)."""
+    if app.openapi_schema is None:
+        schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+        env = runtime.envelope
+        props = schema["components"]["schemas"]["SetpointIn"]["properties"]
+        props["depth_m"] = {"type": "number", "minimum": env.depth_min_m, "maximum": env.depth_max_m,
+                            "description": props["depth_m"].get("description", "")}
+        pitch = env.max_pitch_rad
+        props["pitch_rad"] = {"type": "number", "minimum": -pitch, "maximum": pitch,
+                              "description": props["pitch_rad"].get("description", "")}
+        app.openapi_schema = schema
+    return app.openapi_schema
+
+
+def _mount_console(app: FastAPI, settings: Settings) -> None:
+    folder = settings.frontend_dir
+    if (folder / "index.html").exists():
+        app.mount("/", StaticFiles(directory=folder, html=True), name="console")  # after the API: it matches all
+        return
+
+    @app.get("/", include_in_schema=False)
+    def no_console() -> HTMLResponse:
+        return HTMLResponse(_NO_CONSOLE.format(path=folder))

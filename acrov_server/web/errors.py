@@ -1,0 +1,160 @@
+"""User mistakes as HTTP answers with a stable ``code``: never a 500, never a traceback.
+
+Every error body is ``{"detail": ..., "code": "..."}``: ``detail`` is the message (for 422 a
+list of ``{loc, msg, type}``, each message naming the field and the rule), ``code`` one of
+:data:`CODES`, stable across releases so that clients can act on it. FastAPI's default
+validation handler echoes the input, which fails to serialise when it is NaN; ours never
+echoes it.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any, Mapping
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import ValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from acrov_core.errors import UserError, error_location, error_message
+
+from .auth import LeaseConflict
+from acrov_server.backends import NotSupported
+from acrov_server.control.modes import ModeConflict, ModeRequestError
+
+__all__ = ["ApiError", "InputError", "Conflict", "NotFound", "Busy", "GainRefused", "install_handlers", "problem",
+           "error_body", "CODES"]
+
+log = logging.getLogger("acrov.server")
+
+#: Every ``code`` an error body may carry, with its HTTP status.
+CODES: dict[str, int] = {
+    "invalid_input": 422, "gains_refused": 422, "infeasible": 422,
+    "unauthorized": 401, "host_not_allowed": 400, "not_found": 404, "method_not_allowed": 405,
+    "request_timeout": 408, "body_too_large": 413, "busy": 503,
+    "conflict": 409, "estop_latched": 409, "not_armed": 409, "input_not_neutral": 409, "trajectory_running": 409,
+    "surfacing": 409, "no_trajectory": 409, "lease_required": 409, "lease_mismatch": 409, "lease_held": 409,
+    "no_lease": 409, "gains_changed": 409, "no_good_gains": 409, "not_supported": 409,
+    "sensor_link_lost": 409, "depth_sensor_failed": 409,
+}
+
+
+def error_body(code: str, detail: Any, **extra: Any) -> dict[str, Any]:
+    return {"detail": detail, "code": code, **extra}
+
+
+class ApiError(Exception):
+    """An answer other than 2xx: ``code`` (one of :data:`CODES`) sets the status."""
+
+    code = "conflict"
+
+    def __init__(self, message: str, *, code: str | None = None, headers: Mapping[str, str] | None = None) -> None:
+        super().__init__(message)
+        if code is not None:
+            self.code = code
+        self.headers = dict(headers or {})
+
+    @property
+    def status(self) -> int:
+        return CODES[self.code]
+
+
+class Conflict(ApiError):
+    """HTTP 409: valid, but not now."""
+
+
+class NotFound(ApiError):
+    code = "not_found"
+
+
+class Busy(ApiError):
+    """HTTP 503: the server is at its bound for this kind of work; try again after ``Retry-After``."""
+
+    code = "busy"
+
+    def __init__(self, message: str, *, retry_after_s: int = 1) -> None:
+        super().__init__(message, headers={"Retry-After": str(retry_after_s)})
+
+
+class InputError(ValueError):
+    """HTTP 422 about one field (``problems``: one message each, when there are several)."""
+
+    def __init__(self, loc: tuple[str | int, ...], message: str, *, problems: list[str] | None = None) -> None:
+        super().__init__(message)
+        self.loc = loc
+        self.problems = problems or [message]
+
+
+class GainRefused(Exception):
+    """HTTP 422: the gain change is unsafe or out of range; nothing changed."""
+
+    def __init__(self, errors: list[str], warnings: list[str]) -> None:
+        super().__init__("; ".join(errors))
+        self.errors = errors
+        self.warnings = warnings
+
+
+def problem(loc: tuple[str | int, ...], msg: str, kind: str = "value_error") -> dict[str, Any]:
+    return {"loc": list(loc), "msg": msg, "type": kind}
+
+
+def _clean(err: Mapping[str, Any]) -> dict[str, Any]:
+    """A pydantic error without its input and context (they may hold NaN or bytes)."""
+    loc = [x if isinstance(x, (str, int)) else str(x) for x in err.get("loc", ())]
+    # The field without where it came from ("body", "query"), unless that is all there is.
+    field = error_location([x for x in loc[1:] if x != "body"], default=error_location(loc))
+    return {"loc": loc, "msg": f"{field}: {error_message(err)}", "type": str(err.get("type", "value_error"))}
+
+
+def _unprocessable(details: list[dict[str, Any]], code: str = "invalid_input", **extra: Any) -> JSONResponse:
+    return JSONResponse(status_code=422, content=error_body(code, details, **extra))
+
+
+_HTTP_CODES = {401: "unauthorized", 404: "not_found", 405: "method_not_allowed", 413: "body_too_large",
+               408: "request_timeout", 503: "busy", 400: "invalid_input"}
+
+
+def install_handlers(app: FastAPI) -> None:
+    @app.exception_handler(RequestValidationError)
+    async def _request_validation(_: Request, exc: RequestValidationError) -> JSONResponse:
+        return _unprocessable([_clean(e) for e in exc.errors()])
+
+    @app.exception_handler(ValidationError)
+    async def _model_validation(_: Request, exc: ValidationError) -> JSONResponse:
+        return _unprocessable([_clean({**e, "loc": ("body", *e.get("loc", ()))}) for e in exc.errors()])
+
+    @app.exception_handler(InputError)
+    async def _input(_: Request, exc: InputError) -> JSONResponse:
+        return _unprocessable([problem(("body", *exc.loc), p) for p in exc.problems])
+
+    @app.exception_handler(ModeRequestError)
+    async def _mode_request(_: Request, exc: ModeRequestError) -> JSONResponse:
+        return _unprocessable([problem(("body", exc.field), f"{exc.field}: {exc}")])
+
+    @app.exception_handler(GainRefused)
+    async def _gains(_: Request, exc: GainRefused) -> JSONResponse:
+        return _unprocessable([problem(("body", "gains"), e) for e in exc.errors], "gains_refused",
+                              warnings=exc.warnings)
+
+    @app.exception_handler(UserError)
+    async def _user(_: Request, exc: UserError) -> JSONResponse:
+        problems = getattr(exc, "problems", None) or [str(exc)]
+        return _unprocessable([problem(("body",), p) for p in problems], "infeasible")
+
+    @app.exception_handler(ApiError)
+    async def _api(_: Request, exc: ApiError) -> JSONResponse:
+        return JSONResponse(status_code=exc.status, content=error_body(exc.code, str(exc)), headers=exc.headers)
+
+    async def _coded_conflict(_: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse(status_code=409, content=error_body(getattr(exc, "code", "conflict"), str(exc)))
+
+    for cls in (ModeConflict, LeaseConflict, NotSupported):
+        app.add_exception_handler(cls, _coded_conflict)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        code = _HTTP_CODES.get(exc.status_code, "invalid_input" if exc.status_code < 500 else "busy")
+        return JSONResponse(status_code=exc.status_code, content=error_body(code, exc.detail),
+                            headers=getattr(exc, "headers", None))

@@ -1,0 +1,115 @@
+"""Recorded runs: metadata, Table 8.3 metrics (optionally over a window), the replay series and the telemetry CSV."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, AsyncIterator
+
+import anyio
+from fastapi import APIRouter, Query
+from fastapi.responses import FileResponse, Response, StreamingResponse
+
+from ..access import GuardedRoute
+from ..deps import ReaderDep, RuntimeDep
+from ..errors import InputError, NotFound
+from acrov_server.control.recording import RUN_ID, list_runs, read_meta
+from ..runtime import Runtime
+from ..schemas import ErrorOut, RunDetail, RunSeriesOut, RunSummary
+from acrov_server.control.supervisor import Supervisor
+from acrov_server.jobs.work import SERIES_MAX_SAMPLES, Refused, run_metrics, run_series
+
+router = APIRouter(prefix="/runs", tags=["runs"], route_class=GuardedRoute)
+WindowS = Annotated[float | None, Query(ge=0, le=1e7, allow_inf_nan=False,
+                                        description="Vehicle time [s]; the window is re-based to start at 0")]
+
+
+def _active_id(runtime: Runtime) -> str | None:
+    snap = runtime.snapshot
+    return snap.run_id if snap.recording else None
+
+
+def _flushed(s: Supervisor, run_id: str) -> int | None:
+    """On the loop's thread (the recorder is the loop's): flush, and how many CSV bytes are whole rows."""
+    recorder = s.recorder
+    if recorder is None or recorder.closed or recorder.run_id != run_id:
+        return None
+    recorder.flush()
+    return recorder.flushed_bytes
+
+
+async def _run_dir(runtime: Runtime, run_id: str) -> tuple[Path, int | None]:
+    """The run's folder and, for the run being recorded, how many CSV bytes are whole rows."""
+    path = runtime.settings.recordings_path / run_id
+    if not RUN_ID.match(run_id) or not (path / "telemetry.csv").exists():
+        raise NotFound(f"no run {run_id!r}: GET /api/runs lists them")
+    if run_id != _active_id(runtime):
+        return path, None
+    return path, await runtime.command(lambda s: _flushed(s, run_id))
+
+
+@router.get("", response_model=list[RunSummary])
+async def runs(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, Any]]:
+    active = _active_id(runtime)
+    return [{**m, "active": m.get("id") == active} for m in list_runs(runtime.settings.recordings_path)]
+
+
+@router.get("/{run_id}", response_model=RunDetail, responses={404: {"model": ErrorOut, "description": "Unknown run"}})
+async def run(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS = None,
+              until_s: WindowS = None) -> dict[str, Any]:
+    """Metadata and the Table 8.3 metrics of a run (so far, if it is the current one)."""
+    path, size = await _run_dir(runtime, run_id)
+    meta: dict[str, Any] = {**read_meta(path), "active": run_id == _active_id(runtime)}
+    # In a worker process: parsing a long run's CSV must not hold the loop's interpreter lock.
+    result = await runtime.offload.run(run_metrics, path, since_s, until_s, size)
+    if isinstance(result, Refused):
+        meta["metrics_error"] = "; ".join(result.problems)
+    else:
+        meta["metrics"] = result
+    return meta
+
+
+@router.get("/{run_id}/series", response_model=RunSeriesOut,
+            responses={404: {"model": ErrorOut, "description": "Unknown run"},
+                       422: {"model": ErrorOut, "description": "No rows in the window"}})
+async def series(run_id: str, runtime: RuntimeDep, _: ReaderDep, since_s: WindowS = None, until_s: WindowS = None,
+                 max_samples: Annotated[int, Query(ge=10, le=SERIES_MAX_SAMPLES,
+                                                   description="At most this many rows (evenly thinned)")] = 6000
+                 ) -> dict[str, Any]:
+    """A run's recorded depth, pitch, roll, yaw, references and vertical thrust, for the console's replay.
+
+    Times are the recording's own (not re-based); read in a worker process, off the control loop.
+    """
+    if since_s is not None and until_s is not None and until_s <= since_s:
+        raise InputError(("query", "until_s"), f"until_s: {until_s:g} s must be after since_s ({since_s:g} s)")
+    path, size = await _run_dir(runtime, run_id)
+    result = await runtime.offload.run(run_series, path, since_s, until_s, max_samples, size)
+    if isinstance(result, Refused):
+        raise InputError(("query",), "; ".join(result.problems), problems=result.problems)
+    return result
+
+
+async def _whole_rows(path: Path, size: int) -> AsyncIterator[bytes]:
+    """The first ``size`` bytes of a CSV that is still being written (its whole rows so far)."""
+    async with await anyio.open_file(path, "rb") as fh:
+        left = size
+        while left > 0:
+            chunk = await fh.read(min(64 * 1024, left))
+            if not chunk:
+                return
+            left -= len(chunk)
+            yield chunk
+
+
+@router.get("/{run_id}/telemetry.csv", response_class=FileResponse,
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
+                             "description": "The run's rows (of the run being recorded: its whole rows so far)"},
+                       404: {"model": ErrorOut, "description": "Unknown run"}})
+async def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> Response:
+    path, size = await _run_dir(runtime, run_id)
+    if size is None:  # a finished run: the file no longer changes
+        return FileResponse(path / "telemetry.csv", media_type="text/csv", filename=f"{run_id}.csv")
+    # The run being recorded grows while it is sent: a FileResponse would announce the size it had
+    # when it started and then read on into the rows written since, which breaks the answer.
+    return StreamingResponse(_whole_rows(path / "telemetry.csv", size), media_type="text/csv",
+                             headers={"Content-Length": str(size),
+                                      "Content-Disposition": f'attachment; filename="{run_id}.csv"'})

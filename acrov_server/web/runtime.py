@@ -1,0 +1,320 @@
+"""The running server's parts, built from the settings, and the bridge between the web and the loop.
+
+Two sides (docs/server.md, "Threads and processes"):
+
+- the **control loop** (:mod:`.loop`), its own thread and event loop, owns the
+  :class:`~.supervisor.Supervisor` (modes, arming, controllers, the vehicle backend, the
+  recorder) and touches nothing else;
+- the **web side** (uvicorn's event loop) owns the routes, the telemetry fan-out, the
+  trajectory store, the worker processes (:mod:`.offload`) and the 3D scene. It reads only
+  what the loop publishes after each period (an immutable frame and state snapshot) and
+  changes the vehicle only through :meth:`Runtime.command` (and :meth:`Runtime.estop`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import importlib.util
+import logging
+import secrets
+import sys
+import time
+from typing import TYPE_CHECKING, Any, Callable, TypeVar
+
+from acrov_core.controllers.base import Controller
+from acrov_core.controllers.registry import CONTROLLERS
+from acrov_core.errors import UserError, error_message
+from acrov_core.experiments.scenarios import Scenario, load_scenario
+from acrov_core.closed_loop.simulation import SimConfig
+from acrov_core.recording.topics import SceneGeometry
+from acrov_core.trajectories import check_feasibility
+
+from .auth import LeaseManager
+from acrov_server.backends import Backend, HardwareBackend, LinkLimits, SimBackend
+from acrov_server.control.controllers import ControllerBank
+from .errors import Busy
+from acrov_server.control.handoff import CommandQueue, EstopFlag
+from .history import FlightHistory
+from acrov_server.control.loop import ControlLoop
+from acrov_server.jobs.offload import Offload
+from acrov_server.control.recording import Recorder, mark_unfinished
+from acrov_server.settings import Settings
+from acrov_server.control.store import FlyingPlan, TrajectoryStore, plan_from_trajectory
+from acrov_server.control.supervisor import StateSnapshot, Supervisor
+from .telemetry import TelemetryHub
+from acrov_server.control.telemetry_frame import TelemetryFrame
+from acrov_server.jobs.work import Limits
+
+if TYPE_CHECKING:
+    from acrov_server.mavlink import MavlinkService
+
+__all__ = ["Runtime", "sim_config", "SCENARIO_TRAJECTORY_ID", "SWITCH_INTERVAL_S"]
+
+log = logging.getLogger("acrov.server")
+
+T = TypeVar("T")
+
+#: Id of the scenario's own trajectory in the store (e.g. the thesis profile for ``nominal``).
+SCENARIO_TRAJECTORY_ID = "scenario"
+#: The interpreter's thread switch interval while the server runs (Python's default is 5 ms): a
+#: thread that wants the interpreter lock gets it within about this long, so the loop's thread
+#: waits at most ~1 ms behind pure-Python work of the web's (C calls that hold the lock longer,
+#: such as big JSON parses, run in worker processes).
+SWITCH_INTERVAL_S = 0.001
+#: How long a command may wait for the loop before the answer is 503 (a stalled loop) [s].
+_COMMAND_TIMEOUT_S = 5.0
+
+
+def sim_config(scenario: Scenario, rate_hz: float | None) -> SimConfig:
+    """The scenario's physics with the control/sensor period 1/rate (unchanged when rate is None)."""
+    from pydantic import ValidationError
+
+    from acrov_core.sensing.sensors import SensorParams
+
+    config = scenario.config()
+    if rate_hz is None:
+        return config
+    period = 1.0 / rate_hz
+    steps = period / config.plant_dt_s
+    if abs(steps - round(steps)) > 1e-6:
+        raise UserError(f"--rate {rate_hz:g}: the period 1/rate must be a whole number of plant steps of "
+                        f"{config.plant_dt_s:g} s (e.g. 1, 2, 5, 10, 20, 25, 50, 100 Hz)")
+    try:
+        sensors = SensorParams.model_validate({**config.sensors.model_dump(), "period_s": period})
+    except ValidationError as exc:
+        raise UserError(f"--rate {rate_hz:g}: {error_message(exc.errors()[0])}") from None
+    return config.model_copy(update={"sensors": sensors})
+
+
+class Runtime:
+    """Owns the vehicle and everything around it; ``start``/``stop`` run inside the app's lifespan."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.instance_id = secrets.token_hex(8)
+        self.scenario = load_scenario(settings.scenario, plant=settings.plant)
+        self.config = sim_config(self.scenario, settings.rate_hz)
+        seed = self.scenario.seed if settings.seed is None else settings.seed
+        self.leases = LeaseManager(expiry_s=settings.lease_expiry_s, heartbeat_timeout_s=settings.heartbeat_timeout_s)
+        self.bank = ControllerBank(self.config.controller_context(), hold_s=settings.gain_hold_s,
+                                   profile_path=settings.profiles_path / f"{settings.backend}.json")
+        name = self.bank.profile_controller or settings.controller
+        if name not in CONTROLLERS:
+            raise UserError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLERS)}")
+        controller = self.bank.make(name)
+        self.backend = self._backend(controller, seed)
+        self.supervisor = Supervisor(settings, self.backend, self.bank, controller, scenario=self.scenario.name,
+                                     leases=self.leases, instance_id=self.instance_id,
+                                     period_wall_s=self.backend.period_s / settings.time_scale)
+        sup = self.supervisor
+        self.envelope = sup.envelope  # immutable: the web side may read it
+        self.limits = Limits(self.config.vehicle, self.config.thrusters, sup.depth_min_m, sup.depth_max_m,
+                             self.config.environment)
+        self.store = TrajectoryStore(settings.max_trajectories, budget_bytes=settings.trajectory_budget_bytes)
+        self._add_scenario_trajectory()
+        self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
+        self.history = FlightHistory(self.backend.period_s)  # web side only: filled in _fan_out
+        self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
+        self.estop_flag = EstopFlag()
+        self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
+                                publish=self._publish)
+        self.offload = Offload(workers=settings.offload_workers, max_pending=settings.offload_queue)
+        self.latest: TelemetryFrame | None = None
+        self.snapshot: StateSnapshot = sup.snapshot()
+        self.stopping = asyncio.Event()
+        self.scene: Any = None
+        self.viser_url: str | None = None
+        self.interrupted_runs: list[str] = []
+        self.geometry = SceneGeometry.of(self.config.vehicle, self.config.thrusters)
+        self.foxglove_url: str | None = None
+        self.access_refused: dict[int, int] = {}  # requests refused from their headers, by status
+        self.pilot_inputs = 0  # POST /api/manual received (web side): GET /api/health's input rate
+        self._web_loop: asyncio.AbstractEventLoop | None = None
+        self._scene_last = 0.0
+        self._warm_up: asyncio.Task[None] | None = None
+        sup.on_plan = self._show_plan
+        self.mavlink: MavlinkService | None = None  # with --mavlink (docs/mavlink.md)
+        if settings.mavlink:
+            from acrov_server.mavlink import MavlinkService
+
+            self.mavlink = MavlinkService(self, settings.mavlink, system_id=settings.mavlink_system_id,
+                                          component_id=settings.mavlink_component_id,
+                                          public_reads=settings.public_reads)
+        if settings.record:
+            self.interrupted_runs = mark_unfinished(settings.recordings_path)
+            sup.recorder = self.new_recorder(sup)
+            sup.note_impacts()
+
+    def _backend(self, controller: Controller, seed: int) -> Backend:
+        s = self.settings
+        if s.backend != "hardware":
+            return SimBackend(self.scenario, self.config, controller, seed=seed)
+        if not s.serial_device or not s.thrusters_url:
+            raise UserError("the hardware backend needs a serial device and udp://HOST:PORT for the thrusters")
+        limits = LinkLimits(stuck_s=s.link_stuck_s, depth_max_m=max(100.0, 2.0 * self.config.environment.pool_depth_m))
+        return HardwareBackend.open(self.config, controller, serial_device=s.serial_device, baud=s.serial_baud,
+                                    thrusters_url=s.thrusters_url, ttl_s=s.thrust_ttl_s, limits=limits)
+
+    def _add_scenario_trajectory(self) -> None:
+        trajectory = self.scenario.build_trajectory()
+        sup = self.supervisor
+        verdict = check_feasibility(trajectory, vehicle=self.config.vehicle, thrusters=self.config.thrusters,
+                                    environment=self.config.environment, depth_min_m=sup.depth_min_m,
+                                    depth_max_m=sup.depth_max_m)
+        self.store.add(plan_from_trajectory(trajectory, [*verdict.errors, *verdict.warnings],
+                                            id=SCENARIO_TRAJECTORY_ID))
+
+    def new_recorder(self, sup: Supervisor) -> Recorder | None:
+        if not self.settings.record:
+            return None
+        meta: dict[str, Any] = {"scenario": self.scenario.name, "plant": self.scenario.plant,
+                "seed": getattr(self.backend, "seed", None),
+                "controller": sup.controller.name, "gains": sup.controller.gains.model_dump(mode="json"),
+                "backend": self.backend.name, "period_s": self.backend.period_s,
+                "time_scale": self.settings.time_scale, "thrust_limit_n": self.config.thrusters.limit_n,
+                "instance_id": self.instance_id, "impacts": [],
+                "mode": sup.mode.as_dict(), "armed": sup.armed}
+        return Recorder(self.settings.recordings_path, meta, flush_interval_s=self.settings.flush_interval_s,
+                        geometry=self.geometry)
+
+    def pinned_plans(self) -> frozenset[str]:
+        """Plans the store may not evict: the scenario's and the one flying."""
+        flying = self.snapshot.flying_plan
+        return frozenset({SCENARIO_TRAJECTORY_ID, *([flying] if flying else [])})
+
+    # --- the bridge ---------------------------------------------------------------------
+    async def command(self, apply: Callable[[Supervisor], T]) -> T:
+        """Run ``apply(supervisor)`` at the start of the next period; its result, or its exception."""
+        if not self.loop.alive:
+            raise Busy("the control loop is not running")
+        future = self.commands.submit(apply)
+        try:
+            return await asyncio.wait_for(future, timeout=_COMMAND_TIMEOUT_S)
+        except asyncio.TimeoutError:
+            raise Busy("the control loop did not take the command in time") from None
+
+    def estop(self, received_at: float) -> None:
+        """E-STOP from the next period on: sets a flag, waits on nothing."""
+        self.estop_flag.request(received_at)
+
+    async def prepare(self, plan_id: str) -> FlyingPlan | None:
+        """A stored plan ready to fly (its interpolation is built in a thread, off the loop)."""
+        item = self.store.get(plan_id)
+        if item is None:
+            return None
+        return await asyncio.to_thread(item.prepare)
+
+    def _publish(self, frame: TelemetryFrame, snapshot: StateSnapshot) -> None:
+        """Called by the loop's thread after every period: store, and hand the frame to the web side."""
+        self.latest = frame
+        self.snapshot = snapshot
+        web = self._web_loop
+        if web is not None and not web.is_closed():
+            web.call_soon_threadsafe(self._fan_out, frame)
+
+    def _fan_out(self, frame: TelemetryFrame) -> None:
+        self.hub.publish(frame)
+        self.history.append(frame)
+        if self.scene is not None:
+            now = time.monotonic()
+            if now - self._scene_last >= 1.0 / self.settings.scene_hz:  # update() only stores the frame
+                self._scene_last = now
+                self.scene.update(frame.model_dump(mode="json"))
+
+    # --- scene ------------------------------------------------------------------------
+    def _start_scene(self) -> None:
+        port = self.settings.viser_port
+        if not port:
+            return
+        if importlib.util.find_spec("acrov_server.scene") is None:
+            log.warning("no 3D scene: acrov_server.scene is not installed")
+            return
+        host = self.settings.scene_host
+        try:
+            from acrov_server.scene import start_scene
+
+            self.scene = start_scene(host=host, port=port, config=self.config)
+        except Exception as exc:  # the console works without the scene: say so and go on
+            log.warning("no 3D scene: could not start viser on port %d (%s)", port, exc)
+            return
+        self.viser_url = getattr(self.scene, "url", f"http://{host}:{port}")
+        flying = self.snapshot.flying_plan
+        if flying is not None:
+            self._show_stored(flying)
+
+    def _show_plan(self, plan: FlyingPlan | None) -> None:
+        """The loop started or ended a plan: draw it (on the web side: the scene is not the loop's)."""
+        web = self._web_loop
+        if web is not None and not web.is_closed():
+            web.call_soon_threadsafe(self._show_stored, None if plan is None else plan.id)
+
+    def _show_stored(self, plan_id: str | None) -> None:
+        if self.scene is None:
+            return
+        item = None if plan_id is None else self.store.get(plan_id)
+        points = None if item is None else [{"t_s": t, "depth_m": d} for t, d in
+                                            zip(item.t_s.tolist(), item.depth_m.tolist())]
+        try:
+            self.scene.set_trajectory(points)
+        except Exception:
+            log.exception("3D scene: set_trajectory failed")
+
+    # --- lifecycle ----------------------------------------------------------------------
+    def _start_foxglove(self) -> None:
+        port = self.settings.foxglove_port
+        if port is None:
+            return
+        from acrov_server.control.topic_feed import start_foxglove
+
+        sup = self.supervisor
+        try:
+            feed = start_foxglove(host=self.settings.host, port=port, geometry=self.geometry,
+                                  mode={**sup.mode.as_dict(), "armed": sup.armed})
+        except Exception as exc:  # the console works without it: say so and go on (as the 3D scene)
+            log.warning("no Foxglove server: could not listen on %s:%d (%s)", self.settings.host, port, exc)
+            return
+        self.foxglove_url = feed.url
+        sup.live = feed  # before the loop starts: from then on only the loop touches it
+
+    async def start(self) -> None:
+        self._web_loop = asyncio.get_running_loop()
+        self._start_scene()
+        self._start_foxglove()
+        # The workers start in the background: the first big request waits for them if it comes
+        # within the second or two they take, nothing else does.
+        self._warm_up = asyncio.create_task(self.offload.start())
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        # Everything built so far lives as long as the server: keep it out of the collector's
+        # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
+        gc.collect()
+        gc.freeze()
+        self.loop.start()
+        if self.mavlink is not None:
+            self.mavlink.start()  # after the loop: its first frame is what the ground stations see
+
+    async def stop(self) -> None:
+        self.stopping.set()
+        self.hub.close_all()
+        if self.mavlink is not None:
+            await asyncio.to_thread(self.mavlink.stop)  # its leases released, its sockets closed
+        await asyncio.to_thread(self.loop.stop)
+        await asyncio.to_thread(self.backend.close)  # after the loop: no period may use a closed line
+        self.commands.fail_all(Busy("the server is stopping"))
+        recorder = self.supervisor.recorder
+        if recorder is not None:
+            await asyncio.to_thread(recorder.close)  # waits for run.mcap's writer to finish the file
+        live = self.supervisor.live
+        if live is not None:
+            await asyncio.to_thread(live.close)
+        if self.scene is not None:
+            try:
+                self.scene.stop()
+            except Exception:
+                log.exception("3D scene: stop failed")
+        try:
+            if self._warm_up is not None:
+                await self._warm_up
+        except Exception:  # noqa: BLE001 - a pool that did not start has nothing to stop
+            log.exception("the worker processes did not start")
+        await asyncio.to_thread(self.offload.stop)

@@ -1,0 +1,479 @@
+"""The API's request and response bodies (pydantic; SI units, the unit in each field name)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validator, model_validator
+
+from acrov_core.controllers.registry import CONTROLLERS
+from acrov_core.plant.environment import Arm
+from acrov_core.experiments.metrics import RunMetrics
+from acrov_core.trajectories import DamScanParams, Envelope, Trajectory
+
+from acrov_server.backends.link import LinkStats
+from acrov_server.control.telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
+
+__all__ = [
+    "ModeOut", "ModeIn", "SetpointIn", "SetpointOut", "ManualIn", "ManualOut", "ControllerInfo", "ControllersOut",
+    "ControllerSwitchIn", "GainsVerdictOut", "GainsOut", "TrajectoryCreated", "TrajectorySummary",
+    "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SensorFaultEvent", "SimEvent", "SimEventOut", "SimFaultsCleared", "SensorFaultOut", "SimResetIn",
+    "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail", "RunSeriesOut",
+    "ConfigOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
+    "Responses", "refusals", "ControllerName", "GainsDict",
+]
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Unit = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
+#: A controller's name: the published schema lists them (as the routes' check refuses the others, with
+#: a message that names them).
+ControllerName = Annotated[str, Field(min_length=1, max_length=64, json_schema_extra={"enum": list(CONTROLLERS)})]
+
+
+def _partial_gains(name: str) -> dict[str, Any]:
+    schema = CONTROLLERS[name].Gains.model_json_schema()
+    schema.pop("required", None)
+    return {**schema, "title": f"{name} gains"}
+
+
+#: Gain changes: a dict, validated by the controller's own gains model (then checked for stability).
+#: The published schema is any one controller's gains, each field optional; which one applies is the
+#: controller's (the active one for a gain edit), and GET /api/controllers gives each ``gains_schema``.
+GainsDict = Annotated[dict[str, Any], WithJsonSchema({"anyOf": [_partial_gains(n) for n in CONTROLLERS]})]
+
+
+class _In(BaseModel):
+    """A request body: strict JSON (a bool or a string is no number, a number no bool), no unknown field."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+class ErrorOut(BaseModel):
+    """Every error answer: the message(s) and a stable code (docs/server.md, "Errors")."""
+
+    detail: str | list[dict[str, Any]]
+    code: str
+
+
+class Ok(BaseModel):
+    ok: bool = True
+    message: str = ""
+
+
+Responses = dict[int | str, dict[str, Any]]
+
+
+def refusals(*, token: bool = False, lease: bool = False, body: bool = False, conflict: str | None = None,
+             not_found: str | None = None) -> Responses:
+    """A route's documented refusals (its ``responses=``), besides the 422 of its validation.
+
+    ``token``: a write (401 without the token); ``lease``: a command (also 409 while another
+    client holds the pilot lease); ``body``: a JSON body (400 when it is not text at all, 413 over
+    the body limit); ``conflict``: the route's own 409; ``not_found``: its 404.
+    """
+    out: Responses = {}
+    if body:
+        out[400] = {"model": ErrorOut, "description": "The body could not be read as JSON text (not UTF-8)"}
+    if token or lease:
+        out[401] = {"model": ErrorOut, "description": "No Authorization: Bearer <pilot token>, or another token"}
+    if not_found:
+        out[404] = {"model": ErrorOut, "description": not_found}
+    if conflict or lease:
+        held = "another client holds the pilot lease"
+        text = f"{conflict}; or {held} (the code says which)" if conflict and lease else conflict or held.capitalize()
+        out[409] = {"model": ErrorOut, "description": text}
+    if body:
+        out[413] = {"model": ErrorOut, "description": "Over this endpoint's body limit (x-body-limit-bytes)"}
+    return out
+
+
+# --- mode, setpoint, manual ----------------------------------------------------------------
+_ENTERED_BY = {"trajectory": "'trajectory' is entered by POST /api/trajectories/{id}/start",
+               "surface": "'surface' is entered by POST /api/surface", "estop": "'estop' is entered by POST /api/estop"}
+
+
+class ModeIn(_In):
+    """Any subset; ``{"active": "manual"}`` disengages both axes (and re-arms after an e-stop)."""
+
+    auto_depth: bool | None = None
+    auto_pitch: bool | None = None
+    active: Literal["manual", "auto"] | None = Field(None, description="The other states have their own endpoint")
+
+    @field_validator("active", mode="before")
+    @classmethod
+    def _own_endpoint(cls, value: object) -> object:
+        if isinstance(value, str) and value in _ENTERED_BY:
+            raise ValueError(_ENTERED_BY[value])
+        return value
+
+
+class SetpointIn(_In):
+    """Held references, reached at bounded rate; each one given engages its axis (give one or both).
+
+    The bounds in the published schema are this vehicle's (``GET /api/config``).
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={"minProperties": 1})
+
+    depth_m: Finite | None = Field(None, description="Depth of the top of the hull [m], positive down")
+    pitch_rad: Finite | None = Field(None, description="Pitch [rad], positive nose-up")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _numbers_given(cls, data: object) -> object:
+        if isinstance(data, dict):
+            for name in ("depth_m", "pitch_rad"):
+                if name in data and data[name] is None:
+                    raise ValueError(f"{name}: must be a number (leave it out to keep that axis as it is)")
+        return data
+
+
+class SetpointOut(BaseModel):
+    target_depth_m: float | None
+    target_pitch_rad: float | None
+    mode: ModeOut
+
+
+class ManualIn(_In):
+    """Pilot input in [-1, 1], omitted = 0. Heave positive dives; pitch positive noses up."""
+
+    heave: Unit = 0.0
+    pitch: Unit = 0.0
+    surge: Unit = 0.0
+    sway: Unit = 0.0
+    yaw: Unit = 0.0
+
+
+class ManualOut(BaseModel):
+    applied: bool = Field(description="False when the input has no effect (then it is not kept)")
+    ignored_because: Literal["estop_latched", "not_armed", "waiting_for_neutral"] | None = Field(
+        None, description="Why it has no effect: the e-stop is latched, the vehicle is disarmed, or the stick must "
+                          "return to neutral first after an arm or a re-arm")
+    stale_after_s: float
+
+
+# --- controllers -------------------------------------------------------------------------
+class ControllerInfo(BaseModel):
+    name: str
+    description: str
+    active: bool
+    gains_schema: dict[str, Any]
+    defaults: dict[str, Any]
+    current: dict[str, Any]
+    last_good: dict[str, Any] | None
+
+
+class ControllersOut(BaseModel):
+    active: str
+    controllers: list[ControllerInfo]
+
+
+class ControllerSwitchIn(_In):
+    name: ControllerName
+    gains: GainsDict | None = Field(None, description="Partial gains over the controller's current ones "
+                                                          "(strict JSON: a bool or a string is no number)")
+
+
+class GainsVerdictOut(BaseModel):
+    ok: bool
+    errors: list[str]
+    warnings: list[str]
+    controller: str
+    gains: dict[str, Any] = Field(description="The gains this change gives (applied unless a dry run)")
+    validator: str
+
+
+class GainsOut(BaseModel):
+    controller: str
+    gains: dict[str, Any]
+    path: str | None = None
+
+
+# --- trajectories --------------------------------------------------------------------------
+class DamScanIn(DamScanParams):
+    """The dam-scan generator's parameters (strict JSON)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class TrajectoryCreated(BaseModel):
+    id: str
+    warnings: list[str]
+    name: str
+    duration_s: float
+    points: int
+    evicted: list[str] = Field([], description="Plans removed to make room (least recently used first)")
+
+
+class TrajectorySummary(BaseModel):
+    id: str
+    name: str
+    duration_s: float
+    points: int
+    interpolation: str
+    warnings: list[str]
+    created: float = Field(description="Upload time (Unix seconds)")
+
+
+class TrajectoryDetail(TrajectorySummary):
+    trajectory: Trajectory
+
+
+class TrajectoryStarted(BaseModel):
+    id: str
+    phase: str
+    mode: ModeOut
+
+
+# --- simulated events and reset --------------------------------------------------------------
+class ImpactEvent(_In):
+    kind: Literal["impact"]
+    force_n: float = Field(gt=0, le=100, allow_inf_nan=False, description="Force [N]")
+    duration_s: float = Field(0.3, gt=0, le=10, allow_inf_nan=False, description="Pulse length [s]")
+    direction: list[Finite] = Field([0.0, 0.0, 1.0], min_length=3, max_length=3,
+                                    description="Earth frame; down = +z (x, y, z)")
+    lever_arm_m: list[Arm] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                        description="Point of application, body frame from the centre of buoyancy "
+                                                    "(x forward, y starboard, z down) [m]: its moment r x F is applied "
+                                                    "(a hand pushing the hull's top: about [0.03, 0, -0.076])")
+    delay_s: float = Field(0.0, ge=0, le=3600, allow_inf_nan=False, description="From now, vehicle time [s]")
+
+
+class BuoyancyEvent(_In):
+    kind: Literal["buoyancy"]
+    delta_n: float = Field(ge=-5, le=5, allow_inf_nan=False, description="Added buoyancy [N] (scenario 2: +0.2)")
+    delay_s: float = Field(0.0, ge=0, le=3600, allow_inf_nan=False)
+
+
+class SensorFaultEvent(_In):
+    """A sensor fault, as the vehicle emulator injects them (docs/failsafes.md: which failsafe each meets)."""
+
+    kind: Literal["sensor_stuck", "sensor_nan", "sensor_range", "depth_fault", "leak", "link_cut"]
+    duration_s: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False,
+                                     description="Vehicle time [s]; null: until DELETE /api/sim/faults or a reset")
+    delay_s: float = Field(0.0, ge=0, le=3600, allow_inf_nan=False, description="From now, vehicle time [s]")
+
+
+SimEvent = Annotated[Union[ImpactEvent, BuoyancyEvent, SensorFaultEvent], Field(discriminator="kind")]
+
+
+class SensorFaultOut(BaseModel):
+    kind: str
+    start_t_s: float = Field(description="Vehicle time it starts [s]")
+    duration_s: float | None = Field(description="Vehicle time [s]; null: until cleared")
+
+
+class SimFaultsCleared(BaseModel):
+    cleared: int = Field(description="Sensor faults that were scheduled or active")
+
+
+class SimEventOut(BaseModel):
+    kind: str
+    t_s: float = Field(description="Vehicle time it takes effect [s]")
+
+
+class SimResetIn(_In):
+    """A fresh simulated vehicle at t = 0; with ``trajectory_id`` it flies that plan from t = 0 (``acrov run``)."""
+
+    seed: int | None = Field(None, ge=0, description="Sensor-noise seed (default: the current one)")
+    controller: ControllerName | None = None
+    default_gains: bool = Field(False, description="Use the controller's default gains (as acrov run does)")
+    trajectory_id: str | None = None
+
+
+class SimResetOut(BaseModel):
+    run_id: str | None
+    seed: int
+    controller: str
+    mode: ModeOut
+
+
+# --- lease ------------------------------------------------------------------------------------
+class LeaseIn(_In):
+    """Take the lease; send ``X-Lease`` with the id you held to resume it (e.g. after a reload)."""
+
+    client: str = Field(min_length=1, max_length=64, pattern=r"^[\w .:@-]+$")
+    force: bool = Field(False, description="Take the lease from its holder")
+
+
+class LeaseOut(BaseModel):
+    lease_id: str
+    client: str
+    expires_s: float = Field(description="Seconds until expiry without a heartbeat")
+    heartbeat_s: float = Field(description="Send a heartbeat at least this often [s]")
+    resumed: bool = Field(False, description="The lease presented in X-Lease was resumed")
+
+
+# --- reads ------------------------------------------------------------------------------------
+class MavlinkPeerOut(BaseModel):
+    name: str = Field(description="The ground station's address")
+    signed: bool = Field(description="It has sent a message signed with the pilot token's key")
+    lease: bool = Field(description="It holds the pilot lease")
+
+
+class MavlinkEndpointOut(BaseModel):
+    """One ``--mavlink`` endpoint: where it listens or sends, its ground stations and what it dropped."""
+
+    url: str
+    local: str = Field(description="The local address of its socket, host:port")
+    peers: list[MavlinkPeerOut]
+    bytes_in: int
+    bytes_parsed: int
+    messages_in: int
+    bad_data: int = Field(description="Inputs that did not start with MAVLink (skipped to the next start byte)")
+    dropped_over_budget: int = Field(description="Inputs dropped or held back: a peer or the endpoint over its "
+                                                 "byte budget")
+    dropped_peers: int = Field(description="Peers refused or evicted: not the udpout target, or more than the "
+                                           "endpoint admits")
+    dropped_out: int = Field(description="Outgoing messages dropped (send buffer full or the send failed)")
+    unsigned_writes: int = Field(description="Commands ignored because they were not signed")
+    bad_signatures: int = Field(description="Messages whose signature did not verify")
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok", "stalled"] = Field(description="'stalled': the control loop is not running")
+    instance_id: str = Field(description="New at each server start")
+    backend: str
+    armed: bool
+    t_s: float
+    steps: int
+    overruns: int
+    period_s: float
+    time_scale: float
+    jitter_p50_ms: float | None
+    jitter_p99_ms: float | None
+    gap_p99_ms: float | None = Field(description="p99 of the time between period starts over the window [ms]")
+    gap_max_ms: float | None = Field(description="Longest time between period starts over the window [ms]")
+    tick_p99_ms: float | None
+    estop_latency_ms: float | None = Field(description="Last E-STOP: request received to the first period with "
+                                                       "zero thrust [ms]")
+    estops: int
+    loop_priority: str | None = Field(description="What the OS granted the loop's thread ('SCHED_RR 10', "
+                                                  "'nice -10'), null when it could not be raised")
+    clients: int
+    commands_waiting: int
+    offload_pending: int
+    refused: dict[str, int] = Field(description="Requests refused before their body was read, by HTTP status")
+    trajectory_bytes: int = Field(description="Memory the stored plans use [bytes]")
+    run_id: str | None
+    pilot_inputs: int = Field(description="Pilot inputs (POST /api/manual) received since the start, from every "
+                                          "client: its change over time is the input rate")
+    link: LinkStats | None = Field(None, description="The hardware link's statistics after the last period (null "
+                                                     "on the sim backend)")
+    link_latency_p50_ms: float | None = Field(None, description="Hardware backend: sensor packet's arrival to the "
+                                                                "thrust datagram computed from it, p50 over the window "
+                                                                "[ms]")
+    link_latency_p99_ms: float | None = Field(None, description="The same, p99 [ms]")
+    link_latency_max_ms: float | None = Field(None, description="The same, the longest [ms]")
+    mavlink: list[MavlinkEndpointOut] = Field(default_factory=list, description="The MAVLink endpoints "
+                                                                                  "(empty without --mavlink)")
+
+
+class AlertRecord(AlertOut):
+    event: Literal["raised", "updated", "cleared"]
+    wall: float
+    t_s: float
+
+
+class RunSummary(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    id: str
+    started: str | None = None
+    finished: str | None = None
+    rows: int = 0
+    scenario: str | None = None
+    seed: int | None = None
+    controller: str | None = None
+    period_s: float | None = None
+    active: bool = False
+
+
+class RunDetail(RunSummary):
+    metrics: RunMetrics | None = Field(None, description="The Table 8.3 metrics (docs/metrics.md)")
+    metrics_error: str | None = None
+
+
+class RunSeriesOut(BaseModel):
+    """A recorded run's time series for the console's replay, oldest first, evenly thinned (null: not recorded)."""
+
+    id: str
+    rows: int = Field(description="Rows of the run in the window, before thinning")
+    t_s: list[float] = Field(description="Vehicle time [s], as recorded")
+    depth_m: list[float | None] = Field(description="Depth the controller saw [m]")
+    reference_depth_m: list[float | None]
+    pitch_rad: list[float | None] = Field(description="Pitch the controller saw [rad]")
+    reference_pitch_rad: list[float | None]
+    roll_rad: list[float | None] = Field(description="Roll the controller saw [rad] (null in old recordings)")
+    yaw_rad: list[float | None] = Field(description="Yaw the controller saw [rad] (null in old recordings)")
+    thrust5_n: list[float | None] = Field(description="Commanded force of thruster 5 (front vertical) [N]")
+    thrust6_n: list[float | None] = Field(description="Commanded force of thruster 6 (rear vertical) [N]")
+    saturated5: list[bool]
+    saturated6: list[bool]
+
+
+class FailsafesOut(BaseModel):
+    """The failsafe matrix's settings (docs/failsafes.md); ArduSub's parameter names where it has them."""
+
+    fs_pilot_input: str = Field(description="FS_PILOT_INPUT: disabled, warn, hold or disarm")
+    fs_pilot_timeout_s: float = Field(description="FS_PILOT_TIMEOUT [s]")
+    fs_gcs_enable: str = Field(description="FS_GCS_ENABLE: disabled, warn, hold, surface or disarm")
+    fs_gcs_timeout_s: float = Field(description="FS_GCS_TIMEOUT [s] (the lease heartbeat's timeout)")
+    fs_sensor_timeout_s: float = Field(description="No valid sensor packet this long: disarm [s]")
+    fs_depth_enable: str = Field(description="warn or manual (auto depth off)")
+    fs_depth_stuck_s: float
+    fs_leak_enable: str = Field(description="FS_LEAK_ENABLE: disabled, warn or surface")
+    fs_lockup_s: float
+    fs_saturation_s: float
+    fs_power_stage_timeout_s: float = Field(description="The power stage silent this long: alert [s]")
+
+
+class ConfigOut(BaseModel):
+    backend: str
+    scenario: str
+    rate_hz: float
+    period_s: float
+    time_scale: float
+    thruster_limit_n: float
+    l1_m: float
+    l2_m: float
+    # A list, not a tuple: a tuple's ``prefixItems`` is more than schemathesis 4 and most client generators read.
+    hull_m: list[float] = Field(min_length=3, max_length=3, description="Length, width, height [m]")
+    pool_depth_m: float
+    depth_min_m: float
+    depth_max_m: float
+    pitch_max_rad: float
+    depth_rate_limit_mps: float
+    pitch_rate_limit_radps: float
+    controllers: list[str]
+    controller: str
+    viser_url: str | None
+    camera_url: str | None = Field(description="The camera's MJPEG stream the console shows under its HUD "
+                                               "(null: none configured)")
+    telemetry_default_hz: float
+    stale_input_s: float
+    heartbeat_timeout_s: float
+    lease_expiry_s: float
+    lease_heartbeat_s: float
+    reads_need_token: bool
+    armed: bool
+    trajectory_budget_bytes: int
+    failsafes: FailsafesOut
+    envelope: Envelope = Field(description="What the vertical thrusters allow (steady rates, pitch) and the depth "
+                                           "limits: the bounds of the console's forms")
+    history_s: float = Field(description="Vehicle time GET /api/history keeps [s]")
+
+
+class HistoryOut(BaseModel):
+    """The recent flight, oldest first, one entry per kept period in each column (null: axis manual)."""
+
+    instance_id: str = Field(description="The server instance these samples belong to")
+    t_s: list[float] = Field(description="Vehicle time [s]")
+    depth_m: list[float]
+    reference_depth_m: list[float]
+    target_depth_m: list[float | None]
+    pitch_rad: list[float]
+    reference_pitch_rad: list[float]
+    target_pitch_rad: list[float | None]
+    thrust5_n: list[float] = Field(description="Commanded force of thruster 5 (front vertical) [N]")
+    thrust6_n: list[float] = Field(description="Commanded force of thruster 6 (rear vertical) [N]")

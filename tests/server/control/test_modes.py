@@ -1,0 +1,101 @@
+"""The mode state machine, transition by transition (the table in acrov_server.control.modes)."""
+
+import pytest
+
+from acrov_server.control.modes import Active, Mode, ModeConflict, ModeMachine, ModeRequestError, axes_driven
+
+
+def machine(mode: Mode | None = None) -> ModeMachine:
+    m = ModeMachine()
+    if mode is not None:
+        m.mode = mode
+    return m
+
+
+def test_starts_manual_with_no_axis_driven():
+    m = machine()
+    assert m.mode == Mode(Active.manual, False, False)
+    assert axes_driven(m.mode) == (False, False)
+
+
+def test_axes_engage_independently_and_disengaging_both_is_manual():
+    m = machine()
+    assert m.put(auto_depth=True) == Mode(Active.auto, True, False)
+    assert m.put(auto_pitch=True) == Mode(Active.auto, True, True)
+    assert m.put(auto_depth=False) == Mode(Active.auto, False, True)
+    assert m.put(auto_pitch=False) == Mode(Active.manual, False, False)
+
+
+def test_auto_alone_engages_both_and_manual_disengages_both():
+    m = machine()
+    assert m.put(active=Active.auto) == Mode(Active.auto, True, True)
+    assert m.put(active=Active.manual) == Mode()
+
+
+def test_setpoint_engages_only_the_named_axis_and_keeps_the_other():
+    m = machine()
+    assert m.setpoint(depth=True, pitch=False) == Mode(Active.auto, True, False)
+    assert m.setpoint(depth=False, pitch=True) == Mode(Active.auto, True, True)
+
+
+def test_estop_from_any_state_is_latched_until_manual():
+    for start in (Mode(), Mode(Active.auto, True, False), Mode(Active.trajectory, True, True),
+                  Mode(Active.surface, True, True)):
+        m = machine(start)
+        assert m.estop().active is Active.estop
+        with pytest.raises(ModeConflict, match="re-arm"):
+            m.put(auto_depth=True)
+        with pytest.raises(ModeConflict):
+            m.setpoint(depth=True, pitch=False)
+        with pytest.raises(ModeConflict):
+            m.start_trajectory()
+        with pytest.raises(ModeConflict):
+            m.surface()
+        assert m.mode.active is Active.estop
+        assert m.put(active=Active.manual) == Mode()
+
+
+def test_trajectory_is_left_by_stop_surface_or_estop_only():
+    m = machine()
+    m.start_trajectory()
+    assert axes_driven(m.mode) == (True, True)
+    with pytest.raises(ModeConflict, match="stop"):
+        m.put(active=Active.manual)
+    with pytest.raises(ModeConflict):
+        m.setpoint(depth=True, pitch=False)
+    assert m.stop_trajectory() == Mode(Active.auto, True, True)
+    m.start_trajectory()
+    assert m.surface().active is Active.surface
+
+
+def test_stop_without_a_trajectory_conflicts():
+    with pytest.raises(ModeConflict, match="no trajectory"):
+        machine().stop_trajectory()
+
+
+def test_surface_is_left_by_put_mode_only():
+    m = machine()
+    m.surface()
+    with pytest.raises(ModeConflict, match="surfacing"):
+        m.setpoint(depth=True, pitch=False)
+    assert m.put(auto_depth=True) == Mode(Active.auto, True, False)
+
+
+@pytest.mark.parametrize("active", [Active.trajectory, Active.surface, Active.estop])
+def test_states_with_their_own_endpoint_are_refused_by_put(active):
+    with pytest.raises(ModeRequestError, match="entered by"):
+        machine().put(active=active)
+
+
+def test_contradictory_requests_are_refused_and_change_nothing():
+    m = machine(Mode(Active.auto, True, False))
+    with pytest.raises(ModeRequestError):
+        m.put(active=Active.manual, auto_depth=True)
+    with pytest.raises(ModeRequestError):
+        m.put(active=Active.auto, auto_depth=False, auto_pitch=False)
+    assert m.mode == Mode(Active.auto, True, False)
+
+
+def test_empty_put_changes_nothing():
+    m = machine(Mode(Active.surface, True, True))
+    assert m.put() == Mode(Active.surface, True, True)
