@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from acrov_core.identification.identify import identify as idn
+from acrov_core.identification import identify as idn
 from acrov_core.cli import main
 from acrov_core.experiments.plant_files import PlantSpec, load_plant
 from acrov_core.recording.recordings import load_timeseries

@@ -17,7 +17,7 @@ from acrov_server.control.supervisor import Supervisor
 
 from acrov_core.sensing.sensor_faults import SensorFault, SensorFaultKind
 
-from .conftest import settings_for
+from ..conftest import settings_for
 from .test_supervisor import Clock, at_depth, fly, stick, vertical
 
 

@@ -15,7 +15,7 @@ import pytest
 from acrov_core.experiments.metrics import compute_metrics
 from acrov_core.recording.recorded_row import COLUMNS
 from acrov_core.experiments.runner import build_simulation
-from acrov_server.control.controllers import recording
+from acrov_server.control import recording
 from acrov_server.control.modes import Active, Mode
 from acrov_server.control.telemetry_frame import build_frame
 from acrov_server.control.recording import (

@@ -18,7 +18,7 @@ from acrov_server.control.pilot_input import Ignored, PilotCommand
 from acrov_server.web.runtime import Runtime
 from acrov_server.control.supervisor import Supervisor
 
-from .conftest import settings_for
+from ..conftest import settings_for
 
 
 class Clock:

@@ -17,7 +17,7 @@ from acrov_client import AcrovClient
 from acrov_server.web.history import COLUMNS, FlightHistory
 from acrov_server.testing import LiveServer
 
-from .conftest import TOKEN, wait_for
+from ..conftest import TOKEN, wait_for
 
 
 def frame(t: float, *, depth: float = 0.1, target: float | None = 0.2) -> Any:
