@@ -80,7 +80,7 @@ def exposure_warnings(settings: "Settings") -> list[str]:
 
 def mavlink_lines(settings: "Settings", endpoints: list[tuple[str, str]]) -> list[str]:
     """What ``acrov serve`` says about its MAVLink endpoints: (url, local address) each, and who may read."""
-    from .mavlink.address import parse_endpoint
+    from .addresses import parse_endpoint
 
     out = []
     for url, local in endpoints:

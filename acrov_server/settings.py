@@ -9,18 +9,12 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH", "LOOPBACK_NAMES", "is_loopback"]
+from .addresses import LOOPBACK_NAMES, is_loopback, parse_endpoint
+
+__all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH"]
 
 #: Shortest pilot token accepted: 16 characters (about 96 bits for a urlsafe token).
 MIN_TOKEN_LENGTH = 16
-#: Host names that are always this machine (``Host`` header and WebSocket ``Origin`` checks).
-LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1", "[::1]"})
-
-
-def is_loopback(host: str) -> bool:
-    """Whether a bind address or host name is this machine only (127.0.0.0/8, ::1, localhost)."""
-    host = host.strip("[]").lower()
-    return host in LOOPBACK_NAMES or host.startswith("127.") or host == "localhost.localdomain"
 
 #: The console's static files, next to the package folder (``server/`` -> repo root).
 FRONTEND_DIR = Path(__file__).resolve().parents[1] / "frontend"
@@ -148,8 +142,6 @@ class Settings(BaseSettings):
     @field_validator("mavlink")
     @classmethod
     def _mavlink_urls(cls, urls: tuple[str, ...]) -> tuple[str, ...]:
-        from .mavlink.address import parse_endpoint
-
         return tuple(str(parse_endpoint(url)) for url in urls)
 
     @field_validator("camera_url")

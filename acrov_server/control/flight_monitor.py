@@ -14,7 +14,7 @@ from acrov_core.sensing.oscillation import OscillationDetector
 from acrov_core.closed_loop.simulation import Frame
 
 from .alerts import AlertBoard, Severity
-from acrov_server.web.auth import LeaseManager
+from .lease import LeaseManager
 from .modes import Active, Mode, axes_driven
 
 __all__ = ["FlightMonitor", "OVERRUN_WINDOW_S", "OVERRUN_ALERT_COUNT"]

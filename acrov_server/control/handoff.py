@@ -21,7 +21,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable, Generic, TypeVar
 
-from acrov_server.web.errors import Busy
+from .refusals import Busy
 
 __all__ = ["CommandQueue", "EstopFlag", "Command"]
 

@@ -19,7 +19,10 @@ import numpy as np
 
 from acrov_core.trajectories import Interpolation, PlanReference, Trajectory
 
-__all__ = ["StoredPlan", "FlyingPlan", "TrajectoryStore", "PlanTooLarge", "plan_from_trajectory"]
+__all__ = ["StoredPlan", "FlyingPlan", "TrajectoryStore", "PlanTooLarge", "plan_from_trajectory", "SCENARIO_TRAJECTORY_ID"]
+
+#: Id of the scenario's own trajectory in the store (e.g. the thesis profile for ``nominal``).
+SCENARIO_TRAJECTORY_ID = "scenario"
 
 _OVERHEAD_BYTES = 1024  # name, warnings and bookkeeping of one plan, counted flat
 

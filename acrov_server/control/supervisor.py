@@ -30,10 +30,10 @@ from acrov_core.trajectories import envelope
 from acrov_core.plant.vertical_pair import VerticalPair
 
 from .alerts import FLIGHT_ALERTS, Alert, AlertBoard, Severity
-from acrov_server.web.auth import LeaseManager
+from .lease import LeaseManager
 from acrov_server.backends import Backend, LinkStats, NotSupported
 from acrov_server.control.controllers import AxisMixer, ControllerBank
-from acrov_server.web.errors import Conflict, InputError
+from .refusals import Conflict, InputError
 from .failsafes import Action, Failsafes, FailsafeTrigger
 from .flight_monitor import FlightMonitor
 from .modes import Active, Mode, ModeMachine, axes_driven, latched

@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, TypeVar
 
-from acrov_server.web.errors import Busy
+from acrov_server.control.refusals import Busy
 
 __all__ = ["Offload"]
 

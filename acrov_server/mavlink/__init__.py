@@ -4,8 +4,7 @@ Off unless ``acrov serve --mavlink URL``. docs/mavlink.md has the message, mode 
 maps; :mod:`.service` runs it in a thread of its own, off the control loop.
 """
 
-from .address import EndpointUrl, parse_endpoint
 from .service import MavlinkService
 from .signing import signing_key
 
-__all__ = ["EndpointUrl", "MavlinkService", "parse_endpoint", "signing_key"]
+__all__ = ["MavlinkService", "signing_key"]

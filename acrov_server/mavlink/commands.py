@@ -18,9 +18,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from acrov_core.errors import UserError
 
-from acrov_server.web.auth import LeaseConflict
+from acrov_server.control.lease import LeaseConflict
 from ..backends import NotSupported
-from acrov_server.web.errors import ApiError, Busy, GainRefused, InputError
+from acrov_server.control.refusals import Busy, GainRefused, InputError, Refusal as VehicleRefusal
 from acrov_server.control.modes import Active, ModeConflict, ModeRequestError
 from acrov_server.control.pilot_input import Ignored, PilotCommand
 from acrov_server.control.supervisor import GainsStamp, Supervisor
@@ -28,8 +28,7 @@ from .mode_map import MODE_NAMES, SubMode, request_for
 from .params import ParamError, ParamSpec, find_owner, gain_specs
 from .transport import Peer
 
-if TYPE_CHECKING:
-    from acrov_server.web.runtime import Runtime
+from .vehicle_runtime import SCENARIO_TRAJECTORY_ID, VehicleRuntime
 
 __all__ = ["Refusal", "Unsupported", "result_of", "VehicleCommands", "pilot_command", "depth_from_local",
            "depth_from_global", "pitch_from_attitude", "BUTTONS", "LOCAL_IGNORE_REQUIRED", "ATTITUDE_RULE"]
@@ -51,7 +50,7 @@ def result_of(exc: BaseException) -> int:
         return int(mavlink2.MAV_RESULT_UNSUPPORTED)
     if isinstance(exc, (LeaseConflict, ModeConflict, Busy)):
         return int(mavlink2.MAV_RESULT_TEMPORARILY_REJECTED)
-    if isinstance(exc, ApiError):  # Conflict: not armed, stick not neutral, sensor failed, gains changed
+    if isinstance(exc, VehicleRefusal):  # Conflict: not armed, stick not neutral, sensor failed, gains changed
         return int(mavlink2.MAV_RESULT_TEMPORARILY_REJECTED)
     if isinstance(exc, (InputError, ModeRequestError, GainRefused, UserError, Refusal, ParamError)):
         return int(mavlink2.MAV_RESULT_DENIED)
@@ -163,7 +162,7 @@ class ParamAnswer:
 class VehicleCommands:
     """The writes of one server, as the REST routes make them (every method may raise a refusal)."""
 
-    def __init__(self, runtime: "Runtime") -> None:
+    def __init__(self, runtime: VehicleRuntime) -> None:
         self.runtime = runtime
 
     async def _apply(self, apply: Callable[[Supervisor], T]) -> T:
@@ -235,8 +234,6 @@ class VehicleCommands:
         peer.guided = request.mode is SubMode.GUIDED
 
     async def _start_plan(self) -> None:
-        from acrov_server.web.runtime import SCENARIO_TRAJECTORY_ID
-
         if self.runtime.snapshot.mode.active is Active.trajectory:
             return  # already flying one: AUTO again changes nothing
         plan = await self.runtime.prepare(SCENARIO_TRAJECTORY_ID)

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from acrov_core.errors import UserError
 
 from acrov_server.control.pilot_input import PilotCommand
-from .address import EndpointUrl, parse_endpoint
+from ..addresses import EndpointUrl, parse_endpoint
 from .commands import BUTTONS, LOCAL_IGNORE_REQUIRED, VehicleCommands, depth_from_global, depth_from_local, \
     pilot_command, pitch_from_attitude, result_of, unknown_param_text
 from .params import ParamSpec, failsafe_specs, gain_specs
@@ -36,8 +36,7 @@ from .streams import StreamRates, VehicleInfo, alert_texts, attitude, depth_mess
     servo_output, statustexts, sys_status
 from .transport import Endpoint, Peer, open_endpoint
 
-if TYPE_CHECKING:
-    from acrov_server.web.runtime import Runtime
+from .vehicle_runtime import VehicleRuntime
 
 __all__ = ["MavlinkService", "WRITES", "NOTICE_EVERY_S", "UPDATE_EVERY_S", "WRITE_QUEUE", "PEER_IDLE_S"]
 
@@ -61,7 +60,7 @@ _COMMAND_NAMES = {int(v): k for k, v in vars(mavlink2).items() if k.startswith("
 class MavlinkService:
     """The ``--mavlink`` endpoints: sockets bound at construction, the thread started by :meth:`start`."""
 
-    def __init__(self, runtime: "Runtime", urls: tuple[str, ...], *, system_id: int, component_id: int,
+    def __init__(self, runtime: VehicleRuntime, urls: tuple[str, ...], *, system_id: int, component_id: int,
                  public_reads: bool, rates: StreamRates | None = None) -> None:
         self.runtime = runtime
         self.system_id = system_id

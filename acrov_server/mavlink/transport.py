@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from .address import EndpointUrl
+from ..addresses import EndpointUrl
 from .signing import SignedStreams, SigningParser
 
 __all__ = ["ByteBudget", "Peer", "Endpoint", "UdpEndpoint", "TcpEndpoint", "open_endpoint", "MAX_PEERS",

@@ -31,17 +31,19 @@ from fastapi import Request, Response
 from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
-from .auth import LeaseConflict, LeaseManager, token_matches
+from acrov_server.control.lease import LeaseConflict, LeaseManager
+
+from .auth import token_matches
+from .deps import ACCESS_MARKERS, Level
 from acrov_server.settings import Settings
 
-__all__ = ["AccessMiddleware", "GuardedRoute", "Level", "body_limit", "DEFAULT_BODY_LIMIT", "BODY_LIMIT_KEY", "host_allowed",
+__all__ = ["AccessMiddleware", "GuardedRoute", "body_limit", "DEFAULT_BODY_LIMIT", "BODY_LIMIT_KEY", "host_allowed",
            "origin_allowed", "WS_POLICY_VIOLATION"]
 
 Scope = MutableMapping[str, Any]
 Message = MutableMapping[str, Any]
 Receive = Callable[[], Awaitable[Message]]
 Send = Callable[[Message], Awaitable[None]]
-Level = Literal["open", "reader", "token", "pilot"]
 
 #: Every write without a limit of its own [bytes].
 DEFAULT_BODY_LIMIT = 16 * 1024
@@ -162,8 +164,6 @@ class GuardedRoute(APIRoute):
 
     def policy(self) -> Policy:
         if self._policy is None:
-            from .deps import ACCESS_MARKERS
-
             limit = (self.openapi_extra or {}).get(BODY_LIMIT_KEY, DEFAULT_BODY_LIMIT)
             self._policy = Policy(_level_of(self.dependant, ACCESS_MARKERS), int(limit))
         return self._policy

@@ -9,17 +9,17 @@ here carry the declaration and the OpenAPI security scheme; they check nothing t
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Annotated, Any, Callable
+from typing import Annotated, Any, Callable, Literal
 
 from fastapi import Depends, Header, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from .runtime import Runtime
 
-if TYPE_CHECKING:
-    from .access import Level
+__all__ = ["Level", "RuntimeDep", "TokenDep", "PilotDep", "ReaderDep", "LeaseHeader", "ACCESS_MARKERS", "received_at"]
 
-__all__ = ["RuntimeDep", "TokenDep", "PilotDep", "ReaderDep", "LeaseHeader", "ACCESS_MARKERS", "received_at"]
+#: A route's access level, from none to the pilot's (enforced by the access middleware, in this order).
+Level = Literal["open", "reader", "token", "pilot"]
 
 _bearer = HTTPBearer(auto_error=False, description="The pilot token that `acrov serve` prints (ACROV_TOKEN)")
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
@@ -51,7 +51,7 @@ TokenDep = Annotated[None, Depends(token_access)]
 PilotDep = Annotated[None, Depends(pilot_access)]
 
 #: The level each marker declares (read by the access middleware).
-ACCESS_MARKERS: dict[Callable[..., Any], "Level"] = {reader_access: "reader", token_access: "token",
+ACCESS_MARKERS: dict[Callable[..., Any], Level] = {reader_access: "reader", token_access: "token",
                                                      pilot_access: "pilot"}
 
 

@@ -20,12 +20,12 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from acrov_core.errors import UserError, error_location, error_message
 
-from .auth import LeaseConflict
+from acrov_server.control.lease import LeaseConflict
+from acrov_server.control.refusals import GainRefused, InputError, Refusal
 from acrov_server.backends import NotSupported
 from acrov_server.control.modes import ModeConflict, ModeRequestError
 
-__all__ = ["ApiError", "InputError", "Conflict", "NotFound", "Busy", "GainRefused", "install_handlers", "problem",
-           "error_body", "CODES"]
+__all__ = ["install_handlers", "problem", "error_body", "CODES"]
 
 log = logging.getLogger("acrov.server")
 
@@ -43,57 +43,6 @@ CODES: dict[str, int] = {
 
 def error_body(code: str, detail: Any, **extra: Any) -> dict[str, Any]:
     return {"detail": detail, "code": code, **extra}
-
-
-class ApiError(Exception):
-    """An answer other than 2xx: ``code`` (one of :data:`CODES`) sets the status."""
-
-    code = "conflict"
-
-    def __init__(self, message: str, *, code: str | None = None, headers: Mapping[str, str] | None = None) -> None:
-        super().__init__(message)
-        if code is not None:
-            self.code = code
-        self.headers = dict(headers or {})
-
-    @property
-    def status(self) -> int:
-        return CODES[self.code]
-
-
-class Conflict(ApiError):
-    """HTTP 409: valid, but not now."""
-
-
-class NotFound(ApiError):
-    code = "not_found"
-
-
-class Busy(ApiError):
-    """HTTP 503: the server is at its bound for this kind of work; try again after ``Retry-After``."""
-
-    code = "busy"
-
-    def __init__(self, message: str, *, retry_after_s: int = 1) -> None:
-        super().__init__(message, headers={"Retry-After": str(retry_after_s)})
-
-
-class InputError(ValueError):
-    """HTTP 422 about one field (``problems``: one message each, when there are several)."""
-
-    def __init__(self, loc: tuple[str | int, ...], message: str, *, problems: list[str] | None = None) -> None:
-        super().__init__(message)
-        self.loc = loc
-        self.problems = problems or [message]
-
-
-class GainRefused(Exception):
-    """HTTP 422: the gain change is unsafe or out of range; nothing changed."""
-
-    def __init__(self, errors: list[str], warnings: list[str]) -> None:
-        super().__init__("; ".join(errors))
-        self.errors = errors
-        self.warnings = warnings
 
 
 def problem(loc: tuple[str | int, ...], msg: str, kind: str = "value_error") -> dict[str, Any]:
@@ -143,9 +92,10 @@ def install_handlers(app: FastAPI) -> None:
         problems = getattr(exc, "problems", None) or [str(exc)]
         return _unprocessable([problem(("body",), p) for p in problems], "infeasible")
 
-    @app.exception_handler(ApiError)
-    async def _api(_: Request, exc: ApiError) -> JSONResponse:
-        return JSONResponse(status_code=exc.status, content=error_body(exc.code, str(exc)), headers=exc.headers)
+    @app.exception_handler(Refusal)
+    async def _refused(_: Request, exc: Refusal) -> JSONResponse:
+        headers = None if exc.retry_after_s is None else {"Retry-After": str(exc.retry_after_s)}
+        return JSONResponse(status_code=CODES[exc.code], content=error_body(exc.code, str(exc)), headers=headers)
 
     async def _coded_conflict(_: Request, exc: Exception) -> JSONResponse:
         return JSONResponse(status_code=409, content=error_body(getattr(exc, "code", "conflict"), str(exc)))

@@ -30,17 +30,17 @@ from acrov_core.closed_loop.simulation import SimConfig
 from acrov_core.recording.topics import SceneGeometry
 from acrov_core.trajectories import check_feasibility
 
-from .auth import LeaseManager
+from acrov_server.control.lease import LeaseManager
 from acrov_server.backends import Backend, HardwareBackend, LinkLimits, SimBackend
 from acrov_server.control.controllers import ControllerBank
-from .errors import Busy
+from acrov_server.control.refusals import Busy
 from acrov_server.control.handoff import CommandQueue, EstopFlag
 from .history import FlightHistory
 from acrov_server.control.loop import ControlLoop
 from acrov_server.jobs.offload import Offload
 from acrov_server.control.recording import Recorder, mark_unfinished
 from acrov_server.settings import Settings
-from acrov_server.control.store import FlyingPlan, TrajectoryStore, plan_from_trajectory
+from acrov_server.control.store import SCENARIO_TRAJECTORY_ID, FlyingPlan, TrajectoryStore, plan_from_trajectory
 from acrov_server.control.supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
 from acrov_server.control.telemetry_frame import TelemetryFrame
@@ -49,14 +49,12 @@ from acrov_server.jobs.work import Limits
 if TYPE_CHECKING:
     from acrov_server.mavlink import MavlinkService
 
-__all__ = ["Runtime", "sim_config", "SCENARIO_TRAJECTORY_ID", "SWITCH_INTERVAL_S"]
+__all__ = ["Runtime", "sim_config", "SWITCH_INTERVAL_S"]
 
 log = logging.getLogger("acrov.server")
 
 T = TypeVar("T")
 
-#: Id of the scenario's own trajectory in the store (e.g. the thesis profile for ``nominal``).
-SCENARIO_TRAJECTORY_ID = "scenario"
 #: The interpreter's thread switch interval while the server runs (Python's default is 5 ms): a
 #: thread that wants the interpreter lock gets it within about this long, so the loop's thread
 #: waits at most ~1 ms behind pure-Python work of the web's (C calls that hold the lock longer,

@@ -10,7 +10,7 @@ from types import SimpleNamespace
 import pytest
 
 from acrov_core.controllers.registry import CONTROLLERS
-from acrov_server.mavlink.address import parse_endpoint
+from acrov_server.addresses import parse_endpoint
 from acrov_server.mavlink.commands import (
     ATTITUDE_RULE,
     LOCAL_IGNORE_REQUIRED,

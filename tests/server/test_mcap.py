@@ -34,7 +34,7 @@ from acrov_server.settings import Settings
 from acrov_server.testing import LiveServer, port_is_free, spawn_server
 
 from .conftest import TOKEN, settings_for
-from .test_recording import telemetry
+from .control.test_recording import telemetry
 
 _ROW_EVERY = {"/vehicle/state", "/reference", "/thrusters", "/controller/estimates", "/tf", "/scene"}
 

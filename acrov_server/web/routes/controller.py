@@ -18,7 +18,7 @@ from ..access import body_limit
 from acrov_server.control.controllers import schema_of
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep
-from ..errors import GainRefused, InputError
+from acrov_server.control.refusals import GainRefused, InputError
 from ..runtime import Runtime
 from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, ErrorOut, GainsDict, GainsOut, \
     GainsVerdictOut, refusals

@@ -12,7 +12,7 @@ from acrov_core.sensing.sensor_faults import SensorFault, SensorFaultKind
 
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep
-from ..errors import InputError, NotFound
+from acrov_server.control.refusals import InputError, NotFound
 from ..schemas import (BuoyancyEvent, ImpactEvent, SensorFaultEvent, SensorFaultOut, SimEvent, SimEventOut,
                        SimFaultsCleared,
                        SimResetIn, SimResetOut, refusals)

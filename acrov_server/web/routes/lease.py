@@ -8,7 +8,7 @@ from fastapi import APIRouter, status
 
 from ..access import GuardedRoute
 from ..deps import LeaseHeader, ReaderDep, RuntimeDep, TokenDep
-from ..errors import NotFound
+from acrov_server.control.refusals import NotFound
 from ..runtime import Runtime
 from ..schemas import ErrorOut, LeaseIn, LeaseOut, LeaseState, Ok, refusals
 from acrov_server.control.supervisor import Supervisor

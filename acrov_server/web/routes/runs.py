@@ -11,7 +11,7 @@ from fastapi.responses import FileResponse, Response, StreamingResponse
 
 from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep
-from ..errors import InputError, NotFound
+from acrov_server.control.refusals import InputError, NotFound
 from acrov_server.control.recording import RUN_ID, list_runs, read_meta
 from ..runtime import Runtime
 from ..schemas import ErrorOut, RunDetail, RunSeriesOut, RunSummary

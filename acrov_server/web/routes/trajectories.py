@@ -15,7 +15,7 @@ from fastapi.responses import Response
 from ..access import body_limit
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep
-from ..errors import ApiError, InputError, NotFound
+from acrov_server.control.refusals import InputError, NotFound, Refusal
 from ..runtime import Runtime
 from ..schemas import DamScanIn, ErrorOut, ModeOut, TrajectoryCreated, TrajectoryDetail, TrajectoryStarted, \
     TrajectorySummary, refusals
@@ -46,7 +46,7 @@ def _stored(runtime: Runtime, result: PlanArrays | Refused) -> TrajectoryCreated
     try:
         evicted = runtime.store.add(plan, keep=runtime.pinned_plans())
     except PlanTooLarge as exc:
-        raise ApiError(str(exc), code="body_too_large") from None
+        raise Refusal(str(exc), code="body_too_large") from None
     return TrajectoryCreated(id=plan.id, warnings=plan.warnings, name=plan.name, duration_s=plan.duration_s,
                              points=plan.points, evicted=evicted)
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from acrov_server.web.errors import Conflict
+from acrov_server.control.refusals import Conflict
 from acrov_server.control.modes import Active
 from acrov_server.web.runtime import Runtime
 from acrov_server.control.supervisor import Supervisor

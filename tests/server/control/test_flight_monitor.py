@@ -14,7 +14,7 @@ import pytest
 
 from acrov_core.closed_loop.simulation import Frame, Simulation
 from acrov_server.control.alerts import AlertBoard
-from acrov_server.web.auth import LeaseManager
+from acrov_server.control.lease import LeaseManager
 from acrov_server.control.flight_monitor import FlightMonitor
 from acrov_server.control.modes import Active, Mode
 

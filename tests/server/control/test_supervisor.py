@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from acrov_server.web.errors import Busy, Conflict
+from acrov_server.control.refusals import Busy, Conflict
 from acrov_server.control.handoff import Command, CommandQueue, EstopFlag
 from acrov_server.control.modes import Active, ModeConflict
 from acrov_server.control.pilot_input import Ignored, PilotCommand

@@ -2,7 +2,8 @@
 
 import pytest
 
-from acrov_server.web.auth import LeaseConflict, LeaseManager, token_matches
+from acrov_server.control.lease import LeaseConflict, LeaseManager
+from acrov_server.web.auth import token_matches
 
 
 class Clock:

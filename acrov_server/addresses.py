@@ -1,13 +1,21 @@
-"""MAVLink endpoint addresses in pymavlink's connection syntax: ``udpout:``, ``udpin:``, ``tcpin:``."""
+"""Addresses: which hosts are this machine, and MAVLink endpoints in pymavlink's syntax (``udpout:``, ``udpin:``, ``tcpin:``)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Literal, cast
 
-from ..settings import is_loopback
+__all__ = ["LOOPBACK_NAMES", "is_loopback", "EndpointUrl", "parse_endpoint", "KINDS"]
 
-__all__ = ["EndpointUrl", "parse_endpoint", "KINDS"]
+#: Host names that are always this machine (``Host`` header and WebSocket ``Origin`` checks).
+LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1", "[::1]"})
+
+
+def is_loopback(host: str) -> bool:
+    """Whether a bind address or host name is this machine only (127.0.0.0/8, ::1, localhost)."""
+    host = host.strip("[]").lower()
+    return host in LOOPBACK_NAMES or host.startswith("127.") or host == "localhost.localdomain"
+
 
 Kind = Literal["udpout", "udpin", "tcpin"]
 #: The connection kinds the server opens, with what each does.
