@@ -119,7 +119,8 @@ class AcrovClient:
 
     def state(self) -> dict[str, Any]:
         """The latest telemetry frame."""
-        return self.request("GET", "/api/state").json()
+        result: dict[str, Any] = self.request("GET", "/api/state").json()
+        return result
 
     def alerts(self) -> list[AlertRecord]:
         return TypeAdapter(list[AlertRecord]).validate_python(self.request("GET", "/api/alerts").json())

@@ -8,7 +8,7 @@ import logging
 import sys
 from pathlib import Path
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from acrov_core.cli.arg_types import port, positive_float, seed, whole_number
 from acrov_core.errors import UserError, error_location, error_message
@@ -111,7 +111,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
     original_startup = server.startup
 
-    async def startup(sockets: list | None = None) -> None:  # print the URLs once the port is bound
+    async def startup(sockets: list[Any] | None = None) -> None:  # print the URLs once the port is bound
         await original_startup(sockets=sockets)
         port = settings.port
         for s in getattr(server, "servers", []):
@@ -224,7 +224,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                             *(["--json"] if args.json else [])]))
 
 
-def add_subparsers(sub: argparse._SubParsersAction) -> None:
+def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     serve = sub.add_parser("serve", help="run the operator server (REST, WebSocket, console, 3D scene)")
     serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
     serve.add_argument("--port", type=port, default=None, help="HTTP port (default 8000; 0: any free port)")

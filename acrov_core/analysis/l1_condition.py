@@ -71,6 +71,8 @@ _CHUNK = 16384  # samples integrated per batched product: bounded memory, few Py
 _MAX_SAMPLES = 4_000_000  # refinement budget per evaluation (keeps a CLI call well under 10 s)
 
 Matrix = list[list[float]]
+#: A state-space realisation (A, B, C, D).
+StateSpace = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 
 
 # --------------------------------------------------------------------------------------
@@ -92,11 +94,11 @@ class L1Norm(BaseModel):
     include_feedthrough: bool = Field(False, description="Whether |D| (the Dirac at t = 0) is counted")
 
 
-def _as2d(x: ArrayLike) -> NDArray:
+def _as2d(x: ArrayLike) -> NDArray[np.float64]:
     return np.atleast_2d(np.asarray(x, dtype=float))
 
 
-def series(first: tuple, second: tuple) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+def series(first: StateSpace, second: StateSpace) -> StateSpace:
     """Realisation of ``G2(s) G1(s)``: ``u -> first -> second -> y``.
 
     Parameters
@@ -118,7 +120,7 @@ def series(first: tuple, second: tuple) -> tuple[NDArray, NDArray, NDArray, NDAr
     return a, np.vstack([b1, b2 @ d1]), np.hstack([d2 @ c1, c2]), d2 @ d1
 
 
-def impulse_samples(a: ArrayLike, b: ArrayLike, c: ArrayLike, horizon_s: float, step_s: float) -> NDArray:
+def impulse_samples(a: ArrayLike, b: ArrayLike, c: ArrayLike, horizon_s: float, step_s: float) -> NDArray[np.float64]:
     """Exact samples ``h(k dt) = C exp(A k dt) B``, ``k = 0 .. round(horizon / dt)``.
 
     Repeated doubling (``X[k + j] = Phi^j X[k]``, ``Phi = expm(A dt)``): a few batched
@@ -136,10 +138,11 @@ def impulse_samples(a: ArrayLike, b: ArrayLike, c: ArrayLike, horizon_s: float, 
     ndarray, shape (N, p, m)
     """
     a, b, c = _as2d(a), _as2d(b), _as2d(c)
-    return np.matmul(c, _state_samples(a, b, int(round(horizon_s / step_s)) + 1, scipy.linalg.expm(a * step_s)))
+    result: np.ndarray = np.matmul(c, _state_samples(a, b, int(round(horizon_s / step_s)) + 1, scipy.linalg.expm(a * step_s)))
+    return result
 
 
-def _state_samples(a: NDArray, b: NDArray, count: int, phi: NDArray) -> NDArray:
+def _state_samples(a: NDArray[np.float64], b: NDArray[np.float64], count: int, phi: NDArray[np.float64]) -> NDArray[np.float64]:
     x = np.empty((count, a.shape[0], b.shape[1]))
     x[0] = b
     power, filled = phi, 1  # power == phi ** filled
@@ -152,18 +155,19 @@ def _state_samples(a: NDArray, b: NDArray, count: int, phi: NDArray) -> NDArray:
     return x
 
 
-def _trapezoid_abs(h: NDArray) -> NDArray:
+def _trapezoid_abs(h: NDArray[np.float64]) -> NDArray[np.float64]:
     """Sum over intervals of int |h| / dt for the linear interpolant of the samples ``h``."""
     h0, h1 = h[:-1], h[1:]
     abs_sum = np.abs(h0) + np.abs(h1)
     # Across a sign change the interpolant's |.| integrates to dt (h0^2 + h1^2) / (2 (|h0| + |h1|)).
     with np.errstate(invalid="ignore", divide="ignore"):
         crossing = np.where(abs_sum > 0.0, (h0 * h0 + h1 * h1) / abs_sum, 0.0)
-    return 0.5 * np.where(h0 * h1 >= 0.0, abs_sum, crossing).sum(axis=0)
+    result: np.ndarray = 0.5 * np.where(h0 * h1 >= 0.0, abs_sum, crossing).sum(axis=0)
+    return result
 
 
-def _entry_integrals(a: NDArray, b: NDArray, c: NDArray, horizon_s: float, step_s: float,
-                     quadrature: Quadrature) -> NDArray:
+def _entry_integrals(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], horizon_s: float, step_s: float,
+                     quadrature: Quadrature) -> NDArray[np.float64]:
     """int_0^T |h_ij| dt for every entry, streamed in chunks of samples."""
     n_samples = int(round(horizon_s / step_s)) + 1
     if a.size == 0:
@@ -190,7 +194,7 @@ def _entry_integrals(a: NDArray, b: NDArray, c: NDArray, horizon_s: float, step_
     return total * step_s
 
 
-def _pole_rates(a: NDArray) -> tuple[float, float]:
+def _pole_rates(a: NDArray[np.float64]) -> tuple[float, float]:
     """(slowest decay rate, largest pole modulus) [1/s]; raises if unstable."""
     if a.size == 0:
         return 1.0, 1.0
@@ -246,7 +250,7 @@ def l1_norm(
     slow, fast = _pole_rates(a)
     extra = np.abs(d) if include_feedthrough else 0.0
 
-    def evaluate(h_s: float, dt: float) -> tuple[float, NDArray]:
+    def evaluate(h_s: float, dt: float) -> tuple[float, NDArray[np.float64]]:
         entries = _entry_integrals(a, b, c, h_s, dt, quadrature) + extra
         return float(entries.sum(axis=1).max()), entries
 
@@ -337,41 +341,41 @@ class L1Design(BaseModel):
         return self
 
     @property
-    def am(self) -> NDArray:
+    def am(self) -> NDArray[np.float64]:
         """A_m as an array."""
         return _as2d(self.a_m)
 
     @property
-    def bm(self) -> NDArray:
+    def bm(self) -> NDArray[np.float64]:
         """B_m as an array."""
         return _as2d(self.b_m)
 
     @property
-    def cm(self) -> NDArray:
+    def cm(self) -> NDArray[np.float64]:
         """C as an array."""
         return _as2d(self.c_out)
 
-    def _square(self, value: float | Matrix) -> NDArray:
+    def _square(self, value: float | Matrix) -> NDArray[np.float64]:
         m = len(self.b_m[0])
         return float(value) * np.eye(m) if isinstance(value, (int, float)) else _as2d(value)
 
     @property
-    def omega_matrix(self) -> NDArray:
+    def omega_matrix(self) -> NDArray[np.float64]:
         """omega as an m x m array."""
         return self._square(self.omega)
 
     @property
-    def k_matrix(self) -> NDArray:
+    def k_matrix(self) -> NDArray[np.float64]:
         """k as an m x m array."""
         return self._square(self.k)
 
     @property
-    def k_g(self) -> NDArray:
+    def k_g(self) -> NDArray[np.float64]:
         """Feed-forward prefilter ``k_g = -(C A_m^-1 B_m)^-1`` (eq. 5.25)."""
         return -np.linalg.inv(self.cm @ np.linalg.solve(self.am, self.bm))
 
 
-def filter_realisation(design: L1Design) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+def filter_realisation(design: L1Design) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Realisation of ``C(s) = omega k D(s) (I + omega k D(s))^-1`` (eq. 5.25, C.3).
 
     With ``D = C_D (sI - A_D)^-1 B_D`` strictly proper: ``x_D' = A_D x_D + B_D (u - y)``,
@@ -394,7 +398,7 @@ def filter_realisation(design: L1Design) -> tuple[NDArray, NDArray, NDArray, NDA
     return ad - bd @ wk @ cd, bd, wk @ cd, np.zeros((m, m))
 
 
-def _systems(design: L1Design) -> dict[str, tuple]:
+def _systems(design: L1Design) -> dict[str, StateSpace]:
     """Realisations of G = H (I - C), H C k_g and s (sI - A_m)^-1 (eq. C.2, App. C)."""
     a, b = design.am, design.bm
     n, m = b.shape

@@ -120,7 +120,7 @@ class NasfConditions(BaseModel):
 
 
 def lyapunov_matrices(c0: float, c1: float, kp: float, ki: float, kd: float
-                      ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Matrices of the derivation: ``A, B, C, P, Q`` with ``P B = C^T`` and ``A^T P + P A = -Q``.
 
     Parameters

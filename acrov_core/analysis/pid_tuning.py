@@ -101,7 +101,7 @@ class PIDGainSet(BaseModel):
     td_s: float = Field(description="Derivative time T_d [s]")
 
 
-def _arrays(t: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
+def _arrays(t: ArrayLike, y: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
     if t.ndim != 1 or t.shape != y.shape or t.size < 5:
         raise ValueError("t and y must be 1-D of the same length (at least 5 samples)")
@@ -110,21 +110,22 @@ def _arrays(t: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
     return t, y
 
 
-def _initial_value(t: NDArray, y: NDArray, step_time_s: float) -> float:
+def _initial_value(t: NDArray[np.float64], y: NDArray[np.float64], step_time_s: float) -> float:
     before = y[t <= step_time_s]
     return float(before.mean()) if before.size else float(y[0])
 
 
-def _smoothed_slope(t: NDArray, y: NDArray, smooth_samples: int) -> NDArray:
+def _smoothed_slope(t: NDArray[np.float64], y: NDArray[np.float64], smooth_samples: int) -> NDArray[np.float64]:
     """dy/dt by central differences after a centred moving average (noise)."""
     if smooth_samples > 1:
         kernel = np.ones(smooth_samples) / smooth_samples
         pad = smooth_samples // 2
         y = np.convolve(np.pad(y, (pad, smooth_samples - 1 - pad), mode="edge"), kernel, mode="valid")
-    return np.gradient(y, t)
+    result: np.ndarray = np.gradient(y, t)
+    return result
 
 
-def _line_fit(t: NDArray, y: NDArray) -> tuple[float, float]:
+def _line_fit(t: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[float, float]:
     slope, intercept = np.polyfit(t, y, 1)
     return float(slope), float(intercept)
 
@@ -228,7 +229,7 @@ def fit_s_shaped(t: ArrayLike, y: ArrayLike, *, step_time_s: float = 0.0, step_a
 
 
 def ipdt_step_response(model: IPDTModel, t: ArrayLike, *, step_time_s: float = 0.0,
-                       step_amplitude: float = 1.0, lag_s: float = 0.0) -> NDArray:
+                       step_amplitude: float = 1.0, lag_s: float = 0.0) -> NDArray[np.float64]:
     """Step response of ``K exp(-s L) / (s (lag s + 1))`` (exact; ``lag_s = 0``: pure IPDT).
 
     A test signal for :func:`fit_ipdt`; with a lag the asymptote's dead time is ``L + lag``.

@@ -83,10 +83,12 @@ def transform(param: Parameter, u: np.ndarray) -> np.ndarray:
         assert param.median is not None and param.sigma is not None
         low = None if param.low is None or param.low == 0 else math.log(param.low)
         high = None if param.high is None else math.log(param.high)
-        return np.exp(_truncated_normal(u, math.log(param.median), param.sigma, low, high))
+        spread: np.ndarray = np.exp(_truncated_normal(u, math.log(param.median), param.sigma, low, high))
+        return spread
     assert param.values is not None
     idx = np.minimum((u * len(param.values)).astype(int), len(param.values) - 1)
-    return np.asarray(param.values, dtype=float)[idx]
+    result: np.ndarray = np.asarray(param.values, dtype=float)[idx]
+    return result
 
 
 def design(parameters: Mapping[str, Parameter], sampling: Sampling) -> list[dict[str, float]]:

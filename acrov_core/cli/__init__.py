@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 from ..errors import UserError
 
@@ -23,7 +23,7 @@ __all__ = ["build_parser", "main", "Registrar"]
 
 #: A function that adds subcommands to the ``acrov`` parser's ``add_subparsers()`` object
 #: (what it returns, such as the parser it added, is ignored).
-Registrar = Callable[[argparse._SubParsersAction], object]
+Registrar = Callable[["argparse._SubParsersAction[Any]"], object]
 
 
 class _OneLineParser(argparse.ArgumentParser):

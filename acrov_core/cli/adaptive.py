@@ -63,7 +63,7 @@ def _cmd_book_example(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparsers(subparsers: argparse._SubParsersAction) -> None:
+def add_subparsers(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``compare`` and ``book-example`` on the ``acrov`` parser."""
     from acrov_core.experiments.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
 

@@ -61,7 +61,7 @@ def register_l1_design(name: str, factory: Callable[[], L1Design]) -> None:
 register_l1_design("current", _current_design)
 
 
-def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def add_subparsers(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> argparse.ArgumentParser:
     """Register ``analyze`` and its sub-commands on a top-level ``add_subparsers()`` object.
 
     Returns
@@ -111,7 +111,8 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
                    help="the vehicle the check assumes: a name of scenarios/plants/ or a plant file (default appendix-e)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=gains_command)
-    return analyze
+    result: argparse.ArgumentParser = analyze
+    return result
 
 
 # --------------------------------------------------------------------------------------

@@ -109,7 +109,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparsers(sub: argparse._SubParsersAction) -> None:
+def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``calibrate`` on the ``acrov`` parser."""
     cal = sub.add_parser("calibrate", help="fit the pool plant to Table 8.3's nominal and buoyancy cells")
     cal.add_argument("--plant", default="pool", metavar="NAME|FILE",

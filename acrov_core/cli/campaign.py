@@ -44,7 +44,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparsers(sub: argparse._SubParsersAction) -> None:
+def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``campaign run`` and ``campaign report`` on the ``acrov`` parser."""
     campaign = sub.add_parser("campaign", help="robustness campaigns over the plant's uncertainty")
     csub = campaign.add_subparsers(dest="campaign_command", required=True, parser_class=type(campaign))

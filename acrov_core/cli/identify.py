@@ -40,7 +40,7 @@ def segment_span(text: str) -> tuple[float, float]:
     return t0, t1
 
 
-def add_subparsers(sub: argparse._SubParsersAction) -> None:
+def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``identify`` on the ``acrov`` parser."""
     from acrov_core.identification.identify import ANCHORS, PARAMETERS
 

@@ -136,7 +136,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparsers(sub: argparse._SubParsersAction) -> None:
+def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``run``, ``bench`` and ``scenarios`` on the ``acrov`` parser."""
     from ..controllers.registry import controller_names
 

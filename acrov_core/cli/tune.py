@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # imported when the command runs: `acrov --help` stays fast
 __all__ = ["add_subparsers", "tune_pid_command", "format_tuning"]
 
 
-def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def add_subparsers(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> argparse.ArgumentParser:
     """Register ``tune pid`` on the top-level sub-commands."""
     from ..analysis.pid_tuning import CRITERIA  # not ..tuning: it imports python-control
 
@@ -44,7 +44,8 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--out", default="runs", help="folder for the figure (default runs/)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=tune_pid_command)
-    return tune
+    result: argparse.ArgumentParser = tune
+    return result
 
 
 def _fmt(value: float | None, unit: str, digits: int = 3) -> str:

@@ -6,6 +6,8 @@ recording through it (:mod:`acrov_core.identification.rerun`), so that both see 
 
 from __future__ import annotations
 
+from typing import Any
+
 from acrov_core.controllers.base import Controller
 from acrov_core.signals import Reference, SensorSample, Wrench
 
@@ -21,7 +23,7 @@ class AxisMixer:
     seeded run through the server matches ``acrov run``.
     """
 
-    def __init__(self, inner: Controller) -> None:
+    def __init__(self, inner: Controller[Any]) -> None:
         self.inner = inner
         self.override: tuple[float | None, float | None] = (None, None)
 

@@ -109,7 +109,8 @@ def lyapunov_p(am: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
     """P = P^T > 0 solving Am^T P + P Am = -Q (eq. 5.24's P; Q = I unless given)."""
     q = np.eye(am.shape[0]) if q is None else q
     p = solve_continuous_lyapunov(am.T, -q)
-    return 0.5 * (p + p.T)
+    result: np.ndarray = 0.5 * (p + p.T)
+    return result
 
 
 def feedforward_gain(am: np.ndarray, bm: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -156,7 +157,8 @@ class MatrixProduct:
     def __call__(self, x: list[float]) -> list[float]:
         """A x for x given as a list of m floats; a list of n floats."""
         if self._rows is None:
-            return (self.matrix @ np.array(x, dtype=float)).tolist()
+            result: list[float] = (self.matrix @ np.array(x, dtype=float)).tolist()
+            return result
         return [a_i * x[i] + a_j * x[j] for i, a_i, j, a_j in self._rows]
 
 
@@ -265,7 +267,8 @@ class GradientAdaptation:
 
     def eta(self, phi: np.ndarray) -> np.ndarray:
         """eta_hat = W^T phi (m,)."""
-        return self.w.T @ phi
+        result: np.ndarray = self.w.T @ phi
+        return result
 
 
 class PiecewiseConstantAdaptation:
@@ -346,7 +349,8 @@ class PiecewiseConstantAdaptation:
 
     def error_for(self, uncertainty: np.ndarray) -> np.ndarray:
         """The predictor error x_tilde whose update gives ``uncertainty`` (for bumpless engage)."""
-        return -self.bd @ uncertainty
+        result: np.ndarray = -self.bd @ uncertainty
+        return result
 
     def update(self, x_tilde: np.ndarray | list[float]) -> np.ndarray:
         """Both estimates from the predictor error x_tilde (n,); returns :attr:`sigma`."""
@@ -390,7 +394,8 @@ class FilteredControlLaw:
 
     def target(self, eta_hat: np.ndarray, kg_r: np.ndarray) -> np.ndarray:
         """The filter's equilibrium (k_g r - eta_hat) / omega."""
-        return (kg_r - eta_hat) / self.omega
+        result: np.ndarray = (kg_r - eta_hat) / self.omega
+        return result
 
     def update(self, eta_hat: np.ndarray | list[float], kg_r: np.ndarray | list[float]) -> np.ndarray:
         """u+ = decay u + (1 - decay) (k_g r - eta_hat) / omega per channel (exact ZOH, decay = e^{-k omega T})."""
@@ -487,7 +492,8 @@ class L1Law:
         """sigma_hat (m,): the gradient law's last row, or the piecewise law's lumped estimate."""
         if self.piecewise is not None:
             return self.piecewise.sigma
-        return self.gradient_law().w[-1]
+        result: np.ndarray = self.gradient_law().w[-1]
+        return result
 
     def gradient_law(self) -> GradientAdaptation:
         """The gradient law; only with ``law="gradient"`` (exactly one of the two laws is built)."""

@@ -103,8 +103,10 @@ def nonlinear_p(e: float, a1: float, a2: float, alpha: float, delta: float) -> f
     if not math.isfinite(e):
         return 0.0
     if abs(e) > delta:
-        return a1 * abs(e) ** alpha * math.copysign(1.0, e)
-    return a2 * e / delta ** (1.0 - alpha)
+        outer: float = a1 * abs(e) ** alpha * math.copysign(1.0, e)
+        return outer
+    inner: float = a2 * e / delta ** (1.0 - alpha)
+    return inner
 
 
 class PIDAugmentation(PIDAxis):

@@ -117,7 +117,8 @@ def clip_to_ball(theta: np.ndarray, bound: float | np.ndarray, *, elementwise: b
     t = np.asarray(theta, dtype=float)
     if elementwise:
         b = np.broadcast_to(np.asarray(bound, dtype=float), t.shape)
-        return np.clip(t, -b, b)
+        result: np.ndarray = np.clip(t, -b, b)
+        return result
     norm = math.sqrt(float(t @ t))
     radius = float(bound)
     return t * (radius / norm) if norm > radius else t.copy()

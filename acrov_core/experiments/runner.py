@@ -40,7 +40,7 @@ def _scenario(scenario: Scenario | str) -> Scenario:
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 
-def build_simulation(scenario: Scenario | str, controller: str | Controller = "pid", *, seed: int | None = None,
+def build_simulation(scenario: Scenario | str, controller: str | Controller[Any] = "pid", *, seed: int | None = None,
                      gains: Mapping[str, Any] | None = None, record: bool = True,
                      engine: Engine = "python") -> tuple[Simulation, Trajectory]:
     """The :class:`Simulation` a scenario describes, ready to step (also used by the server)."""
@@ -56,7 +56,7 @@ def build_simulation(scenario: Scenario | str, controller: str | Controller = "p
     return sim, trajectory
 
 
-def run_scenario(scenario: Scenario | str, controller: str | Controller = "pid", *, seed: int | None = None,
+def run_scenario(scenario: Scenario | str, controller: str | Controller[Any] = "pid", *, seed: int | None = None,
                  duration_s: float | None = None, gains: Mapping[str, Any] | None = None,
                  engine: Engine = "python") -> RunResult:
     """Run a scenario as fast as possible and compute its metrics.
@@ -65,7 +65,7 @@ def run_scenario(scenario: Scenario | str, controller: str | Controller = "pid",
     ----------
     scenario : Scenario or str
         A scenario or the name of one in ``scenarios/``.
-    controller : str or Controller
+    controller : str or Controller[Any]
         A registered controller name (see ``controllers.registry``) or an instance.
     seed : int, optional
         Sensor-noise seed; defaults to the scenario's.

@@ -240,7 +240,8 @@ class ParameterMap:
             v = float(values[name])
             u.append((math.log(v) - math.log(lo)) / (math.log(hi) - math.log(lo)) if lg else
                      (v - lo) / (hi - lo) if hi > lo else 0.0)
-        return np.clip(np.array(u), 0.0, 1.0)
+        result: np.ndarray = np.clip(np.array(u), 0.0, 1.0)
+        return result
 
 
 # --- the optimiser -----------------------------------------------------------------------------

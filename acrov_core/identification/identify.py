@@ -481,7 +481,8 @@ def _thrust_at_steps(data: _SegmentData, u: np.ndarray, tc: float) -> np.ndarray
         f[j + 1] = u[j] + (f[j] - u[j]) * decay[j]
     rows = data.step_row
     tau = data.step_offset[:, None] + data.step_h[:, None] * np.array([0.0, 0.5, 1.0])
-    return u[rows][:, None] + (f[rows] - u[rows])[:, None] * np.exp(-tau / tc)
+    result: np.ndarray = u[rows][:, None] + (f[rows] - u[rows])[:, None] * np.exp(-tau / tc)
+    return result
 
 
 def _simulate(data: _SegmentData, p: dict[str, float], x0: float, v0: float, prior: Prior) -> np.ndarray:
@@ -510,7 +511,8 @@ def _simulate(data: _SegmentData, p: dict[str, float], x0: float, v0: float, pri
         x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
         v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
         xs.append(x)
-    return np.asarray(xs)[data.out_step]
+    result: np.ndarray = np.asarray(xs)[data.out_step]
+    return result
 
 
 # --- the fit -----------------------------------------------------------------------------

@@ -36,7 +36,9 @@ FloatOrArray = TypeVar("FloatOrArray", float, np.ndarray)
 
 def _sin(x: FloatOrArray) -> FloatOrArray:
     """sin(x): math.sin for a float (a scalar caller's exact value), numpy for an array."""
-    return np.sin(x) if isinstance(x, np.ndarray) else math.sin(x)
+    if isinstance(x, np.ndarray):
+        return np.sin(x)  # type: ignore[no-any-return]  # numpy's stubs type sin of an array as Any
+    return math.sin(x)
 
 
 @dataclass(frozen=True, slots=True)

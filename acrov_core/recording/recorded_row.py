@@ -139,7 +139,8 @@ def row_from(t_s: float, *, truth: object, measured: object, reference: object, 
     commanded : object
         The wrench before allocation: ``tau_z_n``, ``tau_theta_nm``.
     """
-    return _ROW(t_s, truth, measured, reference, commanded)
+    result: tuple[Any, ...] = _ROW(t_s, truth, measured, reference, commanded)
+    return result
 
 
 def _row_function() -> Any:

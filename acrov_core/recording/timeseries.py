@@ -75,12 +75,14 @@ class TimeSeries(RecordedRow[np.ndarray]):
     @property
     def depth_error_m(self) -> np.ndarray:
         """Depth minus reference [m]."""
-        return self.depth_m - self.ref_depth_m
+        result: np.ndarray = self.depth_m - self.ref_depth_m
+        return result
 
     @property
     def pitch_error_rad(self) -> np.ndarray:
         """Pitch minus reference [rad]."""
-        return self.pitch_rad - self.ref_pitch_rad
+        result: np.ndarray = self.pitch_rad - self.ref_pitch_rad
+        return result
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every column by its CSV name (units in the names)."""

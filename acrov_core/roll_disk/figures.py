@@ -8,7 +8,8 @@ from typing import Sequence
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
+from matplotlib.figure import Figure  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .runner import RollDiskRun  # noqa: E402
@@ -18,7 +19,7 @@ __all__ = ["plot_attitude", "plot_motors", "plot_roll_gyroscopic", "plot_roll_by
 _MOTORS = ("thruster 1", "thruster 2", "thruster 3", "thruster 4", "disk")
 
 
-def _save(fig: plt.Figure, path: Path, title: str) -> Path:
+def _save(fig: Figure, path: Path, title: str) -> Path:
     if title:
         fig.suptitle(title)
     fig.tight_layout()

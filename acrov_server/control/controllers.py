@@ -42,24 +42,24 @@ class ControllerBank:
         self._load_profile()
 
     # --- creation --------------------------------------------------------------------
-    def make(self, name: str, gains: Mapping[str, Any] | None = None, *, defaults: bool = False) -> Controller:
+    def make(self, name: str, gains: Mapping[str, Any] | None = None, *, defaults: bool = False) -> Controller[Any]:
         """A new controller with this bank's gains for ``name`` (or the defaults) and ``gains`` over them."""
         base = {} if defaults else self.gains.get(name, {})
         controller = make_controller(name, {**base, **dict(gains or {})}, context=self.context)
         return controller
 
-    def adopt(self, controller: Controller, t_s: float) -> None:
+    def adopt(self, controller: Controller[Any], t_s: float) -> None:
         """``controller`` is now active with its gains."""
         current = controller.gains.model_dump(mode="json")
         self.gains[controller.name] = current
         self.good.setdefault(controller.name, current)
         self._since_t_s = t_s
 
-    def gains_changed(self, controller: Controller, t_s: float) -> None:
+    def gains_changed(self, controller: Controller[Any], t_s: float) -> None:
         self.gains[controller.name] = controller.gains.model_dump(mode="json")
         self._since_t_s = t_s
 
-    def tick(self, controller: Controller, t_s: float, flight_alert: bool) -> None:
+    def tick(self, controller: Controller[Any], t_s: float, flight_alert: bool) -> None:
         """Once per period: restart the clock on an alert; promote gains that held long enough."""
         if flight_alert:
             self._since_t_s = t_s
@@ -105,6 +105,6 @@ class ControllerBank:
             log.warning(warning)
 
 
-def schema_of(cls: type[Controller]) -> dict[str, Any]:
+def schema_of(cls: type[Controller[Any]]) -> dict[str, Any]:
     gains: type[BaseModel] = cls.Gains
     return gains.model_json_schema()

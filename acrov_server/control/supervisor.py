@@ -90,7 +90,7 @@ class StateSnapshot:
 class Supervisor:
     """The operator server's model of one vehicle (see the module docstring)."""
 
-    def __init__(self, settings: Settings, backend: Backend, bank: ControllerBank, controller: Controller, *,
+    def __init__(self, settings: Settings, backend: Backend, bank: ControllerBank, controller: Controller[Any], *,
                  scenario: str, leases: LeaseManager, instance_id: str, period_wall_s: float,
                  clock: Callable[[], float] = time.monotonic, wall: Callable[[], float] = time.time) -> None:
         self.settings = settings
@@ -142,7 +142,7 @@ class Supervisor:
         return self.machine.mode
 
     @property
-    def controller(self) -> Controller:
+    def controller(self) -> Controller[Any]:
         return self.mixer.inner
 
     @property
@@ -359,7 +359,7 @@ class Supervisor:
             self.on_plan(plan)
 
     # --- controllers and gains -----------------------------------------------------------
-    def switch_controller(self, new: Controller) -> None:
+    def switch_controller(self, new: Controller[Any]) -> None:
         """Fly ``new`` from the next period, bumplessly (it starts from the thrust applied now)."""
         self.mixer.inner = new
         if any(axes_driven(self.mode)):
@@ -418,7 +418,7 @@ class Supervisor:
         if self.recorder is not None and impacts is not None:
             self.recorder.update_meta(impacts=[i.model_dump(mode="json") for i in impacts])
 
-    def reset(self, *, seed: int | None, controller: Controller, plan: FlyingPlan | None, default_gains: bool,
+    def reset(self, *, seed: int | None, controller: Controller[Any], plan: FlyingPlan | None, default_gains: bool,
               recorder_factory: Callable[["Supervisor"], Recorder | None]) -> None:
         """A fresh simulated vehicle at t = 0 (as ``acrov run`` starts), optionally flying a plan from t = 0."""
         if not self.backend.simulated:

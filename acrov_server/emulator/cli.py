@@ -86,7 +86,7 @@ def _cmd_emulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_subparsers(sub: argparse._SubParsersAction) -> None:
+def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     emulate = sub.add_parser("emulate", help="a vehicle emulator speaking the hardware link (pty + UDP), with faults")
     emulate.add_argument("--scenario", default="nominal", help="physics and events of the emulated vehicle "
                                                                "(default nominal)")

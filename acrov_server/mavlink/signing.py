@@ -46,7 +46,7 @@ class SignedStreams:
         self.timestamps: dict[tuple[int, int, int], int] = {}
 
 
-class SigningParser(mavlink2.MAVLink):
+class SigningParser(mavlink2.MAVLink):  # type: ignore[misc]  # pymavlink ships no types
     """A MAVLink 2 parser and packer for one peer: checks signatures with ``key``, signs once told to.
 
     Unsigned messages are accepted by the parser (``msg._signed`` is False): the endpoint

@@ -144,7 +144,7 @@ class Runtime:
             sup.recorder = self.new_recorder(sup)
             sup.note_impacts()
 
-    def _backend(self, controller: Controller, seed: int) -> Backend:
+    def _backend(self, controller: Controller[Any], seed: int) -> Backend:
         s = self.settings
         if s.backend != "hardware":
             return SimBackend(self.scenario, self.config, controller, seed=seed)

@@ -37,7 +37,8 @@ _REFUSED: dict[int | str, dict[str, Any]] = {422: {"model": ErrorOut, "descripti
 
 @lru_cache(maxsize=None)
 def _defaults(name: str) -> dict[str, Any]:
-    return CONTROLLERS[name].Gains().model_dump(mode="json")
+    result: dict[str, Any] = CONTROLLERS[name].Gains().model_dump(mode="json")
+    return result
 
 
 @lru_cache(maxsize=None)
