@@ -255,6 +255,8 @@ class VehicleCommands:
     async def set_param(self, peer: Peer, spec: ParamSpec, value: float) -> ParamAnswer:
         """PARAM_SET of a gain of the active controller: decoded, validated in a worker, applied; or refused."""
         if spec.read_only:
+            if spec.why_read_only:
+                raise Refusal(f"{spec.name} is read-only: {spec.why_read_only}")
             raise Refusal(f"{spec.name} is read-only here: it is the server's setting {spec.field} "
                           f"(ACROV_{spec.field.upper()} at start)")
         changes = {spec.field: spec.decode(value)}

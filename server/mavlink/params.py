@@ -18,13 +18,14 @@ from __future__ import annotations
 import math
 import typing
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 from acrov_core.controllers.registry import CONTROLLERS
 
 from ..settings import Settings
+from .arming import ARMING_CHECKS, arming_check_value
 
-__all__ = ["ParamSpec", "ParamError", "PREFIXES", "WORDS", "gain_specs", "failsafe_specs", "param_name",
+__all__ = ["ParamSpec", "ParamError", "PREFIXES", "WORDS", "gain_specs", "failsafe_specs", "vehicle_specs", "param_name",
            "find_owner", "markdown_table", "REAL32", "INT32", "UINT8"]
 
 #: MAV_PARAM_TYPE values.
@@ -57,6 +58,9 @@ class ParamSpec:
     bits: int = 0
     read_only: bool = False
     unit: str = ""
+    #: A read-only parameter that is no setting: its value, and why it cannot be set.
+    value: Callable[[], float] | None = None
+    why_read_only: str = ""
 
     def encode(self, value: Any) -> float:
         """The parameter's float value for the field's value."""
@@ -150,6 +154,13 @@ def failsafe_specs() -> list[ParamSpec]:
     return [_spec(name, field, fields[field].annotation, read_only=True) for name, field in _FAILSAFES.items()]
 
 
+def vehicle_specs() -> list[ParamSpec]:
+    """What the vehicle is, as ArduSub's parameters (read-only): ARMING_CHECK (:mod:`.arming`)."""
+    checks = "; ".join(c.what for c in ARMING_CHECKS)
+    return [ParamSpec("ARMING_CHECK", "arming_check", INT32, "int", read_only=True, value=arming_check_value,
+                      why_read_only=f"every arming check of this vehicle always runs ({checks})")]
+
+
 def find_owner(name: str) -> str | None:
     """Which controller has a gain parameter called ``name`` (None: none has)."""
     for controller in CONTROLLERS:
@@ -166,6 +177,8 @@ def markdown_table() -> str:
             rows.append(f"| `{spec.name}` | {controller} | `{spec.field}` | {_type_text(spec)} |")
     for spec in failsafe_specs():
         rows.append(f"| `{spec.name}` | (failsafe, read-only) | `{spec.field}` | {_type_text(spec)} |")
+    for spec in vehicle_specs():
+        rows.append(f"| `{spec.name}` | (vehicle, read-only) | `{spec.field}` | {_type_text(spec)} |")
     return "\n".join(rows)
 
 

@@ -11,12 +11,20 @@ Reads (streams, parameter lists) go to every peer, except that a listening endpo
 non-loopback address serves signed peers only unless ``--public-reads``. Writes need
 MAVLink 2 signing with SHA-256 of the pilot token; an unsigned one is ignored with a
 STATUSTEXT at most every :data:`NOTICE_EVERY_S` saying the link is read-only.
+
+What ground stations ask for on their own, over and over while connected (the home
+position, messages, stream intervals, FTP), is a read (:data:`READ_COMMANDS`): answered to
+every reader, signed or not, as ArduPilot answers it, with a COMMAND_ACK or an FTP NAK and
+never a STATUSTEXT. A refusal's STATUSTEXT goes to a station once per command and reason
+within :data:`NOTICE_EVERY_S` (an UNSUPPORTED command's once per station); an alert's text that
+is not critical is not repeated within that time either (a flapping alert).
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import os
 import threading
 import time
@@ -28,9 +36,11 @@ from acrov_core.errors import UserError
 
 from ..pilot_input import PilotCommand
 from .address import EndpointUrl, parse_endpoint
+from .arming import arming_check_value, prearm_failing
 from .commands import BUTTONS, LOCAL_IGNORE_REQUIRED, VehicleCommands, depth_from_global, depth_from_local, \
     pilot_command, pitch_from_attitude, result_of, unknown_param_text
-from .params import ParamSpec, failsafe_specs, gain_specs
+from .params import ParamSpec, failsafe_specs, gain_specs, vehicle_specs
+from .ftp import nak_payload
 from .signing import SignedStreams, bad_signature, signing_key
 from .streams import StreamRates, VehicleInfo, alert_texts, attitude, depth_messages, heartbeat, named_values, \
     servo_output, statustexts, sys_status
@@ -39,7 +49,7 @@ from .transport import Endpoint, Peer, open_endpoint
 if TYPE_CHECKING:
     from ..runtime import Runtime
 
-__all__ = ["MavlinkService", "WRITES", "NOTICE_EVERY_S", "UPDATE_EVERY_S", "WRITE_QUEUE", "PEER_IDLE_S"]
+__all__ = ["MavlinkService", "WRITES", "READ_COMMANDS", "REQUESTABLE", "NOTICE_EVERY_S", "UPDATE_EVERY_S", "WRITE_QUEUE", "PEER_IDLE_S"]
 
 log = logging.getLogger("acrov.mavlink")
 
@@ -48,8 +58,31 @@ WRITES = frozenset({"COMMAND_LONG", "COMMAND_INT", "SET_MODE", "MANUAL_CONTROL",
                     "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET",
                     "RC_CHANNELS_OVERRIDE", "MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT",
                     "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "PARAM_EXT_SET", "SET_HOME_POSITION",
-                    "SET_GPS_GLOBAL_ORIGIN", "FILE_TRANSFER_PROTOCOL"})
-NOTICE_EVERY_S = 5.0
+                    "SET_GPS_GLOBAL_ORIGIN"})
+#: Commands that only ask for something to be sent (or for a stream rate, which is fixed here):
+#: answered to any peer that may read, signed or not, never with a STATUSTEXT.
+READ_COMMANDS = frozenset({mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                           mavlink2.MAV_CMD_GET_HOME_POSITION, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
+                           mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL, mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION,
+                           mavlink2.MAV_CMD_REQUEST_CAMERA_INFORMATION, mavlink2.MAV_CMD_REQUEST_CAMERA_SETTINGS,
+                           mavlink2.MAV_CMD_REQUEST_STORAGE_INFORMATION,
+                           mavlink2.MAV_CMD_REQUEST_FLIGHT_INFORMATION})
+#: MAV_CMD_REQUEST_MESSAGE: the messages sent on request (the streams and AUTOPILOT_VERSION); any other is
+#: FAILED, as ArduPilot answers a message it has no sender for (HOME_POSITION among them: no position, no home).
+REQUESTABLE = frozenset({mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION, mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                         mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+                         mavlink2.MAVLINK_MSG_ID_VFR_HUD, mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                         mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2, mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW})
+#: AUTOPILOT_VERSION.capabilities: MAVLink 2 (and its signing, which has no bit), the parameter protocol
+#: with float values cast from their type, COMMAND_INT, the three targets, flight termination (the
+#: e-stop). Not: missions, fences, rally points, FTP, terrain, compass calibration.
+CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION)
+NOTICE_EVERY_S = 60.0
 UPDATE_EVERY_S = 10.0
 WRITE_QUEUE = 16
 PEER_IDLE_S = 60.0  # a UDP peer not heard for this long is forgotten (its lease expires on its own)
@@ -88,6 +121,8 @@ class MavlinkService:
         self._manual: dict[Peer, PilotCommand] = {}
         self._alerts: dict[str, str] = {}
         self._updates: dict[str, float] = {}
+        self._raised_at: dict[str, float] = {}  # alert code -> when its raising was last sent
+        self._muted: set[str] = set()  # alerts raised again too soon: not shown, nor their clearing
         self._last_seq = -1
         self._due: dict[str, float] = {}
         self._started = threading.Event()
@@ -166,7 +201,7 @@ class MavlinkService:
         out: list[Any] = []
         heartbeat_due = self._every("heartbeat", rates.heartbeat_hz, now)
         if self._every("sys_status", rates.sys_status_hz, now):
-            out.append(sys_status(frame))
+            out.append(self._sys_status(frame))
         if frame.seq != self._last_seq and self._every("attitude", rates.attitude_hz, now):
             self._last_seq = frame.seq
             out.append(attitude(frame, self.info, now))
@@ -176,8 +211,9 @@ class MavlinkService:
             out.append(servo_output(frame, self.info, now))
         if self._every("named", rates.named_hz, now):
             out.extend(named_values(frame, self.info, now))
+        up = {a.code for a in frame.alerts}
         texts = [(severity, text) for severity, text, code, raised in alert_texts(self._alerts, frame)
-                 if raised or self._update_due(code, now)]
+                 if self._alert_due(code, severity, now, raised=raised, cleared=code not in up)]
         self._alerts = {a.code: a.message for a in frame.alerts}
         for peer in peers:
             if heartbeat_due:
@@ -186,6 +222,31 @@ class MavlinkService:
                 peer.send(msg)
             for severity, text in texts:
                 self._text(peer, severity, text)
+
+    @staticmethod
+    def _sys_status(frame: Any) -> Any:
+        return sys_status(frame, prearm_ok=not prearm_failing(frame), prearm_enabled=arming_check_value() != 0)
+
+    def _alert_due(self, code: str, severity: int, now: float, *, raised: bool, cleared: bool) -> bool:
+        """Whether an alert's raising, change or clearing goes out now.
+
+        A raising that is not critical goes out at most once per :data:`NOTICE_EVERY_S` per alert
+        (one that rises and clears again and again would bury the others); one held back mutes
+        its changes and its clearing too. A change waits :data:`UPDATE_EVERY_S` after the last.
+        """
+        if raised:
+            last = self._raised_at.get(code)
+            if severity > mavlink2.MAV_SEVERITY_CRITICAL and last is not None and now - last < NOTICE_EVERY_S:
+                self._muted.add(code)
+                return False
+            self._raised_at[code] = self._updates[code] = now
+            self._muted.discard(code)
+            return True
+        if code in self._muted:
+            if cleared:
+                self._muted.discard(code)
+            return False
+        return cleared or self._update_due(code, now)
 
     def _update_due(self, code: str, now: float) -> bool:
         """A changed message of an alert already shown goes out at most every :data:`UPDATE_EVERY_S`
@@ -237,7 +298,7 @@ class MavlinkService:
         if kind == "SETUP_SIGNING":  # signed or not, from anyone: the key never travels
             self._notice(peer, "setup_signing", mavlink2.MAV_SEVERITY_WARNING,
                          "SETUP_SIGNING refused: it would carry the key in clear. Set the key on the ground "
-                         "station: SHA-256 of the pilot token (MAVProxy: signing key TOKEN)", 1.0)
+                         "station: SHA-256 of the pilot token (MAVProxy: signing key TOKEN)")
             return
         if bad_signature(msg):
             endpoint.counters.bad_signatures += 1
@@ -253,6 +314,20 @@ class MavlinkService:
                 peer.signed = True
                 peer.parser.sign_from_now()
             self.commands.beat(peer)
+        if kind in ("COMMAND_LONG", "COMMAND_INT") and self._for_us(msg):
+            if getattr(msg, "confirmation", 0) > 0:  # the station re-sent it: our answer did not come in time
+                endpoint.counters.retried_commands += 1
+                peer.note_retry(int(msg.command))
+            if int(msg.command) in READ_COMMANDS:
+                if peer.may_read:
+                    self._read_command(peer, msg)
+                return
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            if peer.may_read and self._for_us(msg):
+                header = msg.get_header()
+                peer.send(peer.parser.file_transfer_protocol_encode(msg.target_network, header.srcSystem,
+                                                                    header.srcComponent, nak_payload(msg.payload)))
+            return
         if kind in WRITES:
             if not self._for_us(msg):
                 return
@@ -310,7 +385,7 @@ class MavlinkService:
             self._queue(peer, lambda: self._target(peer, kind, msg))
         else:
             self._notice(peer, f"unsupported_{kind}", mavlink2.MAV_SEVERITY_WARNING,
-                         f"{kind} is not supported by this vehicle (docs/mavlink.md)")
+                         f"{kind} is not supported by this vehicle (docs/mavlink.md)", math.inf)
 
     def _queue(self, peer: Peer, job: Callable[[], Awaitable[None]]) -> None:
         queue = self._queues.get(peer)
@@ -333,11 +408,16 @@ class MavlinkService:
                 log.exception("MAVLink command failed")
 
     def _ack(self, peer: Peer, command: int, result: int, text: str | None = None) -> None:
+        """COMMAND_ACK, and a refusal's reason as a STATUSTEXT: once per station and UNSUPPORTED command,
+        once per command and reason within :data:`NOTICE_EVERY_S` (stations re-send what they were refused)."""
         peer.send(peer.parser.command_ack_encode(command, result, 0, 0, peer.system_id, peer.component_id))
         if text:
             severity = mavlink2.MAV_SEVERITY_INFO if result == mavlink2.MAV_RESULT_ACCEPTED else \
                 mavlink2.MAV_SEVERITY_WARNING
-            self._text(peer, severity, text)
+            if result == mavlink2.MAV_RESULT_UNSUPPORTED:
+                self._notice(peer, f"unsupported {command}", severity, text, math.inf)
+            else:
+                self._notice(peer, f"refused {command} {text}", severity, text)
 
     async def _acked(self, peer: Peer, command: int, action: Callable[[], Awaitable[Any]]) -> None:
         try:
@@ -374,20 +454,51 @@ class MavlinkService:
                           "or 6): the altitude is relative to the surface, minus the depth")
                 return
             await self._acked(peer, command, lambda: self.commands.setpoint(peer, depth_m=-float(msg.param1)))
-        elif command in (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink2.MAV_CMD_REQUEST_MESSAGE) \
-                and (command != mavlink2.MAV_CMD_REQUEST_MESSAGE or int(msg.param1) ==
-                     mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION):
-            self._ack(peer, command, int(mavlink2.MAV_RESULT_ACCEPTED))
-            peer.send(peer.parser.autopilot_version_encode(
-                mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                0, 0, 0))
         else:
             name = _COMMAND_NAMES.get(command, str(command)).removeprefix("MAV_CMD_")
             self._ack(peer, command, int(mavlink2.MAV_RESULT_UNSUPPORTED),
                       f"{name} is not supported by this vehicle (docs/mavlink.md)")
+
+    def _read_command(self, peer: Peer, msg: Any) -> None:
+        """A command of :data:`READ_COMMANDS`, answered at once as ArduPilot answers it (COMMAND_ACK only)."""
+        command = int(msg.command)
+        if command == mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._ack(peer, command, int(mavlink2.MAV_RESULT_ACCEPTED))
+            peer.send(self._autopilot_version(peer))
+        elif command == mavlink2.MAV_CMD_REQUEST_MESSAGE:
+            sent = self._requested(peer, int(msg.param1))
+            self._ack(peer, command, int(mavlink2.MAV_RESULT_ACCEPTED if sent else mavlink2.MAV_RESULT_FAILED))
+            if sent is not None:
+                peer.send(sent)
+        elif command == mavlink2.MAV_CMD_GET_HOME_POSITION:
+            # ArduPilot answers FAILED while its home is not set, and ArduSub sets it only from a position
+            # estimate (GPS, DVL): this vehicle measures no horizontal position, so it has no home.
+            self._ack(peer, command, int(mavlink2.MAV_RESULT_FAILED))
+        else:  # stream rates are fixed (docs/mavlink.md), and there is no camera, storage or flight log
+            self._ack(peer, command, int(mavlink2.MAV_RESULT_UNSUPPORTED))
+
+    def _requested(self, peer: Peer, message_id: int) -> Any:
+        """The message MAV_CMD_REQUEST_MESSAGE asks for, or None (FAILED)."""
+        if message_id not in REQUESTABLE:
+            return None
+        if message_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return self._autopilot_version(peer)
+        frame = self.runtime.latest
+        if frame is None:
+            return None
+        now = time.monotonic()
+        if message_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
+            return heartbeat(frame, guided=peer.guided)
+        if message_id == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
+            return self._sys_status(frame)
+        if message_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
+            return attitude(frame, self.info, now)
+        if message_id == mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
+            return servo_output(frame, self.info, now)
+        return next(m for m in depth_messages(frame, self.info, now) if m.get_msgId() == message_id)
+
+    def _autopilot_version(self, peer: Peer) -> Any:
+        return peer.parser.autopilot_version_encode(CAPABILITIES, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
 
     async def _target(self, peer: Peer, kind: str, msg: Any) -> None:
         try:
@@ -465,9 +576,11 @@ class MavlinkService:
     # --- parameters ------------------------------------------------------------------------
     def _params(self) -> tuple[str, dict[str, Any], list[ParamSpec]]:
         snap = self.runtime.snapshot
-        return snap.controller, snap.gains, [*gain_specs(snap.controller), *failsafe_specs()]
+        return snap.controller, snap.gains, [*gain_specs(snap.controller), *failsafe_specs(), *vehicle_specs()]
 
     def _value(self, spec: ParamSpec, gains: dict[str, Any]) -> float:
+        if spec.value is not None:
+            return spec.value()
         value = getattr(self.runtime.settings, spec.field) if spec.read_only else gains.get(spec.field)
         return spec.encode(value)
 
@@ -488,8 +601,7 @@ class MavlinkService:
             name = _name(msg.param_id)
             found = [i for i, s in enumerate(specs) if s.name == name]
             if not found:
-                self._notice(peer, f"param_{name}", mavlink2.MAV_SEVERITY_WARNING, unknown_param_text(name, active),
-                             1.0)
+                self._notice(peer, f"param_{name}", mavlink2.MAV_SEVERITY_WARNING, unknown_param_text(name, active))
                 return
             index = found[0]
         if 0 <= index < len(specs):
@@ -511,7 +623,8 @@ class MavlinkService:
                 log.exception("PARAM_SET %s failed", name)
             # The unchanged value (what QGroundControl's editor then shows), and why.
             self._param_value(peer, specs, index, self._value(spec, self.runtime.snapshot.gains))
-            self._text(peer, mavlink2.MAV_SEVERITY_WARNING, f"{name} refused: {exc}")
+            text = f"{name} refused: {exc}"  # MAVProxy re-sends a PARAM_SET that did not take: once is enough
+            self._notice(peer, f"param_set {text}", mavlink2.MAV_SEVERITY_WARNING, text)
             return
         self._param_value(peer, specs, index, spec.encode(answer.value))
         for warning in answer.warnings:
@@ -524,7 +637,8 @@ class MavlinkService:
         for endpoint in self.endpoints:
             host, port = endpoint.local_address
             out.append({"url": str(endpoint.url), "local": f"{host}:{port}",
-                        "peers": [{"name": p.name, "signed": p.signed, "lease": p.lease_id is not None}
+                        "peers": [{"name": p.name, "signed": p.signed, "lease": p.lease_id is not None,
+                                   "retried": dict(p.retried)}
                                   for p in list(endpoint.peers.values())],
                         **vars(endpoint.counters)})
         return out

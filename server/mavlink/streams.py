@@ -14,12 +14,12 @@ from typing import Any, Iterable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from ..alerts import Severity
-from ..modes import Mode
+from ..modes import Mode, axes_driven
 from ..telemetry_frame import TelemetryFrame
 from .mode_map import custom_mode_of
 
 __all__ = ["StreamRates", "VehicleInfo", "heartbeat", "sys_status", "attitude", "depth_messages", "servo_output",
-           "named_values", "statustexts", "alert_texts", "pwm_of", "short_name", "SEVERITY", "PWM_NEUTRAL_US", "PWM_SPAN_US",
+           "named_values", "statustexts", "SENSOR_OWNERS", "SENSORS_PRESENT", "HEALTHY_ABSENT", "alert_texts", "pwm_of", "short_name", "SEVERITY", "PWM_NEUTRAL_US", "PWM_SPAN_US",
            "FLUID_DENSITY_KGPM3", "SURFACE_PRESSURE_PA"]
 
 _M = mavlink2.MAVLink(None)  # a message factory only: messages are packed by each peer's own parser
@@ -82,24 +82,54 @@ def heartbeat(frame: TelemetryFrame | None, *, guided: bool) -> Any:
                                state)
 
 
-_SENSORS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-            | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink2.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-            | mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
+_S = mavlink2
+#: SYS_STATUS: each bit this vehicle has -> the alerts (failsafe rows, docs/failsafes.md) that make it unhealthy.
+#: The sensor link is the packet that carries both sensors: its loss makes them all unhealthy.
+SENSOR_OWNERS: dict[int, tuple[str, ...]] = {
+    _S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: ("depth_sensor", "sensor_link_lost"),  # FS_DEPTH_*, FS_SENSOR_TMO
+    _S.MAV_SYS_STATUS_SENSOR_3D_GYRO: ("sensor_link_lost",),  # the IMU's rates
+    _S.MAV_SYS_STATUS_AHRS: ("sensor_link_lost",),  # the attitude the board estimates
+    _S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL: ("depth_sensor", "sensor_link_lost"),  # the depth loop
+    _S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION: ("sensor_link_lost",),  # the pitch loop
+    _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS: ("power_stage", "estop"),  # FS_PWR_TMO; the e-stop cuts them
+}
+#: Every bit SYS_STATUS says is present (no geofence, GPS, compass, RC receiver, battery or logging bit).
+SENSORS_PRESENT = sum(SENSOR_OWNERS) | _S.MAV_SYS_STATUS_PREARM_CHECK
+#: Health bits of what the vehicle does not have, set as ArduPilot sets them: a health bit of 0 is an error,
+#: and ArduPilot reports a fence it does not have as not breached (MAVProxy says "fence breach" on a 0,
+#: present or not).
+HEALTHY_ABSENT = _S.MAV_SYS_STATUS_GEOFENCE
 
 
-def sys_status(frame: TelemetryFrame) -> Any:
-    """SYS_STATUS: the depth sensor, attitude and thrusters, unhealthy while their failsafe's alert is up."""
+def sys_status(frame: TelemetryFrame, *, prearm_ok: bool, prearm_enabled: bool = True) -> Any:
+    """SYS_STATUS: what the vehicle has (:data:`SENSOR_OWNERS`), what is in use, and its health.
+
+    Enabled: the sensors always; a control loop while its axis is held; the motor outputs
+    while armed; the pre-arm bit while any arming check runs (ARMING_CHECK non-zero).
+    Healthy: no owning alert up; the pre-arm bit while no arming check the frame shows is failing.
+    """
     codes = {a.code for a in frame.alerts}
-    health = _SENSORS
-    if "depth_sensor" in codes:
-        health &= ~mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    if "sensor_link_lost" in codes:
-        health &= ~(mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO)
-    if "power_stage" in codes or "estop" in codes:
-        health &= ~mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    enabled = _SENSORS if frame.armed else _SENSORS & ~mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    if frame.mode.active.value == "estop":
+        codes.add("estop")
+    present = SENSORS_PRESENT if prearm_enabled else SENSORS_PRESENT & ~_S.MAV_SYS_STATUS_PREARM_CHECK
+    health = HEALTHY_ABSENT
+    for bit, owners in SENSOR_OWNERS.items():
+        if not codes.intersection(owners):
+            health |= bit
+    depth_held, pitch_held = axes_driven(Mode(frame.mode.active, frame.mode.auto_depth, frame.mode.auto_pitch))
+    enabled = (_S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | _S.MAV_SYS_STATUS_SENSOR_3D_GYRO | _S.MAV_SYS_STATUS_AHRS)
+    if depth_held:
+        enabled |= _S.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    if pitch_held:
+        enabled |= _S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    if frame.armed:
+        enabled |= _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    if prearm_enabled:
+        enabled |= _S.MAV_SYS_STATUS_PREARM_CHECK
+        if prearm_ok:
+            health |= _S.MAV_SYS_STATUS_PREARM_CHECK
     # No battery is measured: voltage UINT16_MAX, current and remaining -1 ("unknown" in MAVLink).
-    return _M.sys_status_encode(_SENSORS, enabled, health, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)
+    return _M.sys_status_encode(present, enabled, health, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)
 
 
 def attitude(frame: TelemetryFrame, info: VehicleInfo, now: float) -> Any:

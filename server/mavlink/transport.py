@@ -76,6 +76,10 @@ class Counters:
     dropped_out: int = 0
     unsigned_writes: int = 0
     bad_signatures: int = 0
+    retried_commands: int = 0  # commands a station re-sent (COMMAND_LONG.confirmation > 0): an answer came late
+
+
+_MAX_NOTICES = 256
 
 
 @dataclass(eq=False)
@@ -97,6 +101,7 @@ class Peer:
     guided: bool = False  # the last mode asked was GUIDED (shown while the vehicle holds both axes)
     buttons: int = 0
     tasks: set[asyncio.Task[Any]] = field(default_factory=set)
+    retried: dict[int, int] = field(default_factory=dict)  # command -> how many times it was re-sent
 
     @property
     def name(self) -> str:
@@ -114,10 +119,19 @@ class Peer:
     def notice_due(self, kind: str, every_s: float) -> bool:
         """Whether a rate-limited notice of ``kind`` may go to this peer now (and note that it did)."""
         now = time.monotonic()
-        if now - self.notices.get(kind, -1e9) < every_s:
+        last = self.notices.get(kind)
+        if last is not None and now - last < every_s:
             return False
+        if len(self.notices) >= _MAX_NOTICES:  # refusals are keyed by their text: keep the newest only
+            for old in sorted(self.notices, key=self.notices.__getitem__)[: _MAX_NOTICES // 2]:
+                del self.notices[old]
         self.notices[kind] = now
         return True
+
+    def note_retry(self, command: int) -> None:
+        """``command`` came again with a higher ``confirmation`` (at most :data:`_MAX_NOTICES` commands kept)."""
+        if command in self.retried or len(self.retried) < _MAX_NOTICES:
+            self.retried[command] = self.retried.get(command, 0) + 1
 
 
 Deliver = Callable[[Peer, bytes], None]
