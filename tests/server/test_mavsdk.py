@@ -4,7 +4,10 @@ MAVProxy (test_mavproxy.py) is pymavlink underneath, as our endpoint is; MAVSDK 
 interprets every message with its own C++ code, as the apps built on it would. It has no
 MAVLink 2 signing, so it is what an unsigned ground station on the tether's network sees: the
 vehicle (a submarine on ArduPilot's dialect), its attitude, depth and parameters, read-only;
-its commands are refused and change nothing. MAVSDK is pinned in the test extras (pyproject.toml).
+its commands are refused and change nothing. What it asks for on its own while it connects
+(AUTOPILOT_VERSION, the home position, a stream's rate) is answered at once, as ArduPilot
+answers it, to an unsigned station too: it never waits for a timeout to connect (issue 36).
+MAVSDK is pinned in the test extras (pyproject.toml).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from typing import Any, Iterator
 import pytest
 
 from acrov_client import AcrovClient
+from acrov_server.mavlink.service import READ_COMMANDS
 from acrov_server.testing import LiveServer
 
 from .conftest import TOKEN, settings_for
@@ -82,10 +86,25 @@ async def _look(port: int) -> Seen:
 
 
 def test_mavsdk_sees_the_submarine_its_attitude_depth_and_gains_and_cannot_command_it_unsigned(
-        served: LiveServer) -> None:
+        served: LiveServer, monkeypatch: pytest.MonkeyPatch) -> None:
     mav = served.runtime.mavlink
     assert mav is not None
     port = mav.endpoints[0].local_address[1]
+    asked: list[tuple[int, int]] = []  # (command, param1) of every command MAVSDK sent
+    answered: list[tuple[int, int]] = []  # (command, result) of every COMMAND_ACK it got
+    handle, ack = mav._handle, mav._ack
+
+    def recording_handle(peer: Any, msg: Any) -> None:
+        if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
+            asked.append((int(msg.command), int(msg.param1)))
+        handle(peer, msg)
+
+    def recording_ack(peer: Any, command: int, result: int, text: str | None = None) -> None:
+        answered.append((command, result))
+        ack(peer, command, result, text)
+
+    monkeypatch.setattr(mav, "_handle", recording_handle)
+    monkeypatch.setattr(mav, "_ack", recording_ack)
     with AcrovClient(served.url, token=TOKEN) as rest:
         rest.setpoint(depth_m=0.4, pitch_rad=0.08)
         frame = rest.state()
@@ -111,3 +130,20 @@ def test_mavsdk_sees_the_submarine_its_attitude_depth_and_gains_and_cannot_comma
     # Unsigned, its disarm of a flying vehicle is refused and changes nothing.
     assert seen.disarm_refused, "MAVSDK's unsigned disarm was accepted"
     assert (mode_after.armed, mode_after.active) == (True, mode_before.active)
+    # It connected without waiting for a timeout: it asked for AUTOPILOT_VERSION once (MAVSDK re-sends a
+    # command whose answer is late, and falls back to REQUEST_AUTOPILOT_CAPABILITIES), and every request
+    # it made on its own got its COMMAND_ACK.
+    reads = [c for c in asked if c[0] in READ_COMMANDS]
+    assert reads, asked
+    assert asked.count((_REQUEST_MESSAGE, _AUTOPILOT_VERSION)) == 1, asked
+    assert not [c for c in asked if c[0] == _REQUEST_CAPABILITIES], asked
+    assert len([a for a in answered if a[0] in READ_COMMANDS]) == len(reads), (asked, answered)
+    assert (_REQUEST_MESSAGE, _ACCEPTED) in answered
+    # None was re-sent (MAVSDK re-sends after 0.5 s without an answer), but the home position's: MAVSDK's
+    # telemetry asks again every few seconds while the vehicle has none (it is FAILED, as ArduPilot without home).
+    assert all(asked.count(c) == 1 for c in reads if c != (_REQUEST_MESSAGE, _HOME_POSITION)), asked
+    assert (_REQUEST_MESSAGE, _FAILED) in answered
+
+
+_REQUEST_MESSAGE, _REQUEST_CAPABILITIES, _AUTOPILOT_VERSION, _HOME_POSITION = 512, 520, 148, 242
+_ACCEPTED, _FAILED = 0, 4
