@@ -156,9 +156,9 @@ def failsafe_specs() -> list[ParamSpec]:
 
 def vehicle_specs() -> list[ParamSpec]:
     """What the vehicle is, as ArduSub's parameters (read-only): ARMING_CHECK (:mod:`.arming`)."""
-    checks = "; ".join(c.what for c in ARMING_CHECKS)
+    checks = len(ARMING_CHECKS)
     return [ParamSpec("ARMING_CHECK", "arming_check", INT32, "int", read_only=True, value=arming_check_value,
-                      why_read_only=f"every arming check of this vehicle always runs ({checks})")]
+                      why_read_only=f"the {checks} arming checks of this vehicle always run (docs/mavlink.md)")]
 
 
 def find_owner(name: str) -> str | None:

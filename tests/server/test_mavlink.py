@@ -16,7 +16,10 @@ from typing import Any, Iterator
 import pytest
 
 from acrov_client import AcrovClient
+from acrov_server.mavlink.ftp import ERR_UNKNOWN_COMMAND, OP_NAK
 from acrov_server.mavlink.params import gain_specs
+from acrov_server.mavlink.streams import HEALTHY_ABSENT, SENSOR_OWNERS, SENSORS_PRESENT, sys_status
+from acrov_server.telemetry_frame import AlertOut
 from acrov_server.mavlink.transport import ENDPOINT_BYTES_PER_S
 from acrov_server.testing import LiveServer
 
@@ -318,6 +321,123 @@ def test_refusals_carry_their_result_and_reason(server: LiveServer, signed: Gcs,
     signed.mav.set_position_target_local_ned_send(0, 1, 1, mavlink2.MAV_FRAME_LOCAL_NED, 0, 1, 2, 0.5, 0, 0, 0,
                                                   0, 0, 0, 0, 0)
     assert signed.text("POSITION_TARGET_LOCAL_NED refused") is not None
+    # A station re-sends what it was refused: the reason is said once per station and command (issue 36).
+    seen = []
+    for _ in range(3):
+        ack = signed.command(_S.MAV_CMD_NAV_TAKEOFF)
+        assert ack is not None and ack.result == UNSUPPORTED
+        seen += signed.collect(0.2)
+    texts = [m.text for m in seen if m.get_type() == "STATUSTEXT" and "NAV_TAKEOFF" in m.text]
+    assert len(texts) <= 1  # the first one may have been drained by command()
+    assert signed.command(_S.MAV_CMD_NAV_LAND).result == UNSUPPORTED
+    assert signed.text("NAV_LAND is not supported") is not None  # another command: its own text
+    signed.command(_S.MAV_CMD_NAV_LAND)
+    assert signed.text("NAV_LAND is not supported", timeout_s=0.5) is None
+    # ARMING_CHECK: "all" (every arming check runs), read-only.
+    signed.drain()
+    signed.mav.param_request_read_send(1, 1, b"ARMING_CHECK", -1)
+    value = signed.recv("PARAM_VALUE", lambda m: m.param_id == "ARMING_CHECK")
+    assert value is not None and value.param_value == 1.0 and value.param_type == _S.MAV_PARAM_TYPE_INT32
+    signed.mav.param_set_send(1, 1, b"ARMING_CHECK", 0.0, _S.MAV_PARAM_TYPE_INT32)
+    value = signed.recv("PARAM_VALUE", lambda m: m.param_id == "ARMING_CHECK")
+    assert value is not None and value.param_value == 1.0  # unchanged
+    assert signed.text("ARMING_CHECK refused: ARMING_CHECK is read-only") is not None
+
+
+# --- what stations ask for on their own (issue 36) -----------------------------------------------------
+_S = mavlink2
+FAILED = _S.MAV_RESULT_FAILED
+
+
+def test_an_unsigned_station_gets_its_requests_answered_as_ardupilot_does_and_never_a_text(
+        server: LiveServer, gcs: Gcs) -> None:
+    mav = server.runtime.mavlink
+    assert mav is not None
+    before = mav.ignored_writes
+    ack = gcs.command(_S.MAV_CMD_REQUEST_MESSAGE, _S.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert ack is not None and ack.result == ACCEPTED
+    version = gcs.recv("AUTOPILOT_VERSION")
+    assert version is not None
+    caps = version.capabilities
+    for bit in (_S.MAV_PROTOCOL_CAPABILITY_MAVLINK2, _S.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,
+                _S.MAV_PROTOCOL_CAPABILITY_COMMAND_INT, _S.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION,
+                _S.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET):
+        assert caps & bit, bit
+    for bit in (_S.MAV_PROTOCOL_CAPABILITY_FTP, _S.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+                _S.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE, _S.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY,
+                _S.MAV_PROTOCOL_CAPABILITY_TERRAIN, _S.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE):
+        assert not caps & bit, bit
+    assert gcs.command(_S.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == ACCEPTED
+    assert gcs.command(_S.MAV_CMD_REQUEST_MESSAGE, _S.MAVLINK_MSG_ID_SYS_STATUS).result == ACCEPTED
+    assert gcs.recv("SYS_STATUS") is not None
+    # No position, so no home (ArduPilot's answer while its home is not set), however often it is asked.
+    gcs.drain()
+    for _ in range(5):
+        gcs.mav.command_long_send(1, 0, _S.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+    gcs.mav.command_long_send(1, 1, _S.MAV_CMD_REQUEST_MESSAGE, 0, _S.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+    gcs.mav.command_long_send(1, 1, _S.MAV_CMD_REQUEST_MESSAGE, 0, 397, 0, 0, 0, 0, 0, 0)  # COMPONENT_METADATA
+    gcs.mav.command_long_send(1, 1, _S.MAV_CMD_SET_MESSAGE_INTERVAL, 0, _S.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1e6,
+                              0, 0, 0, 0, 0)
+    # MAVLink FTP (MAVProxy's parameter download): a NAK at once, to the station's own component.
+    request = bytes([7, 0, 42, 4, 20, 0, 0, 0, 0, 0, 0, 0]) + b"@PARAM/param.pck"
+    gcs.mav.file_transfer_protocol_send(0, 1, 1, list(request.ljust(251, b"\0")))
+    seen = gcs.collect(1.0)
+    acks = [(m.command, m.result) for m in seen if m.get_type() == "COMMAND_ACK"]
+    assert acks.count((_S.MAV_CMD_GET_HOME_POSITION, FAILED)) == 5
+    assert acks.count((_S.MAV_CMD_REQUEST_MESSAGE, FAILED)) == 2  # HOME_POSITION, COMPONENT_METADATA
+    assert (_S.MAV_CMD_SET_MESSAGE_INTERVAL, UNSUPPORTED) in acks  # the stream rates are fixed
+    nak = next(m for m in seen if m.get_type() == "FILE_TRANSFER_PROTOCOL")
+    assert (nak.target_system, nak.target_component) == (255, 190)
+    assert list(nak.payload[:7]) == [8, 0, 42, OP_NAK, 1, 4, 0] and nak.payload[12] == ERR_UNKNOWN_COMMAND
+    assert not [m.text for m in seen if m.get_type() == "STATUSTEXT" and
+                ("read-only" in m.text or "not supported" in m.text)]
+    assert mav.ignored_writes == before  # reads, not writes
+    assert not [m for m in seen if m.get_type() == "HOME_POSITION"]
+
+
+def test_sys_status_has_only_what_the_vehicle_has_each_bit_healthy_unless_its_failsafe_is_up(
+        server: LiveServer, gcs: Gcs) -> None:
+    status = gcs.recv("SYS_STATUS")
+    assert status is not None
+    assert status.onboard_control_sensors_present == SENSORS_PRESENT
+    assert not status.onboard_control_sensors_present & (_S.MAV_SYS_STATUS_GEOFENCE | _S.MAV_SYS_STATUS_SENSOR_GPS
+                                                         | _S.MAV_SYS_STATUS_SENSOR_3D_MAG
+                                                         | _S.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+                                                         | _S.MAV_SYS_STATUS_SENSOR_BATTERY)
+    assert status.onboard_control_sensors_health & _S.MAV_SYS_STATUS_GEOFENCE  # no fence: not breached
+    assert status.onboard_control_sensors_health & _S.MAV_SYS_STATUS_PREARM_CHECK
+    frame = server.runtime.latest
+    assert frame is not None
+
+    def with_alert(code: str) -> Any:
+        alert = AlertOut(code=code, severity="critical", message="test", since=0.0)
+        return frame.model_copy(update={"alerts": [alert]})
+
+    for bit, owners in SENSOR_OWNERS.items():
+        for code in owners:
+            if code == "estop":
+                continue
+            msg = sys_status(with_alert(code), prearm_ok=True)
+            assert not msg.onboard_control_sensors_health & bit, (bit, code)
+    link_lost = sys_status(with_alert("sensor_link_lost"), prearm_ok=True)
+    assert link_lost.onboard_control_sensors_health & HEALTHY_ABSENT
+    assert not sys_status(frame, prearm_ok=False).onboard_control_sensors_health & _S.MAV_SYS_STATUS_PREARM_CHECK
+    off = sys_status(frame, prearm_ok=True, prearm_enabled=False)
+    assert not off.onboard_control_sensors_present & _S.MAV_SYS_STATUS_PREARM_CHECK
+    disarmed = frame.model_copy(update={"armed": False})
+    assert not sys_status(disarmed, prearm_ok=True).onboard_control_sensors_enabled & _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+
+
+def test_an_estop_shows_as_motor_outputs_unhealthy_and_prearm_failing(server: LiveServer, gcs: Gcs,
+                                                                    rest: AcrovClient) -> None:
+    rest.estop()
+    status = gcs.recv("SYS_STATUS", lambda m: not m.onboard_control_sensors_health
+                      & _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+    assert status is not None
+    assert not status.onboard_control_sensors_health & _S.MAV_SYS_STATUS_PREARM_CHECK  # latched: arming refused
+    rest.set_mode(active="manual")
+    status = gcs.recv("SYS_STATUS", lambda m: m.onboard_control_sensors_health & _S.MAV_SYS_STATUS_PREARM_CHECK)
+    assert status is not None and status.onboard_control_sensors_health & _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 
 
 # --- parameters -----------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -11,8 +12,10 @@ import pytest
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_server.mavlink.address import parse_endpoint
+from acrov_server.mavlink.arming import ARMING_ALL, ARMING_CHECKS, arming_check_value
 from acrov_server.mavlink.commands import (ATTITUDE_RULE, LOCAL_IGNORE_REQUIRED, Refusal, depth_from_global,
                                            depth_from_local, pilot_command, pitch_from_attitude)
+from acrov_server.mavlink.ftp import ERR_UNKNOWN_COMMAND, OP_NAK, nak_payload, parse_request
 from acrov_server.mavlink.mode_map import SubMode, custom_mode_of, request_for
 from acrov_server.mavlink.params import ParamError, failsafe_specs, gain_specs, markdown_table
 from acrov_server.mavlink.signing import SignedStreams, SigningParser, signing_key
@@ -203,3 +206,24 @@ def test_a_byte_budget_refills_at_its_rate() -> None:
     assert budget.take(500) and not budget.take(1)
     now[0] = 10.0
     assert budget.take(1000) and not budget.take(1)  # at most one second saved
+
+
+def test_arming_check_is_all_while_every_check_runs_and_the_mask_of_those_that_do_otherwise() -> None:
+    checks = ARMING_CHECKS
+    assert arming_check_value(checks) == ARMING_ALL == 1  # today: none of them can be turned off
+    assert {c.code for c in checks} == {"estop_latched", "sensor_link_lost", "input_not_neutral"}
+    # A check that can be switched off (the named pre-arm checks to come) turns "all" into the mask of the others.
+    off = (*checks[:2], replace(checks[2], enabled=lambda: False))
+    assert arming_check_value(off) == checks[0].bits | checks[1].bits
+    assert arming_check_value(tuple(replace(c, enabled=lambda: False) for c in checks)) == 0
+    bits = [c.bits for c in checks]
+    assert all(b and not b & ARMING_ALL for b in bits) and len({*bits}) == len(bits)
+
+
+def test_an_ftp_request_is_answered_by_a_nak_of_its_opcode_and_session() -> None:
+    request = bytes([0xFF, 0xFF, 9, 3, 0, 0, 0, 0, 0, 0, 0, 0]) + b"/"
+    nak = nak_payload(list(request))
+    assert len(nak) == 251
+    assert nak[:2] == [0, 0]  # seq + 1 wraps
+    assert nak[2:7] == [9, OP_NAK, 1, 3, 0] and nak[12] == ERR_UNKNOWN_COMMAND
+    assert parse_request(b"\x05") == (5, 0, 0)  # a short payload reads as zero-padded
