@@ -309,6 +309,8 @@ class MavlinkPeerOut(BaseModel):
     name: str = Field(description="The ground station's address")
     signed: bool = Field(description="It has sent a message signed with the pilot token's key")
     lease: bool = Field(description="It holds the pilot lease")
+    retried: dict[int, int] = Field(default_factory=dict, description="Commands (MAV_CMD) it re-sent, and how "
+                                    "often: it did not get our answer in time")
 
 
 class MavlinkEndpointOut(BaseModel):
@@ -328,6 +330,7 @@ class MavlinkEndpointOut(BaseModel):
     dropped_out: int = Field(description="Outgoing messages dropped (send buffer full or the send failed)")
     unsigned_writes: int = Field(description="Commands ignored because they were not signed")
     bad_signatures: int = Field(description="Messages whose signature did not verify")
+    retried_commands: int = Field(0, description="Commands a ground station re-sent (COMMAND_LONG confirmation > 0)")
 
 
 class HealthOut(BaseModel):
