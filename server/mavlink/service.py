@@ -123,6 +123,7 @@ class MavlinkService:
         self._updates: dict[str, float] = {}
         self._raised_at: dict[str, float] = {}  # alert code -> when its raising was last sent
         self._muted: set[str] = set()  # alerts raised again too soon: not shown, nor their clearing
+        self._last_text: dict[str, str] = {}  # alert code -> the text last sent for it
         self._last_seq = -1
         self._due: dict[str, float] = {}
         self._started = threading.Event()
@@ -213,7 +214,7 @@ class MavlinkService:
             out.extend(named_values(frame, self.info, now))
         up = {a.code for a in frame.alerts}
         texts = [(severity, text) for severity, text, code, raised in alert_texts(self._alerts, frame)
-                 if self._alert_due(code, severity, now, raised=raised, cleared=code not in up)]
+                 if self._alert_due(code, severity, text, now, raised=raised, cleared=code not in up)]
         self._alerts = {a.code: a.message for a in frame.alerts}
         for peer in peers:
             if heartbeat_due:
@@ -227,12 +228,13 @@ class MavlinkService:
     def _sys_status(frame: Any) -> Any:
         return sys_status(frame, prearm_ok=not prearm_failing(frame), prearm_enabled=arming_check_value() != 0)
 
-    def _alert_due(self, code: str, severity: int, now: float, *, raised: bool, cleared: bool) -> bool:
+    def _alert_due(self, code: str, severity: int, text: str, now: float, *, raised: bool, cleared: bool) -> bool:
         """Whether an alert's raising, change or clearing goes out now.
 
         A raising that is not critical goes out at most once per :data:`NOTICE_EVERY_S` per alert
         (one that rises and clears again and again would bury the others); one held back mutes
-        its changes and its clearing too. A change waits :data:`UPDATE_EVERY_S` after the last.
+        its changes and its clearing too. A change waits :data:`UPDATE_EVERY_S` after the last, and
+        is not sent when its text is the one last sent for that alert (a message that came back).
         """
         if raised:
             last = self._raised_at.get(code)
@@ -241,12 +243,19 @@ class MavlinkService:
                 return False
             self._raised_at[code] = self._updates[code] = now
             self._muted.discard(code)
+            self._last_text[code] = text
             return True
         if code in self._muted:
             if cleared:
                 self._muted.discard(code)
             return False
-        return cleared or self._update_due(code, now)
+        if cleared:
+            self._last_text.pop(code, None)
+            return True
+        if self._last_text.get(code) == text or not self._update_due(code, now):
+            return False
+        self._last_text[code] = text
+        return True
 
     def _update_due(self, code: str, now: float) -> bool:
         """A changed message of an alert already shown goes out at most every :data:`UPDATE_EVERY_S`
