@@ -16,8 +16,8 @@ What ground stations ask for on their own, over and over while connected (the ho
 position, messages, stream intervals, FTP), is a read (:data:`READ_COMMANDS`): answered to
 every reader, signed or not, as ArduPilot answers it, with a COMMAND_ACK or an FTP NAK and
 never a STATUSTEXT. A refusal's STATUSTEXT goes to a station once per command and reason
-within :data:`NOTICE_EVERY_S` (an UNSUPPORTED command's once per station); an alert's text that
-is not critical is not repeated within that time either (a flapping alert).
+within :data:`NOTICE_EVERY_S` (an UNSUPPORTED command's once per station); an alert's raising
+that is not critical is not repeated within that time either (:mod:`.alert_notices`).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from acrov_core.errors import UserError
 
 from ..pilot_input import PilotCommand
 from .address import EndpointUrl, parse_endpoint
+from .alert_notices import AlertNotices
 from .arming import arming_check_value, prearm_failing
 from .commands import BUTTONS, LOCAL_IGNORE_REQUIRED, VehicleCommands, depth_from_global, depth_from_local, \
     pilot_command, pitch_from_attitude, result_of, unknown_param_text
@@ -120,10 +121,7 @@ class MavlinkService:
         self._queues: dict[Peer, asyncio.Queue[Callable[[], Awaitable[None]]]] = {}
         self._manual: dict[Peer, PilotCommand] = {}
         self._alerts: dict[str, str] = {}
-        self._updates: dict[str, float] = {}
-        self._raised_at: dict[str, float] = {}  # alert code -> when its raising was last sent
-        self._muted: set[str] = set()  # alerts raised again too soon: not shown, nor their clearing
-        self._last_text: dict[str, str] = {}  # alert code -> the text last sent for it
+        self._alert_notices = AlertNotices(repeat_after_s=NOTICE_EVERY_S, update_every_s=UPDATE_EVERY_S)
         self._last_seq = -1
         self._due: dict[str, float] = {}
         self._started = threading.Event()
@@ -214,7 +212,7 @@ class MavlinkService:
             out.extend(named_values(frame, self.info, now))
         up = {a.code for a in frame.alerts}
         texts = [(severity, text) for severity, text, code, raised in alert_texts(self._alerts, frame)
-                 if self._alert_due(code, severity, text, now, raised=raised, cleared=code not in up)]
+                 if self._alert_notices.due(code, severity, text, now, raised=raised, cleared=code not in up)]
         self._alerts = {a.code: a.message for a in frame.alerts}
         for peer in peers:
             if heartbeat_due:
@@ -227,43 +225,6 @@ class MavlinkService:
     @staticmethod
     def _sys_status(frame: Any) -> Any:
         return sys_status(frame, prearm_ok=not prearm_failing(frame), prearm_enabled=arming_check_value() != 0)
-
-    def _alert_due(self, code: str, severity: int, text: str, now: float, *, raised: bool, cleared: bool) -> bool:
-        """Whether an alert's raising, change or clearing goes out now.
-
-        A raising that is not critical goes out at most once per :data:`NOTICE_EVERY_S` per alert
-        (one that rises and clears again and again would bury the others); one held back mutes
-        its changes and its clearing too. A change waits :data:`UPDATE_EVERY_S` after the last, and
-        is not sent when its text is the one last sent for that alert (a message that came back).
-        """
-        if raised:
-            last = self._raised_at.get(code)
-            if severity > mavlink2.MAV_SEVERITY_CRITICAL and last is not None and now - last < NOTICE_EVERY_S:
-                self._muted.add(code)
-                return False
-            self._raised_at[code] = self._updates[code] = now
-            self._muted.discard(code)
-            self._last_text[code] = text
-            return True
-        if code in self._muted:
-            if cleared:
-                self._muted.discard(code)
-            return False
-        if cleared:
-            self._last_text.pop(code, None)
-            return True
-        if self._last_text.get(code) == text or not self._update_due(code, now):
-            return False
-        self._last_text[code] = text
-        return True
-
-    def _update_due(self, code: str, now: float) -> bool:
-        """A changed message of an alert already shown goes out at most every :data:`UPDATE_EVERY_S`
-        (the overrun alert's count changes with every overrun)."""
-        if now - self._updates.get(code, -1e9) < UPDATE_EVERY_S:
-            return False
-        self._updates[code] = now
-        return True
 
     def _forget_idle(self, now: float) -> None:
         for endpoint in self.endpoints:

@@ -12,6 +12,7 @@ import pytest
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_server.mavlink.address import parse_endpoint
+from acrov_server.mavlink.alert_notices import AlertNotices
 from acrov_server.mavlink.arming import ARMING_ALL, ARMING_CHECKS, arming_check_value
 from acrov_server.mavlink.commands import (ATTITUDE_RULE, LOCAL_IGNORE_REQUIRED, Refusal, depth_from_global,
                                            depth_from_local, pilot_command, pitch_from_attitude)
@@ -227,3 +228,28 @@ def test_an_ftp_request_is_answered_by_a_nak_of_its_opcode_and_session() -> None
     assert nak[:2] == [0, 0]  # seq + 1 wraps
     assert nak[2:7] == [9, OP_NAK, 1, 3, 0] and nak[12] == ERR_UNKNOWN_COMMAND
     assert parse_request(b"\x05") == (5, 0, 0)  # a short payload reads as zero-padded
+
+
+def test_alert_texts_go_out_once_raised_and_a_flapping_alert_does_not_flood() -> None:
+    notices = AlertNotices(repeat_after_s=60.0, update_every_s=10.0)
+    warning, critical = mavlink2.MAV_SEVERITY_WARNING, mavlink2.MAV_SEVERITY_CRITICAL
+
+    def due(text: str, t: float, *, raised: bool = False, cleared: bool = False, code: str = "overrun",
+            severity: int = warning) -> bool:
+        return notices.due(code, severity, text, t, raised=raised, cleared=cleared)
+
+    assert due("overrun: 3 times", 0.0, raised=True)
+    assert not due("overrun: 4 times", 5.0)  # a change waits 10 s after the raising
+    assert due("overrun: 5 times", 10.0)
+    assert not due("overrun: 3 times", 15.0)  # still within 10 s of the last change
+    assert not due("overrun: 5 times", 25.0)  # the text last sent: not again
+    assert due("overrun cleared", 30.0, cleared=True)
+    # Raised again within a minute of its raising: not shown, nor its changes, nor its clearing.
+    assert not due("overrun: 3 times", 40.0, raised=True)
+    assert not due("overrun: 9 times", 55.0)
+    assert not due("overrun cleared", 58.0, cleared=True)
+    assert due("overrun: 3 times", 61.0, raised=True)  # a minute later it is news again
+    # A critical alert is shown every time it rises.
+    assert due("sensor_link_lost: no packet", 0.0, raised=True, code="sensor_link_lost", severity=critical)
+    assert due("sensor_link_lost cleared", 1.0, cleared=True, code="sensor_link_lost")
+    assert due("sensor_link_lost: no packet", 2.0, raised=True, code="sensor_link_lost", severity=critical)
