@@ -112,6 +112,11 @@ def test_mavproxy_signs_switches_to_alt_hold_holds_the_depth_and_gets_the_valida
         deadline = time.monotonic() + 20.0
         while rest.state()["state"]["depth_m"] < 0.45 and time.monotonic() < deadline:
             time.sleep(0.05)
+        # The gain validator runs in a worker process that a loaded machine may take tens of seconds to start:
+        # wait for it here (a validation over REST, the current value again), not inside MAVProxy's retries.
+        with AcrovClient(served.url, token=TOKEN, timeout_s=120.0) as patient:
+            kp = patient.controllers().controllers[0].current["depth_kp"]
+            patient.patch_gains({"depth_kp": kp})
         tlog = tmp_path / "mav.tlog"
         proxy = MavProxy(f"udpout:127.0.0.1:{port}", tmp_path, tlog=tlog)
         try:
