@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -11,6 +12,8 @@ import pytest
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_server.addresses import parse_endpoint
+from acrov_server.mavlink.alert_notices import AlertNotices
+from acrov_server.mavlink.arming import ARMING_ALL, ARMING_CHECKS, arming_check_value
 from acrov_server.mavlink.commands import (
     ATTITUDE_RULE,
     LOCAL_IGNORE_REQUIRED,
@@ -20,6 +23,7 @@ from acrov_server.mavlink.commands import (
     pilot_command,
     pitch_from_attitude,
 )
+from acrov_server.mavlink.ftp import ERR_UNKNOWN_COMMAND, OP_NAK, nak_payload, parse_request
 from acrov_server.mavlink.mode_map import SubMode, custom_mode_of, request_for
 from acrov_server.mavlink.params import ParamError, failsafe_specs, gain_specs, markdown_table
 from acrov_server.mavlink.signing import SignedStreams, SigningParser, signing_key
@@ -210,3 +214,49 @@ def test_a_byte_budget_refills_at_its_rate() -> None:
     assert budget.take(500) and not budget.take(1)
     now[0] = 10.0
     assert budget.take(1000) and not budget.take(1)  # at most one second saved
+
+
+def test_arming_check_is_all_while_every_check_runs_and_the_mask_of_those_that_do_otherwise() -> None:
+    checks = ARMING_CHECKS
+    assert arming_check_value(checks) == ARMING_ALL == 1  # today: none of them can be turned off
+    assert {c.code for c in checks} == {"estop_latched", "sensor_link_lost", "input_not_neutral"}
+    # A check that can be switched off (the named pre-arm checks to come) turns "all" into the mask of the others.
+    off = (*checks[:2], replace(checks[2], enabled=lambda: False))
+    assert arming_check_value(off) == checks[0].bits | checks[1].bits
+    assert arming_check_value(tuple(replace(c, enabled=lambda: False) for c in checks)) == 0
+    bits = [c.bits for c in checks]
+    assert all(b and not b & ARMING_ALL for b in bits) and len({*bits}) == len(bits)
+
+
+def test_an_ftp_request_is_answered_by_a_nak_of_its_opcode_and_session() -> None:
+    request = bytes([0xFF, 0xFF, 9, 3, 0, 0, 0, 0, 0, 0, 0, 0]) + b"/"
+    nak = nak_payload(list(request))
+    assert len(nak) == 251
+    assert nak[:2] == [0, 0]  # seq + 1 wraps
+    assert nak[2:7] == [9, OP_NAK, 1, 3, 0] and nak[12] == ERR_UNKNOWN_COMMAND
+    assert parse_request(b"\x05") == (5, 0, 0)  # a short payload reads as zero-padded
+
+
+def test_alert_texts_go_out_once_raised_and_a_flapping_alert_does_not_flood() -> None:
+    notices = AlertNotices(repeat_after_s=60.0, update_every_s=10.0)
+    warning, critical = mavlink2.MAV_SEVERITY_WARNING, mavlink2.MAV_SEVERITY_CRITICAL
+
+    def due(text: str, t: float, *, raised: bool = False, cleared: bool = False, code: str = "overrun",
+            severity: int = warning) -> bool:
+        return notices.due(code, severity, text, t, raised=raised, cleared=cleared)
+
+    assert due("overrun: 3 times", 0.0, raised=True)
+    assert not due("overrun: 4 times", 5.0)  # a change waits 10 s after the raising
+    assert due("overrun: 5 times", 10.0)
+    assert not due("overrun: 3 times", 15.0)  # still within 10 s of the last change
+    assert not due("overrun: 5 times", 25.0)  # the text last sent: not again
+    assert due("overrun cleared", 30.0, cleared=True)
+    # Raised again within a minute of its raising: not shown, nor its changes, nor its clearing.
+    assert not due("overrun: 3 times", 40.0, raised=True)
+    assert not due("overrun: 9 times", 55.0)
+    assert not due("overrun cleared", 58.0, cleared=True)
+    assert due("overrun: 3 times", 61.0, raised=True)  # a minute later it is news again
+    # A critical alert is shown every time it rises.
+    assert due("sensor_link_lost: no packet", 0.0, raised=True, code="sensor_link_lost", severity=critical)
+    assert due("sensor_link_lost cleared", 1.0, cleared=True, code="sensor_link_lost")
+    assert due("sensor_link_lost: no packet", 2.0, raised=True, code="sensor_link_lost", severity=critical)
