@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import threading
-from typing import Any, Iterator, Literal, Mapping, TypeVar
+from typing import Any, Generator, Iterator, Literal, Mapping, TypeVar
 
 import httpx
 from pydantic import BaseModel, TypeAdapter
@@ -279,7 +279,7 @@ class AcrovClient:
         for data in self.telemetry(rate=rate, timeout_s=timeout_s):
             yield TelemetryFrame.model_validate(data)
 
-    def telemetry(self, *, rate: float | None = None, timeout_s: float = 10.0) -> Iterator[dict[str, Any]]:
+    def telemetry(self, *, rate: float | None = None, timeout_s: float = 10.0) -> Generator[dict[str, Any], None, None]:
         """Frames from /ws/telemetry as dicts, until the caller stops iterating or the server closes.
 
         The token goes in the ``Authorization`` header (never in the URL).

@@ -19,11 +19,15 @@ import time
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from typing import Any, Iterator
+from typing import TYPE_CHECKING, Any, Generator, Iterator
 from urllib.parse import urlparse
 
 import httpx
 import pytest
+
+if TYPE_CHECKING:  # only for annotations: matplotlib is imported where a frame is drawn
+    from matplotlib.patches import Rectangle
+    from pluggy import Result
 
 CHROMIUM = Path(os.environ.get("ACROV_CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -158,7 +162,7 @@ def camera_frames(count: int = 6) -> list[bytes]:
     return frames
 
 
-def _block(x: float, y: float) -> object:
+def _block(x: float, y: float) -> Rectangle:
     from matplotlib.patches import Rectangle
 
     return Rectangle((x, y), 3.0, 1.1, facecolor="#4f6f6a", edgecolor="#1d2f2c", linewidth=2, alpha=0.85)
@@ -188,6 +192,7 @@ class MjpegCamera:
 
 def start_camera() -> MjpegCamera:
     frames = camera_frames()
+    camera: MjpegCamera  # bound below, before the server answers; the handler reads it
 
     class Handler(BaseHTTPRequestHandler):
         def log_message(self, *args: object) -> None:  # quiet
@@ -268,7 +273,7 @@ def fresh(server: ServerProcess) -> ServerProcess:
     return server
 
 
-class PageErrors(list):
+class PageErrors(list[str]):
     """Uncaught errors of the page: a test fails if any happened."""
 
 
@@ -372,12 +377,12 @@ def page(browser: object, request: pytest.FixtureRequest, openapi: dict[str, Any
     pg = context.new_page()
     errors = PageErrors()
     pg.on("pageerror", lambda exc: errors.append(str(exc)))
-    pg.errors = errors  # type: ignore[attr-defined]
+    pg.errors = errors
     yield pg
     ARTIFACTS.mkdir(exist_ok=True)
     if request.node.rep_call.failed if hasattr(request.node, "rep_call") else False:
         pg.screenshot(path=str(ARTIFACTS / f"failed-{request.node.name}.png"), full_page=True)
-    reads = [] if pg.is_closed() else pg.evaluate("() => [...(window.__acrovReads ?? [])]")  # type: ignore[attr-defined]
+    reads = [] if pg.is_closed() else pg.evaluate("() => [...(window.__acrovReads ?? [])]")
     context.close()
     violations = contract_violations(reads, openapi)
     assert not violations, f"the console read fields the API does not document: {violations}"
@@ -386,7 +391,7 @@ def page(browser: object, request: pytest.FixtureRequest, openapi: dict[str, Any
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Generator[None, Result[pytest.TestReport], None]:
     outcome = yield
     rep = outcome.get_result()
     setattr(item, f"rep_{rep.when}", rep)

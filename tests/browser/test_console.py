@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import pytest
 from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
@@ -42,17 +42,17 @@ def mode_active(server: ServerProcess) -> str:
         return api.get("/api/mode").json()["active"]
 
 
-def active_gains(server: ServerProcess) -> dict:
+def active_gains(server: ServerProcess) -> dict[str, Any]:
     with server.api() as api:
         return next(c for c in api.get("/api/controllers").json()["controllers"] if c["active"])["current"]
 
 
-def fresh_health(server: ServerProcess) -> dict:
+def fresh_health(server: ServerProcess) -> dict[str, Any]:
     with server.api() as api:
         return api.get("/api/health").json()
 
 
-def latest_frame(server: ServerProcess) -> dict:
+def latest_frame(server: ServerProcess) -> dict[str, Any]:
     with server.api() as api:
         return api.get("/api/state").json()
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -24,7 +25,7 @@ def wait_text(page, testid: str, fragment: str, timeout: float = WAIT_MS) -> Non
     wait_until(page, f"(s) => {text_of(testid)}.includes(s)", fragment, timeout)
 
 
-def server_mode(server: ServerProcess) -> dict:
+def server_mode(server: ServerProcess) -> dict[str, Any]:
     with server.api() as api:
         return api.get("/api/mode").json()
 
@@ -216,10 +217,10 @@ def test_refusals_are_in_the_pilots_words(page, fresh: ServerProcess) -> None:
 
 
 def test_the_telemetry_socket_never_carries_the_token(page, fresh: ServerProcess) -> None:
-    sockets: list[tuple[str, list]] = []
+    sockets: list[tuple[str, list[Any]]] = []
 
     def opened(ws) -> None:
-        sent: list = []
+        sent: list[Any] = []
         ws.on("framesent", lambda payload: sent.append(payload))
         sockets.append((ws.url, sent))
 
@@ -299,7 +300,11 @@ def test_a_reload_keeps_the_lease_and_another_tab_must_force(page, fresh: Server
     errors: list[str] = []
     second.on("pageerror", lambda exc: errors.append(str(exc)))
     dialogs: list[str] = []
-    second.on("dialog", lambda d: (dialogs.append(d.message), d.accept()))
+
+    def accept(d) -> None:
+        dialogs.append(d.message)
+        d.accept()
+    second.on("dialog", accept)
     open_console(second, fresh)
     second.get_by_test_id("lease-status").filter(has_text=f"{client} has control").wait_for(timeout=10_000)
     assert second.get_by_test_id("take-control").inner_text() == "Take control"
@@ -325,7 +330,11 @@ def test_a_duplicated_tab_does_not_share_the_lease(page, fresh: ServerProcess) -
         page.evaluate("() => window.open(location.href)")
     copy = opened.value
     dialogs: list[str] = []
-    copy.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+
+    def dismiss(d) -> None:
+        dialogs.append(d.message)
+        d.dismiss()
+    copy.on("dialog", dismiss)
     wait_connected(copy)
     assert copy.evaluate("() => sessionStorage.getItem('acrov-token')") == TOKEN  # the copy has it all
     # The original answered that it flies with that lease: the copy forgot it and took a name of its own.

@@ -9,6 +9,7 @@ import math
 import re
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -21,7 +22,7 @@ pytestmark = pytest.mark.browser
 GUIDE = Path(__file__).resolve().parents[2] / "docs" / "pilot-guide.md"
 
 
-def hud_and_state(page) -> dict:
+def hud_and_state(page) -> dict[str, Any]:
     """The HUD's texts and the frame they were drawn from, read at the same moment."""
     return page.evaluate("""() => { const q = (id) => document.querySelector(`[data-testid=${id}]`);
       const f = window.acrovConsole.frame;
@@ -56,7 +57,9 @@ def test_the_hud_draws_attitude_depth_and_heading_over_the_camera(page, fresh: S
     assert h["roll"] == f"roll {roll_deg:.1f}°", h
     assert h["heading"] == f"hdg {round(math.degrees(s['yaw_rad']) % 360) % 360:03d}°", h
     # The horizon turns against the roll and drops for nose-up pitch (6 units per degree).
-    rot, shift = map(float, re.fullmatch(r"rotate\((\S+) 210 140\) translate\(0 (\S+)\)", h["horizon"]).groups())
+    horizon = re.fullmatch(r"rotate\((\S+) 210 140\) translate\(0 (\S+)\)", h["horizon"])
+    assert horizon is not None, h
+    rot, shift = map(float, horizon.groups())
     assert rot == pytest.approx(-roll_deg, abs=1e-6) and shift == pytest.approx(pitch_deg * 6, abs=1e-6)
     # The depth tape: the target the controller tracks, and the envelope's limit where the config puts it.
     assert h["target"] == f"target {h['reference']['depth_m'] * 100:.1f} cm", h

@@ -8,6 +8,7 @@ import re
 import time
 import uuid
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -279,7 +280,7 @@ CONTRACT_READS = ["GET /api/config: envelope.max_descent_rate_mps", "GET /api/co
                   "GET /api/trajectories/{id}: trajectory.points", "error POST /api/trajectories/{id}/start: code"]
 
 
-def test_the_console_reads_only_documented_fields(page, fresh: ServerProcess, openapi: dict) -> None:
+def test_the_console_reads_only_documented_fields(page, fresh: ServerProcess, openapi: dict[str, Any]) -> None:
     """Every field the console reads is recorded (the page fixture checks them all against /openapi.json)."""
     open_console(page, fresh)
     page.get_by_test_id("disarm").click()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from .conftest import free_port
 
 
 def frame(t: float, *, depth: float = 0.3, pitch: float = 0.05, thrust: list[float] | None = None,
-          saturated: list[bool] | None = None) -> dict:
+          saturated: list[bool] | None = None) -> dict[str, Any]:
     return {
         "t": t, "mode": {"active": "auto", "auto_depth": True, "auto_pitch": True},
         "state": {"depth_m": depth, "pitch_rad": pitch},

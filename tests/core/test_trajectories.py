@@ -33,8 +33,8 @@ D5 = math.radians(5.0)
 
 
 def traj(rows, name="t", interpolation="smoothstep"):
-    return Trajectory(name=name, interpolation=interpolation,
-                      points=[{"t_s": t, "depth_m": z, "pitch_rad": p} for t, z, p in rows])
+    return Trajectory.model_validate(dict(name=name, interpolation=interpolation,
+                      points=[{"t_s": t, "depth_m": z, "pitch_rad": p} for t, z, p in rows]))
 
 
 def problems_of(data) -> str:
@@ -299,7 +299,7 @@ class TestInterpolation:
         assert np.max(np.abs(dense.sample(t).depth_m - z)) < 1e-12
 
     def test_pchip_passes_through_points_and_holds(self):
-        rows = [(0, 0, 0), (1, 0.1, 0), (2, 0.15, 0), (3, 0.4, 0.1)]
+        rows: list[tuple[float, float, float]] = [(0, 0, 0), (1, 0.1, 0), (2, 0.15, 0), (3, 0.4, 0.1)]
         tr = traj(rows, interpolation="pchip")
         for t, z, p in rows:
             assert tr.reference(t).depth_m == pytest.approx(z)

@@ -184,7 +184,7 @@ if os.environ.get("ACROV_FUZZ_URL"):
 
 
 @schemathesis.hook
-def before_call(context: Any, case: schemathesis.Case, kwargs: dict[str, Any]) -> None:
+def before_call(context: Any, case: schemathesis.Case[Any], kwargs: dict[str, Any]) -> None:
     if case.headers is None:
         case.headers = {}
     case.headers.update(headers())
@@ -195,7 +195,7 @@ def before_call(context: Any, case: schemathesis.Case, kwargs: dict[str, Any]) -
 
 
 @schemathesis.hook
-def after_call(context: Any, case: schemathesis.Case, response: Any) -> None:
+def after_call(context: Any, case: schemathesis.Case[Any], response: Any) -> None:
     before = _snapshots[case.id][0]
     after = _run["last"] = snapshot()
     _snapshots[case.id] = (before, after)
@@ -218,7 +218,7 @@ def after_call(context: Any, case: schemathesis.Case, response: Any) -> None:
 
 
 @schemathesis.check
-def refusal_changes_nothing(ctx: Any, response: Any, case: schemathesis.Case) -> bool | None:
+def refusal_changes_nothing(ctx: Any, response: Any, case: schemathesis.Case[Any]) -> bool | None:
     """A refused request (4xx) leaves the state snapshot as it was."""
     pair = _snapshots.get(case.id)
     if not 400 <= response.status_code < 500 or pair is None:

@@ -13,6 +13,7 @@ import threading
 import time
 from contextlib import redirect_stdout
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -30,13 +31,13 @@ from .conftest import TOKEN, wait_for
 pytestmark = pytest.mark.e2e
 
 
-def hold_at(c: AcrovClient, depth_m: float = 0.4) -> dict:
+def hold_at(c: AcrovClient, depth_m: float = 0.4) -> dict[str, Any]:
     """Auto depth and pitch at ``depth_m``, settled (within 1.5 cm for 3 s of vehicle time)."""
     c.set_mode(active="auto")
     c.setpoint(depth_m=depth_m, pitch_rad=0.0)
     since: list[float] = []
 
-    def settled(f: dict) -> bool:
+    def settled(f: dict[str, Any]) -> bool:
         if abs(f["state"]["depth_m"] - depth_m) > 0.015 or f["reference"]["depth_m"] != depth_m:
             since.clear()
             return False
@@ -125,6 +126,7 @@ def test_edit_validate_revert_and_save_gains(client: AcrovClient, shared) -> Non
     assert reverted.gains["depth_kp"] == pid.current["depth_kp"]
     client.patch_gains({"depth_ki": 0.5})
     saved = client.save_gains()
+    assert saved.path is not None
     profile = json.loads(Path(saved.path).read_text())
     assert profile["controller"] == "pid" and profile["gains"]["pid"]["depth_ki"] == 0.5
     client.patch_gains({"depth_ki": pid.defaults["depth_ki"]})
@@ -157,7 +159,7 @@ def test_switch_controllers_at_depth_without_a_jump(client: AcrovClient) -> None
     other = next((n for n in CONTROLLERS if n != "pid"), "pid")
     # A reader thread drains the stream while the switch happens, so it holds the last period
     # under the old controller and the first under the new one, whatever the wall-clock timing.
-    frames: list[dict] = []
+    frames: list[dict[str, Any]] = []
     done = threading.Event()
 
     def read() -> None:
@@ -474,7 +476,7 @@ class RawWebSocket:
         out, self.buf = self.buf[:n], self.buf[n:]
         return out
 
-    def recv(self) -> dict:
+    def recv(self) -> dict[str, Any]:
         b0, b1 = self._need(2)
         n = b1 & 0x7F
         if n == 126:
@@ -508,7 +510,7 @@ def test_a_stalled_client_skips_frames_never_gets_stale_ones_and_slows_nobody(ma
         # Now read. First what the kernel's buffers held (at most a few dozen frames), then only
         # frames younger than the age limit, the skipped ones counted.
         slow.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        received = []
+        received: list[tuple[float, dict[str, Any]]] = []
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline and len(received) < 400:
             frame = slow.recv()
@@ -532,6 +534,7 @@ def test_a_stalled_client_skips_frames_never_gets_stale_ones_and_slows_nobody(ma
 # --- recording, reproduction, lifecycle ------------------------------------------------------
 def test_the_recording_after_a_run(client: AcrovClient, shared) -> None:
     run_id = client.reset_sim(seed=4).run_id
+    assert run_id is not None
     client.setpoint(depth_m=0.3)
     client.impact(2.0)
     wait_for(client, lambda f: f["t"] >= 20.0)
@@ -539,7 +542,7 @@ def test_the_recording_after_a_run(client: AcrovClient, shared) -> None:
     current = next(r for r in runs if r.id == run_id)
     assert current.active and current.scenario == "nominal" and current.seed == 4
     detail = client.run(run_id)
-    assert detail.metrics is not None and detail.metrics.rms_force_n > 0
+    assert detail.metrics is not None and detail.metrics.rms_force_n is not None and detail.metrics.rms_force_n > 0
     assert detail.metrics_error is None
     csv_text = client.run_csv(run_id)
     assert csv_text.startswith("t_s,depth_m,pitch_rad") and csv_text.count("\n") >= 200
@@ -557,7 +560,7 @@ def test_a_seeded_nominal_run_through_the_server_gives_acrov_runs_metrics(make_s
     expected = run_scenario("nominal", "pid", seed=7).summary()
     with AcrovClient(server.url, token=TOKEN) as c:
         reset = c.reset_sim(seed=7, controller="pid", default_gains=True, trajectory_id="scenario")
-        assert reset.mode.active == "trajectory"
+        assert reset.mode.active == "trajectory" and reset.run_id is not None
         wait_for(c, lambda f: f["t"] >= 180.0, timeout_s=60, rate=5)
         got = c.run(reset.run_id, until_s=180.0).metrics
     assert got is not None

@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -38,7 +39,7 @@ def close_code(url: str, first: str | None = None, **kwargs) -> int | None:
     return None
 
 
-def first_frame(url: str, first: str | None = None, **kwargs) -> dict:
+def first_frame(url: str, first: str | None = None, **kwargs) -> dict[str, Any]:
     with connect(url, open_timeout=5, proxy=None, **kwargs) as ws:
         if first is not None:
             ws.send(first)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import socket
 import time
+from typing import Any
 
 import httpx
 import pytest
@@ -54,7 +55,7 @@ def status_of(answer: bytes) -> int:
     return int(answer.split(b" ", 2)[1])
 
 
-def body_of(answer: bytes) -> dict:
+def body_of(answer: bytes) -> dict[str, Any]:
     return json.loads(answer.split(b"\r\n\r\n", 1)[1])
 
 

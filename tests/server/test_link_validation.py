@@ -174,7 +174,7 @@ def test_cli_rejects_bad_hardware_flags_on_one_line(capsys: pytest.CaptureFixtur
         os.close(slave)
 
 
-def _exit_code(main, argv: list[str]) -> int:  # type: ignore[no-untyped-def]
+def _exit_code(main, argv: list[str]) -> int:
     try:
         return int(main(argv))
     except SystemExit as exc:  # argparse's usage errors

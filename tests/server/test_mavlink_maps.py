@@ -69,7 +69,7 @@ def test_modes_map_both_ways() -> None:
     assert custom_mode_of(Mode(Active.trajectory, True, True)) is SubMode.AUTO
     assert custom_mode_of(Mode(Active.surface, True, True)) is SubMode.SURFACE
     assert custom_mode_of(Mode(Active.estop)) is SubMode.MANUAL
-    assert [request_for(m).kind for m in (19, 0, 2, 4, 3, 9)] == ["manual", "stabilize", "hold", "hold",
+    assert [r.kind for r in map(request_for, (19, 0, 2, 4, 3, 9)) if r is not None] == ["manual", "stabilize", "hold", "hold",
                                                                     "trajectory", "surface"]
     assert request_for(1) is None and request_for(16) is None  # ACRO, POSHOLD
 

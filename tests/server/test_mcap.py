@@ -29,7 +29,8 @@ from acrov_core.recording.recordings import load_timeseries, read_mcap
 from acrov_core.experiments.runner import build_simulation
 from acrov_core.recording.topics import COLUMN_TOPIC, ROW_TOPICS, TOPICS, SceneGeometry
 from acrov_server.cli import main as cli_main
-from acrov_server.control.recording import RECORDING_COLUMNS, Recorder, recording_row
+from acrov_core.recording.recordings import RECORDING_COLUMNS
+from acrov_server.control.recording import Recorder, recording_row
 from acrov_server.settings import Settings
 from acrov_server.testing import LiveServer, port_is_free, spawn_server
 
@@ -117,6 +118,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             c.disarm()
             c.arm()
             c.release_lease()
+        assert runtime.supervisor.recorder is not None
         folder = runtime.supervisor.recorder.path
     finally:
         server.stop()
@@ -143,10 +145,11 @@ async def _foxglove_client(url: str, *, wanted: int = 20, timeout_s: float = 20.
     """A Foxglove WebSocket client: the server's info, its advertisements, then ``wanted`` messages per topic
     subscribed (``/vehicle/state``, ``/tf``, ``/scene``); it first sends :data:`JUNK_MESSAGES` invalid ones."""
     import websockets
+    from websockets.typing import Subprotocol
 
     # foxglove-sdk 0.30 names the protocol foxglove.sdk.v1 (foxglove.websocket.v1 under its new name,
     # the same messages); Foxglove's app offers both.
-    async with websockets.connect(url, subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"]) as ws:
+    async with websockets.connect(url, subprotocols=[Subprotocol("foxglove.websocket.v1"), Subprotocol("foxglove.sdk.v1")]) as ws:
         out: dict[str, Any] = {"subprotocol": ws.subprotocol, "channels": {}, "messages": {}, "status": 0}
         for _ in range(JUNK_MESSAGES):
             await ws.send("not json")

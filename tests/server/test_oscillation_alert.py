@@ -21,7 +21,9 @@ def fly(vehicle, seconds: float) -> set[str]:
 def start(tmp_path: Path, scenario: str, controller: str):
     runtime = Runtime(settings_for(tmp_path, record=False, scenario=scenario))
     vehicle = runtime.supervisor
-    plan = runtime.store.get("scenario").prepare()
+    stored = runtime.store.get("scenario")
+    assert stored is not None
+    plan = stored.prepare()
     vehicle.reset(seed=1, controller=make_controller(controller, context=runtime.config.controller_context()),
                   plan=plan, default_gains=True, recorder_factory=lambda v: None)
     return vehicle

@@ -39,6 +39,7 @@ def _until(server: LiveServer, t_s: float) -> None:
 def recorded(shared: LiveServer) -> Iterator[Path]:
     with AcrovClient(shared.url, token=TOKEN) as c:
         run = c.reset_sim(seed=5, controller="pid", default_gains=True, trajectory_id="scenario").run_id
+        assert run is not None
         _until(shared, 15.0)
         c.patch_gains({"depth_kp": 5.5})
         _until(shared, 22.0)

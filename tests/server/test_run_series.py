@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -50,7 +51,7 @@ def test_a_runs_series_is_its_recorded_rows_thinned_and_validated(shared: LiveSe
             assert len(thin["t_s"]) <= 10 and thin["rows"] >= body["rows"] and thin["t_s"][-1] >= t[-1]
             window = http.get(f"/api/runs/{run['id']}/series", params={"since_s": 2, "until_s": 4}).json()
             assert window["t_s"] and 2 - 1e-9 <= window["t_s"][0] and window["t_s"][-1] < 4
-            bad = [({"max_samples": 5}, "max_samples"), ({"max_samples": 10**6}, "max_samples"),
+            bad: list[tuple[dict[str, Any], str]] = [({"max_samples": 5}, "max_samples"), ({"max_samples": 10**6}, "max_samples"),
                    ({"since_s": "nan"}, "since_s"), ({"since_s": 4, "until_s": 2}, "until_s"),
                    ({"since_s": 1e6}, "no rows in the window")]
             for params, what in bad:

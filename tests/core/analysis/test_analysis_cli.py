@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 import pytest
 
@@ -24,7 +25,7 @@ def run(argv: list[str]) -> int:
     return args.func(args)
 
 
-def run_json(argv: list[str], capsys) -> tuple[int, dict]:
+def run_json(argv: list[str], capsys) -> tuple[int, dict[str, Any]]:
     code = run(argv + ["--json"])
     out = capsys.readouterr().out
     return code, json.loads(out)  # raises if anything but one JSON document was printed

@@ -34,6 +34,7 @@ def _tolerances(pm_printed: float) -> tuple[float, float]:
 def test_published_extended_margins(case: PublishedMargins):
     result = extended_l1_margins(case.gamma, case.filter_pole_rad_s, case.kp, case.ki, case.kd)
     gm_tol, pm_tol = _tolerances(case.phase_margin_deg)
+    assert result.gain_margin_db is not None and result.phase_margin_deg is not None
     assert_allclose(result.gain_margin_db, case.gain_margin_db, atol=gm_tol)
     assert_allclose(result.phase_margin_deg, case.phase_margin_deg, atol=pm_tol)
     assert result.closed_loop_stable
@@ -42,6 +43,7 @@ def test_published_extended_margins(case: PublishedMargins):
 def test_table_6_1_nominal():
     nominal = extended_l1_margins(1e5, 1.0, 3.0, 0.5, 0.2).nominal
     gm_db, pm_deg = THESIS_TABLE_6_1_NOMINAL
+    assert nominal.gain_margin_db is not None and nominal.phase_margin_deg is not None
     assert_allclose(nominal.gain_margin_db, gm_db, atol=0.1)
     assert_allclose(nominal.phase_margin_deg, pm_deg, atol=0.5)
 
@@ -51,6 +53,7 @@ def test_nominal_gain_margin_closed_form(gamma):
     # a = 1: L = Gamma / (s ((s + 1)^2 + Gamma)); phase -180 deg at w^2 = 1 + Gamma where
     # L = -Gamma / (2 (1 + Gamma)), so GM = 2 (1 + Gamma) / Gamma.
     m = loop_margins(nominal_l1_loop(gamma, 1.0))
+    assert m.gain_margin_db is not None and m.phase_crossover_rad_s is not None
     assert_allclose(m.gain_margin_db, 20 * math.log10(2 * (1 + gamma) / gamma), atol=1e-6)
     assert_allclose(m.phase_crossover_rad_s, math.sqrt(1 + gamma), rtol=1e-6)
 
@@ -95,6 +98,7 @@ def test_infinite_margins_are_json_null():
 def test_unstable_closed_loop_is_flagged():
     m = loop_margins(ct.tf([10.0], [1.0, 3.0, 3.0, 1.0]))  # 10 / (s + 1)^3: GM = 8 -> unstable
     assert not m.closed_loop_stable
+    assert m.gain_margin_db is not None
     assert_allclose(m.gain_margin_db, 20 * math.log10(0.8), atol=1e-6)
 
 
@@ -106,7 +110,7 @@ def _brute_force_margins(loop, period_s):
     k = np.flatnonzero(np.diff(np.sign(mag - 1.0)))[0]
     pm = 180.0 + math.degrees(phase[k])
     j = np.flatnonzero(np.diff(np.sign(np.sin(phase))) != 0)
-    j = [i for i in j if np.cos(phase[i]) < 0]
+    j = j[np.cos(phase[j]) < 0]
     gm = -20 * math.log10(min(mag[i] for i in j))
     return gm, pm
 
@@ -116,6 +120,7 @@ def test_pid_loop_margins_against_frequency_sweep(axis, gains):
     loop = pid_loop(*gains, axis=axis)
     m = pid_loop_margins(*gains, axis=axis)
     gm, pm = _brute_force_margins(loop, 0.1)
+    assert m.gain_margin_db is not None and m.phase_margin_deg is not None
     assert_allclose(m.gain_margin_db, gm, atol=0.01)
     assert_allclose(m.phase_margin_deg, pm, atol=0.01)
     assert m.closed_loop_stable
@@ -149,6 +154,7 @@ def test_pid_loop_equals_the_controller_code():
 def test_longer_period_costs_phase():
     fast = pid_loop_margins(4.89, 0.46, 13.92, period_s=0.02)
     slow = pid_loop_margins(4.89, 0.46, 13.92, period_s=0.2)
+    assert slow.phase_margin_deg is not None and fast.phase_margin_deg is not None
     assert slow.phase_margin_deg < fast.phase_margin_deg
 
 

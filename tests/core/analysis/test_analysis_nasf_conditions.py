@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+
+
+
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -87,7 +92,7 @@ TABLE_8_1_LITERAL = [
 
 @pytest.mark.parametrize(("axis", "failed", "margins"), TABLE_8_1_LITERAL)
 def test_table_8_1_as_printed_fails(axis, failed, margins):
-    result = nasf_conditions(**THESIS_TABLE_8_1_NASF_GAINS)
+    result = nasf_conditions(**dict[str, Any](THESIS_TABLE_8_1_NASF_GAINS))
     conditions = {a.axis: a for a in result.axes}[axis]
     assert conditions.failed == failed
     by_name = {x.name: x for x in conditions.inequalities}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any, cast
 
 import numpy as np
 import pytest
@@ -51,11 +52,12 @@ def test_table_4_1_pd_rows(criterion, kp, kd):
 
 def test_unknown_criterion():
     with pytest.raises(ValueError, match="ISTSE"):
-        ipdt_pid_gains(IPDTModel(gain_per_s=0.1, dead_time_s=2.0), "IAE")
+        ipdt_pid_gains(IPDTModel(gain_per_s=0.1, dead_time_s=2.0), cast(Any, "IAE"))  # deliberately unknown: the refusal
 
 
 def test_ziegler_nichols_open_loop():
     g = ziegler_nichols_open_loop(10.0, 2.0)
+    assert g.ti_s is not None and g.td_s is not None
     assert_allclose([g.kp, g.ti_s, g.td_s, g.ki, g.kd], [6.0, 4.0, 1.0, 1.5, 6.0])
     assert_allclose(g.ki * g.kd, g.kp ** 2 / 4)  # the rule's fingerprint
     assert_allclose(ziegler_nichols_open_loop(10.0, 2.0, process_gain=2.0).kp, 3.0)

@@ -75,6 +75,7 @@ def test_pitch_step_is_s_shaped_with_the_righting_stiffness():
 # --------------------------------------------------------------------------------------
 def test_zn_on_an_ipdt_is_the_reaction_curve_rule():
     g = rule_gains(IPDTModel(gain_per_s=0.1, dead_time_s=2.0), "zn")
+    assert g.ti_s is not None and g.td_s is not None
     assert_allclose([g.kp, g.ti_s, g.td_s], [1.2 / 0.2, 4.0, 1.0])
 
 
@@ -100,6 +101,7 @@ def test_simulated_depth_model_needs_the_sampling_correction():
     expected = ipdt_pid_gains(IPDTModel(gain_per_s=K_TRUE, dead_time_s=L_TRUE + 0.15), "ISTSE")
     assert_allclose([final.gains.kp, final.gains.ki, final.gains.kd], [expected.kp, expected.ki, expected.kd])
     m = pid_loop_margins(final.gains.kp, final.gains.ki, final.gains.kd, axis="depth")
+    assert m.gain_margin_db is not None and m.phase_margin_deg is not None
     assert m.gain_margin_db >= 6.0 and m.phase_margin_deg >= 30.0
 
 
@@ -122,6 +124,7 @@ def test_pitch_zn_is_unstable_at_100_ms_and_is_reduced():
 def test_tuned_depth_gains_meet_the_core_pid_bounds(tmp_path):
     result = tune_pid("depth", figure=tmp_path / "depth.png")
     assert result.criterion == "istse" and result.safe
+    assert result.nominal_checks is not None and result.nominal is not None
     assert all(result.nominal_checks.values()), result.nominal_checks
     n = result.nominal
     assert n["depth"]["settling_time_s"] <= 45.0 and n["depth"]["ss_rmse_m"] < 0.05

@@ -21,6 +21,7 @@ from acrov_core.analysis.controller_designs import (
     l1_design_from_gains,
 )
 from acrov_core.analysis.l1_condition import appendix_c_design, l1_condition
+from acrov_core.analysis import margins
 from acrov_core.analysis.margins import Margins, pid_loop
 from acrov_core.analysis.validation import (
     AUTHORITY_HORIZON_S,
@@ -32,6 +33,8 @@ from acrov_core.analysis.validation import (
 )
 from acrov_core.cli import analyze as cli
 from acrov_core.controllers.base import Controller, ControllerContext
+from acrov_core.controllers.l1 import L1Family
+from acrov_core.errors import UserError
 from acrov_core.controllers.registry import controller_class, make_controller
 from acrov_core.signals import Wrench
 from acrov_core.plant.vehicle import VehicleParams
@@ -144,6 +147,7 @@ def test_nasf_swapped_weights_satisfy_depth():
 def test_validation_against_the_active_gains_not_the_defaults():
     pid = make_controller("pid", {"pitch_kd": 0.2})
     verdict = validate_gain_change(pid, {"depth_kp": 5.0})
+    assert verdict.gains is not None
     assert verdict.ok and verdict.gains["pitch_kd"] == 0.2
     assert any("pitch gain margin" in w for w in verdict.warnings)
 
@@ -205,8 +209,8 @@ def test_each_analysis_runs_once_per_set_of_numbers(monkeypatch):
             return fn(*args, **kwargs)
         return wrapped
 
-    monkeypatch.setattr(validation, "pid_loop_margins", counting("margins", validation.pid_loop_margins))
-    monkeypatch.setattr(validation, "l1_condition", counting("l1", validation.l1_condition))
+    monkeypatch.setattr(validation, "pid_loop_margins", counting("margins", margins.pid_loop_margins))
+    monkeypatch.setattr(validation, "l1_condition", counting("l1", l1_condition))
     pid, l1 = make_controller("pid"), make_controller("l1_ext_pid")
     validate_gain_change(pid, {"depth_kp": 4.321, "pitch_kd": 0.0567})
     first = calls["margins"]
@@ -333,6 +337,7 @@ def test_authority_names_a_binding_bound_and_skips_refused_changes():
 # --------------------------------------------------------------------------------------
 def test_current_design_is_the_controllers_own():
     controller = make_controller("l1")
+    assert isinstance(controller, L1Family)
     design = current_l1_design()
     assert_allclose(design.am, controller.design.am)
     assert_allclose(design.bm, controller.design.bm)
@@ -363,11 +368,14 @@ def test_fixed_gain_loop_reduces_to_the_pid_loop():
 
 def test_fixed_gain_feedback_per_variant():
     pid = fixed_gain_feedback(controller_class("l1_ext_pid"), make_controller("l1_ext_pid").gains, "depth")
+    assert pid is not None
     assert (pid.kp, pid.ki, pid.kd_filtered) == (4.5 + 15.0, 1.0, 5.0)
     g = make_controller("l1_ext_np").gains
     npl = fixed_gain_feedback(controller_class("l1_ext_np"), g, "pitch")
+    assert npl is not None
     assert_allclose(npl.kp, g.pitch_km_p + 0.08 / 0.0175 ** 0.5)  # sector bound a / delta_min^(1 - alpha)
     plain = fixed_gain_feedback(controller_class("l1"), make_controller("l1").gains, "depth")
+    assert plain is not None
     assert (plain.kp, plain.ki, plain.kd_filtered, plain.augmentation) == (4.5, 0.0, 0.0, "none (u_m only)")
     assert fixed_gain_feedback(controller_class("pid"), make_controller("pid").gains, "depth") is None
 
@@ -407,7 +415,7 @@ def test_parse_assignment(text, expected):
 
 def test_parse_assignment_non_finite_and_malformed():
     assert math.isnan(cli.parse_assignment("k=nan")[1]) and cli.parse_assignment("k=inf")[1] == INF
-    with pytest.raises(cli.UserError, match="KEY=VALUE"):
+    with pytest.raises(UserError, match="KEY=VALUE"):
         cli.parse_assignment("depth_kp")
 
 

@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -24,11 +25,11 @@ pytest.importorskip("distributed")
 DASK = str(Path(sys.executable).with_name("dask"))
 
 
-def _spawn(*args: str, log: Path) -> subprocess.Popen:
+def _spawn(*args: str, log: Path) -> subprocess.Popen[bytes]:
     return subprocess.Popen([DASK, *args], stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
 
 
-def _stop(proc: subprocess.Popen) -> None:
+def _stop(proc: subprocess.Popen[Any]) -> None:
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)

@@ -77,7 +77,7 @@ def test_designs_are_seeded_stratified_and_inside_their_bounds(tmp_path):
     assert min(s["thrusters.forward_gain"] for s in first) > 0
 
 
-def _wait_for_rows(path: Path, n: int, proc: subprocess.Popen, timeout_s: float = 120.0) -> None:
+def _wait_for_rows(path: Path, n: int, proc: subprocess.Popen[bytes], timeout_s: float = 120.0) -> None:
     deadline = time.monotonic() + timeout_s  # a guard against a hung test, not the thing tested
     while time.monotonic() < deadline and proc.poll() is None:
         if path.exists() and path.read_text().count("\n") >= n + 1:
@@ -133,7 +133,7 @@ def test_another_spec_in_the_same_folder_is_refused(small_campaign, tmp_path, ca
     ((', source = "test" }', ' }'), "parameters.vehicle.damping_heave_nspm.source: Field required"),
     (("[sampling]", "[sampling\n"), "not valid TOML"),
 ])
-def test_a_malformed_spec_is_one_line_naming_the_field(tmp_path, capsys, change, field):
+def test_a_malformed_spec_is_one_line_naming_the_field(tmp_path, capsys, change: tuple[str, str], field):
     path = write_spec(tmp_path)
     path.write_text(path.read_text().replace(*change, 1))
     assert main(["campaign", "run", str(path), "--out", str(tmp_path / "out")]) == 2

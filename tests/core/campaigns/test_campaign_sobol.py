@@ -152,7 +152,7 @@ def test_a_saltelli_campaign_resumes_and_reports_its_indices(tiny_saltelli, tmp_
       "impacts.lever_arm_x_m = { distribution = \"uniform\", low = -2.0, high = 0.1"),
      "parameters.impacts.lever_arm_x_m = -2: lever_arm_m.0: Input should be greater than or equal to -1"),
 ])
-def test_bad_saltelli_and_impact_keys_are_one_line(tmp_path, capsys, change, message):
+def test_bad_saltelli_and_impact_keys_are_one_line(tmp_path, capsys, change: tuple[str, str], message):
     path = tmp_path / "s.toml"
     path.write_text(SALTELLI_SPEC.replace(*change, 1))
     assert path.read_text() != SALTELLI_SPEC

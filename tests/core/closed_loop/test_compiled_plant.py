@@ -9,6 +9,7 @@ import json
 import math
 import subprocess
 import sys
+from typing import Any
 
 import numpy as np
 import pytest
@@ -21,8 +22,8 @@ from acrov_core.plant.propellers import YoergerParams
 from acrov_core.experiments.runner import run_scenario
 from acrov_core.experiments.scenarios import load_scenario
 from acrov_core.signals import Wrench
-from acrov_core.closed_loop.simulation import Plant, SimConfig, Simulation
-from acrov_core.plant.thrusters import PropellerModel, ThrusterParams
+from acrov_core.closed_loop.simulation import Engine, Plant, SimConfig, Simulation
+from acrov_core.plant.thrusters import DeadZoneMode, PropellerModel, ThrusterParams
 from acrov_core.plant.vehicle import VehicleParams
 
 #: One scenario per plant, with both kinds of event: impacts on App. E's, a buoyancy change on the pool's.
@@ -47,7 +48,7 @@ def _rich_config() -> SimConfig:
                             quadratic_damping_heave_ns2pm2=8.0, quadratic_damping_pitch_nms2prad2=0.004,
                             floatability_n=0.8)
     thrusters = ThrusterParams(forward_gain=(1.0, 1.1, 0.9, 1.0, 1.2, 0.8), reverse_gain=(0.7,) * 6,
-                               dead_zone_mode="shift", hysteresis_n=0.05, time_constant_s=0.12)
+                               dead_zone_mode=DeadZoneMode.shift, hysteresis_n=0.05, time_constant_s=0.12)
     environment = EnvironmentParams(pool_depth_m=0.6, current_mps=(0.05, -0.02, 0.01))
     return SimConfig(vehicle=vehicle, thrusters=thrusters, environment=environment)
 
@@ -59,7 +60,7 @@ def _events() -> EventSchedule:
                          [BuoyancyChange(t_s=3.0, delta_n=0.3), BuoyancyChange(t_s=3.0, delta_n=-0.1)])
 
 
-def _fly(engine: str) -> list[tuple[list[float], list[float], float]]:
+def _fly(engine: Engine) -> list[tuple[list[float], list[float], float]]:
     """12 s of open-loop commands: diving onto the bottom, pitching, surging, with every event."""
     plant = Plant(_rich_config(), seed=3, events=_events(), engine=engine)
     out = []
@@ -79,12 +80,12 @@ def test_every_term_of_the_plant_bit_for_bit():
     assert _fly("compiled") == _fly("python")
 
 
-def _drive(engine: str, priority: str) -> list[object]:
+def _drive(engine: Engine, priority: str) -> list[tuple[Any, ...]]:
     """12 s of wrenches through Plant.drive: inside reach, saturating, NaN, with horizontal inputs and events."""
     config = _rich_config()
     config = config.model_copy(update={"thrusters": config.thrusters.model_copy(update={"priority": priority})})
     plant = Plant(config, seed=3, events=_events(), engine=engine)
-    out: list[object] = []
+    out: list[tuple[Any, ...]] = []
     for k in range(120):
         t = 0.1 * k
         wrench = Wrench(math.nan if k == 50 else 3.0 * math.sin(0.7 * t), 0.4 * math.cos(1.3 * t) - 0.1 * (k % 5))

@@ -11,6 +11,7 @@ from acrov_core.controllers.l1 import (
     FilteredControlLaw,
     GradientAdaptation,
     L1Controller,
+    L1Family,
     L1Law,
     MatrixProduct,
     PiecewiseConstantAdaptation,
@@ -44,7 +45,9 @@ def test_zoh_returns_its_own_arrays():
 def test_float_products_equal_numpys_for_the_vehicle_matrices(name):
     """The per-period products on floats give numpy's numbers bit for bit (rows of <= 2 nonzeros)."""
     ctrl = make_controller(name)
+    assert isinstance(ctrl, L1Family)
     law = ctrl.law
+    assert law.piecewise is not None
     matrices = [law.predictor.ad, law.predictor.bd, law.piecewise.gain, -law.piecewise.bd_inv, law.kg,
                 -ctrl.design.km]
     rng = np.random.default_rng(7)
@@ -154,6 +157,7 @@ def test_predictor_sees_the_applied_input():
                      roll_rate_radps=0.0, pitch_rate_radps=0.0, yaw_rate_radps=0.0)
     ctrl.step(s, Reference.hold(0.4, 0.0))
     ctrl.feedback(Wrench(0.5, 0.0), (True, False))
+    assert ctrl.known_input is not None
     assert ctrl.known_input[0] == pytest.approx(0.5 - ctrl.u_m[0])
 
 

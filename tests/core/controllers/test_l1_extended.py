@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+
+
+
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -145,6 +150,6 @@ def test_sat_integrator_is_frozen_while_the_axis_saturates_inside_the_band():
 
 def test_augmentations_hold_on_a_non_finite_error():
     a = PIDAugmentation()
-    kw = dict(kp=15.0, ki=1.0, kd=5.0, dt=0.1, filter_s=0.1, integral_limit=5.0)
+    kw: dict[str, Any] = dict(kp=15.0, ki=1.0, kd=5.0, dt=0.1, filter_s=0.1, integral_limit=5.0)
     first = a.update(0.1, 0.0, **kw)
     assert a.update(float("nan"), 0.0, **kw) == first and a.integral == pytest.approx(-0.01)

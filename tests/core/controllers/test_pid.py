@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import pytest
 
@@ -109,7 +110,7 @@ def test_nan_reference_holds_the_output():
 
 def test_axis_recovers_after_a_nan():
     axis = PIDAxis()
-    kw = dict(kp=1.0, ki=0.5, kd=0.0, dt=DT, filter_s=0.0, integral_limit=10.0)
+    kw: dict[str, Any] = dict(kp=1.0, ki=0.5, kd=0.0, dt=DT, filter_s=0.0, integral_limit=10.0)
     first = axis.update(0.2, 0.0, **kw)
     assert axis.update(NAN, 0.0, **kw) == first
     assert axis.update(0.2, 0.0, **kw) == pytest.approx(0.2 + 2 * 0.5 * 0.2 * DT)

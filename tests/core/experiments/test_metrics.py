@@ -60,14 +60,17 @@ class TestFirstLevel:
         t = np.round(np.arange(0, 180.01, DT), 10)
         r = thesis_profile().sample(t)
         z = first_level(r.depth_m)
-        assert (t[z.start], t[z.reached], t[z.next_change], z.level) == (0.0, 15.0, 45.0, pytest.approx(0.4))
+        assert z is not None and z.reached is not None
+        assert (t[z.start], t[z.reached], t[z.next_change]) == (0.0, 15.0, 45.0) and z.level == pytest.approx(0.4)
         p = first_level(r.pitch_rad)
+        assert p is not None and p.reached is not None
         assert (t[p.start], t[p.reached], t[p.next_change]) == (20.0, 25.0, 55.0)
         assert p.level == pytest.approx(5 * DEG)
 
     def test_constant_and_unfinished(self):
         assert first_level(np.full(5, 0.3)) == M.FirstLevel(0, 0, 4, 0.3)
         unfinished = first_level(np.array([0.0, 0.0, 0.1, 0.2, 0.3]))
+        assert unfinished is not None
         assert unfinished.start == 1 and unfinished.reached is None
         assert first_level(np.array([])) is None
 
@@ -295,7 +298,7 @@ class TestTableAndDocs:
         from acrov_core.experiments.metrics import THESIS_TABLE_8_3 as table
 
         assert table is THESIS_TABLE_8_3
-        assert compare.THESIS_TABLE_8_3 is THESIS_TABLE_8_3  # acrov compare prints the same table
+        assert getattr(compare, "THESIS_TABLE_8_3") is THESIS_TABLE_8_3  # not in compare's __all__; acrov compare prints the same table
 
     def test_thesis_table(self):
         pid = THESIS_TABLE_8_3["nominal"]["pid"]

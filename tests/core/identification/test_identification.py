@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -27,7 +28,7 @@ VERTICAL_GAIN = 0.85
 #: estimates (0.2 s thruster lag, 0.2 N dead zone and backlash), not its calibrated values, which
 #: the calibration may move (it set the lag and backlash to 0): the tests' truths stay fixed.
 BASE_PLANT = "pool-estimates"
-TRUE = {"vehicle.damping_heave_nspm": 2.5, "vehicle.quadratic_damping_heave_ns2pm2": 6.0,
+TRUE: dict[str, Any] = {"vehicle.damping_heave_nspm": 2.5, "vehicle.quadratic_damping_heave_ns2pm2": 6.0,
         "vehicle.floatability_n": -1.0, "thrusters.time_constant_s": 0.3,
         "thrusters.forward_gain": (1.0, 1.0, 1.0, 1.0, VERTICAL_GAIN, VERTICAL_GAIN),
         "vehicle.damping_pitch_nmsprad": 0.06, "vehicle.righting_moment_nm": 0.4}
@@ -63,7 +64,7 @@ def pool() -> PlantSpec:
     return load_plant(BASE_PLANT)
 
 
-def _segments(ts: TimeSeries, plant: PlantSpec, kinds: set[str], axes: tuple[idn.Axis, ...] = ("heave",)) -> list:
+def _segments(ts: TimeSeries, plant: PlantSpec, kinds: set[str], axes: tuple[idn.Axis, ...] = ("heave",)) -> list[idn.Segment]:
     found = idn.find_segments(ts, idn.Prior.from_plant(plant), axes)
     return [s for s in found if s.kind in kinds]
 

@@ -40,11 +40,14 @@ def test_an_acrov_run_csv_matches_to_its_six_digits_and_another_controller_diffe
     stream = read_stream(run_folder)
     assert stream.controller == "pid" and stream.scenario == "nominal" and stream.period_s == pytest.approx(0.1)
     same = rerun(stream, "pid")
+    assert same.depth.max_diff is not None and same.pitch.max_diff is not None
     assert same.depth.max_diff < 1e-4 and same.pitch.max_diff < 1e-5  # the CSV's rounding, nothing else
     other = rerun(stream, "nasf")
+    assert other.depth.rms_diff is not None
     assert other.depth.rms_diff > 0.05 and other.depth.periods == len(stream)
     assert other.summary()["depth"]["rms_diff_n"] == other.depth.rms_diff
     softer = rerun(stream, "pid", gains={"depth_kp": 2.0})  # over the recorded gains
+    assert softer.depth.rms_diff is not None
     assert softer.gains["depth_kp"] == 2.0 and softer.depth.rms_diff > 1e-3
 
 

@@ -60,7 +60,7 @@ def test_mean_thrust_over_a_step_is_the_integral(n0, rtol):
 
 def test_bank_runs_yoerger_on_the_chosen_thrusters_only():
     params = ThrusterParams(dead_zone_n=0.0, hysteresis_n=0.0, time_constant_s=0.0,
-                            propeller_model=[PropellerModel.lag] * 4 + [PropellerModel.yoerger] * 2)
+                            propeller_model=(PropellerModel.lag,) * 4 + (PropellerModel.yoerger,) * 2)
     bank = ThrusterBank(params)
     assert sorted(bank.propellers) == [4, 5]
     bank.command([0.5] * 6)

@@ -4,7 +4,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from acrov_core.plant.thrusters import SaturationPriority, ThrusterBank, ThrusterParams, allocate, allocation_matrix
+from acrov_core.plant.thrusters import DeadZoneMode, SaturationPriority, ThrusterBank, ThrusterParams, allocate, allocation_matrix
 
 P = ThrusterParams()
 finite = st.floats(-3, 3, allow_nan=False)
@@ -96,7 +96,7 @@ def test_hysteresis_output_depends_on_the_direction_of_approach():
 def test_dead_zone_cut_and_shift():
     cut = ThrusterBank(ThrusterParams(dead_zone_n=0.2, hysteresis_n=0.0, time_constant_s=0.0))
     shift = ThrusterBank(ThrusterParams(dead_zone_n=0.2, hysteresis_n=0.0, time_constant_s=0.0,
-                                        dead_zone_mode="shift"))
+                                        dead_zone_mode=DeadZoneMode.shift))
     for bank in (cut, shift):
         bank.command([0.1, -0.1, 0.5, -0.5, 0.0, 0.2])
         bank.step(0.01)
@@ -106,7 +106,7 @@ def test_dead_zone_cut_and_shift():
 
 def test_forward_and_reverse_gains_per_thruster():
     params = ThrusterParams(dead_zone_n=0.0, hysteresis_n=0.0, time_constant_s=0.0,
-                            forward_gain=[1, 1, 1, 1, 0.9, 1.1], reverse_gain=[1, 1, 1, 1, 0.6, 0.7])
+                            forward_gain=(1, 1, 1, 1, 0.9, 1.1), reverse_gain=(1, 1, 1, 1, 0.6, 0.7))
     bank = ThrusterBank(params)
     bank.command([0, 0, 0, 0, 0.5, 0.5])
     bank.step(0.01)

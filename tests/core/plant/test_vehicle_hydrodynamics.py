@@ -1,6 +1,7 @@
 """Quadratic damping, added mass and point loads of the plant (eq. 3.6, 3.21 per axis), against analytic results."""
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.testing import assert_allclose
@@ -12,7 +13,7 @@ from acrov_core.plant.vehicle import DynamicsConstants, VehicleParams, _coriolis
 
 IDEAL = ThrusterParams(dead_zone_n=0.0, hysteresis_n=0.0, time_constant_s=0.0)
 #: Fully immersed and neutral (W = B): no restoring force in heave, so only damping acts.
-NEUTRAL = dict(floatability_n=0.0)
+NEUTRAL: dict[str, Any] = dict(floatability_n=0.0)
 
 
 def deep_plant(**vehicle: float) -> Plant:

@@ -1,6 +1,7 @@
 """One schema for the recorded row: the simulation's recorder, TimeSeries and its CSV all read it."""
 
 from dataclasses import fields
+from typing import Any
 
 import numpy as np
 import pytest
@@ -50,7 +51,7 @@ def test_timeseries_holds_the_recorded_rows_and_writes_them_in_order(sim):
 
 def test_from_scalars_wants_one_array_per_column():
     n = np.zeros(3)
-    blocks = {"thrust_n": np.zeros((3, 6)), "thrust_cmd_n": np.zeros((3, 6)), "saturated": np.zeros((3, 6), bool)}
+    blocks: dict[str, Any] = {"thrust_n": np.zeros((3, 6)), "thrust_cmd_n": np.zeros((3, 6)), "saturated": np.zeros((3, 6), bool)}
     assert len(TimeSeries.from_scalars([n] * len(COLUMNS), **blocks)) == 3
     with pytest.raises(ValueError, match=f"{len(COLUMNS) - 1} scalar columns, expected {len(COLUMNS)}"):
         TimeSeries.from_scalars([n] * (len(COLUMNS) - 1), **blocks)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import pytest
 
@@ -47,7 +48,7 @@ def test_good_packets_pass_unchanged() -> None:
     (dict(depth_m=1.5), SampleReason.depth_jump),  # 1.2 m in 0.1 s
     (dict(depth_fault=True), SampleReason.depth_fault),
 ])
-def test_a_bad_depth_is_replaced_by_the_last_good_one_and_the_attitude_goes_on(bad: dict, reason: str) -> None:
+def test_a_bad_depth_is_replaced_by_the_last_good_one_and_the_attitude_goes_on(bad: dict[str, Any], reason: str) -> None:
     c = check()
     feed(c, [packet(i * PERIOD_S) for i in range(10)])
     last_good = packet(0.9).depth_m

@@ -15,9 +15,9 @@ HULL_M = VehicleParams().hull_height_m
 
 def descent_to(depth_m: float) -> Trajectory:
     """A slow dive (peak 0.031 m/s at 2 m over 120 s) to ``depth_m``, held for 10 s."""
-    return Trajectory(name="dive", points=[{"t_s": 0, "depth_m": 0, "pitch_rad": 0},
+    return Trajectory.model_validate(dict(name="dive", points=[{"t_s": 0, "depth_m": 0, "pitch_rad": 0},
                                            {"t_s": 120, "depth_m": depth_m, "pitch_rad": 0},
-                                           {"t_s": 130, "depth_m": depth_m, "pitch_rad": 0}])
+                                           {"t_s": 130, "depth_m": depth_m, "pitch_rad": 0}]))
 
 
 def verdict(plan: Trajectory, scenario: Scenario):

@@ -142,7 +142,7 @@ def test_a_deflected_stick_that_goes_silent_is_neutral_then_holds(sup: Superviso
     fly(sup, 20)  # 2.6 s since the input
     assert sup.mode.active is Active.manual and "fs_pilot_input" not in codes(sup)
     fly(sup, 6)  # past FS_PILOT_TIMEOUT = 3 s
-    assert sup.mode.active is Active.auto and sup.mode.auto_depth and sup.mode.auto_pitch
+    assert sup.mode.active is Active.auto and sup.mode.auto_depth and sup.mode.auto_pitch  # type: ignore[comparison-overlap]  # mypy keeps the narrowing to manual across fly(), which changes the mode
     assert "fs_pilot_input" in codes(sup) and sup.armed
     stick(sup)  # the pilot is back: the alert clears
     fly(sup, 1)

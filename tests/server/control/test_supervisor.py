@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -17,6 +18,7 @@ from acrov_server.control.modes import Active, ModeConflict
 from acrov_server.control.pilot_input import Ignored, PilotCommand
 from acrov_server.web.runtime import Runtime
 from acrov_server.control.supervisor import Supervisor
+from acrov_server.control.telemetry_frame import TelemetryFrame
 
 from ..conftest import settings_for
 
@@ -36,7 +38,7 @@ def sup(tmp_path: Path) -> Supervisor:
     return s
 
 
-def fly(s: Supervisor, periods: int) -> list:
+def fly(s: Supervisor, periods: int) -> list[TelemetryFrame]:
     frames = []
     for _ in range(periods):
         frames.append(s.tick())
@@ -76,7 +78,9 @@ def test_disarmed_means_zero_thrust_whatever_the_mode(sup: Supervisor) -> None:
 
 def test_disarm_ends_a_plan_in_flight(sup: Supervisor, tmp_path: Path) -> None:
     runtime = Runtime(settings_for(tmp_path / "p", record=False))
-    plan = runtime.store.get("scenario").prepare()
+    stored = runtime.store.get("scenario")
+    assert stored is not None
+    plan = stored.prepare()
     sup.start_trajectory(plan)
     fly(sup, 5)
     assert sup.disarm().active is Active.auto
@@ -84,7 +88,9 @@ def test_disarm_ends_a_plan_in_flight(sup: Supervisor, tmp_path: Path) -> None:
 
 
 def test_commands_that_need_thrust_are_refused_while_disarmed(sup: Supervisor, tmp_path: Path) -> None:
-    plan = Runtime(settings_for(tmp_path / "p", record=False)).store.get("scenario").prepare()
+    stored = Runtime(settings_for(tmp_path / "p", record=False)).store.get("scenario")
+    assert stored is not None
+    plan = stored.prepare()
     sup.disarm()
     for command in (sup.surface, lambda: sup.start_trajectory(plan)):
         with pytest.raises(Conflict) as refused:
@@ -190,7 +196,7 @@ def test_a_command_is_answered_after_the_period_that_followed_it_is_published(tm
     order: list[str] = []
     resolve = Command.resolve
 
-    def resolve_and_note(self: Command, ok: bool, value: object) -> None:  # when the loop hands the answer over
+    def resolve_and_note(self: Command[Any], ok: bool, value: object) -> None:  # when the loop hands the answer over
         order.append("answered")
         resolve(self, ok, value)
 

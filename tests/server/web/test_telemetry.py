@@ -3,6 +3,7 @@
 import asyncio
 import json
 import math
+from typing import Any
 
 from acrov_server.web.telemetry import Subscriber, TelemetryHub
 from acrov_server.control.telemetry_frame import TelemetryFrame, encode_frame
@@ -12,7 +13,7 @@ _STATE = {"depth_m": 0.3, "pitch_rad": 0.0, "roll_rad": 0.0, "yaw_rad": 0.0, "x_
           "valid": True}
 
 
-def frame(seq: int, estimates: dict | None = None) -> TelemetryFrame:
+def frame(seq: int, estimates: dict[str, Any] | None = None) -> TelemetryFrame:
     return TelemetryFrame.model_validate({
         "t": seq * 0.1, "wall": 1e9 + seq * 0.1, "seq": seq, "instance_id": "test",
         "mode": {"auto_depth": False, "auto_pitch": False, "active": "manual", "armed": True}, "armed": True,
