@@ -4,7 +4,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from acrov_core.plant.thrusters import DeadZoneMode, SaturationPriority, ThrusterBank, ThrusterParams, allocate, allocation_matrix
+from acrov_core.plant.thrusters import (
+    DeadZoneMode,
+    SaturationPriority,
+    ThrusterBank,
+    ThrusterParams,
+    allocate,
+    allocation_matrix,
+)
 
 P = ThrusterParams()
 finite = st.floats(-3, 3, allow_nan=False)
