@@ -3,7 +3,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test typecheck bench install install-test browser clean
+.PHONY: run test typecheck bench install install-test browser clean api-types node_modules
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,9 +31,24 @@ run: install
 browser:
 	@bash scripts/ensure-chromium.sh
 
-# Types first (mypy, configured in pyproject.toml: the three packages), then every test.
-typecheck: install-test
+# The console's type check (package.json, pinned in package-lock.json): typescript and
+# openapi-typescript in ./node_modules, never a global install.
+node_modules/.installed: package.json package-lock.json
+	npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
+node_modules: node_modules/.installed
+
+# The console's declarations (frontend/types/api.d.ts) from the server's current /openapi.json
+# (tests/server/test_api_types.py fails until they are regenerated and committed).
+api-types: install node_modules/.installed
+	$(BIN)/python scripts/api_types.py
+
+# Types first (mypy, configured in pyproject.toml: the three packages; tsc over the console's
+# modules, frontend/jsconfig.json), then every test.
+typecheck: install-test node_modules/.installed
 	$(BIN)/mypy
+	node_modules/.bin/tsc --noEmit -p frontend/jsconfig.json
 
 test: typecheck browser
 	$(BIN)/python -m pytest
@@ -42,4 +57,4 @@ bench: install
 	$(BIN)/acrov bench
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache node_modules

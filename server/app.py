@@ -9,14 +9,22 @@ from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel
+from pydantic.json_schema import models_json_schema
 
 from .access import AccessMiddleware
 from .errors import install_handlers
 from .routes import api_router, ws_router
 from .runtime import Runtime
 from .settings import Settings
+from .telemetry_frame import TelemetryFrame
 
-__all__ = ["create_app"]
+__all__ = ["create_app", "add_wire_models", "WIRE_MODELS"]
+
+#: What the server sends outside REST answers, published in the document's components all the same
+#: (OpenAPI has no WebSocket operations): the console's generated declarations type the frame it reads
+#: on /ws/telemetry from ``components.schemas.TelemetryFrame``, whatever the routes return.
+WIRE_MODELS: tuple[type[BaseModel], ...] = (TelemetryFrame,)
 
 _NO_CONSOLE = """<!doctype html><title>AC-ROV</title><p>The console's files are not installed here
 (looked in {path}). The API is at <a href="/docs">/docs</a>.</p>"""
@@ -24,7 +32,8 @@ _NO_CONSOLE = """<!doctype html><title>AC-ROV</title><p>The console's files are 
 _DESCRIPTION = ("Modes, setpoints, trajectories and live gains of the AC-ROV over REST; telemetry on the WebSocket "
                 "/ws/telemetry. SI units. Writes need `Authorization: Bearer <token>`; while a pilot lease is held, "
                 "also its `X-Lease` (e-stop never does). Every error body is `{detail, code}` with a stable code. "
-                "Bodies are strict JSON with a size limit per endpoint (`x-body-limit-bytes`).")
+                "Bodies are strict JSON with a size limit per endpoint (`x-body-limit-bytes`). Each WebSocket message is "
+                "a `TelemetryFrame` (see the schemas).")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -63,8 +72,21 @@ def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
         pitch = env.max_pitch_rad
         props["pitch_rad"] = {"type": "number", "minimum": -pitch, "maximum": pitch,
                               "description": props["pitch_rad"].get("description", "")}
+        add_wire_models(schema)
         app.openapi_schema = schema
     return app.openapi_schema
+
+
+def add_wire_models(schema: dict[str, Any]) -> None:
+    """Put :data:`WIRE_MODELS` (and the models they use) into ``schema``'s components, as they serialise.
+
+    A model a route already published is left as the route has it (the same model, same mode).
+    """
+    _, defs = models_json_schema([(m, "serialization") for m in WIRE_MODELS],
+                                 ref_template="#/components/schemas/{model}")
+    components = schema.setdefault("components", {}).setdefault("schemas", {})
+    for name, sub in defs.get("$defs", {}).items():
+        components.setdefault(name, sub)
 
 
 def _mount_console(app: FastAPI, settings: Settings) -> None:

@@ -10,7 +10,7 @@ echoes it.
 from __future__ import annotations
 
 import logging
-from typing import Any, Mapping
+from typing import Any, Final, Literal, Mapping, TypeGuard, get_args
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -25,12 +25,25 @@ from .backends import NotSupported
 from .modes import ModeConflict, ModeRequestError
 
 __all__ = ["ApiError", "InputError", "Conflict", "NotFound", "Busy", "GainRefused", "install_handlers", "problem",
-           "error_body", "CODES"]
+           "error_body", "CODES", "ErrorCode", "is_error_code"]
 
 log = logging.getLogger("acrov.server")
 
-#: Every ``code`` an error body may carry, with its HTTP status.
-CODES: dict[str, int] = {
+#: Every ``code`` an error body may carry: the one definition of the set. ``ErrorOut.code`` is this
+#: type, so /openapi.json lists them as an enum and the console's declarations
+#: (frontend/types/api.d.ts, generated) make its pilot sentences a table keyed by them.
+ErrorCode = Literal[
+    "invalid_input", "gains_refused", "infeasible",
+    "unauthorized", "host_not_allowed", "not_found", "method_not_allowed",
+    "request_timeout", "body_too_large", "busy",
+    "conflict", "estop_latched", "not_armed", "input_not_neutral", "trajectory_running",
+    "surfacing", "no_trajectory", "lease_required", "lease_mismatch", "lease_held",
+    "no_lease", "gains_changed", "no_good_gains", "not_supported",
+    "sensor_link_lost", "depth_sensor_failed",
+]
+
+#: The HTTP status of each code.
+CODES: Final[Mapping[ErrorCode, int]] = {
     "invalid_input": 422, "gains_refused": 422, "infeasible": 422,
     "unauthorized": 401, "host_not_allowed": 400, "not_found": 404, "method_not_allowed": 405,
     "request_timeout": 408, "body_too_large": 413, "busy": 503,
@@ -39,18 +52,26 @@ CODES: dict[str, int] = {
     "no_lease": 409, "gains_changed": 409, "no_good_gains": 409, "not_supported": 409,
     "sensor_link_lost": 409, "depth_sensor_failed": 409,
 }
+# mypy checks that every key is a code; this, at import, that every code has a status.
+if set(CODES) != set(get_args(ErrorCode)):
+    raise RuntimeError(f"errors.CODES and ErrorCode differ: {sorted(set(CODES) ^ set(get_args(ErrorCode)))}")
 
 
-def error_body(code: str, detail: Any, **extra: Any) -> dict[str, Any]:
+def is_error_code(code: object) -> TypeGuard[ErrorCode]:
+    """True when ``code`` is one of :data:`ErrorCode` (the domain exceptions carry theirs as ``str``)."""
+    return isinstance(code, str) and code in CODES
+
+
+def error_body(code: ErrorCode, detail: Any, **extra: Any) -> dict[str, Any]:
     return {"detail": detail, "code": code, **extra}
 
 
 class ApiError(Exception):
     """An answer other than 2xx: ``code`` (one of :data:`CODES`) sets the status."""
 
-    code = "conflict"
+    code: ErrorCode = "conflict"
 
-    def __init__(self, message: str, *, code: str | None = None, headers: Mapping[str, str] | None = None) -> None:
+    def __init__(self, message: str, *, code: ErrorCode | None = None, headers: Mapping[str, str] | None = None) -> None:
         super().__init__(message)
         if code is not None:
             self.code = code
@@ -66,13 +87,13 @@ class Conflict(ApiError):
 
 
 class NotFound(ApiError):
-    code = "not_found"
+    code: ErrorCode = "not_found"
 
 
 class Busy(ApiError):
     """HTTP 503: the server is at its bound for this kind of work; try again after ``Retry-After``."""
 
-    code = "busy"
+    code: ErrorCode = "busy"
 
     def __init__(self, message: str, *, retry_after_s: int = 1) -> None:
         super().__init__(message, headers={"Retry-After": str(retry_after_s)})
@@ -108,11 +129,11 @@ def _clean(err: Mapping[str, Any]) -> dict[str, Any]:
     return {"loc": loc, "msg": f"{field}: {error_message(err)}", "type": str(err.get("type", "value_error"))}
 
 
-def _unprocessable(details: list[dict[str, Any]], code: str = "invalid_input", **extra: Any) -> JSONResponse:
+def _unprocessable(details: list[dict[str, Any]], code: ErrorCode = "invalid_input", **extra: Any) -> JSONResponse:
     return JSONResponse(status_code=422, content=error_body(code, details, **extra))
 
 
-_HTTP_CODES = {401: "unauthorized", 404: "not_found", 405: "method_not_allowed", 413: "body_too_large",
+_HTTP_CODES: dict[int, ErrorCode] = {401: "unauthorized", 404: "not_found", 405: "method_not_allowed", 413: "body_too_large",
                408: "request_timeout", 503: "busy", 400: "invalid_input"}
 
 
@@ -148,13 +169,14 @@ def install_handlers(app: FastAPI) -> None:
         return JSONResponse(status_code=exc.status, content=error_body(exc.code, str(exc)), headers=exc.headers)
 
     async def _coded_conflict(_: Request, exc: Exception) -> JSONResponse:
-        return JSONResponse(status_code=409, content=error_body(getattr(exc, "code", "conflict"), str(exc)))
+        code = getattr(exc, "code", None)
+        return JSONResponse(status_code=409, content=error_body(code if is_error_code(code) else "conflict", str(exc)))
 
     for cls in (ModeConflict, LeaseConflict, NotSupported):
         app.add_exception_handler(cls, _coded_conflict)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
-        code = _HTTP_CODES.get(exc.status_code, "invalid_input" if exc.status_code < 500 else "busy")
+        code: ErrorCode = _HTTP_CODES.get(exc.status_code, "invalid_input" if exc.status_code < 500 else "busy")
         return JSONResponse(status_code=exc.status_code, content=error_body(code, exc.detail),
                             headers=getattr(exc, "headers", None))

@@ -12,6 +12,7 @@ from acrov_core.metrics import RunMetrics
 from acrov_core.trajectories import DamScanParams, Envelope, Trajectory
 
 from .backends.link import LinkStats
+from .errors import ErrorCode
 from .telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
 
 __all__ = [
@@ -52,7 +53,7 @@ class ErrorOut(BaseModel):
     """Every error answer: the message(s) and a stable code (docs/server.md, "Errors")."""
 
     detail: str | list[dict[str, Any]]
-    code: str
+    code: ErrorCode = Field(description="Stable across releases: what the client acts on (server/errors.py)")
 
 
 class Ok(BaseModel):

@@ -1,3 +1,4 @@
+// @ts-check
 // Alerts: the server's active alerts (in every frame) and the console's own (connection, lease),
 // with a history of when each was raised and cleared.
 

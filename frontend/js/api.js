@@ -1,3 +1,4 @@
+// @ts-check
 // The operator server's REST API (issue 5): SI units and radians on the wire.
 // Every write carries the pilot token (Bearer) and, while we hold it, the pilot lease (X-Lease).
 // Error bodies are {"detail": <string or [{loc, msg, type}]>, "code": "<stable code>"}: the

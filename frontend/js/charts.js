@@ -1,3 +1,4 @@
+// @ts-check
 // Rolling time charts on uPlot (vendored, MIT): target and actual on the same axes.
 
 import uPlot from "../vendor/uplot/uPlot.esm.js";

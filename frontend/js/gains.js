@@ -1,3 +1,4 @@
+// @ts-check
 // Controller selector and gain panel: a form built from the gains' JSON Schema; every edit is
 // checked by the server's validator (dry run) and its verdict shown before Apply is allowed.
 

@@ -1,3 +1,4 @@
+// @ts-check
 // Gamepad mapping: which axis flies which pilot axis, and which button does what (E-STOP, arm,
 // the modes, the depth and pitch trims); kept in this browser (localStorage), with a live view of
 // the pad's axes and buttons. pilot.js reads the pad through it at 25 Hz.

@@ -1,3 +1,4 @@
+// @ts-check
 // Vehicle health at a glance: the link, the telemetry's age and frame rate, the pilot-input rate,
 // the control loop's overruns and the vertical thrusters' saturation, each coloured by the
 // thresholds below (docs/pilot-guide.md, "Health at a glance", lists them: keep both in step).

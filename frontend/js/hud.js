@@ -1,3 +1,4 @@
+// @ts-check
 // The head-up display over the video pane: attitude indicator (roll, pitch), heading tape and depth
 // tape with the target and the depth envelope, drawn in SVG. Centimetres and degrees here only:
 // update() takes SI values (m, rad) as the frames and the replay series carry them.

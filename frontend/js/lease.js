@@ -1,3 +1,4 @@
+// @ts-check
 // The pilot lease: "take control" acquires it, a heartbeat keeps it, losing it is an alert.
 // The server drops manual axes to neutral after 5 s without heartbeat, so we beat every second.
 //

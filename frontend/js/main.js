@@ -1,3 +1,4 @@
+// @ts-check
 // The pilot console: wires telemetry, charts, readouts and the command panels together.
 
 import { Api, telemetryUrl } from "./api.js";

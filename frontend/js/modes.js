@@ -1,3 +1,4 @@
+// @ts-check
 // Mode buttons, arm / disarm, the held setpoint, surface and e-stop.
 //
 // Armed (ArduSub's meaning): disarmed, the thrusters stay at zero whatever the mode. E-STOP

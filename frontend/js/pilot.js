@@ -1,3 +1,4 @@
+// @ts-check
 // Manual piloting by keyboard and gamepad, sent at 25 Hz to POST /api/manual.
 // Deadman: releasing every key and centring the sticks is neutral, and so is losing focus;
 // neutral is sent for half a second after the last input, then sending stops (the server

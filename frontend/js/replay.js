@@ -1,3 +1,4 @@
+// @ts-check
 // Recordings in the console: the server's runs (GET /api/runs) with their Table 8.3 metrics
 // (GET /api/runs/{id}), and the replay of one run on the console's own charts and HUD from its
 // recorded telemetry (GET /api/runs/{id}/series): a time slider, play / pause and play speeds.

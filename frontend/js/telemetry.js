@@ -1,3 +1,4 @@
+// @ts-check
 // The telemetry WebSocket: one JSON frame per control period, reconnecting with backoff.
 // Connection states: "connecting", "connected", "stale" (open but silent), "lost", "refused"
 // (the server closed it with 1008: a wrong token, or a page from another site).

@@ -1,3 +1,4 @@
+// @ts-check
 // Six thrust bars centred on zero with the limit marked on both sides; red at saturation.
 
 const NAMES = ["T1 fwd-port", "T2 aft-port", "T3 fwd-stbd", "T4 aft-stbd", "T5 front vert", "T6 rear vert"];

@@ -1,3 +1,4 @@
+// @ts-check
 // Trajectories: upload a JSON or CSV plan, or generate a dam scan, preview its profile, then start it.
 // The plan's Start/Stop and progress sit in the Modes panel (in the first viewport); the rest here.
 

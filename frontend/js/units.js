@@ -1,3 +1,4 @@
+// @ts-check
 // SI and radians on the wire, centimetres and degrees on the screen (reference section 1).
 
 export const M_TO_CM = 100;

@@ -1,3 +1,4 @@
+// @ts-check
 // Audible alerts: a critical or warning alert is spoken when it is raised (the browser's speech
 // synthesis), or toned where there is none (three beeps critical, one warning). Mutable; the choice
 // is kept in this browser. A browser speaks only once the page has had a click or a key press.
