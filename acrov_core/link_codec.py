@@ -24,6 +24,7 @@ explicitly, as firmware would.
 
 from __future__ import annotations
 
+import binascii
 import enum
 import math
 import struct
@@ -111,27 +112,13 @@ class LinkDecodeError(ValueError):
 
 
 # --- CRC and COBS ---------------------------------------------------------------------------
-def _crc_table() -> tuple[int, ...]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return tuple(table)
-
-
-_TABLE = _crc_table()
-
-
 def crc16_ccitt_false(data: bytes, crc: int = 0xFFFF) -> int:
     """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, no final XOR.
 
-    Its check value (of ``b"123456789"``) is 0x29B1.
+    Its check value (of ``b"123456789"``) is 0x29B1. ``binascii.crc_hqx`` is this CRC (the
+    XMODEM/HQX polynomial, MSB first) with the start value given, in C.
     """
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ _TABLE[((crc >> 8) ^ byte) & 0xFF]
-    return crc
+    return binascii.crc_hqx(data, crc)
 
 
 def cobs_encode(data: bytes) -> bytes:

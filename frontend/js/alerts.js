@@ -18,6 +18,10 @@ function severityClass(severity) {
 
 export class AlertCenter {
   // onRaised(alert, severity): a server or console alert has just been raised (the voice says it).
+  /**
+   * @param {{activeEl: HTMLElement, historyEl: HTMLElement, countEl: HTMLElement, indicatorEl: HTMLElement,
+   *          onChange?: () => void, onRaised?: (alert: {code: string, message: string}, severity: string) => void}} elements
+   */
   constructor({ activeEl, historyEl, countEl, indicatorEl, onChange, onRaised }) {
     this.onRaised = onRaised;
     this.activeEl = activeEl;
@@ -33,6 +37,7 @@ export class AlertCenter {
   }
 
   // The frame's list is the whole truth about server alerts now (a dropped frame loses none).
+  /** @param {import('./api.js').AlertOut[]} alerts */
   updateServer(alerts) {
     const seen = new Map();
     for (const a of alerts) seen.set(a.code, a);
@@ -72,6 +77,7 @@ export class AlertCenter {
   }
 
   // Seed the history with the server's own (GET /api/alerts), oldest first.
+  /** @param {import('./api.js').AlertRecord[]} list GET /api/alerts */
   seedHistory(list) {
     for (const a of list.slice(-100)) {
       this.history.push({ when: clock(new Date(a.wall * 1000)), kind: a.event, code: a.code,

@@ -7,6 +7,11 @@ import { ApiError } from "./api.js";
 const VALIDATE_DEBOUNCE_MS = 300;
 
 // GET /api/controllers (ControllersOut) -> {active, list: [{name, description, schema, defaults, values}]}.
+/** @typedef {import('./api.js').ControllersOut} ControllersOut */
+/** @typedef {{name: string, description: string, schema: Record<string, any>, defaults: Record<string, any>,
+ *             values: Record<string, any>, active: boolean}} ControllerView */
+
+/** @param {ControllersOut} body @returns {{active: string | null, list: ControllerView[]}} */
 export function normalizeControllers(body) {
   const list = body.controllers.map((c) => ({
     name: c.name,
@@ -64,6 +69,7 @@ function setPath(change, values, path, value) {
 }
 
 // GainsVerdictOut {ok, errors, warnings} (the gain routes' answer).
+/** @param {import('./api.js').GainsVerdictOut} body */
 function verdictLists(body) {
   return { warnings: [...body.warnings], errors: [...body.errors], refused: !body.ok };
 }
@@ -84,11 +90,13 @@ export class GainPanel {
       save: root.querySelector("#gains-save"),
       reset: root.querySelector("#gains-reset"),
     };
+    /** @type {{active: string | null, list: ControllerView[]}} */
     this.state = { active: null, list: [] };
     this.inputs = [];
     this.problems = []; // fields that hold no number (empty, or not a number)
     this.validated = null; // JSON of the change the last successful validation covered
-    this.timer = null;
+    /** @type {ReturnType<typeof setTimeout> | undefined} */
+    this.timer = undefined;
     this.buttons.switch.onclick = () => this.switchController();
     this.buttons.validate.onclick = () => this.validate();
     this.buttons.apply.onclick = () => this.apply();
@@ -117,6 +125,7 @@ export class GainPanel {
   }
 
   // The frame names the running controller: reload when it changes under us (another client).
+  /** @param {string} name the frame's controller */
   noteActive(name) {
     if (name && this.state.active && name !== this.state.active && !this.loading) {
       this.loading = true;

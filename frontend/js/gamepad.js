@@ -220,7 +220,7 @@ export class GamepadPanel {
     }
     const actionOf = Object.fromEntries(Object.entries(this.map.map.buttons).filter(([, v]) => v !== null).map(([k, v]) => [v, k]));
     (pad.axes ?? []).slice(0, PAD_AXES).forEach((v, i) => {
-      const el = this.axisEls[i];
+      const el = /** @type {HTMLElement[]} */ (this.axisEls)[i];
       const x = Number.isFinite(v) ? v : 0;
       const w = Math.abs(x) * 50;
       const fill = el.querySelector(".axis-fill");
@@ -229,7 +229,7 @@ export class GamepadPanel {
       el.dataset.value = x.toFixed(2);
       el.querySelector("b").textContent = x.toFixed(2);
     });
-    this.buttonEls.forEach((el, i) => {
+    /** @type {HTMLElement[]} */ (this.buttonEls).forEach((el, i) => {
       const b = pad.buttons?.[i];
       const pressed = Boolean(b?.pressed);
       el.dataset.pressed = String(pressed);

@@ -74,7 +74,8 @@ export class VehicleHealth {
     this.saturation = new Window(SATURATION_WINDOW_MS);
     this.overruns = new Window(OVERRUN_WINDOW_MS); // [at, total overruns] per poll
     this.inputs = []; // [at, pilot_inputs] of the last two polls
-    this.link = null;
+    /** @type {import('./api.js').Schemas['LinkStats'] | null | undefined} */
+    this.link = null; // the frame's (hardware only)
     this.dropped = 0;
     this.health = null;
     this.cells = Object.fromEntries([...root.querySelectorAll("[data-key]")].map((c) => [c.dataset.key, c]));
@@ -82,6 +83,7 @@ export class VehicleHealth {
     this.poll();
   }
 
+  /** @param {import('./api.js').TelemetryFrame} f */
   onFrame(f) {
     const now = performance.now();
     this.frames.push(now);
@@ -118,7 +120,7 @@ export class VehicleHealth {
     else if (!l) out.link = { text: "simulated", level: "idle", title: "Sim backend: no hardware link" };
     else {
       const age = l.last_good_age_s;
-      out.link = { text: `${Number.isFinite(l.rate_hz) ? l.rate_hz.toFixed(0) : "–"} Hz · lost ${l.lost}`,
+      out.link = { text: `${Number.isFinite(l.rate_hz) ? /** @type {number} */ (l.rate_hz).toFixed(0) : "–"} Hz · lost ${l.lost}`,
                    level: levelAbove(age ?? Infinity, THRESHOLDS.linkAgeS),
                    title: `Last good sensor packet ${age == null ? "never" : `${age.toFixed(2)} s ago`}; CRC errors ${l.crc_errors}` };
     }

@@ -18,6 +18,7 @@ const TAPE_X = 404;
 const TAPE_W = 62;
 const PX_PER_CM = 4; // the depth tape shows about +-26 cm around the depth
 
+/** @param {string} name @param {Record<string, unknown>} [attrs] @param {Element | null} [parent] */
 function el(name, attrs = {}, parent = null) {
   const node = document.createElementNS(NS, name);
   for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, String(v));
@@ -107,6 +108,7 @@ export class Hud {
   }
 
   // The depth envelope [m] (GET /api/config's): the tape hatches what lies beyond it.
+  /** @param {import('./api.js').Schemas['Envelope']} env */
   setLimits(env) {
     if (!env) return;
     this.limits = { depthMinCm: cm(env.depth_min_m), depthMaxCm: cm(env.depth_max_m) };

@@ -31,7 +31,8 @@ export class Lease {
     this.api = api;
     this.onStatus = onStatus;
     this.onLost = onLost;
-    this.timer = null;
+/** @type {ReturnType<typeof setInterval> | undefined} */
+    this.timer = undefined;
     this.failures = 0;
     this.status = "none"; // none | held | other | resumable | lost
     this.holder = null; // who holds the lease (from telemetry), when it is not us
@@ -66,10 +67,11 @@ export class Lease {
   // the lease answers, and the copy forgets it (and takes a name of its own).
   watchOtherTabs() {
     if (typeof BroadcastChannel !== "function") return;
-    this.channel = new BroadcastChannel("acrov-lease");
+    const channel = new BroadcastChannel("acrov-lease");
+    this.channel = channel;
     this.channel.onmessage = (ev) => {
       const msg = ev.data ?? {};
-      if (msg.ask && this.held && msg.ask === this.api.leaseId) this.channel.postMessage({ mine: msg.ask });
+      if (msg.ask && this.held && msg.ask === this.api.leaseId) channel.postMessage({ mine: msg.ask });
       else if (msg.mine && !this.held && msg.mine === this.stored?.id) {
         this.remember(null);
         this.clientName = newClientName();
@@ -121,7 +123,7 @@ export class Lease {
 
   lose(reason) {
     clearInterval(this.timer);
-    this.timer = null;
+    this.timer = undefined;
     this.api.leaseId = null;
     this.remember(null);
     this.lostReason = reason;
@@ -131,7 +133,7 @@ export class Lease {
 
   async release() {
     clearInterval(this.timer);
-    this.timer = null;
+    this.timer = undefined;
     try {
       await this.api.releaseLease();
     } finally {
@@ -143,6 +145,7 @@ export class Lease {
 
   // Every frame says who holds the lease (never its id): while we do not hold it, show who does.
   // LEASE LOST stays until the pilot takes control again (it is news, not a state to flicker).
+  /** @param {import('./api.js').LeaseState | null} lease the frame's */
   noteHolder(lease) {
     const client = lease ? String(lease.client) : null;
     this.current = lease ? { client, since_s: Number(lease.since_s) } : null;

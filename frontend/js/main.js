@@ -18,6 +18,13 @@ import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, fromDeg, num } from "./units.js";
 import { AlertVoice } from "./voice.js";
 
+/** @typedef {import('./api.js').TelemetryFrame} TelemetryFrame */
+/** @typedef {import('./api.js').ConfigOut} ConfigOut */
+/** @typedef {import('./api.js').HistoryOut} HistoryOut */
+/** @typedef {import('./api.js').RunSeriesOut} RunSeriesOut */
+/** @typedef {import('./api.js').RunSummary} RunSummary */
+/** @typedef {{id: string, label: string, run: () => void}} MessageAction */
+
 const $ = (sel) => document.querySelector(sel);
 const REDRAW_MS = 100; // charts at 10 Hz: smooth enough, cheap on a van's laptop
 const HISTORY_S = 600; // the charts' longest window: filled from GET /api/history on load
@@ -50,7 +57,9 @@ function takeToken() {
 
 // The message bar: "ok" goes after 4 s, "warn" and "error" after 10 s; "critical" (the E-STOP)
 // stays until what it says no longer holds. `action` ({id, label, run}) is a button beside it.
-let messageTimer = null;
+/** @type {ReturnType<typeof setTimeout> | undefined} */
+let messageTimer;
+/** @param {string} text @param {string} [kind] @param {MessageAction | null} [action] */
 function showMessage(text, kind = "ok", action = null) {
   const el = $("#message");
   $("#message-text").textContent = text;
@@ -85,10 +94,13 @@ function setPill(el, state, text) {
 
 class Console {
   // `readonlyReason`: why a console opened with a token is read-only (the server rejected it).
+  /** @param {{token: string | null, readonlyReason?: string | null}} options */
   constructor({ token, readonlyReason = null }) {
     this.api = new Api({ token });
     this.readonlyReason = readonlyReason;
+    /** @type {ConfigOut | null} */
     this.config = null;
+    /** @type {TelemetryFrame | null} */
     this.frame = null;
     this.dirty = false;
     this.limitN = 1.1;
@@ -100,9 +112,12 @@ class Console {
     this.instanceId = null;
     this.lastOfInstance = null; // the previous server's last frame, to say what a restart changed
     this.lease = new Lease(this.api, {
-      onStatus: (s, detail, holder) => this.leaseStatus(s, detail, holder),
+      onStatus: (s, detail) => this.leaseStatus(s, detail),
       onLost: (reason) => this.alerts.raise("lease_lost", `Pilot lease lost (${reason}). Take control again to fly.`),
     });
+    /** @type {RollingChart} */ this.depthChart;
+    /** @type {RollingChart} */ this.pitchChart;
+    /** @type {RollingChart} */ this.thrustChart;
     this.buildCharts();
     this.thrust = new ThrustBars($("#thrust-bars"), { limitN: this.limitN });
     const say = (t, kind) => showMessage(t, kind);
@@ -133,6 +148,7 @@ class Console {
       onReplay: (series, run) => this.startReplay(series, run), onError: fail });
     this.replay = new ReplayControl($("#replay-bar"), {
       onShow: (t, i) => this.showReplay(t, i), onExit: () => this.endReplay() });
+    /** @type {Record<string, HTMLElement>} */ this.axisFills;
     this.setupPilotPanel();
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
@@ -216,6 +232,7 @@ class Console {
 
   setupPilotPanel() {
     const axes = $("#pilot-axes");
+    /** @type {Record<string, HTMLElement>} */
     this.axisFills = {};
     for (const a of AXES) {
       const d = document.createElement("div");
@@ -383,6 +400,7 @@ class Console {
   }
 
   // Replay of a recorded run on the charts and the HUD (the readouts stay live: they are the vehicle now).
+  /** @param {RunSeriesOut} series @param {RunSummary} run */
   startReplay(series, run) {
     const t = series.t_s;
     const c = (xs, f) => xs.map((v) => (v === null ? NaN : f(v)));
@@ -396,8 +414,9 @@ class Console {
     this.replay.open(series, run);
   }
 
+  /** @param {number} t @param {number} i */
   showReplay(t, i) {
-    const s = this.replay.series;
+    const s = /** @type {RunSeriesOut} */ (this.replay.series); // called while a replay is shown
     for (const ch of this.charts) ch.setEnd(t);
     this.charts.forEach((ch) => ch.redraw());
     this.hud.update({ depth_m: s.depth_m[i], pitch_rad: s.pitch_rad[i], roll_rad: s.roll_rad[i], yaw_rad: s.yaw_rad[i],
@@ -429,7 +448,7 @@ class Console {
   }
 
   applyConfig() {
-    const c = this.config;
+    const c = /** @type {ConfigOut} */ (this.config); // called once it is read
     const limit = c.thruster_limit_n;
     if (limit !== this.limitN) {
       this.limitN = limit;
@@ -491,6 +510,7 @@ class Console {
     $("#scene-toggle").textContent = "Hide";
   }
 
+  /** @param {TelemetryFrame} f */
   onFrame(f) {
     // A new instance id: the server restarted, and whatever it knew of us is gone. (A reset
     // renews the run, not the instance: it is no restart.)

@@ -11,6 +11,7 @@ const ARM_WHILE_LATCHED = "E-STOP is latched: press Manual to re-arm";
 
 // frame.mode is ModeOut {auto_depth, auto_pitch, active, armed}; null before the first frame
 // (then the armed state is not known).
+/** @param {import('./api.js').ModeOut | null | undefined} mode @param {boolean} [armed] */
 export function normalizeMode(mode, armed = mode?.armed) {
   if (!mode) return { active: "manual", autoDepth: false, autoPitch: false, armed: null };
   return { active: mode.active, autoDepth: mode.auto_depth, autoPitch: mode.auto_pitch,
@@ -79,6 +80,11 @@ export class ModePanel {
   }
 
   // One command; its answer (for a mode change {active, auto_depth, auto_pitch, armed}) or null.
+  /**
+   * @template T
+   * @param {string} what @param {() => Promise<T>} call @param {string | ((res: T) => string)} [done]
+   * @returns {Promise<T | null>}
+   */
   async act(what, call, done = `${what}: done`) {
     try {
       const res = await call();
@@ -143,6 +149,7 @@ export class ModePanel {
   }
 
   // This vehicle's envelope (GET /api/config's `envelope`): the setpoint form's bounds.
+  /** @param {import('./api.js').Schemas['Envelope']} env */
   setLimits(env) {
     this.limits = { depthMinCm: cm(env.depth_min_m), depthMaxCm: cm(env.depth_max_m), pitchMaxDeg: deg(env.max_pitch_rad) };
     const l = this.limits;

@@ -98,7 +98,7 @@ export class Pilot {
   }
 
   readGamepad() {
-    const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+    const pads = navigator.getGamepads ? /** @type {Gamepad[]} */ ([...navigator.getGamepads()].filter(Boolean)) : [];
     const pad = pads.find((p) => p.connected && p.mapping === "standard") ?? pads.find((p) => p.connected);
     this.gamepadName = pad ? pad.id : null;
     this.onPad?.(pad ?? null);

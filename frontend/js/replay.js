@@ -23,6 +23,7 @@ export function sampleAt(ts, t) {
 }
 
 // A Table 8.3 metrics line in the console's units (cm, deg).
+/** @param {import('./api.js').Schemas['RunMetrics']} m GET /api/runs/{id}'s metrics */
 function metricsText(m) {
   const s = (v) => (v == null ? "not settled" : `${fmt(v, 1)} s`);
   const c = (v) => (v == null ? "–" : `${fmt(cm(v), 2)} cm`);
@@ -61,6 +62,7 @@ export class RecordingsPanel {
     for (const [i, r] of shown.entries()) await this.loadMetrics(r, items[i]);
   }
 
+  /** @param {import('./api.js').RunSummary} r */
   item(r) {
     const li = document.createElement("li");
     li.className = "run";
@@ -117,14 +119,20 @@ export class ReplayControl {
     this.slider.oninput = () => this.seek(Number(this.slider.value));
     this.playBtn.onclick = () => (this.playing ? this.pause() : this.play());
     root.querySelector("#replay-exit").onclick = () => this.exit();
+    /** @type {import('./api.js').RunSeriesOut | null} */
     this.series = null;
-    this.timer = null;
+    /** @type {number} */ this.t0; // set by load()
+    /** @type {number} */ this.t1;
+    /** @type {number} */ this.t;
+    /** @type {ReturnType<typeof setInterval> | undefined} */
+    this.timer = undefined;
   }
 
   get active() {
     return this.series !== null;
   }
 
+  /** @param {import('./api.js').RunSeriesOut} series @param {import('./api.js').RunSummary} run */
   open(series, run) {
     this.series = series;
     this.run = run;
@@ -144,7 +152,7 @@ export class ReplayControl {
     this.slider.value = String(this.t);
     this.timeEl.textContent = `t ${fmt(this.t, 1)} / ${fmt(this.t1, 1)} s`;
     this.root.dataset.t = String(this.t);
-    this.onShow(this.t, sampleAt(this.series.t_s, this.t));
+    this.onShow(this.t, sampleAt(/** @type {import('./api.js').RunSeriesOut} */ (this.series).t_s, this.t));
   }
 
   play() {

@@ -11,14 +11,24 @@ import { watched } from "./api.js";
 export const STALE_AFTER_MS = 1000; // telemetry older than this is not flown on: the readouts dim and say so
 const POLICY_VIOLATION = 1008; // the close code of a refused socket (token, Origin, rate)
 
+/** @typedef {import('./api.js').TelemetryFrame} TelemetryFrame */
+/** @typedef {"connecting" | "connected" | "stale" | "lost" | "refused"} TelemetryStatus */
+
 export class Telemetry {
+  /**
+   * @param {string} url
+   * @param {{token?: string | null, onFrame?: (frame: TelemetryFrame) => void,
+   *          onStatus?: (status: TelemetryStatus, detail: string) => void}} options
+   */
   constructor(url, { token = null, onFrame, onStatus }) {
     this.url = url;
     this.token = token;
     this.refusal = ""; // the server's reason for the last 1008 close
     this.onFrame = onFrame;
     this.onStatus = onStatus;
+    /** @type {TelemetryStatus | null} */
     this.status = null;
+    /** @type {WebSocket | null} */
     this.ws = null;
     this.retryMs = 500;
     this.lastFrameAt = 0;
@@ -32,6 +42,7 @@ export class Telemetry {
     return this;
   }
 
+  /** @param {TelemetryStatus} status @param {string} [detail] */
   setStatus(status, detail = "") {
     if (status === this.status) return;
     this.status = status;
@@ -68,7 +79,9 @@ export class Telemetry {
     ws.onerror = () => ws.close();
   }
 
+  /** @param {string} data */
   receive(data) {
+    /** @type {TelemetryFrame} */
     let frame;
     try {
       frame = JSON.parse(data);

@@ -41,6 +41,7 @@ export class ThrustBars {
     this.el.append(caption);
   }
 
+  /** @param {number[]} [thrust] the frame's thrust_n [N] @param {boolean[]} [saturated] */
   update(thrust = [], saturated = []) {
     this.rows.forEach((r, i) => {
       const f = Number(thrust[i]);

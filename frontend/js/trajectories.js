@@ -83,6 +83,7 @@ export class TrajectoryPanel {
   }
 
   // GET /api/config's envelope: the dam-scan form's bounds.
+  /** @param {import('./api.js').Schemas['Envelope']} env */
   setLimits(env) {
     this.limits = { depthMinCm: cm(env.depth_min_m), depthMaxCm: cm(env.depth_max_m),
                     speedMaxCmps: cm(env.max_descent_rate_mps), ascentMaxCmps: cm(env.max_ascent_rate_mps),
@@ -203,7 +204,7 @@ export class TrajectoryPanel {
       pitch: checkedNumber(this.$("#ds-pitch"), "Pitch", -l.pitchMaxDeg, l.pitchMaxDeg, "deg"),
     };
     const errors = Object.values(f).map((x) => x.error).filter(Boolean);
-    if (!errors.length && f.top.value >= f.bottom.value) errors.push(`Top (${f.top.value} cm) must be shallower than Bottom (${f.bottom.value} cm)`);
+    if (!errors.length && /** @type {number} */ (f.top.value) >= /** @type {number} */ (f.bottom.value)) errors.push(`Top (${f.top.value} cm) must be shallower than Bottom (${f.bottom.value} cm)`);
     for (const [k, x] of Object.entries(f)) this.$(`#ds-${k}`).classList.toggle("invalid", Boolean(x.error));
     const el = this.$("#damscan-error");
     el.replaceChildren(...errors.map((e) => Object.assign(document.createElement("div"), { textContent: e })));
@@ -281,6 +282,7 @@ export class TrajectoryPanel {
 
   // frame.trajectory (TrajectoryProgress | null) and the frame's mode: the progress, and the
   // status when the plan ends however it ends (Hold, Stop, Disarm, E-STOP, its last point).
+  /** @param {import('./api.js').TelemetryFrame['trajectory']} traj @param {ReturnType<typeof import('./modes.js').normalizeMode>} mode */
   updateProgress(traj, mode) {
     if (!traj || mode.active !== "trajectory") {
       this.progress.hidden = true;

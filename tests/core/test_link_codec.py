@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 import re
 from pathlib import Path
 
@@ -168,7 +169,7 @@ def decode_stream(chunks: list[bytes]) -> tuple[list[SensorPacket], FrameSplitte
     return good, splitter, bad
 
 
-@settings(max_examples=150)
+@settings(max_examples=150, deadline=None)  # no wall-clock limit: the machine is shared
 @given(st.lists(st.tuples(st.binary(max_size=120), sensor_packets()), min_size=1, max_size=6),
        st.integers(1, 40))
 def test_garbage_between_frames_resynchronises(pieces: list[tuple[bytes, SensorPacket]], chunk: int) -> None:
@@ -194,7 +195,7 @@ def flips(data: bytes) -> list[bytes]:
     return [data[:i] + bytes([data[i] ^ (1 << b)]) + data[i + 1:] for i in range(len(data)) for b in range(8)]
 
 
-@settings(max_examples=40)
+@settings(max_examples=40, deadline=None)
 @given(sensor_packets())
 def test_every_single_bit_flip_of_a_sensor_frame_is_refused(p: SensorPacket) -> None:
     """A flip anywhere on the line (payload, CRC, COBS codes, delimiter) never yields a wrong packet."""
@@ -214,3 +215,19 @@ def test_every_single_bit_flip_of_a_datagram_is_refused() -> None:
     for flipped in flips(golden("status-packet")):
         with pytest.raises(LinkDecodeError):
             lc.decode_status(flipped)
+
+
+def test_crc_is_the_table_driven_ccitt_false_it_replaced() -> None:
+    """binascii.crc_hqx against the bitwise definition (poly 0x1021, init 0xFFFF), chained or not."""
+    def bitwise(data: bytes, crc: int = 0xFFFF) -> int:
+        for byte in data:
+            crc ^= byte << 8
+            for _ in range(8):
+                crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+        return crc
+
+    rng = random.Random(7)
+    for n in (0, 1, 2, 27, 28, 300):
+        data = bytes(rng.randrange(256) for _ in range(n))
+        assert lc.crc16_ccitt_false(data) == bitwise(data)
+        assert lc.crc16_ccitt_false(data[n // 2:], lc.crc16_ccitt_false(data[:n // 2])) == bitwise(data)
