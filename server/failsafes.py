@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from typing import Callable
+from typing import Callable, Literal
 
 from acrov_core.sample_check import SensorStatus
 from acrov_core.simulation import Frame
@@ -20,7 +20,7 @@ from .alerts import AlertBoard, Severity
 from .backends.link import LinkStats
 from .settings import Settings
 
-__all__ = ["Action", "Failsafes", "FailsafeTrigger"]
+__all__ = ["Action", "Failsafes", "FailsafeTrigger", "Latch"]
 
 _LOCKUP_ALERT_S = 30.0  # wall clock: the stall's alert stays up this long after control is back
 
@@ -41,6 +41,29 @@ class FailsafeTrigger:
     action: Action
 
 
+class Latch:
+    """One row's condition as edges: :meth:`update` says whether it has just started or just ended.
+
+    A row acts on the start (raise its alert, ask for its action once) and clears on the end,
+    so the pilot may take over while the condition lasts without the row acting again.
+    """
+
+    __slots__ = ("on",)
+
+    def __init__(self) -> None:
+        self.on = False
+
+    def update(self, on: bool) -> Literal["raised", "cleared"] | None:
+        """The condition now: ``"raised"`` (it was off), ``"cleared"`` (it was on), else None."""
+        was, self.on = self.on, on
+        if on == was:
+            return None
+        return "raised" if on else "cleared"
+
+    def reset(self) -> None:
+        self.on = False
+
+
 def _action(setting: str) -> Action | None:
     return None if setting == "disabled" else Action("manual_depth" if setting == "manual" else setting)
 
@@ -54,19 +77,20 @@ class Failsafes:
         self.record = record
         self._pilot_lost_stamp: float | None = None  # the stick's last input, when it went stale deflected
         self._pilot_acted = False
-        self._gcs_lost = False
-        self._link_lost = False
-        self._depth_bad = False
-        self._leak = False
+        self._gcs_lost = Latch()  # the lease holder's heartbeat lost
+        self._link_lost = Latch()
+        self._depth_bad = Latch()
+        self._leak = Latch()
+        self._power_stage_silent = Latch()
         self._saturated_since: float | None = None
         self._stall_at = -math.inf  # wall clock of the last stall
-        self._power_stage_silent = False
         self._last_good_wall: float | None = None  # the last usable sensor packet
 
     def reset(self) -> None:
         """A fresh vehicle: every row back to watching."""
         self._pilot_lost_stamp, self._pilot_acted = None, False
-        self._gcs_lost = self._link_lost = self._depth_bad = self._leak = self._power_stage_silent = False
+        for latch in (self._gcs_lost, self._link_lost, self._depth_bad, self._leak, self._power_stage_silent):
+            latch.reset()
         self._saturated_since = None
         self._last_good_wall = None
         for code in ("fs_pilot_input", "sensor_link_lost", "depth_sensor", "leak", "saturation_sustained",
@@ -75,11 +99,11 @@ class Failsafes:
 
     @property
     def link_lost(self) -> bool:
-        return self._link_lost
+        return self._link_lost.on
 
     @property
     def depth_bad(self) -> bool:
-        return self._depth_bad
+        return self._depth_bad.on
 
     # --- before the period: the pilot and the ground station -------------------------------
     def before_step(self, *, now: float, t_s: float, armed: bool, went_stale: bool, last_input: float,
@@ -116,12 +140,11 @@ class Failsafes:
 
     def _gcs(self, out: list[FailsafeTrigger], *, t_s: float, armed: bool, lost: bool) -> None:
         """The lease holder's heartbeat (the monitor raises ``heartbeat_lost``); act once per loss."""
-        if lost and not self._gcs_lost and armed:
+        if self._gcs_lost.update(lost) == "raised" and armed:
             action = _action(self.settings.fs_gcs_enable)
             if action is not None:
                 out.append(FailsafeTrigger("heartbeat_lost", action))
                 self.record("failsafe", code="heartbeat_lost", action=action.value)
-        self._gcs_lost = lost
 
     # --- after the period: the sensors and the thrusters --------------------------------------
     def after_step(self, status: SensorStatus, frame: Frame, *, now: float,
@@ -145,15 +168,14 @@ class Failsafes:
         """
         age = link.status_age_s
         silent = age is not None and age >= self.settings.fs_power_stage_timeout_s and link.thrust_sent > 0 \
-            and not self._link_lost  # a cut tether is the sensor link's row (nothing comes up it at all)
-        if silent and not self._power_stage_silent:
+            and not self._link_lost.on  # a cut tether is the sensor link's row (nothing comes up it at all)
+        edge = self._power_stage_silent.update(silent)
+        if edge == "raised":
             self._trigger(out, "power_stage", Severity.critical, Action.warn, t_s,
                           f"the power stage has confirmed no thrust packet for {age:.1f} s while they go out: it "
                           "may be holding its last outputs; cut its power at the vehicle if it does not answer again")
-        elif not silent and self._power_stage_silent:
-            self.alerts.clear("power_stage")
-            self.record("failsafe_clear", code="power_stage")
-        self._power_stage_silent = silent
+        elif edge == "cleared":
+            self._clear("power_stage")
 
     def _link(self, out: list[FailsafeTrigger], status: SensorStatus, now: float) -> None:
         # Wall clock, like the pilot's timeouts: at a test's time scale a vehicle-time timeout would be
@@ -162,41 +184,37 @@ class Failsafes:
             self._last_good_wall = now
         elif self._last_good_wall is None:
             self._last_good_wall = now  # nothing yet: the timeout runs from the first period
-        lost = now - self._last_good_wall >= self.settings.fs_sensor_timeout_s
-        if lost and not self._link_lost:
+        edge = self._link_lost.update(now - self._last_good_wall >= self.settings.fs_sensor_timeout_s)
+        if edge == "raised":
             self._trigger(out, "sensor_link_lost", Severity.critical, Action.disarm, status.t_s,
                           f"no valid sensor packet for {self.settings.fs_sensor_timeout_s:g} s "
                           f"({', '.join(status.reasons) or 'none received'}): thrusters off and disarmed, the "
                           "vehicle floats up; re-arm once the link is back")
-        elif not lost and self._link_lost:
-            self.alerts.clear("sensor_link_lost")
-            self.record("failsafe_clear", code="sensor_link_lost")
-        self._link_lost = lost
+        elif edge == "cleared":
+            self._clear("sensor_link_lost")
 
     def _depth(self, out: list[FailsafeTrigger], status: SensorStatus) -> None:
-        bad = status.received and not status.depth_ok
-        if bad and not self._depth_bad:
+        # Only a received packet says anything of the depth sensor: none leaves the row as it is.
+        edge = self._depth_bad.update(not status.depth_ok) if status.received else None
+        if edge == "raised":
             action = _action(self.settings.fs_depth_enable) or Action.warn
             what = "auto depth off, heave back to the pilot" if action is Action.manual_depth else "auto depth stays on"
             reasons = ", ".join(r for r in status.reasons if r.startswith("depth")) or "fault"
             self._trigger(out, "depth_sensor", Severity.critical, action, status.t_s,
                           f"depth sensor failed ({reasons}): {what}; the depth shown is the last good one")
-        elif status.received and status.depth_ok and self._depth_bad:
-            self.alerts.clear("depth_sensor")
-            self.record("failsafe_clear", code="depth_sensor")
-        if status.received:
-            self._depth_bad = bad
+        elif edge == "cleared":
+            self._clear("depth_sensor")
 
     def _leak_row(self, out: list[FailsafeTrigger], status: SensorStatus) -> None:
-        if status.leak and not self._leak:
+        edge = self._leak.update(status.leak)
+        if edge == "raised":
             action = _action(self.settings.fs_leak_enable)
             if action is not None:
                 what = "surfacing" if action is Action.surface else "surface and recover the vehicle"
                 self._trigger(out, "leak", Severity.critical, action, status.t_s,
                               f"leak detected: {what} (FS_LEAK_ENABLE)")
-        elif not status.leak and self._leak:
-            self.alerts.clear("leak")
-        self._leak = status.leak
+        elif edge == "cleared":
+            self.alerts.clear("leak")  # (no failsafe_clear record: as before, the leak row records its raise only)
 
     def _saturation(self, frame: Frame, controlled: bool) -> None:
         sat = frame.allocation.saturated
@@ -224,6 +242,10 @@ class Failsafes:
                            "power stage's time-to-live), and control is back now; check the server's machine",
                            t_s=t_s)
         self.record("failsafe", code="loop_lockup", action=Action.warn.value, late_s=late_s)
+
+    def _clear(self, code: str) -> None:
+        self.alerts.clear(code)
+        self.record("failsafe_clear", code=code)
 
     def _trigger(self, out: list[FailsafeTrigger], code: str, severity: Severity, action: Action, t_s: float,
                  message: str) -> None:

@@ -439,13 +439,20 @@ def test_frames_carry_every_field(client: AcrovClient) -> None:
 
 
 def test_telemetry_rate_is_in_wall_clock(client: AcrovClient) -> None:
-    t0 = time.monotonic()
-    n = 0
-    for _ in client.telemetry(rate=10):
-        n += 1
-        if time.monotonic() - t0 > 1.0:
-            break
-    assert 8 <= n <= 13  # the loop makes 200 frames per wall second at 20x
+    """?rate=10 is per wall second, judged by the frames themselves (their seq and the server's wall stamps).
+
+    The loop runs 200 periods per wall second here (10 Hz at 20x): a rate in vehicle time would send
+    every period. Subscriber.due sends a frame at most a quarter interval early and never runs ahead,
+    so n frames span at least n - 2.25 intervals of the server's clock.
+    """
+    frames = [f for f, _ in zip(client.telemetry(rate=10), range(8))]
+    seqs, walls = [f["seq"] for f in frames], [f["wall"] for f in frames]
+    assert all(b > a for a, b in zip(seqs, seqs[1:])) and all(b > a for a, b in zip(walls, walls[1:]))
+    assert all(f["dropped"] == 0 for f in frames)  # the periods between are decimated, not dropped
+    assert walls[-1] - walls[0] >= (len(frames) - 2.25) * 0.1 - 0.02  # (the stamp is the period's, not the send's)
+    # Many periods per frame sent: about 20 at 200 periods per wall second; 2 leaves room for a loop
+    # that a loaded machine slows tenfold.
+    assert seqs[-1] - seqs[0] >= 2 * (len(frames) - 1)
 
 
 class RawWebSocket:

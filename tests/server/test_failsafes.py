@@ -224,3 +224,13 @@ def test_every_trigger_is_recorded_with_its_action(tmp_path: Path) -> None:
     assert kinds.index(("failsafe", "sensor_link_lost", "disarm")) < kinds.index(
         ("failsafe_clear", "sensor_link_lost", None))
     assert ("alert", "sensor_link_lost", None) in kinds
+
+
+def test_a_latch_reports_each_edge_once() -> None:
+    from acrov_server.failsafes import Latch
+
+    latch = Latch()
+    assert [latch.update(x) for x in (False, True, True, False, False, True)] == \
+        [None, "raised", None, "cleared", None, "raised"]
+    latch.reset()
+    assert latch.update(True) == "raised"
