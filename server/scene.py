@@ -101,6 +101,7 @@ class SceneHandle:
         self._latest: Mapping[str, Any] | None = None
         self._latest_seq = 0
         self._pushed_seq = 0
+        self._drawn_seq = 0  # the frame the last finished push drew
         self._trajectory: list[Mapping[str, Any]] | None = None
         self._trajectory_dirty = False
         self._trail: deque[tuple[float, float, float, float]] = deque()
@@ -115,6 +116,7 @@ class SceneHandle:
         self._plan_times = np.zeros(0)
         self._plan_depths = np.zeros(0)
         self._pushes = 0
+        self._ticks = 0
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._build_static()
@@ -139,6 +141,21 @@ class SceneHandle:
     def pushes(self) -> int:
         """How many frames were pushed to viser so far (coalesced ones are not counted)."""
         return self._pushes
+
+    @property
+    def ticks(self) -> int:
+        """How many of its periods (``1/rate_hz``) the scene thread has finished: at most one push each."""
+        return self._ticks
+
+    @property
+    def updates(self) -> int:
+        """How many frames :meth:`update` was given."""
+        return self._latest_seq
+
+    @property
+    def drawn(self) -> int:
+        """The number (1-based, in :meth:`update` order) of the frame the scene shows now (0: none yet)."""
+        return self._drawn_seq
 
     def update(self, frame: Mapping[str, Any]) -> None:
         """Keep ``frame`` as the latest telemetry frame; the scene thread draws it (never blocks)."""
@@ -260,6 +277,7 @@ class SceneHandle:
                 self._tick()
             except Exception as exc:  # noqa: BLE001 - the scene must never take the server down
                 print(f"acrov scene: frame skipped ({type(exc).__name__}: {exc})")
+            self._ticks += 1
             if time.monotonic() - next_t > period:  # fell behind: do not try to catch up
                 next_t = time.monotonic()
 
@@ -276,6 +294,7 @@ class SceneHandle:
         with self.server.atomic():
             self._draw_frame(frame)
         self._pushes += 1
+        self._drawn_seq = seq
 
     def _draw_frame(self, frame: Mapping[str, Any]) -> None:
         truth = frame.get("truth") or frame.get("state") or {}

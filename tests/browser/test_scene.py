@@ -19,6 +19,22 @@ from acrov_server.testing import port_is_free
 from .conftest import free_port
 
 
+def wait_ticks(scene: object, ticks: int, *, guard_s: float = 20.0) -> None:
+    """Until the scene thread has finished ``ticks`` periods (the deadline only guards a hung thread)."""
+    deadline = time.monotonic() + guard_s
+    while scene.ticks < ticks:  # type: ignore[attr-defined]
+        assert time.monotonic() < deadline, f"the scene thread is stuck at tick {scene.ticks}"  # type: ignore[attr-defined]
+        time.sleep(0.005)
+
+
+def wait_drawn(scene: object, *, guard_s: float = 20.0) -> None:
+    """Until the scene shows the latest frame it was given."""
+    deadline = time.monotonic() + guard_s
+    while scene.drawn != scene.updates:  # type: ignore[attr-defined]
+        assert time.monotonic() < deadline, "the scene never drew its latest frame"
+        time.sleep(0.005)
+
+
 def frame(t: float, *, depth: float = 0.3, pitch: float = 0.05, thrust: list[float] | None = None,
           saturated: list[bool] | None = None) -> dict:
     return {
@@ -69,17 +85,16 @@ def test_scene_draws_frames_coalesced_and_stop_releases_port() -> None:
         scene.set_trajectory([{"t_s": 0.0, "depth_m": 0.0, "pitch_rad": 0.0},
                               {"t_s": 20.0, "depth_m": 0.4, "pitch_rad": 0.0},
                               {"t_s": 60.0, "depth_m": 0.4, "pitch_rad": 0.0}])
-        # 300 frames as fast as possible: update() only stores the frame, and the pusher sends the
-        # latest one at most rate_hz times a second, so the burst is coalesced (counted, not timed:
-        # however long the burst took here, it can have cost at most one push per 1/30 s of it).
-        t0 = time.perf_counter()
+        # 300 frames as fast as possible: update() only stores the frame, and the pusher draws the
+        # latest one once per tick (1/rate_hz), so the burst is coalesced: counted, not timed.
+        ticks0 = scene.ticks
         for k in range(300):
             scene.update(frame(0.1 * k))
-        burst_s = time.perf_counter() - t0
-        time.sleep(0.5)
-        assert 1 <= scene.pushes <= 2 + math.ceil(burst_s * 30.0)
-        assert scene.pushes < 300
-        # The latest frame is what the scene shows.
+        burst_ticks = scene.ticks - ticks0  # the ticks the burst spanned (0 or 1 on an idle machine)
+        wait_drawn(scene)
+        assert scene.drawn == scene.updates == 300  # the latest frame is the one shown
+        # At most one push per tick, and only the ticks during the burst and the one after it saw a new frame.
+        assert 1 <= scene.pushes <= burst_ticks + 2 < 300
         assert scene._vehicle.position == pytest.approx((0.1, -0.2, 0.3 + 0.076))
         np.testing.assert_allclose(scene._vehicle.wxyz, quaternion_wxyz(0.01, 0.05, 0.3), atol=1e-6)
         assert scene._ghost.position[2] == pytest.approx(0.4 + 0.076)
@@ -91,12 +106,17 @@ def test_scene_draws_frames_coalesced_and_stop_releases_port() -> None:
         assert not scene._arrows[2].visible  # no force, no arrow
         assert scene._plan_handle.visible and scene._plan_marker.visible
         assert scene._trail_handle.visible and len(scene._trail) >= 140  # every frame fed the trail
-        # At least 20 pushes a second while frames keep coming at 30 Hz.
-        before = scene.pushes
-        for k in range(30):
+        # Frames slower than the ticks: each one is drawn, once and in order (what the scene shows is
+        # never older than the latest frame), and no tick pushes without a new frame.
+        for k in range(10):
+            pushes, ticks = scene.pushes, scene.ticks
             scene.update(frame(30.0 + 0.1 * k))
-            time.sleep(1 / 30)
-        assert scene.pushes - before >= 20
+            wait_drawn(scene)
+            assert scene.drawn == scene.updates == 301 + k
+            assert scene.pushes == pushes + 1 and scene.ticks > ticks
+        idle_pushes, idle_ticks = scene.pushes, scene.ticks
+        wait_ticks(scene, idle_ticks + 3)
+        assert scene.pushes == idle_pushes  # nothing new: nothing pushed
     finally:
         scene.stop()
     assert port_is_free(port)
@@ -111,12 +131,13 @@ def test_scene_survives_bad_frames() -> None:
     try:
         scene.update({"t": float("nan"), "truth": {"depth_m": "deep"}, "thrust_n": [float("inf")] * 6})
         scene.update({})
-        time.sleep(0.2)
+        wait_drawn(scene)
         scene.update(frame(1.0))
-        time.sleep(0.2)
+        wait_drawn(scene)
+        assert scene.drawn == 3
         assert scene._vehicle.position[2] == pytest.approx(0.376)
         scene.set_trajectory(None)
-        time.sleep(0.1)
+        wait_ticks(scene, scene.ticks + 2)  # the plan is redrawn at the next tick
         assert not scene._plan_handle.visible
     finally:
         scene.stop()
