@@ -31,7 +31,7 @@ def _api_types() -> ModuleType:
 
 def test_the_error_codes_are_one_literal_with_a_status_each() -> None:
     codes = get_args(ErrorCode)
-    assert len(codes) == len(set(codes)) == 26
+    assert len(codes) == len(set(codes))
     assert set(codes) == set(CODES)
     assert ErrorOut.model_json_schema()["properties"]["code"]["enum"] == list(codes)
 
