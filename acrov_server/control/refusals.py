@@ -7,16 +7,33 @@ error body (:mod:`acrov_server.web.errors`), the MAVLink side to a ``MAV_RESULT`
 
 from __future__ import annotations
 
-__all__ = ["Refusal", "InputError", "Conflict", "NotFound", "Busy", "GainRefused"]
+from typing import Literal
+
+__all__ = ["ErrorCode", "Refusal", "InputError", "Conflict", "NotFound", "Busy", "GainRefused"]
+
+#: Every ``code`` a refusal or an error body may carry: the one definition of the set. The web's
+#: ``ErrorOut.code`` is this type, so /openapi.json lists them as an enum and the console's
+#: declarations (frontend/types/api.d.ts, generated) make its pilot sentences a table keyed by them;
+#: the web maps each to its HTTP status (:data:`acrov_server.web.errors.CODES`).
+ErrorCode = Literal[
+    "invalid_input", "gains_refused", "infeasible",
+    "unauthorized", "host_not_allowed", "not_found", "method_not_allowed",
+    "request_timeout", "body_too_large", "busy",
+    "conflict", "estop_latched", "not_armed", "input_not_neutral", "trajectory_running",
+    "surfacing", "no_trajectory", "lease_required", "lease_mismatch", "lease_held",
+    "no_lease", "gains_changed", "no_good_gains", "not_supported",
+    "sensor_link_lost", "depth_sensor_failed",
+]
+
 
 class Refusal(Exception):
     """A command refused with a stable ``code`` (one of :data:`acrov_server.web.errors.CODES`); nothing changed."""
 
-    code = "conflict"
+    code: ErrorCode = "conflict"
     #: When it is worth asking again [s] (None: not until something changes).
     retry_after_s: int | None = None
 
-    def __init__(self, message: str, *, code: str | None = None) -> None:
+    def __init__(self, message: str, *, code: ErrorCode | None = None) -> None:
         super().__init__(message)
         if code is not None:
             self.code = code
@@ -27,13 +44,13 @@ class Conflict(Refusal):
 
 
 class NotFound(Refusal):
-    code = "not_found"
+    code: ErrorCode = "not_found"
 
 
 class Busy(Refusal):
     """At its bound for this kind of work: try again after ``retry_after_s`` (HTTP 503, ``Retry-After``)."""
 
-    code = "busy"
+    code: ErrorCode = "busy"
 
     def __init__(self, message: str, *, retry_after_s: int = 1) -> None:
         super().__init__(message)

@@ -1,6 +1,6 @@
 """The vehicle's arming checks as ArduPilot names them: ARMING_CHECK and SYS_STATUS' pre-arm bit.
 
-The supervisor refuses to arm (:meth:`acrov_server.supervisor.Supervisor.arm`) while the
+The supervisor refuses to arm (:meth:`acrov_server.control.supervisor.Supervisor.arm`) while the
 e-stop is latched, while no valid sensor packet arrives, and while the pilot's stick is
 deflected. None of them can be turned off, so ARMING_CHECK is 1, ArduPilot's "all" (every
 check this vehicle has runs; ArduSub also keeps 1 on a vehicle without GPS or compass, whose

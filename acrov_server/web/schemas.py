@@ -12,6 +12,7 @@ from acrov_core.experiments.metrics import RunMetrics
 from acrov_core.trajectories import DamScanParams, Envelope, Trajectory
 
 from acrov_server.backends.link import LinkStats
+from acrov_server.control.refusals import ErrorCode
 from acrov_server.control.telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
 
 __all__ = [
@@ -52,7 +53,7 @@ class ErrorOut(BaseModel):
     """Every error answer: the message(s) and a stable code (docs/server.md, "Errors")."""
 
     detail: str | list[dict[str, Any]]
-    code: str
+    code: ErrorCode = Field(description="Stable across releases: what the client acts on (acrov_server/web/errors.py)")
 
 
 class Ok(BaseModel):

@@ -1,3 +1,4 @@
+// @ts-check
 // Manual piloting by keyboard and gamepad, sent at 25 Hz to POST /api/manual.
 // Deadman: releasing every key and centring the sticks is neutral, and so is losing focus;
 // neutral is sent for half a second after the last input, then sending stops (the server
@@ -97,7 +98,7 @@ export class Pilot {
   }
 
   readGamepad() {
-    const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+    const pads = navigator.getGamepads ? /** @type {Gamepad[]} */ ([...navigator.getGamepads()].filter(Boolean)) : [];
     const pad = pads.find((p) => p.connected && p.mapping === "standard") ?? pads.find((p) => p.connected);
     this.gamepadName = pad ? pad.id : null;
     this.onPad?.(pad ?? null);

@@ -1,3 +1,4 @@
+// @ts-check
 // Six thrust bars centred on zero with the limit marked on both sides; red at saturation.
 
 const NAMES = ["T1 fwd-port", "T2 aft-port", "T3 fwd-stbd", "T4 aft-stbd", "T5 front vert", "T6 rear vert"];
@@ -40,6 +41,7 @@ export class ThrustBars {
     this.el.append(caption);
   }
 
+  /** @param {number[]} [thrust] the frame's thrust_n [N] @param {boolean[]} [saturated] */
   update(thrust = [], saturated = []) {
     this.rows.forEach((r, i) => {
       const f = Number(thrust[i]);
