@@ -10,11 +10,11 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet -e '.[compiled]'
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[compiled,test]'
 	# MAVProxy, the ground station tests/server/test_mavproxy.py scripts: without its declared
 	# dependencies (OpenCV and VTK, 850 MB, for its map and camera modules); headless it needs
 	# only pymavlink, pyserial and numpy, which are ours already.
@@ -25,7 +25,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 run: install
-	$(BIN)/acrov serve
+	$(BIN)/acrov serve --data-dir runs  # the repository's runs/, as before the data folder
 
 # Debian's Chromium for the browser tests (a test tool's own browser download fails here).
 browser:

@@ -21,6 +21,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .emulator.cli import add_subparsers as add_emulate  # the vehicle side of the hardware link
 
         extra.append(add_emulate)
+        from .doctor import add_subparsers as add_doctor  # acrov doctor: a field install's checks
+        from .service_unit import add_subparsers as add_service  # acrov service install: the systemd unit
+
+        extra += [add_doctor, add_service]
     return core_main(argv, extra=extra)
 
 

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from acrov_core.cli.arg_types import port, positive_float, seed, whole_number
-from acrov_core.errors import UserError, error_location, error_message
+from acrov_core.errors import UserError
+from acrov_core.experiments.data_folders import DATA_DIR_ENV
 
 if TYPE_CHECKING:
     from .settings import Settings
@@ -26,27 +28,11 @@ def console_urls(host: str, port: int, token: str) -> tuple[str, str]:
 
 
 def _settings(args: argparse.Namespace) -> "Settings":
-    from pydantic import ValidationError
+    """The effective settings of ``acrov serve`` (flags > environment > ``--config`` file > defaults)."""
+    from .settings_flags import load_settings
 
-    from .settings import Settings
-
-    try:
-        return Settings.load(host=args.host, port=args.port, viser_port=args.viser_port,
-                             foxglove_port=args.foxglove_port, camera_url=args.camera_url, backend=args.backend,
-                             serial_device=args.serial, serial_baud=args.baud, thrusters_url=args.thrusters,
-                             rate_hz=args.rate, time_scale=args.time_scale, scenario=args.scenario, plant=args.plant,
-                             seed=args.seed,
-                             controller=args.controller, runs_dir=args.runs,
-                             start_disarmed=True if args.start_disarmed else None,
-                             public_reads=True if args.public_reads else None,
-                             allowed_hosts=tuple(args.allowed_host) if args.allowed_host else None,
-                             mavlink=tuple(args.mavlink) if args.mavlink else None)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        field = error_location(err.get("loc", ()), default="settings")
-        name = "ACROV_TOKEN" if field == "token" else field  # the token comes from the environment only
-        name = "--mavlink" if name == "mavlink" or name.startswith("mavlink.") else name
-        raise UserError(f"{name}: {error_message(err)}") from None
+    settings, _, _, _ = load_settings(args)
+    return settings
 
 
 def _check_backend(settings: "Settings") -> None:
@@ -105,6 +91,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     settings = _settings(args)
     _check_backend(settings)
+    # The core's look-ups (the user's plants/ and scenarios/) see the same data folder as the server.
+    os.environ[DATA_DIR_ENV] = str(settings.data_dir)
     raise_server_priority()  # before any thread starts: they inherit it
     app = create_app(settings)
     server = uvicorn.Server(uvicorn_config(app, settings))
@@ -144,6 +132,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             print(f"  WARNING: {warning}", flush=True)
         if runtime.interrupted_runs:
             print(f"  marked interrupted: {', '.join(runtime.interrupted_runs)}", flush=True)
+        print(f"  data folder: {settings.data_dir}", flush=True)
+        if runtime.retention_deleted:
+            print(f"  retention: deleted {len(runtime.retention_deleted)} old recordings", flush=True)
         if runtime.supervisor.recorder is not None:
             print(f"  recording: {runtime.supervisor.recorder.path}", flush=True)
 
@@ -157,6 +148,42 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         server.run(sockets=[sock])
     finally:
         sock.close()
+    return 0
+
+
+def _cmd_config_show(args: argparse.Namespace) -> int:
+    from .config_file import masked, provenance
+    from .settings_flags import load_settings
+
+    settings, flags, path, data = load_settings(args)
+    sources = provenance(settings, flags=flags, file=path, file_data=data)
+    values = settings.model_dump(mode="json", exclude={"token_generated"})
+    values["token"] = masked(settings.token)
+    if args.json:
+        sys.stdout.write(json.dumps({k: {"value": values[k], "source": sources[k]} for k in sources}) + "\n")
+        return 0
+    print(f"configuration file: {path if path is not None else 'none (--config FILE or ACROV_CONFIG)'}")
+    width = max(len(k) for k in sources)
+    for key, source in sources.items():
+        print(f"{key:{width}s} = {json.dumps(values[key])}  [{source}]")
+    return 0
+
+
+def _cmd_config_example(args: argparse.Namespace) -> int:
+    from .config_file import example_config
+
+    text = example_config()
+    if args.path is None:
+        sys.stdout.write(text)
+        return 0
+    path = Path(args.path)
+    if path.exists() and not args.force:
+        raise UserError(f"{path} exists (--force replaces it)")
+    try:
+        path.write_text(text)
+    except OSError as exc:
+        raise UserError(f"cannot write {path}: {exc.strerror}") from None
+    print(f"wrote {path}: every setting, commented out at its default (acrov serve --config {path})")
     return 0
 
 
@@ -225,44 +252,28 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def add_subparsers(sub: argparse._SubParsersAction) -> None:
-    serve = sub.add_parser("serve", help="run the operator server (REST, WebSocket, console, 3D scene)")
-    serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
-    serve.add_argument("--port", type=port, default=None, help="HTTP port (default 8000; 0: any free port)")
-    serve.add_argument("--viser-port", type=port, default=None, help="3D scene port (default 8080; 0: none)")
-    serve.add_argument("--foxglove-port", type=port, default=None, metavar="N",
-                       help="serve the recording's topics live to Foxglove on ws://HOST:N (default: off; 0: any free "
-                            "port; a non-loopback --host needs --public-reads)")
-    serve.add_argument("--camera-url", default=None, metavar="URL",
-                       help="the vehicle camera's MJPEG stream (http://...), shown under the console's HUD")
-    serve.add_argument("--backend", choices=["sim", "hardware"], default=None,
-                       help="vehicle backend (default sim; hardware: the real vehicle, docs/hardware-link.md)")
-    serve.add_argument("--serial", default=None, metavar="DEV",
-                       help="hardware backend: the sensor line's serial device (e.g. /dev/ttyUSB0)")
-    serve.add_argument("--baud", type=whole_number(300, 4_000_000, what="a baud rate"), default=None,
-                       help="hardware backend: the sensor line's baud rate (default 115200)")
-    serve.add_argument("--thrusters", default=None, metavar="udp://HOST:PORT",
-                       help="hardware backend: the power stage's address")
-    serve.add_argument("--rate", type=positive_float, default=None, help="control and sensor rate [Hz] (default 10)")
-    serve.add_argument("--time-scale", type=positive_float, default=None,
-                       help="vehicle seconds per wall second (default 1)")
-    serve.add_argument("--scenario", default=None, help="scenario for the simulated vehicle (default nominal)")
-    serve.add_argument("--plant", default=None, metavar="NAME|FILE",
-                       help="plant (scenarios/plants/NAME.toml or a plant file) replacing the scenario's")
-    serve.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: the scenario's)")
-    serve.add_argument("--controller", default=None, help="controller at start (default pid)")
-    serve.add_argument("--runs", type=Path, default=None, help="folder of recordings and profiles (default runs/)")
-    serve.add_argument("--start-disarmed", action="store_true",
-                       help="start disarmed: thrusters zero until POST /api/arm (the hardware backend always does)")
-    serve.add_argument("--public-reads", action="store_true",
-                       help="on a non-loopback --host, leave reads, telemetry and the 3D scene open to the network")
-    serve.add_argument("--allowed-host", action="append", default=[], metavar="NAME",
-                       help="a Host name (or address) clients may use to reach this server (repeatable; loop-back "
-                            "names are always allowed)")
-    serve.add_argument("--mavlink", action="append", default=[], metavar="URL",
-                       help="a MAVLink 2 endpoint (repeatable): udpout:HOST:PORT sends to a ground station "
-                            "listening there (QGroundControl: udpout:127.0.0.1:14550), udpin:HOST:PORT or "
-                            "tcpin:HOST:PORT listen; docs/mavlink.md")
+    from .settings_flags import add_settings_flags
+
+    serve = sub.add_parser("serve", help="run the operator server (REST, WebSocket, console, 3D scene)",
+                           description="Every flag is a setting (acrov config example lists them with their "
+                                       "units); precedence: flags > environment (ACROV_<NAME>) > --config file > "
+                                       "defaults.")
+    serve.add_argument("--config", default=None, metavar="FILE",
+                       help="a TOML file of settings (default: $ACROV_CONFIG; acrov config example writes one)")
+    add_settings_flags(serve)
     serve.set_defaults(func=_cmd_serve)
+
+    config = sub.add_parser("config", help="the operator server's settings: the effective ones, an example file")
+    config_sub = config.add_subparsers(dest="config_command", required=True)
+    show = config_sub.add_parser("show", help="the effective settings and where each came from (flag, environment, "
+                                              "file, default); the token masked")
+    show.add_argument("--config", default=None, metavar="FILE", help="the TOML file (default: $ACROV_CONFIG)")
+    show.add_argument("--json", action="store_true", help="one JSON object: {name: {value, source}}")
+    show.set_defaults(func=_cmd_config_show)
+    example = config_sub.add_parser("example", help="write a commented file with every setting at its default")
+    example.add_argument("path", nargs="?", default=None, help="the file to write (default: print it)")
+    example.add_argument("--force", action="store_true", help="replace an existing file")
+    example.set_defaults(func=_cmd_config_example)
 
     rec = sub.add_parser("recording", help="recordings of the operator server")
     rec_sub = rec.add_subparsers(dest="recording_command", required=True)

@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import secrets
+from contextvars import ContextVar
+from importlib.resources import files
 from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+from acrov_core.experiments.data_folders import user_data_dir
 
 __all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH", "LOOPBACK_NAMES", "is_loopback"]
 
@@ -22,8 +31,12 @@ def is_loopback(host: str) -> bool:
     host = host.strip("[]").lower()
     return host in LOOPBACK_NAMES or host.startswith("127.") or host == "localhost.localdomain"
 
-#: The console's static files, next to the package folder (``server/`` -> repo root).
-FRONTEND_DIR = Path(__file__).resolve().parents[1] / "frontend"
+#: The console's static files: package data (``acrov_server/frontend/``), found wherever the package is installed.
+FRONTEND_DIR = Path(str(files("acrov_server").joinpath("frontend")))
+
+
+#: The configuration file being read (set by :meth:`Settings.load`; Settings() alone reads none).
+_CONFIG_FILE: ContextVar[Path | None] = ContextVar("acrov_config_file", default=None)
 
 
 class Settings(BaseSettings):
@@ -70,12 +83,28 @@ class Settings(BaseSettings):
                                                            "that the Host header and WebSocket Origin may carry")
 
     # Where things go.
-    runs_dir: Path = Field(Path("runs"), description="Root of the recordings and profiles")
-    recordings_dir: Path | None = Field(None, description="Recordings (default: RUNS_DIR/recordings)")
-    profiles_dir: Path | None = Field(None, description="Saved gain profiles (default: RUNS_DIR/profiles)")
+    data_dir: Path = Field(default_factory=user_data_dir,
+                           description="The data folder: recordings, gain profiles, the user's plants/, scenarios/ and "
+                                       "campaigns/ (default: the platform's user data folder, ~/.local/share/acrov)")
+    recordings_dir: Path | None = Field(None, description="Recordings (default: DATA_DIR/recordings)")
+    profiles_dir: Path | None = Field(None, description="Saved gain profiles (default: DATA_DIR/profiles)")
     frontend_dir: Path = Field(FRONTEND_DIR, description="The console's static files, served at /")
     record: bool = Field(True, description="Record every session")
     flush_interval_s: float = Field(1.0, gt=0, le=1.0, description="Recording flush period, wall clock [s]")
+    retention_days: float | None = Field(None, gt=0, allow_inf_nan=False,
+                                         description="Delete finished recordings older than this at start [days] "
+                                                     "(default: keep all)")
+    retention_gb: float | None = Field(None, gt=0, allow_inf_nan=False,
+                                       description="Delete the oldest finished recordings at start until they take "
+                                                   "at most this much [GB, 1e9 bytes] (default: no limit)")
+    disk_warn_free_mb: float = Field(1000.0, ge=0, allow_inf_nan=False,
+                                     description="Free space on the data folder's disk below which the disk_low alert "
+                                                 "is raised [MB, 1e6 bytes]")
+    disk_stop_free_mb: float = Field(200.0, ge=0, allow_inf_nan=False,
+                                     description="Free space below which recording stops cleanly (the loop goes on) "
+                                                 "[MB, 1e6 bytes]")
+    token_file: Path | None = Field(None, description="A file holding the pilot token (e.g. a systemd credential); "
+                                                      "ACROV_TOKEN wins over it")
 
     # Safety rules (wall clock unless said otherwise).
     depth_min_m: float = Field(0.0, allow_inf_nan=False, description="Shallowest setpoint [m] (the surface)")
@@ -206,18 +235,63 @@ class Settings(BaseSettings):
 
     @property
     def recordings_path(self) -> Path:
-        return self.recordings_dir or self.runs_dir / "recordings"
+        return self.recordings_dir or self.data_dir / "recordings"
 
     @property
     def profiles_path(self) -> Path:
-        return self.profiles_dir or self.runs_dir / "profiles"
+        return self.profiles_dir or self.data_dir / "profiles"
 
     @classmethod
-    def load(cls, **overrides: object) -> "Settings":
-        """Settings from the environment with ``overrides`` (CLI flags) on top; notes a generated token."""
+    def settings_customise_sources(cls, settings_cls: type[BaseSettings], init_settings: PydanticBaseSettingsSource,
+                                   env_settings: PydanticBaseSettingsSource,
+                                   dotenv_settings: PydanticBaseSettingsSource,
+                                   file_secret_settings: PydanticBaseSettingsSource,
+                                   ) -> tuple[PydanticBaseSettingsSource, ...]:
+        """Flags (the keyword arguments) over the environment over the configuration file over the defaults."""
+        path = _CONFIG_FILE.get()
+        if path is None:
+            return init_settings, env_settings
+        return init_settings, env_settings, TomlConfigSettingsSource(settings_cls, toml_file=path)
+
+    @classmethod
+    def load(cls, *, config: Path | None = None, **overrides: object) -> "Settings":
+        """Settings from the flags (``overrides``, None: not given), the environment and ``config`` (a TOML file).
+
+        Notes a generated token; reads ``token_file`` when no token is given otherwise. The file's
+        keys are checked by :func:`acrov_server.config_file.read_config` before this is called.
+        """
         import os
 
-        settings = cls(**{k: v for k, v in overrides.items() if v is not None})  # type: ignore[arg-type]
-        if "token" not in overrides and not os.environ.get("ACROV_TOKEN"):
-            settings = settings.model_copy(update={"token_generated": True})
+        given = {k: v for k, v in overrides.items() if v is not None}
+        handle = _CONFIG_FILE.set(config)
+        try:
+            settings = cls(**given)  # type: ignore[arg-type]
+            token_in_file = config is not None and "token" in _toml_keys(config)
+            if "token" not in given and not os.environ.get("ACROV_TOKEN") and not token_in_file:
+                if settings.token_file is not None:
+                    settings = cls(**given, token=_read_token_file(settings.token_file))  # type: ignore[arg-type]
+                else:
+                    settings = settings.model_copy(update={"token_generated": True})
+        finally:
+            _CONFIG_FILE.reset(handle)
         return settings
+
+
+def _toml_keys(path: Path) -> set[str]:
+    import tomllib
+
+    return set(tomllib.loads(path.read_text()))
+
+
+def _read_token_file(path: Path) -> str:
+    """The token in ``path`` (its first line, stripped); a :class:`UserError` names the file if it has none."""
+    from acrov_core.errors import UserError
+
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UserError(f"token_file: cannot read {path} ({exc.strerror})") from None
+    lines = text.strip().splitlines()
+    if not lines:
+        raise UserError(f"token_file: {path} is empty (write the pilot token on its first line)")
+    return lines[0].strip()

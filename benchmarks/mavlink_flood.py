@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     from acrov_server.testing import LiveServer
     from tests.server.mavlink_gcs import Gcs
 
-    settings = Settings(host="127.0.0.1", port=0, viser_port=0, rate_hz=args.rate, runs_dir=Path(tempfile.mkdtemp()),
+    settings = Settings(host="127.0.0.1", port=0, viser_port=0, rate_hz=args.rate, data_dir=Path(tempfile.mkdtemp()),
                         record=False, token=TOKEN, mavlink=("udpin:127.0.0.1:0",))
     live = LiveServer(settings).start()
     try:

@@ -42,7 +42,7 @@ def server(args: argparse.Namespace) -> Iterator[tuple[str, str]]:
 
     token = secrets.token_urlsafe(18)
     with tempfile.TemporaryDirectory() as tmp:
-        settings = Settings(port=0, viser_port=0, time_scale=args.time_scale, runs_dir=Path(tmp), token=token,
+        settings = Settings(port=0, viser_port=0, time_scale=args.time_scale, data_dir=Path(tmp), token=token,
                             scenario=args.scenario)
         with LiveServer(settings) as live:
             yield live.url, token

@@ -201,14 +201,21 @@ def _check_parameters(spec: CampaignSpec, scenario: Scenario, source: str) -> No
 def load_spec(path: str | Path) -> CampaignSpec:
     """Load and check a campaign spec: the fields, the controllers, the scenario, every parameter.
 
+    ``path`` is a ``.toml`` file, or the name of one in the data folder's ``campaigns/`` or of a
+    shipped one (``thesis-uncertainty``, ``thesis-sobol``).
+
     Raises
     ------
     UserError
         One line naming the file and the field that is wrong, and what is allowed.
     """
     from ..controllers.registry import controller_class
+    from ..experiments.data_folders import SHIPPED_CAMPAIGNS, user_data_dir
 
     p = Path(path)
+    if p.suffix != ".toml":  # a name: the data folder's campaigns/, then the shipped ones
+        found = [d / f"{p}.toml" for d in (user_data_dir() / "campaigns", SHIPPED_CAMPAIGNS)]
+        p = next((f for f in found if f.is_file()), found[-1])
     data = read_toml(p)
     data.setdefault("name", p.stem)
     data["base_dir"] = str(p.parent)

@@ -47,6 +47,16 @@ def _core_registrars() -> list[Registrar]:
     return [add_run, add_analysis, add_adaptive, add_tuning, add_identify, add_calibration, add_campaign]
 
 
+def _version() -> str:
+    """The installed distribution's version (pyproject.toml's, the one place it is written)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("acrov")
+    except PackageNotFoundError:  # pragma: no cover - a checkout on PYTHONPATH without an install
+        return "unknown (not installed)"
+
+
 def build_parser(extra: Sequence[Registrar] = ()) -> argparse.ArgumentParser:
     """The ``acrov`` parser with the core's subcommands and any ``extra`` ones.
 
@@ -60,6 +70,7 @@ def build_parser(extra: Sequence[Registrar] = ()) -> argparse.ArgumentParser:
     argparse.ArgumentParser
     """
     parser = _OneLineParser(prog="acrov", description="AC-ROV operator assistant")
+    parser.add_argument("--version", action="version", version=f"acrov {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
     for register in [*_core_registrars(), *extra]:
         register(sub)

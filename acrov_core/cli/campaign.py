@@ -49,7 +49,8 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     campaign = sub.add_parser("campaign", help="robustness campaigns over the plant's uncertainty")
     csub = campaign.add_subparsers(dest="campaign_command", required=True, parser_class=type(campaign))
     run = csub.add_parser("run", help="run (or resume) a campaign, one row per run in DIR/results.csv")
-    run.add_argument("spec", help="the campaign's spec file (.toml; see docs/campaigns.md)")
+    run.add_argument("spec", help="the campaign's spec file (.toml; see docs/campaigns.md) or the name of a shipped "
+                                   "one (thesis-uncertainty, thesis-sobol)")
     run.add_argument("--workers", type=_workers, default=None, help="local processes (default: the cores)")
     run.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask scheduler (tcp://HOST:PORT)")
     run.add_argument("--out", default=None, metavar="DIR",

@@ -85,10 +85,10 @@ def _write_mcap(path: Path, result: "RunResult", scenario: "Scenario") -> None:
 def _known_or_path(name: str) -> None:
     """An unknown scenario name gets the names of both vehicles' scenarios."""
     from ..roll_disk.scenario import roll_disk_scenario_names
-    from acrov_core.experiments.data_folders import scenario_dir
+    from acrov_core.experiments.data_folders import scenario_path
     from acrov_core.experiments.scenarios import scenario_names
 
-    if name == "book-example" or name.endswith(".toml") or (scenario_dir() / f"{name}.toml").exists():
+    if name == "book-example" or name.endswith(".toml") or scenario_path(name).exists():
         return
     raise UserError(f"unknown scenario {name!r}: choose one of {', '.join(scenario_names())}, the roll-disk vehicle's "
                     f"{', '.join(roll_disk_scenario_names())}, book-example, or give a path to a .toml file")

@@ -159,8 +159,15 @@ class Plant:
             raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
         if engine == "python":
             return "python"
-        from acrov_core.closed_loop import compiled_plant
-
+        try:
+            from acrov_core.closed_loop import compiled_plant
+        except ModuleNotFoundError as exc:  # numba is the optional extra acrov[compiled]
+            if exc.name not in ("numba", "llvmlite"):
+                raise
+            if engine == "compiled":
+                raise ValueError("the compiled engine needs numba: pip install 'acrov[compiled]' (or use "
+                                 "engine='python')") from None
+            return "python"  # "auto" without numba: the reference engine, the same results, slower
         if compiled_plant.supports(self):
             return "compiled"
         if engine == "compiled":

@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from acrov_core.experiments.data_folders import scenario_dir
+from acrov_core.experiments.data_folders import scenario_dirs, scenario_path
 from acrov_core.plant.environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
 from acrov_core.errors import UserError, format_validation_error
 from .toml_files import read_toml
@@ -152,11 +152,11 @@ def scenario_names(*, system: str = ACROV_SYSTEM) -> list[str]:
 
     A file that cannot be read counts as the AC-ROV's, so that loading it says what is wrong.
     """
-    names = []
-    for p in scenario_dir().glob("*.toml"):
-        found = scenario_system(p)
+    names = set()
+    for p in (p for folder in scenario_dirs() for p in folder.glob("*.toml")):
+        found = scenario_system(scenario_path(p.stem))  # a user's file shadows the shipped one
         if found == system or (found is None and system == ACROV_SYSTEM):
-            names.append(p.stem)
+            names.add(p.stem)
     return sorted(names)
 
 
@@ -181,7 +181,7 @@ def load_scenario(name_or_path: str | Path, *, plant: str | Path | None = None) 
     """
     path = Path(name_or_path)
     if path.suffix != ".toml":
-        path = scenario_dir() / f"{name_or_path}.toml"
+        path = scenario_path(str(name_or_path))
         if not path.exists():
             raise UserError(f"unknown scenario {str(name_or_path)!r}: choose one of {', '.join(scenario_names())}"
                             " or give a path to a .toml file")

@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..errors import UserError, format_validation_error
 from acrov_core.experiments.toml_files import read_toml
-from acrov_core.experiments.data_folders import scenario_dir
+from acrov_core.experiments.data_folders import scenario_path
 from acrov_core.experiments.scenarios import ROLL_DISK_SYSTEM, scenario_names, scenario_system
 from .config import DISK_INERTIAS_KGM2, DiskSize, RollDiskParams
 from .controller import AttitudeReference, RollDiskControl
@@ -91,7 +91,7 @@ def roll_disk_scenario_names() -> list[str]:
 
 def _path_of(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
-    return path if path.suffix == ".toml" else scenario_dir() / f"{name_or_path}.toml"
+    return path if path.suffix == ".toml" else scenario_path(str(name_or_path))
 
 
 def is_roll_disk_scenario(name_or_path: str | Path) -> bool:

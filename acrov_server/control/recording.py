@@ -69,7 +69,7 @@ if TYPE_CHECKING:
     from .telemetry_frame import TelemetryFrame
 
 __all__ = ["Recorder", "COLUMNS", "SERVER_COLUMNS", "LINK_COLUMNS", "load_timeseries", "recording_metrics",
-           "list_runs", "read_meta", "RUN_ID", "mark_unfinished", "recording_row", "event_record"]
+           "list_runs", "read_meta", "RUN_ID", "mark_unfinished", "recording_row", "event_record", "being_written"]
 
 log = logging.getLogger("acrov.server")
 
@@ -159,6 +159,8 @@ class Recorder:
             The row written, in :data:`COLUMNS` order (the MCAP writer gets the same tuple).
         """
         values = recording_row(frame, driven=driven, fresh=fresh)
+        if self.closed:  # stopped (the free-space guard): the row is still the live view's
+            return values
         self._writer.writerow(values)
         if self.mcap is not None:
             self.mcap.row(values)
@@ -188,6 +190,8 @@ class Recorder:
         self.event("gap", self.meta["last_t_s"] if end_t_s is None else end_t_s, end_t_s=end_t_s, **gap)
 
     def event(self, kind: str, t_s: float, /, **data: Any) -> None:
+        if self.closed:
+            return
         record = event_record(kind, t_s, data)
         self._events.write(json.dumps(jsonable(record), allow_nan=False, default=str) + "\n")
         if self.mcap is not None:
@@ -426,6 +430,15 @@ def mark_unfinished(root: Path, *, exclude: Iterable[str] = ()) -> list[str]:
             continue
         marked.append(path.name)
     return marked
+
+
+def being_written(path: Path) -> bool:
+    """Whether a recorder (of this process or another) holds the lock of the recording at ``path``."""
+    try:
+        with (path / "telemetry.csv").open("r") as fh:
+            return _being_written(fh)
+    except OSError:
+        return False
 
 
 def list_runs(root: Path) -> list[dict[str, Any]]:

@@ -30,6 +30,7 @@ from acrov_core.trajectories import envelope
 from acrov_core.plant.vertical_pair import VerticalPair
 
 from .alerts import FLIGHT_ALERTS, Alert, AlertBoard, Severity
+from .disk_space import DiskGuard, DiskReading
 from acrov_server.web.auth import LeaseManager
 from acrov_server.backends import Backend, LinkStats, NotSupported
 from acrov_server.control.controllers import AxisMixer, ControllerBank
@@ -124,6 +125,8 @@ class Supervisor:
         self.surfaced = False
         self.seq = 0
         self.recorder: Recorder | None = None
+        #: The data folder's free-space guard (set with the recorder), None without it.
+        self.disk_guard: DiskGuard | None = None
         #: The live Foxglove server's feed (``acrov serve --foxglove-port``), None without it.
         self.live: TopicFeed | None = None
         self.on_plan: Callable[[FlyingPlan | None], None] | None = None
@@ -475,9 +478,11 @@ class Supervisor:
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         values = None
-        if self.recorder is not None:
+        if self.recorder is not None and not self.recorder.closed:
             values = self.recorder.row(out, driven=self._driven, fresh=self.backend.sensor_status.received)
             self.recorder.maybe_flush(now)
+            if self.disk_guard is not None:
+                self._watch_disk(self.disk_guard.check(now))
         if self.live is not None:  # the same row, to the live view's thread (one queue put)
             self.live.row(values if values is not None else
                           recording_row(out, driven=self._driven, fresh=self.backend.sensor_status.received))
@@ -485,6 +490,33 @@ class Supervisor:
         # action shows from the next one, when it takes effect.
         self._act(triggered)
         return out
+
+    def _watch_disk(self, reading: DiskReading | None) -> None:
+        """The free-space guard's reading: the ``disk_low`` alert; below the stop level, recording ends."""
+        if reading is None:
+            return
+        guard = self.disk_guard
+        assert guard is not None
+        if reading.level == "ok":
+            self.alerts.clear("disk_low")
+            return
+        free_mb = reading.free_bytes / 1e6
+        if reading.level == "low":
+            self.alerts.raise_("disk_low", Severity.warning,
+                               f"{free_mb:.0f} MB free for the recordings (recording stops below "
+                               f"{guard.stop_free_bytes / 1e6:.0f} MB): delete old recordings or set retention_days "
+                               "or retention_gb", t_s=self.t_s)
+            return
+        self.alerts.raise_("disk_low", Severity.critical,
+                           f"{free_mb:.0f} MB free, under {guard.stop_free_bytes / 1e6:.0f} MB: recording stopped "
+                           "(the vehicle is still controlled); free space, then restart the session to record",
+                           t_s=self.t_s)
+        recorder = self.recorder
+        if recorder is not None and not recorder.closed:
+            recorder.event("recording_stopped", self.t_s, reason="disk_low", free_bytes=reading.free_bytes)
+            recorder.update_meta(stopped="disk_low")
+            recorder.close(wait=False)  # run.mcap's writer finishes the file on its own thread
+            log.warning("recording %s stopped: %.0f MB free on the data folder's disk", recorder.run_id, free_mb)
 
     def _step(self, mode: Mode, cmd: PilotCommand) -> Frame:
         active = mode.active

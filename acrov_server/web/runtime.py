@@ -38,7 +38,9 @@ from acrov_server.control.handoff import CommandQueue, EstopFlag
 from .history import FlightHistory
 from acrov_server.control.loop import ControlLoop
 from acrov_server.jobs.offload import Offload
+from acrov_server.control.disk_space import DiskGuard
 from acrov_server.control.recording import Recorder, mark_unfinished
+from acrov_server.control.retention import apply_retention
 from acrov_server.settings import Settings
 from acrov_server.control.store import FlyingPlan, TrajectoryStore, plan_from_trajectory
 from acrov_server.control.supervisor import StateSnapshot, Supervisor
@@ -141,8 +143,13 @@ class Runtime:
             self.mavlink = MavlinkService(self, settings.mavlink, system_id=settings.mavlink_system_id,
                                           component_id=settings.mavlink_component_id,
                                           public_reads=settings.public_reads)
+        self.retention_deleted: list[str] = []
         if settings.record:
             self.interrupted_runs = mark_unfinished(settings.recordings_path)
+            self.retention_deleted = apply_retention(settings.recordings_path, keep_days=settings.retention_days,
+                                                     keep_gb=settings.retention_gb)
+            sup.disk_guard = DiskGuard(settings.recordings_path, warn_free_bytes=int(settings.disk_warn_free_mb * 1e6),
+                                       stop_free_bytes=int(settings.disk_stop_free_mb * 1e6))
             sup.recorder = self.new_recorder(sup)
             sup.note_impacts()
 

@@ -309,7 +309,8 @@ def test_the_console_reads_only_documented_fields(page, fresh: ServerProcess, op
     assert contract_violations(guesses, openapi) == guesses
     assert contract_violations(["GET /api/controllers: controllers[].current.depth_kp"], openapi) == []
     # And the guesses are gone from the source.
-    source = "\n".join(p.read_text() for p in (Path(__file__).parents[2] / "frontend" / "js").glob("*.js"))
+    js = Path(__file__).parents[2] / "acrov_server" / "frontend" / "js"
+    source = "\n".join(p.read_text() for p in js.glob("*.js"))
     for guess in ("?? body?.items", "c.json_schema", "c.scene_url", "scene?.url", "default_gains", "body?.reasons"):
         assert guess not in source, guess
     assert TOKEN  # (the page was opened with the pilot token)

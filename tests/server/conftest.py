@@ -18,7 +18,7 @@ TOKEN = "test-token-0123456789"
 
 
 def settings_for(root: Path, **overrides: Any) -> Settings:
-    base: dict[str, Any] = dict(host="127.0.0.1", port=0, viser_port=0, time_scale=20.0, runs_dir=root,
+    base: dict[str, Any] = dict(host="127.0.0.1", port=0, viser_port=0, time_scale=20.0, data_dir=root,
                                 token=TOKEN, frontend_dir=root / "no-frontend")
     base.update(overrides)
     return Settings(**base)

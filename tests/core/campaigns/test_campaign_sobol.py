@@ -61,7 +61,7 @@ def test_saltelli_design_is_a_b_and_each_ab_i():
     assert split["f_AB"][2, 0, 0] == 32.0
 
 
-CAMPAIGNS = Path(__file__).parents[3] / "campaigns"
+CAMPAIGNS = Path(__file__).parents[3] / "acrov_core" / "data" / "campaigns"
 
 
 @pytest.mark.parametrize("name,runs", [("thesis-uncertainty", 1002), ("thesis-sobol", 768)])
