@@ -255,6 +255,7 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     from .settings_flags import add_settings_flags
 
     serve = sub.add_parser("serve", help="run the operator server (REST, WebSocket, console, 3D scene)",
+                           allow_abbrev=False,  # --token would be taken for --token-file
                            description="Every flag is a setting (acrov config example lists them with their "
                                        "units); precedence: flags > environment (ACROV_<NAME>) > --config file > "
                                        "defaults.")
@@ -265,10 +266,11 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
 
     config = sub.add_parser("config", help="the operator server's settings: the effective ones, an example file")
     config_sub = config.add_subparsers(dest="config_command", required=True)
-    show = config_sub.add_parser("show", help="the effective settings and where each came from (flag, environment, "
+    show = config_sub.add_parser("show", allow_abbrev=False, help="the effective settings and where each came from (flag, environment, "
                                               "file, default); the token masked")
     show.add_argument("--config", default=None, metavar="FILE", help="the TOML file (default: $ACROV_CONFIG)")
     show.add_argument("--json", action="store_true", help="one JSON object: {name: {value, source}}")
+    add_settings_flags(show)
     show.set_defaults(func=_cmd_config_show)
     example = config_sub.add_parser("example", help="write a commented file with every setting at its default")
     example.add_argument("path", nargs="?", default=None, help="the file to write (default: print it)")

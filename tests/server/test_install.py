@@ -283,7 +283,7 @@ def test_run_compare_emulate_and_config_from_anywhere(venv: Path, elsewhere: Pat
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     assert (result["scenario"], result["controller"], result["duration_s"]) == ("nominal", "pid", 15.0)
-    assert result["depth"]["ss_max_error_m"] is not None
+    assert set(result["depth"]) >= {"settling_time_s", "ss_max_error_m", "ss_rmse_m"}
     compare = _acrov(venv, elsewhere, "compare", "--scenarios", "nominal", "--controllers", "pid", "--json",
                      "--no-progress", "--workers", "1", "--out", str(tmp_path / "cmp"))
     assert compare.returncode == 0, compare.stderr
