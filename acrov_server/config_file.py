@@ -133,7 +133,8 @@ def example_config() -> str:
             lines.append("# (prefer token_file or ACROV_TOKEN: this file must then be readable by the server only)")
             lines.append('# token = "at least 16 characters"')
         elif name == "data_dir":
-            lines.append(f"# data_dir = {_toml_value(str(Settings.model_fields[name].get_default(call_default_factory=True)))}")
+            default_dir = Settings.model_fields[name].get_default(call_default_factory=True)
+            lines.append(f"# data_dir = {_toml_value(str(default_dir))}")
         elif field.default is None:
             lines.append(f"# {name} =  (unset by default)")
         else:

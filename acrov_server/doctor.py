@@ -267,8 +267,9 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     """Register ``acrov doctor`` (the settings' flags as ``acrov serve`` has them)."""
     from .settings_flags import add_settings_flags
 
-    doctor = sub.add_parser("doctor", allow_abbrev=False, help="check a field install (data folder, ports, serial permissions, camera, "
-                                           "MAVLink, numba cache, clock), each failure with its fix")
+    doctor = sub.add_parser("doctor", allow_abbrev=False,
+                            help="check a field install (data folder, ports, serial permissions, camera, "
+                                 "MAVLink, numba cache, clock), each failure with its fix")
     doctor.add_argument("--config", default=None, metavar="FILE", help="the TOML file (default: $ACROV_CONFIG)")
     doctor.add_argument("--json", action="store_true", help="one JSON list of {name, ok, detail, fix}")
     add_settings_flags(doctor)

@@ -70,8 +70,9 @@ class Settings(BaseSettings):
     time_scale: float = Field(1.0, gt=0, le=1000, allow_inf_nan=False,
                               description="Vehicle seconds per wall-clock second")
     scenario: str = Field("nominal", description="Scenario for the simulated vehicle's physics, events and plan")
-    plant: str | None = Field(None, description="Plant (a name of scenarios/plants/ or a plant file) that replaces "
-                                                "the scenario's (default: the scenario's)")
+    plant: str | None = Field(None, description="Plant (a plant name: the data folder's plants/, then the shipped "
+                                                "ones; or a plant file) that replaces the scenario's (default: the "
+                                                "scenario's)")
     seed: int | None = Field(None, ge=0, description="Sensor-noise seed (default: the scenario's)")
     controller: str = Field("pid", description="Controller at start (a saved profile overrides it)")
     token: str = Field(default_factory=lambda: secrets.token_urlsafe(18),

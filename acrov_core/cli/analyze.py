@@ -108,7 +108,8 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[],
                    help="proposed gain, repeatable (values: numbers, nan, inf, true/false, JSON)")
     p.add_argument("--plant", default=None, metavar="NAME|FILE",
-                   help="the vehicle the check assumes: a name of scenarios/plants/ or a plant file (default appendix-e)")
+                   help="the vehicle the check assumes: a plant name (the data folder's plants/, then the shipped "
+                        "ones) or a plant file (default appendix-e)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=gains_command)
     return analyze

@@ -9,8 +9,8 @@ from typing import Callable
 __all__ = ["finite_float", "positive_float", "whole_number", "seed", "port", "PLANT_HELP"]
 
 #: The help of every ``--plant`` option.
-PLANT_HELP = ("plant: a name of scenarios/plants/ (appendix-e, pool, pool-estimates) or a plant file; replaces the "
-              "scenario's (default: the scenario's, appendix-e when it names none)")
+PLANT_HELP = ("plant: a name (the data folder's plants/, then the shipped appendix-e, pool, pool-estimates) or a "
+              "plant file; replaces the scenario's (default: the scenario's, appendix-e when it names none)")
 
 
 def finite_float(text: str) -> float:

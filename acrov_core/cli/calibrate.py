@@ -39,7 +39,7 @@ def _write_impacts(path: Path, sizing: "object") -> None:
 
 def _write_plant(out: Path, result: "object") -> None:
     """The fitted values at ``out``: an existing plant file's values patched in place (its name,
-    comments and layout kept, e.g. ``scenarios/plants/pool.toml``), else the whole fitted plant
+    comments and layout kept, e.g. ``acrov_core/data/scenarios/plants/pool.toml``), else the whole fitted plant
     (:meth:`PlantSpec.to_toml`)."""
     from acrov_core.identification.calibrate import CalibrationResult, update_plant_text
     from acrov_core.experiments.plant_files import load_plant
@@ -115,8 +115,8 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     cal.add_argument("--plant", default="pool", metavar="NAME|FILE",
                      help="the plant to start from; its [ranges] bound the fit (default: pool)")
     cal.add_argument("--out", default=None, metavar="PLANT.toml",
-                     help="write the fitted plant there; an existing plant file (scenarios/plants/pool.toml) gets "
-                          "its values updated in place, comments kept (default: print only)")
+                     help="write the fitted plant there; an existing plant file (in a checkout "
+                          "acrov_core/data/scenarios/plants/pool.toml) gets its values updated in place, comments kept (default: print only)")
     cal.add_argument("--impacts-out", default=None, metavar="SCENARIO.toml",
                      help="rewrite that scenario's [[impacts]] with the sized pushes (e.g. scenarios/pool-impacts.toml)")
     cal.add_argument("--max-evals", type=whole_number(1, 2000, what="evaluations"), default=60,

@@ -35,8 +35,8 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
                    help="ise, itse, istse (Table 4.1, depth) or zn (open-loop Ziegler-Nichols); "
                         "default istse for depth, zn for pitch")
     p.add_argument("--plant", default=None, metavar="NAME|FILE",
-                   help="plant of the step test and the nominal run: a name of scenarios/plants/ or a plant file "
-                        "(default appendix-e)")
+                   help="plant of the step test and the nominal run: a plant name (the data folder's plants/, "
+                        "then the shipped ones) or a plant file (default appendix-e)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed of the step test (default 0)")
     p.add_argument("--no-adjust", action="store_true",
                    help="report the rule's gains as they are, without the safety adjustments")

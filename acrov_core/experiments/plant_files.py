@@ -1,4 +1,4 @@
-"""Plant files: the simulated vehicle's physics as data (``scenarios/plants/*.toml``).
+"""Plant files: the simulated vehicle's physics as data (``acrov_core/data/scenarios/plants/*.toml``, the data folder's).
 
 A plant file holds the parameters of the physics, under the names of the parameter models:
 ``[vehicle]`` (:class:`~acrov_core.plant.vehicle.VehicleParams`), ``[thrusters]``
@@ -336,7 +336,7 @@ def _one_line(exc: ValidationError) -> str:
 
 
 def load_plant(name_or_path: str | Path, *, base_dir: str | Path | None = None) -> PlantSpec:
-    """Load and validate a plant by name (``scenarios/plants/NAME.toml``) or path.
+    """Load and validate a plant by name (``NAME.toml`` of :func:`~acrov_core.experiments.data_folders.plant_dirs`) or path.
 
     Parameters
     ----------

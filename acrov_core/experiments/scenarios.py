@@ -1,7 +1,7 @@
 """Scenarios as data: the schema of ``scenarios/*.toml`` and their loading.
 
 A scenario fixes the physics, the trajectory, the events and the duration. The physics is
-a plant (``plant = "pool"``, a name of ``scenarios/plants/`` or a path to a plant file, see
+a plant (``plant = "pool"``, a plant name (:func:`~acrov_core.experiments.data_folders.plant_dirs`) or a path to a plant file, see
 :mod:`acrov_core.experiments.plant_files`; without the key, App. E's defaults, the ``appendix-e`` plant)
 with the scenario's own ``[vehicle]``, ``[thrusters]``, ``[sensors]`` and ``[environment]``
 keys over it (buoyancy's ``floatability_n = -1.4``). The command line's ``--plant`` replaces
@@ -76,8 +76,9 @@ class Scenario(BaseModel):
     duration_s: float = Field(180.0, gt=0, le=7200, allow_inf_nan=False, description="Run length [s]")
     seed: int = Field(1, ge=0, description="Sensor-noise seed")
     plant: str = Field(DEFAULT_PLANT, min_length=1, max_length=1000,
-                       description="The plant: a name of scenarios/plants/ or a path to a plant file (relative to "
-                                   "the scenario's folder); the sections below override its parameters")
+                       description="The plant: a plant name (the data folder's plants/, then the shipped ones) or a "
+                                   "path to a plant file (relative to the scenario's folder); the sections below "
+                                   "override its parameters")
     trajectory: TrajectorySpec = TrajectorySpec()
     vehicle: VehicleParams = VehicleParams()
     thrusters: ThrusterParams = ThrusterParams()

@@ -205,7 +205,8 @@ def test_a_bad_value_is_named_by_where_it_came_from(tmp_path: Path, monkeypatch:
     assert "cannot read it" in capsys.readouterr().err
 
 
-def test_the_example_lists_every_setting_and_changes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_example_lists_every_setting_and_changes_nothing(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
     text = example_config()
     for name in SETTINGS + ["token"]:
         assert f"# {name} =" in text, name
