@@ -268,7 +268,7 @@ def add_subparsers(sub: argparse._SubParsersAction) -> None:
     config_sub = config.add_subparsers(dest="config_command", required=True)
     show = config_sub.add_parser("show", allow_abbrev=False,
                                  help="the effective settings and where each came from (flag, environment, "
-                                              "file, default); the token masked")
+                                      "file, default); the token masked")
     show.add_argument("--config", default=None, metavar="FILE", help="the TOML file (default: $ACROV_CONFIG)")
     show.add_argument("--json", action="store_true", help="one JSON object: {name: {value, source}}")
     add_settings_flags(show)
