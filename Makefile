@@ -10,11 +10,11 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet -e '.[compiled]'
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[compiled,test]'
 	# MAVProxy, the ground station tests/server/test_mavproxy.py scripts: without its declared
 	# dependencies (OpenCV and VTK, 850 MB, for its map and camera modules); headless it needs
 	# only pymavlink, pyserial and numpy, which are ours already.
@@ -25,7 +25,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 run: install
-	$(BIN)/acrov serve
+	$(BIN)/acrov serve --data-dir runs  # the repository's runs/, as before the data folder
 
 # Debian's Chromium for the browser tests (a test tool's own browser download fails here).
 browser:
@@ -39,16 +39,16 @@ node_modules/.installed: package.json package-lock.json
 
 node_modules: node_modules/.installed
 
-# The console's declarations (frontend/types/api.d.ts) from the server's current /openapi.json
+# The console's declarations (acrov_server/frontend/types/api.d.ts) from the server's current /openapi.json
 # (tests/server/test_api_types.py fails until they are regenerated and committed).
 api-types: install node_modules/.installed
 	$(BIN)/python scripts/api_types.py
 
 # Types first (mypy, configured in pyproject.toml: the three packages; tsc over the console's
-# modules, frontend/jsconfig.json), then every test.
+# modules, acrov_server/frontend/jsconfig.json), then every test.
 typecheck: install-test node_modules/.installed
 	$(BIN)/mypy
-	node_modules/.bin/tsc --noEmit -p frontend/jsconfig.json
+	node_modules/.bin/tsc --noEmit -p acrov_server/frontend/jsconfig.json
 
 test: typecheck browser
 	$(BIN)/python -m pytest

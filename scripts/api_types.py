@@ -3,9 +3,9 @@
 ``make api-types`` (this script) builds the app's schema in-process (the default settings: the
 document does not depend on a running vehicle), writes it to a temporary file and runs the pinned
 ``openapi-typescript`` (package.json, installed into ./node_modules by ``make node_modules``) on
-it, writing ``frontend/types/api.d.ts``. ``tests/server/test_api_types.py`` runs the same steps
+it, writing ``acrov_server/frontend/types/api.d.ts``. ``tests/server/test_api_types.py`` runs the same steps
 and fails when the committed file differs. The console's JSDoc types (``// @ts-check``,
-``frontend/jsconfig.json``) import their shapes from it.
+``acrov_server/frontend/jsconfig.json``) import their shapes from it.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 __all__ = ["ROOT", "DECLARATIONS", "GENERATOR", "REGENERATE", "openapi_document", "generate"]
 
 ROOT = Path(__file__).resolve().parents[1]
-DECLARATIONS = ROOT / "frontend" / "types" / "api.d.ts"
+DECLARATIONS = ROOT / "acrov_server" / "frontend" / "types" / "api.d.ts"
 GENERATOR = ROOT / "node_modules" / ".bin" / "openapi-typescript"
 #: What to run when the committed declarations are out of date.
 REGENERATE = "make api-types"
@@ -35,7 +35,7 @@ def openapi_document() -> dict[str, Any]:
 
 
 def generate() -> str:
-    """The declarations the current schema gives (the text of ``frontend/types/api.d.ts``)."""
+    """The declarations the current schema gives (the text of ``acrov_server/frontend/types/api.d.ts``)."""
     if not GENERATOR.exists():
         raise FileNotFoundError(f"{GENERATOR} is missing: run `make node_modules` (npm ci from package-lock.json)")
     with tempfile.TemporaryDirectory(prefix="acrov-api-types-") as tmp:

@@ -1,7 +1,7 @@
 """Scenarios as data: the schema of ``scenarios/*.toml`` and their loading.
 
 A scenario fixes the physics, the trajectory, the events and the duration. The physics is
-a plant (``plant = "pool"``, a name of ``scenarios/plants/`` or a path to a plant file, see
+a plant (``plant = "pool"``, a plant name (:func:`~acrov_core.experiments.data_folders.plant_dirs`) or a path to a plant file, see
 :mod:`acrov_core.experiments.plant_files`; without the key, App. E's defaults, the ``appendix-e`` plant)
 with the scenario's own ``[vehicle]``, ``[thrusters]``, ``[sensors]`` and ``[environment]``
 keys over it (buoyancy's ``floatability_n = -1.4``). The command line's ``--plant`` replaces
@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from acrov_core.experiments.data_folders import scenario_dir
+from acrov_core.experiments.data_folders import scenario_dirs, scenario_path
 from acrov_core.plant.environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
 from acrov_core.errors import UserError, format_validation_error
 from .toml_files import read_toml
@@ -76,8 +76,9 @@ class Scenario(BaseModel):
     duration_s: float = Field(180.0, gt=0, le=7200, allow_inf_nan=False, description="Run length [s]")
     seed: int = Field(1, ge=0, description="Sensor-noise seed")
     plant: str = Field(DEFAULT_PLANT, min_length=1, max_length=1000,
-                       description="The plant: a name of scenarios/plants/ or a path to a plant file (relative to "
-                                   "the scenario's folder); the sections below override its parameters")
+                       description="The plant: a plant name (the data folder's plants/, then the shipped ones) or a "
+                                   "path to a plant file (relative to the scenario's folder); the sections below "
+                                   "override its parameters")
     trajectory: TrajectorySpec = TrajectorySpec()
     vehicle: VehicleParams = VehicleParams()
     thrusters: ThrusterParams = ThrusterParams()
@@ -152,11 +153,11 @@ def scenario_names(*, system: str = ACROV_SYSTEM) -> list[str]:
 
     A file that cannot be read counts as the AC-ROV's, so that loading it says what is wrong.
     """
-    names = []
-    for p in scenario_dir().glob("*.toml"):
-        found = scenario_system(p)
+    names = set()
+    for p in (p for folder in scenario_dirs() for p in folder.glob("*.toml")):
+        found = scenario_system(scenario_path(p.stem))  # a user's file shadows the shipped one
         if found == system or (found is None and system == ACROV_SYSTEM):
-            names.append(p.stem)
+            names.add(p.stem)
     return sorted(names)
 
 
@@ -181,7 +182,7 @@ def load_scenario(name_or_path: str | Path, *, plant: str | Path | None = None) 
     """
     path = Path(name_or_path)
     if path.suffix != ".toml":
-        path = scenario_dir() / f"{name_or_path}.toml"
+        path = scenario_path(str(name_or_path))
         if not path.exists():
             raise UserError(f"unknown scenario {str(name_or_path)!r}: choose one of {', '.join(scenario_names())}"
                             " or give a path to a .toml file")

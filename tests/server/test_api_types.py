@@ -1,6 +1,6 @@
 """The wire contract: the error codes are one typed set, and the console's declarations are the schema's.
 
-``frontend/types/api.d.ts`` is generated from the app's /openapi.json by the pinned openapi-typescript
+``acrov_server/frontend/types/api.d.ts`` is generated from the app's /openapi.json by the pinned openapi-typescript
 (``make api-types``); the console's modules type what they read against it (``tsc`` in ``make typecheck``).
 """
 
@@ -56,7 +56,7 @@ def test_the_committed_declarations_are_what_the_schema_generates() -> None:
     if committed != generated:
         diff = "".join(list(difflib.unified_diff(committed.splitlines(True), generated.splitlines(True),
                                                  "committed", "generated"))[:60])
-        raise AssertionError(f"frontend/types/api.d.ts is not what the current /openapi.json generates: run "
+        raise AssertionError(f"acrov_server/frontend/types/api.d.ts is not what the current /openapi.json generates: run "
                              f"`{api_types.REGENERATE}` and commit it.\n{diff}")
     assert 'code: "invalid_input" |' in committed
     assert 'link?: components["schemas"]["LinkStats"] | null;' in committed
