@@ -114,8 +114,12 @@ def pack_impacts(plant: "Plant", t0_s: float, t1_s: float) -> np.ndarray:
 
 
 def supports(plant: "Plant") -> bool:
-    """Whether the kernel runs this plant (everything but Yoerger's propellers, which stay in Python)."""
-    return not plant.thrusters.propellers
+    """Whether the kernel runs this plant (everything but Yoerger's propellers and a general thruster geometry).
+
+    A plant file's ``[[thrusters.units]]`` that are not the AC-ROV's six (``ThrusterParams.units``
+    not None) runs on the reference path: the kernel's work vector is laid out for six thrusters.
+    """
+    return not plant.thrusters.propellers and plant.config.thrusters.units is None
 
 
 @njit(cache=True, nogil=True)

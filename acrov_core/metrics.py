@@ -344,8 +344,15 @@ def compute_metrics(ts: TimeSeries, *, depth_band_m: float = DEPTH_BAND_M, pitch
     depth = np.asarray(ts.depth_m, dtype=float)
     e_z = depth - np.asarray(ts.ref_depth_m, dtype=float)
     e_th = np.asarray(ts.pitch_rad, dtype=float) - np.asarray(ts.ref_pitch_rad, dtype=float)
-    f = np.asarray(ts.thrust_n, dtype=float).reshape(n, 6)[:, 4:6]
-    sat = np.asarray(ts.saturated, dtype=bool).reshape(n, 6)[:, 4:6]
+    width = max(6, *ts.front_columns, *ts.rear_columns) if n == 0 else -1  # an empty run keeps its shape
+    thrust = np.asarray(ts.thrust_n, dtype=float).reshape(n, width)
+    saturated = np.asarray(ts.saturated, dtype=bool).reshape(n, width)
+    front, rear = list(ts.front_columns), list(ts.rear_columns)
+    if front == [4] and rear == [5]:  # the AC-ROV's pair: the columns themselves (the same floats as ever)
+        f, sat = thrust[:, 4:6], saturated[:, 4:6]
+    else:  # a general geometry: the front and rear vertical thrusters summed, either saturated
+        f = np.column_stack([thrust[:, front].sum(axis=1), thrust[:, rear].sum(axis=1)])
+        sat = np.column_stack([saturated[:, front].any(axis=1), saturated[:, rear].any(axis=1)])
 
     z_axis = _axis(t, np.asarray(ts.ref_depth_m, dtype=float), e_z, depth_band_m)
     th_axis = _axis(t, np.asarray(ts.ref_pitch_rad, dtype=float), e_th, pitch_band_rad)

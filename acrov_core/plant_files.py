@@ -50,6 +50,7 @@ __all__ = [
     "plant_path",
     "load_plant",
     "merge_physics",
+    "gains_problem",
 ]
 
 #: The physics sections of a plant file (and of a scenario), with their models.
@@ -59,6 +60,9 @@ SECTIONS: dict[str, type[BaseModel]] = {
     "sensors": SensorParams,
     "environment": EnvironmentParams,
 }
+
+#: The thruster keys a plant file's ``[[thrusters.units]]`` set (written as units, not as keys).
+_GEOMETRY_KEYS = ("l1_m", "l2_m", "horizontal_mount_z_m", "vertical_mount_z_m", "limit_n")
 
 #: The plant of a scenario that names none: App. E's vehicle (the models' defaults).
 DEFAULT_PLANT = "appendix-e"
@@ -110,6 +114,16 @@ class PlantSpec(BaseModel):
     environment: EnvironmentParams = EnvironmentParams()
     ranges: dict[str, ParameterRange] = Field(
         default_factory=dict, description="Dotted parameter name (section.field) -> its physical range")
+    gains: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="[gains.<controller>]: the vehicle's default gains of each controller "
+                                          "(partial, over the controller's own defaults)")
+
+    @model_validator(mode="after")
+    def _known_gains(self) -> "PlantSpec":
+        problem = gains_problem(self.gains)
+        if problem:
+            raise ValueError(problem)
+        return self
 
     @model_validator(mode="before")
     @classmethod
@@ -204,20 +218,45 @@ class PlantSpec(BaseModel):
         data: dict[str, Any] = {"name": self.name, "description": self.description, **self.physics()}
         if self.ranges:
             data["ranges"] = {k: r.model_dump() for k, r in self.ranges.items()}
+        if self.gains:
+            data["gains"] = {k: dict(v) for k, v in self.gains.items()}
         return data
 
     def to_toml(self) -> str:
         """This plant as a plant file (every parameter written; ranges as inline tables)."""
         data = self.file_data()
+        # The thrusters as units (the AC-ROV's six too): their geometry replaces the legacy keys it sets.
+        thrusters = {k: v for k, v in data["thrusters"].items() if k not in ("units", *_GEOMETRY_KEYS)}
+        thrusters["units"] = [_model_data(u) for u in self.thrusters.geometry_units]
+        data["thrusters"] = thrusters
         lines = [f"name = {_toml_value(data['name'])}", f"description = {_toml_value(data['description'])}"]
         for section in SECTIONS:
             lines += _toml_table(section, data[section])
+        for controller, values in self.gains.items():
+            lines += _toml_table(f"gains.{controller}", values)
         if self.ranges:
             lines += ["", "[ranges]"]
             for key, rng in data["ranges"].items():
                 lines.append(f"{key} = {{ low = {_toml_value(rng['low'])}, high = {_toml_value(rng['high'])}, "
                              f"basis = {_toml_value(rng['basis'])} }}")
         return "\n".join(lines) + "\n"
+
+
+def gains_problem(gains: Mapping[str, Any]) -> str | None:
+    """What is wrong with a ``[gains.<controller>]`` table (an unknown controller or gain, a refused value), or None."""
+    from .controllers.registry import CONTROLLERS
+
+    for name, values in gains.items():
+        if name not in CONTROLLERS:
+            return f"gains.{name}: unknown controller (one of {', '.join(CONTROLLERS)})"
+        if not isinstance(values, Mapping):
+            return f"gains.{name}: a table of gains"
+        model = CONTROLLERS[name].Gains
+        try:
+            model.model_validate({**model().model_dump(), **values})
+        except ValidationError as exc:
+            return f"gains.{name}.{_one_line(exc)}"
+    return None
 
 
 def _model_data(model: BaseModel) -> dict[str, Any]:
@@ -260,16 +299,31 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {type(value).__name__} to TOML")
 
 
-def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
-    lines = ["", f"[{name}]"]
+def _toml_inline(table: Mapping[str, Any]) -> str:
+    return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in table.items() if v is not None) + " }"
+
+
+def _toml_table(name: str, table: Mapping[str, Any], *, header: str | None = None) -> list[str]:
+    """A table's lines (None values left out: the model's default); nested tables and arrays of tables after."""
+    lines = ["", header or f"[{name}]"]
     nested = []
+    arrays = []
     for key, value in table.items():
+        if value is None:
+            continue
         if isinstance(value, Mapping):
             nested.append((key, value))
+        elif isinstance(value, (list, tuple)) and value and all(isinstance(v, Mapping) for v in value):
+            arrays.append((key, value))
         else:
             lines.append(f"{key} = {_toml_value(value)}")
     for key, value in nested:
         lines += _toml_table(f"{name}.{key}", value)
+    for key, rows in arrays:
+        for row in rows:
+            lines += ["", f"[[{name}.{key}]]"]
+            lines += [f"{k} = {_toml_inline(v) if isinstance(v, Mapping) else _toml_value(v)}"
+                      for k, v in row.items() if v is not None]
     return lines
 
 

@@ -46,6 +46,8 @@ def build_simulation(scenario: Scenario | str, controller: str | Controller = "p
     """The :class:`Simulation` a scenario describes, ready to step (also used by the server)."""
     sc = _scenario(scenario)
     config = sc.config()
+    if not isinstance(controller, Controller):  # the vehicle's default gains ([gains.<controller>]), then these
+        gains = {**sc.gains.get(controller, {}), **dict(gains or {})}
     ctrl = controller if isinstance(controller, Controller) else make_controller(
         controller, gains, context=config.controller_context())
     trajectory = sc.build_trajectory()

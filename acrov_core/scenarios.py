@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from .environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
 from .errors import UserError, format_validation_error
 from .toml_files import read_toml
-from .plant_files import DEFAULT_PLANT, SECTIONS, load_plant, merge_physics
+from .plant_files import DEFAULT_PLANT, SECTIONS, gains_problem, load_plant, merge_physics
 from .sensors import SensorParams
 from .simulation import SimConfig
 from .thrusters import ThrusterParams
@@ -77,7 +77,17 @@ class Scenario(BaseModel):
     environment: EnvironmentParams = EnvironmentParams()
     impacts: list[Impact] = Field(default_factory=list, description="Force pulses (earth frame)")
     buoyancy_changes: list[BuoyancyChange] = Field(default_factory=list)
+    gains: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="[gains.<controller>]: the vehicle's default gains (the plant file's, "
+                                          "the scenario's own over them); acrov run, compare and serve start there")
     base_dir: str | None = Field(None, exclude=True, description="Folder of the file (for relative paths)")
+
+    @model_validator(mode="after")
+    def _known_gains(self) -> "Scenario":
+        problem = gains_problem(self.gains)
+        if problem:
+            raise ValueError(problem)
+        return self
 
     @model_validator(mode="before")
     @classmethod
@@ -89,9 +99,12 @@ class Scenario(BaseModel):
         """
         if not isinstance(data, dict) or not isinstance(data.get("plant"), str):
             return data
-        physics = load_plant(data["plant"], base_dir=data.get("base_dir")).physics()
-        merged = {section: merge_physics(physics[section], data.get(section) or {}) for section in SECTIONS
-                  if isinstance(data.get(section) or {}, dict)}
+        plant = load_plant(data["plant"], base_dir=data.get("base_dir"))
+        physics = plant.physics()
+        merged: dict[str, Any] = {section: merge_physics(physics[section], data.get(section) or {})
+                                  for section in SECTIONS if isinstance(data.get(section) or {}, dict)}
+        if isinstance(data.get("gains") or {}, dict):
+            merged["gains"] = merge_physics(plant.gains, data.get("gains") or {})
         return {**data, **merged}
 
     def config(self) -> SimConfig:

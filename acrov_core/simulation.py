@@ -27,6 +27,7 @@ from .kinematics import PITCH_GUARD_RAD, euler_rates, guarded_pitch
 from .recorded_row import COLUMNS, row_from
 from .sensors import SensorParams, SensorSuite
 from .signals import Reference, SensorSample, Wrench
+from .thruster_geometry import vertical_groups
 from .thrusters import Allocation, ThrusterBank, ThrusterParams, allocate
 from .timeseries import ImpactRecord, TimeSeries
 from .vehicle import DynamicsConstants, PointLoad, VehicleParams, state_derivative
@@ -148,7 +149,13 @@ class Plant:
         delay = int(round(config.sensors.latency_s / config.plant_dt_s))
         self._history: deque[tuple[float, ...]] = deque(maxlen=delay + 1)
         self._history.append(self._measurable())
-        self.thrust_n: list[float] = [0.0] * 6
+        units = config.thrusters.units
+        # A general geometry's columns of B (force, then moment about the CB) and mounts; None: the AC-ROV's eq. 7.4.
+        self._columns: list[tuple[float, ...]] | None = None if units is None else \
+            [(*u.axis, *u.moment_arm) for u in units]
+        self._mounts: list[tuple[float, float, float]] | None = None if units is None else \
+            [u.position_m for u in units]
+        self.thrust_n: list[float] = [0.0] * config.thrusters.count
         self.immersion: list[float] = self._propeller_immersion()
         self.engine: Literal["compiled", "python"] = self._choose_engine(engine)
         self._compiled: CompiledPlant | None = None
@@ -164,7 +171,8 @@ class Plant:
         if compiled_plant.supports(self):
             return "compiled"
         if engine == "compiled":
-            raise ValueError("the compiled engine does not cover Yoerger's propeller model: use engine='python'")
+            raise ValueError("the compiled engine does not cover Yoerger's propeller model nor a general thruster "
+                             "geometry ([[thrusters.units]]): use engine='python'")
         return "python"
 
     # --- state views -----------------------------------------------------------------
@@ -207,12 +215,23 @@ class Plant:
         z, phi, theta = self.state[2], self.state[3], self.state[4]
         cth, sth, cphi = math.cos(theta), math.sin(theta), math.cos(phi)
         d = p.propeller_diameter_m
+        if self._mounts is not None:  # each mount's depth: z plus the third row of R times its position
+            sphi = math.sin(phi)
+            return [hydrostatics.immersion_fraction(z - sth * x + cth * sphi * y + cth * cphi * zu, d)
+                    for x, y, zu in self._mounts]
         horizontal = hydrostatics.immersion_fraction(z + cth * cphi * p.horizontal_mount_z_m, d)
         front = hydrostatics.immersion_fraction(z - sth * p.l1_m + cth * cphi * p.vertical_mount_z_m, d)
         rear = hydrostatics.immersion_fraction(z + sth * p.l1_m + cth * cphi * p.vertical_mount_z_m, d)
         return [horizontal] * 4 + [front, rear]
 
     def _body_wrench(self, forces: list[float]) -> list[float]:
+        if self._columns is not None:
+            tau = [0.0] * 6
+            for f, k, col in zip(forces, self.immersion, self._columns):
+                fk = f * k
+                for j in range(6):
+                    tau[j] += fk * col[j]
+            return tau
         f1, f2, f3, f4, f5, f6 = (f * k for f, k in zip(forces, self.immersion))
         p = self.config.thrusters
         s = _C45
@@ -344,17 +363,20 @@ class _Recorder:
             if len(column) < n + 1:
                 column.append(math.nan)
 
-    def timeseries(self, impacts: list[ImpactRecord], limit_n: float) -> TimeSeries:
+    def timeseries(self, impacts: list[ImpactRecord], limit_n: float, *, count: int = 6,
+                   groups: tuple[tuple[int, ...], tuple[int, ...]] = ((4,), (5,))) -> TimeSeries:
         cols = np.array(self.rows, dtype=float).reshape(-1, len(COLUMNS)).T
-        return TimeSeries.from_scalars(
+        ts = TimeSeries.from_scalars(
             list(cols),
-            thrust_n=np.array(self.thrust, dtype=float).reshape(-1, 6),
-            thrust_cmd_n=np.array(self.cmd, dtype=float).reshape(-1, 6),
-            saturated=np.array(self.sat, dtype=bool).reshape(-1, 6),
+            thrust_n=np.array(self.thrust, dtype=float).reshape(-1, count),
+            thrust_cmd_n=np.array(self.cmd, dtype=float).reshape(-1, count),
+            saturated=np.array(self.sat, dtype=bool).reshape(-1, count),
             internals={k: np.array(v, dtype=float) for k, v in self.internals.items()},
             impacts=impacts,
             thrust_limit_n=limit_n,
         )
+        ts.front_columns, ts.rear_columns = groups
+        return ts
 
 
 ReferenceSource = Callable[[float], Reference]
@@ -435,8 +457,11 @@ def allocate_wrench(wrench: Wrench, horizontal: tuple[float, float, float], *, t
         saturation, and whether heave and pitch were cut (by more than 1e-9).
     """
     alloc = allocate(wrench.tau_z_n, wrench.tau_theta_nm, *horizontal, thrusters, pair=pair)
-    f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
-    applied = Wrench(*pair.combine(f5, f6))
+    if alloc.applied is not None:  # a general geometry: B f's heave and pitch
+        applied = Wrench(*alloc.applied)
+    else:
+        f5, f6 = float(alloc.thrust_n[4]), float(alloc.thrust_n[5])
+        applied = Wrench(*pair.combine(f5, f6))
     saturated = (abs(applied.tau_z_n - wrench.tau_z_n) > 1e-9,
                  abs(applied.tau_theta_nm - wrench.tau_theta_nm) > 1e-9)
     return alloc, applied, saturated
@@ -565,4 +590,7 @@ class Simulation:
         if self._recorder is None:
             raise RuntimeError("this Simulation was created with record=False")
         impacts = [ImpactRecord(i.t_s, i.force_n, i.duration_s, i.direction) for i in self.plant.events.impacts]
-        return self._recorder.timeseries(impacts, self.config.thrusters.limit_n)
+        th = self.config.thrusters
+        if th.units is None:
+            return self._recorder.timeseries(impacts, th.limit_n)
+        return self._recorder.timeseries(impacts, th.limit_n, count=th.count, groups=vertical_groups(th.units))

@@ -30,15 +30,18 @@ command goes through:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from enum import Enum
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ModelWrapValidatorHandler, model_validator
 
+from .allocation import GeometryAllocator
 from .propellers import YoergerParams, YoergerPropeller
+from .thruster_geometry import AcrovLayout, ThrusterUnit, WrenchAxis, acrov_layout, acrov_units, equivalent_pair
 from .vertical_pair import VerticalPair
 
 __all__ = [
@@ -54,6 +57,8 @@ __all__ = [
     "ThrusterGeometry",
     "thruster_layout",
     "ARROW_M_PER_N",
+    "DEFAULT_SATURATION_ORDER",
+    "allocator_for",
 ]
 
 #: Indices of the vertical thrusters 5 and 6 in the 6-vectors.
@@ -62,7 +67,11 @@ VERTICAL = (4, 5)
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 #: A thruster's gain on one side of its characteristic (dimensionless).
 SideGain = Annotated[float, Field(gt=0, le=5, allow_inf_nan=False)]
-PerThrusterGain = tuple[SideGain, SideGain, SideGain, SideGain, SideGain, SideGain]
+#: Per thruster, in the order of ``units`` (six on the AC-ROV).
+PerThrusterGain = tuple[SideGain, ...]
+#: Depth first: the saturation order ``priority = "depth"`` means on a general geometry.
+DEFAULT_SATURATION_ORDER: tuple[WrenchAxis, ...] = ("heave", "pitch", "roll", "yaw", "surge", "sway")
+_LEGACY_KEYS = ("l1_m", "l2_m", "horizontal_mount_z_m", "vertical_mount_z_m", "limit_n")
 
 
 class SaturationPriority(str, Enum):
@@ -86,8 +95,7 @@ class PropellerModel(str, Enum):
     yoerger = "yoerger"
 
 
-PerThrusterModel = tuple[PropellerModel, PropellerModel, PropellerModel, PropellerModel, PropellerModel,
-                         PropellerModel]
+PerThrusterModel = tuple[PropellerModel, ...]
 
 
 class ThrusterParams(BaseModel):
@@ -95,7 +103,8 @@ class ThrusterParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    limit_n: float = Field(1.1, gt=0, le=20, allow_inf_nan=False, description="Per-thruster force limit [N] (ch. 8.2)")
+    limit_n: float = Field(1.1, gt=0, le=1000, allow_inf_nan=False,
+                           description="Per-thruster force limit [N] (ch. 8.2); with units: the largest of theirs")
     l1_m: float = Field(0.06, gt=0, le=1, allow_inf_nan=False,
                         description="Lever arm L1 of thrusters 5 and 6 [m] (not given: our assumption)")
     l2_m: float = Field(0.06, gt=0, le=1, allow_inf_nan=False,
@@ -105,11 +114,13 @@ class ThrusterParams(BaseModel):
                                          description="'cut': larger commands pass unchanged; 'shift': reduced by the "
                                                      "dead zone (eq. 3.24)")
     hysteresis_n: NonNegative = Field(0.02, description="Backlash width of the force characteristic [N]")
-    forward_gain: PerThrusterGain = Field((1.0,) * 6, description="Per thruster, gain on positive thrust (Fig. 7.4)")
-    reverse_gain: PerThrusterGain = Field((1.0,) * 6, description="Per thruster, gain on negative thrust (Fig. 7.4)")
+    forward_gain: PerThrusterGain = Field((1.0,) * 6, min_length=1, max_length=16,
+                                          description="Per thruster, gain on positive thrust (Fig. 7.4)")
+    reverse_gain: PerThrusterGain = Field((1.0,) * 6, min_length=1, max_length=16,
+                                          description="Per thruster, gain on negative thrust (Fig. 7.4)")
     time_constant_s: NonNegative = Field(0.05, description="First-order response time constant [s] (0: instant)")
     propeller_model: PerThrusterModel = Field(
-        (PropellerModel.lag,) * 6, description="Per thruster: 'lag' (first order, time_constant_s) or 'yoerger' (eq. 3.14)")
+        (PropellerModel.lag,) * 6, min_length=1, max_length=16, description="Per thruster: 'lag' (first order, time_constant_s) or 'yoerger' (eq. 3.14)")
     yoerger: YoergerParams = Field(YoergerParams(), description="Yoerger's model of the thrusters that use it")
     vertical_mount_z_m: float = Field(
         -0.06, ge=-0.5, le=0.5, allow_inf_nan=False,
@@ -121,6 +132,64 @@ class ThrusterParams(BaseModel):
                                         description="Propeller diameter [m], for partial immersion")
     priority: SaturationPriority = Field(SaturationPriority.clip,
                                          description="Vertical saturation: 'clip' each thruster or keep 'depth' first")
+    units: tuple[ThrusterUnit, ...] | None = Field(
+        None, min_length=1, max_length=16,
+        description="[[thrusters.units]]: each thruster's mount, axis and limits (acrov_core.thruster_geometry); "
+                    "None: the AC-ROV's six of l1_m, l2_m, the mounts and limit_n")
+    saturation_order: tuple[WrenchAxis, ...] = Field(
+        DEFAULT_SATURATION_ORDER, min_length=1, max_length=6,
+        description="With priority 'depth' on a general geometry: the axes kept first when thrusters saturate")
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _geometry(cls, data: Any, handler: ModelWrapValidatorHandler["ThrusterParams"]) -> "ThrusterParams":
+        """Units that are the AC-ROV's six become its legacy fields; other units set l1_m and limit_n.
+
+        The AC-ROV's layout (:func:`~acrov_core.thruster_geometry.acrov_layout`) is kept as its
+        legacy parameters (``units`` None), so its allocation and integration stay today's.
+        """
+        model = handler(data)
+        if not isinstance(data, dict):
+            return model
+        count = 6 if model.units is None else len(model.units)
+        for key in ("forward_gain", "reverse_gain", "propeller_model"):
+            if len(getattr(model, key)) != count:
+                raise ValueError(f"{key}: one value per thruster, {count} (got {len(getattr(model, key))})")
+        if len(set(model.saturation_order)) != len(model.saturation_order):
+            raise ValueError("saturation_order: an axis appears twice")
+        if model.units is None:
+            return model
+        layout = acrov_layout(model.units)
+        if layout is not None:
+            derived = layout._asdict()
+            _check_derived(data, derived)
+            return handler({**{k: v for k, v in data.items() if k != "units"}, **derived})
+        pair = equivalent_pair(model.units)
+        derived = {"l1_m": pair.l1_m, "limit_n": max(max(u.forward_n, -u.reverse_n) for u in model.units)}
+        _check_derived(data, derived)
+        return handler({**data, **derived})
+
+    @property
+    def count(self) -> int:
+        """How many thrusters."""
+        return 6 if self.units is None else len(self.units)
+
+    @property
+    def geometry_units(self) -> tuple[ThrusterUnit, ...]:
+        """The thrusters as units (the AC-ROV's six from the legacy fields when ``units`` is None)."""
+        if self.units is not None:
+            return self.units
+        return acrov_units(AcrovLayout(l1_m=self.l1_m, l2_m=self.l2_m, horizontal_mount_z_m=self.horizontal_mount_z_m,
+                                       vertical_mount_z_m=self.vertical_mount_z_m, limit_n=self.limit_n))
+
+
+def _check_derived(data: dict[str, Any], derived: dict[str, float]) -> None:
+    """A legacy key given beside ``units`` must say what the units say (a scenario may not contradict them)."""
+    for key, value in derived.items():
+        given = data.get(key)
+        if given is not None and isinstance(given, (int, float)) and abs(float(given) - value) > 1e-9 * max(1.0, abs(value)):
+            raise ValueError(f"{key}: {given:g} contradicts [[thrusters.units]], which give {value:.6g} "
+                             f"(remove the key or change the units)")
 
 
 _C = math.cos(math.pi / 4)
@@ -148,6 +217,8 @@ def thruster_layout(params: ThrusterParams) -> list[ThrusterGeometry]:
     (c, s), (-c, s), (-c, s), (c, s) at the corners (+-L2/2, +-L2/2) (any point on the line
     of action gives the same wrench; the corners are the drawable choice).
     """
+    if params.units is not None:
+        return [ThrusterGeometry(u.position_m, u.axis) for u in params.units]
     c = s = _C
     h, zh, zv = 0.5 * params.l2_m, params.horizontal_mount_z_m, params.vertical_mount_z_m
     return [
@@ -161,7 +232,12 @@ def thruster_layout(params: ThrusterParams) -> list[ThrusterGeometry]:
 
 
 def allocation_matrix(params: ThrusterParams) -> np.ndarray:
-    """The 6x6 matrix B with tau = B thrust_n (eq. 7.4 with K folded in, vertical sign flipped)."""
+    """The 6xn matrix B with tau = B thrust_n (eq. 7.4 with K folded in, vertical sign flipped).
+
+    On a general geometry, :func:`~acrov_core.thruster_geometry.geometry_matrix` of the units.
+    """
+    if params.units is not None:
+        return allocator_for(params).matrix.copy()
     l1, l2 = params.l1_m, params.l2_m
     return np.array(
         [
@@ -186,6 +262,28 @@ class Allocation:
     thrust_n: np.ndarray
     requested_n: np.ndarray
     saturated: np.ndarray
+    #: Heave force [N] and pitch moment [N m] the thrusts give, on a general geometry (None: the
+    #: vertical pair's, ``VerticalPair.combine`` of thrusters 5 and 6).
+    applied: tuple[float, float] | None = None
+
+
+@functools.lru_cache(maxsize=32)
+def _allocator(units: tuple[ThrusterUnit, ...], order: tuple[str, ...]) -> GeometryAllocator:
+    return GeometryAllocator(units, order)
+
+
+def allocator_for(params: ThrusterParams) -> GeometryAllocator:
+    """The :class:`~acrov_core.allocation.GeometryAllocator` of a general geometry (built once per geometry)."""
+    order: tuple[str, ...] = () if params.priority is SaturationPriority.clip else tuple(params.saturation_order)
+    return _allocator(params.geometry_units, order)
+
+
+def _allocate_geometry(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: float,
+                       params: ThrusterParams) -> Allocation:
+    """:func:`allocate` on a general geometry: roll held at 0, the allocator's pseudo-inverse and priorities."""
+    out = allocator_for(params).allocate(np.array([surge, sway, tau_z, 0.0, tau_theta, yaw], dtype=float))
+    return Allocation(thrust_n=out.thrust_n, requested_n=out.requested_n, saturated=out.saturated,
+                      applied=(float(out.applied[2]), float(out.applied[4])))
 
 
 def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: float,
@@ -207,6 +305,8 @@ def allocate(tau_z: float, tau_theta: float, surge: float, sway: float, yaw: flo
     Allocation
         ``requested_n`` before and ``thrust_n`` after saturation; ``saturated`` per thruster.
     """
+    if params.units is not None:
+        return _allocate_geometry(tau_z, tau_theta, surge, sway, yaw, params)
     limit = params.limit_n
     if pair is None:
         pair = VerticalPair.from_thrusters(params)
@@ -245,9 +345,10 @@ class ThrusterBank:
 
     def __init__(self, params: ThrusterParams) -> None:
         self.params = params
-        self._backlash = [0.0] * 6
-        self._target = [0.0] * 6
-        self.force_n = [0.0] * 6
+        self.count = params.count
+        self._backlash = [0.0] * self.count
+        self._target = [0.0] * self.count
+        self.force_n = [0.0] * self.count
         self._shift = params.dead_zone_mode is DeadZoneMode.shift
         self._asymmetric = any(g != 1.0 for g in (*params.forward_gain, *params.reverse_gain))
         # Only the thrusters on Yoerger's model cost anything beyond the lag (App. E: none).
@@ -258,7 +359,7 @@ class ThrusterBank:
 
     def reset(self, force_n: list[float] | None = None) -> None:
         """Set the actual forces (and the characteristic's memory) [N]."""
-        f = list(force_n) if force_n is not None else [0.0] * 6
+        f = list(force_n) if force_n is not None else [0.0] * self.count
         self.force_n = f
         self._backlash = list(f)
         self._target = list(f)
@@ -304,13 +405,13 @@ class ThrusterBank:
         The command is held for a whole control period, so the characteristic runs once per
         period, not once per plant step.
         """
-        # characteristic() for the six thrusters in one loop (the same operations, its
+        # characteristic() for every thruster in one loop (the same operations, its
         # attribute reads hoisted: this runs every control period).
         p = self.params
         half, d, shift, asym = 0.5 * p.hysteresis_n, p.dead_zone_n, self._shift, self._asymmetric
         backlash = self._backlash
-        target = [0.0] * 6
-        for i in range(6):
+        target = [0.0] * self.count
+        for i in range(self.count):
             c = float(command_n[i])
             pos = backlash[i]
             if c > pos + half:
@@ -338,7 +439,7 @@ class ThrusterBank:
         decay = 0.0 if tc <= 0.0 else math.exp(-dt_s / tc)
         mean_gain = 0.0 if tc <= 0.0 else tc / dt_s * (1.0 - decay)
         forces = self.force_n
-        mean = [0.0] * 6
+        mean = [0.0] * self.count
         for i, target in enumerate(self._target):
             gap = forces[i] - target
             mean[i] = target + gap * mean_gain

@@ -49,6 +49,9 @@ class TimeSeries(RecordedRow[np.ndarray]):
     internals: dict[str, np.ndarray] = field(default_factory=dict)
     impacts: list[ImpactRecord] = field(default_factory=list)
     thrust_limit_n: float = 1.1
+    #: Columns of ``thrust_n`` that make the vertical pair's front and rear forces (summed): 5 and 6 on the AC-ROV.
+    front_columns: tuple[int, ...] = (4,)
+    rear_columns: tuple[int, ...] = (5,)
 
     @classmethod
     def from_scalars(cls, scalars: Sequence[np.ndarray], *, thrust_n: np.ndarray, thrust_cmd_n: np.ndarray,

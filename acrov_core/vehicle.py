@@ -90,6 +90,12 @@ class VehicleParams(BaseModel):
         0.6, description="W zG [N m], metacentric restoring moment (App. E: zG = 0.02 m, W = 30 N)"
     )
     coriolis: bool = Field(False, description="Include rigid-body Coriolis C_RB(nu) (off: the thesis neglects it)")
+    inertia_roll_kgm2: float | None = Field(None, gt=0, le=100, allow_inf_nan=False,
+                                            description="Ix [kg m^2] when measured (None: App. E's homogeneous box)")
+    inertia_pitch_kgm2: float | None = Field(None, gt=0, le=100, allow_inf_nan=False,
+                                             description="Iy [kg m^2] when measured (None: the homogeneous box)")
+    inertia_yaw_kgm2: float | None = Field(None, gt=0, le=100, allow_inf_nan=False,
+                                           description="Iz [kg m^2] when measured (None: the homogeneous box)")
 
     @computed_field  # type: ignore[prop-decorator]
     @property
@@ -105,9 +111,13 @@ class VehicleParams(BaseModel):
 
     @property
     def inertia_kgm2(self) -> tuple[float, float, float]:
-        """(Ix, Iy, Iz) of the homogeneous box [kg m^2] (App. E)."""
+        """(Ix, Iy, Iz) [kg m^2]: those given (``inertia_*_kgm2``), else the homogeneous box's (App. E)."""
         m, l, w, h = self.mass_kg, self.hull_length_m, self.hull_width_m, self.hull_height_m
-        return (m * (w * w + h * h) / 12.0, m * (l * l + h * h) / 12.0, m * (w * w + l * l) / 12.0)
+        box = (m * (w * w + h * h) / 12.0, m * (l * l + h * h) / 12.0, m * (w * w + l * l) / 12.0)
+        given = (self.inertia_roll_kgm2, self.inertia_pitch_kgm2, self.inertia_yaw_kgm2)
+        if given == (None, None, None):
+            return box
+        return (given[0] or box[0], given[1] or box[1], given[2] or box[2])
 
     @property
     def mass_diag(self) -> tuple[float, ...]:

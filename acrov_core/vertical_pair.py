@@ -80,7 +80,17 @@ class VerticalPair:
 
     @classmethod
     def from_thrusters(cls, params: ThrusterParams) -> "VerticalPair":
-        """The pair of a thruster configuration (its ``l1_m`` and ``limit_n``)."""
+        """The pair of a thruster configuration (its ``l1_m`` and ``limit_n``).
+
+        On a general geometry (``units``), the pair with the same heave and pitch reach
+        (:func:`~acrov_core.thruster_geometry.equivalent_pair`): the BlueROV2 Heavy's four
+        vertical thrusters act as a front and a rear pair of twice one T200's limit.
+        """
+        if params.units is not None:
+            from .thruster_geometry import equivalent_pair
+
+            eq = equivalent_pair(params.units)
+            return cls(l1_m=eq.l1_m, limit_n=eq.limit_n)
         return cls(l1_m=params.l1_m, limit_n=params.limit_n)
 
     # --- eq. 7.4 and its inverse ------------------------------------------------------

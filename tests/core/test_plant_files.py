@@ -96,7 +96,7 @@ def test_unknown_plant_name_exits_2_listing_the_plants(tmp_path: Path, capsys):
                  ["analyze", "gains", "--plant", "nope"]):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "unknown plant 'nope': choose one of appendix-e, pool" in err
+        assert err.count("\n") == 1 and "unknown plant 'nope': choose one of appendix-e, bluerov2-heavy, pool" in err
     scenario = tmp_path / "s.toml"
     scenario.write_text('plant = "nope"\n')
     with pytest.raises(UserError, match="unknown plant 'nope'"):
