@@ -27,7 +27,7 @@ from .metrics import RunMetrics
 from .thesis_data import THESIS_TABLE_8_3, thesis_scenario
 from .timeseries import TimeSeries
 
-__all__ = [
+__all__ = ["vehicle_scenarios", 
     "DEFAULT_SCENARIOS",
     "DEFAULT_CONTROLLERS",
     "GridRun",
@@ -167,6 +167,36 @@ def run_grid(scenarios: Sequence[str] = DEFAULT_SCENARIOS, controllers: Sequence
                 done[(s, c)] = fut.result()
                 bar.advance(f"{s}/{c}")
     return [done[j] for j in jobs]
+
+
+def vehicle_scenarios(scenarios: Sequence[str], plant: str | None) -> list[str]:
+    """Each scenario's own version for ``plant`` where one ships, else the scenario itself.
+
+    ``acrov compare --plant bluerov2-heavy`` flies ``bluerov2-nominal``, ``bluerov2-buoyancy`` and
+    ``bluerov2-impacts`` (the thesis' scenarios scaled to that vehicle: its payload, its impacts)
+    rather than the AC-ROV's files with the plant swapped: a shipped scenario ``<anything>-S``
+    whose ``plant`` is ``plant`` stands for ``S``. Only for another vehicle (a plant with
+    ``[[thrusters.units]]`` that are not the AC-ROV's): the AC-ROV's plants keep the thesis' files.
+    """
+    if plant is None:
+        return list(scenarios)
+    import tomllib
+
+    from .plant_files import load_plant
+    from .scenarios import scenario_dir
+
+    if load_plant(plant).thrusters.units is None:
+        return list(scenarios)
+
+    own: dict[str, str] = {}
+    for path in sorted(scenario_dir().glob("*.toml")):
+        try:
+            declared = tomllib.loads(path.read_text()).get("plant")
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue
+        if declared == plant and "-" in path.stem:
+            own.setdefault(path.stem.split("-", 1)[1], path.stem)
+    return [own.get(s, s) for s in scenarios]
 
 
 def format_comparison(runs: Sequence[GridRun]) -> str:

@@ -30,8 +30,11 @@ class ControllerBank:
     back to the last such set of the active controller.
     """
 
-    def __init__(self, context: ControllerContext, *, hold_s: float, profile_path: Path | None) -> None:
+    def __init__(self, context: ControllerContext, *, hold_s: float, profile_path: Path | None,
+                 vehicle_gains: Mapping[str, Mapping[str, Any]] | None = None) -> None:
         self.context = context
+        # The vehicle's default gains (the plant file's [gains.<controller>]): what "defaults" means here.
+        self.vehicle_gains = {k: dict(v) for k, v in (vehicle_gains or {}).items()}
         self.hold_s = hold_s
         self.profile_path = profile_path
         self.gains: dict[str, dict[str, Any]] = {}
@@ -44,7 +47,7 @@ class ControllerBank:
     # --- creation --------------------------------------------------------------------
     def make(self, name: str, gains: Mapping[str, Any] | None = None, *, defaults: bool = False) -> Controller:
         """A new controller with this bank's gains for ``name`` (or the defaults) and ``gains`` over them."""
-        base = {} if defaults else self.gains.get(name, {})
+        base = {**self.vehicle_gains.get(name, {}), **({} if defaults else self.gains.get(name, {}))}
         controller = make_controller(name, {**base, **dict(gains or {})}, context=self.context)
         return controller
 

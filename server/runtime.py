@@ -98,7 +98,8 @@ class Runtime:
         seed = self.scenario.seed if settings.seed is None else settings.seed
         self.leases = LeaseManager(expiry_s=settings.lease_expiry_s, heartbeat_timeout_s=settings.heartbeat_timeout_s)
         self.bank = ControllerBank(self.config.controller_context(), hold_s=settings.gain_hold_s,
-                                   profile_path=settings.profiles_path / f"{settings.backend}.json")
+                                   profile_path=settings.profiles_path / f"{settings.backend}.json",
+                                   vehicle_gains=self.scenario.gains)
         name = self.bank.profile_controller or settings.controller
         if name not in CONTROLLERS:
             raise UserError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLERS)}")

@@ -30,7 +30,7 @@ import numpy as np
 from ..signals import Wrench
 from ..simulation import SimConfig, Simulation
 
-__all__ = ["StepResponse", "open_loop_step", "DEFAULT_STEP", "DEFAULT_DURATION_S"]
+__all__ = ["StepResponse", "open_loop_step", "DEFAULT_STEP", "default_step", "DEFAULT_DURATION_S"]
 
 DEFAULT_STEP = {"depth": 0.6, "pitch": 0.05}
 """Default step sizes: heave force [N], pitch moment [N m]."""
@@ -67,6 +67,21 @@ class StepResponse:
         return float(np.median(np.diff(self.t_s)))
 
 
+def default_step(dof: Literal["depth", "pitch"], config: SimConfig) -> float:
+    """The step of :data:`DEFAULT_STEP` for the AC-ROV; on a general geometry (``thrusters.units``) scaled to the vehicle.
+
+    Depth: the same fraction (2 %) of the weight as 0.6 N of the AC-ROV's 30 N (a step in the
+    slow, near-hover regime that depth regulation lives in, not the quadratic drag of a fast
+    descent); pitch: the same tilt (about 4.8 deg) as 0.05 N m on the AC-ROV's 0.6 N m/rad
+    righting stiffness, i.e. 0.05 N m x W zG / 0.6 N m.
+    """
+    if config.thrusters.units is None:
+        return DEFAULT_STEP[dof]
+    if dof == "depth":
+        return DEFAULT_STEP["depth"] * config.vehicle.weight_n / 30.0
+    return DEFAULT_STEP["pitch"] * config.vehicle.righting_moment_nm / 0.6
+
+
 def open_loop_step(dof: Literal["depth", "pitch"], *, config: SimConfig | None = None, start_depth_m: float = 0.3,
                    step_size: float | None = None, duration_s: float | None = None, seed: int = 0,
                    pre_step_s: float = 3.0, settle_s: float = 2.0) -> StepResponse:
@@ -101,7 +116,7 @@ def open_loop_step(dof: Literal["depth", "pitch"], *, config: SimConfig | None =
     sim = Simulation(config, None, seed=seed, record=False)
     sim.plant.state[2] = start_depth_m + 0.5 * config.vehicle.hull_height_m
     bias = Wrench(-config.vehicle.floatability_n, 0.0)
-    size = DEFAULT_STEP[dof] if step_size is None else step_size
+    size = default_step(dof, config) if step_size is None else step_size
     length = DEFAULT_DURATION_S[dof] if duration_s is None else duration_s
     command = Wrench(bias.tau_z_n + size, 0.0) if dof == "depth" else Wrench(bias.tau_z_n, size)
     period = sim.period_s

@@ -23,10 +23,17 @@ def _names(text: str) -> list[str]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from ..compare import format_comparison, plot_comparison, run_grid, summaries
+    from ..compare import format_comparison, plot_comparison, run_grid, summaries, vehicle_scenarios
     from ..jsonable import jsonable
 
+    args.scenarios_default = args.scenarios is None
+    if args.scenarios is None:
+        from ..compare import DEFAULT_SCENARIOS
+
+        args.scenarios = list(DEFAULT_SCENARIOS)
     scenarios = [n for group in args.scenarios for n in _names(group)]
+    if args.scenarios_default:  # the vehicle's own versions of the thesis' scenarios, where they ship
+        scenarios = vehicle_scenarios(scenarios, args.plant)
     controllers = [n for group in args.controllers for n in _names(group)]
     runs = run_grid(scenarios, controllers, seed=args.seed, workers=args.workers, progress=not args.no_progress,
                     plant=args.plant)
@@ -63,8 +70,9 @@ def add_subparsers(subparsers: argparse._SubParsersAction) -> None:
     from ..compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
 
     cmp_ = subparsers.add_parser("compare", help="every controller on every scenario, beside the thesis' Table 8.3")
-    cmp_.add_argument("--scenarios", nargs="+", default=list(DEFAULT_SCENARIOS), metavar="NAME",
-                      help=f"scenarios (default: {' '.join(DEFAULT_SCENARIOS)})")
+    cmp_.add_argument("--scenarios", nargs="+", default=None, metavar="NAME",
+                      help=f"scenarios (default: {' '.join(DEFAULT_SCENARIOS)}, or the --plant's own versions of "
+                           "them, e.g. bluerov2-nominal)")
     cmp_.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS), metavar="NAME",
                       help=f"controllers (default: {' '.join(DEFAULT_CONTROLLERS)})")
     cmp_.add_argument("--seed", type=seed, default=None, help="sensor-noise seed (default: each scenario's)")

@@ -80,7 +80,7 @@ class NASFGains(BaseModel):
     pitch_ki: Gain = Field(2.0, description="Ki_theta of a_n [1/s^3]")
     pitch_kd: Gain = Field(0.6, description="Kd_theta of a_n [1/s]")
     gamma: Gain = Field(1.0, description="Adaptation gain Gamma (eq. 4.10), the same for every parameter")
-    mz0_kg: float = Field(3.0, gt=0, le=30, allow_inf_nan=False, description="Initial Mz [kg]")
+    mz0_kg: float = Field(3.0, gt=0, le=100, allow_inf_nan=False, description="Initial Mz [kg]")
     dz0_nspm: float = Field(0.2, ge=0, le=120, allow_inf_nan=False, description="Initial Dz [N s/m]")
     wmb0_n: float = Field(-1.2, ge=-10, le=10, allow_inf_nan=False, description="Initial W - B [N]")
     mtheta0_kgm2: float = Field(0.1, gt=0, le=1, allow_inf_nan=False, description="Initial Mtheta [kg m^2]")

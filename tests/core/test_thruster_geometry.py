@@ -144,13 +144,15 @@ _SCALES = {"bluerov2-heavy": (120.0, 120.0, 250.0, 0.0, 25.0, 30.0), "appendix-e
 
 
 @pytest.mark.parametrize("plant", ["bluerov2-heavy", "appendix-e"])
-@settings(max_examples=60, deadline=None, derandomize=True)
-@given(raw=_WRENCH, order=st.permutations(DEFAULT_SATURATION_ORDER))
-def test_allocation_respects_limits_is_exact_when_feasible_and_honours_the_order(plant, raw, order):
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(raw=_WRENCH, order=st.permutations(DEFAULT_SATURATION_ORDER), size=st.sampled_from([0.5, 1.0]))
+def test_allocation_respects_limits_is_exact_when_feasible_and_honours_the_order(plant, raw, order, size):
+    """Half-size wrenches are mostly feasible, many with the pseudo-inverse beyond a limit (the null space
+    must be used); full-size ones mostly infeasible (the priority order decides)."""
     units = load_plant(plant).thrusters.geometry_units
     alloc = GeometryAllocator(units, tuple(order))
     b, low, high = alloc.matrix, alloc.low, alloc.high
-    asked = np.array(raw) * np.array(_SCALES[plant])
+    asked = np.array(raw) * np.array(_SCALES[plant]) * size
     out = alloc.allocate(asked)
     assert np.all(out.thrust_n >= low - 1e-9) and np.all(out.thrust_n <= high + 1e-9)
     rows = list(alloc.actuated)
