@@ -90,7 +90,10 @@ class TimeSeries(RecordedRow[np.ndarray]):
         cols: dict[str, np.ndarray] = {name: getattr(self, name) for name in COLUMNS}
         for attribute, names in THRUSTER_COLUMNS.items():
             block = getattr(self, attribute)
-            for i, name in enumerate(names):
+            # A vehicle with more than six thrusters (plant files' [[thrusters.units]]) gets thrust7_n, ... after
+            # the six named ones, so nothing is dropped (the readers still read the first six).
+            extra = tuple(names[-1].replace("6", str(i + 1)) for i in range(len(names), block.shape[1]))
+            for i, name in enumerate((*names, *extra)):
                 cols[name] = block[:, i].astype(int) if attribute == "saturated" else block[:, i]  # 0/1 in CSV
         for key, values in self.internals.items():
             cols[key] = values
