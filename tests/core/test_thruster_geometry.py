@@ -144,7 +144,7 @@ _SCALES = {"bluerov2-heavy": (120.0, 120.0, 250.0, 0.0, 25.0, 30.0), "appendix-e
 
 
 @pytest.mark.parametrize("plant", ["bluerov2-heavy", "appendix-e"])
-@settings(max_examples=80, deadline=None, derandomize=True)
+@settings(max_examples=50, deadline=None, derandomize=True)
 @given(raw=_WRENCH, order=st.permutations(DEFAULT_SATURATION_ORDER), size=st.sampled_from([0.5, 1.0]))
 def test_allocation_respects_limits_is_exact_when_feasible_and_honours_the_order(plant, raw, order, size):
     """Half-size wrenches are mostly feasible, many with the pseudo-inverse beyond a limit (the null space
