@@ -43,7 +43,6 @@ from scipy.linalg import expm, null_space, solve_continuous_lyapunov
 
 from acrov_core.plant.kinematics import reduced_J_inv
 from ..signals import Reference, SensorSample, Wrench
-from acrov_core.plant.vertical_pair import VerticalPair
 from .base import Axis, AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
 from .projection import DEFAULT_BOUND, DEFAULT_EPSILON, clip_to_ball, projected_step
 
@@ -814,7 +813,7 @@ class L1Family(Controller[L1G]):
             n_regressors=2, substeps=g.substeps if g.adaptation == "gradient" else 1,
         )
         self._km = MatrixProduct(-self.design.km)          # u_m = -k_m X
-        self.pair = VerticalPair.from_thrusters(self.context.thrusters)
+        self.pair = self.context.thrusters.vertical_pair()
 
     def reset(self) -> None:
         self._build()

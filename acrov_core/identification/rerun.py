@@ -51,7 +51,6 @@ from acrov_core.experiments.scenarios import load_scenario
 from acrov_core.sensing.sensors import SensorParams
 from acrov_core.signals import Reference, SensorSample, Wrench
 from acrov_core.closed_loop.simulation import SimConfig, control_period
-from acrov_core.plant.vertical_pair import VerticalPair
 
 __all__ = ["SAMPLE_COLUMNS", "REFERENCE_COLUMNS", "RecordedStream", "AxisDifference", "RerunResult",
            "read_stream", "rerun", "parse_gains"]
@@ -337,7 +336,7 @@ def rerun(stream: RecordedStream, controller: str, *, gains: Mapping[str, Any] |
     config = _config(stream)
     law, replay = _controller(stream, controller, gains, config)
     mixer = AxisMixer(law)
-    pair = VerticalPair.from_thrusters(config.thrusters)
+    pair = config.thrusters.vertical_pair()
     pending = [e for e in stream.gain_events if replay and e[1] == controller]
     replayed = 0
     start_gains = law.gains.model_dump(mode="json")

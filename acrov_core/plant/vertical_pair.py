@@ -22,12 +22,9 @@ floats or numpy arrays (elementwise); the rooms and the depth-first fit are scal
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, TypeVar
+from typing import NamedTuple, TypeVar
 
 import numpy as np
-
-if TYPE_CHECKING:  # thrusters.py allocates with this module: no import back at run time
-    from .thrusters import ThrusterParams
 
 __all__ = ["VerticalPair", "PairReach", "DepthFirstFit"]
 
@@ -77,11 +74,6 @@ class VerticalPair:
 
     l1_m: float
     limit_n: float
-
-    @classmethod
-    def from_thrusters(cls, params: ThrusterParams) -> "VerticalPair":
-        """The pair of a thruster configuration (its ``l1_m`` and ``limit_n``)."""
-        return cls(l1_m=params.l1_m, limit_n=params.limit_n)
 
     # --- eq. 7.4 and its inverse ------------------------------------------------------
     def split(self, tau_z: FloatOrArray, tau_theta: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray]:

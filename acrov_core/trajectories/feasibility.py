@@ -92,7 +92,7 @@ def envelope(vehicle: VehicleParams, thrusters: ThrusterParams, *, environment: 
     """
     pool_depth_m = (environment or EnvironmentParams()).pool_depth_m
     model = ReducedModel.from_vehicle(vehicle)
-    pair = VerticalPair.from_thrusters(thrusters)
+    pair = thrusters.vertical_pair()
     full_heave_n = pair.reach.heave_n
     damped = model.damping_heave_nspm > 0
     descent = model.steady_heave_rate_mps(full_heave_n) if damped else math.inf
@@ -209,7 +209,7 @@ def check_feasibility(trajectory: Trajectory, *, vehicle: VehicleParams | None =
         raise ValueError(f"warn_fraction must be in (0, 1], got {warn_fraction}")
     env = envelope(vehicle, thrusters, environment=environment, depth_min_m=depth_min_m, depth_max_m=depth_max_m)
     model = ReducedModel.from_vehicle(vehicle)
-    pair = VerticalPair.from_thrusters(thrusters)
+    pair = thrusters.vertical_pair()
     errors: list[str] = []
     warnings: list[str] = []
     errors += _depth_bound_errors(trajectory, env, vehicle)

@@ -35,7 +35,6 @@ from acrov_core.sensing.sample_check import SensorStatus
 from acrov_core.sensing.sensors import DepthRateEstimator, alpha_beta_gains
 from acrov_core.signals import Reference, SensorSample, Wrench
 from acrov_core.closed_loop.simulation import Frame, SimConfig, TrueState, control_period
-from acrov_core.plant.vertical_pair import VerticalPair
 
 from .base import Backend
 from .link import Fault, LinkLimits, LinkStats, SensorLink, SensorPacketResult, SerialPort
@@ -178,7 +177,7 @@ class HardwareBackend(Backend):
         self.thrusters = thrusters
         self.ttl_s = ttl_s
         self.clock = clock
-        self.pair = VerticalPair.from_thrusters(config.thrusters)
+        self.pair = config.thrusters.vertical_pair()
         p = config.sensors
         self.estimator = DepthRateEstimator(*alpha_beta_gains(p.depth_rate_accel_std_mps2, p.depth_noise_m,
                                                               p.period_s), p.period_s)

@@ -27,7 +27,6 @@ from acrov_core.sensing.sensor_faults import SensorFault
 from acrov_core.signals import Reference, Wrench
 from acrov_core.closed_loop.simulation import Frame
 from acrov_core.trajectories import envelope
-from acrov_core.plant.vertical_pair import VerticalPair
 
 from .alerts import FLIGHT_ALERTS, Alert, AlertBoard, Severity
 from .disk_space import DiskGuard, DiskReading
@@ -119,7 +118,7 @@ class Supervisor:
         self.failsafes = Failsafes(settings, self.alerts, record=self.record)
         limit, t = cfg.thrusters.limit_n, cfg.thrusters
         # Full pilot input = what the thrusters give on that axis alone.
-        self.full_heave_n, self.full_pitch_nm = VerticalPair.from_thrusters(t).reach
+        self.full_heave_n, self.full_pitch_nm = t.vertical_pair().reach
         self.full_surge_n = 4.0 * limit * _C45
         self.full_yaw_nm = 4.0 * limit * t.l2_m * _C45
         self.surfaced = False

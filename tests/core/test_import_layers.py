@@ -7,6 +7,7 @@ known to fail on an upward or circular import.
 
 from __future__ import annotations
 
+from copy import deepcopy
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ def _contract(contract_id: str) -> Contract:
 
 
 def _kept(contract_id: str, graph: grimp.ImportGraph, *added: tuple[str, str]) -> bool:
-    copy = graph.copy() if hasattr(graph, "copy") else graph
+    copy = deepcopy(graph)  # a contract check removes the imports it ignores from the graph it is given
     for importer, imported in added:
         copy.add_import(importer=importer, imported=imported, line_number=1, line_contents=f"import {imported}")
     return bool(_contract(contract_id).check(copy, verbose=False).kept)
@@ -46,7 +47,7 @@ def _ids() -> list[str]:
 
 @pytest.mark.parametrize("contract_id", _ids())
 def test_every_contract_is_kept(graph: grimp.ImportGraph, contract_id: str) -> None:
-    check = _contract(contract_id).check(graph, verbose=False)
+    check = _contract(contract_id).check(deepcopy(graph), verbose=False)
     assert check.kept, f"contract {contract_id!r} broken (run .venv/bin/lint-imports for the imports): {check.metadata}"
 
 
@@ -60,10 +61,10 @@ def test_every_contract_is_kept(graph: grimp.ImportGraph, contract_id: str) -> N
     ("no-cycles", "acrov_core.plant.propellers", "acrov_core.plant.thrusters"),
     ("no-cycles", "acrov_server.web.access", "acrov_server.web.app"),
 ])
-def test_one_added_import_breaks_the_contract(contract_id: str, importer: str, imported: str) -> None:
-    fresh = grimp.build_graph(*CONFIG["session_options"]["root_packages"], cache_dir=None)
-    assert _kept(contract_id, fresh)
-    assert not _kept(contract_id, fresh, (importer, imported))
+def test_one_added_import_breaks_the_contract(graph: grimp.ImportGraph, contract_id: str, importer: str,
+                                              imported: str) -> None:
+    assert _kept(contract_id, graph)
+    assert not _kept(contract_id, graph, (importer, imported))
 
 
 def _layer_names(contract_id: str) -> set[str]:

@@ -11,7 +11,7 @@ from numpy.testing import assert_allclose
 from acrov_core.plant.thrusters import SaturationPriority, ThrusterParams, allocate
 from acrov_core.plant.vertical_pair import VerticalPair
 
-PAIR = VerticalPair.from_thrusters(ThrusterParams())  # L1 = 0.06 m, 1.1 N each
+PAIR = ThrusterParams().vertical_pair()  # L1 = 0.06 m, 1.1 N each
 heave = st.floats(-10.0, 10.0, allow_nan=False)
 moment = st.floats(-1.0, 1.0, allow_nan=False)
 thrust = st.floats(-5.0, 5.0, allow_nan=False)
@@ -87,7 +87,7 @@ def test_depth_first_fit_gives_up_pitch_first():
 @given(heave, moment)
 def test_allocation_uses_the_pair(tau_z, tau_theta):
     depth = ThrusterParams(priority=SaturationPriority.depth)
-    fit = VerticalPair.from_thrusters(depth).fit_depth_first(tau_z, tau_theta)
+    fit = depth.vertical_pair().fit_depth_first(tau_z, tau_theta)
     assert tuple(allocate(tau_z, tau_theta, 0, 0, 0, depth).thrust_n[4:]) == (fit.f_front_n, fit.f_rear_n)
     clipped = np.clip(PAIR.split(tau_z, tau_theta), -PAIR.limit_n, PAIR.limit_n)
     assert tuple(allocate(tau_z, tau_theta, 0, 0, 0, ThrusterParams()).thrust_n[4:]) == tuple(clipped)
@@ -97,7 +97,7 @@ def test_a_pitch_reserve_keeps_pitch_moment_from_the_heave():
     from acrov_core.plant.thrusters import ThrusterParams
     from acrov_core.plant.vertical_pair import VerticalPair
 
-    pair = VerticalPair.from_thrusters(ThrusterParams())
+    pair = ThrusterParams().vertical_pair()
     plain = pair.fit_depth_first(2.2, 0.05)
     kept = pair.fit_depth_first(2.2, 0.05, pitch_reserve_nm=0.03)
     assert plain.tau_theta_nm == 0.0 and plain.tau_z_n == 2.2  # heave first takes everything
