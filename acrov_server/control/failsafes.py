@@ -81,6 +81,10 @@ class Failsafes:
     def depth_bad(self) -> bool:
         return self._depth_bad
 
+    @property
+    def power_stage_silent(self) -> bool:
+        return self._power_stage_silent
+
     # --- before the period: the pilot and the ground station -------------------------------
     def before_step(self, *, now: float, t_s: float, armed: bool, went_stale: bool, last_input: float,
                     heartbeat_lost: bool) -> list[FailsafeTrigger]:

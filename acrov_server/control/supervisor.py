@@ -44,6 +44,7 @@ from .reference_source import ReferenceSource
 from acrov_server.settings import Settings
 from .store import FlyingPlan
 from .telemetry_frame import LeaseState, ModeOut, TelemetryFrame, build_frame
+from .validity import frame_validity
 
 __all__ = ["Supervisor", "StateSnapshot", "GainsStamp"]
 
@@ -526,13 +527,16 @@ class Supervisor:
         lease = self.leases.view()
         run = self.refs.run
         self._targets = self.refs.targets(f.reference, axes_driven(mode), surfaced=self.surfaced)
+        link = self.backend.link_stats()
         return build_frame(
             f, wall=self.wall(), seq=self.seq, instance_id=self.instance_id, mode=mode, armed=self.armed,
             lease=None if lease is None else LeaseState.model_construct(client=lease.client, since_s=lease.since_s,
                                                                         expires_s=lease.expires_s),
             controller=self.controller.name, simulated=self.backend.simulated,
             targets=self._targets, trajectory=None if run is None else run.progress(f.t_s),
-            alerts=self.alerts.active(), link=self.backend.link_stats())
+            alerts=self.alerts.active(), link=link,
+            validity=frame_validity(self.backend.sensor_status, link_lost=self.failsafes.link_lost,
+                                    power_stage_silent=self.failsafes.power_stage_silent, link=link))
 
     def note_overrun(self, late_s: float) -> None:
         self.monitor.note_overrun(late_s, self.t_s)

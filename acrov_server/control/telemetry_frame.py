@@ -20,7 +20,8 @@ from acrov_core.closed_loop.simulation import Frame
 from acrov_server.backends.link import LinkStats
 from .modes import Active, Mode
 
-__all__ = ["TelemetryFrame", "ModeOut", "LeaseState", "AlertOut", "build_frame", "encode_frame"]
+__all__ = ["TelemetryFrame", "ModeOut", "LeaseState", "AlertOut", "MeasurementValidity", "ValidityOut", "build_frame",
+           "encode_frame"]
 
 
 class _Frozen(BaseModel):
@@ -86,6 +87,28 @@ class WrenchOut(_Frozen):
     tau_theta_nm: float
 
 
+class MeasurementValidity(_Frozen):
+    """Whether one measurement of this frame is live, and how old its last valid sample is."""
+
+    valid: bool = Field(description="False: the value shown is the last valid one (or zero), not a measurement")
+    age_s: float = Field(description="Vehicle time since the last valid sample [s] (0 while valid)")
+    reason: str | None = Field(description="Why it is invalid (a sample check's reason: missing, depth_fault, "
+                                           "depth_stuck, attitude_out_of_range...; sensor_link_lost, "
+                                           "power_stage_silent), null while valid")
+
+
+class ValidityOut(_Frozen):
+    """Per measurement of the frame: valid or not, and since when (the sample check, the link, the failsafes)."""
+
+    sensor_link: bool = Field(description="False: the sensor failsafe's timeout passed without a valid packet "
+                                          "(the vehicle was disarmed: NO SENSOR LINK)")
+    depth: MeasurementValidity = Field(description="state.depth_m and state.depth_rate_mps")
+    attitude: MeasurementValidity = Field(description="state.pitch_rad, roll_rad, yaw_rad")
+    rates: MeasurementValidity = Field(description="state.pitch_rate_radps, roll_rate_radps, yaw_rate_radps")
+    thrust: MeasurementValidity = Field(description="thrust_n as the vehicle's thrust (invalid: the commands may "
+                                                    "not reach the power stage)")
+
+
 class TrajectoryProgress(_Frozen):
     id: str
     name: str
@@ -118,6 +141,8 @@ class TelemetryFrame(_Frozen):
     trajectory: TrajectoryProgress | None
     alerts: list[AlertOut] = Field(description="Alerts active now")
     link: LinkStats | None = Field(None, description="The hardware link's statistics (null on the sim backend)")
+    validity: ValidityOut | None = Field(None, description="Per measurement: valid or not, and the age of its last "
+                                                           "valid sample (null only from a server without it)")
     dropped: int | None = Field(None, description="Frames this WebSocket client skipped (queue full or older "
                                                   "than the age limit)")
 
@@ -125,7 +150,7 @@ class TelemetryFrame(_Frozen):
 def build_frame(f: Frame, *, wall: float, seq: int, instance_id: str, mode: Mode, armed: bool,
                 lease: LeaseState | None, controller: str, simulated: bool, targets: tuple[float | None, float | None],
                 trajectory: dict[str, Any] | None, alerts: list[dict[str, Any]],
-                link: LinkStats | None = None) -> TelemetryFrame:
+                link: LinkStats | None = None, validity: ValidityOut | None = None) -> TelemetryFrame:
     """The frame of one period from the core's :class:`~acrov_core.closed_loop.simulation.Frame` and the supervisor's state."""
     s, r = f.sample, f.reference
     return TelemetryFrame.model_construct(
@@ -144,7 +169,7 @@ def build_frame(f: Frame, *, wall: float, seq: int, instance_id: str, mode: Mode
         applied=WrenchOut.model_construct(tau_z_n=f.applied.tau_z_n, tau_theta_nm=f.applied.tau_theta_nm),
         estimates=dict(f.internals),
         trajectory=None if trajectory is None else TrajectoryProgress.model_construct(**trajectory),
-        alerts=[AlertOut.model_construct(**a) for a in alerts], link=link, dropped=None)
+        alerts=[AlertOut.model_construct(**a) for a in alerts], link=link, validity=validity, dropped=None)
 
 
 def _truth(f: Frame) -> TruthOut:

@@ -20,7 +20,7 @@ function lowerBound(xs, x0) {
 
 export class RollingChart {
   // series: [{label, color, dash?, width?}]; options: {unit, invert, windowS, height, minSpan}
-  constructor(el, series, { unit = "", invert = false, windowS = 60, height = 170, minSpan = 1 } = {}) {
+  constructor(el, series, { unit = "", invert = false, windowS = 60, height = 170, minSpan = 1, plugins = [] } = {}) {
     this.el = el;
     this.series = series;
     this.windowS = windowS;
@@ -33,6 +33,7 @@ export class RollingChart {
       height,
       legend: { live: false }, // labels only: the readouts carry the numbers
       cursor: { drag: { x: false, y: false } },
+      plugins,
       scales: {
         x: { time: false },
         y: { dir: invert ? -1 : 1, range: (u, lo, hi) => this.yRange(lo, hi) },

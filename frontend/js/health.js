@@ -74,6 +74,7 @@ export class VehicleHealth {
     this.overruns = new Window(OVERRUN_WINDOW_MS); // [at, total overruns] per poll
     this.inputs = []; // [at, pilot_inputs] of the last two polls
     this.link = null;
+    this.validity = null; // the latest frame's, as validity.js's validityOf gives it
     this.dropped = 0;
     this.health = null;
     this.cells = Object.fromEntries([...root.querySelectorAll("[data-key]")].map((c) => [c.dataset.key, c]));
@@ -88,6 +89,24 @@ export class VehicleHealth {
     this.saturation.push(now, sat[4] || sat[5] ? 1 : 0);
     this.link = f.link;
     if (typeof f.dropped === "number") this.dropped = f.dropped;
+  }
+
+  // A lost sensor link turns the link and telemetry cells red, whatever the WebSocket's state.
+  noteValidity(v) {
+    this.validity = v;
+  }
+
+  sensorLink(out) {
+    const v = this.validity;
+    if (!v) return;
+    const missing = !v.attitude.valid && ["missing", "sensor_link_lost"].includes(v.attitude.reason);
+    if (!v.link || missing) {
+      const age = `${v.attitude.ageS.toFixed(1)} s`;
+      out.link = { text: v.link ? `no sensor data ${age}` : `NO SENSOR LINK ${age}`, level: v.link ? "warn" : "bad",
+                   title: "No valid sensor packet from the vehicle: the numbers shown are the last valid ones" };
+      if (!v.link) out.age = { text: `sensor data ${age} old`, level: "bad",
+                               title: "The frames arrive, but they carry no measurement: the vehicle's sensors are silent" };
+    }
   }
 
   async poll() {
@@ -144,6 +163,7 @@ export class VehicleHealth {
     out.saturation = { text: Number.isFinite(share) ? `${Math.round(share * 100)} % of 5 s` : "–",
                        level: levelAbove(share, THRESHOLDS.saturation),
                        title: "Share of the last 5 s with a vertical thruster (5 or 6) at its limit" };
+    if (connected) this.sensorLink(out);
     return out;
   }
 

@@ -102,7 +102,37 @@ export class Hud {
     this.modeText = text(svg, 12, H - 12, "", { class: "hud-value", "data-testid": "hud-mode" });
     this.replayText = text(svg, W / 2, H - 12, "", { class: "hud-replay", "text-anchor": "middle",
                                                      "data-testid": "hud-replay" });
+    // Invalid measurements (issue 29): the tape hatched and labelled, the attitude texts dimmed.
+    const hatch = el("pattern", { id: "hud-hatch", width: 8, height: 8, patternUnits: "userSpaceOnUse",
+                                  patternTransform: "rotate(45)" }, defs);
+    el("rect", { width: 8, height: 8, class: "hud-hatch-bg" }, hatch);
+    el("line", { x1: 0, y1: 0, x2: 0, y2: 8, class: "hud-hatch-line" }, hatch);
+    this.depthInvalid = el("g", { class: "hud-invalid", "data-testid": "hud-depth-invalid", visibility: "hidden" }, svg);
+    el("rect", { x: TAPE_X, y: TAPE_TOP, width: TAPE_W, height: TAPE_BOTTOM - TAPE_TOP, fill: "url(#hud-hatch)" },
+       this.depthInvalid);
+    this.depthInvalidText = text(this.depthInvalid, TAPE_X + TAPE_W / 2, TAPE_TOP + 16, "",
+                                 { class: "hud-invalid-text", "text-anchor": "middle" });
+    this.depthInvalidAge = text(this.depthInvalid, TAPE_X + TAPE_W / 2, TAPE_TOP + 30, "",
+                                { class: "hud-invalid-text", "text-anchor": "middle" });
+    this.attitudeInvalid = text(svg, CX, CY + 50, "", { class: "hud-invalid-text hud-invalid-big", "text-anchor": "middle",
+                                                      "data-testid": "hud-attitude-invalid", visibility: "hidden" });
     this.state = null;
+  }
+
+  // validity: {depth, attitude} as validity.js's validityOf gives them, with their labels.
+  showValidity(v) {
+    const depthOk = !v || v.depth.valid;
+    const attOk = !v || v.attitude.valid;
+    this.svg.dataset.depthValid = String(depthOk);
+    this.svg.dataset.attitudeValid = String(attOk);
+    this.depthInvalid.setAttribute("visibility", depthOk ? "hidden" : "visible");
+    this.attitudeInvalid.setAttribute("visibility", attOk ? "hidden" : "visible");
+    if (!depthOk) {
+      const [what, ...rest] = v.depthLabel.split(/ (?=[\d.]+ s$)/);
+      this.depthInvalidText.textContent = what.replace("DEPTH ", "").replace("NO SENSOR LINK", "NO LINK");
+      this.depthInvalidAge.textContent = rest.join(" ");
+    }
+    if (!attOk) this.attitudeInvalid.textContent = v.attitudeLabel;
   }
 
   // The depth envelope [m] (GET /api/config's): the tape hatches what lies beyond it.
@@ -129,6 +159,7 @@ export class Hud {
     this.modeText.textContent = s.mode ?? "";
     this.replayText.textContent = s.replay ?? "";
     this.svg.dataset.replay = String(Boolean(s.replay));
+    this.showValidity(s.validity ?? null);
   }
 
   drawHeading(yawDeg) {

@@ -16,6 +16,7 @@ import { RecordingsPanel, ReplayControl } from "./replay.js";
 import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, fromDeg, num } from "./units.js";
 import { AlertVoice } from "./voice.js";
+import { GapMarks, charted, gapMarksPlugin, invalidLabel, markReadout, validityOf } from "./validity.js";
 
 const $ = (sel) => document.querySelector(sel);
 const REDRAW_MS = 100; // charts at 10 Hz: smooth enough, cheap on a van's laptop
@@ -155,16 +156,18 @@ class Console {
 
   buildCharts() {
     const win = Number($("#time-window").value);
+    this.depthMarks ??= new GapMarks(); // where the depth (the pitch) came back after a gap
+    this.pitchMarks ??= new GapMarks();
     this.depthChart = new RollingChart($("#chart-depth"), [
       { label: "depth", color: "#ffd23f", width: 2.5 },
       { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
       { label: "setpoint", color: "#8aa4c0", width: 1, dash: [2, 4] },
-    ], { unit: "cm", invert: true, windowS: win, minSpan: 6 });
+    ], { unit: "cm", invert: true, windowS: win, minSpan: 6, plugins: [gapMarksPlugin(this.depthMarks)] });
     this.pitchChart = new RollingChart($("#chart-pitch"), [
       { label: "pitch", color: "#ffd23f", width: 2.5 },
       { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
       { label: "setpoint", color: "#8aa4c0", width: 1, dash: [2, 4] },
-    ], { unit: "deg", windowS: win, minSpan: 3 });
+    ], { unit: "deg", windowS: win, minSpan: 3, plugins: [gapMarksPlugin(this.pitchMarks)] });
     this.thrustChart = new RollingChart($("#chart-thrust"), [
       { label: "T5 front", color: "#7dffb0", width: 2, digits: 2 },
       { label: "T6 rear", color: "#ff7edb", width: 2, digits: 2 },
@@ -509,8 +512,12 @@ class Console {
     this.dirty = true;
     if (this.replay.active) return; // the charts show the recording; the readouts stay live
     // target = the shaped reference the controller tracks; setpoint = where a held axis is heading.
-    this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
-    this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
+    // An invalid measurement is a gap on its chart (not the held value as a line), and its return is marked.
+    const v = validityOf(f);
+    this.depthMarks.note(t, v.depth.valid);
+    this.pitchMarks.note(t, v.attitude.valid);
+    this.depthChart.push(t, [charted(cm(num(s, "depth_m")), v.depth), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
+    this.pitchChart.push(t, [charted(deg(num(s, "pitch_rad")), v.attitude), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
     const th = f.thrust_n;
     this.thrustChart.push(t, [th[4], th[5], this.limitN, -this.limitN]);
     const est = f.estimates;
@@ -566,12 +573,32 @@ class Console {
     this.thrust.update(f.thrust_n, f.saturated);
     this.trajectories.updateProgress(f.trajectory, normalizeMode(f.mode, f.armed));
     this.renderEstimates(f.estimates);
+    const validity = this.showValidity(f);
     if (!this.replay.active) {
       this.hud.update({ depth_m: num(s, "depth_m"), pitch_rad: num(s, "pitch_rad"), roll_rad: num(s, "roll_rad"),
                         yaw_rad: num(s, "yaw_rad"), reference_depth_m: num(ref, "depth_m"),
-                        target_depth_m: ref.target_depth_m, mode: $("#mode-pill").textContent, replay: null });
+                        target_depth_m: ref.target_depth_m, mode: $("#mode-pill").textContent, replay: null, validity });
       this.charts.forEach((c) => c.redraw());
     }
+  }
+
+  // Each readout, the thrust bars and the health cells say whether their value is a measurement
+  // (validity.js); returns the validity with its labels, for the HUD.
+  showValidity(f) {
+    const v = validityOf(f);
+    const opts = { link: v.link };
+    const depthLabel = invalidLabel("DEPTH", v.depth, opts);
+    const attitudeLabel = invalidLabel("PITCH", v.attitude, opts);
+    markReadout($("[data-testid=depth-readout]"), $("#depth-invalid"), "DEPTH", v.depth, opts);
+    markReadout($("[data-testid=pitch-readout]"), $("#pitch-invalid"), "PITCH", v.attitude, opts);
+    if (!v.depth.valid) $("#depth-rate").textContent = "–"; // a held depth has no rate
+    const bars = $("#thrust-bars");
+    bars.dataset.valid = String(v.thrust.valid);
+    const thrustLabel = invalidLabel("THRUST", v.thrust, opts).replace("THRUST INVALID", "THRUST NOT CONFIRMED");
+    $("#thrust-invalid").textContent = thrustLabel;
+    $("#thrust-invalid").hidden = v.thrust.valid;
+    this.health.noteValidity(v);
+    return { ...v, depthLabel, attitudeLabel };
   }
 
   // The mode pill, the armed pill and the mode buttons, from a frame (the frames are the truth:

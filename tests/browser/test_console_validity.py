@@ -1,0 +1,114 @@
+"""Issue 29: the console never shows a dead number as live. Debian's Chromium against the real server
+(``acrov serve``, time x5), at 1024x768 and 1920x1080: sensor faults injected in the simulator
+(POST /api/sim/events) turn the readouts, the HUD and the charts invalid within one telemetry frame
+and bring a banner with the vehicle's real state."""
+
+from __future__ import annotations
+
+import pytest
+
+from .conftest import ServerProcess, screenshot
+from .test_console import open_console, wait_until
+from .test_console_arming import wait_armed
+
+pytestmark = pytest.mark.browser
+
+VIEWPORTS = [(1024, 768), (1920, 1080)]
+
+#: Installed after the console starts: every render records the frame it drew and what the DOM shows then.
+WATCH_RENDERS = """() => {
+  const app = window.acrovConsole;
+  window.__renders = [];
+  const render = app.render.bind(app);
+  app.render = () => {
+    const f = app.frame;
+    const wasDirty = app.dirty;
+    render();
+    if (!f || !wasDirty) return;
+    const q = (s) => document.querySelector(s);
+    const depth = app.depthChart.columns[1];
+    window.__renders.push({
+      seq: f.seq, depthValid: f.validity?.depth?.valid ?? null, linkOk: f.validity?.sensor_link ?? null,
+      readout: q('[data-testid=depth-readout]').dataset.valid ?? null,
+      badge: q('[data-testid=depth-invalid]').hidden ? '' : q('[data-testid=depth-invalid]').textContent,
+      hud: q('[data-testid=hud]').dataset.depthValid ?? null,
+      chartLast: depth.length ? depth[depth.length - 1] : 'empty',
+    });
+  };
+}"""
+
+
+def inject(server: ServerProcess, kind: str, duration_s: float) -> None:
+    with server.api() as api:
+        api.post("/api/sim/events", json={"kind": kind, "duration_s": duration_s}).raise_for_status()
+
+
+def sized(page, viewport: tuple[int, int]) -> None:
+    page.set_viewport_size({"width": viewport[0], "height": viewport[1]})
+
+
+def in_first_screen(page, testid: str) -> bool:
+    return page.evaluate("(id) => { const r = document.querySelector(`[data-testid=${id}]`).getBoundingClientRect();"
+                         " return r.width > 0 && r.top >= 0 && r.bottom <= innerHeight && r.left >= 0 && "
+                         "r.right <= innerWidth; }", testid)
+
+
+def first_invalid_render(page) -> dict:
+    renders = page.evaluate("() => window.__renders")
+    invalid = [r for r in renders if r["depthValid"] is False]
+    assert invalid, renders[-5:]
+    return invalid[0]
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=lambda v: f"{v[0]}x{v[1]}")
+def test_a_depth_fault_turns_depth_invalid_everywhere_within_one_frame(page, fresh: ServerProcess,
+                                                                       viewport: tuple[int, int]) -> None:
+    sized(page, viewport)
+    open_console(page, fresh)
+    page.evaluate(WATCH_RENDERS)
+    assert page.get_by_test_id("depth-readout").get_attribute("data-valid") == "true"
+    inject(fresh, "depth_fault", 30.0)
+    wait_until(page, "() => document.querySelector('[data-testid=depth-readout]').dataset.valid === 'false'")
+    # The very first frame with an invalid depth that the console drew shows it invalid everywhere.
+    first = first_invalid_render(page)
+    assert first["readout"] == "false" and first["hud"] == "false" and first["chartLast"] is None, first
+    assert first["badge"].startswith("DEPTH INVALID "), first
+    assert page.get_by_test_id("hud-depth-invalid").get_attribute("visibility") == "visible"
+    # Not in the live colour: the readout's number is dimmed.
+    colour = page.evaluate("() => getComputedStyle(document.querySelector('[data-testid=depth-readout] "
+                           ".readout-value')).color")
+    assert colour != "rgb(255, 210, 63)", colour
+    # The age of the last valid depth grows, frame after frame.
+    age = float(page.get_by_test_id("depth-invalid").inner_text().split()[-2])
+    wait_until(page, "(a) => parseFloat(document.querySelector('[data-testid=depth-invalid]').textContent"
+                     ".split(' ').at(-2)) > a", age)
+    assert in_first_screen(page, "depth-invalid")
+    if viewport == (1024, 768):
+        screenshot(page, "console-depth-invalid", docs=True)
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=lambda v: f"{v[0]}x{v[1]}")
+def test_a_link_cut_says_no_sensor_link_and_its_return_is_a_gap(page, fresh: ServerProcess,
+                                                                viewport: tuple[int, int]) -> None:
+    sized(page, viewport)
+    open_console(page, fresh)
+    page.evaluate(WATCH_RENDERS)
+    inject(fresh, "link_cut", 30.0)  # 6 s of wall time: the sensor failsafe (0.5 s) disarms
+    wait_until(page, "() => document.querySelector('[data-testid=depth-readout]').dataset.valid === 'false'")
+    first = first_invalid_render(page)
+    assert first["readout"] == "false" and first["hud"] == "false" and first["chartLast"] is None, first
+    wait_until(page, "() => document.querySelector('[data-testid=depth-invalid]').textContent"
+                     ".startsWith('NO SENSOR LINK')")
+    # The link and telemetry cells are red, though the WebSocket is fine.
+    wait_until(page, "() => ['link', 'age'].every((c) => document.querySelector(`[data-testid=health-${c}]`)"
+                     ".dataset.level === 'bad') && document.querySelector('[data-testid=health-link]')"
+                     ".textContent.includes('NO SENSOR LINK')")
+    wait_armed(page, False)
+    assert page.get_by_test_id("connection-status").inner_text() == "connected"
+    # Back: a gap on the chart (nulls), and the return marked; the readout is live again.
+    wait_until(page, "() => document.querySelector('[data-testid=depth-readout]').dataset.valid === 'true'")
+    marks = page.evaluate("() => window.acrovConsole.depthMarks.returns.length")
+    assert marks >= 1
+    renders = page.evaluate("() => window.__renders")
+    assert all(r["chartLast"] is None for r in renders if r["depthValid"] is False)
+    assert all(r["readout"] == "true" for r in renders if r["depthValid"] is True)
