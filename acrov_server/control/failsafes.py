@@ -62,6 +62,7 @@ class Failsafes:
         self._stall_at = -math.inf  # wall clock of the last stall
         self._power_stage_silent = False
         self._last_good_wall: float | None = None  # the last usable sensor packet
+        self._armed = True  # the vehicle's, at the latest after_step
 
     def reset(self) -> None:
         """A fresh vehicle: every row back to watching."""
@@ -129,8 +130,13 @@ class Failsafes:
 
     # --- after the period: the sensors and the thrusters --------------------------------------
     def after_step(self, status: SensorStatus, frame: Frame, *, now: float,
-                   link: LinkStats | None = None, controlled: bool = True) -> list[FailsafeTrigger]:
-        """``controlled``: a controller drives an axis (else a thruster at its limit is the pilot's full stick)."""
+                   link: LinkStats | None = None, controlled: bool = True, armed: bool = True) -> list[FailsafeTrigger]:
+        """``controlled``: a controller drives an axis (else a thruster at its limit is the pilot's full stick).
+
+        ``armed``: the vehicle's armed state now, so that an alert says what the vehicle will do,
+        not what the row would ask of an armed one (a disarmed vehicle does not surface: it floats up).
+        """
+        self._armed = armed
         out: list[FailsafeTrigger] = []
         self._link(out, status, now)
         self._depth(out, status)
@@ -195,12 +201,29 @@ class Failsafes:
         if status.leak and not self._leak:
             action = _action(self.settings.fs_leak_enable)
             if action is not None:
-                what = "surfacing" if action is Action.surface else "surface and recover the vehicle"
+                what = self._leak_outcome(action, armed=self._armed, surfacing=False)
                 self._trigger(out, "leak", Severity.critical, action, status.t_s,
                               f"leak detected: {what} (FS_LEAK_ENABLE)")
         elif not status.leak and self._leak:
             self.alerts.clear("leak")
         self._leak = status.leak
+
+    def _leak_outcome(self, action: Action, *, armed: bool, surfacing: bool) -> str:
+        if surfacing:
+            return "surfacing under control; recover the vehicle at the surface"
+        if not armed:
+            return "the vehicle is disarmed and floats up by its buoyancy; recover it"
+        if action is Action.surface and not self._depth_bad:
+            return "surfacing"
+        return "still armed: surface and recover the vehicle"
+
+    def tell_outcome(self, trigger: FailsafeTrigger, *, armed: bool, surfacing: bool) -> None:
+        """After the supervisor acted on ``trigger``: its alert says what the vehicle does now."""
+        if trigger.code == "leak" and self.alerts.is_active("leak"):
+            action = _action(self.settings.fs_leak_enable) or Action.warn
+            self.alerts.raise_("leak", Severity.critical, f"leak detected: "
+                               f"{self._leak_outcome(action, armed=armed, surfacing=surfacing)} (FS_LEAK_ENABLE)",
+                               t_s=self.alerts.get("leak").t_s)  # type: ignore[union-attr]
 
     def _saturation(self, frame: Frame, controlled: bool) -> None:
         sat = frame.allocation.saturated

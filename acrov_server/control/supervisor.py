@@ -472,7 +472,8 @@ class Supervisor:
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
         triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now,
-                                              link=self.backend.link_stats(), controlled=any(axes_driven(mode)))
+                                              link=self.backend.link_stats(), controlled=any(axes_driven(mode)),
+                                              armed=self.armed)
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         values = None
@@ -558,6 +559,7 @@ class Supervisor:
                 self._force_axes(depth=not self.failsafes.depth_bad, pitch=True)
             elif action is Action.manual_depth and axes_driven(self.mode)[0]:
                 self._force_axes(depth=False, pitch=axes_driven(self.mode)[1])
+            self.failsafes.tell_outcome(trigger, armed=self.armed, surfacing=self.mode.active is Active.surface)
 
     def _force_surface(self) -> None:
         prev = self.mode

@@ -50,9 +50,11 @@ class FlightHistory:
             self.clear()
         s, r, th = frame.state, frame.reference, frame.thrust_n
         row = self._data[self._next]
-        row[0], row[1], row[2] = frame.t, s.depth_m, r.depth_m
+        v = frame.validity  # a held (invalid) measurement is a gap, as on the live charts
+        depth_ok, pitch_ok = (True, True) if v is None else (v.depth.valid, v.attitude.valid)
+        row[0], row[1], row[2] = frame.t, s.depth_m if depth_ok else math.nan, r.depth_m
         row[3] = math.nan if r.target_depth_m is None else r.target_depth_m
-        row[4], row[5] = s.pitch_rad, r.pitch_rad
+        row[4], row[5] = s.pitch_rad if pitch_ok else math.nan, r.pitch_rad
         row[6] = math.nan if r.target_pitch_rad is None else r.target_pitch_rad
         row[7], row[8] = th[4], th[5]
         self._next = (self._next + 1) % self.capacity

@@ -3,6 +3,7 @@
 import uPlot from "../vendor/uplot/uPlot.esm.js";
 
 const REWIND_S = 1.0; // a frame up to this much older than the newest point is a duplicate, not a new session
+const GAP_S = 2.0; // no frame for this much vehicle time [s]: the lines break there
 const MAX_POINTS = 24000; // 20 minutes at 20 Hz: more than the longest window
 const AXIS = { stroke: "#c9d4e3", grid: { stroke: "#27313d", width: 1 }, ticks: { stroke: "#3a4655", width: 1 } };
 
@@ -81,6 +82,11 @@ export class RollingChart {
       // back further is a new session (a reset, another server).
       if (last - t < REWIND_S) return;
       this.clear();
+    }
+    // Frames missing for a while (a reconnection, a stalled tab): a gap, not a line across it.
+    if (xs.length && t - last > GAP_S) {
+      xs.push(last + 1e-3);
+      this.columns.slice(1).forEach((c) => c.push(null));
     }
     xs.push(t);
     values.forEach((v, i) => this.columns[i + 1].push(Number.isFinite(v) ? v : null));

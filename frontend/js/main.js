@@ -16,6 +16,7 @@ import { RecordingsPanel, ReplayControl } from "./replay.js";
 import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, fromDeg, num } from "./units.js";
 import { AlertVoice } from "./voice.js";
+import { CriticalBanner, criticalLines } from "./banner.js";
 import { GapMarks, charted, gapMarksPlugin, invalidLabel, markReadout, validityOf } from "./validity.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -133,6 +134,7 @@ class Console {
       onReplay: (series, run) => this.startReplay(series, run), onError: fail });
     this.replay = new ReplayControl($("#replay-bar"), {
       onShow: (t, i) => this.showReplay(t, i), onExit: () => this.endReplay() });
+    this.banner = new CriticalBanner($("#critical-banner"), { onAction: (id) => this.action({ id, label: id })?.run() });
     this.setupPilotPanel();
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
@@ -150,6 +152,7 @@ class Console {
       "take-control": () => this.toggleControl(),
       "leave-surface": () => this.modes.manual(),
       "hold": () => this.modes.hold(),
+      "surface": () => this.modes.act("Surface", () => this.api.surface(), "Surfacing"),
     }[spec.id];
     return run ? { ...spec, run } : null;
   }
@@ -555,6 +558,7 @@ class Console {
     this.showTelemetryAge();
     this.leaseStatus();
     this.health.render(this.telemetry?.ageMs() ?? Infinity, this.telemetry?.status === "connected");
+    this.showBanner();
     if (!this.dirty || !this.frame) return;
     this.dirty = false;
     const f = this.frame;
@@ -580,6 +584,16 @@ class Console {
                         target_depth_m: ref.target_depth_m, mode: $("#mode-pill").textContent, replay: null, validity });
       this.charts.forEach((c) => c.redraw());
     }
+  }
+
+  // The critical banner over the flight view (banner.js), from the latest frame, the lease and the link.
+  showBanner() {
+    const connected = !this.telemetry || this.telemetry.status === "connected";
+    const ageMs = this.telemetry?.ageMs() ?? Infinity;
+    this.banner.show(criticalLines(this.frame, {
+      lease: { status: this.lease.status, holder: this.lease.current?.client ?? null },
+      telemetry: { connected: connected || this.frame === null, ageS: ageMs / 1000 },
+    }));
   }
 
   // Each readout, the thrust bars and the health cells say whether their value is a measurement

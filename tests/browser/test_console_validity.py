@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from .conftest import ServerProcess, screenshot
-from .test_console import open_console, wait_until
+from .test_console import WAIT_MS, wait_until
 from .test_console_arming import wait_armed
 
 pytestmark = pytest.mark.browser
@@ -43,6 +43,18 @@ def inject(server: ServerProcess, kind: str, duration_s: float) -> None:
         api.post("/api/sim/events", json={"kind": kind, "duration_s": duration_s}).raise_for_status()
 
 
+def open_console(page, server: ServerProcess) -> None:
+    """The console, connected and drawing (a loaded machine may take a while: WAIT_MS, not 15 s)."""
+    page.goto(server.console_url)
+    page.get_by_test_id("connection-status").filter(has_text="connected").wait_for(timeout=WAIT_MS)
+    wait_until(page, "() => Number.isFinite(parseFloat(document.querySelector('[data-testid=depth-value]').textContent))")
+
+
+def clear_faults(server: ServerProcess) -> None:
+    with server.api() as api:
+        api.delete("/api/sim/faults").raise_for_status()
+
+
 def sized(page, viewport: tuple[int, int]) -> None:
     page.set_viewport_size({"width": viewport[0], "height": viewport[1]})
 
@@ -51,6 +63,12 @@ def in_first_screen(page, testid: str) -> bool:
     return page.evaluate("(id) => { const r = document.querySelector(`[data-testid=${id}]`).getBoundingClientRect();"
                          " return r.width > 0 && r.top >= 0 && r.bottom <= innerHeight && r.left >= 0 && "
                          "r.right <= innerWidth; }", testid)
+
+
+def flight_view_stays(page) -> None:
+    """The banner is on the first screen, and the readouts and the HUD with it."""
+    for testid in ("critical-banner", "depth-value", "pitch-value", "hud", "estop", "mode-manual"):
+        assert in_first_screen(page, testid), testid
 
 
 def first_invalid_render(page) -> dict:
@@ -67,7 +85,7 @@ def test_a_depth_fault_turns_depth_invalid_everywhere_within_one_frame(page, fre
     open_console(page, fresh)
     page.evaluate(WATCH_RENDERS)
     assert page.get_by_test_id("depth-readout").get_attribute("data-valid") == "true"
-    inject(fresh, "depth_fault", 30.0)
+    inject(fresh, "depth_fault", 600.0)  # until cleared below
     wait_until(page, "() => document.querySelector('[data-testid=depth-readout]').dataset.valid === 'false'")
     # The very first frame with an invalid depth that the console drew shows it invalid everywhere.
     first = first_invalid_render(page)
@@ -83,8 +101,15 @@ def test_a_depth_fault_turns_depth_invalid_everywhere_within_one_frame(page, fre
     wait_until(page, "(a) => parseFloat(document.querySelector('[data-testid=depth-invalid]').textContent"
                      ".split(' ').at(-2)) > a", age)
     assert in_first_screen(page, "depth-invalid")
+    # The banner, on the first screen, says what the vehicle does now (armed, manual: the pilot flies).
+    banner = page.get_by_test_id("banner-depth_sensor")
+    banner.wait_for(timeout=10_000)
+    assert banner.inner_text().startswith("DEPTH SENSOR FAILED") and "armed, manual" in banner.inner_text()
+    assert "Fly the heave by hand" in banner.inner_text()
+    flight_view_stays(page)
     if viewport == (1024, 768):
         screenshot(page, "console-depth-invalid", docs=True)
+    clear_faults(fresh)
 
 
 @pytest.mark.parametrize("viewport", VIEWPORTS, ids=lambda v: f"{v[0]}x{v[1]}")
@@ -93,7 +118,7 @@ def test_a_link_cut_says_no_sensor_link_and_its_return_is_a_gap(page, fresh: Ser
     sized(page, viewport)
     open_console(page, fresh)
     page.evaluate(WATCH_RENDERS)
-    inject(fresh, "link_cut", 30.0)  # 6 s of wall time: the sensor failsafe (0.5 s) disarms
+    inject(fresh, "link_cut", 600.0)  # until cleared below: the sensor failsafe (0.5 s) disarms
     wait_until(page, "() => document.querySelector('[data-testid=depth-readout]').dataset.valid === 'false'")
     first = first_invalid_render(page)
     assert first["readout"] == "false" and first["hud"] == "false" and first["chartLast"] is None, first
@@ -102,13 +127,51 @@ def test_a_link_cut_says_no_sensor_link_and_its_return_is_a_gap(page, fresh: Ser
     # The link and telemetry cells are red, though the WebSocket is fine.
     wait_until(page, "() => ['link', 'age'].every((c) => document.querySelector(`[data-testid=health-${c}]`)"
                      ".dataset.level === 'bad') && document.querySelector('[data-testid=health-link]')"
-                     ".textContent.includes('NO SENSOR LINK')")
+                     ".textContent.includes('NO SENSOR LINK')",
+               explain=lambda: page.evaluate("() => [...document.querySelectorAll('.health-cell')].map((c) => "
+                                             "c.dataset.level + ':' + c.textContent).join(' | ') + ' ' + "
+                                             "JSON.stringify(window.acrovConsole.frame.validity) + "
+                                             "window.acrovConsole.telemetry.status"))
     wait_armed(page, False)
+    banner = page.get_by_test_id("banner-sensor_link_lost")
+    banner.wait_for(timeout=10_000)
+    assert "disarmed, thrusters off" in banner.inner_text() and "NO SENSOR LINK" in banner.inner_text()
+    flight_view_stays(page)
     assert page.get_by_test_id("connection-status").inner_text() == "connected"
     # Back: a gap on the chart (nulls), and the return marked; the readout is live again.
+    clear_faults(fresh)
     wait_until(page, "() => document.querySelector('[data-testid=depth-readout]').dataset.valid === 'true'")
     marks = page.evaluate("() => window.acrovConsole.depthMarks.returns.length")
     assert marks >= 1
     renders = page.evaluate("() => window.__renders")
     assert all(r["chartLast"] is None for r in renders if r["depthValid"] is False)
     assert all(r["readout"] == "true" for r in renders if r["depthValid"] is True)
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=lambda v: f"{v[0]}x{v[1]}")
+def test_a_leak_while_disarmed_is_a_banner_that_does_not_say_surfacing(page, fresh: ServerProcess,
+                                                                       viewport: tuple[int, int]) -> None:
+    sized(page, viewport)
+    open_console(page, fresh)
+    with fresh.api() as api:
+        api.post("/api/disarm").raise_for_status()
+    wait_armed(page, False)
+    inject(fresh, "leak", 60.0)
+    banner = page.get_by_test_id("banner-leak")
+    banner.wait_for(timeout=15_000)
+    text = banner.inner_text()
+    assert "disarmed" in text and "surfacing" not in text, text
+    assert "Recover the vehicle" in text
+    wait_until(page, "() => document.querySelector('[data-testid=alerts-active]').textContent.includes('leak')")
+    assert "surfacing" not in page.get_by_test_id("alerts-active").inner_text()
+    flight_view_stays(page)
+    # E-STOP on top: one more line, with its one action.
+    page.get_by_test_id("estop").click()
+    estop = page.get_by_test_id("banner-estop")
+    estop.wait_for(timeout=15_000)
+    assert "Re-arm (Manual)" in estop.inner_text()
+    assert page.get_by_test_id("critical-banner").get_attribute("data-count") == "2"
+    flight_view_stays(page)
+    if viewport == (1024, 768):
+        screenshot(page, "console-critical-banner", docs=True)
+    clear_faults(fresh)

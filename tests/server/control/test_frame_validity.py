@@ -42,3 +42,22 @@ def test_a_cut_link_invalidates_everything_and_says_no_sensor_link(tmp_path: Pat
     fly(sup, 40)
     back = fly(sup, 1)[-1].validity
     assert back is not None and back.sensor_link and back.depth.valid and back.attitude.valid
+
+
+def test_a_leak_while_disarmed_does_not_say_surfacing(tmp_path: Path) -> None:
+    sup = make(tmp_path, record=False)
+    at_depth(sup)
+    sup.disarm()
+    fault(sup, "leak")
+    fly(sup, 3)
+    alert = next(a for a in sup.alerts.active() if a["code"] == "leak")
+    assert "surfacing" not in alert["message"] and "disarmed" in alert["message"], alert
+
+
+def test_a_leak_while_armed_says_surfacing(tmp_path: Path) -> None:
+    sup = make(tmp_path, record=False)
+    at_depth(sup)
+    fault(sup, "leak")
+    fly(sup, 3)
+    alert = next(a for a in sup.alerts.active() if a["code"] == "leak")
+    assert "surfacing" in alert["message"], alert
