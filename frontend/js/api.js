@@ -3,6 +3,8 @@
 // Error bodies are {"detail": <string or [{loc, msg, type}]>, "code": "<stable code>"}: the
 // console acts on `code` and tells the pilot what to do in words, not the API's text.
 
+import { refusalText } from "./sentences.js";
+
 export class ApiError extends Error {
   constructor(status, message, detail, { code = null, raw = message, retryAfterS = null } = {}) {
     super(message);
@@ -150,7 +152,8 @@ export class Api {
       const raw = describeError(body, res.status);
       const code = body && typeof body === "object" && typeof body.code === "string" ? body.code : null;
       const retryAfterS = Number(res.headers.get("Retry-After")) || null;
-      const text = pilotText(code, raw, { holder: this.leaseHolder, retryAfterS }) ?? raw;
+      const said = refusalText(body, res.status); // in the pilot's words and units (sentences.js)
+      const text = pilotText(code, said, { holder: this.leaseHolder, retryAfterS }) ?? said;
       throw new ApiError(res.status, text, body, { code, raw, retryAfterS });
     }
     return watched(body, route);

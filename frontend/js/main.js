@@ -17,6 +17,7 @@ import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, fromDeg, num } from "./units.js";
 import { AlertVoice } from "./voice.js";
 import { CriticalBanner, criticalLines } from "./banner.js";
+import { flownAxes, flownValue } from "./flown.js";
 import { GapMarks, charted, gapMarksPlugin, invalidLabel, markReadout, validityOf } from "./validity.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -139,6 +140,7 @@ class Console {
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
     $("#take-control").onclick = () => this.toggleControl();
+    $("#no-control-take").onclick = () => this.toggleControl();
     $("#alert-indicator").onclick = () => $("#alerts-panel").scrollIntoView({ behavior: "smooth", block: "center" });
     $("#restart-dismiss").onclick = () => ($("#restart-notice").hidden = true);
   }
@@ -294,6 +296,10 @@ class Console {
   // and whether it is this console.
   leaseStatus(status = this.lease.status, detail = this.leaseDetail ?? "") {
     this.leaseDetail = detail;
+    // Without the telemetry nobody here knows who holds the lease now (the server may be down).
+    if (this.telemetry && this.telemetry.status !== "connected" && status !== "readonly") status = "unknown";
+    const nameEl = $("#console-name");
+    if (nameEl.textContent !== `this: ${this.lease.clientName}`) nameEl.textContent = `this: ${this.lease.clientName}`;
     const pill = $("#lease-status");
     const cur = this.lease.current;
     const who = cur ? `${cur.client} has control` : "nobody has control";
@@ -305,6 +311,7 @@ class Console {
       other: `${who}${since}`,
       resumable: `your lease (before the reload)${since}`,
       lost: `LEASE LOST · ${who}`,
+      unknown: "lease unknown: no connection",
     }[status] ?? status;
     if (pill.textContent !== text || pill.dataset.state !== status) setPill(pill, status, text);
     pill.dataset.holder = cur?.client ?? "";
@@ -403,6 +410,8 @@ class Console {
 
   showReplay(t, i) {
     const s = this.replay.series;
+    this.replayIndex = i;
+    this.dirty = true;
     for (const ch of this.charts) ch.setEnd(t);
     this.charts.forEach((ch) => ch.redraw());
     this.hud.update({ depth_m: s.depth_m[i], pitch_rad: s.pitch_rad[i], roll_rad: s.roll_rad[i], yaw_rad: s.yaw_rad[i],
@@ -412,6 +421,8 @@ class Console {
 
   endReplay() {
     document.body.classList.remove("replaying");
+    $("#live-strip").hidden = true;
+    this.replayIndex = null;
     for (const ch of this.charts) ch.setEnd(null);
     this.dirty = true;
     this.fillHistory();
@@ -519,8 +530,11 @@ class Console {
     const v = validityOf(f);
     this.depthMarks.note(t, v.depth.valid);
     this.pitchMarks.note(t, v.attitude.valid);
-    this.depthChart.push(t, [charted(cm(num(s, "depth_m")), v.depth), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
-    this.pitchChart.push(t, [charted(deg(num(s, "pitch_rad")), v.attitude), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
+    const flown = flownAxes(f); // a target no controller flies is no line
+    this.depthChart.push(t, [charted(cm(num(s, "depth_m")), v.depth), flownValue(cm(num(ref, "depth_m")), flown.depth),
+                             flownValue(cm(num(ref, "target_depth_m")), flown.depth)]);
+    this.pitchChart.push(t, [charted(deg(num(s, "pitch_rad")), v.attitude), flownValue(deg(num(ref, "pitch_rad")), flown.pitch),
+                             flownValue(deg(num(ref, "target_pitch_rad")), flown.pitch)]);
     const th = f.thrust_n;
     this.thrustChart.push(t, [th[4], th[5], this.limitN, -this.limitN]);
     const est = f.estimates;
@@ -566,8 +580,11 @@ class Console {
     const ref = f.reference;
     $("#depth-value").textContent = fmt(cm(num(s, "depth_m")), 1);
     $("#pitch-value").textContent = fmt(deg(num(s, "pitch_rad")), 1);
-    $("#depth-ref").textContent = fmt(cm(num(ref, "depth_m")), 1);
-    $("#pitch-ref").textContent = fmt(deg(num(ref, "pitch_rad")), 1);
+    const flown = flownAxes(f); // targets only while a controller flies them
+    $("#depth-ref").textContent = flown.depth ? fmt(cm(num(ref, "depth_m")), 1) : "–";
+    $("#pitch-ref").textContent = flown.pitch ? fmt(deg(num(ref, "pitch_rad")), 1) : "–";
+    $("#depth-ref").dataset.flown = String(flown.depth);
+    $("#pitch-ref").dataset.flown = String(flown.pitch);
     $("#depth-rate").textContent = fmt(cm(num(s, "depth_rate_mps")), 1);
     $("#roll-value").textContent = fmt(deg(num(s, "roll_rad")), 1);
     $("#clock").textContent = `t ${fmt(f.t, 1)} s`;
@@ -578,12 +595,48 @@ class Console {
     this.trajectories.updateProgress(f.trajectory, normalizeMode(f.mode, f.armed));
     this.renderEstimates(f.estimates);
     const validity = this.showValidity(f);
+    if (this.replay.active) this.showReplayReadouts(f);
+    this.showControl();
     if (!this.replay.active) {
       this.hud.update({ depth_m: num(s, "depth_m"), pitch_rad: num(s, "pitch_rad"), roll_rad: num(s, "roll_rad"),
-                        yaw_rad: num(s, "yaw_rad"), reference_depth_m: num(ref, "depth_m"),
-                        target_depth_m: ref.target_depth_m, mode: $("#mode-pill").textContent, replay: null, validity });
+                        yaw_rad: num(s, "yaw_rad"), reference_depth_m: flownValue(num(ref, "depth_m"), flown.depth),
+                        target_depth_m: flown.depth ? ref.target_depth_m : null, mode: $("#mode-pill").textContent,
+                        replay: null, validity });
       this.charts.forEach((c) => c.redraw());
     }
+  }
+
+  // In replay the readouts show the recorded vehicle, as the HUD does; the live one is in its own strip.
+  showReplayReadouts(f) {
+    const r = this.replay.series;
+    const i = this.replayIndex;
+    const at = (k, conv) => (r && i != null && r[k]?.[i] != null ? fmt(conv(r[k][i]), 1) : "–");
+    $("#depth-value").textContent = at("depth_m", cm);
+    $("#pitch-value").textContent = at("pitch_rad", deg);
+    $("#depth-ref").textContent = at("reference_depth_m", cm);
+    $("#pitch-ref").textContent = at("reference_pitch_rad", deg);
+    $("#depth-rate").textContent = "–";
+    $("#roll-value").textContent = at("roll_rad", deg);
+    for (const id of ["#depth-ref", "#pitch-ref"]) $(id).dataset.flown = "true";
+    $("[data-testid=depth-readout]").dataset.valid = "true";
+    $("[data-testid=pitch-readout]").dataset.valid = "true";
+    $("#depth-invalid").hidden = $("#pitch-invalid").hidden = true;
+    const s = f.state;
+    $("#live-values").textContent = `depth ${fmt(cm(num(s, "depth_m")), 1)} cm · pitch ${fmt(deg(num(s, "pitch_rad")), 1)} deg · ` +
+      `${f.armed ? "armed" : "disarmed"} · ${$("#mode-pill").textContent}`;
+    $("#live-strip").hidden = false;
+    document.querySelector(".readouts").dataset.replay = "true";
+  }
+
+  // Who commands, before the click: without the lease (another console holds it) the command
+  // controls are visibly inactive and say who has control (E-STOP stays live: it needs no lease).
+  showControl() {
+    const status = this.lease.status;
+    const holder = this.lease.current?.client ?? null;
+    const other = this.api.canWrite && holder !== null && !this.lease.held && status !== "unknown";
+    document.body.classList.toggle("not-in-control", other);
+    $("#no-control").hidden = !other;
+    if (other) $("#no-control-text").textContent = `${holder} has control:`;
   }
 
   // The critical banner over the flight view (banner.js), from the latest frame, the lease and the link.
@@ -591,7 +644,7 @@ class Console {
     const connected = !this.telemetry || this.telemetry.status === "connected";
     const ageMs = this.telemetry?.ageMs() ?? Infinity;
     this.banner.show(criticalLines(this.frame, {
-      lease: { status: this.lease.status, holder: this.lease.current?.client ?? null },
+      lease: { status: connected ? this.lease.status : "unknown", holder: this.lease.current?.client ?? null },
       telemetry: { connected: connected || this.frame === null, ageS: ageMs / 1000 },
     }));
   }

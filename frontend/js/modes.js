@@ -190,9 +190,10 @@ export class ModePanel {
     this.disarmButton.setAttribute("aria-pressed", String(this.mode.armed === false));
     const b = this.buttons;
     const inAuto = active === "auto" || active === "manual";
+    const holding = active === "auto" && autoDepth && autoPitch; // Hold is lit alone: one mode button lit
     b.manual.classList.toggle("on", active === "manual" && !autoDepth && !autoPitch);
-    b.autoDepth.classList.toggle("on", autoDepth && inAuto);
-    b.autoPitch.classList.toggle("on", autoPitch && inAuto);
+    b.autoDepth.classList.toggle("on", autoDepth && inAuto && !holding);
+    b.autoPitch.classList.toggle("on", autoPitch && inAuto && !holding);
     b.trajectory.classList.toggle("on", active === "trajectory");
     b.hold.classList.toggle("on", active === "auto" && autoDepth && autoPitch);
     b.surface.classList.toggle("on", active === "surface");

@@ -158,6 +158,7 @@ export class TrajectoryPanel {
       this.say("error", [`${f.name}: ${err.message}`]);
       return;
     }
+    const previous = this.selected; // a refused upload leaves it selected, as it was
     this.show({ id: null, name: plan.name, points: plan.points, warnings: [] });
     if (!this.api.canWrite) {
       this.say("info", [`${plan.points.length} points (preview only: uploading needs the pilot token)`]);
@@ -172,8 +173,10 @@ export class TrajectoryPanel {
       this.say(res.warnings.length ? "warning" : "ok", [`Uploaded "${name}": ${plan.points.length} points, ` +
         `${fmt(plan.points.at(-1).t_s, 0)} s. Check the preview, then Start.`, ...note, ...res.warnings]);
     } catch (err) {
-      this.say("error", [`Upload refused: ${err.message}`], err.code);
-      this.show({ id: null, name: plan.name, points: plan.points, warnings: [] });
+      this.show(previous);
+      if (previous?.id) this.list.value = previous.id;
+      this.say("error", [`Upload of "${plan.name}" refused: ${err.message}`,
+                         previous?.id ? `The selected plan is still "${previous.name}".` : "No plan selected."], err.code);
     }
   }
 
@@ -263,7 +266,7 @@ export class TrajectoryPanel {
   async stop() {
     try {
       await this.api.stopTrajectory();
-      this.say("info", ["Trajectory stopped: holding where it is."]);
+      this.say("info", ["Trajectory stopped: holding the plan's depth and pitch of that moment."]);
     } catch (err) {
       this.say("error", [`Stop failed: ${err.message}`], err.code);
     }
@@ -285,7 +288,7 @@ export class TrajectoryPanel {
       this.progress.hidden = true;
       if (this.running) {
         const why = mode.active === "estop" ? "stopped by the E-STOP" : mode.active === "surface" ? "left for the surface mode"
-          : "stopped: holding where it was";
+          : "stopped: holding the plan's depth and pitch of that moment";
         this.say("info", [`"${this.running.name}" ${why}.`]);
         this.running = null;
       }

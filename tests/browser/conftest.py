@@ -98,7 +98,7 @@ def start_server(tmp: Path, *extra_args: str, port: int | None = None, viser_por
     log = log_path.open("a")
     proc = subprocess.Popen(cmd, cwd=tmp, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
     server = ServerProcess(proc, port, viser_port, log_path)
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 90  # a loaded shared machine takes tens of seconds
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise RuntimeError(f"acrov serve exited with {proc.returncode}:\n{server.log()}")
@@ -110,7 +110,7 @@ def start_server(tmp: Path, *extra_args: str, port: int | None = None, viser_por
             pass
         time.sleep(0.2)
     server.stop()
-    raise RuntimeError(f"acrov serve did not answer within 30 s:\n{server.log()}")
+    raise RuntimeError(f"acrov serve did not answer within 90 s:\n{server.log()}")
 
 
 @pytest.fixture(scope="session")
