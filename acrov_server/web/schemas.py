@@ -48,10 +48,18 @@ class _In(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
 
+class ProblemOut(BaseModel):
+    """One problem of a 422: where (the field's path), what (the rule, after the field's name) and its kind."""
+
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
 class ErrorOut(BaseModel):
     """Every error answer: the message(s) and a stable code (docs/server.md, "Errors")."""
 
-    detail: str | list[dict[str, Any]]
+    detail: str | list[ProblemOut]
     code: str
 
 

@@ -16,9 +16,10 @@ export const THRESHOLDS = {
   ageMs: { warn: 250, bad: STALE_AFTER_MS },
   // Frames per second, as a fraction of what this console can get (min(20 Hz asked, the loop's rate)).
   frameRate: { warn: 0.75, bad: 0.4 },
-  // Pilot inputs the server receives per second while this console sends (25 Hz): below 10 Hz a
-  // gap nears the server's 0.5 s stale-input limit.
-  inputHz: { warn: 20, bad: 10 },
+  // Pilot inputs the server receives per second while this console sends, as a fraction of what it
+  // can count (min(25 Hz sent, the loop's rate): it counts at most one per period): a 10 Hz loop
+  // receiving 10 Hz is normal flight, not red.
+  inputHz: { warn: 0.75, bad: 0.4 },
   // Loop overruns in the last 10 s.
   overruns: { warn: 1, bad: 5 },
   // Share of the last 5 s with thruster 5 or 6 at its limit.
@@ -64,7 +65,8 @@ class Window {
 export class VehicleHealth {
   // root: the health strip; cells are its [data-key] children. expectedHz(): the frame rate this
   // console can get; sending(): whether this console is sending pilot input now.
-  constructor(root, api, { expectedHz, sending }) {
+  constructor(root, api, { expectedHz, sending, inputReachHz = () => 25 }) {
+    this.inputReachHz = inputReachHz;
     this.root = root;
     this.api = api;
     this.expectedHz = expectedHz;
@@ -150,7 +152,7 @@ export class VehicleHealth {
     const inputHz = a && b && b[0] > a[0] ? ((b[1] - a[1]) * 1000) / (b[0] - a[0]) : NaN;
     const sending = this.sending();
     out.input = { text: Number.isFinite(inputHz) ? `${inputHz.toFixed(0)} Hz` : "–",
-                  level: sending ? levelBelow(inputHz, THRESHOLDS.inputHz) : "idle",
+                  level: sending ? levelBelow(inputHz / this.inputReachHz(), THRESHOLDS.inputHz) : "idle",
                   title: sending ? "Pilot inputs per second the server receives (this console sends 25)"
                     : "Pilot inputs per second the server receives (this console is not sending: idle)" };
     const totals = this.overruns.values(now);

@@ -130,6 +130,7 @@ class Console {
     this.health = new VehicleHealth($("#health"), this.api, {
       expectedHz: () => Math.min(TELEMETRY_HZ, this.config ? this.config.rate_hz * this.config.time_scale : TELEMETRY_HZ),
       sending: () => this.pilot.sending,
+      inputReachHz: () => Math.min(25, this.config ? this.config.rate_hz * this.config.time_scale : 25),
     });
     this.recordings = new RecordingsPanel($("#runs-panel"), this.api, {
       onReplay: (series, run) => this.startReplay(series, run), onError: fail });

@@ -60,6 +60,12 @@ export function inPilotWords(text) {
     .replace(/\bpoints\[(\d+)\]\.(\w+)/g, (_, i, k) => `point ${Number(i) + 1}'s ${field(k).words}`)
     .replace(/\b(?:body|query|path)\.([\w.[\]]+)/g, (_, p) => p.split(/[.[\]]+/).filter(Boolean).map((k) => field(k).words).join(" "))
     .replace(/\b([a-z]+(?:_[a-z]+)*_(?:m|rad|mps|radps|s|n|nm))\b/g, (_, k) => field(k).words)
+    .replace(/\bExtra inputs are not permitted\b/g, "not something this vehicle's server takes")
+    .replace(/\bField required\b/g, "missing")
+    .replace(/\b[Ii]nput should be a valid (?:number|float|integer)[^;,]*/g, "a number is needed")
+    .replace(/\b[Ii]nput should be a valid string\b/g, "text is needed")
+    .replace(/\b[Ii]nput should be a valid (?:dictionary|object)[^;,]*/g, "named values are needed")
+    .replace(/\b[Ii]nput should be a valid list\b/g, "a list is needed")
     .replace(/\bInput should be\b/g, "It must be").replace(/\binput should be\b/g, "it must be")
     .replace(/\bValue error, /g, "");
 }

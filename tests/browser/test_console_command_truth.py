@@ -39,11 +39,11 @@ def test_targets_disappear_on_estop_and_return_only_when_a_controller_flies_them
     wait_until(page, REF_SHOWN, "depth-ref")
     wait_until(page, REF_SHOWN, "pitch-ref")
     assert hud_ref_markers(page) == 1 and chart_target_last(page) is not None
-    page.get_by_test_id("estop").click()
+    page.keyboard.press("Escape")  # E-STOP
     wait_until(page, REF_HIDDEN, "depth-ref")
     wait_until(page, REF_HIDDEN, "pitch-ref")
     assert hud_ref_markers(page) == 0 and chart_target_last(page) is None
-    assert "target" not in page.get_by_test_id("hud-depth-target").inner_text()
+    assert "target" not in page.get_by_test_id("hud-depth-target").text_content()
     with fresh.api() as api:
         api.put("/api/mode", json={"active": "manual"}).raise_for_status()  # re-armed, but nobody flies a target
     wait_until(page, "() => window.acrovConsole.frame.armed && window.acrovConsole.frame.mode.active === 'manual'")
