@@ -109,14 +109,14 @@ def test_health_at_a_glance_is_coloured_by_the_guides_thresholds(page, fresh: Se
       return { t: T, a: [h.levelAbove(249, T.ageMs), h.levelAbove(250, T.ageMs), h.levelAbove(1000, T.ageMs)],
                r: [h.levelBelow(0.75, T.frameRate), h.levelBelow(0.74, T.frameRate), h.levelBelow(0.39, T.frameRate)],
                o: [h.levelAbove(0, T.overruns), h.levelAbove(4, T.overruns), h.levelAbove(5, T.overruns)],
-               i: [h.levelBelow(20, T.inputHz), h.levelBelow(19, T.inputHz), h.levelBelow(9, T.inputHz)] }; }""")
+               i: [h.levelBelow(0.75, T.inputHz), h.levelBelow(0.74, T.inputHz), h.levelBelow(0.39, T.inputHz)] }; }""")
     for key in "aroi":
         assert checks[key] == ["ok", "warn", "bad"], (key, checks)
     guide = GUIDE.read_text()
     table = guide[guide.index("### Health at a glance"):]
-    for phrase in ("250 ms", "1 s", "75 %", "40 %", "20 Hz", "10 Hz", "1 to 4", "5 or more", "50 %", "0.2 s", "0.5 s"):
+    for phrase in ("250 ms", "1 s", "75 %", "40 %", "20 Hz", "25 Hz", "1 to 4", "5 or more", "50 %", "0.2 s", "0.5 s"):
         assert phrase in table, phrase
-    assert checks["t"]["ageMs"] == {"warn": 250, "bad": 1000} and checks["t"]["inputHz"] == {"warn": 20, "bad": 10}
+    assert checks["t"]["ageMs"] == {"warn": 250, "bad": 1000} and checks["t"]["inputHz"] == {"warn": 0.75, "bad": 0.4}
     # Telemetry stops: its age, then the link, turn red.
     page.evaluate("() => { window.acrovConsole.telemetry.receive = () => {}; }")
     wait_until(page, "() => document.querySelector('[data-testid=health-age]').dataset.level === 'bad'")

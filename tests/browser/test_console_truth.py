@@ -187,7 +187,7 @@ def test_the_status_follows_the_vehicle(page, fresh: ServerProcess) -> None:
     wait_until(page, f"() => {text_of('mode')}.startsWith('trajectory')")
     page.locator("#trajectory-progress").wait_for(state="visible")
     page.get_by_test_id("mode-hold").click()  # Hold during the plan: stopped, and said so
-    wait_text(page, "trajectory-status", "stopped: holding where it was")
+    wait_text(page, "trajectory-status", "stopped: holding the plan's depth and pitch")
     page.locator("#trajectory-progress").wait_for(state="hidden")
     # E-STOP: a red banner that stays as long as the latch (not a green one gone after 4 s).
     page.keyboard.press("Escape")
