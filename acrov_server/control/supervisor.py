@@ -44,6 +44,7 @@ from .reference_source import ReferenceSource
 from acrov_server.settings import Settings
 from .store import FlyingPlan
 from .telemetry_frame import LeaseState, ModeOut, TelemetryFrame, build_frame
+from .validity import frame_validity
 
 __all__ = ["Supervisor", "StateSnapshot", "GainsStamp"]
 
@@ -473,7 +474,8 @@ class Supervisor:
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
         triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now,
-                                              link=self.backend.link_stats(), controlled=any(axes_driven(mode)))
+                                              link=self.backend.link_stats(), controlled=any(axes_driven(mode)),
+                                              armed=self.armed)
         self.bank.tick(self.controller, frame.t_s, self.alerts.any_active(FLIGHT_ALERTS))
         out = self._frame(frame, mode)
         values = None
@@ -557,13 +559,16 @@ class Supervisor:
         lease = self.leases.view()
         run = self.refs.run
         self._targets = self.refs.targets(f.reference, axes_driven(mode), surfaced=self.surfaced)
+        link = self.backend.link_stats()
         return build_frame(
             f, wall=self.wall(), seq=self.seq, instance_id=self.instance_id, mode=mode, armed=self.armed,
             lease=None if lease is None else LeaseState.model_construct(client=lease.client, since_s=lease.since_s,
                                                                         expires_s=lease.expires_s),
             controller=self.controller.name, simulated=self.backend.simulated,
             targets=self._targets, trajectory=None if run is None else run.progress(f.t_s),
-            alerts=self.alerts.active(), link=self.backend.link_stats())
+            alerts=self.alerts.active(), link=link,
+            validity=frame_validity(self.backend.sensor_status, link_lost=self.failsafes.link_lost,
+                                    power_stage_silent=self.failsafes.power_stage_silent, link=link))
 
     def note_overrun(self, late_s: float) -> None:
         self.monitor.note_overrun(late_s, self.t_s)
@@ -585,6 +590,7 @@ class Supervisor:
                 self._force_axes(depth=not self.failsafes.depth_bad, pitch=True)
             elif action is Action.manual_depth and axes_driven(self.mode)[0]:
                 self._force_axes(depth=False, pitch=axes_driven(self.mode)[1])
+            self.failsafes.tell_outcome(trigger, armed=self.armed, surfacing=self.mode.active is Active.surface)
 
     def _force_surface(self) -> None:
         prev = self.mode

@@ -36,6 +36,8 @@
 /** @typedef {Schemas['RunSeriesOut']} RunSeriesOut */
 /** @typedef {{id: string, label: string}} PilotAction */
 
+import { refusalText } from "./sentences.js";
+
 export class ApiError extends Error {
   /**
    * @param {number} status
@@ -239,8 +241,9 @@ export class Api {
       const raw = describeError(error, res.status);
       const code = error && typeof error === "object" && typeof error.code === "string" ? error.code : null;
       const retryAfterS = Number(res.headers.get("Retry-After")) || null;
-      const text = pilotText(code, raw, { holder: this.leaseHolder, retryAfterS }) ?? raw;
-      throw new ApiError(res.status, text, error, { code, raw, retryAfterS });
+      const said = refusalText(body, res.status); // in the pilot's words and units (sentences.js)
+      const text = pilotText(code, said, { holder: this.leaseHolder, retryAfterS }) ?? said;
+      throw new ApiError(res.status, text, body, { code, raw, retryAfterS });
     }
     return watched(body, route);
   }

@@ -4,6 +4,7 @@
 import uPlot from "../vendor/uplot/uPlot.esm.js";
 
 const REWIND_S = 1.0; // a frame up to this much older than the newest point is a duplicate, not a new session
+const GAP_S = 2.0; // no frame for this much vehicle time [s]: the lines break there
 const MAX_POINTS = 24000; // 20 minutes at 20 Hz: more than the longest window
 const AXIS = { stroke: "#c9d4e3", grid: { stroke: "#27313d", width: 1 }, ticks: { stroke: "#3a4655", width: 1 } };
 
@@ -20,12 +21,18 @@ function lowerBound(xs, x0) {
 }
 
 export class RollingChart {
-  // series: [{label, color, dash?, width?}]; options: {unit, invert, windowS, height, minSpan}
-  constructor(el, series, { unit = "", invert = false, windowS = 60, height = 170, minSpan = 1 } = {}) {
+  // series: [{label, color, dash?, width?}]; options: {unit, invert, windowS, height, minSpan, plugins}
+  /**
+   * @param {HTMLElement} el
+   * @param {any[]} series
+   * @param {{unit?: string, invert?: boolean, windowS?: number, height?: number, minSpan?: number, plugins?: any[]}} [options]
+   */
+  constructor(el, series, { unit = "", invert = false, windowS = 60, height = 170, minSpan = 1, plugins = [] } = {}) {
     this.el = el;
     this.series = series;
     this.windowS = windowS;
     this.minSpan = minSpan;
+    /** @type {[number[], ...(number | null)[][]]} */
     this.columns = [[], ...series.map(() => [])];
     this.until = null; // a replay's time: the window ends there instead of at the newest sample
     this.dirty = true;
@@ -34,6 +41,7 @@ export class RollingChart {
       height,
       legend: { live: false }, // labels only: the readouts carry the numbers
       cursor: { drag: { x: false, y: false } },
+      plugins,
       scales: {
         x: { time: false },
         y: { dir: invert ? -1 : 1, range: (u, lo, hi) => this.yRange(lo, hi) },
@@ -81,6 +89,11 @@ export class RollingChart {
       // back further is a new session (a reset, another server).
       if (last - t < REWIND_S) return;
       this.clear();
+    }
+    // Frames missing for a while (a reconnection, a stalled tab): a gap, not a line across it.
+    if (xs.length && t - last > GAP_S) {
+      xs.push(last + 1e-3);
+      this.columns.slice(1).forEach((c) => /** @type {(number | null)[]} */ (c).push(null));
     }
     xs.push(t);
     values.forEach((v, i) => this.columns[i + 1].push(Number.isFinite(v) ? v : null));

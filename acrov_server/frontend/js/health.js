@@ -17,9 +17,10 @@ export const THRESHOLDS = {
   ageMs: { warn: 250, bad: STALE_AFTER_MS },
   // Frames per second, as a fraction of what this console can get (min(20 Hz asked, the loop's rate)).
   frameRate: { warn: 0.75, bad: 0.4 },
-  // Pilot inputs the server receives per second while this console sends (25 Hz): below 10 Hz a
-  // gap nears the server's 0.5 s stale-input limit.
-  inputHz: { warn: 20, bad: 10 },
+  // Pilot inputs the server receives per second while this console sends, as a fraction of what it
+  // can count (min(25 Hz sent, the loop's rate): it counts at most one per period): a 10 Hz loop
+  // receiving 10 Hz is normal flight, not red.
+  inputHz: { warn: 0.75, bad: 0.4 },
   // Loop overruns in the last 10 s.
   overruns: { warn: 1, bad: 5 },
   // Share of the last 5 s with thruster 5 or 6 at its limit.
@@ -65,7 +66,8 @@ class Window {
 export class VehicleHealth {
   // root: the health strip; cells are its [data-key] children. expectedHz(): the frame rate this
   // console can get; sending(): whether this console is sending pilot input now.
-  constructor(root, api, { expectedHz, sending }) {
+  constructor(root, api, { expectedHz, sending, inputReachHz = () => 25 }) {
+    this.inputReachHz = inputReachHz;
     this.root = root;
     this.api = api;
     this.expectedHz = expectedHz;
@@ -76,6 +78,7 @@ export class VehicleHealth {
     this.inputs = []; // [at, pilot_inputs] of the last two polls
     /** @type {import('./api.js').Schemas['LinkStats'] | null | undefined} */
     this.link = null; // the frame's (hardware only)
+    this.validity = null; // the latest frame's, as validity.js's validityOf gives it
     this.dropped = 0;
     this.health = null;
     this.cells = Object.fromEntries([...root.querySelectorAll("[data-key]")].map((c) => [c.dataset.key, c]));
@@ -91,6 +94,24 @@ export class VehicleHealth {
     this.saturation.push(now, sat[4] || sat[5] ? 1 : 0);
     this.link = f.link;
     if (typeof f.dropped === "number") this.dropped = f.dropped;
+  }
+
+  // A lost sensor link turns the link and telemetry cells red, whatever the WebSocket's state.
+  noteValidity(v) {
+    this.validity = v;
+  }
+
+  sensorLink(out) {
+    const v = this.validity;
+    if (!v) return;
+    const missing = !v.attitude.valid && ["missing", "sensor_link_lost"].includes(v.attitude.reason);
+    if (!v.link || missing) {
+      const age = `${v.attitude.ageS.toFixed(1)} s`;
+      out.link = { text: v.link ? `no sensor data ${age}` : `NO SENSOR LINK ${age}`, level: v.link ? "warn" : "bad",
+                   title: "No valid sensor packet from the vehicle: the numbers shown are the last valid ones" };
+      if (!v.link) out.age = { text: `sensor data ${age} old`, level: "bad",
+                               title: "The frames arrive, but they carry no measurement: the vehicle's sensors are silent" };
+    }
   }
 
   async poll() {
@@ -134,7 +155,7 @@ export class VehicleHealth {
     const inputHz = a && b && b[0] > a[0] ? ((b[1] - a[1]) * 1000) / (b[0] - a[0]) : NaN;
     const sending = this.sending();
     out.input = { text: Number.isFinite(inputHz) ? `${inputHz.toFixed(0)} Hz` : "–",
-                  level: sending ? levelBelow(inputHz, THRESHOLDS.inputHz) : "idle",
+                  level: sending ? levelBelow(inputHz / this.inputReachHz(), THRESHOLDS.inputHz) : "idle",
                   title: sending ? "Pilot inputs per second the server receives (this console sends 25)"
                     : "Pilot inputs per second the server receives (this console is not sending: idle)" };
     const totals = this.overruns.values(now);
@@ -147,6 +168,7 @@ export class VehicleHealth {
     out.saturation = { text: Number.isFinite(share) ? `${Math.round(share * 100)} % of 5 s` : "–",
                        level: levelAbove(share, THRESHOLDS.saturation),
                        title: "Share of the last 5 s with a vertical thruster (5 or 6) at its limit" };
+    if (connected) this.sensorLink(out);
     return out;
   }
 

@@ -17,6 +17,9 @@ import { RecordingsPanel, ReplayControl } from "./replay.js";
 import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, fromDeg, num } from "./units.js";
 import { AlertVoice } from "./voice.js";
+import { CriticalBanner, criticalLines } from "./banner.js";
+import { flownAxes, flownValue } from "./flown.js";
+import { GapMarks, charted, gapMarksPlugin, invalidLabel, markReadout, validityOf } from "./validity.js";
 
 /** @typedef {import('./api.js').TelemetryFrame} TelemetryFrame */
 /** @typedef {import('./api.js').ConfigOut} ConfigOut */
@@ -143,16 +146,21 @@ class Console {
     this.health = new VehicleHealth($("#health"), this.api, {
       expectedHz: () => Math.min(TELEMETRY_HZ, this.config ? this.config.rate_hz * this.config.time_scale : TELEMETRY_HZ),
       sending: () => this.pilot.sending,
+      inputReachHz: () => Math.min(25, this.config ? this.config.rate_hz * this.config.time_scale : 25),
     });
     this.recordings = new RecordingsPanel($("#runs-panel"), this.api, {
       onReplay: (series, run) => this.startReplay(series, run), onError: fail });
     this.replay = new ReplayControl($("#replay-bar"), {
       onShow: (t, i) => this.showReplay(t, i), onExit: () => this.endReplay() });
     /** @type {Record<string, HTMLElement>} */ this.axisFills;
+    /** @type {GapMarks | undefined} */ this.depthMarks; // where the depth came back after a gap (buildCharts)
+    /** @type {GapMarks | undefined} */ this.pitchMarks;
+    this.banner = new CriticalBanner($("#critical-banner"), { onAction: (id) => this.action({ id, label: id })?.run() });
     this.setupPilotPanel();
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
     $("#take-control").onclick = () => this.toggleControl();
+    $("#no-control-take").onclick = () => this.toggleControl();
     $("#alert-indicator").onclick = () => $("#alerts-panel").scrollIntoView({ behavior: "smooth", block: "center" });
     $("#restart-dismiss").onclick = () => ($("#restart-notice").hidden = true);
   }
@@ -166,22 +174,25 @@ class Console {
       "take-control": () => this.toggleControl(),
       "leave-surface": () => this.modes.manual(),
       "hold": () => this.modes.hold(),
+      "surface": () => this.modes.act("Surface", () => this.api.surface(), "Surfacing"),
     }[spec.id];
     return run ? { ...spec, run } : null;
   }
 
   buildCharts() {
     const win = Number($("#time-window").value);
+    this.depthMarks ??= new GapMarks(); // where the depth (the pitch) came back after a gap
+    this.pitchMarks ??= new GapMarks();
     this.depthChart = new RollingChart($("#chart-depth"), [
       { label: "depth", color: "#ffd23f", width: 2.5 },
       { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
       { label: "setpoint", color: "#8aa4c0", width: 1, dash: [2, 4] },
-    ], { unit: "cm", invert: true, windowS: win, minSpan: 6 });
+    ], { unit: "cm", invert: true, windowS: win, minSpan: 6, plugins: [gapMarksPlugin(this.depthMarks)] });
     this.pitchChart = new RollingChart($("#chart-pitch"), [
       { label: "pitch", color: "#ffd23f", width: 2.5 },
       { label: "target", color: "#38d6ff", width: 2, dash: [8, 5] },
       { label: "setpoint", color: "#8aa4c0", width: 1, dash: [2, 4] },
-    ], { unit: "deg", windowS: win, minSpan: 3 });
+    ], { unit: "deg", windowS: win, minSpan: 3, plugins: [gapMarksPlugin(this.pitchMarks)] });
     this.thrustChart = new RollingChart($("#chart-thrust"), [
       { label: "T5 front", color: "#7dffb0", width: 2, digits: 2 },
       { label: "T6 rear", color: "#ff7edb", width: 2, digits: 2 },
@@ -306,6 +317,10 @@ class Console {
   // and whether it is this console.
   leaseStatus(status = this.lease.status, detail = this.leaseDetail ?? "") {
     this.leaseDetail = detail;
+    // Without the telemetry nobody here knows who holds the lease now (the server may be down).
+    if (this.telemetry && this.telemetry.status !== "connected" && status !== "readonly") status = "unknown";
+    const nameEl = $("#console-name");
+    if (nameEl.textContent !== `this: ${this.lease.clientName}`) nameEl.textContent = `this: ${this.lease.clientName}`;
     const pill = $("#lease-status");
     const cur = this.lease.current;
     const who = cur ? `${cur.client} has control` : "nobody has control";
@@ -317,6 +332,7 @@ class Console {
       other: `${who}${since}`,
       resumable: `your lease (before the reload)${since}`,
       lost: `LEASE LOST · ${who}`,
+      unknown: "lease unknown: no connection",
     }[status] ?? status;
     if (pill.textContent !== text || pill.dataset.state !== status) setPill(pill, status, text);
     pill.dataset.holder = cur?.client ?? "";
@@ -417,6 +433,8 @@ class Console {
   /** @param {number} t @param {number} i */
   showReplay(t, i) {
     const s = /** @type {RunSeriesOut} */ (this.replay.series); // called while a replay is shown
+    this.replayIndex = i;
+    this.dirty = true;
     for (const ch of this.charts) ch.setEnd(t);
     this.charts.forEach((ch) => ch.redraw());
     this.hud.update({ depth_m: s.depth_m[i], pitch_rad: s.pitch_rad[i], roll_rad: s.roll_rad[i], yaw_rad: s.yaw_rad[i],
@@ -426,6 +444,8 @@ class Console {
 
   endReplay() {
     document.body.classList.remove("replaying");
+    $("#live-strip").hidden = true;
+    this.replayIndex = null;
     for (const ch of this.charts) ch.setEnd(null);
     this.dirty = true;
     this.fillHistory();
@@ -530,8 +550,15 @@ class Console {
     this.dirty = true;
     if (this.replay.active) return; // the charts show the recording; the readouts stay live
     // target = the shaped reference the controller tracks; setpoint = where a held axis is heading.
-    this.depthChart.push(t, [cm(num(s, "depth_m")), cm(num(ref, "depth_m")), cm(num(ref, "target_depth_m"))]);
-    this.pitchChart.push(t, [deg(num(s, "pitch_rad")), deg(num(ref, "pitch_rad")), deg(num(ref, "target_pitch_rad"))]);
+    // An invalid measurement is a gap on its chart (not the held value as a line), and its return is marked.
+    const v = validityOf(f);
+    this.depthMarks?.note(t, v.depth.valid);
+    this.pitchMarks?.note(t, v.attitude.valid);
+    const flown = flownAxes(f); // a target no controller flies is no line
+    this.depthChart.push(t, [charted(cm(num(s, "depth_m")), v.depth), flownValue(cm(num(ref, "depth_m")), flown.depth),
+                             flownValue(cm(num(ref, "target_depth_m")), flown.depth)]);
+    this.pitchChart.push(t, [charted(deg(num(s, "pitch_rad")), v.attitude), flownValue(deg(num(ref, "pitch_rad")), flown.pitch),
+                             flownValue(deg(num(ref, "target_pitch_rad")), flown.pitch)]);
     const th = f.thrust_n;
     this.thrustChart.push(t, [th[4], th[5], this.limitN, -this.limitN]);
     const est = f.estimates;
@@ -569,6 +596,7 @@ class Console {
     this.showTelemetryAge();
     this.leaseStatus();
     this.health.render(this.telemetry?.ageMs() ?? Infinity, this.telemetry?.status === "connected");
+    this.showBanner();
     if (!this.dirty || !this.frame) return;
     this.dirty = false;
     const f = this.frame;
@@ -576,8 +604,11 @@ class Console {
     const ref = f.reference;
     $("#depth-value").textContent = fmt(cm(num(s, "depth_m")), 1);
     $("#pitch-value").textContent = fmt(deg(num(s, "pitch_rad")), 1);
-    $("#depth-ref").textContent = fmt(cm(num(ref, "depth_m")), 1);
-    $("#pitch-ref").textContent = fmt(deg(num(ref, "pitch_rad")), 1);
+    const flown = flownAxes(f); // targets only while a controller flies them
+    $("#depth-ref").textContent = flown.depth ? fmt(cm(num(ref, "depth_m")), 1) : "–";
+    $("#pitch-ref").textContent = flown.pitch ? fmt(deg(num(ref, "pitch_rad")), 1) : "–";
+    $("#depth-ref").dataset.flown = String(flown.depth);
+    $("#pitch-ref").dataset.flown = String(flown.pitch);
     $("#depth-rate").textContent = fmt(cm(num(s, "depth_rate_mps")), 1);
     $("#roll-value").textContent = fmt(deg(num(s, "roll_rad")), 1);
     $("#clock").textContent = `t ${fmt(f.t, 1)} s`;
@@ -587,12 +618,78 @@ class Console {
     this.thrust.update(f.thrust_n, f.saturated);
     this.trajectories.updateProgress(f.trajectory, normalizeMode(f.mode, f.armed));
     this.renderEstimates(f.estimates);
+    const validity = this.showValidity(f);
+    if (this.replay.active) this.showReplayReadouts(f);
+    this.showControl();
     if (!this.replay.active) {
       this.hud.update({ depth_m: num(s, "depth_m"), pitch_rad: num(s, "pitch_rad"), roll_rad: num(s, "roll_rad"),
-                        yaw_rad: num(s, "yaw_rad"), reference_depth_m: num(ref, "depth_m"),
-                        target_depth_m: ref.target_depth_m, mode: $("#mode-pill").textContent, replay: null });
+                        yaw_rad: num(s, "yaw_rad"), reference_depth_m: flownValue(num(ref, "depth_m"), flown.depth),
+                        target_depth_m: flown.depth ? ref.target_depth_m : null, mode: $("#mode-pill").textContent,
+                        replay: null, validity });
       this.charts.forEach((c) => c.redraw());
     }
+  }
+
+  // In replay the readouts show the recorded vehicle, as the HUD does; the live one is in its own strip.
+  showReplayReadouts(f) {
+    const r = this.replay.series;
+    const i = this.replayIndex;
+    const at = (k, conv) => (r && i != null && r[k]?.[i] != null ? fmt(conv(r[k][i]), 1) : "–");
+    $("#depth-value").textContent = at("depth_m", cm);
+    $("#pitch-value").textContent = at("pitch_rad", deg);
+    $("#depth-ref").textContent = at("reference_depth_m", cm);
+    $("#pitch-ref").textContent = at("reference_pitch_rad", deg);
+    $("#depth-rate").textContent = "–";
+    $("#roll-value").textContent = at("roll_rad", deg);
+    for (const id of ["#depth-ref", "#pitch-ref"]) $(id).dataset.flown = "true";
+    $("[data-testid=depth-readout]").dataset.valid = "true";
+    $("[data-testid=pitch-readout]").dataset.valid = "true";
+    $("#depth-invalid").hidden = $("#pitch-invalid").hidden = true;
+    const s = f.state;
+    $("#live-values").textContent = `depth ${fmt(cm(num(s, "depth_m")), 1)} cm · pitch ${fmt(deg(num(s, "pitch_rad")), 1)} deg · ` +
+      `${f.armed ? "armed" : "disarmed"} · ${$("#mode-pill").textContent}`;
+    $("#live-strip").hidden = false;
+    document.querySelector(".readouts").dataset.replay = "true";
+  }
+
+  // Who commands, before the click: without the lease (another console holds it) the command
+  // controls are visibly inactive and say who has control (E-STOP stays live: it needs no lease).
+  showControl() {
+    const status = this.lease.status;
+    const holder = this.lease.current?.client ?? null;
+    const other = this.api.canWrite && holder !== null && !this.lease.held && status !== "unknown";
+    document.body.classList.toggle("not-in-control", other);
+    $("#no-control").hidden = !other;
+    if (other) $("#no-control-text").textContent = `${holder} has control:`;
+  }
+
+  // The critical banner over the flight view (banner.js), from the latest frame, the lease and the link.
+  showBanner() {
+    const connected = !this.telemetry || this.telemetry.status === "connected";
+    const ageMs = this.telemetry?.ageMs() ?? Infinity;
+    this.banner.show(criticalLines(this.frame, {
+      lease: { status: connected ? this.lease.status : "unknown", holder: this.lease.current?.client ?? null },
+      telemetry: { connected: connected || this.frame === null, ageS: ageMs / 1000 },
+    }));
+  }
+
+  // Each readout, the thrust bars and the health cells say whether their value is a measurement
+  // (validity.js); returns the validity with its labels, for the HUD.
+  showValidity(f) {
+    const v = validityOf(f);
+    const opts = { link: v.link };
+    const depthLabel = invalidLabel("DEPTH", v.depth, opts);
+    const attitudeLabel = invalidLabel("PITCH", v.attitude, opts);
+    markReadout($("[data-testid=depth-readout]"), $("#depth-invalid"), "DEPTH", v.depth, opts);
+    markReadout($("[data-testid=pitch-readout]"), $("#pitch-invalid"), "PITCH", v.attitude, opts);
+    if (!v.depth.valid) $("#depth-rate").textContent = "–"; // a held depth has no rate
+    const bars = $("#thrust-bars");
+    bars.dataset.valid = String(v.thrust.valid);
+    const thrustLabel = invalidLabel("THRUST", v.thrust, opts).replace("THRUST INVALID", "THRUST NOT CONFIRMED");
+    $("#thrust-invalid").textContent = thrustLabel;
+    $("#thrust-invalid").hidden = v.thrust.valid;
+    this.health.noteValidity(v);
+    return { ...v, depthLabel, attitudeLabel };
   }
 
   // The mode pill, the armed pill and the mode buttons, from a frame (the frames are the truth:

@@ -1890,9 +1890,7 @@ export interface components {
          */
         ErrorOut: {
             /** Detail */
-            detail: string | {
-                [key: string]: unknown;
-            }[];
+            detail: string | components["schemas"]["ProblemOut"][];
             /**
              * Code
              * @description Stable across releases: what the client acts on (acrov_server/web/errors.py)
@@ -2594,6 +2592,27 @@ export interface components {
             };
         };
         /**
+         * MeasurementValidity
+         * @description Whether one measurement of this frame is live, and how old its last valid sample is.
+         */
+        MeasurementValidity: {
+            /**
+             * Valid
+             * @description False: the value shown is the last valid one (or zero), not a measurement
+             */
+            valid: boolean;
+            /**
+             * Age S
+             * @description Vehicle time since the last valid sample [s] (0 while valid)
+             */
+            age_s: number;
+            /**
+             * Reason
+             * @description Why it is invalid (a sample check's reason: missing, depth_fault, depth_stuck, attitude_out_of_range...; sensor_link_lost, power_stage_silent), null while valid
+             */
+            reason: string | null;
+        };
+        /**
          * ModeIn
          * @description Any subset; ``{"active": "manual"}`` disengages both axes (and re-arms after an e-stop).
          */
@@ -2646,6 +2665,18 @@ export interface components {
             ss_max_error_rad: number | null;
             /** Ss Rmse Rad */
             ss_rmse_rad: number | null;
+        };
+        /**
+         * ProblemOut
+         * @description One problem of a 422: where (the field's path), what (the rule, after the field's name) and its kind.
+         */
+        ProblemOut: {
+            /** Loc */
+            loc: (string | number)[];
+            /** Msg */
+            msg: string;
+            /** Type */
+            type: string;
         };
         /** ReferenceOut */
         ReferenceOut: {
@@ -3025,6 +3056,8 @@ export interface components {
             alerts: components["schemas"]["AlertOut"][];
             /** @description The hardware link's statistics (null on the sim backend) */
             link?: components["schemas"]["LinkStats"] | null;
+            /** @description Per measurement: valid or not, and the age of its last valid sample (null only from a server without it) */
+            validity?: components["schemas"]["ValidityOut"] | null;
             /**
              * Dropped
              * @description Frames this WebSocket client skipped (queue full or older than the age limit)
@@ -3203,6 +3236,25 @@ export interface components {
             input?: unknown;
             /** Context */
             ctx?: Record<string, never>;
+        };
+        /**
+         * ValidityOut
+         * @description Per measurement of the frame: valid or not, and since when (the sample check, the link, the failsafes).
+         */
+        ValidityOut: {
+            /**
+             * Sensor Link
+             * @description False: the sensor failsafe's timeout passed without a valid packet (the vehicle was disarmed: NO SENSOR LINK)
+             */
+            sensor_link: boolean;
+            /** @description state.depth_m and state.depth_rate_mps */
+            depth: components["schemas"]["MeasurementValidity"];
+            /** @description state.pitch_rad, roll_rad, yaw_rad */
+            attitude: components["schemas"]["MeasurementValidity"];
+            /** @description state.pitch_rate_radps, roll_rate_radps, yaw_rate_radps */
+            rates: components["schemas"]["MeasurementValidity"];
+            /** @description thrust_n as the vehicle's thrust (invalid: the commands may not reach the power stage) */
+            thrust: components["schemas"]["MeasurementValidity"];
         };
         /** WrenchOut */
         WrenchOut: {
