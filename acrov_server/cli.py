@@ -21,6 +21,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .emulator.cli import add_subparsers as add_emulate  # the vehicle side of the hardware link
 
         extra.append(add_emulate)
+        from .media.cli import add_subparsers as add_camera_test  # the test camera
+
+        extra.append(add_camera_test)
     return core_main(argv, extra=extra)
 
 

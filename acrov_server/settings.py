@@ -35,8 +35,11 @@ class Settings(BaseSettings):
     port: int = Field(8000, ge=0, le=65535, description="HTTP port (0: any free port)")
     viser_port: int = Field(8080, ge=0, le=65535, description="3D scene port (0: no scene)")
     camera_url: str | None = Field(None, max_length=2000,
-                                   description="The vehicle camera's MJPEG stream (http:// or https://), shown "
-                                               "under the console's HUD (default: none, a neutral background)")
+                                   description="The vehicle camera: an MJPEG stream (http:// or https://), shown "
+                                               "under the console's HUD, or any stream FFmpeg opens (rtsp://, "
+                                               "udp:// MPEG-TS, srt://); recorded with every run (default: none)")
+    camera_late_s: float = Field(1.0, gt=0, le=60, allow_inf_nan=False,
+                                 description="No camera frame for this long (wall clock) raises the camera alert [s]")
     foxglove_port: int | None = Field(None, ge=0, le=65535,
                                       description="Live Foxglove WebSocket server's port (unset: none; 0: any free "
                                                   "port); on HOST, which must be loop-back unless public_reads")
@@ -160,9 +163,10 @@ class Settings(BaseSettings):
         from urllib.parse import urlsplit
 
         parts = urlsplit(url)
-        if parts.scheme not in ("http", "https") or not parts.hostname:
-            raise ValueError(f"{url!r} is not an http:// or https:// URL with a host (an MJPEG stream, e.g. "
-                             "http://192.168.2.2:8080/stream)")
+        if parts.scheme not in ("http", "https", "rtsp", "rtsps", "udp", "rtp", "srt", "tcp") or not parts.hostname:
+            raise ValueError(f"{url!r} is not a camera URL with a host: http(s):// (an MJPEG stream, e.g. "
+                             "http://192.168.2.2:8080/stream), rtsp://, udp:// (MPEG-TS, e.g. udp://0.0.0.0:5600), "
+                             "rtp://, srt:// or tcp://")
         return url
 
     @field_validator("token")

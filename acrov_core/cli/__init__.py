@@ -41,10 +41,11 @@ def _core_registrars() -> list[Registrar]:
     from .calibrate import add_subparsers as add_calibration
     from .campaign import add_subparsers as add_campaign
     from .identify import add_subparsers as add_identify
+    from .report import add_subparsers as add_report
     from .run import add_subparsers as add_run
     from .tune import add_subparsers as add_tuning
 
-    return [add_run, add_analysis, add_adaptive, add_tuning, add_identify, add_calibration, add_campaign]
+    return [add_run, add_analysis, add_adaptive, add_tuning, add_identify, add_calibration, add_campaign, add_report]
 
 
 def build_parser(extra: Sequence[Registrar] = ()) -> argparse.ArgumentParser:

@@ -86,6 +86,10 @@ class McapRun:
         """One event (a line of ``events.jsonl``)."""
         self._write(self._maker.event(event))
 
+    def image(self, t_s: float, jpeg: bytes) -> None:
+        """One camera picture (``/camera``, foxglove.CompressedImage) taken at vehicle time ``t_s`` [s]."""
+        self._write([self._maker.image(t_s, jpeg)])
+
     def meta(self, meta: Mapping[str, Any]) -> None:
         """Record the run's metadata now (the last record is the one that counts)."""
         self._writer.add_metadata(META_RECORD, {"json": json.dumps(meta, default=str, allow_nan=False)})

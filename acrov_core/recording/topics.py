@@ -172,6 +172,17 @@ TOPICS: dict[str, Topic] = {t.name: t for t in (
         "title": "acrov.Event", "type": "object",
         "properties": {"t_s": {"type": "number"}, "kind": {"type": "string"}, "wall": {"type": ["number", "null"]},
                        "data": {"type": "object"}}}),
+    Topic("/camera", "foxglove.CompressedImage", {
+        "title": "foxglove.CompressedImage", "type": "object",
+        "properties": {"timestamp": _TIME, "frame_id": {"type": "string"},
+                       "data": {"type": "string", "contentEncoding": "base64"}, "format": {"type": "string"}}}),
+    Topic("/marks", "acrov.Mark", {
+        "title": "acrov.Mark", "type": "object",
+        "properties": {"t_s": {"type": "number"}, "event": {"type": "string", "enum": ["mark", "mark_edit"]},
+                       "id": {"type": "string"}, "note": {"type": "string"},
+                       "severity": {"type": "string", "enum": ["info", "minor", "major", "critical"]},
+                       "source": {"type": "string"}, "snapshot": {"type": ["string", "null"]},
+                       "telemetry": {"type": ["object", "null"]}, "plan": {"type": ["object", "null"]}}}),
 )}
 
 #: The topics a row fills, in the order of a period's messages (``/link`` only with the link's columns).
@@ -186,6 +197,8 @@ for _name in ROW_TOPICS:
 
 _MODE_EVENTS = frozenset({"mode", "arm", "disarm"})
 _GAIN_EVENTS = frozenset({"gains", "gains_revert", "gains_save", "controller"})
+_MARK_EVENTS = frozenset({"mark", "mark_edit"})
+_MARK_FIELDS = ("id", "note", "severity", "source", "snapshot", "telemetry", "plan")
 _LOG_LEVEL = {"info": 2, "warning": 3, "critical": 4}
 
 
@@ -326,8 +339,17 @@ class MessageMaker:
                                   "message": f"{data.get('event', '')} {data.get('code', '')}: "
                                              f"{data.get('message', '')}".strip(),
                                   "name": str(data.get("code", "")), "file": "", "line": 0}
+        elif kind in _MARK_EVENTS:
+            yield "/marks", ns, {"t_s": t, "event": kind, **{k: data.get(k) for k in _MARK_FIELDS}}
         else:
             yield "/events", ns, {"t_s": t, "kind": kind, "wall": event.get("wall"), "data": data}
+
+    def image(self, t_s: float, jpeg: bytes, *, frame_id: str = "camera") -> tuple[str, int, dict[str, Any]]:
+        """The ``/camera`` message of one JPEG taken at vehicle time ``t_s`` [s]."""
+        import base64
+
+        return "/camera", max(0, round(t_s * 1e9)), {"timestamp": _stamp(t_s), "frame_id": frame_id,
+                                                     "data": base64.b64encode(jpeg).decode(), "format": "jpeg"}
 
     # --- the 3D view ---------------------------------------------------------------------
     def _pose_world(self, depth_m: float, pitch_rad: float, roll_rad: float, yaw_rad: float, x_m: float,

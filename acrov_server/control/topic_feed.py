@@ -82,6 +82,10 @@ class TopicFeed:
     def meta(self, meta: Mapping[str, Any]) -> None:
         self._put(("meta", dict(meta)))
 
+    def image(self, t_s: float, jpeg: bytes) -> None:
+        """A camera picture (JPEG) at vehicle time ``t_s`` [s], for ``/camera`` (from the camera's thread)."""
+        self._put(("image", (t_s, jpeg)))
+
     def close(self, *, wait: bool = True, timeout_s: float = 10.0) -> None:
         """Finish what is queued, then close (``wait``: until the thread is done)."""
         if not self._closing:
@@ -113,6 +117,8 @@ class TopicFeed:
                     self.on_event(payload)
                 elif kind == "meta":
                     self.on_meta(payload)
+                elif kind == "image":
+                    self.on_image(*payload)
                 if self._clock() - last_tick >= self._tick_s:
                     last_tick = self._clock()
                     self.on_tick()
@@ -136,6 +142,9 @@ class TopicFeed:
         raise NotImplementedError
 
     def on_meta(self, meta: dict[str, Any]) -> None:
+        pass
+
+    def on_image(self, t_s: float, jpeg: bytes) -> None:
         pass
 
     def on_tick(self) -> None:
@@ -180,6 +189,9 @@ class McapSink(TopicFeed):
     def on_meta(self, meta: dict[str, Any]) -> None:
         self._last_meta = meta
         self._run_file.meta(meta)
+
+    def on_image(self, t_s: float, jpeg: bytes) -> None:
+        self._run_file.image(t_s, jpeg)
 
     def on_tick(self) -> None:
         self._run_file.flush()

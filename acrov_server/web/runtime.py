@@ -46,6 +46,10 @@ from .telemetry import TelemetryHub
 from acrov_server.control.telemetry_frame import TelemetryFrame
 from acrov_server.jobs.work import Limits
 
+from acrov_server.media.camera_recorder import CameraRecorder
+from acrov_server.media.marks import MarkBook
+from acrov_server.media.subtitles import cue_lines
+
 if TYPE_CHECKING:
     from acrov_server.mavlink import MavlinkService
 
@@ -141,6 +145,14 @@ class Runtime:
             self.mavlink = MavlinkService(self, settings.mavlink, system_id=settings.mavlink_system_id,
                                           component_id=settings.mavlink_component_id,
                                           public_reads=settings.public_reads)
+        #: The camera recorded with every run (``--camera-url``), started with the loop.
+        self.camera: CameraRecorder | None = None
+        if settings.camera_url:
+            self.camera = CameraRecorder(settings.camera_url, time_scale=settings.time_scale,
+                                         late_s=settings.camera_late_s, record=settings.record)
+        self._cue_s: int | None = None
+        self.marks = MarkBook(latest=lambda: self.latest, command=self.command, camera=self.camera,
+                              camera_configured=bool(settings.camera_url), plan_row=self._plan_row)
         if settings.record:
             self.interrupted_runs = mark_unfinished(settings.recordings_path)
             sup.recorder = self.new_recorder(sup)
@@ -178,6 +190,36 @@ class Runtime:
         return Recorder(self.settings.recordings_path, meta, flush_interval_s=self.settings.flush_interval_s,
                         geometry=self.geometry)
 
+    def _plan_row(self, progress: dict[str, Any]) -> dict[str, Any] | None:
+        """The plan's row at a trajectory progress: the last point at or before its elapsed time."""
+        item = self.store.get(str(progress.get("id")))
+        if item is None:
+            return None
+        import numpy as np
+
+        row = max(0, int(np.searchsorted(item.t_s, float(progress.get("elapsed_s") or 0.0), side="right")) - 1)
+        return {**progress, "row": row, "row_t_s": float(item.t_s[row]), "row_depth_m": float(item.depth_m[row]),
+                "row_pitch_rad": float(item.pitch_rad[row])}
+
+    def _camera_tick(self, frame: TelemetryFrame, camera: CameraRecorder) -> None:
+        """On the loop's thread after each period: the camera's clock, its subtitles, its alert (all O(1))."""
+        recorder = self.supervisor.recorder
+        live = recorder is not None and not recorder.closed
+        camera.note(frame.t, time.monotonic(), recorder.path if live and recorder else None,
+                    recorder.mcap if live and recorder else None)
+        second = int(frame.t)
+        if second != self._cue_s:
+            self._cue_s = second
+            camera.subtitle(frame.t, cue_lines(frame))
+        change = camera.poll_alert()
+        if change is not None:
+            from acrov_server.control.alerts import Severity
+
+            if change[0] == "raise":
+                self.supervisor.alerts.raise_("camera", Severity.warning, change[1], t_s=frame.t)
+            else:
+                self.supervisor.alerts.clear("camera")
+
     def pinned_plans(self) -> frozenset[str]:
         """Plans the store may not evict: the scenario's and the one flying."""
         flying = self.snapshot.flying_plan
@@ -209,6 +251,8 @@ class Runtime:
         """Called by the loop's thread after every period: store, and hand the frame to the web side."""
         self.latest = frame
         self.snapshot = snapshot
+        if self.camera is not None:
+            self._camera_tick(frame, self.camera)
         web = self._web_loop
         if web is not None and not web.is_closed():
             web.call_soon_threadsafe(self._fan_out, frame)
@@ -290,6 +334,8 @@ class Runtime:
         gc.collect()
         gc.freeze()
         self.loop.start()
+        if self.camera is not None:
+            self.camera.start()  # after the loop: its frames are stamped on the loop's clock
         if self.mavlink is not None:
             self.mavlink.start()  # after the loop: its first frame is what the ground stations see
 
@@ -299,6 +345,8 @@ class Runtime:
         if self.mavlink is not None:
             await asyncio.to_thread(self.mavlink.stop)  # its leases released, its sockets closed
         await asyncio.to_thread(self.loop.stop)
+        if self.camera is not None:
+            await asyncio.to_thread(self.camera.close)  # the video files closed whole
         await asyncio.to_thread(self.backend.close)  # after the loop: no period may use a closed line
         self.commands.fail_all(Busy("the server is stopping"))
         recorder = self.supervisor.recorder

@@ -367,6 +367,9 @@ class HealthOut(BaseModel):
     link_latency_max_ms: float | None = Field(None, description="The same, the longest [ms]")
     mavlink: list[MavlinkEndpointOut] = Field(default_factory=list, description="The MAVLink endpoints "
                                                                                   "(empty without --mavlink)")
+    camera: dict[str, Any] | None = Field(None, description="The camera's reader and recorder (null without "
+                                                            "--camera-url): state streaming/late/lost/connecting, "
+                                                            "frames, last_frame_age_s, latency_p50_ms, ...")
 
 
 class AlertRecord(AlertOut):

@@ -22,7 +22,7 @@ export const ACTIONS = {
   estop: "E-STOP", arm: "Arm", disarm: "Disarm", manual: "Manual (also the re-arm)", auto_depth: "Auto depth",
   auto_pitch: "Auto pitch", hold: "Hold", surface: "Surface", depth_trim_up: "Depth trim: shallower 1 cm",
   depth_trim_down: "Depth trim: deeper 1 cm", pitch_trim_up: "Pitch trim: nose up 0.5°",
-  pitch_trim_down: "Pitch trim: nose down 0.5°",
+  pitch_trim_down: "Pitch trim: nose down 0.5°", mark: "Mark a finding (camera frame, telemetry)",
 };
 
 // The standard mapping as the console always had it, plus ArduSub-like buttons. Manual is not
@@ -37,7 +37,7 @@ export const DEFAULT_MAP = {
   },
   buttons: {
     estop: 8, arm: 9, disarm: 4, manual: null, auto_depth: 2, auto_pitch: 3, hold: 1, surface: null,
-    depth_trim_up: 12, depth_trim_down: 13, pitch_trim_up: 15, pitch_trim_down: 14,
+    depth_trim_up: 12, depth_trim_down: 13, pitch_trim_up: 15, pitch_trim_down: 14, mark: null,
   },
 };
 

@@ -144,6 +144,12 @@ export class VehicleHealth {
     out.saturation = { text: Number.isFinite(share) ? `${Math.round(share * 100)} % of 5 s` : "–",
                        level: levelAbove(share, THRESHOLDS.saturation),
                        title: "Share of the last 5 s with a vertical thruster (5 or 6) at its limit" };
+    const cam = this.health?.camera;
+    out.camera = !cam ? { text: "none", level: "idle", title: "No camera configured (acrov serve --camera-url URL)" }
+      : { text: cam.state === "streaming" ? `ok · ${cam.recorded_frames ?? 0} rec` : cam.state,
+          level: cam.state === "streaming" ? "ok" : cam.state === "late" ? "warn" : "bad",
+          title: `Camera ${cam.state}; last frame ${cam.last_frame_age_s == null ? "never" : `${cam.last_frame_age_s.toFixed(1)} s ago`}` +
+                 `; ${cam.frames} frames read${cam.detail ? `; ${cam.detail}` : ""}` };
     return out;
   }
 

@@ -13,6 +13,8 @@ import { AXES, Pilot } from "./pilot.js";
 import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
 import { ThrustBars } from "./thrust.js";
 import { RecordingsPanel, ReplayControl } from "./replay.js";
+import { MarksPanel } from "./marks.js";
+import { ReplayVideo } from "./video.js";
 import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, fromDeg, num } from "./units.js";
 import { AlertVoice } from "./voice.js";
@@ -25,7 +27,7 @@ const DEPTH_TRIM_M = 0.01; // a gamepad trim press moves a held target this much
 const PITCH_TRIM_RAD = fromDeg(0.5);
 // Gamepad functions that are the console's own buttons (pressing the pad's is clicking them).
 const PAD_BUTTONS = { arm: "#arm", disarm: "#disarm", manual: "#mode-manual", auto_depth: "#mode-auto-depth",
-                      auto_pitch: "#mode-auto-pitch", hold: "#mode-hold", surface: "#mode-surface" };
+                      auto_pitch: "#mode-auto-pitch", hold: "#mode-hold", surface: "#mode-surface", mark: "#mark-btn" };
 // Why the pilot's input has no effect (POST /api/manual's ignored_because), in the pilot's words.
 const IGNORED_TEXT = {
   waiting_for_neutral: "Centre the stick to take control",
@@ -132,6 +134,10 @@ class Console {
       onReplay: (series, run) => this.startReplay(series, run), onError: fail });
     this.replay = new ReplayControl($("#replay-bar"), {
       onShow: (t, i) => this.showReplay(t, i), onExit: () => this.endReplay() });
+    this.replayVideo = new ReplayVideo($("#video-pane"), this.api);
+    this.marks = new MarksPanel($("#marks-panel"), this.api, {
+      onJump: (m) => this.jumpToMark(m), onMessage: (text) => showMessage(text), onError: fail });
+    this.marks.refresh();
     this.setupPilotPanel();
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
@@ -392,11 +398,24 @@ class Console {
                               t.map(() => -this.limitN)]);
     this.estimatesChart?.clear();
     document.body.classList.add("replaying");
+    this.replayVideo.open(run.id).then(() => this.replay.active && this.replayVideo.show(this.replay.t));
     this.replay.open(series, run);
+  }
+
+  // A mark's moment in the replay of its recording.
+  async jumpToMark(m) {
+    if (!m.run_id) return;
+    try {
+      this.startReplay(await this.api.runSeries(m.run_id), { id: m.run_id });
+      this.replay.seek(m.t_s);
+    } catch (err) {
+      this.failed(`Replay of ${m.run_id} failed: ${err.message}`, err);
+    }
   }
 
   showReplay(t, i) {
     const s = this.replay.series;
+    this.replayVideo.show(t);
     for (const ch of this.charts) ch.setEnd(t);
     this.charts.forEach((ch) => ch.redraw());
     this.hud.update({ depth_m: s.depth_m[i], pitch_rad: s.pitch_rad[i], roll_rad: s.roll_rad[i], yaw_rad: s.yaw_rad[i],
@@ -406,6 +425,7 @@ class Console {
 
   endReplay() {
     document.body.classList.remove("replaying");
+    this.replayVideo.close();
     for (const ch of this.charts) ch.setEnd(null);
     this.dirty = true;
     this.fillHistory();

@@ -67,11 +67,13 @@ export class RecordingsPanel {
     li.dataset.run = r.id;
     const when = r.started ? new Date(r.started).toLocaleString([], { hour12: false }) : r.id;
     li.innerHTML = `<div class="run-head"><b class="run-title"></b><span class="caption run-sub"></span>
-      <button class="btn run-replay" data-testid="run-replay">Replay</button></div>
+      <button class="btn run-replay" data-testid="run-replay">Replay</button>
+      <button class="btn run-report" data-testid="run-report" title="Dive report: HTML (offline) and PDF">Report</button></div>
       <dl class="run-metrics mono" data-testid="run-metrics"><dd class="caption">metrics…</dd></dl>`;
     li.querySelector(".run-title").textContent = `${when}${r.active ? " · recording now" : ""}`;
     li.querySelector(".run-sub").textContent = `${r.scenario ?? "?"} · ${r.controller ?? "?"} · ${r.rows} periods`;
     li.querySelector(".run-replay").onclick = () => this.replay(r);
+    li.querySelector(".run-report").onclick = () => this.report(r, li);
     return li;
   }
 
@@ -89,6 +91,25 @@ export class RecordingsPanel {
       dl.dataset.loaded = "true";
     } catch (err) {
       dl.replaceChildren(Object.assign(document.createElement("dd"), { className: "caption", textContent: `no metrics: ${err.message}` }));
+    }
+  }
+
+  // The dive report (POST /api/runs/{id}/report, built in the server's worker), opened in a new tab.
+  async report(r, li) {
+    const btn = li.querySelector(".run-report");
+    btn.disabled = true;
+    btn.textContent = "Report…";
+    try {
+      const out = await this.api.post(`/api/runs/${encodeURIComponent(r.id)}/report?pdf=true`, {});
+      const base = `/api/runs/${encodeURIComponent(r.id)}/report/`;
+      li.dataset.report = base + "report.html";
+      window.open(base + "report.html", "_blank");
+      btn.textContent = `Report (${out.images} images)`;
+    } catch (err) {
+      btn.textContent = "Report";
+      this.onError?.(`Report of ${r.id} failed: ${err.message}`, err);
+    } finally {
+      btn.disabled = false;
     }
   }
 

@@ -54,7 +54,8 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
         link_latency_p50_ms=finite_or_none(percentile(latencies, 50)),
         link_latency_p99_ms=finite_or_none(percentile(latencies, 99)),
         link_latency_max_ms=max(latencies) if latencies else None,
-        mavlink=[MavlinkEndpointOut.model_validate(e) for e in runtime.mavlink.status()] if runtime.mavlink else [])
+        mavlink=[MavlinkEndpointOut.model_validate(e) for e in runtime.mavlink.status()] if runtime.mavlink else [],
+        camera=None if runtime.camera is None else runtime.camera.status())
 
 
 @router.get("/state", response_model=TelemetryFrame,
