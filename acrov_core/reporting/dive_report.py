@@ -273,7 +273,7 @@ def _summary(r: DiveReport) -> list[tuple[str, str]]:
     return [("Run", str(m.get("id", r.folder.name))), ("Date", str(m.get("started") or "–")),
             ("Duration", f"{r.t_s[-1] - r.t_s[0]:.1f} s of vehicle time ({len(r.t_s)} periods)"),
             ("Vehicle / backend", f"AC-ROV · {m.get('backend', '–')}"),
-            ("Scenario / plant", f"{m.get('scenario', '–')} · {m.get('plant') or 'the scenario\'s'}"),
+            ("Scenario / plant", f"{m.get('scenario', '–')} · {m.get('plant') or 'its own plant'}"),
             ("Controller", str(m.get("controller", "–"))),
             ("Gains", ", ".join(f"{k}={_fmt(v)}" for k, v in gains.items()) if isinstance(gains, dict) else "–"),
             ("Finished", "interrupted (the server stopped)" if m.get("interrupted") else str(m.get("finished") or "–"))]

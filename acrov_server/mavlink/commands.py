@@ -211,6 +211,11 @@ class VehicleCommands:
         """E-STOP: the flag the loop reads every period (needs the key, never the lease)."""
         self.runtime.estop(time.monotonic())
 
+    async def mark(self, peer: Peer) -> None:
+        """MAV_CMD_IMAGE_START_CAPTURE: a mark (the camera's frame, the telemetry); moves nothing, needs no lease."""
+        await self.runtime.marks.create(note=f"from {peer.name} (MAVLink IMAGE_START_CAPTURE)", severity="info",
+                                        source="mavlink")
+
     async def arm(self, peer: Peer, arm: bool) -> None:
         await self.ensure_lease(peer)
         await self._apply(lambda s: s.arm() if arm else s.disarm())

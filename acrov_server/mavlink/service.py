@@ -374,6 +374,8 @@ class MavlinkService:
                           "or 6): the altitude is relative to the surface, minus the depth")
                 return
             await self._acked(peer, command, lambda: self.commands.setpoint(peer, depth_m=-float(msg.param1)))
+        elif command == mavlink2.MAV_CMD_IMAGE_START_CAPTURE:  # a mark: one frame, whatever the interval asked
+            await self._acked(peer, command, lambda: self.commands.mark(peer))
         elif command in (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink2.MAV_CMD_REQUEST_MESSAGE) \
                 and (command != mavlink2.MAV_CMD_REQUEST_MESSAGE or int(msg.param1) ==
                      mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION):

@@ -4,7 +4,7 @@ The control loop tells the recorder, after each period, the vehicle time, the mo
 and the run's folder and MCAP feed (:meth:`CameraRecorder.note`: one tuple assignment; and a
 subtitle line once a vehicle second: one deque append). Everything else happens in the
 camera's thread (:class:`~.camera.CameraSource`): each frame's capture time on the telemetry
-clock (its arrival, ``t = t_note + (arrival - mono_note) * time_scale``), the video file of the
+clock (its arrival, ``t = t_note + (arrival - mono_note) * time_scale``, at most one period on), the video file of the
 run (:class:`~.video_file.VideoRun`, a new one when the run changes), the ``/camera`` topic of
 ``run.mcap`` (a JPEG every ``camera_topic_period_s`` of vehicle time, 1 s by default), the
 latest frame for marks. Nothing here can delay a period: the loop never waits on this thread.
@@ -56,15 +56,23 @@ class CameraRecorder:
         Vehicle time between two ``/camera`` messages of ``run.mcap`` [s].
     record : bool
         Write video files (False: health and marks only).
+    period_wall_s : float
+        The control period in wall time [s].
     """
 
     def __init__(self, url: str, *, time_scale: float = 1.0, late_s: float = 1.0,
-                 camera_topic_period_s: float = 1.0, record: bool = True) -> None:
+                 camera_topic_period_s: float = 1.0, record: bool = True, period_wall_s: float = 0.1) -> None:
         self.url = url
         self.time_scale = time_scale
         self.late_s = late_s
         self.camera_topic_period_s = camera_topic_period_s
         self.record = record
+        #: A frame arriving this long after the loop's last period is not recorded (wall clock) [s]:
+        #: the loop has stopped, vehicle time is not moving.
+        self.stale_note_s = 1.0
+        #: Vehicle time is extrapolated from the last period by at most one period (wall clock) [s]:
+        #: a late period (a loaded machine) does not push a frame past the telemetry.
+        self.period_wall_s = period_wall_s
         self._note: ClockNote | None = None
         self._subtitles: collections.deque[tuple[float, list[str]]] = collections.deque(maxlen=600)
         self._video: VideoRun | None = None
@@ -75,6 +83,7 @@ class CameraRecorder:
         self._decoder: Any = None
         self._decoder_stream: Any = None
         self._last_topic_t: float | None = None
+        self._next_topic_t = 0.0
         self._session: object = object()
         self._connects_seen = 0
         self.frames = 0
@@ -156,10 +165,12 @@ class CameraRecorder:
             except ValueError:
                 pass
         note = self._note
-        if note is None:
+        # No period for a while (before the first, the loop stalled or stopped): vehicle time is not
+        # moving, there is no telemetry to put this frame beside.
+        if note is None or frame.arrival_mono - note.mono > self.stale_note_s:
             self.unclocked += 1
             return
-        t_s = note.t_s + (frame.arrival_mono - note.mono) * self.time_scale
+        t_s = note.t_s + min(frame.arrival_mono - note.mono, self.period_wall_s) * self.time_scale
         if frame.packet is not None:
             self._decode(frame)
         with self._lock:
@@ -180,11 +191,14 @@ class CameraRecorder:
         while self._subtitles:
             st, lines = self._subtitles.popleft()
             video.subtitle(st, lines)
+        # /camera on a grid of camera_topic_period_s (the first frame at or after each grid time).
         if note.mcap is not None and (self._last_topic_t is None or t_s < self._last_topic_t
-                                      or t_s - self._last_topic_t >= self.camera_topic_period_s):
+                                      or t_s >= self._next_topic_t):
             jpeg = self.jpeg_of(frame)
             if jpeg is not None:
                 self._last_topic_t = t_s
+                period = self.camera_topic_period_s
+                self._next_topic_t = (t_s // period + 1) * period
                 note.mcap.image(t_s, jpeg)
 
     def _switch(self, run_path: Path | None) -> None:
@@ -235,7 +249,7 @@ class CameraRecorder:
         lat = sorted(self.latencies_ms)
         video = self._video
         return {"state": self.state, "source": "mjpeg" if is_mjpeg_url(self.url) else "ffmpeg",
-                "frames": self.frames, "last_frame_age_s": age,
+                "frames": self.frames, "unclocked": self.unclocked, "last_frame_age_s": age,
                 "connects": 0 if self.source is None else self.source.connects,
                 "recorded_frames": None if video is None else video.frames, "errors": self.errors,
                 "latency_p50_ms": lat[len(lat) // 2] if lat else None,

@@ -13,6 +13,7 @@ cameras send it), the latest frame ``GET /snapshot.jpg``. Loop-back only unless 
 
 from __future__ import annotations
 
+import collections
 import io
 import logging
 import threading
@@ -62,6 +63,8 @@ class TestCamera:
         self.start_unix_s = time.time()
         self._background = Image.linear_gradient("L").resize((width, height)).convert("RGB")
         self._latest: tuple[int, float, bytes] | None = None
+        # The last frames, so that a slow client still gets every one of them in order.
+        self._recent: collections.deque[tuple[int, float, bytes]] = collections.deque(maxlen=64)
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._server: ThreadingHTTPServer | None = None
@@ -96,6 +99,13 @@ class TestCamera:
                     return None
                 self._cond.wait(min(left, 0.5))
         return None
+
+    def frames_after(self, after: int, timeout_s: float = 5.0) -> list[tuple[int, float, bytes]]:
+        """Every frame still kept that is numbered above ``after``, oldest first (waits for one)."""
+        if self.wait_frame(after, timeout_s) is None:
+            return []
+        with self._cond:
+            return [f for f in self._recent if f[0] > after]
 
     def close(self) -> None:
         self._stop.set()
@@ -132,6 +142,7 @@ class TestCamera:
             image.save(buf, format="JPEG", quality=self.quality)
             with self._cond:
                 self._latest = (n, capture, buf.getvalue())
+                self._recent.append(self._latest)
                 self.frames += 1
                 self._cond.notify_all()
             if self._ts is not None:
@@ -165,16 +176,17 @@ def _server(host: str, port: int, camera: TestCamera) -> ThreadingHTTPServer:
             last = -1
             try:
                 while True:
-                    latest = camera.wait_frame(last, timeout_s=1.0)
+                    frames = camera.frames_after(last, timeout_s=1.0)
                     if camera._stop.is_set():
                         return
-                    if latest is None:
-                        continue
-                    last = latest[0]
-                    head = (f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(latest[2])}\r\n"
-                            f"X-Frame-Number: {latest[0]}\r\nX-Capture-Time: {latest[1]:.6f}\r\n\r\n")
-                    self.wfile.write(head.encode() + latest[2] + b"\r\n")
-                    self.wfile.flush()
+                    if last < 0:
+                        frames = frames[-1:]  # a new client starts at the newest frame
+                    for latest in frames:
+                        last = latest[0]
+                        head = (f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(latest[2])}\r\n"
+                                f"X-Frame-Number: {latest[0]}\r\nX-Capture-Time: {latest[1]:.6f}\r\n\r\n")
+                        self.wfile.write(head.encode() + latest[2] + b"\r\n")
+                        self.wfile.flush()
             except (BrokenPipeError, ConnectionResetError):
                 return
 

@@ -149,7 +149,8 @@ class Runtime:
         self.camera: CameraRecorder | None = None
         if settings.camera_url:
             self.camera = CameraRecorder(settings.camera_url, time_scale=settings.time_scale,
-                                         late_s=settings.camera_late_s, record=settings.record)
+                                         late_s=settings.camera_late_s, record=settings.record,
+                                         period_wall_s=self.backend.period_s / settings.time_scale)
         self._cue_s: int | None = None
         self.marks = MarkBook(latest=lambda: self.latest, command=self.command, camera=self.camera,
                               camera_configured=bool(settings.camera_url), plan_row=self._plan_row)
