@@ -224,11 +224,13 @@ _FOXGLOVE = re.compile(r"Foxglove:\s+ws://([^/:\s]+):(\d+)")
 _MAVLINK = re.compile(r"udpin:\S+ \(bound ([^:\s]+):(\d+)\)")
 
 
-def start_server(rate: float, runs: Path, *, doors: bool = False) -> Server:
+def start_server(rate: float, runs: Path, *, doors: bool = False, camera_url: str | None = None) -> Server:
     """``acrov serve`` on loop-back, free ports; ``doors``: with ``--foxglove-port 0 --mavlink udpin:127.0.0.1:0``."""
     exe = Path(sys.executable).with_name("acrov")
     cmd = [str(exe) if exe.exists() else "acrov", "serve", "--host", HOST, "--port", "0", "--viser-port", "0",
            "--rate", f"{rate:g}", "--runs", str(runs)]
+    if camera_url:  # issue 32: the camera recorded with the run (acrov camera-test)
+        cmd += ["--camera-url", camera_url]
     if doors:
         cmd += ["--foxglove-port", "0", "--mavlink", f"udpin:{HOST}:0"]
     stderr_path = runs / "server.stderr"
@@ -1705,23 +1707,61 @@ def server_log(path: Path) -> Counter[str]:
     return out
 
 
-def run(seconds: float, rate: float, *, doors: str = "web") -> dict[str, Any]:
+def start_camera(spec: str) -> tuple[subprocess.Popen[str], str]:
+    """``acrov camera-test`` at WxH@FPS on loop-back; the process and its MJPEG URL."""
+    size, _, fps = spec.partition("@")
+    exe = Path(sys.executable).with_name("acrov")
+    proc = subprocess.Popen([str(exe) if exe.exists() else "acrov", "camera-test", "--port", "0", "--size", size,
+                             "--fps", fps or "15"], stdout=subprocess.PIPE, text=True, preexec_fn=_die_with_parent)
+    assert proc.stdout is not None
+    m = re.search(r"MJPEG (http://\S+/stream)", proc.stdout.readline())
+    if not m:
+        proc.kill()
+        raise SetupError("acrov camera-test did not start")
+    return proc, m.group(1)
+
+
+def run(seconds: float, rate: float, *, doors: str = "web", camera: str | None = None) -> dict[str, Any]:
     log_lines: Counter[str] = Counter()
-    result = _run(seconds, rate, doors, log_lines)
+    cam = start_camera(camera) if camera else None
+    try:
+        result = _run(seconds, rate, doors, log_lines, camera_url=cam[1] if cam else None)
+    finally:
+        if cam is not None:
+            cam[0].kill()
+            cam[0].wait()
     stderr_mb = log_lines.pop("stderr bytes", 0) / MB
     return {**result, "server_log": dict(log_lines), "server_stderr_mb": stderr_mb}
 
 
-def _run(seconds: float, rate: float, doors: str, log_lines: Counter[str]) -> dict[str, Any]:
+def _camera_figures(url: str) -> dict[str, Any] | None:
+    """The camera recorder's figures from GET /api/health (None without a camera)."""
+    try:
+        return httpx.get(f"{url}/api/health", timeout=10).json().get("camera")
+    except (httpx.HTTPError, ValueError):
+        return None
+
+
+def _run(seconds: float, rate: float, doors: str, log_lines: Counter[str], *,
+         camera_url: str | None = None) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="acrov-hostile-") as tmp:
-        server = start_server(rate, Path(tmp), doors=doors == "all")
+        server = start_server(rate, Path(tmp), doors=doors == "all", camera_url=camera_url)
         attackers: Attackers | None = None
         try:
             where = Doors(server.url, server.port, server.foxglove_port, server.mavlink_port, period_ms=1e3 / rate)
             attackers = Attackers.spawn(where, seconds)
             attackers.wait_ready()
-            return {"rate_hz": rate, "door_mode": doors,
-                    **asyncio.run(measure(server, attackers, where, seconds))}
+            cam0, t0 = _camera_figures(server.url), time.monotonic()
+            measured = asyncio.run(measure(server, attackers, where, seconds))
+            cam1, t1 = _camera_figures(server.url), time.monotonic()
+            camera: dict[str, Any] | None = None
+            if cam0 and cam1:
+                cpu = (cam1.get("reader_cpu_s") or 0.0) - (cam0.get("reader_cpu_s") or 0.0)
+                camera = {"state": cam1["state"], "frames": cam1["frames"] - cam0["frames"],
+                          "fps": (cam1["frames"] - cam0["frames"]) / (t1 - t0),
+                          "recorder_cpu_share": cpu / (t1 - t0), "latency_p50_ms": cam1["latency_p50_ms"],
+                          "latency_p99_ms": cam1["latency_p99_ms"], "errors": cam1["errors"]}
+            return {"rate_hz": rate, "door_mode": doors, "camera": camera, **measured}
         finally:
             if attackers is not None:
                 attackers.end()
@@ -1743,13 +1783,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="web: the REST and WebSocket attacks (default; the figures of docs/server.md); all: "
                              "also the live Foxglove server (--foxglove-port 0) and a MAVLink endpoint "
                              "(--mavlink udpin:127.0.0.1:0), attacked from three more processes")
+    parser.add_argument("--camera", default=None, metavar="WxH@FPS",
+                        help="also a camera recorded by the server (acrov camera-test, e.g. 1280x720@15): prints the "
+                             "recorder's CPU share and its capture latency")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead")
     args = parser.parse_args(argv)
     if not 1.0 <= args.seconds <= 3600:
         parser.error("--seconds must be within [1, 3600]")
     signal.signal(signal.SIGTERM, _interrupt)  # clean up on a plain kill too, as on Ctrl-C
     try:
-        f = run(args.seconds, args.rate, doors=args.doors)
+        f = run(args.seconds, args.rate, doors=args.doors, camera=args.camera)
     except SetupError as exc:
         print(f"hostile_load: set-up failed: {exc}", file=sys.stderr)
         return 2
@@ -1757,6 +1800,12 @@ def main(argv: list[str] | None = None) -> int:
         print("hostile_load: interrupted (the server and the attackers were stopped)", file=sys.stderr)
         return 130
     print(json.dumps(jsonable(f)) if args.json else report(f))
+    cam = f.get("camera")
+    if cam and not args.json:
+        print(f"camera {args.camera}: {cam['state']}, {cam['frames']} frames recorded in the window "
+              f"({cam['fps']:.1f} fps); the camera thread's CPU {cam['recorder_cpu_share'] * 100:.1f} % of a core; "
+              f"capture-to-recorder latency p50 {cam['latency_p50_ms']:.1f} ms, p99 {cam['latency_p99_ms']:.1f} ms; "
+              f"{cam['errors']} errors")
     return 0
 
 

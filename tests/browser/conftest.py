@@ -84,7 +84,8 @@ class ServerProcess:
                 self.proc.wait(timeout=5)
 
 
-def start_server(tmp: Path, *extra_args: str, port: int | None = None, viser_port: int | None = None) -> ServerProcess:
+def start_server(tmp: Path, *extra_args: str, port: int | None = None, viser_port: int | None = None,
+                 startup_s: float = 30.0) -> ServerProcess:
     """``acrov serve`` on free ports (or the given ones: a restart), scaled time, a known token; waits until the loop runs.
 
     ``extra_args`` go to ``acrov serve`` as they are (e.g. ``--host 0.0.0.0``: then reads need
@@ -98,7 +99,7 @@ def start_server(tmp: Path, *extra_args: str, port: int | None = None, viser_por
     log = log_path.open("a")
     proc = subprocess.Popen(cmd, cwd=tmp, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
     server = ServerProcess(proc, port, viser_port, log_path)
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + startup_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise RuntimeError(f"acrov serve exited with {proc.returncode}:\n{server.log()}")
@@ -110,7 +111,7 @@ def start_server(tmp: Path, *extra_args: str, port: int | None = None, viser_por
             pass
         time.sleep(0.2)
     server.stop()
-    raise RuntimeError(f"acrov serve did not answer within 30 s:\n{server.log()}")
+    raise RuntimeError(f"acrov serve did not answer within {startup_s:g} s:\n{server.log()}")
 
 
 @pytest.fixture(scope="session")
