@@ -16,9 +16,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     folder = Path(args.recording)
     result = write_report(folder, Path(args.out) if args.out else None, pdf=args.pdf)
-    base = folder if not args.out else Path(".")
-    print(f"dive report: {base / result['html'] if not args.out else result['html']} ({result['images']} images, "
-          f"{result['marks']} marks)" + (f"; {result['pdf']}" if result["pdf"] else ""))
+    html, pdf = folder / result["html"], (folder / result["pdf"]) if result["pdf"] else None
+    print(f"dive report: {html} ({result['images']} images, {result['marks']} marks)" + (f"; {pdf}" if pdf else ""))
     return 0
 
 

@@ -21,7 +21,7 @@ from PIL import Image
 from acrov_server.media.frame_stamp import read_stamp
 
 from .conftest import ServerProcess, start_server
-from .test_console import open_console, wait_until
+from .test_console import wait_until
 
 pytestmark = pytest.mark.browser
 ROOT = Path(__file__).resolve().parents[2]
@@ -69,7 +69,8 @@ _PIXELS = """(sel) => { const img = document.querySelector(sel); const c = docum
 def test_mark_replay_with_video_and_the_report(media_page, media_server: tuple[ServerProcess, Path]) -> None:
     page = media_page
     server, recordings = media_server
-    open_console(page, server)
+    page.goto(server.console_url)  # as open_console, with room for a loaded machine (25 s seen at load 30)
+    page.get_by_test_id("connection-status").filter(has_text="connected").wait_for(timeout=90_000)
     wait_until(page, "() => document.querySelector('[data-testid=health-camera] .health-value').textContent.startsWith('ok')",
                timeout=30_000)
     # The Mark button: a mark with the camera's frame, listed with its snapshot.
