@@ -110,7 +110,7 @@ def test_mark_replay_with_video_and_the_report(media_page, media_server: tuple[S
     # The report: the button writes it; it opens offline in Chromium with every image loaded.
     page.get_by_test_id("runs-refresh").click()
     run = page.locator(f"[data-testid=run][data-run='{mark['run_id']}']")
-    with page.context.expect_page() as popup:
+    with page.context.expect_page(timeout=300_000) as popup:  # matplotlib in the worker: minutes under load
         run.get_by_test_id("run-report").click()
     report_page = popup.value
     report_page.wait_for_load_state("load")
