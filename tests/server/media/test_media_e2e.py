@@ -150,8 +150,10 @@ def test_the_video_holds_every_frame_over_the_recordings_span(flight: dict[str, 
     # The file's own times (T0 + PTS) are the index's, and cover the recording within one frame period.
     assert abs(t0 + packets[-1].pts / 1000 - index.t_s[-1]) < 1e-3
     period_s = max(float(np.median(np.diff(index.t_s))), 0.1)
-    assert abs(index.t_s[0] - rows_t[0]) <= period_s and abs(index.t_s[-1] - rows_t[-1]) <= period_s
-    assert abs((index.t_s[-1] - index.t_s[0]) - (rows_t[-1] - rows_t[0])) <= period_s
+    # The end within one frame period; the start within two: a frame that arrives while the loop switches
+    # to the new run (POST /api/sim/reset) still goes to the old one.
+    assert abs(index.t_s[-1] - rows_t[-1]) <= period_s and abs(index.t_s[0] - rows_t[0]) <= 2 * period_s
+    assert abs((index.t_s[-1] - index.t_s[0]) - (rows_t[-1] - rows_t[0])) <= 2 * period_s
 
 
 def test_the_frame_index_maps_telemetry_times_to_the_frame_shown_then(flight: dict[str, Any]) -> None:
