@@ -61,10 +61,13 @@ def test_a_runs_series_is_its_recorded_rows_thinned_and_validated(shared: LiveSe
             assert r.status_code == 404 and "GET /api/runs" in r.text
 
 
-def test_the_camera_url_is_an_http_stream(tmp_path: Path) -> None:
+def test_the_camera_url_is_a_stream_with_a_host(tmp_path: Path) -> None:
     ok = settings_for(tmp_path, camera_url="http://192.168.2.2:8080/stream")
     assert ok.camera_url == "http://192.168.2.2:8080/stream"
     assert settings_for(tmp_path, camera_url="").camera_url is None
-    for bad in ("rtsp://cam/stream", "javascript:alert(1)", "http:///nohost", "file:///etc/passwd"):
-        with pytest.raises(ValidationError, match="not an http:// or https:// URL"):
+    # Issue 32: anything FFmpeg opens over the network is recorded too (RTSP, MPEG-TS over UDP, ...).
+    for good in ("rtsp://cam/stream", "udp://0.0.0.0:5600", "srt://192.168.2.2:9000"):
+        assert settings_for(tmp_path, camera_url=good).camera_url == good
+    for bad in ("javascript:alert(1)", "http:///nohost", "file:///etc/passwd", "rtsp:///nohost"):
+        with pytest.raises(ValidationError, match="not a camera URL with a host"):
             Settings(**{**settings_for(tmp_path).model_dump(exclude={"token_generated"}), "camera_url": bad})
