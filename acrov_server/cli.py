@@ -22,9 +22,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         extra.append(add_emulate)
         from .doctor import add_subparsers as add_doctor  # acrov doctor: a field install's checks
+        from .media.cli import add_subparsers as add_camera_test  # the test camera
         from .service_unit import add_subparsers as add_service  # acrov service install: the systemd unit
 
-        extra += [add_doctor, add_service]
+        extra += [add_doctor, add_service, add_camera_test]
     return core_main(argv, extra=extra)
 
 

@@ -423,6 +423,8 @@ class MavlinkService:
                           "or 6): the altitude is relative to the surface, minus the depth")
                 return
             await self._acked(peer, command, lambda: self.commands.setpoint(peer, depth_m=-float(msg.param1)))
+        elif command == mavlink2.MAV_CMD_IMAGE_START_CAPTURE:  # a mark: one frame, whatever the interval asked
+            await self._acked(peer, command, lambda: self.commands.mark(peer))
         else:
             name = _COMMAND_NAMES.get(command, str(command)).removeprefix("MAV_CMD_")
             self._ack(peer, command, int(mavlink2.MAV_RESULT_UNSUPPORTED),

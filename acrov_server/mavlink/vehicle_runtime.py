@@ -6,7 +6,7 @@ commands are typed against this protocol, and the web side hands its runtime in.
 
 from __future__ import annotations
 
-from typing import Callable, Protocol, TypeVar
+from typing import Any, Callable, Protocol, TypeVar
 
 from acrov_core.closed_loop.simulation import SimConfig
 
@@ -17,9 +17,17 @@ from acrov_server.control.telemetry_frame import TelemetryFrame
 from acrov_server.jobs.offload import Offload
 from acrov_server.settings import Settings
 
-__all__ = ["VehicleRuntime", "SCENARIO_TRAJECTORY_ID"]
+__all__ = ["VehicleRuntime", "MarkMaker", "SCENARIO_TRAJECTORY_ID"]
 
 T = TypeVar("T")
+
+
+class MarkMaker(Protocol):
+    """Where a ground station's IMAGE_START_CAPTURE lands: a mark (:class:`acrov_server.media.marks.MarkBook`)."""
+
+    async def create(self, *, note: str, severity: str, source: str) -> dict[str, Any]:
+        """Mark now: the camera's frame and the telemetry of this period, with the note."""
+        ...
 
 
 class VehicleRuntime(Protocol):
@@ -31,6 +39,7 @@ class VehicleRuntime(Protocol):
     offload: Offload
     latest: TelemetryFrame | None
     snapshot: StateSnapshot
+    marks: MarkMaker
 
     async def command(self, apply: Callable[[Supervisor], T]) -> T:
         """Apply ``apply`` on the control loop's thread between two periods; its result or its refusal."""

@@ -14,6 +14,8 @@ import { AXES, Pilot } from "./pilot.js";
 import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
 import { ThrustBars } from "./thrust.js";
 import { RecordingsPanel, ReplayControl } from "./replay.js";
+import { MarksPanel } from "./marks.js";
+import { ReplayVideo } from "./video.js";
 import { TrajectoryPanel } from "./trajectories.js";
 import { cm, deg, fmt, fromDeg, num } from "./units.js";
 import { AlertVoice } from "./voice.js";
@@ -36,7 +38,7 @@ const DEPTH_TRIM_M = 0.01; // a gamepad trim press moves a held target this much
 const PITCH_TRIM_RAD = fromDeg(0.5);
 // Gamepad functions that are the console's own buttons (pressing the pad's is clicking them).
 const PAD_BUTTONS = { arm: "#arm", disarm: "#disarm", manual: "#mode-manual", auto_depth: "#mode-auto-depth",
-                      auto_pitch: "#mode-auto-pitch", hold: "#mode-hold", surface: "#mode-surface" };
+                      auto_pitch: "#mode-auto-pitch", hold: "#mode-hold", surface: "#mode-surface", mark: "#mark-btn" };
 // Why the pilot's input has no effect (POST /api/manual's ignored_because), in the pilot's words.
 const IGNORED_TEXT = {
   waiting_for_neutral: "Centre the stick to take control",
@@ -156,6 +158,10 @@ class Console {
     /** @type {GapMarks | undefined} */ this.depthMarks; // where the depth came back after a gap (buildCharts)
     /** @type {GapMarks | undefined} */ this.pitchMarks;
     this.banner = new CriticalBanner($("#critical-banner"), { onAction: (id) => this.action({ id, label: id })?.run() });
+    this.replayVideo = new ReplayVideo($("#video-pane"), this.api);
+    this.marks = new MarksPanel($("#marks-panel"), this.api, {
+      onJump: (m) => this.jumpToMark(m), onMessage: (text) => showMessage(text), onError: fail });
+    this.marks.refresh();
     this.setupPilotPanel();
     this.setupReadOnly();
     $("#time-window").onchange = (e) => this.charts.forEach((c) => c.setWindow(Number(e.target.value)));
@@ -416,7 +422,7 @@ class Console {
   }
 
   // Replay of a recorded run on the charts and the HUD (the readouts stay live: they are the vehicle now).
-  /** @param {RunSeriesOut} series @param {RunSummary} run */
+  /** @param {RunSeriesOut} series @param {Pick<RunSummary, "id">} run */
   startReplay(series, run) {
     const t = series.t_s;
     const c = (xs, f) => xs.map((v) => (v === null ? NaN : f(v)));
@@ -427,7 +433,19 @@ class Console {
                               t.map(() => -this.limitN)]);
     this.estimatesChart?.clear();
     document.body.classList.add("replaying");
+    this.replayVideo.open(run.id).then(() => this.replay.active && this.replayVideo.show(this.replay.t));
     this.replay.open(series, run);
+  }
+
+  // A mark's moment in the replay of its recording.
+  async jumpToMark(m) {
+    if (!m.run_id) return;
+    try {
+      this.startReplay(await this.api.runSeries(m.run_id), { id: m.run_id });
+      this.replay.seek(m.t_s);
+    } catch (err) {
+      this.failed(`Replay of ${m.run_id} failed: ${err.message}`, err);
+    }
   }
 
   /** @param {number} t @param {number} i */
@@ -435,6 +453,7 @@ class Console {
     const s = /** @type {RunSeriesOut} */ (this.replay.series); // called while a replay is shown
     this.replayIndex = i;
     this.dirty = true;
+    this.replayVideo.show(t);
     for (const ch of this.charts) ch.setEnd(t);
     this.charts.forEach((ch) => ch.redraw());
     this.hud.update({ depth_m: s.depth_m[i], pitch_rad: s.pitch_rad[i], roll_rad: s.roll_rad[i], yaw_rad: s.yaw_rad[i],
@@ -446,6 +465,7 @@ class Console {
     document.body.classList.remove("replaying");
     $("#live-strip").hidden = true;
     this.replayIndex = null;
+    this.replayVideo.close();
     for (const ch of this.charts) ch.setEnd(null);
     this.dirty = true;
     this.fillHistory();

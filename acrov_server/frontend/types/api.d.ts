@@ -705,6 +705,179 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/video": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Video
+         * @description The run's video: its frames' times on the telemetry clock, its files, whether it has subtitles.
+         */
+        get: operations["video_api_runs__run_id__video_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/video/frame.jpg": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Video Frame
+         * @description The frame shown at vehicle time ``t_s`` (the last captured at or before it), as JPEG.
+         *
+         *     Headers: ``X-Frame`` (its number in the run), ``X-Frame-T-S`` (its capture time on the telemetry
+         *     clock), ``X-Source-Frame`` (the camera's own number, a test camera's).
+         */
+        get: operations["video_frame_api_runs__run_id__video_frame_jpg_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/video/{name}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Video File
+         * @description A video file of the run (``video.mkv``, ``video-2.mkv``, ...) or its subtitles (``video.vtt``,
+         *     ``video.srt``); range requests are answered (206).
+         */
+        get: operations["video_file_api_runs__run_id__video__name__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/marks/{mark_id}.jpg": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Mark Snapshot
+         * @description A mark's snapshot.
+         */
+        get: operations["mark_snapshot_api_runs__run_id__marks__mark_id__jpg_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/report": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Report
+         * @description Write the dive report (``report/report.html``, ``report/report.pdf``) into the recording folder.
+         *
+         *     Built in a worker process (matplotlib, seconds), off the control loop's interpreter.
+         */
+        post: operations["report_api_runs__run_id__report_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/report/{name}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Report File
+         * @description The report written by POST .../report (``report.html``, ``report.pdf``).
+         */
+        get: operations["report_file_api_runs__run_id__report__name__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/marks": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Marks
+         * @description The marks of a run, in time order.
+         */
+        get: operations["marks_api_marks_get"];
+        put?: never;
+        /**
+         * Create Mark
+         * @description Mark now: the camera's current frame (JPEG), the telemetry of this period, the plan's row and the note.
+         *
+         *     Needs the token, not the lease: a mark moves nothing. Without a camera (or with it lost) the
+         *     mark is telemetry and note only, and its ``without_camera`` says why.
+         */
+        post: operations["create_mark_api_marks_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/marks/{mark_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        /**
+         * Edit Mark
+         * @description Change a mark's note or severity (recorded as a ``mark_edit`` event).
+         */
+        patch: operations["edit_mark_api_marks__mark_id__patch"];
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -2088,6 +2261,13 @@ export interface components {
              * @description The MAVLink endpoints (empty without --mavlink)
              */
             mavlink?: components["schemas"]["MavlinkEndpointOut"][];
+            /**
+             * Camera
+             * @description The camera's reader and recorder (null without --camera-url): state streaming/late/lost/connecting, frames, last_frame_age_s, latency_p50_ms, ...
+             */
+            camera?: {
+                [key: string]: unknown;
+            } | null;
         };
         /**
          * HistoryOut
@@ -2509,6 +2689,87 @@ export interface components {
             /** Stale After S */
             stale_after_s: number;
         };
+        /** MarkIn */
+        MarkIn: {
+            /**
+             * Note
+             * @description What was found (free text)
+             * @default
+             */
+            note: string;
+            /**
+             * Severity
+             * @description info, minor, major or critical
+             * @default info
+             * @enum {string}
+             */
+            severity: "info" | "minor" | "major" | "critical";
+        };
+        /** MarkOut */
+        MarkOut: {
+            /** Id */
+            id: string;
+            /**
+             * T S
+             * @description Vehicle time of the mark (the telemetry's) [s]
+             */
+            t_s: number;
+            /** Note */
+            note: string;
+            /**
+             * Severity
+             * @enum {string}
+             */
+            severity: "info" | "minor" | "major" | "critical";
+            /**
+             * Source
+             * @description rest, console, gamepad, key or mavlink
+             */
+            source: string;
+            /**
+             * Telemetry
+             * @description The period's measured depth_m, pitch_rad, roll_rad, yaw_rad, reference, mode, alerts
+             */
+            telemetry: {
+                [key: string]: unknown;
+            };
+            /**
+             * Plan
+             * @description The plan flying and its row (null: no plan)
+             */
+            plan: {
+                [key: string]: unknown;
+            } | null;
+            /**
+             * Snapshot
+             * @description The frame's JPEG in the recording folder (null: no camera frame)
+             */
+            snapshot: string | null;
+            /**
+             * Frame T S
+             * @description The frame's capture time on the telemetry clock [s]
+             */
+            frame_t_s: number | null;
+            /**
+             * Without Camera
+             * @description Why there is no snapshot (null when there is one)
+             */
+            without_camera: string | null;
+            /**
+             * Run Id
+             * @description The recording it is stored in (null: not recording)
+             */
+            run_id?: string | null;
+            /** Recorded */
+            recorded?: boolean | null;
+        };
+        /** MarkPatch */
+        MarkPatch: {
+            /** Note */
+            note?: string | null;
+            /** Severity */
+            severity?: ("info" | "minor" | "major" | "critical") | null;
+        };
         /**
          * MavlinkEndpointOut
          * @description One ``--mavlink`` endpoint: where it listens or sends, its ground stations and what it dropped.
@@ -2705,6 +2966,18 @@ export interface components {
             target_depth_m: number | null;
             /** Target Pitch Rad */
             target_pitch_rad: number | null;
+        };
+        /** ReportOut */
+        ReportOut: {
+            /**
+             * Html
+             * @description The report's file, relative to the recording folder
+             */
+            html: string;
+            /** Pdf */
+            pdf: string | null;
+            /** Images */
+            images: number;
         };
         /** RunDetail */
         RunDetail: {
@@ -3255,6 +3528,30 @@ export interface components {
             rates: components["schemas"]["MeasurementValidity"];
             /** @description thrust_n as the vehicle's thrust (invalid: the commands may not reach the power stage) */
             thrust: components["schemas"]["MeasurementValidity"];
+        };
+        /** VideoInfoOut */
+        VideoInfoOut: {
+            /** Frames */
+            frames: number;
+            /**
+             * T0 S
+             * @description Vehicle time of the first frame [s]
+             */
+            t0_s: number | null;
+            /**
+             * T1 S
+             * @description Vehicle time of the last frame [s]
+             */
+            t1_s: number | null;
+            /** Files */
+            files: string[];
+            /** Subtitles */
+            subtitles: boolean;
+            /**
+             * T S
+             * @description Every frame's capture time on the telemetry clock [s] (thinned to at most 20000)
+             */
+            t_s: number[];
         };
         /** WrenchOut */
         WrenchOut: {
@@ -6820,6 +7117,435 @@ export interface operations {
             };
             /** @description Unknown run */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    video_api_runs__run_id__video_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["VideoInfoOut"];
+                };
+            };
+            /** @description Unknown run, or no video */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    video_frame_api_runs__run_id__video_frame_jpg_get: {
+        parameters: {
+            query: {
+                /** @description Vehicle time [s]: the frame shown then */
+                t_s: number;
+            };
+            header?: never;
+            path: {
+                run_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "image/jpeg": string;
+                };
+            };
+            /** @description Unknown run, or no video */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    video_file_api_runs__run_id__video__name__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: string;
+                name: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Unknown run, or no video */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    mark_snapshot_api_runs__run_id__marks__mark_id__jpg_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: string;
+                mark_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "image/jpeg": string;
+                };
+            };
+            /** @description Unknown run, or no video */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    report_api_runs__run_id__report_post: {
+        parameters: {
+            query?: {
+                /** @description Also the PDF */
+                pdf?: boolean;
+            };
+            header?: never;
+            path: {
+                run_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ReportOut"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Unknown run, or no video */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    report_file_api_runs__run_id__report__name__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: string;
+                name: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Unknown run, or no video */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    marks_api_marks_get: {
+        parameters: {
+            query?: {
+                /** @description A recording's marks (default: the run being recorded) */
+                run_id?: string | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["MarkOut"][];
+                };
+            };
+            /** @description Unknown run */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    create_mark_api_marks_post: {
+        parameters: {
+            query?: {
+                /** @description Who marked: rest, console, key, gamepad */
+                source?: string;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["MarkIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["MarkOut"];
+                };
+            };
+            /** @description The body could not be read as JSON text (not UTF-8) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Over this endpoint's body limit (x-body-limit-bytes) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    edit_mark_api_marks__mark_id__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                mark_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["MarkPatch"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["MarkOut"];
+                };
+            };
+            /** @description The body could not be read as JSON text (not UTF-8) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such mark */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Over this endpoint's body limit (x-body-limit-bytes) */
+            413: {
                 headers: {
                     [name: string]: unknown;
                 };
