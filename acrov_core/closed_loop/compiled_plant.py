@@ -22,22 +22,57 @@ machine compiles): a first control period never waits for a compiler.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections import deque
+from typing import Protocol
 
 import numpy as np
 from numba import njit
 
+from acrov_core.plant.environment import EventSchedule
+from acrov_core.plant.thrusters import Allocation, DeadZoneMode, SaturationPriority, ThrusterBank, ThrusterParams
+from acrov_core.plant.vehicle import DynamicsConstants
+from acrov_core.plant.vertical_pair import VerticalPair
 from acrov_core.signals import Wrench
-# simulation imports this module only when a plant asks for the compiled engine, so no cycle; and
-# not inside CompiledPlant.drive: an import statement there cost some 9 us a control period.
-from .simulation import Drive, TrueState
-from acrov_core.plant.thrusters import Allocation, DeadZoneMode, SaturationPriority
 
-if TYPE_CHECKING:
-    from .simulation import Plant
+# Imported at the top, not inside CompiledPlant.drive: an import statement there cost some 9 us a
+# control period. The simulation imports this module only when a plant asks for the compiled engine.
+from .plant_outputs import Drive, TrueState
 
-__all__ = ["PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
+__all__ = ["Plant", "PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
            "advance_kernel", "period_kernel", "derivative_kernel", "CompiledPlant"]
+
+class _Config(Protocol):
+    @property
+    def thrusters(self) -> ThrusterParams: ...
+    @property
+    def plant_dt_s(self) -> float: ...
+
+
+class Plant(Protocol):
+    """What the compiled engine reads and writes of a plant (:class:`acrov_core.closed_loop.simulation.Plant`).
+
+    A protocol, so that this module imports nothing of the simulation (no import cycle): the
+    simulation's ``Plant`` has every member, and the glue moves its state in and out around a call.
+    """
+
+    state: list[float]
+    immersion: list[float]
+    thrust_n: list[float]
+    t_s: float
+    _steps: int
+    _history: deque[tuple[float, ...]]
+
+    @property
+    def config(self) -> _Config: ...
+    @property
+    def constants(self) -> DynamicsConstants: ...
+    @property
+    def events(self) -> EventSchedule: ...
+    @property
+    def thrusters(self) -> ThrusterBank: ...
+    @property
+    def vertical_pair(self) -> VerticalPair: ...
+
 
 _C45 = math.cos(math.pi / 4)
 _PITCH_GUARD = math.radians(89.0)  # kinematics.PITCH_GUARD_RAD (the same expression)
@@ -59,7 +94,7 @@ _WORK = 4
 IMPACT_SIZE = 10
 
 
-def pack_params(plant: "Plant") -> np.ndarray:
+def pack_params(plant: Plant) -> np.ndarray:
     """The plant's constants as the kernel's float vector (buoyancy apart: events change it).
 
     Parameters
@@ -95,7 +130,7 @@ def pack_params(plant: "Plant") -> np.ndarray:
     return out
 
 
-def pack_impacts(plant: "Plant", t0_s: float, t1_s: float) -> np.ndarray:
+def pack_impacts(plant: Plant, t0_s: float, t1_s: float) -> np.ndarray:
     """The impacts that may act within ``[t0_s, t1_s]``, in the schedule's order, one row each.
 
     The kernel tests each row's window exactly as :meth:`EventSchedule.load
@@ -113,7 +148,7 @@ def pack_impacts(plant: "Plant", t0_s: float, t1_s: float) -> np.ndarray:
     return np.array(rows, dtype=np.float64).reshape(-1, IMPACT_SIZE)
 
 
-def supports(plant: "Plant") -> bool:
+def supports(plant: Plant) -> bool:
     """Whether the kernel runs this plant (everything but Yoerger's propellers and a general thruster geometry).
 
     A plant file's ``[[thrusters.units]]`` that are not the AC-ROV's six (``ThrusterParams.units``
@@ -531,7 +566,7 @@ class CompiledPlant:
     changes), and moves the plant's Python state in and out around each call.
     """
 
-    def __init__(self, plant: "Plant") -> None:
+    def __init__(self, plant: Plant) -> None:
         self.plant = plant
         self.params = pack_params(plant)
         self._impacts_key: tuple[int, ...] | None = None

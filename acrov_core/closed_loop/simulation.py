@@ -21,6 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from acrov_core.plant import hydrostatics
+from .plant_outputs import Drive, TrueState
 from acrov_core.controllers.base import ControlLaw, ControllerContext
 from acrov_core.plant.environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
 from acrov_core.plant.kinematics import PITCH_GUARD_RAD, euler_rates, guarded_pitch
@@ -36,7 +37,7 @@ from acrov_core.plant.vertical_pair import VerticalPair
 if TYPE_CHECKING:
     from .compiled_plant import CompiledPlant
 
-__all__ = ["SimConfig", "TrueState", "Plant", "Drive", "Frame", "Simulation", "ControlOutput", "control_period",
+__all__ = ["SimConfig", "Plant", "Frame", "Simulation", "ControlOutput", "control_period",
            "period_wrench", "allocate_wrench", "report_saturation", "Engine", "ENGINES"]
 
 #: How the plant is integrated: ``"compiled"`` (numba, :mod:`acrov_core.closed_loop.compiled_plant`),
@@ -68,40 +69,6 @@ class SimConfig(BaseModel):
 
     def controller_context(self) -> ControllerContext:
         return ControllerContext(vehicle=self.vehicle, thrusters=self.thrusters, period_s=self.control_period_s)
-
-
-@dataclass(frozen=True, slots=True)
-class TrueState:
-    """The simulator's true state (for telemetry and metrics; a controller never sees it)."""
-
-    t_s: float
-    eta: tuple[float, ...]
-    nu: tuple[float, ...]
-    depth_m: float
-    depth_rate_mps: float
-    pitch_rate_radps: float
-
-    @property
-    def pitch_rad(self) -> float:
-        return self.eta[4]
-
-    @property
-    def roll_rad(self) -> float:
-        return self.eta[3]
-
-    @property
-    def yaw_rad(self) -> float:
-        return self.eta[5]
-
-    @property
-    def x_m(self) -> float:
-        """North position [m]."""
-        return self.eta[0]
-
-    @property
-    def y_m(self) -> float:
-        """East position [m]."""
-        return self.eta[1]
 
 
 def _rk4(state: list[float], tau: list[float], force: tuple[float, float, float], c: DynamicsConstants,
@@ -388,16 +355,6 @@ class _Recorder:
 
 ReferenceSource = Callable[[float], Reference]
 SensorStage = Callable[[SensorSample, float], SensorSample]
-
-
-@dataclass(frozen=True, slots=True)
-class Drive:
-    """What :meth:`Plant.drive` did with a period's wrench."""
-
-    allocation: Allocation
-    applied: Wrench
-    saturated: tuple[bool, bool]
-    truth: TrueState
 
 
 @dataclass(frozen=True, slots=True)

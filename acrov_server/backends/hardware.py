@@ -34,7 +34,8 @@ from acrov_core.errors import UserError
 from acrov_core.sensing.sample_check import SensorStatus
 from acrov_core.sensing.sensors import DepthRateEstimator, alpha_beta_gains
 from acrov_core.signals import Reference, SensorSample, Wrench
-from acrov_core.closed_loop.simulation import Frame, SimConfig, TrueState, control_period
+from acrov_core.closed_loop.plant_outputs import TrueState
+from acrov_core.closed_loop.simulation import Frame, SimConfig, control_period
 
 from .base import Backend
 from .link import Fault, LinkLimits, LinkStats, SensorLink, SensorPacketResult, SerialPort
