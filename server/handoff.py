@@ -62,10 +62,17 @@ class EstopFlag:
         self._received_at = 0.0
         self._writers = threading.Lock()
 
-    def request(self, received_at: float) -> None:
+    def request(self, received_at: float) -> int:
+        """Ask for an E-STOP; returns its ticket (the loop's :attr:`seen` reaches it once it is applied)."""
         with self._writers:
             self._received_at = received_at
             self._requested += 1  # after the time: the loop reads the count first
+            return self._requested
+
+    @property
+    def seen(self) -> int:
+        """The tickets up to this one are applied (or being applied in the current period)."""
+        return self._seen
 
     @property
     def pending(self) -> bool:

@@ -97,12 +97,15 @@ class ControlLoop:
 
     def __init__(self, supervisor: Supervisor, *, time_scale: float, commands: CommandQueue[Supervisor],
                  estop: EstopFlag, publish: Callable[[TelemetryFrame, StateSnapshot], None],
+                 estop_published: Callable[[int], None] | None = None,
                  clock: Callable[[], float] = time.perf_counter) -> None:
         self.supervisor = supervisor
         self.time_scale = time_scale
         self.commands = commands
         self.estop = estop
         self.publish = publish
+        self.estop_published = estop_published  # told the E-STOP tickets applied up to the period just published
+        self._estops_told = 0
         self.clock = clock
         self.stats = LoopStats()
         self.priority: str | None = None  # what the OS granted the loop thread
@@ -192,6 +195,13 @@ class ControlLoop:
             self._run_period()
         finally:
             self.commands.answer()  # after the publication: an answer comes with the state it made
+            seen = self.estop.seen
+            if seen != self._estops_told and self.estop_published is not None:
+                self._estops_told = seen
+                try:
+                    self.estop_published(seen)  # must not wait (call_soon_threadsafe)
+                except Exception:
+                    log.exception("answering an E-STOP failed")
 
     def _run_period(self) -> None:
         sup = self.supervisor

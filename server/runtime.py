@@ -64,6 +64,9 @@ SCENARIO_TRAJECTORY_ID = "scenario"
 SWITCH_INTERVAL_S = 0.001
 #: How long a command may wait for the loop before the answer is 503 (a stalled loop) [s].
 _COMMAND_TIMEOUT_S = 5.0
+#: How long an E-STOP's answer waits for the period that applies it (a stalled loop) [s]; the
+#: flag stays set: the loop takes it at its next period whatever the answer said.
+ESTOP_ANSWER_TIMEOUT_S = 1.0
 
 
 def sim_config(scenario: Scenario, rate_hz: float | None) -> SimConfig:
@@ -118,7 +121,8 @@ class Runtime:
         self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
         self.estop_flag = EstopFlag()
         self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
-                                publish=self._publish)
+                                publish=self._publish, estop_published=self._estop_published)
+        self._estop_waiters: list[tuple[int, asyncio.Future[None]]] = []  # web side only
         self.offload = Offload(workers=settings.offload_workers, max_pending=settings.offload_queue)
         self.latest: TelemetryFrame | None = None
         self.snapshot: StateSnapshot = sup.snapshot()
@@ -194,9 +198,40 @@ class Runtime:
         except asyncio.TimeoutError:
             raise Busy("the control loop did not take the command in time") from None
 
-    def estop(self, received_at: float) -> None:
-        """E-STOP from the next period on: sets a flag, waits on nothing."""
-        self.estop_flag.request(received_at)
+    def estop(self, received_at: float) -> int:
+        """E-STOP from the next period on: sets a flag, waits on nothing; returns its ticket."""
+        return self.estop_flag.request(received_at)
+
+    async def estop_applied(self, received_at: float) -> None:
+        """E-STOP, and return once the period that applied it is published (read your writes).
+
+        The flag is set first, whatever happens next: the answer waits, the stop does not.
+        Raises :class:`Busy` when the loop did not publish that period within
+        :data:`ESTOP_ANSWER_TIMEOUT_S` (a stalled or dead loop).
+        """
+        ticket = self.estop(received_at)
+        # Registered before this coroutine yields: the loop's notice (call_soon_threadsafe) comes after.
+        future: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        self._estop_waiters.append((ticket, future))
+        try:
+            await asyncio.wait_for(asyncio.shield(future), timeout=ESTOP_ANSWER_TIMEOUT_S)
+        except asyncio.TimeoutError:
+            raise Busy(f"the E-STOP is set but the control loop did not apply it within "
+                       f"{ESTOP_ANSWER_TIMEOUT_S:g} s (it is stalled or stopped): it takes effect at its next "
+                       "period; check the vehicle") from None
+        finally:
+            self._estop_waiters = [(t, f) for t, f in self._estop_waiters if f is not future]
+
+    def _estop_published(self, seen: int) -> None:
+        """The loop's thread: the tickets up to ``seen`` are in the snapshot just published."""
+        web = self._web_loop
+        if web is not None and not web.is_closed():
+            web.call_soon_threadsafe(self._answer_estops, seen)
+
+    def _answer_estops(self, seen: int) -> None:
+        for ticket, future in self._estop_waiters:
+            if ticket <= seen and not future.done():
+                future.set_result(None)
 
     async def prepare(self, plan_id: str) -> FlyingPlan | None:
         """A stored plan ready to fly (its interpolation is built in a thread, off the loop)."""

@@ -167,7 +167,14 @@ class Settings(BaseSettings):
 
     @field_validator("token")
     @classmethod
-    def _token_long_enough(cls, token: str) -> str:
+    def _token_sendable(cls, token: str) -> str:
+        # A token is sent in an HTTP header and typed or pasted by people: anything but printable
+        # ASCII without whitespace is changed on the way (stripped, re-encoded) or cannot be sent.
+        bad = next((c for c in token if not ("!" <= c <= "~")), None)
+        if bad is not None:
+            raise ValueError(f"the pilot token may only have printable ASCII characters without whitespace "
+                             f"(! to ~); it has {bad!r} at position {token.index(bad)}; unset ACROV_TOKEN to have "
+                             "one generated")
         if len(token) < MIN_TOKEN_LENGTH:
             raise ValueError(f"the pilot token must have at least {MIN_TOKEN_LENGTH} characters (it has "
                              f"{len(token)}); unset ACROV_TOKEN to have one generated")

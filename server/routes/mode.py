@@ -9,7 +9,7 @@ from fastapi import APIRouter, Request
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep, TokenDep, received_at
 from ..modes import Active
-from ..schemas import ModeIn, ModeOut, refusals
+from ..schemas import ErrorOut, ModeIn, ModeOut, refusals
 
 router = APIRouter(tags=["mode"], route_class=GuardedRoute)
 _NOT_NOW = "Not in this state"
@@ -32,14 +32,15 @@ async def put_mode(body: ModeIn, runtime: RuntimeDep, _: PilotDep) -> ModeOut:
                                                       auto_pitch=body.auto_pitch))
 
 
-@router.post("/estop", response_model=ModeOut, responses=refusals(token=True))
+@router.post("/estop", response_model=ModeOut, responses={**refusals(token=True), 503: {"model": ErrorOut, "description": "The control loop did not apply it within a second (stalled): the flag stays set"}})
 async def estop(request: Request, runtime: RuntimeDep, _: TokenDep) -> ModeOut:
     """All thrusters zero from the next period on, latched, disarmed. Needs the token, never the lease.
 
     It sets a flag that the control loop reads every period (it waits on no queue); the answer
-    says what the vehicle will be in from that period on.
+    comes once the period that applied it is published, so that every read after it shows the
+    latch (503 ``busy`` if the loop did not apply it within a second: the flag stays set).
     """
-    runtime.estop(received_at(request) or time.monotonic())
+    await runtime.estop_applied(received_at(request) or time.monotonic())
     return ModeOut(auto_depth=False, auto_pitch=False, active=Active.estop, armed=False)
 
 
