@@ -11,6 +11,7 @@ from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from .access import AccessMiddleware
+from .admission import AdmissionMiddleware
 from .errors import install_handlers
 from .routes import api_router, ws_router
 from .runtime import Runtime
@@ -48,6 +49,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(ws_router)
     _mount_console(app, settings)
     app.add_middleware(AccessMiddleware, settings=settings, refused=runtime.access_refused)
+    app.add_middleware(AdmissionMiddleware, admission=runtime.admission, token=settings.token)  # outermost
     app.openapi = lambda: _openapi(app, runtime)  # type: ignore[method-assign]
     return app
 

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
 
     from .settings import Settings
 
-__all__ = ["bind_socket", "uvicorn_config", "MAX_CONNECTIONS"]
+__all__ = ["bind_socket", "uvicorn_config"]
 
 
 def bind_socket(host: str, port: int, *, sndbuf_bytes: int) -> socket.socket:
@@ -36,18 +36,22 @@ def bind_socket(host: str, port: int, *, sndbuf_bytes: int) -> socket.socket:
     return sock
 
 
-#: Connections at once before uvicorn answers 503 (each telemetry client is one).
-MAX_CONNECTIONS = 512
-
-
 def uvicorn_config(app: Any, settings: "Settings") -> "uvicorn.Config":
     """uvicorn's settings for the operator server: h11 with header deadlines, shallow WebSocket buffers,
-    bounded connections."""
+    connections bounded per source address.
+
+    No ``limit_concurrency``: that is one pool for every client, which one script could fill
+    (every request a 503, E-STOP included). The bounds are per source and per pool instead
+    (:mod:`acrov_server.admission`), kept by the protocols and the app's middleware.
+    """
     import uvicorn
 
-    from .protocol import ShallowWebSocketProtocol, guarded_protocol
+    from .protocol import guarded_protocol, shallow_ws_protocol
 
-    protocol = guarded_protocol(idle_timeout_s=settings.idle_timeout_s, request_timeout_s=settings.request_timeout_s)
-    return uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", ws=ShallowWebSocketProtocol,
-                          http=protocol, lifespan="on", limit_concurrency=MAX_CONNECTIONS, timeout_keep_alive=5,
-                          ws_max_size=64 * 1024)
+    admission = getattr(getattr(getattr(app, "state", None), "runtime", None), "admission", None)
+    header_timeout_s = min(settings.header_timeout_s, settings.request_timeout_s)
+    protocol = guarded_protocol(idle_timeout_s=settings.idle_timeout_s, header_timeout_s=header_timeout_s,
+                                admission=admission)
+    return uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning",
+                          ws=shallow_ws_protocol(admission=admission), http=protocol, lifespan="on",
+                          limit_concurrency=None, timeout_keep_alive=5, ws_max_size=64 * 1024)

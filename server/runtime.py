@@ -30,6 +30,7 @@ from acrov_core.simulation import SimConfig
 from acrov_core.topics import SceneGeometry
 from acrov_core.trajectories import check_feasibility
 
+from .admission import Admission, AdmissionLimits
 from .auth import LeaseManager
 from .backends import Backend, HardwareBackend, LinkLimits, SimBackend
 from .control import ControllerBank
@@ -132,6 +133,10 @@ class Runtime:
         self.interrupted_runs: list[str] = []
         self.geometry = SceneGeometry.of(self.config.vehicle, self.config.thrusters)
         self.foxglove_url: str | None = None
+        self.admission = Admission(AdmissionLimits(
+            connections_per_source=settings.connections_per_source, header_timeout_s=settings.header_timeout_s,
+            anon_requests_per_source=settings.anon_requests_per_source,
+            anon_sockets_per_source=settings.anon_sockets_per_source))  # web side only
         self.access_refused: dict[int, int] = {}  # requests refused from their headers, by status
         self.pilot_inputs = 0  # POST /api/manual received (web side): GET /api/health's input rate
         self._web_loop: asyncio.AbstractEventLoop | None = None

@@ -19,7 +19,7 @@ __all__ = [
     "ControllerSwitchIn", "GainsVerdictOut", "GainsOut", "TrajectoryCreated", "TrajectorySummary",
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SensorFaultEvent", "SimEvent", "SimEventOut", "SimFaultsCleared", "SensorFaultOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail", "RunSeriesOut",
-    "ConfigOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
+    "ConfigOut", "AdmissionOut", "AdmissionLimitsOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
     "Responses", "refusals", "ControllerName", "GainsDict",
 ]
 
@@ -330,6 +330,33 @@ class MavlinkEndpointOut(BaseModel):
     bad_signatures: int = Field(description="Messages whose signature did not verify")
 
 
+class AdmissionLimitsOut(BaseModel):
+    """The bounds on connections, sockets and requests in flight (docs/server.md, "Admission")."""
+
+    connections_per_source: int = Field(description="Open connections from one address")
+    connections_total: int = Field(description="Open connections from every address")
+    header_timeout_s: float = Field(description="A request's headers complete within this long of the connection "
+                                                "opening (or its previous answer), else it is closed [s]")
+    token_requests_per_source: int = Field(description="Requests with the pilot token in flight from one address "
+                                                       "(E-STOP never refused)")
+    anon_requests_per_source: int = Field(description="Requests without the token in flight from one address")
+    anon_requests_total: int = Field(description="Requests without the token in flight from every address")
+    anon_sockets_per_source: int = Field(description="Telemetry sockets without the token from one address")
+    anon_sockets_total: int = Field(description="Telemetry sockets without the token from every address")
+    socket_commands_in_flight: int = Field(description="Commands in flight on one WebSocket (E-STOP never counted)")
+
+
+class AdmissionOut(BaseModel):
+    limits: AdmissionLimitsOut
+    connections: int = Field(description="Open connections now")
+    sources: int = Field(description="Addresses with an open connection now")
+    token_requests: int = Field(description="Requests with the token in flight now")
+    anon_requests: int = Field(description="Requests without the token in flight now")
+    anon_sockets: int = Field(description="Telemetry sockets without the token open now")
+    refused: dict[str, int] = Field(description="Connections, requests and sockets refused (or closed: "
+                                                "header_timeout) since the start, by the bound")
+
+
 class HealthOut(BaseModel):
     status: Literal["ok", "stalled"] = Field(description="'stalled': the control loop is not running")
     instance_id: str = Field(description="New at each server start")
@@ -367,6 +394,8 @@ class HealthOut(BaseModel):
     link_latency_max_ms: float | None = Field(None, description="The same, the longest [ms]")
     mavlink: list[MavlinkEndpointOut] = Field(default_factory=list, description="The MAVLink endpoints "
                                                                                   "(empty without --mavlink)")
+    admission: AdmissionOut | None = Field(None, description="Bounds per source address and pool, and what they "
+                                                             "refused")
 
 
 class AlertRecord(AlertOut):

@@ -131,6 +131,15 @@ class Settings(BaseSettings):
                                                                    "while a request is incomplete is closed [s]")
     request_timeout_s: float = Field(30.0, gt=0, le=3600, description="Longest time for one request's headers and "
                                                                       "body [s]")
+    header_timeout_s: float = Field(5.0, gt=0, le=60, description="A request's headers must be complete this long "
+                                                                  "after its connection opened (or its previous "
+                                                                  "answer ended), else it is closed [s]")
+    connections_per_source: int = Field(48, ge=4, le=10_000, description="Open connections from one address "
+                                                                          "(docs/server.md, 'Admission')")
+    anon_requests_per_source: int = Field(8, ge=1, le=10_000, description="Requests without the pilot token in "
+                                                                           "flight from one address")
+    anon_sockets_per_source: int = Field(8, ge=1, le=10_000, description="Telemetry WebSockets without the pilot "
+                                                                          "token from one address")
     offload_workers: int = Field(1, ge=1, le=8, description="Worker processes for big inputs (parsing, validation, "
                                                             "big answers)")
     offload_queue: int = Field(4, ge=1, le=64, description="Big jobs admitted at once; past it 503 with Retry-After")

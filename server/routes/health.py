@@ -18,7 +18,7 @@ from ..backends import HardwareBackend
 from ..deps import ReaderDep, RuntimeDep, TokenDep
 from ..history import COLUMNS, HISTORY_S
 from ..loop import percentile
-from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
+from ..schemas import AdmissionOut, AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
     TelemetryFrame, refusals
 from ..settings import Settings
 from ..telemetry_frame import encode_frame
@@ -54,7 +54,8 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
         link_latency_p50_ms=finite_or_none(percentile(latencies, 50)),
         link_latency_p99_ms=finite_or_none(percentile(latencies, 99)),
         link_latency_max_ms=max(latencies) if latencies else None,
-        mavlink=[MavlinkEndpointOut.model_validate(e) for e in runtime.mavlink.status()] if runtime.mavlink else [])
+        mavlink=[MavlinkEndpointOut.model_validate(e) for e in runtime.mavlink.status()] if runtime.mavlink else [],
+        admission=AdmissionOut.model_validate(runtime.admission.view()))
 
 
 @router.get("/state", response_model=TelemetryFrame,
