@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Awaitable, Callable, MutableMapping
 
 from .auth import token_matches
+from .fair_share import JOB_OWNER, JobOwner
 
 __all__ = ["AdmissionLimits", "Admission", "AdmissionMiddleware", "source_of", "ESTOP_PATH"]
 
@@ -182,9 +183,11 @@ class AdmissionMiddleware:
         if refusal is not None:
             await _busy(send, refusal, self.admission.limits)
             return
+        owner = JOB_OWNER.set(JobOwner(source, authenticated))  # whose turn its offloaded work waits for
         try:
             await self.app(scope, receive, send)
         finally:
+            JOB_OWNER.reset(owner)
             self.admission.end_request(source, authenticated=authenticated)
 
 

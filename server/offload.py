@@ -4,8 +4,12 @@ Why processes, not threads: a thread that parses 16 MB of JSON holds the interpr
 for the whole C call (about 255 ms here), and the control loop's thread cannot run a period
 meanwhile. A worker process has an interpreter lock of its own.
 
-Admission is bounded: at most ``max_pending`` jobs are queued or running; the next one is
-refused at once with 503 and ``Retry-After`` rather than queued without bound. Workers come
+Admission is bounded and fair (:class:`acrov_server.fair_share.FairShare`): at most
+``max_pending`` jobs per client with the pilot token, half that per client without it and
+``max_pending`` for those together, queued or running; the next one is refused at once with
+503 and ``Retry-After`` rather than queued without bound. A free worker takes the token
+holders' next job first, round-robin between clients, so a flood of validations from a reader
+neither locks the pilot out nor delays the pilot's edit by more than the job running. Workers come
 from a fork server that has the numerical stack imported already (a new worker costs a fork,
 not an import), and each one is replaced after ``tasks_per_worker`` jobs, so that the memory
 a big parse leaves behind is given back.
@@ -24,6 +28,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, TypeVar
 
 from .errors import Busy
+from .fair_share import JOB_OWNER, LOCAL, FairShare
 
 __all__ = ["Offload"]
 
@@ -48,8 +53,13 @@ class Offload:
         self.tasks_per_worker = tasks_per_worker
         self.pending = 0
         self.done = 0
-        self.refused = 0
+        self.share = FairShare(slots=workers, per_client=max_pending, anon_per_client=max(1, max_pending // 2),
+                               anon_total=max_pending)
         self._pool: ProcessPoolExecutor | None = None
+
+    @property
+    def refused(self) -> int:
+        return sum(self.share.refused.values())
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
@@ -63,21 +73,25 @@ class Offload:
         await self.run(_warm_up)
 
     async def run(self, fn: Callable[..., T], *args: Any) -> T:
-        if self.pending >= self.max_pending:
-            self.refused += 1
-            raise Busy(f"{self.max_pending} big requests (uploads, validations, big reads) are in progress: "
-                       "try again shortly")
+        """``fn(*args)`` in a worker, in the turn of the request's client (:data:`JOB_OWNER`)."""
+        owner = JOB_OWNER.get() or LOCAL
+        self.share.admit(owner)  # Busy when this client (or the readers together) has its share
         self.pending += 1
         try:
-            # submit() may start a worker, which waits for the fork server's imports (a second or
-            # two at start-up): never on the web's event loop.
-            future = await asyncio.to_thread(self._executor().submit, fn, *args)
-            return await asyncio.wrap_future(future)
+            await self.share.acquire(owner)
+            try:
+                # submit() may start a worker, which waits for the fork server's imports (a second or
+                # two at start-up): never on the web's event loop.
+                future = await asyncio.to_thread(self._executor().submit, fn, *args)
+                return await asyncio.wrap_future(future)
+            finally:
+                self.share.release()
         except BrokenProcessPool:  # a worker died (e.g. out of memory): start afresh, refuse this one
             log.warning("a worker process died; restarting the pool")
             self._discard_pool()
             raise Busy("the worker process handling this request died: try again") from None
         finally:
+            self.share.leave(owner)
             self.pending -= 1
             self.done += 1
 

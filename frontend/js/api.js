@@ -108,12 +108,17 @@ export function watched(value, where, path = "") {
   });
 }
 
+// How long an E-STOP waits for the socket's reply before it is also sent over REST [ms] (the
+// loop applies it within a period; a reply later than this means the socket is in trouble).
+export const ESTOP_SOCKET_WAIT_MS = 500;
+
 export class Api {
   constructor({ base = "", token = null } = {}) {
     this.base = base;
     this.token = token;
     this.leaseId = null;
     this.leaseHolder = null; // who holds the lease, from the latest frame (for "<client> has control")
+    this.socket = null; // the telemetry socket (telemetry.js): writes go on it while it is open
   }
 
   get canWrite() {
@@ -127,7 +132,26 @@ export class Api {
     return h;
   }
 
+  // A write goes on the open telemetry socket (issue 27: no new connection, so nobody holding
+  // the server's connections can keep it out), else over REST. E-STOP goes over REST too when
+  // the socket gives no answer within a short while; other commands never go twice: a socket
+  // that closed after sending one says so instead (the pilot checks the mode and retries).
   async request(method, path, { json, text, contentType, signal, headers } = {}) {
+    if (method !== "GET" && text === undefined && !headers && this.socket?.canCommand) {
+      const isEstop = method === "POST" && path === "/api/estop";
+      let reply = null;
+      try {
+        reply = await this.socket.command(method, path, { body: json, lease: this.leaseId,
+                                                          timeoutMs: isEstop ? ESTOP_SOCKET_WAIT_MS : 5000 });
+      } catch (err) {
+        if (!isEstop) throw new ApiError(0, `No answer from the server (${err.message}): check the vehicle's mode before trying again`, null, { code: null, raw: err.message });
+      }
+      if (reply && !(isEstop && reply.status === 401)) return this.answer(method, path, reply.status, reply.body, null);
+    }
+    return this.fetchRequest(method, path, { json, text, contentType, signal, headers });
+  }
+
+  async fetchRequest(method, path, { json, text, contentType, signal, headers } = {}) {
     const init = { method, headers: { ...this.headers(), ...headers }, signal };
     if (json !== undefined) {
       init.headers["Content-Type"] = "application/json";
@@ -144,14 +168,18 @@ export class Api {
     } catch {
       /* not JSON: keep the text */
     }
+    return this.answer(method, path, res.status, body, Number(res.headers.get("Retry-After")) || null);
+  }
+
+  // The body of a 2xx answer, else an ApiError with the pilot's words (REST and socket alike).
+  answer(method, path, status, body, retryAfterS) {
     const route = `${method} ${path.split("?")[0]}`;
-    if (!res.ok) {
+    if (status < 200 || status >= 300) {
       body = watched(body, `error ${route}`);
-      const raw = describeError(body, res.status);
+      const raw = describeError(body, status);
       const code = body && typeof body === "object" && typeof body.code === "string" ? body.code : null;
-      const retryAfterS = Number(res.headers.get("Retry-After")) || null;
       const text = pilotText(code, raw, { holder: this.leaseHolder, retryAfterS }) ?? raw;
-      throw new ApiError(res.status, text, body, { code, raw, retryAfterS });
+      throw new ApiError(status, text, body, { code, raw, retryAfterS });
     }
     return watched(body, route);
   }

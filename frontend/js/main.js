@@ -631,6 +631,7 @@ class Console {
       onFrame: (f) => this.onFrame(f),
       onStatus: (s, detail) => this.connectionStatus(s, detail),
     }).start();
+    this.api.socket = this.telemetry; // commands go on the open socket, REST when it is not
     setInterval(() => this.render(), REDRAW_MS);
   }
 }

@@ -3,7 +3,10 @@
 // (the server closed it with 1008: a wrong token, or a page from another site).
 // The token never goes in the URL: when we have one it is the socket's first message,
 // {"token": "..."}, which a server that guards its reads requires within 5 s (and one that
-// does not ignores).
+// does not notes: the socket may then carry commands).
+// Commands (issue 27): {"id", "method", "path", "body", "lease"} on this already-open socket is
+// the REST request, answered {"reply": id, "status", "body"}: a connected console never needs
+// a new connection to stop the vehicle, however many connections someone else holds.
 
 import { watched } from "./api.js";
 
@@ -23,6 +26,8 @@ export class Telemetry {
     this.lastFrameAt = 0;
     this.frames = 0;
     this.closed = false;
+    this.pending = new Map(); // command id -> {resolve, reject, timer}
+    this.nextId = 1;
     this.staleTimer = setInterval(() => this.checkStale(), 250);
   }
 
@@ -55,6 +60,7 @@ export class Telemetry {
     ws.onclose = (ev) => {
       if (this.ws !== ws) return;
       this.ws = null;
+      this.failPending("the telemetry socket closed before the server answered");
       if (ev.code === POLICY_VIOLATION) {
         this.refusal = ev.reason || "refused by the server";
         this.retryMs = Math.max(this.retryMs, 5000); // it will not change by itself: do not hammer
@@ -67,12 +73,58 @@ export class Telemetry {
     ws.onerror = () => ws.close();
   }
 
+  // Whether a command can go on the socket now (open, and we sent it the token).
+  get canCommand() {
+    return Boolean(this.token && this.ws && this.ws.readyState === WebSocket.OPEN);
+  }
+
+  // Send a command; resolves {status, body} with the server's reply, rejects when the socket
+  // is not open, closes first or no reply comes within `timeoutMs`.
+  command(method, path, { body, lease = null, timeoutMs = 5000 } = {}) {
+    if (!this.canCommand) return Promise.reject(new Error("the telemetry socket is not open"));
+    const id = this.nextId++;
+    const message = { id, method, path };
+    if (body !== undefined) message.body = body;
+    if (lease) message.lease = lease;
+    return new Promise((resolve, reject) => {
+      const timer = setTimeout(() => {
+        this.pending.delete(id);
+        reject(new Error(`no reply on the telemetry socket within ${timeoutMs} ms`));
+      }, timeoutMs);
+      this.pending.set(id, { resolve, reject, timer });
+      try {
+        this.ws.send(JSON.stringify(message));
+      } catch (err) {
+        clearTimeout(timer);
+        this.pending.delete(id);
+        reject(err);
+      }
+    });
+  }
+
+  failPending(why) {
+    for (const { reject, timer } of this.pending.values()) {
+      clearTimeout(timer);
+      reject(new Error(why));
+    }
+    this.pending.clear();
+  }
+
   receive(data) {
     let frame;
     try {
       frame = JSON.parse(data);
     } catch {
       return; // a malformed frame is dropped, the next one will do
+    }
+    if (frame && typeof frame === "object" && "reply" in frame) {
+      const waiting = this.pending.get(frame.reply);
+      if (waiting) {
+        this.pending.delete(frame.reply);
+        clearTimeout(waiting.timer);
+        waiting.resolve({ status: frame.status, body: frame.body });
+      }
+      return;
     }
     this.frames += 1;
     this.lastFrameAt = performance.now();
@@ -101,6 +153,7 @@ export class Telemetry {
 
   close() {
     this.closed = true;
+    this.failPending("the console closed the telemetry socket");
     clearInterval(this.staleTimer);
     this.ws?.close();
   }
