@@ -21,7 +21,9 @@ must name an allowed host, else the socket is closed with 1008.
 from __future__ import annotations
 
 import asyncio
+import ipaddress
 import json
+import re
 import time
 from dataclasses import dataclass
 from typing import Any, Awaitable, Callable, Coroutine, Literal, MutableMapping
@@ -61,16 +63,38 @@ class Policy:
     body_limit: int
 
 
+#: RFC 9110 7.2 / RFC 3986 3.2.2: ``Host = uri-host [ ":" port ]``, ``uri-host`` an IP literal in
+#: brackets or a reg-name (unreserved and sub-delims; no percent-encoding accepted here).
+_HOST_SYNTAX = re.compile(r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._~!$&'()*+,;=-]+)(?::(?P<port>[0-9]{0,5}))?")
+
+
+def host_name(host_header: str | None) -> str | None:
+    """The host of a ``Host`` header, lower case (an IPv6 literal in brackets); None if the value is not one.
+
+    Parsed by its grammar, not cut at a colon: ``127.0.0.1:80@evil.example`` (user info), a
+    port that is not a number in 0-65535, a path or a bare IPv6 address are refused.
+    """
+    if not host_header:
+        return None
+    match = _HOST_SYNTAX.fullmatch(host_header)
+    if match is None:
+        return None
+    port = match.group("port")
+    if port and int(port) > 65535:
+        return None
+    host = match.group("host").lower()
+    if host.startswith("["):
+        try:
+            ipaddress.IPv6Address(host[1:-1])
+        except ValueError:
+            return None
+    return host
+
+
 def host_allowed(host_header: str | None, names: frozenset[str]) -> bool:
     """Whether a ``Host`` header (``name[:port]``) names an allowed host."""
-    if not host_header:
-        return False
-    host = host_header.strip().lower()
-    if host.startswith("["):  # [::1]:8000
-        host = host[: host.find("]") + 1]
-    elif host.count(":") == 1:
-        host = host.rsplit(":", 1)[0]
-    return host in names or host.strip("[]") in names
+    host = host_name(host_header)
+    return host is not None and (host in names or host.strip("[]") in names)
 
 
 def origin_allowed(origin: str | None, names: frozenset[str]) -> bool:

@@ -26,6 +26,7 @@ from acrov_core.errors import UserError, describe_errors
 from acrov_core.thrusters import ThrusterParams
 from acrov_core.trajectories import (MAX_POINTS, DamScanParams, Interpolation, Trajectory, TrajectoryError,
                                      check_feasibility, dam_scan)
+from acrov_core.trajectories.schema import describe_validation_error
 from acrov_core.vehicle import VehicleParams
 
 __all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "parse_plan", "scan_plan", "sendable_controller",
@@ -101,7 +102,10 @@ def _from_json(text: str) -> Trajectory | Refused:
     points = data.get("points") if isinstance(data, dict) else None
     if isinstance(points, list) and len(points) > MAX_POINTS:
         return Refused([f"points: {len(points)} points, at most {MAX_POINTS}"], ("points",))
-    return Trajectory.validated(data)
+    try:  # strict JSON, as every body: "0.5" or true is no number (files stay lenient: Trajectory.validated)
+        return Trajectory.model_validate_json(text, strict=True)
+    except ValidationError as exc:
+        raise TrajectoryError(describe_validation_error(exc), source="body") from None
 
 
 def parse_plan(body: bytes, content_type: str, name: str, limits: Limits) -> PlanArrays | Refused:
