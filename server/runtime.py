@@ -45,6 +45,7 @@ from .store import FlyingPlan, TrajectoryStore, plan_from_trajectory
 from .supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
 from .telemetry_frame import TelemetryFrame
+from .unclean_stop import RunMarker
 from .work import Limits
 
 if TYPE_CHECKING:
@@ -143,6 +144,14 @@ class Runtime:
         self._scene_last = 0.0
         self._warm_up: asyncio.Task[None] | None = None
         sup.on_plan = self._show_plan
+        self.marker = RunMarker(settings.runs_dir / ".running")
+        unclean = self.marker.unclean_stops()
+        if unclean:
+            from .alerts import Severity
+
+            sup.armed = False  # before the loop's first period: every backend starts disarmed then
+            sup.alerts.raise_("unclean_stop", Severity.warning, unclean[-1].message(), t_s=0.0)
+            log.warning("%s", unclean[-1].message())
         self.mavlink: MavlinkService | None = None  # with --mavlink (docs/mavlink.md)
         if settings.mavlink:
             from .mavlink import MavlinkService
@@ -329,6 +338,7 @@ class Runtime:
         # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
         gc.collect()
         gc.freeze()
+        self.marker.write(self.instance_id)
         self.loop.start()
         if self.mavlink is not None:
             self.mavlink.start()  # after the loop: its first frame is what the ground stations see
@@ -358,3 +368,4 @@ class Runtime:
         except Exception:  # noqa: BLE001 - a pool that did not start has nothing to stop
             log.exception("the worker processes did not start")
         await asyncio.to_thread(self.offload.stop)
+        self.marker.remove()  # last: a stop that did not get this far counts as unclean

@@ -43,7 +43,7 @@ from .topic_feed import TopicFeed
 from .reference_source import ReferenceSource
 from .settings import Settings
 from .store import FlyingPlan
-from .telemetry_frame import LeaseState, ModeOut, TelemetryFrame, build_frame
+from .telemetry_frame import LeaseState, ModeChangeOut, ModeOut, TelemetryFrame, build_frame
 
 __all__ = ["Supervisor", "StateSnapshot", "GainsStamp"]
 
@@ -130,6 +130,9 @@ class Supervisor:
         self.estops = 0
         self.estop_latency_s: float | None = None
         self._estop_received: float | None = None
+        # Edits made while the E-STOP is latched: allowed (a pilot retunes after a stop, before flying
+        # again), and listed by the re-arm's answer, since they fly from the re-arm on.
+        self._latched_edits: list[str] = []
         self._targets: tuple[float | None, float | None] = (None, None)
         self._driven = (False, False)
         bank.adopt(controller, backend.t_s)
@@ -218,7 +221,8 @@ class Supervisor:
                              self.refs.pitch.pos if driven[1] else measured[1])
         self.backend.set_controller(self.mixer, reference=ref)
 
-    def set_mode(self, *, active: Active | None, auto_depth: bool | None, auto_pitch: bool | None) -> ModeOut:
+    def set_mode(self, *, active: Active | None, auto_depth: bool | None,
+                 auto_pitch: bool | None) -> ModeChangeOut:
         prev = self.mode
         if prev.active is Active.estop and active is Active.manual:
             self._require_sensor_link("re-arming")
@@ -227,9 +231,17 @@ class Supervisor:
             self.machine.mode = prev  # refused: nothing changes
             self._require_depth_sensor("auto depth")
         self._transition(prev, new)
+        changed: list[str] = []
         if prev.active is Active.estop and new.active is Active.manual:
+            changed, self._latched_edits = self._latched_edits, []
             self._arm(reason="re-arm")
-        return self.mode_out()
+            if changed:
+                self.record("rearm", changed_while_latched=changed)
+        return ModeChangeOut(**self.mode_out().model_dump(), changed_while_latched=changed)
+
+    def _note_edit(self, what: str) -> None:
+        if self.mode.active is Active.estop:
+            self._latched_edits.append(what)
 
     def set_setpoint(self, *, depth_m: float | None, pitch_rad: float | None) -> ModeOut:
         if depth_m is None and pitch_rad is None:
@@ -278,6 +290,8 @@ class Supervisor:
         self.pilot.discard()
         self.estops += 1
         self._estop_received = self.clock() if received_at is None else received_at
+        if prev.active is not Active.estop:
+            self._latched_edits = []  # a new latch: nothing changed in it yet
         return self.mode_out()
 
     def arm(self) -> ModeOut:
@@ -367,6 +381,7 @@ class Supervisor:
         self.bank.adopt(new, self.t_s)
         self.monitor.forget_oscillation()
         self.record("controller", name=new.name, gains=new.gains.model_dump(mode="json"))
+        self._note_edit(f"controller switched to {new.name}")
 
     def stamp(self) -> GainsStamp:
         return GainsStamp(self.controller.name, self.controller.gains.model_dump(mode="json"))
@@ -380,6 +395,7 @@ class Supervisor:
         self.monitor.forget_oscillation()
         self.record("gains", controller=self.controller.name, changes=dict(changes),
                     gains=self.controller.gains.model_dump(mode="json"), warnings=warnings)
+        self._note_edit(f"{self.controller.name} gains: " + ", ".join(f"{k}={v}" for k, v in changes.items()))
 
     def revert_gains(self) -> dict[str, Any]:
         good = self.bank.last_good(self.controller.name)
@@ -388,6 +404,7 @@ class Supervisor:
         self.controller.set_gains(good)
         self.bank.gains_changed(self.controller, self.t_s)
         self.record("gains_revert", controller=self.controller.name, gains=good)
+        self._note_edit(f"{self.controller.name} gains reverted to the last that held")
         return good
 
     # --- simulated events --------------------------------------------------------------

@@ -20,7 +20,7 @@ from acrov_core.simulation import Frame
 from .backends.link import LinkStats
 from .modes import Active, Mode
 
-__all__ = ["TelemetryFrame", "ModeOut", "LeaseState", "AlertOut", "build_frame", "encode_frame"]
+__all__ = ["TelemetryFrame", "ModeOut", "ModeChangeOut", "LeaseState", "AlertOut", "build_frame", "encode_frame"]
 
 
 class _Frozen(BaseModel):
@@ -32,6 +32,14 @@ class ModeOut(_Frozen):
     auto_pitch: bool
     active: Active
     armed: bool = Field(True, description="False: thrusters zero whatever the mode (POST /api/arm)")
+
+
+class ModeChangeOut(ModeOut):
+    """``PUT /api/mode``'s answer: the mode, and at a re-arm what was changed while the E-STOP was latched."""
+
+    changed_while_latched: list[str] = Field(default_factory=list, description=(
+        "At a re-arm (from estop to manual): the edits made while the E-STOP was latched, which fly from now "
+        "on (controller switches, gain changes and reverts), oldest first; empty otherwise"))
 
 
 class LeaseState(_Frozen):

@@ -21,11 +21,17 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-__all__ = ["signing_key", "signing_timestamp", "SigningParser", "SignedStreams", "SIGNING_EPOCH", "bad_signature"]
+__all__ = ["signing_key", "signing_timestamp", "SigningParser", "SignedStreams", "SIGNING_EPOCH", "bad_signature",
+           "FUTURE_SLACK"]
 
 #: MAVLink's signing clock: 10 µs units since 2015-01-01 00:00 UTC.
 SIGNING_EPOCH = 1420070400
 _NEW_STREAM_SLACK = 6000 * 1000  # a new stream may be at most a minute behind the clock (MAVLink's rule)
+#: A timestamp more than this ahead of the stream's last accepted one (or of this station's clock,
+#: if later) is refused, and moves nothing: MAVLink's signing spec lets a system refuse a packet
+#: from more than a minute in the future. Without it, one genuine-key packet 10^7 s ahead (a
+#: ground station with a wrong clock, a replay tool) made every later packet of that station a replay.
+FUTURE_SLACK = 6000 * 1000  # [10 us] = 60 s
 
 
 def signing_key(token: str) -> bytes:
@@ -75,6 +81,8 @@ class SigningParser(mavlink2.MAVLink):
         last = signing.stream_timestamps.get(stream)
         if last is not None and timestamp <= last:
             return False  # replayed (or out of order)
+        if timestamp > max(last or 0, signing.timestamp, signing_timestamp()) + FUTURE_SLACK:
+            return False  # over a minute ahead: refused, and neither the stream's window nor our clock moves
         if last is None and timestamp + _NEW_STREAM_SLACK < signing.timestamp:
             return False  # a new stream from more than a minute ago: a recording replayed
         signing.stream_timestamps[stream] = timestamp

@@ -10,6 +10,7 @@ from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep, TokenDep, received_at
 from ..modes import Active
 from ..schemas import ErrorOut, ModeIn, ModeOut, refusals
+from ..telemetry_frame import ModeChangeOut
 
 router = APIRouter(tags=["mode"], route_class=GuardedRoute)
 _NOT_NOW = "Not in this state"
@@ -20,12 +21,13 @@ async def get_mode(runtime: RuntimeDep, _: ReaderDep) -> ModeOut:
     return runtime.snapshot.mode
 
 
-@router.put("/mode", response_model=ModeOut, responses=refusals(lease=True, body=True, conflict=_NOT_NOW))
-async def put_mode(body: ModeIn, runtime: RuntimeDep, _: PilotDep) -> ModeOut:
+@router.put("/mode", response_model=ModeChangeOut, responses=refusals(lease=True, body=True, conflict=_NOT_NOW))
+async def put_mode(body: ModeIn, runtime: RuntimeDep, _: PilotDep) -> ModeChangeOut:
     """Engage or disengage auto depth / pitch, go manual, or re-arm after an e-stop with ``{"active": "manual"}``.
 
     The re-arm clears the latch and arms in manual, with the stick's input discarded: a stick
-    that is not neutral must return to neutral before it acts.
+    that is not neutral must return to neutral before it acts. Its answer lists the edits made
+    while the latch was on (``changed_while_latched``): they are allowed, and fly from the re-arm.
     """
     active = None if body.active is None else Active(body.active)
     return await runtime.command(lambda s: s.set_mode(active=active, auto_depth=body.auto_depth,
