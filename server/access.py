@@ -27,7 +27,8 @@ import re
 import time
 from dataclasses import dataclass
 from typing import Any, Awaitable, Callable, Coroutine, Literal, MutableMapping
-from urllib.parse import urlsplit
+from http.cookies import CookieError, SimpleCookie
+from urllib.parse import parse_qs, urlsplit
 
 from fastapi import Request, Response
 from fastapi.dependencies.models import Dependant
@@ -36,7 +37,7 @@ from fastapi.routing import APIRoute
 from .auth import LeaseConflict, LeaseManager, token_matches
 from .settings import Settings
 
-__all__ = ["AccessMiddleware", "GuardedRoute", "Level", "body_limit", "DEFAULT_BODY_LIMIT", "BODY_LIMIT_KEY", "host_allowed",
+__all__ = ["AccessMiddleware", "PAGE_COOKIE", "GuardedRoute", "Level", "body_limit", "DEFAULT_BODY_LIMIT", "BODY_LIMIT_KEY", "host_allowed",
            "origin_allowed", "WS_POLICY_VIOLATION"]
 
 Scope = MutableMapping[str, Any]
@@ -134,13 +135,45 @@ class _Refusal(Exception):
         self.answer = _json(status, code, detail, headers, close)
 
 
+#: The cookie that lets a browser that opened the console's URL (``/?token=...``) load the page's
+#: files, the docs and the OpenAPI document on a network bind. It opens no API route: those need
+#: the ``Authorization`` header, so the cookie cannot be used by another site to send a command.
+PAGE_COOKIE = "acrov_page_token"
+
+
+def _page_token_ok(headers: dict[str, str], query: bytes, token: str) -> tuple[bool, bool]:
+    """(allowed, set the cookie): the header, the cookie or ``?token=`` carries the pilot token."""
+    if token_matches(headers.get("authorization"), token):
+        return True, False
+    cookie = SimpleCookie()
+    try:
+        cookie.load(headers.get("cookie", ""))
+    except CookieError:
+        pass
+    held = cookie.get(PAGE_COOKIE)
+    if held is not None and token_matches(f"Bearer {held.value}", token):
+        return True, False
+    presented = parse_qs(query.decode("latin-1")).get("token")
+    if presented and token_matches(f"Bearer {presented[0]}", token):
+        return True, True
+    return False, False
+
+
 class AccessMiddleware:
-    """The ``Host`` rule for every request and the ``Origin`` rule for WebSockets (pure ASGI, outermost)."""
+    """The ``Host`` rule for every request and the ``Origin`` rule for WebSockets (pure ASGI, outermost).
+
+    On a network bind without ``--public-reads`` the page, its files, ``/docs`` and
+    ``/openapi.json`` need the token like the API's reads: the ``Authorization`` header, the
+    console URL's ``?token=`` (which sets :data:`PAGE_COOKIE` for the page's other files) or that
+    cookie; else 401.
+    """
 
     def __init__(self, app: Callable[[Scope, Receive, Send], Awaitable[None]], *, settings: Settings,
                  refused: dict[int, int] | None = None) -> None:
         self.app = app
         self.names = settings.host_names
+        self.pages_need_token = settings.reads_need_token
+        self.token = settings.token
         self.refused = {} if refused is None else refused  # by status, for GET /api/health
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
@@ -152,6 +185,9 @@ class AccessMiddleware:
         if kind == "http":
             if host_allowed(headers.get("host"), self.names):
                 scope.setdefault("state", {})["received_at"] = time.monotonic()
+                if self.pages_need_token and not str(scope.get("path", "")).startswith("/api/"):
+                    await self._page(scope, receive, send, headers)
+                    return
                 await self.app(scope, receive, send)
                 return
             self.refused[400] = self.refused.get(400, 0) + 1
@@ -172,6 +208,28 @@ class AccessMiddleware:
             return
         await send({"type": "websocket.accept"})  # accepted first so that the client can read the reason
         await send({"type": "websocket.close", "code": WS_POLICY_VIOLATION, "reason": problem})
+
+
+    async def _page(self, scope: Scope, receive: Receive, send: Send, headers: dict[str, str]) -> None:
+        allowed, set_cookie = _page_token_ok(headers, scope.get("query_string", b""), self.token)
+        if not allowed:
+            self.refused[401] = self.refused.get(401, 0) + 1
+            await _answer(send, _json(401, "unauthorized", "this server listens on the network: its page and docs "
+                                                           "need the pilot token too (open the console with the "
+                                                           "URL acrov serve printed, .../?token=...)",
+                                      headers={"WWW-Authenticate": "Bearer"}))
+            return
+        if not set_cookie:
+            await self.app(scope, receive, send)
+            return
+        cookie = f"{PAGE_COOKIE}={self.token}; HttpOnly; SameSite=Strict; Path=/".encode()
+
+        async def with_cookie(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []), (b"set-cookie", cookie)]}
+            await send(message)
+
+        await self.app(scope, receive, with_cookie)
 
 
 class GuardedRoute(APIRoute):

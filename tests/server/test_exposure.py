@@ -106,3 +106,27 @@ def test_acrov_serve_with_an_empty_token_says_so_in_one_line_and_exits_2(tmp_pat
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "ACROV_TOKEN" in lines[0] and "16" in lines[0], run.stderr
+
+
+def test_on_a_network_bind_the_page_and_docs_need_the_token_and_the_console_url_sets_a_cookie(make_server) -> None:
+    server = make_server(host="0.0.0.0")
+    base = f"http://127.0.0.1:{server.port}"
+    for path in ("/", "/docs", "/openapi.json", "/redoc"):
+        refused = httpx.get(base + path)
+        assert refused.status_code == 401 and refused.json()["code"] == "unauthorized", path
+        assert httpx.get(base + path, headers=AUTH).status_code == 200, path
+    page = httpx.get(f"{base}/?token={TOKEN}")
+    assert page.status_code == 200 and "acrov_page_token" in page.headers["set-cookie"]
+    assert "HttpOnly" in page.headers["set-cookie"] and "SameSite=Strict" in page.headers["set-cookie"]
+    cookies = {"acrov_page_token": TOKEN}
+    assert httpx.get(f"{base}/docs", cookies=cookies).status_code == 200
+    assert httpx.get(f"{base}/?token=wrong-token-0123456789").status_code == 401
+    # The cookie opens pages only: the API still needs the Authorization header.
+    assert httpx.get(f"{base}/api/health", cookies=cookies).status_code == 401
+    assert httpx.post(f"{base}/api/estop", cookies=cookies).status_code == 401
+
+
+def test_public_reads_leave_the_page_and_docs_open_on_a_network_bind(make_server) -> None:
+    server = make_server(host="0.0.0.0", public_reads=True)
+    for path in ("/", "/docs", "/openapi.json"):
+        assert httpx.get(f"http://127.0.0.1:{server.port}{path}").status_code == 200, path
