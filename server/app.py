@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import asyncio
+import re
 from contextlib import asynccontextmanager
 from typing import Any, AsyncIterator
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.openapi.utils import get_openapi
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from .access import AccessMiddleware
@@ -47,6 +49,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_handlers(app)
     app.include_router(api_router)
     app.include_router(ws_router)
+    _wrong_methods(app)  # before the console's files: their mount matches every path
     _mount_console(app, settings)
     app.add_middleware(AccessMiddleware, settings=settings, refused=runtime.access_refused)
     app.add_middleware(AdmissionMiddleware, admission=runtime.admission, token=settings.token)  # outermost
@@ -67,6 +70,40 @@ def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
                               "description": props["pitch_rad"].get("description", "")}
         app.openapi_schema = schema
     return app.openapi_schema
+
+
+_ALL_METHODS = ["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRACE"]
+
+
+def _wrong_methods(app: FastAPI) -> None:
+    """A method an API path does not take is 405 with that path's ``Allow`` (OPTIONS included), another path 404.
+
+    Without this, the console's static mount at ``/`` (which matches every path) answered them:
+    405 with ``Allow: GET, HEAD`` on a POST route, a wrong ``Allow`` for every client and schemathesis.
+    """
+
+    table: list[tuple[re.Pattern[str], frozenset[str]]] = []
+
+    def methods_of(path: str) -> list[str]:
+        if not table:  # from the OpenAPI document: what every client is told each path takes
+            for template, ops in app.openapi()["paths"].items():
+                parts = re.split(r"(\{[^}]+\})", template)  # odd items: the path's parameters
+                pattern = re.compile("".join("[^/]+" if i % 2 else re.escape(part) for i, part in enumerate(parts)))
+                methods = {m.upper() for m in ops}
+                table.append((pattern, frozenset(methods | ({"HEAD"} if "GET" in methods else set()))))
+        return sorted({m for pattern, methods in table if pattern.fullmatch(path) for m in methods})
+
+    async def not_this_method(request: Request) -> JSONResponse:
+        path = request.url.path
+        # The first call builds the OpenAPI document (seconds of pure Python under load): not on the web's loop.
+        allowed = methods_of(path) if table else await asyncio.to_thread(methods_of, path)
+        if not allowed:
+            return JSONResponse(status_code=404, content={"detail": f"no API endpoint {path}", "code": "not_found"})
+        return JSONResponse(status_code=405, headers={"Allow": ", ".join(allowed)},
+                            content={"detail": f"{request.method} is not allowed on {path}: {', '.join(allowed)}",
+                                     "code": "method_not_allowed"})
+
+    app.add_api_route("/api/{rest:path}", not_this_method, methods=_ALL_METHODS, include_in_schema=False)
 
 
 def _mount_console(app: FastAPI, settings: Settings) -> None:

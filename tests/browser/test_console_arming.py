@@ -254,13 +254,13 @@ def test_the_socket_authenticates_by_message_when_reads_need_the_token(browser, 
         pilot.on("pageerror", lambda exc: errors.append(str(exc)))
         open_console(pilot, own)  # connected, with numbers on screen
         assert pilot.evaluate("() => window.acrovConsole.telemetry.frames") > 0
-        # Without the token the server closes the socket (1008), and the console says so.
+        # Without the token the page itself is refused (issue 27: a network bind guards the page like
+        # the API's reads), and the answer says what to open instead.
         watcher = contexts[1].new_page()
         watcher.on("pageerror", lambda exc: errors.append(str(exc)))
-        watcher.goto(own.url + "/")
-        watcher.get_by_test_id("connection-status").filter(has_text="TELEMETRY REFUSED").wait_for(timeout=15_000)
-        assert "token" in watcher.get_by_test_id("connection-status").get_attribute("title")
-        assert watcher.get_by_test_id("readonly-banner").is_visible()
+        answer = watcher.goto(own.url + "/")
+        assert answer is not None and answer.status == 401
+        assert "token" in watcher.content()
     finally:
         for c in contexts:
             c.close()

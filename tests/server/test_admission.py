@@ -196,3 +196,16 @@ def test_estop_over_the_open_socket_works_while_another_source_holds_every_slot_
         for i in range(5):
             console.send(json.dumps({"id": i, "method": "POST", "path": "/api/estop"}))
             assert reply(console, i)["status"] == 200
+
+
+def test_a_wrong_method_on_an_api_path_is_405_with_that_paths_allow_even_with_the_console_mounted(make_server) -> None:
+    from acrov_server.settings import FRONTEND_DIR
+
+    server = make_server(frontend_dir=FRONTEND_DIR)
+    for method, path, allow in (("OPTIONS", "/api/estop", "POST"), ("DELETE", "/api/mode", "GET, HEAD, PUT"),
+                                ("OPTIONS", "/api/trajectories/abc", "GET, HEAD")):
+        answer = httpx.request(method, f"{server.url}{path}", timeout=60)
+        assert answer.status_code == 405 and answer.headers["allow"] == allow, (method, path, answer.headers)
+        assert answer.json()["code"] == "method_not_allowed"
+    assert httpx.get(f"{server.url}/api/nothing-here").json()["code"] == "not_found"
+    assert httpx.get(f"{server.url}/").status_code == 200  # the console still served
