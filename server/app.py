@@ -68,8 +68,27 @@ def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
         pitch = env.max_pitch_rad
         props["pitch_rad"] = {"type": "number", "minimum": -pitch, "maximum": pitch,
                               "description": props["pitch_rad"].get("description", "")}
+        _reads_security(schema, reads_need_token=runtime.settings.reads_need_token)
         app.openapi_schema = schema
     return app.openapi_schema
+
+
+def _reads_security(schema: dict[str, Any], *, reads_need_token: bool) -> None:
+    """The reads' security as enforced: optional on loop-back (or with --public-reads), else required with its 401.
+
+    A read is an operation with the bearer scheme that documents no 401 (every write does).
+    """
+    for ops in schema["paths"].values():
+        for op in ops.values():
+            if not isinstance(op, dict) or "security" not in op or "401" in op.get("responses", {}):
+                continue
+            if reads_need_token:
+                op["responses"]["401"] = {"description": "No Authorization: Bearer <pilot token> (reads need it "
+                                                         "on a network bind)",
+                                          "content": {"application/json": {"schema": {
+                                              "$ref": "#/components/schemas/ErrorOut"}}}}
+            else:
+                op["security"] = [{}, *op["security"]]  # {}: no credentials needed
 
 
 _ALL_METHODS = ["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRACE"]
