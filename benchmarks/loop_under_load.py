@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/loop_under_load.py [--seconds 12] [--load none spin junk mavlink]
 
 Starts ``acrov serve --rate 10 --foxglove-port 0 --mavlink udpin:127.0.0.1:0`` (as
-``benchmarks/hostile_load.py --doors all`` does), then for each load in turn runs it alone in
+``python -m benchmarks.hostile_load --doors all`` does), then for each load in turn runs it alone in
 its own process for ``--seconds`` and reads the loop's own figures from
 ``GET /api/health?window_s=``: the longest gap between period starts and its p99, and the
 overruns. The loads:

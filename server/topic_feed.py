@@ -207,7 +207,7 @@ class FoxgloveSink(TopicFeed):
 
         # The SDK logs every invalid client message at ERROR through Python's logging, from its
         # own threads: an unauthenticated client could have the server write 400 000 lines in
-        # 30 s, holding the interpreter lock the control loop needs (benchmarks/hostile_load.py
+        # 30 s, holding the interpreter lock the control loop needs (benchmarks/hostile_load/
         # --doors all). Silenced; the SDK answers the client with a status message either way.
         # (Only the first call in a process counts: it must come before any Foxglove sink.)
         foxglove.set_log_level("CRITICAL")

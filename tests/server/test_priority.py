@@ -126,7 +126,7 @@ def test_the_offload_workers_run_below_everything(served) -> None:
 
 def test_the_foxglove_sdk_threads_run_at_the_default_priority(served) -> None:
     # They never take the interpreter lock; raised, a client flood on them took the CPU from the threads
-    # that hold it (the loop's periods up to 123 ms late under benchmarks/hostile_load.py --doors all).
+    # that hold it (the loop's periods up to 123 ms late under python -m benchmarks.hostile_load --doors all).
     pid, health = served
     if health["loop_priority"] is None:
         pytest.skip("no CAP_SYS_NICE here: the server runs at the default priority")

@@ -1,0 +1,123 @@
+"""Schemathesis benchmark (not a test): a long run over the whole OpenAPI document, stateful phase included.
+
+Starts ``acrov serve --rate 10`` on loop-back (``benchmarks.hostile_load``'s start-up), then
+runs schemathesis' CLI against its ``/openapi.json`` with every check enabled (server errors,
+status code / content type / response schema conformance, unsupported methods, ignored auth,
+negative data rejection, positive data acceptance, the stateful phase's links) and the hooks of
+``tests/server/openapi_fuzz_hooks.py`` (the token on every case, the state snapshot compared
+around each refused case). Prints the cases run, the server errors and the failures by check,
+from schemathesis' JUnit report.
+
+Targets (issue 27): at least 10 000 cases, 0 server errors, 0 conformance failures.
+
+Run: ``.venv/bin/python benchmarks/openapi_fuzz_bench.py [--max-examples 60] [--json]`` (about
+20-40 minutes for 10 000 cases on a quiet 2-core machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.hostile_load.common import TOKEN, SetupError, start_server, stop_server  # noqa: E402
+
+HOOKS = Path(__file__).resolve().parents[1] / "tests" / "server" / "openapi_fuzz_hooks.py"
+TARGET_CASES = 10_000
+
+_CONFIG = """seed = 1
+workers = 1
+continue-on-failure = true
+request-timeout = 30
+
+[cache]
+enabled = false
+
+[generation]
+max-examples = {max_examples}
+with-security-parameters = false
+
+[checks]
+enabled = true
+refusal_changes_nothing.enabled = true
+
+[phases.stateful]
+enabled = true
+"""
+
+
+def run(max_examples: int) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory(prefix="acrov-fuzz-") as tmp:
+        root = Path(tmp)
+        server = start_server(10.0, root)
+        try:
+            config = root / "schemathesis.toml"
+            config.write_text(_CONFIG.format(max_examples=max_examples))
+            env = {**os.environ, "SCHEMATHESIS_HOOKS": str(HOOKS), "ACROV_FUZZ_URL": server.url,
+                   "ACROV_FUZZ_TOKEN": TOKEN, "NO_COLOR": "1"}
+            started = time.monotonic()
+            proc = subprocess.run([sys.executable, "-m", "schemathesis.cli", "--config-file", str(config), "run",
+                                   f"{server.url}/openapi.json", "--no-color", "--report", "junit",
+                                   "--report-dir", str(root / "report")],
+                                  cwd=root, env=env, capture_output=True, text=True)
+            elapsed = time.monotonic() - started
+            figures = _junit(root / "report")
+            figures.update({"exit_code": proc.returncode, "elapsed_s": elapsed, "max_examples": max_examples,
+                            "summary": _summary_lines(proc.stdout + proc.stderr)})
+            return figures
+        finally:
+            stop_server(server.proc)
+
+
+def _junit(folder: Path) -> dict[str, Any]:
+    failures: Counter[str] = Counter()
+    operations = 0
+    for path in folder.glob("*.xml"):
+        for case in ET.parse(path).getroot().iter("testcase"):
+            operations += 1
+            for failure in [*case.iter("failure"), *case.iter("error")]:
+                text = (failure.get("message") or "") + (failure.text or "")
+                first = next((line.strip() for line in text.splitlines() if line.strip()), "failure")
+                failures[first[:120]] += 1
+    return {"operations": operations, "failures": dict(failures)}
+
+
+def _summary_lines(output: str) -> list[str]:
+    """schemathesis' own summary (the cases generated, passed and failed, per check)."""
+    lines = output.splitlines()
+    start = next((i for i, line in enumerate(lines) if "SUMMARY" in line), max(0, len(lines) - 40))
+    return lines[start:]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--max-examples", type=int, default=60,
+                        help="cases per operation and phase (default 60: over 10 000 in all)")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        f = run(args.max_examples)
+    except SetupError as exc:
+        print(f"openapi_fuzz_bench: set-up failed: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(f))
+        return 0
+    print(f"schemathesis over /openapi.json, max-examples {f['max_examples']}, stateful phase on: "
+          f"{f['operations']} operations in {f['elapsed_s']:.0f} s, exit code {f['exit_code']}")
+    print(f"failures by check (target: none; at least {TARGET_CASES} cases): {f['failures'] or 'none'}")
+    print("\n".join(f["summary"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
