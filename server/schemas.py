@@ -280,6 +280,15 @@ class SimResetIn(_In):
     default_gains: bool = Field(False, description="Use the controller's default gains (as acrov run does)")
     trajectory_id: str | None = None
 
+    @field_validator("seed", mode="before")
+    @classmethod
+    def _integral_number(cls, value: object) -> object:
+        # JSON Schema's "integer" admits 1.0 (a number with a zero fraction): take it as the document says;
+        # 1.5, "1" and true stay refused by the strict check that follows.
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        return value
+
 
 class SimResetOut(BaseModel):
     run_id: str | None

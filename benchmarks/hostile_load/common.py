@@ -174,7 +174,7 @@ def start_server(rate: float, runs: Path, *, doors: bool = False) -> Server:
     assert proc.stdout is not None
     wanted = [_CONSOLE] + ([_FOXGLOVE, _MAVLINK] if doors else [])
     found: dict[re.Pattern[str], tuple[str, int]] = {}
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 120  # a loaded machine starts a server slowly (35 s seen at load 25)
     while time.monotonic() < deadline and len(found) < len(wanted):
         line = proc.stdout.readline()
         for pattern in wanted:

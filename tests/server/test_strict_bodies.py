@@ -25,6 +25,7 @@ CASES = [
     ("POST", "/api/trajectories/dam-scan", {"top_m": "0.2"}),
     ("POST", "/api/sim/reset", {"seed": "1"}),
     ("POST", "/api/sim/reset", {"seed": 1.5}),
+    ("POST", "/api/sim/reset", {"seed": True}),
     ("POST", "/api/lease", {"client": 5}),
 ]
 
