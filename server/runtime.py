@@ -68,7 +68,7 @@ SWITCH_INTERVAL_S = 0.001
 _COMMAND_TIMEOUT_S = 5.0
 #: How long an E-STOP's answer waits for the period that applies it (a stalled loop) [s]; the
 #: flag stays set: the loop takes it at its next period whatever the answer said.
-ESTOP_ANSWER_TIMEOUT_S = 1.0
+ESTOP_ANSWER_TIMEOUT_S = _COMMAND_TIMEOUT_S  # as any command: a loop that stalls this long is not running
 
 
 def sim_config(scenario: Scenario, rate_hz: float | None) -> SimConfig:

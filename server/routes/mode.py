@@ -34,13 +34,13 @@ async def put_mode(body: ModeIn, runtime: RuntimeDep, _: PilotDep) -> ModeChange
                                                       auto_pitch=body.auto_pitch))
 
 
-@router.post("/estop", response_model=ModeOut, responses={**refusals(token=True), 503: {"model": ErrorOut, "description": "The control loop did not apply it within a second (stalled): the flag stays set"}})
+@router.post("/estop", response_model=ModeOut, responses={**refusals(token=True), 503: {"model": ErrorOut, "description": "The control loop did not apply it within 5 s (stalled): the flag stays set"}})
 async def estop(request: Request, runtime: RuntimeDep, _: TokenDep) -> ModeOut:
     """All thrusters zero from the next period on, latched, disarmed. Needs the token, never the lease.
 
     It sets a flag that the control loop reads every period (it waits on no queue); the answer
     comes once the period that applied it is published, so that every read after it shows the
-    latch (503 ``busy`` if the loop did not apply it within a second: the flag stays set).
+    latch (503 ``busy`` if the loop did not apply it within 5 s: the flag stays set).
     """
     await runtime.estop_applied(received_at(request) or time.monotonic())
     return ModeOut(auto_depth=False, auto_pitch=False, active=Active.estop, armed=False)
