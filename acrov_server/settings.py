@@ -158,6 +158,15 @@ class Settings(BaseSettings):
                                                                    "while a request is incomplete is closed [s]")
     request_timeout_s: float = Field(30.0, gt=0, le=3600, description="Longest time for one request's headers and "
                                                                       "body [s]")
+    header_timeout_s: float = Field(5.0, gt=0, le=60, description="A request's headers must be complete this long "
+                                                                  "after its connection opened (or its previous "
+                                                                  "answer ended), else it is closed [s]")
+    connections_per_source: int = Field(48, ge=4, le=10_000, description="Open connections from one address "
+                                                                          "(docs/server.md, 'Admission')")
+    anon_requests_per_source: int = Field(8, ge=1, le=10_000, description="Requests without the pilot token in "
+                                                                           "flight from one address")
+    anon_sockets_per_source: int = Field(8, ge=1, le=10_000, description="Telemetry WebSockets without the pilot "
+                                                                          "token from one address")
     offload_workers: int = Field(1, ge=1, le=8, description="Worker processes for big inputs (parsing, validation, "
                                                             "big answers)")
     offload_queue: int = Field(4, ge=1, le=64, description="Big jobs admitted at once; past it 503 with Retry-After")
@@ -193,7 +202,14 @@ class Settings(BaseSettings):
 
     @field_validator("token")
     @classmethod
-    def _token_long_enough(cls, token: str) -> str:
+    def _token_sendable(cls, token: str) -> str:
+        # A token is sent in an HTTP header and typed or pasted by people: anything but printable
+        # ASCII without whitespace is changed on the way (stripped, re-encoded) or cannot be sent.
+        bad = next((c for c in token if not ("!" <= c <= "~")), None)
+        if bad is not None:
+            raise ValueError(f"the pilot token may only have printable ASCII characters without whitespace "
+                             f"(! to ~); it has {bad!r} at position {token.index(bad)}; unset ACROV_TOKEN to have "
+                             "one generated")
         if len(token) < MIN_TOKEN_LENGTH:
             raise ValueError(f"the pilot token must have at least {MIN_TOKEN_LENGTH} characters (it has "
                              f"{len(token)}); unset ACROV_TOKEN to have one generated")

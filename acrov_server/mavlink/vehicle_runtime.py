@@ -45,8 +45,8 @@ class VehicleRuntime(Protocol):
         """Apply ``apply`` on the control loop's thread between two periods; its result or its refusal."""
         ...
 
-    def estop(self, received_at: float) -> None:
-        """Latch E-STOP (the short path: read by the loop every period)."""
+    def estop(self, received_at: float) -> int:
+        """Latch E-STOP (the short path: read by the loop every period); its ticket."""
         ...
 
     async def prepare(self, plan_id: str) -> FlyingPlan | None:

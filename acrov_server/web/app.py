@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import asyncio
+import re
 from contextlib import asynccontextmanager
 from typing import Any, AsyncIterator
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.openapi.utils import get_openapi
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
 from .access import AccessMiddleware
+from .admission import AdmissionMiddleware
 from .errors import install_handlers
 from .routes import api_router, ws_router
 from .runtime import Runtime
@@ -55,8 +58,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_handlers(app)
     app.include_router(api_router)
     app.include_router(ws_router)
+    _wrong_methods(app)  # before the console's files: their mount matches every path
     _mount_console(app, settings)
     app.add_middleware(AccessMiddleware, settings=settings, refused=runtime.access_refused)
+    app.add_middleware(AdmissionMiddleware, admission=runtime.admission, token=settings.token)  # outermost
     app.openapi = lambda: _openapi(app, runtime)  # type: ignore[method-assign]
     return app
 
@@ -73,6 +78,7 @@ def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
         props["pitch_rad"] = {"type": "number", "minimum": -pitch, "maximum": pitch,
                               "description": props["pitch_rad"].get("description", "")}
         add_wire_models(schema)
+        _reads_security(schema, reads_need_token=runtime.settings.reads_need_token)
         app.openapi_schema = schema
     return app.openapi_schema
 
@@ -87,6 +93,58 @@ def add_wire_models(schema: dict[str, Any]) -> None:
     components = schema.setdefault("components", {}).setdefault("schemas", {})
     for name, sub in defs.get("$defs", {}).items():
         components.setdefault(name, sub)
+
+
+def _reads_security(schema: dict[str, Any], *, reads_need_token: bool) -> None:
+    """The reads' security as enforced: optional on loop-back (or with --public-reads), else required with its 401.
+
+    A read is an operation with the bearer scheme that documents no 401 (every write does).
+    """
+    for ops in schema["paths"].values():
+        for op in ops.values():
+            if not isinstance(op, dict) or "security" not in op or "401" in op.get("responses", {}):
+                continue
+            if reads_need_token:
+                op["responses"]["401"] = {"description": "No Authorization: Bearer <pilot token> (reads need it "
+                                                         "on a network bind)",
+                                          "content": {"application/json": {"schema": {
+                                              "$ref": "#/components/schemas/ErrorOut"}}}}
+            else:
+                op["security"] = [{}, *op["security"]]  # {}: no credentials needed
+
+
+_ALL_METHODS = ["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRACE"]
+
+
+def _wrong_methods(app: FastAPI) -> None:
+    """A method an API path does not take is 405 with that path's ``Allow`` (OPTIONS included), another path 404.
+
+    Without this, the console's static mount at ``/`` (which matches every path) answered them:
+    405 with ``Allow: GET, HEAD`` on a POST route, a wrong ``Allow`` for every client and schemathesis.
+    """
+
+    table: list[tuple[re.Pattern[str], frozenset[str]]] = []
+
+    def methods_of(path: str) -> list[str]:
+        if not table:  # from the OpenAPI document: what every client is told each path takes
+            for template, ops in app.openapi()["paths"].items():
+                parts = re.split(r"(\{[^}]+\})", template)  # odd items: the path's parameters
+                pattern = re.compile("".join("[^/]+" if i % 2 else re.escape(part) for i, part in enumerate(parts)))
+                methods = {m.upper() for m in ops}
+                table.append((pattern, frozenset(methods | ({"HEAD"} if "GET" in methods else set()))))
+        return sorted({m for pattern, methods in table if pattern.fullmatch(path) for m in methods})
+
+    async def not_this_method(request: Request) -> JSONResponse:
+        path = request.url.path
+        # The first call builds the OpenAPI document (seconds of pure Python under load): not on the web's loop.
+        allowed = methods_of(path) if table else await asyncio.to_thread(methods_of, path)
+        if not allowed:
+            return JSONResponse(status_code=404, content={"detail": f"no API endpoint {path}", "code": "not_found"})
+        return JSONResponse(status_code=405, headers={"Allow": ", ".join(allowed)},
+                            content={"detail": f"{request.method} is not allowed on {path}: {', '.join(allowed)}",
+                                     "code": "method_not_allowed"})
+
+    app.add_api_route("/api/{rest:path}", not_this_method, methods=_ALL_METHODS, include_in_schema=False)
 
 
 def _mount_console(app: FastAPI, settings: Settings) -> None:

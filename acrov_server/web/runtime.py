@@ -30,6 +30,7 @@ from acrov_core.closed_loop.simulation import SimConfig
 from acrov_core.recording.topics import SceneGeometry
 from acrov_core.trajectories import check_feasibility
 
+from .admission import Admission, AdmissionLimits
 from acrov_server.control.lease import LeaseManager
 from acrov_server.backends import Backend, HardwareBackend, LinkLimits, SimBackend
 from acrov_server.control.controllers import ControllerBank
@@ -46,6 +47,7 @@ from acrov_server.control.store import SCENARIO_TRAJECTORY_ID, FlyingPlan, Traje
 from acrov_server.control.supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
 from acrov_server.control.telemetry_frame import TelemetryFrame
+from acrov_server.control.unclean_stop import RunMarker
 from acrov_server.jobs.work import Limits
 
 from acrov_server.media.camera_recorder import CameraRecorder
@@ -68,6 +70,9 @@ T = TypeVar("T")
 SWITCH_INTERVAL_S = 0.001
 #: How long a command may wait for the loop before the answer is 503 (a stalled loop) [s].
 _COMMAND_TIMEOUT_S = 5.0
+#: How long an E-STOP's answer waits for the period that applies it (a stalled loop) [s]; the
+#: flag stays set: the loop takes it at its next period whatever the answer said.
+ESTOP_ANSWER_TIMEOUT_S = _COMMAND_TIMEOUT_S  # as any command: a loop that stalls this long is not running
 
 
 def sim_config(scenario: Scenario, rate_hz: float | None) -> SimConfig:
@@ -123,7 +128,8 @@ class Runtime:
         self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
         self.estop_flag = EstopFlag()
         self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
-                                publish=self._publish)
+                                publish=self._publish, estop_published=self._estop_published)
+        self._estop_waiters: list[tuple[int, asyncio.Future[None]]] = []  # web side only
         self.offload = Offload(workers=settings.offload_workers, max_pending=settings.offload_queue)
         self.latest: TelemetryFrame | None = None
         self.snapshot: StateSnapshot = sup.snapshot()
@@ -133,12 +139,24 @@ class Runtime:
         self.interrupted_runs: list[str] = []
         self.geometry = SceneGeometry.of(self.config.vehicle, self.config.thrusters)
         self.foxglove_url: str | None = None
+        self.admission = Admission(AdmissionLimits(
+            connections_per_source=settings.connections_per_source, header_timeout_s=settings.header_timeout_s,
+            anon_requests_per_source=settings.anon_requests_per_source,
+            anon_sockets_per_source=settings.anon_sockets_per_source))  # web side only
         self.access_refused: dict[int, int] = {}  # requests refused from their headers, by status
         self.pilot_inputs = 0  # POST /api/manual received (web side): GET /api/health's input rate
         self._web_loop: asyncio.AbstractEventLoop | None = None
         self._scene_last = 0.0
         self._warm_up: asyncio.Task[None] | None = None
         sup.on_plan = self._show_plan
+        self.marker = RunMarker(settings.data_dir / ".running")
+        unclean = self.marker.unclean_stops()
+        if unclean:
+            from acrov_server.control.alerts import Severity
+
+            sup.armed = False  # before the loop's first period: every backend starts disarmed then
+            sup.alerts.raise_("unclean_stop", Severity.warning, unclean[-1].message(), t_s=0.0)
+            log.warning("%s", unclean[-1].message())
         self.mavlink: MavlinkService | None = None  # with --mavlink (docs/mavlink.md)
         if settings.mavlink:
             from acrov_server.mavlink import MavlinkService
@@ -243,9 +261,40 @@ class Runtime:
         except asyncio.TimeoutError:
             raise Busy("the control loop did not take the command in time") from None
 
-    def estop(self, received_at: float) -> None:
-        """E-STOP from the next period on: sets a flag, waits on nothing."""
-        self.estop_flag.request(received_at)
+    def estop(self, received_at: float) -> int:
+        """E-STOP from the next period on: sets a flag, waits on nothing; returns its ticket."""
+        return self.estop_flag.request(received_at)
+
+    async def estop_applied(self, received_at: float) -> None:
+        """E-STOP, and return once the period that applied it is published (read your writes).
+
+        The flag is set first, whatever happens next: the answer waits, the stop does not.
+        Raises :class:`Busy` when the loop did not publish that period within
+        :data:`ESTOP_ANSWER_TIMEOUT_S` (a stalled or dead loop).
+        """
+        ticket = self.estop(received_at)
+        # Registered before this coroutine yields: the loop's notice (call_soon_threadsafe) comes after.
+        future: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        self._estop_waiters.append((ticket, future))
+        try:
+            await asyncio.wait_for(asyncio.shield(future), timeout=ESTOP_ANSWER_TIMEOUT_S)
+        except asyncio.TimeoutError:
+            raise Busy(f"the E-STOP is set but the control loop did not apply it within "
+                       f"{ESTOP_ANSWER_TIMEOUT_S:g} s (it is stalled or stopped): it takes effect at its next "
+                       "period; check the vehicle") from None
+        finally:
+            self._estop_waiters = [(t, f) for t, f in self._estop_waiters if f is not future]
+
+    def _estop_published(self, seen: int) -> None:
+        """The loop's thread: the tickets up to ``seen`` are in the snapshot just published."""
+        web = self._web_loop
+        if web is not None and not web.is_closed():
+            web.call_soon_threadsafe(self._answer_estops, seen)
+
+    def _answer_estops(self, seen: int) -> None:
+        for ticket, future in self._estop_waiters:
+            if ticket <= seen and not future.done():
+                future.set_result(None)
 
     async def prepare(self, plan_id: str) -> FlyingPlan | None:
         """A stored plan ready to fly (its interpolation is built in a thread, off the loop)."""
@@ -340,6 +389,7 @@ class Runtime:
         # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
         gc.collect()
         gc.freeze()
+        self.marker.write(self.instance_id)
         self.loop.start()
         if self.camera is not None:
             self.camera.start()  # after the loop: its frames are stamped on the loop's clock
@@ -373,3 +423,4 @@ class Runtime:
         except Exception:  # noqa: BLE001 - a pool that did not start has nothing to stop
             log.exception("the worker processes did not start")
         await asyncio.to_thread(self.offload.stop)
+        self.marker.remove()  # last: a stop that did not get this far counts as unclean

@@ -20,7 +20,7 @@ __all__ = [
     "ControllerSwitchIn", "GainsVerdictOut", "GainsOut", "TrajectoryCreated", "TrajectorySummary",
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SensorFaultEvent", "SimEvent", "SimEventOut", "SimFaultsCleared", "SensorFaultOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail", "RunSeriesOut",
-    "ConfigOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
+    "ConfigOut", "AdmissionOut", "AdmissionLimitsOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
     "Responses", "refusals", "ControllerName", "GainsDict",
 ]
 
@@ -289,6 +289,15 @@ class SimResetIn(_In):
     default_gains: bool = Field(False, description="Use the controller's default gains (as acrov run does)")
     trajectory_id: str | None = None
 
+    @field_validator("seed", mode="before")
+    @classmethod
+    def _integral_number(cls, value: object) -> object:
+        # JSON Schema's "integer" admits 1.0 (a number with a zero fraction): take it as the document says;
+        # 1.5, "1" and true stay refused by the strict check that follows.
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        return value
+
 
 class SimResetOut(BaseModel):
     run_id: str | None
@@ -342,6 +351,33 @@ class MavlinkEndpointOut(BaseModel):
     retried_commands: int = Field(0, description="Commands a ground station re-sent (COMMAND_LONG confirmation > 0)")
 
 
+class AdmissionLimitsOut(BaseModel):
+    """The bounds on connections, sockets and requests in flight (docs/server.md, "Admission")."""
+
+    connections_per_source: int = Field(description="Open connections from one address")
+    connections_total: int = Field(description="Open connections from every address")
+    header_timeout_s: float = Field(description="A request's headers complete within this long of the connection "
+                                                "opening (or its previous answer), else it is closed [s]")
+    token_requests_per_source: int = Field(description="Requests with the pilot token in flight from one address "
+                                                       "(E-STOP never refused)")
+    anon_requests_per_source: int = Field(description="Requests without the token in flight from one address")
+    anon_requests_total: int = Field(description="Requests without the token in flight from every address")
+    anon_sockets_per_source: int = Field(description="Telemetry sockets without the token from one address")
+    anon_sockets_total: int = Field(description="Telemetry sockets without the token from every address")
+    socket_commands_in_flight: int = Field(description="Commands in flight on one WebSocket (E-STOP never counted)")
+
+
+class AdmissionOut(BaseModel):
+    limits: AdmissionLimitsOut
+    connections: int = Field(description="Open connections now")
+    sources: int = Field(description="Addresses with an open connection now")
+    token_requests: int = Field(description="Requests with the token in flight now")
+    anon_requests: int = Field(description="Requests without the token in flight now")
+    anon_sockets: int = Field(description="Telemetry sockets without the token open now")
+    refused: dict[str, int] = Field(description="Connections, requests and sockets refused (or closed: "
+                                                "header_timeout) since the start, by the bound")
+
+
 class HealthOut(BaseModel):
     status: Literal["ok", "stalled"] = Field(description="'stalled': the control loop is not running")
     instance_id: str = Field(description="New at each server start")
@@ -382,6 +418,8 @@ class HealthOut(BaseModel):
     camera: dict[str, Any] | None = Field(None, description="The camera's reader and recorder (null without "
                                                             "--camera-url): state streaming/late/lost/connecting, "
                                                             "frames, last_frame_age_s, latency_p50_ms, ...")
+    admission: AdmissionOut | None = Field(None, description="Bounds per source address and pool, and what they "
+                                                             "refused")
 
 
 class AlertRecord(AlertOut):

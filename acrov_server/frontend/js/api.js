@@ -185,6 +185,10 @@ export function watched(value, where, path = "") {
   });
 }
 
+// How long an E-STOP waits for the socket's reply before it is also sent over REST [ms] (the
+// loop applies it within a period; a reply later than this means the socket is in trouble).
+export const ESTOP_SOCKET_WAIT_MS = 500;
+
 export class Api {
   /** @param {{base?: string, token?: string | null}} [options] */
   constructor({ base = "", token = null } = {}) {
@@ -194,6 +198,7 @@ export class Api {
     this.leaseId = null;
     /** @type {string | null} */
     this.leaseHolder = null; // who holds the lease, from the latest frame (for "<client> has control")
+    this.socket = null; // the telemetry socket (telemetry.js): writes go on it while it is open
   }
 
   get canWrite() {
@@ -208,6 +213,10 @@ export class Api {
     return h;
   }
 
+  // A write goes on the open telemetry socket (issue 27: no new connection, so nobody holding
+  // the server's connections can keep it out), else over REST. E-STOP goes over REST too when
+  // the socket gives no answer within a short while; other commands never go twice: a socket
+  // that closed after sending one says so instead (the pilot checks the mode and retries).
   /**
    * The answer's body (parsed JSON, else its text); a non-2xx answer throws an ApiError.
    * @param {string} method
@@ -216,6 +225,28 @@ export class Api {
    * @returns {Promise<any>}
    */
   async request(method, path, { json, text, contentType, signal, headers } = {}) {
+    if (method !== "GET" && text === undefined && !headers && this.socket?.canCommand) {
+      const isEstop = method === "POST" && path === "/api/estop";
+      let reply = null;
+      try {
+        reply = await this.socket.command(method, path, { body: json, lease: this.leaseId,
+                                                          timeoutMs: isEstop ? ESTOP_SOCKET_WAIT_MS : 5000 });
+      } catch (err) {
+        if (!isEstop) throw new ApiError(0, `No answer from the server (${err.message}): check the vehicle's mode before trying again`, null, { code: null, raw: err.message });
+      }
+      if (reply && !(isEstop && reply.status === 401)) return this.answer(method, path, reply.status, reply.body, null);
+    }
+    return this.fetchRequest(method, path, { json, text, contentType, signal, headers });
+  }
+
+  /**
+   * The same request over REST (a new connection).
+   * @param {string} method
+   * @param {string} path
+   * @param {{json?: unknown, text?: string, contentType?: string, signal?: AbortSignal, headers?: Record<string, string>}} [options]
+   * @returns {Promise<any>}
+   */
+  async fetchRequest(method, path, { json, text, contentType, signal, headers } = {}) {
     /** @type {RequestInit & {headers: Record<string, string>}} */
     const init = { method, headers: { ...this.headers(), ...headers }, signal };
     if (json !== undefined) {
@@ -234,16 +265,20 @@ export class Api {
     } catch {
       /* not JSON: keep the text */
     }
+    return this.answer(method, path, res.status, body, Number(res.headers.get("Retry-After")) || null);
+  }
+
+  // The body of a 2xx answer, else an ApiError with the pilot's words (REST and socket alike).
+  answer(method, path, status, body, retryAfterS) {
     const route = `${method} ${path.split("?")[0]}`;
-    if (!res.ok) {
+    if (status < 200 || status >= 300) {
       /** @type {ErrorOut | string | null} */
       const error = watched(body, `error ${route}`);
-      const raw = describeError(error, res.status);
+      const raw = describeError(error, status);
       const code = error && typeof error === "object" && typeof error.code === "string" ? error.code : null;
-      const retryAfterS = Number(res.headers.get("Retry-After")) || null;
-      const said = refusalText(body, res.status); // in the pilot's words and units (sentences.js)
+      const said = refusalText(error, status); // in the pilot's words and units (sentences.js)
       const text = pilotText(code, said, { holder: this.leaseHolder, retryAfterS }) ?? said;
-      throw new ApiError(res.status, text, body, { code, raw, retryAfterS });
+      throw new ApiError(status, text, error, { code, raw, retryAfterS });
     }
     return watched(body, route);
   }

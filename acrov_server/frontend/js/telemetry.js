@@ -4,7 +4,10 @@
 // (the server closed it with 1008: a wrong token, or a page from another site).
 // The token never goes in the URL: when we have one it is the socket's first message,
 // {"token": "..."}, which a server that guards its reads requires within 5 s (and one that
-// does not ignores).
+// does not notes: the socket may then carry commands).
+// Commands (issue 27): {"id", "method", "path", "body", "lease"} on this already-open socket is
+// the REST request, answered {"reply": id, "status", "body"}: a connected console never needs
+// a new connection to stop the vehicle, however many connections someone else holds.
 
 import { watched } from "./api.js";
 
@@ -34,6 +37,8 @@ export class Telemetry {
     this.lastFrameAt = 0;
     this.frames = 0;
     this.closed = false;
+    this.pending = new Map(); // command id -> {resolve, reject, timer}
+    this.nextId = 1;
     this.staleTimer = setInterval(() => this.checkStale(), 250);
   }
 
@@ -67,6 +72,7 @@ export class Telemetry {
     ws.onclose = (ev) => {
       if (this.ws !== ws) return;
       this.ws = null;
+      this.failPending("the telemetry socket closed before the server answered");
       if (ev.code === POLICY_VIOLATION) {
         this.refusal = ev.reason || "refused by the server";
         this.retryMs = Math.max(this.retryMs, 5000); // it will not change by itself: do not hammer
@@ -79,6 +85,50 @@ export class Telemetry {
     ws.onerror = () => ws.close();
   }
 
+  // Whether a command can go on the socket now (open, and we sent it the token).
+  get canCommand() {
+    return Boolean(this.token && this.ws && this.ws.readyState === WebSocket.OPEN);
+  }
+
+  // Send a command; resolves {status, body} with the server's reply, rejects when the socket
+  // is not open, closes first or no reply comes within `timeoutMs`.
+  /**
+   * @param {string} method
+   * @param {string} path
+   * @param {{body?: unknown, lease?: string | null, timeoutMs?: number}} [options]
+   * @returns {Promise<{status: number, body: any}>}
+   */
+  command(method, path, { body, lease = null, timeoutMs = 5000 } = {}) {
+    if (!this.canCommand) return Promise.reject(new Error("the telemetry socket is not open"));
+    const id = this.nextId++;
+    /** @type {{id: number, method: string, path: string, body?: unknown, lease?: string}} */
+    const message = { id, method, path };
+    if (body !== undefined) message.body = body;
+    if (lease) message.lease = lease;
+    return new Promise((resolve, reject) => {
+      const timer = setTimeout(() => {
+        this.pending.delete(id);
+        reject(new Error(`no reply on the telemetry socket within ${timeoutMs} ms`));
+      }, timeoutMs);
+      this.pending.set(id, { resolve, reject, timer });
+      try {
+        this.ws?.send(JSON.stringify(message));
+      } catch (err) {
+        clearTimeout(timer);
+        this.pending.delete(id);
+        reject(err);
+      }
+    });
+  }
+
+  failPending(why) {
+    for (const { reject, timer } of this.pending.values()) {
+      clearTimeout(timer);
+      reject(new Error(why));
+    }
+    this.pending.clear();
+  }
+
   /** @param {string} data */
   receive(data) {
     /** @type {TelemetryFrame} */
@@ -87,6 +137,17 @@ export class Telemetry {
       frame = JSON.parse(data);
     } catch {
       return; // a malformed frame is dropped, the next one will do
+    }
+    if (frame && typeof frame === "object" && "reply" in frame) {
+      /** @type {{reply: number, status: number, body: unknown}} */
+      const answer = /** @type {any} */ (frame); // a command's reply, not a frame
+      const waiting = this.pending.get(answer.reply);
+      if (waiting) {
+        this.pending.delete(answer.reply);
+        clearTimeout(waiting.timer);
+        waiting.resolve({ status: answer.status, body: answer.body });
+      }
+      return;
     }
     this.frames += 1;
     this.lastFrameAt = performance.now();
@@ -115,6 +176,7 @@ export class Telemetry {
 
   close() {
     this.closed = true;
+    this.failPending("the console closed the telemetry socket");
     clearInterval(this.staleTimer);
     this.ws?.close();
   }

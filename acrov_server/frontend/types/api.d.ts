@@ -152,7 +152,8 @@ export interface paths {
          * @description Engage or disengage auto depth / pitch, go manual, or re-arm after an e-stop with ``{"active": "manual"}``.
          *
          *     The re-arm clears the latch and arms in manual, with the stick's input discarded: a stick
-         *     that is not neutral must return to neutral before it acts.
+         *     that is not neutral must return to neutral before it acts. Its answer lists the edits made
+         *     while the latch was on (``changed_while_latched``): they are allowed, and fly from the re-arm.
          */
         put: operations["put_mode_api_mode_put"];
         post?: never;
@@ -176,7 +177,8 @@ export interface paths {
          * @description All thrusters zero from the next period on, latched, disarmed. Needs the token, never the lease.
          *
          *     It sets a flag that the control loop reads every period (it waits on no queue); the answer
-         *     says what the vehicle will be in from that period on.
+         *     comes once the period that applied it is published, so that every read after it shows the
+         *     latch (503 ``busy`` if the loop did not apply it within 5 s: the flag stays set).
          */
         post: operations["estop_api_estop_post"];
         delete?: never;
@@ -887,6 +889,93 @@ export interface components {
          * @enum {string}
          */
         Active: "manual" | "auto" | "trajectory" | "surface" | "estop";
+        /**
+         * AdmissionLimitsOut
+         * @description The bounds on connections, sockets and requests in flight (docs/server.md, "Admission").
+         */
+        AdmissionLimitsOut: {
+            /**
+             * Connections Per Source
+             * @description Open connections from one address
+             */
+            connections_per_source: number;
+            /**
+             * Connections Total
+             * @description Open connections from every address
+             */
+            connections_total: number;
+            /**
+             * Header Timeout S
+             * @description A request's headers complete within this long of the connection opening (or its previous answer), else it is closed [s]
+             */
+            header_timeout_s: number;
+            /**
+             * Token Requests Per Source
+             * @description Requests with the pilot token in flight from one address (E-STOP never refused)
+             */
+            token_requests_per_source: number;
+            /**
+             * Anon Requests Per Source
+             * @description Requests without the token in flight from one address
+             */
+            anon_requests_per_source: number;
+            /**
+             * Anon Requests Total
+             * @description Requests without the token in flight from every address
+             */
+            anon_requests_total: number;
+            /**
+             * Anon Sockets Per Source
+             * @description Telemetry sockets without the token from one address
+             */
+            anon_sockets_per_source: number;
+            /**
+             * Anon Sockets Total
+             * @description Telemetry sockets without the token from every address
+             */
+            anon_sockets_total: number;
+            /**
+             * Socket Commands In Flight
+             * @description Commands in flight on one WebSocket (E-STOP never counted)
+             */
+            socket_commands_in_flight: number;
+        };
+        /** AdmissionOut */
+        AdmissionOut: {
+            limits: components["schemas"]["AdmissionLimitsOut"];
+            /**
+             * Connections
+             * @description Open connections now
+             */
+            connections: number;
+            /**
+             * Sources
+             * @description Addresses with an open connection now
+             */
+            sources: number;
+            /**
+             * Token Requests
+             * @description Requests with the token in flight now
+             */
+            token_requests: number;
+            /**
+             * Anon Requests
+             * @description Requests without the token in flight now
+             */
+            anon_requests: number;
+            /**
+             * Anon Sockets
+             * @description Telemetry sockets without the token open now
+             */
+            anon_sockets: number;
+            /**
+             * Refused
+             * @description Connections, requests and sockets refused (or closed: header_timeout) since the start, by the bound
+             */
+            refused: {
+                [key: string]: number;
+            };
+        };
         /** AlertOut */
         AlertOut: {
             /** Code */
@@ -2268,6 +2357,8 @@ export interface components {
             camera?: {
                 [key: string]: unknown;
             } | null;
+            /** @description Bounds per source address and pool, and what they refused */
+            admission?: components["schemas"]["AdmissionOut"] | null;
         };
         /**
          * HistoryOut
@@ -2872,6 +2963,28 @@ export interface components {
              * @description Why it is invalid (a sample check's reason: missing, depth_fault, depth_stuck, attitude_out_of_range...; sensor_link_lost, power_stage_silent), null while valid
              */
             reason: string | null;
+        };
+        /**
+         * ModeChangeOut
+         * @description ``PUT /api/mode``'s answer: the mode, and at a re-arm what was changed while the E-STOP was latched.
+         */
+        ModeChangeOut: {
+            /** Auto Depth */
+            auto_depth: boolean;
+            /** Auto Pitch */
+            auto_pitch: boolean;
+            active: components["schemas"]["Active"];
+            /**
+             * Armed
+             * @description False: thrusters zero whatever the mode (POST /api/arm)
+             * @default true
+             */
+            armed: boolean;
+            /**
+             * Changed While Latched
+             * @description At a re-arm (from estop to manual): the edits made while the E-STOP was latched, which fly from now on (controller switches, gain changes and reverts), oldest first; empty otherwise
+             */
+            changed_while_latched?: string[];
         };
         /**
          * ModeIn
@@ -3793,7 +3906,7 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["ModeOut"];
+                    "application/json": components["schemas"]["ModeChangeOut"];
                 };
             };
             /** @description The body could not be read as JSON text (not UTF-8) */
@@ -3863,6 +3976,15 @@ export interface operations {
             };
             /** @description No Authorization: Bearer <pilot token>, or another token */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The control loop did not apply it within 5 s (stalled): the flag stays set */
+            503: {
                 headers: {
                     [name: string]: unknown;
                 };

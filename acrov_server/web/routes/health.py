@@ -18,7 +18,7 @@ from acrov_server.backends import HardwareBackend
 from ..deps import ReaderDep, RuntimeDep, TokenDep
 from ..history import COLUMNS, HISTORY_S
 from acrov_server.control.loop import percentile
-from ..schemas import AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
+from ..schemas import AdmissionOut, AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
     TelemetryFrame, refusals
 from acrov_server.settings import Settings
 from acrov_server.control.telemetry_frame import encode_frame
@@ -55,7 +55,8 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
         link_latency_p99_ms=finite_or_none(percentile(latencies, 99)),
         link_latency_max_ms=max(latencies) if latencies else None,
         mavlink=[MavlinkEndpointOut.model_validate(e) for e in runtime.mavlink.status()] if runtime.mavlink else [],
-        camera=None if runtime.camera is None else runtime.camera.status())
+        camera=None if runtime.camera is None else runtime.camera.status(),
+        admission=AdmissionOut.model_validate(runtime.admission.view()))
 
 
 @router.get("/state", response_model=TelemetryFrame,
