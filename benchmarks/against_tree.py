@@ -48,9 +48,14 @@ VARIANTS: list[tuple[str, str, str, dict[str, object]]] = [
 # Run inside each tree (its acrov_core first on the path): writes every array of every case to an npz.
 _RECORD = """
 import sys, numpy as np
-from acrov_core.recording.recorded_row import COLUMNS
-from acrov_core.experiments.runner import run_scenario
-from acrov_core.experiments.scenarios import load_scenario
+try:
+    from acrov_core.recording.recorded_row import COLUMNS
+    from acrov_core.experiments.runner import run_scenario
+    from acrov_core.experiments.scenarios import load_scenario
+except ImportError:  # a tree from before the layered packages (issue 28)
+    from acrov_core.recorded_row import COLUMNS
+    from acrov_core.runner import run_scenario
+    from acrov_core.scenarios import load_scenario
 cases = [(sc, p, c, None) for p in {plants!r} for sc in ("nominal", "buoyancy", "impacts", "light-damping")
          for c in {controllers!r}] + {variants!r}
 out = {{}}
@@ -69,8 +74,12 @@ np.savez(sys.argv[1], **out)
 # Run inside each tree: the smallest CPU time of `runs` 180 s nominal runs per controller, as JSON.
 _SPEED = """
 import json, sys, time
-from acrov_core.experiments.runner import build_simulation
-from acrov_core.experiments.scenarios import load_scenario
+try:
+    from acrov_core.experiments.runner import build_simulation
+    from acrov_core.experiments.scenarios import load_scenario
+except ImportError:  # a tree from before the layered packages (issue 28)
+    from acrov_core.runner import build_simulation
+    from acrov_core.scenarios import load_scenario
 plant, runs = sys.argv[1], int(sys.argv[2])
 scenario = load_scenario("nominal", plant=plant)
 best = {{}}
