@@ -13,7 +13,11 @@ from one script made every request a 503, E-STOP included. Here instead (numbers
   pilot token is in the token holders' pool (``token_requests_per_source``), any other in the
   unauthenticated pool (``anon_requests_per_source``, ``anon_requests_total``), which cannot
   take the token holders' slots. Over the bound: 503 ``busy`` with ``Retry-After``. A
-  ``POST /api/estop`` with the token is never refused here (it costs a flag);
+  ``POST /api/estop`` with the token is never refused here (it costs a flag). The console's
+  own files (a GET or HEAD outside ``/api/``) have a pool of their own (``page_requests_*``):
+  a browser cannot put the token on a module import, and one console load is two dozen files
+  over up to a dozen connections (two of Chromium's socket pools): in the unauthenticated
+  pool of 8 a page load crowded itself out (a module refused, the console never started);
 - **WebSockets without the token** (:meth:`Admission.open_anon_socket`, the telemetry route):
   ``anon_sockets_per_source`` and ``anon_sockets_total``; one over must present the token
   (``{"token": ...}``) within the authentication timeout or is closed with 1013.
@@ -31,7 +35,7 @@ from typing import Any, Awaitable, Callable, MutableMapping
 from .auth import token_matches
 from acrov_server.jobs.fair_share import JOB_OWNER, JobOwner
 
-__all__ = ["AdmissionLimits", "Admission", "AdmissionMiddleware", "source_of", "ESTOP_PATH"]
+__all__ = ["AdmissionLimits", "Admission", "AdmissionMiddleware", "source_of", "is_console_file", "ESTOP_PATH"]
 
 Scope = MutableMapping[str, Any]
 Message = MutableMapping[str, Any]
@@ -58,6 +62,10 @@ class AdmissionLimits:
     anon_requests_per_source: int = 8
     #: Requests in flight without the token from every address together.
     anon_requests_total: int = 32
+    #: The console's files (GET/HEAD outside /api/) in flight from one address, and from all:
+    #: a page load is about 25 small files over at most 12 connections.
+    page_requests_per_source: int = 32
+    page_requests_total: int = 128
     #: Telemetry sockets without the token from one address, and from all addresses.
     anon_sockets_per_source: int = 8
     anon_sockets_total: int = 64
@@ -80,6 +88,7 @@ class Admission:
     connections: Counter[str] = field(default_factory=Counter)
     token_requests: Counter[str] = field(default_factory=Counter)
     anon_requests: Counter[str] = field(default_factory=Counter)
+    page_requests: Counter[str] = field(default_factory=Counter)
     anon_sockets: Counter[str] = field(default_factory=Counter)
     refused: Counter[str] = field(default_factory=Counter)  # by reason, for GET /api/health
 
@@ -120,6 +129,18 @@ class Admission:
     def end_request(self, source: str, *, authenticated: bool) -> None:
         _drop(self.token_requests if authenticated else self.anon_requests, source)
 
+    def start_page_request(self, source: str) -> str | None:
+        """Take a slot of the console files' pool; None when admitted, else the reason of the refusal."""
+        if self.page_requests[source] >= self.limits.page_requests_per_source:
+            return self._refuse("page_requests_per_source")
+        if sum(self.page_requests.values()) >= self.limits.page_requests_total:
+            return self._refuse("page_requests_total")
+        self.page_requests[source] += 1
+        return None
+
+    def end_page_request(self, source: str) -> None:
+        _drop(self.page_requests, source)
+
     # --- WebSockets without the token ------------------------------------------------------
     def open_anon_socket(self, source: str) -> bool:
         lim = self.limits
@@ -143,7 +164,8 @@ class Admission:
         """The limits, the counts now and the refusals so far (``GET /api/health``'s ``admission``)."""
         return {"limits": asdict(self.limits), "connections": sum(self.connections.values()),
                 "sources": len(self.connections), "token_requests": sum(self.token_requests.values()),
-                "anon_requests": sum(self.anon_requests.values()), "anon_sockets": sum(self.anon_sockets.values()),
+                "anon_requests": sum(self.anon_requests.values()),
+                "page_requests": sum(self.page_requests.values()), "anon_sockets": sum(self.anon_sockets.values()),
                 "refused": dict(self.refused)}
 
 
@@ -158,6 +180,8 @@ _REASONS = {
     "anon_requests_per_source": "{n} requests without the token are already in flight from this address",
     "anon_requests_total": "{n} requests without the token are already in flight (from every address): "
                            "requests with the pilot token have slots of their own",
+    "page_requests_per_source": "{n} reads of the console's files are already in flight from this address",
+    "page_requests_total": "{n} reads of the console's files are already in flight (from every address)",
 }
 
 
@@ -178,6 +202,9 @@ class AdmissionMiddleware:
                               if k.lower() == b"authorization"), None)
         authenticated = token_matches(authorization, self.token)
         source = source_of(scope.get("client"))
+        if is_console_file(scope) and not authenticated:
+            await self._page_request(scope, receive, send, source)
+            return
         estop = scope.get("path") == ESTOP_PATH and scope.get("method") == "POST"
         refusal = self.admission.start_request(source, authenticated=authenticated, estop=estop)
         if refusal is not None:
@@ -189,6 +216,22 @@ class AdmissionMiddleware:
         finally:
             JOB_OWNER.reset(owner)
             self.admission.end_request(source, authenticated=authenticated)
+
+    async def _page_request(self, scope: Scope, receive: Receive, send: Send, source: str) -> None:
+        refusal = self.admission.start_page_request(source)
+        if refusal is not None:
+            await _busy(send, refusal, self.admission.limits)
+            return
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            self.admission.end_page_request(source)
+
+
+def is_console_file(scope: Scope) -> bool:
+    """A read of the console's files (the static mount): a GET or HEAD outside ``/api/``."""
+    path = str(scope.get("path", ""))
+    return scope.get("method") in ("GET", "HEAD") and not (path == "/api" or path.startswith("/api/"))
 
 
 async def _busy(send: Send, reason: str, limits: AdmissionLimits) -> None:

@@ -362,6 +362,9 @@ class AdmissionLimitsOut(BaseModel):
                                                        "(E-STOP never refused)")
     anon_requests_per_source: int = Field(description="Requests without the token in flight from one address")
     anon_requests_total: int = Field(description="Requests without the token in flight from every address")
+    page_requests_per_source: int = Field(description="Reads of the console's files (GET/HEAD outside /api/) in "
+                                                      "flight from one address")
+    page_requests_total: int = Field(description="Reads of the console's files in flight from every address")
     anon_sockets_per_source: int = Field(description="Telemetry sockets without the token from one address")
     anon_sockets_total: int = Field(description="Telemetry sockets without the token from every address")
     socket_commands_in_flight: int = Field(description="Commands in flight on one WebSocket (E-STOP never counted)")
@@ -373,6 +376,7 @@ class AdmissionOut(BaseModel):
     sources: int = Field(description="Addresses with an open connection now")
     token_requests: int = Field(description="Requests with the token in flight now")
     anon_requests: int = Field(description="Requests without the token in flight now")
+    page_requests: int = Field(description="Reads of the console's files in flight now")
     anon_sockets: int = Field(description="Telemetry sockets without the token open now")
     refused: dict[str, int] = Field(description="Connections, requests and sockets refused (or closed: "
                                                 "header_timeout) since the start, by the bound")
@@ -518,14 +522,15 @@ class ConfigOut(BaseModel):
 
 
 class HistoryOut(BaseModel):
-    """The recent flight, oldest first, one entry per kept period in each column (null: axis manual)."""
+    """The recent flight, oldest first, one entry per kept period in each column (a target's null: axis manual;
+    a measurement's null: invalid that period, a gap on the charts)."""
 
     instance_id: str = Field(description="The server instance these samples belong to")
     t_s: list[float] = Field(description="Vehicle time [s]")
-    depth_m: list[float]
+    depth_m: list[float | None] = Field(description="Measured depth [m]; null where the measurement was invalid")
     reference_depth_m: list[float]
     target_depth_m: list[float | None]
-    pitch_rad: list[float]
+    pitch_rad: list[float | None] = Field(description="Measured pitch [rad]; null where the attitude was invalid")
     reference_pitch_rad: list[float]
     target_pitch_rad: list[float | None]
     thrust5_n: list[float] = Field(description="Commanded force of thruster 5 (front vertical) [N]")

@@ -158,7 +158,7 @@ def test_refusals_speak_to_pilots_with_the_action_as_a_button(page, fresh: Serve
     wait_until(page, f"() => {text_of('mode')}.startsWith('manual')")
     # The server's metres, in the form's units; its own text stays in the API.
     text = page.evaluate("() => window.acrovConsole.api.setSetpoint({ depth_m: 1.5 }).catch((e) => [e.message, e.raw])")
-    assert text[0] == "depth_m: 150 cm is outside the depth limits [0, 104.8] cm", text
+    assert text[0] == "The depth: 150 cm is outside the depth limits [0, 104.8] cm", text  # no raw field path
     assert "1.5 m" in text[1]
     scan = page.evaluate("""async () => (await import('/js/api.js')).pilotText('invalid_input',
       'descent rate 0.163 m/s exceeds the 0.083 m/s the vertical thrusters allow')""")
@@ -312,6 +312,6 @@ def test_the_console_reads_only_documented_fields(page, fresh: ServerProcess, op
     # And the guesses are gone from the source.
     js = Path(__file__).parents[2] / "acrov_server" / "frontend" / "js"
     source = "\n".join(p.read_text() for p in js.glob("*.js"))
-    for guess in ("?? body?.items", "c.json_schema", "c.scene_url", "scene?.url", "default_gains", "body?.reasons"):
+    for guess in ("?? body?.items", "c.json_schema", "c.scene_url", "scene?.url", "c.default_gains", "body?.reasons"):
         assert guess not in source, guess
     assert TOKEN  # (the page was opened with the pilot token)

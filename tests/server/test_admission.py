@@ -210,3 +210,39 @@ def test_a_wrong_method_on_an_api_path_is_405_with_that_paths_allow_even_with_th
         assert answer.json()["code"] == "method_not_allowed"
     assert httpx.get(f"{server.url}/api/nothing-here").json()["code"] == "not_found"
     assert httpx.get(f"{server.url}/").status_code == 200  # the console still served
+
+
+def test_the_consoles_files_have_a_pool_of_their_own() -> None:
+    from acrov_server.web.admission import Admission, AdmissionLimits, is_console_file
+
+    # What a page load is (files outside /api/, GET or HEAD) and what it is not.
+    assert is_console_file({"method": "GET", "path": "/js/main.js"}) and is_console_file({"method": "HEAD", "path": "/"})
+    assert not is_console_file({"method": "GET", "path": "/api/health"})
+    assert not is_console_file({"method": "POST", "path": "/js/main.js"})
+    gate = Admission(AdmissionLimits(anon_requests_per_source=2, page_requests_per_source=3, page_requests_total=4))
+    assert [gate.start_request("a", authenticated=False, estop=False) for _ in range(3)] == [
+        None, None, "anon_requests_per_source"]  # the reads' pool full...
+    assert [gate.start_page_request("a") for _ in range(4)] == [None, None, None, "page_requests_per_source"]
+    assert gate.start_page_request("b") is None and gate.start_page_request("c") == "page_requests_total"
+    gate.end_page_request("a")
+    assert gate.start_page_request("c") is None  # a slot given back is a slot taken again
+    assert gate.view()["page_requests"] == 4 and gate.view()["anon_requests"] == 2
+
+
+def test_a_page_load_is_not_refused_while_the_sources_reads_are_all_in_flight(make_server) -> None:
+    from acrov_server.settings import FRONTEND_DIR
+
+    server = make_server(frontend_dir=FRONTEND_DIR, anon_requests_per_source=2, header_timeout_s=5.0)
+    head = (b"POST /api/controller/gains/validate HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+            b"Content-Type: application/json\r\nContent-Length: 100\r\n\r\n{")  # a body that never completes
+    with ExitStack() as stack:
+        for sock in [stack.enter_context(from_attacker(server.port)) for _ in range(2)]:
+            sock.sendall(head)
+        time.sleep(0.3)  # let the two reach the route
+        for path in ("/", "/js/main.js", "/js/api.js", "/css/console.css"):
+            with from_attacker(server.port) as reader:
+                reader.sendall(f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n".encode())
+                assert read_answer(reader).startswith(b"HTTP/1.1 200"), path
+        with from_attacker(server.port) as api_read:  # while an API read is still the reads' pool's
+            api_read.sendall(b"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+            assert read_answer(api_read).startswith(b"HTTP/1.1 503")

@@ -133,9 +133,12 @@ def test_a_plant_and_a_scenario_of_the_data_folder_are_found_by_name(tmp_path: P
 
 def test_without_numba_auto_runs_the_python_engine_and_compiled_says_what_to_install(
         monkeypatch: pytest.MonkeyPatch) -> None:
+    import acrov_core.closed_loop
     from acrov_core.closed_loop.simulation import Plant, SimConfig
 
+    # Forgotten both as a module and as its package's attribute (where an earlier import bound it).
     monkeypatch.delitem(sys.modules, "acrov_core.closed_loop.compiled_plant", raising=False)
+    monkeypatch.delattr(acrov_core.closed_loop, "compiled_plant", raising=False)
     monkeypatch.setitem(sys.modules, "numba", None)  # as if acrov[compiled] were not installed
     assert Plant(SimConfig(), engine="auto").engine == "python"
     with pytest.raises(ValueError, match=r"pip install 'acrov\[compiled\]'"):

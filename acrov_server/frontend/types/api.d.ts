@@ -925,6 +925,16 @@ export interface components {
              */
             anon_requests_total: number;
             /**
+             * Page Requests Per Source
+             * @description Reads of the console's files (GET/HEAD outside /api/) in flight from one address
+             */
+            page_requests_per_source: number;
+            /**
+             * Page Requests Total
+             * @description Reads of the console's files in flight from every address
+             */
+            page_requests_total: number;
+            /**
              * Anon Sockets Per Source
              * @description Telemetry sockets without the token from one address
              */
@@ -963,6 +973,11 @@ export interface components {
              * @description Requests without the token in flight now
              */
             anon_requests: number;
+            /**
+             * Page Requests
+             * @description Reads of the console's files in flight now
+             */
+            page_requests: number;
             /**
              * Anon Sockets
              * @description Telemetry sockets without the token open now
@@ -2362,7 +2377,8 @@ export interface components {
         };
         /**
          * HistoryOut
-         * @description The recent flight, oldest first, one entry per kept period in each column (null: axis manual).
+         * @description The recent flight, oldest first, one entry per kept period in each column (a target's null: axis manual;
+         *     a measurement's null: invalid that period, a gap on the charts).
          */
         HistoryOut: {
             /**
@@ -2375,14 +2391,20 @@ export interface components {
              * @description Vehicle time [s]
              */
             t_s: number[];
-            /** Depth M */
-            depth_m: number[];
+            /**
+             * Depth M
+             * @description Measured depth [m]; null where the measurement was invalid
+             */
+            depth_m: (number | null)[];
             /** Reference Depth M */
             reference_depth_m: number[];
             /** Target Depth M */
             target_depth_m: (number | null)[];
-            /** Pitch Rad */
-            pitch_rad: number[];
+            /**
+             * Pitch Rad
+             * @description Measured pitch [rad]; null where the attitude was invalid
+             */
+            pitch_rad: (number | null)[];
             /** Reference Pitch Rad */
             reference_pitch_rad: number[];
             /** Target Pitch Rad */

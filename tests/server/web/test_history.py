@@ -20,12 +20,15 @@ from acrov_server.testing import LiveServer
 from ..conftest import TOKEN, wait_for
 
 
-def frame(t: float, *, depth: float = 0.1, target: float | None = 0.2) -> Any:
-    """What the history reads of a telemetry frame."""
+def frame(t: float, *, depth: float = 0.1, target: float | None = 0.2, depth_valid: bool | None = None,
+          attitude_valid: bool = True) -> Any:
+    """What the history reads of a telemetry frame (no validity block unless ``depth_valid`` is given)."""
+    validity = None if depth_valid is None else SimpleNamespace(
+        depth=SimpleNamespace(valid=depth_valid), attitude=SimpleNamespace(valid=attitude_valid))
     return SimpleNamespace(t=t, state=SimpleNamespace(depth_m=depth, pitch_rad=0.01),
                            reference=SimpleNamespace(depth_m=depth + 0.01, pitch_rad=0.0, target_depth_m=target,
                                                      target_pitch_rad=None),
-                           thrust_n=[0.0, 0.0, 0.0, 0.0, 0.5, -0.5])
+                           thrust_n=[0.0, 0.0, 0.0, 0.0, 0.5, -0.5], validity=validity)
 
 
 def test_a_window_is_the_last_seconds_oldest_first() -> None:
@@ -38,6 +41,18 @@ def test_a_window_is_the_last_seconds_oldest_first() -> None:
     assert rows[-1, COLUMNS.index("target_depth_m")] == pytest.approx(0.2)
     assert math.isnan(rows[-1, COLUMNS.index("target_pitch_rad")])  # manual axis: no target
     assert list(rows[-1, -2:]) == [0.5, -0.5]
+
+
+def test_an_invalid_measurement_is_a_gap_not_a_held_value() -> None:
+    h = FlightHistory(0.1)
+    h.append(frame(0.0, depth=0.2, depth_valid=True))
+    h.append(frame(0.1, depth=0.2, depth_valid=False))  # the held reading of a failed sensor
+    h.append(frame(0.2, depth=0.2, depth_valid=True, attitude_valid=False))
+    rows = h.window(60.0)
+    depth, pitch = COLUMNS.index("depth_m"), COLUMNS.index("pitch_rad")
+    assert rows[0, depth] == pytest.approx(0.2) and math.isnan(rows[1, depth])
+    assert not math.isnan(rows[1, pitch]) and math.isnan(rows[2, pitch]) and rows[2, depth] == pytest.approx(0.2)
+    assert rows[1, COLUMNS.index("reference_depth_m")] == pytest.approx(0.21)  # the reference is not a measurement
 
 
 def test_the_ring_is_bounded_and_wraps() -> None:
