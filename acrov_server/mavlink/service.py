@@ -91,6 +91,9 @@ _TICK_S = 0.02
 _COMMAND_NAMES = {int(v): k for k, v in vars(mavlink2).items() if k.startswith("MAV_CMD_") and isinstance(v, int)}
 
 
+#: PARAM_VALUE's param_index of a value sent unasked (ArduPilot's GCS::send_parameter_value: -1 as uint16).
+UNKNOWN_PARAM_INDEX = 65535
+
 class MavlinkService:
     """The ``--mavlink`` endpoints: sockets bound at construction, the thread started by :meth:`start`."""
 
@@ -214,12 +217,30 @@ class MavlinkService:
                  if self._alert_notices.due(code, severity, text, now, raised=raised, cleared=code not in up)]
         self._alerts = {a.code: a.message for a in frame.alerts}
         for peer in peers:
+            if not peer.introduced:
+                self._introduce(peer)
             if heartbeat_due:
                 peer.send(heartbeat(frame, guided=peer.guided))
             for msg in out:
                 peer.send(msg)
             for severity, text in texts:
                 self._text(peer, severity, text)
+
+    def _introduce(self, peer: Peer) -> None:
+        """ARMING_CHECK, unasked, before a station's first HEARTBEAT from us.
+
+        A station that connects to an armed vehicle judges its arming checks at that first
+        HEARTBEAT, before it has read any parameter: MAVProxy then reads a missing ARMING_CHECK
+        as off and says "Arming checks disabled". ArduPilot sends PARAM_VALUE unasked too (when
+        a parameter changes), with the index -1 (65535, "unknown"), as here: a station keeps the
+        value without counting it as one of the list it is loading (MAVProxy then still fetches
+        the whole list at once, not the other 23 one by one).
+        """
+        peer.introduced = True
+        _, gains, specs = self._params()
+        spec = next(spec for spec in specs if spec.name == "ARMING_CHECK")
+        peer.send(peer.parser.param_value_encode(spec.name.encode(), self._value(spec, gains), spec.mav_type,
+                                                 len(specs), UNKNOWN_PARAM_INDEX))
 
     @staticmethod
     def _sys_status(frame: Any) -> Any:

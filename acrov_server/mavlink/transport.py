@@ -102,6 +102,7 @@ class Peer:
     buttons: int = 0
     tasks: set[asyncio.Task[Any]] = field(default_factory=set)
     retried: dict[int, int] = field(default_factory=dict)  # command -> how many times it was re-sent
+    introduced: bool = False  # it has been told ARMING_CHECK before its first HEARTBEAT (service._introduce)
 
     @property
     def name(self) -> str:

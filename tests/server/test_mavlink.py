@@ -186,6 +186,22 @@ def test_udpout_streams_to_a_listening_ground_station_and_tcpin_serves_a_connect
     assert not endpoint.peers  # the closed connection's peer is gone, with its tasks
 
 
+def test_a_new_station_is_told_arming_check_before_its_first_heartbeat_once(server: LiveServer) -> None:
+    # An armed vehicle's first HEARTBEAT is where a station judges its arming checks (issue 36).
+    station = Gcs(f"udpout:127.0.0.1:{_port(server, 'udpin')}")
+    try:
+        station.heartbeat()
+        first = station.recv(["PARAM_VALUE", "HEARTBEAT"], lambda m: m.get_srcSystem() == 1)
+        assert first is not None and first.get_type() == "PARAM_VALUE", first
+        assert (first.param_id, first.param_value, first.param_index) == ("ARMING_CHECK", 1.0, 65535)  # unasked
+        assert first.param_count > 1  # the whole list's count: the station loads the list as usual
+        later = station.collect(1.5)
+        assert any(m.get_type() == "HEARTBEAT" for m in later)
+        assert not [m for m in later if m.get_type() == "PARAM_VALUE"]  # once per station
+    finally:
+        station.close()
+
+
 # --- signing ------------------------------------------------------------------------------------------
 def test_unsigned_commands_are_ignored_with_one_read_only_notice(server: LiveServer, gcs: Gcs,
                                                                  rest: AcrovClient) -> None:

@@ -169,10 +169,10 @@ def test_mavproxy_signs_switches_to_alt_hold_holds_the_depth_and_gets_the_valida
     console = proxy.console()
     assert not [line for line in console if "fence breach" in line], console
     assert not [line for line in console if "FTP: request timed out" in line], console
-    # The vehicle starts armed: MAVProxy may say "Arming checks disabled" at its first HEARTBEAT, before it
-    # has any parameter (it then reads a missing ARMING_CHECK as off); never once it has read ARMING_CHECK.
-    loaded = next(i for i, line in enumerate(console) if re.search(r"Received \d+ parameters", line))
-    assert not [line for line in console[loaded:] if "Arming checks disabled" in line], console
+    # The vehicle starts armed: MAVProxy judges the arming checks at its first HEARTBEAT, before it has read
+    # the parameters; the vehicle has told it ARMING_CHECK just before (else it reads a missing one as off).
+    assert any(re.search(r"Received \d+ parameters", line) for line in console), console
+    assert not [line for line in console if "Arming checks disabled" in line], console
     texts = _statustexts(tlog)
     assert texts, "MAVProxy's log holds no STATUSTEXT at all: the log is not what this test reads"
     for text, stamps in texts.items():
