@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic.json_schema import SkipJsonSchema
 
 __all__ = ["MarkIn", "MarkPatch", "MarkOut", "VideoInfoOut", "ReportOut"]
 
@@ -21,8 +22,24 @@ class MarkIn(_In):
 
 
 class MarkPatch(_In):
-    note: str | None = Field(None, max_length=2000)
-    severity: MarkSeverity | None = None
+    """What to change of a mark: its note, its severity or both (an empty body or a null is refused)."""
+
+    # The schema has no null and needs one of the two: what the validator below enforces.
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={"minProperties": 1})
+
+    note: str | SkipJsonSchema[None] = Field(None, max_length=2000, description="The new note (free text)")
+    severity: MarkSeverity | SkipJsonSchema[None] = Field(None, description="info, minor, major or critical")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_value_at_least(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            if not data:
+                raise ValueError("give note or severity (or both) to change")
+            nulls = [key for key in ("note", "severity") if key in data and data[key] is None]
+            if nulls:
+                raise ValueError(f"{nulls[0]} may not be null: leave it out to keep it")
+        return data
 
 
 class MarkOut(BaseModel):

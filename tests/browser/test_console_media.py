@@ -13,7 +13,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import pytest
 from PIL import Image
@@ -110,9 +110,21 @@ def test_mark_replay_with_video_and_the_report(media_page, media_server: tuple[S
     # The report: the button writes it; it opens offline in Chromium with every image loaded.
     page.get_by_test_id("runs-refresh").click()
     run = page.locator(f"[data-testid=run][data-run='{mark['run_id']}']")
-    with page.context.expect_page(timeout=300_000) as popup:  # matplotlib in the worker: minutes under load
-        run.get_by_test_id("run-report").click()
-    report_page = popup.value
+    opened: list[Any] = []
+    page.context.on("page", opened.append)
+    run.get_by_test_id("run-report").click()
+    # Written (the tab opens) or refused (the console says why): matplotlib in the worker takes minutes under load.
+    selector = f"[data-testid=run][data-run='{mark['run_id']}']"
+    wait_until(page, "(s) => document.querySelector(s)?.dataset.report"
+                     " || /Report of/.test(document.querySelector('[data-testid=message]')?.textContent ?? '')",
+               selector, timeout=300_000, explain=lambda: page.get_by_test_id("message").text_content())
+    assert "Report of" not in (page.get_by_test_id("message").text_content() or "")
+    for _ in range(100):
+        if opened:
+            break
+        page.wait_for_timeout(100)
+    assert opened, "the report was written but no tab opened"
+    report_page = opened[0]
     report_page.wait_for_load_state("load")
     images = report_page.evaluate("() => [...document.images].map((i) => [i.complete, i.naturalWidth, i.src.slice(0, 22)])")
     assert len(images) >= 4 and all(ok and w > 0 for ok, w, _ in images), images  # 3 figures and the mark's snapshot

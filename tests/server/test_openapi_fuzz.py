@@ -42,6 +42,11 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
         yield live
 
 
+#: Routes that are 404 for every identifier on this server (no camera, no finished run): tests/server/media.
+MEDIA_OF_A_RUN = {"GET /api/runs/{run_id}/video/frame.jpg", "GET /api/runs/{run_id}/video/{name}",
+                  "GET /api/runs/{run_id}/marks/{mark_id}.jpg", "GET /api/runs/{run_id}/report/{name}"}
+
+
 def test_openapi_fuzz(server: LiveServer, tmp_path: Path) -> None:
     with urllib.request.urlopen(f"{server.url}/openapi.json") as answer:
         document = json.load(answer)
@@ -57,7 +62,13 @@ def test_openapi_fuzz(server: LiveServer, tmp_path: Path) -> None:
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     output = run.stdout + run.stderr
     assert run.returncode == 0, output[-20000:]
-    assert "WARNINGS" not in output and "Warnings:" not in output, output[-20000:]
+    # The one warning that does not fail the run (openapi_fuzz.toml): only the media's routes may have it.
+    warned = [w for w in re.findall(r"^\s*⚠️ (.*)$", output, re.M)]
+    assert all(w.startswith("Missing test data") for w in warned), output[-20000:]
+    missing = set(re.findall(r"^\s+- ((?:GET|POST|PUT|PATCH|DELETE) \S+)$", output, re.M))
+    assert missing <= MEDIA_OF_A_RUN, (missing - MEDIA_OF_A_RUN, output[-20000:])
+    counted = re.search(r"Missing test data: (\d+) operations? repeatedly", output)
+    assert len(missing) == (int(counted.group(1)) if counted else 0), output[-20000:]  # every one named was read
 
     lines = log.read_text().splitlines()
     cases = [line.split()[:4] for line in lines if line[:1] != " " and line != "refusal-checked"]

@@ -2876,12 +2876,22 @@ export interface components {
             /** Recorded */
             recorded?: boolean | null;
         };
-        /** MarkPatch */
+        /**
+         * MarkPatch
+         * @description What to change of a mark: its note, its severity or both (an empty body or a null is refused).
+         */
         MarkPatch: {
-            /** Note */
-            note?: string | null;
-            /** Severity */
-            severity?: ("info" | "minor" | "major" | "critical") | null;
+            /**
+             * Note
+             * @description The new note (free text)
+             */
+            note?: string;
+            /**
+             * Severity
+             * @description info, minor, major or critical
+             * @enum {string}
+             */
+            severity?: "info" | "minor" | "major" | "critical";
         };
         /**
          * MavlinkEndpointOut

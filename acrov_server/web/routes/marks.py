@@ -11,7 +11,7 @@ from acrov_server.media.marks import MarkNotFound, read_marks
 
 from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep, TokenDep
-from acrov_server.control.refusals import Busy, InputError, NotFound
+from acrov_server.control.refusals import Busy, NotFound
 from ..media_schemas import MarkIn, MarkOut, MarkPatch
 from ..schemas import ErrorOut, refusals
 
@@ -38,8 +38,6 @@ async def create_mark(body: MarkIn, runtime: RuntimeDep, _: TokenDep,
                                                                404: {"model": ErrorOut, "description": "No such mark"}})
 async def edit_mark(mark_id: str, body: MarkPatch, runtime: RuntimeDep, _: TokenDep) -> dict[str, Any]:
     """Change a mark's note or severity (recorded as a ``mark_edit`` event)."""
-    if body.note is None and body.severity is None:
-        raise InputError(("body",), "give note or severity (or both) to change")
     try:
         return await runtime.marks.edit(mark_id, note=body.note, severity=body.severity)
     except MarkNotFound as exc:

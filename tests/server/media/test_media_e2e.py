@@ -117,6 +117,8 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]
             assert missing.status_code == 404 and "m9999" in missing.json()["detail"]
             empty = client.http.patch(f"/api/marks/{marks['rest']['id']}", json={})
             assert empty.status_code == 422 and "note or severity" in empty.text
+            null = client.http.patch(f"/api/marks/{marks['rest']['id']}", json={"note": None})
+            assert null.status_code == 422 and "note may not be null" in null.text
             health = client.health()
             run_id, camera_status = health.run_id, health.camera or {}
             gcs.close()
