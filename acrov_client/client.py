@@ -205,6 +205,10 @@ class AcrovClient:
     def trajectory(self, id: str) -> TrajectoryDetail:
         return self._get(TrajectoryDetail, f"/api/trajectories/{id}")
 
+    def delete_trajectory(self, id: str) -> Ok:
+        """Delete a stored plan (and its file in the server's data folder)."""
+        return self._send(Ok, "DELETE", f"/api/trajectories/{id}")
+
     def start_trajectory(self, id: str) -> TrajectoryStarted:
         return self._send(TrajectoryStarted, "POST", f"/api/trajectories/{id}/start")
 

@@ -82,19 +82,21 @@ class Settings(BaseSettings):
 
     # Where things go.
     data_dir: Path = Field(default_factory=user_data_dir,
-                           description="The data folder: recordings, gain profiles, the user's plants/, scenarios/ and "
-                                       "campaigns/ (default: the platform's user data folder, ~/.local/share/acrov)")
+                           description="The data folder: recordings, gain profiles, uploaded trajectories, the user's "
+                                       "plants/, scenarios/ and campaigns/ (default: the platform's user data "
+                                       "folder, ~/.local/share/acrov)")
     recordings_dir: Path | None = Field(None, description="Recordings (default: DATA_DIR/recordings)")
     profiles_dir: Path | None = Field(None, description="Saved gain profiles (default: DATA_DIR/profiles)")
     frontend_dir: Path = Field(FRONTEND_DIR, description="The console's static files, served at /")
     record: bool = Field(True, description="Record every session")
     flush_interval_s: float = Field(1.0, gt=0, le=1.0, description="Recording flush period, wall clock [s]")
     retention_days: float | None = Field(None, gt=0, allow_inf_nan=False,
-                                         description="Delete finished recordings older than this at start [days] "
-                                                     "(default: keep all)")
+                                         description="Delete finished recordings older than this, at start and "
+                                                     "at each new run [days] (default: keep all)")
     retention_gb: float | None = Field(None, gt=0, allow_inf_nan=False,
-                                       description="Delete the oldest finished recordings at start until they take "
-                                                   "at most this much [GB, 1e9 bytes] (default: no limit)")
+                                       description="Delete the oldest finished recordings, at start and at each "
+                                                   "new run, until they take at most this much [GB, 1e9 bytes] "
+                                                   "(default: no limit)")
     disk_warn_free_mb: float = Field(1000.0, ge=0, allow_inf_nan=False,
                                      description="Free space on the data folder's disk below which the disk_low alert "
                                                  "is raised [MB, 1e6 bytes]")
@@ -253,6 +255,11 @@ class Settings(BaseSettings):
     @property
     def profiles_path(self) -> Path:
         return self.profiles_dir or self.data_dir / "profiles"
+
+    @property
+    def trajectories_path(self) -> Path:
+        """The uploaded plans, one JSON file each (``acrov_server/jobs/plan_files.py``)."""
+        return self.data_dir / "trajectories"
 
     @classmethod
     def settings_customise_sources(cls, settings_cls: type[BaseSettings], init_settings: PydanticBaseSettingsSource,

@@ -123,5 +123,9 @@ class TrajectoryStore:
             self._items.move_to_end(id)
         return item
 
+    def remove(self, id: str) -> StoredPlan | None:
+        """Forget the plan ``id``; the plan, or None when there was none."""
+        return self._items.pop(id, None)
+
     def all(self) -> list[StoredPlan]:
         return list(self._items.values())

@@ -35,7 +35,7 @@ __all__ = ["Offload"]
 log = logging.getLogger("acrov.server")
 
 T = TypeVar("T")
-_PRELOAD = ["acrov_server.jobs.work", "acrov_core.analysis.validation"]
+_PRELOAD = ["acrov_server.jobs.work", "acrov_server.jobs.plan_files", "acrov_core.analysis.validation"]
 
 
 def _context() -> multiprocessing.context.BaseContext:

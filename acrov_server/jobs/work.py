@@ -37,8 +37,8 @@ from acrov_core.trajectories import (
 from acrov_core.trajectories.schema import describe_validation_error
 from acrov_core.plant.vehicle import VehicleParams
 
-__all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "parse_plan", "scan_plan", "sendable_controller",
-           "check_gains", "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
+__all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "check_plan", "parse_plan", "scan_plan",
+           "sendable_controller", "check_gains", "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
 
 #: The most samples ``GET /api/runs/{id}/series`` sends (a chart is a few hundred pixels wide; a
 #: replay at 10 Hz of a 10-minute run is 6000 rows).
@@ -73,6 +73,8 @@ class PlanArrays:
     depth_m: np.ndarray
     pitch_rad: np.ndarray
     warnings: list[str] = field(default_factory=list)
+    #: Why the plan could not be saved in the data folder (:mod:`.plan_files`); None: saved, or not asked.
+    save_error: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,7 +94,8 @@ def warm_up() -> bool:
 
 
 # --- plans -----------------------------------------------------------------------------------
-def _checked(trajectory: Trajectory, limits: Limits) -> PlanArrays | Refused:
+def check_plan(trajectory: Trajectory, limits: Limits) -> PlanArrays | Refused:
+    """``trajectory`` as arrays, when it is feasible within ``limits`` (else the problems)."""
     verdict = check_feasibility(trajectory, vehicle=limits.vehicle, thrusters=limits.thrusters,
                                 environment=limits.environment, depth_min_m=limits.depth_min_m,
                                 depth_max_m=limits.depth_max_m)
@@ -132,7 +135,7 @@ def parse_plan(body: bytes, content_type: str, name: str, limits: Limits) -> Pla
             trajectory = _from_json(text)
     except TrajectoryError as exc:
         return Refused(list(exc.problems))
-    return trajectory if isinstance(trajectory, Refused) else _checked(trajectory, limits)
+    return trajectory if isinstance(trajectory, Refused) else check_plan(trajectory, limits)
 
 
 def scan_plan(params: DamScanParams, limits: Limits) -> PlanArrays | Refused:
@@ -141,7 +144,7 @@ def scan_plan(params: DamScanParams, limits: Limits) -> PlanArrays | Refused:
         trajectory = dam_scan(params)
     except (ValueError, ValidationError) as exc:
         return Refused([f"body: {exc}"])
-    return _checked(trajectory, limits)
+    return check_plan(trajectory, limits)
 
 
 def encode_plan(summary: dict[str, Any], interpolation: str, t_s: np.ndarray, depth_m: np.ndarray,

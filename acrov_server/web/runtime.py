@@ -37,6 +37,7 @@ from acrov_server.control.controllers import ControllerBank
 from acrov_server.control.refusals import Busy
 from acrov_server.control.handoff import CommandQueue, EstopFlag
 from .history import FlightHistory
+from .retention_passes import RetentionPasses
 from acrov_server.control.loop import ControlLoop
 from acrov_server.jobs.offload import Offload
 from acrov_server.control.disk_space import DiskGuard
@@ -48,6 +49,7 @@ from acrov_server.control.supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
 from acrov_server.control.telemetry_frame import TelemetryFrame
 from acrov_server.control.unclean_stop import RunMarker
+from acrov_server.jobs.plan_files import PlanSave, load_plan_files, remove_plan_files
 from acrov_server.jobs.work import Limits
 
 from acrov_server.media.camera_recorder import CameraRecorder
@@ -123,6 +125,9 @@ class Runtime:
                              self.config.environment)
         self.store = TrajectoryStore(settings.max_trajectories, budget_bytes=settings.trajectory_budget_bytes)
         self._add_scenario_trajectory()
+        self.plan_files_skipped: list[str] = []  # "NAME.json: why", from the start's load
+        self.plan_files_unloaded: list[str] = []  # valid, but past the store's budget at start
+        self._load_plan_files()
         self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
         self.history = FlightHistory(self.backend.period_s)  # web side only: filled in _fan_out
         self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
@@ -164,7 +169,10 @@ class Runtime:
             self.mavlink = MavlinkService(self, settings.mavlink, system_id=settings.mavlink_system_id,
                                           component_id=settings.mavlink_component_id,
                                           public_reads=settings.public_reads)
-        self.retention_deleted: list[str] = []
+        self.retention_deleted: list[str] = []  # by the pass at start
+        #: Retention again at each new run (web side, in a thread): a server up for weeks stays within it.
+        self.retention = RetentionPasses(settings.recordings_path, keep_days=settings.retention_days,
+                                         keep_gb=settings.retention_gb)
         #: The camera recorded with every run (``--camera-url``), started with the loop.
         self.camera: CameraRecorder | None = None
         if settings.camera_url:
@@ -201,6 +209,52 @@ class Runtime:
                                     depth_max_m=sup.depth_max_m)
         self.store.add(plan_from_trajectory(trajectory, [*verdict.errors, *verdict.warnings],
                                             id=SCENARIO_TRAJECTORY_ID))
+
+    def _load_plan_files(self) -> None:
+        """The plans saved in the data folder, back in the store (before the loop runs: nothing to hold up).
+
+        Oldest first, so that past the budget the newest stay; a file that no longer passes
+        the upload's checks is skipped, and the ``trajectory_files`` alert says which and why.
+        """
+        from acrov_server.control.alerts import Severity
+        from acrov_server.control.store import PlanTooLarge
+
+        folder = self.settings.trajectories_path
+        loaded = load_plan_files(folder, self.limits)
+        skipped = loaded.skipped
+        for plan in loaded.plans:
+            try:
+                self.plan_files_unloaded += self.store.add(plan, keep=frozenset({SCENARIO_TRAJECTORY_ID}))
+            except PlanTooLarge as exc:
+                skipped.append(f"{plan.id}.json: {exc}")
+        self.plan_files_skipped = skipped
+        for line in skipped:
+            log.warning("stored trajectory skipped: %s", line)
+        if skipped or self.plan_files_unloaded:
+            parts = [f"{len(skipped)} stored trajectories skipped ({'; '.join(skipped[:3])}"
+                     f"{'; ...' if len(skipped) > 3 else ''}): fix or delete them in {folder}"] if skipped else []
+            if self.plan_files_unloaded:
+                parts.append(f"{len(self.plan_files_unloaded)} not loaded, past max_trajectories or "
+                             f"trajectory_budget_bytes (their files stay)")
+            self.supervisor.alerts.raise_("trajectory_files", Severity.warning if skipped else Severity.info,
+                                          "; ".join(parts), t_s=0.0)
+
+    def plan_save(self, plan_id: str, created: float) -> PlanSave:
+        """Where a worker saves a new plan (``DATA_DIR/trajectories``)."""
+        return PlanSave(self.settings.trajectories_path, plan_id, created)
+
+    async def forget_plan_files(self, plan_ids: list[str]) -> None:
+        """Delete the files of plans gone from the store (deleted, evicted), in a thread."""
+        if not plan_ids:
+            return
+        problems = await asyncio.to_thread(remove_plan_files, self.settings.trajectories_path, plan_ids)
+        for line in problems:
+            log.warning("stored trajectory not deleted: %s", line)
+
+    def new_run_started(self, run_id: str | None) -> None:
+        """A new run folder was opened (a reset): apply retention again, in the background, sparing it."""
+        if self.settings.record:  # as at start: without recording, the folder is not this server's to trim
+            self.retention.schedule(run_id)
 
     def new_recorder(self, sup: Supervisor) -> Recorder | None:
         if not self.settings.record:
@@ -409,6 +463,7 @@ class Runtime:
         recorder = self.supervisor.recorder
         if recorder is not None:
             await asyncio.to_thread(recorder.close)  # waits for run.mcap's writer to finish the file
+        await self.retention.idle()  # a pass under way finishes (rmtree is not interrupted halfway)
         live = self.supervisor.live
         if live is not None:
             await asyncio.to_thread(live.close)

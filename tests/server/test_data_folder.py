@@ -3,6 +3,7 @@ the user's own plants and scenarios in it, and numba as an optional extra."""
 
 from __future__ import annotations
 
+import asyncio
 import json
 import os
 import sys
@@ -16,6 +17,7 @@ from acrov_client import AcrovClient
 from acrov_server.control.disk_space import DiskGuard
 from acrov_server.control.retention import apply_retention
 from acrov_server.testing import LiveServer
+from acrov_server.web.retention_passes import RetentionPasses
 
 from .conftest import TOKEN
 
@@ -143,3 +145,73 @@ def test_without_numba_auto_runs_the_python_engine_and_compiled_says_what_to_ins
     assert Plant(SimConfig(), engine="auto").engine == "python"
     with pytest.raises(ValueError, match=r"pip install 'acrov\[compiled\]'"):
         Plant(SimConfig(), engine="compiled")
+
+
+def test_retention_passes_run_one_at_a_time_and_spare_the_run_being_recorded(tmp_path: Path) -> None:
+    root = tmp_path / "recordings"
+    _recording(root, "20260101T000000Z-a", size=1000, age_days=40)
+    _recording(root, "20260102T000000Z-b", size=1000, age_days=40)  # finished and old, but the one recording
+    _recording(root, "20260103T000000Z-c", size=1000, age_days=1)
+    clock = [time.time()]
+    passes = RetentionPasses(root, keep_days=30, keep_gb=None, now=lambda: clock[0])
+
+    async def two_resets() -> tuple[list[str], list[str]]:
+        first, second = passes.schedule("20260102T000000Z-b"), passes.schedule("20260102T000000Z-b")
+        assert first is not None and second is not None
+        await passes.idle()
+        return first.result(), second.result()
+
+    assert asyncio.run(two_resets()) == (["20260101T000000Z-a"], [])  # the second found nothing left to delete
+    assert passes.passes == 2 and passes.deleted == ["20260101T000000Z-a"]
+    clock[0] += 60 * 86400  # two months on: c is old now too; b is still the run being recorded
+    assert asyncio.run(passes.run("20260102T000000Z-b")) == ["20260103T000000Z-c"]
+    assert sorted(p.name for p in root.iterdir()) == ["20260102T000000Z-b"]
+    assert RetentionPasses(root, keep_days=None, keep_gb=None).schedule("x") is None  # no limits: no pass
+
+
+def test_retention_applies_at_each_reset_not_only_at_start(make_server: Callable[..., LiveServer],
+                                                           tmp_path: Path) -> None:
+    server = make_server(retention_days=30)
+    runtime = server.runtime
+    recorder = runtime.supervisor.recorder  # made before the server started: read, not raced
+    assert recorder is not None
+    first_run = recorder.run_id
+    root = tmp_path / "recordings"
+    # Runs that grew old while this server ran (their mtimes set 40 days back).
+    _recording(root, "20250101T000000Z-old", size=1000, age_days=40)
+    _recording(root, "20250102T000000Z-old", size=1000, age_days=40)
+    _recording(root, "20250103T000000Z-open", size=1000, age_days=40, finished=False)  # unfinished: kept
+    with AcrovClient(server.url, token=TOKEN) as c:
+        second_run = c.reset_sim(seed=1).run_id
+    assert second_run is not None and second_run != first_run
+    loop = runtime._web_loop
+    assert loop is not None
+    asyncio.run_coroutine_threadsafe(runtime.retention.idle(), loop).result(timeout=30)
+    assert runtime.retention.passes == 1
+    assert runtime.retention.deleted == ["20250101T000000Z-old", "20250102T000000Z-old"]
+    assert sorted(p.name for p in root.iterdir() if p.is_dir()) == sorted(
+        ["20250103T000000Z-open", first_run, second_run])
+
+
+def test_acrov_report_finds_a_run_id_in_the_data_folder_and_writes_into_its_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import acrov_core.reporting.dive_report as dive_report
+    from acrov_server.cli import main
+
+    run = _recording(tmp_path / "data" / "recordings", "20260101T000000Z-abcd", size=10, age_days=0)
+    monkeypatch.setenv("ACROV_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.chdir(tmp_path)  # a working folder without that run: the data folder's is found
+    asked: list[tuple[Path, Path | None]] = []
+
+    def fake(folder: Path, out: Path | None = None, *, pdf: bool = True) -> dict[str, Any]:
+        asked.append((folder, out))
+        return {"html": "report/report.html", "pdf": None, "images": 0, "marks": 0}
+
+    monkeypatch.setattr(dive_report, "write_report", fake)
+    assert main(["report", "20260101T000000Z-abcd"]) == 0
+    assert asked == [(run, None)]  # None: write_report's default, RECORDING/report/
+    assert str(run / "report" / "report.html") in capsys.readouterr().out
+    assert main(["report", "20260101T000000Z-abcd", "--out", str(tmp_path / "elsewhere")]) == 0
+    assert asked[-1] == (run, tmp_path / "elsewhere")
+    (tmp_path / "local").mkdir()
+    assert main(["report", "local"]) == 0 and asked[-1][0] == Path("local")  # a folder here is taken as given

@@ -284,7 +284,8 @@ WRITES = [("PUT", "/api/mode", {"auto_depth": True}), ("PUT", "/api/setpoint", {
           ("POST", "/api/controller/gains/revert", None), ("POST", "/api/controller/gains/save", None),
           ("POST", "/api/trajectories", {"name": "x", "points": [{"t_s": 0, "depth_m": 0.1, "pitch_rad": 0}]}),
           ("POST", "/api/trajectories/dam-scan", {}), ("POST", "/api/trajectories/scenario/start", None),
-          ("POST", "/api/trajectories/stop", None), ("POST", "/api/sim/events", {"kind": "impact", "force_n": 1}),
+          ("POST", "/api/trajectories/stop", None), ("DELETE", "/api/trajectories/scenario", None),
+          ("POST", "/api/sim/events", {"kind": "impact", "force_n": 1}),
           ("POST", "/api/sim/reset", {}), ("POST", "/api/lease", {"client": "x"}),
           ("POST", "/api/lease/heartbeat", None), ("DELETE", "/api/lease", None)]
 

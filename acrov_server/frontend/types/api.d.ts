@@ -471,7 +471,11 @@ export interface paths {
         get: operations["get_trajectory_api_trajectories__id__get"];
         put?: never;
         post?: never;
-        delete?: never;
+        /**
+         * Delete Trajectory
+         * @description Delete a stored plan and its file in the data folder (not the scenario's, nor the one flying).
+         */
+        delete: operations["delete_trajectory_api_trajectories__id__delete"];
         options?: never;
         head?: never;
         patch?: never;
@@ -6588,6 +6592,67 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    delete_trajectory_api_trajectories__id__delete: {
+        parameters: {
+            query?: never;
+            header?: {
+                /** @description The pilot lease, while one is held */
+                "X-Lease"?: string | null;
+            };
+            path: {
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Ok"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such plan */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The scenario's own plan, or the plan flying (trajectory_running); or another client holds the pilot lease (the code says which) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
                 };
             };
         };

@@ -86,4 +86,6 @@ async def reset(body: SimResetIn, runtime: RuntimeDep, _: PilotDep) -> SimResetO
         return SimResetOut(run_id=s.run_id, seed=getattr(s.backend, "seed", 0),
                            controller=s.controller.name, mode=s.mode_out())
 
-    return await runtime.command(apply)
+    answer = await runtime.command(apply)
+    runtime.new_run_started(answer.run_id)  # retention, in the background: the answer does not wait for it
+    return answer

@@ -1,12 +1,16 @@
-"""Trajectories: upload (JSON schema or CSV), dam-scan generator, list, read, start, stop.
+"""Trajectories: upload (JSON schema or CSV), dam-scan generator, list, read, delete, start, stop.
 
-Parsing, the feasibility check and the encoding of a big plan run in a worker process
-(:mod:`acrov_server.jobs.work`): a 100 000-point upload or read never holds the interpreter lock
-of the server's process. Plans are stored as arrays under a memory budget.
+Parsing, the feasibility check, saving to the data folder and the encoding of a big plan run in a
+worker process (:mod:`acrov_server.jobs.work`, :mod:`acrov_server.jobs.plan_files`): a 100 000-point
+upload or read never holds the interpreter lock of the server's process. Plans are stored as
+arrays under a memory budget, and each uploaded one as a file in ``DATA_DIR/trajectories/``
+(reloaded at the next start); a plan deleted or evicted loses its file too.
 """
 
 from __future__ import annotations
 
+import logging
+import time
 from typing import Any
 
 from fastapi import APIRouter, Request, status
@@ -15,12 +19,15 @@ from fastapi.responses import Response
 from ..access import body_limit
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep
-from acrov_server.control.refusals import InputError, NotFound, Refusal
+from acrov_server.control.refusals import Conflict, InputError, NotFound, Refusal
 from ..runtime import Runtime
-from ..schemas import DamScanIn, ErrorOut, ModeOut, TrajectoryCreated, TrajectoryDetail, TrajectoryStarted, \
+from ..schemas import DamScanIn, ErrorOut, ModeOut, Ok, TrajectoryCreated, TrajectoryDetail, TrajectoryStarted, \
     TrajectorySummary, refusals
-from acrov_server.control.store import PlanTooLarge, StoredPlan
-from acrov_server.jobs.work import PlanArrays, Refused, encode_plan, parse_plan, scan_plan
+from acrov_server.control.store import SCENARIO_TRAJECTORY_ID, PlanTooLarge, StoredPlan
+from acrov_server.jobs.plan_files import PlanSave, parse_and_save, scan_and_save
+from acrov_server.jobs.work import PlanArrays, Refused, encode_plan
+
+log = logging.getLogger("acrov.server")
 
 router = APIRouter(prefix="/trajectories", tags=["trajectories"], route_class=GuardedRoute)
 
@@ -38,17 +45,29 @@ _REFUSED: dict[int | str, dict[str, Any]] = {422: {"model": ErrorOut, "descripti
             503: {"model": ErrorOut, "description": "Too many big requests at once: retry after Retry-After"}}
 
 
-def _stored(runtime: Runtime, result: PlanArrays | Refused) -> TrajectoryCreated:
+async def _stored(runtime: Runtime, result: PlanArrays | Refused, save: PlanSave) -> TrajectoryCreated:
+    """Keep the plan a worker parsed (and saved to ``save``) in the store; the files of plans evicted go."""
     if isinstance(result, Refused):
         raise _refusal(result)
-    plan = StoredPlan(id=_new_id(), name=result.name, interpolation=result.interpolation, t_s=result.t_s,
-                      depth_m=result.depth_m, pitch_rad=result.pitch_rad, warnings=result.warnings)
+    warnings = list(result.warnings)
+    if result.save_error is not None:  # it flies all the same; the pilot is told it will not outlive the server
+        log.warning("trajectory %s not saved: %s", save.id, result.save_error)
+        warnings.append(f"not saved in the data folder ({result.save_error}): it is lost when the server stops")
+    plan = StoredPlan(id=save.id, name=result.name, interpolation=result.interpolation, t_s=result.t_s,
+                      depth_m=result.depth_m, pitch_rad=result.pitch_rad, warnings=warnings, created=save.created)
     try:
         evicted = runtime.store.add(plan, keep=runtime.pinned_plans())
     except PlanTooLarge as exc:
+        await runtime.forget_plan_files([plan.id])
         raise Refusal(str(exc), code="body_too_large") from None
+    await runtime.forget_plan_files(evicted)
     return TrajectoryCreated(id=plan.id, warnings=plan.warnings, name=plan.name, duration_s=plan.duration_s,
                              points=plan.points, evicted=evicted)
+
+
+def _new_save(runtime: Runtime) -> PlanSave:
+    """A new plan's id, creation time and file (the worker that parses it writes it)."""
+    return runtime.plan_save(_new_id(), time.time())
 
 
 def _refusal(refused: Refused) -> InputError:
@@ -78,7 +97,9 @@ async def upload(request: Request, runtime: RuntimeDep, _: PilotDep, name: str =
     """
     body = await request.body()
     content_type = request.headers.get("content-type", "application/json")
-    created = _stored(runtime, await runtime.offload.run(parse_plan, body, content_type, name, runtime.limits))
+    save = _new_save(runtime)
+    created = await _stored(runtime, await runtime.offload.run(parse_and_save, body, content_type, name,
+                                                               runtime.limits, save), save)
     await _record_upload(runtime, created)
     return created
 
@@ -87,7 +108,8 @@ async def upload(request: Request, runtime: RuntimeDep, _: PilotDep, name: str =
              responses={**refusals(lease=True, body=True), **_REFUSED})
 async def create_dam_scan(params: DamScanIn, runtime: RuntimeDep, _: PilotDep) -> TrajectoryCreated:
     """Generate a vertical scan of a dam wall (levels at constant intervals, a dwell at each)."""
-    created = _stored(runtime, await runtime.offload.run(scan_plan, params, runtime.limits))
+    save = _new_save(runtime)
+    created = await _stored(runtime, await runtime.offload.run(scan_and_save, params, runtime.limits, save), save)
     await _record_upload(runtime, created)
     return created
 
@@ -106,6 +128,23 @@ async def get_trajectory(id: str, runtime: RuntimeDep, _: ReaderDep) -> Response
     body = await runtime.offload.run(encode_plan, item.summary(), item.interpolation.value, item.t_s, item.depth_m,
                                      item.pitch_rad)
     return Response(content=body, media_type="application/json")
+
+
+@router.delete("/{id}", response_model=Ok,
+               responses=refusals(lease=True, not_found="No such plan",
+                                  conflict="The scenario's own plan, or the plan flying (trajectory_running)"))
+async def delete_trajectory(id: str, runtime: RuntimeDep, _: PilotDep) -> Ok:
+    """Delete a stored plan and its file in the data folder (not the scenario's, nor the one flying)."""
+    if id == SCENARIO_TRAJECTORY_ID:
+        raise Conflict("the scenario's own plan comes with --scenario and cannot be deleted")
+    if id == runtime.snapshot.flying_plan:
+        raise Conflict(f"trajectory {id!r} is flying: stop it first (POST /api/trajectories/stop)",
+                       code="trajectory_running")
+    if runtime.store.remove(id) is None:
+        raise NotFound(f"no trajectory {id!r}: GET /api/trajectories lists them")
+    await runtime.forget_plan_files([id])
+    await runtime.command(lambda s: s.record("trajectory_delete", id=id))
+    return Ok(message=f"trajectory {id} deleted")
 
 
 @router.post("/stop", response_model=ModeOut, responses=refusals(lease=True, conflict="None running"))
