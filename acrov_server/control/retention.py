@@ -1,8 +1,10 @@
 """Retention of the recordings: keep N days, or N GB, of finished runs (``retention_days``, ``retention_gb``).
 
-Applied when the server starts, before its first recorder: only finished or interrupted runs that
-no recorder is writing (none holds their ``telemetry.csv`` lock) are deleted, oldest first (by
-their folder name, which starts with the UTC start time).
+Applied when the server starts, before its first recorder, and again after each new run starts
+(:mod:`acrov_server.web.retention_passes`, in a thread of the web side, never the control loop's):
+only finished or interrupted runs that no recorder is writing (none holds their ``telemetry.csv``
+lock) and that are not excluded (the run being recorded) are deleted, oldest first (by their
+folder name, which starts with the UTC start time).
 """
 
 from __future__ import annotations
