@@ -17,7 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["Active", "Mode", "ModeConflict", "ModeRequestError", "ModeMachine", "axes_driven", "latched"]
+__all__ = ["Active", "Mode", "ModeConflict", "ModeRequestError", "ModeMachine", "axes_driven", "latched",
+           "request_contradiction"]
 
 
 class Active(str, Enum):
@@ -49,6 +50,23 @@ class ModeConflict(Exception):
     def __init__(self, message: str, code: str = "conflict") -> None:
         super().__init__(message)
         self.code = code
+
+
+def request_contradiction(active: Active | None, auto_depth: bool | None, auto_pitch: bool | None) -> str | None:
+    """Why a PUT /api/mode request contradicts itself in every state (None: it does not).
+
+    The combinations that exist (what the published ``ModeIn`` schema admits, a test checks
+    they agree): without ``active``, any subset of the axes; ``"manual"`` with no axis true;
+    ``"auto"`` alone (both axes, or those held) or with at least one axis true. ``"auto"`` with
+    an axis false and the other not given would depend on what is held: send the axis alone
+    (``{"auto_depth": false}`` disengages depth and keeps pitch as it is).
+    """
+    if active is Active.manual and (auto_depth or auto_pitch):
+        return "'manual' disengages both axes: do not also set auto_depth/auto_pitch true"
+    if active is Active.auto and not (auto_depth or auto_pitch) and (auto_depth is not None or auto_pitch is not None):
+        return ("'auto' needs at least one of auto_depth, auto_pitch true (or neither given: both axes); to "
+                "disengage one axis, send it alone without 'active', e.g. {\"auto_depth\": false}")
+    return None
 
 
 class ModeRequestError(ValueError):
@@ -87,8 +105,9 @@ class ModeMachine:
             raise ModeRequestError("active", _ENTERED_BY[active])
         if active is None and auto_depth is None and auto_pitch is None:
             return cur
-        if active is Active.manual and (auto_depth or auto_pitch):
-            raise ModeRequestError("active", "'manual' disengages both axes: do not also set auto_depth/auto_pitch true")
+        contradiction = request_contradiction(active, auto_depth, auto_pitch)
+        if contradiction is not None:
+            raise ModeRequestError("active", contradiction)
         if cur.active is Active.estop:
             if active is not Active.manual:
                 raise latched()
@@ -104,8 +123,6 @@ class ModeMachine:
         pitch = pitch if auto_pitch is None else auto_pitch
         if active is Active.auto and auto_depth is None and auto_pitch is None and not (depth or pitch):
             depth = pitch = True  # "auto" alone engages both axes
-        if active is Active.auto and not (depth or pitch):
-            raise ModeRequestError("active", "'auto' needs at least one of auto_depth, auto_pitch true")
         return self._set(Mode(Active.auto, depth, pitch) if depth or pitch else MANUAL)
 
     def setpoint(self, *, depth: bool, pitch: bool) -> Mode:

@@ -18,7 +18,9 @@ from .access import AccessMiddleware
 from .admission import AdmissionMiddleware
 from .errors import install_handlers
 from .routes import api_router, ws_router
+from .routes.controller import GAIN_EDIT_PATHS
 from .runtime import Runtime
+from .schemas import gains_schemas
 from acrov_server.settings import Settings
 from acrov_server.control.telemetry_frame import TelemetryFrame
 
@@ -78,6 +80,7 @@ def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
         props["pitch_rad"] = {"type": "number", "minimum": -pitch, "maximum": pitch,
                               "description": props["pitch_rad"].get("description", "")}
         add_wire_models(schema)
+        gains_schemas(schema, patch_paths=GAIN_EDIT_PATHS, switch_component="ControllerSwitchIn")
         _reads_security(schema, reads_need_token=runtime.settings.reads_need_token)
         app.openapi_schema = schema
     return app.openapi_schema

@@ -36,7 +36,7 @@ CODES: Final[Mapping[ErrorCode, int]] = {
     "request_timeout": 408, "body_too_large": 413, "busy": 503,
     "conflict": 409, "estop_latched": 409, "not_armed": 409, "input_not_neutral": 409, "trajectory_running": 409,
     "surfacing": 409, "no_trajectory": 409, "lease_required": 409, "lease_mismatch": 409, "lease_held": 409,
-    "no_lease": 409, "gains_changed": 409, "no_good_gains": 409, "not_supported": 409,
+    "no_lease": 409, "gains_changed": 409, "no_good_gains": 409, "other_controller": 409, "not_supported": 409,
     "sensor_link_lost": 409, "depth_sensor_failed": 409,
 }
 # mypy checks that every key is a code; this, at import, that every code has a status.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.plant.environment import Arm
@@ -21,7 +21,7 @@ __all__ = [
     "TrajectoryDetail", "TrajectoryStarted", "ImpactEvent", "BuoyancyEvent", "SensorFaultEvent", "SimEvent", "SimEventOut", "SimFaultsCleared", "SensorFaultOut", "SimResetIn",
     "SimResetOut", "LeaseIn", "LeaseOut", "HealthOut", "AlertOut", "AlertRecord", "RunSummary", "RunDetail", "RunSeriesOut",
     "ConfigOut", "AdmissionOut", "AdmissionLimitsOut", "Envelope", "HistoryOut", "TelemetryFrame", "Ok", "DamScanParams", "DamScanIn", "Trajectory", "ErrorOut", "LeaseState",
-    "Responses", "refusals", "ControllerName", "GainsDict",
+    "Responses", "refusals", "ControllerName", "GainsDict", "gains_schemas", "gains_component",
 ]
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -38,9 +38,52 @@ def _partial_gains(name: str) -> dict[str, Any]:
 
 
 #: Gain changes: a dict, validated by the controller's own gains model (then checked for stability).
-#: The published schema is any one controller's gains, each field optional; which one applies is the
-#: controller's (the active one for a gain edit), and GET /api/controllers gives each ``gains_schema``.
-GainsDict = Annotated[dict[str, Any], WithJsonSchema({"anyOf": [_partial_gains(n) for n in CONTROLLERS]})]
+#: Its published schema is set per app (:func:`gains_schemas`, from the controllers registered then).
+GainsDict = dict[str, Any]
+
+
+def gains_component(name: str) -> str:
+    """The component name of controller ``name``'s gain change: ``l1_ext_pid`` -> ``L1ExtPidGainsChange``."""
+    return "".join(part[:1].upper() + part[1:] for part in name.split("_")) + "GainsChange"
+
+
+def gains_schemas(schema: dict[str, Any], *, patch_paths: tuple[str, ...], switch_component: str) -> None:
+    """The gain bodies as the server enforces them, one component per controller (each field optional).
+
+    ``PUT /api/controller`` names the controller: its body is a union tagged by ``name`` (that
+    controller's gains only). The gain edits (``patch_paths``) change the *active* controller's
+    gains: their body is one of the controllers' gain changes, and the active one decides
+    (``GET /api/controllers``: ``active``); another controller's gains are 409 ``other_controller``.
+    """
+    components = schema.setdefault("components", {}).setdefault("schemas", {})
+    refs: dict[str, dict[str, str]] = {}
+    variants: dict[str, str] = {}
+    for name in CONTROLLERS:
+        component = gains_component(name)
+        about = (CONTROLLERS[name].Gains.__doc__ or "").strip()
+        components[component] = {**_partial_gains(name), "title": component,
+                                  "description": f"A partial change of {name}'s gains, each field optional (strict "
+                                                 f"JSON: a bool or a string is no number). {about}".strip()}
+        refs[name] = {"$ref": f"#/components/schemas/{component}"}
+        switch = f"ControllerSwitch{component.removesuffix('GainsChange')}In"
+        components[switch] = {
+            "title": switch, "type": "object", "additionalProperties": False, "required": ["name"],
+            "description": f"Switch to {name}, its current gains changed by ``gains`` (null or left out: as they are)",
+            "properties": {"name": {"type": "string", "const": name},
+                           "gains": {"anyOf": [refs[name], {"type": "null"}]}}}
+        variants[name] = f"#/components/schemas/{switch}"
+    described = components[switch_component].get("description", "")
+    components[switch_component] = {
+        "title": switch_component, "description": described,
+        "oneOf": [{"$ref": ref} for ref in variants.values()],
+        "discriminator": {"propertyName": "name", "mapping": variants}}
+    for path in patch_paths:
+        for op in schema["paths"][path].values():
+            body = op["requestBody"]["content"]["application/json"]
+            body["schema"] = {"title": "GainsChange", "anyOf": list(refs.values()),
+                              "description": "A partial change of the active controller's gains (GET "
+                                             "/api/controllers: active); another controller's gains are refused "
+                                             "(409 other_controller, or ok false in a dry run)"}
 
 
 class _In(BaseModel):
@@ -101,8 +144,43 @@ _ENTERED_BY = {"trajectory": "'trajectory' is entered by POST /api/trajectories/
                "surface": "'surface' is entered by POST /api/surface", "estop": "'estop' is entered by POST /api/estop"}
 
 
+_AXIS: dict[str, Any] = {"anyOf": [{"type": "boolean"}, {"type": "null"}]}
+_NO_AXIS: dict[str, Any] = {"enum": [False, None], "description": "Not true: 'manual' disengages both axes"}
+
+
+def _mode_variant(title: str, description: str, active: dict[str, Any], depth: dict[str, Any],
+                  pitch: dict[str, Any], *, required: bool = True, **extra: Any) -> dict[str, Any]:
+    return {"title": title, "description": description, "type": "object", "additionalProperties": False,
+            "properties": {"active": active, "auto_depth": depth, "auto_pitch": pitch},
+            **({"required": ["active"]} if required else {}), **extra}
+
+
+def _mode_schema(schema: dict[str, Any]) -> None:
+    """ModeIn as published: the union of the combinations that exist, tagged by ``active``.
+
+    The server refuses the others (422, ``invalid_input``) in every state:
+    :func:`acrov_server.control.modes.request_contradiction` is the rule, and
+    tests/server/control/test_modes.py checks this schema against it, body by body.
+    """
+    description = schema.get("description", "")
+    schema.clear()
+    schema.update({"title": "ModeIn", "description": description, "oneOf": [
+        _mode_variant("ModeAxesIn", "Without 'active' (or null): engage (true) or disengage (false) each axis "
+                      "given, the others as they are", {"type": "null"}, _AXIS, _AXIS, required=False),
+        _mode_variant("ModeManualIn", "Manual: both axes disengaged (and the re-arm after an e-stop)",
+                      {"type": "string", "const": "manual"}, _NO_AXIS, _NO_AXIS),
+        _mode_variant("ModeAutoIn", "Auto: alone, both axes (or the ones held); else at least one axis true",
+                      {"type": "string", "const": "auto"}, _AXIS, _AXIS, anyOf=[
+                          {"required": ["auto_depth"], "properties": {"auto_depth": {"const": True}}},
+                          {"required": ["auto_pitch"], "properties": {"auto_pitch": {"const": True}}},
+                          {"properties": {"auto_depth": {"type": "null"}, "auto_pitch": {"type": "null"}}}]),
+    ]})
+
+
 class ModeIn(_In):
-    """Any subset; ``{"active": "manual"}`` disengages both axes (and re-arms after an e-stop)."""
+    """A mode change; ``{"active": "manual"}`` disengages both axes (and re-arms after an e-stop)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra=_mode_schema)
 
     auto_depth: bool | None = None
     auto_pitch: bool | None = None
@@ -178,6 +256,8 @@ class ControllersOut(BaseModel):
 
 
 class ControllerSwitchIn(_In):
+    """The controller to switch to and, optionally, changes of its gains (published as a union tagged by ``name``)."""
+
     name: ControllerName
     gains: GainsDict | None = Field(None, description="Partial gains over the controller's current ones "
                                                           "(strict JSON: a bool or a string is no number)")

@@ -104,6 +104,7 @@ const PILOT_TEXT = {
   no_trajectory: () => "No trajectory is running",
   gains_changed: () => "The gains changed while this edit was being checked: check it again, then Apply",
   no_good_gains: () => "No gains have held yet for this controller: nothing to revert to",
+  other_controller: () => "Those are another controller's gains: switch to that controller first",
   sensor_link_lost: () => "No sensor data is arriving: arm again once the link is back",
   depth_sensor_failed: () => "The depth sensor has failed: fly the heave by hand, or disarm to float up",
   unauthorized: () => "The pilot token was rejected: open the console with the URL printed by acrov serve",

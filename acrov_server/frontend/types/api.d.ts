@@ -348,7 +348,9 @@ export interface paths {
          * Patch Gains
          * @description Validate then apply a partial change atomically; the answer lists the validator's warnings.
          *
-         *     Refused with 409 ``gains_changed`` if the gains changed while the edit was being checked.
+         *     Refused with 409 ``gains_changed`` if the gains changed while the edit was being checked, and
+         *     with 409 ``other_controller`` (nothing checked, nothing changed) if they are another
+         *     controller's gains: switch to it first.
          */
         patch: operations["patch_gains_api_controller_gains_patch"];
         trace?: never;
@@ -1142,890 +1144,11 @@ export interface components {
                 [key: string]: unknown;
             } | null;
         };
-        /** ControllerSwitchIn */
-        ControllerSwitchIn: {
-            /**
-             * Name
-             * @enum {string}
-             */
-            name: "pid" | "nasf" | "l1" | "l1_ext_pid" | "l1_ext_np" | "l1_ext_sat";
-            /**
-             * Gains
-             * @description Partial gains over the controller's current ones (strict JSON: a bool or a string is no number)
-             */
-            gains?: {
-                /**
-                 * Depth Kp
-                 * @description Depth proportional gain [N/m]
-                 * @default 4.89
-                 */
-                depth_kp: number;
-                /**
-                 * Depth Ki
-                 * @description Depth integral gain [N/(m s)]
-                 * @default 0.46
-                 */
-                depth_ki: number;
-                /**
-                 * Depth Kd
-                 * @description Depth derivative gain [N s/m]
-                 * @default 13.92
-                 */
-                depth_kd: number;
-                /**
-                 * Pitch Kp
-                 * @description Pitch proportional gain [N m/rad]
-                 * @default 0.1
-                 */
-                pitch_kp: number;
-                /**
-                 * Pitch Ki
-                 * @description Pitch integral gain [N m/(rad s)]
-                 * @default 0.3
-                 */
-                pitch_ki: number;
-                /**
-                 * Pitch Kd
-                 * @description Pitch derivative gain [N m s/rad]
-                 * @default 0.05
-                 */
-                pitch_kd: number;
-                /**
-                 * Derivative Filter S
-                 * @description Time constant of the derivative's low-pass filter [s] (0: none)
-                 * @default 0.1
-                 */
-                derivative_filter_s: number;
-                /**
-                 * Depth Integral Limit N
-                 * @description Bound on the depth integral term [N]
-                 * @default 2.2
-                 */
-                depth_integral_limit_n: number;
-                /**
-                 * Pitch Integral Limit Nm
-                 * @description Bound on the pitch integral term [N m]
-                 * @default 0.2
-                 */
-                pitch_integral_limit_nm: number;
-                /**
-                 * Anti Windup
-                 * @description Integrator may only shrink while the axis saturates
-                 * @default true
-                 */
-                anti_windup: boolean;
-                /**
-                 * Depth Derivative
-                 * @description Depth rate of the derivative: the depth-rate observer's ('observer'), or the backward difference of the measured depth ('difference', the thesis')
-                 * @default observer
-                 * @enum {string}
-                 */
-                depth_derivative: "observer" | "difference";
-            } | {
-                /**
-                 * C0
-                 * @description Combined-error weight on e, y_A = c0 e + c1 e_dot (eq. 4.11) [1/s]
-                 * @default 0.3
-                 */
-                c0: number;
-                /**
-                 * C1
-                 * @description Combined-error weight on e_dot (eq. 4.11) [-]
-                 * @default 0.1
-                 */
-                c1: number;
-                /**
-                 * Depth Kp
-                 * @description Kp_z of a_n (eq. 4.15) [1/s^2]
-                 * @default 1
-                 */
-                depth_kp: number;
-                /**
-                 * Depth Ki
-                 * @description Ki_z of a_n [1/s^3]
-                 * @default 0.042
-                 */
-                depth_ki: number;
-                /**
-                 * Depth Kd
-                 * @description Kd_z of a_n [1/s]
-                 * @default 1
-                 */
-                depth_kd: number;
-                /**
-                 * Pitch Kp
-                 * @description Kp_theta of a_n [1/s^2]
-                 * @default 0.4
-                 */
-                pitch_kp: number;
-                /**
-                 * Pitch Ki
-                 * @description Ki_theta of a_n [1/s^3]
-                 * @default 2
-                 */
-                pitch_ki: number;
-                /**
-                 * Pitch Kd
-                 * @description Kd_theta of a_n [1/s]
-                 * @default 0.6
-                 */
-                pitch_kd: number;
-                /**
-                 * Gamma
-                 * @description Adaptation gain Gamma (eq. 4.10), the same for every parameter
-                 * @default 1
-                 */
-                gamma: number;
-                /**
-                 * Mz0 Kg
-                 * @description Initial Mz [kg]
-                 * @default 3
-                 */
-                mz0_kg: number;
-                /**
-                 * Dz0 Nspm
-                 * @description Initial Dz [N s/m]
-                 * @default 0.2
-                 */
-                dz0_nspm: number;
-                /**
-                 * Wmb0 N
-                 * @description Initial W - B [N]
-                 * @default -1.2
-                 */
-                wmb0_n: number;
-                /**
-                 * Mtheta0 Kgm2
-                 * @description Initial Mtheta [kg m^2]
-                 * @default 0.1
-                 */
-                mtheta0_kgm2: number;
-                /**
-                 * Dtheta0 Nmsprad
-                 * @description Initial Dtheta [N m s/rad]
-                 * @default 0.01
-                 */
-                dtheta0_nmsprad: number;
-                /**
-                 * Zgw0 Nm
-                 * @description Initial zG W [N m]
-                 * @default 0.05
-                 */
-                zgw0_nm: number;
-                /**
-                 * Adapt
-                 * @description Which of [Mz, Dz, W-B, Mtheta, Dtheta, zGW] adapt (thesis: W-B and zGW)
-                 * @default [
-                 *       false,
-                 *       false,
-                 *       true,
-                 *       false,
-                 *       false,
-                 *       true
-                 *     ]
-                 */
-                adapt: [
-                    boolean,
-                    boolean,
-                    boolean,
-                    boolean,
-                    boolean,
-                    boolean
-                ];
-                /**
-                 * Depth Integral Limit M S
-                 * @description Bound on int(e_z) [m s] (Ki Mz x 40 = 5 N, beyond the thrusters)
-                 * @default 40
-                 */
-                depth_integral_limit_m_s: number;
-                /**
-                 * Pitch Integral Limit Rad S
-                 * @description Bound on int(e_theta) [rad s] (Ki Mtheta x 2 = 0.4 N m)
-                 * @default 2
-                 */
-                pitch_integral_limit_rad_s: number;
-            } | {
-                /**
-                 * Depth Km P
-                 * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                 * @default 4.5
-                 */
-                depth_km_p: number;
-                /**
-                 * Depth Km D
-                 * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                 * @default 0
-                 */
-                depth_km_d: number;
-                /**
-                 * Pitch Km P
-                 * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                 * @default 0.3
-                 */
-                pitch_km_p: number;
-                /**
-                 * Pitch Km D
-                 * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                 * @default 0
-                 */
-                pitch_km_d: number;
-                /**
-                 * Depth K
-                 * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                 * @default 2
-                 */
-                depth_k: number;
-                /**
-                 * Pitch K
-                 * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                 * @default 4
-                 */
-                pitch_k: number;
-                /**
-                 * Omega
-                 * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                 * @default 1
-                 */
-                omega: number;
-                /**
-                 * Adaptation
-                 * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                 * @default piecewise
-                 * @enum {string}
-                 */
-                adaptation: "piecewise" | "gradient";
-                /**
-                 * Depth Gamma
-                 * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                 * @default 1000
-                 */
-                depth_gamma: number;
-                /**
-                 * Pitch Gamma
-                 * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                 * @default 100
-                 */
-                pitch_gamma: number;
-                /**
-                 * Substeps
-                 * @description Gradient law: adaptation sub-steps per period
-                 * @default 20
-                 */
-                substeps: number;
-                /**
-                 * Depth Bound N
-                 * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                 * @default 2
-                 */
-                depth_bound_n: number;
-                /**
-                 * Pitch Bound Nm
-                 * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                 * @default 0.3
-                 */
-                pitch_bound_nm: number;
-                /**
-                 * Epsilon
-                 * @description Projection tolerance eps (eq. D.5)
-                 * @default 0.1
-                 */
-                epsilon: number;
-                /**
-                 * Mz Kg
-                 * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                 * @default 3
-                 */
-                mz_kg: number;
-                /**
-                 * Dz Nspm
-                 * @description Dz in A [N s/m] (App. E)
-                 * @default 12
-                 */
-                dz_nspm: number;
-                /**
-                 * Mtheta Kgm2
-                 * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                 * @default 0.0117
-                 */
-                mtheta_kgm2: number;
-                /**
-                 * Dtheta Nmsprad
-                 * @description Dtheta in A [N m s/rad] (App. E)
-                 * @default 0.17
-                 */
-                dtheta_nmsprad: number;
-                /**
-                 * Depth Priority
-                 * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                 * @default true
-                 */
-                depth_priority: boolean;
-            } | {
-                /**
-                 * Depth Km P
-                 * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                 * @default 4.5
-                 */
-                depth_km_p: number;
-                /**
-                 * Depth Km D
-                 * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                 * @default 0
-                 */
-                depth_km_d: number;
-                /**
-                 * Pitch Km P
-                 * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                 * @default 0.3
-                 */
-                pitch_km_p: number;
-                /**
-                 * Pitch Km D
-                 * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                 * @default 0
-                 */
-                pitch_km_d: number;
-                /**
-                 * Depth K
-                 * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                 * @default 2
-                 */
-                depth_k: number;
-                /**
-                 * Pitch K
-                 * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                 * @default 4
-                 */
-                pitch_k: number;
-                /**
-                 * Omega
-                 * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                 * @default 1
-                 */
-                omega: number;
-                /**
-                 * Adaptation
-                 * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                 * @default piecewise
-                 * @enum {string}
-                 */
-                adaptation: "piecewise" | "gradient";
-                /**
-                 * Depth Gamma
-                 * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                 * @default 1000
-                 */
-                depth_gamma: number;
-                /**
-                 * Pitch Gamma
-                 * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                 * @default 100
-                 */
-                pitch_gamma: number;
-                /**
-                 * Substeps
-                 * @description Gradient law: adaptation sub-steps per period
-                 * @default 20
-                 */
-                substeps: number;
-                /**
-                 * Depth Bound N
-                 * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                 * @default 2
-                 */
-                depth_bound_n: number;
-                /**
-                 * Pitch Bound Nm
-                 * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                 * @default 0.3
-                 */
-                pitch_bound_nm: number;
-                /**
-                 * Epsilon
-                 * @description Projection tolerance eps (eq. D.5)
-                 * @default 0.1
-                 */
-                epsilon: number;
-                /**
-                 * Mz Kg
-                 * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                 * @default 3
-                 */
-                mz_kg: number;
-                /**
-                 * Dz Nspm
-                 * @description Dz in A [N s/m] (App. E)
-                 * @default 12
-                 */
-                dz_nspm: number;
-                /**
-                 * Mtheta Kgm2
-                 * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                 * @default 0.0117
-                 */
-                mtheta_kgm2: number;
-                /**
-                 * Dtheta Nmsprad
-                 * @description Dtheta in A [N m s/rad] (App. E)
-                 * @default 0.17
-                 */
-                dtheta_nmsprad: number;
-                /**
-                 * Depth Priority
-                 * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                 * @default true
-                 */
-                depth_priority: boolean;
-                /**
-                 * Aug Depth Kp
-                 * @description Augmentation KP depth [N/m] (thesis 1500 x 0.01)
-                 * @default 15
-                 */
-                aug_depth_kp: number;
-                /**
-                 * Aug Depth Ki
-                 * @description Augmentation KI depth [N/(m s)] (thesis 200 x 0.01 = 2, halved: tuned on nominal)
-                 * @default 1
-                 */
-                aug_depth_ki: number;
-                /**
-                 * Aug Depth Kd
-                 * @description Augmentation KD depth [N s/m] (thesis 500 x 0.01)
-                 * @default 5
-                 */
-                aug_depth_kd: number;
-                /**
-                 * Aug Pitch Kp
-                 * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
-                 * @default 0.3
-                 */
-                aug_pitch_kp: number;
-                /**
-                 * Aug Pitch Ki
-                 * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
-                 * @default 0.1
-                 */
-                aug_pitch_ki: number;
-                /**
-                 * Aug Pitch Kd
-                 * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
-                 * @default 0.035
-                 */
-                aug_pitch_kd: number;
-                /**
-                 * Aug Derivative Filter S
-                 * @description Time constant of the derivative filter [s]
-                 * @default 0.1
-                 */
-                aug_derivative_filter_s: number;
-                /**
-                 * Aug Depth Integral Limit N
-                 * @description Bound on the depth integral term [N] (a safety bound)
-                 * @default 5
-                 */
-                aug_depth_integral_limit_n: number;
-                /**
-                 * Aug Pitch Integral Limit Nm
-                 * @description Bound on the pitch integral term [N m]
-                 * @default 0.5
-                 */
-                aug_pitch_integral_limit_nm: number;
-            } | {
-                /**
-                 * Depth Km P
-                 * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                 * @default 4.5
-                 */
-                depth_km_p: number;
-                /**
-                 * Depth Km D
-                 * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                 * @default 0
-                 */
-                depth_km_d: number;
-                /**
-                 * Pitch Km P
-                 * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                 * @default 0.3
-                 */
-                pitch_km_p: number;
-                /**
-                 * Pitch Km D
-                 * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                 * @default 0
-                 */
-                pitch_km_d: number;
-                /**
-                 * Depth K
-                 * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                 * @default 2
-                 */
-                depth_k: number;
-                /**
-                 * Pitch K
-                 * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                 * @default 4
-                 */
-                pitch_k: number;
-                /**
-                 * Omega
-                 * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                 * @default 1
-                 */
-                omega: number;
-                /**
-                 * Adaptation
-                 * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                 * @default piecewise
-                 * @enum {string}
-                 */
-                adaptation: "piecewise" | "gradient";
-                /**
-                 * Depth Gamma
-                 * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                 * @default 1000
-                 */
-                depth_gamma: number;
-                /**
-                 * Pitch Gamma
-                 * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                 * @default 100
-                 */
-                pitch_gamma: number;
-                /**
-                 * Substeps
-                 * @description Gradient law: adaptation sub-steps per period
-                 * @default 20
-                 */
-                substeps: number;
-                /**
-                 * Depth Bound N
-                 * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                 * @default 2
-                 */
-                depth_bound_n: number;
-                /**
-                 * Pitch Bound Nm
-                 * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                 * @default 0.3
-                 */
-                pitch_bound_nm: number;
-                /**
-                 * Epsilon
-                 * @description Projection tolerance eps (eq. D.5)
-                 * @default 0.1
-                 */
-                epsilon: number;
-                /**
-                 * Mz Kg
-                 * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                 * @default 3
-                 */
-                mz_kg: number;
-                /**
-                 * Dz Nspm
-                 * @description Dz in A [N s/m] (App. E)
-                 * @default 12
-                 */
-                dz_nspm: number;
-                /**
-                 * Mtheta Kgm2
-                 * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                 * @default 0.0117
-                 */
-                mtheta_kgm2: number;
-                /**
-                 * Dtheta Nmsprad
-                 * @description Dtheta in A [N m s/rad] (App. E)
-                 * @default 0.17
-                 */
-                dtheta_nmsprad: number;
-                /**
-                 * Depth Priority
-                 * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                 * @default true
-                 */
-                depth_priority: boolean;
-                /**
-                 * Np Depth A1
-                 * @description a1 depth [N/m^alpha]
-                 * @default 1.2
-                 */
-                np_depth_a1: number;
-                /**
-                 * Np Depth A2
-                 * @description a2 depth [N/m^alpha] (a1 = a2: continuous g)
-                 * @default 1.2
-                 */
-                np_depth_a2: number;
-                /**
-                 * Np Pitch A1
-                 * @description a1 pitch [N m/rad^alpha]
-                 * @default 0.08
-                 */
-                np_pitch_a1: number;
-                /**
-                 * Np Pitch A2
-                 * @description a2 pitch [N m/rad^alpha]
-                 * @default 0.08
-                 */
-                np_pitch_a2: number;
-                /**
-                 * Np Alpha
-                 * @description Exponent alpha (0 < alpha <= 1)
-                 * @default 0.5
-                 */
-                np_alpha: number;
-                /**
-                 * Np Delta Frac
-                 * @description delta = frac |r(t)| (eq. 6.4)
-                 * @default 0.1
-                 */
-                np_delta_frac: number;
-                /**
-                 * Np Depth Delta Min M
-                 * @description Floor of delta, depth [m] (the 2 cm settling band)
-                 * @default 0.02
-                 */
-                np_depth_delta_min_m: number;
-                /**
-                 * Np Pitch Delta Min Rad
-                 * @description Floor of delta, pitch [rad] (the 1 deg band)
-                 * @default 0.0175
-                 */
-                np_pitch_delta_min_rad: number;
-            } | {
-                /**
-                 * Depth Km P
-                 * @description u_m depth position gain k_m [N/m]
-                 * @default 3
-                 */
-                depth_km_p: number;
-                /**
-                 * Depth Km D
-                 * @description u_m depth rate gain [N s/m]: the damping the design model lacks
-                 * @default 4
-                 */
-                depth_km_d: number;
-                /**
-                 * Pitch Km P
-                 * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                 * @default 0.3
-                 */
-                pitch_km_p: number;
-                /**
-                 * Pitch Km D
-                 * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                 * @default 0
-                 */
-                pitch_km_d: number;
-                /**
-                 * Depth K
-                 * @description Filter gain k_z; C(s) bandwidth omega k [rad/s]
-                 * @default 3
-                 */
-                depth_k: number;
-                /**
-                 * Pitch K
-                 * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                 * @default 4
-                 */
-                pitch_k: number;
-                /**
-                 * Omega
-                 * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                 * @default 1
-                 */
-                omega: number;
-                /**
-                 * Adaptation
-                 * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                 * @default piecewise
-                 * @enum {string}
-                 */
-                adaptation: "piecewise" | "gradient";
-                /**
-                 * Depth Gamma
-                 * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                 * @default 1000
-                 */
-                depth_gamma: number;
-                /**
-                 * Pitch Gamma
-                 * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                 * @default 100
-                 */
-                pitch_gamma: number;
-                /**
-                 * Substeps
-                 * @description Gradient law: adaptation sub-steps per period
-                 * @default 20
-                 */
-                substeps: number;
-                /**
-                 * Depth Bound N
-                 * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                 * @default 2
-                 */
-                depth_bound_n: number;
-                /**
-                 * Pitch Bound Nm
-                 * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                 * @default 0.3
-                 */
-                pitch_bound_nm: number;
-                /**
-                 * Epsilon
-                 * @description Projection tolerance eps (eq. D.5)
-                 * @default 0.1
-                 */
-                epsilon: number;
-                /**
-                 * Mz Kg
-                 * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                 * @default 3
-                 */
-                mz_kg: number;
-                /**
-                 * Dz Nspm
-                 * @description Dz in A [N s/m]: a sixth of App. E's 12, so a better damped hull is the benign side of the uncertainty (Table 8.1: 0.2)
-                 * @default 2
-                 */
-                dz_nspm: number;
-                /**
-                 * Mtheta Kgm2
-                 * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                 * @default 0.0117
-                 */
-                mtheta_kgm2: number;
-                /**
-                 * Dtheta Nmsprad
-                 * @description Dtheta in A [N m s/rad] (App. E)
-                 * @default 0.17
-                 */
-                dtheta_nmsprad: number;
-                /**
-                 * Depth Priority
-                 * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                 * @default true
-                 */
-                depth_priority: boolean;
-                /**
-                 * Aug Depth Kp
-                 * @description Augmentation KP depth [N/m]
-                 * @default 6
-                 */
-                aug_depth_kp: number;
-                /**
-                 * Aug Depth Ki
-                 * @description Augmentation KI depth [N/(m s)]
-                 * @default 0.5
-                 */
-                aug_depth_ki: number;
-                /**
-                 * Aug Depth Kd
-                 * @description Augmentation KD depth [N s/m]
-                 * @default 1
-                 */
-                aug_depth_kd: number;
-                /**
-                 * Aug Pitch Kp
-                 * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
-                 * @default 0.3
-                 */
-                aug_pitch_kp: number;
-                /**
-                 * Aug Pitch Ki
-                 * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
-                 * @default 0.1
-                 */
-                aug_pitch_ki: number;
-                /**
-                 * Aug Pitch Kd
-                 * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
-                 * @default 0.035
-                 */
-                aug_pitch_kd: number;
-                /**
-                 * Aug Derivative Filter S
-                 * @description Time constant of the derivative filter [s]
-                 * @default 0.1
-                 */
-                aug_derivative_filter_s: number;
-                /**
-                 * Aug Depth Integral Limit N
-                 * @description Bound on the depth integral term [N] (a safety bound)
-                 * @default 5
-                 */
-                aug_depth_integral_limit_n: number;
-                /**
-                 * Aug Pitch Integral Limit Nm
-                 * @description Bound on the pitch integral term [N m]
-                 * @default 0.5
-                 */
-                aug_pitch_integral_limit_nm: number;
-                /**
-                 * Depth Authority N
-                 * @description Largest |u_p| on depth [N]
-                 * @default 1
-                 */
-                depth_authority_n: number;
-                /**
-                 * Pitch Authority Nm
-                 * @description Largest |u_p| on pitch [N m]
-                 * @default 0.05
-                 */
-                pitch_authority_nm: number;
-                /**
-                 * Depth Error Band M
-                 * @description Depth error beyond which P saturates and I freezes [m]
-                 * @default 0.03
-                 */
-                depth_error_band_m: number;
-                /**
-                 * Pitch Error Band Rad
-                 * @description Pitch error beyond which P saturates and I freezes [rad]
-                 * @default 0.07
-                 */
-                pitch_error_band_rad: number;
-                /**
-                 * Tracking S
-                 * @description Back-calculation time constant of the integrator [s]
-                 * @default 2
-                 */
-                tracking_s: number;
-                /**
-                 * Pitch Reserve
-                 * @description Keep the pitch moment of a pitched target from the heave in the depth-first shaping (scheduled_reserve); False: heave first always
-                 * @default true
-                 */
-                pitch_reserve: boolean;
-                /**
-                 * Pitch Reserve Margin Rad
-                 * @description The reserve holds the pitch within this margin of its target [rad] (0.9 deg: inside the 1 deg settling band; scheduled_reserve)
-                 * @default 0.0157
-                 */
-                pitch_reserve_margin_rad: number;
-                /**
-                 * Pitch Reserve Tolerance N
-                 * @description The reserve fades out as the predicted heave need goes from this much under the heave it leaves to this much over it [N] (scheduled_reserve)
-                 * @default 0.05
-                 */
-                pitch_reserve_tolerance_n: number;
-                /**
-                 * Pitch Reserve Estimate S
-                 * @description Time constant of the heave the hull needs, estimated at constant-depth holds [s]
-                 * @default 1
-                 */
-                pitch_reserve_estimate_s: number;
-                /**
-                 * Depth Feedforward
-                 * @description Add M r_ddot + (Dz + km_d) r_dot so the design model follows the depth reference without lag (controllers.feedforward)
-                 * @default true
-                 */
-                depth_feedforward: boolean;
-            } | null;
-        };
+        /**
+         * ControllerSwitchIn
+         * @description The controller to switch to and, optionally, changes of its gains (published as a union tagged by ``name``).
+         */
+        ControllerSwitchIn: components["schemas"]["ControllerSwitchPidIn"] | components["schemas"]["ControllerSwitchNasfIn"] | components["schemas"]["ControllerSwitchL1In"] | components["schemas"]["ControllerSwitchL1ExtPidIn"] | components["schemas"]["ControllerSwitchL1ExtNpIn"] | components["schemas"]["ControllerSwitchL1ExtSatIn"];
         /** ControllersOut */
         ControllersOut: {
             /** Active */
@@ -2173,7 +1296,7 @@ export interface components {
              * @description Stable across releases: what the client acts on (acrov_server/web/errors.py)
              * @enum {string}
              */
-            code: "invalid_input" | "gains_refused" | "infeasible" | "unauthorized" | "host_not_allowed" | "not_found" | "method_not_allowed" | "request_timeout" | "body_too_large" | "busy" | "conflict" | "estop_latched" | "not_armed" | "input_not_neutral" | "trajectory_running" | "surfacing" | "no_trajectory" | "lease_required" | "lease_mismatch" | "lease_held" | "no_lease" | "gains_changed" | "no_good_gains" | "not_supported" | "sensor_link_lost" | "depth_sensor_failed";
+            code: "invalid_input" | "gains_refused" | "infeasible" | "unauthorized" | "host_not_allowed" | "not_found" | "method_not_allowed" | "request_timeout" | "body_too_large" | "busy" | "conflict" | "estop_latched" | "not_armed" | "input_not_neutral" | "trajectory_running" | "surfacing" | "no_trajectory" | "lease_required" | "lease_mismatch" | "lease_held" | "no_lease" | "gains_changed" | "no_good_gains" | "other_controller" | "not_supported" | "sensor_link_lost" | "depth_sensor_failed";
         };
         /**
          * FailsafesOut
@@ -3010,19 +2133,40 @@ export interface components {
         };
         /**
          * ModeIn
-         * @description Any subset; ``{"active": "manual"}`` disengages both axes (and re-arms after an e-stop).
+         * @description A mode change; ``{"active": "manual"}`` disengages both axes (and re-arms after an e-stop).
          */
         ModeIn: {
-            /** Auto Depth */
+            active?: null;
             auto_depth?: boolean | null;
-            /** Auto Pitch */
             auto_pitch?: boolean | null;
+        } | {
+            /** @constant */
+            active: "manual";
             /**
-             * Active
-             * @description The other states have their own endpoint
+             * @description Not true: 'manual' disengages both axes
+             * @enum {unknown}
              */
-            active?: ("manual" | "auto") | null;
-        };
+            auto_depth?: false | null;
+            /**
+             * @description Not true: 'manual' disengages both axes
+             * @enum {unknown}
+             */
+            auto_pitch?: false | null;
+        } | ({
+            /** @constant */
+            active: "auto";
+            auto_depth?: boolean | null;
+            auto_pitch?: boolean | null;
+        } | {
+            /** @constant */
+            auto_depth: true;
+        } | {
+            /** @constant */
+            auto_pitch: true;
+        } | {
+            auto_depth?: null;
+            auto_pitch?: null;
+        });
         /** ModeOut */
         ModeOut: {
             /** Auto Depth */
@@ -3694,6 +2838,985 @@ export interface components {
             tau_z_n: number;
             /** Tau Theta Nm */
             tau_theta_nm: number;
+        };
+        /**
+         * PidGainsChange
+         * @description A partial change of pid's gains, each field optional (strict JSON: a bool or a string is no number). PID gains per axis; depth from the ISTSE rule, pitch from Ziegler-Nichols (ch. 4.2.2).
+         */
+        PidGainsChange: {
+            /**
+             * Depth Kp
+             * @description Depth proportional gain [N/m]
+             * @default 4.89
+             */
+            depth_kp: number;
+            /**
+             * Depth Ki
+             * @description Depth integral gain [N/(m s)]
+             * @default 0.46
+             */
+            depth_ki: number;
+            /**
+             * Depth Kd
+             * @description Depth derivative gain [N s/m]
+             * @default 13.92
+             */
+            depth_kd: number;
+            /**
+             * Pitch Kp
+             * @description Pitch proportional gain [N m/rad]
+             * @default 0.1
+             */
+            pitch_kp: number;
+            /**
+             * Pitch Ki
+             * @description Pitch integral gain [N m/(rad s)]
+             * @default 0.3
+             */
+            pitch_ki: number;
+            /**
+             * Pitch Kd
+             * @description Pitch derivative gain [N m s/rad]
+             * @default 0.05
+             */
+            pitch_kd: number;
+            /**
+             * Derivative Filter S
+             * @description Time constant of the derivative's low-pass filter [s] (0: none)
+             * @default 0.1
+             */
+            derivative_filter_s: number;
+            /**
+             * Depth Integral Limit N
+             * @description Bound on the depth integral term [N]
+             * @default 2.2
+             */
+            depth_integral_limit_n: number;
+            /**
+             * Pitch Integral Limit Nm
+             * @description Bound on the pitch integral term [N m]
+             * @default 0.2
+             */
+            pitch_integral_limit_nm: number;
+            /**
+             * Anti Windup
+             * @description Integrator may only shrink while the axis saturates
+             * @default true
+             */
+            anti_windup: boolean;
+            /**
+             * Depth Derivative
+             * @description Depth rate of the derivative: the depth-rate observer's ('observer'), or the backward difference of the measured depth ('difference', the thesis')
+             * @default observer
+             * @enum {string}
+             */
+            depth_derivative: "observer" | "difference";
+        };
+        /**
+         * ControllerSwitchPidIn
+         * @description Switch to pid, its current gains changed by ``gains`` (null or left out: as they are)
+         */
+        ControllerSwitchPidIn: {
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            name: "pid";
+            gains?: components["schemas"]["PidGainsChange"] | null;
+        };
+        /**
+         * NasfGainsChange
+         * @description A partial change of nasf's gains, each field optional (strict JSON: a bool or a string is no number). NASF gains and initial estimates (Table 8.1), SI units.
+         */
+        NasfGainsChange: {
+            /**
+             * C0
+             * @description Combined-error weight on e, y_A = c0 e + c1 e_dot (eq. 4.11) [1/s]
+             * @default 0.3
+             */
+            c0: number;
+            /**
+             * C1
+             * @description Combined-error weight on e_dot (eq. 4.11) [-]
+             * @default 0.1
+             */
+            c1: number;
+            /**
+             * Depth Kp
+             * @description Kp_z of a_n (eq. 4.15) [1/s^2]
+             * @default 1
+             */
+            depth_kp: number;
+            /**
+             * Depth Ki
+             * @description Ki_z of a_n [1/s^3]
+             * @default 0.042
+             */
+            depth_ki: number;
+            /**
+             * Depth Kd
+             * @description Kd_z of a_n [1/s]
+             * @default 1
+             */
+            depth_kd: number;
+            /**
+             * Pitch Kp
+             * @description Kp_theta of a_n [1/s^2]
+             * @default 0.4
+             */
+            pitch_kp: number;
+            /**
+             * Pitch Ki
+             * @description Ki_theta of a_n [1/s^3]
+             * @default 2
+             */
+            pitch_ki: number;
+            /**
+             * Pitch Kd
+             * @description Kd_theta of a_n [1/s]
+             * @default 0.6
+             */
+            pitch_kd: number;
+            /**
+             * Gamma
+             * @description Adaptation gain Gamma (eq. 4.10), the same for every parameter
+             * @default 1
+             */
+            gamma: number;
+            /**
+             * Mz0 Kg
+             * @description Initial Mz [kg]
+             * @default 3
+             */
+            mz0_kg: number;
+            /**
+             * Dz0 Nspm
+             * @description Initial Dz [N s/m]
+             * @default 0.2
+             */
+            dz0_nspm: number;
+            /**
+             * Wmb0 N
+             * @description Initial W - B [N]
+             * @default -1.2
+             */
+            wmb0_n: number;
+            /**
+             * Mtheta0 Kgm2
+             * @description Initial Mtheta [kg m^2]
+             * @default 0.1
+             */
+            mtheta0_kgm2: number;
+            /**
+             * Dtheta0 Nmsprad
+             * @description Initial Dtheta [N m s/rad]
+             * @default 0.01
+             */
+            dtheta0_nmsprad: number;
+            /**
+             * Zgw0 Nm
+             * @description Initial zG W [N m]
+             * @default 0.05
+             */
+            zgw0_nm: number;
+            /**
+             * Adapt
+             * @description Which of [Mz, Dz, W-B, Mtheta, Dtheta, zGW] adapt (thesis: W-B and zGW)
+             * @default [
+             *       false,
+             *       false,
+             *       true,
+             *       false,
+             *       false,
+             *       true
+             *     ]
+             */
+            adapt: [
+                boolean,
+                boolean,
+                boolean,
+                boolean,
+                boolean,
+                boolean
+            ];
+            /**
+             * Depth Integral Limit M S
+             * @description Bound on int(e_z) [m s] (Ki Mz x 40 = 5 N, beyond the thrusters)
+             * @default 40
+             */
+            depth_integral_limit_m_s: number;
+            /**
+             * Pitch Integral Limit Rad S
+             * @description Bound on int(e_theta) [rad s] (Ki Mtheta x 2 = 0.4 N m)
+             * @default 2
+             */
+            pitch_integral_limit_rad_s: number;
+        };
+        /**
+         * ControllerSwitchNasfIn
+         * @description Switch to nasf, its current gains changed by ``gains`` (null or left out: as they are)
+         */
+        ControllerSwitchNasfIn: {
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            name: "nasf";
+            gains?: components["schemas"]["NasfGainsChange"] | null;
+        };
+        /**
+         * L1GainsChange
+         * @description A partial change of l1's gains, each field optional (strict JSON: a bool or a string is no number). L1 design parameters (SI; the mapping to Table 8.2 / App. C is in docs/thesis-comparison.md).
+         */
+        L1GainsChange: {
+            /**
+             * Depth Km P
+             * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
+             * @default 4.5
+             */
+            depth_km_p: number;
+            /**
+             * Depth Km D
+             * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
+             * @default 0
+             */
+            depth_km_d: number;
+            /**
+             * Pitch Km P
+             * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
+             * @default 0.3
+             */
+            pitch_km_p: number;
+            /**
+             * Pitch Km D
+             * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
+             * @default 0
+             */
+            pitch_km_d: number;
+            /**
+             * Depth K
+             * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
+             * @default 2
+             */
+            depth_k: number;
+            /**
+             * Pitch K
+             * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
+             * @default 4
+             */
+            pitch_k: number;
+            /**
+             * Omega
+             * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
+             * @default 1
+             */
+            omega: number;
+            /**
+             * Adaptation
+             * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
+             * @default piecewise
+             * @enum {string}
+             */
+            adaptation: "piecewise" | "gradient";
+            /**
+             * Depth Gamma
+             * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
+             * @default 1000
+             */
+            depth_gamma: number;
+            /**
+             * Pitch Gamma
+             * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
+             * @default 100
+             */
+            pitch_gamma: number;
+            /**
+             * Substeps
+             * @description Gradient law: adaptation sub-steps per period
+             * @default 20
+             */
+            substeps: number;
+            /**
+             * Depth Bound N
+             * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
+             * @default 2
+             */
+            depth_bound_n: number;
+            /**
+             * Pitch Bound Nm
+             * @description Projection bound on pitch theta_hat, sigma_hat [N m]
+             * @default 0.3
+             */
+            pitch_bound_nm: number;
+            /**
+             * Epsilon
+             * @description Projection tolerance eps (eq. D.5)
+             * @default 0.1
+             */
+            epsilon: number;
+            /**
+             * Mz Kg
+             * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
+             * @default 3
+             */
+            mz_kg: number;
+            /**
+             * Dz Nspm
+             * @description Dz in A [N s/m] (App. E)
+             * @default 12
+             */
+            dz_nspm: number;
+            /**
+             * Mtheta Kgm2
+             * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
+             * @default 0.0117
+             */
+            mtheta_kgm2: number;
+            /**
+             * Dtheta Nmsprad
+             * @description Dtheta in A [N m s/rad] (App. E)
+             * @default 0.17
+             */
+            dtheta_nmsprad: number;
+            /**
+             * Depth Priority
+             * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
+             * @default true
+             */
+            depth_priority: boolean;
+        };
+        /**
+         * ControllerSwitchL1In
+         * @description Switch to l1, its current gains changed by ``gains`` (null or left out: as they are)
+         */
+        ControllerSwitchL1In: {
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            name: "l1";
+            gains?: components["schemas"]["L1GainsChange"] | null;
+        };
+        /**
+         * L1ExtPidGainsChange
+         * @description A partial change of l1_ext_pid's gains, each field optional (strict JSON: a bool or a string is no number). L1 plus the PID augmentation (eq. 6.2). Thesis (scaled units x 0.01): depth 15/2/5, pitch 0.05/0.001/0.035.
+         */
+        L1ExtPidGainsChange: {
+            /**
+             * Depth Km P
+             * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
+             * @default 4.5
+             */
+            depth_km_p: number;
+            /**
+             * Depth Km D
+             * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
+             * @default 0
+             */
+            depth_km_d: number;
+            /**
+             * Pitch Km P
+             * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
+             * @default 0.3
+             */
+            pitch_km_p: number;
+            /**
+             * Pitch Km D
+             * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
+             * @default 0
+             */
+            pitch_km_d: number;
+            /**
+             * Depth K
+             * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
+             * @default 2
+             */
+            depth_k: number;
+            /**
+             * Pitch K
+             * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
+             * @default 4
+             */
+            pitch_k: number;
+            /**
+             * Omega
+             * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
+             * @default 1
+             */
+            omega: number;
+            /**
+             * Adaptation
+             * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
+             * @default piecewise
+             * @enum {string}
+             */
+            adaptation: "piecewise" | "gradient";
+            /**
+             * Depth Gamma
+             * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
+             * @default 1000
+             */
+            depth_gamma: number;
+            /**
+             * Pitch Gamma
+             * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
+             * @default 100
+             */
+            pitch_gamma: number;
+            /**
+             * Substeps
+             * @description Gradient law: adaptation sub-steps per period
+             * @default 20
+             */
+            substeps: number;
+            /**
+             * Depth Bound N
+             * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
+             * @default 2
+             */
+            depth_bound_n: number;
+            /**
+             * Pitch Bound Nm
+             * @description Projection bound on pitch theta_hat, sigma_hat [N m]
+             * @default 0.3
+             */
+            pitch_bound_nm: number;
+            /**
+             * Epsilon
+             * @description Projection tolerance eps (eq. D.5)
+             * @default 0.1
+             */
+            epsilon: number;
+            /**
+             * Mz Kg
+             * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
+             * @default 3
+             */
+            mz_kg: number;
+            /**
+             * Dz Nspm
+             * @description Dz in A [N s/m] (App. E)
+             * @default 12
+             */
+            dz_nspm: number;
+            /**
+             * Mtheta Kgm2
+             * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
+             * @default 0.0117
+             */
+            mtheta_kgm2: number;
+            /**
+             * Dtheta Nmsprad
+             * @description Dtheta in A [N m s/rad] (App. E)
+             * @default 0.17
+             */
+            dtheta_nmsprad: number;
+            /**
+             * Depth Priority
+             * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
+             * @default true
+             */
+            depth_priority: boolean;
+            /**
+             * Aug Depth Kp
+             * @description Augmentation KP depth [N/m] (thesis 1500 x 0.01)
+             * @default 15
+             */
+            aug_depth_kp: number;
+            /**
+             * Aug Depth Ki
+             * @description Augmentation KI depth [N/(m s)] (thesis 200 x 0.01 = 2, halved: tuned on nominal)
+             * @default 1
+             */
+            aug_depth_ki: number;
+            /**
+             * Aug Depth Kd
+             * @description Augmentation KD depth [N s/m] (thesis 500 x 0.01)
+             * @default 5
+             */
+            aug_depth_kd: number;
+            /**
+             * Aug Pitch Kp
+             * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
+             * @default 0.3
+             */
+            aug_pitch_kp: number;
+            /**
+             * Aug Pitch Ki
+             * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
+             * @default 0.1
+             */
+            aug_pitch_ki: number;
+            /**
+             * Aug Pitch Kd
+             * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
+             * @default 0.035
+             */
+            aug_pitch_kd: number;
+            /**
+             * Aug Derivative Filter S
+             * @description Time constant of the derivative filter [s]
+             * @default 0.1
+             */
+            aug_derivative_filter_s: number;
+            /**
+             * Aug Depth Integral Limit N
+             * @description Bound on the depth integral term [N] (a safety bound)
+             * @default 5
+             */
+            aug_depth_integral_limit_n: number;
+            /**
+             * Aug Pitch Integral Limit Nm
+             * @description Bound on the pitch integral term [N m]
+             * @default 0.5
+             */
+            aug_pitch_integral_limit_nm: number;
+        };
+        /**
+         * ControllerSwitchL1ExtPidIn
+         * @description Switch to l1_ext_pid, its current gains changed by ``gains`` (null or left out: as they are)
+         */
+        ControllerSwitchL1ExtPidIn: {
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            name: "l1_ext_pid";
+            gains?: components["schemas"]["L1ExtPidGainsChange"] | null;
+        };
+        /**
+         * L1ExtNpGainsChange
+         * @description A partial change of l1_ext_np's gains, each field optional (strict JSON: a bool or a string is no number). L1 plus the nonlinear proportional augmentation (eq. 6.3), per axis.
+         */
+        L1ExtNpGainsChange: {
+            /**
+             * Depth Km P
+             * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
+             * @default 4.5
+             */
+            depth_km_p: number;
+            /**
+             * Depth Km D
+             * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
+             * @default 0
+             */
+            depth_km_d: number;
+            /**
+             * Pitch Km P
+             * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
+             * @default 0.3
+             */
+            pitch_km_p: number;
+            /**
+             * Pitch Km D
+             * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
+             * @default 0
+             */
+            pitch_km_d: number;
+            /**
+             * Depth K
+             * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
+             * @default 2
+             */
+            depth_k: number;
+            /**
+             * Pitch K
+             * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
+             * @default 4
+             */
+            pitch_k: number;
+            /**
+             * Omega
+             * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
+             * @default 1
+             */
+            omega: number;
+            /**
+             * Adaptation
+             * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
+             * @default piecewise
+             * @enum {string}
+             */
+            adaptation: "piecewise" | "gradient";
+            /**
+             * Depth Gamma
+             * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
+             * @default 1000
+             */
+            depth_gamma: number;
+            /**
+             * Pitch Gamma
+             * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
+             * @default 100
+             */
+            pitch_gamma: number;
+            /**
+             * Substeps
+             * @description Gradient law: adaptation sub-steps per period
+             * @default 20
+             */
+            substeps: number;
+            /**
+             * Depth Bound N
+             * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
+             * @default 2
+             */
+            depth_bound_n: number;
+            /**
+             * Pitch Bound Nm
+             * @description Projection bound on pitch theta_hat, sigma_hat [N m]
+             * @default 0.3
+             */
+            pitch_bound_nm: number;
+            /**
+             * Epsilon
+             * @description Projection tolerance eps (eq. D.5)
+             * @default 0.1
+             */
+            epsilon: number;
+            /**
+             * Mz Kg
+             * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
+             * @default 3
+             */
+            mz_kg: number;
+            /**
+             * Dz Nspm
+             * @description Dz in A [N s/m] (App. E)
+             * @default 12
+             */
+            dz_nspm: number;
+            /**
+             * Mtheta Kgm2
+             * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
+             * @default 0.0117
+             */
+            mtheta_kgm2: number;
+            /**
+             * Dtheta Nmsprad
+             * @description Dtheta in A [N m s/rad] (App. E)
+             * @default 0.17
+             */
+            dtheta_nmsprad: number;
+            /**
+             * Depth Priority
+             * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
+             * @default true
+             */
+            depth_priority: boolean;
+            /**
+             * Np Depth A1
+             * @description a1 depth [N/m^alpha]
+             * @default 1.2
+             */
+            np_depth_a1: number;
+            /**
+             * Np Depth A2
+             * @description a2 depth [N/m^alpha] (a1 = a2: continuous g)
+             * @default 1.2
+             */
+            np_depth_a2: number;
+            /**
+             * Np Pitch A1
+             * @description a1 pitch [N m/rad^alpha]
+             * @default 0.08
+             */
+            np_pitch_a1: number;
+            /**
+             * Np Pitch A2
+             * @description a2 pitch [N m/rad^alpha]
+             * @default 0.08
+             */
+            np_pitch_a2: number;
+            /**
+             * Np Alpha
+             * @description Exponent alpha (0 < alpha <= 1)
+             * @default 0.5
+             */
+            np_alpha: number;
+            /**
+             * Np Delta Frac
+             * @description delta = frac |r(t)| (eq. 6.4)
+             * @default 0.1
+             */
+            np_delta_frac: number;
+            /**
+             * Np Depth Delta Min M
+             * @description Floor of delta, depth [m] (the 2 cm settling band)
+             * @default 0.02
+             */
+            np_depth_delta_min_m: number;
+            /**
+             * Np Pitch Delta Min Rad
+             * @description Floor of delta, pitch [rad] (the 1 deg band)
+             * @default 0.0175
+             */
+            np_pitch_delta_min_rad: number;
+        };
+        /**
+         * ControllerSwitchL1ExtNpIn
+         * @description Switch to l1_ext_np, its current gains changed by ``gains`` (null or left out: as they are)
+         */
+        ControllerSwitchL1ExtNpIn: {
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            name: "l1_ext_np";
+            gains?: components["schemas"]["L1ExtNpGainsChange"] | null;
+        };
+        /**
+         * L1ExtSatGainsChange
+         * @description A partial change of l1_ext_sat's gains, each field optional (strict JSON: a bool or a string is no number). l1_ext_pid's gains plus the bounds of the saturation-aware augmentation.
+         *
+         *         The depth defaults differ from l1_ext_pid's: the design model assumes a sixth of App. E's
+         *         heave damping, u_m adds a real rate feedback and the augmentation is gentler. Tuned on the
+         *         nominal scenario like the others, but required to hold on ``light-damping`` as well: with
+         *         l1_ext_pid's depth gains the loop limit-cycles when the hull is less damped than App. E's
+         *         estimate (docs/thesis-comparison.md, "Robustness to the heave damping").
+         */
+        L1ExtSatGainsChange: {
+            /**
+             * Depth Km P
+             * @description u_m depth position gain k_m [N/m]
+             * @default 3
+             */
+            depth_km_p: number;
+            /**
+             * Depth Km D
+             * @description u_m depth rate gain [N s/m]: the damping the design model lacks
+             * @default 4
+             */
+            depth_km_d: number;
+            /**
+             * Pitch Km P
+             * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
+             * @default 0.3
+             */
+            pitch_km_p: number;
+            /**
+             * Pitch Km D
+             * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
+             * @default 0
+             */
+            pitch_km_d: number;
+            /**
+             * Depth K
+             * @description Filter gain k_z; C(s) bandwidth omega k [rad/s]
+             * @default 3
+             */
+            depth_k: number;
+            /**
+             * Pitch K
+             * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
+             * @default 4
+             */
+            pitch_k: number;
+            /**
+             * Omega
+             * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
+             * @default 1
+             */
+            omega: number;
+            /**
+             * Adaptation
+             * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
+             * @default piecewise
+             * @enum {string}
+             */
+            adaptation: "piecewise" | "gradient";
+            /**
+             * Depth Gamma
+             * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
+             * @default 1000
+             */
+            depth_gamma: number;
+            /**
+             * Pitch Gamma
+             * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
+             * @default 100
+             */
+            pitch_gamma: number;
+            /**
+             * Substeps
+             * @description Gradient law: adaptation sub-steps per period
+             * @default 20
+             */
+            substeps: number;
+            /**
+             * Depth Bound N
+             * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
+             * @default 2
+             */
+            depth_bound_n: number;
+            /**
+             * Pitch Bound Nm
+             * @description Projection bound on pitch theta_hat, sigma_hat [N m]
+             * @default 0.3
+             */
+            pitch_bound_nm: number;
+            /**
+             * Epsilon
+             * @description Projection tolerance eps (eq. D.5)
+             * @default 0.1
+             */
+            epsilon: number;
+            /**
+             * Mz Kg
+             * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
+             * @default 3
+             */
+            mz_kg: number;
+            /**
+             * Dz Nspm
+             * @description Dz in A [N s/m]: a sixth of App. E's 12, so a better damped hull is the benign side of the uncertainty (Table 8.1: 0.2)
+             * @default 2
+             */
+            dz_nspm: number;
+            /**
+             * Mtheta Kgm2
+             * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
+             * @default 0.0117
+             */
+            mtheta_kgm2: number;
+            /**
+             * Dtheta Nmsprad
+             * @description Dtheta in A [N m s/rad] (App. E)
+             * @default 0.17
+             */
+            dtheta_nmsprad: number;
+            /**
+             * Depth Priority
+             * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
+             * @default true
+             */
+            depth_priority: boolean;
+            /**
+             * Aug Depth Kp
+             * @description Augmentation KP depth [N/m]
+             * @default 6
+             */
+            aug_depth_kp: number;
+            /**
+             * Aug Depth Ki
+             * @description Augmentation KI depth [N/(m s)]
+             * @default 0.5
+             */
+            aug_depth_ki: number;
+            /**
+             * Aug Depth Kd
+             * @description Augmentation KD depth [N s/m]
+             * @default 1
+             */
+            aug_depth_kd: number;
+            /**
+             * Aug Pitch Kp
+             * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
+             * @default 0.3
+             */
+            aug_pitch_kp: number;
+            /**
+             * Aug Pitch Ki
+             * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
+             * @default 0.1
+             */
+            aug_pitch_ki: number;
+            /**
+             * Aug Pitch Kd
+             * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
+             * @default 0.035
+             */
+            aug_pitch_kd: number;
+            /**
+             * Aug Derivative Filter S
+             * @description Time constant of the derivative filter [s]
+             * @default 0.1
+             */
+            aug_derivative_filter_s: number;
+            /**
+             * Aug Depth Integral Limit N
+             * @description Bound on the depth integral term [N] (a safety bound)
+             * @default 5
+             */
+            aug_depth_integral_limit_n: number;
+            /**
+             * Aug Pitch Integral Limit Nm
+             * @description Bound on the pitch integral term [N m]
+             * @default 0.5
+             */
+            aug_pitch_integral_limit_nm: number;
+            /**
+             * Depth Authority N
+             * @description Largest |u_p| on depth [N]
+             * @default 1
+             */
+            depth_authority_n: number;
+            /**
+             * Pitch Authority Nm
+             * @description Largest |u_p| on pitch [N m]
+             * @default 0.05
+             */
+            pitch_authority_nm: number;
+            /**
+             * Depth Error Band M
+             * @description Depth error beyond which P saturates and I freezes [m]
+             * @default 0.03
+             */
+            depth_error_band_m: number;
+            /**
+             * Pitch Error Band Rad
+             * @description Pitch error beyond which P saturates and I freezes [rad]
+             * @default 0.07
+             */
+            pitch_error_band_rad: number;
+            /**
+             * Tracking S
+             * @description Back-calculation time constant of the integrator [s]
+             * @default 2
+             */
+            tracking_s: number;
+            /**
+             * Pitch Reserve
+             * @description Keep the pitch moment of a pitched target from the heave in the depth-first shaping (scheduled_reserve); False: heave first always
+             * @default true
+             */
+            pitch_reserve: boolean;
+            /**
+             * Pitch Reserve Margin Rad
+             * @description The reserve holds the pitch within this margin of its target [rad] (0.9 deg: inside the 1 deg settling band; scheduled_reserve)
+             * @default 0.0157
+             */
+            pitch_reserve_margin_rad: number;
+            /**
+             * Pitch Reserve Tolerance N
+             * @description The reserve fades out as the predicted heave need goes from this much under the heave it leaves to this much over it [N] (scheduled_reserve)
+             * @default 0.05
+             */
+            pitch_reserve_tolerance_n: number;
+            /**
+             * Pitch Reserve Estimate S
+             * @description Time constant of the heave the hull needs, estimated at constant-depth holds [s]
+             * @default 1
+             */
+            pitch_reserve_estimate_s: number;
+            /**
+             * Depth Feedforward
+             * @description Add M r_ddot + (Dz + km_d) r_dot so the design model follows the depth reference without lag (controllers.feedforward)
+             * @default true
+             */
+            depth_feedforward: boolean;
+        };
+        /**
+         * ControllerSwitchL1ExtSatIn
+         * @description Switch to l1_ext_sat, its current gains changed by ``gains`` (null or left out: as they are)
+         */
+        ControllerSwitchL1ExtSatIn: {
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            name: "l1_ext_sat";
+            gains?: components["schemas"]["L1ExtSatGainsChange"] | null;
         };
     };
     responses: never;
@@ -4414,878 +4537,7 @@ export interface operations {
         };
         requestBody: {
             content: {
-                "application/json": {
-                    /**
-                     * Depth Kp
-                     * @description Depth proportional gain [N/m]
-                     * @default 4.89
-                     */
-                    depth_kp?: number;
-                    /**
-                     * Depth Ki
-                     * @description Depth integral gain [N/(m s)]
-                     * @default 0.46
-                     */
-                    depth_ki?: number;
-                    /**
-                     * Depth Kd
-                     * @description Depth derivative gain [N s/m]
-                     * @default 13.92
-                     */
-                    depth_kd?: number;
-                    /**
-                     * Pitch Kp
-                     * @description Pitch proportional gain [N m/rad]
-                     * @default 0.1
-                     */
-                    pitch_kp?: number;
-                    /**
-                     * Pitch Ki
-                     * @description Pitch integral gain [N m/(rad s)]
-                     * @default 0.3
-                     */
-                    pitch_ki?: number;
-                    /**
-                     * Pitch Kd
-                     * @description Pitch derivative gain [N m s/rad]
-                     * @default 0.05
-                     */
-                    pitch_kd?: number;
-                    /**
-                     * Derivative Filter S
-                     * @description Time constant of the derivative's low-pass filter [s] (0: none)
-                     * @default 0.1
-                     */
-                    derivative_filter_s?: number;
-                    /**
-                     * Depth Integral Limit N
-                     * @description Bound on the depth integral term [N]
-                     * @default 2.2
-                     */
-                    depth_integral_limit_n?: number;
-                    /**
-                     * Pitch Integral Limit Nm
-                     * @description Bound on the pitch integral term [N m]
-                     * @default 0.2
-                     */
-                    pitch_integral_limit_nm?: number;
-                    /**
-                     * Anti Windup
-                     * @description Integrator may only shrink while the axis saturates
-                     * @default true
-                     */
-                    anti_windup?: boolean;
-                    /**
-                     * Depth Derivative
-                     * @description Depth rate of the derivative: the depth-rate observer's ('observer'), or the backward difference of the measured depth ('difference', the thesis')
-                     * @default observer
-                     * @enum {string}
-                     */
-                    depth_derivative?: "observer" | "difference";
-                } | {
-                    /**
-                     * C0
-                     * @description Combined-error weight on e, y_A = c0 e + c1 e_dot (eq. 4.11) [1/s]
-                     * @default 0.3
-                     */
-                    c0?: number;
-                    /**
-                     * C1
-                     * @description Combined-error weight on e_dot (eq. 4.11) [-]
-                     * @default 0.1
-                     */
-                    c1?: number;
-                    /**
-                     * Depth Kp
-                     * @description Kp_z of a_n (eq. 4.15) [1/s^2]
-                     * @default 1
-                     */
-                    depth_kp?: number;
-                    /**
-                     * Depth Ki
-                     * @description Ki_z of a_n [1/s^3]
-                     * @default 0.042
-                     */
-                    depth_ki?: number;
-                    /**
-                     * Depth Kd
-                     * @description Kd_z of a_n [1/s]
-                     * @default 1
-                     */
-                    depth_kd?: number;
-                    /**
-                     * Pitch Kp
-                     * @description Kp_theta of a_n [1/s^2]
-                     * @default 0.4
-                     */
-                    pitch_kp?: number;
-                    /**
-                     * Pitch Ki
-                     * @description Ki_theta of a_n [1/s^3]
-                     * @default 2
-                     */
-                    pitch_ki?: number;
-                    /**
-                     * Pitch Kd
-                     * @description Kd_theta of a_n [1/s]
-                     * @default 0.6
-                     */
-                    pitch_kd?: number;
-                    /**
-                     * Gamma
-                     * @description Adaptation gain Gamma (eq. 4.10), the same for every parameter
-                     * @default 1
-                     */
-                    gamma?: number;
-                    /**
-                     * Mz0 Kg
-                     * @description Initial Mz [kg]
-                     * @default 3
-                     */
-                    mz0_kg?: number;
-                    /**
-                     * Dz0 Nspm
-                     * @description Initial Dz [N s/m]
-                     * @default 0.2
-                     */
-                    dz0_nspm?: number;
-                    /**
-                     * Wmb0 N
-                     * @description Initial W - B [N]
-                     * @default -1.2
-                     */
-                    wmb0_n?: number;
-                    /**
-                     * Mtheta0 Kgm2
-                     * @description Initial Mtheta [kg m^2]
-                     * @default 0.1
-                     */
-                    mtheta0_kgm2?: number;
-                    /**
-                     * Dtheta0 Nmsprad
-                     * @description Initial Dtheta [N m s/rad]
-                     * @default 0.01
-                     */
-                    dtheta0_nmsprad?: number;
-                    /**
-                     * Zgw0 Nm
-                     * @description Initial zG W [N m]
-                     * @default 0.05
-                     */
-                    zgw0_nm?: number;
-                    /**
-                     * Adapt
-                     * @description Which of [Mz, Dz, W-B, Mtheta, Dtheta, zGW] adapt (thesis: W-B and zGW)
-                     * @default [
-                     *       false,
-                     *       false,
-                     *       true,
-                     *       false,
-                     *       false,
-                     *       true
-                     *     ]
-                     */
-                    adapt?: [
-                        boolean,
-                        boolean,
-                        boolean,
-                        boolean,
-                        boolean,
-                        boolean
-                    ];
-                    /**
-                     * Depth Integral Limit M S
-                     * @description Bound on int(e_z) [m s] (Ki Mz x 40 = 5 N, beyond the thrusters)
-                     * @default 40
-                     */
-                    depth_integral_limit_m_s?: number;
-                    /**
-                     * Pitch Integral Limit Rad S
-                     * @description Bound on int(e_theta) [rad s] (Ki Mtheta x 2 = 0.4 N m)
-                     * @default 2
-                     */
-                    pitch_integral_limit_rad_s?: number;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                     * @default 4.5
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                     * @default 0
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                     * @default 2
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m] (App. E)
-                     * @default 12
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                     * @default 4.5
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                     * @default 0
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                     * @default 2
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m] (App. E)
-                     * @default 12
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                    /**
-                     * Aug Depth Kp
-                     * @description Augmentation KP depth [N/m] (thesis 1500 x 0.01)
-                     * @default 15
-                     */
-                    aug_depth_kp?: number;
-                    /**
-                     * Aug Depth Ki
-                     * @description Augmentation KI depth [N/(m s)] (thesis 200 x 0.01 = 2, halved: tuned on nominal)
-                     * @default 1
-                     */
-                    aug_depth_ki?: number;
-                    /**
-                     * Aug Depth Kd
-                     * @description Augmentation KD depth [N s/m] (thesis 500 x 0.01)
-                     * @default 5
-                     */
-                    aug_depth_kd?: number;
-                    /**
-                     * Aug Pitch Kp
-                     * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
-                     * @default 0.3
-                     */
-                    aug_pitch_kp?: number;
-                    /**
-                     * Aug Pitch Ki
-                     * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
-                     * @default 0.1
-                     */
-                    aug_pitch_ki?: number;
-                    /**
-                     * Aug Pitch Kd
-                     * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
-                     * @default 0.035
-                     */
-                    aug_pitch_kd?: number;
-                    /**
-                     * Aug Derivative Filter S
-                     * @description Time constant of the derivative filter [s]
-                     * @default 0.1
-                     */
-                    aug_derivative_filter_s?: number;
-                    /**
-                     * Aug Depth Integral Limit N
-                     * @description Bound on the depth integral term [N] (a safety bound)
-                     * @default 5
-                     */
-                    aug_depth_integral_limit_n?: number;
-                    /**
-                     * Aug Pitch Integral Limit Nm
-                     * @description Bound on the pitch integral term [N m]
-                     * @default 0.5
-                     */
-                    aug_pitch_integral_limit_nm?: number;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                     * @default 4.5
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                     * @default 0
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                     * @default 2
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m] (App. E)
-                     * @default 12
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                    /**
-                     * Np Depth A1
-                     * @description a1 depth [N/m^alpha]
-                     * @default 1.2
-                     */
-                    np_depth_a1?: number;
-                    /**
-                     * Np Depth A2
-                     * @description a2 depth [N/m^alpha] (a1 = a2: continuous g)
-                     * @default 1.2
-                     */
-                    np_depth_a2?: number;
-                    /**
-                     * Np Pitch A1
-                     * @description a1 pitch [N m/rad^alpha]
-                     * @default 0.08
-                     */
-                    np_pitch_a1?: number;
-                    /**
-                     * Np Pitch A2
-                     * @description a2 pitch [N m/rad^alpha]
-                     * @default 0.08
-                     */
-                    np_pitch_a2?: number;
-                    /**
-                     * Np Alpha
-                     * @description Exponent alpha (0 < alpha <= 1)
-                     * @default 0.5
-                     */
-                    np_alpha?: number;
-                    /**
-                     * Np Delta Frac
-                     * @description delta = frac |r(t)| (eq. 6.4)
-                     * @default 0.1
-                     */
-                    np_delta_frac?: number;
-                    /**
-                     * Np Depth Delta Min M
-                     * @description Floor of delta, depth [m] (the 2 cm settling band)
-                     * @default 0.02
-                     */
-                    np_depth_delta_min_m?: number;
-                    /**
-                     * Np Pitch Delta Min Rad
-                     * @description Floor of delta, pitch [rad] (the 1 deg band)
-                     * @default 0.0175
-                     */
-                    np_pitch_delta_min_rad?: number;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m]
-                     * @default 3
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m]: the damping the design model lacks
-                     * @default 4
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s]
-                     * @default 3
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m]: a sixth of App. E's 12, so a better damped hull is the benign side of the uncertainty (Table 8.1: 0.2)
-                     * @default 2
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                    /**
-                     * Aug Depth Kp
-                     * @description Augmentation KP depth [N/m]
-                     * @default 6
-                     */
-                    aug_depth_kp?: number;
-                    /**
-                     * Aug Depth Ki
-                     * @description Augmentation KI depth [N/(m s)]
-                     * @default 0.5
-                     */
-                    aug_depth_ki?: number;
-                    /**
-                     * Aug Depth Kd
-                     * @description Augmentation KD depth [N s/m]
-                     * @default 1
-                     */
-                    aug_depth_kd?: number;
-                    /**
-                     * Aug Pitch Kp
-                     * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
-                     * @default 0.3
-                     */
-                    aug_pitch_kp?: number;
-                    /**
-                     * Aug Pitch Ki
-                     * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
-                     * @default 0.1
-                     */
-                    aug_pitch_ki?: number;
-                    /**
-                     * Aug Pitch Kd
-                     * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
-                     * @default 0.035
-                     */
-                    aug_pitch_kd?: number;
-                    /**
-                     * Aug Derivative Filter S
-                     * @description Time constant of the derivative filter [s]
-                     * @default 0.1
-                     */
-                    aug_derivative_filter_s?: number;
-                    /**
-                     * Aug Depth Integral Limit N
-                     * @description Bound on the depth integral term [N] (a safety bound)
-                     * @default 5
-                     */
-                    aug_depth_integral_limit_n?: number;
-                    /**
-                     * Aug Pitch Integral Limit Nm
-                     * @description Bound on the pitch integral term [N m]
-                     * @default 0.5
-                     */
-                    aug_pitch_integral_limit_nm?: number;
-                    /**
-                     * Depth Authority N
-                     * @description Largest |u_p| on depth [N]
-                     * @default 1
-                     */
-                    depth_authority_n?: number;
-                    /**
-                     * Pitch Authority Nm
-                     * @description Largest |u_p| on pitch [N m]
-                     * @default 0.05
-                     */
-                    pitch_authority_nm?: number;
-                    /**
-                     * Depth Error Band M
-                     * @description Depth error beyond which P saturates and I freezes [m]
-                     * @default 0.03
-                     */
-                    depth_error_band_m?: number;
-                    /**
-                     * Pitch Error Band Rad
-                     * @description Pitch error beyond which P saturates and I freezes [rad]
-                     * @default 0.07
-                     */
-                    pitch_error_band_rad?: number;
-                    /**
-                     * Tracking S
-                     * @description Back-calculation time constant of the integrator [s]
-                     * @default 2
-                     */
-                    tracking_s?: number;
-                    /**
-                     * Pitch Reserve
-                     * @description Keep the pitch moment of a pitched target from the heave in the depth-first shaping (scheduled_reserve); False: heave first always
-                     * @default true
-                     */
-                    pitch_reserve?: boolean;
-                    /**
-                     * Pitch Reserve Margin Rad
-                     * @description The reserve holds the pitch within this margin of its target [rad] (0.9 deg: inside the 1 deg settling band; scheduled_reserve)
-                     * @default 0.0157
-                     */
-                    pitch_reserve_margin_rad?: number;
-                    /**
-                     * Pitch Reserve Tolerance N
-                     * @description The reserve fades out as the predicted heave need goes from this much under the heave it leaves to this much over it [N] (scheduled_reserve)
-                     * @default 0.05
-                     */
-                    pitch_reserve_tolerance_n?: number;
-                    /**
-                     * Pitch Reserve Estimate S
-                     * @description Time constant of the heave the hull needs, estimated at constant-depth holds [s]
-                     * @default 1
-                     */
-                    pitch_reserve_estimate_s?: number;
-                    /**
-                     * Depth Feedforward
-                     * @description Add M r_ddot + (Dz + km_d) r_dot so the design model follows the depth reference without lag (controllers.feedforward)
-                     * @default true
-                     */
-                    depth_feedforward?: boolean;
-                };
+                "application/json": components["schemas"]["PidGainsChange"] | components["schemas"]["NasfGainsChange"] | components["schemas"]["L1GainsChange"] | components["schemas"]["L1ExtPidGainsChange"] | components["schemas"]["L1ExtNpGainsChange"] | components["schemas"]["L1ExtSatGainsChange"];
             };
         };
         responses: {
@@ -5316,7 +4568,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The gains changed while the edit was being checked; or another client holds the pilot lease (the code says which) */
+            /** @description The gains changed while the edit was being checked (gains_changed), or they are another controller's (other_controller); or another client holds the pilot lease (the code says which) */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -5354,878 +4606,7 @@ export interface operations {
         };
         requestBody: {
             content: {
-                "application/json": {
-                    /**
-                     * Depth Kp
-                     * @description Depth proportional gain [N/m]
-                     * @default 4.89
-                     */
-                    depth_kp?: number;
-                    /**
-                     * Depth Ki
-                     * @description Depth integral gain [N/(m s)]
-                     * @default 0.46
-                     */
-                    depth_ki?: number;
-                    /**
-                     * Depth Kd
-                     * @description Depth derivative gain [N s/m]
-                     * @default 13.92
-                     */
-                    depth_kd?: number;
-                    /**
-                     * Pitch Kp
-                     * @description Pitch proportional gain [N m/rad]
-                     * @default 0.1
-                     */
-                    pitch_kp?: number;
-                    /**
-                     * Pitch Ki
-                     * @description Pitch integral gain [N m/(rad s)]
-                     * @default 0.3
-                     */
-                    pitch_ki?: number;
-                    /**
-                     * Pitch Kd
-                     * @description Pitch derivative gain [N m s/rad]
-                     * @default 0.05
-                     */
-                    pitch_kd?: number;
-                    /**
-                     * Derivative Filter S
-                     * @description Time constant of the derivative's low-pass filter [s] (0: none)
-                     * @default 0.1
-                     */
-                    derivative_filter_s?: number;
-                    /**
-                     * Depth Integral Limit N
-                     * @description Bound on the depth integral term [N]
-                     * @default 2.2
-                     */
-                    depth_integral_limit_n?: number;
-                    /**
-                     * Pitch Integral Limit Nm
-                     * @description Bound on the pitch integral term [N m]
-                     * @default 0.2
-                     */
-                    pitch_integral_limit_nm?: number;
-                    /**
-                     * Anti Windup
-                     * @description Integrator may only shrink while the axis saturates
-                     * @default true
-                     */
-                    anti_windup?: boolean;
-                    /**
-                     * Depth Derivative
-                     * @description Depth rate of the derivative: the depth-rate observer's ('observer'), or the backward difference of the measured depth ('difference', the thesis')
-                     * @default observer
-                     * @enum {string}
-                     */
-                    depth_derivative?: "observer" | "difference";
-                } | {
-                    /**
-                     * C0
-                     * @description Combined-error weight on e, y_A = c0 e + c1 e_dot (eq. 4.11) [1/s]
-                     * @default 0.3
-                     */
-                    c0?: number;
-                    /**
-                     * C1
-                     * @description Combined-error weight on e_dot (eq. 4.11) [-]
-                     * @default 0.1
-                     */
-                    c1?: number;
-                    /**
-                     * Depth Kp
-                     * @description Kp_z of a_n (eq. 4.15) [1/s^2]
-                     * @default 1
-                     */
-                    depth_kp?: number;
-                    /**
-                     * Depth Ki
-                     * @description Ki_z of a_n [1/s^3]
-                     * @default 0.042
-                     */
-                    depth_ki?: number;
-                    /**
-                     * Depth Kd
-                     * @description Kd_z of a_n [1/s]
-                     * @default 1
-                     */
-                    depth_kd?: number;
-                    /**
-                     * Pitch Kp
-                     * @description Kp_theta of a_n [1/s^2]
-                     * @default 0.4
-                     */
-                    pitch_kp?: number;
-                    /**
-                     * Pitch Ki
-                     * @description Ki_theta of a_n [1/s^3]
-                     * @default 2
-                     */
-                    pitch_ki?: number;
-                    /**
-                     * Pitch Kd
-                     * @description Kd_theta of a_n [1/s]
-                     * @default 0.6
-                     */
-                    pitch_kd?: number;
-                    /**
-                     * Gamma
-                     * @description Adaptation gain Gamma (eq. 4.10), the same for every parameter
-                     * @default 1
-                     */
-                    gamma?: number;
-                    /**
-                     * Mz0 Kg
-                     * @description Initial Mz [kg]
-                     * @default 3
-                     */
-                    mz0_kg?: number;
-                    /**
-                     * Dz0 Nspm
-                     * @description Initial Dz [N s/m]
-                     * @default 0.2
-                     */
-                    dz0_nspm?: number;
-                    /**
-                     * Wmb0 N
-                     * @description Initial W - B [N]
-                     * @default -1.2
-                     */
-                    wmb0_n?: number;
-                    /**
-                     * Mtheta0 Kgm2
-                     * @description Initial Mtheta [kg m^2]
-                     * @default 0.1
-                     */
-                    mtheta0_kgm2?: number;
-                    /**
-                     * Dtheta0 Nmsprad
-                     * @description Initial Dtheta [N m s/rad]
-                     * @default 0.01
-                     */
-                    dtheta0_nmsprad?: number;
-                    /**
-                     * Zgw0 Nm
-                     * @description Initial zG W [N m]
-                     * @default 0.05
-                     */
-                    zgw0_nm?: number;
-                    /**
-                     * Adapt
-                     * @description Which of [Mz, Dz, W-B, Mtheta, Dtheta, zGW] adapt (thesis: W-B and zGW)
-                     * @default [
-                     *       false,
-                     *       false,
-                     *       true,
-                     *       false,
-                     *       false,
-                     *       true
-                     *     ]
-                     */
-                    adapt?: [
-                        boolean,
-                        boolean,
-                        boolean,
-                        boolean,
-                        boolean,
-                        boolean
-                    ];
-                    /**
-                     * Depth Integral Limit M S
-                     * @description Bound on int(e_z) [m s] (Ki Mz x 40 = 5 N, beyond the thrusters)
-                     * @default 40
-                     */
-                    depth_integral_limit_m_s?: number;
-                    /**
-                     * Pitch Integral Limit Rad S
-                     * @description Bound on int(e_theta) [rad s] (Ki Mtheta x 2 = 0.4 N m)
-                     * @default 2
-                     */
-                    pitch_integral_limit_rad_s?: number;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                     * @default 4.5
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                     * @default 0
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                     * @default 2
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m] (App. E)
-                     * @default 12
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                     * @default 4.5
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                     * @default 0
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                     * @default 2
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m] (App. E)
-                     * @default 12
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                    /**
-                     * Aug Depth Kp
-                     * @description Augmentation KP depth [N/m] (thesis 1500 x 0.01)
-                     * @default 15
-                     */
-                    aug_depth_kp?: number;
-                    /**
-                     * Aug Depth Ki
-                     * @description Augmentation KI depth [N/(m s)] (thesis 200 x 0.01 = 2, halved: tuned on nominal)
-                     * @default 1
-                     */
-                    aug_depth_ki?: number;
-                    /**
-                     * Aug Depth Kd
-                     * @description Augmentation KD depth [N s/m] (thesis 500 x 0.01)
-                     * @default 5
-                     */
-                    aug_depth_kd?: number;
-                    /**
-                     * Aug Pitch Kp
-                     * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
-                     * @default 0.3
-                     */
-                    aug_pitch_kp?: number;
-                    /**
-                     * Aug Pitch Ki
-                     * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
-                     * @default 0.1
-                     */
-                    aug_pitch_ki?: number;
-                    /**
-                     * Aug Pitch Kd
-                     * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
-                     * @default 0.035
-                     */
-                    aug_pitch_kd?: number;
-                    /**
-                     * Aug Derivative Filter S
-                     * @description Time constant of the derivative filter [s]
-                     * @default 0.1
-                     */
-                    aug_derivative_filter_s?: number;
-                    /**
-                     * Aug Depth Integral Limit N
-                     * @description Bound on the depth integral term [N] (a safety bound)
-                     * @default 5
-                     */
-                    aug_depth_integral_limit_n?: number;
-                    /**
-                     * Aug Pitch Integral Limit Nm
-                     * @description Bound on the pitch integral term [N m]
-                     * @default 0.5
-                     */
-                    aug_pitch_integral_limit_nm?: number;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m] (App. C: 150 x 0.01 = 1.5)
-                     * @default 4.5
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m] (App. C: 20 x 0.01 = 0.2)
-                     * @default 0
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s] (Table 8.2: 0.141)
-                     * @default 2
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m] (App. E)
-                     * @default 12
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                    /**
-                     * Np Depth A1
-                     * @description a1 depth [N/m^alpha]
-                     * @default 1.2
-                     */
-                    np_depth_a1?: number;
-                    /**
-                     * Np Depth A2
-                     * @description a2 depth [N/m^alpha] (a1 = a2: continuous g)
-                     * @default 1.2
-                     */
-                    np_depth_a2?: number;
-                    /**
-                     * Np Pitch A1
-                     * @description a1 pitch [N m/rad^alpha]
-                     * @default 0.08
-                     */
-                    np_pitch_a1?: number;
-                    /**
-                     * Np Pitch A2
-                     * @description a2 pitch [N m/rad^alpha]
-                     * @default 0.08
-                     */
-                    np_pitch_a2?: number;
-                    /**
-                     * Np Alpha
-                     * @description Exponent alpha (0 < alpha <= 1)
-                     * @default 0.5
-                     */
-                    np_alpha?: number;
-                    /**
-                     * Np Delta Frac
-                     * @description delta = frac |r(t)| (eq. 6.4)
-                     * @default 0.1
-                     */
-                    np_delta_frac?: number;
-                    /**
-                     * Np Depth Delta Min M
-                     * @description Floor of delta, depth [m] (the 2 cm settling band)
-                     * @default 0.02
-                     */
-                    np_depth_delta_min_m?: number;
-                    /**
-                     * Np Pitch Delta Min Rad
-                     * @description Floor of delta, pitch [rad] (the 1 deg band)
-                     * @default 0.0175
-                     */
-                    np_pitch_delta_min_rad?: number;
-                } | {
-                    /**
-                     * Depth Km P
-                     * @description u_m depth position gain k_m [N/m]
-                     * @default 3
-                     */
-                    depth_km_p?: number;
-                    /**
-                     * Depth Km D
-                     * @description u_m depth rate gain [N s/m]: the damping the design model lacks
-                     * @default 4
-                     */
-                    depth_km_d?: number;
-                    /**
-                     * Pitch Km P
-                     * @description u_m pitch position gain [N m/rad] (App. C: 10 x 0.01 = 0.1)
-                     * @default 0.3
-                     */
-                    pitch_km_p?: number;
-                    /**
-                     * Pitch Km D
-                     * @description u_m pitch rate gain [N m s/rad] (App. C: 15 x 0.01 = 0.15)
-                     * @default 0
-                     */
-                    pitch_km_d?: number;
-                    /**
-                     * Depth K
-                     * @description Filter gain k_z; C(s) bandwidth omega k [rad/s]
-                     * @default 3
-                     */
-                    depth_k?: number;
-                    /**
-                     * Pitch K
-                     * @description Filter gain k_theta [rad/s] (Table 8.2: 0.15)
-                     * @default 4
-                     */
-                    pitch_k?: number;
-                    /**
-                     * Omega
-                     * @description Known input gain omega (SI forces: 1; App. C: 100/156.6)
-                     * @default 1
-                     */
-                    omega?: number;
-                    /**
-                     * Adaptation
-                     * @description 'piecewise' (H&C sec. 3.3) or 'gradient' (eq. 5.24)
-                     * @default piecewise
-                     * @enum {string}
-                     */
-                    adaptation?: "piecewise" | "gradient";
-                    /**
-                     * Depth Gamma
-                     * @description Gradient law: Gamma_z (Q = I) (Table 8.2: 7e5 in scaled units)
-                     * @default 1000
-                     */
-                    depth_gamma?: number;
-                    /**
-                     * Pitch Gamma
-                     * @description Gradient law: Gamma_theta (Q = I) (Table 8.2: 7e4)
-                     * @default 100
-                     */
-                    pitch_gamma?: number;
-                    /**
-                     * Substeps
-                     * @description Gradient law: adaptation sub-steps per period
-                     * @default 20
-                     */
-                    substeps?: number;
-                    /**
-                     * Depth Bound N
-                     * @description Projection bound on depth theta_hat, sigma_hat [N] (ch. 8.6.2: 200 in App. C's scaling = 2 N)
-                     * @default 2
-                     */
-                    depth_bound_n?: number;
-                    /**
-                     * Pitch Bound Nm
-                     * @description Projection bound on pitch theta_hat, sigma_hat [N m]
-                     * @default 0.3
-                     */
-                    pitch_bound_nm?: number;
-                    /**
-                     * Epsilon
-                     * @description Projection tolerance eps (eq. D.5)
-                     * @default 0.1
-                     */
-                    epsilon?: number;
-                    /**
-                     * Mz Kg
-                     * @description Mz in Am, Bm [kg] (Remark 2: constant body-frame value)
-                     * @default 3
-                     */
-                    mz_kg?: number;
-                    /**
-                     * Dz Nspm
-                     * @description Dz in A [N s/m]: a sixth of App. E's 12, so a better damped hull is the benign side of the uncertainty (Table 8.1: 0.2)
-                     * @default 2
-                     */
-                    dz_nspm?: number;
-                    /**
-                     * Mtheta Kgm2
-                     * @description Mtheta in Am, Bm [kg m^2] (App. E: Iy)
-                     * @default 0.0117
-                     */
-                    mtheta_kgm2?: number;
-                    /**
-                     * Dtheta Nmsprad
-                     * @description Dtheta in A [N m s/rad] (App. E)
-                     * @default 0.17
-                     */
-                    dtheta_nmsprad?: number;
-                    /**
-                     * Depth Priority
-                     * @description Shape the wrench so the vertical pair never clips, heave first (ours; the thesis' allocation clips each thruster)
-                     * @default true
-                     */
-                    depth_priority?: boolean;
-                    /**
-                     * Aug Depth Kp
-                     * @description Augmentation KP depth [N/m]
-                     * @default 6
-                     */
-                    aug_depth_kp?: number;
-                    /**
-                     * Aug Depth Ki
-                     * @description Augmentation KI depth [N/(m s)]
-                     * @default 0.5
-                     */
-                    aug_depth_ki?: number;
-                    /**
-                     * Aug Depth Kd
-                     * @description Augmentation KD depth [N s/m]
-                     * @default 1
-                     */
-                    aug_depth_kd?: number;
-                    /**
-                     * Aug Pitch Kp
-                     * @description Augmentation KP pitch [N m/rad] (thesis 5 x 0.01 = 0.05)
-                     * @default 0.3
-                     */
-                    aug_pitch_kp?: number;
-                    /**
-                     * Aug Pitch Ki
-                     * @description Augmentation KI pitch [N m/(rad s)] (thesis 0.1 x 0.01)
-                     * @default 0.1
-                     */
-                    aug_pitch_ki?: number;
-                    /**
-                     * Aug Pitch Kd
-                     * @description Augmentation KD pitch [N m s/rad] (thesis 3.5 x 0.01)
-                     * @default 0.035
-                     */
-                    aug_pitch_kd?: number;
-                    /**
-                     * Aug Derivative Filter S
-                     * @description Time constant of the derivative filter [s]
-                     * @default 0.1
-                     */
-                    aug_derivative_filter_s?: number;
-                    /**
-                     * Aug Depth Integral Limit N
-                     * @description Bound on the depth integral term [N] (a safety bound)
-                     * @default 5
-                     */
-                    aug_depth_integral_limit_n?: number;
-                    /**
-                     * Aug Pitch Integral Limit Nm
-                     * @description Bound on the pitch integral term [N m]
-                     * @default 0.5
-                     */
-                    aug_pitch_integral_limit_nm?: number;
-                    /**
-                     * Depth Authority N
-                     * @description Largest |u_p| on depth [N]
-                     * @default 1
-                     */
-                    depth_authority_n?: number;
-                    /**
-                     * Pitch Authority Nm
-                     * @description Largest |u_p| on pitch [N m]
-                     * @default 0.05
-                     */
-                    pitch_authority_nm?: number;
-                    /**
-                     * Depth Error Band M
-                     * @description Depth error beyond which P saturates and I freezes [m]
-                     * @default 0.03
-                     */
-                    depth_error_band_m?: number;
-                    /**
-                     * Pitch Error Band Rad
-                     * @description Pitch error beyond which P saturates and I freezes [rad]
-                     * @default 0.07
-                     */
-                    pitch_error_band_rad?: number;
-                    /**
-                     * Tracking S
-                     * @description Back-calculation time constant of the integrator [s]
-                     * @default 2
-                     */
-                    tracking_s?: number;
-                    /**
-                     * Pitch Reserve
-                     * @description Keep the pitch moment of a pitched target from the heave in the depth-first shaping (scheduled_reserve); False: heave first always
-                     * @default true
-                     */
-                    pitch_reserve?: boolean;
-                    /**
-                     * Pitch Reserve Margin Rad
-                     * @description The reserve holds the pitch within this margin of its target [rad] (0.9 deg: inside the 1 deg settling band; scheduled_reserve)
-                     * @default 0.0157
-                     */
-                    pitch_reserve_margin_rad?: number;
-                    /**
-                     * Pitch Reserve Tolerance N
-                     * @description The reserve fades out as the predicted heave need goes from this much under the heave it leaves to this much over it [N] (scheduled_reserve)
-                     * @default 0.05
-                     */
-                    pitch_reserve_tolerance_n?: number;
-                    /**
-                     * Pitch Reserve Estimate S
-                     * @description Time constant of the heave the hull needs, estimated at constant-depth holds [s]
-                     * @default 1
-                     */
-                    pitch_reserve_estimate_s?: number;
-                    /**
-                     * Depth Feedforward
-                     * @description Add M r_ddot + (Dz + km_d) r_dot so the design model follows the depth reference without lag (controllers.feedforward)
-                     * @default true
-                     */
-                    depth_feedforward?: boolean;
-                };
+                "application/json": components["schemas"]["PidGainsChange"] | components["schemas"]["NasfGainsChange"] | components["schemas"]["L1GainsChange"] | components["schemas"]["L1ExtPidGainsChange"] | components["schemas"]["L1ExtNpGainsChange"] | components["schemas"]["L1ExtSatGainsChange"];
             };
         };
         responses: {

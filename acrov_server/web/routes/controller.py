@@ -18,7 +18,7 @@ from ..access import body_limit
 from acrov_server.control.controllers import schema_of
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep
-from acrov_server.control.refusals import GainRefused, InputError
+from acrov_server.control.refusals import Conflict, GainRefused, InputError
 from ..runtime import Runtime
 from ..schemas import ControllerInfo, ControllersOut, ControllerSwitchIn, ErrorOut, GainsDict, GainsOut, \
     GainsVerdictOut, refusals
@@ -27,6 +27,9 @@ from acrov_server.jobs.work import GainCheck, check_gains, sendable_controller
 
 router = APIRouter(tags=["controller"], route_class=GuardedRoute)
 
+#: The routes whose body is a change of the active controller's gains (their published schema: any
+#: controller's, the active one decides; see :func:`~acrov_server.web.schemas.gains_schemas`).
+GAIN_EDIT_PATHS = ("/api/controller/gains", "/api/controller/gains/validate")
 #: Gain edits and their validation: a body of at most this many bytes.
 GAINS_BODY_LIMIT = 64 * 1024
 GainChanges = Annotated[GainsDict, Body(description="A partial change of the active controller's gains "
@@ -44,6 +47,22 @@ def _defaults(name: str) -> dict[str, Any]:
 @lru_cache(maxsize=None)
 def _schema(name: str) -> dict[str, Any]:
     return schema_of(CONTROLLERS[name])
+
+
+def other_controllers_gains(active: str, changes: dict[str, Any]) -> str | None:
+    """Why ``changes`` are another controller's gains, not the active one's (None: they are not).
+
+    They are when some other controller has every field they change and the active one has not:
+    then the edit is valid in itself but not while ``active`` flies (409 ``other_controller``).
+    Fields no single controller has are no controller's gains (the range check names them: 422).
+    """
+    own = CONTROLLERS[active].Gains.model_fields
+    foreign = [k for k in changes if k not in own]
+    owners = [n for n, cls in CONTROLLERS.items() if n != active and set(changes) <= set(cls.Gains.model_fields)]
+    if not foreign or not owners:
+        return None
+    return (f"gains.{foreign[0]}: a gain of {', '.join(owners)}, not of the active controller {active}: switch "
+            f"first (PUT /api/controller {{\"name\": \"{owners[0]}\", \"gains\": {{...}}}})")
 
 
 def _verdict(controller: str, v: GainCheck) -> GainsVerdictOut:
@@ -86,14 +105,20 @@ async def switch(body: ControllerSwitchIn, runtime: RuntimeDep, _: PilotDep) -> 
 
 @router.patch("/controller/gains", response_model=GainsVerdictOut,
               responses={**refusals(lease=True, body=True, conflict="The gains changed while the edit was being "
-                                                                    "checked"), **_REFUSED},
+                                                                    "checked (gains_changed), or they are another "
+                                                                    "controller's (other_controller)"), **_REFUSED},
               openapi_extra=body_limit(GAINS_BODY_LIMIT))
 async def patch_gains(changes: GainChanges, runtime: RuntimeDep, _: PilotDep) -> GainsVerdictOut:
     """Validate then apply a partial change atomically; the answer lists the validator's warnings.
 
-    Refused with 409 ``gains_changed`` if the gains changed while the edit was being checked.
+    Refused with 409 ``gains_changed`` if the gains changed while the edit was being checked, and
+    with 409 ``other_controller`` (nothing checked, nothing changed) if they are another
+    controller's gains: switch to it first.
     """
     snap = runtime.snapshot
+    other = other_controllers_gains(snap.controller, changes)
+    if other is not None:
+        raise Conflict(other, code="other_controller")
     checked = GainsStamp(snap.controller, snap.gains)
     verdict = await _check(runtime, snap.controller, snap.gains, changes)
     if not verdict.ok:
@@ -107,6 +132,10 @@ async def patch_gains(changes: GainChanges, runtime: RuntimeDep, _: PilotDep) ->
 async def validate(changes: GainChanges, runtime: RuntimeDep, _: ReaderDep) -> GainsVerdictOut:
     """The same check as PATCH, as a dry run (``ok`` False lists the reasons; nothing changes)."""
     snap = runtime.snapshot
+    other = other_controllers_gains(snap.controller, changes)
+    if other is not None:
+        return GainsVerdictOut(ok=False, errors=[other], warnings=[], controller=snap.controller, gains={},
+                               validator="ranges")
     return _verdict(snap.controller, await _check(runtime, snap.controller, snap.gains, changes))
 
 

@@ -99,3 +99,72 @@ def test_contradictory_requests_are_refused_and_change_nothing():
 def test_empty_put_changes_nothing():
     m = machine(Mode(Active.surface, True, True))
     assert m.put() == Mode(Active.surface, True, True)
+
+
+# --- the published schema of PUT /api/mode is the set of combinations that exist ---------------
+_ABSENT = object()
+_STATES = [Mode(), Mode(Active.auto, True, False), Mode(Active.auto, False, True), Mode(Active.auto, True, True)]
+
+
+def _bodies() -> list[dict[str, object]]:
+    out = []
+    for active in (_ABSENT, None, "manual", "auto", "trajectory", "flying"):
+        for depth in (_ABSENT, None, True, False):
+            for pitch in (_ABSENT, None, True, False):
+                fields = {"active": active, "auto_depth": depth, "auto_pitch": pitch}
+                out.append({k: v for k, v in fields.items() if v is not _ABSENT})
+    return out
+
+
+def _put(state: Mode, body: dict[str, object]) -> str:
+    """'ok', or the refusal's kind: 'invalid' (422) or 'conflict' (409)."""
+    import json
+
+    from pydantic import ValidationError
+
+    from acrov_server.web.schemas import ModeIn
+
+    try:
+        parsed = ModeIn.model_validate_json(json.dumps(body))
+        m = machine(state)
+        m.put(active=None if parsed.active is None else Active(parsed.active), auto_depth=parsed.auto_depth,
+              auto_pitch=parsed.auto_pitch)
+    except (ValidationError, ModeRequestError):
+        return "invalid"
+    except ModeConflict:
+        return "conflict"
+    return "ok"
+
+
+def test_the_published_mode_schema_admits_exactly_the_bodies_the_server_accepts():
+    jsonschema_rs = pytest.importorskip("jsonschema_rs")
+    from acrov_server.web.schemas import ModeIn
+
+    schema = ModeIn.model_json_schema()
+    assert [v["title"] for v in schema["oneOf"]] == ["ModeAxesIn", "ModeManualIn", "ModeAutoIn"]
+    validator = jsonschema_rs.validator_for(schema)
+    admitted = refused = 0
+    for body in _bodies():
+        verdicts = {_put(state, body) for state in _STATES}
+        if validator.is_valid(body):
+            assert verdicts == {"ok"}, (body, verdicts)  # accepted in every state a command can be taken in
+            admitted += 1
+        else:
+            assert verdicts == {"invalid"}, (body, verdicts)  # refused (422) in every state, whatever it holds
+            # ... before the state is looked at: latched or flying a plan, still 422, not 409
+            assert _put(Mode(Active.estop, False, False), body) == "invalid", body
+            assert _put(Mode(Active.trajectory, True, True), body) == "invalid", body
+            refused += 1
+    # absent/null active: 16 bodies; manual: absent/null/false each (9); auto: alone or an axis true (4 + 7)
+    assert (admitted, refused) == (16 + 16 + 9 + 11, 96 - 52)
+
+
+def test_auto_with_one_axis_false_and_the_other_not_given_is_refused_in_every_state():
+    """It would mean 'pitch only' while pitch is held and nothing at all otherwise: the axis alone says it."""
+    for state in _STATES:
+        m = machine(state)
+        with pytest.raises(ModeRequestError, match=r'send it alone without .active., e.g. \{"auto_depth": false\}'):
+            m.put(active=Active.auto, auto_depth=False)
+        assert m.mode == state
+    m = machine(Mode(Active.auto, True, True))
+    assert m.put(auto_depth=False) == Mode(Active.auto, False, True)
