@@ -21,6 +21,13 @@ class MarkIn(_In):
 
 
 class MarkPatch(_In):
+    """A change of the note, the severity or both: at least one of them given, not null (else 422)."""
+
+    # As the route refuses a change of nothing: the published schema needs one of them, a string.
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={"anyOf": [
+        {"required": ["note"], "properties": {"note": {"type": "string"}}},
+        {"required": ["severity"], "properties": {"severity": {"type": "string"}}}]})
+
     note: str | None = Field(None, max_length=2000)
     severity: MarkSeverity | None = None
 

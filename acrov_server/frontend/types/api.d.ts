@@ -1999,12 +1999,19 @@ export interface components {
             /** Recorded */
             recorded?: boolean | null;
         };
-        /** MarkPatch */
+        /**
+         * MarkPatch
+         * @description A change of the note, the severity or both: at least one of them given, not null (else 422).
+         */
         MarkPatch: {
             /** Note */
             note?: string | null;
             /** Severity */
             severity?: ("info" | "minor" | "major" | "critical") | null;
+        } | {
+            note: string;
+        } | {
+            severity: string;
         };
         /**
          * MavlinkEndpointOut
