@@ -52,7 +52,24 @@ refusal_changes_nothing.enabled = true
 
 [phases.stateful]
 enabled = true
+
+# Refusals by checks JSON Schema cannot express, each a documented 422 of its operation: a gain
+# change's stability (the validator's conditions and norms, against the gains flying), a plan's
+# feasibility and CSV content, a dam scan's level count, a replay window with no rows. A
+# schema-valid case they refuse is no conformance failure; every other check still applies.
+[[operations]]
+include-path = {semantic}
+checks.positive_data_acceptance.expected-statuses = ["2xx", "3xx", "401", "403", "404", "409", "422", "429", "5xx"]
+
+# The dry run answers every refusal with 200 and ok false (the console shows the reasons): a
+# schema-violating change is "accepted" there by design.
+[[operations]]
+include-path = ["/api/controller/gains/validate"]
+checks.negative_data_rejection.enabled = false
 """
+#: The operations whose 422 may refuse a schema-valid case (see the config above).
+SEMANTIC_422 = ["/api/controller", "/api/controller/gains", "/api/trajectories", "/api/trajectories/dam-scan",
+                "/api/runs/{run_id}/series"]
 
 
 def run(max_examples: int) -> dict[str, Any]:
@@ -61,12 +78,15 @@ def run(max_examples: int) -> dict[str, Any]:
         server = start_server(10.0, root)
         try:
             config = root / "schemathesis.toml"
-            config.write_text(_CONFIG.format(max_examples=max_examples))
+            config.write_text(_CONFIG.format(max_examples=max_examples, semantic=json.dumps(SEMANTIC_422)))
             env = {**os.environ, "SCHEMATHESIS_HOOKS": str(HOOKS), "ACROV_FUZZ_URL": server.url,
                    "ACROV_FUZZ_TOKEN": TOKEN, "NO_COLOR": "1"}
             started = time.monotonic()
+            # The token as schemathesis' own header too: its ignored_auth check then knows the credentials
+            # are real and probes without them (the hooks' header alone reads as generated, "likely invalid").
             proc = subprocess.run([sys.executable, "-m", "schemathesis.cli", "--config-file", str(config), "run",
-                                   f"{server.url}/openapi.json", "--no-color", "--report", "junit",
+                                   f"{server.url}/openapi.json", "-H", f"Authorization: Bearer {TOKEN}",
+                                   "--no-color", "--report", "junit",
                                    "--report-dir", str(root / "report")],
                                   cwd=root, env=env, capture_output=True, text=True)
             elapsed = time.monotonic() - started

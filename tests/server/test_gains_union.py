@@ -130,3 +130,18 @@ def test_the_active_controllers_own_edit_still_applies(pid: AcrovClient) -> None
     answer = pid.http.patch("/api/controller/gains", json={PID_ONLY: 0.1})  # pid's is now another's
     assert answer.status_code == 409 and answer.json()["code"] == "other_controller"
     assert answer.json()["detail"].startswith(f"gains.{PID_ONLY}: a gain of pid, not of the active controller l1")
+
+
+def test_an_integer_gain_given_as_a_whole_float_is_taken_as_the_document_says(pid: AcrovClient) -> None:
+    """JSON Schema's ``integer`` admits 20.0: the published ``substeps`` is one, so the server takes it."""
+    assert pid.http.put("/api/controller", json={"name": "l1", "gains": {"substeps": 20.0}}).status_code == 200
+    dry = pid.http.post("/api/controller/gains/validate", json={"substeps": 20.0})
+    assert dry.status_code == 200 and dry.json()["ok"] and dry.json()["gains"]["substeps"] == 20, dry.text
+    applied = pid.http.patch("/api/controller/gains", json={"substeps": 20.0})
+    assert applied.status_code == 200 and applied.json()["gains"]["substeps"] == 20, applied.text
+    before = _all_gains(pid)
+    for refused in (20.5, "20", True):
+        answer = pid.http.patch("/api/controller/gains", json={"substeps": refused})
+        assert answer.status_code == 422 and answer.json()["code"] == "gains_refused", (refused, answer.text)
+        assert "gains.substeps" in answer.json()["detail"][0]["msg"]
+    assert _all_gains(pid) == before

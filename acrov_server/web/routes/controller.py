@@ -65,6 +65,21 @@ def other_controllers_gains(active: str, changes: dict[str, Any]) -> str | None:
             f"first (PUT /api/controller {{\"name\": \"{owners[0]}\", \"gains\": {{...}}}})")
 
 
+@lru_cache(maxsize=None)
+def _integer_fields(name: str) -> frozenset[str]:
+    return frozenset(k for k, p in _schema(name).get("properties", {}).items() if p.get("type") == "integer")
+
+
+def integral_numbers(name: str, changes: dict[str, Any]) -> dict[str, Any]:
+    """``changes`` with a whole float taken as the integer it is, for controller ``name``'s integer gains.
+
+    JSON Schema's ``integer`` admits 426.0 (a number with a zero fraction) and the published gains
+    say ``integer``: take it as the document says; 426.5, "426" and true stay refused by the strict check.
+    """
+    ints = _integer_fields(name)
+    return {k: int(v) if k in ints and isinstance(v, float) and v.is_integer() else v for k, v in changes.items()}
+
+
 def _verdict(controller: str, v: GainCheck) -> GainsVerdictOut:
     return GainsVerdictOut(ok=v.ok, errors=v.errors, warnings=v.warnings, controller=controller, gains=v.gains,
                            validator=v.validator)
@@ -94,7 +109,7 @@ async def switch(body: ControllerSwitchIn, runtime: RuntimeDep, _: PilotDep) -> 
     if body.name not in CONTROLLERS:
         raise InputError(("name",), f"name: unknown controller {body.name!r}: choose one of {', '.join(CONTROLLERS)}")
     base = runtime.snapshot.bank_gains.get(body.name, _defaults(body.name))
-    verdict = await _check(runtime, body.name, base, body.gains or {})
+    verdict = await _check(runtime, body.name, base, integral_numbers(body.name, body.gains or {}))
     if not verdict.ok:
         raise GainRefused(verdict.errors, verdict.warnings)
     context = runtime.config.controller_context()
@@ -119,6 +134,7 @@ async def patch_gains(changes: GainChanges, runtime: RuntimeDep, _: PilotDep) ->
     other = other_controllers_gains(snap.controller, changes)
     if other is not None:
         raise Conflict(other, code="other_controller")
+    changes = integral_numbers(snap.controller, changes)
     checked = GainsStamp(snap.controller, snap.gains)
     verdict = await _check(runtime, snap.controller, snap.gains, changes)
     if not verdict.ok:
@@ -136,6 +152,7 @@ async def validate(changes: GainChanges, runtime: RuntimeDep, _: ReaderDep) -> G
     if other is not None:
         return GainsVerdictOut(ok=False, errors=[other], warnings=[], controller=snap.controller, gains={},
                                validator="ranges")
+    changes = integral_numbers(snap.controller, changes)
     return _verdict(snap.controller, await _check(runtime, snap.controller, snap.gains, changes))
 
 
