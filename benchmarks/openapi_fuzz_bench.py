@@ -106,8 +106,10 @@ def _junit(folder: Path) -> dict[str, Any]:
             operations += 1
             for failure in [*case.iter("failure"), *case.iter("error")]:
                 text = (failure.get("message") or "") + (failure.text or "")
-                first = next((line.strip() for line in text.splitlines() if line.strip()), "failure")
-                failures[first[:120]] += 1
+                # The check's line (e.g. "- ST205 Allow header mismatch"), not the case id's, with the operation.
+                lines = [line.strip() for line in text.splitlines() if line.strip()]
+                check = next((line for line in lines if line.startswith("- ")), lines[0] if lines else "failure")
+                failures[f"{case.get('name', '?')}: {check[:120]}"] += 1
     return {"operations": operations, "failures": dict(failures)}
 
 

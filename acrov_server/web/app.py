@@ -126,7 +126,7 @@ def _wrong_methods(app: FastAPI) -> None:
     405 with ``Allow: GET, HEAD`` on a POST route, a wrong ``Allow`` for every client and schemathesis.
     """
 
-    table: list[tuple[re.Pattern[str], frozenset[str]]] = []
+    table: list[tuple[re.Pattern[str], frozenset[str], bool]] = []
 
     def methods_of(path: str) -> list[str]:
         if not table:  # from the OpenAPI document: what every client is told each path takes
@@ -134,8 +134,13 @@ def _wrong_methods(app: FastAPI) -> None:
                 parts = re.split(r"(\{[^}]+\})", template)  # odd items: the path's parameters
                 pattern = re.compile("".join("[^/]+" if i % 2 else re.escape(part) for i, part in enumerate(parts)))
                 methods = {m.upper() for m in ops}
-                table.append((pattern, frozenset(methods | ({"HEAD"} if "GET" in methods else set()))))
-        return sorted({m for pattern, methods in table if pattern.fullmatch(path) for m in methods})
+                table.append((pattern, frozenset(methods | ({"HEAD"} if "GET" in methods else set())), len(parts) == 1))
+        # A path the document names as it is (/api/trajectories/stop) takes its own methods, not also
+        # those of a template it happens to match (/api/trajectories/{trajectory_id}).
+        literal = [methods for pattern, methods, fixed in table if fixed and pattern.fullmatch(path)]
+        if literal:
+            return sorted(literal[0])
+        return sorted({m for pattern, methods, _ in table if pattern.fullmatch(path) for m in methods})
 
     async def not_this_method(request: Request) -> JSONResponse:
         path = request.url.path

@@ -204,7 +204,10 @@ def test_a_wrong_method_on_an_api_path_is_405_with_that_paths_allow_even_with_th
 
     server = make_server(frontend_dir=FRONTEND_DIR)
     for method, path, allow in (("OPTIONS", "/api/estop", "POST"), ("DELETE", "/api/mode", "GET, HEAD, PUT"),
-                                ("OPTIONS", "/api/trajectories/abc", "GET, HEAD")):
+                                ("OPTIONS", "/api/trajectories/abc", "GET, HEAD"),
+                                # named as they are: their own methods, not also those of /api/trajectories/{id}
+                                ("OPTIONS", "/api/trajectories/stop", "POST"),
+                                ("OPTIONS", "/api/trajectories/dam-scan", "POST")):
         answer = httpx.request(method, f"{server.url}{path}", timeout=60)
         assert answer.status_code == 405 and answer.headers["allow"] == allow, (method, path, answer.headers)
         assert answer.json()["code"] == "method_not_allowed"
