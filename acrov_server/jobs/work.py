@@ -192,6 +192,12 @@ def check_gains(cls: type[Controller[Any]], base: dict[str, Any], changes: dict[
         verdict = validate_gain_change(controller, changes)
     except ValidationError as exc:
         return GainCheck(ok=False, errors=_describe(exc), validator="acrov_core.analysis.validation")
+    except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
+        # Gains in range whose loop is not finite (an L1 design with a mass of 1e-300 kg): no margin can be
+        # computed, so nothing is proven; refused, not a 500 (schemathesis' coverage phase found one).
+        return GainCheck(ok=False, errors=[f"gains: the stability analysis cannot be computed for these gains "
+                                           f"({exc}): refused, nothing is proven"],
+                         validator="acrov_core.analysis.validation")
     return GainCheck(ok=bool(verdict.ok), errors=list(verdict.errors), warnings=list(verdict.warnings),
                      gains=proposed.model_dump(mode="json"), validator="acrov_core.analysis.validation")
 

@@ -145,3 +145,23 @@ def test_an_integer_gain_given_as_a_whole_float_is_taken_as_the_document_says(pi
         assert answer.status_code == 422 and answer.json()["code"] == "gains_refused", (refused, answer.text)
         assert "gains.substeps" in answer.json()["detail"][0]["msg"]
     assert _all_gains(pid) == before
+
+
+def test_gains_whose_stability_cannot_be_computed_are_refused_not_a_server_error(monkeypatch: Any) -> None:
+    """A loop that is not finite (gains in range, e.g. an L1 mass of 1e-300 kg) makes numpy raise: refused."""
+    import numpy as np
+
+    import acrov_core.analysis.validation as validation
+    from acrov_server.jobs.work import check_gains
+
+    def not_finite(*_args: Any, **_kwargs: Any) -> Any:
+        raise np.linalg.LinAlgError("Array must not contain infs or NaNs")
+
+    monkeypatch.setattr(validation, "validate_gain_change", not_finite)
+    cls = CONTROLLERS["l1"]
+    from acrov_core.controllers.base import ControllerContext
+
+    verdict = check_gains(cls, cls.Gains().model_dump(mode="json"), {"mz_kg": 1e-300}, ControllerContext())
+    assert not verdict.ok
+    assert verdict.errors == ["gains: the stability analysis cannot be computed for these gains (Array must not "
+                              "contain infs or NaNs): refused, nothing is proven"]
