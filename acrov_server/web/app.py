@@ -18,7 +18,9 @@ from .access import AccessMiddleware
 from .admission import AdmissionMiddleware
 from .errors import install_handlers
 from .routes import api_router, ws_router
+from .routes.controller import GAIN_EDIT_PATHS
 from .runtime import Runtime
+from .schemas import gains_schemas
 from acrov_server.settings import Settings
 from acrov_server.control.telemetry_frame import TelemetryFrame
 
@@ -78,6 +80,7 @@ def _openapi(app: FastAPI, runtime: Runtime) -> dict[str, Any]:
         props["pitch_rad"] = {"type": "number", "minimum": -pitch, "maximum": pitch,
                               "description": props["pitch_rad"].get("description", "")}
         add_wire_models(schema)
+        gains_schemas(schema, patch_paths=GAIN_EDIT_PATHS, switch_component="ControllerSwitchIn")
         _reads_security(schema, reads_need_token=runtime.settings.reads_need_token)
         app.openapi_schema = schema
     return app.openapi_schema
@@ -123,7 +126,7 @@ def _wrong_methods(app: FastAPI) -> None:
     405 with ``Allow: GET, HEAD`` on a POST route, a wrong ``Allow`` for every client and schemathesis.
     """
 
-    table: list[tuple[re.Pattern[str], frozenset[str]]] = []
+    table: list[tuple[re.Pattern[str], frozenset[str], bool]] = []
 
     def methods_of(path: str) -> list[str]:
         if not table:  # from the OpenAPI document: what every client is told each path takes
@@ -131,8 +134,13 @@ def _wrong_methods(app: FastAPI) -> None:
                 parts = re.split(r"(\{[^}]+\})", template)  # odd items: the path's parameters
                 pattern = re.compile("".join("[^/]+" if i % 2 else re.escape(part) for i, part in enumerate(parts)))
                 methods = {m.upper() for m in ops}
-                table.append((pattern, frozenset(methods | ({"HEAD"} if "GET" in methods else set()))))
-        return sorted({m for pattern, methods in table if pattern.fullmatch(path) for m in methods})
+                table.append((pattern, frozenset(methods | ({"HEAD"} if "GET" in methods else set())), len(parts) == 1))
+        # A path the document names as it is (/api/trajectories/stop) takes its own methods, not also
+        # those of a template it happens to match (/api/trajectories/{trajectory_id}).
+        literal = [methods for pattern, methods, fixed in table if fixed and pattern.fullmatch(path)]
+        if literal:
+            return sorted(literal[0])
+        return sorted({m for pattern, methods, _ in table if pattern.fullmatch(path) for m in methods})
 
     async def not_this_method(request: Request) -> JSONResponse:
         path = request.url.path
