@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 
+from ..waiting import until
 from .conftest import MjpegCamera, ServerProcess, screenshot
 from .test_console import FAKE_GAMEPAD, latest_frame, mode_active, open_console, wait_until
 from .test_console_arming import text_of, wait_armed, wait_text
@@ -214,10 +215,8 @@ LAST_SENT = "() => window.__sent.length ? window.__sent[window.__sent.length - 1
 
 
 def wait_server(page, predicate, what: str, timeout_s: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout_s  # a guard against a hung test, not the thing tested
-    while not predicate():
-        assert time.monotonic() < deadline, what
-        page.wait_for_timeout(100)  # not time.sleep: the page's requests pass our route handler
+    # page.wait_for_timeout, not time.sleep: the page's requests pass our route handler meanwhile.
+    until(predicate, what, guard_s=timeout_s, pause=lambda: page.wait_for_timeout(100))
 
 
 def test_the_gamepad_mapping_is_assignable_live_and_kept(page, fresh: ServerProcess) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from typing import Any
 
 import numpy as np
@@ -17,23 +16,20 @@ from acrov_core.plant.thrusters import ThrusterParams, allocation_matrix
 from acrov_server.scene import ARROW_M_PER_N, quaternion_wxyz, start_scene, thruster_layout
 from acrov_server.testing import port_is_free
 
+from ..waiting import until
 from .conftest import free_port
 
 
 def wait_ticks(scene: object, ticks: int, *, guard_s: float = 20.0) -> None:
     """Until the scene thread has finished ``ticks`` periods (the deadline only guards a hung thread)."""
-    deadline = time.monotonic() + guard_s
-    while scene.ticks < ticks:  # type: ignore[attr-defined]
-        assert time.monotonic() < deadline, f"the scene thread is stuck at tick {scene.ticks}"  # type: ignore[attr-defined]
-        time.sleep(0.005)
+    until(lambda: scene.ticks >= ticks, lambda: f"the scene thread is stuck at tick {scene.ticks}",  # type: ignore[attr-defined]
+          guard_s=guard_s)
 
 
 def wait_drawn(scene: object, *, guard_s: float = 20.0) -> None:
     """Until the scene shows the latest frame it was given."""
-    deadline = time.monotonic() + guard_s
-    while scene.drawn != scene.updates:  # type: ignore[attr-defined]
-        assert time.monotonic() < deadline, "the scene never drew its latest frame"
-        time.sleep(0.005)
+    until(lambda: scene.drawn == scene.updates, "the scene never drew its latest frame",  # type: ignore[attr-defined]
+          guard_s=guard_s)
 
 
 def frame(t: float, *, depth: float = 0.3, pitch: float = 0.05, thrust: list[float] | None = None,

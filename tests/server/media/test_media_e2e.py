@@ -29,6 +29,7 @@ from acrov_server.media.frame_stamp import read_stamp
 from acrov_server.media.video_read import frame_jpeg, read_index
 from acrov_server.testing import LiveServer
 
+from ...waiting import until
 from ..conftest import TOKEN, settings_for
 from ..mavlink_gcs import Gcs, mavlink2
 
@@ -82,10 +83,8 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]
     marks: dict[str, Any] = {}
     try:
         with AcrovClient(server.url, token=TOKEN) as client:
-            deadline = time.monotonic() + 20
-            while (client.health().camera or {}).get("state") != "streaming":
-                assert time.monotonic() < deadline, "the camera never streamed"
-                time.sleep(0.1)
+            until(lambda: (client.health().camera or {}).get("state") == "streaming", "the camera never streamed",
+                  pause=lambda: time.sleep(0.1))
             client.reset_sim(seed=1)  # a new recording from t = 0, the camera already streaming
             client.start_trajectory("scenario")
             endpoint = next(e for e in server.runtime.mavlink.endpoints if e.url.kind == "udpin")  # type: ignore[union-attr]
