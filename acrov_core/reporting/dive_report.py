@@ -27,6 +27,7 @@ import numpy as np
 
 from acrov_core.errors import UserError
 from acrov_core.experiments.metrics import compute_metrics
+from acrov_core.recording.marks_file import read_marks
 from acrov_core.recording.recordings import load_timeseries, read_meta
 
 __all__ = ["DiveReport", "build_report", "write_report", "report_job", "held_segments", "DEPTH_BAND_M"]
@@ -67,24 +68,6 @@ def _events(folder: Path) -> list[dict[str, Any]]:
             if isinstance(event, dict):
                 out.append(event)
     return out
-
-
-def _marks(folder: Path, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    path = folder / "marks.json"
-    if path.is_file():
-        try:
-            data = json.loads(path.read_text())
-            if isinstance(data, list):
-                return sorted((m for m in data if isinstance(m, dict)), key=lambda m: float(m.get("t_s") or 0))
-        except (OSError, ValueError):
-            pass
-    marks: dict[str, dict[str, Any]] = {}
-    for e in events:
-        if e.get("kind") == "mark":
-            marks[str(e.get("id"))] = dict(e)
-        elif e.get("kind") == "mark_edit" and str(e.get("id")) in marks:
-            marks[str(e.get("id"))].update({k: e[k] for k in ("note", "severity") if k in e})
-    return sorted(marks.values(), key=lambda m: float(m.get("t_s") or 0))
 
 
 def _modes(folder: Path) -> list[tuple[float, float, str]]:
@@ -197,7 +180,7 @@ def build_report(folder: Path, *, min_hold_s: float = 5.0) -> DiveReport:
     return DiveReport(folder=folder, meta=meta, t_s=t, depth_m=depth, ref_depth_m=ref_d, pitch_rad=pitch,
                       ref_pitch_rad=ref_p, modes=_modes(folder) if (folder / "telemetry.csv").is_file() else [],
                       events=[e for e in events if _listed(e)], segments=segments, bands=bands, rows=rows,
-                      marks=_marks(folder, events))
+                      marks=read_marks(folder, events))
 
 
 def _listed(event: dict[str, Any]) -> bool:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Awaitable, Callable, Literal
 
 from acrov_core.jsonable import jsonable
+from acrov_core.recording.marks_file import MARKS_FILE
 
 if TYPE_CHECKING:
     from acrov_server.control.supervisor import Supervisor
@@ -31,43 +32,15 @@ if TYPE_CHECKING:
 
     from .camera_recorder import CameraRecorder
 
-__all__ = ["MarkBook", "Severity", "SEVERITIES", "MARKS_DIR", "MARKS_FILE", "MarkNotFound", "read_marks"]
+__all__ = ["MarkBook", "Severity", "SEVERITIES", "MARKS_DIR", "MarkNotFound"]
 
 Severity = Literal["info", "minor", "major", "critical"]
 SEVERITIES: tuple[str, ...] = ("info", "minor", "major", "critical")
 MARKS_DIR = "marks"
-MARKS_FILE = "marks.json"
 
 
 class MarkNotFound(LookupError):
     """No mark with that id (on this server)."""
-
-
-def read_marks(folder: Path) -> list[dict[str, Any]]:
-    """The marks of a recording folder, in time order (``marks.json``; else folded from ``events.jsonl``)."""
-    path = folder / MARKS_FILE
-    if path.is_file():
-        try:
-            data = json.loads(path.read_text())
-            if isinstance(data, list):
-                return sorted((m for m in data if isinstance(m, dict)), key=lambda m: float(m.get("t_s") or 0))
-        except (OSError, ValueError):
-            pass
-    marks: dict[str, dict[str, Any]] = {}
-    events = folder / "events.jsonl"
-    if events.is_file():
-        for line in events.read_text(errors="replace").splitlines():
-            try:
-                event = json.loads(line)
-            except ValueError:
-                continue
-            if not isinstance(event, dict):
-                continue
-            if event.get("kind") == "mark":
-                marks[str(event.get("id"))] = {k: v for k, v in event.items() if k not in ("kind", "wall")}
-            elif event.get("kind") == "mark_edit" and str(event.get("id")) in marks:
-                marks[str(event.get("id"))].update({k: event[k] for k in ("note", "severity") if k in event})
-    return sorted(marks.values(), key=lambda m: float(m.get("t_s") or 0))
 
 
 def _telemetry(frame: "TelemetryFrame") -> dict[str, Any]:

@@ -7,7 +7,8 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query
 
 from acrov_server.control.recording import RUN_ID
-from acrov_server.media.marks import MarkNotFound, read_marks
+from acrov_core.recording.marks_file import read_marks
+from acrov_server.media.marks import MarkNotFound
 
 from ..access import GuardedRoute
 from ..deps import ReaderDep, RuntimeDep, TokenDep
