@@ -9,7 +9,9 @@ once the period that followed them is published, so that the answer comes with t
 :class:`EstopFlag` is not a queue: the web side bumps a counter (one writer, the web's
 thread), the loop compares it with the count it has seen at the start of every period and
 before every command, so an E-STOP overtakes every command that arrived after it and none
-that arrived before.
+that arrived before. A request also wakes the loop from its wait for the next period
+(:meth:`EstopFlag.wait`): the stop is applied and published at once, not at the next
+deadline, up to a period later.
 """
 
 from __future__ import annotations
@@ -61,13 +63,28 @@ class EstopFlag:
         self._seen = 0
         self._received_at = 0.0
         self._writers = threading.Lock()
+        self._wake = threading.Event()
 
     def request(self, received_at: float) -> int:
         """Ask for an E-STOP; returns its ticket (the loop's :attr:`seen` reaches it once it is applied)."""
         with self._writers:
             self._received_at = received_at
             self._requested += 1  # after the time: the loop reads the count first
-            return self._requested
+            ticket = self._requested
+        self._wake.set()
+        return ticket
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block up to ``timeout_s`` [s] (the interpreter lock released) or until an E-STOP is pending.
+
+        Returns True if one is pending. Cleared before the check, so a request that comes in
+        between is not missed: it sets the event again and the wait returns at once.
+        """
+        self._wake.clear()
+        if self.pending:
+            return True
+        self._wake.wait(timeout_s)
+        return self.pending
 
     @property
     def seen(self) -> int:

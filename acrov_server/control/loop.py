@@ -18,6 +18,10 @@ late packets cannot run the vehicle's clock ahead) and no later than 1.25 period
 this, a packet would wait up to a whole period for the next tick (the thesis' testbed
 computes each command on its packet's arrival too).
 
+An E-STOP wakes the loop from its wait (:meth:`EstopFlag.wait`): that period starts at once,
+applies the stop and publishes it, and the schedule restarts from it (as after an overrun),
+so the stop never waits for the next deadline.
+
 Each period: pending E-STOP, then the commands that arrived (in order, an E-STOP received
 before a command applied before it), then one :meth:`Supervisor.tick`, then the frame and
 the state snapshot are published (``publish`` must not wait).
@@ -42,10 +46,6 @@ __all__ = ["ControlLoop", "LoopStats", "percentile", "LOOP_NICE", "LOOP_RT_PRIOR
 
 log = logging.getLogger("acrov.server")
 
-# asyncio's epoll timeout has 1 ms resolution and rounds up: wake this early, then sleep the
-# rest in time.sleep (clock_nanosleep: tens of microseconds late, the interpreter lock released).
-# Not a spin: at a test's 200 periods per second a 1.5 ms spin was 30 % of a core, holding the lock.
-_EARLY_S = 0.0015
 #: Real-time priority asked for the loop's thread (SCHED_RR, 1-99), else this niceness; both
 #: need CAP_SYS_NICE, without it the loop runs at the default priority.
 LOOP_RT_PRIORITY = 10
@@ -139,13 +139,19 @@ class ControlLoop:
         self.priority = _raise_priority(realtime=self.period_wall_s >= _REALTIME_MIN_PERIOD_S)
         asyncio.run(self.run())
 
-    async def _wait_until(self, deadline: float) -> None:
-        delay = deadline - self.clock() - _EARLY_S
-        if delay > 0:
-            await asyncio.sleep(delay)
-        rest = deadline - self.clock()
-        if rest > 0:
-            time.sleep(rest)  # blocks only this thread's own event loop, which has nothing else to do
+    async def _wait_until(self, deadline: float) -> bool:
+        """Sleep until ``deadline`` or an E-STOP, whichever comes first; True if woken by an E-STOP.
+
+        A timed wait on a condition (tens of microseconds late, the interpreter lock released),
+        not asyncio's sleep (1 ms resolution, rounded up). It blocks only this thread's own event
+        loop, which has nothing else to do.
+        """
+        while True:
+            rest = deadline - self.clock()
+            if rest <= 0:
+                return False
+            if self.estop.wait(rest):
+                return True
 
     async def _wait_for_packet(self, previous_start: float) -> None:
         """A paced backend's window: from half a period after the last tick, up to 1.25 periods after it."""
@@ -170,8 +176,8 @@ class ControlLoop:
             if paced:
                 await self._wait_for_packet(previous)
                 deadline = previous + self.period_wall_s
-            else:
-                await self._wait_until(deadline)
+            elif await self._wait_until(deadline):
+                deadline = clock()  # woken by an E-STOP: this period now, the schedule from it
             start = previous = clock()
             self.stats.starts.append(start)
             self.stats.lateness.append(start - deadline)

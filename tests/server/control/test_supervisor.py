@@ -275,3 +275,24 @@ def test_an_estop_does_not_wait_for_a_packet_that_does_not_come() -> None:
     asyncio.run(loop._wait_for_packet(previous))
     assert len(calls) == 3 and max(calls) <= 0.005  # returned at the slice after the E-STOP, not at 125 s
     assert estop.pending  # left for the period to take
+
+
+def test_an_estop_wakes_the_loop_from_its_wait_for_the_next_period() -> None:
+    """The stop is applied at once, not at the next deadline: a period of 100 s would hold it 100 s."""
+    import threading
+    from types import SimpleNamespace
+
+    from acrov_server.control.loop import ControlLoop
+
+    estop = EstopFlag()
+    backend = SimpleNamespace(period_s=100.0, paced=False)
+    loop = ControlLoop(SimpleNamespace(backend=backend), time_scale=1.0,  # type: ignore[arg-type]
+                       commands=CommandQueue(8), estop=estop, publish=lambda frame, snapshot: None)
+    woken: list[bool] = []
+    waiter = threading.Thread(target=lambda: woken.append(asyncio.run(loop._wait_until(loop.clock() + 100.0))))
+    waiter.start()
+    ticket = estop.request(0.0)  # before or during the wait: either way it returns at once
+    waiter.join(timeout=30.0)  # a hang guard only (the wait would otherwise last 100 s)
+    assert not waiter.is_alive() and woken == [True]
+    assert ticket == 1 and estop.pending  # left for the period to take
+    assert estop.take() == 0.0 and not estop.wait(0.0)  # taken: a wait with nothing pending times out
