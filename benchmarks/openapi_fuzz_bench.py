@@ -10,8 +10,11 @@ from schemathesis' JUnit report.
 
 Targets (issue 27): at least 10 000 cases, 0 server errors, 0 conformance failures.
 
-Run: ``.venv/bin/python benchmarks/openapi_fuzz_bench.py [--max-examples 60] [--json]`` (about
-20-40 minutes for 10 000 cases on a quiet 2-core machine).
+Run: ``.venv/bin/python benchmarks/openapi_fuzz_bench.py [--max-examples 60] [--only REGEX]
+[--keep-report DIR] [--json]`` (about 20-40 minutes for 10 000 cases on a quiet 2-core machine).
+``--only`` runs the operations whose path matches (e.g. ``'^/api/marks'``) to reproduce one
+failure; ``--keep-report`` keeps the JUnit report and the VCR cassette of every request and
+answer (the failing case's body is there).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import shutil
 import time
 import xml.etree.ElementTree as ET
 from collections import Counter
@@ -72,7 +76,7 @@ SEMANTIC_422 = ["/api/controller", "/api/controller/gains", "/api/trajectories",
                 "/api/runs/{run_id}/series"]
 
 
-def run(max_examples: int) -> dict[str, Any]:
+def run(max_examples: int, *, only: str | None = None, keep_report: Path | None = None) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="acrov-fuzz-") as tmp:
         root = Path(tmp)
         server = start_server(10.0, root)
@@ -86,11 +90,13 @@ def run(max_examples: int) -> dict[str, Any]:
             # are real and probes without them (the hooks' header alone reads as generated, "likely invalid").
             proc = subprocess.run([sys.executable, "-m", "schemathesis.cli", "--config-file", str(config), "run",
                                    f"{server.url}/openapi.json", "-H", f"Authorization: Bearer {TOKEN}",
-                                   "--no-color", "--report", "junit",
-                                   "--report-dir", str(root / "report")],
+                                   "--no-color", "--report", "junit,vcr", "--report-dir", str(root / "report"),
+                                   *(["--include-path-regex", only] if only else [])],
                                   cwd=root, env=env, capture_output=True, text=True)
             elapsed = time.monotonic() - started
             figures = _junit(root / "report")
+            if keep_report is not None:
+                shutil.copytree(root / "report", keep_report, dirs_exist_ok=True)
             figures.update({"exit_code": proc.returncode, "elapsed_s": elapsed, "max_examples": max_examples,
                             "summary": _summary_lines(proc.stdout + proc.stderr)})
             return figures
@@ -124,10 +130,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--max-examples", type=int, default=60,
                         help="cases per operation and phase (default 60: over 10 000 in all)")
+    parser.add_argument("--only", metavar="REGEX", help="only the operations whose path matches this regex")
+    parser.add_argument("--keep-report", metavar="DIR", type=Path,
+                        help="copy the JUnit report and the VCR cassette (every request and answer) here")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     try:
-        f = run(args.max_examples)
+        f = run(args.max_examples, only=args.only, keep_report=args.keep_report)
     except SetupError as exc:
         print(f"openapi_fuzz_bench: set-up failed: {exc}", file=sys.stderr)
         return 2
