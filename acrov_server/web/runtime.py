@@ -49,7 +49,8 @@ from acrov_server.control.supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
 from acrov_server.control.telemetry_frame import TelemetryFrame
 from acrov_server.control.unclean_stop import RunMarker
-from acrov_server.jobs.plan_files import PlanSave, load_plan_files, remove_plan_files
+from acrov_server.jobs.plan_files import (PlanSave, commit_plan_file, load_plan_files, recheck_plan_files,
+                                          remove_plan_files)
 from acrov_server.jobs.work import Limits
 
 from acrov_server.media.camera_recorder import CameraRecorder
@@ -75,6 +76,8 @@ _COMMAND_TIMEOUT_S = 5.0
 #: How long an E-STOP's answer waits for the period that applies it (a stalled loop) [s]; the
 #: flag stays set: the loop takes it at its next period whatever the answer said.
 ESTOP_ANSWER_TIMEOUT_S = _COMMAND_TIMEOUT_S  # as any command: a loop that stalls this long is not running
+#: How often the stored trajectories the start skipped are looked at again while any are left [s].
+PLAN_FILES_RECHECK_S = 5.0
 
 
 def sim_config(scenario: Scenario, rate_hz: float | None) -> SimConfig:
@@ -153,6 +156,7 @@ class Runtime:
         self._web_loop: asyncio.AbstractEventLoop | None = None
         self._scene_last = 0.0
         self._warm_up: asyncio.Task[None] | None = None
+        self._plan_files_watch: asyncio.Task[None] | None = None
         sup.on_plan = self._show_plan
         self.marker = RunMarker(settings.data_dir / ".running")
         unclean = self.marker.unclean_stops()
@@ -214,13 +218,15 @@ class Runtime:
         """The plans saved in the data folder, back in the store (before the loop runs: nothing to hold up).
 
         Oldest first, so that past the budget the newest stay; a file that no longer passes
-        the upload's checks is skipped, and the ``trajectory_files`` alert says which and why.
+        the upload's checks is skipped, and the ``trajectory_files`` alert says which and why
+        (:meth:`watch_plan_files` clears it once the pilot has fixed or deleted them).
         """
-        from acrov_server.control.alerts import Severity
         from acrov_server.control.store import PlanTooLarge
 
         folder = self.settings.trajectories_path
         loaded = load_plan_files(folder, self.limits)
+        for name in loaded.discarded:
+            log.info("deleted %s in %s: an upload that never reached the store", name, folder)
         skipped = loaded.skipped
         for plan in loaded.plans:
             try:
@@ -230,14 +236,65 @@ class Runtime:
         self.plan_files_skipped = skipped
         for line in skipped:
             log.warning("stored trajectory skipped: %s", line)
-        if skipped or self.plan_files_unloaded:
-            parts = [f"{len(skipped)} stored trajectories skipped ({'; '.join(skipped[:3])}"
-                     f"{'; ...' if len(skipped) > 3 else ''}): fix or delete them in {folder}"] if skipped else []
-            if self.plan_files_unloaded:
-                parts.append(f"{len(self.plan_files_unloaded)} not loaded, past max_trajectories or "
-                             f"trajectory_budget_bytes (their files stay)")
-            self.supervisor.alerts.raise_("trajectory_files", Severity.warning if skipped else Severity.info,
-                                          "; ".join(parts), t_s=0.0)
+        self._plan_files_alert(self.supervisor)
+
+    def _plan_files_alert(self, sup: Supervisor) -> None:
+        """Raise, update or clear the ``trajectory_files`` alert from what is skipped and unloaded now."""
+        from acrov_server.control.alerts import Severity
+
+        skipped, unloaded = self.plan_files_skipped, self.plan_files_unloaded
+        if not skipped and not unloaded:
+            sup.alerts.clear("trajectory_files")
+            return
+        folder = self.settings.trajectories_path
+        parts = [f"{len(skipped)} stored trajectories skipped ({'; '.join(skipped[:3])}"
+                 f"{'; ...' if len(skipped) > 3 else ''}): fix or delete them in {folder}"] if skipped else []
+        if unloaded:
+            parts.append(f"{len(unloaded)} not loaded, past max_trajectories or "
+                         f"trajectory_budget_bytes (their files stay)")
+        sup.alerts.raise_("trajectory_files", Severity.warning if skipped else Severity.info,
+                          "; ".join(parts), t_s=sup.t_s)
+
+    async def recheck_plan_files(self) -> None:
+        """Look again at the files the start skipped or left unloaded (in a thread); the alert follows.
+
+        A file fixed by hand is loaded into the store (as an upload is, on the web side); one
+        deleted is forgotten; the alert clears when nothing is left.
+        """
+        from acrov_server.control.store import PlanTooLarge
+
+        if not self.plan_files_skipped and not self.plan_files_unloaded:
+            return
+        found = await asyncio.to_thread(recheck_plan_files, self.settings.trajectories_path, self.limits,
+                                        skipped=self.plan_files_skipped, unloaded=self.plan_files_unloaded)
+        for plan in found.loadable:
+            try:
+                evicted = self.store.add(plan, keep=self.pinned_plans())
+            except PlanTooLarge as exc:
+                found.skipped.append(f"{plan.id}.json: {exc}")
+                continue
+            log.info("stored trajectory %s loaded: its file passes now", plan.id)
+            await self.forget_plan_files(evicted)
+        if (found.skipped, found.unloaded) == (self.plan_files_skipped, self.plan_files_unloaded):
+            return
+        self.plan_files_skipped, self.plan_files_unloaded = found.skipped, found.unloaded
+        await self.command(self._plan_files_alert)  # the alerts belong to the loop's thread
+
+    async def watch_plan_files(self) -> None:
+        """:meth:`recheck_plan_files` every :data:`PLAN_FILES_RECHECK_S` while there is anything to look at."""
+        while self.plan_files_skipped or self.plan_files_unloaded:
+            await asyncio.sleep(PLAN_FILES_RECHECK_S)
+            try:
+                await self.recheck_plan_files()
+            except Busy:
+                continue  # the loop is stopping or stalled: the next pass tries again
+            except Exception:
+                log.exception("re-checking the stored trajectories failed")
+                return
+
+    async def commit_plan_file(self, plan_id: str) -> str | None:
+        """A stored upload's file under its real name (a rename, in a thread); the problem, or None."""
+        return await asyncio.to_thread(commit_plan_file, self.settings.trajectories_path, plan_id)
 
     def plan_save(self, plan_id: str, created: float) -> PlanSave:
         """Where a worker saves a new plan (``DATA_DIR/trajectories``)."""
@@ -438,6 +495,7 @@ class Runtime:
         # The workers start in the background: the first big request waits for them if it comes
         # within the second or two they take, nothing else does.
         self._warm_up = asyncio.create_task(self.offload.start())
+        self._plan_files_watch = asyncio.create_task(self.watch_plan_files())
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         # Everything built so far lives as long as the server: keep it out of the collector's
         # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
@@ -452,6 +510,8 @@ class Runtime:
 
     async def stop(self) -> None:
         self.stopping.set()
+        if self._plan_files_watch is not None:
+            self._plan_files_watch.cancel()
         self.hub.close_all()
         if self.mavlink is not None:
             await asyncio.to_thread(self.mavlink.stop)  # its leases released, its sockets closed

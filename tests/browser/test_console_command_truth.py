@@ -129,3 +129,26 @@ def test_the_lease_pill_while_disconnected_says_unknown(page, tmp_path: Path) ->
         assert page.get_by_test_id("banner-no_telemetry").is_visible()
     finally:
         own.stop()
+
+
+def test_a_stored_plan_is_deleted_from_the_console_in_two_clicks(page, fresh: ServerProcess, tmp_path: Path) -> None:
+    """The first click asks (naming the plan), the second deletes it and its file; the scenario's cannot be."""
+    sized(page, (1024, 768))
+    open_console(page, fresh)
+    page.get_by_test_id("trajectory-selected").filter(has_text="thesis profile").wait_for(timeout=WAIT_MS)
+    delete = page.get_by_test_id("trajectory-delete")
+    assert delete.is_disabled()  # the scenario's own plan is selected
+    plan = tmp_path / "scratch.json"
+    plan.write_text(json.dumps({"name": "scratch", "points": [{"t_s": 0, "depth_m": 0.0, "pitch_rad": 0},
+                                                              {"t_s": 20, "depth_m": 0.3, "pitch_rad": 0}]}))
+    page.get_by_test_id("trajectory-upload").set_input_files(str(plan))
+    page.get_by_test_id("trajectory-selected").filter(has_text="scratch").wait_for(timeout=WAIT_MS)
+    delete.click()
+    assert 'Delete "scratch"?' in delete.inner_text()
+    names = "() => [...document.querySelectorAll('[data-testid=trajectory-list] option')].map(o => o.textContent)"
+    assert any("scratch" in n for n in page.evaluate(names))  # asked, not deleted
+    delete.click()
+    wait_until(page, "() => document.querySelector('[data-testid=trajectory-status]').textContent.includes('Deleted')")
+    assert not any("scratch" in n for n in page.evaluate(names))
+    page.get_by_test_id("trajectory-selected").filter(has_text="thesis profile").wait_for(timeout=WAIT_MS)
+    assert delete.inner_text() == "Delete" and delete.is_disabled()

@@ -13,11 +13,13 @@ import pytest
 
 from acrov_client import AcrovClient, ApiError
 from acrov_server.control.store import StoredPlan
-from acrov_server.jobs.plan_files import PlanSave, load_plan_files, parse_and_save, read_plan_file, write_plan_file
+from acrov_server.jobs.plan_files import (PlanSave, commit_plan_file, load_plan_files, parse_and_save, read_plan_file,
+                                          write_plan_file)
 from acrov_server.jobs.work import Limits
 from acrov_server.testing import LiveServer
 from acrov_server.web.runtime import Runtime
 
+from ..waiting import until
 from .conftest import TOKEN, settings_for
 
 
@@ -35,6 +37,7 @@ def _saved(folder: Path, plan_id: str, limits: Limits, *, name: str = "dive", cr
     result = parse_and_save(json.dumps(_plan(name)).encode(), "application/json", name, limits,
                             PlanSave(folder, plan_id, created))
     assert not hasattr(result, "problems") and getattr(result, "save_error") is None
+    assert commit_plan_file(folder, plan_id) is None  # the web side, once the plan is in the store
     return folder / f"{plan_id}.json"
 
 
@@ -116,6 +119,43 @@ def test_a_damaged_file_is_skipped_at_start_with_an_alert_not_a_crash(tmp_path: 
     alert = runtime.supervisor.alerts.get("trajectory_files")
     assert alert is not None and alert.severity.value == "warning"
     assert "1 stored trajectories skipped (bad00001.json" in alert.message and str(folder) in alert.message
+
+
+def test_an_upload_that_never_reached_the_store_is_no_plan_at_the_next_start(tmp_path: Path, limits: Limits) -> None:
+    """The worker saved it, but its client went away (or the store refused it): nobody was told its id."""
+    folder = tmp_path / "data" / "trajectories"
+    _saved(folder, "aaaa0001", limits)
+    result = parse_and_save(json.dumps(_plan("abandoned")).encode(), "application/json", "abandoned", limits,
+                            PlanSave(folder, "gone0001", 1.0e9))
+    assert getattr(result, "save_error") is None
+    assert sorted(p.name for p in folder.iterdir()) == [".gone0001.json.pending", "aaaa0001.json"]
+    runtime = Runtime(settings_for(tmp_path / "data", record=False))
+    assert [p.id for p in runtime.store.all()] == ["scenario", "aaaa0001"]
+    assert sorted(p.name for p in folder.iterdir()) == ["aaaa0001.json"]  # the leftover deleted
+    assert runtime.supervisor.alerts.get("trajectory_files") is None
+
+
+def test_the_files_alert_clears_once_the_pilot_has_deleted_or_fixed_them(
+        make_server: Callable[..., LiveServer], tmp_path: Path, limits: Limits,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import acrov_server.web.runtime as runtime_module
+
+    monkeypatch.setattr(runtime_module, "PLAN_FILES_RECHECK_S", 0.2)
+    folder = tmp_path / "trajectories"
+    folder.mkdir()
+    (folder / "bad00001.json").write_bytes(b"\xff\xfe garbage")
+    (folder / "bad00002.json").write_text("{}")
+    server = make_server(record=False)
+    with AcrovClient(server.url, token=TOKEN) as c:
+        alert = next(a for a in c.active_alerts() if a.code == "trajectory_files")
+        assert "2 stored trajectories skipped" in alert.message
+        (folder / "bad00001.json").unlink()  # as the alert says: delete it...
+        until(lambda: "1 stored trajectories skipped (bad00002.json" in next(
+            a.message for a in c.active_alerts() if a.code == "trajectory_files"), "the alert names the one left", guard_s=30.0)
+        _saved(tmp_path / "fixed", "bad00002", limits, name="fixed")  # ...or fix it (here: a good plan in its place)
+        os.replace(tmp_path / "fixed" / "bad00002.json", folder / "bad00002.json")
+        until(lambda: not any(a.code == "trajectory_files" for a in c.active_alerts()), "the alert cleared", guard_s=30.0)
+        assert c.trajectory("bad00002").name == "fixed"  # loaded into the store
 
 
 def _files(root: Path) -> list[str]:

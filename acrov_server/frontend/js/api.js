@@ -355,6 +355,8 @@ export class Api {
     const q = name ? `?name=${encodeURIComponent(name)}` : "";
     return this.request("POST", `/api/trajectories${q}`, { text, contentType: "text/csv" });
   }
+  /** @param {string} id @returns {Promise<Schemas['Ok']>} */
+  deleteTrajectory(id) { return this.del(`/api/trajectories/${encodeURIComponent(id)}`); }
   /** @param {Schemas['DamScanIn']} params @returns {Promise<TrajectoryCreated>} */
   damScan(params) { return this.post("/api/trajectories/dam-scan", params); }
   /** @param {string} id @returns {Promise<TrajectoryStarted>} */

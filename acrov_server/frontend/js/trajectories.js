@@ -8,6 +8,8 @@ import { cm, deg, fromCm, fromDeg, fmt } from "./units.js";
 
 const CSV_HEADER = ["t_s", "depth_m", "pitch_rad"];
 const MIN_POINTS = 2; // one point is no plan: nothing to fly between
+const SCENARIO_ID = "scenario"; // the scenario's own plan: it comes with --scenario, never deleted
+const DELETE_CONFIRM_MS = 4000; // a Delete asks once more; the question stands this long
 
 // Parse a plan locally for the preview (the server validates it for real on upload).
 export function parsePlan(text, filename) {
@@ -60,6 +62,8 @@ export class TrajectoryPanel {
     this.list = this.$("#trajectory-list");
     this.status = this.$("#trajectory-status");
     this.preview = this.$("#trajectory-preview");
+    this.deleteBtn = this.$("#trajectory-delete");
+    this.deleteAsked = null; // {id, timer} while the Delete asks for its second click
     this.startBtn = document.querySelector("#trajectory-start");
     this.stopBtn = document.querySelector("#trajectory-stop");
     this.progress = document.querySelector("#trajectory-progress");
@@ -77,6 +81,7 @@ export class TrajectoryPanel {
       this.damScan();
     };
     this.$("#damscan-form").addEventListener("input", () => this.checkDamScan());
+    this.deleteBtn.onclick = () => this.deleteSelected();
     this.startBtn.onclick = () => this.start();
     this.stopBtn.onclick = () => this.stop();
     this.updateButtons();
@@ -141,6 +146,40 @@ export class TrajectoryPanel {
   updateButtons() {
     this.startBtn.disabled = !this.api.canWrite || !this.selected?.id;
     this.stopBtn.disabled = !this.api.canWrite;
+    this.deleteBtn.disabled = !this.api.canWrite || !this.selected?.id || this.selected.id === SCENARIO_ID;
+    if (this.deleteAsked && this.deleteAsked.id !== this.selected?.id) this.cancelDelete();
+  }
+
+  cancelDelete() {
+    if (this.deleteAsked) clearTimeout(this.deleteAsked.timer);
+    this.deleteAsked = null;
+    this.deleteBtn.textContent = "Delete";
+    this.deleteBtn.classList.remove("danger");
+  }
+
+  // Two clicks: the first asks (the button says what it will delete), the second deletes.
+  async deleteSelected() {
+    const plan = this.selected;
+    if (!plan?.id || plan.id === SCENARIO_ID) return;
+    if (this.deleteAsked?.id !== plan.id) {
+      this.cancelDelete();
+      this.deleteAsked = { id: plan.id, timer: setTimeout(() => this.cancelDelete(), DELETE_CONFIRM_MS) };
+      this.deleteBtn.textContent = `Delete "${plan.name}"?`;
+      this.deleteBtn.classList.add("danger");
+      return;
+    }
+    this.cancelDelete();
+    try {
+      await this.api.deleteTrajectory(plan.id);
+    } catch (err) {
+      this.say("error", [`Delete of "${plan.name}" refused: ${err.message}`], err.code);
+      return;
+    }
+    this.selected = null;
+    this.selectedLabel.textContent = "none";
+    this.updateButtons();
+    await this.refreshList();
+    this.say("ok", [`Deleted "${plan.name}" (and its file in the data folder).`]);
   }
 
   // A name a stored plan already has gets a suffix: say so, so nobody starts the wrong one.

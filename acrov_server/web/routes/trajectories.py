@@ -9,6 +9,7 @@ arrays under a memory budget, and each uploaded one as a file in ``DATA_DIR/traj
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import time
 from typing import Any
@@ -60,6 +61,11 @@ async def _stored(runtime: Runtime, result: PlanArrays | Refused, save: PlanSave
     except PlanTooLarge as exc:
         await runtime.forget_plan_files([plan.id])
         raise Refusal(str(exc), code="body_too_large") from None
+    if result.save_error is None:  # in the store: its file under its real name (it outlives the server)
+        problem = await asyncio.shield(runtime.commit_plan_file(plan.id))  # a client gone: renamed all the same
+        if problem is not None:
+            log.warning("trajectory %s not saved: %s", save.id, problem)
+            plan.warnings.append(f"not saved in the data folder ({problem}): it is lost when the server stops")
     await runtime.forget_plan_files(evicted)
     return TrajectoryCreated(id=plan.id, warnings=plan.warnings, name=plan.name, duration_s=plan.duration_s,
                              points=plan.points, evicted=evicted)
