@@ -4,7 +4,9 @@ The control loop tells the recorder, after each period, the vehicle time, the mo
 and the run's folder and MCAP feed (:meth:`CameraRecorder.note`: one tuple assignment; and a
 subtitle line once a vehicle second: one deque append). Everything else happens in the
 camera's thread (:class:`~.camera.CameraSource`): each frame's capture time on the telemetry
-clock (its arrival, ``t = t_note + (arrival - mono_note) * time_scale``, at most one period on), the video file of the
+clock (``t = t_note + (seen - mono_note) * time_scale``, at most one period on; ``seen`` is the
+frame's arrival less its camera-to-server latency when the camera stamps its frames, else its
+arrival: see :data:`CAPTURE_HEADERS`), the video file of the
 run (:class:`~.video_file.VideoRun`, a new one when the run changes), the ``/camera`` topic of
 ``run.mcap`` (a JPEG every ``camera_topic_period_s`` of vehicle time, 1 s by default), the
 latest frame for marks. Nothing here can delay a period: the loop never waits on this thread.
@@ -27,9 +29,33 @@ from typing import Any, NamedTuple
 from .camera import CameraSource, CapturedFrame, is_mjpeg_url
 from .video_file import VideoRun
 
-__all__ = ["CameraRecorder", "ClockNote"]
+__all__ = ["CameraRecorder", "ClockNote", "CAPTURE_HEADERS", "MAX_CAPTURE_LATENCY_S", "capture_latency_s"]
 
 log = logging.getLogger("acrov.camera")
+
+
+#: The MJPEG part headers that carry a frame's capture time (Unix seconds): our test camera's, and
+#: mjpg-streamer's (``X-Timestamp``, the time it grabbed the frame).
+CAPTURE_HEADERS = ("x-capture-time", "x-timestamp")
+#: A capture time more than this before the frame's arrival, or after it, is not believed (wall
+#: clock) [s]: the camera's clock is not the server's (no NTP on the vehicle), and the frame is
+#: stamped at its arrival instead.
+MAX_CAPTURE_LATENCY_S = 1.0
+_REORDER_S = 1.0  # vehicle time: a frame stamped less than this before the previous one is put beside it
+
+
+def capture_latency_s(frame: CapturedFrame) -> float | None:
+    """Camera-to-server latency of ``frame`` from its capture-time header [s]; None without a plausible one."""
+    for name in CAPTURE_HEADERS:
+        value = frame.headers.get(name)
+        if value is None:
+            continue
+        try:
+            latency = frame.arrival_wall - float(value)
+        except ValueError:
+            return None
+        return latency if 0.0 <= latency <= MAX_CAPTURE_LATENCY_S else None
+    return None
 
 
 class ClockNote(NamedTuple):
@@ -88,6 +114,8 @@ class CameraRecorder:
         self._connects_seen = 0
         self.frames = 0
         self.unclocked = 0  # frames before the loop's first period (no telemetry clock yet)
+        self.capture_stamped = 0  # frames put on the telemetry clock at their capture time (the rest: arrival)
+        self._last_t_s: float | None = None
         self.errors = 0
         self.latencies_ms: collections.deque[float] = collections.deque(maxlen=2000)
         self.last_frame_mono: float | None = None
@@ -158,19 +186,16 @@ class CameraRecorder:
     def _take(self, frame: CapturedFrame) -> None:
         self.frames += 1
         self.last_frame_mono = frame.arrival_mono
-        capture = frame.headers.get("x-capture-time")
-        if capture:
-            try:
-                self.latencies_ms.append((frame.arrival_wall - float(capture)) * 1e3)
-            except ValueError:
-                pass
+        latency_s = capture_latency_s(frame)
+        if latency_s is not None:
+            self.latencies_ms.append(latency_s * 1e3)
         note = self._note
         # No period for a while (before the first, the loop stalled or stopped): vehicle time is not
         # moving, there is no telemetry to put this frame beside.
         if note is None or frame.arrival_mono - note.mono > self.stale_note_s:
             self.unclocked += 1
             return
-        t_s = note.t_s + min(frame.arrival_mono - note.mono, self.period_wall_s) * self.time_scale
+        t_s = self._vehicle_time(frame, note, latency_s)
         if frame.packet is not None:
             self._decode(frame)
         with self._lock:
@@ -180,6 +205,23 @@ class CameraRecorder:
             self._connects_seen = connects
             self._session = object()
         self._record(frame, t_s, note)
+
+    def _vehicle_time(self, frame: CapturedFrame, note: ClockNote, latency_s: float | None) -> float:
+        """When ``frame`` was captured, on the telemetry clock [s]; never before the previous frame.
+
+        Without a capture time, its arrival stands for it: late by the camera-to-server hop
+        (50-150 ms over MJPEG here), which is then a constant lag of the index behind the video.
+        """
+        seen_mono = frame.arrival_mono
+        if latency_s is not None:
+            seen_mono -= latency_s
+            self.capture_stamped += 1
+        t_s = note.t_s + min(seen_mono - note.mono, self.period_wall_s) * self.time_scale
+        last = self._last_t_s
+        if last is not None and last - _REORDER_S < t_s < last:
+            t_s = last  # a latency's jitter may not reorder frames (a larger step back: a new run's clock)
+        self._last_t_s = t_s
+        return t_s
 
     def _record(self, frame: CapturedFrame, t_s: float, note: ClockNote) -> None:
         if note.run_path != self._video_path:
@@ -249,7 +291,8 @@ class CameraRecorder:
         lat = sorted(self.latencies_ms)
         video = self._video
         return {"state": self.state, "source": "mjpeg" if is_mjpeg_url(self.url) else "ffmpeg",
-                "frames": self.frames, "unclocked": self.unclocked, "last_frame_age_s": age,
+                "frames": self.frames, "unclocked": self.unclocked, "capture_stamped": self.capture_stamped,
+                "last_frame_age_s": age,
                 "connects": 0 if self.source is None else self.source.connects,
                 "recorded_frames": None if video is None else video.frames, "errors": self.errors,
                 "latency_p50_ms": lat[len(lat) // 2] if lat else None,

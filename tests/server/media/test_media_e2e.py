@@ -162,7 +162,7 @@ def test_the_frame_index_maps_telemetry_times_to_the_frame_shown_then(flight: di
     folder: Path = flight["folder"]
     index = read_index(folder)
     clock = flight["clock"]
-    errors = []
+    errors, stamp_errors = [], []
     lo, hi = flight["t_range"]  # where this test measured the vehicle clock itself
     for t in np.linspace(max(index.t_s[0], lo) + 1, min(index.t_s[-1], hi) - 1, 15):
         frame = index.at(float(t))
@@ -172,18 +172,21 @@ def test_the_frame_index_maps_telemetry_times_to_the_frame_shown_then(flight: di
         stamp = _stamp(jpeg)
         assert stamp.frame == frame.source_frame  # the index's metadata names the frame the file holds
         errors.append(float(t) - clock(stamp.capture_unix_s))
+        stamp_errors.append(frame.t_s - clock(stamp.capture_unix_s))
     # The loop may not keep up with 6x on a loaded machine: the frame period is then what the index says.
     period_s = float(np.median(np.diff(index.t_s)))
-    # The frame shown at t was captured at most one frame period before t (and not after it), once the
-    # camera-to-server latency is taken off: the index stamps a frame when it arrives, and on this
-    # shared machine (load 20-30) the MJPEG hop alone takes 50-150 ms of wall clock, 0.3-0.9 s at 6x.
-    latency_s = flight["camera"]["latency_p50_ms"] / 1e3 * SCALE
-    print(f"index error at 15 times [s of vehicle time]: {np.round(errors, 3).tolist()}; "
-          f"camera latency p50 {latency_s:.3f} s, frame period {period_s:.3f} s (vehicle time)")
-    late = [e - latency_s for e in errors]
-    # Unbiased within one frame period; each sample's spread is the hop's jitter (printed: on an idle
-    # machine every sample is inside one period, on this one under load 20-30 some were 0.9 s out).
-    assert abs(float(np.median(late))) < period_s, late
+    # The test camera stamps its frames (X-Capture-Time): the index puts each at its capture time, so the
+    # camera-to-server hop (50-150 ms of wall clock here, 0.3-0.9 s at 6x) is no error of the mapping.
+    # (A frame more than 1 s on the way is stamped at its arrival: a few at the connection under a load of 8.)
+    clocked = flight["camera"]["frames"] - flight["camera"]["unclocked"]
+    assert clocked * 0.9 <= flight["camera"]["capture_stamped"] <= clocked, flight["camera"]
+    print(f"index error at 15 times [s of vehicle time]: {np.round(errors, 3).tolist()}; its frames' stamps "
+          f"against their capture: {np.round(stamp_errors, 3).tolist()}; frame period {period_s:.3f} s")
+    # Every sample: the frame shown at t was captured before t (less a tenth of a period: this test's own clock
+    # is interpolated between polls 50 ms apart), and the index stamps it at its capture within one frame
+    # period (so the frame shown at t is the one captured last before t, give or take that stamp error).
+    assert all(e > -0.1 * period_s for e in errors), errors
+    assert all(abs(e) < period_s for e in stamp_errors), stamp_errors
 
 
 def test_marks_have_the_frame_of_their_instant_in_the_folder_the_mcap_and_the_report(flight: dict[str, Any]) -> None:
