@@ -192,7 +192,12 @@ def check_gains(cls: type[Controller[Any]], base: dict[str, Any], changes: dict[
     except ValidationError as exc:
         return GainCheck(ok=False, errors=_describe(exc))
     try:
-        verdict = validate_gain_change(controller, changes)
+        # An overflow means a loop no margin can be computed for (gains at the ends of their ranges):
+        # raised, so it is refused below with the reason, rather than a warning in the log and infs
+        # in the analysis. Underflow and 0/0 stay quiet: the margins' own arithmetic meets them
+        # (an infinite gain margin) for ordinary gains.
+        with np.errstate(over="raise"):
+            verdict = validate_gain_change(controller, changes)
     except ValidationError as exc:
         return GainCheck(ok=False, errors=_describe(exc), validator="acrov_core.analysis.validation")
     except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:

@@ -165,3 +165,24 @@ def test_gains_whose_stability_cannot_be_computed_are_refused_not_a_server_error
     assert not verdict.ok
     assert verdict.errors == ["gains: the stability analysis cannot be computed for these gains (Array must not "
                               "contain infs or NaNs): refused, nothing is proven"]
+
+
+def test_an_overflow_in_the_stability_analysis_is_a_refusal_not_a_warning(monkeypatch: Any) -> None:
+    """Gains at the ends of their ranges may overflow the analysis: no margin is proven, so refused (no infs)."""
+    import warnings
+
+    import numpy as np
+
+    import acrov_core.analysis.validation as validation
+    from acrov_core.controllers.base import ControllerContext
+    from acrov_server.jobs.work import check_gains
+
+    def overflowing(*_args: Any, **_kwargs: Any) -> Any:
+        return np.float64(1e300) * np.float64(1e300)
+
+    monkeypatch.setattr(validation, "validate_gain_change", overflowing)
+    cls = CONTROLLERS["l1"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning would fail here
+        verdict = check_gains(cls, cls.Gains().model_dump(mode="json"), {"depth_k": 1e9}, ControllerContext())
+    assert not verdict.ok and "overflow" in verdict.errors[0] and "nothing is proven" in verdict.errors[0]
