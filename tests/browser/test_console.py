@@ -150,6 +150,9 @@ def test_trajectory_upload_start_and_scene(page, fresh: ServerProcess, browser, 
     wait_until(page, "() => document.querySelector('[data-testid=trajectory-status]').textContent.includes('Dam scan planned')")
     assert mode_active(fresh) == "trajectory"  # planning did not start anything
     assert "dam scan" in page.get_by_test_id("trajectory-list").inner_text()
+    # A level scan's pitch axis spans a few degrees around 0, not uPlot's default 0-100 deg for a constant.
+    lo, hi = page.evaluate("() => { const s = window.acrovConsole.trajectories.chart.scales.deg; return [s.min, s.max]; }")
+    assert -10 <= lo <= -5 and 5 <= hi <= 10, (lo, hi)
 
 
 def scene_screenshot(browser, server: ServerProcess) -> None:

@@ -152,6 +152,16 @@ export class RollingChart {
   }
 }
 
+// The preview's pitch axis: at least +-PITCH_SPAN_DEG around the plan's pitch (a level plan's
+// constant 0 deg would otherwise get uPlot's default range of 0-100 deg).
+const PITCH_SPAN_DEG = 5;
+
+/** @param {unknown} _u @param {number} lo @param {number} hi @returns {[number, number]} */
+export function pitchRange(_u, lo, hi) {
+  const pad = Math.max(0.1 * (hi - lo), 0.5);
+  return [Math.min(lo - pad, -PITCH_SPAN_DEG), Math.max(hi + pad, PITCH_SPAN_DEG)];
+}
+
 // A static chart of a planned profile (trajectory preview): depth [cm] and pitch [deg] against t [s].
 export function profileChart(el, points, { height = 160 } = {}) {
   el.replaceChildren();
@@ -163,7 +173,7 @@ export function profileChart(el, points, { height = 160 } = {}) {
     height,
     legend: { live: false },
     cursor: { drag: { x: false, y: false } },
-    scales: { x: { time: false }, y: { dir: -1 }, deg: {} },
+    scales: { x: { time: false }, y: { dir: -1 }, deg: { range: pitchRange } },
     axes: [
       { ...AXIS, label: "t [s]", labelSize: 16, size: 34 },
       { ...AXIS, label: "depth [cm]", labelSize: 18, size: 48 },
