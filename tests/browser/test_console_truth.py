@@ -79,6 +79,10 @@ def test_a_server_restart_is_a_notice_of_what_changed(page, tmp_path: Path) -> N
         assert "connection_lost" in page.get_by_test_id("alerts").inner_text()
         assert "connection_lost" in page.get_by_test_id("alerts-history").inner_text()
         screenshot(page, "console-connection-lost")
+        # Tried again at least every 1.5 s however long the server is away (a 5 s cap showed a restart 8.6 s late).
+        retries = page.evaluate("() => window.acrovConsole.telemetry.retries")
+        wait_until(page, "(n) => window.acrovConsole.telemetry.retries >= n + 4", retries)
+        assert page.evaluate("() => window.acrovConsole.telemetry.retryMs") <= 1500
         own = start_server(tmp_path, port=own.port, viser_port=own.viser_port)  # the same address, a new server
         notice = page.get_by_test_id("restart-notice")
         notice.wait_for(state="visible", timeout=30_000)

@@ -11,6 +11,9 @@
 
 import { watched } from "./api.js";
 
+const RETRY_MAX_MS = 1500; // a lost server: tried again at least this often [ms]
+const REFUSED_RETRY_MS = 5000; // a refused token: it will not change by itself [ms]
+
 export const STALE_AFTER_MS = 1000; // telemetry older than this is not flown on: the readouts dim and say so
 const POLICY_VIOLATION = 1008; // the close code of a refused socket (token, Origin, rate)
 
@@ -34,6 +37,7 @@ export class Telemetry {
     /** @type {WebSocket | null} */
     this.ws = null;
     this.retryMs = 500;
+    this.retries = 0; // reconnection attempts since the page opened
     this.lastFrameAt = 0;
     this.frames = 0;
     this.closed = false;
@@ -75,7 +79,7 @@ export class Telemetry {
       this.failPending("the telemetry socket closed before the server answered");
       if (ev.code === POLICY_VIOLATION) {
         this.refusal = ev.reason || "refused by the server";
-        this.retryMs = Math.max(this.retryMs, 5000); // it will not change by itself: do not hammer
+        this.retryMs = Math.max(this.retryMs, REFUSED_RETRY_MS); // it will not change by itself: do not hammer
         this.setStatus("refused", this.refusal);
       } else {
         this.setStatus(this.frames ? "lost" : "connecting");
@@ -164,7 +168,10 @@ export class Telemetry {
   scheduleRetry() {
     if (this.closed) return;
     const wait = this.retryMs;
-    this.retryMs = Math.min(this.retryMs * 2, 5000);
+    this.retries += 1;
+    // A lost server is tried again at least every RETRY_MAX_MS, so a restart shows within about that
+    // (a 5 s cap showed one 8.6 s after the server was back); a refusal keeps its own longer wait.
+    this.retryMs = Math.min(this.retryMs * 2, Math.max(RETRY_MAX_MS, this.retryMs));
     setTimeout(() => this.connect(), wait);
   }
 
