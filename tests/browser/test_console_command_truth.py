@@ -152,3 +152,26 @@ def test_a_stored_plan_is_deleted_from_the_console_in_two_clicks(page, fresh: Se
     assert not any("scratch" in n for n in page.evaluate(names))
     page.get_by_test_id("trajectory-selected").filter(has_text="thesis profile").wait_for(timeout=WAIT_MS)
     assert delete.inner_text() == "Delete" and delete.is_disabled()
+
+
+def test_the_top_bar_does_not_reflow_when_the_mode_changes(page, fresh: ServerProcess) -> None:
+    """At 1024 px the strip's pills keep their places whatever the mode's text (manual, auto, trajectory, E-STOP)."""
+    sized(page, (1024, 768))
+    open_console(page, fresh)
+    places = """() => [...document.querySelectorAll('.status-strip > *')].map(e => {
+        const r = e.getBoundingClientRect(); return [e.id, Math.round(r.left), Math.round(r.top)]; })"""
+    mode = "() => document.querySelector('[data-testid=mode]').textContent"
+    wait_until(page, f"() => ({mode})().startsWith('manual')")
+    seen = {"manual": page.evaluate(places)}
+    with fresh.api() as api:
+        api.put("/api/setpoint", json={"depth_m": 0.3}).raise_for_status()
+        wait_until(page, f"() => ({mode})().startsWith('auto')")
+        seen["auto"] = page.evaluate(places)
+        api.post("/api/trajectories/scenario/start", json={}).raise_for_status()
+        wait_until(page, f"() => ({mode})() === 'trajectory'")
+        seen["trajectory"] = page.evaluate(places)
+        api.post("/api/estop", json={}).raise_for_status()
+        wait_until(page, f"() => ({mode})() === 'E-STOP LATCHED'")
+        seen["estop"] = page.evaluate(places)
+    moved = {m: [(a, b) for a, b in zip(seen["manual"], v) if a != b] for m, v in seen.items()}
+    assert not any(moved.values()), moved
