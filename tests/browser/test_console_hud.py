@@ -57,6 +57,10 @@ def test_the_hud_draws_attitude_depth_and_heading_over_the_camera(page, fresh: S
     assert h["depth"] == f"{depth_cm:.1f}" and h["pitch"] == f"pitch {pitch_deg:.1f}°", h
     assert h["roll"] == f"roll {roll_deg:.1f}°", h
     assert h["heading"] == f"hdg {round(math.degrees(s['yaw_rad']) % 360) % 360:03d}°", h
+    # Every compass label of the tape is whole inside its window (x 90-330): none cut at the ends.
+    spans = page.evaluate("""() => [...document.querySelectorAll('g[clip-path="url(#hud-head-clip)"] text')]
+      .map(t => { const b = t.getBBox(); return [b.x, b.x + b.width]; })""")
+    assert spans and all(90 <= a and b <= 330 for a, b in spans), spans
     # The horizon turns against the roll and drops for nose-up pitch (6 units per degree).
     horizon = re.fullmatch(r"rotate\((\S+) 210 140\) translate\(0 (\S+)\)", h["horizon"])
     assert horizon is not None, h
@@ -92,12 +96,15 @@ def test_health_at_a_glance_is_coloured_by_the_guides_thresholds(page, fresh: Se
     assert cell(page, "age")[0] == "ok" and cell(page, "link") == ("idle", "simulated")
     assert re.fullmatch(r"\d+ / 20 Hz", cell(page, "fps")[1])
     assert cell(page, "input")[0] == "idle"  # this console sends nothing
-    wait_until(page, "() => / in 10 s · \\d+ total$/.test(document.querySelector('[data-testid=health-overruns]').textContent)")
+    overruns = "document.querySelector('[data-testid=health-overruns]')"
+    wait_until(page, f"() => / since the server started$/.test({overruns}.title)")
     with fresh.api() as api:
         total = api.get("/api/health").json()["overruns"]
     level, text = cell(page, "overruns")
     recent = int(text.split()[0])
-    assert int(text.split("·")[1].split()[0]) <= total and level == ("ok" if recent == 0 else "warn" if recent < 5 else "bad")
+    assert re.fullmatch(r"\d+ in 10 s", text)  # the total is in the title: both did not fit the cell
+    shown_total = int(re.search(r": (\d+) since", page.evaluate(f"() => {overruns}.title")).group(1))  # type: ignore[union-attr]
+    assert shown_total <= total and level == ("ok" if recent == 0 else "warn" if recent < 5 else "bad")
     # Full dive by hand: the server receives the input (a rate, no longer idle), the thrusters saturate.
     page.locator("body").click(position={"x": 5, "y": 500})
     page.keyboard.down("KeyF")

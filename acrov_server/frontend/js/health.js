@@ -160,9 +160,11 @@ export class VehicleHealth {
                     : "Pilot inputs per second the server receives (this console is not sending: idle)" };
     const totals = this.overruns.values(now);
     const recent = totals.length ? totals[totals.length - 1] - totals[0] : NaN;
-    out.overruns = { text: this.health ? `${recent} in 10 s · ${this.health.overruns} total` : "–",
+    // The total goes in the title: beside the recent count it did not fit the cell at 1024 px.
+    out.overruns = { text: this.health ? `${recent} in 10 s` : "–",
                      level: this.health ? levelAbove(recent, THRESHOLDS.overruns) : "idle",
-                     title: "Control periods that ran late (the machine is overloaded)" };
+                     title: "Control periods that ran late (the machine is overloaded)" +
+                       (this.health ? `: ${this.health.overruns} since the server started` : "") };
     const sat = this.saturation.values(now);
     const share = sat.length ? sat.reduce((x, y) => x + y, 0) / sat.length : NaN;
     out.saturation = { text: Number.isFinite(share) ? `${Math.round(share * 100)} % of 5 s` : "–",

@@ -12,6 +12,7 @@ const CX = 210; // the attitude indicator's centre
 const CY = 140;
 const PX_PER_DEG = 6; // pitch ladder: 6 units per degree (the AC-ROV pitches a few degrees)
 const HEADING_SPAN_DEG = 60; // the heading tape shows +-30 deg
+const HEADING_LABEL_MARGIN_DEG = 3; // a label closer than this to the tape's end would be cut: tick only
 const TAPE_TOP = 40;
 const TAPE_BOTTOM = 250;
 const TAPE_X = 404;
@@ -179,7 +180,8 @@ export class Hud {
       const x = CX + (d - hdg) * k;
       const major = d % 10 === 0;
       el("line", { x1: x, y1: 32, x2: x, y2: major ? 22 : 27, class: "hud-line thin" }, g);
-      if (major) text(g, x, 17, compass(((d % 360) + 360) % 360), { class: "hud-small", "text-anchor": "middle" });
+      const whole = Math.abs(d - hdg) <= HEADING_SPAN_DEG / 2 - HEADING_LABEL_MARGIN_DEG;
+      if (major && whole) text(g, x, 17, compass(((d % 360) + 360) % 360), { class: "hud-small", "text-anchor": "middle" });
     }
     this.headingText.textContent = `hdg ${String(Math.round(hdg) % 360).padStart(3, "0")}°`;
   }
