@@ -74,3 +74,16 @@ def test_no_refusal_shows_a_raw_field_path(page, fresh: ServerProcess, openapi: 
     bad = [(s["where"], s["text"]) for s in said if any(p.search(s["text"]) for p in RAW)]
     assert not bad, bad[:15]
     assert all(s["text"].strip() for s in said)
+
+
+def test_a_plans_warnings_are_in_the_consoles_units(page, fresh: ServerProcess) -> None:
+    """The thesis profile's saturation warning gives the reference's state: in cm and cm/s on this console."""
+    from .test_console import WAIT_MS, wait_until
+
+    open_console(page, fresh)
+    page.get_by_test_id("trajectory-selected").filter(has_text="thesis profile").wait_for(timeout=WAIT_MS)
+    wait_until(page, "() => document.querySelector('[data-testid=trajectory-status]').textContent.includes('Warning')")
+    status = page.get_by_test_id("trajectory-status").inner_text()
+    assert re.search(r"depth \d+(\.\d)? cm, depth rate [+-]?\d+(\.\d)? cm/s, depth acceleration [+-]?\d+(\.\d)? cm/s²",
+                     status), status
+    assert not re.search(r"\d m\b|m/s", status.replace("cm/s", "")), status

@@ -36,7 +36,7 @@
 /** @typedef {Schemas['RunSeriesOut']} RunSeriesOut */
 /** @typedef {{id: string, label: string}} PilotAction */
 
-import { refusalText } from "./sentences.js";
+import { inFormUnits, refusalText } from "./sentences.js";
 
 export class ApiError extends Error {
   /**
@@ -74,16 +74,6 @@ export function describeError(body, status) {
 function quotedClient(text) {
   const m = /'([^']{1,64})'/.exec(String(text ?? ""));
   return m ? m[1] : null;
-}
-
-// Metres and m/s in a server message, in the console's units (the forms are in cm and cm/s).
-/** @param {unknown} text @returns {string} */
-export function inFormUnits(text) {
-  const cmOf = (v) => `${+(Number(v) * 100).toFixed(1)}`;
-  return String(text)
-    .replace(/\[(-?\d+(?:\.\d+)?), (-?\d+(?:\.\d+)?)\] m\b(?!\/)/g, (_, a, b) => `[${cmOf(a)}, ${cmOf(b)}] cm`)
-    .replace(/([+-]?\d+(?:\.\d+)?) m\/s\b(?!\^)/g, (_, v) => `${cmOf(v)} cm/s`)
-    .replace(/([+-]?\d+(?:\.\d+)?) m\b(?![/^])/g, (_, v) => `${cmOf(v)} cm`);
 }
 
 // What the pilot reads for a refusal, per code (null: the server's own text). Keyed by the

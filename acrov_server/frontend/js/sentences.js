@@ -102,10 +102,12 @@ export function problemSentence(p) {
   }
 }
 
-// Metres and m/s in a server message, in the console's units (as api.js's inFormUnits).
-function inFormUnits(text) {
+// Metres, m/s and m/s^2 in a server message (a refusal, a plan's warning), in the console's units.
+/** @param {unknown} text @returns {string} */
+export function inFormUnits(text) {
   const cmOf = (v) => `${+(Number(v) * 100).toFixed(1)}`;
   return String(text)
+    .replace(/([+-]?\d+(?:\.\d+)?) m\/s\^2/g, (_, v) => `${cmOf(v)} cm/s²`)
     .replace(/\[(-?\d+(?:\.\d+)?), (-?\d+(?:\.\d+)?)\] m\b(?!\/)/g, (_, a, b) => `[${cmOf(a)}, ${cmOf(b)}] cm`)
     .replace(/([+-]?\d+(?:\.\d+)?) m\/s\b(?!\^)/g, (_, v) => `${cmOf(v)} cm/s`)
     .replace(/([+-]?\d+(?:\.\d+)?) m\b(?![/^])/g, (_, v) => `${cmOf(v)} cm`);

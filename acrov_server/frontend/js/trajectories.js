@@ -4,6 +4,7 @@
 
 import { profileChart } from "./charts.js";
 import { checkedNumber } from "./modes.js";
+import { inFormUnits } from "./sentences.js";
 import { cm, deg, fromCm, fromDeg, fmt } from "./units.js";
 
 const CSV_HEADER = ["t_s", "depth_m", "pitch_rad"];
@@ -130,7 +131,7 @@ export class TrajectoryPanel {
     const p = this.selected;
     if (!p) return;
     this.say(p.warnings.length ? "warning" : "info",
-             [`"${p.name}" selected: ${p.points.length} points.`, ...p.warnings.map((w) => `Warning: ${w}`)]);
+             [`"${p.name}" selected: ${p.points.length} points.`, ...p.warnings.map((w) => `Warning: ${inFormUnits(w)}`)]);
   }
 
   show(plan) {
@@ -212,7 +213,7 @@ export class TrajectoryPanel {
       this.show({ id: res.id, name, points: plan.points, warnings: res.warnings });
       await this.refreshList(res.id);
       this.say(res.warnings.length ? "warning" : "ok", [`Uploaded "${name}": ${plan.points.length} points, ` +
-        `${fmt(plan.points.at(-1).t_s, 0)} s. Check the preview, then Start.`, ...note, ...res.warnings]);
+        `${fmt(plan.points.at(-1).t_s, 0)} s. Check the preview, then Start.`, ...note, ...res.warnings.map(inFormUnits)]);
     } catch (err) {
       this.show(previous);
       if (previous?.id) this.list.value = previous.id;
@@ -285,7 +286,7 @@ export class TrajectoryPanel {
       this.show({ id: res.id, name, points, warnings: res.warnings });
       await this.refreshList(res.id);
       this.say(res.warnings.length ? "warning" : "ok", [`Dam scan planned: ${points.length} points, ` +
-        `${fmt(points.at(-1).t_s, 0)} s. Check the preview, then Start.`, ...note, ...res.warnings]);
+        `${fmt(points.at(-1).t_s, 0)} s. Check the preview, then Start.`, ...note, ...res.warnings.map(inFormUnits)]);
     } catch (err) {
       this.say("error", [`Dam scan refused: ${err.message}`], err.code);
     }
