@@ -82,6 +82,12 @@ def test_the_hud_draws_attitude_depth_and_heading_over_the_camera(page, fresh: S
     pane = page.get_by_test_id("video-pane")
     assert pane.get_attribute("data-camera") == "none" and not page.get_by_test_id("video").is_visible()
     assert "No camera configured" in pane.inner_text()
+    # The caption and the HUD's mode label (both near the bottom) do not overlap.
+    wait_until(page, "() => document.querySelector('[data-testid=hud-mode]').textContent.length > 0")
+    boxes = page.evaluate("""() => [document.querySelector('#video-caption'), document.querySelector('[data-testid=hud-mode]')]
+      .map(e => { const r = e.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; })""")
+    (a0, a1, a2, a3), (b0, b1, b2, b3) = boxes
+    assert a2 <= b0 or b2 <= a0 or a3 <= b1 or b3 <= a1, boxes
     wait_until(page, "() => document.querySelector('[data-testid=hud-depth]').textContent !== '–'")
 
 
