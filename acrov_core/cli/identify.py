@@ -175,14 +175,10 @@ def identify_command(args: argparse.Namespace) -> int:
     ts = load_timeseries(path)
     plant_name = args.plant or _recording_plant(path)
     plant = load_plant(plant_name)
-    if plant.thrusters.units is not None:
-        raise UserError(f"--plant {plant_name}: identification reads the AC-ROV's vertical pair (thrusters 5 and 6) "
-                        f"and the recordings hold six thruster columns; a plant with {plant.thrusters.count} "
-                        "thrusters ([[thrusters.units]]) is not supported yet")
     axes = _AXES[args.model]
-    prior = Prior.from_plant(plant)
-    c = vertical_characteristic(ts, plant)
     try:
+        prior = Prior.from_plant(plant)
+        c = vertical_characteristic(ts, plant)
         segments = (check_segments(ts, prior, args.segments, axes) if args.segments
                     else find_segments(ts, prior, axes, characteristic=c))
         result = identify(ts, plant, segments, anchor=args.anchor, hold=args.hold, characteristic=c)

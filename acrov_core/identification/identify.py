@@ -8,11 +8,15 @@ Fossen 2011 eq. 6.61 per axis; the X_u u + X_u|u| u|u| of thesis eq. 3.21):
     (Iy + A55) q_dot = -D55 q - D_n55 q |q| - W zG sin(theta) + tau_theta  (pitch, eq. 3.6-3.9 row 5)
     d_dot = w,  theta_dot = q
 
-with the vertical pair's wrench tau_z = F5 + F6, tau_theta = L1 (F6 - F5) (eq. 7.4). Each
+with the thrusters' heave force and pitch moment through the plant's geometry matrix,
+tau_z = sum_i B[heave, i] F_i and tau_theta = sum_i B[pitch, i] F_i
+(:func:`~acrov_core.plant.thrusters.allocation_matrix`; on the AC-ROV eq. 7.4's
+tau_z = F5 + F6, tau_theta = L1 (F6 - F5), on the BlueROV2 Heavy its four vertical T200s). The
+thrusters read are those with a heave or pitch entry (:func:`heave_pitch_rows`). Each
 thruster's force F_i follows the recorded saturated command (``thrust_cmd`` columns) through
 the plant's known characteristic (backlash ``hysteresis_n`` and dead zone ``dead_zone_n``,
 :class:`~acrov_core.plant.thrusters.ThrusterBank`, not identified), a gain (``forward_gain`` on a
-positive output, ``reverse_gain`` on a negative one, one value for both vertical thrusters)
+positive output, ``reverse_gain`` on a negative one, one value for all the thrusters read)
 and the first-order lag ``time_constant_s`` (integrated exactly: F = u + (F0 - u) e^(-t/T)
 within a control period). The depth d (top of the hull) and the pitch theta are simulated
 over each segment from an initial state that is fitted with the parameters (two nuisance
@@ -49,7 +53,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from acrov_core.experiments.plant_files import PlantSpec
-from acrov_core.plant.thrusters import ThrusterBank, VERTICAL
+from acrov_core.plant.thrusters import ThrusterBank, allocation_matrix
 from acrov_core.recording.timeseries import TimeSeries
 
 __all__ = [
@@ -66,6 +70,8 @@ __all__ = [
     "SegmentFit",
     "IdentificationResult",
     "IdentificationError",
+    "HeavePitchRows",
+    "heave_pitch_rows",
     "vertical_characteristic",
     "find_segments",
     "check_segments",
@@ -129,7 +135,7 @@ class DetectionRules:
         The hull's top (and the vertical propellers, pitch included) at least this far below
         the surface, and its bottom this far above the pool's.
     jump_heave_n, jump_pitch_nm : float
-        A change of the vertical pair's commanded heave force [N] / pitch moment [N m]
+        A change of the thrusters' commanded heave force [N] / pitch moment [N m]
         (after the dead zone and backlash) between two rows that counts as a step.
     zero_heave_n, zero_pitch_nm : float
         At most this command counts as no thrust (a free decay).
@@ -169,6 +175,37 @@ class Segment:
 
 
 @dataclass(frozen=True)
+class HeavePitchRows:
+    """The thrusters that make heave or pitch, and their heave [N/N] and pitch [N m/N] entries of B.
+
+    ``thrusters`` are column indices of the recording's thruster blocks (4 and 5 on the AC-ROV;
+    on the BlueROV2 Heavy the four verticals, and the horizontals, whose pitch moment comes
+    with surge, if their mounts give one); ``heave`` and ``pitch`` the geometry matrix's rows
+    at those columns, so tau_z = heave . F and tau_theta = pitch . F.
+    """
+
+    thrusters: tuple[int, ...]
+    heave: tuple[float, ...]
+    pitch: tuple[float, ...]
+
+
+def heave_pitch_rows(plant: PlantSpec) -> HeavePitchRows:
+    """The :class:`HeavePitchRows` of a plant's thruster geometry (``allocation_matrix``).
+
+    Raises
+    ------
+    IdentificationError
+        If no thruster makes heave (the plant check refuses such a geometry at load).
+    """
+    b = allocation_matrix(plant.thrusters)
+    used = tuple(i for i in range(b.shape[1]) if abs(b[2, i]) > 1e-12 or abs(b[4, i]) > 1e-12)
+    if not any(abs(b[2, i]) > 1e-12 for i in used):
+        raise IdentificationError(f"plant {plant.name}: no thruster makes a heave force")
+    return HeavePitchRows(thrusters=used, heave=tuple(float(b[2, i]) for i in used),
+                          pitch=tuple(float(b[4, i]) for i in used))
+
+
+@dataclass(frozen=True)
 class Prior:
     """What the fit takes from the plant file: starting values, the anchors, the known physics.
 
@@ -186,19 +223,22 @@ class Prior:
     depth_sigma_m: float
     angle_sigma_rad: float
     plant: PlantSpec
+    rows: HeavePitchRows
 
     @classmethod
     def from_plant(cls, plant: PlantSpec) -> "Prior":
-        """The prior of a plant (its values start the fit; gains: the mean of thrusters 5 and 6)."""
+        """The prior of a plant (its values start the fit; gains: the mean of the thrusters read)."""
         v, th, s = plant.vehicle, plant.thrusters, plant.sensors
         iy = v.inertia_kgm2[1]
+        rows = heave_pitch_rows(plant)
+        used = rows.thrusters
         values = {
             "M": v.mass_kg + v.added_mass_heave_kg, "Dl": v.damping_heave_nspm,
             "Dn": v.quadratic_damping_heave_ns2pm2, "F": v.floatability_n,
             "I": iy + v.added_inertia_pitch_kgm2, "Dq": v.damping_pitch_nmsprad,
             "Dnq": v.quadratic_damping_pitch_nms2prad2, "R": v.righting_moment_nm, "T": th.time_constant_s,
-            "Kf": 0.5 * (th.forward_gain[4] + th.forward_gain[5]),
-            "Kr": 0.5 * (th.reverse_gain[4] + th.reverse_gain[5]),
+            "Kf": sum(th.forward_gain[i] for i in used) / len(used),
+            "Kr": sum(th.reverse_gain[i] for i in used) / len(used),
         }
         # Depth of the hull's top at which the vertical propellers' tops reach the surface (level) [m].
         prop_top = 0.5 * th.propeller_diameter_m - th.vertical_mount_z_m - 0.5 * v.hull_height_m
@@ -206,7 +246,7 @@ class Prior:
                    hull_height_m=v.hull_height_m, pool_depth_m=plant.environment.pool_depth_m,
                    propeller_top_m=prop_top, latency_s=s.latency_s,
                    depth_sigma_m=_sigma(s.depth_noise_m, s.depth_quantum_m),
-                   angle_sigma_rad=_sigma(s.angle_noise_rad, s.angle_quantum_rad), plant=plant)
+                   angle_sigma_rad=_sigma(s.angle_noise_rad, s.angle_quantum_rad), plant=plant, rows=rows)
 
 
 def _sigma(noise: float, quantum: float) -> float:
@@ -262,16 +302,26 @@ class IdentificationResult:
 
 # --- the thrusters' known characteristic ---------------------------------------------------
 def vertical_characteristic(ts: TimeSeries, plant: PlantSpec) -> np.ndarray:
-    """Thrusters 5 and 6's commands through the plant's backlash and dead zone, gains 1 [N], shape (n, 2).
+    """The commands of the thrusters read (:func:`heave_pitch_rows`) through the plant's backlash and
+    dead zone, gains 1 [N], shape (n, len(thrusters)): thrusters 5 and 6 on the AC-ROV.
 
     The characteristic runs once per control period on the held command, from the start of
     the recording (the backlash's state is the history of the commands).
+
+    Raises
+    ------
+    IdentificationError
+        If the recording holds fewer thruster columns than the plant has thrusters.
     """
-    params = plant.thrusters.model_copy(update={"forward_gain": (1.0,) * 6, "reverse_gain": (1.0,) * 6})
-    bank = ThrusterBank(params)
-    out = np.empty((len(ts), 2))
+    th = plant.thrusters
+    if ts.thrust_cmd_n.shape[1] < th.count:
+        raise IdentificationError(f"the recording holds {ts.thrust_cmd_n.shape[1]} thruster columns, plant "
+                                  f"{plant.name} has {th.count} thrusters (is it the recording's plant?)")
+    used = heave_pitch_rows(plant).thrusters
+    bank = ThrusterBank(th.model_copy(update={"forward_gain": (1.0,) * th.count, "reverse_gain": (1.0,) * th.count}))
+    out = np.empty((len(ts), len(used)))
     for k, row in enumerate(ts.thrust_cmd_n):
-        out[k] = [bank.characteristic(float(row[i]), i) for i in VERTICAL]
+        out[k] = [bank.characteristic(float(row[i]), i) for i in used]
     return out
 
 
@@ -288,8 +338,8 @@ def _submerged(ts: TimeSeries, prior: Prior, margin_m: float) -> np.ndarray:
 def _axis_signals(ts: TimeSeries, c: np.ndarray, prior: Prior, axis: Axis) -> tuple[np.ndarray, np.ndarray]:
     """(input, measured output) of an axis: heave force [N] and depth [m], or pitch moment [N m] and pitch [rad]."""
     if axis == "heave":
-        return c[:, 0] + c[:, 1], np.asarray(ts.depth_meas_m, dtype=float)
-    return prior.l1_m * (c[:, 1] - c[:, 0]), np.asarray(ts.pitch_meas_rad, dtype=float)
+        return c @ np.asarray(prior.rows.heave), np.asarray(ts.depth_meas_m, dtype=float)
+    return c @ np.asarray(prior.rows.pitch), np.asarray(ts.pitch_meas_rad, dtype=float)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -425,7 +475,7 @@ class _SegmentData:
     rows: np.ndarray  # the recording's rows of the outputs
     t_out: np.ndarray  # their row times [s]
     y: np.ndarray  # measured output [m or rad]
-    c: np.ndarray  # characteristic output of thrusters 5, 6 from the pre-roll's first row [N], (n, 2)
+    c: np.ndarray  # characteristic output of the thrusters read from the pre-roll's first row [N], (n, k)
     periods: np.ndarray  # length of each of those rows' periods [s]
     step_h: np.ndarray  # integration steps [s]
     step_row: np.ndarray  # index into c of each step's period
@@ -489,10 +539,10 @@ def _simulate(data: _SegmentData, p: dict[str, float], x0: float, v0: float, pri
     """The model's output (depth [m] or pitch [rad]) at the segment's rows (RK4, see the module docstring)."""
     gained = _gain(data.c, p["Kf"], p["Kr"])
     if data.segment.axis == "heave":
-        u = gained[:, 0] + gained[:, 1]
+        u = gained @ np.asarray(prior.rows.heave)
         inertia, lin, quad, const, spring = p["M"], p["Dl"], p["Dn"], p["F"], 0.0
     else:
-        u = prior.l1_m * (gained[:, 1] - gained[:, 0])
+        u = gained @ np.asarray(prior.rows.pitch)
         inertia, lin, quad, const, spring = p["I"], p["Dq"], p["Dnq"], 0.0, p["R"]
     force = _thrust_at_steps(data, u, p["T"]).tolist()
     inv = 1.0 / inertia
@@ -680,15 +730,17 @@ def _segment_fits(datas: Sequence[_SegmentData], p: dict[str, float], x: np.ndar
 def plant_values(result: IdentificationResult, plant: PlantSpec) -> dict[str, object]:
     """The identifiable estimates as :meth:`~acrov_core.experiments.plant_files.PlantSpec.with_values` input.
 
-    A gain replaces thrusters 5 and 6's entry of the per-thruster tuple (the others keep theirs).
+    A gain replaces the entries of the thrusters read (:func:`heave_pitch_rows`: 5 and 6 on the
+    AC-ROV) in the per-thruster tuple (the others keep theirs).
     """
+    used = heave_pitch_rows(plant).thrusters
     out: dict[str, object] = {}
     for key, est in result.params.items():
         if not est.identifiable:
             continue
         if key in ("thrusters.forward_gain", "thrusters.reverse_gain"):
             gains = list(plant.value(key))
-            for i in VERTICAL:
+            for i in used:
                 gains[i] = est.value
             out[key] = tuple(gains)
         else:

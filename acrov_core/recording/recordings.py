@@ -225,6 +225,18 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
         raise UserError(f"{csv_path}: malformed row ({exc})") from None
 
 
+def _thruster_names(attribute: str, index: dict[str, int]) -> tuple[str, ...]:
+    """A per-thruster block's column names in a recording: thrusters 1-6, then 7, 8, ... while present.
+
+    A vehicle with more than six thrusters (a plant file's ``[[thrusters.units]]``, e.g. the
+    BlueROV2 Heavy's eight) writes ``thrust7_n``, ... after the six (``TimeSeries.columns``).
+    """
+    names = list(THRUSTER_COLUMNS[attribute])
+    while (extra := names[-1].replace(str(len(names)), str(len(names) + 1))) in index:
+        names.append(extra)
+    return tuple(names)
+
+
 def _to_timeseries(rows: list[list[Any]], index: dict[str, int], meta: dict[str, Any], t0: float) -> TimeSeries:
     def column(name: str) -> np.ndarray:
         i = index.get(name)
@@ -233,7 +245,7 @@ def _to_timeseries(rows: list[list[Any]], index: dict[str, int], meta: dict[str,
         return np.array([float(r[i]) for r in rows], dtype=float)
 
     def block(attribute: str, kind: type = float) -> np.ndarray:
-        cols = [index.get(name) for name in THRUSTER_COLUMNS[attribute]]
+        cols = [index.get(name) for name in _thruster_names(attribute, index)]
         if any(c is None for c in cols):
             return np.zeros((len(rows), 6), dtype=kind)
         return np.array([[kind(float(r[c])) for c in cols] for r in rows], dtype=kind)  # type: ignore[index]
@@ -254,8 +266,8 @@ def _to_timeseries(rows: list[list[Any]], index: dict[str, int], meta: dict[str,
 def _internals(rows: list[list[Any]], index: dict[str, int]) -> dict[str, np.ndarray]:
     i = index.get("internals")
     out: dict[str, list[float]] = {}
-    if i is None:  # an ``acrov run`` CSV: the internals are plain columns after saturated6
-        known = set(RECORDING_COLUMNS)
+    if i is None:  # an ``acrov run`` CSV: the internals are plain columns after the thrusters'
+        known = {*RECORDING_COLUMNS, *(n for a in THRUSTER_COLUMNS for n in _thruster_names(a, index))}
         for name, j in index.items():
             if name not in known:
                 out[name] = [float(r[j]) if r[j] != "" else math.nan for r in rows]

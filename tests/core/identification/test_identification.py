@@ -214,3 +214,32 @@ def test_cli_bad_input_is_one_line_and_exit_2(run_folder: Path, tmp_path: Path, 
         assert code == 2, args
         assert out == "" and len(err.strip().splitlines()) == 1, (args, err)
     assert "no usable segment" in _cli(["identify", str(floating)], capsys)[2]
+
+
+#: The BlueROV2 Heavy's releases: dives down and up at 40 and 30 N (its four vertical T200s) into free decay.
+BLUEROV2_RELEASES = [(4.0, 60.0, 0.0)] + [(3.0, 40.0, 0.0), (4.0, 0.0, 0.0), (3.0, -30.0, 0.0), (4.0, 0.0, 0.0)] * 3
+
+
+def test_bluerov2_heave_damping_and_floatability_from_its_own_recording(tmp_path: Path,
+                                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    # The heave force comes from all eight thrusters through the geometry matrix (the four verticals here),
+    # read back from the recording's eight thruster columns; the fit starts away from the truth.
+    truth = load_plant("bluerov2-heavy")
+    folder = tmp_path / "bluerov2-manual"
+    folder.mkdir()
+    fly(truth, BLUEROV2_RELEASES).to_csv(folder / "timeseries.csv")
+    ts = load_timeseries(folder)
+    assert ts.thrust_cmd_n.shape[1] == 8 and np.ptp(ts.thrust_cmd_n[:, 6]) > 10.0
+    start = truth.with_values({"vehicle.damping_heave_nspm": 20.0, "vehicle.quadratic_damping_heave_ns2pm2": 300.0,
+                               "vehicle.floatability_n": 0.5})
+    start_file = tmp_path / "bluerov2-start.toml"
+    start_file.write_text(start.to_toml().replace('name = "bluerov2-heavy"', 'name = "bluerov2-start"'))
+    held = ["thrusters.time_constant_s", "thrusters.forward_gain", "thrusters.reverse_gain"]
+    code, out, err = _cli(["identify", str(folder), "--plant", str(start_file), "--anchor", "mass", "--json",
+                           *(a for key in held for a in ("--hold", key))], capsys)
+    assert code == 0, err
+    payload = json.loads(out)
+    assert [s["kind"] for s in payload["segments"]].count("free_decay") == 6  # and the dives' steps
+    for key in ("vehicle.damping_heave_nspm", "vehicle.quadratic_damping_heave_ns2pm2", "vehicle.floatability_n"):
+        assert payload["params"][key]["identifiable"], key
+        assert_allclose(payload["params"][key]["value"], truth.value(key), rtol=0.10, err_msg=key)
