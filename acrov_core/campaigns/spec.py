@@ -19,7 +19,7 @@ A spec is TOML (``docs/campaigns.md`` has a sample, ``campaigns/`` ships one)::
     impacts.force_scale = { distribution = "uniform", low = 0.5, high = 1.5, source = "ch. 8.2" }
 
 A parameter is a plant-file key (``section.field``, ``thrusters.yoerger.field``); a number
-given to a per-thruster list (``thrusters.forward_gain``) sets all six. The base scenario's
+given to a per-thruster list (``thrusters.forward_gain``) sets every thruster's (six, eight, ...). The base scenario's
 impacts have keys of their own (:data:`IMPACT_KEYS`), each applied to every impact of the
 scenario: ``impacts.force_scale`` multiplies each force, ``impacts.duration_s`` sets each
 pulse's length (the force kept, so the impulse changes with it), ``impacts.lever_arm_x_m``
@@ -198,11 +198,13 @@ def _check_parameters(spec: CampaignSpec, scenario: Scenario, source: str) -> No
                                 f"{format_validation_error(exc)} (narrow its bounds)") from None
 
 
-def load_spec(path: str | Path) -> CampaignSpec:
+def load_spec(path: str | Path, *, plant: str | None = None) -> CampaignSpec:
     """Load and check a campaign spec: the fields, the controllers, the scenario, every parameter.
 
     ``path`` is a ``.toml`` file, or the name of one in the data folder's ``campaigns/`` or of a
-    shipped one (``thesis-uncertainty``, ``thesis-sobol``).
+    shipped one (``thesis-uncertainty``, ``thesis-sobol``, ``bluerov2-uncertainty``). ``plant``
+    (a name or a ``.toml`` path) replaces the spec's and the scenario's plant (``acrov campaign
+    run --plant``); the parameters are checked against it.
 
     Raises
     ------
@@ -219,6 +221,8 @@ def load_spec(path: str | Path) -> CampaignSpec:
     data = read_toml(p)
     data.setdefault("name", p.stem)
     data["base_dir"] = str(p.parent)
+    if plant is not None:
+        data["plant"] = str(Path(plant).resolve()) if plant.endswith(".toml") else plant
     try:
         spec = CampaignSpec.model_validate(data)
     except ValidationError as exc:

@@ -6,6 +6,7 @@ Parsing and printing only: the work is in :mod:`acrov_core.campaigns`.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ..errors import UserError
 
@@ -27,8 +28,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if args.dask is not None and not args.dask.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         raise UserError(f"--dask must be a scheduler address such as tcp://HOST:PORT, got {args.dask!r}")
-    spec = load_spec(args.spec)
-    out = args.out or f"campaigns/results/{spec.name}"
+    spec = load_spec(args.spec, plant=args.plant)
+    out = args.out or f"campaigns/results/{spec.name}" + (f"-{Path(args.plant).stem}" if args.plant else "")
     summary = run_campaign(spec, out, workers=args.workers, dask=args.dask, progress=not args.no_progress)
     print(f"campaign {spec.name}: {summary.total} runs, {summary.already_done} were done, ran {summary.ran} "
           f"in {summary.wall_s:.1f} s ({'dask ' + args.dask if args.dask else 'local processes'}); "
@@ -50,7 +51,10 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
     csub = campaign.add_subparsers(dest="campaign_command", required=True, parser_class=type(campaign))
     run = csub.add_parser("run", help="run (or resume) a campaign, one row per run in DIR/results.csv")
     run.add_argument("spec", help="the campaign's spec file (.toml; see docs/campaigns.md) or the name of a shipped "
-                                   "one (thesis-uncertainty, thesis-sobol)")
+                                   "one (thesis-uncertainty, thesis-sobol, bluerov2-uncertainty)")
+    run.add_argument("--plant", default=None, metavar="NAME|FILE",
+                     help="fly this plant instead of the spec's (e.g. bluerov2-heavy; the parameters are checked "
+                          "against it; default folder campaigns/results/NAME-PLANT)")
     run.add_argument("--workers", type=_workers, default=None, help="local processes (default: the cores)")
     run.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask scheduler (tcp://HOST:PORT)")
     run.add_argument("--out", default=None, metavar="DIR",

@@ -140,3 +140,25 @@ def test_a_malformed_spec_is_one_line_naming_the_field(tmp_path, capsys, change:
     err = capsys.readouterr().err
     assert field in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_spec_flies_the_bluerov2_with_plant(tmp_path, capsys):
+    """``--plant bluerov2-heavy``: the spec's parameters checked against its eight thrusters, the rows its runs."""
+    shipped = load_spec("bluerov2-uncertainty")
+    assert (shipped.plant, base_scenario(shipped).thrusters.count) == ("bluerov2-heavy", 8)
+    spec_path = tmp_path / "small.toml"
+    spec_path.write_text(write_spec(tmp_path, samples=2).read_text().replace(
+        'controllers = ["pid", "l1_ext_sat"]', 'controllers = ["pid"]').replace("duration_s = 35.0", "duration_s = 20.0"))
+    out = tmp_path / "out"
+    code = main(["campaign", "run", str(spec_path), "--plant", "bluerov2-heavy", "--workers", "1", "--out", str(out),
+                 "--no-progress"])
+    assert code == 0, capsys.readouterr().err
+    spec = load_spec(spec_path, plant="bluerov2-heavy")
+    base = base_scenario(spec)
+    (sid, controller), row = next(iter(rows_by_run(out / "results.csv").items()))
+    values = design(spec.parameters, spec.sampling)[int(sid)]
+    scenario = apply_values(base, values)
+    assert scenario.thrusters.forward_gain == (values["thrusters.forward_gain"],) * 8
+    single = run_scenario(scenario, controller, seed=int(row["seed"]), engine="python")
+    expected = {k: format_value(v) for k, v in metric_row(single.metrics, spec.metrics).items()}
+    assert {k: row[k] for k in expected} == expected
