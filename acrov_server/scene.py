@@ -33,7 +33,7 @@ import viser
 
 from acrov_core.plant.kinematics import quaternion_wxyz
 from acrov_core.closed_loop.simulation import SimConfig
-from acrov_core.plant.thrusters import ARROW_M_PER_N, ThrusterGeometry
+from acrov_core.plant.thrusters import ARROW_M_PER_N, ThrusterGeometry, arrow_m_per_n
 from acrov_core.plant.thrusters import thruster_layout as _core_layout
 
 __all__ = ["SceneHandle", "start_scene", "quaternion_wxyz", "thruster_layout", "ThrusterGeometry", "ARROW_M_PER_N"]
@@ -98,6 +98,8 @@ class SceneHandle:
         self.config = config
         self.rate_hz = rate_hz
         self._thrusters = thruster_layout(config)
+        #: Arrow length per newton [m/N], by the vehicle's largest thruster limit (arrow_m_per_n).
+        self._arrow_scale = arrow_m_per_n(config.thrusters.limit_n)
         self._latest: Mapping[str, Any] | None = None
         self._latest_seq = 0
         self._pushed_seq = 0
@@ -244,13 +246,13 @@ class SceneHandle:
         self._ghost = scene.add_frame("/ghost", axes_length=0.08, axes_radius=0.002, position=(0.0, 0.0, z0))
         scene.add_box("/ghost/hull", _GHOST_COLOR, dims, opacity=0.12, cast_shadow=False, receive_shadow=False)
         scene.add_box("/ghost/edges", _GHOST_COLOR, dims, wireframe=True)
-        limit = self.config.thrusters.limit_n
+        scale = self._arrow_scale
         limits = []
         self._arrows = []
-        for i, th in enumerate(self._thrusters):
+        for i, (th, unit) in enumerate(zip(self._thrusters, self.config.thrusters.geometry_units)):
             p, d = np.array(th.position), np.array(th.direction)
-            reach = d * limit * ARROW_M_PER_N
-            limits.append((p - reach, p + reach))
+            # The tails of the arrows at the forward and the reverse limit (a T200's differ).
+            limits.append((p - d * unit.forward_n * scale, p - d * unit.reverse_n * scale))
             self._arrows.append(scene.add_arrows(
                 f"/vehicle/thrust_{i + 1}", np.array([[p, p + 0.05 * d]], dtype=np.float32), _THRUST_COLOR,
                 shaft_radius=0.005, head_radius=0.012, head_length=0.022, visible=False))
@@ -321,7 +323,7 @@ class SceneHandle:
             p, d = np.array(th.position), np.array(th.direction)
             # Drawn as a push: the tip on the thruster, the tail out along -force, so the usual
             # downward thrust of the floating vehicle shows above the hull rather than inside it.
-            arrow.points = np.array([[p - d * force * ARROW_M_PER_N, p]], dtype=np.float32)
+            arrow.points = np.array([[p - d * force * self._arrow_scale, p]], dtype=np.float32)
             red = i < len(saturated) and bool(saturated[i])
             arrow.colors = np.array(_SATURATED_COLOR if red else _THRUST_COLOR, dtype=np.uint8)
             arrow.visible = True

@@ -32,7 +32,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = ["WRENCH_AXES", "WrenchAxis", "ThrustCurve", "ThrusterUnit", "geometry_matrix", "AcrovLayout",
-           "acrov_layout", "acrov_units", "EquivalentPair", "equivalent_pair", "vertical_groups"]
+           "acrov_layout", "acrov_units", "EquivalentPair", "equivalent_pair", "axis_reach",
+           "vertical_groups"]
 
 #: The rows of the geometry matrix: forces [N] then moments [N m], body frame.
 WRENCH_AXES: tuple[str, ...] = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -237,8 +238,9 @@ class EquivalentPair(NamedTuple):
     pitch_nm: float
 
 
-def _reach(units: tuple[ThrusterUnit, ...], axis: int) -> float:
-    """The largest |wrench| along one axis, in both directions, the other actuated axes held at 0 (an LP)."""
+def axis_reach(units: tuple[ThrusterUnit, ...], axis: int) -> float:
+    """The largest |wrench| [N or N m] along one axis (index into :data:`WRENCH_AXES`) in both directions
+    (the smaller of the two), the other actuated axes held at 0 (a linear programme)."""
     from scipy.optimize import linprog
 
     b = geometry_matrix(units)
@@ -261,8 +263,8 @@ def equivalent_pair(units: tuple[ThrusterUnit, ...]) -> EquivalentPair:
     ValueError
         If the geometry cannot produce heave or pitch (with the other axes at 0).
     """
-    heave = _reach(units, 2)
-    pitch = _reach(units, 4)
+    heave = axis_reach(units, 2)
+    pitch = axis_reach(units, 4)
     if heave <= 1e-9:
         raise ValueError("units: the geometry cannot produce heave (no thruster pushes along z without a moment "
                          "the others cannot cancel)")

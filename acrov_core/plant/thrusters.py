@@ -57,6 +57,8 @@ __all__ = [
     "ThrusterGeometry",
     "thruster_layout",
     "ARROW_M_PER_N",
+    "arrow_m_per_n",
+    "vertical_thrusters",
     "DEFAULT_SATURATION_ORDER",
     "allocator_for",
 ]
@@ -207,9 +209,35 @@ def _check_derived(data: dict[str, Any], derived: dict[str, float]) -> None:
 _C = math.cos(math.pi / 4)
 _S = math.sin(math.pi / 4)
 
-#: Arrow length per newton of thrust when a 3D view draws the thrusters [m/N]: the 1.1 N
-#: limit is about 1.5 hull lengths (the viser scene and the recordings' ``/scene``).
+#: Arrow length per newton of thrust when a 3D view draws the AC-ROV's thrusters [m/N]: the
+#: 1.1 N limit is about 1.5 hull lengths (the viser scene and the recordings' ``/scene``).
 ARROW_M_PER_N = 0.2
+#: The force [N] at which an arrow reaches its longest, 0.22 m (the AC-ROV's limit).
+_ARROW_FULL_N = 1.1
+
+
+def arrow_m_per_n(limit_n: float) -> float:
+    """Arrow length per newton [m/N] for a vehicle whose largest thruster limit is ``limit_n`` [N].
+
+    :data:`ARROW_M_PER_N` up to the AC-ROV's 1.1 N; a stronger vehicle's arrows scale down so
+    that its limit draws the same 0.22 m (the BlueROV2 Heavy's 51.5 N T200: 4.3 mm/N), else
+    its arrows would be metres long.
+    """
+    if not limit_n > _ARROW_FULL_N:
+        return ARROW_M_PER_N
+    return ARROW_M_PER_N * _ARROW_FULL_N / limit_n
+
+
+def vertical_thrusters(params: "ThrusterParams") -> tuple[int, ...]:
+    """The thrusters with a heave component (a heave entry in :func:`allocation_matrix`): 5 and 6 on the AC-ROV.
+
+    What the server's saturation alerts and failsafes watch: the thrusters that give the
+    autopilots' heave force and pitch moment. A thruster with no heave component makes a
+    pitch moment only with surge (its axis horizontal, the moment its mount's height times
+    its surge force: the BlueROV2's horizontals), which the allocation holds at the pilot's.
+    """
+    b = allocation_matrix(params)
+    return tuple(i for i in range(b.shape[1]) if abs(b[2, i]) > 1e-12)
 
 
 @dataclass(frozen=True, slots=True)

@@ -257,10 +257,28 @@ def _to_timeseries(rows: list[list[Any]], index: dict[str, int], meta: dict[str,
     impacts = [ImpactRecord(float(i["t_s"]) - t0, float(i["force_n"]), float(i["duration_s"]),
                             tuple(i.get("direction", (0.0, 0.0, 1.0))))
                for i in meta.get("impacts", []) if t0 <= float(i["t_s"]) <= t0 + scalars["t_s"][-1] + 1e-9]
-    return TimeSeries.from_scalars(list(scalars.values()), thrust_n=block("thrust_n"),
-                                   thrust_cmd_n=block("thrust_cmd_n"), saturated=block("saturated", bool),
-                                   internals=internals, impacts=impacts,
-                                   thrust_limit_n=float(meta.get("thrust_limit_n", 1.1)))
+    ts = TimeSeries.from_scalars(list(scalars.values()), thrust_n=block("thrust_n"),
+                                 thrust_cmd_n=block("thrust_cmd_n"), saturated=block("saturated", bool),
+                                 internals=internals, impacts=impacts,
+                                 thrust_limit_n=float(meta.get("thrust_limit_n", 1.1)))
+    ts.front_columns, ts.rear_columns = _vertical_groups(meta, ts.thrust_n.shape[1])
+    return ts
+
+
+def _vertical_groups(meta: dict[str, Any], count: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """meta.json's ``vertical_groups`` (the front and rear vertical thrusters' columns), else 5 and 6's.
+
+    A recording without the key (made before it, or by ``acrov run``) is the AC-ROV's; a key
+    naming a column the recording does not hold is ignored the same way.
+    """
+    groups = meta.get("vertical_groups")
+    try:
+        front, rear = (tuple(int(i) for i in g) for g in groups)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        return (4,), (5,)
+    if not front or not rear or not all(0 <= i < count for i in (*front, *rear)):
+        return (4,), (5,)
+    return front, rear
 
 
 def _internals(rows: list[list[Any]], index: dict[str, int]) -> dict[str, np.ndarray]:

@@ -53,7 +53,7 @@ from acrov_core.jsonable import jsonable
 from acrov_core.plant.kinematics import quaternion_wxyz
 from .recorded_row import COLUMNS as SCALAR_COLUMNS
 from .recorded_row import THRUSTER_COLUMNS
-from acrov_core.plant.thrusters import ARROW_M_PER_N, ThrusterParams, thruster_layout
+from acrov_core.plant.thrusters import ThrusterParams, arrow_m_per_n, thruster_layout
 from acrov_core.plant.vehicle import VehicleParams
 
 __all__ = ["Topic", "TOPICS", "COLUMN_TOPIC", "ROW_TOPICS", "INTEGER_COLUMNS", "TEXT_COLUMNS", "SceneGeometry",
@@ -374,12 +374,13 @@ class MessageMaker:
         size = {"x": g.hull_m[0], "y": g.hull_m[1], "z": g.hull_m[2]}
         centre = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": _IDENTITY}
         arrows = []
+        scale = arrow_m_per_n(g.limit_n)
         for i, (position, direction) in enumerate(g.thrusters, start=1):
             force = _num(row.get(f"thrust{i}_n"))
             d = _flu(direction)
             d = (d[0] * (1 if force >= 0 else -1), d[1] * (1 if force >= 0 else -1), d[2] * (1 if force >= 0 else -1))
             p = _flu(position)
-            length = max(abs(force) * ARROW_M_PER_N, 1e-3)
+            length = max(abs(force) * scale, 1e-3)
             # The arrow ends at the mount, pointing the way the thruster pushes the vehicle.
             start = {"x": p[0] - d[0] * length, "y": p[1] - d[1] * length, "z": p[2] - d[2] * length}
             saturated = bool(_num(row.get(f"saturated{i}")))

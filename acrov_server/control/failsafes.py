@@ -71,8 +71,11 @@ def _action(setting: str) -> Action | None:
 class Failsafes:
     """The rows' states; :meth:`before_step` and :meth:`after_step` return what to do this period."""
 
-    def __init__(self, settings: Settings, alerts: AlertBoard, *, record: Callable[..., None]) -> None:
+    def __init__(self, settings: Settings, alerts: AlertBoard, *, record: Callable[..., None],
+                 vertical: tuple[int, ...] = (4, 5)) -> None:
+        """``vertical``: the thrusters with a heave component (``vertical_thrusters``: 5 and 6 on the AC-ROV)."""
         self.settings = settings
+        self.vertical = vertical
         self.alerts = alerts
         self.record = record
         self._pilot_lost_stamp: float | None = None  # the stick's last input, when it went stale deflected
@@ -245,7 +248,8 @@ class Failsafes:
 
     def _saturation(self, frame: Frame, controlled: bool) -> None:
         sat = frame.allocation.saturated
-        if not (controlled and (sat[4] or sat[5])):  # the pilot's own full stick is what was asked for
+        # The pilot's own full stick is what was asked for.
+        if not (controlled and any(sat[i] for i in self.vertical if i < len(sat))):
             self._saturated_since = None
             self.alerts.clear("saturation_sustained")
             return

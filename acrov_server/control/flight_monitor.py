@@ -35,10 +35,16 @@ _HEARTBEAT_ACTIONS = {  # what the ground-station failsafe does, by FS_GCS_ENABL
 class FlightMonitor:
     def __init__(self, alerts: AlertBoard, leases: LeaseManager, *, thrust_limit_n: float, period_wall_s: float,
                  lease_expiry_s: float, heartbeat_timeout_s: float, heartbeat_action: str = "warn",
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, vertical: tuple[int, ...] = (4, 5),
+                 limits_n: tuple[tuple[float, float], ...] | None = None) -> None:
+        """``vertical``: the thrusters with a heave component (``vertical_thrusters``), whose saturation
+        under an auto axis is alerted; ``limits_n`` each thruster's (reverse, forward) limit [N]
+        (default +-``thrust_limit_n``), named in the alert."""
         self.alerts = alerts
         self.leases = leases
         self.thrust_limit_n = thrust_limit_n
+        self.vertical = vertical
+        self.limits_n = limits_n
         self.period_wall_s = period_wall_s
         self.lease_expiry_s = lease_expiry_s
         self.heartbeat_timeout_s = heartbeat_timeout_s
@@ -112,13 +118,21 @@ class FlightMonitor:
         # Fully manual, a thruster at its limit is the pilot's own full stick: what was asked
         # for, not news (the thrust bars still show it). The alert is for a controller asking
         # more than the thrusters give.
-        if (sat[4] or sat[5]) and any(axes_driven(mode)):
-            which = " and ".join(str(i + 5) for i in (0, 1) if sat[4 + i])
-            self.alerts.raise_("saturation", Severity.warning, f"thruster {which} at its "
-                               f"{self.thrust_limit_n:g} N limit", t_s=t)
+        hit = [i for i in self.vertical if i < len(sat) and sat[i]]
+        if hit and any(axes_driven(mode)):
+            which = " and ".join(str(i + 1) for i in hit)
+            self.alerts.raise_("saturation", Severity.warning, f"thruster {which} at its {self._limit_text(hit)} "
+                               "limit", t_s=t)
             self._last_saturation_t_s = t
         elif t - self._last_saturation_t_s > _SATURATION_CLEAR_S:
             self.alerts.clear("saturation")
+
+    def _limit_text(self, hit: list[int]) -> str:
+        """The saturated thrusters' limit: ``1.1 N``, or ``+51.5 / -39.9 N`` where forward and reverse differ."""
+        if self.limits_n is None:
+            return f"{self.thrust_limit_n:g} N"
+        low, high = self.limits_n[hit[0]]
+        return f"{high:g} N" if low == -high else f"+{high:g} / {low:g} N"
 
     def _watch_surface(self, frame: Frame, mode: Mode) -> None:
         if mode.active is Active.surface:

@@ -23,6 +23,8 @@ from typing import Any, Callable, Mapping
 
 from acrov_core.controllers.base import Controller
 from acrov_core.plant.environment import BuoyancyChange, Impact
+from acrov_core.plant.thruster_geometry import axis_reach
+from acrov_core.plant.thrusters import vertical_thrusters
 from acrov_core.sensing.sensor_faults import SensorFault
 from acrov_core.signals import Reference, Wrench
 from acrov_core.closed_loop.simulation import Frame
@@ -111,17 +113,24 @@ class Supervisor:
         self.envelope = envelope(cfg.vehicle, cfg.thrusters, environment=cfg.environment,
                                  depth_min_m=settings.depth_min_m, depth_max_m=settings.depth_max_m)
         self.refs = ReferenceSource(settings, self.envelope, period_s=backend.period_s, record=self.record)
+        vertical = vertical_thrusters(cfg.thrusters)
+        limits = tuple((u.reverse_n, u.forward_n) for u in cfg.thrusters.geometry_units)
         self.monitor = FlightMonitor(self.alerts, leases, thrust_limit_n=cfg.thrusters.limit_n,
+                                     vertical=vertical, limits_n=limits,
                                      period_wall_s=period_wall_s, lease_expiry_s=settings.lease_expiry_s,
                                      heartbeat_timeout_s=settings.heartbeat_timeout_s,
                                      heartbeat_action=settings.fs_gcs_enable, clock=clock)
         self.pilot = PilotInput(stale_s=settings.stale_input_s)
-        self.failsafes = Failsafes(settings, self.alerts, record=self.record)
+        self.failsafes = Failsafes(settings, self.alerts, record=self.record, vertical=vertical)
         limit, t = cfg.thrusters.limit_n, cfg.thrusters
         # Full pilot input = what the thrusters give on that axis alone.
         self.full_heave_n, self.full_pitch_nm = t.vertical_pair().reach
-        self.full_surge_n = 4.0 * limit * _C45
-        self.full_yaw_nm = 4.0 * limit * t.l2_m * _C45
+        if t.units is None:
+            self.full_surge_n = 4.0 * limit * _C45
+            self.full_yaw_nm = 4.0 * limit * t.l2_m * _C45
+        else:  # a general geometry: the reach on that axis, the others at 0 (both ways: the weaker)
+            self.full_surge_n = axis_reach(t.units, 0)
+            self.full_yaw_nm = axis_reach(t.units, 5)
         self.surfaced = False
         self.seq = 0
         self.recorder: Recorder | None = None

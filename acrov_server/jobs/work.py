@@ -247,9 +247,18 @@ def run_series(path: Path, since_s: float | None, until_s: float | None, max_sam
             "depth_m": col(ts.depth_meas_m), "reference_depth_m": col(ts.ref_depth_m),
             "pitch_rad": col(ts.pitch_meas_rad), "reference_pitch_rad": col(ts.ref_pitch_rad),
             "roll_rad": col(ts.roll_meas_rad), "yaw_rad": col(ts.yaw_meas_rad),
-            "thrust5_n": col(ts.thrust_cmd_n[:, 4]), "thrust6_n": col(ts.thrust_cmd_n[:, 5]),
-            "saturated5": [bool(v) for v in ts.saturated[picked, 4]],
-            "saturated6": [bool(v) for v in ts.saturated[picked, 5]]}
+            "thrust5_n": col(_group_sum(ts.thrust_cmd_n, ts.front_columns)),
+            "thrust6_n": col(_group_sum(ts.thrust_cmd_n, ts.rear_columns)),
+            "saturated5": [bool(v) for v in np.any(ts.saturated[picked][:, list(ts.front_columns)], axis=1)],
+            "saturated6": [bool(v) for v in np.any(ts.saturated[picked][:, list(ts.rear_columns)], axis=1)]}
+
+
+def _group_sum(block: np.ndarray, columns: tuple[int, ...]) -> np.ndarray:
+    """The front or the rear vertical thrusters' summed force [N] (one column: that column, as it was)."""
+    if len(columns) == 1:
+        return block[:, columns[0]]
+    total: np.ndarray = block[:, list(columns)].sum(axis=1)
+    return total
 
 
 def run_metrics(path: Path, since_s: float | None, until_s: float | None,

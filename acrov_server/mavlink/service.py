@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any, Awaitable, Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from acrov_core.errors import UserError
+from acrov_core.plant.thrusters import vertical_thrusters
 
 from acrov_server.control.pilot_input import PilotCommand
 from acrov_server.addresses import EndpointUrl, parse_endpoint
@@ -104,7 +105,8 @@ class MavlinkService:
         self.component_id = component_id
         self.rates = rates or StreamRates()
         self.commands = VehicleCommands(runtime)
-        self.info = VehicleInfo(thrust_limit_n=runtime.config.thrusters.limit_n, boot_monotonic=time.monotonic())
+        self.info = VehicleInfo(thrust_limit_n=runtime.config.thrusters.limit_n, boot_monotonic=time.monotonic(),
+                                vertical=vertical_thrusters(runtime.config.thrusters))
         self.urls: list[EndpointUrl] = [parse_endpoint(u) for u in urls]
         streams = SignedStreams()
         key = signing_key(runtime.settings.token)

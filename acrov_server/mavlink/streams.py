@@ -56,6 +56,8 @@ class VehicleInfo:
 
     thrust_limit_n: float
     boot_monotonic: float
+    #: The thrusters with a heave component (``vertical_thrusters``): VFR_HUD's throttle is theirs.
+    vertical: tuple[int, ...] = (4, 5)
 
 
 def _ms(info: VehicleInfo, now: float) -> int:
@@ -157,7 +159,7 @@ def depth_messages(frame: TelemetryFrame, info: VehicleInfo, now: float) -> list
 
 
 def _throttle_pct(frame: TelemetryFrame, info: VehicleInfo) -> int:
-    vertical = frame.thrust_n[4:6] if len(frame.thrust_n) >= 6 else [0.0]
+    vertical = [frame.thrust_n[i] for i in info.vertical if i < len(frame.thrust_n)] or [0.0]
     return int(round(100 * min(1.0, max(abs(t) for t in vertical) / info.thrust_limit_n)))
 
 
@@ -170,9 +172,9 @@ def pwm_of(thrust_n: float, limit_n: float) -> int:
 
 
 def servo_output(frame: TelemetryFrame, info: VehicleInfo, now: float) -> Any:
-    """SERVO_OUTPUT_RAW: thrusters 1-6 on servos 1-6 (commanded force after saturation as PWM)."""
-    pwm = [pwm_of(t, info.thrust_limit_n) for t in frame.thrust_n[:6]] + [0] * max(0, 6 - len(frame.thrust_n))
-    return _M.servo_output_raw_encode(int((now - info.boot_monotonic) * 1e6) & 0xFFFFFFFF, 0, *pwm, 0, 0)
+    """SERVO_OUTPUT_RAW: thrusters 1-8 on servos 1-8 (commanded force after saturation as PWM; 0: no thruster)."""
+    pwm = [pwm_of(t, info.thrust_limit_n) for t in frame.thrust_n[:8]] + [0] * max(0, 8 - len(frame.thrust_n))
+    return _M.servo_output_raw_encode(int((now - info.boot_monotonic) * 1e6) & 0xFFFFFFFF, 0, *pwm)
 
 
 _SHORT = {"depth": "D", "pitch": "P", "integral": "I", "derivative": "DR", "theta": "TH", "sigma": "SG",

@@ -19,7 +19,8 @@ __all__ = ["FlightHistory", "COLUMNS", "HISTORY_S", "MAX_SAMPLES"]
 
 #: The columns, in the order they are stored and sent: vehicle time, what the controller saw,
 #: the shaped reference it tracked, where a held axis is heading (NaN: axis manual), and the
-#: commanded force of the vertical thrusters 5 and 6.
+#: commanded force of the front and the rear vertical thrusters (5 and 6 on the AC-ROV; on a
+#: vehicle with more, each group's sum: ``vertical_groups``, the BlueROV2 Heavy's 5+6 and 7+8).
 COLUMNS = ("t_s", "depth_m", "reference_depth_m", "target_depth_m", "pitch_rad", "reference_pitch_rad",
            "target_pitch_rad", "thrust5_n", "thrust6_n")
 #: Vehicle seconds kept (the console's longest chart window is 10 min).
@@ -32,8 +33,10 @@ MAX_SAMPLES = 2000
 class FlightHistory:
     """The last :data:`HISTORY_S` of vehicle time at the control period ``period_s`` [s]."""
 
-    def __init__(self, period_s: float, *, keep_s: float = HISTORY_S) -> None:
+    def __init__(self, period_s: float, *, keep_s: float = HISTORY_S,
+                 groups: tuple[tuple[int, ...], tuple[int, ...]] = ((4,), (5,))) -> None:
         self.capacity = int(math.ceil(keep_s / period_s)) + 1
+        self.groups = groups  # the thrusters summed into the front and the rear columns
         self._data = np.full((self.capacity, len(COLUMNS)), np.nan)
         self._next = 0  # the row the next frame goes to
         self._count = 0
@@ -56,7 +59,11 @@ class FlightHistory:
         row[3] = math.nan if r.target_depth_m is None else r.target_depth_m
         row[4], row[5] = s.pitch_rad if pitch_ok else math.nan, r.pitch_rad
         row[6] = math.nan if r.target_pitch_rad is None else r.target_pitch_rad
-        row[7], row[8] = th[4], th[5]
+        front, rear = self.groups
+        if len(front) == 1 and len(rear) == 1:
+            row[7], row[8] = th[front[0]], th[rear[0]]
+        else:
+            row[7], row[8] = sum(th[i] for i in front), sum(th[i] for i in rear)
         self._next = (self._next + 1) % self.capacity
         self._count = min(self._count + 1, self.capacity)
 

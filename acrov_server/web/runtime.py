@@ -27,6 +27,7 @@ from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.errors import UserError, error_message
 from acrov_core.experiments.scenarios import Scenario, load_scenario
 from acrov_core.closed_loop.simulation import SimConfig
+from acrov_core.plant.thruster_geometry import vertical_groups
 from acrov_core.recording.topics import SceneGeometry
 from acrov_core.trajectories import check_feasibility
 
@@ -129,7 +130,8 @@ class Runtime:
         self.plan_files_unloaded: list[str] = []  # valid, but past the store's budget at start
         self._load_plan_files()
         self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
-        self.history = FlightHistory(self.backend.period_s)  # web side only: filled in _fan_out
+        self.history = FlightHistory(self.backend.period_s,  # web side only: filled in _fan_out
+                                     groups=vertical_groups(self.config.thrusters.geometry_units))
         self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
         self.estop_flag = EstopFlag()
         self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
@@ -264,6 +266,7 @@ class Runtime:
                 "controller": sup.controller.name, "gains": sup.controller.gains.model_dump(mode="json"),
                 "backend": self.backend.name, "period_s": self.backend.period_s,
                 "time_scale": self.settings.time_scale, "thrust_limit_n": self.config.thrusters.limit_n,
+                "vertical_groups": [list(g) for g in self.history.groups],
                 "instance_id": self.instance_id, "impacts": [],
                 "mode": sup.mode.as_dict(), "armed": sup.armed}
         return Recorder(self.settings.recordings_path, meta, flush_interval_s=self.settings.flush_interval_s,

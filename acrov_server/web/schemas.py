@@ -543,8 +543,10 @@ class RunSeriesOut(BaseModel):
     reference_pitch_rad: list[float | None]
     roll_rad: list[float | None] = Field(description="Roll the controller saw [rad] (null in old recordings)")
     yaw_rad: list[float | None] = Field(description="Yaw the controller saw [rad] (null in old recordings)")
-    thrust5_n: list[float | None] = Field(description="Commanded force of thruster 5 (front vertical) [N]")
-    thrust6_n: list[float | None] = Field(description="Commanded force of thruster 6 (rear vertical) [N]")
+    thrust5_n: list[float | None] = Field(description="Commanded force of the front vertical thrusters [N]: thruster 5 "
+                                               "on the AC-ROV, the front ones' sum on a vehicle with more")
+    thrust6_n: list[float | None] = Field(description="Commanded force of the rear vertical thrusters [N]: thruster 6 on "
+                                               "the AC-ROV, the rear ones' sum on a vehicle with more")
     saturated5: list[bool]
     saturated6: list[bool]
 
@@ -565,13 +567,25 @@ class FailsafesOut(BaseModel):
     fs_power_stage_timeout_s: float = Field(description="The power stage silent this long: alert [s]")
 
 
+class ThrusterOut(BaseModel):
+    """One thruster as the plant file names it: the console's bar and its limit marks."""
+
+    name: str = Field(description="The plant file's name of the thruster (its [[thrusters.units]] entry)")
+    limit_forward_n: float = Field(description="Largest positive force [N]")
+    limit_reverse_n: float = Field(description="Largest negative force [N] (a negative number)")
+    group: Literal["front", "rear"] | None = Field(
+        description="The vertical group whose sum the history's thrust5_n (front) or thrust6_n (rear) holds; "
+                    "null: not a vertical thruster")
+
+
 class ConfigOut(BaseModel):
     backend: str
     scenario: str
     rate_hz: float
     period_s: float
     time_scale: float
-    thruster_limit_n: float
+    thruster_limit_n: float = Field(description="The largest thruster limit [N]")
+    thrusters: list[ThrusterOut] = Field(description="Each thruster, in the order of the frames' thrust_n")
     l1_m: float
     l2_m: float
     # A list, not a tuple: a tuple's ``prefixItems`` is more than schemathesis 4 and most client generators read.
@@ -613,5 +627,7 @@ class HistoryOut(BaseModel):
     pitch_rad: list[float | None] = Field(description="Measured pitch [rad]; null where the attitude was invalid")
     reference_pitch_rad: list[float]
     target_pitch_rad: list[float | None]
-    thrust5_n: list[float] = Field(description="Commanded force of thruster 5 (front vertical) [N]")
-    thrust6_n: list[float] = Field(description="Commanded force of thruster 6 (rear vertical) [N]")
+    thrust5_n: list[float] = Field(description="Commanded force of the front vertical thrusters [N]: thruster 5 "
+                                               "on the AC-ROV, the front ones' sum on a vehicle with more")
+    thrust6_n: list[float] = Field(description="Commanded force of the rear vertical thrusters [N]: thruster 6 on "
+                                               "the AC-ROV, the rear ones' sum on a vehicle with more")

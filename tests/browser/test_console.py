@@ -295,3 +295,24 @@ def test_take_control_keeps_the_lease_and_alerts_when_lost(page, fresh: ServerPr
     page.get_by_test_id("mode-hold").click()
     wait_until(page, "() => document.querySelector('[data-testid=message]').textContent.includes('intruder has control')")
     assert "LEASE LOST" in lease.inner_text()  # the loss stays on screen until the pilot acts
+
+
+def test_the_bluerov2s_eight_thrusters_have_their_bars(page, tmp_path: Path) -> None:
+    """A plant with eight thrusters: eight bars named by its file, the four verticals pushing on a dive."""
+    server = start_server(tmp_path, "--scenario", "bluerov2-nominal")
+    try:
+        with server.api() as api:
+            thrusters = api.get("/api/config").json()["thrusters"]
+        assert [t["group"] for t in thrusters] == [None] * 4 + ["front"] * 2 + ["rear"] * 2
+        open_console(page, server)
+        wait_until(page, "() => document.querySelectorAll('.thrust-row').length === 8")
+        names = page.locator(".thrust-name").all_inner_texts()
+        assert names == [t["name"] for t in thrusters] and names[6] == "M7 rear-right vertical"
+        page.locator("body").click(position={"x": 5, "y": 300})
+        page.keyboard.down("KeyF")  # dive: the four verticals push down, the horizontals stay at zero
+        wait_until(page, "() => [5, 6, 7, 8].every((i) => parseFloat(document.querySelector("
+                         "`[data-testid=thrust-${i}] .thrust-value`).textContent) > 1)")
+        assert page.locator("[data-testid=thrust-1] .thrust-value").inner_text() == "+0.00"
+        page.keyboard.up("KeyF")
+    finally:
+        server.stop()

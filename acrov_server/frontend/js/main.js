@@ -12,7 +12,7 @@ import { Lease } from "./lease.js";
 import { ModePanel, normalizeMode } from "./modes.js";
 import { AXES, Pilot } from "./pilot.js";
 import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
-import { ThrustBars } from "./thrust.js";
+import { ThrustBars, groupLimits } from "./thrust.js";
 import { RecordingsPanel, ReplayControl } from "./replay.js";
 import { MarksPanel } from "./marks.js";
 import { ReplayVideo } from "./video.js";
@@ -109,6 +109,12 @@ class Console {
     this.frame = null;
     this.dirty = false;
     this.limitN = 1.1;
+    // The vertical chart's lines: the front and rear vertical thrusters (summed; 5 and 6 on the AC-ROV), their limits.
+    /** @type {[number[], number[]]} */
+    this.verticalGroups = [[4], [5]];
+    /** @type {[number, number]} */
+    this.chartLimits = [this.limitN, -this.limitN];
+    this.thrustersKey = "";
     this.voice = new AlertVoice($("#audio-toggle"));
     this.alerts = new AlertCenter({ activeEl: $("#alerts-active"), historyEl: $("#alerts-history"),
                                     countEl: $("#alert-count"), indicatorEl: $("#alert-indicator"),
@@ -200,8 +206,8 @@ class Console {
       { label: "setpoint", color: "#8aa4c0", width: 1, dash: [2, 4] },
     ], { unit: "deg", windowS: win, minSpan: 3, plugins: [gapMarksPlugin(this.pitchMarks)] });
     this.thrustChart = new RollingChart($("#chart-thrust"), [
-      { label: "T5 front", color: "#7dffb0", width: 2, digits: 2 },
-      { label: "T6 rear", color: "#ff7edb", width: 2, digits: 2 },
+      { label: "front", color: "#7dffb0", width: 2, digits: 2 },
+      { label: "rear", color: "#ff7edb", width: 2, digits: 2 },
       { label: "+limit", color: "#ff3b3b", width: 1.5, dash: [4, 4], digits: 2 },
       { label: "−limit", color: "#ff3b3b", width: 1.5, dash: [4, 4], digits: 2 },
     ], { unit: "N", windowS: win, minSpan: 2.6, height: 150 });
@@ -429,8 +435,9 @@ class Console {
     const none = t.map(() => NaN);
     this.depthChart.load(t, [c(series.depth_m, cm), c(series.reference_depth_m, cm), none]);
     this.pitchChart.load(t, [c(series.pitch_rad, deg), c(series.reference_pitch_rad, deg), none]);
-    this.thrustChart.load(t, [c(series.thrust5_n, Number), c(series.thrust6_n, Number), t.map(() => this.limitN),
-                              t.map(() => -this.limitN)]);
+    const [high, low] = this.chartLimits;
+    this.thrustChart.load(t, [c(series.thrust5_n, Number), c(series.thrust6_n, Number), t.map(() => high),
+                              t.map(() => low)]);
     this.estimatesChart?.clear();
     document.body.classList.add("replaying");
     this.replayVideo.open(run.id).then(() => this.replay.active && this.replayVideo.show(this.replay.t));
@@ -483,16 +490,21 @@ class Console {
     const c = (xs, f) => xs.map((v) => (v === null ? NaN : f(v)));
     this.depthChart.load(t, [c(h.depth_m, cm), c(h.reference_depth_m, cm), c(h.target_depth_m, cm)]);
     this.pitchChart.load(t, [c(h.pitch_rad, deg), c(h.reference_pitch_rad, deg), c(h.target_pitch_rad, deg)]);
-    this.thrustChart.load(t, [c(h.thrust5_n, Number), c(h.thrust6_n, Number), t.map(() => this.limitN), t.map(() => -this.limitN)]);
+    const [high, low] = this.chartLimits;
+    this.thrustChart.load(t, [c(h.thrust5_n, Number), c(h.thrust6_n, Number), t.map(() => high), t.map(() => low)]);
     this.charts.forEach((ch) => ch.redraw());
   }
 
   applyConfig() {
     const c = /** @type {ConfigOut} */ (this.config); // called once it is read
-    const limit = c.thruster_limit_n;
-    if (limit !== this.limitN) {
-      this.limitN = limit;
-      this.thrust.setLimit(limit);
+    this.limitN = c.thruster_limit_n;
+    const key = JSON.stringify(c.thrusters);
+    if (key !== this.thrustersKey) { // the plant's thrusters: their bars, names and limits
+      this.thrustersKey = key;
+      this.thrust.setThrusters(c.thrusters);
+      const of = (/** @type {string} */ g) => c.thrusters.flatMap((t, i) => (t.group === g ? [i] : []));
+      this.verticalGroups = [of("front"), of("rear")];
+      this.chartLimits = groupLimits(c.thrusters);
     }
     if (!this.frame) this.showArmed(c.armed, null);
     this.modes.setLimits(c.envelope);
@@ -580,7 +592,8 @@ class Console {
     this.pitchChart.push(t, [charted(deg(num(s, "pitch_rad")), v.attitude), flownValue(deg(num(ref, "pitch_rad")), flown.pitch),
                              flownValue(deg(num(ref, "target_pitch_rad")), flown.pitch)]);
     const th = f.thrust_n;
-    this.thrustChart.push(t, [th[4], th[5], this.limitN, -this.limitN]);
+    const sum = (/** @type {number[]} */ cols) => (cols.length === 1 ? th[cols[0]] : cols.reduce((a, i) => a + th[i], 0));
+    this.thrustChart.push(t, [sum(this.verticalGroups[0]), sum(this.verticalGroups[1]), ...this.chartLimits]);
     const est = f.estimates;
     const keys = this.ensureEstimatesChart(est);
     if (this.estimatesChart) this.estimatesChart.push(t, keys.map((k) => (est[k] === null ? NaN : est[k])));

@@ -1064,8 +1064,16 @@ export interface components {
             period_s: number;
             /** Time Scale */
             time_scale: number;
-            /** Thruster Limit N */
+            /**
+             * Thruster Limit N
+             * @description The largest thruster limit [N]
+             */
             thruster_limit_n: number;
+            /**
+             * Thrusters
+             * @description Each thruster, in the order of the frames' thrust_n
+             */
+            thrusters: components["schemas"]["ThrusterOut"][];
             /** L1 M */
             l1_m: number;
             /** L2 M */
@@ -1538,12 +1546,12 @@ export interface components {
             target_pitch_rad: (number | null)[];
             /**
              * Thrust5 N
-             * @description Commanded force of thruster 5 (front vertical) [N]
+             * @description Commanded force of the front vertical thrusters [N]: thruster 5 on the AC-ROV, the front ones' sum on a vehicle with more
              */
             thrust5_n: number[];
             /**
              * Thrust6 N
-             * @description Commanded force of thruster 6 (rear vertical) [N]
+             * @description Commanded force of the rear vertical thrusters [N]: thruster 6 on the AC-ROV, the rear ones' sum on a vehicle with more
              */
             thrust6_n: number[];
         };
@@ -2372,12 +2380,12 @@ export interface components {
             yaw_rad: (number | null)[];
             /**
              * Thrust5 N
-             * @description Commanded force of thruster 5 (front vertical) [N]
+             * @description Commanded force of the front vertical thrusters [N]: thruster 5 on the AC-ROV, the front ones' sum on a vehicle with more
              */
             thrust5_n: (number | null)[];
             /**
              * Thrust6 N
-             * @description Commanded force of thruster 6 (rear vertical) [N]
+             * @description Commanded force of the rear vertical thrusters [N]: thruster 6 on the AC-ROV, the rear ones' sum on a vehicle with more
              */
             thrust6_n: (number | null)[];
             /** Saturated5 */
@@ -2629,6 +2637,32 @@ export interface components {
              * @description Frames this WebSocket client skipped (queue full or older than the age limit)
              */
             dropped?: number | null;
+        };
+        /**
+         * ThrusterOut
+         * @description One thruster as the plant file names it: the console's bar and its limit marks.
+         */
+        ThrusterOut: {
+            /**
+             * Name
+             * @description The plant file's name of the thruster (its [[thrusters.units]] entry)
+             */
+            name: string;
+            /**
+             * Limit Forward N
+             * @description Largest positive force [N]
+             */
+            limit_forward_n: number;
+            /**
+             * Limit Reverse N
+             * @description Largest negative force [N] (a negative number)
+             */
+            limit_reverse_n: number;
+            /**
+             * Group
+             * @description The vertical group whose sum the history's thrust5_n (front) or thrust6_n (rear) holds; null: not a vertical thruster
+             */
+            group: ("front" | "rear") | null;
         };
         /**
          * Trajectory

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import json
 import math
@@ -12,13 +12,15 @@ from fastapi.responses import JSONResponse, Response
 
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.jsonable import finite_or_none
+from acrov_core.plant.thruster_geometry import vertical_groups
+from acrov_core.plant.thrusters import ThrusterParams
 
 from ..access import GuardedRoute
 from acrov_server.backends import HardwareBackend
 from ..deps import ReaderDep, RuntimeDep, TokenDep
 from ..history import COLUMNS, HISTORY_S
 from acrov_server.control.loop import percentile
-from ..schemas import AdmissionOut, AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
+from ..schemas import AdmissionOut, AlertOut, AlertRecord, ConfigOut, ErrorOut, ThrusterOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
     TelemetryFrame, refusals
 from acrov_server.settings import Settings
 from acrov_server.control.telemetry_frame import encode_frame
@@ -81,12 +83,22 @@ async def active_alerts(runtime: RuntimeDep, _: ReaderDep) -> list[dict[str, obj
     return list(runtime.snapshot.alerts_active)
 
 
+def _thrusters(params: ThrusterParams) -> list[ThrusterOut]:
+    """The plant's thrusters for the console: name, limits, vertical group (``vertical_groups``)."""
+    units = params.geometry_units
+    front, rear = vertical_groups(units)
+    group: dict[int, Literal["front", "rear"]] = {**{i: "front" for i in front}, **{i: "rear" for i in rear}}
+    return [ThrusterOut(name=u.name or f"T{i + 1}", limit_forward_n=u.forward_n, limit_reverse_n=u.reverse_n,
+                        group=group.get(i)) for i, u in enumerate(units)]
+
+
 @router.get("/config", response_model=ConfigOut)
 async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
     s, cfg, env, snap = runtime.settings, runtime.config, runtime.envelope, runtime.snapshot
     return ConfigOut(
         backend=runtime.backend.name, scenario=runtime.scenario.name, rate_hz=1.0 / cfg.control_period_s,
         period_s=cfg.control_period_s, time_scale=s.time_scale, thruster_limit_n=cfg.thrusters.limit_n,
+        thrusters=_thrusters(cfg.thrusters),
         l1_m=cfg.thrusters.l1_m, l2_m=cfg.thrusters.l2_m,
         hull_m=[cfg.vehicle.hull_length_m, cfg.vehicle.hull_width_m, cfg.vehicle.hull_height_m],
         pool_depth_m=cfg.environment.pool_depth_m, depth_min_m=env.depth_min_m, depth_max_m=env.depth_max_m,

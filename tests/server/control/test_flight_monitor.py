@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from acrov_core.closed_loop.simulation import Frame, Simulation
+from acrov_core.experiments.plant_files import load_plant
+from acrov_core.plant.thrusters import vertical_thrusters
 from acrov_server.control.alerts import AlertBoard
 from acrov_server.control.lease import LeaseManager
 from acrov_server.control.flight_monitor import FlightMonitor
@@ -73,6 +75,28 @@ def test_both_vertical_thrusters_saturated_are_named_together(frame: Frame) -> N
     mon, alerts, _ = monitor()
     mon.after_step(at(frame, 1.0, saturated=(4, 5)), AUTO_DEPTH, "pid")
     assert "thruster 5 and 6" in alerts.active()[0]["message"]
+
+
+def test_the_bluerov2s_four_verticals_are_watched_from_its_geometry(frame: Frame) -> None:
+    """Eight thrusters: 5-8 have a heave component (vertical_thrusters), 1-4 (horizontal) are the pilot's."""
+    th = load_plant("bluerov2-heavy").thrusters
+    assert vertical_thrusters(th) == (4, 5, 6, 7)
+    clock = Clock()
+    alerts = AlertBoard(clock=clock)
+    mon = FlightMonitor(alerts, LeaseManager(expiry_s=30.0, heartbeat_timeout_s=5.0, clock=clock),
+                        thrust_limit_n=th.limit_n, period_wall_s=0.1, lease_expiry_s=30.0, heartbeat_timeout_s=5.0,
+                        clock=clock, vertical=vertical_thrusters(th),
+                        limits_n=tuple((u.reverse_n, u.forward_n) for u in th.geometry_units))
+    eight = dataclasses.replace(frame, allocation=dataclasses.replace(frame.allocation, saturated=np.zeros(8, bool)))
+    sat = np.zeros(8, dtype=bool)
+    sat[0] = True  # a horizontal at its limit: the pilot's surge, not the autopilot's
+    mon.after_step(dataclasses.replace(eight, allocation=dataclasses.replace(eight.allocation, saturated=sat.copy())),
+                   AUTO_DEPTH, "pid")
+    assert alerts.active() == []
+    sat[6] = True
+    mon.after_step(dataclasses.replace(eight, allocation=dataclasses.replace(eight.allocation, saturated=sat)),
+                   AUTO_DEPTH, "pid")
+    assert alerts.active()[0]["message"] == "thruster 7 at its +51.485 / -39.913 N limit"
 
 
 def test_full_manual_input_at_the_limit_is_no_saturation_alert(frame: Frame) -> None:
