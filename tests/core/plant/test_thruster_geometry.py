@@ -113,6 +113,37 @@ def test_bluerov2_equivalent_pair_is_two_t200_reverse_limits_per_end():
     assert t.limit_n == 51.485 and t.count == 8
 
 
+def _room(b: np.ndarray, axis: int, other: int, value: float, low: np.ndarray, high: np.ndarray) -> float:
+    """The full geometry's largest |wrench| on ``axis`` both ways (the smaller) with ``other`` at ``value``, the
+    rest of the actuated axes at 0 (linear programmes over the eight thrusts)."""
+    rows = [i for i in range(6) if i != axis and np.any(np.abs(b[i]) > 1e-12)]
+    tau = np.zeros(6)
+    tau[other] = value
+    out = []
+    for sign in (1.0, -1.0):
+        res = linprog(-sign * b[axis], A_eq=b[rows], b_eq=tau[rows], bounds=list(zip(low, high)), method="highs")
+        out.append(-float(res.fun) if res.status == 0 else 0.0)
+    return max(0.0, min(out))
+
+
+def test_bluerov2_equivalent_pair_never_promises_more_than_the_full_geometry():
+    """What the controllers, the feasibility and the envelope read of the pair (heave room for a pitch moment,
+    pitch room for a heave force) is at most the eight-thruster geometry's in the weaker direction, and equal on
+    the axes alone: conservative, never more than the thrusters give. With the heave held, the T200's larger
+    forward thrust leaves the full geometry a little more pitch room (19.28 against 19.04 N m at 1 N)."""
+    t = load_plant("bluerov2-heavy").thrusters
+    pair = t.vertical_pair()
+    b = geometry_matrix(t.units or ())
+    low, high = np.array([u.reverse_n for u in t.units or ()]), np.array([u.forward_n for u in t.units or ()])
+    for moment in (0.0, 3.0, -9.0, 15.0, 19.0):
+        assert pair.heave_room_n(moment) <= _room(b, 2, 4, moment, low, high) + 1e-6
+    for force in (0.0, 1.0, -50.0, 120.0, 159.0):
+        assert pair.pitch_room_nm(force) <= _room(b, 4, 2, force, low, high) + 1e-6
+    assert _room(b, 2, 4, 0.0, low, high) == pytest.approx(pair.reach.heave_n, abs=1e-6)
+    assert _room(b, 4, 2, 0.0, low, high) == pytest.approx(pair.reach.pitch_nm, abs=1e-6)
+    assert _room(b, 4, 2, 1.0, low, high) == pytest.approx(19.27824, abs=1e-5)  # the room the pair leaves unused
+
+
 # --- the allocation's properties, for both vehicles ---------------------------------------------------------
 def _feasible(b: np.ndarray, rows: list[int], tau: np.ndarray, low: np.ndarray, high: np.ndarray) -> bool:
     res = linprog(np.zeros(b.shape[1]), A_eq=b[rows], b_eq=tau[rows], bounds=list(zip(low, high)), method="highs")
