@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.linalg import expm, null_space, solve_continuous_lyapunov
 
+from acrov_core.plant.heave_pitch_reach import heave_pitch_reach
 from acrov_core.plant.kinematics import reduced_J_inv
 from ..signals import Reference, SensorSample, Wrench
 from .base import Axis, AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
@@ -813,7 +814,10 @@ class L1Family(Controller[L1G]):
             n_regressors=2, substeps=g.substeps if g.adaptation == "gradient" else 1,
         )
         self._km = MatrixProduct(-self.design.km)          # u_m = -k_m X
-        self.pair = self.context.thrusters.vertical_pair()
+        thrusters = self.context.thrusters
+        self.pair = thrusters.vertical_pair()
+        #: A general geometry's heave-pitch polygon (None: the AC-ROV, whose pair's diamond it is).
+        self.reach = None if thrusters.units is None else heave_pitch_reach(thrusters.units)
 
     def reset(self) -> None:
         self._build()
@@ -916,7 +920,7 @@ class L1Family(Controller[L1G]):
         Depth precision is the assistant's job (a dam scan at constant depth); when the pair
         cannot give both, the pitch moment yields. Records which axis was shaped.
         """
-        fit = self.pair.fit_depth_first(tau_z, tau_t, self.pitch_reserve_nm)
+        fit = (self.pair if self.reach is None else self.reach).fit_depth_first(tau_z, tau_t, self.pitch_reserve_nm)
         self._shaped = (fit.heave_limited, fit.pitch_limited)
         return fit.tau_z_n, fit.tau_theta_nm
 

@@ -505,6 +505,8 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         pair = self.pair
         g = self.gains
         u_z, u_theta = u_l1
+        if self.reach is not None:
+            return self._room_on_geometry(u_z, u_theta)
         # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
         # fully and the pitch gets what is left; otherwise the pitch demand comes first.
         if g.depth_priority:
@@ -517,6 +519,23 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         auth_z, auth_theta = g.depth_authority_n, g.pitch_authority_nm
         lo = [max(min(-heave - u_z, 0.0), -auth_z), max(min(-pitch_room - u_theta, 0.0), -auth_theta)]
         hi = [min(max(heave - u_z, 0.0), auth_z), min(max(pitch_room - u_theta, 0.0), auth_theta)]
+        return lo, hi
+
+    def _room_on_geometry(self, u_z: float, u_theta: float) -> tuple[list[float], list[float]]:
+        """:meth:`_room` on a general geometry: the heave-pitch polygon's ranges, each way its own.
+
+        With depth priority the heave gets the range left by the kept pitch moment (the
+        reserve, of the moment's sign), else by the whole moment; the pitch what is left at
+        the heave asked. The pair's bounds are these on the AC-ROV's diamond.
+        """
+        assert self.reach is not None
+        g = self.gains
+        moment = math.copysign(min(abs(u_theta), self._reserve_nm), u_theta) if g.depth_priority else u_theta
+        heave_low, heave_high = self.reach.heave_range_n(moment)
+        pitch_low, pitch_high = self.reach.pitch_range_nm(u_z)
+        auth_z, auth_theta = g.depth_authority_n, g.pitch_authority_nm
+        lo = [max(min(heave_low - u_z, 0.0), -auth_z), max(min(pitch_low - u_theta, 0.0), -auth_theta)]
+        hi = [min(max(heave_high - u_z, 0.0), auth_z), min(max(pitch_high - u_theta, 0.0), auth_theta)]
         return lo, hi
 
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:

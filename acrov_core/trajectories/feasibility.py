@@ -22,9 +22,11 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from acrov_core.plant.environment import EnvironmentParams
+from acrov_core.plant.heave_pitch_reach import HeavePitchReach, heave_pitch_reach
 from acrov_core.plant.reduced_model import ReducedModel
 from ..signals import Reference
-from acrov_core.plant.thrusters import ThrusterParams
+from acrov_core.plant.thruster_geometry import vertical_groups
+from acrov_core.plant.thrusters import ThrusterParams, allocator_for
 from acrov_core.plant.vehicle import VehicleParams
 from acrov_core.plant.vertical_pair import VerticalPair
 from .schema import Trajectory
@@ -93,12 +95,18 @@ def envelope(vehicle: VehicleParams, thrusters: ThrusterParams, *, environment: 
     pool_depth_m = (environment or EnvironmentParams()).pool_depth_m
     model = ReducedModel.from_vehicle(vehicle)
     pair = thrusters.vertical_pair()
-    full_heave_n = pair.reach.heave_n
+    if thrusters.units is None:  # the AC-ROV: its pair's diamond, both ways alike
+        heave_up_n, heave_down_n = -pair.reach.heave_n, pair.reach.heave_n
+        # The pitch moment left once the pair holds the depth, and the pitch it holds against W zG.
+        pitch_moment_nm = pair.pitch_room_nm(model.hold_force_n)
+    else:  # a general geometry: its heave-pitch polygon (the T200s push more forward than in reverse)
+        reach = heave_pitch_reach(thrusters.units)
+        heave_up_n, heave_down_n = reach.heave_range_n(0.0)
+        low, high = reach.pitch_range_nm(model.hold_force_n)
+        pitch_moment_nm = max(0.0, min(-low, high))
     damped = model.damping_heave_nspm > 0
-    descent = model.steady_heave_rate_mps(full_heave_n) if damped else math.inf
-    ascent = -model.steady_heave_rate_mps(-full_heave_n) if damped else math.inf
-    # The pitch moment left once the pair holds the depth, and the pitch it holds against W zG.
-    pitch_moment_nm = pair.pitch_room_nm(model.hold_force_n)
+    descent = model.steady_heave_rate_mps(heave_down_n) if damped else math.inf
+    ascent = -model.steady_heave_rate_mps(heave_up_n) if damped else math.inf
     return Envelope(
         limit_n=pair.limit_n,
         floatability_n=model.floatability_n,
@@ -213,6 +221,8 @@ def check_feasibility(trajectory: Trajectory, *, vehicle: VehicleParams | None =
     errors: list[str] = []
     warnings: list[str] = []
     errors += _depth_bound_errors(trajectory, env, vehicle)
+    if thrusters.units is not None:
+        return _on_geometry(trajectory, model, env, thrusters, errors, warn_fraction)
 
     limit, fl, hold = env.limit_n, env.floatability_n, model.hold_force_n
     holds_depth = pair.heave_alone_n(hold) <= limit
@@ -244,6 +254,105 @@ def check_feasibility(trajectory: Trajectory, *, vehicle: VehicleParams | None =
     return Feasibility(ok=not errors, errors=errors, warnings=warnings, envelope=env,
                        peak_thrust_n=(thrust[0].value, thrust[1].value),
                        peak_thrust_t_s=(thrust[0].t_s, thrust[1].t_s))
+
+
+def _on_geometry(trajectory: Trajectory, model: ReducedModel, env: Envelope, thrusters: ThrusterParams,
+                 errors: list[str], warn_fraction: float) -> Feasibility:
+    """:func:`check_feasibility` on a general geometry: the needs as loads of its heave-pitch polygon.
+
+    A load is the fraction of the polygon's reach a wrench uses in its direction
+    (:meth:`~acrov_core.plant.heave_pitch_reach.HeavePitchReach.load`): heave alone (the pitch
+    moment at 0), pitch alone (the depth only held) and both, as the pair's three checks.
+    ``peak_thrust_n`` is the busiest front and rear vertical thruster of the allocation's
+    pseudo-inverse (what it commands when nothing saturates).
+    """
+    assert thrusters.units is not None
+    reach = heave_pitch_reach(thrusters.units)
+    hold = model.hold_force_n
+    warnings: list[str] = []
+    holds_depth = float(reach.load(hold, 0.0)) <= 1.0 + _TOL_N
+    if not holds_depth:
+        low, high = reach.heave_range_n(0.0)
+        errors.append(f"the vertical thrusters cannot hold any depth: W-B = {env.floatability_n:.2f} N needs "
+                      f"{hold:+.2f} N of heave, they give {low:+.2f} to {high:+.2f} N")
+    heave, pitch_alone, both, peaks = _worst_loads(trajectory, model, reach, thrusters)
+    if heave.value > 1.0 + _TOL_N:
+        errors.append(_geometry_heave_error(trajectory, heave, env, model, reach))
+    if pitch_alone.value > 1.0 + _TOL_N and holds_depth:
+        errors.append(_geometry_pitch_error(trajectory, pitch_alone, env, model, reach))
+    ref = trajectory.reference(both.t_s)
+    if both.value > 1.0 + _TOL_N:
+        if not errors:
+            warnings.append(f"at t = {both.t_s:.1f} s the plan needs {100 * both.value:.0f} % of the vertical "
+                            f"thrusters' reach (first over it at t = {both.first_over_s:.1f} s; {_state(ref)}): each "
+                            "axis alone is within the envelope but together they exceed it, so depth or pitch will "
+                            "lag")
+    elif both.value > warn_fraction:
+        warnings.append(f"at t = {both.t_s:.1f} s the plan needs {100 * both.value:.0f} % of the vertical thrusters' "
+                        f"reach ({_state(ref)}): little margin left for disturbances")
+    return Feasibility(ok=not errors, errors=errors, warnings=warnings, envelope=env,
+                       peak_thrust_n=(peaks[0].value, peaks[1].value), peak_thrust_t_s=(peaks[0].t_s, peaks[1].t_s))
+
+
+def _worst_loads(trajectory: Trajectory, model: ReducedModel, reach: HeavePitchReach, thrusters: ThrusterParams
+                 ) -> tuple[_Worst, _Worst, _Worst, tuple[_Worst, _Worst]]:
+    """The largest loads over the plan (heave alone, pitch alone, both) and the front and rear peak thrusts [N]."""
+    hold = model.hold_force_n
+    pinv = allocator_for(thrusters).pinv
+    groups = vertical_groups(thrusters.geometry_units)
+    heave, pitch_alone, both = _Worst(), _Worst(), _Worst()
+    peaks = (_Worst(), _Worst())
+    for t in _sample_times(trajectory.arrays()[0], _FEASIBILITY_DT_S):
+        r = trajectory.sample(t)
+        tau_z = model.heave_force_n(r.depth_rate_mps, r.depth_acc_mps2)
+        tau_th = model.pitch_moment_nm(r.pitch_rad, r.pitch_rate_radps, r.pitch_acc_radps2)
+        bound = 1.0 + _TOL_N
+        heave.update(t, reach.load(tau_z, 0.0 * tau_z), bound)
+        pitch_alone.update(t, reach.load(np.full_like(tau_th, hold), tau_th), bound)
+        both.update(t, reach.load(tau_z, tau_th), bound)
+        thrust = np.abs(np.outer(tau_z, pinv[:, 2]) + np.outer(tau_th, pinv[:, 4]))
+        for worst, group in zip(peaks, groups):
+            if group:
+                worst.update(t, np.max(thrust[:, list(group)], axis=1), math.inf)
+    return heave, pitch_alone, both, peaks
+
+
+def _geometry_heave_error(trajectory: Trajectory, worst: _Worst, env: Envelope, model: ReducedModel,
+                          reach: HeavePitchReach) -> str:
+    ref = trajectory.reference(worst.t_s)
+    rate = ref.depth_rate_mps
+    tau_z = model.heave_force_n(rate, ref.depth_acc_mps2)
+    low, high = reach.heave_range_n(0.0)
+    if rate > env.max_descent_rate_mps:
+        cause = (f"descent rate {rate:.3f} m/s exceeds the {env.max_descent_rate_mps:.3f} m/s the vertical "
+                 f"thrusters allow at W-B = {env.floatability_n:.1f} N")
+    elif -rate > env.max_ascent_rate_mps:
+        cause = (f"ascent rate {-rate:.3f} m/s exceeds the {env.max_ascent_rate_mps:.3f} m/s the vertical "
+                 f"thrusters allow at W-B = {env.floatability_n:.1f} N")
+    else:
+        cause = (f"depth acceleration {ref.depth_acc_mps2:+.4f} m/s^2 at a depth rate of {rate:+.3f} m/s needs a "
+                 f"heave force of {tau_z:+.2f} N: make the move longer")
+    return (f"at t = {worst.t_s:.1f} s the plan needs {100 * worst.value:.0f} % of the heave the vertical thrusters "
+            f"give ({tau_z:+.2f} N, they give {low:+.2f} to {high:+.2f} N; first over it at t = "
+            f"{worst.first_over_s:.1f} s): {cause}")
+
+
+def _geometry_pitch_error(trajectory: Trajectory, worst: _Worst, env: Envelope, model: ReducedModel,
+                          reach: HeavePitchReach) -> str:
+    ref = trajectory.reference(worst.t_s)
+    tau_th = model.pitch_moment_nm(ref.pitch_rad, ref.pitch_rate_radps, ref.pitch_acc_radps2)
+    low, high = reach.pitch_range_nm(model.hold_force_n)
+    if abs(ref.pitch_rad) > env.max_pitch_rad:
+        cause = (f"pitch {math.degrees(ref.pitch_rad):+.1f} deg exceeds the {math.degrees(env.max_pitch_rad):.1f} deg "
+                 f"the thrusters can hold at depth (W zG = {model.righting_moment_nm:g} N m, W-B = "
+                 f"{env.floatability_n:.1f} N)")
+    else:
+        cause = (f"pitch rate {math.degrees(ref.pitch_rate_radps):+.2f} deg/s and acceleration "
+                 f"{math.degrees(ref.pitch_acc_radps2):+.2f} deg/s^2 at {math.degrees(ref.pitch_rad):+.1f} deg need "
+                 f"more pitch moment than the thrusters give with the depth held: make the move longer")
+    return (f"at t = {worst.t_s:.1f} s the plan needs {100 * worst.value:.0f} % of the pitch moment the vertical "
+            f"thrusters give with the depth held ({tau_th:+.3f} N m, they give {low:+.3f} to {high:+.3f} N m; first "
+            f"over it at t = {worst.first_over_s:.1f} s): {cause}")
 
 
 def _worst_needs(trajectory: Trajectory, model: ReducedModel,

@@ -48,3 +48,25 @@ def test_an_explicit_limit_overrides_the_pool():
     env = envelope(VehicleParams(), ThrusterParams(), environment=EnvironmentParams(pool_depth_m=3.0),
                    depth_max_m=1.0)
     assert env.depth_max_m == 1.0 and env.pool_depth_m == 3.0
+
+
+def _bluerov2_move(rate_mps: float, down: bool) -> Trajectory:
+    d0, d1 = (1.0, 25.0) if down else (25.0, 1.0)
+    t1 = 5.0 + 24.0 / rate_mps
+    return Trajectory.model_validate(dict(name="move", points=[
+        {"t_s": 0, "depth_m": d0, "pitch_rad": 0}, {"t_s": 5, "depth_m": d0, "pitch_rad": 0},
+        {"t_s": t1, "depth_m": d1, "pitch_rad": 0}, {"t_s": t1 + 5, "depth_m": d1, "pitch_rad": 0}]))
+
+
+def test_the_bluerov2_is_judged_on_its_geometrys_reach_both_ways():
+    """Its T200s push 206 N down but 160 N up (the heave-pitch polygon): a move whose peak needs 205 N is flown
+    down and refused up, where the equivalent pair's 160 N both ways refused both."""
+    config = Scenario(name="b", plant="bluerov2-heavy").config()
+    kw = dict(vehicle=config.vehicle, thrusters=config.thrusters, environment=config.environment)
+    down, up = (check_feasibility(_bluerov2_move(3.0, d), **kw) for d in (True, False))
+    assert down.ok and "of the vertical thrusters' reach" in down.warnings[0], down.errors
+    assert down.peak_thrust_n[0] == pytest.approx(51.25, abs=0.05)  # each front vertical, a quarter of the heave
+    assert not up.ok and "ascent rate" in up.errors[0] and "-159.65 to +205.94 N" in up.errors[0], up.errors
+    env = down.envelope
+    assert env.max_descent_rate_mps == pytest.approx((4 * 51.485 + 0.982) / 33.0)
+    assert env.max_ascent_rate_mps == pytest.approx((4 * 39.913 - 0.982) / 33.0)
