@@ -33,7 +33,7 @@ from .recorded_row import COLUMNS as SCALAR_COLUMNS
 from .recorded_row import REQUIRED_COLUMNS, THRUSTER_COLUMNS
 from .timeseries import ImpactRecord, TimeSeries
 
-__all__ = ["SERVER_COLUMNS", "LINK_COLUMNS", "RECORDING_COLUMNS", "read_meta", "load_timeseries", "recording_csv",
+__all__ = ["SERVER_COLUMNS", "LINK_COLUMNS", "RECORDING_COLUMNS", "extra_thruster_columns", "read_meta", "load_timeseries", "recording_csv",
            "read_rows", "read_mcap", "McapContent"]
 
 #: The link's counts a server recording has in every row: CSV column -> LinkStats field (empty on the simulator).
@@ -47,6 +47,17 @@ SERVER_COLUMNS: tuple[str, ...] = ("mode", "controller", "driven_depth", "driven
 #: ``telemetry.csv``'s header: the recorded row, the thrusters' columns, then the server's own.
 RECORDING_COLUMNS: tuple[str, ...] = (*SCALAR_COLUMNS, *(name for names in THRUSTER_COLUMNS.values() for name in names),
                                       *SERVER_COLUMNS)
+
+
+def extra_thruster_columns(count: int) -> tuple[str, ...]:
+    """The columns a server recording appends after :data:`RECORDING_COLUMNS` for thrusters 7 to ``count``.
+
+    ``thrust7_n``, ..., then ``thrust7_cmd_n``, ..., then ``saturated7``, ...: after the
+    ``internals`` so that a six-thruster recording's layout (and every reader of it by
+    position) is what it was; the readers find them by name (the BlueROV2 Heavy's eight).
+    """
+    return tuple(names[-1].replace("6", str(i + 1)) for names in THRUSTER_COLUMNS.values()
+                 for i in range(len(names), count))
 
 
 def read_meta(path: Path) -> dict[str, Any]:

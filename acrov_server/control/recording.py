@@ -57,6 +57,7 @@ from acrov_core.recording.mcap_file import MCAP_NAME
 from acrov_core.recording.recordings import (
     LINK_COLUMNS,
     RECORDING_COLUMNS,
+    extra_thruster_columns,
     SERVER_COLUMNS,
     load_timeseries,
     read_meta,
@@ -120,7 +121,8 @@ class Recorder:
         _hold_writer_lock(self._csv_file)
         self._events: TextIO = (self.path / "events.jsonl").open("w")
         self._writer = csv.writer(self._csv_file, lineterminator="\n")
-        self._writer.writerow(COLUMNS)
+        count = len(geometry.thrusters) if geometry is not None and geometry.thrusters else 6
+        self._writer.writerow((*COLUMNS, *extra_thruster_columns(count)))
         self._flush_interval = flush_interval_s
         self._meta_interval = meta_interval_s
         self._clock = clock
@@ -308,8 +310,11 @@ def recording_row(frame: "TelemetryFrame", *, driven: tuple[bool, bool] | None =
         fresh = link.fresh if link is not None else True
     packet = (None, None) if link is None else (link.sample_seq, link.sample_time_s)
     counts = (None,) * len(LINK_COLUMNS) if link is None else tuple(getattr(link, f) for f in LINK_COLUMNS.values())
-    return (*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated), frame.mode.active.value,
-            frame.controller, int(driven[0]), int(driven[1]), int(fresh), *packet, *counts, internals)
+    saturated = [int(x) for x in frame.saturated]
+    # Thrusters 7, ... go after the server's columns (extra_thruster_columns): the six-thruster layout stays.
+    return (*scalars, *actual[:6], *frame.thrust_n[:6], *saturated[:6], frame.mode.active.value,
+            frame.controller, int(driven[0]), int(driven[1]), int(fresh), *packet, *counts, internals,
+            *actual[6:], *frame.thrust_n[6:], *saturated[6:])
 
 
 def _driven_by_mode(frame: "TelemetryFrame") -> tuple[bool, bool]:

@@ -6,8 +6,13 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
 import pytest
 from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
+
+from acrov_core.errors import UserError
+from acrov_core.recording.recordings import load_timeseries
+from ..waiting import until
 
 from .conftest import ServerProcess, screenshot, start_server, updating_doc_images
 
@@ -314,5 +319,18 @@ def test_the_bluerov2s_eight_thrusters_have_their_bars(page, tmp_path: Path) -> 
                          "`[data-testid=thrust-${i}] .thrust-value`).textContent) > 1)")
         assert page.locator("[data-testid=thrust-1] .thrust-value").inner_text() == "+0.00"
         page.keyboard.up("KeyF")
+        # The recording keeps all eight (thrust7_n, ... after the server's columns) and reads back whole.
+        (folder,) = (tmp_path / "runs" / "recordings").iterdir()
+
+        def dived() -> bool:
+            try:
+                ts = load_timeseries(folder)
+            except UserError:  # no row flushed yet
+                return False
+            return ts.thrust_cmd_n.shape[1] == 8 and float(np.max(ts.thrust_cmd_n[:, 6])) > 1.0
+
+        until(dived, "the recording's thrust7_cmd_n never showed the dive", pause=lambda: page.wait_for_timeout(200))
+        ts = load_timeseries(folder)
+        assert (ts.front_columns, ts.rear_columns) == ((4, 5), (6, 7)) and np.max(abs(ts.thrust_cmd_n[:, :4])) < 1e-9
     finally:
         server.stop()

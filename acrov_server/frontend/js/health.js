@@ -74,6 +74,8 @@ export class VehicleHealth {
     this.sending = sending;
     this.frames = new Window(RATE_WINDOW_MS);
     this.saturation = new Window(SATURATION_WINDOW_MS);
+    /** The thrusters with a heave component (config's vertical groups): 5 and 6 on the AC-ROV. @type {number[]} */
+    this.vertical = [4, 5];
     this.overruns = new Window(OVERRUN_WINDOW_MS); // [at, total overruns] per poll
     this.inputs = []; // [at, pilot_inputs] of the last two polls
     /** @type {import('./api.js').Schemas['LinkStats'] | null | undefined} */
@@ -91,7 +93,7 @@ export class VehicleHealth {
     const now = performance.now();
     this.frames.push(now);
     const sat = f.saturated;
-    this.saturation.push(now, sat[4] || sat[5] ? 1 : 0);
+    this.saturation.push(now, this.vertical.some((i) => sat[i]) ? 1 : 0);
     this.link = f.link;
     if (typeof f.dropped === "number") this.dropped = f.dropped;
   }

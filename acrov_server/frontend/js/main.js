@@ -504,6 +504,7 @@ class Console {
       this.thrust.setThrusters(c.thrusters);
       const of = (/** @type {string} */ g) => c.thrusters.flatMap((t, i) => (t.group === g ? [i] : []));
       this.verticalGroups = [of("front"), of("rear")];
+      this.health.vertical = [...of("front"), ...of("rear")];
       this.chartLimits = groupLimits(c.thrusters);
     }
     if (!this.frame) this.showArmed(c.armed, null);
