@@ -53,7 +53,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from acrov_core.experiments.plant_files import PlantSpec
-from acrov_core.plant.thrusters import ThrusterBank, allocation_matrix
+from acrov_core.plant.thrusters import ThrusterBank, allocation_matrix, vertical_thrusters
 from acrov_core.recording.timeseries import TimeSeries
 
 __all__ = [
@@ -240,9 +240,14 @@ class Prior:
             "Kf": sum(th.forward_gain[i] for i in used) / len(used),
             "Kr": sum(th.reverse_gain[i] for i in used) / len(used),
         }
-        # Depth of the hull's top at which the vertical propellers' tops reach the surface (level) [m].
-        prop_top = 0.5 * th.propeller_diameter_m - th.vertical_mount_z_m - 0.5 * v.hull_height_m
-        return cls(values=values, mass_kg=v.mass_kg, inertia_pitch_kgm2=iy, l1_m=th.l1_m,
+        # Depth of the hull's top at which the vertical propellers' tops reach the surface (level) [m]:
+        # on a general geometry the highest of its vertical mounts, tilted by the farthest from the CB.
+        mount_z, lever = th.vertical_mount_z_m, th.l1_m
+        if th.units is not None:
+            mounts = [th.units[i].position_m for i in vertical_thrusters(th)]
+            mount_z, lever = min(m[2] for m in mounts), max(abs(m[0]) for m in mounts)
+        prop_top = 0.5 * th.propeller_diameter_m - mount_z - 0.5 * v.hull_height_m
+        return cls(values=values, mass_kg=v.mass_kg, inertia_pitch_kgm2=iy, l1_m=lever,
                    hull_height_m=v.hull_height_m, pool_depth_m=plant.environment.pool_depth_m,
                    propeller_top_m=prop_top, latency_s=s.latency_s,
                    depth_sigma_m=_sigma(s.depth_noise_m, s.depth_quantum_m),
