@@ -16,7 +16,8 @@ thrusters read are those with a heave or pitch entry (:func:`heave_pitch_rows`).
 thruster's force F_i follows the recorded saturated command (``thrust_cmd`` columns) through
 the plant's known characteristic (backlash ``hysteresis_n`` and dead zone ``dead_zone_n``,
 :class:`~acrov_core.plant.thrusters.ThrusterBank`, not identified), a gain (``forward_gain`` on a
-positive output, ``reverse_gain`` on a negative one, one value for all the thrusters read)
+positive output, ``reverse_gain`` on a negative one, one value for all the thrusters read, the
+vertical thrusters' mean to start; it is written back to those)
 and the first-order lag ``time_constant_s`` (integrated exactly: F = u + (F0 - u) e^(-t/T)
 within a control period). The depth d (top of the hull) and the pitch theta are simulated
 over each segment from an initial state that is fitted with the parameters (two nuisance
@@ -227,24 +228,24 @@ class Prior:
 
     @classmethod
     def from_plant(cls, plant: PlantSpec) -> "Prior":
-        """The prior of a plant (its values start the fit; gains: the mean of the thrusters read)."""
+        """The prior of a plant (its values start the fit; gains: the mean of its vertical thrusters')."""
         v, th, s = plant.vehicle, plant.thrusters, plant.sensors
         iy = v.inertia_kgm2[1]
         rows = heave_pitch_rows(plant)
-        used = rows.thrusters
+        vertical = vertical_thrusters(th)
         values = {
             "M": v.mass_kg + v.added_mass_heave_kg, "Dl": v.damping_heave_nspm,
             "Dn": v.quadratic_damping_heave_ns2pm2, "F": v.floatability_n,
             "I": iy + v.added_inertia_pitch_kgm2, "Dq": v.damping_pitch_nmsprad,
             "Dnq": v.quadratic_damping_pitch_nms2prad2, "R": v.righting_moment_nm, "T": th.time_constant_s,
-            "Kf": sum(th.forward_gain[i] for i in used) / len(used),
-            "Kr": sum(th.reverse_gain[i] for i in used) / len(used),
+            "Kf": sum(th.forward_gain[i] for i in vertical) / len(vertical),
+            "Kr": sum(th.reverse_gain[i] for i in vertical) / len(vertical),
         }
         # Depth of the hull's top at which the vertical propellers' tops reach the surface (level) [m]:
         # on a general geometry the highest of its vertical mounts, tilted by the farthest from the CB.
         mount_z, lever = th.vertical_mount_z_m, th.l1_m
         if th.units is not None:
-            mounts = [th.units[i].position_m for i in vertical_thrusters(th)]
+            mounts = [th.units[i].position_m for i in vertical]
             mount_z, lever = min(m[2] for m in mounts), max(abs(m[0]) for m in mounts)
         prop_top = 0.5 * th.propeller_diameter_m - mount_z - 0.5 * v.hull_height_m
         return cls(values=values, mass_kg=v.mass_kg, inertia_pitch_kgm2=iy, l1_m=lever,
@@ -735,10 +736,10 @@ def _segment_fits(datas: Sequence[_SegmentData], p: dict[str, float], x: np.ndar
 def plant_values(result: IdentificationResult, plant: PlantSpec) -> dict[str, object]:
     """The identifiable estimates as :meth:`~acrov_core.experiments.plant_files.PlantSpec.with_values` input.
 
-    A gain replaces the entries of the thrusters read (:func:`heave_pitch_rows`: 5 and 6 on the
-    AC-ROV) in the per-thruster tuple (the others keep theirs).
+    A gain replaces the vertical thrusters' entries (``vertical_thrusters``: 5 and 6 on the AC-ROV,
+    5-8 on the BlueROV2, whose steps excite them) in the per-thruster tuple (the others keep theirs).
     """
-    used = heave_pitch_rows(plant).thrusters
+    used = vertical_thrusters(plant.thrusters)
     out: dict[str, object] = {}
     for key, est in result.params.items():
         if not est.identifiable:
