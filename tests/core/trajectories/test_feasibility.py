@@ -62,8 +62,8 @@ def test_the_bluerov2_is_judged_on_its_geometrys_reach_both_ways():
     """Its T200s push 206 N down but 160 N up (the heave-pitch polygon): a move whose peak needs 205 N is flown
     down and refused up, where the equivalent pair's 160 N both ways refused both."""
     config = Scenario(name="b", plant="bluerov2-heavy").config()
-    kw = dict(vehicle=config.vehicle, thrusters=config.thrusters, environment=config.environment)
-    down, up = (check_feasibility(_bluerov2_move(3.0, d), **kw) for d in (True, False))
+    down, up = (check_feasibility(_bluerov2_move(3.0, d), vehicle=config.vehicle, thrusters=config.thrusters,
+                                  environment=config.environment) for d in (True, False))
     assert down.ok and "of the vertical thrusters' reach" in down.warnings[0], down.errors
     assert down.peak_thrust_n[0] == pytest.approx(51.25, abs=0.05)  # each front vertical, a quarter of the heave
     assert not up.ok and "ascent rate" in up.errors[0] and "-159.65 to +205.94 N" in up.errors[0], up.errors

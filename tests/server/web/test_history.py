@@ -118,5 +118,7 @@ def test_the_route_serves_the_frames_and_validates_its_window(shared: LiveServer
 def test_a_vehicle_with_more_vertical_thrusters_sums_each_group() -> None:
     """The BlueROV2 Heavy's groups (vertical_groups): 5+6 front, 7+8 rear, into thrust5_n and thrust6_n."""
     h = FlightHistory(0.1, groups=((4, 5), (6, 7)))
-    h.append(SimpleNamespace(**{**vars(frame(0.0)), "thrust_n": [9.0, 9.0, 9.0, 9.0, 1.0, 2.0, -3.0, -4.5]}))
+    eight = frame(0.0)
+    eight.thrust_n = [9.0, 9.0, 9.0, 9.0, 1.0, 2.0, -3.0, -4.5]
+    h.append(eight)
     assert list(h.window(1.0)[-1, -2:]) == [3.0, -7.5]
