@@ -161,7 +161,7 @@ def pitch_hold_moment_nm(ref_pitch_rad: float, *, righting_moment_nm: float, mar
 
 
 def scheduled_reserve(hold_moment_nm: float, depth_error_m: float, heave_need_n: float, *, depth_lag_m: float,
-                      heave_reach_n: float, l1_m: float, tolerance_n: float) -> float:
+                      heave_reach_n: float, l1_m: float, tolerance_n: float, cap_n: float | None = None) -> float:
     """Pitch moment [N m] the depth-first shaping keeps for the pitch (of ``hold_moment_nm``).
 
     With a pitched target the rear (or front) thruster works close to its limit: at the thesis'
@@ -183,10 +183,14 @@ def scheduled_reserve(hold_moment_nm: float, depth_error_m: float, heave_need_n:
       its pitch (its need stays 0.13 N under the cap);
     - *the depth lag*: all of it up to a depth error of ``depth_lag_m``, none at twice that, so an
       impact gets the whole heave back.
+
+    ``cap_n`` [N], when given, is the heave the thrusters leave beside the hold moment in the
+    need's direction (a general geometry's polygon, :class:`~acrov_core.plant.heave_pitch_reach.HeavePitchReach`;
+    ``heave_need_n`` is then the need's magnitude); None: the pair's ``heave_reach_n - hold_moment_nm / l1_m``.
     """
     if hold_moment_nm <= 0.0:
         return 0.0
-    cap = heave_reach_n - hold_moment_nm / l1_m
+    cap = heave_reach_n - hold_moment_nm / l1_m if cap_n is None else cap_n
     fits = min(1.0, max(0.0, 0.5 + (cap - heave_need_n) / (2.0 * tolerance_n)))
     on_track = min(1.0, max(0.0, 2.0 - abs(depth_error_m) / depth_lag_m))
     return hold_moment_nm * fits * on_track
@@ -582,7 +586,13 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
             held = self._hold_moment = (reference.pitch_rad, pitch_hold_moment_nm(
                 reference.pitch_rad, righting_moment_nm=self.context.vehicle.righting_moment_nm,
                 margin_rad=g.pitch_reserve_margin_rad))
-        return scheduled_reserve(held[1], depth_error_m, self._hold_heave_n + self._feedforward_n,
+        need = self._hold_heave_n + self._feedforward_n
+        if self.reach is not None:  # a general geometry: the room its polygon leaves, in the need's direction
+            low, high = self.reach.heave_range_n(math.copysign(held[1], held[0]))
+            return scheduled_reserve(held[1], depth_error_m, abs(need), depth_lag_m=g.depth_error_band_m,
+                                     heave_reach_n=self._heave_reach_n, l1_m=self.pair.l1_m,
+                                     tolerance_n=g.pitch_reserve_tolerance_n, cap_n=high if need >= 0.0 else -low)
+        return scheduled_reserve(held[1], depth_error_m, need,
                                  depth_lag_m=g.depth_error_band_m, heave_reach_n=self._heave_reach_n,
                                  l1_m=self.pair.l1_m, tolerance_n=g.pitch_reserve_tolerance_n)
 

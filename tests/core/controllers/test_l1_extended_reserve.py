@@ -94,3 +94,14 @@ def test_each_of_the_two_mechanisms_is_needed(ablated, off):
     # depth lags the dive beyond 3 cm and the reserve fades out. With both: 5.0 s, PID's 6.0 s
     # (test_comparison_e2e).
     assert ablated[off].pitch.settling_time_s > 20.0
+
+
+def test_a_general_geometrys_cap_replaces_the_pairs():
+    """``cap_n`` (the polygon's heave room beside the hold moment, in the need's direction) decides the fade:
+    the same need fits under a roomier cap and not under a tighter one; without it, the pair's cap."""
+    m = moment(5.0)
+    pair_cap = REACH_N - m / L1_M
+    kw = dict(depth_lag_m=0.03, heave_reach_n=REACH_N, l1_m=L1_M, tolerance_n=0.05)
+    assert scheduled_reserve(m, 0.0, pair_cap, cap_n=None, **kw) == pytest.approx(0.5 * m)  # on the pair's cap
+    assert scheduled_reserve(m, 0.0, pair_cap, cap_n=pair_cap + 0.05, **kw) == pytest.approx(m)
+    assert scheduled_reserve(m, 0.0, pair_cap, cap_n=pair_cap - 0.05, **kw) == 0.0
