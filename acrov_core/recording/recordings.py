@@ -33,7 +33,7 @@ from .recorded_row import COLUMNS as SCALAR_COLUMNS
 from .recorded_row import REQUIRED_COLUMNS, THRUSTER_COLUMNS
 from .timeseries import ImpactRecord, TimeSeries
 
-__all__ = ["SERVER_COLUMNS", "LINK_COLUMNS", "RECORDING_COLUMNS", "read_meta", "load_timeseries", "recording_csv",
+__all__ = ["SERVER_COLUMNS", "LINK_COLUMNS", "RECORDING_COLUMNS", "extra_thruster_columns", "read_meta", "load_timeseries", "recording_csv",
            "read_rows", "read_mcap", "McapContent"]
 
 #: The link's counts a server recording has in every row: CSV column -> LinkStats field (empty on the simulator).
@@ -47,6 +47,17 @@ SERVER_COLUMNS: tuple[str, ...] = ("mode", "controller", "driven_depth", "driven
 #: ``telemetry.csv``'s header: the recorded row, the thrusters' columns, then the server's own.
 RECORDING_COLUMNS: tuple[str, ...] = (*SCALAR_COLUMNS, *(name for names in THRUSTER_COLUMNS.values() for name in names),
                                       *SERVER_COLUMNS)
+
+
+def extra_thruster_columns(count: int) -> tuple[str, ...]:
+    """The columns a server recording appends after :data:`RECORDING_COLUMNS` for thrusters 7 to ``count``.
+
+    ``thrust7_n``, ..., then ``thrust7_cmd_n``, ..., then ``saturated7``, ...: after the
+    ``internals`` so that a six-thruster recording's layout (and every reader of it by
+    position) is what it was; the readers find them by name (the BlueROV2 Heavy's eight).
+    """
+    return tuple(names[-1].replace("6", str(i + 1)) for names in THRUSTER_COLUMNS.values()
+                 for i in range(len(names), count))
 
 
 def read_meta(path: Path) -> dict[str, Any]:
@@ -225,6 +236,18 @@ def load_timeseries(path: Path, *, since_s: float | None = None, until_s: float 
         raise UserError(f"{csv_path}: malformed row ({exc})") from None
 
 
+def _thruster_names(attribute: str, index: dict[str, int]) -> tuple[str, ...]:
+    """A per-thruster block's column names in a recording: thrusters 1-6, then 7, 8, ... while present.
+
+    A vehicle with more than six thrusters (a plant file's ``[[thrusters.units]]``, e.g. the
+    BlueROV2 Heavy's eight) writes ``thrust7_n``, ... after the six (``TimeSeries.columns``).
+    """
+    names = list(THRUSTER_COLUMNS[attribute])
+    while (extra := names[-1].replace(str(len(names)), str(len(names) + 1))) in index:
+        names.append(extra)
+    return tuple(names)
+
+
 def _to_timeseries(rows: list[list[Any]], index: dict[str, int], meta: dict[str, Any], t0: float) -> TimeSeries:
     def column(name: str) -> np.ndarray:
         i = index.get(name)
@@ -233,7 +256,7 @@ def _to_timeseries(rows: list[list[Any]], index: dict[str, int], meta: dict[str,
         return np.array([float(r[i]) for r in rows], dtype=float)
 
     def block(attribute: str, kind: type = float) -> np.ndarray:
-        cols = [index.get(name) for name in THRUSTER_COLUMNS[attribute]]
+        cols = [index.get(name) for name in _thruster_names(attribute, index)]
         if any(c is None for c in cols):
             return np.zeros((len(rows), 6), dtype=kind)
         return np.array([[kind(float(r[c])) for c in cols] for r in rows], dtype=kind)  # type: ignore[index]
@@ -245,17 +268,35 @@ def _to_timeseries(rows: list[list[Any]], index: dict[str, int], meta: dict[str,
     impacts = [ImpactRecord(float(i["t_s"]) - t0, float(i["force_n"]), float(i["duration_s"]),
                             tuple(i.get("direction", (0.0, 0.0, 1.0))))
                for i in meta.get("impacts", []) if t0 <= float(i["t_s"]) <= t0 + scalars["t_s"][-1] + 1e-9]
-    return TimeSeries.from_scalars(list(scalars.values()), thrust_n=block("thrust_n"),
-                                   thrust_cmd_n=block("thrust_cmd_n"), saturated=block("saturated", bool),
-                                   internals=internals, impacts=impacts,
-                                   thrust_limit_n=float(meta.get("thrust_limit_n", 1.1)))
+    ts = TimeSeries.from_scalars(list(scalars.values()), thrust_n=block("thrust_n"),
+                                 thrust_cmd_n=block("thrust_cmd_n"), saturated=block("saturated", bool),
+                                 internals=internals, impacts=impacts,
+                                 thrust_limit_n=float(meta.get("thrust_limit_n", 1.1)))
+    ts.front_columns, ts.rear_columns = _vertical_groups(meta, ts.thrust_n.shape[1])
+    return ts
+
+
+def _vertical_groups(meta: dict[str, Any], count: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """meta.json's ``vertical_groups`` (the front and rear vertical thrusters' columns), else 5 and 6's.
+
+    A recording without the key (made before it, or by ``acrov run``) is the AC-ROV's; a key
+    naming a column the recording does not hold is ignored the same way.
+    """
+    groups = meta.get("vertical_groups")
+    try:
+        front, rear = (tuple(int(i) for i in g) for g in groups)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        return (4,), (5,)
+    if not front or not rear or not all(0 <= i < count for i in (*front, *rear)):
+        return (4,), (5,)
+    return front, rear
 
 
 def _internals(rows: list[list[Any]], index: dict[str, int]) -> dict[str, np.ndarray]:
     i = index.get("internals")
     out: dict[str, list[float]] = {}
-    if i is None:  # an ``acrov run`` CSV: the internals are plain columns after saturated6
-        known = set(RECORDING_COLUMNS)
+    if i is None:  # an ``acrov run`` CSV: the internals are plain columns after the thrusters'
+        known = {*RECORDING_COLUMNS, *(n for a in THRUSTER_COLUMNS for n in _thruster_names(a, index))}
         for name, j in index.items():
             if name not in known:
                 out[name] = [float(r[j]) if r[j] != "" else math.nan for r in rows]
