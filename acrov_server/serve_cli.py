@@ -44,6 +44,8 @@ def _check_backend(settings: "Settings") -> None:
             raise UserError(f"--backend hardware needs {' and '.join(missing)} (the sensor line and the power stage)")
     elif settings.serial_device or settings.thrusters_url:
         raise UserError("--serial and --thrusters are for --backend hardware")
+    if settings.vehicle_url and settings.backend != "ardusub":
+        raise UserError("--vehicle is for --backend ardusub")
 
 
 def exposure_warnings(settings: "Settings") -> list[str]:

@@ -50,8 +50,12 @@ class Settings(BaseSettings):
     foxglove_port: int | None = Field(None, ge=0, le=65535,
                                       description="Live Foxglove WebSocket server's port (unset: none; 0: any free "
                                                   "port); on HOST, which must be loop-back unless public_reads")
-    backend: Literal["sim", "hardware"] = Field("sim", description="Vehicle backend: the simulated AC-ROV, or the "
-                                                                   "real one on the hardware link")
+    backend: Literal["sim", "hardware", "ardusub"] = Field(
+        "sim", description="Vehicle backend: the simulated AC-ROV, the real one on the hardware link, or a vehicle "
+                           "under ArduSub (BlueROV2 Heavy) through MAVLink (docs/ardusub.md)")
+    vehicle_url: str | None = Field(None, max_length=500,
+                                    description="ArduSub backend: the vehicle's MAVLink, in pymavlink's syntax "
+                                                "(default udpin:0.0.0.0:14550, BlueOS' routing to the topside)")
     serial_device: str | None = Field(None, description="Hardware backend: the sensor line's serial device")
     serial_baud: int = Field(115200, ge=300, le=4_000_000, description="Hardware backend: the sensor line's baud rate")
     thrusters_url: str | None = Field(None, description="Hardware backend: the power stage, udp://HOST:PORT")

@@ -25,10 +25,11 @@ __all__ = ["FLAG_NAMES", "ALIASES", "flag_of", "add_settings_flags", "flag_value
 
 #: Settings whose flag is not their name (the flags ``acrov serve`` had before they were derived).
 FLAG_NAMES = {"serial_device": "--serial", "serial_baud": "--baud", "thrusters_url": "--thrusters",
-              "rate_hz": "--rate", "allowed_hosts": "--allowed-host", "mavlink": "--mavlink"}
+              "rate_hz": "--rate", "allowed_hosts": "--allowed-host", "mavlink": "--mavlink",
+              "vehicle_url": "--vehicle"}
 #: Older spellings still accepted.
 ALIASES = {"data_dir": ["--runs"]}
-_METAVARS = {"serial_device": "DEV", "thrusters_url": "udp://HOST:PORT", "mavlink": "URL", "allowed_hosts": "NAME",
+_METAVARS = {"vehicle_url": "URL", "serial_device": "DEV", "thrusters_url": "udp://HOST:PORT", "mavlink": "URL", "allowed_hosts": "NAME",
              "camera_url": "URL", "plant": "NAME|FILE", "foxglove_port": "N"}
 
 

@@ -29,7 +29,7 @@ from acrov_server.web.runtime import Runtime
 from .settings import Settings
 
 __all__ = ["LiveServer", "port_is_free", "udp_port_is_free", "Spawned", "EmulatorProcess", "HardwareServer",
-           "spawn_emulator", "spawn_hardware_server", "spawn_server"]
+           "ArdusubEmulator", "spawn_emulator", "spawn_ardusub_emulator", "spawn_hardware_server", "spawn_server"]
 
 
 class LiveServer:
@@ -176,6 +176,26 @@ def spawn_emulator(folder: Path, *args: str, timeout_s: float = 60.0) -> Emulato
     return emu
 
 
+@dataclass
+class ArdusubEmulator(Spawned):
+    """A running ``acrov emulate --protocol ardusub --json``: the URL ``acrov serve --vehicle`` takes, its control API."""
+
+    vehicle: str = ""
+    control: str = ""
+
+
+def spawn_ardusub_emulator(folder: Path, *args: str, timeout_s: float = 60.0) -> ArdusubEmulator:
+    """``acrov emulate --protocol ardusub --json ARGS`` in a subprocess; returns once its line is printed."""
+    log_path = folder / "emulate-ardusub.log"
+    with log_path.open("wb") as log:
+        proc = subprocess.Popen([*_acrov_command(), "emulate", "--protocol", "ardusub", "--json", *args], stdout=log,
+                                stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    emu = ArdusubEmulator(proc, log_path)
+    info = json.loads(_wait_for_line(emu, r"\{\"vehicle\".*\}", timeout_s, "acrov emulate").group(0))
+    emu.vehicle, emu.control = info["vehicle"], info["control"]
+    return emu
+
+
 def spawn_hardware_server(folder: Path, emulator: EmulatorProcess, *args: str, token: str,
                           timeout_s: float = 60.0, env: dict[str, str] | None = None) -> HardwareServer:
     """``acrov serve --backend hardware`` on ``emulator``'s link (free port, no 3D scene); returns once it answers.
@@ -194,14 +214,15 @@ def spawn_hardware_server(folder: Path, emulator: EmulatorProcess, *args: str, t
     return server
 
 
-def spawn_server(folder: Path, *args: str, token: str, timeout_s: float = 60.0) -> HardwareServer:
+def spawn_server(folder: Path, *args: str, token: str, timeout_s: float = 60.0,
+                 env: dict[str, str] | None = None) -> HardwareServer:
     """``acrov serve ARGS`` (the simulator by default) in a subprocess on a free port, no 3D scene, recordings
     under ``folder/runs``; returns once its console line is printed (it answers)."""
     log_path = folder / "serve.log"
     cmd = [*_acrov_command(), "serve", "--port", "0", "--viser-port", "0", "--runs", str(folder / "runs"), *args]
     with log_path.open("wb") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                env={**os.environ, "ACROV_TOKEN": token, "PYTHONUNBUFFERED": "1"})
+                                env={**os.environ, **(env or {}), "ACROV_TOKEN": token, "PYTHONUNBUFFERED": "1"})
     server = HardwareServer(proc, log_path)
     server.url = _wait_for_line(server, r"console:\s+(http://[^/]+)/", timeout_s, "acrov serve").group(1)
     return server

@@ -90,6 +90,10 @@ class Backend(ABC):
     def set_output(self, *, armed: bool, estop: bool) -> None:
         """The supervisor's armed and e-stop state, for a backend that tells the power stage (every period)."""
 
+    def arm_refusal(self) -> str | None:
+        """Why the vehicle itself would refuse to arm now (its failsafe, its pre-arm text); None: it would not."""
+        return None
+
     def wait_for_sample(self, timeout_s: float) -> bool:
         """Wait up to ``timeout_s`` for the next sensor packet (paced backends only); True if one came."""
         return False

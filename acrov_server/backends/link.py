@@ -191,6 +191,22 @@ class LinkStats:
     """The power stage's last status said its TTL ran out (None: no status yet)"""
     power_stage_rx_errors: int | None = None
     """Thrust datagrams the power stage refused, as it last said"""
+    vehicle_armed: bool | None = None
+    """ArduSub backend: the vehicle's HEARTBEAT armed bit (None: another backend, or no HEARTBEAT yet)"""
+    vehicle_mode: int | None = None
+    """ArduSub backend: the vehicle's custom mode (19 MANUAL, 2 ALT_HOLD...)"""
+    vehicle_state: int | None = None
+    """ArduSub backend: the HEARTBEAT's system_status (3 standby, 4 active, 5 critical: a failsafe)"""
+    vehicle_text: str | None = None
+    """ArduSub backend: the vehicle's last STATUSTEXT"""
+    thrust_error_n: float | None = None
+    """ArduSub backend: the largest |asked - commanded| thrust of a thruster [N], commanded from SERVO_OUTPUT_RAW"""
+    rc_channels_us: list[int] | None = None
+    """ArduSub backend: RC channels 1-6 (pitch, roll, throttle, yaw, forward, lateral) last sent [us]"""
+    pwm_expected_us: list[int] | None = None
+    """ArduSub backend: the motor PWMs ArduSub's MANUAL mix gives for those channels [us]"""
+    servo_us: list[int] | None = None
+    """ArduSub backend: the motor PWMs the vehicle last reported (SERVO_OUTPUT_RAW) [us]"""
 
 
 class SensorValidator:

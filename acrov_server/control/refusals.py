@@ -22,7 +22,7 @@ ErrorCode = Literal[
     "conflict", "estop_latched", "not_armed", "input_not_neutral", "trajectory_running",
     "surfacing", "no_trajectory", "lease_required", "lease_mismatch", "lease_held",
     "no_lease", "gains_changed", "no_good_gains", "other_controller", "not_supported",
-    "sensor_link_lost", "depth_sensor_failed",
+    "sensor_link_lost", "depth_sensor_failed", "vehicle_refuses_arming",
 ]
 
 

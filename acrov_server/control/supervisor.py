@@ -304,6 +304,9 @@ class Supervisor:
         if self.armed:
             return self.mode_out()
         self._require_sensor_link("arming")
+        refusal = self.backend.arm_refusal()
+        if refusal is not None:
+            raise Conflict(f"the vehicle refuses to arm: {refusal}", code="vehicle_refuses_arming")
         if not self.pilot.is_neutral(self.clock()):
             raise Conflict("the pilot's stick is not neutral: centre it (or stop sending input) before arming",
                            code="input_not_neutral")

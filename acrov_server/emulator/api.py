@@ -7,16 +7,25 @@ It runs in uvicorn's event loop in the main thread; the vehicle runs in threads 
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, Protocol
 
 from fastapi import FastAPI
 from pydantic import BaseModel, ConfigDict, Field
 
 from acrov_server.web.errors import install_handlers
-from .faults import FaultIn
-from .vehicle import EmulatedVehicle
+from .faults import FaultBoard, FaultIn
 
-__all__ = ["create_control_app", "GarbageIn"]
+__all__ = ["create_control_app", "GarbageIn", "ControlledVehicle"]
+
+
+class ControlledVehicle(Protocol):
+    """What the control API needs of an emulated vehicle (the AC-ROV's link or ArduSub's)."""
+
+    faults: FaultBoard
+
+    def truth(self) -> dict[str, Any]: ...
+
+    def inject_garbage(self, data: bytes) -> None: ...
 
 
 class GarbageIn(BaseModel):
@@ -28,7 +37,7 @@ class GarbageIn(BaseModel):
     zeros: bool = Field(False, description="Let the garbage contain zero bytes (delimiters) too")
 
 
-def create_control_app(vehicle: EmulatedVehicle) -> FastAPI:
+def create_control_app(vehicle: ControlledVehicle) -> FastAPI:
     """The control API of one emulated vehicle (docs/hardware-link.md, "The emulator")."""
     app = FastAPI(title="AC-ROV vehicle emulator", version="1", description="Faults and truth of `acrov emulate`.")
     install_handlers(app)

@@ -38,6 +38,7 @@ CODES: Final[Mapping[ErrorCode, int]] = {
     "surfacing": 409, "no_trajectory": 409, "lease_required": 409, "lease_mismatch": 409, "lease_held": 409,
     "no_lease": 409, "gains_changed": 409, "no_good_gains": 409, "other_controller": 409, "not_supported": 409,
     "sensor_link_lost": 409, "depth_sensor_failed": 409,
+    "vehicle_refuses_arming": 409,
 }
 # mypy checks that every key is a code; this, at import, that every code has a status.
 if set(CODES) != set(get_args(ErrorCode)):

@@ -193,6 +193,11 @@ class Runtime:
 
     def _backend(self, controller: Controller[Any], seed: int) -> Backend:
         s = self.settings
+        if s.backend == "ardusub":
+            from acrov_server.backends.ardusub import DEFAULT_VEHICLE_URL, ArdusubBackend
+
+            return ArdusubBackend.open(self.config, controller, url=s.vehicle_url or DEFAULT_VEHICLE_URL,
+                                       stuck_s=s.link_stuck_s)
         if s.backend != "hardware":
             return SimBackend(self.scenario, self.config, controller, seed=seed)
         if not s.serial_device or not s.thrusters_url:

@@ -15,6 +15,7 @@ from acrov_core.jsonable import finite_or_none
 
 from ..access import GuardedRoute
 from acrov_server.backends import HardwareBackend
+from acrov_server.backends.ardusub import ArdusubBackend
 from ..deps import ReaderDep, RuntimeDep, TokenDep
 from ..history import COLUMNS, HISTORY_S
 from acrov_server.control.loop import percentile
@@ -39,7 +40,7 @@ async def health(runtime: RuntimeDep, _: ReaderDep,
     latency = snap.estop_latency_s
     refused = runtime.access_refused
     backend = runtime.backend
-    latencies = backend.latencies_ms(window_s) if isinstance(backend, HardwareBackend) else []
+    latencies = backend.latencies_ms(window_s) if isinstance(backend, (HardwareBackend, ArdusubBackend)) else []
     return HealthOut(
         status="ok" if loop.alive else "stalled", instance_id=runtime.instance_id, backend=runtime.backend.name,
         armed=snap.mode.armed, t_s=snap.t_s, steps=loop.stats.steps, overruns=loop.stats.overruns,

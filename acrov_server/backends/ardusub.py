@@ -1,0 +1,373 @@
+"""A BlueROV2 under ArduSub, flown in MANUAL through MAVLink: the server as the vehicle's ground station.
+
+One :meth:`ArdusubBackend.step` is one control period, as on the other backends: the newest ATTITUDE
+and SCALED_PRESSURE2 -> the sample check (age, range, stuck) -> the very
+:func:`~acrov_core.closed_loop.simulation.control_period` of ``acrov run`` -> the thrusts our
+allocation asks -> each through the plant file's T200 curve to a normalised motor output -> ArduSub's
+mixing inverted (:func:`~acrov_core.plant.ardusub_mixer.channels_for_outputs`) -> one
+RC_CHANNELS_OVERRIDE. SERVO_OUTPUT_RAW is read back: the thrusts of the PWMs the vehicle outputs are
+the frame's ``thrust_n``, and their difference from the asked ones is in the link statistics.
+
+Nothing here waits on the network: the socket is read by :class:`~.ardusub_link.VehicleLink`'s thread.
+Arming follows the supervisor's armed state (COMMAND_LONG, at most once a second while it differs);
+disarmed or in e-stop the override is neutral every period and a disarm is sent until the vehicle's
+HEARTBEAT says it is disarmed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from typing import Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from acrov_core.closed_loop.plant_outputs import TrueState
+from acrov_core.closed_loop.simulation import Frame, SimConfig, control_period
+from acrov_core.controllers.base import ControlLaw
+from acrov_core.errors import UserError
+from acrov_core.plant import ardusub_mixer as mixer
+from acrov_core.plant.kinematics import euler_rates
+from acrov_core.sensing.sample_check import SampleCheck, SensorStatus
+from acrov_core.sensing.sensors import DepthRateEstimator, alpha_beta_gains
+from acrov_core.signals import Reference, SensorSample, Wrench
+
+from .ardusub_link import VehicleLink
+from .base import Backend
+from .link import LinkStats
+
+__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "STREAMS"]
+
+DEFAULT_VEHICLE_URL = "udpin:0.0.0.0:14550"
+#: Requested by SET_MESSAGE_INTERVAL: (message, at the loop rate?) - the others once a second.
+STREAMS = ((mavlink2.MAVLINK_MSG_ID_ATTITUDE, True), (mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2, True),
+           (mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, True), (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, False),
+           (mavlink2.MAVLINK_MSG_ID_VFR_HUD, False))
+_READ_PARAMS = ("BARO_SPEC_GRAV", "BARO2_GND_PRESS", "ACRO_YAW_P", "FS_GCS_ENABLE", "FS_PILOT_INPUT",
+                "FRAME_CONFIG", *(f"MOT_{i}_DIRECTION" for i in range(1, 9)))
+_HEARTBEAT_LOST_S = 3.0   # no vehicle HEARTBEAT this long (wall clock): every sample counts as missing
+_ARM_RETRY_S = 1.0
+_PRESSURE_MISSES = 3      # periods in a row without a new SCALED_PRESSURE2 before the depth counts as failed
+_FORCE_DISARM = 21196.0   # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm whatever the vehicle's state
+_WATER_PA_PER_M = 9800.0  # AP_Baro: the depth ArduSub itself computes, (p - p_ground) / 9800 / BARO_SPEC_GRAV
+
+
+def _expect_vehicle(link: VehicleLink, timeout_s: float) -> None:
+    """Wait for the vehicle's HEARTBEAT; a :class:`UserError` for silence or anything but an ArduSub sub."""
+    if not link.wait_for("HEARTBEAT", 0, timeout_s):
+        raise UserError(f"--vehicle {link.url}: no HEARTBEAT in {timeout_s:g} s (is the vehicle on, and BlueOS "
+                        "routing MAVLink to this address?)")
+    hb = link.latest("HEARTBEAT")
+    assert hb is not None
+    msg = hb.msg
+    if msg.autopilot != mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA or msg.type != mavlink2.MAV_TYPE_SUBMARINE:
+        raise UserError(f"--vehicle {link.url}: the vehicle is autopilot {msg.autopilot}, type {msg.type}; the "
+                        "ardusub backend flies ArduSub only (autopilot 3 ARDUPILOTMEGA, type 12 SUBMARINE)")
+
+
+class ArdusubBackend(Backend):
+    """The vehicle behind ArduSub (see the module docstring).
+
+    Parameters
+    ----------
+    config : SimConfig
+        The plant file's vehicle (eight thrusters with curves, ArduSub's motor order).
+    controller : ControlLaw
+        The depth-pitch controller.
+    link : VehicleLink
+        The MAVLink connection (started, the vehicle's HEARTBEAT seen: :meth:`open`).
+    params : dict
+        The vehicle parameters read at start (BARO_SPEC_GRAV, BARO2_GND_PRESS, ACRO_YAW_P, MOT_n_DIRECTION).
+    stuck_s : float
+        A depth repeated this long (vehicle time) is a frozen sensor [s].
+    """
+
+    name = "ardusub"
+    simulated = False
+    paced = True
+
+    def __init__(self, config: SimConfig, controller: ControlLaw, *, link: VehicleLink, params: dict[str, float],
+                 stuck_s: float = 2.0, clock: Callable[[], float] = time.perf_counter) -> None:
+        units = config.thrusters.geometry_units
+        if len(units) != 8 or any(u.curve is None for u in units):
+            raise UserError("--backend ardusub needs a plant with eight thrusters with thrust curves in ArduSub's "
+                            "vectored-6DOF order (--plant bluerov2-heavy)")
+        self._config = config
+        self.controller: ControlLaw | None = controller
+        self.link = link
+        self.clock = clock
+        self.pair = config.thrusters.vertical_pair()
+        self.specific_gravity = params.get("BARO_SPEC_GRAV", 1.0) or 1.0
+        self.ground_pa = params.get("BARO2_GND_PRESS", 101325.0) or 101325.0
+        self.acro_yaw_p = params.get("ACRO_YAW_P", mixer.ACRO_YAW_P_DEFAULT)
+        self.direction = [params.get(f"MOT_{i}_DIRECTION", 1.0) or 1.0 for i in range(1, 9)]
+        p = config.sensors
+        self.estimator = DepthRateEstimator(*alpha_beta_gains(p.depth_rate_accel_std_mps2, p.depth_noise_m,
+                                                              p.period_s), p.period_s)
+        self.check = SampleCheck(depth_limits_m=(-0.5, config.environment.pool_depth_m + 0.5), stuck_s=stuck_s)
+        self._t = 0.0
+        self._steps = 0
+        self._applied = Wrench(0.0, 0.0)
+        self._last_frame: Frame | None = None
+        self._last_sample: SensorSample | None = None
+        self._seen_attitude = 0
+        self._seen_pressure = 0
+        self._pressure_missed = 0
+        self._depth_m: float | None = None
+        self._output = (False, False)
+        self._last_arm_cmd = -1e9
+        self.channels_us: tuple[int, ...] = (1500,) * 6
+        self.expected_pwm_us: list[int] = [1500] * 8
+        self.thrust_error_n: float | None = None
+        self.overrides_sent = 0
+        self.stale_periods = 0
+        self.sample_age_s: float | None = None
+        self.fresh = False
+        self._good_arrivals: deque[float] = deque(maxlen=20)
+        self._last_good_arrival: float | None = None
+        #: (when sent, wall time from the ATTITUDE's arrival to the override that answers it) [s].
+        self.latencies_s: deque[tuple[float, float]] = deque(maxlen=4_000)
+        self.link_stats_now = LinkStats()
+
+    @classmethod
+    def open(cls, config: SimConfig, controller: ControlLaw, *, url: str = DEFAULT_VEHICLE_URL,
+             wait_s: float = 10.0, stuck_s: float = 2.0) -> "ArdusubBackend":
+        """Connect, check the vehicle, read its parameters, ask its streams, MANUAL, disarmed."""
+        link = VehicleLink(url)
+        link.start()
+        try:
+            _expect_vehicle(link, wait_s)
+            params = cls._read_params(link, wait_s)
+            period_us = config.control_period_s * 1e6
+            for mid, fast in STREAMS:
+                link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mid, period_us if fast else 1e6)
+            link.command(mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 19)
+            link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, _FORCE_DISARM)
+            if not link.wait_for("ATTITUDE", link.count("ATTITUDE"), wait_s):
+                raise UserError(f"--vehicle {url}: the vehicle sends no ATTITUDE after SET_MESSAGE_INTERVAL")
+            return cls(config, controller, link=link, params=params, stuck_s=stuck_s)
+        except Exception:
+            link.close()
+            raise
+
+    @staticmethod
+    def _read_params(link: VehicleLink, wait_s: float) -> dict[str, float]:
+        deadline = time.monotonic() + wait_s
+        for name in _READ_PARAMS:
+            link.send(mavlink2.MAVLink_param_request_read_message(link.target, 1, name.encode(), -1))
+        while time.monotonic() < deadline and not all(n in link.params for n in _READ_PARAMS[:3]):
+            time.sleep(0.01)
+        frame = link.params.get("FRAME_CONFIG")
+        if frame is not None and int(frame) != 2:
+            raise UserError(f"--vehicle {link.url}: FRAME_CONFIG is {int(frame)}; the ardusub backend inverts the "
+                            "vectored-6DOF mix (FRAME_CONFIG 2, the BlueROV2 Heavy)")
+        return dict(link.params)
+
+    # --- the Backend interface ------------------------------------------------------------
+    @property
+    def config(self) -> SimConfig:
+        return self._config
+
+    @property
+    def t_s(self) -> float:
+        return self._t
+
+    @property
+    def applied(self) -> Wrench:
+        return self._applied
+
+    @property
+    def last_frame(self) -> Frame | None:
+        return self._last_frame
+
+    @property
+    def sensor_status(self) -> SensorStatus:
+        return self.check.status
+
+    def link_stats(self) -> LinkStats | None:
+        return self.link_stats_now
+
+    def set_output(self, *, armed: bool, estop: bool) -> None:
+        self._output = (armed, estop)
+
+    def wait_for_sample(self, timeout_s: float) -> bool:
+        return self.link.wait_for("ATTITUDE", self._seen_attitude, timeout_s)
+
+    def set_controller(self, controller: ControlLaw, *, reference: Reference | None) -> None:
+        if self._last_sample is not None:
+            controller.engage(self._last_sample, self._applied, reference)
+        self.controller = controller
+
+    def close(self) -> None:
+        self.link.close()
+
+    def latencies_ms(self, window_s: float | None = None) -> list[float]:
+        recent = list(self.latencies_s)
+        if window_s is not None and recent:
+            recent = [x for x in recent if x[0] >= recent[-1][0] - window_s]
+        return [lat * 1e3 for _, lat in recent]
+
+    # --- the vehicle's own state ----------------------------------------------------------
+    def vehicle_armed(self) -> bool | None:
+        hb = self.link.latest("HEARTBEAT")
+        return None if hb is None else bool(hb.msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def _heartbeat_fresh(self) -> bool:
+        hb = self.link.latest("HEARTBEAT")
+        return hb is not None and self.clock() - hb.arrival_s < _HEARTBEAT_LOST_S
+
+    def last_text(self, prefix: str = "") -> str | None:
+        for _, _, text in reversed(self.link.texts):
+            if text.startswith(prefix):
+                return text
+        return None
+
+    def arm_refusal(self) -> str | None:
+        """The vehicle's failsafe (HEARTBEAT MAV_STATE_CRITICAL) or failing pre-arm checks (SYS_STATUS), with its text."""
+        hb, sys = self.link.latest("HEARTBEAT"), self.link.latest("SYS_STATUS")
+        if hb is not None and hb.msg.system_status in (mavlink2.MAV_STATE_CRITICAL, mavlink2.MAV_STATE_EMERGENCY):
+            return f"it reports a failsafe ({self.last_text() or 'no text'})"
+        if sys is not None and sys.msg.onboard_control_sensors_present & mavlink2.MAV_SYS_STATUS_PREARM_CHECK \
+                and not sys.msg.onboard_control_sensors_health & mavlink2.MAV_SYS_STATUS_PREARM_CHECK:
+            return f"its pre-arm checks fail ({self.last_text('PreArm:') or 'no PreArm text yet'})"
+        return None
+
+    # --- one period -----------------------------------------------------------------------
+    def step(self, *, reference: Reference | None, manual: Wrench | None,
+             horizontal: tuple[float, float, float]) -> Frame:
+        """One period: the newest samples, the controller, one RC override (never waits)."""
+        att = self.link.latest("ATTITUDE")
+        arrival = att.arrival_s if att is not None else None
+        sample = self._sample()
+        self._last_sample = sample
+        if reference is None:
+            reference = Reference.hold(0.0, 0.0) if self._last_frame is None else self._last_frame.reference
+        out = control_period(self.controller, sample, reference, manual=manual, horizontal=horizontal,
+                             thrusters=self._config.thrusters, pair=self.pair)
+        self._applied = out.applied
+        asked = out.allocation.thrust_n.tolist()
+        self._drive(asked, arrival if self.fresh else None)
+        commanded = self._commanded_thrust(asked)
+        self.thrust_error_n = max(abs(a - c) for a, c in zip(asked, commanded))
+        frame = Frame(t_s=self._t, sample=sample, truth=self._measured_state(sample), reference=reference,
+                      wrench=out.wrench, applied=out.applied, allocation=out.allocation, thrust_n=commanded,
+                      internals={**out.internals, "ardusub_thrust_error_n": self.thrust_error_n})
+        self._last_frame = frame
+        self.link_stats_now = self._stats()
+        self._steps += 1
+        self._t = self._steps * self.period_s
+        return frame
+
+    def _sample(self) -> SensorSample:
+        """The newest ATTITUDE and depth through the sample check (none new, or no HEARTBEAT: missing)."""
+        att, press = self.link.latest("ATTITUDE"), self.link.latest("SCALED_PRESSURE2")
+        t = self._t
+        new = att is not None and att.count > self._seen_attitude and self._heartbeat_fresh()
+        self.fresh = new
+        if att is not None:
+            self.sample_age_s = self.clock() - att.arrival_s
+        if not new or att is None:
+            self.stale_periods += 1
+            self.estimator.update(None)
+            return self.check.admit(None, t)
+        self._seen_attitude = att.count
+        m = att.msg
+        new_depth = press is not None and press.count > self._seen_pressure
+        if press is not None and new_depth:
+            self._seen_pressure = press.count
+            self._pressure_missed = 0
+            self._depth_m = (press.msg.press_abs * 100.0 - self.ground_pa) / (_WATER_PA_PER_M * self.specific_gravity)
+        else:
+            self._pressure_missed += 1
+        # The two streams are separate messages: a pressure a period late holds the last depth; only
+        # _PRESSURE_MISSES periods in a row without one make the depth failed.
+        depth_fault = self._depth_m is None or self._pressure_missed >= _PRESSURE_MISSES
+        depth = math.nan if self._depth_m is None else self._depth_m
+        rate = self.estimator.update(depth if new_depth else None)
+        droll, dpitch, dyaw = euler_rates(m.roll, m.pitch, m.rollspeed, m.pitchspeed, m.yawspeed)
+        raw = SensorSample(t_s=t, depth_m=depth if not depth_fault else 0.0, roll_rad=m.roll, pitch_rad=m.pitch,
+                           yaw_rad=m.yaw, depth_rate_mps=rate, roll_rate_radps=droll, pitch_rate_radps=dpitch,
+                           yaw_rate_radps=dyaw, depth_fault=depth_fault)
+        checked = self.check.admit(raw, t)
+        if self.check.status.attitude_ok:
+            self._last_good_arrival = att.arrival_s
+            self._good_arrivals.append(att.arrival_s)
+        return checked
+
+    def _outputs_for(self, thrust_n: list[float]) -> list[float]:
+        """Each asked thrust [N] as the motor output u in [-1, 1] that the T200 curve gives it for."""
+        out = []
+        for unit, f, d in zip(self._config.thrusters.geometry_units, thrust_n, self.direction):
+            u = mixer.output_for_thrust(unit.curve, f) if unit.curve is not None else 0.0
+            out.append(u * d)  # MOT_n_DIRECTION: the mixer multiplies by it, so the inverse does too
+        return out
+
+    def _drive(self, thrust_n: list[float], arrival: float | None) -> None:
+        armed, estop = self._output
+        want = armed and not estop
+        vehicle_armed = self.vehicle_armed()
+        now = self.clock()
+        if want:
+            self.channels_us = mixer.channels_for_outputs(self._outputs_for(thrust_n), acro_yaw_p=self.acro_yaw_p)
+            if vehicle_armed is False and now - self._last_arm_cmd >= _ARM_RETRY_S and self.arm_refusal() is None:
+                self._last_arm_cmd = now
+                self.link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        else:
+            self.channels_us = (1500,) * 6
+            if vehicle_armed is not False or now - self._last_arm_cmd < 2 * _ARM_RETRY_S:
+                # Every period until its HEARTBEAT says disarmed (and just after an arm we sent, in case it lands late).
+                self.link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, _FORCE_DISARM if estop else 0.0)
+        c = self.channels_us
+        # Channels 7 and 8 (camera pan and tilt): UINT16_MAX leaves them to the vehicle.
+        if self.link.send(mavlink2.MAVLink_rc_channels_override_message(self.link.target, 1, *c, 65535, 65535)):
+            self.overrides_sent += 1
+            if arrival is not None:
+                sent = self.clock()
+                self.latencies_s.append((sent, sent - arrival))
+        self.expected_pwm_us = mixer.pwm_for_channels(c, acro_yaw_p=self.acro_yaw_p) if want else [1500] * 8
+
+    def _commanded_thrust(self, asked: list[float]) -> list[float]:
+        """The thrusts of the PWMs the vehicle last reported (SERVO_OUTPUT_RAW), through the T200 curve."""
+        servo = self.link.latest("SERVO_OUTPUT_RAW")
+        if servo is None:
+            return asked
+        m = servo.msg
+        pwm = [m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw, m.servo5_raw, m.servo6_raw, m.servo7_raw,
+               m.servo8_raw]
+        return [u.curve.force(mixer.pwm_to_output(w)) if u.curve is not None else 0.0
+                for u, w in zip(self._config.thrusters.geometry_units, pwm)]
+
+    def servo_pwm_us(self) -> list[int] | None:
+        servo = self.link.latest("SERVO_OUTPUT_RAW")
+        if servo is None:
+            return None
+        m = servo.msg
+        return [m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw, m.servo5_raw, m.servo6_raw, m.servo7_raw,
+                m.servo8_raw]
+
+    def _measured_state(self, s: SensorSample) -> TrueState:
+        # No truth on a real vehicle: the frame carries the measurement (never shown as truth).
+        return TrueState(t_s=s.t_s, eta=(0.0, 0.0, s.depth_m, s.roll_rad, s.pitch_rad, s.yaw_rad), nu=(0.0,) * 6,
+                         depth_m=s.depth_m, depth_rate_mps=s.depth_rate_mps, pitch_rate_radps=s.pitch_rate_radps)
+
+    def _stats(self) -> LinkStats:
+        now = self.clock()
+        arrivals = list(self._good_arrivals)
+        rate = (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]) if len(arrivals) > 1 and \
+            arrivals[-1] > arrivals[0] else None
+        servo = self.link.latest("SERVO_OUTPUT_RAW")
+        hb = self.link.latest("HEARTBEAT")
+        return LinkStats(
+            received=self.link.count("ATTITUDE"), accepted=self.link.count("ATTITUDE"), good=len(arrivals),
+            crc_errors=self.link.bad_data, rate_hz=rate,
+            last_good_age_s=None if self._last_good_arrival is None else now - self._last_good_arrival,
+            sample_age_s=self.sample_age_s, fresh=self.fresh, stale_periods=self.stale_periods,
+            thrust_sent=self.overrides_sent, thrust_send_errors=self.link.send_errors,
+            status_received=self.link.count("SERVO_OUTPUT_RAW"),
+            status_age_s=None if servo is None else now - servo.arrival_s,
+            vehicle_armed=self.vehicle_armed(), vehicle_mode=None if hb is None else int(hb.msg.custom_mode),
+            vehicle_state=None if hb is None else int(hb.msg.system_status),
+            vehicle_text=self.last_text(), thrust_error_n=self.thrust_error_n,
+            rc_channels_us=list(self.channels_us), pwm_expected_us=list(self.expected_pwm_us),
+            servo_us=self.servo_pwm_us())

@@ -1,0 +1,581 @@
+"""``acrov emulate --protocol ardusub``: a BlueROV2 Heavy that speaks ArduSub's MAVLink over UDP.
+
+Our physics (the plant file's vehicle, eight T200s in ArduSub's motor order) behind the part of
+ArduSub a ground station meets, written from ArduPilot's source (docs/ardusub.md names the file and
+function behind each behaviour, and what is not emulated):
+
+- HEARTBEAT (1 Hz) as ARDUPILOTMEGA / SUBMARINE, the mode and the armed bit; MANUAL at boot;
+- arming and disarming by COMMAND_LONG (MAV_CMD_COMPONENT_ARM_DISARM), refused with
+  ``PreArm: ...`` STATUSTEXT and MAV_RESULT_FAILED while a pre-arm check fails;
+- MANUAL_CONTROL (joystick.cpp's scaling) and RC_CHANNELS_OVERRIDE (channels 1-6), the MANUAL mix of
+  AP_Motors6DOF's vectored-6DOF frame and its PWM limits (:mod:`acrov_core.plant.ardusub_mixer`);
+- FS_PILOT_INPUT / FS_PILOT_TIMEOUT and FS_GCS_ENABLE / FS_GCS_TIMEOUT with their default actions;
+- PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET for the parameters a ground station reads;
+- SET_MESSAGE_INTERVAL for ATTITUDE, SCALED_PRESSURE2, SYS_STATUS, SERVO_OUTPUT_RAW, VFR_HUD.
+
+Threads: the physics (10 ms plant steps of vehicle time paced at ``time_scale``, which also runs the
+autopilot's checks and sends the streams), the UDP receiver, and one delivery thread per direction
+(:class:`~.faults.FaultyLine`: ``sensor`` is the vehicle's downlink, ``thrust`` the uplink).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import random
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from acrov_core.errors import UserError
+from acrov_core.plant import ardusub_mixer as mixer
+from acrov_core.plant.environment import EventSchedule
+from acrov_core.plant.kinematics import T_Theta
+from acrov_core.closed_loop.simulation import Plant, SimConfig
+from acrov_core.sensing.sensor_faults import RANGE_DEPTH_M, RANGE_PITCH_RAD
+
+from .faults import FaultBoard, FaultKind, FaultyLine
+from .vehicle import flip_random_bit
+
+__all__ = ["ArdusubVehicle", "ARDUSUB_PARAMS", "MANUAL", "ALT_HOLD", "check_vectored_6dof"]
+
+log = logging.getLogger("acrov.emulator.ardusub")
+
+MANUAL = 19
+ALT_HOLD = 2
+_MAX_BEHIND_S = 0.5
+_GRAVITY_WATER_PA_PER_M = 9800.0  # AP_Baro::update for BARO_TYPE_WATER: 9800 Pa per metre of fresh water
+_SURFACE_PA = 101325.0
+_PREARM_REPORT_S = 30.0   # AP_Arming::update reports failing pre-arm checks this often while disarmed
+_LEAK_WARN_S = 20.0       # failsafe_leak_check: "Leak Detected" every 20 s
+_GCS_WARN_S = 30.0        # failsafe_gcs_check: the warning every 30 s
+
+#: The parameters a ground station reads, with ArduSub's defaults (Parameters.cpp, AP_Motors6DOF, AP_Baro,
+#: RC_Channel); FRAME_CONFIG is a Heavy's (2, Vectored_6DOF) rather than the firmware default (1, Vectored).
+ARDUSUB_PARAMS: dict[str, float] = {
+    "SYSID_THISMAV": 1, "MAV_GCS_SYSID": 255, "FRAME_CONFIG": 2,
+    "FS_GCS_ENABLE": 2, "FS_GCS_TIMEOUT": 5.0, "FS_PILOT_INPUT": 2, "FS_PILOT_TIMEOUT": 3.0,
+    "FS_LEAK_ENABLE": 1, "FS_PRESS_ENABLE": 0, "FS_TEMP_ENABLE": 0, "FS_EKF_ACTION": 1, "FS_CRASH_CHECK": 0,
+    "JS_GAIN_DEFAULT": 0.5, "JS_GAIN_MAX": 1.0, "JS_GAIN_MIN": 0.25, "JS_GAIN_STEPS": 4, "JS_THR_GAIN": 1.0,
+    "ACRO_YAW_P": 4.5, "PILOT_THR_FILT": 0, "SURFACE_DEPTH": -10.0, "RC_OVERRIDE_TIME": 3.0,
+    "MOT_PWM_MIN": 1100, "MOT_PWM_MAX": 1900, "MOT_FV_CPLNG_K": 1.0,
+    **{f"MOT_{i}_DIRECTION": 1 for i in range(1, 9)},
+    **{f"RC{i}_{k}": v for i in range(1, 7) for k, v in (("MIN", 1100), ("TRIM", 1500), ("MAX", 1900))},
+    "BARO_SPEC_GRAV": 1.0, "BARO2_GND_PRESS": _SURFACE_PA, "ARMING_CHECK": 1,
+}
+_INT_PARAMS = {k for k, v in ARDUSUB_PARAMS.items() if isinstance(v, int)}
+#: Default stream intervals before a SET_MESSAGE_INTERVAL [s] (stand-ins for ArduSub's SRn_ rates).
+_DEFAULT_INTERVALS_S = {mavlink2.MAVLINK_MSG_ID_ATTITUDE: 0.25, mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2: 1.0,
+                        mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 1.0,
+                        mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25}
+
+
+def check_vectored_6dof(config: SimConfig) -> None:
+    """The plant must have eight thrusters with curves, in ArduSub's motor order (a :class:`UserError` if not)."""
+    units = config.thrusters.geometry_units
+    if len(units) != 8 or any(u.curve is None for u in units):
+        raise UserError("--protocol ardusub needs a plant with eight thrusters with thrust curves in ArduSub's "
+                        "vectored-6DOF order (e.g. --plant bluerov2-heavy)")
+
+
+@dataclass
+class AutopilotState:
+    """What ArduSub holds between two messages (vehicle times [s])."""
+
+    armed: bool = False
+    mode: int = MANUAL
+    channels_us: list[int] = field(default_factory=lambda: [1500] * 6)
+    override_t_s: float | None = None
+    last_pilot_input_t_s: float = 0.0
+    gcs_last_seen_t_s: float | None = None
+    fs_pilot_input: bool = False
+    fs_gcs: bool = False
+    fs_leak: bool = False
+    fs_depth: bool = False
+    disarms: list[tuple[float, str]] = field(default_factory=list)
+    arms: int = 0
+    pwm_us: list[int] = field(default_factory=lambda: [1500] * 8)
+    texts: list[tuple[float, int, str]] = field(default_factory=list)
+    last_prearm_report_t_s: float = -1e9
+    last_leak_warn_t_s: float = -1e9
+    last_gcs_warn_t_s: float = -1e9
+
+
+class ArdusubVehicle:
+    """The emulated BlueROV2 Heavy under ArduSub (see the module docstring).
+
+    Parameters
+    ----------
+    config : SimConfig
+        The physics (a plant with eight T200s in ArduSub's order).
+    events : EventSchedule or None
+        The scenario's impacts and buoyancy changes.
+    seed : int
+        Sensor noise and the faults' draws.
+    time_scale : float
+        Vehicle seconds per wall-clock second.
+    port : int
+        UDP port the vehicle listens on (0: a free one); it answers the address that last wrote to it.
+    host : str
+        Address it binds (loop-back by default).
+    """
+
+    def __init__(self, config: SimConfig, *, events: EventSchedule | None = None, seed: int = 0,
+                 time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1") -> None:
+        check_vectored_6dof(config)
+        self.config = config
+        self.time_scale = time_scale
+        self.plant = Plant(config, seed=seed, events=events)
+        self.faults = FaultBoard(lambda: self.plant.t_s)
+        self.params: dict[str, float] = dict(ARDUSUB_PARAMS)
+        self.state = AutopilotState()
+        self.intervals_s = dict(_DEFAULT_INTERVALS_S)
+        self._due: dict[int, float] = {m: 0.0 for m in self.intervals_s}
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._peer: tuple[str, int] | None = None
+        self._stuck: dict[str, Any] | None = None
+        self._rng = random.Random(seed)
+        self.sent: dict[str, int] = {}
+        self.received: dict[str, int] = {}
+        self.bad_data = 0
+        self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.udp.bind((host, port))
+        self.udp.settimeout(0.1)
+        self.port: int = self.udp.getsockname()[1]
+        self.host = host
+        self._out = mavlink2.MAVLink(None, srcSystem=int(self.params["SYSID_THISMAV"]), srcComponent=1)
+        self._in = mavlink2.MAVLink(None)
+        self._in.robust_parsing = True
+        self.downlink = FaultyLine("sensor", self.faults, self._sendto, time_scale=time_scale,
+                                   rng=random.Random(self._rng.random()), corrupt=flip_random_bit)
+        self.uplink = FaultyLine("thrust", self.faults, self._receive_bytes, time_scale=time_scale,
+                                 rng=random.Random(self._rng.random()), corrupt=flip_random_bit)
+        self._threads = [threading.Thread(target=self._physics, name="ardusub-physics", daemon=True),
+                         threading.Thread(target=self._udp_receive, name="ardusub-udp", daemon=True)]
+
+    @property
+    def url(self) -> str:
+        """What ``acrov serve --backend ardusub --vehicle`` takes to fly this vehicle."""
+        return f"udpout:{self.host}:{self.port}"
+
+    # --- lifecycle ------------------------------------------------------------------------
+    def start(self) -> "ArdusubVehicle":
+        for t in self._threads:
+            t.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=2.0)
+        self.downlink.close()
+        self.uplink.close()
+        self.udp.close()
+
+    # --- the wire -------------------------------------------------------------------------
+    def _sendto(self, data: bytes) -> None:
+        if self._peer is not None:
+            try:
+                self.udp.sendto(data, self._peer)
+            except OSError:
+                pass
+
+    def _send(self, msg: Any) -> None:
+        with self._lock:
+            data = msg.pack(self._out)
+        name = msg.get_type()
+        self.sent[name] = self.sent.get(name, 0) + 1
+        self.downlink.submit(bytes(data))
+
+    def inject_garbage(self, data: bytes) -> None:
+        """Raw bytes to the ground station (its parser must skip them)."""
+        self.downlink.submit(data)
+
+    def _udp_receive(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, peer = self.udp.recvfrom(4096)
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            self._peer = peer
+            self.uplink.submit(data)
+
+    def _receive_bytes(self, data: bytes) -> None:
+        try:
+            msgs = self._in.parse_buffer(data) or []
+        except mavlink2.MAVError:
+            self.bad_data += 1
+            return
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                self.bad_data += 1
+                continue
+            with self._lock:
+                self._handle(msg)
+
+    # --- GCS_MAVLink_Sub / GCS_Common: messages in ------------------------------------------
+    def _from_gcs(self, msg: Any) -> bool:
+        return bool(msg.get_srcSystem() == int(self.params["MAV_GCS_SYSID"]))
+
+    def _handle(self, msg: Any) -> None:
+        kind = msg.get_type()
+        self.received[kind] = self.received.get(kind, 0) + 1
+        t = self.plant.t_s
+        if kind == "HEARTBEAT":
+            if self._from_gcs(msg):
+                self.state.gcs_last_seen_t_s = t
+        elif kind == "MANUAL_CONTROL":
+            if self._from_gcs(msg) and msg.target == int(self.params["SYSID_THISMAV"]):
+                self._set_channels(list(mixer.manual_control_to_channels(
+                    msg.x, msg.y, msg.z, msg.r, gain=self.params["JS_GAIN_DEFAULT"],
+                    throttle_gain=self.params["JS_THR_GAIN"])), t)
+                self.state.gcs_last_seen_t_s = t
+        elif kind == "RC_CHANNELS_OVERRIDE":
+            if self._from_gcs(msg):
+                values = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw, msg.chan5_raw, msg.chan6_raw]
+                channels = list(self.state.channels_us)
+                for i, v in enumerate(values):
+                    if v == 0:          # release: back to the (absent) radio, i.e. the trim
+                        channels[i] = int(self.params[f"RC{i + 1}_TRIM"])
+                    elif v != 65535:    # UINT16_MAX: leave this channel alone
+                        channels[i] = v
+                self._set_channels(channels, t)
+        elif kind == "COMMAND_LONG":
+            if msg.target_system in (0, int(self.params["SYSID_THISMAV"])):
+                self._command(msg)
+        elif kind == "SET_MODE":
+            self._set_mode(int(msg.custom_mode))
+        elif kind == "PARAM_REQUEST_LIST":
+            for i, name in enumerate(self.params):
+                self._param_value(name, i)
+        elif kind == "PARAM_REQUEST_READ":
+            self._param_read(msg)
+        elif kind == "PARAM_SET":
+            self._param_set(msg)
+
+    def _set_channels(self, channels: list[int], t: float) -> None:
+        self.state.channels_us = channels
+        self.state.override_t_s = t
+        self.state.last_pilot_input_t_s = t
+
+    def _ack(self, command: int, result: int) -> None:
+        self._send(mavlink2.MAVLink_command_ack_message(command, result, 0, 0, 0, 0))
+
+    def _command(self, msg: Any) -> None:
+        cmd = int(msg.command)
+        if cmd == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
+            if msg.param1 == 1.0:
+                self._ack(cmd, self._arm())
+            else:
+                self._disarm("gcs command")
+                self._ack(cmd, mavlink2.MAV_RESULT_ACCEPTED)
+        elif cmd == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
+            self._ack(cmd, self._set_interval(int(msg.param1), float(msg.param2)))
+        elif cmd == mavlink2.MAV_CMD_DO_SET_MODE:
+            self._ack(cmd, self._set_mode(int(msg.param2)))
+        else:
+            self._ack(cmd, mavlink2.MAV_RESULT_UNSUPPORTED)
+
+    def _set_mode(self, mode: int) -> int:
+        # Only MANUAL is flown here: the stabilised modes' controllers are not emulated (docs/ardusub.md).
+        if mode != MANUAL:
+            self._text(mavlink2.MAV_SEVERITY_WARNING, f"Mode change to {mode} failed: not emulated")
+            return int(mavlink2.MAV_RESULT_UNSUPPORTED)
+        self.state.mode = mode
+        return int(mavlink2.MAV_RESULT_ACCEPTED)
+
+    def _set_interval(self, message_id: int, interval_us: float) -> int:
+        if message_id not in _DEFAULT_INTERVALS_S and message_id != mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
+            return int(mavlink2.MAV_RESULT_DENIED)
+        if message_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
+            return int(mavlink2.MAV_RESULT_ACCEPTED)  # always 1 Hz
+        if interval_us < 0:
+            self.intervals_s.pop(message_id, None)
+        else:
+            every = _DEFAULT_INTERVALS_S[message_id] if interval_us == 0 else interval_us * 1e-6
+            # On the scheduler's grid (one plant step): streams asked at the same rate go out on the same tick.
+            dt = self.config.plant_dt_s
+            self.intervals_s[message_id] = max(1, round(every / dt)) * dt
+            self._due[message_id] = self._tick_time(self.plant.t_s)
+        return int(mavlink2.MAV_RESULT_ACCEPTED)
+
+    def _tick_time(self, t: float) -> float:
+        dt = self.config.plant_dt_s
+        return round(t / dt) * dt
+
+    def _param_value(self, name: str, index: int) -> None:
+        ptype = mavlink2.MAV_PARAM_TYPE_INT32 if name in _INT_PARAMS else mavlink2.MAV_PARAM_TYPE_REAL32
+        self._send(mavlink2.MAVLink_param_value_message(name.encode(), float(self.params[name]), ptype,
+                                                        len(self.params), index))
+
+    def _param_read(self, msg: Any) -> None:
+        names = list(self.params)
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
+        if msg.param_index >= 0:
+            if msg.param_index < len(names):
+                self._param_value(names[msg.param_index], msg.param_index)
+        elif name in self.params:
+            self._param_value(name, names.index(name))
+
+    def _param_set(self, msg: Any) -> None:
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
+        if name in self.params and math.isfinite(msg.param_value):
+            self.params[name] = float(msg.param_value)
+            self._param_value(name, list(self.params).index(name))
+
+    # --- AP_Arming --------------------------------------------------------------------------
+    def prearm_failures(self) -> list[str]:
+        """The failing pre-arm checks, as ``PreArm: `` texts would name them (none: it may arm)."""
+        if not self.params.get("ARMING_CHECK", 1):
+            return []
+        out = []
+        if self._ahrs_bad():
+            out.append("AHRS not healthy")  # AP_Arming_Sub::ins_checks
+        if self.faults.find(FaultKind.depth_fault) is not None:
+            out.append("Baro: Bad depth sensor")
+        return out
+
+    def _ahrs_bad(self) -> bool:
+        return any(self.faults.find(k) is not None for k in (FaultKind.sensor_nan, FaultKind.sensor_range))
+
+    def _arm(self) -> int:
+        if self.state.armed:
+            return int(mavlink2.MAV_RESULT_ACCEPTED)
+        failures = self.prearm_failures()
+        if failures:
+            for reason in failures:
+                self._text(mavlink2.MAV_SEVERITY_CRITICAL, f"PreArm: {reason}")
+            return int(mavlink2.MAV_RESULT_FAILED)
+        self.state.armed = True
+        self.state.arms += 1
+        self._text(mavlink2.MAV_SEVERITY_INFO, "Arming motors")
+        return int(mavlink2.MAV_RESULT_ACCEPTED)
+
+    def _disarm(self, why: str) -> None:
+        if self.state.armed:
+            self.state.armed = False
+            self.state.disarms.append((self.plant.t_s, why))
+            self._text(mavlink2.MAV_SEVERITY_INFO, "Disarming motors")
+
+    def _text(self, severity: int, text: str) -> None:
+        self.state.texts.append((self.plant.t_s, severity, text))
+        del self.state.texts[:-50]
+        self._send(mavlink2.MAVLink_statustext_message(severity, text.encode()[:50]))
+
+    # --- failsafe.cpp -----------------------------------------------------------------------
+    def _failsafes(self) -> None:
+        s, p, t = self.state, self.params, self.plant.t_s
+        self._pilot_input_check(t)
+        override_s = p["RC_OVERRIDE_TIME"]
+        if s.override_t_s is not None and override_s >= 0 and t - s.override_t_s > override_s:
+            s.channels_us = [1500] * 6  # the override times out; there is no radio behind it
+            s.override_t_s = None
+        self._gcs_check(t)
+        self._leak_check(t)
+        depth_bad = self.faults.find(FaultKind.depth_fault) is not None
+        if depth_bad and not s.fs_depth:
+            self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Depth sensor error!")
+        s.fs_depth = depth_bad
+        if not s.armed and t - s.last_prearm_report_t_s >= _PREARM_REPORT_S:
+            failures = self.prearm_failures()
+            if failures:
+                s.last_prearm_report_t_s = t
+                for reason in failures:
+                    self._text(mavlink2.MAV_SEVERITY_CRITICAL, f"PreArm: {reason}")
+
+    def _pilot_input_check(self, t: float) -> None:
+        """``Sub::failsafe_pilot_input_check``: no pilot input for FS_PILOT_TIMEOUT -> neutral, then the action."""
+        s, p = self.state, self.params
+        if p["FS_PILOT_INPUT"] == 0 or t < s.last_pilot_input_t_s + p["FS_PILOT_TIMEOUT"]:
+            s.fs_pilot_input = False
+            return
+        if s.fs_pilot_input:
+            return
+        s.fs_pilot_input = True
+        self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Lost manual control")
+        s.channels_us = [1500] * 6  # set_neutral_controls
+        if p["FS_PILOT_INPUT"] == 2:
+            self._disarm("pilot input failsafe")
+
+    def _gcs_check(self, t: float) -> None:
+        """``Sub::failsafe_gcs_check``: armed only once a GCS was seen; no heartbeat for FS_GCS_TIMEOUT -> action."""
+        s, p = self.state, self.params
+        if p["FS_GCS_ENABLE"] == 0 or s.gcs_last_seen_t_s is None:
+            return
+        if t - s.gcs_last_seen_t_s < p["FS_GCS_TIMEOUT"]:
+            s.fs_gcs = False
+            return
+        if t - s.last_gcs_warn_t_s > _GCS_WARN_S:
+            s.last_gcs_warn_t_s = t
+            self._text(mavlink2.MAV_SEVERITY_WARNING, f"MYGCS: {int(p['MAV_GCS_SYSID'])}, heartbeat lost")
+        if s.fs_gcs or not s.armed:
+            return
+        s.fs_gcs = True
+        action = int(p["FS_GCS_ENABLE"])
+        if action == 2:
+            self._disarm("gcs failsafe")
+        elif action in (3, 4):
+            # ALT_HOLD / SURFACE are not emulated: ArduSub disarms when the mode change fails.
+            self._disarm("gcs failsafe (hold/surface not emulated)")
+
+    def _leak_check(self, t: float) -> None:
+        """``Sub::failsafe_leak_check``: "Leak Detected" every 20 s; FS_LEAK_ENABLE 2 would surface (not emulated)."""
+        s = self.state
+        leak = self.faults.find(FaultKind.leak) is not None
+        if not leak or self.params["FS_LEAK_ENABLE"] == 0:
+            s.fs_leak = False
+            return
+        if t > s.last_leak_warn_t_s + _LEAK_WARN_S:
+            s.last_leak_warn_t_s = t
+            self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Leak Detected")
+        s.fs_leak = True
+
+    def any_failsafe(self) -> bool:
+        s = self.state
+        return s.fs_pilot_input or s.fs_gcs or s.fs_leak or s.fs_depth
+
+    # --- motors.cpp / AP_Motors6DOF -----------------------------------------------------------
+    def _motor_pwm(self) -> list[int]:
+        s, p = self.state, self.params
+        if not s.armed or s.mode != MANUAL:
+            return [1500] * 8  # output_min / SHUT_DOWN: neutral
+        inputs = mixer.inputs_from_channels(s.channels_us, acro_yaw_p=p["ACRO_YAW_P"])
+        direction = [p[f"MOT_{i}_DIRECTION"] for i in range(1, 9)]
+        out = mixer.mix_vectored_6dof(inputs, direction=direction)
+        return [mixer.thrust_to_pwm(float(o), pwm_min_us=int(p["MOT_PWM_MIN"]), pwm_max_us=int(p["MOT_PWM_MAX"]))
+                for o in out]
+
+    def _thrust_n(self, pwm: list[int]) -> list[float]:
+        units = self.config.thrusters.geometry_units
+        return [u.curve.force(mixer.pwm_to_output(w)) if u.curve is not None else 0.0 for u, w in zip(units, pwm)]
+
+    # --- streams ----------------------------------------------------------------------------
+    def _measurements(self) -> dict[str, Any]:
+        s = self.plant.sample()
+        # ATTITUDE carries body rates: the sample's Euler-angle rates back through T_Theta's inverse.
+        body = np.linalg.solve(T_Theta(s.roll_rad, s.pitch_rad),
+                               [s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps])
+        m = {"depth_m": s.depth_m, "roll": s.roll_rad, "pitch": s.pitch_rad, "yaw": s.yaw_rad,
+             "p": float(body[0]), "q": float(body[1]), "r": float(body[2])}
+        if self.faults.find(FaultKind.sensor_stuck) is not None:
+            self._stuck = self._stuck or m
+            m = dict(self._stuck)
+        else:
+            self._stuck = None
+        if self._hit(FaultKind.sensor_nan):
+            m = {k: math.nan for k in m}
+        if self._hit(FaultKind.sensor_range):
+            m["depth_m"], m["pitch"] = RANGE_DEPTH_M, RANGE_PITCH_RAD
+        return m
+
+    def _hit(self, kind: FaultKind) -> bool:
+        f = self.faults.find(kind)
+        return f is not None and (f.rate >= 1.0 or self._rng.random() < f.rate)
+
+    def _streams(self, t: float) -> None:
+        due = [m for m, every in self.intervals_s.items() if t + 1e-9 >= self._due.get(m, 0.0)]
+        if not due:
+            return
+        meas = self._measurements()
+        ms = int(t * 1000) & 0xFFFFFFFF
+        # Pressure before attitude: a ground station that paces itself on ATTITUDE has the depth of the same tick.
+        for mid in sorted(due, key=lambda m: m != mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2):
+            self._due[mid] = max(self._due.get(mid, 0.0) + self.intervals_s[mid], self._tick_time(t))
+            msg = self._stream_message(mid, meas, ms)
+            if msg is not None:
+                self._send(msg)
+
+    def _stream_message(self, mid: int, m: dict[str, Any], ms: int) -> Any:
+        s = self.state
+        if mid == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
+            return mavlink2.MAVLink_attitude_message(ms, m["roll"], m["pitch"], m["yaw"], m["p"], m["q"], m["r"])
+        if mid == mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2:
+            if s.fs_depth:
+                return None  # an unhealthy Bar30 is not reported
+            pa = self.params["BARO2_GND_PRESS"] + m["depth_m"] * _GRAVITY_WATER_PA_PER_M * self.params["BARO_SPEC_GRAV"]
+            return mavlink2.MAVLink_scaled_pressure2_message(ms, pa / 100.0, 0.0, 1500)
+        if mid == mavlink2.MAVLINK_MSG_ID_VFR_HUD:
+            heading = int(math.degrees(m["yaw"]) % 360) if math.isfinite(m["yaw"]) else 0
+            return mavlink2.MAVLink_vfr_hud_message(0.0, 0.0, heading, 50, -m["depth_m"], 0.0)
+        if mid == mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
+            return mavlink2.MAVLink_servo_output_raw_message(ms * 1000, 0, *s.pwm_us)
+        if mid == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
+            present = mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | \
+                mavlink2.MAV_SYS_STATUS_PREARM_CHECK | mavlink2.MAV_SYS_STATUS_AHRS
+            health = present
+            if self.prearm_failures():
+                health &= ~mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+            if self._ahrs_bad():
+                health &= ~(mavlink2.MAV_SYS_STATUS_AHRS | mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO)
+            if s.fs_depth:
+                health &= ~mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            return mavlink2.MAVLink_sys_status_message(present, present, health, 100, 16000, 100, 90, 0, 0, 0, 0, 0, 0)
+        return None
+
+    def _heartbeat(self) -> Any:
+        s = self.state
+        base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | \
+            (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if s.armed else 0)
+        if self.any_failsafe():
+            status = mavlink2.MAV_STATE_CRITICAL  # GCS_MAVLINK_Sub::vehicle_system_status
+        else:
+            status = mavlink2.MAV_STATE_ACTIVE if s.armed else mavlink2.MAV_STATE_STANDBY
+        return mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                  base, s.mode, status, 3)
+
+    # --- physics ----------------------------------------------------------------------------
+    def _physics(self) -> None:
+        dt = self.config.plant_dt_s
+        wall_dt = dt / self.time_scale
+        steps = 0
+        next_heartbeat = 0.0
+        start = time.monotonic()
+        try:
+            while not self._stop.is_set():
+                t = self.plant.t_s
+                with self._lock:
+                    self._failsafes()
+                    if t + 1e-9 >= next_heartbeat:
+                        next_heartbeat = t + 1.0
+                        self._send(self._heartbeat())
+                    self._streams(t)
+                    pwm = self._motor_pwm()
+                    self.state.pwm_us = pwm
+                self.plant.advance(dt, self._thrust_n(pwm))
+                steps += 1
+                rest = start + steps * wall_dt - time.monotonic()
+                if rest > 0:
+                    time.sleep(rest)
+                elif -rest * self.time_scale > _MAX_BEHIND_S:
+                    start = time.monotonic() - steps * wall_dt
+        except Exception:  # the emulator's own bug: say so, the control API still answers
+            log.exception("ardusub emulator physics failed")
+
+    # --- what the control API reads -------------------------------------------------------
+    def truth(self) -> dict[str, Any]:
+        """The plant's true state and the autopilot's (``GET /truth``)."""
+        tr = self.plant.truth()
+        with self._lock:
+            s = self.state
+            autopilot = {"armed": s.armed, "mode": s.mode, "channels_us": list(s.channels_us), "pwm_us": list(s.pwm_us),
+                         "failsafe": {"pilot_input": s.fs_pilot_input, "gcs": s.fs_gcs, "leak": s.fs_leak,
+                                      "depth": s.fs_depth},
+                         "disarms": [{"t_s": t, "why": w} for t, w in s.disarms], "arms": s.arms,
+                         "prearm_failures": self.prearm_failures(),
+                         "statustext": [{"t_s": t, "severity": sev, "text": x} for t, sev, x in s.texts],
+                         "gcs_last_seen_t_s": s.gcs_last_seen_t_s, "last_pilot_input_t_s": s.last_pilot_input_t_s,
+                         "intervals_s": {mavlink2.mavlink_map[m].msgname: v for m, v in self.intervals_s.items()}}
+        return {"t_s": tr.t_s, "depth_m": tr.depth_m, "pitch_rad": tr.pitch_rad, "roll_rad": tr.roll_rad,
+                "yaw_rad": tr.yaw_rad, "x_m": tr.x_m, "y_m": tr.y_m, "depth_rate_mps": tr.depth_rate_mps,
+                "pitch_rate_radps": tr.pitch_rate_radps, "thrust_n": list(self.plant.thrust_n),
+                "autopilot": autopilot, "sent": dict(self.sent), "received": dict(self.received),
+                "bad_data": self.bad_data,
+                "lines": {"downlink": dict(self.downlink.counts), "uplink": dict(self.uplink.counts)}}
