@@ -1,0 +1,192 @@
+"""The ardusub backend against the emulated ArduSub in-process (loopback UDP): mixing, arming, e-stop, refusals.
+
+One emulated vehicle and one backend for the module, at time scale 1 (the backend is stepped
+here, each step after the vehicle's next ATTITUDE, as the control loop paces it). The asserts
+are on counts, states and vehicle times; the hang guard only ends a wait that never ends.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from acrov_core.controllers.registry import make_controller
+from acrov_core.errors import UserError
+from acrov_core.experiments.scenarios import load_scenario
+from acrov_core.plant import ardusub_mixer as mx
+from acrov_core.signals import Wrench
+from acrov_server.backends.ardusub import ArdusubBackend
+from acrov_server.emulator.ardusub_vehicle import ArdusubVehicle
+from acrov_server.emulator.faults import FaultIn
+from acrov_server.web.runtime import sim_config
+
+from ..waiting import until
+
+
+class Rig:
+    def __init__(self) -> None:
+        self.config = sim_config(load_scenario("bluerov2-nominal"), None)
+        self.vehicle = ArdusubVehicle(self.config, seed=3, time_scale=1.0).start()
+        controller = make_controller("pid", context=self.config.controller_context())
+        self.backend = ArdusubBackend.open(self.config, controller, url=self.vehicle.url, wait_s=10.0)
+
+    def step(self, manual: Wrench = Wrench(0.0, 0.0), horizontal: tuple[float, float, float] = (0.0, 0.0, 0.0),
+             *, armed: bool = True, estop: bool = False) -> None:
+        self.backend.wait_for_sample(0.5)
+        self.backend.set_output(armed=armed, estop=estop)
+        self.backend.step(reference=None, manual=manual, horizontal=horizontal)
+
+    def close(self) -> None:
+        self.backend.close()
+        self.vehicle.stop()
+
+
+@pytest.fixture(scope="module")
+def rig() -> Iterator[Rig]:
+    r = Rig()
+    yield r
+    r.close()
+
+
+@pytest.fixture
+def fresh(rig: Rig) -> Iterator[Rig]:
+    yield rig
+    rig.vehicle.faults.clear()
+    for _ in range(3):
+        rig.step(armed=False)
+
+
+def test_a_non_ardusub_peer_is_refused_with_one_line() -> None:
+    import socket
+    import threading
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.1)
+    stop = threading.Event()
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    quad = mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                              0, 0, 3, 3)
+
+    def copter() -> None:  # answers whoever writes with a copter's heartbeat
+        while not stop.is_set():
+            try:
+                _, peer = sock.recvfrom(2048)
+            except OSError:
+                continue
+            sock.sendto(bytes(quad.pack(mav)), peer)
+
+    t = threading.Thread(target=copter, daemon=True)
+    t.start()
+    try:
+        config = sim_config(load_scenario("bluerov2-nominal"), None)
+        with pytest.raises(UserError, match="ARDUPILOTMEGA, type 12 SUBMARINE"):
+            ArdusubBackend.open(config, make_controller("pid"), url=f"udpout:127.0.0.1:{sock.getsockname()[1]}",
+                                wait_s=5.0)
+    finally:
+        stop.set()
+        t.join()
+        sock.close()
+
+
+def test_it_reads_the_vehicle_parameters_and_asks_the_streams(rig: Rig) -> None:
+    assert rig.backend.specific_gravity == 1.0 and rig.backend.ground_pa == 101325.0
+    assert rig.vehicle.intervals_s[mavlink2.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(0.1)
+    assert rig.vehicle.intervals_s[mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2] == pytest.approx(0.1)
+    assert rig.vehicle.intervals_s[mavlink2.MAVLINK_MSG_ID_SYS_STATUS] == pytest.approx(1.0)
+    assert rig.vehicle.truth()["autopilot"]["armed"] is False and rig.vehicle.state.mode == 19
+
+
+@pytest.mark.parametrize("heave, pitch, horizontal", [
+    (-4.0, 0.0, (0.0, 0.0, 0.0)), (6.0, 0.5, (0.0, 0.0, 0.0)), (-2.0, -1.0, (8.0, 0.0, 0.0)),
+    (0.0, 0.0, (0.0, -5.0, 0.4)), (-20.0, 2.0, (3.0, 2.0, -0.2))])
+def test_the_vehicle_outputs_the_pwm_of_the_emulated_mixer(fresh: Rig, heave: float, pitch: float,
+                                                           horizontal: tuple[float, float, float]) -> None:
+    """The PWMs ArduSub reports (SERVO_OUTPUT_RAW) are the mix of the channels sent, within 1 us."""
+    b = fresh.backend
+    until(lambda: (fresh.step(Wrench(heave, pitch), horizontal), b.vehicle_armed())[1] is True, "armed")
+    for _ in range(5):  # the same asked wrench: the override and the outputs settle
+        fresh.step(Wrench(heave, pitch), horizontal)
+    expected = list(b.expected_pwm_us)
+    assert expected == mx.pwm_for_channels(b.channels_us)
+    until(lambda: (fresh.step(Wrench(heave, pitch), horizontal), b.servo_pwm_us())[1] == b.expected_pwm_us,
+          lambda: f"SERVO_OUTPUT_RAW {b.servo_pwm_us()} vs the mix {b.expected_pwm_us}", guard_s=5.0)
+    servo = b.servo_pwm_us()
+    assert servo is not None and max(abs(s - e) for s, e in zip(servo, expected)) <= 1
+    assert any(p != 1500 for p in servo)
+    # The asked thrusts and those of the reported PWMs: equal up to the 1 us quantisation and the twist.
+    assert b.thrust_error_n is not None and b.thrust_error_n < 1.0
+
+
+def test_estop_disarms_the_vehicle_within_one_period(fresh: Rig) -> None:
+    b, v = fresh.backend, fresh.vehicle
+    until(lambda: (fresh.step(Wrench(-3.0, 0.0)), v.state.armed)[1], "armed")
+    disarms = len(v.state.disarms)
+    fresh.step(estop=True)
+    stepped_at = v.plant.t_s
+    until(lambda: len(v.state.disarms) > disarms, "the vehicle disarmed", guard_s=5.0)
+    t_disarm, why = v.state.disarms[-1]
+    assert why == "gcs command" and t_disarm - stepped_at <= fresh.config.control_period_s
+    assert b.channels_us == (1500,) * 6
+    until(lambda: (fresh.step(estop=True), b.vehicle_armed())[1] is False, "HEARTBEAT armed bit clear")
+    assert v.state.channels_us == [1500] * 6  # neutral keeps coming
+
+
+def test_arming_is_refused_while_a_prearm_check_fails(fresh: Rig) -> None:
+    b, v = fresh.backend, fresh.vehicle
+    v.faults.add(FaultIn(kind="sensor_nan", rate=0.5))
+    until(lambda: (fresh.step(armed=False), b.arm_refusal())[1] is not None, "the refusal")
+    refusal = b.arm_refusal()
+    assert refusal is not None and "PreArm: AHRS not healthy" in refusal
+    arms = v.state.arms
+    for _ in range(15):
+        fresh.step()  # the supervisor would not arm; the backend does not ask either
+    assert v.state.arms == arms and not v.state.armed
+    v.faults.clear()
+    until(lambda: (fresh.step(armed=False), b.arm_refusal())[1] is None, "the refusal gone")
+
+
+def test_a_failsafe_of_the_vehicle_refuses_arming_with_its_text(fresh: Rig) -> None:
+    b, v = fresh.backend, fresh.vehicle
+    v.faults.add(FaultIn(kind="leak"))
+    until(lambda: (fresh.step(armed=False), b.arm_refusal())[1] is not None, "the refusal")
+    refusal = b.arm_refusal()
+    assert refusal is not None and "Leak Detected" in refusal and "failsafe" in refusal
+
+
+@pytest.fixture
+def short_timeouts(fresh: Rig) -> Iterator[Rig]:
+    """FS_GCS_TIMEOUT and FS_PILOT_TIMEOUT of 1 s (5 s and 3 s by default): the same rows, sooner."""
+    p = fresh.vehicle.params
+    saved = {k: p[k] for k in ("FS_GCS_TIMEOUT", "FS_PILOT_TIMEOUT", "FS_PILOT_INPUT")}
+    p.update(FS_GCS_TIMEOUT=1.0, FS_PILOT_TIMEOUT=1.0)
+    yield fresh
+    p.update(saved)
+
+
+def test_a_link_cut_makes_every_sample_missing_and_trips_the_vehicles_gcs_failsafe(short_timeouts: Rig) -> None:
+    rig = short_timeouts
+    b, v = rig.backend, rig.vehicle
+    v.params["FS_PILOT_INPUT"] = 0  # else the pilot-input row (same timeout here, 3 s < 5 s by default) acts first
+    until(lambda: (rig.step(Wrench(-3.0, 0.0)), v.state.armed)[1], "armed")
+    stale = b.stale_periods
+    v.faults.add(FaultIn(kind="link_cut", duration_s=2.5))
+    until(lambda: (rig.step(Wrench(-3.0, 0.0)), b.sensor_status.received)[1] is False, "a missing sample")
+    until(lambda: (rig.step(Wrench(-3.0, 0.0)), v.state.fs_gcs)[1], "the vehicle's GCS failsafe")
+    assert not v.state.armed and v.state.disarms[-1][1] == "gcs failsafe"
+    assert any(text == "MYGCS: 255, heartbeat lost" for _, _, text in v.state.texts)
+    assert b.stale_periods > stale and b.check.status.reasons == ("missing",)
+
+
+def test_silence_trips_the_vehicles_pilot_input_failsafe(short_timeouts: Rig) -> None:
+    rig = short_timeouts
+    v = rig.vehicle
+    until(lambda: (rig.step(Wrench(-3.0, 0.0)), v.state.armed)[1], "armed")
+    texts = len(v.state.texts)
+    # No override for FS_PILOT_TIMEOUT (the heartbeats go on: the GCS row stays quiet).
+    until(lambda: v.state.fs_pilot_input, "the pilot-input failsafe", guard_s=10.0)
+    assert not v.state.armed and v.state.disarms[-1][1] == "pilot input failsafe"
+    assert "Lost manual control" in [text for _, _, text in v.state.texts[texts:]]
+    assert v.state.channels_us == [1500] * 6 and not v.state.fs_gcs
