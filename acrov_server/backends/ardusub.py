@@ -117,6 +117,8 @@ class ArdusubBackend(Backend):
         self._depth_m: float | None = None
         self._output = (False, False)
         self._last_arm_cmd = -1e9
+        self._acks_seen_s = -1e9
+        self._refused: str | None = None
         self.channels_us: tuple[int, ...] = (1500,) * 6
         self.expected_pwm_us: list[int] = [1500] * 8
         self.thrust_error_n: float | None = None
@@ -233,6 +235,16 @@ class ArdusubBackend(Backend):
             return f"its pre-arm checks fail ({self.last_text('PreArm:') or 'no PreArm text yet'})"
         return None
 
+    def take_arm_refusal(self) -> str | None:
+        """An arm command the vehicle answered with anything but ACCEPTED since the last call (its text), once."""
+        refused, self._refused = self._refused, None
+        for at, command, result in list(self.link.acks):
+            if at > self._acks_seen_s and command == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM and \
+                    at >= self._last_arm_cmd and result != mavlink2.MAV_RESULT_ACCEPTED:
+                refused = self.last_text("PreArm:") or f"MAV_RESULT {result}"
+            self._acks_seen_s = max(self._acks_seen_s, at)
+        return refused
+
     # --- one period -----------------------------------------------------------------------
     def step(self, *, reference: Reference | None, manual: Wrench | None,
              horizontal: tuple[float, float, float]) -> Frame:
@@ -310,9 +322,13 @@ class ArdusubBackend(Backend):
         now = self.clock()
         if want:
             self.channels_us = mixer.channels_for_outputs(self._outputs_for(thrust_n), acro_yaw_p=self.acro_yaw_p)
-            if vehicle_armed is False and now - self._last_arm_cmd >= _ARM_RETRY_S and self.arm_refusal() is None:
-                self._last_arm_cmd = now
-                self.link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            if vehicle_armed is False:
+                refusal = self.arm_refusal()
+                if refusal is not None:
+                    self._refused = refusal  # not asked: the vehicle says it would refuse (the supervisor disarms)
+                elif now - self._last_arm_cmd >= _ARM_RETRY_S:
+                    self._last_arm_cmd = now
+                    self.link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
         else:
             self.channels_us = (1500,) * 6
             if vehicle_armed is not False or now - self._last_arm_cmd < 2 * _ARM_RETRY_S:

@@ -94,6 +94,10 @@ class Backend(ABC):
         """Why the vehicle itself would refuse to arm now (its failsafe, its pre-arm text); None: it would not."""
         return None
 
+    def take_arm_refusal(self) -> str | None:
+        """The vehicle refused an arm command it was sent since the last call (its text), once; else None."""
+        return None
+
     def wait_for_sample(self, timeout_s: float) -> bool:
         """Wait up to ``timeout_s`` for the next sensor packet (paced backends only); True if one came."""
         return False

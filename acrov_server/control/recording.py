@@ -52,7 +52,7 @@ except ImportError:  # pragma: no cover (not POSIX: runs being written are told 
     fcntl = None  # type: ignore[assignment]
 
 from acrov_core.jsonable import jsonable
-from acrov_core.recording.recorded_row import row_from
+from acrov_core.recording.recorded_row import THRUSTER_COLUMNS, row_from
 from acrov_core.recording.mcap_file import MCAP_NAME
 from acrov_core.recording.recordings import (
     LINK_COLUMNS,
@@ -308,8 +308,17 @@ def recording_row(frame: "TelemetryFrame", *, driven: tuple[bool, bool] | None =
         fresh = link.fresh if link is not None else True
     packet = (None, None) if link is None else (link.sample_seq, link.sample_time_s)
     counts = (None,) * len(LINK_COLUMNS) if link is None else tuple(getattr(link, f) for f in LINK_COLUMNS.values())
-    return (*scalars, *actual, *frame.thrust_n, *(int(x) for x in frame.saturated), frame.mode.active.value,
+    # The format has six thrusters (THRUSTER_COLUMNS): a plant with more (the BlueROV2's eight) keeps the
+    # columns aligned by recording its first six; fewer leave the rest empty.
+    return (*scalars, *_six(actual), *_six(frame.thrust_n), *_six([int(x) for x in frame.saturated]), frame.mode.active.value,
             frame.controller, int(driven[0]), int(driven[1]), int(fresh), *packet, *counts, internals)
+
+
+def _six(values: list[Any]) -> list[Any]:
+    return [*values[:_THRUSTERS], *([None] * max(0, _THRUSTERS - len(values)))]
+
+
+_THRUSTERS = len(THRUSTER_COLUMNS["thrust_n"])
 
 
 def _driven_by_mode(frame: "TelemetryFrame") -> tuple[bool, bool]:

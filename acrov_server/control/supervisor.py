@@ -315,6 +315,7 @@ class Supervisor:
 
     def _arm(self, *, reason: str) -> None:
         self.armed = True
+        self.alerts.clear("vehicle_refused_arming")
         self.pilot.discard()
         driven = axes_driven(self.mode)
         self._engage(driven, driven)  # thrust was zero: every driven axis starts from here
@@ -491,6 +492,14 @@ class Supervisor:
         if self._estop_received is not None:  # the first period with zero thrust since the e-stop
             self.estop_latency_s, self._estop_received = now - self._estop_received, None
         self.seq += 1
+        refused = self.backend.take_arm_refusal()
+        if refused is not None and self.armed:
+            # The vehicle's own checks said no after ours said yes: the server must not show armed.
+            self.armed = False
+            self.pilot.discard()
+            self.alerts.raise_("vehicle_refused_arming", Severity.warning, f"the vehicle refused to arm: {refused}",
+                               t_s=frame.t_s)
+            self.record("disarm", reason="vehicle_refused_arming", text=refused)
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
         triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now,

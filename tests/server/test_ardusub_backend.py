@@ -158,10 +158,10 @@ def test_a_failsafe_of_the_vehicle_refuses_arming_with_its_text(fresh: Rig) -> N
 
 @pytest.fixture
 def short_timeouts(fresh: Rig) -> Iterator[Rig]:
-    """FS_GCS_TIMEOUT and FS_PILOT_TIMEOUT of 1 s (5 s and 3 s by default): the same rows, sooner."""
+    """FS_PILOT_TIMEOUT of 1 s (3 s by default): the same row, sooner (FS_GCS_TIMEOUT stays 5 s: 1 Hz heartbeats)."""
     p = fresh.vehicle.params
     saved = {k: p[k] for k in ("FS_GCS_TIMEOUT", "FS_PILOT_TIMEOUT", "FS_PILOT_INPUT")}
-    p.update(FS_GCS_TIMEOUT=1.0, FS_PILOT_TIMEOUT=1.0)
+    p.update(FS_PILOT_TIMEOUT=1.0)
     yield fresh
     p.update(saved)
 
@@ -169,7 +169,8 @@ def short_timeouts(fresh: Rig) -> Iterator[Rig]:
 def test_a_link_cut_makes_every_sample_missing_and_trips_the_vehicles_gcs_failsafe(short_timeouts: Rig) -> None:
     rig = short_timeouts
     b, v = rig.backend, rig.vehicle
-    v.params["FS_PILOT_INPUT"] = 0  # else the pilot-input row (same timeout here, 3 s < 5 s by default) acts first
+    # The GCS row in 2 s (its heartbeats come at 1 Hz); the pilot-input row off, else it acts first (3 s < 5 s).
+    v.params.update(FS_PILOT_INPUT=0, FS_GCS_TIMEOUT=2.0)
     until(lambda: (rig.step(Wrench(-3.0, 0.0)), v.state.armed)[1], "armed")
     stale = b.stale_periods
     v.faults.add(FaultIn(kind="link_cut", duration_s=2.5))

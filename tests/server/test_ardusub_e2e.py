@@ -1,0 +1,176 @@
+"""End to end on the emulated ArduSub: ``acrov emulate --protocol ardusub`` and ``acrov serve --backend ardusub``.
+
+One emulator and one server for the module, in real time (subprocesses, as the vehicle and
+the topside computer are two machines). The thesis' profile scaled to the BlueROV2
+(``bluerov2-nominal``) is flown here by the default controller and on the simulator, and their
+metrics compared from the recordings (the other controllers: ``benchmarks/ardusub_profiles.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+from typing import Any, Iterator
+
+import httpx
+import pytest
+
+from acrov_core.experiments.metrics import compute_metrics
+from acrov_server.control.recording import load_timeseries
+from acrov_server.testing import ArdusubEmulator, HardwareServer, LiveServer, spawn_ardusub_emulator, spawn_server
+
+from ..waiting import until
+from .test_hardware_link_e2e import _alerted, _fly_profile, _metrics_when_flushed
+
+pytestmark = pytest.mark.e2e
+
+TOKEN = "ardusub-test-token-0123456789"
+# Real time: at time scale 5 the same profile tracked 40-90 % worse than on the simulator (the loop's wake-ups
+# and the UDP hops, compressed 5 x, leave 3-12 % of the periods without a new sample on a loaded machine); at
+# time scale 1, within 3 % over 60 s (30 s: its 15 s of steady state are mostly the 2 mm depth quanta, and
+# varied by a third between runs; docs/ardusub.md, "Measured").
+SCALE = 1.0
+PROFILE_S = 60.0
+
+
+class Pair:
+    def __init__(self, emulator: ArdusubEmulator, server: HardwareServer, runs: Path) -> None:
+        self.emulator, self.server, self.runs = emulator, server, runs
+        self.api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=10.0)
+        self.control = httpx.Client(base_url=emulator.control, timeout=10.0)
+
+    def truth(self) -> dict[str, Any]:
+        return self.control.get("/truth").json()
+
+    def frame(self) -> dict[str, Any]:
+        return self.api.get("/api/state").json()
+
+    def link(self) -> dict[str, Any]:
+        link = self.api.get("/api/health").json()["link"]
+        assert link is not None
+        return link
+
+    def arm(self) -> None:
+        self.api.post("/api/manual", json={}).raise_for_status()
+        self.api.post("/api/arm").raise_for_status()
+        until(lambda: self.truth()["autopilot"]["armed"], "the vehicle armed")
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pair]:
+    folder = tmp_path_factory.mktemp("ardusub")
+    emulator = spawn_ardusub_emulator(folder, "--time-scale", str(SCALE), "--seed", "3")
+    try:
+        server = spawn_server(folder, "--backend", "ardusub", "--vehicle", emulator.vehicle, "--plant",
+                              "bluerov2-heavy", "--scenario", "bluerov2-nominal", "--time-scale", str(SCALE),
+                              token=TOKEN)
+    except Exception:
+        emulator.stop()
+        raise
+    p = Pair(emulator, server, folder / "runs")
+    yield p
+    p.api.close()
+    p.control.close()
+    server.stop()
+    assert emulator.stop() == 0, emulator.log()
+
+
+@pytest.fixture
+def link(pair: Pair) -> Iterator[Pair]:
+    yield pair
+    pair.control.delete("/faults")
+
+
+def test_starts_disarmed_as_the_vehicles_ground_station(link: Pair) -> None:
+    health = link.api.get("/api/health").json()
+    assert health["backend"] == "ardusub" and health["armed"] is False
+    stats = link.link()
+    assert stats["vehicle_armed"] is False and stats["vehicle_mode"] == 19 and stats["received"] > 0
+    truth = link.truth()
+    assert truth["autopilot"]["gcs_last_seen_t_s"] is not None  # our 1 Hz HEARTBEAT
+    assert truth["received"]["RC_CHANNELS_OVERRIDE"] > 0  # neutral, every period, even disarmed
+    assert link.frame()["truth"] is None
+
+
+@pytest.fixture(scope="module")
+def simulated_profile(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The BlueROV2's profile on the sim backend, flown as through ArduSub (arm, start the scenario's plan)."""
+    from .conftest import TOKEN as SIM_TOKEN, settings_for
+
+    logging.getLogger("acrov.server").setLevel(logging.ERROR)
+    folder = tmp_path_factory.mktemp("sim-bluerov2")
+    with LiveServer(settings_for(folder, time_scale=20.0, scenario="bluerov2-nominal")) as server:
+        with httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {SIM_TOKEN}"}, timeout=10.0) as api:
+            start, run = _fly_profile(api, PROFILE_S)
+            _metrics_when_flushed(folder / "recordings" / run, start, start + PROFILE_S)
+            return _measured_metrics(folder / "recordings" / run, start, start + PROFILE_S)
+
+
+def _measured_metrics(folder: Path, since_s: float, until_s: float) -> dict[str, Any]:
+    """The metrics of what the depth sensor said (a real vehicle's recording has no truth: like with like)."""
+    ts = load_timeseries(folder, since_s=since_s, until_s=until_s)
+    ts = dataclasses.replace(ts, depth_m=ts.depth_meas_m, pitch_rad=ts.pitch_meas_rad)
+    return compute_metrics(ts).model_dump(mode="json")
+
+
+def test_the_profile_flies_through_ardusub_as_on_the_simulator(link: Pair, simulated_profile: dict[str, Any]) -> None:
+    start, run = _fly_profile(link.api, PROFILE_S)
+    got = _metrics_when_flushed(link.runs / "recordings" / run, start, start + PROFILE_S)
+    link.api.post("/api/trajectories/stop").raise_for_status()
+    sub, sim = got["depth"], simulated_profile["depth"]
+    print("link:", {k: v for k, v in link.link().items() if k in ("stale_periods", "received", "thrust_sent")})
+    print(f"depth through ArduSub: {sub}\ndepth on the simulator (measured): {sim}")
+    # Both are the sensor's depth (2 mm of noise, 2 mm quanta: a large part of a 3 mm RMSE).
+    assert sub["ss_rmse_m"] == pytest.approx(sim["ss_rmse_m"], rel=0.2)
+    assert sub["settling_time_s"] == pytest.approx(sim["settling_time_s"], rel=0.2)
+    stats = link.link()
+    assert stats["thrust_error_n"] is not None and stats["vehicle_armed"] is True
+
+
+def test_estop_disarms_the_vehicle(link: Pair) -> None:
+    if not link.frame()["armed"]:
+        link.arm()
+    link.api.post("/api/estop").raise_for_status()
+    until(lambda: not link.truth()["autopilot"]["armed"], "the vehicle disarmed")
+    assert link.truth()["autopilot"]["disarms"][-1]["why"] == "gcs command"
+    until(lambda: link.link()["vehicle_armed"] is False, "its HEARTBEAT's armed bit clear")
+    link.api.put("/api/mode", json={"active": "manual"}).raise_for_status()  # re-arm from the latch
+    until(lambda: link.truth()["autopilot"]["armed"], "armed again")
+
+
+def test_a_link_cut_trips_our_sensor_link_failsafe_and_the_vehicles(link: Pair) -> None:
+    if not link.frame()["armed"]:
+        link.arm()
+    texts = len(link.truth()["autopilot"]["statustext"])
+    r = link.control.post("/faults", json={"kind": "link_cut", "duration_s": 5.5})
+    assert r.status_code == 201, r.text
+    until(lambda: _alerted(link.frame(), "sensor_link_lost"), "our sensor-link failsafe")
+    until(lambda: link.frame()["armed"] is False, "our disarm")
+    # ArduSub, defaults: no pilot input for 3 s disarms first; then the GCS heartbeat is lost (5 s).
+    until(lambda: "MYGCS: 255, heartbeat lost" in [t["text"] for t in link.truth()["autopilot"]["statustext"][texts:]],
+          "the vehicle's GCS failsafe", guard_s=30.0)
+    truth = link.truth()["autopilot"]
+    assert not truth["armed"] and truth["disarms"][-1]["why"] == "pilot input failsafe"
+    assert "Lost manual control" in [t["text"] for t in truth["statustext"][texts:]]
+    until(lambda: link.control.get("/faults").json() == [], "the cut over")
+    until(lambda: not _alerted(link.frame(), "sensor_link_lost"), "the link back")
+
+
+def test_arming_is_refused_with_the_vehicles_prearm_text(link: Pair) -> None:
+    if link.frame()["armed"]:
+        link.api.post("/api/disarm").raise_for_status()
+    r = link.control.post("/faults", json={"kind": "sensor_nan", "rate": 0.5})
+    assert r.status_code == 201, r.text
+
+    arms = link.truth()["autopilot"]["arms"]
+
+    def refused() -> bool:
+        got = link.api.post("/api/arm")
+        return got.status_code == 409 and got.json()["code"] == "vehicle_refuses_arming" and \
+            "PreArm: AHRS not healthy" in got.json()["detail"]
+
+    # Before the vehicle's SYS_STATUS (1 Hz) tells, our arm may go through and the vehicle's refusal
+    # of the command disarms the server again (alert vehicle_refused_arming); then ours refuses first.
+    until(refused, "arming refused with the text")
+    assert link.frame()["armed"] is False and link.truth()["autopilot"]["arms"] == arms
