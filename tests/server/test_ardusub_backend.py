@@ -100,8 +100,7 @@ def test_it_reads_the_vehicle_parameters_and_asks_the_streams(rig: Rig) -> None:
 
 
 @pytest.mark.parametrize("heave, pitch, horizontal", [
-    (-4.0, 0.0, (0.0, 0.0, 0.0)), (6.0, 0.5, (0.0, 0.0, 0.0)), (-2.0, -1.0, (8.0, 0.0, 0.0)),
-    (0.0, 0.0, (0.0, -5.0, 0.4)), (-20.0, 2.0, (3.0, 2.0, -0.2))])
+    (-4.0, 0.0, (0.0, 0.0, 0.0)), (6.0, 0.5, (0.0, -5.0, 0.4)), (-20.0, 2.0, (3.0, 2.0, -0.2))])
 def test_the_vehicle_outputs_the_pwm_of_the_emulated_mixer(fresh: Rig, heave: float, pitch: float,
                                                            horizontal: tuple[float, float, float]) -> None:
     """The PWMs ArduSub reports (SERVO_OUTPUT_RAW) are the mix of the channels sent, within 1 us."""

@@ -107,6 +107,8 @@ const PILOT_TEXT = {
   other_controller: () => "Those are another controller's gains: switch to that controller first",
   sensor_link_lost: () => "No sensor data is arriving: arm again once the link is back",
   depth_sensor_failed: () => "The depth sensor has failed: fly the heave by hand, or disarm to float up",
+  // The vehicle's own text (its PreArm line, its failsafe) is the useful part: the server's message shows it.
+  vehicle_refuses_arming: null,
   unauthorized: () => "The pilot token was rejected: open the console with the URL printed by acrov serve",
   busy: ({ retryAfterS }) => `The server is busy: try again${retryAfterS ? ` in ${retryAfterS} s` : " in a moment"}`,
   request_timeout: () => "The request did not reach the server in time: try again",

@@ -1300,7 +1300,7 @@ export interface components {
              * @description Stable across releases: what the client acts on (acrov_server/web/errors.py)
              * @enum {string}
              */
-            code: "invalid_input" | "gains_refused" | "infeasible" | "unauthorized" | "host_not_allowed" | "not_found" | "method_not_allowed" | "request_timeout" | "body_too_large" | "busy" | "conflict" | "estop_latched" | "not_armed" | "input_not_neutral" | "trajectory_running" | "surfacing" | "no_trajectory" | "lease_required" | "lease_mismatch" | "lease_held" | "no_lease" | "gains_changed" | "no_good_gains" | "other_controller" | "not_supported" | "sensor_link_lost" | "depth_sensor_failed";
+            code: "invalid_input" | "gains_refused" | "infeasible" | "unauthorized" | "host_not_allowed" | "not_found" | "method_not_allowed" | "request_timeout" | "body_too_large" | "busy" | "conflict" | "estop_latched" | "not_armed" | "input_not_neutral" | "trajectory_running" | "surfacing" | "no_trajectory" | "lease_required" | "lease_mismatch" | "lease_held" | "no_lease" | "gains_changed" | "no_good_gains" | "other_controller" | "not_supported" | "sensor_link_lost" | "depth_sensor_failed" | "vehicle_refuses_arming";
         };
         /**
          * FailsafesOut
@@ -1882,6 +1882,46 @@ export interface components {
              * @description Thrust datagrams the power stage refused, as it last said
              */
             power_stage_rx_errors?: number | null;
+            /**
+             * Vehicle Armed
+             * @description ArduSub backend: the vehicle's HEARTBEAT armed bit (None: another backend, or no HEARTBEAT yet)
+             */
+            vehicle_armed?: boolean | null;
+            /**
+             * Vehicle Mode
+             * @description ArduSub backend: the vehicle's custom mode (19 MANUAL, 2 ALT_HOLD...)
+             */
+            vehicle_mode?: number | null;
+            /**
+             * Vehicle State
+             * @description ArduSub backend: the HEARTBEAT's system_status (3 standby, 4 active, 5 critical: a failsafe)
+             */
+            vehicle_state?: number | null;
+            /**
+             * Vehicle Text
+             * @description ArduSub backend: the vehicle's last STATUSTEXT
+             */
+            vehicle_text?: string | null;
+            /**
+             * Thrust Error N
+             * @description ArduSub backend: the largest |asked - commanded| thrust of a thruster [N], commanded from SERVO_OUTPUT_RAW
+             */
+            thrust_error_n?: number | null;
+            /**
+             * Rc Channels Us
+             * @description ArduSub backend: RC channels 1-6 (pitch, roll, throttle, yaw, forward, lateral) last sent [us]
+             */
+            rc_channels_us?: number[] | null;
+            /**
+             * Pwm Expected Us
+             * @description ArduSub backend: the motor PWMs ArduSub's MANUAL mix gives for those channels [us]
+             */
+            pwm_expected_us?: number[] | null;
+            /**
+             * Servo Us
+             * @description ArduSub backend: the motor PWMs the vehicle last reported (SERVO_OUTPUT_RAW) [us]
+             */
+            servo_us?: number[] | null;
         };
         /**
          * ManualIn
