@@ -166,7 +166,7 @@ def _channel_us(value: float) -> int:
     return max(1100, min(1900, int(round(NEUTRAL_US + 400.0 * max(-1.0, min(1.0, value))))))
 
 
-def channels_for_outputs(outputs: Sequence[float], *, acro_yaw_p: float = ACRO_YAW_P_DEFAULT
+def channels_for_outputs(outputs: Sequence[float] | np.ndarray, *, acro_yaw_p: float = ACRO_YAW_P_DEFAULT
                          ) -> tuple[int, int, int, int, int, int]:
     """RC channels 1-6 [us] whose MANUAL mix gives the eight normalised ``outputs`` (least squares).
 

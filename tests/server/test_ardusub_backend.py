@@ -12,6 +12,7 @@ from typing import Iterator
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from acrov_core.closed_loop.simulation import Frame
 from acrov_core.controllers.registry import make_controller
 from acrov_core.errors import UserError
 from acrov_core.experiments.scenarios import load_scenario
@@ -33,10 +34,10 @@ class Rig:
         self.backend = ArdusubBackend.open(self.config, controller, url=self.vehicle.url, wait_s=10.0)
 
     def step(self, manual: Wrench = Wrench(0.0, 0.0), horizontal: tuple[float, float, float] = (0.0, 0.0, 0.0),
-             *, armed: bool = True, estop: bool = False) -> None:
+             *, armed: bool = True, estop: bool = False) -> Frame:
         self.backend.wait_for_sample(0.5)
         self.backend.set_output(armed=armed, estop=estop)
-        self.backend.step(reference=None, manual=manual, horizontal=horizontal)
+        return self.backend.step(reference=None, manual=manual, horizontal=horizontal)
 
     def close(self) -> None:
         self.backend.close()

@@ -9,14 +9,19 @@ import pytest
 
 from acrov_core.experiments.scenarios import load_scenario
 from acrov_core.plant import ardusub_mixer as mx
-from acrov_core.plant.thruster_geometry import geometry_matrix
+from acrov_core.plant.thruster_geometry import ThrustCurve, ThrusterUnit, geometry_matrix
 
 
 @pytest.fixture(scope="module")
-def units():  # type: ignore[no-untyped-def]
+def units() -> tuple[ThrusterUnit, ...]:
     from acrov_server.web.runtime import sim_config
 
     return sim_config(load_scenario("bluerov2-nominal"), None).thrusters.geometry_units
+
+
+def _curve(unit: ThrusterUnit) -> ThrustCurve:
+    assert unit.curve is not None
+    return unit.curve
 
 
 def test_norm_input_is_rc_channels_around_the_trim() -> None:
@@ -53,10 +58,10 @@ def test_a_saturated_group_is_normalised_by_its_largest_motor() -> None:
     assert out[4:].tolist() == pytest.approx([-1 / 3, -1.0, 1 / 3, -1 / 3])
 
 
-def test_the_mix_pushes_as_the_plant_geometry_says(units) -> None:  # type: ignore[no-untyped-def]
+def test_the_mix_pushes_as_the_plant_geometry_says(units: tuple[ThrusterUnit, ...]) -> None:
     """Positive pilot inputs give the wrench of ArduSub's convention through our geometry matrix."""
     b = geometry_matrix(units)
-    curve = [u.curve for u in units]
+    curve = [_curve(u) for u in units]
 
     def wrench(inputs: mx.PilotInputs) -> np.ndarray:
         out = mx.mix_vectored_6dof(inputs)
@@ -94,8 +99,8 @@ def test_yaw_is_scaled_by_acro_yaw_p() -> None:
     assert mx.inputs_from_channels(channels, acro_yaw_p=9.0).yaw == pytest.approx(0.2)
 
 
-def test_output_for_thrust_is_neutral_for_no_force_and_inverts_each_branch(units) -> None:  # type: ignore[no-untyped-def]
-    curve = units[0].curve
+def test_output_for_thrust_is_neutral_for_no_force_and_inverts_each_branch(units: tuple[ThrusterUnit, ...]) -> None:
+    curve = _curve(units[0])
     assert mx.output_for_thrust(curve, 0.0) == 0.0 and mx.output_for_thrust(curve, 1e-9) == 0.0
     for force in (-39.0, -10.0, -0.5, 0.5, 10.0, 51.0):
         assert curve.force(mx.output_for_thrust(curve, force)) == pytest.approx(force, abs=1e-9)
