@@ -116,8 +116,15 @@ def test_the_vehicle_outputs_the_pwm_of_the_emulated_mixer(fresh: Rig, heave: fl
     servo = b.servo_pwm_us()
     assert servo is not None and max(abs(s - e) for s, e in zip(servo, expected)) <= 1
     assert any(p != 1500 for p in servo)
-    # The asked thrusts and those of the reported PWMs: equal up to the 1 us quantisation and the twist.
-    assert b.thrust_error_n is not None and b.thrust_error_n < 1.0
+    # The difference in telemetry is the asked thrusts against those of the PWMs the vehicle reports.
+    frame = fresh.step(Wrench(heave, pitch), horizontal)
+    curves = [u.curve for u in fresh.config.thrusters.geometry_units]
+    commanded = [c.force(mx.pwm_to_output(p)) for c, p in zip(curves, b.servo_pwm_us() or []) if c is not None]
+    asked = frame.allocation.thrust_n.tolist()
+    assert frame.thrust_n == pytest.approx(commanded)
+    assert b.thrust_error_n == pytest.approx(max(abs(a - c) for a, c in zip(asked, commanded)))
+    if horizontal == (0.0, 0.0, 0.0):  # heave and pitch alone are in the mix's span: only the 1 us quanta differ
+        assert b.thrust_error_n is not None and b.thrust_error_n < 0.2
 
 
 def test_estop_disarms_the_vehicle_within_one_period(fresh: Rig) -> None:
