@@ -7,6 +7,11 @@ are on counts, states and vehicle times; the hang guard only ends a wait that ne
 
 from __future__ import annotations
 
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
 from typing import Iterator
 
 import pytest
@@ -60,7 +65,6 @@ def fresh(rig: Rig) -> Iterator[Rig]:
 
 
 def test_a_non_ardusub_peer_is_refused_with_one_line() -> None:
-    import socket
     import threading
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -198,3 +202,49 @@ def test_silence_trips_the_vehicles_pilot_input_failsafe(short_timeouts: Rig) ->
     assert not v.state.armed and v.state.disarms[-1][1] == "pilot input failsafe"
     assert "Lost manual control" in [text for _, _, text in v.state.texts[texts:]]
     assert v.state.channels_us == [1500] * 6 and not v.state.fs_gcs
+
+
+def test_through_mavproxy_the_outputs_and_the_estop_are_the_same(tmp_path: Path) -> None:
+    """MAVProxy (a real router, as BlueOS' mavlink-router) between the backend and the vehicle changes no result."""
+    mavproxy = Path(sys.executable).with_name("mavproxy.py")
+    assert mavproxy.exists(), f"{mavproxy} is missing: `make install-test` installs MAVProxy"
+    config = sim_config(load_scenario("bluerov2-nominal"), None)
+    vehicle = ArdusubVehicle(config, seed=5).start()
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    with (tmp_path / "mavproxy.log").open("w") as log:
+        proc = subprocess.Popen([sys.executable, str(mavproxy), f"--master={vehicle.url}",
+                                 f"--out=udpin:127.0.0.1:{port}", "--source-system=254", "--no-state",
+                                 "--state-basedir", str(tmp_path), "--non-interactive", "--daemon"],
+                                stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path,
+                                env={**os.environ, "HOME": str(tmp_path)})
+    backend: ArdusubBackend | None = None
+    try:
+        backend = ArdusubBackend.open(config, make_controller("pid", context=config.controller_context()),
+                                      url=f"udpout:127.0.0.1:{port}", wait_s=30.0)
+        b = backend
+
+        def step(estop: bool = False) -> Frame:
+            b.wait_for_sample(0.5)
+            b.set_output(armed=True, estop=estop)
+            return b.step(reference=None, manual=Wrench(-4.0, 0.5), horizontal=(0.0, 0.0, 0.0))
+
+        until(lambda: (step(), b.vehicle_armed())[1] is True, "armed through the router")
+        until(lambda: (step(), b.servo_pwm_us())[1] == b.expected_pwm_us and any(p != 1500 for p in b.expected_pwm_us),
+              lambda: f"SERVO_OUTPUT_RAW {b.servo_pwm_us()} vs the mix {b.expected_pwm_us}")
+        assert b.expected_pwm_us == mx.pwm_for_channels(b.channels_us)
+        step(estop=True)
+        until(lambda: not vehicle.state.armed, "disarmed through the router", guard_s=5.0)
+        assert vehicle.state.disarms[-1][1] == "gcs command"
+    finally:
+        if backend is not None:
+            backend.close()
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+        vehicle.stop()
