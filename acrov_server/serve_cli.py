@@ -130,6 +130,11 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             status = runtime.mavlink.status()
             for line in mavlink_lines(settings, [(s["url"], s["local"]) for s in status]):
                 print(f"    {line}", flush=True)
+        link = getattr(runtime.backend, "link", None)
+        if runtime.backend.name == "ardusub" and link is not None:
+            where = "; listening on every interface (BlueOS routes to it)" if link.url.startswith("udpin:0.0.0.0") \
+                else ""
+            print(f"  vehicle:  {link.url}, ArduSub system {link.target}{where}", flush=True)
         for warning in exposure_warnings(settings):
             print(f"  WARNING: {warning}", flush=True)
         if runtime.interrupted_runs:

@@ -37,6 +37,7 @@ CONTROLLERS = ("pid", "nasf", "l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
 def _fly(api: httpx.Client, controller: str, seconds: float) -> tuple[float, str]:
     """Switch, arm, fly the scenario's plan for ``seconds``; (the plan's start t, the run id)."""
     api.post("/api/trajectories/stop")  # a plan of the previous controller, if any
+    # The gains check of a switch runs in a worker (seconds on a loaded machine): the clients wait up to 180 s.
     api.put("/api/controller", json={"name": controller}).raise_for_status()
     api.post("/api/manual", json={}).raise_for_status()
     if not api.get("/api/state").json()["armed"]:
@@ -84,9 +85,9 @@ def measure(seconds: float, controllers: list[str]) -> list[dict[str, Any]]:
             try:
                 with LiveServer(settings) as sim_server, \
                         httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {TOKEN}"},
-                                     timeout=10.0) as sub, \
+                                     timeout=180.0) as sub, \
                         httpx.Client(base_url=sim_server.url, headers={"Authorization": f"Bearer {TOKEN}"},
-                                     timeout=10.0) as sim:
+                                     timeout=180.0) as sim:
                     for name in controllers:
                         sim.post("/api/sim/reset", json={}).raise_for_status()
                         s0, srun = _fly(sim, name, seconds)

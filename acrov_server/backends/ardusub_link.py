@@ -37,6 +37,11 @@ class Received:
     count: int  # how many of this type arrived so far (tells a new one from the one seen before)
 
 
+def _autopilot(heartbeat: Any) -> bool:
+    """A HEARTBEAT from an autopilot (not a GCS, a companion computer's service or a camera)."""
+    return bool(heartbeat.autopilot != mavlink2.MAV_AUTOPILOT_INVALID and heartbeat.type != mavlink2.MAV_TYPE_GCS)
+
+
 class VehicleLink:
     """The MAVLink connection to the vehicle (see the module docstring).
 
@@ -67,6 +72,7 @@ class VehicleLink:
         self.sent = 0
         self.send_errors = 0
         self.bad_data = 0
+        self.foreign = 0  # messages from another system than the vehicle's (ignored)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="ardusub-link", daemon=True)
 
@@ -154,18 +160,21 @@ class VehicleLink:
             self.bad_data += 1
             return
         arrival = self.clock()
+        if kind == "HEARTBEAT" and not _autopilot(msg):
+            return  # a ground station, BlueOS' companion services, a camera: not the vehicle's autopilot
+        if kind == "HEARTBEAT" and self.vehicle_system is None:
+            self.vehicle_system = msg.get_srcSystem()  # the first autopilot heard is the one flown
+        if self.vehicle_system is not None and msg.get_srcSystem() != self.vehicle_system:
+            self.foreign += 1  # another system on the network or the router: never taken for the vehicle's
+            return
         if kind == "STATUSTEXT":
             self.texts.append((arrival, int(msg.severity), str(msg.text)))
         elif kind == "COMMAND_ACK":
             self.acks.append((arrival, int(msg.command), int(msg.result)))
         elif kind == "PARAM_VALUE":
             self.params[str(msg.param_id)] = float(msg.param_value)
-        elif kind == "HEARTBEAT" and msg.type != mavlink2.MAV_TYPE_GCS and self.vehicle_system is None:
-            self.vehicle_system = msg.get_srcSystem()
         if kind not in _KEPT and kind not in ("STATUSTEXT", "COMMAND_ACK", "PARAM_VALUE"):
             return
-        if kind == "HEARTBEAT" and msg.type == mavlink2.MAV_TYPE_GCS:
-            return  # another ground station on the same router
         with self._new:
             n = self._counts.get(kind, 0) + 1
             self._counts[kind] = n
