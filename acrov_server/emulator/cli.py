@@ -43,6 +43,8 @@ def _cmd_emulate(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if args.protocol == "ardusub":
         return _cmd_emulate_ardusub(args)
+    if args.vehicle_port:
+        raise UserError("--vehicle-port is for --protocol ardusub")
     config, events, default_seed = emulator_physics(args.scenario or "nominal", args.rate, args.plant)
     try:
         control = bind_socket("127.0.0.1", args.control_port or 0, sndbuf_bytes=0)
