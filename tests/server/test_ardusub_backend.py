@@ -248,3 +248,21 @@ def test_through_mavproxy_the_outputs_and_the_estop_are_the_same(tmp_path: Path)
             proc.kill()
             proc.wait(timeout=5)
         vehicle.stop()
+
+
+def test_another_system_on_the_link_is_never_taken_for_the_vehicle(rig: Rig) -> None:
+    """A second autopilot (or a spoofer) on the network: its HEARTBEAT and ATTITUDE are counted and ignored."""
+    link = rig.backend.link
+    port = link.conn.port.getsockname()[1]
+    mav = mavlink2.MAVLink(None, srcSystem=42, srcComponent=1)
+    other = [mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                mavlink2.MAV_MODE_FLAG_SAFETY_ARMED, 19, 4, 3),
+             mavlink2.MAVLink_attitude_message(0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0)]
+    foreign = link.foreign
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for msg in other:
+            sock.sendto(bytes(msg.pack(mav)), ("127.0.0.1", port))
+    until(lambda: link.foreign >= foreign + 2, "the foreign messages counted")
+    att, hb = link.latest("ATTITUDE"), link.latest("HEARTBEAT")
+    assert att is not None and att.msg.get_srcSystem() == 1 and att.msg.roll != 1.0
+    assert hb is not None and hb.msg.get_srcSystem() == 1 and link.vehicle_system == 1
