@@ -52,7 +52,7 @@ except ImportError:  # pragma: no cover (not POSIX: runs being written are told 
     fcntl = None  # type: ignore[assignment]
 
 from acrov_core.jsonable import jsonable
-from acrov_core.recording.recorded_row import row_from
+from acrov_core.recording.recorded_row import THRUSTER_COLUMNS, row_from
 from acrov_core.recording.mcap_file import MCAP_NAME
 from acrov_core.recording.recordings import (
     LINK_COLUMNS,
@@ -311,10 +311,18 @@ def recording_row(frame: "TelemetryFrame", *, driven: tuple[bool, bool] | None =
     packet = (None, None) if link is None else (link.sample_seq, link.sample_time_s)
     counts = (None,) * len(LINK_COLUMNS) if link is None else tuple(getattr(link, f) for f in LINK_COLUMNS.values())
     saturated = [int(x) for x in frame.saturated]
-    # Thrusters 7, ... go after the server's columns (extra_thruster_columns): the six-thruster layout stays.
-    return (*scalars, *actual[:6], *frame.thrust_n[:6], *saturated[:6], frame.mode.active.value,
+    # Six thruster columns (THRUSTER_COLUMNS; fewer thrusters leave the rest empty); thrusters 7, ... go after
+    # the server's columns (extra_thruster_columns): the six-thruster layout stays aligned.
+    return (*scalars, *_six(actual), *_six(frame.thrust_n), *_six(saturated), frame.mode.active.value,
             frame.controller, int(driven[0]), int(driven[1]), int(fresh), *packet, *counts, internals,
             *actual[6:], *frame.thrust_n[6:], *saturated[6:])
+
+
+def _six(values: list[Any]) -> list[Any]:
+    return [*values[:_THRUSTERS], *([None] * max(0, _THRUSTERS - len(values)))]
+
+
+_THRUSTERS = len(THRUSTER_COLUMNS["thrust_n"])
 
 
 def _driven_by_mode(frame: "TelemetryFrame") -> tuple[bool, bool]:
