@@ -88,6 +88,12 @@ def _settled_frame() -> dict[str, Any]:
             return frame
 
 
+#: The alerts of the failsafes that change the state by themselves (disarm, hold, surface): a refused case
+#: during which one of them was raised did not make the change it sees (the vehicle did).
+FAILSAFE_ALERTS = frozenset({"sensor_link_lost", "fs_pilot_input", "heartbeat_lost", "leak", "depth_sensor",
+                             "power_stage", "lease_expired", "loop_lockup", "saturation_sustained"})
+
+
 def snapshot() -> dict[str, Any]:
     """What a refused request must leave as it is."""
     frame = _settled_frame()
@@ -109,7 +115,19 @@ def snapshot() -> dict[str, Any]:
         "trajectories": sorted(t["id"] for t in trajectories),
         "lease": None if frame["lease"] is None else frame["lease"]["client"],
         "sensor_faults": sorted(f["kind"] for f in _get("/api/sim/faults")),
+        "failsafes": sorted({a["code"] for a in frame["alerts"]} & FAILSAFE_ALERTS),
     }
+
+
+#: What a failsafe changes (the mode and armed state, the held targets, an expired lease); a change of
+#: anything else (gains, plans, faults...) is the request's even when a failsafe was raised beside it.
+_FAILSAFE_MAY_CHANGE = frozenset({"mode", "targets", "lease", "failsafes"})
+
+
+def by_a_failsafe(before: dict[str, Any], after: dict[str, Any]) -> bool:
+    """A failsafe was raised between the snapshots and only what failsafes change changed."""
+    raised = set(after["failsafes"]) - set(before["failsafes"])
+    return bool(raised) and set(changes(before, after)) <= _FAILSAFE_MAY_CHANGE
 
 
 def changes(before: dict[str, Any], after: dict[str, Any]) -> dict[str, tuple[Any, Any]]:
@@ -225,6 +243,10 @@ def refusal_changes_nothing(ctx: Any, response: Any, case: schemathesis.Case[Any
         return None
     changed = changes(*pair)
     _log("refusal-checked")
+    if changed and by_a_failsafe(*pair):
+        _log(f"    not the request's doing: failsafe {sorted(set(pair[1]['failsafes']) - set(pair[0]['failsafes']))} "
+             f"raised meanwhile; {sorted(changed)} changed")
+        return None
     if changed:
         raise AssertionError(f"refused with {response.status_code}, but the state changed: "
                              + "; ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in changed.items()))
