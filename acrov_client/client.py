@@ -27,7 +27,9 @@ from acrov_server.web.schemas import (
     LeaseOut,
     ManualOut,
     ModeOut,
+    DepthZeroOut,
     Ok,
+    PrearmOut,
     RunDetail,
     RunSummary,
     SensorFaultOut,
@@ -155,8 +157,20 @@ class AcrovClient:
         """Leave a latched e-stop: manual, armed, the stick's input discarded."""
         return self.set_mode(active="manual")
 
-    def arm(self) -> ModeOut:
-        return self._send(ModeOut, "POST", "/api/arm")
+    def arm(self, *, force: bool = False) -> ModeOut:
+        """Arm once the pre-dive checks pass (409 ``prearm_failed``: ``ApiError.body["checks"]`` says which).
+
+        ``force``: past failed checks, the simulator only (recorded as such).
+        """
+        return self._send(ModeOut, "POST", "/api/arm", params={"force": "true"} if force else None)
+
+    def prearm(self) -> PrearmOut:
+        """Every pre-dive check now (GET /api/prearm)."""
+        return self._get(PrearmOut, "/api/prearm")
+
+    def zero_depth(self) -> DepthZeroOut:
+        """At the surface, disarmed: the depth read now becomes zero."""
+        return self._send(DepthZeroOut, "POST", "/api/depth/zero")
 
     def disarm(self) -> ModeOut:
         return self._send(ModeOut, "POST", "/api/disarm")

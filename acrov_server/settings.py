@@ -20,6 +20,8 @@ from acrov_core.experiments.data_folders import user_data_dir
 
 from .addresses import LOOPBACK_NAMES, is_loopback, parse_endpoint
 
+CheckSetting = Literal["on", "warn", "off"]
+
 __all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH"]
 
 #: Shortest pilot token accepted: 16 characters (about 96 bits for a urlsafe token).
@@ -142,6 +144,39 @@ class Settings(BaseSettings):
                                             "has confirmed none for this long (it answered before): alert [s], "
                                             "wall clock")
 
+    # Pre-dive checks (docs/server.md, "Pre-dive checks"): each on (a failure refuses the arm), warn (shown
+    # amber, the arm goes on) or off (not made).
+    prearm_sensor_link: CheckSetting = Field("on", description="Pre-arm: valid depth and attitude packets for "
+                                                               "the last prearm_link_window_s")
+    prearm_link_window_s: float = Field(2.0, gt=0, le=60, allow_inf_nan=False,
+                                        description="Pre-arm: every sensor packet of this last span of vehicle "
+                                                    "time valid [s]")
+    prearm_depth_zero: CheckSetting = Field("warn", description="Pre-arm: the depth reads zero at the surface "
+                                                                "(within prearm_depth_tolerance_m; POST "
+                                                                "/api/depth/zero zeroes it); warn, since a "
+                                                                "vehicle re-armed under water reads its depth")
+    prearm_depth_tolerance_m: float = Field(0.05, gt=0, le=1, allow_inf_nan=False,
+                                            description="Pre-arm: the depth at the surface within this of zero [m]")
+    depth_zero_max_m: float = Field(0.5, gt=0, le=10, allow_inf_nan=False,
+                                    description="POST /api/depth/zero refuses an offset larger than this: no "
+                                                "surface offset, the vehicle is under water [m]")
+    prearm_attitude: CheckSetting = Field("warn", description="Pre-arm: level (prearm_level_rad) and still "
+                                                              "(prearm_still_radps)")
+    prearm_level_rad: float = Field(0.26, gt=0, le=1.6, allow_inf_nan=False,
+                                    description="Pre-arm: roll and pitch within this of level [rad]")
+    prearm_still_radps: float = Field(0.2, gt=0, le=10, allow_inf_nan=False,
+                                      description="Pre-arm: the body rates within this [rad/s]")
+    prearm_thrusters: CheckSetting = Field("on", description="Pre-arm: the power stage answers (where the "
+                                                             "backend can tell)")
+    prearm_leak: CheckSetting = Field("on", description="Pre-arm: the leak sensor is dry")
+    prearm_gains: CheckSetting = Field("on", description="Pre-arm: the stability validator does not find the "
+                                                         "active controller's gains unstable")
+    prearm_plan: CheckSetting = Field("on", description="Pre-arm: the scenario's plan is feasible in this pool "
+                                                        "with these thrusters")
+    prearm_disk: CheckSetting = Field("on", description="Pre-arm: free space for the recording (above "
+                                                        "disk_stop_free_mb; amber below disk_warn_free_mb)")
+    prearm_clock: CheckSetting = Field("warn", description="Pre-arm: the wall clock is set (after 2025-01-01)")
+
     # Telemetry.
     telemetry_default_hz: float = Field(20.0, gt=0, le=1000, description="WebSocket rate when ?rate= is absent")
     telemetry_queue: int = Field(16, ge=1, le=10_000, description="Frames queued per client before dropping")
@@ -224,6 +259,12 @@ class Settings(BaseSettings):
             raise ValueError(f"--foxglove-port on the non-loopback host {self.host} needs --public-reads (the "
                              "Foxglove app cannot send the pilot token, so its topics are open to the network)")
         return self
+
+    def prearm_settings(self) -> dict[str, CheckSetting]:
+        """Each pre-dive check's setting, by the check's name (``prearm_<name>``)."""
+        from acrov_server.control.prearm import PREARM_CHECKS
+
+        return {name: getattr(self, f"prearm_{name}") for name in PREARM_CHECKS}
 
     @property
     def loopback_only(self) -> bool:

@@ -33,6 +33,9 @@ class Backend(ABC):
     #: The vehicle's sensor packets set the pace: the loop ticks when one arrives (within its
     #: period's window, :meth:`wait_for_sample`) rather than on its own clock alone.
     paced: bool = False
+    #: What the depth zero subtracts from the pressure sensor's depth before anything reads it [m]
+    #: (POST /api/depth/zero at the surface: the sensor's offset there, e.g. the air pressure of the day).
+    depth_offset_m: float = 0.0
 
     @property
     @abstractmethod

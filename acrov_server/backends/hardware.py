@@ -317,7 +317,7 @@ class HardwareBackend(Backend):
             self._used = result
             self.sample_age_s = self.clock() - result.arrival_s
             if result.depth_ok:
-                self._depth_m = depth_new = p.depth_m
+                self._depth_m = depth_new = p.depth_m - self.depth_offset_m
             if result.attitude_ok:
                 self._attitude = p.values()[1:]
             valid = result.good

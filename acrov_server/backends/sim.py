@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from acrov_core.controllers.base import ControlLaw
 from acrov_core.plant.environment import BuoyancyChange, Impact
 from acrov_core.sensing.sample_check import SampleCheck, SensorStatus
@@ -39,6 +41,8 @@ class SimBackend(Backend):
                           record=False, sensor_stage=self._sense)
 
     def _sense(self, sample: SensorSample, t_s: float) -> SensorSample:
+        if self.depth_offset_m:
+            sample = replace(sample, depth_m=sample.depth_m - self.depth_offset_m)
         return self.check.admit(self.faults.apply(sample), t_s)
 
     @property

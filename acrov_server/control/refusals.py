@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-__all__ = ["ErrorCode", "Refusal", "InputError", "Conflict", "NotFound", "Busy", "GainRefused"]
+__all__ = ["ErrorCode", "Refusal", "InputError", "Conflict", "NotFound", "Busy", "GainRefused", "PrearmRefused"]
 
 #: Every ``code`` a refusal or an error body may carry: the one definition of the set. The web's
 #: ``ErrorOut.code`` is this type, so /openapi.json lists them as an enum and the console's
@@ -22,7 +22,7 @@ ErrorCode = Literal[
     "conflict", "estop_latched", "not_armed", "input_not_neutral", "trajectory_running",
     "surfacing", "no_trajectory", "lease_required", "lease_mismatch", "lease_held",
     "no_lease", "gains_changed", "no_good_gains", "other_controller", "not_supported",
-    "sensor_link_lost", "depth_sensor_failed",
+    "sensor_link_lost", "depth_sensor_failed", "prearm_failed",
 ]
 
 
@@ -41,6 +41,17 @@ class Refusal(Exception):
 
 class Conflict(Refusal):
     """Valid, but not now (HTTP 409)."""
+
+
+class PrearmRefused(Conflict):
+    """Arming refused by named pre-dive checks (HTTP 409 ``prearm_failed``); ``checks``: each failed one."""
+
+    code: ErrorCode = "prearm_failed"
+
+    def __init__(self, checks: list[dict[str, str]]) -> None:
+        super().__init__("arming refused by the pre-dive checks: " +
+                         "; ".join(f"{c['name']}: {c['reason']}" for c in checks))
+        self.checks = checks
 
 
 class NotFound(Refusal):

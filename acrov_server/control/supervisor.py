@@ -33,7 +33,8 @@ from .disk_space import DiskGuard, DiskReading
 from .lease import LeaseManager
 from acrov_server.backends import Backend, LinkStats, NotSupported
 from acrov_server.control.controllers import AxisMixer, ControllerBank
-from .refusals import Conflict, InputError
+from .refusals import Conflict, InputError, PrearmRefused
+from .prearm import CheckResult, LoopInputs, failed, loop_checks
 from .failsafes import Action, Failsafes, FailsafeTrigger
 from .flight_monitor import FlightMonitor
 from .modes import Active, Mode, ModeMachine, axes_driven, latched
@@ -86,6 +87,9 @@ class StateSnapshot:
     estops: int
     sensor_faults: tuple[SensorFault, ...] = ()
     link: LinkStats | None = None
+    #: The loop-side pre-dive checks while disarmed (empty while armed).
+    prearm: tuple[CheckResult, ...] = ()
+    depth_offset_m: float = 0.0
 
 
 class Supervisor:
@@ -138,6 +142,8 @@ class Supervisor:
         self._latched_edits: list[str] = []
         self._targets: tuple[float | None, float | None] = (None, None)
         self._driven = (False, False)
+        self._last_bad_t_s = -math.inf  # vehicle time of the last missing or invalid sensor packet
+        self._prearm: tuple[CheckResult, ...] = ()
         bank.adopt(controller, backend.t_s)
         for warning in bank.profile_warnings:
             self.alerts.raise_("profile", Severity.warning, warning, t_s=0.0)
@@ -228,7 +234,11 @@ class Supervisor:
                  auto_pitch: bool | None) -> ModeChangeOut:
         prev = self.mode
         if prev.active is Active.estop and active is Active.manual:
-            self._require_sensor_link("re-arming")
+            # The re-arm after an e-stop may be under water, a leak or a tilt among the reasons to
+            # drive home: only the sensor link is checked (the pre-dive checks are the arm's).
+            bad = [r for r in failed(self.prearm_checks()) if r.name == "sensor_link"]
+            if bad:
+                raise PrearmRefused([r.as_dict() for r in bad])
         new = self.machine.put(active=active, auto_depth=auto_depth, auto_pitch=auto_pitch)
         if axes_driven(new)[0] and not axes_driven(prev)[0] and self.failsafes.depth_bad:
             self.machine.mode = prev  # refused: nothing changes
@@ -297,25 +307,83 @@ class Supervisor:
             self._latched_edits = []  # a new latch: nothing changed in it yet
         return self.mode_out()
 
-    def arm(self) -> ModeOut:
-        """Thrusters may run again (needs no latched e-stop and a neutral stick)."""
+    def arm(self, web_checks: tuple[CheckResult, ...] = (), *, force: bool = False) -> ModeOut:
+        """Thrusters may run again: no latched e-stop, the pre-dive checks pass, a neutral stick.
+
+        ``web_checks`` are the checks the web side computed (the validator's, the plan's);
+        ``force`` arms past failed checks, on the simulator only, and records which were overridden.
+        """
         if self.mode.active is Active.estop:
             raise latched()
         if self.armed:
             return self.mode_out()
-        self._require_sensor_link("arming")
+        if force and not self.backend.simulated:
+            raise Conflict(f"a forced arm is for the simulator only; the {self.backend.name} backend arms when its "
+                           "pre-dive checks pass", code="not_supported")
+        results = (*self.prearm_checks(), *web_checks)
+        bad = failed(results)
+        if bad and not force:
+            self.record("arm_refused", checks=[r.as_dict() for r in bad])
+            raise PrearmRefused([r.as_dict() for r in bad])
         if not self.pilot.is_neutral(self.clock()):
             raise Conflict("the pilot's stick is not neutral: centre it (or stop sending input) before arming",
                            code="input_not_neutral")
-        self._arm(reason="arm")
+        if bad:
+            names = [r.name for r in bad]
+            self.alerts.raise_("prearm_forced", Severity.warning, "armed with failed pre-dive checks overridden "
+                               f"(simulator): {', '.join(names)}", t_s=self.t_s)
+        self._arm(reason="forced" if bad else "arm", overridden=[r.as_dict() for r in bad])
         return self.mode_out()
 
-    def _arm(self, *, reason: str) -> None:
+    def prearm_checks(self) -> list[CheckResult]:
+        """The loop-side pre-dive checks now (a few comparisons of what the loop holds)."""
+        s = self.settings
+        frame = self.backend.last_frame
+        guard, recorder = self.disk_guard, self.recorder
+        link = self.backend.link_stats()
+        inputs = LoopInputs(
+            t_s=self.t_s, status=self.backend.sensor_status, last_bad_t_s=self._last_bad_t_s,
+            link_lost=self.failsafes.link_lost, sample=None if frame is None else frame.sample,
+            depth_offset_m=self.backend.depth_offset_m, simulated=self.backend.simulated,
+            power_stage_silent=None if link is None or link.status_age_s is None else self.failsafes.power_stage_silent,
+            disk=None if guard is None or recorder is None else guard.last,
+            recording_stopped=recorder is not None and recorder.closed and guard is not None
+            and guard.last is not None and guard.last.level == "stop",
+            wall_s=self.wall())
+        return loop_checks(inputs, s.prearm_settings(), link_window_s=s.prearm_link_window_s,
+                           depth_tolerance_m=s.prearm_depth_tolerance_m, level_rad=s.prearm_level_rad,
+                           still_radps=s.prearm_still_radps)
+
+    def zero_depth(self) -> float:
+        """Take the depth read now as the surface's (disarmed only); the new offset [m]."""
+        if self.armed:
+            raise Conflict("zero the depth at the surface, disarmed: disarm first (POST /api/disarm)",
+                           code="conflict")
+        status = self.backend.sensor_status
+        frame = self.backend.last_frame
+        if frame is None or not status.received or not status.depth_ok:
+            raise Conflict("the depth sensor gives no valid reading to zero: check the sensor board",
+                           code="depth_sensor_failed")
+        offset = self.backend.depth_offset_m + frame.sample.depth_m
+        limit = self.settings.depth_zero_max_m
+        if abs(offset) > limit:
+            raise Conflict(f"the depth reads {offset * 100:.1f} cm from the sensor's zero, more than the "
+                           f"{limit * 100:g} cm a surface offset may be (depth_zero_max_m): the vehicle is under "
+                           "water; zero it at the surface", code="conflict")
+        previous, self.backend.depth_offset_m = self.backend.depth_offset_m, offset
+        self._last_bad_t_s = self.t_s  # the held depth jumps by the change: the next packets are the new zero
+        self.record("depth_zero", offset_m=offset, previous_offset_m=previous)
+        return offset
+
+    def _arm(self, *, reason: str, overridden: list[dict[str, str]] | None = None) -> None:
         self.armed = True
         self.pilot.discard()
         driven = axes_driven(self.mode)
         self._engage(driven, driven)  # thrust was zero: every driven axis starts from here
-        self.record("arm", reason=reason)
+        if overridden:
+            self.record("arm", reason=reason, overridden=overridden)
+        else:
+            self.record("arm", reason=reason)
 
     def disarm(self) -> ModeOut:
         """Thrusters zero whatever the mode; a plan in flight ends (its clock cannot run without thrust)."""
@@ -324,6 +392,7 @@ class Supervisor:
             self._transition(prev, self.machine.stop_trajectory(), hold_reference=True)
         self.armed = False
         self.pilot.discard()
+        self.alerts.clear("prearm_forced")
         self.record("disarm")
         return self.mode_out()
 
@@ -332,11 +401,6 @@ class Supervisor:
             raise latched()
         if not self.armed:
             raise Conflict(f"{what} needs thrust: arm first (POST /api/arm)", code="not_armed")
-
-    def _require_sensor_link(self, what: str) -> None:
-        if self.failsafes.link_lost:
-            raise Conflict(f"{what} waits for the sensor link: no valid sensor packet is arriving",
-                           code="sensor_link_lost")
 
     def _require_depth_sensor(self, what: str) -> None:
         if self.failsafes.depth_bad:
@@ -454,6 +518,7 @@ class Supervisor:
         self.machine.mode = Mode(Active.trajectory, True, True) if plan else Mode()
         self.monitor.reset()
         self.failsafes.reset()
+        self._last_bad_t_s = -math.inf  # a fresh vehicle: its sensor's past is not this one's
         self.surfaced = False
         self.pilot.latest = NEUTRAL
         # A plan started on the fresh vehicle runs from t = 0 with no transition: the very
@@ -490,6 +555,8 @@ class Supervisor:
         self.seq += 1
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
+        if not self.backend.sensor_status.ok:
+            self._last_bad_t_s = frame.t_s
         triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now,
                                               link=self.backend.link_stats(), controlled=any(axes_driven(mode)),
                                               armed=self.armed)
@@ -636,7 +703,8 @@ class Supervisor:
             recording=self.recorder is not None and not self.recorder.closed,
             alerts_active=self.alerts.active(), alerts_history=self.alerts.history(),
             overruns=self.monitor.overruns, estop_latency_s=self.estop_latency_s, estops=self.estops,
-            sensor_faults=self.backend.sensor_faults, link=self.backend.link_stats())
+            sensor_faults=self.backend.sensor_faults, link=self.backend.link_stats(),
+            prearm=() if self.armed else tuple(self.prearm_checks()), depth_offset_m=self.backend.depth_offset_m)
 
     def _alert_changed(self, kind: str, alert: Alert) -> None:
         self.record("alert", event=kind, **alert.as_dict())

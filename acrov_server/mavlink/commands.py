@@ -215,9 +215,13 @@ class VehicleCommands:
         await self.runtime.marks.create(note=f"from {peer.name} (MAVLink IMAGE_START_CAPTURE)", severity="info",
                                         source="mavlink")
 
-    async def arm(self, peer: Peer, arm: bool) -> None:
+    async def arm(self, peer: Peer, arm: bool, *, force: bool = False) -> None:
+        """Arm after the pre-dive checks (as ``POST /api/arm``; ``force``: the simulator only), or disarm."""
         await self.ensure_lease(peer)
-        await self._apply(lambda s: s.arm() if arm else s.disarm())
+        if arm:
+            await self.runtime.arm(force=force)
+        else:
+            await self._apply(lambda s: s.disarm())
 
     async def set_mode(self, peer: Peer, custom_mode: int) -> None:
         request = request_for(custom_mode)

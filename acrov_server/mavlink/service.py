@@ -35,6 +35,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from acrov_core.errors import UserError
 
 from acrov_server.control.pilot_input import PilotCommand
+from acrov_server.control.prearm import failed
+from acrov_server.control.refusals import PrearmRefused
 from acrov_server.addresses import EndpointUrl, parse_endpoint
 from .alert_notices import AlertNotices
 from .arming import arming_check_value, prearm_failing
@@ -83,6 +85,9 @@ CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCO
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION)
 NOTICE_EVERY_S = 60.0
+#: COMPONENT_ARM_DISARM's param2 that forces the arm past failed pre-arm checks (ArduPilot's 21196): the
+#: simulator only here (the supervisor refuses it on hardware).
+FORCE_ARM_MAGIC = 21196
 UPDATE_EVERY_S = 10.0
 WRITE_QUEUE = 16
 PEER_IDLE_S = 60.0  # a UDP peer not heard for this long is forgotten (its lease expires on its own)
@@ -242,9 +247,10 @@ class MavlinkService:
         peer.send(peer.parser.param_value_encode(spec.name.encode(), self._value(spec, gains), spec.mav_type,
                                                  len(specs), UNKNOWN_PARAM_INDEX))
 
-    @staticmethod
-    def _sys_status(frame: Any) -> Any:
-        return sys_status(frame, prearm_ok=not prearm_failing(frame), prearm_enabled=arming_check_value() != 0)
+    def _sys_status(self, frame: Any) -> Any:
+        # The frame's checks and the loop's pre-dive checks (the snapshot's, published while disarmed).
+        prearm_ok = not prearm_failing(frame) and not failed(self.runtime.snapshot.prearm)
+        return sys_status(frame, prearm_ok=prearm_ok, prearm_enabled=arming_check_value() != 0)
 
     def _forget_idle(self, now: float) -> None:
         for endpoint in self.endpoints:
@@ -412,6 +418,14 @@ class MavlinkService:
     async def _acked(self, peer: Peer, command: int, action: Callable[[], Awaitable[Any]]) -> None:
         try:
             await action()
+        except PrearmRefused as refused:
+            # As ArduPilot: each failed check its own "PreArm: ..." line, the ground station's arming reason.
+            peer.send(peer.parser.command_ack_encode(command, result_of(refused), 0, 0, peer.system_id,
+                                                     peer.component_id))
+            for check in refused.checks:
+                text = f"PreArm: {check['name']}: {check['reason']}"
+                self._notice(peer, f"prearm {text}", mavlink2.MAV_SEVERITY_CRITICAL, text)
+            return
         except Exception as exc:
             result = result_of(exc)
             if result == mavlink2.MAV_RESULT_FAILED:
@@ -429,7 +443,8 @@ class MavlinkService:
                 self._ack(peer, command, int(mavlink2.MAV_RESULT_DENIED),
                           f"COMPONENT_ARM_DISARM: param1 {msg.param1:g} is neither 1 (arm) nor 0 (disarm)")
                 return
-            await self._acked(peer, command, lambda: self.commands.arm(peer, msg.param1 == 1.0))
+            force = msg.param1 == 1.0 and int(msg.param2) == FORCE_ARM_MAGIC
+            await self._acked(peer, command, lambda: self.commands.arm(peer, msg.param1 == 1.0, force=force))
         elif command == mavlink2.MAV_CMD_DO_SET_MODE:
             if not int(msg.param1) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 self._ack(peer, command, int(mavlink2.MAV_RESULT_UNSUPPORTED),

@@ -13,7 +13,7 @@ from acrov_core.closed_loop.simulation import SimConfig
 from acrov_server.control.lease import LeaseManager
 from acrov_server.control.store import SCENARIO_TRAJECTORY_ID, FlyingPlan
 from acrov_server.control.supervisor import StateSnapshot, Supervisor
-from acrov_server.control.telemetry_frame import TelemetryFrame
+from acrov_server.control.telemetry_frame import ModeOut, TelemetryFrame
 from acrov_server.jobs.offload import Offload
 from acrov_server.settings import Settings
 
@@ -43,6 +43,10 @@ class VehicleRuntime(Protocol):
 
     async def command(self, apply: Callable[[Supervisor], T]) -> T:
         """Apply ``apply`` on the control loop's thread between two periods; its result or its refusal."""
+        ...
+
+    async def arm(self, *, force: bool = False) -> ModeOut:
+        """Arm after the pre-dive checks (:class:`~acrov_server.control.refusals.PrearmRefused` names the failed)."""
         ...
 
     def estop(self, received_at: float) -> int:

@@ -21,7 +21,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from acrov_core.errors import UserError, error_location, error_message
 
 from acrov_server.control.lease import LeaseConflict
-from acrov_server.control.refusals import ErrorCode, GainRefused, InputError, Refusal
+from acrov_server.control.refusals import ErrorCode, GainRefused, InputError, PrearmRefused, Refusal
 from acrov_server.backends import NotSupported
 from acrov_server.control.modes import ModeConflict, ModeRequestError
 
@@ -37,7 +37,7 @@ CODES: Final[Mapping[ErrorCode, int]] = {
     "conflict": 409, "estop_latched": 409, "not_armed": 409, "input_not_neutral": 409, "trajectory_running": 409,
     "surfacing": 409, "no_trajectory": 409, "lease_required": 409, "lease_mismatch": 409, "lease_held": 409,
     "no_lease": 409, "gains_changed": 409, "no_good_gains": 409, "other_controller": 409, "not_supported": 409,
-    "sensor_link_lost": 409, "depth_sensor_failed": 409,
+    "sensor_link_lost": 409, "depth_sensor_failed": 409, "prearm_failed": 409,
 }
 # mypy checks that every key is a code; this, at import, that every code has a status.
 if set(CODES) != set(get_args(ErrorCode)):
@@ -103,7 +103,9 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(Refusal)
     async def _refused(_: Request, exc: Refusal) -> JSONResponse:
         headers = None if exc.retry_after_s is None else {"Retry-After": str(exc.retry_after_s)}
-        return JSONResponse(status_code=CODES[exc.code], content=error_body(exc.code, str(exc)), headers=headers)
+        extra = {"checks": exc.checks} if isinstance(exc, PrearmRefused) else {}
+        return JSONResponse(status_code=CODES[exc.code], content=error_body(exc.code, str(exc), **extra),
+                            headers=headers)
 
     async def _coded_conflict(_: Request, exc: Exception) -> JSONResponse:
         code = getattr(exc, "code", None)

@@ -31,6 +31,8 @@ from acrov_core.recording.topics import SceneGeometry
 from acrov_core.trajectories import check_feasibility
 
 from .admission import Admission, AdmissionLimits
+from .prearm_checks import WebPrearm
+from acrov_server.control.prearm import CheckResult
 from acrov_server.control.lease import LeaseManager
 from acrov_server.backends import Backend, HardwareBackend, LinkLimits, SimBackend
 from acrov_server.control.controllers import ControllerBank
@@ -47,7 +49,7 @@ from acrov_server.settings import Settings
 from acrov_server.control.store import SCENARIO_TRAJECTORY_ID, FlyingPlan, TrajectoryStore, plan_from_trajectory
 from acrov_server.control.supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
-from acrov_server.control.telemetry_frame import TelemetryFrame
+from acrov_server.control.telemetry_frame import ModeOut, TelemetryFrame
 from acrov_server.control.unclean_stop import RunMarker
 from acrov_server.jobs.plan_files import PlanSave, load_plan_files, remove_plan_files
 from acrov_server.jobs.work import Limits
@@ -209,6 +211,7 @@ class Runtime:
                                     depth_max_m=sup.depth_max_m)
         self.store.add(plan_from_trajectory(trajectory, [*verdict.errors, *verdict.warnings],
                                             id=SCENARIO_TRAJECTORY_ID))
+        self.web_prearm = WebPrearm(list(verdict.errors), trajectory.name)  # web side only
 
     def _load_plan_files(self) -> None:
         """The plans saved in the data folder, back in the store (before the loop runs: nothing to hold up).
@@ -314,6 +317,15 @@ class Runtime:
             return await asyncio.wait_for(future, timeout=_COMMAND_TIMEOUT_S)
         except asyncio.TimeoutError:
             raise Busy("the control loop did not take the command in time") from None
+
+    async def prearm(self) -> tuple[CheckResult, ...]:
+        """Every pre-dive check now: the loop's (from the last period's snapshot) and the web side's."""
+        return (*self.snapshot.prearm, *await self.web_prearm.results(self))
+
+    async def arm(self, *, force: bool = False) -> ModeOut:
+        """Arm after the pre-dive checks (the web side's computed here, the loop's in the period that arms)."""
+        web = await self.web_prearm.results(self)
+        return await self.command(lambda s: s.arm(web, force=force))
 
     def estop(self, received_at: float) -> int:
         """E-STOP from the next period on: sets a flag, waits on nothing; returns its ticket."""
@@ -431,13 +443,22 @@ class Runtime:
         self.foxglove_url = feed.url
         sup.live = feed  # before the loop starts: from then on only the loop touches it
 
+    async def _start_workers(self) -> None:
+        """The workers, then the gains' pre-arm verdict (its first validator run pays the imports): an arm waits
+        for neither afterwards."""
+        await self.offload.start()
+        try:
+            await self.web_prearm.results(self)
+        except Exception as exc:  # the arm asks again, and says why if it fails then
+            log.warning("the pre-arm gains check could not run at start: %s", exc)
+
     async def start(self) -> None:
         self._web_loop = asyncio.get_running_loop()
         self._start_scene()
         self._start_foxglove()
         # The workers start in the background: the first big request waits for them if it comes
         # within the second or two they take, nothing else does.
-        self._warm_up = asyncio.create_task(self.offload.start())
+        self._warm_up = asyncio.create_task(self._start_workers())
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         # Everything built so far lives as long as the server: keep it out of the collector's
         # scans, so that a full collection (a pause of milliseconds) does not hit the loop.

@@ -105,6 +105,7 @@ class ErrorOut(BaseModel):
 
     detail: str | list[ProblemOut]
     code: ErrorCode = Field(description="Stable across releases: what the client acts on (acrov_server/web/errors.py)")
+    checks: list[PrearmCheckOut] | None = Field(None, description="prearm_failed: each failed pre-dive check")
 
 
 class Ok(BaseModel):
@@ -565,6 +566,44 @@ class FailsafesOut(BaseModel):
     fs_power_stage_timeout_s: float = Field(description="The power stage silent this long: alert [s]")
 
 
+PrearmState = Literal["pass", "warn", "fail", "off"]
+PrearmSetting = Literal["on", "warn", "off"]
+
+
+class PrearmCheckOut(BaseModel):
+    """One pre-dive check: its name, its state now and the reason in a pilot's words."""
+
+    name: str = Field(description="sensor_link, depth_zero, attitude, thrusters, leak, gains, plan, disk or clock")
+    state: PrearmState = Field(description="pass (green), warn (amber: shown, the arm goes on), fail (red: "
+                                           "refuses the arm) or off (not checked)")
+    reason: str
+
+
+class PrearmOut(BaseModel):
+    """``GET /api/prearm``: every pre-dive check now, and whether arming would pass them."""
+
+    ok: bool = Field(description="No check fails: POST /api/arm would pass them")
+    armed: bool
+    checks: list[PrearmCheckOut]
+    depth_offset_m: float = Field(description="What the depth zero subtracts from the sensor's depth [m]")
+    force_allowed: bool = Field(description="A forced arm (POST /api/arm?force=true) exists: the simulator only")
+
+
+class PrearmSettingsOut(BaseModel):
+    """The pre-dive checks' settings (docs/server.md, "Pre-dive checks")."""
+
+    checks: dict[str, PrearmSetting] = Field(description="Each check's setting by its name (prearm_<name>)")
+    link_window_s: float = Field(description="Every sensor packet of this last span valid [s]")
+    depth_tolerance_m: float = Field(description="The depth at the surface within this of zero [m]")
+    depth_zero_max_m: float = Field(description="Largest offset POST /api/depth/zero takes [m]")
+    level_rad: float = Field(description="Roll and pitch within this of level [rad]")
+    still_radps: float = Field(description="Body rates within this [rad/s]")
+
+
+class DepthZeroOut(BaseModel):
+    depth_offset_m: float = Field(description="The offset now subtracted from the sensor's depth [m]")
+
+
 class ConfigOut(BaseModel):
     backend: str
     scenario: str
@@ -596,6 +635,7 @@ class ConfigOut(BaseModel):
     armed: bool
     trajectory_budget_bytes: int
     failsafes: FailsafesOut
+    prearm: PrearmSettingsOut
     envelope: Envelope = Field(description="What the vertical thrusters allow (steady rates, pitch) and the depth "
                                            "limits: the bounds of the console's forms")
     history_s: float = Field(description="Vehicle time GET /api/history keeps [s]")

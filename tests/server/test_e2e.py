@@ -596,16 +596,19 @@ def test_ports_and_threads_are_released(make_server, tmp_path) -> None:
 # --- sensor faults and their failsafes, through the API -------------------------------------
 def test_a_cut_link_disarms_and_the_vehicle_rearms_once_it_is_back(client: AcrovClient) -> None:
     hold_at(client, 0.3)
-    # 16 s of vehicle time is 0.8 s of wall time at 20x: past the 0.5 s (wall clock) timeout.
-    event = client.sensor_fault("link_cut", duration_s=16.0)
+    # Until cleared: the arm's pre-arm checks may wait for the validator's worker (seconds at its first run).
+    event = client.sensor_fault("link_cut")
     assert [f.kind for f in client.sensor_faults()] == ["link_cut"]
     lost = wait_for(client, lambda f: not f["armed"] and any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
     assert lost["t"] > event.t_s and all(t == 0.0 for t in lost["thrust_n"])
     with pytest.raises(ApiError) as refused:
         client.arm()
-    assert refused.value.status == 409 and refused.value.code == "sensor_link_lost"
-    wait_for(client, lambda f: f["t"] > event.t_s + 16.1 and not any(a["code"] == "sensor_link_lost"
-                                                                     for a in f["alerts"]))
+    assert refused.value.status == 409 and refused.value.code == "prearm_failed"
+    assert [c["name"] for c in refused.value.body["checks"]] == ["sensor_link"]
+    assert client.clear_sensor_faults() == 1
+    back = client.frame().t
+    # Back, and valid for the pre-arm window (2 s of vehicle time).
+    wait_for(client, lambda f: f["t"] > back + 2.2 and not any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
     assert client.sensor_faults() == []
     client.manual()
     assert client.arm().armed

@@ -19,6 +19,7 @@ from ..deps import ReaderDep, RuntimeDep, TokenDep
 from ..history import COLUMNS, HISTORY_S
 from acrov_server.control.loop import percentile
 from ..schemas import AdmissionOut, AlertOut, AlertRecord, ConfigOut, ErrorOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
+    PrearmSettingsOut, \
     TelemetryFrame, refusals
 from acrov_server.settings import Settings
 from acrov_server.control.telemetry_frame import encode_frame
@@ -95,7 +96,10 @@ async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
         viser_url=runtime.viser_url, camera_url=s.camera_url, telemetry_default_hz=s.telemetry_default_hz, stale_input_s=s.stale_input_s,
         heartbeat_timeout_s=s.heartbeat_timeout_s, lease_expiry_s=s.lease_expiry_s,
         lease_heartbeat_s=s.lease_heartbeat_s, reads_need_token=s.reads_need_token, armed=snap.mode.armed,
-        trajectory_budget_bytes=s.trajectory_budget_bytes, failsafes=_failsafes(s), envelope=env, history_s=HISTORY_S)
+        trajectory_budget_bytes=s.trajectory_budget_bytes, failsafes=_failsafes(s), envelope=env, history_s=HISTORY_S,
+        prearm=PrearmSettingsOut(checks=s.prearm_settings(), link_window_s=s.prearm_link_window_s,
+                                 depth_tolerance_m=s.prearm_depth_tolerance_m, depth_zero_max_m=s.depth_zero_max_m,
+                                 level_rad=s.prearm_level_rad, still_radps=s.prearm_still_radps))
 
 
 @router.get("/history", response_model=HistoryOut)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import time
+from typing import Annotated
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Query, Request
 
 from ..access import GuardedRoute
 from ..deps import PilotDep, ReaderDep, RuntimeDep, TokenDep, received_at
 from acrov_server.control.modes import Active
-from ..schemas import ErrorOut, ModeIn, ModeOut, refusals
+from ..schemas import DepthZeroOut, ErrorOut, ModeIn, ModeOut, PrearmCheckOut, PrearmOut, refusals
 from acrov_server.control.telemetry_frame import ModeChangeOut
 
 router = APIRouter(tags=["mode"], route_class=GuardedRoute)
@@ -46,11 +47,41 @@ async def estop(request: Request, runtime: RuntimeDep, _: TokenDep) -> ModeOut:
     return ModeOut(auto_depth=False, auto_pitch=False, active=Active.estop, armed=False)
 
 
-@router.post("/arm", response_model=ModeOut, responses=refusals(lease=True, conflict=_NOT_NOW))
-async def arm(runtime: RuntimeDep, _: PilotDep) -> ModeOut:
-    """Let the thrusters run (in the current mode). Refused while the e-stop is latched (re-arm with
-    ``PUT /api/mode {"active": "manual"}``) or while the pilot's stick is not neutral."""
-    return await runtime.command(lambda s: s.arm())
+@router.post("/arm", response_model=ModeOut,
+             responses=refusals(lease=True, conflict="Not in this state: the e-stop latched (estop_latched), a "
+                                                     "pre-dive check failed (prearm_failed, with checks), the "
+                                                     "stick not neutral (input_not_neutral), a forced arm off the "
+                                                     "simulator (not_supported)"))
+async def arm(runtime: RuntimeDep, _: PilotDep,
+              force: Annotated[bool, Query(description="Arm past failed pre-dive checks: the simulator only, "
+                                                       "recorded with the checks overridden")] = False) -> ModeOut:
+    """Let the thrusters run (in the current mode) once the pre-dive checks pass (GET /api/prearm).
+
+    Refused with 409 ``prearm_failed`` and ``checks`` (each failed check by name, with the pilot's
+    sentence), while the e-stop is latched (re-arm with ``PUT /api/mode {"active": "manual"}``) or
+    while the pilot's stick is not neutral.
+    """
+    return await runtime.arm(force=force)
+
+
+@router.get("/prearm", response_model=PrearmOut)
+async def prearm(runtime: RuntimeDep, _: ReaderDep) -> PrearmOut:
+    """Every pre-dive check now (while armed, the loop's are not made: only the web side's show)."""
+    checks = await runtime.prearm()
+    snap = runtime.snapshot
+    return PrearmOut(ok=not any(c.state == "fail" for c in checks), armed=snap.mode.armed,
+                     checks=[PrearmCheckOut(name=c.name, state=c.state, reason=c.reason) for c in checks], depth_offset_m=snap.depth_offset_m,
+                     force_allowed=runtime.backend.simulated)
+
+
+@router.post("/depth/zero", response_model=DepthZeroOut, responses=refusals(lease=True, conflict=_NOT_NOW))
+async def zero_depth(runtime: RuntimeDep, _: PilotDep) -> DepthZeroOut:
+    """At the surface, disarmed: take the depth read now as zero (the sensor's offset of the day).
+
+    Refused while armed, without a valid depth, or when the offset would exceed ``depth_zero_max_m``
+    (the vehicle is under water); recorded (``depth_zero`` in events.jsonl).
+    """
+    return DepthZeroOut(depth_offset_m=await runtime.command(lambda s: s.zero_depth()))
 
 
 @router.post("/disarm", response_model=ModeOut, responses=refusals(lease=True))

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from acrov_server.control.refusals import Conflict
+from acrov_server.control.refusals import Conflict, PrearmRefused
 from acrov_server.control.modes import Active
 from acrov_server.web.runtime import Runtime
 from acrov_server.control.supervisor import Supervisor
@@ -51,12 +51,16 @@ def test_a_cut_sensor_link_disarms_after_the_timeout_and_rearms_once_back(sup: S
     assert all(f == 0.0 for f in vertical(frames[-1]))
     alert = next(a for a in sup.alerts.active() if a["code"] == "sensor_link_lost")
     assert alert["severity"] == "critical" and "re-arm once the link is back" in alert["message"]
-    with pytest.raises(Conflict) as refused:
+    with pytest.raises(PrearmRefused) as refused:
         sup.arm()
-    assert refused.value.code == "sensor_link_lost"
+    assert refused.value.code == "prearm_failed" and [c["name"] for c in refused.value.checks] == ["sensor_link"]
     fly(sup, 30)  # the cut is over
     assert "sensor_link_lost" not in codes(sup)
     sup.manual(PilotNeutral(sup))
+    with pytest.raises(PrearmRefused) as young:  # valid again, but not yet for prearm_link_window_s
+        sup.arm()
+    assert "valid for only" in young.value.checks[0]["reason"]
+    fly(sup, 20)
     assert sup.arm().armed
 
 
