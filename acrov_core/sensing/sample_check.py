@@ -78,6 +78,19 @@ class SampleCheck:
         self._repeat: tuple[float, float] | None = None  # (since t_s, value) of a repeating depth
         self.status = SensorStatus(0.0, True, True, True, False, (), 0.0, 0.0)
 
+    def shift_depth(self, delta_m: float) -> None:
+        """The depth's zero moved by ``delta_m`` (readings from now on are that much smaller) [m].
+
+        The last good depth and a repeating one move with it, so that the next reading is neither
+        a jump nor the end of a frozen sensor's repeat.
+        """
+        if self._good_depth is not None:
+            self._good_depth = (self._good_depth[0], self._good_depth[1] - delta_m)
+        if self._repeat is not None:
+            self._repeat = (self._repeat[0], self._repeat[1] - delta_m)
+        if self._good is not None:
+            self._good = dataclasses.replace(self._good, depth_m=self._good.depth_m - delta_m)
+
     def admit(self, sample: SensorSample | None, t_s: float) -> SensorSample:
         """The packet the controller gets at ``t_s`` for the one received (None: none arrived)."""
         if sample is None:

@@ -106,5 +106,9 @@ class Backend(ABC):
     def add_buoyancy_change(self, change: BuoyancyChange) -> None:
         raise NotSupported(f"the {self.name} backend cannot change buoyancy")
 
+    def zero_depth(self, offset_m: float) -> None:
+        """Subtract ``offset_m`` from the sensor's depth from the next packet on [m] (the surface's reading)."""
+        self.depth_offset_m = offset_m
+
     def reset(self, *, seed: int, controller: ControlLaw) -> None:
         raise NotSupported(f"the {self.name} backend cannot be reset")

@@ -307,6 +307,11 @@ class HardwareBackend(Backend):
         return SensorStatus(t, True, depth_ok, result.attitude_ok, Fault.leak in faults, reasons, t - self._good_t,
                             0.0 if depth_ok else t - self._depth_good_t)
 
+    def zero_depth(self, offset_m: float) -> None:
+        # The depth held for the controller moves with the zero (the link checks the raw packets).
+        self._depth_m -= offset_m - self.depth_offset_m
+        self.depth_offset_m = offset_m
+
     def _sample(self, result: SensorPacketResult | None) -> SensorSample:
         """The controller's sample: the new packet's usable channels, the last good values for the rest."""
         self.fresh = result is not None

@@ -92,6 +92,10 @@ class SimBackend(Backend):
     def add_buoyancy_change(self, change: BuoyancyChange) -> None:
         self.sim.plant.add_buoyancy_change(change)
 
+    def zero_depth(self, offset_m: float) -> None:
+        self.check.shift_depth(offset_m - self.depth_offset_m)
+        self.depth_offset_m = offset_m
+
     def reset(self, *, seed: int, controller: ControlLaw) -> None:
         """A fresh vehicle at t = 0, floating, with the scenario's events: as ``acrov run`` starts."""
         self.seed = seed

@@ -370,8 +370,8 @@ class Supervisor:
             raise Conflict(f"the depth reads {offset * 100:.1f} cm from the sensor's zero, more than the "
                            f"{limit * 100:g} cm a surface offset may be (depth_zero_max_m): the vehicle is under "
                            "water; zero it at the surface", code="conflict")
-        previous, self.backend.depth_offset_m = self.backend.depth_offset_m, offset
-        self._last_bad_t_s = self.t_s  # the held depth jumps by the change: the next packets are the new zero
+        previous = self.backend.depth_offset_m
+        self.backend.zero_depth(offset)
         self.record("depth_zero", offset_m=offset, previous_offset_m=previous)
         return offset
 
