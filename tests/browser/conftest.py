@@ -257,9 +257,10 @@ def make_ready(server: ServerProcess) -> None:
         mode = api.get("/api/mode").json()
         if mode["active"] == "estop":
             api.put("/api/mode", json={"active": "manual"}).raise_for_status()
-        elif not mode["armed"]:
-            api.post("/api/arm").raise_for_status()
         api.post("/api/sim/reset", json={"default_gains": True}).raise_for_status()
+        # After the reset: a fresh vehicle passes the pre-dive checks a test's faults may have failed.
+        if not api.get("/api/mode").json()["armed"]:
+            api.post("/api/arm").raise_for_status()
         # An arm or a re-arm makes the stick pass through neutral before it acts: pass it now, so
         # that a test's first key press flies.
         assert api.post("/api/manual", json={}).json()["applied"] is True

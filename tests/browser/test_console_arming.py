@@ -349,3 +349,30 @@ def test_a_duplicated_tab_does_not_share_the_lease(page, fresh: ServerProcess) -
     assert "YOU HAVE CONTROL" in page.get_by_test_id("lease-status").inner_text()
     assert page.evaluate("() => window.acrovConsole.api.leaseId") == lease_id
     copy.close()
+
+
+def test_the_pre_dive_checklist_shows_a_leak_red_and_arm_is_refused_naming_it(page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    assert not page.get_by_test_id("prearm").is_visible()  # armed: no checklist
+    page.get_by_test_id("disarm").click()
+    wait_armed(page, False)
+    leak = "document.querySelector('[data-testid=prearm-leak]')"
+    wait_until(page, f"() => {leak}?.dataset.state === 'pass'")
+    # Each check has its line, green while it passes; the depth zero's is amber or green, never red (warn).
+    states = page.evaluate("() => [...document.querySelectorAll('#prearm-list li')].map(li => li.dataset.state)")
+    assert len(states) == 9 and "fail" not in states
+    with fresh.api() as api:
+        api.post("/api/sim/events", json={"kind": "leak"}).raise_for_status()
+    wait_until(page, f"() => {leak}.dataset.state === 'fail' && {leak}.textContent.includes('wet')")
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.get_by_test_id("prearm").screenshot(path=str(ARTIFACTS / "prearm-leak.png"))
+    page.get_by_test_id("arm").click()
+    wait_text(page, "message-text", "Not armed: leak")
+    assert server_mode(fresh)["armed"] is False
+    with fresh.api() as api:
+        api.delete("/api/sim/faults").raise_for_status()
+    wait_until(page, f"() => {leak}.dataset.state === 'pass' && "
+                     "document.querySelector('[data-testid=prearm-sensor_link]').dataset.state === 'pass'")
+    page.get_by_test_id("arm").click()
+    wait_armed(page, True)
+    wait_until(page, "() => document.querySelector('[data-testid=prearm]').hidden")

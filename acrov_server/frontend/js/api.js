@@ -106,6 +106,8 @@ const PILOT_TEXT = {
   no_good_gains: () => "No gains have held yet for this controller: nothing to revert to",
   other_controller: () => "Those are another controller's gains: switch to that controller first",
   sensor_link_lost: () => "No sensor data is arriving: arm again once the link is back",
+  // The checks' own sentences: the server's message lists each failed one (the checklist shows them too).
+  prearm_failed: ({ raw }) => `Not armed: ${raw.replace(/^arming refused by the pre-dive checks: /, "")}`,
   depth_sensor_failed: () => "The depth sensor has failed: fly the heave by hand, or disarm to float up",
   unauthorized: () => "The pilot token was rejected: open the console with the URL printed by acrov serve",
   busy: ({ retryAfterS }) => `The server is busy: try again${retryAfterS ? ` in ${retryAfterS} s` : " in a moment"}`,
@@ -324,6 +326,10 @@ export class Api {
   estop() { return this.post("/api/estop", {}); }
   /** @returns {Promise<ModeOut>} */
   arm() { return this.post("/api/arm", {}); }
+  /** @returns {Promise<Schemas['PrearmOut']>} */
+  prearm() { return this.get("/api/prearm"); }
+  /** @returns {Promise<Schemas['DepthZeroOut']>} */
+  zeroDepth() { return this.post("/api/depth/zero", {}); }
   /** @returns {Promise<ModeOut>} */
   disarm() { return this.post("/api/disarm", {}); }
   /** @returns {Promise<ModeOut>} */

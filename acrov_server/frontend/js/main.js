@@ -10,6 +10,7 @@ import { VehicleHealth } from "./health.js";
 import { Hud } from "./hud.js";
 import { Lease } from "./lease.js";
 import { ModePanel, normalizeMode } from "./modes.js";
+import { PrearmChecklist } from "./prearm.js";
 import { AXES, Pilot } from "./pilot.js";
 import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
 import { ThrustBars } from "./thrust.js";
@@ -133,6 +134,7 @@ class Console {
       onArmed: () => this.pilot.armed(),
       onEstop: () => showMessage("E-STOP: all thrusters off, latched.", "critical", this.action({ id: "rearm", label: "Re-arm (Manual)" })),
     });
+    this.prearm = new PrearmChecklist($("#prearm"), this.api, { onMessage: say, onError: fail });
     this.gains = new GainPanel($("#gain-panel"), this.api, { onMessage: say });
     this.pilot = new Pilot(this.api, {
       scaleInput: $("#pilot-scale"),
@@ -731,6 +733,7 @@ class Console {
     this.shownActive = mode.active;
     this.showArmed(mode.armed, mode.active);
     this.modes.update(modeObj, armedTop);
+    this.prearm.update(typeof armedTop === "boolean" ? armedTop : null);
     // A hint that no longer holds goes (the next input that is ignored will say why again).
     const ignored = this.pilot.ignored;
     if ((ignored === "not_armed" && mode.armed) || (ignored === "estop_latched" && mode.active !== "estop")) {

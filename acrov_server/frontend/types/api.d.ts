@@ -198,10 +198,56 @@ export interface paths {
         put?: never;
         /**
          * Arm
-         * @description Let the thrusters run (in the current mode). Refused while the e-stop is latched (re-arm with
-         *     ``PUT /api/mode {"active": "manual"}``) or while the pilot's stick is not neutral.
+         * @description Let the thrusters run (in the current mode) once the pre-dive checks pass (GET /api/prearm).
+         *
+         *     Refused with 409 ``prearm_failed`` and ``checks`` (each failed check by name, with the pilot's
+         *     sentence), while the e-stop is latched (re-arm with ``PUT /api/mode {"active": "manual"}``) or
+         *     while the pilot's stick is not neutral.
          */
         post: operations["arm_api_arm_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/prearm": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Prearm
+         * @description Every pre-dive check now (while armed, the loop's are not made: only the web side's show).
+         */
+        get: operations["prearm_api_prearm_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/depth/zero": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Zero Depth
+         * @description At the surface, disarmed: take the depth read now as zero (the sensor's offset of the day).
+         *
+         *     Refused while armed, without a valid depth, or when the offset would exceed ``depth_zero_max_m``
+         *     (the vehicle is under water); recorded (``depth_zero`` in events.jsonl).
+         */
+        post: operations["zero_depth_api_depth_zero_post"];
         delete?: never;
         options?: never;
         head?: never;
@@ -1115,6 +1161,7 @@ export interface components {
             /** Trajectory Budget Bytes */
             trajectory_budget_bytes: number;
             failsafes: components["schemas"]["FailsafesOut"];
+            prearm: components["schemas"]["PrearmSettingsOut"];
             /** @description What the vertical thrusters allow (steady rates, pitch) and the depth limits: the bounds of the console's forms */
             envelope: components["schemas"]["Envelope"];
             /**
@@ -1233,6 +1280,14 @@ export interface components {
             /** Error At 15S M */
             error_at_15s_m: number | null;
         };
+        /** DepthZeroOut */
+        DepthZeroOut: {
+            /**
+             * Depth Offset M
+             * @description The offset now subtracted from the sensor's depth [m]
+             */
+            depth_offset_m: number;
+        };
         /**
          * Envelope
          * @description What the vertical thrusters allow: the reduced model at steady state (eq. 3.13) with the pair (eq. 7.4).
@@ -1300,7 +1355,12 @@ export interface components {
              * @description Stable across releases: what the client acts on (acrov_server/web/errors.py)
              * @enum {string}
              */
-            code: "invalid_input" | "gains_refused" | "infeasible" | "unauthorized" | "host_not_allowed" | "not_found" | "method_not_allowed" | "request_timeout" | "body_too_large" | "busy" | "conflict" | "estop_latched" | "not_armed" | "input_not_neutral" | "trajectory_running" | "surfacing" | "no_trajectory" | "lease_required" | "lease_mismatch" | "lease_held" | "no_lease" | "gains_changed" | "no_good_gains" | "other_controller" | "not_supported" | "sensor_link_lost" | "depth_sensor_failed";
+            code: "invalid_input" | "gains_refused" | "infeasible" | "unauthorized" | "host_not_allowed" | "not_found" | "method_not_allowed" | "request_timeout" | "body_too_large" | "busy" | "conflict" | "estop_latched" | "not_armed" | "input_not_neutral" | "trajectory_running" | "surfacing" | "no_trajectory" | "lease_required" | "lease_mismatch" | "lease_held" | "no_lease" | "gains_changed" | "no_good_gains" | "other_controller" | "not_supported" | "sensor_link_lost" | "depth_sensor_failed" | "prearm_failed";
+            /**
+             * Checks
+             * @description prearm_failed: each failed pre-dive check
+             */
+            checks?: components["schemas"]["PrearmCheckOut"][] | null;
         };
         /**
          * FailsafesOut
@@ -2219,6 +2279,88 @@ export interface components {
             ss_max_error_rad: number | null;
             /** Ss Rmse Rad */
             ss_rmse_rad: number | null;
+        };
+        /**
+         * PrearmCheckOut
+         * @description One pre-dive check: its name, its state now and the reason in a pilot's words.
+         */
+        PrearmCheckOut: {
+            /**
+             * Name
+             * @description sensor_link, depth_zero, attitude, thrusters, leak, gains, plan, disk or clock
+             */
+            name: string;
+            /**
+             * State
+             * @description pass (green), warn (amber: shown, the arm goes on), fail (red: refuses the arm) or off (not checked)
+             * @enum {string}
+             */
+            state: "pass" | "warn" | "fail" | "off";
+            /** Reason */
+            reason: string;
+        };
+        /**
+         * PrearmOut
+         * @description ``GET /api/prearm``: every pre-dive check now, and whether arming would pass them.
+         */
+        PrearmOut: {
+            /**
+             * Ok
+             * @description No check fails: POST /api/arm would pass them
+             */
+            ok: boolean;
+            /** Armed */
+            armed: boolean;
+            /** Checks */
+            checks: components["schemas"]["PrearmCheckOut"][];
+            /**
+             * Depth Offset M
+             * @description What the depth zero subtracts from the sensor's depth [m]
+             */
+            depth_offset_m: number;
+            /**
+             * Force Allowed
+             * @description A forced arm (POST /api/arm?force=true) exists: the simulator only
+             */
+            force_allowed: boolean;
+        };
+        /**
+         * PrearmSettingsOut
+         * @description The pre-dive checks' settings (docs/server.md, "Pre-dive checks").
+         */
+        PrearmSettingsOut: {
+            /**
+             * Checks
+             * @description Each check's setting by its name (prearm_<name>)
+             */
+            checks: {
+                [key: string]: "on" | "warn" | "off";
+            };
+            /**
+             * Link Window S
+             * @description Every sensor packet of this last span valid [s]
+             */
+            link_window_s: number;
+            /**
+             * Depth Tolerance M
+             * @description The depth at the surface within this of zero [m]
+             */
+            depth_tolerance_m: number;
+            /**
+             * Depth Zero Max M
+             * @description Largest offset POST /api/depth/zero takes [m]
+             */
+            depth_zero_max_m: number;
+            /**
+             * Level Rad
+             * @description Roll and pitch within this of level [rad]
+             */
+            level_rad: number;
+            /**
+             * Still Radps
+             * @description Body rates within this [rad/s]
+             */
+            still_radps: number;
         };
         /**
          * ProblemOut
@@ -4155,7 +4297,10 @@ export interface operations {
     };
     arm_api_arm_post: {
         parameters: {
-            query?: never;
+            query?: {
+                /** @description Arm past failed pre-dive checks: the simulator only, recorded with the checks overridden */
+                force?: boolean;
+            };
             header?: {
                 /** @description The pilot lease, while one is held */
                 "X-Lease"?: string | null;
@@ -4172,6 +4317,76 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["ModeOut"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not in this state: the e-stop latched (estop_latched), a pre-dive check failed (prearm_failed, with checks), the stick not neutral (input_not_neutral), a forced arm off the simulator (not_supported); or another client holds the pilot lease (the code says which) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    prearm_api_prearm_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["PrearmOut"];
+                };
+            };
+        };
+    };
+    zero_depth_api_depth_zero_post: {
+        parameters: {
+            query?: never;
+            header?: {
+                /** @description The pilot lease, while one is held */
+                "X-Lease"?: string | null;
+            };
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["DepthZeroOut"];
                 };
             };
             /** @description No Authorization: Bearer <pilot token>, or another token */
