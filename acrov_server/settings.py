@@ -177,6 +177,20 @@ class Settings(BaseSettings):
                                                         "disk_stop_free_mb; amber below disk_warn_free_mb)")
     prearm_clock: CheckSetting = Field("warn", description="Pre-arm: the wall clock is set (after 2025-01-01)")
 
+    # Advice while flying (docs/server.md, "Advice while flying"): the advisor's thresholds.
+    advice_payload_g: float = Field(30.0, gt=0, le=10_000, allow_inf_nan=False,
+                                    description="Advise a payload or buoyancy change from this many grams [g]")
+    advice_window_s: float = Field(3.0, gt=0.5, le=60, allow_inf_nan=False,
+                                   description="The heave balance's window, vehicle time [s]")
+    advice_reserve_fraction: float = Field(0.1, gt=0, lt=1, allow_inf_nan=False,
+                                           description="Advise when a vertical thruster's reserve is under this "
+                                                       "fraction of its limit...")
+    advice_reserve_s: float = Field(5.0, gt=0, le=600, allow_inf_nan=False,
+                                    description="...for this long, vehicle time [s]")
+    advice_noise_factor: float = Field(3.0, gt=1, le=100, allow_inf_nan=False,
+                                       description="Advise when the depth's noise exceeds the sensor's datasheet "
+                                                   "noise by this factor")
+
     # Telemetry.
     telemetry_default_hz: float = Field(20.0, gt=0, le=1000, description="WebSocket rate when ?rate= is absent")
     telemetry_queue: int = Field(16, ge=1, le=10_000, description="Frames queued per client before dropping")

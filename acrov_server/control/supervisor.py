@@ -474,6 +474,16 @@ class Supervisor:
         self._note_edit(f"{self.controller.name} gains reverted to the last that held")
         return good
 
+    def advise(self, code: str, advice: Mapping[str, Any] | None) -> None:
+        """The advisor's ``code`` now (None: it no longer holds): the alert ``advice_<code>``, and its evidence recorded."""
+        alert = f"advice_{code}"
+        if advice is None:
+            if self.alerts.clear(alert):
+                self.record("advice_end", code=code)
+            return
+        self.alerts.raise_(alert, Severity.info, str(advice["message"]), t_s=self.t_s)
+        self.record("advice", **advice)
+
     # --- simulated events --------------------------------------------------------------
     def add_impact(self, impact: Impact) -> None:
         self.backend.add_impact(impact)

@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from acrov_core.analysis.damping_advice import DampingSuggestion
+from acrov_core.analysis.margins import Axis
 from acrov_core.controllers.base import Controller, ControllerContext
 from acrov_core.controllers.registry import controller_class
 from acrov_core.plant.environment import EnvironmentParams
@@ -37,7 +39,7 @@ from acrov_core.trajectories import (
 from acrov_core.trajectories.schema import describe_validation_error
 from acrov_core.plant.vehicle import VehicleParams
 
-__all__ = ["Refused", "Limits", "PlanArrays", "GainCheck", "check_plan", "parse_plan", "scan_plan",
+__all__ = ["suggest_damping", "Refused", "Limits", "PlanArrays", "GainCheck", "check_plan", "parse_plan", "scan_plan",
            "sendable_controller", "check_gains", "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
 
 #: The most samples ``GET /api/runs/{id}/series`` sends (a chart is a few hundred pixels wide; a
@@ -203,6 +205,14 @@ def check_gains(cls: type[Controller[Any]], base: dict[str, Any], changes: dict[
                          validator="acrov_core.analysis.validation")
     return GainCheck(ok=bool(verdict.ok), errors=list(verdict.errors), warnings=list(verdict.warnings),
                      gains=proposed.model_dump(mode="json"), validator="acrov_core.analysis.validation")
+
+
+def suggest_damping(cls: type[Controller[Any]], gains: dict[str, Any], context: ControllerContext,
+                    axis: Axis) -> DampingSuggestion | None:
+    """The advisor's gain change for an oscillating ``axis`` (:func:`~acrov_core.analysis.damping_advice.damping_suggestion`)."""
+    from acrov_core.analysis.damping_advice import damping_suggestion
+
+    return damping_suggestion(cls(gains, context=context), axis)
 
 
 # --- recordings ------------------------------------------------------------------------------

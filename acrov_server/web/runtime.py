@@ -32,6 +32,8 @@ from acrov_core.trajectories import check_feasibility
 
 from .admission import Admission, AdmissionLimits
 from .prearm_checks import WebPrearm
+from .advisor import Advice, Advisor
+from acrov_core.analysis.damping_advice import DampingSuggestion
 from acrov_server.control.prearm import CheckResult
 from acrov_server.control.lease import LeaseManager
 from acrov_server.backends import Backend, HardwareBackend, LinkLimits, SimBackend
@@ -132,6 +134,9 @@ class Runtime:
         self._load_plan_files()
         self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
         self.history = FlightHistory(self.backend.period_s)  # web side only: filled in _fan_out
+        self.advisor = Advisor(settings, self.config)  # web side only: fed in _fan_out
+        self._advice: asyncio.Queue[tuple[str, Advice | None]] | None = None
+        self._advice_task: asyncio.Task[None] | None = None
         self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
         self.estop_flag = EstopFlag()
         self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
@@ -382,6 +387,10 @@ class Runtime:
     def _fan_out(self, frame: TelemetryFrame) -> None:
         self.hub.publish(frame)
         self.history.append(frame)
+        queue = self._advice
+        if queue is not None:
+            for change in self.advisor.observe(frame):
+                queue.put_nowait(change)
         if self.scene is not None:
             now = time.monotonic()
             if now - self._scene_last >= 1.0 / self.settings.scene_hz:  # update() only stores the frame
@@ -443,22 +452,48 @@ class Runtime:
         self.foxglove_url = feed.url
         sup.live = feed  # before the loop starts: from then on only the loop touches it
 
-    async def _start_workers(self) -> None:
-        """The workers, then the gains' pre-arm verdict (its first validator run pays the imports): an arm waits
-        for neither afterwards."""
-        await self.offload.start()
+    async def _publish_advice(self) -> None:
+        """The advisor's changes, in order: an oscillation's gain change computed in a worker, then each to the loop."""
+        assert self._advice is not None
+        while True:
+            code, advice = await self._advice.get()
+            try:
+                if advice is not None and advice.pending_axis is not None:
+                    advice = self.advisor.complete(advice, await self._damping(advice.pending_axis))
+                    if self.advisor.current.get(code) is not advice:
+                        continue  # ended, or dismissed, while it was computed
+                body = None if advice is None else advice.as_dict()
+                await self.command(lambda s: s.advise(code, body))
+            except Exception as exc:  # advice is never worth a stopped advisor
+                log.warning("advice %s not published: %s", code, exc)
+
+    async def _damping(self, axis: str) -> DampingSuggestion | None:
+        from acrov_server.jobs.work import sendable_controller, suggest_damping
+
+        snap = self.snapshot
         try:
-            await self.web_prearm.results(self)
-        except Exception as exc:  # the arm asks again, and says why if it fails then
-            log.warning("the pre-arm gains check could not run at start: %s", exc)
+            return await self.offload.run(suggest_damping, sendable_controller(snap.controller), dict(snap.gains),
+                                          self.config.controller_context(), axis)
+        except Exception as exc:
+            log.warning("no gain change computed for the %s oscillation: %s", axis, exc)
+            return None
+
+    async def dismiss_advice(self, code: str) -> bool:
+        """The pilot dismissed advice ``code``: its alert goes; False if there was none."""
+        if not self.advisor.dismiss(code):
+            return False
+        await self.command(lambda s: s.advise(code, None))
+        return True
 
     async def start(self) -> None:
         self._web_loop = asyncio.get_running_loop()
+        self._advice = asyncio.Queue()
+        self._advice_task = asyncio.create_task(self._publish_advice())
         self._start_scene()
         self._start_foxglove()
         # The workers start in the background: the first big request waits for them if it comes
         # within the second or two they take, nothing else does.
-        self._warm_up = asyncio.create_task(self._start_workers())
+        self._warm_up = asyncio.create_task(self.offload.start())
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         # Everything built so far lives as long as the server: keep it out of the collector's
         # scans, so that a full collection (a pause of milliseconds) does not hit the loop.
@@ -474,6 +509,9 @@ class Runtime:
     async def stop(self) -> None:
         self.stopping.set()
         self.hub.close_all()
+        if self._advice_task is not None:
+            self._advice_task.cancel()
+            self._advice_task = None
         if self.mavlink is not None:
             await asyncio.to_thread(self.mavlink.stop)  # its leases released, its sockets closed
         await asyncio.to_thread(self.loop.stop)

@@ -600,6 +600,16 @@ class PrearmSettingsOut(BaseModel):
     still_radps: float = Field(description="Body rates within this [rad/s]")
 
 
+class AdviceOut(BaseModel):
+    """One piece of advice while flying (docs/server.md, "Advice while flying")."""
+
+    code: Literal["payload", "thrust_reserve", "oscillation", "sensor_quality"]
+    message: str = Field(description="What it means and what to do, in a pilot's words")
+    t_s: float = Field(description="Vehicle time when it was raised or last changed [s]")
+    evidence: dict[str, Any] = Field(description="The numbers and series behind it (SI units in each key)")
+    action: dict[str, Any] | None = Field(description="kind gains (changes: a partial gain edit), or kind hint")
+
+
 class DepthZeroOut(BaseModel):
     depth_offset_m: float = Field(description="The offset now subtracted from the sensor's depth [m]")
 

@@ -932,6 +932,48 @@ export interface paths {
         patch: operations["edit_mark_api_marks__mark_id__patch"];
         trace?: never;
     };
+    "/api/advice": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Advice
+         * @description The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality), each with its
+         *     evidence (the numbers and series behind it) and its one action (a gain change is applied with the
+         *     ordinary PATCH /api/controller/gains, and reverted by its revert).
+         */
+        get: operations["advice_api_advice_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/advice/{code}/dismiss": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Dismiss
+         * @description Hide advice ``code`` until its evidence changes materially (its alert clears).
+         */
+        post: operations["dismiss_api_advice__code__dismiss_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -1042,6 +1084,41 @@ export interface components {
             refused: {
                 [key: string]: number;
             };
+        };
+        /**
+         * AdviceOut
+         * @description One piece of advice while flying (docs/server.md, "Advice while flying").
+         */
+        AdviceOut: {
+            /**
+             * Code
+             * @enum {string}
+             */
+            code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality";
+            /**
+             * Message
+             * @description What it means and what to do, in a pilot's words
+             */
+            message: string;
+            /**
+             * T S
+             * @description Vehicle time when it was raised or last changed [s]
+             */
+            t_s: number;
+            /**
+             * Evidence
+             * @description The numbers and series behind it (SI units in each key)
+             */
+            evidence: {
+                [key: string]: unknown;
+            };
+            /**
+             * Action
+             * @description kind gains (changes: a partial gain edit), or kind hint
+             */
+            action: {
+                [key: string]: unknown;
+            } | null;
         };
         /** AlertOut */
         AlertOut: {
@@ -6361,6 +6438,87 @@ export interface operations {
             };
             /** @description Over this endpoint's body limit (x-body-limit-bytes) */
             413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    advice_api_advice_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AdviceOut"][];
+                };
+            };
+        };
+    };
+    dismiss_api_advice__code__dismiss_post: {
+        parameters: {
+            query?: never;
+            header?: {
+                /** @description The pilot lease, while one is held */
+                "X-Lease"?: string | null;
+            };
+            path: {
+                code: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Ok"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such advice now */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Another client holds the pilot lease */
+            409: {
                 headers: {
                     [name: string]: unknown;
                 };

@@ -1,0 +1,29 @@
+"""The advisor's advice while flying: what holds now, with its evidence and action; dismissing one."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from ..access import GuardedRoute
+from ..deps import PilotDep, ReaderDep, RuntimeDep
+from ..schemas import AdviceOut, Ok, refusals
+from acrov_server.control.refusals import NotFound
+
+router = APIRouter(tags=["advice"], route_class=GuardedRoute)
+
+
+@router.get("/advice", response_model=list[AdviceOut])
+async def advice(runtime: RuntimeDep, _: ReaderDep) -> list[AdviceOut]:
+    """The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality), each with its
+    evidence (the numbers and series behind it) and its one action (a gain change is applied with the
+    ordinary PATCH /api/controller/gains, and reverted by its revert)."""
+    return [AdviceOut.model_validate(a.as_dict()) for a in runtime.advisor.current.values()
+            if a.pending_axis is None]
+
+
+@router.post("/advice/{code}/dismiss", response_model=Ok, responses=refusals(lease=True, not_found="No such advice now"))
+async def dismiss(code: str, runtime: RuntimeDep, _: PilotDep) -> Ok:
+    """Hide advice ``code`` until its evidence changes materially (its alert clears)."""
+    if not await runtime.dismiss_advice(code):
+        raise NotFound(f"no advice {code!r} holds now (GET /api/advice lists those that do)")
+    return Ok(message=f"advice {code} dismissed")

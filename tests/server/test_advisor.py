@@ -1,0 +1,113 @@
+"""Advice while flying: a payload picked up mid-dive, an over-gained PID's oscillation damped by the advice.
+
+The advisor is fed the supervisor's frames period by period (no threads, no wall clock), as the
+web side feeds it the published ones; one end-to-end test follows an advice through the server.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterator
+
+import pytest
+
+from acrov_client import AcrovClient
+from acrov_core.analysis.damping_advice import damping_suggestion
+from acrov_core.plant.environment import BuoyancyChange
+from acrov_server.control.supervisor import GainsStamp, Supervisor
+from acrov_server.jobs.work import check_gains, sendable_controller
+from acrov_server.testing import LiveServer
+from acrov_server.web.advisor import Advice, Advisor
+from acrov_server.web.runtime import Runtime
+
+from ..waiting import until
+from .conftest import TOKEN, settings_for, wait_for
+
+PAYLOAD_KG = 0.1
+
+
+def _fly(s: Supervisor, advisor: Advisor, seconds: float) -> list[tuple[float, str, Advice | None]]:
+    out = []
+    end = s.t_s + seconds
+    while s.t_s < end:
+        frame = s.tick()
+        out += [(frame.t, code, advice) for code, advice in advisor.observe(frame)]
+    return out
+
+
+@pytest.mark.parametrize("controller", ["pid", "l1"])
+def test_a_100_g_payload_mid_dive_is_advised_within_20_s_within_25_percent(tmp_path: Path, controller: str) -> None:
+    runtime = Runtime(settings_for(tmp_path, record=False, controller=controller))
+    s, advisor = runtime.supervisor, Advisor(runtime.settings, runtime.config)
+    s.set_setpoint(depth_m=0.4, pitch_rad=None)
+    assert _fly(s, advisor, 40.0) == []  # holding, as trimmed: nothing to say
+    picked_up = s.t_s
+    s.add_buoyancy_change(BuoyancyChange(t_s=picked_up, delta_n=-PAYLOAD_KG * runtime.config.vehicle.gravity_mps2))
+    raised = [(t, a) for t, code, a in _fly(s, advisor, 20.0) if code == "payload" and a is not None]
+    assert raised, "no payload advice within 20 s"
+    t, advice = raised[0]
+    grams = advice.evidence["estimate_g"]
+    assert abs(grams - PAYLOAD_KG * 1e3) <= 0.25 * PAYLOAD_KG * 1e3, (grams, advice.message)
+    assert "heavier" in advice.message and f"{abs(grams):.0f} g" in advice.message
+    assert advice.evidence["controller_estimates"]  # the controller's own estimate is part of the evidence
+
+
+def test_an_over_gained_pids_oscillation_gets_gains_that_stop_it_in_the_same_run(tmp_path: Path) -> None:
+    runtime = Runtime(settings_for(tmp_path, record=False, scenario="light-damping"))
+    s, advisor = runtime.supervisor, Advisor(runtime.settings, runtime.config)
+    # Gains loaded as a profile loads them (ranges only): 0.3 deg of phase margin on this plant.
+    s.controller.set_gains({"depth_kp": 8.0, "depth_ki": 2.0, "depth_kd": 0.0})
+    s.bank.gains_changed(s.controller, s.t_s)
+    s.set_setpoint(depth_m=0.4, pitch_rad=None)
+    changes = [a for _, code, a in _fly(s, advisor, 60.0) if code == "oscillation" and a is not None]
+    assert changes and changes[0].pending_axis == "depth" and changes[0].evidence["frequency_hz"] > 0
+    advice = advisor.complete(changes[0], damping_suggestion(s.controller, "depth"))
+    assert advice.action is not None and advice.action["kind"] == "gains"
+    before, after = advice.evidence["margins_before"], advice.evidence["margins_after"]
+    assert after["phase_margin_deg"] >= 30.0 > before["phase_margin_deg"]
+    # Applied as PATCH /api/controller/gains applies it: checked against the gains flown, then swapped in.
+    gains: dict[str, Any] = advice.action["changes"]
+    verdict = check_gains(sendable_controller("pid"), s.controller.gains.model_dump(mode="json"), gains,
+                          runtime.config.controller_context())
+    assert verdict.ok
+    s.apply_gains(gains, checked=GainsStamp(s.controller.name, s.controller.gains.model_dump(mode="json")),
+                  warnings=verdict.warnings)
+    settled = _fly(s, advisor, 15.0)
+    assert ("oscillation", None) in [(code, a) for _, code, a in settled]  # the advice ends with the swing
+    _fly_and_watch = []
+    end = s.t_s + 40.0
+    while s.t_s < end:
+        s.tick()
+        _fly_and_watch.append(s.alerts.is_active("oscillation"))
+    assert not any(_fly_and_watch)
+
+
+# --- through the server ---------------------------------------------------------------------------
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[LiveServer]:
+    live = LiveServer(settings_for(tmp_path)).start()
+    yield live
+    live.stop()
+
+
+def test_the_payload_advice_reaches_the_alerts_the_advice_list_and_the_recording(server: LiveServer) -> None:
+    with AcrovClient(server.url, token=TOKEN) as client:
+        client.setpoint(depth_m=0.4)
+        wait_for(client, lambda f: f["t"] > 40.0)
+        client.buoyancy_change(-PAYLOAD_KG * server.runtime.config.vehicle.gravity_mps2)
+        frame = wait_for(client, lambda f: any(a["code"] == "advice_payload" for a in f["alerts"]))
+        alert = next(a for a in frame["alerts"] if a["code"] == "advice_payload")
+        assert alert["severity"] == "info" and "heavier" in alert["message"]
+        listed = client.request("GET", "/api/advice").json()
+        assert [a["code"] for a in listed] == ["payload"] and listed[0]["evidence"]["windows"]
+        events = server.settings.recordings_path / str(client.health().run_id) / "events.jsonl"
+
+        def advised() -> bool:
+            lines = events.read_text().splitlines() if events.exists() else []
+            return any(json.loads(line).get("kind") == "advice" for line in lines)
+
+        until(advised, "no advice event in events.jsonl")
+        assert client.request("POST", "/api/advice/payload/dismiss").json()["ok"]
+        wait_for(client, lambda f: not any(a["code"] == "advice_payload" for a in f["alerts"]))
+        assert client.request("GET", "/api/advice").json() == []
