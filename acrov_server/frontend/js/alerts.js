@@ -23,6 +23,9 @@ export class AlertCenter {
    *          onChange?: () => void, onRaised?: (alert: {code: string, message: string}, severity: string) => void}} elements
    */
   constructor({ activeEl, historyEl, countEl, indicatorEl, onChange, onRaised }) {
+    /** @type {{decorate: (li: HTMLElement, code: string, canWrite: boolean) => void} | null} */
+    this.advice = null; // the advisor's alerts (advice_*): their plot and actions (advice.js)
+    this.canWrite = false;
     this.onRaised = onRaised;
     this.activeEl = activeEl;
     this.indicatorEl = indicatorEl; // the top bar's count: the alerts are seen without scrolling
@@ -148,6 +151,7 @@ export class AlertCenter {
             li.innerHTML = `<b></b><span></span>`;
             li.querySelector("b").textContent = a.code;
             li.querySelector("span").textContent = (stale ? "(last known) " : "") + (a.message ?? "");
+            if (this.advice && a.code.startsWith("advice_")) this.advice.decorate(li, a.code, this.canWrite);
             return li;
           })
         : [Object.assign(document.createElement("li"), { className: "alert none", textContent: "No active alerts" })]),

@@ -347,6 +347,10 @@ export class Api {
   applyGains(gains) { return this.patch("/api/controller/gains", gains); }
   /** @returns {Promise<GainsOut>} */
   revertGains() { return this.post("/api/controller/gains/revert", {}); }
+  /** @returns {Promise<Schemas['AdviceOut'][]>} */
+  advice() { return this.get("/api/advice"); }
+  /** @param {string} code @returns {Promise<Schemas['Ok']>} */
+  dismissAdvice(code) { return this.post(`/api/advice/${encodeURIComponent(code)}/dismiss`, {}); }
   /** @returns {Promise<GainsOut>} */
   saveGains() { return this.post("/api/controller/gains/save", {}); }
 

@@ -11,6 +11,7 @@ import { Hud } from "./hud.js";
 import { Lease } from "./lease.js";
 import { ModePanel, normalizeMode } from "./modes.js";
 import { PrearmChecklist } from "./prearm.js";
+import { AdviceBook } from "./advice.js";
 import { AXES, Pilot } from "./pilot.js";
 import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
 import { ThrustBars } from "./thrust.js";
@@ -135,6 +136,9 @@ class Console {
       onEstop: () => showMessage("E-STOP: all thrusters off, latched.", "critical", this.action({ id: "rearm", label: "Re-arm (Manual)" })),
     });
     this.prearm = new PrearmChecklist($("#prearm"), this.api, { onMessage: say, onError: fail });
+    this.advice = new AdviceBook(this.api, { onChange: () => this.alerts.render(), onMessage: say, onError: fail });
+    this.alerts.advice = this.advice;
+    this.alerts.canWrite = this.api.canWrite;
     this.gains = new GainPanel($("#gain-panel"), this.api, { onMessage: say });
     this.pilot = new Pilot(this.api, {
       scaleInput: $("#pilot-scale"),
@@ -568,6 +572,7 @@ class Console {
     const ref = f.reference;
     const t = f.t;
     this.health.onFrame(f);
+    this.advice.update(f.alerts);
     this.alerts.updateServer(f.alerts);
     this.dirty = true;
     if (this.replay.active) return; // the charts show the recording; the readouts stay live
