@@ -44,8 +44,10 @@ def _core_registrars() -> list[Registrar]:
     from .report import add_subparsers as add_report
     from .run import add_subparsers as add_run
     from .tune import add_subparsers as add_tuning
+    from .retune import add_subparsers as add_retune
 
-    return [add_run, add_analysis, add_adaptive, add_tuning, add_identify, add_calibration, add_campaign, add_report]
+    return [add_run, add_analysis, add_adaptive, add_tuning, add_identify, add_retune, add_calibration, add_campaign,
+            add_report]
 
 
 def _version() -> str:

@@ -23,7 +23,8 @@ if TYPE_CHECKING:
     from acrov_core.identification.identify import Axis, IdentificationResult
     from acrov_core.experiments.plant_files import PlantSpec
 
-__all__ = ["add_subparsers", "identify_command", "format_identification", "segment_span"]
+__all__ = ["add_subparsers", "identify_command", "format_identification", "segment_span", "recording_plant",
+           "identified_plant"]
 
 _AXES: dict[str, Sequence["Axis"]] = {"heave": ("heave",), "pitch": ("pitch",), "both": ("heave", "pitch")}
 
@@ -64,7 +65,7 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
     p.set_defaults(func=identify_command)
 
 
-def _recording_plant(path: Path) -> str:
+def recording_plant(path: Path) -> str:
     """The plant a recording names: meta.json's, or the plant of metrics.json's scenario, else appendix-e."""
     from acrov_core.experiments.plant_files import DEFAULT_PLANT
     from acrov_core.recording.recordings import read_meta
@@ -86,8 +87,8 @@ def _recording_plant(path: Path) -> str:
         return DEFAULT_PLANT
 
 
-def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, source: Path) -> None:
-    """The plant with the identifiable estimates replaced, range-checked, written to ``out``."""
+def identified_plant(result: "IdentificationResult", plant: "PlantSpec", *, name: str, source: Path) -> "PlantSpec":
+    """``plant`` with the identifiable estimates replaced, range-checked (a :class:`UserError` says what is refused)."""
     from pydantic import ValidationError
 
     from acrov_core.identification.identify import plant_values
@@ -96,13 +97,21 @@ def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, 
     values = plant_values(result, plant)
     try:
         new = plant.with_values(values)
-        data = {**new.file_data(), "name": (out.stem or "identified")[:64],
+        data = {**new.file_data(), "name": (name or "identified")[:64],
                 "description": f"{plant.name} with {', '.join(values) or 'nothing'} identified from {source} "
                                f"(acrov identify)"[:4000]}
-        new = PlantSpec.model_validate(data)
+        return PlantSpec.model_validate(data)
     except ValidationError as exc:
         problems = "; ".join(describe_error(e) if e.get("loc") else error_message(e) for e in exc.errors())
-        raise UserError(f"--out {out}: the identified plant is refused: {problems} (not written)") from None
+        raise UserError(f"the identified plant is refused: {problems} (not written)") from None
+
+
+def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, source: Path) -> None:
+    """The plant with the identifiable estimates replaced, range-checked, written to ``out``."""
+    try:
+        new = identified_plant(result, plant, name=out.stem, source=source)
+    except UserError as exc:
+        raise UserError(f"--out {out}: {exc}") from None
     try:
         out.write_text(new.to_toml())
     except OSError as exc:
@@ -173,7 +182,7 @@ def identify_command(args: argparse.Namespace) -> int:
     if path.is_dir() and not any((path / n).is_file() for n in ("telemetry.csv", "timeseries.csv")):
         raise UserError(f"{path}: not a recording (no telemetry.csv or timeseries.csv)")
     ts = load_timeseries(path)
-    plant_name = args.plant or _recording_plant(path)
+    plant_name = args.plant or recording_plant(path)
     plant = load_plant(plant_name)
     if plant.thrusters.units is not None:
         raise UserError(f"--plant {plant_name}: identification reads the AC-ROV's vertical pair (thrusters 5 and 6) "
