@@ -21,8 +21,11 @@ from acrov_core.experiments.data_folders import user_data_dir
 from .addresses import LOOPBACK_NAMES, is_loopback, parse_endpoint
 
 CheckSetting = Literal["on", "warn", "off"]
+#: The pre-dive checks, in the checklist's order; each has its setting ``prearm_<name>``
+#: (:mod:`acrov_server.control.prearm` makes them).
+PREARM_CHECKS = ("sensor_link", "depth_zero", "attitude", "thrusters", "leak", "gains", "plan", "disk", "clock")
 
-__all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH"]
+__all__ = ["Settings", "FRONTEND_DIR", "MIN_TOKEN_LENGTH", "CheckSetting", "PREARM_CHECKS"]
 
 #: Shortest pilot token accepted: 16 characters (about 96 bits for a urlsafe token).
 MIN_TOKEN_LENGTH = 16
@@ -276,8 +279,6 @@ class Settings(BaseSettings):
 
     def prearm_settings(self) -> dict[str, CheckSetting]:
         """Each pre-dive check's setting, by the check's name (``prearm_<name>``)."""
-        from acrov_server.control.prearm import PREARM_CHECKS
-
         return {name: getattr(self, f"prearm_{name}") for name in PREARM_CHECKS}
 
     @property

@@ -17,14 +17,13 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
-from ..errors import UserError, describe_error, error_message
+from ..errors import UserError
 
 if TYPE_CHECKING:
     from acrov_core.identification.identify import Axis, IdentificationResult
     from acrov_core.experiments.plant_files import PlantSpec
 
-__all__ = ["add_subparsers", "identify_command", "format_identification", "segment_span", "recording_plant",
-           "identified_plant"]
+__all__ = ["add_subparsers", "identify_command", "format_identification", "segment_span"]
 
 _AXES: dict[str, Sequence["Axis"]] = {"heave": ("heave",), "pitch": ("pitch",), "both": ("heave", "pitch")}
 
@@ -65,49 +64,10 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
     p.set_defaults(func=identify_command)
 
 
-def recording_plant(path: Path) -> str:
-    """The plant a recording names: meta.json's, or the plant of metrics.json's scenario, else appendix-e."""
-    from acrov_core.experiments.plant_files import DEFAULT_PLANT
-    from acrov_core.recording.recordings import read_meta
-    from acrov_core.experiments.scenarios import load_scenario
-
-    folder = path if path.is_dir() else path.parent
-    plant = read_meta(folder).get("plant")
-    if isinstance(plant, str) and plant:
-        return plant
-    try:
-        scenario = json.loads((folder / "metrics.json").read_text()).get("scenario")
-    except (OSError, ValueError, AttributeError):
-        return DEFAULT_PLANT
-    if not isinstance(scenario, str):
-        return DEFAULT_PLANT
-    try:
-        return load_scenario(scenario).plant
-    except UserError:
-        return DEFAULT_PLANT
-
-
-def identified_plant(result: "IdentificationResult", plant: "PlantSpec", *, name: str, source: Path) -> "PlantSpec":
-    """``plant`` with the identifiable estimates replaced, range-checked (a :class:`UserError` says what is refused)."""
-    from pydantic import ValidationError
-
-    from acrov_core.identification.identify import plant_values
-    from acrov_core.experiments.plant_files import PlantSpec
-
-    values = plant_values(result, plant)
-    try:
-        new = plant.with_values(values)
-        data = {**new.file_data(), "name": (name or "identified")[:64],
-                "description": f"{plant.name} with {', '.join(values) or 'nothing'} identified from {source} "
-                               f"(acrov identify)"[:4000]}
-        return PlantSpec.model_validate(data)
-    except ValidationError as exc:
-        problems = "; ".join(describe_error(e) if e.get("loc") else error_message(e) for e in exc.errors())
-        raise UserError(f"the identified plant is refused: {problems} (not written)") from None
-
-
 def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, source: Path) -> None:
     """The plant with the identifiable estimates replaced, range-checked, written to ``out``."""
+    from acrov_core.identification.plant_update import identified_plant
+
     try:
         new = identified_plant(result, plant, name=out.stem, source=source)
     except UserError as exc:
@@ -182,6 +142,8 @@ def identify_command(args: argparse.Namespace) -> int:
     if path.is_dir() and not any((path / n).is_file() for n in ("telemetry.csv", "timeseries.csv")):
         raise UserError(f"{path}: not a recording (no telemetry.csv or timeseries.csv)")
     ts = load_timeseries(path)
+    from acrov_core.identification.plant_update import recording_plant
+
     plant_name = args.plant or recording_plant(path)
     plant = load_plant(plant_name)
     if plant.thrusters.units is not None:

@@ -1,6 +1,6 @@
 """``acrov retune``: identify from a recording, design gains, validate, compare (parsing and printing only).
 
-The work is :func:`acrov_core.analysis.retune.retune`. Nothing is applied: the report proposes
+The work is :func:`acrov_core.assistant.retune.retune`. Nothing is applied: the report proposes
 gains, which the pilot applies with the ordinary gain edit (PATCH /api/controller/gains).
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from acrov_core.analysis.retune import GainsReport, RetuneResult
+    from acrov_core.assistant.retune import GainsReport, RetuneResult
 
 __all__ = ["add_subparsers", "retune_command", "format_retune"]
 
@@ -59,7 +59,7 @@ def format_retune(result: "RetuneResult") -> str:
 
 def retune_command(args: argparse.Namespace) -> int:
     """Handler of ``acrov retune``."""
-    from acrov_core.analysis.retune import retune
+    from acrov_core.assistant.retune import retune
 
     result = retune(Path(args.path), controller=args.controller, plant=args.plant,
                     out=Path(args.out) if args.out else None)

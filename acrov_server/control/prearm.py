@@ -23,7 +23,7 @@ from typing import Iterable, Literal, Mapping
 from acrov_core.sensing.sample_check import SensorStatus
 from acrov_core.signals import SensorSample
 
-from acrov_server.settings import CheckSetting
+from acrov_server.settings import PREARM_CHECKS, CheckSetting
 
 from .disk_space import DiskReading
 
@@ -36,8 +36,6 @@ CheckState = Literal["pass", "warn", "fail", "off"]
 LOOP_CHECKS = ("sensor_link", "depth_zero", "attitude", "thrusters", "leak", "disk", "clock")
 #: The checks the web side computes (they run the validator and the plan's feasibility).
 WEB_CHECKS = ("gains", "plan")
-#: Every check, in the checklist's order; each has its setting ``prearm_<name>``.
-PREARM_CHECKS = ("sensor_link", "depth_zero", "attitude", "thrusters", "leak", "gains", "plan", "disk", "clock")
 
 #: A wall clock before 2025-01-01 (Unix seconds) is not set: a Pi without a clock battery boots in 1970.
 CLOCK_SANE_AFTER_S = 1_735_689_600.0

@@ -9,13 +9,13 @@ change. The plan's verdict is the scenario's plan's, computed once at start.
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING, Any
+from acrov_core.controllers.base import ControllerContext
 
 from acrov_server.control.prearm import CheckResult, judged
+from acrov_server.control.supervisor import StateSnapshot
+from acrov_server.jobs.offload import Offload
 from acrov_server.jobs.work import GainCheck, check_gains, sendable_controller
-
-if TYPE_CHECKING:
-    from .runtime import Runtime
+from acrov_server.settings import CheckSetting, Settings
 
 __all__ = ["WebPrearm"]
 
@@ -36,11 +36,12 @@ class WebPrearm:
         self.plan_name = plan_name
         self._verdict: tuple[str, GainCheck] | None = None
 
-    async def results(self, runtime: "Runtime") -> tuple[CheckResult, ...]:
-        """Both checks now, judged by the settings."""
-        settings = runtime.settings.prearm_settings()
-        gains = await self._gains(runtime, settings["gains"] != "off")
-        plan = judged("plan", settings["plan"], self._plan_problem(), f"the plan {self.plan_name!r} is feasible here")
+    async def results(self, settings: Settings, snapshot: StateSnapshot, offload: Offload,
+                      context: ControllerContext) -> tuple[CheckResult, ...]:
+        """Both checks now, judged by ``settings``; the validator runs in ``offload``'s worker (cached per gains)."""
+        wanted = settings.prearm_settings()
+        gains = await self._gains(snapshot, offload, context, wanted["gains"]) if wanted["gains"] != "off" else None
+        plan = judged("plan", wanted["plan"], self._plan_problem(), f"the plan {self.plan_name!r} is feasible here")
         return (gains if gains is not None else judged("gains", "off", None, ""), plan)
 
     def _plan_problem(self) -> str | None:
@@ -50,21 +51,18 @@ class WebPrearm:
         return (f"the plan {self.plan_name!r} cannot be flown here: {self.plan_errors[0]}{more}; choose another "
                 "scenario or plan")
 
-    async def _gains(self, runtime: "Runtime", wanted: bool) -> CheckResult | None:
-        if not wanted:
-            return None
-        snap = runtime.snapshot
+    async def _gains(self, snap: StateSnapshot, offload: Offload, context: ControllerContext,
+                     setting: CheckSetting) -> CheckResult:
         key = snap.controller + json.dumps(snap.gains, sort_keys=True)
         cached = self._verdict
         if cached is None or cached[0] != key:
-            verdict = await runtime.offload.run(check_gains, sendable_controller(snap.controller), dict(snap.gains),
-                                                {}, runtime.config.controller_context())
+            verdict = await offload.run(check_gains, sendable_controller(snap.controller), dict(snap.gains), {},
+                                        context)
             cached = self._verdict = (key, verdict)
-        return self._judge(runtime, snap.controller, cached[1])
+        return self._judge(snap.controller, cached[1], setting)
 
     @staticmethod
-    def _judge(runtime: "Runtime", controller: str, verdict: GainCheck) -> CheckResult:
-        setting: Any = runtime.settings.prearm_gains
+    def _judge(controller: str, verdict: GainCheck, setting: CheckSetting) -> CheckResult:
         if not verdict.ok:
             first = verdict.errors[0] if verdict.errors else "refused"
             return judged("gains", setting, f"the validator finds {controller}'s gains unsafe: {first}; revert them "

@@ -325,12 +325,16 @@ class Runtime:
 
     async def prearm(self) -> tuple[CheckResult, ...]:
         """Every pre-dive check now: the loop's (from the last period's snapshot) and the web side's."""
-        return (*self.snapshot.prearm, *await self.web_prearm.results(self))
+        return (*self.snapshot.prearm, *await self._web_prearm())
 
     async def arm(self, *, force: bool = False) -> ModeOut:
         """Arm after the pre-dive checks (the web side's computed here, the loop's in the period that arms)."""
-        web = await self.web_prearm.results(self)
+        web = await self._web_prearm()
         return await self.command(lambda s: s.arm(web, force=force))
+
+    async def _web_prearm(self) -> tuple[CheckResult, ...]:
+        return await self.web_prearm.results(self.settings, self.snapshot, self.offload,
+                                             self.config.controller_context())
 
     def estop(self, received_at: float) -> int:
         """E-STOP from the next period on: sets a flag, waits on nothing; returns its ticket."""

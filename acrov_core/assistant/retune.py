@@ -85,7 +85,7 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
         Not a recording, a controller that is not designed yet, an identification that fails,
         or an identified plant outside the plant file's ranges.
     """
-    from acrov_core.cli.identify import recording_plant
+    from acrov_core.identification.plant_update import recording_plant
     from acrov_core.experiments.plant_files import load_plant
     from acrov_core.identification.identify import IdentificationError, Prior, find_segments, identify, \
         vertical_characteristic
@@ -131,7 +131,7 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
 def _identified(result: "IdentificationResult", spec: "PlantSpec", *, name: str,
                 source: Path) -> tuple["PlantSpec", dict[str, str]]:
     """The plant with each identifiable estimate that its ranges admit; those refused, with why."""
-    from acrov_core.cli.identify import identified_plant
+    from acrov_core.identification.plant_update import identified_plant
 
     refused: dict[str, str] = {}
     for key, est in result.params.items():
