@@ -78,7 +78,7 @@ class LoopInputs:
     status : SensorStatus
         The sample check's verdict on this period's packet.
     last_bad_t_s : float
-        Vehicle time of the last packet that was missing or invalid (-inf: none) [s].
+        Vehicle time of the last packet received invalid, or of the link lost (-inf: neither) [s].
     link_lost : bool
         The sensor failsafe's row is on.
     sample : SensorSample or None
@@ -144,9 +144,9 @@ def loop_checks(x: LoopInputs, settings: Mapping[str, CheckSetting], *, link_win
 
 
 def _link_problem(x: LoopInputs, window_s: float) -> str | None:
-    if x.link_lost or not x.status.received:
+    if x.link_lost:
         return "no sensor packet is arriving: check the tether and the sensor board"
-    if not (x.status.depth_ok and x.status.attitude_ok):
+    if x.status.received and not (x.status.depth_ok and x.status.attitude_ok):
         reasons = ", ".join(x.status.reasons) or "invalid"
         return f"the sensor packets are not valid ({reasons}): check the sensor board"
     since = x.t_s - x.last_bad_t_s

@@ -565,7 +565,10 @@ class Supervisor:
         self.seq += 1
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
-        if not self.backend.sensor_status.ok:
+        status = self.backend.sensor_status
+        # A packet that came and was bad, or none for the sensor failsafe's timeout: a period without
+        # a fresh packet (a link's occasional loss) is neither.
+        if (status.received and not (status.depth_ok and status.attitude_ok)) or self.failsafes.link_lost:
             self._last_bad_t_s = frame.t_s
         triggered = self.failsafes.after_step(self.backend.sensor_status, frame, now=now,
                                               link=self.backend.link_stats(), controlled=any(axes_driven(mode)),

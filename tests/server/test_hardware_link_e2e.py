@@ -487,6 +487,9 @@ def test_a_3_s_link_cut_and_its_recovery(link: Pair) -> None:
     state = link.until(lambda: link.api.get("/api/state").json(),
                        lambda f: not any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
     assert state["armed"] is False
+    # The pre-dive check wants the link valid for 2 s first (docs/server.md, "Pre-dive checks").
+    link.until(lambda: link.api.get("/api/prearm").json()["checks"],
+               lambda checks: next(c for c in checks if c["name"] == "sensor_link")["state"] == "pass")
     link.api.post("/api/manual", json={}).raise_for_status()
     link.api.post("/api/arm").raise_for_status()
     recovered = link.until(link.truth, lambda t: not t["power_stage"]["watchdog_tripped"] and t["power_stage"]["armed"])

@@ -61,6 +61,10 @@ def test_each_loop_check_fails_on_its_own_condition_and_only_then() -> None:
         states = _judge(x)
         assert states[name] == "fail" and {s for n, s in states.items() if n != name} == {"pass"}, (name, states)
         assert _judge(x, **{name: "warn"})[name] == "warn" and _judge(x, **{name: "off"})[name] == "off"
+    # A period without a fresh packet is no failure (a link's occasional loss); the link lost is.
+    missing = SensorStatus(10.0, False, True, True, False, ("missing",), 0.1, 0.1)
+    assert _judge(_inputs(status=missing))["sensor_link"] == "pass"
+    assert _judge(_inputs(status=missing, link_lost=True))["sensor_link"] == "fail"
     # A disk below the warning level only is amber, whatever the setting.
     assert _judge(_inputs(disk=DiskReading(int(5e8), "low")))["disk"] == "warn"
     assert failed([judged("gains", "on", "unstable", "")])[0].reason == "unstable"
@@ -106,7 +110,10 @@ def _invalid(frame: dict[str, Any]) -> bool:
 def test_arming_is_refused_by_each_sensor_fault_and_the_leak_each_named(rest: AcrovClient) -> None:
     for kind in ("sensor_nan", "sensor_range", "depth_fault", "sensor_stuck", "link_cut"):
         rest.sensor_fault(kind)
-        wait_for(rest, _invalid)
+        if kind == "link_cut":  # a period without a packet is no failure; the link lost is
+            wait_for(rest, lambda f: any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
+        else:
+            wait_for(rest, _invalid)
         checks = _refused(rest)
         assert [c["name"] for c in checks] == ["sensor_link"], (kind, checks)
         if kind == "link_cut":
