@@ -23,6 +23,7 @@ from acrov_server.web.runtime import Runtime
 
 from ..waiting import until
 from .conftest import TOKEN, settings_for, wait_for
+from .mavlink_gcs import Gcs, mavlink2
 
 PAYLOAD_KG = 0.1
 
@@ -86,12 +87,17 @@ def test_an_over_gained_pids_oscillation_gets_gains_that_stop_it_in_the_same_run
 # --- through the server ---------------------------------------------------------------------------
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[LiveServer]:
-    live = LiveServer(settings_for(tmp_path)).start()
+    live = LiveServer(settings_for(tmp_path, mavlink=("udpin:127.0.0.1:0",))).start()
     yield live
     live.stop()
 
 
-def test_the_payload_advice_reaches_the_alerts_the_advice_list_and_the_recording(server: LiveServer) -> None:
+def test_the_payload_advice_reaches_the_alerts_the_advice_list_the_recording_and_mavlink(server: LiveServer) -> None:
+    mav = server.runtime.mavlink
+    assert mav is not None
+    gcs = Gcs(f"udpout:127.0.0.1:{next(e.local_address[1] for e in mav.endpoints)}")
+    gcs.heartbeat()
+    assert gcs.recv("HEARTBEAT") is not None
     with AcrovClient(server.url, token=TOKEN) as client:
         client.setpoint(depth_m=0.4)
         wait_for(client, lambda f: f["t"] > 40.0)
@@ -108,6 +114,9 @@ def test_the_payload_advice_reaches_the_alerts_the_advice_list_and_the_recording
             return any(json.loads(line).get("kind") == "advice" for line in lines)
 
         until(advised, "no advice event in events.jsonl")
+        text = gcs.text("advice_payload")
+        assert text is not None and text.severity == mavlink2.MAV_SEVERITY_INFO
+        gcs.close()
         assert client.request("POST", "/api/advice/payload/dismiss").json()["ok"]
         wait_for(client, lambda f: not any(a["code"] == "advice_payload" for a in f["alerts"]))
         assert client.request("GET", "/api/advice").json() == []
