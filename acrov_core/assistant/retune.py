@@ -100,9 +100,9 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
     ts = load_timeseries(path)
     plant_name = plant or recording_plant(path)
     spec = load_plant(plant_name)
-    prior = Prior.from_plant(spec)
-    c = vertical_characteristic(ts, spec)
     try:
+        prior = Prior.from_plant(spec)
+        c = vertical_characteristic(ts, spec)
         result = identify(ts, spec, find_segments(ts, prior, ("heave", "pitch"), characteristic=c),
                           hold=list(DEFAULT_HOLD), characteristic=c)
     except IdentificationError as exc:

@@ -6,8 +6,13 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
 import pytest
 from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
+
+from acrov_core.errors import UserError
+from acrov_core.recording.recordings import load_timeseries
+from ..waiting import until
 
 from .conftest import ServerProcess, screenshot, start_server, updating_doc_images
 
@@ -150,6 +155,9 @@ def test_trajectory_upload_start_and_scene(page, fresh: ServerProcess, browser, 
     wait_until(page, "() => document.querySelector('[data-testid=trajectory-status]').textContent.includes('Dam scan planned')")
     assert mode_active(fresh) == "trajectory"  # planning did not start anything
     assert "dam scan" in page.get_by_test_id("trajectory-list").inner_text()
+    # A level scan's pitch axis spans a few degrees around 0, not uPlot's default 0-100 deg for a constant.
+    lo, hi = page.evaluate("() => { const s = window.acrovConsole.trajectories.chart.scales.deg; return [s.min, s.max]; }")
+    assert -10 <= lo <= -5 and 5 <= hi <= 10, (lo, hi)
 
 
 def scene_screenshot(browser, server: ServerProcess) -> None:
@@ -295,3 +303,37 @@ def test_take_control_keeps_the_lease_and_alerts_when_lost(page, fresh: ServerPr
     page.get_by_test_id("mode-hold").click()
     wait_until(page, "() => document.querySelector('[data-testid=message]').textContent.includes('intruder has control')")
     assert "LEASE LOST" in lease.inner_text()  # the loss stays on screen until the pilot acts
+
+
+def test_the_bluerov2s_eight_thrusters_have_their_bars(page, tmp_path: Path) -> None:
+    """A plant with eight thrusters: eight bars named by its file, the four verticals pushing on a dive."""
+    server = start_server(tmp_path, "--scenario", "bluerov2-nominal")
+    try:
+        with server.api() as api:
+            thrusters = api.get("/api/config").json()["thrusters"]
+        assert [t["group"] for t in thrusters] == [None] * 4 + ["front"] * 2 + ["rear"] * 2
+        open_console(page, server)
+        wait_until(page, "() => document.querySelectorAll('.thrust-row').length === 8")
+        names = page.locator(".thrust-name").all_inner_texts()
+        assert names == [t["name"] for t in thrusters] and names[6] == "M7 rear-right vertical"
+        page.locator("body").click(position={"x": 5, "y": 300})
+        page.keyboard.down("KeyF")  # dive: the four verticals push down, the horizontals stay at zero
+        wait_until(page, "() => [5, 6, 7, 8].every((i) => parseFloat(document.querySelector("
+                         "`[data-testid=thrust-${i}] .thrust-value`).textContent) > 1)")
+        assert page.locator("[data-testid=thrust-1] .thrust-value").inner_text() == "+0.00"
+        page.keyboard.up("KeyF")
+        # The recording keeps all eight (thrust7_n, ... after the server's columns) and reads back whole.
+        (folder,) = (tmp_path / "runs" / "recordings").iterdir()
+
+        def dived() -> bool:
+            try:
+                ts = load_timeseries(folder)
+            except UserError:  # no row flushed yet
+                return False
+            return ts.thrust_cmd_n.shape[1] == 8 and float(np.max(ts.thrust_cmd_n[:, 6])) > 1.0
+
+        until(dived, "the recording's thrust7_cmd_n never showed the dive", pause=lambda: page.wait_for_timeout(200))
+        ts = load_timeseries(folder)
+        assert (ts.front_columns, ts.rear_columns) == ((4, 5), (6, 7)) and np.max(abs(ts.thrust_cmd_n[:, :4])) < 1e-9
+    finally:
+        server.stop()

@@ -74,6 +74,8 @@ export class VehicleHealth {
     this.sending = sending;
     this.frames = new Window(RATE_WINDOW_MS);
     this.saturation = new Window(SATURATION_WINDOW_MS);
+    /** The thrusters with a heave component (config's vertical groups): 5 and 6 on the AC-ROV. @type {number[]} */
+    this.vertical = [4, 5];
     this.overruns = new Window(OVERRUN_WINDOW_MS); // [at, total overruns] per poll
     this.inputs = []; // [at, pilot_inputs] of the last two polls
     /** @type {import('./api.js').Schemas['LinkStats'] | null | undefined} */
@@ -91,7 +93,7 @@ export class VehicleHealth {
     const now = performance.now();
     this.frames.push(now);
     const sat = f.saturated;
-    this.saturation.push(now, sat[4] || sat[5] ? 1 : 0);
+    this.saturation.push(now, this.vertical.some((i) => sat[i]) ? 1 : 0);
     this.link = f.link;
     if (typeof f.dropped === "number") this.dropped = f.dropped;
   }
@@ -160,9 +162,11 @@ export class VehicleHealth {
                     : "Pilot inputs per second the server receives (this console is not sending: idle)" };
     const totals = this.overruns.values(now);
     const recent = totals.length ? totals[totals.length - 1] - totals[0] : NaN;
-    out.overruns = { text: this.health ? `${recent} in 10 s · ${this.health.overruns} total` : "–",
+    // The total goes in the title: beside the recent count it did not fit the cell at 1024 px.
+    out.overruns = { text: this.health ? `${recent} in 10 s` : "–",
                      level: this.health ? levelAbove(recent, THRESHOLDS.overruns) : "idle",
-                     title: "Control periods that ran late (the machine is overloaded)" };
+                     title: "Control periods that ran late (the machine is overloaded)" +
+                       (this.health ? `: ${this.health.overruns} since the server started` : "") };
     const sat = this.saturation.values(now);
     const share = sat.length ? sat.reduce((x, y) => x + y, 0) / sat.length : NaN;
     out.saturation = { text: Number.isFinite(share) ? `${Math.round(share * 100)} % of 5 s` : "–",
