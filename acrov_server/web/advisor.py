@@ -32,6 +32,7 @@ import numpy as np
 from acrov_core.analysis.damping_advice import DampingSuggestion
 from acrov_core.analysis.heave_balance import HeaveBalance, WindowEstimate
 from acrov_core.closed_loop.simulation import SimConfig
+from acrov_core.plant.thrusters import vertical_thrusters
 
 from acrov_server.control.telemetry_frame import TelemetryFrame
 from acrov_server.settings import Settings
@@ -80,7 +81,9 @@ class Advisor:
     def __init__(self, settings: Settings, config: SimConfig) -> None:
         self.settings = settings
         self.vehicle = config.vehicle
-        self.limit_n = config.thrusters.limit_n
+        # The thrusters with a heave component, each with its (reverse, forward) limit [N]: 5 and 6 on the AC-ROV.
+        self.vertical = vertical_thrusters(config.thrusters)
+        self.limits_n = tuple((u.reverse_n, u.forward_n) for u in config.thrusters.geometry_units)
         self.noise_m = config.sensors.depth_noise_m
         self.balance = HeaveBalance(config.vehicle, window_s=settings.advice_window_s)
         self.current: dict[str, Advice] = {}
@@ -206,21 +209,25 @@ class Advisor:
     # --- thrust reserve -------------------------------------------------------------------
     def _reserve(self, f: TelemetryFrame, out: list[Change]) -> None:
         driven = f.armed and (f.mode.auto_depth or f.mode.auto_pitch)
-        used = [abs(x) / self.limit_n for x in f.thrust_n[4:6]]
-        reserve = 1.0 - max(used)
+        used = {i: _share(f.thrust_n[i], self.limits_n[i]) for i in self.vertical if i < len(f.thrust_n)}
+        if not used:
+            return
+        worst = max(used, key=lambda i: used[i])
+        reserve = 1.0 - used[worst]
         low = driven and reserve < self.settings.advice_reserve_fraction
         hold_s = self.settings.advice_reserve_s
         if low:
             self._ok_since = None
             self._low_since = f.t if self._low_since is None else self._low_since
             if f.t - self._low_since >= hold_s:
-                which = 5 + int(used[1] > used[0])
+                which = worst + 1
+                limit = self.limits_n[worst][1 if f.thrust_n[worst] >= 0 else 0]
                 advice = Advice("thrust_reserve", f"thruster {which} has been within "
-                                f"{self.settings.advice_reserve_fraction * 100:.0f} % of its {self.limit_n:g} N limit "
+                                f"{self.settings.advice_reserve_fraction * 100:.0f} % of its {abs(limit):g} N limit "
                                 f"for {hold_s:g} s at {f.state.depth_rate_mps * 100:+.1f} cm/s: slow the plan, or "
                                 "switch to l1_ext_sat", f.t,
                                 evidence={"thruster": which, "reserve_fraction": reserve,
-                                          "thrust_n": list(f.thrust_n[4:6])},
+                                          "thrust_n": [f.thrust_n[i] for i in self.vertical]},
                                 action={"kind": "hint", "label": "slow the plan or switch to l1_ext_sat"})
                 self._set(out, advice, float(which), tolerance=0.5)
             return
@@ -278,6 +285,12 @@ class Advisor:
             self._set(out, advice, noise * 100, tolerance=noise * 100 * 0.5)
         elif self._noisy == 0:
             self._end(out, "sensor_quality")
+
+
+def _share(thrust_n: float, limits_n: tuple[float, float]) -> float:
+    """How much of its limit in that direction a thruster uses (0 to 1)."""
+    reverse, forward = limits_n
+    return thrust_n / forward if thrust_n >= 0 else thrust_n / reverse
 
 
 def _estimates(f: TelemetryFrame) -> dict[str, float]:

@@ -120,3 +120,15 @@ def test_the_payload_advice_reaches_the_alerts_the_advice_list_the_recording_and
         assert client.request("POST", "/api/advice/payload/dismiss").json()["ok"]
         wait_for(client, lambda f: not any(a["code"] == "advice_payload" for a in f["alerts"]))
         assert client.request("GET", "/api/advice").json() == []
+
+
+def test_a_thruster_held_near_its_limit_is_advised_with_which_and_what_to_do(tmp_path: Path) -> None:
+    runtime = Runtime(settings_for(tmp_path, record=False))
+    s, advisor = runtime.supervisor, Advisor(runtime.settings, runtime.config)
+    s.set_setpoint(depth_m=0.4, pitch_rad=None)
+    _fly(s, advisor, 30.0)
+    # 0.9 N more buoyancy: holding the depth takes 2.1 N down of the pair's 2.2 N.
+    s.add_buoyancy_change(BuoyancyChange(t_s=s.t_s, delta_n=0.9))
+    raised = [a for _, code, a in _fly(s, advisor, 30.0) if code == "thrust_reserve" and a is not None]
+    assert raised and raised[0].evidence["thruster"] in (5, 6) and raised[0].evidence["reserve_fraction"] < 0.1
+    assert "slow the plan" in raised[0].message
