@@ -536,6 +536,8 @@ def test_sigkill_of_the_server_trips_the_power_stage_watchdog(link: Pair) -> Non
     # The fault tests above met their failsafes (the leak surfaced, a failed depth handed the heave
     # back): armed, hold 0.4 m again.
     if not link.api.get("/api/mode").json()["armed"]:
+        # The pre-dive checks first: the link valid again for 2 s after the faults (docs/server.md).
+        link.until(lambda: link.api.get("/api/prearm").json(), lambda p: p["ok"], message="the pre-dive checks")
         link.api.post("/api/manual", json={}).raise_for_status()
         link.api.post("/api/arm").raise_for_status()
     link.api.put("/api/mode", json={"active": "auto", "auto_depth": True, "auto_pitch": True}).raise_for_status()
