@@ -45,8 +45,9 @@ def format_retune(result: "RetuneResult") -> str:
              f"{result.controller})", "Identified (95 % interval; NO: not fixed by this recording, kept):"]
     for p in result.parameters:
         was = "" if p.recording_plant_value is None else f"  (plant {p.recording_plant_value:.4g})"
+        kept = "  KEPT at the plant's value: outside its range" if p.kept_because else ""
         lines.append(f"  {p.key:<44} {p.value:>10.4g}  [{p.ci_low:.4g}, {p.ci_high:.4g}]  "
-                     f"{'yes' if p.identifiable else 'NO'}{was}")
+                     f"{'yes' if p.identifiable else 'NO'}{was}{kept}")
     lines.append("Design: " + "; ".join(result.design))
     lines.append("On the identified plant, simulated:")
     lines.append(_gains_line("current", result.current))
