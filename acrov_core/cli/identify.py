@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
-from ..errors import UserError, describe_error, error_message
+from ..errors import UserError
 
 if TYPE_CHECKING:
     from acrov_core.identification.identify import Axis, IdentificationResult
@@ -64,45 +64,14 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
     p.set_defaults(func=identify_command)
 
 
-def _recording_plant(path: Path) -> str:
-    """The plant a recording names: meta.json's, or the plant of metrics.json's scenario, else appendix-e."""
-    from acrov_core.experiments.plant_files import DEFAULT_PLANT
-    from acrov_core.recording.recordings import read_meta
-    from acrov_core.experiments.scenarios import load_scenario
-
-    folder = path if path.is_dir() else path.parent
-    plant = read_meta(folder).get("plant")
-    if isinstance(plant, str) and plant:
-        return plant
-    try:
-        scenario = json.loads((folder / "metrics.json").read_text()).get("scenario")
-    except (OSError, ValueError, AttributeError):
-        return DEFAULT_PLANT
-    if not isinstance(scenario, str):
-        return DEFAULT_PLANT
-    try:
-        return load_scenario(scenario).plant
-    except UserError:
-        return DEFAULT_PLANT
-
-
 def _write_plant(result: "IdentificationResult", plant: "PlantSpec", out: Path, source: Path) -> None:
     """The plant with the identifiable estimates replaced, range-checked, written to ``out``."""
-    from pydantic import ValidationError
+    from acrov_core.identification.plant_update import identified_plant
 
-    from acrov_core.identification.identify import plant_values
-    from acrov_core.experiments.plant_files import PlantSpec
-
-    values = plant_values(result, plant)
     try:
-        new = plant.with_values(values)
-        data = {**new.file_data(), "name": (out.stem or "identified")[:64],
-                "description": f"{plant.name} with {', '.join(values) or 'nothing'} identified from {source} "
-                               f"(acrov identify)"[:4000]}
-        new = PlantSpec.model_validate(data)
-    except ValidationError as exc:
-        problems = "; ".join(describe_error(e) if e.get("loc") else error_message(e) for e in exc.errors())
-        raise UserError(f"--out {out}: the identified plant is refused: {problems} (not written)") from None
+        new = identified_plant(result, plant, name=out.stem, source=source)
+    except UserError as exc:
+        raise UserError(f"--out {out}: {exc}") from None
     try:
         out.write_text(new.to_toml())
     except OSError as exc:
@@ -173,7 +142,9 @@ def identify_command(args: argparse.Namespace) -> int:
     if path.is_dir() and not any((path / n).is_file() for n in ("telemetry.csv", "timeseries.csv")):
         raise UserError(f"{path}: not a recording (no telemetry.csv or timeseries.csv)")
     ts = load_timeseries(path)
-    plant_name = args.plant or _recording_plant(path)
+    from acrov_core.identification.plant_update import recording_plant
+
+    plant_name = args.plant or recording_plant(path)
     plant = load_plant(plant_name)
     axes = _AXES[args.model]
     try:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from acrov_core.controllers.base import ControlLaw
 from acrov_core.plant.environment import BuoyancyChange, Impact
 from acrov_core.sensing.sample_check import SampleCheck, SensorStatus
@@ -39,6 +41,8 @@ class SimBackend(Backend):
                           record=False, sensor_stage=self._sense)
 
     def _sense(self, sample: SensorSample, t_s: float) -> SensorSample:
+        if self.depth_offset_m:
+            sample = replace(sample, depth_m=sample.depth_m - self.depth_offset_m)
         return self.check.admit(self.faults.apply(sample), t_s)
 
     @property
@@ -87,6 +91,10 @@ class SimBackend(Backend):
 
     def add_buoyancy_change(self, change: BuoyancyChange) -> None:
         self.sim.plant.add_buoyancy_change(change)
+
+    def zero_depth(self, offset_m: float) -> None:
+        self.check.shift_depth(offset_m - self.depth_offset_m)
+        self.depth_offset_m = offset_m
 
     def reset(self, *, seed: int, controller: ControlLaw) -> None:
         """A fresh vehicle at t = 0, floating, with the scenario's events: as ``acrov run`` starts."""

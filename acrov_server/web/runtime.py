@@ -32,6 +32,10 @@ from acrov_core.recording.topics import SceneGeometry
 from acrov_core.trajectories import check_feasibility
 
 from .admission import Admission, AdmissionLimits
+from .prearm_checks import WebPrearm
+from .advisor import Advice, Advisor
+from acrov_core.analysis.damping_advice import DampingSuggestion
+from acrov_server.control.prearm import CheckResult
 from acrov_server.control.lease import LeaseManager
 from acrov_server.backends import Backend, HardwareBackend, LinkLimits, SimBackend
 from acrov_server.control.controllers import ControllerBank
@@ -48,7 +52,7 @@ from acrov_server.settings import Settings
 from acrov_server.control.store import SCENARIO_TRAJECTORY_ID, FlyingPlan, TrajectoryStore, plan_from_trajectory
 from acrov_server.control.supervisor import StateSnapshot, Supervisor
 from .telemetry import TelemetryHub
-from acrov_server.control.telemetry_frame import TelemetryFrame
+from acrov_server.control.telemetry_frame import ModeOut, TelemetryFrame
 from acrov_server.control.unclean_stop import RunMarker
 from acrov_server.jobs.plan_files import (PlanSave, commit_plan_file, load_plan_files, recheck_plan_files,
                                           remove_plan_files)
@@ -135,6 +139,9 @@ class Runtime:
         self.hub = TelemetryHub(queue_len=settings.telemetry_queue, max_age_s=settings.max_frame_age_s)
         self.history = FlightHistory(self.backend.period_s,  # web side only: filled in _fan_out
                                      groups=vertical_groups(self.config.thrusters.geometry_units))
+        self.advisor = Advisor(settings, self.config)  # web side only: fed in _fan_out
+        self._advice: asyncio.Queue[tuple[str, Advice | None]] | None = None
+        self._advice_task: asyncio.Task[None] | None = None
         self.commands: CommandQueue[Supervisor] = CommandQueue(settings.command_queue)
         self.estop_flag = EstopFlag()
         self.loop = ControlLoop(sup, time_scale=settings.time_scale, commands=self.commands, estop=self.estop_flag,
@@ -220,6 +227,7 @@ class Runtime:
                                     depth_max_m=sup.depth_max_m)
         self.store.add(plan_from_trajectory(trajectory, [*verdict.errors, *verdict.warnings],
                                             id=SCENARIO_TRAJECTORY_ID))
+        self.web_prearm = WebPrearm(list(verdict.errors), trajectory.name)  # web side only
 
     def _load_plan_files(self) -> None:
         """The plans saved in the data folder, back in the store (before the loop runs: nothing to hold up).
@@ -380,6 +388,19 @@ class Runtime:
         except asyncio.TimeoutError:
             raise Busy("the control loop did not take the command in time") from None
 
+    async def prearm(self) -> tuple[CheckResult, ...]:
+        """Every pre-dive check now: the loop's (from the last period's snapshot) and the web side's."""
+        return (*self.snapshot.prearm, *await self._web_prearm())
+
+    async def arm(self, *, force: bool = False) -> ModeOut:
+        """Arm after the pre-dive checks (the web side's computed here, the loop's in the period that arms)."""
+        web = await self._web_prearm()
+        return await self.command(lambda s: s.arm(web, force=force))
+
+    async def _web_prearm(self) -> tuple[CheckResult, ...]:
+        return await self.web_prearm.results(self.settings, self.snapshot, self.offload,
+                                             self.config.controller_context())
+
     def estop(self, received_at: float) -> int:
         """E-STOP from the next period on: sets a flag, waits on nothing; returns its ticket."""
         return self.estop_flag.request(received_at)
@@ -435,6 +456,10 @@ class Runtime:
     def _fan_out(self, frame: TelemetryFrame) -> None:
         self.hub.publish(frame)
         self.history.append(frame)
+        queue = self._advice
+        if queue is not None:
+            for change in self.advisor.observe(frame):
+                queue.put_nowait(change)
         if self.scene is not None:
             now = time.monotonic()
             if now - self._scene_last >= 1.0 / self.settings.scene_hz:  # update() only stores the frame
@@ -496,8 +521,43 @@ class Runtime:
         self.foxglove_url = feed.url
         sup.live = feed  # before the loop starts: from then on only the loop touches it
 
+    async def _publish_advice(self) -> None:
+        """The advisor's changes, in order: an oscillation's gain change computed in a worker, then each to the loop."""
+        assert self._advice is not None
+        while True:
+            code, advice = await self._advice.get()
+            try:
+                if advice is not None and advice.pending_axis is not None:
+                    advice = self.advisor.complete(advice, await self._damping(advice.pending_axis))
+                    if self.advisor.current.get(code) is not advice:
+                        continue  # ended, or dismissed, while it was computed
+                body = None if advice is None else advice.as_dict()
+                await self.command(lambda s: s.advise(code, body))
+            except Exception as exc:  # advice is never worth a stopped advisor
+                log.warning("advice %s not published: %s", code, exc)
+
+    async def _damping(self, axis: str) -> DampingSuggestion | None:
+        from acrov_server.jobs.work import sendable_controller, suggest_damping
+
+        snap = self.snapshot
+        try:
+            return await self.offload.run(suggest_damping, sendable_controller(snap.controller), dict(snap.gains),
+                                          self.config.controller_context(), axis)
+        except Exception as exc:
+            log.warning("no gain change computed for the %s oscillation: %s", axis, exc)
+            return None
+
+    async def dismiss_advice(self, code: str) -> bool:
+        """The pilot dismissed advice ``code``: its alert goes; False if there was none."""
+        if not self.advisor.dismiss(code):
+            return False
+        await self.command(lambda s: s.advise(code, None))
+        return True
+
     async def start(self) -> None:
         self._web_loop = asyncio.get_running_loop()
+        self._advice = asyncio.Queue()
+        self._advice_task = asyncio.create_task(self._publish_advice())
         self._start_scene()
         self._start_foxglove()
         # The workers start in the background: the first big request waits for them if it comes
@@ -521,6 +581,9 @@ class Runtime:
         if self._plan_files_watch is not None:
             self._plan_files_watch.cancel()
         self.hub.close_all()
+        if self._advice_task is not None:
+            self._advice_task.cancel()
+            self._advice_task = None
         if self.mavlink is not None:
             await asyncio.to_thread(self.mavlink.stop)  # its leases released, its sockets closed
         await asyncio.to_thread(self.loop.stop)

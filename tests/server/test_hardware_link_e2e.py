@@ -487,6 +487,9 @@ def test_a_3_s_link_cut_and_its_recovery(link: Pair) -> None:
     state = link.until(lambda: link.api.get("/api/state").json(),
                        lambda f: not any(a["code"] == "sensor_link_lost" for a in f["alerts"]))
     assert state["armed"] is False
+    # The pre-dive check wants the link valid for 2 s first (docs/server.md, "Pre-dive checks").
+    link.until(lambda: link.api.get("/api/prearm").json()["checks"],
+               lambda checks: next(c for c in checks if c["name"] == "sensor_link")["state"] == "pass")
     link.api.post("/api/manual", json={}).raise_for_status()
     link.api.post("/api/arm").raise_for_status()
     recovered = link.until(link.truth, lambda t: not t["power_stage"]["watchdog_tripped"] and t["power_stage"]["armed"])
@@ -533,6 +536,8 @@ def test_sigkill_of_the_server_trips_the_power_stage_watchdog(link: Pair) -> Non
     # The fault tests above met their failsafes (the leak surfaced, a failed depth handed the heave
     # back): armed, hold 0.4 m again.
     if not link.api.get("/api/mode").json()["armed"]:
+        # The pre-dive checks first: the link valid again for 2 s after the faults (docs/server.md).
+        link.until(lambda: link.api.get("/api/prearm").json(), lambda p: p["ok"], message="the pre-dive checks")
         link.api.post("/api/manual", json={}).raise_for_status()
         link.api.post("/api/arm").raise_for_status()
     link.api.put("/api/mode", json={"active": "auto", "auto_depth": True, "auto_pitch": True}).raise_for_status()

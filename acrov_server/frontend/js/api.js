@@ -96,6 +96,8 @@ const PILOT_TEXT = {
   no_good_gains: () => "No gains have held yet for this controller: nothing to revert to",
   other_controller: () => "Those are another controller's gains: switch to that controller first",
   sensor_link_lost: () => "No sensor data is arriving: arm again once the link is back",
+  // The checks' own sentences: the server's message lists each failed one (the checklist shows them too).
+  prearm_failed: ({ raw }) => `Not armed: ${raw.replace(/^arming refused by the pre-dive checks: /, "")}`,
   depth_sensor_failed: () => "The depth sensor has failed: fly the heave by hand, or disarm to float up",
   // The vehicle's own text (its PreArm line, its failsafe) is the useful part: the server's message shows it.
   vehicle_refuses_arming: null,
@@ -316,6 +318,10 @@ export class Api {
   estop() { return this.post("/api/estop", {}); }
   /** @returns {Promise<ModeOut>} */
   arm() { return this.post("/api/arm", {}); }
+  /** @returns {Promise<Schemas['PrearmOut']>} */
+  prearm() { return this.get("/api/prearm"); }
+  /** @returns {Promise<Schemas['DepthZeroOut']>} */
+  zeroDepth() { return this.post("/api/depth/zero", {}); }
   /** @returns {Promise<ModeOut>} */
   disarm() { return this.post("/api/disarm", {}); }
   /** @returns {Promise<ModeOut>} */
@@ -333,6 +339,10 @@ export class Api {
   applyGains(gains) { return this.patch("/api/controller/gains", gains); }
   /** @returns {Promise<GainsOut>} */
   revertGains() { return this.post("/api/controller/gains/revert", {}); }
+  /** @returns {Promise<Schemas['AdviceOut'][]>} */
+  advice() { return this.get("/api/advice"); }
+  /** @param {string} code @returns {Promise<Schemas['Ok']>} */
+  dismissAdvice(code) { return this.post(`/api/advice/${encodeURIComponent(code)}/dismiss`, {}); }
   /** @returns {Promise<GainsOut>} */
   saveGains() { return this.post("/api/controller/gains/save", {}); }
 

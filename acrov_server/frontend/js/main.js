@@ -10,6 +10,8 @@ import { VehicleHealth } from "./health.js";
 import { Hud } from "./hud.js";
 import { Lease } from "./lease.js";
 import { ModePanel, normalizeMode } from "./modes.js";
+import { PrearmChecklist } from "./prearm.js";
+import { AdviceBook } from "./advice.js";
 import { AXES, Pilot } from "./pilot.js";
 import { STALE_AFTER_MS, Telemetry } from "./telemetry.js";
 import { ThrustBars, groupLimits } from "./thrust.js";
@@ -139,6 +141,10 @@ class Console {
       onArmed: () => this.pilot.armed(),
       onEstop: () => showMessage("E-STOP: all thrusters off, latched.", "critical", this.action({ id: "rearm", label: "Re-arm (Manual)" })),
     });
+    this.prearm = new PrearmChecklist($("#prearm"), this.api, { onMessage: say, onError: fail });
+    this.advice = new AdviceBook(this.api, { onChange: () => this.alerts.render(), onMessage: say, onError: fail });
+    this.alerts.advice = this.advice;
+    this.alerts.canWrite = this.api.canWrite;
     this.gains = new GainPanel($("#gain-panel"), this.api, { onMessage: say });
     this.pilot = new Pilot(this.api, {
       scaleInput: $("#pilot-scale"),
@@ -579,6 +585,7 @@ class Console {
     const ref = f.reference;
     const t = f.t;
     this.health.onFrame(f);
+    this.advice.update(f.alerts);
     this.alerts.updateServer(f.alerts);
     this.dirty = true;
     if (this.replay.active) return; // the charts show the recording; the readouts stay live
@@ -745,6 +752,7 @@ class Console {
     this.shownActive = mode.active;
     this.showArmed(mode.armed, mode.active);
     this.modes.update(modeObj, armedTop);
+    this.prearm.update(typeof armedTop === "boolean" ? armedTop : null);
     // A hint that no longer holds goes (the next input that is ignored will say why again).
     const ignored = this.pilot.ignored;
     if ((ignored === "not_armed" && mode.armed) || (ignored === "estop_latched" && mode.active !== "estop")) {
