@@ -20,7 +20,9 @@ computes each command on its packet's arrival too).
 
 An E-STOP wakes the loop from its wait (:meth:`EstopFlag.wait`): that period starts at once,
 applies the stop and publishes it, and the schedule restarts from it (as after an overrun),
-so the stop never waits for the next deadline.
+so the stop never waits for the next deadline. Not while latched: the stop is already in
+effect, and a flood of requests must not set the loop's pace (the request is then taken, and
+answered, at the next period as before).
 
 Each period: pending E-STOP, then the commands that arrived (in order, an E-STOP received
 before a command applied before it), then one :meth:`Supervisor.tick`, then the frame and
@@ -139,8 +141,12 @@ class ControlLoop:
         self.priority = _raise_priority(realtime=self.period_wall_s >= _REALTIME_MIN_PERIOD_S)
         asyncio.run(self.run())
 
-    async def _wait_until(self, deadline: float) -> bool:
-        """Sleep until ``deadline`` or an E-STOP, whichever comes first; True if woken by an E-STOP.
+    def _estop_wakes(self) -> bool:
+        """Whether an E-STOP request ends the wait: not while latched (see the module docstring)."""
+        return self.supervisor.mode.active.value != "estop"
+
+    async def _wait_until(self, deadline: float, *, wake: bool = True) -> bool:
+        """Sleep until ``deadline`` or (``wake``) an E-STOP, whichever comes first; True if woken by one.
 
         A timed wait on a condition (tens of microseconds late, the interpreter lock released),
         not asyncio's sleep (1 ms resolution, rounded up). It blocks only this thread's own event
@@ -150,18 +156,20 @@ class ControlLoop:
             rest = deadline - self.clock()
             if rest <= 0:
                 return False
-            if self.estop.wait(rest):
+            if not wake:
+                time.sleep(rest)
+            elif self.estop.wait(rest):
                 return True
 
-    async def _wait_for_packet(self, previous_start: float) -> None:
+    async def _wait_for_packet(self, previous_start: float, *, wake: bool = True) -> None:
         """A paced backend's window: from half a period after the last tick, up to 1.25 periods after it."""
         period = self.period_wall_s
-        await self._wait_until(previous_start + _PACED_EARLIEST * period)
+        await self._wait_until(previous_start + _PACED_EARLIEST * period, wake=wake)
         end = previous_start + _PACED_LATEST * period
         # In slices, so that an E-STOP never waits for a packet that may not come (a cut link):
         # it is taken at the next slice, within _ESTOP_SLICE_S. Blocks only this thread's own
         # event loop, with the interpreter lock released.
-        while not self.estop.pending:
+        while not (wake and self.estop.pending):
             rest = end - self.clock()
             if rest <= 0 or self.supervisor.backend.wait_for_sample(min(rest, _ESTOP_SLICE_S)):
                 return
@@ -173,10 +181,11 @@ class ControlLoop:
         paced = self.supervisor.backend.paced
         self._started.set()
         while not self._stopping.is_set():
+            wake = self._estop_wakes()
             if paced:
-                await self._wait_for_packet(previous)
+                await self._wait_for_packet(previous, wake=wake)
                 deadline = previous + self.period_wall_s
-            elif await self._wait_until(deadline):
+            elif await self._wait_until(deadline, wake=wake):
                 deadline = clock()  # woken by an E-STOP: this period now, the schedule from it
             start = previous = clock()
             self.stats.starts.append(start)

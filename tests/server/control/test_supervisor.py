@@ -286,8 +286,10 @@ def test_an_estop_wakes_the_loop_from_its_wait_for_the_next_period() -> None:
 
     estop = EstopFlag()
     backend = SimpleNamespace(period_s=100.0, paced=False)
-    loop = ControlLoop(SimpleNamespace(backend=backend), time_scale=1.0,  # type: ignore[arg-type]
+    flying = SimpleNamespace(backend=backend, mode=SimpleNamespace(active=SimpleNamespace(value="auto")))
+    loop = ControlLoop(flying, time_scale=1.0,  # type: ignore[arg-type]
                        commands=CommandQueue(8), estop=estop, publish=lambda frame, snapshot: None)
+    assert loop._estop_wakes()
     woken: list[bool] = []
     waiter = threading.Thread(target=lambda: woken.append(asyncio.run(loop._wait_until(loop.clock() + 100.0))))
     waiter.start()
@@ -296,3 +298,9 @@ def test_an_estop_wakes_the_loop_from_its_wait_for_the_next_period() -> None:
     assert not waiter.is_alive() and woken == [True]
     assert ticket == 1 and estop.pending  # left for the period to take
     assert estop.take() == 0.0 and not estop.wait(0.0)  # taken: a wait with nothing pending times out
+    # Latched, a request does not wake it: a flood of E-STOPs must not set the loop's pace.
+    flying.mode.active.value = "estop"
+    assert not loop._estop_wakes()
+    estop.request(0.0)
+    assert asyncio.run(loop._wait_until(loop.clock() + 0.01, wake=loop._estop_wakes())) is False
+    assert estop.pending  # taken by the next period, as before
