@@ -91,12 +91,14 @@ def test_every_controller_holds_the_bluerov2_on_the_profile_without_surfacing(co
     assert float(np.max(np.abs(ts.depth_m[late] - ts.ref_depth_m[late]))) < 0.1
 
 
-def test_a_bluerov2_run_records_its_eight_thrusters_and_identify_refuses_it_in_one_line(tmp_path: Path, capsys):
+def test_a_bluerov2_run_records_its_eight_thrusters_and_identify_reads_them(tmp_path: Path, capsys):
     assert main(["run", "bluerov2-nominal", "--controller", "pid", "--duration", "2", "--out", str(tmp_path)]) == 0
     folder = tmp_path / "bluerov2-nominal-pid-seed1"
     header = (folder / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert {"thrust8_n", "thrust8_cmd_n", "saturated8"} <= set(header)
     capsys.readouterr()
+    # Eight thrusters are identified through the geometry now (issue 30; the identification itself:
+    # tests/core/identification/test_identification.py). Two seconds hold no usable segment: one line.
     assert main(["identify", str(folder), "--plant", "bluerov2-heavy"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "a plant with 8 thrusters" in err
+    assert err.count("\n") == 1 and "no usable segment" in err and "8 thrusters" not in err
