@@ -132,3 +132,12 @@ def test_a_thruster_held_near_its_limit_is_advised_with_which_and_what_to_do(tmp
     raised = [a for _, code, a in _fly(s, advisor, 30.0) if code == "thrust_reserve" and a is not None]
     assert raised and raised[0].evidence["thruster"] in (5, 6) and raised[0].evidence["reserve_fraction"] < 0.1
     assert "slow the plan" in raised[0].message
+
+
+def test_the_dismiss_route_takes_exactly_the_advisors_codes() -> None:
+    from typing import get_args
+
+    from acrov_server.web.advisor import ADVICE_CODES
+    from acrov_server.web.routes.advice import AdviceCode
+
+    assert get_args(AdviceCode) == ADVICE_CODES

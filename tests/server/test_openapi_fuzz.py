@@ -43,8 +43,11 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
 
 
 #: Routes that are 404 for every identifier on this server (no camera, no finished run): tests/server/media.
-MEDIA_OF_A_RUN = {"GET /api/runs/{run_id}/video/frame.jpg", "GET /api/runs/{run_id}/video/{name}",
-                  "GET /api/runs/{run_id}/marks/{mark_id}.jpg", "GET /api/runs/{run_id}/report/{name}"}
+ONLY_AFTER_A_FLIGHT = {"GET /api/runs/{run_id}/video/frame.jpg", "GET /api/runs/{run_id}/video/{name}",
+                  "GET /api/runs/{run_id}/marks/{mark_id}.jpg", "GET /api/runs/{run_id}/report/{name}",
+                  # Advice holds only while a flight shows its evidence (a payload, an oscillation...): the
+                  # fuzzing's vehicle never does, so every valid code is a 404 "no such advice now".
+                  "POST /api/advice/{code}/dismiss"}
 
 
 def test_openapi_fuzz(server: LiveServer, tmp_path: Path) -> None:
@@ -66,7 +69,7 @@ def test_openapi_fuzz(server: LiveServer, tmp_path: Path) -> None:
     warned = [w for w in re.findall(r"^\s*⚠️ (.*)$", output, re.M)]
     assert all(w.startswith("Missing test data") for w in warned), output[-20000:]
     missing = set(re.findall(r"^\s+- ((?:GET|POST|PUT|PATCH|DELETE) \S+)$", output, re.M))
-    assert missing <= MEDIA_OF_A_RUN, (missing - MEDIA_OF_A_RUN, output[-20000:])
+    assert missing <= ONLY_AFTER_A_FLIGHT, (missing - ONLY_AFTER_A_FLIGHT, output[-20000:])
     counted = re.search(r"Missing test data: (\d+) operations? repeatedly", output)
     assert len(missing) == (int(counted.group(1)) if counted else 0), output[-20000:]  # every one named was read
 

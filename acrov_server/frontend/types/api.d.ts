@@ -6558,7 +6558,7 @@ export interface operations {
                 "X-Lease"?: string | null;
             };
             path: {
-                code: string;
+                code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality";
             };
             cookie?: never;
         };

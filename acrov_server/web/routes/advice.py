@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from fastapi import APIRouter
 
 from ..access import GuardedRoute
@@ -10,6 +12,10 @@ from ..schemas import AdviceOut, Ok, refusals
 from acrov_server.control.refusals import NotFound
 
 router = APIRouter(tags=["advice"], route_class=GuardedRoute)
+
+#: What ``code`` may be (the advisor's :data:`~acrov_server.web.advisor.ADVICE_CODES`; a test keeps them equal):
+#: any other is a 422 naming these, one that holds no advice now a 404.
+AdviceCode = Literal["payload", "thrust_reserve", "oscillation", "sensor_quality"]
 
 
 @router.get("/advice", response_model=list[AdviceOut])
@@ -22,7 +28,7 @@ async def advice(runtime: RuntimeDep, _: ReaderDep) -> list[AdviceOut]:
 
 
 @router.post("/advice/{code}/dismiss", response_model=Ok, responses=refusals(lease=True, not_found="No such advice now"))
-async def dismiss(code: str, runtime: RuntimeDep, _: PilotDep) -> Ok:
+async def dismiss(code: AdviceCode, runtime: RuntimeDep, _: PilotDep) -> Ok:
     """Hide advice ``code`` until its evidence changes materially (its alert clears)."""
     if not await runtime.dismiss_advice(code):
         raise NotFound(f"no advice {code!r} holds now (GET /api/advice lists those that do)")
