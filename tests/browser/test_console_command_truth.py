@@ -47,7 +47,10 @@ def test_targets_disappear_on_estop_and_return_only_when_a_controller_flies_them
     with fresh.api() as api:
         api.put("/api/mode", json={"active": "manual"}).raise_for_status()  # re-armed, but nobody flies a target
     wait_until(page, "() => window.acrovConsole.frame.armed && window.acrovConsole.frame.mode.active === 'manual'")
-    page.wait_for_function("() => window.acrovConsole.dirty === false")
+    # Rendered (the pills and the readouts are drawn together): not `dirty === false`, which a 20 Hz feed
+    # against a 10 Hz redraw leaves true at almost every poll on a loaded machine.
+    wait_until(page, "() => document.querySelector('[data-testid=mode]').textContent === 'manual' && "
+                     "document.querySelector('[data-testid=armed-status]').textContent === 'ARMED'")
     assert page.get_by_test_id("depth-ref").inner_text() == "–" and hud_ref_markers(page) == 0
     with fresh.api() as api:
         api.put("/api/mode", json={"auto_depth": True}).raise_for_status()
