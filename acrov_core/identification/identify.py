@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import Callable, Literal, Sequence
 
 import numpy as np
 from scipy import optimize, stats
@@ -557,6 +557,15 @@ def _simulate(data: _SegmentData, p: dict[str, float], x0: float, v0: float, pri
     def accel(x: float, v: float, f: float) -> float:
         return (f + const - lin * v - quad * v * abs(v) - spring * sin(x)) * inv
 
+    try:
+        return _integrate(data, accel, force, x0, v0)
+    except (ValueError, OverflowError):  # the trial parameters diverge (sin(inf)): a point the fit must reject
+        return np.full(len(data.out_step), np.inf)
+
+
+def _integrate(data: _SegmentData, accel: Callable[[float, float, float], float], force: list[list[float]],
+               x0: float, v0: float) -> np.ndarray:
+    """RK4 over the segment's steps (see the module docstring); the output at its output rows."""
     x, v = x0, v0
     xs = [x]
     for h, (fa, fm, fb) in zip(data.step_h.tolist(), force):
@@ -683,6 +692,9 @@ def identify(ts: TimeSeries, plant: PlantSpec, segments: Sequence[Segment], *, a
     n_obs = sum(len(d.y) for d in datas)
     if n_obs <= len(x0):
         raise IdentificationError(f"{n_obs} samples for {len(x0)} unknowns: give longer segments")
+    if not np.all(np.isfinite(residuals(x0 / scale))):
+        raise IdentificationError("the model diverges from the plant file's values on these segments (check the "
+                                  "plant's thruster geometry and the segments' axis): nothing to fit from")
     fit = optimize.least_squares(residuals, x0 / scale, bounds=(low / scale, high / scale), x_scale=1.0,
                                  method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=200 * len(x0))
     dof = n_obs - len(x0)

@@ -243,3 +243,20 @@ def test_bluerov2_heave_damping_and_floatability_from_its_own_recording(tmp_path
     for key in ("vehicle.damping_heave_nspm", "vehicle.quadratic_damping_heave_ns2pm2", "vehicle.floatability_n"):
         assert payload["params"][key]["identifiable"], key
         assert_allclose(payload["params"][key]["value"], truth.value(key), rtol=0.10, err_msg=key)
+
+
+def test_a_diverging_trial_model_is_a_point_the_fit_rejects_not_a_crash(pool: PlantSpec) -> None:
+    """A trial of the optimiser whose pitch model diverges (here a negative pitch damping) used to end in
+    math.sin(inf)'s ValueError, a traceback of `acrov identify`; it is now an output of inf."""
+    prior = idn.Prior.from_plant(pool)
+    steps, k = 200, len(prior.rows.pitch)
+    data = idn._SegmentData(
+        segment=idn.Segment(0.0, 2.0, "given", "pitch"), rows=np.arange(21), t_out=np.linspace(0.0, 2.0, 21),
+        y=np.zeros(21), c=np.zeros((21, k)), periods=np.full(21, 0.1), step_h=np.full(steps, 0.01),
+        step_row=np.repeat(np.arange(20), 10), step_offset=np.tile(np.arange(10) * 0.01, 20),
+        out_step=np.arange(0, steps + 1, 10))
+    p = {**prior.values, "Dq": -1e3, "Dnq": 0.0}  # negative damping: the rate grows without bound
+    out = idn._simulate(data, p, 0.1, 0.0, prior)
+    assert out.shape == (21,) and np.all(np.isinf(out))
+    stable = idn._simulate(data, {**prior.values}, 0.1, 0.0, prior)
+    assert np.all(np.isfinite(stable)) and abs(stable[0] - 0.1) < 1e-12
