@@ -317,19 +317,25 @@ def _worst_loads(trajectory: Trajectory, model: ReducedModel, reach: HeavePitchR
     return heave, pitch_alone, both, peaks
 
 
+def _rate_cause(rate: float, env: Envelope) -> str | None:
+    """Why a heave is out of reach when its depth rate [m/s] is beyond the envelope's; None when it is not."""
+    if rate > env.max_descent_rate_mps:
+        return (f"descent rate {rate:.3f} m/s exceeds the {env.max_descent_rate_mps:.3f} m/s the vertical "
+                f"thrusters allow at W-B = {env.floatability_n:.1f} N")
+    if -rate > env.max_ascent_rate_mps:
+        return (f"ascent rate {-rate:.3f} m/s exceeds the {env.max_ascent_rate_mps:.3f} m/s the vertical "
+                f"thrusters allow at W-B = {env.floatability_n:.1f} N")
+    return None
+
+
 def _geometry_heave_error(trajectory: Trajectory, worst: _Worst, env: Envelope, model: ReducedModel,
                           reach: HeavePitchReach) -> str:
     ref = trajectory.reference(worst.t_s)
     rate = ref.depth_rate_mps
     tau_z = model.heave_force_n(rate, ref.depth_acc_mps2)
     low, high = reach.heave_range_n(0.0)
-    if rate > env.max_descent_rate_mps:
-        cause = (f"descent rate {rate:.3f} m/s exceeds the {env.max_descent_rate_mps:.3f} m/s the vertical "
-                 f"thrusters allow at W-B = {env.floatability_n:.1f} N")
-    elif -rate > env.max_ascent_rate_mps:
-        cause = (f"ascent rate {-rate:.3f} m/s exceeds the {env.max_ascent_rate_mps:.3f} m/s the vertical "
-                 f"thrusters allow at W-B = {env.floatability_n:.1f} N")
-    else:
+    cause = _rate_cause(rate, env)
+    if cause is None:
         cause = (f"depth acceleration {ref.depth_acc_mps2:+.4f} m/s^2 at a depth rate of {rate:+.3f} m/s needs a "
                  f"heave force of {tau_z:+.2f} N: make the move longer")
     return (f"at t = {worst.t_s:.1f} s the plan needs {100 * worst.value:.0f} % of the heave the vertical thrusters "
@@ -402,13 +408,8 @@ def _heave_error(trajectory: Trajectory, worst: _Worst, env: Envelope, model: Re
     ref = trajectory.reference(worst.t_s)
     number, force = _worst_thruster(ref, model, pair)
     rate = ref.depth_rate_mps
-    if rate > env.max_descent_rate_mps:
-        cause = (f"descent rate {rate:.3f} m/s exceeds the {env.max_descent_rate_mps:.3f} m/s the vertical "
-                 f"thrusters allow at W-B = {env.floatability_n:.1f} N")
-    elif -rate > env.max_ascent_rate_mps:
-        cause = (f"ascent rate {-rate:.3f} m/s exceeds the {env.max_ascent_rate_mps:.3f} m/s the vertical "
-                 f"thrusters allow at W-B = {env.floatability_n:.1f} N")
-    else:
+    cause = _rate_cause(rate, env)
+    if cause is None:
         cause = (f"depth acceleration {ref.depth_acc_mps2:+.4f} m/s^2 at a depth rate of {rate:+.3f} m/s needs a "
                  f"heave force of {2 * worst.value:.2f} N, the pair gives at most {2 * env.limit_n:.2f} N: "
                  f"make the move longer")
