@@ -116,6 +116,7 @@ class CameraRecorder:
         self.unclocked = 0  # frames before the loop's first period (no telemetry clock yet)
         self.capture_stamped = 0  # frames put on the telemetry clock at their capture time (the rest: arrival)
         self._last_t_s: float | None = None
+        self._last_run_path: Path | None = None
         self.errors = 0
         self.latencies_ms: collections.deque[float] = collections.deque(maxlen=2000)
         self.last_frame_mono: float | None = None
@@ -217,10 +218,10 @@ class CameraRecorder:
             seen_mono -= latency_s
             self.capture_stamped += 1
         t_s = note.t_s + min(seen_mono - note.mono, self.period_wall_s) * self.time_scale
-        last = self._last_t_s
+        last = self._last_t_s if note.run_path == self._last_run_path else None  # a new run: a new clock
         if last is not None and last - _REORDER_S < t_s < last:
             t_s = last  # a latency's jitter may not reorder frames (a larger step back: a new run's clock)
-        self._last_t_s = t_s
+        self._last_t_s, self._last_run_path = t_s, note.run_path
         return t_s
 
     def _record(self, frame: CapturedFrame, t_s: float, note: ClockNote) -> None:

@@ -34,3 +34,14 @@ def test_a_stamped_frame_goes_at_its_capture_and_jitter_never_reorders_frames() 
     assert recorder.capture_stamped == 1
     new_run = ClockNote(t_s=0.0, mono=60.0, run_path=None, mcap=None)  # a reset: the clock starts over
     assert recorder._vehicle_time(_frame(60.01, 1010.0), new_run, None) == pytest.approx(0.02)
+
+
+def test_a_new_runs_first_frames_are_not_held_at_the_old_runs_last_stamp() -> None:
+    """A reset 0.5 s into a run: the new run's clock starts at 0, its frames are not put at the old run's 0.5 s."""
+    from pathlib import Path
+
+    recorder = CameraRecorder("http://camera/stream", time_scale=1.0, period_wall_s=0.1)
+    old = ClockNote(t_s=0.5, mono=50.0, run_path=Path("runs/a"), mcap=None)
+    assert recorder._vehicle_time(_frame(50.0, 1000.0), old, None) == pytest.approx(0.5)
+    new = ClockNote(t_s=0.0, mono=50.1, run_path=Path("runs/b"), mcap=None)
+    assert recorder._vehicle_time(_frame(50.12, 1000.12), new, None) == pytest.approx(0.02)
