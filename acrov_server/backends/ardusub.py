@@ -29,6 +29,7 @@ from acrov_core.controllers.base import ControlLaw
 from acrov_core.errors import UserError
 from acrov_core.plant import ardusub_mixer as mixer
 from acrov_core.plant.kinematics import euler_rates
+from acrov_core.plant.thrusters import allocation_matrix
 from acrov_core.sensing.sample_check import SampleCheck, SensorStatus
 from acrov_core.sensing.sensors import DepthRateEstimator, alpha_beta_gains
 from acrov_core.signals import Reference, SensorSample, Wrench
@@ -37,7 +38,7 @@ from .ardusub_link import VehicleLink
 from .base import Backend
 from .link import LinkStats
 
-__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "STREAMS"]
+__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "STREAMS", "VEHICLE_MODE_NUMBERS"]
 
 DEFAULT_VEHICLE_URL = "udpin:0.0.0.0:14550"
 #: Requested by SET_MESSAGE_INTERVAL: (message, at the loop rate?) - the others once a second.
@@ -51,6 +52,10 @@ _ARM_RETRY_S = 1.0
 _PRESSURE_MISSES = 3      # periods in a row without a new SCALED_PRESSURE2 before the depth counts as failed
 _FORCE_DISARM = 21196.0   # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm whatever the vehicle's state
 _WATER_PA_PER_M = 9800.0  # AP_Baro: the depth ArduSub itself computes, (p - p_ground) / 9800 / BARO_SPEC_GRAV
+_MANUAL, _STABILIZE, _ALT_HOLD = 19, 0, 2
+#: Our names of the vehicle modes offered, and their ArduSub numbers (ArduSub/mode.h Mode::Number).
+VEHICLE_MODE_NUMBERS = {"alt_hold": _ALT_HOLD, "stabilize": _STABILIZE}
+_MODE_RETRY_S = 0.2       # DO_SET_MODE again if the vehicle's HEARTBEAT does not show the mode after this long
 
 
 def _expect_vehicle(link: VehicleLink, timeout_s: float) -> None:
@@ -86,6 +91,7 @@ class ArdusubBackend(Backend):
     name = "ardusub"
     simulated = False
     paced = True
+    vehicle_modes = tuple(VEHICLE_MODE_NUMBERS)
 
     def __init__(self, config: SimConfig, controller: ControlLaw, *, link: VehicleLink, params: dict[str, float],
                  stuck_s: float = 2.0, clock: Callable[[], float] = time.perf_counter) -> None:
@@ -131,6 +137,13 @@ class ArdusubBackend(Backend):
         #: (when sent, wall time from the ATTITUDE's arrival to the override that answers it) [s].
         self.latencies_s: deque[tuple[float, float]] = deque(maxlen=4_000)
         self.link_stats_now = LinkStats()
+        self._wrench_rows = allocation_matrix(config.thrusters)[[2, 4]]  # heave [N] and pitch [N m] of the thrusts
+        self._want_mode: str | None = None
+        self._sticks = (0.0, 0.0, 0.0, 0.0, 0.0)
+        self._mode_sent: tuple[int, float] | None = None  # the last DO_SET_MODE (number, when)
+        self._primed_at: int | None = None  # the step STABILIZE was seen on the way to ALT_HOLD
+        #: The hand-offs, newest last: (vehicle time [s], to, heave [N] and pitch [N m] of the thrusts before).
+        self.handoffs: deque[tuple[float, str, float, float]] = deque(maxlen=50)
 
     @classmethod
     def open(cls, config: SimConfig, controller: ControlLaw, *, url: str = DEFAULT_VEHICLE_URL,
@@ -192,6 +205,19 @@ class ArdusubBackend(Backend):
 
     def set_output(self, *, armed: bool, estop: bool) -> None:
         self._output = (armed, estop)
+
+    def set_vehicle_mode(self, name: str | None, *, sticks: tuple[float, float, float, float, float]) -> None:
+        if name != self._want_mode:
+            heave, pitch = self._commanded_wrench()
+            self.handoffs.append((self._t, name or "ours", heave, pitch))
+            self._primed_at = None
+        self._want_mode = name
+        self._sticks = sticks
+
+    def vehicle_mode(self) -> int | None:
+        """The mode the vehicle's newest HEARTBEAT reports (ArduSub's number), None before one."""
+        hb = self.link.latest("HEARTBEAT")
+        return None if hb is None else int(hb.msg.custom_mode)
 
     def wait_for_sample(self, timeout_s: float) -> bool:
         return self.link.wait_for("ATTITUDE", self._seen_attitude, timeout_s)
@@ -257,14 +283,25 @@ class ArdusubBackend(Backend):
             reference = Reference.hold(0.0, 0.0) if self._last_frame is None else self._last_frame.reference
         out = control_period(self.controller, sample, reference, manual=manual, horizontal=horizontal,
                              thrusters=self._config.thrusters, pair=self.pair)
-        self._applied = out.applied
         asked = out.allocation.thrust_n.tolist()
+        theirs = self._flying_theirs()
         self._drive(asked, arrival if self.fresh else None)
         commanded = self._commanded_thrust(asked)
-        self.thrust_error_n = max(abs(a - c) for a, c in zip(asked, commanded))
+        if theirs:
+            # The vehicle's own controller flies: what it outputs is the applied wrench, from which ours
+            # starts again (bumpless), and there is no asked thrust to compare it with.
+            self._applied = Wrench(*self._commanded_wrench(commanded))
+            self.thrust_error_n = None
+            wrench = applied = self._applied
+        else:
+            self._applied = out.applied
+            self.thrust_error_n = max(abs(a - c) for a, c in zip(asked, commanded))
+            wrench, applied = out.wrench, out.applied
+        mode = self.vehicle_mode()
         frame = Frame(t_s=self._t, sample=sample, truth=self._measured_state(sample), reference=reference,
-                      wrench=out.wrench, applied=out.applied, allocation=out.allocation, thrust_n=commanded,
-                      internals={**out.internals, "ardusub_thrust_error_n": self.thrust_error_n})
+                      wrench=wrench, applied=applied, allocation=out.allocation, thrust_n=commanded,
+                      internals={**out.internals, "ardusub_thrust_error_n": self.thrust_error_n or 0.0,
+                                 "ardusub_mode": float(-1 if mode is None else mode)})
         self._last_frame = frame
         self.link_stats_now = self._stats()
         self._steps += 1
@@ -315,13 +352,61 @@ class ArdusubBackend(Backend):
             out.append(u * d)  # MOT_n_DIRECTION: the mixer multiplies by it, so the inverse does too
         return out
 
+    def _flying_theirs(self) -> bool:
+        """The pilot handed the vehicle to its own mode (armed, no e-stop)."""
+        armed, estop = self._output
+        return self._want_mode is not None and armed and not estop
+
+    def _commanded_wrench(self, thrust_n: list[float] | None = None) -> tuple[float, float]:
+        """Heave [N] and pitch moment [N m] of the thrusts the vehicle outputs (SERVO_OUTPUT_RAW)."""
+        f = thrust_n if thrust_n is not None else self._commanded_thrust([0.0] * 8)
+        heave, pitch = self._wrench_rows @ f
+        return float(heave), float(pitch)
+
+    def _ask_mode(self, number: int, now: float) -> None:
+        """DO_SET_MODE until the vehicle's HEARTBEAT shows ``number`` (again after :data:`_MODE_RETRY_S`)."""
+        if self.vehicle_mode() == number:
+            return
+        if self._mode_sent is None or self._mode_sent[0] != number or now - self._mode_sent[1] >= _MODE_RETRY_S:
+            self._mode_sent = (number, now)
+            self.link.command(mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number)
+
+    def _vehicle_channels(self, ours: tuple[int, ...], now: float) -> tuple[int, ...]:
+        """The override while the vehicle's own mode flies, and the mode changes that lead there.
+
+        ALT_HOLD starts its depth hold's integrator from the attitude controller's last throttle
+        (AC_PosControl ``init_U_controller``), which MANUAL never sets: the way there is through
+        STABILIZE, with the throttle channel our allocation was giving, for at least one period
+        after the vehicle reports it, so that ALT_HOLD starts from the thrust that held the vehicle.
+        """
+        target = VEHICLE_MODE_NUMBERS[self._want_mode or "stabilize"]
+        mode = self.vehicle_mode()
+        heave, pitch, surge, sway, yaw = self._sticks
+        sticks = tuple(int(round(1500 + 400 * max(-1.0, min(1.0, v)))) for v in (pitch, 0.0, -heave, yaw, surge, sway))
+        if mode == target:
+            return sticks
+        if target == _ALT_HOLD and mode != _STABILIZE and self._primed_at is None:
+            self._ask_mode(_STABILIZE, now)
+            return (1500, 1500, ours[2], 1500, ours[4], ours[5])
+        if target == _ALT_HOLD and mode == _STABILIZE:
+            if self._primed_at is None:
+                self._primed_at = self._steps
+            if self._steps - self._primed_at < 1:
+                return (1500, 1500, ours[2], 1500, ours[4], ours[5])
+        self._ask_mode(target, now)
+        return sticks if target != _ALT_HOLD else (1500, 1500, 1500, 1500, 1500, 1500)
+
     def _drive(self, thrust_n: list[float], arrival: float | None) -> None:
         armed, estop = self._output
         want = armed and not estop
         vehicle_armed = self.vehicle_armed()
         now = self.clock()
-        if want:
+        if want and self._want_mode is not None:
+            self.channels_us = self._vehicle_channels(self.channels_us, now)
+        elif want:
+            self._ask_mode(_MANUAL, now)
             self.channels_us = mixer.channels_for_outputs(self._outputs_for(thrust_n), acro_yaw_p=self.acro_yaw_p)
+        if want:
             if vehicle_armed is False:
                 refusal = self.arm_refusal()
                 if refusal is not None:
@@ -330,6 +415,7 @@ class ArdusubBackend(Backend):
                     self._last_arm_cmd = now
                     self.link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
         else:
+            self._ask_mode(_MANUAL, now)
             self.channels_us = (1500,) * 6
             if vehicle_armed is not False or now - self._last_arm_cmd < 2 * _ARM_RETRY_S:
                 # Every period until its HEARTBEAT says disarmed (and just after an arm we sent, in case it lands late).
@@ -341,7 +427,8 @@ class ArdusubBackend(Backend):
             if arrival is not None:
                 sent = self.clock()
                 self.latencies_s.append((sent, sent - arrival))
-        self.expected_pwm_us = mixer.pwm_for_channels(c, acro_yaw_p=self.acro_yaw_p) if want else [1500] * 8
+        manual = want and self._want_mode is None
+        self.expected_pwm_us = mixer.pwm_for_channels(c, acro_yaw_p=self.acro_yaw_p) if manual else [1500] * 8
 
     def _commanded_thrust(self, asked: list[float]) -> list[float]:
         """The thrusts of the PWMs the vehicle last reported (SERVO_OUTPUT_RAW), through the T200 curve."""

@@ -93,6 +93,16 @@ class Backend(ABC):
     def set_output(self, *, armed: bool, estop: bool) -> None:
         """The supervisor's armed and e-stop state, for a backend that tells the power stage (every period)."""
 
+    #: The vehicle's own modes a pilot may hand it to (``PUT /api/mode {"active": "vehicle"}``); none here.
+    vehicle_modes: tuple[str, ...] = ()
+
+    def set_vehicle_mode(self, name: str | None, *, sticks: tuple[float, float, float, float, float]) -> None:
+        """Every period: the vehicle's own mode that flies (None: ours) and the pilot's sticks for it.
+
+        ``sticks`` are (heave, pitch, surge, sway, yaw) in [-1, 1], heave positive down, pitch
+        positive nose-up. A backend without :attr:`vehicle_modes` is never asked for one.
+        """
+
     def arm_refusal(self) -> str | None:
         """Why the vehicle itself would refuse to arm now (its failsafe, its pre-arm text); None: it would not."""
         return None

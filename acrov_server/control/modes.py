@@ -8,8 +8,15 @@ auto        auto_depth / auto_pitch per axis      PUT /api/mode, setpoint      d
                                                                                surface, e-stop
 trajectory  the uploaded plan (both axes)         POST .../start               stop, surface, e-stop
 surface     controlled ascent, then thrust off    POST /api/surface            PUT /api/mode
+vehicle     the vehicle's own mode (ArduSub's     PUT /api/mode                any other state
+            ALT_HOLD, STABILIZE), the sticks
+            passed to it
 estop       all thrusters zero, latched           POST /api/estop (any state)  PUT {"active": "manual"}
 =========== ===================================== ============================ ==========================
+
+``vehicle`` exists on a backend whose vehicle has modes of its own (:data:`VEHICLE_MODES`, the
+ardusub backend); the controller drives no axis there, and the axes it drives next start from the
+vehicle's state and thrust at the switch (bumpless, as every engage).
 """
 
 from __future__ import annotations
@@ -17,8 +24,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["Active", "Mode", "ModeConflict", "ModeRequestError", "ModeMachine", "axes_driven", "latched",
-           "request_contradiction"]
+__all__ = ["Active", "Mode", "ModeConflict", "ModeRequestError", "ModeMachine", "VEHICLE_MODES", "axes_driven",
+           "latched", "request_contradiction"]
+
+#: The vehicle's own modes a pilot may hand the vehicle to (ArduSub's, by our name).
+VEHICLE_MODES = ("alt_hold", "stabilize")
 
 
 class Active(str, Enum):
@@ -26,6 +36,7 @@ class Active(str, Enum):
     auto = "auto"
     trajectory = "trajectory"
     surface = "surface"
+    vehicle = "vehicle"
     estop = "estop"
 
 
@@ -34,9 +45,12 @@ class Mode:
     active: Active = Active.manual
     auto_depth: bool = False
     auto_pitch: bool = False
+    #: In ``vehicle``: which of :data:`VEHICLE_MODES` flies (None in every other state).
+    vehicle_mode: str | None = None
 
     def as_dict(self) -> dict[str, object]:
-        return {"auto_depth": self.auto_depth, "auto_pitch": self.auto_pitch, "active": self.active.value}
+        return {"auto_depth": self.auto_depth, "auto_pitch": self.auto_pitch, "active": self.active.value,
+                "vehicle_mode": self.vehicle_mode}
 
 
 MANUAL = Mode()
@@ -52,7 +66,8 @@ class ModeConflict(Exception):
         self.code = code
 
 
-def request_contradiction(active: Active | None, auto_depth: bool | None, auto_pitch: bool | None) -> str | None:
+def request_contradiction(active: Active | None, auto_depth: bool | None, auto_pitch: bool | None,
+                          vehicle_mode: str | None = None) -> str | None:
     """Why a PUT /api/mode request contradicts itself in every state (None: it does not).
 
     The combinations that exist (what the published ``ModeIn`` schema admits, a test checks
@@ -61,6 +76,14 @@ def request_contradiction(active: Active | None, auto_depth: bool | None, auto_p
     an axis false and the other not given would depend on what is held: send the axis alone
     (``{"auto_depth": false}`` disengages depth and keeps pitch as it is).
     """
+    if active is Active.vehicle and vehicle_mode is None:
+        return f"'vehicle' needs vehicle_mode, one of {', '.join(VEHICLE_MODES)}"
+    if vehicle_mode is not None and active is not Active.vehicle:
+        return "vehicle_mode goes with {\"active\": \"vehicle\"}"
+    if active is Active.vehicle and (auto_depth or auto_pitch):
+        return "'vehicle' hands both axes to the vehicle: do not also set auto_depth/auto_pitch true"
+    if vehicle_mode is not None and vehicle_mode not in VEHICLE_MODES:
+        return f"vehicle_mode: '{vehicle_mode}' is not one of {', '.join(VEHICLE_MODES)}"
     if active is Active.manual and (auto_depth or auto_pitch):
         return "'manual' disengages both axes: do not also set auto_depth/auto_pitch true"
     if active is Active.auto and not (auto_depth or auto_pitch) and (auto_depth is not None or auto_pitch is not None):
@@ -98,16 +121,16 @@ class ModeMachine:
         self.mode: Mode = MANUAL
 
     def put(self, *, active: Active | None = None, auto_depth: bool | None = None,
-            auto_pitch: bool | None = None) -> Mode:
+            auto_pitch: bool | None = None, vehicle_mode: str | None = None) -> Mode:
         """PUT /api/mode with any subset of the fields."""
         cur = self.mode
         if active in _ENTERED_BY:
             raise ModeRequestError("active", _ENTERED_BY[active])
-        if active is None and auto_depth is None and auto_pitch is None:
+        if active is None and auto_depth is None and auto_pitch is None and vehicle_mode is None:
             return cur
-        contradiction = request_contradiction(active, auto_depth, auto_pitch)
+        contradiction = request_contradiction(active, auto_depth, auto_pitch, vehicle_mode)
         if contradiction is not None:
-            raise ModeRequestError("active", contradiction)
+            raise ModeRequestError("vehicle_mode" if "vehicle_mode" in contradiction else "active", contradiction)
         if cur.active is Active.estop:
             if active is not Active.manual:
                 raise latched()
@@ -116,6 +139,8 @@ class ModeMachine:
             raise ModeConflict(_RUNNING, "trajectory_running")
         if active is Active.manual:
             return self._set(MANUAL)
+        if active is Active.vehicle:
+            return self._set(Mode(Active.vehicle, vehicle_mode=vehicle_mode))
         held = cur.active is Active.auto
         depth = cur.auto_depth if held else False
         pitch = cur.auto_pitch if held else False

@@ -189,7 +189,8 @@ class Supervisor:
 
     def mode_out(self) -> ModeOut:
         m = self.mode
-        return ModeOut(auto_depth=m.auto_depth, auto_pitch=m.auto_pitch, active=m.active, armed=self.armed)
+        return ModeOut(auto_depth=m.auto_depth, auto_pitch=m.auto_pitch, active=m.active, armed=self.armed,
+                       vehicle_mode=m.vehicle_mode)
 
     def _measured(self) -> tuple[float, float]:
         frame = self.backend.last_frame
@@ -240,15 +241,20 @@ class Supervisor:
         self.backend.set_controller(self.mixer, reference=ref)
 
     def set_mode(self, *, active: Active | None, auto_depth: bool | None,
-                 auto_pitch: bool | None) -> ModeChangeOut:
+                 auto_pitch: bool | None, vehicle_mode: str | None = None) -> ModeChangeOut:
         prev = self.mode
+        if active is Active.vehicle and vehicle_mode not in self.backend.vehicle_modes:
+            offered = ", ".join(self.backend.vehicle_modes)
+            raise Conflict(f"vehicle_mode '{vehicle_mode}': the {self.backend.name} backend's vehicle "
+                           + (f"offers {offered}" if offered else "has no modes of its own (the ardusub backend has)"),
+                           code="not_supported")
         if prev.active is Active.estop and active is Active.manual:
             # The re-arm after an e-stop may be under water, a leak or a tilt among the reasons to
             # drive home: only the sensor link is checked (the pre-dive checks are the arm's).
             bad = [r for r in failed(self.prearm_checks()) if r.name == "sensor_link"]
             if bad:
                 raise PrearmRefused([r.as_dict() for r in bad])
-        new = self.machine.put(active=active, auto_depth=auto_depth, auto_pitch=auto_pitch)
+        new = self.machine.put(active=active, auto_depth=auto_depth, auto_pitch=auto_pitch, vehicle_mode=vehicle_mode)
         if axes_driven(new)[0] and not axes_driven(prev)[0] and self.failsafes.depth_bad:
             self.machine.mode = prev  # refused: nothing changes
             self._require_depth_sensor("auto depth")
@@ -640,9 +646,15 @@ class Supervisor:
     def _step(self, mode: Mode, cmd: PilotCommand) -> Frame:
         active = mode.active
         self.backend.set_output(armed=self.armed, estop=active is Active.estop)
+        # The vehicle's own mode, with the sticks as they are (neutral when stale); None: ours fly.
+        self.backend.set_vehicle_mode(mode.vehicle_mode if active is Active.vehicle else None,
+                                      sticks=(cmd.heave, cmd.pitch, cmd.surge, cmd.sway, cmd.yaw))
         self._driven = (False, False)  # recorded: which axes the controller's output drove this period
         if active is Active.estop or not self.armed:
             return self.backend.step(reference=None, manual=ZERO, horizontal=NO_HORIZONTAL)
+        if active is Active.vehicle:
+            return self.backend.step(reference=Reference.hold(*self._measured()), manual=ZERO,
+                                     horizontal=NO_HORIZONTAL)
         horizontal = self._horizontal(cmd)
         measured = self._measured()
         if active is Active.manual or (active is Active.surface and self.surfaced):

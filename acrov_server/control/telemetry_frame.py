@@ -33,6 +33,8 @@ class ModeOut(_Frozen):
     auto_pitch: bool
     active: Active
     armed: bool = Field(True, description="False: thrusters zero whatever the mode (POST /api/arm)")
+    vehicle_mode: str | None = Field(None, description="In 'vehicle': the vehicle's own mode that flies "
+                                                       "(alt_hold, stabilize); null otherwise")
 
 
 class ModeChangeOut(ModeOut):
@@ -164,7 +166,7 @@ def build_frame(f: Frame, *, wall: float, seq: int, instance_id: str, mode: Mode
     return TelemetryFrame.model_construct(
         t=f.t_s, wall=wall, seq=seq, instance_id=instance_id,
         mode=ModeOut.model_construct(auto_depth=mode.auto_depth, auto_pitch=mode.auto_pitch, active=mode.active,
-                                     armed=armed),
+                                     armed=armed, vehicle_mode=mode.vehicle_mode),
         armed=armed, lease=lease, controller=controller,
         state=StateOut.model_construct(depth_m=s.depth_m, pitch_rad=s.pitch_rad, roll_rad=s.roll_rad,
                                        yaw_rad=s.yaw_rad, x_m=s.x_m, y_m=s.y_m, depth_rate_mps=s.depth_rate_mps,

@@ -39,15 +39,23 @@ from acrov_core.plant.kinematics import T_Theta
 from acrov_core.closed_loop.simulation import Plant, SimConfig
 from acrov_core.sensing.sensor_faults import RANGE_DEPTH_M, RANGE_PITCH_RAD
 
+from .ardusub_control import HOVER_THROTTLE, AttitudeHold, DepthHold
 from .faults import FaultBoard, FaultKind, FaultyLine
 from .vehicle import flip_random_bit
 
-__all__ = ["ArdusubVehicle", "ARDUSUB_PARAMS", "MANUAL", "ALT_HOLD", "check_vectored_6dof"]
+__all__ = ["ArdusubVehicle", "ARDUSUB_PARAMS", "MANUAL", "STABILIZE", "ALT_HOLD", "SURFACE", "MODE_NAMES",
+           "check_vectored_6dof"]
 
 log = logging.getLogger("acrov.emulator.ardusub")
 
 MANUAL = 19
+STABILIZE = 0
 ALT_HOLD = 2
+SURFACE = 9
+#: The modes emulated (ArduSub/mode.h Mode::Number), by number.
+MODE_NAMES = {MANUAL: "MANUAL", STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", SURFACE: "SURFACE"}
+_NEEDS_DEPTH = (ALT_HOLD, SURFACE)  # Mode::requires_altitude: refused without a healthy depth sensor
+_THR_DZ = 0.1            # get_pilot_desired_climb_rate: THR_DZ 100 of the +-1000 throttle input
 _MAX_BEHIND_S = 0.5
 _GRAVITY_WATER_PA_PER_M = 9800.0  # AP_Baro::update for BARO_TYPE_WATER: 9800 Pa per metre of fresh water
 _SURFACE_PA = 101325.0
@@ -67,6 +75,7 @@ ARDUSUB_PARAMS: dict[str, float] = {
     **{f"MOT_{i}_DIRECTION": 1 for i in range(1, 9)},
     **{f"RC{i}_{k}": v for i in range(1, 7) for k, v in (("MIN", 1100), ("TRIM", 1500), ("MAX", 1900))},
     "BARO_SPEC_GRAV": 1.0, "BARO2_GND_PRESS": _SURFACE_PA, "ARMING_CHECK": 1,
+    "PILOT_SPEED_UP": 50, "PILOT_SPEED_DN": 50, "PILOT_ACCEL_Z": 100, "ANGLE_MAX": 4500,
 }
 _INT_PARAMS = {k for k, v in ARDUSUB_PARAMS.items() if isinstance(v, int)}
 #: Default stream intervals before a SET_MESSAGE_INTERVAL [s] (stand-ins for ArduSub's SRn_ rates).
@@ -104,6 +113,9 @@ class AutopilotState:
     last_prearm_report_t_s: float = -1e9
     last_leak_warn_t_s: float = -1e9
     last_gcs_warn_t_s: float = -1e9
+    #: AC_AttitudeControl's ``_throttle_in`` [0..1]: what ALT_HOLD's integrator starts from.
+    throttle_in: float = HOVER_THROTTLE
+    mode_changes: list[tuple[float, int, str]] = field(default_factory=list)
 
 
 class ArdusubVehicle:
@@ -134,6 +146,9 @@ class ArdusubVehicle:
         self.faults = FaultBoard(lambda: self.plant.t_s)
         self.params: dict[str, float] = dict(ARDUSUB_PARAMS)
         self.state = AutopilotState()
+        self.depth = DepthHold()
+        self.attitude = AttitudeHold()
+        self._last_rate_mps: float | None = None
         self.intervals_s = dict(_DEFAULT_INTERVALS_S)
         self._due: dict[int, float] = {m: 0.0 for m in self.intervals_s}
         self._lock = threading.RLock()
@@ -284,12 +299,30 @@ class ArdusubVehicle:
         else:
             self._ack(cmd, mavlink2.MAV_RESULT_UNSUPPORTED)
 
-    def _set_mode(self, mode: int) -> int:
-        # Only MANUAL is flown here: the stabilised modes' controllers are not emulated (docs/ardusub.md).
-        if mode != MANUAL:
+    def _set_mode(self, mode: int, why: str = "gcs") -> int:
+        """``Sub::set_mode`` (mode.cpp): unknown modes and a depth mode without a depth sensor refused; the mode's init."""
+        s = self.state
+        if mode == s.mode:
+            return int(mavlink2.MAV_RESULT_ACCEPTED)
+        if mode not in MODE_NAMES:
             self._text(mavlink2.MAV_SEVERITY_WARNING, f"Mode change to {mode} failed: not emulated")
             return int(mavlink2.MAV_RESULT_UNSUPPORTED)
-        self.state.mode = mode
+        if mode in _NEEDS_DEPTH and s.fs_depth:
+            self._text(mavlink2.MAV_SEVERITY_WARNING, f"Mode change failed: {MODE_NAMES[mode]} need alt estimate")
+            return int(mavlink2.MAV_RESULT_FAILED)
+        tr = self.plant.truth()
+        if mode in _NEEDS_DEPTH:  # ModeAlthold::init / ModeSurface::init: init_U_controller
+            p = self.params
+            self.depth.speed_up_cms, self.depth.accel_max_cmss = p["PILOT_SPEED_UP"], p["PILOT_ACCEL_Z"]
+            self.depth.speed_down_cms = p["PILOT_SPEED_DN"] or p["PILOT_SPEED_UP"]  # get_pilot_speed_dn
+            self.depth.init(-tr.depth_m * 100.0, s.throttle_in)
+        if mode == MANUAL:
+            s.channels_us = [1500] * 6  # ModeManual::init: set_neutral_controls
+        self.attitude.relax(tr.yaw_rad)
+        s.mode = mode
+        s.mode_changes.append((self.plant.t_s, mode, why))
+        del s.mode_changes[:-50]
+        self._send(self._heartbeat())  # set_mode sends MSG_HEARTBEAT
         return int(mavlink2.MAV_RESULT_ACCEPTED)
 
     def _set_interval(self, message_id: int, interval_us: float) -> int:
@@ -423,11 +456,13 @@ class ArdusubVehicle:
         if action == 2:
             self._disarm("gcs failsafe")
         elif action in (3, 4):
-            # ALT_HOLD / SURFACE are not emulated: ArduSub disarms when the mode change fails.
-            self._disarm("gcs failsafe (hold/surface not emulated)")
+            # FS_GCS_ENABLE 3 holds depth, 4 surfaces; ArduSub disarms when that mode cannot be entered.
+            mode = ALT_HOLD if action == 3 else SURFACE
+            if self._set_mode(mode, "gcs failsafe") != mavlink2.MAV_RESULT_ACCEPTED:
+                self._disarm("gcs failsafe (mode change failed)")
 
     def _leak_check(self, t: float) -> None:
-        """``Sub::failsafe_leak_check``: "Leak Detected" every 20 s; FS_LEAK_ENABLE 2 would surface (not emulated)."""
+        """``Sub::failsafe_leak_check``: "Leak Detected" every 20 s; FS_LEAK_ENABLE 2 surfaces, armed, once."""
         s = self.state
         leak = self.faults.find(FaultKind.leak) is not None
         if not leak or self.params["FS_LEAK_ENABLE"] == 0:
@@ -436,6 +471,8 @@ class ArdusubVehicle:
         if t > s.last_leak_warn_t_s + _LEAK_WARN_S:
             s.last_leak_warn_t_s = t
             self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Leak Detected")
+        if not s.fs_leak and s.armed and int(self.params["FS_LEAK_ENABLE"]) == 2:
+            self._set_mode(SURFACE, "leak failsafe")
         s.fs_leak = True
 
     def any_failsafe(self) -> bool:
@@ -443,15 +480,65 @@ class ArdusubVehicle:
         return s.fs_pilot_input or s.fs_gcs or s.fs_leak or s.fs_depth
 
     # --- motors.cpp / AP_Motors6DOF -----------------------------------------------------------
-    def _motor_pwm(self) -> list[int]:
+    def _motor_pwm(self, dt: float) -> list[int]:
+        """This step's eight PWMs [us]: the mode's run (mode_*.cpp ``run``), the vectored-6DOF mix, calc_thrust_to_pwm."""
         s, p = self.state, self.params
-        if not s.armed or s.mode != MANUAL:
-            return [1500] * 8  # output_min / SHUT_DOWN: neutral
-        inputs = mixer.inputs_from_channels(s.channels_us, acro_yaw_p=p["ACRO_YAW_P"])
+        tr = self.plant.truth()
+        accel = 0.0 if self._last_rate_mps is None or dt <= 0 else -(tr.depth_rate_mps - self._last_rate_mps) / dt
+        self._last_rate_mps = tr.depth_rate_mps
+        if not s.armed:
+            # Each mode's disarmed branch: relax_attitude_controllers, the throttle at neutral, outputs off.
+            self.attitude.relax(tr.yaw_rad)
+            s.throttle_in = HOVER_THROTTLE
+            if s.mode in _NEEDS_DEPTH:
+                self.depth.init(-tr.depth_m * 100.0, HOVER_THROTTLE)  # relax_U_controller
+            return [1500] * 8
+        if s.mode == MANUAL:
+            # ModeManual::run hands the channels to the motors (the attitude controller's throttle is not set).
+            inputs = mixer.inputs_from_channels(s.channels_us, acro_yaw_p=p["ACRO_YAW_P"])
+        else:
+            inputs = self._stabilised_inputs(dt, tr, accel)
         direction = [p[f"MOT_{i}_DIRECTION"] for i in range(1, 9)]
         out = mixer.mix_vectored_6dof(inputs, direction=direction)
         return [mixer.thrust_to_pwm(float(o), pwm_min_us=int(p["MOT_PWM_MIN"]), pwm_max_us=int(p["MOT_PWM_MAX"]))
                 for o in out]
+
+    def _stabilised_inputs(self, dt: float, tr: Any, accel_up_mss: float) -> mixer.PilotInputs:
+        """STABILIZE, ALT_HOLD, SURFACE: attitude hold from the sticks, and the throttle (the pilot's or the depth hold's)."""
+        s, p = self.state, self.params
+        sticks = mixer.inputs_from_channels(s.channels_us, acro_yaw_p=ARDUSUB_PARAMS["ACRO_YAW_P"])
+        lean = math.radians(p["ANGLE_MAX"] / 100.0)
+        yaw_rate = sticks.yaw * math.radians(45.0) * p["ACRO_YAW_P"]  # get_pilot_desired_yaw_rate: 4500 cd x ACRO_YAW_P
+        roll, pitch, yaw = self.attitude.update(dt, sticks.roll * lean, sticks.pitch * lean, yaw_rate,
+                                                (tr.roll_rad, tr.pitch_rad, tr.yaw_rad),
+                                                self._body_rates(tr))
+        if s.mode == STABILIZE:
+            throttle = (sticks.throttle + 1.0) / 2.0  # the pilot's throttle, through the attitude controller
+        else:
+            if s.mode == SURFACE:
+                if tr.depth_m <= -p["SURFACE_DEPTH"] / 100.0:  # ap.at_surface: ModeSurface hands over to ALT_HOLD
+                    self._set_mode(ALT_HOLD, "surface complete")
+                climb = self.depth.speed_up_cms
+            else:
+                climb = self._climb_rate_cms(sticks.throttle)
+            throttle = self.depth.update(dt, climb, -tr.depth_m * 100.0, -tr.depth_rate_mps * 100.0,
+                                         accel_up_mss * 100.0)
+        s.throttle_in = throttle
+        return mixer.PilotInputs(roll=roll, pitch=pitch, yaw=yaw, throttle=2.0 * (throttle - HOVER_THROTTLE),
+                                 forward=sticks.forward, lateral=sticks.lateral)
+
+    def _climb_rate_cms(self, throttle_norm: float) -> float:
+        """``get_pilot_desired_climb_rate``: zero in the dead zone, then linear to PILOT_SPEED_UP / _DN."""
+        if abs(throttle_norm) <= _THR_DZ:
+            return 0.0
+        scaled = (abs(throttle_norm) - _THR_DZ) / (1.0 - _THR_DZ)
+        return math.copysign(scaled * (self.depth.speed_up_cms if throttle_norm > 0 else self.depth.speed_down_cms),
+                             throttle_norm)
+
+    @staticmethod
+    def _body_rates(tr: Any) -> tuple[float, float, float]:
+        """The gyros' body rates p, q, r [rad/s] (the true state's nu)."""
+        return float(tr.nu[3]), float(tr.nu[4]), float(tr.nu[5])
 
     def _thrust_n(self, pwm: list[int]) -> list[float]:
         units = self.config.thrusters.geometry_units
@@ -547,7 +634,7 @@ class ArdusubVehicle:
                         next_heartbeat = t + 1.0
                         self._send(self._heartbeat())
                     self._streams(t)
-                    pwm = self._motor_pwm()
+                    pwm = self._motor_pwm(dt)
                     self.state.pwm_us = pwm
                 self.plant.advance(dt, self._thrust_n(pwm))
                 steps += 1
@@ -565,7 +652,9 @@ class ArdusubVehicle:
         tr = self.plant.truth()
         with self._lock:
             s = self.state
-            autopilot = {"armed": s.armed, "mode": s.mode, "channels_us": list(s.channels_us), "pwm_us": list(s.pwm_us),
+            autopilot = {"armed": s.armed, "mode": s.mode, "mode_name": MODE_NAMES.get(s.mode, str(s.mode)),
+                         "throttle_in": s.throttle_in,
+                         "mode_changes": [{"t_s": t, "mode": m, "why": w} for t, m, w in s.mode_changes], "channels_us": list(s.channels_us), "pwm_us": list(s.pwm_us),
                          "failsafe": {"pilot_input": s.fs_pilot_input, "gcs": s.fs_gcs, "leak": s.fs_leak,
                                       "depth": s.fs_depth},
                          "disarms": [{"t_s": t, "why": w} for t, w in s.disarms], "arms": s.arms,

@@ -69,6 +69,8 @@ def request_for(custom_mode: int) -> ModeRequest | None:
 def custom_mode_of(mode: Mode, *, guided: bool = False) -> SubMode:
     """The ArduSub mode a ground station is shown for ``mode`` (``guided``: GUIDED was the last asked)."""
     active = mode.active
+    if active is Active.vehicle:  # the vehicle's own mode flies (the ardusub backend)
+        return SubMode.ALT_HOLD if mode.vehicle_mode == "alt_hold" else SubMode.STABILIZE
     if active is Active.trajectory:
         return SubMode.AUTO
     if active is Active.surface:

@@ -12,6 +12,7 @@ from acrov_core.experiments.metrics import RunMetrics
 from acrov_core.trajectories import DamScanParams, Envelope, Trajectory
 
 from acrov_server.backends.link import LinkStats
+from acrov_server.control.modes import VEHICLE_MODES
 from acrov_server.control.refusals import ErrorCode
 from acrov_server.control.telemetry_frame import AlertOut, LeaseState, ModeOut, TelemetryFrame
 
@@ -149,11 +150,17 @@ _AXIS: dict[str, Any] = {"anyOf": [{"type": "boolean"}, {"type": "null"}]}
 _NO_AXIS: dict[str, Any] = {"enum": [False, None], "description": "Not true: 'manual' disengages both axes"}
 
 
+_NO_VEHICLE_MODE: dict[str, Any] = {"type": "null", "description": "Only with 'vehicle'"}
+
+
 def _mode_variant(title: str, description: str, active: dict[str, Any], depth: dict[str, Any],
-                  pitch: dict[str, Any], *, required: bool = True, **extra: Any) -> dict[str, Any]:
+                  pitch: dict[str, Any], *, required: bool = True, vehicle_mode: dict[str, Any] | None = None,
+                  **extra: Any) -> dict[str, Any]:
     return {"title": title, "description": description, "type": "object", "additionalProperties": False,
-            "properties": {"active": active, "auto_depth": depth, "auto_pitch": pitch},
-            **({"required": ["active"]} if required else {}), **extra}
+            "properties": {"active": active, "auto_depth": depth, "auto_pitch": pitch,
+                           "vehicle_mode": vehicle_mode or _NO_VEHICLE_MODE},
+            **({"required": ["active"] if vehicle_mode is None else ["active", "vehicle_mode"]} if required else {}),
+            **extra}
 
 
 def _mode_schema(schema: dict[str, Any]) -> None:
@@ -175,6 +182,10 @@ def _mode_schema(schema: dict[str, Any]) -> None:
                           {"required": ["auto_depth"], "properties": {"auto_depth": {"const": True}}},
                           {"required": ["auto_pitch"], "properties": {"auto_pitch": {"const": True}}},
                           {"properties": {"auto_depth": {"type": "null"}, "auto_pitch": {"type": "null"}}}]),
+        _mode_variant("ModeVehicleIn", "The vehicle's own mode (the ardusub backend: ArduSub's ALT_HOLD or STABILIZE) "
+                      "flies both axes with the pilot's sticks; leaving it engages ours bumplessly",
+                      {"type": "string", "const": "vehicle"}, _NO_AXIS, _NO_AXIS,
+                      vehicle_mode={"type": "string", "enum": list(VEHICLE_MODES)}),
     ]})
 
 
@@ -185,7 +196,10 @@ class ModeIn(_In):
 
     auto_depth: bool | None = None
     auto_pitch: bool | None = None
-    active: Literal["manual", "auto"] | None = Field(None, description="The other states have their own endpoint")
+    active: Literal["manual", "auto", "vehicle"] | None = Field(None, description="The other states have their own "
+                                                                                "endpoint")
+    vehicle_mode: Literal["alt_hold", "stabilize"] | None = Field(
+        None, description="With 'vehicle': the vehicle's own mode (ArduSub's ALT_HOLD or STABILIZE)")
 
     @field_validator("active", mode="before")
     @classmethod

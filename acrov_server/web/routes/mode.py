@@ -26,13 +26,17 @@ async def get_mode(runtime: RuntimeDep, _: ReaderDep) -> ModeOut:
 async def put_mode(body: ModeIn, runtime: RuntimeDep, _: PilotDep) -> ModeChangeOut:
     """Engage or disengage auto depth / pitch, go manual, or re-arm after an e-stop with ``{"active": "manual"}``.
 
+    ``{"active": "vehicle", "vehicle_mode": "alt_hold"}`` hands the vehicle to its own mode (the
+    ardusub backend: ArduSub's ALT_HOLD or STABILIZE, the sticks passed to it; 409 ``not_supported``
+    on a backend without); any other mode takes it back, bumplessly.
+
     The re-arm clears the latch and arms in manual, with the stick's input discarded: a stick
     that is not neutral must return to neutral before it acts. Its answer lists the edits made
     while the latch was on (``changed_while_latched``): they are allowed, and fly from the re-arm.
     """
     active = None if body.active is None else Active(body.active)
     return await runtime.command(lambda s: s.set_mode(active=active, auto_depth=body.auto_depth,
-                                                      auto_pitch=body.auto_pitch))
+                                                      auto_pitch=body.auto_pitch, vehicle_mode=body.vehicle_mode))
 
 
 @router.post("/estop", response_model=ModeOut, responses={**refusals(token=True), 503: {"model": ErrorOut, "description": "The control loop did not apply it within 5 s (stalled): the flag stays set"}})
