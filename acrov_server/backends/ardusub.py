@@ -141,6 +141,7 @@ class ArdusubBackend(Backend):
         self._want_mode: str | None = None
         self._sticks = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._mode_sent: tuple[int, float] | None = None  # the last DO_SET_MODE (number, when)
+        self._mode_goal, self._mode_confirmed = _MANUAL, False  # the mode we asked, and whether the vehicle showed it
         self._primed_at: int | None = None  # the step STABILIZE was seen on the way to ALT_HOLD
         #: The hand-offs, newest last: (vehicle time [s], to, heave [N] and pitch [N m] of the thrusts before).
         self.handoffs: deque[tuple[float, str, float, float]] = deque(maxlen=50)
@@ -364,10 +365,19 @@ class ArdusubBackend(Backend):
         return float(heave), float(pitch)
 
     def _ask_mode(self, number: int, now: float) -> None:
-        """DO_SET_MODE until the vehicle's HEARTBEAT shows ``number`` (again after :data:`_MODE_RETRY_S`)."""
-        if self.vehicle_mode() == number:
+        """DO_SET_MODE ``number`` until the vehicle's HEARTBEAT shows it once (again after :data:`_MODE_RETRY_S`).
+
+        Asked once per change of ours: a mode the vehicle enters on its own afterwards (its GCS or leak
+        failsafe holding depth or surfacing) is not fought; the next hand-off asks again.
+        """
+        if self._mode_goal != number:
+            self._mode_goal, self._mode_confirmed, self._mode_sent = number, False, None
+        if self._mode_confirmed:
             return
-        if self._mode_sent is None or self._mode_sent[0] != number or now - self._mode_sent[1] >= _MODE_RETRY_S:
+        if self.vehicle_mode() == number:
+            self._mode_confirmed = True
+            return
+        if self._mode_sent is None or now - self._mode_sent[1] >= _MODE_RETRY_S:
             self._mode_sent = (number, now)
             self.link.command(mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number)
 
