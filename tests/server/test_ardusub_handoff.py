@@ -86,8 +86,9 @@ def _hold_ours(rig: Rig) -> list[float]:
     b.set_controller(rig.controller, reference=ref)
     for _ in range(int(20.0 / rig.config.control_period_s)):  # 20 s of vehicle time
         rig.step(reference=ref)
-    frame = b.last_frame
-    assert frame is not None and abs(frame.sample.depth_rate_mps) < 0.02, frame.sample  # holding, not still diving
+    last = b.last_frame
+    assert last is not None
+    assert abs(last.sample.depth_rate_mps) < 0.02, last.sample  # holding, not still diving
     return [rig.step(reference=ref) for _ in range(25)]
 
 

@@ -103,16 +103,18 @@ def test_empty_put_changes_nothing():
 
 # --- the published schema of PUT /api/mode is the set of combinations that exist ---------------
 _ABSENT = object()
-_STATES = [Mode(), Mode(Active.auto, True, False), Mode(Active.auto, False, True), Mode(Active.auto, True, True)]
+_STATES = [Mode(), Mode(Active.auto, True, False), Mode(Active.auto, False, True), Mode(Active.auto, True, True),
+           Mode(Active.vehicle, vehicle_mode="alt_hold")]
 
 
 def _bodies() -> list[dict[str, object]]:
     out = []
-    for active in (_ABSENT, None, "manual", "auto", "trajectory", "flying"):
+    for active in (_ABSENT, None, "manual", "auto", "vehicle", "trajectory", "flying"):
         for depth in (_ABSENT, None, True, False):
             for pitch in (_ABSENT, None, True, False):
-                fields = {"active": active, "auto_depth": depth, "auto_pitch": pitch}
-                out.append({k: v for k, v in fields.items() if v is not _ABSENT})
+                for vehicle_mode in (_ABSENT, None, "alt_hold", "cruise"):
+                    fields = {"active": active, "auto_depth": depth, "auto_pitch": pitch, "vehicle_mode": vehicle_mode}
+                    out.append({k: v for k, v in fields.items() if v is not _ABSENT})
     return out
 
 
@@ -128,7 +130,7 @@ def _put(state: Mode, body: dict[str, object]) -> str:
         parsed = ModeIn.model_validate_json(json.dumps(body))
         m = machine(state)
         m.put(active=None if parsed.active is None else Active(parsed.active), auto_depth=parsed.auto_depth,
-              auto_pitch=parsed.auto_pitch)
+              auto_pitch=parsed.auto_pitch, vehicle_mode=parsed.vehicle_mode)
     except (ValidationError, ModeRequestError):
         return "invalid"
     except ModeConflict:
@@ -141,7 +143,7 @@ def test_the_published_mode_schema_admits_exactly_the_bodies_the_server_accepts(
     from acrov_server.web.schemas import ModeIn
 
     schema = ModeIn.model_json_schema()
-    assert [v["title"] for v in schema["oneOf"]] == ["ModeAxesIn", "ModeManualIn", "ModeAutoIn"]
+    assert [v["title"] for v in schema["oneOf"]] == ["ModeAxesIn", "ModeManualIn", "ModeAutoIn", "ModeVehicleIn"]
     validator = jsonschema_rs.validator_for(schema)
     admitted = refused = 0
     for body in _bodies():
@@ -155,8 +157,20 @@ def test_the_published_mode_schema_admits_exactly_the_bodies_the_server_accepts(
             assert _put(Mode(Active.estop, False, False), body) == "invalid", body
             assert _put(Mode(Active.trajectory, True, True), body) == "invalid", body
             refused += 1
-    # absent/null active: 16 bodies; manual: absent/null/false each (9); auto: alone or an axis true (4 + 7)
-    assert (admitted, refused) == (16 + 16 + 9 + 11, 96 - 52)
+    # vehicle_mode absent or null (x 2): absent/null active 16 bodies, manual absent/null/false each (9), auto
+    # alone or an axis true (4 + 7); vehicle_mode alt_hold: with 'vehicle' only, its axes absent/null/false (9)
+    assert (admitted, refused) == (2 * (16 + 16 + 9 + 11) + 9, 448 - 113)
+
+
+def test_vehicle_takes_a_vehicle_mode_and_both_axes_go_to_it():
+    m = machine(Mode(Active.auto, True, True))
+    assert m.put(active=Active.vehicle, vehicle_mode="alt_hold") == Mode(Active.vehicle, vehicle_mode="alt_hold")
+    assert axes_driven(m.mode) == (False, False)
+    with pytest.raises(ModeRequestError, match="needs vehicle_mode"):
+        m.put(active=Active.vehicle)
+    with pytest.raises(ModeRequestError, match="goes with"):
+        m.put(active=Active.manual, vehicle_mode="stabilize")
+    assert m.put(auto_depth=True) == Mode(Active.auto, True, False)  # ours takes depth back; pitch manual
 
 
 def test_auto_with_one_axis_false_and_the_other_not_given_is_refused_in_every_state():
