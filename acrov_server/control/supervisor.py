@@ -226,6 +226,11 @@ class Supervisor:
             self.alerts.clear("estop")
         if new != prev:
             self.record("mode", **new.as_dict())
+        if (prev.active is Active.vehicle) != (new.active is Active.vehicle):
+            # Who flies changes hands: the thrust at the switch, from which the next one starts.
+            applied = self.backend.applied
+            self.record("handoff", to=new.vehicle_mode or "ours", since=prev.vehicle_mode or "ours",
+                        applied_tau_z_n=applied.tau_z_n, applied_tau_theta_nm=applied.tau_theta_nm)
 
     def _engage(self, fresh: tuple[bool, bool], driven: tuple[bool, bool]) -> None:
         """Axes that start being driven start from the measurement and the thrust applied now (bumpless)."""
@@ -243,7 +248,7 @@ class Supervisor:
     def set_mode(self, *, active: Active | None, auto_depth: bool | None,
                  auto_pitch: bool | None, vehicle_mode: str | None = None) -> ModeChangeOut:
         prev = self.mode
-        if active is Active.vehicle and vehicle_mode not in self.backend.vehicle_modes:
+        if active is Active.vehicle and vehicle_mode is not None and vehicle_mode not in self.backend.vehicle_modes:
             offered = ", ".join(self.backend.vehicle_modes)
             raise Conflict(f"vehicle_mode '{vehicle_mode}': the {self.backend.name} backend's vehicle "
                            + (f"offers {offered}" if offered else "has no modes of its own (the ardusub backend has)"),

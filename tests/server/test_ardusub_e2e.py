@@ -9,6 +9,7 @@ metrics compared from the recordings (the other controllers: ``benchmarks/ardusu
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 from pathlib import Path
 from typing import Any, Iterator
@@ -126,6 +127,30 @@ def test_the_profile_flies_through_ardusub_as_on_the_simulator(link: Pair, simul
     assert sub["settling_time_s"] == pytest.approx(sim["settling_time_s"], rel=0.2)
     stats = link.link()
     assert stats["thrust_error_n"] is not None and stats["vehicle_armed"] is True
+
+
+def test_the_pilot_hands_the_vehicle_to_alt_hold_and_takes_it_back(link: Pair) -> None:
+    """PUT /api/mode vehicle / auto: ArduSub's ALT_HOLD (through STABILIZE) and back to MANUAL, recorded."""
+    if not link.frame()["armed"]:
+        link.arm()
+    r = link.api.put("/api/mode", json={"active": "vehicle", "vehicle_mode": "alt_hold"})
+    assert r.status_code == 200, r.text
+    assert r.json()["active"] == "vehicle" and r.json()["vehicle_mode"] == "alt_hold"
+    until(lambda: link.truth()["autopilot"]["mode"] == 2, "the vehicle in ALT_HOLD")
+    until(lambda: link.link()["vehicle_mode"] == 2, "its HEARTBEAT says so")
+    assert link.frame()["mode"]["vehicle_mode"] == "alt_hold" and link.frame()["armed"]
+    link.api.put("/api/mode", json={"active": "auto"}).raise_for_status()
+    until(lambda: link.truth()["autopilot"]["mode"] == 19, "the vehicle back in MANUAL")
+    changes = [c["mode"] for c in link.truth()["autopilot"]["mode_changes"]]
+    assert changes[-3:] == [0, 2, 19]  # STABILIZE, ALT_HOLD, MANUAL
+    run = link.api.get("/api/health").json()["run_id"]
+
+    def handoffs() -> list[dict[str, Any]]:
+        path = link.runs / "recordings" / run / "events.jsonl"
+        return [e for e in map(json.loads, path.read_text().splitlines()) if e.get("kind") == "handoff"]
+
+    until(lambda: len(handoffs()) >= 2, "both hand-offs recorded")
+    assert [(h["since"], h["to"]) for h in handoffs()[-2:]] == [("ours", "alt_hold"), ("alt_hold", "ours")]
 
 
 def test_estop_disarms_the_vehicle(link: Pair) -> None:

@@ -362,6 +362,9 @@ BAD = [
     ("PUT", "/api/setpoint", "not json", "JSON"),
     ("PUT", "/api/mode", '{"active": "flying"}', "active"),
     ("PUT", "/api/mode", '{"active": "estop"}', "POST /api/estop"),
+    ("PUT", "/api/mode", '{"active": "vehicle"}', "vehicle_mode"),
+    ("PUT", "/api/mode", '{"active": "vehicle", "vehicle_mode": "cruise"}', "vehicle_mode"),
+    ("PUT", "/api/mode", '{"active": "manual", "vehicle_mode": "alt_hold"}', "vehicle_mode"),
     ("POST", "/api/manual", '{"heave": 1.5}', "heave"),
     ("POST", "/api/manual", '{"yaw": NaN}', "yaw"),
     ("PATCH", "/api/controller/gains", '{"depth_kp": -1}', "depth_kp"),
@@ -389,6 +392,14 @@ BAD = [
     ("POST", "/api/trajectories/dam-scan", '{"top_m": 0.8, "bottom_m": 0.2}', "bottom"),
     ("POST", "/api/lease", '{"client": ""}', "client"),
 ]
+
+
+def test_a_vehicle_mode_on_the_simulator_is_409_and_changes_nothing(client: AcrovClient) -> None:
+    before = client.mode()
+    r = raw(client, "PUT", "/api/mode", '{"active": "vehicle", "vehicle_mode": "alt_hold"}')
+    assert r.status_code == 409 and r.json()["code"] == "not_supported", r.text
+    assert "has no modes of its own" in r.json()["detail"]
+    assert client.mode() == before
 
 
 def test_bad_input_is_422_naming_the_field_and_changes_nothing(client: AcrovClient) -> None:
