@@ -661,6 +661,9 @@ class ConfigOut(BaseModel):
     pitch_rate_limit_radps: float
     controllers: list[str]
     controller: str
+    vehicle_modes: list[str] = Field(default_factory=list, description=(
+        "The vehicle's own modes PUT /api/mode {\"active\": \"vehicle\"} may hand it to (the ardusub backend: "
+        "alt_hold, stabilize); empty on a backend without"))
     viser_url: str | None
     camera_url: str | None = Field(description="The camera's MJPEG stream the console shows under its HUD "
                                                "(null: none configured)")

@@ -515,6 +515,7 @@ class Console {
     }
     if (!this.frame) this.showArmed(c.armed, null);
     this.modes.setLimits(c.envelope);
+    this.modes.setVehicleModes(c.vehicle_modes);
     this.hud.setLimits(c.envelope);
     this.showCamera(c.camera_url);
     this.trajectories.setLimits(c.envelope);
@@ -745,6 +746,7 @@ class Console {
     pill.textContent = mode.active === "estop" ? "E-STOP LATCHED"
       : mode.active === "surface" ? (surfaced ? "SURFACED: thrusters off" : "SURFACE: ascending")
       : mode.active === "trajectory" ? "trajectory"
+      : mode.active === "vehicle" ? `vehicle: ${(mode.vehicleMode ?? "").toUpperCase()}`
       : `${mode.active}${axes ? ` (auto ${axes})` : ""}`;
     // The E-STOP's message stays while the latch does, and goes with it (on the frame that shows
     // the latch released: a frame sent before the E-STOP arrived must not take it away).

@@ -13,9 +13,9 @@ const ARM_WHILE_LATCHED = "E-STOP is latched: press Manual to re-arm";
 // (then the armed state is not known).
 /** @param {import('./api.js').ModeOut | null | undefined} mode @param {boolean} [armed] */
 export function normalizeMode(mode, armed = mode?.armed) {
-  if (!mode) return { active: "manual", autoDepth: false, autoPitch: false, armed: null };
+  if (!mode) return { active: "manual", autoDepth: false, autoPitch: false, vehicleMode: null, armed: null };
   return { active: mode.active, autoDepth: mode.auto_depth, autoPitch: mode.auto_pitch,
-           armed: mode.active === "estop" ? false : armed };
+           vehicleMode: mode.vehicle_mode ?? null, armed: mode.active === "estop" ? false : armed };
 }
 
 // A number typed in a form, checked against [lo, hi] (in the form's units): {value} or {error}.
@@ -63,6 +63,15 @@ export class ModePanel {
     this.buttons.trajectory.onclick = () => this.trajectory();
     this.buttons.hold.onclick = () => this.hold();
     this.buttons.surface.onclick = () => this.act("surface", () => api.surface());
+    // The vehicle's own modes (ArduSub's ALT_HOLD, STABILIZE): shown when GET /api/config offers them.
+    /** @type {HTMLButtonElement[]} */
+    this.vehicleButtons = [...root.querySelectorAll("[data-vehicle-mode]")];
+    for (const b of this.vehicleButtons) {
+      const name = b.dataset.vehicleMode;
+      b.onclick = () => this.act(`Vehicle ${b.textContent}`, () => api.setMode({ active: "vehicle", vehicle_mode: name }),
+                                 `${b.textContent}: the vehicle's own mode flies; any other mode takes it back`);
+      b.disabled = !api.canWrite;
+    }
     estopButton.onclick = () => this.estop();
     // Escape is E-STOP from anywhere on the page, even while typing in a field: stopping must
     // never depend on where the focus is.
@@ -148,6 +157,15 @@ export class ModePanel {
     await this.trajectories.start();
   }
 
+  // The vehicle modes GET /api/config offers (`vehicle_modes`): their buttons, the others hidden.
+  /** @param {string[] | undefined} names */
+  setVehicleModes(names) {
+    const offered = new Set(names ?? []);
+    for (const b of this.vehicleButtons) b.hidden = !offered.has(b.dataset.vehicleMode ?? "");
+    const row = this.$("#vehicle-modes");
+    if (row) row.hidden = offered.size === 0;
+  }
+
   // This vehicle's envelope (GET /api/config's `envelope`): the setpoint form's bounds.
   /** @param {import('./api.js').Schemas['Envelope']} env */
   setLimits(env) {
@@ -205,6 +223,11 @@ export class ModePanel {
     b.trajectory.classList.toggle("on", active === "trajectory");
     b.hold.classList.toggle("on", active === "auto" && autoDepth && autoPitch);
     b.surface.classList.toggle("on", active === "surface");
+    for (const v of this.vehicleButtons) {
+      const on = active === "vehicle" && this.mode.vehicleMode === v.dataset.vehicleMode;
+      v.classList.toggle("on", on);
+      v.setAttribute("aria-pressed", String(on));
+    }
     this.estopButton.classList.toggle("latched", active === "estop");
     b.autoDepth.setAttribute("aria-pressed", String(autoDepth));
     b.autoPitch.setAttribute("aria-pressed", String(autoPitch));

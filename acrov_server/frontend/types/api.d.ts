@@ -151,6 +151,10 @@ export interface paths {
          * Put Mode
          * @description Engage or disengage auto depth / pitch, go manual, or re-arm after an e-stop with ``{"active": "manual"}``.
          *
+         *     ``{"active": "vehicle", "vehicle_mode": "alt_hold"}`` hands the vehicle to its own mode (the
+         *     ardusub backend: ArduSub's ALT_HOLD or STABILIZE, the sticks passed to it; 409 ``not_supported``
+         *     on a backend without); any other mode takes it back, bumplessly.
+         *
          *     The re-arm clears the latch and arms in manual, with the stick's input discarded: a stick
          *     that is not neutral must return to neutral before it acts. Its answer lists the edits made
          *     while the latch was on (``changed_while_latched``): they are allowed, and fly from the re-arm.
@@ -982,7 +986,7 @@ export interface components {
          * Active
          * @enum {string}
          */
-        Active: "manual" | "auto" | "trajectory" | "surface" | "estop";
+        Active: "manual" | "auto" | "trajectory" | "surface" | "vehicle" | "estop";
         /**
          * AdmissionLimitsOut
          * @description The bounds on connections, sockets and requests in flight (docs/server.md, "Admission").
@@ -1222,6 +1226,11 @@ export interface components {
             controllers: string[];
             /** Controller */
             controller: string;
+            /**
+             * Vehicle Modes
+             * @description The vehicle's own modes PUT /api/mode {"active": "vehicle"} may hand it to (the ardusub backend: alt_hold, stabilize); empty on a backend without
+             */
+            vehicle_modes?: string[];
             /** Viser Url */
             viser_url: string | null;
             /**
@@ -2325,6 +2334,11 @@ export interface components {
              */
             armed: boolean;
             /**
+             * Vehicle Mode
+             * @description In 'vehicle': the vehicle's own mode that flies (alt_hold, stabilize); null otherwise
+             */
+            vehicle_mode?: string | null;
+            /**
              * Changed While Latched
              * @description At a re-arm (from estop to manual): the edits made while the E-STOP was latched, which fly from now on (controller switches, gain changes and reverts), oldest first; empty otherwise
              */
@@ -2338,6 +2352,8 @@ export interface components {
             active?: null;
             auto_depth?: boolean | null;
             auto_pitch?: boolean | null;
+            /** @description Only with 'vehicle' */
+            vehicle_mode?: null;
         } | {
             /** @constant */
             active: "manual";
@@ -2351,11 +2367,15 @@ export interface components {
              * @enum {unknown}
              */
             auto_pitch?: false | null;
+            /** @description Only with 'vehicle' */
+            vehicle_mode?: null;
         } | ({
             /** @constant */
             active: "auto";
             auto_depth?: boolean | null;
             auto_pitch?: boolean | null;
+            /** @description Only with 'vehicle' */
+            vehicle_mode?: null;
         } | {
             /** @constant */
             auto_depth: true;
@@ -2365,7 +2385,22 @@ export interface components {
         } | {
             auto_depth?: null;
             auto_pitch?: null;
-        });
+        }) | {
+            /** @constant */
+            active: "vehicle";
+            /**
+             * @description Not true: 'manual' disengages both axes
+             * @enum {unknown}
+             */
+            auto_depth?: false | null;
+            /**
+             * @description Not true: 'manual' disengages both axes
+             * @enum {unknown}
+             */
+            auto_pitch?: false | null;
+            /** @enum {string} */
+            vehicle_mode: "alt_hold" | "stabilize";
+        };
         /** ModeOut */
         ModeOut: {
             /** Auto Depth */
@@ -2379,6 +2414,11 @@ export interface components {
              * @default true
              */
             armed: boolean;
+            /**
+             * Vehicle Mode
+             * @description In 'vehicle': the vehicle's own mode that flies (alt_hold, stabilize); null otherwise
+             */
+            vehicle_mode?: string | null;
         };
         /** Ok */
         Ok: {

@@ -98,7 +98,7 @@ def _thrusters(params: ThrusterParams) -> list[ThrusterOut]:
 async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
     s, cfg, env, snap = runtime.settings, runtime.config, runtime.envelope, runtime.snapshot
     return ConfigOut(
-        backend=runtime.backend.name, scenario=runtime.scenario.name, rate_hz=1.0 / cfg.control_period_s,
+        backend=runtime.backend.name, vehicle_modes=list(runtime.backend.vehicle_modes), scenario=runtime.scenario.name, rate_hz=1.0 / cfg.control_period_s,
         period_s=cfg.control_period_s, time_scale=s.time_scale, thruster_limit_n=cfg.thrusters.limit_n,
         thrusters=_thrusters(cfg.thrusters),
         l1_m=cfg.thrusters.l1_m, l2_m=cfg.thrusters.l2_m,
