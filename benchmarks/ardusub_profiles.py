@@ -1,7 +1,9 @@
 """Each controller through ArduSub against the same controller on the simulator: the BlueROV2's thesis profile.
 
 Spawns ``acrov emulate --protocol ardusub`` and ``acrov serve --backend ardusub`` (real time), and an
-in-process simulator server (time scale 20); for each controller: switches to it (PUT /api/controller),
+in-process simulator server (time scale 20); for each controller: resets both vehicles to their start
+(the simulator's POST /api/sim/reset; the emulator's POST /reset, disarmed; ``--no-reset``: not the
+emulated one), switches to it (PUT /api/controller),
 arms, flies the scenario's plan (``bluerov2-nominal``) for ``--seconds`` and reads the window's metrics
 from each recording, the depth the sensor reported on both sides (the vehicle has no truth). Prints
 settling time and steady-state RMSE side by side and whether each is within 20 % (the test flies the
@@ -32,6 +34,22 @@ from acrov_server.testing import LiveServer, spawn_ardusub_emulator, spawn_serve
 
 TOKEN = "ardusub-profiles-token-0123456789"
 CONTROLLERS = ("pid", "nasf", "l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
+
+
+def _reset_vehicle(api: httpx.Client, control: httpx.Client) -> None:
+    """Disarm, put the emulated vehicle back at its start (POST /reset), wait for the server to see it there."""
+    api.post("/api/trajectories/stop")
+    api.post("/api/disarm").raise_for_status()
+    control.post("/reset").raise_for_status()
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        truth = control.get("/truth").json()
+        frame = api.get("/api/state").json()
+        if not truth["autopilot"]["armed"] and abs(frame["state"]["depth_m"] - truth["depth_m"]) < 0.02 \
+                and abs(truth["depth_rate_mps"]) < 0.01:
+            return
+        time.sleep(0.2)
+    raise RuntimeError("the emulated vehicle did not come back to its start")
 
 
 def _fly(api: httpx.Client, controller: str, seconds: float) -> tuple[float, str]:
@@ -71,7 +89,7 @@ def _metrics(folder: Path, since_s: float, until_s: float) -> dict[str, Any]:
     return {"settling_time_s": depth["settling_time_s"], "ss_rmse_m": depth["ss_rmse_m"]}
 
 
-def measure(seconds: float, controllers: list[str]) -> list[dict[str, Any]]:
+def measure(seconds: float, controllers: list[str], *, reset: bool = True) -> list[dict[str, Any]]:
     logging.getLogger("acrov.server").setLevel(logging.ERROR)
     out: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="acrov-ardusub-profiles-") as tmp:
@@ -87,11 +105,14 @@ def measure(seconds: float, controllers: list[str]) -> list[dict[str, Any]]:
                         httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {TOKEN}"},
                                      timeout=180.0) as sub, \
                         httpx.Client(base_url=sim_server.url, headers={"Authorization": f"Bearer {TOKEN}"},
-                                     timeout=180.0) as sim:
+                                     timeout=180.0) as sim, \
+                        httpx.Client(base_url=emulator.control, timeout=30.0) as control:
                     for name in controllers:
                         sim.post("/api/sim/reset", json={}).raise_for_status()
                         s0, srun = _fly(sim, name, seconds)
                         got_sim = _metrics(folder / "sim" / "recordings" / srun, s0, s0 + seconds)
+                        if reset:
+                            _reset_vehicle(sub, control)
                         a0, arun = _fly(sub, name, seconds)
                         got_sub = _metrics(folder / "runs" / "recordings" / arun, a0, a0 + seconds)
                         out.append({"controller": name, "ardusub": got_sub, "simulator": got_sim})
@@ -113,8 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--controllers", default=",".join(CONTROLLERS))
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--no-reset", action="store_true",
+                        help="fly each controller from where the last one left the vehicle (the old way)")
     args = parser.parse_args(argv)
-    rows = measure(args.seconds, [c for c in args.controllers.split(",") if c])
+    rows = measure(args.seconds, [c for c in args.controllers.split(",") if c], reset=not args.no_reset)
     if args.json:
         print(json.dumps(rows))
         return 0

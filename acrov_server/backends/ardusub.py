@@ -148,9 +148,13 @@ class ArdusubBackend(Backend):
 
     @classmethod
     def open(cls, config: SimConfig, controller: ControlLaw, *, url: str = DEFAULT_VEHICLE_URL,
-             wait_s: float = 10.0, stuck_s: float = 2.0) -> "ArdusubBackend":
-        """Connect, check the vehicle, read its parameters, ask its streams, MANUAL, disarmed."""
-        link = VehicleLink(url)
+             wait_s: float = 10.0, stuck_s: float = 2.0, time_scale: float = 1.0) -> "ArdusubBackend":
+        """Connect, check the vehicle, read its parameters, ask its streams, MANUAL, disarmed.
+
+        ``time_scale`` is the vehicle's seconds per wall second (1 for a real one): the GCS
+        HEARTBEAT goes at 1 Hz of its time.
+        """
+        link = VehicleLink(url, heartbeat_s=1.0 / max(time_scale, 1e-3))
         link.start()
         try:
             _expect_vehicle(link, wait_s)

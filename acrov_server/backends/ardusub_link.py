@@ -2,7 +2,7 @@
 
 The reader thread (never the control loop) reads the socket, keeps the newest ATTITUDE,
 SCALED_PRESSURE2, SERVO_OUTPUT_RAW, HEARTBEAT, SYS_STATUS and the STATUSTEXTs, answers nothing
-but sends the GCS HEARTBEAT at 1 Hz. The loop's thread sends through :meth:`VehicleLink.send`
+but sends the GCS HEARTBEAT at 1 Hz of the vehicle's time. The loop's thread sends through :meth:`VehicleLink.send`
 (a lock around pymavlink's packer, never a wait on the network: UDP sends do not block).
 """
 
@@ -51,9 +51,12 @@ class VehicleLink:
         pymavlink's connection string (``udpin:0.0.0.0:14550``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT``).
     clock : callable
         The wall clock of the arrival times.
+    heartbeat_s : float
+        Wall time between two GCS HEARTBEATs [s]: 1 s of the vehicle's time (``1 / time_scale`` when
+        an emulated vehicle runs compressed, else its FS_GCS_TIMEOUT of 5 s trips at time scale 5).
     """
 
-    def __init__(self, url: str, *, clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(self, url: str, *, clock: Callable[[], float] = time.perf_counter, heartbeat_s: float = 1.0) -> None:
         try:
             self.conn = mavutil.mavlink_connection(url, source_system=GCS_SYSTEM_ID,
                                                    source_component=GCS_COMPONENT_ID, dialect="ardupilotmega")
@@ -61,6 +64,7 @@ class VehicleLink:
             raise UserError(f"--vehicle {url}: cannot open it ({exc})") from None
         self.url = url
         self.clock = clock
+        self.heartbeat_s = heartbeat_s
         self._lock = threading.Lock()
         self._new = threading.Condition()
         self._latest: dict[str, Received] = {}
@@ -135,7 +139,7 @@ class VehicleLink:
         while not self._stop.is_set():
             now = time.monotonic()
             if now >= next_heartbeat:
-                next_heartbeat = now + 1.0
+                next_heartbeat = now + self.heartbeat_s
                 self.heartbeat()
             try:
                 fd = self.conn.port.fileno()

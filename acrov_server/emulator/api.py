@@ -62,6 +62,14 @@ def create_control_app(vehicle: ControlledVehicle) -> FastAPI:
         """The plant's true state, the power stage's outputs and watchdog, the lines' counts."""
         return vehicle.truth()
 
+    reset = getattr(vehicle, "reset_plant", None)
+    if callable(reset):
+        @app.post("/reset")
+        def reset_vehicle() -> dict[str, bool]:
+            """The vehicle back to its start (floating, disarmed, MANUAL), its clock running on (ArduSub's only)."""
+            reset()
+            return {"reset": True}
+
     @app.post("/serial/garbage")
     def garbage(body: GarbageIn) -> dict[str, int]:
         """Write random bytes on the sensor line (the receiver must resynchronise at the next delimiter)."""

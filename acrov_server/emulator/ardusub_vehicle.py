@@ -149,6 +149,8 @@ class ArdusubVehicle:
         self.depth = DepthHold()
         self.attitude = AttitudeHold()
         self._last_rate_mps: float | None = None
+        self._seed = seed
+        self._reset_wanted = threading.Event()
         self.intervals_s = dict(_DEFAULT_INTERVALS_S)
         self._due: dict[int, float] = {m: 0.0 for m in self.intervals_s}
         self._lock = threading.RLock()
@@ -192,6 +194,23 @@ class ArdusubVehicle:
         self.downlink.close()
         self.uplink.close()
         self.udp.close()
+
+    def reset_plant(self) -> None:
+        """Back to the start (floating at rest, disarmed, MANUAL) at the next physics step; the clock runs on.
+
+        For a benchmark that flies several controllers one after the other from the same start, as
+        the simulator's reset does (a real vehicle has none: there, each flight starts where the last ended).
+        """
+        self._reset_wanted.set()
+
+    def _apply_reset(self) -> None:
+        with self._lock:
+            fresh = Plant(self.config, seed=self._seed, events=self.plant.events)
+            fresh.t_s, fresh._steps = self.plant.t_s, self.plant._steps
+            self._disarm("reset")
+            self._set_mode(MANUAL, "reset")
+            self.plant = fresh
+            self._last_rate_mps = None
 
     # --- the wire -------------------------------------------------------------------------
     def _sendto(self, data: bytes) -> None:
@@ -627,6 +646,9 @@ class ArdusubVehicle:
         start = time.monotonic()
         try:
             while not self._stop.is_set():
+                if self._reset_wanted.is_set():
+                    self._reset_wanted.clear()
+                    self._apply_reset()
                 t = self.plant.t_s
                 with self._lock:
                     self._failsafes()

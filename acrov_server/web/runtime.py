@@ -210,7 +210,7 @@ class Runtime:
             from acrov_server.backends.ardusub import DEFAULT_VEHICLE_URL, ArdusubBackend
 
             return ArdusubBackend.open(self.config, controller, url=s.vehicle_url or DEFAULT_VEHICLE_URL,
-                                       stuck_s=s.link_stuck_s)
+                                       stuck_s=s.link_stuck_s, time_scale=s.time_scale)
         if s.backend != "hardware":
             return SimBackend(self.scenario, self.config, controller, seed=seed)
         if not s.serial_device or not s.thrusters_url:

@@ -1,8 +1,8 @@
 """The hand-off between ArduSub's own modes and our autopilot, and the failsafes that hold or surface.
 
 An emulated ArduSub and the backend in-process (loopback UDP), at time scale 4 (the GCS
-HEARTBEAT is 1 Hz of wall time, 4 s of vehicle time: under FS_GCS_TIMEOUT's 5 s), the backend
-stepped after each ATTITUDE, as the control loop paces it. The thrust at the switch is read
+HEARTBEAT at 1 Hz of the vehicle's time), the backend stepped after each ATTITUDE, as the
+control loop paces it. The thrust at the switch is read
 back from SERVO_OUTPUT_RAW, as the backend reports it; its bound is a part of the force the
 hold needs (W - B), not a time.
 """
@@ -40,7 +40,8 @@ class Rig:
         events = EventSchedule(buoyancy=[BuoyancyChange(t_s=0.0, delta_n=-PAYLOAD_N)])
         self.vehicle = ArdusubVehicle(self.config, events=events, seed=5, time_scale=4.0).start()
         self.controller = make_controller("pid", context=self.config.controller_context())
-        self.backend = ArdusubBackend.open(self.config, self.controller, url=self.vehicle.url, wait_s=10.0)
+        self.backend = ArdusubBackend.open(self.config, self.controller, url=self.vehicle.url, wait_s=10.0,
+                                           time_scale=4.0)
         self.heave_row = allocation_matrix(self.config.thrusters)[2]
         self.net_weight_n = self.config.vehicle.floatability_n + PAYLOAD_N
 
