@@ -66,6 +66,20 @@ def exposure_warnings(settings: "Settings") -> list[str]:
     return out
 
 
+def _vehicle_where(url: str) -> str:
+    """Who can reach the vehicle link ``url`` (the same rule as the server's --host and --mavlink)."""
+    from .addresses import is_loopback
+
+    kind, _, rest = url.partition(":")
+    host = rest.rpartition(":")[0].strip("[]")
+    if kind not in ("udpin", "udp", "tcpin") or not host:
+        return ""
+    if is_loopback(host):
+        return "; listening on loop-back only (a vehicle on the network cannot reach it: --vehicle udpin:0.0.0.0:14550)"
+    return (f"; WARNING: listening on {host}: other machines can reach it, and the first ArduSub autopilot heard "
+            "there is flown")
+
+
 def mavlink_lines(settings: "Settings", endpoints: list[tuple[str, str]]) -> list[str]:
     """What ``acrov serve`` says about its MAVLink endpoints: (url, local address) each, and who may read."""
     from .addresses import parse_endpoint
@@ -132,8 +146,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
                 print(f"    {line}", flush=True)
         link = getattr(runtime.backend, "link", None)
         if runtime.backend.name == "ardusub" and link is not None:
-            where = "; listening on every interface (BlueOS routes to it)" if link.url.startswith("udpin:0.0.0.0") \
-                else ""
+            where = _vehicle_where(link.url)
             print(f"  vehicle:  {link.url}, ArduSub system {link.target}{where}", flush=True)
         for warning in exposure_warnings(settings):
             print(f"  WARNING: {warning}", flush=True)

@@ -60,7 +60,9 @@ class Settings(BaseSettings):
                            "under ArduSub (BlueROV2 Heavy) through MAVLink (docs/ardusub.md)")
     vehicle_url: str | None = Field(None, max_length=500,
                                     description="ArduSub backend: the vehicle's MAVLink, in pymavlink's syntax "
-                                                "(default udpin:0.0.0.0:14550, BlueOS' routing to the topside)")
+                                                "(default udpin:HOST:14550 on the server's --host, loop-back unless "
+                                                "told; BlueOS routes to the topside's port 14550: --vehicle "
+                                                "udpin:0.0.0.0:14550 or the tether's address)")
     serial_device: str | None = Field(None, description="Hardware backend: the sensor line's serial device")
     serial_baud: int = Field(115200, ge=300, le=4_000_000, description="Hardware backend: the sensor line's baud rate")
     thrusters_url: str | None = Field(None, description="Hardware backend: the power stage, udp://HOST:PORT")

@@ -45,8 +45,8 @@ def _reset_vehicle(api: httpx.Client, control: httpx.Client) -> None:
     while time.monotonic() < deadline:
         truth = control.get("/truth").json()
         frame = api.get("/api/state").json()
-        if not truth["autopilot"]["armed"] and abs(frame["state"]["depth_m"] - truth["depth_m"]) < 0.02 \
-                and abs(truth["depth_rate_mps"]) < 0.01:
+        # Back near the surface (it floats there, then sinks slowly: 0.98 N heavy), and the server sees it there.
+        if not truth["autopilot"]["armed"] and truth["depth_m"] < 0.1 and frame["state"]["depth_m"] < 0.15:
             return
         time.sleep(0.2)
     raise RuntimeError("the emulated vehicle did not come back to its start")
@@ -58,8 +58,15 @@ def _fly(api: httpx.Client, controller: str, seconds: float) -> tuple[float, str
     # The gains check of a switch runs in a worker (seconds on a loaded machine): the clients wait up to 180 s.
     api.put("/api/controller", json={"name": controller}).raise_for_status()
     api.post("/api/manual", json={}).raise_for_status()
-    if not api.get("/api/state").json()["armed"]:
-        api.post("/api/arm").raise_for_status()
+    deadline = time.monotonic() + 60.0
+    while not api.get("/api/state").json()["armed"]:
+        r = api.post("/api/arm")
+        if r.status_code == 200:
+            break
+        # After a reset the pre-dive checks want a stretch of good samples first (the depth jumped).
+        if r.status_code != 409 or time.monotonic() > deadline:
+            raise RuntimeError(f"{controller}: arming refused: {r.text}")
+        time.sleep(0.5)
     api.post("/api/trajectories/scenario/start").raise_for_status()
     deadline = time.monotonic() + 3 * seconds + 30
     while time.monotonic() < deadline:

@@ -38,9 +38,20 @@ from .ardusub_link import VehicleLink
 from .base import Backend
 from .link import LinkStats
 
-__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "STREAMS", "VEHICLE_MODE_NUMBERS"]
+__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "STREAMS", "VEHICLE_MODE_NUMBERS", "default_vehicle_url"]
 
 DEFAULT_VEHICLE_URL = "udpin:0.0.0.0:14550"
+#: BlueOS routes the vehicle's MAVLink to the topside computer's UDP port 14550.
+VEHICLE_PORT = 14550
+
+
+def default_vehicle_url(host: str) -> str:
+    """``--vehicle``'s default: listen on the server's own ``--host`` (its exposure rule), port 14550.
+
+    Loop-back by default, as the web server: nothing listens on the network unless the operator
+    says so, with ``--host`` (``0.0.0.0``: BlueOS' routing reaches it) or ``--vehicle udpin:ADDRESS:PORT``.
+    """
+    return f"udpin:[{host}]:{VEHICLE_PORT}" if ":" in host else f"udpin:{host}:{VEHICLE_PORT}"
 #: Requested by SET_MESSAGE_INTERVAL: (message, at the loop rate?) - the others once a second.
 STREAMS = ((mavlink2.MAVLINK_MSG_ID_ATTITUDE, True), (mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2, True),
            (mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, True), (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, False),
@@ -55,6 +66,8 @@ _WATER_PA_PER_M = 9800.0  # AP_Baro: the depth ArduSub itself computes, (p - p_g
 _MANUAL, _STABILIZE, _ALT_HOLD = 19, 0, 2
 #: Our names of the vehicle modes offered, and their ArduSub numbers (ArduSub/mode.h Mode::Number).
 VEHICLE_MODE_NUMBERS = {"alt_hold": _ALT_HOLD, "stabilize": _STABILIZE}
+_DEPTH_WAIT_S = 2.0       # vehicle time to wait for SCALED_PRESSURE2 before reading the depth from VFR_HUD
+_LEAK_TEXT_S = 25.0       # "Leak Detected" comes every 20 s while the leak lasts (failsafe_leak_check)
 _MODE_RETRY_S = 0.2       # DO_SET_MODE again if the vehicle's HEARTBEAT does not show the mode after this long
 
 
@@ -137,6 +150,8 @@ class ArdusubBackend(Backend):
         #: (when sent, wall time from the ATTITUDE's arrival to the override that answers it) [s].
         self.latencies_s: deque[tuple[float, float]] = deque(maxlen=4_000)
         self.link_stats_now = LinkStats()
+        #: Where the depth comes from: SCALED_PRESSURE2 (the Bar30), else VFR_HUD (-alt, ArduSub's estimate).
+        self.depth_source = "SCALED_PRESSURE2"
         self._wrench_rows = allocation_matrix(config.thrusters)[[2, 4]]  # heave [N] and pitch [N m] of the thrusts
         self._want_mode: str | None = None
         self._sticks = (0.0, 0.0, 0.0, 0.0, 0.0)
@@ -166,7 +181,14 @@ class ArdusubBackend(Backend):
             link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, _FORCE_DISARM)
             if not link.wait_for("ATTITUDE", link.count("ATTITUDE"), wait_s):
                 raise UserError(f"--vehicle {url}: the vehicle sends no ATTITUDE after SET_MESSAGE_INTERVAL")
-            return cls(config, controller, link=link, params=params, stuck_s=stuck_s)
+            source = "SCALED_PRESSURE2"
+            if not link.wait_for("SCALED_PRESSURE2", 0, _DEPTH_WAIT_S / max(time_scale, 1e-3)):
+                # No Bar30 on the second baro bus: the depth ArduSub's EKF gives (VFR_HUD's alt), at the loop rate.
+                source = "VFR_HUD"
+                link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAVLINK_MSG_ID_VFR_HUD, period_us)
+            backend = cls(config, controller, link=link, params=params, stuck_s=stuck_s)
+            backend.depth_source = source
+            return backend
         except Exception:
             link.close()
             raise
@@ -315,7 +337,7 @@ class ArdusubBackend(Backend):
 
     def _sample(self) -> SensorSample:
         """The newest ATTITUDE and depth through the sample check (none new, or no HEARTBEAT: missing)."""
-        att, press = self.link.latest("ATTITUDE"), self.link.latest("SCALED_PRESSURE2")
+        att, press = self.link.latest("ATTITUDE"), self.link.latest(self.depth_source)
         t = self._t
         new = att is not None and att.count > self._seen_attitude and self._heartbeat_fresh()
         self.fresh = new
@@ -331,7 +353,7 @@ class ArdusubBackend(Backend):
         if press is not None and new_depth:
             self._seen_pressure = press.count
             self._pressure_missed = 0
-            self._depth_m = (press.msg.press_abs * 100.0 - self.ground_pa) / (_WATER_PA_PER_M * self.specific_gravity)
+            self._depth_m = self._depth_of(press.msg)
         else:
             self._pressure_missed += 1
         # The two streams are separate messages: a pressure a period late holds the last depth; only
@@ -342,12 +364,27 @@ class ArdusubBackend(Backend):
         droll, dpitch, dyaw = euler_rates(m.roll, m.pitch, m.rollspeed, m.pitchspeed, m.yawspeed)
         raw = SensorSample(t_s=t, depth_m=depth if not depth_fault else 0.0, roll_rad=m.roll, pitch_rad=m.pitch,
                            yaw_rad=m.yaw, depth_rate_mps=rate, roll_rate_radps=droll, pitch_rate_radps=dpitch,
-                           yaw_rate_radps=dyaw, depth_fault=depth_fault)
+                           yaw_rate_radps=dyaw, depth_fault=depth_fault, leak=self._leak())
         checked = self.check.admit(raw, t)
         if self.check.status.attitude_ok:
             self._last_good_arrival = att.arrival_s
             self._good_arrivals.append(att.arrival_s)
         return checked
+
+    def _depth_of(self, msg: object) -> float:
+        """The depth [m] a depth message says: SCALED_PRESSURE2's pressure as ArduSub converts it, or VFR_HUD's -alt."""
+        if self.depth_source == "VFR_HUD":
+            return -float(getattr(msg, "alt"))
+        return (float(getattr(msg, "press_abs")) * 100.0 - self.ground_pa) / (_WATER_PA_PER_M * self.specific_gravity)
+
+    def _leak(self) -> bool:
+        """ArduSub's leak detector, as it tells a ground station: "Leak Detected" (failsafe_leak_check repeats
+        it every 20 s while the leak lasts) with the HEARTBEAT's MAV_STATE_CRITICAL; our ``leak`` row acts on it."""
+        hb = self.link.latest("HEARTBEAT")
+        if hb is None or hb.msg.system_status != mavlink2.MAV_STATE_CRITICAL:
+            return False
+        now = self.clock()
+        return any(text == "Leak Detected" and now - at < _LEAK_TEXT_S for at, _, text in self.link.texts)
 
     def _outputs_for(self, thrust_n: list[float]) -> list[float]:
         """Each asked thrust [N] as the motor output u in [-1, 1] that the T200 curve gives it for."""

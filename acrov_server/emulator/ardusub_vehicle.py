@@ -135,10 +135,13 @@ class ArdusubVehicle:
         UDP port the vehicle listens on (0: a free one); it answers the address that last wrote to it.
     host : str
         Address it binds (loop-back by default).
+    bar30 : bool
+        False: no external pressure sensor on the second baro (SCALED_PRESSURE2 refused and never
+        sent); the depth is then only in VFR_HUD (ArduSub's estimate).
     """
 
     def __init__(self, config: SimConfig, *, events: EventSchedule | None = None, seed: int = 0,
-                 time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1") -> None:
+                 time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1", bar30: bool = True) -> None:
         check_vectored_6dof(config)
         self.config = config
         self.time_scale = time_scale
@@ -152,6 +155,9 @@ class ArdusubVehicle:
         self._seed = seed
         self._reset_wanted = threading.Event()
         self.intervals_s = dict(_DEFAULT_INTERVALS_S)
+        self.bar30 = bar30
+        if not bar30:
+            del self.intervals_s[mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2]
         self._due: dict[int, float] = {m: 0.0 for m in self.intervals_s}
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -326,7 +332,7 @@ class ArdusubVehicle:
         if mode not in MODE_NAMES:
             self._text(mavlink2.MAV_SEVERITY_WARNING, f"Mode change to {mode} failed: not emulated")
             return int(mavlink2.MAV_RESULT_UNSUPPORTED)
-        if mode in _NEEDS_DEPTH and s.fs_depth:
+        if mode in _NEEDS_DEPTH and (s.fs_depth or not self.bar30):  # Sub::control_check_barometer
             self._text(mavlink2.MAV_SEVERITY_WARNING, f"Mode change failed: {MODE_NAMES[mode]} need alt estimate")
             return int(mavlink2.MAV_RESULT_FAILED)
         tr = self.plant.truth()
@@ -347,6 +353,8 @@ class ArdusubVehicle:
     def _set_interval(self, message_id: int, interval_us: float) -> int:
         if message_id not in _DEFAULT_INTERVALS_S and message_id != mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             return int(mavlink2.MAV_RESULT_DENIED)
+        if message_id == mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2 and not self.bar30:
+            return int(mavlink2.MAV_RESULT_DENIED)  # no such sensor
         if message_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             return int(mavlink2.MAV_RESULT_ACCEPTED)  # always 1 Hz
         if interval_us < 0:

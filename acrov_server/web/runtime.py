@@ -207,9 +207,9 @@ class Runtime:
     def _backend(self, controller: Controller[Any], seed: int) -> Backend:
         s = self.settings
         if s.backend == "ardusub":
-            from acrov_server.backends.ardusub import DEFAULT_VEHICLE_URL, ArdusubBackend
+            from acrov_server.backends.ardusub import ArdusubBackend, default_vehicle_url
 
-            return ArdusubBackend.open(self.config, controller, url=s.vehicle_url or DEFAULT_VEHICLE_URL,
+            return ArdusubBackend.open(self.config, controller, url=s.vehicle_url or default_vehicle_url(s.host),
                                        stuck_s=s.link_stuck_s, time_scale=s.time_scale)
         if s.backend != "hardware":
             return SimBackend(self.scenario, self.config, controller, seed=seed)

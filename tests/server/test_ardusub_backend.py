@@ -165,6 +165,10 @@ def test_a_failsafe_of_the_vehicle_refuses_arming_with_its_text(fresh: Rig) -> N
     until(lambda: (fresh.step(armed=False), b.arm_refusal())[1] is not None, "the refusal")
     refusal = b.arm_refusal()
     assert refusal is not None and "Leak Detected" in refusal and "failsafe" in refusal
+    # ArduSub's leak detector is our sample's leak flag (the server's leak row acts on it).
+    until(lambda: fresh.step(armed=False).sample.leak and b.sensor_status.leak, "our leak flag")
+    v.faults.clear()
+    until(lambda: not fresh.step(armed=False).sample.leak, "the leak flag gone with the vehicle's failsafe")
 
 
 @pytest.fixture
@@ -266,3 +270,41 @@ def test_another_system_on_the_link_is_never_taken_for_the_vehicle(rig: Rig) -> 
     att, hb = link.latest("ATTITUDE"), link.latest("HEARTBEAT")
     assert att is not None and att.msg.get_srcSystem() == 1 and att.msg.roll != 1.0
     assert hb is not None and hb.msg.get_srcSystem() == 1 and link.vehicle_system == 1
+
+
+def test_the_vehicle_link_listens_where_the_server_does_unless_told() -> None:
+    """--vehicle's default follows --host (loop-back unless told); a network listener is said at start."""
+    from acrov_server.backends.ardusub import default_vehicle_url
+    from acrov_server.serve_cli import _vehicle_where
+
+    assert default_vehicle_url("127.0.0.1") == "udpin:127.0.0.1:14550"
+    assert default_vehicle_url("0.0.0.0") == "udpin:0.0.0.0:14550"
+    assert "loop-back only" in _vehicle_where("udpin:127.0.0.1:14550")
+    assert "WARNING: listening on 0.0.0.0" in _vehicle_where("udpin:0.0.0.0:14550")
+    assert _vehicle_where("udpout:192.168.2.2:14550") == ""  # we send to it: nothing listens
+
+
+def test_without_a_bar30_the_depth_comes_from_vfr_hud() -> None:
+    """No SCALED_PRESSURE2 (the sensor absent): VFR_HUD's -alt at the loop rate, the sample checked as ever."""
+    config = sim_config(load_scenario("bluerov2-nominal"), None)
+    vehicle = ArdusubVehicle(config, seed=4, time_scale=2.0, bar30=False).start()
+    try:
+        backend = ArdusubBackend.open(config, make_controller("pid", context=config.controller_context()),
+                                      url=vehicle.url, wait_s=10.0, time_scale=2.0)
+        try:
+            assert backend.depth_source == "VFR_HUD"
+            assert vehicle.intervals_s[mavlink2.MAVLINK_MSG_ID_VFR_HUD] == pytest.approx(0.1)
+
+            def step() -> Frame:
+                backend.wait_for_sample(0.5)
+                backend.set_output(armed=False, estop=False)
+                return backend.step(reference=None, manual=Wrench(0.0, 0.0), horizontal=(0.0, 0.0, 0.0))
+
+            until(lambda: step().sample.valid and backend.sensor_status.depth_ok, "a valid depth")
+            frame = step()
+            assert not frame.sample.depth_fault
+            assert frame.sample.depth_m == pytest.approx(vehicle.plant.truth().depth_m, abs=0.02)
+        finally:
+            backend.close()
+    finally:
+        vehicle.stop()

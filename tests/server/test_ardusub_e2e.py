@@ -22,6 +22,7 @@ from acrov_server.control.recording import load_timeseries
 from acrov_server.testing import ArdusubEmulator, HardwareServer, LiveServer, spawn_ardusub_emulator, spawn_server
 
 from ..waiting import until
+from .mavlink_gcs import Gcs, mavlink2
 from .test_hardware_link_e2e import _alerted, _fly_profile, _metrics_when_flushed
 
 pytestmark = pytest.mark.e2e
@@ -65,7 +66,7 @@ def pair(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pair]:
     try:
         server = spawn_server(folder, "--backend", "ardusub", "--vehicle", emulator.vehicle, "--plant",
                               "bluerov2-heavy", "--scenario", "bluerov2-nominal", "--time-scale", str(SCALE),
-                              token=TOKEN)
+                              "--mavlink", "udpin:127.0.0.1:0", token=TOKEN)
     except Exception:
         emulator.stop()
         raise
@@ -139,6 +140,16 @@ def test_the_pilot_hands_the_vehicle_to_alt_hold_and_takes_it_back(link: Pair) -
     until(lambda: link.truth()["autopilot"]["mode"] == 2, "the vehicle in ALT_HOLD")
     until(lambda: link.link()["vehicle_mode"] == 2, "its HEARTBEAT says so")
     assert link.frame()["mode"]["vehicle_mode"] == "alt_hold" and link.frame()["armed"]
+    # The server's own MAVLink endpoint (QGroundControl watching) shows the vehicle's mode.
+    local = link.api.get("/api/health").json()["mavlink"][0]["local"]
+    gcs = Gcs(f"udpout:{local}")
+    try:
+        gcs.heartbeat()
+        hb = gcs.recv("HEARTBEAT", lambda m: m.type == mavlink2.MAV_TYPE_SUBMARINE and m.custom_mode == 2)
+        assert hb is not None, "no HEARTBEAT in ALT_HOLD from the server's --mavlink endpoint"
+        assert gcs.recv("ATTITUDE") is not None
+    finally:
+        gcs.close()
     link.api.put("/api/mode", json={"active": "auto"}).raise_for_status()
     until(lambda: link.truth()["autopilot"]["mode"] == 19, "the vehicle back in MANUAL")
     changes = [c["mode"] for c in link.truth()["autopilot"]["mode_changes"]]
@@ -199,3 +210,20 @@ def test_arming_is_refused_with_the_vehicles_prearm_text(link: Pair) -> None:
     # of the command disarms the server again (alert vehicle_refused_arming); then ours refuses first.
     until(refused, "arming refused with the text")
     assert link.frame()["armed"] is False and link.truth()["autopilot"]["arms"] == arms
+
+
+def test_the_recording_reruns_and_identifies(link: Pair) -> None:
+    """The module's recording (the profile, the hand-offs, the faults) through `acrov recording rerun` and identify."""
+    from acrov_core.identification.rerun import read_stream, rerun
+    from acrov_server.cli import main as cli_main
+
+    run = link.api.get("/api/health").json()["run_id"]
+    folder = link.runs / "recordings" / run
+    link.api.post("/api/disarm")
+    until(lambda: (folder / "telemetry.csv").stat().st_size > 0, "flushed")
+    result = rerun(read_stream(folder), "pid")
+    # The PID's commands, recomputed from the recorded samples where it drove, are the recorded ones.
+    assert result.recorded_controller == "pid" and result.depth.periods > 200
+    assert result.depth.max_diff is not None and result.depth.max_diff <= 1e-6, result.depth
+    code = cli_main(["identify", str(folder), "--model", "heave", "--json"])
+    assert code in (0, 2)
