@@ -10,7 +10,9 @@ settling time and steady-state RMSE side by side and whether each is within 20 %
 default controller only: ``tests/server/test_ardusub_e2e.py``).
 
 Run: ``.venv/bin/python benchmarks/ardusub_profiles.py [--seconds 60] [--controllers pid,nasf] [--json]``
-(about ``seconds`` x controllers of wall time).
+(about ``seconds`` x controllers of wall time); ``--in-process [--time-scale 4]``: the backend and the
+emulator in this process, stepped after each ATTITUDE, against the plain simulator
+(:mod:`acrov_server.ardusub_profile`, what ``tests/server/test_ardusub_profile.py`` flies for the PID).
 """
 
 from __future__ import annotations
@@ -130,6 +132,18 @@ def measure(seconds: float, controllers: list[str], *, reset: bool = True) -> li
     return out
 
 
+def measure_in_process(seconds: float, controllers: list[str], time_scale: float) -> list[dict[str, Any]]:
+    """Every controller through the backend in process (:mod:`acrov_server.ardusub_profile`) and on the simulator."""
+    from acrov_server.ardusub_profile import fly_on_simulator, fly_through_ardusub
+
+    out = []
+    for name in controllers:
+        sub, stale = fly_through_ardusub(name, seconds=seconds, time_scale=time_scale)
+        out.append({"controller": name, "ardusub": sub, "simulator": fly_on_simulator(name, seconds=seconds),
+                    "stale_periods": stale})
+    return out
+
+
 def _within(a: float | None, b: float | None) -> str:
     if a is None or b is None:
         return "-"
@@ -143,12 +157,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--no-reset", action="store_true",
                         help="fly each controller from where the last one left the vehicle (the old way)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="the backend and the emulator in this process, stepped after each ATTITUDE, at "
+                             "--time-scale, against the plain simulator (build_simulation): no paced loop")
+    parser.add_argument("--time-scale", type=float, default=4.0, help="with --in-process (default 4)")
     args = parser.parse_args(argv)
-    rows = measure(args.seconds, [c for c in args.controllers.split(",") if c], reset=not args.no_reset)
+    names = [c for c in args.controllers.split(",") if c]
+    if args.in_process:
+        rows = measure_in_process(args.seconds, names, args.time_scale)
+    else:
+        rows = measure(args.seconds, names, reset=not args.no_reset)
     if args.json:
         print(json.dumps(rows))
         return 0
-    print(f"bluerov2-nominal, {args.seconds:g} s of the plan, the sensor's depth; ArduSub (real time) / simulator")
+    how = f"in process at time scale {args.time_scale:g}" if args.in_process else "served, real time"
+    print(f"bluerov2-nominal, {args.seconds:g} s of the plan, the sensor's depth; ArduSub ({how}) / simulator")
     print(f"{'controller':<12} {'settling [s]':>22} {'within 20 %':>11} {'ss RMSE [mm]':>22} {'within 20 %':>11}")
     for r in rows:
         a, s = r["ardusub"], r["simulator"]

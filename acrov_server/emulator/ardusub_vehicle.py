@@ -154,6 +154,8 @@ class ArdusubVehicle:
         self._last_rate_mps: float | None = None
         self._seed = seed
         self._reset_wanted = threading.Event()
+        self._reset_disarms = True
+        self.resets = 0
         self.intervals_s = dict(_DEFAULT_INTERVALS_S)
         self.bar30 = bar30
         if not bar30:
@@ -201,22 +203,25 @@ class ArdusubVehicle:
         self.uplink.close()
         self.udp.close()
 
-    def reset_plant(self) -> None:
-        """Back to the start (floating at rest, disarmed, MANUAL) at the next physics step; the clock runs on.
+    def reset_plant(self, *, disarm: bool = True) -> None:
+        """Back to the start (floating at rest, MANUAL; disarmed unless told) at the next physics step; the clock runs on.
 
         For a benchmark that flies several controllers one after the other from the same start, as
         the simulator's reset does (a real vehicle has none: there, each flight starts where the last ended).
         """
+        self._reset_disarms = disarm
         self._reset_wanted.set()
 
     def _apply_reset(self) -> None:
         with self._lock:
             fresh = Plant(self.config, seed=self._seed, events=self.plant.events)
             fresh.t_s, fresh._steps = self.plant.t_s, self.plant._steps
-            self._disarm("reset")
+            if self._reset_disarms:
+                self._disarm("reset")
             self._set_mode(MANUAL, "reset")
             self.plant = fresh
             self._last_rate_mps = None
+            self.resets += 1
 
     # --- the wire -------------------------------------------------------------------------
     def _sendto(self, data: bytes) -> None:

@@ -73,7 +73,7 @@ def heartbeat(frame: TelemetryFrame | None, *, guided: bool) -> Any:
     mode = frame.mode
     if frame.armed:
         base |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
-    custom = custom_mode_of(Mode(mode.active, mode.auto_depth, mode.auto_pitch), guided=guided)
+    custom = custom_mode_of(Mode(mode.active, mode.auto_depth, mode.auto_pitch, mode.vehicle_mode), guided=guided)
     if mode.active.value == "estop":
         state = mavlink2.MAV_STATE_EMERGENCY
     elif any(a.severity == "critical" for a in frame.alerts):

@@ -1,14 +1,14 @@
 """End to end on the emulated ArduSub: ``acrov emulate --protocol ardusub`` and ``acrov serve --backend ardusub``.
 
 One emulator and one server for the module, in real time (subprocesses, as the vehicle and
-the topside computer are two machines). The thesis' profile scaled to the BlueROV2
-(``bluerov2-nominal``) is flown here by the default controller and on the simulator, and their
-metrics compared from the recordings (the other controllers: ``benchmarks/ardusub_profiles.py``).
+the topside computer are two machines). The thesis' profile scaled to the BlueROV2 against the
+simulator is ``tests/server/test_ardusub_profile.py`` (in process, compressed time, no sample
+missed) and, served in real time for every controller, ``benchmarks/ardusub_profiles.py``; the
+scenario's plan is still flown here once (the recording the rerun reads).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -17,23 +17,19 @@ from typing import Any, Iterator
 import httpx
 import pytest
 
-from acrov_core.experiments.metrics import compute_metrics
-from acrov_server.control.recording import load_timeseries
-from acrov_server.testing import ArdusubEmulator, HardwareServer, LiveServer, spawn_ardusub_emulator, spawn_server
+from acrov_server.testing import ArdusubEmulator, HardwareServer, spawn_ardusub_emulator, spawn_server
 
 from ..waiting import until
 from .mavlink_gcs import Gcs, mavlink2
-from .test_hardware_link_e2e import _alerted, _fly_profile, _metrics_when_flushed
+from .test_hardware_link_e2e import _alerted, _fly_profile
 
 pytestmark = pytest.mark.e2e
 
 TOKEN = "ardusub-test-token-0123456789"
-# Real time: at time scale 5 the same profile tracked 40-90 % worse than on the simulator (the loop's wake-ups
-# and the UDP hops, compressed 5 x, leave 3-12 % of the periods without a new sample on a loaded machine); at
-# time scale 1, within 3 % over 60 s (30 s: its 15 s of steady state are mostly the 2 mm depth quanta, and
-# varied by a third between runs; docs/ardusub.md, "Measured").
+# Real time: compressed, the served loop's wake-ups and the UDP hops leave periods without a new sample on a
+# loaded machine (docs/ardusub.md, "Measured").
 SCALE = 1.0
-PROFILE_S = 60.0
+PLAN_S = 12.0
 
 
 class Pair:
@@ -93,41 +89,6 @@ def test_starts_disarmed_as_the_vehicles_ground_station(link: Pair) -> None:
     assert truth["autopilot"]["gcs_last_seen_t_s"] is not None  # our 1 Hz HEARTBEAT
     assert truth["received"]["RC_CHANNELS_OVERRIDE"] > 0  # neutral, every period, even disarmed
     assert link.frame()["truth"] is None
-
-
-@pytest.fixture(scope="module")
-def simulated_profile(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """The BlueROV2's profile on the sim backend, flown as through ArduSub (arm, start the scenario's plan)."""
-    from .conftest import TOKEN as SIM_TOKEN, settings_for
-
-    logging.getLogger("acrov.server").setLevel(logging.ERROR)
-    folder = tmp_path_factory.mktemp("sim-bluerov2")
-    with LiveServer(settings_for(folder, time_scale=20.0, scenario="bluerov2-nominal")) as server:
-        with httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {SIM_TOKEN}"}, timeout=10.0) as api:
-            start, run = _fly_profile(api, PROFILE_S)
-            _metrics_when_flushed(folder / "recordings" / run, start, start + PROFILE_S)
-            return _measured_metrics(folder / "recordings" / run, start, start + PROFILE_S)
-
-
-def _measured_metrics(folder: Path, since_s: float, until_s: float) -> dict[str, Any]:
-    """The metrics of what the depth sensor said (a real vehicle's recording has no truth: like with like)."""
-    ts = load_timeseries(folder, since_s=since_s, until_s=until_s)
-    ts = dataclasses.replace(ts, depth_m=ts.depth_meas_m, pitch_rad=ts.pitch_meas_rad)
-    return compute_metrics(ts).model_dump(mode="json")
-
-
-def test_the_profile_flies_through_ardusub_as_on_the_simulator(link: Pair, simulated_profile: dict[str, Any]) -> None:
-    start, run = _fly_profile(link.api, PROFILE_S)
-    got = _metrics_when_flushed(link.runs / "recordings" / run, start, start + PROFILE_S)
-    link.api.post("/api/trajectories/stop").raise_for_status()
-    sub, sim = got["depth"], simulated_profile["depth"]
-    print("link:", {k: v for k, v in link.link().items() if k in ("stale_periods", "received", "thrust_sent")})
-    print(f"depth through ArduSub: {sub}\ndepth on the simulator (measured): {sim}")
-    # Both are the sensor's depth (2 mm of noise, 2 mm quanta: a large part of a 3 mm RMSE).
-    assert sub["ss_rmse_m"] == pytest.approx(sim["ss_rmse_m"], rel=0.2)
-    assert sub["settling_time_s"] == pytest.approx(sim["settling_time_s"], rel=0.2)
-    stats = link.link()
-    assert stats["thrust_error_n"] is not None and stats["vehicle_armed"] is True
 
 
 def test_the_pilot_hands_the_vehicle_to_alt_hold_and_takes_it_back(link: Pair) -> None:
@@ -213,17 +174,24 @@ def test_arming_is_refused_with_the_vehicles_prearm_text(link: Pair) -> None:
 
 
 def test_the_recording_reruns_and_identifies(link: Pair) -> None:
-    """The module's recording (the profile, the hand-offs, the faults) through `acrov recording rerun` and identify."""
+    """The module's recording (a hand-off, the faults, 12 s of the plan) through `acrov recording rerun` and identify."""
     from acrov_core.identification.rerun import read_stream, rerun
     from acrov_server.cli import main as cli_main
 
+    link.api.post("/api/manual", json={}).raise_for_status()
+    # After the refusals above the pre-dive checks want a stretch of good samples before they pass.
+    until(lambda: link.api.post("/api/arm").status_code == 200, "armed again", guard_s=30.0)
+    _fly_profile(link.api, PLAN_S)  # the scenario's plan, flown by the PID through ArduSub
+    link.api.post("/api/trajectories/stop")
     run = link.api.get("/api/health").json()["run_id"]
     folder = link.runs / "recordings" / run
     link.api.post("/api/disarm")
     until(lambda: (folder / "telemetry.csv").stat().st_size > 0, "flushed")
     result = rerun(read_stream(folder), "pid")
     # The PID's commands, recomputed from the recorded samples where it drove, are the recorded ones.
-    assert result.recorded_controller == "pid" and result.depth.periods > 200
+    print("rerun:", result.depth, result.segments)
+    assert result.recorded_controller == "pid" and result.depth.periods > 100
     assert result.depth.max_diff is not None and result.depth.max_diff <= 1e-6, result.depth
-    code = cli_main(["identify", str(folder), "--model", "heave", "--json"])
-    assert code in (0, 2)
+    # acrov identify reads the ArduSub recording (its eight thrusters through the geometry) to a fit; this short
+    # flight identifies nothing within its ranges (the campaigns of docs/bluerov2.md are what identify).
+    assert cli_main(["identify", str(folder), "--model", "heave", "--json"]) == 0
