@@ -293,7 +293,8 @@ def test_without_a_bar30_the_depth_comes_from_vfr_hud() -> None:
                                       url=vehicle.url, wait_s=10.0, time_scale=2.0)
         try:
             assert backend.depth_source == "VFR_HUD"
-            assert vehicle.intervals_s[mavlink2.MAVLINK_MSG_ID_VFR_HUD] == pytest.approx(0.1)
+            until(lambda: vehicle.intervals_s[mavlink2.MAVLINK_MSG_ID_VFR_HUD] == pytest.approx(0.1),
+                  "VFR_HUD asked at the loop rate")
 
             def step() -> Frame:
                 backend.wait_for_sample(0.5)
