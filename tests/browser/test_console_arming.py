@@ -85,7 +85,8 @@ def test_disarm_ends_a_trajectory_holding(page, fresh: ServerProcess) -> None:
     page.get_by_test_id("disarm").click()
     wait_armed(page, False)
     wait_until(page, f"() => {text_of('mode')}.startsWith('auto')")  # holding, thrusters off
-    assert server_mode(fresh) == {"active": "auto", "auto_depth": True, "auto_pitch": True, "armed": False}
+    assert server_mode(fresh) == {"active": "auto", "auto_depth": True, "auto_pitch": True, "armed": False,
+                                 "vehicle_mode": None}
 
 
 def test_estop_disarms_and_manual_rearms(page, fresh: ServerProcess) -> None:
@@ -106,7 +107,8 @@ def test_estop_disarms_and_manual_rearms(page, fresh: ServerProcess) -> None:
     wait_armed(page, True)
     wait_until(page, f"() => {text_of('mode')}.startsWith('manual')")
     wait_until(page, "() => window.acrovConsole.frame.armed === true")
-    assert server_mode(fresh) == {"active": "manual", "auto_depth": False, "auto_pitch": False, "armed": True}
+    assert server_mode(fresh) == {"active": "manual", "auto_depth": False, "auto_pitch": False, "armed": True,
+                                 "vehicle_mode": None}
     assert page.get_by_test_id("arm").is_enabled()
     assert "re-armed" in page.get_by_test_id("message").inner_text()
 

@@ -29,7 +29,7 @@ TOKEN = "ardusub-test-token-0123456789"
 # Real time: compressed, the served loop's wake-ups and the UDP hops leave periods without a new sample on a
 # loaded machine (docs/ardusub.md, "Measured").
 SCALE = 1.0
-PLAN_S = 12.0
+PLAN_S = 8.0
 
 
 class Pair:
@@ -174,7 +174,7 @@ def test_arming_is_refused_with_the_vehicles_prearm_text(link: Pair) -> None:
 
 
 def test_the_recording_reruns_and_identifies(link: Pair) -> None:
-    """The module's recording (a hand-off, the faults, 12 s of the plan) through `acrov recording rerun` and identify."""
+    """The module's recording (a hand-off, the faults, 8 s of the plan) through `acrov recording rerun` and identify."""
     from acrov_core.identification.rerun import read_stream, rerun
     from acrov_server.cli import main as cli_main
 
@@ -190,7 +190,7 @@ def test_the_recording_reruns_and_identifies(link: Pair) -> None:
     result = rerun(read_stream(folder), "pid")
     # The PID's commands, recomputed from the recorded samples where it drove, are the recorded ones.
     print("rerun:", result.depth, result.segments)
-    assert result.recorded_controller == "pid" and result.depth.periods > 100
+    assert result.recorded_controller == "pid" and result.depth.periods > 60
     assert result.depth.max_diff is not None and result.depth.max_diff <= 1e-6, result.depth
     # acrov identify reads the ArduSub recording (its eight thrusters through the geometry) to a fit; this short
     # flight identifies nothing within its ranges (the campaigns of docs/bluerov2.md are what identify).

@@ -97,7 +97,10 @@ def _state(rest: AcrovClient) -> dict[str, Any]:
 
 
 def _mode(rest: AcrovClient) -> dict[str, Any]:
-    return dict(_state(rest)["mode"])
+    # vehicle_mode: null on this backend (only the ardusub backend has modes of its own)
+    mode = dict(_state(rest)["mode"])
+    assert mode.pop("vehicle_mode", None) is None
+    return mode
 
 
 def _until(rest: AcrovClient, predicate: Any, timeout_s: float = 5.0) -> dict[str, Any]:
