@@ -12,6 +12,7 @@ import pytest
 from .conftest import ServerProcess, screenshot
 from .test_console import WAIT_MS, wait_until
 from .test_console_arming import wait_armed
+from ..waiting import until
 
 pytestmark = pytest.mark.browser
 
@@ -177,3 +178,47 @@ def test_a_leak_while_disarmed_is_a_banner_that_does_not_say_surfacing(page, fre
     if viewport == (1024, 768):
         screenshot(page, "console-critical-banner", docs=True)
     clear_faults(fresh)
+
+
+def history_lines(page, code: str) -> list[str]:
+    """The history's lines of ``code``, newest first, without their clock time (a line logged from a frame
+    and the same line read from the server's history may fall on either side of a second)."""
+    lines = page.get_by_test_id("alerts-history").inner_text().splitlines()
+    return [line.split(" ", 1)[1] for line in lines if f" {code}" in line]
+
+
+def test_an_alert_is_one_history_line_through_its_updates_a_reload_and_a_reconnection(page, fresh: ServerProcess) -> None:
+    """The issue's "heartbeat_lost repeated on two lines": an alert active when the console loads was one
+    line from the server's history and another from the first frame, every reconnection added the whole
+    history again, and each message update ("updated") was a line of its own."""
+    open_console(page, fresh)
+
+    def leak_events() -> list[str]:
+        with fresh.api() as api:
+            return [a["event"] for a in api.get("/api/alerts").json() if a["code"] == "leak"]
+
+    before, earlier = history_lines(page, "leak"), len(leak_events())  # earlier tests' leaks stay in the history
+    try:
+        inject(fresh, "leak", 60.0)  # armed: raised "still armed", then updated with the failsafe's outcome
+        until(lambda: "updated" in leak_events()[earlier:], "the leak alert updated with its outcome", guard_s=30.0,
+              pause=lambda: page.wait_for_timeout(200))
+        assert leak_events()[earlier:] == ["raised", "updated"]
+        outcome = "surfacing under control"
+        wait_until(page, "() => document.querySelector('[data-testid=alerts-active]').textContent"
+                         f".includes('{outcome}')")
+        live = history_lines(page, "leak")
+        assert outcome in live[0] and len(live) <= len(before) + 1, (before, live)  # one line (or a fold's count)
+        page.reload()
+        open_console(page, fresh)
+        seen = "() => window.acrovConsole.alerts.seeds >= {} && window.acrovConsole.alerts.seededActive.size === 0"
+        wait_until(page, seen.format(1))  # the server's history read, and the alert seen in a frame since
+        assert history_lines(page, "leak") == live
+        page.evaluate("() => window.acrovConsole.telemetry.ws.close()")  # a lost connection, then the reconnection
+        wait_until(page, "() => document.querySelector('[data-testid=alerts-history]').textContent"
+                         ".includes('✓ connection_lost')")
+        wait_until(page, seen.format(2))  # the reconnection read it again
+        assert history_lines(page, "leak") == live
+        own = history_lines(page, "connection_lost")
+        assert len(own) == 2 and own[0].startswith("✓") and own[1].startswith("▲"), own  # the console's own kept
+    finally:
+        clear_faults(fresh)

@@ -35,6 +35,8 @@ export class AlertCenter {
     this.server = new Map(); // code -> alert, as in the latest frame
     this.local = new Map(); // code -> alert raised by the console itself
     this.history = [];
+    this.seededActive = new Set(); // codes the server's history left raised, not yet seen in a frame
+    this.seeds = 0; // how many times the server's history was read (tests wait for a reconnection's)
     this.stale = false; // no telemetry: the server's alerts shown are the last known ones
     this.render();
   }
@@ -47,8 +49,12 @@ export class AlertCenter {
     let changed = false;
     for (const [code, a] of seen) {
       if (!this.server.has(code)) {
-        this.log("raised", code, a.message, a.severity);
+        // Active when the server's history was read: that history has its raised line already.
+        if (!this.seededActive.delete(code)) this.log("raised", code, a.message, a.severity);
         this.onRaised?.(a, severityClass(a.severity));
+        changed = true;
+      } else if (this.server.get(code)?.message !== a.message) {
+        this.updateMessage(code, a.message, a.severity); // one line per raise, with its latest message
         changed = true;
       }
     }
@@ -66,7 +72,7 @@ export class AlertCenter {
     const prev = this.local.get(code);
     if (prev && prev.message === message) return;
     this.local.set(code, { code, message, severity, since: Date.now() / 1000 });
-    this.log("raised", code, message, severity);
+    this.log("raised", code, message, severity, Date.now(), "console");
     if (!prev) this.onRaised?.(this.local.get(code), severityClass(severity));
     this.render();
   }
@@ -75,38 +81,63 @@ export class AlertCenter {
     const a = this.local.get(code);
     if (!a) return;
     this.local.delete(code);
-    this.log("cleared", code, a.message, a.severity);
+    this.log("cleared", code, a.message, a.severity, Date.now(), "console");
     this.render();
   }
 
-  // Seed the history with the server's own (GET /api/alerts), oldest first.
+  // The history of the server's alerts is the server's own (GET /api/alerts, oldest first), read at
+  // every (re)connection: it replaces what this console logged of them, so that a reconnection or a
+  // reload repeats no line. An "updated" record (the same alert with a new message: a failsafe's
+  // outcome, an overrun's count) is the raised line's latest message, not a line of its own. The
+  // console's own alerts (connection, lease) are kept and merged by time.
   /** @param {import('./api.js').AlertRecord[]} list GET /api/alerts */
   seedHistory(list) {
+    const own = this.history.filter((h) => h.origin === "console");
+    this.history = [];
+    this.seededActive.clear();
     for (const a of list.slice(-100)) {
-      this.history.push({ when: clock(new Date(a.wall * 1000)), kind: a.event, code: a.code,
-                          message: a.message, severity: severityClass(a.severity) });
+      if (a.event === "cleared") this.seededActive.delete(a.code);
+      else this.seededActive.add(a.code);
+      if (a.event === "updated" && this.updateMessage(a.code, a.message, a.severity)) continue;
+      this.log(a.event === "cleared" ? "cleared" : "raised", a.code, a.message, a.severity, a.wall * 1000, "server");
     }
+    this.history.push(...own);
+    this.history.sort((x, y) => x.at - y.at);
+    for (const [code, a] of this.server) { // raised since the server answered: not in its list yet
+      if (!this.seededActive.has(code)) this.log("raised", code, a.message, a.severity, Date.now(), "server");
+    }
+    this.seededActive = new Set([...this.seededActive].filter((code) => !this.server.has(code)));
+    this.seeds += 1;
     this.render();
   }
 
-  log(kind, code, message, severity) {
-    if (this.foldFlapping(kind, code)) return;
-    this.history.push({ when: clock(), at: Date.now(), kind, code, message, severity: severityClass(severity), count: 1 });
+  // The newest line of ``code`` still raised takes the new message; false if there is none to take it.
+  updateMessage(code, message, severity) {
+    const last = this.history.findLast((h) => h.code === code);
+    if (!last || last.kind !== "raised") return false;
+    last.message = message;
+    last.severity = severityClass(severity);
+    return true;
+  }
+
+  log(kind, code, message, severity, atMs = Date.now(), origin = "server") {
+    if (this.foldFlapping(kind, code, atMs)) return;
+    this.history.push({ when: clock(new Date(atMs)), at: atMs, kind, code, message, origin,
+                        severity: severityClass(severity), count: 1 });
     if (this.history.length > HISTORY_MAX) this.history.splice(0, this.history.length - HISTORY_MAX);
     this.onChange?.();
   }
 
   // An alert that clears and comes back within a minute is one line with a count, so that a
   // flapping alert (e.g. loop overruns under load) does not push the others out of sight.
-  foldFlapping(kind, code) {
-    const now = Date.now();
+  foldFlapping(kind, code, now) {
     const i = this.history.findLastIndex((h) => h.code === code);
     const last = this.history[i];
     if (!last || now - last.at > FOLD_MS) return false;
     const bump = (entry) => {
       entry.count += 1;
       entry.at = now;
-      entry.when = clock();
+      entry.when = clock(new Date(now));
       return true;
     };
     if (kind === "cleared") return last.kind === "raised" && last.count > 1; // a folded line logs no clears
