@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import ServerProcess, start_server
+from .conftest import ServerProcess
 from .test_console import WAIT_MS, wait_until
 from .test_console_validity import VIEWPORTS, open_console, sized
 
@@ -118,20 +118,21 @@ def test_a_refused_upload_keeps_the_plan(page, fresh: ServerProcess, viewport: t
     assert f'still "{before}"' in page.get_by_test_id("trajectory-status").inner_text()
 
 
-def test_the_lease_pill_while_disconnected_says_unknown(page, tmp_path: Path) -> None:
-    own = start_server(tmp_path)
-    try:
-        sized(page, (1024, 768))
-        open_console(page, own)
-        page.get_by_test_id("take-control").click()
-        page.get_by_test_id("lease-status").filter(has_text="YOU HAVE CONTROL").wait_for(timeout=WAIT_MS)
-        own.kill()
-        page.get_by_test_id("lease-status").filter(has_text="unknown").wait_for(timeout=WAIT_MS)
-        pill = page.get_by_test_id("lease-status")
-        assert pill.get_attribute("data-state") == "unknown" and "LEASE LOST" not in pill.inner_text()
-        assert page.get_by_test_id("banner-no_telemetry").is_visible()
-    finally:
-        own.stop()
+def test_the_lease_pill_while_disconnected_says_unknown(page, fresh: ServerProcess) -> None:
+    """The server down, as this browser sees it: every request and every telemetry socket refused (the test's
+    routes), the one already open closed. Not a killed server of its own: starting one took longer than the rest
+    of the test, and the console cannot tell the two apart."""
+    sized(page, (1024, 768))
+    open_console(page, fresh)
+    page.get_by_test_id("take-control").click()
+    page.get_by_test_id("lease-status").filter(has_text="YOU HAVE CONTROL").wait_for(timeout=WAIT_MS)
+    page.route("**/api/**", lambda route: route.abort("connectionrefused"))
+    page.route_web_socket("**/ws/**", lambda ws: ws.close())
+    page.evaluate("() => window.acrovConsole.telemetry.ws.close()")
+    page.get_by_test_id("lease-status").filter(has_text="unknown").wait_for(timeout=WAIT_MS)
+    pill = page.get_by_test_id("lease-status")
+    assert pill.get_attribute("data-state") == "unknown" and "LEASE LOST" not in pill.inner_text()
+    assert page.get_by_test_id("banner-no_telemetry").is_visible()
 
 
 def test_a_stored_plan_is_deleted_from_the_console_in_two_clicks(page, fresh: ServerProcess, tmp_path: Path) -> None:
