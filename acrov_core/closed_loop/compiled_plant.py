@@ -39,7 +39,8 @@ from acrov_core.signals import Wrench
 from .plant_outputs import Drive, TrueState
 
 __all__ = ["Plant", "PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
-           "advance_kernel", "period_kernel", "derivative_kernel", "CompiledPlant"]
+           "advance_kernel", "period_kernel", "derivative_kernel", "buoyancy_due", "impact_loads", "rk4_step",
+           "measurable_row", "truth_into", "CompiledPlant"]
 
 class _Config(Protocol):
     @property
@@ -126,7 +127,8 @@ def pack_params(plant: Plant) -> np.ndarray:
     out[_HYSTERESIS], out[_DEAD_ZONE] = bank.hysteresis_n, bank.dead_zone_n
     out[_SHIFT] = float(bank.dead_zone_mode is DeadZoneMode.shift)
     out[_ASYMMETRIC] = float(any(g != 1.0 for g in (*bank.forward_gain, *bank.reverse_gain)))
-    out[_FORWARD:_FORWARD + 6], out[_REVERSE:_REVERSE + 6] = bank.forward_gain, bank.reverse_gain
+    if t.units is None:  # a general geometry's gains are in its own array (compiled_geometry.pack_geometry)
+        out[_FORWARD:_FORWARD + 6], out[_REVERSE:_REVERSE + 6] = bank.forward_gain, bank.reverse_gain
     return out
 
 
@@ -149,12 +151,12 @@ def pack_impacts(plant: Plant, t0_s: float, t1_s: float) -> np.ndarray:
 
 
 def supports(plant: Plant) -> bool:
-    """Whether the kernel runs this plant (everything but Yoerger's propellers and a general thruster geometry).
+    """Whether the compiled engine runs this plant: everything but Yoerger's propellers.
 
     A plant file's ``[[thrusters.units]]`` that are not the AC-ROV's six (``ThrusterParams.units``
-    not None) runs on the reference path: the kernel's work vector is laid out for six thrusters.
+    not None) run on :mod:`~acrov_core.closed_loop.compiled_geometry`'s kernels, the AC-ROV's on this module's.
     """
-    return not plant.thrusters.propellers and plant.config.thrusters.units is None
+    return not plant.thrusters.propellers
 
 
 @njit(cache=True, nogil=True)
@@ -259,6 +261,90 @@ def derivative_kernel(s: np.ndarray, p: np.ndarray, t1: float, t2: float, t3: fl
     out[11] = (t6 - c6 - d6 * r) / m6
 
 
+@njit(cache=True, nogil=True, inline="always")
+def buoyancy_due(buoy_events: np.ndarray, nxt: int, t: float, buoyancy: float) -> tuple[float, int]:
+    """:meth:`EventSchedule.buoyancy_due <acrov_core.plant.environment.EventSchedule.buoyancy_due>` at ``t`` [s].
+
+    ``buoy_events`` the pending (t_s, delta_n) pairs flattened, ``nxt`` the first not applied;
+    returns the buoyancy [N] with the due changes added and the next pending index.
+    """
+    total = 0.0
+    due = False
+    while nxt < buoy_events.shape[0] // 2 and buoy_events[2 * nxt] <= t:
+        total += buoy_events[2 * nxt + 1]
+        nxt += 1
+        due = True
+    if due and total != 0.0:
+        buoyancy += total
+    return buoyancy, nxt
+
+
+@njit(cache=True, nogil=True, inline="always")
+def impact_loads(impacts: np.ndarray, tm: float, buoyancy: float, p: np.ndarray, loads: np.ndarray) -> int:
+    """:meth:`EventSchedule.load <acrov_core.plant.environment.EventSchedule.load>` at ``tm`` [s], into ``p`` and ``loads``.
+
+    Writes the earth-frame force at the origin [N] and the buoyancy [N] into ``p``'s work slots,
+    the impacts with a moment into ``loads``' first rows; returns how many rows.
+    """
+    fx = fy = fz = 0.0
+    n_loads = 0
+    for j in range(impacts.shape[0]):
+        if impacts[j, 0] > tm:
+            break
+        if tm < impacts[j, 0] + impacts[j, 1]:
+            f = impacts[j, 2]
+            dx, dy, dz = impacts[j, 3], impacts[j, 4], impacts[j, 5]
+            fx += f * dx
+            fy += f * dy
+            fz += f * dz
+            if impacts[j, 6] != 0.0:
+                loads[n_loads, 0], loads[n_loads, 1], loads[n_loads, 2] = f * dx, f * dy, f * dz
+                loads[n_loads, 3], loads[n_loads, 4], loads[n_loads, 5] = impacts[j, 7], impacts[j, 8], impacts[j, 9]
+                n_loads += 1
+    p[PARAM_SIZE], p[PARAM_SIZE + 1], p[PARAM_SIZE + 2], p[PARAM_SIZE + 3] = fx, fy, fz, buoyancy
+    return n_loads
+
+
+@njit(cache=True, nogil=True, inline="always")
+def rk4_step(state: np.ndarray, p: np.ndarray, t1: float, t2: float, t3: float, t4: float, t5: float, t6: float,
+             loads: np.ndarray, n_loads: int, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray,
+             k4: np.ndarray, tmp: np.ndarray) -> None:
+    """``simulation._rk4``: one step of ``dt`` [s] of ``state`` in place (``k1..k4``, ``tmp``: scratch (12,))."""
+    derivative_kernel(state, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k1)
+    for i in range(12):
+        tmp[i] = state[i] + 0.5 * dt * k1[i]
+    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k2)
+    for i in range(12):
+        tmp[i] = state[i] + 0.5 * dt * k2[i]
+    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k3)
+    for i in range(12):
+        tmp[i] = state[i] + dt * k3[i]
+    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k4)
+    hh = dt / 6.0
+    for i in range(12):
+        state[i] = state[i] + hh * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def measurable_row(state: np.ndarray, h_hull: float, history: np.ndarray, row: int) -> None:
+    """``Plant._measurable`` (kinematics.euler_rates, hydrostatics.top_depth) into ``history[row]``."""
+    phi, theta = state[3], state[4]
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
+        theta = max(-_PITCH_GUARD, min(_PITCH_GUARD, theta))
+    tth = math.tan(theta)
+    pp, q, r = state[9], state[10], state[11]
+    history[row, 0] = state[2] - 0.5 * h_hull
+    history[row, 1] = state[3]
+    history[row, 2] = state[4]
+    history[row, 3] = state[5]
+    history[row, 4] = pp + sphi * tth * q + cphi * tth * r
+    history[row, 5] = cphi * q - sphi * r
+    history[row, 6] = (sphi * q + cphi * r) / math.cos(theta)
+    history[row, 7] = state[0]
+    history[row, 8] = state[1]
+
+
 @njit("void(float64[::1], float64[::1], float64, float64[::1])", cache=True, nogil=True)
 def _immersion(s: np.ndarray, p: np.ndarray, d: float, out: np.ndarray) -> None:
     """Plant._propeller_immersion into ``out`` (6,)."""
@@ -315,12 +401,10 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
     force = work[WORK_FORCE:WORK_FORCE + 6].copy()
     target = work[WORK_TARGET:WORK_TARGET + 6].copy()
     immersion = work[WORK_IMMERSION:WORK_IMMERSION + 6].copy()
-    n_buoy = buoy_events.shape[0] // 2
     tc = p[_TC]
     d = p[_PROP_D]
     h_hull = p[_HULL_H]
-    m_imp = impacts.shape[0]
-    loads = np.zeros((max(m_imp, 1), 6))
+    loads = np.zeros((max(impacts.shape[0], 1), 6))
     mean = np.zeros(6)
     k1 = np.zeros(12)
     k2 = np.zeros(12)
@@ -332,15 +416,7 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
     steps = steps0
     t = steps * dt
     for _ in range(n):
-        # EventSchedule.buoyancy_due
-        total = 0.0
-        due = False
-        while nxt < n_buoy and buoy_events[2 * nxt] <= t:
-            total += buoy_events[2 * nxt + 1]
-            nxt += 1
-            due = True
-        if due and total != 0.0:
-            buoyancy += total
+        buoyancy, nxt = buoyancy_due(buoy_events, nxt, t, buoyancy)
         # ThrusterBank.step (first-order lag)
         decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
         mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
@@ -359,56 +435,11 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
         t5 = p[_L1] * (f6 - f5)
         t6 = p[_L2] * s * (f1 - f2 + f3 - f4)
         # EventSchedule.load at mid-step
-        tm = t + 0.5 * dt
-        fx = fy = fz = 0.0
-        n_loads = 0
-        for j in range(m_imp):
-            if impacts[j, 0] > tm:
-                break
-            if tm < impacts[j, 0] + impacts[j, 1]:
-                f = impacts[j, 2]
-                dx, dy, dz = impacts[j, 3], impacts[j, 4], impacts[j, 5]
-                fx += f * dx
-                fy += f * dy
-                fz += f * dz
-                if impacts[j, 6] != 0.0:
-                    loads[n_loads, 0], loads[n_loads, 1], loads[n_loads, 2] = f * dx, f * dy, f * dz
-                    loads[n_loads, 3], loads[n_loads, 4], loads[n_loads, 5] = impacts[j, 7], impacts[j, 8], impacts[j, 9]
-                    n_loads += 1
-        p[PARAM_SIZE], p[PARAM_SIZE + 1], p[PARAM_SIZE + 2], p[PARAM_SIZE + 3] = fx, fy, fz, buoyancy
-        # simulation._rk4
-        derivative_kernel(state, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k1)
-        for i in range(12):
-            tmp[i] = state[i] + 0.5 * dt * k1[i]
-        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k2)
-        for i in range(12):
-            tmp[i] = state[i] + 0.5 * dt * k2[i]
-        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k3)
-        for i in range(12):
-            tmp[i] = state[i] + dt * k3[i]
-        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k4)
-        hh = dt / 6.0
-        for i in range(12):
-            state[i] = state[i] + hh * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        n_loads = impact_loads(impacts, t + 0.5 * dt, buoyancy, p, loads)
+        rk4_step(state, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, dt, k1, k2, k3, k4, tmp)
         steps += 1
         t = steps * dt
-        # Plant._measurable (kinematics.euler_rates, hydrostatics.top_depth)
-        phi, theta = state[3], state[4]
-        cphi, sphi = math.cos(phi), math.sin(phi)
-        if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
-            theta = max(-_PITCH_GUARD, min(_PITCH_GUARD, theta))
-        tth = math.tan(theta)
-        pp, q, r = state[9], state[10], state[11]
-        row = steps - steps0 - 1
-        history[row, 0] = state[2] - 0.5 * h_hull
-        history[row, 1] = state[3]
-        history[row, 2] = state[4]
-        history[row, 3] = state[5]
-        history[row, 4] = pp + sphi * tth * q + cphi * tth * r
-        history[row, 5] = cphi * q - sphi * r
-        history[row, 6] = (sphi * q + cphi * r) / math.cos(theta)
-        history[row, 7] = state[0]
-        history[row, 8] = state[1]
+        measurable_row(state, h_hull, history, steps - steps0 - 1)
     work[WORK_STATE:WORK_STATE + 12] = state
     work[WORK_FORCE:WORK_FORCE + 6] = force
     work[WORK_IMMERSION:WORK_IMMERSION + 6] = immersion
@@ -510,17 +541,17 @@ def _characteristic(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
-def _truth(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
-    """:meth:`Plant.truth <acrov_core.closed_loop.simulation.Plant.truth>`'s depth and rates, into ``io``."""
+def truth_into(work: np.ndarray, p: np.ndarray, io: np.ndarray, at: int) -> None:
+    """:meth:`Plant.truth <acrov_core.closed_loop.simulation.Plant.truth>`'s depth and rates, into ``io[at:at + 3]``."""
     s = work
     phi, theta = s[3], s[4]
     if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
         theta = _py_max(-_PITCH_GUARD, _py_min(_PITCH_GUARD, theta))  # kinematics.guarded_pitch
     cphi, sphi, cth = math.cos(phi), math.sin(phi), math.cos(theta)
     r31, r32, r33, t22, t23 = -math.sin(theta), cth * sphi, cth * cphi, cphi, -sphi
-    io[IO_TRUTH] = s[2] - 0.5 * p[_HULL_H]
-    io[IO_TRUTH + 1] = r31 * s[6] + r32 * s[7] + r33 * s[8]
-    io[IO_TRUTH + 2] = t22 * s[10] + t23 * s[11]
+    io[at] = s[2] - 0.5 * p[_HULL_H]
+    io[at + 1] = r31 * s[6] + r32 * s[7] + r33 * s[8]
+    io[at + 2] = t22 * s[10] + t23 * s[11]
 
 
 @njit("float64(float64[::1], float64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1],"
@@ -551,7 +582,7 @@ def period_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: in
         The simulated time at the end [s].
     """
     _allocate(p, io)
-    _truth(work, p, io)
+    truth_into(work, p, io, IO_TRUTH)
     _characteristic(work, p, io)
     return advance_kernel(work, p, n, dt, steps0, buoy_events, impacts, history)
 
@@ -569,6 +600,10 @@ class CompiledPlant:
     def __init__(self, plant: Plant) -> None:
         self.plant = plant
         self.params = pack_params(plant)
+        #: Thrusters, and where the work vector's per-thruster blocks start (the WORK_* of six).
+        self.count = n = plant.thrusters.count
+        self._force, self._target, self._immersion = 12, 12 + n, 12 + 2 * n
+        self._buoyancy, self._backlash = 12 + 3 * n, 14 + 3 * n
         self._impacts_key: tuple[int, ...] | None = None
         self._impacts = np.zeros((0, IMPACT_SIZE))
         self._history: dict[int, np.ndarray] = {}
@@ -629,7 +664,7 @@ class CompiledPlant:
         if work is not None and given is not None and pl.state == given[0] and bank.force_n == given[1] \
                 and bank.target_n == given[2] and pl.immersion == given[3] and bank.backlash_n == given[4] \
                 and pl.constants.buoyancy == given[5]:
-            work[WORK_APPLIED] = 0.0
+            work[self._buoyancy + 1] = 0.0  # WORK_APPLIED
         else:
             work = np.array([*pl.state, *bank.force_n, *bank.target_n, *pl.immersion, pl.constants.buoyancy, 0.0,
                              *bank.backlash_n])
@@ -651,16 +686,19 @@ class CompiledPlant:
         bank = pl.thrusters
         pl._steps += n
         out = work.tolist()
+        force, target, immersion, buoyancy, backlash = (self._force, self._target, self._immersion, self._buoyancy,
+                                                        self._backlash)
+        end = force + self.count
         if characteristic:
-            bank.set_commanded(out[WORK_TARGET:WORK_TARGET + 6], out[WORK_BACKLASH:WORK_BACKLASH + 6])
+            bank.set_commanded(out[target:immersion], out[backlash:backlash + self.count])
         pl.state = out[WORK_STATE:WORK_STATE + 12]
-        bank.force_n = out[WORK_FORCE:WORK_FORCE + 6]
-        pl.immersion = out[WORK_IMMERSION:WORK_IMMERSION + 6]
+        bank.force_n = out[force:target]
+        pl.immersion = out[immersion:buoyancy]
         if pending:
-            pl.constants.buoyancy = out[WORK_BUOYANCY]
-            pl.events.consume_buoyancy(int(out[WORK_APPLIED]))
+            pl.constants.buoyancy = out[buoyancy]
+            pl.events.consume_buoyancy(int(out[buoyancy + 1]))
         keep = min(n, pl._history.maxlen or n)
         pl._history.extend(map(tuple, history[n - keep:].tolist()))
         self._work = work
-        self._given = (out[WORK_STATE:WORK_STATE + 12], out[WORK_FORCE:WORK_FORCE + 6], list(bank.target_n),
-                       out[WORK_IMMERSION:WORK_IMMERSION + 6], list(bank.backlash_n), pl.constants.buoyancy)
+        self._given = (out[WORK_STATE:WORK_STATE + 12], out[force:end], list(bank.target_n),
+                       out[immersion:buoyancy], list(bank.backlash_n), pl.constants.buoyancy)

@@ -145,8 +145,7 @@ class Plant:
         if compiled_plant.supports(self):
             return "compiled"
         if engine == "compiled":
-            raise ValueError("the compiled engine does not cover Yoerger's propeller model nor a general thruster "
-                             "geometry ([[thrusters.units]]): use engine='python'")
+            raise ValueError("the compiled engine does not cover Yoerger's propeller model: use engine='python'")
         return "python"
 
     # --- state views -----------------------------------------------------------------
@@ -275,9 +274,14 @@ class Plant:
     def _compiled_plant(self) -> CompiledPlant:
         """The compiled engine's glue, made at the first compiled call (numba is imported then)."""
         if self._compiled is None:
-            from .compiled_plant import CompiledPlant
+            if self.config.thrusters.units is None:
+                from .compiled_plant import CompiledPlant
 
-            self._compiled = CompiledPlant(self)
+                self._compiled = CompiledPlant(self)
+            else:  # a general geometry: the kernels that take it as arrays
+                from .compiled_geometry import CompiledGeometryPlant
+
+                self._compiled = CompiledGeometryPlant(self)
         return self._compiled
 
     def _advance_compiled(self, n: int, dt: float) -> None:

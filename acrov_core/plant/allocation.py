@@ -22,6 +22,7 @@ the fitted wrench nearest the pseudo-inverse's (least sum of absolute difference
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,30 +86,55 @@ class GeometryAllocator:
         _, sv, vt = np.linalg.svd(b)
         rank = int(np.sum(sv > 1e-10 * sv[0]))
         self.null = vt[rank:].T
+        self._pinv_rows = self.pinv.tolist()
+        self._matrix_rows = self.matrix.tolist()
+
+    def requested_for(self, asked: list[float]) -> list[float]:
+        """The pseudo-inverse's thrusts ``pinv asked`` [N], each a sum over the six axes in order from 0.0.
+
+        Plain floats in a fixed order, not ``pinv @ asked``: BLAS may fuse and reorder the
+        products, and the compiled engine (:mod:`acrov_core.closed_loop.compiled_geometry`)
+        must give the same floats.
+        """
+        out = []
+        for row in self._pinv_rows:
+            r = 0.0
+            for j in range(6):
+                r += row[j] * asked[j]
+            out.append(r)
+        return out
+
+    def wrench_of(self, thrust: list[float]) -> list[float]:
+        """``B thrust`` [N, N m], each axis a sum over the thrusters in order from 0.0 (as :meth:`requested_for`)."""
+        out = []
+        for row in self._matrix_rows:
+            r = 0.0
+            for i in range(self.n):
+                r += row[i] * thrust[i]
+            out.append(r)
+        return out
 
     def allocate(self, tau: np.ndarray) -> GeometryAllocation:
         """The thrusts for the asked wrench ``tau`` (6,) [N, N m]; non-finite components count as 0."""
-        tau = np.where(np.isfinite(tau), tau, 0.0)
-        asked = np.zeros(6)
-        asked[list(self.actuated)] = tau[list(self.actuated)]
-        requested = self.pinv @ asked
+        asked = [float(t) if k in self.actuated and math.isfinite(t) else 0.0 for k, t in enumerate(tau.tolist())]
+        requested = np.array(self.requested_for(asked))
         over = (requested > self.high * (1 + _TOL)) | (requested < self.low * (1 + _TOL))
         edge = (requested >= self.high * (1 - _TOL)) | (requested <= self.low * (1 - _TOL))
         if not np.any(over):
             thrust = np.clip(requested, self.low, self.high)
-            return GeometryAllocation(thrust, requested, edge, self.matrix @ thrust, np.ones(6))
+            return GeometryAllocation(thrust, requested, edge, np.array(self.wrench_of(thrust.tolist())), np.ones(6))
         if self.clip:
             thrust = np.clip(requested, self.low, self.high)
         else:
-            thrust = self._by_priority(asked, requested)
-        applied = self.matrix @ thrust
+            thrust = self.fit_by_priority(np.array(asked), requested)
+        applied = np.array(self.wrench_of(thrust.tolist()))
         fraction = np.ones(6)
         for i in self.actuated:
             if abs(asked[i]) > 1e-12:
                 fraction[i] = applied[i] / asked[i]
         return GeometryAllocation(thrust, requested, over | edge, applied, fraction)
 
-    def _by_priority(self, asked: np.ndarray, requested: np.ndarray) -> np.ndarray:
+    def fit_by_priority(self, asked: np.ndarray, requested: np.ndarray) -> np.ndarray:
         """Axis by axis the largest fraction of the asked component, the axes before it kept (module docstring).
 
         While axis k is maximised, every axis after it is kept between 0 and what it asks (an axis

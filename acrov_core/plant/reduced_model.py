@@ -59,6 +59,9 @@ class ReducedModel:
         W - B [N]; negative floats.
     righting_moment_nm : float
         W zG [N m], the metacentric restoring moment.
+    quadratic_damping_heave_ns2pm2 : float
+        D_n33, the quadratic heave damping [N s^2/m^2]: not in the linear model (the
+        margins, the feasibility's wrench), only in the steady rate a force settles to.
     """
 
     mass_kg: float
@@ -67,6 +70,7 @@ class ReducedModel:
     damping_pitch_nmsprad: float
     floatability_n: float
     righting_moment_nm: float
+    quadratic_damping_heave_ns2pm2: float = 0.0
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleParams, *, added_mass_kg: float = 0.0,
@@ -76,7 +80,8 @@ class ReducedModel:
         App. E neglects the added mass (its A33 = A55 = 0); the vehicle's own added mass is
         included, and ``added_mass_kg`` and ``added_inertia_kgm2`` add more (a box of the
         AC-ROV's size has about 2 kg in heave). The quadratic damping D_n is not in this
-        linear model: it is the plant's, not the linear design's.
+        linear model: it is the plant's, not the linear design's; its heave term is kept for
+        :meth:`steady_heave_rate_mps` only.
         """
         return cls(
             mass_kg=vehicle.mass_kg + vehicle.added_mass_heave_kg + added_mass_kg,
@@ -85,6 +90,7 @@ class ReducedModel:
             damping_pitch_nmsprad=vehicle.damping_pitch_nmsprad,
             floatability_n=vehicle.floatability_n,
             righting_moment_nm=vehicle.righting_moment_nm,
+            quadratic_damping_heave_ns2pm2=vehicle.quadratic_damping_heave_ns2pm2,
         )
 
     # --- the wrench a motion needs (inverse dynamics) --------------------------------
@@ -104,12 +110,24 @@ class ReducedModel:
         """The heave force that holds a depth at rest, -(W - B) [N] (positive down: the vehicle floats)."""
         return -self.floatability_n
 
-    def steady_heave_rate_mps(self, tau_z: float) -> float:
-        """The depth rate a constant heave force settles to, (tau_z + (W - B)) / Dz [m/s].
+    @property
+    def damped_heave(self) -> bool:
+        """Whether a constant heave force settles to a rate (some linear or quadratic heave damping)."""
+        return self.damping_heave_nspm > 0 or self.quadratic_damping_heave_ns2pm2 > 0
 
-        Positive descends. Needs Dz > 0 (without damping no rate is steady).
+    def steady_heave_rate_mps(self, tau_z: float) -> float:
+        """The depth rate w a constant heave force settles to [m/s]: Dz w + D_n33 w |w| = tau_z + (W - B).
+
+        Positive descends; (tau_z + (W - B)) / Dz without quadratic damping. Written
+        2 F / (Dz + sqrt(Dz^2 + 4 D_n33 |F|)), the root of the quadratic that does not cancel
+        (exact when D_n33 = 0). Needs :attr:`damped_heave` (without damping no rate is steady).
         """
-        return (tau_z + self.floatability_n) / self.damping_heave_nspm
+        force = tau_z + self.floatability_n
+        quadratic = self.quadratic_damping_heave_ns2pm2
+        if quadratic == 0.0:
+            return force / self.damping_heave_nspm
+        linear = self.damping_heave_nspm
+        return 2.0 * force / (linear + math.sqrt(linear * linear + 4.0 * quadratic * abs(force)))
 
     def steady_pitch_rad(self, tau_theta: float) -> float:
         """The largest |pitch| a constant pitch moment of magnitude ``tau_theta`` [N m] holds [rad].

@@ -44,7 +44,9 @@ class Envelope(BaseModel):
     """What the vertical thrusters allow: the reduced model at steady state (eq. 3.13) with the pair (eq. 7.4).
 
     ``max_descent_rate_mps`` = (2 limit + (W - B)) / Dz and ``max_ascent_rate_mps`` =
-    (2 limit - (W - B)) / Dz are steady rates at zero pitch; ``max_pitch_rad`` is the largest
+    (2 limit - (W - B)) / Dz are steady rates at zero pitch (with the plant's quadratic heave
+    damping, the root of Dz w + D_n33 w |w| = F: :meth:`ReducedModel.steady_heave_rate_mps
+    <acrov_core.plant.reduced_model.ReducedModel.steady_heave_rate_mps>`); ``max_pitch_rad`` is the largest
     steady pitch with the depth held: asin(L1 (2 limit - |W - B|) / (W zG)).
     """
 
@@ -104,7 +106,7 @@ def envelope(vehicle: VehicleParams, thrusters: ThrusterParams, *, environment: 
         heave_up_n, heave_down_n = reach.heave_range_n(0.0)
         low, high = reach.pitch_range_nm(model.hold_force_n)
         pitch_moment_nm = max(0.0, min(-low, high))
-    damped = model.damping_heave_nspm > 0
+    damped = model.damped_heave
     descent = model.steady_heave_rate_mps(heave_down_n) if damped else math.inf
     ascent = -model.steady_heave_rate_mps(heave_up_n) if damped else math.inf
     return Envelope(

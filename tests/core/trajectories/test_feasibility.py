@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from acrov_core.plant.environment import EnvironmentParams
@@ -68,5 +69,10 @@ def test_the_bluerov2_is_judged_on_its_geometrys_reach_both_ways():
     assert down.peak_thrust_n[0] == pytest.approx(51.25, abs=0.05)  # each front vertical, a quarter of the heave
     assert not up.ok and "ascent rate" in up.errors[0] and "-159.65 to +205.94 N" in up.errors[0], up.errors
     env = down.envelope
-    assert env.max_descent_rate_mps == pytest.approx((4 * 51.485 + 0.982) / 33.0)
-    assert env.max_ascent_rate_mps == pytest.approx((4 * 39.913 - 0.982) / 33.0)
+    # The steady rates are held by the linear and the quadratic damping (33 w + 190 w^2 = F): about 1 m/s, not the
+    # 6.3 m/s of the linear term alone.
+    def steady(force_n: float) -> float:
+        return max(np.roots([190.0, 33.0, -force_n]).real)
+    assert env.max_descent_rate_mps == pytest.approx(steady(4 * 51.485 + 0.982), rel=1e-12)
+    assert env.max_ascent_rate_mps == pytest.approx(steady(4 * 39.913 - 0.982), rel=1e-12)
+    assert 0.9 < env.max_descent_rate_mps < 1.0 and 0.8 < env.max_ascent_rate_mps < 0.9
