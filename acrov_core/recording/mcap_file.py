@@ -26,7 +26,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from acrov_core.errors import UserError
-from .topics import TOPICS, MessageMaker, SceneGeometry, encode, row_from_csv
+from .topics import MessageMaker, SceneGeometry, encode, row_from_csv, thruster_columns
 
 __all__ = ["McapRun", "MCAP_NAME", "META_RECORD", "write_timeseries", "export_recording", "timeseries_rows"]
 
@@ -68,7 +68,7 @@ class McapRun:
     def _channel(self, topic: str) -> int:
         channel = self._channels.get(topic)
         if channel is None:  # registered on first use: /link only appears with the hardware link
-            t = TOPICS[topic]
+            t = self._maker.topics[topic]
             schema = self._writer.register_schema(t.schema_name, SchemaEncoding.JSONSchema, t.schema_bytes)
             channel = self._channels[topic] = self._writer.register_channel(topic, MessageEncoding.JSON, schema)
         return channel
@@ -126,12 +126,16 @@ def timeseries_rows(ts: Any) -> Iterator[dict[str, Any]]:
     scalars = {name: getattr(ts, name).tolist() for name in COLUMNS}
     blocks = {attribute: getattr(ts, attribute).tolist() for attribute in THRUSTER_COLUMNS}
     internals = {k: v.tolist() for k, v in ts.internals.items()}
+    count = ts.thrust_n.shape[1] if ts.thrust_n.ndim == 2 else len(THRUSTER_COLUMNS["thrust_n"])
+    names = thruster_columns(count)  # each thruster of the vehicle (the BlueROV2's eight), by kind
+    per_kind = len(names) // len(THRUSTER_COLUMNS)
     for n in range(len(ts)):
         row: dict[str, Any] = {name: values[n] for name, values in scalars.items()}
-        for attribute, names in THRUSTER_COLUMNS.items():
-            for i, name in enumerate(names):
-                value = blocks[attribute][n][i]
-                row[name] = int(value) if attribute == "saturated" else value
+        for k, attribute in enumerate(THRUSTER_COLUMNS):
+            values = blocks[attribute][n]
+            for i, name in enumerate(names[k * per_kind:(k + 1) * per_kind]):
+                value = values[i] if i < len(values) else None
+                row[name] = int(value) if attribute == "saturated" and value is not None else value
         row["internals"] = {k: v[n] for k, v in internals.items()}
         yield row
 

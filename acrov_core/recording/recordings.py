@@ -186,6 +186,12 @@ def _take(rows: list[dict[str, Any]], topic: str, message: dict[str, Any], colum
     for c in columns:
         if c in message:
             row[c] = message[c]
+    if topic == "/thrusters":  # thrusters 7, 8, ... of a vehicle with more than six (topics.thrusters_topic)
+        from .topics import is_thruster_column
+
+        for c in message.keys() - row.keys():
+            if is_thruster_column(c):
+                row[c] = message[c]
     if topic == "/controller/estimates":
         row["internals"] = message.get("estimates") or {}
 
@@ -195,7 +201,11 @@ def _mcap_rows(path: Path) -> tuple[dict[str, int], list[list[Any]], dict[str, A
     content = read_mcap(path)
     if not content.rows:
         raise UserError(f"{path}: no rows recovered (not a recording, or cut before its first chunk)")
-    names = [*RECORDING_COLUMNS]
+    from .topics import is_thruster_column
+
+    count = max((int(c[len("saturated"):]) for c in content.rows[0] if c.startswith("saturated")
+                 and is_thruster_column(c)), default=0)
+    names = [*RECORDING_COLUMNS, *extra_thruster_columns(count)]  # the server's layout for its thrusters
     index = {name: i for i, name in enumerate(names)}
     text = {"mode", "controller"}
     rows = [[json.dumps(r.get("internals") or {}) if n == "internals" else

@@ -17,7 +17,8 @@ message on each of
 - ``/reference``: the reference and its feed-forward (``ref_*``);
 - ``/thrusters``: the commanded wrench (``tau_z_n``, ``tau_theta_nm``), each thruster's
   actual force, saturated command and saturation flag (``thrustI_n``, ``thrustI_cmd_n``,
-  ``saturatedI``, thrusters 1-6);
+  ``saturatedI``): thrusters 1-6, and 7, 8, ... on a vehicle with more (:func:`thrusters_topic`:
+  the BlueROV2 Heavy's eight);
 - ``/controller/estimates``: the controller, the mode, which axes it drove, and its
   internal state (``estimates``);
 - ``/tf`` (``foxglove.FrameTransform``): the pose of ``base_link`` in ``world``;
@@ -44,8 +45,10 @@ R = Rz(yaw) Ry(pitch) Rx(roll) to C R C = Rz(-yaw) Ry(-pitch) Rx(roll).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, Iterable, Iterator, Mapping
 
@@ -57,7 +60,7 @@ from acrov_core.plant.thrusters import ThrusterParams, arrow_m_per_n, thruster_l
 from acrov_core.plant.vehicle import VehicleParams
 
 __all__ = ["Topic", "TOPICS", "COLUMN_TOPIC", "ROW_TOPICS", "INTEGER_COLUMNS", "TEXT_COLUMNS", "SceneGeometry",
-           "MessageMaker", "encode", "row_from_csv"]
+           "MessageMaker", "encode", "row_from_csv", "thruster_columns", "thrusters_topic", "is_thruster_column"]
 
 _LINK_COUNTS = ("link_accepted", "link_lost", "link_crc_errors", "link_duplicates", "link_reordered",
                 "link_last_good_age_s")
@@ -81,10 +84,31 @@ _POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUA
 _COLOR = {"type": "object", "properties": {a: {"type": "number", "minimum": 0, "maximum": 1} for a in "rgba"}}
 
 
+#: A per-thruster column of any thruster (``thrust8_n``, ``thrust8_cmd_n``, ``saturated8``): group 1 is the flag's.
+_THRUSTER_COLUMN = re.compile(r"thrust[1-9][0-9]*_(?:cmd_)?n|(saturated)[1-9][0-9]*")
+
+
+def is_thruster_column(name: str) -> bool:
+    """Whether ``name`` is a per-thruster column (of thruster 1 to 6, or beyond on a vehicle with more)."""
+    return _THRUSTER_COLUMN.fullmatch(name) is not None
+
+
+def thruster_columns(count: int) -> tuple[str, ...]:
+    """The per-thruster columns of a vehicle of ``count`` thrusters, by kind: thrusters 1 to max(6, count).
+
+    The six of every recording (:data:`~acrov_core.recording.recorded_row.THRUSTER_COLUMNS`; a vehicle
+    with fewer leaves the rest empty) and 7, 8, ... after them in each kind.
+    """
+    n = max(len(THRUSTER_COLUMNS["thrust_n"]), count)
+    return (*(f"thrust{i}_n" for i in range(1, n + 1)), *(f"thrust{i}_cmd_n" for i in range(1, n + 1)),
+            *(f"saturated{i}" for i in range(1, n + 1)))
+
+
 def _column_schema(name: str) -> dict[str, Any]:
     if name in TEXT_COLUMNS:
         return {"type": "string"}
-    if name in INTEGER_COLUMNS:
+    flag = _THRUSTER_COLUMN.fullmatch(name)
+    if name in INTEGER_COLUMNS or (flag is not None and flag.group(1)):
         return {"type": ["integer", "null"]}
     return {"type": ["number", "null"]}  # null: not a number (an estimate not yet initialised), or absent
 
@@ -184,6 +208,13 @@ TOPICS: dict[str, Topic] = {t.name: t for t in (
                        "source": {"type": "string"}, "snapshot": {"type": ["string", "null"]},
                        "telemetry": {"type": ["object", "null"]}, "plan": {"type": ["object", "null"]}}}),
 )}
+
+@functools.lru_cache(maxsize=16)
+def thrusters_topic(count: int) -> Topic:
+    """``/thrusters`` for a vehicle of ``count`` thrusters (:func:`thruster_columns`); six or fewer: ``TOPICS``'."""
+    columns = ("t_s", *_WRENCH, *thruster_columns(count))
+    return Topic("/thrusters", "acrov.Thrusters", _row_schema("acrov.Thrusters", columns), columns)
+
 
 #: The topics a row fills, in the order of a period's messages (``/link`` only with the link's columns).
 ROW_TOPICS: tuple[str, ...] = ("/vehicle/state", "/reference", "/thrusters", "/controller/estimates", "/link",
@@ -295,6 +326,8 @@ class MessageMaker:
 
     def __init__(self, geometry: SceneGeometry, *, mode: Mapping[str, Any] | None = None) -> None:
         self.geometry = geometry
+        #: The topics this vehicle's messages go on: ``/thrusters`` carries each of its thrusters.
+        self.topics: dict[str, Topic] = {**TOPICS, "/thrusters": thrusters_topic(len(geometry.thrusters))}
         self._mode: dict[str, Any] = {"active": None, "auto_depth": None, "auto_pitch": None, "armed": None}
         self._start_pending = mode is not None
         if mode is not None:
@@ -308,7 +341,7 @@ class MessageMaker:
             self._start_pending = False
             yield "/mode", ns, {"t_s": t, "event": "start", **self._mode, "reason": None}
         for name in ROW_TOPICS[:5]:
-            topic = TOPICS[name]
+            topic = self.topics[name]
             if name == "/link" and row.get("link_accepted") is None:
                 continue
             message = {c: row.get(c) for c in topic.columns}
@@ -424,11 +457,11 @@ def row_from_csv(header: Mapping[str, int], fields: list[str]) -> dict[str, Any]
             row[name] = text
         elif name in TEXT_COLUMNS:
             row[name] = text
-        elif name not in COLUMN_TOPIC:
+        elif name not in COLUMN_TOPIC and not is_thruster_column(name):
             internals[name] = float(text) if text != "" else None
         elif text == "":
             row[name] = None
-        elif name in INTEGER_COLUMNS:
+        elif name in INTEGER_COLUMNS or (name.startswith("saturated") and is_thruster_column(name)):
             row[name] = int(float(text))
         else:
             row[name] = float(text)

@@ -27,16 +27,21 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from acrov_core.recording.mcap_file import McapRun
-from acrov_core.recording.recordings import RECORDING_COLUMNS
+from acrov_core.recording.recordings import RECORDING_COLUMNS, extra_thruster_columns
 from acrov_core.recording.topics import TOPICS, MessageMaker, SceneGeometry, encode
 
 from acrov_server.priority import at_default_priority
 
-__all__ = ["TopicFeed", "McapSink", "FoxgloveSink", "start_foxglove"]
+__all__ = ["TopicFeed", "McapSink", "FoxgloveSink", "start_foxglove", "row_columns"]
 
 log = logging.getLogger("acrov.server")
 
 _CLOSE = object()
+
+
+def row_columns(geometry: SceneGeometry) -> tuple[str, ...]:
+    """The names of a recorded row's values for a vehicle: the recording's columns, then thrusters 7, 8, ..."""
+    return (*RECORDING_COLUMNS, *extra_thruster_columns(len(geometry.thrusters)))
 #: Items a feed may fall behind by before it drops new ones (a minute at 100 Hz, with events).
 MAX_QUEUE = 12_000
 
@@ -49,8 +54,11 @@ class TopicFeed:
     """
 
     def __init__(self, name: str, *, tick_s: float = 1.0, max_queue: int = MAX_QUEUE,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, columns: tuple[str, ...] = RECORDING_COLUMNS) -> None:
         self.name = name
+        #: The names of a row's values (``Recorder.row``'s tuple): the recording's columns, then thrusters 7,
+        #: 8, ... of a vehicle with more than six (:func:`row_columns`).
+        self.columns = columns
         self.dropped = 0
         self.errors = 0
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
@@ -112,7 +120,7 @@ class TopicFeed:
                 break
             try:
                 if kind == "row":
-                    self.on_row(dict(zip(RECORDING_COLUMNS, payload)))
+                    self.on_row(dict(zip(self.columns, payload)))
                 elif kind == "event":
                     self.on_event(payload)
                 elif kind == "meta":
@@ -174,7 +182,7 @@ class McapSink(TopicFeed):
         self.path = path
         self._run_file = McapRun(path, meta=meta, geometry=geometry)
         self._last_meta: dict[str, Any] = dict(meta)
-        super().__init__("mcap-writer", tick_s=flush_interval_s)
+        super().__init__("mcap-writer", tick_s=flush_interval_s, columns=row_columns(geometry))
 
     @property
     def counts(self) -> dict[str, int]:
@@ -235,7 +243,7 @@ class FoxgloveSink(TopicFeed):
         for name in TOPICS:
             if name != "/link":
                 self._channel(name)
-        super().__init__("foxglove-live", tick_s=1.0)
+        super().__init__("foxglove-live", tick_s=1.0, columns=row_columns(geometry))
 
     @property
     def url(self) -> str:
@@ -245,7 +253,7 @@ class FoxgloveSink(TopicFeed):
     def _channel(self, topic: str) -> Any:
         channel = self._channels.get(topic)
         if channel is None:
-            t = TOPICS[topic]
+            t = self._maker.topics[topic]
             schema = self._foxglove.Schema(name=t.schema_name, encoding="jsonschema", data=t.schema_bytes)
             channel = self._channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="json",
                                                                      context=self._context)

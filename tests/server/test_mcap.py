@@ -28,6 +28,7 @@ from acrov_core.recording.mcap_file import McapRun
 from acrov_core.recording.recordings import load_timeseries, read_mcap
 from acrov_core.experiments.runner import build_simulation
 from acrov_core.recording.topics import COLUMN_TOPIC, ROW_TOPICS, TOPICS, SceneGeometry
+from acrov_core.signals import Wrench
 from acrov_server.cli import main as cli_main
 from acrov_core.recording.recordings import RECORDING_COLUMNS
 from acrov_server.control.recording import Recorder, recording_row
@@ -68,6 +69,13 @@ def _read_with_mcap(path: Path) -> tuple[dict[str, int], dict[str, tuple[str, st
             last[channel.topic] = message.log_time
     assert stats == counts
     return counts, kinds, {"chunks": summary.statistics.chunk_count}
+
+
+def _messages(path: Path, topic: str) -> list[Any]:
+    """The messages of one topic, in the file's order."""
+    with path.open("rb") as fh:
+        return [message for _, channel, message in make_reader(fh).iter_messages(log_time_order=False)
+                if channel.topic == topic]
 
 
 def _expected_counts(folder: Path) -> dict[str, int]:
@@ -399,3 +407,30 @@ def test_the_foxglove_layout_plots_fields_that_exist() -> None:
     assert shown <= set(TOPICS) and {"/alerts", "/mode", "/gains"} <= shown
     three_d = next(cfg for key, cfg in panels.items() if key.startswith("3D!"))
     assert three_d["followTf"] == "base_link" and three_d["topics"]["/scene"]["visible"]
+
+
+def test_the_bluerov2s_eight_thrusters_are_on_thrusters_and_read_back(tmp_path: Path) -> None:
+    """/thrusters follows the geometry: thrusters 1-8 of the BlueROV2 Heavy, in a server recording's run.mcap and
+    in acrov run's (write_timeseries), read back as the CSV's eight columns."""
+    from acrov_core.recording.mcap_file import write_timeseries
+    from acrov_core.recording.topics import thrusters_topic
+
+    sim, _ = build_simulation("bluerov2-nominal", "pid", seed=2)
+    geometry = SceneGeometry.of(sim.config.vehicle, sim.config.thrusters)
+    rec = Recorder(tmp_path / "server", {"scenario": "bluerov2-nominal", "thrust_limit_n": 51.485, "impacts": []},
+                   geometry=geometry)
+    for _ in range(12):
+        rec.row(telemetry(sim.step(manual=Wrench(60.0, 2.0), horizontal=(20.0, 0.0, 3.0))))
+    rec.close()
+    schema = thrusters_topic(8).schema["properties"]
+    assert schema["thrust8_n"] == {"type": ["number", "null"]} and schema["saturated8"] == {"type": ["integer", "null"]}
+    messages = [json.loads(m.data) for m in _messages(rec.path / "run.mcap", "/thrusters")]
+    assert len(messages) == 12 and all(f"thrust{i}_cmd_n" in messages[0] for i in range(1, 9))
+    from_csv, from_mcap = load_timeseries(rec.path), load_timeseries(rec.path / "run.mcap")
+    assert from_csv.thrust_n.shape == (12, 8) and abs(from_csv.thrust_cmd_n[-1, 4:]).min() > 1.0  # the verticals
+    for name in ("thrust_n", "thrust_cmd_n", "saturated"):
+        assert (getattr(from_mcap, name) == getattr(from_csv, name)).all(), name
+    ts = sim.timeseries()
+    write_timeseries(tmp_path / "run.mcap", ts, meta={"scenario": "bluerov2-nominal"}, geometry=geometry)
+    assert (load_timeseries(tmp_path / "run.mcap").thrust_cmd_n == ts.thrust_cmd_n).all()
+    assert set(json.loads(_messages(tmp_path / "run.mcap", "/thrusters")[0].data)) == set(thrusters_topic(8).columns)
