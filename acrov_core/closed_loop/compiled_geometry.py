@@ -32,8 +32,8 @@ from acrov_core.plant.thrusters import Allocation, SaturationPriority, allocator
 from acrov_core.signals import Wrench
 
 from .compiled_plant import (PARAM_SIZE, CompiledPlant, Plant, _PROP_D, _TC, _HULL_H, _HYSTERESIS, _DEAD_ZONE,
-                             _SHIFT, _ASYMMETRIC, buoyancy_due, impact_loads, measurable_row, pack_params, rk4_step,
-                             truth_into)
+                             _SHIFT, _ASYMMETRIC, buoyancy_due, characteristic, impact_loads, lag_step, measurable_row,
+                             pack_params, rk4_step, truth_into)
 from .plant_outputs import Drive, TrueState
 
 __all__ = ["GEO_SIZE", "pack_geometry", "pack_geometry_params", "io_layout", "advance_geometry", "period_geometry",
@@ -142,20 +142,8 @@ def _characteristic(work: np.ndarray, p: np.ndarray, geo: np.ndarray, io: np.nda
     half, d = 0.5 * p[_HYSTERESIS], p[_DEAD_ZONE]
     shift, asymmetric = p[_SHIFT] != 0.0, p[_ASYMMETRIC] != 0.0
     for i in range(n):
-        c = io[IO_UNITS + i]
-        pos = work[backlash + i]
-        if c > pos + half:
-            pos = c - half
-        elif c < pos - half:
-            pos = c + half
-        work[backlash + i] = pos
-        work[target + i] = 0.0
-        if abs(pos) < d:
-            continue
-        out = (pos - d if pos > 0.0 else pos + d) if shift else pos
-        if asymmetric:
-            out *= geo[i, G_FORWARD] if out > 0.0 else geo[i, G_REVERSE]
-        work[target + i] = out
+        work[backlash + i], work[target + i] = characteristic(
+            io[IO_UNITS + i], work[backlash + i], half, d, shift, asymmetric, geo[i, G_FORWARD], geo[i, G_REVERSE])
 
 
 _ADVANCE_SIGNATURE = ("float64(float64[::1], float64[::1], float64[:, ::1], int64, float64, int64, float64[::1],"
@@ -194,13 +182,7 @@ def advance_geometry(work: np.ndarray, p: np.ndarray, geo: np.ndarray, n: int, d
     t = steps * dt
     for _ in range(n):
         buoyancy, nxt = buoyancy_due(buoy_events, nxt, t, buoyancy)
-        # ThrusterBank.step (first-order lag)
-        decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
-        mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
-        for i in range(m):
-            gap = force[i] - target[i]
-            mean[i] = target[i] + gap * mean_gain
-            force[i] = target[i] + gap * decay
+        lag_step(force, target, mean, m, tc, dt)
         # Plant._propeller_immersion (each mount's depth), then Plant._body_wrench (B's columns)
         z, phi, theta = state[2], state[3], state[4]
         cth, sth, cphi, sphi = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)

@@ -40,7 +40,7 @@ from .plant_outputs import Drive, TrueState
 
 __all__ = ["Plant", "PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
            "advance_kernel", "period_kernel", "derivative_kernel", "buoyancy_due", "impact_loads", "rk4_step",
-           "measurable_row", "truth_into", "CompiledPlant"]
+           "measurable_row", "truth_into", "characteristic", "lag_step", "CompiledPlant"]
 
 class _Config(Protocol):
     @property
@@ -262,6 +262,21 @@ def derivative_kernel(s: np.ndarray, p: np.ndarray, t1: float, t2: float, t3: fl
 
 
 @njit(cache=True, nogil=True, inline="always")
+def lag_step(force: np.ndarray, target: np.ndarray, mean: np.ndarray, count: int, tc: float, dt: float) -> None:
+    """:meth:`ThrusterBank.step <acrov_core.plant.thrusters.ThrusterBank.step>`'s first-order lag of ``count`` thrusters.
+
+    ``force`` [N] moves towards ``target`` over ``dt`` [s] with the time constant ``tc`` [s] (0:
+    at once), in place; ``mean`` receives each force's exact mean over the step.
+    """
+    decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
+    mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
+    for i in range(count):
+        gap = force[i] - target[i]
+        mean[i] = target[i] + gap * mean_gain
+        force[i] = target[i] + gap * decay
+
+
+@njit(cache=True, nogil=True, inline="always")
 def buoyancy_due(buoy_events: np.ndarray, nxt: int, t: float, buoyancy: float) -> tuple[float, int]:
     """:meth:`EventSchedule.buoyancy_due <acrov_core.plant.environment.EventSchedule.buoyancy_due>` at ``t`` [s].
 
@@ -417,13 +432,7 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
     t = steps * dt
     for _ in range(n):
         buoyancy, nxt = buoyancy_due(buoy_events, nxt, t, buoyancy)
-        # ThrusterBank.step (first-order lag)
-        decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
-        mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
-        for i in range(6):
-            gap = force[i] - target[i]
-            mean[i] = target[i] + gap * mean_gain
-            force[i] = target[i] + gap * decay
+        lag_step(force, target, mean, 6, tc, dt)
         _immersion(state, p, d, immersion)
         # Plant._body_wrench
         f1, f2, f3 = mean[0] * immersion[0], mean[1] * immersion[1], mean[2] * immersion[2]
@@ -524,20 +533,29 @@ def _characteristic(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
     half, d = 0.5 * p[_HYSTERESIS], p[_DEAD_ZONE]
     shift, asymmetric = p[_SHIFT] != 0.0, p[_ASYMMETRIC] != 0.0
     for i in range(6):
-        c = io[IO_THRUST + i]
-        pos = work[WORK_BACKLASH + i]
-        if c > pos + half:
-            pos = c - half
-        elif c < pos - half:
-            pos = c + half
-        work[WORK_BACKLASH + i] = pos
-        work[WORK_TARGET + i] = 0.0
-        if abs(pos) < d:
-            continue
-        out = (pos - d if pos > 0.0 else pos + d) if shift else pos
-        if asymmetric:
-            out *= p[_FORWARD + i] if out > 0.0 else p[_REVERSE + i]
-        work[WORK_TARGET + i] = out
+        work[WORK_BACKLASH + i], work[WORK_TARGET + i] = characteristic(
+            io[IO_THRUST + i], work[WORK_BACKLASH + i], half, d, shift, asymmetric, p[_FORWARD + i], p[_REVERSE + i])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def characteristic(c: float, pos: float, half: float, d: float, shift: bool, asymmetric: bool, forward: float,
+                   reverse: float) -> tuple[float, float]:
+    """:meth:`ThrusterBank.characteristic <acrov_core.plant.thrusters.ThrusterBank.characteristic>` of one command.
+
+    ``c`` the command [N], ``pos`` the backlash's position [N], ``half`` half its width, ``d``
+    the dead zone [N], ``forward`` and ``reverse`` the side gains; returns the new position and
+    the target force [N].
+    """
+    if c > pos + half:
+        pos = c - half
+    elif c < pos - half:
+        pos = c + half
+    if abs(pos) < d:
+        return pos, 0.0
+    out = (pos - d if pos > 0.0 else pos + d) if shift else pos
+    if asymmetric:
+        out *= forward if out > 0.0 else reverse
+    return pos, out
 
 
 @njit(cache=True, nogil=True)
