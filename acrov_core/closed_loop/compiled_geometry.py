@@ -31,13 +31,13 @@ from acrov_core.plant.allocation import GeometryAllocator
 from acrov_core.plant.thrusters import Allocation, SaturationPriority, allocator_for
 from acrov_core.signals import Wrench
 
-from .compiled_plant import (PARAM_SIZE, CompiledPlant, Plant, _PROP_D, _TC, _HULL_H, _HYSTERESIS, _DEAD_ZONE,
-                             _SHIFT, _ASYMMETRIC, buoyancy_due, characteristic, impact_loads, lag_step, measurable_row,
-                             pack_params, rk4_step, truth_into)
+from .compiled_plant import (_PITCH_GUARD, PARAM_SIZE, CompiledPlant, Plant, _PROP_D, _TC, _HULL_H, _HYSTERESIS,
+                             _DEAD_ZONE, _SHIFT, _ASYMMETRIC, derivative_kernel, pack_params, truth_into)
 from .plant_outputs import Drive, TrueState
 
 __all__ = ["GEO_SIZE", "pack_geometry", "pack_geometry_params", "io_layout", "advance_geometry", "period_geometry",
-           "CompiledGeometryPlant"]
+           "CompiledGeometryPlant", "lag_step", "buoyancy_due", "impact_loads", "rk4_step", "measurable_row",
+           "characteristic"]
 
 #: Columns of one thruster's row of :func:`pack_geometry`: B's column (6), the mount (3), the
 #: pseudo-inverse's row (6), the reverse and forward limits, the forward and reverse gains.
@@ -88,6 +88,130 @@ def pack_geometry_params(plant: Plant, allocator: GeometryAllocator) -> np.ndarr
     for k in allocator.actuated:
         extra[1 + k] = 1.0
     return np.concatenate([pack_params(plant), extra])
+
+
+# The pieces of advance_kernel's step, as functions (inlined in numba's IR). The AC-ROV's kernel keeps them
+# written out: built from these, its period measured 25 % slower (docs/simulator.md).
+
+
+@njit(cache=True, nogil=True, inline="always")
+def lag_step(force: np.ndarray, target: np.ndarray, mean: np.ndarray, count: int, tc: float, dt: float) -> None:
+    """:meth:`ThrusterBank.step <acrov_core.plant.thrusters.ThrusterBank.step>`'s first-order lag of ``count`` thrusters.
+
+    ``force`` [N] moves towards ``target`` over ``dt`` [s] with the time constant ``tc`` [s] (0:
+    at once), in place; ``mean`` receives each force's exact mean over the step.
+    """
+    decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
+    mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
+    for i in range(count):
+        gap = force[i] - target[i]
+        mean[i] = target[i] + gap * mean_gain
+        force[i] = target[i] + gap * decay
+
+
+@njit(cache=True, nogil=True, inline="always")
+def buoyancy_due(buoy_events: np.ndarray, nxt: int, t: float, buoyancy: float) -> tuple[float, int]:
+    """:meth:`EventSchedule.buoyancy_due <acrov_core.plant.environment.EventSchedule.buoyancy_due>` at ``t`` [s].
+
+    ``buoy_events`` the pending (t_s, delta_n) pairs flattened, ``nxt`` the first not applied;
+    returns the buoyancy [N] with the due changes added and the next pending index.
+    """
+    total = 0.0
+    due = False
+    while nxt < buoy_events.shape[0] // 2 and buoy_events[2 * nxt] <= t:
+        total += buoy_events[2 * nxt + 1]
+        nxt += 1
+        due = True
+    if due and total != 0.0:
+        buoyancy += total
+    return buoyancy, nxt
+
+
+@njit(cache=True, nogil=True, inline="always")
+def impact_loads(impacts: np.ndarray, tm: float, buoyancy: float, p: np.ndarray, loads: np.ndarray) -> int:
+    """:meth:`EventSchedule.load <acrov_core.plant.environment.EventSchedule.load>` at ``tm`` [s], into ``p`` and ``loads``.
+
+    Writes the earth-frame force at the origin [N] and the buoyancy [N] into ``p``'s work slots,
+    the impacts with a moment into ``loads``' first rows; returns how many rows.
+    """
+    fx = fy = fz = 0.0
+    n_loads = 0
+    for j in range(impacts.shape[0]):
+        if impacts[j, 0] > tm:
+            break
+        if tm < impacts[j, 0] + impacts[j, 1]:
+            f = impacts[j, 2]
+            dx, dy, dz = impacts[j, 3], impacts[j, 4], impacts[j, 5]
+            fx += f * dx
+            fy += f * dy
+            fz += f * dz
+            if impacts[j, 6] != 0.0:
+                loads[n_loads, 0], loads[n_loads, 1], loads[n_loads, 2] = f * dx, f * dy, f * dz
+                loads[n_loads, 3], loads[n_loads, 4], loads[n_loads, 5] = impacts[j, 7], impacts[j, 8], impacts[j, 9]
+                n_loads += 1
+    p[PARAM_SIZE], p[PARAM_SIZE + 1], p[PARAM_SIZE + 2], p[PARAM_SIZE + 3] = fx, fy, fz, buoyancy
+    return n_loads
+
+
+@njit(cache=True, nogil=True, inline="always")
+def rk4_step(state: np.ndarray, p: np.ndarray, t1: float, t2: float, t3: float, t4: float, t5: float, t6: float,
+             loads: np.ndarray, n_loads: int, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray,
+             k4: np.ndarray, tmp: np.ndarray) -> None:
+    """``simulation._rk4``: one step of ``dt`` [s] of ``state`` in place (``k1..k4``, ``tmp``: scratch (12,))."""
+    derivative_kernel(state, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k1)
+    for i in range(12):
+        tmp[i] = state[i] + 0.5 * dt * k1[i]
+    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k2)
+    for i in range(12):
+        tmp[i] = state[i] + 0.5 * dt * k2[i]
+    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k3)
+    for i in range(12):
+        tmp[i] = state[i] + dt * k3[i]
+    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k4)
+    hh = dt / 6.0
+    for i in range(12):
+        state[i] = state[i] + hh * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def measurable_row(state: np.ndarray, h_hull: float, history: np.ndarray, row: int) -> None:
+    """``Plant._measurable`` (kinematics.euler_rates, hydrostatics.top_depth) into ``history[row]``."""
+    phi, theta = state[3], state[4]
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
+        theta = max(-_PITCH_GUARD, min(_PITCH_GUARD, theta))
+    tth = math.tan(theta)
+    pp, q, r = state[9], state[10], state[11]
+    history[row, 0] = state[2] - 0.5 * h_hull
+    history[row, 1] = state[3]
+    history[row, 2] = state[4]
+    history[row, 3] = state[5]
+    history[row, 4] = pp + sphi * tth * q + cphi * tth * r
+    history[row, 5] = cphi * q - sphi * r
+    history[row, 6] = (sphi * q + cphi * r) / math.cos(theta)
+    history[row, 7] = state[0]
+    history[row, 8] = state[1]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def characteristic(c: float, pos: float, half: float, d: float, shift: bool, asymmetric: bool, forward: float,
+                   reverse: float) -> tuple[float, float]:
+    """:meth:`ThrusterBank.characteristic <acrov_core.plant.thrusters.ThrusterBank.characteristic>` of one command.
+
+    ``c`` the command [N], ``pos`` the backlash's position [N], ``half`` half its width, ``d``
+    the dead zone [N], ``forward`` and ``reverse`` the side gains; returns the new position and
+    the target force [N].
+    """
+    if c > pos + half:
+        pos = c - half
+    elif c < pos - half:
+        pos = c + half
+    if abs(pos) < d:
+        return pos, 0.0
+    out = (pos - d if pos > 0.0 else pos + d) if shift else pos
+    if asymmetric:
+        out *= forward if out > 0.0 else reverse
+    return pos, out
 
 
 @njit(cache=True, nogil=True)

@@ -39,8 +39,7 @@ from acrov_core.signals import Wrench
 from .plant_outputs import Drive, TrueState
 
 __all__ = ["Plant", "PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
-           "advance_kernel", "period_kernel", "derivative_kernel", "buoyancy_due", "impact_loads", "rk4_step",
-           "measurable_row", "truth_into", "characteristic", "lag_step", "CompiledPlant"]
+           "advance_kernel", "period_kernel", "derivative_kernel", "truth_into", "CompiledPlant"]
 
 class _Config(Protocol):
     @property
@@ -261,105 +260,6 @@ def derivative_kernel(s: np.ndarray, p: np.ndarray, t1: float, t2: float, t3: fl
     out[11] = (t6 - c6 - d6 * r) / m6
 
 
-@njit(cache=True, nogil=True, inline="always")
-def lag_step(force: np.ndarray, target: np.ndarray, mean: np.ndarray, count: int, tc: float, dt: float) -> None:
-    """:meth:`ThrusterBank.step <acrov_core.plant.thrusters.ThrusterBank.step>`'s first-order lag of ``count`` thrusters.
-
-    ``force`` [N] moves towards ``target`` over ``dt`` [s] with the time constant ``tc`` [s] (0:
-    at once), in place; ``mean`` receives each force's exact mean over the step.
-    """
-    decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
-    mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
-    for i in range(count):
-        gap = force[i] - target[i]
-        mean[i] = target[i] + gap * mean_gain
-        force[i] = target[i] + gap * decay
-
-
-@njit(cache=True, nogil=True, inline="always")
-def buoyancy_due(buoy_events: np.ndarray, nxt: int, t: float, buoyancy: float) -> tuple[float, int]:
-    """:meth:`EventSchedule.buoyancy_due <acrov_core.plant.environment.EventSchedule.buoyancy_due>` at ``t`` [s].
-
-    ``buoy_events`` the pending (t_s, delta_n) pairs flattened, ``nxt`` the first not applied;
-    returns the buoyancy [N] with the due changes added and the next pending index.
-    """
-    total = 0.0
-    due = False
-    while nxt < buoy_events.shape[0] // 2 and buoy_events[2 * nxt] <= t:
-        total += buoy_events[2 * nxt + 1]
-        nxt += 1
-        due = True
-    if due and total != 0.0:
-        buoyancy += total
-    return buoyancy, nxt
-
-
-@njit(cache=True, nogil=True, inline="always")
-def impact_loads(impacts: np.ndarray, tm: float, buoyancy: float, p: np.ndarray, loads: np.ndarray) -> int:
-    """:meth:`EventSchedule.load <acrov_core.plant.environment.EventSchedule.load>` at ``tm`` [s], into ``p`` and ``loads``.
-
-    Writes the earth-frame force at the origin [N] and the buoyancy [N] into ``p``'s work slots,
-    the impacts with a moment into ``loads``' first rows; returns how many rows.
-    """
-    fx = fy = fz = 0.0
-    n_loads = 0
-    for j in range(impacts.shape[0]):
-        if impacts[j, 0] > tm:
-            break
-        if tm < impacts[j, 0] + impacts[j, 1]:
-            f = impacts[j, 2]
-            dx, dy, dz = impacts[j, 3], impacts[j, 4], impacts[j, 5]
-            fx += f * dx
-            fy += f * dy
-            fz += f * dz
-            if impacts[j, 6] != 0.0:
-                loads[n_loads, 0], loads[n_loads, 1], loads[n_loads, 2] = f * dx, f * dy, f * dz
-                loads[n_loads, 3], loads[n_loads, 4], loads[n_loads, 5] = impacts[j, 7], impacts[j, 8], impacts[j, 9]
-                n_loads += 1
-    p[PARAM_SIZE], p[PARAM_SIZE + 1], p[PARAM_SIZE + 2], p[PARAM_SIZE + 3] = fx, fy, fz, buoyancy
-    return n_loads
-
-
-@njit(cache=True, nogil=True, inline="always")
-def rk4_step(state: np.ndarray, p: np.ndarray, t1: float, t2: float, t3: float, t4: float, t5: float, t6: float,
-             loads: np.ndarray, n_loads: int, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray,
-             k4: np.ndarray, tmp: np.ndarray) -> None:
-    """``simulation._rk4``: one step of ``dt`` [s] of ``state`` in place (``k1..k4``, ``tmp``: scratch (12,))."""
-    derivative_kernel(state, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k1)
-    for i in range(12):
-        tmp[i] = state[i] + 0.5 * dt * k1[i]
-    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k2)
-    for i in range(12):
-        tmp[i] = state[i] + 0.5 * dt * k2[i]
-    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k3)
-    for i in range(12):
-        tmp[i] = state[i] + dt * k3[i]
-    derivative_kernel(tmp, p, t1, t2, t3, t4, t5, t6, loads, n_loads, k4)
-    hh = dt / 6.0
-    for i in range(12):
-        state[i] = state[i] + hh * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-
-
-@njit(cache=True, nogil=True, inline="always")
-def measurable_row(state: np.ndarray, h_hull: float, history: np.ndarray, row: int) -> None:
-    """``Plant._measurable`` (kinematics.euler_rates, hydrostatics.top_depth) into ``history[row]``."""
-    phi, theta = state[3], state[4]
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
-        theta = max(-_PITCH_GUARD, min(_PITCH_GUARD, theta))
-    tth = math.tan(theta)
-    pp, q, r = state[9], state[10], state[11]
-    history[row, 0] = state[2] - 0.5 * h_hull
-    history[row, 1] = state[3]
-    history[row, 2] = state[4]
-    history[row, 3] = state[5]
-    history[row, 4] = pp + sphi * tth * q + cphi * tth * r
-    history[row, 5] = cphi * q - sphi * r
-    history[row, 6] = (sphi * q + cphi * r) / math.cos(theta)
-    history[row, 7] = state[0]
-    history[row, 8] = state[1]
-
-
 @njit("void(float64[::1], float64[::1], float64, float64[::1])", cache=True, nogil=True)
 def _immersion(s: np.ndarray, p: np.ndarray, d: float, out: np.ndarray) -> None:
     """Plant._propeller_immersion into ``out`` (6,)."""
@@ -416,10 +316,12 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
     force = work[WORK_FORCE:WORK_FORCE + 6].copy()
     target = work[WORK_TARGET:WORK_TARGET + 6].copy()
     immersion = work[WORK_IMMERSION:WORK_IMMERSION + 6].copy()
+    n_buoy = buoy_events.shape[0] // 2
     tc = p[_TC]
     d = p[_PROP_D]
     h_hull = p[_HULL_H]
-    loads = np.zeros((max(impacts.shape[0], 1), 6))
+    m_imp = impacts.shape[0]
+    loads = np.zeros((max(m_imp, 1), 6))
     mean = np.zeros(6)
     k1 = np.zeros(12)
     k2 = np.zeros(12)
@@ -431,8 +333,22 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
     steps = steps0
     t = steps * dt
     for _ in range(n):
-        buoyancy, nxt = buoyancy_due(buoy_events, nxt, t, buoyancy)
-        lag_step(force, target, mean, 6, tc, dt)
+        # EventSchedule.buoyancy_due
+        total = 0.0
+        due = False
+        while nxt < n_buoy and buoy_events[2 * nxt] <= t:
+            total += buoy_events[2 * nxt + 1]
+            nxt += 1
+            due = True
+        if due and total != 0.0:
+            buoyancy += total
+        # ThrusterBank.step (first-order lag)
+        decay = 0.0 if tc <= 0.0 else math.exp(-dt / tc)
+        mean_gain = 0.0 if tc <= 0.0 else tc / dt * (1.0 - decay)
+        for i in range(6):
+            gap = force[i] - target[i]
+            mean[i] = target[i] + gap * mean_gain
+            force[i] = target[i] + gap * decay
         _immersion(state, p, d, immersion)
         # Plant._body_wrench
         f1, f2, f3 = mean[0] * immersion[0], mean[1] * immersion[1], mean[2] * immersion[2]
@@ -444,11 +360,56 @@ def advance_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: i
         t5 = p[_L1] * (f6 - f5)
         t6 = p[_L2] * s * (f1 - f2 + f3 - f4)
         # EventSchedule.load at mid-step
-        n_loads = impact_loads(impacts, t + 0.5 * dt, buoyancy, p, loads)
-        rk4_step(state, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, dt, k1, k2, k3, k4, tmp)
+        tm = t + 0.5 * dt
+        fx = fy = fz = 0.0
+        n_loads = 0
+        for j in range(m_imp):
+            if impacts[j, 0] > tm:
+                break
+            if tm < impacts[j, 0] + impacts[j, 1]:
+                f = impacts[j, 2]
+                dx, dy, dz = impacts[j, 3], impacts[j, 4], impacts[j, 5]
+                fx += f * dx
+                fy += f * dy
+                fz += f * dz
+                if impacts[j, 6] != 0.0:
+                    loads[n_loads, 0], loads[n_loads, 1], loads[n_loads, 2] = f * dx, f * dy, f * dz
+                    loads[n_loads, 3], loads[n_loads, 4], loads[n_loads, 5] = impacts[j, 7], impacts[j, 8], impacts[j, 9]
+                    n_loads += 1
+        p[PARAM_SIZE], p[PARAM_SIZE + 1], p[PARAM_SIZE + 2], p[PARAM_SIZE + 3] = fx, fy, fz, buoyancy
+        # simulation._rk4
+        derivative_kernel(state, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k1)
+        for i in range(12):
+            tmp[i] = state[i] + 0.5 * dt * k1[i]
+        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k2)
+        for i in range(12):
+            tmp[i] = state[i] + 0.5 * dt * k2[i]
+        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k3)
+        for i in range(12):
+            tmp[i] = state[i] + dt * k3[i]
+        derivative_kernel(tmp, p, t1, t2, t3, 0.0, t5, t6, loads, n_loads, k4)
+        hh = dt / 6.0
+        for i in range(12):
+            state[i] = state[i] + hh * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         steps += 1
         t = steps * dt
-        measurable_row(state, h_hull, history, steps - steps0 - 1)
+        # Plant._measurable (kinematics.euler_rates, hydrostatics.top_depth)
+        phi, theta = state[3], state[4]
+        cphi, sphi = math.cos(phi), math.sin(phi)
+        if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
+            theta = max(-_PITCH_GUARD, min(_PITCH_GUARD, theta))
+        tth = math.tan(theta)
+        pp, q, r = state[9], state[10], state[11]
+        row = steps - steps0 - 1
+        history[row, 0] = state[2] - 0.5 * h_hull
+        history[row, 1] = state[3]
+        history[row, 2] = state[4]
+        history[row, 3] = state[5]
+        history[row, 4] = pp + sphi * tth * q + cphi * tth * r
+        history[row, 5] = cphi * q - sphi * r
+        history[row, 6] = (sphi * q + cphi * r) / math.cos(theta)
+        history[row, 7] = state[0]
+        history[row, 8] = state[1]
     work[WORK_STATE:WORK_STATE + 12] = state
     work[WORK_FORCE:WORK_FORCE + 6] = force
     work[WORK_IMMERSION:WORK_IMMERSION + 6] = immersion
@@ -533,29 +494,20 @@ def _characteristic(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
     half, d = 0.5 * p[_HYSTERESIS], p[_DEAD_ZONE]
     shift, asymmetric = p[_SHIFT] != 0.0, p[_ASYMMETRIC] != 0.0
     for i in range(6):
-        work[WORK_BACKLASH + i], work[WORK_TARGET + i] = characteristic(
-            io[IO_THRUST + i], work[WORK_BACKLASH + i], half, d, shift, asymmetric, p[_FORWARD + i], p[_REVERSE + i])
-
-
-@njit(cache=True, nogil=True, inline="always")
-def characteristic(c: float, pos: float, half: float, d: float, shift: bool, asymmetric: bool, forward: float,
-                   reverse: float) -> tuple[float, float]:
-    """:meth:`ThrusterBank.characteristic <acrov_core.plant.thrusters.ThrusterBank.characteristic>` of one command.
-
-    ``c`` the command [N], ``pos`` the backlash's position [N], ``half`` half its width, ``d``
-    the dead zone [N], ``forward`` and ``reverse`` the side gains; returns the new position and
-    the target force [N].
-    """
-    if c > pos + half:
-        pos = c - half
-    elif c < pos - half:
-        pos = c + half
-    if abs(pos) < d:
-        return pos, 0.0
-    out = (pos - d if pos > 0.0 else pos + d) if shift else pos
-    if asymmetric:
-        out *= forward if out > 0.0 else reverse
-    return pos, out
+        c = io[IO_THRUST + i]
+        pos = work[WORK_BACKLASH + i]
+        if c > pos + half:
+            pos = c - half
+        elif c < pos - half:
+            pos = c + half
+        work[WORK_BACKLASH + i] = pos
+        work[WORK_TARGET + i] = 0.0
+        if abs(pos) < d:
+            continue
+        out = (pos - d if pos > 0.0 else pos + d) if shift else pos
+        if asymmetric:
+            out *= p[_FORWARD + i] if out > 0.0 else p[_REVERSE + i]
+        work[WORK_TARGET + i] = out
 
 
 @njit(cache=True, nogil=True)
