@@ -2,8 +2,9 @@
 
 :mod:`~acrov_core.closed_loop.compiled_plant` compiles the AC-ROV's six thrusters, whose
 allocation and wrench are eq. 7.4's closed form. A plant file's units that are not those six
-(the BlueROV2 Heavy's eight) run here instead: the same RK4 step, derivative, events and
-sensor history (the helpers of that module), with the geometry handed to the kernels as one
+(the BlueROV2 Heavy's eight) run here instead: the same derivative (that module's
+``derivative_kernel``), RK4 step, events and sensor history (this module's step functions,
+the AC-ROV kernel's text as functions), with the geometry handed to the kernels as one
 float array, a row per thruster (:func:`pack_geometry`): its column of ``B`` (axis and
 moment arm), its mount [m], its row of the allocation's weighted pseudo-inverse, its limits
 [N] and its side gains. Each step repeats the Python reference's operations in its order
