@@ -54,10 +54,13 @@ from acrov_core.plant.reduced_model import ReducedModel
 from acrov_core.plant.vehicle import VehicleParams
 
 if TYPE_CHECKING:
+    from ..experiments.metrics import RunMetrics
+    from ..experiments.scenarios import Scenario
     from .validation import GainVerdict
 
 __all__ = ["L1_FAMILY", "RATE_FRACTIONS", "DEPTH_RATE_GAINS", "designed_l1_gains", "DEPTH_MASS_SCALED", "PITCH_STIFFNESS_SCALED", "WEIGHT_SCALED", "RIGHTING_SCALED",
-           "scaled_l1_gains"]
+           "scaled_l1_gains", "AUGMENTATION_GAINS", "AUGMENTATION_FRACTIONS", "FlownDesign", "candidate_gains", "flown_l1_gains",
+           "flight_score"]
 
 #: The controllers this design covers.
 L1_FAMILY: tuple[str, ...] = ("l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
@@ -75,6 +78,10 @@ RIGHTING_SCALED: tuple[str, ...] = ("pitch_bound_nm", "aug_pitch_integral_limit_
 DEPTH_RATE_GAINS: tuple[str, ...] = ("depth_km_d", "aug_depth_kd")
 #: The fractions of them tried, smallest first.
 RATE_FRACTIONS: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0)
+#: The augmentation's depth gains (the extended controllers' fixed-gain PID) :func:`flown_l1_gains` scales down.
+AUGMENTATION_GAINS: tuple[str, ...] = ("aug_depth_kp", "aug_depth_ki", "aug_depth_kd")
+#: The fractions of them tried, largest first.
+AUGMENTATION_FRACTIONS: tuple[float, ...] = (1.0, 0.5, 0.35, 0.2, 0.1, 0.05)
 #: Significant digits of the gains written (a plant file is read by people).
 _DIGITS = 4
 
@@ -186,3 +193,115 @@ def designed_l1_gains(controller: str, context: ControllerContext, *,
             return {k: v for k, v in gains.items() if v != defaults[k]}, fraction, verdict
     assert verdict is not None
     return scaled, 1.0, verdict
+
+
+class FlownDesign(BaseModel):
+    """A design :func:`flown_l1_gains` chose, and why."""
+
+    gains: dict[str, float]
+    augmentation_fraction: float
+    rate_fraction: float
+    #: Steady-state depth RMSE / the carried-over defaults' plus pitch RMSE / theirs (2: as good as them).
+    score: float
+    depth_ss_rmse_m: float
+    pitch_ss_rmse_rad: float
+    depth_settling_s: float
+    #: How many candidates the validator accepted and were flown.
+    flown: int
+
+
+def candidate_gains(scaled: dict[str, float], defaults: dict[str, Any], *, augmentation: float,
+                    rate: float) -> dict[str, float]:
+    """``scaled`` with the augmentation's depth gains times ``augmentation`` and the depth rate gains times ``rate``.
+
+    ``aug_depth_kd`` is both: it takes the product. Rounded as a plant file is written.
+    """
+    gains = dict(scaled)
+    for k in AUGMENTATION_GAINS:
+        if k in defaults:
+            gains[k] = _round(augmentation * scaled.get(k, defaults[k]))
+    for k in DEPTH_RATE_GAINS:
+        if k in defaults:
+            gains[k] = _round(rate * gains.get(k, defaults[k]))
+    return gains
+
+
+def flight_score(metrics: RunMetrics, defaults: RunMetrics) -> float | None:
+    """Both axes' steady-state RMSE relative to the defaults' flight; None if a run never settles in depth."""
+    d, p, d0, p0 = (metrics.depth.ss_rmse_m, metrics.pitch.ss_rmse_rad, defaults.depth.ss_rmse_m,
+                    defaults.pitch.ss_rmse_rad)
+    if metrics.depth.settling_time_s is None or None in (d, p, d0, p0) or not (d0 and p0):
+        return None
+    assert d is not None and p is not None and d0 is not None and p0 is not None
+    return d / d0 + p / p0
+
+
+def flown_l1_gains(controller: str, scenario: Scenario, *,
+                   reference: VehicleParams | None = None) -> FlownDesign | None:
+    """:func:`designed_l1_gains`, checked in flight on ``scenario``; where it fails there, the best design that flies.
+
+    The validator's linear loop has neither the thrusters' lag nor the loop's latency, so a
+    design it accepts may limit-cycle on the vehicle (``l1_ext_pid`` on the BlueROV2 Heavy:
+    2.8 cm of depth RMSE, never settled). The rule's design is flown on ``scenario`` (the
+    vehicle's nominal, compiled engine) against the carried-over defaults: if it settles and
+    scores at most 2 (both axes' steady-state RMSE relative to the defaults', summed) it is the
+    design. Otherwise every candidate of :data:`AUGMENTATION_FRACTIONS` x :data:`RATE_FRACTIONS`
+    (the augmentation's depth gains and the depth rate gains times each fraction) that the
+    validator accepts with the margins at their floors is flown, and the one that settles with the
+    lowest score is the design.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`L1_FAMILY`.
+    scenario : Scenario
+        The flight the candidates are judged on; its plant is the vehicle designed for.
+    reference : VehicleParams, optional
+        As :func:`scaled_l1_gains`.
+
+    Returns
+    -------
+    FlownDesign or None
+        None when no candidate settles with a score of at most 2 (the defaults then stay).
+    """
+    from ..controllers.registry import make_controller
+    from ..experiments.runner import run_scenario
+    from .validation import validate_gain_change
+
+    context = scenario.config().controller_context()
+    defaults: dict[str, Any] = controller_class(controller).Gains().model_dump()
+
+    def fly(gains: dict[str, float]) -> RunMetrics:  # every gain given: the plant file's table plays no part
+        return run_scenario(scenario, controller, gains={**defaults, **gains}, engine="auto").metrics
+
+    def design(gains: dict[str, float], augmentation: float, rate: float, metrics: RunMetrics,
+               score: float, flown: int) -> FlownDesign:
+        assert metrics.depth.ss_rmse_m is not None and metrics.pitch.ss_rmse_rad is not None
+        assert metrics.depth.settling_time_s is not None
+        return FlownDesign(gains={k: v for k, v in gains.items() if v != defaults[k]}, augmentation_fraction=augmentation,
+                           rate_fraction=rate, score=score, depth_ss_rmse_m=metrics.depth.ss_rmse_m,
+                           pitch_ss_rmse_rad=metrics.pitch.ss_rmse_rad,
+                           depth_settling_s=metrics.depth.settling_time_s, flown=flown)
+
+    base = fly({})
+    ruled, rate, _ = designed_l1_gains(controller, context, reference=reference)
+    ruled_metrics = fly(ruled)
+    score = flight_score(ruled_metrics, base)
+    if score is not None and score <= 2.0:
+        return design(ruled, 1.0, rate, ruled_metrics, score, 1)
+    scaled = scaled_l1_gains(controller, context.vehicle, reference=reference)
+    best: FlownDesign | None = None
+    flown = 1
+    has_augmentation = any(k in defaults for k in AUGMENTATION_GAINS)
+    for augmentation in AUGMENTATION_FRACTIONS if has_augmentation else (1.0,):
+        for rate in RATE_FRACTIONS:
+            gains = candidate_gains(scaled, defaults, augmentation=augmentation, rate=rate)
+            verdict = validate_gain_change(make_controller(controller, context=context), gains)
+            if not verdict.ok or any("fixed-gain loop" in w for w in verdict.warnings):
+                continue
+            metrics = fly(gains)
+            flown += 1
+            score = flight_score(metrics, base)
+            if score is not None and score <= 2.0 and (best is None or score < best.score):
+                best = design(gains, augmentation, rate, metrics, score, flown)
+    return best if best is None else best.model_copy(update={"flown": flown})

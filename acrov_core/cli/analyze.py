@@ -112,6 +112,14 @@ def add_subparsers(subparsers: argparse._SubParsersAction[argparse.ArgumentParse
                         "ones) or a plant file (default appendix-e)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=gains_command)
+
+    p = commands.add_parser("l1-design", help="the L1 family's gains for a vehicle by the design rules, checked in "
+                                              "flight (the plant files' [gains.<controller>] tables)")
+    p.add_argument("--controller", required=True, help="one of l1, l1_ext_pid, l1_ext_np, l1_ext_sat")
+    p.add_argument("--scenario", required=True, help="the flight the design is judged on, e.g. bluerov2-nominal "
+                                                     "(its plant is the vehicle)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=l1_design_command)
     result: argparse.ArgumentParser = analyze
     return result
 
@@ -298,3 +306,26 @@ def gains_command(args: argparse.Namespace) -> int:
             print(f"  L1 condition: ||G||_L1 {l1['g_l1_norm']:.4g} vs bound {l1['bound']:.4g}, "
                   f"{'satisfied' if l1['satisfied'] else 'violated'}")
     return 0 if verdict.ok else 1
+
+
+def l1_design_command(args: argparse.Namespace) -> int:
+    """Handler of ``acrov analyze l1-design``: the design as a ``[gains.<controller>]`` table; 1 if none flies."""
+    from ..analysis.l1_vehicle_design import L1_FAMILY, flown_l1_gains
+    from ..experiments.scenarios import load_scenario
+
+    if args.controller not in L1_FAMILY:
+        raise UserError(f"--controller: the L1 design rules cover {', '.join(L1_FAMILY)}, not {args.controller!r}")
+    design = flown_l1_gains(args.controller, load_scenario(args.scenario))
+    if args.json:
+        print(json.dumps(None if design is None else design.model_dump(mode="json"), allow_nan=False))
+    elif design is None:
+        print(f"No design of {args.controller} settles on {args.scenario} as well as the defaults: keep them.")
+    else:
+        print(f"# augmentation x{design.augmentation_fraction:g}, depth rate gains x{design.rate_fraction:g}; "
+              f"flown {design.flown}: depth settling {design.depth_settling_s:g} s, depth RMSE "
+              f"{design.depth_ss_rmse_m * 1000:.2f} mm, pitch RMSE {design.pitch_ss_rmse_rad * 1000:.1f} mrad, "
+              f"score {design.score:.2f} of 2")
+        print(f"[gains.{args.controller}]")
+        for key, value in design.gains.items():
+            print(f"{key} = {value!r}")
+    return 0 if design is not None else 1

@@ -120,3 +120,19 @@ def test_user_errors_name_the_option(argv, option, capsys):
 def test_analyze_needs_a_command():
     with pytest.raises(SystemExit):
         run(["analyze"])
+
+
+def test_l1_design_prints_the_plant_files_table_when_the_rules_design_flies(capsys):
+    """l1's rule design settles and scores under 2 on bluerov2-nominal: it is the design, flown once, and the
+    plant file's [gains.l1] is that table."""
+    from acrov_core.experiments.plant_files import load_plant
+
+    code, payload = run_json(["analyze", "l1-design", "--controller", "l1", "--scenario", "bluerov2-nominal"], capsys)
+    assert code == 0
+    assert payload["flown"] == 1 and payload["augmentation_fraction"] == 1.0 and payload["score"] <= 2.0
+    assert payload["gains"] == load_plant("bluerov2-heavy").gains["l1"]
+
+
+def test_l1_design_refuses_a_controller_outside_the_family():
+    with pytest.raises(UserError, match="--controller: the L1 design rules cover"):
+        run(["analyze", "l1-design", "--controller", "pid", "--scenario", "bluerov2-nominal"])

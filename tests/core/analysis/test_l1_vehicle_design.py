@@ -2,7 +2,12 @@
 
 import pytest
 
-from acrov_core.analysis.l1_vehicle_design import L1_FAMILY, designed_l1_gains, scaled_l1_gains
+from acrov_core.analysis.l1_vehicle_design import (L1_FAMILY, candidate_gains, designed_l1_gains, flight_score,
+                                                   scaled_l1_gains)
+from acrov_core.analysis.validation import validate_gain_change
+from acrov_core.controllers.registry import make_controller
+from acrov_core.experiments.runner import run_scenario
+from acrov_core.experiments.scenarios import load_scenario
 from acrov_core.controllers.registry import controller_class
 from acrov_core.experiments.plant_files import load_plant
 from acrov_core.experiments.scenarios import Scenario
@@ -28,9 +33,35 @@ def test_the_bluerov2s_tables_are_the_designs_output_and_pass_the_validator():
         assert spec.gains[controller] == gains, controller
         assert verdict.ok and not any("fixed-gain" in w for w in verdict.warnings), (controller, verdict.warnings)
         assert fraction < 1.0  # the depth rate gains cut below their scaled values
-    assert "l1_ext_pid" not in spec.gains  # its design limit-cycles in flight (docs/bluerov2.md): the defaults kept
 
 
 def test_a_controller_outside_the_family_is_refused():
     with pytest.raises(ValueError, match="the L1 design rules cover"):
         scaled_l1_gains("pid", VehicleParams())
+
+
+def test_the_bluerov2s_l1_ext_pid_is_the_flown_design_where_the_rules_one_limit_cycles():
+    """[gains.l1_ext_pid] is flown_l1_gains' choice (augmentation 0.2, rate 0.1): the rule's design, accepted by the
+    validator, never settles in flight; this one is accepted, settles, and beats the carried-over defaults. (The
+    search itself flies 32 runs, 8 s: its choice is checked here, its candidates one flight each.)"""
+    scenario = load_scenario("bluerov2-nominal")
+    context = scenario.config().controller_context()
+    defaults = controller_class("l1_ext_pid").Gains().model_dump()
+
+    def fly(gains: dict[str, float]):
+        return run_scenario(scenario, "l1_ext_pid", gains={**defaults, **gains}, engine="auto").metrics
+
+    base = fly({})
+    ruled, _, verdict = designed_l1_gains("l1_ext_pid", context)
+    assert verdict.ok and not any("fixed-gain" in w for w in verdict.warnings)  # the linear check passes it ...
+    assert flight_score(fly(ruled), base) is None  # ... and it never settles in depth
+    scaled = scaled_l1_gains("l1_ext_pid", context.vehicle)
+    chosen = {k: v for k, v in candidate_gains(scaled, defaults, augmentation=0.2, rate=0.1).items() if v != defaults[k]}
+    assert load_plant("bluerov2-heavy").gains["l1_ext_pid"] == chosen
+    verdict = validate_gain_change(make_controller("l1_ext_pid", context=context), chosen)
+    assert verdict.ok and not verdict.warnings
+    flown = fly(chosen)
+    score = flight_score(flown, base)
+    assert score is not None and score < 2.0
+    assert flown.depth.settling_time_s is not None and base.depth.settling_time_s is not None
+    assert flown.depth.settling_time_s <= base.depth.settling_time_s
