@@ -39,7 +39,7 @@ from acrov_core.signals import Wrench
 from .plant_outputs import Drive, TrueState
 
 __all__ = ["Plant", "PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
-           "advance_kernel", "period_kernel", "derivative_kernel", "CompiledPlant"]
+           "advance_kernel", "period_kernel", "derivative_kernel", "truth_into", "CompiledPlant"]
 
 class _Config(Protocol):
     @property
@@ -126,7 +126,8 @@ def pack_params(plant: Plant) -> np.ndarray:
     out[_HYSTERESIS], out[_DEAD_ZONE] = bank.hysteresis_n, bank.dead_zone_n
     out[_SHIFT] = float(bank.dead_zone_mode is DeadZoneMode.shift)
     out[_ASYMMETRIC] = float(any(g != 1.0 for g in (*bank.forward_gain, *bank.reverse_gain)))
-    out[_FORWARD:_FORWARD + 6], out[_REVERSE:_REVERSE + 6] = bank.forward_gain, bank.reverse_gain
+    if t.units is None:  # a general geometry's gains are in its own array (compiled_geometry.pack_geometry)
+        out[_FORWARD:_FORWARD + 6], out[_REVERSE:_REVERSE + 6] = bank.forward_gain, bank.reverse_gain
     return out
 
 
@@ -149,12 +150,12 @@ def pack_impacts(plant: Plant, t0_s: float, t1_s: float) -> np.ndarray:
 
 
 def supports(plant: Plant) -> bool:
-    """Whether the kernel runs this plant (everything but Yoerger's propellers and a general thruster geometry).
+    """Whether the compiled engine runs this plant: everything but Yoerger's propellers.
 
     A plant file's ``[[thrusters.units]]`` that are not the AC-ROV's six (``ThrusterParams.units``
-    not None) runs on the reference path: the kernel's work vector is laid out for six thrusters.
+    not None) run on :mod:`~acrov_core.closed_loop.compiled_geometry`'s kernels, the AC-ROV's on this module's.
     """
-    return not plant.thrusters.propellers and plant.config.thrusters.units is None
+    return not plant.thrusters.propellers
 
 
 @njit(cache=True, nogil=True)
@@ -510,17 +511,17 @@ def _characteristic(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
-def _truth(work: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
-    """:meth:`Plant.truth <acrov_core.closed_loop.simulation.Plant.truth>`'s depth and rates, into ``io``."""
+def truth_into(work: np.ndarray, p: np.ndarray, io: np.ndarray, at: int) -> None:
+    """:meth:`Plant.truth <acrov_core.closed_loop.simulation.Plant.truth>`'s depth and rates, into ``io[at:at + 3]``."""
     s = work
     phi, theta = s[3], s[4]
     if not -_PITCH_GUARD <= theta <= _PITCH_GUARD:
         theta = _py_max(-_PITCH_GUARD, _py_min(_PITCH_GUARD, theta))  # kinematics.guarded_pitch
     cphi, sphi, cth = math.cos(phi), math.sin(phi), math.cos(theta)
     r31, r32, r33, t22, t23 = -math.sin(theta), cth * sphi, cth * cphi, cphi, -sphi
-    io[IO_TRUTH] = s[2] - 0.5 * p[_HULL_H]
-    io[IO_TRUTH + 1] = r31 * s[6] + r32 * s[7] + r33 * s[8]
-    io[IO_TRUTH + 2] = t22 * s[10] + t23 * s[11]
+    io[at] = s[2] - 0.5 * p[_HULL_H]
+    io[at + 1] = r31 * s[6] + r32 * s[7] + r33 * s[8]
+    io[at + 2] = t22 * s[10] + t23 * s[11]
 
 
 @njit("float64(float64[::1], float64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1],"
@@ -551,7 +552,7 @@ def period_kernel(work: np.ndarray, p: np.ndarray, n: int, dt: float, steps0: in
         The simulated time at the end [s].
     """
     _allocate(p, io)
-    _truth(work, p, io)
+    truth_into(work, p, io, IO_TRUTH)
     _characteristic(work, p, io)
     return advance_kernel(work, p, n, dt, steps0, buoy_events, impacts, history)
 
@@ -569,6 +570,10 @@ class CompiledPlant:
     def __init__(self, plant: Plant) -> None:
         self.plant = plant
         self.params = pack_params(plant)
+        #: Thrusters, and where the work vector's per-thruster blocks start (the WORK_* of six).
+        self.count = n = plant.thrusters.count
+        self._force, self._target, self._immersion = 12, 12 + n, 12 + 2 * n
+        self._buoyancy, self._backlash = 12 + 3 * n, 14 + 3 * n
         self._impacts_key: tuple[int, ...] | None = None
         self._impacts = np.zeros((0, IMPACT_SIZE))
         self._history: dict[int, np.ndarray] = {}
@@ -629,7 +634,7 @@ class CompiledPlant:
         if work is not None and given is not None and pl.state == given[0] and bank.force_n == given[1] \
                 and bank.target_n == given[2] and pl.immersion == given[3] and bank.backlash_n == given[4] \
                 and pl.constants.buoyancy == given[5]:
-            work[WORK_APPLIED] = 0.0
+            work[self._buoyancy + 1] = 0.0  # WORK_APPLIED
         else:
             work = np.array([*pl.state, *bank.force_n, *bank.target_n, *pl.immersion, pl.constants.buoyancy, 0.0,
                              *bank.backlash_n])
@@ -651,16 +656,19 @@ class CompiledPlant:
         bank = pl.thrusters
         pl._steps += n
         out = work.tolist()
+        force, target, immersion, buoyancy, backlash = (self._force, self._target, self._immersion, self._buoyancy,
+                                                        self._backlash)
+        end = force + self.count
         if characteristic:
-            bank.set_commanded(out[WORK_TARGET:WORK_TARGET + 6], out[WORK_BACKLASH:WORK_BACKLASH + 6])
+            bank.set_commanded(out[target:immersion], out[backlash:backlash + self.count])
         pl.state = out[WORK_STATE:WORK_STATE + 12]
-        bank.force_n = out[WORK_FORCE:WORK_FORCE + 6]
-        pl.immersion = out[WORK_IMMERSION:WORK_IMMERSION + 6]
+        bank.force_n = out[force:target]
+        pl.immersion = out[immersion:buoyancy]
         if pending:
-            pl.constants.buoyancy = out[WORK_BUOYANCY]
-            pl.events.consume_buoyancy(int(out[WORK_APPLIED]))
+            pl.constants.buoyancy = out[buoyancy]
+            pl.events.consume_buoyancy(int(out[buoyancy + 1]))
         keep = min(n, pl._history.maxlen or n)
         pl._history.extend(map(tuple, history[n - keep:].tolist()))
         self._work = work
-        self._given = (out[WORK_STATE:WORK_STATE + 12], out[WORK_FORCE:WORK_FORCE + 6], list(bank.target_n),
-                       out[WORK_IMMERSION:WORK_IMMERSION + 6], list(bank.backlash_n), pl.constants.buoyancy)
+        self._given = (out[WORK_STATE:WORK_STATE + 12], out[force:end], list(bank.target_n),
+                       out[immersion:buoyancy], list(bank.backlash_n), pl.constants.buoyancy)
