@@ -52,7 +52,8 @@ def test_auto_depth_holds_a_setpoint(client: AcrovClient) -> None:
     out = client.setpoint(depth_m=0.3)
     assert out.mode.auto_depth and not out.mode.auto_pitch and out.target_depth_m == 0.3
     frame = hold_at(client, 0.3)
-    assert frame["mode"] == {"auto_depth": True, "auto_pitch": True, "active": "auto", "armed": True}
+    assert frame["mode"] == {"auto_depth": True, "auto_pitch": True, "active": "auto", "armed": True,
+                             "vehicle_mode": None}
     assert frame["truth"]["depth_m"] == pytest.approx(0.3, abs=0.02)
     # the reference moved at bounded rate: it never jumped
     assert frame["reference"]["target_depth_m"] == 0.3

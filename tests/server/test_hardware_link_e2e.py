@@ -446,7 +446,8 @@ def test_failsafe_pilot_input_over_the_link_holds(link: Pair) -> None:
     applied = link.api.post("/api/manual", json={"heave": 0.2})  # a deflected stick, then silence
     assert applied.json()["applied"], applied.text
     frame = link.until(link.frame, lambda f: _alerted(f, "fs_pilot_input"), timeout_s=3 * PILOT_TIMEOUT_S + 5)
-    assert frame["mode"] == {"auto_depth": True, "auto_pitch": True, "active": "auto", "armed": True}
+    assert frame["mode"] == {"auto_depth": True, "auto_pitch": True, "active": "auto", "armed": True,
+                             "vehicle_mode": None}
     link.event(t0, kind="failsafe", code="fs_pilot_input", action="hold")
 
 
