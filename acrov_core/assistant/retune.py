@@ -1,14 +1,15 @@
-"""Retune from a dive: identify the plant from a recording, design PID gains on it, validate, compare.
+"""Retune from a dive: identify the plant from a recording, design gains on it, validate, compare.
 
 The chain is today's tools, one after the other: :func:`~acrov_core.identification.identify.identify`
 on the recording's free decays, steps and holds (both axes, each parameter with its 95 %
 interval and whether it is identifiable); the identifiable estimates replace the recording's
-plant's values; :func:`~acrov_core.analysis.tuning.tune_pid` designs each axis on that plant
-(its step test, Table 4.1 / Ziegler-Nichols, the safety adjustments); the stability validator
+plant's values; for the PID, :func:`~acrov_core.analysis.tuning.tune_pid` designs each axis on
+that plant (its step test, Table 4.1 / Ziegler-Nichols, the safety adjustments); for the L1
+family, the L1 design rules (:mod:`acrov_core.assistant.l1_design`) do; the stability validator
 checks the proposal against the current gains; and the scenario the recording flew (else
 ``nominal``) is simulated on the identified plant with the current and with the proposed gains,
 side by side (settling, RMSE, RMS thrust, margins). Nothing is applied: the pilot applies a
-proposal with the ordinary gain edit. Only the PID is designed today.
+proposal with the ordinary gain edit. NASF is not designed (no design rule for it here).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ if TYPE_CHECKING:
 
 __all__ = ["ParameterReport", "GainsReport", "RetuneResult", "retune", "RETUNED_CONTROLLERS", "DEFAULT_HOLD"]
 
-RETUNED_CONTROLLERS = ("pid",)
+#: The controllers retune designs: the PID (the tuning assistant) and the L1 family (the L1 design rules).
+RETUNED_CONTROLLERS = ("pid", "l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
 #: Held at the plant's values: at a pool dive's speeds (a few cm/s) w |w| is a hundredth of w, so the
 #: quadratic dampings trade off against the linear ones and the recording cannot separate them
 #: (freed, the heave's drifts to several times its plausible range while the linear one goes to 0).
@@ -56,7 +58,8 @@ class GainsReport(BaseModel):
     validator_ok: bool
     errors: list[str]
     warnings: list[str]
-    margins: dict[str, Any] = Field(description="depth_margins and pitch_margins as the validator gives them")
+    margins: dict[str, Any] = Field(description="The validator's margins: depth_margins and pitch_margins (PID), "
+                                   "depth_ and pitch_fixed_gain_margins (extended L1), l1_condition (L1 family)")
     settling_time_s: float | None
     depth_rmse_m: float = Field(description="Steady-state depth RMSE of the scenario's run [m]")
     pitch_rmse_rad: float
@@ -92,8 +95,8 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
     from acrov_core.recording.recordings import load_timeseries
 
     if controller not in RETUNED_CONTROLLERS:
-        raise UserError(f"--controller {controller}: retune designs {', '.join(RETUNED_CONTROLLERS)} only for now "
-                        "(the L1 design rules are not wired in yet)")
+        raise UserError(f"--controller {controller}: retune designs {', '.join(RETUNED_CONTROLLERS)} only "
+                        "(no design rule for the others)")
     if not path.exists() or (path.is_dir() and not any((path / n).is_file()
                                                        for n in ("telemetry.csv", "timeseries.csv"))):
         raise UserError(f"{path}: not a recording (a folder with telemetry.csv or timeseries.csv)")
@@ -120,9 +123,17 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
         except OSError as exc:
             raise UserError(f"--out: cannot write {str(plant_file)!r}: {exc.strerror}") from None
         scenario = _recording_scenario(path)
-        current = _current_gains(path)
-        proposed, notes = _design(identified.config(), current)
-        reports = [_report(gains, current, str(plant_file), scenario) for gains in (current, {**current, **proposed})]
+        current = _current_gains(path, controller)
+        if controller == "pid":
+            proposed, notes = _design(identified.config(), current)
+        else:
+            proposed, notes = _design_l1(controller, identified.config(), current, ts)
+        reports = [_report(gains, current, str(plant_file), scenario, controller)
+                   for gains in (current, {**current, **proposed})]
+    if reports[1].depth_rmse_m > reports[0].depth_rmse_m:  # said, not hidden: the pilot decides with the figures
+        notes.append(f"simulated on the identified plant, the proposal tracks depth worse than the current gains "
+                     f"(RMSE {100 * reports[1].depth_rmse_m:.2f} cm against {100 * reports[0].depth_rmse_m:.2f} cm): "
+                     "keeping the current gains is advised")
     return RetuneResult(recording=str(path), recording_plant=spec.name, scenario=scenario, controller=controller,
                         parameters=parameters, residual_rms=dict(result.residual_rms), current=reports[0],
                         proposed=reports[1], design=notes)
@@ -175,15 +186,17 @@ def _recording_scenario(path: Path) -> str:
     return name if isinstance(name, str) and name in scenario_names() else "nominal"
 
 
-def _current_gains(path: Path) -> dict[str, Any]:
-    """The PID gains the recording flew (meta.json's), else the defaults (App. E's)."""
-    from acrov_core.controllers.pid import PIDGains
+def _current_gains(path: Path, controller: str) -> dict[str, Any]:
+    """The gains of ``controller`` the recording flew (meta.json's), else its defaults (App. E's for the PID)."""
+    from acrov_core.controllers.registry import controller_class
     from acrov_core.recording.recordings import read_meta
 
     folder = path if path.is_dir() else path.parent
-    gains = read_meta(folder).get("gains")
-    base = PIDGains().model_dump(mode="json")
-    if isinstance(gains, dict) and set(gains) <= set(base):
+    meta = read_meta(folder)
+    gains = meta.get("gains")
+    base: dict[str, Any] = controller_class(controller).Gains().model_dump(mode="json")
+    flown = meta.get("controller", controller)  # an acrov run folder's meta names none: its gains are the run's
+    if flown == controller and isinstance(gains, dict) and set(gains) <= set(base):
         return {**base, **gains}
     return base
 
@@ -224,19 +237,51 @@ def _design(config: Any, current: dict[str, Any]) -> tuple[dict[str, float], lis
     return gains, notes
 
 
-def _report(gains: dict[str, Any], current: dict[str, Any], plant_file: str, scenario: str) -> GainsReport:
-    """Validator and simulated run of ``gains`` on the identified plant."""
+def _design_l1(controller: str, config: Any, current: dict[str, Any],
+               ts: Any) -> tuple[dict[str, float], list[str]]:
+    """The L1 design rules' gains on ``config``, validated: both axes, else the one the validator accepts.
+
+    The rules change the design model and the reference model of both axes at once; when the
+    validator refuses that (e.g. the L1 condition made worse than the defaults'), each axis alone
+    is tried, and an axis it refuses keeps its current gains.
+    """
     from acrov_core.analysis.validation import validate_gain_change
-    from acrov_core.controllers.pid import PIDController
+    from acrov_core.assistant.l1_design import l1_design
+    from acrov_core.controllers.registry import controller_class
+
+    base = controller_class(controller)(current, context=config.controller_context())
+    proposal = l1_design(base.gains, config.vehicle, heave_speeds_mps=ts.depth_rate_est_mps,
+                         pitch_rates_radps=ts.pitch_rate_meas_radps)
+    depth = {k: v for k, v in proposal.changes.items() if k.startswith("depth") or k in ("mz_kg", "dz_nspm")}
+    pitch = {k: v for k, v in proposal.changes.items() if k not in depth}
+    notes = list(proposal.notes)
+    for attempt, what in ((proposal.changes, "both axes"), (depth, "depth alone"), (pitch, "pitch alone")):
+        verdict = validate_gain_change(base, attempt)
+        if verdict.ok:
+            if attempt is not proposal.changes:
+                notes.append(f"the validator refuses both axes together; {what} is proposed, the other axis keeps "
+                             "its current gains")
+            return dict(attempt), notes
+    notes.append("the validator refuses the design on either axis: current gains kept ("
+                 + "; ".join(verdict.errors) + ")")
+    return {}, notes
+
+
+def _report(gains: dict[str, Any], current: dict[str, Any], plant_file: str, scenario: str,
+            controller: str) -> GainsReport:
+    """Validator and simulated run of ``controller`` with ``gains`` on the identified plant."""
+    from acrov_core.analysis.validation import validate_gain_change
+    from acrov_core.controllers.registry import controller_class
     from acrov_core.experiments.runner import run_scenario
     from acrov_core.experiments.scenarios import load_scenario
 
     sc = load_scenario(scenario, plant=plant_file)
-    base = PIDController(current, context=sc.config().controller_context())
+    base = controller_class(controller)(current, context=sc.config().controller_context())
     verdict = validate_gain_change(base, {k: v for k, v in gains.items() if current.get(k) != v})
-    summary = run_scenario(sc, "pid", gains=gains).summary()
+    summary = run_scenario(sc, controller, gains=gains).summary()
     return GainsReport(gains=gains, validator_ok=verdict.ok, errors=list(verdict.errors),
                        warnings=list(verdict.warnings),
-                       margins={k: v for k, v in verdict.details.items() if k.endswith("_margins")},
+                       margins={k: v for k, v in verdict.details.items()
+                                if k.endswith("_margins") or k == "l1_condition"},
                        settling_time_s=summary["depth"]["settling_time_s"], depth_rmse_m=summary["depth"]["ss_rmse_m"],
                        pitch_rmse_rad=summary["pitch"]["ss_rmse_rad"], rms_force_n=summary["rms_force_n"])

@@ -23,7 +23,8 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
     p = sub.add_parser("retune", help="identify the plant from a recording, design gains on it, validate them and "
                                       "compare them with the current ones in simulation")
     p.add_argument("path", help="a server recording folder (recordings/ID) or an acrov run --out folder")
-    p.add_argument("--controller", default="pid", help="the controller to design (pid only for now)")
+    p.add_argument("--controller", default="pid", help="the controller to design: pid (the tuning assistant) or l1, l1_ext_pid, l1_ext_np, "
+                        "l1_ext_sat (the L1 design rules); default pid")
     p.add_argument("--plant", default=None, metavar="NAME|FILE",
                    help="the recording's plant (default: the one the recording names, else appendix-e)")
     p.add_argument("--out", default=None, metavar="PLANT.toml", help="write the identified plant here")
@@ -33,10 +34,15 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
 
 def _gains_line(name: str, r: "GainsReport") -> str:
     settle = "none" if r.settling_time_s is None else f"{r.settling_time_s:.1f} s"
-    pm = r.margins.get("depth_margins", {}).get("phase_margin_deg")
+    loop = r.margins.get("depth_margins") or r.margins.get("depth_fixed_gain_margins")
+    pm = None if loop is None else loop.get("phase_margin_deg")
+    margin = "" if loop is None else f"  depth PM {'inf' if pm is None else f'{pm:.0f} deg'}"
+    condition = r.margins.get("l1_condition")
+    if condition:  # eq. 5.27: ||G||_L1 against its bound (only sufficient; the defaults exceed it too)
+        margin += f"  ||G||_L1 {condition['g_l1_norm'] / condition['bound']:.2f} x bound"
     return (f"  {name:<9} settling {settle:>8}  depth RMSE {100 * r.depth_rmse_m:5.2f} cm  pitch RMSE "
-            f"{math.degrees(r.pitch_rmse_rad):5.2f} deg  RMS thrust {r.rms_force_n:5.2f} N  depth PM "
-            f"{'inf' if pm is None else f'{pm:.0f} deg'}  validator {'ok' if r.validator_ok else 'REFUSES'}")
+            f"{math.degrees(r.pitch_rmse_rad):5.2f} deg  RMS thrust {r.rms_force_n:5.2f} N{margin}  "
+            f"validator {'ok' if r.validator_ok else 'REFUSES'}")
 
 
 def format_retune(result: "RetuneResult") -> str:
