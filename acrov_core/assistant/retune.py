@@ -79,8 +79,10 @@ class RetuneResult(BaseModel):
 
 
 def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
-           out: Path | None = None) -> RetuneResult:
+           out: Path | None = None, max_bytes: int | None = None) -> RetuneResult:
     """Identify, design, validate and compare (module docstring); ``out``: write the identified plant there.
+
+    ``max_bytes``: read only this much of the recording's CSV (the whole rows of a run still being written).
 
     Raises
     ------
@@ -100,7 +102,7 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
     if not path.exists() or (path.is_dir() and not any((path / n).is_file()
                                                        for n in ("telemetry.csv", "timeseries.csv"))):
         raise UserError(f"{path}: not a recording (a folder with telemetry.csv or timeseries.csv)")
-    ts = load_timeseries(path)
+    ts = load_timeseries(path, max_bytes=max_bytes)
     plant_name = plant or recording_plant(path)
     spec = load_plant(plant_name)
     try:

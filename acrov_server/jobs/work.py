@@ -40,7 +40,7 @@ from acrov_core.trajectories.schema import describe_validation_error
 from acrov_core.plant.vehicle import VehicleParams
 
 __all__ = ["suggest_damping", "Refused", "Limits", "PlanArrays", "GainCheck", "check_plan", "parse_plan", "scan_plan",
-           "sendable_controller", "check_gains", "encode_plan", "run_metrics", "run_series", "SERIES_MAX_SAMPLES", "warm_up"]
+           "sendable_controller", "check_gains", "encode_plan", "run_metrics", "run_series", "run_retune", "SERIES_MAX_SAMPLES", "warm_up"]
 
 #: The most samples ``GET /api/runs/{id}/series`` sends (a chart is a few hundred pixels wide; a
 #: replay at 10 Hz of a 10-minute run is 6000 rows).
@@ -283,5 +283,20 @@ def run_metrics(path: Path, since_s: float | None, until_s: float | None,
 
     try:
         return recording_metrics(path, since_s=since_s, until_s=until_s, max_bytes=max_bytes)
+    except (UserError, ValueError) as exc:
+        return Refused([str(exc)])
+
+
+def run_retune(path: Path, controller: str, max_bytes: int | None) -> dict[str, Any] | Refused:
+    """``acrov retune`` of a recording for ``controller`` (:func:`acrov_core.assistant.retune.retune`).
+
+    Seconds of work (an identification, a design, two simulated runs of the scenario): in a worker,
+    never on the server's process. Nothing is applied; the report's proposed gains are for the
+    ordinary gain edit.
+    """
+    from acrov_core.assistant.retune import retune
+
+    try:
+        return retune(path, controller=controller, max_bytes=max_bytes).model_dump(mode="json")
     except (UserError, ValueError) as exc:
         return Refused([str(exc)])

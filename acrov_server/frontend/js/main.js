@@ -163,7 +163,8 @@ class Console {
       inputReachHz: () => Math.min(25, this.config ? this.config.rate_hz * this.config.time_scale : 25),
     });
     this.recordings = new RecordingsPanel($("#runs-panel"), this.api, {
-      onReplay: (series, run) => this.startReplay(series, run), onError: fail });
+      onReplay: (series, run) => this.startReplay(series, run), onError: fail, onMessage: say,
+      activeController: () => this.gains.state.active, canWrite: () => this.api.canWrite, onApplied: () => this.gains.load() });
     this.replay = new ReplayControl($("#replay-bar"), {
       onShow: (t, i) => this.showReplay(t, i), onExit: () => this.endReplay() });
     /** @type {Record<string, HTMLElement>} */ this.axisFills;

@@ -1,7 +1,10 @@
 // @ts-check
 // Recordings in the console: the server's runs (GET /api/runs) with their Table 8.3 metrics
-// (GET /api/runs/{id}), and the replay of one run on the console's own charts and HUD from its
-// recorded telemetry (GET /api/runs/{id}/series): a time slider, play / pause and play speeds.
+// (GET /api/runs/{id}), the replay of one run on the console's own charts and HUD from its
+// recorded telemetry (GET /api/runs/{id}/series): a time slider, play / pause and play speeds; and
+// the retune of a run (POST /api/runs/{id}/retune): the identified plant, the proposed gains and the
+// current and proposed gains side by side on a simulated replay, applied only by the pilot's Apply
+// (the ordinary gain edit: the validator, then Revert in the Gains panel).
 
 import { cm, deg, fmt } from "./units.js";
 
@@ -36,13 +39,69 @@ function metricsText(m) {
   ];
 }
 
+/** @typedef {import('./api.js').Schemas['RetuneResult']} RetuneResult */
+/** @typedef {import('./api.js').Schemas['GainsReport']} GainsReport */
+
+// The gains a retune proposes that differ from the run's (the partial edit Apply sends).
+/** @param {RetuneResult} r @returns {Record<string, unknown>} */
+export function retuneChanges(r) {
+  const cur = r.current.gains;
+  return Object.fromEntries(Object.entries(r.proposed.gains).filter(([k, v]) => JSON.stringify(cur[k]) !== JSON.stringify(v)));
+}
+
+// A phase margin of the validator's margins, in degrees ("–" when the controller has no fixed-gain loop).
+/** @param {Record<string, any>} margins @param {string} axis */
+function phaseMargin(margins, axis) {
+  const loop = margins[`${axis}_margins`] ?? margins[`${axis}_fixed_gain_margins`];
+  const pm = loop?.phase_margin_deg;
+  return loop == null ? "–" : pm == null ? "∞" : `${fmt(pm, 0)}°`;
+}
+
+// The side by side: one row per figure, the current and the proposed gains' values.
+/** @param {GainsReport} c @param {GainsReport} p */
+function comparisonRows(c, p) {
+  const settle = (g) => (g.settling_time_s == null ? "not settled" : `${fmt(g.settling_time_s, 1)} s`);
+  return [
+    ["settling", settle(c), settle(p)],
+    ["depth RMSE", `${fmt(cm(c.depth_rmse_m), 2)} cm`, `${fmt(cm(p.depth_rmse_m), 2)} cm`],
+    ["pitch RMSE", `${fmt(deg(c.pitch_rmse_rad), 2)}°`, `${fmt(deg(p.pitch_rmse_rad), 2)}°`],
+    ["RMS thrust", `${fmt(c.rms_force_n, 2)} N`, `${fmt(p.rms_force_n, 2)} N`],
+    ["depth PM", phaseMargin(c.margins, "depth"), phaseMargin(p.margins, "depth")],
+    ["pitch PM", phaseMargin(c.margins, "pitch"), phaseMargin(p.margins, "pitch")],
+    ["validator", c.validator_ok ? "ok" : "refuses", p.validator_ok ? "ok" : "refuses"],
+  ];
+}
+
+/** @param {string} tag @param {string} [text] @param {string} [className] */
+function el(tag, text, className) {
+  const e = document.createElement(tag);
+  if (text !== undefined) e.textContent = text;
+  if (className) e.className = className;
+  return e;
+}
+
+/** @param {string[][]} rows @param {string[]} head */
+function table(rows, head) {
+  const t = el("table", undefined, "retune-table mono");
+  const tr = el("tr");
+  tr.append(...head.map((h) => el("th", h)));
+  t.append(tr, ...rows.map((r) => { const row = el("tr"); row.append(...r.map((v) => el("td", v))); return row; }));
+  return t;
+}
+
 export class RecordingsPanel {
-  // onReplay(series, run): replay this run's series.
-  constructor(root, api, { onReplay, onError }) {
+  // onReplay(series, run): replay this run's series. activeController(): the server's controller now
+  // (a retune's gains apply to it only); canWrite(): the console has the token; onApplied: gains changed.
+  constructor(root, api, { onReplay, onError, onMessage, activeController, canWrite, onApplied }) {
     this.root = root;
     this.api = api;
     this.onReplay = onReplay;
     this.onError = onError;
+    this.onMessage = onMessage;
+    this.activeController = activeController ?? (() => null);
+    /** @type {() => boolean} */
+    this.canWrite = canWrite ?? (() => false);
+    this.onApplied = onApplied;
     this.list = root.querySelector("#runs-list");
     root.querySelector("#runs-refresh").onclick = () => this.refresh();
   }
@@ -71,13 +130,85 @@ export class RecordingsPanel {
     const when = r.started ? new Date(r.started).toLocaleString([], { hour12: false }) : r.id;
     li.innerHTML = `<div class="run-head"><b class="run-title"></b><span class="caption run-sub"></span>
       <button class="btn run-replay" data-testid="run-replay">Replay</button>
-      <button class="btn run-report" data-testid="run-report" title="Dive report: HTML (offline) and PDF">Report</button></div>
-      <dl class="run-metrics mono" data-testid="run-metrics"><dd class="caption">metrics…</dd></dl>`;
+      <button class="btn run-report" data-testid="run-report" title="Dive report: HTML (offline) and PDF">Report</button>
+      <button class="btn run-retune-btn" data-testid="run-retune-btn" title="Identify the plant from this dive, design gains on it and compare them with the dive's in simulation (nothing is applied)">Retune</button></div>
+      <dl class="run-metrics mono" data-testid="run-metrics"><dd class="caption">metrics…</dd></dl>
+      <div class="run-retune" data-testid="run-retune" hidden></div>`;
     li.querySelector(".run-title").textContent = `${when}${r.active ? " · recording now" : ""}`;
     li.querySelector(".run-sub").textContent = `${r.scenario ?? "?"} · ${r.controller ?? "?"} · ${r.rows} periods`;
     li.querySelector(".run-replay").onclick = () => this.replay(r);
     li.querySelector(".run-report").onclick = () => this.report(r, li);
+    const retune = /** @type {HTMLButtonElement} */ (li.querySelector(".run-retune-btn"));
+    retune.disabled = !this.canWrite();
+    if (!this.canWrite()) retune.title = "Retune needs the pilot token (it runs seconds of work on the server)";
+    retune.onclick = () => this.retune(r, li);
     return li;
+  }
+
+  // The retune of a run, computed in the server's worker, shown under the run: nothing is applied.
+  /** @param {import('./api.js').RunSummary} r @param {HTMLElement} li */
+  async retune(r, li) {
+    const btn = /** @type {HTMLButtonElement} */ (li.querySelector(".run-retune-btn"));
+    const box = /** @type {HTMLElement} */ (li.querySelector(".run-retune"));
+    btn.disabled = true;
+    btn.textContent = "Retune…";
+    box.hidden = false;
+    box.dataset.state = "running";
+    box.replaceChildren(el("p", "Identifying the plant, designing and simulating (seconds)…", "caption"));
+    try {
+      this.showRetune(box, await this.api.retune(r.id));
+      box.dataset.state = "done";
+    } catch (err) {
+      box.dataset.state = "refused";
+      box.replaceChildren(el("p", `Retune refused: ${err instanceof Error ? err.message : String(err)}`, "verdict error"));
+    } finally {
+      btn.disabled = !this.canWrite();
+      btn.textContent = "Retune";
+    }
+  }
+
+  /** @param {HTMLElement} box @param {RetuneResult} res */
+  showRetune(box, res) {
+    const params = res.parameters.map((p) => [p.key.replace(/^vehicle\./, ""), fmt(p.value, 4),
+      `[${fmt(p.ci_low, 4)}, ${fmt(p.ci_high, 4)}]`, p.kept_because ? "kept (out of range)" : p.identifiable ? "yes" : "no",
+      p.recording_plant_value == null ? "–" : fmt(p.recording_plant_value, 4)]);
+    const changes = retuneChanges(res);
+    const gains = Object.entries(changes).map(([k, v]) => [k, fmt(Number(res.current.gains[k]), 4), fmt(Number(v), 4)]);
+    const head = el("p", `${res.controller} on the identified plant, scenario ${res.scenario} (plant ${res.recording_plant}):`, "caption");
+    const params_t = table(params, ["identified", "value", "95 % interval", "identifiable", "plant"]);
+    params_t.dataset.testid = "retune-parameters";
+    const side = table(comparisonRows(res.current, res.proposed), ["simulated", "current", "proposed"]);
+    side.dataset.testid = "retune-comparison";
+    const gains_t = table(gains, ["gain", "current", "proposed"]);
+    gains_t.dataset.testid = "retune-gains";
+    const design = el("ul", undefined, "retune-design caption");
+    design.append(...res.design.map((d) => el("li", d)));
+    const apply = /** @type {HTMLButtonElement} */ (el("button", "Apply proposed gains", "btn primary"));
+    apply.dataset.testid = "retune-apply";
+    const active = this.activeController();
+    const why = !this.canWrite() ? "needs the pilot token"
+      : !Object.keys(changes).length ? "the proposal changes nothing"
+      : !res.proposed.validator_ok ? "the validator refuses the proposal on the identified plant"
+      : active !== res.controller ? `the server flies ${active ?? "another controller"} now, not ${res.controller}`
+      : "";
+    apply.disabled = why !== "";
+    apply.title = why || "The ordinary gain edit: the server's validator checks it, Revert in the Gains panel undoes it";
+    apply.onclick = () => this.applyRetune(changes, apply);
+    box.replaceChildren(head, params_t, side, gains_t, design, apply, ...(why ? [el("span", ` (${why})`, "caption")] : []));
+  }
+
+  /** @param {Record<string, unknown>} changes @param {HTMLButtonElement} btn */
+  async applyRetune(changes, btn) {
+    btn.disabled = true;
+    try {
+      await this.api.applyGains(changes);
+      btn.textContent = "Applied";
+      this.onMessage?.("Applied the retune's gains: Revert in the Gains panel undoes it");
+      this.onApplied?.();
+    } catch (err) {
+      btn.disabled = false;
+      this.onError?.(`The retune's gains were refused: ${err instanceof Error ? err.message : String(err)}`, err);
+    }
   }
 
   async loadMetrics(r, li) {

@@ -759,6 +759,30 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/retune": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Retune
+         * @description Identify the plant from the run, design gains for the controller on it, validate them and compare them
+         *     with the run's gains on a simulated replay of its scenario (``acrov retune``).
+         *
+         *     Seconds of work, in a worker process: never on the control loop. Nothing is applied: the proposed gains
+         *     are for ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
+         */
+        post: operations["retune_api_runs__run_id__retune_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/video": {
         parameters: {
             query?: never;
@@ -1509,6 +1533,40 @@ export interface components {
             };
             /** Path */
             path?: string | null;
+        };
+        /**
+         * GainsReport
+         * @description A set of gains on the identified plant: the validator's verdict and a simulated run of the scenario.
+         */
+        GainsReport: {
+            /** Gains */
+            gains: {
+                [key: string]: unknown;
+            };
+            /** Validator Ok */
+            validator_ok: boolean;
+            /** Errors */
+            errors: string[];
+            /** Warnings */
+            warnings: string[];
+            /**
+             * Margins
+             * @description The validator's margins: depth_margins and pitch_margins (PID), depth_ and pitch_fixed_gain_margins (extended L1), l1_condition (L1 family)
+             */
+            margins: {
+                [key: string]: unknown;
+            };
+            /** Settling Time S */
+            settling_time_s: number | null;
+            /**
+             * Depth Rmse M
+             * @description Steady-state depth RMSE of the scenario's run [m]
+             */
+            depth_rmse_m: number;
+            /** Pitch Rmse Rad */
+            pitch_rmse_rad: number;
+            /** Rms Force N */
+            rms_force_n: number;
         };
         /** GainsVerdictOut */
         GainsVerdictOut: {
@@ -2394,6 +2452,32 @@ export interface components {
             message: string;
         };
         /**
+         * ParameterReport
+         * @description One identified parameter (plant-file key and units).
+         */
+        ParameterReport: {
+            /** Key */
+            key: string;
+            /** Value */
+            value: number;
+            /** Ci Low */
+            ci_low: number;
+            /** Ci High */
+            ci_high: number;
+            /** Identifiable */
+            identifiable: boolean;
+            /**
+             * Recording Plant Value
+             * @description The recording's plant file's value
+             */
+            recording_plant_value: number | null;
+            /**
+             * Kept Because
+             * @description Identifiable, but outside the plant file's range: the plant's value is kept (why)
+             */
+            kept_because?: string | null;
+        };
+        /**
          * PitchMetrics
          * @description Pitch metrics of a run [s, rad]; None when not reached.
          */
@@ -2538,6 +2622,30 @@ export interface components {
             pdf: string | null;
             /** Images */
             images: number;
+        };
+        /** RetuneResult */
+        RetuneResult: {
+            /** Recording */
+            recording: string;
+            /** Recording Plant */
+            recording_plant: string;
+            /** Scenario */
+            scenario: string;
+            /** Controller */
+            controller: string;
+            /** Parameters */
+            parameters: components["schemas"]["ParameterReport"][];
+            /** Residual Rms */
+            residual_rms: {
+                [key: string]: number;
+            };
+            current: components["schemas"]["GainsReport"];
+            proposed: components["schemas"]["GainsReport"];
+            /**
+             * Design
+             * @description How each axis' proposal was obtained
+             */
+            design: string[];
         };
         /** RunDetail */
         RunDetail: {
@@ -6079,6 +6187,58 @@ export interface operations {
                 };
                 content: {
                     "text/csv": string;
+                };
+            };
+            /** @description Unknown run */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    retune_api_runs__run_id__retune_post: {
+        parameters: {
+            query?: {
+                /** @description The controller to design gains for (default: the one the run flew) */
+                controller?: ("pid" | "l1" | "l1_ext_pid" | "l1_ext_np" | "l1_ext_sat") | null;
+            };
+            header?: never;
+            path: {
+                run_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RetuneResult"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
                 };
             };
             /** @description Unknown run */

@@ -1,22 +1,24 @@
-"""Recorded runs: metadata, Table 8.3 metrics (optionally over a window), the replay series and the telemetry CSV."""
+"""Recorded runs: metadata, Table 8.3 metrics (optionally over a window), the replay series, the telemetry CSV
+and the retune of a run (identify, design, validate, compare: a report, nothing applied)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, AsyncIterator
+from typing import Annotated, Any, AsyncIterator, Literal, get_args
 
 import anyio
 from fastapi import APIRouter, Query
 from fastapi.responses import FileResponse, Response, StreamingResponse
 
 from ..access import GuardedRoute
-from ..deps import ReaderDep, RuntimeDep
+from ..deps import ReaderDep, RuntimeDep, TokenDep
 from acrov_server.control.refusals import InputError, NotFound
 from acrov_server.control.recording import RUN_ID, list_runs, read_meta
 from ..runtime import Runtime
-from ..schemas import ErrorOut, RunDetail, RunSeriesOut, RunSummary
+from ..schemas import ErrorOut, RunDetail, RunSeriesOut, RunSummary, refusals
+from acrov_core.assistant.retune import RETUNED_CONTROLLERS, RetuneResult
 from acrov_server.control.supervisor import Supervisor
-from acrov_server.jobs.work import SERIES_MAX_SAMPLES, Refused, run_metrics, run_series
+from acrov_server.jobs.work import SERIES_MAX_SAMPLES, Refused, run_metrics, run_retune, run_series
 
 router = APIRouter(prefix="/runs", tags=["runs"], route_class=GuardedRoute)
 WindowS = Annotated[float | None, Query(ge=0, le=1e7, allow_inf_nan=False,
@@ -113,3 +115,39 @@ async def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> Respo
     return StreamingResponse(_whole_rows(path / "telemetry.csv", size), media_type="text/csv",
                              headers={"Content-Length": str(size),
                                       "Content-Disposition": f'attachment; filename="{run_id}.csv"'})
+
+
+RetunedController = Literal["pid", "l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat"]
+assert set(get_args(RetunedController)) == set(RETUNED_CONTROLLERS)  # one list: the core's
+
+
+def _retuned_controller(path: Path, asked: str | None) -> str:
+    """The controller asked for, else the one the recording flew (refused, with the choices, if not designed)."""
+    if asked is not None:
+        return asked
+    flown = read_meta(path).get("controller")
+    if flown in RETUNED_CONTROLLERS:
+        return str(flown)
+    raise InputError(("query", "controller"),
+                     f"controller: the run flew {flown!r}, which retune does not design; give ?controller= one of "
+                     f"{', '.join(RETUNED_CONTROLLERS)}")
+
+
+@router.post("/{run_id}/retune", response_model=RetuneResult,
+             responses={**refusals(token=True), 404: {"model": ErrorOut, "description": "Unknown run"}})
+async def retune(run_id: str, runtime: RuntimeDep, _: TokenDep,
+                 controller: Annotated[RetunedController | None, Query(
+                     description="The controller to design gains for (default: the one the run flew)")] = None
+                 ) -> dict[str, Any]:
+    """Identify the plant from the run, design gains for the controller on it, validate them and compare them
+    with the run's gains on a simulated replay of its scenario (``acrov retune``).
+
+    Seconds of work, in a worker process: never on the control loop. Nothing is applied: the proposed gains
+    are for ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
+    """
+    path, size = await _run_dir(runtime, run_id)
+    name = _retuned_controller(path, controller)
+    result = await runtime.offload.run(run_retune, path, name, size)
+    if isinstance(result, Refused):
+        raise InputError(("path", "run_id"), "; ".join(result.problems), problems=result.problems)
+    return result
