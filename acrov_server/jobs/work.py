@@ -298,5 +298,5 @@ def run_retune(path: Path, controller: str, max_bytes: int | None) -> dict[str, 
 
     try:
         return retune(path, controller=controller, max_bytes=max_bytes).model_dump(mode="json")
-    except (UserError, ValueError) as exc:
-        return Refused([str(exc)])
+    except (UserError, ValueError) as exc:  # named by the run's id: a client has no use for the server's paths
+        return Refused([str(exc).replace(str(path), f"run {path.name}")])

@@ -72,6 +72,10 @@ function comparisonRows(c, p) {
   ];
 }
 
+// Four significant digits (identified values and gains span 0.01 to 100), no trailing zeros.
+/** @param {number} v */
+const sig = (v) => (Number.isFinite(v) ? String(Number(v.toPrecision(4))) : "–");
+
 /** @param {string} tag @param {string} [text] @param {string} [className] */
 function el(tag, text, className) {
   const e = document.createElement(tag);
@@ -169,11 +173,11 @@ export class RecordingsPanel {
 
   /** @param {HTMLElement} box @param {RetuneResult} res */
   showRetune(box, res) {
-    const params = res.parameters.map((p) => [p.key.replace(/^vehicle\./, ""), fmt(p.value, 4),
-      `[${fmt(p.ci_low, 4)}, ${fmt(p.ci_high, 4)}]`, p.kept_because ? "kept (out of range)" : p.identifiable ? "yes" : "no",
-      p.recording_plant_value == null ? "–" : fmt(p.recording_plant_value, 4)]);
+    const params = res.parameters.map((p) => [p.key.replace(/^vehicle\./, ""), sig(p.value),
+      `[${sig(p.ci_low)}, ${sig(p.ci_high)}]`, p.kept_because ? "kept (out of range)" : p.identifiable ? "yes" : "no",
+      p.recording_plant_value == null ? "–" : sig(p.recording_plant_value)]);
     const changes = retuneChanges(res);
-    const gains = Object.entries(changes).map(([k, v]) => [k, fmt(Number(res.current.gains[k]), 4), fmt(Number(v), 4)]);
+    const gains = Object.entries(changes).map(([k, v]) => [k, sig(Number(res.current.gains[k])), sig(Number(v))]);
     const head = el("p", `${res.controller} on the identified plant, scenario ${res.scenario} (plant ${res.recording_plant}):`, "caption");
     const params_t = table(params, ["identified", "value", "95 % interval", "identifiable", "plant"]);
     params_t.dataset.testid = "retune-parameters";
