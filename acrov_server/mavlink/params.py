@@ -22,10 +22,11 @@ from typing import Any, Callable, Literal
 
 from acrov_core.controllers.registry import CONTROLLERS
 
-from ..settings import Settings
-from .arming import ARMING_CHECKS, arming_check_value
+from ..settings import PREARM_CHECKS, Settings
+from .arming import ARMING_CHECKS, arming_check_value, default_prearm
 
-__all__ = ["ParamSpec", "ParamError", "PREFIXES", "WORDS", "gain_specs", "failsafe_specs", "vehicle_specs", "param_name",
+__all__ = ["ParamSpec", "ParamError", "PREFIXES", "WORDS", "gain_specs", "failsafe_specs", "prearm_specs", "vehicle_specs",
+           "param_name",
            "find_owner", "markdown_table", "REAL32", "INT32", "UINT8"]
 
 #: MAV_PARAM_TYPE values.
@@ -154,11 +155,30 @@ def failsafe_specs() -> list[ParamSpec]:
     return [_spec(name, field, fields[field].annotation, read_only=True) for name, field in _FAILSAFES.items()]
 
 
-def vehicle_specs() -> list[ParamSpec]:
-    """What the vehicle is, as ArduSub's parameters (read-only): ARMING_CHECK (:mod:`.arming`)."""
-    checks = len(ARMING_CHECKS)
-    return [ParamSpec("ARMING_CHECK", "arming_check", INT32, "int", read_only=True, value=arming_check_value,
-                      why_read_only=f"the {checks} arming checks of this vehicle always run (docs/mavlink.md)")]
+#: The pre-dive checks' thresholds shown beside their settings (read-only, as the failsafes).
+_PREARM_THRESHOLDS = ("prearm_link_window_s", "prearm_depth_tolerance_m", "prearm_level_rad", "prearm_still_radps")
+
+
+def prearm_specs() -> list[ParamSpec]:
+    """The pre-dive checks' settings (``PRE_<CHECK>``: 0 on, 1 warn, 2 off) and thresholds, read-only."""
+    fields = Settings.model_fields
+    names = [f"prearm_{check}" for check in PREARM_CHECKS] + list(_PREARM_THRESHOLDS)
+    return [_spec(param_name("PRE", field.removeprefix("prearm_")), field, fields[field].annotation, read_only=True)
+            for field in names]
+
+
+def vehicle_specs(settings: Settings | None = None) -> list[ParamSpec]:
+    """What the vehicle is, as ArduSub's parameters (read-only): ARMING_CHECK (:mod:`.arming`).
+
+    Its value is the mask of the checks that refuse an arm with ``settings``' pre-dive checks
+    (None: their defaults).
+    """
+    prearm = settings.prearm_settings() if settings is not None else default_prearm()
+    checks = len(ARMING_CHECKS) + len(prearm)
+    return [ParamSpec("ARMING_CHECK", "arming_check", INT32, "int", read_only=True,
+                      value=lambda: float(arming_check_value(prearm=prearm)),
+                      why_read_only=f"it is the mask of the {checks} arming checks set on: the pre-dive checks are "
+                                    "the server's settings (prearm_<check>, PRE_* here; docs/mavlink.md)")]
 
 
 def find_owner(name: str) -> str | None:
@@ -177,6 +197,8 @@ def markdown_table() -> str:
             rows.append(f"| `{spec.name}` | {controller} | `{spec.field}` | {_type_text(spec)} |")
     for spec in failsafe_specs():
         rows.append(f"| `{spec.name}` | (failsafe, read-only) | `{spec.field}` | {_type_text(spec)} |")
+    for spec in prearm_specs():
+        rows.append(f"| `{spec.name}` | (pre-dive check, read-only) | `{spec.field}` | {_type_text(spec)} |")
     for spec in vehicle_specs():
         rows.append(f"| `{spec.name}` | (vehicle, read-only) | `{spec.field}` | {_type_text(spec)} |")
     return "\n".join(rows)

@@ -43,7 +43,7 @@ from .alert_notices import AlertNotices
 from .arming import arming_check_value, prearm_failing
 from .commands import BUTTONS, LOCAL_IGNORE_REQUIRED, VehicleCommands, depth_from_global, depth_from_local, \
     pilot_command, pitch_from_attitude, result_of, unknown_param_text
-from .params import ParamSpec, failsafe_specs, gain_specs, vehicle_specs
+from .params import ParamSpec, failsafe_specs, gain_specs, prearm_specs, vehicle_specs
 from .ftp import nak_payload
 from .signing import SignedStreams, bad_signature, signing_key
 from .streams import StreamRates, VehicleInfo, alert_texts, attitude, depth_messages, heartbeat, named_values, \
@@ -252,7 +252,8 @@ class MavlinkService:
     def _sys_status(self, frame: Any) -> Any:
         # The frame's checks and the loop's pre-dive checks (the snapshot's, published while disarmed).
         prearm_ok = not prearm_failing(frame) and not failed(self.runtime.snapshot.prearm)
-        return sys_status(frame, prearm_ok=prearm_ok, prearm_enabled=arming_check_value() != 0)
+        return sys_status(frame, prearm_ok=prearm_ok, prearm_enabled=arming_check_value(
+            prearm=self.runtime.settings.prearm_settings()) != 0)
 
     def _forget_idle(self, now: float) -> None:
         for endpoint in self.endpoints:
@@ -585,7 +586,8 @@ class MavlinkService:
     # --- parameters ------------------------------------------------------------------------
     def _params(self) -> tuple[str, dict[str, Any], list[ParamSpec]]:
         snap = self.runtime.snapshot
-        return snap.controller, snap.gains, [*gain_specs(snap.controller), *failsafe_specs(), *vehicle_specs()]
+        return snap.controller, snap.gains, [*gain_specs(snap.controller), *failsafe_specs(), *prearm_specs(),
+                                             *vehicle_specs(self.runtime.settings)]
 
     def _value(self, spec: ParamSpec, gains: dict[str, Any]) -> float:
         if spec.value is not None:

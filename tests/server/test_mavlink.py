@@ -26,6 +26,10 @@ from acrov_server.testing import LiveServer
 from .conftest import TOKEN, settings_for
 from .mavlink_gcs import Gcs, mavlink2
 
+#: ARMING_CHECK with the default settings: "all" (the depth zero, attitude and clock only warn, but their
+#: categories are checked by the sensor link, the thrusters and the leak).
+DEFAULT_MASK = 1.0
+
 pytestmark = pytest.mark.e2e
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED = (mavlink2.MAV_RESULT_ACCEPTED,
@@ -193,7 +197,8 @@ def test_a_new_station_is_told_arming_check_before_its_first_heartbeat_once(serv
         station.heartbeat()
         first = station.recv(["PARAM_VALUE", "HEARTBEAT"], lambda m: m.get_srcSystem() == 1)
         assert first is not None and first.get_type() == "PARAM_VALUE", first
-        assert (first.param_id, first.param_value, first.param_index) == ("ARMING_CHECK", 1.0, 65535)  # unasked
+        # unasked; every category of check set on (the defaults)
+        assert (first.param_id, first.param_value, first.param_index) == ("ARMING_CHECK", DEFAULT_MASK, 65535)
         assert first.param_count > 1  # the whole list's count: the station loads the list as usual
         later = station.collect(1.5)
         assert any(m.get_type() == "HEARTBEAT" for m in later)
@@ -349,15 +354,20 @@ def test_refusals_carry_their_result_and_reason(server: LiveServer, signed: Gcs,
     assert signed.text("NAV_LAND is not supported") is not None  # another command: its own text
     signed.command(_S.MAV_CMD_NAV_LAND)
     assert signed.text("NAV_LAND is not supported", timeout_s=0.5) is None
-    # ARMING_CHECK: "all" (every arming check runs), read-only.
+    # ARMING_CHECK: every category of check set on with the defaults ("all"), read-only.
     signed.drain()
     signed.mav.param_request_read_send(1, 1, b"ARMING_CHECK", -1)
     value = signed.recv("PARAM_VALUE", lambda m: m.param_id == "ARMING_CHECK")
-    assert value is not None and value.param_value == 1.0 and value.param_type == _S.MAV_PARAM_TYPE_INT32
+    assert value is not None and value.param_value == DEFAULT_MASK and value.param_type == _S.MAV_PARAM_TYPE_INT32
     signed.mav.param_set_send(1, 1, b"ARMING_CHECK", 0.0, _S.MAV_PARAM_TYPE_INT32)
     value = signed.recv("PARAM_VALUE", lambda m: m.param_id == "ARMING_CHECK")
-    assert value is not None and value.param_value == 1.0  # unchanged
+    assert value is not None and value.param_value == DEFAULT_MASK  # unchanged
     assert signed.text("ARMING_CHECK refused: ARMING_CHECK is read-only") is not None
+    # The pre-dive checks' settings and thresholds, read-only: the leak check on (0), the depth zero's warn (1).
+    for name, expected in ((b"PRE_LEAK", 0.0), (b"PRE_DEPTH_ZERO", 1.0), (b"PRE_D_TOL", 0.05)):
+        signed.mav.param_request_read_send(1, 1, name, -1)
+        value = signed.recv("PARAM_VALUE", lambda m: m.param_id == name.decode())
+        assert value is not None and value.param_value == pytest.approx(expected), name
 
 
 # --- what stations ask for on their own (issue 36) -----------------------------------------------------

@@ -13,7 +13,7 @@ import pytest
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_server.addresses import parse_endpoint
 from acrov_server.mavlink.alert_notices import AlertNotices
-from acrov_server.mavlink.arming import ARMING_ALL, ARMING_CHECKS, arming_check_value
+from acrov_server.mavlink.arming import ARMING_ALL, ARMING_CHECKS, arming_check_value, default_prearm
 from acrov_server.mavlink.commands import (
     ATTITUDE_RULE,
     LOCAL_IGNORE_REQUIRED,
@@ -25,7 +25,8 @@ from acrov_server.mavlink.commands import (
 )
 from acrov_server.mavlink.ftp import ERR_UNKNOWN_COMMAND, OP_NAK, nak_payload, parse_request
 from acrov_server.mavlink.mode_map import SubMode, custom_mode_of, request_for
-from acrov_server.mavlink.params import ParamError, failsafe_specs, gain_specs, markdown_table
+from acrov_server.mavlink.params import ParamError, failsafe_specs, gain_specs, markdown_table, prearm_specs
+from acrov_server.settings import PREARM_CHECKS
 from acrov_server.mavlink.signing import SignedStreams, SigningParser, signing_key
 from acrov_server.mavlink.streams import pwm_of, short_name, statustexts
 from acrov_server.mavlink.transport import ByteBudget
@@ -226,6 +227,24 @@ def test_arming_check_is_all_while_every_check_runs_and_the_mask_of_those_that_d
     assert arming_check_value(tuple(replace(c, enabled=lambda: False) for c in checks)) == 0
     bits = [c.bits for c in checks]
     assert all(b and not b & ARMING_ALL for b in bits) and len({*bits}) == len(bits)
+
+
+def test_arming_check_adds_the_pre_dive_checks_set_on_as_ardupilots_bits() -> None:
+    every_on = {name: "on" for name in PREARM_CHECKS}
+    assert arming_check_value(prearm=every_on) == ARMING_ALL  # every check refuses: "all"
+    # The defaults: depth zero, attitude and clock only warn, but their categories (baro, INS, system) are
+    # still checked by the sensor link, the thrusters, the leak and the e-stop: every category is set.
+    assert arming_check_value(prearm=default_prearm()) == ARMING_ALL
+    # A category no check refuses in goes: the mask of the others (baro 2 + INS 16 + parameters 32 + RC 64
+    # + logging 1024 + system 8192 + mission 16384 = 25714 in all).
+    assert arming_check_value(prearm={**every_on, "plan": "warn"}) == 25714 - 16384  # mission
+    assert arming_check_value(prearm={**every_on, "disk": "off", "gains": "warn"}) == 25714 - 1024 - 32
+    assert arming_check_value(prearm={**every_on, "leak": "warn", "clock": "off"}) == ARMING_ALL  # system held
+    names = [spec.name for spec in prearm_specs()]
+    assert names[:len(PREARM_CHECKS)] == [f"PRE_{c.upper()}" for c in PREARM_CHECKS]
+    assert all(len(n) <= 16 and spec.read_only for n, spec in zip(names, prearm_specs()))
+    leak = next(spec for spec in prearm_specs() if spec.name == "PRE_LEAK")
+    assert leak.choices == ("on", "warn", "off") and leak.encode("warn") == 1.0
 
 
 def test_an_ftp_request_is_answered_by_a_nak_of_its_opcode_and_session() -> None:

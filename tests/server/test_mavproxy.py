@@ -153,7 +153,8 @@ def test_mavproxy_signs_switches_to_alt_hold_holds_the_depth_and_gets_the_valida
             assert rest.controllers().controllers[0].current["depth_kp"] == 5.5
             assert "mavlink" in rest.state()["lease"]["client"]
             proxy.send("param show ARMING_CHECK")
-            assert proxy.expect(r"ARMING_CHECK\s+(\S+)").group(1) in ("1", "1.0")  # "all": every check runs
+            # Every category of check set on with the defaults: "all" (test_mavlink_maps: the mask otherwise).
+            assert float(proxy.expect(r"ARMING_CHECK\s+(\S+)").group(1)) == 1
             proxy.send("disarm")
             proxy.expect(r"DISARMED")
             proxy.send("arm throttle")  # MAVProxy judges the arming checks when it sees the vehicle armed
