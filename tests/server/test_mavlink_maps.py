@@ -26,7 +26,7 @@ from acrov_server.mavlink.commands import (
 from acrov_server.mavlink.ftp import ERR_UNKNOWN_COMMAND, OP_NAK, nak_payload, parse_request
 from acrov_server.mavlink.mode_map import SubMode, custom_mode_of, request_for
 from acrov_server.mavlink.params import ParamError, failsafe_specs, gain_specs, markdown_table, prearm_specs
-from acrov_server.settings import PREARM_CHECKS
+from acrov_server.settings import PREARM_CHECKS, CheckSetting
 from acrov_server.mavlink.signing import SignedStreams, SigningParser, signing_key
 from acrov_server.mavlink.streams import pwm_of, short_name, statustexts
 from acrov_server.mavlink.transport import ByteBudget
@@ -230,7 +230,7 @@ def test_arming_check_is_all_while_every_check_runs_and_the_mask_of_those_that_d
 
 
 def test_arming_check_adds_the_pre_dive_checks_set_on_as_ardupilots_bits() -> None:
-    every_on = {name: "on" for name in PREARM_CHECKS}
+    every_on: dict[str, CheckSetting] = {name: "on" for name in PREARM_CHECKS}
     assert arming_check_value(prearm=every_on) == ARMING_ALL  # every check refuses: "all"
     # The defaults: depth zero, attitude and clock only warn, but their categories (baro, INS, system) are
     # still checked by the sensor link, the thrusters, the leak and the e-stop: every category is set.
