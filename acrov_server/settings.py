@@ -197,6 +197,10 @@ class Settings(BaseSettings):
     advice_noise_factor: float = Field(3.0, gt=1, le=100, allow_inf_nan=False,
                                        description="Advise when the depth's noise exceeds the sensor's datasheet "
                                                    "noise by this factor")
+    advice_depth_drift_mps: float = Field(2e-4, gt=0, le=0.1, allow_inf_nan=False,
+                                          description="The depth sensor's datasheet drift at rest [m/s]: advise "
+                                                      "when the reading drifts faster while the vehicle rests "
+                                                      "(default 1.2 cm/min; set it from your sensor's datasheet)")
 
     # Telemetry.
     telemetry_default_hz: float = Field(20.0, gt=0, le=1000, description="WebSocket rate when ?rate= is absent")

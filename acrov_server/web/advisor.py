@@ -13,7 +13,10 @@ every few seconds. It raises advice, not alarms, each with its evidence and one 
   gain change the validator accepts and predicts to damp it
   (:func:`acrov_core.analysis.damping_advice.damping_suggestion`; computed by the runtime in a
   worker process, then :meth:`Advisor.complete` fills it in);
-- ``sensor_quality``: the depth's noise beyond the sensor's datasheet.
+- ``sensor_quality``: the depth's noise beyond the sensor's datasheet;
+- ``depth_drift``: the depth reading drifting while the vehicle rests (disarmed: it floats at the
+  surface or sits on the bottom, so a true depth cannot change), faster than the sensor's
+  datasheet drift and beyond what its noise explains.
 
 The runtime publishes each as an alert ``advice_<code>`` (severity info: the console's alerts
 panel shows it as advice, events.jsonl and the MCAP record it, MAVLink sends a STATUSTEXT) and
@@ -39,12 +42,21 @@ from acrov_server.settings import Settings
 
 __all__ = ["Advice", "Advisor", "ADVICE_CODES", "CONTROLLER_ESTIMATES"]
 
-ADVICE_CODES = ("payload", "thrust_reserve", "oscillation", "sensor_quality")
+ADVICE_CODES = ("payload", "thrust_reserve", "oscillation", "sensor_quality", "depth_drift")
 #: Each controller family's own estimate of the heave disturbance (internal state key), for the evidence.
 CONTROLLER_ESTIMATES = ("pid_depth_integral_n", "l1_sigma_hat_depth_n", "nasf_wmb_n")
 _AGREE = 0.2  # two consecutive windows agree within this fraction of their mean
 _KEEP_WINDOWS = 20  # windows kept for the evidence's plot
 _NOISE_WINDOW_S = 5.0
+#: The drift's window, vehicle time [s]: long enough that the noise's share of a fitted slope is small
+#: (2 mm of noise at 10 Hz: a standard error of 0.04 mm/s over 30 s, against a drift of 0.2 mm/s).
+_DRIFT_WINDOW_S = 30.0
+_DRIFT_SIGMAS = 4.0  # a slope this many standard errors from zero is no noise
+#: The attitude's rates under which the resting vehicle counts as still [rad/s] (prearm_still_radps' default).
+_STILL_RADPS = 0.2
+#: A window's depth slope under which the disarmed vehicle counts as resting [m/s]: faster, it is still rising
+#: to the surface or sinking to the bottom (slower, one depth sensor cannot tell such a motion from a drift).
+_REST_MPS = 0.01
 
 
 @dataclass(frozen=True)
@@ -101,6 +113,8 @@ class Advisor:
         self._errors: deque[tuple[float, float, float]] = deque()  # (t, depth error, pitch error)
         self._depths: list[tuple[float, float]] = []
         self._noisy = 0
+        self._resting: list[tuple[float, float]] = []
+        self._drifting: list[float] = []  # the slopes [m/s] of the last windows judged drifting
 
     # --- each frame ---------------------------------------------------------------------
     def observe(self, frame: TelemetryFrame) -> list[Change]:
@@ -116,6 +130,7 @@ class Advisor:
         self._reserve(frame, out)
         self._oscillation(frame, out)
         self._noise(frame, out)
+        self._drift(frame, out)
         return out
 
     def complete(self, advice: Advice, suggestion: DampingSuggestion | None) -> Advice:
@@ -285,6 +300,50 @@ class Advisor:
             self._set(out, advice, noise * 100, tolerance=noise * 100 * 0.5)
         elif self._noisy == 0:
             self._end(out, "sensor_quality")
+
+    # --- depth drift ----------------------------------------------------------------------
+    def _drift(self, f: TelemetryFrame, out: list[Change]) -> None:
+        """The depth's slope over windows of rest (disarmed and still), against the datasheet's drift."""
+        still = abs(f.state.pitch_rate_radps) < _STILL_RADPS and abs(f.state.roll_rate_radps) < _STILL_RADPS
+        valid = f.state.valid and (f.validity is None or f.validity.depth.valid)
+        if f.armed or not still or not valid:
+            self._resting.clear()  # flown, or moving: the depth may truly change
+            return
+        self._resting.append((f.t, f.state.depth_m))
+        if f.t - self._resting[0][0] < _DRIFT_WINDOW_S:
+            return
+        t = np.array([p[0] for p in self._resting])
+        d = np.array([p[1] for p in self._resting])
+        self._resting.clear()
+        slope, stderr = _slope(t - t[0], d)
+        allowed = self.settings.advice_depth_drift_mps
+        # Faster than _REST_MPS is the vehicle moving (rising to the surface, sinking), not a sensor drifting.
+        drifting = _REST_MPS > abs(slope) > allowed and abs(slope) > _DRIFT_SIGMAS * stderr
+        if not drifting:
+            self._drifting.clear()
+            self._end(out, "depth_drift")
+            return
+        self._drifting = [*self._drifting[-1:], slope]
+        if len(self._drifting) < 2 or self._drifting[0] * self._drifting[1] <= 0:
+            return  # two windows running, the same way: a depth zero's step or a knock moves one only
+        mean = float(np.mean(self._drifting))
+        per_min = mean * 60 * 100
+        advice = Advice("depth_drift", f"the depth reading drifts {per_min:+.1f} cm/min while the vehicle rests, "
+                        f"against {allowed * 6000:.1f} cm/min in its datasheet: zero the depth at the surface "
+                        "(POST /api/depth/zero) before the dive, and check the pressure sensor if it goes on", f.t,
+                        evidence={"drift_mps": mean, "datasheet_drift_mps": allowed, "window_s": _DRIFT_WINDOW_S,
+                                  "slope_stderr_mps": stderr},
+                        action={"kind": "hint", "label": "zero the depth at the surface"})
+        self._set(out, advice, per_min, tolerance=max(abs(per_min) * 0.5, allowed * 6000))
+
+
+def _slope(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """The least-squares slope of ``y`` over ``t`` and its standard error (same units per second)."""
+    fit, residuals, *_ = np.polyfit(t, y, 1, full=True)
+    dof = max(len(t) - 2, 1)
+    sigma2 = float(residuals[0]) / dof if len(residuals) else 0.0
+    spread = float(np.sum((t - t.mean()) ** 2))
+    return float(fit[0]), math.sqrt(sigma2 / spread) if spread > 0 else math.inf
 
 
 def _share(thrust_n: float, limits_n: tuple[float, float]) -> float:

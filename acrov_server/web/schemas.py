@@ -602,10 +602,23 @@ class PrearmSettingsOut(BaseModel):
     still_radps: float = Field(description="Body rates within this [rad/s]")
 
 
+class AdviceSettingsOut(BaseModel):
+    """The advisor's thresholds (docs/server.md, "Advice while flying"; the settings ``advice_*``)."""
+
+    payload_g: float = Field(description="A payload or buoyancy change advised from this many grams [g]")
+    window_s: float = Field(description="The heave balance's window, vehicle time [s]")
+    reserve_fraction: float = Field(description="A vertical thruster's reserve under this fraction of its limit...")
+    reserve_s: float = Field(description="...for this long is advised, vehicle time [s]")
+    noise_factor: float = Field(description="The depth's noise advised beyond this many times the datasheet's")
+    depth_noise_m: float = Field(description="The depth sensor's datasheet noise, standard deviation [m]")
+    depth_drift_mps: float = Field(description="The depth sensor's datasheet drift at rest: a faster drift is "
+                                               "advised [m/s]")
+
+
 class AdviceOut(BaseModel):
     """One piece of advice while flying (docs/server.md, "Advice while flying")."""
 
-    code: Literal["payload", "thrust_reserve", "oscillation", "sensor_quality"]
+    code: Literal["payload", "thrust_reserve", "oscillation", "sensor_quality", "depth_drift"]
     message: str = Field(description="What it means and what to do, in a pilot's words")
     t_s: float = Field(description="Vehicle time when it was raised or last changed [s]")
     evidence: dict[str, Any] = Field(description="The numbers and series behind it (SI units in each key)")
@@ -660,6 +673,7 @@ class ConfigOut(BaseModel):
     trajectory_budget_bytes: int
     failsafes: FailsafesOut
     prearm: PrearmSettingsOut
+    advice: AdviceSettingsOut
     envelope: Envelope = Field(description="What the vertical thrusters allow (steady rates, pitch) and the depth "
                                            "limits: the bounds of the console's forms")
     history_s: float = Field(description="Vehicle time GET /api/history keeps [s]")

@@ -141,3 +141,35 @@ def test_the_dismiss_route_takes_exactly_the_advisors_codes() -> None:
     from acrov_server.web.routes.advice import AdviceCode
 
     assert get_args(AdviceCode) == ADVICE_CODES
+
+
+def _rest(s: Supervisor, advisor: Advisor, seconds: float, drift_mps: float = 0.0,
+          offset_m: float = 0.0) -> tuple[list[tuple[str, Advice | None]], float]:
+    """Periods of the disarmed vehicle, its depth reading off by ``offset_m`` and drifting by ``drift_mps``
+    (a sensor's drift); the changes of advice, and the reading's offset at the end [m]."""
+    out = []
+    t0, end = s.t_s, s.t_s + seconds
+    while s.t_s < end:
+        frame = s.tick()
+        offset = offset_m + drift_mps * (frame.t - t0)
+        state = frame.state.model_copy(update={"depth_m": frame.state.depth_m + offset})
+        out += advisor.observe(frame.model_copy(update={"state": state}))
+    return out, offset_m + drift_mps * (s.t_s - t0)
+
+
+def test_a_depth_reading_drifting_at_rest_is_advised_and_a_sensor_within_its_datasheet_is_not(tmp_path: Path) -> None:
+    runtime = Runtime(settings_for(tmp_path, record=False))
+    s, advisor = runtime.supervisor, Advisor(runtime.settings, runtime.config)
+    s.disarm()
+    assert _rest(s, advisor, 90.0)[0] == []  # floating at rest: its noise alone (2 mm) and no drift: nothing
+    # 6 cm/min, five times the datasheet's 1.2 cm/min: advised after two 30 s windows running.
+    changes, offset = _rest(s, advisor, 70.0, drift_mps=1e-3)
+    raised = [a for code, a in changes if code == "depth_drift"]
+    assert raised and raised[0] is not None, "no drift advice"
+    advice = raised[0]
+    assert advice.evidence["drift_mps"] == pytest.approx(1e-3, rel=0.2)
+    assert "+6.0 cm/min" in advice.message and "1.2 cm/min in its datasheet" in advice.message
+    ended = [a for code, a in _rest(s, advisor, 65.0, offset_m=offset)[0] if code == "depth_drift"]
+    # A window at rest without the drift (the offset stays): the advice no longer holds (the window that held
+    # the drift's end may update it first).
+    assert ended and ended[-1] is None and all(a is not None for a in ended[:-1])

@@ -75,7 +75,7 @@ def test_each_loop_check_fails_on_its_own_condition_and_only_then() -> None:
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
     # The gains' check is the second server's: this one never waits for the validator's worker to start.
     live = LiveServer(settings_for(tmp_path_factory.mktemp("prearm"), mavlink=("udpin:127.0.0.1:0",),
-                                   prearm_gains="off")).start()
+                                   prearm_gains="off", advice_depth_drift_mps=5e-4)).start()
     yield live
     live.stop()
 
@@ -158,11 +158,15 @@ def test_the_depth_zero_takes_the_surface_reading_and_refuses_under_water(rest: 
     assert armed.value.status == 409 and "disarm first" in armed.value.messages()
 
 
-def test_config_shows_each_checks_setting(rest: AcrovClient) -> None:
-    prearm = rest.config().prearm
+def test_config_shows_each_checks_setting_and_the_advice_thresholds(rest: AcrovClient) -> None:
+    config = rest.config()
+    prearm = config.prearm
     assert list(prearm.checks) == list(PREARM_CHECKS)
     assert prearm.checks["leak"] == "on" and prearm.checks["depth_zero"] == "warn" and prearm.checks["gains"] == "off"
     assert prearm.link_window_s == 2.0
+    advice = config.advice  # the settings as this server was started with them, and the sensor's datasheet
+    assert advice.depth_drift_mps == 5e-4 and advice.payload_g == 30.0 and advice.reserve_fraction == 0.1
+    assert advice.depth_noise_m == 0.002 and advice.noise_factor == 3.0
 
 
 def test_mavlink_arming_is_refused_with_a_prearm_statustext_and_force_works_in_the_sim(

@@ -965,7 +965,7 @@ export interface paths {
         };
         /**
          * Advice
-         * @description The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality), each with its
+         * @description The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality, depth_drift), each with its
          *     evidence (the numbers and series behind it) and its one action (a gain change is applied with the
          *     ordinary PATCH /api/controller/gains, and reverted by its revert).
          */
@@ -1118,7 +1118,7 @@ export interface components {
              * Code
              * @enum {string}
              */
-            code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality";
+            code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality" | "depth_drift";
             /**
              * Message
              * @description What it means and what to do, in a pilot's words
@@ -1143,6 +1143,47 @@ export interface components {
             action: {
                 [key: string]: unknown;
             } | null;
+        };
+        /**
+         * AdviceSettingsOut
+         * @description The advisor's thresholds (docs/server.md, "Advice while flying"; the settings ``advice_*``).
+         */
+        AdviceSettingsOut: {
+            /**
+             * Payload G
+             * @description A payload or buoyancy change advised from this many grams [g]
+             */
+            payload_g: number;
+            /**
+             * Window S
+             * @description The heave balance's window, vehicle time [s]
+             */
+            window_s: number;
+            /**
+             * Reserve Fraction
+             * @description A vertical thruster's reserve under this fraction of its limit...
+             */
+            reserve_fraction: number;
+            /**
+             * Reserve S
+             * @description ...for this long is advised, vehicle time [s]
+             */
+            reserve_s: number;
+            /**
+             * Noise Factor
+             * @description The depth's noise advised beyond this many times the datasheet's
+             */
+            noise_factor: number;
+            /**
+             * Depth Noise M
+             * @description The depth sensor's datasheet noise, standard deviation [m]
+             */
+            depth_noise_m: number;
+            /**
+             * Depth Drift Mps
+             * @description The depth sensor's datasheet drift at rest: a faster drift is advised [m/s]
+             */
+            depth_drift_mps: number;
         };
         /** AlertOut */
         AlertOut: {
@@ -1271,6 +1312,7 @@ export interface components {
             trajectory_budget_bytes: number;
             failsafes: components["schemas"]["FailsafesOut"];
             prearm: components["schemas"]["PrearmSettingsOut"];
+            advice: components["schemas"]["AdviceSettingsOut"];
             /** @description What the vertical thrusters allow (steady rates, pitch) and the depth limits: the bounds of the console's forms */
             envelope: components["schemas"]["Envelope"];
             /**
@@ -6718,7 +6760,7 @@ export interface operations {
                 "X-Lease"?: string | null;
             };
             path: {
-                code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality";
+                code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality" | "depth_drift";
             };
             cookie?: never;
         };

@@ -15,12 +15,12 @@ router = APIRouter(tags=["advice"], route_class=GuardedRoute)
 
 #: What ``code`` may be (the advisor's :data:`~acrov_server.web.advisor.ADVICE_CODES`; a test keeps them equal):
 #: any other is a 422 naming these, one that holds no advice now a 404.
-AdviceCode = Literal["payload", "thrust_reserve", "oscillation", "sensor_quality"]
+AdviceCode = Literal["payload", "thrust_reserve", "oscillation", "sensor_quality", "depth_drift"]
 
 
 @router.get("/advice", response_model=list[AdviceOut])
 async def advice(runtime: RuntimeDep, _: ReaderDep) -> list[AdviceOut]:
-    """The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality), each with its
+    """The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality, depth_drift), each with its
     evidence (the numbers and series behind it) and its one action (a gain change is applied with the
     ordinary PATCH /api/controller/gains, and reverted by its revert)."""
     return [AdviceOut.model_validate(a.as_dict()) for a in runtime.advisor.current.values()

@@ -22,7 +22,7 @@ from ..deps import ReaderDep, RuntimeDep, TokenDep
 from ..history import COLUMNS, HISTORY_S
 from acrov_server.control.loop import percentile
 from ..schemas import AdmissionOut, AlertOut, AlertRecord, ConfigOut, ErrorOut, ThrusterOut, FailsafesOut, HealthOut, HistoryOut, MavlinkEndpointOut, Ok, \
-    PrearmSettingsOut, \
+    AdviceSettingsOut, PrearmSettingsOut, \
     TelemetryFrame, refusals
 from acrov_server.settings import Settings
 from acrov_server.control.telemetry_frame import encode_frame
@@ -112,7 +112,11 @@ async def config(runtime: RuntimeDep, _: ReaderDep) -> ConfigOut:
         trajectory_budget_bytes=s.trajectory_budget_bytes, failsafes=_failsafes(s), envelope=env, history_s=HISTORY_S,
         prearm=PrearmSettingsOut(checks=s.prearm_settings(), link_window_s=s.prearm_link_window_s,
                                  depth_tolerance_m=s.prearm_depth_tolerance_m, depth_zero_max_m=s.depth_zero_max_m,
-                                 level_rad=s.prearm_level_rad, still_radps=s.prearm_still_radps))
+                                 level_rad=s.prearm_level_rad, still_radps=s.prearm_still_radps),
+        advice=AdviceSettingsOut(payload_g=s.advice_payload_g, window_s=s.advice_window_s,
+                                 reserve_fraction=s.advice_reserve_fraction, reserve_s=s.advice_reserve_s,
+                                 noise_factor=s.advice_noise_factor, depth_noise_m=cfg.sensors.depth_noise_m,
+                                 depth_drift_mps=s.advice_depth_drift_mps))
 
 
 @router.get("/history", response_model=HistoryOut)
