@@ -376,3 +376,30 @@ def test_the_pre_dive_checklist_shows_a_leak_red_and_arm_is_refused_naming_it(pa
     page.get_by_test_id("arm").click()
     wait_armed(page, True)
     wait_until(page, "() => document.querySelector('[data-testid=prearm]').hidden")
+
+
+def test_a_forced_arm_on_the_simulator_asks_first_names_the_failed_checks_and_is_recorded(
+        page, fresh: ServerProcess) -> None:
+    open_console(page, fresh)
+    page.get_by_test_id("disarm").click()
+    wait_armed(page, False)
+    leak = "document.querySelector('[data-testid=prearm-leak]')"
+    wait_until(page, f"() => {leak}?.dataset.state === 'pass'")
+    force = page.get_by_test_id("force-arm")
+    assert force.is_hidden()  # nothing refuses: nothing to force
+    with fresh.api() as api:
+        api.post("/api/sim/events", json={"kind": "leak"}).raise_for_status()
+    wait_until(page, f"() => {leak}.dataset.state === 'fail' && "
+                     "!document.querySelector('[data-testid=force-arm]').hidden")
+    asked: list[str] = []
+    page.once("dialog", lambda d: (asked.append(d.message), d.dismiss()))
+    force.click()
+    assert len(asked) == 1 and "Leak" in asked[0] and "SIMULATED" in asked[0], asked
+    assert server_mode(fresh)["armed"] is False  # declined: nothing sent
+    page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
+    force.click()
+    wait_armed(page, True)
+    wait_text(page, "message-text", "Forced arm (simulator): Leak overridden")
+    assert "prearm_forced" in {a["code"] for a in latest_frame(fresh)["alerts"]}  # recorded as forced
+    with fresh.api() as api:
+        api.delete("/api/sim/faults").raise_for_status()

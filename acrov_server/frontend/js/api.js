@@ -323,8 +323,8 @@ export class Api {
   setSetpoint(sp) { return this.put("/api/setpoint", sp); }
   /** @returns {Promise<ModeOut>} */
   estop() { return this.post("/api/estop", {}); }
-  /** @returns {Promise<ModeOut>} */
-  arm() { return this.post("/api/arm", {}); }
+  /** @param {boolean} [force] past failed pre-dive checks: the simulator only, recorded as forced @returns {Promise<ModeOut>} */
+  arm(force = false) { return this.post(force ? "/api/arm?force=true" : "/api/arm", {}); }
   /** @returns {Promise<Schemas['PrearmOut']>} */
   prearm() { return this.get("/api/prearm"); }
   /** @returns {Promise<Schemas['DepthZeroOut']>} */

@@ -141,7 +141,8 @@ class Console {
       onArmed: () => this.pilot.armed(),
       onEstop: () => showMessage("E-STOP: all thrusters off, latched.", "critical", this.action({ id: "rearm", label: "Re-arm (Manual)" })),
     });
-    this.prearm = new PrearmChecklist($("#prearm"), this.api, { onMessage: say, onError: fail });
+    this.prearm = new PrearmChecklist($("#prearm"), this.api, { onMessage: say, onError: fail,
+                                                                onArmed: () => this.pilot.armed() });
     this.advice = new AdviceBook(this.api, { onChange: () => this.alerts.render(), onMessage: say, onError: fail });
     this.alerts.advice = this.advice;
     this.alerts.canWrite = this.api.canWrite;

@@ -1,7 +1,8 @@
 // @ts-check
 // The pre-dive checklist before Arm: each check green (pass), amber (warn: shown, the arm goes on),
 // red (fail: the arm is refused) or grey (off), with its reason; polled from GET /api/prearm while
-// the vehicle is disarmed (docs/pilot-guide.md, "Before the dive"). Zero depth at the surface.
+// the vehicle is disarmed (docs/pilot-guide.md, "Before the dive"). Zero depth at the surface. On
+// the simulator, a forced arm past the failed checks, after the pilot confirms it (recorded as forced).
 
 export const PREARM_POLL_MS = 1000;
 
@@ -18,13 +19,18 @@ export class PrearmChecklist {
   /**
    * @param {HTMLElement} root the checklist's box
    * @param {import('./api.js').Api} api
-   * @param {{onMessage?: (text: string) => void, onError?: (text: string, err?: unknown) => void}} hooks
+   * @param {{onMessage?: (text: string) => void, onError?: (text: string, err?: unknown) => void,
+   *          onArmed?: () => void, confirm?: (text: string) => boolean}} hooks
    */
-  constructor(root, api, { onMessage, onError }) {
+  constructor(root, api, { onMessage, onError, onArmed, confirm }) {
     this.root = root;
     this.api = api;
     this.onMessage = onMessage;
     this.onError = onError;
+    this.onArmed = onArmed;
+    this.confirm = confirm ?? ((text) => window.confirm(text));
+    this.forceButton = /** @type {HTMLButtonElement} */ (root.querySelector("#force-arm"));
+    this.forceButton.onclick = () => this.forceArm();
     this.list = /** @type {HTMLElement} */ (root.querySelector("#prearm-list"));
     this.zeroButton = /** @type {HTMLButtonElement} */ (root.querySelector("#zero-depth"));
     this.zeroButton.disabled = !api.canWrite;
@@ -60,6 +66,23 @@ export class PrearmChecklist {
     this.last = out;
     this.root.dataset.ok = String(out.ok);
     this.list.replaceChildren(...out.checks.map((c) => this.item(c)));
+    // Only where a forced arm exists (the simulator), only while a check refuses, only with the token.
+    this.forceButton.hidden = !(out.force_allowed && !out.ok && this.api.canWrite);
+  }
+
+  // The simulator's forced arm: the pilot confirms, naming what is overridden; the server records it.
+  async forceArm() {
+    const failed = (this.last?.checks ?? []).filter((c) => c.state === "fail");
+    const names = failed.map((c) => `${LABELS[c.name] ?? c.name}: ${c.reason}`).join("\n");
+    if (!this.confirm(`Arm the SIMULATED vehicle past these failed pre-dive checks?\n\n${names}\n\n` +
+                      "The run records it as a forced arm.")) return;
+    try {
+      await this.api.arm(true);
+      this.onMessage?.(`Forced arm (simulator): ${failed.map((c) => LABELS[c.name] ?? c.name).join(", ")} overridden, recorded`);
+      this.onArmed?.();
+    } catch (err) {
+      this.onError?.(`Forced arm refused: ${err instanceof Error ? err.message : String(err)}`, err);
+    }
   }
 
   /** @param {PrearmCheckOut} c */
