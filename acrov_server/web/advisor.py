@@ -83,6 +83,16 @@ class Advice:
         return {"code": self.code, "message": self.message, "t_s": self.t_s, "evidence": self.evidence,
                 "action": self.action}
 
+    @property
+    def plot(self) -> list[list[float]]:
+        """The evidence's series worth plotting, ``[t_s, value]`` pairs: the payload's windows (W - B [N]) or
+        the oscillating axis' error (m or rad); empty for the others."""
+        for key in ("windows", "error"):
+            series = self.evidence.get(key)
+            if isinstance(series, list) and len(series) >= 2:
+                return [[float(t), float(v)] for t, v in series]
+        return []
+
 
 Change = tuple[str, Advice | None]  # (code, the advice now; None: it no longer holds)
 

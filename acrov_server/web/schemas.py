@@ -622,6 +622,9 @@ class AdviceOut(BaseModel):
     message: str = Field(description="What it means and what to do, in a pilot's words")
     t_s: float = Field(description="Vehicle time when it was raised or last changed [s]")
     evidence: dict[str, Any] = Field(description="The numbers and series behind it (SI units in each key)")
+    plot: list[list[float]] = Field(description="The evidence's series to plot, [t_s, "
+                                    "value] pairs: the payload's W - B windows [N], the oscillating axis' error "
+                                    "[m or rad] (empty: nothing to plot)")
     action: dict[str, Any] | None = Field(description="kind gains (changes: a partial gain edit), or kind hint")
 
 

@@ -392,11 +392,18 @@ def test_a_forced_arm_on_the_simulator_asks_first_names_the_failed_checks_and_is
     wait_until(page, f"() => {leak}.dataset.state === 'fail' && "
                      "!document.querySelector('[data-testid=force-arm]').hidden")
     asked: list[str] = []
-    page.once("dialog", lambda d: (asked.append(d.message), d.dismiss()))
+
+    def answer(accept: bool) -> Any:
+        def on_dialog(dialog: Any) -> None:
+            asked.append(dialog.message)
+            dialog.accept() if accept else dialog.dismiss()
+        return on_dialog
+
+    page.once("dialog", answer(False))
     force.click()
     assert len(asked) == 1 and "Leak" in asked[0] and "SIMULATED" in asked[0], asked
     assert server_mode(fresh)["armed"] is False  # declined: nothing sent
-    page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
+    page.once("dialog", answer(True))
     force.click()
     wait_armed(page, True)
     wait_text(page, "message-text", "Forced arm (simulator): Leak overridden")

@@ -8,14 +8,10 @@
 
 export const ADVICE_PREFIX = "advice_";
 
-// The evidence's series worth plotting: [t, value] pairs.
-/** @param {Record<string, unknown>} evidence @returns {number[][] | null} */
-export function evidenceSeries(evidence) {
-  for (const key of ["windows", "error"]) {
-    const s = evidence[key];
-    if (Array.isArray(s) && s.length >= 2 && s.every((p) => Array.isArray(p) && p.length === 2)) return s;
-  }
-  return null;
+// The evidence's series worth plotting: [t, value] pairs (the server's choice: AdviceOut.plot).
+/** @param {AdviceOut} advice @returns {number[][] | null} */
+export function evidenceSeries(advice) {
+  return advice.plot.length >= 2 ? advice.plot : null;
 }
 
 // A sparkline of [t, value] pairs as an SVG polyline, 160 x 32 px.
@@ -94,7 +90,7 @@ export class AdviceBook {
   decorate(li, alertCode, canWrite) {
     li.classList.add("advice");
     const a = this.details.get(alertCode);
-    const series = a ? evidenceSeries(a.evidence) : null;
+    const series = a ? evidenceSeries(a) : null;
     if (series) li.append(sparkline(series));
     const bar = document.createElement("span");
     bar.className = "advice-actions";

@@ -1137,6 +1137,11 @@ export interface components {
                 [key: string]: unknown;
             };
             /**
+             * Plot
+             * @description The evidence's series to plot, [t_s, value] pairs: the payload's W - B windows [N], the oscillating axis' error [m or rad] (empty: nothing to plot)
+             */
+            plot: number[][];
+            /**
              * Action
              * @description kind gains (changes: a partial gain edit), or kind hint
              */

@@ -23,7 +23,7 @@ async def advice(runtime: RuntimeDep, _: ReaderDep) -> list[AdviceOut]:
     """The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality, depth_drift), each with its
     evidence (the numbers and series behind it) and its one action (a gain change is applied with the
     ordinary PATCH /api/controller/gains, and reverted by its revert)."""
-    return [AdviceOut.model_validate(a.as_dict()) for a in runtime.advisor.current.values()
+    return [AdviceOut.model_validate({**a.as_dict(), "plot": a.plot}) for a in runtime.advisor.current.values()
             if a.pending_axis is None]
 
 
