@@ -243,9 +243,9 @@ def _design_l1(controller: str, config: Any, current: dict[str, Any],
                ts: Any) -> tuple[dict[str, float], list[str]]:
     """The L1 design rules' gains on ``config``, validated: both axes, else the one the validator accepts.
 
-    The rules change the design model and the reference model of both axes at once; when the
-    validator refuses that (e.g. the L1 condition made worse than the defaults'), each axis alone
-    is tried, and an axis it refuses keeps its current gains.
+    The rules change both axes' design models at once; when the validator refuses that (e.g. the
+    L1 condition made worse than the defaults'), each axis alone is tried, and an axis it refuses
+    keeps its current gains.
     """
     from acrov_core.analysis.validation import validate_gain_change
     from acrov_core.assistant.l1_design import l1_design
