@@ -148,6 +148,9 @@ class Runtime:
                                 publish=self._publish, estop_published=self._estop_published)
         self._estop_waiters: list[tuple[int, asyncio.Future[None]]] = []  # web side only
         self.offload = Offload(workers=settings.offload_workers, max_pending=settings.offload_queue)
+        # Jobs of tens of seconds (a retune: an identification and two simulated runs) have a worker of their
+        # own: in the pool above they would hold the gain validator, hence a gain edit and the arm's gains check.
+        self.long_offload = Offload(workers=1, max_pending=2)
         self.latest: TelemetryFrame | None = None
         self.snapshot: StateSnapshot = sup.snapshot()
         self.stopping = asyncio.Event()
@@ -609,4 +612,5 @@ class Runtime:
         except Exception:  # noqa: BLE001 - a pool that did not start has nothing to stop
             log.exception("the worker processes did not start")
         await asyncio.to_thread(self.offload.stop)
+        await asyncio.to_thread(self.long_offload.stop)
         self.marker.remove()  # last: a stop that did not get this far counts as unclean

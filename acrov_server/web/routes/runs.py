@@ -142,12 +142,14 @@ async def retune(run_id: str, runtime: RuntimeDep, _: TokenDep,
     """Identify the plant from the run, design gains for the controller on it, validate them and compare them
     with the run's gains on a simulated replay of its scenario (``acrov retune``).
 
-    Seconds of work, in a worker process: never on the control loop. Nothing is applied: the proposed gains
+    Seconds of work, in a worker process of its own: never on the control loop, never ahead of a gain check
+    (503 ``busy`` with Retry-After past two at once). Nothing is applied: the proposed gains
     are for ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
     """
     path, size = await _run_dir(runtime, run_id)
     name = _retuned_controller(path, controller)
-    result = await runtime.offload.run(run_retune, path, name, size)
+    # Its own worker (runtime.long_offload): tens of seconds that must not hold the gain validator's.
+    result = await runtime.long_offload.run(run_retune, path, name, size)
     if isinstance(result, Refused):
         raise InputError(("path", "run_id"), "; ".join(result.problems), problems=result.problems)
     return result
