@@ -45,6 +45,7 @@ from .history import FlightHistory
 from .retention_passes import RetentionPasses
 from acrov_server.control.loop import ControlLoop
 from acrov_server.jobs.offload import Offload
+from acrov_server.jobs.retune_jobs import RetuneJobs
 from acrov_server.control.disk_space import DiskGuard
 from acrov_server.control.recording import Recorder, mark_unfinished
 from acrov_server.control.retention import apply_retention
@@ -151,6 +152,7 @@ class Runtime:
         # Jobs of tens of seconds (a retune: an identification and two simulated runs) have a worker of their
         # own: in the pool above they would hold the gain validator, hence a gain edit and the arm's gains check.
         self.long_offload = Offload(workers=1, max_pending=2)
+        self.retunes = RetuneJobs(self.long_offload)
         self.latest: TelemetryFrame | None = None
         self.snapshot: StateSnapshot = sup.snapshot()
         self.stopping = asyncio.Event()
@@ -612,5 +614,6 @@ class Runtime:
         except Exception:  # noqa: BLE001 - a pool that did not start has nothing to stop
             log.exception("the worker processes did not start")
         await asyncio.to_thread(self.offload.stop)
+        self.retunes.cancel()
         await asyncio.to_thread(self.long_offload.stop)
         self.marker.remove()  # last: a stop that did not get this far counts as unclean

@@ -6,6 +6,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from acrov_core.assistant.retune import RetuneResult
 from acrov_core.controllers.registry import CONTROLLERS
 from acrov_core.plant.environment import Arm
 from acrov_core.experiments.metrics import RunMetrics
@@ -600,6 +601,17 @@ class PrearmSettingsOut(BaseModel):
     depth_zero_max_m: float = Field(description="Largest offset POST /api/depth/zero takes [m]")
     level_rad: float = Field(description="Roll and pitch within this of level [rad]")
     still_radps: float = Field(description="Body rates within this [rad/s]")
+
+
+class RetuneJobOut(BaseModel):
+    """A run's retune (``POST``/``GET /api/runs/{id}/retune``): running, done with its report, or refused."""
+
+    run_id: str
+    controller: str = Field(description="The controller the gains are designed for")
+    state: Literal["running", "done", "refused"]
+    result: RetuneResult | None = Field(description="The report, once done (nothing applied)")
+    problems: list[str] = Field(description="Why it was refused, one line each (a recording with nothing to "
+                                            "identify, a design that failed)")
 
 
 class AdviceSettingsOut(BaseModel):

@@ -47,7 +47,9 @@ ONLY_AFTER_A_FLIGHT = {"GET /api/runs/{run_id}/video/frame.jpg", "GET /api/runs/
                   "GET /api/runs/{run_id}/marks/{mark_id}.jpg", "GET /api/runs/{run_id}/report/{name}",
                   # Advice holds only while a flight shows its evidence (a payload, an oscillation...): the
                   # fuzzing's vehicle never does, so every valid code is a 404 "no such advice now".
-                  "POST /api/advice/{code}/dismiss"}
+                  "POST /api/advice/{code}/dismiss",
+                  # A run's retune is read only after a POST started one (its GET is 404 before).
+                  "GET /api/runs/{run_id}/retune"}
 
 
 def test_openapi_fuzz(server: LiveServer, tmp_path: Path) -> None:

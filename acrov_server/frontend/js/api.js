@@ -306,13 +306,14 @@ export class Api {
   run(id) { return this.get(`/api/runs/${encodeURIComponent(id)}`); }
   /** @param {string} id @param {number} [maxSamples] @returns {Promise<RunSeriesOut>} */
   runSeries(id, maxSamples = 6000) { return this.get(`/api/runs/${encodeURIComponent(id)}/series?max_samples=${maxSamples}`); }
-  // Seconds of work in the server's worker (identify, design, two simulated runs): over REST, not the
-  // socket's 5 s command wait; it changes nothing, so it is never a command.
-  /** @param {string} id @param {string} [controller] @returns {Promise<Schemas['RetuneResult']>} */
+  // Starts a run's retune (tens of seconds in the server's worker); retuneJob() reads it until it is done.
+  /** @param {string} id @param {string} [controller] @returns {Promise<Schemas['RetuneJobOut']>} */
   retune(id, controller) {
     const query = controller ? `?controller=${encodeURIComponent(controller)}` : "";
-    return this.fetchRequest("POST", `/api/runs/${encodeURIComponent(id)}/retune${query}`, { json: {} });
+    return this.post(`/api/runs/${encodeURIComponent(id)}/retune${query}`, {});
   }
+  /** @param {string} id @returns {Promise<Schemas['RetuneJobOut']>} */
+  retuneJob(id) { return this.get(`/api/runs/${encodeURIComponent(id)}/retune`); }
   /** @returns {Promise<AlertRecord[]>} */
   alerts() { return this.get("/api/alerts"); }
   /** @returns {Promise<ModeOut>} */

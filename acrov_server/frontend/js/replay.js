@@ -2,13 +2,14 @@
 // Recordings in the console: the server's runs (GET /api/runs) with their Table 8.3 metrics
 // (GET /api/runs/{id}), the replay of one run on the console's own charts and HUD from its
 // recorded telemetry (GET /api/runs/{id}/series): a time slider, play / pause and play speeds; and
-// the retune of a run (POST /api/runs/{id}/retune): the identified plant, the proposed gains and the
+// the retune of a run (POST /api/runs/{id}/retune starts it, GET reads it): the identified plant, the proposed gains and the
 // current and proposed gains side by side on a simulated replay, applied only by the pilot's Apply
 // (the ordinary gain edit: the validator, then Revert in the Gains panel).
 
 import { cm, deg, fmt } from "./units.js";
 
 const LIST_MAX = 8; // runs listed (newest first), each with its metrics
+const RETUNE_POLL_MS = 1000; // a retune takes tens of seconds: its state read once a second
 const TICK_MS = 100;
 export const SPEEDS = [0.5, 1, 2, 5, 10];
 
@@ -160,8 +161,18 @@ export class RecordingsPanel {
     box.dataset.state = "running";
     box.replaceChildren(el("p", "Identifying the plant, designing and simulating (seconds)…", "caption"));
     try {
-      this.showRetune(box, await this.api.retune(r.id));
-      box.dataset.state = "done";
+      let job = await this.api.retune(r.id);
+      while (job.state === "running") {
+        await new Promise((done) => setTimeout(done, RETUNE_POLL_MS));
+        job = await this.api.retuneJob(r.id);
+      }
+      if (job.state === "done" && job.result) {
+        this.showRetune(box, job.result);
+        box.dataset.state = "done";
+      } else {
+        box.dataset.state = "refused";
+        box.replaceChildren(el("p", `Retune refused: ${job.problems.join("; ")}`, "verdict error"));
+      }
     } catch (err) {
       box.dataset.state = "refused";
       box.replaceChildren(el("p", `Retune refused: ${err instanceof Error ? err.message : String(err)}`, "verdict error"));

@@ -766,15 +766,21 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        get?: never;
+        /**
+         * Retune Report
+         * @description The run's last retune: running, done (``result``: the report) or refused (``problems``: why, one line each).
+         */
+        get: operations["retune_report_api_runs__run_id__retune_get"];
         put?: never;
         /**
          * Retune
-         * @description Identify the plant from the run, design gains for the controller on it, validate them and compare them
-         *     with the run's gains on a simulated replay of its scenario (``acrov retune``).
+         * @description Start the retune of the run (``acrov retune``): identify the plant from it, design gains for the
+         *     controller on it, validate them and compare them with the run's gains on a simulated replay of its scenario.
          *
-         *     Seconds of work, in a worker process: never on the control loop. Nothing is applied: the proposed gains
-         *     are for ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
+         *     Answers at once (202, ``state`` running); ``GET`` on the same path reads the report when it is done (tens of
+         *     seconds, in a worker process of its own: never on the control loop, never ahead of a gain check). A run that
+         *     has a retune running gets that one. Nothing is applied: the proposed gains are for
+         *     ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
          */
         post: operations["retune_api_runs__run_id__retune_post"];
         delete?: never;
@@ -2669,6 +2675,31 @@ export interface components {
             pdf: string | null;
             /** Images */
             images: number;
+        };
+        /**
+         * RetuneJobOut
+         * @description A run's retune (``POST``/``GET /api/runs/{id}/retune``): running, done with its report, or refused.
+         */
+        RetuneJobOut: {
+            /** Run Id */
+            run_id: string;
+            /**
+             * Controller
+             * @description The controller the gains are designed for
+             */
+            controller: string;
+            /**
+             * State
+             * @enum {string}
+             */
+            state: "running" | "done" | "refused";
+            /** @description The report, once done (nothing applied) */
+            result: components["schemas"]["RetuneResult"] | null;
+            /**
+             * Problems
+             * @description Why it was refused, one line each (a recording with nothing to identify, a design that failed)
+             */
+            problems: string[];
         };
         /** RetuneResult */
         RetuneResult: {
@@ -6256,6 +6287,46 @@ export interface operations {
             };
         };
     };
+    retune_report_api_runs__run_id__retune_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RetuneJobOut"];
+                };
+            };
+            /** @description Unknown run, or no retune of it started */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
     retune_api_runs__run_id__retune_post: {
         parameters: {
             query?: {
@@ -6271,12 +6342,12 @@ export interface operations {
         requestBody?: never;
         responses: {
             /** @description Successful Response */
-            200: {
+            202: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["RetuneResult"];
+                    "application/json": components["schemas"]["RetuneJobOut"];
                 };
             };
             /** @description No Authorization: Bearer <pilot token>, or another token */
@@ -6304,6 +6375,15 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+            /** @description Two retunes are running already (Retry-After) */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
                 };
             };
         };

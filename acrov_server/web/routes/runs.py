@@ -15,10 +15,10 @@ from ..deps import ReaderDep, RuntimeDep, TokenDep
 from acrov_server.control.refusals import InputError, NotFound
 from acrov_server.control.recording import RUN_ID, list_runs, read_meta
 from ..runtime import Runtime
-from ..schemas import ErrorOut, RunDetail, RunSeriesOut, RunSummary, refusals
-from acrov_core.assistant.retune import RETUNED_CONTROLLERS, RetuneResult
+from ..schemas import ErrorOut, RetuneJobOut, RunDetail, RunSeriesOut, RunSummary, refusals
+from acrov_core.assistant.retune import RETUNED_CONTROLLERS
 from acrov_server.control.supervisor import Supervisor
-from acrov_server.jobs.work import SERIES_MAX_SAMPLES, Refused, run_metrics, run_retune, run_series
+from acrov_server.jobs.work import SERIES_MAX_SAMPLES, Refused, run_metrics, run_series
 
 router = APIRouter(prefix="/runs", tags=["runs"], route_class=GuardedRoute)
 WindowS = Annotated[float | None, Query(ge=0, le=1e7, allow_inf_nan=False,
@@ -133,23 +133,33 @@ def _retuned_controller(path: Path, asked: str | None) -> str:
                      f"{', '.join(RETUNED_CONTROLLERS)}")
 
 
-@router.post("/{run_id}/retune", response_model=RetuneResult,
-             responses={**refusals(token=True), 404: {"model": ErrorOut, "description": "Unknown run"}})
+@router.post("/{run_id}/retune", response_model=RetuneJobOut, status_code=202,
+             responses={**refusals(token=True), 404: {"model": ErrorOut, "description": "Unknown run"},
+                        503: {"model": ErrorOut, "description": "Two retunes are running already (Retry-After)"}})
 async def retune(run_id: str, runtime: RuntimeDep, _: TokenDep,
                  controller: Annotated[RetunedController | None, Query(
                      description="The controller to design gains for (default: the one the run flew)")] = None
                  ) -> dict[str, Any]:
-    """Identify the plant from the run, design gains for the controller on it, validate them and compare them
-    with the run's gains on a simulated replay of its scenario (``acrov retune``).
+    """Start the retune of the run (``acrov retune``): identify the plant from it, design gains for the
+    controller on it, validate them and compare them with the run's gains on a simulated replay of its scenario.
 
-    Seconds of work, in a worker process of its own: never on the control loop, never ahead of a gain check
-    (503 ``busy`` with Retry-After past two at once). Nothing is applied: the proposed gains
-    are for ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
+    Answers at once (202, ``state`` running); ``GET`` on the same path reads the report when it is done (tens of
+    seconds, in a worker process of its own: never on the control loop, never ahead of a gain check). A run that
+    has a retune running gets that one. Nothing is applied: the proposed gains are for
+    ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
     """
     path, size = await _run_dir(runtime, run_id)
     name = _retuned_controller(path, controller)
-    # Its own worker (runtime.long_offload): tens of seconds that must not hold the gain validator's.
-    result = await runtime.long_offload.run(run_retune, path, name, size)
-    if isinstance(result, Refused):
-        raise InputError(("path", "run_id"), "; ".join(result.problems), problems=result.problems)
-    return result
+    return runtime.retunes.start(run_id, name, path, size).as_dict()
+
+
+@router.get("/{run_id}/retune", response_model=RetuneJobOut,
+            responses={404: {"model": ErrorOut, "description": "Unknown run, or no retune of it started"}})
+async def retune_report(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> dict[str, Any]:
+    """The run's last retune: running, done (``result``: the report) or refused (``problems``: why, one line each)."""
+    await _run_dir(runtime, run_id)
+    job = runtime.retunes.get(run_id)
+    if job is None:
+        raise NotFound(f"no retune of run {run_id!r} since the server started: POST /api/runs/{run_id}/retune "
+                       "starts one")
+    return job.as_dict()
