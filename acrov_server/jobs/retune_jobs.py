@@ -101,6 +101,10 @@ class RetuneJobs:
         else:
             job.state, job.result = "done", result
 
+    async def wait(self) -> None:
+        """Until every job running now has finished."""
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+
     def cancel(self) -> None:
         """At shutdown: the running jobs end (their worker pool is stopped by its owner)."""
         for task in list(self._tasks):
