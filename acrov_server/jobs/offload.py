@@ -100,10 +100,18 @@ class Offload:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
 
-    def stop(self) -> None:
+    def stop(self, *, wait: bool = True) -> None:
+        """Stop the workers: after their running jobs (``wait``), or now, ending them (jobs of tens of seconds
+        must not hold a server's stop)."""
         pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        if pool is None:
+            return
+        # The processes, read before shutdown() forgets them (the executor has no public list before 3.14).
+        processes = list((getattr(pool, "_processes", None) or {}).values()) if not wait else []
+        pool.shutdown(wait=wait, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
 
 
 #: Workers run at this niceness: big parsing is background work, the server's threads come first.

@@ -6,7 +6,7 @@ hold a request open (a ground station's or a proxy's timeout, a browser tab put 
 request starts it and answers at once; the job runs in its own worker (the runtime's
 ``long_offload``), off the control loop and never ahead of a gain check, and its report is kept
 for the client to read. One job per run at a time, at most :data:`RUNNING_MAX` at once (the next
-is refused busy, with Retry-After), the last :data:`KEEP` kept.
+is refused, 409: valid, not now), the last :data:`KEEP` kept.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from acrov_server.control.refusals import Busy
+from acrov_server.control.refusals import Busy, Conflict
 
 from .offload import Offload
 from .work import Refused, run_retune
@@ -64,14 +64,15 @@ class RetuneJobs:
 
         Raises
         ------
-        Busy
-            :data:`RUNNING_MAX` retunes are running already.
+        Conflict
+            :data:`RUNNING_MAX` retunes are running already (nothing started).
         """
         current = self.jobs.get(run_id)
         if current is not None and current.state == "running":
             return current
         if sum(job.state == "running" for job in self.jobs.values()) >= RUNNING_MAX:
-            raise Busy(f"{RUNNING_MAX} retunes are running already: try again when one has finished")
+            raise Conflict(f"{RUNNING_MAX} retunes are running already: try again when one has finished "
+                           "(GET /api/runs/{id}/retune says when)")
         job = RetuneJob(run_id, controller)
         self.jobs.pop(run_id, None)
         self.jobs[run_id] = job

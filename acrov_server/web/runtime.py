@@ -615,5 +615,5 @@ class Runtime:
             log.exception("the worker processes did not start")
         await asyncio.to_thread(self.offload.stop)
         self.retunes.cancel()
-        await asyncio.to_thread(self.long_offload.stop)
+        await asyncio.to_thread(self.long_offload.stop, wait=False)  # a retune's tens of seconds: ended, not awaited
         self.marker.remove()  # last: a stop that did not get this far counts as unclean

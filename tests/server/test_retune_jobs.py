@@ -8,7 +8,7 @@ from typing import Any, cast
 
 import pytest
 
-from acrov_server.control.refusals import Busy
+from acrov_server.control.refusals import Conflict
 from acrov_server.jobs.offload import Offload
 from acrov_server.jobs.retune_jobs import KEEP, RUNNING_MAX, RetuneJobs
 from acrov_server.jobs.work import Refused
@@ -36,7 +36,7 @@ def test_one_job_per_run_at_most_running_max_and_the_answers_kept() -> None:
         assert jobs.start("run-a", "l1", Path("a"), None) is first  # a second click: the running one
         jobs.start("run-b", "pid", Path("b"), None)
         assert RUNNING_MAX == 2
-        with pytest.raises(Busy):
+        with pytest.raises(Conflict):
             jobs.start("run-c", "pid", Path("c"), None)
         offload.release.set()
         await jobs.wait()

@@ -134,8 +134,8 @@ def _retuned_controller(path: Path, asked: str | None) -> str:
 
 
 @router.post("/{run_id}/retune", response_model=RetuneJobOut, status_code=202,
-             responses={**refusals(token=True), 404: {"model": ErrorOut, "description": "Unknown run"},
-                        503: {"model": ErrorOut, "description": "Two retunes are running already (Retry-After)"}})
+             responses={**refusals(token=True, conflict="Two retunes are running already"),
+                        404: {"model": ErrorOut, "description": "Unknown run"}})
 async def retune(run_id: str, runtime: RuntimeDep, _: TokenDep,
                  controller: Annotated[RetunedController | None, Query(
                      description="The controller to design gains for (default: the one the run flew)")] = None
