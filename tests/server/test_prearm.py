@@ -180,6 +180,12 @@ def test_mavlink_arming_is_refused_with_a_prearm_statustext_and_force_works_in_t
         assert gcs.recv("HEARTBEAT") is not None
         gcs.sign(TOKEN)  # after the first message: pymavlink replaces its parser when it sees MAVLink 2
         gcs.heartbeat()
+        # This server's gains check is off: ARMING_CHECK is the mask without ArduPilot's parameters bit (32),
+        # and the setting reads as PRE_GAINS = 2 (off).
+        for name, expected in ((b"ARMING_CHECK", 25714.0 - 32), (b"PRE_GAINS", 2.0)):
+            gcs.mav.param_request_read_send(1, 1, name, -1)
+            value = gcs.recv("PARAM_VALUE", lambda m: m.param_id == name.decode())
+            assert value is not None and value.param_value == expected, (name, value)
         rest.sensor_fault("leak")
         wait_for(rest, lambda f: any(a["code"] == "leak" for a in f["alerts"]))
         ack = gcs.command(ARM, 1)
