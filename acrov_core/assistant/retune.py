@@ -5,7 +5,7 @@ on the recording's free decays, steps and holds (both axes, each parameter with 
 interval and whether it is identifiable); the identifiable estimates replace the recording's
 plant's values; for the PID, :func:`~acrov_core.analysis.tuning.tune_pid` designs each axis on
 that plant (its step test, Table 4.1 / Ziegler-Nichols, the safety adjustments); for the L1
-family, the L1 design rules (:mod:`acrov_core.assistant.l1_design`) do; the stability validator
+family, the L1 design rules (:mod:`acrov_core.analysis.l1_vehicle_design`) do; the stability validator
 checks the proposal against the current gains; and the scenario the recording flew (else
 ``nominal``) is simulated on the identified plant with the current and with the proposed gains,
 side by side (settling, RMSE, RMS thrust, margins). Nothing is applied: the pilot applies a
@@ -129,7 +129,7 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
         if controller == "pid":
             proposed, notes = _design(identified.config(), current)
         else:
-            proposed, notes = _design_l1(controller, identified.config(), current, ts)
+            proposed, notes = _design_l1(controller, identified.config(), current)
         reports = [_report(gains, current, str(plant_file), scenario, controller)
                    for gains in (current, {**current, **proposed})]
     if reports[1].depth_rmse_m > reports[0].depth_rmse_m:  # said, not hidden: the pilot decides with the figures
@@ -239,34 +239,30 @@ def _design(config: Any, current: dict[str, Any]) -> tuple[dict[str, float], lis
     return gains, notes
 
 
-def _design_l1(controller: str, config: Any, current: dict[str, Any],
-               ts: Any) -> tuple[dict[str, float], list[str]]:
-    """The L1 design rules' gains on ``config``, validated: both axes, else the one the validator accepts.
+def _design_l1(controller: str, config: Any, current: dict[str, Any]) -> tuple[dict[str, float], list[str]]:
+    """The L1 design rules' gains on ``config`` (:func:`~acrov_core.analysis.l1_vehicle_design.designed_l1_gains`).
 
-    The rules change both axes' design models at once; when the validator refuses that (e.g. the
-    L1 condition made worse than the defaults'), each axis alone is tried, and an axis it refuses
-    keeps its current gains.
+    The rules carry the controller's default design (made for App. E's vehicle) over to the identified
+    one: its design model, the stiffness scaled by the heave mass and the righting moment, the
+    reference model's damping ratio, the force bounds by the weight and W zG, and the depth rate gains
+    cut to the smallest fraction the validator accepts with the margins' floors met. The gains the
+    rules leave at their defaults keep the run's values. When no fraction passes, the current gains
+    are kept, with the validator's reasons.
     """
-    from acrov_core.analysis.validation import validate_gain_change
-    from acrov_core.assistant.l1_design import l1_design
-    from acrov_core.controllers.registry import controller_class
+    from acrov_core.analysis.l1_vehicle_design import designed_l1_gains
 
-    base = controller_class(controller)(current, context=config.controller_context())
-    proposal = l1_design(base.gains, config.vehicle, heave_speeds_mps=ts.depth_rate_est_mps,
-                         pitch_rates_radps=ts.pitch_rate_meas_radps)
-    depth = {k: v for k, v in proposal.changes.items() if k.startswith("depth") or k in ("mz_kg", "dz_nspm")}
-    pitch = {k: v for k, v in proposal.changes.items() if k not in depth}
-    notes = list(proposal.notes)
-    for attempt, what in ((proposal.changes, "both axes"), (depth, "depth alone"), (pitch, "pitch alone")):
-        verdict = validate_gain_change(base, attempt)
-        if verdict.ok:
-            if attempt is not proposal.changes:
-                notes.append(f"the validator refuses both axes together; {what} is proposed, the other axis keeps "
-                             "its current gains")
-            return dict(attempt), notes
-    notes.append("the validator refuses the design on either axis: current gains kept ("
-                 + "; ".join(verdict.errors) + ")")
-    return {}, notes
+    try:
+        gains, fraction, verdict = designed_l1_gains(controller, config.controller_context())
+    except ValueError as exc:
+        raise UserError(f"the L1 design failed on the identified plant: {exc}") from None
+    model = (f"the L1 design rules on the identified plant: design model Mz {gains.get('mz_kg', current['mz_kg']):.4g} "
+             f"kg, Dz {gains.get('dz_nspm', current['dz_nspm']):.4g} N s/m, Mtheta "
+             f"{gains.get('mtheta_kgm2', current['mtheta_kgm2']):.4g} kg m^2; stiffness, damping ratio and force "
+             f"bounds carried over from the default design; depth rate gains at {fraction:g} of their scaled values")
+    if not verdict.ok:
+        return {}, [model, "the validator refuses the design on the identified plant: current gains kept ("
+                    + "; ".join(verdict.errors) + ")"]
+    return gains, [model]
 
 
 def _report(gains: dict[str, Any], current: dict[str, Any], plant_file: str, scenario: str,

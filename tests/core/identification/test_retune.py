@@ -5,10 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from acrov_core.assistant.l1_design import equivalent_damping
 from acrov_core.cli import main
 from acrov_core.controllers.registry import controller_class
 from acrov_core.controllers.pid import PIDGains
@@ -42,33 +40,26 @@ def test_retune_recovers_the_pool_plant_and_proposes_validated_gains_no_worse_on
     assert load_plant(str(plant_out)).file_data()["vehicle"]["floatability_n"] == pytest.approx(-1.2, rel=0.15)
 
 
-def test_l1_retune_sets_the_design_model_from_the_identified_plant_validates_and_compares(
+def test_l1_retune_designs_by_the_l1_design_rules_on_the_identified_plant_validates_and_compares(
         dive: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["retune", str(dive), "--json", "--controller", "l1_ext_sat"]) == 0
     result = json.loads(capsys.readouterr().out)
     found = {p["key"]: p["value"] for p in result["parameters"]}
     current, proposed = result["current"], result["proposed"]
-    assert result["controller"] == "l1_ext_sat" and current["gains"] == controller_class("l1_ext_sat").Gains().model_dump(mode="json")
+    assert result["controller"] == "l1_ext_sat"
+    assert current["gains"] == controller_class("l1_ext_sat").Gains().model_dump(mode="json")
     changed = {k: v for k, v in proposed["gains"].items() if current["gains"][k] != v}
-    assert set(changed) == {"mz_kg", "dz_nspm", "mtheta_kgm2", "dtheta_nmsprad"}  # k_m, filter, augmentation kept
     pool = load_plant("pool").config().vehicle
-    assert changed["mz_kg"] == pytest.approx(pool.mass_kg + found["vehicle.added_mass_heave_kg"])
-    # l1_ext_sat's own margin: its depth model assumes a sixth of the damping (its 2 against App. E's 12).
-    linear = found["vehicle.damping_heave_nspm"]
-    assert linear / 6 < changed["dz_nspm"] < (linear + pool.quadratic_damping_heave_ns2pm2 * 0.1) / 6
+    # The design model is the identified vehicle's (mass plus the identified added mass) ...
+    assert changed["mz_kg"] == pytest.approx(pool.mass_kg + found["vehicle.added_mass_heave_kg"], rel=1e-3)
+    # ... its damping a sixth of the identified heave damping (l1_ext_sat's own margin: 2 against App. E's 12).
+    assert changed["dz_nspm"] == pytest.approx(found["vehicle.damping_heave_nspm"] / 6, rel=1e-3)
+    assert {"depth_km_p", "depth_km_d", "aug_depth_kp"} <= set(changed)  # stiffness by Mz, the damping ratio kept
     assert proposed["validator_ok"] and "l1_condition" in proposed["margins"]
     assert "depth_fixed_gain_margins" in proposed["margins"]
     for report in (current, proposed):  # both flown on the identified plant, side by side
         assert 0 < report["depth_rmse_m"] < 0.05 and report["rms_force_n"] > 0
-    assert any(line.startswith("depth: design model M") for line in result["design"])
-
-
-def test_equivalent_damping_is_the_least_squares_linear_fit_of_the_quadratic_term() -> None:
-    v = np.linspace(-0.2, 0.2, 41)
-    d = equivalent_damping(3.0, 10.0, np.append(v, np.nan))
-    fit = np.linalg.lstsq(v[:, None], 3.0 * v + 10.0 * v * np.abs(v), rcond=None)[0][0]
-    assert d == pytest.approx(fit)
-    assert equivalent_damping(3.0, 10.0, np.zeros(5)) == 3.0  # never moved: the linear term alone
+    assert result["design"][0].startswith("the L1 design rules on the identified plant")
 
 
 def test_retune_refuses_what_it_does_not_design_and_what_is_no_recording(tmp_path: Path,
