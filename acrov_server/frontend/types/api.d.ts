@@ -1455,7 +1455,9 @@ export interface components {
          * @description What the vertical thrusters allow: the reduced model at steady state (eq. 3.13) with the pair (eq. 7.4).
          *
          *     ``max_descent_rate_mps`` = (2 limit + (W - B)) / Dz and ``max_ascent_rate_mps`` =
-         *     (2 limit - (W - B)) / Dz are steady rates at zero pitch; ``max_pitch_rad`` is the largest
+         *     (2 limit - (W - B)) / Dz are steady rates at zero pitch (with the plant's quadratic heave
+         *     damping, the root of Dz w + D_n33 w |w| = F: :meth:`ReducedModel.steady_heave_rate_mps
+         *     <acrov_core.plant.reduced_model.ReducedModel.steady_heave_rate_mps>`); ``max_pitch_rad`` is the largest
          *     steady pitch with the depth held: asin(L1 (2 limit - |W - B|) / (W zG)).
          */
         Envelope: {
