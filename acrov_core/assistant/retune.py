@@ -1,14 +1,15 @@
-"""Retune from a dive: identify the plant from a recording, design PID gains on it, validate, compare.
+"""Retune from a dive: identify the plant from a recording, design gains on it, validate, compare.
 
 The chain is today's tools, one after the other: :func:`~acrov_core.identification.identify.identify`
 on the recording's free decays, steps and holds (both axes, each parameter with its 95 %
 interval and whether it is identifiable); the identifiable estimates replace the recording's
-plant's values; :func:`~acrov_core.analysis.tuning.tune_pid` designs each axis on that plant
-(its step test, Table 4.1 / Ziegler-Nichols, the safety adjustments); the stability validator
+plant's values; for the PID, :func:`~acrov_core.analysis.tuning.tune_pid` designs each axis on
+that plant (its step test, Table 4.1 / Ziegler-Nichols, the safety adjustments); for the L1
+family, the L1 design rules (:mod:`acrov_core.analysis.l1_vehicle_design`) do; the stability validator
 checks the proposal against the current gains; and the scenario the recording flew (else
 ``nominal``) is simulated on the identified plant with the current and with the proposed gains,
 side by side (settling, RMSE, RMS thrust, margins). Nothing is applied: the pilot applies a
-proposal with the ordinary gain edit. Only the PID is designed today.
+proposal with the ordinary gain edit. NASF is not designed (no design rule for it here).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ if TYPE_CHECKING:
 
 __all__ = ["ParameterReport", "GainsReport", "RetuneResult", "retune", "RETUNED_CONTROLLERS", "DEFAULT_HOLD"]
 
-RETUNED_CONTROLLERS = ("pid",)
+#: The controllers retune designs: the PID (the tuning assistant) and the L1 family (the L1 design rules).
+RETUNED_CONTROLLERS = ("pid", "l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat")
 #: Held at the plant's values: at a pool dive's speeds (a few cm/s) w |w| is a hundredth of w, so the
 #: quadratic dampings trade off against the linear ones and the recording cannot separate them
 #: (freed, the heave's drifts to several times its plausible range while the linear one goes to 0).
@@ -56,7 +58,8 @@ class GainsReport(BaseModel):
     validator_ok: bool
     errors: list[str]
     warnings: list[str]
-    margins: dict[str, Any] = Field(description="depth_margins and pitch_margins as the validator gives them")
+    margins: dict[str, Any] = Field(description="The validator's margins: depth_margins and pitch_margins (PID), "
+                                   "depth_ and pitch_fixed_gain_margins (extended L1), l1_condition (L1 family)")
     settling_time_s: float | None
     depth_rmse_m: float = Field(description="Steady-state depth RMSE of the scenario's run [m]")
     pitch_rmse_rad: float
@@ -76,8 +79,10 @@ class RetuneResult(BaseModel):
 
 
 def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
-           out: Path | None = None) -> RetuneResult:
+           out: Path | None = None, max_bytes: int | None = None) -> RetuneResult:
     """Identify, design, validate and compare (module docstring); ``out``: write the identified plant there.
+
+    ``max_bytes``: read only this much of the recording's CSV (the whole rows of a run still being written).
 
     Raises
     ------
@@ -92,12 +97,12 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
     from acrov_core.recording.recordings import load_timeseries
 
     if controller not in RETUNED_CONTROLLERS:
-        raise UserError(f"--controller {controller}: retune designs {', '.join(RETUNED_CONTROLLERS)} only for now "
-                        "(the L1 design rules are not wired in yet)")
+        raise UserError(f"--controller {controller}: retune designs {', '.join(RETUNED_CONTROLLERS)} only "
+                        "(no design rule for the others)")
     if not path.exists() or (path.is_dir() and not any((path / n).is_file()
                                                        for n in ("telemetry.csv", "timeseries.csv"))):
         raise UserError(f"{path}: not a recording (a folder with telemetry.csv or timeseries.csv)")
-    ts = load_timeseries(path)
+    ts = load_timeseries(path, max_bytes=max_bytes)
     plant_name = plant or recording_plant(path)
     spec = load_plant(plant_name)
     try:
@@ -120,9 +125,17 @@ def retune(path: Path, *, controller: str = "pid", plant: str | None = None,
         except OSError as exc:
             raise UserError(f"--out: cannot write {str(plant_file)!r}: {exc.strerror}") from None
         scenario = _recording_scenario(path)
-        current = _current_gains(path)
-        proposed, notes = _design(identified.config(), current)
-        reports = [_report(gains, current, str(plant_file), scenario) for gains in (current, {**current, **proposed})]
+        current = _current_gains(path, controller)
+        if controller == "pid":
+            proposed, notes = _design(identified.config(), current)
+        else:
+            proposed, notes = _design_l1(controller, identified.config(), current)
+        reports = [_report(gains, current, str(plant_file), scenario, controller)
+                   for gains in (current, {**current, **proposed})]
+    if reports[1].depth_rmse_m > reports[0].depth_rmse_m:  # said, not hidden: the pilot decides with the figures
+        notes.append(f"simulated on the identified plant, the proposal tracks depth worse than the current gains "
+                     f"(RMSE {100 * reports[1].depth_rmse_m:.2f} cm against {100 * reports[0].depth_rmse_m:.2f} cm): "
+                     "keeping the current gains is advised")
     return RetuneResult(recording=str(path), recording_plant=spec.name, scenario=scenario, controller=controller,
                         parameters=parameters, residual_rms=dict(result.residual_rms), current=reports[0],
                         proposed=reports[1], design=notes)
@@ -175,15 +188,17 @@ def _recording_scenario(path: Path) -> str:
     return name if isinstance(name, str) and name in scenario_names() else "nominal"
 
 
-def _current_gains(path: Path) -> dict[str, Any]:
-    """The PID gains the recording flew (meta.json's), else the defaults (App. E's)."""
-    from acrov_core.controllers.pid import PIDGains
+def _current_gains(path: Path, controller: str) -> dict[str, Any]:
+    """The gains of ``controller`` the recording flew (meta.json's), else its defaults (App. E's for the PID)."""
+    from acrov_core.controllers.registry import controller_class
     from acrov_core.recording.recordings import read_meta
 
     folder = path if path.is_dir() else path.parent
-    gains = read_meta(folder).get("gains")
-    base = PIDGains().model_dump(mode="json")
-    if isinstance(gains, dict) and set(gains) <= set(base):
+    meta = read_meta(folder)
+    gains = meta.get("gains")
+    base: dict[str, Any] = controller_class(controller).Gains().model_dump(mode="json")
+    flown = meta.get("controller", controller)  # an acrov run folder's meta names none: its gains are the run's
+    if flown == controller and isinstance(gains, dict) and set(gains) <= set(base):
         return {**base, **gains}
     return base
 
@@ -224,19 +239,47 @@ def _design(config: Any, current: dict[str, Any]) -> tuple[dict[str, float], lis
     return gains, notes
 
 
-def _report(gains: dict[str, Any], current: dict[str, Any], plant_file: str, scenario: str) -> GainsReport:
-    """Validator and simulated run of ``gains`` on the identified plant."""
+def _design_l1(controller: str, config: Any, current: dict[str, Any]) -> tuple[dict[str, float], list[str]]:
+    """The L1 design rules' gains on ``config`` (:func:`~acrov_core.analysis.l1_vehicle_design.designed_l1_gains`).
+
+    The rules carry the controller's default design (made for App. E's vehicle) over to the identified
+    one: its design model, the stiffness scaled by the heave mass and the righting moment, the
+    reference model's damping ratio, the force bounds by the weight and W zG, and the depth rate gains
+    cut to the smallest fraction the validator accepts with the margins' floors met. The gains the
+    rules leave at their defaults keep the run's values. When no fraction passes, the current gains
+    are kept, with the validator's reasons.
+    """
+    from acrov_core.analysis.l1_vehicle_design import designed_l1_gains
+
+    try:
+        gains, fraction, verdict = designed_l1_gains(controller, config.controller_context())
+    except ValueError as exc:
+        raise UserError(f"the L1 design failed on the identified plant: {exc}") from None
+    model = (f"the L1 design rules on the identified plant: design model Mz {gains.get('mz_kg', current['mz_kg']):.4g} "
+             f"kg, Dz {gains.get('dz_nspm', current['dz_nspm']):.4g} N s/m, Mtheta "
+             f"{gains.get('mtheta_kgm2', current['mtheta_kgm2']):.4g} kg m^2; stiffness, damping ratio and force "
+             f"bounds carried over from the default design; depth rate gains at {fraction:g} of their scaled values")
+    if not verdict.ok:
+        return {}, [model, "the validator refuses the design on the identified plant: current gains kept ("
+                    + "; ".join(verdict.errors) + ")"]
+    return gains, [model]
+
+
+def _report(gains: dict[str, Any], current: dict[str, Any], plant_file: str, scenario: str,
+            controller: str) -> GainsReport:
+    """Validator and simulated run of ``controller`` with ``gains`` on the identified plant."""
     from acrov_core.analysis.validation import validate_gain_change
-    from acrov_core.controllers.pid import PIDController
+    from acrov_core.controllers.registry import controller_class
     from acrov_core.experiments.runner import run_scenario
     from acrov_core.experiments.scenarios import load_scenario
 
     sc = load_scenario(scenario, plant=plant_file)
-    base = PIDController(current, context=sc.config().controller_context())
+    base = controller_class(controller)(current, context=sc.config().controller_context())
     verdict = validate_gain_change(base, {k: v for k, v in gains.items() if current.get(k) != v})
-    summary = run_scenario(sc, "pid", gains=gains).summary()
+    summary = run_scenario(sc, controller, gains=gains).summary()
     return GainsReport(gains=gains, validator_ok=verdict.ok, errors=list(verdict.errors),
                        warnings=list(verdict.warnings),
-                       margins={k: v for k, v in verdict.details.items() if k.endswith("_margins")},
+                       margins={k: v for k, v in verdict.details.items()
+                                if k.endswith("_margins") or k == "l1_condition"},
                        settling_time_s=summary["depth"]["settling_time_s"], depth_rmse_m=summary["depth"]["ss_rmse_m"],
                        pitch_rmse_rad=summary["pitch"]["ss_rmse_rad"], rms_force_n=summary["rms_force_n"])

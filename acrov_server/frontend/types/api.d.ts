@@ -759,6 +759,36 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/retune": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Retune Report
+         * @description The run's last retune: running, done (``result``: the report) or refused (``problems``: why, one line each).
+         */
+        get: operations["retune_report_api_runs__run_id__retune_get"];
+        put?: never;
+        /**
+         * Retune
+         * @description Start the retune of the run (``acrov retune``): identify the plant from it, design gains for the
+         *     controller on it, validate them and compare them with the run's gains on a simulated replay of its scenario.
+         *
+         *     Answers at once (202, ``state`` running); ``GET`` on the same path reads the report when it is done (tens of
+         *     seconds, in a worker process of its own: never on the control loop, never ahead of a gain check). A run that
+         *     has a retune running gets that one. Nothing is applied: the proposed gains are for
+         *     ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
+         */
+        post: operations["retune_api_runs__run_id__retune_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/video": {
         parameters: {
             query?: never;
@@ -941,7 +971,7 @@ export interface paths {
         };
         /**
          * Advice
-         * @description The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality), each with its
+         * @description The advice that holds now (payload, thrust_reserve, oscillation, sensor_quality, depth_drift), each with its
          *     evidence (the numbers and series behind it) and its one action (a gain change is applied with the
          *     ordinary PATCH /api/controller/gains, and reverted by its revert).
          */
@@ -1094,7 +1124,7 @@ export interface components {
              * Code
              * @enum {string}
              */
-            code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality";
+            code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality" | "depth_drift";
             /**
              * Message
              * @description What it means and what to do, in a pilot's words
@@ -1113,12 +1143,58 @@ export interface components {
                 [key: string]: unknown;
             };
             /**
+             * Plot
+             * @description The evidence's series to plot, [t_s, value] pairs: the payload's W - B windows [N], the oscillating axis' error [m or rad] (empty: nothing to plot)
+             */
+            plot: number[][];
+            /**
              * Action
              * @description kind gains (changes: a partial gain edit), or kind hint
              */
             action: {
                 [key: string]: unknown;
             } | null;
+        };
+        /**
+         * AdviceSettingsOut
+         * @description The advisor's thresholds (docs/server.md, "Advice while flying"; the settings ``advice_*``).
+         */
+        AdviceSettingsOut: {
+            /**
+             * Payload G
+             * @description A payload or buoyancy change advised from this many grams [g]
+             */
+            payload_g: number;
+            /**
+             * Window S
+             * @description The heave balance's window, vehicle time [s]
+             */
+            window_s: number;
+            /**
+             * Reserve Fraction
+             * @description A vertical thruster's reserve under this fraction of its limit...
+             */
+            reserve_fraction: number;
+            /**
+             * Reserve S
+             * @description ...for this long is advised, vehicle time [s]
+             */
+            reserve_s: number;
+            /**
+             * Noise Factor
+             * @description The depth's noise advised beyond this many times the datasheet's
+             */
+            noise_factor: number;
+            /**
+             * Depth Noise M
+             * @description The depth sensor's datasheet noise, standard deviation [m]
+             */
+            depth_noise_m: number;
+            /**
+             * Depth Drift Mps
+             * @description The depth sensor's datasheet drift at rest: a faster drift is advised [m/s]
+             */
+            depth_drift_mps: number;
         };
         /** AlertOut */
         AlertOut: {
@@ -1247,6 +1323,7 @@ export interface components {
             trajectory_budget_bytes: number;
             failsafes: components["schemas"]["FailsafesOut"];
             prearm: components["schemas"]["PrearmSettingsOut"];
+            advice: components["schemas"]["AdviceSettingsOut"];
             /** @description What the vertical thrusters allow (steady rates, pitch) and the depth limits: the bounds of the console's forms */
             envelope: components["schemas"]["Envelope"];
             /**
@@ -1378,7 +1455,9 @@ export interface components {
          * @description What the vertical thrusters allow: the reduced model at steady state (eq. 3.13) with the pair (eq. 7.4).
          *
          *     ``max_descent_rate_mps`` = (2 limit + (W - B)) / Dz and ``max_ascent_rate_mps`` =
-         *     (2 limit - (W - B)) / Dz are steady rates at zero pitch; ``max_pitch_rad`` is the largest
+         *     (2 limit - (W - B)) / Dz are steady rates at zero pitch (with the plant's quadratic heave
+         *     damping, the root of Dz w + D_n33 w |w| = F: :meth:`ReducedModel.steady_heave_rate_mps
+         *     <acrov_core.plant.reduced_model.ReducedModel.steady_heave_rate_mps>`); ``max_pitch_rad`` is the largest
          *     steady pitch with the depth held: asin(L1 (2 limit - |W - B|) / (W zG)).
          */
         Envelope: {
@@ -1509,6 +1588,40 @@ export interface components {
             };
             /** Path */
             path?: string | null;
+        };
+        /**
+         * GainsReport
+         * @description A set of gains on the identified plant: the validator's verdict and a simulated run of the scenario.
+         */
+        GainsReport: {
+            /** Gains */
+            gains: {
+                [key: string]: unknown;
+            };
+            /** Validator Ok */
+            validator_ok: boolean;
+            /** Errors */
+            errors: string[];
+            /** Warnings */
+            warnings: string[];
+            /**
+             * Margins
+             * @description The validator's margins: depth_margins and pitch_margins (PID), depth_ and pitch_fixed_gain_margins (extended L1), l1_condition (L1 family)
+             */
+            margins: {
+                [key: string]: unknown;
+            };
+            /** Settling Time S */
+            settling_time_s: number | null;
+            /**
+             * Depth Rmse M
+             * @description Steady-state depth RMSE of the scenario's run [m]
+             */
+            depth_rmse_m: number;
+            /** Pitch Rmse Rad */
+            pitch_rmse_rad: number;
+            /** Rms Force N */
+            rms_force_n: number;
         };
         /** GainsVerdictOut */
         GainsVerdictOut: {
@@ -2394,6 +2507,32 @@ export interface components {
             message: string;
         };
         /**
+         * ParameterReport
+         * @description One identified parameter (plant-file key and units).
+         */
+        ParameterReport: {
+            /** Key */
+            key: string;
+            /** Value */
+            value: number;
+            /** Ci Low */
+            ci_low: number;
+            /** Ci High */
+            ci_high: number;
+            /** Identifiable */
+            identifiable: boolean;
+            /**
+             * Recording Plant Value
+             * @description The recording's plant file's value
+             */
+            recording_plant_value: number | null;
+            /**
+             * Kept Because
+             * @description Identifiable, but outside the plant file's range: the plant's value is kept (why)
+             */
+            kept_because?: string | null;
+        };
+        /**
          * PitchMetrics
          * @description Pitch metrics of a run [s, rad]; None when not reached.
          */
@@ -2538,6 +2677,55 @@ export interface components {
             pdf: string | null;
             /** Images */
             images: number;
+        };
+        /**
+         * RetuneJobOut
+         * @description A run's retune (``POST``/``GET /api/runs/{id}/retune``): running, done with its report, or refused.
+         */
+        RetuneJobOut: {
+            /** Run Id */
+            run_id: string;
+            /**
+             * Controller
+             * @description The controller the gains are designed for
+             */
+            controller: string;
+            /**
+             * State
+             * @enum {string}
+             */
+            state: "running" | "done" | "refused";
+            /** @description The report, once done (nothing applied) */
+            result: components["schemas"]["RetuneResult"] | null;
+            /**
+             * Problems
+             * @description Why it was refused, one line each (a recording with nothing to identify, a design that failed)
+             */
+            problems: string[];
+        };
+        /** RetuneResult */
+        RetuneResult: {
+            /** Recording */
+            recording: string;
+            /** Recording Plant */
+            recording_plant: string;
+            /** Scenario */
+            scenario: string;
+            /** Controller */
+            controller: string;
+            /** Parameters */
+            parameters: components["schemas"]["ParameterReport"][];
+            /** Residual Rms */
+            residual_rms: {
+                [key: string]: number;
+            };
+            current: components["schemas"]["GainsReport"];
+            proposed: components["schemas"]["GainsReport"];
+            /**
+             * Design
+             * @description How each axis' proposal was obtained
+             */
+            design: string[];
         };
         /** RunDetail */
         RunDetail: {
@@ -6101,6 +6289,107 @@ export interface operations {
             };
         };
     };
+    retune_report_api_runs__run_id__retune_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RetuneJobOut"];
+                };
+            };
+            /** @description Unknown run, or no retune of it started */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    retune_api_runs__run_id__retune_post: {
+        parameters: {
+            query?: {
+                /** @description The controller to design gains for (default: the one the run flew) */
+                controller?: ("pid" | "l1" | "l1_ext_pid" | "l1_ext_np" | "l1_ext_sat") | null;
+            };
+            header?: never;
+            path: {
+                run_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            202: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RetuneJobOut"];
+                };
+            };
+            /** @description No Authorization: Bearer <pilot token>, or another token */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Unknown run */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Two retunes are running already */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
     video_api_runs__run_id__video_get: {
         parameters: {
             query?: never;
@@ -6558,7 +6847,7 @@ export interface operations {
                 "X-Lease"?: string | null;
             };
             path: {
-                code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality";
+                code: "payload" | "thrust_reserve" | "oscillation" | "sensor_quality" | "depth_drift";
             };
             cookie?: never;
         };

@@ -1,20 +1,22 @@
-"""Recorded runs: metadata, Table 8.3 metrics (optionally over a window), the replay series and the telemetry CSV."""
+"""Recorded runs: metadata, Table 8.3 metrics (optionally over a window), the replay series, the telemetry CSV
+and the retune of a run (identify, design, validate, compare: a report, nothing applied)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, AsyncIterator
+from typing import Annotated, Any, AsyncIterator, Literal, get_args
 
 import anyio
 from fastapi import APIRouter, Query
 from fastapi.responses import FileResponse, Response, StreamingResponse
 
 from ..access import GuardedRoute
-from ..deps import ReaderDep, RuntimeDep
+from ..deps import ReaderDep, RuntimeDep, TokenDep
 from acrov_server.control.refusals import InputError, NotFound
 from acrov_server.control.recording import RUN_ID, list_runs, read_meta
 from ..runtime import Runtime
-from ..schemas import ErrorOut, RunDetail, RunSeriesOut, RunSummary
+from ..schemas import ErrorOut, RetuneJobOut, RunDetail, RunSeriesOut, RunSummary, refusals
+from acrov_core.assistant.retune import RETUNED_CONTROLLERS
 from acrov_server.control.supervisor import Supervisor
 from acrov_server.jobs.work import SERIES_MAX_SAMPLES, Refused, run_metrics, run_series
 
@@ -113,3 +115,51 @@ async def telemetry_csv(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> Respo
     return StreamingResponse(_whole_rows(path / "telemetry.csv", size), media_type="text/csv",
                              headers={"Content-Length": str(size),
                                       "Content-Disposition": f'attachment; filename="{run_id}.csv"'})
+
+
+RetunedController = Literal["pid", "l1", "l1_ext_pid", "l1_ext_np", "l1_ext_sat"]
+assert set(get_args(RetunedController)) == set(RETUNED_CONTROLLERS)  # one list: the core's
+
+
+def _retuned_controller(path: Path, asked: str | None) -> str:
+    """The controller asked for, else the one the recording flew (refused, with the choices, if not designed)."""
+    if asked is not None:
+        return asked
+    flown = read_meta(path).get("controller")
+    if flown in RETUNED_CONTROLLERS:
+        return str(flown)
+    raise InputError(("query", "controller"),
+                     f"controller: the run flew {flown!r}, which retune does not design; give ?controller= one of "
+                     f"{', '.join(RETUNED_CONTROLLERS)}")
+
+
+@router.post("/{run_id}/retune", response_model=RetuneJobOut, status_code=202,
+             responses={**refusals(token=True, conflict="Two retunes are running already"),
+                        404: {"model": ErrorOut, "description": "Unknown run"}})
+async def retune(run_id: str, runtime: RuntimeDep, _: TokenDep,
+                 controller: Annotated[RetunedController | None, Query(
+                     description="The controller to design gains for (default: the one the run flew)")] = None
+                 ) -> dict[str, Any]:
+    """Start the retune of the run (``acrov retune``): identify the plant from it, design gains for the
+    controller on it, validate them and compare them with the run's gains on a simulated replay of its scenario.
+
+    Answers at once (202, ``state`` running); ``GET`` on the same path reads the report when it is done (tens of
+    seconds, in a worker process of its own: never on the control loop, never ahead of a gain check). A run that
+    has a retune running gets that one. Nothing is applied: the proposed gains are for
+    ``PATCH /api/controller/gains`` (the validator on the server's plant, Revert).
+    """
+    path, size = await _run_dir(runtime, run_id)
+    name = _retuned_controller(path, controller)
+    return runtime.retunes.start(run_id, name, path, size).as_dict()
+
+
+@router.get("/{run_id}/retune", response_model=RetuneJobOut,
+            responses={404: {"model": ErrorOut, "description": "Unknown run, or no retune of it started"}})
+async def retune_report(run_id: str, runtime: RuntimeDep, _: ReaderDep) -> dict[str, Any]:
+    """The run's last retune: running, done (``result``: the report) or refused (``problems``: why, one line each)."""
+    await _run_dir(runtime, run_id)
+    job = runtime.retunes.get(run_id)
+    if job is None:
+        raise NotFound(f"no retune of run {run_id!r} since the server started: POST /api/runs/{run_id}/retune "
+                       "starts one")
+    return job.as_dict()
