@@ -306,6 +306,14 @@ export class Api {
   run(id) { return this.get(`/api/runs/${encodeURIComponent(id)}`); }
   /** @param {string} id @param {number} [maxSamples] @returns {Promise<RunSeriesOut>} */
   runSeries(id, maxSamples = 6000) { return this.get(`/api/runs/${encodeURIComponent(id)}/series?max_samples=${maxSamples}`); }
+  // Starts a run's retune (tens of seconds in the server's worker); retuneJob() reads it until it is done.
+  /** @param {string} id @param {string} [controller] @returns {Promise<Schemas['RetuneJobOut']>} */
+  retune(id, controller) {
+    const query = controller ? `?controller=${encodeURIComponent(controller)}` : "";
+    return this.post(`/api/runs/${encodeURIComponent(id)}/retune${query}`, {});
+  }
+  /** @param {string} id @returns {Promise<Schemas['RetuneJobOut']>} */
+  retuneJob(id) { return this.get(`/api/runs/${encodeURIComponent(id)}/retune`); }
   /** @returns {Promise<AlertRecord[]>} */
   alerts() { return this.get("/api/alerts"); }
   /** @returns {Promise<ModeOut>} */
@@ -316,8 +324,8 @@ export class Api {
   setSetpoint(sp) { return this.put("/api/setpoint", sp); }
   /** @returns {Promise<ModeOut>} */
   estop() { return this.post("/api/estop", {}); }
-  /** @returns {Promise<ModeOut>} */
-  arm() { return this.post("/api/arm", {}); }
+  /** @param {boolean} [force] past failed pre-dive checks: the simulator only, recorded as forced @returns {Promise<ModeOut>} */
+  arm(force = false) { return this.post(force ? "/api/arm?force=true" : "/api/arm", {}); }
   /** @returns {Promise<Schemas['PrearmOut']>} */
   prearm() { return this.get("/api/prearm"); }
   /** @returns {Promise<Schemas['DepthZeroOut']>} */
