@@ -475,6 +475,7 @@ class Simulation:
         self.config = config or SimConfig()
         self.plant = Plant(self.config, seed=seed, events=events, engine=engine)
         self.controller = controller
+        self._compile_kernels(controller)
         self.reference_source = reference
         self.seed = seed
         self._recorder = _Recorder() if record else None
@@ -498,9 +499,20 @@ class Simulation:
 
     def set_controller(self, controller: ControlLaw | None, *, reference: Reference | None = None) -> None:
         """Switch controllers bumplessly: the new one starts from the thrust now applied."""
+        self._compile_kernels(controller)
         if controller is not None and self._last_sample is not None:
             controller.engage(self._last_sample, self._applied, reference)
         self.controller = controller
+
+    def _compile_kernels(self, controller: ControlLaw | None) -> None:
+        """A batch's controller runs its kernels compiled too (numba is imported already).
+
+        On the compiled engine only: the reference engine (the server's, one ``acrov run``'s)
+        imports no numba, and its controllers run their kernels interpreted (the same floats).
+        """
+        use = getattr(controller, "use_compiled_kernels", None)
+        if use is not None and self.plant.engine == "compiled":
+            use(True)
 
     def _reference(self, t_s: float, sample: SensorSample) -> Reference:
         if self.reference_source is not None:

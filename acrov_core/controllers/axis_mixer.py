@@ -34,6 +34,10 @@ class AxisMixer:
     def reset(self) -> None:
         self.inner.reset()
 
+    def use_compiled_kernels(self, on: bool = True) -> None:
+        """The inner controller's kernels compiled or interpreted (:meth:`Controller.use_compiled_kernels`)."""
+        self.inner.use_compiled_kernels(on)
+
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
         self.inner.engage(sample, current_output, reference)
 

@@ -36,6 +36,7 @@ from typing import Any, ClassVar, Generic, Literal, Mapping, NamedTuple, Protoco
 from pydantic import BaseModel
 
 from ..signals import Reference, SensorSample, Wrench
+from .kernel import Kernels, compiled, interpreted
 from acrov_core.plant.thrusters import ThrusterParams
 from acrov_core.plant.vehicle import VehicleParams
 
@@ -176,6 +177,8 @@ class Controller(ABC, Generic[G]):
     def __init__(self, gains: BaseModel | Mapping[str, Any] | None = None, *,
                  context: ControllerContext | None = None) -> None:
         self.context = context or ControllerContext()
+        self._k: Kernels = interpreted()
+        """The table of this controller's kernels (:mod:`.kernel`): interpreted unless switched."""
         self._gains = self._validated(gains if gains is not None else {})
         self._applied = Wrench(0.0, 0.0)
         self._saturated = (False, False)
@@ -256,6 +259,26 @@ class Controller(ABC, Generic[G]):
             None (the default) for a controller without a known depth law: no authority check.
         """
         return None
+
+    # --- kernels -----------------------------------------------------------------------
+    def use_compiled_kernels(self, on: bool = True) -> None:
+        """Run this controller's kernels compiled by numba (``on``) or interpreted; the same floats.
+
+        Batches switch them on (the simulation does, when its plant runs on the compiled engine);
+        the server's 10 Hz loop keeps them interpreted (docs/simulator.md, "Controllers as kernels").
+        A controller without kernels ignores it.
+
+        Raises
+        ------
+        ModuleNotFoundError
+            If ``on`` and numba is not installed.
+        """
+        self._k = compiled() if on else interpreted()
+
+    @property
+    def kernels_compiled(self) -> bool:
+        """Whether this controller runs its kernels compiled."""
+        return bool(self._k.compiled)
 
     # --- loop ------------------------------------------------------------------------
     @abstractmethod

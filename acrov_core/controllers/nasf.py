@@ -45,9 +45,11 @@ from pydantic import BaseModel, ConfigDict, Field
 from acrov_core.plant.kinematics import reduced_J_inv
 from ..signals import Reference, SensorSample, Wrench
 from .base import AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
+from .kernel import entry, kernel
 
 __all__ = ["NASFGains", "NASFController", "NASFLinearisation", "PARAMETER_NAMES", "SAFETY_BOUNDS", "regressor",
-           "body_acceleration", "combined_error"]
+           "body_acceleration", "combined_error", "nasf_params", "nasf_step", "nasf_engage", "PARAM_SIZE",
+           "STATE_SIZE", "IO_SIZE"]
 
 #: Order of theta_hat (eq. 4.13) and the telemetry names (units in the names).
 PARAMETER_NAMES = ("mz_kg", "dz_nspm", "wmb_n", "mtheta_kgm2", "dtheta_nmsprad", "zgw_nm")
@@ -105,6 +107,20 @@ def combined_error(e: np.ndarray, e_dot: np.ndarray, c0: float, c1: float) -> np
     return c0 * e + c1 * e_dot
 
 
+kernel(reduced_J_inv)  # the kernels below call it: compiled with them, from its own source
+
+
+@kernel
+def _body_acceleration(a_nz: float, a_ntheta: float, roll: float, pitch: float, roll_rate: float, pitch_rate: float,
+                       depth_rate: float) -> tuple[float, float]:
+    """:func:`body_acceleration` on floats (the kernels' form)."""
+    cphi, sphi = math.cos(roll), math.sin(roll)
+    cth, sth = math.cos(pitch), math.sin(pitch)
+    a_bz = cphi * cth * a_nz - (sth * cphi * pitch_rate + cth * sphi * roll_rate) * depth_rate
+    a_bt = cphi * a_ntheta - sphi * roll_rate * pitch_rate
+    return a_bz, a_bt
+
+
 def body_acceleration(a_n: np.ndarray, roll: float, pitch: float, roll_rate: float, pitch_rate: float,
                       depth_rate: float) -> np.ndarray:
     """Commanded body acceleration a_b = d/dt(J_r^-1 eta_dot) with eta_dd = a_n (eq. 4.8, 4.16).
@@ -120,30 +136,160 @@ def body_acceleration(a_n: np.ndarray, roll: float, pitch: float, roll_rate: flo
     depth_rate : float
         z_dot [m/s].
     """
-    cphi, sphi = math.cos(roll), math.sin(roll)
-    cth, sth = math.cos(pitch), math.sin(pitch)
-    a_bz = cphi * cth * a_n[0] - (sth * cphi * pitch_rate + cth * sphi * roll_rate) * depth_rate
-    a_bt = cphi * a_n[1] - sphi * roll_rate * pitch_rate
-    return np.array([a_bz, a_bt])
+    return np.array(_body_acceleration(float(a_n[0]), float(a_n[1]), roll, pitch, roll_rate, pitch_rate, depth_rate))
+
+
+@kernel
+def _fill_regressor(phi: np.ndarray, a_bz: float, a_bt: float, w: float, q: float, roll: float, pitch: float) -> None:
+    """Phi_r of eq. 4.14 into ``phi`` (2, 6)."""
+    cc = math.cos(pitch) * math.cos(roll)
+    phi[0, 0], phi[0, 1], phi[0, 2], phi[0, 3], phi[0, 4], phi[0, 5] = a_bz, w, -cc, 0.0, 0.0, 0.0
+    phi[1, 0], phi[1, 1], phi[1, 2], phi[1, 3], phi[1, 4], phi[1, 5] = 0.0, 0.0, 0.0, a_bt, q, math.sin(pitch)
 
 
 def regressor(a_b: np.ndarray, w: float, q: float, roll: float, pitch: float) -> np.ndarray:
     """The 2x6 regressor Phi_r of eq. 4.14 (body frame)."""
-    cc = math.cos(pitch) * math.cos(roll)
-    return np.array([
-        [a_b[0], w, -cc, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, a_b[1], q, math.sin(pitch)],
-    ])
+    phi = np.empty((2, 6))
+    _fill_regressor(phi, float(a_b[0]), float(a_b[1]), w, q, roll, pitch)
+    return phi
 
 
-def _finite_sample(s: SensorSample) -> bool:
-    return s.valid and all(math.isfinite(v) for v in (s.depth_m, s.pitch_rad, s.roll_rad, s.depth_rate_mps,
-                                                       s.pitch_rate_radps, s.roll_rate_radps))
+# --------------------------------------------------------------------------------------
+# The law as kernels over arrays (:mod:`.kernel`)
+# --------------------------------------------------------------------------------------
+# Parameters (nasf_params): y_A's weights, a_n's gains per axis, Gamma, the adapt flags, the
+# integral bounds, dt, the safety ranges (lower, upper per parameter).
+_C0, _C1, _DKP, _DKI, _DKD, _PKP, _PKI, _PKD, _GAMMA = range(9)
+_ADAPT, _DLIM, _PLIM, _DT, _LOW, _HIGH = 9, 15, 16, 17, 18, 24
+PARAM_SIZE = 30
+# State: theta_hat (eq. 4.13's order), int(e) [m s, rad s], the output [N, N m], the last y_A.
+_THETA, _INTEGRAL, _OUT, _YA = 0, 6, 8, 10
+STATE_SIZE = 12
+# Inputs: the packet, the reference, the axes' saturation, the output to take over (engage).
+_VALID, _Z, _PITCH, _ROLL, _Z_RATE, _PITCH_RATE, _ROLL_RATE = range(7)
+_R_Z, _R_PITCH, _R_Z_RATE, _R_PITCH_RATE, _R_Z_ACC, _R_PITCH_ACC = range(7, 13)
+_SAT_Z, _SAT_PITCH, _TAKE_Z, _TAKE_PITCH = 13, 14, 15, 16
+IO_SIZE = 17
 
 
-def _finite_reference(r: Reference) -> bool:
-    return all(math.isfinite(v) for v in (r.depth_m, r.pitch_rad, r.depth_rate_mps, r.pitch_rate_radps,
-                                          r.depth_acc_mps2, r.pitch_acc_radps2))
+def nasf_params(gains: NASFGains, period_s: float) -> np.ndarray:
+    """The kernels' parameter vector of ``gains`` at the control period ``period_s`` [s]."""
+    return np.array([gains.c0, gains.c1, gains.depth_kp, gains.depth_ki, gains.depth_kd, gains.pitch_kp,
+                     gains.pitch_ki, gains.pitch_kd, gains.gamma, *map(float, gains.adapt),
+                     gains.depth_integral_limit_m_s, gains.pitch_integral_limit_rad_s, period_s,
+                     *(lo for lo, _ in SAFETY_BOUNDS), *(hi for _, hi in SAFETY_BOUNDS)], dtype=np.float64)
+
+
+@kernel
+def _usable(io: np.ndarray) -> bool:
+    """A valid packet and a reference with finite values (else the output holds)."""
+    if io[_VALID] == 0.0:
+        return False
+    for i in range(_Z, _SAT_Z):
+        if not math.isfinite(io[i]):
+            return False
+    return True
+
+
+@kernel
+def _regressor_of(p: np.ndarray, s: np.ndarray, io: np.ndarray, ez: float, et: float, ez_dot: float,
+                  et_dot: float) -> np.ndarray:
+    """Phi_r (2, 6) of this period from a_n (eq. 4.15) mapped to the body frame (eq. 4.16)."""
+    a_nz = io[_R_Z_ACC] - p[_DKP] * ez - p[_DKI] * s[_INTEGRAL] - p[_DKD] * ez_dot
+    a_nt = io[_R_PITCH_ACC] - p[_PKP] * et - p[_PKI] * s[_INTEGRAL + 1] - p[_PKD] * et_dot
+    roll, pitch = io[_ROLL], io[_PITCH]
+    a_bz, a_bt = _body_acceleration(a_nz, a_nt, roll, pitch, io[_ROLL_RATE], io[_PITCH_RATE], io[_Z_RATE])
+    to_w, to_q = reduced_J_inv(roll, pitch)
+    phi = np.empty((2, 6))
+    _fill_regressor(phi, a_bz, a_bt, to_w * io[_Z_RATE], to_q * io[_PITCH_RATE], roll, pitch)
+    return phi
+
+
+@kernel
+def _integrate(p: np.ndarray, s: np.ndarray, io: np.ndarray, ez: float, et: float) -> None:
+    """int(e) += e dt per axis, bounded; a saturated axis may only unwind (conditional integration).
+
+    e > 0 asks for upward / nose-down force, which is the sign of -int(e) in a_n.
+    """
+    dt = p[_DT]
+    for i in range(2):
+        error = ez if i == 0 else et
+        held = s[_INTEGRAL + i]
+        limit = p[_DLIM + i]
+        step = error * dt
+        if io[_SAT_Z + i] != 0.0 and step * held >= 0.0:
+            step = 0.0
+        v = held + step
+        s[_INTEGRAL + i] = -limit if v < -limit else (limit if v > limit else v)
+
+
+@kernel
+def _adapt(p: np.ndarray, s: np.ndarray, io: np.ndarray, phi: np.ndarray, ya_z: float, ya_t: float) -> None:
+    """theta_hat += dt theta_hat_dot (eq. 4.17) for the adapting parameters, within the safety ranges."""
+    j_z, j_theta = reduced_J_inv(io[_ROLL], io[_PITCH])
+    weighted = np.empty(2)
+    weighted[0], weighted[1] = j_z * ya_z, j_theta * ya_t
+    rate = -p[_GAMMA] * np.dot(phi.T, weighted)
+    dt = p[_DT]
+    new = np.empty(6)
+    for k in range(6):
+        new[k] = s[_THETA + k] + dt * (rate[k] if p[_ADAPT + k] != 0.0 else 0.0)
+    for k in range(6):
+        if not math.isfinite(new[k]):
+            return
+    for k in range(6):
+        v, lo, hi = new[k], p[_LOW + k], p[_HIGH + k]
+        s[_THETA + k] = lo if v < lo else (hi if v > hi else v)
+
+
+@entry("void(float64[::1], float64[::1], float64[::1])")
+def nasf_step(p: np.ndarray, s: np.ndarray, io: np.ndarray) -> None:
+    """One period: tau = Phi_r theta_hat (eq. 4.12) left at ``s[8:10]``; then the adaptation.
+
+    An unusable packet or reference, or a non-finite tau, holds the output and the estimates.
+    """
+    if not _usable(io):
+        return
+    ez, et = io[_Z] - io[_R_Z], io[_PITCH] - io[_R_PITCH]
+    ez_dot, et_dot = io[_Z_RATE] - io[_R_Z_RATE], io[_PITCH_RATE] - io[_R_PITCH_RATE]
+    _integrate(p, s, io, ez, et)
+    phi = _regressor_of(p, s, io, ez, et, ez_dot, et_dot)
+    tau = np.dot(phi, s[_THETA:_THETA + 6])   # eq. 4.12 (numpy's product: BLAS' order of the sums)
+    if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+        return
+    ya_z = p[_C0] * ez + p[_C1] * ez_dot
+    ya_t = p[_C0] * et + p[_C1] * et_dot
+    s[_YA], s[_YA + 1] = ya_z, ya_t
+    _adapt(p, s, io, phi, ya_z, ya_t)
+    s[_OUT], s[_OUT + 1] = tau[0], tau[1]
+
+
+@entry("void(float64[::1], float64[::1], float64[::1])")
+def nasf_engage(p: np.ndarray, s: np.ndarray, io: np.ndarray) -> None:
+    """Bumpless: the int(e) that makes the next output ``io``'s take-over wrench (the state reset before).
+
+    tau = Phi theta_hat is affine in int(e) through a_b (the Mz and Mtheta columns), so the
+    integral that gives the take-over output is solved for per axis; what the integral
+    bounds cannot absorb is left as a step.
+    """
+    s[_OUT], s[_OUT + 1] = io[_TAKE_Z], io[_TAKE_PITCH]
+    if not _usable(io):
+        return
+    ez, et = io[_Z] - io[_R_Z], io[_PITCH] - io[_R_PITCH]
+    ez_dot, et_dot = io[_Z_RATE] - io[_R_Z_RATE], io[_PITCH_RATE] - io[_R_PITCH_RATE]
+    s[_INTEGRAL], s[_INTEGRAL + 1] = 0.0, 0.0
+    tau0 = np.dot(_regressor_of(p, s, io, ez, et, ez_dot, et_dot), s[_THETA:_THETA + 6])
+    # d tau / d int(e): a_b depends on int(e) through -Ki cos(.) and tau through M_hat.
+    to_w, to_q = reduced_J_inv(io[_ROLL], io[_PITCH])
+    slope_z = -p[_DKI] * to_w * s[_THETA]
+    slope_t = -p[_PKI] * to_q * s[_THETA + 3]
+    for i in range(2):
+        slope = slope_z if i == 0 else slope_t
+        wanted = (io[_TAKE_Z + i] - tau0[i]) / slope if abs(slope) > 1e-12 else 0.0
+        # The first step integrates e once more: pre-compensate it.
+        wanted = wanted - (ez if i == 0 else et) * p[_DT]
+        limit = p[_DLIM + i]
+        s[_INTEGRAL + i] = -limit if wanted < -limit else (limit if wanted > limit else wanted)
 
 
 @dataclass(frozen=True)
@@ -205,110 +351,57 @@ class NASFController(Controller[NASFGains]):
                         f"only the model term wmb0_n = {gains.wmb0_n:g} N, not counted as authority, may offset it")
 
     def reset(self) -> None:
-        g = self.gains
-        self.theta_hat = g.initial_estimates()
-        self.integral = np.zeros(2)   # int(e) [m s, rad s]
-        self.output = Wrench(0.0, 0.0)
-        self._last_ya = np.zeros(2)
+        self._p = nasf_params(self.gains, self.context.period_s)
+        self._s = np.zeros(STATE_SIZE)
+        self._s[_THETA:_THETA + 6] = self.gains.initial_estimates()
+        self._io = np.zeros(IO_SIZE)
 
-    # --- the law ---------------------------------------------------------------------
-    def _errors(self, s: SensorSample, r: Reference) -> tuple[np.ndarray, np.ndarray]:
-        e = np.array([s.depth_m - r.depth_m, s.pitch_rad - r.pitch_rad])
-        e_dot = np.array([s.depth_rate_mps - r.depth_rate_mps, s.pitch_rate_radps - r.pitch_rate_radps])
-        return e, e_dot
+    @property
+    def theta_hat(self) -> np.ndarray:
+        """The estimates theta_hat (6,) in eq. 4.13's order (a copy)."""
+        return self._s[_THETA:_THETA + 6].copy()
 
-    def _regressor(self, s: SensorSample, r: Reference, e: np.ndarray, e_dot: np.ndarray) -> np.ndarray:
-        g = self.gains
-        kp = np.array([g.depth_kp, g.pitch_kp])
-        ki = np.array([g.depth_ki, g.pitch_ki])
-        kd = np.array([g.depth_kd, g.pitch_kd])
-        a_n = np.array([r.depth_acc_mps2, r.pitch_acc_radps2]) - kp * e - ki * self.integral - kd * e_dot
-        a_b = body_acceleration(a_n, s.roll_rad, s.pitch_rad, s.roll_rate_radps, s.pitch_rate_radps,
-                                s.depth_rate_mps)
-        to_w, to_q = reduced_J_inv(s.roll_rad, s.pitch_rad)
-        w = to_w * s.depth_rate_mps
-        q = to_q * s.pitch_rate_radps
-        return regressor(a_b, w, q, s.roll_rad, s.pitch_rad)
+    @property
+    def integral(self) -> np.ndarray:
+        """int(e) per axis (2,) [m s, rad s] (a copy)."""
+        return self._s[_INTEGRAL:_INTEGRAL + 2].copy()
 
-    def _adapt(self, phi: np.ndarray, s: SensorSample, y_a: np.ndarray) -> None:
-        g = self.gains
-        j_inv = np.array(reduced_J_inv(s.roll_rad, s.pitch_rad))
-        rate = (-g.gamma * (phi.T @ (j_inv * y_a))).tolist()        # eq. 4.17
-        # The rest on six floats, numpy's operations one by one (np.where, +, np.clip: the same
-        # numbers; numpy's per-call cost on six elements was a tenth of a period).
-        dt = self.context.period_s
-        new = [t + dt * (r if adapt else 0.0) for t, r, adapt in zip(self.theta_hat.tolist(), rate, g.adapt)]
-        if all(map(math.isfinite, new)):
-            self.theta_hat = np.array([lo if v < lo else (hi if v > hi else v)
-                                       for v, (lo, hi) in zip(new, SAFETY_BOUNDS)])
+    @property
+    def output(self) -> Wrench:
+        """The last output."""
+        return Wrench(self._s.item(_OUT), self._s.item(_OUT + 1))
 
-    def _integrate(self, e: np.ndarray) -> None:
-        g = self.gains
-        dt = self.context.period_s
-        out = []
-        for error, held, saturated, limit in zip(e.tolist(), self.integral.tolist(), self._saturated,
-                                                 (g.depth_integral_limit_m_s, g.pitch_integral_limit_rad_s)):
-            step = error * dt
-            # Conditional integration: a saturated axis may only unwind (e > 0 asks for upward/nose-down
-            # force, which is the sign of -int(e) in a_n).
-            if saturated and step * held >= 0.0:
-                step = 0.0
-            v = held + step
-            out.append(-limit if v < -limit else (limit if v > limit else v))
-        self.integral = np.array(out)
+    def _load(self, s: SensorSample, r: Reference) -> np.ndarray:
+        """The kernels' inputs of this period (one numpy call: a tuple into the slice)."""
+        io = self._io
+        sat_z, sat_t = self._saturated
+        io[:_TAKE_Z] = (s.valid, s.depth_m, s.pitch_rad, s.roll_rad, s.depth_rate_mps, s.pitch_rate_radps,
+                        s.roll_rate_radps, r.depth_m, r.pitch_rad, r.depth_rate_mps, r.pitch_rate_radps,
+                        r.depth_acc_mps2, r.pitch_acc_radps2, sat_z, sat_t)
+        return io
 
     def step(self, sample: SensorSample, reference: Reference) -> Wrench:
-        if not (_finite_sample(sample) and _finite_reference(reference)):
-            return self.output
-        e, e_dot = self._errors(sample, reference)
-        self._integrate(e)
-        phi = self._regressor(sample, reference, e, e_dot)
-        tau_z, tau_theta = (phi @ self.theta_hat).tolist()   # eq. 4.12
-        if not (math.isfinite(tau_z) and math.isfinite(tau_theta)):
-            return self.output
-        y_a = combined_error(e, e_dot, self.gains.c0, self.gains.c1)
-        self._last_ya = y_a
-        self._adapt(phi, sample, y_a)
-        self.output = Wrench(tau_z, tau_theta)
+        self._k.nasf_step(self._p, self._s, self._load(sample, reference))
         return self.output
 
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
-        """Bumpless: choose int(e) so that the next output equals ``current_output``.
-
-        tau = Phi theta_hat is affine in int(e) through a_b (the Mz and Mtheta columns), so
-        the integral that gives ``current_output`` is solved for per axis; what the integral
-        bounds cannot absorb is left as a step.
-        """
+        """Bumpless: choose int(e) so that the next output equals ``current_output`` (:func:`nasf_engage`)."""
         self.reset()
-        ref = reference or Reference.hold(sample.depth_m, sample.pitch_rad)
-        if not (_finite_sample(sample) and _finite_reference(ref)):
-            self.output = current_output
-            return
-        e, e_dot = self._errors(sample, ref)
-        g = self.gains
-        self.integral = np.zeros(2)
-        tau0 = self._regressor(sample, ref, e, e_dot) @ self.theta_hat
-        # d tau / d int(e): a_b depends on int(e) through -Ki cos(.) and tau through M_hat.
-        to_w, to_q = reduced_J_inv(sample.roll_rad, sample.pitch_rad)
-        slope = np.array([-g.depth_ki * to_w * self.theta_hat[0], -g.pitch_ki * to_q * self.theta_hat[3]])
-        target = np.array([current_output.tau_z_n, current_output.tau_theta_nm])
-        limits = np.array([g.depth_integral_limit_m_s, g.pitch_integral_limit_rad_s])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            wanted = np.where(np.abs(slope) > 1e-12, (target - tau0) / slope, 0.0)
-        # The first step integrates e once more: pre-compensate it.
-        wanted = wanted - e * self.context.period_s
-        self.integral = np.clip(wanted, -limits, limits)
-        self.output = current_output
+        io = self._load(sample, reference or Reference.hold(sample.depth_m, sample.pitch_rad))
+        io[_TAKE_Z], io[_TAKE_PITCH] = current_output.tau_z_n, current_output.tau_theta_nm
+        self._k.nasf_engage(self._p, self._s, io)
 
     def _on_gains_changed(self, old: NASFGains, new: NASFGains) -> None:
         # Keep the estimates and integrator (a gain edit must not reset what was learnt);
         # restart from the new initial estimates only for the parameters that stop adapting.
-        mask = np.asarray(new.adapt)
-        self.theta_hat = np.where(mask, self.theta_hat, new.initial_estimates())
+        theta = self._s[_THETA:_THETA + 6]
+        theta[:] = np.where(np.asarray(new.adapt), theta, new.initial_estimates())
+        self._p = nasf_params(new, self.context.period_s)
 
     def internal_state(self) -> dict[str, float]:
         # Every period, for the recorder: tolist() once, not a numpy scalar per entry.
-        out = dict(zip(_STATE_KEYS, self.theta_hat.tolist()))
-        out["nasf_depth_integral_m_s"], out["nasf_pitch_integral_rad_s"] = self.integral.tolist()
-        out["nasf_ya_depth_m"], out["nasf_ya_pitch_rad"] = self._last_ya.tolist()
+        values = self._s.tolist()
+        out = dict(zip(_STATE_KEYS, values[_THETA:_THETA + 6]))
+        out["nasf_depth_integral_m_s"], out["nasf_pitch_integral_rad_s"] = values[_INTEGRAL:_INTEGRAL + 2]
+        out["nasf_ya_depth_m"], out["nasf_ya_pitch_rad"] = values[_YA:_YA + 2]
         return out

@@ -16,16 +16,19 @@ additions, in the manner of ArduPilot's AC_PID:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..signals import Reference, SensorSample, Wrench
 from .base import AuthorityTerm, Axis, Controller, DepthLaw, Linearisation
+from .kernel import entry, kernel
+from .pid_axis import AXIS_SIZE, OUTPUT, PIDAxis, pid_axis_engage, pid_axis_update
 
-__all__ = ["PIDGains", "PIDController", "PIDAxis", "PIDLoop", "PIDLinearisation", "integral_authority"]
+__all__ = ["PIDGains", "PIDController", "PIDAxis", "PIDLoop", "PIDLinearisation", "integral_authority",
+           "pid_params", "pid_step", "pid_engage", "PARAM_SIZE", "STATE_SIZE", "IO_SIZE"]
 
 Gain = Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)]
 
@@ -51,51 +54,6 @@ class PIDGains(BaseModel):
     depth_derivative: Literal["observer", "difference"] = Field(
         "observer", description="Depth rate of the derivative: the depth-rate observer's ('observer'), or the "
                                 "backward difference of the measured depth ('difference', the thesis')")
-
-
-class PIDAxis:
-    """One PID channel with its integral term and filtered derivative term (plain floats).
-
-    Shared by the PID autopilot and the extended L1's PID augmentation (eq. 6.2).
-    """
-
-    __slots__ = ("integral", "derivative", "output")
-
-    def __init__(self) -> None:
-        self.integral = 0.0
-        self.derivative = 0.0
-        self.output = 0.0
-
-    def update(self, error: float, error_rate: float, *, kp: float, ki: float, kd: float, dt: float,
-               filter_s: float, integral_limit: float, saturated: bool = False, anti_windup: bool = False,
-               integrate: bool = True) -> float:
-        """One period; ``integrate=False`` freezes the integrator (conditional integration).
-
-        With ``anti_windup`` the integrator may only shrink while ``saturated`` (AC_PID).
-        """
-        if not (math.isfinite(error) and math.isfinite(error_rate)):
-            return self.output
-        alpha = 1.0 if filter_s <= 0.0 else dt / (filter_s + dt)
-        self.derivative += alpha * (kd * error_rate - self.derivative)
-        increment = ki * error * dt
-        grows = increment * self.integral > 0.0 or self.integral == 0.0
-        if integrate and not (anti_windup and saturated and grows):
-            self.integral = max(-integral_limit, min(integral_limit, self.integral + increment))
-        self.output = kp * error + self.integral + self.derivative
-        return self.output
-
-    def engage(self, output: float, error: float, error_rate: float, *, kp: float, kd: float,
-               integral_limit: float) -> None:
-        """Choose the integral term so that the output equals ``output`` now (bumpless)."""
-        self.derivative = kd * error_rate
-        self.integral = max(-integral_limit, min(integral_limit, output - kp * error - self.derivative))
-        self.output = kp * error + self.integral + self.derivative
-
-    def prime(self, output: float, error: float, error_rate: float, *, kp: float, ki: float, kd: float, dt: float,
-              integral_limit: float) -> None:
-        """Choose the state so that the *next* :meth:`update` with these errors returns ``output``."""
-        self.engage(output - ki * error * dt, error, error_rate, kp=kp, kd=kd, integral_limit=integral_limit)
-        self.output = output
 
 
 @dataclass(frozen=True)
@@ -141,6 +99,74 @@ def integral_authority(label: str, ki: float, error_m: float, horizon_s: float, 
     return AuthorityTerm(f"{label} over {horizon_s:g} s", built, (ki_name,))
 
 
+# --------------------------------------------------------------------------------------
+# The law as kernels over arrays (:mod:`.kernel`)
+# --------------------------------------------------------------------------------------
+# Parameters (pid_params): the gains per axis, the shared filter, the bounds, the flags, dt.
+_DKP, _DKI, _DKD, _PKP, _PKI, _PKD, _FILTER, _DLIM, _PLIM, _ANTI_WINDUP, _DIFFERENCE, _DT = range(12)
+PARAM_SIZE = 12
+# State: the depth channel, the pitch channel (pid_axis' three floats each), the last valid depth sample.
+_DEPTH, _PITCH = 0, AXIS_SIZE
+_HAS_LAST, _LAST_T, _LAST_DEPTH = 2 * AXIS_SIZE, 2 * AXIS_SIZE + 1, 2 * AXIS_SIZE + 2
+STATE_SIZE = 2 * AXIS_SIZE + 3
+# Inputs: the packet, the reference, the axes' saturation, the output to take over (engage).
+_VALID, _T, _Z, _Z_RATE, _THETA, _THETA_RATE, _R_Z, _R_Z_RATE, _R_THETA, _R_THETA_RATE = range(10)
+_SAT_Z, _SAT_THETA, _TAKE_Z, _TAKE_THETA = 10, 11, 12, 13
+IO_SIZE = 14
+
+
+def pid_params(gains: PIDGains, period_s: float) -> np.ndarray:
+    """The kernels' parameter vector of ``gains`` at the control period ``period_s`` [s]."""
+    return np.array([gains.depth_kp, gains.depth_ki, gains.depth_kd, gains.pitch_kp, gains.pitch_ki, gains.pitch_kd,
+                     gains.derivative_filter_s, gains.depth_integral_limit_n, gains.pitch_integral_limit_nm,
+                     float(gains.anti_windup), float(gains.depth_derivative == "difference"), period_s],
+                    dtype=np.float64)
+
+
+@kernel
+def _depth_rate(p: np.ndarray, s: np.ndarray, io: np.ndarray) -> float:
+    """The depth rate the derivative uses [m/s] (``PIDGains.depth_derivative``); remembers the sample."""
+    observed: float = io[_Z_RATE]
+    if p[_DIFFERENCE] == 0.0:
+        return observed
+    had, last_t, last_z = s[_HAS_LAST], s[_LAST_T], s[_LAST_DEPTH]
+    s[_HAS_LAST], s[_LAST_T], s[_LAST_DEPTH] = 1.0, io[_T], io[_Z]
+    if had == 0.0 or not io[_T] > last_t:
+        return 0.0  # no previous sample yet: no kick on the first period
+    rate: float = (io[_Z] - last_z) / (io[_T] - last_t)
+    return rate
+
+
+@entry("void(float64[::1], float64[::1], float64[::1])")
+def pid_step(p: np.ndarray, s: np.ndarray, io: np.ndarray) -> None:
+    """One period: the outputs are left at ``s[OUTPUT]`` (depth) and ``s[3 + OUTPUT]`` (pitch).
+
+    An invalid packet holds both outputs and freezes the state.
+    """
+    if io[_VALID] == 0.0:
+        return
+    ez = io[_R_Z] - io[_Z]
+    ez_dot = io[_R_Z_RATE] - _depth_rate(p, s, io)
+    et = io[_R_THETA] - io[_THETA]
+    et_dot = io[_R_THETA_RATE] - io[_THETA_RATE]
+    anti_windup = p[_ANTI_WINDUP] != 0.0
+    pid_axis_update(s, _DEPTH, ez, ez_dot, p[_DKP], p[_DKI], p[_DKD], p[_DT], p[_FILTER], p[_DLIM],
+                    io[_SAT_Z] != 0.0, anti_windup, True)
+    pid_axis_update(s, _PITCH, et, et_dot, p[_PKP], p[_PKI], p[_PKD], p[_DT], p[_FILTER], p[_PLIM],
+                    io[_SAT_THETA] != 0.0, anti_windup, True)
+
+
+@entry("void(float64[::1], float64[::1], float64[::1])")
+def pid_engage(p: np.ndarray, s: np.ndarray, io: np.ndarray) -> None:
+    """Bumpless take-over: the integral terms that make the output ``io``'s take-over wrench now."""
+    ez = io[_R_Z] - io[_Z]
+    ez_dot = io[_R_Z_RATE] - _depth_rate(p, s, io)
+    et = io[_R_THETA] - io[_THETA]
+    et_dot = io[_R_THETA_RATE] - io[_THETA_RATE]
+    pid_axis_engage(s, _DEPTH, io[_TAKE_Z], ez, ez_dot, p[_DKP], p[_DKD], p[_DLIM])
+    pid_axis_engage(s, _PITCH, io[_TAKE_THETA], et, et_dot, p[_PKP], p[_PKD], p[_PLIM])
+
+
 class PIDController(Controller[PIDGains]):
     """The thesis' PID on depth and pitch, with AC_PID-style guards (see module docstring)."""
 
@@ -169,55 +195,39 @@ class PIDController(Controller[PIDGains]):
                                             "depth_ki", "depth_integral_limit_n")))
 
     def reset(self) -> None:
-        self.depth = PIDAxis()
-        self.pitch = PIDAxis()
-        self._last_depth: tuple[float, float] | None = None  # (t_s, depth_m) of the last valid sample
+        self._p = pid_params(self.gains, self.context.period_s)
+        self._s = np.zeros(STATE_SIZE)
+        self._io = np.zeros(IO_SIZE)
+        self.depth = PIDAxis(self._s, _DEPTH)
+        self.pitch = PIDAxis(self._s, _PITCH)
 
-    def _depth_rate(self, sample: SensorSample) -> float:
-        """The depth rate the derivative uses [m/s] (see ``PIDGains.depth_derivative``)."""
-        if self.gains.depth_derivative == "observer":
-            return sample.depth_rate_mps
-        last, self._last_depth = self._last_depth, (sample.t_s, sample.depth_m)
-        if last is None or not sample.t_s > last[0]:
-            return 0.0  # no previous sample yet: no kick on the first period
-        return (sample.depth_m - last[1]) / (sample.t_s - last[0])
+    def _on_gains_changed(self, old: PIDGains, new: PIDGains) -> None:
+        self._p = pid_params(new, self.context.period_s)
 
-    def _errors(self, sample: SensorSample, ref: Reference) -> tuple[float, float, float, float]:
-        return (
-            ref.depth_m - sample.depth_m,
-            ref.depth_rate_mps - self._depth_rate(sample),
-            ref.pitch_rad - sample.pitch_rad,
-            ref.pitch_rate_radps - sample.pitch_rate_radps,
-        )
+    def _load(self, sample: SensorSample, ref: Reference) -> np.ndarray:
+        """The kernels' inputs of this period (one numpy call: a tuple into the slice)."""
+        io = self._io
+        sat_z, sat_t = self._saturated
+        io[:_TAKE_Z] = (sample.valid, sample.t_s, sample.depth_m, sample.depth_rate_mps, sample.pitch_rad,
+                        sample.pitch_rate_radps, ref.depth_m, ref.depth_rate_mps, ref.pitch_rad,
+                        ref.pitch_rate_radps, sat_z, sat_t)
+        return io
 
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
-        ref = reference or Reference.hold(sample.depth_m, sample.pitch_rad)
-        ez, ez_dot, et, et_dot = self._errors(sample, ref)
-        g = self.gains
-        self.depth.engage(current_output.tau_z_n, ez, ez_dot, kp=g.depth_kp, kd=g.depth_kd,
-                          integral_limit=g.depth_integral_limit_n)
-        self.pitch.engage(current_output.tau_theta_nm, et, et_dot, kp=g.pitch_kp, kd=g.pitch_kd,
-                          integral_limit=g.pitch_integral_limit_nm)
+        io = self._load(sample, reference or Reference.hold(sample.depth_m, sample.pitch_rad))
+        io[_TAKE_Z], io[_TAKE_THETA] = current_output.tau_z_n, current_output.tau_theta_nm
+        self._k.pid_engage(self._p, self._s, io)
 
     def step(self, sample: SensorSample, reference: Reference) -> Wrench:
-        if not sample.valid:
-            return Wrench(self.depth.output, self.pitch.output)
-        g = self.gains
-        dt = self.context.period_s
-        ez, ez_dot, et, et_dot = self._errors(sample, reference)
-        sat_z, sat_t = self._saturated
-        tau_z = self.depth.update(ez, ez_dot, kp=g.depth_kp, ki=g.depth_ki, kd=g.depth_kd, dt=dt,
-                                  filter_s=g.derivative_filter_s, integral_limit=g.depth_integral_limit_n,
-                                  saturated=sat_z, anti_windup=g.anti_windup)
-        tau_t = self.pitch.update(et, et_dot, kp=g.pitch_kp, ki=g.pitch_ki, kd=g.pitch_kd, dt=dt,
-                                  filter_s=g.derivative_filter_s, integral_limit=g.pitch_integral_limit_nm,
-                                  saturated=sat_t, anti_windup=g.anti_windup)
-        return Wrench(tau_z, tau_t)
+        s = self._s
+        self._k.pid_step(self._p, s, self._load(sample, reference))
+        return Wrench(s.item(_DEPTH + OUTPUT), s.item(_PITCH + OUTPUT))
 
     def internal_state(self) -> dict[str, float]:
+        s = self._s
         return {
-            "pid_depth_integral_n": self.depth.integral,
-            "pid_depth_derivative_n": self.depth.derivative,
-            "pid_pitch_integral_nm": self.pitch.integral,
-            "pid_pitch_derivative_nm": self.pitch.derivative,
+            "pid_depth_integral_n": s.item(_DEPTH),
+            "pid_depth_derivative_n": s.item(_DEPTH + 1),
+            "pid_pitch_integral_nm": s.item(_PITCH),
+            "pid_pitch_derivative_nm": s.item(_PITCH + 1),
         }

@@ -1,0 +1,95 @@
+"""The controller kernels compiled by numba (:mod:`acrov_core.controllers.kernel`): imported only by batches.
+
+Each registered kernel is compiled from its own source: a copy of the function whose globals
+name the compiled kernels instead of the Python ones (numba compiles a call to a kernel only if
+the callee is compiled too), so the source stays one and callable as it is. The entry points
+are compiled with their explicit signatures and closed to others: a call with other types is a
+``TypeError`` at once, never a compilation in the middle of a loop.
+
+numba's cache (``cache=True``) keeps the machine code beside the sources in ``__pycache__``.
+It checks only the file of the function it caches, so an entry point would keep the old code of
+a helper edited in another file: :class:`_KernelSourcesLocator` stamps every kernel's cache with
+the hash of all kernel source files instead, and any edit of any of them recompiles them all.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import types
+from pathlib import Path
+from typing import Any, Callable
+
+from numba import njit
+from numba.core import caching
+
+from .kernel import ENTRIES, KERNELS
+
+__all__ = ["compile_all", "kernel_sources_stamp"]
+
+
+def kernel_sources_stamp() -> str:
+    """sha256 of every file that holds a kernel (their names and contents, sorted by path)."""
+    digest = hashlib.sha256()
+    for path in sorted({inspect.getfile(fn) for fn in KERNELS}):
+        digest.update(path.encode())
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+class _KernelSourcesLocator(caching.InTreeCacheLocator):
+    """numba's in-tree cache, stamped with all kernel sources (see the module docstring)."""
+
+    _files: frozenset[str] = frozenset()
+    _stamp = ""
+
+    def get_source_stamp(self) -> Any:
+        return self._stamp
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> Any:
+        if py_file not in cls._files:
+            return None
+        return super().from_function(py_func, py_file)  # type: ignore[no-untyped-call]
+
+
+def _install_locator() -> None:
+    _KernelSourcesLocator._files = frozenset(inspect.getfile(fn) for fn in KERNELS)
+    _KernelSourcesLocator._stamp = kernel_sources_stamp()
+    classes = caching.CacheImpl._locator_classes
+    if _KernelSourcesLocator not in classes:
+        classes.insert(0, _KernelSourcesLocator)
+
+
+def _copy(fn: Callable[..., Any], namespace: dict[str, Any]) -> Callable[..., Any]:
+    """``fn`` with ``namespace`` as its globals (its module's, the kernels replaced by compiled ones)."""
+    clone = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    clone.__qualname__, clone.__module__, clone.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+    return clone
+
+
+def compile_all() -> dict[str, Callable[..., Any]]:
+    """Every entry point compiled (from the cache when it is fresh), by name.
+
+    Returns
+    -------
+    dict
+        Entry point name -> its numba dispatcher, closed to other signatures.
+    """
+    _install_locator()
+    namespaces: dict[str, dict[str, Any]] = {}
+    dispatchers: dict[Callable[..., Any], Any] = {}
+    for fn in KERNELS:
+        namespace = namespaces.setdefault(fn.__module__, dict(fn.__globals__))
+        dispatchers[fn] = njit(cache=True, nogil=True)(_copy(fn, namespace))
+    for namespace in namespaces.values():
+        for name, value in list(namespace.items()):
+            if isinstance(value, types.FunctionType) and value in dispatchers:
+                namespace[name] = dispatchers[value]
+    out = {}
+    for fn, signature in ENTRIES.items():
+        dispatcher = dispatchers[fn]
+        dispatcher.compile(signature)
+        dispatcher.disable_compile()
+        out[fn.__name__] = dispatcher
+    return out
