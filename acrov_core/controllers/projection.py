@@ -31,6 +31,8 @@ import math
 
 import numpy as np
 
+from .kernel import kernel
+
 __all__ = [
     "DEFAULT_BOUND",
     "DEFAULT_EPSILON",
@@ -39,6 +41,10 @@ __all__ = [
     "proj_elementwise",
     "projected_step",
     "clip_to_ball",
+    "proj_into",
+    "proj_elementwise_into",
+    "clip_to_ball_into",
+    "projected_step_into",
 ]
 
 #: Projection bound theta_max of ch. 8.6.2 (estimates in the thesis' scaled units; see docs).
@@ -61,6 +67,70 @@ def convex_f(theta: np.ndarray, bound: float = DEFAULT_BOUND, epsilon: float = D
     return float(((epsilon + 1.0) * t @ t - bound * bound) / (epsilon * bound * bound))
 
 
+@kernel
+def proj_into(t: np.ndarray, y: np.ndarray, bound: float, epsilon: float, out: np.ndarray) -> None:
+    """:func:`proj` into ``out`` (the kernel; 1-d arrays)."""
+    tt = np.dot(t, t)
+    f = ((epsilon + 1.0) * tt - bound * bound) / (epsilon * bound * bound)
+    # grad_f is parallel to theta: the outward component of y is along theta.
+    outward = np.dot(t, y) if f > 0.0 else 0.0
+    if outward <= 0.0:
+        out[:] = y
+        return
+    c = outward * f / tt
+    for k in range(t.shape[0]):
+        out[k] = y[k] - t[k] * c
+
+
+@kernel
+def proj_elementwise_into(t: np.ndarray, y: np.ndarray, b: np.ndarray, epsilon: float, out: np.ndarray) -> None:
+    """:func:`proj_elementwise` into ``out`` (the kernel; 1-d arrays, one bound per element)."""
+    for k in range(t.shape[0]):
+        f = ((epsilon + 1.0) * t[k] * t[k] - b[k] * b[k]) / (epsilon * b[k] * b[k])
+        outward = (t[k] > 0.0 and y[k] > 0.0) or (t[k] < 0.0 and y[k] < 0.0)
+        out[k] = y[k] * (1.0 - f if f > 0.0 and outward else 1.0)
+
+
+@kernel
+def clip_to_ball_into(t: np.ndarray, bound: np.ndarray, elementwise: bool, out: np.ndarray) -> None:
+    """:func:`clip_to_ball` into ``out`` (the kernel; ``bound`` per element, or its first entry for the ball)."""
+    if elementwise:
+        for k in range(t.shape[0]):
+            v, b = t[k], bound[k]
+            v = -b if v < -b else v
+            out[k] = b if v > b else v
+        return
+    norm = math.sqrt(np.dot(t, t))
+    radius = bound[0]
+    scale = radius / norm if norm > radius else 1.0
+    for k in range(t.shape[0]):
+        out[k] = t[k] * scale if norm > radius else t[k]
+
+
+@kernel
+def projected_step_into(theta: np.ndarray, y: np.ndarray, gain: np.ndarray, dt_s: float, bound: np.ndarray,
+                        epsilon: float, elementwise: bool, out: np.ndarray) -> None:
+    """:func:`projected_step` into ``out`` (the kernel; 1-d arrays, ``gain`` and ``bound`` per element)."""
+    n = theta.shape[0]
+    finite_y = np.empty(n)
+    for k in range(n):
+        finite_y[k] = y[k] if math.isfinite(y[k]) else 0.0
+    direction = np.empty(n)
+    if elementwise:
+        proj_elementwise_into(theta, finite_y, bound, epsilon, direction)
+    else:
+        proj_into(theta, finite_y, bound[0], epsilon, direction)
+    new = np.empty(n)
+    for k in range(n):
+        v = theta[k] + dt_s * gain[k] * direction[k]
+        new[k] = v if math.isfinite(v) else theta[k]  # an overflowing step keeps the old estimate
+    clip_to_ball_into(new, bound, elementwise, out)
+
+
+def _flat(values: np.ndarray | float, shape: tuple[int, ...]) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(values, dtype=float), shape)).reshape(-1)
+
+
 def proj(theta: np.ndarray, y: np.ndarray, bound: float = DEFAULT_BOUND,
          epsilon: float = DEFAULT_EPSILON) -> np.ndarray:
     """Proj(theta, y) of eq. D.6 for one vector parameter (Euclidean ball of radius ``bound``).
@@ -81,17 +151,10 @@ def proj(theta: np.ndarray, y: np.ndarray, bound: float = DEFAULT_BOUND,
     numpy.ndarray
         The projected direction (n,).
     """
-    t = np.asarray(theta, dtype=float)
-    yy = np.asarray(y, dtype=float)
-    tt = float(t @ t)
-    f = ((epsilon + 1.0) * tt - bound * bound) / (epsilon * bound * bound)
-    if f <= 0.0:
-        return yy.copy()
-    # grad_f is parallel to theta: the outward component of y is along theta.
-    outward = float(t @ yy)
-    if outward <= 0.0:
-        return yy.copy()
-    return yy - t * (outward * f / tt)
+    t = np.ascontiguousarray(theta, dtype=float)
+    out = np.empty_like(t)
+    proj_into(t, np.ascontiguousarray(y, dtype=float), float(bound), float(epsilon), out)
+    return out
 
 
 def proj_elementwise(theta: np.ndarray, y: np.ndarray, bound: float | np.ndarray = DEFAULT_BOUND,
@@ -102,26 +165,21 @@ def proj_elementwise(theta: np.ndarray, y: np.ndarray, bound: float | np.ndarray
     (1 - f). ``bound`` may be an array (one bound per element).
     """
     t = np.asarray(theta, dtype=float)
-    yy = np.asarray(y, dtype=float)
-    b = np.broadcast_to(np.asarray(bound, dtype=float), t.shape)
+    b = _flat(bound, t.shape)
     if np.any(~(b > 0.0)) or not (epsilon > 0.0):
         raise ValueError("projection bounds and tolerance must be positive")
-    f = ((epsilon + 1.0) * t * t - b * b) / (epsilon * b * b)
-    outward = (np.sign(t) * np.sign(yy)) > 0.0
-    scale = np.where((f > 0.0) & outward, 1.0 - f, 1.0)
-    return yy * scale
+    out = np.empty(t.size)
+    proj_elementwise_into(_flat(t, t.shape), _flat(y, t.shape), b, float(epsilon), out)
+    return out.reshape(t.shape)
 
 
 def clip_to_ball(theta: np.ndarray, bound: float | np.ndarray, *, elementwise: bool) -> np.ndarray:
     """Radial projection onto the ball(s) of radius ``bound`` (the discrete-time safeguard)."""
     t = np.asarray(theta, dtype=float)
-    if elementwise:
-        b = np.broadcast_to(np.asarray(bound, dtype=float), t.shape)
-        result: np.ndarray = np.clip(t, -b, b)
-        return result
-    norm = math.sqrt(float(t @ t))
-    radius = float(bound)
-    return t * (radius / norm) if norm > radius else t.copy()
+    out = np.empty(t.size)
+    clip_to_ball_into(_flat(t, t.shape), _flat(bound, t.shape) if elementwise else _flat(bound, (1,)),
+                      elementwise, out)
+    return out.reshape(t.shape)
 
 
 def projected_step(theta: np.ndarray, y: np.ndarray, gain: float | np.ndarray, dt_s: float,
@@ -146,16 +204,11 @@ def projected_step(theta: np.ndarray, y: np.ndarray, gain: float | np.ndarray, d
         One ball per element (True) or one ball for the whole vector (False).
     """
     t = np.asarray(theta, dtype=float)
-    yy = np.asarray(y, dtype=float)
-    if not np.isfinite(yy).all():
-        yy = np.where(np.isfinite(yy), yy, 0.0)
-    with np.errstate(over="ignore", invalid="ignore"):
-        if elementwise:
-            direction = proj_elementwise(t, yy, bound, epsilon)
-        else:
-            direction = proj(t, yy, float(bound), epsilon)
-    with np.errstate(over="ignore", invalid="ignore"):
-        new = t + dt_s * np.asarray(gain, dtype=float) * direction
-    if not np.isfinite(new).all():  # an overflowing step keeps the old estimate
-        new = np.where(np.isfinite(new), new, t)
-    return clip_to_ball(new, bound, elementwise=elementwise)
+    b = _flat(bound, t.shape) if elementwise else _flat(bound, (1,))
+    if elementwise and (np.any(~(b > 0.0)) or not (epsilon > 0.0)):
+        raise ValueError("projection bounds and tolerance must be positive")
+    out = np.empty(t.size)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflowing step keeps the old estimate
+        projected_step_into(_flat(t, t.shape), _flat(y, t.shape), _flat(gain, t.shape), float(dt_s), b,
+                            float(epsilon), elementwise, out)
+    return out.reshape(t.shape)

@@ -110,6 +110,11 @@ def simulate_book_example(controller: str = "l1", *, duration_s: float = 50.0, d
         raise UserError(f"duration must be a positive number of seconds, got {duration_s}")
     law = L1Law(am=BOOK_A, bm=BOOK_B, c=BOOK_C, dt_s=dt_s, k=np.array([BOOK_FILTER_RAD_S]), omega=np.array([1.0]),
                 law="gradient", gamma=BOOK_GAMMA, bound=BOOK_BOUND, n_regressors=2, elementwise=False)
+    try:  # 10^5 periods or more: the law's kernels compiled, where numba is installed (the same floats)
+        law.use_compiled_kernels()
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("numba", "llvmlite"):
+            raise
     plant_a = BOOK_A + BOOK_B @ BOOK_THETA[None, :]
     ad, bd = zoh(plant_a, BOOK_B, dt_s)
     x = np.zeros(2)

@@ -17,7 +17,7 @@ import numpy as np
 
 from acrov_core.controllers.registry import BUILT_IN
 from acrov_core.controllers.registry import make_controller
-from acrov_core.experiments.runner import build_simulation, run_scenario
+from acrov_core.experiments.runner import build_simulation
 from acrov_core.experiments.scenarios import load_scenario
 
 RECORDED = Path(__file__).with_name("data") / "run_fingerprints.json"
@@ -32,20 +32,36 @@ VARIANTS = (("l1", {"adaptation": "gradient"}), ("l1", {"depth_priority": False}
 
 
 def fingerprint(scenario: str, plant: str, controller: str, *, engine: str = "auto",
-                gains: dict[str, Any] | None = None) -> dict[str, str]:
-    """sha256 of each recorded array of the run (the true and measured columns, thrusts, internals)."""
+                gains: dict[str, Any] | None = None, compiled: bool | None = None) -> dict[str, str]:
+    """sha256 of each recorded array of the run (the true and measured columns, thrusts, internals).
+
+    ``compiled``: run the controller's kernels compiled (True) or interpreted (False) whatever
+    the plant's engine; None: as the simulation chooses.
+    """
     sc = load_scenario(scenario, plant=None if plant == "appendix-e" else plant)
-    ts = run_scenario(sc, controller, duration_s=DURATION_S, engine=engine, gains=gains).timeseries  # type: ignore[arg-type]
-    return series_fingerprint(ts)
+    sim, _ = build_simulation(sc, controller, gains=gains, engine=engine)  # type: ignore[arg-type]
+    if compiled is not None:
+        _use_kernels(sim.controller, compiled)
+    return series_fingerprint(sim.run(DURATION_S))
 
 
-def switched_fingerprint(controller: str, *, engine: str = "auto") -> dict[str, str]:
+def _use_kernels(controller: Any, compiled: bool) -> None:
+    use = getattr(controller, "use_compiled_kernels", None)
+    if use is not None:
+        use(compiled)
+
+
+def switched_fingerprint(controller: str, *, engine: str = "auto", compiled: bool | None = None) -> dict[str, str]:
     """PID for 20 s, then ``controller`` engaged bumplessly, a gain edit at 40 s, to 60 s (App. E, impacts)."""
     sim, _ = build_simulation("impacts", "pid", engine=engine)  # type: ignore[arg-type]
+    if compiled is not None:
+        _use_kernels(sim.controller, compiled)
     for _ in range(200):
         sim.step()
     ctrl = make_controller(controller, context=sim.config.controller_context())
     sim.set_controller(ctrl)
+    if compiled is not None:
+        _use_kernels(ctrl, compiled)
     for _ in range(200):
         sim.step()
     field = {"pid": "depth_kp", "nasf": "depth_kp"}.get(controller, "depth_km_p")
