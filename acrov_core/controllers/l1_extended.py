@@ -55,8 +55,10 @@ from ..signals import Reference, SensorSample
 from acrov_core.plant.vertical_pair import VerticalPair
 from .base import Axis, AuthorityTerm, Estimate
 from .feedforward import model_following_force_n
+from .kernel import entry, kernel, py_max, py_min
 from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
 from .pid import PIDAxis, integral_authority
+from .pid_axis import AXIS_SIZE, INTEGRAL, pid_axis_update
 
 __all__ = [
     "pitch_hold_moment_nm",
@@ -73,6 +75,8 @@ __all__ = [
     "L1ExtSatController",
     "vertical_heave_room",
     "bleed_integral",
+    "pid_augmentation_step",
+    "saturated_augmentation_step",
 ]
 
 Gain = Annotated[float, Field(ge=0, le=1e5, allow_inf_nan=False)]
@@ -81,11 +85,13 @@ Gain = Annotated[float, Field(ge=0, le=1e5, allow_inf_nan=False)]
 # --------------------------------------------------------------------------------------
 # The augmentation laws
 # --------------------------------------------------------------------------------------
+@kernel
 def np_delta(r: float, frac: float, minimum: float) -> float:
     """delta = frac |r|, floored at ``minimum`` (eq. 6.4's delta = 0.1 r with our floor)."""
-    return max(frac * abs(r), minimum)
+    return py_max(frac * abs(r), minimum)
 
 
+@kernel
 def nonlinear_p(e: float, a1: float, a2: float, alpha: float, delta: float) -> float:
     """g(e, alpha, delta) of eq. 6.3 (the augmentation is u_p = -g).
 
@@ -129,6 +135,7 @@ class PIDAugmentation(PIDAxis):
         self.prime(0.0, -e, -e_dot, kp=kp, ki=ki, kd=kd, dt=dt, integral_limit=integral_limit)
 
 
+@kernel
 def bleed_integral(integral: float, excess: float, fraction: float) -> float:
     """Back-calculation that may only shrink the integral term (AC_PID's rule).
 
@@ -148,7 +155,7 @@ def bleed_integral(integral: float, excess: float, fraction: float) -> float:
     """
     if excess * integral <= 0.0:
         return integral
-    return integral - math.copysign(min(abs(excess) * fraction, abs(integral)), integral)
+    return integral - math.copysign(py_min(abs(excess) * fraction, abs(integral)), integral)
 
 
 def pitch_hold_moment_nm(ref_pitch_rad: float, *, righting_moment_nm: float, margin_rad: float) -> float:
@@ -292,6 +299,45 @@ class L1ExtSatGains(L1ExtPIDGains):
 
 
 # --------------------------------------------------------------------------------------
+# The PID augmentations as kernels (:mod:`.kernel`)
+# --------------------------------------------------------------------------------------
+# Parameters (PIDAugmentedL1._aug_params): per axis (depth, pitch) KP, KI, KD and the integral
+# bound; the period, the derivative filter; l1_ext_sat's error bands and back-calculation share.
+_AUG_GAINS, _AUG_DT, _AUG_FILTER, _AUG_BAND, _AUG_BLEED = 0, 8, 9, 10, 12
+_AUG_PARAM_SIZE = 13
+# Inputs: e = y - r and e_dot per axis; l1_ext_sat's room (lows, highs), whether the last output
+# was clipped, whether the axis was limited; the outputs.
+_E, _E_DOT, _LOW, _HIGH, _CLIPPED, _LIMITED, _U_P = 0, 2, 4, 6, 8, 10, 12
+_AUG_IO_SIZE = 14
+
+
+@entry("void(float64[::1], float64[::1], float64[::1])")
+def pid_augmentation_step(s: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
+    """u_p = -KP e - KI int(e) - KD e_dot per axis (eq. 6.2) into ``io[12:14]``; the channels at ``s[0:6]``."""
+    for i in range(2):
+        g = _AUG_GAINS + 4 * i
+        io[_U_P + i] = pid_axis_update(s, AXIS_SIZE * i, -io[_E + i], -io[_E_DOT + i], p[g], p[g + 1], p[g + 2],
+                                       p[_AUG_DT], p[_AUG_FILTER], p[g + 3], False, False, True)
+
+
+@entry("void(float64[::1], float64[::1], float64[::1])")
+def saturated_augmentation_step(s: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
+    """l1_ext_sat's PID per axis: P on the error saturated at its band, I frozen outside it or when
+    clipped or limited, the output clipped to the room, the integral bled back (:func:`bleed_integral`)."""
+    for i in range(2):
+        g, o = _AUG_GAINS + 4 * i, AXIS_SIZE * i
+        e, band = io[_E + i], p[_AUG_BAND + i]
+        inside = abs(e) <= band
+        integrate = inside and io[_CLIPPED + i] == 0.0 and io[_LIMITED + i] == 0.0
+        e_p = py_min(py_max(e, -band), band)     # P sees the error saturated at the band
+        raw = pid_axis_update(s, o, -e_p, -io[_E_DOT + i], p[g], p[g + 1], p[g + 2], p[_AUG_DT], p[_AUG_FILTER],
+                              p[g + 3], False, False, integrate)
+        out = py_min(io[_HIGH + i], py_max(io[_LOW + i], raw))
+        s[o + INTEGRAL] = bleed_integral(s[o + INTEGRAL], raw - out, p[_AUG_BLEED])
+        io[_U_P + i] = out
+
+
+# --------------------------------------------------------------------------------------
 # Controllers
 # --------------------------------------------------------------------------------------
 def _errors(sample: SensorSample, ref: Reference) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -348,7 +394,24 @@ class PIDAugmentedL1(L1Family[PG]):
 
     # --- the loop ------------------------------------------------------------------------
     def reset_augmentation(self) -> None:
-        self.aug = (PIDAugmentation(), PIDAugmentation())
+        self._aug_state = np.zeros(2 * AXIS_SIZE)
+        self._aug_io = np.zeros(_AUG_IO_SIZE)
+        self.aug = (PIDAugmentation(self._aug_state, 0), PIDAugmentation(self._aug_state, AXIS_SIZE))
+
+    def _aug_params(self) -> np.ndarray:
+        """The augmentation kernels' parameters of the active gains (one vector per gains object)."""
+        g = self.gains
+        cached = self._aug_params_of
+        if cached is None or cached[0] is not g:
+            band = (getattr(g, "depth_error_band_m", 0.0), getattr(g, "pitch_error_band_rad", 0.0))
+            bleed = min(1.0, self.context.period_s / g.tracking_s) if isinstance(g, L1ExtSatGains) else 0.0
+            cached = self._aug_params_of = (g, np.array([
+                g.aug_depth_kp, g.aug_depth_ki, g.aug_depth_kd, g.aug_depth_integral_limit_n,
+                g.aug_pitch_kp, g.aug_pitch_ki, g.aug_pitch_kd, g.aug_pitch_integral_limit_nm,
+                self.context.period_s, g.aug_derivative_filter_s, *band, bleed], dtype=np.float64))
+        return cached[1]
+
+    _aug_params_of: tuple[PG, np.ndarray] | None = None
 
     def _axis_gains(self, i: int) -> _AxisGains:
         g = self.gains
@@ -364,9 +427,13 @@ class PIDAugmentedL1(L1Family[PG]):
     _axis_gains_of: tuple[PG, tuple[_AxisGains, _AxisGains]] | None = None
 
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
-        e, e_dot = _errors(sample, reference)
-        dt, tf = self.context.period_s, self.gains.aug_derivative_filter_s
-        return [self.aug[i].update(e[i], e_dot[i], dt=dt, filter_s=tf, **self._axis_gains(i)) for i in range(2)]
+        io = self._aug_io
+        io[:_LOW] = (sample.depth_m - reference.depth_m, sample.pitch_rad - reference.pitch_rad,
+                     sample.depth_rate_mps - reference.depth_rate_mps,
+                     sample.pitch_rate_radps - reference.pitch_rate_radps)
+        self._k.pid_augmentation_step(self._aug_state, self._aug_params(), io)
+        u_p: list[float] = io[_U_P:_U_P + 2].tolist()
+        return u_p
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         e, e_dot = _errors(sample, reference)
@@ -547,20 +614,11 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         e, e_dot = _errors(sample, reference)
         self._feedforward_n = self._model_following(reference)
         self._reserve_nm = self._pitch_reserve(reference, float(e[0])) if g.pitch_reserve else 0.0
-        band = (g.depth_error_band_m, g.pitch_error_band_rad)
-        dt, tf = self.context.period_s, g.aug_derivative_filter_s
         lo, hi = self._room(u_l1, sample)
-        limited = self.axis_limited
-        out = [0.0, 0.0]
-        for i in range(2):
-            a = self.aug[i]
-            kw = self._axis_gains(i)
-            inside = abs(e[i]) <= band[i]
-            integrate = inside and not self._clipped[i] and not limited[i]
-            e_p = min(max(e[i], -band[i]), band[i])     # P sees the error saturated at the band
-            raw = a.update(e_p, e_dot[i], dt=dt, filter_s=tf, integrate=integrate, **kw)
-            out[i] = min(hi[i], max(lo[i], raw))
-            a.integral = bleed_integral(a.integral, raw - out[i], min(1.0, dt / g.tracking_s))
+        io = self._aug_io
+        io[:_U_P] = (*e, *e_dot, *lo, *hi, *self._clipped, *self.axis_limited)
+        self._k.saturated_augmentation_step(self._aug_state, self._aug_params(), io)
+        out: list[float] = io[_U_P:_U_P + 2].tolist()
         self._unclipped = unclipped = (self.aug[0].output, self.aug[1].output)
         self._clipped = (out[0] != unclipped[0], out[1] != unclipped[1])
         # The feedforward is the reference's, not the error's: outside the PID's bounds and room
