@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from acrov_core.controllers.l1 import L1Controller, StatePredictor  # noqa: E402
+from acrov_core.controllers.l1 import L1Controller  # noqa: E402
 from acrov_core.experiments.runner import build_simulation  # noqa: E402
 from acrov_core.experiments.scenarios import load_scenario  # noqa: E402
 from acrov_core.experiments.metrics import compute_metrics  # noqa: E402
@@ -33,8 +33,7 @@ def run(gains, *, period_s=0.1, euler=False, duration=180.0, scenario="nominal")
         sc = sc.model_copy(update={"sensors": sc.sensors.model_copy(update={"period_s": period_s})})
     sim, _ = build_simulation(sc, "l1", gains=gains)
     if euler:
-        law = sim.controller.law
-        law.predictor = StatePredictor(law.am, law.bm, law.dt_s / law.substeps, exact=False)
+        sim.controller.law.predictor.discretise(exact=False)
     t0 = time.perf_counter()
     ts = sim.run(duration)
     wall = time.perf_counter() - t0

@@ -51,6 +51,7 @@ class Buffer:
         self._shapes: dict[int, tuple[int, ...]] = {}
         self.buf = np.zeros(0)
         self.sealed = False
+        self._views: dict[int, np.ndarray] = {}
         for key, value in dims.items():
             self.layout[globals()[key]] = value
 
@@ -81,7 +82,10 @@ class Buffer:
 
     def view(self, key: int) -> np.ndarray:
         """The array under ``key`` in its shape: a view into the buffer (writes reach the kernels)."""
-        self.seal()
-        shape = self._shapes[key]
-        start = int(self.layout[key])
-        return self.buf[start:start + int(np.prod(shape, dtype=np.int64))].reshape(shape)
+        view = self._views.get(key)
+        if view is None:  # made once: read every period by the recorder
+            self.seal()
+            shape = self._shapes[key]
+            start = int(self.layout[key])
+            view = self._views[key] = self.buf[start:start + int(np.prod(shape, dtype=np.int64))].reshape(shape)
+        return view

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..kernel import kernel
 from .layout import AD, BD, N, NB, X_HAT, Buffer
-from .linear_algebra import all_finite, product, put_matrix, zoh
+from .linear_algebra import all_finite, product, put_matrix, sparse_rows, zoh
 
 __all__ = ["predict", "StatePredictor"]
 
@@ -36,10 +36,7 @@ class StatePredictor:
     def __init__(self, am: np.ndarray, bm: np.ndarray, dt_s: float, *, exact: bool = True,
                  buffer: Buffer | None = None) -> None:
         self.am, self.bm, self.dt_s = am, bm, dt_s
-        if exact:
-            self.ad, self.bd = zoh(am, bm, dt_s)
-        else:
-            self.ad, self.bd = np.eye(am.shape[0]) + dt_s * am, dt_s * bm
+        self.ad, self.bd = self._matrices(exact)
         own = buffer is None
         self.buffer = Buffer(N=am.shape[0], NB=bm.shape[1]) if buffer is None else buffer
         put_matrix(self.buffer, AD, self.ad)
@@ -47,6 +44,29 @@ class StatePredictor:
         self.buffer.put(X_HAT, np.zeros(am.shape[0]))
         if own:
             self.buffer.seal()
+
+    def _matrices(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
+        if exact:
+            return zoh(self.am, self.bm, self.dt_s)
+        return np.eye(self.am.shape[0]) + self.dt_s * self.am, self.dt_s * self.bm
+
+    def discretise(self, *, exact: bool) -> None:
+        """Replace the discretisation in place: zero-order hold (``exact``) or forward Euler (the study's).
+
+        Raises
+        ------
+        ValueError
+            If the new matrices' rows are not as sparse as the old ones' (their tables are laid out).
+        """
+        ad, bd = self._matrices(exact)
+        for key, matrix in ((AD, ad), (BD, bd)):
+            table = sparse_rows(matrix)
+            if (table is None) == self.buffer.has(key + 1):
+                raise ValueError("the new discretisation's rows are not as sparse as the old one's")
+            self.buffer.view(key)[:] = matrix
+            if table is not None:
+                self.buffer.view(key + 1)[:] = table
+        self.ad, self.bd = ad, bd
 
     @property
     def state(self) -> np.ndarray:

@@ -200,3 +200,16 @@ def test_non_finite_sample_holds_the_output_and_the_estimates(depth):
     assert ctrl.step(_sample(depth), ref) == out
     assert ctrl.internal_state()["l1_sigma_hat_depth_n"] == sigma
     assert np.isfinite(ctrl.law.predictor.x_hat).all()      # open loop on the held input
+
+
+def test_the_predictor_rediscretised_in_place_runs_forward_euler():
+    """The discretisation study swaps the predictor's matrices in the law's buffer (docs/figures)."""
+    am = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    bm = np.array([[0.0], [0.5]])
+    law = L1Law(am=am, bm=bm, c=np.array([[1.0, 0.0]]), dt_s=0.1, k=np.array([5.0]), omega=np.array([1.0]),
+                law="gradient", gamma=10.0, substeps=1)
+    law.reset(np.array([0.1, 0.0]))
+    law.predictor.discretise(exact=False)
+    law.propagate(np.array([0.2]))
+    euler = np.array([0.1, 0.0]) + 0.1 * (am @ np.array([0.1, 0.0]) + bm[:, 0] * 0.2)
+    assert law.predictor.x_hat == pytest.approx(euler, abs=1e-15)
