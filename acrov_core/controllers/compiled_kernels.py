@@ -23,15 +23,16 @@ from typing import Any, Callable
 from numba import njit
 from numba.core import caching
 
-from .kernel import ENTRIES, KERNELS
-
 __all__ = ["compile_all", "kernel_sources_stamp"]
 
 
-def kernel_sources_stamp() -> str:
-    """sha256 of every file that holds a kernel (their names and contents, sorted by path)."""
+Kernel = Callable[..., Any]
+
+
+def kernel_sources_stamp(kernels: list[Kernel]) -> str:
+    """sha256 of every file that holds one of ``kernels`` (their names and contents, sorted by path)."""
     digest = hashlib.sha256()
-    for path in sorted({inspect.getfile(fn) for fn in KERNELS}):
+    for path in sorted({inspect.getfile(fn) for fn in kernels}):
         digest.update(path.encode())
         digest.update(Path(path).read_bytes())
     return digest.hexdigest()
@@ -53,9 +54,9 @@ class _KernelSourcesLocator(caching.InTreeCacheLocator):
         return super().from_function(py_func, py_file)  # type: ignore[no-untyped-call]
 
 
-def _install_locator() -> None:
-    _KernelSourcesLocator._files = frozenset(inspect.getfile(fn) for fn in KERNELS)
-    _KernelSourcesLocator._stamp = kernel_sources_stamp()
+def _install_locator(kernels: list[Kernel]) -> None:
+    _KernelSourcesLocator._files = frozenset(inspect.getfile(fn) for fn in kernels)
+    _KernelSourcesLocator._stamp = kernel_sources_stamp(kernels)
     classes = caching.CacheImpl._locator_classes
     if _KernelSourcesLocator not in classes:
         classes.insert(0, _KernelSourcesLocator)
@@ -68,18 +69,25 @@ def _copy(fn: Callable[..., Any], namespace: dict[str, Any]) -> Callable[..., An
     return clone
 
 
-def compile_all() -> dict[str, Callable[..., Any]]:
+def compile_all(kernels: list[Kernel], entries: dict[Kernel, str]) -> dict[str, Kernel]:
     """Every entry point compiled (from the cache when it is fresh), by name.
+
+    Parameters
+    ----------
+    kernels : list of callable
+        Every kernel, helpers and entry points (:data:`~acrov_core.controllers.kernel.KERNELS`).
+    entries : dict
+        Entry point -> its numba signature (:data:`~acrov_core.controllers.kernel.ENTRIES`).
 
     Returns
     -------
     dict
         Entry point name -> its numba dispatcher, closed to other signatures.
     """
-    _install_locator()
+    _install_locator(kernels)
     namespaces: dict[str, dict[str, Any]] = {}
-    dispatchers: dict[Callable[..., Any], Any] = {}
-    for fn in KERNELS:
+    dispatchers: dict[Kernel, Any] = {}
+    for fn in kernels:
         namespace = namespaces.setdefault(fn.__module__, dict(fn.__globals__))
         dispatchers[fn] = njit(cache=True, nogil=True)(_copy(fn, namespace))
     for namespace in namespaces.values():
@@ -87,7 +95,7 @@ def compile_all() -> dict[str, Callable[..., Any]]:
             if isinstance(value, types.FunctionType) and value in dispatchers:
                 namespace[name] = dispatchers[value]
     out = {}
-    for fn, signature in ENTRIES.items():
+    for fn, signature in entries.items():
         dispatcher = dispatchers[fn]
         dispatcher.compile(signature)
         dispatcher.disable_compile()

@@ -87,7 +87,7 @@ def compiled() -> Kernels:
     if _compiled is None or len(vars(_compiled)) != len(ENTRIES) + 1:
         from .compiled_kernels import compile_all
 
-        _compiled = _table(compile_all(), is_compiled=True)
+        _compiled = _table(compile_all(KERNELS, ENTRIES), is_compiled=True)
     return _compiled
 
 

@@ -23,20 +23,20 @@ KERNELS = [pytest.param(False, id="interpreted"), pytest.param(True, id="compile
 @pytest.mark.parametrize("compiled", KERNELS)
 @pytest.mark.parametrize("controller", [cls.name for cls in BUILT_IN])
 @pytest.mark.parametrize("plant,scenario", CASES)
-def test_every_controller_on_every_plant_gives_the_recorded_floats(plant, scenario, controller, compiled):
+def test_every_controller_on_every_plant_is_the_recorded_run_bit_for_bit(plant, scenario, controller, compiled):
     assert fingerprint(scenario, plant, controller, compiled=compiled) == RUNS[f"{plant}/{controller}"]
 
 
 @pytest.mark.parametrize("compiled", KERNELS)
 @pytest.mark.parametrize("controller,gains", VARIANTS, ids=[f"{c}-{'-'.join(g)}" for c, g in VARIANTS])
-def test_the_other_branches_give_the_recorded_floats(controller, gains, compiled):
+def test_the_other_branches_are_the_recorded_runs_bit_for_bit(controller, gains, compiled):
     got = fingerprint("impacts", "appendix-e", controller, gains=gains, compiled=compiled)
     assert got == RUNS[f"variant/{controller}/{json.dumps(gains, sort_keys=True)}"]
 
 
 @pytest.mark.parametrize("compiled", KERNELS)
 @pytest.mark.parametrize("controller", [cls.name for cls in BUILT_IN])
-def test_a_bumpless_switch_and_a_gain_edit_give_the_recorded_floats(controller, compiled):
+def test_a_bumpless_switch_and_a_gain_edit_are_the_recorded_run_bit_for_bit(controller, compiled):
     assert switched_fingerprint(controller, compiled=compiled) == RUNS[f"switched/{controller}"]
 
 
