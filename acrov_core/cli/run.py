@@ -115,8 +115,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
               f"{r['realtime_factor']:6.0f}x   cpu {r['cpu_seconds'] * 1000:6.1f} ms {r['cpu_realtime_factor']:6.0f}x"
               f"   best {r['cpu_best_seconds'] * 1000:6.1f} ms {r['cpu_best_realtime_factor']:6.0f}x")
     if compile:
-        print(f"compiled plant ready in a new process: cold (empty numba cache) {compile['cold_seconds']:.2f} s, "
-              f"warm (cached) {compile['warm_seconds']:.2f} s")
+        print(f"compiled engine (plant and controller kernels) ready in a new process: cold (empty numba cache) "
+              f"{compile['cold_seconds']:.2f} s, warm (cached) {compile['warm_seconds']:.2f} s")
     return 0
 
 
@@ -160,7 +160,8 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
     bench.add_argument("--engine", default="auto", choices=("auto", "compiled", "python"),
                        help="plant integration (default: auto, compiled where it covers the plant)")
     bench.add_argument("--compile-time", action="store_true",
-                       help="also time the compiled plant's start in new processes, cold and warm cache")
+                       help="also time the compiled engine's start (plant and controller kernels) in new processes, cold "
+                            "and warm cache")
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_cmd_bench)
 

@@ -8,7 +8,7 @@ are compiled with their explicit signatures and closed to others: a call with ot
 
 numba's cache (``cache=True``) keeps the machine code beside the sources in ``__pycache__``.
 It checks only the file of the function it caches, so an entry point would keep the old code of
-a helper edited in another file: :class:`_KernelSourcesLocator` stamps every kernel's cache with
+a helper edited in another file: the locators of :func:`_stamped` stamp every kernel's cache with
 the hash of all kernel source files instead, and any edit of any of them recompiles them all.
 """
 
@@ -38,28 +38,42 @@ def kernel_sources_stamp(kernels: list[Kernel]) -> str:
     return digest.hexdigest()
 
 
-class _KernelSourcesLocator(caching.InTreeCacheLocator):
-    """numba's in-tree cache, stamped with all kernel sources (see the module docstring)."""
+class _KernelSources:
+    """The kernel files and their joint stamp, shared by the locators below."""
 
-    _files: frozenset[str] = frozenset()
-    _stamp = ""
+    files: frozenset[str] = frozenset()
+    stamp = ""
 
-    def get_source_stamp(self) -> Any:
-        return self._stamp
 
-    @classmethod
-    def from_function(cls, py_func: Any, py_file: str) -> Any:
-        if py_file not in cls._files:
-            return None
-        return super().from_function(py_func, py_file)  # type: ignore[no-untyped-call]
+def _stamped(base: type[Any]) -> type[Any]:
+    """numba's locator ``base`` for the kernel files only, stamped with all kernel sources."""
+
+    class Locator(base):  # type: ignore[misc]
+        def get_source_stamp(self) -> Any:
+            return _KernelSources.stamp
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            if py_file not in _KernelSources.files:
+                return None
+            return super().from_function(py_func, py_file)
+
+    Locator.__name__ = Locator.__qualname__ = f"Kernel{base.__name__}"
+    return Locator
+
+
+#: numba's own order: NUMBA_CACHE_DIR when set, else beside the sources, else the user's cache.
+_LOCATORS = tuple(_stamped(base) for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                                                 caching.UserWideCacheLocator))
 
 
 def _install_locator(kernels: list[Kernel]) -> None:
-    _KernelSourcesLocator._files = frozenset(inspect.getfile(fn) for fn in kernels)
-    _KernelSourcesLocator._stamp = kernel_sources_stamp(kernels)
+    _KernelSources.files = frozenset(inspect.getfile(fn) for fn in kernels)
+    _KernelSources.stamp = kernel_sources_stamp(kernels)
     classes = caching.CacheImpl._locator_classes
-    if _KernelSourcesLocator not in classes:
-        classes.insert(0, _KernelSourcesLocator)
+    for locator in reversed(_LOCATORS):
+        if locator not in classes:
+            classes.insert(0, locator)
 
 
 def _copy(fn: Callable[..., Any], namespace: dict[str, Any]) -> Callable[..., Any]:

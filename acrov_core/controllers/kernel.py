@@ -34,8 +34,9 @@ ENTRIES: dict[Callable[..., Any], str] = {}
 
 
 def kernel(fn: F) -> F:
-    """Register ``fn`` as a kernel helper (compiled lazily into the entry points that call it)."""
-    KERNELS.append(fn)
+    """Register ``fn`` as a kernel helper (compiled lazily into the entry points that call it); once."""
+    if fn not in KERNELS:
+        KERNELS.append(fn)
     return fn
 
 

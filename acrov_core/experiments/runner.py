@@ -163,11 +163,12 @@ def benchmarks(cases: list[tuple[str, str]], *, repeats: int = 5, duration_s: fl
 
 
 def compile_times() -> dict[str, float]:
-    """Seconds to make the compiled plant ready in a fresh process: cold (empty cache) and warm.
+    """Seconds to make the compiled engine ready in a fresh process: cold (empty cache) and warm.
 
     Each figure is a new interpreter's import of :mod:`acrov_core.closed_loop.compiled_plant` (numba's
-    import included): first with an empty numba cache directory (the kernels compile), then
-    with the cache that run left (they load).
+    import included) and the controllers' compiled kernels (:func:`acrov_core.controllers.kernel.compiled`):
+    first with an empty numba cache directory (the kernels compile), then with the cache that run
+    left (they load).
     """
     import os
     import subprocess
@@ -175,6 +176,7 @@ def compile_times() -> dict[str, float]:
     import tempfile
 
     code = ("import time; t0 = time.perf_counter(); import acrov_core.closed_loop.compiled_plant; "
+            "import acrov_core.controllers.registry; from acrov_core.controllers.kernel import compiled; compiled(); "
             "print(time.perf_counter() - t0)")
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="acrov-numba-") as cache:
