@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Any
 
@@ -59,7 +60,9 @@ def main() -> None:
         interpreted, compiled = period_us(name, False), period_us(name, True)
         print(f"  {name:11s} interpreted {interpreted:7.1f} us   compiled {compiled:7.1f} us")
     try:
-        done = subprocess.run([sys.executable, "-c", _START], capture_output=True, text=True, check=True)
+        # Not from this directory: ``-c`` puts the working directory first on the path, before PYTHONPATH.
+        done = subprocess.run([sys.executable, "-c", _START], capture_output=True, text=True, check=True,
+                              cwd=tempfile.gettempdir())
         print(f"numba's import and the cached kernels' load in a new process: {float(done.stdout):.2f} s CPU")
     except (subprocess.CalledProcessError, ValueError):
         print("numba's import and the kernels' load: not measured (no kernels in this tree)")
