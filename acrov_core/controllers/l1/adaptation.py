@@ -66,8 +66,8 @@ def piecewise_update(buf: np.ndarray, lay: np.ndarray, x_tilde: np.ndarray) -> N
     n = lay[N]
     held = np.empty(n)
     unbiased = np.empty(n)
-    product(buf, lay, GAIN, n, n, x_tilde, held)
-    product(buf, lay, UNBIASED_GAIN, n, n, x_tilde, unbiased)
+    product(buf, lay[GAIN], lay[GAIN + 1], n, n, x_tilde, held)
+    product(buf, lay[UNBIASED_GAIN], lay[UNBIASED_GAIN + 1], n, n, x_tilde, unbiased)
     if all_finite(held) and all_finite(unbiased):
         bounds = buf[lay[BOUNDS]:lay[BOUNDS] + n]
         clip_symmetric(held, bounds, buf[lay[HELD]:lay[HELD] + n])

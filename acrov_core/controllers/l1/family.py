@@ -92,7 +92,7 @@ def l1_family_step(buf: np.ndarray, lay: np.ndarray, io: np.ndarray) -> None:
     observe(buf, lay, x, phi)
     command(buf, lay, io[_IO_R:_IO_R + m])
     u_m = np.empty(m)
-    product(buf, lay, KM, m, n, x, u_m)    # u_m = -k_m X
+    product(buf, lay[KM], lay[KM + 1], m, n, x, u_m)    # u_m = -k_m X
     buf[f + _U_M], buf[f + _U_M + 1] = u_m[0], u_m[1]
 
 

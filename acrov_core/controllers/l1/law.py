@@ -53,7 +53,7 @@ def command(buf: np.ndarray, lay: np.ndarray, r: np.ndarray) -> None:
     """u_a for this period from eta_hat and the reference r (m,), left at ``U_A``."""
     m = lay[M]
     kg_r = np.empty(m)
-    product(buf, lay, KG, m, m, r, kg_r)
+    product(buf, lay[KG], lay[KG + 1], m, m, r, kg_r)
     filter_update(buf, lay, buf[lay[ETA]:lay[ETA] + m], kg_r)
 
 

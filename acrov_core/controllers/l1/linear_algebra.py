@@ -94,12 +94,13 @@ def put_matrix(buffer: Buffer, key: int, a: np.ndarray) -> None:
 
 
 @kernel
-def product(buf: np.ndarray, lay: np.ndarray, key: int, rows: int, cols: int, x: np.ndarray,
-            out: np.ndarray) -> None:
-    """``out = A x`` for the matrix at ``key`` (rows x cols): two terms a row from its table, else ``np.dot``."""
-    t = lay[key + 1]
+def product(buf: np.ndarray, a: int, t: int, rows: int, cols: int, x: np.ndarray, out: np.ndarray) -> None:
+    """``out = A x``, A (rows x cols) at offset ``a``: two terms a row from its table at ``t``, else ``np.dot``.
+
+    The callers pass ``lay[key], lay[key + 1]``: offsets read at run time, not the keys (numba would
+    compile one copy per constant key).
+    """
     if t < 0:
-        a = lay[key]
         out[:] = np.dot(buf[a:a + rows * cols].reshape((rows, cols)), x)
         return
     for r in range(rows):
@@ -127,7 +128,7 @@ def clip_symmetric(v: np.ndarray, bounds: np.ndarray, out: np.ndarray) -> None:
 @entry("void(float64[::1], int64[::1], float64[::1], float64[::1])")
 def matrix_product(buf: np.ndarray, lay: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """:func:`product` of a :class:`MatrixProduct`'s matrix (its buffer's ``GAIN`` key)."""
-    product(buf, lay, GAIN, out.shape[0], x.shape[0], x, out)
+    product(buf, lay[GAIN], lay[GAIN + 1], out.shape[0], x.shape[0], x, out)
 
 
 class MatrixProduct:

@@ -18,8 +18,8 @@ def predict(buf: np.ndarray, lay: np.ndarray, v: np.ndarray) -> None:
     x = buf[lay[X_HAT]:lay[X_HAT] + n]
     a = np.empty(n)
     b = np.empty(n)
-    product(buf, lay, AD, n, n, x, a)
-    product(buf, lay, BD, n, nb, v, b)
+    product(buf, lay[AD], lay[AD + 1], n, n, x, a)
+    product(buf, lay[BD], lay[BD + 1], n, nb, v, b)
     for k in range(n):
         a[k] += b[k]
     if all_finite(a):
