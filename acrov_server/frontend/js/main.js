@@ -141,7 +141,8 @@ class Console {
       onArmed: () => this.pilot.armed(),
       onEstop: () => showMessage("E-STOP: all thrusters off, latched.", "critical", this.action({ id: "rearm", label: "Re-arm (Manual)" })),
     });
-    this.prearm = new PrearmChecklist($("#prearm"), this.api, { onMessage: say, onError: fail });
+    this.prearm = new PrearmChecklist($("#prearm"), this.api, { onMessage: say, onError: fail,
+                                                                onArmed: () => this.pilot.armed() });
     this.advice = new AdviceBook(this.api, { onChange: () => this.alerts.render(), onMessage: say, onError: fail });
     this.alerts.advice = this.advice;
     this.alerts.canWrite = this.api.canWrite;
@@ -163,7 +164,8 @@ class Console {
       inputReachHz: () => Math.min(25, this.config ? this.config.rate_hz * this.config.time_scale : 25),
     });
     this.recordings = new RecordingsPanel($("#runs-panel"), this.api, {
-      onReplay: (series, run) => this.startReplay(series, run), onError: fail });
+      onReplay: (series, run) => this.startReplay(series, run), onError: fail, onMessage: say,
+      activeController: () => this.gains.state.active, canWrite: () => this.api.canWrite, onApplied: () => this.gains.load() });
     this.replay = new ReplayControl($("#replay-bar"), {
       onShow: (t, i) => this.showReplay(t, i), onExit: () => this.endReplay() });
     /** @type {Record<string, HTMLElement>} */ this.axisFills;
