@@ -121,7 +121,7 @@ export class AlertCenter {
   }
 
   log(kind, code, message, severity, atMs = Date.now(), origin = "server") {
-    if (this.foldFlapping(kind, code, atMs)) return;
+    if (this.foldFlapping(kind, code, atMs, message, severity)) return;
     this.history.push({ when: clock(new Date(atMs)), at: atMs, kind, code, message, origin,
                         severity: severityClass(severity), count: 1 });
     if (this.history.length > HISTORY_MAX) this.history.splice(0, this.history.length - HISTORY_MAX);
@@ -130,7 +130,8 @@ export class AlertCenter {
 
   // An alert that clears and comes back within a minute is one line with a count, so that a
   // flapping alert (e.g. loop overruns under load) does not push the others out of sight.
-  foldFlapping(kind, code, now) {
+  // A folded raise is the line's latest message too (its first frame may carry the outcome already).
+  foldFlapping(kind, code, now, message, severity) {
     const i = this.history.findLastIndex((h) => h.code === code);
     const last = this.history[i];
     if (!last || now - last.at > FOLD_MS) return false;
@@ -138,6 +139,8 @@ export class AlertCenter {
       entry.count += 1;
       entry.at = now;
       entry.when = clock(new Date(now));
+      entry.message = message;
+      entry.severity = severityClass(severity);
       return true;
     };
     if (kind === "cleared") return last.kind === "raised" && last.count > 1; // a folded line logs no clears
