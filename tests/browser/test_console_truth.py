@@ -267,6 +267,10 @@ def test_the_charts_start_with_the_recent_flight(page, fresh: ServerProcess) -> 
 
 def test_full_manual_input_is_no_saturation_alert(page, fresh: ServerProcess) -> None:
     open_console(page, fresh)
+    # The history the console shows is the server's, earlier tests' alerts included: count this test's own.
+    saturation_lines = "() => [...document.querySelectorAll('[data-testid=alerts-history] li')]" \
+                       ".filter((li) => li.textContent.includes(' saturation')).length"
+    before, started = page.evaluate(saturation_lines), time.time()
     page.locator("body").click(position={"x": 5, "y": 300})
     page.keyboard.down("KeyF")  # full dive: the vertical thrusters at their limit, as the pilot asked
     wait_until(page, "() => document.querySelector('[data-testid=thrust-5]').classList.contains('saturated')")
@@ -275,7 +279,10 @@ def test_full_manual_input_is_no_saturation_alert(page, fresh: ServerProcess) ->
     wait_until(page, "(t0) => window.acrovConsole.frame.t > t0 + 6", t0)
     page.keyboard.up("KeyF")
     assert not [a["code"] for a in latest_frame(fresh)["alerts"] if "saturation" in a["code"]]
-    assert "saturation" not in page.get_by_test_id("alerts").inner_text()  # active nor history
+    with fresh.api() as api:
+        assert not [a for a in api.get("/api/alerts").json() if "saturation" in a["code"] and a["wall"] >= started]
+    assert "saturation" not in page.get_by_test_id("alerts-active").inner_text()
+    assert page.evaluate(saturation_lines) == before  # nor a line of the history
 
 
 PLAN_ID = re.compile(r"/api/trajectories/(?!dam-scan|stop)[^/:]+(/|:)")
