@@ -124,10 +124,17 @@ def snapshot() -> dict[str, Any]:
 _FAILSAFE_MAY_CHANGE = frozenset({"mode", "targets", "lease", "failsafes"})
 
 
+#: Failsafe alerts that end by the vehicle's own dynamics, never by a request: sustained saturation ends when
+#: the thrusters leave their limit (a fuzz run saw one end during a 422). The others may end by a request (a
+#: heartbeat, pilot input, faults cleared), so their end during a refusal stays the request's.
+_ENDS_BY_ITSELF = frozenset({"saturation_sustained"})
+
+
 def by_a_failsafe(before: dict[str, Any], after: dict[str, Any]) -> bool:
-    """A failsafe was raised between the snapshots and only what failsafes change changed."""
+    """A failsafe was raised (or one of :data:`_ENDS_BY_ITSELF` ended) meanwhile, and only what failsafes change changed."""
     raised = set(after["failsafes"]) - set(before["failsafes"])
-    return bool(raised) and set(changes(before, after)) <= _FAILSAFE_MAY_CHANGE
+    ended = set(before["failsafes"]) - set(after["failsafes"])
+    return bool(raised or (ended and ended <= _ENDS_BY_ITSELF)) and set(changes(before, after)) <= _FAILSAFE_MAY_CHANGE
 
 
 def changes(before: dict[str, Any], after: dict[str, Any]) -> dict[str, tuple[Any, Any]]:
@@ -244,8 +251,8 @@ def refusal_changes_nothing(ctx: Any, response: Any, case: schemathesis.Case[Any
     changed = changes(*pair)
     _log("refusal-checked")
     if changed and by_a_failsafe(*pair):
-        _log(f"    not the request's doing: failsafe {sorted(set(pair[1]['failsafes']) - set(pair[0]['failsafes']))} "
-             f"raised meanwhile; {sorted(changed)} changed")
+        _log(f"    not the request's doing: failsafes {pair[0]['failsafes']} -> {pair[1]['failsafes']} "
+             f"meanwhile; {sorted(changed)} changed")
         return None
     if changed:
         raise AssertionError(f"refused with {response.status_code}, but the state changed: "

@@ -19,7 +19,7 @@ import subprocess
 import sys
 import urllib.request
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import pytest
 
@@ -121,3 +121,22 @@ def test_the_snapshot_sees_what_commands_change(server: LiveServer) -> None:
         assert parts <= changed and (parts or not changed), (method, path, changed)
     hooks.restore(hooks.snapshot())
     assert hooks.free(hooks.snapshot())
+
+
+def test_only_the_vehicles_own_failsafes_excuse_a_refusals_change() -> None:
+    """A refused case whose snapshots differ is excused only by a failsafe raised meanwhile, or by one that ends
+    by the vehicle's dynamics (sustained saturation), and only for what failsafes change."""
+    from . import openapi_fuzz_hooks as hooks
+
+    base = {"mode": {"active": "auto", "armed": True}, "targets": [0.3, 0.0], "gains": {"pid": {"depth_kp": 1.0}},
+            "lease": None, "failsafes": []}
+
+    def after(**changed: Any) -> dict[str, Any]:
+        return {**base, **changed}
+
+    saturated = after(failsafes=["saturation_sustained"])
+    assert hooks.by_a_failsafe(base, after(failsafes=["leak"], mode={"active": "surface", "armed": True}))
+    assert hooks.by_a_failsafe(saturated, base)  # ended by itself (a fuzz run's 422 during the end of one)
+    assert not hooks.by_a_failsafe(after(failsafes=["heartbeat_lost"]), base)  # a heartbeat ends it: a request
+    assert not hooks.by_a_failsafe(base, after(failsafes=["leak"], gains={"pid": {"depth_kp": 2.0}}))  # not a failsafe's
+    assert not hooks.by_a_failsafe(base, after(targets=[0.5, 0.0]))  # nothing raised: the request's
