@@ -270,7 +270,9 @@ def test_full_manual_input_is_no_saturation_alert(page, fresh: ServerProcess) ->
     # The history the console shows is the server's, earlier tests' alerts included: count this test's own.
     saturation_lines = "() => [...document.querySelectorAll('[data-testid=alerts-history] li')]" \
                        ".filter((li) => li.textContent.includes(' saturation')).length"
-    before, started = page.evaluate(saturation_lines), time.time()
+    before = page.evaluate(saturation_lines)
+    with fresh.api() as api:
+        earlier = api.get("/api/alerts").json()  # the server's records so far: this test's are the others
     page.locator("body").click(position={"x": 5, "y": 300})
     page.keyboard.down("KeyF")  # full dive: the vertical thrusters at their limit, as the pilot asked
     wait_until(page, "() => document.querySelector('[data-testid=thrust-5]').classList.contains('saturated')")
@@ -280,7 +282,7 @@ def test_full_manual_input_is_no_saturation_alert(page, fresh: ServerProcess) ->
     page.keyboard.up("KeyF")
     assert not [a["code"] for a in latest_frame(fresh)["alerts"] if "saturation" in a["code"]]
     with fresh.api() as api:
-        assert not [a for a in api.get("/api/alerts").json() if "saturation" in a["code"] and a["wall"] >= started]
+        assert not [a for a in api.get("/api/alerts").json() if "saturation" in a["code"] and a not in earlier]
     assert "saturation" not in page.get_by_test_id("alerts-active").inner_text()
     assert page.evaluate(saturation_lines) == before  # nor a line of the history
 
