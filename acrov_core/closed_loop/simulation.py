@@ -314,6 +314,7 @@ class _Recorder:
     """Collects frames into a :class:`TimeSeries` (rows of plain floats, arrays at the end).
 
     The scalar row is :func:`~acrov_core.recording.recorded_row.row_from`'s, the one the server records too.
+    A compiled loop's periods come as whole arrays (:meth:`add_block`), kept in order among the rows.
     """
 
     def __init__(self) -> None:
@@ -322,18 +323,21 @@ class _Recorder:
         self.cmd: list[np.ndarray] = []
         self.sat: list[np.ndarray] = []
         self.internals: dict[str, list[float]] = {}
+        self._segments: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._length = 0  # periods recorded, rows and blocks
 
     def add(self, f: Frame) -> None:
         self.rows.append(row_from(f.t_s, truth=f.truth, measured=f.sample, reference=f.reference, commanded=f.wrench))
         self.thrust.append(f.thrust_n)
         self.cmd.append(f.allocation.thrust_n)
         self.sat.append(f.allocation.saturated)
+        self._length += 1
         internals, columns = f.internals, self.internals
         if internals.keys() == columns.keys():  # the usual period: the same estimates as the last
             for key, value in internals.items():
                 columns[key].append(value)
             return
-        n = len(self.rows) - 1
+        n = self._length - 1
         for key, value in f.internals.items():
             column = self.internals.setdefault(key, [math.nan] * n)
             column.append(value)
@@ -341,14 +345,47 @@ class _Recorder:
             if len(column) < n + 1:
                 column.append(math.nan)
 
+    def add_block(self, scalars: np.ndarray, thrust_n: np.ndarray, thrust_cmd_n: np.ndarray, saturated: np.ndarray,
+                  internals: dict[str, np.ndarray]) -> None:
+        """Periods recorded as arrays (a compiled loop's): ``scalars`` (periods, len(COLUMNS)), per thruster the rest."""
+        self._flush()
+        self._segments.append((scalars, thrust_n, thrust_cmd_n, saturated))
+        n, m = self._length, len(scalars)
+        self._length += m
+        for key, values in internals.items():
+            self.internals.setdefault(key, [math.nan] * n).extend(values.tolist())
+        for column in self.internals.values():
+            if len(column) < n + m:
+                column.extend([math.nan] * (n + m - len(column)))
+
+    def _flush(self) -> None:
+        """The rows so far as a segment of arrays (before a block, and at the end)."""
+        if not self.rows:
+            return
+        rows = len(self.rows)
+        self._segments.append((np.array(self.rows, dtype=float).reshape(rows, len(COLUMNS)),
+                               np.array(self.thrust, dtype=float).reshape(rows, -1),
+                               np.array(self.cmd, dtype=float).reshape(rows, -1),
+                               np.array(self.sat, dtype=bool).reshape(rows, -1)))
+        self.rows, self.thrust, self.cmd, self.sat = [], [], [], []
+
     def timeseries(self, impacts: list[ImpactRecord], limit_n: float, *, count: int = 6,
                    groups: tuple[tuple[int, ...], tuple[int, ...]] = ((4,), (5,))) -> TimeSeries:
-        cols = np.array(self.rows, dtype=float).reshape(-1, len(COLUMNS)).T
+        self._flush()
+        parts = self._segments
+
+        def joined(i: int, width: int, dtype: type) -> np.ndarray:
+            if len(parts) == 1:
+                return parts[0][i].reshape(-1, width)
+            return np.concatenate([p[i].reshape(-1, width) for p in parts]) if parts \
+                else np.zeros((0, width), dtype=dtype)
+
+        cols = joined(0, len(COLUMNS), float).T
         ts = TimeSeries.from_scalars(
             list(cols),
-            thrust_n=np.array(self.thrust, dtype=float).reshape(-1, count),
-            thrust_cmd_n=np.array(self.cmd, dtype=float).reshape(-1, count),
-            saturated=np.array(self.sat, dtype=bool).reshape(-1, count),
+            thrust_n=joined(1, count, float),
+            thrust_cmd_n=joined(2, count, float),
+            saturated=joined(3, count, bool),
             internals={k: np.array(v, dtype=float) for k, v in self.internals.items()},
             impacts=impacts,
             thrust_limit_n=limit_n,
@@ -559,8 +596,18 @@ class Simulation:
         return frame
 
     def run(self, duration_s: float) -> TimeSeries:
-        """Step until ``duration_s`` of vehicle time and return the recorded series."""
+        """Step until ``duration_s`` of vehicle time and return the recorded series.
+
+        On the compiled engine the periods run in one compiled call where
+        :func:`~acrov_core.closed_loop.compiled_loop.unsupported` finds nothing against it (the
+        same floats, every state left as the steps would leave it); else one :meth:`step` each.
+        """
         n = int(round(duration_s / self.period_s))
+        if n > 0 and self.plant.engine == "compiled":
+            from .compiled_loop import run_periods  # numba is imported already on this engine
+
+            if run_periods(self, n):  # the whole run in compiled calls, the same floats
+                return self.timeseries()
         for _ in range(n):
             self.step()
         return self.timeseries()

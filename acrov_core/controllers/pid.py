@@ -25,10 +25,10 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..signals import Reference, SensorSample, Wrench
 from .base import AuthorityTerm, Axis, Controller, DepthLaw, Linearisation
 from .kernel import entry, kernel
-from .pid_axis import AXIS_SIZE, OUTPUT, PIDAxis, pid_axis_engage, pid_axis_update
+from .pid_axis import AXIS_SIZE, DERIVATIVE, INTEGRAL, OUTPUT, PIDAxis, pid_axis_engage, pid_axis_update
 
 __all__ = ["PIDGains", "PIDController", "PIDAxis", "PIDLoop", "PIDLinearisation", "integral_authority",
-           "pid_params", "pid_step", "pid_engage", "PARAM_SIZE", "STATE_SIZE", "IO_SIZE"]
+           "pid_params", "pid_load", "pid_step", "pid_engage", "PARAM_SIZE", "STATE_SIZE", "IO_SIZE"]
 
 Gain = Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)]
 
@@ -113,6 +113,9 @@ STATE_SIZE = 2 * AXIS_SIZE + 3
 _VALID, _T, _Z, _Z_RATE, _THETA, _THETA_RATE, _R_Z, _R_Z_RATE, _R_THETA, _R_THETA_RATE = range(10)
 _SAT_Z, _SAT_THETA, _TAKE_Z, _TAKE_THETA = 10, 11, 12, 13
 IO_SIZE = 14
+# The internal state's entries (PIDController.internal_state) and their state slots.
+_INTERNALS = (("pid_depth_integral_n", _DEPTH + INTEGRAL), ("pid_depth_derivative_n", _DEPTH + DERIVATIVE),
+              ("pid_pitch_integral_nm", _PITCH + INTEGRAL), ("pid_pitch_derivative_nm", _PITCH + DERIVATIVE))
 
 
 def pid_params(gains: PIDGains, period_s: float) -> np.ndarray:
@@ -135,6 +138,18 @@ def _depth_rate(p: np.ndarray, s: np.ndarray, io: np.ndarray) -> float:
         return 0.0  # no previous sample yet: no kick on the first period
     rate: float = (io[_Z] - last_z) / (io[_T] - last_t)
     return rate
+
+
+@kernel
+def pid_load(io: np.ndarray, valid: float, t_s: float, depth_m: float, depth_rate_mps: float, pitch_rad: float,
+             pitch_rate_radps: float, ref_depth_m: float, ref_depth_rate_mps: float, ref_pitch_rad: float,
+             ref_pitch_rate_radps: float, saturated_z: float, saturated_theta: float) -> None:
+    """:meth:`PIDController._load` in a kernel: a period's packet, reference and cut axes (1.0 / 0.0) into ``io``."""
+    io[_VALID], io[_T], io[_Z], io[_Z_RATE], io[_THETA], io[_THETA_RATE] = (
+        valid, t_s, depth_m, depth_rate_mps, pitch_rad, pitch_rate_radps)
+    io[_R_Z], io[_R_Z_RATE], io[_R_THETA], io[_R_THETA_RATE] = (
+        ref_depth_m, ref_depth_rate_mps, ref_pitch_rad, ref_pitch_rate_radps)
+    io[_SAT_Z], io[_SAT_THETA] = saturated_z, saturated_theta
 
 
 @entry("void(float64[::1], float64[::1], float64[::1])")
@@ -225,9 +240,13 @@ class PIDController(Controller[PIDGains]):
 
     def internal_state(self) -> dict[str, float]:
         s = self._s
-        return {
-            "pid_depth_integral_n": s.item(_DEPTH),
-            "pid_depth_derivative_n": s.item(_DEPTH + 1),
-            "pid_pitch_integral_nm": s.item(_PITCH),
-            "pid_pitch_derivative_nm": s.item(_PITCH + 1),
-        }
+        return {name: s.item(i) for name, i in _INTERNALS}
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter and state vectors :func:`pid_step` runs on (the state is this controller's own)."""
+        return self._p, self._s
+
+    @staticmethod
+    def internal_columns(states: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`internal_state` of each row of ``states`` (periods, STATE_SIZE), as columns."""
+        return {name: states[:, i].copy() for name, i in _INTERNALS}

@@ -159,3 +159,44 @@ class SensorSuite:
         )
         self._last = sample
         return sample
+
+    def noise_of(self, packets: int) -> np.ndarray | None:
+        """The standard normal draws of the next ``packets`` :meth:`measure` calls, as they would draw them.
+
+        For a compiled loop that measures in place of this suite: the generator is advanced
+        exactly as ``packets`` calls of :meth:`measure` advance it (the same blocks of
+        ``7 * _NOISE_BLOCK`` draws at the same packets), so the packets after the loop draw the
+        same numbers as they would have.
+
+        Parameters
+        ----------
+        packets : int
+            How many packets the caller will measure.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            ``(packets, 7)`` float64: depth, three angles and three rates, in units of each
+            channel's standard deviation. None with dropouts (each packet then also draws a
+            uniform, and this suite keeps measuring them itself).
+        """
+        if not self._block:
+            return None
+        rows: list[np.ndarray] = []
+        k, buffer = self._next, self._noise
+        left = packets
+        while left > 0:
+            if k + 7 > len(buffer):  # measure()'s refill, at the same packet
+                buffer = self._rng.standard_normal(7 * _NOISE_BLOCK).tolist()
+                k = 0
+            take = min(left, (len(buffer) - k) // 7)
+            rows.append(np.array(buffer[k:k + 7 * take]).reshape(take, 7))
+            k += 7 * take
+            left -= take
+        self._noise, self._next = buffer, k
+        return np.concatenate(rows) if rows else np.zeros((0, 7))
+
+    def resume_after(self, sample: SensorSample, depth_estimate_m: float | None, rate_mps: float) -> None:
+        """Take over the state a compiled loop left: its last packet and the depth-rate observer's estimates."""
+        self._last = sample
+        self.estimator.reset(depth_estimate_m, rate_mps)

@@ -108,6 +108,8 @@ class _AxisInterpolator(Protocol):
 
     def sample(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
+    def at_each(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
     def breakpoints_t(self) -> list[float]: ...
 
 
@@ -138,6 +140,26 @@ class _SmoothstepAxis:
         w = 1.0 - u
         s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
         return v[i] + d * s, d * 30.0 * u * u * w * w / h, d * 60.0 * u * w * (1.0 - 2.0 * u) / (h * h)
+
+    def at_each(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`at` of every time of ``x``: its very operations elementwise, so the same floats."""
+        t, v = self._ta, self._va
+        val, rate, acc = np.full_like(x, v[0]), np.zeros_like(x), np.zeros_like(x)
+        if len(t) > 1:
+            val[x >= t[-1]] = v[-1]
+            inside = (x > t[0]) & (x < t[-1])
+            xi = x[inside]
+            i = np.searchsorted(t, xi, side="right") - 1
+            d = v[i + 1] - v[i]
+            moving = d != 0.0  # at() returns (v[i], 0, 0) for a flat segment: no -0.0 from (1 - 2u) < 0
+            h = t[i + 1] - t[i]
+            u = (xi - t[i]) / h
+            w = 1.0 - u
+            s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+            val[inside] = np.where(moving, v[i] + d * s, v[i])
+            rate[inside] = np.where(moving, d * 30.0 * u * u * w * w / h, 0.0)
+            acc[inside] = np.where(moving, d * 60.0 * u * w * (1.0 - 2.0 * u) / (h * h), 0.0)
+        return val, rate, acc
 
     def sample(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t, v = self._ta, self._va
@@ -194,6 +216,22 @@ class _PchipAxis:
         return (((c3 * tau + c2) * tau + c1) * tau + c0, (3.0 * c3 * tau + 2.0 * c2) * tau + c1,
                 6.0 * c3 * tau + 2.0 * c2)
 
+    def at_each(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`at` of every time of ``x``: its very operations elementwise (not the spline's), so the same floats."""
+        t = np.asarray(self.t)
+        val, rate, acc = np.full_like(x, self._v0), np.zeros_like(x), np.zeros_like(x)
+        if len(t) > 1:
+            val[x >= t[-1]] = self._v1
+            inside = (x > t[0]) & (x < t[-1])
+            xi = x[inside]
+            i = np.searchsorted(t, xi, side="right") - 1
+            c3, c2, c1, c0 = np.asarray(self._c).T[:, i]
+            tau = xi - t[i]
+            val[inside] = ((c3 * tau + c2) * tau + c1) * tau + c0
+            rate[inside] = (3.0 * c3 * tau + 2.0 * c2) * tau + c1
+            acc[inside] = 6.0 * c3 * tau + 2.0 * c2
+        return val, rate, acc
+
     def sample(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._spline is None:
             return np.full_like(x, self._v0), np.zeros_like(x), np.zeros_like(x)
@@ -230,6 +268,15 @@ class PlanReference:
         th, thd, thdd = self.pitch.at(t_s)
         return Reference(depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
                          depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
+
+    def references(self, t_s: np.ndarray) -> ReferenceArrays:
+        """:meth:`reference` at every time of ``t_s`` [s], the same floats (not :meth:`sample`'s, which may
+        differ from them by an ulp): what a compiled loop is fed up front instead of calling :meth:`reference`."""
+        x = np.asarray(t_s, dtype=float)
+        z, zd, zdd = self.depth.at_each(x)
+        th, thd, thdd = self.pitch.at_each(x)
+        return ReferenceArrays(t_s=x, depth_m=z, pitch_rad=th, depth_rate_mps=zd, pitch_rate_radps=thd,
+                               depth_acc_mps2=zdd, pitch_acc_radps2=thdd)
 
     def sample(self, t_s: np.ndarray | list[float] | float) -> ReferenceArrays:
         """The references at every time of ``t_s`` [s] (vectorised)."""

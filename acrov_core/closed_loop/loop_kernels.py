@@ -1,0 +1,230 @@
+"""The closed loop's periods as kernels: sensors, reference, controller, allocation and plant in one compiled call.
+
+:class:`~acrov_core.closed_loop.simulation.Simulation` steps one control period at a time in
+Python, the plant (:mod:`.compiled_plant`, :mod:`.compiled_geometry`) and the controller
+(:mod:`acrov_core.controllers.kernel`) compiled but the glue between them interpreted. For a
+batch run the entry points here run many periods per call instead: the sensor packet
+(:meth:`SensorSuite.measure <acrov_core.sensing.sensors.SensorSuite.measure>`'s noise,
+quantisation and depth-rate observer, on the noise the suite itself draws, handed over as an
+array), the reference (sampled up front, :meth:`PlanReference.references
+<acrov_core.trajectories.interpolation.PlanReference.references>`), the controller's kernel, the
+allocation and the plant's steps (the plant's own period kernels), each period's values written
+into preallocated rows that :mod:`.compiled_loop` turns into the recorded series. Each stage
+repeats its Python original's operations in the same order: a run gives the same floats
+(``tests/core/closed_loop/test_compiled_loop.py``).
+
+This module is a kernel module (:func:`~acrov_core.controllers.kernel.kernel`): its entry points
+are compiled with the controllers' (their cache stamped with every kernel file's source). It
+imports the compiled plant, hence numba: only :mod:`.compiled_loop` imports it, for batches.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from acrov_core.controllers.kernel import entry, kernel
+from acrov_core.controllers.pid import IO_SIZE as PID_IO_SIZE
+from acrov_core.controllers.pid import pid_load, pid_step
+from acrov_core.controllers.pid_axis import AXIS_SIZE, OUTPUT
+
+from . import compiled_geometry, compiled_plant
+from .compiled_geometry import period_geometry
+from .compiled_plant import period_kernel
+
+__all__ = ["SENSE_SIZE", "PACKET_SIZE", "INPUT_SIZE", "LOOP_SIZE", "LAYOUT_SIZE", "TRUTH_SIZE", "drive_size",
+           "S_DEPTH_NOISE", "S_DEPTH_QUANTUM", "S_ANGLE_NOISE", "S_ANGLE_QUANTUM", "S_RATE_NOISE", "S_RATE_QUANTUM",
+           "S_ALPHA", "S_BETA", "S_PERIOD", "S_HAS_DEPTH", "S_DEPTH", "S_RATE",
+           "P_T", "P_DEPTH", "P_ROLL", "P_PITCH", "P_YAW", "P_DEPTH_RATE", "P_ROLL_RATE", "P_PITCH_RATE",
+           "P_YAW_RATE", "P_X", "P_Y", "I_NOISE", "I_REF",
+           "L_K0", "L_RESUME", "L_SAT_Z", "L_SAT_THETA", "L_CONSUMED", "L_T", "L_SOLVE",
+           "D_WRENCH", "D_APPLIED", "D_CUT", "D_THRUST", "measure_into", "plant_period", "pid_run"]
+
+# The sensors' vector: SensorParams' noise and quanta, the observer's gains, then its state.
+S_DEPTH_NOISE, S_DEPTH_QUANTUM, S_ANGLE_NOISE, S_ANGLE_QUANTUM, S_RATE_NOISE, S_RATE_QUANTUM = range(6)
+S_ALPHA, S_BETA, S_PERIOD, S_HAS_DEPTH, S_DEPTH, S_RATE = range(6, 12)
+SENSE_SIZE = 12
+# A packet's row: SensorSample's floats in its order (valid is always True: no dropouts here).
+P_T, P_DEPTH, P_ROLL, P_PITCH, P_YAW, P_DEPTH_RATE, P_ROLL_RATE, P_PITCH_RATE, P_YAW_RATE, P_X, P_Y = range(11)
+PACKET_SIZE = 11
+# A period's inputs: the packet's 7 noise draws, then the reference (Reference's 6 floats in its order).
+I_NOISE, I_REF = 0, 7
+INPUT_SIZE = 13
+# The true state before the period (12), then its depth [m], depth rate [m/s] and pitch rate [rad/s] (TrueState's).
+TRUTH_SIZE = 15
+# The loop's vector: the first period of this call, whether it resumes a period the glue solved
+# the allocation of, the axes cut last period, the buoyancy changes applied, the time, whether a solve is due.
+L_K0, L_RESUME, L_SAT_Z, L_SAT_THETA, L_CONSUMED, L_T, L_SOLVE = range(7)
+LOOP_SIZE = 7
+# The plant's in-out layout (the plant kernel's IO_* slots): applied, cut, truth, thrusts, saturated,
+# the solve flag (-1: none), whether the geometry kernels run, the work vector's force and applied-count slots.
+_A_APPLIED, _A_CUT, _A_TRUTH, _A_THRUST, _A_SATURATED, _A_SOLVE, _A_GEOMETRY, _A_FORCE, _A_COUNT = range(9)
+LAYOUT_SIZE = 9
+# A period's drive row: the commanded and applied wrenches, the cut axes, then per thruster its
+# force before the period, its saturated command and whether it saturated.
+D_WRENCH, D_APPLIED, D_CUT, D_THRUST = 0, 2, 4, 6
+
+
+def drive_size(count: int) -> int:
+    """Columns of a drive row for ``count`` thrusters."""
+    return D_THRUST + 3 * count
+
+
+# The plant kernels are compiled by their own modules; registering their Python sources as
+# kernels puts those files in the stamp of this module's cached entry points, which contain
+# their code: an edit of the plant recompiles the loop too.
+kernel(compiled_plant.period_kernel.py_func)
+kernel(compiled_geometry.period_geometry.py_func)
+
+
+@kernel
+def measure_into(sense: np.ndarray, noise: np.ndarray, h: np.ndarray, t: float, packet: np.ndarray) -> None:
+    """:meth:`SensorSuite.measure <acrov_core.sensing.sensors.SensorSuite.measure>` without dropouts, into ``packet``.
+
+    ``h`` the delayed measurable row (:meth:`Plant._measurable
+    <acrov_core.closed_loop.simulation.Plant._measurable>`: depth, Euler angles and rates, x, y),
+    ``noise`` its 7 draws, ``t`` the time [s]; ``sense`` the sensors' vector (``S_*``), whose
+    observer state is updated. ``np.rint(v / q) * q + 0.0`` is ``round(v / q) * q``: both round half
+    to even, an integral float converts exactly, and the ``+ 0.0`` turns rint's -0.0 into the 0.0
+    that Python's integer zero gives.
+    """
+    q = sense[S_DEPTH_QUANTUM]
+    depth = h[0] + sense[S_DEPTH_NOISE] * noise[0]
+    if q > 0.0:
+        depth = np.rint(depth / q) * q + 0.0
+    sa, qa = sense[S_ANGLE_NOISE], sense[S_ANGLE_QUANTUM]
+    roll, pitch, yaw = h[1] + sa * noise[1], h[2] + sa * noise[2], h[3] + sa * noise[3]
+    if qa > 0.0:
+        roll, pitch, yaw = (np.rint(roll / qa) * qa + 0.0, np.rint(pitch / qa) * qa + 0.0,
+                            np.rint(yaw / qa) * qa + 0.0)
+    sr, qr = sense[S_RATE_NOISE], sense[S_RATE_QUANTUM]
+    dphi, dtheta, dpsi = h[4] + sr * noise[4], h[5] + sr * noise[5], h[6] + sr * noise[6]
+    if qr > 0.0:
+        dphi, dtheta, dpsi = (np.rint(dphi / qr) * qr + 0.0, np.rint(dtheta / qr) * qr + 0.0,
+                              np.rint(dpsi / qr) * qr + 0.0)
+    # DepthRateEstimator.update
+    if sense[S_HAS_DEPTH] == 0.0:
+        sense[S_HAS_DEPTH], sense[S_DEPTH] = 1.0, depth
+    else:
+        predicted = sense[S_DEPTH] + sense[S_PERIOD] * sense[S_RATE]
+        if not math.isfinite(depth):
+            sense[S_DEPTH] = predicted
+        else:
+            residual = depth - predicted
+            sense[S_DEPTH] = predicted + sense[S_ALPHA] * residual
+            sense[S_RATE] += sense[S_BETA] * residual / sense[S_PERIOD]
+    packet[P_T], packet[P_DEPTH], packet[P_ROLL], packet[P_PITCH], packet[P_YAW] = t, depth, roll, pitch, yaw
+    packet[P_DEPTH_RATE], packet[P_ROLL_RATE], packet[P_PITCH_RATE], packet[P_YAW_RATE] = (
+        sense[S_RATE], dphi, dtheta, dpsi)
+    packet[P_X], packet[P_Y] = h[7], h[8]
+
+
+@kernel
+def plant_period(k: int, tau_z: float, tau_theta: float, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
+                 lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
+                 hist: np.ndarray, first: int, pio: np.ndarray, loop: np.ndarray, truth: np.ndarray,
+                 drive: np.ndarray, resume: bool) -> bool:
+    """Period ``k``'s allocation and plant steps (``Plant.drive``), its row of ``truth`` and ``drive``.
+
+    ``hist`` holds the measurable rows (:func:`pid_run`); the period's ``n`` rows are written
+    from row ``first + k n``. Returns False, nothing advanced, when the geometry's allocation
+    needs the priority solve (``loop[L_SOLVE]`` 1.0): the glue solves it and resumes the period.
+    """
+    m = (drive.shape[1] - D_THRUST) // 3
+    f0 = lay[_A_FORCE]
+    if not resume:
+        for i in range(12):
+            truth[k, i] = work[i]
+        for i in range(m):
+            drive[k, D_THRUST + i] = work[f0 + i]
+        pio[0], pio[1] = tau_z, tau_theta  # IO_WRENCH of both plant kernels
+        pio[2] = pio[3] = pio[4] = 0.0  # IO_HORIZONTAL: a batch flies no horizontal inputs
+    steps = steps0 + k * n
+    consumed = int(loop[L_CONSUMED])
+    pending = buoy[2 * consumed:]
+    rows = hist[first + k * n:first + (k + 1) * n]
+    if lay[_A_GEOMETRY] != 0:
+        end = period_geometry(work, pp, geo, n, dt, steps, pending, impacts, rows, pio, 1 if resume else 0)
+        if math.isnan(end):
+            loop[L_SOLVE] = 1.0
+            return False
+    else:
+        end = period_kernel(work, pp, n, dt, steps, pending, impacts, rows, pio)
+    loop[L_SOLVE] = 0.0
+    loop[L_CONSUMED] = consumed + work[lay[_A_COUNT]]
+    loop[L_T] = end
+    at = lay[_A_TRUTH]
+    truth[k, 12], truth[k, 13], truth[k, 14] = pio[at], pio[at + 1], pio[at + 2]
+    drive[k, D_WRENCH], drive[k, D_WRENCH + 1] = pio[0], pio[1]
+    applied, cut = lay[_A_APPLIED], lay[_A_CUT]
+    drive[k, D_APPLIED], drive[k, D_APPLIED + 1] = pio[applied], pio[applied + 1]
+    drive[k, D_CUT], drive[k, D_CUT + 1] = pio[cut], pio[cut + 1]
+    thrust, saturated = lay[_A_THRUST], lay[_A_SATURATED]
+    for i in range(m):
+        drive[k, D_THRUST + m + i] = pio[thrust + i]
+        drive[k, D_THRUST + 2 * m + i] = pio[saturated + i]
+    loop[L_SAT_Z], loop[L_SAT_THETA] = pio[cut], pio[cut + 1]
+    return True
+
+
+_RUN_SIGNATURE = ("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1],"
+                  " int64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1],"
+                  " float64[::1], float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, ::1])")
+
+
+@entry(_RUN_SIGNATURE)
+def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
+            lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
+            hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
+            truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
+    """The PID's periods from ``loop[L_K0]`` to the last row of ``inputs``: ``Simulation.step`` each.
+
+    Parameters
+    ----------
+    cp, cs : ndarray
+        The PID's parameters and state (:func:`~acrov_core.controllers.pid.pid_step`); ``cs`` is updated.
+    sense : ndarray (SENSE_SIZE,)
+        The sensors' vector (``S_*``), the observer's state updated.
+    work, pp, geo, lay : ndarray
+        The plant kernel's work vector (updated) and parameters, the geometry's rows (none:
+        the AC-ROV's kernel) and the in-out layout.
+    n, dt, steps0 : int, float, int
+        Plant steps per period, their length [s], the plant's step count at period 0.
+    buoy, impacts : ndarray
+        The buoyancy changes pending at period 0 (flattened) and the packed impacts.
+    hist : ndarray (delay + 1 + periods n, 9)
+        The measurable rows: the sensor history before period 0, then written.
+    inputs : ndarray (periods, INPUT_SIZE)
+        Each period's noise and reference.
+    pio, loop : ndarray
+        The plant's in-out vector, the loop's vector (``L_*``: in and out).
+    packets, truth, drive, states : ndarray (periods, ...)
+        Written: each period's packet, true state, drive row and the PID's state after it.
+
+    Returns
+    -------
+    int
+        The periods done (all: ``inputs``' rows), or the period whose allocation needs the
+        priority solve (``loop[L_SOLVE]``): the glue solves it and calls again resuming there.
+    """
+    io = np.zeros(PID_IO_SIZE)
+    periods = inputs.shape[0]
+    k0 = int(loop[L_K0])
+    resume = loop[L_RESUME] != 0.0
+    first = hist.shape[0] - periods * n  # the history's rows before period 0: delay + 1
+    for k in range(k0, periods):
+        again = resume and k == k0
+        if not again:
+            t = (steps0 + k * n) * dt if k > 0 else loop[L_T]  # Plant.t_s: steps dt (0.0 or as given at 0)
+            measure_into(sense, inputs[k, I_NOISE:I_NOISE + 7], hist[k * n], t, packets[k])
+            pid_load(io, 1.0, t, packets[k, P_DEPTH], packets[k, P_DEPTH_RATE], packets[k, P_PITCH],
+                     packets[k, P_PITCH_RATE], inputs[k, I_REF], inputs[k, I_REF + 2], inputs[k, I_REF + 1],
+                     inputs[k, I_REF + 3], loop[L_SAT_Z], loop[L_SAT_THETA])
+            pid_step(cp, cs, io)
+        if not plant_period(k, cs[OUTPUT], cs[AXIS_SIZE + OUTPUT], work, pp, geo, lay, n, dt, steps0, buoy,
+                            impacts, hist, first, pio, loop, truth, drive, again):
+            return k
+        for i in range(cs.shape[0]):
+            states[k, i] = cs[i]
+    return periods
