@@ -209,7 +209,7 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray,
         priority solve (``loop[L_SOLVE]``): the glue solves it and calls again resuming there.
     """
     io = np.zeros(PID_IO_SIZE)
-    periods = inputs.shape[0]
+    periods: int = inputs.shape[0]
     k0 = int(loop[L_K0])
     resume = loop[L_RESUME] != 0.0
     first = hist.shape[0] - periods * n  # the history's rows before period 0: delay + 1
