@@ -23,7 +23,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from acrov_core.controllers.base import Controller
 from acrov_core.controllers.kernel import compiled
+from acrov_core.controllers.nasf import NASFController
 from acrov_core.controllers.pid import PIDController
 from acrov_core.plant.thrusters import Allocation
 from acrov_core.recording.recorded_row import RecordedRow
@@ -41,7 +43,7 @@ if TYPE_CHECKING:
 __all__ = ["LAWS", "unsupported", "run_periods"]
 
 #: Controller class -> the name of its loop entry point in :mod:`.loop_kernels`.
-LAWS: dict[type, str] = {PIDController: "pid_run"}
+LAWS: dict[type[Controller[Any]], str] = {PIDController: "pid_run", NASFController: "nasf_run"}
 
 
 def unsupported(sim: Simulation) -> str | None:
@@ -124,7 +126,7 @@ def run_periods(sim: Simulation, periods: int) -> bool:
     if periods <= 0 or unsupported(sim) is not None:
         return False
     controller = sim.controller
-    assert isinstance(controller, PIDController)
+    assert isinstance(controller, (PIDController, NASFController))
     plant = sim.plant
     glue = plant._compiled_plant()
     geometric = isinstance(glue, CompiledGeometryPlant)

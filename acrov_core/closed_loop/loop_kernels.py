@@ -25,6 +25,9 @@ import math
 import numpy as np
 
 from acrov_core.controllers.kernel import entry, kernel
+from acrov_core.controllers.nasf import IO_SIZE as NASF_IO_SIZE
+from acrov_core.controllers.nasf import OUTPUT as NASF_OUTPUT
+from acrov_core.controllers.nasf import nasf_load, nasf_step
 from acrov_core.controllers.pid import IO_SIZE as PID_IO_SIZE
 from acrov_core.controllers.pid import pid_load, pid_step
 from acrov_core.controllers.pid_axis import AXIS_SIZE, OUTPUT
@@ -39,7 +42,8 @@ __all__ = ["SENSE_SIZE", "PACKET_SIZE", "INPUT_SIZE", "LOOP_SIZE", "LAYOUT_SIZE"
            "P_T", "P_DEPTH", "P_ROLL", "P_PITCH", "P_YAW", "P_DEPTH_RATE", "P_ROLL_RATE", "P_PITCH_RATE",
            "P_YAW_RATE", "P_X", "P_Y", "I_NOISE", "I_REF",
            "L_K0", "L_RESUME", "L_SAT_Z", "L_SAT_THETA", "L_CONSUMED", "L_T", "L_SOLVE",
-           "D_WRENCH", "D_APPLIED", "D_CUT", "D_THRUST", "measure_into", "plant_period", "pid_run"]
+           "D_WRENCH", "D_APPLIED", "D_CUT", "D_THRUST", "measure_into", "plant_period", "sense_period",
+           "keep_state", "pid_run", "nasf_run"]
 
 # The sensors' vector: SensorParams' noise and quanta, the observer's gains, then its state.
 S_DEPTH_NOISE, S_DEPTH_QUANTUM, S_ANGLE_NOISE, S_ANGLE_QUANTUM, S_RATE_NOISE, S_RATE_QUANTUM = range(6)
@@ -173,6 +177,21 @@ _RUN_SIGNATURE = ("int64(float64[::1], float64[::1], float64[::1], float64[::1],
                   " float64[::1], float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, ::1])")
 
 
+@kernel
+def sense_period(k: int, steps0: int, n: int, dt: float, sense: np.ndarray, inputs: np.ndarray, hist: np.ndarray,
+                 packets: np.ndarray, loop: np.ndarray) -> None:
+    """Period ``k``'s packet (``Plant.sample``: the row ``delay`` steps back, measured at the period's time)."""
+    t = (steps0 + k * n) * dt if k > 0 else loop[L_T]  # Plant.t_s: steps dt (or as given at period 0)
+    measure_into(sense, inputs[k, I_NOISE:I_NOISE + 7], hist[k * n], t, packets[k])
+
+
+@kernel
+def keep_state(states: np.ndarray, k: int, cs: np.ndarray) -> None:
+    """The controller's state after period ``k`` (its internal state, read once the run is over)."""
+    for i in range(cs.shape[0]):
+        states[k, i] = cs[i]
+
+
 @entry(_RUN_SIGNATURE)
 def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
             lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
@@ -183,7 +202,7 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray,
     Parameters
     ----------
     cp, cs : ndarray
-        The PID's parameters and state (:func:`~acrov_core.controllers.pid.pid_step`); ``cs`` is updated.
+        The controller's parameters and state (:func:`~acrov_core.controllers.pid.pid_step`); ``cs`` is updated.
     sense : ndarray (SENSE_SIZE,)
         The sensors' vector (``S_*``), the observer's state updated.
     work, pp, geo, lay : ndarray
@@ -200,7 +219,7 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray,
     pio, loop : ndarray
         The plant's in-out vector, the loop's vector (``L_*``: in and out).
     packets, truth, drive, states : ndarray (periods, ...)
-        Written: each period's packet, true state, drive row and the PID's state after it.
+        Written: each period's packet, true state, drive row and the controller's state after it.
 
     Returns
     -------
@@ -216,15 +235,40 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray,
     for k in range(k0, periods):
         again = resume and k == k0
         if not again:
-            t = (steps0 + k * n) * dt if k > 0 else loop[L_T]  # Plant.t_s: steps dt (0.0 or as given at 0)
-            measure_into(sense, inputs[k, I_NOISE:I_NOISE + 7], hist[k * n], t, packets[k])
-            pid_load(io, 1.0, t, packets[k, P_DEPTH], packets[k, P_DEPTH_RATE], packets[k, P_PITCH],
-                     packets[k, P_PITCH_RATE], inputs[k, I_REF], inputs[k, I_REF + 2], inputs[k, I_REF + 1],
-                     inputs[k, I_REF + 3], loop[L_SAT_Z], loop[L_SAT_THETA])
+            sense_period(k, steps0, n, dt, sense, inputs, hist, packets, loop)
+            pk, r = packets[k], inputs[k]
+            pid_load(io, 1.0, pk[P_T], pk[P_DEPTH], pk[P_DEPTH_RATE], pk[P_PITCH], pk[P_PITCH_RATE], r[I_REF],
+                     r[I_REF + 2], r[I_REF + 1], r[I_REF + 3], loop[L_SAT_Z], loop[L_SAT_THETA])
             pid_step(cp, cs, io)
         if not plant_period(k, cs[OUTPUT], cs[AXIS_SIZE + OUTPUT], work, pp, geo, lay, n, dt, steps0, buoy,
                             impacts, hist, first, pio, loop, truth, drive, again):
             return k
-        for i in range(cs.shape[0]):
-            states[k, i] = cs[i]
+        keep_state(states, k, cs)
+    return periods
+
+
+@entry(_RUN_SIGNATURE)
+def nasf_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
+             lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
+             hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
+             truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
+    """:func:`pid_run` for the NASF (:func:`~acrov_core.controllers.nasf.nasf_step`): the same arguments."""
+    io = np.zeros(NASF_IO_SIZE)
+    periods: int = inputs.shape[0]
+    k0 = int(loop[L_K0])
+    resume = loop[L_RESUME] != 0.0
+    first = hist.shape[0] - periods * n
+    for k in range(k0, periods):
+        again = resume and k == k0
+        if not again:
+            sense_period(k, steps0, n, dt, sense, inputs, hist, packets, loop)
+            pk, r = packets[k], inputs[k]
+            nasf_load(io, 1.0, pk[P_DEPTH], pk[P_PITCH], pk[P_ROLL], pk[P_DEPTH_RATE], pk[P_PITCH_RATE],
+                      pk[P_ROLL_RATE], r[I_REF], r[I_REF + 1], r[I_REF + 2], r[I_REF + 3], r[I_REF + 4],
+                      r[I_REF + 5], loop[L_SAT_Z], loop[L_SAT_THETA])
+            nasf_step(cp, cs, io)
+        if not plant_period(k, cs[NASF_OUTPUT], cs[NASF_OUTPUT + 1], work, pp, geo, lay, n, dt, steps0, buoy,
+                            impacts, hist, first, pio, loop, truth, drive, again):
+            return k
+        keep_state(states, k, cs)
     return periods

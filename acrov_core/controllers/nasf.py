@@ -48,8 +48,8 @@ from .base import AuthorityTerm, Controller, DepthLaw, Estimate, Linearisation
 from .kernel import entry, kernel
 
 __all__ = ["NASFGains", "NASFController", "NASFLinearisation", "PARAMETER_NAMES", "SAFETY_BOUNDS", "regressor",
-           "body_acceleration", "combined_error", "nasf_params", "nasf_step", "nasf_engage", "PARAM_SIZE",
-           "STATE_SIZE", "IO_SIZE"]
+           "body_acceleration", "combined_error", "nasf_params", "nasf_load", "nasf_step", "nasf_engage",
+           "PARAM_SIZE", "STATE_SIZE", "IO_SIZE", "OUTPUT"]
 
 #: Order of theta_hat (eq. 4.13) and the telemetry names (units in the names).
 PARAMETER_NAMES = ("mz_kg", "dz_nspm", "wmb_n", "mtheta_kgm2", "dtheta_nmsprad", "zgw_nm")
@@ -165,6 +165,8 @@ PARAM_SIZE = 30
 # State: theta_hat (eq. 4.13's order), int(e) [m s, rad s], the output [N, N m], the last y_A.
 _THETA, _INTEGRAL, _OUT, _YA = 0, 6, 8, 10
 STATE_SIZE = 12
+#: Where the output (heave [N], pitch [N m]) is left in the state.
+OUTPUT = _OUT
 # Inputs: the packet, the reference, the axes' saturation, the output to take over (engage).
 _VALID, _Z, _PITCH, _ROLL, _Z_RATE, _PITCH_RATE, _ROLL_RATE = range(7)
 _R_Z, _R_PITCH, _R_Z_RATE, _R_PITCH_RATE, _R_Z_ACC, _R_PITCH_ACC = range(7, 13)
@@ -240,6 +242,20 @@ def _adapt(p: np.ndarray, s: np.ndarray, io: np.ndarray, phi: np.ndarray, ya_z: 
     for k in range(6):
         v, lo, hi = new[k], p[_LOW + k], p[_HIGH + k]
         s[_THETA + k] = lo if v < lo else (hi if v > hi else v)
+
+
+@kernel
+def nasf_load(io: np.ndarray, valid: float, depth_m: float, pitch_rad: float, roll_rad: float,
+              depth_rate_mps: float, pitch_rate_radps: float, roll_rate_radps: float, ref_depth_m: float,
+              ref_pitch_rad: float, ref_depth_rate_mps: float, ref_pitch_rate_radps: float, ref_depth_acc_mps2: float,
+              ref_pitch_acc_radps2: float, saturated_z: float, saturated_pitch: float) -> None:
+    """:meth:`NASFController._load` in a kernel: a period's packet, reference and cut axes (1.0 / 0.0) into ``io``."""
+    io[_VALID], io[_Z], io[_PITCH], io[_ROLL] = valid, depth_m, pitch_rad, roll_rad
+    io[_Z_RATE], io[_PITCH_RATE], io[_ROLL_RATE] = depth_rate_mps, pitch_rate_radps, roll_rate_radps
+    io[_R_Z], io[_R_PITCH], io[_R_Z_RATE], io[_R_PITCH_RATE] = (ref_depth_m, ref_pitch_rad, ref_depth_rate_mps,
+                                                                 ref_pitch_rate_radps)
+    io[_R_Z_ACC], io[_R_PITCH_ACC] = ref_depth_acc_mps2, ref_pitch_acc_radps2
+    io[_SAT_Z], io[_SAT_PITCH] = saturated_z, saturated_pitch
 
 
 @entry("void(float64[::1], float64[::1], float64[::1])")
@@ -397,6 +413,19 @@ class NASFController(Controller[NASFGains]):
         theta = self._s[_THETA:_THETA + 6]
         theta[:] = np.where(np.asarray(new.adapt), theta, new.initial_estimates())
         self._p = nasf_params(new, self.context.period_s)
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter and state vectors :func:`nasf_step` runs on (the state is this controller's own)."""
+        return self._p, self._s
+
+    @staticmethod
+    def internal_columns(states: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`internal_state` of each row of ``states`` (periods, STATE_SIZE), as columns, in its order."""
+        out = {key: states[:, _THETA + k].copy() for k, key in enumerate(_STATE_KEYS)}
+        out["nasf_depth_integral_m_s"] = states[:, _INTEGRAL].copy()
+        out["nasf_pitch_integral_rad_s"] = states[:, _INTEGRAL + 1].copy()
+        out["nasf_ya_depth_m"], out["nasf_ya_pitch_rad"] = states[:, _YA].copy(), states[:, _YA + 1].copy()
+        return out
 
     def internal_state(self) -> dict[str, float]:
         # Every period, for the recorder: tolist() once, not a numpy scalar per entry.

@@ -58,10 +58,12 @@ def _state(sim: Simulation) -> tuple[Any, ...]:
     """What a later period reads: plant, thrusters, history, sensors, controller, the last frame."""
     p = sim.plant
     est = p.sensors.estimator
-    c = sim.controller
+    c: Any = sim.controller
+    noise = p.sensors.noise_of(300)  # the generator where the next packets draw
+    assert noise is not None
     return (p.state, p.t_s, p._steps, p.thrust_n, p.immersion, p.thrusters.force_n, p.thrusters.target_n,
             p.thrusters.backlash_n, p.constants.buoyancy, list(p._history), p.events.pending_buoyancy(),
-            est.depth_m, est.rate_mps, p.sensors.noise_of(300).tobytes(), sim.applied,
+            est.depth_m, est.rate_mps, noise.tobytes(), sim.applied,
             None if c is None else (c.internal_state(), c._saturated, c._applied),
             sim.last_frame.sample if sim.last_frame else None, sim.last_frame.reference if sim.last_frame else None)
 
