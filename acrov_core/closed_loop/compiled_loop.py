@@ -19,7 +19,7 @@ source other than a plan (it might not be a pure function of time).
 from __future__ import annotations
 
 from dataclasses import fields
-from typing import TYPE_CHECKING, Any
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
@@ -35,15 +35,40 @@ from acrov_core.trajectories.interpolation import PlanReference
 from . import compiled_geometry, compiled_plant
 from . import loop_kernels as lk
 from .compiled_geometry import CompiledGeometryPlant
+from .frame import Frame
 from .plant_outputs import TrueState
-
-if TYPE_CHECKING:
-    from .simulation import Frame, Simulation
 
 __all__ = ["LAWS", "unsupported", "run_periods"]
 
 #: Controller class -> the name of its loop entry point in :mod:`.loop_kernels`.
 LAWS: dict[type[Controller[Any]], str] = {PIDController: "pid_run", NASFController: "nasf_run"}
+
+
+class _Recorder(Protocol):
+    def add_block(self, scalars: np.ndarray, thrust_n: np.ndarray, thrust_cmd_n: np.ndarray, saturated: np.ndarray,
+                  internals: dict[str, np.ndarray]) -> None: ...
+
+
+class Simulation(Protocol):
+    """What the loop reads and writes of a :class:`~acrov_core.closed_loop.simulation.Simulation`.
+
+    A protocol, so that this module imports nothing of the simulation (which imports this one).
+    """
+
+    plant: Any
+    controller: Any
+    reference_source: Callable[[float], Reference] | None
+    sensor_stage: Any
+    last_frame: Frame | None
+    _applied: Wrench
+    _last_sample: SensorSample | None
+
+    @property
+    def _recorder(self) -> _Recorder | None: ...
+    @property
+    def config(self) -> Any: ...
+    @property
+    def period_s(self) -> float: ...
 
 
 def unsupported(sim: Simulation) -> str | None:
@@ -181,8 +206,6 @@ def _restore(sim: Simulation, glue: Any, work: np.ndarray, pending: list[tuple[f
              loop: np.ndarray, steps: int, sense: np.ndarray, pio: np.ndarray, lay: np.ndarray, packet: np.ndarray,
              truth: np.ndarray, drive: np.ndarray, inputs: np.ndarray) -> None:
     """Every state as the periods would have left it: plant, sensors, controller, simulation (its last frame)."""
-    from .simulation import Frame
-
     plant, controller = sim.plant, sim.controller
     assert controller is not None
     work[lay[8]] = loop[lk.L_CONSUMED]  # the changes applied in all the periods, for _store
@@ -212,7 +235,7 @@ def _restore(sim: Simulation, glue: Any, work: np.ndarray, pending: list[tuple[f
                        depth_rate_mps=s[13], pitch_rate_radps=s[14])
     r = inputs[lk.I_REF:].tolist()
     reference = Reference(*r)
-    frame: Frame = Frame(t_s=p[lk.P_T], sample=sample, truth=t_true, reference=reference,
+    frame = Frame(t_s=p[lk.P_T], sample=sample, truth=t_true, reference=reference,
                          wrench=Wrench(d[lk.D_WRENCH], d[lk.D_WRENCH + 1]), applied=applied, allocation=alloc,
                          thrust_n=d[lk.D_THRUST:lk.D_THRUST + count], internals=controller.internal_state())
     sim._applied = applied

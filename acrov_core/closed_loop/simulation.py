@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from acrov_core.plant import hydrostatics
+from .frame import Frame
 from .plant_outputs import Drive, TrueState
 from acrov_core.controllers.base import ControlLaw, ControllerContext
 from acrov_core.plant.environment import BuoyancyChange, EnvironmentParams, EventSchedule, Impact
@@ -293,21 +294,6 @@ class Plant:
     def effective_thrust_n(self) -> list[float]:
         """Actual forces scaled by the propellers' immersion [N]."""
         return [f * k for f, k in zip(self.thrust_n, self.immersion)]
-
-
-@dataclass(slots=True)
-class Frame:
-    """What happened in one control period (the source of telemetry and recordings)."""
-
-    t_s: float
-    sample: SensorSample
-    truth: TrueState
-    reference: Reference
-    wrench: Wrench
-    applied: Wrench
-    allocation: Allocation
-    thrust_n: list[float]
-    internals: dict[str, float] = field(default_factory=dict)
 
 
 class _Recorder:
