@@ -25,6 +25,10 @@ import math
 import numpy as np
 
 from acrov_core.controllers.kernel import entry, kernel
+from acrov_core.controllers.l1.family import IO_SIZE as L1_IO_SIZE
+from acrov_core.controllers.l1.family import (O_FINITE, O_FIT, O_IO, O_OUTPUT, O_PITCH, O_ROLL, O_SHAPED, O_TAU, O_UP,
+                                              TERMS_SIZE, l1_family_output, l1_family_step, l1_feedback, l1_load,
+                                              l1_pend, l1_terms_into)
 from acrov_core.controllers.nasf import IO_SIZE as NASF_IO_SIZE
 from acrov_core.controllers.nasf import OUTPUT as NASF_OUTPUT
 from acrov_core.controllers.nasf import nasf_load, nasf_step
@@ -41,9 +45,10 @@ __all__ = ["SENSE_SIZE", "PACKET_SIZE", "INPUT_SIZE", "LOOP_SIZE", "LAYOUT_SIZE"
            "S_ALPHA", "S_BETA", "S_PERIOD", "S_HAS_DEPTH", "S_DEPTH", "S_RATE",
            "P_T", "P_DEPTH", "P_ROLL", "P_PITCH", "P_YAW", "P_DEPTH_RATE", "P_ROLL_RATE", "P_PITCH_RATE",
            "P_YAW_RATE", "P_X", "P_Y", "I_NOISE", "I_REF",
-           "L_K0", "L_RESUME", "L_SAT_Z", "L_SAT_THETA", "L_CONSUMED", "L_T", "L_SOLVE",
+           "L_K0", "L_RESUME", "L_SAT_Z", "L_SAT_THETA", "L_CONSUMED", "L_T", "L_SOLVE", "L_USABLE", "L_SHAPED_Z",
+           "L_SHAPED_THETA",
            "D_WRENCH", "D_APPLIED", "D_CUT", "D_THRUST", "measure_into", "plant_period", "sense_period",
-           "keep_state", "pid_run", "nasf_run"]
+           "keep_state", "pid_run", "nasf_run", "l1_run", "TERMS_SIZE"]
 
 # The sensors' vector: SensorParams' noise and quanta, the observer's gains, then its state.
 S_DEPTH_NOISE, S_DEPTH_QUANTUM, S_ANGLE_NOISE, S_ANGLE_QUANTUM, S_RATE_NOISE, S_RATE_QUANTUM = range(6)
@@ -59,8 +64,9 @@ INPUT_SIZE = 13
 TRUTH_SIZE = 15
 # The loop's vector: the first period of this call, whether it resumes a period the glue solved
 # the allocation of, the axes cut last period, the buoyancy changes applied, the time, whether a solve is due.
-L_K0, L_RESUME, L_SAT_Z, L_SAT_THETA, L_CONSUMED, L_T, L_SOLVE = range(7)
-LOOP_SIZE = 7
+# The L1's: its last usable period (-1: none) and the axes its depth-first fit cut there.
+L_K0, L_RESUME, L_SAT_Z, L_SAT_THETA, L_CONSUMED, L_T, L_SOLVE, L_USABLE, L_SHAPED_Z, L_SHAPED_THETA = range(10)
+LOOP_SIZE = 10
 # The plant's in-out layout (the plant kernel's IO_* slots): applied, cut, truth, thrusts, saturated,
 # the solve flag (-1: none), whether the geometry kernels run, the work vector's force and applied-count slots.
 _A_APPLIED, _A_CUT, _A_TRUTH, _A_THRUST, _A_SATURATED, _A_SOLVE, _A_GEOMETRY, _A_FORCE, _A_COUNT = range(9)
@@ -172,7 +178,8 @@ def plant_period(k: int, tau_z: float, tau_theta: float, work: np.ndarray, pp: n
     return True
 
 
-_RUN_SIGNATURE = ("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1],"
+_RUN_SIGNATURE = ("int64(float64[::1], float64[::1], int64[::1], float64[::1], float64[::1], float64[::1],"
+                  " float64[:, ::1],"
                   " int64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1],"
                   " float64[::1], float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, ::1])")
 
@@ -193,7 +200,7 @@ def keep_state(states: np.ndarray, k: int, cs: np.ndarray) -> None:
 
 
 @entry(_RUN_SIGNATURE)
-def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
+def pid_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
             lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
             hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
             truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
@@ -201,8 +208,9 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray,
 
     Parameters
     ----------
-    cp, cs : ndarray
-        The controller's parameters and state (:func:`~acrov_core.controllers.pid.pid_step`); ``cs`` is updated.
+    cp, cs, cl : ndarray
+        The controller's parameters and state (:func:`~acrov_core.controllers.pid.pid_step`; ``cs`` is
+        updated) and its integer layout (the L1 law's; unused here).
     sense : ndarray (SENSE_SIZE,)
         The sensors' vector (``S_*``), the observer's state updated.
     work, pp, geo, lay : ndarray
@@ -248,7 +256,7 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray,
 
 
 @entry(_RUN_SIGNATURE)
-def nasf_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
+def nasf_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
              lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
              hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
              truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
@@ -271,4 +279,59 @@ def nasf_run(cp: np.ndarray, cs: np.ndarray, sense: np.ndarray, work: np.ndarray
                             impacts, hist, first, pio, loop, truth, drive, again):
             return k
         keep_state(states, k, cs)
+    return periods
+
+
+@entry(_RUN_SIGNATURE)
+def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray,
+           geo: np.ndarray, lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
+           hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
+           truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
+    """:func:`pid_run` for the thesis' L1 (:class:`~acrov_core.controllers.l1.family.L1Controller`, no augmentation).
+
+    ``cp`` is :func:`~acrov_core.controllers.l1.family.l1_family_output`'s vector (the held output
+    in it), ``cs`` the law's buffer and ``cl`` its layout; each row of ``states`` is the buffer,
+    then the period's u_a and u_m (``TERMS_SIZE``). ``loop[L_USABLE]`` is left at the last usable
+    period (-1: none).
+    """
+    io = cp[O_IO:O_IO + L1_IO_SIZE]  # the controller's inputs of its last step (a view: left as the steps leave it)
+    terms = np.zeros(TERMS_SIZE)
+    periods: int = inputs.shape[0]
+    k0 = int(loop[L_K0])
+    resume = loop[L_RESUME] != 0.0
+    first = hist.shape[0] - periods * n
+    size = cs.shape[0]
+    for k in range(k0, periods):
+        again = resume and k == k0
+        if not again:
+            sense_period(k, steps0, n, dt, sense, inputs, hist, packets, loop)
+            pk, r = packets[k], inputs[k]
+            usable = True  # design.sample_is_usable (the packet is valid) and reference_is_usable
+            for v in (pk[P_DEPTH], pk[P_PITCH], pk[P_ROLL], pk[P_DEPTH_RATE], pk[P_PITCH_RATE], r[I_REF],
+                      r[I_REF + 1], r[I_REF + 2], r[I_REF + 3], r[I_REF + 4], r[I_REF + 5]):
+                usable = usable and math.isfinite(v)
+            if not usable:
+                io[0] = 0.0  # the output holds; the predictor runs open loop
+                l1_family_step(cs, cl, io)
+            else:
+                l1_load(io, pk[P_DEPTH], pk[P_PITCH], pk[P_DEPTH_RATE], pk[P_PITCH_RATE], pk[P_ROLL], r[I_REF],
+                        r[I_REF + 1])
+                l1_family_step(cs, cl, io)
+                loop[L_USABLE] = k
+                l1_terms_into(cs, cl, terms)
+                cp[O_UP], cp[O_UP + 1] = 0.0, 0.0  # L1Family.augmentation: none
+                cp[O_ROLL], cp[O_PITCH] = pk[P_ROLL], pk[P_PITCH]
+                l1_family_output(cs, cl, cp)
+                if cp[O_FINITE] != 0.0:
+                    cp[O_OUTPUT], cp[O_OUTPUT + 1] = cp[O_TAU], cp[O_TAU + 1]
+                    if cp[O_FIT] != 0.0:
+                        loop[L_SHAPED_Z], loop[L_SHAPED_THETA] = cp[O_SHAPED], cp[O_SHAPED + 1]
+                    l1_pend(cs, cl, cp[O_OUTPUT], cp[O_OUTPUT + 1])
+        if not plant_period(k, cp[O_OUTPUT], cp[O_OUTPUT + 1], work, pp, geo, lay, n, dt, steps0, buoy, impacts,
+                            hist, first, pio, loop, truth, drive, again):
+            return k
+        l1_feedback(cs, cl, drive[k, D_APPLIED], drive[k, D_APPLIED + 1])
+        keep_state(states, k, cs)
+        for i in range(TERMS_SIZE):
+            states[k, size + i] = terms[i]
     return periods

@@ -16,14 +16,18 @@ from acrov_core.plant.heave_pitch_reach import heave_pitch_reach
 from ...signals import Reference, SensorSample, Wrench
 from ..base import Axis, AuthorityTerm, Controller, DepthLaw, Estimate
 from ..kernel import entry, kernel, py_max
-from .design import L1Gains, VehicleDesign, body_to_earth, earth_from_body, earth_to_body, measured_state, \
+from acrov_core.plant.kinematics import reduced_J_inv
+from ..kernel import py_min
+from .design import L1Gains, VehicleDesign, body_to_earth, earth_from_body, measured_state, \
     reference_is_usable, sample_is_usable
 from .law import L1Law, command, observe, propagate, reset_law
-from .layout import FAMILY, HELD, KM, M, N, P, PHI
+from .layout import ETA, FAMILY, HELD, KM, M, N, P, PHI, U_A, UNBIASED, W, X_HAT
 from .linear_algebra import product, put_matrix
 from .linearisation import AxisFeedback, L1Linearisation, LinearAugmentation, gradient_depth_fraction
 
-__all__ = ["L1G", "L1Family", "L1Controller", "l1_family_step"]
+__all__ = ["L1G", "L1Family", "L1Controller", "l1_family_step", "l1_load", "l1_family_output", "l1_pend",
+           "l1_feedback", "l1_terms_into", "IO_SIZE", "TERMS_SIZE", "OUT_SIZE", "O_UP", "O_ROLL", "O_PITCH", "O_FIT", "O_LIMIT", "O_L1", "O_RESERVE", "O_TAU", "O_FINITE",
+           "O_SHAPED", "O_OUTPUT", "O_IO"]
 
 L1G = TypeVar("L1G", bound=L1Gains)
 
@@ -35,6 +39,76 @@ _FAMILY_SIZE = 13
 # The kernel's inputs: usable, X (measured_state's order), roll and pitch, the reference (depth, pitch).
 _USABLE, _IO_X, _IO_ROLL, _IO_PITCH, _IO_R = 0, 1, 5, 6, 7
 _IO_SIZE = 9
+IO_SIZE = _IO_SIZE
+# l1_family_output's vector. In: u_p (earth frame), the packet's roll and pitch, the shaping (1.0: the
+# vertical pair's depth first, 0.0: none here), the pair's limit [N] and lever arm L1 [m], the pitch
+# reserve [N m]. Out: the body wrench, whether it is finite, which axes the shaping cut; then for a
+# compiled loop the output held between periods (Wrench(output) in Python) and a copy of the step's
+# inputs (an unusable period propagates on the last usable X in them).
+O_UP, O_ROLL, O_PITCH, O_FIT, O_LIMIT, O_L1, O_RESERVE, O_TAU, O_FINITE, O_SHAPED, O_OUTPUT, O_IO = (
+    0, 2, 3, 4, 5, 6, 7, 8, 10, 11, 13, 15)
+OUT_SIZE = O_IO + _IO_SIZE
+#: Columns a loop keeps per period after the law's buffer: this period's u_a and u_m (what
+#: internal_state reports: they change only in a usable period).
+TERMS_SIZE = 4
+
+
+@kernel
+def l1_load(io: np.ndarray, depth_m: float, pitch_rad: float, depth_rate_mps: float, pitch_rate_radps: float,
+            roll_rad: float, ref_depth_m: float, ref_pitch_rad: float) -> None:
+    """:meth:`L1Family.step`'s inputs of a usable period into ``io`` (X in measured_state's order, the attitude, r)."""
+    io[_USABLE], io[_IO_X], io[_IO_X + 1], io[_IO_X + 2], io[_IO_X + 3] = (
+        1.0, depth_m, pitch_rad, depth_rate_mps, pitch_rate_radps)
+    io[_IO_ROLL], io[_IO_PITCH], io[_IO_R], io[_IO_R + 1] = roll_rad, pitch_rad, ref_depth_m, ref_pitch_rad
+
+
+@kernel
+def l1_pend(buf: np.ndarray, lay: np.ndarray, tau_z_n: float, tau_theta_nm: float) -> None:
+    """The wrench of the period now running: the predictor takes it at the next sample."""
+    f = lay[FAMILY]
+    buf[f + _HAS_PENDING], buf[f + _PENDING], buf[f + _PENDING + 1] = 1.0, tau_z_n, tau_theta_nm
+
+
+@kernel
+def l1_feedback(buf: np.ndarray, lay: np.ndarray, tau_z_n: float, tau_theta_nm: float) -> None:
+    """:meth:`L1Family.feedback`'s part in the law: the applied wrench is pending once a usable X came."""
+    if buf[lay[FAMILY] + _HAS_X] != 0.0:
+        l1_pend(buf, lay, tau_z_n, tau_theta_nm)
+
+
+@kernel
+def l1_terms_into(buf: np.ndarray, lay: np.ndarray, out: np.ndarray) -> None:
+    """This period's u_a then u_m (earth frame) into ``out`` (TERMS_SIZE,)."""
+    f, ua = lay[FAMILY], lay[U_A]
+    out[0], out[1], out[2], out[3] = buf[ua], buf[ua + 1], buf[f + _U_M], buf[f + _U_M + 1]
+
+
+@entry("void(float64[::1], int64[::1], float64[::1])")
+def l1_family_output(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
+    """After :func:`l1_family_step`: u_m + u_a + u_p in the body frame (eq. 5.31, J^T), then the depth-first fit.
+
+    The fit is :meth:`VerticalPair.fit_depth_first <acrov_core.plant.vertical_pair.VerticalPair.fit_depth_first>`'s
+    operations when ``o[O_FIT]`` is 1.0 (a general geometry's polygon fits in Python).
+    """
+    f, ua = lay[FAMILY], lay[U_A]
+    u_l1_z, u_l1_t = buf[f + _U_M] + buf[ua], buf[f + _U_M + 1] + buf[ua + 1]
+    j_z, j_theta = reduced_J_inv(o[O_ROLL], o[O_PITCH])   # design.earth_to_body
+    tau_z, tau_t = j_z * (u_l1_z + o[O_UP]), j_theta * (u_l1_t + o[O_UP + 1])
+    finite = math.isfinite(tau_z) and math.isfinite(tau_t)
+    o[O_FINITE] = 1.0 if finite else 0.0
+    o[O_SHAPED], o[O_SHAPED + 1] = 0.0, 0.0
+    if finite and o[O_FIT] != 0.0:  # VerticalPair.fit_depth_first
+        limit, l1 = o[O_LIMIT], o[O_L1]
+        common = 0.5 * tau_z
+        kept = py_min(abs(tau_t), py_max(0.0, o[O_RESERVE])) / (2.0 * l1)
+        bound = py_max(0.0, limit - kept)
+        c = py_max(-bound, py_min(bound, common))
+        room = limit - abs(c)
+        diff = 0.5 * tau_t / l1
+        d = py_max(-room, py_min(room, diff))
+        tau_z, tau_t = 2.0 * c, 2.0 * d * l1
+        o[O_SHAPED], o[O_SHAPED + 1] = (1.0 if c != common else 0.0), (1.0 if d != diff else 0.0)
+    o[O_TAU], o[O_TAU + 1] = tau_z, tau_t
 
 
 @kernel
@@ -182,6 +256,8 @@ class L1Family(Controller[L1G]):
         self._io = np.zeros(_IO_SIZE)
         thrusters = self.context.thrusters
         self.pair = thrusters.vertical_pair()
+        self._out = np.zeros(OUT_SIZE)
+        self._out[O_LIMIT], self._out[O_L1] = self.pair.limit_n, self.pair.l1_m
         #: A general geometry's heave-pitch polygon (None: the AC-ROV, whose pair's diamond it is).
         self.reach = None if thrusters.units is None else heave_pitch_reach(thrusters.units)
 
@@ -262,25 +338,37 @@ class L1Family(Controller[L1G]):
         self._u_m = u_m = self._family[_U_M:_U_M + 2].tolist()
         u_l1 = [u_m[0] + u_a[0], u_m[1] + u_a[1]]
         self._u_p = u_p = self.augmentation(sample, reference, u_l1)
-        tau_z, tau_t = earth_to_body((u_l1[0] + u_p[0], u_l1[1] + u_p[1]), sample.roll_rad, sample.pitch_rad)
-        if not (math.isfinite(tau_z) and math.isfinite(tau_t)):
+        o = self._out
+        o[O_UP], o[O_UP + 1], o[O_ROLL], o[O_PITCH] = u_p[0], u_p[1], sample.roll_rad, sample.pitch_rad
+        pair_fit = self._set_fit(o)
+        self._k.l1_family_output(self._buf, self._lay, o)
+        if o[O_FINITE] == 0.0:
             return self.output
-        if self.gains.depth_priority:
+        tau_z, tau_t = o[O_TAU:O_TAU + 2].tolist()
+        if pair_fit:
+            self._shaped = (o[O_SHAPED] != 0.0, o[O_SHAPED + 1] != 0.0)
+        elif self.gains.depth_priority:
             tau_z, tau_t = self._depth_first(tau_z, tau_t)
         self.output = Wrench(tau_z, tau_t)
         self._pend(self.output)
         return self.output
 
+    def _set_fit(self, o: np.ndarray) -> bool:
+        """:func:`l1_family_output`'s shaping in ``o``; whether it is the vertical pair's depth first."""
+        pair_fit = self.gains.depth_priority and self.reach is None
+        o[O_FIT], o[O_RESERVE] = (1.0 if pair_fit else 0.0), (self.pitch_reserve_nm if pair_fit else 0.0)
+        return pair_fit
+
     def _pend(self, applied: Wrench) -> None:
         """``applied`` is the wrench of the period now running: the predictor takes it at the next sample."""
-        family = self._family
-        family[_HAS_PENDING], family[_PENDING], family[_PENDING + 1] = 1.0, applied.tau_z_n, applied.tau_theta_nm
+        l1_pend(self._buf, self._lay, applied.tau_z_n, applied.tau_theta_nm)
 
     def _depth_first(self, tau_z: float, tau_t: float) -> tuple[float, float]:
-        """Fit the wrench inside the vertical pair's reach, heave first (as SaturationPriority.depth).
+        """Fit the wrench inside a general geometry's reach, heave first (as SaturationPriority.depth).
 
-        Depth precision is the assistant's job (a dam scan at constant depth); when the pair
-        cannot give both, the pitch moment yields. Records which axis was shaped.
+        Depth precision is the assistant's job (a dam scan at constant depth); when the thrusters
+        cannot give both, the pitch moment yields. Records which axis was shaped. (The AC-ROV's
+        vertical pair is fitted by :func:`l1_family_output`, the same operations as its fit.)
         """
         fit = (self.pair if self.reach is None else self.reach).fit_depth_first(tau_z, tau_t, self.pitch_reserve_nm)
         self._shaped = (fit.heave_limited, fit.pitch_limited)
@@ -298,8 +386,49 @@ class L1Family(Controller[L1G]):
 
     def feedback(self, applied: Wrench, saturated: tuple[bool, bool]) -> None:
         super().feedback(applied, saturated)
-        if self._family[_HAS_X] != 0.0:
-            self._pend(applied)
+        l1_feedback(self._buf, self._lay, applied.tau_z_n, applied.tau_theta_nm)
+
+    # --- a compiled loop's access (acrov_core.closed_loop.compiled_loop) ---------------------
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The output kernel's vector (the held output and the step's inputs copied in), the law's buffer, its layout."""
+        self._out[O_OUTPUT], self._out[O_OUTPUT + 1] = self.output.tau_z_n, self.output.tau_theta_nm
+        self._out[O_IO:O_IO + _IO_SIZE] = self._io
+        self._set_fit(self._out)
+        return self._out, self._buf, self._lay
+
+    def resume_after(self, out: np.ndarray, reference: Reference | None, terms: np.ndarray,
+                     shaped: tuple[bool, bool]) -> None:
+        """Take over what a loop left: the output and inputs; from its last usable period (``reference`` None:
+        there was none, nothing else changes) the reference, u_a and u_m, the shaping."""
+        self.output = Wrench(float(out[O_OUTPUT]), float(out[O_OUTPUT + 1]))
+        self._io[:] = out[O_IO:O_IO + _IO_SIZE]
+        if reference is None:
+            return
+        self._last_reference = reference
+        self._u_a, self._u_m = terms[0:2].tolist(), terms[2:4].tolist()
+        self._u_p = [0.0, 0.0]
+        self._shaped = shaped
+
+    def internal_columns(self, states: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`internal_state` of each period from its rows: the law's buffer, then :data:`TERMS_SIZE` terms."""
+        law, lay = self.law, self._lay
+        size = self._buf.shape[0]
+
+        def at(start: int | np.integer, width: int = 2) -> list[np.ndarray]:
+            return [states[:, int(start) + i].copy() for i in range(width)]
+
+        m = law.bm.shape[1]
+        zeros = [np.zeros(len(states)), np.zeros(len(states))]
+        th = at(lay[W]) if law.gradient is not None else zeros
+        sg = at(lay[UNBIASED]) if law.piecewise is not None else at(lay[W] + (law.n_regressors - 1) * m)
+        eta, x_hat = at(lay[ETA]), at(lay[X_HAT])
+        u_a, u_m = at(size), at(size + 2)
+        names = ("l1_theta_hat", th), ("l1_sigma_hat", sg), ("l1_eta_hat", eta), ("l1_u_a", u_a), ("l1_u_m", u_m)
+        out = {}
+        for name, (z, t) in names:
+            out[f"{name}_depth_n"], out[f"{name}_pitch_nm"] = z, t
+        out["l1_predicted_depth_m"], out["l1_predicted_pitch_rad"] = x_hat
+        return out
 
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
         """Bumpless take-over: X_hat = X, and the filter and sigma_hat at the equilibrium that
