@@ -161,14 +161,11 @@ def check_numba_cache() -> Check:
         import numba  # noqa: F401
     except ModuleNotFoundError:
         return Check("numba cache", True, "numba not installed (acrov[compiled]): the batches run the Python engine")
-    from numba.core import config as numba_config
-
     import acrov_core.closed_loop as closed_loop
+    from acrov_core.numba_cache import cache_root
 
-    CACHE_DIR = getattr(numba_config, "CACHE_DIR", "")  # NUMBA_CACHE_DIR, "" when unset
-    # numba writes beside the module, else (not writable) in the user's cache; NUMBA_CACHE_DIR replaces both.
-    folders = [Path(CACHE_DIR)] if CACHE_DIR else [Path(closed_loop.__file__).parent / "__pycache__",
-                                                   Path.home() / ".cache" / "numba"]
+    # Our cache folder (NUMBA_CACHE_DIR's or the user's: acrov_core/numba_cache.py), else numba's beside the module.
+    folders = [cache_root(), Path(closed_loop.__file__).parent / "__pycache__"]
     errors = []
     for folder in folders:
         try:

@@ -28,6 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
+from acrov_core.numba_cache import install as install_shared_cache
 from acrov_core.plant.allocation import GeometryAllocator
 from acrov_core.plant.thrusters import Allocation, SaturationPriority, allocator_for
 from acrov_core.signals import Wrench
@@ -35,6 +36,8 @@ from acrov_core.signals import Wrench
 from .compiled_plant import (_PITCH_GUARD, PARAM_SIZE, CompiledPlant, Plant, _PROP_D, _TC, _HULL_H, _HYSTERESIS,
                              _DEAD_ZONE, _SHIFT, _ASYMMETRIC, derivative_kernel, pack_params, truth_into)
 from .plant_outputs import Drive, TrueState
+
+install_shared_cache()  # before the first njit: cached by the sources' content (acrov_core/numba_cache.py)
 
 __all__ = ["GEO_SIZE", "pack_geometry", "pack_geometry_params", "io_layout", "advance_geometry", "period_geometry",
            "CompiledGeometryPlant", "lag_step", "buoyancy_due", "impact_loads", "rk4_step", "measurable_row",

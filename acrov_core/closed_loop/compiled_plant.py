@@ -28,6 +28,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
+from acrov_core.numba_cache import install as install_shared_cache
 from acrov_core.plant.environment import EventSchedule
 from acrov_core.plant.thrusters import Allocation, DeadZoneMode, SaturationPriority, ThrusterBank, ThrusterParams
 from acrov_core.plant.vehicle import DynamicsConstants
@@ -37,6 +38,8 @@ from acrov_core.signals import Wrench
 # Imported at the top, not inside CompiledPlant.drive: an import statement there cost some 9 us a
 # control period. The simulation imports this module only when a plant asks for the compiled engine.
 from .plant_outputs import Drive, TrueState
+
+install_shared_cache()  # before the first njit: cached by the sources' content (acrov_core/numba_cache.py)
 
 __all__ = ["Plant", "PARAM_SIZE", "IMPACT_SIZE", "WORK_SIZE", "IO_SIZE", "pack_params", "pack_impacts", "supports",
            "advance_kernel", "period_kernel", "derivative_kernel", "truth_into", "CompiledPlant"]

@@ -6,74 +6,34 @@ the callee is compiled too), so the source stays one and callable as it is. The 
 are compiled with their explicit signatures and closed to others: a call with other types is a
 ``TypeError`` at once, never a compilation in the middle of a loop.
 
-numba's cache (``cache=True``) keeps the machine code beside the sources in ``__pycache__``.
-It checks only the file of the function it caches, so an entry point would keep the old code of
-a helper edited in another file: the locators of :func:`_stamped` stamp every kernel's cache with
-the hash of all kernel source files instead, and any edit of any of them recompiles them all.
+numba's cache (``cache=True``) is :mod:`acrov_core.numba_cache`'s: one folder per user for these
+sources, stamped with the hash of every compiled package's files, so an edit of a helper in another
+file recompiles the entry points that inline it, and a new copy of the same sources (a clean
+clone, an installed wheel) loads them instead of compiling them again.
 """
 
 from __future__ import annotations
 
-import hashlib
 import inspect
 import types
-from pathlib import Path
 from typing import Any, Callable
 
 from numba import njit
-from numba.core import caching
 
-__all__ = ["compile_all", "kernel_sources_stamp"]
+from acrov_core import numba_cache
+
+__all__ = ["compile_all"]
 
 
 Kernel = Callable[..., Any]
 
 
-def kernel_sources_stamp(kernels: list[Kernel]) -> str:
-    """sha256 of every file that holds one of ``kernels`` (their names and contents, sorted by path)."""
-    digest = hashlib.sha256()
-    for path in sorted({inspect.getfile(fn) for fn in kernels}):
-        digest.update(path.encode())
-        digest.update(Path(path).read_bytes())
-    return digest.hexdigest()
-
-
-class _KernelSources:
-    """The kernel files and their joint stamp, shared by the locators below."""
-
-    files: frozenset[str] = frozenset()
-    stamp = ""
-
-
-def _stamped(base: type[Any]) -> type[Any]:
-    """numba's locator ``base`` for the kernel files only, stamped with all kernel sources."""
-
-    class Locator(base):  # type: ignore[misc]
-        def get_source_stamp(self) -> Any:
-            return _KernelSources.stamp
-
-        @classmethod
-        def from_function(cls, py_func: Any, py_file: str) -> Any:
-            if py_file not in _KernelSources.files:
-                return None
-            return super().from_function(py_func, py_file)
-
-    Locator.__name__ = Locator.__qualname__ = f"Kernel{base.__name__}"
-    return Locator
-
-
-#: numba's own order: NUMBA_CACHE_DIR when set, else beside the sources, else the user's cache.
-_LOCATORS = tuple(_stamped(base) for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
-                                                 caching.UserWideCacheLocator))
-
-
-def _install_locator(kernels: list[Kernel]) -> None:
-    _KernelSources.files = frozenset(inspect.getfile(fn) for fn in kernels)
-    _KernelSources.stamp = kernel_sources_stamp(kernels)
-    classes = caching.CacheImpl._locator_classes
-    for locator in reversed(_LOCATORS):
-        if locator not in classes:
-            classes.insert(0, locator)
+def _check_sources(kernels: list[Kernel]) -> None:
+    """Every kernel lies in a package whose sources stamp the cache (else its edits would go unseen)."""
+    for fn in kernels:
+        if not numba_cache.covers(inspect.getfile(fn)):
+            raise RuntimeError(f"kernel {fn.__qualname__} is in {inspect.getfile(fn)}, outside the packages whose "
+                               "sources stamp the cache (acrov_core.numba_cache.COMPILED_PACKAGES)")
 
 
 def _copy(fn: Callable[..., Any], namespace: dict[str, Any]) -> Callable[..., Any]:
@@ -98,7 +58,8 @@ def compile_all(kernels: list[Kernel], entries: dict[Kernel, str]) -> dict[str, 
     dict
         Entry point name -> its numba dispatcher, closed to other signatures.
     """
-    _install_locator(kernels)
+    _check_sources(kernels)
+    numba_cache.install()
     namespaces: dict[str, dict[str, Any]] = {}
     dispatchers: dict[Kernel, Any] = {}
     for fn in kernels:
