@@ -14,8 +14,10 @@ repeats its Python original's operations in the same order: a run gives the same
 (``tests/core/closed_loop/test_compiled_loop.py``).
 
 This module is a kernel module (:func:`~acrov_core.controllers.kernel.kernel`): its entry points
-are compiled with the controllers' (their cache stamped with every kernel file's source). It
-imports the compiled plant, hence numba: only :mod:`.compiled_loop` imports it, for batches.
+are compiled with the controllers' (:func:`~acrov_core.controllers.kernel.compiled`), cached by
+:mod:`acrov_core.numba_cache` under the hash of every compiled package's sources, so an edit of
+the plant or of a controller recompiles the loop that inlines them. It imports the compiled
+plant, hence numba: only the simulation's compiled engine imports it, for batches.
 """
 
 from __future__ import annotations
@@ -36,7 +38,6 @@ from acrov_core.controllers.pid import IO_SIZE as PID_IO_SIZE
 from acrov_core.controllers.pid import pid_load, pid_step
 from acrov_core.controllers.pid_axis import AXIS_SIZE, OUTPUT
 
-from . import compiled_geometry, compiled_plant
 from .compiled_geometry import period_geometry
 from .compiled_plant import period_kernel
 
@@ -79,13 +80,6 @@ D_WRENCH, D_APPLIED, D_CUT, D_THRUST = 0, 2, 4, 6
 def drive_size(count: int) -> int:
     """Columns of a drive row for ``count`` thrusters."""
     return D_THRUST + 3 * count
-
-
-# The plant kernels are compiled by their own modules; registering their Python sources as
-# kernels puts those files in the stamp of this module's cached entry points, which contain
-# their code: an edit of the plant recompiles the loop too.
-kernel(compiled_plant.period_kernel.py_func)
-kernel(compiled_geometry.period_geometry.py_func)
 
 
 @kernel

@@ -539,6 +539,10 @@ class Simulation:
         """
         use = getattr(controller, "use_compiled_kernels", None)
         if use is not None and self.plant.engine == "compiled":
+            # The whole-run loop's entry points registered first: compiled (or loaded) with the
+            # controllers' in one go, not all loaded a second time at the first run().
+            from . import loop_kernels  # noqa: F401
+
             use(True)
 
     def _reference(self, t_s: float, sample: SensorSample) -> Reference:

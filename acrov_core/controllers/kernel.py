@@ -85,10 +85,6 @@ def compiled() -> Kernels:
         If numba is not installed (the optional extra ``acrov[compiled]``).
     """
     global _compiled
-    # The closed loop's entry points (batch only, like this call) are registered before any
-    # compilation, so that every compiling process has the same kernel set, hence the same cache
-    # stamp: registered after a first compilation, they would change the stamp and recompile all.
-    from acrov_core.closed_loop import loop_kernels  # noqa: F401
     if _compiled is None or len(vars(_compiled)) != len(ENTRIES) + 1:
         from .compiled_kernels import compile_all
 
