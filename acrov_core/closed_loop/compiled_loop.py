@@ -25,7 +25,8 @@ import numpy as np
 
 from acrov_core.controllers.base import Controller
 from acrov_core.controllers.kernel import compiled
-from acrov_core.controllers.l1.family import L1Controller
+from acrov_core.controllers.l1.family import L1Controller, L1Family
+from acrov_core.controllers.l1_extended import L1ExtNPController, L1ExtPIDController
 from acrov_core.controllers.nasf import NASFController
 from acrov_core.controllers.pid import PIDController
 from acrov_core.plant.thrusters import Allocation
@@ -43,7 +44,9 @@ __all__ = ["LAWS", "unsupported", "run_periods"]
 
 #: Controller class -> the name of its loop entry point in :mod:`.loop_kernels`.
 LAWS: dict[type[Controller[Any]], str] = {PIDController: "pid_run", NASFController: "nasf_run",
-                                          L1Controller: "l1_run"}
+                                          L1Controller: "l1_run", L1ExtPIDController: "l1_run",
+                                          L1ExtNPController: "l1_run"}
+_NO_STATE = np.zeros(0)
 _NO_LAYOUT = np.zeros(0, dtype=np.int64)
 
 
@@ -82,8 +85,8 @@ def unsupported(sim: Simulation) -> str | None:
     if controller is None or type(controller) not in LAWS:
         name = "none" if controller is None else getattr(controller, "name", type(controller).__name__)
         return f"the controller ({name}) has no loop kernel yet"
-    if isinstance(controller, L1Controller) and sim.config.thrusters.units is not None:
-        return "the L1's depth-first fit on a general geometry (its reach polygon) is Python"
+    if isinstance(controller, L1Family) and sim.config.thrusters.units is not None:
+        return "the L1 family's depth-first fit on a general geometry (its reach polygon) is Python"
     if sim.sensor_stage is not None:
         return "a sensor stage (injected faults, the packet check) is Python"
     if sim.config.sensors.dropout_probability > 0.0:
@@ -156,7 +159,7 @@ def run_periods(sim: Simulation, periods: int) -> bool:
     if periods <= 0 or unsupported(sim) is not None:
         return False
     controller = sim.controller
-    assert isinstance(controller, (PIDController, NASFController, L1Controller))
+    assert isinstance(controller, (PIDController, NASFController, L1Family))
     plant = sim.plant
     glue = plant._compiled_plant()
     geometric = isinstance(glue, CompiledGeometryPlant)
@@ -177,7 +180,10 @@ def run_periods(sim: Simulation, periods: int) -> bool:
     arrays = controller.kernel_arrays()
     cp, cs = arrays[0], arrays[1]
     cl = arrays[2] if len(arrays) > 2 else _NO_LAYOUT
-    extra = lk.TERMS_SIZE if isinstance(controller, L1Controller) else 0
+    extra = lk.TERMS_SIZE if isinstance(controller, L1Family) else 0
+    kind, ca, params = (controller.loop_augmentation() if isinstance(controller, L1Family)
+                        else (0, _NO_STATE, _NO_STATE))
+    cq = np.concatenate([[float(kind)], params])
     geo = glue.geometry if isinstance(glue, CompiledGeometryPlant) else np.zeros((0, compiled_geometry.GEO_SIZE))
     lay = _layout(geometric, count)
     pio = np.zeros(compiled_geometry.io_layout(count)[3] if geometric else compiled_plant.IO_SIZE)
@@ -185,7 +191,7 @@ def run_periods(sim: Simulation, periods: int) -> bool:
     loop[lk.L_SAT_Z], loop[lk.L_SAT_THETA] = controller._saturated
     loop[lk.L_T] = plant.t_s
     loop[lk.L_USABLE] = -1.0
-    if isinstance(controller, L1Controller):
+    if isinstance(controller, L1Family):
         loop[lk.L_SHAPED_Z], loop[lk.L_SHAPED_THETA] = controller._shaped
     packets = np.empty((periods, lk.PACKET_SIZE))
     truth = np.empty((periods, lk.TRUTH_SIZE))
@@ -193,7 +199,7 @@ def run_periods(sim: Simulation, periods: int) -> bool:
     states = np.empty((periods, cs.shape[0] + extra))
     entry = getattr(compiled(), LAWS[type(controller)])
     while True:
-        done = entry(cp, cs, cl, sense, work, glue.params, geo, lay, n, dt, steps0, buoy, glue._packed_impacts(),
+        done = entry(cp, cs, cl, ca, cq, sense, work, glue.params, geo, lay, n, dt, steps0, buoy, glue._packed_impacts(),
                      hist, inputs, pio, loop, packets, truth, drive, states)
         if done == periods:
             break
@@ -204,11 +210,9 @@ def run_periods(sim: Simulation, periods: int) -> bool:
         pio[thrust:thrust + count] = glue.allocator.fit_by_priority(pio[asked:asked + 6].copy(),
                                                                     pio[requested:requested + count].copy())
         loop[lk.L_K0], loop[lk.L_RESUME] = done, 1.0
-    if isinstance(controller, L1Controller):
+    if isinstance(controller, L1Family):
         last = int(loop[lk.L_USABLE])
-        size = cs.shape[0]
         controller.resume_after(cp, Reference(*inputs[last, lk.I_REF:].tolist()) if last >= 0 else None,
-                                states[last, size:size + lk.TERMS_SIZE],
                                 (loop[lk.L_SHAPED_Z] != 0.0, loop[lk.L_SHAPED_THETA] != 0.0))
     _restore(sim, glue, work, pending, hist, loop, n * periods, sense, pio, lay, packets[-1], truth[-1],
              drive[-1], inputs[-1])

@@ -28,15 +28,18 @@ import numpy as np
 
 from acrov_core.controllers.kernel import entry, kernel
 from acrov_core.controllers.l1.family import IO_SIZE as L1_IO_SIZE
-from acrov_core.controllers.l1.family import (O_FINITE, O_FIT, O_IO, O_OUTPUT, O_PITCH, O_ROLL, O_SHAPED, O_TAU, O_UP,
-                                              TERMS_SIZE, l1_family_output, l1_family_step, l1_feedback, l1_load,
-                                              l1_pend, l1_terms_into)
+from acrov_core.controllers.l1.family import (O_FINITE, O_FIT, O_IO, O_OUTPUT, O_PITCH, O_ROLL, O_SHAPED, O_TAU,
+                                              O_TERMS, O_UP, T_AUX, T_U_P, TERMS_SIZE, l1_family_output,
+                                              l1_family_step, l1_feedback, l1_load, l1_pend, l1_terms_into)
+from acrov_core.controllers.l1_extended import _AUG_IO_SIZE as AUG_IO_SIZE
+from acrov_core.controllers.l1_extended import _U_P as AUG_U_P
+from acrov_core.controllers.l1_extended import nonlinear_p, np_delta, pid_augmentation_step
 from acrov_core.controllers.nasf import IO_SIZE as NASF_IO_SIZE
 from acrov_core.controllers.nasf import OUTPUT as NASF_OUTPUT
 from acrov_core.controllers.nasf import nasf_load, nasf_step
 from acrov_core.controllers.pid import IO_SIZE as PID_IO_SIZE
 from acrov_core.controllers.pid import pid_load, pid_step
-from acrov_core.controllers.pid_axis import AXIS_SIZE, OUTPUT
+from acrov_core.controllers.pid_axis import AXIS_SIZE, INTEGRAL, OUTPUT
 
 from .compiled_geometry import period_geometry
 from .compiled_plant import period_kernel
@@ -49,7 +52,7 @@ __all__ = ["SENSE_SIZE", "PACKET_SIZE", "INPUT_SIZE", "LOOP_SIZE", "LAYOUT_SIZE"
            "L_K0", "L_RESUME", "L_SAT_Z", "L_SAT_THETA", "L_CONSUMED", "L_T", "L_SOLVE", "L_USABLE", "L_SHAPED_Z",
            "L_SHAPED_THETA",
            "D_WRENCH", "D_APPLIED", "D_CUT", "D_THRUST", "measure_into", "plant_period", "sense_period",
-           "keep_state", "pid_run", "nasf_run", "l1_run", "TERMS_SIZE"]
+           "keep_state", "l1_augmentation", "pid_run", "nasf_run", "l1_run", "TERMS_SIZE"]
 
 # The sensors' vector: SensorParams' noise and quanta, the observer's gains, then its state.
 S_DEPTH_NOISE, S_DEPTH_QUANTUM, S_ANGLE_NOISE, S_ANGLE_QUANTUM, S_RATE_NOISE, S_RATE_QUANTUM = range(6)
@@ -173,7 +176,7 @@ def plant_period(k: int, tau_z: float, tau_theta: float, work: np.ndarray, pp: n
 
 
 _RUN_SIGNATURE = ("int64(float64[::1], float64[::1], int64[::1], float64[::1], float64[::1], float64[::1],"
-                  " float64[:, ::1],"
+                  " float64[::1], float64[::1], float64[:, ::1],"
                   " int64[::1], int64, float64, int64, float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1],"
                   " float64[::1], float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, ::1])")
 
@@ -194,7 +197,7 @@ def keep_state(states: np.ndarray, k: int, cs: np.ndarray) -> None:
 
 
 @entry(_RUN_SIGNATURE)
-def pid_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
+def pid_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, ca: np.ndarray, cq: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
             lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
             hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
             truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
@@ -202,9 +205,9 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, w
 
     Parameters
     ----------
-    cp, cs, cl : ndarray
+    cp, cs, cl, ca, cq : ndarray
         The controller's parameters and state (:func:`~acrov_core.controllers.pid.pid_step`; ``cs`` is
-        updated) and its integer layout (the L1 law's; unused here).
+        updated); the L1 family's layout, augmentation state and parameters (:func:`l1_run`; unused here).
     sense : ndarray (SENSE_SIZE,)
         The sensors' vector (``S_*``), the observer's state updated.
     work, pp, geo, lay : ndarray
@@ -250,7 +253,7 @@ def pid_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, w
 
 
 @entry(_RUN_SIGNATURE)
-def nasf_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
+def nasf_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, ca: np.ndarray, cq: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray, geo: np.ndarray,
              lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
              hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
              truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
@@ -276,20 +279,50 @@ def nasf_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, 
     return periods
 
 
-@entry(_RUN_SIGNATURE)
-def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, work: np.ndarray, pp: np.ndarray,
-           geo: np.ndarray, lay: np.ndarray, n: int, dt: float, steps0: int, buoy: np.ndarray, impacts: np.ndarray,
-           hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray, loop: np.ndarray, packets: np.ndarray,
-           truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
-    """:func:`pid_run` for the thesis' L1 (:class:`~acrov_core.controllers.l1.family.L1Controller`, no augmentation).
+@kernel
+def l1_augmentation(kind: int, ca: np.ndarray, ap: np.ndarray, aio: np.ndarray, pk: np.ndarray, r: np.ndarray,
+                    cp: np.ndarray) -> None:
+    """u_p of the L1 variant ``kind`` into ``cp[O_UP:O_UP + 2]``, its ``T_AUX`` terms into ``cp``'s terms.
 
-    ``cp`` is :func:`~acrov_core.controllers.l1.family.l1_family_output`'s vector (the held output
-    in it), ``cs`` the law's buffer and ``cl`` its layout; each row of ``states`` is the buffer,
-    then the period's u_a and u_m (``TERMS_SIZE``). ``loop[L_USABLE]`` is left at the last usable
-    period (-1: none).
+    0: none (``L1Family.augmentation``); 1: ``l1_ext_pid``'s PID (``PIDAugmentedL1.augmentation``,
+    its channels ``ca``, its parameters ``ap``); 2: ``l1_ext_np``'s nonlinear P (eq. 6.3, ``ap`` its
+    gains per axis, alpha and the delta fraction). ``pk`` the packet, ``r`` the period's inputs.
+    """
+    t = O_TERMS
+    e_z, e_t = pk[P_DEPTH] - r[I_REF], pk[P_PITCH] - r[I_REF + 1]  # l1_extended._errors: e = y - r
+    if kind == 1:
+        aio[0], aio[1] = e_z, e_t
+        aio[2], aio[3] = pk[P_DEPTH_RATE] - r[I_REF + 2], pk[P_PITCH_RATE] - r[I_REF + 3]
+        pid_augmentation_step(ca, ap, aio)
+        cp[O_UP], cp[O_UP + 1] = aio[AUG_U_P], aio[AUG_U_P + 1]
+        cp[t + T_AUX], cp[t + T_AUX + 1] = ca[INTEGRAL], ca[AXIS_SIZE + INTEGRAL]
+    elif kind == 2:
+        dz = np_delta(r[I_REF], ap[7], ap[2])
+        dt = np_delta(r[I_REF + 1], ap[7], ap[5])
+        cp[O_UP], cp[O_UP + 1] = -nonlinear_p(e_z, ap[0], ap[1], ap[6], dz), -nonlinear_p(e_t, ap[3], ap[4], ap[6], dt)
+        cp[t + T_AUX], cp[t + T_AUX + 1] = dz, dt
+    else:
+        cp[O_UP], cp[O_UP + 1] = 0.0, 0.0
+    cp[t + T_U_P], cp[t + T_U_P + 1] = cp[O_UP], cp[O_UP + 1]
+
+
+@entry(_RUN_SIGNATURE)
+def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, ca: np.ndarray, cq: np.ndarray, sense: np.ndarray,
+           work: np.ndarray, pp: np.ndarray, geo: np.ndarray, lay: np.ndarray, n: int, dt: float, steps0: int,
+           buoy: np.ndarray, impacts: np.ndarray, hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray,
+           loop: np.ndarray, packets: np.ndarray, truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
+    """:func:`pid_run` for the L1 family without l1_ext_sat (:class:`~acrov_core.controllers.l1.family.L1Family`).
+
+    ``cp`` is :func:`~acrov_core.controllers.l1.family.l1_family_output`'s vector (the held output,
+    the step's inputs and the terms in it), ``cs`` the law's buffer, ``cl`` its layout, ``ca`` the
+    augmentation's state and ``cq`` its kind then its parameters (:func:`l1_augmentation`); each row
+    of ``states`` is the buffer, then the terms (``TERMS_SIZE``). ``loop[L_USABLE]`` is left at the
+    last usable period (-1: none).
     """
     io = cp[O_IO:O_IO + L1_IO_SIZE]  # the controller's inputs of its last step (a view: left as the steps leave it)
-    terms = np.zeros(TERMS_SIZE)
+    kind = int(cq[0])
+    ap = cq[1:].copy()
+    aio = np.zeros(AUG_IO_SIZE)
     periods: int = inputs.shape[0]
     k0 = int(loop[L_K0])
     resume = loop[L_RESUME] != 0.0
@@ -312,8 +345,8 @@ def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, wo
                         r[I_REF + 1])
                 l1_family_step(cs, cl, io)
                 loop[L_USABLE] = k
-                l1_terms_into(cs, cl, terms)
-                cp[O_UP], cp[O_UP + 1] = 0.0, 0.0  # L1Family.augmentation: none
+                l1_terms_into(cs, cl, cp)
+                l1_augmentation(kind, ca, ap, aio, pk, r, cp)
                 cp[O_ROLL], cp[O_PITCH] = pk[P_ROLL], pk[P_PITCH]
                 l1_family_output(cs, cl, cp)
                 if cp[O_FINITE] != 0.0:
@@ -327,5 +360,5 @@ def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, sense: np.ndarray, wo
         l1_feedback(cs, cl, drive[k, D_APPLIED], drive[k, D_APPLIED + 1])
         keep_state(states, k, cs)
         for i in range(TERMS_SIZE):
-            states[k, size + i] = terms[i]
+            states[k, size + i] = cp[O_TERMS + i]
     return periods

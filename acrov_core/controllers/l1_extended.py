@@ -57,6 +57,7 @@ from .base import Axis, AuthorityTerm, Estimate
 from .feedforward import model_following_force_n
 from .kernel import entry, kernel, py_max, py_min
 from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
+from .l1.family import T_AUX, T_U_P
 from .pid import PIDAxis, integral_authority
 from .pid_axis import AXIS_SIZE, INTEGRAL, pid_axis_update
 
@@ -451,6 +452,19 @@ class PIDAugmentedL1(L1Family[PG]):
             "aug_pitch_integral_nm": self.aug[1].integral,
         }
 
+    # --- a compiled loop's access (l1_ext_pid's; l1_ext_sat's room and reserve are Python) ----
+    def loop_augmentation(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """Kind 1, :func:`pid_augmentation_step`: its channels (this controller's own array) and parameters."""
+        return 1, self._aug_state, self._aug_params()
+
+    def augmentation_aux(self) -> tuple[float, float]:
+        """The integral terms (the loop writes them each period from the channels)."""
+        return self.aug[0].integral, self.aug[1].integral
+
+    def augmentation_columns(self, terms: np.ndarray) -> dict[str, np.ndarray]:
+        return {"aug_u_p_depth_n": terms[:, T_U_P].copy(), "aug_u_p_pitch_nm": terms[:, T_U_P + 1].copy(),
+                "aug_depth_integral_n": terms[:, T_AUX].copy(), "aug_pitch_integral_nm": terms[:, T_AUX + 1].copy()}
+
 
 class L1ExtPIDController(PIDAugmentedL1[L1ExtPIDGains]):
     """Extended L1 with the PID augmentation (eq. 6.2): the thesis' experimental controller."""
@@ -518,6 +532,25 @@ class L1ExtNPController(L1Family[L1ExtNPGains]):
             "aug_delta_depth_m": float(self._delta[0]),
             "aug_delta_pitch_rad": float(self._delta[1]),
         }
+
+    # --- a compiled loop's access ------------------------------------------------------------
+    def loop_augmentation(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """Kind 2, eq. 6.3 (:func:`nonlinear_p`, :func:`np_delta`): no state; the gains per axis, alpha, the fraction."""
+        g = self.gains
+        params = np.array([g.np_depth_a1, g.np_depth_a2, g.np_depth_delta_min_m, g.np_pitch_a1, g.np_pitch_a2,
+                           g.np_pitch_delta_min_rad, g.np_alpha, g.np_delta_frac], dtype=np.float64)
+        return 2, np.zeros(0), params
+
+    def augmentation_aux(self) -> tuple[float, float]:
+        """delta per axis."""
+        return self._delta
+
+    def resume_augmentation(self, aux: list[float]) -> None:
+        self._delta = (aux[0], aux[1])
+
+    def augmentation_columns(self, terms: np.ndarray) -> dict[str, np.ndarray]:
+        return {"aug_u_p_depth_n": terms[:, T_U_P].copy(), "aug_u_p_pitch_nm": terms[:, T_U_P + 1].copy(),
+                "aug_delta_depth_m": terms[:, T_AUX].copy(), "aug_delta_pitch_rad": terms[:, T_AUX + 1].copy()}
 
 
 class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):

@@ -26,8 +26,9 @@ from .linear_algebra import product, put_matrix
 from .linearisation import AxisFeedback, L1Linearisation, LinearAugmentation, gradient_depth_fraction
 
 __all__ = ["L1G", "L1Family", "L1Controller", "l1_family_step", "l1_load", "l1_family_output", "l1_pend",
-           "l1_feedback", "l1_terms_into", "IO_SIZE", "TERMS_SIZE", "OUT_SIZE", "O_UP", "O_ROLL", "O_PITCH", "O_FIT", "O_LIMIT", "O_L1", "O_RESERVE", "O_TAU", "O_FINITE",
-           "O_SHAPED", "O_OUTPUT", "O_IO"]
+           "l1_feedback", "l1_terms_into", "IO_SIZE", "TERMS_SIZE", "OUT_SIZE", "O_UP", "O_ROLL", "O_PITCH", "O_FIT",
+           "O_LIMIT", "O_L1", "O_RESERVE", "O_TAU", "O_FINITE", "O_SHAPED", "O_OUTPUT", "O_IO", "O_TERMS",
+           "T_U_A", "T_U_M", "T_U_P", "T_AUX"]
 
 L1G = TypeVar("L1G", bound=L1Gains)
 
@@ -43,14 +44,16 @@ IO_SIZE = _IO_SIZE
 # l1_family_output's vector. In: u_p (earth frame), the packet's roll and pitch, the shaping (1.0: the
 # vertical pair's depth first, 0.0: none here), the pair's limit [N] and lever arm L1 [m], the pitch
 # reserve [N m]. Out: the body wrench, whether it is finite, which axes the shaping cut; then for a
-# compiled loop the output held between periods (Wrench(output) in Python) and a copy of the step's
-# inputs (an unusable period propagates on the last usable X in them).
+# compiled loop the output held between periods (Wrench(output) in Python), a copy of the step's
+# inputs (an unusable period propagates on the last usable X in them) and the terms (T_*).
 O_UP, O_ROLL, O_PITCH, O_FIT, O_LIMIT, O_L1, O_RESERVE, O_TAU, O_FINITE, O_SHAPED, O_OUTPUT, O_IO = (
     0, 2, 3, 4, 5, 6, 7, 8, 10, 11, 13, 15)
-OUT_SIZE = O_IO + _IO_SIZE
-#: Columns a loop keeps per period after the law's buffer: this period's u_a and u_m (what
-#: internal_state reports: they change only in a usable period).
-TERMS_SIZE = 4
+O_TERMS = O_IO + _IO_SIZE
+#: The terms internal_state reports beside the law's buffer, which a loop keeps per period: u_a,
+#: u_m, u_p (changed in usable periods only) and two of the augmentation's own (T_AUX).
+T_U_A, T_U_M, T_U_P, T_AUX = 0, 2, 4, 6
+TERMS_SIZE = 8
+OUT_SIZE = O_TERMS + TERMS_SIZE
 
 
 @kernel
@@ -77,10 +80,11 @@ def l1_feedback(buf: np.ndarray, lay: np.ndarray, tau_z_n: float, tau_theta_nm: 
 
 
 @kernel
-def l1_terms_into(buf: np.ndarray, lay: np.ndarray, out: np.ndarray) -> None:
-    """This period's u_a then u_m (earth frame) into ``out`` (TERMS_SIZE,)."""
-    f, ua = lay[FAMILY], lay[U_A]
-    out[0], out[1], out[2], out[3] = buf[ua], buf[ua + 1], buf[f + _U_M], buf[f + _U_M + 1]
+def l1_terms_into(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
+    """This period's u_a and u_m (earth frame) into ``o``'s terms (after :func:`l1_family_step`)."""
+    f, ua, t = lay[FAMILY], lay[U_A], O_TERMS
+    o[t + T_U_A], o[t + T_U_A + 1] = buf[ua], buf[ua + 1]
+    o[t + T_U_M], o[t + T_U_M + 1] = buf[f + _U_M], buf[f + _U_M + 1]
 
 
 @entry("void(float64[::1], int64[::1], float64[::1])")
@@ -390,27 +394,48 @@ class L1Family(Controller[L1G]):
 
     # --- a compiled loop's access (acrov_core.closed_loop.compiled_loop) ---------------------
     def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The output kernel's vector (the held output and the step's inputs copied in), the law's buffer, its layout."""
-        self._out[O_OUTPUT], self._out[O_OUTPUT + 1] = self.output.tau_z_n, self.output.tau_theta_nm
-        self._out[O_IO:O_IO + _IO_SIZE] = self._io
-        self._set_fit(self._out)
-        return self._out, self._buf, self._lay
+        """The output kernel's vector (the held output, the step's inputs and the terms copied in), the law's
+        buffer, its layout."""
+        o = self._out
+        o[O_OUTPUT], o[O_OUTPUT + 1] = self.output.tau_z_n, self.output.tau_theta_nm
+        o[O_IO:O_IO + _IO_SIZE] = self._io
+        t = O_TERMS
+        o[t + T_U_A:t + T_U_A + 2], o[t + T_U_M:t + T_U_M + 2], o[t + T_U_P:t + T_U_P + 2] = self._u_a, self._u_m, \
+            self._u_p
+        o[t + T_AUX:t + T_AUX + 2] = self.augmentation_aux()
+        self._set_fit(o)
+        return o, self._buf, self._lay
 
-    def resume_after(self, out: np.ndarray, reference: Reference | None, terms: np.ndarray,
-                     shaped: tuple[bool, bool]) -> None:
+    def loop_augmentation(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """The augmentation as a compiled loop runs it: its kind (0: none), its state and its parameters."""
+        return 0, np.zeros(0), np.zeros(0)
+
+    def augmentation_aux(self) -> tuple[float, float]:
+        """The augmentation's two values a loop keeps per period (``T_AUX``; plain L1: none)."""
+        return 0.0, 0.0
+
+    def resume_augmentation(self, aux: list[float]) -> None:
+        """Take over the augmentation's ``T_AUX`` values a loop left (plain L1: nothing)."""
+
+    def augmentation_columns(self, terms: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`augmentation_state` of each period from its terms rows (plain L1: none)."""
+        return {}
+
+    def resume_after(self, out: np.ndarray, reference: Reference | None, shaped: tuple[bool, bool]) -> None:
         """Take over what a loop left: the output and inputs; from its last usable period (``reference`` None:
-        there was none, nothing else changes) the reference, u_a and u_m, the shaping."""
+        there was none, nothing else changes) the reference, the terms, the shaping."""
         self.output = Wrench(float(out[O_OUTPUT]), float(out[O_OUTPUT + 1]))
         self._io[:] = out[O_IO:O_IO + _IO_SIZE]
+        terms = out[O_TERMS:O_TERMS + TERMS_SIZE].tolist()
+        self.resume_augmentation(terms[T_AUX:T_AUX + 2])
         if reference is None:
             return
         self._last_reference = reference
-        self._u_a, self._u_m = terms[0:2].tolist(), terms[2:4].tolist()
-        self._u_p = [0.0, 0.0]
+        self._u_a, self._u_m, self._u_p = terms[T_U_A:T_U_A + 2], terms[T_U_M:T_U_M + 2], terms[T_U_P:T_U_P + 2]
         self._shaped = shaped
 
     def internal_columns(self, states: np.ndarray) -> dict[str, np.ndarray]:
-        """:meth:`internal_state` of each period from its rows: the law's buffer, then :data:`TERMS_SIZE` terms."""
+        """:meth:`internal_state` of each period from its rows: the law's buffer, then the :data:`TERMS_SIZE` terms."""
         law, lay = self.law, self._lay
         size = self._buf.shape[0]
 
@@ -422,12 +447,13 @@ class L1Family(Controller[L1G]):
         th = at(lay[W]) if law.gradient is not None else zeros
         sg = at(lay[UNBIASED]) if law.piecewise is not None else at(lay[W] + (law.n_regressors - 1) * m)
         eta, x_hat = at(lay[ETA]), at(lay[X_HAT])
-        u_a, u_m = at(size), at(size + 2)
+        u_a, u_m = at(size + T_U_A), at(size + T_U_M)
         names = ("l1_theta_hat", th), ("l1_sigma_hat", sg), ("l1_eta_hat", eta), ("l1_u_a", u_a), ("l1_u_m", u_m)
         out = {}
         for name, (z, t) in names:
             out[f"{name}_depth_n"], out[f"{name}_pitch_nm"] = z, t
         out["l1_predicted_depth_m"], out["l1_predicted_pitch_rad"] = x_hat
+        out.update(self.augmentation_columns(states[:, size:size + TERMS_SIZE]))
         return out
 
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:

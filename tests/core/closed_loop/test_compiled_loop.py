@@ -72,7 +72,7 @@ def _state(sim: Simulation) -> tuple[Any, ...]:
 @pytest.mark.parametrize("scenario,plant", PLANTS)
 def test_whole_loop_is_the_python_engine_bit_for_bit(scenario, plant, controller):
     fast = _sim(scenario, controller, "compiled")
-    if controller == "l1" and scenario.startswith("bluerov2"):  # the per-period path, checked all the same
+    if controller.startswith("l1") and scenario.startswith("bluerov2"):  # the per-period path, checked all the same
         assert "reach polygon" in (compiled_loop.unsupported(fast) or "")
     else:
         assert compiled_loop.unsupported(fast) is None
