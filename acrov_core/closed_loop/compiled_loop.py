@@ -85,8 +85,6 @@ def unsupported(sim: Simulation) -> str | None:
     if controller is None or type(controller) not in LAWS:
         name = "none" if controller is None else getattr(controller, "name", type(controller).__name__)
         return f"the controller ({name}) has no loop kernel yet"
-    if isinstance(controller, L1Family) and sim.config.thrusters.units is not None:
-        return "the L1 family's depth-first fit on a general geometry (its reach polygon) is Python"
     if sim.sensor_stage is not None:
         return "a sensor stage (injected faults, the packet check) is Python"
     if sim.config.sensors.dropout_probability > 0.0:

@@ -28,7 +28,7 @@ from scipy.optimize import linprog
 
 from .thruster_geometry import ThrusterUnit, geometry_matrix
 
-__all__ = ["HeavePitchReach", "WrenchFit", "heave_pitch_reach"]
+__all__ = ["HeavePitchReach", "WrenchFit", "heave_pitch_reach", "reach_interval", "reach_fit_depth_first"]
 
 #: Relative tolerance of a support point beyond an edge (the LP solver's is about 1e-9).
 _TOL = 1e-7
@@ -155,14 +155,39 @@ class HeavePitchReach:
         reserve), then the pitch moment to the range left at that heave. A wrench within
         reach is returned unchanged; neither axis ever changes sign.
         """
-        kept = math.copysign(min(abs(tau_theta), max(0.0, pitch_reserve_nm)), tau_theta)
-        low, high = self.heave_range_n(kept)
-        z = min(max(tau_z, low), high)
-        p_low, p_high = self.pitch_range_nm(z)
-        t = min(max(tau_theta, p_low), p_high)
-        if abs(t - tau_theta) <= 1e-12 * max(1.0, abs(tau_theta)):
-            t = tau_theta  # the kept moment is inside by construction: a cut of round-off is no cut
-        return WrenchFit(tau_z_n=z, tau_theta_nm=t, heave_limited=z != tau_z, pitch_limited=t != tau_theta)
+        out = np.empty(4)
+        reach_fit_depth_first(self._a, self._b, float(tau_z), float(tau_theta), float(pitch_reserve_nm), out)
+        z, t, heave, pitch = out.tolist()
+        return WrenchFit(tau_z_n=z, tau_theta_nm=t, heave_limited=heave != 0.0, pitch_limited=pitch != 0.0)
+
+    @property
+    def half_planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The edges' (a, b) of ``a tau_z + b tau_theta <= 1`` [1/N, 1/(N m)] (copies), for :func:`reach_fit_depth_first`."""
+        return self._a.copy(), self._b.copy()
+
+
+def reach_fit_depth_first(a: np.ndarray, b: np.ndarray, tau_z: float, tau_theta: float, pitch_reserve_nm: float,
+                          out: np.ndarray) -> None:
+    """:meth:`HeavePitchReach.fit_depth_first` over the polygon's half-planes ``a``, ``b``, into ``out``.
+
+    Written in the subset numba compiles (a controller kernel registers it: the L1 family's
+    output, compiled or not, fits with this very function): ``out`` gets the fitted heave [N] and
+    pitch [N m], then whether each was cut (1.0 / 0.0). Python's ``min`` and ``max`` written out as
+    they order their arguments.
+    """
+    reserve = pitch_reserve_nm if pitch_reserve_nm > 0.0 else 0.0
+    kept = math.copysign(reserve if reserve < abs(tau_theta) else abs(tau_theta), tau_theta)
+    low, high = reach_interval(a, b, kept)
+    z = low if low > tau_z else tau_z
+    z = high if high < z else z
+    p_low, p_high = reach_interval(b, a, z)
+    t = p_low if p_low > tau_theta else tau_theta
+    t = p_high if p_high < t else t
+    scale = abs(tau_theta) if abs(tau_theta) > 1.0 else 1.0
+    if abs(t - tau_theta) <= 1e-12 * scale:
+        t = tau_theta  # the kept moment is inside by construction: a cut of round-off is no cut
+    out[0], out[1] = z, t
+    out[2], out[3] = (1.0 if z != tau_z else 0.0), (1.0 if t != tau_theta else 0.0)
 
 
 def _dedupe(points: list[np.ndarray]) -> list[np.ndarray]:
@@ -173,19 +198,28 @@ def _dedupe(points: list[np.ndarray]) -> list[np.ndarray]:
     return out
 
 
-def _interval(a: np.ndarray, b: np.ndarray, fixed: float) -> tuple[float, float]:
-    """The x of a x + b y <= 1 for every edge, y = ``fixed``: an interval, (0, 0) if empty."""
+def reach_interval(a: np.ndarray, b: np.ndarray, fixed: float) -> tuple[float, float]:
+    """The x of a x + b y <= 1 for every edge, y = ``fixed``: an interval, (0, 0) if empty (numba-compatible)."""
     low, high = -math.inf, math.inf
-    for ai, bi in zip(a.tolist(), b.tolist()):
+    for i in range(a.shape[0]):
+        ai, bi = a[i], b[i]
         room = 1.0 - bi * fixed
         if abs(ai) < 1e-15:
             if room < 0.0:
                 return 0.0, 0.0
         elif ai > 0.0:
-            high = min(high, room / ai)
+            x = room / ai
+            high = x if x < high else high
         else:
-            low = max(low, room / ai)
+            x = room / ai
+            low = x if x > low else low
     return (low, high) if low <= high else (0.0, 0.0)
+
+
+def _interval(a: np.ndarray, b: np.ndarray, fixed: float) -> tuple[float, float]:
+    """:func:`reach_interval` as Python floats."""
+    low, high = reach_interval(a, b, float(fixed))
+    return float(low), float(high)
 
 
 @functools.lru_cache(maxsize=16)

@@ -12,7 +12,7 @@ from typing import ClassVar, TypeVar
 
 import numpy as np
 
-from acrov_core.plant.heave_pitch_reach import heave_pitch_reach
+from acrov_core.plant.heave_pitch_reach import heave_pitch_reach, reach_fit_depth_first, reach_interval
 from ...signals import Reference, SensorSample, Wrench
 from ..base import Axis, AuthorityTerm, Controller, DepthLaw, Estimate
 from ..kernel import entry, kernel, py_max
@@ -27,7 +27,8 @@ from .linearisation import AxisFeedback, L1Linearisation, LinearAugmentation, gr
 
 __all__ = ["L1G", "L1Family", "L1Controller", "l1_family_step", "l1_load", "l1_family_output", "l1_pend",
            "l1_feedback", "l1_terms_into", "IO_SIZE", "TERMS_SIZE", "OUT_SIZE", "O_UP", "O_ROLL", "O_PITCH", "O_FIT",
-           "O_LIMIT", "O_L1", "O_RESERVE", "O_TAU", "O_FINITE", "O_SHAPED", "O_OUTPUT", "O_IO", "O_TERMS",
+           "O_LIMIT", "O_L1", "O_RESERVE", "O_TAU", "O_FINITE", "O_SHAPED", "O_OUTPUT", "O_IO", "O_TERMS", "O_POLY",
+           "FIT_NONE", "FIT_PAIR", "FIT_POLYGON",
            "T_U_A", "T_U_M", "T_U_P", "T_AUX"]
 
 L1G = TypeVar("L1G", bound=L1Gains)
@@ -54,6 +55,13 @@ O_TERMS = O_IO + _IO_SIZE
 T_U_A, T_U_M, T_U_P, T_AUX = 0, 2, 4, 6
 TERMS_SIZE = 8
 OUT_SIZE = O_TERMS + TERMS_SIZE
+#: A general geometry's polygon after them (O_FIT 2.0): its edge count, then a and b of each edge.
+O_POLY = OUT_SIZE
+#: O_FIT's shapings.
+FIT_NONE, FIT_PAIR, FIT_POLYGON = 0.0, 1.0, 2.0
+
+kernel(reach_interval)  # the polygon's fit (plant/heave_pitch_reach.py), compiled with the output from its source
+kernel(reach_fit_depth_first)
 
 
 @kernel
@@ -91,8 +99,10 @@ def l1_terms_into(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
 def l1_family_output(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
     """After :func:`l1_family_step`: u_m + u_a + u_p in the body frame (eq. 5.31, J^T), then the depth-first fit.
 
-    The fit is :meth:`VerticalPair.fit_depth_first <acrov_core.plant.vertical_pair.VerticalPair.fit_depth_first>`'s
-    operations when ``o[O_FIT]`` is 1.0 (a general geometry's polygon fits in Python).
+    The fit (``o[O_FIT]``): :meth:`VerticalPair.fit_depth_first
+    <acrov_core.plant.vertical_pair.VerticalPair.fit_depth_first>`'s operations (FIT_PAIR), or a
+    general geometry's polygon's (FIT_POLYGON, :func:`~acrov_core.plant.heave_pitch_reach.reach_fit_depth_first`
+    on the half-planes at ``O_POLY``).
     """
     f, ua = lay[FAMILY], lay[U_A]
     u_l1_z, u_l1_t = buf[f + _U_M] + buf[ua], buf[f + _U_M + 1] + buf[ua + 1]
@@ -101,7 +111,14 @@ def l1_family_output(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
     finite = math.isfinite(tau_z) and math.isfinite(tau_t)
     o[O_FINITE] = 1.0 if finite else 0.0
     o[O_SHAPED], o[O_SHAPED + 1] = 0.0, 0.0
-    if finite and o[O_FIT] != 0.0:  # VerticalPair.fit_depth_first
+    if finite and o[O_FIT] == FIT_POLYGON:
+        m = int(o[O_POLY])
+        fit = np.empty(4)
+        reach_fit_depth_first(o[O_POLY + 1:O_POLY + 1 + m], o[O_POLY + 1 + m:O_POLY + 1 + 2 * m], tau_z, tau_t,
+                              o[O_RESERVE], fit)
+        tau_z, tau_t = fit[0], fit[1]
+        o[O_SHAPED], o[O_SHAPED + 1] = fit[2], fit[3]
+    elif finite and o[O_FIT] == FIT_PAIR:  # VerticalPair.fit_depth_first
         limit, l1 = o[O_LIMIT], o[O_L1]
         common = 0.5 * tau_z
         kept = py_min(abs(tau_t), py_max(0.0, o[O_RESERVE])) / (2.0 * l1)
@@ -260,10 +277,13 @@ class L1Family(Controller[L1G]):
         self._io = np.zeros(_IO_SIZE)
         thrusters = self.context.thrusters
         self.pair = thrusters.vertical_pair()
-        self._out = np.zeros(OUT_SIZE)
-        self._out[O_LIMIT], self._out[O_L1] = self.pair.limit_n, self.pair.l1_m
         #: A general geometry's heave-pitch polygon (None: the AC-ROV, whose pair's diamond it is).
         self.reach = None if thrusters.units is None else heave_pitch_reach(thrusters.units)
+        edges = np.zeros(0) if self.reach is None else np.concatenate(self.reach.half_planes)
+        self._out = np.zeros(OUT_SIZE + 1 + edges.size)
+        self._out[O_LIMIT], self._out[O_L1] = self.pair.limit_n, self.pair.l1_m
+        self._out[O_POLY] = edges.size // 2
+        self._out[O_POLY + 1:] = edges
 
     def reset(self) -> None:
         self._build()
@@ -344,39 +364,34 @@ class L1Family(Controller[L1G]):
         self._u_p = u_p = self.augmentation(sample, reference, u_l1)
         o = self._out
         o[O_UP], o[O_UP + 1], o[O_ROLL], o[O_PITCH] = u_p[0], u_p[1], sample.roll_rad, sample.pitch_rad
-        pair_fit = self._set_fit(o)
+        shaping = self._set_fit(o)
         self._k.l1_family_output(self._buf, self._lay, o)
         if o[O_FINITE] == 0.0:
             return self.output
         tau_z, tau_t = o[O_TAU:O_TAU + 2].tolist()
-        if pair_fit:
+        if shaping:
             self._shaped = (o[O_SHAPED] != 0.0, o[O_SHAPED + 1] != 0.0)
-        elif self.gains.depth_priority:
-            tau_z, tau_t = self._depth_first(tau_z, tau_t)
         self.output = Wrench(tau_z, tau_t)
         self._pend(self.output)
         return self.output
 
     def _set_fit(self, o: np.ndarray) -> bool:
-        """:func:`l1_family_output`'s shaping in ``o``; whether it is the vertical pair's depth first."""
-        pair_fit = self.gains.depth_priority and self.reach is None
-        o[O_FIT], o[O_RESERVE] = (1.0 if pair_fit else 0.0), (self.pitch_reserve_nm if pair_fit else 0.0)
-        return pair_fit
+        """:func:`l1_family_output`'s depth-first shaping in ``o`` (the pair's or the polygon's, with the pitch
+        reserve now), and whether there is one.
+
+        Depth precision is the assistant's job (a dam scan at constant depth); when the thrusters
+        cannot give both, the pitch moment yields (as SaturationPriority.depth).
+        """
+        if not self.gains.depth_priority:
+            o[O_FIT], o[O_RESERVE] = FIT_NONE, 0.0
+            return False
+        o[O_FIT] = FIT_PAIR if self.reach is None else FIT_POLYGON
+        o[O_RESERVE] = self.pitch_reserve_nm
+        return True
 
     def _pend(self, applied: Wrench) -> None:
         """``applied`` is the wrench of the period now running: the predictor takes it at the next sample."""
         l1_pend(self._buf, self._lay, applied.tau_z_n, applied.tau_theta_nm)
-
-    def _depth_first(self, tau_z: float, tau_t: float) -> tuple[float, float]:
-        """Fit the wrench inside a general geometry's reach, heave first (as SaturationPriority.depth).
-
-        Depth precision is the assistant's job (a dam scan at constant depth); when the thrusters
-        cannot give both, the pitch moment yields. Records which axis was shaped. (The AC-ROV's
-        vertical pair is fitted by :func:`l1_family_output`, the same operations as its fit.)
-        """
-        fit = (self.pair if self.reach is None else self.reach).fit_depth_first(tau_z, tau_t, self.pitch_reserve_nm)
-        self._shaped = (fit.heave_limited, fit.pitch_limited)
-        return fit.tau_z_n, fit.tau_theta_nm
 
     @property
     def pitch_reserve_nm(self) -> float:

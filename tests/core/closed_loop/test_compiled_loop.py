@@ -72,10 +72,7 @@ def _state(sim: Simulation) -> tuple[Any, ...]:
 @pytest.mark.parametrize("scenario,plant", PLANTS)
 def test_whole_loop_is_the_python_engine_bit_for_bit(scenario, plant, controller):
     fast = _sim(scenario, controller, "compiled")
-    if controller.startswith("l1") and scenario.startswith("bluerov2"):  # the per-period path, checked all the same
-        assert "reach polygon" in (compiled_loop.unsupported(fast) or "")
-    else:
-        assert compiled_loop.unsupported(fast) is None
+    assert compiled_loop.unsupported(fast) is None
     reference = _sim(scenario, controller, "python")
     assert_same_series(fast.run(60.0), reference.run(60.0))
     assert _state(fast) == _state(reference)

@@ -146,9 +146,9 @@ def test_vehicle_l1_starts_from_zero_estimates():
 
 def test_depth_first_shaping_keeps_heave():
     ctrl = L1Controller()
-    tz, tt = ctrl._depth_first(2.0, 0.2)            # 1.0 N each, 0.1 N of room -> 0.012 N m
-    assert tz == pytest.approx(2.0) and tt == pytest.approx(2 * 0.1 * 0.06)
-    assert ctrl.axis_limited == (False, True)
+    fit = ctrl.pair.fit_depth_first(2.0, 0.2)       # 1.0 N each, 0.1 N of room -> 0.012 N m
+    assert fit.tau_z_n == pytest.approx(2.0) and fit.tau_theta_nm == pytest.approx(2 * 0.1 * 0.06)
+    assert (fit.heave_limited, fit.pitch_limited) == (False, True)
 
 
 def test_predictor_sees_the_applied_input():
