@@ -26,7 +26,7 @@ from typing import NamedTuple, TypeVar
 
 import numpy as np
 
-__all__ = ["VerticalPair", "PairReach", "DepthFirstFit"]
+__all__ = ["VerticalPair", "PairReach", "DepthFirstFit", "pair_fit_depth_first"]
 
 #: A float, or a numpy array handled elementwise.
 FloatOrArray = TypeVar("FloatOrArray", float, np.ndarray)
@@ -53,6 +53,28 @@ class DepthFirstFit(NamedTuple):
     f_rear_n: float
     heave_limited: bool
     pitch_limited: bool
+
+
+def pair_fit_depth_first(limit_n: float, l1_m: float, tau_z: float, tau_theta: float, pitch_reserve_nm: float,
+                         out: np.ndarray) -> None:
+    """:meth:`VerticalPair.fit_depth_first` of a pair ``limit_n`` [N], ``l1_m`` [m], into ``out`` (6,).
+
+    Written in the subset numba compiles (the L1 family's output kernel fits with this very
+    function): the fitted heave [N] and pitch [N m], the front and rear thrusts [N], then whether
+    each axis was cut (1.0 / 0.0). Python's ``min`` and ``max`` written out as they order their arguments.
+    """
+    common = 0.5 * tau_z
+    reserve = pitch_reserve_nm if pitch_reserve_nm > 0.0 else 0.0
+    kept = (reserve if reserve < abs(tau_theta) else abs(tau_theta)) / (2.0 * l1_m)
+    bound = limit_n - kept if limit_n - kept > 0.0 else 0.0
+    c = common if common < bound else bound  # _clip: max(-bound, min(bound, x)), zeros' signs included
+    c = c if c > -bound else -bound
+    room = limit_n - abs(c)
+    diff = 0.5 * tau_theta / l1_m
+    d = diff if diff < room else room
+    d = d if d > -room else -room
+    out[0], out[1], out[2], out[3] = 2.0 * c, 2.0 * d * l1_m, c - d, c + d
+    out[4], out[5] = (1.0 if c != common else 0.0), (1.0 if d != diff else 0.0)
 
 
 def _clip(x: float, bound: float) -> float:
@@ -167,12 +189,8 @@ class VerticalPair:
         DepthFirstFit
             The fitted wrench ``(2 c, 2 d L1)``, the thrusts ``(c - d, c + d)`` and which axis was cut.
         """
-        limit = self.limit_n
-        common = 0.5 * tau_z
-        kept = min(abs(tau_theta), max(0.0, pitch_reserve_nm)) / (2.0 * self.l1_m)
-        c = _clip(common, max(0.0, limit - kept))
-        room = limit - abs(c)
-        diff = 0.5 * tau_theta / self.l1_m
-        d = _clip(diff, room)
-        return DepthFirstFit(tau_z_n=2.0 * c, tau_theta_nm=2.0 * d * self.l1_m, f_front_n=c - d, f_rear_n=c + d,
-                             heave_limited=c != common, pitch_limited=d != diff)
+        out = np.empty(6)
+        pair_fit_depth_first(self.limit_n, self.l1_m, float(tau_z), float(tau_theta), float(pitch_reserve_nm), out)
+        z, t, front, rear, heave, pitch = out.tolist()
+        return DepthFirstFit(tau_z_n=z, tau_theta_nm=t, f_front_n=front, f_rear_n=rear, heave_limited=heave != 0.0,
+                             pitch_limited=pitch != 0.0)

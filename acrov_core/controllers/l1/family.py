@@ -17,7 +17,7 @@ from ...signals import Reference, SensorSample, Wrench
 from ..base import Axis, AuthorityTerm, Controller, DepthLaw, Estimate
 from ..kernel import entry, kernel, py_max
 from acrov_core.plant.kinematics import reduced_J_inv
-from ..kernel import py_min
+from acrov_core.plant.vertical_pair import pair_fit_depth_first
 from .design import L1Gains, VehicleDesign, body_to_earth, earth_from_body, measured_state, \
     reference_is_usable, sample_is_usable
 from .law import L1Law, command, observe, propagate, reset_law
@@ -60,8 +60,9 @@ O_POLY = OUT_SIZE
 #: O_FIT's shapings.
 FIT_NONE, FIT_PAIR, FIT_POLYGON = 0.0, 1.0, 2.0
 
-kernel(reach_interval)  # the polygon's fit (plant/heave_pitch_reach.py), compiled with the output from its source
+kernel(reach_interval)  # the depth-first fits (plant/), compiled with the output from their own source
 kernel(reach_fit_depth_first)
+kernel(pair_fit_depth_first)
 
 
 @kernel
@@ -99,9 +100,9 @@ def l1_terms_into(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
 def l1_family_output(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
     """After :func:`l1_family_step`: u_m + u_a + u_p in the body frame (eq. 5.31, J^T), then the depth-first fit.
 
-    The fit (``o[O_FIT]``): :meth:`VerticalPair.fit_depth_first
-    <acrov_core.plant.vertical_pair.VerticalPair.fit_depth_first>`'s operations (FIT_PAIR), or a
-    general geometry's polygon's (FIT_POLYGON, :func:`~acrov_core.plant.heave_pitch_reach.reach_fit_depth_first`
+    The fit (``o[O_FIT]``): the vertical pair's (FIT_PAIR,
+    :func:`~acrov_core.plant.vertical_pair.pair_fit_depth_first`, what ``VerticalPair.fit_depth_first``
+    calls), or a general geometry's polygon's (FIT_POLYGON, :func:`~acrov_core.plant.heave_pitch_reach.reach_fit_depth_first`
     on the half-planes at ``O_POLY``).
     """
     f, ua = lay[FAMILY], lay[U_A]
@@ -118,17 +119,11 @@ def l1_family_output(buf: np.ndarray, lay: np.ndarray, o: np.ndarray) -> None:
                               o[O_RESERVE], fit)
         tau_z, tau_t = fit[0], fit[1]
         o[O_SHAPED], o[O_SHAPED + 1] = fit[2], fit[3]
-    elif finite and o[O_FIT] == FIT_PAIR:  # VerticalPair.fit_depth_first
-        limit, l1 = o[O_LIMIT], o[O_L1]
-        common = 0.5 * tau_z
-        kept = py_min(abs(tau_t), py_max(0.0, o[O_RESERVE])) / (2.0 * l1)
-        bound = py_max(0.0, limit - kept)
-        c = py_max(-bound, py_min(bound, common))
-        room = limit - abs(c)
-        diff = 0.5 * tau_t / l1
-        d = py_max(-room, py_min(room, diff))
-        tau_z, tau_t = 2.0 * c, 2.0 * d * l1
-        o[O_SHAPED], o[O_SHAPED + 1] = (1.0 if c != common else 0.0), (1.0 if d != diff else 0.0)
+    elif finite and o[O_FIT] == FIT_PAIR:
+        fit = np.empty(6)
+        pair_fit_depth_first(o[O_LIMIT], o[O_L1], tau_z, tau_t, o[O_RESERVE], fit)
+        tau_z, tau_t = fit[0], fit[1]
+        o[O_SHAPED], o[O_SHAPED + 1] = fit[4], fit[5]
     o[O_TAU], o[O_TAU + 1] = tau_z, tau_t
 
 
