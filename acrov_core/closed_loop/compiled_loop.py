@@ -12,8 +12,9 @@ The same floats as the per-period path (``tests/core/closed_loop/test_compiled_l
 
 :func:`unsupported` says why a run keeps the per-period path: a controller without a loop entry
 point (:data:`LAWS`), a sensor stage (the server's injected faults and packet check, Python
-callables), packet dropouts (each draws a uniform between the packets' normals), or a reference
-source other than a plan (it might not be a pure function of time).
+callables), packet dropouts (each draws a uniform between the packets' normals), a reference
+source other than a plan (it might not be a pure function of time), or a controller told to run
+its kernels interpreted.
 """
 
 from __future__ import annotations
@@ -85,6 +86,8 @@ def unsupported(sim: Simulation) -> str | None:
     if controller is None or type(controller) not in LAWS:
         name = "none" if controller is None else getattr(controller, "name", type(controller).__name__)
         return f"the controller ({name}) has no loop kernel yet"
+    if not controller.kernels_compiled:
+        return "the controller was told to run its kernels interpreted (use_compiled_kernels(False))"
     if sim.sensor_stage is not None:
         return "a sensor stage (injected faults, the packet check) is Python"
     if sim.config.sensors.dropout_probability > 0.0:

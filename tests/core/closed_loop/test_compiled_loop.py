@@ -141,6 +141,10 @@ def test_dropouts_and_controllers_without_a_kernel_say_why():
     sim = _sim("nominal", "pid", "compiled")
     sim.controller = None
     assert "no loop kernel" in (compiled_loop.unsupported(sim) or "")
+    sim = _sim("nominal", "nasf", "compiled")
+    assert sim.controller is not None
+    sim.controller.use_compiled_kernels(False)  # type: ignore[attr-defined]
+    assert "interpreted" in (compiled_loop.unsupported(sim) or "")
 
 
 def test_the_plan_sampled_up_front_is_its_scalar_path():
