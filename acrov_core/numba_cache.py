@@ -27,8 +27,8 @@ __all__ = ["COMPILED_PACKAGES", "KEPT_VERSIONS", "covers", "sources_stamp", "cac
 
 #: The packages of acrov_core whose functions numba compiles (relative to acrov_core).
 COMPILED_PACKAGES = ("plant", "controllers", "closed_loop")
-#: Cache directories of older sources kept beside the newest (a branch switched back and forth).
-KEPT_VERSIONS = 4
+#: Versions of the sources whose caches are kept (worktrees side by side, a branch switched back and forth).
+KEPT_VERSIONS = 8
 
 _PACKAGE_ROOT = Path(__file__).resolve().parent
 
