@@ -52,7 +52,7 @@ def test_the_kernels_are_cached_under_the_sources_stamp_not_beside_them() -> Non
 
 def test_pruning_keeps_the_newest_versions_and_the_one_in_use(tmp_path: Path) -> None:
     versions = []
-    for age in range(7):
+    for age in range(numba_cache.KEPT_VERSIONS + 3):
         folder = tmp_path / f"v{age}"
         folder.mkdir()
         os.utime(folder, (1_000_000 - age, 1_000_000 - age))  # v0 the newest
