@@ -5,7 +5,8 @@ For the test and the benchmark that compare them (``tests/server/test_ardusub_pr
 missed sample (its physics paced at ``time_scale``, its GCS failsafe fed at 1 Hz of its time), the
 backend stepped after each ATTITUDE as the control loop paces it, so every period answers its own
 sample; the simulator flies the same plan with the same controller. Both are scored on the depth
-the sensor reported, and both start at rest at the plan's start (the emulator's reset after the arm).
+the sensor reported, both start at rest at the plan's start (the emulator's reset after the arm),
+and both controllers start as made (neither engaged).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from acrov_core.signals import Wrench
 from .backends.ardusub import ArdusubBackend
 from .emulator.ardusub_vehicle import ArdusubVehicle
 
-__all__ = ["fly_through_ardusub", "fly_on_simulator", "depth_metrics"]
+__all__ = ["ArdusubFlight", "ardusub_flight", "fly_through_ardusub", "fly_on_simulator", "depth_metrics", "series_of"]
 
 _ZERO = Wrench(0.0, 0.0)
 _GUARD_S = 20.0
@@ -43,7 +44,7 @@ def _until(condition: Callable[[], bool], what: str) -> None:
             raise RuntimeError(f"{what}: not within {_GUARD_S:g} s")
 
 
-def _series(frames: list[Frame], units: tuple[ThrusterUnit, ...], limit_n: float) -> TimeSeries:
+def series_of(frames: list[Frame], units: tuple[ThrusterUnit, ...], limit_n: float) -> TimeSeries:
     """The frames as the simulator's recorder makes them (the server's recorded row)."""
     rows = [row_from(f.t_s, truth=f.truth, measured=f.sample, reference=f.reference, commanded=f.wrench)
             for f in frames]
@@ -64,9 +65,32 @@ def depth_metrics(ts: TimeSeries) -> dict[str, float | None]:
     return {"settling_time_s": depth.settling_time_s, "ss_rmse_m": depth.ss_rmse_m}
 
 
+@dataclasses.dataclass(frozen=True)
+class ArdusubFlight:
+    """One flight of the plan through the backend (:func:`ardusub_flight`)."""
+
+    #: The frames as a recording (the plan's time from 0 s).
+    series: TimeSeries
+    #: Settling time [s] and steady-state RMSE [m] of the sensor's depth (:func:`depth_metrics`).
+    metrics: dict[str, float | None]
+    #: Periods the backend stepped without a new sample.
+    stale_periods: int
+    #: The emulator's vehicle time from each ATTITUDE to the override that answered it [s].
+    answer_delays_s: tuple[float, ...]
+
+
 def fly_through_ardusub(controller: str, *, seconds: float = 60.0, time_scale: float = 4.0
                         ) -> tuple[dict[str, float | None], int]:
     """The scenario's plan flown by ``controller`` through the backend; (its depth metrics, periods without a sample).
+
+    :func:`ardusub_flight`'s figures.
+    """
+    flight = ardusub_flight(controller, seconds=seconds, time_scale=time_scale)
+    return flight.metrics, flight.stale_periods
+
+
+def ardusub_flight(controller: str, *, seconds: float = 60.0, time_scale: float = 4.0) -> ArdusubFlight:
+    """The scenario's plan flown by ``controller`` through the backend, with what was measured on the way.
 
     The emulated BlueROV2 under ArduSub at ``time_scale``, the backend stepped after each ATTITUDE,
     both in this process; armed, the plant reset to its start, then ``seconds`` of the plan.
@@ -93,9 +117,14 @@ def fly_through_ardusub(controller: str, *, seconds: float = 60.0, time_scale: f
             _until(lambda: (step(None), vehicle.resets)[1] > resets, "reset")
             for _ in range(3):  # the depth estimate past the jump
                 step(None)
-            backend.set_controller(law, reference=reference(0.0))  # engaged at rest, from no thrust
+            # The controller starts as made, as the simulator's does at t = 0: not engaged. Engaging
+            # it from no thrust (bumpless) is another initial state: NASF's integrator then cancels
+            # its feed-forward of the buoyancy estimate, and it settles 8 s later on the simulator too
+            # (benchmarks/ardusub_gap_study.py). The manual periods above neither stepped nor fed it.
+            law.reset()
             frames = [step(k * config.control_period_s) for k in range(int(round(seconds / config.control_period_s)))]
             stale = backend.stale_periods
+            delays = tuple(vehicle.answer_delays_s)[-len(frames):]
         finally:
             backend.close()
     finally:
@@ -104,7 +133,8 @@ def fly_through_ardusub(controller: str, *, seconds: float = 60.0, time_scale: f
     t0 = frames[0].t_s
     frames = [dataclasses.replace(f, t_s=f.t_s - t0) for f in frames]
     units = config.thrusters.geometry_units
-    return depth_metrics(_series(frames, units, config.thrusters.limit_n)), stale
+    series = series_of(frames, units, config.thrusters.limit_n)
+    return ArdusubFlight(series=series, metrics=depth_metrics(series), stale_periods=stale, answer_delays_s=delays)
 
 
 def fly_on_simulator(controller: str, *, seconds: float = 60.0) -> dict[str, float | None]:

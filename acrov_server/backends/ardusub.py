@@ -38,7 +38,7 @@ from .ardusub_link import VehicleLink
 from .base import Backend
 from .link import LinkStats
 
-__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "STREAMS", "VEHICLE_MODE_NUMBERS", "default_vehicle_url"]
+__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "DEPTH_SOURCES", "STREAMS", "VEHICLE_MODE_NUMBERS", "default_vehicle_url"]
 
 DEFAULT_VEHICLE_URL = "udpin:0.0.0.0:14550"
 #: BlueOS routes the vehicle's MAVLink to the topside computer's UDP port 14550.
@@ -66,7 +66,9 @@ _WATER_PA_PER_M = 9800.0  # AP_Baro: the depth ArduSub itself computes, (p - p_g
 _MANUAL, _STABILIZE, _ALT_HOLD = 19, 0, 2
 #: Our names of the vehicle modes offered, and their ArduSub numbers (ArduSub/mode.h Mode::Number).
 VEHICLE_MODE_NUMBERS = {"alt_hold": _ALT_HOLD, "stabilize": _STABILIZE}
-_DEPTH_WAIT_S = 2.0       # vehicle time to wait for SCALED_PRESSURE2 before reading the depth from VFR_HUD
+_DEPTH_WAIT_S = 2.0       # vehicle time to wait for each depth source before trying the next
+#: Where the depth may come from, in order of preference (:func:`_depth_source`).
+DEPTH_SOURCES = ("SCALED_PRESSURE2", "VFR_HUD", "GLOBAL_POSITION_INT")
 _LEAK_TEXT_S = 25.0       # "Leak Detected" comes every 20 s while the leak lasts (failsafe_leak_check)
 _MODE_RETRY_S = 0.2       # DO_SET_MODE again if the vehicle's HEARTBEAT does not show the mode after this long
 
@@ -82,6 +84,23 @@ def _expect_vehicle(link: VehicleLink, timeout_s: float) -> None:
     if msg.autopilot != mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA or msg.type != mavlink2.MAV_TYPE_SUBMARINE:
         raise UserError(f"--vehicle {link.url}: the vehicle is autopilot {msg.autopilot}, type {msg.type}; the "
                         "ardusub backend flies ArduSub only (autopilot 3 ARDUPILOTMEGA, type 12 SUBMARINE)")
+
+
+def _depth_source(link: VehicleLink, period_us: float, wait_s: float) -> str:
+    """The first of :data:`DEPTH_SOURCES` that arrives within ``wait_s`` (wall) each, asked at the loop rate.
+
+    SCALED_PRESSURE2 is the Bar30 itself; without it (no external sensor on the second baro, or a
+    router that drops it) the depth ArduSub's EKF gives: VFR_HUD's ``alt``, else GLOBAL_POSITION_INT's
+    ``relative_alt``. A :class:`UserError` if none arrives: there is no depth to hold.
+    """
+    for i, name in enumerate(DEPTH_SOURCES):
+        if i:  # SCALED_PRESSURE2 is asked with the streams already
+            link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink2, f"MAVLINK_MSG_ID_{name}"),
+                         period_us)
+        if link.wait_for(name, 0, wait_s):
+            return name
+    raise UserError(f"--vehicle {link.url}: no depth arrives: neither {', '.join(DEPTH_SOURCES[:-1])} nor "
+                    f"{DEPTH_SOURCES[-1]} came after SET_MESSAGE_INTERVAL (is a depth sensor connected?)")
 
 
 class ArdusubBackend(Backend):
@@ -150,7 +169,8 @@ class ArdusubBackend(Backend):
         #: (when sent, wall time from the ATTITUDE's arrival to the override that answers it) [s].
         self.latencies_s: deque[tuple[float, float]] = deque(maxlen=4_000)
         self.link_stats_now = LinkStats()
-        #: Where the depth comes from: SCALED_PRESSURE2 (the Bar30), else VFR_HUD (-alt, ArduSub's estimate).
+        #: Where the depth comes from: SCALED_PRESSURE2 (the Bar30), else VFR_HUD (-alt, ArduSub's estimate),
+        #: else GLOBAL_POSITION_INT (-relative_alt, the same estimate in mm).
         self.depth_source = "SCALED_PRESSURE2"
         self._wrench_rows = allocation_matrix(config.thrusters)[[2, 4]]  # heave [N] and pitch [N m] of the thrusts
         self._want_mode: str | None = None
@@ -181,11 +201,7 @@ class ArdusubBackend(Backend):
             link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, _FORCE_DISARM)
             if not link.wait_for("ATTITUDE", link.count("ATTITUDE"), wait_s):
                 raise UserError(f"--vehicle {url}: the vehicle sends no ATTITUDE after SET_MESSAGE_INTERVAL")
-            source = "SCALED_PRESSURE2"
-            if not link.wait_for("SCALED_PRESSURE2", 0, _DEPTH_WAIT_S / max(time_scale, 1e-3)):
-                # No Bar30 on the second baro bus: the depth ArduSub's EKF gives (VFR_HUD's alt), at the loop rate.
-                source = "VFR_HUD"
-                link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAVLINK_MSG_ID_VFR_HUD, period_us)
+            source = _depth_source(link, period_us, _DEPTH_WAIT_S / max(time_scale, 1e-3))
             backend = cls(config, controller, link=link, params=params, stuck_s=stuck_s)
             backend.depth_source = source
             return backend
@@ -372,9 +388,12 @@ class ArdusubBackend(Backend):
         return checked
 
     def _depth_of(self, msg: object) -> float:
-        """The depth [m] a depth message says: SCALED_PRESSURE2's pressure as ArduSub converts it, or VFR_HUD's -alt."""
+        """The depth [m] a depth message says: SCALED_PRESSURE2's pressure as ArduSub converts it, VFR_HUD's
+        -alt [m], or GLOBAL_POSITION_INT's -relative_alt [mm up from home, ArduSub's ``get_alt_rel``]."""
         if self.depth_source == "VFR_HUD":
             return -float(getattr(msg, "alt"))
+        if self.depth_source == "GLOBAL_POSITION_INT":
+            return -float(getattr(msg, "relative_alt")) / 1000.0
         return (float(getattr(msg, "press_abs")) * 100.0 - self.ground_pa) / (_WATER_PA_PER_M * self.specific_gravity)
 
     def _leak(self) -> bool:

@@ -1,7 +1,7 @@
 """The ground station's MAVLink link to an ArduSub vehicle: one reader thread, the newest of each message.
 
 The reader thread (never the control loop) reads the socket, keeps the newest ATTITUDE,
-SCALED_PRESSURE2, SERVO_OUTPUT_RAW, HEARTBEAT, SYS_STATUS and the STATUSTEXTs, answers nothing
+SCALED_PRESSURE2, SERVO_OUTPUT_RAW, HEARTBEAT, SYS_STATUS, VFR_HUD, GLOBAL_POSITION_INT and the STATUSTEXTs, answers nothing
 but sends the GCS HEARTBEAT at 1 Hz of the vehicle's time. The loop's thread sends through :meth:`VehicleLink.send`
 (a lock around pymavlink's packer, never a wait on the network: UDP sends do not block).
 """
@@ -25,7 +25,8 @@ __all__ = ["VehicleLink", "Received", "GCS_SYSTEM_ID", "GCS_COMPONENT_ID"]
 #: MAV_GCS_SYSID's default (ArduSub accepts pilot input only from it).
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER
-_KEPT = ("ATTITUDE", "SCALED_PRESSURE2", "SERVO_OUTPUT_RAW", "HEARTBEAT", "SYS_STATUS", "VFR_HUD")
+_KEPT = ("ATTITUDE", "SCALED_PRESSURE2", "SERVO_OUTPUT_RAW", "HEARTBEAT", "SYS_STATUS", "VFR_HUD",
+         "GLOBAL_POSITION_INT")
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,8 +26,9 @@ import random
 import socket
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -81,7 +82,7 @@ _INT_PARAMS = {k for k, v in ARDUSUB_PARAMS.items() if isinstance(v, int)}
 #: Default stream intervals before a SET_MESSAGE_INTERVAL [s] (stand-ins for ArduSub's SRn_ rates).
 _DEFAULT_INTERVALS_S = {mavlink2.MAVLINK_MSG_ID_ATTITUDE: 0.25, mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2: 1.0,
                         mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 1.0,
-                        mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25}
+                        mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25, mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.25}
 
 
 def check_vectored_6dof(config: SimConfig) -> None:
@@ -137,11 +138,16 @@ class ArdusubVehicle:
         Address it binds (loop-back by default).
     bar30 : bool
         False: no external pressure sensor on the second baro (SCALED_PRESSURE2 refused and never
-        sent); the depth is then only in VFR_HUD (ArduSub's estimate).
+        sent); the depth is then only in VFR_HUD (ArduSub's estimate), and GLOBAL_POSITION_INT's
+        altitudes are 0 (``Sub::get_alt_rel`` without ``depth_sensor_present``).
+    withheld : iterable of str
+        Streams that never reach the ground station (e.g. ``{"SCALED_PRESSURE2", "VFR_HUD"}``: a
+        router that filters them, or SRn_ rates of 0): their SET_MESSAGE_INTERVAL is denied.
     """
 
     def __init__(self, config: SimConfig, *, events: EventSchedule | None = None, seed: int = 0,
-                 time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1", bar30: bool = True) -> None:
+                 time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1", bar30: bool = True,
+                 withheld: Iterable[str] = ()) -> None:
         check_vectored_6dof(config)
         self.config = config
         self.time_scale = time_scale
@@ -158,14 +164,21 @@ class ArdusubVehicle:
         self.resets = 0
         self.intervals_s = dict(_DEFAULT_INTERVALS_S)
         self.bar30 = bar30
+        self.withheld = {getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in withheld}
         if not bar30:
-            del self.intervals_s[mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2]
+            self.withheld.add(mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2)
+        for mid in self.withheld:
+            self.intervals_s.pop(mid, None)
         self._due: dict[int, float] = {m: 0.0 for m in self.intervals_s}
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._peer: tuple[str, int] | None = None
         self._stuck: dict[str, Any] | None = None
         self._rng = random.Random(seed)
+        self._attitude_sent_t_s: float | None = None
+        #: Vehicle time from the newest ATTITUDE sent to each pilot input's arrival [s] (the answer's delay:
+        #: the physics applies it from its next step, ``benchmarks/ardusub_gap_study.py``).
+        self.answer_delays_s: deque[float] = deque(maxlen=10_000)
         self.sent: dict[str, int] = {}
         self.received: dict[str, int] = {}
         self.bad_data = 0
@@ -198,7 +211,8 @@ class ArdusubVehicle:
     def stop(self) -> None:
         self._stop.set()
         for t in self._threads:
-            t.join(timeout=2.0)
+            if t.ident is not None:  # started (a vehicle made and never started stops too)
+                t.join(timeout=2.0)
         self.downlink.close()
         self.uplink.close()
         self.udp.close()
@@ -307,6 +321,8 @@ class ArdusubVehicle:
             self._param_set(msg)
 
     def _set_channels(self, channels: list[int], t: float) -> None:
+        if self._attitude_sent_t_s is not None:
+            self.answer_delays_s.append(t - self._attitude_sent_t_s)
         self.state.channels_us = channels
         self.state.override_t_s = t
         self.state.last_pilot_input_t_s = t
@@ -358,8 +374,8 @@ class ArdusubVehicle:
     def _set_interval(self, message_id: int, interval_us: float) -> int:
         if message_id not in _DEFAULT_INTERVALS_S and message_id != mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             return int(mavlink2.MAV_RESULT_DENIED)
-        if message_id == mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2 and not self.bar30:
-            return int(mavlink2.MAV_RESULT_DENIED)  # no such sensor
+        if message_id in self.withheld:
+            return int(mavlink2.MAV_RESULT_DENIED)  # no such sensor, or a router that drops it
         if message_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             return int(mavlink2.MAV_RESULT_ACCEPTED)  # always 1 Hz
         if interval_us < 0:
@@ -611,6 +627,8 @@ class ArdusubVehicle:
             msg = self._stream_message(mid, meas, ms)
             if msg is not None:
                 self._send(msg)
+                if mid == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
+                    self._attitude_sent_t_s = t
 
     def _stream_message(self, mid: int, m: dict[str, Any], ms: int) -> Any:
         s = self.state
@@ -624,6 +642,8 @@ class ArdusubVehicle:
         if mid == mavlink2.MAVLINK_MSG_ID_VFR_HUD:
             heading = int(math.degrees(m["yaw"]) % 360) if math.isfinite(m["yaw"]) else 0
             return mavlink2.MAVLink_vfr_hud_message(0.0, 0.0, heading, 50, -m["depth_m"], 0.0)
+        if mid == mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return self._global_position_int(m, ms)
         if mid == mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
             return mavlink2.MAVLink_servo_output_raw_message(ms * 1000, 0, *s.pwm_us)
         if mid == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
@@ -638,6 +658,22 @@ class ArdusubVehicle:
                 health &= ~mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             return mavlink2.MAVLink_sys_status_message(present, present, health, 100, 16000, 100, 90, 0, 0, 0, 0, 0, 0)
         return None
+
+    def _global_position_int(self, m: dict[str, Any], ms: int) -> Any:
+        """``GCS_MAVLINK::send_global_position_int`` with ArduSub's altitudes (GCS_MAVLink_Sub.cpp).
+
+        ``relative_alt`` is ``int32(Sub::get_alt_rel() x 1000)``: millimetres up from home (set at the
+        surface, where BARO2_GND_PRESS was read), so negative below it, truncated toward zero as the
+        C++ cast does; 0 without a depth sensor. ``alt`` (``get_alt_msl``) is the same with the EKF
+        origin at 0 m MSL. No GPS: latitude and longitude 0; ``vz`` the depth rate [cm/s, down].
+        """
+        depth = m["depth_m"]
+        usable = self.bar30 and not self.state.fs_depth and math.isfinite(depth)
+        rel_mm = int(math.trunc(-depth * 1000.0)) if usable else 0
+        rate = self.plant.truth().depth_rate_mps
+        vz = int(math.trunc(rate * 100.0)) if usable else 0
+        heading = int(math.degrees(m["yaw"]) * 100.0) % 36000 if math.isfinite(m["yaw"]) else 0
+        return mavlink2.MAVLink_global_position_int_message(ms, 0, 0, rel_mm, rel_mm, 0, 0, vz, heading)
 
     def _heartbeat(self) -> Any:
         s = self.state

@@ -12,7 +12,7 @@ import socket
 import subprocess
 import sys
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -284,17 +284,21 @@ def test_the_vehicle_link_listens_where_the_server_does_unless_told() -> None:
     assert _vehicle_where("udpout:192.168.2.2:14550") == ""  # we send to it: nothing listens
 
 
-def test_without_a_bar30_the_depth_comes_from_vfr_hud() -> None:
-    """No SCALED_PRESSURE2 (the sensor absent): VFR_HUD's -alt at the loop rate, the sample checked as ever."""
+@pytest.mark.parametrize("kwargs, source", [
+    ({"bar30": False}, "VFR_HUD"),
+    ({"withheld": ("SCALED_PRESSURE2", "VFR_HUD")}, "GLOBAL_POSITION_INT"),
+], ids=["no-bar30", "only-global-position"])
+def test_without_scaled_pressure2_the_depth_comes_from_the_next_source(kwargs: dict[str, Any], source: str) -> None:
+    """No SCALED_PRESSURE2: VFR_HUD's -alt, else GLOBAL_POSITION_INT's -relative_alt, asked at the loop rate."""
     config = sim_config(load_scenario("bluerov2-nominal"), None)
-    vehicle = ArdusubVehicle(config, seed=4, time_scale=2.0, bar30=False).start()
+    vehicle = ArdusubVehicle(config, seed=4, time_scale=4.0, **kwargs).start()
     try:
         backend = ArdusubBackend.open(config, make_controller("pid", context=config.controller_context()),
-                                      url=vehicle.url, wait_s=10.0, time_scale=2.0)
+                                      url=vehicle.url, wait_s=10.0, time_scale=4.0)
         try:
-            assert backend.depth_source == "VFR_HUD"
-            until(lambda: vehicle.intervals_s[mavlink2.MAVLINK_MSG_ID_VFR_HUD] == pytest.approx(0.1),
-                  "VFR_HUD asked at the loop rate")
+            assert backend.depth_source == source
+            mid = getattr(mavlink2, f"MAVLINK_MSG_ID_{source}")
+            until(lambda: vehicle.intervals_s[mid] == pytest.approx(0.1), f"{source} asked at the loop rate")
 
             def step() -> Frame:
                 backend.wait_for_sample(0.5)
@@ -307,5 +311,34 @@ def test_without_a_bar30_the_depth_comes_from_vfr_hud() -> None:
             assert frame.sample.depth_m == pytest.approx(vehicle.plant.truth().depth_m, abs=0.02)
         finally:
             backend.close()
+    finally:
+        vehicle.stop()
+
+
+def test_global_position_int_carries_the_depth_as_ardusub_sends_it() -> None:
+    """relative_alt = int32(get_alt_rel() x 1000): mm up from the surface, negative below; 0 without a sensor."""
+    config = sim_config(load_scenario("bluerov2-nominal"), None)
+    vehicle = ArdusubVehicle(config, seed=4)
+    try:
+        sample = vehicle._measurements()
+        for depth_m, expected in ((0.4567891, -456), (0.0009, 0), (-0.0209, 20)):
+            msg = vehicle._global_position_int({**sample, "depth_m": depth_m}, 1234)
+            assert (msg.relative_alt, msg.alt, msg.lat, msg.lon) == (expected, expected, 0, 0)
+            assert msg.time_boot_ms == 1234 and 0 <= msg.hdg < 36000
+        vehicle.bar30 = False  # no depth sensor present: ArduSub reports 0 m
+        assert vehicle._global_position_int({**sample, "depth_m": 0.5}, 0).relative_alt == 0
+    finally:
+        vehicle.stop()
+
+
+def test_without_any_depth_message_the_backend_refuses_in_one_line() -> None:
+    config = sim_config(load_scenario("bluerov2-nominal"), None)
+    vehicle = ArdusubVehicle(config, seed=4, time_scale=8.0,
+                             withheld=("SCALED_PRESSURE2", "VFR_HUD", "GLOBAL_POSITION_INT")).start()
+    try:
+        with pytest.raises(UserError, match="no depth arrives: neither SCALED_PRESSURE2, VFR_HUD nor "
+                                            "GLOBAL_POSITION_INT"):
+            ArdusubBackend.open(config, make_controller("pid", context=config.controller_context()),
+                                url=vehicle.url, wait_s=10.0, time_scale=8.0)
     finally:
         vehicle.stop()
