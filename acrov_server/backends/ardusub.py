@@ -38,7 +38,8 @@ from .ardusub_link import VehicleLink
 from .base import Backend
 from .link import LinkStats
 
-__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "DEPTH_SOURCES", "STREAMS", "VEHICLE_MODE_NUMBERS", "default_vehicle_url"]
+__all__ = ["ARDUSUB_MODE_NAMES", "ArdusubBackend", "DEFAULT_VEHICLE_URL", "DEPTH_SOURCES", "ardusub_mode_name",
+           "ardusub_mode_number", "STREAMS", "VEHICLE_MODE_NUMBERS", "default_vehicle_url"]
 
 DEFAULT_VEHICLE_URL = "udpin:0.0.0.0:14550"
 #: BlueOS routes the vehicle's MAVLink to the topside computer's UDP port 14550.
@@ -66,6 +67,25 @@ _WATER_PA_PER_M = 9800.0  # AP_Baro: the depth ArduSub itself computes, (p - p_g
 _MANUAL, _STABILIZE, _ALT_HOLD = 19, 0, 2
 #: Our names of the vehicle modes offered, and their ArduSub numbers (ArduSub/mode.h Mode::Number).
 VEHICLE_MODE_NUMBERS = {"alt_hold": _ALT_HOLD, "stabilize": _STABILIZE}
+#: Every ArduSub mode by number (ArduSub/mode.h ``Mode::Number``), by our name: the vehicle may enter
+#: any of them by itself (its failsafes, a joystick's mode button), and the server follows it there.
+ARDUSUB_MODE_NAMES = {0: "stabilize", 1: "acro", 2: "alt_hold", 3: "auto", 4: "guided", 7: "circle", 9: "surface",
+                      16: "poshold", 19: "manual", 20: "motor_detect", 21: "surftrak"}
+
+
+def ardusub_mode_name(number: int) -> str:
+    """Our name of ArduSub's mode ``number`` (``mode_N`` for a number mode.h does not have)."""
+    return ARDUSUB_MODE_NAMES.get(number, f"mode_{number}")
+
+
+def ardusub_mode_number(name: str) -> int | None:
+    """ArduSub's number of our mode ``name`` (:func:`ardusub_mode_name`'s inverse; None if it is none)."""
+    for number, known in ARDUSUB_MODE_NAMES.items():
+        if known == name:
+            return number
+    if name.startswith("mode_") and name[5:].isdigit():
+        return int(name[5:])
+    return None
 _DEPTH_WAIT_S = 2.0       # vehicle time to wait for each depth source before trying the next
 #: Where the depth may come from, in order of preference (:func:`_depth_source`).
 DEPTH_SOURCES = ("SCALED_PRESSURE2", "VFR_HUD", "GLOBAL_POSITION_INT")
@@ -178,6 +198,7 @@ class ArdusubBackend(Backend):
         self._mode_sent: tuple[int, float] | None = None  # the last DO_SET_MODE (number, when)
         self._mode_goal, self._mode_confirmed = _MANUAL, False  # the mode we asked, and whether the vehicle showed it
         self._primed_at: int | None = None  # the step STABILIZE was seen on the way to ALT_HOLD
+        self._taken: tuple[str, str] | None = None  # a mode the vehicle entered by itself, not yet taken
         #: The hand-offs, newest last: (vehicle time [s], to, heave [N] and pitch [N m] of the thrusts before).
         self.handoffs: deque[tuple[float, str, float, float]] = deque(maxlen=50)
 
@@ -304,6 +325,24 @@ class ArdusubBackend(Backend):
             return f"its pre-arm checks fail ({self.last_text('PreArm:') or 'no PreArm text yet'})"
         return None
 
+    def take_vehicle_mode_change(self) -> tuple[str, str] | None:
+        taken, self._taken = self._taken, None
+        return taken
+
+    def _watch_vehicle_mode(self) -> None:
+        """A mode the vehicle shows that it did not get from us, after it showed ours: its own change.
+
+        Only once the vehicle confirmed the mode we last asked (a HEARTBEAT with it): before that, a
+        different mode is the way there. Followed, not fought: the mode it took becomes the one we
+        expect (nothing is sent to undo it), until the pilot hands it back.
+        """
+        mode = self.vehicle_mode()
+        if mode is None or not self._mode_confirmed or mode == self._mode_goal:
+            return
+        before = ardusub_mode_name(self._mode_goal)
+        self._mode_goal, self._mode_sent = mode, None
+        self._taken = (ardusub_mode_name(mode), f"from {before.upper()}: {self.last_text() or 'no text from it'}")
+
     def take_arm_refusal(self) -> str | None:
         """An arm command the vehicle answered with anything but ACCEPTED since the last call (its text), once."""
         refused, self._refused = self._refused, None
@@ -327,6 +366,7 @@ class ArdusubBackend(Backend):
         out = control_period(self.controller, sample, reference, manual=manual, horizontal=horizontal,
                              thrusters=self._config.thrusters, pair=self.pair)
         asked = out.allocation.thrust_n.tolist()
+        self._watch_vehicle_mode()
         theirs = self._flying_theirs()
         self._drive(asked, arrival if self.fresh else None)
         commanded = self._commanded_thrust(asked)
@@ -449,7 +489,9 @@ class ArdusubBackend(Backend):
         STABILIZE, with the throttle channel our allocation was giving, for at least one period
         after the vehicle reports it, so that ALT_HOLD starts from the thrust that held the vehicle.
         """
-        target = VEHICLE_MODE_NUMBERS[self._want_mode or "stabilize"]
+        target = ardusub_mode_number(self._want_mode or "stabilize")
+        if target is None:
+            target = _STABILIZE
         mode = self.vehicle_mode()
         heave, pitch, surge, sway, yaw = self._sticks
         sticks = tuple(int(round(1500 + 400 * max(-1.0, min(1.0, v)))) for v in (pitch, 0.0, -heave, yaw, surge, sway))
@@ -471,7 +513,11 @@ class ArdusubBackend(Backend):
         want = armed and not estop
         vehicle_armed = self.vehicle_armed()
         now = self.clock()
-        if want and self._want_mode is not None:
+        if want and self._taken is not None:
+            # The vehicle took a mode of its own this period: none of ours any more, and nothing that
+            # undoes it; neutral sticks until the supervisor follows it (the next period).
+            self.channels_us = (1500,) * 6
+        elif want and self._want_mode is not None:
             self.channels_us = self._vehicle_channels(self.channels_us, now)
         elif want:
             self._ask_mode(_MANUAL, now)

@@ -103,6 +103,15 @@ class Backend(ABC):
         positive nose-up. A backend without :attr:`vehicle_modes` is never asked for one.
         """
 
+    def take_vehicle_mode_change(self) -> tuple[str, str] | None:
+        """A mode the vehicle entered by itself since the last call, once: (our name of it, why); else None.
+
+        Its own failsafe (ArduSub's GCS or leak failsafe to ALT_HOLD or SURFACE) or a pilot's button
+        on the vehicle's side: the supervisor then follows it (the ``vehicle`` state), so that our
+        autopilot stops commanding. None on a backend whose vehicle has no modes of its own.
+        """
+        return None
+
     def arm_refusal(self) -> str | None:
         """Why the vehicle itself would refuse to arm now (its failsafe, its pre-arm text); None: it would not."""
         return None

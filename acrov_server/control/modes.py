@@ -8,9 +8,9 @@ auto        auto_depth / auto_pitch per axis      PUT /api/mode, setpoint      d
                                                                                surface, e-stop
 trajectory  the uploaded plan (both axes)         POST .../start               stop, surface, e-stop
 surface     controlled ascent, then thrust off    POST /api/surface            PUT /api/mode
-vehicle     the vehicle's own mode (ArduSub's     PUT /api/mode                any other state
-            ALT_HOLD, STABILIZE), the sticks
-            passed to it
+vehicle     the vehicle's own mode (ArduSub's     PUT /api/mode; the vehicle   any other state
+            ALT_HOLD, STABILIZE, or one it took   changing mode by itself
+            by itself), the sticks passed to it   (followed, not fought)
 estop       all thrusters zero, latched           POST /api/estop (any state)  PUT {"active": "manual"}
 =========== ===================================== ============================ ==========================
 
@@ -45,7 +45,8 @@ class Mode:
     active: Active = Active.manual
     auto_depth: bool = False
     auto_pitch: bool = False
-    #: In ``vehicle``: which of :data:`VEHICLE_MODES` flies (None in every other state).
+    #: In ``vehicle``: which of :data:`VEHICLE_MODES` flies, or the mode the vehicle took by itself
+    #: (:meth:`ModeMachine.follow_vehicle`); None in every other state.
     vehicle_mode: str | None = None
 
     def as_dict(self) -> dict[str, object]:
@@ -175,6 +176,16 @@ class ModeMachine:
 
     def estop(self) -> Mode:
         return self._set(ESTOP)
+
+    def follow_vehicle(self, vehicle_mode: str) -> Mode:
+        """The vehicle entered ``vehicle_mode`` by itself (its failsafe, a button on its side): it flies.
+
+        From any state but e-stop (which stays: the vehicle is disarmed there); ``vehicle_mode`` may
+        be one a pilot cannot ask for (ArduSub's SURFACE), as the vehicle chose it.
+        """
+        if self.mode.active is Active.estop:
+            return self.mode
+        return self._set(Mode(Active.vehicle, vehicle_mode=vehicle_mode))
 
     def failsafe(self, *, depth: bool, pitch: bool) -> Mode:
         """A failsafe's forced change (from any state but e-stop): these axes auto, the others manual."""

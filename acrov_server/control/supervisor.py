@@ -264,6 +264,8 @@ class Supervisor:
             self.machine.mode = prev  # refused: nothing changes
             self._require_depth_sensor("auto depth")
         self._transition(prev, new)
+        if new != prev:
+            self.alerts.clear("vehicle_took_mode")  # the pilot decided who flies
         changed: list[str] = []
         if prev.active is Active.estop and new.active is Active.manual:
             changed, self._latched_edits = self._latched_edits, []
@@ -595,6 +597,9 @@ class Supervisor:
             self.alerts.raise_("vehicle_refused_arming", Severity.warning, f"the vehicle refused to arm: {refused}",
                                t_s=frame.t_s)
             self.record("disarm", reason="vehicle_refused_arming", text=refused)
+        taken = self.backend.take_vehicle_mode_change()
+        if taken is not None:
+            self._follow_vehicle(*taken, t_s=frame.t_s)
         self._watch_ascent(frame, mode)
         self.monitor.after_step(frame, mode, self.controller.name)
         status = self.backend.sensor_status
@@ -620,6 +625,25 @@ class Supervisor:
         # action shows from the next one, when it takes effect.
         self._act(triggered)
         return out
+
+    def _follow_vehicle(self, vehicle_mode: str, why: str, *, t_s: float) -> None:
+        """The vehicle changed mode by itself: it flies from the next period, shown, recorded and alerted.
+
+        Our autopilot stops commanding (the ``vehicle`` state: no controller output, the pilot's
+        sticks passed to the vehicle's mode), a running plan stops; not while disarmed (the backend
+        puts a disarmed vehicle back in MANUAL) nor in e-stop (which disarms it). The pilot takes it
+        back with PUT /api/mode, bumplessly from the thrust the vehicle outputs.
+        """
+        if not self.armed or self.mode.active is Active.estop:
+            return
+        prev = self.mode
+        new = self.machine.follow_vehicle(vehicle_mode)
+        self._transition(prev, new)
+        self.record("vehicle_mode_taken", vehicle_mode=vehicle_mode, why=why)
+        self.alerts.raise_("vehicle_took_mode", Severity.warning,
+                           f"the vehicle switched itself to {vehicle_mode.upper()} ({why}): our autopilot stopped "
+                           "commanding; take it back with PUT /api/mode", t_s=t_s)
+        log.warning("the vehicle switched itself to %s (%s): followed", vehicle_mode.upper(), why)
 
     def _watch_disk(self, reading: DiskReading | None) -> None:
         """The free-space guard's reading: the ``disk_low`` alert; below the stop level, recording ends."""

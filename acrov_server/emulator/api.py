@@ -7,15 +7,15 @@ It runs in uvicorn's event loop in the main thread; the vehicle runs in threads 
 from __future__ import annotations
 
 import os
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
-from fastapi import FastAPI
+from fastapi import FastAPI, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
 from acrov_server.web.errors import install_handlers
 from .faults import FaultBoard, FaultIn
 
-__all__ = ["create_control_app", "GarbageIn", "ControlledVehicle"]
+__all__ = ["create_control_app", "GarbageIn", "ModeButtonIn", "ControlledVehicle"]
 
 
 class ControlledVehicle(Protocol):
@@ -26,6 +26,14 @@ class ControlledVehicle(Protocol):
     def truth(self) -> dict[str, Any]: ...
 
     def inject_garbage(self, data: bytes) -> None: ...
+
+
+class ModeButtonIn(BaseModel):
+    """``POST /mode``: a pilot's mode button on the vehicle's side (joystick.cpp's ``k_mode_*`` functions)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    mode: Literal["MANUAL", "STABILIZE", "ALT_HOLD", "SURFACE"] = Field(description="ArduSub's mode, by name")
 
 
 class GarbageIn(BaseModel):
@@ -69,6 +77,16 @@ def create_control_app(vehicle: ControlledVehicle) -> FastAPI:
             """The vehicle back to its start (floating, disarmed, MANUAL), its clock running on (ArduSub's only)."""
             reset()
             return {"reset": True}
+
+    button = getattr(vehicle, "mode_button", None)
+    if callable(button):
+        @app.post("/mode")
+        def press_mode_button(body: ModeButtonIn) -> dict[str, Any]:
+            """The vehicle changes mode by itself, as a joystick's mode button makes it (ArduSub's only)."""
+            result = button(body.mode)
+            if result != 0:  # MAV_RESULT_ACCEPTED
+                raise HTTPException(409, f"mode {body.mode}: the vehicle refused it (MAV_RESULT {result})")
+            return {"mode": body.mode}
 
     @app.post("/serial/garbage")
     def garbage(body: GarbageIn) -> dict[str, int]:

@@ -371,6 +371,16 @@ class ArdusubVehicle:
         self._send(self._heartbeat())  # set_mode sends MSG_HEARTBEAT
         return int(mavlink2.MAV_RESULT_ACCEPTED)
 
+    def mode_button(self, name: str) -> int:
+        """A pilot's mode button (joystick.cpp ``handle_jsbutton_press``, ``k_mode_*``): ``set_mode`` by name.
+
+        The vehicle changes mode by itself, as far as its ground station can tell (no command of
+        its own asked it); the MAV_RESULT of :meth:`_set_mode`.
+        """
+        number = {v: k for k, v in MODE_NAMES.items()}[name]
+        with self._lock:
+            return self._set_mode(number, "joystick button")
+
     def _set_interval(self, message_id: int, interval_us: float) -> int:
         if message_id not in _DEFAULT_INTERVALS_S and message_id != mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             return int(mavlink2.MAV_RESULT_DENIED)

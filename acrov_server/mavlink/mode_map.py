@@ -70,7 +70,9 @@ def custom_mode_of(mode: Mode, *, guided: bool = False) -> SubMode:
     """The ArduSub mode a ground station is shown for ``mode`` (``guided``: GUIDED was the last asked)."""
     active = mode.active
     if active is Active.vehicle:  # the vehicle's own mode flies (the ardusub backend)
-        return SubMode.ALT_HOLD if mode.vehicle_mode == "alt_hold" else SubMode.STABILIZE
+        # ALT_HOLD or STABILIZE handed to it, or a mode it took by itself (its failsafe's SURFACE);
+        # one we have no number for here shows as STABILIZE (the vehicle stabilises in all of them).
+        return SubMode.__members__.get((mode.vehicle_mode or "").upper(), SubMode.STABILIZE)
     if active is Active.trajectory:
         return SubMode.AUTO
     if active is Active.surface:
