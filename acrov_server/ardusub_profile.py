@@ -1,10 +1,10 @@
 """The BlueROV2's thesis profile flown through the ArduSub backend in process, and on the plain simulator.
 
 For the test and the benchmark that compare them (``tests/server/test_ardusub_profile.py``,
-``benchmarks/ardusub_profiles.py --in-process``): the emulated ArduSub in compressed time without a
-missed sample (its physics paced at ``time_scale``, its GCS failsafe fed at 1 Hz of its time), the
-backend stepped after each ATTITUDE as the control loop paces it, so every period answers its own
-sample; the simulator flies the same plan with the same controller. Both are scored on the depth
+``benchmarks/ardusub_profiles.py --in-process``): the emulated ArduSub without a missed sample (in
+lock step with the backend's answers, or its physics paced at ``time_scale``; its GCS failsafe fed
+at 1 Hz of its time), the backend stepped after each ATTITUDE as the control loop paces it, so
+every period answers its own sample; the simulator flies the same plan with the same controller. Both are scored on the depth
 the sensor reported, both start at rest at the plan's start (the emulator's reset after the arm),
 and both controllers start as made (neither engaged).
 """
@@ -34,6 +34,9 @@ __all__ = ["ArdusubFlight", "ardusub_flight", "fly_through_ardusub", "fly_on_sim
 
 _ZERO = Wrench(0.0, 0.0)
 _GUARD_S = 20.0
+#: In lock step: the emulator's pace before the backend answers, and the backend's GCS HEARTBEAT's
+#: (1 Hz of this scale: well inside FS_GCS_TIMEOUT however fast the lock step runs).
+_LOCKSTEP_SCALE = 20.0
 
 
 def _until(condition: Callable[[], bool], what: str) -> None:
@@ -79,7 +82,7 @@ class ArdusubFlight:
     answer_delays_s: tuple[float, ...]
 
 
-def fly_through_ardusub(controller: str, *, seconds: float = 60.0, time_scale: float = 4.0
+def fly_through_ardusub(controller: str, *, seconds: float = 60.0, time_scale: float | None = None
                         ) -> tuple[dict[str, float | None], int]:
     """The scenario's plan flown by ``controller`` through the backend; (its depth metrics, periods without a sample).
 
@@ -89,40 +92,62 @@ def fly_through_ardusub(controller: str, *, seconds: float = 60.0, time_scale: f
     return flight.metrics, flight.stale_periods
 
 
-def ardusub_flight(controller: str, *, seconds: float = 60.0, time_scale: float = 4.0) -> ArdusubFlight:
+def ardusub_flight(controller: str, *, seconds: float = 60.0, time_scale: float | None = None) -> ArdusubFlight:
     """The scenario's plan flown by ``controller`` through the backend, with what was measured on the way.
 
-    The emulated BlueROV2 under ArduSub at ``time_scale``, the backend stepped after each ATTITUDE,
-    both in this process; armed, the plant reset to its start, then ``seconds`` of the plan.
+    The emulated BlueROV2 under ArduSub, the backend stepped after each ATTITUDE, both in this
+    process; armed, the plant reset to its start, then ``seconds`` of the plan. ``time_scale``
+    None: the emulator in lock step with the backend's answers (``ArdusubVehicle(lockstep=True)``:
+    as fast as both compute, each answer acting 10 ms after its ATTITUDE); a number: its physics
+    paced at that many vehicle seconds per wall second, the answers landing when they do.
     """
     sc = load_scenario("bluerov2-nominal")
     _, trajectory = build_simulation(sc, controller)  # the plan as the simulator flies it
     config = sc.config()
     reference = trajectory.plan_reference().reference
-    vehicle = ArdusubVehicle(config, events=sc.events(), seed=sc.seed, time_scale=time_scale).start()
+    scale = _LOCKSTEP_SCALE if time_scale is None else time_scale
+    vehicle = ArdusubVehicle(config, events=sc.events(), seed=sc.seed, time_scale=scale,
+                             lockstep=time_scale is None).start()
     try:
         law = make_controller(controller, sc.gains.get(controller, {}), context=config.controller_context())
-        backend = ArdusubBackend.open(config, law, url=vehicle.url, wait_s=10.0, time_scale=time_scale)
+        backend = ArdusubBackend.open(config, law, url=vehicle.url, wait_s=10.0, time_scale=scale)
         try:
-            def step(t_s: float | None) -> Frame:
-                backend.wait_for_sample(0.5)
+            def answer(t_s: float | None) -> Frame:
+                """One period on the newest sample: ours flying the plan at ``t_s``, or no thrust (None)."""
                 backend.set_output(armed=True, estop=False)
                 if t_s is None:
                     return backend.step(reference=None, manual=_ZERO, horizontal=(0.0, 0.0, 0.0))
                 return backend.step(reference=reference(t_s), manual=None, horizontal=(0.0, 0.0, 0.0))
 
+            def step(t_s: float | None) -> Frame:
+                backend.wait_for_sample(0.5)
+                return answer(t_s)
+
             _until(lambda: (step(None), backend.vehicle_armed())[1] is True, "armed")
             resets = vehicle.resets
             vehicle.reset_plant(disarm=False)  # armed, at rest at the start, as the simulator at t = 0
-            _until(lambda: (step(None), vehicle.resets)[1] > resets, "reset")
-            for _ in range(3):  # the depth estimate past the jump
-                step(None)
+
+            def fresh_sample() -> bool:
+                """The newest ATTITUDE is the reset plant's first sample (else it is answered with no thrust)."""
+                backend.wait_for_sample(0.5)
+                att = backend.link.latest("ATTITUDE")
+                first = vehicle.reset_t_s
+                if vehicle.resets > resets and first is not None and att is not None and \
+                        att.msg.time_boot_ms >= int(first * 1000) and att.count > backend.seen_attitude:
+                    return True
+                answer(None)
+                return False
+
+            _until(fresh_sample, "the reset plant's first sample")
             # The controller starts as made, as the simulator's does at t = 0: not engaged. Engaging
             # it from no thrust (bumpless) is another initial state: NASF's integrator then cancels
             # its feed-forward of the buoyancy estimate, and it settles 8 s later on the simulator too
             # (benchmarks/ardusub_gap_study.py). The manual periods above neither stepped nor fed it.
             law.reset()
-            frames = [step(k * config.control_period_s) for k in range(int(round(seconds / config.control_period_s)))]
+            backend.restart_estimate()  # the simulator's estimate starts at t = 0 too
+            # Frame k answers the reset plant's sample k, as the simulator's frame k does.
+            frames = [answer(0.0)] + [step(k * config.control_period_s)
+                                      for k in range(1, int(round(seconds / config.control_period_s)))]
             stale = backend.stale_periods
             delays = tuple(vehicle.answer_delays_s)[-len(frames):]
         finally:

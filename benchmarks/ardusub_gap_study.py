@@ -13,9 +13,9 @@ the simulator's own plant, in lock step (no network, no threads, the very same f
 
 Each variant is flown on ``--seeds`` noise seeds (the scenario's own first), beside the plain
 simulator (:func:`acrov_server.ardusub_profile.fly_on_simulator`'s ``build_simulation``) and, for
-the scenario's seed, the flight through the emulated ArduSub in process
-(:func:`acrov_server.ardusub_profile.ardusub_flight`, whose measured delay from an ATTITUDE to
-the override's arrival, in the vehicle's time, is printed too).
+the scenario's seed, the flight through the emulated ArduSub in process, paced at time scale 4 and
+in lock step (:func:`acrov_server.ardusub_profile.ardusub_flight`, whose measured delay from an
+ATTITUDE to the override's arrival, in the vehicle's time, is printed too).
 
 Run: ``.venv/bin/python benchmarks/ardusub_gap_study.py [--controller nasf] [--seeds 5] [--delays 0,1,2]``
 (about 1 s per simulated flight, 15 s for the ArduSub one).
@@ -115,11 +115,13 @@ def main(argv: list[str] | None = None) -> int:
     seeds = list(range(seed0, seed0 + args.seeds))
     print(f"{SCENARIO}, {c}, {args.seconds:g} s: settling of the sensor's depth, steady-state RMSE; seeds {seeds}")
     if not args.no_ardusub:
-        flight = ardusub_flight(c, seconds=args.seconds, time_scale=4.0)
-        d = sorted(flight.answer_delays_s)
-        print(f"through ArduSub (seed {seed0}): {_fmt(flight.metrics)}; {flight.stale_periods} periods without a "
-              "sample; override after its "
-              f"ATTITUDE, vehicle time: median {1e3 * d[len(d) // 2]:.0f} ms, max {1e3 * d[-1]:.0f} ms")
+        for scale in (4.0, None):  # paced as a vehicle is (compressed), and in lock step (the test's)
+            flight = ardusub_flight(c, seconds=args.seconds, time_scale=scale)
+            d = sorted(flight.answer_delays_s)
+            how = "in lock step" if scale is None else f"paced at time scale {scale:g}"
+            print(f"through ArduSub, {how} (seed {seed0}): {_fmt(flight.metrics)}; {flight.stale_periods} periods "
+                  f"without a sample; each override after its ATTITUDE, vehicle time: median "
+                  f"{1e3 * d[len(d) // 2]:.0f} ms, max {1e3 * d[-1]:.0f} ms", flush=True)
     print(f"plain simulator (build_simulation, seed {seed0}): {_fmt(fly_on_simulator(c, seconds=args.seconds))}")
     delays = [int(k) for k in args.delays.split(",")]
     rows = [("plain", k, False) for k in delays] + [(p, k, False) for p in ("mix", "quantise") for k in delays] + \

@@ -7,12 +7,14 @@ emulated one), switches to it (PUT /api/controller),
 arms, flies the scenario's plan (``bluerov2-nominal``) for ``--seconds`` and reads the window's metrics
 from each recording, the depth the sensor reported on both sides (the vehicle has no truth). Prints
 settling time and steady-state RMSE side by side and whether each is within 20 % (the test flies the
-default controller only: ``tests/server/test_ardusub_e2e.py``).
+default controller only: ``tests/server/test_ardusub_e2e.py``; every controller in process:
+``tests/server/test_ardusub_profile.py``).
 
 Run: ``.venv/bin/python benchmarks/ardusub_profiles.py [--seconds 60] [--controllers pid,nasf] [--json]``
 (about ``seconds`` x controllers of wall time); ``--in-process [--time-scale 4]``: the backend and the
-emulator in this process, stepped after each ATTITUDE, against the plain simulator
-(:mod:`acrov_server.ardusub_profile`, what ``tests/server/test_ardusub_profile.py`` flies for the PID).
+emulator in this process, stepped after each ATTITUDE (in lock step, or paced at the time scale),
+against the plain simulator (:mod:`acrov_server.ardusub_profile`, what
+``tests/server/test_ardusub_profile.py`` flies for every controller).
 """
 
 from __future__ import annotations
@@ -132,7 +134,7 @@ def measure(seconds: float, controllers: list[str], *, reset: bool = True) -> li
     return out
 
 
-def measure_in_process(seconds: float, controllers: list[str], time_scale: float) -> list[dict[str, Any]]:
+def measure_in_process(seconds: float, controllers: list[str], time_scale: float | None) -> list[dict[str, Any]]:
     """Every controller through the backend in process (:mod:`acrov_server.ardusub_profile`) and on the simulator."""
     from acrov_server.ardusub_profile import fly_on_simulator, fly_through_ardusub
 
@@ -160,7 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--in-process", action="store_true",
                         help="the backend and the emulator in this process, stepped after each ATTITUDE, at "
                              "--time-scale, against the plain simulator (build_simulation): no paced loop")
-    parser.add_argument("--time-scale", type=float, default=4.0, help="with --in-process (default 4)")
+    parser.add_argument("--time-scale", type=float, default=None,
+                        help="with --in-process: the emulator's physics paced at this scale (default: in lock "
+                             "step with the backend's answers, as the test flies it)")
     args = parser.parse_args(argv)
     names = [c for c in args.controllers.split(",") if c]
     if args.in_process:
@@ -170,7 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(rows))
         return 0
-    how = f"in process at time scale {args.time_scale:g}" if args.in_process else "served, real time"
+    if not args.in_process:
+        how = "served, real time"
+    else:
+        how = "in process, " + ("in lock step" if args.time_scale is None else f"at time scale {args.time_scale:g}")
     print(f"bluerov2-nominal, {args.seconds:g} s of the plan, the sensor's depth; ArduSub ({how}) / simulator")
     print(f"{'controller':<12} {'settling [s]':>22} {'within 20 %':>11} {'ss RMSE [mm]':>22} {'within 20 %':>11}")
     for r in rows:

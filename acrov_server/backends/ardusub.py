@@ -160,9 +160,7 @@ class ArdusubBackend(Backend):
         self.ground_pa = params.get("BARO2_GND_PRESS", 101325.0) or 101325.0
         self.acro_yaw_p = params.get("ACRO_YAW_P", mixer.ACRO_YAW_P_DEFAULT)
         self.direction = [params.get(f"MOT_{i}_DIRECTION", 1.0) or 1.0 for i in range(1, 9)]
-        p = config.sensors
-        self.estimator = DepthRateEstimator(*alpha_beta_gains(p.depth_rate_accel_std_mps2, p.depth_noise_m,
-                                                              p.period_s), p.period_s)
+        self.estimator = self._fresh_estimator()
         self.check = SampleCheck(depth_limits_m=(-0.5, config.environment.pool_depth_m + 0.5), stuck_s=stuck_s)
         self._t = 0.0
         self._steps = 0
@@ -282,6 +280,24 @@ class ArdusubBackend(Backend):
         """The mode the vehicle's newest HEARTBEAT reports (ArduSub's number), None before one."""
         hb = self.link.latest("HEARTBEAT")
         return None if hb is None else int(hb.msg.custom_mode)
+
+    def _fresh_estimator(self) -> DepthRateEstimator:
+        p = self._config.sensors
+        return DepthRateEstimator(*alpha_beta_gains(p.depth_rate_accel_std_mps2, p.depth_noise_m, p.period_s),
+                                  p.period_s)
+
+    def restart_estimate(self) -> None:
+        """Forget the depth rate's past: the next depth starts the estimate afresh, as at the start.
+
+        For a vehicle put back under the link (an emulator's reset to its start): the depths before
+        are another place's, and the jump would read as a rate.
+        """
+        self.estimator = self._fresh_estimator()
+
+    @property
+    def seen_attitude(self) -> int:
+        """The link's count of the last ATTITUDE a period took (a newer one is the next period's sample)."""
+        return self._seen_attitude
 
     def wait_for_sample(self, timeout_s: float) -> bool:
         return self.link.wait_for("ATTITUDE", self._seen_attitude, timeout_s)

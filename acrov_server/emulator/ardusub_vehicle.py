@@ -58,6 +58,7 @@ MODE_NAMES = {MANUAL: "MANUAL", STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", SU
 _NEEDS_DEPTH = (ALT_HOLD, SURFACE)  # Mode::requires_altitude: refused without a healthy depth sensor
 _THR_DZ = 0.1            # get_pilot_desired_climb_rate: THR_DZ 100 of the +-1000 throttle input
 _MAX_BEHIND_S = 0.5
+_LOCKSTEP_GUARD_S = 1.0   # lock step: wall time to wait for an answer before running on without it
 _GRAVITY_WATER_PA_PER_M = 9800.0  # AP_Baro::update for BARO_TYPE_WATER: 9800 Pa per metre of fresh water
 _SURFACE_PA = 101325.0
 _PREARM_REPORT_S = 30.0   # AP_Arming::update reports failing pre-arm checks this often while disarmed
@@ -143,11 +144,18 @@ class ArdusubVehicle:
     withheld : iterable of str
         Streams that never reach the ground station (e.g. ``{"SCALED_PRESSURE2", "VFR_HUD"}``: a
         router that filters them, or SRn_ rates of 0): their SET_MESSAGE_INTERVAL is denied.
+    lockstep : bool
+        For tests and benchmarks in process: once the ground station answers (a pilot input), the
+        physics waits for its answer to each ATTITUDE (up to 1 s of wall time) instead of the wall
+        clock, so the vehicle's time runs as fast as both compute and no sample goes unanswered; each
+        answer then acts one plant step (10 ms) after its ATTITUDE, the median measured in real time
+        (``benchmarks/ardusub_gap_study.py``). Before the first answer, ``time_scale`` paces it. A
+        real vehicle does not wait.
     """
 
     def __init__(self, config: SimConfig, *, events: EventSchedule | None = None, seed: int = 0,
                  time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1", bar30: bool = True,
-                 withheld: Iterable[str] = ()) -> None:
+                 withheld: Iterable[str] = (), lockstep: bool = False) -> None:
         check_vectored_6dof(config)
         self.config = config
         self.time_scale = time_scale
@@ -176,6 +184,13 @@ class ArdusubVehicle:
         self._stuck: dict[str, Any] | None = None
         self._rng = random.Random(seed)
         self._attitude_sent_t_s: float | None = None
+        self._last_meas: dict[str, Any] | None = None
+        #: Vehicle time of the last :meth:`reset_plant` [s] (its first ATTITUDE is the fresh plant's first sample).
+        self.reset_t_s: float | None = None
+        self.lockstep = lockstep
+        self._answering = False  # a pilot input arrived (lock step starts)
+        self._awaiting = False   # an ATTITUDE went out and its answer has not come
+        self._answered = threading.Event()
         #: Vehicle time from the newest ATTITUDE sent to each pilot input's arrival [s] (the answer's delay:
         #: the physics applies it from its next step, ``benchmarks/ardusub_gap_study.py``).
         self.answer_delays_s: deque[float] = deque(maxlen=10_000)
@@ -210,6 +225,7 @@ class ArdusubVehicle:
 
     def stop(self) -> None:
         self._stop.set()
+        self._answered.set()
         for t in self._threads:
             if t.ident is not None:  # started (a vehicle made and never started stops too)
                 t.join(timeout=2.0)
@@ -235,6 +251,7 @@ class ArdusubVehicle:
             self._set_mode(MANUAL, "reset")
             self.plant = fresh
             self._last_rate_mps = None
+            self.reset_t_s = fresh.t_s
             self.resets += 1
 
     # --- the wire -------------------------------------------------------------------------
@@ -323,6 +340,8 @@ class ArdusubVehicle:
     def _set_channels(self, channels: list[int], t: float) -> None:
         if self._attitude_sent_t_s is not None:
             self.answer_delays_s.append(t - self._attitude_sent_t_s)
+        self._answering = True
+        self._answered.set()
         self.state.channels_us = channels
         self.state.override_t_s = t
         self.state.last_pilot_input_t_s = t
@@ -395,7 +414,10 @@ class ArdusubVehicle:
             # On the scheduler's grid (one plant step): streams asked at the same rate go out on the same tick.
             dt = self.config.plant_dt_s
             self.intervals_s[message_id] = max(1, round(every / dt)) * dt
-            self._due[message_id] = self._tick_time(self.plant.t_s)
+            # On the interval's own grid from boot (the scheduler's phase): streams asked at one rate
+            # share their ticks, whenever each request arrived (the pressure goes with its ATTITUDE).
+            self._due[message_id] = self._tick_time(math.ceil(self.plant.t_s / self.intervals_s[message_id] - 1e-6)
+                                                    * self.intervals_s[message_id])
         return int(mavlink2.MAV_RESULT_ACCEPTED)
 
     def _tick_time(self, t: float) -> float:
@@ -629,16 +651,23 @@ class ArdusubVehicle:
         due = [m for m, every in self.intervals_s.items() if t + 1e-9 >= self._due.get(m, 0.0)]
         if not due:
             return
-        meas = self._measurements()
+        # The sensors are read once per ATTITUDE (the loop's rate once asked); the streams between
+        # report that reading, as ArduSub's report its latest: one noise draw per period, as the
+        # simulator's, so that a seed is the same noise on both.
+        if mavlink2.MAVLINK_MSG_ID_ATTITUDE in due or self._last_meas is None:
+            self._last_meas = self._measurements()
+        meas = self._last_meas
         ms = int(t * 1000) & 0xFFFFFFFF
         # Pressure before attitude: a ground station that paces itself on ATTITUDE has the depth of the same tick.
         for mid in sorted(due, key=lambda m: m != mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2):
             self._due[mid] = max(self._due.get(mid, 0.0) + self.intervals_s[mid], self._tick_time(t))
             msg = self._stream_message(mid, meas, ms)
             if msg is not None:
-                self._send(msg)
                 if mid == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
                     self._attitude_sent_t_s = t
+                    self._answered.clear()  # under the lock: an answer cannot come in between
+                    self._awaiting = self.lockstep
+                self._send(msg)
 
     def _stream_message(self, mid: int, m: dict[str, Any], ms: int) -> Any:
         s = self.state
@@ -708,6 +737,7 @@ class ArdusubVehicle:
                 if self._reset_wanted.is_set():
                     self._reset_wanted.clear()
                     self._apply_reset()
+                lockstep = self._await_answer()
                 t = self.plant.t_s
                 with self._lock:
                     self._failsafes()
@@ -720,12 +750,27 @@ class ArdusubVehicle:
                 self.plant.advance(dt, self._thrust_n(pwm))
                 steps += 1
                 rest = start + steps * wall_dt - time.monotonic()
-                if rest > 0:
+                if lockstep:
+                    start = time.monotonic() - steps * wall_dt  # paced by the answers, not the clock
+                elif rest > 0:
                     time.sleep(rest)
                 elif -rest * self.time_scale > _MAX_BEHIND_S:
                     start = time.monotonic() - steps * wall_dt
         except Exception:  # the emulator's own bug: say so, the control API still answers
             log.exception("ardusub emulator physics failed")
+
+    def _await_answer(self) -> bool:
+        """In lock step, once the ground station answers: wait for its answer to the last ATTITUDE.
+
+        True while paced so (the wall clock is not); up to :data:`_LOCKSTEP_GUARD_S` of wall time,
+        after which the vehicle runs on as a real one does without an answer.
+        """
+        if not (self.lockstep and self._answering):
+            return False
+        if self._awaiting:
+            self._answered.wait(_LOCKSTEP_GUARD_S)
+            self._awaiting = False
+        return True
 
     # --- what the control API reads -------------------------------------------------------
     def truth(self) -> dict[str, Any]:
