@@ -195,6 +195,7 @@ class ArdusubBackend(Backend):
         self._sticks = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._mode_sent: tuple[int, float] | None = None  # the last DO_SET_MODE (number, when)
         self._mode_goal, self._mode_confirmed = _MANUAL, False  # the mode we asked, and whether the vehicle showed it
+        self._mode_from: int | None = None  # the vehicle's mode when we asked it (None: not known yet)
         self._primed_at: int | None = None  # the step STABILIZE was seen on the way to ALT_HOLD
         self._taken: tuple[str, str] | None = None  # a mode the vehicle entered by itself, not yet taken
         #: The hand-offs, newest last: (vehicle time [s], to, heave [N] and pitch [N m] of the thrusts before).
@@ -346,17 +347,18 @@ class ArdusubBackend(Backend):
         return taken
 
     def _watch_vehicle_mode(self) -> None:
-        """A mode the vehicle shows that it did not get from us, after it showed ours: its own change.
+        """A mode the vehicle shows that it did not get from us: its own change.
 
-        Only once the vehicle confirmed the mode we last asked (a HEARTBEAT with it): before that, a
-        different mode is the way there. Followed, not fought: the mode it took becomes the one we
+        Neither the mode we last asked nor, until the vehicle showed that one, the mode it was in
+        when we asked (the way there). Followed, not fought: the mode it took becomes the one we
         expect (nothing is sent to undo it), until the pilot hands it back.
         """
         mode = self.vehicle_mode()
-        if mode is None or not self._mode_confirmed or mode == self._mode_goal:
-            return
+        if mode is None or mode == self._mode_goal or \
+                (not self._mode_confirmed and self._mode_from in (None, mode)):
+            return  # where we asked, or still where it was when we asked (on the way; None: not known)
         before = ardusub_mode_name(self._mode_goal)
-        self._mode_goal, self._mode_sent = mode, None
+        self._mode_goal, self._mode_confirmed, self._mode_sent = mode, True, None
         self._taken = (ardusub_mode_name(mode), f"from {before.upper()}: {self.last_text() or 'no text from it'}")
 
     def take_arm_refusal(self) -> str | None:
@@ -487,6 +489,7 @@ class ArdusubBackend(Backend):
         failsafe holding depth or surfacing) is not fought; the next hand-off asks again.
         """
         if self._mode_goal != number:
+            self._mode_from = self.vehicle_mode()
             self._mode_goal, self._mode_confirmed, self._mode_sent = number, False, None
         if self._mode_confirmed:
             return

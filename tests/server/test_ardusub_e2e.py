@@ -125,6 +125,39 @@ def test_the_pilot_hands_the_vehicle_to_alt_hold_and_takes_it_back(link: Pair) -
     assert [(h["since"], h["to"]) for h in handoffs()[-2:]] == [("ours", "alt_hold"), ("alt_hold", "ours")]
 
 
+def test_the_server_follows_the_vehicle_into_a_mode_it_enters_by_itself(link: Pair) -> None:
+    """A pilot's mode button on the vehicle's side: our autopilot stops commanding; shown, recorded, alerted."""
+    if not link.frame()["armed"]:
+        link.arm()
+    link.api.put("/api/mode", json={"active": "auto"}).raise_for_status()  # ours holds depth
+    until(lambda: link.truth()["autopilot"]["channels_us"][2] != 1500, "ours commanding the throttle")
+    link.control.post("/mode", json={"mode": "STABILIZE"}).raise_for_status()  # joystick.cpp's k_mode_stabilize
+    until(lambda: link.frame()["mode"]["active"] == "vehicle", "the server following the vehicle")
+    frame = link.frame()
+    assert frame["mode"]["vehicle_mode"] == "stabilize" and frame["armed"], frame["mode"]
+    assert _alerted(frame, "vehicle_took_mode"), frame["alerts"]
+    # Ours no longer commands: the override is the pilot's sticks (neutral: no pilot input), the mode not fought.
+    until(lambda: link.link()["rc_channels_us"] == [1500] * 6, "neutral sticks, nothing of ours")
+    truth = link.truth()["autopilot"]
+    assert truth["mode"] == 0 and truth["mode_changes"][-1]["why"] == "joystick button", truth["mode_changes"][-2:]
+    run = link.api.get("/api/health").json()["run_id"]
+    path = link.runs / "recordings" / run / "events.jsonl"
+
+    def events(kind: str) -> list[dict[str, Any]]:
+        return [e for e in map(json.loads, path.read_text().splitlines()) if e.get("kind") == kind]
+
+    until(lambda: bool(events("vehicle_mode_taken")), "recorded")
+    assert events("vehicle_mode_taken")[-1]["vehicle_mode"] == "stabilize"
+    assert (events("handoff")[-1]["since"], events("handoff")[-1]["to"]) == ("ours", "stabilize")
+    # The pilot takes it back: MANUAL on the vehicle, ours flying, the alert gone.
+    link.api.put("/api/mode", json={"active": "auto"}).raise_for_status()
+    until(lambda: link.truth()["autopilot"]["mode"] == 19, "the vehicle back in MANUAL")
+    frame = link.frame()
+    assert frame["mode"]["active"] == "auto" and not _alerted(frame, "vehicle_took_mode")
+    until(lambda: (events("handoff")[-1]["since"], events("handoff")[-1]["to"]) == ("stabilize", "ours"),
+          "the hand-back recorded")
+
+
 def test_estop_disarms_the_vehicle(link: Pair) -> None:
     if not link.frame()["armed"]:
         link.arm()

@@ -147,6 +147,9 @@ def test_the_gcs_failsafe_hold_action_holds_depth_armed(rig: Rig) -> None:
         until(lambda: (rig.step(reference=ref), v.state.fs_gcs)[1], "the GCS failsafe")
         assert v.state.armed and v.state.mode == ALT_HOLD
         assert v.state.mode_changes[-1][2] == "gcs failsafe"
+        until(lambda: (rig.step(reference=ref), b.vehicle_mode())[1] == ALT_HOLD, "its HEARTBEAT shows ALT_HOLD")
+        taken = b.take_vehicle_mode_change()
+        assert taken is not None and taken[0] == "alt_hold", taken
         frame = b.last_frame
         assert frame is not None and abs(v.plant.truth().depth_m - frame.reference.depth_m) < 0.1
     finally:
@@ -164,8 +167,13 @@ def test_the_leak_failsafe_surface_action_ascends(rig: Rig) -> None:
         v.faults.add(FaultIn(kind="leak"))
         until(lambda: (rig.step(reference=ref), v.state.mode)[1] == SURFACE, "SURFACE")
         assert v.state.mode_changes[-1][2] == "leak failsafe"
-        # The backend does not fight the vehicle's own failsafe (it asks a mode once per hand-off of ours).
-        until(lambda: (rig.step(reference=ref), v.plant.truth().depth_m)[1] < start - 0.1,
+        # The backend reports the vehicle's own change once (the supervisor follows it: the next periods fly
+        # "vehicle" SURFACE), and does not fight it.
+        until(lambda: (rig.step(reference=ref), b.vehicle_mode())[1] == SURFACE, "its HEARTBEAT shows SURFACE")
+        taken = b.take_vehicle_mode_change()
+        assert taken is not None and taken[0] == "surface", taken
+        assert b.take_vehicle_mode_change() is None
+        until(lambda: (rig.step(vehicle="surface"), v.plant.truth().depth_m)[1] < start - 0.1,
               lambda: f"climbing from {start:.2f} m: {v.plant.truth().depth_m:.2f} m, mode {v.state.mode}, "
                       f"{v.state.pwm_us}, {v.depth.target_up_cm:.1f} cm, {v.state.mode_changes[-3:]}, {v.state.disarms[-2:]}")
         assert v.state.mode in (SURFACE, ALT_HOLD) and v.state.armed, v.state.disarms[-2:]
