@@ -33,8 +33,9 @@ class ModeOut(_Frozen):
     auto_pitch: bool
     active: Active
     armed: bool = Field(True, description="False: thrusters zero whatever the mode (POST /api/arm)")
-    vehicle_mode: str | None = Field(None, description="In 'vehicle': the vehicle's own mode that flies "
-                                                       "(alt_hold, stabilize); null otherwise")
+    vehicle_mode: str | None = Field(None, description="In 'vehicle': the vehicle's own mode that flies (alt_hold, "
+                                                       "stabilize handed to it, or a mode it took by itself, e.g. "
+                                                       "surface: ArduSub's mode names, lower case); null otherwise")
 
 
 class ModeChangeOut(ModeOut):

@@ -1,8 +1,8 @@
 """The hand-off between ArduSub's own modes and our autopilot, and the failsafes that hold or surface.
 
-An emulated ArduSub and the backend in-process (loopback UDP), at time scale 4 (the GCS
-HEARTBEAT at 1 Hz of the vehicle's time), the backend stepped after each ATTITUDE, as the
-control loop paces it. The thrust at the switch is read
+An emulated ArduSub and the backend in-process (loopback UDP), in lock step (the emulator waits
+for the answer to each ATTITUDE; paced at time scale 20 while the link is cut), the backend
+stepped after each ATTITUDE, as the control loop paces it. The thrust at the switch is read
 back from SERVO_OUTPUT_RAW, as the backend reports it; its bound is a part of the force the
 hold needs (W - B), not a time.
 """
@@ -30,6 +30,7 @@ from ..waiting import until
 HOLD_M = 0.5
 PAYLOAD_N = 1.0
 STICKS = (0.0, 0.0, 0.0, 0.0, 0.0)
+SCALE = 20.0
 
 
 class Rig:
@@ -38,10 +39,12 @@ class Rig:
         # 1 N of payload (W - B about 2 N, within the PID's 2.2 N integral limit): the hold needs each vertical
         # T200 outside its dead band (0.5 N against 0.39 N), where the thrust of a PWM is continuous.
         events = EventSchedule(buoyancy=[BuoyancyChange(t_s=0.0, delta_n=-PAYLOAD_N)])
-        self.vehicle = ArdusubVehicle(self.config, events=events, seed=5, time_scale=4.0).start()
+        # In lock step with the backend's answers (no missed sample, as fast as both compute); the GCS
+        # HEARTBEAT at 1 Hz of time scale 20, well inside FS_GCS_TIMEOUT however fast that runs.
+        self.vehicle = ArdusubVehicle(self.config, events=events, seed=5, time_scale=SCALE, lockstep=True).start()
         self.controller = make_controller("pid", context=self.config.controller_context())
         self.backend = ArdusubBackend.open(self.config, self.controller, url=self.vehicle.url, wait_s=10.0,
-                                           time_scale=4.0)
+                                           time_scale=SCALE)
         self.heave_row = allocation_matrix(self.config.thrusters)[2]
         self.net_weight_n = self.config.vehicle.floatability_n + PAYLOAD_N
 
@@ -143,6 +146,7 @@ def test_the_gcs_failsafe_hold_action_holds_depth_armed(rig: Rig) -> None:
     v.params.update(FS_GCS_ENABLE=3, FS_GCS_TIMEOUT=2.0, FS_PILOT_INPUT=0)
     try:
         ref = _holding(rig)
+        v.lockstep = False  # no answer can come through the cut: the vehicle's clock runs on its own
         v.faults.add(FaultIn(kind="link_cut", duration_s=4.0))
         until(lambda: (rig.step(reference=ref), v.state.fs_gcs)[1], "the GCS failsafe")
         assert v.state.armed and v.state.mode == ALT_HOLD
@@ -155,6 +159,7 @@ def test_the_gcs_failsafe_hold_action_holds_depth_armed(rig: Rig) -> None:
     finally:
         v.faults.clear()
         v.params.update(saved)
+        v.lockstep = True
 
 
 def test_the_leak_failsafe_surface_action_ascends(rig: Rig) -> None:

@@ -657,6 +657,7 @@ class Console {
     $("#roll-value").textContent = fmt(deg(num(s, "roll_rad")), 1);
     $("#clock").textContent = `t ${fmt(f.t, 1)} s`;
     this.showMode(f.mode, f.armed, f.alerts);
+    this.modes.showReported(f.link);
     $("#controller-pill").textContent = `ctrl ${f.controller}`;
     this.gains.noteActive(f.controller);
     this.thrust.update(f.thrust_n, f.saturated);

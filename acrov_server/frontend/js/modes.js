@@ -9,6 +9,11 @@ import { cm, deg, fromCm, fromDeg } from "./units.js";
 
 const ARM_WHILE_LATCHED = "E-STOP is latched: press Manual to re-arm";
 
+// ArduSub's modes by number (ArduSub/mode.h Mode::Number), for what the vehicle's HEARTBEAT reports.
+/** @type {Record<number, string>} */
+const ARDUSUB_MODES = { 0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE", 9: "SURFACE",
+                        16: "POSHOLD", 19: "MANUAL", 20: "MOTOR_DETECT", 21: "SURFTRAK" };
+
 // frame.mode is ModeOut {auto_depth, auto_pitch, active, armed}; null before the first frame
 // (then the armed state is not known).
 /** @param {import('./api.js').ModeOut | null | undefined} mode @param {boolean} [armed] */
@@ -164,6 +169,16 @@ export class ModePanel {
     for (const b of this.vehicleButtons) b.hidden = !offered.has(b.dataset.vehicleMode ?? "");
     const row = this.$("#vehicle-modes");
     if (row) row.hidden = offered.size === 0;
+  }
+
+  // The mode the vehicle itself reports (its HEARTBEAT's custom_mode, frame.link.vehicle_mode), beside
+  // its buttons: the truth of a hand-off, and of a change the vehicle made by itself.
+  /** @param {import('./api.js').Schemas['LinkStats'] | null | undefined} link */
+  showReported(link) {
+    const el = this.$("#vehicle-reported");
+    if (!el) return;
+    const n = link?.vehicle_mode;
+    el.textContent = n == null ? "–" : (ARDUSUB_MODES[n] ?? `mode ${n}`);
   }
 
   // This vehicle's envelope (GET /api/config's `envelope`): the setpoint form's bounds.

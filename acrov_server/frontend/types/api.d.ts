@@ -2448,7 +2448,7 @@ export interface components {
             armed: boolean;
             /**
              * Vehicle Mode
-             * @description In 'vehicle': the vehicle's own mode that flies (alt_hold, stabilize); null otherwise
+             * @description In 'vehicle': the vehicle's own mode that flies (alt_hold, stabilize handed to it, or a mode it took by itself, e.g. surface: ArduSub's mode names, lower case); null otherwise
              */
             vehicle_mode?: string | null;
             /**
@@ -2529,7 +2529,7 @@ export interface components {
             armed: boolean;
             /**
              * Vehicle Mode
-             * @description In 'vehicle': the vehicle's own mode that flies (alt_hold, stabilize); null otherwise
+             * @description In 'vehicle': the vehicle's own mode that flies (alt_hold, stabilize handed to it, or a mode it took by itself, e.g. surface: ArduSub's mode names, lower case); null otherwise
              */
             vehicle_mode?: string | null;
         };
