@@ -324,6 +324,9 @@ class ArdusubVehicle:
                     elif v != 65535:    # UINT16_MAX: leave this channel alone
                         channels[i] = v
                 self._set_channels(channels, t)
+                # GCS_MAVLINK_Sub::handle_rc_channels_override: "a RC override message is considered to
+                # be a 'heartbeat' from the ground station for failsafe purposes".
+                self.state.gcs_last_seen_t_s = t
         elif kind == "COMMAND_LONG":
             if msg.target_system in (0, int(self.params["SYSID_THISMAV"])):
                 self._command(msg)

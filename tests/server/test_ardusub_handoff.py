@@ -132,11 +132,29 @@ def _holding(rig: Rig) -> Reference:
     """Armed, ours holding where the vehicle is (after the hand-off test: already there)."""
     b = rig.backend
     until(lambda: (rig.step(), b.vehicle_armed())[1] is True, "armed")
+    # Ours in MANUAL, as the vehicle's HEARTBEAT shows it (a hand-back of the test before may still be on its way).
+    until(lambda: (rig.step(), b.vehicle_mode())[1] == MANUAL, "MANUAL shown")
     frame = b.last_frame
     assert frame is not None
     ref = Reference.hold(frame.sample.depth_m, 0.0)
     b.set_controller(rig.controller, reference=ref)
     return ref
+
+
+def _reported_change(rig: Rig, ref: Reference) -> tuple[str, str]:
+    """Ours flying until the backend reports the vehicle's own mode change (once: the next call has none)."""
+    taken: list[tuple[str, str]] = []
+
+    def reported() -> bool:
+        rig.step(reference=ref)
+        change = rig.backend.take_vehicle_mode_change()
+        if change is not None:
+            taken.append(change)
+        return bool(taken)
+
+    until(reported, "the vehicle's own mode change reported")
+    assert rig.backend.take_vehicle_mode_change() is None
+    return taken[0]
 
 
 def test_the_gcs_failsafe_hold_action_holds_depth_armed(rig: Rig) -> None:
@@ -148,12 +166,13 @@ def test_the_gcs_failsafe_hold_action_holds_depth_armed(rig: Rig) -> None:
         ref = _holding(rig)
         v.lockstep = False  # no answer can come through the cut: the vehicle's clock runs on its own
         v.faults.add(FaultIn(kind="link_cut", duration_s=4.0))
-        until(lambda: (rig.step(reference=ref), v.state.fs_gcs)[1], "the GCS failsafe")
+        changes = len(v.state.mode_changes)
+        # Its action, which outlasts the failsafe (a step may wait out the whole cut: 10 s of vehicle time).
+        until(lambda: (rig.step(reference=ref), [w for _, _, w in v.state.mode_changes[changes:]])[1]
+              == ["gcs failsafe"], "the GCS failsafe's ALT_HOLD")
         assert v.state.armed and v.state.mode == ALT_HOLD
-        assert v.state.mode_changes[-1][2] == "gcs failsafe"
-        until(lambda: (rig.step(reference=ref), b.vehicle_mode())[1] == ALT_HOLD, "its HEARTBEAT shows ALT_HOLD")
-        taken = b.take_vehicle_mode_change()
-        assert taken is not None and taken[0] == "alt_hold", taken
+        taken = _reported_change(rig, ref)
+        assert taken[0] == "alt_hold", taken
         frame = b.last_frame
         assert frame is not None and abs(v.plant.truth().depth_m - frame.reference.depth_m) < 0.1
     finally:
@@ -174,10 +193,8 @@ def test_the_leak_failsafe_surface_action_ascends(rig: Rig) -> None:
         assert v.state.mode_changes[-1][2] == "leak failsafe"
         # The backend reports the vehicle's own change once (the supervisor follows it: the next periods fly
         # "vehicle" SURFACE), and does not fight it.
-        until(lambda: (rig.step(reference=ref), b.vehicle_mode())[1] == SURFACE, "its HEARTBEAT shows SURFACE")
-        taken = b.take_vehicle_mode_change()
-        assert taken is not None and taken[0] == "surface", taken
-        assert b.take_vehicle_mode_change() is None
+        taken = _reported_change(rig, ref)
+        assert taken[0] == "surface", taken
         until(lambda: (rig.step(vehicle="surface"), v.plant.truth().depth_m)[1] < start - 0.1,
               lambda: f"climbing from {start:.2f} m: {v.plant.truth().depth_m:.2f} m, mode {v.state.mode}, "
                       f"{v.state.pwm_us}, {v.depth.target_up_cm:.1f} cm, {v.state.mode_changes[-3:]}, {v.state.disarms[-2:]}")
