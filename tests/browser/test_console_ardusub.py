@@ -3,8 +3,8 @@
 ``acrov emulate --protocol ardusub`` and ``acrov serve --backend ardusub`` (subprocesses, the
 browser tests' time scale): the pilot presses ALT_HOLD, the vehicle's HEARTBEAT says ALT_HOLD
 (through STABILIZE: docs/ardusub.md, the hand-off) and the console shows it, beside the button;
-Hold hands it back to our autopilot, bumplessly (the heave the vehicle outputs before the switch
-and ours after), and the vehicle's HEARTBEAT says MANUAL again.
+Hold hands it back to our autopilot, and the vehicle's HEARTBEAT says MANUAL again; both switches
+bumpless (the vehicle stays within 2 cm of where it was, in the recording).
 """
 
 from __future__ import annotations
@@ -16,15 +16,15 @@ from typing import Any, Iterator
 import httpx
 import pytest
 
+from acrov_core.recording.recordings import load_timeseries
 from acrov_server.testing import ArdusubEmulator, spawn_ardusub_emulator
 
 from ..waiting import until
 from .conftest import TIME_SCALE, ServerProcess, start_server
 from .test_console import open_console, wait_until
 
-#: The largest step of the vertical thrust at the hand-back [N]: half the hold's W - B (0.98 N); a
-#: start from no thrust would be the whole of it, and ArduSub's own hold leaves one within a few tenths.
-BUMP_N = 0.5
+#: How far the vehicle may move in the 3 s after a switch [m]: the thesis' 2 cm settling band.
+BAND_M = 0.02
 
 
 class Vehicle:
@@ -34,8 +34,20 @@ class Vehicle:
         self.emulator = emulator
         self.control = httpx.Client(base_url=emulator.control, timeout=10.0)
 
+    def truth(self) -> dict[str, Any]:
+        return self.control.get("/truth").json()
+
     def autopilot(self) -> dict[str, Any]:
-        return self.control.get("/truth").json()["autopilot"]
+        return self.truth()["autopilot"]
+
+    def at_rest(self, depth_m: float, what: str) -> None:
+        """Wait for the vehicle within 1 cm of ``depth_m`` and still (under 5 mm/s): a switch then moves it only by
+        its own doing (the holds limit-cycle a little in the T200s' dead band)."""
+        def still() -> bool:
+            t = self.truth()
+            return abs(t["depth_m"] - depth_m) < 0.01 and abs(t["depth_rate_mps"]) < 0.005
+
+        until(still, what, guard_s=60.0)
 
 
 @pytest.fixture(scope="module")
@@ -55,9 +67,19 @@ def ardusub(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[ServerPr
     emulator.stop()
 
 
-def _heave_n(frame: dict[str, Any]) -> float:
-    """The heave [N, down] applied: the vehicle's own outputs' (SERVO_OUTPUT_RAW) while its mode flies, ours after."""
-    return float(frame["applied"]["tau_z_n"])
+def _depth_excursion_m(folder: Path, t_s: float, seconds: float = 3.0) -> float:
+    """The largest |depth - depth at t_s| [m] the sensor recorded in [t_s, t_s + seconds)."""
+    def window() -> list[float]:
+        try:
+            ts = load_timeseries(folder)
+        except Exception:  # noqa: BLE001 - not flushed yet
+            return []
+        keep = (ts.t_s >= t_s - 1e-6) & (ts.t_s < t_s + seconds - 1e-6)
+        return [float(x) for x in ts.depth_meas_m[keep]]
+
+    until(lambda: len(window()) >= round(seconds / 0.1), f"the recorded periods from {t_s:.1f} s")
+    got = window()
+    return max(abs(d - got[0]) for d in got)
 
 
 def test_the_vehicle_mode_buttons_hand_the_vehicle_to_alt_hold_and_back(page, ardusub: tuple[ServerProcess, Vehicle]
@@ -67,8 +89,14 @@ def test_the_vehicle_mode_buttons_hand_the_vehicle_to_alt_hold_and_back(page, ar
     page.get_by_test_id("vehicle-modes").wait_for(state="visible", timeout=15_000)
     wait_until(page, "() => document.querySelector('[data-testid=vehicle-reported]').textContent === 'MANUAL'")
     with server.api() as api:
-        api.post("/api/arm").raise_for_status()  # the ardusub backend starts disarmed
-        until(lambda: vehicle.autopilot()["armed"], "the vehicle armed")
+        # At rest at the surface (it sank while the server started: 0.98 N heavy), armed, ours at 30 cm.
+        vehicle.control.post("/reset").raise_for_status()
+        until(lambda: vehicle.truth()["depth_m"] < 0.1 and api.get("/api/state").json()["state"]["depth_m"] < 0.15,
+              "back at the surface")
+        until(lambda: api.post("/api/arm").status_code == 200, "armed (the checks want good samples after the jump)")
+        api.put("/api/setpoint", json={"depth_m": 0.3}).raise_for_status()
+        until(lambda: abs(vehicle.truth()["depth_m"] - 0.3) < 0.02, "ours at 30 cm", guard_s=60.0)
+        vehicle.at_rest(0.3, "ours holding at 30 cm")
 
         page.get_by_test_id("mode-vehicle-alt_hold").click()
         until(lambda: vehicle.autopilot()["mode"] == 2, "the vehicle in ALT_HOLD")
@@ -82,22 +110,28 @@ def test_the_vehicle_mode_buttons_hand_the_vehicle_to_alt_hold_and_back(page, ar
         # ArduSub's hold flies for a while (vehicle time), then Hold takes it back.
         start = api.get("/api/state").json()["t"]
         until(lambda: api.get("/api/state").json()["t"] > start + 3.0, "3 s of ALT_HOLD")
-        before = _heave_n(api.get("/api/state").json())
+        vehicle.at_rest(0.3, "ALT_HOLD holding")
         page.get_by_test_id("mode-hold").click()
-        until(lambda: api.get("/api/mode").json()["active"] == "auto", "ours flying")
-        after = [_heave_n(api.get("/api/state").json()) for _ in range(10)]
         until(lambda: vehicle.autopilot()["mode"] == 19, "the vehicle back in MANUAL")
         wait_until(page, "() => document.querySelector('[data-testid=vehicle-reported]').textContent === 'MANUAL'")
         wait_until(page, "() => document.querySelector('[data-testid=mode-hold]').classList.contains('on')")
         assert page.get_by_test_id("mode-vehicle-alt_hold").get_attribute("aria-pressed") == "false"
         assert [c["mode"] for c in vehicle.autopilot()["mode_changes"]][-3:] == [0, 2, 19]  # STABILIZE, ALT_HOLD, MANUAL
-        assert max(abs(h - before) for h in after) <= BUMP_N, (before, after)
-
         run = api.get("/api/health").json()["run_id"]
-    events = Path(server.log_path.parent, "runs", "recordings", run, "events.jsonl")
+        until(lambda: api.get("/api/state").json()["t"] > start + 7.0, "3 s of ours")
+    folder = server.log_path.parent / "runs" / "recordings" / run
+    events = folder / "events.jsonl"
 
-    def handoffs() -> list[tuple[str, str]]:
-        return [(e["since"], e["to"]) for e in map(json.loads, events.read_text().splitlines())
-                if e.get("kind") == "handoff"]
+    def handoffs() -> list[dict[str, Any]]:
+        return [e for e in map(json.loads, events.read_text().splitlines()) if e.get("kind") == "handoff"]
 
-    until(lambda: handoffs()[-2:] == [("ours", "alt_hold"), ("alt_hold", "ours")], "both hand-offs recorded")
+    until(lambda: [(h["since"], h["to"]) for h in handoffs()[-2:]] == [("ours", "alt_hold"), ("alt_hold", "ours")],
+          "both hand-offs recorded")
+    # Bumpless both ways: the vehicle stays where it was at each switch, within the 2 cm settling band
+    # (a start from no thrust sinks it, 0.98 N heavy). Each period's thrust step is the in-process
+    # hand-off test's (tests/server/test_ardusub_handoff.py).
+    for h in handoffs()[-2:]:
+        moved = _depth_excursion_m(folder, h["t_s"])
+        print(f"{h['since']} -> {h['to']} at {h['t_s']:.1f} s (heave {h['applied_tau_z_n']:.2f} N): the depth "
+              f"within {moved * 100:.1f} cm for 3 s")
+        assert moved <= BAND_M, h
