@@ -182,3 +182,15 @@ def test_auto_with_one_axis_false_and_the_other_not_given_is_refused_in_every_st
         assert m.mode == state
     m = machine(Mode(Active.auto, True, True))
     assert m.put(auto_depth=False) == Mode(Active.auto, False, True)
+
+
+def test_the_vehicle_s_own_mode_is_followed_from_any_state_but_estop() -> None:
+    """follow_vehicle: the vehicle took a mode by itself (a pilot cannot ask for SURFACE as a vehicle mode)."""
+    m = ModeMachine()
+    m.start_trajectory()
+    assert m.follow_vehicle("surface") == Mode(Active.vehicle, vehicle_mode="surface")
+    assert axes_driven(m.mode) == (False, False)  # ours drives nothing
+    m.put(active=Active.auto)
+    assert m.mode == Mode(Active.auto, True, True)  # the pilot takes it back
+    m.estop()
+    assert m.follow_vehicle("alt_hold").active is Active.estop  # the e-stop stays
