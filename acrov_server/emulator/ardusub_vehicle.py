@@ -234,13 +234,20 @@ class ArdusubVehicle:
         self.udp.close()
 
     def reset_plant(self, *, disarm: bool = True) -> None:
-        """Back to the start (floating at rest, MANUAL; disarmed unless told) at the next physics step; the clock runs on.
+        """Back to the start (floating at rest, MANUAL; disarmed unless told) at the next ATTITUDE's step; the clock runs on.
 
         For a benchmark that flies several controllers one after the other from the same start, as
         the simulator's reset does (a real vehicle has none: there, each flight starts where the last ended).
         """
         self._reset_disarms = disarm
         self._reset_wanted.set()
+
+    def _attitude_due(self) -> bool:
+        """An ATTITUDE goes out at this step (or none is streamed): where a reset lands, so that the fresh plant's
+        first sample is its state at rest, whatever the phase of the request."""
+        due = self._due.get(mavlink2.MAVLINK_MSG_ID_ATTITUDE)
+        return mavlink2.MAVLINK_MSG_ID_ATTITUDE not in self.intervals_s or due is None or \
+            self.plant.t_s + 1e-9 >= due
 
     def _apply_reset(self) -> None:
         with self._lock:
@@ -737,7 +744,7 @@ class ArdusubVehicle:
         start = time.monotonic()
         try:
             while not self._stop.is_set():
-                if self._reset_wanted.is_set():
+                if self._reset_wanted.is_set() and self._attitude_due():
                     self._reset_wanted.clear()
                     self._apply_reset()
                 lockstep = self._await_answer()

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import httpx
 import pytest
@@ -40,14 +40,16 @@ class Vehicle:
     def autopilot(self) -> dict[str, Any]:
         return self.truth()["autopilot"]
 
-    def at_rest(self, depth_m: float, what: str) -> None:
-        """Wait for the vehicle within 1 cm of ``depth_m`` and still (under 5 mm/s): a switch then moves it only by
-        its own doing (the holds limit-cycle a little in the T200s' dead band)."""
+    def at_rest(self, depth_m: float, what: str, *, within_m: float = 0.01,
+                pause: Callable[[], None] | None = None) -> None:
+        """Wait for the vehicle within ``within_m`` of ``depth_m`` and still (under 5 mm/s): a switch then moves it
+        only by its own doing (the holds limit-cycle a little in the T200s' dead band)."""
         def still() -> bool:
             t = self.truth()
-            return abs(t["depth_m"] - depth_m) < 0.01 and abs(t["depth_rate_mps"]) < 0.005
+            return abs(t["depth_m"] - depth_m) < within_m and abs(t["depth_rate_mps"]) < 0.005
 
-        until(still, what, guard_s=60.0)
+        until(still, lambda: f"{what}: {self.truth()['depth_m']:.3f} m, {self.truth()['depth_rate_mps']:.4f} m/s",
+              guard_s=60.0, **({} if pause is None else {"pause": pause}))
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +87,10 @@ def _depth_excursion_m(folder: Path, t_s: float, seconds: float = 3.0) -> float:
 def test_the_vehicle_mode_buttons_hand_the_vehicle_to_alt_hold_and_back(page, ardusub: tuple[ServerProcess, Vehicle]
                                                                       ) -> None:
     server, vehicle = ardusub
+
+    def pause() -> None:  # the page's requests pass the test's route handlers only inside Playwright's calls
+        page.wait_for_timeout(20)
+
     open_console(page, server)
     page.get_by_test_id("vehicle-modes").wait_for(state="visible", timeout=15_000)
     wait_until(page, "() => document.querySelector('[data-testid=vehicle-reported]').textContent === 'MANUAL'")
@@ -96,7 +102,7 @@ def test_the_vehicle_mode_buttons_hand_the_vehicle_to_alt_hold_and_back(page, ar
         until(lambda: api.post("/api/arm").status_code == 200, "armed (the checks want good samples after the jump)")
         api.put("/api/setpoint", json={"depth_m": 0.3}).raise_for_status()
         until(lambda: abs(vehicle.truth()["depth_m"] - 0.3) < 0.02, "ours at 30 cm", guard_s=60.0)
-        vehicle.at_rest(0.3, "ours holding at 30 cm")
+        vehicle.at_rest(0.3, "ours holding at 30 cm", pause=pause)
 
         page.get_by_test_id("mode-vehicle-alt_hold").click()
         until(lambda: vehicle.autopilot()["mode"] == 2, "the vehicle in ALT_HOLD")
@@ -110,7 +116,7 @@ def test_the_vehicle_mode_buttons_hand_the_vehicle_to_alt_hold_and_back(page, ar
         # ArduSub's hold flies for a while (vehicle time), then Hold takes it back.
         start = api.get("/api/state").json()["t"]
         until(lambda: api.get("/api/state").json()["t"] > start + 3.0, "3 s of ALT_HOLD")
-        vehicle.at_rest(0.3, "ALT_HOLD holding")
+        vehicle.at_rest(0.3, "ALT_HOLD holding", within_m=0.03, pause=pause)  # its own hold, from where it took over
         page.get_by_test_id("mode-hold").click()
         until(lambda: vehicle.autopilot()["mode"] == 19, "the vehicle back in MANUAL")
         wait_until(page, "() => document.querySelector('[data-testid=vehicle-reported]').textContent === 'MANUAL'")
