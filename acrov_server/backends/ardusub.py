@@ -38,7 +38,8 @@ from .ardusub_link import VehicleLink
 from .base import Backend
 from .link import LinkStats
 
-__all__ = ["ArdusubBackend", "DEFAULT_VEHICLE_URL", "STREAMS", "VEHICLE_MODE_NUMBERS", "default_vehicle_url"]
+__all__ = ["ARDUSUB_MODE_NAMES", "ArdusubBackend", "DEFAULT_VEHICLE_URL", "DEPTH_SOURCES", "ardusub_mode_name",
+           "ardusub_mode_number", "STREAMS", "VEHICLE_MODE_NUMBERS", "default_vehicle_url"]
 
 DEFAULT_VEHICLE_URL = "udpin:0.0.0.0:14550"
 #: BlueOS routes the vehicle's MAVLink to the topside computer's UDP port 14550.
@@ -66,7 +67,28 @@ _WATER_PA_PER_M = 9800.0  # AP_Baro: the depth ArduSub itself computes, (p - p_g
 _MANUAL, _STABILIZE, _ALT_HOLD = 19, 0, 2
 #: Our names of the vehicle modes offered, and their ArduSub numbers (ArduSub/mode.h Mode::Number).
 VEHICLE_MODE_NUMBERS = {"alt_hold": _ALT_HOLD, "stabilize": _STABILIZE}
-_DEPTH_WAIT_S = 2.0       # vehicle time to wait for SCALED_PRESSURE2 before reading the depth from VFR_HUD
+#: Every ArduSub mode by number (ArduSub/mode.h ``Mode::Number``), by our name: the vehicle may enter
+#: any of them by itself (its failsafes, a joystick's mode button), and the server follows it there.
+ARDUSUB_MODE_NAMES = {0: "stabilize", 1: "acro", 2: "alt_hold", 3: "auto", 4: "guided", 7: "circle", 9: "surface",
+                      16: "poshold", 19: "manual", 20: "motor_detect", 21: "surftrak"}
+
+
+def ardusub_mode_name(number: int) -> str:
+    """Our name of ArduSub's mode ``number`` (``mode_N`` for a number mode.h does not have)."""
+    return ARDUSUB_MODE_NAMES.get(number, f"mode_{number}")
+
+
+def ardusub_mode_number(name: str) -> int | None:
+    """ArduSub's number of our mode ``name`` (:func:`ardusub_mode_name`'s inverse; None if it is none)."""
+    for number, known in ARDUSUB_MODE_NAMES.items():
+        if known == name:
+            return number
+    if name.startswith("mode_") and name[5:].isdigit():
+        return int(name[5:])
+    return None
+_DEPTH_WAIT_S = 2.0       # vehicle time to wait for each depth source before trying the next
+#: Where the depth may come from, in order of preference (:func:`_depth_source`).
+DEPTH_SOURCES = ("SCALED_PRESSURE2", "VFR_HUD", "GLOBAL_POSITION_INT")
 _LEAK_TEXT_S = 25.0       # "Leak Detected" comes every 20 s while the leak lasts (failsafe_leak_check)
 _MODE_RETRY_S = 0.2       # DO_SET_MODE again if the vehicle's HEARTBEAT does not show the mode after this long
 
@@ -82,6 +104,23 @@ def _expect_vehicle(link: VehicleLink, timeout_s: float) -> None:
     if msg.autopilot != mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA or msg.type != mavlink2.MAV_TYPE_SUBMARINE:
         raise UserError(f"--vehicle {link.url}: the vehicle is autopilot {msg.autopilot}, type {msg.type}; the "
                         "ardusub backend flies ArduSub only (autopilot 3 ARDUPILOTMEGA, type 12 SUBMARINE)")
+
+
+def _depth_source(link: VehicleLink, period_us: float, wait_s: float) -> str:
+    """The first of :data:`DEPTH_SOURCES` that arrives within ``wait_s`` (wall) each, asked at the loop rate.
+
+    SCALED_PRESSURE2 is the Bar30 itself; without it (no external sensor on the second baro, or a
+    router that drops it) the depth ArduSub's EKF gives: VFR_HUD's ``alt``, else GLOBAL_POSITION_INT's
+    ``relative_alt``. A :class:`UserError` if none arrives: there is no depth to hold.
+    """
+    for i, name in enumerate(DEPTH_SOURCES):
+        if i:  # SCALED_PRESSURE2 is asked with the streams already
+            link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink2, f"MAVLINK_MSG_ID_{name}"),
+                         period_us)
+        if link.wait_for(name, 0, wait_s):
+            return name
+    raise UserError(f"--vehicle {link.url}: no depth arrives: neither {', '.join(DEPTH_SOURCES[:-1])} nor "
+                    f"{DEPTH_SOURCES[-1]} came after SET_MESSAGE_INTERVAL (is a depth sensor connected?)")
 
 
 class ArdusubBackend(Backend):
@@ -121,9 +160,7 @@ class ArdusubBackend(Backend):
         self.ground_pa = params.get("BARO2_GND_PRESS", 101325.0) or 101325.0
         self.acro_yaw_p = params.get("ACRO_YAW_P", mixer.ACRO_YAW_P_DEFAULT)
         self.direction = [params.get(f"MOT_{i}_DIRECTION", 1.0) or 1.0 for i in range(1, 9)]
-        p = config.sensors
-        self.estimator = DepthRateEstimator(*alpha_beta_gains(p.depth_rate_accel_std_mps2, p.depth_noise_m,
-                                                              p.period_s), p.period_s)
+        self.estimator = self._fresh_estimator()
         self.check = SampleCheck(depth_limits_m=(-0.5, config.environment.pool_depth_m + 0.5), stuck_s=stuck_s)
         self._t = 0.0
         self._steps = 0
@@ -150,14 +187,17 @@ class ArdusubBackend(Backend):
         #: (when sent, wall time from the ATTITUDE's arrival to the override that answers it) [s].
         self.latencies_s: deque[tuple[float, float]] = deque(maxlen=4_000)
         self.link_stats_now = LinkStats()
-        #: Where the depth comes from: SCALED_PRESSURE2 (the Bar30), else VFR_HUD (-alt, ArduSub's estimate).
+        #: Where the depth comes from: SCALED_PRESSURE2 (the Bar30), else VFR_HUD (-alt, ArduSub's estimate),
+        #: else GLOBAL_POSITION_INT (-relative_alt, the same estimate in mm).
         self.depth_source = "SCALED_PRESSURE2"
         self._wrench_rows = allocation_matrix(config.thrusters)[[2, 4]]  # heave [N] and pitch [N m] of the thrusts
         self._want_mode: str | None = None
         self._sticks = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._mode_sent: tuple[int, float] | None = None  # the last DO_SET_MODE (number, when)
         self._mode_goal, self._mode_confirmed = _MANUAL, False  # the mode we asked, and whether the vehicle showed it
+        self._mode_from: int | None = None  # the vehicle's mode when we asked it (None: not known yet)
         self._primed_at: int | None = None  # the step STABILIZE was seen on the way to ALT_HOLD
+        self._taken: tuple[str, str] | None = None  # a mode the vehicle entered by itself, not yet taken
         #: The hand-offs, newest last: (vehicle time [s], to, heave [N] and pitch [N m] of the thrusts before).
         self.handoffs: deque[tuple[float, str, float, float]] = deque(maxlen=50)
 
@@ -181,11 +221,7 @@ class ArdusubBackend(Backend):
             link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, _FORCE_DISARM)
             if not link.wait_for("ATTITUDE", link.count("ATTITUDE"), wait_s):
                 raise UserError(f"--vehicle {url}: the vehicle sends no ATTITUDE after SET_MESSAGE_INTERVAL")
-            source = "SCALED_PRESSURE2"
-            if not link.wait_for("SCALED_PRESSURE2", 0, _DEPTH_WAIT_S / max(time_scale, 1e-3)):
-                # No Bar30 on the second baro bus: the depth ArduSub's EKF gives (VFR_HUD's alt), at the loop rate.
-                source = "VFR_HUD"
-                link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAVLINK_MSG_ID_VFR_HUD, period_us)
+            source = _depth_source(link, period_us, _DEPTH_WAIT_S / max(time_scale, 1e-3))
             backend = cls(config, controller, link=link, params=params, stuck_s=stuck_s)
             backend.depth_source = source
             return backend
@@ -246,6 +282,24 @@ class ArdusubBackend(Backend):
         hb = self.link.latest("HEARTBEAT")
         return None if hb is None else int(hb.msg.custom_mode)
 
+    def _fresh_estimator(self) -> DepthRateEstimator:
+        p = self._config.sensors
+        return DepthRateEstimator(*alpha_beta_gains(p.depth_rate_accel_std_mps2, p.depth_noise_m, p.period_s),
+                                  p.period_s)
+
+    def restart_estimate(self) -> None:
+        """Forget the depth rate's past: the next depth starts the estimate afresh, as at the start.
+
+        For a vehicle put back under the link (an emulator's reset to its start): the depths before
+        are another place's, and the jump would read as a rate.
+        """
+        self.estimator = self._fresh_estimator()
+
+    @property
+    def seen_attitude(self) -> int:
+        """The link's count of the last ATTITUDE a period took (a newer one is the next period's sample)."""
+        return self._seen_attitude
+
     def wait_for_sample(self, timeout_s: float) -> bool:
         return self.link.wait_for("ATTITUDE", self._seen_attitude, timeout_s)
 
@@ -288,6 +342,25 @@ class ArdusubBackend(Backend):
             return f"its pre-arm checks fail ({self.last_text('PreArm:') or 'no PreArm text yet'})"
         return None
 
+    def take_vehicle_mode_change(self) -> tuple[str, str] | None:
+        taken, self._taken = self._taken, None
+        return taken
+
+    def _watch_vehicle_mode(self) -> None:
+        """A mode the vehicle shows that it did not get from us: its own change.
+
+        Neither the mode we last asked nor, until the vehicle showed that one, the mode it was in
+        when we asked (the way there). Followed, not fought: the mode it took becomes the one we
+        expect (nothing is sent to undo it), until the pilot hands it back.
+        """
+        mode = self.vehicle_mode()
+        if mode is None or mode == self._mode_goal or \
+                (not self._mode_confirmed and self._mode_from in (None, mode)):
+            return  # where we asked, or still where it was when we asked (on the way; None: not known)
+        before = ardusub_mode_name(self._mode_goal)
+        self._mode_goal, self._mode_confirmed, self._mode_sent = mode, True, None
+        self._taken = (ardusub_mode_name(mode), f"from {before.upper()}: {self.last_text() or 'no text from it'}")
+
     def take_arm_refusal(self) -> str | None:
         """An arm command the vehicle answered with anything but ACCEPTED since the last call (its text), once."""
         refused, self._refused = self._refused, None
@@ -311,6 +384,7 @@ class ArdusubBackend(Backend):
         out = control_period(self.controller, sample, reference, manual=manual, horizontal=horizontal,
                              thrusters=self._config.thrusters, pair=self.pair)
         asked = out.allocation.thrust_n.tolist()
+        self._watch_vehicle_mode()
         theirs = self._flying_theirs()
         self._drive(asked, arrival if self.fresh else None)
         commanded = self._commanded_thrust(asked)
@@ -372,9 +446,12 @@ class ArdusubBackend(Backend):
         return checked
 
     def _depth_of(self, msg: object) -> float:
-        """The depth [m] a depth message says: SCALED_PRESSURE2's pressure as ArduSub converts it, or VFR_HUD's -alt."""
+        """The depth [m] a depth message says: SCALED_PRESSURE2's pressure as ArduSub converts it, VFR_HUD's
+        -alt [m], or GLOBAL_POSITION_INT's -relative_alt [mm up from home, ArduSub's ``get_alt_rel``]."""
         if self.depth_source == "VFR_HUD":
             return -float(getattr(msg, "alt"))
+        if self.depth_source == "GLOBAL_POSITION_INT":
+            return -float(getattr(msg, "relative_alt")) / 1000.0
         return (float(getattr(msg, "press_abs")) * 100.0 - self.ground_pa) / (_WATER_PA_PER_M * self.specific_gravity)
 
     def _leak(self) -> bool:
@@ -412,6 +489,7 @@ class ArdusubBackend(Backend):
         failsafe holding depth or surfacing) is not fought; the next hand-off asks again.
         """
         if self._mode_goal != number:
+            self._mode_from = self.vehicle_mode()
             self._mode_goal, self._mode_confirmed, self._mode_sent = number, False, None
         if self._mode_confirmed:
             return
@@ -430,7 +508,9 @@ class ArdusubBackend(Backend):
         STABILIZE, with the throttle channel our allocation was giving, for at least one period
         after the vehicle reports it, so that ALT_HOLD starts from the thrust that held the vehicle.
         """
-        target = VEHICLE_MODE_NUMBERS[self._want_mode or "stabilize"]
+        target = ardusub_mode_number(self._want_mode or "stabilize")
+        if target is None:
+            target = _STABILIZE
         mode = self.vehicle_mode()
         heave, pitch, surge, sway, yaw = self._sticks
         sticks = tuple(int(round(1500 + 400 * max(-1.0, min(1.0, v)))) for v in (pitch, 0.0, -heave, yaw, surge, sway))
@@ -452,7 +532,11 @@ class ArdusubBackend(Backend):
         want = armed and not estop
         vehicle_armed = self.vehicle_armed()
         now = self.clock()
-        if want and self._want_mode is not None:
+        if want and self._taken is not None:
+            # The vehicle took a mode of its own this period: none of ours any more, and nothing that
+            # undoes it; neutral sticks until the supervisor follows it (the next period).
+            self.channels_us = (1500,) * 6
+        elif want and self._want_mode is not None:
             self.channels_us = self._vehicle_channels(self.channels_us, now)
         elif want:
             self._ask_mode(_MANUAL, now)

@@ -26,8 +26,9 @@ import random
 import socket
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -57,6 +58,7 @@ MODE_NAMES = {MANUAL: "MANUAL", STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", SU
 _NEEDS_DEPTH = (ALT_HOLD, SURFACE)  # Mode::requires_altitude: refused without a healthy depth sensor
 _THR_DZ = 0.1            # get_pilot_desired_climb_rate: THR_DZ 100 of the +-1000 throttle input
 _MAX_BEHIND_S = 0.5
+_LOCKSTEP_GUARD_S = 1.0   # lock step: wall time to wait for an answer before running on without it
 _GRAVITY_WATER_PA_PER_M = 9800.0  # AP_Baro::update for BARO_TYPE_WATER: 9800 Pa per metre of fresh water
 _SURFACE_PA = 101325.0
 _PREARM_REPORT_S = 30.0   # AP_Arming::update reports failing pre-arm checks this often while disarmed
@@ -81,7 +83,7 @@ _INT_PARAMS = {k for k, v in ARDUSUB_PARAMS.items() if isinstance(v, int)}
 #: Default stream intervals before a SET_MESSAGE_INTERVAL [s] (stand-ins for ArduSub's SRn_ rates).
 _DEFAULT_INTERVALS_S = {mavlink2.MAVLINK_MSG_ID_ATTITUDE: 0.25, mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2: 1.0,
                         mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 1.0,
-                        mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25}
+                        mavlink2.MAVLINK_MSG_ID_VFR_HUD: 0.25, mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.25}
 
 
 def check_vectored_6dof(config: SimConfig) -> None:
@@ -137,11 +139,23 @@ class ArdusubVehicle:
         Address it binds (loop-back by default).
     bar30 : bool
         False: no external pressure sensor on the second baro (SCALED_PRESSURE2 refused and never
-        sent); the depth is then only in VFR_HUD (ArduSub's estimate).
+        sent); the depth is then only in VFR_HUD (ArduSub's estimate), and GLOBAL_POSITION_INT's
+        altitudes are 0 (``Sub::get_alt_rel`` without ``depth_sensor_present``).
+    withheld : iterable of str
+        Streams that never reach the ground station (e.g. ``{"SCALED_PRESSURE2", "VFR_HUD"}``: a
+        router that filters them, or SRn_ rates of 0): their SET_MESSAGE_INTERVAL is denied.
+    lockstep : bool
+        For tests and benchmarks in process: once the ground station answers (a pilot input), the
+        physics waits for its answer to each ATTITUDE (up to 1 s of wall time) instead of the wall
+        clock, so the vehicle's time runs as fast as both compute and no sample goes unanswered; each
+        answer then acts one plant step (10 ms) after its ATTITUDE, the median measured in real time
+        (``benchmarks/ardusub_gap_study.py``). Before the first answer, ``time_scale`` paces it. A
+        real vehicle does not wait.
     """
 
     def __init__(self, config: SimConfig, *, events: EventSchedule | None = None, seed: int = 0,
-                 time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1", bar30: bool = True) -> None:
+                 time_scale: float = 1.0, port: int = 0, host: str = "127.0.0.1", bar30: bool = True,
+                 withheld: Iterable[str] = (), lockstep: bool = False) -> None:
         check_vectored_6dof(config)
         self.config = config
         self.time_scale = time_scale
@@ -158,14 +172,28 @@ class ArdusubVehicle:
         self.resets = 0
         self.intervals_s = dict(_DEFAULT_INTERVALS_S)
         self.bar30 = bar30
+        self.withheld = {getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in withheld}
         if not bar30:
-            del self.intervals_s[mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2]
+            self.withheld.add(mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2)
+        for mid in self.withheld:
+            self.intervals_s.pop(mid, None)
         self._due: dict[int, float] = {m: 0.0 for m in self.intervals_s}
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._peer: tuple[str, int] | None = None
         self._stuck: dict[str, Any] | None = None
         self._rng = random.Random(seed)
+        self._attitude_sent_t_s: float | None = None
+        self._last_meas: dict[str, Any] | None = None
+        #: Vehicle time of the last :meth:`reset_plant` [s] (its first ATTITUDE is the fresh plant's first sample).
+        self.reset_t_s: float | None = None
+        self.lockstep = lockstep
+        self._answering = False  # a pilot input arrived (lock step starts)
+        self._awaiting = False   # an ATTITUDE went out and its answer has not come
+        self._answered = threading.Event()
+        #: Vehicle time from the newest ATTITUDE sent to each pilot input's arrival [s] (the answer's delay:
+        #: the physics applies it from its next step, ``benchmarks/ardusub_gap_study.py``).
+        self.answer_delays_s: deque[float] = deque(maxlen=10_000)
         self.sent: dict[str, int] = {}
         self.received: dict[str, int] = {}
         self.bad_data = 0
@@ -197,20 +225,29 @@ class ArdusubVehicle:
 
     def stop(self) -> None:
         self._stop.set()
+        self._answered.set()
         for t in self._threads:
-            t.join(timeout=2.0)
+            if t.ident is not None:  # started (a vehicle made and never started stops too)
+                t.join(timeout=2.0)
         self.downlink.close()
         self.uplink.close()
         self.udp.close()
 
     def reset_plant(self, *, disarm: bool = True) -> None:
-        """Back to the start (floating at rest, MANUAL; disarmed unless told) at the next physics step; the clock runs on.
+        """Back to the start (floating at rest, MANUAL; disarmed unless told) at the next ATTITUDE's step; the clock runs on.
 
         For a benchmark that flies several controllers one after the other from the same start, as
         the simulator's reset does (a real vehicle has none: there, each flight starts where the last ended).
         """
         self._reset_disarms = disarm
         self._reset_wanted.set()
+
+    def _attitude_due(self) -> bool:
+        """An ATTITUDE goes out at this step (or none is streamed): where a reset lands, so that the fresh plant's
+        first sample is its state at rest, whatever the phase of the request."""
+        due = self._due.get(mavlink2.MAVLINK_MSG_ID_ATTITUDE)
+        return mavlink2.MAVLINK_MSG_ID_ATTITUDE not in self.intervals_s or due is None or \
+            self.plant.t_s + 1e-9 >= due
 
     def _apply_reset(self) -> None:
         with self._lock:
@@ -221,6 +258,7 @@ class ArdusubVehicle:
             self._set_mode(MANUAL, "reset")
             self.plant = fresh
             self._last_rate_mps = None
+            self.reset_t_s = fresh.t_s
             self.resets += 1
 
     # --- the wire -------------------------------------------------------------------------
@@ -293,6 +331,9 @@ class ArdusubVehicle:
                     elif v != 65535:    # UINT16_MAX: leave this channel alone
                         channels[i] = v
                 self._set_channels(channels, t)
+                # GCS_MAVLINK_Sub::handle_rc_channels_override: "a RC override message is considered to
+                # be a 'heartbeat' from the ground station for failsafe purposes".
+                self.state.gcs_last_seen_t_s = t
         elif kind == "COMMAND_LONG":
             if msg.target_system in (0, int(self.params["SYSID_THISMAV"])):
                 self._command(msg)
@@ -307,6 +348,10 @@ class ArdusubVehicle:
             self._param_set(msg)
 
     def _set_channels(self, channels: list[int], t: float) -> None:
+        if self._attitude_sent_t_s is not None:
+            self.answer_delays_s.append(t - self._attitude_sent_t_s)
+        self._answering = True
+        self._answered.set()
         self.state.channels_us = channels
         self.state.override_t_s = t
         self.state.last_pilot_input_t_s = t
@@ -355,11 +400,21 @@ class ArdusubVehicle:
         self._send(self._heartbeat())  # set_mode sends MSG_HEARTBEAT
         return int(mavlink2.MAV_RESULT_ACCEPTED)
 
+    def mode_button(self, name: str) -> int:
+        """A pilot's mode button (joystick.cpp ``handle_jsbutton_press``, ``k_mode_*``): ``set_mode`` by name.
+
+        The vehicle changes mode by itself, as far as its ground station can tell (no command of
+        its own asked it); the MAV_RESULT of :meth:`_set_mode`.
+        """
+        number = {v: k for k, v in MODE_NAMES.items()}[name]
+        with self._lock:
+            return self._set_mode(number, "joystick button")
+
     def _set_interval(self, message_id: int, interval_us: float) -> int:
         if message_id not in _DEFAULT_INTERVALS_S and message_id != mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             return int(mavlink2.MAV_RESULT_DENIED)
-        if message_id == mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2 and not self.bar30:
-            return int(mavlink2.MAV_RESULT_DENIED)  # no such sensor
+        if message_id in self.withheld:
+            return int(mavlink2.MAV_RESULT_DENIED)  # no such sensor, or a router that drops it
         if message_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             return int(mavlink2.MAV_RESULT_ACCEPTED)  # always 1 Hz
         if interval_us < 0:
@@ -369,7 +424,10 @@ class ArdusubVehicle:
             # On the scheduler's grid (one plant step): streams asked at the same rate go out on the same tick.
             dt = self.config.plant_dt_s
             self.intervals_s[message_id] = max(1, round(every / dt)) * dt
-            self._due[message_id] = self._tick_time(self.plant.t_s)
+            # On the interval's own grid from boot (the scheduler's phase): streams asked at one rate
+            # share their ticks, whenever each request arrived (the pressure goes with its ATTITUDE).
+            self._due[message_id] = self._tick_time(math.ceil(self.plant.t_s / self.intervals_s[message_id] - 1e-6)
+                                                    * self.intervals_s[message_id])
         return int(mavlink2.MAV_RESULT_ACCEPTED)
 
     def _tick_time(self, t: float) -> float:
@@ -603,13 +661,22 @@ class ArdusubVehicle:
         due = [m for m, every in self.intervals_s.items() if t + 1e-9 >= self._due.get(m, 0.0)]
         if not due:
             return
-        meas = self._measurements()
+        # The sensors are read once per ATTITUDE (the loop's rate once asked); the streams between
+        # report that reading, as ArduSub's report its latest: one noise draw per period, as the
+        # simulator's, so that a seed is the same noise on both.
+        if mavlink2.MAVLINK_MSG_ID_ATTITUDE in due or self._last_meas is None:
+            self._last_meas = self._measurements()
+        meas = self._last_meas
         ms = int(t * 1000) & 0xFFFFFFFF
         # Pressure before attitude: a ground station that paces itself on ATTITUDE has the depth of the same tick.
         for mid in sorted(due, key=lambda m: m != mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2):
             self._due[mid] = max(self._due.get(mid, 0.0) + self.intervals_s[mid], self._tick_time(t))
             msg = self._stream_message(mid, meas, ms)
             if msg is not None:
+                if mid == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
+                    self._attitude_sent_t_s = t
+                    self._answered.clear()  # under the lock: an answer cannot come in between
+                    self._awaiting = self.lockstep
                 self._send(msg)
 
     def _stream_message(self, mid: int, m: dict[str, Any], ms: int) -> Any:
@@ -624,6 +691,8 @@ class ArdusubVehicle:
         if mid == mavlink2.MAVLINK_MSG_ID_VFR_HUD:
             heading = int(math.degrees(m["yaw"]) % 360) if math.isfinite(m["yaw"]) else 0
             return mavlink2.MAVLink_vfr_hud_message(0.0, 0.0, heading, 50, -m["depth_m"], 0.0)
+        if mid == mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return self._global_position_int(m, ms)
         if mid == mavlink2.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
             return mavlink2.MAVLink_servo_output_raw_message(ms * 1000, 0, *s.pwm_us)
         if mid == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
@@ -638,6 +707,22 @@ class ArdusubVehicle:
                 health &= ~mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             return mavlink2.MAVLink_sys_status_message(present, present, health, 100, 16000, 100, 90, 0, 0, 0, 0, 0, 0)
         return None
+
+    def _global_position_int(self, m: dict[str, Any], ms: int) -> Any:
+        """``GCS_MAVLINK::send_global_position_int`` with ArduSub's altitudes (GCS_MAVLink_Sub.cpp).
+
+        ``relative_alt`` is ``int32(Sub::get_alt_rel() x 1000)``: millimetres up from home (set at the
+        surface, where BARO2_GND_PRESS was read), so negative below it, truncated toward zero as the
+        C++ cast does; 0 without a depth sensor. ``alt`` (``get_alt_msl``) is the same with the EKF
+        origin at 0 m MSL. No GPS: latitude and longitude 0; ``vz`` the depth rate [cm/s, down].
+        """
+        depth = m["depth_m"]
+        usable = self.bar30 and not self.state.fs_depth and math.isfinite(depth)
+        rel_mm = int(math.trunc(-depth * 1000.0)) if usable else 0
+        rate = self.plant.truth().depth_rate_mps
+        vz = int(math.trunc(rate * 100.0)) if usable else 0
+        heading = int(math.degrees(m["yaw"]) * 100.0) % 36000 if math.isfinite(m["yaw"]) else 0
+        return mavlink2.MAVLink_global_position_int_message(ms, 0, 0, rel_mm, rel_mm, 0, 0, vz, heading)
 
     def _heartbeat(self) -> Any:
         s = self.state
@@ -659,9 +744,10 @@ class ArdusubVehicle:
         start = time.monotonic()
         try:
             while not self._stop.is_set():
-                if self._reset_wanted.is_set():
+                if self._reset_wanted.is_set() and self._attitude_due():
                     self._reset_wanted.clear()
                     self._apply_reset()
+                lockstep = self._await_answer()
                 t = self.plant.t_s
                 with self._lock:
                     self._failsafes()
@@ -674,12 +760,27 @@ class ArdusubVehicle:
                 self.plant.advance(dt, self._thrust_n(pwm))
                 steps += 1
                 rest = start + steps * wall_dt - time.monotonic()
-                if rest > 0:
+                if lockstep:
+                    start = time.monotonic() - steps * wall_dt  # paced by the answers, not the clock
+                elif rest > 0:
                     time.sleep(rest)
                 elif -rest * self.time_scale > _MAX_BEHIND_S:
                     start = time.monotonic() - steps * wall_dt
         except Exception:  # the emulator's own bug: say so, the control API still answers
             log.exception("ardusub emulator physics failed")
+
+    def _await_answer(self) -> bool:
+        """In lock step, once the ground station answers: wait for its answer to the last ATTITUDE.
+
+        True while paced so (the wall clock is not); up to :data:`_LOCKSTEP_GUARD_S` of wall time,
+        after which the vehicle runs on as a real one does without an answer.
+        """
+        if not (self.lockstep and self._answering):
+            return False
+        if self._awaiting:
+            self._answered.wait(_LOCKSTEP_GUARD_S)
+            self._awaiting = False
+        return True
 
     # --- what the control API reads -------------------------------------------------------
     def truth(self) -> dict[str, Any]:

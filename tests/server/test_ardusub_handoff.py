@@ -1,8 +1,8 @@
 """The hand-off between ArduSub's own modes and our autopilot, and the failsafes that hold or surface.
 
-An emulated ArduSub and the backend in-process (loopback UDP), at time scale 4 (the GCS
-HEARTBEAT at 1 Hz of the vehicle's time), the backend stepped after each ATTITUDE, as the
-control loop paces it. The thrust at the switch is read
+An emulated ArduSub and the backend in-process (loopback UDP), in lock step (the emulator waits
+for the answer to each ATTITUDE; paced at time scale 20 while the link is cut), the backend
+stepped after each ATTITUDE, as the control loop paces it. The thrust at the switch is read
 back from SERVO_OUTPUT_RAW, as the backend reports it; its bound is a part of the force the
 hold needs (W - B), not a time.
 """
@@ -30,6 +30,7 @@ from ..waiting import until
 HOLD_M = 0.5
 PAYLOAD_N = 1.0
 STICKS = (0.0, 0.0, 0.0, 0.0, 0.0)
+SCALE = 20.0
 
 
 class Rig:
@@ -38,10 +39,12 @@ class Rig:
         # 1 N of payload (W - B about 2 N, within the PID's 2.2 N integral limit): the hold needs each vertical
         # T200 outside its dead band (0.5 N against 0.39 N), where the thrust of a PWM is continuous.
         events = EventSchedule(buoyancy=[BuoyancyChange(t_s=0.0, delta_n=-PAYLOAD_N)])
-        self.vehicle = ArdusubVehicle(self.config, events=events, seed=5, time_scale=4.0).start()
+        # In lock step with the backend's answers (no missed sample, as fast as both compute); the GCS
+        # HEARTBEAT at 1 Hz of time scale 20, well inside FS_GCS_TIMEOUT however fast that runs.
+        self.vehicle = ArdusubVehicle(self.config, events=events, seed=5, time_scale=SCALE, lockstep=True).start()
         self.controller = make_controller("pid", context=self.config.controller_context())
         self.backend = ArdusubBackend.open(self.config, self.controller, url=self.vehicle.url, wait_s=10.0,
-                                           time_scale=4.0)
+                                           time_scale=SCALE)
         self.heave_row = allocation_matrix(self.config.thrusters)[2]
         self.net_weight_n = self.config.vehicle.floatability_n + PAYLOAD_N
 
@@ -129,11 +132,29 @@ def _holding(rig: Rig) -> Reference:
     """Armed, ours holding where the vehicle is (after the hand-off test: already there)."""
     b = rig.backend
     until(lambda: (rig.step(), b.vehicle_armed())[1] is True, "armed")
+    # Ours in MANUAL, as the vehicle's HEARTBEAT shows it (a hand-back of the test before may still be on its way).
+    until(lambda: (rig.step(), b.vehicle_mode())[1] == MANUAL, "MANUAL shown")
     frame = b.last_frame
     assert frame is not None
     ref = Reference.hold(frame.sample.depth_m, 0.0)
     b.set_controller(rig.controller, reference=ref)
     return ref
+
+
+def _reported_change(rig: Rig, ref: Reference) -> tuple[str, str]:
+    """Ours flying until the backend reports the vehicle's own mode change (once: the next call has none)."""
+    taken: list[tuple[str, str]] = []
+
+    def reported() -> bool:
+        rig.step(reference=ref)
+        change = rig.backend.take_vehicle_mode_change()
+        if change is not None:
+            taken.append(change)
+        return bool(taken)
+
+    until(reported, "the vehicle's own mode change reported")
+    assert rig.backend.take_vehicle_mode_change() is None
+    return taken[0]
 
 
 def test_the_gcs_failsafe_hold_action_holds_depth_armed(rig: Rig) -> None:
@@ -143,15 +164,21 @@ def test_the_gcs_failsafe_hold_action_holds_depth_armed(rig: Rig) -> None:
     v.params.update(FS_GCS_ENABLE=3, FS_GCS_TIMEOUT=2.0, FS_PILOT_INPUT=0)
     try:
         ref = _holding(rig)
+        v.lockstep = False  # no answer can come through the cut: the vehicle's clock runs on its own
         v.faults.add(FaultIn(kind="link_cut", duration_s=4.0))
-        until(lambda: (rig.step(reference=ref), v.state.fs_gcs)[1], "the GCS failsafe")
+        changes = len(v.state.mode_changes)
+        # Its action, which outlasts the failsafe (a step may wait out the whole cut: 10 s of vehicle time).
+        until(lambda: (rig.step(reference=ref), [w for _, _, w in v.state.mode_changes[changes:]])[1]
+              == ["gcs failsafe"], "the GCS failsafe's ALT_HOLD")
         assert v.state.armed and v.state.mode == ALT_HOLD
-        assert v.state.mode_changes[-1][2] == "gcs failsafe"
+        taken = _reported_change(rig, ref)
+        assert taken[0] == "alt_hold", taken
         frame = b.last_frame
         assert frame is not None and abs(v.plant.truth().depth_m - frame.reference.depth_m) < 0.1
     finally:
         v.faults.clear()
         v.params.update(saved)
+        v.lockstep = True
 
 
 def test_the_leak_failsafe_surface_action_ascends(rig: Rig) -> None:
@@ -164,8 +191,11 @@ def test_the_leak_failsafe_surface_action_ascends(rig: Rig) -> None:
         v.faults.add(FaultIn(kind="leak"))
         until(lambda: (rig.step(reference=ref), v.state.mode)[1] == SURFACE, "SURFACE")
         assert v.state.mode_changes[-1][2] == "leak failsafe"
-        # The backend does not fight the vehicle's own failsafe (it asks a mode once per hand-off of ours).
-        until(lambda: (rig.step(reference=ref), v.plant.truth().depth_m)[1] < start - 0.1,
+        # The backend reports the vehicle's own change once (the supervisor follows it: the next periods fly
+        # "vehicle" SURFACE), and does not fight it.
+        taken = _reported_change(rig, ref)
+        assert taken[0] == "surface", taken
+        until(lambda: (rig.step(vehicle="surface"), v.plant.truth().depth_m)[1] < start - 0.1,
               lambda: f"climbing from {start:.2f} m: {v.plant.truth().depth_m:.2f} m, mode {v.state.mode}, "
                       f"{v.state.pwm_us}, {v.depth.target_up_cm:.1f} cm, {v.state.mode_changes[-3:]}, {v.state.disarms[-2:]}")
         assert v.state.mode in (SURFACE, ALT_HOLD) and v.state.armed, v.state.disarms[-2:]
