@@ -68,6 +68,8 @@ def _print_result(result: "object") -> None:
     print(f"plant {result.plant.name}: {result.within_2x}/{len(result.cells)} cells within 2x "
           f"(start {sum(c.within_2x for c in result.start_cells)}), cost {result.cost:.3f} (start {result.start_cost:.3f}), "
           f"{result.evaluations} evaluations, {result.wall_s:.0f} s")
+    if result.global_cost is not None:
+        print(f"  global stage: {result.global_evaluations} evaluations, best cost {result.global_cost:.3f}")
     for name, value in result.values.items():
         rng = result.plant.ranges[name]
         print(f"  {name:45s} {value:10.4g}   start {result.start_values[name]:8.4g}   range [{rng.low:g}, {rng.high:g}]")
@@ -89,7 +91,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
     base = load_plant(args.plant)  # a bad plant: one line, exit 2, before any run
     result = calibrate(base, max_evals=args.max_evals, workers=args.workers, seed=args.seed, method=args.method,
-                       progress=None if args.no_progress else _progress)
+                       global_evals=args.global_evals, progress=None if args.no_progress else _progress)
     if not args.no_progress:
         sys.stderr.write("\n")
     if not args.no_impacts:
@@ -121,6 +123,9 @@ def add_subparsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
                      help="rewrite that scenario's [[impacts]] with the sized pushes (e.g. scenarios/pool-impacts.toml)")
     cal.add_argument("--max-evals", type=whole_number(1, 2000, what="evaluations"), default=60,
                      help="cost evaluations, each 8 runs of 180 s (default 60: 10-25 min on 2 shared cores)")
+    cal.add_argument("--global-evals", type=whole_number(0, 100000, what="global evaluations"), default=0,
+                     help="evaluations of a global stage (differential evolution over the whole ranges, seeded) "
+                          "before the local one, which then polishes its best point (default 0: none)")
     cal.add_argument("--workers", type=whole_number(1, 2, what="workers"), default=2,
                      help="processes, 1 or 2 (default 2)")
     cal.add_argument("--method", choices=("compass", "sobol-nm"), default="compass",

@@ -64,6 +64,8 @@ __all__ = [
     "minimise_in_box",
     "compass_search",
     "METHODS",
+    "population_size",
+    "global_search",
     "PlantObjective",
     "CalibrationResult",
     "calibrate",
@@ -384,10 +386,76 @@ class _BudgetSpent(Exception):
 METHODS: Mapping[str, Callable[..., BoxFit]] = {"compass": compass_search, "sobol-nm": minimise_in_box}
 
 
+def population_size(max_evals: int, dimensions: int) -> int:
+    """Differential evolution's population for a budget of ``max_evals`` evaluations.
+
+    About twelve generations' worth of the budget per member, between 5 and 10 members per
+    parameter (the usual 5-10 d): a population too small for the box collapses onto one
+    basin, one too large spends the budget on the first generations.
+    """
+    return int(min(10 * dimensions, max(5, max_evals // 12)))
+
+
+def global_search(costs: Callable[[np.ndarray], Sequence[float]], x0: np.ndarray, *, max_evals: int,
+                  seed: int = 0, population: int | None = None) -> BoxFit:
+    """Minimise over the unit box by differential evolution (scipy), in at most ``max_evals`` evaluations.
+
+    The initial population is ``x0`` (the plant's values) and a scrambled Sobol design (seeded);
+    each generation is evaluated as one batch (``costs`` of an (n, d) array of points gives
+    their n costs), so the caller can spread a generation over its workers. scipy's polish
+    (L-BFGS-B, finite differences) is off: the cost jumps where a settling time appears or
+    vanishes; the caller polishes with :func:`compass_search`. The best point seen is
+    returned; the same seed gives the same search.
+
+    Parameters
+    ----------
+    costs : callable
+        The costs of a batch of points of the unit box, one row a point.
+    x0 : ndarray
+        The start, the population's first member.
+    max_evals : int
+        The most evaluations (the initial population plus whole generations within it).
+    seed : int
+        Seeds the design and the mutation and crossover draws.
+    population : int, optional
+        Members (default :func:`population_size`).
+    """
+    from scipy.optimize import differential_evolution
+    from scipy.stats import qmc
+
+    d = len(x0)
+    n = population_size(max_evals, d) if population is None else max(5, int(population))
+    n = min(n, max(1, int(max_evals)))
+    history: list[tuple[np.ndarray, float]] = []
+
+    def batch(u: np.ndarray) -> np.ndarray:
+        points = np.clip(np.atleast_2d(np.asarray(u, dtype=float).T), 0.0, 1.0)  # scipy passes (d, n)
+        values = [float(c) for c in costs(points)]
+        values = [c if math.isfinite(c) else math.inf for c in values]
+        history.extend((p.copy(), c) for p, c in zip(points, values))
+        return np.array(values)
+
+    start = np.clip(np.asarray(x0, dtype=float), 0.0, 1.0)
+    design = qmc.Sobol(d, scramble=True, seed=seed).random_base2(max(0, math.ceil(math.log2(max(1, n - 1)))))
+    init = np.vstack([start, design[: n - 1]])
+    generations = int(max_evals) // n - 1
+    if n < 5 or generations < 1:  # no room for a generation (scipy needs 5 members): the design alone
+        batch(init.T)
+    else:
+        differential_evolution(batch, [(0.0, 1.0)] * d, init=init, maxiter=generations, polish=False,
+                               rng=np.random.default_rng(seed), vectorized=True, updating="deferred")
+    u, c = min(history, key=lambda h: h[1])
+    return BoxFit(u=u, cost=c, evaluations=len(history), history=history)
+
+
 # --- the plant objective -----------------------------------------------------------------------
 
 def _run_metrics(plant_toml: str, scenario: str, controller: str) -> RunMetrics:
-    """Worker: one scenario x controller on the plant given as TOML text (top level, so it pickles)."""
+    """Worker: one scenario x controller on the plant given as TOML text (top level, so it pickles).
+
+    On the compiled engine where it covers the plant (the same floats as the reference
+    engine, about 6x faster here; numba is imported once per worker process).
+    """
     from acrov_core.experiments.runner import run_scenario
     from acrov_core.experiments.scenarios import load_scenario
 
@@ -395,7 +463,7 @@ def _run_metrics(plant_toml: str, scenario: str, controller: str) -> RunMetrics:
         path = Path(tmp) / "plant.toml"
         path.write_text(plant_toml)
         sc = load_scenario(scenario, plant=path)
-    return run_scenario(sc, controller).metrics
+    return run_scenario(sc, controller, engine="auto").metrics
 
 
 class PlantObjective:
@@ -433,18 +501,26 @@ class PlantObjective:
 
     def metrics(self, plant: PlantSpec) -> dict[tuple[str, str], RunMetrics]:
         """(Table 8.3 scenario, controller) -> our metrics on ``plant``."""
-        text = plant.to_toml()
-        if text in self._cache:
-            return self._cache[text]
-        jobs = [(key, scn, c) for key, scn in FIT_SCENARIOS.items() for c in CALIBRATION_CONTROLLERS]
+        return self.metrics_of([plant])[0]
+
+    def metrics_of(self, plants: Sequence[PlantSpec]) -> list[dict[tuple[str, str], RunMetrics]]:
+        """:meth:`metrics` of several plants, every run of every new plant submitted at once.
+
+        One batch keeps both workers busy to its end (a plant's 8 runs alone leave one idle
+        while the other finishes a slow L1 run); plants already run come from the cache.
+        """
+        texts = [p.to_toml() for p in plants]
+        new = list(dict.fromkeys(t for t in texts if t not in self._cache))
+        jobs = [(text, key, scn, c) for text in new for key, scn in FIT_SCENARIOS.items()
+                for c in CALIBRATION_CONTROLLERS]
         if self._pool is None:
-            results: Iterator[RunMetrics] = iter([_run_metrics(text, scn, c) for _, scn, c in jobs])
+            results: list[RunMetrics] = [_run_metrics(text, scn, c) for text, _, scn, c in jobs]
         else:
-            futures = [self._pool.submit(_run_metrics, text, scn, c) for _, scn, c in jobs]
-            results = iter([f.result() for f in futures])
-        out = {(key, c): m for (key, _, c), m in zip(jobs, results)}
-        self._cache[text] = out
-        return out
+            futures = [self._pool.submit(_run_metrics, text, scn, c) for text, _, scn, c in jobs]
+            results = [f.result() for f in futures]
+        for (text, key, _, c), m in zip(jobs, results):
+            self._cache.setdefault(text, {})[key, c] = m
+        return [self._cache[t] for t in texts]
 
     def cells(self, plant: PlantSpec) -> list[Cell]:
         """The 60 cells of ``plant``."""
@@ -452,8 +528,13 @@ class PlantObjective:
 
     def __call__(self, u: np.ndarray) -> float:
         """The soft-L1 cost of unit-box point ``u``."""
-        self.evaluations += 1
-        return soft_l1_cost([c.log_ratio for c in self.cells(self.plant(u))])
+        return self.costs(np.atleast_2d(u))[0]
+
+    def costs(self, points: np.ndarray) -> list[float]:
+        """The soft-L1 costs of a batch of unit-box points (one row a point), run together."""
+        self.evaluations += len(points)
+        runs = self.metrics_of([self.plant(u) for u in points])
+        return [soft_l1_cost([c.log_ratio for c in table_cells(m)]) for m in runs]
 
 
 @dataclass
@@ -470,6 +551,8 @@ class CalibrationResult:
     evaluations: int
     wall_s: float
     impacts: "ImpactSizing | None" = None
+    global_evaluations: int = 0
+    global_cost: float | None = None
 
     @property
     def within_2x(self) -> int:
@@ -484,14 +567,15 @@ class CalibrationResult:
                            for n, v in self.values.items()},
             "cost": self.cost, "start_cost": self.start_cost,
             "within_2x": self.within_2x, "start_within_2x": count_within(self.start_cells), "cells_total": len(self.cells),
-            "evaluations": self.evaluations, "wall_s": self.wall_s,
+            "evaluations": self.evaluations, "global_evaluations": self.global_evaluations,
+            "global_cost": self.global_cost, "wall_s": self.wall_s,
             "cells": [c.as_dict() for c in self.cells],
             "impacts": None if self.impacts is None else self.impacts.as_dict(),
         }
 
 
 def calibrate(plant: str | Path | PlantSpec = "pool", *, max_evals: int = 60, workers: int = 1, seed: int = 0,
-              method: str = "compass", names: Sequence[str] = FIT_PARAMETERS,
+              method: str = "compass", names: Sequence[str] = FIT_PARAMETERS, global_evals: int = 0,
               progress: Callable[[int, float, float], None] | None = None) -> CalibrationResult:
     """Fit ``plant``'s :data:`FIT_PARAMETERS` to Table 8.3's nominal and buoyancy cells.
 
@@ -500,35 +584,55 @@ def calibrate(plant: str | Path | PlantSpec = "pool", *, max_evals: int = 60, wo
     plant : str, Path or PlantSpec
         The plant to start from (its values are the start point, its ranges the bounds).
     max_evals : int
-        Cost evaluations (each runs 4 controllers x 2 scenarios of 180 s).
+        Cost evaluations of the local stage (each runs 4 controllers x 2 scenarios of 180 s).
     workers : int
         Processes (1 or 2 here).
     seed : int
-        The exploration design's seed (``sobol-nm`` only).
+        The seed of the exploration designs (``sobol-nm``'s and the global stage's) and of the
+        global stage's mutations.
     method : str
-        ``compass`` (:func:`compass_search`) or ``sobol-nm`` (:func:`minimise_in_box`).
+        The local stage: ``compass`` (:func:`compass_search`) or ``sobol-nm`` (:func:`minimise_in_box`).
+    global_evals : int
+        Evaluations of the global stage (:func:`global_search`, differential evolution over the
+        whole box from the plant's values) before the local stage, which then starts from its
+        best point; 0 (the default) skips it.
     progress : callable, optional
         Called after each evaluation with (evaluations, this cost, best cost).
     """
+    if method not in METHODS:
+        raise UserError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
     base = plant if isinstance(plant, PlantSpec) else load_plant(plant)
     t0 = time.perf_counter()
     with PlantObjective(base, workers=workers, names=names) as objective:
         best = [math.inf]
 
+        def report(values: Sequence[float]) -> None:
+            for k, c in enumerate(values):
+                best[0] = min(best[0], c)
+                if progress is not None:
+                    progress(objective.evaluations - len(values) + k + 1, c, best[0])
+
         def cost(u: np.ndarray) -> float:
             c = objective(u)
-            best[0] = min(best[0], c)
-            if progress is not None:
-                progress(objective.evaluations, c, best[0])
+            report([c])
             return c
 
+        def costs(points: np.ndarray) -> list[float]:
+            values = objective.costs(points)
+            report(values)
+            return values
+
         x0 = objective.params.to_unit({n: float(base.value(n)) for n in objective.params.names})
-        if method not in METHODS:
-            raise UserError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
-        fit = (compass_search(cost, x0, max_evals=max_evals) if method == "compass"
-               else minimise_in_box(cost, x0, max_evals=max_evals, seed=seed))
-        # Six significant digits, as the file shows them (a change far below any metric's resolution).
-        values = {n: float(f"{v:.6g}") for n, v in objective.params.to_values(fit.u).items()}
+        explored: BoxFit | None = None
+        if global_evals > 0:  # the local stage starts from its best point (a cached evaluation)
+            explored = global_search(costs, x0, max_evals=global_evals, seed=seed)
+        start = x0 if explored is None else explored.u
+        fit = (compass_search(cost, start, max_evals=max_evals) if method == "compass"
+               else minimise_in_box(cost, start, max_evals=max_evals, seed=seed))
+        start_cost = (fit if explored is None else explored).history[0][1]  # both evaluate their start first
+        if explored is not None and explored.cost < fit.cost:  # the local stage keeps its start's cost or better
+            fit = explored
+        values = _rounded_inside(objective.params, objective.params.to_values(fit.u))
         fitted = base.with_values(values)
         start_cells = objective.cells(base)
         cells = objective.cells(fitted)
@@ -536,7 +640,21 @@ def calibrate(plant: str | Path | PlantSpec = "pool", *, max_evals: int = 60, wo
         plant=fitted, values=values,
         start_values={n: float(base.value(n)) for n in objective.params.names},
         cells=cells, start_cells=start_cells, cost=soft_l1_cost([c.log_ratio for c in cells]),
-        start_cost=fit.history[0][1], evaluations=fit.evaluations, wall_s=time.perf_counter() - t0)
+        start_cost=start_cost, evaluations=fit.evaluations + (0 if explored is None else explored.evaluations),
+        wall_s=time.perf_counter() - t0,
+        global_evaluations=0 if explored is None else explored.evaluations,
+        global_cost=None if explored is None else explored.cost)
+
+
+def _rounded_inside(params: ParameterMap, values: Mapping[str, float]) -> dict[str, float]:
+    """Six significant digits, as the file shows them (far below any metric's resolution), kept in each range.
+
+    Rounding can step past a bound that has more digits than six; the bound is then written.
+    """
+    out = {}
+    for name, lo, hi in zip(params.names, params.low, params.high):
+        out[name] = min(max(float(f"{values[name]:.6g}"), lo), hi)
+    return out
 
 
 # --- sizing the impacts ------------------------------------------------------------------------
