@@ -5,7 +5,8 @@ parameters applied, flown with the sample's seed on the compiled engine where it
 plant (a batch pays numba's import once per worker). The coordinator (this process) writes
 each row as it arrives, so the results file only ever holds finished runs.
 
-- Local (default): a :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` processes.
+- Local (default): a :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` processes,
+  each given the scenario once (its initializer) and the runs in chunks (:func:`chunk_size`).
 - Dask: ``dask.distributed.Client(address)``; the scenario is scattered once, each run is a
   task with a key of its own, and a worker that dies has its tasks rerun elsewhere by the
   scheduler (up to its ``allowed-failures``).
@@ -26,7 +27,7 @@ from .results import ResultsFile, columns, metric_row
 from .sampling import design
 from .spec import CampaignSpec, apply_values, base_scenario
 
-__all__ = ["RunTask", "run_task", "plan", "run_campaign", "CampaignSummary"]
+__all__ = ["RunTask", "run_task", "plan", "run_campaign", "CampaignSummary", "chunk_size", "MAX_CHUNK"]
 
 
 @dataclass(frozen=True)
@@ -73,18 +74,49 @@ def plan(spec: CampaignSpec, scenario: Scenario) -> list[RunTask]:
             for i, values in enumerate(design(spec.parameters, spec.sampling)) for c in spec.controller_names()]
 
 
+#: The most runs one local task carries (:func:`chunk_size`).
+MAX_CHUNK = 8
+
+#: A local worker's scenario and kept metrics, sent once by the pool's initializer (:func:`_init_worker`).
+_WORKER: dict[str, Any] = {}
+
+
+def chunk_size(runs: int, workers: int) -> int:
+    """Runs per local task: up to :data:`MAX_CHUNK`, keeping at least 8 tasks per worker.
+
+    Each task is one round trip through the process pool (its arguments pickled, its rows sent
+    back); one run a task cost 1-2.5 ms of the pool per run on this machine (1002 no-op tasks
+    1.4-2.5 s against 0.12 s in chunks of 8: ``benchmarks/campaign_overhead.py``), as much as
+    a tenth of a compiled run. Eight tasks per worker or more keep the last ones short, so
+    that a worker does not idle at the end while the other finishes a long chunk.
+    """
+    return max(1, min(MAX_CHUNK, runs // (8 * max(1, workers))))
+
+
+def _init_worker(scenario: Scenario, kept: tuple[str, ...]) -> None:
+    """Pool initializer: the scenario and the kept metrics, once per worker (not once per run)."""
+    _WORKER["scenario"], _WORKER["kept"] = scenario, kept
+
+
+def _run_chunk(tasks: list[RunTask]) -> list[dict[str, Any]]:
+    """Worker: the rows of a chunk of runs of the initializer's scenario (top level: it pickles)."""
+    return [run_task(_WORKER["scenario"], t, _WORKER["kept"]) for t in tasks]
+
+
 def _local(scenario: Scenario, tasks: list[RunTask], kept: tuple[str, ...], workers: int) -> Iterator[dict[str, Any]]:
     if workers == 1:
         for t in tasks:
             yield run_task(scenario, t, kept)
         return
-    pool = ProcessPoolExecutor(max_workers=workers)
+    size = chunk_size(len(tasks), workers)
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(scenario, kept))
     try:
-        pending: set[Future[dict[str, Any]]] = {pool.submit(run_task, scenario, t, kept) for t in tasks}
+        pending: set[Future[list[dict[str, Any]]]] = {pool.submit(_run_chunk, tasks[i:i + size])
+                                                      for i in range(0, len(tasks), size)}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
-                yield fut.result()
+                yield from fut.result()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 

@@ -630,6 +630,7 @@ def calibrate(plant: str | Path | PlantSpec = "pool", *, max_evals: int = 60, wo
         fit = (compass_search(cost, start, max_evals=max_evals) if method == "compass"
                else minimise_in_box(cost, start, max_evals=max_evals, seed=seed))
         start_cost = (fit if explored is None else explored).history[0][1]  # both evaluate their start first
+        evaluations = fit.evaluations + (0 if explored is None else explored.evaluations)
         if explored is not None and explored.cost < fit.cost:  # the local stage keeps its start's cost or better
             fit = explored
         values = _rounded_inside(objective.params, objective.params.to_values(fit.u))
@@ -640,8 +641,7 @@ def calibrate(plant: str | Path | PlantSpec = "pool", *, max_evals: int = 60, wo
         plant=fitted, values=values,
         start_values={n: float(base.value(n)) for n in objective.params.names},
         cells=cells, start_cells=start_cells, cost=soft_l1_cost([c.log_ratio for c in cells]),
-        start_cost=start_cost, evaluations=fit.evaluations + (0 if explored is None else explored.evaluations),
-        wall_s=time.perf_counter() - t0,
+        start_cost=start_cost, evaluations=evaluations, wall_s=time.perf_counter() - t0,
         global_evaluations=0 if explored is None else explored.evaluations,
         global_cost=None if explored is None else explored.cost)
 

@@ -2,20 +2,26 @@
 
 from __future__ import annotations
 
+import json
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import acrov_core.identification.calibrate as calibration
 from acrov_core.identification.calibrate import (
     CALIBRATION_CONTROLLERS,
     FIT_PARAMETERS,
     NEVER_RATIO,
     Cell,
     ParameterMap,
+    FIT_SCENARIOS,
     compass_search,
+    global_search,
     minimise_in_box,
+    population_size,
     soft_l1_cost,
     table_cells,
     update_plant_text,
@@ -124,3 +130,73 @@ def test_calibrate_refuses_bad_input_on_one_line(tmp_path: Path, capsys: pytest.
     no_range.write_text(plant_path("appendix-e").read_text())
     assert main(["calibrate", "--plant", str(no_range), "--no-impacts"]) == 2
     assert "no [ranges] entry for vehicle.damping_heave_nspm" in capsys.readouterr().err
+
+
+def test_the_global_stage_finds_the_deep_basin_a_local_search_misses():
+    """A shallow basin at the start, a narrow deep one across the box at (0.83, 0.77) off the compass' axes."""
+    batches: list[int] = []
+
+    def cost(u: np.ndarray) -> float:
+        shallow = 0.6 * float(np.sum((u - 0.2) ** 2)) + 0.2
+        return min(shallow, -1.0 + 30.0 * float(np.sum((u - np.array([0.83, 0.77])) ** 2)))
+
+    def costs(points: np.ndarray) -> list[float]:
+        batches.append(len(points))
+        return [cost(u) for u in points]
+
+    x0 = np.array([0.2, 0.2])
+    assert compass_search(cost, x0, max_evals=60).cost == pytest.approx(0.2)  # stuck in the shallow basin
+    fit = global_search(costs, x0, max_evals=120, seed=5)
+    n = population_size(120, 2)
+    assert n == 10 and batches[0] == n and set(batches) == {n}  # the population, then whole generations
+    assert fit.evaluations == sum(batches) <= 120
+    assert np.array_equal(fit.history[0][0], x0)  # the start is the first member
+    assert all(((0.0 <= u) & (u <= 1.0)).all() for u, _ in fit.history)
+    assert fit.cost < -0.9 and np.allclose(fit.u, [0.83, 0.77], atol=0.06)
+    again = global_search(costs, x0, max_evals=120, seed=5)
+    assert np.array_equal(again.u, fit.u) and again.cost == fit.cost  # seeded: the same search
+    small = global_search(costs, x0, max_evals=3, seed=5)  # no room for a generation: the design alone
+    assert small.evaluations == 3 and np.array_equal(small.history[0][0], x0)
+
+
+def _fake_runs(plant_toml: str, scenario: str, controller: str) -> RunMetrics:
+    """Every cell is the thesis' value times 1 + |ln(heave damping / 1 N s/m)| + 2 hysteresis [N]."""
+    data = tomllib.loads(plant_toml)
+    factor = 1.0 + abs(math.log(data["vehicle"]["damping_heave_nspm"])) + 2.0 * data["thrusters"]["hysteresis_n"]
+    e = THESIS_TABLE_8_3[{v: k for k, v in FIT_SCENARIOS.items()}[scenario]][controller]
+
+    def x(v: float | None) -> float:
+        return factor * (1.0 if v is None else v)
+
+    return RunMetrics(depth=DepthMetrics(settling_time_s=x(e.depth_settling_time_s), ss_max_error_m=x(e.depth_ss_max_error_m),
+                                         ss_rmse_m=x(e.depth_ss_rmse_m), error_at_15s_m=0.0),
+                      pitch=PitchMetrics(settling_time_s=x(e.pitch_settling_time_s), ss_max_error_rad=x(e.pitch_ss_max_error_rad),
+                                         ss_rmse_rad=x(e.pitch_ss_rmse_rad)),
+                      rms_force_n=x(e.rms_force_n), input_noise_n=x(e.input_noise_n), saturation_fraction=(0.0, 0.0),
+                      surfaced=False, impacts=[])
+
+
+def test_calibrate_with_a_global_stage_writes_values_inside_their_ranges_only_with_out(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setattr(calibration, "_run_metrics", _fake_runs)  # a cheap plant: the CLI's plumbing, not the physics
+    args = ["calibrate", "--plant", "pool-estimates", "--global-evals", "24", "--max-evals", "12", "--workers", "1",
+            "--no-impacts", "--no-progress", "--json"]
+    assert main(args) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert first["global_evaluations"] == 20 and first["evaluations"] == 32  # 5 members x 4 generations, then 12
+    assert first["start_within_2x"] == 0 and first["within_2x"] == 60 > first["start_within_2x"]
+    assert first["cost"] <= first["global_cost"] < first["start_cost"]
+    for name, p in first["parameters"].items():
+        assert p["low"] <= p["value"] <= p["high"], name
+    assert list(tmp_path.iterdir()) == []  # printed only
+    out = tmp_path / "fitted.toml"
+    out.write_text(plant_path("pool-estimates").read_text())
+    assert main([*args, "--out", str(out)]) == 0
+    second = json.loads(capsys.readouterr().out)
+    assert second["parameters"] == first["parameters"]  # seeded: the same fit
+    written = load_plant(out)  # loads: inside its ranges
+    assert {n: written.value(n) for n in FIT_PARAMETERS} == {n: p["value"] for n, p in first["parameters"].items()}
+    with pytest.raises(SystemExit) as refused:  # argparse's usage error: one line, exit 2, nothing run
+        main([*args[:3], "--global-evals", "-1"])
+    assert refused.value.code == 2
+    assert "expected global evaluations in 0..100000, got -1" in capsys.readouterr().err
