@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from acrov_core.campaigns import apply_values, load_spec, run_campaign
+from acrov_core.campaigns import apply_values, executor, load_spec, run_campaign
 from acrov_core.campaigns.results import columns, format_value, metric_row
 from acrov_core.campaigns.sampling import design, unit_design
 from acrov_core.campaigns.spec import base_scenario
@@ -59,6 +59,23 @@ def test_rows_equal_single_runs_on_the_reference_engine(small_campaign):
         single = run_scenario(scenario, controller, seed=int(row["seed"]), engine="python")
         expected = {k: format_value(v) for k, v in metric_row(single.metrics, spec.metrics).items()}
         assert {k: row[k] for k in expected} == expected
+
+
+def test_runs_in_chunks_give_the_same_rows(small_campaign, tmp_path, monkeypatch):
+    """Chunks of 5, 5 and 2 runs (the fixture's 12 runs are one a task) write the same rows, the same floats."""
+    assert [executor.chunk_size(n, 2) for n in (12, 16, 40, 1002)] == [1, 1, 2, 8]
+    assert executor.chunk_size(1002, 1) == executor.MAX_CHUNK == 8
+    spec_path, reference = small_campaign
+    asked: list[tuple[int, int]] = []
+
+    def five(runs: int, workers: int) -> int:
+        asked.append((runs, workers))
+        return 5
+
+    monkeypatch.setattr(executor, "chunk_size", five)
+    summary = run_campaign(load_spec(spec_path), tmp_path / "out", workers=2, progress=False)
+    assert asked == [(12, 2)]  # the coordinator cut the runs in chunks of 5
+    assert summary.ran == 12 and rows_by_run(summary.results) == rows_by_run(reference)
 
 
 def test_designs_are_seeded_stratified_and_inside_their_bounds(tmp_path):
