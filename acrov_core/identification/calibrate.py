@@ -704,7 +704,7 @@ def measure_pushes(plant: PlantSpec, forces_n: Sequence[float], duration_s: floa
         sc = load_scenario(scenario, plant=path)
     impacts = [Impact(t_s=i.t_s, force_n=f, duration_s=duration_s, direction=i.direction, lever_arm_m=lever_arm_m)
                for i, f in zip(sc.impacts, forces_n)]
-    ts = run_scenario(sc.model_copy(update={"impacts": impacts}), controller).timeseries
+    ts = run_scenario(sc.model_copy(update={"impacts": impacts}), controller, engine="auto").timeseries
     t = np.asarray(ts.t_s)
     e_z = np.asarray(ts.depth_m) - np.asarray(ts.ref_depth_m)
     e_th = np.asarray(ts.pitch_rad) - np.asarray(ts.ref_pitch_rad)
