@@ -154,23 +154,32 @@ def settling_index(error: np.ndarray, band: float, begin: int, end: int) -> int 
 
 def recovery_index(t: np.ndarray, error: np.ndarray, band: float, begin: int,
                    hold_s: float = RECOVERY_HOLD_S) -> int | None:
-    """First index i >= begin from which |error| <= band for ``hold_s`` inside the run; None if never."""
+    """First index i >= begin from which |error| <= band for ``hold_s`` inside the run; None if never.
+
+    A sample inside the band starts a recovery when the next sample outside it comes more than
+    ``hold_s`` later; when none comes, the recovery needs ``hold_s`` left before the run's end
+    (and no later start has more). Vectorised over the samples (a loop over them cost about
+    1.5 ms a run of a campaign's four pushes); the comparisons are the same floats.
+    """
     n = len(t)
     if begin >= n:
         return None
     inside = np.abs(error) <= band + _BAND_TOL
     bad = np.flatnonzero(~inside)
-    for i in range(begin, n):
-        if not inside[i]:
-            continue
-        k = np.searchsorted(bad, i)
-        if k < bad.size:
-            if t[bad[k]] - t[i] > hold_s + _TIME_TOL:
-                return i
-        elif t[-1] - t[i] >= hold_s - _TIME_TOL:
-            return i
-        else:
-            return None
+    starts = np.flatnonzero(inside[begin:]) + begin
+    if starts.size == 0:
+        return None
+    k = np.searchsorted(bad, starts)
+    followed = k < bad.size  # False from some start on: the bad samples all lie before it
+    next_bad_t = t[bad[np.minimum(k, bad.size - 1)]] if bad.size else np.zeros(starts.size)
+    held = followed & (next_bad_t - t[starts] > hold_s + _TIME_TOL)
+    decided = held | ~followed
+    if not decided.any():
+        return None
+    first = int(np.argmax(decided))
+    i = int(starts[first])
+    if followed[first] or t[-1] - t[i] >= hold_s - _TIME_TOL:
+        return i
     return None
 
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from acrov_core.experiments import compare
 from acrov_core.experiments import metrics as M
@@ -219,6 +221,35 @@ class TestImpacts:
         e = np.where(t < 9.0, 0.1, 0.0)
         assert recovery_index(t, e, 0.02, 0) is None
         assert recovery_index(t, np.where(t < 7.0, 0.1, 0.0), 0.02, 0) == 70
+
+    @settings(max_examples=150, deadline=None)
+    @given(st.lists(st.sampled_from([0.0, 0.01, 0.02, 0.05, -0.03, math.nan]), min_size=1, max_size=60),
+           st.lists(st.floats(0.01, 0.3), min_size=60, max_size=60), st.integers(0, 65), st.floats(0.0, 2.0))
+    def test_the_vectorised_recovery_is_the_sample_loop(self, errors, steps, begin, hold_s):
+        """The same index as the loop over the samples it replaced (irregular times, NaNs, begin past the end)."""
+        t = np.cumsum(steps[:len(errors)])
+        e = np.array(errors)
+
+        def loop(t: np.ndarray, error: np.ndarray, band: float, begin: int, hold_s: float) -> int | None:
+            n = len(t)
+            if begin >= n:
+                return None
+            inside = np.abs(error) <= band + M._BAND_TOL
+            bad = np.flatnonzero(~inside)
+            for i in range(begin, n):
+                if not inside[i]:
+                    continue
+                k = np.searchsorted(bad, i)
+                if k < bad.size:
+                    if t[bad[k]] - t[i] > hold_s + M._TIME_TOL:
+                        return i
+                elif t[-1] - t[i] >= hold_s - M._TIME_TOL:
+                    return i
+                else:
+                    return None
+            return None
+
+        assert recovery_index(t, e, 0.02, begin, hold_s) == loop(t, e, 0.02, begin, hold_s)
 
     def test_impact_after_the_end(self):
         m = compute_metrics(thesis_run(duration_s=50.0, impacts=[ImpactRecord(75.0, 6.0, 0.3)]))
