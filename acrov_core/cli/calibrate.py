@@ -70,6 +70,8 @@ def _print_result(result: "object") -> None:
           f"{result.evaluations} evaluations, {result.wall_s:.0f} s")
     if result.global_cost is not None:
         print(f"  global stage: {result.global_evaluations} evaluations, best cost {result.global_cost:.3f}")
+    if result.most_within_2x is not None:
+        print(f"  the most cells within 2x at any point evaluated: {result.most_within_2x} (the fit minimises the cost)")
     for name, value in result.values.items():
         rng = result.plant.ranges[name]
         print(f"  {name:45s} {value:10.4g}   start {result.start_values[name]:8.4g}   range [{rng.low:g}, {rng.high:g}]")

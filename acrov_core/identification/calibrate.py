@@ -484,6 +484,9 @@ class PlantObjective:
         self._pool: Executor | None = None
         self._cache: dict[str, dict[tuple[str, str], RunMetrics]] = {}
         self.evaluations = 0
+        #: The most cells within 2x at any point evaluated, and that point (the cost, not the count, is minimised).
+        self.most_within = -1
+        self.most_within_u: np.ndarray | None = None
 
     def __enter__(self) -> "PlantObjective":
         if self.workers > 1:
@@ -534,7 +537,13 @@ class PlantObjective:
         """The soft-L1 costs of a batch of unit-box points (one row a point), run together."""
         self.evaluations += len(points)
         runs = self.metrics_of([self.plant(u) for u in points])
-        return [soft_l1_cost([c.log_ratio for c in table_cells(m)]) for m in runs]
+        out = []
+        for u, m in zip(points, runs):
+            cells = table_cells(m)
+            if count_within(cells) > self.most_within:
+                self.most_within, self.most_within_u = count_within(cells), np.array(u, dtype=float)
+            out.append(soft_l1_cost([c.log_ratio for c in cells]))
+        return out
 
 
 @dataclass
@@ -553,6 +562,8 @@ class CalibrationResult:
     impacts: "ImpactSizing | None" = None
     global_evaluations: int = 0
     global_cost: float | None = None
+    most_within_2x: int | None = None
+    most_within_2x_values: dict[str, float] | None = None
 
     @property
     def within_2x(self) -> int:
@@ -568,7 +579,8 @@ class CalibrationResult:
             "cost": self.cost, "start_cost": self.start_cost,
             "within_2x": self.within_2x, "start_within_2x": count_within(self.start_cells), "cells_total": len(self.cells),
             "evaluations": self.evaluations, "global_evaluations": self.global_evaluations,
-            "global_cost": self.global_cost, "wall_s": self.wall_s,
+            "global_cost": self.global_cost, "most_within_2x": self.most_within_2x,
+            "most_within_2x_values": self.most_within_2x_values, "wall_s": self.wall_s,
             "cells": [c.as_dict() for c in self.cells],
             "impacts": None if self.impacts is None else self.impacts.as_dict(),
         }
@@ -643,7 +655,10 @@ def calibrate(plant: str | Path | PlantSpec = "pool", *, max_evals: int = 60, wo
         cells=cells, start_cells=start_cells, cost=soft_l1_cost([c.log_ratio for c in cells]),
         start_cost=start_cost, evaluations=evaluations, wall_s=time.perf_counter() - t0,
         global_evaluations=0 if explored is None else explored.evaluations,
-        global_cost=None if explored is None else explored.cost)
+        global_cost=None if explored is None else explored.cost,
+        most_within_2x=objective.most_within if objective.most_within >= 0 else None,
+        most_within_2x_values=None if objective.most_within_u is None else
+        _rounded_inside(objective.params, objective.params.to_values(objective.most_within_u)))
 
 
 def _rounded_inside(params: ParameterMap, values: Mapping[str, float]) -> dict[str, float]:

@@ -186,6 +186,8 @@ def test_calibrate_with_a_global_stage_writes_values_inside_their_ranges_only_wi
     assert first["global_evaluations"] == 20 and first["evaluations"] == 32  # 5 members x 4 generations, then 12
     assert first["start_within_2x"] == 0 and first["within_2x"] == 60 > first["start_within_2x"]
     assert first["cost"] <= first["global_cost"] < first["start_cost"]
+    assert first["most_within_2x"] == 60  # the count seen over every evaluation, beside the cost's best
+    assert set(first["most_within_2x_values"]) == set(FIT_PARAMETERS)
     for name, p in first["parameters"].items():
         assert p["low"] <= p["value"] <= p["high"], name
     assert list(tmp_path.iterdir()) == []  # printed only
