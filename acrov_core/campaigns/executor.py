@@ -85,9 +85,9 @@ def chunk_size(runs: int, workers: int) -> int:
     """Runs per local task: up to :data:`MAX_CHUNK`, keeping at least 8 tasks per worker.
 
     Each task is one round trip through the process pool (its arguments pickled, its rows sent
-    back); one run a task cost 1-2.5 ms of the pool per run on this machine (1002 no-op tasks
-    1.4-2.5 s against 0.12 s in chunks of 8: ``benchmarks/campaign_overhead.py``), as much as
-    a tenth of a compiled run. Eight tasks per worker or more keep the last ones short, so
+    back); one run a task cost the pool 0.3-2.5 ms a run on this machine, by its load (1002
+    no-op tasks 0.27-2.5 s against 0.10-0.12 s in chunks of 8: ``benchmarks/campaign_overhead.py``),
+    up to a tenth of a compiled run. Eight tasks per worker or more keep the last ones short, so
     that a worker does not idle at the end while the other finishes a long chunk.
     """
     return max(1, min(MAX_CHUNK, runs // (8 * max(1, workers))))

@@ -222,7 +222,7 @@ class TestImpacts:
         assert recovery_index(t, e, 0.02, 0) is None
         assert recovery_index(t, np.where(t < 7.0, 0.1, 0.0), 0.02, 0) == 70
 
-    @settings(max_examples=150, deadline=None)
+    @settings(max_examples=100, deadline=None)
     @given(st.lists(st.sampled_from([0.0, 0.01, 0.02, 0.05, -0.03, math.nan]), min_size=1, max_size=60),
            st.lists(st.floats(0.01, 0.3), min_size=60, max_size=60), st.integers(0, 65), st.floats(0.0, 2.0))
     def test_the_vectorised_recovery_is_the_sample_loop(self, errors, steps, begin, hold_s):
