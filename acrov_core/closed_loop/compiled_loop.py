@@ -27,7 +27,7 @@ import numpy as np
 from acrov_core.controllers.base import Controller
 from acrov_core.controllers.kernel import compiled
 from acrov_core.controllers.l1.family import L1Controller, L1Family
-from acrov_core.controllers.l1_extended import L1ExtNPController, L1ExtPIDController
+from acrov_core.controllers.l1_extended import L1ExtNPController, L1ExtPIDController, L1ExtSatController
 from acrov_core.controllers.nasf import NASFController
 from acrov_core.controllers.pid import PIDController
 from acrov_core.plant.thrusters import Allocation
@@ -46,7 +46,7 @@ __all__ = ["LAWS", "unsupported", "run_periods"]
 #: Controller class -> the name of its loop entry point in :mod:`.loop_kernels`.
 LAWS: dict[type[Controller[Any]], str] = {PIDController: "pid_run", NASFController: "nasf_run",
                                           L1Controller: "l1_run", L1ExtPIDController: "l1_run",
-                                          L1ExtNPController: "l1_run"}
+                                          L1ExtNPController: "l1_run", L1ExtSatController: "l1_run"}
 _NO_STATE = np.zeros(0)
 _NO_LAYOUT = np.zeros(0, dtype=np.int64)
 
@@ -181,9 +181,9 @@ def run_periods(sim: Simulation, periods: int) -> bool:
     arrays = controller.kernel_arrays()
     cp, cs = arrays[0], arrays[1]
     cl = arrays[2] if len(arrays) > 2 else _NO_LAYOUT
-    extra = lk.TERMS_SIZE if isinstance(controller, L1Family) else 0
     kind, ca, params = (controller.loop_augmentation() if isinstance(controller, L1Family)
                         else (0, _NO_STATE, _NO_STATE))
+    extra = lk.TERMS_SIZE + ca.shape[0] if isinstance(controller, L1Family) else 0
     cq = np.concatenate([[float(kind)], params])
     geo = glue.geometry if isinstance(glue, CompiledGeometryPlant) else np.zeros((0, compiled_geometry.GEO_SIZE))
     lay = _layout(geometric, count)

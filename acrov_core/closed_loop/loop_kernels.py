@@ -28,12 +28,19 @@ import numpy as np
 
 from acrov_core.controllers.kernel import entry, kernel
 from acrov_core.controllers.l1.family import IO_SIZE as L1_IO_SIZE
-from acrov_core.controllers.l1.family import (O_FINITE, O_FIT, O_IO, O_OUTPUT, O_PITCH, O_ROLL, O_SHAPED, O_TAU,
-                                              O_TERMS, O_UP, T_AUX, T_U_P, TERMS_SIZE, l1_family_output,
-                                              l1_family_step, l1_feedback, l1_load, l1_pend, l1_terms_into)
+from acrov_core.controllers.l1.family import (FIT_NONE, O_FINITE, O_FIT, O_IO, O_OUTPUT, O_PITCH, O_RESERVE, O_ROLL,
+                                              O_SHAPED, O_TAU, O_TERMS, O_UP, T_AUX, T_U_A, T_U_M, T_U_P, TERMS_SIZE,
+                                              l1_family_output, l1_family_step, l1_feedback, l1_load, l1_pend,
+                                              l1_terms_into)
 from acrov_core.controllers.l1_extended import _AUG_IO_SIZE as AUG_IO_SIZE
+from acrov_core.controllers.l1_extended import _LIMITED as AUG_LIMITED
+from acrov_core.controllers.l1_extended import _REF as AUG_REF
+from acrov_core.controllers.l1_extended import _S_RESERVE as AUG_RESERVE
+from acrov_core.controllers.l1_extended import _U_A as AUG_U_A
+from acrov_core.controllers.l1_extended import _U_L1 as AUG_U_L1
 from acrov_core.controllers.l1_extended import _U_P as AUG_U_P
-from acrov_core.controllers.l1_extended import nonlinear_p, np_delta, pid_augmentation_step
+from acrov_core.controllers.l1_extended import (nonlinear_p, np_delta, pid_augmentation_step,
+                                                saturated_augmentation_step)
 from acrov_core.controllers.nasf import IO_SIZE as NASF_IO_SIZE
 from acrov_core.controllers.nasf import OUTPUT as NASF_OUTPUT
 from acrov_core.controllers.nasf import nasf_load, nasf_step
@@ -281,19 +288,34 @@ def nasf_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, ca: np.ndarray, cq:
 
 @kernel
 def l1_augmentation(kind: int, ca: np.ndarray, ap: np.ndarray, aio: np.ndarray, pk: np.ndarray, r: np.ndarray,
-                    cp: np.ndarray) -> None:
+                    cp: np.ndarray, loop: np.ndarray) -> None:
     """u_p of the L1 variant ``kind`` into ``cp[O_UP:O_UP + 2]``, its ``T_AUX`` terms into ``cp``'s terms.
 
     0: none (``L1Family.augmentation``); 1: ``l1_ext_pid``'s PID (``PIDAugmentedL1.augmentation``,
     its channels ``ca``, its parameters ``ap``); 2: ``l1_ext_np``'s nonlinear P (eq. 6.3, ``ap`` its
-    gains per axis, alpha and the delta fraction). ``pk`` the packet, ``r`` the period's inputs.
+    gains per axis, alpha and the delta fraction); 3: ``l1_ext_sat``'s (``L1ExtSatController.augmentation``:
+    its state ``ca``, its parameters ``ap``, the axes limited last period from ``loop``; its pitch
+    reserve into the depth-first fit's ``O_RESERVE``). ``pk`` the packet, ``r`` the period's inputs.
     """
     t = O_TERMS
     e_z, e_t = pk[P_DEPTH] - r[I_REF], pk[P_PITCH] - r[I_REF + 1]  # l1_extended._errors: e = y - r
-    if kind == 1:
+    if kind == 1 or kind == 3:
         aio[0], aio[1] = e_z, e_t
         aio[2], aio[3] = pk[P_DEPTH_RATE] - r[I_REF + 2], pk[P_PITCH_RATE] - r[I_REF + 3]
-        pid_augmentation_step(ca, ap, aio)
+        if kind == 1:
+            pid_augmentation_step(ca, ap, aio)
+        else:
+            # L1Family.axis_limited: shaped here or cut by the allocation, last period
+            aio[AUG_LIMITED] = 1.0 if loop[L_SHAPED_Z] != 0.0 or loop[L_SAT_Z] != 0.0 else 0.0
+            aio[AUG_LIMITED + 1] = 1.0 if loop[L_SHAPED_THETA] != 0.0 or loop[L_SAT_THETA] != 0.0 else 0.0
+            aio[AUG_REF], aio[AUG_REF + 1], aio[AUG_REF + 2], aio[AUG_REF + 3] = (r[I_REF], r[I_REF + 1], r[I_REF + 2],
+                                                                                  r[I_REF + 4])
+            aio[AUG_U_A] = cp[t + T_U_A]
+            aio[AUG_U_L1] = cp[t + T_U_M] + cp[t + T_U_A]  # L1Family.step's u_l1 = u_m + u_a
+            aio[AUG_U_L1 + 1] = cp[t + T_U_M + 1] + cp[t + T_U_A + 1]
+            saturated_augmentation_step(ca, ap, aio, cp)
+            if cp[O_FIT] != FIT_NONE:  # L1Family._set_fit: the fit keeps this period's reserve
+                cp[O_RESERVE] = ca[AUG_RESERVE]
         cp[O_UP], cp[O_UP + 1] = aio[AUG_U_P], aio[AUG_U_P + 1]
         cp[t + T_AUX], cp[t + T_AUX + 1] = ca[INTEGRAL], ca[AXIS_SIZE + INTEGRAL]
     elif kind == 2:
@@ -311,13 +333,13 @@ def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, ca: np.ndarray, cq: n
            work: np.ndarray, pp: np.ndarray, geo: np.ndarray, lay: np.ndarray, n: int, dt: float, steps0: int,
            buoy: np.ndarray, impacts: np.ndarray, hist: np.ndarray, inputs: np.ndarray, pio: np.ndarray,
            loop: np.ndarray, packets: np.ndarray, truth: np.ndarray, drive: np.ndarray, states: np.ndarray) -> int:
-    """:func:`pid_run` for the L1 family without l1_ext_sat (:class:`~acrov_core.controllers.l1.family.L1Family`).
+    """:func:`pid_run` for the L1 family (:class:`~acrov_core.controllers.l1.family.L1Family`, every variant).
 
     ``cp`` is :func:`~acrov_core.controllers.l1.family.l1_family_output`'s vector (the held output,
     the step's inputs and the terms in it), ``cs`` the law's buffer, ``cl`` its layout, ``ca`` the
     augmentation's state and ``cq`` its kind then its parameters (:func:`l1_augmentation`); each row
-    of ``states`` is the buffer, then the terms (``TERMS_SIZE``). ``loop[L_USABLE]`` is left at the
-    last usable period (-1: none).
+    of ``states`` is the buffer, then the terms (``TERMS_SIZE``), then the augmentation's state.
+    ``loop[L_USABLE]`` is left at the last usable period (-1: none).
     """
     io = cp[O_IO:O_IO + L1_IO_SIZE]  # the controller's inputs of its last step (a view: left as the steps leave it)
     kind = int(cq[0])
@@ -346,7 +368,7 @@ def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, ca: np.ndarray, cq: n
                 l1_family_step(cs, cl, io)
                 loop[L_USABLE] = k
                 l1_terms_into(cs, cl, cp)
-                l1_augmentation(kind, ca, ap, aio, pk, r, cp)
+                l1_augmentation(kind, ca, ap, aio, pk, r, cp, loop)
                 cp[O_ROLL], cp[O_PITCH] = pk[P_ROLL], pk[P_PITCH]
                 l1_family_output(cs, cl, cp)
                 if cp[O_FINITE] != 0.0:
@@ -361,4 +383,6 @@ def l1_run(cp: np.ndarray, cs: np.ndarray, cl: np.ndarray, ca: np.ndarray, cq: n
         keep_state(states, k, cs)
         for i in range(TERMS_SIZE):
             states[k, size + i] = cp[O_TERMS + i]
+        for i in range(ca.shape[0]):
+            states[k, size + TERMS_SIZE + i] = ca[i]
     return periods

@@ -20,12 +20,17 @@ the estimates keep describing the plant.
 
 from __future__ import annotations
 
+from .kernel import kernel
+
 __all__ = ["model_following_force_n"]
 
 
-def model_following_force_n(ref_rate_mps: float, ref_acc_mps2: float, *, mass_kg: float,
-                            damping_nspm: float) -> float:
+@kernel
+def model_following_force_n(ref_rate_mps: float, ref_acc_mps2: float, mass_kg: float, damping_nspm: float) -> float:
     """``M r_ddot + D r_dot`` [N]: what the design model needs to follow the reference exactly.
+
+    A kernel (:mod:`.kernel`): ``l1_ext_sat``'s augmentation kernel calls it, compiled or not;
+    its arguments positional there (numba takes no keyword-only ones), by name elsewhere.
 
     Parameters
     ----------

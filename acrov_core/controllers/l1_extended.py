@@ -52,18 +52,21 @@ import numpy as np
 from pydantic import ConfigDict, Field
 
 from ..signals import Reference, SensorSample
-from acrov_core.plant.vertical_pair import VerticalPair
+from acrov_core.plant.heave_pitch_reach import reach_interval
+from acrov_core.plant.vertical_pair import VerticalPair, pair_heave_room_n, pair_pitch_room_nm
 from .base import Axis, AuthorityTerm, Estimate
 from .feedforward import model_following_force_n
 from .kernel import entry, kernel, py_max, py_min
 from .l1 import L1Family, L1Gains, LinearAugmentation, NonNeg, Positive
-from .l1.family import T_AUX, T_U_P
+from .l1.family import O_L1, O_LIMIT, O_POLY, T_AUX, T_U_P
 from .pid import PIDAxis, integral_authority
-from .pid_axis import AXIS_SIZE, INTEGRAL, pid_axis_update
+from .pid_axis import AXIS_SIZE, INTEGRAL, OUTPUT, pid_axis_update
 
 __all__ = [
     "pitch_hold_moment_nm",
     "scheduled_reserve",
+    "reserve_nm",
+    "pair_reserve_cap_n",
     "nonlinear_p",
     "np_delta",
     "PIDAugmentation",
@@ -78,9 +81,13 @@ __all__ = [
     "bleed_integral",
     "pid_augmentation_step",
     "saturated_augmentation_step",
+    "sat_feedforward_n",
 ]
 
 Gain = Annotated[float, Field(ge=0, le=1e5, allow_inf_nan=False)]
+
+kernel(pair_heave_room_n)  # the vertical pair's rooms (plant/), compiled into l1_ext_sat's from their own source
+kernel(pair_pitch_room_nm)
 
 
 # --------------------------------------------------------------------------------------
@@ -159,13 +166,37 @@ def bleed_integral(integral: float, excess: float, fraction: float) -> float:
     return integral - math.copysign(py_min(abs(excess) * fraction, abs(integral)), integral)
 
 
-def pitch_hold_moment_nm(ref_pitch_rad: float, *, righting_moment_nm: float, margin_rad: float) -> float:
+@kernel
+def pitch_hold_moment_nm(ref_pitch_rad: float, righting_moment_nm: float, margin_rad: float) -> float:
     """``righting_moment_nm sin(|ref_pitch_rad| - margin_rad)`` [N m], 0 within the margin.
 
-    The moment that holds the hull within ``margin_rad`` of its target pitch against the
-    metacentric restoring moment W zG sin(theta) (the pitch row of g(eta), App. E).
+    The moment that holds the hull within ``margin_rad`` [rad] of its target pitch
+    ``ref_pitch_rad`` [rad] against the metacentric restoring moment W zG sin(theta) [N m] (the
+    pitch row of g(eta), App. E). A kernel: its arguments positional in kernels, by name elsewhere.
     """
-    return righting_moment_nm * math.sin(min(0.5 * math.pi, max(0.0, abs(ref_pitch_rad) - margin_rad)))
+    return righting_moment_nm * math.sin(py_min(0.5 * math.pi, py_max(0.0, abs(ref_pitch_rad) - margin_rad)))
+
+
+@kernel
+def pair_reserve_cap_n(heave_reach_n: float, hold_moment_nm: float, l1_m: float) -> float:
+    """The heave [N] the vertical pair leaves beside ``hold_moment_nm`` [N m]: ``heave_reach_n - hold / l1_m``."""
+    return heave_reach_n - hold_moment_nm / l1_m
+
+
+@kernel
+def reserve_nm(hold_moment_nm: float, depth_error_m: float, heave_need_n: float, cap_n: float, depth_lag_m: float,
+               tolerance_n: float) -> float:
+    """:func:`scheduled_reserve` with its cap [N] given: the kernel the augmentation calls (positional arguments).
+
+    ``hold_moment_nm`` [N m], ``depth_error_m`` [m], ``heave_need_n`` [N], ``cap_n`` [N],
+    ``depth_lag_m`` [m], ``tolerance_n`` [N] as there; Python's ``min`` and ``max`` written out
+    as they order their arguments.
+    """
+    if hold_moment_nm <= 0.0:
+        return 0.0
+    fits = py_min(1.0, py_max(0.0, 0.5 + (cap_n - heave_need_n) / (2.0 * tolerance_n)))
+    on_track = py_min(1.0, py_max(0.0, 2.0 - abs(depth_error_m) / depth_lag_m))
+    return hold_moment_nm * fits * on_track
 
 
 def scheduled_reserve(hold_moment_nm: float, depth_error_m: float, heave_need_n: float, *, depth_lag_m: float,
@@ -194,14 +225,11 @@ def scheduled_reserve(hold_moment_nm: float, depth_error_m: float, heave_need_n:
 
     ``cap_n`` [N], when given, is the heave the thrusters leave beside the hold moment in the
     need's direction (a general geometry's polygon, :class:`~acrov_core.plant.heave_pitch_reach.HeavePitchReach`;
-    ``heave_need_n`` is then the need's magnitude); None: the pair's ``heave_reach_n - hold_moment_nm / l1_m``.
+    ``heave_need_n`` is then the need's magnitude); None: the pair's ``heave_reach_n - hold_moment_nm / l1_m``
+    (:func:`pair_reserve_cap_n`). The arithmetic is the kernels' (:func:`reserve_nm`).
     """
-    if hold_moment_nm <= 0.0:
-        return 0.0
-    cap = heave_reach_n - hold_moment_nm / l1_m if cap_n is None else cap_n
-    fits = min(1.0, max(0.0, 0.5 + (cap - heave_need_n) / (2.0 * tolerance_n)))
-    on_track = min(1.0, max(0.0, 2.0 - abs(depth_error_m) / depth_lag_m))
-    return hold_moment_nm * fits * on_track
+    cap = pair_reserve_cap_n(heave_reach_n, hold_moment_nm, l1_m) if cap_n is None else cap_n
+    return float(reserve_nm(hold_moment_nm, depth_error_m, heave_need_n, cap, depth_lag_m, tolerance_n))
 
 
 def vertical_heave_room(tau_theta_nm: float, limit_n: float, l1_m: float) -> float:
@@ -306,36 +334,138 @@ class L1ExtSatGains(L1ExtPIDGains):
 # bound; the period, the derivative filter; l1_ext_sat's error bands and back-calculation share.
 _AUG_GAINS, _AUG_DT, _AUG_FILTER, _AUG_BAND, _AUG_BLEED = 0, 8, 9, 10, 12
 _AUG_PARAM_SIZE = 13
-# Inputs: e = y - r and e_dot per axis; l1_ext_sat's room (lows, highs), whether the last output
-# was clipped, whether the axis was limited; the outputs.
-_E, _E_DOT, _LOW, _HIGH, _CLIPPED, _LIMITED, _U_P = 0, 2, 4, 6, 8, 10, 12
-_AUG_IO_SIZE = 14
+# l1_ext_sat's after them (L1ExtSatController._aug_param_values): the authority per axis [N, N m];
+# whether the depth comes first, the pitch reserve and the feedforward are on (1.0 / 0.0); the design
+# model's mass [kg] and damping dz + km_d [N s/m] (the feedforward's); u_m's depth gain km_p [N/m]; the
+# heave need estimate's share per period; the righting moment [N m], the reserve's margin [rad] and
+# tolerance [N]; the pair's heave reach [N]. The pair's limit and lever arm are the L1 output vector's.
+_SAT_AUTHORITY, _SAT_DEPTH_FIRST, _SAT_RESERVE_ON, _SAT_FEEDFORWARD_ON = 13, 15, 16, 17
+_SAT_MASS, _SAT_DAMPING, _SAT_KM_P, _SAT_HOLD_SHARE = 18, 19, 20, 21
+_SAT_RIGHTING, _SAT_MARGIN, _SAT_TOLERANCE, _SAT_REACH = 22, 23, 24, 25
+_SAT_PARAM_SIZE = 26
+# Inputs: e = y - r and e_dot per axis; the output u_p. l1_ext_sat's inputs after them: whether each
+# axis was limited last period (shaped here or cut by the allocation), the reference's depth [m],
+# pitch [rad], depth rate [m/s] and depth acceleration [m/s^2], u_a's depth term [N] and u_m + u_a
+# per axis [N, N m] (earth frame).
+_E, _E_DOT, _U_P, _LIMITED, _REF, _U_A, _U_L1 = 0, 2, 4, 6, 8, 12, 13
+_AUG_IO_SIZE = 15
+# State: the two channels (PIDAugmentation's, each channel's output the unclipped u_p), then
+# l1_ext_sat's: whether each axis' last output was clipped (1.0 / 0.0), the pitch reserve [N m],
+# the feedforward [N], whether the heave need was estimated yet and that estimate [N].
+_S_CLIPPED, _S_RESERVE, _S_FEEDFORWARD, _S_HAS_HOLD, _S_HOLD = 6, 8, 9, 10, 11
+_SAT_STATE_SIZE = 12
 
 
 @entry("void(float64[::1], float64[::1], float64[::1])")
 def pid_augmentation_step(s: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
-    """u_p = -KP e - KI int(e) - KD e_dot per axis (eq. 6.2) into ``io[12:14]``; the channels at ``s[0:6]``."""
+    """u_p = -KP e - KI int(e) - KD e_dot per axis (eq. 6.2) into ``io[_U_P:_U_P + 2]``; the channels at ``s[0:6]``."""
     for i in range(2):
         g = _AUG_GAINS + 4 * i
         io[_U_P + i] = pid_axis_update(s, AXIS_SIZE * i, -io[_E + i], -io[_E_DOT + i], p[g], p[g + 1], p[g + 2],
                                        p[_AUG_DT], p[_AUG_FILTER], p[g + 3], False, False, True)
 
 
-@entry("void(float64[::1], float64[::1], float64[::1])")
-def saturated_augmentation_step(s: np.ndarray, p: np.ndarray, io: np.ndarray) -> None:
-    """l1_ext_sat's PID per axis: P on the error saturated at its band, I frozen outside it or when
-    clipped or limited, the output clipped to the room, the integral bled back (:func:`bleed_integral`)."""
+@kernel
+def sat_feedforward_n(p: np.ndarray, ref_rate_mps: float, ref_acc_mps2: float) -> float:
+    """l1_ext_sat's depth feedforward [N] (:func:`~.feedforward.model_following_force_n`; 0 when off).
+
+    ``p`` its parameters (``_SAT_*``), the depth reference's rate [m/s] and acceleration [m/s^2].
+    """
+    if p[_SAT_FEEDFORWARD_ON] == 0.0:
+        return 0.0
+    return model_following_force_n(ref_rate_mps, ref_acc_mps2, p[_SAT_MASS], p[_SAT_DAMPING])
+
+
+@kernel
+def _sat_pitch_reserve(s: np.ndarray, p: np.ndarray, io: np.ndarray, o: np.ndarray, feedforward_n: float) -> float:
+    """This period's :func:`scheduled_reserve` [N m], the heave need estimated at the last hold (in ``s``).
+
+    At a constant reference the L1 filter's equilibrium is omega u_a = k_g r - sigma_hat, and
+    u_a - km_p r (u_m at the reference) is the heave that holds the hull there: its floatability,
+    as the L1 loop sees it. While the reference moves it also holds the plant's damping of the
+    motion, so it is only followed at holds. ``o`` is the L1 output vector: a general geometry's
+    polygon at ``O_POLY`` (no edges: the vertical pair).
+    """
+    hold = io[_U_A] - p[_SAT_KM_P] * io[_REF]
+    if s[_S_HAS_HOLD] == 0.0:
+        s[_S_HAS_HOLD], s[_S_HOLD] = 1.0, hold
+    elif io[_REF + 2] == 0.0 and io[_REF + 3] == 0.0:
+        s[_S_HOLD] += p[_SAT_HOLD_SHARE] * (hold - s[_S_HOLD])
+    pitch = io[_REF + 1]
+    moment = pitch_hold_moment_nm(pitch, p[_SAT_RIGHTING], p[_SAT_MARGIN])
+    need = s[_S_HOLD] + feedforward_n
+    edges = int(o[O_POLY])
+    if edges == 0:
+        return reserve_nm(moment, io[_E], need, pair_reserve_cap_n(p[_SAT_REACH], moment, o[O_L1]), p[_AUG_BAND],
+                          p[_SAT_TOLERANCE])
+    # A general geometry: the room its polygon leaves beside the moment, in the need's direction.
+    low, high = reach_interval(o[O_POLY + 1:O_POLY + 1 + edges], o[O_POLY + 1 + edges:O_POLY + 1 + 2 * edges],
+                               math.copysign(moment, pitch))
+    return reserve_nm(moment, io[_E], abs(need), high if need >= 0.0 else -low, p[_AUG_BAND], p[_SAT_TOLERANCE])
+
+
+@kernel
+def _sat_room(p: np.ndarray, o: np.ndarray, reserve: float, u_z: float,
+              u_theta: float) -> tuple[float, float, float, float]:
+    """The interval of u_p per axis that keeps the total command within the thrusters' reach.
+
+    ``u_z`` [N], ``u_theta`` [N m] the L1 command u_m + u_a, ``reserve`` the pitch reserve [N m];
+    returns (low depth, low pitch, high depth, high pitch). With depth priority (the L1 default)
+    the heave may use the range the kept pitch moment (the reserve, of the moment's sign) leaves,
+    else the range the whole moment leaves; the pitch what is left at the heave asked. On the
+    vertical pair (``o`` has no polygon) those ranges are its diamond's, a general geometry's are
+    its polygon's. Never deepen a saturation (0 stays allowed), never beyond the authority.
+    """
+    edges = int(o[O_POLY])
+    depth_first = p[_SAT_DEPTH_FIRST] != 0.0
+    if edges == 0:
+        limit, l1 = o[O_LIMIT], o[O_L1]
+        if depth_first:
+            heave = p[_SAT_REACH] - py_min(abs(u_theta), reserve) / l1
+        else:
+            heave = pair_heave_room_n(limit, l1, u_theta)
+        pitch = pair_pitch_room_nm(limit, l1, u_z)
+        heave_low, heave_high, pitch_low, pitch_high = -heave, heave, -pitch, pitch
+    else:
+        a, b = o[O_POLY + 1:O_POLY + 1 + edges], o[O_POLY + 1 + edges:O_POLY + 1 + 2 * edges]
+        moment = math.copysign(py_min(abs(u_theta), reserve), u_theta) if depth_first else u_theta
+        heave_low, heave_high = reach_interval(a, b, moment)
+        pitch_low, pitch_high = reach_interval(b, a, u_z)
+    auth_z, auth_theta = p[_SAT_AUTHORITY], p[_SAT_AUTHORITY + 1]
+    return (py_max(py_min(heave_low - u_z, 0.0), -auth_z), py_max(py_min(pitch_low - u_theta, 0.0), -auth_theta),
+            py_min(py_max(heave_high - u_z, 0.0), auth_z), py_min(py_max(pitch_high - u_theta, 0.0), auth_theta))
+
+
+@entry("void(float64[::1], float64[::1], float64[::1], float64[::1])")
+def saturated_augmentation_step(s: np.ndarray, p: np.ndarray, io: np.ndarray, o: np.ndarray) -> None:
+    """l1_ext_sat's augmentation, one period: u_p into ``io[_U_P:_U_P + 2]``, its state in ``s``.
+
+    The feedforward and the pitch reserve (:func:`sat_feedforward_n`, :func:`_sat_pitch_reserve`),
+    the room they leave (:func:`_sat_room`), then the PID per axis: P on the error saturated at
+    its band, I frozen outside it or when the last output was clipped or the axis limited, the
+    output clipped to the room, the integral bled back (:func:`bleed_integral`); the feedforward
+    added last. ``s`` (``_SAT_STATE_SIZE``), ``p`` (``_SAT_PARAM_SIZE``), ``io`` (``_AUG_IO_SIZE``),
+    ``o`` the L1 output vector (the pair's limit and lever arm, a geometry's polygon).
+    """
+    feedforward = sat_feedforward_n(p, io[_REF + 2], io[_REF + 3])
+    reserve = _sat_pitch_reserve(s, p, io, o, feedforward) if p[_SAT_RESERVE_ON] != 0.0 else 0.0
+    s[_S_FEEDFORWARD], s[_S_RESERVE] = feedforward, reserve
+    room = _sat_room(p, o, reserve, io[_U_L1], io[_U_L1 + 1])
     for i in range(2):
-        g, o = _AUG_GAINS + 4 * i, AXIS_SIZE * i
+        g, c = _AUG_GAINS + 4 * i, AXIS_SIZE * i
         e, band = io[_E + i], p[_AUG_BAND + i]
         inside = abs(e) <= band
-        integrate = inside and io[_CLIPPED + i] == 0.0 and io[_LIMITED + i] == 0.0
+        integrate = inside and s[_S_CLIPPED + i] == 0.0 and io[_LIMITED + i] == 0.0
         e_p = py_min(py_max(e, -band), band)     # P sees the error saturated at the band
-        raw = pid_axis_update(s, o, -e_p, -io[_E_DOT + i], p[g], p[g + 1], p[g + 2], p[_AUG_DT], p[_AUG_FILTER],
+        raw = pid_axis_update(s, c, -e_p, -io[_E_DOT + i], p[g], p[g + 1], p[g + 2], p[_AUG_DT], p[_AUG_FILTER],
                               p[g + 3], False, False, integrate)
-        out = py_min(io[_HIGH + i], py_max(io[_LOW + i], raw))
-        s[o + INTEGRAL] = bleed_integral(s[o + INTEGRAL], raw - out, p[_AUG_BLEED])
+        out = py_min(room[2 + i], py_max(room[i], raw))
+        s[c + INTEGRAL] = bleed_integral(s[c + INTEGRAL], raw - out, p[_AUG_BLEED])
+        s[_S_CLIPPED + i] = 1.0 if out != s[c + OUTPUT] else 0.0
         io[_U_P + i] = out
+    # The feedforward is the reference's, not the error's: outside the PID's bounds and room
+    # (the depth-first shaping fits the total), and no part of its anti-windup.
+    io[_U_P] += feedforward
 
 
 # --------------------------------------------------------------------------------------
@@ -394,8 +524,11 @@ class PIDAugmentedL1(L1Family[PG]):
                                    "aug_depth_ki", "aug_depth_integral_limit_n"))
 
     # --- the loop ------------------------------------------------------------------------
+    #: The augmentation state's size: the two channels (l1_ext_sat keeps its own after them).
+    _aug_state_size: ClassVar[int] = 2 * AXIS_SIZE
+
     def reset_augmentation(self) -> None:
-        self._aug_state = np.zeros(2 * AXIS_SIZE)
+        self._aug_state = np.zeros(self._aug_state_size)
         self._aug_io = np.zeros(_AUG_IO_SIZE)
         self.aug = (PIDAugmentation(self._aug_state, 0), PIDAugmentation(self._aug_state, AXIS_SIZE))
 
@@ -404,13 +537,16 @@ class PIDAugmentedL1(L1Family[PG]):
         g = self.gains
         cached = self._aug_params_of
         if cached is None or cached[0] is not g:
-            band = (getattr(g, "depth_error_band_m", 0.0), getattr(g, "pitch_error_band_rad", 0.0))
-            bleed = min(1.0, self.context.period_s / g.tracking_s) if isinstance(g, L1ExtSatGains) else 0.0
-            cached = self._aug_params_of = (g, np.array([
-                g.aug_depth_kp, g.aug_depth_ki, g.aug_depth_kd, g.aug_depth_integral_limit_n,
-                g.aug_pitch_kp, g.aug_pitch_ki, g.aug_pitch_kd, g.aug_pitch_integral_limit_nm,
-                self.context.period_s, g.aug_derivative_filter_s, *band, bleed], dtype=np.float64))
+            cached = self._aug_params_of = (g, np.array(self._aug_param_values(g), dtype=np.float64))
         return cached[1]
+
+    def _aug_param_values(self, g: PG) -> list[float]:
+        """:meth:`_aug_params`' values (``_AUG_PARAM_SIZE``): the PID's, then l1_ext_sat's bands and bleed share."""
+        band = (getattr(g, "depth_error_band_m", 0.0), getattr(g, "pitch_error_band_rad", 0.0))
+        bleed = min(1.0, self.context.period_s / g.tracking_s) if isinstance(g, L1ExtSatGains) else 0.0
+        return [g.aug_depth_kp, g.aug_depth_ki, g.aug_depth_kd, g.aug_depth_integral_limit_n,
+                g.aug_pitch_kp, g.aug_pitch_ki, g.aug_pitch_kd, g.aug_pitch_integral_limit_nm,
+                self.context.period_s, g.aug_derivative_filter_s, *band, bleed]
 
     _aug_params_of: tuple[PG, np.ndarray] | None = None
 
@@ -427,11 +563,16 @@ class PIDAugmentedL1(L1Family[PG]):
 
     _axis_gains_of: tuple[PG, tuple[_AxisGains, _AxisGains]] | None = None
 
-    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
+    def _load_errors(self, sample: SensorSample, reference: Reference) -> np.ndarray:
+        """The augmentation kernels' in-out vector with e = y - r and e_dot per axis loaded."""
         io = self._aug_io
-        io[:_LOW] = (sample.depth_m - reference.depth_m, sample.pitch_rad - reference.pitch_rad,
+        io[:_U_P] = (sample.depth_m - reference.depth_m, sample.pitch_rad - reference.pitch_rad,
                      sample.depth_rate_mps - reference.depth_rate_mps,
                      sample.pitch_rate_radps - reference.pitch_rate_radps)
+        return io
+
+    def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
+        io = self._load_errors(sample, reference)
         self._k.pid_augmentation_step(self._aug_state, self._aug_params(), io)
         u_p: list[float] = io[_U_P:_U_P + 2].tolist()
         return u_p
@@ -452,7 +593,7 @@ class PIDAugmentedL1(L1Family[PG]):
             "aug_pitch_integral_nm": self.aug[1].integral,
         }
 
-    # --- a compiled loop's access (l1_ext_pid's; l1_ext_sat's room and reserve are Python) ----
+    # --- a compiled loop's access ------------------------------------------------------------
     def loop_augmentation(self) -> tuple[int, np.ndarray, np.ndarray]:
         """Kind 1, :func:`pid_augmentation_step`: its channels (this controller's own array) and parameters."""
         return 1, self._aug_state, self._aug_params()
@@ -461,7 +602,7 @@ class PIDAugmentedL1(L1Family[PG]):
         """The integral terms (the loop writes them each period from the channels)."""
         return self.aug[0].integral, self.aug[1].integral
 
-    def augmentation_columns(self, terms: np.ndarray) -> dict[str, np.ndarray]:
+    def augmentation_columns(self, terms: np.ndarray, aug: np.ndarray) -> dict[str, np.ndarray]:
         return {"aug_u_p_depth_n": terms[:, T_U_P].copy(), "aug_u_p_pitch_nm": terms[:, T_U_P + 1].copy(),
                 "aug_depth_integral_n": terms[:, T_AUX].copy(), "aug_pitch_integral_nm": terms[:, T_AUX + 1].copy()}
 
@@ -548,7 +689,7 @@ class L1ExtNPController(L1Family[L1ExtNPGains]):
     def resume_augmentation(self, aux: list[float]) -> None:
         self._delta = (aux[0], aux[1])
 
-    def augmentation_columns(self, terms: np.ndarray) -> dict[str, np.ndarray]:
+    def augmentation_columns(self, terms: np.ndarray, aug: np.ndarray) -> dict[str, np.ndarray]:
         return {"aug_u_p_depth_n": terms[:, T_U_P].copy(), "aug_u_p_pitch_nm": terms[:, T_U_P + 1].copy(),
                 "aug_delta_depth_m": terms[:, T_AUX].copy(), "aug_delta_pitch_rad": terms[:, T_AUX + 1].copy()}
 
@@ -583,117 +724,31 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
             return (AuthorityTerm(f"u_p at its {authority:g} N authority", authority, ("depth_authority_n",)),)
         return (p, i)
 
+    _aug_state_size: ClassVar[int] = _SAT_STATE_SIZE
+
     @property
     def pitch_reserve_nm(self) -> float:
         """Pitch moment [N m] the depth-first shaping keeps for the pitch this period.
 
-        Set each period by :func:`scheduled_reserve` from the pitch target and the depth error
-        (0 for a level target or with ``pitch_reserve`` off).
+        Set each period by :func:`scheduled_reserve` (:func:`reserve_nm`) from the pitch target and
+        the depth error (0 for a level target or with ``pitch_reserve`` off).
         """
-        return self._reserve_nm
+        return float(self._aug_state[_S_RESERVE])
 
-    def reset_augmentation(self) -> None:
-        super().reset_augmentation()
-        self._clipped = (False, False)
-        self._unclipped = (0.0, 0.0)
-        self._reserve_nm = 0.0
-        self._feedforward_n = 0.0
-        self._hold_heave_n: float | None = None
-        # Read every period: the pair's heave reach, and the hold moment of the last pitch target
-        # (a target holds for seconds; the moment is a sine).
-        self._heave_reach_n = self.pair.reach.heave_n
-        self._hold_moment: tuple[float, float] | None = None
-
-    def _room(self, u_l1: list[float], sample: SensorSample) -> tuple[list[float], list[float]]:
-        """Interval of u_p per axis (lows, highs) that keeps the total command within the thrusters' reach."""
-        pair = self.pair
-        g = self.gains
-        u_z, u_theta = u_l1
-        if self.reach is not None:
-            return self._room_on_geometry(u_z, u_theta)
-        # The pair's reach: with depth priority (the L1 default) heave may use both thrusters
-        # fully and the pitch gets what is left; otherwise the pitch demand comes first.
-        if g.depth_priority:
-            kept = min(abs(u_theta), self._reserve_nm)
-            heave = self._heave_reach_n - kept / pair.l1_m
-        else:
-            heave = pair.heave_room_n(u_theta)
-        pitch_room = pair.pitch_room_nm(u_z)
-        # Never deepen a saturation: 0 stays allowed; and never beyond the authority.
-        auth_z, auth_theta = g.depth_authority_n, g.pitch_authority_nm
-        lo = [max(min(-heave - u_z, 0.0), -auth_z), max(min(-pitch_room - u_theta, 0.0), -auth_theta)]
-        hi = [min(max(heave - u_z, 0.0), auth_z), min(max(pitch_room - u_theta, 0.0), auth_theta)]
-        return lo, hi
-
-    def _room_on_geometry(self, u_z: float, u_theta: float) -> tuple[list[float], list[float]]:
-        """:meth:`_room` on a general geometry: the heave-pitch polygon's ranges, each way its own.
-
-        With depth priority the heave gets the range left by the kept pitch moment (the
-        reserve, of the moment's sign), else by the whole moment; the pitch what is left at
-        the heave asked. The pair's bounds are these on the AC-ROV's diamond.
-        """
-        assert self.reach is not None
-        g = self.gains
-        moment = math.copysign(min(abs(u_theta), self._reserve_nm), u_theta) if g.depth_priority else u_theta
-        heave_low, heave_high = self.reach.heave_range_n(moment)
-        pitch_low, pitch_high = self.reach.pitch_range_nm(u_z)
-        auth_z, auth_theta = g.depth_authority_n, g.pitch_authority_nm
-        lo = [max(min(heave_low - u_z, 0.0), -auth_z), max(min(pitch_low - u_theta, 0.0), -auth_theta)]
-        hi = [min(max(heave_high - u_z, 0.0), auth_z), min(max(pitch_high - u_theta, 0.0), auth_theta)]
-        return lo, hi
+    def _aug_param_values(self, g: L1ExtSatGains) -> list[float]:
+        """The PID's parameters, then the room's, the reserve's and the feedforward's (``_SAT_*``)."""
+        return [*super()._aug_param_values(g), g.depth_authority_n, g.pitch_authority_nm, float(g.depth_priority),
+                float(g.pitch_reserve), float(g.depth_feedforward), g.mz_kg, g.dz_nspm + g.depth_km_d, g.depth_km_p,
+                min(1.0, self.context.period_s / g.pitch_reserve_estimate_s), self.context.vehicle.righting_moment_nm,
+                g.pitch_reserve_margin_rad, g.pitch_reserve_tolerance_n, self.pair.reach.heave_n]
 
     def augmentation(self, sample: SensorSample, reference: Reference, u_l1: list[float]) -> list[float]:
-        g = self.gains
-        e, e_dot = _errors(sample, reference)
-        self._feedforward_n = self._model_following(reference)
-        self._reserve_nm = self._pitch_reserve(reference, float(e[0])) if g.pitch_reserve else 0.0
-        lo, hi = self._room(u_l1, sample)
-        io = self._aug_io
-        io[:_U_P] = (*e, *e_dot, *lo, *hi, *self._clipped, *self.axis_limited)
-        self._k.saturated_augmentation_step(self._aug_state, self._aug_params(), io)
+        io = self._load_errors(sample, reference)
+        io[_LIMITED:] = (*self.axis_limited, reference.depth_m, reference.pitch_rad, reference.depth_rate_mps,
+                         reference.depth_acc_mps2, self._u_a[0], *u_l1)
+        self._k.saturated_augmentation_step(self._aug_state, self._aug_params(), io, self._out)
         out: list[float] = io[_U_P:_U_P + 2].tolist()
-        self._unclipped = unclipped = (self.aug[0].output, self.aug[1].output)
-        self._clipped = (out[0] != unclipped[0], out[1] != unclipped[1])
-        # The feedforward is the reference's, not the error's: outside the PID's bounds and room
-        # (the depth-first shaping fits the total), and no part of its anti-windup.
-        out[0] += self._feedforward_n
         return out
-
-    def _pitch_reserve(self, reference: Reference, depth_error_m: float) -> float:
-        """:func:`scheduled_reserve` for this period, its heave need estimated at the last hold."""
-        g = self.gains
-        # At a constant reference the L1 filter's equilibrium is omega u_a = k_g r - sigma_hat, and
-        # u_a - km_p r (u_m at the reference) is the heave that holds the hull there: its
-        # floatability, as the L1 loop sees it. While the reference moves it also holds the
-        # plant's damping of the motion, so it is only followed at holds.
-        hold = self._u_a[0] - g.depth_km_p * reference.depth_m
-        if self._hold_heave_n is None:
-            self._hold_heave_n = hold
-        elif reference.depth_rate_mps == 0.0 and reference.depth_acc_mps2 == 0.0:
-            self._hold_heave_n += min(1.0, self.context.period_s / g.pitch_reserve_estimate_s) * (
-                hold - self._hold_heave_n)
-        held = self._hold_moment
-        if held is None or held[0] != reference.pitch_rad:
-            held = self._hold_moment = (reference.pitch_rad, pitch_hold_moment_nm(
-                reference.pitch_rad, righting_moment_nm=self.context.vehicle.righting_moment_nm,
-                margin_rad=g.pitch_reserve_margin_rad))
-        need = self._hold_heave_n + self._feedforward_n
-        if self.reach is not None:  # a general geometry: the room its polygon leaves, in the need's direction
-            low, high = self.reach.heave_range_n(math.copysign(held[1], held[0]))
-            return scheduled_reserve(held[1], depth_error_m, abs(need), depth_lag_m=g.depth_error_band_m,
-                                     heave_reach_n=self._heave_reach_n, l1_m=self.pair.l1_m,
-                                     tolerance_n=g.pitch_reserve_tolerance_n, cap_n=high if need >= 0.0 else -low)
-        return scheduled_reserve(held[1], depth_error_m, need,
-                                 depth_lag_m=g.depth_error_band_m, heave_reach_n=self._heave_reach_n,
-                                 l1_m=self.pair.l1_m, tolerance_n=g.pitch_reserve_tolerance_n)
-
-    def _model_following(self, reference: Reference) -> float:
-        """The depth feedforward [N] (:func:`~.feedforward.model_following_force_n`; 0 when off)."""
-        g = self.gains
-        if not g.depth_feedforward:
-            return 0.0
-        return model_following_force_n(reference.depth_rate_mps, reference.depth_acc_mps2, mass_kg=g.mz_kg,
-                                       damping_nspm=g.dz_nspm + g.depth_km_d)
 
     def engage_augmentation(self, sample: SensorSample, reference: Reference) -> np.ndarray:
         g = self.gains
@@ -707,15 +762,30 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
                                   kd=kw["kd"], dt=self.context.period_s, integral_limit=kw["integral_limit"])
         # The PID starts at 0; the feedforward is part of the first output, which the L1 filter
         # takes up (L1Family.engage: u_a = u - u_m - u_p), so the take-over stays bumpless.
-        self._feedforward_n = self._model_following(reference)
-        return np.array([self._feedforward_n, 0.0])
+        feedforward = float(sat_feedforward_n(self._aug_params(), reference.depth_rate_mps, reference.depth_acc_mps2))
+        self._aug_state[_S_FEEDFORWARD] = feedforward
+        return np.array([feedforward, 0.0])
 
     def augmentation_state(self) -> dict[str, float]:
         out = super().augmentation_state()
-        out["aug_u_p_unclipped_depth_n"] = float(self._unclipped[0])
-        out["aug_u_p_unclipped_pitch_nm"] = float(self._unclipped[1])
-        out["aug_clipped_depth"] = float(self._clipped[0])
-        out["aug_clipped_pitch"] = float(self._clipped[1])
-        out["aug_feedforward_depth_n"] = self._feedforward_n
-        out["aug_pitch_reserve_nm"] = self._reserve_nm
+        s = self._aug_state.tolist()
+        out["aug_u_p_unclipped_depth_n"] = s[OUTPUT]
+        out["aug_u_p_unclipped_pitch_nm"] = s[AXIS_SIZE + OUTPUT]
+        out["aug_clipped_depth"] = s[_S_CLIPPED]
+        out["aug_clipped_pitch"] = s[_S_CLIPPED + 1]
+        out["aug_feedforward_depth_n"] = s[_S_FEEDFORWARD]
+        out["aug_pitch_reserve_nm"] = s[_S_RESERVE]
+        return out
+
+    # --- a compiled loop's access ------------------------------------------------------------
+    def loop_augmentation(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """Kind 3, :func:`saturated_augmentation_step`: its state (this controller's own array) and parameters."""
+        return 3, self._aug_state, self._aug_params()
+
+    def augmentation_columns(self, terms: np.ndarray, aug: np.ndarray) -> dict[str, np.ndarray]:
+        out = super().augmentation_columns(terms, aug)
+        for name, i in (("aug_u_p_unclipped_depth_n", OUTPUT), ("aug_u_p_unclipped_pitch_nm", AXIS_SIZE + OUTPUT),
+                        ("aug_clipped_depth", _S_CLIPPED), ("aug_clipped_pitch", _S_CLIPPED + 1),
+                        ("aug_feedforward_depth_n", _S_FEEDFORWARD), ("aug_pitch_reserve_nm", _S_RESERVE)):
+            out[name] = aug[:, i].copy()
         return out

@@ -26,7 +26,8 @@ from typing import NamedTuple, TypeVar
 
 import numpy as np
 
-__all__ = ["VerticalPair", "PairReach", "DepthFirstFit", "pair_fit_depth_first"]
+__all__ = ["VerticalPair", "PairReach", "DepthFirstFit", "pair_fit_depth_first", "pair_heave_room_n",
+           "pair_pitch_room_nm"]
 
 #: A float, or a numpy array handled elementwise.
 FloatOrArray = TypeVar("FloatOrArray", float, np.ndarray)
@@ -75,6 +76,28 @@ def pair_fit_depth_first(limit_n: float, l1_m: float, tau_z: float, tau_theta: f
     d = d if d > -room else -room
     out[0], out[1], out[2], out[3] = 2.0 * c, 2.0 * d * l1_m, c - d, c + d
     out[4], out[5] = (1.0 if c != common else 0.0), (1.0 if d != diff else 0.0)
+
+
+def pair_heave_room_n(limit_n: float, l1_m: float, tau_theta: float) -> float:
+    """:meth:`VerticalPair.heave_room_n` of a pair ``limit_n`` [N], ``l1_m`` [m]: the largest |tau_z| [N] beside
+    ``tau_theta`` [N m].
+
+    In the subset numba compiles (``l1_ext_sat``'s augmentation kernel takes its room with it);
+    ``max(0.0, x)`` written out as Python orders it (0.0 unless x is larger).
+    """
+    room = 2.0 * limit_n - abs(tau_theta) / l1_m
+    return room if room > 0.0 else 0.0
+
+
+def pair_pitch_room_nm(limit_n: float, l1_m: float, tau_z: float) -> float:
+    """:meth:`VerticalPair.pitch_room_nm` of a pair ``limit_n`` [N], ``l1_m`` [m]: the largest |tau_theta| [N m]
+    beside ``tau_z`` [N].
+
+    In the subset numba compiles, as :func:`pair_heave_room_n`; ``min(limit, h)`` written out as
+    Python orders it (the limit unless h is smaller).
+    """
+    half = 0.5 * abs(tau_z)
+    return 2.0 * l1_m * (limit_n - (half if half < limit_n else limit_n))
 
 
 def _clip(x: float, bound: float) -> float:
@@ -143,14 +166,14 @@ class VerticalPair:
 
         ``2 limit - |tau_theta| / L1``, or 0 when the pitch moment alone saturates a thruster.
         """
-        return max(0.0, 2.0 * self.limit_n - abs(tau_theta) / self.l1_m)
+        return pair_heave_room_n(self.limit_n, self.l1_m, tau_theta)
 
     def pitch_room_nm(self, tau_z: float) -> float:
         """Largest |tau_theta| [N m] the pair gives while producing ``tau_z`` [N].
 
         ``2 L1 (limit - |tau_z| / 2)``, or 0 when the heave force alone saturates both thrusters.
         """
-        return 2.0 * self.l1_m * (self.limit_n - min(self.limit_n, 0.5 * abs(tau_z)))
+        return pair_pitch_room_nm(self.limit_n, self.l1_m, tau_z)
 
     def heave_alone_n(self, tau_z: FloatOrArray) -> FloatOrArray:
         """Thrust [N] each thruster spends on the heave force ``tau_z`` [N] alone: ``|tau_z| / 2``."""

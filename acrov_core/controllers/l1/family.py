@@ -2,7 +2,8 @@
 
 One period is one kernel, :func:`l1_family_step` (the predictor's catch-up over the period that
 ended, the adaptation, the filtered law and u_m, on the law's buffer); the augmentation of the
-extended variants, the mapping to the body frame and the depth-first shaping follow in Python.
+extended variants (their own kernels, :mod:`..l1_extended`), then the mapping to the body frame and
+the depth-first shaping, :func:`l1_family_output`.
 """
 
 from __future__ import annotations
@@ -427,8 +428,9 @@ class L1Family(Controller[L1G]):
     def resume_augmentation(self, aux: list[float]) -> None:
         """Take over the augmentation's ``T_AUX`` values a loop left (plain L1: nothing)."""
 
-    def augmentation_columns(self, terms: np.ndarray) -> dict[str, np.ndarray]:
-        """:meth:`augmentation_state` of each period from its terms rows (plain L1: none)."""
+    def augmentation_columns(self, terms: np.ndarray, aug: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`augmentation_state` of each period from its terms rows and its augmentation state's
+        (:meth:`loop_augmentation`'s array after the period; plain L1: none)."""
         return {}
 
     def resume_after(self, out: np.ndarray, reference: Reference | None, shaped: tuple[bool, bool]) -> None:
@@ -445,7 +447,8 @@ class L1Family(Controller[L1G]):
         self._shaped = shaped
 
     def internal_columns(self, states: np.ndarray) -> dict[str, np.ndarray]:
-        """:meth:`internal_state` of each period from its rows: the law's buffer, then the :data:`TERMS_SIZE` terms."""
+        """:meth:`internal_state` of each period from its rows: the law's buffer, the :data:`TERMS_SIZE` terms,
+        then the augmentation's state (:meth:`loop_augmentation`)."""
         law, lay = self.law, self._lay
         size = self._buf.shape[0]
 
@@ -463,7 +466,7 @@ class L1Family(Controller[L1G]):
         for name, (z, t) in names:
             out[f"{name}_depth_n"], out[f"{name}_pitch_nm"] = z, t
         out["l1_predicted_depth_m"], out["l1_predicted_pitch_rad"] = x_hat
-        out.update(self.augmentation_columns(states[:, size:size + TERMS_SIZE]))
+        out.update(self.augmentation_columns(states[:, size:size + TERMS_SIZE], states[:, size + TERMS_SIZE:]))
         return out
 
     def engage(self, sample: SensorSample, current_output: Wrench, reference: Reference | None = None) -> None:
