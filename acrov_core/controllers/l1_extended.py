@@ -354,6 +354,10 @@ _AUG_IO_SIZE = 15
 # the feedforward [N], whether the heave need was estimated yet and that estimate [N].
 _S_CLIPPED, _S_RESERVE, _S_FEEDFORWARD, _S_HAS_HOLD, _S_HOLD = 6, 8, 9, 10, 11
 _SAT_STATE_SIZE = 12
+#: l1_ext_sat's internal_state beyond l1_ext_pid's, by its slot in the state (per period and per run alike).
+_SAT_COLUMNS = (("aug_u_p_unclipped_depth_n", OUTPUT), ("aug_u_p_unclipped_pitch_nm", AXIS_SIZE + OUTPUT),
+                ("aug_clipped_depth", _S_CLIPPED), ("aug_clipped_pitch", _S_CLIPPED + 1),
+                ("aug_feedforward_depth_n", _S_FEEDFORWARD), ("aug_pitch_reserve_nm", _S_RESERVE))
 
 
 @entry("void(float64[::1], float64[::1], float64[::1])")
@@ -702,6 +706,7 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     description = "Extended L1, ours: PID augmentation with bounded authority, thrust room and anti-windup"
     colour = "tab:red"
     linear_zone = " inside the error band, unsaturated"
+    _aug_state_size = _SAT_STATE_SIZE
 
     @classmethod
     def augmentation_authority(cls, gains: L1ExtSatGains, error_m: float,
@@ -723,8 +728,6 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
         if p.thrust_n + i.thrust_n > authority:
             return (AuthorityTerm(f"u_p at its {authority:g} N authority", authority, ("depth_authority_n",)),)
         return (p, i)
-
-    _aug_state_size: ClassVar[int] = _SAT_STATE_SIZE
 
     @property
     def pitch_reserve_nm(self) -> float:
@@ -769,12 +772,7 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
     def augmentation_state(self) -> dict[str, float]:
         out = super().augmentation_state()
         s = self._aug_state.tolist()
-        out["aug_u_p_unclipped_depth_n"] = s[OUTPUT]
-        out["aug_u_p_unclipped_pitch_nm"] = s[AXIS_SIZE + OUTPUT]
-        out["aug_clipped_depth"] = s[_S_CLIPPED]
-        out["aug_clipped_pitch"] = s[_S_CLIPPED + 1]
-        out["aug_feedforward_depth_n"] = s[_S_FEEDFORWARD]
-        out["aug_pitch_reserve_nm"] = s[_S_RESERVE]
+        out.update((name, s[i]) for name, i in _SAT_COLUMNS)
         return out
 
     # --- a compiled loop's access ------------------------------------------------------------
@@ -784,8 +782,5 @@ class L1ExtSatController(PIDAugmentedL1[L1ExtSatGains]):
 
     def augmentation_columns(self, terms: np.ndarray, aug: np.ndarray) -> dict[str, np.ndarray]:
         out = super().augmentation_columns(terms, aug)
-        for name, i in (("aug_u_p_unclipped_depth_n", OUTPUT), ("aug_u_p_unclipped_pitch_nm", AXIS_SIZE + OUTPUT),
-                        ("aug_clipped_depth", _S_CLIPPED), ("aug_clipped_pitch", _S_CLIPPED + 1),
-                        ("aug_feedforward_depth_n", _S_FEEDFORWARD), ("aug_pitch_reserve_nm", _S_RESERVE)):
-            out[name] = aug[:, i].copy()
+        out.update((name, aug[:, i].copy()) for name, i in _SAT_COLUMNS)
         return out

@@ -78,9 +78,56 @@ def test_whole_loop_is_the_python_engine_bit_for_bit(scenario, plant, controller
     assert _state(fast) == _state(reference)
 
 
-def test_a_run_continues_where_steps_left_it_and_steps_continue_a_run():
+@pytest.mark.parametrize("scenario,plant", PLANTS)
+def test_l1_ext_sat_takes_its_room_reserve_and_feedforward_in_the_whole_loop(scenario, plant):
+    """The comparison above is not vacuous for l1_ext_sat: in 60 s each plant's run feeds forward and keeps a
+    pitch reserve, and on the vertical pair the room clips u_p (the BlueROV2 Heavy's polygon: the pitched plan below)."""
+    internals = _sim(scenario, "l1_ext_sat", "compiled").run(60.0).internals
+    clipped = () if scenario.startswith("bluerov2") else ("aug_clipped_depth", "aug_clipped_pitch")
+    for name in ("aug_feedforward_depth_n", "aug_pitch_reserve_nm", *clipped):
+        assert np.any(internals[name] != 0.0), name
+
+
+#: l1_ext_sat's other branches: heave room from the whole moment (no depth priority), no reserve, no feedforward.
+SAT_VARIANTS = [{"depth_priority": False, "pitch_reserve": False}, {"depth_priority": False},
+                {"depth_feedforward": False}]
+
+
+@pytest.mark.parametrize("gains", SAT_VARIANTS, ids=lambda g: "-".join(g))
+@pytest.mark.parametrize("scenario", ["impacts", "bluerov2-impacts"])
+def test_l1_ext_sat_branches_are_the_python_engine_bit_for_bit(scenario, gains):
+    """The vertical pair's room and a general geometry's polygon, each through l1_ext_sat's other branches."""
+    fast = _sim(scenario, "l1_ext_sat", "compiled", gains=gains)
+    assert compiled_loop.unsupported(fast) is None
+    reference = _sim(scenario, "l1_ext_sat", "python", gains=gains)
+    assert_same_series(fast.run(40.0), reference.run(40.0))
+    assert _state(fast) == _state(reference)
+
+
+def test_l1_ext_sat_on_a_pitched_plan_of_a_general_geometry_is_the_python_engine_bit_for_bit():
+    """The BlueROV2 Heavy's polygon caps the reserve, and u_p clips, through fast dives pitched to +-0.6 rad.
+
+    (Its thrust is far beyond l1_ext_sat's command: the clips are the authority's, the polygon's room does not
+    bind; ``tests/core/controllers/test_l1_extended.py`` checks that room against the polygon's ranges.)"""
+    plan = PlanReference(np.array([0.0, 2.0, 4.0, 8.0, 12.0, 20.0]), np.array([0.2, 2.5, 0.3, 3.0, 3.0, 0.5]),
+                         np.array([0.0, 0.6, -0.6, 0.0, 0.4, 0.4]), Interpolation.smoothstep)
+    runs = []
+    for engine in ("compiled", "python"):
+        sim = _sim("bluerov2-nominal", "l1_ext_sat", engine)
+        sim.reference_source = plan.reference
+        runs.append((sim.run(30.0), sim))
+    (fast, fast_sim), (slow, slow_sim) = runs
+    assert compiled_loop.unsupported(fast_sim) is None
+    for name in ("aug_clipped_depth", "aug_clipped_pitch", "aug_pitch_reserve_nm"):
+        assert np.any(fast.internals[name] != 0.0), name
+    assert_same_series(fast, slow)
+    assert _state(fast_sim) == _state(slow_sim)
+
+
+@pytest.mark.parametrize("controller", ["pid", "l1_ext_sat"])
+def test_a_run_continues_where_steps_left_it_and_steps_continue_a_run(controller):
     """Steps, a compiled run, steps, a run: the recorder and every state join up as all steps would."""
-    fast, slow = _sim("bluerov2-impacts", "pid", "compiled"), _sim("bluerov2-impacts", "pid", "python")
+    fast, slow = _sim("bluerov2-impacts", controller, "compiled"), _sim("bluerov2-impacts", controller, "python")
     for sim in (fast, slow):
         for _ in range(7):
             sim.step()

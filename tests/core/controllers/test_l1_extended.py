@@ -150,3 +150,45 @@ def test_augmentations_hold_on_a_non_finite_error():
     kw: dict[str, Any] = dict(kp=15.0, ki=1.0, kd=5.0, dt=0.1, filter_s=0.1, integral_limit=5.0)
     first = a.update(0.1, 0.0, **kw)
     assert a.update(float("nan"), 0.0, **kw) == first and a.integral == pytest.approx(-0.01)
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "bluerov2-nominal"])
+@pytest.mark.parametrize("depth_priority", [True, False])
+def test_l1_ext_sat_room_is_the_pairs_or_the_polygons_ranges(scenario, depth_priority):
+    """The augmentation kernel's thrust room (``_sat_room``) is, float for float, the room the class computed in
+    Python before it was a kernel: the vertical pair's heave and pitch rooms, or a general geometry's polygon's
+    ranges (``HeavePitchReach``), each clipped to the authority and never deepening a saturation."""
+    import math
+
+    from acrov_core.controllers.l1_extended import _sat_room
+    from acrov_core.experiments.runner import build_simulation
+    from acrov_core.experiments.scenarios import load_scenario
+
+    sim, _ = build_simulation(load_scenario(scenario), "l1_ext_sat", engine="python",
+                              gains={"depth_priority": depth_priority, "depth_authority_n": 20.0,
+                                     "pitch_authority_nm": 2.0})
+    ctrl = sim.controller
+    assert isinstance(ctrl, L1ExtSatController)
+    pair, reach, g = ctrl.pair, ctrl.reach, ctrl.gains
+    assert (reach is None) == (scenario == "nominal")
+    scale_z = pair.reach.heave_n if reach is None else max(abs(x) for x in reach.heave_range_n(0.0))
+    scale_t = pair.reach.pitch_nm if reach is None else max(abs(x) for x in reach.pitch_range_nm(0.0))
+    rng = np.random.default_rng(3)
+    bound = 0
+    for u_z, u_theta, reserve in zip(rng.uniform(-1.2, 1.2, 400) * scale_z, rng.uniform(-1.2, 1.2, 400) * scale_t,
+                                     rng.uniform(0.0, 0.5, 400) * scale_t):
+        u_z, u_theta, reserve = float(u_z), float(u_theta), float(reserve)
+        if reach is None:
+            heave = (pair.reach.heave_n - min(abs(u_theta), reserve) / pair.l1_m if depth_priority
+                     else pair.heave_room_n(u_theta))
+            (hl, hh), (pl, ph) = (-heave, heave), (-pair.pitch_room_nm(u_z), pair.pitch_room_nm(u_z))
+        else:
+            moment = math.copysign(min(abs(u_theta), reserve), u_theta) if depth_priority else u_theta
+            (hl, hh), (pl, ph) = reach.heave_range_n(moment), reach.pitch_range_nm(u_z)
+        az, at = g.depth_authority_n, g.pitch_authority_nm
+        expected = (max(min(hl - u_z, 0.0), -az), max(min(pl - u_theta, 0.0), -at),
+                    min(max(hh - u_z, 0.0), az), min(max(ph - u_theta, 0.0), at))
+        got = tuple(float(x) for x in _sat_room(ctrl._aug_params(), ctrl._out, reserve, u_z, u_theta))
+        assert np.array(got).tobytes() == np.array(expected).tobytes()
+        bound += sum(0.0 < abs(x) < a for x, a in zip(got, (az, at, az, at)))
+    assert bound > 20  # the room itself, not only the authority or zero, bounds u_p in many of the samples
