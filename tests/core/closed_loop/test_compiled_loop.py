@@ -17,6 +17,7 @@ import pytest
 
 from acrov_core.closed_loop import compiled_loop
 from acrov_core.closed_loop.simulation import Engine, Simulation
+from acrov_core.controllers.registry import make_controller
 from acrov_core.experiments.runner import build_simulation
 from acrov_core.experiments.scenarios import load_scenario
 from acrov_core.plant.allocation import GeometryAllocator
@@ -135,6 +136,25 @@ def test_a_run_continues_where_steps_left_it_and_steps_continue_a_run(controller
         for _ in range(5):
             sim.step()
         sim.run(3.0)
+    assert_same_series(fast.timeseries(), slow.timeseries())
+    assert _state(fast) == _state(slow)
+
+
+def test_l1_ext_sat_taken_over_from_pid_and_edited_between_runs_is_the_python_engine_bit_for_bit():
+    """PID, then l1_ext_sat engaged bumplessly (its feedforward in the first output), a gain edit (re-engaged on
+    new parameters) between compiled runs: every state the class keeps in its arrays carries over."""
+    runs = []
+    for engine in ("compiled", "python"):
+        sim = _sim("impacts", "pid", engine)
+        sim.run(15.0)
+        ctrl = make_controller("l1_ext_sat", context=sim.config.controller_context())
+        sim.set_controller(ctrl)
+        sim.run(20.0)
+        ctrl.set_gains({"aug_depth_kp": 8.0, "depth_authority_n": 0.5})
+        sim.run(25.0)
+        runs.append(sim)
+    fast, slow = runs
+    assert compiled_loop.unsupported(fast) is None
     assert_same_series(fast.timeseries(), slow.timeseries())
     assert _state(fast) == _state(slow)
 
