@@ -90,6 +90,9 @@ _DEPTH_WAIT_S = 2.0       # vehicle time to wait for each depth source before tr
 #: Where the depth may come from, in order of preference (:func:`_depth_source`).
 DEPTH_SOURCES = ("SCALED_PRESSURE2", "VFR_HUD", "GLOBAL_POSITION_INT")
 _LEAK_TEXT_S = 25.0       # "Leak Detected" comes every 20 s while the leak lasts (failsafe_leak_check)
+#: Periods of our thrust whose mean ALT_HOLD starts from (2 s at 10 Hz): a hold that limit-cycles in
+#: the T200 dead band passes on the thrust that held the vehicle, not one period's swing.
+_HANDOFF_MEAN_PERIODS = 20
 _MODE_RETRY_S = 0.2       # DO_SET_MODE again if the vehicle's HEARTBEAT does not show the mode after this long
 
 
@@ -200,6 +203,7 @@ class ArdusubBackend(Backend):
         self._taken: tuple[str, str] | None = None  # a mode the vehicle entered by itself, not yet taken
         #: The hand-offs, newest last: (vehicle time [s], to, heave [N] and pitch [N m] of the thrusts before).
         self.handoffs: deque[tuple[float, str, float, float]] = deque(maxlen=50)
+        self._recent_thrust_n: deque[list[float]] = deque(maxlen=_HANDOFF_MEAN_PERIODS)  # ours, while we fly
 
     @classmethod
     def open(cls, config: SimConfig, controller: ControlLaw, *, url: str = DEFAULT_VEHICLE_URL,
@@ -505,12 +509,14 @@ class ArdusubBackend(Backend):
 
         ALT_HOLD starts its depth hold's integrator from the attitude controller's last throttle
         (AC_PosControl ``init_U_controller``), which MANUAL never sets: the way there is through
-        STABILIZE, with the throttle channel our allocation was giving, for at least one period
-        after the vehicle reports it, so that ALT_HOLD starts from the thrust that held the vehicle.
+        STABILIZE, with the throttle channel of our mean thrust over the last 2 s, for at least one
+        period after the vehicle reports it, so that ALT_HOLD starts from the thrust that held the
+        vehicle (a hold in the T200 dead band swings about it from period to period).
         """
         target = ardusub_mode_number(self._want_mode or "stabilize")
         if target is None:
             target = _STABILIZE
+        ours = self._held_channels(ours)
         mode = self.vehicle_mode()
         heave, pitch, surge, sway, yaw = self._sticks
         sticks = tuple(int(round(1500 + 400 * max(-1.0, min(1.0, v)))) for v in (pitch, 0.0, -heave, yaw, surge, sway))
@@ -527,6 +533,13 @@ class ArdusubBackend(Backend):
         self._ask_mode(target, now)
         return sticks if target != _ALT_HOLD else (1500, 1500, 1500, 1500, 1500, 1500)
 
+    def _held_channels(self, last: tuple[int, ...]) -> tuple[int, ...]:
+        """The channels of our mean thrust over the last periods we flew (``last`` before any)."""
+        if not self._recent_thrust_n:
+            return last
+        mean = [math.fsum(unit) / len(self._recent_thrust_n) for unit in zip(*self._recent_thrust_n)]
+        return mixer.channels_for_outputs(self._outputs_for(mean), acro_yaw_p=self.acro_yaw_p)
+
     def _drive(self, thrust_n: list[float], arrival: float | None) -> None:
         armed, estop = self._output
         want = armed and not estop
@@ -541,6 +554,7 @@ class ArdusubBackend(Backend):
         elif want:
             self._ask_mode(_MANUAL, now)
             self.channels_us = mixer.channels_for_outputs(self._outputs_for(thrust_n), acro_yaw_p=self.acro_yaw_p)
+            self._recent_thrust_n.append(list(thrust_n))
         if want:
             if vehicle_armed is False:
                 refusal = self.arm_refusal()
@@ -552,6 +566,7 @@ class ArdusubBackend(Backend):
         else:
             self._ask_mode(_MANUAL, now)
             self.channels_us = (1500,) * 6
+            self._recent_thrust_n.clear()
             if vehicle_armed is not False or now - self._last_arm_cmd < 2 * _ARM_RETRY_S:
                 # Every period until its HEARTBEAT says disarmed (and just after an arm we sent, in case it lands late).
                 self.link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, _FORCE_DISARM if estop else 0.0)
