@@ -1,9 +1,6 @@
 """The Recordings panel's Retune button (issue 33), in Debian's Chromium against the real server: a dive
-flown on the `pool` plant with the L1 controller's default gains is retuned in the server's worker, the report
-shows the identified plant and the current and proposed gains side by side, and Apply is the ordinary gain edit.
-
-The console's retune is the same for every controller; L1's (its design rules, about 6 s of CPU) is flown
-here rather than PID's (its tuning, about 13 s), which ``tests/core/identification/test_retune.py`` checks."""
+flown on the `pool` plant with App. E's PID gains is retuned in the server's worker, the report shows the
+identified plant and the current and proposed gains side by side, and Apply is the ordinary gain edit."""
 
 from __future__ import annotations
 
@@ -15,7 +12,7 @@ from typing import Iterator
 import pytest
 
 from acrov_core.cli import main
-from acrov_core.controllers.registry import controller_class
+from acrov_core.controllers.pid import PIDGains
 from acrov_core.recording.recordings import load_timeseries
 
 from .conftest import ARTIFACTS, ServerProcess
@@ -29,25 +26,20 @@ RUN_ID = "zz-retune-pool-dive"
 
 @pytest.fixture
 def pool_dive(fresh: ServerProcess, tmp_path: Path) -> Iterator[Path]:
-    """A recording in the server's runs folder: ``acrov run pool-nominal`` (the core's simulator, L1's default
+    """A recording in the server's runs folder: ``acrov run pool-nominal`` (the core's simulator, App. E's PID
     gains) with the meta.json a server recording has; removed afterwards (the other tests list the runs)."""
-    assert main(["run", "pool-nominal", "--controller", "l1", "--out", str(tmp_path)]) == 0
+    assert main(["run", "pool-nominal", "--controller", "pid", "--out", str(tmp_path)]) == 0
     (flown,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     folder = fresh.log_path.parent / "runs" / "recordings" / RUN_ID  # acrov serve --runs DATA_DIR
     folder.mkdir(parents=True)
     shutil.copy(flown / "timeseries.csv", folder / "telemetry.csv")
     rows = len(load_timeseries(folder).t_s)
     meta = {"id": RUN_ID, "started": "2026-01-01T00:00:00+00:00", "finished": "2026-01-01T00:03:00+00:00",
-            "rows": rows, "scenario": "pool-nominal", "plant": "pool", "controller": "l1",
-            "gains": controller_class("l1").Gains().model_dump(mode="json"), "backend": "sim"}
+            "rows": rows, "scenario": "pool-nominal", "plant": "pool", "controller": "pid",
+            "gains": PIDGains().model_dump(mode="json"), "backend": "sim"}
     (folder / "meta.json").write_text(json.dumps(meta))
-    with fresh.api() as api:  # a retune's gains apply to the controller it designed for: the server flies L1
-        flown = next(c["name"] for c in api.get("/api/controllers").json()["controllers"] if c["active"])
-        api.put("/api/controller", json={"name": "l1"}).raise_for_status()
     yield folder
     shutil.rmtree(folder, ignore_errors=True)
-    with fresh.api() as api:
-        api.put("/api/controller", json={"name": flown}).raise_for_status()
 
 
 def test_retune_shows_the_identified_plant_and_the_side_by_side_and_apply_is_the_gain_edit(
