@@ -78,14 +78,17 @@ def ardusub_mode_name(number: int) -> str:
     return ARDUSUB_MODE_NAMES.get(number, f"mode_{number}")
 
 
+_MODE_NUMBERS = {name: number for number, name in ARDUSUB_MODE_NAMES.items()}
+
+
 def ardusub_mode_number(name: str) -> int | None:
     """ArduSub's number of our mode ``name`` (:func:`ardusub_mode_name`'s inverse; None if it is none)."""
-    for number, known in ARDUSUB_MODE_NAMES.items():
-        if known == name:
-            return number
-    if name.startswith("mode_") and name[5:].isdigit():
+    number = _MODE_NUMBERS.get(name)
+    if number is None and name.startswith("mode_") and name[5:].isdigit():
         return int(name[5:])
-    return None
+    return number
+
+
 _DEPTH_WAIT_S = 2.0       # vehicle time to wait for each depth source before trying the next
 #: Where the depth may come from, in order of preference (:func:`_depth_source`).
 DEPTH_SOURCES = ("SCALED_PRESSURE2", "VFR_HUD", "GLOBAL_POSITION_INT")
@@ -516,29 +519,31 @@ class ArdusubBackend(Backend):
         target = ardusub_mode_number(self._want_mode or "stabilize")
         if target is None:
             target = _STABILIZE
-        ours = self._held_channels(ours)
         mode = self.vehicle_mode()
         heave, pitch, surge, sway, yaw = self._sticks
         sticks = tuple(int(round(1500 + 400 * max(-1.0, min(1.0, v)))) for v in (pitch, 0.0, -heave, yaw, surge, sway))
         if mode == target:
+            self._recent_thrust_n.clear()  # handed over: a later hand-off starts from our thrust after this one
             return sticks
         if target == _ALT_HOLD and mode != _STABILIZE and self._primed_at is None:
             self._ask_mode(_STABILIZE, now)
-            return (1500, 1500, ours[2], 1500, ours[4], ours[5])
+            return self._primer(ours)
         if target == _ALT_HOLD and mode == _STABILIZE:
             if self._primed_at is None:
                 self._primed_at = self._steps
             if self._steps - self._primed_at < 1:
-                return (1500, 1500, ours[2], 1500, ours[4], ours[5])
+                return self._primer(ours)
         self._ask_mode(target, now)
         return sticks if target != _ALT_HOLD else (1500, 1500, 1500, 1500, 1500, 1500)
 
-    def _held_channels(self, last: tuple[int, ...]) -> tuple[int, ...]:
-        """The channels of our mean thrust over the last periods we flew (``last`` before any)."""
-        if not self._recent_thrust_n:
-            return last
-        mean = [math.fsum(unit) / len(self._recent_thrust_n) for unit in zip(*self._recent_thrust_n)]
-        return mixer.channels_for_outputs(self._outputs_for(mean), acro_yaw_p=self.acro_yaw_p)
+    def _primer(self, last: tuple[int, ...]) -> tuple[int, ...]:
+        """STABILIZE's override on the way to ALT_HOLD: the throttle, forward and lateral channels of our
+        mean thrust over the last periods we flew (``last``'s before any), the attitude sticks centred."""
+        held = last
+        if self._recent_thrust_n:
+            mean = [math.fsum(unit) / len(self._recent_thrust_n) for unit in zip(*self._recent_thrust_n)]
+            held = mixer.channels_for_outputs(self._outputs_for(mean), acro_yaw_p=self.acro_yaw_p)
+        return (1500, 1500, held[2], 1500, held[4], held[5])
 
     def _drive(self, thrust_n: list[float], arrival: float | None) -> None:
         armed, estop = self._output
